@@ -1,0 +1,1 @@
+"""The pipetopo command line: thin click commands over the library."""

@@ -1,0 +1,50 @@
+"""What the commands share: configuration options, JSON output, progress bars."""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable, Iterable
+from typing import Any, TypeVar
+
+import click
+from tqdm import tqdm
+
+from pipetopo.config import Config, load_config
+
+F = TypeVar("F", bound=Callable[..., Any])
+T = TypeVar("T")
+
+
+def config_options(function: F) -> F:
+    """Add ``--config`` and ``--set`` to a command."""
+    function = click.option(
+        "--set", "overrides", multiple=True, metavar="SECTION.KEY=VALUE",
+        help="Override one configuration value (repeatable), e.g. --set identify.method=thesis-ch3.",
+    )(function)
+    function = click.option(
+        "--config", "config_files", multiple=True, metavar="FILE|PRESET",
+        help="A partial YAML file or a preset name (see `pipetopo config presets`), merged over "
+        "the defaults; repeatable, later ones win.",
+    )(function)
+    return function
+
+
+def build_config(config_files: Iterable[str], overrides: Iterable[str]) -> Config:
+    """The effective configuration of a command's ``--config`` and ``--set`` options."""
+    return load_config(list(config_files), list(overrides))
+
+
+def print_json(data: Any) -> None:
+    """Print ``data`` as indented JSON on stdout."""
+    click.echo(json.dumps(data, indent=2, sort_keys=False, default=str))
+
+
+def progress(items: Iterable[T], total: int | None = None, desc: str = "") -> Iterable[T]:
+    """A progress bar on stderr, shown only when stderr is a terminal and not quiet."""
+    ctx = click.get_current_context(silent=True)
+    quiet = bool(ctx and ctx.find_root().obj and ctx.find_root().obj.get("quiet"))
+    return tqdm(
+        items, total=total, desc=desc, unit="visit", file=sys.stderr, leave=False,
+        disable=quiet or not sys.stderr.isatty(), dynamic_ncols=True,
+    )

@@ -1,0 +1,64 @@
+"""``pipetopo inspect``: what a mission holds."""
+
+from __future__ import annotations
+
+import click
+
+from cli.common import build_config, config_options, print_json
+from pipetopo.mission import load_mission
+from pipetopo.mission.summary import MissionSummary, summarize
+
+
+def _fmt(value: float | None, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def render_table(summary: MissionSummary) -> str:
+    """The human-readable report of ``inspect``."""
+    cam = summary.camera
+    lines = [
+        f"mission  {summary.mission}" + (f"  (robot {summary.robot})" if summary.robot else ""),
+        f"camera   {cam['width']}x{cam['height']}, hfov {cam['hfov_deg']:.1f}°, "
+        f"yaw step {summary.yaw_step_deg:g}°",
+        "",
+        f"{'visit':<12} {'images':>6} {'size':>9} {'start s':>9} {'dur s':>7} "
+        f"{'heading°':>9} {'dist m':>8}",
+    ]
+    for v in summary.visits:
+        lines.append(
+            f"{v.name:<12} {v.images:>6} {f'{v.width}x{v.height}':>9} {_fmt(v.start_s, '9.2f')} "
+            f"{_fmt(v.duration_s, '7.2f')} {_fmt(v.heading_deg, '9.2f')} {_fmt(v.distance_m, '8.3f')}"
+        )
+    lines.append("")
+    if summary.logs:
+        lines.append(f"{'log':<10} {'variant':<11} {'from s':>9} {'to s':>9} {'samples':>8} {'rate Hz':>8}")
+        for log in summary.logs:
+            lines.append(
+                f"{log.name:<10} {log.source:<11} {log.start_s:9.2f} {log.end_s:9.2f} "
+                f"{log.samples:>8} {log.rate_hz:8.1f}"
+            )
+    else:
+        lines.append("no logs")
+    for warning in summary.warnings:
+        lines.append(f"warning: {warning}")
+    return "\n".join(lines)
+
+
+@click.command("inspect")
+@click.argument("mission", type=click.Path(path_type=str))
+@click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
+@config_options
+def inspect_command(mission: str, as_json: bool, config_files: tuple[str, ...],
+                    overrides: tuple[str, ...]) -> None:
+    """Show what MISSION holds: its visits, logs and anything amiss.
+
+    For every visit: images, image size, start time, duration, IMU heading at capture start
+    and the distance driven since the previous visit. Every image header is checked (no pixels
+    are decoded).
+    """
+    config = build_config(config_files, overrides)
+    summary = summarize(load_mission(mission, config.mission))
+    if as_json:
+        print_json(summary.to_dict())
+    else:
+        click.echo(render_table(summary))

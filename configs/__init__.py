@@ -1,0 +1,1 @@
+"""Configuration presets shipped with pipetopo (the YAML files beside this one)."""

@@ -1,0 +1,8 @@
+"""pipetopo: metrically enhanced topological maps of buried pipe networks from robot missions."""
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("pipetopo")
+except PackageNotFoundError:  # running from a source tree that was never installed
+    __version__ = "0.0.0+unknown"

@@ -1,0 +1,306 @@
+"""Typed, frozen configuration of every stage, loaded strictly from YAML.
+
+``configs/default.yaml`` holds every key with its meaning and unit; it is the single source of
+the default values. A user's partial YAML (``--config FILE``) and ``--set section.key=value``
+overrides are merged over it, and the result is checked against the dataclasses below: an
+unknown key is an error that lists the allowed ones, a value of the wrong type is an error that
+names the key. YAML is only ever read with ``yaml.safe_load``.
+
+Each stage adds its own frozen dataclass here and a field of that type to :class:`Config`; the
+loader needs no other change.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import types
+import typing
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal, get_args, get_origin, get_type_hints
+
+import yaml
+
+from pipetopo.errors import ConfigError
+
+# ---------------------------------------------------------------------------------------------
+# Stage configurations. Field docs live in configs/default.yaml, next to the values.
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class McapTopics:
+    """Topic names of the MCAP (ROS 2) mission form."""
+
+    image_compressed: str
+    image_raw: str
+    camera_info: str
+    pan: str
+    imu: str
+    odometry: str
+    range_front: str
+    range_left: str
+    range_right: str
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    """How a mission is read."""
+
+    visit_gap_s: float
+    max_image_pixels: int
+    topics: McapTopics
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole configuration: one section per stage."""
+
+    mission: MissionConfig
+
+
+# ---------------------------------------------------------------------------------------------
+# Loading
+# ---------------------------------------------------------------------------------------------
+
+PRESET_SUFFIX = ".yaml"
+
+
+def configs_dir() -> Path:
+    """Return the folder holding ``default.yaml`` and the named presets.
+
+    Returns
+    -------
+    Path
+        ``configs/`` of the source tree, which the installed package carries as
+        ``pipetopo.configs``.
+    """
+    return Path(str(resources.files("pipetopo.configs")))
+
+
+def preset_names() -> list[str]:
+    """Names of the presets shipped in ``configs/`` (``default`` first)."""
+    names = sorted(p.stem for p in configs_dir().glob(f"*{PRESET_SUFFIX}"))
+    return ["default", *[n for n in names if n != "default"]]
+
+
+def read_yaml(path: str | Path) -> Any:
+    """Read a YAML file safely, wrapping every failure in :class:`ConfigError`."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ConfigError(f"cannot read configuration: {err.strerror}", path) from err
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        line = None
+        mark = getattr(err, "problem_mark", None)
+        if mark is not None:
+            line = mark.line + 1
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ConfigError(f"malformed YAML: {problem}", path, line) from err
+
+
+def _deep_merge(base: dict[str, Any], over: dict[str, Any], where: str) -> dict[str, Any]:
+    """Merge ``over`` into a copy of ``base``; nested mappings merge, other values replace."""
+    merged = copy.deepcopy(base)
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = _deep_merge(merged[key], value, f"{where}{key}.")
+        else:
+            merged[key] = value
+    return merged
+
+
+def _check_value(value: Any, hint: Any, key: str) -> Any:
+    """Check one value against a type hint and return it converted (int -> float, list -> tuple)."""
+    origin = get_origin(hint)
+    if dataclasses.is_dataclass(hint):
+        if not isinstance(value, dict):
+            raise ConfigError(f"'{key}' must be a mapping, got {type(value).__name__}")
+        return _build(hint, value, f"{key}.")
+    if origin is Literal:
+        choices = get_args(hint)
+        if value not in choices:
+            allowed = ", ".join(repr(c) for c in choices)
+            raise ConfigError(f"'{key}' must be one of {allowed}, got {value!r}")
+        return value
+    if origin in (typing.Union, types.UnionType):
+        options = get_args(hint)
+        if value is None and type(None) in options:
+            return None
+        errors = []
+        for option in options:
+            if option is type(None):
+                continue
+            try:
+                return _check_value(value, option, key)
+            except ConfigError as err:
+                errors.append(err.message)
+        raise ConfigError(errors[0] if errors else f"'{key}' has an invalid value {value!r}")
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"'{key}' must be a list, got {type(value).__name__}")
+        args = get_args(hint)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_check_value(v, args[0], f"{key}[{i}]") for i, v in enumerate(value))
+        if len(args) != len(value):
+            raise ConfigError(f"'{key}' must have {len(args)} items, got {len(value)}")
+        return tuple(_check_value(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(zip(args, value, strict=False)))
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"'{key}' must be true or false, got {value!r}")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"'{key}' must be an integer, got {value!r}")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"'{key}' must be a number, got {value!r}")
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"'{key}' must be a string, got {value!r}")
+        return value
+    raise TypeError(f"unsupported configuration type {hint!r} for '{key}'")
+
+
+def _build(cls: type, data: dict[str, Any], prefix: str = "") -> Any:
+    """Build dataclass ``cls`` from ``data`` strictly: no unknown keys, no missing keys."""
+    hints = get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(data) - set(names))
+    if unknown:
+        allowed = ", ".join(names)
+        where = prefix.rstrip(".") or "the top level"
+        raise ConfigError(
+            f"unknown key '{prefix}{unknown[0]}' in {where}; allowed keys: {allowed}"
+        )
+    missing = [n for n in names if n not in data]
+    if missing:
+        raise ConfigError(f"missing key '{prefix}{missing[0]}'")
+    return cls(**{n: _check_value(data[n], hints[n], f"{prefix}{n}") for n in names})
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """Parse one ``--set section.key=value`` override.
+
+    The value is read as YAML, so ``3``, ``0.5``, ``true``, ``[1, 2]`` and ``fused`` all work.
+
+    Returns
+    -------
+    (path, value)
+        The key path split at dots, and the parsed value.
+    """
+    if "=" not in text:
+        raise ConfigError(f"override '{text}' must look like section.key=value")
+    key, raw = text.split("=", 1)
+    path = [p for p in key.strip().split(".") if p]
+    if not path:
+        raise ConfigError(f"override '{text}' names no key")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError as err:
+        raise ConfigError(f"override '{text}': value is not valid YAML") from err
+    return path, value
+
+
+def resolve_config_file(name_or_path: str | Path) -> Path:
+    """Return the file of a preset name (``sim-hard``) or a path to a YAML file."""
+    candidate = Path(name_or_path)
+    if candidate.suffix in (".yaml", ".yml") or candidate.exists():
+        if not candidate.is_file():
+            raise ConfigError("configuration file not found", candidate)
+        return candidate
+    preset = configs_dir() / f"{name_or_path}{PRESET_SUFFIX}"
+    if not preset.is_file():
+        raise ConfigError(
+            f"no preset named '{name_or_path}'; presets: {', '.join(preset_names())}"
+        )
+    return preset
+
+
+def config_to_dict(config: Any) -> dict[str, Any]:
+    """A plain, YAML/JSON-ready dictionary of a configuration (tuples become lists)."""
+
+    def plain(value: Any) -> Any:
+        if dataclasses.is_dataclass(value):
+            return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        if isinstance(value, tuple):
+            return [plain(v) for v in value]
+        return value
+
+    return plain(config)
+
+
+def load_config(
+    files: list[str | Path] | tuple[str | Path, ...] = (),
+    overrides: list[str] | tuple[str, ...] = (),
+) -> Config:
+    """Load the effective configuration.
+
+    Parameters
+    ----------
+    files
+        Partial YAML files or preset names, merged over ``configs/default.yaml`` in order.
+    overrides
+        ``section.key=value`` strings applied last.
+
+    Returns
+    -------
+    Config
+        The frozen, fully typed configuration.
+
+    Raises
+    ------
+    ConfigError
+        On malformed YAML, an unknown key (the message lists the allowed ones) or a wrongly
+        typed value.
+    """
+    data = read_yaml(configs_dir() / "default.yaml")
+    if not isinstance(data, dict):
+        raise ConfigError("default configuration is not a mapping", configs_dir() / "default.yaml")
+    for name in files:
+        path = resolve_config_file(name)
+        layer = read_yaml(path)
+        if layer is None:
+            continue
+        if not isinstance(layer, dict):
+            raise ConfigError("a configuration file must be a mapping of sections", path)
+        try:
+            _build_partial_check(layer)
+        except ConfigError as err:
+            raise ConfigError(err.message, path) from err
+        data = _deep_merge(data, layer, "")
+    for text in overrides:
+        keys, value = parse_override(text)
+        layer: dict[str, Any] = {}
+        cursor = layer
+        for key in keys[:-1]:
+            cursor = cursor.setdefault(key, {})
+        cursor[keys[-1]] = value
+        data = _deep_merge(data, layer, "")
+    return _build(Config, data)
+
+
+def _build_partial_check(layer: dict[str, Any], cls: type = Config, prefix: str = "") -> None:
+    """Reject unknown keys in a partial layer before merging, so the file can be named."""
+    hints = get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
+    for key, value in layer.items():
+        if key not in names:
+            where = prefix.rstrip(".") or "the top level"
+            raise ConfigError(
+                f"unknown key '{prefix}{key}' in {where}; allowed keys: {', '.join(names)}"
+            )
+        if isinstance(value, dict) and dataclasses.is_dataclass(hints[key]):
+            _build_partial_check(value, hints[key], f"{prefix}{key}.")
+
+
+def default_config() -> Config:
+    """The configuration of ``configs/default.yaml`` alone."""
+    return load_config()

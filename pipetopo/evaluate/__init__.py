@@ -1,0 +1,1 @@
+"""Evaluation of maps against surveyed layouts."""

@@ -1,0 +1,1 @@
+"""Panorama stitching and exit detection."""

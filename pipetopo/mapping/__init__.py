@@ -1,0 +1,1 @@
+"""Junction identification and the topological map."""

@@ -1,0 +1,288 @@
+"""Reading a mission in the folder form (contract section 1a)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from pipetopo.config import MissionConfig
+from pipetopo.errors import MissionError
+from pipetopo.mission import csvlogs
+from pipetopo.mission.images import IMAGE_SUFFIXES, image_size
+from pipetopo.mission.model import Camera, CaptureSettings, FileImage, Frame, Mission, Visit
+
+MISSION_FORMAT = "pipetopo.mission/1"
+DISTORTION_LENGTHS = (4, 5, 8, 12, 14)
+MISSION_KEYS = ("format", "name", "robot", "pipe_diameter_m", "camera", "capture", "logs")
+CAMERA_KEYS = ("width", "height", "hfov_deg", "fx", "fy", "cx", "cy", "distortion", "occluded_bottom")
+CAPTURE_KEYS = ("yaw_step_deg", "axis_offset_m")
+LOG_KEYS = ("imu", "odometry", "range")
+DEFAULT_LOGS = {"imu": "imu.csv", "odometry": "odometry.csv", "range": "range.csv"}
+
+
+def _read_yaml_mapping(path: Path) -> dict[str, Any]:
+    import yaml
+
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError as err:
+        raise MissionError("mission.yaml not found: this is not a mission folder", path) from err
+    except (OSError, UnicodeDecodeError) as err:
+        raise MissionError(f"cannot read mission.yaml: {err}", path) from err
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        problem = getattr(err, "problem", None) or "malformed YAML"
+        raise MissionError(f"malformed YAML: {problem}", path, mark.line + 1 if mark else None) from err
+    if not isinstance(data, dict):
+        raise MissionError("mission.yaml must be a mapping of keys", path)
+    return data
+
+
+def _check_keys(data: dict[str, Any], allowed: tuple[str, ...], where: str, path: Path) -> None:
+    unknown = sorted(str(k) for k in data if k not in allowed)
+    if unknown:
+        raise MissionError(
+            f"unknown key '{unknown[0]}' in {where}; allowed keys: {', '.join(allowed)}", path
+        )
+
+
+def _number(data: dict[str, Any], key: str, where: str, path: Path, *, positive: bool = False,
+            integer: bool = False, default: Any = ...) -> Any:
+    if key not in data:
+        if default is ...:
+            raise MissionError(f"missing key '{key}' in {where}", path)
+        return default
+    value = data[key]
+    kind = int if integer else (int, float)
+    if isinstance(value, bool) or not isinstance(value, kind) or not math.isfinite(value):
+        wanted = "an integer" if integer else "a number"
+        raise MissionError(f"'{where}.{key}' must be {wanted}, got {value!r}", path)
+    if positive and value <= 0:
+        raise MissionError(f"'{where}.{key}' must be positive, got {value!r}", path)
+    return value if integer else float(value)
+
+
+def parse_camera(data: Any, path: Path) -> Camera:
+    """Build the :class:`Camera` of mission.yaml's ``camera`` mapping."""
+    if not isinstance(data, dict):
+        raise MissionError("'camera' must be a mapping", path)
+    _check_keys(data, CAMERA_KEYS, "camera", path)
+    width = _number(data, "width", "camera", path, positive=True, integer=True)
+    height = _number(data, "height", "camera", path, positive=True, integer=True)
+    distortion = data.get("distortion", [0.0] * 5)
+    if (not isinstance(distortion, list) or len(distortion) not in DISTORTION_LENGTHS
+            or not all(isinstance(d, (int, float)) and not isinstance(d, bool) for d in distortion)):
+        raise MissionError(
+            f"'camera.distortion' must be a list of {', '.join(map(str, DISTORTION_LENGTHS))} "
+            f"numbers (OpenCV order k1 k2 p1 p2 k3 ...), got {distortion!r}", path,
+        )
+    occluded = _number(data, "occluded_bottom", "camera", path, default=0.0)
+    if not 0.0 <= occluded < 1.0:
+        raise MissionError(f"'camera.occluded_bottom' must be in [0, 1), got {occluded}", path)
+    distortion_t = tuple(float(d) for d in distortion)
+    if "hfov_deg" in data:
+        if any(k in data for k in ("fx", "fy", "cx", "cy")):
+            raise MissionError("give either 'camera.hfov_deg' or 'fx, fy, cx, cy', not both", path)
+        hfov = _number(data, "hfov_deg", "camera", path, positive=True)
+        if hfov >= 180.0:
+            raise MissionError(f"'camera.hfov_deg' must be below 180, got {hfov}", path)
+        return Camera.from_hfov(width, height, hfov, distortion_t, occluded)
+    if not all(k in data for k in ("fx", "cx", "cy")):
+        raise MissionError("the camera needs 'hfov_deg' or 'fx, fy, cx, cy'", path)
+    fx = _number(data, "fx", "camera", path, positive=True)
+    fy = _number(data, "fy", "camera", path, positive=True, default=fx)
+    cx = _number(data, "cx", "camera", path)
+    cy = _number(data, "cy", "camera", path)
+    return Camera(width, height, fx, fy, cx, cy, distortion_t, occluded)
+
+
+def parse_capture(data: Any, path: Path) -> CaptureSettings:
+    """Build the :class:`CaptureSettings` of mission.yaml's ``capture`` mapping."""
+    if not isinstance(data, dict):
+        raise MissionError("'capture' must be a mapping", path)
+    _check_keys(data, CAPTURE_KEYS, "capture", path)
+    step = _number(data, "yaw_step_deg", "capture", path)
+    if step == 0.0 or abs(step) > 360.0:
+        raise MissionError(f"'capture.yaw_step_deg' must be non-zero and within ±360, got {step}", path)
+    offset = _number(data, "axis_offset_m", "capture", path, default=0.0)
+    return CaptureSettings(yaw_step_deg=step, axis_offset_m=offset)
+
+
+def inside(folder: Path, name: str, what: Path) -> Path:
+    """Resolve ``name`` within ``folder``, refusing anything that leads out of it.
+
+    Absolute paths, ``..`` and symbolic links pointing outside are refused without being read.
+    """
+    candidate = Path(name)
+    if candidate.is_absolute() or ".." in candidate.parts or name.strip() == "":
+        raise MissionError(f"path '{name}' leads outside its folder; refused", what)
+    full = folder / candidate
+    try:
+        resolved = full.resolve(strict=False)
+        root = folder.resolve(strict=True)
+    except (OSError, RuntimeError) as err:
+        raise MissionError(f"cannot resolve path '{name}': {err}", what) from err
+    if root != resolved and root not in resolved.parents:
+        raise MissionError(f"path '{name}' leads outside its folder (a link?); refused", what)
+    return full
+
+
+def _read_visit(folder: Path, index: int, capture: CaptureSettings) -> Visit:
+    frames_csv = folder / "frames.csv"
+    if frames_csv.is_file():
+        table = csvlogs.CsvTable(frames_csv)
+        names = table.text("file")
+        times = table.times("t") if table.has("t") else None
+        pans = table.numbers("pan_deg") if table.has("pan_deg") else None
+        frames = []
+        for i, name in enumerate(names):
+            line = int(table.lines[i])
+            try:
+                path = inside(folder, name, frames_csv)
+            except MissionError as err:
+                raise MissionError(err.message, frames_csv, line) from err
+            if not path.is_file():
+                raise MissionError(f"image '{name}' does not exist", frames_csv, line)
+            if path.suffix.lower() not in IMAGE_SUFFIXES:
+                raise MissionError(f"'{name}' is not a PNG or JPEG file", frames_csv, line)
+            logged = pans is not None
+            frames.append(Frame(
+                index=i,
+                source=FileImage(path),
+                t=float(times[i]) if times is not None else None,
+                pan_deg=float(pans[i]) if logged else i * capture.yaw_step_deg,
+                pan_logged=logged,
+            ))
+    else:
+        files = sorted(
+            p for p in folder.iterdir()
+            if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()
+        )
+        for p in files:
+            inside(folder, p.name, p)
+        frames = [
+            Frame(index=i, source=FileImage(p), t=None, pan_deg=i * capture.yaw_step_deg)
+            for i, p in enumerate(files)
+        ]
+    if not frames:
+        raise MissionError("visit folder holds no PNG or JPEG images", folder)
+    return Visit(name=folder.name, index=index, frames=tuple(frames))
+
+
+def load_mission(path: str | Path, config: MissionConfig | None = None) -> Mission:
+    """Read a mission folder (contract section 1a).
+
+    Images are not decoded; the first image of every visit has its header read so that a
+    size mismatch is found now, not half way through a map.
+
+    Parameters
+    ----------
+    path
+        The mission folder (holding mission.yaml).
+    config
+        Mission reading options; the defaults when None.
+
+    Returns
+    -------
+    Mission
+        The frozen mission record.
+
+    Raises
+    ------
+    MissionError
+        On anything missing, malformed or inconsistent, naming the file (and line).
+    """
+    root = Path(path)
+    if not root.exists():
+        raise MissionError("mission folder not found", root)
+    if not root.is_dir():
+        raise MissionError("a mission is a folder holding mission.yaml", root)
+    yaml_path = root / "mission.yaml"
+    data = _read_yaml_mapping(yaml_path)
+    _check_keys(data, MISSION_KEYS, "mission.yaml", yaml_path)
+    fmt = data.get("format", MISSION_FORMAT)
+    if fmt != MISSION_FORMAT:
+        raise MissionError(f"unsupported format {fmt!r}; this reader knows {MISSION_FORMAT!r}", yaml_path)
+    if "camera" not in data:
+        raise MissionError("missing key 'camera'", yaml_path)
+    if "capture" not in data:
+        raise MissionError("missing key 'capture'", yaml_path)
+    camera = parse_camera(data["camera"], yaml_path)
+    capture = parse_capture(data["capture"], yaml_path)
+    diameter = _number(data, "pipe_diameter_m", "mission", yaml_path, positive=True, default=None)
+    for key in ("name", "robot"):
+        if key in data and not isinstance(data[key], (str, int, float)):
+            raise MissionError(f"'{key}' must be text", yaml_path)
+    name = str(data.get("name", root.resolve().name))
+    robot = str(data.get("robot", ""))
+    log_names = dict(DEFAULT_LOGS)
+    if "logs" in data:
+        if not isinstance(data["logs"], dict):
+            raise MissionError("'logs' must be a mapping", yaml_path)
+        _check_keys(data["logs"], LOG_KEYS, "logs", yaml_path)
+        for key, value in data["logs"].items():
+            if not isinstance(value, str):
+                raise MissionError(f"'logs.{key}' must be a file name", yaml_path)
+            log_names[key] = value
+
+    junctions = root / "junctions"
+    if not junctions.is_dir():
+        raise MissionError("no junctions/ folder", junctions)
+    folders = sorted(p for p in junctions.iterdir() if p.is_dir())
+    if not folders:
+        raise MissionError("junctions/ holds no visit folders", junctions)
+    visits = tuple(_read_visit(folder, i, capture) for i, folder in enumerate(folders))
+    for visit in visits:
+        source = visit.frames[0].source
+        size = image_size(source.read_bytes(), source.name)
+        if size != (camera.width, camera.height):
+            raise MissionError(
+                f"image is {size[0]}x{size[1]}, mission.yaml's camera is "
+                f"{camera.width}x{camera.height}", source.name,
+            )
+
+    logs: dict[str, Any] = {}
+    readers = {"imu": csvlogs.read_imu, "odometry": csvlogs.read_odometry, "range": csvlogs.read_range}
+    for key, reader in readers.items():
+        log_path = inside(root, log_names[key], yaml_path)
+        if log_path.is_file():
+            logs[key] = reader(log_path)
+        elif key in data.get("logs", {}):
+            raise MissionError(f"log file '{log_names[key]}' named in mission.yaml does not exist", log_path)
+
+    mission = Mission(
+        root=root, name=name, robot=robot, pipe_diameter_m=diameter, camera=camera,
+        capture=capture, visits=visits, imu=logs.get("imu"), odometry=logs.get("odometry"),
+        range=logs.get("range"),
+    )
+    object.__setattr__(mission, "warnings", tuple(mission_warnings(mission)))
+    return mission
+
+
+def mission_warnings(mission: Mission) -> list[str]:
+    """Problems that do not stop a mission being read, but that a user should know."""
+    found = []
+    step = abs(mission.capture.yaw_step_deg)
+    for visit in mission.visits:
+        if not visit.has_times:
+            if mission.imu is not None or mission.odometry is not None:
+                found.append(f"visit {visit.name}: no capture times (frames.csv), logs cannot be tied to it")
+            continue
+        for log_name in ("imu", "odometry"):
+            log = getattr(mission, log_name)
+            if log is not None and not (log.t[0] <= visit.start_time and visit.end_time <= log.t[-1]):
+                found.append(f"visit {visit.name}: not covered by the {log_name} log")
+        covered = len(visit.frames) * step
+        if not any(f.pan_logged for f in visit.frames) and covered + mission.camera.hfov_deg - step < 360.0:
+            found.append(
+                f"visit {visit.name}: {len(visit.frames)} images of {step:g}° steps with a "
+                f"{mission.camera.hfov_deg:.0f}° field of view do not cover 360°"
+            )
+    if mission.imu is None:
+        found.append("no IMU log: headings are relative to each visit's first image")
+    if mission.odometry is None:
+        found.append("no odometry log: pipe lengths are unknown")
+    return found

@@ -1,0 +1,249 @@
+"""Time series logged between junctions and the queries the stages need.
+
+Pure functions over frozen records: the CSV and MCAP readers build these, the stages query
+them. Times are seconds on the mission clock; headings are unwrapped (they do not jump at
+±180°) and expressed in the mission frame (0 at the first IMU sample, counter-clockwise).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def _frozen_array(values: np.ndarray) -> np.ndarray:
+    array = np.ascontiguousarray(values, dtype=np.float64)
+    array.setflags(write=False)
+    return array
+
+
+def _check_times(t: np.ndarray, what: str) -> None:
+    if t.ndim != 1 or t.size == 0:
+        raise ValueError(f"{what}: t must be a non-empty 1-D array, got shape {t.shape}")
+    if not np.all(np.isfinite(t)):
+        raise ValueError(f"{what}: t must be finite")
+    if np.any(np.diff(t) < 0):
+        raise ValueError(f"{what}: t must be non-decreasing")
+
+
+@dataclass(frozen=True)
+class HeadingLog:
+    """Robot heading over time.
+
+    Attributes
+    ----------
+    t
+        Sample times, shape (n,), seconds, non-decreasing.
+    yaw_rad
+        Unwrapped heading, shape (n,), radians, mission frame (0 at the first sample).
+    source
+        Which IMU variant it came from: ``yaw_rad``, ``quaternion`` or ``gyro_z``.
+    """
+
+    t: np.ndarray
+    yaw_rad: np.ndarray
+    source: str = "yaw_rad"
+
+    def __post_init__(self) -> None:
+        _check_times(np.asarray(self.t), "heading log")
+        if np.shape(self.yaw_rad) != np.shape(self.t):
+            raise ValueError("heading log: yaw_rad must have the shape of t")
+        object.__setattr__(self, "t", _frozen_array(self.t))
+        object.__setattr__(self, "yaw_rad", _frozen_array(self.yaw_rad))
+
+    @property
+    def span_s(self) -> tuple[float, float]:
+        """First and last sample time (s)."""
+        return float(self.t[0]), float(self.t[-1])
+
+    @property
+    def rate_hz(self) -> float:
+        """Mean sample rate (Hz); 0 for a single sample."""
+        duration = self.t[-1] - self.t[0]
+        return float((self.t.size - 1) / duration) if duration > 0 else 0.0
+
+
+@dataclass(frozen=True)
+class OdometryLog:
+    """Cumulative path length from the wheel encoders.
+
+    Attributes
+    ----------
+    t
+        Sample times, shape (n,), seconds, non-decreasing.
+    distance_m
+        Cumulative path length, shape (n,), metres, non-decreasing.
+    """
+
+    t: np.ndarray
+    distance_m: np.ndarray
+
+    def __post_init__(self) -> None:
+        _check_times(np.asarray(self.t), "odometry log")
+        if np.shape(self.distance_m) != np.shape(self.t):
+            raise ValueError("odometry log: distance_m must have the shape of t")
+        object.__setattr__(self, "t", _frozen_array(self.t))
+        object.__setattr__(self, "distance_m", _frozen_array(self.distance_m))
+
+    @property
+    def span_s(self) -> tuple[float, float]:
+        return float(self.t[0]), float(self.t[-1])
+
+    @property
+    def rate_hz(self) -> float:
+        duration = self.t[-1] - self.t[0]
+        return float((self.t.size - 1) / duration) if duration > 0 else 0.0
+
+
+@dataclass(frozen=True)
+class RangeLog:
+    """Time-of-flight ranges; NaN where a sensor had no return.
+
+    Attributes
+    ----------
+    t
+        Sample times, shape (n,), seconds, non-decreasing.
+    front_m, left_m, right_m
+        Ranges, each shape (n,), metres, NaN for no return.
+    """
+
+    t: np.ndarray
+    front_m: np.ndarray
+    left_m: np.ndarray
+    right_m: np.ndarray
+
+    def __post_init__(self) -> None:
+        _check_times(np.asarray(self.t), "range log")
+        for name in ("front_m", "left_m", "right_m"):
+            values = getattr(self, name)
+            if np.shape(values) != np.shape(self.t):
+                raise ValueError(f"range log: {name} must have the shape of t")
+            object.__setattr__(self, name, _frozen_array(values))
+        object.__setattr__(self, "t", _frozen_array(self.t))
+
+    @property
+    def span_s(self) -> tuple[float, float]:
+        return float(self.t[0]), float(self.t[-1])
+
+    @property
+    def rate_hz(self) -> float:
+        duration = self.t[-1] - self.t[0]
+        return float((self.t.size - 1) / duration) if duration > 0 else 0.0
+
+
+def covers(log: HeadingLog | OdometryLog | RangeLog, t: float, slack_s: float = 1e-6) -> bool:
+    """Whether time ``t`` (s) lies within the log's span."""
+    return bool(log.t[0] - slack_s <= t <= log.t[-1] + slack_s)
+
+
+def heading_deg_at(log: HeadingLog, t: float) -> float | None:
+    """Heading at time ``t``, linearly interpolated.
+
+    Parameters
+    ----------
+    log
+        The heading log.
+    t
+        Time on the mission clock (s).
+
+    Returns
+    -------
+    float or None
+        Unwrapped heading in degrees (mission frame), or None outside the log's span.
+    """
+    if not covers(log, t):
+        return None
+    return math.degrees(float(np.interp(t, log.t, log.yaw_rad)))
+
+
+def distance_at_m(log: OdometryLog, t: float) -> float | None:
+    """Cumulative path length at time ``t`` (m), or None outside the log's span."""
+    if not covers(log, t):
+        return None
+    return float(np.interp(t, log.t, log.distance_m))
+
+
+def distance_between_m(log: OdometryLog, t0: float, t1: float) -> float | None:
+    """Path length driven between times ``t0`` and ``t1`` (m), or None if either is uncovered."""
+    d0 = distance_at_m(log, t0)
+    d1 = distance_at_m(log, t1)
+    if d0 is None or d1 is None:
+        return None
+    return d1 - d0
+
+
+def ranges_at_m(log: RangeLog, t: float, tolerance_s: float = 0.5) -> dict[str, float] | None:
+    """Ranges of the sample nearest to time ``t``.
+
+    Parameters
+    ----------
+    log
+        The range log.
+    t
+        Time on the mission clock (s).
+    tolerance_s
+        The nearest sample must be at most this far from ``t``.
+
+    Returns
+    -------
+    dict or None
+        ``{"front_m", "left_m", "right_m"}`` in metres (NaN for no return), or None when no
+        sample lies within the tolerance.
+    """
+    index = int(np.searchsorted(log.t, t))
+    candidates = [i for i in (index - 1, index) if 0 <= i < log.t.size]
+    best = min(candidates, key=lambda i: abs(log.t[i] - t))
+    if abs(log.t[best] - t) > tolerance_s:
+        return None
+    return {
+        "front_m": float(log.front_m[best]),
+        "left_m": float(log.left_m[best]),
+        "right_m": float(log.right_m[best]),
+    }
+
+
+def heading_track_rad(
+    t: np.ndarray, yaw_rad: np.ndarray | None = None, quaternion: np.ndarray | None = None,
+    gyro_z_rad_s: np.ndarray | None = None,
+) -> tuple[np.ndarray, str]:
+    """Turn any of the contract's three IMU variants into an unwrapped heading track.
+
+    Parameters
+    ----------
+    t
+        Sample times, shape (n,), seconds.
+    yaw_rad
+        Integrated heading, shape (n,), radians.
+    quaternion
+        Orientation quaternions, shape (n, 4), order ``w, x, y, z``.
+    gyro_z_rad_s
+        Yaw rate, shape (n,), rad/s, integrated with the trapezoid rule.
+
+    Returns
+    -------
+    (yaw_rad, source)
+        Unwrapped heading relative to the first sample (radians), and the variant used.
+        The first of ``yaw_rad``, ``quaternion``, ``gyro_z_rad_s`` given is used.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    if yaw_rad is not None:
+        raw, source = np.asarray(yaw_rad, dtype=np.float64), "yaw_rad"
+    elif quaternion is not None:
+        q = np.asarray(quaternion, dtype=np.float64)
+        if q.ndim != 2 or q.shape[1] != 4:
+            raise ValueError(f"quaternion must have shape (n, 4), got {q.shape}")
+        w, x, y, z = q.T
+        raw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        source = "quaternion"
+    elif gyro_z_rad_s is not None:
+        rate = np.asarray(gyro_z_rad_s, dtype=np.float64)
+        increments = 0.5 * (rate[1:] + rate[:-1]) * np.diff(t)
+        raw = np.concatenate([[0.0], np.cumsum(increments)])
+        source = "gyro_z"
+    else:
+        raise ValueError("one of yaw_rad, quaternion or gyro_z_rad_s is needed")
+    if source != "gyro_z":
+        raw = np.unwrap(raw)
+    return raw - raw[0], source

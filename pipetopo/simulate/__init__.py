@@ -1,0 +1,1 @@
+"""The mission simulator: layouts, routes, rendering and writing."""
