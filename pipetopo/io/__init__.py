@@ -1,0 +1,1 @@
+"""Writing outputs: the output folder's layout and atomic file writes."""

@@ -1,0 +1,77 @@
+"""Atomic file writes: a reader sees the old file or the whole new one, never half of one.
+
+Each write goes to a temporary file in the target's own folder (so the final rename stays on
+one file system), is flushed to disk, then renamed over the target with ``os.replace``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager, suppress
+from pathlib import Path
+from typing import IO, Any
+
+import cv2
+import numpy as np
+
+
+@contextmanager
+def atomic_open(path: str | Path, mode: str = "w", encoding: str | None = "utf-8") -> Iterator[IO[Any]]:
+    """Open a temporary file that replaces ``path`` when the block ends without error.
+
+    On an error the temporary file is removed and ``path`` is left as it was.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    try:
+        with os.fdopen(descriptor, mode, encoding=None if "b" in mode else encoding) as handle:
+            yield handle
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        with suppress(FileNotFoundError):
+            os.unlink(temporary)
+        raise
+
+
+def write_text(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (UTF-8)."""
+    with atomic_open(path, "w") as handle:
+        handle.write(text)
+
+
+def write_bytes(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically."""
+    with atomic_open(path, "wb") as handle:
+        handle.write(data)
+
+
+def dumps_json(data: Any) -> str:
+    """Deterministic JSON text: fixed indentation, key order as given, a final newline."""
+    return json.dumps(data, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+
+
+def write_json(path: str | Path, data: Any) -> None:
+    """Write ``data`` as deterministic JSON to ``path`` atomically."""
+    write_text(path, dumps_json(data))
+
+
+def write_png(path: str | Path, image: np.ndarray) -> None:
+    """Write an image (uint8, or float in 0..1) as PNG to ``path`` atomically.
+
+    Parameters
+    ----------
+    image
+        (H, W) greyscale or (H, W, 3) BGR; floats are scaled from 0..1 to 0..255.
+    """
+    if image.dtype != np.uint8:
+        image = np.clip(np.rint(np.asarray(image, dtype=np.float64) * 255.0), 0, 255).astype(np.uint8)
+    ok, encoded = cv2.imencode(".png", image)
+    if not ok:
+        raise ValueError(f"could not encode an image of shape {image.shape} as PNG")
+    write_bytes(path, encoded.tobytes())
