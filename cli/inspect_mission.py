@@ -10,7 +10,9 @@ from pipetopo.mission.summary import MissionSummary, summarize
 
 
 def _fmt(value: float | None, spec: str) -> str:
-    return "-" if value is None else format(value, spec)
+    """Format a number, or a right-aligned '-' of the same width when it is unknown."""
+    width = int(spec.split(".")[0])
+    return f"{'-':>{width}}" if value is None else format(value, spec)
 
 
 def render_table(summary: MissionSummary) -> str:

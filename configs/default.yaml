@@ -22,7 +22,9 @@ mission:
     imu: /imu
     # nav_msgs/msg/Odometry: path length is the length of the pose track.
     odometry: /odom
-    # sensor_msgs/msg/Range: time-of-flight ranges.
+    # sensor_msgs/msg/Range: the forward time-of-flight range.
     range_front: /range/front
+    # sensor_msgs/msg/Range: the left time-of-flight range.
     range_left: /range/left
+    # sensor_msgs/msg/Range: the right time-of-flight range.
     range_right: /range/right

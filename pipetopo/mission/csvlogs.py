@@ -66,7 +66,7 @@ class CsvTable:
         """Column ``name`` as float64; empty cells become NaN only where ``allow_empty``."""
         self.require(name)
         raw = self.frame[name].str.strip()
-        values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=np.float64)
+        values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=np.float64, copy=True)
         empty = (raw == "").to_numpy()
         bad = ~np.isfinite(values) & ~(empty & allow_empty)
         if np.any(bad):

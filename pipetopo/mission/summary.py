@@ -92,7 +92,7 @@ def summarize(mission: Mission, check_all_images: bool = True) -> MissionSummary
             continue
         start, end = log.span_s
         logs.append(LogSummary(
-            name=name, source=getattr(log, "source", name), start_s=start, end_s=end,
+            name=name, source=getattr(log, "source", "-"), start_s=start, end_s=end,
             samples=int(log.t.size), rate_hz=log.rate_hz,
         ))
     camera = {

@@ -1,0 +1,257 @@
+"""Reading the folder form: the tiny fixture's exact numbers, and every bad input refused."""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from pipetopo.errors import MissionError
+from pipetopo.mission import load_mission
+from tests.conftest import TINY_MISSION
+
+
+def test_tiny_fixture_reads_with_hand_computed_values() -> None:
+    mission = load_mission(TINY_MISSION)
+    assert mission.name == "tiny-fixture"
+    assert mission.robot == "handmade"
+    assert mission.pipe_diameter_m == pytest.approx(0.15)
+    assert (mission.camera.width, mission.camera.height) == (32, 24)
+    # fx = (32 / 2) / tan(50°)
+    assert mission.camera.fx == pytest.approx(16.0 / math.tan(math.radians(50.0)))
+    assert mission.camera.hfov_deg == pytest.approx(100.0)
+    assert mission.camera.occluded_bottom == pytest.approx(0.125)
+    assert [v.name for v in mission.visits] == ["0000", "0001", "0002"]
+    assert all(len(v.frames) == 4 for v in mission.visits)
+
+    first, second, third = mission.visits
+    # frames.csv with pan_deg: the logged pans are used.
+    assert list(first.pans_deg) == [0.0, 91.0, 179.5, 270.0]
+    assert all(f.pan_logged for f in first.frames)
+    # frames.csv without pan_deg: i * yaw_step.
+    assert list(second.pans_deg) == [0.0, 90.0, 180.0, 270.0]
+    assert (second.start_time, second.end_time) == (5.0, 6.5)
+    # No frames.csv: name order, no times.
+    assert third.start_time is None and not third.has_times
+
+    # IMU: yaw 0 until t=2, then 0.25 rad/s until t=6.
+    assert mission.visit_heading_deg(first) == pytest.approx(0.0)
+    assert mission.visit_heading_deg(second) == pytest.approx(math.degrees(0.75))
+    assert mission.visit_heading_deg(third) is None
+    # Odometry: 0 m until t=2, then 0.5 m/s until t=6; visit 0000 ends at 2.0, 0001 starts at 5.0.
+    assert mission.distance_since_previous_m(first) is None
+    assert mission.distance_since_previous_m(second) == pytest.approx(1.5)
+    assert mission.distance_since_previous_m(third) is None
+    # range.csv: empty cells are no return (NaN).
+    assert math.isnan(mission.range.front_m[1])
+    assert mission.range.left_m[1] == pytest.approx(0.08)
+    assert any("0002" in w and "no capture times" in w for w in mission.warnings)
+
+
+def test_images_are_lazy_and_decode_on_request() -> None:
+    mission = load_mission(TINY_MISSION)
+    frame = mission.visits[1].frames[2]
+    grey = frame.load("uint8", mission.camera)
+    assert grey.shape == (24, 32) and grey.dtype == np.uint8
+    expected = cv2.imread(str(TINY_MISSION / "junctions/0001/002.png"), cv2.IMREAD_GRAYSCALE)
+    np.testing.assert_array_equal(grey, expected)
+    as_float = frame.load("float32")
+    assert as_float.dtype == np.float32
+    np.testing.assert_allclose(as_float, expected / 255.0, atol=1e-6)
+
+
+def test_mission_reads_without_any_log(tiny_mission: Path) -> None:
+    for name in ("imu.csv", "odometry.csv", "range.csv"):
+        (tiny_mission / name).unlink()
+    mission = load_mission(tiny_mission)
+    assert mission.imu is None and mission.odometry is None and mission.range is None
+    assert mission.visit_heading_deg(mission.visits[0]) is None
+    assert any("no IMU log" in w for w in mission.warnings)
+
+
+@pytest.mark.parametrize(
+    ("variant", "header", "row"),
+    [
+        ("quaternion", "t,qw,qx,qy,qz", lambda t, yaw: f"{t},{math.cos(yaw / 2)},0,0,{math.sin(yaw / 2)}"),
+        ("gyro_z", "t,gyro_z_rad_s", None),
+    ],
+)
+def test_imu_variants_give_the_same_heading(tiny_mission: Path, variant: str, header: str, row) -> None:
+    times = np.linspace(0.0, 10.0, 201)
+    # Heading: 0 until t=2, then 0.25 rad/s until t=6, then constant (as the yaw_rad fixture),
+    # wound past ±180° to check unwrapping.
+    yaw = np.clip(times - 2.0, 0.0, 4.0) * 0.25 * 4.0
+    if variant == "quaternion":
+        lines = [row(t, y) for t, y in zip(times, yaw, strict=True)]
+    else:
+        rate = np.gradient(yaw, times)
+        lines = [f"{t},{r}" for t, r in zip(times, rate, strict=True)]
+    (tiny_mission / "imu.csv").write_text(header + "\n" + "\n".join(lines) + "\n")
+    mission = load_mission(tiny_mission)
+    assert mission.imu.source == variant
+    heading = mission.visit_heading_deg(mission.visits[1])  # t = 5.0: yaw = 3.0 rad
+    assert heading == pytest.approx(math.degrees(3.0), abs=1.0 if variant == "gyro_z" else 1e-6)
+
+
+def _expect(tiny: Path, *fragments: str) -> MissionError:
+    with pytest.raises(MissionError) as info:
+        load_mission(tiny)
+    text = str(info.value)
+    for fragment in fragments:
+        assert fragment in text, text
+    return info.value
+
+
+def test_missing_folder_and_missing_yaml(tmp_path: Path) -> None:
+    with pytest.raises(MissionError, match="not found"):
+        load_mission(tmp_path / "nowhere")
+    with pytest.raises(MissionError, match=r"mission.yaml not found"):
+        load_mission(tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("text", "fragments"),
+    [
+        ("camera: [1, 2\n", ("malformed YAML", "mission.yaml:")),
+        ("- a\n- b\n", ("must be a mapping",)),
+        ("format: other/2\ncamera: {width: 32, height: 24, hfov_deg: 90}\ncapture: {yaw_step_deg: 90}\n",
+         ("unsupported format",)),
+        ("camera: {width: 32, height: 24, hfov_deg: 90}\ncapture: {yaw_step_deg: 90}\ncolour: red\n",
+         ("unknown key 'colour'", "allowed keys")),
+        ("camera: {width: 32, height: 24, hfov_deg: 90, lens: x}\ncapture: {yaw_step_deg: 90}\n",
+         ("unknown key 'lens' in camera",)),
+        ("camera: {width: '32', height: 24, hfov_deg: 90}\ncapture: {yaw_step_deg: 90}\n",
+         ("camera.width' must be an integer",)),
+        ("camera: {width: 32, height: 24}\ncapture: {yaw_step_deg: 90}\n", ("needs 'hfov_deg'",)),
+        ("camera: {width: 32, height: 24, hfov_deg: 90}\n", ("missing key 'capture'",)),
+        ("camera: {width: 32, height: 24, hfov_deg: 90}\ncapture: {yaw_step_deg: 0}\n", ("non-zero",)),
+        ("camera: {width: 32, height: 24, hfov_deg: 90, distortion: [1, 2]}\ncapture: {yaw_step_deg: 90}\n",
+         ("camera.distortion",)),
+        ("camera: {width: 32, height: 24, hfov_deg: 90}\ncapture: {yaw_step_deg: 90}\n"
+         "pipe_diameter_m: -1\n", ("must be positive",)),
+        ("!!python/object/apply:os.system ['echo unsafe']\n", ("malformed YAML",)),
+    ],
+)
+def test_bad_mission_yaml(tiny_mission: Path, text: str, fragments: tuple[str, ...]) -> None:
+    (tiny_mission / "mission.yaml").write_text(text)
+    _expect(tiny_mission, *fragments)
+
+
+def test_missing_and_empty_junctions(tiny_mission: Path) -> None:
+    for visit in (tiny_mission / "junctions").iterdir():
+        for f in visit.iterdir():
+            f.unlink()
+        visit.rmdir()
+    _expect(tiny_mission, "holds no visit folders")
+    (tiny_mission / "junctions").rmdir()
+    _expect(tiny_mission, "no junctions/ folder")
+
+
+def test_visit_without_images(tiny_mission: Path) -> None:
+    (tiny_mission / "junctions" / "0003").mkdir()
+    _expect(tiny_mission, "0003", "no PNG or JPEG")
+
+
+def test_image_size_differs_from_camera(tiny_mission: Path) -> None:
+    cv2.imwrite(str(tiny_mission / "junctions/0002/000.png"), np.zeros((30, 40), np.uint8))
+    _expect(tiny_mission, "0002/000.png", "40x30", "32x24")
+
+
+def test_image_size_differs_within_mission_found_at_decode(tiny_mission: Path) -> None:
+    cv2.imwrite(str(tiny_mission / "junctions/0001/003.png"), np.zeros((30, 40), np.uint8))
+    mission = load_mission(tiny_mission)  # only each visit's first header is read up front
+    with pytest.raises(MissionError, match=r"0001/003.png: image is 40x30"):
+        mission.visits[1].frames[3].load("uint8", mission.camera)
+
+
+def test_corrupt_and_truncated_images_are_named(tiny_mission: Path) -> None:
+    (tiny_mission / "junctions/0000/000.png").write_bytes(b"not an image at all")
+    _expect(tiny_mission, "0000/000.png", "corrupt image")
+    path = tiny_mission / "junctions/0000/000.png"
+    _, png = cv2.imencode(".png", np.random.default_rng(0).integers(0, 255, (24, 32), np.uint8))
+    path.write_bytes(png.tobytes()[:-40])
+    mission = load_mission(tiny_mission)
+    with pytest.raises(MissionError, match="truncated PNG"):
+        mission.visits[0].frames[0].load("uint8", mission.camera)
+    _, jpg = cv2.imencode(".jpg", np.random.default_rng(0).integers(0, 255, (24, 32), np.uint8))
+    (tiny_mission / "junctions/0002/001.jpg").write_bytes(jpg.tobytes()[:-100])
+    (tiny_mission / "junctions/0002/001.png").unlink()
+    mission = load_mission(tiny_mission)
+    frame = next(f for f in mission.visits[2].frames if f.source.name.endswith("001.jpg"))
+    with pytest.raises(MissionError, match="truncated JPEG"):
+        frame.load("uint8", mission.camera)
+
+
+def test_decompression_bomb_refused_from_header(tiny_mission: Path) -> None:
+    # A valid PNG header claiming 100000 x 100000 pixels; its pixels are never decoded.
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    header = struct.pack(">IIBBBBB", 100_000, 100_000, 8, 0, 0, 0, 0)
+    pixels = chunk(b"IDAT", zlib.compress(b"\0" * 1000))
+    bomb = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + pixels + chunk(b"IEND", b"")
+    (tiny_mission / "junctions/0001/000.png").write_bytes(bomb)
+    _expect(tiny_mission, "0001/000.png", "100000x100000")
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "fragments"),
+    [
+        ("imu.csv", "t,heading\n0,1\n", ("imu.csv:1", "yaw_rad")),
+        ("imu.csv", "t,yaw_rad\n0,0\n1,abc\n", ("imu.csv:3", "'abc' is not a finite number")),
+        ("imu.csv", "t,yaw_rad\n0,0\n1,nan\n", ("imu.csv:3", "'nan'")),
+        ("imu.csv", "t,yaw_rad\n0,0\n2,0.1\n1,0.2\n", ("imu.csv:4", "time goes backwards")),
+        ("imu.csv", "t,yaw_rad\n0,0\n\n1,\n", ("imu.csv:4", "empty cell")),
+        ("odometry.csv", "t,dist\n0,0\n", ("odometry.csv:1", "missing column 'distance_m'")),
+        ("odometry.csv", "t,distance_m\n0,0\n1,2\n2,1\n", ("odometry.csv:4", "distance decreases")),
+        ("range.csv", "t,front_m,left_m,right_m\n0,1,1,x\n", ("range.csv:2", "'x'")),
+        ("range.csv", "", ("range.csv", "empty CSV")),
+        ("imu.csv", "t,yaw_rad\n", ("imu.csv", "no rows")),
+    ],
+)
+def test_bad_csv_names_file_and_line(
+    tiny_mission: Path, name: str, text: str, fragments: tuple[str, ...]
+) -> None:
+    (tiny_mission / name).write_text(text)
+    _expect(tiny_mission, *fragments)
+
+
+def test_frames_csv_problems(tiny_mission: Path) -> None:
+    frames = tiny_mission / "junctions/0001/frames.csv"
+    frames.write_text("file,t\n000.png,5.0\n009.png,5.5\n")
+    _expect(tiny_mission, "frames.csv:3", "'009.png' does not exist")
+    frames.write_text("file,t\n000.png,5.0\n001.png,4.0\n")
+    _expect(tiny_mission, "frames.csv:3", "time goes backwards")
+    frames.write_text("name,t\n000.png,5.0\n")
+    _expect(tiny_mission, "frames.csv:1", "missing column 'file'")
+
+
+@pytest.mark.parametrize("escape", ["../0000/000.png", "/etc/passwd", "link.png"])
+def test_frames_csv_paths_outside_are_refused_unread(tiny_mission: Path, escape: str, tmp_path: Path) -> None:
+    outside = tmp_path / "secret.png"
+    outside.write_bytes(b"never to be read")
+    os.symlink(outside, tiny_mission / "junctions/0001/link.png")
+    (tiny_mission / "junctions/0001/frames.csv").write_text(f"file,t\n000.png,5.0\n{escape},5.5\n")
+    _expect(tiny_mission, "frames.csv:3", "outside its folder", "refused")
+
+
+def test_symlinked_image_outside_refused_without_frames_csv(tiny_mission: Path, tmp_path: Path) -> None:
+    outside = tmp_path / "secret.png"
+    outside.write_bytes(b"never to be read")
+    os.symlink(outside, tiny_mission / "junctions/0002/004.png")
+    _expect(tiny_mission, "outside its folder")
+
+
+def test_log_named_in_yaml_must_exist(tiny_mission: Path) -> None:
+    text = (tiny_mission / "mission.yaml").read_text() + "logs:\n  imu: gyro.csv\n"
+    (tiny_mission / "mission.yaml").write_text(text)
+    _expect(tiny_mission, "gyro.csv", "does not exist")
+    (tiny_mission / "mission.yaml").write_text(text.replace("gyro.csv", "../imu.csv"))
+    _expect(tiny_mission, "outside its folder")
