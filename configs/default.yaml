@@ -28,3 +28,49 @@ mission:
     range_left: /range/left
     # sensor_msgs/msg/Range: the right time-of-flight range.
     range_right: /range/right
+
+render:
+  # Simulator renderer: a lamp at the camera lights the pipe walls (Lambertian); values below
+  # are linear radiance units where a white wall at lamp_reference_m, lit head-on, is lamp_power.
+  # Lamp radiance on a surface lamp_reference_m away, at normal incidence (linear units).
+  lamp_power: 1.0
+  # Distance at which the lamp gives lamp_power (m).
+  lamp_reference_m: 0.1
+  # Lamp fall-off: irradiance goes as (lamp_reference_m / distance) ** falloff_exponent (2 = inverse square).
+  falloff_exponent: 2.0
+  # Lamp beam shape: irradiance times cos(angle off the optical axis) ** this (0 = uniform).
+  lamp_beam_exponent: 1.0
+  # Ambient light as a fraction of lamp_power, reaching every surface regardless of distance.
+  ambient: 0.004
+  # Camera gain applied to radiance before gamma (dimensionless).
+  exposure: 1.0
+  # Standard deviation of the log exposure change between visits (auto-exposure; dimensionless).
+  exposure_jitter_visit: 0.15
+  # Standard deviation of the log exposure change between images of one visit (dimensionless).
+  exposure_jitter_image: 0.03
+  # Display gamma: output = linear ** (1 / gamma).
+  gamma: 2.2
+  # Vignetting strength: 0 none, 1 full cos^4 fall-off towards the image corners.
+  vignetting: 0.5
+  # Optical blur, Gaussian standard deviation (pixels; 0 = none).
+  blur_sigma_px: 0.6
+  # Sensor read noise, standard deviation in linear units (0..1 full scale).
+  noise_read: 0.004
+  # Sensor shot noise: variance added per unit of linear signal (linear units).
+  noise_shot: 0.0008
+  # JPEG quality of the delivered images, 1..100 (0 = no compression, lossless PNG).
+  jpeg_quality: 0
+  # Height of the optical centre above the pipe axis (m; negative = below the axis).
+  camera_height_m: 0.0
+  # Scale of every texture feature size (aggregate, bricks, mottling; dimensionless).
+  texture_scale: 1.0
+  # Scale of every material's texture contrast (dimensionless).
+  texture_contrast: 1.0
+  # Darkening at the centre of a pipe joint (fraction of the wall albedo removed, 0..1).
+  joint_depth: 0.6
+  # Width of a pipe joint's dark ring along the pipe axis (m).
+  joint_width_m: 0.008
+  # Albedo of deposits at the invert relative to a mid-grey wall (dimensionless).
+  sediment_albedo: 0.35
+  # Grey level of the robot body silhouette in the occluded bottom rows (linear, 0..1).
+  body_level: 0.02

@@ -55,10 +55,38 @@ class MissionConfig:
 
 
 @dataclass(frozen=True)
+class RenderConfig:
+    """How the simulator renders junction images (lamp, camera response, textures)."""
+
+    lamp_power: float
+    lamp_reference_m: float
+    falloff_exponent: float
+    lamp_beam_exponent: float
+    ambient: float
+    exposure: float
+    exposure_jitter_visit: float
+    exposure_jitter_image: float
+    gamma: float
+    vignetting: float
+    blur_sigma_px: float
+    noise_read: float
+    noise_shot: float
+    jpeg_quality: int
+    camera_height_m: float
+    texture_scale: float
+    texture_contrast: float
+    joint_depth: float
+    joint_width_m: float
+    sediment_albedo: float
+    body_level: float
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration: one section per stage."""
 
     mission: MissionConfig
+    render: RenderConfig
 
 
 # ---------------------------------------------------------------------------------------------
