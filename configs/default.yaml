@@ -74,3 +74,67 @@ render:
   sediment_albedo: 0.35
   # Grey level of the robot body silhouette in the occluded bottom rows (linear, 0..1).
   body_level: 0.02
+
+stitch:
+  # Panorama method: cylinder (undistort, cylinder warp, NCC alignment by FFT, loop closure,
+  # exposure compensation, feathered seams) | thesis (the thesis's Algorithm 5 baseline).
+  method: cylinder
+  # Panorama scale in pixels per degree of heading; null = the camera's own resolution at the
+  # optical axis (fx * pi / 180). Rounded so that one turn is a whole number of pixels.
+  px_per_deg: null
+  # Half-width of the search window around the nominal pan step when pans are not logged (deg).
+  search_deg: 8.0
+  # Half-width of the search window around a logged pan step (deg).
+  search_logged_deg: 3.0
+  # Smallest overlap between two images that is aligned; less keeps the nominal step (deg).
+  min_overlap_deg: 4.0
+  # Smallest peak NCC (-1..1) accepted as a match; weaker keeps the nominal step and warns.
+  min_ncc: 0.2
+  # Rows averaged together before alignment (1 = none); speed, without losing horizontal detail.
+  align_row_bin: 4
+  # Gaussian noise blur before alignment, standard deviation (cylinder pixels; 0 = none).
+  smooth_px: 1.0
+  # High-pass before alignment: subtract a Gaussian blur of this standard deviation (deg), so
+  # what turns with the camera (lamp beam, vignetting) does not pull the match to zero shift.
+  highpass_deg: 2.0
+  # Fit one exposure gain per image over the overlaps (true/false).
+  exposure_compensation: true
+  # Feather the seams (blend weight grows with distance from an image's edge); false = average.
+  feather: true
+  # A loop residual (aligned steps minus 360°) larger than this gives a warning (deg).
+  max_loop_residual_deg: 3.0
+  # An image whose grey-level standard deviation is below this is blank and left out (0..1).
+  blank_std: 0.004
+  # An image with more than this fraction of pixels at full scale is saturated and left out.
+  saturated_fraction: 0.5
+  # thesis method: width of the matched strip of each new image, as a fraction of the nominal
+  # overlap with the previous image (0..1).
+  thesis_template_fraction: 0.8
+
+exits:
+  # Exit detector: profile (circular darkness profile over heading, multi-scale, sub-degree)
+  # | template (the thesis's Algorithm 7 baseline: blurred panorama, NCC with an exit template).
+  method: profile
+  # profile: half-height of the band of elevations around the horizon that is averaged per
+  # heading (deg); the open ends of pipes all lie on the horizon.
+  band_deg: 10.0
+  # profile: circular smoothing scales of the profile, Gaussian standard deviations (deg); the
+  # first finds candidate exits, later (finer) ones place them.
+  smooth_deg: [2.0, 0.5]
+  # profile: smallest depth of an exit, its darkening relative to the walls either side
+  # (natural log of the brightness ratio; 0.7 = half as bright).
+  min_depth: 0.7
+  # profile: narrowest exit, width at half depth (deg).
+  min_width_deg: 3.0
+  # Exits closer than this are one exit (deg).
+  min_separation_deg: 12.0
+  # Headings where less than this fraction of the band is valid are not searched (0..1).
+  min_valid_fraction: 0.5
+  # template: width of the exit template (deg).
+  template_width_deg: 30.0
+  # template: height of the exit template (deg of elevation).
+  template_height_deg: 20.0
+  # template: Gaussian blur of the panorama before matching, standard deviation (pixels).
+  template_blur_px: 3.0
+  # template: smallest NCC (-1..1) of a detected exit.
+  template_threshold: 0.4

@@ -82,11 +82,51 @@ class RenderConfig:
 
 
 @dataclass(frozen=True)
+class StitchConfig:
+    """How a visit's burst becomes a 360° panorama (geometry.stitch)."""
+
+    method: Literal["cylinder", "thesis"]
+    px_per_deg: float | None
+    search_deg: float
+    search_logged_deg: float
+    min_overlap_deg: float
+    min_ncc: float
+    align_row_bin: int
+    smooth_px: float
+    highpass_deg: float
+    exposure_compensation: bool
+    feather: bool
+    max_loop_residual_deg: float
+    blank_std: float
+    saturated_fraction: float
+    thesis_template_fraction: float
+
+
+@dataclass(frozen=True)
+class ExitsConfig:
+    """How the pipe exits are found in a panorama (geometry.detect_exits)."""
+
+    method: Literal["profile", "template"]
+    band_deg: float
+    smooth_deg: tuple[float, ...]
+    min_depth: float
+    min_width_deg: float
+    min_separation_deg: float
+    min_valid_fraction: float
+    template_width_deg: float
+    template_height_deg: float
+    template_blur_px: float
+    template_threshold: float
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration: one section per stage."""
 
     mission: MissionConfig
     render: RenderConfig
+    stitch: StitchConfig
+    exits: ExitsConfig
 
 
 # ---------------------------------------------------------------------------------------------
