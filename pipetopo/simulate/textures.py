@@ -1,0 +1,365 @@
+"""Procedural, greyscale wall textures for the simulator's renderer.
+
+A texture is a periodic tile of albedo values laid on a surface in its own coordinates
+(metres along the two surface directions: for a pipe, axial distance and arc length round the
+circumference), so it is fixed to the wall: the renderer looks it up at the surface point each
+camera ray hits, and a camera that turns or moves sees it move as the wall does.
+
+Tiles are periodic in both directions. Round a pipe the period is exactly the circumference,
+so there is no seam; along a pipe it is several diameters, far enough that a repeat falls in the
+dark far field. The tile is a sum of noise octaves synthesised in the Fourier domain (which is
+what makes it periodic for any size): a power-law spectrum between a coarse and a fine cut-off
+(mottling, stains, grain), plus aggregate speckle (sparse blurred impulses) and, for brick,
+courses of bricks with mortar joints. Each tile carries a box-filtered mip pyramid so distant,
+foreshortened wall is averaged rather than aliased.
+
+Everything is deterministic for a seed, and pure (no I/O).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import scipy.fft
+
+MATERIALS = ("concrete", "clay", "brick")
+
+# Number of mip levels below the full-resolution tile (each halves the resolution).
+MIP_LEVELS = 4
+# Tile sizes are multiples of this many texels, so every mip level halves exactly.
+_TILE_MULTIPLE = 2**MIP_LEVELS
+
+
+@dataclass(frozen=True)
+class MaterialLook:
+    """Statistical look of one wall material (greyscale).
+
+    Attributes
+    ----------
+    albedo
+        Mean albedo (0..1).
+    contrast
+        Standard deviation of the mottling relative to the mean albedo.
+    spectrum_slope
+        Exponent beta of the mottling's power spectrum, P(f) ~ f ** -beta.
+    coarse_m, fine_m
+        Feature sizes (m) where the power law starts and ends (spectral cut-offs 1/size).
+    speckle_per_m2
+        Aggregate grains per square metre of wall.
+    speckle_size_m
+        Grain radius (Gaussian standard deviation, m).
+    speckle_contrast
+        Grain albedo change relative to the mean (signed grains, both lighter and darker).
+    brick
+        Whether the wall is laid in brick courses with mortar joints.
+    """
+
+    albedo: float
+    contrast: float
+    spectrum_slope: float
+    coarse_m: float
+    fine_m: float
+    speckle_per_m2: float
+    speckle_size_m: float
+    speckle_contrast: float
+    brick: bool = False
+
+
+LOOKS: dict[str, MaterialLook] = {
+    # Spun concrete: grey, mottled, dense aggregate speckle.
+    "concrete": MaterialLook(0.55, 0.16, 2.2, 0.25, 0.0015, 6000.0, 0.0012, 0.55),
+    # Vitrified clay: glazed and smooth, low-contrast stains, few grains.
+    "clay": MaterialLook(0.45, 0.10, 2.6, 0.35, 0.002, 600.0, 0.0015, 0.35),
+    # Brick: per-brick albedo, dark mortar, rough surface.
+    "brick": MaterialLook(0.42, 0.12, 2.2, 0.2, 0.0015, 3000.0, 0.0012, 0.45, brick=True),
+    # Deposits at the invert and on chamber floors: dark, rough, lumpy.
+    "sediment": MaterialLook(1.0, 0.30, 1.8, 0.12, 0.002, 9000.0, 0.002, 0.6),
+}
+
+# Brick dimensions (m): length along the course, height of a course, mortar joint width.
+BRICK_LENGTH_M = 0.225
+BRICK_COURSE_M = 0.075
+MORTAR_WIDTH_M = 0.010
+MORTAR_ALBEDO = 0.55  # relative to the bricks' mean
+
+
+@dataclass(frozen=True)
+class Tile:
+    """A periodic texture tile with its mip pyramid.
+
+    Attributes
+    ----------
+    levels
+        Mip levels, level 0 full resolution; each a float32 array of shape (n_v, n_u) >> level.
+        Values are albedo (0..1-ish).
+    texel_u_m, texel_v_m
+        Texel size at level 0 along u (array columns) and v (rows), metres.
+    period_u_m, period_v_m
+        Tile period along u and v, metres.
+    """
+
+    levels: tuple[np.ndarray, ...]
+    texel_u_m: float
+    texel_v_m: float
+    period_u_m: float
+    period_v_m: float
+
+
+def _tile_size(period_m: float, texel_m: float) -> tuple[int, float]:
+    """Number of texels (a multiple of the mip factor) covering one period, and the exact texel."""
+    count = max(_TILE_MULTIPLE, _TILE_MULTIPLE * round(period_m / texel_m / _TILE_MULTIPLE))
+    return count, period_m / count
+
+
+def _spectral_noise(
+    rng: np.random.Generator,
+    shape: tuple[int, int],
+    texel_v_m: float,
+    texel_u_m: float,
+    slope: float,
+    coarse_m: float,
+    fine_m: float,
+) -> np.ndarray:
+    """Periodic multi-octave noise with a power-law spectrum, unit standard deviation.
+
+    Returns
+    -------
+    ndarray, shape ``shape`` (n_v, n_u), float32
+    """
+    n_v, n_u = shape
+    white = rng.standard_normal(shape).astype(np.float32)
+    spectrum = scipy.fft.rfft2(white, workers=1)
+    f_v = np.fft.fftfreq(n_v, d=texel_v_m).astype(np.float32)[:, None]
+    f_u = np.fft.rfftfreq(n_u, d=texel_u_m).astype(np.float32)[None, :]
+    f = np.sqrt(f_v * f_v + f_u * f_u)
+    f[0, 0] = 1.0
+    f_low = 1.0 / coarse_m
+    f_high = 1.0 / fine_m
+    # Amplitude ~ f^(-slope/2) above the coarse cut-off, flat below it, Gaussian roll-off past fine.
+    amplitude = np.power(np.maximum(f, f_low), -slope / 2.0) * np.exp(-((f / f_high) ** 2))
+    amplitude[0, 0] = 0.0
+    noise = scipy.fft.irfft2(spectrum * amplitude, s=shape, workers=1).astype(np.float32)
+    std = float(noise.std())
+    return noise / std if std > 0 else noise
+
+
+def _speckle(
+    rng: np.random.Generator,
+    shape: tuple[int, int],
+    texel_v_m: float,
+    texel_u_m: float,
+    per_m2: float,
+    size_m: float,
+) -> np.ndarray:
+    """Periodic aggregate speckle: signed impulses blurred to grains, peak magnitude about 1.
+
+    Returns
+    -------
+    ndarray, shape ``shape`` (n_v, n_u), float32
+    """
+    n_v, n_u = shape
+    area = n_v * texel_v_m * n_u * texel_u_m
+    count = int(rng.poisson(per_m2 * area))
+    impulses = np.zeros(shape, dtype=np.float32)
+    if count == 0:
+        return impulses
+    rows = rng.integers(0, n_v, count)
+    cols = rng.integers(0, n_u, count)
+    values = rng.choice(np.array([-1.0, 1.0], dtype=np.float32), count) * rng.uniform(0.4, 1.0, count)
+    np.add.at(impulses, (rows, cols), values.astype(np.float32))
+    f_v = np.fft.fftfreq(n_v, d=texel_v_m).astype(np.float32)[:, None]
+    f_u = np.fft.rfftfreq(n_u, d=texel_u_m).astype(np.float32)[None, :]
+    kernel = np.exp(-2.0 * math.pi**2 * size_m**2 * (f_v * f_v + f_u * f_u))
+    grains = scipy.fft.irfft2(scipy.fft.rfft2(impulses, workers=1) * kernel, s=shape, workers=1)
+    # A lone impulse blurred by a Gaussian of sigma s texels peaks at 1 / (2 pi s_u s_v).
+    peak = 2.0 * math.pi * (size_m / texel_u_m) * (size_m / texel_v_m)
+    return np.clip(grains.astype(np.float32) * np.float32(max(peak, 1.0)), -1.5, 1.5)
+
+
+def _bricks(
+    rng: np.random.Generator,
+    shape: tuple[int, int],
+    period_v_m: float,
+    period_u_m: float,
+    scale: float,
+) -> np.ndarray:
+    """Relative albedo of brick courses (along u) and mortar joints, periodic; mean about 1.
+
+    Returns
+    -------
+    ndarray, shape ``shape`` (n_v, n_u), float32
+    """
+    n_v, n_u = shape
+    courses = max(2, round(period_v_m / (BRICK_COURSE_M * scale)))
+    per_course = max(1, round(period_u_m / (BRICK_LENGTH_M * scale)))
+    course_m = period_v_m / courses
+    brick_m = period_u_m / per_course
+    v = (np.arange(n_v, dtype=np.float32) + 0.5) * np.float32(period_v_m / n_v)
+    u = (np.arange(n_u, dtype=np.float32) + 0.5) * np.float32(period_u_m / n_u)
+    course = np.floor(v / course_m).astype(np.int64)
+    stagger = 0.5 * (course % 2)
+    along = u[None, :] / brick_m + stagger[:, None]
+    index = np.floor(along).astype(np.int64) % per_course
+    brick_values = rng.normal(1.0, 0.12, (courses, per_course)).astype(np.float32)
+    albedo = brick_values[course[:, None] % courses, index]
+    # Distance (m) to the nearest mortar line, across and along the course, softened over ~1 mm.
+    across = np.abs(v / course_m - np.round(v / course_m)) * course_m
+    lengthwise = np.abs(along - np.round(along)) * brick_m
+    gap = np.minimum(across[:, None], lengthwise)
+    half = 0.5 * MORTAR_WIDTH_M * scale
+    mortar = np.clip((half + 0.001 - gap) / 0.002, 0.0, 1.0).astype(np.float32)
+    return albedo * (1.0 - mortar) + np.float32(MORTAR_ALBEDO) * mortar
+
+
+def _pyramid(base: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Box-filtered mip levels of a periodic tile (exact halving; sizes are multiples of 2^L)."""
+    levels = [np.ascontiguousarray(base, dtype=np.float32)]
+    for _ in range(MIP_LEVELS):
+        top = levels[-1]
+        n_v, n_u = top.shape
+        levels.append(top.reshape(n_v // 2, 2, n_u // 2, 2).mean(axis=(1, 3), dtype=np.float32))
+    return tuple(levels)
+
+
+@functools.lru_cache(maxsize=48)
+def wall_tile(
+    material: str,
+    seed: int,
+    period_u_m: float,
+    period_v_m: float,
+    texel_m: float,
+    scale: float = 1.0,
+    contrast: float = 1.0,
+) -> Tile:
+    """A periodic albedo tile of a wall material.
+
+    Parameters
+    ----------
+    material
+        ``"concrete"``, ``"clay"``, ``"brick"`` or ``"sediment"``.
+    seed
+        Texture seed; tiles of different seeds are independent.
+    period_u_m, period_v_m
+        Tile period along u (brick courses run along u) and v, metres. Round a pipe, v is the
+        arc length and its period the circumference.
+    texel_m
+        Wanted texel size at level 0 (m); adjusted slightly so each period is whole texels.
+    scale
+        Multiplies every feature size.
+    contrast
+        Multiplies the material's contrasts.
+
+    Returns
+    -------
+    Tile
+        Albedo tile with its mip pyramid (cached: the same arguments return the same object).
+    """
+    if material not in LOOKS:
+        raise ValueError(f"material must be one of {', '.join(MATERIALS)}, got {material!r}")
+    if period_u_m <= 0 or period_v_m <= 0 or texel_m <= 0 or scale <= 0:
+        raise ValueError("wall_tile periods, texel_m and scale must be positive")
+    look = LOOKS[material]
+    n_u, texel_u = _tile_size(period_u_m, texel_m)
+    n_v, texel_v = _tile_size(period_v_m, texel_m)
+    shape = (n_v, n_u)
+    rng = np.random.default_rng([seed & 0xFFFFFFFF, list(LOOKS).index(material)])
+    mottling = _spectral_noise(
+        rng, shape, texel_v, texel_u, look.spectrum_slope, look.coarse_m * scale, look.fine_m * scale
+    )
+    grains = _speckle(
+        rng, shape, texel_v, texel_u, look.speckle_per_m2 / scale**2, look.speckle_size_m * scale
+    )
+    relative = 1.0 + contrast * (look.contrast * mottling + look.speckle_contrast * grains)
+    if look.brick:
+        relative = relative * _bricks(rng, shape, period_v_m, period_u_m, scale)
+    albedo = np.clip(np.float32(look.albedo) * relative, 0.02, 1.0).astype(np.float32)
+    return Tile(_pyramid(albedo), texel_u, texel_v, period_u_m, period_v_m)
+
+
+def sample(tile: Tile, u_m: np.ndarray, v_m: np.ndarray, footprint_m: np.ndarray) -> np.ndarray:
+    """Look a tile up at surface coordinates, filtered to each sample's footprint.
+
+    Parameters
+    ----------
+    tile
+        The texture.
+    u_m, v_m
+        Surface coordinates (m), shape (n,); any value (the tile wraps).
+    footprint_m
+        Size of the wall patch each sample stands for (m), shape (n,): picks the mip level
+        (trilinear between the two nearest levels) so distant wall is averaged, not aliased.
+
+    Returns
+    -------
+    ndarray, shape (n,), float32
+        Albedo at each point.
+    """
+    n = u_m.shape[0]
+    if n == 0:
+        return np.zeros(0, dtype=np.float32)
+    # cv2.remap maps must stay below 32767 on each side: lay the samples out in rows of 1024.
+    width = 1024
+    rows = -(-n // width)
+    pad = rows * width - n
+    x0 = np.pad((u_m / tile.texel_u_m).astype(np.float32), (0, pad)).reshape(rows, width)
+    y0 = np.pad((v_m / tile.texel_v_m).astype(np.float32), (0, pad)).reshape(rows, width)
+    texel = min(tile.texel_u_m, tile.texel_v_m)
+    level = np.log2(np.maximum(footprint_m / texel, 1.0)).astype(np.float32)
+    level = np.minimum(level, np.float32(len(tile.levels) - 1))
+    out = np.zeros(n, dtype=np.float32)
+    lowest = int(level.min())
+    highest = int(np.ceil(level.max()))
+    for index in range(lowest, highest + 1):
+        weight = np.maximum(0.0, 1.0 - np.abs(level - index))
+        if not np.any(weight > 0):
+            continue
+        factor = np.float32(2.0**index)
+        # Texel centres of level k sit at (i + 0.5) * 2^k - 0.5 in level-0 texels.
+        xs = (x0 + 0.5) / factor - 0.5
+        ys = (y0 + 0.5) / factor - 0.5
+        # Keep the coordinates small (float32 precision) before cv2 wraps them.
+        image = tile.levels[index]
+        xs = np.mod(xs, np.float32(image.shape[1]))
+        ys = np.mod(ys, np.float32(image.shape[0]))
+        values = cv2.remap(image, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+        out += weight * values.reshape(-1)[:n]
+    return out
+
+
+def joint_darkening(
+    axial_m: np.ndarray, spacing_m: float, offset_m: float, width_m: float, depth: float,
+    footprint_m: np.ndarray,
+) -> np.ndarray:
+    """Albedo factor of pipe joints: dark rings every ``spacing_m`` along the pipe.
+
+    Parameters
+    ----------
+    axial_m
+        Axial coordinate of each surface point (m), shape (n,).
+    spacing_m
+        Joint spacing (m); 0 means no joints (factor 1).
+    offset_m
+        Axial position of one joint (m).
+    width_m, depth
+        Ring width (Gaussian standard deviation is half of it, m) and darkening at its centre.
+    footprint_m
+        Sample footprints (m), shape (n,): a ring narrower than a pixel is spread over it with
+        the same total darkening, so far joints fade instead of flickering.
+
+    Returns
+    -------
+    ndarray, shape (n,), float32
+        Factor in (1 - depth, 1].
+    """
+    if spacing_m <= 0 or depth <= 0:
+        return np.ones_like(axial_m, dtype=np.float32)
+    phase = (axial_m - offset_m) / spacing_m
+    distance = np.abs(phase - np.round(phase)) * spacing_m
+    sigma = 0.5 * width_m
+    spread = np.sqrt(sigma * sigma + 0.25 * footprint_m * footprint_m)
+    strength = depth * sigma / spread
+    return (1.0 - strength * np.exp(-0.5 * (distance / spread) ** 2)).astype(np.float32)
