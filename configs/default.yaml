@@ -138,3 +138,94 @@ exits:
   template_blur_px: 3.0
   # template: smallest NCC (-1..1) of a detected exit.
   template_threshold: 0.4
+
+identify:
+  # Identification method: fused (multiple-hypothesis search over every cue) | thesis-ch3
+  # (appearance NCC against every known junction, fixed threshold) | thesis-ch4 (exit pattern
+  # and IMU reversal check among the neighbours of the previous node).
+  method: fused
+  # fused: hypotheses kept after each visit.
+  beam_width: 8
+  # fused: a decision is fixed once this many later visits have been seen (visits).
+  commit_depth: 16
+  # fused: hypotheses scoring this much below the best are dropped (natural log-likelihood).
+  prune_log_likelihood: 30.0
+  # Standard deviation of an exit heading measured at one visit (deg).
+  exit_sigma_deg: 3.0
+  # Exits of two visits further apart than this after alignment are different exits (deg).
+  exit_match_tolerance_deg: 20.0
+  # Log-likelihood of an exit seen at one visit of a node but not at the other (missed or
+  # spurious detection); negative.
+  exit_miss_log_likelihood: -5.0
+  # The exit the robot left by is the one within this of its travel heading on leaving (deg).
+  departure_tolerance_deg: 30.0
+  # Path length at each end of a drive over which the leave / arrive heading is averaged (m).
+  leave_window_m: 0.3
+  # Standard deviation of the rotation between two visits of one junction once the drift
+  # estimate is applied, excluding drift since the earlier visit (deg).
+  heading_sigma_deg: 3.0
+  # IMU heading drift the search allows for, per second since the node was last seen (deg/s).
+  drift_rate_deg_per_s: 0.01
+  # Standard deviation of a dead-reckoned position right after a visit (m).
+  position_sigma_m: 0.3
+  # Growth of that standard deviation per metre driven since the node was last seen (m/m).
+  position_sigma_per_m: 0.03
+  # Spread of where a new junction may lie around the dead-reckoned position (m); sets the
+  # position evidence of a known node against a new one.
+  new_node_spread_m: 3.0
+  # Known nodes are searched within this radius of the dead-reckoned position (m).
+  search_radius_m: 12.0
+  # Cell size of the spatial grid of node positions (m).
+  grid_cell_m: 4.0
+  # At most this many known nodes (nearest first) are scored per hypothesis and visit.
+  max_candidates: 6
+  # Standard deviation of a driven distance against a mapped pipe's length: fixed part (m)...
+  length_sigma_m: 0.15
+  # ... plus this fraction of the length.
+  length_sigma_fraction: 0.03
+  # Log prior of reaching a known node by an unmapped exit (a loop closure) against a new node.
+  loop_closure_log_prior: -3.0
+  # Log-likelihood of an inconsistent map (a mapped exit leading elsewhere, arriving by an
+  # exit tied to another pipe); negative, large.
+  violation_log_likelihood: -60.0
+  # Appearance: similarity (masked circular NCC, -1..1) of two visits of one junction, mean...
+  appearance_same_mean: 0.6
+  # ... and standard deviation.
+  appearance_same_sigma: 0.15
+  # Similarity of two different junctions, mean ...
+  appearance_different_mean: 0.25
+  # ... and standard deviation.
+  appearance_different_sigma: 0.12
+  # The appearance log-likelihood ratio is clipped to +- this (look-alikes must not decide
+  # alone).
+  appearance_cap: 4.0
+  # Latest visits of a node its appearance is compared with.
+  appearance_references: 3
+  # Standard deviation of the rotation given by appearance when there is no IMU (deg).
+  appearance_rotation_sigma_deg: 3.0
+  # Appearance descriptor: panorama resampled to this many pixels per degree.
+  appearance_px_per_deg: 1.0
+  # Appearance descriptor: rows (elevations) kept around the horizon.
+  appearance_rows: 48
+  # Appearance descriptor: band-pass, the large-scale shading removed below this scale (deg).
+  appearance_highpass_deg: 10.0
+  # Without an IMU, assume the robot left by the right-most unexplored exit (the thesis rule)
+  # to orient new junctions; an optional prior, never used when an IMU is present.
+  rightmost_prior_without_imu: true
+  # thesis-ch3: similarity above which a visit is a known junction (the thesis's 0.36).
+  thesis_ncc_threshold: 0.36
+  # thesis-ch4: largest exit heading difference of a matching neighbour (deg).
+  thesis_exit_tolerance_deg: 10.0
+  # thesis-ch4: largest |IMU now - (IMU neighbour->previous + 180)| (deg).
+  thesis_imu_tolerance_deg: 20.0
+
+map:
+  # An exit seen at fewer than this fraction of a node's visits, and tied to no pipe, is
+  # dropped as a false detection (0..1).
+  min_exit_support: 0.5
+  # Pipe length used to embed the map when the mission has no odometry (m).
+  nominal_length_m: 1.0
+  # map.png: width and height (inches).
+  plot_size_in: 8.0
+  # map.png: resolution (dots per inch).
+  plot_dpi: 100

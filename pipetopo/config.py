@@ -120,6 +120,57 @@ class ExitsConfig:
 
 
 @dataclass(frozen=True)
+class IdentifyConfig:
+    """How each visit is identified as a new or a known junction (mapping.identify)."""
+
+    method: Literal["fused", "thesis-ch3", "thesis-ch4"]
+    beam_width: int
+    commit_depth: int
+    prune_log_likelihood: float
+    exit_sigma_deg: float
+    exit_match_tolerance_deg: float
+    exit_miss_log_likelihood: float
+    departure_tolerance_deg: float
+    leave_window_m: float
+    heading_sigma_deg: float
+    drift_rate_deg_per_s: float
+    position_sigma_m: float
+    position_sigma_per_m: float
+    new_node_spread_m: float
+    search_radius_m: float
+    grid_cell_m: float
+    max_candidates: int
+    length_sigma_m: float
+    length_sigma_fraction: float
+    loop_closure_log_prior: float
+    violation_log_likelihood: float
+    appearance_same_mean: float
+    appearance_same_sigma: float
+    appearance_different_mean: float
+    appearance_different_sigma: float
+    appearance_cap: float
+    appearance_references: int
+    appearance_rotation_sigma_deg: float
+    appearance_px_per_deg: float
+    appearance_rows: int
+    appearance_highpass_deg: float
+    rightmost_prior_without_imu: bool
+    thesis_ncc_threshold: float
+    thesis_exit_tolerance_deg: float
+    thesis_imu_tolerance_deg: float
+
+
+@dataclass(frozen=True)
+class MapConfig:
+    """How the identified visits become the map (mapping.build_map, embed, plot)."""
+
+    min_exit_support: float
+    nominal_length_m: float
+    plot_size_in: float
+    plot_dpi: int
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration: one section per stage."""
 
@@ -127,6 +178,8 @@ class Config:
     render: RenderConfig
     stitch: StitchConfig
     exits: ExitsConfig
+    identify: IdentifyConfig
+    map: MapConfig
 
 
 # ---------------------------------------------------------------------------------------------
