@@ -367,10 +367,10 @@ def _parse_pipe(record: Any, index: int, nodes: dict[str, Node], source: str | P
     length = _float(record, "length_m", f"pipe {pipe_id}", source)
     heading_from = _float(record, "heading_from_deg", f"pipe {pipe_id}", source)
     heading_to = _float(record, "heading_to_deg", f"pipe {pipe_id}", source)
-    if (heading_from is None or heading_to is None) and straight == 0.0 and a_id != b_id:
+    if (heading_from is None or heading_to is None) and straight == 0.0 and a_id != b_id and length:
         raise LayoutError(
-            f"pipes of zero or invalid length: {pipe_id} (its ends {a_id} and {b_id} coincide "
-            "and it has no headings)", source,
+            f"pipe {pipe_id}: its ends {a_id} and {b_id} coincide, so it needs heading_from_deg "
+            "and heading_to_deg", source,
         )
     line = direction_deg(b.x - a.x, b.y - a.y)
     return Pipe(
