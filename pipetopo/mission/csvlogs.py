@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+import math
 from pathlib import Path
 
 import numpy as np
@@ -14,44 +16,87 @@ HEADER_LINE = 1
 
 
 class CsvTable:
-    """The raw cells of a CSV file, with line numbers kept for messages.
+    """The cells of a CSV file, with line numbers kept for messages.
 
     Parameters
     ----------
     path
         The CSV file; its first line is the header.
+    numeric_first
+        Parse straight to numbers with pandas' C parser first (fast for logs of millions of
+        rows); the cells are read as text, with their line numbers, only to name a problem.
+        False for small tables with text columns, which are read as text at once.
     """
 
-    def __init__(self, path: Path):
+    def __init__(self, path: Path, numeric_first: bool = True):
         self.path = path
+        self.numeric: pd.DataFrame | None = None
+        self._columns: list[str] | None = None
+        self._cells: list[list[str]] | None = None
+        self._lines: list[int] | None = None
+        if numeric_first:
+            try:
+                # Only an empty cell becomes NaN; the text "nan" keeps its column textual.
+                numeric = pd.read_csv(
+                    path, skipinitialspace=True, engine="c", keep_default_na=False,
+                    na_values=[""], low_memory=False,
+                )
+            except (ValueError, pd.errors.ParserError, UnicodeDecodeError, OSError):
+                numeric = None  # the text reader below says what is wrong, with the line
+            if numeric is not None and len(numeric) > 0:
+                numeric.columns = [str(c).strip() for c in numeric.columns]
+                self.numeric = numeric
+                return
+        self._read_text()
+
+    def _read_text(self) -> None:
+        """Read every cell as text with its line number."""
+        path = self.path
         try:
-            frame = pd.read_csv(
-                path, dtype=str, keep_default_na=False, skip_blank_lines=False,
-                skipinitialspace=True,
-            )
+            with path.open(newline="", encoding="utf-8") as handle:
+                reader = csv.reader(handle, skipinitialspace=True)
+                header = next(reader, None)
+                if header is None or not any(h.strip() for h in header):
+                    raise MissionError("empty CSV file (no header line)", path)
+                columns = [h.strip() for h in header]
+                cells, lines = [], []
+                for row in reader:
+                    if not any(cell.strip() for cell in row):
+                        continue  # a blank line
+                    if len(row) != len(columns):
+                        raise MissionError(
+                            f"expected {len(columns)} cells ({','.join(columns)}), found {len(row)}",
+                            path, reader.line_num,
+                        )
+                    cells.append([cell.strip() for cell in row])
+                    lines.append(reader.line_num)
         except FileNotFoundError as err:
             raise MissionError("file not found", path) from err
-        except pd.errors.EmptyDataError as err:
-            raise MissionError("empty CSV file (no header line)", path) from err
-        except (pd.errors.ParserError, UnicodeDecodeError, OSError) as err:
-            raise MissionError(f"malformed CSV: {str(err).strip().splitlines()[0]}", path) from err
-        frame.columns = [str(c).strip() for c in frame.columns]
-        # Blank lines stay in as empty rows so that row i is line i + 2; drop them now.
-        blank = (frame == "").all(axis=1)
-        self.lines = (np.flatnonzero(~blank.to_numpy()) + HEADER_LINE + 1).astype(np.int64)
-        self.frame = frame[~blank]
-        if len(self.frame) == 0:
+        except (OSError, UnicodeDecodeError, csv.Error) as err:
+            raise MissionError(f"malformed CSV: {err}", path) from err
+        if not cells:
             raise MissionError("CSV file has a header but no rows", path)
+        self._columns, self._cells, self._lines = columns, cells, lines
 
     @property
     def columns(self) -> list[str]:
-        return list(self.frame.columns)
+        if self._columns is not None:
+            return self._columns
+        assert self.numeric is not None
+        return list(self.numeric.columns)
+
+    def line(self, row: int) -> int:
+        """The 1-based file line of data row ``row``."""
+        if self._lines is None:
+            self._read_text()
+        assert self._lines is not None
+        return self._lines[row]
 
     def has(self, *names: str) -> bool:
-        return all(n in self.frame.columns for n in names)
+        return all(n in self.columns for n in names)
 
     def require(self, *names: str) -> None:
-        missing = [n for n in names if n not in self.frame.columns]
+        missing = [n for n in names if n not in self.columns]
         if missing:
             raise MissionError(
                 f"missing column '{missing[0]}' (columns found: {', '.join(self.columns)})",
@@ -59,22 +104,40 @@ class CsvTable:
             )
 
     def text(self, name: str) -> list[str]:
+        """Column ``name`` as text."""
         self.require(name)
-        return [s.strip() for s in self.frame[name].tolist()]
+        if self._cells is None:
+            self._read_text()
+        assert self._cells is not None and self._columns is not None
+        index = self._columns.index(name)
+        return [row[index] for row in self._cells]
 
     def numbers(self, name: str, allow_empty: bool = False) -> np.ndarray:
         """Column ``name`` as float64; empty cells become NaN only where ``allow_empty``."""
         self.require(name)
-        raw = self.frame[name].str.strip()
-        values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=np.float64, copy=True)
-        empty = (raw == "").to_numpy()
-        bad = ~np.isfinite(values) & ~(empty & allow_empty)
-        if np.any(bad):
-            row = int(np.flatnonzero(bad)[0])
-            cell = raw.iloc[row]
-            what = "empty cell" if cell == "" else f"'{cell}' is not a finite number"
-            raise MissionError(f"column '{name}': {what}", self.path, int(self.lines[row]))
-        values[empty] = np.nan
+        if self._cells is None and self.numeric is not None:
+            column = self.numeric[name]
+            if pd.api.types.is_numeric_dtype(column.dtype):
+                values = column.to_numpy(dtype=np.float64, copy=True)
+                if not np.isinf(values).any() and (allow_empty or not np.isnan(values).any()):
+                    return values
+        # Textual, or something is wrong: read the cells to name the first bad one.
+        values = np.empty(len(self.text(name)), dtype=np.float64)
+        for row, cell in enumerate(self.text(name)):
+            if cell == "":
+                if allow_empty:
+                    values[row] = math.nan
+                    continue
+                raise MissionError(f"column '{name}': empty cell", self.path, self.line(row))
+            try:
+                value = float(cell)
+            except ValueError:
+                value = math.nan
+            if not math.isfinite(value):
+                raise MissionError(
+                    f"column '{name}': '{cell}' is not a finite number", self.path, self.line(row)
+                )
+            values[row] = value
         return values
 
     def times(self, name: str = "t") -> np.ndarray:
@@ -89,7 +152,7 @@ class CsvTable:
             row = int(back[0]) + 1
             raise MissionError(
                 f"column '{name}': {what} ({values[row]:g} after {values[row - 1]:g})",
-                self.path, int(self.lines[row]),
+                self.path, self.line(row),
             )
 
 
@@ -104,7 +167,7 @@ def read_imu(path: Path) -> HeadingLog:
         norms = np.linalg.norm(q, axis=1)
         zero = np.flatnonzero(norms < 1e-9)
         if zero.size:
-            raise MissionError("zero-length quaternion", path, int(table.lines[zero[0]]))
+            raise MissionError("zero-length quaternion", path, table.line(int(zero[0])))
         yaw, source = heading_track_rad(t, quaternion=q / norms[:, None])
     elif table.has("gyro_z_rad_s"):
         yaw, source = heading_track_rad(t, gyro_z_rad_s=table.numbers("gyro_z_rad_s"))

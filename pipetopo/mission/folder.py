@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -111,18 +112,21 @@ def parse_capture(data: Any, path: Path) -> CaptureSettings:
     return CaptureSettings(yaw_step_deg=step, axis_offset_m=offset)
 
 
-def inside(folder: Path, name: str, what: Path) -> Path:
+def inside(folder: Path, name: str, what: Path, resolved_folder: Path | None = None) -> Path:
     """Resolve ``name`` within ``folder``, refusing anything that leads out of it.
 
     Absolute paths, ``..`` and symbolic links pointing outside are refused without being read.
+    ``resolved_folder`` (``folder.resolve()``) may be passed to save resolving it per file.
     """
     candidate = Path(name)
     if candidate.is_absolute() or ".." in candidate.parts or name.strip() == "":
         raise MissionError(f"path '{name}' leads outside its folder; refused", what)
     full = folder / candidate
+    if len(candidate.parts) == 1 and not full.is_symlink():
+        return full  # a plain entry of the folder itself cannot lead out
     try:
         resolved = full.resolve(strict=False)
-        root = folder.resolve(strict=True)
+        root = resolved_folder or folder.resolve(strict=True)
     except (OSError, RuntimeError) as err:
         raise MissionError(f"cannot resolve path '{name}': {err}", what) from err
     if root != resolved and root not in resolved.parents:
@@ -130,22 +134,33 @@ def inside(folder: Path, name: str, what: Path) -> Path:
     return full
 
 
+def _plain_file(entry: os.DirEntry[str] | None) -> bool:
+    """Whether a folder entry is a regular file that is not a symbolic link."""
+    return entry is not None and not entry.is_symlink() and entry.is_file()
+
+
 def _read_visit(folder: Path, index: int, capture: CaptureSettings) -> Visit:
+    # One directory scan gives every entry's type, instead of two stat calls per image.
+    with os.scandir(folder) as scan:
+        entries = {entry.name: entry for entry in scan}
     frames_csv = folder / "frames.csv"
-    if frames_csv.is_file():
-        table = csvlogs.CsvTable(frames_csv)
+    if _plain_file(entries.get("frames.csv")) or frames_csv.is_file():
+        table = csvlogs.CsvTable(frames_csv, numeric_first=False)
         names = table.text("file")
         times = table.times("t") if table.has("t") else None
         pans = table.numbers("pan_deg") if table.has("pan_deg") else None
         frames = []
         for i, name in enumerate(names):
-            line = int(table.lines[i])
-            try:
-                path = inside(folder, name, frames_csv)
-            except MissionError as err:
-                raise MissionError(err.message, frames_csv, line) from err
-            if not path.is_file():
-                raise MissionError(f"image '{name}' does not exist", frames_csv, line)
+            line = table.line(i)
+            if _plain_file(entries.get(name)):
+                path = folder / name
+            else:
+                try:
+                    path = inside(folder, name, frames_csv)
+                except MissionError as err:
+                    raise MissionError(err.message, frames_csv, line) from err
+                if not path.is_file():
+                    raise MissionError(f"image '{name}' does not exist", frames_csv, line)
             if path.suffix.lower() not in IMAGE_SUFFIXES:
                 raise MissionError(f"'{name}' is not a PNG or JPEG file", frames_csv, line)
             logged = pans is not None
@@ -157,12 +172,14 @@ def _read_visit(folder: Path, index: int, capture: CaptureSettings) -> Visit:
                 pan_logged=logged,
             ))
     else:
-        files = sorted(
-            p for p in folder.iterdir()
-            if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()
-        )
-        for p in files:
-            inside(folder, p.name, p)
+        names = sorted(n for n in entries if Path(n).suffix.lower() in IMAGE_SUFFIXES)
+        files = []
+        for name in names:
+            if not _plain_file(entries[name]):
+                path = inside(folder, name, folder / name)
+                if not path.is_file():
+                    continue
+            files.append(folder / name)
         frames = [
             Frame(index=i, source=FileImage(p), t=None, pan_deg=i * capture.yaw_step_deg)
             for i, p in enumerate(files)
