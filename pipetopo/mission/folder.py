@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from pipetopo.config import MissionConfig
+from pipetopo.config import MissionConfig, default_config
 from pipetopo.errors import MissionError
 from pipetopo.mission import csvlogs
 from pipetopo.mission.images import IMAGE_SUFFIXES, image_size
@@ -228,6 +228,14 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
     if "capture" not in data:
         raise MissionError("missing key 'capture'", yaml_path)
     camera = parse_camera(data["camera"], yaml_path)
+    limit = (config or default_config().mission).max_image_pixels
+    if camera.width * camera.height > limit:
+        # Every image is checked against the camera's size before decoding, so this bounds
+        # what is ever decoded.
+        raise MissionError(
+            f"camera of {camera.width}x{camera.height} pixels exceeds mission.max_image_pixels "
+            f"({limit})", yaml_path,
+        )
     capture = parse_capture(data["capture"], yaml_path)
     diameter = _number(data, "pipe_diameter_m", "mission", yaml_path, positive=True, default=None)
     for key in ("name", "robot"):

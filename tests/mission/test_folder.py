@@ -255,3 +255,16 @@ def test_log_named_in_yaml_must_exist(tiny_mission: Path) -> None:
     _expect(tiny_mission, "gyro.csv", "does not exist")
     (tiny_mission / "mission.yaml").write_text(text.replace("gyro.csv", "../imu.csv"))
     _expect(tiny_mission, "outside its folder")
+
+
+def test_camera_larger_than_the_pixel_limit_is_refused(tiny_mission: Path) -> None:
+    from pipetopo.config import load_config
+
+    config = load_config([], ["mission.max_image_pixels=100"])
+    with pytest.raises(MissionError, match=r"exceeds mission\.max_image_pixels"):
+        load_mission(tiny_mission, config.mission)
+
+
+def test_csv_row_of_the_wrong_length_names_the_line(tiny_mission: Path) -> None:
+    (tiny_mission / "odometry.csv").write_text("t,distance_m\n0,0\n1,1,1\n")
+    _expect(tiny_mission, "odometry.csv:3", "expected 2 cells")
