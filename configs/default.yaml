@@ -42,8 +42,18 @@ render:
   lamp_beam_exponent: 1.0
   # Ambient light as a fraction of lamp_power, reaching every surface regardless of distance.
   ambient: 0.004
-  # Camera gain applied to radiance before gamma (dimensionless).
+  # Camera gain applied to radiance before gamma (dimensionless), on top of auto-exposure.
   exposure: 1.0
+  # Auto-exposure: the gain puts this percentile of a visit's radiance (over all its images,
+  # body rows excluded) at auto_exposure_level; 0 = off (fixed gain). Percent, 0..100.
+  auto_exposure_percentile: 99.0
+  # Linear level (0..1 of full scale) that percentile is exposed to.
+  auto_exposure_level: 0.35
+  # Veiling glare: this fraction of the image's blurred radiance is added back (lens flare,
+  # haze), so openings read dark grey rather than black, as in real footage (dimensionless).
+  flare: 0.03
+  # Extent of the glare blur, Gaussian standard deviation as a fraction of the image width.
+  flare_radius: 0.15
   # Standard deviation of the log exposure change between visits (auto-exposure; dimensionless).
   exposure_jitter_visit: 0.15
   # Standard deviation of the log exposure change between images of one visit (dimensionless).
@@ -53,9 +63,9 @@ render:
   # Vignetting strength: 0 none, 1 full cos^4 fall-off towards the image corners.
   vignetting: 0.5
   # Optical blur, Gaussian standard deviation (pixels; 0 = none).
-  blur_sigma_px: 0.6
+  blur_sigma_px: 1.0
   # Sensor read noise, standard deviation in linear units (0..1 full scale).
-  noise_read: 0.004
+  noise_read: 0.002
   # Sensor shot noise: variance added per unit of linear signal (linear units).
   noise_shot: 0.0008
   # JPEG quality of the delivered images, 1..100 (0 = no compression, lossless PNG).

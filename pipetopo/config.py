@@ -64,6 +64,10 @@ class RenderConfig:
     lamp_beam_exponent: float
     ambient: float
     exposure: float
+    auto_exposure_percentile: float
+    auto_exposure_level: float
+    flare: float
+    flare_radius: float
     exposure_jitter_visit: float
     exposure_jitter_image: float
     gamma: float

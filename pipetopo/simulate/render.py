@@ -155,7 +155,8 @@ def validate_settings(settings: RenderConfig) -> None:
     non_negative = (
         "lamp_power", "falloff_exponent", "lamp_beam_exponent", "ambient", "exposure",
         "exposure_jitter_visit", "exposure_jitter_image", "blur_sigma_px", "noise_read",
-        "noise_shot", "texture_contrast", "sediment_albedo", "body_level",
+        "noise_shot", "texture_contrast", "sediment_albedo", "body_level", "flare", "flare_radius",
+        "auto_exposure_level",
     )
     for key in positive:
         value = getattr(settings, key)
@@ -169,6 +170,9 @@ def validate_settings(settings: RenderConfig) -> None:
         value = getattr(settings, key)
         if not 0.0 <= value <= 1.0:
             raise ValueError(f"render.{key} must be in [0, 1], got {value}")
+    if not 0.0 <= settings.auto_exposure_percentile <= 100.0:
+        value = settings.auto_exposure_percentile
+        raise ValueError(f"render.auto_exposure_percentile must be in [0, 100], got {value}")
     if not 0 <= settings.jpeg_quality <= 100:
         raise ValueError(f"render.jpeg_quality must be in 0..100, got {settings.jpeg_quality}")
 
@@ -239,30 +243,59 @@ class _Cylinder:
     high: float
 
 
-def _cylinders(scene: JunctionScene) -> list[_Cylinder]:
-    """The scene as cylinders: the pipes, then (for a manhole) the chamber."""
-    shapes = []
+@dataclass(frozen=True)
+class _Sphere:
+    """The core of a fitting: a sphere about the junction centre, as wide as the widest pipe."""
+
+    radius: float
+
+
+_Shape = _Cylinder | _Sphere
+
+
+def _shapes(scene: JunctionScene) -> list[_Shape]:
+    """The scene as solids: the pipes, then the chamber (manhole) or the spherical core (fitting).
+
+    Pipes start at the junction centre. In a fitting the core closes the junction smoothly: a
+    dead end is a pipe ending in a hemisphere, a bend has a rounded outer corner, and a tee
+    seen from its branch shows the run pipe's curved wall.
+    """
+    shapes: list[_Shape] = []
     for pipe in scene.pipes:
         heading = math.radians(pipe.heading_deg)
         c, s = math.cos(heading), math.sin(heading)
         radius = 0.5 * pipe.diameter_m
-        # In a fitting each pipe starts one radius behind the centre, so the pipes' union
-        # closes the junction (a dead end has a flat end cap one radius behind its centre).
-        low = 0.0 if scene.chamber == "manhole" else -radius
-        shapes.append(_Cylinder((c, s, 0.0), (-s, c, 0.0), (0.0, 0.0, 1.0), radius, low, pipe.length_m))
+        shapes.append(_Cylinder((c, s, 0.0), (-s, c, 0.0), (0.0, 0.0, 1.0), radius, 0.0, pipe.length_m))
+    widest = 0.5 * max(p.diameter_m for p in scene.pipes)
     if scene.chamber == "manhole":
-        floor = -0.5 * max(p.diameter_m for p in scene.pipes)
         shapes.append(
-            _Cylinder((0.0, 0.0, 1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), scene.chamber_radius_m, floor,
+            _Cylinder((0.0, 0.0, 1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), scene.chamber_radius_m, -widest,
                       CHAMBER_HEIGHT_M)
         )
+    else:
+        shapes.append(_Sphere(widest))
     return shapes
 
 
-def _contains(shape: _Cylinder, point: np.ndarray) -> bool:
+def _contains(shape: _Shape, point: np.ndarray) -> bool:
+    if isinstance(shape, _Sphere):
+        return float(np.dot(point, point)) < shape.radius**2
     along = float(np.dot(point, shape.axis))
     lateral = float(np.dot(point, shape.e1)) ** 2 + float(np.dot(point, shape.e2)) ** 2
     return lateral < shape.radius**2 and shape.low < along < shape.high
+
+
+def _sphere_interval(
+    shape: _Sphere, origin: np.ndarray, directions: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Entry and exit distances of unit rays in a sphere about the origin (see :func:`_interval`)."""
+    b = directions @ origin.astype(np.float32)
+    c = np.float32(np.dot(origin, origin) - shape.radius**2)
+    disc = b * b - c
+    root = np.sqrt(np.maximum(disc, 0.0))
+    t_in = np.where(disc >= 0, -b - root, np.float32(np.inf))
+    t_out = np.where(disc >= 0, -b + root, np.float32(-np.inf))
+    return t_in.astype(np.float32), t_out.astype(np.float32), np.zeros(b.shape, dtype=np.int8)
 
 
 def _interval(
@@ -317,7 +350,7 @@ def _interval(
 
 
 def _exit_union(
-    shapes: Sequence[_Cylinder], origin: np.ndarray, directions: np.ndarray
+    shapes: Sequence[_Shape], origin: np.ndarray, directions: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Where each ray leaves the union of the cylinders' interiors.
 
@@ -330,7 +363,11 @@ def _exit_union(
     kind : ndarray, shape (n,), int8
         Surface kind of that cylinder at the exit.
     """
-    intervals = [_interval(shape, origin, directions) for shape in shapes]
+    intervals = [
+        _sphere_interval(shape, origin, directions) if isinstance(shape, _Sphere)
+        else _interval(shape, origin, directions)
+        for shape in shapes
+    ]
     t_in = np.stack([i[0] for i in intervals])
     t_out = np.stack([i[1] for i in intervals])
     kinds = np.stack([i[2] for i in intervals])
@@ -359,6 +396,8 @@ class _SceneLook:
     pipe_walls: tuple[Tile, ...]
     pipe_sediment: tuple[Tile, ...]
     joint_offsets_m: tuple[float, ...]
+    # Per pipe: (index into pipe_walls / pipe_sediment / joint_offsets_m, coordinate sign).
+    sources: tuple[tuple[int, float], ...]
     chamber_wall: Tile | None
     chamber_floor: Tile | None
 
@@ -371,8 +410,14 @@ def _seed(scene_seed: int, *parts: int) -> int:
 
 @functools.lru_cache(maxsize=32)
 def _scene_look(scene: JunctionScene, scale: float, contrast: float) -> _SceneLook:
-    walls, sediments, offsets = [], [], []
+    walls, sediments, offsets, sources = [], [], [], []
     for index, pipe in enumerate(scene.pipes):
+        partner = _straight_partner(scene.pipes, index)
+        if partner is not None:
+            # The far half of a straight run: the same pipe wall, in mirrored coordinates.
+            sources.append((sources[partner][0], -sources[partner][1]))
+            continue
+        sources.append((len(walls), 1.0))
         circumference = math.pi * pipe.diameter_m
         texel = pipe.diameter_m / TEXELS_PER_DIAMETER
         length = TILE_LENGTH_DIAMETERS * pipe.diameter_m
@@ -396,7 +441,19 @@ def _scene_look(scene: JunctionScene, scale: float, contrast: float) -> _SceneLo
         chamber_floor = textures.wall_tile(
             "concrete", seed + 1, 2.0 * radius, 2.0 * radius, texel, scale, contrast
         )
-    return _SceneLook(tuple(walls), tuple(sediments), tuple(offsets), chamber_wall, chamber_floor)
+    return _SceneLook(
+        tuple(walls), tuple(sediments), tuple(offsets), tuple(sources), chamber_wall, chamber_floor
+    )
+
+
+def _straight_partner(pipes: Sequence[PipeEnd], index: int) -> int | None:
+    """An earlier pipe that continues this one straight through the junction (same diameter)."""
+    pipe = pipes[index]
+    for other in range(index):
+        turn = (pipes[other].heading_deg - pipe.heading_deg) % 360.0
+        if abs(turn - 180.0) < 0.5 and pipes[other].diameter_m == pipe.diameter_m:
+            return other
+    return None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -434,7 +491,7 @@ def _radiance(
     origin = np.asarray(position_m, dtype=np.float64)
     if origin.shape != (3,) or not np.all(np.isfinite(origin)):
         raise ValueError(f"position_m must be three finite numbers, got {position_m!r}")
-    shapes = _cylinders(scene)
+    shapes = _shapes(scene)
     if not any(_contains(shape, origin) for shape in shapes):
         raise ValueError(f"position_m {tuple(position_m)} is outside the junction's pipes")
     rays = _camera_rays(camera)
@@ -443,12 +500,25 @@ def _radiance(
     t, which, kind = _exit_union(shapes, origin, directions)
     points = origin.astype(np.float32)[None, :] + t[:, None] * directions
 
+    n_pipes = len(scene.pipes)
     albedo = np.zeros(t.shape, dtype=np.float32)
     cosine = np.zeros(t.shape, dtype=np.float32)
     focal = 0.5 * (camera.fx + camera.fy)
-    n_pipes = len(scene.pipes)
+    widest = look.sources[int(np.argmax([p.diameter_m for p in scene.pipes]))][0]
+    # A pipe's start cap lies inside the core or chamber, so a ray can only leave through it at
+    # the rim, where the two touch: shade it as the core (fitting) or the floor (manhole).
+    start_cap = (which < n_pipes) & (kind == _LOW_CAP)
+    which = np.where(start_cap, len(shapes) - 1, which)
+    kind = np.where(start_cap & (scene.chamber == "manhole"), _LOW_CAP, np.where(start_cap, _WALL, kind))
     for index, shape in enumerate(shapes):
         mine = which == index
+        if isinstance(shape, _Sphere):
+            core = np.flatnonzero(mine)
+            if core.size:
+                albedo[core], cosine[core] = _shade_core(
+                    shape, points[core], directions[core], t[core] / focal, look, widest, scene, settings
+                )
+            continue
         wall = np.flatnonzero(mine & (kind == _WALL))
         cap = np.flatnonzero(mine & (kind == _LOW_CAP))
         axis = np.asarray(shape.axis, dtype=np.float32)
@@ -463,17 +533,18 @@ def _radiance(
             cos_wall = np.clip((p1 * (d @ e1) + p2 * (d @ e2)) / np.float32(shape.radius), 0.0, 1.0)
             footprint = t[wall] / (focal * np.maximum(cos_wall, 0.05))
             if index < n_pipes:
-                angle = np.arctan2(p1, -p2)  # 0 at the invert, +-pi at the crown
-                arc = angle * np.float32(shape.radius)
-                value = textures.sample(look.pipe_walls[index], along, arc, footprint)
+                source, sign = look.sources[index]
+                along = np.float32(sign) * along
+                arc = np.float32(sign * shape.radius) * np.arctan2(p1, -p2)  # 0 at the invert
+                value = textures.sample(look.pipe_walls[source], along, arc, footprint)
                 value *= textures.joint_darkening(
-                    along, scene.joint_spacing_m, look.joint_offsets_m[index], settings.joint_width_m,
+                    along, scene.joint_spacing_m, look.joint_offsets_m[source], settings.joint_width_m,
                     settings.joint_depth, footprint,
                 )
                 if scene.sediment > 0:
                     value = _with_sediment(
                         value, p2 + np.float32(shape.radius), along, arc, footprint,
-                        scene.sediment * 2.0 * shape.radius, look.pipe_sediment[index],
+                        scene.sediment * 2.0 * shape.radius, look.pipe_sediment[source],
                         settings.sediment_albedo,
                     )
             else:
@@ -485,11 +556,8 @@ def _radiance(
             p = points[cap]
             cos_cap = np.abs(directions[cap] @ axis)
             footprint = t[cap] / (focal * np.maximum(cos_cap, 0.05))
-            if index < n_pipes:
-                # The closed back of a fitting: the pipe's own texture in cross-section coordinates.
-                value = textures.sample(look.pipe_walls[index], p @ e1, p @ e2, footprint)
-            else:
-                value = 0.7 * textures.sample(look.chamber_floor, p[:, 0], p[:, 1], footprint)
+            # Only the chamber's floor is a closed cap (pipes start inside the core or chamber).
+            value = 0.7 * textures.sample(look.chamber_floor, p[:, 0], p[:, 1], footprint)
             albedo[cap] = value
             cosine[cap] = cos_cap
         # _HIGH_CAP: an open far end of a pipe or the chamber's open shaft: no surface, no light.
@@ -505,6 +573,41 @@ def _radiance(
         rows = np.linspace(1.0, 0.6, camera.height - body_top, dtype=np.float32)[:, None]
         image[body_top:, :] = np.float32(settings.body_level) * rows
     return image
+
+
+def _shade_core(
+    shape: _Sphere,
+    points: np.ndarray,
+    directions: np.ndarray,
+    pixel_m: np.ndarray,
+    look: _SceneLook,
+    widest: int,
+    scene: JunctionScene,
+    settings: RenderConfig,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Albedo and lamp cosine on a fitting's spherical core, textured like the widest pipe.
+
+    Parameters
+    ----------
+    points, directions
+        Hit points (m, world) and unit ray directions, shape (n, 3).
+    pixel_m
+        Distance / focal length per sample (m): the footprint at normal incidence.
+    """
+    radius = np.float32(shape.radius)
+    # Inward normal -p / r; the lamp at the camera lies towards -d.
+    cosine = np.clip(np.einsum("ij,ij->i", points, directions) / radius, 0.0, 1.0)
+    footprint = pixel_m / np.maximum(cosine, 0.05)
+    # Latitude runs like the pipe's axial coordinate, longitude like its arc (same period 2 pi r).
+    latitude = np.arcsin(np.clip(points[:, 2] / radius, -1.0, 1.0)) * radius
+    longitude = np.arctan2(points[:, 1], points[:, 0]) * radius
+    value = textures.sample(look.pipe_walls[widest], latitude, longitude, footprint)
+    if scene.sediment > 0:
+        value = _with_sediment(
+            value, points[:, 2] + radius, latitude, longitude, footprint,
+            scene.sediment * 2.0 * shape.radius, look.pipe_sediment[widest], settings.sediment_albedo,
+        )
+    return value, cosine
 
 
 def _with_sediment(
@@ -541,26 +644,58 @@ def _vignette(camera: Camera, strength: float) -> np.ndarray:
     return np.float32(1.0 - strength) + np.float32(strength) * cos_axis**4
 
 
-def _camera_response(
-    radiance: np.ndarray, camera: Camera, settings: RenderConfig, exposure: float, rng: np.random.Generator
-) -> np.ndarray:
-    """Optics and sensor: vignetting, blur, exposure, noise, gamma, 8 bits, JPEG.
+def _optics(radiance: np.ndarray, camera: Camera, settings: RenderConfig) -> np.ndarray:
+    """What reaches the sensor: vignetting, veiling glare and optical blur.
 
     Parameters
     ----------
     radiance
         Linear radiance, shape (H, W), float32.
-    exposure
-        Gain on top of ``settings.exposure`` (this image's auto-exposure).
+
+    Returns
+    -------
+    ndarray, shape (H, W), float32
+        Linear irradiance on the sensor (same units).
+    """
+    signal = radiance * _vignette(camera, settings.vignetting)
+    if settings.flare > 0:
+        # A wide blur computed at 1/8 resolution: glare carries no detail.
+        small = cv2.resize(signal, (max(1, camera.width // 8), max(1, camera.height // 8)),
+                           interpolation=cv2.INTER_AREA)
+        sigma = max(settings.flare_radius * camera.width / 8.0, 0.5)
+        small = cv2.GaussianBlur(small, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+        glare = cv2.resize(small, (camera.width, camera.height), interpolation=cv2.INTER_LINEAR)
+        signal = signal + np.float32(settings.flare) * glare
+    if settings.blur_sigma_px > 0:
+        signal = cv2.GaussianBlur(signal, (0, 0), settings.blur_sigma_px, borderType=cv2.BORDER_REFLECT)
+    return signal
+
+
+def _auto_gain(signals: Sequence[np.ndarray], camera: Camera, settings: RenderConfig) -> float:
+    """Auto-exposure gain of a visit: its bright percentile (body rows excluded) to the set level."""
+    if settings.auto_exposure_percentile <= 0:
+        return 1.0
+    top = _body_top_row(camera)
+    seen = np.concatenate([s[:top].ravel() for s in signals])
+    bright = float(np.percentile(seen, settings.auto_exposure_percentile)) if seen.size else 0.0
+    return settings.auto_exposure_level / max(bright, 1e-6)
+
+
+def _sensor(signal: np.ndarray, settings: RenderConfig, gain: float, rng: np.random.Generator) -> np.ndarray:
+    """The sensor and encoder: gain, shot and read noise, gamma, 8 bits, optional JPEG.
+
+    Parameters
+    ----------
+    signal
+        Linear irradiance, shape (H, W), float32.
+    gain
+        This image's gain on top of ``settings.exposure`` (auto-exposure and its jitter).
 
     Returns
     -------
     ndarray, shape (H, W), uint8
     """
-    signal = radiance * _vignette(camera, settings.vignetting)
-    if settings.blur_sigma_px > 0:
-        signal = cv2.GaussianBlur(signal, (0, 0), settings.blur_sigma_px, borderType=cv2.BORDER_REFLECT)
-    signal = signal * np.float32(settings.exposure * exposure)
+    signal = signal * np.float32(settings.exposure * gain)
     if settings.noise_read > 0 or settings.noise_shot > 0:
         shot = np.float32(settings.noise_shot) * np.maximum(signal, 0)
         sigma = np.sqrt(np.float32(settings.noise_read**2) + shot)
@@ -602,7 +737,8 @@ def render_view(
     rng
         Source of sensor noise (drawn only when noise is on).
     exposure
-        Extra gain for this image (auto-exposure; 1 = ``settings.exposure`` alone).
+        Extra gain for this image, on top of ``settings.exposure`` and the auto-exposure (which
+        meters this image alone).
 
     Returns
     -------
@@ -616,8 +752,8 @@ def render_view(
         bad camera, or a position outside the junction.
     """
     validate_settings(settings)
-    radiance = _radiance(scene, camera, position_m, camera_heading_deg, settings)
-    return _camera_response(radiance, camera, settings, exposure, rng)
+    signal = _optics(_radiance(scene, camera, position_m, camera_heading_deg, settings), camera, settings)
+    return _sensor(signal, settings, exposure * _auto_gain([signal], camera, settings), rng)
 
 
 def burst_positions(
@@ -682,14 +818,17 @@ def render_burst(
         The images in pan order.
     """
     validate_settings(settings)
-    visit_gain = math.exp(settings.exposure_jitter_visit * float(rng.standard_normal()))
+    poses = burst_positions(robot_xy_m, body_heading_deg, pans_deg, axis_offset_m, settings.camera_height_m)
+    signals = [
+        _optics(_radiance(scene, camera, position, heading, settings), camera, settings)
+        for position, heading in poses
+    ]
+    visit_gain = _auto_gain(signals, camera, settings)
+    visit_gain *= math.exp(settings.exposure_jitter_visit * float(rng.standard_normal()))
     images = []
-    for position, heading in burst_positions(
-        robot_xy_m, body_heading_deg, pans_deg, axis_offset_m, settings.camera_height_m
-    ):
+    for signal in signals:
         gain = visit_gain * math.exp(settings.exposure_jitter_image * float(rng.standard_normal()))
-        radiance = _radiance(scene, camera, position, heading, settings)
-        images.append(_camera_response(radiance, camera, settings, gain, rng))
+        images.append(_sensor(signal, settings, gain, rng))
     return images
 
 

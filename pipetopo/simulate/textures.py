@@ -54,6 +54,11 @@ class MaterialLook:
         Grain radius (Gaussian standard deviation, m).
     speckle_contrast
         Grain albedo change relative to the mean (signed grains, both lighter and darker).
+    stain_contrast
+        Albedo change of stains and wet patches relative to the mean (signed: patches are
+        lighter or darker), whose sharp edges give real walls their heavy-tailed gradients.
+    stain_size_m
+        Typical stain size (m).
     brick
         Whether the wall is laid in brick courses with mortar joints.
     """
@@ -66,25 +71,27 @@ class MaterialLook:
     speckle_per_m2: float
     speckle_size_m: float
     speckle_contrast: float
+    stain_contrast: float
+    stain_size_m: float
     brick: bool = False
 
 
 LOOKS: dict[str, MaterialLook] = {
-    # Spun concrete: grey, mottled, dense aggregate speckle.
-    "concrete": MaterialLook(0.55, 0.16, 2.2, 0.25, 0.0015, 6000.0, 0.0012, 0.55),
-    # Vitrified clay: glazed and smooth, low-contrast stains, few grains.
-    "clay": MaterialLook(0.45, 0.10, 2.6, 0.35, 0.002, 600.0, 0.0015, 0.35),
-    # Brick: per-brick albedo, dark mortar, rough surface.
-    "brick": MaterialLook(0.42, 0.12, 2.2, 0.2, 0.0015, 3000.0, 0.0012, 0.45, brick=True),
+    # Spun concrete: grey, mottled, dense aggregate speckle, stains.
+    "concrete": MaterialLook(0.55, 0.22, 2.2, 0.6, 0.0015, 4000.0, 0.002, 0.7, 0.25, 0.15),
+    # Vitrified clay: glazed and smooth, low-contrast mottling, few grains, wet patches.
+    "clay": MaterialLook(0.45, 0.14, 2.6, 0.6, 0.002, 600.0, 0.0015, 0.35, 0.2, 0.25),
+    # Brick: per-brick albedo, mortar joints, rough surface, stains.
+    "brick": MaterialLook(0.42, 0.15, 2.2, 0.5, 0.0015, 3000.0, 0.0012, 0.45, 0.25, 0.15, brick=True),
     # Deposits at the invert and on chamber floors: dark, rough, lumpy.
-    "sediment": MaterialLook(1.0, 0.30, 1.8, 0.12, 0.002, 9000.0, 0.002, 0.6),
+    "sediment": MaterialLook(1.0, 0.30, 1.8, 0.12, 0.002, 9000.0, 0.002, 0.6, 0.3, 0.05),
 }
 
 # Brick dimensions (m): length along the course, height of a course, mortar joint width.
 BRICK_LENGTH_M = 0.225
 BRICK_COURSE_M = 0.075
 MORTAR_WIDTH_M = 0.010
-MORTAR_ALBEDO = 0.55  # relative to the bricks' mean
+MORTAR_ALBEDO = 0.75  # relative to the bricks' mean
 
 
 @dataclass(frozen=True)
@@ -178,6 +185,22 @@ def _speckle(
     # A lone impulse blurred by a Gaussian of sigma s texels peaks at 1 / (2 pi s_u s_v).
     peak = 2.0 * math.pi * (size_m / texel_u_m) * (size_m / texel_v_m)
     return np.clip(grains.astype(np.float32) * np.float32(max(peak, 1.0)), -1.5, 1.5)
+
+
+def _stains(
+    rng: np.random.Generator, shape: tuple[int, int], texel_v_m: float, texel_u_m: float, size_m: float
+) -> np.ndarray:
+    """Periodic stains: patches with sharp, ragged edges, -1 (dark, wet) .. +1 (light, dry).
+
+    Returns
+    -------
+    ndarray, shape ``shape`` (n_v, n_u), float32
+    """
+    field = _spectral_noise(rng, shape, texel_v_m, texel_u_m, 2.0, size_m, 0.004)
+    # Patches cover the tails of the field; about 1.5 texels of soft edge.
+    dark = np.clip((field - 1.0) * 4.0, 0.0, 1.0)
+    light = np.clip((-field - 1.2) * 4.0, 0.0, 1.0)
+    return (light - dark).astype(np.float32)
 
 
 def _bricks(
@@ -274,6 +297,9 @@ def wall_tile(
         rng, shape, texel_v, texel_u, look.speckle_per_m2 / scale**2, look.speckle_size_m * scale
     )
     relative = 1.0 + contrast * (look.contrast * mottling + look.speckle_contrast * grains)
+    if look.stain_contrast > 0:
+        relative = relative * (1.0 + contrast * look.stain_contrast * _stains(rng, shape, texel_v, texel_u,
+                                                                              look.stain_size_m * scale))
     if look.brick:
         relative = relative * _bricks(rng, shape, period_v_m, period_u_m, scale)
     albedo = np.clip(np.float32(look.albedo) * relative, 0.02, 1.0).astype(np.float32)
