@@ -83,7 +83,7 @@ render:
   # Albedo of deposits at the invert relative to a mid-grey wall (dimensionless).
   sediment_albedo: 0.35
   # Grey level of the robot body silhouette in the occluded bottom rows (linear, 0..1).
-  body_level: 0.02
+  body_level: 0.003
 
 stitch:
   # Panorama method: cylinder (undistort, cylinder warp, NCC alignment by FFT, loop closure,
