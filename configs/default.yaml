@@ -107,6 +107,18 @@ stitch:
   # High-pass before alignment: subtract a Gaussian blur of this standard deviation (deg), so
   # what turns with the camera (lamp beam, vignetting) does not pull the match to zero shift.
   highpass_deg: 2.0
+  # With the optical centre off the turning axis (capture.axis_offset_m > 0), near walls move
+  # more than the turn (parallax): alignment is also tried on cylinders around the turning axis
+  # at these wall distances (m), keeping the one whose steps best add up to 360°.
+  parallax_radii_m: [0.1, 0.15, 0.25, 0.4, 0.7, 1.5]
+  # Standard deviation of the error of a nominal pan step (deg): the prior the measured steps
+  # are fused with.
+  pan_sigma_deg: 1.0
+  # The same for a logged pan step (deg).
+  pan_logged_sigma_deg: 0.3
+  # Floor of a measured step's standard deviation (deg); a measured step's own uncertainty is
+  # judged from how far the measured loop misses 360°.
+  min_step_sigma_deg: 0.05
   # Fit one exposure gain per image over the overlaps (true/false).
   exposure_compensation: true
   # Feather the seams (blend weight grows with distance from an image's edge); false = average.
@@ -134,6 +146,10 @@ exits:
   # profile: smallest depth of an exit, its darkening relative to the walls either side
   # (natural log of the brightness ratio; 0.7 = half as bright).
   min_depth: 0.7
+  # profile: an exit's heading is the midpoint of the two crossings of the level this
+  # fraction of its depth above its darkest point (0..1). Low levels stay close to the dark far
+  # end of the pipe, which an off-centre stop does not move; the walls either side do.
+  centre_level: 0.2
   # profile: narrowest exit, width at half depth (deg).
   min_width_deg: 3.0
   # Exits closer than this are one exit (deg).
@@ -174,12 +190,20 @@ identify:
   # Standard deviation of the rotation between two visits of one junction once the drift
   # estimate is applied, excluding drift since the earlier visit (deg).
   heading_sigma_deg: 3.0
-  # IMU heading drift the search allows for, per second since the node was last seen (deg/s).
+  # Prior standard deviation of the IMU's heading drift rate (deg/s); revisits estimate the
+  # rate and the estimate is corrected for continuously.
   drift_rate_deg_per_s: 0.01
+  # Random-walk part of the drift, which no rate estimate removes (deg/sqrt(s)).
+  drift_walk_deg_per_sqrt_s: 0.03
   # Standard deviation of a dead-reckoned position right after a visit (m).
   position_sigma_m: 0.3
-  # Growth of that standard deviation per metre driven since the node was last seen (m/m).
+  # Growth of that standard deviation per metre of map path between the robot and the node
+  # (or of path driven since the node's last visit, where that is shorter) (m/m).
   position_sigma_per_m: 0.03
+  # The map path to candidate nodes is searched up to this length (m).
+  path_search_m: 60.0
+  # Length assumed for a pipe of unknown length in that search (m).
+  nominal_pipe_m: 4.0
   # Spread of where a new junction may lie around the dead-reckoned position (m); sets the
   # position evidence of a known node against a new one.
   new_node_spread_m: 3.0
@@ -194,7 +218,7 @@ identify:
   # ... plus this fraction of the length.
   length_sigma_fraction: 0.03
   # Log prior of reaching a known node by an unmapped exit (a loop closure) against a new node.
-  loop_closure_log_prior: -3.0
+  loop_closure_log_prior: -1.5
   # Log-likelihood of an inconsistent map (a mapped exit leading elsewhere, arriving by an
   # exit tied to another pipe); negative, large.
   violation_log_likelihood: -60.0
@@ -239,3 +263,105 @@ map:
   plot_size_in: 8.0
   # map.png: resolution (dots per inch).
   plot_dpi: 100
+
+simulate:
+  # The simulator (`pipetopo simulate`): a robot driving a layout, with configurable errors.
+  # Free text written as mission.yaml's robot.
+  robot: simulated-crawler
+  camera:
+    # Image width (pixels).
+    width: 320
+    # Image height (pixels).
+    height: 240
+    # Pinhole horizontal field of view (deg).
+    hfov_deg: 90.0
+    # Fraction of image rows, from the bottom, hidden by the robot body (0 to < 1).
+    occluded_bottom: 0.15
+    # OpenCV lens distortion k1 k2 p1 p2 k3 (all zero = pinhole).
+    distortion: [0.0, 0.0, 0.0, 0.0, 0.0]
+  capture:
+    # Nominal camera turn between consecutive images (deg, + = counter-clockwise).
+    yaw_step_deg: 30.0
+    # Images per visit (images x yaw_step_deg should reach 360).
+    images: 12
+    # Optical centre's distance in front of the camera's turning axis (m).
+    axis_offset_m: 0.03
+    # Time per image: the camera step and the exposure (s).
+    image_time_s: 0.5
+    # Still time between arriving at a junction and its first image (s).
+    settle_time_s: 1.0
+    # Log each image's measured pan in frames.csv (pan_deg); false = nominal i * yaw_step_deg.
+    log_pan: true
+  motion:
+    # Driving speed along a pipe (m/s).
+    drive_speed_m_s: 0.2
+    # Turning rate of the body in place at a junction (deg/s).
+    turn_rate_deg_s: 45.0
+  errors:
+    # Stop position: uniformly within this distance of the junction centre (m; 0 = centred).
+    off_centre_m: 0.03
+    # Body heading error at each stop, standard deviation (deg).
+    arrival_heading_deg: 2.0
+    # Error of each camera step against yaw_step_deg, standard deviation (deg).
+    pan_step_deg: 0.3
+    # Error of a logged pan against the true pan, standard deviation (deg).
+    pan_log_deg: 0.05
+    # Gyro bias, drawn once per mission: standard deviation (deg/s); the heading drifts by it.
+    imu_bias_deg_s: 0.002
+    # Angle random walk of the integrated heading (deg per sqrt(s)).
+    imu_random_walk_deg_sqrt_s: 0.01
+    # White noise on each logged heading sample, standard deviation (deg).
+    imu_noise_deg: 0.05
+    # Wheel odometry scale error, drawn once per mission: standard deviation (fraction).
+    odometry_scale: 0.01
+    # Odometry random-walk noise: standard deviation per sqrt(metre driven) (m).
+    odometry_noise_m_sqrt_m: 0.005
+    # Time-of-flight range noise, standard deviation (m).
+    range_noise_m: 0.005
+  logs:
+    # imu.csv variant: yaw_rad (integrated heading), quaternion (qw,qx,qy,qz) or gyro_z (rate).
+    imu: yaw_rad
+    # Sample rate of imu.csv (Hz).
+    imu_rate_hz: 20.0
+    # Sample rate of odometry.csv (Hz).
+    odometry_rate_hz: 10.0
+    # Sample rate of range.csv (Hz).
+    range_rate_hz: 5.0
+    # Farthest time-of-flight return (m); beyond, the cell is empty (no return).
+    range_max_m: 4.0
+  route:
+    # right-most: the thesis rule (take the right-most unexplored branch, turn back at a dead
+    # end or a known junction, return to the entry); random: joystick-like driving that still
+    # covers every pipe and returns to the entry.
+    rule: right-most
+    # random: chance of taking an unexplored exit when the node has one (0..1).
+    unexplored_bias: 0.8
+  scene:
+    # Wall materials drawn per junction (concrete, clay, brick).
+    materials: [concrete, clay, brick]
+    # Nodes of at least this many exits are drawn as manhole chambers (0 = only kind manhole).
+    manhole_min_exits: 0
+    # Manhole chamber radius (m).
+    chamber_radius_m: 0.5
+    # Deposits at the invert: depth drawn per junction up to this fraction of the diameter.
+    sediment_max: 0.08
+    # Pipe joint spacings drawn per junction (m; 0 = no joints).
+    joint_spacing_m: [0.0, 1.0, 2.0]
+    # Fraction of junctions sharing their exit pattern with an earlier one that also share its
+    # material, sediment and joints, so only the texture tells them apart (0..1).
+    lookalike_fraction: 0.5
+  random_layout:
+    # Range of the lengths of the tree's pipes (m); loop-closing pipes up to 1.5x the longest.
+    pipe_length_m: [2.0, 5.0]
+    # Diameter of every pipe (m).
+    diameter_m: 0.2
+    # Smallest angle between two exits of one node (deg, at most 45).
+    min_angle_deg: 40.0
+    # Smallest distance between a pipe and a node or pipe it does not meet (m).
+    clearance_m: 1.0
+  output:
+    # Image files: png (lossless) or jpeg. render.jpeg_quality simulates the camera's own
+    # compression in the pixels; this is only how the files are stored.
+    image_format: png
+    # JPEG quality of stored images, 1..100 (image_format jpeg only).
+    jpeg_quality: 90

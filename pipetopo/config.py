@@ -98,6 +98,10 @@ class StitchConfig:
     align_row_bin: int
     smooth_px: float
     highpass_deg: float
+    parallax_radii_m: tuple[float, ...]
+    pan_sigma_deg: float
+    pan_logged_sigma_deg: float
+    min_step_sigma_deg: float
     exposure_compensation: bool
     feather: bool
     max_loop_residual_deg: float
@@ -114,6 +118,7 @@ class ExitsConfig:
     band_deg: float
     smooth_deg: tuple[float, ...]
     min_depth: float
+    centre_level: float
     min_width_deg: float
     min_separation_deg: float
     min_valid_fraction: float
@@ -138,10 +143,13 @@ class IdentifyConfig:
     leave_window_m: float
     heading_sigma_deg: float
     drift_rate_deg_per_s: float
+    drift_walk_deg_per_sqrt_s: float
     position_sigma_m: float
     position_sigma_per_m: float
     new_node_spread_m: float
     search_radius_m: float
+    path_search_m: float
+    nominal_pipe_m: float
     grid_cell_m: float
     max_candidates: int
     length_sigma_m: float
@@ -175,6 +183,118 @@ class MapConfig:
 
 
 @dataclass(frozen=True)
+class SimCameraConfig:
+    """The simulated junction camera (written to mission.yaml)."""
+
+    width: int
+    height: int
+    hfov_deg: float
+    occluded_bottom: float
+    distortion: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class SimCaptureConfig:
+    """How the simulated robot takes a visit's burst."""
+
+    yaw_step_deg: float
+    images: int
+    axis_offset_m: float
+    image_time_s: float
+    settle_time_s: float
+    log_pan: bool
+
+
+@dataclass(frozen=True)
+class SimMotionConfig:
+    """How fast the simulated robot drives and turns."""
+
+    drive_speed_m_s: float
+    turn_rate_deg_s: float
+
+
+@dataclass(frozen=True)
+class SimErrorsConfig:
+    """The simulated robot's errors (all standard deviations unless named a maximum)."""
+
+    off_centre_m: float
+    arrival_heading_deg: float
+    pan_step_deg: float
+    pan_log_deg: float
+    imu_bias_deg_s: float
+    imu_random_walk_deg_sqrt_s: float
+    imu_noise_deg: float
+    odometry_scale: float
+    odometry_noise_m_sqrt_m: float
+    range_noise_m: float
+
+
+@dataclass(frozen=True)
+class SimLogsConfig:
+    """Which logs the simulated robot writes, and how often it samples them."""
+
+    imu: Literal["yaw_rad", "quaternion", "gyro_z"]
+    imu_rate_hz: float
+    odometry_rate_hz: float
+    range_rate_hz: float
+    range_max_m: float
+
+
+@dataclass(frozen=True)
+class SimRouteConfig:
+    """Which way the simulated robot explores."""
+
+    rule: Literal["right-most", "random"]
+    unexplored_bias: float
+
+
+@dataclass(frozen=True)
+class SimSceneConfig:
+    """How each junction of a layout looks."""
+
+    materials: tuple[str, ...]
+    manhole_min_exits: int
+    chamber_radius_m: float
+    sediment_max: float
+    joint_spacing_m: tuple[float, ...]
+    lookalike_fraction: float
+
+
+@dataclass(frozen=True)
+class SimRandomLayoutConfig:
+    """The shape of ``simulate --random-layout`` networks."""
+
+    pipe_length_m: tuple[float, ...]
+    diameter_m: float
+    min_angle_deg: float
+    clearance_m: float
+
+
+@dataclass(frozen=True)
+class SimOutputConfig:
+    """How a simulated mission's images are stored."""
+
+    image_format: Literal["png", "jpeg"]
+    jpeg_quality: int
+
+
+@dataclass(frozen=True)
+class SimulateConfig:
+    """The simulator (``pipetopo simulate``): robot, camera, errors, route, scenes, output."""
+
+    robot: str
+    camera: SimCameraConfig
+    capture: SimCaptureConfig
+    motion: SimMotionConfig
+    errors: SimErrorsConfig
+    logs: SimLogsConfig
+    route: SimRouteConfig
+    scene: SimSceneConfig
+    random_layout: SimRandomLayoutConfig
+    output: SimOutputConfig
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration: one section per stage."""
 
@@ -184,6 +304,7 @@ class Config:
     exits: ExitsConfig
     identify: IdentifyConfig
     map: MapConfig
+    simulate: SimulateConfig
 
 
 # ---------------------------------------------------------------------------------------------

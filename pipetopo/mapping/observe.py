@@ -1,0 +1,148 @@
+"""What identification sees of one visit: the per-visit observation record.
+
+A :class:`VisitObservation` gathers, for one visit, everything the identification core uses
+apart from appearance: the exits seen (headings), the IMU heading at capture start, and what the
+logs say about the drive from the previous visit (distance, dead-reckoned displacement, the
+headings on leaving and on arriving). :func:`observe_motion` derives the drive from the IMU and
+odometry logs (pure: arrays in, records out); missing logs leave the fields None.
+
+Frames: headings are degrees, counter-clockwise seen from above, in the mission frame as the
+IMU reports it (drift included); when a mission has no IMU, the exits are in the visit's own
+frame (0 = body heading at capture start) and ``heading_deg`` is None.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipetopo.mission.logs import HeadingLog, OdometryLog
+
+
+@dataclass(frozen=True)
+class VisitObservation:
+    """One visit as the identification core sees it.
+
+    Attributes
+    ----------
+    visit
+        The visit's name.
+    index
+        Position in the mission, from 0.
+    exits_deg
+        Exit headings seen at this visit, degrees in [0, 360): mission frame (raw IMU, drift
+        included) when ``heading_deg`` is known, else the visit's own frame (0 = body heading at
+        capture start).
+    heading_deg
+        IMU body heading at capture start (deg, mission frame, unwrapped), or None (no IMU).
+    time_s
+        Capture start on the mission clock (s), or None.
+    distance_m
+        Odometry path length from the previous visit (m), or None (first visit, no odometry).
+    odometry_m
+        Cumulative odometry at capture start (m), or None.
+    displacement_m
+        Dead-reckoned displacement (dx, dy) from the previous visit (m, raw IMU mission frame),
+        odometry increments integrated along the IMU heading; None without both logs.
+    leave_heading_deg
+        Travel heading (deg, raw IMU frame) just after leaving the previous visit, or None.
+    arrive_heading_deg
+        Travel heading (deg, raw IMU frame) just before arriving at this visit, or None.
+    """
+
+    visit: str
+    index: int
+    exits_deg: tuple[float, ...]
+    heading_deg: float | None = None
+    time_s: float | None = None
+    distance_m: float | None = None
+    odometry_m: float | None = None
+    displacement_m: tuple[float, float] | None = None
+    leave_heading_deg: float | None = None
+    arrive_heading_deg: float | None = None
+
+    @property
+    def has_imu(self) -> bool:
+        return self.heading_deg is not None
+
+
+@dataclass(frozen=True)
+class Drive:
+    """The drive between two visits, from the logs.
+
+    Attributes
+    ----------
+    distance_m
+        Path length (m) or None.
+    displacement_m
+        (dx, dy) in metres, raw IMU mission frame, or None.
+    leave_heading_deg, arrive_heading_deg
+        Mean travel heading over the first / last ``window_m`` of the drive (deg), or None.
+    """
+
+    distance_m: float | None
+    displacement_m: tuple[float, float] | None
+    leave_heading_deg: float | None
+    arrive_heading_deg: float | None
+
+
+def _circular_mean_deg(angles_deg: np.ndarray, weights: np.ndarray) -> float | None:
+    if angles_deg.size == 0 or float(np.sum(weights)) <= 0.0:
+        return None
+    radians = np.radians(angles_deg)
+    c = float(np.sum(weights * np.cos(radians)))
+    s = float(np.sum(weights * np.sin(radians)))
+    if math.hypot(c, s) < 1e-12:
+        return None
+    return math.degrees(math.atan2(s, c))
+
+
+def observe_motion(
+    imu: HeadingLog | None, odometry: OdometryLog | None, t0: float | None, t1: float | None,
+    window_m: float,
+) -> Drive:
+    """Dead-reckon the drive from time ``t0`` (end of a visit) to ``t1`` (start of the next).
+
+    Odometry increments are integrated along the IMU heading (midpoint of each increment).
+
+    Parameters
+    ----------
+    imu, odometry
+        The logs, either may be None.
+    t0, t1
+        Times on the mission clock (s); None gives an empty drive.
+    window_m
+        Path length (m) at each end of the drive over which the leave / arrive heading is
+        averaged.
+
+    Returns
+    -------
+    Drive
+        Fields None where the logs do not tell.
+    """
+    if t0 is None or t1 is None or odometry is None or t1 < t0:
+        return Drive(None, None, None, None)
+    t = odometry.t
+    if t0 < t[0] - 1e-6 or t1 > t[-1] + 1e-6:
+        return Drive(None, None, None, None)
+    inside = (t > t0) & (t < t1)
+    times = np.concatenate([[t0], t[inside], [t1]])
+    distance = np.interp(times, t, odometry.distance_m)
+    total = float(distance[-1] - distance[0])
+    if imu is None:
+        return Drive(total, None, None, None)
+    if times[0] < imu.t[0] - 1e-6 or times[-1] > imu.t[-1] + 1e-6:
+        return Drive(total, None, None, None)
+    step = np.diff(distance)
+    middle = 0.5 * (times[1:] + times[:-1])
+    heading = np.interp(middle, imu.t, imu.yaw_rad)
+    dx = float(np.sum(step * np.cos(heading)))
+    dy = float(np.sum(step * np.sin(heading)))
+    travelled = np.cumsum(step) - 0.5 * step
+    head_deg = np.degrees(heading)
+    window = max(window_m, 1e-9)
+    leave = _circular_mean_deg(head_deg, step * (travelled <= window))
+    arrive = _circular_mean_deg(head_deg, step * (travelled >= total - window))
+    return Drive(total, (dx, dy), leave, arrive)
