@@ -50,10 +50,11 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
 
 
 def _register() -> None:
-    from cli import config_cmd, inspect_mission
+    from cli import config_cmd, inspect_mission, simulate
 
     cli.add_command(inspect_mission.inspect_command)
     cli.add_command(config_cmd.config_group)
+    cli.add_command(simulate.simulate_command)
 
 
 _register()

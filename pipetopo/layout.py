@@ -275,7 +275,7 @@ def make_layout(name: str, nodes: list[Node] | tuple[Node, ...], pipes: list[Pip
     if zero:
         hint = ""
         if any(p.length_m == 0.0 for p in pipes):
-            hint = " (a pump or valve between coincident nodes? merge_zero_length folds those)"
+            hint = " (a pump or valve between coincident nodes? --merge-zero-length folds those)"
         raise LayoutError(f"pipes of zero or invalid length: {_listing(zero)}{hint}", source)
     thin = [p.id for p in pipes if not (math.isfinite(p.diameter_m) and p.diameter_m > 0.0)]
     if thin:

@@ -1,0 +1,213 @@
+"""Writing a simulated mission in the folder form (contract section 1a) with its truth.
+
+Everything is written into a temporary folder beside the target, then renamed into place, so
+a failure (or an interrupt) never leaves half a mission; an existing target is only replaced
+when asked. The output is deterministic: fixed number formats, fixed key order, PNG/JPEG
+encoders without timestamps.
+
+Layout of the written mission::
+
+    MISSION/
+      mission.yaml  truth.yaml  layout.yaml
+      imu.csv  odometry.csv  range.csv
+      junctions/<visit>/000.png ... frames.csv   (file,t[,pan_deg])
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TypeVar
+
+import cv2
+import numpy as np
+import yaml
+
+from pipetopo.errors import MissionError
+from pipetopo.layout import dump_layout
+from pipetopo.simulate.run import SimulatedMission, SimVisit
+
+T = TypeVar("T")
+FOLDER_MODE = 0o755
+Progress = Callable[[Iterable[T], int, str], Iterable[T]]
+
+# Number formats of the CSV logs: enough digits for the sensors' resolution, no more.
+TIME_FORMAT = "{:.4f}"
+FORMATS = {
+    "t": TIME_FORMAT, "yaw_rad": "{:.7f}", "qw": "{:.9f}", "qx": "{:.1f}", "qy": "{:.1f}", "qz": "{:.9f}",
+    "gyro_z_rad_s": "{:.7f}", "distance_m": "{:.5f}", "front_m": "{:.4f}", "left_m": "{:.4f}",
+    "right_m": "{:.4f}", "pan_deg": "{:.4f}",
+}
+
+
+@dataclass(frozen=True)
+class WriteSummary:
+    """What :func:`write_mission` wrote.
+
+    Attributes
+    ----------
+    root
+        The mission folder.
+    visits, images
+        How many visits and image files.
+    bytes
+        Total size of the files written.
+    """
+
+    root: Path
+    visits: int
+    images: int
+    bytes: int
+
+
+def csv_text(columns: Sequence[tuple[str, np.ndarray]]) -> str:
+    """CSV text of named columns (header line first); NaN becomes an empty cell."""
+    names = [name for name, _ in columns]
+    formats = [FORMATS.get(name, "{:.6f}") for name in names]
+    arrays = [np.asarray(values, dtype=np.float64) for _, values in columns]
+    rows = [",".join(names)]
+    for values in zip(*arrays, strict=True):
+        cells = ("" if np.isnan(v) else f.format(v) for f, v in zip(formats, values, strict=True))
+        rows.append(",".join(cells))
+    return "\n".join(rows) + "\n"
+
+
+def _yaml(data: Any) -> str:
+    return yaml.safe_dump(data, sort_keys=False, allow_unicode=True, width=100, default_flow_style=None)
+
+
+def mission_yaml(sim: SimulatedMission) -> dict[str, Any]:
+    """mission.yaml's content for ``sim``."""
+    diameters = sorted(p.diameter_m for p in sim.layout.pipes)
+    settings = sim.settings
+    return {
+        "format": "pipetopo.mission/1",
+        "name": sim.name,
+        "robot": sim.robot,
+        "pipe_diameter_m": float(diameters[len(diameters) // 2]),
+        "camera": {
+            "width": sim.camera.width, "height": sim.camera.height,
+            "hfov_deg": float(settings.camera.hfov_deg),
+            "distortion": [float(d) for d in settings.camera.distortion],
+            "occluded_bottom": float(settings.camera.occluded_bottom),
+        },
+        "capture": {
+            "yaw_step_deg": float(sim.capture.yaw_step_deg),
+            "axis_offset_m": float(sim.capture.axis_offset_m),
+        },
+        "logs": {"imu": "imu.csv", "odometry": "odometry.csv", "range": "range.csv"},
+    }
+
+
+def encode_image(image: np.ndarray, image_format: str, jpeg_quality: int) -> bytes:
+    """PNG or JPEG bytes of a (H, W) uint8 image (deterministic encoders)."""
+    if image_format == "png":
+        ok, data = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, 6])
+    else:
+        ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
+    if not ok:
+        raise ValueError(f"could not encode an image of shape {image.shape} as {image_format}")
+    return data.tobytes()
+
+
+def frames_csv(visit: SimVisit, files: Sequence[str]) -> str:
+    """frames.csv of one visit: file, t and, when logged, pan_deg."""
+    lines = ["file,t,pan_deg" if visit.pans_logged_deg is not None else "file,t"]
+    for i, name in enumerate(files):
+        row = f"{name},{TIME_FORMAT.format(visit.frame_times_s[i])}"
+        if visit.pans_logged_deg is not None:
+            row += "," + FORMATS["pan_deg"].format(visit.pans_logged_deg[i])
+        lines.append(row)
+    return "\n".join(lines) + "\n"
+
+
+def write_mission(sim: SimulatedMission, out: str | Path, *, overwrite: bool = False,
+                  progress: Progress | None = None) -> WriteSummary:
+    """Write ``sim`` as a mission folder with truth.yaml and layout.yaml.
+
+    Parameters
+    ----------
+    sim
+        The simulated mission; each visit's images are rendered here, one visit at a time.
+    out
+        The mission folder to create.
+    overwrite
+        Replace ``out`` if it exists (else an existing ``out`` is an error).
+    progress
+        Wraps the visit loop, e.g. a progress bar: ``progress(iterable, total, desc)``.
+
+    Returns
+    -------
+    WriteSummary
+
+    Raises
+    ------
+    MissionError
+        If ``out`` exists and ``overwrite`` is false, or cannot be written.
+    """
+    out = Path(out)
+    if out.exists() and not overwrite:
+        raise MissionError("the output exists; pass overwrite (--overwrite) to replace it", out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
+    try:
+        # mkdtemp makes the folder private; a mission folder is as readable as any other.
+        os.chmod(staging, FOLDER_MODE)
+        summary = _write_into(sim, staging, progress)
+        if out.exists():
+            trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
+            os.replace(out, trash / out.name)
+            os.replace(staging, out)
+            shutil.rmtree(trash, ignore_errors=True)
+        else:
+            os.replace(staging, out)
+    except OSError as err:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise MissionError(f"cannot write the mission: {err.strerror or err}", out) from err
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return WriteSummary(root=out, visits=summary.visits, images=summary.images, bytes=summary.bytes)
+
+
+def _write_into(sim: SimulatedMission, root: Path, progress: Progress | None) -> WriteSummary:
+    written = 0
+
+    def put(path: Path, data: bytes | str) -> None:
+        nonlocal written
+        payload = data.encode("utf-8") if isinstance(data, str) else data
+        path.write_bytes(payload)
+        written += len(payload)
+
+    output = sim.settings.output
+    suffix = ".png" if output.image_format == "png" else ".jpg"
+    junctions = root / "junctions"
+    junctions.mkdir()
+    visits: Iterable[SimVisit] = sim.visits
+    if progress is not None:
+        visits = progress(sim.visits, len(sim.visits), "simulate")
+    images = 0
+    for visit in visits:
+        folder = junctions / visit.name
+        folder.mkdir()
+        files = []
+        for i, image in enumerate(sim.images(visit)):
+            name = f"{i:03d}{suffix}"
+            put(folder / name, encode_image(image, output.image_format, output.jpeg_quality))
+            files.append(name)
+            images += 1
+        put(folder / "frames.csv", frames_csv(visit, files))
+    put(root / "imu.csv", csv_text(sim.imu))
+    put(root / "odometry.csv", csv_text([("t", sim.odometry_t_s), ("distance_m", sim.odometry_m)]))
+    put(root / "range.csv", csv_text([
+        ("t", sim.range_t_s), ("front_m", sim.range_m[:, 0]), ("left_m", sim.range_m[:, 1]),
+        ("right_m", sim.range_m[:, 2]),
+    ]))
+    put(root / "layout.yaml", dump_layout(sim.layout))
+    put(root / "truth.yaml", _yaml(sim.truth("layout.yaml")))
+    put(root / "mission.yaml", _yaml(mission_yaml(sim)))
+    return WriteSummary(root=root, visits=len(sim.visits), images=images, bytes=written)
