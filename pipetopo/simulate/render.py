@@ -424,8 +424,12 @@ def _scene_look(scene: JunctionScene, scale: float, contrast: float) -> _SceneLo
         seed = _seed(scene.texture_seed, index)
         walls.append(textures.wall_tile(scene.material, seed, length, circumference, texel, scale, contrast))
         if scene.sediment > 0:
+            # Deposits only ever cover the lower part of the pipe, away from the tile's seam at
+            # the crown, so a tile of half the circumference (and half the length) serves.
             sediments.append(
-                textures.wall_tile("sediment", seed + 1, length, circumference, texel, scale, contrast)
+                textures.wall_tile(
+                    "sediment", seed + 1, length / 2, circumference / 2, texel, scale, contrast
+                )
             )
         rng = np.random.default_rng(seed)
         offsets.append(float(rng.uniform(0.0, max(scene.joint_spacing_m, 1e-9))))
@@ -435,8 +439,9 @@ def _scene_look(scene: JunctionScene, scale: float, contrast: float) -> _SceneLo
         circumference = 2.0 * math.pi * radius
         texel = max(circumference / 2048, 0.2 * radius / TEXELS_PER_DIAMETER)
         seed = _seed(scene.texture_seed, 100)
+        # Vertically the tile repeats every chamber diameter: higher up the lamp barely reaches.
         chamber_wall = textures.wall_tile(
-            scene.material, seed, circumference, CHAMBER_HEIGHT_M, texel, scale, contrast
+            scene.material, seed, circumference, 2.0 * radius, texel, scale, contrast
         )
         chamber_floor = textures.wall_tile(
             "concrete", seed + 1, 2.0 * radius, 2.0 * radius, texel, scale, contrast

@@ -122,6 +122,40 @@ def _tile_size(period_m: float, texel_m: float) -> tuple[int, float]:
     return count, period_m / count
 
 
+@functools.lru_cache(maxsize=32)
+def _frequency_squared(shape: tuple[int, int], texel_v_m: float, texel_u_m: float) -> np.ndarray:
+    """Squared spatial frequency, (cycles/m)^2, of a tile's real-FFT half-spectrum (n_v, n_u//2+1)."""
+    n_v, n_u = shape
+    f_v = np.fft.fftfreq(n_v, d=texel_v_m).astype(np.float32)[:, None]
+    f_u = np.fft.rfftfreq(n_u, d=texel_u_m).astype(np.float32)[None, :]
+    squared = f_v * f_v + f_u * f_u
+    squared.setflags(write=False)
+    return squared
+
+
+@functools.lru_cache(maxsize=32)
+def _power_law_filter(
+    shape: tuple[int, int], texel_v_m: float, texel_u_m: float, slope: float, coarse_m: float, fine_m: float
+) -> np.ndarray:
+    """Amplitude ~ f^(-slope/2) above 1/coarse, flat below, Gaussian roll-off past 1/fine; no DC."""
+    squared = np.maximum(_frequency_squared(shape, texel_v_m, texel_u_m), np.float32(coarse_m**-2))
+    amplitude = squared ** np.float32(-slope / 4.0) * np.exp(-squared * np.float32(fine_m**2))
+    amplitude[0, 0] = 0.0
+    amplitude.setflags(write=False)
+    return amplitude
+
+
+@functools.lru_cache(maxsize=32)
+def _gaussian_filter(
+    shape: tuple[int, int], texel_v_m: float, texel_u_m: float, sigma_m: float
+) -> np.ndarray:
+    """Transfer function of a Gaussian blur of standard deviation sigma_m (half-spectrum)."""
+    squared = _frequency_squared(shape, texel_v_m, texel_u_m)
+    kernel = np.exp(squared * np.float32(-2.0 * math.pi**2 * sigma_m**2))
+    kernel.setflags(write=False)
+    return kernel
+
+
 def _spectral_noise(
     rng: np.random.Generator,
     shape: tuple[int, int],
@@ -133,25 +167,20 @@ def _spectral_noise(
 ) -> np.ndarray:
     """Periodic multi-octave noise with a power-law spectrum, unit standard deviation.
 
+    White noise's spectrum is complex Gaussian, so it is drawn directly in the Fourier domain
+    and shaped there: one inverse FFT per field.
+
     Returns
     -------
     ndarray, shape ``shape`` (n_v, n_u), float32
     """
-    n_v, n_u = shape
-    white = rng.standard_normal(shape).astype(np.float32)
-    spectrum = scipy.fft.rfft2(white, workers=1)
-    f_v = np.fft.fftfreq(n_v, d=texel_v_m).astype(np.float32)[:, None]
-    f_u = np.fft.rfftfreq(n_u, d=texel_u_m).astype(np.float32)[None, :]
-    f = np.sqrt(f_v * f_v + f_u * f_u)
-    f[0, 0] = 1.0
-    f_low = 1.0 / coarse_m
-    f_high = 1.0 / fine_m
-    # Amplitude ~ f^(-slope/2) above the coarse cut-off, flat below it, Gaussian roll-off past fine.
-    amplitude = np.power(np.maximum(f, f_low), -slope / 2.0) * np.exp(-((f / f_high) ** 2))
-    amplitude[0, 0] = 0.0
-    noise = scipy.fft.irfft2(spectrum * amplitude, s=shape, workers=1).astype(np.float32)
+    # Real and imaginary parts side by side, viewed as complex64: (n_v, n_u // 2 + 1).
+    pairs = rng.standard_normal((shape[0], 2 * (shape[1] // 2 + 1)), dtype=np.float32)
+    spectrum = pairs.view(np.complex64)
+    spectrum *= _power_law_filter(shape, texel_v_m, texel_u_m, slope, coarse_m, fine_m)
+    noise = scipy.fft.irfft2(spectrum, s=shape, workers=1)
     std = float(noise.std())
-    return noise / std if std > 0 else noise
+    return (noise / np.float32(std) if std > 0 else noise).astype(np.float32)
 
 
 def _speckle(
@@ -171,17 +200,13 @@ def _speckle(
     n_v, n_u = shape
     area = n_v * texel_v_m * n_u * texel_u_m
     count = int(rng.poisson(per_m2 * area))
-    impulses = np.zeros(shape, dtype=np.float32)
     if count == 0:
-        return impulses
-    rows = rng.integers(0, n_v, count)
-    cols = rng.integers(0, n_u, count)
-    values = rng.choice(np.array([-1.0, 1.0], dtype=np.float32), count) * rng.uniform(0.4, 1.0, count)
-    np.add.at(impulses, (rows, cols), values.astype(np.float32))
-    f_v = np.fft.fftfreq(n_v, d=texel_v_m).astype(np.float32)[:, None]
-    f_u = np.fft.rfftfreq(n_u, d=texel_u_m).astype(np.float32)[None, :]
-    kernel = np.exp(-2.0 * math.pi**2 * size_m**2 * (f_v * f_v + f_u * f_u))
-    grains = scipy.fft.irfft2(scipy.fft.rfft2(impulses, workers=1) * kernel, s=shape, workers=1)
+        return np.zeros(shape, dtype=np.float32)
+    where = rng.integers(0, n_v * n_u, count)
+    values = rng.choice(np.array([-1.0, 1.0]), count) * rng.uniform(0.4, 1.0, count)
+    impulses = np.bincount(where, weights=values, minlength=n_v * n_u).astype(np.float32).reshape(shape)
+    spectrum = scipy.fft.rfft2(impulses, workers=1) * _gaussian_filter(shape, texel_v_m, texel_u_m, size_m)
+    grains = scipy.fft.irfft2(spectrum, s=shape, workers=1)
     # A lone impulse blurred by a Gaussian of sigma s texels peaks at 1 / (2 pi s_u s_v).
     peak = 2.0 * math.pi * (size_m / texel_u_m) * (size_m / texel_v_m)
     return np.clip(grains.astype(np.float32) * np.float32(max(peak, 1.0)), -1.5, 1.5)
@@ -223,18 +248,19 @@ def _bricks(
     brick_m = period_u_m / per_course
     v = (np.arange(n_v, dtype=np.float32) + 0.5) * np.float32(period_v_m / n_v)
     u = (np.arange(n_u, dtype=np.float32) + 0.5) * np.float32(period_u_m / n_u)
-    course = np.floor(v / course_m).astype(np.int64)
-    stagger = 0.5 * (course % 2)
-    along = u[None, :] / brick_m + stagger[:, None]
-    index = np.floor(along).astype(np.int64) % per_course
+    course = np.floor(v / np.float32(course_m)).astype(np.intp) % courses
+    parity = course % 2
+    # Along a course everything depends only on u and whether the course is staggered.
+    along = u[None, :] / np.float32(brick_m) + np.array([[0.0], [0.5]], dtype=np.float32)
+    index = np.floor(along).astype(np.intp) % per_course
+    lengthwise = np.abs(along - np.round(along)) * np.float32(brick_m)
     brick_values = rng.normal(1.0, 0.12, (courses, per_course)).astype(np.float32)
-    albedo = brick_values[course[:, None] % courses, index]
+    albedo = brick_values[course[:, None], index[parity]]
     # Distance (m) to the nearest mortar line, across and along the course, softened over ~1 mm.
-    across = np.abs(v / course_m - np.round(v / course_m)) * course_m
-    lengthwise = np.abs(along - np.round(along)) * brick_m
-    gap = np.minimum(across[:, None], lengthwise)
+    across = np.abs(v / np.float32(course_m) - np.round(v / np.float32(course_m))) * np.float32(course_m)
+    gap = np.minimum(across[:, None], lengthwise[parity])
     half = 0.5 * MORTAR_WIDTH_M * scale
-    mortar = np.clip((half + 0.001 - gap) / 0.002, 0.0, 1.0).astype(np.float32)
+    mortar = np.clip((np.float32(half + 0.001) - gap) * np.float32(500.0), 0.0, 1.0)
     return albedo * (1.0 - mortar) + np.float32(MORTAR_ALBEDO) * mortar
 
 
@@ -330,28 +356,30 @@ def sample(tile: Tile, u_m: np.ndarray, v_m: np.ndarray, footprint_m: np.ndarray
     # cv2.remap maps must stay below 32767 on each side: lay the samples out in rows of 1024.
     width = 1024
     rows = -(-n // width)
-    pad = rows * width - n
-    x0 = np.pad((u_m / tile.texel_u_m).astype(np.float32), (0, pad)).reshape(rows, width)
-    y0 = np.pad((v_m / tile.texel_v_m).astype(np.float32), (0, pad)).reshape(rows, width)
+    base_v, base_u = tile.levels[0].shape
+    x0 = np.zeros(rows * width, dtype=np.float32)
+    y0 = np.zeros(rows * width, dtype=np.float32)
+    np.multiply(u_m, np.float32(1.0 / tile.texel_u_m), out=x0[:n], casting="unsafe")
+    np.multiply(v_m, np.float32(1.0 / tile.texel_v_m), out=y0[:n], casting="unsafe")
+    # Wrap once at level 0 (a whole number of texels of every level), keeping float32 precise.
+    np.mod(x0, np.float32(base_u), out=x0)
+    np.mod(y0, np.float32(base_v), out=y0)
+    x0 = x0.reshape(rows, width)
+    y0 = y0.reshape(rows, width)
     texel = min(tile.texel_u_m, tile.texel_v_m)
-    level = np.log2(np.maximum(footprint_m / texel, 1.0)).astype(np.float32)
-    level = np.minimum(level, np.float32(len(tile.levels) - 1))
+    level = np.log2(np.maximum(footprint_m * np.float32(1.0 / texel), np.float32(1.0)), dtype=np.float32)
+    np.minimum(level, np.float32(len(tile.levels) - 1), out=level)
     out = np.zeros(n, dtype=np.float32)
-    lowest = int(level.min())
-    highest = int(np.ceil(level.max()))
-    for index in range(lowest, highest + 1):
-        weight = np.maximum(0.0, 1.0 - np.abs(level - index))
-        if not np.any(weight > 0):
-            continue
-        factor = np.float32(2.0**index)
+    for index in range(int(level.min()), int(np.ceil(level.max())) + 1):
+        weight = np.float32(1.0) - np.abs(level - np.float32(index))
+        np.maximum(weight, np.float32(0.0), out=weight)
         # Texel centres of level k sit at (i + 0.5) * 2^k - 0.5 in level-0 texels.
-        xs = (x0 + 0.5) / factor - 0.5
-        ys = (y0 + 0.5) / factor - 0.5
-        # Keep the coordinates small (float32 precision) before cv2 wraps them.
-        image = tile.levels[index]
-        xs = np.mod(xs, np.float32(image.shape[1]))
-        ys = np.mod(ys, np.float32(image.shape[0]))
-        values = cv2.remap(image, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+        scale = np.float32(0.5**index)
+        offset = np.float32(0.5 * 0.5**index - 0.5)
+        values = cv2.remap(
+            tile.levels[index], x0 * scale + offset, y0 * scale + offset, cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_WRAP,
+        )
         out += weight * values.reshape(-1)[:n]
     return out
 

@@ -1,0 +1,125 @@
+"""Renderer speed on one core, and the rendered-burst contact sheet of docs/images/burst.png.
+
+Times ``render_view`` at 320 x 240 (median over 36 headings, textures already built) for a
+fitting tee and a 4-way brick manhole, a whole 12-image ``render_burst``, and building a new
+junction's textures (the first image of a junction pays it once; later images reuse them).
+
+    python benchmarks/render.py [--sheet docs/images/burst.png]
+"""
+
+from __future__ import annotations
+
+import os
+
+# One core: before numpy and OpenCV start their thread pools.
+for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
+
+import argparse  # noqa: E402
+import platform  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from dataclasses import replace  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from pipetopo.config import load_config  # noqa: E402
+from pipetopo.mission.model import Camera  # noqa: E402
+from pipetopo.simulate.render import JunctionScene, PipeEnd, render_burst, render_view  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+
+TEE = JunctionScene(
+    pipes=(PipeEnd(0.0, 0.2, 8.0), PipeEnd(90.0, 0.2, 8.0), PipeEnd(180.0, 0.2, 8.0)),
+    chamber="fitting", chamber_radius_m=0.0, material="concrete", texture_seed=1, sediment=0.08,
+    joint_spacing_m=1.0,
+)
+MANHOLE = JunctionScene(
+    pipes=(PipeEnd(0.0, 0.225, 8.0), PipeEnd(80.0, 0.15, 8.0), PipeEnd(180.0, 0.225, 8.0),
+           PipeEnd(275.0, 0.15, 8.0)),
+    chamber="manhole", chamber_radius_m=0.6, material="brick", texture_seed=2, sediment=0.05,
+    joint_spacing_m=0.0,
+)
+
+
+def time_views(scene: JunctionScene, camera: Camera, settings, repeats: int = 36) -> float:
+    """Median seconds per render_view, textures already built."""
+    rng = np.random.default_rng(0)
+    render_view(scene, camera, (0.01, -0.005, 0.0), 0.0, settings, rng)
+    times = []
+    for step in range(repeats):
+        start = time.perf_counter()
+        render_view(scene, camera, (0.01, -0.005, 0.0), 10.0 * step, settings, rng)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def time_textures(scene: JunctionScene, camera: Camera, settings, seeds: int = 4) -> float:
+    """Median seconds of a junction's first image (texture building included), new seeds."""
+    times = []
+    for seed in range(seeds):
+        fresh = replace(scene, texture_seed=1000 + seed)
+        start = time.perf_counter()
+        render_view(fresh, camera, (0.0, 0.0, 0.0), 0.0, settings, np.random.default_rng(0))
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def burst_sheet(settings, columns: int = 4) -> np.ndarray:
+    """A 12-image burst (30-degree steps, 2 cm off-centre) of the tee, labelled with pans."""
+    camera = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.12)
+    pans = [30.0 * i for i in range(12)]
+    images = render_burst(TEE, camera, (0.015, -0.012), 12.0, pans, 0.02, settings, np.random.default_rng(5))
+    tiles = []
+    for pan, image in zip(pans, images, strict=True):
+        tile = cv2.copyMakeBorder(image, 2, 2, 2, 2, cv2.BORDER_CONSTANT, value=255)
+        cv2.putText(tile, f"pan {pan:.0f}", (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, 255, 1, cv2.LINE_AA)
+        tiles.append(tile)
+    return np.vstack([np.hstack(tiles[i : i + columns]) for i in range(0, len(tiles), columns)])
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sheet", type=Path, default=REPO / "docs" / "images" / "burst.png")
+    args = parser.parse_args(argv)
+    cv2.setNumThreads(1)
+    settings = load_config().render
+    camera = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.12)
+    tee = time_views(TEE, camera, settings)
+    manhole = time_views(MANHOLE, camera, settings)
+    start = time.perf_counter()
+    render_burst(TEE, camera, (0.01, 0.0), 0.0, [30.0 * i for i in range(12)], 0.02, settings,
+                 np.random.default_rng(1))
+    burst = time.perf_counter() - start
+    first_tee = time_textures(TEE, camera, settings)
+    first_manhole = time_textures(MANHOLE, camera, settings)
+    small = time_views(TEE, Camera.from_hfov(160, 120, 90.0), settings)
+    large = time_views(TEE, Camera.from_hfov(640, 480, 90.0), settings, repeats=12)
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, python "
+          f"{platform.python_version()}, numpy {np.__version__}, opencv {cv2.__version__}; one thread")
+    print("| case | time |")
+    print("|---|---|")
+    print(f"| render_view 320x240, fitting tee (median of 36) | {1000 * tee:.1f} ms |")
+    print(f"| render_view 320x240, 4-way brick manhole (median of 36) | {1000 * manhole:.1f} ms |")
+    print(f"| render_view 160x120, tee | {1000 * small:.1f} ms |")
+    print(f"| render_view 640x480, tee | {1000 * large:.1f} ms |")
+    print(f"| render_burst 12 x 320x240, tee | {1000 * burst:.0f} ms |")
+    print(f"| first image of a new junction (textures built), tee | {1000 * first_tee:.0f} ms |")
+    print(f"| first image of a new junction (textures built), manhole | {1000 * first_manhole:.0f} ms |")
+    sheet = burst_sheet(settings)
+    args.sheet.parent.mkdir(parents=True, exist_ok=True)
+    ok, encoded = cv2.imencode(".png", sheet)
+    if not ok:
+        raise RuntimeError("PNG encoding failed")
+    temporary = args.sheet.with_suffix(".tmp.png")
+    temporary.write_bytes(encoded.tobytes())
+    temporary.replace(args.sheet)
+    print(f"wrote {args.sheet}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
