@@ -1,0 +1,103 @@
+"""Writing a simulated mission: byte-identical for a seed, atomic, loadable; the CLI."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from cli.main import cli
+from pipetopo.errors import MissionError
+from pipetopo.layout import Layout, load_layout, parse_layout
+from pipetopo.mission import load_mission
+from pipetopo.simulate.run import simulate
+from pipetopo.simulate.write import write_mission
+from tests.simulate.conftest import TINY, config_with, stand_in_render
+
+CHAIN = """
+format: pipetopo.layout/1
+name: chain
+nodes:
+  - {id: A, x: 0.0, y: 0.0, kind: entry}
+  - {id: B, x: 2.0, y: 0.0, kind: bend}
+  - {id: C, x: 2.0, y: 2.0, kind: dead_end}
+pipes:
+  - {id: P1, from: A, to: B, diameter_m: 0.2}
+  - {id: P2, from: B, to: C, diameter_m: 0.2}
+"""
+
+
+def files(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture
+def chain() -> Layout:
+    return parse_layout(yaml.safe_load(CHAIN))
+
+
+def test_rendered_mission_is_byte_identical_for_a_seed(chain: Layout, tmp_path: Path) -> None:
+    config = config_with("simulate.output.image_format=jpeg")
+    write_mission(simulate(chain, config, 4), tmp_path / "one")
+    write_mission(simulate(chain, config, 4), tmp_path / "two")
+    first, second = files(tmp_path / "one"), files(tmp_path / "two")
+    assert first == second
+    assert sum(name.endswith(".jpg") for name in first) == 5 * 6
+    write_mission(simulate(chain, config, 5), tmp_path / "three")
+    assert files(tmp_path / "three")["imu.csv"] != first["imu.csv"]
+    mission = load_mission(tmp_path / "one")
+    image = mission.visits[1].frames[0].load("uint8", mission.camera)
+    assert image.shape == (48, 64) and image.std() > 1.0
+
+
+def test_a_failure_leaves_no_half_mission(chain: Layout, tmp_path: Path) -> None:
+    calls = []
+
+    def failing(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise RuntimeError("renderer crashed")
+        return stand_in_render(*args, **kwargs)
+
+    out = tmp_path / "mission"
+    with pytest.raises(RuntimeError, match="crashed"):
+        write_mission(simulate(chain, config_with(), 1, renderer=failing), out)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_existing_output_is_replaced_only_when_asked(chain: Layout, tmp_path: Path) -> None:
+    out = tmp_path / "mission"
+    write_mission(simulate(chain, config_with(), 1, renderer=stand_in_render), out)
+    with pytest.raises(MissionError, match="exists"):
+        write_mission(simulate(chain, config_with(), 2, renderer=stand_in_render), out)
+    summary = write_mission(simulate(chain, config_with(), 2, renderer=stand_in_render), out, overwrite=True)
+    assert summary.visits == 5 and summary.images == 30
+    assert yaml.safe_load((out / "truth.yaml").read_text())["seed"] == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mission"]
+
+
+def test_cli_simulates_a_random_layout(tmp_path: Path) -> None:
+    out = tmp_path / "mission"
+    sets = [arg for item in TINY for arg in ("--set", item)]
+    result = CliRunner().invoke(cli, [
+        "simulate", "--random-layout", "--junctions", "3", "--seed", "2", "--out", str(out), "--json", *sets,
+    ])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output)
+    assert report["visits"] == 5 and report["nodes"] == 3 and report["loops"] == 0
+    layout = load_layout(out / "layout.yaml")
+    assert len(layout.nodes) == 3
+    assert len(load_mission(out).visits) == 5
+
+
+def test_cli_names_the_bad_ids_and_exits_2(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(CHAIN.replace("to: C", "to: Z"))
+    result = CliRunner().invoke(cli, ["simulate", str(bad), "--out", str(tmp_path / "m")])
+    assert result.exit_code == 2
+    assert "P2" in result.output and "Z" in result.output
+    both = CliRunner().invoke(cli, ["simulate", str(bad), "--random-layout", "--out", str(tmp_path / "m")])
+    assert both.exit_code == 2 and "either" in both.output
