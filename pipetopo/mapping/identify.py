@@ -267,6 +267,8 @@ class VisitDecision:
         Exit of the previous node the robot left by, or None.
     arrival_exit
         Exit of this node the robot arrived by, or None.
+    exit_of
+        For every exit seen at this visit, the index of the node exit it was assigned to.
     edge
         The pipe driven to reach this visit, or None (first visit).
     log_likelihood
@@ -286,6 +288,7 @@ class VisitDecision:
     exits_deg: tuple[float, ...]
     departure_exit: int | None
     arrival_exit: int | None
+    exit_of: tuple[int, ...]
     edge: int | None
     log_likelihood: float
     evidence: dict[str, Any]
@@ -826,18 +829,20 @@ class _Search:
             next_node += 1
             arrival = cand.arrival_exit
             x, y = px, py
+            exit_of = tuple(range(len(exits)))
         else:
             old = self.node(h, cand.node)
             cos_l, sin_l = list(old.exit_cos), list(old.exit_sin)
             seen, pipes = list(old.exit_seen), list(old.exit_pipe)
-            matched = set()
+            assigned: dict[int, int] = {}
             for i, j in cand.pairs:
                 cos_l[j] += math.cos(math.radians(exits[i]))
                 sin_l[j] += math.sin(math.radians(exits[i]))
                 seen[j] += 1
-                matched.add(i)
+                assigned[i] = j
             for i, e in enumerate(exits):
-                if i not in matched:
+                if i not in assigned:
+                    assigned[i] = len(cos_l)
                     cos_l.append(math.cos(math.radians(e)))
                     sin_l.append(math.sin(math.radians(e)))
                     seen.append(1)
@@ -857,6 +862,7 @@ class _Search:
                            exit_pipe=tuple(pipes), odometry_m=odometry, time_s=time_s,
                            visits=(*old.visits, o.index))
             arrival = cand.arrival_exit
+            exit_of = tuple(assigned[i] for i in range(len(exits)))
         edge_id: int | None = None
         departure = ctx["departure"] if ctx is not None else None
         if ctx is not None and arrival is None:
@@ -943,7 +949,7 @@ class _Search:
             visit=o.visit, index=o.index, node=node.id, decision="new" if cand.node is None else "known",
             similarity=cand.similarity, rotation_deg=rotation_total, drift_deg=drift,
             heading_deg=heading if (o.heading_deg is not None) else None,
-            exits_deg=exits, departure_exit=departure, arrival_exit=arrival, edge=edge_id,
+            exits_deg=exits, departure_exit=departure, arrival_exit=arrival, exit_of=exit_of, edge=edge_id,
             log_likelihood=cand.log_likelihood,
             evidence={"terms": dict(cand.terms), "alternatives": alternatives},
         )

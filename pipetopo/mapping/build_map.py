@@ -1,0 +1,382 @@
+"""The metrically enhanced topological map of an identified mission.
+
+:func:`run` turns an :class:`~pipetopo.mapping.identify.Identification` into a :class:`TopoMap`:
+nodes (kind, exits with their headings and the pipe each is tied to, position, visits), pipes
+(label in the order first traversed, thesis Algorithm 4; length from odometry; heading at each
+end; traversals) and the visits with their decisions. Pure.
+
+Headings: revisits measure the IMU's heading drift. Identification already removes the drift
+rate it estimated online; here the drift still left is estimated for every visit at once, by
+least squares over all revisits (each says how much the drift changed between two visits of one
+junction) with a random-walk prior between consecutive visits, and removed from every heading.
+Positions come from :func:`~pipetopo.mapping.embed.embed`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import networkx as nx
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.linalg import spsolve
+
+from pipetopo.config import IdentifyConfig, MapConfig
+from pipetopo.mapping.embed import Offset, embed
+from pipetopo.mapping.identify import NO_PIPE, Identification, align_exits, wrap180, wrap360
+from pipetopo.mapping.observe import VisitObservation
+
+MAP_FORMAT = "pipetopo.map/1"
+
+
+@dataclass(frozen=True)
+class MapExit:
+    """One exit of a node.
+
+    Attributes
+    ----------
+    heading_deg
+        Direction of the pipe leaving the node (deg, mission frame, [0, 360)), the circular
+        mean over the visits that saw it.
+    pipe
+        Id of the pipe it is tied to, or None when unexplored.
+    seen
+        How many visits detected it (0 for a pipe driven but never detected).
+    """
+
+    heading_deg: float
+    pipe: str | None
+    seen: int
+
+
+@dataclass(frozen=True)
+class MapNode:
+    """A junction, bend, dead end or the entry.
+
+    Attributes
+    ----------
+    id
+        ``N<k>``, k from 0 in order of first visit.
+    kind
+        ``entry`` (where the mission started), ``dead_end`` (1 exit), ``bend`` (2), ``junction``.
+    exits
+        Its exits, sorted by heading.
+    x, y
+        Position (m, mission frame); the entry is at the origin.
+    visits
+        Names of the visits assigned to it, in order.
+    """
+
+    id: str
+    kind: str
+    exits: tuple[MapExit, ...]
+    x: float
+    y: float
+    visits: tuple[str, ...]
+
+    @property
+    def exits_deg(self) -> tuple[float, ...]:
+        return tuple(e.heading_deg for e in self.exits)
+
+
+@dataclass(frozen=True)
+class MapEdge:
+    """A pipe.
+
+    Attributes
+    ----------
+    id
+        ``P<label>``.
+    source, target
+        Node ids, in the direction first traversed.
+    label
+        Order first traversed, from 1 (thesis Algorithm 4).
+    length_m
+        Mean odometry length of its traversals (m), or None without odometry.
+    heading_source_deg, heading_target_deg
+        Direction the pipe leaves each end (deg, mission frame).
+    traversals
+        How many times it was driven.
+    """
+
+    id: str
+    source: str
+    target: str
+    label: int
+    length_m: float | None
+    heading_source_deg: float
+    heading_target_deg: float
+    traversals: int
+
+
+@dataclass(frozen=True)
+class MapVisit:
+    """One visit's decision.
+
+    Attributes
+    ----------
+    visit
+        Visit name.
+    node
+        Node id assigned.
+    decision
+        ``new`` or ``known``.
+    similarity
+        Appearance similarity with the node's earlier visits, or None.
+    heading_deg
+        Drift-corrected body heading at capture start (deg, mission frame), or None (no IMU).
+    exits_deg
+        The exits seen at this visit (deg, mission frame, drift-corrected).
+    evidence
+        The score terms of the decision and of its best alternatives.
+    """
+
+    visit: str
+    node: str
+    decision: str
+    similarity: float | None
+    heading_deg: float | None
+    exits_deg: tuple[float, ...]
+    evidence: dict
+
+
+@dataclass(frozen=True)
+class TopoMap:
+    """The map of one mission.
+
+    Attributes
+    ----------
+    mission
+        Mission name.
+    method
+        Identification method.
+    nodes, edges, visits
+        See :class:`MapNode`, :class:`MapEdge`, :class:`MapVisit`.
+    metric
+        Whether positions come from odometry (False: schematic, nominal pipe lengths).
+    drift_deg
+        Heading drift removed at every visit by the global estimate (deg), in visit order.
+    embedding_rms_m
+        RMS residual of the position fit (m).
+    warnings
+        Degradations worth knowing.
+    """
+
+    mission: str
+    method: str
+    nodes: tuple[MapNode, ...]
+    edges: tuple[MapEdge, ...]
+    visits: tuple[MapVisit, ...]
+    metric: bool
+    drift_deg: tuple[float, ...]
+    embedding_rms_m: float
+    warnings: tuple[str, ...]
+
+    def graph(self) -> nx.MultiGraph:
+        """The map as a networkx MultiGraph (edge key = pipe id; list attributes as tuples)."""
+        graph = nx.MultiGraph(format=MAP_FORMAT, mission=self.mission, method=self.method)
+        for node in self.nodes:
+            graph.add_node(node.id, kind=node.kind, exits_deg=node.exits_deg,
+                           exit_pipes=tuple(e.pipe for e in node.exits), x=node.x, y=node.y,
+                           visits=node.visits)
+        for edge in self.edges:
+            graph.add_edge(edge.source, edge.target, key=edge.id, id=edge.id, source=edge.source,
+                           target=edge.target, label=edge.label, length_m=edge.length_m,
+                           heading_source_deg=edge.heading_source_deg,
+                           heading_target_deg=edge.heading_target_deg, traversals=edge.traversals)
+        return graph
+
+
+def _circular_mean(angles_deg: Sequence[float]) -> float:
+    radians = np.radians(np.asarray(angles_deg, dtype=np.float64))
+    return wrap360(math.degrees(math.atan2(float(np.sin(radians).sum()), float(np.cos(radians).sum()))))
+
+
+def estimate_drift(identification: Identification, observations: Sequence[VisitObservation],
+                   config: IdentifyConfig) -> np.ndarray:
+    """Heading drift left after identification's online correction, per visit (deg).
+
+    Unknowns: the drift e_k of every visit (e_0 = 0). Each pair of consecutive visits (j, k) of
+    one node gives e_k - e_j = -(rotation aligning k's exits onto j's); consecutive visits in time
+    give e_k - e_j = 0 with the random-walk variance of the time between them.
+
+    Returns
+    -------
+    ndarray, shape (n_visits,)
+        Degrees to subtract from the online-corrected headings; zeros without an IMU.
+    """
+    n = len(observations)
+    decisions = identification.decisions
+    if n < 2 or not all(o.has_imu for o in observations):
+        return np.zeros(n)
+    corrected = [tuple(wrap360(e + d.drift_deg) for e in o.exits_deg)
+                 for o, d in zip(observations, decisions, strict=True)]
+    times = [o.time_s for o in observations]
+    rows: list[tuple[int, int, float, float]] = []    # (k, j, value, sigma): e_k - e_j = value
+    for k in range(1, n):
+        dt = (times[k] - times[k - 1]) if times[k] is not None and times[k - 1] is not None else 60.0
+        sigma = math.sqrt(config.drift_walk_deg_per_sqrt_s**2 * max(dt, 1e-3) + 1e-4)
+        rows.append((k, k - 1, 0.0, sigma))
+    last_visit: dict[int, int] = {}
+    for k, decision in enumerate(decisions):
+        j = last_visit.get(decision.node)
+        last_visit[decision.node] = k
+        if j is None or not corrected[k] or not corrected[j]:
+            continue
+        rotation, pairs, _, _ = align_exits(corrected[k], corrected[j], 0.0, 30.0, config)
+        if pairs:
+            sigma = config.exit_sigma_deg / math.sqrt(len(pairs))
+            rows.append((k, j, -rotation, sigma))
+    m = len(rows)
+    r_index = np.repeat(np.arange(m + 1), [2] * m + [1])
+    c_index = np.empty(2 * m + 1, dtype=np.int64)
+    values = np.empty(2 * m + 1)
+    rhs = np.zeros(m + 1)
+    for i, (k, j, value, sigma) in enumerate(rows):
+        c_index[2 * i], c_index[2 * i + 1] = k, j
+        values[2 * i], values[2 * i + 1] = 1.0 / sigma, -1.0 / sigma
+        rhs[i] = value / sigma
+    c_index[-1], values[-1] = 0, 1e3
+    matrix = coo_matrix((values, (r_index, c_index)), shape=(m + 1, n)).tocsr()
+    drift = np.asarray(spsolve((matrix.T @ matrix).tocsc(), matrix.T @ rhs)).reshape(n)
+    return drift - drift[0]
+
+
+def _kind(exit_count: int, is_entry: bool) -> str:
+    if is_entry:
+        return "entry"
+    if exit_count <= 1:
+        return "dead_end"
+    if exit_count == 2:
+        return "bend"
+    return "junction"
+
+
+def run(identification: Identification, observations: Sequence[VisitObservation], config: MapConfig,
+        identify_config: IdentifyConfig, mission: str = "") -> TopoMap:
+    """Build the map of an identified mission.
+
+    Parameters
+    ----------
+    identification
+        The decisions and map state from :func:`pipetopo.mapping.identify.run`.
+    observations
+        The observations identification ran on, in visit order.
+    config
+        The ``map`` section of the configuration.
+    identify_config
+        The ``identify`` section (exit tolerances and drift model).
+    mission
+        The mission's name.
+
+    Returns
+    -------
+    TopoMap
+
+    Raises
+    ------
+    ValueError
+        If the identification and observations do not describe the same visits.
+    """
+    decisions = identification.decisions
+    if len(decisions) != len(observations) or any(
+            d.visit != o.visit for d, o in zip(decisions, observations, strict=True)):
+        raise ValueError("identification and observations must cover the same visits in the same order")
+    drift = estimate_drift(identification, observations, identify_config)
+    node_states = {n.id: n for n in identification.nodes}
+    edge_states = {e.id: e for e in identification.edges}
+    node_name = {node_id: f"N{node_id}" for node_id in node_states}
+    edge_name = {edge_id: f"P{edge_id + 1}" for edge_id in edge_states}
+    first_node = decisions[0].node
+
+    # Per node exit: the drift-corrected headings of every visit that saw it.
+    exit_samples: dict[tuple[int, int], list[float]] = {}
+    for o, d, e_k in zip(observations, decisions, drift, strict=True):
+        base = d.rotation_deg if not o.has_imu else d.drift_deg
+        for i, node_exit in enumerate(d.exit_of):
+            heading = o.exits_deg[i] + base - e_k
+            if not o.has_imu:
+                heading = d.exits_deg[i]
+            exit_samples.setdefault((d.node, node_exit), []).append(heading)
+    node_drift = {}
+    for node_id, state in node_states.items():
+        visits = [k for k, d in enumerate(decisions) if d.node == node_id]
+        node_drift[node_id] = float(drift[visits[0]]) if visits else 0.0
+
+    nodes: list[MapNode] = []
+    exit_heading: dict[tuple[int, int], float] = {}
+    for node_id in sorted(node_states):
+        state = node_states[node_id]
+        kept: list[MapExit] = []
+        n_visits = len(state.visits)
+        for k, heading in enumerate(state.exits_deg):
+            samples = exit_samples.get((node_id, k))
+            value = _circular_mean(samples) if samples else wrap360(heading - node_drift[node_id])
+            exit_heading[(node_id, k)] = value
+            pipe = state.exit_pipe[k]
+            if pipe == NO_PIPE and state.exit_seen[k] < config.min_exit_support * n_visits:
+                continue  # seen too rarely and never driven: a false detection
+            kept.append(MapExit(value, edge_name[pipe] if pipe != NO_PIPE else None, state.exit_seen[k]))
+        kept.sort(key=lambda e: (e.heading_deg, e.pipe or ""))
+        nodes.append(MapNode(node_name[node_id], _kind(len(kept), node_id == first_node), tuple(kept),
+                             0.0, 0.0, tuple(observations[v].visit for v in state.visits)))
+
+    metric = any(e.length_count for e in edge_states.values())
+    edges: list[MapEdge] = []
+    offsets: list[Offset] = []
+    index_of = {node_id: i for i, node_id in enumerate(sorted(node_states))}
+    for edge_id in sorted(edge_states):
+        e = edge_states[edge_id]
+        mean_drift = 0.5 * (node_drift[e.source] + node_drift[e.target])
+        if e.source_exit != NO_PIPE:
+            h_source = exit_heading[(e.source, e.source_exit)]
+        elif not math.isnan(e.leave_heading_deg):
+            h_source = wrap360(e.leave_heading_deg - node_drift[e.source])
+        else:
+            h_source = math.nan
+        if e.target_exit != NO_PIPE:
+            h_target = exit_heading[(e.target, e.target_exit)]
+        elif not math.isnan(e.arrive_heading_deg):
+            h_target = wrap360(e.arrive_heading_deg + 180.0 - node_drift[e.target])
+        else:
+            h_target = math.nan
+        if math.isnan(h_source):
+            h_source = wrap360(h_target + 180.0) if not math.isnan(h_target) else 0.0
+        if math.isnan(h_target):
+            h_target = wrap360(h_source + 180.0)
+        length = e.length_m
+        edges.append(MapEdge(edge_name[edge_id], node_name[e.source], node_name[e.target], edge_id + 1,
+                             length, h_source, h_target, e.traversals))
+        if e.source == e.target:
+            continue
+        if e.displacement_count:
+            dx, dy = e.dx_sum / e.displacement_count, e.dy_sum / e.displacement_count
+            rad = math.radians(-mean_drift)
+            dx, dy = math.cos(rad) * dx - math.sin(rad) * dy, math.sin(rad) * dx + math.cos(rad) * dy
+            reach = math.hypot(dx, dy)
+        else:
+            reach = length if length is not None else config.nominal_length_m
+            chord = math.radians(h_source + 0.5 * wrap180(h_target + 180.0 - h_source))
+            dx, dy = reach * math.cos(chord), reach * math.sin(chord)
+        sigma = identify_config.position_sigma_m + identify_config.position_sigma_per_m * max(reach, 0.1)
+        offsets.append(Offset(index_of[e.source], index_of[e.target], dx, dy, sigma))
+    embedding = embed(len(nodes), offsets)
+    nodes = [MapNode(n.id, n.kind, n.exits, round(float(embedding.xy[i, 0]), 6),
+                     round(float(embedding.xy[i, 1]), 6), n.visits) for i, n in enumerate(nodes)]
+
+    visits: list[MapVisit] = []
+    for o, d, e_k in zip(observations, decisions, drift, strict=True):
+        if o.has_imu:
+            exits = tuple(wrap360(e + d.drift_deg - e_k) for e in o.exits_deg)
+            heading = o.heading_deg + d.drift_deg - e_k if o.heading_deg is not None else None
+        else:
+            exits, heading = d.exits_deg, None
+        visits.append(MapVisit(o.visit, node_name[d.node], d.decision, d.similarity, heading, exits,
+                               d.evidence))
+    warnings = list(identification.warnings)
+    if not metric:
+        warnings.append("positions are schematic: no odometry, pipes drawn at the nominal length")
+    return TopoMap(mission, identification.method, tuple(nodes), tuple(edges), tuple(visits), metric,
+                   tuple(float(v) for v in drift), embedding.residual_rms_m, tuple(warnings))

@@ -1,0 +1,225 @@
+"""Map files (contract section 4): map.json, map.graphml, map.geojson; writing and reading.
+
+The ``*_text`` / ``*_dict`` functions are pure (a map in, text or plain data out); the ``write_*``
+functions write through :mod:`pipetopo.io.atomic`; :func:`write_map` writes every map file of an
+output folder so that a failure leaves no half-written map: all contents are produced in memory
+first, and ``map.json``, the file that says a map is there, is renamed into place last.
+
+GraphML has no list type: list attributes (exit headings, visit names, exit pipes) are JSON
+strings, and attributes that are None are left out. :func:`read_graphml` undoes both.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import networkx as nx
+
+from pipetopo.errors import MapError
+from pipetopo.io.atomic import dumps_json, write_bytes, write_text
+from pipetopo.io.outputs import OutputFolder
+from pipetopo.mapping.build_map import MAP_FORMAT, TopoMap
+
+LIST_NODE_ATTRIBUTES = ("exits_deg", "exit_pipes", "visits")
+NODE_KEYS = ("id", "kind", "exits_deg", "x", "y", "visits")
+EDGE_KEYS = ("id", "source", "target", "label", "length_m", "heading_source_deg", "heading_target_deg",
+             "traversals")
+VISIT_KEYS = ("visit", "node", "decision", "similarity", "heading_deg", "exits_deg")
+DIGITS = 6
+
+
+def _round(value: float | None) -> float | None:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return None
+    return round(float(value), DIGITS)
+
+
+def _plain(value: Any) -> Any:
+    """Evidence values made JSON-safe and rounded (NaN and inf become None)."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, float):
+        return _round(value)
+    return value
+
+
+def map_to_dict(topomap: TopoMap, config: dict[str, Any]) -> dict[str, Any]:
+    """The content of map.json.
+
+    Parameters
+    ----------
+    topomap
+        The map.
+    config
+        The full configuration as plain data (:func:`pipetopo.config.config_to_dict`).
+    """
+    return {
+        "format": MAP_FORMAT,
+        "mission": topomap.mission,
+        "method": topomap.method,
+        "metric": topomap.metric,
+        "frame": "mission: x along the robot's heading at the mission start, metres, headings in "
+                 "degrees counter-clockwise",
+        "config": config,
+        "nodes": [
+            {
+                "id": n.id, "kind": n.kind, "exits_deg": [_round(h) for h in n.exits_deg],
+                "x": _round(n.x), "y": _round(n.y), "visits": list(n.visits),
+                "exits": [{"heading_deg": _round(e.heading_deg), "pipe": e.pipe, "seen": e.seen}
+                          for e in n.exits],
+            }
+            for n in topomap.nodes
+        ],
+        "edges": [
+            {
+                "id": e.id, "source": e.source, "target": e.target, "label": e.label,
+                "length_m": _round(e.length_m), "heading_source_deg": _round(e.heading_source_deg),
+                "heading_target_deg": _round(e.heading_target_deg), "traversals": e.traversals,
+            }
+            for e in topomap.edges
+        ],
+        "visits": [
+            {
+                "visit": v.visit, "node": v.node, "decision": v.decision, "similarity": _round(v.similarity),
+                "heading_deg": _round(v.heading_deg), "exits_deg": [_round(h) for h in v.exits_deg],
+                "drift_deg": _round(topomap.drift_deg[k]) if k < len(topomap.drift_deg) else None,
+                "evidence": _plain(v.evidence),
+            }
+            for k, v in enumerate(topomap.visits)
+        ],
+        "embedding_rms_m": _round(topomap.embedding_rms_m),
+        "warnings": list(topomap.warnings),
+    }
+
+
+def graphml_text(topomap: TopoMap) -> str:
+    """map.graphml: the map as GraphML (list attributes as JSON strings, None left out)."""
+    graph = nx.MultiGraph()
+    graph.graph.update({"format": MAP_FORMAT, "mission": topomap.mission, "method": topomap.method})
+    for n in topomap.nodes:
+        graph.add_node(n.id, kind=n.kind, x=_round(n.x), y=_round(n.y),
+                       exits_deg=json.dumps([_round(h) for h in n.exits_deg]),
+                       exit_pipes=json.dumps([e.pipe for e in n.exits]), visits=json.dumps(list(n.visits)))
+    for e in topomap.edges:
+        attributes: dict[str, Any] = {
+            "id": e.id, "source": e.source, "target": e.target, "label": e.label,
+            "heading_source_deg": _round(e.heading_source_deg),
+            "heading_target_deg": _round(e.heading_target_deg), "traversals": e.traversals,
+        }
+        if e.length_m is not None:
+            attributes["length_m"] = _round(e.length_m)
+        graph.add_edge(e.source, e.target, key=e.id, **attributes)
+    buffer = io.BytesIO()
+    nx.write_graphml(graph, buffer, encoding="utf-8", prettyprint=True, named_key_ids=True)
+    return buffer.getvalue().decode("utf-8")
+
+
+def geojson_dict(topomap: TopoMap) -> dict[str, Any]:
+    """map.geojson: nodes as Points, pipes as straight LineStrings, metres of the mission frame."""
+    position = {n.id: [_round(n.x), _round(n.y)] for n in topomap.nodes}
+    features: list[dict[str, Any]] = []
+    for n in topomap.nodes:
+        features.append({
+            "type": "Feature", "id": n.id,
+            "geometry": {"type": "Point", "coordinates": position[n.id]},
+            "properties": {"id": n.id, "kind": n.kind, "exits_deg": [_round(h) for h in n.exits_deg],
+                           "exit_pipes": [e.pipe for e in n.exits], "visits": list(n.visits)},
+        })
+    for e in topomap.edges:
+        features.append({
+            "type": "Feature", "id": e.id,
+            "geometry": {"type": "LineString", "coordinates": [position[e.source], position[e.target]]},
+            "properties": {"id": e.id, "from": e.source, "to": e.target, "source": e.source,
+                           "target": e.target, "label": e.label, "length_m": _round(e.length_m),
+                           "heading_source_deg": _round(e.heading_source_deg),
+                           "heading_target_deg": _round(e.heading_target_deg), "traversals": e.traversals},
+        })
+    return {"type": "FeatureCollection", "name": topomap.mission or "map", "features": features}
+
+
+def write_map(out: OutputFolder, topomap: TopoMap, config: dict[str, Any], png: bytes | None = None) -> None:
+    """Write map.graphml, map.geojson, map.png (if given) and map.json, each atomically.
+
+    Every content is made before anything is written, and map.json goes last, so a failure
+    leaves either the previous map or the whole new one (up to the files renamed before it).
+    """
+    contents = [
+        (out.map_graphml, graphml_text(topomap).encode("utf-8")),
+        (out.map_geojson, dumps_json(geojson_dict(topomap)).encode("utf-8")),
+    ]
+    if png is not None:
+        contents.append((out.map_png, png))
+    json_text = dumps_json(map_to_dict(topomap, config))
+    for path, data in contents:
+        write_bytes(path, data)
+    write_text(out.map_json, json_text)
+
+
+def read_graphml(path: str | Path) -> nx.MultiGraph:
+    """Read a map.graphml back into a MultiGraph, list attributes decoded from JSON.
+
+    Raises
+    ------
+    MapError
+        If the file cannot be read or parsed, or a list attribute is not valid JSON.
+    """
+    path = Path(path)
+    try:
+        graph = nx.read_graphml(path, force_multigraph=True)
+    except (OSError, nx.NetworkXError, SyntaxError, ValueError) as err:
+        raise MapError(f"cannot read GraphML: {err}", path) from err
+    if not isinstance(graph, nx.MultiGraph) or graph.is_directed():
+        graph = nx.MultiGraph(graph)
+    for node, data in graph.nodes(data=True):
+        for key in LIST_NODE_ATTRIBUTES:
+            if key in data and isinstance(data[key], str):
+                try:
+                    data[key] = json.loads(data[key])
+                except json.JSONDecodeError as err:
+                    raise MapError(f"node {node}: attribute '{key}' is not a JSON list", path) from err
+    return graph
+
+
+def read_map_json(path: str | Path) -> dict[str, Any]:
+    """Read and check a map.json (contract section 4).
+
+    Raises
+    ------
+    MapError
+        If it is missing, not JSON, of another format, or lacks a required key.
+    """
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as err:
+        raise MapError(f"cannot read map: {err}", path) from err
+    except json.JSONDecodeError as err:
+        raise MapError(f"malformed JSON: {err.msg}", path, err.lineno) from err
+    if not isinstance(data, dict):
+        raise MapError("a map must be a JSON object", path)
+    if data.get("format") != MAP_FORMAT:
+        raise MapError(f"format must be '{MAP_FORMAT}', got {data.get('format')!r}", path)
+    for key in ("mission", "config", "nodes", "edges", "visits"):
+        if key not in data:
+            raise MapError(f"missing key '{key}'", path)
+    for what, keys in (("nodes", NODE_KEYS), ("edges", EDGE_KEYS), ("visits", VISIT_KEYS)):
+        if not isinstance(data[what], list):
+            raise MapError(f"'{what}' must be a list", path)
+        for k, item in enumerate(data[what]):
+            if not isinstance(item, dict):
+                raise MapError(f"{what}[{k}] must be an object", path)
+            missing = [key for key in keys if key not in item]
+            if missing:
+                raise MapError(f"{what}[{k}] lacks '{missing[0]}'", path)
+    node_ids = {n["id"] for n in data["nodes"]}
+    for edge in data["edges"]:
+        for end in ("source", "target"):
+            if edge[end] not in node_ids:
+                raise MapError(f"edge {edge['id']} names unknown node {edge[end]!r}", path)
+    return data
