@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -15,6 +18,7 @@ from pipetopo.layout import Layout, load_layout, parse_layout
 from pipetopo.mission import load_mission
 from pipetopo.simulate.run import simulate
 from pipetopo.simulate.write import write_mission
+from tests.conftest import REPO
 from tests.simulate.conftest import TINY, config_with, stand_in_render
 
 CHAIN = """
@@ -101,3 +105,21 @@ def test_cli_names_the_bad_ids_and_exits_2(tmp_path: Path) -> None:
     assert "P2" in result.output and "Z" in result.output
     both = CliRunner().invoke(cli, ["simulate", str(bad), "--random-layout", "--out", str(tmp_path / "m")])
     assert both.exit_code == 2 and "either" in both.output
+
+
+def test_separate_processes_write_the_same_bytes(tmp_path: Path) -> None:
+    # Hash randomisation and import order differ between processes; the mission must not.
+    script = (
+        "import sys, yaml\n"
+        "from pipetopo.layout import parse_layout\n"
+        "from pipetopo.simulate.run import simulate\n"
+        "from pipetopo.simulate.write import write_mission\n"
+        "from tests.simulate.conftest import config_with\n"
+        "from tests.simulate.test_write import CHAIN\n"
+        "write_mission(simulate(parse_layout(yaml.safe_load(CHAIN)), config_with(), 9), sys.argv[1])\n"
+    )
+    for index, hash_seed in enumerate(("1", "2")):
+        environment = {**os.environ, "PYTHONHASHSEED": hash_seed}
+        subprocess.run([sys.executable, "-c", script, str(tmp_path / f"m{index}")], check=True, cwd=REPO,
+                       env=environment)
+    assert files(tmp_path / "m0") == files(tmp_path / "m1")

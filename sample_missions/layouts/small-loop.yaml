@@ -1,0 +1,16 @@
+# A small network with one loop: an entry pipe into a tee, and a square loop of three 90°
+# bends, look-alikes that only their walls tell apart. 200 mm pipe.
+format: pipetopo.layout/1
+name: small-loop
+nodes:
+  - {id: A, x: 0.0, y: 0.0, kind: entry}
+  - {id: T, x: 3.0, y: 0.0, kind: junction}
+  - {id: C1, x: 6.0, y: 0.0, kind: bend}
+  - {id: C2, x: 6.0, y: 3.0, kind: bend}
+  - {id: C3, x: 3.0, y: 3.0, kind: bend}
+pipes:
+  - {id: P1, from: A, to: T, diameter_m: 0.2}
+  - {id: P2, from: T, to: C1, diameter_m: 0.2}
+  - {id: P3, from: C1, to: C2, diameter_m: 0.2}
+  - {id: P4, from: C2, to: C3, diameter_m: 0.2}
+  - {id: P5, from: C3, to: T, diameter_m: 0.2}

@@ -1,0 +1,17 @@
+# A six-junction tree like the thesis's test network (MPhil thesis, Leeds, 2024): an entry
+# pipe, a tee, a 90° bend, a 45° bend and two dead ends, in 200 mm pipe.
+format: pipetopo.layout/1
+name: thesis-tree
+nodes:
+  - {id: S, x: 0.0, y: 0.0, kind: entry}
+  - {id: T1, x: 3.0, y: 0.0, kind: junction}
+  - {id: B1, x: 3.0, y: 2.5, kind: bend}
+  - {id: D1, x: 5.5, y: 2.5, kind: dead_end}
+  - {id: B2, x: 6.5, y: 0.0, kind: bend}
+  - {id: D2, x: 8.5, y: -2.0, kind: dead_end}
+pipes:
+  - {id: P1, from: S, to: T1, diameter_m: 0.2}
+  - {id: P2, from: T1, to: B1, diameter_m: 0.2}
+  - {id: P3, from: B1, to: D1, diameter_m: 0.2}
+  - {id: P4, from: T1, to: B2, diameter_m: 0.2}
+  - {id: P5, from: B2, to: D2, diameter_m: 0.2}
