@@ -301,7 +301,7 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
                 heading = d.exits_deg[i]
             exit_samples.setdefault((d.node, node_exit), []).append(heading)
     node_drift = {}
-    for node_id, state in node_states.items():
+    for node_id in node_states:
         visits = [k for k, d in enumerate(decisions) if d.node == node_id]
         node_drift[node_id] = float(drift[visits[0]]) if visits else 0.0
 

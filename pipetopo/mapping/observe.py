@@ -14,11 +14,14 @@ frame (0 = body heading at capture start) and ``heading_deg`` is None.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from pipetopo.mission.logs import HeadingLog, OdometryLog
+from pipetopo.config import IdentifyConfig
+from pipetopo.mission.logs import HeadingLog, OdometryLog, distance_at_m
+from pipetopo.mission.model import Mission
 
 
 @dataclass(frozen=True)
@@ -146,3 +149,50 @@ def observe_motion(
     leave = _circular_mean_deg(head_deg, step * (travelled <= window))
     arrive = _circular_mean_deg(head_deg, step * (travelled >= total - window))
     return Drive(total, (dx, dy), leave, arrive)
+
+
+def observe_mission(mission: Mission, exits: Sequence[Sequence[float] | None],
+                    config: IdentifyConfig) -> tuple[VisitObservation, ...]:
+    """The observation of every visit of a mission.
+
+    Parameters
+    ----------
+    mission
+        The mission (its logs are queried; no image is read).
+    exits
+        Per visit, the exit headings found (deg: mission frame when the IMU gave the
+        panorama's heading, else the visit's own frame), or None where the geometry failed.
+    config
+        The ``identify`` section (``leave_window_m``).
+
+    Returns
+    -------
+    tuple of VisitObservation
+
+    Raises
+    ------
+    ValueError
+        If ``exits`` does not have one entry per visit.
+    """
+    if len(exits) != len(mission.visits):
+        raise ValueError(f"{len(exits)} exit lists for {len(mission.visits)} visits")
+    observations = []
+    previous_end: float | None = None
+    for visit, found in zip(mission.visits, exits, strict=True):
+        heading = mission.visit_heading_deg(visit)
+        drive = observe_motion(mission.imu, mission.odometry, previous_end, visit.start_time,
+                               config.leave_window_m) if visit.index > 0 else Drive(None, None, None, None)
+        odometry = None
+        if mission.odometry is not None and visit.start_time is not None:
+            odometry = distance_at_m(mission.odometry, visit.start_time)
+        observations.append(VisitObservation(
+            visit=visit.name, index=visit.index,
+            exits_deg=tuple(sorted(float(h) % 360.0 for h in found)) if found is not None else (),
+            heading_deg=heading, time_s=visit.start_time,
+            distance_m=drive.distance_m if visit.index > 0 else None, odometry_m=odometry,
+            displacement_m=drive.displacement_m if heading is not None else None,
+            leave_heading_deg=drive.leave_heading_deg if heading is not None else None,
+            arrive_heading_deg=drive.arrive_heading_deg if heading is not None else None,
+        ))
+        previous_end = visit.end_time
+    return tuple(observations)

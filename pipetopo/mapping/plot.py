@@ -38,7 +38,8 @@ def render_png(topomap: TopoMap, config: MapConfig) -> bytes:
         axes.plot([x0, x1], [y0, y1], color="#555555", linewidth=1.5, zorder=1)
         axes.text(0.5 * (x0 + x1), 0.5 * (y0 + y1), str(edge.label), fontsize=7, color="#1d3557",
                   ha="center", va="center", zorder=3,
-                  bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "edgecolor": "none", "alpha": 0.8})
+                  bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "edgecolor": "none",
+                        "alpha": 0.8})
     for node in topomap.nodes:
         x, y = position[node.id]
         for exit_ in node.exits:

@@ -137,8 +137,9 @@ def score_map(topomap: TopoMap, layout: Layout, truth: Sequence[str],
             for m in mapped:
                 nearest = min(true, key=lambda t, m=m: abs(wrap180(m - t)))
                 offsets.append(wrap180(nearest - m))
-        rotation = math.degrees(math.atan2(sum(math.sin(math.radians(o)) for o in offsets),
-                                           sum(math.cos(math.radians(o)) for o in offsets))) if offsets else 0.0
+        sin_sum = sum(math.sin(math.radians(o)) for o in offsets)
+        cos_sum = sum(math.cos(math.radians(o)) for o in offsets)
+        rotation = math.degrees(math.atan2(sin_sum, cos_sum)) if offsets else 0.0
     else:
         rotation = world_to_mission_deg
     errors: list[float] = []

@@ -1,0 +1,107 @@
+"""From a mission's per-visit geometry to its map: observations, appearance, identification, map.
+
+:func:`run` is the mapping stage proper, pure (the mission's logs are in memory, the panoramas
+and exits come from the geometry stage): it times each step so that the command line can report
+where the time went.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from pipetopo.config import Config
+from pipetopo.geometry.detect_exits import Exits
+from pipetopo.geometry.stitch import Panorama
+from pipetopo.mapping import build_map, identify
+from pipetopo.mapping.appearance import Descriptor, PanoramaAppearance, describe
+from pipetopo.mapping.build_map import TopoMap
+from pipetopo.mapping.identify import Identification
+from pipetopo.mapping.observe import VisitObservation, observe_mission
+from pipetopo.mission.model import Mission
+
+
+@dataclass(frozen=True)
+class MissionMap:
+    """The mapping stage's result.
+
+    Attributes
+    ----------
+    topomap
+        The map.
+    identification
+        The decisions behind it.
+    observations
+        What identification saw of every visit.
+    timings_s
+        Seconds spent in each step (``observe``, ``appearance``, ``identify``, ``build_map``).
+    warnings
+        Per-visit problems (no panorama, no exits) and degradations.
+    """
+
+    topomap: TopoMap
+    identification: Identification
+    observations: tuple[VisitObservation, ...]
+    timings_s: dict[str, float]
+    warnings: tuple[str, ...]
+
+
+def run(mission: Mission, panoramas: Sequence[Panorama | None], exits: Sequence[Exits | None],
+        config: Config) -> MissionMap:
+    """Map a mission from its visits' panoramas and exits.
+
+    Parameters
+    ----------
+    mission
+        The mission (logs are queried, no image is read).
+    panoramas, exits
+        Per visit, in visit order; None where the geometry stage failed for the visit.
+    config
+        The whole configuration (``identify`` and ``map`` sections are used).
+
+    Raises
+    ------
+    ValueError
+        If the mission has no visit, or ``panoramas`` / ``exits`` do not have one entry per visit.
+    """
+    n = len(mission.visits)
+    if n == 0:
+        raise ValueError("the mission has no visit")
+    if len(panoramas) != n or len(exits) != n:
+        raise ValueError(f"{len(panoramas)} panoramas and {len(exits)} exit sets for {n} visits")
+    timings: dict[str, float] = {}
+    warnings: list[str] = []
+    start = time.perf_counter()
+    headings = []
+    for visit, found in zip(mission.visits, exits, strict=True):
+        if found is None:
+            warnings.append(f"visit {visit.name}: no exits (geometry failed); identified without them")
+            headings.append(None)
+        else:
+            headings.append(found.headings_deg)
+    observations = observe_mission(mission, headings, config.identify)
+    timings["observe"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    mode = "raw" if config.identify.method == "thesis-ch3" else "band-pass"
+    descriptors: list[Descriptor | None] = []
+    for visit, panorama in zip(mission.visits, panoramas, strict=True):
+        if panorama is None or not panorama.valid.any():
+            if panorama is not None:
+                warnings.append(f"visit {visit.name}: empty panorama; no appearance evidence")
+            descriptors.append(None)
+            continue
+        descriptors.append(describe(panorama.image, panorama.valid, panorama.px_per_deg,
+                                    panorama.heading_left_deg, config.identify, mode))
+    appearance = PanoramaAppearance(descriptors)
+    timings["appearance"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    identification = identify.run(observations, config.identify, appearance)
+    timings["identify"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    topomap = build_map.run(identification, observations, config.map, config.identify, mission.name)
+    timings["build_map"] = time.perf_counter() - start
+    return MissionMap(topomap, identification, observations, timings, tuple(warnings))
