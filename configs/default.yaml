@@ -51,7 +51,7 @@ render:
   auto_exposure_level: 0.35
   # Veiling glare: this fraction of the image's blurred radiance is added back (lens flare,
   # haze), so openings read dark grey rather than black, as in real footage (dimensionless).
-  flare: 0.03
+  flare: 0.02
   # Extent of the glare blur, Gaussian standard deviation as a fraction of the image width.
   flare_radius: 0.15
   # Standard deviation of the log exposure change between visits (auto-exposure; dimensionless).
@@ -75,11 +75,11 @@ render:
   # Scale of every texture feature size (aggregate, bricks, mottling; dimensionless).
   texture_scale: 1.0
   # Scale of every material's texture contrast (dimensionless).
-  texture_contrast: 1.0
+  texture_contrast: 1.4
   # Darkening at the centre of a pipe joint (fraction of the wall albedo removed, 0..1).
-  joint_depth: 0.6
+  joint_depth: 0.5
   # Width of a pipe joint's dark ring along the pipe axis (m).
-  joint_width_m: 0.008
+  joint_width_m: 0.012
   # Albedo of deposits at the invert relative to a mid-grey wall (dimensionless).
   sediment_albedo: 0.35
   # Grey level of the robot body silhouette in the occluded bottom rows (linear, 0..1).

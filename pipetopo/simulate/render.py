@@ -2,8 +2,9 @@
 
 The junction is a union of cylinders: each pipe a horizontal cylinder of its diameter whose axis
 leaves the junction centre (the origin, z up, pipe axes at z = 0) at its heading and runs
-``length_m``, after which it is open and unlit; in a manhole the pipes open into the wall of a
-vertical cylindrical chamber with a floor at the lowest invert. For every pixel the camera ray
+``length_m``, after which it is open and unlit; in a fitting they meet in a spherical core as wide
+as the widest pipe, in a manhole they open into the wall of a vertical cylindrical chamber whose
+floor lies just below the widest pipe's invert. For every pixel the camera ray
 from the camera's actual optical centre is intersected with each cylinder (an entry/exit
 interval along the ray); the interval containing the camera is grown through every interval that
 overlaps it, and the ray leaves the union at the end of the grown interval. The surface point
@@ -41,6 +42,9 @@ from pipetopo.simulate.textures import Tile
 CHAMBERS = ("fitting", "manhole")
 # Height of a manhole chamber's open top above the pipe axes (m); above it the shaft is unlit.
 CHAMBER_HEIGHT_M = 2.5
+# Depth of a manhole's floor below the widest pipe's invert (m): a small step at the pipe mouth,
+# so the floor and that pipe's invert are never the same surface.
+FLOOR_STEP_M = 0.01
 # Texels per pipe diameter: about 0.8 mm in a 200 mm pipe, finer than a pixel's footprint on
 # the near wall at 320 x 240 and a 90 degree field of view.
 TEXELS_PER_DIAMETER = 256
@@ -269,8 +273,8 @@ def _shapes(scene: JunctionScene) -> list[_Shape]:
     widest = 0.5 * max(p.diameter_m for p in scene.pipes)
     if scene.chamber == "manhole":
         shapes.append(
-            _Cylinder((0.0, 0.0, 1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), scene.chamber_radius_m, -widest,
-                      CHAMBER_HEIGHT_M)
+            _Cylinder((0.0, 0.0, 1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), scene.chamber_radius_m,
+                      -widest - FLOOR_STEP_M, CHAMBER_HEIGHT_M)
         )
     else:
         shapes.append(_Sphere(widest))
@@ -515,56 +519,30 @@ def _radiance(
     start_cap = (which < n_pipes) & (kind == _LOW_CAP)
     which = np.where(start_cap, len(shapes) - 1, which)
     kind = np.where(start_cap & (scene.chamber == "manhole"), _LOW_CAP, np.where(start_cap, _WALL, kind))
+    pixel_m = t / np.float32(focal)  # footprint of a pixel at normal incidence (m)
     for index, shape in enumerate(shapes):
         mine = which == index
         if isinstance(shape, _Sphere):
             core = np.flatnonzero(mine)
             if core.size:
                 albedo[core], cosine[core] = _shade_core(
-                    shape, points[core], directions[core], t[core] / focal, look, widest, scene, settings
+                    shape, points[core], directions[core], pixel_m[core], look, widest, scene, settings
                 )
             continue
         wall = np.flatnonzero(mine & (kind == _WALL))
-        cap = np.flatnonzero(mine & (kind == _LOW_CAP))
-        axis = np.asarray(shape.axis, dtype=np.float32)
-        e1 = np.asarray(shape.e1, dtype=np.float32)
-        e2 = np.asarray(shape.e2, dtype=np.float32)
         if wall.size:
-            p = points[wall]
-            d = directions[wall]
-            p1, p2 = p @ e1, p @ e2
-            along = p @ axis
-            # Inward normal is -(p1, p2) / r; the lamp is at the camera, towards -d.
-            cos_wall = np.clip((p1 * (d @ e1) + p2 * (d @ e2)) / np.float32(shape.radius), 0.0, 1.0)
-            footprint = t[wall] / (focal * np.maximum(cos_wall, 0.05))
-            if index < n_pipes:
-                source, sign = look.sources[index]
-                along = np.float32(sign) * along
-                arc = np.float32(sign * shape.radius) * np.arctan2(p1, -p2)  # 0 at the invert
-                value = textures.sample(look.pipe_walls[source], along, arc, footprint)
-                value *= textures.joint_darkening(
-                    along, scene.joint_spacing_m, look.joint_offsets_m[source], settings.joint_width_m,
-                    settings.joint_depth, footprint,
-                )
-                if scene.sediment > 0:
-                    value = _with_sediment(
-                        value, p2 + np.float32(shape.radius), along, arc, footprint,
-                        scene.sediment * 2.0 * shape.radius, look.pipe_sediment[source],
-                        settings.sediment_albedo,
-                    )
-            else:
-                arc = np.arctan2(p2, p1) * np.float32(shape.radius)
-                value = textures.sample(look.chamber_wall, arc, along, footprint)
-            albedo[wall] = value
-            cosine[wall] = cos_wall
-        if cap.size:
-            p = points[cap]
-            cos_cap = np.abs(directions[cap] @ axis)
-            footprint = t[cap] / (focal * np.maximum(cos_cap, 0.05))
+            shade = _shade_pipe_wall if index < n_pipes else _shade_chamber_wall
+            albedo[wall], cosine[wall] = shade(
+                shape, index, points[wall], directions[wall], pixel_m[wall], look, scene, settings
+            )
+        floor = np.flatnonzero(mine & (kind == _LOW_CAP))
+        if floor.size:
             # Only the chamber's floor is a closed cap (pipes start inside the core or chamber).
-            value = 0.7 * textures.sample(look.chamber_floor, p[:, 0], p[:, 1], footprint)
-            albedo[cap] = value
-            cosine[cap] = cos_cap
+            cosine[floor] = np.abs(directions[floor, 2])
+            footprint = pixel_m[floor] / np.maximum(cosine[floor], 0.05)
+            albedo[floor] = 0.7 * textures.sample(
+                look.chamber_floor, points[floor, 0], points[floor, 1], footprint
+            )
         # _HIGH_CAP: an open far end of a pipe or the chamber's open shaft: no surface, no light.
 
     distance = np.maximum(t, np.float32(0.2 * settings.lamp_reference_m))
@@ -578,6 +556,89 @@ def _radiance(
         rows = np.linspace(1.0, 0.6, camera.height - body_top, dtype=np.float32)[:, None]
         image[body_top:, :] = np.float32(settings.body_level) * rows
     return image
+
+
+def _wall_frame(
+    shape: _Cylinder, points: np.ndarray, directions: np.ndarray, pixel_m: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Cross-section coordinates (p1, p2), axial coordinate, lamp cosine and footprint on a wall."""
+    e1 = np.asarray(shape.e1, dtype=np.float32)
+    e2 = np.asarray(shape.e2, dtype=np.float32)
+    p1, p2 = points @ e1, points @ e2
+    axial = points @ np.asarray(shape.axis, dtype=np.float32)
+    # Inward normal -(p1, p2) / r; the lamp at the camera lies towards -d.
+    cosine = np.clip((p1 * (directions @ e1) + p2 * (directions @ e2)) / np.float32(shape.radius), 0.0, 1.0)
+    return p1, p2, axial, cosine, pixel_m / np.maximum(cosine, 0.05)
+
+
+def _shade_pipe_wall(
+    shape: _Cylinder,
+    index: int,
+    points: np.ndarray,
+    directions: np.ndarray,
+    pixel_m: np.ndarray,
+    look: _SceneLook,
+    scene: JunctionScene,
+    settings: RenderConfig,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Albedo and lamp cosine on pipe ``index``'s wall: texture, joints, socket, deposits.
+
+    Parameters
+    ----------
+    points, directions
+        Hit points (m, world) and unit ray directions, shape (n, 3).
+    pixel_m
+        Distance / focal length per sample (m): the footprint at normal incidence.
+    """
+    p1, p2, axial, cosine, footprint = _wall_frame(shape, points, directions, pixel_m)
+    source, sign = look.sources[index]
+    # Texture coordinates: axial distance and arc length from the invert (mirrored for the far
+    # half of a straight run, so the run is one continuous wall).
+    along = np.float32(sign) * axial
+    arc = np.float32(sign * shape.radius) * np.arctan2(p1, -p2)
+    value = textures.sample(look.pipe_walls[source], along, arc, footprint)
+    # A socket's end face looks back along the pipe, towards the junction: lit head-on from
+    # there, so joints down a pipe read as bright rings, seen from the side as dark ones. A face
+    # as high as the gap is wide covers this much of the wall as the camera sees it:
+    facing = np.clip(directions @ np.asarray(shape.axis, dtype=np.float32), 0.0, 1.0)
+    face_width = np.float32(settings.joint_width_m) * facing / np.maximum(cosine, np.float32(0.05))
+    darkening, face = textures.joint_rings(
+        along, scene.joint_spacing_m, look.joint_offsets_m[source], settings.joint_width_m,
+        settings.joint_depth, footprint, face_width,
+    )
+    if scene.chamber == "fitting" and scene.joint_spacing_m > 0:
+        # The fitting's socket, where the pipe leaves the core (it also hides the texture seam).
+        core_radius = 0.5 * max(p.diameter_m for p in scene.pipes)
+        socket = math.sqrt(max(core_radius**2 - shape.radius**2, 0.0))
+        socket_darkening, socket_face = textures.joint_rings(
+            axial, 1e6, socket, settings.joint_width_m, settings.joint_depth, footprint, face_width
+        )
+        darkening *= socket_darkening
+        face = np.maximum(face, socket_face)
+    value *= darkening
+    cosine = cosine * (1.0 - face) + facing * face
+    if scene.sediment > 0:
+        value = _with_sediment(
+            value, p2 + np.float32(shape.radius), along, arc, footprint,
+            scene.sediment * 2.0 * shape.radius, look.pipe_sediment[source], settings.sediment_albedo,
+        )
+    return value, cosine
+
+
+def _shade_chamber_wall(
+    shape: _Cylinder,
+    index: int,
+    points: np.ndarray,
+    directions: np.ndarray,
+    pixel_m: np.ndarray,
+    look: _SceneLook,
+    scene: JunctionScene,
+    settings: RenderConfig,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Albedo and lamp cosine on a manhole chamber's wall (same signature as the pipe wall's)."""
+    p1, p2, height, cosine, footprint = _wall_frame(shape, points, directions, pixel_m)
+    arc = np.arctan2(p2, p1) * np.float32(shape.radius)
+    return textures.sample(look.chamber_wall, arc, height, footprint), cosine
 
 
 def _shade_core(

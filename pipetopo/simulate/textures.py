@@ -80,7 +80,7 @@ LOOKS: dict[str, MaterialLook] = {
     # Spun concrete: grey, mottled, dense aggregate speckle, stains.
     "concrete": MaterialLook(0.55, 0.22, 2.2, 0.6, 0.0015, 4000.0, 0.002, 0.7, 0.25, 0.15),
     # Vitrified clay: glazed and smooth, low-contrast mottling, few grains, wet patches.
-    "clay": MaterialLook(0.45, 0.14, 2.6, 0.6, 0.002, 600.0, 0.0015, 0.35, 0.2, 0.25),
+    "clay": MaterialLook(0.45, 0.18, 2.4, 0.6, 0.002, 2000.0, 0.0015, 0.4, 0.1, 0.25),
     # Brick: per-brick albedo, mortar joints, rough surface, stains.
     "brick": MaterialLook(0.42, 0.15, 2.2, 0.5, 0.0015, 3000.0, 0.0012, 0.45, 0.25, 0.15, brick=True),
     # Deposits at the invert and on chamber floors: dark, rough, lumpy.
@@ -222,9 +222,9 @@ def _stains(
     ndarray, shape ``shape`` (n_v, n_u), float32
     """
     field = _spectral_noise(rng, shape, texel_v_m, texel_u_m, 2.0, size_m, 0.004)
-    # Patches cover the tails of the field; about 1.5 texels of soft edge.
-    dark = np.clip((field - 1.0) * 4.0, 0.0, 1.0)
-    light = np.clip((-field - 1.2) * 4.0, 0.0, 1.0)
+    # Patches cover the tails of the field, with soft but distinct edges.
+    dark = np.clip((field - 1.0) * 2.5, 0.0, 1.0)
+    light = np.clip((-field - 1.3) * 2.5, 0.0, 1.0)
     return (light - dark).astype(np.float32)
 
 
@@ -384,36 +384,49 @@ def sample(tile: Tile, u_m: np.ndarray, v_m: np.ndarray, footprint_m: np.ndarray
     return out
 
 
-def joint_darkening(
+def joint_rings(
     axial_m: np.ndarray, spacing_m: float, offset_m: float, width_m: float, depth: float,
-    footprint_m: np.ndarray,
-) -> np.ndarray:
-    """Albedo factor of pipe joints: dark rings every ``spacing_m`` along the pipe.
+    footprint_m: np.ndarray, face_width_m: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pipe joints every ``spacing_m``: a dark gap, and beside it the socket's lit end face.
 
     Parameters
     ----------
     axial_m
         Axial coordinate of each surface point (m), shape (n,).
     spacing_m
-        Joint spacing (m); 0 means no joints (factor 1).
+        Joint spacing (m); 0 means no joints.
     offset_m
         Axial position of one joint (m).
     width_m, depth
-        Ring width (Gaussian standard deviation is half of it, m) and darkening at its centre.
+        Ring width (the Gaussian standard deviation is half of it, m) and the darkening at the
+        gap's centre; the face, one width further along, has the same strength.
     footprint_m
         Sample footprints (m), shape (n,): a ring narrower than a pixel is spread over it with
-        the same total darkening, so far joints fade instead of flickering.
+        the same total effect, so far joints fade instead of flickering.
+    face_width_m
+        Axial extent (m) on the wall that the socket face covers as seen from the camera,
+        shape (n,): a radial step looked at head-on covers much more than its height would on
+        a grazing wall. Defaults to ``width_m``.
 
     Returns
     -------
-    ndarray, shape (n,), float32
-        Factor in (1 - depth, 1].
+    darkening : ndarray, shape (n,), float32
+        Albedo factor in (1 - depth, 1].
+    face : ndarray, shape (n,), float32
+        Weight in [0, depth] of the socket's end face (a surface facing along the pipe axis,
+        which the renderer lights as such: bright when looking down the pipe).
     """
     if spacing_m <= 0 or depth <= 0:
-        return np.ones_like(axial_m, dtype=np.float32)
+        return np.ones_like(axial_m, dtype=np.float32), np.zeros_like(axial_m, dtype=np.float32)
     phase = (axial_m - offset_m) / spacing_m
-    distance = np.abs(phase - np.round(phase)) * spacing_m
+    signed = (phase - np.round(phase)) * spacing_m
     sigma = 0.5 * width_m
     spread = np.sqrt(sigma * sigma + 0.25 * footprint_m * footprint_m)
     strength = depth * sigma / spread
-    return (1.0 - strength * np.exp(-0.5 * (distance / spread) ** 2)).astype(np.float32)
+    darkening = 1.0 - strength * np.exp(-0.5 * (signed / spread) ** 2)
+    face_sigma = 0.5 * (width_m if face_width_m is None else face_width_m)
+    face_spread = np.sqrt(face_sigma * face_sigma + 0.25 * footprint_m * footprint_m)
+    centre = width_m + face_sigma
+    face = depth * (face_sigma / face_spread) * np.exp(-0.5 * ((signed - centre) / face_spread) ** 2)
+    return darkening.astype(np.float32), face.astype(np.float32)
