@@ -525,16 +525,16 @@ def _radiance(
         if isinstance(shape, _Sphere):
             core = np.flatnonzero(mine)
             if core.size:
-                albedo[core], cosine[core] = _shade_core(
-                    shape, points[core], directions[core], pixel_m[core], look, widest, scene, settings
-                )
+                hits = _Hits(points[core], directions[core], pixel_m[core])
+                albedo[core], cosine[core] = _shade_core(shape, hits, look, widest, scene, settings)
             continue
         wall = np.flatnonzero(mine & (kind == _WALL))
         if wall.size:
-            shade = _shade_pipe_wall if index < n_pipes else _shade_chamber_wall
-            albedo[wall], cosine[wall] = shade(
-                shape, index, points[wall], directions[wall], pixel_m[wall], look, scene, settings
-            )
+            hits = _Hits(points[wall], directions[wall], pixel_m[wall])
+            if index < n_pipes:
+                albedo[wall], cosine[wall] = _shade_pipe_wall(shape, index, hits, look, scene, settings)
+            else:
+                albedo[wall], cosine[wall] = _shade_chamber_wall(shape, hits, look)
         floor = np.flatnonzero(mine & (kind == _LOW_CAP))
         if floor.size:
             # Only the chamber's floor is a closed cap (pipes start inside the core or chamber).
@@ -558,39 +558,35 @@ def _radiance(
     return image
 
 
+@dataclass(frozen=True)
+class _Hits:
+    """Where some rays leave the junction: hit points, ray directions, pixel footprints."""
+
+    points: np.ndarray  # (n, 3) float32, world frame (m)
+    directions: np.ndarray  # (n, 3) float32, unit rays, world frame
+    pixel_m: np.ndarray  # (n,) float32, distance / focal length: footprint at normal incidence (m)
+
+
 def _wall_frame(
-    shape: _Cylinder, points: np.ndarray, directions: np.ndarray, pixel_m: np.ndarray
+    shape: _Cylinder, hits: _Hits
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Cross-section coordinates (p1, p2), axial coordinate, lamp cosine and footprint on a wall."""
+    points, directions = hits.points, hits.directions
     e1 = np.asarray(shape.e1, dtype=np.float32)
     e2 = np.asarray(shape.e2, dtype=np.float32)
     p1, p2 = points @ e1, points @ e2
     axial = points @ np.asarray(shape.axis, dtype=np.float32)
     # Inward normal -(p1, p2) / r; the lamp at the camera lies towards -d.
     cosine = np.clip((p1 * (directions @ e1) + p2 * (directions @ e2)) / np.float32(shape.radius), 0.0, 1.0)
-    return p1, p2, axial, cosine, pixel_m / np.maximum(cosine, 0.05)
+    return p1, p2, axial, cosine, hits.pixel_m / np.maximum(cosine, 0.05)
 
 
 def _shade_pipe_wall(
-    shape: _Cylinder,
-    index: int,
-    points: np.ndarray,
-    directions: np.ndarray,
-    pixel_m: np.ndarray,
-    look: _SceneLook,
-    scene: JunctionScene,
-    settings: RenderConfig,
+    shape: _Cylinder, index: int, hits: _Hits, look: _SceneLook, scene: JunctionScene, settings: RenderConfig
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Albedo and lamp cosine on pipe ``index``'s wall: texture, joints, socket, deposits.
-
-    Parameters
-    ----------
-    points, directions
-        Hit points (m, world) and unit ray directions, shape (n, 3).
-    pixel_m
-        Distance / focal length per sample (m): the footprint at normal incidence.
-    """
-    p1, p2, axial, cosine, footprint = _wall_frame(shape, points, directions, pixel_m)
+    """Albedo and lamp cosine, shape (n,), on pipe ``index``'s wall: texture, joints, deposits."""
+    p1, p2, axial, cosine, footprint = _wall_frame(shape, hits)
+    directions = hits.directions
     source, sign = look.sources[index]
     # Texture coordinates: axial distance and arc length from the invert (mirrored for the far
     # half of a straight run, so the run is one continuous wall).
@@ -625,41 +621,18 @@ def _shade_pipe_wall(
     return value, cosine
 
 
-def _shade_chamber_wall(
-    shape: _Cylinder,
-    index: int,
-    points: np.ndarray,
-    directions: np.ndarray,
-    pixel_m: np.ndarray,
-    look: _SceneLook,
-    scene: JunctionScene,
-    settings: RenderConfig,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Albedo and lamp cosine on a manhole chamber's wall (same signature as the pipe wall's)."""
-    p1, p2, height, cosine, footprint = _wall_frame(shape, points, directions, pixel_m)
+def _shade_chamber_wall(shape: _Cylinder, hits: _Hits, look: _SceneLook) -> tuple[np.ndarray, np.ndarray]:
+    """Albedo and lamp cosine, shape (n,), on a manhole chamber's wall."""
+    p1, p2, height, cosine, footprint = _wall_frame(shape, hits)
     arc = np.arctan2(p2, p1) * np.float32(shape.radius)
     return textures.sample(look.chamber_wall, arc, height, footprint), cosine
 
 
 def _shade_core(
-    shape: _Sphere,
-    points: np.ndarray,
-    directions: np.ndarray,
-    pixel_m: np.ndarray,
-    look: _SceneLook,
-    widest: int,
-    scene: JunctionScene,
-    settings: RenderConfig,
+    shape: _Sphere, hits: _Hits, look: _SceneLook, widest: int, scene: JunctionScene, settings: RenderConfig
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Albedo and lamp cosine on a fitting's spherical core, textured like the widest pipe.
-
-    Parameters
-    ----------
-    points, directions
-        Hit points (m, world) and unit ray directions, shape (n, 3).
-    pixel_m
-        Distance / focal length per sample (m): the footprint at normal incidence.
-    """
+    """Albedo and lamp cosine, shape (n,), on a fitting's spherical core, textured like the widest pipe."""
+    points, directions, pixel_m = hits.points, hits.directions, hits.pixel_m
     radius = np.float32(shape.radius)
     # Inward normal -p / r; the lamp at the camera lies towards -d.
     cosine = np.clip(np.einsum("ij,ij->i", points, directions) / radius, 0.0, 1.0)
