@@ -571,19 +571,36 @@ def _ranges(phases: Sequence[_Phase], footprints: dict[str, sensors.Footprint], 
             rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """range.csv: front, left and right rays from the true pose at every sample time."""
     t = sensors.sample_times(end_t, settings.logs.range_rate_hz)
-    true = np.full((t.size, 3), np.nan)
     starts = np.array([p.t0 for p in phases])
     which = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(phases) - 1)
-    for index in np.unique(which):
-        phase = phases[int(index)]
-        rows = np.flatnonzero(which == index)
+    # ``which`` is sorted: each phase's samples are one slice.
+    first = np.searchsorted(which, np.arange(len(phases)), side="left")
+    last = np.searchsorted(which, np.arange(len(phases)), side="right")
+    origin = np.empty((t.size, 2))
+    heading = np.interp(t, key_t, key_yaw)
+    node_names = list(footprints)
+    code = {name: i for i, name in enumerate(node_names)}
+    node_of = np.empty(t.size, dtype=np.int64)
+    for index, phase in enumerate(phases):
+        rows = slice(int(first[index]), int(last[index]))
+        if rows.start == rows.stop:
+            continue
         span = max(phase.t1 - phase.t0, 1e-9)
         fraction = np.clip((t[rows] - phase.t0) / span, 0.0, 1.0)[:, None]
-        origin = np.array(phase.start_xy) * (1.0 - fraction) + np.array(phase.end_xy) * fraction
-        if phase.heading_deg is None:
-            heading = np.interp(t[rows], key_t, key_yaw)
-        else:
-            heading = np.full(rows.size, phase.heading_deg)
-        for column, turn in enumerate((0.0, 90.0, -90.0)):
-            true[rows, column] = sensors.cast_rays(footprints[phase.node], origin, heading + turn)
+        origin[rows] = np.array(phase.start_xy) * (1.0 - fraction) + np.array(phase.end_xy) * fraction
+        if phase.heading_deg is not None:
+            heading[rows] = phase.heading_deg
+        node_of[rows] = code[phase.node]
+    true = np.empty((t.size, 3))
+    order = np.argsort(node_of, kind="stable")
+    groups = np.split(order, np.flatnonzero(np.diff(node_of[order])) + 1)
+    turns = np.array([0.0, 90.0, -90.0])
+    for rows in groups:
+        if rows.size == 0:
+            continue
+        footprint = footprints[node_names[int(node_of[rows[0]])]]
+        # Front, left and right rays of every sample in one call.
+        origins = np.repeat(origin[rows], 3, axis=0)
+        directions = (heading[rows][:, None] + turns[None, :]).reshape(-1)
+        true[rows] = sensors.cast_rays(footprint, origins, directions).reshape(-1, 3)
     return t, sensors.add_range_noise(true, settings.errors, settings.logs.range_max_m, rng)

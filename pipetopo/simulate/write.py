@@ -67,13 +67,25 @@ class WriteSummary:
 def csv_text(columns: Sequence[tuple[str, np.ndarray]]) -> str:
     """CSV text of named columns (header line first); NaN becomes an empty cell."""
     names = [name for name, _ in columns]
-    formats = [FORMATS.get(name, "{:.6f}") for name in names]
-    arrays = [np.asarray(values, dtype=np.float64) for _, values in columns]
-    rows = [",".join(names)]
-    for values in zip(*arrays, strict=True):
-        cells = ("" if np.isnan(v) else f.format(v) for f, v in zip(formats, values, strict=True))
-        rows.append(",".join(cells))
-    return "\n".join(rows) + "\n"
+    cells = []
+    for name, values in columns:
+        spec = FORMATS.get(name, "{:.6f}")
+        numbers = np.asarray(values, dtype=np.float64).tolist()
+        cells.append(["" if v != v else spec.format(v) for v in numbers])  # v != v: NaN
+    rows = map(",".join, zip(*cells, strict=True))
+    return ",".join(names) + "\n" + "".join(row + "\n" for row in rows)
+
+
+def log_columns(sim: SimulatedMission) -> dict[str, list[tuple[str, np.ndarray]]]:
+    """The columns of imu.csv, odometry.csv and range.csv, by file name."""
+    return {
+        "imu.csv": list(sim.imu),
+        "odometry.csv": [("t", sim.odometry_t_s), ("distance_m", sim.odometry_m)],
+        "range.csv": [
+            ("t", sim.range_t_s), ("front_m", sim.range_m[:, 0]), ("left_m", sim.range_m[:, 1]),
+            ("right_m", sim.range_m[:, 2]),
+        ],
+    }
 
 
 def _yaml(data: Any) -> str:
@@ -201,12 +213,8 @@ def _write_into(sim: SimulatedMission, root: Path, progress: Progress | None) ->
             files.append(name)
             images += 1
         put(folder / "frames.csv", frames_csv(visit, files))
-    put(root / "imu.csv", csv_text(sim.imu))
-    put(root / "odometry.csv", csv_text([("t", sim.odometry_t_s), ("distance_m", sim.odometry_m)]))
-    put(root / "range.csv", csv_text([
-        ("t", sim.range_t_s), ("front_m", sim.range_m[:, 0]), ("left_m", sim.range_m[:, 1]),
-        ("right_m", sim.range_m[:, 2]),
-    ]))
+    for name, columns in log_columns(sim).items():
+        put(root / name, csv_text(columns))
     put(root / "layout.yaml", dump_layout(sim.layout))
     put(root / "truth.yaml", _yaml(sim.truth("layout.yaml")))
     put(root / "mission.yaml", _yaml(mission_yaml(sim)))
