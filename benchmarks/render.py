@@ -81,6 +81,49 @@ def burst_sheet(settings, columns: int = 4) -> np.ndarray:
     return np.vstack([np.hstack(tiles[i : i + columns]) for i in range(0, len(tiles), columns)])
 
 
+def normalized_cross_correlation(a: np.ndarray, b: np.ndarray) -> float:
+    """Zero-mean NCC of two equally shaped arrays."""
+    a = a - a.mean()
+    b = b - b.mean()
+    return float((a * b).sum() / np.sqrt((a * a).sum() * (b * b).sum()))
+
+
+def look_alike_ncc(settings, visits: int = 4) -> dict[str, tuple[float, float]]:
+    """Burst NCC (raw and high-passed) of a tee against: itself from the centre, itself from a
+    stop up to 3 cm off-centre, and a look-alike (same geometry, other texture seed).
+
+    Returns mean NCC per case, raw and high-passed (Gaussian sigma 4 px removed), 160x120 images.
+    """
+    camera = Camera.from_hfov(160, 120, 90.0, occluded_bottom=0.12)
+    pans = [30.0 * i for i in range(12)]
+    top = camera.height - round(camera.occluded_bottom * camera.height)
+    rng = np.random.default_rng(0)
+
+    def burst(scene: JunctionScene, xy: tuple[float, float], seed: int) -> np.ndarray:
+        images = render_burst(scene, camera, xy, 0.0, pans, 0.0, settings, np.random.default_rng(seed))
+        return np.stack([image[:top] for image in images]).astype(np.float32)
+
+    def high_pass(stack: np.ndarray) -> np.ndarray:
+        return np.stack([image - cv2.GaussianBlur(image, (0, 0), 4.0) for image in stack])
+
+    cases = ("same, centred", "same, <=3 cm off", "look-alike")
+    results: dict[str, list[tuple[float, float]]] = {name: [] for name in cases}
+    for visit in range(visits):
+        angle, radius = rng.uniform(0.0, 2.0 * np.pi), 0.03 * np.sqrt(rng.uniform())
+        reference = burst(TEE, (0.0, 0.0), visit)
+        others = {
+            "same, centred": burst(TEE, (0.0, 0.0), 100 + visit),
+            "same, <=3 cm off": burst(TEE, (radius * np.cos(angle), radius * np.sin(angle)), 200 + visit),
+            "look-alike": burst(replace(TEE, texture_seed=50 + visit), (0.0, 0.0), 300 + visit),
+        }
+        for name, other in others.items():
+            results[name].append((
+                normalized_cross_correlation(reference, other),
+                normalized_cross_correlation(high_pass(reference), high_pass(other)),
+            ))
+    return {name: tuple(np.mean(values, axis=0)) for name, values in results.items()}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sheet", type=Path, default=REPO / "docs" / "images" / "burst.png")
@@ -109,6 +152,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"| render_burst 12 x 320x240, tee | {1000 * burst:.0f} ms |")
     print(f"| first image of a new junction (textures built), tee | {1000 * first_tee:.0f} ms |")
     print(f"| first image of a new junction (textures built), manhole | {1000 * first_manhole:.0f} ms |")
+    print("\n| burst NCC against a tee's burst (mean of 4 visits, 160x120) | raw | high-passed |")
+    print("|---|---|---|")
+    for name, (raw, high) in look_alike_ncc(settings).items():
+        print(f"| {name} | {raw:.2f} | {high:.2f} |")
     sheet = burst_sheet(settings)
     args.sheet.parent.mkdir(parents=True, exist_ok=True)
     ok, encoded = cv2.imencode(".png", sheet)

@@ -412,7 +412,8 @@ def _seed(scene_seed: int, *parts: int) -> int:
     return int(sequence.generate_state(1)[0])
 
 
-@functools.lru_cache(maxsize=32)
+# A scene's tiles take ~5 MB each (uint16 with mips, 200 mm pipe); a visit renders one scene.
+@functools.lru_cache(maxsize=6)
 def _scene_look(scene: JunctionScene, scale: float, contrast: float) -> _SceneLook:
     walls, sediments, offsets, sources = [], [], [], []
     for index, pipe in enumerate(scene.pipes):

@@ -30,6 +30,8 @@ MATERIALS = ("concrete", "clay", "brick")
 
 # Number of mip levels below the full-resolution tile (each halves the resolution).
 MIP_LEVELS = 4
+# Tiles store albedo 0..1 as uint16 times this.
+ALBEDO_SCALE = 65535.0
 # Tile sizes are multiples of this many texels, so every mip level halves exactly.
 _TILE_MULTIPLE = 2**MIP_LEVELS
 
@@ -101,8 +103,9 @@ class Tile:
     Attributes
     ----------
     levels
-        Mip levels, level 0 full resolution; each a float32 array of shape (n_v, n_u) >> level.
-        Values are albedo (0..1-ish).
+        Mip levels, level 0 full resolution; each a uint16 array of shape (n_v, n_u) >> level
+        holding albedo (0..1) times ``ALBEDO_SCALE`` (half the memory of float32, and precise
+        to 1.5e-5).
     texel_u_m, texel_v_m
         Texel size at level 0 along u (array columns) and v (rows), metres.
     period_u_m, period_v_m
@@ -122,7 +125,7 @@ def _tile_size(period_m: float, texel_m: float) -> tuple[int, float]:
     return count, period_m / count
 
 
-@functools.lru_cache(maxsize=32)
+@functools.lru_cache(maxsize=4)
 def _frequency_squared(shape: tuple[int, int], texel_v_m: float, texel_u_m: float) -> np.ndarray:
     """Squared spatial frequency, (cycles/m)^2, of a tile's real-FFT half-spectrum (n_v, n_u//2+1)."""
     n_v, n_u = shape
@@ -133,7 +136,7 @@ def _frequency_squared(shape: tuple[int, int], texel_v_m: float, texel_u_m: floa
     return squared
 
 
-@functools.lru_cache(maxsize=32)
+@functools.lru_cache(maxsize=8)
 def _power_law_filter(
     shape: tuple[int, int], texel_v_m: float, texel_u_m: float, slope: float, coarse_m: float, fine_m: float
 ) -> np.ndarray:
@@ -145,7 +148,7 @@ def _power_law_filter(
     return amplitude
 
 
-@functools.lru_cache(maxsize=32)
+@functools.lru_cache(maxsize=4)
 def _gaussian_filter(
     shape: tuple[int, int], texel_v_m: float, texel_u_m: float, sigma_m: float
 ) -> np.ndarray:
@@ -265,16 +268,17 @@ def _bricks(
 
 
 def _pyramid(base: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Box-filtered mip levels of a periodic tile (exact halving; sizes are multiples of 2^L)."""
-    levels = [np.ascontiguousarray(base, dtype=np.float32)]
+    """Box-filtered mip levels of a periodic albedo tile (exact halving; sizes are multiples of
+    2^L), stored as uint16 albedo * ``ALBEDO_SCALE``."""
+    levels = [np.asarray(base, dtype=np.float32)]
     for _ in range(MIP_LEVELS):
         top = levels[-1]
         n_v, n_u = top.shape
         levels.append(top.reshape(n_v // 2, 2, n_u // 2, 2).mean(axis=(1, 3), dtype=np.float32))
-    return tuple(levels)
+    return tuple(np.round(level * ALBEDO_SCALE).astype(np.uint16) for level in levels)
 
 
-@functools.lru_cache(maxsize=48)
+@functools.lru_cache(maxsize=4)
 def wall_tile(
     material: str,
     seed: int,
@@ -381,7 +385,7 @@ def sample(tile: Tile, u_m: np.ndarray, v_m: np.ndarray, footprint_m: np.ndarray
             borderMode=cv2.BORDER_WRAP,
         )
         out += weight * values.reshape(-1)[:n]
-    return out
+    return out * np.float32(1.0 / ALBEDO_SCALE)
 
 
 def joint_rings(
