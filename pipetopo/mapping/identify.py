@@ -548,8 +548,20 @@ class _Search:
                     heapq.heappush(heap, (candidate, other))
         return found
 
-    def similarity(self, i: int, node: NodeState) -> tuple[float | None, float | None]:
-        """Best appearance score of visit ``i`` against the node's latest visits, and its rotation."""
+    def visit_rotation(self, h: _Hypothesis, j: int) -> float:
+        """Rotation (deg) that brought visit ``j``'s raw headings into the map frame."""
+        for step in h.pending:
+            if step.decision.index == j:
+                return step.decision.rotation_deg
+        return self.committed[j].rotation_deg
+
+    def similarity(self, i: int, node: NodeState,
+                   h: _Hypothesis | None = None) -> tuple[float | None, float | None]:
+        """Best appearance score of visit ``i`` against the node's latest visits, and its rotation.
+
+        The rotation (deg) takes visit ``i``'s raw headings into the map frame (when ``h`` is
+        given; else into the raw frame of the matching visit).
+        """
         refs = node.visits[-self.config.appearance_references:] if self.method == "fused" else node.visits[:1]
         best: tuple[float | None, float | None] = (None, None)
         for j in refs:
@@ -560,13 +572,18 @@ class _Search:
             if math.isnan(score):
                 continue
             if best[0] is None or score > best[0]:
-                best = (score, rotation)
+                best = (score, rotation + (self.visit_rotation(h, j) if h is not None else 0.0))
         return best
 
     # -- expansion ------------------------------------------------------------------------------
 
-    def _context(self, h: _Hypothesis, o: VisitObservation) -> dict[str, Any]:
-        """What every candidate of one hypothesis shares: departure exit, predicted pose."""
+    def _context(self, h: _Hypothesis, o: VisitObservation, departure_choice: int | None = None,
+                 departure_log_prior: float = 0.0) -> dict[str, Any]:
+        """What the candidates of one hypothesis share: departure exit, predicted pose.
+
+        ``departure_choice`` forces the exit left by (the search branches over it when there is
+        no IMU to tell), with its log prior.
+        """
         config = self.config
         a = self.node(h, h.node)
         c = h.drift_deg
@@ -577,9 +594,8 @@ class _Search:
         departure: int | None = None
         if o.leave_heading_deg is not None:
             departure = _nearest_exit(a.exits_deg, o.leave_heading_deg + c, config.departure_tolerance_deg)
-        elif not o.has_imu and config.rightmost_prior_without_imu:
-            entry = self._last_arrival(h)
-            departure = _rightmost_unexplored(a, entry)
+        elif departure_choice is not None:
+            departure = departure_choice
         missing_departure = None
         if departure is None and o.leave_heading_deg is not None:
             # The robot left by an exit no visit of the node detected: it is unexplored.
@@ -603,6 +619,7 @@ class _Search:
         exits = tuple(wrap360(e + c) for e in o.exits_deg) if o.has_imu else tuple(o.exits_deg)
         paths = {predicted[0]: 0.0} if predicted is not None else {}
         return {"a": a, "c": c, "paths": paths, "departure": departure,
+                "departure_prior": departure_log_prior,
                 "missing_departure": missing_departure, "mapped": mapped, "predicted": predicted,
                 "px": px, "py": py, "entry_heading": entry_heading, "exits": exits}
 
@@ -646,8 +663,8 @@ class _Search:
     def _score_known(self, h: _Hypothesis, o: VisitObservation, ctx: dict[str, Any], node: NodeState,
                      prior_log: float) -> Candidate:
         config = self.config
-        terms: dict[str, float] = {"prior": prior_log}
-        score, app_rotation = self.similarity(o.index, node)
+        terms: dict[str, float] = {"prior": prior_log + ctx.get("departure_prior", 0.0)}
+        score, app_rotation = self.similarity(o.index, node, h)
         if o.has_imu:
             dt = 0.0
             if o.time_s is not None and not math.isnan(node.time_s):
@@ -656,6 +673,11 @@ class _Search:
             prior_sigma = math.sqrt(config.heading_sigma_deg**2 + (rate_sigma * dt) ** 2
                                     + config.drift_walk_deg_per_sqrt_s**2 * dt)
             prior: float | None = 0.0
+        elif ((predicted_end := ctx["predicted"]) is not None and predicted_end[0] == node.id
+              and predicted_end[1] != NO_PIPE):
+            # Arriving by a mapped pipe: its exit at this node is where the body came from.
+            prior = wrap180(node.exits_deg[predicted_end[1]] - ctx["entry_heading"])
+            prior_sigma = config.exit_match_tolerance_deg / 2.0
         elif app_rotation is not None:
             prior, prior_sigma = app_rotation, config.appearance_rotation_sigma_deg
         else:
@@ -710,13 +732,34 @@ class _Search:
             rotation = wrap180(ctx["a"].exits_deg[ctx["departure"]])
         structure = config.violation_log_likelihood if ctx["mapped"] != NO_PIPE else 0.0
         terms["structure"] = structure
+        terms["prior"] = ctx.get("departure_prior", 0.0)
+        structure += terms["prior"]
         exits = tuple(wrap360(e + rotation) for e in ctx["exits"])
         arrival = _nearest_exit(exits, ctx["entry_heading"] + rotation, config.exit_match_tolerance_deg)
         return Candidate(None, rotation, structure, terms, (), arrival, None)
 
-    def candidates_fused(self, h: _Hypothesis, o: VisitObservation) -> tuple[dict[str, Any], list[Candidate]]:
+    def departure_choices(self, h: _Hypothesis, o: VisitObservation) -> list[tuple[int | None, float]]:
+        """Exits the robot may have left by, with log priors: the IMU says which, else all."""
+        if o.has_imu or o.index == 0:
+            return [(None, 0.0)]
+        a = self.node(h, h.node)
+        n = len(a.exit_cos)
+        if n == 0:
+            return [(None, 0.0)]
+        if not self.config.rightmost_prior_without_imu or n == 1:
+            return [(k, -math.log(n)) for k in range(n)]
+        favourite = _rightmost_unexplored(a, self._last_arrival(h))
+        return [(k, math.log(0.5) if k == favourite else math.log(0.5 / (n - 1))) for k in range(n)]
+
+    def candidates_fused(self, h: _Hypothesis, o: VisitObservation) -> list[tuple[dict[str, Any], Candidate]]:
+        found: list[tuple[dict[str, Any], Candidate]] = []
+        for choice, prior in self.departure_choices(h, o):
+            ctx = self._context(h, o, choice, prior)
+            found.extend((ctx, c) for c in self._candidates_fused(h, o, ctx))
+        return found
+
+    def _candidates_fused(self, h: _Hypothesis, o: VisitObservation, ctx: dict[str, Any]) -> list[Candidate]:
         config = self.config
-        ctx = self._context(h, o)
         ids: dict[int, float] = {}
         if ctx["predicted"] is not None:
             ids[ctx["predicted"][0]] = 0.0
@@ -752,11 +795,12 @@ class _Search:
         found = [self._score_new(h, o, ctx)]
         for node_id in sorted(ids):
             found.append(self._score_known(h, o, ctx, self.node(h, node_id), 0.0))
-        return ctx, found
+        return found
 
-    def candidates_ch3(self, h: _Hypothesis, o: VisitObservation) -> tuple[dict[str, Any], list[Candidate]]:
+    def candidates_ch3(self, h: _Hypothesis, o: VisitObservation) -> list[tuple[dict[str, Any], Candidate]]:
         config = self.config
-        ctx = self._context(h, o)
+        choice = self.departure_choices(h, o)
+        ctx = self._context(h, o, *max(choice, key=lambda c: c[1]))
         best: tuple[float, int] | None = None
         for node_id in self.all_node_ids(h):
             score, _ = self.similarity(o.index, self.node(h, node_id))
@@ -764,13 +808,14 @@ class _Search:
                 best = (score, node_id)
         if best is not None and best[0] >= config.thesis_ncc_threshold:
             known = self._score_known(h, o, ctx, self.node(h, best[1]), 0.0)
-            return ctx, [replace(known, log_likelihood=1.0)]
+            return [(ctx, replace(known, log_likelihood=1.0))]
         new = self._score_new(h, o, ctx)
-        return ctx, [replace(new, log_likelihood=0.0, similarity=best[0] if best else None)]
+        return [(ctx, replace(new, log_likelihood=0.0, similarity=best[0] if best else None))]
 
-    def candidates_ch4(self, h: _Hypothesis, o: VisitObservation) -> tuple[dict[str, Any], list[Candidate]]:
+    def candidates_ch4(self, h: _Hypothesis, o: VisitObservation) -> list[tuple[dict[str, Any], Candidate]]:
         config = self.config
-        ctx = self._context(h, o)
+        choice = self.departure_choices(h, o)
+        ctx = self._context(h, o, *max(choice, key=lambda c: c[1]))
         a: NodeState = ctx["a"]
         arriving = o.arrive_heading_deg if o.arrive_heading_deg is not None else o.heading_deg
         exits = ctx["exits"]
@@ -792,9 +837,9 @@ class _Search:
                 if abs(wrap180(arriving - expected)) > config.thesis_imu_tolerance_deg:
                     continue
             known = self._score_known(h, o, ctx, neighbour, 0.0)
-            return ctx, [replace(known, log_likelihood=1.0)]
+            return [(ctx, replace(known, log_likelihood=1.0))]
         new = self._score_new(h, o, ctx)
-        return ctx, [replace(new, log_likelihood=0.0)]
+        return [(ctx, replace(new, log_likelihood=0.0))]
 
     # -- applying a decision ------------------------------------------------------------------
 
@@ -1013,10 +1058,11 @@ class _Search:
         for o in self.obs[1:]:
             expansions: list[tuple[float, int, int, Candidate, dict[str, Any], list[dict[str, Any]]]] = []
             for hi, h in enumerate(hypotheses):
-                ctx, cands = generate(h, o)
-                cands.sort(key=lambda c: (-c.log_likelihood, -1 if c.node is None else c.node))
-                summary = [{"node": c.node, "log_likelihood": c.log_likelihood} for c in cands[:4]]
-                for ci, cand in enumerate(cands):
+                pairs = generate(h, o)
+                pairs.sort(key=lambda p: -p[1].log_likelihood)
+                summary = [{"node": c.node, "departure_exit": x["departure"],
+                            "log_likelihood": c.log_likelihood} for x, c in pairs[:4]]
+                for ci, (ctx, cand) in enumerate(pairs):
                     expansions.append((-(h.score + cand.log_likelihood), hi, ci, cand, ctx, summary))
             expansions.sort(key=lambda e: (e[0], e[1], e[2]))
             best_score = -expansions[0][0]
