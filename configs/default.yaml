@@ -146,10 +146,11 @@ exits:
   # profile: smallest depth of an exit, its darkening relative to the walls either side
   # (natural log of the brightness ratio; 0.7 = half as bright).
   min_depth: 0.7
-  # profile: an exit's heading is the midpoint of the two crossings of the level this
-  # fraction of its depth above its darkest point (0..1). Low levels stay close to the dark far
-  # end of the pipe, which an off-centre stop does not move; the walls either side do.
-  centre_level: 0.2
+  # profile: levels, as fractions of an exit's depth above its darkest point (0..1), whose
+  # crossings either side place the exit. From an off-centre stop one side of the dip is the
+  # other stretched about the pipe's far end; the crossings of several levels give both the
+  # stretch and the far end's heading (a single level would be pulled towards the far wall).
+  centre_levels: [0.1, 0.2, 0.3, 0.4, 0.5]
   # profile: narrowest exit, width at half depth (deg).
   min_width_deg: 3.0
   # Exits closer than this are one exit (deg).

@@ -118,7 +118,7 @@ class ExitsConfig:
     band_deg: float
     smooth_deg: tuple[float, ...]
     min_depth: float
-    centre_level: float
+    centre_levels: tuple[float, ...]
     min_width_deg: float
     min_separation_deg: float
     min_valid_fraction: float
