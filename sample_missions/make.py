@@ -16,9 +16,9 @@ JPEG = ["simulate.output.image_format=jpeg", "simulate.output.jpeg_quality=90"]
 # name: (layout file, seed, presets, overrides)
 RECIPES: dict[str, tuple[str, int, list[str], list[str]]] = {
     # The thesis's kind of network: a tree of six junctions, 12 images at 30° per visit.
-    "thesis-tree": ("layouts/thesis-tree.yaml", 1, [], JPEG),
+    "tree6": ("layouts/tree6.yaml", 1, [], JPEG),
     # One loop of look-alike bends, realistic errors, 8 images at 45° per visit.
-    "small-loop": ("layouts/small-loop.yaml", 2, ["sim-realistic"],
+    "loop5": ("layouts/loop5.yaml", 2, ["sim-realistic"],
                    [*JPEG, "simulate.capture.images=8", "simulate.capture.yaw_step_deg=45.0"]),
 }
 

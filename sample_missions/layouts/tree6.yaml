@@ -1,7 +1,7 @@
 # A six-junction tree like the thesis's test network (MPhil thesis, Leeds, 2024): an entry
 # pipe, a tee, a 90° bend, a 45° bend and two dead ends, in 200 mm pipe.
 format: pipetopo.layout/1
-name: thesis-tree
+name: tree6
 nodes:
   - {id: S, x: 0.0, y: 0.0, kind: entry}
   - {id: T1, x: 3.0, y: 0.0, kind: junction}

@@ -1,7 +1,7 @@
 # A small network with one loop: an entry pipe into a tee, and a square loop of three 90°
 # bends, look-alikes that only their walls tell apart. 200 mm pipe.
 format: pipetopo.layout/1
-name: small-loop
+name: loop5
 nodes:
   - {id: A, x: 0.0, y: 0.0, kind: entry}
   - {id: T, x: 3.0, y: 0.0, kind: junction}
