@@ -1,6 +1,7 @@
 """Renderer speed on one core, and the rendered-burst contact sheet of docs/images/burst.png.
 
-Times ``render_view`` at 320 x 240 (median over 36 headings, textures already built) for a
+Times (CPU time of this single-threaded process, so other load on the machine does not count)
+``render_view`` at 320 x 240 (median over 36 headings, textures already built) for a
 fitting tee and a 4-way brick manhole, a whole 12-image ``render_burst``, and building a new
 junction's textures (the first image of a junction pays it once; later images reuse them).
 
@@ -51,9 +52,9 @@ def time_views(scene: JunctionScene, camera: Camera, settings, repeats: int = 36
     render_view(scene, camera, (0.01, -0.005, 0.0), 0.0, settings, rng)
     times = []
     for step in range(repeats):
-        start = time.perf_counter()
+        start = time.process_time()
         render_view(scene, camera, (0.01, -0.005, 0.0), 10.0 * step, settings, rng)
-        times.append(time.perf_counter() - start)
+        times.append(time.process_time() - start)
     return statistics.median(times)
 
 
@@ -62,9 +63,9 @@ def time_textures(scene: JunctionScene, camera: Camera, settings, seeds: int = 4
     times = []
     for seed in range(seeds):
         fresh = replace(scene, texture_seed=1000 + seed)
-        start = time.perf_counter()
+        start = time.process_time()
         render_view(fresh, camera, (0.0, 0.0, 0.0), 0.0, settings, np.random.default_rng(0))
-        times.append(time.perf_counter() - start)
+        times.append(time.process_time() - start)
     return statistics.median(times)
 
 
@@ -133,10 +134,10 @@ def main(argv: list[str] | None = None) -> int:
     camera = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.12)
     tee = time_views(TEE, camera, settings)
     manhole = time_views(MANHOLE, camera, settings)
-    start = time.perf_counter()
+    start = time.process_time()
     render_burst(TEE, camera, (0.01, 0.0), 0.0, [30.0 * i for i in range(12)], 0.02, settings,
                  np.random.default_rng(1))
-    burst = time.perf_counter() - start
+    burst = time.process_time() - start
     first_tee = time_textures(TEE, camera, settings)
     first_manhole = time_textures(MANHOLE, camera, settings)
     small = time_views(TEE, Camera.from_hfov(160, 120, 90.0), settings)

@@ -49,7 +49,7 @@ FLOOR_STEP_M = 0.01
 # the near wall at 320 x 240 and a 90 degree field of view.
 TEXELS_PER_DIAMETER = 256
 # Texture period along a pipe, in diameters (a repeat lies in the dark far field).
-TILE_LENGTH_DIAMETERS = 8
+TILE_LENGTH_DIAMETERS = 5
 # Slack when deciding that two intervals along a ray touch (m).
 _TOUCH_M = 1e-4
 

@@ -208,11 +208,29 @@ def _speckle(
     where = rng.integers(0, n_v * n_u, count)
     values = rng.choice(np.array([-1.0, 1.0]), count) * rng.uniform(0.4, 1.0, count)
     impulses = np.bincount(where, weights=values, minlength=n_v * n_u).astype(np.float32).reshape(shape)
-    spectrum = scipy.fft.rfft2(impulses, workers=1) * _gaussian_filter(shape, texel_v_m, texel_u_m, size_m)
-    grains = scipy.fft.irfft2(spectrum, s=shape, workers=1)
+    sigma_u, sigma_v = size_m / texel_u_m, size_m / texel_v_m
+    grains = _blur_periodic(impulses, sigma_u, sigma_v)
     # A lone impulse blurred by a Gaussian of sigma s texels peaks at 1 / (2 pi s_u s_v).
-    peak = 2.0 * math.pi * (size_m / texel_u_m) * (size_m / texel_v_m)
-    return np.clip(grains.astype(np.float32) * np.float32(max(peak, 1.0)), -1.5, 1.5)
+    peak = 2.0 * math.pi * sigma_u * sigma_v
+    return np.clip(grains * np.float32(max(peak, 1.0)), -1.5, 1.5)
+
+
+def _blur_periodic(image: np.ndarray, sigma_u: float, sigma_v: float) -> np.ndarray:
+    """Gaussian blur of a periodic tile (sigmas in texels along columns u and rows v)."""
+    pad_u = min(int(math.ceil(4.0 * sigma_u)) + 1, image.shape[1])
+    pad_v = min(int(math.ceil(4.0 * sigma_v)) + 1, image.shape[0])
+    wrapped = np.pad(image, ((pad_v, pad_v), (pad_u, pad_u)), mode="wrap")
+    blurred = cv2.GaussianBlur(wrapped, (0, 0), sigmaX=sigma_u, sigmaY=sigma_v)
+    return blurred[pad_v : pad_v + image.shape[0], pad_u : pad_u + image.shape[1]]
+
+
+def _upsample_periodic(image: np.ndarray, factor: int) -> np.ndarray:
+    """Bilinear upsampling of a periodic tile by an integer factor, keeping it periodic."""
+    n_v, n_u = image.shape
+    wrapped = np.pad(image, 1, mode="wrap")
+    size = ((n_u + 2) * factor, (n_v + 2) * factor)
+    large = cv2.resize(wrapped, size, interpolation=cv2.INTER_LINEAR)
+    return large[factor : factor + n_v * factor, factor : factor + n_u * factor]
 
 
 def _stains(
@@ -224,7 +242,12 @@ def _stains(
     -------
     ndarray, shape ``shape`` (n_v, n_u), float32
     """
-    field = _spectral_noise(rng, shape, texel_v_m, texel_u_m, 2.0, size_m, 0.004)
+    # The field is smooth (nothing finer than 4 mm), so it is made at a quarter of the
+    # resolution and upsampled; the thresholds below then give sharp edges at full resolution.
+    factor = 4
+    coarse = (shape[0] // factor, shape[1] // factor)
+    small = _spectral_noise(rng, coarse, texel_v_m * factor, texel_u_m * factor, 2.0, size_m, 0.004)
+    field = _upsample_periodic(small, factor)
     # Patches cover the tails of the field, with soft but distinct edges.
     dark = np.clip((field - 1.0) * 2.5, 0.0, 1.0)
     light = np.clip((-field - 1.3) * 2.5, 0.0, 1.0)
