@@ -9,14 +9,15 @@ import numpy as np
 import pytest
 import yaml
 
-from pipetopo.layout import Layout, wrap_deg
+from pipetopo.errors import LayoutError
+from pipetopo.layout import Layout, load_layout, parse_layout, wrap_deg
 from pipetopo.mission import load_mission
 from pipetopo.simulate import sensors
 from pipetopo.simulate.layouts import random_layout
 from pipetopo.simulate.route import exploration_route
 from pipetopo.simulate.run import simulate
 from pipetopo.simulate.write import write_mission
-from tests.simulate.conftest import config_with, stand_in_render
+from tests.simulate.conftest import LOOP_LAYOUT, config_with, stand_in_render
 
 NO_ERRORS = [
     f"simulate.errors.{key}=0.0" for key in (
@@ -49,8 +50,6 @@ def test_truth_matches_the_route(loop_layout: Layout, tmp_path: Path) -> None:
         assert (record["node"], record["arrive_via"], record["leave_via"]) == (
             step.node, step.arrive_via, step.leave_via)
     # The layout beside the truth is the one simulated.
-    from pipetopo.layout import load_layout
-
     assert load_layout(tmp_path / "mission" / truth["layout"]) == loop_layout
     assert mission.warnings == ()
 
@@ -208,3 +207,34 @@ def test_range_log_marks_no_return_beyond_the_maximum(loop_layout: Layout, tmp_p
     assert np.isnan(front).any() and np.nanmax(front) <= 1.0 + 0.05
     # Side ranges inside a 0.2 m pipe are short.
     assert np.nanmedian(mission.range.left_m) < 0.2
+
+
+def test_parallel_curved_pipes_are_driven_and_seen(tmp_path: Path) -> None:
+    data = yaml.safe_load(LOOP_LAYOUT)
+    # A second, curved pipe between B and D, leaving B at 30° and D at 150°.
+    data["pipes"].append({"id": "P7", "from": "B", "to": "D", "diameter_m": 0.15, "length_m": 3.4,
+                          "heading_from_deg": 30.0, "heading_to_deg": 150.0})
+    layout = parse_layout(data)
+    _, mission, truth, _ = written(layout, tmp_path)
+    assert sum(r["arrive_via"] == "P7" for r in truth["visit_truth"]) == 2
+    d = next(r for r in truth["visit_truth"] if r["node"] == "D")
+    assert len(d["exits_deg"]) == 4 and "P7" in d["exit_pipes"]
+    assert len(mission.visits) == 2 * len(layout.pipes) + 1
+
+
+def test_epanet_layout_with_curved_pipes(shared_data: Path, tmp_path: Path) -> None:
+    net3 = load_layout(shared_data / "layouts" / "epanet-net3.yaml")
+    _, mission, truth, config = written(net3, tmp_path)
+    assert set(truth["visits"]) == {n.id for n in net3.nodes}
+    assert len(mission.visits) == 2 * len(net3.pipes) + 1
+    sigma = config.simulate.errors.arrival_heading_deg
+    for record in truth["visit_truth"][1:]:
+        # Arriving by a curved pipe, the robot faces along the pipe's own end direction.
+        pipe = net3.pipe(record["arrive_via"])
+        facing = pipe.heading_at(record["node"]) + 180.0 - truth["mission_frame"]["heading_deg"]
+        assert gap_deg(facing, record["body_heading_deg"]) <= 5 * sigma
+        assert abs(record["distance_m"] - pipe.length_m) <= 2 * config.simulate.errors.off_centre_m + 1e-6
+    # Anytown has 7-way nodes, more than the renderer draws: refused up front, naming the node.
+    with pytest.raises(LayoutError, match=r"node 17 .*5 pipes"):
+        simulate(load_layout(shared_data / "layouts" / "epanet-anytown.yaml"), config, 1,
+                 renderer=stand_in_render)
