@@ -139,18 +139,17 @@ exits:
   method: profile
   # profile: half-height of the band of elevations around the horizon that is averaged per
   # heading (deg); the open ends of pipes all lie on the horizon.
-  band_deg: 10.0
+  band_deg: 3.0
   # profile: circular smoothing scales of the profile, Gaussian standard deviations (deg); the
   # first finds candidate exits, later (finer) ones place them.
   smooth_deg: [2.0, 0.5]
   # profile: smallest depth of an exit, its darkening relative to the walls either side
   # (natural log of the brightness ratio; 0.7 = half as bright).
-  min_depth: 0.7
-  # profile: levels, as fractions of an exit's depth above its darkest point (0..1), whose
-  # crossings either side place the exit. From an off-centre stop one side of the dip is the
-  # other stretched about the pipe's far end; the crossings of several levels give both the
-  # stretch and the far end's heading (a single level would be pulled towards the far wall).
-  centre_levels: [0.1, 0.2, 0.3, 0.4, 0.5]
+  min_depth: 0.4
+  # profile: an exit is placed at the vertex of a parabola fitted to its floor: the part of
+  # the dip within this fraction of its depth above the darkest point (0..1). That is the
+  # pipe's dark far end, on its axis whatever the stop's offset; the flanks are skewed by it.
+  floor_fraction: 0.2
   # profile: narrowest exit, width at half depth (deg).
   min_width_deg: 3.0
   # Exits closer than this are one exit (deg).
@@ -193,9 +192,9 @@ identify:
   heading_sigma_deg: 3.0
   # Prior standard deviation of the IMU's heading drift rate (deg/s); revisits estimate the
   # rate and the estimate is corrected for continuously.
-  drift_rate_deg_per_s: 0.01
+  drift_rate_deg_per_s: 0.02
   # Random-walk part of the drift, which no rate estimate removes (deg/sqrt(s)).
-  drift_walk_deg_per_sqrt_s: 0.03
+  drift_walk_deg_per_sqrt_s: 0.05
   # Standard deviation of a dead-reckoned position right after a visit (m).
   position_sigma_m: 0.3
   # Growth of that standard deviation per metre of map path between the robot and the node

@@ -219,11 +219,12 @@ def estimate_drift(identification: Identification, observations: Sequence[VisitO
         dt = (times[k] - times[k - 1]) if times[k] is not None and times[k - 1] is not None else 60.0
         sigma = math.sqrt(config.drift_walk_deg_per_sqrt_s**2 * max(dt, 1e-3) + 1e-4)
         rows.append((k, k - 1, 0.0, sigma))
-    last_visit: dict[int, int] = {}
+    # Each revisit against the node's first visit: the longest baseline, so the drift between
+    # them stands out most from the exit noise.
+    first_visit: dict[int, int] = {}
     for k, decision in enumerate(decisions):
-        j = last_visit.get(decision.node)
-        last_visit[decision.node] = k
-        if j is None or not corrected[k] or not corrected[j]:
+        j = first_visit.setdefault(decision.node, k)
+        if j == k or not corrected[k] or not corrected[j]:
             continue
         rotation, pairs, _, _ = align_exits(corrected[k], corrected[j], 0.0, 30.0, config)
         if pairs:

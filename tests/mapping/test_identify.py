@@ -30,8 +30,11 @@ def config(**changes: object) -> IdentifyConfig:
     return dataclasses.replace(default_config().identify, **changes)
 
 
+Case = tuple[int, int, bool, identify.Identification]
+
+
 def run_case(layout: Layout, seed: int, errors: SensorErrors = REALISTIC, method: str = "fused",
-             wander: int = 0, imu: bool = True, odometry: bool = True) -> tuple[int, int, bool, identify.Identification]:
+             wander: int = 0, imu: bool = True, odometry: bool = True) -> Case:
     route = route_wander(layout, seed, wander) if wander else route_explore(layout, seed)
     sim = simulate_observations(layout, route, errors, seed, imu=imu, odometry=odometry)
     result = identify.run(sim.observations, config(method=method), sim.appearance)
@@ -147,14 +150,14 @@ def test_drift_rate_is_estimated_from_revisits() -> None:
 
 def test_without_imu_trees_still_map() -> None:
     layout = random_layout(12, 0, 3)
-    correct, visits, exact, result = run_case(layout, 3, imu=False)
+    _, _, exact, result = run_case(layout, 3, imu=False)
     assert exact
     assert result.warnings and "IMU" in result.warnings[0]
 
 
 def test_without_odometry_loops_still_map() -> None:
     layout = random_layout(15, 2, 5)
-    correct, visits, exact, result = run_case(layout, 5, odometry=False)
+    _, _, exact, result = run_case(layout, 5, odometry=False)
     assert exact
     assert any("odometry" in w for w in result.warnings)
     assert all(e.length_m is None for e in result.edges)

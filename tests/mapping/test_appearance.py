@@ -1,0 +1,76 @@
+"""Masked circular NCC of panoramas: similarity and relative heading."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from pipetopo.config import default_config
+from pipetopo.mapping.appearance import PanoramaAppearance, describe, ncc
+
+CONFIG = default_config().identify
+PX_PER_DEG = 2.0
+
+
+def texture(seed: int, height: int = 60) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    width = round(360 * PX_PER_DEG)
+    image = cv2.GaussianBlur(rng.random((height, width)).astype(np.float32), (0, 0), 2.0)
+    image = (image - image.min()) / (image.max() - image.min())
+    return 0.2 + 0.6 * image
+
+
+@pytest.mark.parametrize("shift_deg", [0.0, 25.0, 137.5, 301.0])
+def test_rotated_view_is_found_with_its_heading(shift_deg: float) -> None:
+    image = texture(1)
+    valid = np.ones(image.shape, bool)
+    valid[-10:] = False                       # the robot body hides the bottom rows
+    shift_px = round(shift_deg * PX_PER_DEG)
+    rolled = np.roll(image, shift_px, axis=1)
+    # Same scene, second visit: both panoramas say heading 40° at column 0.
+    a = describe(image, valid, PX_PER_DEG, 40.0, CONFIG)
+    b = describe(rolled, np.roll(valid, shift_px, axis=1), PX_PER_DEG, 40.0, CONFIG)
+    score, rotation = ncc(a, b)
+    assert score > 0.9   # half-degree shifts lose a little to resampling
+    # Content moved right by shift_deg: it is seen shift_deg further clockwise.
+    assert ((rotation + shift_deg + 180.0) % 360.0) - 180.0 == pytest.approx(0.0, abs=0.6)
+
+
+def test_heading_left_enters_the_rotation() -> None:
+    image = texture(2)
+    valid = np.ones(image.shape, bool)
+    a = describe(image, valid, PX_PER_DEG, 10.0, CONFIG)
+    b = describe(image, valid, PX_PER_DEG, 70.0, CONFIG)
+    score, rotation = ncc(a, b)
+    assert score > 0.99 and rotation == pytest.approx(60.0, abs=0.5)
+
+
+def test_different_scenes_score_low() -> None:
+    valid = np.ones((60, 720), bool)
+    a = describe(texture(3), valid, PX_PER_DEG, 0.0, CONFIG)
+    b = describe(texture(4), valid, PX_PER_DEG, 0.0, CONFIG)
+    assert ncc(a, b)[0] < 0.3
+
+
+def test_exposure_change_does_not_matter() -> None:
+    image = texture(5)
+    valid = np.ones(image.shape, bool)
+    a = describe(image, valid, PX_PER_DEG, 0.0, CONFIG)
+    b = describe(np.clip(image * 0.5, 0, 1), valid, PX_PER_DEG, 0.0, CONFIG)
+    assert ncc(a, b)[0] > 0.99
+
+
+def test_missing_panoramas_give_no_evidence() -> None:
+    valid = np.ones((60, 720), bool)
+    model = PanoramaAppearance([describe(texture(6), valid, PX_PER_DEG, 0.0, CONFIG), None])
+    score, rotation = model.similarity(0, 1)
+    assert np.isnan(score) and np.isnan(rotation)
+    assert model.similarity(0, 0)[0] > 0.99
+
+
+def test_bad_input() -> None:
+    with pytest.raises(ValueError, match="one shape"):
+        describe(np.zeros((10, 20)), np.ones((10, 21), bool), 1.0, 0.0, CONFIG)
+    with pytest.raises(ValueError, match="no valid pixel"):
+        describe(np.zeros((10, 720)), np.zeros((10, 720), bool), 2.0, 0.0, CONFIG)

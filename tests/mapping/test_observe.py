@@ -1,0 +1,39 @@
+"""Dead reckoning of the drive between visits from the IMU and odometry logs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pipetopo.mapping.observe import observe_motion
+from pipetopo.mission.logs import HeadingLog, OdometryLog
+
+
+def l_shaped_drive() -> tuple[HeadingLog, OdometryLog]:
+    # 2 m east (heading 0), turn on the spot, 3 m north (heading 90°), at 0.5 m/s, 10 Hz.
+    t = np.arange(0.0, 14.0 + 1e-9, 0.1)
+    distance = np.clip(0.5 * t, 0.0, 2.0) + np.clip(0.5 * (t - 6.0), 0.0, 3.0)
+    yaw = np.where(t < 4.0, 0.0, np.where(t < 6.0, (t - 4.0) / 2.0 * math.pi / 2, math.pi / 2))
+    return HeadingLog(t, yaw), OdometryLog(t, distance)
+
+
+def test_l_shaped_drive() -> None:
+    imu, odometry = l_shaped_drive()
+    drive = observe_motion(imu, odometry, 0.0, 14.0, window_m=0.3)
+    assert drive.distance_m == pytest.approx(5.0)
+    assert drive.displacement_m == pytest.approx((2.0, 3.0), abs=0.03)
+    assert drive.leave_heading_deg == pytest.approx(0.0, abs=1e-6)
+    assert drive.arrive_heading_deg == pytest.approx(90.0, abs=1e-6)
+
+
+def test_missing_logs_degrade() -> None:
+    imu, odometry = l_shaped_drive()
+    no_imu = observe_motion(None, odometry, 0.0, 14.0, 0.3)
+    assert no_imu.distance_m == pytest.approx(5.0)
+    assert no_imu.displacement_m is None and no_imu.leave_heading_deg is None
+    nothing = observe_motion(imu, None, 0.0, 14.0, 0.3)
+    assert nothing.distance_m is None and nothing.displacement_m is None
+    assert observe_motion(imu, odometry, None, 14.0, 0.3).distance_m is None
+    assert observe_motion(imu, odometry, 0.0, 99.0, 0.3).distance_m is None   # outside the log
