@@ -409,67 +409,41 @@ class _Phase:
     heading_deg: float | None  # fixed ray heading while driving; None = the body's true yaw
 
 
-def simulate(layout: Layout, config: Config, seed: int = 0, renderer: Renderer | None = None,
-             start: str | None = None) -> SimulatedMission:
-    """Simulate a mission over ``layout``.
+def _stop_poses(route: Route, scenes: dict[str, JunctionScene], settings: SimulateConfig,
+                seed: int) -> tuple[list[tuple[float, float]], np.ndarray]:
+    """Where each stop really is (offset from the node centre, m, world axes) and the body's
+    heading error there (deg), shape (visits,)."""
+    errors = settings.errors
+    rng = _rng(seed, STREAM_POSE)
+    heading_errors = errors.arrival_heading_deg * rng.standard_normal(len(route.steps))
+    offsets = []
+    for step in route.steps:
+        # The optical centre, ahead of the turning axis, must stay inside the junction.
+        room = _core_radius(scenes[step.node]) - settings.capture.axis_offset_m - INSIDE_MARGIN_M
+        radius = max(min(errors.off_centre_m, room), 0.0) * math.sqrt(float(rng.random()))
+        angle = 2.0 * math.pi * float(rng.random())
+        offsets.append((radius * math.cos(angle), radius * math.sin(angle)))
+    return offsets, heading_errors
 
-    Parameters
-    ----------
-    layout
-        The network (connected; every node of 1 to 5 exits, as the renderer draws).
-    config
-        The whole configuration: its ``simulate`` and ``render`` sections are used.
-    seed
-        Seed of every random choice.
-    renderer
-        Replaces :func:`pipetopo.simulate.render.render_burst` (same signature), e.g. a fast
-        stand-in for tests.
-    start
-        Start node; default the layout's entry.
 
-    Returns
-    -------
-    SimulatedMission
+@dataclass(frozen=True)
+class _Timeline:
+    """The robot's true motion: visits, heading and path-length key points, sensor phases."""
 
-    Raises
-    ------
-    LayoutError
-        If a node cannot be reached or cannot be rendered (naming it).
-    ConfigError
-        If a simulator setting is out of range.
-    """
-    settings = config.simulate
-    check_settings(settings)
-    looks = node_looks(layout, settings, seed)
-    scenes = {}
-    for node in layout.nodes:
-        scene = junction_scene(layout, node.id, looks[node.id], settings.scene.chamber_radius_m)
-        try:
-            validate_scene(scene)
-        except ValueError as err:
-            raise LayoutError(f"node {node.id} cannot be simulated: {err}") from err
-        scenes[node.id] = scene
-    route = plan_route(layout, settings.route.rule, _rng(seed, STREAM_ROUTE), settings.route.unexplored_bias,
-                       start)
-    camera = Camera.from_hfov(settings.camera.width, settings.camera.height, settings.camera.hfov_deg,
-                              tuple(settings.camera.distortion), settings.camera.occluded_bottom)
-    capture = CaptureSettings(settings.capture.yaw_step_deg, settings.capture.axis_offset_m)
+    visits: tuple[SimVisit, ...]
+    yaw_keys: tuple[tuple[float, float], ...]  # (s, deg unwrapped, world frame)
+    distance_keys: tuple[tuple[float, float], ...]  # (s, m cumulative)
+    phases: tuple[_Phase, ...]
+    end_t: float
+
+
+def _timeline(layout: Layout, route: Route, scenes: dict[str, JunctionScene], settings: SimulateConfig,
+              offsets: list[tuple[float, float]], heading_errors: np.ndarray,
+              pan_rng: np.random.Generator) -> _Timeline:
+    """Drive the route: stop, settle, take the burst, turn in place, drive the next pipe."""
     errors = settings.errors
     steps = route.steps
     count = len(steps)
-
-    # Poses: where each stop really is and how the body is turned.
-    pose_rng = _rng(seed, STREAM_POSE)
-    offsets: list[tuple[float, float]] = []
-    heading_errors = errors.arrival_heading_deg * pose_rng.standard_normal(count)
-    for step in steps:
-        room = _core_radius(scenes[step.node]) - capture.axis_offset_m - INSIDE_MARGIN_M
-        reach = min(errors.off_centre_m, room)
-        radius = max(reach, 0.0) * math.sqrt(float(pose_rng.random()))
-        angle = 2.0 * math.pi * float(pose_rng.random())
-        offsets.append((radius * math.cos(angle), radius * math.sin(angle)))
-
-    pan_rng = _rng(seed, STREAM_PAN)
     images = settings.capture.images
     step_deg = settings.capture.yaw_step_deg
     yaw_keys: list[tuple[float, float]] = []
@@ -541,21 +515,73 @@ def simulate(layout: Layout, config: Config, seed: int = 0, renderer: Renderer |
         t = drive_end
     end_t = t
     distance_keys.append((end_t, travelled))
+    return _Timeline(tuple(visits), tuple(yaw_keys), tuple(distance_keys), tuple(phases), end_t)
 
-    key_t = np.array([k[0] for k in yaw_keys])
-    key_yaw = np.array([k[1] for k in yaw_keys])
+
+def simulate(layout: Layout, config: Config, seed: int = 0, renderer: Renderer | None = None,
+             start: str | None = None) -> SimulatedMission:
+    """Simulate a mission over ``layout``.
+
+    Parameters
+    ----------
+    layout
+        The network (connected; every node of 1 to 5 exits, as the renderer draws).
+    config
+        The whole configuration: its ``simulate`` and ``render`` sections are used.
+    seed
+        Seed of every random choice.
+    renderer
+        Replaces :func:`pipetopo.simulate.render.render_burst` (same signature), e.g. a fast
+        stand-in for tests.
+    start
+        Start node; default the layout's entry.
+
+    Returns
+    -------
+    SimulatedMission
+
+    Raises
+    ------
+    LayoutError
+        If a node cannot be reached or cannot be rendered (naming it).
+    ConfigError
+        If a simulator setting is out of range.
+    """
+    settings = config.simulate
+    check_settings(settings)
+    looks = node_looks(layout, settings, seed)
+    scenes = {}
+    for node in layout.nodes:
+        scene = junction_scene(layout, node.id, looks[node.id], settings.scene.chamber_radius_m)
+        try:
+            validate_scene(scene)
+        except ValueError as err:
+            raise LayoutError(f"node {node.id} cannot be simulated: {err}") from err
+        scenes[node.id] = scene
+    route = plan_route(layout, settings.route.rule, _rng(seed, STREAM_ROUTE), settings.route.unexplored_bias,
+                       start)
+    camera = Camera.from_hfov(settings.camera.width, settings.camera.height, settings.camera.hfov_deg,
+                              tuple(settings.camera.distortion), settings.camera.occluded_bottom)
+    capture = CaptureSettings(settings.capture.yaw_step_deg, settings.capture.axis_offset_m)
+    offsets, heading_errors = _stop_poses(route, scenes, settings, seed)
+    timeline = _timeline(layout, route, scenes, settings, offsets, heading_errors, _rng(seed, STREAM_PAN))
+    errors, end_t, visits = settings.errors, timeline.end_t, timeline.visits
+
+    # The logs, each from the true motion with its own errors.
+    key_t = np.array([k[0] for k in timeline.yaw_keys])
+    key_yaw = np.array([k[1] for k in timeline.yaw_keys])
     imu_t = sensors.sample_times(end_t, settings.logs.imu_rate_hz)
     yaw_logged = sensors.imu_heading(imu_t, key_t, key_yaw, errors, _rng(seed, STREAM_IMU))
     imu_columns = sensors.imu_columns(imu_t, yaw_logged, settings.logs.imu)
     odometry_t = sensors.sample_times(end_t, settings.logs.odometry_rate_hz)
-    distance_t = np.array([k[0] for k in distance_keys])
-    distance_m = np.array([k[1] for k in distance_keys])
+    distance_t = np.array([k[0] for k in timeline.distance_keys])
+    distance_m = np.array([k[1] for k in timeline.distance_keys])
     odometry_m = sensors.odometry_distance(odometry_t, distance_t, distance_m, errors,
                                            _rng(seed, STREAM_ODOMETRY))
-    range_t, ranges = _ranges(phases, _footprints(layout, scenes), key_t, key_yaw, end_t, settings,
+    range_t, ranges = _ranges(timeline.phases, _footprints(layout, scenes), key_t, key_yaw, end_t, settings,
                               _rng(seed, STREAM_RANGE))
 
-    entry = layout.node(steps[0].node)
+    entry = layout.node(route.steps[0].node)
     return SimulatedMission(
         name=f"sim-{layout.name}-s{seed}", robot=settings.robot, seed=int(seed), layout=layout, route=route,
         camera=camera, capture=capture, visits=tuple(visits), looks=looks,
