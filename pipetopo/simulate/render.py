@@ -1,21 +1,22 @@
 """Ray-cast rendering of junction images for the simulator.
 
-The junction is a union of cylinders: each pipe a horizontal cylinder of its diameter whose axis
+The junction is a union of solids: each pipe a horizontal cylinder of its diameter whose axis
 leaves the junction centre (the origin, z up, pipe axes at z = 0) at its heading and runs
-``length_m``, after which it is open and unlit; in a fitting they meet in a spherical core as wide
-as the widest pipe, in a manhole they open into the wall of a vertical cylindrical chamber whose
-floor lies just below the widest pipe's invert. For every pixel the camera ray
-from the camera's actual optical centre is intersected with each cylinder (an entry/exit
-interval along the ray); the interval containing the camera is grown through every interval that
-overlaps it, and the ray leaves the union at the end of the grown interval. The surface point
-there is shaded by the robot's own lamp at the camera: Lambertian, with a distance fall-off and a
-little ambient light, so the openings where pipes run on read dark, as in real footage.
+``length_m``, after which it is open and unlit; in a fitting the pipes meet in a spherical core
+as wide as the widest pipe, in a manhole they open into the wall of a vertical cylindrical
+chamber whose floor lies just below the widest pipe's invert. Every pixel's ray from the
+camera's actual optical centre is intersected with each solid (an entry/exit interval along the
+ray); the interval containing the camera is grown through every interval that overlaps it, and
+the ray leaves the union at the end of the grown interval. The surface point there is shaded by
+the robot's own lamp at the camera: Lambertian, with a distance fall-off and a little ambient
+light, so the openings where pipes run on read dark, as in real footage.
 
 Wall textures (:mod:`pipetopo.simulate.textures`) are laid in each surface's own coordinates
 (axial distance and arc length for a pipe), so they stay on the wall when the camera turns or
 moves, and an off-centre camera sees true parallax. The camera model then adds vignetting,
-optical blur, exposure, sensor noise, gamma, 8-bit quantisation and, optionally, JPEG
-compression; the robot body hides the bottom rows.
+veiling glare, optical blur, auto-exposure and its jitter between visits and images, sensor
+noise, gamma, 8-bit quantisation and, optionally, JPEG compression; the robot body hides the
+bottom rows. docs/realism.md compares the result with real sewer CCTV frames.
 
 Frames: world frame of the junction (x, y horizontal, z up, headings counter-clockwise from x
 seen from above); camera frame x right, y down, z along the optical axis, which is horizontal
@@ -442,7 +443,9 @@ def _scene_look(scene: JunctionScene, scale: float, contrast: float) -> _SceneLo
     if scene.chamber == "manhole":
         radius = scene.chamber_radius_m
         circumference = 2.0 * math.pi * radius
-        texel = max(circumference / 2048, 0.2 * radius / TEXELS_PER_DIAMETER)
+        # 2048 texels round the chamber: 1.8 mm at a 0.6 m radius, finer than a pixel's
+        # footprint on a wall half a metre or more away.
+        texel = circumference / 2048
         seed = _seed(scene.texture_seed, 100)
         # Vertically the tile repeats every chamber diameter: higher up the lamp barely reaches.
         chamber_wall = textures.wall_tile(
