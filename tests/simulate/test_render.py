@@ -145,6 +145,24 @@ def test_pure_rotation_shifts_content_by_the_expected_pixels(plain: RenderConfig
     assert moved < 1.5 and moved < 0.15 * unmoved
 
 
+def test_wall_texture_moves_with_a_translation_along_the_pipe(plain: RenderConfig) -> None:
+    # On the axis of a straight pipe, looking square at its wall (distance r for every ray in
+    # the central column's plane), a step dx along the axis moves the wall by fx * dx / r pixels.
+    unshaded = replace(plain, lamp_beam_exponent=0.0, vignetting=0.0)
+    straight = replace(TEE, pipes=(PipeEnd(0.0, 0.2, 6.0), PipeEnd(180.0, 0.2, 6.0)))
+    camera = Camera.from_hfov(320, 240, 70.0)
+    rng = np.random.default_rng(0)
+    step = 0.008
+    before = render_view(straight, camera, (0.05, 0.0, 0.0), 90.0, unshaded, rng).astype(np.float64)
+    after = render_view(straight, camera, (0.05 + step, 0.0, 0.0), 90.0, unshaded, rng).astype(np.float64)
+    band = (slice(100, 140), slice(60, 260))
+    window = np.hanning(40)[:, None] * np.hanning(200)[None, :]
+    (dx, dy), _ = cv2.phaseCorrelate(before[band], after[band], window)
+    # Camera right is +x at heading 90: the camera moves right, the wall moves left.
+    assert dx == pytest.approx(-camera.fx * step / 0.1, abs=0.6)
+    assert abs(dy) < 0.5
+
+
 def best_rotation_residual(first: np.ndarray, second: np.ndarray, camera: Camera) -> float:
     """Smallest warp residual of second against first over camera turns of -3..3 deg."""
     return min(
