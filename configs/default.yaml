@@ -49,6 +49,9 @@ render:
   auto_exposure_percentile: 99.0
   # Linear level (0..1 of full scale) that percentile is exposed to.
   auto_exposure_level: 0.35
+  # Largest auto-exposure gain reached by exposure time alone (noise-free); the camera gets any
+  # further gain by amplifying, noise included, so a weak lamp or a dark chamber is noisier.
+  auto_exposure_max_gain: 10.0
   # Veiling glare: this fraction of the image's blurred radiance is added back (lens flare,
   # haze), so openings read dark grey rather than black, as in real footage (dimensionless).
   flare: 0.02

@@ -66,6 +66,7 @@ class RenderConfig:
     exposure: float
     auto_exposure_percentile: float
     auto_exposure_level: float
+    auto_exposure_max_gain: float
     flare: float
     flare_radius: float
     exposure_jitter_visit: float

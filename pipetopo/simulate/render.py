@@ -156,7 +156,7 @@ def validate_settings(settings: RenderConfig) -> None:
         blur, fall-off or contrast, a vignetting strength outside [0, 1] or a JPEG quality
         outside 0..100.
     """
-    positive = ("lamp_reference_m", "gamma", "texture_scale", "joint_width_m")
+    positive = ("lamp_reference_m", "gamma", "texture_scale", "joint_width_m", "auto_exposure_max_gain")
     non_negative = (
         "lamp_power", "falloff_exponent", "lamp_beam_exponent", "ambient", "exposure",
         "exposure_jitter_visit", "exposure_jitter_image", "blur_sigma_px", "noise_read",
@@ -725,7 +725,11 @@ def _auto_gain(signals: Sequence[np.ndarray], camera: Camera, settings: RenderCo
 
 
 def _sensor(signal: np.ndarray, settings: RenderConfig, gain: float, rng: np.random.Generator) -> np.ndarray:
-    """The sensor and encoder: gain, shot and read noise, gamma, 8 bits, optional JPEG.
+    """The sensor and encoder: exposure, shot and read noise, analog gain, gamma, 8 bits, JPEG.
+
+    The camera first lengthens its exposure (noise-free) up to ``auto_exposure_max_gain``;
+    what gain is still wanted beyond that is analog and amplifies the noise too, so a weak
+    lamp or a wide, dark chamber gives noisier images.
 
     Parameters
     ----------
@@ -738,11 +742,15 @@ def _sensor(signal: np.ndarray, settings: RenderConfig, gain: float, rng: np.ran
     -------
     ndarray, shape (H, W), uint8
     """
-    signal = signal * np.float32(settings.exposure * gain)
+    exposure = min(gain, settings.auto_exposure_max_gain)
+    analog = gain / exposure
+    signal = signal * np.float32(settings.exposure * exposure)
     if settings.noise_read > 0 or settings.noise_shot > 0:
         shot = np.float32(settings.noise_shot) * np.maximum(signal, 0)
         sigma = np.sqrt(np.float32(settings.noise_read**2) + shot)
         signal = signal + sigma * rng.standard_normal(signal.shape, dtype=np.float32)
+    if analog != 1.0:
+        signal = signal * np.float32(analog)
     signal = np.clip(signal, 0.0, 1.0) ** np.float32(1.0 / settings.gamma)
     image = np.round(signal * 255.0).astype(np.uint8)
     if settings.jpeg_quality > 0:

@@ -222,6 +222,26 @@ def test_same_seed_gives_identical_bytes_and_other_seeds_differ() -> None:
     assert abs(float(np.mean(first)) - float(np.mean(other))) > 0.5
 
 
+def test_a_weaker_lamp_gives_noisier_images_not_darker_ones() -> None:
+    # Auto-exposure brings both to the same level; past the exposure-time limit the extra gain
+    # is analog and amplifies the sensor noise too.
+    settings = replace(load_config().render, exposure_jitter_visit=0.0, exposure_jitter_image=0.0)
+    camera = small_camera()
+    levels, noise = [], []
+    for power in (1.0, 0.1):
+        lamp = replace(settings, lamp_power=power)
+        first, second = (
+            render_view(MANHOLE, camera, (0.0, 0.0, 0.0), 65.0, lamp, np.random.default_rng(seed)).astype(
+                float
+            )
+            for seed in (1, 2)
+        )
+        levels.append(first.mean())
+        noise.append((first - second).std())
+    assert levels[1] == pytest.approx(levels[0], rel=0.1)
+    assert noise[1] > 2.0 * noise[0]
+
+
 def test_occluded_rows_are_the_robot_body(plain: RenderConfig) -> None:
     camera = small_camera(occluded_bottom=0.25)
     rng = np.random.default_rng(0)
