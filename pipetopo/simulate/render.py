@@ -844,6 +844,9 @@ def render_burst(
 ) -> list[np.ndarray]:
     """Render a visit's burst: one image per camera pan.
 
+    Auto-exposure meters the whole burst once (as a camera that holds its exposure through
+    the turn), then jitters it per visit and, less, per image (``exposure_jitter_*``).
+
     Parameters
     ----------
     scene
@@ -861,12 +864,17 @@ def render_burst(
     settings
         The ``render`` configuration; the optical centre is at ``settings.camera_height_m``.
     rng
-        Source of the visit's exposure, each image's exposure jitter and sensor noise.
+        Source of the visit's exposure jitter, each image's exposure jitter and sensor noise.
 
     Returns
     -------
     list of ndarray, each (camera.height, camera.width) uint8
         The images in pan order.
+
+    Raises
+    ------
+    ValueError
+        As :func:`render_view`, for any image's pose or the scene or settings.
     """
     validate_settings(settings)
     poses = burst_positions(robot_xy_m, body_heading_deg, pans_deg, axis_offset_m, settings.camera_height_m)
