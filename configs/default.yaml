@@ -118,7 +118,7 @@ stitch:
   # are fused with.
   pan_sigma_deg: 1.0
   # The same for a logged pan step (deg).
-  pan_logged_sigma_deg: 0.3
+  pan_logged_sigma_deg: 0.1
   # Floor of a measured step's standard deviation (deg); a measured step's own uncertainty is
   # judged from how far the measured loop misses 360°.
   min_step_sigma_deg: 0.05
@@ -141,20 +141,21 @@ exits:
   # | template (the thesis's Algorithm 7 baseline: blurred panorama, NCC with an exit template).
   method: profile
   # profile: half-height of the band of elevations around the horizon that is averaged per
-  # heading (deg); the open ends of pipes all lie on the horizon.
+  # heading (deg); the open ends of pipes all lie on the horizon, and a narrow band keeps a
+  # small opening in a large manhole from being diluted by the wall above and below it.
   band_deg: 3.0
   # profile: circular smoothing scales of the profile, Gaussian standard deviations (deg); the
   # first finds candidate exits, later (finer) ones place them.
   smooth_deg: [2.0, 0.5]
   # profile: smallest depth of an exit, its darkening relative to the walls either side
   # (natural log of the brightness ratio; 0.7 = half as bright).
-  min_depth: 0.4
+  min_depth: 0.5
   # profile: an exit is placed at the vertex of a parabola fitted to its floor: the part of
   # the dip within this fraction of its depth above the darkest point (0..1). That is the
   # pipe's dark far end, on its axis whatever the stop's offset; the flanks are skewed by it.
   floor_fraction: 0.2
-  # profile: narrowest exit, width at half depth (deg).
-  min_width_deg: 3.0
+  # profile: narrowest exit, width at half depth (deg); narrower dips are stains or joints.
+  min_width_deg: 5.0
   # Exits closer than this are one exit (deg).
   min_separation_deg: 12.0
   # Headings where less than this fraction of the band is valid are not searched (0..1).
@@ -186,8 +187,14 @@ identify:
   # Log-likelihood of an exit seen at one visit of a node but not at the other (missed or
   # spurious detection); negative.
   exit_miss_log_likelihood: -5.0
-  # The exit the robot left by is the one within this of its travel heading on leaving (deg).
+  # The exit the robot left by is within this of its travel heading on leaving (deg) ...
   departure_tolerance_deg: 30.0
+  # ... and that heading's error, standard deviation (deg): exits closer together than a few
+  # of these are both kept as hypotheses.
+  departure_sigma_deg: 5.0
+  # Log prior of a second pipe hidden beside a mapped exit (two pipes a few degrees apart seen
+  # as one exit), tried only when nothing else explains a visit; negative.
+  hidden_pipe_log_prior: -8.0
   # Path length at each end of a drive over which the leave / arrive heading is averaged (m).
   leave_window_m: 0.3
   # Standard deviation of the rotation between two visits of one junction once the drift

@@ -119,7 +119,7 @@ class ExitsConfig:
     band_deg: float
     smooth_deg: tuple[float, ...]
     min_depth: float
-    centre_levels: tuple[float, ...]
+    floor_fraction: float
     min_width_deg: float
     min_separation_deg: float
     min_valid_fraction: float
@@ -141,6 +141,8 @@ class IdentifyConfig:
     exit_match_tolerance_deg: float
     exit_miss_log_likelihood: float
     departure_tolerance_deg: float
+    departure_sigma_deg: float
+    hidden_pipe_log_prior: float
     leave_window_m: float
     heading_sigma_deg: float
     drift_rate_deg_per_s: float

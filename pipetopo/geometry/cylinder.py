@@ -1,0 +1,210 @@
+"""Warping junction images onto a vertical cylinder, so that pixels per degree are constant.
+
+One remap does everything: it undistorts (``camera.distortion``), projects onto a cylinder
+around the camera's turning axis and marks what the image really saw (inside the frame and
+above the robot body's ``occluded_bottom`` rows). The maps depend only on the camera and the
+scale, so they are computed once per camera and cached.
+
+Cylinder image frame: column ``j`` looks ``(j - centre_col) / px_per_deg`` degrees to the right
+(clockwise) of the optical axis; row ``i`` is at height ``(i - centre_row) / px_per_rad`` on a
+unit cylinder (``tan`` of the elevation, positive down, like image ``y``). The horizontal and
+vertical scales agree at the optical axis, so the cylinder image looks like the original there.
+The rows are symmetric about the horizon: row ``(height - 1) / 2`` is elevation 0.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from pipetopo.mission.model import Camera
+
+
+@dataclass(frozen=True)
+class CylinderMaps:
+    """Precomputed remap tables from a camera image to its cylinder image.
+
+    Attributes
+    ----------
+    map1, map2
+        OpenCV fixed-point remap tables (``cv2.convertMaps``), for an output of shape
+        (height, width).
+    valid
+        (height, width) bool: cylinder pixels the camera saw (inside the frame, not occluded).
+    px_per_deg
+        Horizontal scale, pixels per degree of heading.
+    centre_col, centre_row
+        Cylinder coordinates of the optical axis (pixels, fractional).
+    band
+        ``(row0, row1, col0, col1)``: the largest rectangle of rows x columns that is valid in
+        every pixel, used for alignment (half-open ranges).
+    """
+
+    map1: np.ndarray
+    map2: np.ndarray
+    valid: np.ndarray
+    px_per_deg: float
+    centre_col: float
+    centre_row: float
+    band: tuple[int, int, int, int]
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(height, width) of the cylinder image."""
+        return self.valid.shape  # type: ignore[return-value]
+
+    @property
+    def px_per_rad(self) -> float:
+        """Scale in pixels per radian (horizontal) and per unit cylinder height (vertical)."""
+        return self.px_per_deg * 180.0 / math.pi
+
+
+def native_px_per_deg(camera: Camera) -> float:
+    """The camera's own resolution at the optical axis, in pixels per degree."""
+    return camera.fx * math.pi / 180.0
+
+
+def _undistorted_extent(camera: Camera) -> tuple[float, float, float, float]:
+    """Normalised undistorted bounds of the image: (x_left, x_right, y_top, y_bottom).
+
+    x bounds are taken over the left/right edges, y bounds over the top/bottom edges along
+    the optical axis column (where the cylinder is tallest).
+    """
+    if not camera.has_distortion:
+        return (
+            (-0.5 - camera.cx) / camera.fx,
+            (camera.width - 0.5 - camera.cx) / camera.fx,
+            (-0.5 - camera.cy) / camera.fy,
+            (camera.height - 0.5 - camera.cy) / camera.fy,
+        )
+    rows = np.linspace(-0.5, camera.height - 0.5, 64)
+    cols = np.linspace(-0.5, camera.width - 0.5, 64)
+    left = np.stack([np.full_like(rows, -0.5), rows], axis=1)
+    right = np.stack([np.full_like(rows, camera.width - 0.5), rows], axis=1)
+    top = np.array([[camera.cx, -0.5]])
+    bottom = np.array([[camera.cx, camera.height - 0.5]])
+    points = np.concatenate([left, right, top, bottom, np.stack([cols, np.full_like(cols, camera.cy)], 1)])
+    undistorted = cv2.undistortPoints(
+        points.reshape(-1, 1, 2).astype(np.float64), camera.matrix, np.asarray(camera.distortion)
+    ).reshape(-1, 2)
+    n = rows.size
+    return (
+        float(np.min(undistorted[:n, 0])),
+        float(np.max(undistorted[n:2 * n, 0])),
+        float(undistorted[2 * n, 1]),
+        float(undistorted[2 * n + 1, 1]),
+    )
+
+
+def _largest_valid_band(valid: np.ndarray, centre_row: float) -> tuple[int, int, int, int]:
+    """Rows and columns of the largest all-valid rectangle around the optical axis row."""
+    row = int(round(min(max(centre_row, 0), valid.shape[0] - 1)))
+    cols = np.flatnonzero(valid[row])
+    if cols.size == 0:
+        return (0, 0, 0, 0)
+    col0, col1 = int(cols[0]), int(cols[-1]) + 1
+    full = np.all(valid[:, col0:col1], axis=1)
+    if not full[row]:
+        return (row, row + 1, col0, col1)
+    row0 = row
+    while row0 > 0 and full[row0 - 1]:
+        row0 -= 1
+    row1 = row + 1
+    while row1 < full.size and full[row1]:
+        row1 += 1
+    return (row0, row1, col0, col1)
+
+
+@functools.lru_cache(maxsize=64)
+def cylinder_maps(camera: Camera, px_per_deg: float, axis_offset_m: float = 0.0,
+                  radius_m: float = math.inf) -> CylinderMaps:
+    """Remap tables that undistort and warp a camera image onto the cylinder.
+
+    With the default infinite radius the cylinder is centred on the optical centre: exact for
+    distant things (the open ends of pipes). A finite ``radius_m`` centres it on the turning
+    axis instead, ``axis_offset_m`` behind the optical centre, and projects onto a wall at that
+    radius: images then differ by a pure shift for things at that distance, which is what
+    alignment needs when the optical centre swings round with the camera (parallax).
+
+    Parameters
+    ----------
+    camera
+        The junction camera (intrinsics, distortion, occluded bottom fraction).
+    px_per_deg
+        Horizontal scale of the cylinder image, pixels per degree (> 0).
+    axis_offset_m
+        Distance of the optical centre in front of the turning axis (m); used only with a
+        finite ``radius_m``.
+    radius_m
+        Radius of the projection cylinder around the turning axis (m, > axis_offset_m), or
+        infinity.
+
+    Returns
+    -------
+    CylinderMaps
+        Cached per (camera, scale): computing them costs a few milliseconds, applying them one.
+    """
+    if not px_per_deg > 0:
+        raise ValueError(f"px_per_deg must be positive, got {px_per_deg}")
+    scale = px_per_deg * 180.0 / math.pi
+    x_left, x_right, y_top, y_bottom = _undistorted_extent(camera)
+    half_angle = max(math.atan(-x_left), math.atan(x_right))
+    width = int(math.ceil(2.0 * half_angle * scale)) + 1
+    centre_col = (width - 1) / 2.0
+    # Rows symmetric about the horizon, so row (height - 1) / 2 is elevation 0 for every camera.
+    centre_row = max(math.ceil(-y_top * scale), math.ceil(y_bottom * scale))
+    height = 2 * centre_row + 1
+    theta = (np.arange(width, dtype=np.float64) - centre_col) / scale
+    tall = (np.arange(height, dtype=np.float64) - centre_row) / scale
+    theta_grid, tall_grid = np.meshgrid(theta, tall)
+    if math.isinf(radius_m):
+        x_norm = np.tan(theta_grid)
+        y_norm = tall_grid / np.cos(theta_grid)
+    else:
+        if not radius_m > abs(axis_offset_m):
+            raise ValueError(f"radius_m ({radius_m}) must exceed the axis offset ({axis_offset_m})")
+        # The wall point at angle theta (right of the axis) seen from the optical centre.
+        forward = radius_m * np.cos(theta_grid) - axis_offset_m
+        x_norm = radius_m * np.sin(theta_grid) / forward
+        y_norm = tall_grid * radius_m / forward
+    if camera.has_distortion:
+        points = np.stack([x_norm, y_norm, np.ones_like(x_norm)], axis=-1).reshape(-1, 1, 3)
+        projected, _ = cv2.projectPoints(
+            points, np.zeros(3), np.zeros(3), camera.matrix, np.asarray(camera.distortion)
+        )
+        map_x = projected[:, 0, 0].reshape(height, width)
+        map_y = projected[:, 0, 1].reshape(height, width)
+    else:
+        map_x = camera.fx * x_norm + camera.cx
+        map_y = camera.fy * y_norm + camera.cy
+    visible_rows = camera.height * (1.0 - camera.occluded_bottom)
+    valid = (map_x >= -0.5) & (map_x <= camera.width - 0.5) & (map_y >= -0.5) & (map_y <= visible_rows - 0.5)
+    map1, map2 = cv2.convertMaps(map_x.astype(np.float32), map_y.astype(np.float32), cv2.CV_16SC2)
+    valid.setflags(write=False)
+    band = _largest_valid_band(valid, centre_row)
+    return CylinderMaps(map1, map2, valid, float(px_per_deg), centre_col, float(centre_row), band)
+
+
+def warp(image: np.ndarray, maps: CylinderMaps) -> np.ndarray:
+    """Warp one camera image onto the cylinder.
+
+    Parameters
+    ----------
+    image
+        (camera.height, camera.width) greyscale, float32 0..1 (other dtypes are converted).
+    maps
+        From :func:`cylinder_maps` for the image's camera.
+
+    Returns
+    -------
+    ndarray, float32, shape ``maps.shape``
+        The cylinder image; pixels outside ``maps.valid`` are 0.
+    """
+    source = np.asarray(image, dtype=np.float32)
+    warped = cv2.remap(source, maps.map1, maps.map2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    warped[~maps.valid] = 0.0
+    return warped

@@ -1,0 +1,315 @@
+"""Finding the pipe exits of a junction in its 360° panorama.
+
+Pipe openings read dark: the robot's lamp lights the near walls, and its light falls off down a
+pipe. Two methods (``exits.method``):
+
+``profile`` (default)
+    A circular brightness profile over heading: the log of the mean brightness of a band of
+    rows around the horizon (where every horizontal pipe's open end lies), per panorama column.
+    Exits are its minima that stand out from the walls either side by at least ``min_depth``
+    (topographic prominence, computed with the profile rolled so that it wraps at 0/360°), found
+    at a coarse smoothing scale and placed at a fine one: the heading is the vertex of a
+    parabola fitted to the dip's floor (sub-pixel), the pipe's dark far end, which lies on its
+    axis however far off-centre the robot stopped (the walls either side, and a manhole
+    opening's rim, shift with the stop); the width is measured at half depth, so no exit width
+    is assumed (it depends on pipe diameter and chamber).
+``template``
+    The thesis's Algorithm 7: Gaussian blur, zero-mean NCC against a dark elliptical exit
+    template, local maxima above a threshold; heading = x_centre / width x 360° from the left
+    edge (turned to this non-mirrored panorama's convention: ``heading_left - x / px_per_deg``).
+
+Headings are degrees in the mission frame, counter-clockwise, in [0, 360). Clock positions put
+the entry pipe at 12 and increase clockwise seen from above.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy import signal
+
+from pipetopo.config import ExitsConfig
+from pipetopo.geometry.stitch import Panorama
+
+
+@dataclass(frozen=True)
+class Exit:
+    """One pipe leaving the junction.
+
+    Attributes
+    ----------
+    heading_deg
+        Direction from the junction centre (deg, mission frame, [0, 360)).
+    confidence
+        0..1: how clearly it stands out (0.5 at the detection threshold).
+    width_deg
+        Angular width of the opening at half depth (deg).
+    clock
+        Clock position relative to the entry pipe (12 = entry, clockwise; in [0.5, 12.5)), or None.
+    """
+
+    heading_deg: float
+    confidence: float
+    width_deg: float
+    clock: float | None
+
+
+@dataclass(frozen=True)
+class Exits:
+    """The exits found in one visit's panorama.
+
+    Attributes
+    ----------
+    visit
+        The visit's name.
+    exits
+        Sorted by heading.
+    entry_heading_deg
+        Heading of the pipe the robot came in by (deg, mission frame), or None.
+    profile
+        (W,) the circular profile the exits were found in, one value per panorama column
+        (``profile``: log brightness; ``template``: best NCC per column).
+    method
+        ``exits.method`` that found them.
+    """
+
+    visit: str
+    exits: tuple[Exit, ...]
+    entry_heading_deg: float | None
+    profile: np.ndarray
+    method: str
+
+    @property
+    def count(self) -> int:
+        """Number of exits."""
+        return len(self.exits)
+
+    @property
+    def dead_end(self) -> bool:
+        """A junction with one exit (the way in) is a dead end."""
+        return len(self.exits) == 1
+
+    @property
+    def headings_deg(self) -> tuple[float, ...]:
+        """Exit headings (deg, mission frame), sorted."""
+        return tuple(e.heading_deg for e in self.exits)
+
+
+def wrap_deg(angle: float) -> float:
+    """An angle in degrees wrapped into [0, 360)."""
+    wrapped = float(np.mod(angle, 360.0))
+    return 0.0 if wrapped >= 360.0 else wrapped
+
+
+def clock_position(heading_deg: float, entry_heading_deg: float | None) -> float | None:
+    """Clock position of a heading relative to the entry pipe (12 o'clock), clockwise.
+
+    Returns
+    -------
+    float or None
+        Hours in [0.5, 12.5): 3 is a quarter turn clockwise of the entry; None without an entry.
+    """
+    if entry_heading_deg is None:
+        return None
+    hours = float(np.mod(entry_heading_deg - heading_deg, 360.0)) / 30.0
+    return hours + 12.0 if hours < 0.5 else hours
+
+
+def circular_smooth(values: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian smoothing of a circular 1-D array (sigma in samples; 0 = unchanged)."""
+    if sigma <= 0:
+        return values.astype(np.float64)
+    radius = int(math.ceil(4 * sigma))
+    if radius >= values.size:
+        radius = values.size - 1
+    kernel = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
+    kernel /= kernel.sum()
+    padded = np.concatenate([values[-radius:], values, values[:radius]]).astype(np.float64)
+    return np.convolve(padded, kernel, mode="valid")
+
+
+def band_profile(panorama: Panorama, band_deg: float,
+                 min_valid_fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """Mean brightness of the horizon band per column.
+
+    Returns
+    -------
+    (profile, known)
+        (W,) float64 mean brightness of the valid pixels of rows within ``band_deg`` of the
+        horizon (gaps filled by circular linear interpolation), and (W,) bool: columns with at
+        least ``min_valid_fraction`` of the band valid.
+    """
+    height, width = panorama.image.shape
+    centre = (height - 1) / 2.0
+    half = math.tan(math.radians(band_deg)) * panorama.px_per_deg * 180.0 / math.pi
+    row0 = max(0, int(math.floor(centre - half)))
+    row1 = min(height, int(math.ceil(centre + half)) + 1)
+    image = panorama.image[row0:row1].astype(np.float64)
+    valid = panorama.valid[row0:row1]
+    count = valid.sum(axis=0)
+    total = np.where(valid, image, 0.0).sum(axis=0)
+    known = count >= max(1, min_valid_fraction * (row1 - row0))
+    profile = np.zeros(width)
+    profile[known] = total[known] / count[known]
+    if not known.any():
+        return profile, known
+    if not known.all():
+        x = np.arange(width)
+        good = np.flatnonzero(known)
+        profile = np.interp(x, good, profile[good], period=width)
+    return profile, known
+
+
+def _crossing(values: np.ndarray, start: int, level: float, step: int) -> float:
+    """Fractional index where ``values`` first rises to ``level`` walking from ``start``."""
+    index = start
+    for _ in range(values.size - 1):
+        nxt = index + step
+        if nxt < 0 or nxt >= values.size:
+            return float(index)
+        if values[nxt] >= level:
+            rise = values[nxt] - values[index]
+            fraction = (level - values[index]) / rise if rise > 0 else 0.0
+            return index + step * float(np.clip(fraction, 0.0, 1.0))
+        index = nxt
+    return float(index)
+
+
+def _floor_centre(profile: np.ndarray, bottom: int, depth: float, fraction: float) -> float:
+    """Heading (fractional index) of a pipe's far end: the vertex of a parabola fitted to the dip's floor.
+
+    The floor is where the profile lies within ``fraction`` of the depth of its lowest point.
+    Its middle is the pipe's open far end, which lies on the pipe's axis whatever the stop's
+    offset; the walls either side, at different distances from an off-centre camera, skew the
+    dip's upper flanks, and the parabola uses none of them.
+    """
+    level = profile[bottom] + fraction * depth
+    left = _crossing(profile, bottom, level, -1)
+    right = _crossing(profile, bottom, level, +1)
+    index = np.arange(int(math.floor(left)), int(math.ceil(right)) + 1)
+    index = index[(index >= 0) & (index < profile.size)]
+    if index.size < 3:
+        return float(bottom)
+    curvature, slope, _ = np.polyfit(index - bottom, profile[index], 2)
+    if curvature <= 0:
+        return (left + right) / 2.0
+    return float(np.clip(bottom - slope / (2.0 * curvature), left, right))
+
+
+Found = list[tuple[float, float, float]]
+
+
+def _profile_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.ndarray]:
+    """(x_centre, depth, width_px) of each exit, and the log-brightness profile."""
+    brightness, known = band_profile(panorama, config.band_deg, config.min_valid_fraction)
+    width = brightness.size
+    floor = max(float(np.percentile(brightness, 99)) * 1e-3, 1e-4)
+    profile = np.log(brightness + floor)
+    if not known.any():
+        return [], profile
+    scales = [s * panorama.px_per_deg for s in config.smooth_deg] or [0.0]
+    coarse = circular_smooth(profile, scales[0])
+    fine = circular_smooth(profile, scales[-1])
+    # Roll the brightest column to the ends so that prominence wraps correctly round 0/360°.
+    shift = int(np.argmax(coarse))
+    rolled = np.roll(-coarse, -shift)
+    rolled = np.append(rolled, rolled[0])
+    min_distance = max(1, int(round(config.min_separation_deg * panorama.px_per_deg)))
+    peaks, properties = signal.find_peaks(rolled, prominence=config.min_depth, distance=min_distance)
+    found = []
+    fine_rolled = np.roll(fine, -shift)
+    fine_rolled = np.append(fine_rolled, fine_rolled[0])
+    for peak, depth in zip(peaks, properties["prominences"], strict=True):
+        # Place the exit on the fine scale: the lowest point near the coarse minimum, then the
+        # midpoint of the half-depth crossings either side.
+        reach = max(2, int(round(scales[0] * 2)))
+        lo, hi = max(0, peak - reach), min(fine_rolled.size, peak + reach + 1)
+        bottom = lo + int(np.argmin(fine_rolled[lo:hi]))
+        centre = _floor_centre(fine_rolled, bottom, depth, config.floor_fraction)
+        half_level = fine_rolled[bottom] + 0.5 * depth
+        exit_width = (_crossing(fine_rolled, bottom, half_level, +1)
+                      - _crossing(fine_rolled, bottom, half_level, -1))
+        if exit_width < config.min_width_deg * panorama.px_per_deg:
+            continue
+        centre = np.mod(centre + shift, width)
+        if not known[int(centre) % width]:
+            continue
+        found.append((float(centre), float(depth), float(exit_width)))
+    return found, profile
+
+
+def _exit_template(config: ExitsConfig, px_per_deg: float) -> np.ndarray:
+    """A dark ellipse (exit) on a bright surround, float32, twice the exit's size."""
+    width = max(3, int(round(config.template_width_deg * px_per_deg)))
+    height = max(3, int(round(config.template_height_deg * px_per_deg)))
+    template = np.ones((2 * height + 1, 2 * width + 1), dtype=np.float32)
+    cv2.ellipse(template, (width, height), (width // 2, height // 2), 0, 0, 360, 0.0, -1)
+    return template
+
+
+def _template_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.ndarray]:
+    """Thesis Algorithm 7: (x_centre, score, width_px) of each exit and the best NCC per column."""
+    image = panorama.image.astype(np.float32)
+    if config.template_blur_px > 0:
+        image = cv2.GaussianBlur(image, (0, 0), config.template_blur_px)
+    template = _exit_template(config, panorama.px_per_deg)
+    t_height, t_width = template.shape
+    height, width = image.shape
+    if t_height > height:
+        template = cv2.resize(template, (t_width, height))
+        t_height = height
+    half = t_width // 2
+    # Wrap the panorama so a template may straddle its 0/360° seam.
+    wrapped = np.concatenate([image[:, width - half:], image, image[:, :t_width - half - 1]], axis=1)
+    scores = cv2.matchTemplate(wrapped, template, cv2.TM_CCOEFF_NORMED)
+    scores = np.nan_to_num(scores, nan=-1.0)
+    profile = scores.max(axis=0)[:width].astype(np.float64)
+    min_distance = max(1, int(round(config.min_separation_deg * panorama.px_per_deg)))
+    shift = int(np.argmin(profile))
+    rolled = np.append(np.roll(profile, -shift), profile[shift])
+    peaks, properties = signal.find_peaks(rolled, height=config.template_threshold, distance=min_distance)
+    found = [
+        (float(np.mod(p + shift, width)), float(h), float(config.template_width_deg * panorama.px_per_deg))
+        for p, h in zip(peaks, properties["peak_heights"], strict=True)
+    ]
+    return found, profile
+
+
+def run(panorama: Panorama, config: ExitsConfig, entry_heading_deg: float | None = None) -> Exits:
+    """Find the exits of one visit's panorama.
+
+    Parameters
+    ----------
+    panorama
+        From :func:`pipetopo.geometry.stitch.run`.
+    config
+        The ``exits:`` section.
+    entry_heading_deg
+        Heading of the pipe the robot came in by (deg, mission frame: body heading at capture
+        start + 180°), for clock positions; None leaves them out.
+
+    Returns
+    -------
+    Exits
+        Sorted by heading; one exit makes a dead end.
+    """
+    if panorama.image.ndim != 2 or panorama.image.shape != panorama.valid.shape:
+        raise ValueError(f"panorama image and valid mask must be equal 2-D arrays, got "
+                         f"{panorama.image.shape} and {panorama.valid.shape}")
+    if config.method == "template":
+        found, profile = _template_exits(panorama, config)
+        confidences = [float(np.clip(score, 0.0, 1.0)) for _, score, _ in found]
+    else:
+        found, profile = _profile_exits(panorama, config)
+        confidences = [depth**2 / (depth**2 + config.min_depth**2) for _, depth, _ in found]
+    exits = []
+    for (x, _, width_px), confidence in zip(found, confidences, strict=True):
+        heading = wrap_deg(panorama.heading_left_deg - x / panorama.px_per_deg)
+        exits.append(Exit(heading, float(confidence), width_px / panorama.px_per_deg,
+                          clock_position(heading, entry_heading_deg)))
+    exits.sort(key=lambda e: e.heading_deg)
+    entry = None if entry_heading_deg is None else wrap_deg(entry_heading_deg)
+    return Exits(panorama.visit, tuple(exits), entry, profile.astype(np.float32), config.method)

@@ -1,0 +1,641 @@
+"""Stitching a junction's burst of images into one 360° panorama.
+
+Two methods (``stitch.method``):
+
+``cylinder`` (default)
+    Undistort, mask the occluded rows and warp every image onto a cylinder (constant pixels
+    per degree, :mod:`pipetopo.geometry.cylinder`); align each image with the next by
+    zero-mean NCC over the overlap, computed with FFTs along the rows and searched around the
+    nominal (or logged) pan step, with sub-pixel parabolic peak refinement; close the loop
+    (the steps of a full turn add up to 360°: the residual is reported and spread); compensate
+    exposure by per-image gains fitted over the overlaps; feather the seams.
+``thesis``
+    The thesis's Algorithm 5: each new raw image (no undistortion, no cylinder) is matched by
+    NCC against the leading region of the growing strip and its new columns appended; the strip
+    is cut where the first image reappears and taken as 360° wide (no loop residual spread).
+
+Frames: yaws are the camera's pan relative to the robot body at capture start (deg, CCW);
+panorama column ``x`` looks at heading ``heading_left_deg - x / px_per_deg`` (mission frame).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from pipetopo.config import StitchConfig
+from pipetopo.errors import StageError
+from pipetopo.geometry.cylinder import CylinderMaps, cylinder_maps, native_px_per_deg, warp
+from pipetopo.mission.model import Camera
+
+
+@dataclass(frozen=True)
+class Panorama:
+    """A visit's unrolled 360° panorama.
+
+    Attributes
+    ----------
+    visit
+        The visit's name.
+    image
+        (H, W) float32 in 0..1; ``W = round(360 * px_per_deg)``; wraps cyclically; row
+        ``(H - 1) / 2`` is the horizon (elevation 0), where the open ends of pipes lie.
+    valid
+        (H, W) bool: pixels some image covered (inside its frame and not occluded).
+    px_per_deg
+        Pixels per degree of heading (exactly ``W / 360``).
+    heading_left_deg
+        Mission-frame heading of column 0 in [0, 360); column ``x`` looks at
+        ``heading_left_deg - x / px_per_deg``.
+    image_yaw_deg
+        Estimated pan of every image (deg, CCW, relative to the body heading at capture start).
+    loop_residual_deg
+        How far the aligned steps missed one full turn before the residual was spread (deg).
+    method
+        ``stitch.method`` that made it.
+    warnings
+        Problems that did not stop the panorama (fallback steps, left-out images, gaps).
+    """
+
+    visit: str
+    image: np.ndarray
+    valid: np.ndarray
+    px_per_deg: float
+    heading_left_deg: float
+    image_yaw_deg: tuple[float, ...]
+    loop_residual_deg: float
+    method: str
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def width(self) -> int:
+        """Panorama width in pixels (one full turn)."""
+        return int(self.image.shape[1])
+
+    def column_heading_deg(self, x: np.ndarray | float) -> np.ndarray | float:
+        """Mission-frame heading (deg, [0, 360)) that column ``x`` (fractional allowed) looks at."""
+        return np.mod(self.heading_left_deg - np.asarray(x) / self.px_per_deg, 360.0)
+
+
+@dataclass(frozen=True)
+class PairAlignment:
+    """The measured turn between two images of a burst."""
+
+    step_deg: float      # measured turn from the first to the second image (deg, CCW)
+    ncc: float           # peak zero-mean NCC, -1..1
+    measured: bool       # False when the nominal step was kept (no overlap, weak or edge peak)
+
+
+def panorama_width(px_per_deg: float) -> tuple[int, float]:
+    """Width of a full turn in pixels and the exact scale it implies (``width / 360``)."""
+    width = max(int(round(360.0 * px_per_deg)), 36)
+    return width, width / 360.0
+
+
+def _as_float(image: np.ndarray) -> np.ndarray:
+    if image.dtype == np.uint8:
+        return image.astype(np.float32) * np.float32(1.0 / 255.0)
+    return np.asarray(image, dtype=np.float32)
+
+
+def image_problem(image: np.ndarray, camera: Camera, config: StitchConfig) -> str | None:
+    """Why an image cannot be used for stitching (blank or saturated), or None.
+
+    Parameters
+    ----------
+    image
+        (H, W) float32 greyscale in 0..1.
+    camera
+        The camera, for the occluded rows (ignored by the check).
+    config
+        ``blank_std`` and ``saturated_fraction`` thresholds.
+    """
+    rows = max(1, int(round(camera.height * (1.0 - camera.occluded_bottom))))
+    seen = image[:rows]
+    spread = float(np.std(seen))
+    if spread < config.blank_std:
+        return f"blank (grey-level spread {spread * 255:.2f}/255)"
+    saturated = float(np.mean(seen >= 254.5 / 255.0))
+    if saturated > config.saturated_fraction:
+        return f"saturated ({saturated:.0%} of pixels at full scale)"
+    return None
+
+
+def _check_inputs(images: Sequence[np.ndarray], pans_deg: Sequence[float], camera: Camera,
+                  visit: str) -> tuple[list[np.ndarray], np.ndarray, float]:
+    """Validate the burst; return float images, pans and the turning direction (+1 CCW, -1 CW)."""
+    pans = np.asarray(pans_deg, dtype=np.float64)
+    if pans.ndim != 1 or pans.size != len(images):
+        raise ValueError(f"pans_deg must have one value per image ({len(images)}), got shape {pans.shape}")
+    if not np.all(np.isfinite(pans)):
+        raise ValueError("pans_deg must be finite")
+    floats = []
+    for index, image in enumerate(images):
+        array = np.asarray(image)
+        if array.shape != (camera.height, camera.width):
+            raise ValueError(
+                f"image {index} has shape {array.shape}, the camera is ({camera.height}, {camera.width})"
+            )
+        floats.append(_as_float(array))
+    if len(images) < 2:
+        raise StageError(f"visit {visit}: a burst of {len(images)} image(s) cannot cover 360°")
+    steps = np.diff(pans)
+    direction = 1.0 if float(np.sum(steps)) >= 0 else -1.0
+    if np.any(steps * direction <= 0):
+        raise StageError(f"visit {visit}: camera pans are not monotonic ({np.round(pans, 1).tolist()})")
+    if abs(pans[-1] - pans[0]) >= 360.0:
+        span = abs(pans[-1] - pans[0])
+        raise StageError(f"visit {visit}: camera pans span {span:.1f}°, more than one turn")
+    closing = 360.0 - abs(pans[-1] - pans[0])
+    largest = max(float(np.max(np.abs(steps))), closing)
+    if largest >= camera.hfov_deg:
+        raise StageError(
+            f"visit {visit}: burst does not cover 360°: a {largest:.1f}° step between images is "
+            f"wider than the {camera.hfov_deg:.1f}° field of view"
+        )
+    return floats, pans, direction
+
+
+def _nominal_steps(pans: np.ndarray, direction: float) -> np.ndarray:
+    """Turn from image i to image i+1 (cyclic, the last one closes the loop), deg, signed."""
+    return np.append(np.diff(pans), direction * 360.0 - (pans[-1] - pans[0]))
+
+
+# ---------------------------------------------------------------------------------------------
+# Alignment: zero-mean NCC over the overlap, for every horizontal shift, by FFT along rows
+# ---------------------------------------------------------------------------------------------
+
+
+def shift_ncc(first: np.ndarray, second: np.ndarray, shifts: np.ndarray) -> np.ndarray:
+    """Zero-mean NCC of two equally sized images over their overlap, for horizontal shifts.
+
+    Shift ``d`` means ``second[r, j]`` sees what ``first[r, j - d]`` sees (content moves
+    right by ``d`` pixels). Means and variances are taken over the overlap of each shift.
+
+    Parameters
+    ----------
+    first, second
+        (h, w) float arrays, every pixel valid.
+    shifts
+        (k,) integer shifts in pixels, each with ``|d| < w``.
+
+    Returns
+    -------
+    ndarray, shape (k,)
+        NCC in -1..1 per shift (0 where an overlap has no variance).
+    """
+    if first.shape != second.shape or first.ndim != 2:
+        raise ValueError(f"shift_ncc needs two equal 2-D arrays, got {first.shape} and {second.shape}")
+    height, width = first.shape
+    shifts = np.asarray(shifts, dtype=np.int64)
+    if np.any(np.abs(shifts) >= width):
+        raise ValueError(f"shifts must be smaller than the width {width}")
+    length = cv2.getOptimalDFTSize(2 * width)
+    a = first.astype(np.float64)
+    b = second.astype(np.float64)
+    spectrum = np.sum(np.fft.rfft(b, length, axis=1) * np.conj(np.fft.rfft(a, length, axis=1)), axis=0)
+    cross = np.fft.irfft(spectrum, length)[np.mod(shifts, length)]
+    prefix = lambda v: np.concatenate([[0.0], np.cumsum(v)])  # noqa: E731
+    sa, saa = prefix(a.sum(axis=0)), prefix((a * a).sum(axis=0))
+    sb, sbb = prefix(b.sum(axis=0)), prefix((b * b).sum(axis=0))
+    b0, b1 = np.maximum(0, shifts), np.minimum(width, width + shifts)
+    a0, a1 = b0 - shifts, b1 - shifts
+    count = (b1 - b0) * float(height)
+    sum_a, sum_b = sa[a1] - sa[a0], sb[b1] - sb[b0]
+    var_a = saa[a1] - saa[a0] - sum_a * sum_a / count
+    var_b = sbb[b1] - sbb[b0] - sum_b * sum_b / count
+    cov = cross - sum_a * sum_b / count
+    denominator = np.sqrt(np.maximum(var_a, 0.0) * np.maximum(var_b, 0.0))
+    return np.where(denominator > 1e-12, cov / np.maximum(denominator, 1e-12), 0.0)
+
+
+def parabolic_peak(values: np.ndarray, index: int) -> float:
+    """Sub-sample offset (-0.5..0.5) of a peak from the parabola through its neighbours."""
+    if index <= 0 or index >= values.size - 1:
+        return 0.0
+    left, centre, right = values[index - 1], values[index], values[index + 1]
+    curvature = left - 2.0 * centre + right
+    if curvature >= 0:
+        return 0.0
+    return float(np.clip(0.5 * (left - right) / curvature, -0.5, 0.5))
+
+
+def prepare_for_alignment(cylinder: np.ndarray, maps: CylinderMaps, config: StitchConfig) -> np.ndarray:
+    """The all-valid band of a cylinder image, binned over rows and band-pass filtered.
+
+    The high-pass removes what turns with the camera (lamp beam, vignetting, exposure), which
+    would otherwise pull every match towards zero shift; the light low-pass removes noise.
+    """
+    row0, row1, col0, col1 = maps.band
+    band = cylinder[row0:row1, col0:col1]
+    bins = max(1, config.align_row_bin)
+    rows = max(1, band.shape[0] // bins)
+    if rows != band.shape[0]:
+        band = cv2.resize(band, (band.shape[1], rows), interpolation=cv2.INTER_AREA)
+    large = max(config.highpass_deg * maps.px_per_deg, 1.0)
+    fine = cv2.GaussianBlur(band, (0, 0), config.smooth_px) if config.smooth_px > 0 else band
+    coarse = cv2.GaussianBlur(band, (0, 0), sigmaX=large, sigmaY=large / bins)
+    return fine - coarse
+
+
+def align_pair(first: np.ndarray, second: np.ndarray, nominal_deg: float, search_deg: float,
+               px_per_deg: float, config: StitchConfig) -> PairAlignment:
+    """Measure the turn between two prepared (band-passed) cylinder bands.
+
+    Parameters
+    ----------
+    first, second
+        (h, w) outputs of :func:`prepare_for_alignment` for consecutive images.
+    nominal_deg
+        Expected turn from ``first`` to ``second`` (deg, CCW positive).
+    search_deg
+        Half-width of the search window around the nominal turn (deg).
+    px_per_deg
+        Scale of the bands.
+    """
+    width = first.shape[1]
+    min_overlap = max(int(math.ceil(config.min_overlap_deg * px_per_deg)), 8)
+    limit = width - min_overlap
+    nominal_px = nominal_deg * px_per_deg
+    low = int(math.floor(nominal_px - search_deg * px_per_deg)) - 1
+    high = int(math.ceil(nominal_px + search_deg * px_per_deg)) + 1
+    low, high = max(low, -limit), min(high, limit)
+    if high - low < 3:
+        return PairAlignment(nominal_deg, 0.0, False)
+    shifts = np.arange(low, high + 1)
+    scores = shift_ncc(first, second, shifts)
+    best = int(np.argmax(scores))
+    peak = float(scores[best])
+    if best == 0 or best == shifts.size - 1 or peak < config.min_ncc:
+        return PairAlignment(nominal_deg, peak, False)
+    offset = parabolic_peak(scores, best)
+    return PairAlignment(float((shifts[best] + offset) / px_per_deg), peak, True)
+
+
+def close_loop(steps_deg: np.ndarray, measured: np.ndarray, nominal_deg: np.ndarray, direction: float,
+               pan_sigma_deg: float, min_step_sigma_deg: float,
+               parallax: bool = False) -> tuple[np.ndarray, float]:
+    """Fuse measured and nominal steps and make them add up to one full turn.
+
+    The measured steps' own uncertainty is judged from how far their loop misses 360° (the
+    residual spread over ``n`` independent steps) and from how far they stray from the nominal
+    steps beyond the nominal steps' own uncertainty; each step is then the inverse-variance
+    mean of its measurement and its nominal pan, and what is still missing from 360° is spread
+    in proportion to each step's variance (unmeasured steps take most of it).
+
+    Parameters
+    ----------
+    steps_deg
+        (n,) signed measured turns between cyclically consecutive images (deg); unmeasured
+        entries hold the nominal step.
+    measured
+        (n,) bool: which steps were measured.
+    nominal_deg
+        (n,) signed nominal (or logged) turns (deg).
+    direction
+        +1 for a counter-clockwise burst, -1 for clockwise.
+    pan_sigma_deg
+        Standard deviation of a nominal step's error (deg).
+    min_step_sigma_deg
+        Floor of a measured step's standard deviation (deg).
+    parallax
+        Whether the optical centre swings round with the camera: measured steps may then close
+        the loop and still be wrong, so their disagreement with the nominal steps counts too.
+
+    Returns
+    -------
+    (steps, residual)
+        Corrected steps (deg, signed, summing to ``direction * 360``) and the measured loop's
+        residual (deg: how much more than a full turn the measured steps add up to).
+    """
+    n = steps_deg.size
+    residual = float(np.sum(steps_deg) - direction * 360.0) * direction
+    count = max(int(np.count_nonzero(measured)), 1)
+    # The measurements' own error: how far their loop misses a turn; with parallax also how far
+    # they stray from the nominal steps beyond the nominal steps' own error (the loop can
+    # close with every step wrong), the larger of the two.
+    measured_sigma = max(abs(residual) / math.sqrt(count), min_step_sigma_deg)
+    if parallax:
+        disagreement = float(np.sum(((steps_deg - nominal_deg) ** 2)[measured]) / count)
+        measured_sigma = max(measured_sigma, math.sqrt(max(disagreement - pan_sigma_deg**2, 0.0)))
+    weight_nominal = 1.0 / pan_sigma_deg**2
+    weight_measured = np.where(measured, 1.0 / measured_sigma**2, 0.0)
+    fused = (weight_measured * steps_deg + weight_nominal * nominal_deg) / (weight_measured + weight_nominal)
+    variance = 1.0 / (weight_measured + weight_nominal)
+    missing = float(np.sum(fused) - direction * 360.0)
+    corrected = fused - missing * variance / np.sum(variance)
+    assert corrected.size == n
+    return corrected, residual
+
+
+def _gains(means_first: np.ndarray, means_second: np.ndarray, pairs: list[tuple[int, int]],
+           count: int) -> np.ndarray:
+    """Per-image exposure gains from overlap means, least squares in log space, mean log gain 0."""
+    rows = []
+    rhs = []
+    for (i, j), m_i, m_j in zip(pairs, means_first, means_second, strict=True):
+        if m_i > 1e-4 and m_j > 1e-4:
+            row = np.zeros(count)
+            row[i], row[j] = 1.0, -1.0
+            rows.append(row)
+            rhs.append(math.log(m_j / m_i))
+    rows.append(np.full(count, 1.0))
+    rhs.append(0.0)
+    solution, *_ = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)
+    return np.exp(solution)
+
+
+def _align_loop(images: list[np.ndarray], usable: list[int], nominal: np.ndarray, maps: CylinderMaps,
+                search: float, config: StitchConfig) -> list[PairAlignment]:
+    """Align every cyclically consecutive pair of usable images on one projection cylinder."""
+    bands = {i: prepare_for_alignment(warp(images[i], maps), maps, config) for i in usable}
+    count = len(usable)
+    return [
+        align_pair(bands[usable[k]], bands[usable[(k + 1) % count]], float(nominal[k]), search,
+                   maps.px_per_deg, config)
+        for k in range(count)
+    ]
+
+
+def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarray, direction: float,
+                     camera: Camera, heading: float, config: StitchConfig, visit: str,
+                     pan_logged: bool, axis_offset_m: float, warnings: list[str]) -> Panorama:
+    requested = config.px_per_deg if config.px_per_deg is not None else native_px_per_deg(camera)
+    width, px_per_deg = panorama_width(requested)
+    maps = cylinder_maps(camera, px_per_deg)
+    search = config.search_logged_deg if pan_logged else config.search_deg
+    count = len(usable)
+    nominal = _nominal_steps(pans[usable], direction)
+    # With the optical centre off the turning axis, near walls shift more than the turn
+    # (parallax); try projection cylinders around the axis at a few wall distances and keep
+    # the one whose steps best close the loop.
+    radii = [math.inf]
+    if abs(axis_offset_m) > 1e-6:
+        radii += [r for r in config.parallax_radii_m if r > 2.0 * abs(axis_offset_m)]
+    best: tuple[tuple[int, float], list[PairAlignment]] | None = None
+    for radius in radii:
+        align_maps = maps if math.isinf(radius) else cylinder_maps(camera, px_per_deg, axis_offset_m, radius)
+        pairs = _align_loop(images, usable, nominal, align_maps, search, config)
+        unmeasured = sum(not p.measured for p in pairs)
+        miss = abs(sum(p.step_deg for p in pairs) - direction * 360.0)
+        key = (unmeasured, miss)
+        if best is None or key < best[0]:
+            best = (key, pairs)
+    assert best is not None
+    alignments = best[1]
+    steps = np.array([p.step_deg for p in alignments])
+    measured = np.array([p.measured for p in alignments])
+    for k, result in enumerate(alignments):
+        if not result.measured:
+            warnings.append(
+                f"images {usable[k]}->{usable[(k + 1) % count]}: no reliable match (NCC {result.ncc:.2f}); "
+                f"nominal {nominal[k]:.1f}° step kept"
+            )
+    sigma = config.pan_logged_sigma_deg if pan_logged else config.pan_sigma_deg
+    closed, residual = close_loop(steps, measured, nominal, direction, sigma, config.min_step_sigma_deg,
+                                  parallax=len(radii) > 1)
+    if abs(residual) > config.max_loop_residual_deg:
+        warnings.append(f"loop residual {residual:.2f}° exceeds {config.max_loop_residual_deg:g}°")
+    yaw = {usable[0]: float(pans[usable[0]])}
+    for k in range(1, count):
+        yaw[usable[k]] = yaw[usable[k - 1]] + float(closed[k - 1])
+    image_yaw = _all_yaws(yaw, pans)
+    cylinders = {i: warp(images[i], maps) for i in usable}
+    gains = np.ones(len(images))
+    if config.exposure_compensation:
+        solved = _exposure_gains(cylinders, usable, closed, maps)
+        for k, i in enumerate(usable):
+            gains[i] = solved[k]
+    heading_left = float(np.mod(heading + yaw[usable[0]] + maps.centre_col / px_per_deg, 360.0))
+    image, valid = _composite(cylinders, maps, {i: heading + yaw[i] for i in usable}, gains,
+                              heading_left, width, px_per_deg, config.feather)
+    _gap_warning(valid, px_per_deg, heading_left, warnings)
+    return Panorama(visit, image, valid, px_per_deg, heading_left, image_yaw, residual, "cylinder",
+                    tuple(warnings))
+
+
+def _exposure_gains(cylinders: dict[int, np.ndarray], usable: list[int], steps: np.ndarray,
+                    maps: CylinderMaps) -> np.ndarray:
+    """Per-usable-image gains that equalise the mean brightness of every overlap."""
+    row0, row1, col0, col1 = maps.band
+    count = len(usable)
+    firsts, seconds, pairs = [], [], []
+    for k in range(count):
+        i, j = usable[k], usable[(k + 1) % count]
+        shift = int(round(steps[k] * maps.px_per_deg))
+        overlap = (col1 - col0) - abs(shift)
+        if overlap <= 0:
+            continue
+        a = cylinders[i][row0:row1, col0:col1]
+        b = cylinders[j][row0:row1, col0:col1]
+        if shift >= 0:
+            firsts.append(float(a[:, :overlap].mean()))
+            seconds.append(float(b[:, shift:shift + overlap].mean()))
+        else:
+            firsts.append(float(a[:, -shift:-shift + overlap].mean()))
+            seconds.append(float(b[:, :overlap].mean()))
+        pairs.append((k, (k + 1) % count))
+    return _gains(np.array(firsts), np.array(seconds), pairs, count)
+
+
+def _all_yaws(yaw: dict[int, float], pans: np.ndarray) -> tuple[float, ...]:
+    """Yaw of every image: measured ones as given, left-out ones by the nominal pan offset."""
+    known = sorted(yaw)
+    result = []
+    for i in range(pans.size):
+        if i in yaw:
+            result.append(yaw[i])
+        else:
+            nearest = min(known, key=lambda k: abs(k - i))
+            result.append(yaw[nearest] + float(pans[i] - pans[nearest]))
+    return tuple(float(v) for v in result)
+
+
+def _feather_weights(maps: CylinderMaps) -> np.ndarray:
+    """Blend weights: distance to the nearest invalid pixel, so seams fade across overlaps."""
+    padded = np.pad(maps.valid.astype(np.uint8), 1)
+    distance = cv2.distanceTransform(padded, cv2.DIST_L2, 3)[1:-1, 1:-1]
+    return distance.astype(np.float32)
+
+
+def _composite(cylinders: dict[int, np.ndarray], maps: CylinderMaps, headings: dict[int, float],
+               gains: np.ndarray, heading_left: float, width: int, px_per_deg: float,
+               feather: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Place every cylinder image on the panorama at its heading and blend them."""
+    height, cyl_width = maps.shape
+    weights = _feather_weights(maps) if feather else maps.valid.astype(np.float32)
+    total = np.zeros((height, width), dtype=np.float32)
+    weight_sum = np.zeros((height, width), dtype=np.float32)
+    columns = np.arange(cyl_width)
+    for i, cylinder in cylinders.items():
+        # Column j of image i lands at x = (heading_left - heading_i) * ppd + j - centre_col.
+        start = float(np.mod((heading_left - headings[i]) * px_per_deg - maps.centre_col, width))
+        whole = math.floor(start)
+        fraction = start - whole
+        shift = np.float32([[1.0, 0.0, fraction], [0.0, 1.0, 0.0]])
+        image = cylinder * np.float32(gains[i])
+        weight = weights
+        if fraction > 1e-6:
+            image = cv2.warpAffine(image * weights, shift, (cyl_width, height), flags=cv2.INTER_LINEAR)
+            weight = cv2.warpAffine(weights, shift, (cyl_width, height), flags=cv2.INTER_LINEAR)
+        else:
+            image = image * weights
+        target = np.mod(whole + columns, width)
+        total[:, target] += image
+        weight_sum[:, target] += weight
+    valid = weight_sum > 1e-3
+    panorama = np.where(valid, total / np.maximum(weight_sum, 1e-6), 0.0).astype(np.float32)
+    return np.clip(panorama, 0.0, 1.0), valid
+
+
+def _gap_warning(valid: np.ndarray, px_per_deg: float, heading_left: float, warnings: list[str]) -> None:
+    covered = valid.any(axis=0)
+    if not covered.all():
+        missing = int(np.count_nonzero(~covered))
+        first = int(np.flatnonzero(~covered)[0])
+        warnings.append(
+            f"panorama has {missing / px_per_deg:.1f}° of headings no image covered "
+            f"(from heading {np.mod(heading_left - first / px_per_deg, 360.0):.1f}°)"
+        )
+
+
+# ---------------------------------------------------------------------------------------------
+# The thesis baseline (Algorithm 5)
+# ---------------------------------------------------------------------------------------------
+
+
+def _stitch_thesis(images: list[np.ndarray], usable: list[int], pans: np.ndarray, direction: float,
+                   camera: Camera, heading: float, config: StitchConfig, visit: str,
+                   warnings: list[str]) -> Panorama:
+    rows = max(2, int(round(camera.height * (1.0 - camera.occluded_bottom))))
+    native = native_px_per_deg(camera)
+    # Full-height strips (occluded rows invalid) keep the horizon at the principal point row.
+    height = camera.height
+    # The strip grows on the side new content arrives: the left for a counter-clockwise turn.
+    flip = direction < 0
+    raw = {i: (images[i][:, ::-1] if flip else images[i]) for i in usable}
+    steps = np.abs(_nominal_steps(pans[usable], direction))
+    w = camera.width
+    positions = {usable[0]: 0}
+    order = [*usable, usable[0]]
+    loop_position = 0
+    for k in range(1, len(order)):
+        a, b = order[k - 1], order[k]
+        overlap = int(round(w - steps[k - 1] * native))
+        template_width = max(8, int(round(overlap * config.thesis_template_fraction)))
+        template_width = min(template_width, w - 1)
+        start = w - template_width
+        template = raw[b][:rows, start:]
+        region = raw[a][:rows]
+        scores = cv2.matchTemplate(region, template, cv2.TM_CCOEFF_NORMED)
+        match = int(np.argmax(np.nan_to_num(scores[0], nan=-1.0)))
+        position = positions[a] + match - start
+        if k < len(order) - 1:
+            positions[b] = position
+        else:
+            loop_position = position
+    period = -loop_position
+    strip_left = min(positions.values())
+    if period <= 0 or w - period < strip_left:
+        warnings.append("thesis stitch: the strip does not close a full turn; taken as is")
+        period = max(w - strip_left, 2)
+    strip = np.zeros((height, w - strip_left), dtype=np.float32)
+    # Each image contributes its new columns only (appended, no blending), image 0 last-in-order.
+    for i in reversed(usable):
+        left = positions[i] - strip_left
+        strip[:, left:left + w] = raw[i]
+    window = strip[:, strip.shape[1] - period:]
+    width, px_per_deg = panorama_width(config.px_per_deg if config.px_per_deg is not None else native)
+    image = cv2.resize(window, (width, height), interpolation=cv2.INTER_LINEAR)
+    if flip:
+        image = image[:, ::-1]
+    degrees_per_strip_px = 360.0 / period
+    first = usable[0]
+    yaw = {i: float(pans[first]) + direction * (0 - positions[i]) * degrees_per_strip_px for i in usable}
+    centre = (w - 1) / 2.0
+    # Window column x is strip column s(x) = w - period + (x + 0.5) * period / width - 0.5
+    # (cv2.resize's pixel centres); the thesis takes period strip pixels as 360°.
+    if flip:
+        last = w - 0.5 - 0.5 * period / width
+        left_heading = heading + yaw[first] + (last - centre) * degrees_per_strip_px
+    else:
+        s0 = w - period + 0.5 * period / width - 0.5
+        left_heading = heading + yaw[first] - (s0 - centre) * degrees_per_strip_px
+    residual = period / native - 360.0
+    valid = np.zeros((height, width), dtype=bool)
+    valid[:rows] = True
+    return Panorama(
+        visit, np.ascontiguousarray(np.clip(image, 0.0, 1.0)), valid,
+        px_per_deg, float(np.mod(left_heading, 360.0)), _all_yaws(yaw, pans), float(residual), "thesis",
+        tuple(warnings),
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# The stage
+# ---------------------------------------------------------------------------------------------
+
+
+def run(images: Sequence[np.ndarray], pans_deg: Sequence[float] | np.ndarray, camera: Camera,
+        heading_deg: float | None, config: StitchConfig, visit: str = "",
+        pan_logged: bool = False, axis_offset_m: float = 0.0) -> Panorama:
+    """Stitch one visit's burst into a 360° panorama.
+
+    Parameters
+    ----------
+    images
+        n greyscale images, each (camera.height, camera.width), uint8 or float 0..1, in
+        capture order.
+    pans_deg
+        (n,) camera pan of every image relative to the body at capture start (deg, CCW), logged
+        or nominal; monotonic over less than one turn.
+    camera
+        The junction camera.
+    heading_deg
+        IMU heading of the body at capture start (deg, mission frame); None gives headings
+        relative to the body (0).
+    config
+        The ``stitch:`` section.
+    visit
+        The visit's name, for messages.
+    pan_logged
+        Whether the pans were logged (a narrower search window and a tighter prior).
+    axis_offset_m
+        Distance of the optical centre in front of the turning axis (m, ``capture.axis_offset_m``).
+
+    Returns
+    -------
+    Panorama
+
+    Raises
+    ------
+    StageError
+        When the burst cannot make a 360° panorama: one image, pans leaving gaps wider than the
+        field of view, or fewer than two usable images (blank or saturated ones are left out
+        with a warning).
+    ValueError
+        On arrays of the wrong shape or non-finite pans.
+    """
+    floats, pans, direction = _check_inputs(images, pans_deg, camera, visit)
+    warnings: list[str] = []
+    usable = []
+    for index, image in enumerate(floats):
+        problem = image_problem(image, camera, config)
+        if problem is None:
+            usable.append(index)
+        else:
+            warnings.append(f"image {index} is {problem}; left out")
+    if len(usable) < 2:
+        raise StageError(f"visit {visit}: fewer than two usable images ({len(usable)} of {len(floats)})")
+    gap = float(np.max(np.abs(_nominal_steps(pans[usable], direction))))
+    if gap >= camera.hfov_deg:
+        warnings.append(f"left-out images leave a {gap:.0f}° step, wider than the field of view")
+    heading = 0.0 if heading_deg is None else float(heading_deg)
+    if config.method == "thesis":
+        return _stitch_thesis(floats, usable, pans, direction, camera, heading, config, visit, warnings)
+    return _stitch_cylinder(floats, usable, pans, direction, camera, heading, config, visit, pan_logged,
+                            axis_offset_m, warnings)
