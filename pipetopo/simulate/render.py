@@ -474,14 +474,15 @@ def _straight_partner(pipes: Sequence[PipeEnd], index: int) -> int | None:
 # ---------------------------------------------------------------------------------------------
 
 
-def _world_directions(rays: _Rays, heading_deg: float) -> np.ndarray:
-    """Camera-frame rays turned into the world frame for a horizontal optical axis at a heading."""
+def _world_directions(rays: _Rays, heading_deg: float, count: int) -> np.ndarray:
+    """The first ``count`` camera-frame rays turned into the world frame, shape (count, 3), for a
+    horizontal optical axis at a heading (degrees)."""
     h = math.radians(heading_deg)
     forward = (math.cos(h), math.sin(h), 0.0)
     right = (math.sin(h), -math.cos(h), 0.0)  # heading - 90 degrees
     down = (0.0, 0.0, -1.0)
     rotation = np.array([right, down, forward], dtype=np.float32)  # rows: camera axes in world
-    return rays.directions @ rotation
+    return rays.directions[:count] @ rotation
 
 
 def _radiance(
@@ -509,7 +510,10 @@ def _radiance(
         raise ValueError(f"position_m {tuple(position_m)} is outside the junction's pipes")
     rays = _camera_rays(camera)
     look = _scene_look(scene, settings.texture_scale, settings.texture_contrast)
-    directions = _world_directions(rays, camera_heading_deg)
+    # Only the rows above the robot body are cast (rays are row-major).
+    body_top = _body_top_row(camera)
+    seen = body_top * camera.width
+    directions = _world_directions(rays, camera_heading_deg, seen)
     t, which, kind = _exit_union(shapes, origin, directions)
     points = origin.astype(np.float32)[None, :] + t[:, None] * directions
 
@@ -551,10 +555,10 @@ def _radiance(
 
     distance = np.maximum(t, np.float32(0.2 * settings.lamp_reference_m))
     falloff = (np.float32(settings.lamp_reference_m) / distance) ** np.float32(settings.falloff_exponent)
-    beam = rays.cos_axis ** np.float32(settings.lamp_beam_exponent)
+    beam = rays.cos_axis[:seen] ** np.float32(settings.lamp_beam_exponent)
     irradiance = np.float32(settings.lamp_power) * (beam * cosine * falloff + np.float32(settings.ambient))
-    image = (albedo * irradiance).reshape(camera.height, camera.width)
-    body_top = _body_top_row(camera)
+    image = np.empty((camera.height, camera.width), dtype=np.float32)
+    image.reshape(-1)[:seen] = albedo * irradiance
     if body_top < camera.height:
         # The robot body: dark, matt, barely lit, a little brighter towards its top edge.
         rows = np.linspace(1.0, 0.6, camera.height - body_top, dtype=np.float32)[:, None]
