@@ -50,12 +50,14 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
 
 
 def _register() -> None:
-    from cli import build_map, config_cmd, inspect_mission, simulate
+    from cli import build_map, config_cmd, exits, inspect_mission, simulate, stitch
 
     cli.add_command(inspect_mission.inspect_command)
     cli.add_command(config_cmd.config_group)
     cli.add_command(simulate.simulate_command)
     cli.add_command(build_map.build_map_command)
+    cli.add_command(stitch.stitch_command)
+    cli.add_command(exits.exits_command)
 
 
 _register()

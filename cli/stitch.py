@@ -1,0 +1,88 @@
+"""``pipetopo stitch``: every visit's 360° panorama."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+
+from cli.common import build_config, config_options, print_json, progress
+from pipetopo.geometry.process import VisitGeometry, process_visits
+from pipetopo.io.outputs import OutputFolder
+from pipetopo.mission import load_mission
+
+# Some visits could not be processed (their records say why); the others were written.
+EXIT_SOME_FAILED = 1
+
+
+def run_geometry(mission: Path, out_dir: Path | None, config_files: tuple[str, ...],
+                 overrides: tuple[str, ...], stages: tuple[str, ...]) -> list[VisitGeometry]:
+    """Load the mission and run the geometry stages over it, with a progress bar."""
+    config = build_config(config_files, overrides)
+    loaded = load_mission(mission, config.mission)
+    out = OutputFolder(out_dir) if out_dir is not None else None
+    return process_visits(
+        loaded, config, out, stages=stages,
+        progress=lambda items, total=None, desc="": progress(items, total=total, desc=desc),
+    )
+
+
+def report_failures(results: list[VisitGeometry]) -> None:
+    """One warning line per failed visit on stderr; exit code 1 when there was any."""
+    failed = [r for r in results if r.error]
+    for result in failed:
+        click.echo(f"warning: visit {result.visit}: {result.error}", err=True)
+    if failed:
+        sys.exit(EXIT_SOME_FAILED)
+
+
+def stitch_summary(result: VisitGeometry) -> dict[str, Any]:
+    """A visit's stitch, for --json."""
+    entry: dict[str, Any] = {"visit": result.visit, "status": "error" if result.error else "ok",
+                             "reused": result.reused}
+    panorama = result.panorama
+    if result.error:
+        entry["error"] = result.error
+    if panorama is not None:
+        entry.update({
+            "width": panorama.width, "px_per_deg": panorama.px_per_deg,
+            "heading_left_deg": panorama.heading_left_deg, "loop_residual_deg": panorama.loop_residual_deg,
+            "image_yaw_deg": list(panorama.image_yaw_deg), "warnings": list(panorama.warnings),
+        })
+    return entry
+
+
+@click.command("stitch")
+@click.argument("mission", type=click.Path(path_type=Path))
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), required=True,
+              help="Output folder: panoramas/<visit>.png, visits/<visit>.stitch.json, reports/stitch.json.")
+@click.option("--json", "as_json", is_flag=True, help="Print the per-visit results as JSON.")
+@config_options
+def stitch_command(mission: Path, out_dir: Path, as_json: bool, config_files: tuple[str, ...],
+                   overrides: tuple[str, ...]) -> None:
+    """Stitch every visit of MISSION into a 360° panorama (`stitch.method`: cylinder, thesis).
+
+    Visits whose records in --out have the same configuration and inputs are not recomputed.
+    Exit code 1 when some visits could not be stitched (each is named; the others are written),
+    2 on bad input.
+
+    \b
+      pipetopo stitch sample_missions/tree6 --out out/tree6
+      pipetopo stitch MISSION --out OUT --set stitch.method=thesis
+    """
+    results = run_geometry(mission, out_dir, config_files, overrides, ("stitch",))
+    if as_json:
+        print_json([stitch_summary(r) for r in results])
+    else:
+        click.echo(f"{'visit':<12} {'status':<7} {'width':>6} {'residual°':>10}  warnings")
+        for r in results:
+            if r.panorama is None:
+                click.echo(f"{r.visit:<12} {'error':<7} {'-':>6} {'-':>10}  {r.error}")
+                continue
+            p = r.panorama
+            residual = f"{p.loop_residual_deg:.2f}"
+            click.echo(f"{r.visit:<12} {'ok':<7} {p.width:>6} {residual:>10}  {len(p.warnings)}")
+        click.echo(f"panoramas in {OutputFolder(out_dir).panoramas_dir}")
+    report_failures(results)
