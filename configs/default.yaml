@@ -78,7 +78,7 @@ render:
   # Scale of every texture feature size (aggregate, bricks, mottling; dimensionless).
   texture_scale: 1.0
   # Scale of every material's texture contrast (dimensionless).
-  texture_contrast: 1.4
+  texture_contrast: 1.3
   # Darkening at the centre of a pipe joint (fraction of the wall albedo removed, 0..1).
   joint_depth: 0.5
   # Width of a pipe joint's dark ring along the pipe axis (m).

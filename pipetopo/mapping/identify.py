@@ -154,6 +154,9 @@ class EdgeState:
         NaN when unknown (for pipes whose exit was not known).
     traversals
         How many times it was driven.
+    slack_m
+        How far the map's positions of its two ends disagree with its own displacement (m): a
+        loop's accumulated dead-reckoning error, carried by the pipe that closed it.
     """
 
     id: int
@@ -169,6 +172,7 @@ class EdgeState:
     leave_heading_deg: float
     arrive_heading_deg: float
     traversals: int
+    slack_m: float = 0.0
 
     @property
     def length_m(self) -> float | None:
@@ -472,6 +476,11 @@ def _with_exit(node: NodeState, heading_deg: float) -> tuple[NodeState, int]:
     return grown, len(node.exit_cos)
 
 
+def hidden(choice: int) -> int:
+    """The exit beside which a departure choice ``-2 - k`` supposes a hidden pipe (k)."""
+    return -2 - choice
+
+
 def _rightmost_unexplored(node: NodeState, entry_exit: int | None) -> int | None:
     """The thesis rule's choice: first unexplored exit counter-clockwise from the entry pipe."""
     exits = node.exits_deg
@@ -542,6 +551,7 @@ class _Search:
                 edge = self.edge(h, pipe)
                 other = edge.other_end(node_id, k)[0]
                 length = edge.length_m if edge.length_m is not None else nominal
+                length += edge.slack_m / max(self.config.position_sigma_per_m, 1e-9)
                 candidate = dist + length
                 if candidate <= cutoff and candidate < best.get(other, math.inf):
                     best[other] = candidate
@@ -581,23 +591,19 @@ class _Search:
                  departure_log_prior: float = 0.0) -> dict[str, Any]:
         """What the candidates of one hypothesis share: departure exit, predicted pose.
 
-        ``departure_choice`` forces the exit left by (the search branches over it when there is
-        no IMU to tell), with its log prior.
+        ``departure_choice`` is the exit left by (the search branches over the exits the travel
+        heading fits, or over all of them without an IMU), with its log prior; ``hidden(k)``
+        stands for a second, undetected pipe beside exit k; None for an exit no visit detected.
         """
-        config = self.config
         a = self.node(h, h.node)
-        c = h.drift_deg
-        if o.time_s is not None and not math.isnan(h.time_s):
-            # The correction follows the estimated drift rate continuously (never jumps), so
-            # the nodes stored just before stay consistent with the current frame.
-            c -= h.drift_rate * max(0.0, o.time_s - h.time_s)
+        c = self._drift_now(h, o)
         departure: int | None = None
-        if o.leave_heading_deg is not None:
-            departure = _nearest_exit(a.exits_deg, o.leave_heading_deg + c, config.departure_tolerance_deg)
-        elif departure_choice is not None:
-            departure = departure_choice
         missing_departure = None
-        if departure is None and o.leave_heading_deg is not None:
+        if departure_choice is not None and departure_choice >= 0:
+            departure = departure_choice
+        elif departure_choice is not None:
+            missing_departure = a.exits_deg[hidden(departure_choice)]
+        elif o.leave_heading_deg is not None:
             # The robot left by an exit no visit of the node detected: it is unexplored.
             missing_departure = wrap360(o.leave_heading_deg + c)
         mapped = a.exit_pipe[departure] if departure is not None else NO_PIPE
@@ -605,11 +611,13 @@ class _Search:
         if mapped != NO_PIPE:
             predicted = self.edge(h, mapped).other_end(a.id, departure)  # type: ignore[arg-type]
         px = py = math.nan
-        if o.displacement_m is not None and not math.isnan(h.x):
+        disp: tuple[float, float] | None = None
+        if o.displacement_m is not None:
             cos_c, sin_c = math.cos(math.radians(c)), math.sin(math.radians(c))
             dx, dy = o.displacement_m
-            px = h.x + cos_c * dx - sin_c * dy
-            py = h.y + sin_c * dx + cos_c * dy
+            disp = (cos_c * dx - sin_c * dy, sin_c * dx + cos_c * dy)
+            if not math.isnan(h.x):
+                px, py = h.x + disp[0], h.y + disp[1]
         if o.arrive_heading_deg is not None:
             entry_heading: float | None = o.arrive_heading_deg + 180.0 + c
         elif o.heading_deg is not None:
@@ -618,7 +626,7 @@ class _Search:
             entry_heading = 180.0  # the visit's own frame: the body faces 0°
         exits = tuple(wrap360(e + c) for e in o.exits_deg) if o.has_imu else tuple(o.exits_deg)
         paths = {predicted[0]: 0.0} if predicted is not None else {}
-        return {"a": a, "c": c, "paths": paths, "departure": departure,
+        return {"a": a, "c": c, "paths": paths, "departure": departure, "disp": disp, "hypothesis": h,
                 "departure_prior": departure_log_prior,
                 "missing_departure": missing_departure, "mapped": mapped, "predicted": predicted,
                 "px": px, "py": py, "entry_heading": entry_heading, "exits": exits}
@@ -633,6 +641,20 @@ class _Search:
         if math.isnan(ctx["px"]) or not node.has_position:
             return 0.0, math.nan
         config = self.config
+        predicted = ctx["predicted"]
+        if predicted is not None and predicted[0] == node.id and ctx["mapped"] != NO_PIPE:
+            # Along a mapped pipe, compare this drive with the pipe's own mean displacement:
+            # local, so untouched by the slack of loops elsewhere in the map.
+            edge = self.edge(ctx["hypothesis"], ctx["mapped"])
+            if edge.displacement_count and ctx["disp"] is not None:
+                sign = 1.0 if (edge.source == ctx["a"].id and edge.source_exit == ctx["departure"]) else -1.0
+                dx = ctx["disp"][0] - sign * edge.dx_sum / edge.displacement_count
+                dy = ctx["disp"][1] - sign * edge.dy_sum / edge.displacement_count
+                reach = edge.length_m if edge.length_m is not None else math.hypot(dx, dy)
+                sigma = config.position_sigma_m + config.position_sigma_per_m * reach
+                distance = math.hypot(dx, dy)
+                llr = 2.0 * math.log(config.new_node_spread_m / sigma) - 0.5 * (distance / sigma) ** 2
+                return llr, distance
         # The error between the dead-reckoned pose and the node grows with the map path between
         # them (the pose is reset to each node revisited); the path the robot drove since the
         # node's last visit bounds it where the map search did not reach.
@@ -682,8 +704,12 @@ class _Search:
             prior, prior_sigma = app_rotation, config.appearance_rotation_sigma_deg
         else:
             prior, prior_sigma = None, 360.0
-        rotation, pairs, exits_llr, rotation_llr = align_exits(
-            ctx["exits"], node.exits_deg, prior, prior_sigma, config)
+        if ctx["exits"]:
+            rotation, pairs, exits_llr, rotation_llr = align_exits(
+                ctx["exits"], node.exits_deg, prior, prior_sigma, config)
+        else:
+            # No exit found at all (the geometry failed: the robot came in by one): no evidence.
+            rotation, pairs, exits_llr, rotation_llr = prior or 0.0, [], 0.0, 0.0
         terms["exits"] = exits_llr
         terms["rotation"] = rotation_llr
         arrival = _nearest_exit(node.exits_deg, ctx["entry_heading"] + rotation,
@@ -738,11 +764,34 @@ class _Search:
         arrival = _nearest_exit(exits, ctx["entry_heading"] + rotation, config.exit_match_tolerance_deg)
         return Candidate(None, rotation, structure, terms, (), arrival, None)
 
+    def _drift_now(self, h: _Hypothesis, o: VisitObservation) -> float:
+        """The heading correction at this visit (deg)."""
+        c = h.drift_deg
+        if o.time_s is not None and not math.isnan(h.time_s):
+            # The correction follows the estimated drift rate continuously (never jumps), so
+            # the nodes stored just before stay consistent with the current frame.
+            c -= h.drift_rate * max(0.0, o.time_s - h.time_s)
+        return c
+
     def departure_choices(self, h: _Hypothesis, o: VisitObservation) -> list[tuple[int | None, float]]:
-        """Exits the robot may have left by, with log priors: the IMU says which, else all."""
+        """Exits the robot may have left by, with log priors (0 for the most likely).
+
+        With an IMU: every exit within ``departure_tolerance_deg`` of the travel heading on
+        leaving, by a Gaussian of ``departure_sigma_deg``; None when none fits (an undetected
+        exit). Without: every exit, the thesis rule's choice favoured when so configured.
+        """
+        a = self.node(h, h.node)
+        config = self.config
+        if o.leave_heading_deg is not None:
+            leave = o.leave_heading_deg + self._drift_now(h, o)
+            near = [(k, abs(wrap180(e - leave))) for k, e in enumerate(a.exits_deg)]
+            near = [(k, r) for k, r in near if r <= config.departure_tolerance_deg]
+            if not near:
+                return [(None, 0.0)]
+            best = min(r for _, r in near)
+            return [(k, -0.5 * ((r**2 - best**2) / config.departure_sigma_deg**2)) for k, r in near]
         if o.has_imu or o.index == 0:
             return [(None, 0.0)]
-        a = self.node(h, h.node)
         n = len(a.exit_cos)
         if n == 0:
             return [(None, 0.0)]
@@ -753,9 +802,20 @@ class _Search:
 
     def candidates_fused(self, h: _Hypothesis, o: VisitObservation) -> list[tuple[dict[str, Any], Candidate]]:
         found: list[tuple[dict[str, Any], Candidate]] = []
-        for choice, prior in self.departure_choices(h, o):
+        choices = self.departure_choices(h, o)
+        for choice, prior in choices:
             ctx = self._context(h, o, choice, prior)
             found.extend((ctx, c) for c in self._candidates_fused(h, o, ctx))
+        best = max(c.log_likelihood for _, c in found)
+        if best < 0.0 and o.has_imu:
+            # Nothing fits: the exit left by may hide a second pipe (two pipes a few degrees
+            # apart are detected as one exit). Tried only then, so it costs nothing otherwise.
+            a = self.node(h, h.node)
+            for choice, prior in choices:
+                if choice is None or choice < 0 or a.exit_pipe[choice] == NO_PIPE:
+                    continue
+                ctx = self._context(h, o, -2 - choice, prior + self.config.hidden_pipe_log_prior)
+                found.extend((ctx, c) for c in self._candidates_fused(h, o, ctx))
         return found
 
     def _candidates_fused(self, h: _Hypothesis, o: VisitObservation, ctx: dict[str, Any]) -> list[Candidate]:
@@ -961,6 +1021,9 @@ class _Search:
                 target_exit = arrival if target_free else NO_PIPE
                 if a.id == node.id and source_exit == target_exit:
                     target_exit = NO_PIPE
+                slack = 0.0
+                if cand.node is not None and not math.isnan(px) and node.has_position:
+                    slack = math.hypot(px - node.x, py - node.y)
                 leave = math.nan if o.leave_heading_deg is None else o.leave_heading_deg + base_rotation
                 arrive = math.nan if o.arrive_heading_deg is None else o.arrive_heading_deg + base_rotation
                 new_edge = EdgeState(
@@ -968,7 +1031,7 @@ class _Search:
                     target_exit=target_exit, length_sum=dist or 0.0, length_count=int(dist is not None),
                     dx_sum=disp[0] if disp else 0.0, dy_sum=disp[1] if disp else 0.0,
                     displacement_count=int(disp is not None), leave_heading_deg=leave,
-                    arrive_heading_deg=arrive, traversals=1,
+                    arrive_heading_deg=arrive, traversals=1, slack_m=slack,
                 )
                 next_edge += 1
                 edges[new_edge.id] = changed_edges[new_edge.id] = new_edge
@@ -1061,7 +1124,8 @@ class _Search:
                 pairs = generate(h, o)
                 pairs.sort(key=lambda p: -p[1].log_likelihood)
                 summary = [{"node": c.node, "departure_exit": x["departure"],
-                            "log_likelihood": c.log_likelihood} for x, c in pairs[:4]]
+                            "log_likelihood": c.log_likelihood, "terms": dict(c.terms)}
+                           for x, c in pairs[:4]]
                 for ci, (ctx, cand) in enumerate(pairs):
                     expansions.append((-(h.score + cand.log_likelihood), hi, ci, cand, ctx, summary))
             expansions.sort(key=lambda e: (e[0], e[1], e[2]))

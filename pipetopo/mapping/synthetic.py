@@ -116,6 +116,8 @@ class SensorErrors:
         Driving speed (m/s).
     capture_s
         Time spent at each junction (s).
+    merge_deg
+        Exits closer than this are seen as one (as an exit detector merges them) (deg).
     appearance_same, appearance_lookalike, appearance_different
         Mean and standard deviation of the similarity of two visits of one junction, of two
         junctions with the same exit count, of two junctions of different shape.
@@ -131,6 +133,7 @@ class SensorErrors:
     odometry_sigma_per_sqrt_m: float = 0.02
     speed_m_s: float = 0.2
     capture_s: float = 15.0
+    merge_deg: float = 12.0
     appearance_same: tuple[float, float] = (0.6, 0.12)
     appearance_lookalike: tuple[float, float] = (0.45, 0.15)
     appearance_different: tuple[float, float] = (0.25, 0.08)
@@ -265,7 +268,8 @@ def simulate_observations(
         drift = drift_rate * t + walk
         true_exits = [wrap360(e - rotation) for e in layout.exits_deg(node_id)]
         seen = [e for e in true_exits if rng.random() >= errors.miss_probability] or true_exits[:1]
-        exits = sorted(wrap360(e + drift + float(rng.normal(0.0, errors.exit_sigma_deg))) for e in seen)
+        noisy = sorted(wrap360(e + drift + float(rng.normal(0.0, errors.exit_sigma_deg))) for e in seen)
+        exits = _merge(noisy, errors.merge_deg)
         heading = body + drift + float(rng.normal(0.0, errors.imu_noise_deg))
         observations.append(VisitObservation(
             visit=f"{index:04d}", index=index, exits_deg=tuple(exits) if imu else tuple(
@@ -283,6 +287,21 @@ def simulate_observations(
     truth = tuple(step[0] for step in route)
     appearance = SyntheticAppearance(truth, shapes, drifts, errors, seed)
     return SyntheticMission(tuple(observations), truth, appearance, rotation, origin)
+
+
+def _merge(headings: list[float], within_deg: float) -> list[float]:
+    """Sorted headings with runs closer than ``within_deg`` (cyclically) replaced by their mean."""
+    if len(headings) < 2 or within_deg <= 0.0:
+        return headings
+    groups: list[list[float]] = [[headings[0]]]
+    for h in headings[1:]:
+        if h - groups[-1][-1] < within_deg:
+            groups[-1].append(h)
+        else:
+            groups.append([h])
+    if len(groups) > 1 and headings[0] + 360.0 - groups[-1][-1] < within_deg:
+        groups[0] = [g - 360.0 for g in groups.pop()] + groups[0]
+    return sorted(wrap360(sum(g) / len(g)) for g in groups)
 
 
 def score_assignment(truth: Sequence[str], assignment: Sequence[int]) -> tuple[int, bool]:
