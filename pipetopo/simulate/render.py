@@ -671,7 +671,9 @@ def _with_sediment(
     low = np.flatnonzero(height_m < 1.6 * depth_m)
     if low.size == 0:
         return wall
+    # The deposit tile holds albedo about a mean of LOOKS["sediment"].albedo; relative to it:
     deposit = textures.sample(tile, along_m[low], arc_m[low], footprint_m[low])
+    deposit *= np.float32(1.0 / textures.LOOKS["sediment"].albedo)
     # The deposit's edge wanders with its own texture (rougher deposits reach higher).
     edge = depth_m * (1.0 + 0.6 * (deposit - 1.0))
     cover = np.clip((edge - height_m[low]) / (0.15 * depth_m + 1e-4), 0.0, 1.0)

@@ -63,6 +63,8 @@ class MaterialLook:
         Typical stain size (m).
     brick
         Whether the wall is laid in brick courses with mortar joints.
+    lumps_per_m2, lump_size_m, lump_albedo
+        Debris: bright lumps (stones, rags) per square metre, their radius (m) and albedo.
     """
 
     albedo: float
@@ -76,6 +78,9 @@ class MaterialLook:
     stain_contrast: float
     stain_size_m: float
     brick: bool = False
+    lumps_per_m2: float = 0.0
+    lump_size_m: float = 0.0
+    lump_albedo: float = 0.0
 
 
 LOOKS: dict[str, MaterialLook] = {
@@ -86,7 +91,10 @@ LOOKS: dict[str, MaterialLook] = {
     # Brick: per-brick albedo, mortar joints, rough surface, stains.
     "brick": MaterialLook(0.42, 0.15, 2.2, 0.5, 0.0015, 3000.0, 0.0012, 0.45, 0.25, 0.15, brick=True),
     # Deposits at the invert and on chamber floors: dark, rough, lumpy.
-    "sediment": MaterialLook(1.0, 0.30, 1.8, 0.12, 0.002, 9000.0, 0.002, 0.6, 0.3, 0.05),
+    "sediment": MaterialLook(
+        0.4, 0.30, 1.8, 0.12, 0.002, 9000.0, 0.002, 0.6, 0.3, 0.05, lumps_per_m2=60.0, lump_size_m=0.006,
+        lump_albedo=0.9,
+    ),
 }
 
 # Brick dimensions (m): length along the course, height of a course, mortar joint width.
@@ -254,6 +262,26 @@ def _stains(
     return (light - dark).astype(np.float32)
 
 
+def _with_lumps(
+    rng: np.random.Generator, albedo: np.ndarray, texel_v_m: float, texel_u_m: float, look: MaterialLook,
+    scale: float,
+) -> np.ndarray:
+    """Bright debris lumps with sharp edges laid over an albedo tile (periodic)."""
+    n_v, n_u = albedo.shape
+    count = int(rng.poisson(look.lumps_per_m2 / scale**2 * n_v * texel_v_m * n_u * texel_u_m))
+    if count == 0:
+        return albedo
+    where = rng.integers(0, n_v * n_u, count)
+    sizes = rng.uniform(0.5, 1.5, count)
+    impulses = np.bincount(where, weights=sizes, minlength=n_v * n_u).astype(np.float32).reshape(albedo.shape)
+    sigma_u, sigma_v = look.lump_size_m * scale / texel_u_m, look.lump_size_m * scale / texel_v_m
+    field = _blur_periodic(impulses, sigma_u, sigma_v) * np.float32(2.0 * math.pi * sigma_u * sigma_v)
+    # A lump covers where its blurred impulse is above a third of a nominal peak: a disc with
+    # a soft edge a texel or two wide.
+    cover = np.clip((field - 0.35) * 6.0, 0.0, 1.0)
+    return albedo * (1.0 - cover) + np.float32(look.lump_albedo) * cover
+
+
 def _bricks(
     rng: np.random.Generator,
     shape: tuple[int, int],
@@ -355,7 +383,10 @@ def wall_tile(
                                                                               look.stain_size_m * scale))
     if look.brick:
         relative = relative * _bricks(rng, shape, period_v_m, period_u_m, scale)
-    albedo = np.clip(np.float32(look.albedo) * relative, 0.02, 1.0).astype(np.float32)
+    albedo = np.float32(look.albedo) * relative
+    if look.lumps_per_m2 > 0:
+        albedo = _with_lumps(rng, albedo, texel_v, texel_u, look, scale)
+    albedo = np.clip(albedo, 0.02, 1.0).astype(np.float32)
     return Tile(_pyramid(albedo), texel_u, texel_v, period_u_m, period_v_m)
 
 
