@@ -13,6 +13,7 @@ import click
 from cli.common import build_config, config_options, print_json, progress
 from pipetopo import __version__
 from pipetopo.config import config_to_dict
+from pipetopo.geometry.process import process_visits
 from pipetopo.io.atomic import write_json
 from pipetopo.io.outputs import OutputFolder
 from pipetopo.mapping import graph_io, mission_map, plot
@@ -73,8 +74,6 @@ def build_map_command(mission: Path, out_dir: Path, as_json: bool, config_files:
       pipetopo build-map sample_missions/tree6 --out out/tree6
       pipetopo build-map MISSION --out OUT --set identify.method=thesis-ch4 --json
     """
-    from pipetopo.geometry.process import process_visits
-
     config = build_config(config_files, overrides)
     timings: dict[str, float] = {}
     start = time.perf_counter()
