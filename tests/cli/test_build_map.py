@@ -36,7 +36,8 @@ def map_from_json(data: dict) -> TopoMap:
                                                     for e in n["exits"]), n["x"], n["y"], tuple(n["visits"]))
                   for n in data["nodes"])
     edges = tuple(MapEdge(e["id"], e["source"], e["target"], e["label"], e["length_m"],
-                          e["heading_source_deg"], e["heading_target_deg"], e["traversals"]) for e in data["edges"])
+                          e["heading_source_deg"], e["heading_target_deg"], e["traversals"])
+                  for e in data["edges"])
     visits = tuple(MapVisit(v["visit"], v["node"], v["decision"], v["similarity"], v["heading_deg"],
                             tuple(v["exits_deg"]), {}) for v in data["visits"])
     return TopoMap(data["mission"], data["method"], nodes, edges, visits, data["metric"], (), 0.0, ())
