@@ -12,6 +12,7 @@ import pytest
 
 from pipetopo.config import RenderConfig, load_config
 from pipetopo.mission.model import Camera
+from pipetopo.simulate import textures
 from pipetopo.simulate.render import (
     JunctionScene,
     PipeEnd,
@@ -327,3 +328,46 @@ def test_bad_pose_and_settings_are_rejected(plain: RenderConfig) -> None:
         render_view(TEE, small_camera(), (0.0, 0.5, 0.0), 0.0, plain, rng)
     with pytest.raises(ValueError, match=r"render\.gamma"):
         render_view(TEE, small_camera(), (0.0, 0.0, 0.0), 0.0, replace(plain, gamma=0.0), rng)
+
+
+@pytest.mark.parametrize("material", ["concrete", "clay", "brick", "sediment"])
+def test_texture_tiles_wrap_without_a_seam(material: str) -> None:
+    tile = textures.wall_tile(material, 3, 1.0, math.pi * 0.2, 0.2 / 256)
+    level = tile.levels[0].astype(np.float64)
+    inner_u = np.abs(np.diff(level, axis=1)).mean()
+    seam_u = np.abs(level[:, 0] - level[:, -1]).mean()
+    inner_v = np.abs(np.diff(level, axis=0)).mean()
+    seam_v = np.abs(level[0] - level[-1]).mean()
+    assert seam_u < 1.3 * inner_u and seam_v < 1.3 * inner_v
+
+
+def test_materials_differ_as_concrete_clay_and_brick_do() -> None:
+    args = (3, 1.0, math.pi * 0.2, 0.2 / 256)
+    tiles = {
+        m: textures.wall_tile(m, *args).levels[0].astype(np.float64) / textures.ALBEDO_SCALE
+        for m in ("concrete", "clay", "brick")
+    }
+    roughness = {m: np.abs(np.diff(t, axis=1)).mean() / t.mean() for m, t in tiles.items()}
+    assert roughness["clay"] < 0.8 * roughness["concrete"]
+    # Brick courses run along the pipe (u): the mean over u, across the circumference, dips at
+    # the mortar every course, so its spectrum peaks at the number of courses round the pipe.
+    across = tiles["brick"].mean(axis=1)
+    spectrum = np.abs(np.fft.rfft(across - across.mean()))
+    courses = round(math.pi * 0.2 / textures.BRICK_COURSE_M)
+    assert int(np.argmax(spectrum[1:])) + 1 in (courses, 2 * courses)
+
+
+def test_texture_lookup_averages_distant_wall() -> None:
+    tile = textures.wall_tile("concrete", 3, 1.0, math.pi * 0.2, 0.2 / 256)
+    rng = np.random.default_rng(0)
+    u = rng.uniform(0.0, 1.0, 4000)
+    v = rng.uniform(0.0, 0.6, 4000)
+    texel = tile.texel_u_m
+    near = textures.sample(tile, u, v, np.full(u.shape, texel))
+    far = textures.sample(tile, u, v, np.full(u.shape, 16 * texel))
+    assert near.mean() == pytest.approx(far.mean(), rel=0.05)
+    assert far.std() < 0.7 * near.std()
+    # Exact texel centres read back the stored texels at level 0.
+    rows, cols = rng.integers(0, tile.levels[0].shape[0], 50), rng.integers(0, tile.levels[0].shape[1], 50)
+    exact = textures.sample(tile, cols * tile.texel_u_m, rows * tile.texel_v_m, np.full(50, texel))
+    assert np.allclose(exact, tile.levels[0][rows, cols] / textures.ALBEDO_SCALE, atol=1e-4)
