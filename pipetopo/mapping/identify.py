@@ -686,6 +686,18 @@ class _Search:
                      prior_log: float) -> Candidate:
         config = self.config
         terms: dict[str, float] = {"prior": prior_log + ctx.get("departure_prior", 0.0)}
+        position_llr, distance = self._position_llr(o, ctx, node)
+        # Branch and bound: the most every other term could add. A candidate that could not
+        # come within prune_log_likelihood of a new node even so is not scored further.
+        per_exit = math.log(360.0 / config.exit_sigma_deg) - LOG_SQRT_2PI
+        n_obs, n_node = len(ctx["exits"]), len(node.exit_cos)
+        upper = (terms["prior"] + position_llr + config.appearance_cap + per_exit * (min(n_obs, n_node) + 1)
+                 + config.exit_miss_log_likelihood * abs(n_obs - n_node) * (n_obs > 0))
+        if ctx["mapped"] != NO_PIPE and (ctx["predicted"] is None or ctx["predicted"][0] != node.id):
+            upper += config.violation_log_likelihood
+        if upper < -config.prune_log_likelihood:
+            terms["position"] = position_llr
+            return Candidate(node.id, 0.0, upper, terms, (), None, None)
         score, app_rotation = self.similarity(o.index, node, h)
         if o.has_imu:
             dt = 0.0
@@ -741,7 +753,6 @@ class _Search:
                 if not (ctx["departure"] is None and far[0] == h.node):
                     structure += config.violation_log_likelihood
         terms["structure"] = structure
-        position_llr, distance = self._position_llr(o, ctx, node)
         terms["position"] = position_llr
         if not math.isnan(distance):
             terms["distance_m"] = distance
