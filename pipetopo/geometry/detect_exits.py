@@ -202,6 +202,7 @@ def _floor_centre(profile: np.ndarray, bottom: int, depth: float, fraction: floa
 Found = list[tuple[float, float, float]]
 
 
+
 def _profile_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.ndarray]:
     """(x_centre, depth, width_px) of each exit, and the log-brightness profile."""
     brightness, known = band_profile(panorama, config.band_deg, config.min_valid_fraction)

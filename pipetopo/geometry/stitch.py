@@ -116,12 +116,12 @@ def image_problem(image: np.ndarray, camera: Camera, config: StitchConfig) -> st
     """
     rows = max(1, int(round(camera.height * (1.0 - camera.occluded_bottom))))
     seen = image[:rows]
-    spread = float(np.std(seen))
-    if spread < config.blank_std:
-        return f"blank (grey-level spread {spread * 255:.2f}/255)"
     saturated = float(np.mean(seen >= 254.5 / 255.0))
     if saturated > config.saturated_fraction:
         return f"saturated ({saturated:.0%} of pixels at full scale)"
+    spread = float(np.std(seen))
+    if spread < config.blank_std:
+        return f"blank (grey-level spread {spread * 255:.2f}/255)"
     return None
 
 

@@ -1,0 +1,97 @@
+"""Cylinder warp: headings per column, horizon row, occlusion and distortion, against analytic views."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from pipetopo.geometry.cylinder import cylinder_maps, native_px_per_deg, warp
+from pipetopo.mission.model import Camera
+from tests.geometry.synthetic import WORLD_PX_PER_DEG, pinhole_view, world_texture
+
+
+def _world_band(world: np.ndarray, headings_deg: np.ndarray, heights: np.ndarray) -> np.ndarray:
+    columns = np.mod(-headings_deg * WORLD_PX_PER_DEG, world.shape[1]).astype(np.float32)
+    rows = ((heights + 1.5) / 3.0 * (world.shape[0] - 1)).astype(np.float32)
+    grid_c, grid_r = np.meshgrid(columns, rows)
+    return cv2.remap(world, grid_c, grid_r, cv2.INTER_LINEAR)
+
+
+@pytest.fixture(scope="module")
+def world() -> np.ndarray:
+    return world_texture(np.random.default_rng(7))
+
+
+def test_columns_look_at_constant_degrees(world: np.ndarray) -> None:
+    camera = Camera.from_hfov(320, 240, 80.0)
+    maps = cylinder_maps(camera, 4.0)
+    heading = 33.0
+    cylinder = warp(pinhole_view(world, camera, heading), maps)
+    height, width = maps.shape
+    assert height % 2 == 1 and maps.centre_row == (height - 1) / 2
+    columns = np.arange(width)
+    headings = heading - (columns - maps.centre_col) / maps.px_per_deg
+    heights = (np.arange(height) - maps.centre_row) / maps.px_per_rad
+    expected = _world_band(world, headings, heights)
+    inside = maps.valid.copy()
+    inside[:, :3] = inside[:, -3:] = False
+    error = np.abs(cylinder - expected)[inside]
+    assert np.median(error) < 0.01
+
+
+def test_occluded_rows_are_invalid() -> None:
+    camera = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.25)
+    maps = cylinder_maps(camera, native_px_per_deg(camera))
+    centre = int(round(maps.centre_col))
+    rows = np.flatnonzero(maps.valid[:, centre])
+    bottom_height = (rows[-1] - maps.centre_row) / maps.px_per_rad
+    visible = (240 * 0.75 - 0.5 - camera.cy) / camera.fy
+    assert abs(bottom_height - visible) < 2.0 / maps.px_per_rad
+    row0, row1, col0, col1 = maps.band
+    assert maps.valid[row0:row1, col0:col1].all()
+
+
+def test_distortion_is_undone(world: np.ndarray) -> None:
+    distortion = (-0.25, 0.08, 0.0, 0.0, 0.0)
+    camera = Camera.from_hfov(320, 240, 80.0, distortion=distortion)
+    pinhole = Camera.from_hfov(320, 240, 80.0)
+    heading = -20.0
+    # The distorted image: each distorted pixel takes the ray its undistorted position sees.
+    u, v = np.meshgrid(np.arange(320, dtype=np.float64), np.arange(240, dtype=np.float64))
+    points = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
+    normalised = cv2.undistortPoints(points, camera.matrix, np.asarray(distortion)).reshape(240, 320, 2)
+    x, y = normalised[..., 0], normalised[..., 1]
+    theta = np.degrees(np.arctan(x))
+    columns = np.mod(-(heading - theta) * WORLD_PX_PER_DEG, world.shape[1]).astype(np.float32)
+    rows = ((y / np.sqrt(1 + x * x) + 1.5) / 3.0 * (world.shape[0] - 1)).astype(np.float32)
+    distorted = cv2.remap(world, columns, rows, cv2.INTER_LINEAR)
+    maps = cylinder_maps(camera, 4.0)
+    warped = warp(distorted, maps)
+    height, width = maps.shape
+    headings = heading - (np.arange(width) - maps.centre_col) / maps.px_per_deg
+    heights = (np.arange(height) - maps.centre_row) / maps.px_per_rad
+    expected = _world_band(world, headings, heights)
+    inside = maps.valid.copy()
+    inside[:, :3] = inside[:, -3:] = False
+    assert np.median(np.abs(warped - expected)[inside]) < 0.015
+    # Barrel distortion widens the undistorted view beyond the pinhole's.
+    assert width > cylinder_maps(pinhole, 4.0).shape[1]
+
+
+def test_axis_centred_cylinder_matches_infinite_far_away() -> None:
+    camera = Camera.from_hfov(160, 120, 80.0)
+    far = cylinder_maps(camera, 2.0, 0.03, 1e6)
+    infinite = cylinder_maps(camera, 2.0)
+    assert far.shape == infinite.shape
+    image = np.random.default_rng(3).random((120, 160)).astype(np.float32)
+    both = far.valid & infinite.valid
+    assert both.sum() > 0.98 * infinite.valid.sum()
+    assert np.max(np.abs(warp(image, far) - warp(image, infinite))[both]) < 0.02
+    with pytest.raises(ValueError, match="radius"):
+        cylinder_maps(camera, 2.0, 0.05, 0.04)
+    with pytest.raises(ValueError, match="px_per_deg"):
+        cylinder_maps(camera, 0.0)
+    assert math.isclose(native_px_per_deg(camera), camera.fx * math.pi / 180)

@@ -1,0 +1,115 @@
+"""Exit detection: counts and headings against rendered junctions with known exits."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pipetopo.config import ExitsConfig, default_config
+from pipetopo.geometry import detect_exits, stitch
+from pipetopo.geometry.detect_exits import clock_position
+from pipetopo.mission.model import Camera
+from tests.geometry.scenes import darker, heading_errors, random_scene, render_visit
+from tests.geometry.synthetic import burst, world_texture
+
+CAMERA = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.15)
+
+
+@pytest.fixture(scope="module")
+def config() -> ExitsConfig:
+    return default_config().exits
+
+
+def _detect(seed: int, settings_factor: float = 1.0, noise: float = 1.0, method: str = "profile",
+            **scene_options: object) -> tuple[np.ndarray, detect_exits.Exits]:
+    rng = np.random.default_rng(seed)
+    config = default_config()
+    settings = darker(config.render, settings_factor, noise)
+    scene = random_scene(rng, **scene_options)  # type: ignore[arg-type]
+    visit = render_visit(rng, scene, CAMERA, settings, off_centre_m=0.03, axis_offset_m=0.03,
+                         pan_sigma_deg=0.3)
+    pans = visit.true_pans_deg + rng.normal(0.0, 0.05, visit.true_pans_deg.size)
+    panorama = stitch.run(visit.images, pans, CAMERA, visit.body_heading_deg, config.stitch, str(seed),
+                          pan_logged=True, axis_offset_m=0.03)
+    exits_config = dataclasses.replace(config.exits, method=method)
+    return visit.exit_headings_deg, detect_exits.run(panorama, exits_config, visit.body_heading_deg + 180.0)
+
+
+def test_counts_and_headings_over_random_junctions() -> None:
+    errors = []
+    for seed in range(20, 28):
+        truth, found = _detect(seed)
+        matched, missed, spurious = heading_errors(np.array(found.headings_deg), truth)
+        assert (missed, spurious) == (0, 0), f"seed {seed}: true {truth}, found {found.headings_deg}"
+        assert found.dead_end == (truth.size == 1)
+        errors.extend(matched)
+    assert np.max(errors) < 5.0
+    assert np.median(errors) < 1.5
+
+
+def test_forty_five_degree_branch() -> None:
+    truth, found = _detect(31, exits=3, branch_45=True, chamber="fitting")
+    matched, missed, spurious = heading_errors(np.array(found.headings_deg), truth)
+    assert (missed, spurious) == (0, 0), f"true {truth}, found {found.headings_deg}"
+    assert np.max(matched) < 5.0
+
+
+@pytest.mark.xfail(strict=True, reason="known limitation: broad wall shading in a manhole (about 0.55 "
+                   "deep, 11 deg wide) passes as an extra exit; the benchmark reports the rate")
+def test_forty_five_degree_branch_in_a_manhole() -> None:
+    truth, found = _detect(32, exits=4, branch_45=True, chamber="manhole")
+    matched, missed, spurious = heading_errors(np.array(found.headings_deg), truth)
+    assert (missed, spurious) == (0, 0), f"true {truth}, found {found.headings_deg}"
+    assert np.max(matched) < 5.0
+
+
+def test_dark_noisy_junction() -> None:
+    truth, found = _detect(41, settings_factor=0.3, noise=3.0, exits=3)
+    matched, missed, spurious = heading_errors(np.array(found.headings_deg), truth)
+    assert (missed, spurious) == (0, 0)
+    assert np.max(matched) < 5.0
+
+
+def test_template_baseline_finds_manhole_openings() -> None:
+    truth, found = _detect(33, method="template", exits=3, chamber="manhole")
+    assert found.method == "template"
+    assert found.profile.shape[0] > 0
+    matched, _, _ = heading_errors(np.array(found.headings_deg), truth)
+    assert matched.size >= 1 and np.median(matched) < 10.0
+
+
+def test_exit_straddling_the_seam(config: ExitsConfig) -> None:
+    world = world_texture(np.random.default_rng(2), dark_headings=(0.4, 130.0, 250.0))
+    camera = Camera.from_hfov(320, 240, 80.0)
+    pans = np.arange(12) * 30.0
+    panorama = stitch.run(burst(world, camera, 0.0, pans), pans, camera, 0.0, default_config().stitch, "s")
+    # Put the seam (column 0) right on the first exit.
+    seam = dataclasses.replace(panorama, image=np.roll(panorama.image, -int(panorama.px_per_deg * (
+        panorama.heading_left_deg - 0.4) % panorama.width), axis=1))
+    seam = dataclasses.replace(seam, heading_left_deg=0.4, valid=np.ones_like(seam.valid))
+    found = detect_exits.run(seam, config, entry_heading_deg=130.0)
+    matched, missed, spurious = heading_errors(np.array(found.headings_deg), np.array([0.4, 130.0, 250.0]))
+    assert (missed, spurious) == (0, 0)
+    assert np.max(matched) < 1.0
+    assert all(0.0 <= h < 360.0 for h in found.headings_deg)
+    entry = [e for e in found.exits if abs(e.heading_deg - 130.0) < 2]
+    assert entry and entry[0].clock is not None and abs(entry[0].clock - 12.0) < 0.1
+
+
+def test_clock_positions() -> None:
+    assert clock_position(90.0, 180.0) == pytest.approx(3.0)
+    assert clock_position(270.0, 180.0) == pytest.approx(9.0)
+    assert clock_position(0.0, 180.0) == pytest.approx(6.0)
+    assert clock_position(181.0, 180.0) == pytest.approx(12.0 - 1.0 / 30.0)
+    assert clock_position(179.0, 180.0) == pytest.approx(12.0 + 1.0 / 30.0)
+    assert clock_position(10.0, None) is None
+
+
+def test_blank_panorama_has_no_exits(config: ExitsConfig) -> None:
+    panorama = stitch.Panorama("b", np.full((50, 360), 0.5, np.float32), np.ones((50, 360), bool), 1.0,
+                               0.0, (0.0,), 0.0, "cylinder")
+    assert detect_exits.run(panorama, config).exits == ()
+    with pytest.raises(ValueError, match="equal 2-D"):
+        detect_exits.run(dataclasses.replace(panorama, valid=np.ones((5, 5), bool)), config)

@@ -1,0 +1,102 @@
+"""process_visits: records, panoramas, per-visit errors, resumption and atomic writes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipetopo.config import default_config, load_config
+from pipetopo.geometry import process
+from pipetopo.geometry.process import process_visits, read_panorama_png
+from pipetopo.io.outputs import OutputFolder
+from pipetopo.mission import load_mission
+from tests.geometry.scenes import heading_errors
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
+            and p.parent.name != "reports"}
+
+
+def test_records_errors_and_resume(rendered_mission: tuple[Path, dict], tmp_path: Path,
+                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    root, truth = rendered_mission
+    mission = load_mission(root)
+    config = default_config()
+    out = OutputFolder(tmp_path / "out")
+    first = process_visits(mission, config, out)
+    assert [r.visit for r in first] == ["0000", "0001", "0002"]
+    for result in first[:2]:
+        assert result.ok and not result.reused
+        matched, missed, spurious = heading_errors(np.array(result.exits.headings_deg), truth[result.visit])
+        assert (missed, spurious) == (0, 0)
+        assert np.max(matched) < 4.0
+        image, valid = read_panorama_png(out.panorama_png(result.visit).read_bytes())
+        assert np.array_equal(image, result.panorama.image) and np.array_equal(valid, result.panorama.valid)
+    assert first[2].error is not None and "1 image" in first[2].error
+    record = json.loads(out.visit_record("0002", "stitch").read_text())
+    assert record["status"] == "error" and "1 image" in record["error"]
+    report = json.loads(out.stage_report("stitch").read_text())
+    assert (report["visits"], report["computed"], report["failed"]) == (3, 3, 1)
+    assert "seconds_total" in report
+    written = _files(out.root)
+    assert not [name for name in written if name.endswith(".part")]
+
+    # The second run reads everything back: no stitching, same results, same bytes.
+    def fail(*args: object, **kwargs: object) -> None:
+        raise AssertionError("recomputed")
+
+    monkeypatch.setattr(process, "_compute", fail)
+    second = process_visits(load_mission(root), config, out)
+    assert all(r.reused for r in second)
+    assert _files(out.root) == written
+    for a, b in zip(first, second, strict=True):
+        assert a.error == b.error
+        if a.panorama is not None:
+            assert np.array_equal(a.panorama.image, b.panorama.image)
+            assert a.panorama.image_yaw_deg == b.panorama.image_yaw_deg
+            assert a.exits.exits == b.exits.exits
+            assert np.array_equal(a.exits.profile, b.exits.profile)
+    assert json.loads(out.stage_report("stitch").read_text())["reused"] == 3
+
+
+def test_changed_config_recomputes(rendered_mission: tuple[Path, dict], tmp_path: Path) -> None:
+    root, _ = rendered_mission
+    mission = load_mission(root)
+    out = OutputFolder(tmp_path / "out")
+    process_visits(mission, default_config(), out, stages=("stitch",))
+    assert not out.visit_record("0000", "exits").exists()
+    changed = process_visits(mission, load_config([], ["exits.method=template"]), out)
+    # Stitch records are current, but the exits records are missing: the visit is redone.
+    assert not any(r.reused for r in changed)
+    assert changed[0].exits.method == "template"
+    again = process_visits(mission, load_config([], ["stitch.method=thesis"]), out)
+    assert again[0].panorama.method == "thesis" and not again[0].reused
+
+
+def test_writes_are_atomic(rendered_mission: tuple[Path, dict], tmp_path: Path,
+                           monkeypatch: pytest.MonkeyPatch) -> None:
+    root, _ = rendered_mission
+    calls: list[str] = []
+    real_replace = process.atomic.os.replace
+
+    def spy(source: str, target: str) -> None:
+        calls.append(str(target))
+        assert Path(source).parent == Path(target).parent
+        real_replace(source, target)
+
+    monkeypatch.setattr(process.atomic.os, "replace", spy)
+    out = OutputFolder(tmp_path / "out")
+    process_visits(load_mission(root), default_config(), out)
+    written = {str(p) for p in out.root.rglob("*") if p.is_file()}
+    assert written == set(calls)
+
+
+def test_in_memory_run_writes_nothing(rendered_mission: tuple[Path, dict], tmp_path: Path) -> None:
+    root, _ = rendered_mission
+    results = process_visits(load_mission(root), default_config(), None)
+    assert results[0].ok and results[0].panorama is not None
+    assert not (tmp_path / "out").exists()

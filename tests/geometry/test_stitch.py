@@ -1,0 +1,142 @@
+"""Stitching: yaw and heading errors against analytic and rendered ground truth; bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pipetopo.config import StitchConfig, default_config
+from pipetopo.errors import StageError
+from pipetopo.geometry import stitch
+from pipetopo.geometry.cylinder import cylinder_maps
+from pipetopo.mission.model import Camera
+from tests.geometry.scenes import random_scene, render_visit
+from tests.geometry.synthetic import WORLD_PX_PER_DEG, burst, world_texture
+
+
+@pytest.fixture(scope="module")
+def config() -> StitchConfig:
+    return default_config().stitch
+
+
+@pytest.fixture(scope="module")
+def world() -> np.ndarray:
+    return world_texture(np.random.default_rng(11))
+
+
+def _heading_offset(panorama: stitch.Panorama, world: np.ndarray, row: int) -> float:
+    """The heading shift (deg) that best lines the panorama's row up with the world's horizon."""
+    headings = panorama.column_heading_deg(np.arange(panorama.width))
+    world_row = world[int(round(0.5 * (world.shape[0] - 1)))]
+    best = (-2.0, 0.0)
+    for offset in np.arange(-2.0, 2.001, 0.05):
+        reference = world_row[np.mod(-(headings + offset) * WORLD_PX_PER_DEG, world.shape[1]).astype(int)]
+        score = float(np.corrcoef(reference, panorama.image[row])[0, 1])
+        if score > best[0]:
+            best = (score, float(offset))
+    assert best[0] > 0.8
+    return best[1]
+
+
+@pytest.mark.parametrize("images, step_sigma", [(12, 1.5), (6, 0.8), (36, 0.3)])
+def test_pure_rotation_yaws_and_headings(world: np.ndarray, config: StitchConfig, images: int,
+                                         step_sigma: float) -> None:
+    rng = np.random.default_rng(images)
+    camera = Camera.from_hfov(320, 240, 80.0, occluded_bottom=0.15)
+    step = 360.0 / images
+    true_pans = np.concatenate([[0.0], np.cumsum(step + rng.normal(0, step_sigma, images - 1))])
+    body = float(rng.uniform(0, 360))
+    panorama = stitch.run(burst(world, camera, body, true_pans), np.arange(images) * step, camera, body,
+                          config, "v")
+    assert panorama.width == round(360 * panorama.px_per_deg)
+    assert np.max(np.abs(np.array(panorama.image_yaw_deg) - true_pans)) < 0.15
+    assert abs(panorama.loop_residual_deg) < 0.5
+    assert panorama.warnings == ()
+    row = int(cylinder_maps(camera, panorama.px_per_deg).centre_row)
+    assert abs(_heading_offset(panorama, world, row)) <= 0.1
+
+
+def test_clockwise_burst(world: np.ndarray, config: StitchConfig) -> None:
+    camera = Camera.from_hfov(320, 240, 80.0)
+    pans = -np.arange(12) * 30.0
+    panorama = stitch.run(burst(world, camera, 100.0, pans), pans, camera, 100.0, config, "cw")
+    assert np.max(np.abs(np.array(panorama.image_yaw_deg) - pans)) < 0.1
+    row = int(cylinder_maps(camera, panorama.px_per_deg).centre_row)
+    assert abs(_heading_offset(panorama, world, row)) <= 0.1
+
+
+def test_thesis_baseline_runs(world: np.ndarray, config: StitchConfig) -> None:
+    camera = Camera.from_hfov(320, 240, 80.0, occluded_bottom=0.15)
+    pans = np.arange(12) * 30.0
+    thesis = dataclasses.replace(config, method="thesis")
+    panorama = stitch.run(burst(world, camera, 0.0, pans), pans, camera, 0.0, thesis, "t")
+    assert panorama.method == "thesis"
+    assert panorama.image.shape == panorama.valid.shape
+    assert panorama.width == round(360 * panorama.px_per_deg)
+    # No cylinder: its yaws are rougher than the default's, but near the truth.
+    assert np.max(np.abs(np.array(panorama.image_yaw_deg) - pans)) < 2.0
+
+
+@pytest.mark.parametrize("seed, axis_offset", [(1, 0.0), (2, 0.0), (3, 0.03)])
+def test_rendered_bursts(seed: int, axis_offset: float, config: StitchConfig) -> None:
+    rng = np.random.default_rng(seed)
+    camera = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.15)
+    settings = default_config().render
+    visit = render_visit(rng, random_scene(rng, exits=3), camera, settings, off_centre_m=0.03,
+                         axis_offset_m=axis_offset, pan_sigma_deg=0.3)
+    logged = axis_offset > 0
+    pans = visit.true_pans_deg + rng.normal(0, 0.05, 12) if logged else visit.nominal_pans_deg
+    panorama = stitch.run(visit.images, pans, camera, visit.body_heading_deg, config, "r",
+                          pan_logged=logged, axis_offset_m=axis_offset)
+    errors = np.abs(np.array(panorama.image_yaw_deg) - visit.true_pans_deg)
+    assert np.median(errors) < 0.3
+    assert np.max(errors) < 0.8
+    if not logged:
+        assert abs(panorama.loop_residual_deg) < 1.5
+
+
+def test_one_image_is_a_stage_error(config: StitchConfig) -> None:
+    camera = Camera.from_hfov(64, 48, 80.0)
+    with pytest.raises(StageError, match="1 image"):
+        stitch.run([np.zeros((48, 64), np.uint8)], [0.0], camera, None, config, "one")
+
+
+def test_too_few_images_for_the_field_of_view(world: np.ndarray, config: StitchConfig) -> None:
+    camera = Camera.from_hfov(160, 120, 50.0)
+    pans = np.arange(6) * 60.0
+    with pytest.raises(StageError, match="does not cover 360"):
+        stitch.run(burst(world, camera, 0.0, pans), pans, camera, None, config, "gap")
+
+
+def test_blank_and_saturated_images_are_left_out(world: np.ndarray, config: StitchConfig) -> None:
+    camera = Camera.from_hfov(160, 120, 80.0)
+    pans = np.arange(12) * 30.0
+    images = burst(world, camera, 0.0, pans)
+    images[3] = np.full_like(images[3], 0.2)
+    images[7] = np.ones_like(images[7])
+    panorama = stitch.run(images, pans, camera, None, config, "bad")
+    assert any("image 3 is blank" in w for w in panorama.warnings)
+    assert any("image 7 is saturated" in w for w in panorama.warnings)
+    assert np.max(np.abs(np.array(panorama.image_yaw_deg) - pans)) < 0.3
+
+
+def test_bad_arrays_are_rejected(config: StitchConfig) -> None:
+    camera = Camera.from_hfov(64, 48, 80.0)
+    image = np.zeros((48, 64), np.uint8)
+    with pytest.raises(ValueError, match="shape"):
+        stitch.run([image, np.zeros((10, 10))], [0.0, 30.0], camera, None, config)
+    with pytest.raises(ValueError, match="one value per image"):
+        stitch.run([image, image], [0.0], camera, None, config)
+    with pytest.raises(StageError, match="monotonic"):
+        stitch.run([image] * 3, [0.0, 60.0, 30.0], camera, None, config)
+
+
+def test_shift_ncc_finds_a_known_shift() -> None:
+    rng = np.random.default_rng(5)
+    base = rng.random((20, 300))
+    first, second = base[:, 50:250], base[:, 30:230]
+    scores = stitch.shift_ncc(first, second, np.arange(-40, 41))
+    assert int(np.arange(-40, 41)[np.argmax(scores)]) == 20
+    assert scores.max() == pytest.approx(1.0)
