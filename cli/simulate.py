@@ -27,13 +27,15 @@ from pipetopo.simulate.write import write_mission
               help="--random-layout: number of independent loops.")
 @click.option("--seed", type=int, default=0, show_default=True,
               help="Seed of the layout (with --random-layout) and of every simulated error.")
+@click.option("--start", metavar="NODE", default=None,
+              help="Node the mission starts and ends at (default: the layout's entry, else its first node).")
 @click.option("--merge-zero-length", is_flag=True,
               help="Fold zero-length pipes between coincident nodes (EPANET pumps, valves) into one node.")
 @click.option("--overwrite", is_flag=True, help="Replace --out if it exists.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary.")
 @config_options
 def simulate_command(layout: Path | None, out: Path, use_random: bool, junctions: int, loops: int,
-                     seed: int, merge_zero_length: bool, overwrite: bool, as_json: bool,
+                     seed: int, start: str | None, merge_zero_length: bool, overwrite: bool, as_json: bool,
                      config_files: tuple[str, ...], overrides: tuple[str, ...]) -> None:
     """Simulate a robot exploring LAYOUT (layout.yaml or GeoJSON) and write the mission to --out.
 
@@ -61,7 +63,7 @@ def simulate_command(layout: Path | None, out: Path, use_random: bool, junctions
             raise LayoutError(str(err)) from err
     else:
         network = load_layout(layout, merge_zero_length=merge_zero_length)  # type: ignore[arg-type]
-    mission = simulate(network, config, seed)
+    mission = simulate(network, config, seed, start=start)
     summary = write_mission(mission, out, overwrite=overwrite, progress=progress)
     seconds = time.perf_counter() - started
     report = {
