@@ -6,26 +6,35 @@ and the map state it implies) out.
 
 Method ``fused`` (the default) is a multiple-hypothesis (beam) search over assignments. Each
 hypothesis carries a map (nodes with their exits and dead-reckoned positions, pipes tying exits
-together), the robot's pose and its estimate of the IMU heading drift. A visit expands every
-hypothesis into candidates: the node a mapped exit leads to, known nodes near the dead-reckoned
-position whose exit pattern fits (a loop closure when the robot left by an unmapped exit), and a
+together), the robot's pose and its estimate of the IMU heading drift rate. A visit expands every
+hypothesis into candidates: for each exit the robot may have left by (those its travel heading
+fits; every exit when there is no IMU), the node a mapped exit leads to, known nodes near the
+dead-reckoned position whose exit count fits (a loop closure when the exit was unmapped), and a
 new node. Each candidate is scored by a log-likelihood ratio against "new node", summing
 
 * exits: the exit headings agree after the best rotation (Gaussian residuals, a penalty per
   exit seen at one visit and not the other), the rotation itself agreeing with the IMU once the
-  drift estimate is applied (drift grows with the time since the node was last seen);
-* position: dead-reckoned position against the node's, with an uncertainty that grows with the
-  path driven since the node was last seen;
+  drift estimate is applied (its uncertainty grows with the time since the node was last seen);
+* position: along a mapped pipe, this drive's displacement against the pipe's; otherwise the
+  dead-reckoned position against the node's, with an uncertainty that grows with the map path
+  between them (loops' accumulated error counted along the pipes that closed them), bounded by
+  the path driven since the node's last visit;
 * length: the distance driven against a mapped pipe's length;
-* structure: a mapped exit predicts the next node (anything else is a violation); reaching a
-  known node by an unmapped exit is a loop closure (a prior), and must arrive by an unmapped exit;
-* appearance: masked circular NCC of the panoramas, as a capped two-Gaussian likelihood ratio.
+* structure: a mapped exit predicts the next node (anything else is a violation, unless a second
+  pipe hides beside the exit, a small prior tried when nothing else fits); reaching a known node
+  by an unmapped exit is a loop closure (a prior), and must arrive by an unmapped exit;
+* appearance: masked circular NCC of the panoramas, as a capped two-Gaussian likelihood ratio
+  (capped because look-alike junctions score nearly as high as true revisits).
 
 Hypotheses are pruned to ``beam_width`` and to within ``prune_log_likelihood`` of the best;
-decisions older than ``commit_depth`` visits are fixed (N-scan pruning), which is what keeps the
-cost per visit independent of the map size together with the spatial grid of node positions.
-Revisits measure the IMU's heading drift: the rotation that aligns a revisit's exits updates the
-drift estimate with a Kalman-like gain.
+decisions older than ``commit_depth`` visits are fixed (N-scan pruning). Together with the spatial
+grid of node positions, a bounded map-path search and a branch-and-bound on each candidate's
+score, this keeps the cost per visit independent of the map size. Hypotheses share the committed
+map and carry only what their pending decisions changed.
+Revisits measure the IMU's heading drift: the rotation that aligns a revisit's exits onto the
+node's measures the drift accumulated since the node's last visit, which updates a least-squares
+estimate of the drift rate; the correction follows that rate continuously (it never jumps, so
+nodes stored just before stay consistent). build_map then removes what drift is left.
 
 Baselines: ``thesis-ch3`` (appearance against every known node, fixed threshold) and
 ``thesis-ch4`` (exit pattern and the IMU reversal check among the neighbours of the previous
@@ -474,6 +483,19 @@ def _with_exit(node: NodeState, heading_deg: float) -> tuple[NodeState, int]:
         exit_seen=(*node.exit_seen, 0), exit_pipe=(*node.exit_pipe, NO_PIPE),
     )
     return grown, len(node.exit_cos)
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Equality of two states, NaN fields equal (an unknown position is the same unknown)."""
+    if a is b:
+        return True
+    if a is None or b is None or type(a) is not type(b):
+        return False
+    for name in a.__slots__:
+        x, y = getattr(a, name), getattr(b, name)
+        if x != y and not (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y)):
+            return False
+    return True
 
 
 def hidden(choice: int) -> int:
@@ -1096,10 +1118,10 @@ class _Search:
         for h in kept:
             h.pending = h.pending[1:]
             for node in step.nodes:
-                if h.nodes.get(node.id) == self.base.nodes[node.id]:
+                if _same(h.nodes.get(node.id), self.base.nodes[node.id]):
                     del h.nodes[node.id]
             for edge in step.edges:
-                if h.edges.get(edge.id) == self.base.edges[edge.id]:
+                if _same(h.edges.get(edge.id), self.base.edges[edge.id]):
                     del h.edges[edge.id]
         self.committed.append(step.decision)
         return kept
