@@ -398,7 +398,7 @@ def _check_value(value: Any, hint: Any, key: str) -> Any:
             return tuple(_check_value(v, args[0], f"{key}[{i}]") for i, v in enumerate(value))
         if len(args) != len(value):
             raise ConfigError(f"'{key}' must have {len(args)} items, got {len(value)}")
-        pairs = enumerate(zip(args, value, strict=True))
+        pairs = enumerate(zip(value, args, strict=True))
         return tuple(_check_value(v, a, f"{key}[{i}]") for i, (v, a) in pairs)
     if hint is bool:
         if not isinstance(value, bool):

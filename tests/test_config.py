@@ -99,3 +99,17 @@ def test_config_round_trips_through_yaml(tmp_path: Path) -> None:
     dumped = tmp_path / "full.yaml"
     dumped.write_text(yaml.safe_dump(config_to_dict(config)))
     assert load_config([dumped]) == config
+
+
+def test_typed_tuples_are_checked_item_by_item() -> None:
+    from pipetopo.config import _check_value
+
+    assert _check_value([1, 2.5], tuple[float, float], "pair") == (1.0, 2.5)
+    assert _check_value([1, 2], tuple[float, ...], "many") == (1.0, 2.0)
+    with pytest.raises(ConfigError, match=r"'pair' must have 2 items"):
+        _check_value([1.0], tuple[float, float], "pair")
+    with pytest.raises(ConfigError, match=r"'pair\[1\]' must be a number"):
+        _check_value([1.0, "x"], tuple[float, float], "pair")
+    with pytest.raises(ConfigError, match=r"'flag' must be true or false"):
+        _check_value(1, bool, "flag")
+    assert _check_value(None, float | None, "maybe") is None

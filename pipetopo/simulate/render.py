@@ -43,6 +43,9 @@ from pipetopo.simulate.textures import Tile
 CHAMBERS = ("fitting", "manhole")
 # Height of a manhole chamber's open top above the pipe axes (m); above it the shaft is unlit.
 CHAMBER_HEIGHT_M = 2.5
+# The union of cylinders takes any number of pipes; eight bounds the per-ray work and covers
+# real manholes (EPANET's Anytown has 7-way nodes).
+MAX_PIPES = 8
 # Depth of a manhole's floor below the widest pipe's invert (m): a small step at the pipe mouth,
 # so the floor and that pipe's invert are never the same surface.
 FLOOR_STEP_M = 0.01
@@ -82,7 +85,7 @@ class JunctionScene:
     Attributes
     ----------
     pipes
-        The pipes meeting there, 1 (a dead end) to 5.
+        The pipes meeting there, 1 (a dead end) to ``MAX_PIPES`` (8).
     chamber
         ``"fitting"`` (pipes meet directly) or ``"manhole"`` (a vertical cylindrical chamber).
     chamber_radius_m
@@ -112,12 +115,12 @@ def validate_scene(scene: JunctionScene) -> None:
     Raises
     ------
     ValueError
-        On no pipes or more than five, a non-positive or non-finite diameter or length, an
+        On no pipes or more than ``MAX_PIPES``, a non-positive or non-finite diameter or length, an
         unknown chamber or material, a non-positive chamber radius for a manhole, or a sediment
         depth or joint spacing out of range.
     """
-    if not 1 <= len(scene.pipes) <= 5:
-        raise ValueError(f"scene.pipes must hold 1 to 5 pipes, got {len(scene.pipes)}")
+    if not 1 <= len(scene.pipes) <= MAX_PIPES:
+        raise ValueError(f"scene.pipes must hold 1 to {MAX_PIPES} pipes, got {len(scene.pipes)}")
     for index, pipe in enumerate(scene.pipes):
         if not math.isfinite(pipe.heading_deg):
             raise ValueError(f"scene.pipes[{index}].heading_deg must be finite, got {pipe.heading_deg}")

@@ -525,7 +525,7 @@ def simulate(layout: Layout, config: Config, seed: int = 0, renderer: Renderer |
     Parameters
     ----------
     layout
-        The network (connected; every node of 1 to 5 exits, as the renderer draws).
+        The network (connected; every node of 1 to 8 exits, as the renderer draws).
     config
         The whole configuration: its ``simulate`` and ``render`` sections are used.
     seed

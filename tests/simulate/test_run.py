@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 import yaml
 
-from pipetopo.errors import LayoutError
 from pipetopo.layout import Layout, load_layout, parse_layout, wrap_deg
 from pipetopo.mission import load_mission
 from pipetopo.simulate import sensors
@@ -234,7 +233,8 @@ def test_epanet_layout_with_curved_pipes(shared_data: Path, tmp_path: Path) -> N
         facing = pipe.heading_at(record["node"]) + 180.0 - truth["mission_frame"]["heading_deg"]
         assert gap_deg(facing, record["body_heading_deg"]) <= 5 * sigma
         assert abs(record["distance_m"] - pipe.length_m) <= 2 * config.simulate.errors.off_centre_m + 1e-6
-    # Anytown has 7-way nodes, more than the renderer draws: refused up front, naming the node.
-    with pytest.raises(LayoutError, match=r"node 17 .*5 pipes"):
-        simulate(load_layout(shared_data / "layouts" / "epanet-anytown.yaml"), config, 1,
-                 renderer=stand_in_render)
+    # Anytown has 7-way nodes: every one of its scenes is drawable, and the route covers it.
+    anytown = load_layout(shared_data / "layouts" / "epanet-anytown.yaml")
+    sim = simulate(anytown, config, 1, renderer=stand_in_render)
+    assert max(len(anytown.exits(n.id)) for n in anytown.nodes) == 7
+    assert {v.node for v in sim.visits} == {n.id for n in anytown.nodes}
