@@ -10,9 +10,10 @@ Two methods (``stitch.method``):
     (the steps of a full turn add up to 360°: the residual is reported and spread); compensate
     exposure by per-image gains fitted over the overlaps; feather the seams.
 ``thesis``
-    The thesis's Algorithm 5: each new raw image (no undistortion, no cylinder) is matched by
-    NCC against the leading region of the growing strip and its new columns appended; the strip
-    is cut where the first image reappears and taken as 360° wide (no loop residual spread).
+    The thesis's Algorithm 5: the overlapping strip of each new raw image (no undistortion, no
+    cylinder) is matched by NCC against the leading region of the growing strip (where the
+    nominal turn puts it, widened by ``search_deg``) and the new columns appended; the strip is
+    cut where the first image reappears and taken as 360° wide (no loop residual spread).
 
 Frames: yaws are the camera's pan relative to the robot body at capture start (deg, CCW);
 panorama column ``x`` looks at heading ``heading_left_deg - x / px_per_deg`` (mission frame).
@@ -530,9 +531,16 @@ def _stitch_thesis(images: list[np.ndarray], usable: list[int], pans: np.ndarray
         template_width = min(template_width, w - 1)
         start = w - template_width
         template = raw[b][:rows, start:]
-        region = raw[a][:rows]
+        # The region of the previous image where the template should lie after the nominal
+        # turn (pinhole geometry), widened by the search window.
+        expected = camera.fx * math.tan(math.atan((start - camera.cx) / camera.fx)
+                                        - math.radians(steps[k - 1])) + camera.cx
+        margin = int(math.ceil(config.search_deg * native))
+        low = int(np.clip(math.floor(expected) - margin, 0, w - template_width))
+        high = int(np.clip(math.ceil(expected) + margin + template_width, low + template_width, w))
+        region = raw[a][:rows, low:high]
         scores = cv2.matchTemplate(region, template, cv2.TM_CCOEFF_NORMED)
-        match = int(np.argmax(np.nan_to_num(scores[0], nan=-1.0)))
+        match = low + int(np.argmax(np.nan_to_num(scores[0], nan=-1.0)))
         position = positions[a] + match - start
         if k < len(order) - 1:
             positions[b] = position

@@ -64,8 +64,12 @@ def random_scene(rng: np.random.Generator, exits: int | None = None, chamber: st
 
 
 def darker(settings: RenderConfig, factor: float, noise: float) -> RenderConfig:
-    """Settings with the exposure scaled by ``factor`` and the sensor noise by ``noise``."""
-    return dataclasses.replace(settings, exposure=settings.exposure * factor,
+    """Settings with the lamp scaled by ``factor`` and the sensor noise by ``noise``.
+
+    The renderer's auto-exposure makes up for a weak lamp with gain, up to its limit, so a
+    weak lamp gives noisier images as well as darker ones.
+    """
+    return dataclasses.replace(settings, lamp_power=settings.lamp_power * factor,
                                noise_read=settings.noise_read * noise, noise_shot=settings.noise_shot * noise)
 
 
