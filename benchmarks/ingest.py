@@ -2,7 +2,7 @@
 
 Builds a mission of VISITS x IMAGES images in a temporary folder (hard links to one small PNG, so
 it is quick to make), then measures :func:`pipetopo.mission.load_mission` (time, peak Python
-memory) and the header check of every image that ``pipetopo inspect`` makes. Run by hand:
+memory) and ``pipetopo inspect``'s summary. Run by hand:
 
     python benchmarks/ingest.py [--visits 2000] [--images 50]
 
@@ -67,7 +67,7 @@ def main() -> None:
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
         start = time.perf_counter()
-        summarize(mission, check_all_images=True)
+        summarize(mission)
         inspect_s = time.perf_counter() - start
         n_images = sum(len(v.frames) for v in mission.visits)
         imu_rows = mission.imu.t.size

@@ -9,7 +9,7 @@ from pipetopo.mission import load_mission
 from pipetopo.mission.summary import MissionSummary, summarize
 
 
-def _fmt(value: float | None, spec: str) -> str:
+def _number(value: float | None, spec: str) -> str:
     """Format a number, or a right-aligned '-' of the same width when it is unknown."""
     width = int(spec.split(".")[0])
     return f"{'-':>{width}}" if value is None else format(value, spec)
@@ -17,19 +17,21 @@ def _fmt(value: float | None, spec: str) -> str:
 
 def render_table(summary: MissionSummary) -> str:
     """The human-readable report of ``inspect``."""
-    cam = summary.camera
+    camera = summary.camera
     lines = [
         f"mission  {summary.mission}" + (f"  (robot {summary.robot})" if summary.robot else ""),
-        f"camera   {cam['width']}x{cam['height']}, hfov {cam['hfov_deg']:.1f}°, "
+        f"camera   {camera['width']}x{camera['height']}, hfov {camera['hfov_deg']:.1f}°, "
         f"yaw step {summary.yaw_step_deg:g}°",
         "",
         f"{'visit':<12} {'images':>6} {'size':>9} {'start s':>9} {'dur s':>7} "
         f"{'heading°':>9} {'dist m':>8}",
     ]
-    for v in summary.visits:
+    for visit in summary.visits:
+        size = f"{visit.width}x{visit.height}"
         lines.append(
-            f"{v.name:<12} {v.images:>6} {f'{v.width}x{v.height}':>9} {_fmt(v.start_s, '9.2f')} "
-            f"{_fmt(v.duration_s, '7.2f')} {_fmt(v.heading_deg, '9.2f')} {_fmt(v.distance_m, '8.3f')}"
+            f"{visit.name:<12} {visit.images:>6} {size:>9} {_number(visit.start_s, '9.2f')} "
+            f"{_number(visit.duration_s, '7.2f')} {_number(visit.heading_deg, '9.2f')} "
+            f"{_number(visit.distance_m, '8.3f')}"
         )
     lines.append("")
     if summary.logs:
@@ -55,8 +57,8 @@ def inspect_command(mission: str, as_json: bool, config_files: tuple[str, ...],
     """Show what MISSION holds: its visits, logs and anything amiss.
 
     For every visit: images, image size, start time, duration, IMU heading at capture start
-    and the distance driven since the previous visit. Every image header is checked (no pixels
-    are decoded).
+    (degrees, mission frame, unwrapped) and the distance driven since the previous visit.
+    Every image's header and end are checked (no pixels are decoded).
     """
     config = build_config(config_files, overrides)
     summary = summarize(load_mission(mission, config.mission))

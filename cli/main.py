@@ -34,8 +34,8 @@ class PipetopoGroup(click.Group):
 def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
     """Turn recorded pipe-inspection robot missions into maps of the pipe network.
 
-    A mission is a folder (mission.yaml, junctions/, logs) or an MCAP recording; see
-    docs/mission-format.md. Typical use:
+    A mission is a folder (mission.yaml, junctions/, logs); see docs/mission-format.md.
+    Typical use:
 
     \b
       pipetopo inspect MISSION          what a mission holds

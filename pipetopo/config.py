@@ -12,8 +12,11 @@ loader needs no other change.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
+import math
+import re
 import types
 import typing
 from dataclasses import dataclass
@@ -24,6 +27,24 @@ from typing import Any, Literal, get_args, get_origin, get_type_hints
 import yaml
 
 from pipetopo.errors import ConfigError
+
+# Field bounds, checked by the loader (dataclass field metadata).
+
+
+def positive() -> Any:
+    """A dataclass field whose value must be greater than zero."""
+    return dataclasses.field(metadata={"above": 0})
+
+
+def at_least(minimum: float) -> Any:
+    """A dataclass field whose value must be at least ``minimum``."""
+    return dataclasses.field(metadata={"min": minimum})
+
+
+def between(minimum: float, maximum: float) -> Any:
+    """A dataclass field whose value must lie in ``[minimum, maximum]``."""
+    return dataclasses.field(metadata={"min": minimum, "max": maximum})
+
 
 # ---------------------------------------------------------------------------------------------
 # Stage configurations. Field docs live in configs/default.yaml, next to the values.
@@ -49,8 +70,8 @@ class McapTopics:
 class MissionConfig:
     """How a mission is read."""
 
-    visit_gap_s: float
-    max_image_pixels: int
+    visit_gap_s: float = positive()
+    max_image_pixels: int = positive()
     topics: McapTopics
 
 
@@ -315,6 +336,7 @@ class Config:
 # ---------------------------------------------------------------------------------------------
 
 PRESET_SUFFIX = ".yaml"
+PRESET_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")
 
 
 def configs_dir() -> Path:
@@ -409,9 +431,19 @@ def _check_value(value: Any, hint: Any, key: str) -> Any:
             raise ConfigError(f"'{key}' must be an integer, got {value!r}")
         return value
     if hint is float:
+        if isinstance(value, str):
+            # YAML 1.1 reads 1e-3 (no dot) as text; a number written so is still meant.
+            with contextlib.suppress(ValueError):
+                value = float(value.strip())
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"'{key}' must be a number, got {value!r}")
-        return float(value)
+        try:
+            number = float(value)
+        except OverflowError:
+            number = math.inf
+        if not math.isfinite(number):
+            raise ConfigError(f"'{key}' must be a finite number, got {value!r}")
+        return number
     if hint is str:
         if not isinstance(value, str):
             raise ConfigError(f"'{key}' must be a string, got {value!r}")
@@ -433,7 +465,27 @@ def _build(cls: type, data: dict[str, Any], prefix: str = "") -> Any:
     missing = [n for n in names if n not in data]
     if missing:
         raise ConfigError(f"missing key '{prefix}{missing[0]}'")
-    return cls(**{n: _check_value(data[n], hints[n], f"{prefix}{n}") for n in names})
+    values = {}
+    for item in dataclasses.fields(cls):
+        key = f"{prefix}{item.name}"
+        values[item.name] = _check_value(data[item.name], hints[item.name], key)
+        _check_bounds(values[item.name], item.metadata, key)
+    return cls(**values)
+
+
+def _check_bounds(value: Any, bounds: Any, key: str) -> None:
+    """Check a number against its field's ``metadata`` bounds: ``min``, ``max``, ``above``."""
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return
+    if "min" in bounds and value < bounds["min"]:
+        raise ConfigError(f"'{key}' must be at least {bounds['min']}, got {value}")
+    if "max" in bounds and value > bounds["max"]:
+        raise ConfigError(f"'{key}' must be at most {bounds['max']}, got {value}")
+    if "above" in bounds and value <= bounds["above"]:
+        raise ConfigError(f"'{key}' must be greater than {bounds['above']}, got {value}")
+
+
+
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
@@ -466,6 +518,10 @@ def resolve_config_file(name_or_path: str | Path) -> Path:
         if not candidate.is_file():
             raise ConfigError("configuration file not found", candidate)
         return candidate
+    if not PRESET_NAME.fullmatch(str(name_or_path)):
+        raise ConfigError(
+            f"'{name_or_path}' is neither a YAML file nor a preset name; presets: {', '.join(preset_names())}"
+        )
     preset = configs_dir() / f"{name_or_path}{PRESET_SUFFIX}"
     if not preset.is_file():
         raise ConfigError(
@@ -523,9 +579,10 @@ def load_config(
             raise ConfigError("a configuration file must be a mapping of sections", path)
         try:
             _build_partial_check(layer)
+            data = _deep_merge(data, layer, "")
+            _build(Config, data)  # type errors are named with the file that made them
         except ConfigError as err:
             raise ConfigError(err.message, path) from err
-        data = _deep_merge(data, layer, "")
     for text in overrides:
         keys, value = parse_override(text)
         layer: dict[str, Any] = {}

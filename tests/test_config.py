@@ -113,3 +113,34 @@ def test_typed_tuples_are_checked_item_by_item() -> None:
     with pytest.raises(ConfigError, match=r"'flag' must be true or false"):
         _check_value(1, bool, "flag")
     assert _check_value(None, float | None, "maybe") is None
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("mission.visit_gap_s=.nan", "finite number"),
+        ("mission.visit_gap_s=.inf", "finite number"),
+        ("mission.visit_gap_s=-5", "greater than 0"),
+        ("mission.max_image_pixels=-1", "greater than 0"),
+        ("mission.visit_gap_s=" + "9" * 400, "finite number"),
+    ],
+)
+def test_values_out_of_range_are_refused(override: str, message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        load_config([], [override])
+
+
+def test_exponent_without_a_dot_is_a_number() -> None:
+    assert load_config([], ["mission.visit_gap_s=1e-3"]).mission.visit_gap_s == 0.001
+
+
+def test_type_error_in_a_file_names_the_file(tmp_path: Path) -> None:
+    layer = tmp_path / "typed.yaml"
+    layer.write_text("mission:\n  visit_gap_s: soon\n")
+    with pytest.raises(ConfigError, match=r"typed.yaml: 'mission.visit_gap_s' must be a number"):
+        load_config([layer])
+
+
+def test_preset_names_cannot_leave_the_configs_folder() -> None:
+    with pytest.raises(ConfigError, match="neither a YAML file nor a preset name"):
+        load_config(["../../../tmp/x"])

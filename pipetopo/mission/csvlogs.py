@@ -39,11 +39,15 @@ class CsvTable:
                 # Only an empty cell becomes NaN; the text "nan" keeps its column textual.
                 numeric = pd.read_csv(
                     path, skipinitialspace=True, engine="c", keep_default_na=False,
-                    na_values=[""], low_memory=False,
+                    na_values=[""], low_memory=False, encoding="utf-8-sig",
                 )
             except (ValueError, pd.errors.ParserError, UnicodeDecodeError, OSError):
                 numeric = None  # the text reader below says what is wrong, with the line
-            if numeric is not None and len(numeric) > 0:
+            # A row with more cells than the header makes pandas take the first column as an
+            # index: that file is read as text, which names the line.
+            if numeric is not None and len(numeric) > 0 and numeric.index.equals(
+                pd.RangeIndex(len(numeric))
+            ):
                 numeric.columns = [str(c).strip() for c in numeric.columns]
                 self.numeric = numeric
                 return
@@ -53,7 +57,8 @@ class CsvTable:
         """Read every cell as text with its line number."""
         path = self.path
         try:
-            with path.open(newline="", encoding="utf-8") as handle:
+            # utf-8-sig: spreadsheet programs start CSV files with a byte-order mark.
+            with path.open(newline="", encoding="utf-8-sig") as handle:
                 reader = csv.reader(handle, skipinitialspace=True)
                 header = next(reader, None)
                 if header is None or not any(h.strip() for h in header):

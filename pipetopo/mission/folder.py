@@ -10,7 +10,8 @@ from typing import Any
 from pipetopo.config import MissionConfig, default_config
 from pipetopo.errors import MissionError
 from pipetopo.mission import csvlogs
-from pipetopo.mission.images import IMAGE_SUFFIXES, image_size
+from pipetopo.mission.images import IMAGE_SUFFIXES, probe_image
+from pipetopo.mission.logs import HeadingLog, OdometryLog
 from pipetopo.mission.model import Camera, CaptureSettings, FileImage, Frame, Mission, Visit
 
 MISSION_FORMAT = "pipetopo.mission/1"
@@ -19,6 +20,8 @@ MISSION_KEYS = ("format", "name", "robot", "pipe_diameter_m", "camera", "capture
 CAMERA_KEYS = ("width", "height", "hfov_deg", "fx", "fy", "cx", "cy", "distortion", "occluded_bottom")
 CAPTURE_KEYS = ("yaw_step_deg", "axis_offset_m")
 LOG_KEYS = ("imu", "odometry", "range")
+# What marks a mission in the MCAP form (contract section 1b).
+MCAP_MARKERS = ("mission.mcap", "metadata.yaml")
 DEFAULT_LOGS = {"imu": "imu.csv", "odometry": "odometry.csv", "range": "range.csv"}
 
 
@@ -50,6 +53,14 @@ def _check_keys(data: dict[str, Any], allowed: tuple[str, ...], where: str, path
         )
 
 
+def _finite(value: float) -> bool:
+    """Whether a YAML number is finite and fits a float (a 300-digit integer does not)."""
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
 def _number(data: dict[str, Any], key: str, where: str, path: Path, *, positive: bool = False,
             integer: bool = False, default: Any = ...) -> Any:
     if key not in data:
@@ -58,7 +69,7 @@ def _number(data: dict[str, Any], key: str, where: str, path: Path, *, positive:
         return default
     value = data[key]
     kind = int if integer else (int, float)
-    if isinstance(value, bool) or not isinstance(value, kind) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, kind) or not _finite(value):
         wanted = "an integer" if integer else "a number"
         raise MissionError(f"'{where}.{key}' must be {wanted}, got {value!r}", path)
     if positive and value <= 0:
@@ -75,7 +86,8 @@ def parse_camera(data: Any, path: Path) -> Camera:
     height = _number(data, "height", "camera", path, positive=True, integer=True)
     distortion = data.get("distortion", [0.0] * 5)
     if (not isinstance(distortion, list) or len(distortion) not in DISTORTION_LENGTHS
-            or not all(isinstance(d, (int, float)) and not isinstance(d, bool) for d in distortion)):
+            or not all(isinstance(d, (int, float)) and not isinstance(d, bool) and _finite(d)
+                       for d in distortion)):
         raise MissionError(
             f"'camera.distortion' must be a list of {', '.join(map(str, DISTORTION_LENGTHS))} "
             f"numbers (OpenCV order k1 k2 p1 p2 k3 ...), got {distortion!r}", path,
@@ -139,12 +151,15 @@ def _plain_file(entry: os.DirEntry[str] | None) -> bool:
     return entry is not None and not entry.is_symlink() and entry.is_file()
 
 
-def _read_visit(folder: Path, index: int, capture: CaptureSettings) -> Visit:
+def _read_visit(folder: Path, index: int, capture: CaptureSettings, root: Path,
+                resolved_root: Path) -> Visit:
     # One directory scan gives every entry's type, instead of two stat calls per image.
     with os.scandir(folder) as scan:
         entries = {entry.name: entry for entry in scan}
     frames_csv = folder / "frames.csv"
-    if _plain_file(entries.get("frames.csv")) or frames_csv.is_file():
+    if "frames.csv" in entries and frames_csv.is_file():
+        if not _plain_file(entries["frames.csv"]):
+            inside(root, f"junctions/{folder.name}/frames.csv", frames_csv, resolved_root)
         table = csvlogs.CsvTable(frames_csv, numeric_first=False)
         names = table.text("file")
         times = table.times("t") if table.has("t") else None
@@ -152,6 +167,8 @@ def _read_visit(folder: Path, index: int, capture: CaptureSettings) -> Visit:
         frames = []
         for i, name in enumerate(names):
             line = table.line(i)
+            if name == "":
+                raise MissionError("empty cell in column 'file'", frames_csv, line)
             if _plain_file(entries.get(name)):
                 path = folder / name
             else:
@@ -255,19 +272,36 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
 
     junctions = root / "junctions"
     if not junctions.is_dir():
+        if any((root / name).exists() for name in MCAP_MARKERS) or any(root.glob("*.mcap")):
+            raise MissionError(
+                "this is a mission in the MCAP form, which this version of pipetopo cannot read "
+                "yet; convert it to the folder form", root,
+            )
         raise MissionError("no junctions/ folder", junctions)
-    folders = sorted(p for p in junctions.iterdir() if p.is_dir())
+    resolved_root = root.resolve()
+    inside(root, "junctions", junctions, resolved_root)
+    folders, skipped = [], []
+    for entry in sorted(junctions.iterdir()):
+        if not entry.is_dir():
+            continue
+        if entry.name.startswith((".", "@")) or entry.name == "__MACOSX":
+            skipped.append(entry.name)  # file-manager and archive litter, not a visit
+            continue
+        inside(root, f"junctions/{entry.name}", entry, resolved_root)
+        folders.append(entry)
     if not folders:
         raise MissionError("junctions/ holds no visit folders", junctions)
-    visits = tuple(_read_visit(folder, i, capture) for i, folder in enumerate(folders))
+    visits = tuple(_read_visit(folder, i, capture, root, resolved_root) for i, folder in enumerate(folders))
     for visit in visits:
-        source = visit.frames[0].source
-        size = image_size(source.read_bytes(), source.name)
-        if size != (camera.width, camera.height):
-            raise MissionError(
-                f"image is {size[0]}x{size[1]}, mission.yaml's camera is "
-                f"{camera.width}x{camera.height}", source.name,
-            )
+        for frame in visit.frames:
+            # Header and last kilobyte only: the size and completeness of every image are
+            # known before anything is computed or written.
+            size = probe_image(frame.source)
+            if size != (camera.width, camera.height):
+                raise MissionError(
+                    f"image is {size[0]}x{size[1]}, mission.yaml's camera is "
+                    f"{camera.width}x{camera.height}", frame.source.name,
+                )
 
     logs: dict[str, Any] = {}
     readers = {"imu": csvlogs.read_imu, "odometry": csvlogs.read_odometry, "range": csvlogs.read_range}
@@ -278,36 +312,38 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
         elif key in data.get("logs", {}):
             raise MissionError(f"log file '{log_names[key]}' named in mission.yaml does not exist", log_path)
 
-    mission = Mission(
+    found = [f"junctions/{name}: not a visit folder, skipped" for name in skipped]
+    found += mission_warnings(camera, capture, visits, logs.get("imu"), logs.get("odometry"))
+    return Mission(
         root=root, name=name, robot=robot, pipe_diameter_m=diameter, camera=camera,
         capture=capture, visits=visits, imu=logs.get("imu"), odometry=logs.get("odometry"),
-        range=logs.get("range"),
+        range=logs.get("range"), warnings=tuple(found),
     )
-    object.__setattr__(mission, "warnings", tuple(mission_warnings(mission)))
-    return mission
 
 
-def mission_warnings(mission: Mission) -> list[str]:
+def mission_warnings(
+    camera: Camera, capture: CaptureSettings, visits: tuple[Visit, ...],
+    imu: HeadingLog | None, odometry: OdometryLog | None,
+) -> list[str]:
     """Problems that do not stop a mission being read, but that a user should know."""
     found = []
-    step = abs(mission.capture.yaw_step_deg)
-    for visit in mission.visits:
+    step = abs(capture.yaw_step_deg)
+    for visit in visits:
         if not visit.has_times:
-            if mission.imu is not None or mission.odometry is not None:
+            if imu is not None or odometry is not None:
                 found.append(f"visit {visit.name}: no capture times (frames.csv), logs cannot be tied to it")
             continue
-        for log_name in ("imu", "odometry"):
-            log = getattr(mission, log_name)
+        for log_name, log in (("imu", imu), ("odometry", odometry)):
             if log is not None and not (log.t[0] <= visit.start_time and visit.end_time <= log.t[-1]):
                 found.append(f"visit {visit.name}: not covered by the {log_name} log")
         covered = len(visit.frames) * step
-        if not any(f.pan_logged for f in visit.frames) and covered + mission.camera.hfov_deg - step < 360.0:
+        if not any(f.pan_logged for f in visit.frames) and covered + camera.hfov_deg - step < 360.0:
             found.append(
                 f"visit {visit.name}: {len(visit.frames)} images of {step:g}° steps with a "
-                f"{mission.camera.hfov_deg:.0f}° field of view do not cover 360°"
+                f"{camera.hfov_deg:.0f}° field of view do not cover 360°"
             )
-    if mission.imu is None:
+    if imu is None:
         found.append("no IMU log: headings are relative to each visit's first image")
-    if mission.odometry is None:
+    if odometry is None:
         found.append("no odometry log: pipe lengths are unknown")
     return found

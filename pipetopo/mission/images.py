@@ -2,13 +2,16 @@
 
 The size is read from the header with Pillow (which reads no pixels) and checked before
 OpenCV decodes, so an image of the wrong size, or a decompression bomb, is refused unread.
-Truncated files are refused too: libjpeg would otherwise return a silently grey-filled image.
+Truncated files are refused too (libjpeg would otherwise return a silently grey-filled image):
+the end-of-image marker must stand in the file's last kilobyte.
 """
 
 from __future__ import annotations
 
 import io
+import os
 import warnings
+from typing import BinaryIO, Literal, Protocol
 
 import cv2
 import numpy as np
@@ -16,14 +19,86 @@ from PIL import Image, UnidentifiedImageError
 
 from pipetopo.errors import MissionError
 
+ImageMode = Literal["uint8", "float32"]
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 PNG_END = b"IEND\xaeB`\x82"
 JPEG_START = b"\xff\xd8"
 JPEG_END = b"\xff\xd9"
+# Cameras and tools append trailers after the end marker (padding, CR LF, vendor data); the
+# marker must stand within this many bytes of the end.
+TAIL_BYTES = 1024
+DEFAULT_MAX_PIXELS = 25_000_000
 
 # Pillow's own bomb check would fire before ours with a less useful message.
 Image.MAX_IMAGE_PIXELS = None
+
+
+class ImageSource(Protocol):
+    """Where one image's encoded bytes come from (a file, or a message in a log)."""
+
+    @property
+    def name(self) -> str:
+        """A name for messages: the file path, or the log and message."""
+        ...
+
+    def read_bytes(self) -> bytes:
+        """The whole encoded image (PNG or JPEG)."""
+        ...
+
+    def open_stream(self) -> BinaryIO:
+        """A readable, seekable binary stream of the encoded image."""
+        ...
+
+
+def _header(stream: BinaryIO, name: str) -> tuple[int, int, str]:
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            with Image.open(stream) as header:
+                if header.format not in ("PNG", "JPEG", "MPO"):
+                    raise MissionError(f"not a PNG or JPEG image ({header.format})", name)
+                return int(header.size[0]), int(header.size[1]), str(header.format)
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as err:
+        raise MissionError(f"corrupt image: {err}", name) from err
+
+
+def _check_complete(tail: bytes, image_format: str, name: str) -> None:
+    if image_format == "PNG" and PNG_END not in tail:
+        raise MissionError("truncated PNG image (no IEND chunk at the end)", name)
+    if image_format in ("JPEG", "MPO") and JPEG_END not in tail:
+        raise MissionError("truncated JPEG image (no end-of-image marker)", name)
+
+
+def probe_image(source: ImageSource) -> tuple[int, int]:
+    """Size and completeness of an image, reading only its header and its last kilobyte.
+
+    Parameters
+    ----------
+    source
+        The image.
+
+    Returns
+    -------
+    (width, height)
+        In pixels.
+
+    Raises
+    ------
+    MissionError
+        If the image cannot be read, is not a PNG or JPEG, or is truncated.
+    """
+    name = source.name
+    try:
+        with source.open_stream() as stream:
+            width, height, image_format = _header(stream, name)
+            stream.seek(0, os.SEEK_END)
+            stream.seek(max(0, stream.tell() - TAIL_BYTES))
+            tail = stream.read()
+    except OSError as err:
+        raise MissionError(f"cannot read image: {err.strerror or err}", name) from err
+    _check_complete(tail, image_format, name)
+    return width, height
 
 
 def image_size(data: bytes, name: str) -> tuple[int, int]:
@@ -41,69 +116,67 @@ def image_size(data: bytes, name: str) -> tuple[int, int]:
     (width, height)
         In pixels.
     """
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            with Image.open(io.BytesIO(data)) as header:
-                if header.format not in ("PNG", "JPEG", "MPO"):
-                    raise MissionError(f"not a PNG or JPEG image ({header.format})", name)
-                return int(header.size[0]), int(header.size[1])
-    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as err:
-        raise MissionError(f"corrupt image: {err}", name) from err
-
-
-def _check_complete(data: bytes, name: str) -> None:
-    if data.startswith(PNG_SIGNATURE):
-        if PNG_END not in data[-64:]:
-            raise MissionError("truncated PNG image (no IEND chunk at the end)", name)
-    elif data.startswith(JPEG_START) and not data.rstrip(b"\x00").endswith(JPEG_END):
-        raise MissionError("truncated JPEG image (no end-of-image marker)", name)
+    width, height, _ = _header(io.BytesIO(data), name)
+    return width, height
 
 
 def decode_grey(
-    source: object,
-    mode: str = "float32",
+    source: ImageSource,
+    mode: ImageMode = "float32",
     expected_size: tuple[int, int] | None = None,
-    max_pixels: int = 25_000_000,
+    max_pixels: int = DEFAULT_MAX_PIXELS,
 ) -> np.ndarray:
     """Decode an image source as greyscale.
 
     Parameters
     ----------
     source
-        An :class:`~pipetopo.mission.model.ImageSource`.
+        The image.
     mode
         ``"uint8"`` (0..255) or ``"float32"`` (0..1).
     expected_size
         ``(width, height)`` the image must have, checked from the header before decoding.
+        The mission's camera size, itself bounded by ``mission.max_image_pixels``.
     max_pixels
-        Largest width x height ever decoded.
+        Largest width x height decoded when no ``expected_size`` is given.
 
     Returns
     -------
     ndarray, shape (height, width)
-        The greyscale image, uint8 or float32.
+        The greyscale image, uint8 or float32. EXIF orientation is ignored: the pixels are
+        taken as the sensor laid them out, which is what the camera intrinsics describe.
+
+    Raises
+    ------
+    MissionError
+        If the image is missing, corrupt, truncated or of the wrong size.
     """
     if mode not in ("uint8", "float32"):
         raise ValueError(f"mode must be 'uint8' or 'float32', got {mode!r}")
-    name = source.name  # type: ignore[attr-defined]
+    name = source.name
     try:
-        data = source.read_bytes()  # type: ignore[attr-defined]
+        data = source.read_bytes()
     except OSError as err:
         raise MissionError(f"cannot read image: {err.strerror or err}", name) from err
-    width, height = image_size(data, name)
-    if expected_size is not None and (width, height) != tuple(expected_size):
-        raise MissionError(
-            f"image is {width}x{height}, the mission's camera is "
-            f"{expected_size[0]}x{expected_size[1]}",
-            name,
-        )
-    if width * height > max_pixels:
+    width, height, image_format = _header(io.BytesIO(data), name)
+    if expected_size is not None:
+        if (width, height) != tuple(expected_size):
+            raise MissionError(
+                f"image is {width}x{height}, the mission's camera is "
+                f"{expected_size[0]}x{expected_size[1]}",
+                name,
+            )
+    elif width * height > max_pixels:
         raise MissionError(f"image of {width}x{height} pixels exceeds the limit of {max_pixels}", name)
-    _check_complete(data, name)
-    image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_GRAYSCALE)
+    _check_complete(data[-TAIL_BYTES:], image_format, name)
+    flags = cv2.IMREAD_GRAYSCALE | cv2.IMREAD_IGNORE_ORIENTATION
+    image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), flags)
     if image is None:
         raise MissionError("corrupt image: it could not be decoded", name)
+    if image.shape != (height, width):
+        raise MissionError(
+            f"decoded to {image.shape[1]}x{image.shape[0]}, its header says {width}x{height}", name
+        )
     if mode == "float32":
         return image.astype(np.float32) * np.float32(1.0 / 255.0)
     return image

@@ -13,14 +13,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal, Protocol
+from typing import BinaryIO
 
 import numpy as np
 
 from pipetopo.mission import logs
+from pipetopo.mission.images import ImageMode, ImageSource, decode_grey
 from pipetopo.mission.logs import HeadingLog, OdometryLog, RangeLog
-
-ImageMode = Literal["uint8", "float32"]
 
 
 @dataclass(frozen=True)
@@ -119,19 +118,6 @@ class CaptureSettings:
     axis_offset_m: float = 0.0
 
 
-class ImageSource(Protocol):
-    """Where one image's encoded bytes come from (a file, or a message in a log)."""
-
-    @property
-    def name(self) -> str:
-        """A name for messages: the file path, or the log and message."""
-        ...
-
-    def read_bytes(self) -> bytes:
-        """The encoded image (PNG or JPEG)."""
-        ...
-
-
 @dataclass(frozen=True)
 class FileImage:
     """An image stored as a file of its own."""
@@ -140,10 +126,16 @@ class FileImage:
 
     @property
     def name(self) -> str:
+        """The file's path, for messages."""
         return str(self.path)
 
     def read_bytes(self) -> bytes:
+        """The whole file."""
         return self.path.read_bytes()
+
+    def open_stream(self) -> BinaryIO:
+        """The file, opened for binary reading."""
+        return self.path.open("rb")
 
 
 @dataclass(frozen=True)
@@ -190,8 +182,6 @@ class Frame:
         MissionError
             If the image is missing, corrupt, truncated or of the wrong size.
         """
-        from pipetopo.mission.images import decode_grey
-
         expected = (camera.width, camera.height) if camera is not None else None
         return decode_grey(self.source, mode=mode, expected_size=expected)
 

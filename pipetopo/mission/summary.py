@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-from pipetopo.mission.images import image_size
 from pipetopo.mission.model import Mission
 
 
@@ -42,7 +41,7 @@ class MissionSummary:
     mission: str
     robot: str
     root: str
-    camera: dict
+    camera: dict[str, float | int | list[float]]
     yaw_step_deg: float
     visits: tuple[VisitSummary, ...]
     logs: tuple[LogSummary, ...]
@@ -52,27 +51,19 @@ class MissionSummary:
         return asdict(self)
 
 
-def summarize(mission: Mission, check_all_images: bool = True) -> MissionSummary:
+def summarize(mission: Mission) -> MissionSummary:
     """Summarize a mission for inspection.
+
+    Every image's size and completeness were checked when the mission was read, so the
+    summary reads no file.
 
     Parameters
     ----------
     mission
         The mission.
-    check_all_images
-        Read every image's header (not its pixels) and report any whose size differs from
-        the camera's; otherwise only the first image of each visit is read.
     """
-    warnings = list(mission.warnings)
     visits = []
     for visit in mission.visits:
-        sizes = set()
-        frames = visit.frames if check_all_images else visit.frames[:1]
-        for frame in frames:
-            size = image_size(frame.source.read_bytes(), frame.source.name)
-            sizes.add(size)
-            if size != (mission.camera.width, mission.camera.height):
-                warnings.append(f"visit {visit.name}: {frame.source.name} is {size[0]}x{size[1]}")
         start, end = visit.start_time, visit.end_time
         visits.append(VisitSummary(
             name=visit.name,
@@ -105,5 +96,5 @@ def summarize(mission: Mission, check_all_images: bool = True) -> MissionSummary
     return MissionSummary(
         mission=mission.name, robot=mission.robot, root=str(mission.root), camera=camera,
         yaw_step_deg=mission.capture.yaw_step_deg, visits=tuple(visits), logs=tuple(logs),
-        warnings=tuple(warnings),
+        warnings=mission.warnings,
     )

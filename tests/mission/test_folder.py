@@ -161,9 +161,14 @@ def test_image_size_differs_from_camera(tiny_mission: Path) -> None:
     _expect(tiny_mission, "0002/000.png", "40x30", "32x24")
 
 
-def test_image_size_differs_within_mission_found_at_decode(tiny_mission: Path) -> None:
+def test_image_size_differs_within_mission(tiny_mission: Path) -> None:
     cv2.imwrite(str(tiny_mission / "junctions/0001/003.png"), np.zeros((30, 40), np.uint8))
-    mission = load_mission(tiny_mission)  # only each visit's first header is read up front
+    _expect(tiny_mission, "0001/003.png", "image is 40x30", "32x24")
+
+
+def test_image_changed_after_loading_is_refused_at_decode(tiny_mission: Path) -> None:
+    mission = load_mission(tiny_mission)
+    cv2.imwrite(str(tiny_mission / "junctions/0001/003.png"), np.zeros((30, 40), np.uint8))
     with pytest.raises(MissionError, match=r"0001/003.png: image is 40x30"):
         mission.visits[1].frames[3].load("uint8", mission.camera)
 
@@ -171,19 +176,43 @@ def test_image_size_differs_within_mission_found_at_decode(tiny_mission: Path) -
 def test_corrupt_and_truncated_images_are_named(tiny_mission: Path) -> None:
     (tiny_mission / "junctions/0000/000.png").write_bytes(b"not an image at all")
     _expect(tiny_mission, "0000/000.png", "corrupt image")
-    path = tiny_mission / "junctions/0000/000.png"
-    _, png = cv2.imencode(".png", np.random.default_rng(0).integers(0, 255, (24, 32), np.uint8))
-    path.write_bytes(png.tobytes()[:-40])
-    mission = load_mission(tiny_mission)
-    with pytest.raises(MissionError, match="truncated PNG"):
-        mission.visits[0].frames[0].load("uint8", mission.camera)
-    _, jpg = cv2.imencode(".jpg", np.random.default_rng(0).integers(0, 255, (24, 32), np.uint8))
+    noise = np.random.default_rng(0).integers(0, 255, (24, 32), np.uint8)
+    _, png = cv2.imencode(".png", noise)
+    (tiny_mission / "junctions/0000/000.png").write_bytes(png.tobytes()[:-40])
+    _expect(tiny_mission, "0000/000.png", "truncated PNG")
+    (tiny_mission / "junctions/0000/000.png").write_bytes(png.tobytes())
+    _, jpg = cv2.imencode(".jpg", noise)
+    (tiny_mission / "junctions/0002/001.png").unlink()
     (tiny_mission / "junctions/0002/001.jpg").write_bytes(jpg.tobytes()[:-100])
+    _expect(tiny_mission, "0002/001.jpg", "truncated JPEG")
+
+
+def test_jpeg_and_png_with_trailing_bytes_are_complete(tiny_mission: Path) -> None:
+    noise = np.random.default_rng(0).integers(0, 255, (24, 32), np.uint8)
+    _, jpg = cv2.imencode(".jpg", noise)
+    (tiny_mission / "junctions/0002/001.png").unlink()
+    (tiny_mission / "junctions/0002/001.jpg").write_bytes(jpg.tobytes() + b"\r\n" + b"\0" * 200)
+    _, png = cv2.imencode(".png", noise)
+    (tiny_mission / "junctions/0002/002.png").write_bytes(png.tobytes() + b"trailer")
+    mission = load_mission(tiny_mission)
+    frames = {Path(f.source.name).name: f for f in mission.visits[2].frames}
+    assert frames["001.jpg"].load("uint8", mission.camera).shape == (24, 32)
+    np.testing.assert_array_equal(frames["002.png"].load("uint8", mission.camera), noise)
+
+
+def test_exif_orientation_is_ignored(tiny_mission: Path) -> None:
+    """A JPEG tagged 'rotate 90°' decodes as stored, the layout the intrinsics describe."""
+    from PIL import Image
+
+    noise = np.random.default_rng(1).integers(0, 255, (24, 32), np.uint8)
+    exif = Image.Exif()
+    exif[0x0112] = 6  # Orientation: rotate 90° clockwise to display
+    target = tiny_mission / "junctions/0002/001.jpg"
+    Image.fromarray(noise).save(target, exif=exif, quality=95)
     (tiny_mission / "junctions/0002/001.png").unlink()
     mission = load_mission(tiny_mission)
     frame = next(f for f in mission.visits[2].frames if f.source.name.endswith("001.jpg"))
-    with pytest.raises(MissionError, match="truncated JPEG"):
-        frame.load("uint8", mission.camera)
+    assert frame.load("uint8", mission.camera).shape == (24, 32)
 
 
 def test_decompression_bomb_refused_from_header(tiny_mission: Path) -> None:
@@ -268,3 +297,63 @@ def test_camera_larger_than_the_pixel_limit_is_refused(tiny_mission: Path) -> No
 def test_csv_row_of_the_wrong_length_names_the_line(tiny_mission: Path) -> None:
     (tiny_mission / "odometry.csv").write_text("t,distance_m\n0,0\n1,1,1\n")
     _expect(tiny_mission, "odometry.csv:3", "expected 2 cells")
+
+
+def test_csv_row_with_an_extra_cell_is_not_misread(tiny_mission: Path) -> None:
+    (tiny_mission / "imu.csv").write_text("t,yaw_rad\n0,0,5\n5,0.5,5\n")
+    _expect(tiny_mission, "imu.csv:2", "expected 2 cells")
+
+
+def test_byte_order_marks_are_accepted(tiny_mission: Path) -> None:
+    frames = tiny_mission / "junctions/0001/frames.csv"
+    frames.write_bytes(b"\xef\xbb\xbf" + frames.read_bytes())
+    imu = tiny_mission / "imu.csv"
+    imu.write_bytes(b"\xef\xbb\xbf" + imu.read_bytes().replace(b"\n", b"\r\n"))
+    mission = load_mission(tiny_mission)
+    assert mission.visits[1].start_time == 5.0
+    assert mission.visit_heading_deg(mission.visits[1]) == pytest.approx(math.degrees(0.75))
+
+
+def test_huge_yaml_number_is_a_clear_error(tiny_mission: Path) -> None:
+    text = (tiny_mission / "mission.yaml").read_text().replace("hfov_deg: 100.0", "hfov_deg: " + "9" * 400)
+    (tiny_mission / "mission.yaml").write_text(text)
+    _expect(tiny_mission, "camera.hfov_deg' must be a number")
+
+
+def test_hidden_folders_are_not_visits(tiny_mission: Path) -> None:
+    (tiny_mission / "junctions/.thumbs").mkdir()
+    (tiny_mission / "junctions/__MACOSX").mkdir()
+    mission = load_mission(tiny_mission)
+    assert [v.name for v in mission.visits] == ["0000", "0001", "0002"]
+    assert any(".thumbs" in w and "skipped" in w for w in mission.warnings)
+
+
+def test_symlinked_visit_folder_or_frames_csv_outside_is_refused(tiny_mission: Path, tmp_path: Path) -> None:
+    outside = tmp_path / "elsewhere"
+    outside.mkdir()
+    (outside / "000.png").write_bytes((tiny_mission / "junctions/0000/000.png").read_bytes())
+    os.symlink(outside, tiny_mission / "junctions/0003")
+    _expect(tiny_mission, "junctions/0003", "outside its folder")
+    (tiny_mission / "junctions/0003").unlink()
+    (outside / "frames.csv").write_text("file,t\n000.png,5.0\n")
+    (tiny_mission / "junctions/0001/frames.csv").unlink()
+    os.symlink(outside / "frames.csv", tiny_mission / "junctions/0001/frames.csv")
+    _expect(tiny_mission, "frames.csv", "outside its folder")
+
+
+def test_symlinked_visit_folder_inside_the_mission_is_read(tiny_mission: Path) -> None:
+    os.symlink(tiny_mission / "junctions/0000", tiny_mission / "junctions/0003")
+    assert [v.name for v in load_mission(tiny_mission).visits] == ["0000", "0001", "0002", "0003"]
+
+
+def test_empty_file_cell_is_named(tiny_mission: Path) -> None:
+    (tiny_mission / "junctions/0001/frames.csv").write_text("file,t\n000.png,5.0\n,5.5\n")
+    _expect(tiny_mission, "frames.csv:3", "empty cell in column 'file'")
+
+
+def test_mcap_form_gets_a_clear_message(tmp_path: Path) -> None:
+    (tmp_path / "mission.mcap").write_bytes(b"\x89MCAP0\r\n")
+    (tmp_path / "mission.yaml").write_text(
+        "camera: {width: 32, height: 24, hfov_deg: 90}\ncapture: {yaw_step_deg: 90}\n"
+    )
+    _expect(tmp_path, "MCAP form", "cannot read")

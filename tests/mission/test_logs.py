@@ -1,0 +1,73 @@
+"""Log queries against values computed by hand."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pipetopo.mission.logs import (
+    HeadingLog,
+    OdometryLog,
+    RangeLog,
+    distance_between_m,
+    heading_deg_at,
+    heading_track_rad,
+    ranges_at_m,
+)
+
+
+def test_heading_is_interpolated_and_none_outside() -> None:
+    log = HeadingLog(t=np.array([0.0, 10.0]), yaw_rad=np.array([0.0, math.pi]))
+    assert heading_deg_at(log, 5.0) == pytest.approx(90.0)
+    assert heading_deg_at(log, -1.0) is None and heading_deg_at(log, 10.5) is None
+
+
+def test_yaw_track_is_unwrapped_and_relative_to_the_first_sample() -> None:
+    t = np.arange(5.0)
+    wrapped = np.array([3.0, -3.1, -2.9, 3.0, 2.8])  # crosses +-pi twice
+    yaw, source = heading_track_rad(t, yaw_rad=wrapped)
+    assert source == "yaw_rad"
+    expected = np.unwrap(wrapped) - wrapped[0]
+    np.testing.assert_allclose(yaw, expected)
+    assert np.max(np.abs(np.diff(yaw))) < 0.5
+
+
+def test_quaternion_yaw_by_hand() -> None:
+    angles = np.radians([10.0, 100.0, 179.0, -179.0])
+    q = np.stack([np.cos(angles / 2), np.zeros(4), np.zeros(4), np.sin(angles / 2)], axis=1)
+    yaw, _ = heading_track_rad(np.arange(4.0), quaternion=q)
+    np.testing.assert_allclose(np.degrees(yaw), [0.0, 90.0, 169.0, 171.0], atol=1e-9)
+
+
+def test_gyro_is_integrated_with_the_trapezoid_rule() -> None:
+    t = np.array([0.0, 1.0, 3.0])
+    yaw, source = heading_track_rad(t, gyro_z_rad_s=np.array([0.0, 1.0, 1.0]))
+    assert source == "gyro_z"
+    np.testing.assert_allclose(yaw, [0.0, 0.5, 2.5])
+
+
+def test_distance_between_times() -> None:
+    log = OdometryLog(t=np.array([0.0, 2.0, 4.0]), distance_m=np.array([0.0, 1.0, 4.0]))
+    assert distance_between_m(log, 1.0, 3.0) == pytest.approx(2.5 - 0.5)
+    assert distance_between_m(log, 1.0, 5.0) is None
+
+
+def test_ranges_nearest_sample_within_tolerance() -> None:
+    log = RangeLog(t=np.array([0.0, 1.0]), front_m=np.array([1.0, np.nan]),
+                   left_m=np.array([0.1, 0.2]), right_m=np.array([0.3, 0.4]))
+    near = ranges_at_m(log, 0.8)
+    assert near is not None and math.isnan(near["front_m"]) and near["left_m"] == 0.2
+    assert ranges_at_m(log, 0.1)["front_m"] == 1.0
+    assert ranges_at_m(log, 3.0) is None
+
+
+def test_logs_refuse_bad_arrays() -> None:
+    with pytest.raises(ValueError, match="non-decreasing"):
+        HeadingLog(t=np.array([1.0, 0.0]), yaw_rad=np.zeros(2))
+    with pytest.raises(ValueError, match="shape of t"):
+        OdometryLog(t=np.array([0.0, 1.0]), distance_m=np.zeros(3))
+    log = HeadingLog(t=np.array([0.0, 1.0]), yaw_rad=np.zeros(2))
+    with pytest.raises(ValueError):
+        log.yaw_rad[0] = 1.0  # the arrays are read-only
