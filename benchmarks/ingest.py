@@ -83,7 +83,7 @@ def main() -> None:
     print(f"## Ingest ({date.today().isoformat()}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, Python {platform.python_version()})\n")
     print("| images | visits | IMU rows | load_mission s | peak memory MB | without IMU: s | "
-          "peak MB | bytes/image | inspect (all headers) s |")
+          "peak MB | bytes/image | inspect summary s |")
     print("|---|---|---|---|---|---|---|---|---|")
     print(f"| {n_images} | {args.visits} | {imu_rows} | {load_s:.2f} | {peak / 1e6:.1f} | "
           f"{images_only_s:.2f} | {images_peak / 1e6:.1f} | {images_peak / n_images:.0f} | "

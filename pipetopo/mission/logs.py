@@ -133,6 +133,19 @@ class RangeLog:
         return float((self.t.size - 1) / duration) if duration > 0 else 0.0
 
 
+def _interpolate(t: np.ndarray, values: np.ndarray, at: float) -> float:
+    """Linear interpolation at one time by binary search: O(log n), where ``np.interp`` on a
+    scalar walks its arrays (a 3-million-sample log costs milliseconds per query)."""
+    right = int(np.searchsorted(t, at, side="right"))
+    if right <= 0:
+        return float(values[0])
+    if right >= t.size:
+        return float(values[-1])
+    t0, t1 = t[right - 1], t[right]
+    weight = 0.0 if t1 == t0 else (at - t0) / (t1 - t0)
+    return float(values[right - 1] + weight * (values[right] - values[right - 1]))
+
+
 def covers(log: HeadingLog | OdometryLog | RangeLog, t: float, slack_s: float = 1e-6) -> bool:
     """Whether time ``t`` (s) lies within the log's span."""
     return bool(log.t[0] - slack_s <= t <= log.t[-1] + slack_s)
@@ -155,14 +168,14 @@ def heading_deg_at(log: HeadingLog, t: float) -> float | None:
     """
     if not covers(log, t):
         return None
-    return math.degrees(float(np.interp(t, log.t, log.yaw_rad)))
+    return math.degrees(_interpolate(log.t, log.yaw_rad, t))
 
 
 def distance_at_m(log: OdometryLog, t: float) -> float | None:
     """Cumulative path length at time ``t`` (m), or None outside the log's span."""
     if not covers(log, t):
         return None
-    return float(np.interp(t, log.t, log.distance_m))
+    return _interpolate(log.t, log.distance_m, t)
 
 
 def distance_between_m(log: OdometryLog, t0: float, t1: float) -> float | None:

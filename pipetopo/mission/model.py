@@ -11,6 +11,7 @@ otherwise (``_rad``).
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
@@ -136,6 +137,15 @@ class FileImage:
     def open_stream(self) -> BinaryIO:
         """The file, opened for binary reading."""
         return self.path.open("rb")
+
+    def read_ends(self, head: int, tail: int) -> tuple[bytes, bytes]:
+        """The first ``head`` and last ``tail`` bytes of the file, in few system calls."""
+        descriptor = os.open(self.path, os.O_RDONLY)
+        try:
+            size = os.fstat(descriptor).st_size
+            return os.pread(descriptor, head, 0), os.pread(descriptor, tail, max(0, size - tail))
+        finally:
+            os.close(descriptor)
 
 
 @dataclass(frozen=True)
