@@ -115,6 +115,36 @@ def run_mission(spec: dict[str, Any]) -> dict[str, Any]:
             "geometry_failures": sum(1 for g in geometry if g.error), "rows": rows}
 
 
+def run_mission_safely(spec: dict[str, Any]) -> dict[str, Any]:
+    """:func:`run_mission`, a failure recorded instead of raised (e.g. a node the renderer cannot draw)."""
+    try:
+        return run_mission(spec)
+    except Exception as err:
+        return {"spec": spec, "error": f"{type(err).__name__}: {err}", "rows": []}
+
+
+def epanet_observation_level(quick: bool) -> list[dict[str, Any]]:
+    """Every EPANET layout at the observation level, each method (Anytown has 7-pipe nodes the
+    renderer cannot draw)."""
+    config = load_config(["sim-realistic"])
+    names = ("net1",) if quick else ("net1", "anytown", "net3", "ky4")
+    rows = []
+    for name in names:
+        path = LAYOUTS / f"epanet-{name}.yaml"
+        if not path.is_file():
+            continue
+        layout = load_layout(path, merge_zero_length=True)
+        route = synthetic.route_explore(layout, 3)
+        sim = synthetic.simulate_observations(layout, route, synthetic.SensorErrors(), 3)
+        for method in METHODS:
+            chosen = dataclasses.replace(config.identify, method=method)
+            result = identify.run(sim.observations, chosen, sim.appearance)
+            correct, exact = synthetic.score_assignment(sim.truth, result.assignment)
+            rows.append({"layout": name, "method": method, "visits": len(route), "visits_correct": correct,
+                         "exact": exact, "nodes_map": len(result.nodes), "nodes_true": len(set(sim.truth))})
+    return rows
+
+
 def scaling(quick: bool) -> list[dict[str, Any]]:
     """Identification + map building per visit against mission length (observation level)."""
     config = load_config(["sim-realistic"])
@@ -191,11 +221,17 @@ def main() -> None:
     args = parser.parse_args()
     started = time.perf_counter()
     specs = mission_specs(args.quick) + epanet_specs(args.quick)
+    # Largest first, so that the workers finish together.
+    order = sorted(range(len(specs)), key=lambda k: -specs[k].get("junctions", 100))
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        missions = list(pool.map(run_mission, specs))
+        done = dict(zip(order, pool.map(run_mission_safely, [specs[k] for k in order]), strict=True))
+    missions = [done[k] for k in range(len(specs))]
+    failed = [m for m in missions if "error" in m]
+    missions = [m for m in missions if "error" not in m]
     random_missions = [m for m in missions if "layout" not in m["spec"]]
     epanet = [m for m in missions if "layout" in m["spec"]]
     scale = scaling(args.quick)
+    observation_epanet = epanet_observation_level(args.quick)
     result = {
         "machine": {"platform": platform.platform(), "machine": platform.machine(), "cpus": os.cpu_count(),
                     "python": platform.python_version()},
@@ -203,6 +239,8 @@ def main() -> None:
         "by_preset": _summarise(random_missions, "preset"),
         "epanet": _summarise(epanet, "name") if epanet else {},
         "scaling": scale,
+        "epanet_observation_level": observation_epanet,
+        "failed": [{"spec": m["spec"], "error": m["error"]} for m in failed],
         "missions": [{k: v for k, v in m.items() if k != "rows"} | {"rows": [
             {k: v for k, v in r.items() if k not in ("exit_errors_deg", "length_errors_m")}
             for r in m["rows"]]} for m in missions],
@@ -215,6 +253,15 @@ def main() -> None:
     if epanet:
         print(markdown(result["epanet"], "layout"))
         print()
+    print("| layout | method | visits | visits correct | exact | nodes (map/true) |")
+    print("|---|---|---|---|---|---|")
+    for row in observation_epanet:
+        print(f"| {row['layout']} | {row['method']} | {row['visits']} | "
+              f"{100 * row['visits_correct'] / row['visits']:.1f} % | {row['exact']} | "
+              f"{row['nodes_map']}/{row['nodes_true']} |")
+    print()
+    for m in failed:
+        print(f"FAILED {m['spec']['name']}: {m['error']}")
     print("| case | visits | ms/visit (identify + build_map) | visits correct | exact | hypotheses max |")
     print("|---|---|---|---|---|---|")
     for row in scale:
