@@ -218,9 +218,11 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="A few small missions only.")
     parser.add_argument("--out", type=Path, help="Write every result as JSON here.")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--observation-only", action="store_true",
+                        help="Only the observation-level parts (EPANET identification and scaling).")
     args = parser.parse_args()
     started = time.perf_counter()
-    specs = mission_specs(args.quick) + epanet_specs(args.quick)
+    specs = [] if args.observation_only else mission_specs(args.quick) + epanet_specs(args.quick)
     # Largest first, so that the workers finish together.
     order = sorted(range(len(specs)), key=lambda k: -specs[k].get("junctions", 100))
     with ProcessPoolExecutor(max_workers=args.workers) as pool:

@@ -105,6 +105,9 @@ stitch:
   min_ncc: 0.2
   # Rows averaged together before alignment (1 = none); speed, without losing horizontal detail.
   align_row_bin: 4
+  # Images are aligned at most at this scale (pixels per degree; sub-pixel peak refinement
+  # keeps the steps to a few hundredths of a degree), whatever the panorama's scale.
+  align_max_px_per_deg: 3.0
   # Gaussian noise blur before alignment, standard deviation (cylinder pixels; 0 = none).
   smooth_px: 1.0
   # High-pass before alignment: subtract a Gaussian blur of this standard deviation (deg), so
@@ -194,7 +197,10 @@ identify:
   departure_sigma_deg: 5.0
   # Log prior of a second pipe hidden beside a mapped exit (two pipes a few degrees apart seen
   # as one exit), tried only when nothing else explains a visit; negative.
-  hidden_pipe_log_prior: -8.0
+  hidden_pipe_log_prior: -20.0
+  # That hypothesis is tried when the best explanation of a visit scores below this
+  # (log-likelihood ratio against a new node); lower is faster.
+  hidden_pipe_trigger: 0.0
   # Path length at each end of a drive over which the leave / arrive heading is averaged (m).
   leave_window_m: 0.3
   # Standard deviation of the rotation between two visits of one junction once the drift

@@ -118,6 +118,7 @@ class StitchConfig:
     min_overlap_deg: float
     min_ncc: float
     align_row_bin: int
+    align_max_px_per_deg: float
     smooth_px: float
     highpass_deg: float
     parallax_radii_m: tuple[float, ...]
@@ -164,6 +165,7 @@ class IdentifyConfig:
     departure_tolerance_deg: float
     departure_sigma_deg: float
     hidden_pipe_log_prior: float
+    hidden_pipe_trigger: float
     leave_window_m: float
     heading_sigma_deg: float
     drift_rate_deg_per_s: float

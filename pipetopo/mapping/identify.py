@@ -840,9 +840,9 @@ class _Search:
             ctx = self._context(h, o, choice, prior)
             found.extend((ctx, c) for c in self._candidates_fused(h, o, ctx))
         best = max(c.log_likelihood for _, c in found)
-        if best < 0.0 and o.has_imu:
-            # Nothing fits: the exit left by may hide a second pipe (two pipes a few degrees
-            # apart are detected as one exit). Tried only then, so it costs nothing otherwise.
+        if best < self.config.hidden_pipe_trigger and o.has_imu:
+            # The exit left by may hide a second pipe (two pipes a few degrees apart are detected
+            # as one exit), unless the mapped pipe's far end fits well.
             a = self.node(h, h.node)
             for choice, prior in choices:
                 if choice is None or choice < 0 or a.exit_pipe[choice] == NO_PIPE:
@@ -862,7 +862,9 @@ class _Search:
             near.extend(k for k, v in h.nodes.items() if v.has_position)
             ranked = []
             for node_id in set(near):
-                if node_id in ids:
+                if node_id in ids or node_id == h.node:
+                    # The node just left is not a loop closure: layouts have no pipe from a node
+                    # to itself (a mapped exit that leads back to it is the predicted node).
                     continue
                 node = self.node(h, node_id)
                 if abs(len(node.exit_cos) - n_exits) > 1 or not node.has_position:
