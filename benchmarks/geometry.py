@@ -77,10 +77,12 @@ def _opencv_stitcher(images: list[np.ndarray], true_pans: np.ndarray) -> dict[st
     except cv2.error:
         status = -1
     seconds = time.process_time() - start
-    result: dict[str, Any] = {"ok": False, "seconds": seconds, "yaw_errors": []}
+    result: dict[str, Any] = {"ok": False, "status_ok": status == cv2.Stitcher_OK, "used": 0,
+                              "seconds": seconds, "yaw_errors": []}
     if status != cv2.Stitcher_OK:
         return result
     used = list(np.asarray(stitcher.component()).ravel())
+    result["used"] = len(used) / len(images)
     if len(used) != len(images):
         return result
     yaws = []
@@ -161,8 +163,8 @@ def time_large(visits: int) -> dict[str, float]:
                                   pan_logged=bool(index % 2), axis_offset_m=0.03 if index % 2 else 0.0)
             detect_exits.run(panorama, config.exits, 180.0)
             times.append((index % 2, time.process_time() - start))
-    centred = [t for p, t in times if not p]
-    offset = [t for p, t in times if p]
+    centred = [t for p, t in times if not p] or [math.nan]
+    offset = [t for p, t in times if p] or [math.nan]
     return {"centred_median": float(np.median(centred)), "offset_median": float(np.median(offset)),
             "all_median": float(np.median([t for _, t in times]))}
 
@@ -196,8 +198,11 @@ def table(results: list[dict[str, Any]]) -> list[str]:
         )
     opencv = [r["opencv"] for r in results]
     good = [r for r in opencv if r["ok"]]
+    partial = [r for r in opencv if r["status_ok"]]
+    used = np.mean([r["used"] for r in partial]) if partial else 0.0
     lines.append(
-        f"| cv2.Stitcher (PANORAMA) | {len(good)}/{len(opencv)} | - | - | - "
+        f"| cv2.Stitcher (PANORAMA) | {len(good)}/{len(opencv)} with every image ({len(partial)} returned "
+        f"a panorama, of {100 * used:.0f} % of the images on average) | - | - | - "
         f"| {_stats([e for r in good for e in r['yaw_errors']])} (relative) | - "
         f"| {np.mean([r['seconds'] for r in opencv]):.3f} |"
     )
@@ -228,9 +233,11 @@ def breakdown(results: list[dict[str, Any]]) -> list[str]:
         yaws = np.array([e for r in rows for e in r["yaw_errors"]])
         count = sum(r["count_ok"] for r in rows)
         success = sum(r["opencv"]["ok"] for r in chosen)
-        lines.append(f"| {label} | {len(chosen)} | {count} ({100 * count / max(len(chosen), 1):.0f} %) "
-                     f"| {_stats(errors)} | {np.median(yaws):.2f} / {np.percentile(yaws, 95):.2f} "
-                     f"| {success}/{len(chosen)} |")
+        if not chosen:
+            continue
+        yaw_text = f"{np.median(yaws):.2f} / {np.percentile(yaws, 95):.2f}" if yaws.size else "-"
+        lines.append(f"| {label} | {len(chosen)} | {count} ({100 * count / len(chosen):.0f} %) "
+                     f"| {_stats(errors)} | {yaw_text} | {success}/{len(chosen)} |")
     return lines
 
 
@@ -241,8 +248,16 @@ def main() -> None:
     parser.add_argument("--large", type=int, default=6, help="640x480 visits to time")
     args = parser.parse_args()
     started = time.perf_counter()
-    with multiprocessing.Pool(args.workers) as pool:
+    # Fresh worker processes: forking after OpenCV has started its threads can deadlock.
+    with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
         results = pool.map(run_visit, range(args.visits), chunksize=4)
+    name = next(iter(METHODS))
+    for r in results:
+        row = r["methods"][name]
+        if "failed" in row or not row["count_ok"]:
+            print(f"default wrong: visit {r['index']} {r['chamber']} {r['exits']} exits, {r['images']} "
+                  f"images, dark {r['dark']}: missed {row.get('missed')}, spurious {row.get('spurious')}",
+                  file=sys.stderr)
     large = time_large(args.large)
     elapsed = time.perf_counter() - started
     date = datetime.date.today().isoformat()

@@ -368,6 +368,8 @@ def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarr
     requested = config.px_per_deg if config.px_per_deg is not None else native_px_per_deg(camera)
     width, px_per_deg = panorama_width(requested)
     maps = cylinder_maps(camera, px_per_deg)
+    # Alignment needs no more than a few pixels per degree: the peak is refined below a pixel.
+    align_scale = min(px_per_deg, config.align_max_px_per_deg)
     search = config.search_logged_deg if pan_logged else config.search_deg
     count = len(usable)
     nominal = _nominal_steps(pans[usable], direction)
@@ -379,7 +381,7 @@ def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarr
         radii += [r for r in config.parallax_radii_m if r > 2.0 * abs(axis_offset_m)]
     best: tuple[tuple[int, float], list[PairAlignment]] | None = None
     for radius in radii:
-        align_maps = maps if math.isinf(radius) else cylinder_maps(camera, px_per_deg, axis_offset_m, radius)
+        align_maps = cylinder_maps(camera, align_scale, axis_offset_m if not math.isinf(radius) else 0.0, radius)
         pairs = _align_loop(images, usable, nominal, align_maps, search, config)
         unmeasured = sum(not p.measured for p in pairs)
         miss = abs(sum(p.step_deg for p in pairs) - direction * 360.0)

@@ -43,14 +43,18 @@ def random_scene(rng: np.random.Generator, exits: int | None = None, chamber: st
     chamber = chamber or ("manhole" if rng.random() < 0.4 else "fitting")
     main = float(rng.choice([0.15, 0.2, 0.225, 0.3]))
     headings: list[float] = []
-    first = float(rng.uniform(0, 360))
-    headings.append(first)
-    if branch_45 and count >= 2:
-        headings.append(first + float(rng.choice([-45.0, 45.0])))
     while len(headings) < count:
-        candidate = float(rng.uniform(0, 360))
-        if all(abs((candidate - h + 180) % 360 - 180) >= 50.0 for h in headings):
-            headings.append(candidate)
+        # Draw the set again when the exits drawn so far leave no room for the rest.
+        first = float(rng.uniform(0, 360))
+        headings = [first]
+        if branch_45 and count >= 2:
+            headings.append(first + float(rng.choice([-45.0, 45.0])))
+        for _ in range(200):
+            if len(headings) == count:
+                break
+            candidate = float(rng.uniform(0, 360))
+            if all(abs((candidate - h + 180) % 360 - 180) >= 50.0 for h in headings):
+                headings.append(candidate)
     pipes = []
     for index, heading in enumerate(headings):
         diameter = main if index < 2 else float(rng.choice([0.1, 0.15, main]))
