@@ -381,7 +381,8 @@ def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarr
         radii += [r for r in config.parallax_radii_m if r > 2.0 * abs(axis_offset_m)]
     best: tuple[tuple[int, float], list[PairAlignment]] | None = None
     for radius in radii:
-        align_maps = cylinder_maps(camera, align_scale, axis_offset_m if not math.isinf(radius) else 0.0, radius)
+        offset_m = axis_offset_m if not math.isinf(radius) else 0.0
+        align_maps = cylinder_maps(camera, align_scale, offset_m, radius)
         pairs = _align_loop(images, usable, nominal, align_maps, search, config)
         unmeasured = sum(not p.measured for p in pairs)
         miss = abs(sum(p.step_deg for p in pairs) - direction * 360.0)
