@@ -141,6 +141,7 @@ class ExitsConfig:
     band_deg: float
     smooth_deg: tuple[float, ...]
     min_depth: float
+    min_darkness: float
     floor_fraction: float
     min_width_deg: float
     min_separation_deg: float

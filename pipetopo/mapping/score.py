@@ -85,6 +85,39 @@ def _rigid_rmse(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum(residual**2, axis=1))))
 
 
+def _estimate_rotation(pairs: Sequence[tuple[Sequence[float], Sequence[float]]]) -> float:
+    """World-to-mission rotation (deg) that best lays mapped exits onto the true ones.
+
+    A grid search over the whole circle (each exit's error capped, so a few wrong nodes cannot
+    pull it), refined by the circular mean of the nearest-exit offsets at the best grid angle.
+    """
+    mapped = [m for mapped_exits, true in pairs for m in mapped_exits if true]
+    if not mapped:
+        return 0.0
+    width = max(len(true) for _, true in pairs)
+    true_of = np.full((len(mapped), width), np.nan)
+    row = 0
+    for mapped_exits, true in pairs:
+        if not true:
+            continue
+        for _ in mapped_exits:
+            true_of[row, : len(true)] = true
+            row += 1
+    grid = np.arange(0.0, 360.0, 0.25)
+    # diff[g, i, j] = mapped_i - (true_ij - rotation_g), wrapped to [-180, 180).
+    diff = (np.asarray(mapped)[None, :, None] - true_of[None] + grid[:, None, None] + 180.0) % 360.0 - 180.0
+    nearest = np.nanmin(np.abs(diff), axis=2)
+    best = float(grid[int(np.argmin(np.minimum(nearest, 15.0).sum(axis=1)))])
+    offsets = []
+    for i, m in enumerate(mapped):
+        candidates = true_of[i][~np.isnan(true_of[i])] - best
+        nearest_true = min(candidates, key=lambda t, m=m: abs(wrap180(m - t)))
+        offsets.append(wrap180(nearest_true - m))
+    mean = math.degrees(math.atan2(sum(math.sin(math.radians(o)) for o in offsets),
+                                   sum(math.cos(math.radians(o)) for o in offsets)))
+    return best + mean
+
+
 def score_map(topomap: TopoMap, layout: Layout, truth: Sequence[str],
               world_to_mission_deg: float | None = None,
               driven_pipes: Sequence[str] | None = None) -> MapScore:
@@ -131,17 +164,7 @@ def score_map(topomap: TopoMap, layout: Layout, truth: Sequence[str],
         if len(true_exits) == len(node.exits):
             count_ok += 1
             pairs.append((node.exits_deg, true_exits))  # type: ignore[arg-type]
-    if world_to_mission_deg is None:
-        offsets = []
-        for mapped, true in pairs:
-            for m in mapped:
-                nearest = min(true, key=lambda t, m=m: abs(wrap180(m - t)))
-                offsets.append(wrap180(nearest - m))
-        sin_sum = sum(math.sin(math.radians(o)) for o in offsets)
-        cos_sum = sum(math.cos(math.radians(o)) for o in offsets)
-        rotation = math.degrees(math.atan2(sin_sum, cos_sum)) if offsets else 0.0
-    else:
-        rotation = world_to_mission_deg
+    rotation = _estimate_rotation(pairs) if world_to_mission_deg is None else world_to_mission_deg
     errors: list[float] = []
     for mapped, true in pairs:
         in_mission = [t - rotation for t in true]

@@ -304,15 +304,21 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
                 )
 
     logs: dict[str, Any] = {}
+    absent: list[str] = []
     readers = {"imu": csvlogs.read_imu, "odometry": csvlogs.read_odometry, "range": csvlogs.read_range}
     for key, reader in readers.items():
         log_path = inside(root, log_names[key], yaml_path)
         if log_path.is_file():
             logs[key] = reader(log_path)
-        elif key in data.get("logs", {}):
+        elif log_names[key] != DEFAULT_LOGS[key]:
+            # A name of its own that is not there is a mistake; the default name is only the
+            # contract's "these are the defaults", which a recorder may write with no log.
             raise MissionError(f"log file '{log_names[key]}' named in mission.yaml does not exist", log_path)
+        elif key in data.get("logs", {}):
+            absent.append(f"{log_names[key]}: named in mission.yaml but absent, the mission has no {key} log")
 
     found = [f"junctions/{name}: not a visit folder, skipped" for name in skipped]
+    found += absent
     found += mission_warnings(camera, capture, visits, logs.get("imu"), logs.get("odometry"))
     return Mission(
         root=root, name=name, robot=robot, pipe_diameter_m=diameter, camera=camera,

@@ -56,9 +56,9 @@ def test_forty_five_degree_branch() -> None:
     assert np.max(matched) < 5.0
 
 
-@pytest.mark.xfail(strict=True, reason="known limitation: broad wall shading in a manhole (about 0.55 "
-                   "deep, 11 deg wide) passes as an extra exit; the benchmark reports the rate")
 def test_forty_five_degree_branch_in_a_manhole() -> None:
+    # Broad wall shading here dips about 0.55 below its neighbours but is not dark against the
+    # chamber (exits.min_darkness): it must not pass as a fifth exit.
     truth, found = _detect(32, exits=4, branch_45=True, chamber="manhole")
     matched, missed, spurious = heading_errors(np.array(found.headings_deg), truth)
     assert (missed, spurious) == (0, 0), f"true {truth}, found {found.headings_deg}"

@@ -286,6 +286,16 @@ def test_log_named_in_yaml_must_exist(tiny_mission: Path) -> None:
     _expect(tiny_mission, "outside its folder")
 
 
+def test_log_under_its_default_name_may_be_absent(tiny_mission: Path) -> None:
+    # A recorder may write the contract's default logs block although it logged no odometry.
+    text = (tiny_mission / "mission.yaml").read_text() + "logs:\n  imu: imu.csv\n  odometry: odometry.csv\n"
+    (tiny_mission / "mission.yaml").write_text(text)
+    (tiny_mission / "odometry.csv").unlink()
+    mission = load_mission(tiny_mission)
+    assert mission.odometry is None and mission.imu is not None
+    assert any("odometry.csv: named in mission.yaml but absent" in w for w in mission.warnings)
+
+
 def test_camera_larger_than_the_pixel_limit_is_refused(tiny_mission: Path) -> None:
     from pipetopo.config import load_config
 
