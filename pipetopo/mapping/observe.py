@@ -102,6 +102,39 @@ def _circular_mean_deg(angles_deg: np.ndarray, weights: np.ndarray) -> float | N
     return math.degrees(math.atan2(s, c))
 
 
+def held_heading_deg(imu: HeadingLog, t0: float, t1: float, bin_deg: float = 1.0,
+                     half_width_deg: float = 3.0) -> float | None:
+    """The heading the robot held longest between ``t0`` and ``t1`` (deg, IMU frame), or None.
+
+    Without odometry the drive cannot be told from the turns in place at either end; but a
+    robot drives a straight pipe at one heading for most of the time between two stops, so the
+    heading held longest (the peak of a circular, time-weighted histogram, refined by the mean
+    of the samples within ``half_width_deg`` of it) is the pipe's heading at both ends.
+    """
+    inside = (imu.t >= t0) & (imu.t <= t1)
+    if np.count_nonzero(inside) < 2:
+        return None
+    t = imu.t[inside]
+    weight = np.gradient(t)  # each sample's share of the time, whatever the log rate
+    degrees = np.mod(np.degrees(imu.yaw_rad[inside]), 360.0)
+    bins = int(round(360.0 / bin_deg))
+    histogram = np.bincount((degrees / bin_deg).astype(int) % bins, weights=weight, minlength=bins)
+    reach = int(math.ceil(half_width_deg / bin_deg))
+    kernel_sum = sum(np.roll(histogram, k) for k in range(-reach, reach + 1))
+    peak = (int(np.argmax(kernel_sum)) + 0.5) * bin_deg
+    near = np.abs(np.mod(degrees - peak + 180.0, 360.0) - 180.0) <= half_width_deg
+    centre = _circular_mean_deg(degrees[near], weight[near])
+    # Mean shift in a narrower window: the peak's neighbourhood may reach a brief heading
+    # nearby (a correction before the stop) that the held heading should not average in.
+    for _ in range(5):
+        if centre is None:
+            return None
+        offset = np.mod(degrees - centre + 180.0, 360.0) - 180.0
+        near = np.abs(offset) <= 0.5 * half_width_deg
+        centre = _circular_mean_deg(degrees[near], weight[near])
+    return centre
+
+
 def observe_motion(
     imu: HeadingLog | None, odometry: OdometryLog | None, t0: float | None, t1: float | None,
     window_m: float,
@@ -123,10 +156,14 @@ def observe_motion(
     Returns
     -------
     Drive
-        Fields None where the logs do not tell.
+        Fields None where the logs do not tell; without odometry, the leave and arrive headings
+        are both the heading held longest (:func:`held_heading_deg`).
     """
-    if t0 is None or t1 is None or odometry is None or t1 < t0:
+    if t0 is None or t1 is None or t1 < t0:
         return Drive(None, None, None, None)
+    if odometry is None:
+        held = held_heading_deg(imu, t0, t1) if imu is not None else None
+        return Drive(None, None, held, held)
     t = odometry.t
     if t0 < t[0] - 1e-6 or t1 > t[-1] + 1e-6:
         return Drive(None, None, None, None)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from pipetopo.mapping.observe import observe_motion
+from pipetopo.mapping.observe import held_heading_deg, observe_motion
 from pipetopo.mission.logs import HeadingLog, OdometryLog
 
 
@@ -33,7 +33,24 @@ def test_missing_logs_degrade() -> None:
     no_imu = observe_motion(None, odometry, 0.0, 14.0, 0.3)
     assert no_imu.distance_m == pytest.approx(5.0)
     assert no_imu.displacement_m is None and no_imu.leave_heading_deg is None
-    nothing = observe_motion(imu, None, 0.0, 14.0, 0.3)
-    assert nothing.distance_m is None and nothing.displacement_m is None
+    no_odometry = observe_motion(imu, None, 0.0, 14.0, 0.3)
+    assert no_odometry.distance_m is None and no_odometry.displacement_m is None
+    # The heading held longest (8 s at 90° against 4 s at 0°) stands for both ends.
+    assert no_odometry.leave_heading_deg == pytest.approx(90.0, abs=1e-6)
+    assert no_odometry.arrive_heading_deg == pytest.approx(90.0, abs=1e-6)
+    assert observe_motion(None, None, 0.0, 14.0, 0.3).leave_heading_deg is None
     assert observe_motion(imu, odometry, None, 14.0, 0.3).distance_m is None
     assert observe_motion(imu, odometry, 0.0, 99.0, 0.3).distance_m is None   # outside the log
+
+
+def test_held_heading_wraps_and_ignores_the_turns() -> None:
+    # A 150° turn in place through 0/360° (3 s), then 20 s of driving at 350° with 0.3° noise,
+    # then a small correction; at an uneven log rate.
+    rng = np.random.default_rng(4)
+    t = np.sort(rng.uniform(0.0, 25.0, 600))
+    yaw_deg = np.where(t < 3.0, 140.0 + (t / 3.0) * 210.0, 350.0 + rng.normal(0.0, 0.3, t.size))
+    yaw_deg = np.where(t > 23.0, 355.0, yaw_deg)
+    imu = HeadingLog(t, np.radians(yaw_deg))
+    held = held_heading_deg(imu, 0.0, 25.0)
+    assert held is not None and abs((held - 350.0 + 180.0) % 360.0 - 180.0) < 0.2
+    assert held_heading_deg(imu, 30.0, 40.0) is None
