@@ -885,6 +885,8 @@ class _Search:
             for node_id, node in h.nodes.items():
                 if abs(len(node.exit_cos) - n_exits) <= 1:
                     ids.setdefault(node_id, math.inf)
+            if ctx["predicted"] is None or ctx["predicted"][0] != h.node:
+                ids.pop(h.node, None)  # the node just left is not a loop closure (as above)
         if ctx["mapped"] == NO_PIPE and ids:
             ctx["paths"] = self.map_paths(h, ctx["a"].id, set(ids))
         found = [self._score_new(h, o, ctx)]
