@@ -155,6 +155,18 @@ def test_without_imu_trees_still_map() -> None:
     assert result.warnings and "IMU" in result.warnings[0]
 
 
+@pytest.mark.parametrize("odometry", [True, False])
+def test_no_visit_closes_a_loop_onto_the_node_just_left(odometry: bool) -> None:
+    # Layouts have no pipe from a node to itself, whatever the cues; without an IMU (nor a
+    # position to prune by) look-alike appearance and a missed exit once made a dead end the
+    # node before it.
+    for seed in range(8):
+        layout = random_layout(10, 1, 700 + seed)
+        _, _, _, result = run_case(layout, seed, HARD, imu=False, odometry=odometry)
+        nodes = [d.node for d in result.decisions]
+        assert all(a != b for a, b in zip(nodes, nodes[1:], strict=False)), (seed, nodes)
+
+
 def test_without_odometry_loops_still_map() -> None:
     layout = random_layout(15, 2, 5)
     _, _, exact, result = run_case(layout, 5, odometry=False)
