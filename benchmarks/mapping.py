@@ -146,16 +146,21 @@ def epanet_observation_level(quick: bool) -> list[dict[str, Any]]:
 
 
 def scaling(quick: bool) -> list[dict[str, Any]]:
-    """Identification + map building per visit against mission length (observation level)."""
+    """Identification + map building per visit against mission length (observation level).
+
+    The growing cases are prefixes of one route over one network (ky4: 882 junctions, full of
+    loops), so only the length of the mission and the size of the map change between them.
+    """
     config = load_config(["sim-realistic"])
     cases: list[tuple[str, Layout, int | None]] = [
-        ("random 6 nodes", random_layout(6, 1, 1), None),
-        ("random 50 nodes", random_layout(50, 5, 1), None),
+        ("random 6 nodes, 1 loop, whole route", random_layout(6, 1, 1), None),
+        ("random 50 nodes, 5 loops, whole route", random_layout(50, 5, 1), None),
     ]
     ky4 = LAYOUTS / "epanet-ky4.yaml"
     if ky4.is_file() and not quick:
         layout = load_layout(ky4, merge_zero_length=True)
-        cases += [("ky4, first 1000 visits", layout, 1000), ("ky4, whole route", layout, None)]
+        cases += [(f"ky4, first {n} visits", layout, n) for n in (10, 30, 100, 300, 1000)]
+        cases += [("ky4, whole route", layout, None)]
     rows = []
     for name, layout, limit in cases:
         route = synthetic.route_explore(layout, 0)
@@ -163,7 +168,8 @@ def scaling(quick: bool) -> list[dict[str, Any]]:
             route = route[:limit]
         sim = synthetic.simulate_observations(layout, route, synthetic.SensorErrors(), 0)
         best = float("inf")
-        for _ in range(3):
+        # Short missions take milliseconds: repeat them more, so the best time is not noise.
+        for _ in range(max(3, 2000 // len(route))):
             start = time.perf_counter()
             result = identify.run(sim.observations, config.identify, sim.appearance)
             build_map.run(result, sim.observations, config.map, config.identify)

@@ -195,6 +195,12 @@ identify:
   # Log-likelihood of an exit seen at one visit of a node but not at the other (missed or
   # spurious detection); negative.
   exit_miss_log_likelihood: -5.0
+  # How widely the exits and the alignment rotation of a different junction spread over
+  # heading, for the evidence of a match: log(spread / sigma) - log(sqrt(2 pi)) per matched
+  # exit and for the rotation (deg). 360 would treat headings as uniform; pipe networks are
+  # laid out along a few directions (streets, 45° and 90° fittings), so a different junction
+  # lines up with an observed exit several times more often than that.
+  exit_chance_spread_deg: 90.0
   # The exit the robot left by is within this of its travel heading on leaving (deg) ...
   departure_tolerance_deg: 30.0
   # ... and that heading's error, standard deviation (deg): exits closer together than a few
@@ -251,6 +257,15 @@ identify:
   appearance_different_mean: 0.25
   # ... and standard deviation.
   appearance_different_sigma: 0.12
+  # Calibrate the four figures above from the mission itself: identification runs once with
+  # them, then measures the similarity of the revisits it found and of each visit against
+  # other junctions of its exit count, and runs again with the medians and spreads measured
+  # (lighting, texture and stop offsets make them differ from mission to mission; fused only).
+  appearance_calibration: true
+  # Fewest revisits (and twice as many different-junction pairs) the calibration needs.
+  appearance_calibration_min_samples: 10
+  # Smallest standard deviation the calibration may set.
+  appearance_sigma_min: 0.05
   # The appearance log-likelihood ratio is clipped to +- this (look-alikes must not decide
   # alone).
   appearance_cap: 4.0

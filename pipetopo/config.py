@@ -163,6 +163,7 @@ class IdentifyConfig:
     exit_sigma_deg: float
     exit_match_tolerance_deg: float
     exit_miss_log_likelihood: float
+    exit_chance_spread_deg: float
     departure_tolerance_deg: float
     departure_sigma_deg: float
     hidden_pipe_log_prior: float
@@ -187,6 +188,9 @@ class IdentifyConfig:
     appearance_same_sigma: float
     appearance_different_mean: float
     appearance_different_sigma: float
+    appearance_calibration: bool
+    appearance_calibration_min_samples: int
+    appearance_sigma_min: float
     appearance_cap: float
     appearance_references: int
     appearance_rotation_sigma_deg: float

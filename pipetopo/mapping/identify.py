@@ -49,6 +49,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal, Protocol
 
+import numpy as np
+
 from pipetopo.config import IdentifyConfig
 from pipetopo.mapping.observe import VisitObservation
 
@@ -349,6 +351,8 @@ class Identification:
         Most hypotheses alive at once.
     warnings
         Degradations (missing logs, ambiguous exits).
+    notes
+        What identification adapted to the mission (the calibrated appearance model).
     """
 
     method: str
@@ -358,6 +362,7 @@ class Identification:
     log_likelihood: float
     hypotheses_max: int
     warnings: tuple[str, ...]
+    notes: tuple[str, ...] = ()
 
     @property
     def assignment(self) -> tuple[int, ...]:
@@ -435,7 +440,7 @@ def align_exits(
     else:
         anchors = [wrap180(s - o) for o in observed for s in stored] or [0.0]
     best: tuple[float, list[tuple[int, int, float]], float, float] | None = None
-    per_exit = math.log(360.0 / sigma) - LOG_SQRT_2PI
+    per_exit = math.log(config.exit_chance_spread_deg / sigma) - LOG_SQRT_2PI
     for anchor in anchors:
         pairs = _match(observed, stored, anchor, tolerance)
         rotation = anchor
@@ -456,7 +461,8 @@ def align_exits(
         exits_llr = sum(per_exit - 0.5 * (r / sigma) ** 2 for _, _, r in pairs)
         exits_llr += unmatched * config.exit_miss_log_likelihood
         if prior_deg is not None:
-            rotation_llr = _gauss_llr(wrap180(rotation - prior_deg), prior_sigma_deg, 360.0)
+            rotation_llr = _gauss_llr(wrap180(rotation - prior_deg), prior_sigma_deg,
+                                      config.exit_chance_spread_deg)
         else:
             # A free rotation costs one exit's worth of evidence (one fitted parameter).
             rotation_llr = -per_exit if pairs else 0.0
@@ -711,7 +717,7 @@ class _Search:
         position_llr, distance = self._position_llr(o, ctx, node)
         # Branch and bound: the most every other term could add. A candidate that could not
         # come within prune_log_likelihood of a new node even so is not scored further.
-        per_exit = math.log(360.0 / config.exit_sigma_deg) - LOG_SQRT_2PI
+        per_exit = math.log(config.exit_chance_spread_deg / config.exit_sigma_deg) - LOG_SQRT_2PI
         n_obs, n_node = len(ctx["exits"]), len(node.exit_cos)
         upper = (terms["prior"] + position_llr + config.appearance_cap + per_exit * (min(n_obs, n_node) + 1)
                  + config.exit_miss_log_likelihood * abs(n_obs - n_node) * (n_obs > 0))
@@ -867,8 +873,8 @@ class _Search:
                     # to itself (a mapped exit that leads back to it is the predicted node).
                     continue
                 node = self.node(h, node_id)
-                if abs(len(node.exit_cos) - n_exits) > 1 or not node.has_position:
-                    continue
+                if not node.has_position or (n_exits and abs(len(node.exit_cos) - n_exits) > 1):
+                    continue  # a visit that found no exit at all says nothing of the count
                 distance = math.hypot(ctx["px"] - node.x, ctx["py"] - node.y)
                 if distance > config.search_radius_m:
                     continue
@@ -879,11 +885,12 @@ class _Search:
         else:
             # No dead-reckoned position (no odometry or no IMU): the exit-pattern signature is
             # the only pruning, so the cost grows with the map here.
-            for count in (n_exits - 1, n_exits, n_exits + 1):
+            counts = (n_exits - 1, n_exits, n_exits + 1) if n_exits else tuple(self.base.by_exit_count)
+            for count in counts:
                 for node_id in sorted(self.base.by_exit_count.get(count, ())):
                     ids.setdefault(node_id, math.inf)
             for node_id, node in h.nodes.items():
-                if abs(len(node.exit_cos) - n_exits) <= 1:
+                if not n_exits or abs(len(node.exit_cos) - n_exits) <= 1:
                     ids.setdefault(node_id, math.inf)
             if ctx["predicted"] is None or ctx["predicted"][0] != h.node:
                 ids.pop(h.node, None)  # the node just left is not a loop closure (as above)
@@ -1182,6 +1189,54 @@ class _Search:
                               tuple(self.warnings))
 
 
+def _robust_spread(values: Sequence[float], floor: float) -> tuple[float, float]:
+    """Median and standard deviation from the median absolute deviation (at least ``floor``)."""
+    array = np.asarray(values, dtype=np.float64)
+    median = float(np.median(array))
+    return median, max(floor, 1.4826 * float(np.median(np.abs(array - median))))
+
+
+def calibrate_appearance(identification: Identification, observations: Sequence[VisitObservation],
+                         appearance: Appearance, config: IdentifyConfig) -> IdentifyConfig | None:
+    """The appearance model measured on a mission's own visits, from a first identification.
+
+    Same junction: the similarity of every revisit found (``VisitDecision.similarity``, the best
+    of the node's latest visits, as candidates are scored). Different junctions: each visit
+    against the two junctions of its exit count (+-1) seen most recently before it other than
+    its own, scored the same way. Medians and MAD spreads are robust to the few decisions the
+    first run got wrong.
+
+    Returns
+    -------
+    IdentifyConfig or None
+        ``config`` with the four appearance figures replaced, or None with too few samples.
+    """
+    decisions = identification.decisions
+    same = [d.similarity for d in decisions
+            if d.decision == "known" and d.similarity is not None and math.isfinite(d.similarity)]
+    visits_of: dict[int, list[int]] = {}
+    exit_count: dict[int, int] = {}
+    different: list[float] = []
+    for d, o in zip(decisions, observations, strict=True):
+        others = sorted((visits[-1], node) for node, visits in visits_of.items()
+                        if node != d.node and abs(exit_count[node] - len(o.exits_deg)) <= 1)
+        for _, node in others[-2:]:
+            scores = [appearance.similarity(d.index, j)[0]
+                      for j in visits_of[node][-config.appearance_references:]]
+            scores = [s for s in scores if math.isfinite(s)]
+            if scores:
+                different.append(max(scores))
+        visits_of.setdefault(d.node, []).append(d.index)
+        exit_count.setdefault(d.node, len(o.exits_deg))
+    needed = config.appearance_calibration_min_samples
+    if len(same) < needed or len(different) < 2 * needed:
+        return None
+    same_mean, same_sigma = _robust_spread(same, config.appearance_sigma_min)
+    different_mean, different_sigma = _robust_spread(different, config.appearance_sigma_min)
+    return replace(config, appearance_same_mean=same_mean, appearance_same_sigma=same_sigma,
+                   appearance_different_mean=different_mean, appearance_different_sigma=different_sigma)
+
+
 def run(observations: Sequence[VisitObservation], config: IdentifyConfig,
         appearance: Appearance | None = None) -> Identification:
     """Identify every visit of a mission.
@@ -1210,4 +1265,16 @@ def run(observations: Sequence[VisitObservation], config: IdentifyConfig,
             raise ValueError(f"observation {k} has index {o.index}: observations must be in visit order")
         if any(not math.isfinite(e) for e in o.exits_deg):
             raise ValueError(f"visit {o.visit}: exit headings must be finite")
-    return _Search(observations, appearance or NoAppearance(), config).run()
+    appearance = appearance or NoAppearance()
+    result = _Search(observations, appearance, config).run()
+    if config.method != "fused" or not config.appearance_calibration:
+        return result
+    calibrated = calibrate_appearance(result, observations, appearance, config)
+    if calibrated is None:
+        return result
+    # Offline, the whole mission is known: identify again with the appearance it has.
+    again = _Search(observations, appearance, calibrated).run()
+    note = (f"appearance calibrated on this mission: same junction "
+            f"{calibrated.appearance_same_mean:.3f} +- {calibrated.appearance_same_sigma:.3f}, different "
+            f"{calibrated.appearance_different_mean:.3f} +- {calibrated.appearance_different_sigma:.3f}")
+    return replace(again, notes=(*again.notes, note))

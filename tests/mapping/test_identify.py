@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from pathlib import Path
 
 import pytest
@@ -164,7 +165,7 @@ def test_no_visit_closes_a_loop_onto_the_node_just_left(odometry: bool) -> None:
         layout = random_layout(10, 1, 700 + seed)
         _, _, _, result = run_case(layout, seed, HARD, imu=False, odometry=odometry)
         nodes = [d.node for d in result.decisions]
-        assert all(a != b for a, b in zip(nodes, nodes[1:], strict=False)), (seed, nodes)
+        assert all(a != b for a, b in itertools.pairwise(nodes)), (seed, nodes)
 
 
 def test_without_odometry_loops_still_map() -> None:
@@ -212,3 +213,41 @@ def test_deterministic() -> None:
     second = run_case(layout, 12)[3]
     assert first.assignment == second.assignment
     assert first.log_likelihood == second.log_likelihood
+
+
+def test_appearance_is_calibrated_on_the_mission() -> None:
+    # A clean mission: revisits score about 0.85, different junctions about 0.3 (the configured
+    # model says 0.6 and 0.25); the calibration measures that from the first identification.
+    errors = dataclasses.replace(REALISTIC, appearance_same=(0.85, 0.05), appearance_lookalike=(0.35, 0.1),
+                                 appearance_different=(0.3, 0.1))
+    layout = random_layout(20, 2, 31)
+    route = route_explore(layout, 31)
+    sim = simulate_observations(layout, route, errors, 31)
+    first = identify.run(sim.observations, config(appearance_calibration=False), sim.appearance)
+    calibrated = identify.calibrate_appearance(first, sim.observations, sim.appearance, config())
+    assert calibrated is not None
+    assert abs(calibrated.appearance_same_mean - 0.85) < 0.03
+    assert 0.03 < calibrated.appearance_same_sigma < 0.08
+    assert 0.25 < calibrated.appearance_different_mean < 0.4
+    result = identify.run(sim.observations, config(), sim.appearance)
+    assert result.notes and "appearance calibrated" in result.notes[0]
+    assert score_assignment(sim.truth, result.assignment)[1]
+    # Too short a mission to measure anything: the configured model stays.
+    short = simulate_observations(layout, route[:6], errors, 31)
+    assert identify.run(short.observations, config(), short.appearance).notes == ()
+
+
+def test_a_visit_without_exits_can_still_be_a_revisit() -> None:
+    # The geometry found no exit at a loop closure (a known junction reached by a new pipe, so
+    # no mapped pipe predicts it): the exit count must not prune its node from the candidates.
+    layout = random_layout(12, 2, 41)
+    route = route_explore(layout, 41)
+    sim = simulate_observations(layout, route, REALISTIC, 41)
+    revisit = next(k for k, (node, pipe) in enumerate(route)
+                   if node in [n for n, _ in route[:k]] and pipe not in [p for _, p in route[:k]]
+                   and len(layout.exits_deg(node)) >= 3)
+    observations = list(sim.observations)
+    observations[revisit] = dataclasses.replace(observations[revisit], exits_deg=())
+    result = identify.run(observations, config(), sim.appearance)
+    correct, exact = score_assignment(sim.truth, result.assignment)
+    assert exact, (revisit, correct, len(route))
