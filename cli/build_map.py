@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import platform
 import time
 from importlib import metadata
@@ -18,6 +19,8 @@ from pipetopo.io.atomic import write_json
 from pipetopo.io.outputs import OutputFolder
 from pipetopo.mapping import graph_io, mission_map, plot
 from pipetopo.mission import load_mission
+
+logger = logging.getLogger("pipetopo.build_map")
 
 PACKAGES = ("numpy", "scipy", "networkx", "opencv-python-headless", "matplotlib", "pyyaml")
 
@@ -51,6 +54,7 @@ def summary(result: mission_map.MissionMap, out: OutputFolder, timings: dict[str
         "metric": topomap.metric,
         "hypotheses_max": result.identification.hypotheses_max,
         "warnings": [*result.warnings, *topomap.warnings],
+        "notes": list(result.identification.notes),
         "timings_s": {k: round(v, 4) for k, v in timings.items()},
     }
 
@@ -117,3 +121,5 @@ def build_map_command(mission: Path, out_dir: Path, as_json: bool, config_files:
                    f"map in {out.root}")
         for warning in report["warnings"]:
             click.echo(f"warning: {warning}", err=True)
+    for note in report["notes"]:
+        logger.info(note)
