@@ -143,4 +143,5 @@ def test_type_error_in_a_file_names_the_file(tmp_path: Path) -> None:
 
 def test_preset_names_cannot_leave_the_configs_folder() -> None:
     with pytest.raises(ConfigError, match="neither a YAML file nor a preset name"):
-        load_config(["../../../tmp/x"])
+        # A name that climbs out of configs/ (and names nothing here) is not taken as a preset.
+        load_config(["../../../pipetopo-no-such-folder/x"])

@@ -1,0 +1,127 @@
+"""End-to-end scaling: `build-map` seconds per visit on rendered missions of 10 to 2,000+ visits.
+
+Run by hand (results go to the scaling section of docs/benchmarks.md)::
+
+    python benchmarks/scaling.py --work /tmp/pipetopo-scaling      # ~25 min on 2 cores, ~600 MB
+
+One mission is rendered over the EPANET KY4 layout (882 junctions, full of loops; sim-realistic,
+JPEG files), about 2,100 visits. Missions of its first 10, 100, 1,000 visits and the whole are
+made from it (files hard-linked, logs whole: a recorder's logs run past the last visit too),
+and each is mapped from scratch by the same code as `pipetopo build-map` (decoding, stitching,
+exits, identification, the map, the written outputs), single process. Reported per mission:
+seconds per visit in total and per stage, and the visits identified correctly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from pipetopo.config import config_to_dict, load_config  # noqa: E402
+from pipetopo.geometry.process import process_visits  # noqa: E402
+from pipetopo.io.outputs import OutputFolder  # noqa: E402
+from pipetopo.layout import load_layout  # noqa: E402
+from pipetopo.mapping import graph_io, mission_map, plot  # noqa: E402
+from pipetopo.mapping.score import visit_correctness  # noqa: E402
+from pipetopo.mission import load_mission  # noqa: E402
+from pipetopo.simulate.run import simulate  # noqa: E402
+from pipetopo.simulate.write import write_mission  # noqa: E402
+
+KY4 = REPO.parent / "shared" / "data" / "layouts" / "epanet-ky4.yaml"
+
+
+def prefix_mission(full: Path, visits: int, out: Path) -> list[str]:
+    """A mission of the first ``visits`` visit folders of ``full`` (hard links); their truth."""
+    if out.exists():
+        shutil.rmtree(out)
+    (out / "junctions").mkdir(parents=True)
+    folders = sorted(p for p in (full / "junctions").iterdir() if p.is_dir())[:visits]
+    for folder in folders:
+        target = out / "junctions" / folder.name
+        target.mkdir()
+        for file in folder.iterdir():
+            os.link(file, target / file.name)
+    for name in ("mission.yaml", "imu.csv", "odometry.csv", "range.csv"):
+        if (full / name).exists():
+            os.link(full / name, out / name)
+    truth = yaml.safe_load((full / "truth.yaml").read_text())
+    return list(truth["visits"][:visits])
+
+
+def build(mission_root: Path, out_root: Path, config_name: str) -> dict[str, float]:
+    """What `pipetopo build-map` does, timed per stage."""
+    config = load_config([config_name])
+    if out_root.exists():
+        shutil.rmtree(out_root)
+    times: dict[str, float] = {}
+    start = time.perf_counter()
+    mission = load_mission(mission_root, config.mission)
+    times["load"] = time.perf_counter() - start
+    out = OutputFolder(out_root)
+    start = time.perf_counter()
+    geometry = process_visits(mission, config, out)
+    times["geometry"] = time.perf_counter() - start
+    start = time.perf_counter()
+    result = mission_map.run(mission, [g.panorama for g in geometry], [g.exits for g in geometry], config)
+    times["mapping"] = time.perf_counter() - start
+    start = time.perf_counter()
+    png = plot.render_png(result.topomap, config.map)
+    graph_io.write_map(out, result.topomap, config_to_dict(config), png)
+    times["write"] = time.perf_counter() - start
+    times["assignment"] = [v.node for v in result.topomap.visits]  # type: ignore[assignment]
+    return times
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--work", type=Path, default=Path("/tmp/pipetopo-scaling"))
+    parser.add_argument("--sizes", default="10,100,1000,0", help="visits per mission; 0 = all")
+    args = parser.parse_args()
+    if not KY4.is_file():
+        sys.exit(f"{KY4} is missing")
+    preset = "sim-realistic"
+    full = args.work / "ky4"
+    if not (full / "truth.yaml").exists():
+        config = load_config([preset], ["simulate.output.image_format=jpeg"])
+        start = time.perf_counter()
+        layout = load_layout(KY4, merge_zero_length=True)
+        write_mission(simulate(layout, config, seed=5), full, overwrite=True)
+        print(f"rendered in {time.perf_counter() - start:.0f} s", file=sys.stderr)
+    total = len(yaml.safe_load((full / "truth.yaml").read_text())["visits"])
+    rows = []
+    for size in (int(s) for s in args.sizes.split(",")):
+        visits = size or total
+        root = args.work / f"prefix-{visits}"
+        truth = prefix_mission(full, visits, root)
+        times = build(root, args.work / f"out-{visits}", preset)
+        assignment = times.pop("assignment")
+        correct = sum(visit_correctness(truth, assignment))  # type: ignore[arg-type]
+        rows.append((visits, times, correct))
+        print(visits, times, correct, file=sys.stderr, flush=True)
+    print(f"## Scaling end to end (`benchmarks/scaling.py`, {datetime.date.today().isoformat()}, "
+          f"{platform.machine()}, {os.cpu_count()} cores, one process, Python {platform.python_version()})\n")
+    print("| visits | s/visit total | load | geometry | mapping | write | visits correct | ratio to first |")
+    print("|---|---|---|---|---|---|---|---|")
+    base = None
+    for visits, times, correct in rows:
+        per = {k: 1000.0 * v / visits for k, v in times.items()}
+        total_ms = sum(per.values())
+        base = base or total_ms
+        print(f"| {visits} | {total_ms / 1000:.3f} | {per['load']:.1f} ms | {per['geometry']:.1f} ms | "
+              f"{per['mapping']:.1f} ms | {per['write']:.1f} ms | {correct}/{visits} | "
+              f"{total_ms / base:.2f} |")
+
+
+if __name__ == "__main__":
+    main()
