@@ -7,8 +7,9 @@ Run by hand (results go to the scaling section of docs/benchmarks.md)::
 One mission is rendered over the EPANET KY4 layout (882 junctions, full of loops; sim-realistic,
 JPEG files), about 2,100 visits. Missions of its first 10, 100, 1,000 visits and the whole are
 made from it (files hard-linked, logs whole: a recorder's logs run past the last visit too),
-and each is mapped from scratch by the same code as `pipetopo build-map` (decoding, stitching,
-exits, identification, the map, the written outputs), single process. Reported per mission:
+and each is mapped from scratch by `pipetopo.pipeline.build_map_mission`, what `pipetopo
+build-map` runs (decoding, stitching, exits, identification, the map, the written outputs),
+single process. Reported per mission:
 seconds per visit in total and per stage, and the visits identified correctly.
 """
 
@@ -28,13 +29,10 @@ import yaml
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from pipetopo.config import config_to_dict, load_config  # noqa: E402
-from pipetopo.geometry.process import process_visits  # noqa: E402
-from pipetopo.io.outputs import OutputFolder  # noqa: E402
+from pipetopo.config import load_config  # noqa: E402
 from pipetopo.layout import load_layout  # noqa: E402
-from pipetopo.mapping import graph_io, mission_map, plot  # noqa: E402
 from pipetopo.mapping.score import visit_correctness  # noqa: E402
-from pipetopo.mission import load_mission  # noqa: E402
+from pipetopo.pipeline import build_map_mission  # noqa: E402
 from pipetopo.simulate.run import simulate  # noqa: E402
 from pipetopo.simulate.write import write_mission  # noqa: E402
 
@@ -59,28 +57,16 @@ def prefix_mission(full: Path, visits: int, out: Path) -> list[str]:
     return list(truth["visits"][:visits])
 
 
-def build(mission_root: Path, out_root: Path, config_name: str) -> dict[str, float]:
-    """What `pipetopo build-map` does, timed per stage."""
-    config = load_config([config_name])
+def build(mission_root: Path, out_root: Path, config_name: str) -> tuple[dict[str, float], list[str]]:
+    """`pipetopo build-map` from scratch: the stage timings (s) and every visit's node."""
     if out_root.exists():
         shutil.rmtree(out_root)
-    times: dict[str, float] = {}
-    start = time.perf_counter()
-    mission = load_mission(mission_root, config.mission)
-    times["load"] = time.perf_counter() - start
-    out = OutputFolder(out_root)
-    start = time.perf_counter()
-    geometry = process_visits(mission, config, out)
-    times["geometry"] = time.perf_counter() - start
-    start = time.perf_counter()
-    result = mission_map.run(mission, [g.panorama for g in geometry], [g.exits for g in geometry], config)
-    times["mapping"] = time.perf_counter() - start
-    start = time.perf_counter()
-    png = plot.render_png(result.topomap, config.map)
-    graph_io.write_map(out, result.topomap, config_to_dict(config), png)
-    times["write"] = time.perf_counter() - start
-    times["assignment"] = [v.node for v in result.topomap.visits]  # type: ignore[assignment]
-    return times
+    built = build_map_mission(mission_root, out_root, load_config([config_name]))
+    timings = built.report["timings_s"]
+    stages = {"load": timings["load"], "geometry": timings["geometry"],
+              "mapping": sum(timings[k] for k in ("observe", "appearance", "identify", "build_map")),
+              "write": timings["plot"] + timings["write"]}
+    return stages, [v.node for v in built.result.topomap.visits]
 
 
 def main() -> None:
@@ -104,9 +90,8 @@ def main() -> None:
         visits = size or total
         root = args.work / f"prefix-{visits}"
         truth = prefix_mission(full, visits, root)
-        times = build(root, args.work / f"out-{visits}", preset)
-        assignment = times.pop("assignment")
-        correct = sum(visit_correctness(truth, assignment))  # type: ignore[arg-type]
+        times, assignment = build(root, args.work / f"out-{visits}", preset)
+        correct = sum(visit_correctness(truth, assignment))
         rows.append((visits, times, correct))
         print(visits, times, correct, file=sys.stderr, flush=True)
     print(f"## Scaling end to end (`benchmarks/scaling.py`, {datetime.date.today().isoformat()}, "

@@ -1,0 +1,141 @@
+"""The build-map pipeline: a mission folder in, the map and its records written out.
+
+The stages stay pure (``geometry``, ``mapping``); this module is the one place that strings
+them together with the mission reader and the output folder, for ``pipetopo build-map``, the
+benchmarks and batch runs alike.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from pipetopo import __version__
+from pipetopo.config import Config, config_to_dict
+from pipetopo.geometry.process import process_visits
+from pipetopo.io.atomic import write_json
+from pipetopo.io.outputs import OutputFolder
+from pipetopo.mapping import graph_io, mission_map, plot
+from pipetopo.mission import load_mission
+
+Progress = Callable[..., Iterable[Any]]
+
+
+PACKAGES = ("numpy", "scipy", "networkx", "opencv-python-headless", "matplotlib", "pyyaml")
+
+
+def versions() -> dict[str, str]:
+    """Versions of pipetopo, Python and the libraries that shape its results."""
+    found = {"pipetopo": __version__, "python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            found[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            found[name] = "not installed"
+    return found
+
+
+def summary(result: mission_map.MissionMap, out: OutputFolder, timings: dict[str, float]) -> dict[str, Any]:
+    """The --json summary (and the stage report's body)."""
+    topomap = result.topomap
+    decisions = [v.decision for v in topomap.visits]
+    unexplored = sum(1 for n in topomap.nodes for e in n.exits if e.pipe is None)
+    return {
+        "mission": topomap.mission,
+        "out": str(out.root),
+        "method": topomap.method,
+        "visits": len(topomap.visits),
+        "new": decisions.count("new"),
+        "known": decisions.count("known"),
+        "nodes": len(topomap.nodes),
+        "edges": len(topomap.edges),
+        "unexplored_exits": unexplored,
+        "metric": topomap.metric,
+        "hypotheses_max": result.identification.hypotheses_max,
+        "warnings": [*result.warnings, *topomap.warnings],
+        "notes": list(result.identification.notes),
+        "timings_s": {k: round(v, 4) for k, v in timings.items()},
+    }
+
+
+@dataclass(frozen=True)
+class BuildResult:
+    """What one build-map run made.
+
+    Attributes
+    ----------
+    result
+        The mapping stage's result (the map, the identification, the observations).
+    out
+        The output folder written.
+    report
+        The summary written to ``reports/build_map.json`` (also ``--json``'s output).
+    """
+
+    result: mission_map.MissionMap
+    out: OutputFolder
+    report: dict[str, Any]
+
+
+def build_map_mission(mission_path: str | Path, out_dir: str | Path, config: Config,
+                      progress: Progress | None = None) -> BuildResult:
+    """Map one mission folder and write every output (resuming per-visit geometry records).
+
+    Parameters
+    ----------
+    mission_path
+        The mission folder (contract section 1a).
+    out_dir
+        The output folder: map.json, map.graphml, map.geojson, map.png, panoramas/, visits/,
+        reports/, run.json.
+    config
+        The effective configuration.
+    progress
+        Wraps the per-visit loop (a progress bar), or None.
+
+    Returns
+    -------
+    BuildResult
+
+    Raises
+    ------
+    MissionError
+        If the mission cannot be read; nothing is written then.
+    """
+    timings: dict[str, float] = {}
+    start = time.perf_counter()
+    loaded = load_mission(mission_path, config.mission)
+    timings["load"] = time.perf_counter() - start
+    out = OutputFolder(Path(out_dir))
+
+    start = time.perf_counter()
+    geometries = process_visits(loaded, config, out, progress=progress)
+    timings["geometry"] = time.perf_counter() - start
+    panoramas = [getattr(g, "panorama", None) for g in geometries]
+    exits = [getattr(g, "exits", None) for g in geometries]
+
+    result = mission_map.run(loaded, panoramas, exits, config)
+    timings.update(result.timings_s)
+
+    start = time.perf_counter()
+    png = plot.render_png(result.topomap, config.map)
+    timings["plot"] = time.perf_counter() - start
+    plain_config = config_to_dict(config)
+    start = time.perf_counter()
+    graph_io.write_map(out, result.topomap, plain_config, png)
+    timings["write"] = time.perf_counter() - start
+    report = summary(result, out, timings)
+    write_json(out.stage_report("build_map"), report)
+    write_json(out.run_record, {
+        "command": "build-map",
+        "mission": str(mission_path),
+        "versions": versions(),
+        "config": plain_config,
+        "timings_s": report["timings_s"],
+    })
+    return BuildResult(result, out, report)
