@@ -25,7 +25,7 @@ from scipy.sparse.linalg import spsolve
 
 from pipetopo.config import IdentifyConfig, MapConfig
 from pipetopo.mapping.embed import Offset, embed
-from pipetopo.mapping.identify import NO_PIPE, Identification, align_exits, wrap180, wrap360
+from pipetopo.mapping.identify import NO_PIPE, EdgeState, Identification, align_exits, wrap180, wrap360
 from pipetopo.mapping.observe import VisitObservation
 
 MAP_FORMAT = "pipetopo.map/1"
@@ -255,6 +255,34 @@ def _kind(exit_count: int, is_entry: bool) -> str:
     return "junction"
 
 
+def align_node_frames(node_ids: Sequence[int], edges: Sequence[EdgeState],
+                      exit_heading: dict[tuple[int, int], float], root: int) -> dict[int, float]:
+    """Rotation (deg) of each node's heading frame into the root node's, from the pipes.
+
+    A pipe leaves its source by one exit and enters its target by another; in one frame the
+    two headings differ by 180° (straight pipes). Breadth first from ``root`` over pipes whose
+    both exits are known, in id order; nodes no such pipe reaches keep rotation 0.
+    """
+    frame = {root: 0.0}
+    links: dict[int, list[tuple[int, float]]] = {n: [] for n in node_ids}
+    for e in sorted(edges, key=lambda e: e.id):
+        if e.source == e.target or e.source_exit == NO_PIPE or e.target_exit == NO_PIPE:
+            continue
+        h_source = exit_heading[(e.source, e.source_exit)]
+        h_target = exit_heading[(e.target, e.target_exit)]
+        turn = wrap180(h_source + 180.0 - h_target)  # target frame -> source frame
+        links[e.source].append((e.target, turn))
+        links[e.target].append((e.source, -turn))
+    queue = [root]
+    while queue:
+        node = queue.pop(0)
+        for other, turn in links.get(node, ()):
+            if other not in frame:
+                frame[other] = frame[node] + turn
+                queue.append(other)
+    return {n: frame.get(n, 0.0) for n in node_ids}
+
+
 def run(identification: Identification, observations: Sequence[VisitObservation], config: MapConfig,
         identify_config: IdentifyConfig, mission: str = "") -> TopoMap:
     """Build the map of an identified mission.
@@ -306,16 +334,26 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
         visits = [k for k, d in enumerate(decisions) if d.node == node_id]
         node_drift[node_id] = float(drift[visits[0]]) if visits else 0.0
 
-    nodes: list[MapNode] = []
     exit_heading: dict[tuple[int, int], float] = {}
+    for node_id in sorted(node_states):
+        for k, heading in enumerate(node_states[node_id].exits_deg):
+            samples = exit_samples.get((node_id, k))
+            exit_heading[(node_id, k)] = (_circular_mean(samples) if samples
+                                          else wrap360(heading - node_drift[node_id]))
+    frame = {node_id: 0.0 for node_id in node_states}
+    if not any(o.has_imu for o in observations):
+        # Without an IMU each node's headings are in the frame of its first visit; the pipes
+        # tie them together (a pipe's two ends point opposite ways), from the first node out.
+        frame = align_node_frames(sorted(node_states), list(edge_states.values()), exit_heading, first_node)
+        exit_heading = {key: wrap360(value + frame[key[0]]) for key, value in exit_heading.items()}
+
+    nodes: list[MapNode] = []
     for node_id in sorted(node_states):
         state = node_states[node_id]
         kept: list[MapExit] = []
         n_visits = len(state.visits)
-        for k, heading in enumerate(state.exits_deg):
-            samples = exit_samples.get((node_id, k))
-            value = _circular_mean(samples) if samples else wrap360(heading - node_drift[node_id])
-            exit_heading[(node_id, k)] = value
+        for k in range(len(state.exits_deg)):
+            value = exit_heading[(node_id, k)]
             pipe = state.exit_pipe[k]
             if pipe == NO_PIPE and state.exit_seen[k] < config.min_exit_support * n_visits:
                 continue  # seen too rarely and never driven: a false detection
@@ -373,7 +411,7 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
             exits = tuple(wrap360(e + d.drift_deg - e_k) for e in o.exits_deg)
             heading = o.heading_deg + d.drift_deg - e_k if o.heading_deg is not None else None
         else:
-            exits, heading = d.exits_deg, None
+            exits, heading = tuple(wrap360(e + frame[d.node]) for e in d.exits_deg), None
         visits.append(MapVisit(o.visit, node_name[d.node], d.decision, d.similarity, heading, exits,
                                d.evidence))
     warnings = list(identification.warnings)

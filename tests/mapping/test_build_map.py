@@ -110,6 +110,18 @@ def test_without_odometry_positions_are_schematic() -> None:
     assert all(np.isfinite([n.x, n.y]).all() for n in topomap.nodes)
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_without_imu_node_frames_are_tied_by_the_pipes(seed: int) -> None:
+    # Each node's exits are first known in the frame of its first visit; the map must put them
+    # in one frame (a pipe's two ends point opposite ways), or headings differ node to node.
+    layout = random_layout(12, 0, 60 + seed)
+    topomap, sim, route = make(layout, seed, imu=False)
+    score = score_map(topomap, layout, sim.truth, None, [p for _, p in route if p])
+    assert score.exact
+    errors = np.array(score.exit_errors_deg)
+    assert np.median(errors) < 3.0 and errors.max() < 10.0, np.round(errors, 1)
+
+
 def test_mismatched_inputs_are_rejected() -> None:
     layout = random_layout(8, 0, 1)
     route = route_explore(layout, 1)
