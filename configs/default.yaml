@@ -153,11 +153,11 @@ exits:
   # profile: smallest depth of an exit, its darkening relative to the walls either side
   # (natural log of the brightness ratio; 0.7 = half as bright).
   min_depth: 0.5
-  # profile: smallest darkness of an exit's floor below the panorama's median horizon
-  # brightness (natural log). A pipe's open end shows its unlit far field, darker than the
-  # chamber's typical wall; a stain or a shaded stretch of wall is only darker than its
-  # neighbours. Measured on 300 rendered visits: true exits >= 0.58, wall dips <= 0.48.
-  min_darkness: 0.5
+  # profile: smallest darkness of an exit's floor below the upper quartile of the profile,
+  # the lit walls (natural log). A pipe's open end shows its unlit far field, darker than the
+  # chamber's walls; a stain or a shaded stretch of wall is only darker than its neighbours.
+  # Measured on 300 rendered visits: true exits >= 0.75, wall dips <= 0.57.
+  min_darkness: 0.65
   # profile: an exit is placed at the vertex of a parabola fitted to its floor: the part of
   # the dip within this fraction of its depth above the darkest point (0..1). That is the
   # pipe's dark far end, on its axis whatever the stop's offset; the flanks are skewed by it.

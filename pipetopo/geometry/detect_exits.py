@@ -8,8 +8,9 @@ pipe. Two methods (``exits.method``):
     rows around the horizon (where every horizontal pipe's open end lies), per panorama column.
     Exits are its minima that stand out from the walls either side by at least ``min_depth``
     (topographic prominence, computed with the profile rolled so that it wraps at 0/360°) and
-    lie at least ``min_darkness`` below the panorama's median (an open pipe end shows its unlit
-    far field; a stain or a shaded stretch of wall is only darker than its neighbours), found
+    lie at least ``min_darkness`` below the profile's upper quartile, the lit walls (an open
+    pipe end shows its unlit far field; a stain or a shaded stretch of wall is only darker than
+    its neighbours), found
     at a coarse smoothing scale and placed at a fine one: the heading is the vertex of a
     parabola fitted to the dip's floor (sub-pixel), the pipe's dark far end, which lies on its
     axis however far off-centre the robot stopped (the walls either side, and a manhole
@@ -223,8 +224,9 @@ def _profile_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.n
     min_distance = max(1, int(round(config.min_separation_deg * panorama.px_per_deg)))
     peaks, properties = signal.find_peaks(rolled, prominence=config.min_depth, distance=min_distance)
     found = []
-    # The chamber's typical horizon brightness, against which an exit's floor must be dark.
-    reference = float(np.median(fine[known]))
+    # The lit walls' brightness, against which an exit's floor must be dark: the upper quartile
+    # (a median would sit in the exits where they fill half the circle, as 45° fittings do).
+    reference = float(np.percentile(fine[known], 75))
     fine_rolled = np.roll(fine, -shift)
     fine_rolled = np.append(fine_rolled, fine_rolled[0])
     for peak, depth in zip(peaks, properties["prominences"], strict=True):
