@@ -126,7 +126,7 @@ class MapVisit:
     similarity
         Appearance similarity with the node's earlier visits, or None.
     heading_deg
-        Drift-corrected body heading at capture start (deg, mission frame), or None (no IMU).
+        Drift-corrected body heading at capture start (deg, mission frame, [0, 360)), or None (no IMU).
     exits_deg
         The exits seen at this visit (deg, mission frame, drift-corrected).
     evidence
@@ -409,7 +409,7 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
     for o, d, e_k in zip(observations, decisions, drift, strict=True):
         if o.has_imu:
             exits = tuple(wrap360(e + d.drift_deg - e_k) for e in o.exits_deg)
-            heading = o.heading_deg + d.drift_deg - e_k if o.heading_deg is not None else None
+            heading = wrap360(o.heading_deg + d.drift_deg - e_k) if o.heading_deg is not None else None
         else:
             exits, heading = tuple(wrap360(e + frame[d.node]) for e in d.exits_deg), None
         visits.append(MapVisit(o.visit, node_name[d.node], d.decision, d.similarity, heading, exits,

@@ -761,7 +761,16 @@ class _Search:
                 structure += config.violation_log_likelihood
             else:
                 if predicted[1] != NO_PIPE and arrival != predicted[1]:
-                    structure += config.violation_log_likelihood * 0.5
+                    if arrival is None:
+                        # No exit of the node lies where the robot came in: the mapped pipe's
+                        # exit was seen merged with a neighbour or shifted (pipes 20-30° apart
+                        # read as one dip). Charge the angle, as a miss, not a contradiction.
+                        gap = abs(wrap180(node.exits_deg[predicted[1]] - (ctx["entry_heading"] + rotation)))
+                        sigma = config.exit_match_tolerance_deg / 2.0
+                        structure += max(0.5 * config.violation_log_likelihood,
+                                         config.exit_miss_log_likelihood - 0.5 * (gap / sigma) ** 2)
+                    else:
+                        structure += config.violation_log_likelihood * 0.5
                     arrival = predicted[1]
                 edge = self.edge(h, mapped)
                 if o.distance_m is not None and edge.length_m is not None:
