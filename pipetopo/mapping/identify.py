@@ -894,12 +894,14 @@ class _Search:
         else:
             # No dead-reckoned position (no odometry or no IMU): the exit-pattern signature is
             # the only pruning, so the cost grows with the map here.
-            counts = (n_exits - 1, n_exits, n_exits + 1) if n_exits else tuple(self.base.by_exit_count)
+            # A visit without exits or a position has nothing but appearance to go by, and
+            # appearance must not decide alone: it is only the predicted node, or new.
+            counts = (n_exits - 1, n_exits, n_exits + 1) if n_exits else ()
             for count in counts:
                 for node_id in sorted(self.base.by_exit_count.get(count, ())):
                     ids.setdefault(node_id, math.inf)
             for node_id, node in h.nodes.items():
-                if not n_exits or abs(len(node.exit_cos) - n_exits) <= 1:
+                if n_exits and abs(len(node.exit_cos) - n_exits) <= 1:
                     ids.setdefault(node_id, math.inf)
             if ctx["predicted"] is None or ctx["predicted"][0] != h.node:
                 ids.pop(h.node, None)  # the node just left is not a loop closure (as above)
@@ -1242,6 +1244,10 @@ def calibrate_appearance(identification: Identification, observations: Sequence[
         return None
     same_mean, same_sigma = _robust_spread(same, config.appearance_sigma_min)
     different_mean, different_sigma = _robust_spread(different, config.appearance_sigma_min)
+    if same_mean - different_mean < 0.5 * max(same_sigma, different_sigma):
+        # Revisits that look no more alike than different junctions: either the mission's
+        # junctions are all alike or the first pass merged wrongly; keep the configured model.
+        return None
     return replace(config, appearance_same_mean=same_mean, appearance_same_sigma=same_sigma,
                    appearance_different_mean=different_mean, appearance_different_sigma=different_sigma)
 

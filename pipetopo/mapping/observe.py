@@ -108,10 +108,14 @@ def held_heading_deg(imu: HeadingLog, t0: float, t1: float, bin_deg: float = 1.0
 
     Without odometry the drive cannot be told from the turns in place at either end; but a
     robot drives a straight pipe at one heading for most of the time between two stops, so the
-    heading held longest (the peak of a circular, time-weighted histogram, refined by the mean
-    of the samples within ``half_width_deg`` of it) is the pipe's heading at both ends.
+    heading held longest in the later half of that time (the peak of a circular, time-weighted
+    histogram, refined by the mean of the samples near it) is the pipe's heading at both ends.
     """
-    inside = (imu.t >= t0) & (imu.t <= t1)
+    if t0 < imu.t[0] - 1.0 or t1 > imu.t[-1] + 1.0:
+        return None  # the log does not cover the drive (a second's slack for its sample rate)
+    # The later half only: a robot may wait long after a capture before it turns and drives,
+    # and that wait would outweigh the drive; the settle before the next capture is short.
+    inside = (imu.t >= 0.5 * (t0 + t1)) & (imu.t <= t1)
     if np.count_nonzero(inside) < 2:
         return None
     t = imu.t[inside]

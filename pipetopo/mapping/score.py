@@ -104,10 +104,14 @@ def _estimate_rotation(pairs: Sequence[tuple[Sequence[float], Sequence[float]]])
             true_of[row, : len(true)] = true
             row += 1
     grid = np.arange(0.0, 360.0, 0.25)
-    # diff[g, i, j] = mapped_i - (true_ij - rotation_g), wrapped to [-180, 180).
-    diff = (np.asarray(mapped)[None, :, None] - true_of[None] + grid[:, None, None] + 180.0) % 360.0 - 180.0
-    nearest = np.nanmin(np.abs(diff), axis=2)
-    best = float(grid[int(np.argmin(np.minimum(nearest, 15.0).sum(axis=1)))])
+    cost = np.empty(grid.size)
+    mapped_array = np.asarray(mapped)[None, :, None]
+    for start in range(0, grid.size, 48):  # in chunks: (angles, exits, width) stays small
+        angles = grid[start:start + 48]
+        # diff[g, i, j] = mapped_i - (true_ij - rotation_g), wrapped to [-180, 180).
+        diff = (mapped_array - true_of[None] + angles[:, None, None] + 180.0) % 360.0 - 180.0
+        cost[start:start + angles.size] = np.minimum(np.nanmin(np.abs(diff), axis=2), 15.0).sum(axis=1)
+    best = float(grid[int(np.argmin(cost))])
     offsets = []
     for i, m in enumerate(mapped):
         candidates = true_of[i][~np.isnan(true_of[i])] - best

@@ -54,3 +54,13 @@ def test_held_heading_wraps_and_ignores_the_turns() -> None:
     held = held_heading_deg(imu, 0.0, 25.0)
     assert held is not None and abs((held - 350.0 + 180.0) % 360.0 - 180.0) < 0.2
     assert held_heading_deg(imu, 30.0, 40.0) is None
+
+
+def test_held_heading_is_not_the_wait_after_a_capture() -> None:
+    # 60 s still at 90° after the capture, then a 40 s drive at 359.6°: the drive is the pipe.
+    t = np.arange(0.0, 100.0, 0.1)
+    imu = HeadingLog(t, np.radians(np.where(t < 60.0, 90.0, 359.6)))
+    held = held_heading_deg(imu, 0.0, 100.0)
+    assert held is not None and abs((held - 359.6 + 180.0) % 360.0 - 180.0) < 0.1
+    # Outside the log: no answer rather than a guess from part of the drive.
+    assert held_heading_deg(imu, 50.0, 120.0) is None
