@@ -141,7 +141,7 @@ class ExitsConfig:
     band_deg: float
     smooth_deg: tuple[float, ...]
     min_depth: float
-    min_darkness: float
+    min_darkness: float = at_least(0.0)
     floor_fraction: float
     min_width_deg: float
     min_separation_deg: float
@@ -163,7 +163,7 @@ class IdentifyConfig:
     exit_sigma_deg: float
     exit_match_tolerance_deg: float
     exit_miss_log_likelihood: float
-    exit_chance_spread_deg: float
+    exit_chance_spread_deg: float = between(1.0, 360.0)
     departure_tolerance_deg: float
     departure_sigma_deg: float
     hidden_pipe_log_prior: float
@@ -189,8 +189,8 @@ class IdentifyConfig:
     appearance_different_mean: float
     appearance_different_sigma: float
     appearance_calibration: bool
-    appearance_calibration_min_samples: int
-    appearance_sigma_min: float
+    appearance_calibration_min_samples: int = at_least(1)
+    appearance_sigma_min: float = positive()
     appearance_cap: float
     appearance_references: int
     appearance_rotation_sigma_deg: float
