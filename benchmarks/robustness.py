@@ -53,18 +53,21 @@ def _images(root: Path) -> list[Path]:
     return sorted(p for p in (root / "junctions").rglob("*") if p.suffix.lower() in (".png", ".jpg"))
 
 
-def _to_colour(root: Path) -> None:
-    for path in _images(root):
-        grey = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-        # A slightly warm lamp: channels differ, so a reader must convert, not pick one.
-        colour = np.dstack([grey * 0.85, grey * 1.0, np.minimum(grey * 1.1, 255)]).astype(np.uint8)
-        cv2.imwrite(str(path), colour)
+def _rewrite_images(convert: Callable[[np.ndarray], np.ndarray]) -> Callable[[Path], None]:
+    """Re-encode every image of a mission from its greyscale pixels through ``convert``."""
+    def edit(root: Path) -> None:
+        for path in _images(root):
+            cv2.imwrite(str(path), convert(cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)))
+    return edit
 
 
-def _to_16_bit(root: Path) -> None:
-    for path in _images(root):
-        grey = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-        cv2.imwrite(str(path), grey.astype(np.uint16) * 257)
+def _warm_colour(grey: np.ndarray) -> np.ndarray:
+    # A slightly warm lamp: channels differ, so a reader must convert, not pick one.
+    return np.dstack([grey * 0.85, grey * 1.0, np.minimum(grey * 1.1, 255)]).astype(np.uint8)
+
+
+def _sixteen_bit(grey: np.ndarray) -> np.ndarray:
+    return grey.astype(np.uint16) * 257
 
 
 def _remove(name: str, log: str | None = None) -> Callable[[Path], None]:
@@ -95,8 +98,8 @@ VARIANTS: dict[str, tuple[tuple[str, ...], Callable[[Path], None] | None]] = {
     "5 cm off-centre": (("simulate.errors.off_centre_m=0.05",), None),
     "weak lamp": (("render.lamp_power=0.3",), None),
     "jpeg files q75": (("simulate.output.image_format=jpeg", "simulate.output.jpeg_quality=75"), None),
-    "colour png": ((), _to_colour),
-    "16-bit png": ((), _to_16_bit),
+    "colour png": ((), _rewrite_images(_warm_colour)),
+    "16-bit png": ((), _rewrite_images(_sixteen_bit)),
     "imu quaternion": (("simulate.logs.imu=quaternion",), None),
     "imu gyro_z": (("simulate.logs.imu=gyro_z",), None),
     "no odometry.csv": ((), _remove("odometry.csv", "odometry")),

@@ -189,7 +189,8 @@ class TopoMap:
         return graph
 
 
-def _circular_mean(angles_deg: Sequence[float]) -> float:
+def circular_mean_deg(angles_deg: Sequence[float]) -> float:
+    """Circular mean of angles (deg), in [0, 360)."""
     radians = np.radians(np.asarray(angles_deg, dtype=np.float64))
     return wrap360(math.degrees(math.atan2(float(np.sin(radians).sum()), float(np.cos(radians).sum()))))
 
@@ -338,7 +339,7 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
     for node_id in sorted(node_states):
         for k, heading in enumerate(node_states[node_id].exits_deg):
             samples = exit_samples.get((node_id, k))
-            exit_heading[(node_id, k)] = (_circular_mean(samples) if samples
+            exit_heading[(node_id, k)] = (circular_mean_deg(samples) if samples
                                           else wrap360(heading - node_drift[node_id]))
     frame = {node_id: 0.0 for node_id in node_states}
     if not any(o.has_imu for o in observations):

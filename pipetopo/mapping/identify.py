@@ -896,13 +896,13 @@ class _Search:
             # the only pruning, so the cost grows with the map here.
             # A visit without exits or a position has nothing but appearance to go by, and
             # appearance must not decide alone: it is only the predicted node, or new.
-            counts = (n_exits - 1, n_exits, n_exits + 1) if n_exits else ()
-            for count in counts:
-                for node_id in sorted(self.base.by_exit_count.get(count, ())):
-                    ids.setdefault(node_id, math.inf)
-            for node_id, node in h.nodes.items():
-                if n_exits and abs(len(node.exit_cos) - n_exits) <= 1:
-                    ids.setdefault(node_id, math.inf)
+            if n_exits:
+                for count in (n_exits - 1, n_exits, n_exits + 1):
+                    for node_id in sorted(self.base.by_exit_count.get(count, ())):
+                        ids.setdefault(node_id, math.inf)
+                for node_id, node in h.nodes.items():
+                    if abs(len(node.exit_cos) - n_exits) <= 1:
+                        ids.setdefault(node_id, math.inf)
             if ctx["predicted"] is None or ctx["predicted"][0] != h.node:
                 ids.pop(h.node, None)  # the node just left is not a loop closure (as above)
         if ctx["mapped"] == NO_PIPE and ids:
@@ -1226,11 +1226,12 @@ def calibrate_appearance(identification: Identification, observations: Sequence[
     same = [d.similarity for d in decisions
             if d.decision == "known" and d.similarity is not None and math.isfinite(d.similarity)]
     visits_of: dict[int, list[int]] = {}
-    exit_count: dict[int, int] = {}
     different: list[float] = []
     for d, o in zip(decisions, observations, strict=True):
+        # A junction's exit count is the one its first visit saw.
         others = sorted((visits[-1], node) for node, visits in visits_of.items()
-                        if node != d.node and abs(exit_count[node] - len(o.exits_deg)) <= 1)
+                        if node != d.node
+                        and abs(len(observations[visits[0]].exits_deg) - len(o.exits_deg)) <= 1)
         for _, node in others[-2:]:
             scores = [appearance.similarity(d.index, j)[0]
                       for j in visits_of[node][-config.appearance_references:]]
@@ -1238,7 +1239,6 @@ def calibrate_appearance(identification: Identification, observations: Sequence[
             if scores:
                 different.append(max(scores))
         visits_of.setdefault(d.node, []).append(d.index)
-        exit_count.setdefault(d.node, len(o.exits_deg))
     needed = config.appearance_calibration_min_samples
     if len(same) < needed or len(different) < 2 * needed:
         return None

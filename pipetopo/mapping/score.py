@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipetopo.layout import Layout
-from pipetopo.mapping.build_map import TopoMap
+from pipetopo.mapping.build_map import TopoMap, circular_mean_deg
 from pipetopo.mapping.identify import wrap180
 
 
@@ -117,9 +117,7 @@ def _estimate_rotation(pairs: Sequence[tuple[Sequence[float], Sequence[float]]])
         candidates = true_of[i][~np.isnan(true_of[i])] - best
         nearest_true = min(candidates, key=lambda t, m=m: abs(wrap180(m - t)))
         offsets.append(wrap180(nearest_true - m))
-    mean = math.degrees(math.atan2(sum(math.sin(math.radians(o)) for o in offsets),
-                                   sum(math.cos(math.radians(o)) for o in offsets)))
-    return best + mean
+    return best + wrap180(circular_mean_deg(offsets))
 
 
 def score_map(topomap: TopoMap, layout: Layout, truth: Sequence[str],
