@@ -164,6 +164,11 @@ exits:
   floor_fraction: 0.2
   # profile: narrowest exit, width at half depth (deg); narrower dips are stains or joints.
   min_width_deg: 5.0
+  # profile: tallest exit for its width: how far the darkness reaches above and below the
+  # horizon (at half its darkness there, up plus down) over the width at half depth. A round
+  # pipe's open end is as tall as wide, an egg-shaped one or one seen obliquely about twice;
+  # a dark vertical joint, seam or shadow edge runs the whole height of the panorama.
+  max_aspect: 4.0
   # Exits closer than this are one exit (deg).
   min_separation_deg: 12.0
   # Headings where less than this fraction of the band is valid are not searched (0..1).

@@ -144,6 +144,7 @@ class ExitsConfig:
     min_darkness: float = at_least(0.0)
     floor_fraction: float
     min_width_deg: float
+    max_aspect: float = at_least(1.0)
     min_separation_deg: float
     min_valid_fraction: float
     template_width_deg: float

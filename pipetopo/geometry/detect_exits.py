@@ -14,8 +14,11 @@ pipe. Two methods (``exits.method``):
     at a coarse smoothing scale and placed at a fine one: the heading is the vertex of a
     parabola fitted to the dip's floor (sub-pixel), the pipe's dark far end, which lies on its
     axis however far off-centre the robot stopped (the walls either side, and a manhole
-    opening's rim, shift with the stop); the width is measured at half depth, so no exit width
-    is assumed (it depends on pipe diameter and chamber).
+    opening's rim, shift with the stop); the width is measured at half depth on the coarse
+    profile (less the smoothing kernel's own width), so no exit width is assumed (it depends on
+    pipe diameter and chamber) and sensor noise on a dark floor does not narrow it. A dip whose
+    darkness reaches far more above and below the horizon than its width (``max_aspect``) is a
+    joint, seam or shadow edge running the height of the wall, not a pipe's open end.
 ``template``
     The thesis's Algorithm 7: Gaussian blur, zero-mean NCC against a dark elliptical exit
     template, local maxima above a threshold; heading = x_centre / width x 360° from the left
@@ -205,6 +208,53 @@ def _floor_centre(profile: np.ndarray, bottom: int, depth: float, fraction: floa
 Found = list[tuple[float, float, float]]
 
 
+class _RowDarkness:
+    """How far a dark column stretch reaches up and down from the horizon.
+
+    Darkness of a pixel is the upper quartile of its row's log brightness (that elevation's lit
+    walls) less its own log brightness, so the wall's fall-off with elevation is taken out.
+    """
+
+    def __init__(self, panorama: Panorama, floor: float) -> None:
+        height = panorama.image.shape[0]
+        log_image = np.log(panorama.image.astype(np.float64) + floor)
+        self.log_image = np.where(panorama.valid, log_image, np.nan)
+        counts = panorama.valid.sum(axis=1)
+        self.reference = np.full(height, np.nan)
+        for row in np.flatnonzero(counts):
+            self.reference[row] = np.percentile(log_image[row, panorama.valid[row]], 75)
+        self.horizon = int(round((height - 1) / 2.0))
+
+    def extent_px(self, column: int, width_px: float) -> float:
+        """Rows above plus below the horizon where the exit's core is at least half as dark.
+
+        Parameters
+        ----------
+        column
+            Panorama column of the exit's centre.
+        width_px
+            The exit's width at half depth (pixels); the core is its middle half.
+        """
+        half = max(1, int(round(width_px / 4.0)))
+        columns = np.arange(column - half, column + half + 1) % self.log_image.shape[1]
+        with np.errstate(invalid="ignore"):
+            core = self.log_image[:, columns]
+            counts = np.isfinite(core).sum(axis=1)
+            core_mean = np.where(counts > 0, np.nansum(core, axis=1) / np.maximum(counts, 1), np.nan)
+        darkness = self.reference - core_mean
+        at_horizon = float(np.nanmean(darkness[self.horizon - 2:self.horizon + 3]))
+        if not np.isfinite(at_horizon) or at_horizon <= 0:
+            return 0.0
+        inside = np.isfinite(darkness) & (darkness >= 0.5 * at_horizon)
+        up = self.horizon
+        while up > 0 and inside[up - 1]:
+            up -= 1
+        down = self.horizon
+        while down < inside.size - 1 and inside[down + 1]:
+            down += 1
+        return float(down - up)
+
+
 
 def _profile_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.ndarray]:
     """(x_centre, depth, width_px) of each exit, and the log-brightness profile."""
@@ -223,6 +273,8 @@ def _profile_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.n
     rolled = np.append(rolled, rolled[0])
     min_distance = max(1, int(round(config.min_separation_deg * panorama.px_per_deg)))
     peaks, properties = signal.find_peaks(rolled, prominence=config.min_depth, distance=min_distance)
+    kernel_fwhm = 2.0 * math.sqrt(2.0 * math.log(2.0)) * scales[0]
+    rows: _RowDarkness | None = None  # built for the first candidate that gets that far
     found = []
     # The lit walls' brightness, against which an exit's floor must be dark: the upper quartile
     # (a median would sit in the exits where they fill half the circle, as 45° fittings do).
@@ -238,13 +290,21 @@ def _profile_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.n
         if reference - fine_rolled[bottom] < config.min_darkness:
             continue
         centre = _floor_centre(fine_rolled, bottom, depth, config.floor_fraction)
-        half_level = fine_rolled[bottom] + 0.5 * depth
-        exit_width = (_crossing(fine_rolled, bottom, half_level, +1)
-                      - _crossing(fine_rolled, bottom, half_level, -1))
+        # Width at half depth on the coarse profile the depth was measured on (the fine one's
+        # noise dips below its true floor and narrows the dip), less the smoothing kernel's own
+        # width (FWHM widths add in quadrature).
+        half_level = -rolled[peak] + 0.5 * depth
+        coarse_width = (_crossing(-rolled, peak, half_level, +1)
+                        - _crossing(-rolled, peak, half_level, -1))
+        exit_width = math.sqrt(max(coarse_width**2 - kernel_fwhm**2, 0.0))
         if exit_width < config.min_width_deg * panorama.px_per_deg:
             continue
         centre = np.mod(centre + shift, width)
         if not known[int(centre) % width]:
+            continue
+        if rows is None:
+            rows = _RowDarkness(panorama, floor)
+        if rows.extent_px(int(round(centre)) % width, exit_width) > config.max_aspect * exit_width:
             continue
         found.append((float(centre), float(depth), float(exit_width)))
     return found, profile

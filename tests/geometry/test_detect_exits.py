@@ -113,3 +113,51 @@ def test_blank_panorama_has_no_exits(config: ExitsConfig) -> None:
     assert detect_exits.run(panorama, config).exits == ()
     with pytest.raises(ValueError, match="equal 2-D"):
         detect_exits.run(dataclasses.replace(panorama, valid=np.ones((5, 5), bool)), config)
+
+
+def _drawn_panorama(openings: list[tuple[float, float, float]], stripes: tuple[tuple[float, float], ...] = (),
+                    px_per_deg: float = 2.0) -> stitch.Panorama:
+    """A lit wall (brightness 0.6) with round dark openings and full-height dark stripes.
+
+    ``openings``: (heading, diameter, brightness) in deg, deg, 0..1; ``stripes``: (heading,
+    width) in deg, brightness 0.2. Column 0 looks at heading 0, so column x at -x / px_per_deg.
+    """
+    height, width = 181, int(360 * px_per_deg)
+    image = np.full((height, width), 0.6, np.float32)
+    heading = np.mod(-np.arange(width) / px_per_deg, 360.0)
+    elevation = (np.arange(height) - (height - 1) / 2.0) / px_per_deg
+    for centre, diameter, brightness in openings:
+        delta = np.mod(heading - centre + 180.0, 360.0) - 180.0
+        inside = delta[None, :] ** 2 + elevation[:, None] ** 2 <= (diameter / 2.0) ** 2
+        image[inside] = brightness
+    for centre, stripe_width in stripes:
+        delta = np.abs(np.mod(heading - centre + 180.0, 360.0) - 180.0)
+        image[:, delta <= stripe_width / 2.0] = 0.2
+    valid = np.ones_like(image, bool)
+    return stitch.Panorama("drawn", image, valid, px_per_deg, 0.0, (0.0,), 0.0, "cylinder")
+
+
+def test_noise_in_an_exit_floor_does_not_narrow_it(config: ExitsConfig) -> None:
+    # A dark, noisy exit floor: a sensor-noise minimum a degree wide in the middle of a 24°
+    # opening must not be taken for the floor the exit's width is measured from (it was: the
+    # exit then measured 2° wide and was dropped as a stain).
+    panorama = _drawn_panorama([(100.0, 24.0, 0.12), (250.0, 24.0, 0.12)])
+    column = int(round((360.0 - 100.0) * panorama.px_per_deg))
+    image = panorama.image.copy()
+    image[:, column - 1:column + 1] = 0.01
+    found = detect_exits.run(dataclasses.replace(panorama, image=image), config)
+    matched, missed, spurious = heading_errors(np.array(found.headings_deg), np.array([100.0, 250.0]))
+    assert (missed, spurious) == (0, 0), found.headings_deg
+    assert np.max(matched) < 1.0
+    assert all(15.0 < e.width_deg < 30.0 for e in found.exits)
+
+
+def test_a_dark_vertical_stripe_is_not_an_exit(config: ExitsConfig) -> None:
+    # A joint, image seam or shadow edge running the whole height is as dark and as wide as a
+    # small pipe opening at the horizon, but no pipe end is ten times taller than wide.
+    panorama = _drawn_panorama([(40.0, 30.0, 0.05)], stripes=((200.0, 9.0),))
+    found = detect_exits.run(panorama, config)
+    assert len(found.exits) == 1 and abs(found.exits[0].heading_deg - 40.0) < 1.0
+    # The same darkness as a round opening, as tall as wide, is one.
+    round_opening = _drawn_panorama([(40.0, 30.0, 0.05), (200.0, 9.0, 0.2)])
+    assert len(detect_exits.run(round_opening, config).exits) == 2
