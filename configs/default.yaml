@@ -158,6 +158,16 @@ exits:
   # chamber's walls; a stain or a shaded stretch of wall is only darker than its neighbours.
   # Measured on 300 rendered visits: true exits >= 0.75, wall dips <= 0.57.
   min_darkness: 0.65
+  # profile: two pipe ends that abut (a 45° branch in a fitting) can be parted by a web only a
+  # little brighter than their floors, lit obliquely: a dip at least this deep but shallower
+  # than min_depth is an exit when its floor lies split_darkness below the lit walls (natural
+  # log). On 900 rendered visits (3 seeds, one set with real CCTV wall texture) any value from
+  # 0.2 to 0.35 found the same exits.
+  split_depth: 0.25
+  # profile: ... that far below the profile's upper quartile: a pipe's unlit far field, four
+  # times darker than the lit walls. In those 900 visits such shallow dips from stains and
+  # shading reached at most 1.06, the floors of abutting pipes at least 1.65.
+  split_darkness: 1.4
   # profile: an exit is placed at the vertex of a parabola fitted to its floor: the part of
   # the dip within this fraction of its depth above the darkest point (0..1). That is the
   # pipe's dark far end, on its axis whatever the stop's offset; the flanks are skewed by it.

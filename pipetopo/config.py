@@ -142,6 +142,8 @@ class ExitsConfig:
     smooth_deg: tuple[float, ...]
     min_depth: float
     min_darkness: float = at_least(0.0)
+    split_depth: float = at_least(0.0)
+    split_darkness: float = at_least(0.0)
     floor_fraction: float
     min_width_deg: float
     max_aspect: float = at_least(1.0)

@@ -10,7 +10,9 @@ pipe. Two methods (``exits.method``):
     (topographic prominence, computed with the profile rolled so that it wraps at 0/360°) and
     lie at least ``min_darkness`` below the profile's upper quartile, the lit walls (an open
     pipe end shows its unlit far field; a stain or a shaded stretch of wall is only darker than
-    its neighbours), found
+    its neighbours). Two pipe ends that abut, as a 45° branch does in a fitting, may be parted
+    by a web barely brighter than their floors: a shallower dip (``split_depth``) counts when
+    its floor is as dark as a far field (``split_darkness``). Exits are found
     at a coarse smoothing scale and placed at a fine one: the heading is the vertex of a
     parabola fitted to the dip's floor (sub-pixel), the pipe's dark far end, which lies on its
     axis however far off-centre the robot stopped (the walls either side, and a manhole
@@ -30,6 +32,7 @@ the entry pipe at 12 and increase clockwise seen from above.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -50,7 +53,8 @@ class Exit:
     heading_deg
         Direction from the junction centre (deg, mission frame, [0, 360)).
     confidence
-        0..1: how clearly it stands out (0.5 at the detection threshold).
+        0..1: how clearly it stands out (``profile``: 0.5 at ``min_depth``; a shallower dip
+        split from an abutting pipe's end scores less; ``template``: the NCC).
     width_deg
         Angular width of the opening at half depth (deg).
     clock
@@ -184,17 +188,19 @@ def _crossing(values: np.ndarray, start: int, level: float, step: int) -> float:
     return float(index)
 
 
-def _floor_centre(profile: np.ndarray, bottom: int, depth: float, fraction: float) -> float:
+def _floor_centre(profile: np.ndarray, bottom: int, depth: float, fraction: float,
+                  bounds: tuple[int, int]) -> float:
     """Heading (fractional index) of a pipe's far end: the vertex of a parabola fitted to the dip's floor.
 
-    The floor is where the profile lies within ``fraction`` of the depth of its lowest point.
-    Its middle is the pipe's open far end, which lies on the pipe's axis whatever the stop's
-    offset; the walls either side, at different distances from an off-centre camera, skew the
-    dip's upper flanks, and the parabola uses none of them.
+    The floor is where the profile lies within ``fraction`` of the depth of its lowest point,
+    between ``bounds`` (indices, inclusive: the webs to the neighbouring exits). Its middle is
+    the pipe's open far end, which lies on the pipe's axis whatever the stop's offset; the
+    walls either side, at different distances from an off-centre camera, skew the dip's upper
+    flanks, and the parabola uses none of them.
     """
     level = profile[bottom] + fraction * depth
-    left = _crossing(profile, bottom, level, -1)
-    right = _crossing(profile, bottom, level, +1)
+    left = max(_crossing(profile, bottom, level, -1), float(bounds[0]))
+    right = min(_crossing(profile, bottom, level, +1), float(bounds[1]))
     index = np.arange(int(math.floor(left)), int(math.ceil(right)) + 1)
     index = index[(index >= 0) & (index < profile.size)]
     if index.size < 3:
@@ -272,7 +278,8 @@ def _profile_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.n
     rolled = np.roll(-coarse, -shift)
     rolled = np.append(rolled, rolled[0])
     min_distance = max(1, int(round(config.min_separation_deg * panorama.px_per_deg)))
-    peaks, properties = signal.find_peaks(rolled, prominence=config.min_depth, distance=min_distance)
+    peaks, properties = signal.find_peaks(rolled, prominence=min(config.min_depth, config.split_depth),
+                                          distance=min_distance)
     kernel_fwhm = 2.0 * math.sqrt(2.0 * math.log(2.0)) * scales[0]
     rows: _RowDarkness | None = None  # built for the first candidate that gets that far
     found = []
@@ -281,15 +288,18 @@ def _profile_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.n
     reference = float(np.percentile(fine[known], 75))
     fine_rolled = np.roll(fine, -shift)
     fine_rolled = np.append(fine_rolled, fine_rolled[0])
+    candidates = []  # (peak, bottom, depth, width): rolled columns, log brightness, pixels
     for peak, depth in zip(peaks, properties["prominences"], strict=True):
-        # Place the exit on the fine scale: the lowest point near the coarse minimum, then the
-        # midpoint of the half-depth crossings either side.
+        # The exit's floor on the fine scale: the lowest point near the coarse minimum.
         reach = max(2, int(round(scales[0] * 2)))
         lo, hi = max(0, peak - reach), min(fine_rolled.size, peak + reach + 1)
         bottom = lo + int(np.argmin(fine_rolled[lo:hi]))
         if reference - fine_rolled[bottom] < config.min_darkness:
             continue
-        centre = _floor_centre(fine_rolled, bottom, depth, config.floor_fraction)
+        if depth < config.min_depth and reference - fine_rolled[bottom] < config.split_darkness:
+            # A shallow dip counts only as one of two pipe ends that abut (their web is lit
+            # obliquely, barely brighter than their floors): its floor is a far field.
+            continue
         # Width at half depth on the coarse profile the depth was measured on (the fine one's
         # noise dips below its true floor and narrows the dip), less the smoothing kernel's own
         # width (FWHM widths add in quadrature).
@@ -299,6 +309,16 @@ def _profile_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.n
         exit_width = math.sqrt(max(coarse_width**2 - kernel_fwhm**2, 0.0))
         if exit_width < config.min_width_deg * panorama.px_per_deg:
             continue
+        candidates.append((int(peak), bottom, float(depth), exit_width))
+    # The webs between neighbouring exits: the brightest column between them (the rolled
+    # profile starts and ends at the brightest column of all, which bounds the first and last).
+    ends = [0] + [c[0] for c in candidates] + [rolled.size - 1]
+    webs = [a + int(np.argmin(rolled[a:b + 1])) for a, b in itertools.pairwise(ends)]
+    for index, (_, bottom, depth, exit_width) in enumerate(candidates):
+        # The heading is the middle of the exit's floor, which ends at the web to either
+        # neighbour: a dip holding an abutting pipe's end must not take that end's floor too.
+        centre = _floor_centre(fine_rolled, bottom, depth, config.floor_fraction,
+                               (webs[index], webs[index + 1]))
         centre = np.mod(centre + shift, width)
         if not known[int(centre) % width]:
             continue

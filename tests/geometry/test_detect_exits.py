@@ -119,8 +119,9 @@ def _drawn_panorama(openings: list[tuple[float, float, float]], stripes: tuple[t
                     px_per_deg: float = 2.0) -> stitch.Panorama:
     """A lit wall (brightness 0.6) with round dark openings and full-height dark stripes.
 
-    ``openings``: (heading, diameter, brightness) in deg, deg, 0..1; ``stripes``: (heading,
-    width) in deg, brightness 0.2. Column 0 looks at heading 0, so column x at -x / px_per_deg.
+    ``openings``: (heading, diameter, brightness on the axis) in deg, deg, 0..1, darkening
+    from the rim inwards; ``stripes``: (heading, width) in deg, brightness 0.2. Column x
+    looks at heading -x / px_per_deg.
     """
     height, width = 181, int(360 * px_per_deg)
     image = np.full((height, width), 0.6, np.float32)
@@ -128,8 +129,10 @@ def _drawn_panorama(openings: list[tuple[float, float, float]], stripes: tuple[t
     elevation = (np.arange(height) - (height - 1) / 2.0) / px_per_deg
     for centre, diameter, brightness in openings:
         delta = np.mod(heading - centre + 180.0, 360.0) - 180.0
-        inside = delta[None, :] ** 2 + elevation[:, None] ** 2 <= (diameter / 2.0) ** 2
-        image[inside] = brightness
+        radius2 = (delta[None, :] ** 2 + elevation[:, None] ** 2) / (diameter / 2.0) ** 2
+        # Darkest on the pipe's axis (its far field), the wall's brightness at the rim.
+        bowl = 0.6 * (brightness / 0.6) ** (1.0 - np.minimum(radius2, 1.0))
+        image = np.where(radius2 <= 1.0, np.minimum(image, bowl), image).astype(np.float32)
     for centre, stripe_width in stripes:
         delta = np.abs(np.mod(heading - centre + 180.0, 360.0) - 180.0)
         image[:, delta <= stripe_width / 2.0] = 0.2
@@ -149,7 +152,8 @@ def test_noise_in_an_exit_floor_does_not_narrow_it(config: ExitsConfig) -> None:
     matched, missed, spurious = heading_errors(np.array(found.headings_deg), np.array([100.0, 250.0]))
     assert (missed, spurious) == (0, 0), found.headings_deg
     assert np.max(matched) < 1.0
-    assert all(15.0 < e.width_deg < 30.0 for e in found.exits)
+    noisy, clean = sorted(found.exits, key=lambda e: e.heading_deg)
+    assert noisy.width_deg > 0.7 * clean.width_deg
 
 
 def test_a_dark_vertical_stripe_is_not_an_exit(config: ExitsConfig) -> None:
@@ -158,6 +162,24 @@ def test_a_dark_vertical_stripe_is_not_an_exit(config: ExitsConfig) -> None:
     panorama = _drawn_panorama([(40.0, 30.0, 0.05)], stripes=((200.0, 9.0),))
     found = detect_exits.run(panorama, config)
     assert len(found.exits) == 1 and abs(found.exits[0].heading_deg - 40.0) < 1.0
-    # The same darkness as a round opening, as tall as wide, is one.
-    round_opening = _drawn_panorama([(40.0, 30.0, 0.05), (200.0, 9.0, 0.2)])
+    # A small round opening there, as tall as wide, is one.
+    round_opening = _drawn_panorama([(40.0, 30.0, 0.05), (200.0, 14.0, 0.1)])
     assert len(detect_exits.run(round_opening, config).exits) == 2
+
+
+def _abutting_pair(floor: float, diameter: float) -> stitch.Panorama:
+    """Two pipe ends 45° apart whose dark mouths overlap: the web between them is where each is
+    least dark, about log(0.6 / floor) * (22.5 / (diameter / 2)) ** 2 above the floors (the
+    second floor a little brighter: two equal dips would each be the other's equal)."""
+    return _drawn_panorama([(78.0, diameter, floor), (123.0, diameter, 1.15 * floor)])
+
+
+def test_abutting_pipe_ends_are_two_exits(config: ExitsConfig) -> None:
+    # Floors 2.5 below the walls (log), the web between them only 0.4 above the floors: less
+    # than min_depth, but both floors are a pipe's far field (exits.split_darkness).
+    found = detect_exits.run(_abutting_pair(floor=0.05, diameter=112.0), config)
+    matched, missed, spurious = heading_errors(np.array(found.headings_deg), np.array([78.0, 123.0]))
+    assert (missed, spurious) == (0, 0), found.headings_deg
+    assert np.max(matched) < 3.0
+    # The same 0.4 web between floors only 1.0 below the walls (shading, stains) parts nothing.
+    assert len(detect_exits.run(_abutting_pair(floor=0.22, diameter=71.0), config).exits) == 1
