@@ -16,6 +16,9 @@ baselines (stitch thesis + exits template), the two crossed combinations, and Op
 cv2.Stitcher in PANORAMA mode (success = a panorama using every image; its yaw error from its
 estimated camera rotations). Times are per visit on one core (cv2.setNumThreads(1)), images in
 memory (decoding is not included); a separate run times the default at 640 x 480, 12 images.
+Where ../shared/data/sewer-cctv is present (or ``--photos DIR``), 100 more visits of the same
+mix, other seeds, have walls textured by those real CCTV frames (``render.wall_photos``), for the
+default method alone: the detector must not depend on this simulator's procedural textures.
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ from pipetopo.mission.model import Camera
 from tests.geometry.scenes import darker, heading_errors, random_scene, render_visit
 
 CAMERA = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.15)
+SHARED_PHOTOS = Path(__file__).resolve().parents[2] / "shared" / "data" / "sewer-cctv"
 METHODS = {
     "default (cylinder + profile)": ("cylinder", "profile"),
     "thesis (Alg. 5 + Alg. 7)": ("thesis", "template"),
@@ -99,14 +103,16 @@ def _opencv_stitcher(images: list[np.ndarray], true_pans: np.ndarray) -> dict[st
     return result
 
 
-def run_visit(index: int) -> dict[str, Any]:
-    """Render visit ``index`` and run every method on it."""
+def run_visit(index: int, photos: str | None = None) -> dict[str, Any]:
+    """Render visit ``index`` and run every method on it; with ``photos`` (a folder of CCTV
+    frames for the walls' texture), other seeds and the default method only."""
     cv2.setNumThreads(1)
     case = _visit_case(index)
     config = default_config()
-    rng = np.random.default_rng(90_000 + index)
+    rng = np.random.default_rng((290_000 if photos else 90_000) + index)
     scene = random_scene(rng, branch_45=case["branch_45"])
     settings = darker(config.render, 0.1, 3.0) if case["dark"] else config.render
+    settings = dataclasses.replace(settings, wall_photos=photos)
     axis_offset = 0.03 if case["parallax"] else 0.0
     visit = render_visit(rng, scene, CAMERA, settings, images=case["images"], off_centre_m=0.03,
                          axis_offset_m=axis_offset, pan_sigma_deg=0.3)
@@ -116,9 +122,9 @@ def run_visit(index: int) -> dict[str, Any]:
         pans = visit.nominal_pans_deg
     truth = visit.exit_headings_deg
     out: dict[str, Any] = {"index": index, **case, "chamber": scene.chamber, "exits": int(truth.size),
-                           "methods": {}}
+                           "methods": {}, "photos": bool(photos)}
     panoramas: dict[str, Any] = {}
-    for stitch_method in ("cylinder", "thesis"):
+    for stitch_method in ("cylinder",) if photos else ("cylinder", "thesis"):
         stitch_config = dataclasses.replace(config.stitch, method=stitch_method)
         start = time.process_time()
         try:
@@ -127,7 +133,8 @@ def run_visit(index: int) -> dict[str, Any]:
         except StageError as err:
             panorama = err
         panoramas[stitch_method] = (panorama, time.process_time() - start)
-    for name, (stitch_method, exits_method) in METHODS.items():
+    methods = dict(list(METHODS.items())[:1]) if photos else METHODS
+    for name, (stitch_method, exits_method) in methods.items():
         panorama, stitch_seconds = panoramas[stitch_method]
         if isinstance(panorama, StageError):
             out["methods"][name] = {"failed": str(panorama), "seconds": stitch_seconds}
@@ -143,8 +150,14 @@ def run_visit(index: int) -> dict[str, Any]:
             "errors": [float(e) for e in errors], "yaw_errors": [float(e) for e in yaw],
             "residual": float(panorama.loop_residual_deg), "seconds": stitch_seconds + exits_seconds,
         }
-    out["opencv"] = _opencv_stitcher(visit.images, visit.true_pans_deg)
+    if not photos:
+        out["opencv"] = _opencv_stitcher(visit.images, visit.true_pans_deg)
     return out
+
+
+def run_photo_visit(args: tuple[int, str]) -> dict[str, Any]:
+    """:func:`run_visit` on walls textured by real photos (for ``Pool.map``)."""
+    return run_visit(*args)
 
 
 def time_large(visits: int) -> dict[str, float]:
@@ -209,8 +222,8 @@ def table(results: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
-def breakdown(results: list[dict[str, Any]]) -> list[str]:
-    """Default method by condition."""
+def breakdown(results: list[dict[str, Any]], stitcher: bool = True) -> list[str]:
+    """Default method by condition (and how often cv2.Stitcher used every image)."""
     name = next(iter(METHODS))
     groups = {
         "6 images": lambda r: r["images"] == 6, "12 images": lambda r: r["images"] == 12,
@@ -223,8 +236,8 @@ def breakdown(results: list[dict[str, Any]]) -> list[str]:
     }
     lines = [
         "| default, by condition | visits | exit count correct | heading error median / p95 / max (deg) "
-        "| yaw error median / p95 (deg) | cv2.Stitcher success |",
-        "|---|---|---|---|---|---|",
+        "| yaw error median / p95 (deg) |" + (" cv2.Stitcher success |" if stitcher else ""),
+        "|---|---|---|---|---|" + ("---|" if stitcher else ""),
     ]
     for label, keep in groups.items():
         chosen = [r for r in results if keep(r)]
@@ -232,12 +245,14 @@ def breakdown(results: list[dict[str, Any]]) -> list[str]:
         errors = [e for r in rows for e in r["errors"]]
         yaws = np.array([e for r in rows for e in r["yaw_errors"]])
         count = sum(r["count_ok"] for r in rows)
-        success = sum(r["opencv"]["ok"] for r in chosen)
         if not chosen:
             continue
         yaw_text = f"{np.median(yaws):.2f} / {np.percentile(yaws, 95):.2f}" if yaws.size else "-"
-        lines.append(f"| {label} | {len(chosen)} | {count} ({100 * count / len(chosen):.0f} %) "
-                     f"| {_stats(errors)} | {yaw_text} | {success}/{len(chosen)} |")
+        line = (f"| {label} | {len(chosen)} | {count} ({100 * count / len(chosen):.0f} %) "
+                f"| {_stats(errors)} | {yaw_text} |")
+        if stitcher:
+            line += f" {sum(r['opencv']['ok'] for r in chosen)}/{len(chosen)} |"
+        lines.append(line)
     return lines
 
 
@@ -246,16 +261,23 @@ def main() -> None:
     parser.add_argument("--visits", type=int, default=300)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--large", type=int, default=6, help="640x480 visits to time")
+    parser.add_argument("--photos", type=Path, default=SHARED_PHOTOS if SHARED_PHOTOS.is_dir() else None,
+                        help="folder of real CCTV frames for a run on walls with their texture "
+                             "(default: ../shared/data/sewer-cctv where present)")
+    parser.add_argument("--photo-visits", type=int, default=100)
     args = parser.parse_args()
     started = time.perf_counter()
     # Fresh worker processes: forking after OpenCV has started its threads can deadlock.
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
         results = pool.map(run_visit, range(args.visits), chunksize=4)
+        photo_results = pool.map(run_photo_visit, [(i, str(args.photos)) for i in range(args.photo_visits)],
+                                 chunksize=4) if args.photos else []
     name = next(iter(METHODS))
-    for r in results:
+    for r in results + photo_results:
         row = r["methods"][name]
         if "failed" in row or not row["count_ok"]:
-            print(f"default wrong: visit {r['index']} {r['chamber']} {r['exits']} exits, {r['images']} "
+            kind = "photo-textured visit" if r["photos"] else "visit"
+            print(f"default wrong: {kind} {r['index']} {r['chamber']} {r['exits']} exits, {r['images']} "
                   f"images, dark {r['dark']}: missed {row.get('missed')}, spurious {row.get('spurious')}",
                   file=sys.stderr)
     large = time_large(args.large)
@@ -268,6 +290,11 @@ def main() -> None:
     print()
     print("\n".join(breakdown(results)))
     print()
+    if photo_results:
+        print(f"The default on {len(photo_results)} more visits (other seeds, the same mix) whose walls "
+              f"carry the texture of real CCTV frames ({args.photos.name}, `render.wall_photos`):\n")
+        print("\n".join(breakdown(photo_results, stitcher=False)))
+        print()
     print(f"Default stitch + exits per 12-image 640x480 visit, one core: median {large['all_median']:.3f} s "
           f"(centred optics {large['centred_median']:.3f} s; 3 cm axis offset, with the parallax radius "
           f"search, {large['offset_median']:.3f} s). Benchmark wall time {elapsed:.0f} s.")

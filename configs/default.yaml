@@ -87,6 +87,11 @@ render:
   sediment_albedo: 0.35
   # Grey level of the robot body silhouette in the occluded bottom rows (linear, 0..1).
   body_level: 0.003
+  # A folder of forward-looking pipe photos (CCTV frames, .png or .jpg) whose near walls texture
+  # the rendered pipe and chamber walls instead of the procedural material (its mean albedo is
+  # kept; texture_contrast scales the photos' detail); null = procedural. Relative paths are
+  # taken from the working directory. E.g. ../shared/data/sewer-cctv.
+  wall_photos: null
 
 stitch:
   # Panorama method: cylinder (undistort, cylinder warp, NCC alignment by FFT, loop closure,

@@ -105,6 +105,7 @@ class RenderConfig:
     joint_width_m: float
     sediment_albedo: float
     body_level: float
+    wall_photos: str | None
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,8 @@ Frames: world frame of the junction (x, y horizontal, z up, headings counter-clo
 seen from above); camera frame x right, y down, z along the optical axis, which is horizontal
 at the camera heading. Image column u looks at heading ``camera_heading - atan((u - cx) / fx)``.
 
-All functions are pure (no I/O) and deterministic for a given numpy Generator.
+All functions are pure (no I/O) and deterministic for a given numpy Generator, but for reading
+the photos ``render.wall_photos`` names, once per process (:mod:`pipetopo.simulate.photos`).
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ import numpy as np
 
 from pipetopo.config import RenderConfig
 from pipetopo.mission.model import Camera
-from pipetopo.simulate import textures
+from pipetopo.simulate import photos, textures
 from pipetopo.simulate.textures import Tile
 
 CHAMBERS = ("fitting", "manhole")
@@ -418,7 +419,17 @@ def _seed(scene_seed: int, *parts: int) -> int:
 
 # A scene's tiles take ~5 MB each (uint16 with mips, 200 mm pipe); a visit renders one scene.
 @functools.lru_cache(maxsize=6)
-def _scene_look(scene: JunctionScene, scale: float, contrast: float) -> _SceneLook:
+def _scene_look(scene: JunctionScene, scale: float, contrast: float, wall_photos: str | None) -> _SceneLook:
+    details = photos.wall_details(wall_photos) if wall_photos else ()
+
+    def wall(material: str, seed: int, period_u_m: float, period_v_m: float, texel_m: float) -> Tile:
+        # A wall of the scene's material, or one cut from a photo of a real pipe wall.
+        if details:
+            detail = details[seed % len(details)]
+            albedo = textures.LOOKS[material].albedo
+            return textures.photo_tile(detail, seed, period_u_m, period_v_m, texel_m, albedo, contrast)
+        return textures.wall_tile(material, seed, period_u_m, period_v_m, texel_m, scale, contrast)
+
     walls, sediments, offsets, sources = [], [], [], []
     for index, pipe in enumerate(scene.pipes):
         partner = _straight_partner(scene.pipes, index)
@@ -431,7 +442,7 @@ def _scene_look(scene: JunctionScene, scale: float, contrast: float) -> _SceneLo
         texel = pipe.diameter_m / TEXELS_PER_DIAMETER
         length = TILE_LENGTH_DIAMETERS * pipe.diameter_m
         seed = _seed(scene.texture_seed, index)
-        walls.append(textures.wall_tile(scene.material, seed, length, circumference, texel, scale, contrast))
+        walls.append(wall(scene.material, seed, length, circumference, texel))
         if scene.sediment > 0:
             # Deposits only ever cover the lower part of the pipe, away from the tile's seam at
             # the crown, so a tile of half the circumference (and half the length) serves.
@@ -451,9 +462,7 @@ def _scene_look(scene: JunctionScene, scale: float, contrast: float) -> _SceneLo
         texel = circumference / 2048
         seed = _seed(scene.texture_seed, 100)
         # Vertically the tile repeats every chamber diameter: higher up the lamp barely reaches.
-        chamber_wall = textures.wall_tile(
-            scene.material, seed, circumference, 2.0 * radius, texel, scale, contrast
-        )
+        chamber_wall = wall(scene.material, seed, circumference, 2.0 * radius, texel)
         chamber_floor = textures.wall_tile(
             "concrete", seed + 1, 2.0 * radius, 2.0 * radius, texel, scale, contrast
         )
@@ -512,7 +521,7 @@ def _radiance(
     if not any(_contains(shape, origin) for shape in shapes):
         raise ValueError(f"position_m {tuple(position_m)} is outside the junction's pipes")
     rays = _camera_rays(camera)
-    look = _scene_look(scene, settings.texture_scale, settings.texture_contrast)
+    look = _scene_look(scene, settings.texture_scale, settings.texture_contrast, settings.wall_photos)
     # Only the rows above the robot body are cast (rays are row-major).
     body_top = _body_top_row(camera)
     seen = body_top * camera.width

@@ -35,7 +35,8 @@ from pipetopo.layout import Layout, wrap_deg
 from pipetopo.mission.model import Camera, CaptureSettings
 from pipetopo.simulate import sensors
 from pipetopo.simulate.layouts import exit_pattern
-from pipetopo.simulate.render import JunctionScene, PipeEnd, validate_scene
+from pipetopo.simulate.photos import wall_details
+from pipetopo.simulate.render import JunctionScene, PipeEnd, validate_scene, validate_settings
 from pipetopo.simulate.route import Route, plan_route
 
 # Independent random streams, one per purpose (SeedSequence spawn keys).
@@ -545,10 +546,17 @@ def simulate(layout: Layout, config: Config, seed: int = 0, renderer: Renderer |
     LayoutError
         If a node cannot be reached or cannot be rendered (naming it).
     ConfigError
-        If a simulator setting is out of range.
+        If a simulator or render setting is out of range, or render.wall_photos names no
+        readable photos.
     """
     settings = config.simulate
     check_settings(settings)
+    try:
+        validate_settings(config.render)
+        if config.render.wall_photos:
+            wall_details(config.render.wall_photos)  # read once here, so a bad folder stops no render
+    except ValueError as err:
+        raise ConfigError(str(err)) from err
     looks = node_looks(layout, settings, seed)
     scenes = {}
     for node in layout.nodes:

@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 import pytest
 import yaml
 
-from pipetopo.config import Config, load_config
+from pipetopo.config import Config, RenderConfig, load_config
 from pipetopo.layout import Layout, parse_layout
+from pipetopo.simulate.render import without_noise
 
 # 64 x 48 images and 6 of them per visit keep every rendered test fast.
 TINY = [
@@ -62,3 +64,10 @@ def tiny_config() -> Config:
 
 def config_with(*overrides: str, presets: Sequence[str] = ()) -> Config:
     return load_config(list(presets), [*TINY, *overrides])
+
+
+@pytest.fixture(scope="module")
+def plain() -> RenderConfig:
+    """Default render settings with every random, lossy and per-image adaptive step off."""
+    settings = without_noise(load_config().render)
+    return replace(settings, auto_exposure_percentile=0.0, exposure=1.5, flare=0.0, blur_sigma_px=0.0)

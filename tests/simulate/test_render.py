@@ -19,7 +19,6 @@ from pipetopo.simulate.render import (
     render_burst,
     render_view,
     straight_pipe_view,
-    without_noise,
 )
 
 TEE = JunctionScene(
@@ -43,13 +42,6 @@ MANHOLE = replace(
     chamber_radius_m=0.5,
     material="brick",
 )
-
-
-@pytest.fixture(scope="module")
-def plain() -> RenderConfig:
-    """Default settings with every random, lossy and per-image adaptive step off."""
-    settings = without_noise(load_config().render)
-    return replace(settings, auto_exposure_percentile=0.0, exposure=1.5, flare=0.0, blur_sigma_px=0.0)
 
 
 def small_camera(**kwargs: object) -> Camera:
