@@ -171,7 +171,7 @@ exits:
   split_depth: 0.25
   # profile: ... that far below the profile's upper quartile: a pipe's unlit far field, four
   # times darker than the lit walls. In those 900 visits such shallow dips from stains and
-  # shading reached at most 1.06, the floors of abutting pipes at least 1.65.
+  # shading reached at most 1.06, the floors of abutting pipes at least 1.87.
   split_darkness: 1.4
   # profile: an exit is placed at the vertex of a parabola fitted to its floor: the part of
   # the dip within this fraction of its depth above the darkest point (0..1). That is the

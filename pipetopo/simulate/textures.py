@@ -430,10 +430,14 @@ def photo_detail(photo: np.ndarray) -> np.ndarray:
     height, width = image.shape
     blurred = cv2.GaussianBlur(image, (0, 0), min(height, width) / 20.0)
     row, col = np.unravel_index(int(np.argmin(blurred)), blurred.shape)
-    radius = max(min(col, row, width - col, height - row), 0.35 * min(height, width))
+    if min(col, row, width - 1 - col, height - 1 - row) < 0.3 * min(height, width):
+        # The far field lies near an edge (a bend, a tilted camera): unwrap round the centre.
+        row, col = (height - 1) // 2, (width - 1) // 2
+    # The unwrapped circle stays inside the frame: no sample falls outside it.
+    radius = min(col, row, width - 1 - col, height - 1 - row)
     radial = 256
     polar = cv2.warpPolar(image, (radial, 1024), (float(col), float(row)), float(radius),
-                          cv2.WARP_POLAR_LINEAR)
+                          cv2.WARP_POLAR_LINEAR | cv2.INTER_LINEAR | cv2.WARP_FILL_OUTLIERS)
     band = polar[:, int(_PHOTO_BAND[0] * radial):int(_PHOTO_BAND[1] * radial)]
     log = np.log(band + np.float32(0.02))
     return (log - cv2.GaussianBlur(log, (0, 0), 12.0)).astype(np.float32)

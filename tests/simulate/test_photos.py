@@ -124,3 +124,14 @@ def test_simulate_rejects_bad_render_settings_up_front(tmp_path: Path) -> None:
         simulate(layout, load_config(overrides=["render.gamma=-1"]), 1)
     with pytest.raises(ConfigError, match=r"render\.wall_photos: .* is not a folder"):
         simulate(layout, load_config(overrides=[f"render.wall_photos={tmp_path / 'absent'}"]), 1)
+
+
+def test_an_off_centre_far_field_is_unwrapped_inside_the_frame() -> None:
+    # A bend or a tilted camera puts the far field near an edge; no sample of the unwrapped
+    # band may fall outside the frame (outside, OpenCV leaves the output unset or black).
+    photo = np.full((288, 352), 130, np.uint8)
+    cv2.circle(photo, (20, 20), 15, 10, -1)
+    detail = textures.photo_detail(photo)
+    assert np.isfinite(detail).all()
+    assert float(np.abs(detail).max()) < 0.5
+    assert np.array_equal(detail, textures.photo_detail(photo))
