@@ -218,17 +218,22 @@ class _RowDarkness:
     """How far a dark column stretch reaches up and down from the horizon.
 
     Darkness of a pixel is the upper quartile of its row's log brightness (that elevation's lit
-    walls) less its own log brightness, so the wall's fall-off with elevation is taken out.
+    walls, taken over every fourth column) less its own log brightness, so the wall's fall-off
+    with elevation is taken out.
     """
 
     def __init__(self, panorama: Panorama, floor: float) -> None:
+        self.image, self.valid, self.floor = panorama.image, panorama.valid, floor
         height = panorama.image.shape[0]
-        log_image = np.log(panorama.image.astype(np.float64) + floor)
-        self.log_image = np.where(panorama.valid, log_image, np.nan)
-        counts = panorama.valid.sum(axis=1)
-        self.reference = np.full(height, np.nan)
-        for row in np.flatnonzero(counts):
-            self.reference[row] = np.percentile(log_image[row, panorama.valid[row]], 75)
+        sample, sample_valid = panorama.image[:, ::4], panorama.valid[:, ::4]
+        # The log of a percentile is the percentile of the logs: one log per row.
+        quartile = np.full(height, np.nan)
+        full = sample_valid.all(axis=1)
+        if full.any():
+            quartile[full] = np.percentile(sample[full], 75, axis=1)
+        for row in np.flatnonzero(~full & sample_valid.any(axis=1)):
+            quartile[row] = np.percentile(sample[row, sample_valid[row]], 75)
+        self.reference = np.log(quartile + floor)
         self.horizon = int(round((height - 1) / 2.0))
 
     def extent_px(self, column: int, width_px: float) -> float:
@@ -242,11 +247,12 @@ class _RowDarkness:
             The exit's width at half depth (pixels); the core is its middle half.
         """
         half = max(1, int(round(width_px / 4.0)))
-        columns = np.arange(column - half, column + half + 1) % self.log_image.shape[1]
+        columns = np.arange(column - half, column + half + 1) % self.image.shape[1]
+        core_valid = self.valid[:, columns]
+        counts = core_valid.sum(axis=1)
+        log_core = np.log(self.image[:, columns].astype(np.float64) + self.floor)
         with np.errstate(invalid="ignore"):
-            core = self.log_image[:, columns]
-            counts = np.isfinite(core).sum(axis=1)
-            core_mean = np.where(counts > 0, np.nansum(core, axis=1) / np.maximum(counts, 1), np.nan)
+            core_mean = np.where(counts > 0, np.where(core_valid, log_core, 0.0).sum(axis=1) / counts, np.nan)
         darkness = self.reference - core_mean
         at_horizon = float(np.nanmean(darkness[self.horizon - 2:self.horizon + 3]))
         if not np.isfinite(at_horizon) or at_horizon <= 0:
@@ -259,7 +265,6 @@ class _RowDarkness:
         while down < inside.size - 1 and inside[down + 1]:
             down += 1
         return float(down - up)
-
 
 
 def _profile_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.ndarray]:
