@@ -226,7 +226,8 @@ def breakdown(results: list[dict[str, Any]], stitcher: bool = True) -> list[str]
     """Default method by condition (and how often cv2.Stitcher used every image)."""
     name = next(iter(METHODS))
     groups = {
-        "all visits": lambda r: True, "6 images": lambda r: r["images"] == 6, "12 images": lambda r: r["images"] == 12,
+        "all visits": lambda r: True,
+        "6 images": lambda r: r["images"] == 6, "12 images": lambda r: r["images"] == 12,
         "36 images": lambda r: r["images"] == 36, "dark and noisy": lambda r: r["dark"],
         "normal light": lambda r: not r["dark"], "fitting": lambda r: r["chamber"] == "fitting",
         "manhole": lambda r: r["chamber"] == "manhole", "45° branch": lambda r: r["branch_45"],
