@@ -249,7 +249,7 @@ def breakdown(results: list[dict[str, Any]], stitcher: bool = True) -> list[str]
         if not chosen:
             continue
         yaw_text = f"{np.median(yaws):.2f} / {np.percentile(yaws, 95):.2f}" if yaws.size else "-"
-        line = (f"| {label} | {len(chosen)} | {count} ({100 * count / len(chosen):.0f} %) "
+        line = (f"| {label} | {len(chosen)} | {count} ({100 * count / len(chosen):.1f} %) "
                 f"| {_stats(errors)} | {yaw_text} |")
         if stitcher:
             line += f" {sum(r['opencv']['ok'] for r in chosen)}/{len(chosen)} |"
