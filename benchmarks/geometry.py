@@ -133,7 +133,8 @@ def run_visit(index: int, photos: str | None = None) -> dict[str, Any]:
         except StageError as err:
             panorama = err
         panoramas[stitch_method] = (panorama, time.process_time() - start)
-    methods = dict(list(METHODS.items())[:1]) if photos else METHODS
+    default = next(iter(METHODS))
+    methods = {default: METHODS[default]} if photos else METHODS
     for name, (stitch_method, exits_method) in methods.items():
         panorama, stitch_seconds = panoramas[stitch_method]
         if isinstance(panorama, StageError):
@@ -153,11 +154,6 @@ def run_visit(index: int, photos: str | None = None) -> dict[str, Any]:
     if not photos:
         out["opencv"] = _opencv_stitcher(visit.images, visit.true_pans_deg)
     return out
-
-
-def run_photo_visit(args: tuple[int, str]) -> dict[str, Any]:
-    """:func:`run_visit` on walls textured by real photos (for ``Pool.map``)."""
-    return run_visit(*args)
 
 
 def time_large(visits: int) -> dict[str, float]:
@@ -271,8 +267,8 @@ def main() -> None:
     # Fresh worker processes: forking after OpenCV has started its threads can deadlock.
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
         results = pool.map(run_visit, range(args.visits), chunksize=4)
-        photo_results = pool.map(run_photo_visit, [(i, str(args.photos)) for i in range(args.photo_visits)],
-                                 chunksize=4) if args.photos else []
+        photo_results = pool.starmap(run_visit, [(i, str(args.photos)) for i in range(args.photo_visits)],
+                                     chunksize=4) if args.photos else []
     name = next(iter(METHODS))
     for r in results + photo_results:
         row = r["methods"][name]

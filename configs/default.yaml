@@ -89,8 +89,9 @@ render:
   body_level: 0.003
   # A folder of forward-looking pipe photos (CCTV frames, .png or .jpg) whose near walls texture
   # the rendered pipe and chamber walls instead of the procedural material (its mean albedo is
-  # kept; texture_contrast scales the photos' detail); null = procedural. Relative paths are
-  # taken from the working directory. E.g. ../shared/data/sewer-cctv.
+  # kept; texture_contrast scales the photos' detail, texture_scale does not apply: a photo
+  # pixel is laid at about 1 mm); null = procedural. Relative paths are taken from the working
+  # directory. E.g. ../shared/data/sewer-cctv.
   wall_photos: null
 
 stitch:

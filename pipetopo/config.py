@@ -602,7 +602,20 @@ def load_config(
             cursor = cursor.setdefault(key, {})
         cursor[keys[-1]] = value
         data = _deep_merge(data, layer, "")
-    return _build(Config, data)
+    config = _build(Config, data)
+    _check_relations(config)
+    return config
+
+
+def _check_relations(config: Config) -> None:
+    """Reject values that are each in range but make no sense together, naming both keys."""
+    exits = config.exits
+    if not 0.0 < exits.split_depth <= exits.min_depth:
+        raise ConfigError(f"'exits.split_depth' must be above 0 and at most 'exits.min_depth' "
+                          f"({exits.min_depth}), got {exits.split_depth}")
+    if exits.split_darkness < exits.min_darkness:
+        raise ConfigError(f"'exits.split_darkness' must be at least 'exits.min_darkness' "
+                          f"({exits.min_darkness}), got {exits.split_darkness}")
 
 
 def _build_partial_check(layer: dict[str, Any], cls: type = Config, prefix: str = "") -> None:

@@ -145,3 +145,12 @@ def test_preset_names_cannot_leave_the_configs_folder() -> None:
     with pytest.raises(ConfigError, match="neither a YAML file nor a preset name"):
         # A name that climbs out of configs/ (and names nothing here) is not taken as a preset.
         load_config(["../../../pipetopo-no-such-folder/x"])
+
+
+def test_split_keys_must_agree_with_the_exit_thresholds() -> None:
+    with pytest.raises(ConfigError, match=r"'exits\.split_depth' must be above 0 and at most"):
+        load_config(overrides=["exits.split_depth=0.6"])
+    with pytest.raises(ConfigError, match=r"'exits\.split_depth' must be above 0"):
+        load_config(overrides=["exits.split_depth=0"])
+    with pytest.raises(ConfigError, match=r"'exits\.split_darkness' must be at least 'exits\.min_darkness'"):
+        load_config(overrides=["exits.split_darkness=0.5"])

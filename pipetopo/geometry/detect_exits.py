@@ -204,7 +204,7 @@ def _floor_centre(profile: np.ndarray, bottom: int, depth: float, fraction: floa
     index = np.arange(int(math.floor(left)), int(math.ceil(right)) + 1)
     index = index[(index >= 0) & (index < profile.size)]
     if index.size < 3:
-        return float(bottom)
+        return float(np.clip(bottom, bounds[0], bounds[1]))
     curvature, slope, _ = np.polyfit(index - bottom, profile[index], 2)
     if curvature <= 0:
         return (left + right) / 2.0
@@ -212,6 +212,17 @@ def _floor_centre(profile: np.ndarray, bottom: int, depth: float, fraction: floa
 
 
 Found = list[tuple[float, float, float]]
+
+
+def _webs(rolled: np.ndarray, columns: list[int]) -> list[int]:
+    """The wall between each pair of neighbouring dips: the brightest column between them.
+
+    ``rolled`` is the negated coarse profile rolled to start and end at its brightest column,
+    which bounds the first and last dip; ``columns`` are the dips' columns in ascending order.
+    Returns ``len(columns) + 1`` columns: dip i lies between webs i and i + 1.
+    """
+    ends = [0, *columns, rolled.size - 1]
+    return [a + int(np.argmin(rolled[a:b + 1])) for a, b in itertools.pairwise(ends)]
 
 
 class _RowDarkness:
@@ -226,18 +237,27 @@ class _RowDarkness:
         self.image, self.valid, self.floor = panorama.image, panorama.valid, floor
         height = panorama.image.shape[0]
         sample, sample_valid = panorama.image[:, ::4], panorama.valid[:, ::4]
-        # The log of a percentile is the percentile of the logs: one log per row.
+        # The log of a percentile is the percentile of the logs (to within the interpolation
+        # between two neighbouring samples): one log per row, not one per pixel.
         quartile = np.full(height, np.nan)
         full = sample_valid.all(axis=1)
         if full.any():
             quartile[full] = np.percentile(sample[full], 75, axis=1)
-        for row in np.flatnonzero(~full & sample_valid.any(axis=1)):
-            quartile[row] = np.percentile(sample[row, sample_valid[row]], 75)
+        for row in np.flatnonzero(~full & panorama.valid.any(axis=1)):
+            # A row only partly covered; if none of its every-fourth columns is, all of it.
+            if sample_valid[row].any():
+                quartile[row] = np.percentile(sample[row, sample_valid[row]], 75)
+            else:
+                quartile[row] = np.percentile(panorama.image[row, panorama.valid[row]], 75)
         self.reference = np.log(quartile + floor)
         self.horizon = int(round((height - 1) / 2.0))
 
     def extent_px(self, column: int, width_px: float) -> float:
         """Rows above plus below the horizon where the exit's core is at least half as dark.
+
+        Half its darkness against the lit walls, not half its depth as for the width: measured
+        so on 900 rendered visits a full-height stripe read 14 times taller than wide and pipe
+        ends at most 2.4 (by half depth: 3.5 and 2.0, too close for one threshold).
 
         Parameters
         ----------
@@ -254,9 +274,11 @@ class _RowDarkness:
         with np.errstate(invalid="ignore"):
             core_mean = np.where(counts > 0, np.where(core_valid, log_core, 0.0).sum(axis=1) / counts, np.nan)
         darkness = self.reference - core_mean
-        at_horizon = float(np.nanmean(darkness[self.horizon - 2:self.horizon + 3]))
-        if not np.isfinite(at_horizon) or at_horizon <= 0:
+        near = darkness[max(0, self.horizon - 2):self.horizon + 3]
+        near = near[np.isfinite(near)]
+        if near.size == 0 or float(near.mean()) <= 0:
             return 0.0
+        at_horizon = float(near.mean())
         inside = np.isfinite(darkness) & (darkness >= 0.5 * at_horizon)
         up = self.horizon
         while up > 0 and inside[up - 1]:
@@ -294,10 +316,12 @@ def _profile_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.n
     fine_rolled = np.roll(fine, -shift)
     fine_rolled = np.append(fine_rolled, fine_rolled[0])
     candidates = []  # (peak, bottom, depth, width): rolled columns, log brightness, pixels
-    for peak, depth in zip(peaks, properties["prominences"], strict=True):
-        # The exit's floor on the fine scale: the lowest point near the coarse minimum.
+    dip_webs = _webs(rolled, [int(p) for p in peaks])
+    for index, (peak, depth) in enumerate(zip(peaks, properties["prominences"], strict=True)):
+        # The exit's floor on the fine scale: the lowest point near the coarse minimum, on this
+        # side of the webs to the neighbouring dips.
         reach = max(2, int(round(scales[0] * 2)))
-        lo, hi = max(0, peak - reach), min(fine_rolled.size, peak + reach + 1)
+        lo, hi = max(dip_webs[index], peak - reach), min(dip_webs[index + 1], peak + reach) + 1
         bottom = lo + int(np.argmin(fine_rolled[lo:hi]))
         if reference - fine_rolled[bottom] < config.min_darkness:
             continue
@@ -307,7 +331,8 @@ def _profile_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.n
             continue
         # Width at half depth on the coarse profile the depth was measured on (the fine one's
         # noise dips below its true floor and narrows the dip), less the smoothing kernel's own
-        # width (FWHM widths add in quadrature).
+        # width (FWHM widths add in quadrature: exact for a bowl-shaped dip; one with a sharp
+        # rim reads up to about 1.5° narrower near min_width_deg).
         half_level = -rolled[peak] + 0.5 * depth
         coarse_width = (_crossing(-rolled, peak, half_level, +1)
                         - _crossing(-rolled, peak, half_level, -1))
@@ -315,10 +340,7 @@ def _profile_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.n
         if exit_width < config.min_width_deg * panorama.px_per_deg:
             continue
         candidates.append((int(peak), bottom, float(depth), exit_width))
-    # The webs between neighbouring exits: the brightest column between them (the rolled
-    # profile starts and ends at the brightest column of all, which bounds the first and last).
-    ends = [0] + [c[0] for c in candidates] + [rolled.size - 1]
-    webs = [a + int(np.argmin(rolled[a:b + 1])) for a, b in itertools.pairwise(ends)]
+    webs = _webs(rolled, [c[0] for c in candidates])
     for index, (_, bottom, depth, exit_width) in enumerate(candidates):
         # The heading is the middle of the exit's floor, which ends at the web to either
         # neighbour: a dip holding an abutting pipe's end must not take that end's floor too.

@@ -422,12 +422,15 @@ def _seed(scene_seed: int, *parts: int) -> int:
 def _scene_look(scene: JunctionScene, scale: float, contrast: float, wall_photos: str | None) -> _SceneLook:
     details = photos.wall_details(wall_photos) if wall_photos else ()
 
-    def wall(material: str, seed: int, period_u_m: float, period_v_m: float, texel_m: float) -> Tile:
-        # A wall of the scene's material, or one cut from a photo of a real pipe wall.
+    def wall(material: str, seed: int, period_u_m: float, period_v_m: float, texel_m: float,
+             round_along_u: bool = False) -> Tile:
+        # A wall of the scene's material, or one cut from a photo of a real pipe wall (laid with
+        # the photo's round-the-pipe direction round this wall: along v in a pipe, u in a chamber).
         if details:
             detail = details[seed % len(details)]
             albedo = textures.LOOKS[material].albedo
-            return textures.photo_tile(detail, seed, period_u_m, period_v_m, texel_m, albedo, contrast)
+            return textures.photo_tile(detail, seed, period_u_m, period_v_m, texel_m, albedo, contrast,
+                                       round_along_u)
         return textures.wall_tile(material, seed, period_u_m, period_v_m, texel_m, scale, contrast)
 
     walls, sediments, offsets, sources = [], [], [], []
@@ -462,7 +465,7 @@ def _scene_look(scene: JunctionScene, scale: float, contrast: float, wall_photos
         texel = circumference / 2048
         seed = _seed(scene.texture_seed, 100)
         # Vertically the tile repeats every chamber diameter: higher up the lamp barely reaches.
-        chamber_wall = wall(scene.material, seed, circumference, 2.0 * radius, texel)
+        chamber_wall = wall(scene.material, seed, circumference, 2.0 * radius, texel, round_along_u=True)
         chamber_floor = textures.wall_tile(
             "concrete", seed + 1, 2.0 * radius, 2.0 * radius, texel, scale, contrast
         )

@@ -1,4 +1,4 @@
-"""Procedural, greyscale wall textures for the simulator's renderer.
+"""Greyscale wall textures for the simulator's renderer: procedural, or cut from pipe photos.
 
 A texture is a periodic tile of albedo values laid on a surface in its own coordinates
 (metres along the two surface directions: for a pipe, axial distance and arc length round the
@@ -440,16 +440,23 @@ def photo_detail(photo: np.ndarray) -> np.ndarray:
                           cv2.WARP_POLAR_LINEAR | cv2.INTER_LINEAR | cv2.WARP_FILL_OUTLIERS)
     band = polar[:, int(_PHOTO_BAND[0] * radial):int(_PHOTO_BAND[1] * radial)]
     log = np.log(band + np.float32(0.02))
-    return (log - cv2.GaussianBlur(log, (0, 0), 12.0)).astype(np.float32)
+    # The band is periodic round the pipe: blur it wrapped that way (3 sigma of rows each side).
+    pad = 36
+    wrapped = np.concatenate([log[-pad:], log, log[:pad]], axis=0)
+    local_mean = cv2.GaussianBlur(wrapped, (0, 0), 12.0, borderType=cv2.BORDER_REFLECT)[pad:-pad]
+    return (log - local_mean).astype(np.float32)
 
 
 def photo_tile(detail: np.ndarray, seed: int, period_u_m: float, period_v_m: float, texel_m: float,
-               albedo: float, contrast: float = 1.0) -> Tile:
+               albedo: float, contrast: float = 1.0, round_along_u: bool = False) -> Tile:
     """A periodic albedo tile cut from a photo's wall texture (:func:`photo_detail`).
 
     The detail band, mirrored along its length so it repeats seamlessly, is laid at about
     ``PHOTO_TEXEL_M`` per photo pixel, a whole number of times per period, turned round the pipe
-    by a seeded amount.
+    by a seeded amount. Round a pipe the photo's round-the-pipe direction runs along v (its joint
+    rings stay rings); on a chamber wall (``round_along_u``) it runs along u, round the chamber,
+    and the photo's along-the-pipe direction runs up the wall, so its joints become ledges
+    rather than full-height stripes.
 
     Parameters
     ----------
@@ -463,6 +470,8 @@ def photo_tile(detail: np.ndarray, seed: int, period_u_m: float, period_v_m: flo
         Mean albedo (0..1).
     contrast
         Multiplies the photo's log-albedo detail.
+    round_along_u
+        Lay the photo's round-the-pipe direction along u instead of v.
 
     Returns
     -------
@@ -476,6 +485,8 @@ def photo_tile(detail: np.ndarray, seed: int, period_u_m: float, period_v_m: flo
     rng = np.random.default_rng([seed & 0xFFFFFFFF, 77])
     band = np.roll(detail, int(rng.integers(detail.shape[0])), axis=0)
     band = np.concatenate([band, band[:, ::-1]], axis=1)
+    if round_along_u:
+        band = band.T
     repeat_v = max(1, round(period_v_m / (band.shape[0] * PHOTO_TEXEL_M)))
     repeat_u = max(1, round(period_u_m / (band.shape[1] * PHOTO_TEXEL_M)))
     laid = np.tile(band, (repeat_v, repeat_u))

@@ -156,30 +156,33 @@ def test_noise_in_an_exit_floor_does_not_narrow_it(config: ExitsConfig) -> None:
     assert noisy.width_deg > 0.7 * clean.width_deg
 
 
-def test_a_dark_vertical_stripe_is_not_an_exit(config: ExitsConfig) -> None:
+@pytest.mark.parametrize("stripe_heading", [200.0, 0.0], ids=["wall", "on-the-seam"])
+def test_a_dark_vertical_stripe_is_not_an_exit(config: ExitsConfig, stripe_heading: float) -> None:
     # A joint, image seam or shadow edge running the whole height is as dark and as wide as a
     # small pipe opening at the horizon, but no pipe end is ten times taller than wide.
-    panorama = _drawn_panorama([(40.0, 30.0, 0.05)], stripes=((200.0, 9.0),))
+    panorama = _drawn_panorama([(100.0, 30.0, 0.05)], stripes=((stripe_heading, 9.0),))
     found = detect_exits.run(panorama, config)
-    assert len(found.exits) == 1 and abs(found.exits[0].heading_deg - 40.0) < 1.0
+    assert len(found.exits) == 1 and abs(found.exits[0].heading_deg - 100.0) < 1.0
     # A small round opening there, as tall as wide, is one.
-    round_opening = _drawn_panorama([(40.0, 30.0, 0.05), (200.0, 14.0, 0.1)])
+    round_opening = _drawn_panorama([(100.0, 30.0, 0.05), (stripe_heading, 14.0, 0.1)])
     assert len(detect_exits.run(round_opening, config).exits) == 2
 
 
-def _abutting_pair(floor: float, diameter: float) -> stitch.Panorama:
+def _abutting_pair(floor: float, diameter: float, first: float = 78.0) -> stitch.Panorama:
     """Two pipe ends 45° apart whose dark mouths overlap: the web between them is where each is
     least dark, about log(0.6 / floor) * (22.5 / (diameter / 2)) ** 2 above the floors (the
     second floor a little brighter: two equal dips would each be the other's equal)."""
-    return _drawn_panorama([(78.0, diameter, floor), (123.0, diameter, 1.15 * floor)])
+    return _drawn_panorama([(first, diameter, floor), ((first + 45.0) % 360.0, diameter, 1.15 * floor)])
 
 
-def test_abutting_pipe_ends_are_two_exits(config: ExitsConfig) -> None:
+@pytest.mark.parametrize("first", [78.0, 338.0], ids=["wall", "across-the-seam"])
+def test_abutting_pipe_ends_are_two_exits(config: ExitsConfig, first: float) -> None:
     # Floors 2.5 below the walls (log), the web between them only 0.4 above the floors: less
     # than min_depth, but both floors are a pipe's far field (exits.split_darkness).
-    found = detect_exits.run(_abutting_pair(floor=0.05, diameter=112.0), config)
-    matched, missed, spurious = heading_errors(np.array(found.headings_deg), np.array([78.0, 123.0]))
+    found = detect_exits.run(_abutting_pair(floor=0.05, diameter=112.0, first=first), config)
+    truth = np.array([first, (first + 45.0) % 360.0])
+    matched, missed, spurious = heading_errors(np.array(found.headings_deg), truth)
     assert (missed, spurious) == (0, 0), found.headings_deg
     assert np.max(matched) < 3.0
     # The same 0.4 web between floors only 1.0 below the walls (shading, stains) parts nothing.
-    assert len(detect_exits.run(_abutting_pair(floor=0.22, diameter=71.0), config).exits) == 1
+    assert len(detect_exits.run(_abutting_pair(floor=0.22, diameter=71.0, first=first), config).exits) == 1

@@ -104,6 +104,8 @@ def test_photo_walls_change_the_look_not_the_geometry(photo_folder: Path, plain:
 
 
 def test_exits_are_found_on_walls_textured_by_real_cctv_frames(shared_data: Path) -> None:
+    if not (shared_data / "sewer-cctv").is_dir():
+        pytest.skip("../shared/data/sewer-cctv is not present")
     config = default_config()
     settings = replace(config.render, wall_photos=str(shared_data / "sewer-cctv"))
     camera = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.15)
@@ -135,3 +137,16 @@ def test_an_off_centre_far_field_is_unwrapped_inside_the_frame() -> None:
     assert np.isfinite(detail).all()
     assert float(np.abs(detail).max()) < 0.5
     assert np.array_equal(detail, textures.photo_detail(photo))
+
+
+def test_a_photo_joint_is_a_ring_round_a_pipe_and_a_ledge_round_a_chamber() -> None:
+    # A joint ring in a photo lies at one distance from the far field: one column of the detail.
+    detail = np.zeros((1024, 128), np.float32)
+    detail[:, 60:64] = -1.0
+    pipe = textures.photo_tile(detail, 1, 1.0, 0.6, 0.001, albedo=0.5).levels[0].astype(np.float64)
+    chamber = textures.photo_tile(detail, 1, 3.8, 1.2, 0.002, albedo=0.5, round_along_u=True)
+    wall = chamber.levels[0].astype(np.float64)
+    # Round a pipe (v) the ring is unbroken: every row of a dark column is dark, so columns vary
+    # and rows do not; round a chamber (u) it is a horizontal ledge, not a full-height stripe.
+    assert pipe.mean(axis=0).std() > 10 * pipe.mean(axis=1).std()
+    assert wall.mean(axis=1).std() > 10 * wall.mean(axis=0).std()
