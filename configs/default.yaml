@@ -175,8 +175,9 @@ exits:
   # shading reached at most 1.06, the floors of abutting pipes at least 1.87.
   split_darkness: 1.4
   # profile: an exit is placed at the vertex of a parabola fitted to its floor: the part of
-  # the dip within this fraction of its depth above the darkest point (0..1). That is the
-  # pipe's dark far end, on its axis whatever the stop's offset; the flanks are skewed by it.
+  # the dip within this fraction of its depth above the darkest point (0..1); at the floor's
+  # middle where the floor is flat (no significant curvature). That is the pipe's dark far
+  # end, on its axis whatever the stop's offset; the flanks are skewed by it.
   floor_fraction: 0.2
   # profile: narrowest exit, width at half depth (deg); narrower dips are stains or joints.
   min_width_deg: 5.0

@@ -14,11 +14,12 @@ pipe. Two methods (``exits.method``):
     by a web barely brighter than their floors: a shallower dip (``split_depth``) counts when
     its floor is as dark as a far field (``split_darkness``). Exits are found
     at a coarse smoothing scale and placed at a fine one: the heading is the vertex of a
-    parabola fitted to the dip's floor (sub-pixel), the pipe's dark far end, which lies on its
-    axis however far off-centre the robot stopped (the walls either side, and a manhole
-    opening's rim, shift with the stop); the width is measured at half depth on the coarse
-    profile (less the smoothing kernel's own width), so no exit width is assumed (it depends on
-    pipe diameter and chamber) and sensor noise on a dark floor does not narrow it. A dip whose
+    parabola fitted to the dip's floor (sub-pixel; the floor's middle where it is flat), the
+    pipe's dark far end, which lies on its axis however far off-centre the robot stopped (the
+    walls either side, and a manhole opening's rim, shift with the stop). The floor's extent
+    and the width at half depth are measured on the coarse profile (the width less the
+    smoothing kernel's own), so no exit width is assumed (it depends on pipe diameter and
+    chamber) and sensor noise on a dark floor neither narrows an exit nor moves it. A dip whose
     darkness reaches far more above and below the horizon than its width (``max_aspect``) is a
     joint, seam or shadow edge running the height of the wall, not a pipe's open end.
 ``template``
@@ -189,25 +190,56 @@ def _crossing(values: np.ndarray, start: int, level: float, step: int) -> float:
 
 
 def _floor_centre(profile: np.ndarray, bottom: int, depth: float, fraction: float,
-                  bounds: tuple[int, int]) -> float:
-    """Heading (fractional index) of a pipe's far end: the vertex of a parabola fitted to the dip's floor.
+                  bounds: tuple[int, int], outline: np.ndarray) -> float:
+    """Heading (fractional index) of a pipe's far end: the vertex of a parabola fitted to the
+    dip's floor, or the floor's middle where the floor is flat.
 
-    The floor is where the profile lies within ``fraction`` of the depth of its lowest point,
+    The floor is where the dip lies within ``fraction`` of its depth above its lowest point,
     between ``bounds`` (indices, inclusive: the webs to the neighbouring exits). Its middle is
     the pipe's open far end, which lies on the pipe's axis whatever the stop's offset; the
     walls either side, at different distances from an off-centre camera, skew the dip's upper
     flanks, and the parabola uses none of them.
+
+    Parameters
+    ----------
+    profile
+        (W,) the fine profile (log brightness), on which the floor is fitted.
+    bottom
+        Index of the floor's lowest point on ``profile``.
+    depth
+        The dip's depth (natural log), measured on ``outline``.
+    fraction
+        ``exits.floor_fraction``.
+    bounds
+        (left, right) indices the floor may not pass.
+    outline
+        (W,) the coarse profile the dip was found on: the floor's extent is measured there, as
+        its depth and width are, since sensor noise on a dark floor (a wide far field) breaks the
+        fine profile's floor into pieces, and a fit to the piece holding the lowest noise dip
+        puts the exit anywhere on it (17° off on one benchmark visit).
     """
-    level = profile[bottom] + fraction * depth
-    left = max(_crossing(profile, bottom, level, -1), float(bounds[0]))
-    right = min(_crossing(profile, bottom, level, +1), float(bounds[1]))
+    level = outline[bottom] + fraction * depth
+    left = max(_crossing(outline, bottom, level, -1), float(bounds[0]))
+    right = min(_crossing(outline, bottom, level, +1), float(bounds[1]))
     index = np.arange(int(math.floor(left)), int(math.ceil(right)) + 1)
     index = index[(index >= 0) & (index < profile.size)]
+    # Fit the fine profile where it lies on the floor: not its noise spikes, nor the flanks that
+    # the coarse outline's smoothing takes into the floor.
+    on_floor = index[profile[index] <= profile[bottom] + fraction * depth]
+    if on_floor.size >= 3:
+        index = on_floor
     if index.size < 3:
         return float(np.clip(bottom, bounds[0], bounds[1]))
-    curvature, slope, _ = np.polyfit(index - bottom, profile[index], 2)
-    if curvature <= 0:
-        return (left + right) / 2.0
+    middle = (left + right) / 2.0
+    coefficients, covariance = np.polyfit(index - bottom, profile[index], 2, cov="unscaled")
+    curvature, slope, _ = coefficients
+    # A flat floor (a wide far field) has no vertex but the noise's: unless the fit's curvature
+    # stands three standard errors (from its residuals) clear of zero, the floor's middle is
+    # the estimate.
+    residual = profile[index] - np.polyval(coefficients, index - bottom)
+    variance = float(residual @ residual) / max(index.size - 3, 1)
+    if curvature <= 3.0 * math.sqrt(max(float(covariance[0, 0]) * variance, 0.0)):
+        return middle
     return float(np.clip(bottom - slope / (2.0 * curvature), left, right))
 
 
@@ -345,7 +377,7 @@ def _profile_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.n
         # The heading is the middle of the exit's floor, which ends at the web to either
         # neighbour: a dip holding an abutting pipe's end must not take that end's floor too.
         centre = _floor_centre(fine_rolled, bottom, depth, config.floor_fraction,
-                               (webs[index], webs[index + 1]))
+                               (webs[index], webs[index + 1]), -rolled)
         centre = np.mod(centre + shift, width)
         if not known[int(centre) % width]:
             continue

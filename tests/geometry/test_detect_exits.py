@@ -186,3 +186,26 @@ def test_abutting_pipe_ends_are_two_exits(config: ExitsConfig, first: float) -> 
     assert np.max(matched) < 3.0
     # The same 0.4 web between floors only 1.0 below the walls (shading, stains) parts nothing.
     assert len(detect_exits.run(_abutting_pair(floor=0.22, diameter=71.0, first=first), config).exits) == 1
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_flat_noisy_floor_is_placed_at_its_middle(config: ExitsConfig, seed: int) -> None:
+    # A wide far field (a pipe opening right beside the camera, as in a fitting) is a flat floor
+    # on which sensor noise, not the pipe, puts the lowest point: a fit to the noise dip placed
+    # one benchmark exit 17° off. Here the floor spans 60°, with column noise, a darker notch
+    # 12° off its middle and a brighter spike between, too low to part two exits.
+    panorama = _drawn_panorama([(100.0, 80.0, 0.1), (250.0, 30.0, 0.1)])
+    heading = np.mod(-np.arange(panorama.width) / panorama.px_per_deg, 360.0)
+    offset = np.mod(heading - 100.0 + 180.0, 360.0) - 180.0
+    rows = np.abs(np.arange(panorama.image.shape[0]) - (panorama.image.shape[0] - 1) / 2.0)
+    inside = (np.abs(offset) <= 30.0)[None, :] & (rows <= 30.0 * panorama.px_per_deg)[:, None]
+    rng = np.random.default_rng(seed)
+    gain = np.exp(rng.normal(0.0, 0.1, panorama.width))
+    side = float(rng.choice([-1.0, 1.0]))
+    gain[np.abs(offset - side * 12.0) <= 0.75] *= 0.7   # the notch
+    gain[np.abs(offset - side * 6.0) <= 0.75] *= 1.25   # the spike: no web between two exits
+    image = np.where(inside, 0.1 * gain[None, :], panorama.image).astype(np.float32)
+    found = detect_exits.run(dataclasses.replace(panorama, image=image), config)
+    errors, missed, spurious = heading_errors(np.array(found.headings_deg), np.array([100.0, 250.0]))
+    assert (missed, spurious) == (0, 0), found.headings_deg
+    assert np.max(errors) < 3.0, found.headings_deg
