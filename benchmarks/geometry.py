@@ -103,13 +103,18 @@ def _opencv_stitcher(images: list[np.ndarray], true_pans: np.ndarray) -> dict[st
     return result
 
 
-def run_visit(index: int, photos: str | None = None) -> dict[str, Any]:
-    """Render visit ``index`` and run every method on it; with ``photos`` (a folder of CCTV
-    frames for the walls' texture), other seeds and the default method only."""
-    cv2.setNumThreads(1)
+def render_case(index: int, photos: str | None = None, seed_base: int | None = None
+                ) -> tuple[dict[str, Any], Any, Any, np.ndarray, float]:
+    """Visit ``index`` of the benchmark's mix (``photos``: the CCTV-walled set, other seeds;
+    ``seed_base``: yet other seeds, for sets to check a change on that it was not made on).
+
+    Returns (case, scene, rendered visit, the pans the stitcher is given (deg), axis offset (m)).
+    """
     case = _visit_case(index)
     config = default_config()
-    rng = np.random.default_rng((290_000 if photos else 90_000) + index)
+    if seed_base is None:
+        seed_base = 290_000 if photos else 90_000
+    rng = np.random.default_rng(seed_base + index)
     scene = random_scene(rng, branch_45=case["branch_45"])
     settings = darker(config.render, 0.1, 3.0) if case["dark"] else config.render
     settings = dataclasses.replace(settings, wall_photos=photos)
@@ -120,6 +125,15 @@ def run_visit(index: int, photos: str | None = None) -> dict[str, Any]:
         pans = visit.true_pans_deg + rng.normal(0.0, 0.05, visit.true_pans_deg.size)
     else:
         pans = visit.nominal_pans_deg
+    return case, scene, visit, pans, axis_offset
+
+
+def run_visit(index: int, photos: str | None = None) -> dict[str, Any]:
+    """Render visit ``index`` and run every method on it; with ``photos`` (a folder of CCTV
+    frames for the walls' texture), other seeds and the default method only."""
+    cv2.setNumThreads(1)
+    config = default_config()
+    case, scene, visit, pans, axis_offset = render_case(index, photos)
     truth = visit.exit_headings_deg
     out: dict[str, Any] = {"index": index, **case, "chamber": scene.chamber, "exits": int(truth.size),
                            "methods": {}, "photos": bool(photos)}
