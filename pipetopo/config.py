@@ -148,6 +148,8 @@ class ExitsConfig:
     floor_fraction: float
     min_width_deg: float
     max_aspect: float = at_least(1.0)
+    wall_mark_entry_ratio: float = between(0.0, 1.0)
+    wall_mark_contrast: float = at_least(0.0)
     min_separation_deg: float
     min_valid_fraction: float
     template_width_deg: float

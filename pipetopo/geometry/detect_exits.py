@@ -21,7 +21,11 @@ pipe. Two methods (``exits.method``):
     smoothing kernel's own), so no exit width is assumed (it depends on pipe diameter and
     chamber) and sensor noise on a dark floor neither narrows an exit nor moves it. A dip whose
     darkness reaches far more above and below the horizon than its width (``max_aspect``) is a
-    joint, seam or shadow edge running the height of the wall, not a pipe's open end.
+    joint, seam or shadow edge running the height of the wall, not a pipe's open end. A dip
+    both less dark than the entry pipe's open end (``wall_mark_entry_ratio``; the robot came by
+    that pipe, so this visit shows how dark an open end is) and no darker than the darkest
+    patch of its size elsewhere on the wall (``wall_mark_contrast``) is a stain or a cluster of
+    spots, not an exit; either cue alone keeps it.
 ``template``
     The thesis's Algorithm 7: Gaussian blur, zero-mean NCC against a dark elliptical exit
     template, local maxima above a threshold; heading = x_centre / width x 360° from the left
@@ -284,6 +288,41 @@ class _RowDarkness:
         self.reference = np.log(quartile + floor)
         self.horizon = int(round((height - 1) / 2.0))
 
+    def core_darkness(self, column: int, width_px: float) -> np.ndarray:
+        """(H,) darkness of the exit's core (its middle half) per row; NaN where no pixel is valid.
+
+        Parameters
+        ----------
+        column
+            Panorama column of the exit's centre.
+        width_px
+            The exit's width at half depth (pixels).
+        """
+        half = max(1, int(round(width_px / 4.0)))
+        columns = np.arange(column - half, column + half + 1) % self.image.shape[1]
+        core_valid = self.valid[:, columns]
+        counts = core_valid.sum(axis=1)
+        log_core = np.log(self.image[:, columns].astype(np.float64) + self.floor)
+        with np.errstate(invalid="ignore"):
+            core_mean = np.where(counts > 0, np.where(core_valid, log_core, 0.0).sum(axis=1) / counts, np.nan)
+        return self.reference - core_mean
+
+    def horizon_darkness(self, column: int, width_px: float) -> float:
+        """Darkness of the exit's core on the horizon (the rows within 2 of it; NaN if none valid)."""
+        return self._at_horizon(self.core_darkness(column, width_px))
+
+    def _at_horizon(self, darkness: np.ndarray) -> float:
+        near = darkness[max(0, self.horizon - 2):self.horizon + 3]
+        near = near[np.isfinite(near)]
+        return float(near.mean()) if near.size else math.nan
+
+    def image_darkness(self) -> tuple[np.ndarray, np.ndarray]:
+        """(H, W) darkness of every pixel (0 where invalid) and (H, W) bool where it is known."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            darkness = self.reference[:, None] - np.log(self.image.astype(np.float64) + self.floor)
+        known = self.valid & np.isfinite(darkness)
+        return np.where(known, darkness, 0.0), known
+
     def extent_px(self, column: int, width_px: float) -> float:
         """Rows above plus below the horizon where the exit's core is at least half as dark.
 
@@ -298,19 +337,10 @@ class _RowDarkness:
         width_px
             The exit's width at half depth (pixels); the core is its middle half.
         """
-        half = max(1, int(round(width_px / 4.0)))
-        columns = np.arange(column - half, column + half + 1) % self.image.shape[1]
-        core_valid = self.valid[:, columns]
-        counts = core_valid.sum(axis=1)
-        log_core = np.log(self.image[:, columns].astype(np.float64) + self.floor)
-        with np.errstate(invalid="ignore"):
-            core_mean = np.where(counts > 0, np.where(core_valid, log_core, 0.0).sum(axis=1) / counts, np.nan)
-        darkness = self.reference - core_mean
-        near = darkness[max(0, self.horizon - 2):self.horizon + 3]
-        near = near[np.isfinite(near)]
-        if near.size == 0 or float(near.mean()) <= 0:
+        darkness = self.core_darkness(column, width_px)
+        at_horizon = self._at_horizon(darkness)
+        if not at_horizon > 0:
             return 0.0
-        at_horizon = float(near.mean())
         inside = np.isfinite(darkness) & (darkness >= 0.5 * at_horizon)
         up = self.horizon
         while up > 0 and inside[up - 1]:
@@ -321,7 +351,105 @@ class _RowDarkness:
         return float(down - up)
 
 
-def _profile_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.ndarray]:
+# An exit within this of the entry heading is the entry pipe's open end (deg): the robot stops
+# roughly along the pipe it came by; farther off, the entry pipe was not found as an exit.
+_ENTRY_REACH_DEG = 30.0
+
+
+def _box_means(values: np.ndarray, known: np.ndarray, size: int) -> np.ndarray:
+    """(H, W) mean of ``values`` over the size x size square centred on every pixel, wrapping round
+    the columns; NaN where under 80 % of the square is ``known``."""
+    width = values.shape[1]
+    padded = np.concatenate([values[:, -size:], values, values[:, :size]], axis=1)
+    weight = np.concatenate([known[:, -size:], known, known[:, :size]], axis=1).astype(np.float64)
+    total = cv2.boxFilter(padded, -1, (size, size), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    count = cv2.boxFilter(weight, -1, (size, size), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        means = np.where(count > 0.8 * size * size, total / count, np.nan)
+    return means[:, size:size + width]
+
+
+def wall_contrast(darkness: np.ndarray, known: np.ndarray, horizon: int, column: int, width_px: float,
+                  exit_columns: list[int], exit_widths_px: list[float]) -> float:
+    """How much darker an exit is than the darkest mark on the visit's own wall.
+
+    A constant-false-alarm-rate test: the mean darkness of a square of half the exit's width
+    centred on it, over the largest mean of such a square on the wall away from the horizon
+    (farther than half the exit's width) and from every exit's mouth (a width either side).
+
+    Parameters
+    ----------
+    darkness, known
+        (H, W) darkness of every pixel (log brightness below its row's lit walls) and where it is
+        known, from ``_RowDarkness.image_darkness``.
+    horizon
+        The horizon's row.
+    column, width_px
+        The exit's centre column and width at half depth (pixels).
+    exit_columns, exit_widths_px
+        Centre columns and widths (pixels) of every exit found, this one included.
+
+    Returns
+    -------
+    float
+        The ratio; inf where no square of the wall is both known and dark.
+    """
+    height, width = darkness.shape
+    size = max(3, int(round(width_px / 2.0)))
+    means = _box_means(darkness, known, size)
+    away_rows = np.abs(np.arange(height) - horizon) > width_px / 2.0 + size / 2.0
+    away_columns = np.ones(width, dtype=bool)
+    columns = np.arange(width)
+    for other_column, other_width in zip(exit_columns, exit_widths_px, strict=True):
+        distance = np.abs(np.mod(columns - other_column + width / 2.0, width) - width / 2.0)
+        # A whole width either side: a mouth's rim lies about 1.4 half-widths out (bowl-shaped).
+        away_columns &= distance > other_width + size / 2.0
+    wall = means[np.ix_(away_rows, away_columns)]
+    wall = wall[np.isfinite(wall)]
+    darkest = float(wall.max()) if wall.size else 0.0
+    own = float(means[horizon, column % width])
+    return own / darkest if darkest > 0 and math.isfinite(own) else math.inf
+
+
+def _drop_wall_marks(found: Found, panorama: Panorama, rows: _RowDarkness, config: ExitsConfig,
+                     entry_heading_deg: float | None) -> Found:
+    """The exits less any that is a mark on the wall by both of two cues of this very visit.
+
+    The entry pipe (the exit nearest the entry heading) is an open pipe end for certain; its
+    far field is as dark as this visit's lamp, exposure and noise let an open end be. A mark
+    (stain, spot cluster, shadow) darkens the wall only by its albedo. An exit is dropped when
+    it is both less dark than ``wall_mark_entry_ratio`` times the entry's end and no darker than
+    ``wall_mark_contrast`` times the darkest patch of its size elsewhere on the wall.
+    """
+    if config.wall_mark_entry_ratio <= 0 or entry_heading_deg is None or len(found) < 2:
+        return found
+    width = panorama.width
+    entry_column = float(np.mod(panorama.heading_left_deg - entry_heading_deg, 360.0)) * panorama.px_per_deg
+    distances = [abs(float(np.mod(x - entry_column + width / 2.0, width)) - width / 2.0) for x, _, _ in found]
+    entry = int(np.argmin(distances))
+    if distances[entry] > _ENTRY_REACH_DEG * panorama.px_per_deg:
+        return found
+    columns = [int(round(x)) % width for x, _, _ in found]
+    widths = [w for _, _, w in found]
+    reference = rows.horizon_darkness(columns[entry], widths[entry])
+    if not reference > 0:
+        return found
+    image: tuple[np.ndarray, np.ndarray] | None = None  # built for the first exit that needs it
+    kept = []
+    for index, exit_ in enumerate(found):
+        if index != entry and rows.horizon_darkness(columns[index], widths[index]) \
+                < config.wall_mark_entry_ratio * reference:
+            if image is None:
+                image = rows.image_darkness()
+            if wall_contrast(*image, rows.horizon, columns[index], widths[index], columns, widths) \
+                    < config.wall_mark_contrast:
+                continue
+        kept.append(exit_)
+    return kept
+
+
+def _profile_exits(panorama: Panorama, config: ExitsConfig,
+                   entry_heading_deg: float | None = None) -> tuple[Found, np.ndarray]:
     """(x_centre, depth, width_px) of each exit, and the log-brightness profile."""
     brightness, known = band_profile(panorama, config.band_deg, config.min_valid_fraction)
     width = brightness.size
@@ -386,6 +514,8 @@ def _profile_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.n
         if rows.extent_px(int(round(centre)) % width, exit_width) > config.max_aspect * exit_width:
             continue
         found.append((float(centre), float(depth), float(exit_width)))
+    if rows is not None:
+        found = _drop_wall_marks(found, panorama, rows, config, entry_heading_deg)
     return found, profile
 
 
@@ -437,7 +567,8 @@ def run(panorama: Panorama, config: ExitsConfig, entry_heading_deg: float | None
         The ``exits:`` section.
     entry_heading_deg
         Heading of the pipe the robot came in by (deg, mission frame: body heading at capture
-        start + 180°), for clock positions; None leaves them out.
+        start + 180°), for clock positions and as the reference open end against which wall
+        marks are told from exits; None leaves both out.
 
     Returns
     -------
@@ -451,7 +582,7 @@ def run(panorama: Panorama, config: ExitsConfig, entry_heading_deg: float | None
         found, profile = _template_exits(panorama, config)
         confidences = [float(np.clip(score, 0.0, 1.0)) for _, score, _ in found]
     else:
-        found, profile = _profile_exits(panorama, config)
+        found, profile = _profile_exits(panorama, config, entry_heading_deg)
         confidences = [depth**2 / (depth**2 + config.min_depth**2) for _, depth, _ in found]
     exits = []
     for (x, _, width_px), confidence in zip(found, confidences, strict=True):

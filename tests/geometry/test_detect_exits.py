@@ -209,3 +209,42 @@ def test_a_flat_noisy_floor_is_placed_at_its_middle(config: ExitsConfig, seed: i
     errors, missed, spurious = heading_errors(np.array(found.headings_deg), np.array([100.0, 250.0]))
     assert (missed, spurious) == (0, 0), found.headings_deg
     assert np.max(errors) < 3.0, found.headings_deg
+
+
+def _marked(panorama: stitch.Panorama, marks: list[tuple[float, float, float, float]]) -> stitch.Panorama:
+    """``panorama`` with round marks on its wall: (heading, elevation, diameter, albedo factor)
+    in deg, deg, deg, 0..1; a mark multiplies the wall's brightness, as a stain does."""
+    height, width = panorama.image.shape
+    heading = np.mod(-np.arange(width) / panorama.px_per_deg, 360.0)
+    elevation = (np.arange(height) - (height - 1) / 2.0) / panorama.px_per_deg
+    image = panorama.image.copy()
+    for centre, up, diameter, factor in marks:
+        delta = np.mod(heading - centre + 180.0, 360.0) - 180.0
+        inside = (delta[None, :] ** 2 + (elevation[:, None] - up) ** 2) <= (diameter / 2.0) ** 2
+        image = np.where(inside, image * factor, image).astype(np.float32)
+    return dataclasses.replace(panorama, image=image)
+
+
+def test_a_wall_mark_like_the_walls_own_is_not_an_exit(config: ExitsConfig) -> None:
+    # A stain on the horizon, 9° wide and 2.5 times darker than the wall: as dark and as wide
+    # as a small pipe's open end by the profile. The entry pipe (180°, robot came by it) shows
+    # how dark an open end is on this visit; the same stain's twins up and down the wall show
+    # how dark the wall's own marks are. Under both, it is a mark.
+    pipes = _drawn_panorama([(180.0, 30.0, 0.02), (300.0, 24.0, 0.03)])
+    stain = (60.0, 0.0, 9.0, 0.4)
+    twins = [(20.0, 30.0, 9.0, 0.4), (100.0, -28.0, 9.0, 0.4)]
+    truth = np.array([180.0, 300.0])
+
+    found = detect_exits.run(_marked(pipes, [stain, *twins]), config, entry_heading_deg=180.0)
+    errors, missed, spurious = heading_errors(np.array(found.headings_deg), truth)
+    assert (missed, spurious) == (0, 0), found.headings_deg
+    assert np.max(errors) < 1.0
+    # Without the test (or without an entry heading to measure against) the stain is an exit.
+    without = dataclasses.replace(config, wall_mark_entry_ratio=0.0)
+    assert len(detect_exits.run(_marked(pipes, [stain, *twins]), without, 180.0).exits) == 3
+    assert len(detect_exits.run(_marked(pipes, [stain, *twins]), config).exits) == 3
+    # Either cue alone keeps it: a lone dark disc on a clean wall, or one as dark as a far field
+    # among marks as dark, is as much a pipe end as one view can tell.
+    assert len(detect_exits.run(_marked(pipes, [stain]), config, 180.0).exits) == 3
+    far_field = [(60.0, 0.0, 9.0, 0.04), (20.0, 30.0, 9.0, 0.04), (100.0, -28.0, 9.0, 0.04)]
+    assert len(detect_exits.run(_marked(pipes, far_field), config, 180.0).exits) == 3
