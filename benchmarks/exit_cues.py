@@ -23,7 +23,9 @@ wall contrast
 size vs entry
     tan(width / 2) of the exit over that of the entry pipe's exit (the one nearest the entry
     heading): every opening of a junction lies at about the same distance from the camera, so
-    the ratio follows the pipes' diameters.
+    the ratio follows the pipes' diameters. The entry pipe's exit is the one the detector's
+    wall-mark test takes (``detect_exits.entry_exit_index``: within 30° of the entry heading);
+    where there is none, both ratios are left out.
 darkness vs entry
     The exit's darkness over that of the entry pipe's exit: the robot came in by that pipe, so
     it is an open pipe end on this very panorama, and its far field is as dark as this visit's
@@ -152,22 +154,20 @@ def measure_visit(job: tuple[int, str | None, int]) -> dict[str, Any]:
     matched = _match(headings, truth)
 
     brightness, _ = band_profile(panorama, config.exits.band_deg, config.exits.min_valid_fraction)
-    floor = max(float(np.percentile(brightness, 99)) * 1e-3, 1e-4)
-    rows = detect_exits._RowDarkness(panorama, floor)
+    rows = detect_exits._RowDarkness(panorama, detect_exits.log_floor(brightness))
     darkness, valid = rows.image_darkness()
-    columns = np.arange(panorama.width)
-    centres = [int(round(float(np.argmin(np.abs(np.mod(panorama.column_heading_deg(columns) - e.heading_deg
-                                                         + 180.0, 360.0) - 180.0)))))
+    centres = [int(round(float(panorama.heading_column(e.heading_deg)))) % panorama.width
                for e in found.exits]
     widths = [e.width_deg * panorama.px_per_deg for e in found.exits]
-    entry_index = int(np.argmin(np.abs(np.mod(headings - entry + 180.0, 360.0) - 180.0)))
+    # As the detector's test takes it: None where no exit lies within reach of the entry heading.
+    entry_index = detect_exits.entry_exit_index(found.headings_deg, entry)
     exit_darkness = [rows.horizon_darkness(c, w) for c, w in zip(centres, widths, strict=True)]
-    reference = exit_darkness[entry_index]
+    reference = math.nan if entry_index is None else exit_darkness[entry_index]
 
     for k, exit_ in enumerate(found.exits):
         column, width_px = centres[k], widths[k]
         rim, sharp, uniform = _shape_cues(darkness, valid, column, rows.horizon, width_px)
-        if k == entry_index:
+        if entry_index is None or k == entry_index:
             size_ratio = against_entry = math.nan
         else:
             entry_width = found.exits[entry_index].width_deg

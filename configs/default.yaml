@@ -187,16 +187,18 @@ exits:
   # a dark vertical joint, seam or shadow edge runs the whole height of the panorama.
   max_aspect: 4.0
   # profile: a dip is a mark on the wall (stain, cluster of spots, shadow), not an exit, when
-  # it is both less dark on the horizon than this fraction of the entry pipe's open end (the
-  # pipe the robot came in by, nearest the entry heading: its unlit far field is as dark as
-  # this visit's lamp, exposure and noise let an open end be; a mark darkens the wall only by
-  # its albedo) ...
-  # These two values are the 1st percentiles of 2,667 true exits on 900 rendered visits
-  # (benchmarks/exit_cues.py); no true exit there is under both, and any pair from 0.65 to
-  # 0.80 and 1.1 to 1.3 made the same decisions. 0 turns the test off.
+  # it is both less dark on the horizon than this fraction of the entry pipe's open end (0..1;
+  # the exit within 30° of the entry heading: the robot came in by that pipe, and its unlit far
+  # field is as dark as this visit's lamp, exposure and noise let an open end be; a mark darkens
+  # the wall only by its albedo) ...
+  # The two values are 1st percentiles over 900 rendered visits (benchmarks/exit_cues.py): of
+  # 1,767 true exits other than the entry, and of 2,096 whose wall has a dark patch; no true
+  # exit there is under both, and any pair from 0.65 to 0.80 and 1.1 to 1.3 made the same
+  # decisions. 0 (either key) turns the test off.
   wall_mark_entry_ratio: 0.74
-  # profile: ... and no darker than this many times the darkest patch of its size on the wall
-  # away from the horizon and from the exits (the visit's own marks set the bar).
+  # profile: ... and less than this many times as dark as the darkest patch of its size on the
+  # wall away from the horizon, the exits and full-height stripes (the visit's own marks set
+  # the bar).
   wall_mark_contrast: 1.2
   # Exits closer than this are one exit (deg).
   min_separation_deg: 12.0

@@ -24,8 +24,8 @@ pipe. Two methods (``exits.method``):
     joint, seam or shadow edge running the height of the wall, not a pipe's open end. A dip
     both less dark than the entry pipe's open end (``wall_mark_entry_ratio``; the robot came by
     that pipe, so this visit shows how dark an open end is) and no darker than the darkest
-    patch of its size elsewhere on the wall (``wall_mark_contrast``) is a stain or a cluster of
-    spots, not an exit; either cue alone keeps it.
+    patch of its size elsewhere on the wall by more than ``wall_mark_contrast`` is a stain or a
+    cluster of spots, not an exit; either cue alone keeps it.
 ``template``
     The thesis's Algorithm 7: Gaussian blur, zero-mean NCC against a dark elliptical exit
     template, local maxima above a threshold; heading = x_centre / width x 360° from the left
@@ -178,6 +178,12 @@ def band_profile(panorama: Panorama, band_deg: float,
     return profile, known
 
 
+def log_floor(brightness: np.ndarray) -> float:
+    """What is added to brightness before its log: a thousandth of the band profile's 99th
+    percentile (at least 1e-4), so sensor black does not read infinitely dark."""
+    return max(float(np.percentile(brightness, 99)) * 1e-3, 1e-4)
+
+
 def _crossing(values: np.ndarray, start: int, level: float, step: int) -> float:
     """Fractional index where ``values`` first rises to ``level`` walking from ``start``."""
     index = start
@@ -262,7 +268,8 @@ def _webs(rolled: np.ndarray, columns: list[int]) -> list[int]:
 
 
 class _RowDarkness:
-    """How far a dark column stretch reaches up and down from the horizon.
+    """Darkness of a panorama's pixels against the lit walls of their rows: an exit's core per
+    row, on the horizon, how far it reaches up and down, and the whole image.
 
     Darkness of a pixel is the upper quartile of its row's log brightness (that elevation's lit
     walls, taken over every fourth column) less its own log brightness, so the wall's fall-off
@@ -357,8 +364,9 @@ _ENTRY_REACH_DEG = 30.0
 
 
 def _box_means(values: np.ndarray, known: np.ndarray, size: int) -> np.ndarray:
-    """(H, W) mean of ``values`` over the size x size square centred on every pixel, wrapping round
-    the columns; NaN where under 80 % of the square is ``known``."""
+    """(H, W) mean of the ``known`` ``values`` over the size x size square around every pixel
+    (centred for odd ``size``; OpenCV's anchor for even), wrapping round the columns; NaN unless
+    more than 80 % of the square is ``known``."""
     width = values.shape[1]
     padded = np.concatenate([values[:, -size:], values, values[:, :size]], axis=1)
     weight = np.concatenate([known[:, -size:], known, known[:, :size]], axis=1).astype(np.float64)
@@ -373,9 +381,11 @@ def wall_contrast(darkness: np.ndarray, known: np.ndarray, horizon: int, column:
                   exit_columns: list[int], exit_widths_px: list[float]) -> float:
     """How much darker an exit is than the darkest mark on the visit's own wall.
 
-    A constant-false-alarm-rate test: the mean darkness of a square of half the exit's width
-    centred on it, over the largest mean of such a square on the wall away from the horizon
-    (farther than half the exit's width) and from every exit's mouth (a width either side).
+    A constant-false-alarm-rate test: the mean darkness of a square of side half the exit's
+    width centred on it, over the largest mean of such a square on the wall away from the
+    horizon (its centre farther than half the exit's width plus half the square) and from every
+    excluded stretch of columns (its centre farther than that stretch's width plus half the
+    square: a mouth's rim lies about 1.4 half-widths from its centre).
 
     Parameters
     ----------
@@ -387,12 +397,14 @@ def wall_contrast(darkness: np.ndarray, known: np.ndarray, horizon: int, column:
     column, width_px
         The exit's centre column and width at half depth (pixels).
     exit_columns, exit_widths_px
-        Centre columns and widths (pixels) of every exit found, this one included.
+        Centre columns and widths (pixels) of the stretches to leave out: every exit found, this
+        one included, and the dark full-height stripes ``max_aspect`` set aside.
 
     Returns
     -------
     float
-        The ratio; inf where no square of the wall is both known and dark.
+        The ratio; inf where the exit's own square is under 80 % known or no square of the
+        wall is darker than its row's lit walls (a clean wall gives a huge finite ratio).
     """
     height, width = darkness.shape
     size = max(3, int(round(width_px / 2.0)))
@@ -402,7 +414,6 @@ def wall_contrast(darkness: np.ndarray, known: np.ndarray, horizon: int, column:
     columns = np.arange(width)
     for other_column, other_width in zip(exit_columns, exit_widths_px, strict=True):
         distance = np.abs(np.mod(columns - other_column + width / 2.0, width) - width / 2.0)
-        # A whole width either side: a mouth's rim lies about 1.4 half-widths out (bowl-shaped).
         away_columns &= distance > other_width + size / 2.0
     wall = means[np.ix_(away_rows, away_columns)]
     wall = wall[np.isfinite(wall)]
@@ -411,26 +422,41 @@ def wall_contrast(darkness: np.ndarray, known: np.ndarray, horizon: int, column:
     return own / darkest if darkest > 0 and math.isfinite(own) else math.inf
 
 
+def entry_exit_index(headings_deg: list[float] | tuple[float, ...], entry_heading_deg: float | None
+                     ) -> int | None:
+    """Index of the exit that is the entry pipe's open end: the one nearest the entry heading,
+    if within ``_ENTRY_REACH_DEG``; None when there is none (or no entry heading)."""
+    if entry_heading_deg is None or not headings_deg:
+        return None
+    distances = np.abs(np.mod(np.asarray(headings_deg) - entry_heading_deg + 180.0, 360.0) - 180.0)
+    entry = int(np.argmin(distances))
+    return entry if distances[entry] <= _ENTRY_REACH_DEG else None
+
+
 def _drop_wall_marks(found: Found, panorama: Panorama, rows: _RowDarkness, config: ExitsConfig,
-                     entry_heading_deg: float | None) -> Found:
+                     entry_heading_deg: float | None, stripes: Found) -> Found:
     """The exits less any that is a mark on the wall by both of two cues of this very visit.
 
-    The entry pipe (the exit nearest the entry heading) is an open pipe end for certain; its
-    far field is as dark as this visit's lamp, exposure and noise let an open end be. A mark
-    (stain, spot cluster, shadow) darkens the wall only by its albedo. An exit is dropped when
-    it is both less dark than ``wall_mark_entry_ratio`` times the entry's end and no darker than
-    ``wall_mark_contrast`` times the darkest patch of its size elsewhere on the wall.
+    The entry pipe (:func:`entry_exit_index`) is an open pipe end for certain; its far field is
+    as dark as this visit's lamp, exposure and noise let an open end be. A mark (stain, spot
+    cluster, shadow) darkens the wall only by its albedo. An exit is dropped when it is both
+    less dark than ``wall_mark_entry_ratio`` times the entry's end and less than
+    ``wall_mark_contrast`` times as dark as the darkest patch of its size elsewhere on the wall
+    (:func:`wall_contrast`; the ``stripes`` ``max_aspect`` set aside are not wall marks of a
+    size to compare with). Unchanged when the test is off, there is no entry heading, one exit
+    only, or no exit within ``_ENTRY_REACH_DEG`` of the entry heading.
     """
-    if config.wall_mark_entry_ratio <= 0 or entry_heading_deg is None or len(found) < 2:
+    if config.wall_mark_entry_ratio <= 0 or len(found) < 2:
         return found
     width = panorama.width
-    entry_column = float(np.mod(panorama.heading_left_deg - entry_heading_deg, 360.0)) * panorama.px_per_deg
-    distances = [abs(float(np.mod(x - entry_column + width / 2.0, width)) - width / 2.0) for x, _, _ in found]
-    entry = int(np.argmin(distances))
-    if distances[entry] > _ENTRY_REACH_DEG * panorama.px_per_deg:
+    headings = [float(panorama.column_heading_deg(x)) for x, _, _ in found]
+    entry = entry_exit_index(headings, entry_heading_deg)
+    if entry is None:
         return found
     columns = [int(round(x)) % width for x, _, _ in found]
     widths = [w for _, _, w in found]
+    left_out = columns + [int(round(x)) % width for x, _, _ in stripes]
+    left_out_widths = widths + [w for _, _, w in stripes]
     reference = rows.horizon_darkness(columns[entry], widths[entry])
     if not reference > 0:
         return found
@@ -441,7 +467,7 @@ def _drop_wall_marks(found: Found, panorama: Panorama, rows: _RowDarkness, confi
                 < config.wall_mark_entry_ratio * reference:
             if image is None:
                 image = rows.image_darkness()
-            if wall_contrast(*image, rows.horizon, columns[index], widths[index], columns, widths) \
+            if wall_contrast(*image, rows.horizon, columns[index], widths[index], left_out, left_out_widths) \
                     < config.wall_mark_contrast:
                 continue
         kept.append(exit_)
@@ -453,7 +479,7 @@ def _profile_exits(panorama: Panorama, config: ExitsConfig,
     """(x_centre, depth, width_px) of each exit, and the log-brightness profile."""
     brightness, known = band_profile(panorama, config.band_deg, config.min_valid_fraction)
     width = brightness.size
-    floor = max(float(np.percentile(brightness, 99)) * 1e-3, 1e-4)
+    floor = log_floor(brightness)
     profile = np.log(brightness + floor)
     if not known.any():
         return [], profile
@@ -469,7 +495,8 @@ def _profile_exits(panorama: Panorama, config: ExitsConfig,
                                           distance=min_distance)
     kernel_fwhm = 2.0 * math.sqrt(2.0 * math.log(2.0)) * scales[0]
     rows: _RowDarkness | None = None  # built for the first candidate that gets that far
-    found = []
+    found: Found = []
+    stripes: Found = []  # set aside by max_aspect
     # The lit walls' brightness, against which an exit's floor must be dark: the upper quartile
     # (a median would sit in the exits where they fill half the circle, as 45° fittings do).
     reference = float(np.percentile(fine[known], 75))
@@ -512,10 +539,11 @@ def _profile_exits(panorama: Panorama, config: ExitsConfig,
         if rows is None:
             rows = _RowDarkness(panorama, floor)
         if rows.extent_px(int(round(centre)) % width, exit_width) > config.max_aspect * exit_width:
+            stripes.append((float(centre), float(depth), float(exit_width)))
             continue
         found.append((float(centre), float(depth), float(exit_width)))
     if rows is not None:
-        found = _drop_wall_marks(found, panorama, rows, config, entry_heading_deg)
+        found = _drop_wall_marks(found, panorama, rows, config, entry_heading_deg, stripes)
     return found, profile
 
 

@@ -81,6 +81,11 @@ class Panorama:
         """Mission-frame heading (deg, [0, 360)) that column ``x`` (fractional allowed) looks at."""
         return np.mod(self.heading_left_deg - np.asarray(x) / self.px_per_deg, 360.0)
 
+    def heading_column(self, heading_deg: np.ndarray | float) -> np.ndarray | float:
+        """Column (fractional, [0, W)) that looks at mission-frame ``heading_deg``: the inverse
+        of :meth:`column_heading_deg`."""
+        return np.mod(self.heading_left_deg - np.asarray(heading_deg), 360.0) * self.px_per_deg
+
 
 @dataclass(frozen=True)
 class PairAlignment:

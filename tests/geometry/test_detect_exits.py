@@ -225,26 +225,40 @@ def _marked(panorama: stitch.Panorama, marks: list[tuple[float, float, float, fl
     return dataclasses.replace(panorama, image=image)
 
 
-def test_a_wall_mark_like_the_walls_own_is_not_an_exit(config: ExitsConfig) -> None:
+@pytest.mark.parametrize("stain_heading", [200.0, 0.0], ids=["wall", "on-the-seam"])
+def test_a_wall_mark_like_the_walls_own_is_not_an_exit(config: ExitsConfig, stain_heading: float) -> None:
     # A stain on the horizon, 9° wide and 2.5 times darker than the wall: as dark and as wide
-    # as a small pipe's open end by the profile. The entry pipe (180°, robot came by it) shows
-    # how dark an open end is on this visit; the same stain's twins up and down the wall show
-    # how dark the wall's own marks are. Under both, it is a mark.
-    pipes = _drawn_panorama([(180.0, 30.0, 0.02), (300.0, 24.0, 0.03)])
-    stain = (60.0, 0.0, 9.0, 0.4)
-    twins = [(20.0, 30.0, 9.0, 0.4), (100.0, -28.0, 9.0, 0.4)]
-    truth = np.array([180.0, 300.0])
+    # as a small pipe's open end by the profile. The entry pipe (100°: the robot came by it)
+    # shows how dark an open end is on this visit; the same stain's twins up and down the wall
+    # show how dark the wall's own marks are. Under both, it is a mark.
+    pipes = _drawn_panorama([(100.0, 30.0, 0.02), (300.0, 24.0, 0.03)])
+    stain = (stain_heading, 0.0, 9.0, 0.4)
+    twins = [(160.0, 30.0, 9.0, 0.4), (250.0, -28.0, 9.0, 0.4)]
+    marked = _marked(pipes, [stain, *twins])
+    truth = np.array([100.0, 300.0])
 
-    found = detect_exits.run(_marked(pipes, [stain, *twins]), config, entry_heading_deg=180.0)
+    found = detect_exits.run(marked, config, entry_heading_deg=100.0)
     errors, missed, spurious = heading_errors(np.array(found.headings_deg), truth)
     assert (missed, spurious) == (0, 0), found.headings_deg
     assert np.max(errors) < 1.0
-    # Without the test (or without an entry heading to measure against) the stain is an exit.
+    # Without the test, without an entry heading to measure against, or with no exit within
+    # 30° of the entry heading (the entry pipe was not found), the stain is an exit.
     without = dataclasses.replace(config, wall_mark_entry_ratio=0.0)
-    assert len(detect_exits.run(_marked(pipes, [stain, *twins]), without, 180.0).exits) == 3
-    assert len(detect_exits.run(_marked(pipes, [stain, *twins]), config).exits) == 3
+    assert len(detect_exits.run(marked, without, 100.0).exits) == 3
+    assert len(detect_exits.run(marked, config).exits) == 3
+    assert len(detect_exits.run(marked, config, 140.0).exits) == 3
     # Either cue alone keeps it: a lone dark disc on a clean wall, or one as dark as a far field
     # among marks as dark, is as much a pipe end as one view can tell.
-    assert len(detect_exits.run(_marked(pipes, [stain]), config, 180.0).exits) == 3
-    far_field = [(60.0, 0.0, 9.0, 0.04), (20.0, 30.0, 9.0, 0.04), (100.0, -28.0, 9.0, 0.04)]
-    assert len(detect_exits.run(_marked(pipes, far_field), config, 180.0).exits) == 3
+    assert len(detect_exits.run(_marked(pipes, [stain]), config, 100.0).exits) == 3
+    far_field = [(m[0], m[1], m[2], 0.04) for m in [stain, *twins]]
+    assert len(detect_exits.run(_marked(pipes, far_field), config, 100.0).exits) == 3
+
+
+def test_a_joint_does_not_set_the_walls_bar(config: ExitsConfig) -> None:
+    # A full-height joint is set aside by max_aspect; were it taken for the wall's darkest
+    # mark, a faint pipe end (a quarter as dark as the entry's) would fall under both bars.
+    panorama = _drawn_panorama([(100.0, 30.0, 0.02), (300.0, 16.0, 0.25)], stripes=((200.0, 8.0),))
+    found = detect_exits.run(panorama, config, entry_heading_deg=100.0)
+    errors, missed, spurious = heading_errors(np.array(found.headings_deg), np.array([100.0, 300.0]))
+    assert (missed, spurious) == (0, 0), found.headings_deg
+    assert np.max(errors) < 1.0
