@@ -64,7 +64,6 @@ from typing import Any
 
 import cv2
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -74,19 +73,10 @@ from geometry import CAMERA, SHARED_PHOTOS, render_case
 from pipetopo.config import default_config
 from pipetopo.geometry import detect_exits, stitch
 from pipetopo.geometry.detect_exits import band_profile
+from tests.geometry.scenes import assign_headings
 
 CUES = ("darkness", "darkness vs entry", "aspect", "wall contrast", "size vs entry", "rim sectors",
         "sharpness", "uniformity", "confidence")
-
-
-def _match(detected: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """(N,) bool: which detected headings are matched to a true exit."""
-    matched = np.zeros(detected.size, dtype=bool)
-    if detected.size and truth.size:
-        cost = np.abs(np.mod(detected[:, None] - truth[None, :] + 180.0, 360.0) - 180.0)
-        rows, _ = linear_sum_assignment(cost)
-        matched[rows] = True
-    return matched
 
 
 def _shape_cues(darkness: np.ndarray, valid: np.ndarray, column: int, horizon: int, width_px: float
@@ -150,8 +140,8 @@ def measure_visit(job: tuple[int, str | None, int]) -> dict[str, Any]:
                               "ok_with": with_test.count == truth.size, "exits": []}
     if not found.exits:
         return result
-    headings = np.array(found.headings_deg)
-    matched = _match(headings, truth)
+    matched = np.zeros(found.count, dtype=bool)
+    matched[assign_headings(np.array(found.headings_deg), truth)[0]] = True
 
     brightness, _ = band_profile(panorama, config.exits.band_deg, config.exits.min_valid_fraction)
     rows = detect_exits._RowDarkness(panorama, detect_exits.log_floor(brightness))

@@ -98,20 +98,34 @@ def render_visit(rng: np.random.Generator, scene: JunctionScene, camera: Camera,
     return RenderedVisit(scene, burst, nominal, true_pans, body, offset, axis_offset_m, camera)
 
 
-def heading_errors(detected: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, int, int]:
-    """Match detected to true headings (optimal assignment on circular distance).
+def assign_headings(detected: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Match detected to true headings (optimal assignment on circular distance, deg).
 
     Returns
     -------
-    (errors, missed, spurious)
-        Absolute errors (deg) of the matched pairs, true exits unmatched, detections unmatched.
+    (detected_index, true_index, errors)
+        Indices of the matched pairs into ``detected`` and ``truth``, and their absolute errors
+        (deg); empty where either is empty.
     """
     from scipy.optimize import linear_sum_assignment
 
     detected = np.asarray(detected, dtype=np.float64)
     truth = np.asarray(truth, dtype=np.float64)
     if detected.size == 0 or truth.size == 0:
-        return np.zeros(0), int(truth.size), int(detected.size)
+        empty = np.zeros(0, dtype=np.intp)
+        return empty, empty, np.zeros(0)
     cost = np.abs(np.mod(detected[:, None] - truth[None, :] + 180.0, 360.0) - 180.0)
     rows, cols = linear_sum_assignment(cost)
-    return cost[rows, cols], int(truth.size - cols.size), int(detected.size - rows.size)
+    return rows, cols, cost[rows, cols]
+
+
+def heading_errors(detected: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, int, int]:
+    """Match detected to true headings (:func:`assign_headings`).
+
+    Returns
+    -------
+    (errors, missed, spurious)
+        Absolute errors (deg) of the matched pairs, true exits unmatched, detections unmatched.
+    """
+    rows, cols, errors = assign_headings(detected, truth)
+    return errors, int(np.size(truth) - cols.size), int(np.size(detected) - rows.size)
