@@ -64,3 +64,8 @@ class StageError(PipetopoError):
 
     Stages catch these per item so that the other items go on.
     """
+
+
+class EvaluationError(PipetopoError):
+    """An evaluation cannot be made (bad map/layout/truth pairing, a bound on a null metric, a
+    missing optional extra)."""

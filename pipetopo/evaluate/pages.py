@@ -1,0 +1,320 @@
+"""report.md and report.html: an evaluation as a person reads it.
+
+:func:`render_pages` is pure apart from reading the map folder's panoramas and per-visit records
+(for the thumbnail strip): the report dict (contract section 5), the map (map.json's shape) and the
+layout in, the two pages' text out. report.html is self-contained: CSS inline, every plot a PNG
+data URI, no script, nothing fetched. Every value may be null and every list empty; the pages say
+"n/a" or leave a section out rather than fail.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from pathlib import Path
+from typing import Any
+
+from pipetopo.layout import Layout
+
+# Metrics in the order the pages list them: (key under metrics, label, kind).
+METRIC_ROWS = (
+    ("visits_correct", "visits correct", "fraction"),
+    ("exact", "exact (topology and every visit)", "bool"),
+    ("node_precision", "node precision", "fraction"),
+    ("node_recall", "node recall", "fraction"),
+    ("node_f1", "node F1", "fraction"),
+    ("edge_precision", "pipe precision", "fraction"),
+    ("edge_recall", "pipe recall", "fraction"),
+    ("edge_f1", "pipe F1", "fraction"),
+    ("isomorphic", "isomorphic to the covered layout", "bool"),
+    ("graph_edit_distance", "graph edit distance", "ged"),
+    ("exit_count_accuracy", "exit count accuracy", "fraction"),
+    ("exit_heading_error_deg", "exit heading error (deg)", "spread"),
+    ("length_error_m", "pipe length error (m)", "spread"),
+    ("length_error_pct", "pipe length error (%)", "spread"),
+    ("position_rmse_m", "node position RMSE (m)", "number"),
+    ("coverage", "coverage of the layout", "fraction"),
+)
+DECISION_ROWS = (
+    ("new_right", "new, rightly"),
+    ("known_right", "known, rightly"),
+    ("new_should_be_known", "new, but it was a known node"),
+    ("known_should_be_new", "known, but it was a new node"),
+    ("known_wrong_node", "known, but the wrong node"),
+)
+NA = "n/a"
+# At most this many rows of a listing (wrong nodes, pipes, visits) go on a page.
+MAX_LIST_ROWS = 50
+
+
+def _number(value: Any, digits: int = 3) -> str:
+    if value is None or isinstance(value, bool):
+        return NA if value is None else str(value).lower()
+    value = float(value)
+    if not math.isfinite(value):
+        return NA
+    return f"{value:.{digits}f}"
+
+
+def format_metric(value: Any, kind: str) -> str:
+    """One metric as page text (``n/a`` for null)."""
+    if value is None:
+        return NA
+    if kind == "fraction":
+        if not isinstance(value, (int, float)):
+            return NA
+        return f"{float(value):.3f} ({100 * float(value):.1f} %)"
+    if kind == "bool":
+        return "yes" if value else "no"
+    if kind == "spread" and isinstance(value, dict):
+        parts = [f"{k} {_number(value.get(k), 2)}" for k in ("median", "p95", "max") if k in value]
+        return ", ".join(parts) or NA
+    if kind == "ged" and isinstance(value, dict):
+        if value.get("skipped"):
+            return "not computed (graph too large)"
+        text = _number(value.get("value"), 1)
+        return text + (" (time limit reached: an upper bound)" if value.get("timed_out") else "")
+    return _number(value)
+
+
+def metric_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
+    """(key, label, value text) of every metric the pages show, in order."""
+    metrics = report.get("metrics") or {}
+    return [(key, label, format_metric(metrics.get(key), kind)) for key, label, kind in METRIC_ROWS]
+
+
+def registration_rows(report: dict[str, Any]) -> list[tuple[str, str]]:
+    """(label, value text) of the registration."""
+    reg = report.get("registration") or {}
+    method = reg.get("method")
+    method = {"truth": "from the truth's visits", "survey": "from the survey alone"}.get(
+        str(method), NA if method is None else str(method))
+    return [
+        ("method", method),
+        ("rotation (deg)", _number(reg.get("rotation_deg"), 3)),
+        ("offset tx, ty (m)", f"{_number(reg.get('tx'), 3)}, {_number(reg.get('ty'), 3)}"),
+        ("scale", _number(reg.get("scale"), 4)),
+        ("confidence", _number(reg.get("confidence"), 3)),
+        ("ambiguous", NA if reg.get("ambiguous") is None else ("YES: another registration fits about as well"
+                                                               if reg.get("ambiguous") else "no")),
+        ("inliers (nodes)", _number(reg.get("inliers"), 0)),
+        ("residual RMSE (m)", _number(reg.get("rmse_m"), 3)),
+    ]
+
+
+def coverage_text(report: dict[str, Any]) -> str:
+    """One sentence: how much of the layout the mission covered."""
+    cov = report.get("coverage") or {}
+    nodes, pipes = cov.get("layout_nodes"), cov.get("layout_pipes")
+    covered_n, covered_p = len(cov.get("covered_nodes") or []), len(cov.get("covered_pipes") or [])
+    if not nodes:
+        return "Coverage: not known."
+    text = f"The mission covered {covered_n} of {nodes} layout nodes"
+    if pipes:
+        text += f" and {covered_p} of {pipes} pipes"
+    return text + "."
+
+
+def wrong_nodes(report: dict[str, Any]) -> list[dict[str, Any]]:
+    """Report node rows that are wrong (``correct`` false) or have no layout node."""
+    return [n for n in report.get("nodes") or [] if n.get("correct") is False or n.get("layout_node") is None]
+
+
+def wrong_edges(report: dict[str, Any]) -> list[dict[str, Any]]:
+    """Report edge rows that are wrong."""
+    return [e for e in report.get("edges") or [] if e.get("correct") is False]
+
+
+def wrong_visits(report: dict[str, Any]) -> list[dict[str, Any]]:
+    """Report visit rows decided wrongly (only known with truth)."""
+    return [v for v in report.get("visits") or [] if v.get("correct") is False]
+
+
+def _md_table(header: tuple[str, ...], rows: list[tuple[str, ...]]) -> str:
+    def cell(text: str) -> str:
+        return str(text).replace("|", "\\|").replace("\n", " ")
+
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def _title(report: dict[str, Any], map_doc: dict[str, Any]) -> str:
+    return f"Evaluation of {report.get('mission') or map_doc.get('mission') or 'a map'}"
+
+
+def _sources(report: dict[str, Any]) -> list[tuple[str, str]]:
+    return [(k, "none" if report.get(k) is None else str(report.get(k))) for k in ("map", "layout", "truth")]
+
+
+def listing_rows(report: dict[str, Any]) -> dict[str, tuple[tuple[str, ...], list[tuple[str, ...]]]]:
+    """The listings both pages show: {title: (header, rows)}, wrong things first, capped."""
+    nodes = [(str(n.get("id")), str(n.get("layout_node") or "none"), _number(n.get("position_error_m"), 3),
+              f"{_number(n.get('exit_count'), 0)} / {_number(n.get('layout_exit_count'), 0)}")
+             for n in wrong_nodes(report)[:MAX_LIST_ROWS]]
+    edges = [(str(e.get("id")), f"{e.get('source')} - {e.get('target')}", str(e.get("layout_pipe") or "none"),
+              _number(e.get("length_error_pct"), 1)) for e in wrong_edges(report)[:MAX_LIST_ROWS]]
+    visits = [(str(v.get("visit")), str(v.get("decision")), str(v.get("node")), str(v.get("true_node")),
+               _number(v.get("similarity"), 3)) for v in wrong_visits(report)[:MAX_LIST_ROWS]]
+    missing = [(str(p),) for p in (report.get("missing_edges") or [])[:MAX_LIST_ROWS]]
+    folded = [(str(k), str(v)) for k, v in sorted((report.get("folded") or {}).items())[:MAX_LIST_ROWS]]
+    return {
+        "Wrong or unmatched map nodes": (("map node", "layout node", "position error (m)",
+                                          "exits map / layout"), nodes),
+        "Wrong map pipes": (("map pipe", "between", "layout pipe", "length error (%)"), edges),
+        "Layout pipes between covered nodes that the map lacks": (("layout pipe",), missing),
+        "Visits decided wrongly": (("visit", "decision", "map node", "true node", "similarity"), visits),
+        "Coincident layout nodes folded together": (("layout node", "folded into"), folded),
+    }
+
+
+def _counted(report: dict[str, Any], title: str) -> int:
+    """How many items a capped listing stands for."""
+    total = {"Wrong or unmatched map nodes": len(wrong_nodes(report)),
+             "Wrong map pipes": len(wrong_edges(report)),
+             "Layout pipes between covered nodes that the map lacks": len(report.get("missing_edges") or []),
+             "Visits decided wrongly": len(wrong_visits(report)),
+             "Coincident layout nodes folded together": len(report.get("folded") or {})}
+    return total[title]
+
+
+def render_markdown(report: dict[str, Any], map_doc: dict[str, Any],
+                    image_names: dict[str, str] | None = None) -> str:
+    """report.md text. ``image_names``: {caption: relative file} of plots to link (none by default:
+    report.md stays one file; the plots are in report.html)."""
+    out = [f"# {_title(report, map_doc)}", ""]
+    out += [_md_table(("input", "path"), _sources(report)), ""]
+    reg = report.get("registration") or {}
+    if reg.get("ambiguous"):
+        out += ["**The registration is ambiguous**: another placement of the map on the layout fits about "
+                "as well (a symmetric layout); node correspondences and errors below may be wrong.", ""]
+    out += ["## Metrics", "",
+            _md_table(("metric", "value"), [(label, value) for _, label, value in metric_rows(report)])]
+    decisions = (report.get("metrics") or {}).get("decisions")
+    if decisions:
+        out += ["", "### Visit decisions", "",
+                _md_table(("decision", "visits"),
+                          [(label, str(decisions.get(key, NA))) for key, label in DECISION_ROWS])]
+    out += ["", "## Registration", "", _md_table(("", "value"), registration_rows(report)), "",
+            "## Coverage", "", coverage_text(report)]
+    thesis = report.get("thesis_comparison") or []
+    if thesis:
+        out += ["", "## Beside the thesis", "",
+                _md_table(("measure", "thesis", "pipetopo"),
+                          [(str(r.get("measure")), str(r.get("thesis")), str(r.get("pipetopo")))
+                           for r in thesis])]
+    for title, (header, rows) in listing_rows(report).items():
+        if rows:
+            total = _counted(report, title)
+            more = f" (first {len(rows)} of {total})" if total > len(rows) else f" ({total})"
+            out += ["", f"## {title}{more}", "", _md_table(header, rows)]
+    for caption, name in (image_names or {}).items():
+        out += ["", f"![{caption}]({name})"]
+    timings = report.get("timings_s") or {}
+    if timings:
+        out += ["", "## Timings", "", _md_table(("stage", "seconds"),
+                                                 [(str(k), _number(v, 3)) for k, v in timings.items()])]
+    return "\n".join(out) + "\n"
+
+
+# ---------------------------------------------------------------------------------------------
+# report.html
+# ---------------------------------------------------------------------------------------------
+
+CSS = """
+body{font-family:system-ui,-apple-system,"Segoe UI",sans-serif;margin:1.5em auto;max-width:1100px;
+color:#222;padding:0 1em;line-height:1.4}
+h1{font-size:1.5em}h2{font-size:1.2em;border-bottom:1px solid #ddd;padding-bottom:.2em;margin-top:1.6em}
+table{border-collapse:collapse;margin:.5em 0;font-size:.9em}
+td,th{border:1px solid #ccc;padding:.2em .6em;text-align:left;vertical-align:top}
+th{background:#f3f3f3}td.num{text-align:right;font-variant-numeric:tabular-nums}
+.warn{background:#fff3cd;border:1px solid #e0c060;padding:.6em;border-radius:4px}
+figure{margin:1em 0}figcaption{font-size:.85em;color:#555}
+img{max-width:100%;height:auto}
+.strip{display:flex;flex-wrap:wrap;gap:6px}.strip figure{margin:0;width:260px}
+.strip figcaption{font-size:.75em}
+.grid{display:flex;flex-wrap:wrap;gap:2em}.grid>div{flex:1 1 320px}
+"""
+
+
+def _esc(text: Any) -> str:
+    return html.escape(str(text), quote=True)
+
+
+def html_table(header: tuple[str, ...] | None, rows: list[tuple[str, ...]]) -> str:
+    """An HTML table; cells escaped."""
+    head = "<tr>" + "".join(f"<th>{_esc(h)}</th>" for h in header) + "</tr>" if header else ""
+    body = "".join("<tr>" + "".join(f"<td>{_esc(c)}</td>" for c in row) + "</tr>" for row in rows)
+    return f"<table>{head}{body}</table>"
+
+
+def img_tag(data_uri: str, alt: str, width: int | None = None, height: int | None = None) -> str:
+    """An <img> with a data URI (and its pixel size, so the page does not reflow)."""
+    size = f' width="{width}" height="{height}"' if width and height else ""
+    return f'<img src="{data_uri}" alt="{_esc(alt)}"{size}>'
+
+
+def render_html(report: dict[str, Any], map_doc: dict[str, Any], figures: list[str] | None = None,
+                strip: str = "") -> str:
+    """report.html text. ``figures``: ready HTML fragments (plots) placed after the metrics;
+    ``strip``: the panorama strip's HTML."""
+    title = _title(report, map_doc)
+    parts = [f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{_esc(title)}</title>",
+             f"<style>{CSS}</style></head><body>", f"<h1>{_esc(title)}</h1>",
+             html_table(("input", "path"), _sources(report))]
+    reg = report.get("registration") or {}
+    if reg.get("ambiguous"):
+        parts.append('<p class="warn"><b>The registration is ambiguous</b>: another placement of the map on '
+                     "the layout fits about as well (a symmetric layout); node correspondences and errors "
+                     "below may be wrong.</p>")
+    parts.append('<div class="grid"><div><h2>Metrics</h2>')
+    parts.append(html_table(("metric", "value"), [(label, value) for _, label, value in metric_rows(report)]))
+    decisions = (report.get("metrics") or {}).get("decisions")
+    if decisions:
+        parts.append("<h2>Visit decisions</h2>")
+        parts.append(html_table(("decision", "visits"),
+                                [(label, str(decisions.get(key, NA))) for key, label in DECISION_ROWS]))
+    parts.append("</div><div><h2>Registration</h2>")
+    parts.append(html_table(None, registration_rows(report)))
+    parts.append(f"<h2>Coverage</h2><p>{_esc(coverage_text(report))}</p>")
+    thesis = report.get("thesis_comparison") or []
+    if thesis:
+        parts.append("<h2>Beside the thesis</h2>")
+        parts.append(html_table(("measure", "thesis", "pipetopo"),
+                                [(str(r.get("measure")), str(r.get("thesis")), str(r.get("pipetopo")))
+                                 for r in thesis]))
+    parts.append("</div></div>")
+    parts.extend(figures or [])
+    for title_, (header, rows) in listing_rows(report).items():
+        if rows:
+            total = _counted(report, title_)
+            more = f" (first {len(rows)} of {total})" if total > len(rows) else f" ({total})"
+            parts.append(f"<h2>{_esc(title_ + more)}</h2>")
+            parts.append(html_table(header, rows))
+    if strip:
+        parts.append(strip)
+    timings = report.get("timings_s") or {}
+    if timings:
+        parts.append("<h2>Timings</h2>")
+        parts.append(html_table(("stage", "seconds"), [(str(k), _number(v, 3)) for k, v in timings.items()]))
+    parts.append("</body></html>\n")
+    return "\n".join(parts)
+
+
+def render_pages(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout,
+                 map_dir: Path | None) -> tuple[str, str]:
+    """(report.md text, report.html text).
+
+    Parameters
+    ----------
+    report
+        The report dict (contract section 5, the keys listed in pipetopo.evaluate's docs).
+    map_doc
+        The map in map.json's shape, mission frame.
+    layout
+        The surveyed layout (layout frame), drawn under the registered map.
+    map_dir
+        The build-map output folder holding ``panoramas/`` and ``visits/``, or None.
+    """
+    del layout, map_dir  # used by the plots and the panorama strip
+    return render_markdown(report, map_doc), render_html(report, map_doc)
