@@ -9,11 +9,14 @@ data URI, no script, nothing fetched. Every value may be null and every list emp
 
 from __future__ import annotations
 
+import base64
 import html
 import math
 from pathlib import Path
 from typing import Any
 
+from pipetopo.evaluate import plots, thumbnails
+from pipetopo.evaluate.thumbnails import caption
 from pipetopo.layout import Layout
 
 # Metrics in the order the pages list them: (key under metrics, label, kind).
@@ -45,6 +48,8 @@ DECISION_ROWS = (
 NA = "n/a"
 # At most this many rows of a listing (wrong nodes, pipes, visits) go on a page.
 MAX_LIST_ROWS = 50
+# report.html lists every visit with its evidence up to this many visits (the timeline shows all).
+TABLE_MAX_VISITS = 200
 
 
 def _number(value: Any, digits: int = 3) -> str:
@@ -208,8 +213,8 @@ def render_markdown(report: dict[str, Any], map_doc: dict[str, Any],
             total = _counted(report, title)
             more = f" (first {len(rows)} of {total})" if total > len(rows) else f" ({total})"
             out += ["", f"## {title}{more}", "", _md_table(header, rows)]
-    for caption, name in (image_names or {}).items():
-        out += ["", f"![{caption}]({name})"]
+    for alt, name in (image_names or {}).items():
+        out += ["", f"![{alt}]({name})"]
     timings = report.get("timings_s") or {}
     if timings:
         out += ["", "## Timings", "", _md_table(("stage", "seconds"),
@@ -301,6 +306,57 @@ def render_html(report: dict[str, Any], map_doc: dict[str, Any], figures: list[s
     return "\n".join(parts)
 
 
+def _figure_html(png: bytes, alt: str, caption_text: str) -> str:
+    width, height = png_size(png)
+    uri = "data:image/png;base64," + base64.b64encode(png).decode("ascii")
+    return f"<figure>{img_tag(uri, alt, width, height)}<figcaption>{_esc(caption_text)}</figcaption></figure>"
+
+
+def png_size(png: bytes) -> tuple[int, int]:
+    """(width, height) from a PNG's IHDR chunk."""
+    return int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
+
+
+def evidence_text(map_visit: dict[str, Any] | None) -> str:
+    """The decision's evidence in a few words: the best alternatives' log-likelihoods."""
+    evidence = (map_visit or {}).get("evidence") or {}
+    alternatives = [a for a in evidence.get("alternatives") or [] if a.get("log_likelihood") is not None]
+    alternatives.sort(key=lambda a: -float(a["log_likelihood"]))
+    words = [f"{'new' if a.get('node') is None else 'node #' + str(a['node'])} "
+             f"{float(a['log_likelihood']):.1f}" for a in alternatives[:3]]
+    return ("log-likelihood: " + ", ".join(words)) if words else ""
+
+
+def visit_table(report: dict[str, Any],
+                map_doc: dict[str, Any]) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
+    """Every visit (for missions up to TABLE_MAX_VISITS) with its decision and evidence."""
+    by_name = {str(v.get("visit")): v for v in map_doc.get("visits") or []}
+    rows = []
+    for row in report.get("visits") or []:
+        errors = [f"{float(e):.1f}" for e in row.get("exit_errors_deg") or [] if e is not None]
+        verdict = {True: "right", False: "WRONG", None: "n/a"}[row.get("correct")]
+        rows.append((str(row.get("visit")), str(row.get("decision")), str(row.get("node")),
+                     "n/a" if row.get("true_node") is None else str(row.get("true_node")), verdict,
+                     _number(row.get("similarity"), 3), " ".join(errors),
+                     evidence_text(by_name.get(str(row.get("visit"))))))
+    return ("visit", "decision", "map node", "true node", "verdict", "similarity", "exit errors (deg)",
+            "evidence"), rows
+
+
+def strip_html(items: list[dict[str, Any]], total: int) -> str:
+    """The panorama strip section (empty text without thumbnails)."""
+    if not items:
+        return ""
+    cells = "".join(
+        "<figure>" + img_tag(item["data_uri"], "panorama of visit " + item["visit"], item["width"],
+                             item["height"])
+        + f"<figcaption>{_esc(caption(item['row']))}</figcaption></figure>" for item in items)
+    note = (f"{len(items)} of {total} visits: the wrongly decided ones first, then an even sample. "
+            "Red ticks: exits detected in the panorama; teal dashes: the exits of the layout node the "
+            "visit should be at, turned into the mission frame by the registration.")
+    return f'<h2>Panoramas</h2><p>{_esc(note)}</p><div class="strip">{cells}</div>'
+
+
 def render_pages(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout,
                  map_dir: Path | None) -> tuple[str, str]:
     """(report.md text, report.html text).
@@ -308,13 +364,30 @@ def render_pages(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout
     Parameters
     ----------
     report
-        The report dict (contract section 5, the keys listed in pipetopo.evaluate's docs).
+        The report dict (contract section 5, the keys listed in docs/report.md).
     map_doc
         The map in map.json's shape, mission frame.
     layout
         The surveyed layout (layout frame), drawn under the registered map.
     map_dir
-        The build-map output folder holding ``panoramas/`` and ``visits/``, or None.
+        The build-map output folder holding ``panoramas/`` and ``visits/``, or None (no strip).
     """
-    del layout, map_dir  # used by the plots and the panorama strip
-    return render_markdown(report, map_doc), render_html(report, map_doc)
+    figures = [
+        _figure_html(plots.overlay_png(report, map_doc, layout), "the map over the layout",
+                     "The map moved into the layout's frame by the registration, over the layout. Grey: "
+                     "layout pipes (faded where the mission did not go; orange dashed: layout pipes "
+                     "between covered nodes that the map lacks). Teal: map nodes and pipes that are "
+                     "right; red: wrong. Rays: the map's exits, coloured by heading error."),
+        _figure_html(plots.histogram_png(report), "heading error histogram",
+                     "Exit heading errors after registration (exits matched by assignment): left, the "
+                     "exits of the map's nodes; right, the exits seen at each visit."),
+        _figure_html(plots.timeline_png(report), "visit timeline",
+                     "Each visit's decision (new / known) and its similarity to the node it was "
+                     "matched to; red: decided wrongly (with truth), grey: no truth to judge by."),
+    ]
+    rows = report.get("visits") or []
+    if 0 < len(rows) <= TABLE_MAX_VISITS:
+        header, table = visit_table(report, map_doc)
+        figures.append("<h2>Visits</h2>" + html_table(header, table))
+    strip = strip_html(thumbnails.strip_items(report, layout, map_dir), len(rows))
+    return render_markdown(report, map_doc), render_html(report, map_doc, figures, strip)

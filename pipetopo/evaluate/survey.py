@@ -18,6 +18,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from pipetopo.errors import EvaluationError
 from pipetopo.layout import Layout, wrap_deg
 
@@ -241,8 +243,6 @@ def _field_value(value: Any) -> Any:
 
 def _layer_columns(features: list[dict[str, Any]]) -> tuple[list[str], list[Any]]:
     """Column names and numpy arrays (object dtype for text, float for numbers, int for counts)."""
-    import numpy as np
-
     names = list(features[0]["properties"])
     arrays = []
     for name in names:
@@ -265,12 +265,18 @@ def geopackage(pyogrio: Any, features: list[dict[str, Any]], crs: Any) -> bytes:
 
     GDAL writes files, not buffers, so it goes through a temporary folder that is removed after.
     """
-    import numpy as np
-
     layers = {"nodes": [f for f in features if f["geometry"]["type"] == "Point"],
               "pipes": [f for f in features if f["geometry"]["type"] == "LineString"]}
     wkt = crs.to_wkt()
+    before = pyogrio.get_gdal_config_option("OGR_CURRENT_DATE")
     pyogrio.set_gdal_config_options({"OGR_CURRENT_DATE": FIXED_DATE})
+    try:
+        return _write_geopackage(pyogrio, layers, wkt)
+    finally:
+        pyogrio.set_gdal_config_options({"OGR_CURRENT_DATE": before})
+
+
+def _write_geopackage(pyogrio: Any, layers: dict[str, list[dict[str, Any]]], wkt: str) -> bytes:
     with tempfile.TemporaryDirectory(prefix="pipetopo-gpkg-") as folder:
         path = Path(folder) / GEOPACKAGE
         for layer, rows in layers.items():

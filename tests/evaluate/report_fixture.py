@@ -13,8 +13,13 @@ The layout (British-National-Grid-like coordinates, ~5e5 m; F is never explored)
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 from typing import Any
+
+import cv2
+import numpy as np
 
 from pipetopo.layout import Layout, Node, make_layout, straight_pipe, wrap_deg
 
@@ -175,3 +180,31 @@ def empty_case() -> tuple[dict[str, Any], dict[str, Any], Layout]:
               "thesis_comparison": [], "timings_s": {}}
     map_doc = {"format": "pipetopo.map/1", "mission": "", "nodes": [], "edges": [], "visits": []}
     return report, map_doc, layout
+
+
+def write_map_folder(folder: Path, map_doc: dict[str, Any], width: int = 720, height: int = 180) -> Path:
+    """A build-map-like folder for map_doc's visits: panoramas/<visit>.png (grey + alpha, dark
+    blobs at each visit's exits) and visits/<visit>.stitch.json / .exits.json records."""
+    (folder / "panoramas").mkdir(parents=True, exist_ok=True)
+    (folder / "visits").mkdir(parents=True, exist_ok=True)
+    px_per_deg = width / 360.0
+    encoded: dict[tuple[float, ...], bytes] = {}  # one PNG per distinct picture (a long mission repeats)
+    for k, visit in enumerate(map_doc["visits"]):
+        left = (37.0 * (k % 7)) % 360.0
+        key = (left, *visit["exits_deg"])
+        if key not in encoded:
+            grey = np.empty((height, width), dtype=np.uint8)
+            grey[:, :] = (120 + 60 * np.sin(np.linspace(0, 6 * np.pi, width)))[None, :].astype(np.uint8)
+            for h in visit["exits_deg"]:
+                column = ((left - h) % 360.0) * px_per_deg
+                cv2.circle(grey, (int(round(column)), height // 2), height // 5, 15, -1)
+            bgra = np.dstack([grey, grey, grey, np.full_like(grey, 255)])
+            encoded[key] = cv2.imencode(".png", bgra)[1].tobytes()
+        (folder / "panoramas" / f"{visit['visit']}.png").write_bytes(encoded[key])
+        stitch = {"format": "pipetopo.stitch/1", "visit": visit["visit"], "status": "ok", "error": None,
+                  "width": width, "height": height, "px_per_deg": px_per_deg, "heading_left_deg": left}
+        exits = {"format": "pipetopo.exits/1", "visit": visit["visit"], "status": "ok", "error": None,
+                 "exits": [{"heading_deg": h, "confidence": 0.9} for h in visit["exits_deg"]]}
+        (folder / "visits" / f"{visit['visit']}.stitch.json").write_text(json.dumps(stitch), encoding="utf-8")
+        (folder / "visits" / f"{visit['visit']}.exits.json").write_text(json.dumps(exits), encoding="utf-8")
+    return folder

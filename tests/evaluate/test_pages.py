@@ -1,23 +1,123 @@
-"""report.md and report.html from hand-made reports."""
+"""report.md and report.html from hand-made reports (tests/evaluate/report_fixture.py)."""
 
 from __future__ import annotations
 
-from pipetopo.evaluate.pages import render_pages
-from tests.evaluate.report_fixture import empty_case, make_case
+import base64
+import re
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from pipetopo.evaluate import thumbnails
+from pipetopo.evaluate.pages import png_size, render_pages
+from tests.evaluate.report_fixture import empty_case, make_case, write_map_folder
+
+IMG = re.compile(r'<img src="data:image/(png|jpeg);base64,([A-Za-z0-9+/=]+)" alt="([^"]*)"')
+
+
+def _images(page: str) -> list[tuple[str, str, bytes]]:
+    return [(kind, alt, base64.b64decode(data)) for kind, data, alt in IMG.findall(page)]
 
 
 def test_pages_show_the_metrics_and_flag_the_wrong_parts() -> None:
     report, map_doc, layout = make_case()
     md, page = render_pages(report, map_doc, layout, None)
-    assert "visits correct" in md and f"{report['metrics']['visits_correct']:.3f}" in md
-    assert "| m3 | D |" in md  # the wrong node, listed
-    assert "Wrong map pipes (1)" in md
-    assert page.startswith("<!DOCTYPE html>") and "</html>" in page
-    assert "http://" not in page and "https://" not in page
+    assert f"{report['metrics']['visits_correct']:.3f}" in md
+    assert "| m3 | D | 0.000 | 2 / 3 |" in md  # the wrong node, with its exit counts
+    assert "Wrong map pipes (1)" in md and "| e3 | m3 - m4 | P4 | 10.0 |" in md
+    assert "Visits decided wrongly (2)" in md
+    assert "The mission covered 5 of 6 layout nodes and 4 of 5 pipes." in md
+    assert "| exit angle error | ±5° | ±10.0° (max) |" in md
+    assert page.startswith("<!DOCTYPE html>") and page.rstrip().endswith("</html>")
+    assert "http://" not in page and "https://" not in page and "<script" not in page
+
+
+def test_html_plots_are_decodable_inline_images() -> None:
+    report, map_doc, layout = make_case()
+    _, page = render_pages(report, map_doc, layout, None)
+    images = _images(page)
+    assert [alt for _, alt, _ in images] == ["the map over the layout", "heading error histogram",
+                                              "visit timeline"]
+    for _, _, data in images:
+        decoded = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+        assert decoded is not None and decoded.shape[1] == png_size(data)[0]
+
+
+def test_overlay_marks_the_wrong_node_red_at_its_layout_position() -> None:
+    from pipetopo.evaluate import plots
+
+    report, map_doc, layout = make_case(wrong_node=True)
+    positions = plots.map_positions(report, map_doc)
+    for node_id, (x, y) in positions.items():
+        true = layout.node(report["correspondence"][node_id])
+        assert abs(x - true.x) < 1e-6 and abs(y - true.y) < 1e-6
+    red = np.array([0xD6, 0x28, 0x28])
+    with_wrong = cv2.imdecode(np.frombuffer(plots.overlay_png(report, map_doc, layout), np.uint8), 1)
+    right_report, right_map, _ = make_case(wrong_node=False)
+    without = cv2.imdecode(np.frombuffer(plots.overlay_png(right_report, right_map, layout), np.uint8), 1)
+
+    def reds(image: np.ndarray) -> int:
+        return int(np.sum(np.all(np.abs(image[:, :, ::-1].astype(int) - red) < 20, axis=2)))
+
+    assert reds(with_wrong) > reds(without) + 50
+
+
+def test_pages_are_byte_identical_run_to_run(tmp_path: Path) -> None:
+    report, map_doc, layout = make_case()
+    folder = write_map_folder(tmp_path / "map", map_doc)
+    assert render_pages(report, map_doc, layout, folder) == render_pages(report, map_doc, layout, folder)
 
 
 def test_pages_cope_with_nulls_and_empty_lists() -> None:
     report, map_doc, layout = empty_case()
+    md, page = render_pages(report, map_doc, layout, Path("/nonexistent"))
+    assert "| visits correct | n/a |" in md and "The registration is ambiguous" in md
+    assert "time limit reached" in md and "Coverage: not known." in md
+    assert len(_images(page)) == 3
+
+
+def test_survey_only_report_says_there_is_no_truth() -> None:
+    report, map_doc, layout = make_case(truth=False, wrong_node=False, ambiguous=True)
     md, page = render_pages(report, map_doc, layout, None)
-    assert "n/a" in md and "ambiguous" in md
-    assert "<table>" in page
+    assert "| visits correct | n/a |" in md and "| truth | none |" in md
+    assert "from the survey alone" in md and "Visit decisions" not in md
+    assert "The registration is ambiguous" in page
+
+
+def test_strip_shows_wrong_visits_first_with_exits_drawn(tmp_path: Path) -> None:
+    report, map_doc, layout = make_case()
+    folder = write_map_folder(tmp_path / "map", map_doc)
+    _, page = render_pages(report, map_doc, layout, folder)
+    strip = [alt for kind, alt, _ in _images(page) if kind == "jpeg"]
+    wrong = [v["visit"] for v in report["visits"] if v["correct"] is False]
+    assert strip[:len(wrong)] == [f"panorama of visit {v}" for v in wrong]
+    assert len(strip) == len(map_doc["visits"])
+    # The detected exit of visit 0000 is drawn red at its column, the layout's exit in teal.
+    visit = map_doc["visits"][0]
+    jpeg, width, _ = thumbnails.thumbnail(folder, visit["visit"], [visit["exits_deg"][0]])
+    image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR).astype(int)
+    column = int(round(((0.0 - visit["exits_deg"][0]) % 360.0) * width / 360.0)) % width
+    band = image[:, max(column - 2, 0):column + 3]
+    assert np.any((band[:, :, 2] > 150) & (band[:, :, 1] < 90))  # red (BGR)
+    assert np.any((band[:, :, 0] > 120) & (band[:, :, 2] < 90))  # teal
+
+
+def test_a_2000_visit_mission_stays_a_small_page(tmp_path: Path) -> None:
+    report, map_doc, layout = make_case(n_visits=2000)
+    folder = write_map_folder(tmp_path / "map", map_doc, width=1000, height=240)
+    _, page = render_pages(report, map_doc, layout, folder)
+    size = len(page.encode("utf-8"))
+    assert size < 5_000_000, size
+    jpegs = [alt for kind, alt, _ in _images(page) if kind == "jpeg"]
+    assert len(jpegs) == thumbnails.MAX_THUMBNAILS
+    wrong = sum(1 for v in report["visits"] if v["correct"] is False)
+    assert wrong > thumbnails.MAX_THUMBNAILS  # the cap, not the wrong count, bounds the strip
+
+
+def test_pick_visits_takes_wrong_first_then_an_even_sample() -> None:
+    rows = [{"visit": f"{k:04d}", "correct": k % 10 != 3} for k in range(100)]
+    picked = thumbnails.pick_visits(rows, limit=20)
+    assert [r["visit"] for r in picked[:10]] == [f"{k:04d}" for k in range(3, 100, 10)]
+    rest = [int(r["visit"]) for r in picked[10:]]
+    assert len(rest) == 10 and rest == sorted(rest) and rest[-1] - rest[0] > 70

@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import json
+import math
+import struct
+import sys
+from pathlib import Path
 
 import pytest
 
 from pipetopo.errors import EvaluationError
 from pipetopo.evaluate.survey import survey_files
-from tests.evaluate.report_fixture import make_case
+from tests.evaluate.report_fixture import CRS, make_case
 
 
 def _points(document: dict) -> dict[str, list[float]]:
@@ -45,3 +49,72 @@ def test_no_registration_is_an_evaluation_error() -> None:
     report["registration"] = {"rotation_deg": None, "tx": None, "ty": None}
     with pytest.raises(EvaluationError, match="registered"):
         survey_files(map_doc, report, layout, None)
+
+
+def _gis():
+    pyproj = pytest.importorskip("pyproj", reason="pyproj (pipetopo[gis]) is not installed")
+    pyogrio = pytest.importorskip("pyogrio", reason="pyogrio (pipetopo[gis]) is not installed")
+    return pyproj, pyogrio
+
+
+def test_gdal_reads_the_geopackage_and_wgs84_geojson_with_the_right_crs_within_a_centimetre(
+        tmp_path: Path) -> None:
+    pyproj, pyogrio = _gis()
+    raw = pytest.importorskip("pyogrio.raw")
+    report, map_doc, layout = make_case(rotation_deg=37.0)
+    files = survey_files(map_doc, report, layout, CRS)
+    assert set(files) == {"map.survey.geojson", "map.survey.wgs84.geojson", "map.survey.gpkg"}
+    for name, data in files.items():
+        (tmp_path / name).write_bytes(data)
+    truth = {m: layout.node(lid) for m, lid in report["correspondence"].items()}
+
+    info = pyogrio.read_info(tmp_path / "map.survey.gpkg", layer="nodes")
+    assert pyproj.CRS.from_user_input(info["crs"]).to_epsg() == 27700
+    assert info["features"] == len(map_doc["nodes"]) and info["geometry_type"] == "Point"
+    assert pyogrio.read_info(tmp_path / "map.survey.gpkg", layer="pipes")["features"] == len(map_doc["edges"])
+    _, _, geometry, fields = raw.read(tmp_path / "map.survey.gpkg", layer="nodes")
+    names = list(pyogrio.read_info(tmp_path / "map.survey.gpkg", layer="nodes")["fields"])
+    ids = fields[names.index("id")]
+    for node_id, wkb in zip(ids, geometry, strict=True):
+        x, y = struct.unpack("<dd", bytes(wkb)[5:21])
+        assert math.hypot(x - truth[node_id].x, y - truth[node_id].y) < 0.01
+
+    info = pyogrio.read_info(tmp_path / "map.survey.wgs84.geojson")
+    assert pyproj.CRS.from_user_input(info["crs"]).to_epsg() == 4326
+    back = pyproj.Transformer.from_crs("EPSG:4326", CRS, always_xy=True)
+    _, _, geometry, fields = raw.read(tmp_path / "map.survey.wgs84.geojson")
+    names = list(info["fields"])
+    points = [(i, bytes(g)) for i, g in zip(fields[names.index("id")], geometry, strict=True)
+              if bytes(g)[1] == 1]
+    assert len(points) == len(map_doc["nodes"])
+    for node_id, wkb in points:
+        lon, lat = struct.unpack("<dd", wkb[5:21])
+        assert -8.0 < lon < 2.0 and 49.0 < lat < 61.0  # Great Britain
+        x, y = back.transform(lon, lat)
+        assert math.hypot(x - truth[node_id].x, y - truth[node_id].y) < 0.01
+    # The projected GeoJSON names its CRS too, so GDAL does not take metres for degrees.
+    info = pyogrio.read_info(tmp_path / "map.survey.geojson")
+    assert pyproj.CRS.from_user_input(info["crs"]).to_epsg() == 27700
+
+
+def test_gis_files_are_byte_identical_run_to_run() -> None:
+    _gis()
+    report, map_doc, layout = make_case()
+    assert survey_files(map_doc, report, layout, CRS) == survey_files(map_doc, report, layout, CRS)
+
+
+@pytest.mark.parametrize("crs", ["EPSG:4326", "EPSG:999999", "not a crs"])
+def test_a_crs_that_is_not_projected_metres_is_named(crs: str) -> None:
+    _gis()
+    report, map_doc, layout = make_case()
+    with pytest.raises(EvaluationError, match="--crs"):
+        survey_files(map_doc, report, layout, crs)
+
+
+def test_missing_gis_extra_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+    report, map_doc, layout = make_case()
+    monkeypatch.setitem(sys.modules, "pyogrio", None)  # import now raises ImportError
+    with pytest.raises(EvaluationError, match=r"pipetopo\[gis\]"):
+        survey_files(map_doc, report, layout, CRS)
+    # Without a CRS the extra is not needed.
+    assert set(survey_files(map_doc, report, layout, None)) == {"map.survey.geojson"}

@@ -1,0 +1,142 @@
+"""The report's panorama strip: small JPEG thumbnails of visit panoramas with their exits drawn.
+
+Reads the build-map output folder (``panoramas/<visit>.png``, ``visits/<visit>.stitch.json`` and
+``visits/<visit>.exits.json``, written by :mod:`pipetopo.geometry.process`). A panorama column
+``x`` looks at mission-frame heading ``heading_left_deg - x / px_per_deg`` (stitch record), so a
+heading ``h`` sits at column ``(heading_left_deg - h) mod 360 * px_per_deg``. Detected exits are
+drawn as solid ticks, the exits of the layout node the visit should be at (moved into the mission
+frame by the registration) as dashed ones. The strip is capped: the wrong visits first, then an
+even sample of the rest, so a 2,000-visit mission stays a small page.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from PIL import Image
+
+from pipetopo.layout import Layout, wrap_deg
+
+MAX_THUMBNAILS = 40
+THUMB_WIDTH = 360
+JPEG_QUALITY = 70
+# Panoramas are made by build-map (~1000 x 240 px); anything far larger is not one of them.
+MAX_PANORAMA_PIXELS = 40_000_000
+DETECTED_BGR = (40, 40, 214)  # red: detected exits
+LAYOUT_BGR = (157, 157, 42)  # teal: the layout node's exits, after registration
+
+
+def pick_visits(rows: list[dict[str, Any]], limit: int = MAX_THUMBNAILS) -> list[dict[str, Any]]:
+    """The visit rows to show: wrong ones first (in mission order), then an even sample of the
+    others, at most ``limit`` in all."""
+    wrong = [r for r in rows if r.get("correct") is False][:limit]
+    rest = [r for r in rows if r.get("correct") is not False]
+    room = limit - len(wrong)
+    if room <= 0 or not rest:
+        return wrong
+    if len(rest) <= room:
+        return wrong + rest
+    step = len(rest) / room
+    return wrong + [rest[int(k * step)] for k in range(room)]
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def _read_panorama(path: Path) -> np.ndarray | None:
+    """(H, W) uint8 grey panorama, or None when absent, unreadable or implausibly large."""
+    try:
+        with Image.open(path) as probe:
+            width, height = probe.size
+    except (OSError, ValueError):
+        return None
+    if width * height > MAX_PANORAMA_PIXELS:
+        return None
+    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    return image if image is not None and image.size else None
+
+
+def _column(heading_deg: float, heading_left_deg: float, px_per_deg: float) -> float:
+    return ((heading_left_deg - heading_deg) % 360.0) * px_per_deg
+
+
+def _dashed_vline(image: np.ndarray, x: int, colour: tuple[int, int, int], dash: int = 6) -> None:
+    for y in range(0, image.shape[0], 2 * dash):
+        cv2.line(image, (x, y), (x, min(y + dash, image.shape[0] - 1)), colour, 2)
+
+
+def thumbnail(map_dir: Path, visit: str, expected_deg: list[float]) -> tuple[bytes, int, int] | None:
+    """(JPEG bytes, width, height) of one visit's panorama with its exits drawn, or None when the
+    folder lacks the panorama or its stitch record.
+
+    ``expected_deg``: the exits (mission-frame headings) the visit should have seen.
+    """
+    image = _read_panorama(map_dir / "panoramas" / f"{visit}.png")
+    stitch = _read_json(map_dir / "visits" / f"{visit}.stitch.json")
+    if image is None or stitch is None or stitch.get("px_per_deg") is None:
+        return None
+    px_per_deg, left = float(stitch["px_per_deg"]), float(stitch.get("heading_left_deg") or 0.0)
+    scale = THUMB_WIDTH / image.shape[1]
+    height = max(int(round(image.shape[0] * scale)), 8)
+    small = cv2.resize(image, (THUMB_WIDTH, height), interpolation=cv2.INTER_AREA)
+    canvas = cv2.cvtColor(small, cv2.COLOR_GRAY2BGR)
+    for heading in expected_deg:
+        x = int(round(_column(heading, left, px_per_deg) * scale)) % THUMB_WIDTH
+        _dashed_vline(canvas, x, LAYOUT_BGR)
+    record = _read_json(map_dir / "visits" / f"{visit}.exits.json") or {}
+    for exit_ in record.get("exits") or []:
+        if exit_.get("heading_deg") is None:
+            continue
+        x = int(round(_column(float(exit_["heading_deg"]), left, px_per_deg) * scale)) % THUMB_WIDTH
+        cv2.line(canvas, (x, height // 4), (x, 3 * height // 4), DETECTED_BGR, 2)
+    ok, encoded = cv2.imencode(".jpg", canvas, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+    return (encoded.tobytes(), THUMB_WIDTH, height) if ok else None
+
+
+def expected_exits(row: dict[str, Any], report: dict[str, Any], layout: Layout) -> list[float]:
+    """Mission-frame headings (deg) of the layout node a visit should be at: its true node, else
+    the layout node its map node corresponds to; [] when neither is known or unregistered."""
+    reg = report.get("registration") or {}
+    node = row.get("true_node") or (report.get("correspondence") or {}).get(str(row.get("node")))
+    if node is None or reg.get("rotation_deg") is None or not layout.has_node(str(node)):
+        return []
+    rotation = float(reg["rotation_deg"])
+    return [wrap_deg(h - rotation) for h in layout.exits_deg(str(node))]
+
+
+def strip_items(report: dict[str, Any], layout: Layout, map_dir: Path | None) -> list[dict[str, Any]]:
+    """The strip's thumbnails: [{visit, row, data_uri, width, height}] (empty without a folder)."""
+    if map_dir is None or not (Path(map_dir) / "panoramas").is_dir():
+        return []
+    items = []
+    for row in pick_visits(report.get("visits") or []):
+        visit = str(row.get("visit"))
+        made = thumbnail(Path(map_dir), visit, expected_exits(row, report, layout))
+        if made is None:
+            continue
+        data, width, height = made
+        items.append({"visit": visit, "row": row, "width": width, "height": height,
+                      "data_uri": "data:image/jpeg;base64," + base64.b64encode(data).decode("ascii")})
+    return items
+
+
+def caption(row: dict[str, Any]) -> str:
+    """One line under a thumbnail: visit, decision, node (and the true node when wrong)."""
+    verdict = {True: "right", False: "WRONG", None: ""}[row.get("correct")]
+    text = f"{row.get('visit')}: {row.get('decision')} {row.get('node')}"
+    if row.get("correct") is False and row.get("true_node") is not None:
+        text += f" (truly {row['true_node']})"
+    if row.get("similarity") is not None and math.isfinite(float(row["similarity"])):
+        text += f", similarity {float(row['similarity']):.2f}"
+    return text + (f", {verdict}" if verdict else "")
