@@ -135,6 +135,12 @@ def wrong_visits(report: dict[str, Any]) -> list[dict[str, Any]]:
     return [v for v in report.get("visits") or [] if v.get("correct") is False]
 
 
+def _warnings(report: dict[str, Any]) -> list[str]:
+    """The evaluation's warnings (report key ``warnings``, if any), capped."""
+    found = report.get("warnings") or []
+    return [str(w) for w in found[:MAX_LIST_ROWS]] if isinstance(found, list) else [str(found)]
+
+
 def _md_table(header: tuple[str, ...], rows: list[tuple[str, ...]]) -> str:
     def cell(text: str) -> str:
         return str(text).replace("|", "\\|").replace("\n", " ")
@@ -193,6 +199,8 @@ def render_markdown(report: dict[str, Any], map_doc: dict[str, Any],
     if reg.get("ambiguous"):
         out += ["**The registration is ambiguous**: another placement of the map on the layout fits about "
                 "as well (a symmetric layout); node correspondences and errors below may be wrong.", ""]
+    if _warnings(report):
+        out += ["## Warnings", "", *[f"- {w}" for w in _warnings(report)], ""]
     out += ["## Metrics", "",
             _md_table(("metric", "value"), [(label, value) for _, label, value in metric_rows(report)])]
     decisions = (report.get("metrics") or {}).get("decisions")
@@ -272,6 +280,9 @@ def render_html(report: dict[str, Any], map_doc: dict[str, Any], figures: list[s
         parts.append('<p class="warn"><b>The registration is ambiguous</b>: another placement of the map on '
                      "the layout fits about as well (a symmetric layout); node correspondences and errors "
                      "below may be wrong.</p>")
+    if _warnings(report):
+        parts.append('<div class="warn"><b>Warnings</b><ul>'
+                     + "".join(f"<li>{_esc(w)}</li>" for w in _warnings(report)) + "</ul></div>")
     parts.append('<div class="grid"><div><h2>Metrics</h2>')
     parts.append(html_table(("metric", "value"), [(label, value) for _, label, value in metric_rows(report)]))
     decisions = (report.get("metrics") or {}).get("decisions")

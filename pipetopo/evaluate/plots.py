@@ -20,6 +20,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 
 from pipetopo.evaluate.survey import to_survey
 from pipetopo.layout import Layout
@@ -280,6 +281,7 @@ def histogram_png(report: dict[str, Any]) -> bytes:
                 axes.legend(fontsize=7, frameon=False)
         axes.set_xlabel("heading error (deg)")
         axes.set_ylabel("exits")
+        axes.yaxis.set_major_locator(MaxNLocator(integer=True))
         axes.set_xlim(0.0, bins[-1])
     return png_bytes(figure)
 

@@ -12,7 +12,6 @@ even sample of the rest, so a 2,000-visit mission stays a small page.
 from __future__ import annotations
 
 import base64
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,8 @@ import cv2
 import numpy as np
 from PIL import Image
 
+# The per-visit records are read as the resuming stage reads them (None when absent or broken).
+from pipetopo.geometry.process import _read_json
 from pipetopo.layout import Layout, wrap_deg
 
 MAX_THUMBNAILS = 40
@@ -28,6 +29,7 @@ THUMB_WIDTH = 360
 JPEG_QUALITY = 70
 # Panoramas are made by build-map (~1000 x 240 px); anything far larger is not one of them.
 MAX_PANORAMA_PIXELS = 40_000_000
+UNCOVERED_GREY = 215
 DETECTED_BGR = (40, 40, 214)  # red: detected exits
 LAYOUT_BGR = (157, 157, 42)  # teal: the layout node's exits, after registration
 
@@ -46,14 +48,6 @@ def pick_visits(rows: list[dict[str, Any]], limit: int = MAX_THUMBNAILS) -> list
     return wrong + [rest[int(k * step)] for k in range(room)]
 
 
-def _read_json(path: Path) -> dict[str, Any] | None:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    return data if isinstance(data, dict) else None
-
-
 def _read_panorama(path: Path) -> np.ndarray | None:
     """(H, W) uint8 grey panorama, or None when absent, unreadable or implausibly large."""
     try:
@@ -63,8 +57,16 @@ def _read_panorama(path: Path) -> np.ndarray | None:
         return None
     if width * height > MAX_PANORAMA_PIXELS:
         return None
-    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    return image if image is not None and image.size else None
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None or not image.size:
+        return None
+    if image.ndim == 3 and image.shape[2] == 4:
+        # build-map's panoramas carry what no image covered as alpha 0: shown a light grey, not black.
+        grey = cv2.cvtColor(image[:, :, :3], cv2.COLOR_BGR2GRAY)
+        return np.where(image[:, :, 3] > 127, grey, np.uint8(UNCOVERED_GREY))
+    if image.ndim == 3:
+        return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    return image.astype(np.uint8) if image.dtype != np.uint8 else image
 
 
 def _column(heading_deg: float, heading_left_deg: float, px_per_deg: float) -> float:

@@ -198,7 +198,10 @@ def write_map_folder(folder: Path, map_doc: dict[str, Any], width: int = 720, he
             for h in visit["exits_deg"]:
                 column = ((left - h) % 360.0) * px_per_deg
                 cv2.circle(grey, (int(round(column)), height // 2), height // 5, 15, -1)
-            bgra = np.dstack([grey, grey, grey, np.full_like(grey, 255)])
+            alpha = np.full_like(grey, 255)
+            alpha[-height // 10:, :] = 0  # rows no image covered, as build-map writes them
+            grey[-height // 10:, :] = 0
+            bgra = np.dstack([grey, grey, grey, alpha])
             encoded[key] = cv2.imencode(".png", bgra)[1].tobytes()
         (folder / "panoramas" / f"{visit['visit']}.png").write_bytes(encoded[key])
         stitch = {"format": "pipetopo.stitch/1", "visit": visit["visit"], "status": "ok", "error": None,

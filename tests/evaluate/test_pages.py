@@ -101,6 +101,16 @@ def test_strip_shows_wrong_visits_first_with_exits_drawn(tmp_path: Path) -> None
     band = image[:, max(column - 2, 0):column + 3]
     assert np.any((band[:, :, 2] > 150) & (band[:, :, 1] < 90))  # red (BGR)
     assert np.any((band[:, :, 0] > 120) & (band[:, :, 2] < 90))  # teal
+    # Rows no camera image covered (alpha 0) are light grey, not black.
+    assert np.all(image[-3:, : column - 4] > 180)
+
+
+def test_warnings_are_shown() -> None:
+    report, map_doc, layout = make_case()
+    report["warnings"] = ["the layout has 2 coincident nodes folded", "a <b> tag"]
+    md, page = render_pages(report, map_doc, layout, None)
+    assert "## Warnings" in md and "- the layout has 2 coincident nodes folded" in md
+    assert "<li>a &lt;b&gt; tag</li>" in page
 
 
 def test_a_2000_visit_mission_stays_a_small_page(tmp_path: Path) -> None:
