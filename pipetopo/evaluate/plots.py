@@ -186,7 +186,7 @@ def overlay_png(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout)
               Line2D([], [], color=FADED_GREY, lw=3, label="layout, not covered"),
               Line2D([], [], color=MISSING, lw=2, ls="--", label="layout pipe the map lacks"),
               Line2D([], [], color=RIGHT, lw=2, marker="o", label="map, right"),
-              Line2D([], [], color=WRONG, lw=2, marker="o", label="map, wrong")]
+              Line2D([], [], color=WRONG, lw=2, marker="X", label="map, wrong")]
     figure.legend(handles=legend, loc="outside lower center", ncol=5, fontsize=8, frameon=False)
     figure.colorbar(_error_mappable(), ax=axes, shrink=0.8, aspect=30, pad=0.02,
                     label="exit heading error (deg)", extend="max")
@@ -234,7 +234,7 @@ def _draw_nodes(axes: Any, report: dict[str, Any], positions: dict[str, tuple[fl
     for group, colour, marker in (("right", RIGHT, "o"), ("unknown", UNKNOWN, "o"), ("wrong", WRONG, "X")):
         if groups[group]:
             xy = np.array(groups[group])
-            axes.scatter(xy[:, 0], xy[:, 1], s=size * (2.0 if group == "wrong" else 1.0), color=colour,
+            axes.scatter(xy[:, 0], xy[:, 1], s=size * (3.0 if group == "wrong" else 1.0), color=colour,
                          marker=marker, zorder=5, edgecolors="white", linewidths=0.5)
     if len(positions) <= LABEL_MAX_NODES:
         for node_id, (x, y) in positions.items():
