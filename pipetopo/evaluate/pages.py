@@ -169,6 +169,7 @@ def listing_rows(report: dict[str, Any]) -> dict[str, tuple[tuple[str, ...], lis
                _number(v.get("similarity"), 3)) for v in wrong_visits(report)[:MAX_LIST_ROWS]]
     missing = [(str(p),) for p in (report.get("missing_edges") or [])[:MAX_LIST_ROWS]]
     folded = [(str(k), str(v)) for k, v in sorted((report.get("folded") or {}).items())[:MAX_LIST_ROWS]]
+    uncovered = [(str(n),) for n in _uncovered(report)[:MAX_LIST_ROWS]]
     return {
         "Wrong or unmatched map nodes": (("map node", "layout node", "position error (m)",
                                           "exits map / layout"), nodes),
@@ -176,7 +177,12 @@ def listing_rows(report: dict[str, Any]) -> dict[str, tuple[tuple[str, ...], lis
         "Layout pipes between covered nodes that the map lacks": (("layout pipe",), missing),
         "Visits decided wrongly": (("visit", "decision", "map node", "true node", "similarity"), visits),
         "Coincident layout nodes folded together": (("layout node", "folded into"), folded),
+        "Layout nodes the mission did not reach": (("layout node",), uncovered),
     }
+
+
+def _uncovered(report: dict[str, Any]) -> list[Any]:
+    return list((report.get("coverage") or {}).get("uncovered_nodes") or [])
 
 
 def _counted(report: dict[str, Any], title: str) -> int:
@@ -185,14 +191,13 @@ def _counted(report: dict[str, Any], title: str) -> int:
              "Wrong map pipes": len(wrong_edges(report)),
              "Layout pipes between covered nodes that the map lacks": len(report.get("missing_edges") or []),
              "Visits decided wrongly": len(wrong_visits(report)),
-             "Coincident layout nodes folded together": len(report.get("folded") or {})}
+             "Coincident layout nodes folded together": len(report.get("folded") or {}),
+             "Layout nodes the mission did not reach": len(_uncovered(report))}
     return total[title]
 
 
-def render_markdown(report: dict[str, Any], map_doc: dict[str, Any],
-                    image_names: dict[str, str] | None = None) -> str:
-    """report.md text. ``image_names``: {caption: relative file} of plots to link (none by default:
-    report.md stays one file; the plots are in report.html)."""
+def render_markdown(report: dict[str, Any], map_doc: dict[str, Any]) -> str:
+    """report.md text: the tables of report.html, no plots (report.md stays one file)."""
     out = [f"# {_title(report, map_doc)}", ""]
     out += [_md_table(("input", "path"), _sources(report)), ""]
     reg = report.get("registration") or {}
@@ -221,8 +226,8 @@ def render_markdown(report: dict[str, Any], map_doc: dict[str, Any],
             total = _counted(report, title)
             more = f" (first {len(rows)} of {total})" if total > len(rows) else f" ({total})"
             out += ["", f"## {title}{more}", "", _md_table(header, rows)]
-    for alt, name in (image_names or {}).items():
-        out += ["", f"![{alt}]({name})"]
+    out += ["", "The plots (the map over the layout, heading errors, the visit timeline, panoramas) "
+            "are in report.html beside this file."]
     timings = report.get("timings_s") or {}
     if timings:
         out += ["", "## Timings", "", _md_table(("stage", "seconds"),

@@ -74,16 +74,20 @@ def survey_features(map_doc: dict[str, Any], report: dict[str, Any]) -> list[dic
     correspondence = report.get("correspondence") or {}
     node_rows = {str(n.get("id")): n for n in report.get("nodes") or []}
     edge_rows = {str(e.get("id")): e for e in report.get("edges") or []}
-    position: dict[str, list[float | None]] = {}
+    position: dict[str, list[float | None] | None] = {}
     features: list[dict[str, Any]] = []
     for node in map_doc.get("nodes") or []:
         node_id = str(node["id"])
-        x, y = to_survey(float(node["x"]), float(node["y"]), transform)
-        position[node_id] = [_num(x), _num(y)]
+        position[node_id] = None
+        if _num(node.get("x")) is not None and _num(node.get("y")) is not None:
+            x, y = to_survey(float(node["x"]), float(node["y"]), transform)
+            position[node_id] = [_num(x), _num(y)]
         row = node_rows.get(node_id, {})
         features.append({
             "type": "Feature", "id": node_id,
-            "geometry": {"type": "Point", "coordinates": position[node_id]},
+            # A node without a position (not in any contract map, but cheap to bear) has no geometry.
+            "geometry": None if position[node_id] is None
+            else {"type": "Point", "coordinates": position[node_id]},
             "properties": {
                 "id": node_id, "kind": node.get("kind"),
                 "exits_deg": [_heading(h, rotation) for h in node.get("exits_deg") or []],
@@ -94,7 +98,7 @@ def survey_features(map_doc: dict[str, Any], report: dict[str, Any]) -> list[dic
         })
     for edge in map_doc.get("edges") or []:
         source, target = str(edge["source"]), str(edge["target"])
-        if source not in position or target not in position:
+        if position.get(source) is None or position.get(target) is None:
             continue
         row = edge_rows.get(str(edge["id"]), {})
         features.append({
@@ -214,6 +218,9 @@ def wgs84_geojson(pyproj: Any, features: list[dict[str, Any]], name: str, crs: A
     moved = []
     for feature in features:
         geometry = feature["geometry"]
+        if geometry is None:
+            moved.append(feature)
+            continue
         if geometry["type"] == "Point":
             coordinates: Any = lonlat(geometry["coordinates"])
         else:
@@ -265,8 +272,8 @@ def geopackage(pyogrio: Any, features: list[dict[str, Any]], crs: Any) -> bytes:
 
     GDAL writes files, not buffers, so it goes through a temporary folder that is removed after.
     """
-    layers = {"nodes": [f for f in features if f["geometry"]["type"] == "Point"],
-              "pipes": [f for f in features if f["geometry"]["type"] == "LineString"]}
+    layers = {"nodes": [f for f in features if "from" not in f["properties"]],
+              "pipes": [f for f in features if "from" in f["properties"]]}
     wkt = crs.to_wkt()
     before = pyogrio.get_gdal_config_option("OGR_CURRENT_DATE")
     pyogrio.set_gdal_config_options({"OGR_CURRENT_DATE": FIXED_DATE})
@@ -283,7 +290,8 @@ def _write_geopackage(pyogrio: Any, layers: dict[str, list[dict[str, Any]]], wkt
             if not rows:
                 continue
             names, arrays = _layer_columns(rows)
-            geometry = np.array([_wkb(f["geometry"]) for f in rows], dtype=object)
+            geometry = np.array([None if f["geometry"] is None else _wkb(f["geometry"]) for f in rows],
+                                dtype=object)
             pyogrio.raw.write(str(path), geometry, arrays, names, layer=layer, driver="GPKG",
                               geometry_type="Point" if layer == "nodes" else "LineString", crs=wkt,
                               append=path.exists())

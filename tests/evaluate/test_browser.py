@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from pipetopo.evaluate import thumbnails
 from pipetopo.evaluate.pages import render_pages
 from tests.evaluate.report_fixture import make_case, write_map_folder
 
@@ -51,8 +52,9 @@ def open_report(page_path: Path, screenshot: Path | None = None) -> dict:
         manager.stop()
 
 
-def test_report_html_renders_every_image_in_chromium(tmp_path: Path) -> None:
-    report, map_doc, layout = make_case()
+@pytest.mark.parametrize("n_visits", [None, 2000])
+def test_report_html_renders_every_image_in_chromium(tmp_path: Path, n_visits: int | None) -> None:
+    report, map_doc, layout = make_case(n_visits=n_visits)
     map_dir = write_map_folder(tmp_path / "map", map_doc)
     _, text = render_pages(report, map_doc, layout, map_dir)
     page_path = tmp_path / "report.html"
@@ -60,7 +62,8 @@ def test_report_html_renders_every_image_in_chromium(tmp_path: Path) -> None:
     seen = open_report(page_path, tmp_path / "report.png")
     names = [alt for alt, _ in seen["widths"]]
     assert "the map over the layout" in names and "visit timeline" in names
-    assert sum(alt.startswith("panorama of visit") for alt in names) == len(map_doc["visits"])
+    shown = min(len(map_doc["visits"]), thumbnails.MAX_THUMBNAILS)
+    assert sum(alt.startswith("panorama of visit") for alt in names) == shown
     assert all(width > 0 for _, width in seen["widths"]), seen["widths"]
     assert seen["errors"] == []
     assert all(url.startswith(("file:", "data:")) for url in seen["requests"]), seen["requests"]

@@ -29,6 +29,7 @@ def test_pages_show_the_metrics_and_flag_the_wrong_parts() -> None:
     assert "Visits decided wrongly (2)" in md
     assert "The mission covered 5 of 6 layout nodes and 4 of 5 pipes." in md
     assert "| exit angle error | ±5° | ±10.0° (max) |" in md
+    assert "## Layout nodes the mission did not reach (1)" in md and "| F |" in md
     assert page.startswith("<!DOCTYPE html>") and page.rstrip().endswith("</html>")
     assert "http://" not in page and "https://" not in page and "<script" not in page
 

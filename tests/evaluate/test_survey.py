@@ -118,3 +118,12 @@ def test_missing_gis_extra_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> N
         survey_files(map_doc, report, layout, CRS)
     # Without a CRS the extra is not needed.
     assert set(survey_files(map_doc, report, layout, None)) == {"map.survey.geojson"}
+
+
+def test_a_node_without_position_has_no_geometry_and_its_pipes_are_left_out() -> None:
+    report, map_doc, layout = make_case()
+    map_doc["nodes"][4]["x"] = None  # m4 (layout E), the end of pipe e3
+    document = json.loads(survey_files(map_doc, report, layout, None)["map.survey.geojson"])
+    by_id = {f["id"]: f for f in document["features"]}
+    assert by_id["m4"]["geometry"] is None and by_id["m4"]["properties"]["layout_node"] == "E"
+    assert "e3" not in by_id and "e2" in by_id
