@@ -71,9 +71,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from geometry import CAMERA, SHARED_PHOTOS, render_case
 
 from pipetopo.config import default_config
+from pipetopo.evaluate.assign import assign_headings
 from pipetopo.geometry import detect_exits, stitch
 from pipetopo.geometry.detect_exits import band_profile
-from tests.geometry.scenes import assign_headings
 
 CUES = ("darkness", "darkness vs entry", "aspect", "wall contrast", "size vs entry", "rim sectors",
         "sharpness", "uniformity", "confidence")

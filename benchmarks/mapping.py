@@ -38,10 +38,10 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from pipetopo.config import Config, load_config  # noqa: E402
+from pipetopo.evaluate.score import score_map  # noqa: E402
 from pipetopo.geometry.process import process_visits  # noqa: E402
 from pipetopo.layout import Layout, load_layout  # noqa: E402
 from pipetopo.mapping import build_map, identify, mission_map, synthetic  # noqa: E402
-from pipetopo.mapping.score import score_map  # noqa: E402
 from pipetopo.mission import load_mission  # noqa: E402
 from pipetopo.simulate.layouts import random_layout  # noqa: E402
 from pipetopo.simulate.run import simulate  # noqa: E402

@@ -30,8 +30,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from pipetopo.config import load_config  # noqa: E402
+from pipetopo.evaluate.metrics import visit_correctness  # noqa: E402
 from pipetopo.layout import load_layout  # noqa: E402
-from pipetopo.mapping.score import visit_correctness  # noqa: E402
 from pipetopo.pipeline import build_map_mission  # noqa: E402
 from pipetopo.simulate.run import simulate  # noqa: E402
 from pipetopo.simulate.write import write_mission  # noqa: E402

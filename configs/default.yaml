@@ -437,3 +437,30 @@ simulate:
     image_format: png
     # JPEG quality of stored images, 1..100 (image_format jpeg only).
     jpeg_quality: 90
+
+evaluate:
+  # `pipetopo evaluate`: registering a map to a surveyed layout and scoring it.
+  # A map node matches a layout node only within this distance after registration (m) ...
+  gate_m: 1.0
+  # ... or this fraction of the layout's median pipe length, whichever is larger.
+  gate_pipe_fraction: 0.3
+  # Registration hypotheses pair two nodes only when every exit lines up within this (deg).
+  heading_gate_deg: 25.0
+  # Map nodes (most exits first) whose pairings with layout nodes seed the hypotheses.
+  anchors: 4
+  # Map nodes that score every hypothesis before refinement (an evenly spread subset).
+  quick_sample: 200
+  # Best hypotheses refined by least squares and an optimal assignment.
+  refine_top: 12
+  # Rounds of assignment + least-squares fit per refined hypothesis.
+  refine_iterations: 4
+  # Ambiguous when the best clearly different registration scores at least this fraction of the best.
+  ambiguity_ratio: 0.9
+  # A map pipe may pass this many layout nodes the robot did not stop at (they count as missing).
+  path_max_interior: 3
+  # ... when the layout path's length is within this fraction of the map pipe's.
+  path_length_tolerance: 0.3
+  # Graph edit distance only for maps and covered layouts of at most this many nodes (0: never).
+  ged_max_nodes: 12
+  # Time limit of the graph edit distance (s); the report says when it ran out.
+  ged_timeout_s: 2.0

@@ -149,11 +149,15 @@ class Layout:
         The nodes, in file order.
     pipes
         The pipes, in file order.
+    folded
+        ``{node id folded away: the node id it was folded into}`` when zero-length pipes
+        between coincident nodes were folded (:func:`fold_zero_length_pipes`), else empty.
     """
 
     name: str
     nodes: tuple[Node, ...]
     pipes: tuple[Pipe, ...]
+    folded: dict[str, str] = field(default_factory=dict, compare=False)
     _node_index: dict[str, Node] = field(init=False, repr=False, compare=False)
     _pipe_index: dict[str, Pipe] = field(init=False, repr=False, compare=False)
     _exits: dict[str, tuple[Exit, ...]] = field(init=False, repr=False, compare=False)
@@ -240,7 +244,7 @@ def _listing(ids: list[str], most: int = 8) -> str:
 
 
 def make_layout(name: str, nodes: list[Node] | tuple[Node, ...], pipes: list[Pipe] | tuple[Pipe, ...],
-                source: str | Path | None = None) -> Layout:
+                source: str | Path | None = None, folded: dict[str, str] | None = None) -> Layout:
     """Check nodes and pipes and build a :class:`Layout`.
 
     Raises
@@ -290,7 +294,7 @@ def make_layout(name: str, nodes: list[Node] | tuple[Node, ...], pipes: list[Pip
     lonely = [n.id for n in nodes if n.id not in used]
     if lonely:
         raise LayoutError(f"nodes without any pipe: {_listing(lonely)}", source)
-    return Layout(name=name, nodes=tuple(nodes), pipes=tuple(pipes))
+    return Layout(name=name, nodes=tuple(nodes), pipes=tuple(pipes), folded=dict(folded or {}))
 
 
 def straight_pipe(pipe_id: str, a: Node, b: Node, diameter_m: float) -> Pipe:
@@ -382,7 +386,7 @@ def _parse_pipe(record: Any, index: int, nodes: dict[str, Node], source: str | P
 
 
 def parse_layout(data: Any, source: str | Path | None = None, default_name: str = "layout",
-                 merge_zero_length: bool = False) -> Layout:
+                 merge_zero_length: bool = False, crs: str | None = None) -> Layout:
     """Build a layout from parsed ``layout.yaml`` data (contract section 2).
 
     Parameters
@@ -396,6 +400,9 @@ def parse_layout(data: Any, source: str | Path | None = None, default_name: str 
     merge_zero_length
         Fold zero-length pipes between coincident nodes (EPANET pumps, valves) into one node
         (:func:`merge_zero_length_pipes`) instead of rejecting them.
+    crs
+        The projected CRS (``EPSG:NNNN``, metres) of the layout; a GeoJSON in lon/lat degrees
+        is projected into it (:func:`parse_geojson`). Coordinates already in metres are kept.
 
     Raises
     ------
@@ -405,7 +412,7 @@ def parse_layout(data: Any, source: str | Path | None = None, default_name: str 
     if not isinstance(data, dict):
         raise LayoutError("a layout must be a mapping with 'nodes' and 'pipes'", source)
     if data.get("type") == "FeatureCollection":
-        return parse_geojson(data, source, default_name, merge_zero_length)
+        return parse_geojson(data, source, default_name, merge_zero_length, crs)
     unknown = sorted(str(k) for k in data if k not in ("format", "name", "nodes", "pipes"))
     if unknown:
         raise LayoutError(f"unknown key '{unknown[0]}'; allowed keys: format, name, nodes, pipes", source)
@@ -446,12 +453,20 @@ def _finish(name: str, nodes: list[Node], raw_pipes: list[Any], source: str | Pa
     if unknown:
         raise LayoutError(f"pipes to unknown nodes: {_listing(unknown)}", source)
     pipes = [_parse_pipe(r, i, index, source) for i, r in enumerate(raw_pipes)]
+    folded: dict[str, str] = {}
     if merge_zero_length:
-        nodes, pipes = merge_zero_length_pipes(nodes, pipes)
-    return make_layout(name, nodes, pipes, source)
+        nodes, pipes, folded = fold_zero_length_pipes(nodes, pipes)
+    return make_layout(name, nodes, pipes, source, folded)
 
 
 def merge_zero_length_pipes(nodes: list[Node], pipes: list[Pipe]) -> tuple[list[Node], list[Pipe]]:
+    """:func:`fold_zero_length_pipes` without the names of the folded nodes."""
+    kept_nodes, kept_pipes, _ = fold_zero_length_pipes(nodes, pipes)
+    return kept_nodes, kept_pipes
+
+
+def fold_zero_length_pipes(nodes: list[Node],
+                           pipes: list[Pipe]) -> tuple[list[Node], list[Pipe], dict[str, str]]:
     """Fold every zero-length pipe between two coincident nodes into one node.
 
     EPANET models a pump or valve as a link of no length between two nodes at one place; to a
@@ -461,8 +476,8 @@ def merge_zero_length_pipes(nodes: list[Node], pipes: list[Pipe]) -> tuple[list[
 
     Returns
     -------
-    (nodes, pipes)
-        New lists; the input is not changed.
+    (nodes, pipes, folded)
+        New lists (the input is not changed) and ``{folded node id: the kept node id}``.
     """
     index = {n.id: n for n in nodes}
     alias: dict[str, str] = {}
@@ -479,7 +494,7 @@ def merge_zero_length_pipes(nodes: list[Node], pipes: list[Pipe]) -> tuple[list[
         if math.hypot(index[a].x - index[b].x, index[a].y - index[b].y) <= COINCIDENT_M:
             alias[b] = a
     if not alias:
-        return list(nodes), list(pipes)
+        return list(nodes), list(pipes), {}
     kept_nodes = [n for n in nodes if n.id not in alias]
     kept_pipes = []
     for pipe in pipes:
@@ -487,7 +502,7 @@ def merge_zero_length_pipes(nodes: list[Node], pipes: list[Pipe]) -> tuple[list[
         if a == b and pipe.length_m == 0.0:
             continue
         kept_pipes.append(dataclasses.replace(pipe, source=a, target=b))
-    return kept_nodes, kept_pipes
+    return kept_nodes, kept_pipes, {node_id: root(node_id) for node_id in sorted(alias)}
 
 
 def _polyline_length(points: list[tuple[float, float]]) -> float:
@@ -501,15 +516,64 @@ def _xy(value: Any, what: str, source: str | Path | None) -> tuple[float, float]
     return float(value[0]), float(value[1])
 
 
+def _declared_crs(data: dict[str, Any]) -> str | None:
+    """The name in a GeoJSON's (pre-RFC 7946) ``crs`` member, or None."""
+    member = data.get("crs")
+    if isinstance(member, dict) and isinstance(member.get("properties"), dict):
+        name = member["properties"].get("name")
+        return str(name) if name is not None else None
+    return None
+
+
+def _looks_lonlat(data: dict[str, Any], points: list[tuple[float, float]],
+                  raw_pipes: list[dict[str, Any]], lines: dict[int, list[tuple[float, float]]]) -> bool:
+    """Whether a FeatureCollection's coordinates are lon/lat degrees rather than metres.
+
+    A declared ``crs`` decides (CRS84 / EPSG:4326 are degrees). Without one: every coordinate
+    within lon/lat bounds and pipes shorter, in file units, than their own diameters (a network
+    of 2 cm pipes 15 cm wide is not metres; in degrees it is a 2 km network).
+    """
+    declared = _declared_crs(data)
+    if declared is not None:
+        return declared.upper().replace("::", ":").endswith(("CRS84", "EPSG:4326", "EPSG:4258"))
+    if not points or not all(-180.0 <= x <= 180.0 and -90.0 <= y <= 90.0 for x, y in points):
+        return False
+    spans = sorted(math.hypot(p[-1][0] - p[0][0], p[-1][1] - p[0][1]) for p in lines.values())
+    diameters = sorted(float(d) for d in (r.get("diameter_m") for r in raw_pipes)
+                       if isinstance(d, (int, float)) and not isinstance(d, bool))
+    if not spans:
+        return False
+    return spans[len(spans) // 2] < (diameters[len(diameters) // 2] if diameters else 0.1)
+
+
+def _projector(crs: str, source: str | Path | None) -> Any:
+    """A function (lon, lat) -> (x, y) metres of the projected ``crs`` (pyproj, ``pipetopo[gis]``)."""
+    try:
+        import pyproj
+    except ImportError as err:
+        raise LayoutError("projecting lon/lat needs pyproj: pip install 'pipetopo[gis]'", source) from err
+    try:
+        target = pyproj.CRS.from_user_input(crs)
+    except pyproj.exceptions.CRSError as err:
+        raise LayoutError(f"unknown CRS {crs!r}: {err}", source) from err
+    if not target.is_projected:
+        raise LayoutError(f"--crs {crs} is not a projected CRS in metres (e.g. a UTM zone, EPSG:27700)",
+                          source)
+    transformer = pyproj.Transformer.from_crs("EPSG:4326", target, always_xy=True)
+    return lambda lon, lat: tuple(float(v) for v in transformer.transform(lon, lat))
+
+
 def parse_geojson(data: dict[str, Any], source: str | Path | None = None,
-                  default_name: str = "layout", merge_zero_length: bool = False) -> Layout:
+                  default_name: str = "layout", merge_zero_length: bool = False,
+                  crs: str | None = None) -> Layout:
     """Build a layout from a GeoJSON FeatureCollection (contract section 2).
 
     Point features are nodes (``id`` from the feature's ``id`` member or property, ``kind``
     property); LineString features are pipes (``from``, ``to``, ``diameter_m`` properties and
     optionally ``length_m``, ``heading_from_deg``, ``heading_to_deg``). A LineString of more
     than two points is a curved pipe: its length and end headings default to the polyline's.
-    Coordinates are metres in a projected frame.
+    Coordinates are metres in a projected frame, or lon/lat degrees (RFC 7946, recognised by
+    :func:`_looks_lonlat`), which are projected into ``crs`` and rejected without one.
     """
     features = data.get("features")
     if not isinstance(features, list):
@@ -551,6 +615,13 @@ def parse_geojson(data: dict[str, Any], source: str | Path | None = None,
             )
     if not nodes:
         raise LayoutError("the FeatureCollection has no Point features (nodes)", source)
+    if _looks_lonlat(data, [(n.x, n.y) for n in nodes], raw_pipes, lines):
+        if crs is None:
+            raise LayoutError("coordinates are lon/lat degrees (RFC 7946): give --crs EPSG:NNNN naming "
+                              "the projected CRS (metres) to put them in", source)
+        project = _projector(crs, source)
+        nodes = [dataclasses.replace(n, x=xy[0], y=xy[1]) for n in nodes for xy in [project(n.x, n.y)]]
+        lines = {k: [project(*point) for point in points] for k, points in lines.items()}
     # A polyline of more than two points says how the pipe runs: use it where not given.
     for index, points in lines.items():
         record = raw_pipes[index]
@@ -564,7 +635,7 @@ def parse_geojson(data: dict[str, Any], source: str | Path | None = None,
     return _finish(str(name), nodes, raw_pipes, source, merge_zero_length)
 
 
-def load_layout(path: str | Path, merge_zero_length: bool = False) -> Layout:
+def load_layout(path: str | Path, merge_zero_length: bool = False, crs: str | None = None) -> Layout:
     """Read a surveyed layout: ``layout.yaml`` or a GeoJSON FeatureCollection.
 
     Parameters
@@ -575,6 +646,8 @@ def load_layout(path: str | Path, merge_zero_length: bool = False) -> Layout:
     merge_zero_length
         Fold zero-length pipes between coincident nodes into one node instead of rejecting
         them (``epanet-ky4.yaml`` has a pump modelled so).
+    crs
+        Projected CRS to put a lon/lat GeoJSON into (see :func:`parse_layout`).
 
     Raises
     ------
@@ -598,7 +671,7 @@ def load_layout(path: str | Path, merge_zero_length: bool = False) -> Layout:
         mark = getattr(err, "problem_mark", None)
         problem = getattr(err, "problem", None) or "malformed YAML"
         raise LayoutError(f"malformed YAML: {problem}", path, mark.line + 1 if mark else None) from err
-    return parse_layout(data, path, default_name=path.stem, merge_zero_length=merge_zero_length)
+    return parse_layout(data, path, default_name=path.stem, merge_zero_length=merge_zero_length, crs=crs)
 
 
 def layout_to_dict(layout: Layout) -> dict[str, Any]:

@@ -223,3 +223,63 @@ def read_map_json(path: str | Path) -> dict[str, Any]:
             if edge[end] not in node_ids:
                 raise MapError(f"edge {edge['id']} names unknown node {edge[end]!r}", path)
     return data
+
+
+def _graphml_number(value: Any, what: str, path: Path) -> float | None:
+    if value is None:
+        return None
+    try:
+        return float(value)
+    except (TypeError, ValueError) as err:
+        raise MapError(f"{what} must be a number, got {value!r}", path) from err
+
+
+def map_doc_from_graphml(path: str | Path) -> dict[str, Any]:
+    """A map.graphml as a plain dict in map.json's shape (contract section 4).
+
+    GraphML holds the graph but not the per-visit records: the visits are rebuilt from the
+    nodes' visit lists in name order (visit folders sort in time order, contract section 1a),
+    each node's first visit ``new`` and the rest ``known``, without similarity, heading or
+    exits. ``metric`` is taken to be true (GraphML does not say).
+
+    Raises
+    ------
+    MapError
+        If the file cannot be read, or a node or edge lacks what a map needs.
+    """
+    path = Path(path)
+    graph = read_graphml(path)
+    nodes, owner = [], {}
+    for node_id, data in graph.nodes(data=True):
+        exits = data.get("exits_deg", [])
+        visits = data.get("visits", [])
+        if not isinstance(exits, list) or not isinstance(visits, list):
+            raise MapError(f"node {node_id}: exits_deg and visits must be JSON lists", path)
+        nodes.append({
+            "id": str(node_id), "kind": str(data.get("kind", "junction")),
+            "exits_deg": [_graphml_number(h, f"node {node_id} exits_deg", path) for h in exits],
+            "x": _graphml_number(data.get("x"), f"node {node_id} x", path),
+            "y": _graphml_number(data.get("y"), f"node {node_id} y", path),
+            "visits": [str(v) for v in visits],
+        })
+        for visit in visits:
+            owner[str(visit)] = str(node_id)
+    edges = []
+    for source, target, key, data in graph.edges(keys=True, data=True):
+        # The edge's own source/target say the direction first driven; the graph's may be swapped.
+        first = str(data.get("source", source))
+        other = str(data.get("target", target if first == str(source) else source))
+        number = {k: _graphml_number(data.get(k), f"edge {key} {k}", path)
+                  for k in ("length_m", "heading_source_deg", "heading_target_deg")}
+        edges.append({"id": str(data.get("id", key)), "source": first, "target": other,
+                      "label": data.get("label"), **number, "traversals": data.get("traversals", 1)})
+    seen: set[str] = set()
+    visits = []
+    for visit in sorted(owner):
+        node = owner[visit]
+        visits.append({"visit": visit, "node": node, "decision": "known" if node in seen else "new",
+                       "similarity": None, "heading_deg": None, "exits_deg": []})
+        seen.add(node)
+    return {"format": MAP_FORMAT, "mission": str(graph.graph.get("mission", path.parent.name)),
+            "method": graph.graph.get("method"), "metric": True, "nodes": nodes, "edges": edges,
+            "visits": visits}

@@ -11,10 +11,10 @@ from click.testing import CliRunner
 
 from cli.main import cli
 from pipetopo.config import load_config
+from pipetopo.evaluate.score import score_map
 from pipetopo.layout import load_layout
 from pipetopo.mapping import graph_io
 from pipetopo.mapping.build_map import MapEdge, MapExit, MapNode, MapVisit, TopoMap
-from pipetopo.mapping.score import score_map
 from pipetopo.simulate.layouts import random_layout
 from pipetopo.simulate.run import simulate
 from pipetopo.simulate.write import write_mission

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipetopo.config import RenderConfig
+from pipetopo.evaluate.assign import assign_headings
 from pipetopo.mission.model import Camera
 from pipetopo.simulate.render import JunctionScene, PipeEnd, render_burst
 
@@ -98,29 +99,8 @@ def render_visit(rng: np.random.Generator, scene: JunctionScene, camera: Camera,
     return RenderedVisit(scene, burst, nominal, true_pans, body, offset, axis_offset_m, camera)
 
 
-def assign_headings(detected: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Match detected to true headings (optimal assignment on circular distance, deg).
-
-    Returns
-    -------
-    (detected_index, true_index, errors)
-        Indices of the matched pairs into ``detected`` and ``truth``, and their absolute errors
-        (deg); empty where either is empty.
-    """
-    from scipy.optimize import linear_sum_assignment
-
-    detected = np.asarray(detected, dtype=np.float64)
-    truth = np.asarray(truth, dtype=np.float64)
-    if detected.size == 0 or truth.size == 0:
-        empty = np.zeros(0, dtype=np.intp)
-        return empty, empty, np.zeros(0)
-    cost = np.abs(np.mod(detected[:, None] - truth[None, :] + 180.0, 360.0) - 180.0)
-    rows, cols = linear_sum_assignment(cost)
-    return rows, cols, cost[rows, cols]
-
-
 def heading_errors(detected: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, int, int]:
-    """Match detected to true headings (:func:`assign_headings`).
+    """Match detected to true headings (:func:`pipetopo.evaluate.assign.assign_headings`).
 
     Returns
     -------

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from pipetopo.config import default_config
+from pipetopo.evaluate.score import score_map
 from pipetopo.layout import Layout, Node, Pipe, make_layout, straight_pipe
 from pipetopo.mapping import build_map, identify
-from pipetopo.mapping.score import score_map
 from pipetopo.mapping.synthetic import SensorErrors, route_explore, simulate_observations
 from pipetopo.simulate.layouts import random_layout
 

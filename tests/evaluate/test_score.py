@@ -9,8 +9,11 @@ import numpy as np
 import pytest
 
 from pipetopo.config import default_config
+from pipetopo.evaluate.core import evaluate
+from pipetopo.evaluate.registration import fit_transform
+from pipetopo.evaluate.score import score_map, visit_correctness
 from pipetopo.mapping import build_map, identify
-from pipetopo.mapping.score import _rigid_rmse, score_map, visit_correctness
+from pipetopo.mapping.graph_io import map_to_dict
 from pipetopo.mapping.synthetic import SensorErrors, route_explore, simulate_observations
 from pipetopo.simulate.layouts import random_layout
 
@@ -28,17 +31,17 @@ def test_visit_correctness_by_first_visits() -> None:
         visit_correctness(["A", "B"], ["N0"])
 
 
-def test_rigid_rmse_ignores_rotation_and_translation() -> None:
+def test_fit_transform_recovers_rotation_and_translation() -> None:
     rng = np.random.default_rng(3)
     points = rng.normal(size=(12, 2)) * 5
     angle = math.radians(37.0)
     rotation = np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
     moved = points @ rotation.T + [4.0, -2.0]
-    assert _rigid_rmse(points, moved) == pytest.approx(0.0, abs=1e-9)
-    # A uniform 0.1 m displacement of one point in twelve shows up (not absorbed by the fit).
-    moved[0] += [1.0, 0.0]
-    assert 0.2 < _rigid_rmse(points, moved) < 0.3
-    assert math.isnan(_rigid_rmse(points[:1], moved[:1]))
+    found, t, scale = fit_transform(points, moved)
+    assert found == pytest.approx(37.0, abs=1e-9) and t == pytest.approx([4.0, -2.0]) and scale == 1.0
+    # With the scale estimated (schematic maps), a map drawn at half size is found so.
+    _, _, half = fit_transform(points, moved * 0.5, with_scale=True)
+    assert half == pytest.approx(0.5)
 
 
 def _mapped(seed: int):
@@ -57,9 +60,13 @@ def test_right_map_scores_exact_and_small_errors() -> None:
     assert score.exit_count_correct == score.nodes == len(layout.nodes)
     assert len(score.exit_errors_deg) == sum(len(layout.exits_deg(n.id)) for n in layout.nodes)
     assert max(score.exit_errors_deg) < 6.0
-    # Estimating the frame rotation from the exits gives nearly the same errors.
+    # Fitting the frame rotation (from the positions) gives nearly the same errors.
     estimated = score_map(topomap, layout, sim.truth, None, driven)
     assert np.median(estimated.exit_errors_deg) == pytest.approx(np.median(score.exit_errors_deg), abs=0.5)
+    # And the survey alone finds the same correspondence.
+    survey = score_map(topomap, layout, sim.truth, None, driven).report["correspondence"]
+    alone = evaluate(map_to_dict(topomap, {}), layout, CONFIG.evaluate)
+    assert alone["correspondence"] == survey and not alone["registration"]["ambiguous"]
 
 
 def test_wrong_rotation_wrong_visit_and_missing_pipe_are_caught() -> None:

@@ -1,0 +1,90 @@
+"""``pipetopo evaluate``: a map against a surveyed layout (and optionally the truth of every visit)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from cli.common import build_config, config_options, print_json
+from pipetopo.errors import PipetopoError
+from pipetopo.evaluate.run import evaluate_map, parse_bound
+
+EXIT_BOUND_MISSED = 1
+EXIT_BAD_INPUT = 2
+
+
+def _summary_line(report: dict) -> str:
+    m, reg = report["metrics"], report["registration"]
+
+    def pct(value: float | None) -> str:
+        return "n/a" if value is None else f"{100 * value:.1f} %"
+
+    heading = m["exit_heading_error_deg"]
+    text = (f"visits correct {pct(m['visits_correct'])}, nodes P/R {pct(m['node_precision'])}/"
+            f"{pct(m['node_recall'])}, pipes P/R {pct(m['edge_precision'])}/{pct(m['edge_recall'])}, "
+            f"exit counts {pct(m['exit_count_accuracy'])}, heading error p95 "
+            f"{'n/a' if heading['p95'] is None else format(heading['p95'], '.2f') + '°'}, coverage "
+            f"{pct(m['coverage'])}; registration {reg['method']}, confidence {reg['confidence']:.2f}")
+    return text + (" (AMBIGUOUS)" if reg["ambiguous"] else "")
+
+
+@click.command("evaluate")
+@click.argument("map_path", metavar="MAP", type=click.Path(path_type=Path))
+@click.option("--layout", "layout_path", required=True, type=click.Path(path_type=Path),
+              help="The surveyed layout: layout.yaml or GeoJSON (lon/lat GeoJSON needs --crs).")
+@click.option("--truth", "truth_path", type=click.Path(path_type=Path), default=None,
+              help="truth.yaml: the layout node of every visit (without it the map is registered "
+                   "from the survey alone).")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
+              help="Output folder (default: evaluation/ beside the map).")
+@click.option("--crs", default=None, metavar="EPSG:NNNN",
+              help="The survey's projected CRS (metres): projects a lon/lat GeoJSON layout, and adds "
+                   "map.survey.wgs84.geojson and map.survey.gpkg (needs pipetopo[gis]).")
+@click.option("--entry", default=None, metavar="NODE",
+              help="Layout node the mission started at (anchors the survey-only registration).")
+@click.option("--fail-under", "fail_under", multiple=True, metavar="METRIC=VALUE",
+              help="Exit 1 when the metric is below VALUE (repeatable; nested with a dot).")
+@click.option("--fail-over", "fail_over", multiple=True, metavar="METRIC=VALUE",
+              help="Exit 1 when the metric is above VALUE, e.g. exit_heading_error_deg.p95=3 (repeatable).")
+@click.option("--json", "as_json", is_flag=True, help="Print report.json (errors as {\"error\": ...}).")
+@config_options
+@click.pass_context
+def evaluate_command(ctx: click.Context, map_path: Path, layout_path: Path, truth_path: Path | None,
+                     out_dir: Path | None, crs: str | None, entry: str | None, fail_under: tuple[str, ...],
+                     fail_over: tuple[str, ...], as_json: bool, config_files: tuple[str, ...],
+                     overrides: tuple[str, ...]) -> None:
+    """Evaluate MAP (a build-map folder, map.json or map.graphml) against a surveyed layout.
+
+    Writes report.json, report.md, report.html and map.survey.geojson (with --crs also
+    map.survey.wgs84.geojson and map.survey.gpkg). Without --truth the map is registered to the
+    survey from its positions, exits and pipes; the report says how confident that is and
+    whether it is ambiguous. Exit codes: 0 ok, 1 a --fail-under/--fail-over bound missed,
+    2 bad input (one line naming the file and the problem).
+
+    \b
+      pipetopo evaluate out/tree6 --layout sample_missions/tree6/layout.yaml
+      pipetopo evaluate out/tree6 --layout layout.yaml --truth truth.yaml --fail-under visits_correct=1
+      pipetopo evaluate map.json --layout survey.geojson --crs EPSG:27700 \
+          --fail-over exit_heading_error_deg.p95=3
+    """
+    try:
+        config = build_config(config_files, overrides)
+        bounds = [parse_bound(b, "under") for b in fail_under] + [parse_bound(b, "over") for b in fail_over]
+        result = evaluate_map(map_path, layout_path, config, truth_path, out_dir, crs, entry, bounds)
+    except PipetopoError as err:
+        if not as_json:
+            raise
+        click.echo(json.dumps({"error": str(err)}))
+        ctx.exit(EXIT_BAD_INPUT)
+    if as_json:
+        print_json(result.report)
+    else:
+        click.echo(f"{_summary_line(result.report)}; report in {result.out}")
+        for warning in result.report["warnings"]:
+            click.echo(f"warning: {warning}", err=True)
+    for failure in result.failures:
+        click.echo(f"bound missed: {failure}", err=True)
+    if result.failures:
+        ctx.exit(EXIT_BOUND_MISSED)

@@ -1,0 +1,189 @@
+"""What an evaluation reads: the map (map.json, map.graphml or their folder) and truth.yaml.
+
+:func:`load_map` and :func:`load_truth` read and check files, raising one-line errors that name
+the file and the problem; :func:`map_geometry` and :func:`layout_geometry` turn the checked
+inputs into the arrays of :mod:`pipetopo.evaluate.registration` (pure).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from pipetopo.errors import MapError, TruthError
+from pipetopo.evaluate.registration import LayoutGeometry, MapGeometry
+from pipetopo.layout import Layout
+from pipetopo.mapping.graph_io import map_doc_from_graphml, read_map_json
+
+TRUTH_FORMAT = "pipetopo.truth/1"
+
+
+@dataclass(frozen=True)
+class LoadedMap:
+    """A map as map.json's plain dict, where it came from, and the folder of its records.
+
+    ``folder`` holds panoramas/ and visits/ (None when the map file has neither beside it).
+    """
+
+    doc: dict[str, Any]
+    path: Path
+    folder: Path | None
+
+
+@dataclass(frozen=True)
+class Truth:
+    """The true layout node of every visit, and the layout pipes driven where the truth says.
+
+    ``driven`` comes from a simulator's ``visit_truth`` records (``arrive_via``/``leave_via``,
+    keys beyond the contract's), else None.
+    """
+
+    visits: tuple[str, ...]
+    driven: tuple[str, ...] | None
+    path: Path
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def check_map_doc(doc: dict[str, Any], path: Path) -> None:
+    """Reject a map whose values are off the contract (section 4), naming the first problem."""
+    for node in doc["nodes"]:
+        exits = node.get("exits_deg")
+        if not isinstance(exits, list) or not all(_finite(h) for h in exits):
+            raise MapError(f"node {node.get('id')}: exits_deg must be a list of numbers", path)
+        for key in ("x", "y"):
+            if node.get(key) is not None and not _finite(node[key]):
+                raise MapError(f"node {node.get('id')}: '{key}' must be a number", path)
+        if not isinstance(node.get("visits"), list):
+            raise MapError(f"node {node.get('id')}: 'visits' must be a list", path)
+    ids = [n["id"] for n in doc["nodes"]]
+    if len(set(ids)) != len(ids):
+        raise MapError("duplicate node ids", path)
+    known = set(ids)
+    for visit in doc["visits"]:
+        if visit.get("node") not in known:
+            raise MapError(f"visit {visit.get('visit')} names unknown node {visit.get('node')!r}", path)
+        if not isinstance(visit.get("exits_deg", []), list):
+            raise MapError(f"visit {visit.get('visit')}: exits_deg must be a list", path)
+    for edge in doc["edges"]:
+        if edge.get("length_m") is not None and not _finite(edge["length_m"]):
+            raise MapError(f"edge {edge.get('id')}: length_m must be a number or null", path)
+
+
+def load_map(path: str | Path) -> LoadedMap:
+    """Read MAP: a build-map output folder (its map.json, else map.graphml), a map.json or a map.graphml.
+
+    Raises
+    ------
+    MapError
+        If nothing readable is there, or the map is off the contract.
+    """
+    path = Path(path)
+    if path.is_dir():
+        for name in ("map.json", "map.graphml"):
+            if (path / name).is_file():
+                return load_map(path / name)
+        raise MapError("no map.json or map.graphml in this folder (a build-map output folder?)", path)
+    if not path.is_file():
+        raise MapError("no such map file or folder", path)
+    doc = map_doc_from_graphml(path) if path.suffix.lower() == ".graphml" else read_map_json(path)
+    check_map_doc(doc, path)
+    folder = path.parent if any((path.parent / d).is_dir() for d in ("panoramas", "visits")) else None
+    return LoadedMap(doc, path, folder)
+
+
+def load_truth(path: str | Path, layout: Layout, n_visits: int) -> Truth:
+    """Read truth.yaml (contract section 3) and check it against the layout and the map.
+
+    Node ids folded away by the layout (``layout.folded``) are read as the node they were
+    folded into.
+
+    Raises
+    ------
+    TruthError
+        Unreadable, another format, no visit list, unknown layout nodes (named), or a visit
+        count other than the map's.
+    """
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as err:
+        raise TruthError(f"cannot read truth: {getattr(err, 'strerror', None) or err}", path) from err
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        raise TruthError("malformed YAML", path, mark.line + 1 if mark else None) from err
+    if not isinstance(data, dict):
+        raise TruthError("truth must be a mapping with 'visits'", path)
+    if data.get("format", TRUTH_FORMAT) != TRUTH_FORMAT:
+        raise TruthError(f"format must be '{TRUTH_FORMAT}', got {data.get('format')!r}", path)
+    raw = data.get("visits")
+    if not isinstance(raw, list) or not raw:
+        raise TruthError("'visits' must be a non-empty list of layout node ids", path)
+    visits = tuple(layout.folded.get(str(v), str(v)) for v in raw)
+    unknown = sorted({v for v in visits if not layout.has_node(v)})
+    if unknown:
+        shown = ", ".join(unknown[:8]) + (f" (and {len(unknown) - 8} more)" if len(unknown) > 8 else "")
+        raise TruthError(f"visits name nodes the layout does not have: {shown}", path)
+    if len(visits) != n_visits:
+        raise TruthError(f"{len(visits)} visits in the truth but {n_visits} in the map", path)
+    return Truth(visits, _driven(data.get("visit_truth"), layout), path)
+
+
+def _driven(records: Any, layout: Layout) -> tuple[str, ...] | None:
+    """Pipes named by a simulator's per-visit ``arrive_via``/``leave_via``, or None."""
+    if not isinstance(records, list):
+        return None
+    pipes = []
+    for record in records:
+        if not isinstance(record, dict):
+            return None
+        for key in ("arrive_via", "leave_via"):
+            pipe = record.get(key)
+            if pipe is not None:
+                if str(pipe) not in {p.id for p in layout.pipes}:
+                    return None  # a pipe folded away or unknown: fall back to the covered nodes
+                pipes.append(str(pipe))
+    return tuple(sorted(set(pipes)))
+
+
+def map_geometry(doc: dict[str, Any]) -> MapGeometry:
+    """The registration's view of a map: positions, exits, pipes (indices into ``doc['nodes']``).
+
+    Positions are trusted only when ``doc['metric']`` is true (default true) and every node has them.
+    """
+    nodes = doc["nodes"]
+    index = {n["id"]: k for k, n in enumerate(nodes)}
+    has_xy = all(n.get("x") is not None and n.get("y") is not None for n in nodes)
+    xy = np.array([[float(n["x"]), float(n["y"])] if has_xy else [0.0, 0.0] for n in nodes], dtype=np.float64)
+    edges = tuple((index[e["source"]], index[e["target"]], e.get("length_m"), e.get("heading_source_deg"),
+                   e.get("heading_target_deg")) for e in doc["edges"])
+    first = doc["visits"][0]["node"] if doc["visits"] else None
+    return MapGeometry(tuple(index), xy.reshape(-1, 2),
+                       tuple(np.array(n["exits_deg"], dtype=np.float64) for n in nodes), edges,
+                       bool(doc.get("metric", True)) and has_xy, index.get(first))
+
+
+def layout_geometry(layout: Layout) -> LayoutGeometry:
+    """The registration's view of a layout: centred positions, exits, pipe counts between nodes."""
+    ids = tuple(n.id for n in layout.nodes)
+    index = {node_id: k for k, node_id in enumerate(ids)}
+    xy = np.array([[n.x, n.y] for n in layout.nodes], dtype=np.float64)
+    centroid = xy.mean(axis=0)
+    pairs: dict[tuple[int, int], int] = {}
+    for pipe in layout.pipes:
+        key = tuple(sorted((index[pipe.source], index[pipe.target])))
+        pairs[key] = pairs.get(key, 0) + 1  # type: ignore[index]
+    lengths = sorted(p.length_m for p in layout.pipes)
+    return LayoutGeometry(
+        ids, xy - centroid, centroid,
+        tuple(np.array(layout.exits_deg(i), dtype=np.float64) for i in ids),
+        tuple(tuple(index[e.to] for e in layout.exits(i)) for i in ids), pairs,
+        float(lengths[len(lengths) // 2]) if lengths else 1.0, index,
+    )

@@ -1,0 +1,186 @@
+"""``pipetopo evaluate`` end to end: sample missions built and evaluated, exit codes, bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from cli.main import cli
+from pipetopo.layout import layout_to_geojson, load_layout
+from tests.evaluate import handmade
+
+REPO = Path(__file__).resolve().parents[2]
+SAMPLES = REPO / "sample_missions"
+
+
+def run(*args: str) -> tuple[int, str, str]:
+    result = CliRunner().invoke(cli, ["-q", *args])
+    return result.exit_code, result.stdout, result.stderr
+
+
+@pytest.fixture(scope="module", params=["tree6", "loop5"])
+def built(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> tuple[str, Path]:
+    name = request.param
+    out = tmp_path_factory.mktemp(name) / "map"
+    code, stdout, _ = run("build-map", str(SAMPLES / name), "--out", str(out), "--json")
+    assert code == 0, stdout
+    return name, out
+
+
+def test_sample_missions_score_perfectly_with_and_without_truth(built: tuple[str, Path]) -> None:
+    name, out = built
+    layout, truth = SAMPLES / name / "layout.yaml", SAMPLES / name / "truth.yaml"
+    code, stdout, stderr = run("evaluate", str(out), "--layout", str(layout), "--truth", str(truth), "--json",
+                               "--fail-under", "visits_correct=1", "--fail-under", "edge_recall=1")
+    assert code == 0, stderr
+    with_truth = json.loads(stdout)
+    m = with_truth["metrics"]
+    assert m["exact"] is True and m["visits_correct"] == 1.0 and m["isomorphic"] is True
+    assert m["node_precision"] == m["node_recall"] == m["edge_precision"] == m["edge_recall"] == 1.0
+    assert m["exit_count_accuracy"] == 1.0 and m["coverage"] == 1.0
+    assert m["exit_heading_error_deg"]["max"] < 12.0 and m["position_rmse_m"] < 0.3
+    written = {p.name for p in (out / "evaluation").iterdir()}
+    assert written >= {"report.json", "report.md", "report.html", "map.survey.geojson"}
+    # From the survey alone: the same correspondence, not ambiguous, the same scores.
+    code, stdout, stderr = run("evaluate", str(out / "map.json"), "--layout", str(layout), "--json",
+                               "--out", str(out / "survey"))
+    assert code == 0, stderr
+    alone = json.loads(stdout)
+    assert alone["correspondence"] == with_truth["correspondence"]
+    assert alone["registration"]["method"] == "survey" and not alone["registration"]["ambiguous"]
+    assert alone["metrics"]["visits_correct"] is None and alone["metrics"]["exact"] is None
+    assert alone["metrics"]["edge_f1"] == 1.0
+    # map.graphml works too (visits rebuilt from the nodes' lists).
+    code, stdout, stderr = run("evaluate", str(out / "map.graphml"), "--layout", str(layout), "--truth",
+                               str(truth), "--json", "--out", str(out / "graphml"))
+    assert code == 0, stderr
+    assert json.loads(stdout)["correspondence"] == with_truth["correspondence"]
+
+
+def test_report_json_is_byte_identical_across_runs(built: tuple[str, Path]) -> None:
+    name, out = built
+    texts = []
+    for k in range(2):
+        target = out / f"again{k}"
+        code, _, stderr = run("evaluate", str(out), "--layout", str(SAMPLES / name / "layout.yaml"),
+                              "--out", str(target))
+        assert code == 0, stderr
+        report = json.loads((target / "report.json").read_text())
+        report.pop("timings_s")
+        texts.append(json.dumps(report))
+    assert texts[0] == texts[1]
+
+
+@pytest.fixture
+def case(tmp_path: Path) -> dict[str, Path]:
+    """A hand-made map (map.json) of the seven-node tree, its layout and truth."""
+    lay = handmade.layout()
+    doc = handmade.map_doc(lay, handmade.SMALL_ROUTE, rotation_deg=37.0, offset=(5.0, 2.0))
+    doc["config"] = {}
+    (tmp_path / "m").mkdir()
+    (tmp_path / "m" / "map.json").write_text(json.dumps(doc))
+    (tmp_path / "layout.geojson").write_text(json.dumps(layout_to_geojson(lay)))
+    truth = {"format": "pipetopo.truth/1", "layout": "layout.geojson", "visits": list(handmade.SMALL_ROUTE),
+             "extra": 1}
+    (tmp_path / "truth.yaml").write_text(yaml.safe_dump(truth))
+    return {"map": tmp_path / "m" / "map.json", "layout": tmp_path / "layout.geojson",
+            "truth": tmp_path / "truth.yaml", "root": tmp_path}
+
+
+def test_bounds_exit_one_and_null_bound_exits_two(case: dict[str, Path]) -> None:
+    base = ["evaluate", str(case["map"]), "--layout", str(case["layout"])]
+    code, _, stderr = run(*base, "--fail-over", "exit_heading_error_deg.p95=-1")
+    assert code == 1 and "exit_heading_error_deg.p95" in stderr
+    code, _, stderr = run(*base, "--fail-under", "coverage=1", "--fail-over", "position_rmse_m=0.001")
+    assert code == 0, stderr
+    assert (case["root"] / "m" / "evaluation" / "report.json").is_file()  # the default --out
+    code, _, stderr = run(*base, "--fail-under", "visits_correct=0.9")
+    assert code == 2 and "null" in stderr
+    code, stdout, _ = run(*base, "--fail-under", "nonsense=1", "--json")
+    assert code == 2 and "unknown metric" in json.loads(stdout)["error"]
+    code, _, stderr = run(*base, "--truth", str(case["truth"]), "--fail-under", "exact=1")
+    assert code == 0, stderr
+
+
+def test_bad_input_is_one_line_naming_the_file(case: dict[str, Path], tmp_path: Path) -> None:
+    base = ["evaluate", str(case["map"]), "--layout", str(case["layout"])]
+    unknown = tmp_path / "unknown.yaml"
+    unknown.write_text(yaml.safe_dump({"visits": ["A", "Z9", *handmade.SMALL_ROUTE[2:]]}))
+    shorter = tmp_path / "short.yaml"
+    shorter.write_text(yaml.safe_dump({"visits": ["A", "B"]}))
+    empty = tmp_path / "empty.yaml"
+    empty.write_text(yaml.safe_dump({"format": "pipetopo.layout/1", "nodes": [], "pipes": []}))
+    broken = tmp_path / "broken.json"
+    broken.write_text(json.dumps({"format": "pipetopo.map/1", "nodes": []}))
+    cases = [
+        ([*base, "--truth", str(unknown)], "unknown.yaml", "Z9"),
+        ([*base, "--truth", str(shorter)], "short.yaml", "2 visits in the truth but 13"),
+        (["evaluate", str(case["map"]), "--layout", str(empty)], "empty.yaml", "non-empty"),
+        (["evaluate", str(broken), "--layout", str(case["layout"])], "broken.json", "missing key"),
+        ([*base, "--entry", "NOPE"], "--entry", "NOPE"),
+    ]
+    for args, where, what in cases:
+        code, _, stderr = run(*args)
+        assert code == 2, (args, stderr)
+        assert stderr.count("\n") == 1 and where in stderr and what in stderr, stderr
+
+
+def test_read_only_default_out_fails_clearly(case: dict[str, Path]) -> None:
+    if os.geteuid() == 0:
+        pytest.skip("root writes into read-only folders")
+    folder = case["map"].parent
+    os.chmod(folder, 0o555)
+    try:
+        code, _, stderr = run("evaluate", str(case["map"]), "--layout", str(case["layout"]))
+    finally:
+        os.chmod(folder, 0o755)
+    assert code == 2 and "read-only" in stderr and "--out" in stderr
+
+
+def test_lonlat_geojson_needs_a_crs(case: dict[str, Path], tmp_path: Path) -> None:
+    pyproj = pytest.importorskip("pyproj")
+    crs = "EPSG:32630"  # UTM zone 30N
+    to_lonlat = pyproj.Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
+    lay = handmade.layout(origin=(500_000.0, 5_700_000.0))
+    data = layout_to_geojson(lay)
+    for feature in data["features"]:
+        geometry = feature["geometry"]
+        if geometry["type"] == "Point":
+            geometry["coordinates"] = list(to_lonlat.transform(*geometry["coordinates"]))
+        else:
+            geometry["coordinates"] = [list(to_lonlat.transform(*c)) for c in geometry["coordinates"]]
+        for key in ("length_m", "heading_from_deg", "heading_to_deg"):
+            feature["properties"].pop(key, None)
+    lonlat = tmp_path / "lonlat.geojson"
+    lonlat.write_text(json.dumps(data))
+    code, _, stderr = run("evaluate", str(case["map"]), "--layout", str(lonlat), "--out", str(tmp_path / "x"))
+    assert code == 2 and "--crs" in stderr and "lonlat.geojson" in stderr
+    projected = load_layout(lonlat, crs=crs)
+    for node in lay.nodes:
+        assert (projected.node(node.id).x, projected.node(node.id).y) == (
+            pytest.approx(node.x, abs=1e-3), pytest.approx(node.y, abs=1e-3))
+    code, stdout, stderr = run("evaluate", str(case["map"]), "--layout", str(lonlat), "--crs", crs,
+                               "--truth", str(case["truth"]), "--json", "--out", str(tmp_path / "y"))
+    assert code == 0, stderr
+    assert json.loads(stdout)["metrics"]["exact"] is True
+
+
+def test_folded_nodes_are_named(tmp_path: Path) -> None:
+    shutil.copy(REPO / "sample_missions" / "tree6" / "layout.yaml", tmp_path / "layout.yaml")
+    data = yaml.safe_load((tmp_path / "layout.yaml").read_text())
+    # A pump: T1b at T1's place, joined by a zero-length pipe; B1's pipe now leaves T1b.
+    data["nodes"].append({"id": "T1b", "x": 3.0, "y": 0.0, "kind": "junction"})
+    data["pipes"].append({"id": "PUMP", "from": "T1", "to": "T1b", "diameter_m": 0.15, "length_m": 0.0,
+                          "heading_from_deg": 0.0, "heading_to_deg": 180.0})
+    for pipe in data["pipes"]:
+        if pipe["id"] != "PUMP" and "T1" in (pipe["from"], pipe["to"]) and "B1" in (pipe["from"], pipe["to"]):
+            pipe["from" if pipe["from"] == "T1" else "to"] = "T1b"
+    (tmp_path / "layout.yaml").write_text(yaml.safe_dump(data))
+    layout = load_layout(tmp_path / "layout.yaml", merge_zero_length=True)
+    assert layout.folded == {"T1b": "T1"} and layout.degree("T1") == 3
