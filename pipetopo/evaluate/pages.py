@@ -228,10 +228,8 @@ def render_markdown(report: dict[str, Any], map_doc: dict[str, Any]) -> str:
             out += ["", f"## {title}{more}", "", _md_table(header, rows)]
     out += ["", "The plots (the map over the layout, heading errors, the visit timeline, panoramas) "
             "are in report.html beside this file."]
-    timings = report.get("timings_s") or {}
-    if timings:
-        out += ["", "## Timings", "", _md_table(("stage", "seconds"),
-                                                 [(str(k), _number(v, 3)) for k, v in timings.items()])]
+    # Timings (report.json's timings_s) stay out of the pages, so that the pages of one map are
+    # byte-identical from run to run.
     return "\n".join(out) + "\n"
 
 
@@ -314,10 +312,6 @@ def render_html(report: dict[str, Any], map_doc: dict[str, Any], figures: list[s
             parts.append(html_table(header, rows))
     if strip:
         parts.append(strip)
-    timings = report.get("timings_s") or {}
-    if timings:
-        parts.append("<h2>Timings</h2>")
-        parts.append(html_table(("stage", "seconds"), [(str(k), _number(v, 3)) for k, v in timings.items()]))
     parts.append("</body></html>\n")
     return "\n".join(parts)
 

@@ -49,14 +49,17 @@ def _to_mission(x: float, y: float, rotation_deg: float, tx: float, ty: float) -
 
 
 def make_case(rotation_deg: float = 37.0, n_visits: int | None = None, wrong_node: bool = True,
-              ambiguous: bool = False, truth: bool = True) -> tuple[dict[str, Any], dict[str, Any], Layout]:
+              ambiguous: bool = False, truth: bool = True,
+              layout: Layout | None = None) -> tuple[dict[str, Any], dict[str, Any], Layout]:
     """(report, map_doc, layout) for a perfectly registered map of A..E.
 
     ``wrong_node`` marks map node m3 (layout D) wrong and one pipe wrong, so the pages have
     something to flag; ``n_visits`` repeats the route to that many visits (a long mission);
-    ``truth`` False gives the survey-only shape (visit correctness and decisions null).
+    ``truth`` False gives the survey-only shape (visit correctness and decisions null);
+    ``layout``: the same network read another way (e.g. from a lon/lat GeoJSON), else
+    :func:`survey_layout`.
     """
-    layout = survey_layout()
+    layout = layout or survey_layout()
     tx, ty = layout.node("A").x, layout.node("A").y
     covered = ["A", "B", "C", "D", "E"]
     map_id = {lid: f"m{k}" for k, lid in enumerate(covered)}

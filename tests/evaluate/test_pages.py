@@ -67,7 +67,9 @@ def test_overlay_marks_the_wrong_node_red_at_its_layout_position() -> None:
 def test_pages_are_byte_identical_run_to_run(tmp_path: Path) -> None:
     report, map_doc, layout = make_case()
     folder = write_map_folder(tmp_path / "map", map_doc)
-    assert render_pages(report, map_doc, layout, folder) == render_pages(report, map_doc, layout, folder)
+    first = render_pages(report, map_doc, layout, folder)
+    report["timings_s"] = {"registration": 12.5, "metrics": 0.75}  # timings differ run to run
+    assert render_pages(report, map_doc, layout, folder) == first
 
 
 def test_pages_cope_with_nulls_and_empty_lists() -> None:

@@ -12,7 +12,8 @@ import pytest
 
 from pipetopo.errors import EvaluationError
 from pipetopo.evaluate.survey import survey_files
-from tests.evaluate.report_fixture import CRS, make_case
+from pipetopo.layout import layout_to_geojson, parse_geojson
+from tests.evaluate.report_fixture import CRS, make_case, survey_layout
 
 
 def _points(document: dict) -> dict[str, list[float]]:
@@ -127,3 +128,31 @@ def test_a_node_without_position_has_no_geometry_and_its_pipes_are_left_out() ->
     by_id = {f["id"]: f for f in document["features"]}
     assert by_id["m4"]["geometry"] is None and by_id["m4"]["properties"]["layout_node"] == "E"
     assert "e3" not in by_id and "e2" in by_id
+
+
+def test_a_lonlat_survey_goes_round_to_the_same_lonlat_within_a_centimetre() -> None:
+    """GIS export in lon/lat -> layout projected with --crs -> map registered -> wgs84 file."""
+    pyproj, _ = _gis()
+    to_lonlat = pyproj.Transformer.from_crs(CRS, "EPSG:4326", always_xy=True)
+    exported = layout_to_geojson(survey_layout())
+    lonlat = {}
+    for feature in exported["features"]:
+        feature["properties"] = {k: v for k, v in feature["properties"].items()
+                                 if k not in ("length_m", "heading_from_deg", "heading_to_deg")}
+        coordinates = [list(to_lonlat.transform(x, y)) for x, y in
+                       ([feature["geometry"]["coordinates"]] if feature["geometry"]["type"] == "Point"
+                        else feature["geometry"]["coordinates"])]
+        if feature["geometry"]["type"] == "Point":
+            feature["geometry"]["coordinates"] = coordinates[0]
+            lonlat[feature["properties"]["id"]] = coordinates[0]
+        else:
+            feature["geometry"]["coordinates"] = coordinates
+    layout = parse_geojson(exported, crs=CRS)
+    report, map_doc, layout = make_case(rotation_deg=-123.0, layout=layout)
+    document = json.loads(survey_files(map_doc, report, layout, CRS)["map.survey.wgs84.geojson"])
+    geod = pyproj.Geod(ellps="WGS84")
+    points = _points(document)
+    assert len(points) == len(map_doc["nodes"])
+    for node_id, (lon, lat) in points.items():
+        want = lonlat[report["correspondence"][node_id]]
+        assert geod.inv(lon, lat, want[0], want[1])[2] < 0.01
