@@ -58,6 +58,7 @@ def _register() -> None:
     cli.add_command(build_map.build_map_command)
     cli.add_command(stitch.stitch_command)
     cli.add_command(exits.exits_command)
+    cli.add_command(__import__("cli.convert", fromlist=["convert_command"]).convert_command)
     cli.add_command(__import__("cli.evaluate", fromlist=["evaluate_command"]).evaluate_command)
 
 

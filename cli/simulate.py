@@ -12,7 +12,7 @@ from pipetopo.errors import LayoutError
 from pipetopo.layout import load_layout
 from pipetopo.simulate.layouts import random_layout
 from pipetopo.simulate.run import simulate
-from pipetopo.simulate.write import write_mission
+from pipetopo.simulate.write import write_mission_as
 
 
 @click.command("simulate")
@@ -31,11 +31,15 @@ from pipetopo.simulate.write import write_mission
               help="Node the mission starts and ends at (default: the layout's entry, else its first node).")
 @click.option("--merge-zero-length", is_flag=True,
               help="Fold zero-length pipes between coincident nodes (EPANET pumps, valves) into one node.")
+@click.option("--format", "form", type=click.Choice(("folder", "mcap", "rosbag2")), default="folder",
+              show_default=True, help="Mission form written: the folder form, a folder holding mission.mcap, "
+              "or a rosbag2 folder (docs/mcap.md).")
 @click.option("--overwrite", is_flag=True, help="Replace --out if it exists.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary.")
 @config_options
 def simulate_command(layout: Path | None, out: Path, use_random: bool, junctions: int, loops: int,
-                     seed: int, start: str | None, merge_zero_length: bool, overwrite: bool, as_json: bool,
+                     seed: int, start: str | None, merge_zero_length: bool, form: str, overwrite: bool,
+                     as_json: bool,
                      config_files: tuple[str, ...], overrides: tuple[str, ...]) -> None:
     """Simulate a robot exploring LAYOUT (layout.yaml or GeoJSON) and write the mission to --out.
 
@@ -64,7 +68,7 @@ def simulate_command(layout: Path | None, out: Path, use_random: bool, junctions
     else:
         network = load_layout(layout, merge_zero_length=merge_zero_length)  # type: ignore[arg-type]
     mission = simulate(network, config, seed, start=start)
-    summary = write_mission(mission, out, overwrite=overwrite, progress=progress)
+    summary = write_mission_as(mission, out, form, overwrite=overwrite, progress=progress)
     seconds = time.perf_counter() - started
     report = {
         "mission": str(summary.root), "layout": network.name, "nodes": len(network.nodes),

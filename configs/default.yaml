@@ -8,6 +8,9 @@ mission:
   # Largest image (width x height, pixels) that is ever decoded; checked from the file header
   # first, so a decompression bomb is refused before it is decoded.
   max_image_pixels: 25000000
+  # MCAP form: largest chunk (bytes, decompressed) read from a bag; rosbag2 writes chunks of about
+  # 1 MB, so a chunk record claiming more is taken as damage before anything is allocated.
+  max_chunk_bytes: 268435456
   # MCAP form: topic names (contract section 1b).
   topics:
     # sensor_msgs/msg/CompressedImage (png or jpeg): the images.

@@ -72,6 +72,7 @@ class MissionConfig:
 
     visit_gap_s: float = positive()
     max_image_pixels: int = positive()
+    max_chunk_bytes: int = positive()
     topics: McapTopics
 
 

@@ -232,8 +232,14 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
     root = Path(path)
     if not root.exists():
         raise MissionError("mission folder not found", root)
+    from pipetopo.mission import forms  # the bag forms (contract 1b): an .mcap file, a rosbag2 folder
+
+    bag = forms.detect_form(root)
+    if bag is not None:
+        return forms.load_bag(bag, config)
     if not root.is_dir():
-        raise MissionError("a mission is a folder holding mission.yaml", root)
+        raise MissionError("a mission is a folder holding mission.yaml, an .mcap file or a rosbag2 folder",
+                           root)
     yaml_path = root / "mission.yaml"
     data = _read_yaml_mapping(yaml_path)
     _check_keys(data, MISSION_KEYS, "mission.yaml", yaml_path)
@@ -273,10 +279,8 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
     junctions = root / "junctions"
     if not junctions.is_dir():
         if any((root / name).exists() for name in MCAP_MARKERS) or any(root.glob("*.mcap")):
-            raise MissionError(
-                "this is a mission in the MCAP form, which this version of pipetopo cannot read "
-                "yet; convert it to the folder form", root,
-            )
+            return forms.load_bag(forms.MissionForm("mcap-folder", root, tuple(sorted(root.glob("*.mcap"))),
+                                                    yaml_path), config)
         raise MissionError("no junctions/ folder", junctions)
     resolved_root = root.resolve()
     inside(root, "junctions", junctions, resolved_root)

@@ -162,6 +162,9 @@ def decode_grey(
     """
     if mode not in ("uint8", "float32"):
         raise ValueError(f"mode must be 'uint8' or 'float32', got {mode!r}")
+    own = getattr(source, "decode_grey", None)
+    if own is not None:  # pixels that are no encoded image (a raw ROS Image message): its own checks
+        return own(mode, expected_size, max_pixels)
     name = source.name
     try:
         data = source.read_bytes()

@@ -35,17 +35,31 @@ class LogSummary:
 
 
 @dataclass(frozen=True)
+class TopicSummary:
+    """One topic of a bag: name, type, message count, mean rate (Hz) and use (a mission.topics key)."""
+
+    topic: str
+    type: str
+    messages: int
+    rate_hz: float
+    use: str
+
+
+@dataclass(frozen=True)
 class MissionSummary:
     """Everything ``pipetopo inspect`` prints."""
 
     mission: str
     robot: str
     root: str
+    form: str
     camera: dict[str, float | int | list[float]]
     yaw_step_deg: float
     visits: tuple[VisitSummary, ...]
     logs: tuple[LogSummary, ...]
     warnings: tuple[str, ...]
+    files: tuple[str, ...] = ()
+    topics: tuple[TopicSummary, ...] = ()
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -93,8 +107,12 @@ def summarize(mission: Mission) -> MissionSummary:
         "distortion": list(mission.camera.distortion),
         "occluded_bottom": mission.camera.occluded_bottom,
     }
+    # Bag forms (pipetopo.mission.mcap_read.BagMission) add their form, files and topics.
+    topics = tuple(TopicSummary(t.topic, t.type, t.messages, t.rate_hz, t.use)
+                   for t in getattr(mission, "topics", ()))
     return MissionSummary(
-        mission=mission.name, robot=mission.robot, root=str(mission.root), camera=camera,
+        mission=mission.name, robot=mission.robot, root=str(mission.root),
+        form=getattr(mission, "form", "folder"), camera=camera,
         yaw_step_deg=mission.capture.yaw_step_deg, visits=tuple(visits), logs=tuple(logs),
-        warnings=mission.warnings,
+        warnings=mission.warnings, files=tuple(getattr(mission, "files", ())), topics=topics,
     )

@@ -219,3 +219,30 @@ def _write_into(sim: SimulatedMission, root: Path, progress: Progress | None) ->
     put(root / "truth.yaml", _yaml(sim.truth("layout.yaml")))
     put(root / "mission.yaml", _yaml(mission_yaml(sim)))
     return WriteSummary(root=root, visits=len(sim.visits), images=images, bytes=written)
+
+
+def write_mission_as(sim: SimulatedMission, out: str | Path, form: str, *, overwrite: bool = False,
+                     progress: Progress | None = None) -> WriteSummary:
+    """Write ``sim`` in ``form``: ``folder``, or ``mcap`` / ``rosbag2`` (docs/mcap.md).
+
+    A bag is made from the folder form, written first into a staging folder beside ``out`` and
+    removed afterwards, so both forms hold the same images, stamps and logs.
+    """
+    if form == "folder":
+        return write_mission(sim, out, overwrite=overwrite, progress=progress)
+    from pipetopo.config import default_config
+    from pipetopo.mission import load_mission
+    from pipetopo.mission.convert import convert
+
+    out = Path(out)
+    if out.exists() and not overwrite:
+        raise MissionError("the output exists; pass overwrite (--overwrite) to replace it", out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".folder", dir=out.parent))
+    try:
+        folder = write_mission(sim, staging / "mission", progress=progress)
+        config = default_config().mission
+        done = convert(load_mission(folder.root, config), out, form, config, overwrite=overwrite)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return WriteSummary(root=out, visits=folder.visits, images=folder.images, bytes=done.bytes)

@@ -366,4 +366,4 @@ def test_mcap_form_gets_a_clear_message(tmp_path: Path) -> None:
     (tmp_path / "mission.yaml").write_text(
         "camera: {width: 32, height: 24, hfov_deg: 90}\ncapture: {yaw_step_deg: 90}\n"
     )
-    _expect(tmp_path, "MCAP form", "cannot read")
+    _expect(tmp_path, "mission.mcap", "truncated", "byte 8")  # read as a bag (pipetopo.mission.forms)

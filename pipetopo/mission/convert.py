@@ -1,0 +1,242 @@
+"""Converting a mission between its forms: folder, MCAP (a file or a folder holding mission.mcap)
+and rosbag2 (metadata.yaml beside the .mcap files).
+
+Every output is made in a staging folder (or file) beside the target and renamed into place,
+so a failure leaves nothing half written; an existing target is replaced only when asked.
+truth.yaml and the layout it names travel with the mission where the target is a folder.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import yaml
+
+from pipetopo.config import MissionConfig
+from pipetopo.errors import MissionError
+from pipetopo.mission import mcap_write, rosbag2
+from pipetopo.mission.bag_source import RawBagImage
+from pipetopo.mission.images import PNG_SIGNATURE
+from pipetopo.mission.model import Mission
+from pipetopo.mission.ros_schemas import RIHS01
+
+TARGETS = ("mcap", "rosbag2", "folder")
+Progress = Callable[[Iterable, int, str], Iterable]
+
+
+@dataclass(frozen=True)
+class Converted:
+    """What :func:`convert` wrote: the target, its form, the files and their total size."""
+
+    out: Path
+    form: str
+    files: tuple[str, ...]
+    visits: int
+    images: int
+    bytes: int
+
+
+def _number(value: float) -> str:
+    """A float as the shortest text that reads back as the same float ('' for NaN)."""
+    return "" if value != value else repr(float(value))
+
+
+def _csv(path: Path, names: list[str], columns: list[np.ndarray]) -> None:
+    rows = zip(
+        *[[_number(v) for v in np.asarray(c, dtype=np.float64).tolist()] for c in columns], strict=True
+    )
+    path.write_text(",".join(names) + "\n" + "".join(",".join(r) + "\n" for r in rows), encoding="utf-8")
+
+
+def _image_file(source: object) -> tuple[str, bytes]:
+    """File suffix and bytes of one image: encoded images unchanged, raw ones as lossless PNG."""
+    if isinstance(source, RawBagImage):
+        message = source.message()
+        grey_or_colour = _raw_pixels(message)
+        ok, data = cv2.imencode(".png", grey_or_colour, [cv2.IMWRITE_PNG_COMPRESSION, 3])
+        if not ok:
+            raise MissionError("cannot encode a raw image as PNG", source.name)
+        return ".png", data.tobytes()
+    data = source.read_bytes()  # type: ignore[attr-defined]
+    return (".png" if data.startswith(PNG_SIGNATURE) else ".jpg"), data
+
+
+def _raw_pixels(message: object) -> np.ndarray:
+    """The pixels of a raw Image at full depth (mono8/mono16 grey, rgb8/bgr8 as BGR)."""
+    from pipetopo.mission.bag_source import RAW_ENCODINGS
+
+    encoding = str(message.encoding).lower()  # type: ignore[attr-defined]
+    channels, depth = RAW_ENCODINGS[encoding]
+    width, height, step = int(message.width), int(message.height), int(message.step)  # type: ignore[attr-defined]
+    data = np.frombuffer(bytes(message.data), dtype=np.uint8)[: step * height]  # type: ignore[attr-defined]
+    rows = data.reshape(height, step)[:, : width * channels * depth]
+    if depth == 2:
+        order = ">u2" if int(message.is_bigendian) else "<u2"  # type: ignore[attr-defined]
+        return np.ascontiguousarray(rows).view(order).reshape(height, width).astype(np.uint16)
+    pixels = np.ascontiguousarray(rows).reshape(height, width, channels) if channels == 3 else rows
+    return pixels[:, :, ::-1].copy() if encoding == "rgb8" else np.ascontiguousarray(pixels)
+
+
+def _write_folder(mission: Mission, root: Path, progress: Progress | None) -> tuple[int, int]:
+    junctions = root / "junctions"
+    junctions.mkdir()
+    images = 0
+    written = 0
+    visits: Iterable = (
+        mission.visits if progress is None else progress(mission.visits, len(mission.visits), "convert")
+    )
+    for visit in visits:
+        folder = junctions / visit.name
+        folder.mkdir()
+        logged = any(f.pan_logged for f in visit.frames)
+        lines = ["file,t,pan_deg" if logged else ("file,t" if visit.has_times else "file")]
+        for frame in visit.frames:
+            suffix, data = _image_file(frame.source)
+            name = f"{frame.index:03d}{suffix}"
+            (folder / name).write_bytes(data)
+            written += len(data)
+            images += 1
+            row = (
+                [name]
+                + ([_number(frame.t)] if frame.t is not None else [])
+                + ([_number(frame.pan_deg)] if logged else [])
+            )
+            lines.append(",".join(row))
+        (folder / "frames.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    data = mcap_write.mission_yaml_data(mission)
+    if mission.imu is not None:
+        _csv(root / "imu.csv", ["t", "yaw_rad"], [mission.imu.t, mission.imu.yaw_rad])
+    if mission.odometry is not None:
+        _csv(root / "odometry.csv", ["t", "distance_m"], [mission.odometry.t, mission.odometry.distance_m])
+    if mission.range is not None:
+        r = mission.range
+        _csv(root / "range.csv", ["t", "front_m", "left_m", "right_m"], [r.t, r.front_m, r.left_m, r.right_m])
+    (root / "mission.yaml").write_text(mcap_write.dump_yaml(data), encoding="utf-8")
+    return images, written
+
+
+def _copy_truth(mission: Mission, root: Path) -> None:
+    """Copy truth.yaml, and the layout it names when that lies beside it, into ``root``."""
+    truth = mission.truth_path
+    if truth is None or mission.root.is_file():
+        return
+    shutil.copyfile(truth, root / "truth.yaml")
+    try:
+        layout = (yaml.safe_load(truth.read_text(encoding="utf-8")) or {}).get("layout")
+    except (yaml.YAMLError, AttributeError, OSError):
+        return
+    if isinstance(layout, str) and "/" not in layout and (truth.parent / layout).is_file():
+        shutil.copyfile(truth.parent / layout, root / layout)
+
+
+def _write_bag(
+    mission: Mission,
+    root: Path,
+    target: str,
+    config: MissionConfig,
+    options: mcap_write.WriteOptions,
+    name: str,
+) -> list[mcap_write.WrittenFile]:
+    if target == "mcap":
+        paths = iter([root / "mission.mcap"])
+        options = mcap_write.WriteOptions(options.compression, options.chunk_bytes, 0, options.embed)
+    else:
+        paths = (root / f"{name}_{i}.mcap" for i in itertools.count())
+    files, types = mcap_write.write_mcap(mission, paths, config.topics, options)
+    if target == "rosbag2":
+        totals: dict[str, int] = {}
+        for file in files:
+            for topic, count in file.counts.items():
+                totals[topic] = totals.get(topic, 0) + count
+        text = rosbag2.metadata_yaml(
+            [
+                {
+                    "path": f.path.name,
+                    "start_ns": f.start_ns,
+                    "end_ns": f.end_ns,
+                    "messages": sum(f.counts.values()),
+                }
+                for f in files
+            ],
+            [
+                {"name": t, "type": types[t], "messages": n, "hash": RIHS01[types[t]]}
+                for t, n in totals.items()
+            ],
+        )
+        (root / rosbag2.METADATA).write_text(text, encoding="utf-8")
+    return files
+
+
+def convert(
+    mission: Mission,
+    out: str | Path,
+    target: str,
+    config: MissionConfig,
+    *,
+    options: mcap_write.WriteOptions | None = None,
+    overwrite: bool = False,
+    progress: Progress | None = None,
+) -> Converted:
+    """Write ``mission`` to ``out`` in form ``target`` (``mcap``, ``rosbag2`` or ``folder``).
+
+    ``--to mcap`` with an ``out`` ending in ``.mcap`` writes that one file (without truth.yaml);
+    otherwise a folder holding ``mission.mcap``. ``rosbag2`` writes ``out/<name>_0.mcap`` (more
+    with ``split_bytes``) and ``out/metadata.yaml``.
+
+    Raises
+    ------
+    MissionError
+        If the target exists and ``overwrite`` is false, the mission cannot be held by a bag
+        faithfully (:func:`pipetopo.mission.mcap_write.check_faithful`), or writing fails.
+    """
+    if target not in TARGETS:
+        raise MissionError(f"unknown target form '{target}'; one of {', '.join(TARGETS)}")
+    out = Path(out)
+    options = options or mcap_write.WriteOptions()
+    if out.exists() and not overwrite:
+        raise MissionError("the output exists; pass --overwrite to replace it", out)
+    if out.resolve() == Path(mission.root).resolve() or Path(mission.root).resolve() in out.resolve().parents:
+        raise MissionError("the output must not be the mission itself or lie inside it", out)
+    if target != "folder":
+        mcap_write.check_faithful(mission, config.visit_gap_s)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
+    try:
+        os.chmod(staging, 0o755)
+        bare = target == "mcap" and out.suffix.lower() == ".mcap"
+        if target == "folder":
+            images, _ = _write_folder(mission, staging, progress)
+            files = sorted(str(p.relative_to(staging)) for p in staging.rglob("*") if p.is_file())
+        else:
+            written = _write_bag(mission, staging, target, config, options, out.stem if bare else out.name)
+            images = sum(len(v.frames) for v in mission.visits)
+            files = [w.path.name for w in written]
+        if not bare:
+            _copy_truth(mission, staging)
+        size = sum(p.stat().st_size for p in staging.rglob("*") if p.is_file())
+        _replace(staging / "mission.mcap" if bare else staging, out)
+    except OSError as err:
+        raise MissionError(f"cannot write the converted mission: {err.strerror or err}", out) from err
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    form = "mcap" if bare else {"mcap": "mcap-folder"}.get(target, target)
+    return Converted(out, form, tuple(files) if not bare else (out.name,), len(mission.visits), images, size)
+
+
+def _replace(made: Path, out: Path) -> None:
+    """Put ``made`` at ``out``, replacing what is there only once ``made`` is complete."""
+    if out.exists():
+        trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
+        os.replace(out, trash / out.name)
+        os.replace(made, out)
+        shutil.rmtree(trash, ignore_errors=True)
+    else:
+        os.replace(made, out)
