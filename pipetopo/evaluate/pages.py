@@ -48,7 +48,8 @@ DECISION_ROWS = (
 NA = "n/a"
 # At most this many rows of a listing (wrong nodes, pipes, visits) go on a page.
 MAX_LIST_ROWS = 50
-# report.html lists every visit with its evidence up to this many visits (the timeline shows all).
+# report.html lists every node and every visit (with its evidence) up to this many of them; the
+# plots show all of them whatever their number.
 TABLE_MAX_VISITS = 200
 
 
@@ -337,6 +338,26 @@ def evidence_text(map_visit: dict[str, Any] | None) -> str:
     return ("log-likelihood: " + ", ".join(words)) if words else ""
 
 
+def verdict_text(correct: Any) -> str:
+    """``right`` / ``WRONG`` / ``n/a`` (not judged) of a row's ``correct``."""
+    return "right" if correct is True else "WRONG" if correct is False else NA
+
+
+def node_table(report: dict[str, Any]) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
+    """Every map node with its layout node, position error and exit errors (deg)."""
+    rows = []
+    for row in report.get("nodes") or []:
+        errors = [f"{float(e['error_deg']):.1f}" for e in row.get("exits") or []
+                  if e.get("error_deg") is not None]
+        layout_node = "none" if row.get("layout_node") is None else str(row["layout_node"])
+        rows.append((str(row.get("id")), layout_node,
+                     verdict_text(row.get("correct")), _number(row.get("position_error_m"), 3),
+                     f"{_number(row.get('exit_count'), 0)} / {_number(row.get('layout_exit_count'), 0)}",
+                     " ".join(errors)))
+    return ("map node", "layout node", "verdict", "position error (m)", "exits map / layout",
+            "exit errors (deg)"), rows
+
+
 def visit_table(report: dict[str, Any],
                 map_doc: dict[str, Any]) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
     """Every visit (for missions up to TABLE_MAX_VISITS) with its decision and evidence."""
@@ -344,7 +365,7 @@ def visit_table(report: dict[str, Any],
     rows = []
     for row in report.get("visits") or []:
         errors = [f"{float(e):.1f}" for e in row.get("exit_errors_deg") or [] if e is not None]
-        verdict = {True: "right", False: "WRONG", None: "n/a"}[row.get("correct")]
+        verdict = verdict_text(row.get("correct"))
         rows.append((str(row.get("visit")), str(row.get("decision")), str(row.get("node")),
                      "n/a" if row.get("true_node") is None else str(row.get("true_node")), verdict,
                      _number(row.get("similarity"), 3), " ".join(errors),
@@ -395,6 +416,9 @@ def render_pages(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout
                      "Each visit's decision (new / known) and its similarity to the node it was "
                      "matched to; red: decided wrongly (with truth), grey: no truth to judge by."),
     ]
+    if 0 < len(report.get("nodes") or []) <= TABLE_MAX_VISITS:
+        header, table = node_table(report)
+        figures.append("<h2>Nodes</h2>" + html_table(header, table))
     rows = report.get("visits") or []
     if 0 < len(rows) <= TABLE_MAX_VISITS:
         header, table = visit_table(report, map_doc)

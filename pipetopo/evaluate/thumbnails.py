@@ -135,7 +135,7 @@ def strip_items(report: dict[str, Any], layout: Layout, map_dir: Path | None) ->
 
 def caption(row: dict[str, Any]) -> str:
     """One line under a thumbnail: visit, decision, node (and the true node when wrong)."""
-    verdict = {True: "right", False: "WRONG", None: ""}[row.get("correct")]
+    verdict = "right" if row.get("correct") is True else "WRONG" if row.get("correct") is False else ""
     text = f"{row.get('visit')}: {row.get('decision')} {row.get('node')}"
     if row.get("correct") is False and row.get("true_node") is not None:
         text += f" (truly {row['true_node']})"
