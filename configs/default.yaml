@@ -147,6 +147,27 @@ stitch:
   # thesis method: width of the matched strip of each new image, as a fraction of the nominal
   # overlap with the previous image (0..1).
   thesis_template_fraction: 0.8
+  # Bursts that break their capture pattern (docs/benchmarks.md, "Bursts"). Two consecutive
+  # images whose band-passed views correlate at least this much without any shift (NCC, 0..1)
+  # are one view taken twice (a stalled servo): the later is left out and, for nominal pans,
+  # every later image is taken one step back. Measured: repeats 0.60 to 1, neighbours at most
+  # 0.23 (one step apart, 6 to 36 images a turn).
+  repeat_ncc: 0.4
+  # A logged pan step smaller than this fraction of the usual step is a stall as well (0..1).
+  repeat_pan_fraction: 0.25
+  # Unlogged pans: a capture-time gap within this much (in usual gaps) of k whole steps spans
+  # k pan steps, i.e. k - 1 dropped frames; irregular times are not used (0..0.5).
+  time_step_tolerance: 0.25
+  # Unlogged pans: where the nominal steps fail their check (a pair without a match, or a loop
+  # residual over max_loop_residual_deg), search every pair over all overlaps and keep the
+  # candidates whose steps add up to 360° with the best total NCC (true/false).
+  wide_search: true
+  # Smallest overlap the wide search matches (deg): smaller overlaps give chance peaks.
+  wide_min_overlap_deg: 10.0
+  # Weight of a burst that does not close the circle (a gap no image bridges; unlogged pans:
+  # also a step left unmatched or a loop residual over max_loop_residual_deg), for the stages
+  # after stitching: the record's "weight" (1 for a closed burst), "closes_circle" false (0..1).
+  open_burst_weight: 0.5
 
 exits:
   # Exit detector: profile (circular darkness profile over heading, multi-scale, sub-degree)
@@ -393,6 +414,14 @@ simulate:
     odometry_noise_m_sqrt_m: 0.005
     # Time-of-flight range noise, standard deviation (m).
     range_noise_m: 0.005
+    # Bursts that break their capture pattern (0 = never). Every n-th visit (the n-th, 2n-th,
+    # ...) drops one frame, drawn among images 1 to images - 1: it is not written, its time
+    # leaves a gap of two steps.
+    drop_frame_every: 0
+    # Every n-th visit's servo stalls for one step at an image drawn among 1 to images - 1: that
+    # view is taken twice and every later image is one step short (the burst falls short of
+    # 360°). A visit may have both faults.
+    repeat_frame_every: 0
   logs:
     # imu.csv variant: yaw_rad (integrated heading), quaternion (qw,qx,qy,qz) or gyro_z (rate).
     imu: yaw_rad

@@ -133,6 +133,12 @@ class StitchConfig:
     blank_std: float
     saturated_fraction: float
     thesis_template_fraction: float
+    repeat_ncc: float = between(0.0, 1.0)
+    repeat_pan_fraction: float = between(0.0, 1.0)
+    time_step_tolerance: float = between(0.0, 0.5)
+    wide_search: bool
+    wide_min_overlap_deg: float = positive()
+    open_burst_weight: float = between(0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -265,6 +271,8 @@ class SimErrorsConfig:
     odometry_scale: float
     odometry_noise_m_sqrt_m: float
     range_noise_m: float
+    drop_frame_every: int = at_least(0)
+    repeat_frame_every: int = at_least(0)
 
 
 @dataclass(frozen=True)

@@ -105,6 +105,7 @@ def input_fingerprint(mission: Mission, visit: Visit, heading_deg: float | None)
         "axis_offset_m": mission.capture.axis_offset_m,
         "pans_deg": [float(f.pan_deg) for f in visit.frames],
         "pan_logged": [bool(f.pan_logged) for f in visit.frames],
+        "t": [None if f.t is None else repr(float(f.t)) for f in visit.frames],
         "heading_deg": None if heading_deg is None else repr(float(heading_deg)),
     }, sort_keys=True).encode("utf-8"))
     for frame in visit.frames:
@@ -157,6 +158,8 @@ def stitch_record(visit: str, panorama: Panorama | None, error: str | None, head
             "image_yaw_deg": [_round(v) for v in panorama.image_yaw_deg],
             "loop_residual_deg": _round(panorama.loop_residual_deg),
             "warnings": list(panorama.warnings),
+            "closes_circle": bool(panorama.closes_circle),
+            "weight": _round(panorama.weight),
         })
     return record
 
@@ -171,6 +174,7 @@ def panorama_from_record(record: dict[str, Any], image: np.ndarray, valid: np.nd
         image_yaw_deg=tuple(float(v) for v in record["image_yaw_deg"]),
         loop_residual_deg=float(record["loop_residual_deg"]), method=str(record["method"]),
         warnings=tuple(str(w) for w in record["warnings"]),
+        closes_circle=bool(record.get("closes_circle", True)), weight=float(record.get("weight", 1.0)),
     )
 
 
@@ -256,6 +260,7 @@ def _compute(mission: Mission, visit: Visit, config: Config, stages: Sequence[st
         panorama = stitch.run(
             images, visit.pans_deg, mission.camera, heading, config.stitch, visit.name,
             pan_logged=any(f.pan_logged for f in visit.frames), axis_offset_m=mission.capture.axis_offset_m,
+            times_s=[f.t for f in visit.frames] if visit.has_times else None,
         )
     except (PipetopoError, ValueError) as err:
         return None, None, str(err)

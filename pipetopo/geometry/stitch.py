@@ -30,7 +30,9 @@ import numpy as np
 
 from pipetopo.config import StitchConfig
 from pipetopo.errors import StageError
+from pipetopo.geometry import burst
 from pipetopo.geometry.cylinder import CylinderMaps, cylinder_maps, native_px_per_deg, warp
+from pipetopo.geometry.ncc import PairAlignment, parabolic_peak, shift_ncc
 from pipetopo.mission.model import Camera
 
 
@@ -59,7 +61,17 @@ class Panorama:
     method
         ``stitch.method`` that made it.
     warnings
-        Problems that did not stop the panorama (fallback steps, left-out images, gaps).
+        Problems that did not stop the panorama (fallback steps, left-out images, gaps, a
+        broken capture pattern).
+    closes_circle
+        Whether the images overlap all round the turn and, for unlogged pans, every step was
+        matched on image content and the matches add up to 360° within
+        ``max_loop_residual_deg``; False for a burst with a gap (a stall or a dropped frame the
+        field of view cannot bridge) or a pattern no alignment could close: its headings past
+        the break are less sure.
+    weight
+        How much the later stages should trust the panorama's headings: 1 for a closed
+        burst, ``stitch.open_burst_weight`` for one that does not close the circle.
     """
 
     visit: str
@@ -71,6 +83,8 @@ class Panorama:
     loop_residual_deg: float
     method: str
     warnings: tuple[str, ...] = ()
+    closes_circle: bool = True
+    weight: float = 1.0
 
     @property
     def width(self) -> int:
@@ -85,15 +99,6 @@ class Panorama:
         """Column (fractional, [0, W)) that looks at mission-frame ``heading_deg``: the inverse
         of :meth:`column_heading_deg`."""
         return np.mod(self.heading_left_deg - np.asarray(heading_deg), 360.0) * self.px_per_deg
-
-
-@dataclass(frozen=True)
-class PairAlignment:
-    """The measured turn between two images of a burst."""
-
-    step_deg: float      # measured turn from the first to the second image (deg, CCW)
-    ncc: float           # peak zero-mean NCC, -1..1
-    measured: bool       # False when the nominal step was kept (no overlap, weak or edge peak)
 
 
 def panorama_width(px_per_deg: float) -> tuple[int, float]:
@@ -132,8 +137,8 @@ def image_problem(image: np.ndarray, camera: Camera, config: StitchConfig) -> st
 
 
 def _check_inputs(images: Sequence[np.ndarray], pans_deg: Sequence[float], camera: Camera,
-                  visit: str) -> tuple[list[np.ndarray], np.ndarray, float]:
-    """Validate the burst; return float images, pans and the turning direction (+1 CCW, -1 CW)."""
+                  visit: str) -> tuple[list[np.ndarray], np.ndarray]:
+    """Validate the arrays; return float images and pans."""
     pans = np.asarray(pans_deg, dtype=np.float64)
     if pans.ndim != 1 or pans.size != len(images):
         raise ValueError(f"pans_deg must have one value per image ({len(images)}), got shape {pans.shape}")
@@ -149,6 +154,15 @@ def _check_inputs(images: Sequence[np.ndarray], pans_deg: Sequence[float], camer
         floats.append(_as_float(array))
     if len(images) < 2:
         raise StageError(f"visit {visit}: a burst of {len(images)} image(s) cannot cover 360°")
+    return floats, pans
+
+
+def _check_pattern(pans: np.ndarray, camera: Camera, visit: str, warnings: list[str]) -> float:
+    """Check the pans of the images kept (repeats left out); return the direction (+1 CCW, -1 CW).
+
+    A pattern whose usual step leaves gaps wider than the field of view is an error; one
+    larger gap (a dropped frame, a stall) is a burst that does not close, said in ``warnings``.
+    """
     steps = np.diff(pans)
     direction = 1.0 if float(np.sum(steps)) >= 0 else -1.0
     if np.any(steps * direction <= 0):
@@ -156,14 +170,18 @@ def _check_inputs(images: Sequence[np.ndarray], pans_deg: Sequence[float], camer
     if abs(pans[-1] - pans[0]) >= 360.0:
         span = abs(pans[-1] - pans[0])
         raise StageError(f"visit {visit}: camera pans span {span:.1f}°, more than one turn")
-    closing = 360.0 - abs(pans[-1] - pans[0])
-    largest = max(float(np.max(np.abs(steps))), closing)
-    if largest >= camera.hfov_deg:
+    cyclic = np.abs(_nominal_steps(pans, direction))
+    usual = float(np.median(cyclic))
+    largest = float(np.max(cyclic))
+    if usual >= camera.hfov_deg:
         raise StageError(
-            f"visit {visit}: burst does not cover 360°: a {largest:.1f}° step between images is "
+            f"visit {visit}: burst does not cover 360°: a {usual:.1f}° step between images is "
             f"wider than the {camera.hfov_deg:.1f}° field of view"
         )
-    return floats, pans, direction
+    if largest >= camera.hfov_deg:
+        warnings.append(f"the burst does not close the circle: a {largest:.1f}° step between images is "
+                        f"wider than the {camera.hfov_deg:.1f}° field of view")
+    return direction
 
 
 def _nominal_steps(pans: np.ndarray, direction: float) -> np.ndarray:
@@ -172,62 +190,8 @@ def _nominal_steps(pans: np.ndarray, direction: float) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------------
-# Alignment: zero-mean NCC over the overlap, for every horizontal shift, by FFT along rows
+# Alignment (the NCC itself is in pipetopo.geometry.ncc)
 # ---------------------------------------------------------------------------------------------
-
-
-def shift_ncc(first: np.ndarray, second: np.ndarray, shifts: np.ndarray) -> np.ndarray:
-    """Zero-mean NCC of two equally sized images over their overlap, for horizontal shifts.
-
-    Shift ``d`` means ``second[r, j]`` sees what ``first[r, j - d]`` sees (content moves
-    right by ``d`` pixels). Means and variances are taken over the overlap of each shift.
-
-    Parameters
-    ----------
-    first, second
-        (h, w) float arrays, every pixel valid.
-    shifts
-        (k,) integer shifts in pixels, each with ``|d| < w``.
-
-    Returns
-    -------
-    ndarray, shape (k,)
-        NCC in -1..1 per shift (0 where an overlap has no variance).
-    """
-    if first.shape != second.shape or first.ndim != 2:
-        raise ValueError(f"shift_ncc needs two equal 2-D arrays, got {first.shape} and {second.shape}")
-    height, width = first.shape
-    shifts = np.asarray(shifts, dtype=np.int64)
-    if np.any(np.abs(shifts) >= width):
-        raise ValueError(f"shifts must be smaller than the width {width}")
-    length = cv2.getOptimalDFTSize(2 * width)
-    a = first.astype(np.float64)
-    b = second.astype(np.float64)
-    spectrum = np.sum(np.fft.rfft(b, length, axis=1) * np.conj(np.fft.rfft(a, length, axis=1)), axis=0)
-    cross = np.fft.irfft(spectrum, length)[np.mod(shifts, length)]
-    prefix = lambda v: np.concatenate([[0.0], np.cumsum(v)])  # noqa: E731
-    sa, saa = prefix(a.sum(axis=0)), prefix((a * a).sum(axis=0))
-    sb, sbb = prefix(b.sum(axis=0)), prefix((b * b).sum(axis=0))
-    b0, b1 = np.maximum(0, shifts), np.minimum(width, width + shifts)
-    a0, a1 = b0 - shifts, b1 - shifts
-    count = (b1 - b0) * float(height)
-    sum_a, sum_b = sa[a1] - sa[a0], sb[b1] - sb[b0]
-    var_a = saa[a1] - saa[a0] - sum_a * sum_a / count
-    var_b = sbb[b1] - sbb[b0] - sum_b * sum_b / count
-    cov = cross - sum_a * sum_b / count
-    denominator = np.sqrt(np.maximum(var_a, 0.0) * np.maximum(var_b, 0.0))
-    return np.where(denominator > 1e-12, cov / np.maximum(denominator, 1e-12), 0.0)
-
-
-def parabolic_peak(values: np.ndarray, index: int) -> float:
-    """Sub-sample offset (-0.5..0.5) of a peak from the parabola through its neighbours."""
-    if index <= 0 or index >= values.size - 1:
-        return 0.0
-    left, centre, right = values[index - 1], values[index], values[index + 1]
-    curvature = left - 2.0 * centre + right
-    if curvature >= 0:
-        return 0.0
-    return float(np.clip(0.5 * (left - right) / curvature, -0.5, 0.5))
 
 
 def prepare_for_alignment(cylinder: np.ndarray, maps: CylinderMaps, config: StitchConfig) -> np.ndarray:
@@ -355,26 +319,60 @@ def _gains(means_first: np.ndarray, means_second: np.ndarray, pairs: list[tuple[
     return np.exp(solution)
 
 
-def _align_loop(images: list[np.ndarray], usable: list[int], nominal: np.ndarray, maps: CylinderMaps,
+def alignment_bands(images: list[np.ndarray], indices: Sequence[int], camera: Camera, config: StitchConfig,
+                    px_per_deg: float, axis_offset_m: float = 0.0,
+                    radius_m: float = math.inf) -> dict[int, np.ndarray]:
+    """Band-passed cylinder bands (:func:`prepare_for_alignment`) of the images named, by index."""
+    maps = cylinder_maps(camera, px_per_deg, axis_offset_m if not math.isinf(radius_m) else 0.0, radius_m)
+    return {i: prepare_for_alignment(warp(images[i], maps), maps, config) for i in indices}
+
+
+def _align_loop(bands: dict[int, np.ndarray], usable: list[int], nominal: np.ndarray, px_per_deg: float,
                 search: float, config: StitchConfig) -> list[PairAlignment]:
     """Align every cyclically consecutive pair of usable images on one projection cylinder."""
-    bands = {i: prepare_for_alignment(warp(images[i], maps), maps, config) for i in usable}
     count = len(usable)
     return [
-        align_pair(bands[usable[k]], bands[usable[(k + 1) % count]], float(nominal[k]), search,
-                   maps.px_per_deg, config)
+        align_pair(bands[usable[k]], bands[usable[(k + 1) % count]], float(nominal[k]), search, px_per_deg,
+                   config)
         for k in range(count)
     ]
 
 
+def _pattern_fails(pairs: list[PairAlignment], direction: float, config: StitchConfig) -> bool:
+    """Whether the nominal steps fail their check: a pair without a match, or no closed loop."""
+    miss = abs(sum(p.step_deg for p in pairs) - direction * 360.0)
+    return any(not p.measured for p in pairs) or miss > config.max_loop_residual_deg
+
+
+def _wide_search(pairs: list[PairAlignment], bands: dict[int, np.ndarray], usable: list[int],
+                 direction: float, px_per_deg: float, config: StitchConfig,
+                 warnings: list[str]) -> list[PairAlignment] | None:
+    """Steps from a search of every pair over all overlaps that close the loop, or None."""
+    count = len(usable)
+    options = []
+    for k, pair in enumerate(pairs):
+        found = burst.wide_candidates(bands[usable[k]], bands[usable[(k + 1) % count]], direction,
+                                      px_per_deg, config)
+        options.append([pair, *found] if pair.measured else [*found, pair])
+    chosen = burst.close_by_search(options, direction, config.max_loop_residual_deg)
+    if chosen is None:
+        return None
+    for k, (old, new) in enumerate(zip(pairs, chosen, strict=True)):
+        if new is not old:
+            pair = f"images {usable[k]}->{usable[(k + 1) % count]}"
+            warnings.append(f"{pair}: a {new.step_deg:.1f}° step found by a wide search (NCC {new.ncc:.2f}) "
+                            f"instead of the {old.step_deg:.1f}° expected")
+    return chosen
+
+
 def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarray, direction: float,
                      camera: Camera, heading: float, config: StitchConfig, visit: str,
-                     pan_logged: bool, axis_offset_m: float, warnings: list[str]) -> Panorama:
+                     pan_logged: bool, axis_offset_m: float, warnings: list[str],
+                     inf_bands: dict[int, np.ndarray]) -> Panorama:
     requested = config.px_per_deg if config.px_per_deg is not None else native_px_per_deg(camera)
     width, px_per_deg = panorama_width(requested)
     maps = cylinder_maps(camera, px_per_deg)
-    # Alignment needs no more than a few pixels per degree: the peak is refined below a pixel.
-    align_scale = min(px_per_deg, config.align_max_px_per_deg)
+    align_scale = _align_scale(camera, config)
     search = config.search_logged_deg if pan_logged else config.search_deg
     count = len(usable)
     nominal = _nominal_steps(pans[usable], direction)
@@ -384,18 +382,26 @@ def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarr
     radii = [math.inf]
     if abs(axis_offset_m) > 1e-6:
         radii += [r for r in config.parallax_radii_m if r > 2.0 * abs(axis_offset_m)]
-    best: tuple[tuple[int, float], list[PairAlignment]] | None = None
+    best: tuple[tuple[int, float], list[PairAlignment], dict[int, np.ndarray]] | None = None
     for radius in radii:
-        offset_m = axis_offset_m if not math.isinf(radius) else 0.0
-        align_maps = cylinder_maps(camera, align_scale, offset_m, radius)
-        pairs = _align_loop(images, usable, nominal, align_maps, search, config)
+        bands = inf_bands if math.isinf(radius) else alignment_bands(images, usable, camera, config,
+                                                                     align_scale, axis_offset_m, radius)
+        pairs = _align_loop(bands, usable, nominal, align_scale, search, config)
         unmeasured = sum(not p.measured for p in pairs)
         miss = abs(sum(p.step_deg for p in pairs) - direction * 360.0)
         key = (unmeasured, miss)
         if best is None or key < best[0]:
-            best = (key, pairs)
+            best = (key, pairs, bands)
     assert best is not None
     alignments = best[1]
+    # Logged pans are the evidence of the turn themselves: only a nominal pattern is searched.
+    if config.wide_search and not pan_logged and _pattern_fails(alignments, direction, config):
+        wide = _wide_search(alignments, best[2], usable, direction, align_scale, config, warnings)
+        if wide is not None:
+            # Where the search overruled the pattern, the pattern is no prior for the fusion.
+            nominal = np.where([w is not a for w, a in zip(wide, alignments, strict=True)],
+                               [w.step_deg for w in wide], nominal)
+            alignments = wide
     steps = np.array([p.step_deg for p in alignments])
     measured = np.array([p.measured for p in alignments])
     for k, result in enumerate(alignments):
@@ -407,6 +413,11 @@ def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarr
     sigma = config.pan_logged_sigma_deg if pan_logged else config.pan_sigma_deg
     closed, residual = close_loop(steps, measured, nominal, direction, sigma, config.min_step_sigma_deg,
                                   parallax=len(radii) > 1)
+    # Closed: the images overlap all round and, with unlogged pans, every step was matched and
+    # the matches add up to a turn (logged pans are the evidence of each step themselves).
+    covered = float(np.max(np.abs(closed))) < camera.hfov_deg - config.min_overlap_deg
+    matched = bool(np.all(measured)) and abs(residual) <= config.max_loop_residual_deg
+    closes = covered and (pan_logged or matched)
     if abs(residual) > config.max_loop_residual_deg:
         warnings.append(f"loop residual {residual:.2f}° exceeds {config.max_loop_residual_deg:g}°")
     yaw = {usable[0]: float(pans[usable[0]])}
@@ -424,7 +435,7 @@ def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarr
                               heading_left, width, px_per_deg, config.feather)
     _gap_warning(valid, px_per_deg, heading_left, warnings)
     return Panorama(visit, image, valid, px_per_deg, heading_left, image_yaw, residual, "cylinder",
-                    tuple(warnings))
+                    tuple(warnings), closes, 1.0 if closes else config.open_burst_weight)
 
 
 def _exposure_gains(cylinders: dict[int, np.ndarray], usable: list[int], steps: np.ndarray,
@@ -556,7 +567,9 @@ def _stitch_thesis(images: list[np.ndarray], usable: list[int], pans: np.ndarray
             loop_position = position
     period = -loop_position
     strip_left = min(positions.values())
+    closes = bool(np.max(steps) < camera.hfov_deg)
     if period <= 0 or w - period < strip_left:
+        closes = False
         warnings.append("thesis stitch: the strip does not close a full turn; taken as is")
         period = max(w - strip_left, 2)
     strip = np.zeros((height, w - strip_left), dtype=np.float32)
@@ -587,7 +600,7 @@ def _stitch_thesis(images: list[np.ndarray], usable: list[int], pans: np.ndarray
     return Panorama(
         visit, np.ascontiguousarray(np.clip(image, 0.0, 1.0)), valid,
         px_per_deg, float(np.mod(left_heading, 360.0)), _all_yaws(yaw, pans), float(residual), "thesis",
-        tuple(warnings),
+        tuple(warnings), closes, 1.0 if closes else config.open_burst_weight,
     )
 
 
@@ -598,7 +611,8 @@ def _stitch_thesis(images: list[np.ndarray], usable: list[int], pans: np.ndarray
 
 def run(images: Sequence[np.ndarray], pans_deg: Sequence[float] | np.ndarray, camera: Camera,
         heading_deg: float | None, config: StitchConfig, visit: str = "",
-        pan_logged: bool = False, axis_offset_m: float = 0.0) -> Panorama:
+        pan_logged: bool = False, axis_offset_m: float = 0.0,
+        times_s: Sequence[float] | None = None) -> Panorama:
     """Stitch one visit's burst into a 360° panorama.
 
     Parameters
@@ -622,6 +636,9 @@ def run(images: Sequence[np.ndarray], pans_deg: Sequence[float] | np.ndarray, ca
         Whether the pans were logged (a narrower search window and a tighter prior).
     axis_offset_m
         Distance of the optical centre in front of the turning axis (m, ``capture.axis_offset_m``).
+    times_s
+        (n,) capture times (s, frames.csv's ``t``), or None: with unlogged pans, a gap of k
+        usual intervals is taken as k pan steps (dropped frames), see :mod:`pipetopo.geometry.burst`.
 
     Returns
     -------
@@ -630,13 +647,14 @@ def run(images: Sequence[np.ndarray], pans_deg: Sequence[float] | np.ndarray, ca
     Raises
     ------
     StageError
-        When the burst cannot make a 360° panorama: one image, pans leaving gaps wider than the
-        field of view, or fewer than two usable images (blank or saturated ones are left out
-        with a warning).
+        When the burst cannot make a 360° panorama: one image, a capture pattern whose usual
+        step is wider than the field of view, or fewer than two usable images (blank,
+        saturated and repeated ones are left out with a warning). A single gap wider than the
+        field of view (a dropped frame, a stall) gives a panorama with ``closes_circle`` False.
     ValueError
         On arrays of the wrong shape or non-finite pans.
     """
-    floats, pans, direction = _check_inputs(images, pans_deg, camera, visit)
+    floats, given = _check_inputs(images, pans_deg, camera, visit)
     warnings: list[str] = []
     usable = []
     for index, image in enumerate(floats):
@@ -645,13 +663,29 @@ def run(images: Sequence[np.ndarray], pans_deg: Sequence[float] | np.ndarray, ca
             usable.append(index)
         else:
             warnings.append(f"image {index} is {problem}; left out")
+    # The bands on the infinite cylinder serve the repeat check and the first alignment.
+    bands = alignment_bands(floats, usable, camera, config, _align_scale(camera, config))
+    plan = burst.plan_burst(given, times_s, pan_logged, bands, usable, config)
+    warnings.extend(plan.warnings)
+    repeated = {image for image, _ in plan.repeats}
+    pans = plan.pans_deg
+    kept_pans = pans[[i for i in range(pans.size) if i not in repeated]]
+    direction = _check_pattern(kept_pans, camera, visit, warnings)
+    usable = list(plan.kept)
     if len(usable) < 2:
         raise StageError(f"visit {visit}: fewer than two usable images ({len(usable)} of {len(floats)})")
     gap = float(np.max(np.abs(_nominal_steps(pans[usable], direction))))
-    if gap >= camera.hfov_deg:
+    if gap >= camera.hfov_deg and not any("does not close the circle" in w for w in warnings):
         warnings.append(f"left-out images leave a {gap:.0f}° step, wider than the field of view")
     heading = 0.0 if heading_deg is None else float(heading_deg)
     if config.method == "thesis":
         return _stitch_thesis(floats, usable, pans, direction, camera, heading, config, visit, warnings)
     return _stitch_cylinder(floats, usable, pans, direction, camera, heading, config, visit, pan_logged,
-                            axis_offset_m, warnings)
+                            axis_offset_m, warnings, bands)
+
+
+def _align_scale(camera: Camera, config: StitchConfig) -> float:
+    """Scale of the alignment bands (px/deg): no more than a few pixels per degree, as the peak
+    is refined below a pixel."""
+    requested = config.px_per_deg if config.px_per_deg is not None else native_px_per_deg(camera)
+    return min(panorama_width(requested)[1], config.align_max_px_per_deg)

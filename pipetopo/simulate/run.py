@@ -41,6 +41,8 @@ from pipetopo.simulate.route import Route, plan_route
 
 # Independent random streams, one per purpose (SeedSequence spawn keys).
 STREAM_ROUTE, STREAM_POSE, STREAM_PAN, STREAM_IMU, STREAM_ODOMETRY, STREAM_RANGE, STREAM_RENDER = range(7)
+# Broken capture patterns (errors.drop_frame_every, repeat_frame_every), one stream per visit.
+STREAM_BURST_FAULT = 7
 # The optical centre keeps at least this far inside the junction's core (m).
 INSIDE_MARGIN_M = 0.005
 
@@ -75,9 +77,10 @@ class SimVisit:
     node, arrive_via, leave_via
         The layout node and the pipes it came and leaves by (None at the ends).
     frame_times_s
-        Capture time of each image (s, mission clock), shape (images,).
+        Capture time of each image written (s, mission clock), shape (images,), less a dropped
+        frame (``errors.drop_frame_every``).
     pans_deg
-        True camera pan of each image relative to the body (deg, + = counter-clockwise).
+        True camera pan of each image written relative to the body (deg, + = counter-clockwise).
     pans_logged_deg
         The pans as logged (with encoder error), or None when pans are not logged.
     body_heading_deg
@@ -310,6 +313,9 @@ def check_settings(settings: SimulateConfig) -> None:
                  "range_noise_m"):
         if not getattr(errors, name) >= 0:
             raise ConfigError(f"'simulate.errors.{name}' must be >= 0, got {getattr(errors, name)}")
+    if (errors.drop_frame_every or errors.repeat_frame_every) and settings.capture.images < 3:
+        raise ConfigError("'simulate.errors.drop_frame_every' and 'repeat_frame_every' need "
+                          "'simulate.capture.images' >= 3")
     if settings.capture.yaw_step_deg == 0 or abs(settings.capture.yaw_step_deg) > 360:
         raise ConfigError("'simulate.capture.yaw_step_deg' must be non-zero and within ±360")
     if settings.capture.axis_offset_m < 0:
@@ -427,6 +433,19 @@ def _stop_poses(route: Route, scenes: dict[str, JunctionScene], settings: Simula
     return offsets, heading_errors
 
 
+def _burst_faults(index: int, images: int, settings: SimulateConfig,
+                  seed: int) -> tuple[int | None, int | None]:
+    """Which image visit ``index`` drops and at which image its servo stalls (None = no fault)."""
+    errors = settings.errors
+    rng = _rng(seed, STREAM_BURST_FAULT, index)
+    drop = stall = None
+    if errors.drop_frame_every and (index + 1) % errors.drop_frame_every == 0:
+        drop = int(rng.integers(1, images))
+    if errors.repeat_frame_every and (index + 1) % errors.repeat_frame_every == 0:
+        stall = int(rng.integers(1, images))
+    return drop, stall
+
+
 @dataclass(frozen=True)
 class _Timeline:
     """The robot's true motion: visits, heading and path-length key points, sensor phases."""
@@ -440,7 +459,7 @@ class _Timeline:
 
 def _timeline(layout: Layout, route: Route, scenes: dict[str, JunctionScene], settings: SimulateConfig,
               offsets: list[tuple[float, float]], heading_errors: np.ndarray,
-              pan_rng: np.random.Generator) -> _Timeline:
+              pan_rng: np.random.Generator, seed: int = 0) -> _Timeline:
     """Drive the route: stop, settle, take the burst, turn in place, drive the next pipe."""
     errors = settings.errors
     steps = route.steps
@@ -470,10 +489,18 @@ def _timeline(layout: Layout, route: Route, scenes: dict[str, JunctionScene], se
         capture_start = arrive_t + settings.capture.settle_time_s
         frame_times = tuple(capture_start + i * settings.capture.image_time_s for i in range(images))
         steps_true = step_deg + errors.pan_step_deg * pan_rng.standard_normal(images - 1)
+        drop, stall = _burst_faults(k, images, settings, seed)
+        if stall is not None:
+            steps_true[stall - 1] = 0.0  # the view before is taken again; the rest a step short
         pans = np.concatenate([[0.0], np.cumsum(steps_true)])
         logged = None
         if settings.capture.log_pan:
             logged = tuple(float(p) for p in pans + errors.pan_log_deg * pan_rng.standard_normal(images))
+        if drop is not None:
+            # The frame is not written; the others keep their times and pans.
+            frame_times = frame_times[:drop] + frame_times[drop + 1:]
+            pans = np.delete(pans, drop)
+            logged = None if logged is None else logged[:drop] + logged[drop + 1:]
         done = capture_start + images * settings.capture.image_time_s
         yaw_keys.append((done, body))
         visits.append(SimVisit(
@@ -572,7 +599,8 @@ def simulate(layout: Layout, config: Config, seed: int = 0, renderer: Renderer |
                               tuple(settings.camera.distortion), settings.camera.occluded_bottom)
     capture = CaptureSettings(settings.capture.yaw_step_deg, settings.capture.axis_offset_m)
     offsets, heading_errors = _stop_poses(route, scenes, settings, seed)
-    timeline = _timeline(layout, route, scenes, settings, offsets, heading_errors, _rng(seed, STREAM_PAN))
+    timeline = _timeline(layout, route, scenes, settings, offsets, heading_errors, _rng(seed, STREAM_PAN),
+                         seed)
     errors, end_t, visits = settings.errors, timeline.end_t, timeline.visits
 
     # The logs, each from the true motion with its own errors.

@@ -1,0 +1,228 @@
+"""Bursts that break their capture pattern: exit headings on rendered missions with faulty bursts.
+
+Run by hand from the repository root (results go to the "Bursts" section of docs/benchmarks.md)::
+
+    python benchmarks/bursts.py                       # held-out seeds (the figures reported)
+    python benchmarks/bursts.py --seeds tune          # the seeds the settings were chosen on
+    python benchmarks/bursts.py --ncc                 # zero-shift NCC of repeats vs normal pairs
+    python benchmarks/bursts.py --good 300 --json F   # the geometry benchmark's good bursts
+
+Missions are simulated (``pipetopo.simulate``) over random layouts of 8 junctions and 2 loops at
+320 x 240 (90° field of view), every third burst with a broken pattern: one set with
+``simulate.errors.drop_frame_every: 3`` (a frame dropped), one with ``repeat_frame_every: 3``
+(the servo stalls for one step: one view twice, the burst one step short of 360°). Each set
+mixes 6, 12 and 36 images per burst, and the two camera heads of the geometry benchmark:
+optical centre 3 cm in front of the turning axis with pans logged (to 0.05°), or centred optics
+with unlogged pans (the stitcher gets ``i * yaw_step`` for the i-th image written, as the
+mission reader gives it). Every visit is stitched from what the mission holds (images, pans,
+frames.csv times) and its exits found; exit headings are scored against the rendered scene
+with the visit's true body heading (so IMU drift does not count), matched by the optimal
+assignment of the geometry benchmark. Three stitchers: the new default; the same without
+capture times (a mission without frames.csv times: repeats and the wide search alone); and
+the stitcher before this change (no times, no repeat check, no wide search).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import json
+import multiprocessing
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.geometry import _stats
+from pipetopo.config import Config, StitchConfig, load_config
+from pipetopo.errors import StageError
+from pipetopo.geometry import burst, detect_exits, stitch
+from pipetopo.simulate.layouts import random_layout
+from pipetopo.simulate.run import simulate
+
+try:  # engineer E is moving the matching into the library
+    from pipetopo.evaluate.headings import assign_headings  # type: ignore[import-not-found]
+except ImportError:
+    from tests.geometry.scenes import assign_headings
+
+SEEDS = {"tune": range(100, 112), "held-out": range(500, 524)}
+HEADS = ((6, True), (12, False), (36, True), (6, False), (12, True), (36, False))
+
+
+def mission_config(seed: int, fault: str) -> Config:
+    """The simulator settings of one mission: images and camera head from the seed."""
+    images, logged = HEADS[seed % len(HEADS)]
+    overrides = [
+        f"simulate.capture.images={images}", f"simulate.capture.yaw_step_deg={360.0 / images}",
+        f"simulate.capture.log_pan={'true' if logged else 'false'}",
+        f"simulate.capture.axis_offset_m={0.03 if logged else 0.0}",
+        f"simulate.errors.{'drop' if fault == 'drop' else 'repeat'}_frame_every=3",
+    ]
+    return load_config((), overrides)
+
+
+def stitchers(config: StitchConfig) -> dict[str, tuple[StitchConfig, bool]]:
+    """Name -> (stitch settings, whether capture times are given)."""
+    before = dataclasses.replace(config, wide_search=False, repeat_ncc=1.0, repeat_pan_fraction=0.0)
+    return {"default": (config, True), "default, no capture times": (config, False),
+            "before (nominal pattern)": (before, False)}
+
+
+def run_mission(job: tuple[int, str]) -> list[dict[str, Any]]:
+    """Every visit of one simulated mission, stitched three ways and scored."""
+    seed, fault = job
+    cv2.setNumThreads(1)
+    config = mission_config(seed, fault)
+    layout = random_layout(8, 2, seed)
+    sim = simulate(layout, config, seed)
+    settings = config.simulate
+    rows = []
+    for visit in sim.visits:
+        images = sim.images(visit)
+        faulty = len(images) != settings.capture.images or np.any(np.abs(np.diff(visit.pans_deg)) < 1e-9)
+        if visit.pans_logged_deg is not None:
+            pans, logged = np.asarray(visit.pans_logged_deg), True
+        else:
+            pans, logged = np.arange(len(images)) * settings.capture.yaw_step_deg, False
+        truth = np.mod([p.heading_deg for p in visit.scene.pipes], 360.0)
+        row: dict[str, Any] = {"seed": seed, "fault": fault, "visit": visit.name, "faulty": bool(faulty),
+                               "images": settings.capture.images, "logged": logged, "methods": {}}
+        for name, (stitch_config, with_times) in stitchers(config.stitch).items():
+            start = time.process_time()
+            try:
+                panorama = stitch.run(images, pans, sim.camera, visit.body_heading_deg, stitch_config,
+                                      visit.name, pan_logged=logged, axis_offset_m=sim.capture.axis_offset_m,
+                                      times_s=visit.frame_times_s if with_times else None)
+            except StageError as err:
+                row["methods"][name] = {"failed": str(err)}
+                continue
+            found = detect_exits.run(panorama, config.exits, visit.body_heading_deg + 180.0)
+            seconds = time.process_time() - start
+            detected, matched, errors = assign_headings(np.array(found.headings_deg), truth)
+            yaw = np.abs(np.array(panorama.image_yaw_deg) - np.asarray(visit.pans_deg))
+            row["methods"][name] = {
+                "errors": [float(e) for e in errors], "missed": int(truth.size - matched.size),
+                "spurious": int(len(found.headings_deg) - detected.size), "yaw": [float(v) for v in yaw],
+                "closes": panorama.closes_circle, "seconds": seconds,
+            }
+        rows.append(row)
+    return rows
+
+
+def table(rows: list[dict[str, Any]]) -> list[str]:
+    """Markdown rows: per stitcher, fault set and faulty/normal visits."""
+    lines = ["| stitcher | visits | visits stitched | exit count correct "
+             "| exit heading error median / p95 / max (deg) | image yaw error p95 (deg) "
+             "| flagged as not closing | s/visit |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name in stitchers(load_config().stitch):
+        for label, keep in (("dropped frame", lambda r: r["faulty"] and r["fault"] == "drop"),
+                            ("stalled servo", lambda r: r["faulty"] and r["fault"] == "repeat"),
+                            ("normal bursts of the same missions", lambda r: not r["faulty"])):
+            chosen = [r["methods"][name] for r in rows if keep(r)]
+            done = [m for m in chosen if "failed" not in m]
+            if not chosen:
+                continue
+            correct = sum(1 for m in done if m["missed"] == 0 and m["spurious"] == 0)
+            yaws = [v for m in done for v in m["yaw"]]
+            share = 100 * correct / len(chosen)
+            lines.append(
+                f"| {name}: {label} | {len(chosen)} | {len(done)} | {correct} ({share:.1f} %) "
+                f"| {_stats([e for m in done for e in m['errors']])} "
+                f"| {np.percentile(yaws, 95):.2f} | {sum(not m['closes'] for m in done)} "
+                f"| {np.mean([m['seconds'] for m in done]):.3f} |")
+    return lines
+
+
+def ncc_study(seeds: range) -> list[str]:
+    """Zero-shift NCC of the band-passed images of a stall's repeat against normal neighbours."""
+    repeats, normal = [], []
+    for seed in seeds:
+        config = mission_config(seed, "repeat")
+        sim = simulate(random_layout(8, 2, seed), config, seed)
+        for visit in sim.visits:
+            images = [np.asarray(i, dtype=np.float32) / 255.0 for i in sim.images(visit)]
+            scale = stitch._align_scale(sim.camera, config.stitch)
+            bands = stitch.alignment_bands(images, range(len(images)), sim.camera, config.stitch, scale)
+            steps = np.diff(visit.pans_deg)
+            for i in range(len(images) - 1):
+                value = burst.zero_shift_ncc(bands[i], bands[i + 1])
+                (repeats if abs(steps[i]) < 1e-9 else normal).append(value)
+    return [f"repeats: {len(repeats)}, zero-shift NCC min {min(repeats):.3f}, 1st percentile "
+            f"{np.percentile(repeats, 1):.3f}, median {np.median(repeats):.3f}",
+            f"normal consecutive pairs: {len(normal)}, max {max(normal):.3f}, 99th percentile "
+            f"{np.percentile(normal, 99):.3f}, median {np.median(normal):.3f}"]
+
+
+def good_visit(index: int) -> dict[str, Any]:
+    """Visit ``index`` of the geometry benchmark's mix (good bursts), default stitch + exits."""
+    from benchmarks.geometry import CAMERA, render_case
+
+    cv2.setNumThreads(1)
+    config = load_config()
+    case, _, visit, pans, axis_offset = render_case(index)
+    start = time.process_time()
+    panorama = stitch.run(visit.images, pans, CAMERA, visit.body_heading_deg, config.stitch, str(index),
+                          pan_logged=case["parallax"], axis_offset_m=axis_offset)
+    found = detect_exits.run(panorama, config.exits, visit.body_heading_deg + 180.0)
+    seconds = time.process_time() - start
+    detected, matched, errors = assign_headings(np.array(found.headings_deg), visit.exit_headings_deg)
+    return {"index": index, "errors": [float(e) for e in errors],
+            "missed": int(visit.exit_headings_deg.size - matched.size),
+            "spurious": int(len(found.headings_deg) - detected.size),
+            "yaw": [float(v) for v in panorama.image_yaw_deg], "seconds": seconds,
+            "warnings": list(panorama.warnings), "closes": panorama.closes_circle}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", choices=sorted(SEEDS), default="held-out")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--ncc", action="store_true", help="only the repeat NCC study")
+    parser.add_argument("--good", type=int, default=0,
+                        help="only the first N visits of the geometry benchmark (good bursts)")
+    parser.add_argument("--json", type=Path, help="with --good: write the per-visit results here")
+    args = parser.parse_args()
+    seeds = SEEDS[args.seeds]
+    if args.good:
+        with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
+            good = pool.map(good_visit, range(args.good), chunksize=4)
+        errors = [e for r in good for e in r["errors"]]
+        correct = sum(1 for r in good if r["missed"] == 0 and r["spurious"] == 0)
+        print(f"{len(good)} good bursts: exit count correct {correct}, heading error {_stats(errors)}, "
+              f"not closing {sum(not r['closes'] for r in good)}, "
+              f"s/visit {np.mean([r['seconds'] for r in good]):.3f}")
+        if args.json:
+            args.json.write_text(json.dumps(good))
+        return
+    if args.ncc:
+        print("\n".join(ncc_study(seeds)))
+        return
+    started = time.perf_counter()
+    jobs = [(seed, fault) for seed in seeds for fault in ("drop", "repeat")]
+    with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
+        rows = [row for mission in pool.map(run_mission, jobs, chunksize=1) for row in mission]
+    for row in rows:
+        method = row["methods"]["default"]
+        if "failed" in method or method["missed"] or method["spurious"]:
+            print(f"default wrong: seed {row['seed']} {row['fault']} visit {row['visit']} "
+                  f"faulty {row['faulty']} {row['images']} images logged {row['logged']}: {method}",
+                  file=sys.stderr)
+    date = datetime.date.today().isoformat()
+    print(f"## Bursts that break their pattern (`benchmarks/bursts.py --seeds {args.seeds}`, {date}, "
+          f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n")
+    print("\n".join(table(rows)))
+    print(f"\n{len(jobs)} missions, seeds {seeds.start}-{seeds.stop - 1}; wall time "
+          f"{time.perf_counter() - started:.0f} s.")
+
+
+if __name__ == "__main__":
+    main()

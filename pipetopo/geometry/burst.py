@@ -1,0 +1,272 @@
+"""Each image's pan from the burst's own evidence, where the capture pattern broke.
+
+A burst is meant to be ``n`` images at equal pan steps round a full turn, but real ones break
+the pattern: a frame is dropped (the burst has a gap of two steps), or the servo stalls (one
+view is taken twice and every later image is one step short, so the burst falls short of 360°).
+Taking the pans from the nominal pattern then puts half the panorama one step off. Three kinds
+of evidence give the pans back:
+
+capture times
+    A dropped frame leaves a gap of twice the usual time between two images
+    (:func:`time_step_counts`); used when pans are not logged.
+repeated images
+    A stalled servo's two images see the same view: near-perfect NCC at zero shift
+    (:func:`zero_shift_ncc`), or logged pans that did not move. The later image is left out and,
+    for nominal pans, every image after it is taken one step back (:func:`plan_burst`).
+a wide alignment search
+    Where the nominal steps still fail their check (a pair without a match, or a loop that does
+    not add up to 360°), every pair is searched over all overlaps (:func:`wide_candidates`) and
+    the candidates whose steps add up to one turn with the best total NCC are chosen
+    (:func:`close_by_search`).
+
+Pans are in degrees, signed (+ counter-clockwise), relative to the body at capture start.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipetopo.config import StitchConfig
+from pipetopo.geometry.ncc import PairAlignment, parabolic_peak, shift_ncc
+
+# A wide-search step may run this far against the turn (deg): a stall's repeat is at zero.
+BACKWARD_DEG = 2.0
+# Candidate peaks kept per pair in the wide search.
+CANDIDATES = 3
+# Resolution of the sums searched for a closed loop (deg); the chosen sum is re-checked exactly.
+SUM_RESOLUTION_DEG = 0.05
+
+
+@dataclass(frozen=True)
+class BurstPlan:
+    """What the evidence says about a burst before alignment.
+
+    Attributes
+    ----------
+    pans_deg
+        (n,) pan of every image the evidence implies (deg, signed); a repeated image has the
+        pan of the image it repeats.
+    kept
+        Usable images to stitch, in capture order (repeats left out).
+    repeats
+        ``(image, earlier image it repeats)`` pairs.
+    warnings
+        What was found, one line each.
+    """
+
+    pans_deg: np.ndarray
+    kept: tuple[int, ...]
+    repeats: tuple[tuple[int, int], ...]
+    warnings: tuple[str, ...]
+
+
+def nominal_step_deg(pans_deg: np.ndarray) -> float:
+    """The burst's usual pan step (deg, signed): the median of its consecutive steps."""
+    return float(np.median(np.diff(pans_deg)))
+
+
+def time_step_counts(times_s: Sequence[float] | None,
+                     tolerance: float) -> tuple[np.ndarray | None, str | None]:
+    """How many nominal steps each consecutive pair of capture times spans.
+
+    Parameters
+    ----------
+    times_s
+        (n,) capture times (s), or None.
+    tolerance
+        Largest distance of a time gap (in units of the median gap) from a whole number of
+        steps for the times to count as evidence.
+
+    Returns
+    -------
+    (counts, problem)
+        ``counts`` (n - 1,) ints >= 1, or None when the times say nothing (absent, too few,
+        irregular); ``problem`` a warning when irregular times hid a possible dropped frame.
+    """
+    if times_s is None or len(times_s) < 3:
+        return None, None
+    times = np.asarray(times_s, dtype=np.float64)
+    if not np.all(np.isfinite(times)):
+        return None, None
+    gaps = np.diff(times)
+    usual = float(np.median(gaps))
+    if not usual > 0:
+        return None, None
+    ratio = gaps / usual
+    counts = np.rint(ratio)
+    if np.any(counts < 1) or np.any(np.abs(ratio - counts) > tolerance):
+        if np.any(ratio > 1.5):
+            return None, ("capture times are irregular; a long gap between images is not taken as "
+                          "dropped frames")
+        return None, None
+    return counts.astype(np.int64), None
+
+
+def zero_shift_ncc(first: np.ndarray, second: np.ndarray) -> float:
+    """Zero-mean NCC of two equally sized band-passed images without any shift (-1..1)."""
+    a = first.astype(np.float64).ravel()
+    b = second.astype(np.float64).ravel()
+    a = a - a.mean()
+    b = b - b.mean()
+    denominator = math.sqrt(float(a @ a) * float(b @ b))
+    return float(a @ b) / denominator if denominator > 1e-12 else 0.0
+
+
+def plan_burst(pans_deg: np.ndarray, times_s: Sequence[float] | None, pan_logged: bool,
+               bands: dict[int, np.ndarray] | None, usable: Sequence[int], config: StitchConfig) -> BurstPlan:
+    """The pans and the images to stitch, from capture times and repeated images.
+
+    Parameters
+    ----------
+    pans_deg
+        (n,) pans as given (logged, or nominal ``i * yaw_step``), deg.
+    times_s
+        (n,) capture times (s), or None.
+    pan_logged
+        Whether ``pans_deg`` were logged (then they are the evidence of the motion and the
+        times are not used).
+    bands
+        Band-passed alignment images of the usable images by index (for repeats), or None.
+    usable
+        Images that are neither blank nor saturated, in capture order.
+    config
+        ``repeat_ncc``, ``repeat_pan_fraction``, ``time_step_tolerance``.
+    """
+    pans = np.array(pans_deg, dtype=np.float64)
+    warnings: list[str] = []
+    step = nominal_step_deg(pans) if pans.size > 1 else 0.0
+    repeats: list[tuple[int, int]] = []
+    last = None
+    for index in usable:
+        if last is not None:
+            if pan_logged and abs(pans[index] - pans[last]) < config.repeat_pan_fraction * abs(step):
+                repeats.append((index, last))
+                warnings.append(f"image {index} was logged at the pan of image {last} "
+                                f"({pans[index] - pans[last]:+.2f}°): the servo stalled; left out")
+                continue
+            if bands is not None:
+                score = zero_shift_ncc(bands[last], bands[index])
+                if score >= config.repeat_ncc:
+                    repeats.append((index, last))
+                    warnings.append(f"image {index} repeats image {last} (NCC {score:.2f} without a shift): "
+                                    f"the servo stalled or the frame was sent twice; left out")
+                    continue
+        last = index
+    if not pan_logged and pans.size > 1:
+        counts, problem = time_step_counts(times_s, config.time_step_tolerance)
+        if problem:
+            warnings.append(problem)
+        factors = np.ones(pans.size - 1) if counts is None else counts.astype(np.float64)
+        for i, gap in enumerate(factors):
+            if gap > 1:
+                warnings.append(f"images {i}->{i + 1}: capture times {int(gap)} steps apart: "
+                                f"{int(gap) - 1} frame(s) dropped")
+        for image, original in repeats:
+            # A stall: the camera did not turn between the two, so later images are a step back.
+            factors[original:image] = 0.0
+        if np.any(factors != 1.0):
+            pans = pans[0] + np.concatenate([[0.0], np.cumsum(np.diff(pans) * factors)])
+    else:
+        for image, original in repeats:
+            pans[image] = pans[original]
+    dropped = {image for image, _ in repeats}
+    kept = tuple(i for i in usable if i not in dropped)
+    return BurstPlan(pans, kept, tuple(repeats), tuple(warnings))
+
+
+def wide_candidates(first: np.ndarray, second: np.ndarray, direction: float, px_per_deg: float,
+                    config: StitchConfig) -> list[PairAlignment]:
+    """The best few turns between two band-passed images over every overlap.
+
+    Parameters
+    ----------
+    first, second
+        (h, w) outputs of :func:`pipetopo.geometry.stitch.prepare_for_alignment`.
+    direction
+        +1 for a counter-clockwise burst, -1 for clockwise: steps run that way (up to
+        ``BACKWARD_DEG`` against it, where a stall's repeat lies).
+    px_per_deg
+        Scale of the bands.
+    config
+        ``wide_min_overlap_deg`` (smaller overlaps give chance peaks) and ``min_ncc``.
+
+    Returns
+    -------
+    list of PairAlignment
+        Up to ``CANDIDATES`` local NCC maxima of at least ``min_ncc``, strongest first.
+    """
+    width = first.shape[1]
+    limit = width - max(int(math.ceil(config.wide_min_overlap_deg * px_per_deg)), 8)
+    back = int(math.ceil(BACKWARD_DEG * px_per_deg))
+    if limit <= back + 2:
+        return []
+    shifts = np.arange(-back, limit + 1) if direction > 0 else np.arange(-limit, back + 1)
+    scores = shift_ncc(first, second, shifts)
+    inner = np.arange(1, scores.size - 1)
+    peaks = inner[(scores[inner] > scores[inner - 1]) & (scores[inner] >= scores[inner + 1])
+                  & (scores[inner] >= config.min_ncc)]
+    best = peaks[np.argsort(-scores[peaks], kind="stable")][:CANDIDATES]
+    return [PairAlignment(float((shifts[i] + parabolic_peak(scores, int(i))) / px_per_deg), float(scores[i]),
+                          True) for i in best]
+
+
+def close_by_search(options: Sequence[Sequence[PairAlignment]], direction: float,
+                    tolerance_deg: float) -> list[PairAlignment] | None:
+    """One option per pair whose steps add up to one turn, with the largest total NCC.
+
+    Parameters
+    ----------
+    options
+        Per cyclically consecutive pair, its possible steps: measured candidates (their NCC
+        is their score) and unmeasured ones (scored 0, so any match is preferred).
+    direction
+        +1 counter-clockwise, -1 clockwise.
+    tolerance_deg
+        Largest |sum - 360°| accepted.
+
+    Returns
+    -------
+    list of PairAlignment, or None when no choice closes the loop.
+    """
+    count = len(options)
+    low = -count * BACKWARD_DEG - 1.0
+    high = 360.0 + tolerance_deg + count * BACKWARD_DEG + 1.0
+    bins = int(math.ceil((high - low) / SUM_RESOLUTION_DEG)) + 1
+    score = np.full(bins, -np.inf)
+    score[int(round(-low / SUM_RESOLUTION_DEG))] = 0.0
+    choices = []
+    for pair in options:
+        best = np.full(bins, -np.inf)
+        choice = np.full(bins, -1, dtype=np.int16)
+        for c, option in enumerate(pair):
+            move = int(round(option.step_deg * direction / SUM_RESOLUTION_DEG))
+            value = option.ncc if option.measured else 0.0
+            moved = np.full(bins, -np.inf)
+            if move >= 0:
+                moved[move:] = score[:bins - move] + value
+            else:
+                moved[:move] = score[-move:] + value
+            better = moved > best
+            best[better] = moved[better]
+            choice[better] = c
+        score = best
+        choices.append(choice)
+    target = np.arange(bins) * SUM_RESOLUTION_DEG + low
+    window = np.flatnonzero(np.abs(target - 360.0) <= tolerance_deg)
+    window = window[np.isfinite(score[window])]
+    if window.size == 0:
+        return None
+    end = int(window[np.argmax(score[window])])
+    chosen: list[PairAlignment] = []
+    for pair, choice in zip(reversed(options), reversed(choices), strict=True):
+        option = pair[int(choice[end])]
+        chosen.append(option)
+        end -= int(round(option.step_deg * direction / SUM_RESOLUTION_DEG))
+    chosen.reverse()
+    if abs(sum(p.step_deg for p in chosen) * direction - 360.0) > tolerance_deg:
+        return None
+    return chosen
