@@ -248,7 +248,7 @@ th{background:#f3f3f3}td.num{text-align:right;font-variant-numeric:tabular-nums}
 .warn{background:#fff3cd;border:1px solid #e0c060;padding:.6em;border-radius:4px}
 figure{margin:1em 0}figcaption{font-size:.85em;color:#555}
 img{max-width:100%;height:auto}
-.strip{display:flex;flex-wrap:wrap;gap:6px}.strip figure{margin:0;width:260px}
+.strip{display:flex;flex-wrap:wrap;gap:6px}.strip figure{margin:0;width:320px}
 .strip figcaption{font-size:.75em}
 .grid{display:flex;flex-wrap:wrap;gap:2em}.grid>div{flex:1 1 320px}
 """

@@ -25,7 +25,7 @@ from pipetopo.geometry.process import _read_json
 from pipetopo.layout import Layout, wrap_deg
 
 MAX_THUMBNAILS = 40
-THUMB_WIDTH = 360
+THUMB_WIDTH = 320
 JPEG_QUALITY = 70
 # Panoramas are made by build-map (~1000 x 240 px); anything far larger is not one of them.
 MAX_PANORAMA_PIXELS = 40_000_000
@@ -84,6 +84,8 @@ def thumbnail(map_dir: Path, visit: str, expected_deg: list[float]) -> tuple[byt
 
     ``expected_deg``: the exits (mission-frame headings) the visit should have seen.
     """
+    if not visit or Path(visit).name != visit or visit in (".", ".."):
+        return None  # a visit name is one path component (a map must not point the page elsewhere)
     image = _read_panorama(map_dir / "panoramas" / f"{visit}.png")
     stitch = _read_json(map_dir / "visits" / f"{visit}.stitch.json")
     if image is None or stitch is None or stitch.get("px_per_deg") is None:

@@ -137,3 +137,13 @@ def test_pick_visits_takes_wrong_first_then_an_even_sample() -> None:
     assert [r["visit"] for r in picked[:10]] == [f"{k:04d}" for k in range(3, 100, 10)]
     rest = [int(r["visit"]) for r in picked[10:]]
     assert len(rest) == 10 and rest == sorted(rest) and rest[-1] - rest[0] > 70
+
+
+def test_a_visit_name_cannot_reach_outside_the_map_folder(tmp_path: Path) -> None:
+    _, map_doc, _ = make_case()
+    folder = write_map_folder(tmp_path / "map", map_doc)
+    # What map/panoramas/../../outside.png and map/visits/../../outside.stitch.json would read.
+    (tmp_path / "outside.png").write_bytes((folder / "panoramas" / "0000.png").read_bytes())
+    (tmp_path / "outside.stitch.json").write_bytes((folder / "visits" / "0000.stitch.json").read_bytes())
+    assert thumbnails.thumbnail(folder, "0000", []) is not None
+    assert thumbnails.thumbnail(folder, "../../outside", []) is None
