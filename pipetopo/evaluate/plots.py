@@ -193,7 +193,7 @@ def overlay_png(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout)
     reg = report.get("registration") or {}
     axes.set_title(f"{report.get('mission') or map_doc.get('mission') or 'map'} over the layout "
                    f"(registration: {reg.get('method') or 'n/a'}"
-                   + (", AMBIGUOUS" if reg.get("ambiguous") else "") + ")", fontsize=10)
+                   + (", AMBIGUOUS" if reg.get("ambiguous") else "") + ")", fontsize=10, parse_math=False)
     return png_bytes(figure)
 
 
@@ -241,7 +241,7 @@ def _draw_nodes(axes: Any, report: dict[str, Any], positions: dict[str, tuple[fl
             layout_node = rows.get(node_id, {}).get("layout_node")
             label = node_id + (f" → {layout_node}" if layout_node else "")
             axes.annotate(label, (x - origin[0], y - origin[1]), textcoords="offset points", xytext=(5, 5),
-                          fontsize=7, zorder=6)
+                          fontsize=7, zorder=6, parse_math=False)  # ids are text, '$' is no maths
 
 
 def heading_errors(report: dict[str, Any]) -> tuple[list[float], list[float]]:

@@ -147,3 +147,15 @@ def test_a_visit_name_cannot_reach_outside_the_map_folder(tmp_path: Path) -> Non
     (tmp_path / "outside.stitch.json").write_bytes((folder / "visits" / "0000.stitch.json").read_bytes())
     assert thumbnails.thumbnail(folder, "0000", []) is not None
     assert thumbnails.thumbnail(folder, "../../outside", []) is None
+
+
+def test_names_are_text_not_markup() -> None:
+    report, map_doc, layout = make_case()
+    report["mission"] = map_doc["mission"] = "run $3 <b>&"
+    for row in report["nodes"]:
+        row["id"] = row["id"] + r"_$\q$"  # as maths, matplotlib fails on the unknown \q
+    for node in map_doc["nodes"]:
+        node["id"] = node["id"] + r"_$\q$"
+    md, page = render_pages(report, map_doc, layout, None)
+    assert "<title>Evaluation of run $3 &lt;b&gt;&amp;</title>" in page
+    assert r"m3_$\q$" in md and len(_images(page)) == 3
