@@ -38,10 +38,12 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from pipetopo.config import Config, load_config  # noqa: E402
+from pipetopo.evaluate.core import evaluate  # noqa: E402
 from pipetopo.evaluate.score import score_map  # noqa: E402
 from pipetopo.geometry.process import process_visits  # noqa: E402
 from pipetopo.layout import Layout, load_layout  # noqa: E402
 from pipetopo.mapping import build_map, identify, mission_map, synthetic  # noqa: E402
+from pipetopo.mapping.graph_io import map_to_dict  # noqa: E402
 from pipetopo.mission import load_mission  # noqa: E402
 from pipetopo.simulate.layouts import random_layout  # noqa: E402
 from pipetopo.simulate.run import simulate  # noqa: E402
@@ -86,13 +88,39 @@ def _score(config: Config, mission: Any, panoramas: list, exits: list, layout: L
     result = mission_map.run(mission, panoramas, exits, chosen)
     seconds = time.perf_counter() - start
     score = score_map(result.topomap, layout, truth["visits"], truth["mission_frame"]["heading_deg"])
+    survey = survey_registration(result.topomap, layout, score.report, config) if method == "fused" else None
     return {
+        "survey": survey, "map": map_to_dict(result.topomap, {}) if method == "fused" else None,
+        "truth_correspondence": score.report["correspondence"],
         "method": method, "visits": score.visits, "visits_correct": score.visits_correct,
         "exact": score.exact, "nodes_map": len(result.topomap.nodes), "nodes_true": len(set(truth["visits"])),
         "exit_errors_deg": list(score.exit_errors_deg), "exit_count_correct": score.exit_count_correct,
         "length_errors_m": list(score.length_errors_m), "position_rmse_m": score.position_rmse_m,
         "mapping_s": seconds, "identify_s": result.timings_s["identify"],
     }
+
+
+def survey_registration(topomap: Any, layout: Layout, with_truth: dict[str, Any],
+                        config: Config) -> dict[str, Any]:
+    """The map registered from the survey alone, against the correspondence the truth gives."""
+    start = time.perf_counter()
+    alone = evaluate(map_to_dict(topomap, {}), layout, config.evaluate)
+    reg = alone["registration"]
+    return {"agrees": alone["correspondence"] == with_truth["correspondence"], "ambiguous": reg["ambiguous"],
+            "confidence": reg["confidence"], "seconds": time.perf_counter() - start,
+            "nodes": len(topomap.nodes)}
+
+
+def survey_summary(missions: list[dict[str, Any]]) -> dict[str, Any]:
+    """Fused maps whose survey-only registration finds the truth's correspondence, ambiguous ones apart."""
+    rows = [(m["spec"]["name"], r["survey"]) for m in missions for r in m["rows"] if r.get("survey")]
+    clear = [(name, s) for name, s in rows if not s["ambiguous"]]
+    return {"maps": len(rows), "ambiguous": sum(1 for _, s in rows if s["ambiguous"]),
+            "ambiguous_but_agreeing": sum(1 for _, s in rows if s["ambiguous"] and s["agrees"]),
+            "clear": len(clear), "clear_agreeing": sum(1 for _, s in clear if s["agrees"]),
+            "clear_disagreeing": [name for name, s in clear if not s["agrees"]],
+            "confidence_min_clear": min((s["confidence"] for _, s in clear), default=None),
+            "seconds_max": max((s["seconds"] for _, s in rows), default=None)}
 
 
 def run_mission(spec: dict[str, Any]) -> dict[str, Any]:
@@ -247,6 +275,7 @@ def main() -> None:
         "by_preset": _summarise(random_missions, "preset"),
         "epanet": _summarise(epanet, "name") if epanet else {},
         "scaling": scale,
+        "survey_registration": survey_summary(missions),
         "epanet_observation_level": observation_epanet,
         "failed": [{"spec": m["spec"], "error": m["error"]} for m in failed],
         "missions": [{k: v for k, v in m.items() if k != "rows"} | {"rows": [
@@ -282,6 +311,7 @@ def main() -> None:
         print(f"{m['spec']['name']}: {m['visits']} visits, render {m['render_s']:.0f} s, geometry "
               f"{m['geometry_s']:.1f} s ({m['geometry_failures']} failed), fused {fused['visits_correct']}/"
               f"{fused['visits']} exact={fused['exact']}")
+    print("survey-only registration of the fused maps:", json.dumps(result["survey_registration"]))
     print(f"total {result['seconds']:.0f} s")
 
 

@@ -347,6 +347,58 @@ def _assign(mapg: MapGeometry, layg: LayoutGeometry, tree: cKDTree, hyp: _Hypoth
     return {rows[r]: cols[c] for r, c in zip(r_idx, c_idx, strict=True) if cost[r, c] < big}
 
 
+def _untangle(mapg: MapGeometry, layg: LayoutGeometry, tree: cKDTree, match: dict[int, int], gate: float,
+              passes: int = 3) -> dict[int, int]:
+    """Swap (or move) matches between layout nodes within the gate of each other where that makes
+    more map pipes join nodes the layout joins: near-coincident nodes (KY4 has pipes of 2 cm) are
+    decided by the topology, which the positions cannot do."""
+    match = dict(match)
+    neighbours: dict[int, list[int]] = {}
+    for i, j, *_ in mapg.edges:
+        neighbours.setdefault(i, []).append(j)
+        neighbours.setdefault(j, []).append(i)
+    degrees_m, degrees_l = mapg.degrees, layg.degrees
+
+    def local(nodes: set[int]) -> int:
+        total = 0
+        for i in nodes:
+            if i in match:
+                total += 2 * int(degrees_m[i] == degrees_l[match[i]])
+                total += sum(1 for k in neighbours.get(i, ()) if k in match and
+                             layg.pairs.get((min(match[i], match[k]), max(match[i], match[k])), 0) > 0)
+        return total
+
+    for _ in range(passes):
+        changed = False
+        owner = {j: i for i, j in match.items()}
+        for i in sorted(match):
+            j = match[i]
+            near = [k for k in neighbours.get(i, ()) if k in match]
+            if all(layg.pairs.get((min(j, match[k]), max(j, match[k])), 0) > 0 for k in near):
+                continue
+            for other in sorted(tree.query_ball_point(layg.xy[j], r=gate)):
+                if other == j:
+                    continue
+                partner = owner.get(other)
+                touched = {i, *neighbours.get(i, ())}
+                if partner is not None:
+                    touched |= {partner, *neighbours.get(partner, ())}
+                before = local(touched)
+                match[i] = other
+                if partner is not None:
+                    match[partner] = j
+                if local(touched) > before:
+                    owner = {jj: ii for ii, jj in match.items()}
+                    changed = True
+                    break
+                match[i] = j
+                if partner is not None:
+                    match[partner] = other
+        if not changed:
+            break
+    return match
+
+
 def _score(mapg: MapGeometry, layg: LayoutGeometry, match: dict[int, int]) -> float:
     """Matched nodes of the right exit count plus map pipes joining nodes the layout joins."""
     degrees_m, degrees_l = mapg.degrees, layg.degrees
@@ -371,7 +423,7 @@ def _refine(mapg: MapGeometry, layg: LayoutGeometry, tree: cKDTree, hyp: _Hypoth
                                            with_scale=not mapg.metric)
         hyp = _Hypothesis(rotation, t, scale, hyp.anchor)
     match = _assign(mapg, layg, tree, hyp, gate) if mapg.metric else match
-    return hyp, match
+    return hyp, _untangle(mapg, layg, tree, match, gate)
 
 
 def _walk(mapg: MapGeometry, layg: LayoutGeometry, hyp: _Hypothesis, gate_deg: float) -> dict[int, int]:

@@ -82,18 +82,19 @@ def test_missing_node_is_found_on_the_pipe_that_passed_it() -> None:
     doc["nodes"] = [n for n in doc["nodes"] if n["id"] != "m2"]
     doc["visits"] = [v for v in doc["visits"] if v["node"] != "m2"]
     doc["edges"] = [doc["edges"][0], {**doc["edges"][1], "target": "m3", "length_m": 7.0 + 6.5}]
-    truth = [t for t in route if t != "C"]
-    report = evaluate(doc, lay, SETTINGS, truth=truth)
-    m = report["metrics"]
-    assert report["coverage"]["missing_nodes"] == ["C"]
-    assert report["coverage"]["covered_nodes"] == ["A", "B", "D"]
-    assert (m["node_precision"], m["node_recall"]) == (1.0, 0.75)
-    assert (m["edge_precision"], m["edge_recall"]) == (0.5, pytest.approx(1 / 3, abs=1e-6))
-    assert report["edges"][1]["layout_path"] == ["P3", "P6"] and report["edges"][1]["correct"] is False
-    assert report["missing_edges"] == ["P3", "P6"]
-    assert m["visits_correct"] == 1.0 and m["exact"] is False and m["isomorphic"] is False
-    assert m["graph_edit_distance"]["value"] == 2.0  # one node and one pipe to insert
-    assert m["coverage"] == pytest.approx(3 / 7, abs=1e-6)
+    for truth in ([t for t in route if t != "C"], None):
+        report = evaluate(doc, lay, SETTINGS, truth=truth)
+        m = report["metrics"]
+        assert report["coverage"]["missing_nodes"] == ["C"]
+        assert report["coverage"]["covered_nodes"] == ["A", "B", "D"]
+        assert (m["node_precision"], m["node_recall"]) == (1.0, 0.75)
+        assert (m["edge_precision"], m["edge_recall"]) == (0.5, pytest.approx(1 / 3, abs=1e-6))
+        assert report["edges"][1]["layout_path"] == ["P3", "P6"] and report["edges"][1]["correct"] is False
+        assert report["missing_edges"] == ["P3", "P6"]
+        assert m["isomorphic"] is False
+        assert m["graph_edit_distance"]["value"] == 2.0  # one node and one pipe to insert
+        assert m["coverage"] == pytest.approx(3 / 7, abs=1e-6)
+        assert (m["visits_correct"], m["exact"]) == ((1.0, False) if truth else (None, None))
 
 
 def test_extra_pipe() -> None:

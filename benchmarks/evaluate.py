@@ -1,0 +1,137 @@
+"""Evaluation benchmark: ``pipetopo evaluate``'s core on a KY4-sized map, with and without truth.
+
+Run by hand (results go to the evaluate section of docs/benchmarks.md)::
+
+    python benchmarks/evaluate.py                 # KY4 (883 surveyed nodes, 1,056 pipes)
+    python benchmarks/evaluate.py --quick         # Net3 only, a smoke run
+
+No rendering: the map is drawn straight from the layout along a depth-first route
+(``pipetopo.mapping.synthetic.route_explore``), in a mission frame turned by 123° and moved from
+the survey's UTM-like frame (the layout is shifted to x ~ 5e5, y ~ 5e6 m), with noise on
+positions (0.15 m), exit headings (1.5°) and pipe lengths (2 %). Cases: the whole route, and
+its first 60 % (a mission that covered part of the network). Each case is evaluated with the
+truth and from the survey alone; seconds (best of ``--repeat``) and peak Python memory
+(tracemalloc: numpy's arrays included) per evaluation, and whether the survey-only
+correspondence equals the truth's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from pipetopo.config import default_config  # noqa: E402
+from pipetopo.evaluate.core import evaluate  # noqa: E402
+from pipetopo.layout import Layout, Node, load_layout, make_layout, wrap_deg  # noqa: E402
+from pipetopo.mapping.synthetic import route_explore  # noqa: E402
+
+LAYOUTS = REPO.parent / "shared" / "data" / "layouts"
+ORIGIN = (512_000.0, 5_234_000.0)
+ROTATION_DEG = 123.0
+
+
+def shifted(layout: Layout) -> Layout:
+    """The layout moved to UTM-like coordinates (pipes keep their lengths and headings)."""
+    nodes = [Node(n.id, n.x + ORIGIN[0], n.y + ORIGIN[1], n.kind) for n in layout.nodes]
+    return make_layout(layout.name, nodes, layout.pipes, folded=layout.folded)
+
+
+def synthetic_map(layout: Layout, route: list[tuple[str, str | None]], seed: int) -> dict[str, Any]:
+    """A map of the route, as build-map would write it, in a turned and moved mission frame."""
+    rng = np.random.default_rng(seed)
+    c, s = math.cos(math.radians(ROTATION_DEG)), math.sin(math.radians(ROTATION_DEG))
+    start = layout.node(route[0][0])
+    names = list(dict.fromkeys(n for n, _ in route))
+    mid = {n: f"N{k}" for k, n in enumerate(names)}
+    visits = [{"visit": f"{k:04d}", "node": mid[n], "decision": "known" if n in seen else "new",
+               "similarity": None, "heading_deg": None, "exits_deg": []}
+              for k, (n, _) in enumerate(route) for seen in [set(x for x, _ in route[:k])]]
+    nodes = []
+    for n in names:
+        node = layout.node(n)
+        dx, dy = node.x - start.x, node.y - start.y
+        x, y = c * dx + s * dy, -s * dx + c * dy
+        noise = rng.normal(0.0, 0.15, 2)
+        exits = [wrap_deg(h - ROTATION_DEG + float(rng.normal(0.0, 1.5))) for h in layout.exits_deg(n)]
+        nodes.append({"id": mid[n], "kind": node.kind, "x": x + noise[0], "y": y + noise[1],
+                      "exits_deg": exits, "visits": [v["visit"] for v in visits if v["node"] == mid[n]]})
+    for visit, (n, _) in zip(visits, route, strict=True):
+        visit["exits_deg"] = [wrap_deg(h - ROTATION_DEG + float(rng.normal(0.0, 1.5)))
+                              for h in layout.exits_deg(n)]
+    edges, seen_pipes = [], set()
+    for _, pipe_id in route:
+        if pipe_id is None or pipe_id in seen_pipes:
+            continue
+        seen_pipes.add(pipe_id)
+        pipe = layout.pipe(pipe_id)
+        edges.append({"id": f"P{len(edges) + 1}", "source": mid[pipe.source], "target": mid[pipe.target],
+                      "label": len(edges) + 1, "length_m": pipe.length_m * float(1.0 + rng.normal(0.0, 0.02)),
+                      "heading_source_deg": wrap_deg(pipe.heading_source_deg - ROTATION_DEG),
+                      "heading_target_deg": wrap_deg(pipe.heading_target_deg - ROTATION_DEG),
+                      "traversals": 1})
+    return {"format": "pipetopo.map/1", "mission": layout.name, "method": "fused", "metric": True,
+            "nodes": nodes, "edges": edges, "visits": visits}
+
+
+def measure(doc: dict[str, Any], layout: Layout, truth: list[str] | None, repeat: int) -> dict[str, Any]:
+    settings = default_config().evaluate
+    best = math.inf
+    for _ in range(repeat):
+        start = time.perf_counter()
+        report = evaluate(doc, layout, settings, truth=truth)
+        best = min(best, time.perf_counter() - start)
+    tracemalloc.start()
+    evaluate(doc, layout, settings, truth=truth)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return {"seconds": best, "peak_mb": peak / 1e6, "report": report}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="Net3 (81 nodes) instead of KY4.")
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args()
+    name = "net3" if args.quick else "ky4"
+    path = LAYOUTS / f"epanet-{name}.yaml"
+    if not path.is_file():
+        sys.exit(f"{path} not found (../shared/data/layouts)")
+    layout = shifted(load_layout(path, merge_zero_length=True))
+    route = route_explore(layout, 0)
+    print(f"{platform.platform()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
+          f"{time.strftime('%Y-%m-%d')}")
+    print(f"layout {name}: {len(layout.nodes)} nodes (folded {len(layout.folded)}), "
+          f"{len(layout.pipes)} pipes")
+    print("| case | map nodes / pipes / visits | with truth: s, peak MB | survey only: s, peak MB | "
+          "survey = truth correspondence | confidence | ambiguous | node F1 / pipe F1 (survey) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for label, fraction in (("whole route", 1.0), ("first 60 % of the route", 0.6)):
+        part = route[:max(2, int(len(route) * fraction))]
+        doc = synthetic_map(layout, part, 1)
+        truth = [n for n, _ in part]
+        with_truth = measure(doc, layout, truth, args.repeat)
+        alone = measure(doc, layout, None, args.repeat)
+        t_report, s_report = with_truth["report"], alone["report"]
+        reg = s_report["registration"]
+        agrees = t_report["correspondence"] == s_report["correspondence"]
+        m = s_report["metrics"]
+        print(f"| {label} | {len(doc['nodes'])} / {len(doc['edges'])} / {len(doc['visits'])} | "
+              f"{with_truth['seconds']:.2f} s, {with_truth['peak_mb']:.1f} MB | "
+              f"{alone['seconds']:.2f} s, {alone['peak_mb']:.1f} MB | {agrees} | {reg['confidence']:.3f} | "
+              f"{reg['ambiguous']} | {m['node_f1']:.3f} / {m['edge_f1']:.3f} |")
+
+
+if __name__ == "__main__":
+    main()

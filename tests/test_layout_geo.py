@@ -1,0 +1,50 @@
+"""GeoJSON layouts in lon/lat degrees: recognised, rejected without a CRS, projected with one."""
+
+from __future__ import annotations
+
+import pytest
+
+from pipetopo.errors import LayoutError
+from pipetopo.layout import layout_to_geojson, parse_layout
+from tests.evaluate import handmade
+
+
+def _lonlat(data: dict, declared: str | None) -> dict:
+    """The hand-made layout placed near 0.1 deg E, 51.5 deg N (straight pipes, no lengths given)."""
+    for feature in data["features"]:
+        geometry = feature["geometry"]
+        points = [geometry["coordinates"]] if geometry["type"] == "Point" else geometry["coordinates"]
+        for point in points:
+            point[0], point[1] = 0.1 + point[0] * 1e-5, 51.5 + point[1] * 1e-5
+        for key in ("length_m", "heading_from_deg", "heading_to_deg"):
+            feature["properties"].pop(key, None)
+    if declared:
+        data["crs"] = {"type": "name", "properties": {"name": declared}}
+    return data
+
+
+@pytest.mark.parametrize("declared", [None, "urn:ogc:def:crs:OGC:1.3:CRS84", "EPSG:4326"])
+def test_lonlat_without_crs_is_rejected(declared: str | None) -> None:
+    data = _lonlat(layout_to_geojson(handmade.layout()), declared)
+    with pytest.raises(LayoutError, match=r"lon/lat degrees.*--crs"):
+        parse_layout(data, "survey.geojson")
+
+
+def test_metres_are_not_taken_for_degrees() -> None:
+    # A small site grid in metres lies within lon/lat bounds too; its pipes are longer than wide.
+    layout = parse_layout(layout_to_geojson(handmade.layout()), "site.geojson", crs="EPSG:27700")
+    assert layout.node("C").x == 11.0
+
+
+def test_lonlat_is_projected_and_a_geographic_crs_refused() -> None:
+    pytest.importorskip("pyproj")
+    data = _lonlat(layout_to_geojson(handmade.layout()), None)
+    projected = parse_layout(data, "survey.geojson", crs="EPSG:27700")
+    a, b = projected.node("A"), projected.node("B")
+    # 4e-5 deg of longitude at 51.5 N is about 2.77 m; British National Grid is near-conformal here.
+    assert 2.6 < abs(b.x - a.x) < 2.9 and 5e5 < a.x < 6e5 and 1e5 < a.y < 2e5
+    assert projected.pipe("P1").length_m == pytest.approx(((b.x - a.x) ** 2 + (b.y - a.y) ** 2) ** 0.5)
+    with pytest.raises(LayoutError, match="not a projected CRS"):
+        parse_layout(data, "survey.geojson", crs="EPSG:4326")
+    with pytest.raises(LayoutError, match="unknown CRS"):
+        parse_layout(data, "survey.geojson", crs="EPSG:99999999")
