@@ -69,7 +69,7 @@ def main() -> None:
             shutil.copy(MISSION / name, work / name)
         subprocess.run(["pipetopo", "-q", "evaluate", built.name, "--layout", "layout.yaml",
                         "--truth", "truth.yaml", "--out", evaluation.name], check=True, cwd=work)
-        shot = Image.open(io.BytesIO(screenshot(evaluation / "report.html", 1150, 1560)))
+        shot = Image.open(io.BytesIO(screenshot(evaluation / "report.html", 1150, 1900)))
         if args.keep:
             shutil.copytree(evaluation, args.keep, dirs_exist_ok=True)
     small = shot.convert("RGB").resize((800, round(shot.height * 800 / shot.width)), Image.LANCZOS)

@@ -33,6 +33,8 @@ RIGHT, WRONG, UNKNOWN, MISSING = "#2a9d8f", "#d62828", "#6c757d", "#f4a261"
 LAYOUT_GREY, FADED_GREY = "#9aa0a6", "#dfe1e4"
 # Node names are written on the overlay only for maps this small (they would hide a large one).
 LABEL_MAX_NODES = 60
+# The overlay zooms onto the map when it spans less than this fraction of the layout's extent.
+ZOOM_BELOW = 0.5
 
 
 def png_bytes(figure: Figure) -> bytes:
@@ -91,17 +93,60 @@ def _origin(layout: Layout, positions: dict[str, tuple[float, float]]) -> tuple[
     return math.floor(x0 / 100.0) * 100.0, math.floor(y0 / 100.0) * 100.0
 
 
-def _limits(layout: Layout, positions: dict[str, tuple[float, float]],
-            origin: tuple[float, float]) -> tuple[float, float, float, float]:
-    """(x0, x1, y0, y1) of the drawing relative to ``origin``, with a margin, never degenerate."""
-    xs = [n.x - origin[0] for n in layout.nodes] + [p[0] - origin[0] for p in positions.values()]
-    ys = [n.y - origin[1] for n in layout.nodes] + [p[1] - origin[1] for p in positions.values()]
+def _limits(points: list[tuple[float, float]], origin: tuple[float, float],
+            margin: float = 0.08) -> tuple[float, float, float, float]:
+    """(x0, x1, y0, y1) framing ``points`` (layout frame) relative to ``origin``, with a margin
+    (a fraction of the larger side), never degenerate."""
+    xs = [p[0] - origin[0] for p in points] or [0.0]
+    ys = [p[1] - origin[1] for p in points] or [0.0]
     x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
     span = max(x1 - x0, y1 - y0, 1.0)
     # Keep the shorter side at least a fifth of the longer, so a straight run stays readable.
     cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
-    half_x, half_y = max(x1 - x0, 0.2 * span) / 2 + 0.08 * span, max(y1 - y0, 0.2 * span) / 2 + 0.08 * span
+    half_x = max(x1 - x0, 0.2 * span) / 2 + margin * span
+    half_y = max(y1 - y0, 0.2 * span) / 2 + margin * span
     return cx - half_x, cx + half_x, cy - half_y, cy + half_y
+
+
+def _frames(report: dict[str, Any], layout: Layout, positions: dict[str, tuple[float, float]],
+            origin: tuple[float, float]) -> tuple[tuple[float, float, float, float],
+                                                  tuple[float, float, float, float] | None]:
+    """(limits of the main drawing, limits of the whole layout or None).
+
+    When the map and the covered layout fill less than ZOOM_BELOW of the layout's extent, the
+    main drawing zooms onto them (the surrounding layout faded) and the whole layout gets a
+    small overview beside it.
+    """
+    everything = [(n.x, n.y) for n in layout.nodes] + list(positions.values())
+    covered = {str(n) for n in (report.get("coverage") or {}).get("covered_nodes") or []}
+    focus = list(positions.values()) + [(n.x, n.y) for n in layout.nodes if n.id in covered]
+    whole = _limits(everything, origin)
+    if not focus:
+        return whole, None
+    zoomed = _limits(focus, origin, margin=0.15)
+    if max(zoomed[1] - zoomed[0], zoomed[3] - zoomed[2]) >= ZOOM_BELOW * max(whole[1] - whole[0],
+                                                                             whole[3] - whole[2]):
+        return whole, None
+    return zoomed, whole
+
+
+def _draw_overview(axes: Any, layout: Layout, positions: dict[str, tuple[float, float]],
+                   origin: tuple[float, float], zoomed: tuple[float, float, float, float],
+                   whole: tuple[float, float, float, float]) -> None:
+    """The whole layout, small: pipes grey, the map's nodes teal, the zoomed frame outlined."""
+    axes.add_collection(LineCollection(_layout_segments(layout, None, origin), colors=LAYOUT_GREY,
+                                       linewidths=0.6))
+    if positions:
+        xy = np.array([(x - origin[0], y - origin[1]) for x, y in positions.values()])
+        axes.scatter(xy[:, 0], xy[:, 1], s=3, color=RIGHT, linewidths=0, zorder=2)
+    x0, x1, y0, y1 = zoomed
+    axes.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], color="#222222", linewidth=0.8, zorder=3)
+    axes.set_xlim(whole[0], whole[1])
+    axes.set_ylim(whole[2], whole[3])
+    axes.set_aspect("equal", adjustable="box")
+    axes.set_xticks([])
+    axes.set_yticks([])
+    axes.set_title("whole layout", fontsize=8)
 
 
 def _layout_segments(layout: Layout, pipe_ids: set[str] | None, origin: tuple[float, float]) -> list[Any]:
@@ -156,10 +201,16 @@ def overlay_png(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout)
     """
     positions = map_positions(report, map_doc)
     origin = _origin(layout, positions)
-    limits = _limits(layout, positions, origin)
+    limits, whole = _frames(report, layout, positions, origin)
     aspect = (limits[3] - limits[2]) / (limits[1] - limits[0])
-    figure = _figure(9.0, min(max(7.0 * aspect, 3.0), 8.0) + 1.6)
-    axes = figure.add_subplot(1, 1, 1)
+    main_width_in = 9.0 * (0.78 if whole is not None else 0.95)
+    figure = _figure(9.0, min(max(main_width_in * aspect, 3.0), 8.0) + 2.0)
+    if whole is None:
+        axes = figure.add_subplot(1, 1, 1)
+    else:
+        grid = figure.add_gridspec(2, 2, width_ratios=(4.0, 1.0))
+        axes = figure.add_subplot(grid[:, 0])
+        _draw_overview(figure.add_subplot(grid[0, 1]), layout, positions, origin, limits, whole)
     _draw_layout(axes, report, layout, origin)
     edge_rows = {str(e.get("id")): e for e in report.get("edges") or []}
     right, wrong = [], []
@@ -188,7 +239,7 @@ def overlay_png(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout)
               Line2D([], [], color=RIGHT, lw=2, marker="o", label="map, right"),
               Line2D([], [], color=WRONG, lw=2, marker="X", label="map, wrong")]
     figure.legend(handles=legend, loc="outside lower center", ncol=5, fontsize=8, frameon=False)
-    figure.colorbar(_error_mappable(), ax=axes, shrink=0.8, aspect=30, pad=0.02,
+    figure.colorbar(_error_mappable(), ax=axes, location="bottom", shrink=0.6, aspect=40, pad=0.01,
                     label="exit heading error (deg)", extend="max")
     reg = report.get("registration") or {}
     axes.set_title(f"{report.get('mission') or map_doc.get('mission') or 'map'} over the layout "
