@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from cli.common import build_config, config_options, print_json, progress
+from cli.common import build_config, config_options, exit_for_failures, print_json, progress, show_warnings
 from pipetopo.pipeline import build_map_mission
 
 logger = logging.getLogger("pipetopo.build_map")
@@ -28,6 +28,11 @@ def build_map_command(mission: Path, out_dir: Path, as_json: bool, config_files:
     odometry and appearance (`identify.method`: fused, thesis-ch3, thesis-ch4), and writes the
     map: junctions with their exits, pipes with lengths, positions in metres of the mission frame.
 
+    The outputs are published together in one atomic step (OUT is a link to the version
+    written); a second run on the same OUT is refused while one runs. Exit code 0 when every
+    visit was used, 1 when the map was written but some visits failed (each is named), 2 on
+    bad input or an unusable OUT.
+
     \b
       pipetopo build-map sample_missions/tree6 --out out/tree6
       pipetopo build-map MISSION --out OUT --set identify.method=thesis-ch4 --json
@@ -44,7 +49,7 @@ def build_map_command(mission: Path, out_dir: Path, as_json: bool, config_files:
         click.echo(f"{report['visits']} visits -> {report['nodes']} nodes, {report['edges']} pipes "
                    f"({report['known']} revisits, {report['unexplored_exits']} unexplored exits); "
                    f"map in {out.root}")
-        for warning in report["warnings"]:
-            click.echo(f"warning: {warning}", err=True)
+    show_warnings(report["warnings"])
     for note in report["notes"]:
         logger.info(note)
+    exit_for_failures(built.failed)

@@ -1,4 +1,4 @@
-"""What the commands share: configuration options, JSON output, progress bars."""
+"""What the commands share: configuration options, JSON output, warnings, exit codes, progress."""
 
 from __future__ import annotations
 
@@ -40,11 +40,36 @@ def print_json(data: Any) -> None:
     click.echo(json.dumps(data, indent=2, sort_keys=False, default=str))
 
 
+def quiet() -> bool:
+    """Whether ``pipetopo -q`` was given."""
+    ctx = click.get_current_context(silent=True)
+    return bool(ctx and ctx.find_root().obj and ctx.find_root().obj.get("quiet"))
+
+
+def show_warnings(warnings: Iterable[str]) -> None:
+    """Each warning once, as ``warning: ...`` on stderr, unless quiet."""
+    if quiet():
+        return
+    for warning in dict.fromkeys(warnings):
+        click.echo(f"warning: {warning}", err=True)
+
+
+def exit_for_failures(failed: Iterable[dict[str, str]]) -> None:
+    """Name every visit a stage failed on (stderr, even when quiet) and exit 1 if there was any.
+
+    Exit codes (docs/usage.md): 0 every visit used; 1 the stage finished but these visits
+    failed; 2 bad input (raised as a PipetopoError before this point).
+    """
+    failed = list(failed)
+    for item in failed:
+        click.echo(f"error: visit {item['visit']} failed: {item['error']}", err=True)
+    if failed:
+        sys.exit(1)
+
+
 def progress(items: Iterable[T], total: int | None = None, desc: str = "") -> Iterable[T]:
     """A progress bar on stderr, shown only when stderr is a terminal and not quiet."""
-    ctx = click.get_current_context(silent=True)
-    quiet = bool(ctx and ctx.find_root().obj and ctx.find_root().obj.get("quiet"))
     return tqdm(
         items, total=total, desc=desc, unit="visit", file=sys.stderr, leave=False,
-        disable=quiet or not sys.stderr.isatty(), dynamic_ncols=True,
+        disable=quiet() or not sys.stderr.isatty(), dynamic_ncols=True,
     )

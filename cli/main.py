@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import logging
+import signal
 import sys
+import threading
+import traceback
 from typing import Any
 
 import click
@@ -11,19 +14,65 @@ import click
 from pipetopo import __version__
 from pipetopo.errors import PipetopoError
 
+# The exit codes, as docs/usage.md tabulates them (batch statuses follow the same table).
+EXIT_OK = 0
+EXIT_SOME_FAILED = 1
 EXIT_BAD_INPUT = 2
+EXIT_INTERNAL = 3
+EXIT_INTERRUPTED = 130  # 128 + SIGINT
+EXIT_TERMINATED = 143  # 128 + SIGTERM
 log = logging.getLogger("pipetopo")
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like SIGINT's KeyboardInterrupt so the same clean-up runs."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise Terminated()
+
+
+def install_signal_handlers() -> None:
+    """SIGTERM unwinds like SIGINT; SIGXFSZ (a file-size limit) becomes an ordinary write error."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    if hasattr(signal, "SIGXFSZ"):
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+
+
 class PipetopoGroup(click.Group):
-    """A click group that turns every :class:`PipetopoError` into one line and exit code 2."""
+    """A click group that turns every :class:`PipetopoError` into one line and exit code 2.
+
+    An interruption (SIGINT, SIGTERM) ends with one line and 130 or 143 after the clean-up of
+    the code it unwound (nothing is published); any other exception is a bug: one line, exit
+    code 3, the traceback with ``-vv``.
+    """
 
     def invoke(self, ctx: click.Context) -> Any:
+        install_signal_handlers()
         try:
             return super().invoke(ctx)
         except PipetopoError as err:
             click.echo(f"error: {err}", err=True)
             ctx.exit(EXIT_BAD_INPUT)
+        except KeyboardInterrupt as err:
+            terminated = isinstance(err, Terminated)
+            click.echo(f"error: {'terminated' if terminated else 'interrupted'}; nothing new was "
+                       "published, earlier outputs are unchanged", err=True)
+            ctx.exit(EXIT_TERMINATED if terminated else EXIT_INTERRUPTED)
+        except MemoryError:
+            click.echo("error: out of memory", err=True)
+            ctx.exit(EXIT_INTERNAL)
+        except (click.exceptions.Exit, click.ClickException, click.Abort, SystemExit):
+            raise
+        except Exception as err:  # the last resort: one line, never a traceback
+            if (ctx.obj or {}).get("verbose", 0) >= 2:
+                traceback.print_exc()
+            first = str(err).strip().splitlines()[0] if str(err).strip() else ""
+            click.echo(f"internal error: {type(err).__name__}: {first} (a bug; -vv shows the traceback)",
+                       err=True)
+            ctx.exit(EXIT_INTERNAL)
 
 
 @click.group(cls=PipetopoGroup, context_settings={"help_option_names": ["-h", "--help"]})

@@ -2,40 +2,35 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Any
 
 import click
 
-from cli.common import build_config, config_options, print_json, progress
-from pipetopo.geometry.process import VisitGeometry, process_visits
+from cli.common import build_config, config_options, exit_for_failures, print_json, progress, show_warnings
+from pipetopo.geometry.process import VisitGeometry
 from pipetopo.io.outputs import OutputFolder
-from pipetopo.mission import load_mission
-
-# Some visits could not be processed (their records say why); the others were written.
-EXIT_SOME_FAILED = 1
+from pipetopo.pipeline import failures, geometry_mission
 
 
 def run_geometry(mission: Path, out_dir: Path | None, config_files: tuple[str, ...],
                  overrides: tuple[str, ...], stages: tuple[str, ...]) -> list[VisitGeometry]:
-    """Load the mission and run the geometry stages over it, with a progress bar."""
+    """Load the mission and run the geometry stages over it (published to ``out_dir``, locked).
+
+    The mission's warnings are shown once (unless quiet); they are in reports/<stage>.json.
+    """
     config = build_config(config_files, overrides)
-    loaded = load_mission(mission, config.mission)
-    out = OutputFolder(out_dir) if out_dir is not None else None
-    return process_visits(
-        loaded, config, out, stages=stages,
+    made = geometry_mission(
+        mission, out_dir, config, stages,
         progress=lambda items, total=None, desc="": progress(items, total=total, desc=desc),
     )
+    show_warnings(made.warnings)
+    return made.visits
 
 
 def report_failures(results: list[VisitGeometry]) -> None:
-    """One warning line per failed visit on stderr; exit code 1 when there was any."""
-    failed = [r for r in results if r.error]
-    for result in failed:
-        click.echo(f"warning: visit {result.visit}: {result.error}", err=True)
-    if failed:
-        sys.exit(EXIT_SOME_FAILED)
+    """One line per failed visit on stderr; exit code 1 when there was any."""
+    exit_for_failures(failures(results))
 
 
 def stitch_summary(result: VisitGeometry) -> dict[str, Any]:
@@ -64,7 +59,9 @@ def stitch_command(mission: Path, out_dir: Path, as_json: bool, config_files: tu
                    overrides: tuple[str, ...]) -> None:
     """Stitch every visit of MISSION into a 360° panorama (`stitch.method`: cylinder, thesis).
 
-    Visits whose records in --out have the same configuration and inputs are not recomputed.
+    Visits whose records in --out have the same configuration and inputs are not recomputed;
+    the outputs are published together in one atomic step, and a second run on the same --out
+    is refused while one runs.
     Exit code 1 when some visits could not be stitched (each is named; the others are written),
     2 on bad input.
 

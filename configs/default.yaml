@@ -8,6 +8,10 @@ mission:
   # Largest image (width x height, pixels) that is ever decoded; checked from the file header
   # first, so a decompression bomb is refused before it is decoded.
   max_image_pixels: 25000000
+  # Largest burst (images x width x height, pixels) of one visit: the stitcher holds every image
+  # of a burst and its float cylinder warp at once (about 5 bytes per pixel), so this bounds its
+  # memory (200 M pixels: about 1 GB) before anything is decoded.
+  max_visit_pixels: 200000000
   # MCAP form: largest chunk (bytes, decompressed) read from a bag; rosbag2 writes chunks of about
   # 1 MB, so a chunk record claiming more is taken as damage before anything is allocated.
   max_chunk_bytes: 268435456

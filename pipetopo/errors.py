@@ -69,3 +69,7 @@ class StageError(PipetopoError):
 class EvaluationError(PipetopoError):
     """An evaluation cannot be made (bad map/layout/truth pairing, a bound on a null metric, a
     missing optional extra)."""
+
+
+class OutputError(PipetopoError):
+    """An output folder cannot be used or written (a file, inside the mission, locked, full)."""

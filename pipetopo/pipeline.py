@@ -17,9 +17,10 @@ from typing import Any
 
 from pipetopo import __version__
 from pipetopo.config import Config, config_to_dict
-from pipetopo.geometry.process import process_visits
+from pipetopo.geometry.process import RecordCache, VisitGeometry, process_visits
 from pipetopo.io.atomic import write_json
 from pipetopo.io.outputs import OutputFolder
+from pipetopo.io.publish import Publisher
 from pipetopo.mapping import graph_io, mission_map, plot
 from pipetopo.mission import load_mission
 
@@ -40,14 +41,15 @@ def versions() -> dict[str, str]:
     return found
 
 
-def summary(result: mission_map.MissionMap, out: OutputFolder, timings: dict[str, float]) -> dict[str, Any]:
+def summary(result: mission_map.MissionMap, published: Path, timings: dict[str, float],
+            failed: list[dict[str, str]], mission_warnings: Iterable[str]) -> dict[str, Any]:
     """The --json summary (and the stage report's body)."""
     topomap = result.topomap
     decisions = [v.decision for v in topomap.visits]
     unexplored = sum(1 for n in topomap.nodes for e in n.exits if e.pipe is None)
     return {
         "mission": topomap.mission,
-        "out": str(out.root),
+        "out": str(published),
         "method": topomap.method,
         "visits": len(topomap.visits),
         "new": decisions.count("new"),
@@ -57,7 +59,8 @@ def summary(result: mission_map.MissionMap, out: OutputFolder, timings: dict[str
         "unexplored_exits": unexplored,
         "metric": topomap.metric,
         "hypotheses_max": result.identification.hypotheses_max,
-        "warnings": [*result.warnings, *topomap.warnings],
+        "failed_visits": failed,
+        "warnings": list(dict.fromkeys([*mission_warnings, *result.warnings, *topomap.warnings])),
         "notes": list(result.identification.notes),
         "timings_s": {k: round(v, 4) for k, v in timings.items()},
     }
@@ -72,7 +75,7 @@ class BuildResult:
     result
         The mapping stage's result (the map, the identification, the observations).
     out
-        The output folder written.
+        The published output folder (``OUT``, a link to the version written).
     report
         The summary written to ``reports/build_map.json`` (also ``--json``'s output).
     """
@@ -81,9 +84,51 @@ class BuildResult:
     out: OutputFolder
     report: dict[str, Any]
 
+    @property
+    def failed(self) -> list[dict[str, str]]:
+        """The visits whose geometry failed: ``{"visit", "error"}`` each."""
+        return list(self.report["failed_visits"])
+
+
+def failures(geometries: Iterable[VisitGeometry]) -> list[dict[str, str]]:
+    """``{"visit", "error"}`` of every visit a geometry stage failed on."""
+    return [{"visit": g.visit, "error": str(g.error)} for g in geometries if g.error]
+
+
+@dataclass(frozen=True)
+class GeometryResult:
+    """What one stitch or exits run made: the per-visit results, the mission's warnings."""
+
+    visits: list[VisitGeometry]
+    warnings: tuple[str, ...]
+    out: OutputFolder | None
+
+
+def geometry_mission(mission_path: str | Path, out_dir: str | Path | None, config: Config,
+                     stages: tuple[str, ...], progress: Progress | None = None) -> GeometryResult:
+    """Run the geometry stages over a mission, publishing panoramas and records in ``out_dir``.
+
+    Without ``out_dir`` everything is computed in memory and nothing is written.
+
+    Raises
+    ------
+    MissionError, OutputError
+        On bad input or an unusable output folder (checked before any work).
+    """
+    loaded = load_mission(mission_path, config.mission)
+    if out_dir is None:
+        return GeometryResult(process_visits(loaded, config, None, progress, stages), loaded.warnings, None)
+    publisher = Publisher(out_dir, mission_path)
+    with publisher.run() as run:
+        staged = OutputFolder(run.staging)
+        visits = process_visits(loaded, config, staged, progress, stages, cache=RecordCache(run.cache))
+        run.publish()
+    return GeometryResult(visits, loaded.warnings, OutputFolder(publisher.out))
+
 
 def build_map_mission(mission_path: str | Path, out_dir: str | Path, config: Config,
-                      progress: Progress | None = None) -> BuildResult:
+                      progress: Progress | None = None,
+                      before_publish: Callable[[OutputFolder], None] | None = None) -> BuildResult:
     """Map one mission folder and write every output (resuming per-visit geometry records).
 
     Parameters
@@ -92,11 +137,15 @@ def build_map_mission(mission_path: str | Path, out_dir: str | Path, config: Con
         The mission folder (contract section 1a).
     out_dir
         The output folder: map.json, map.graphml, map.geojson, map.png, panoramas/, visits/,
-        reports/, run.json.
+        reports/, run.json; published as one atomic step (``pipetopo.io.publish``), with the
+        per-visit records kept in its cache for the next run.
     config
         The effective configuration.
     progress
         Wraps the per-visit loop (a progress bar), or None.
+    before_publish
+        Called with the staged folder once every output is written, before the one publish
+        step, so callers (batch's evaluation) add files that appear together with the map.
 
     Returns
     -------
@@ -106,36 +155,43 @@ def build_map_mission(mission_path: str | Path, out_dir: str | Path, config: Con
     ------
     MissionError
         If the mission cannot be read; nothing is written then.
+    OutputError
+        If ``out_dir`` cannot be used (checked before any work), is locked by another run, or
+        a write fails (the previous outputs are then left as they were).
     """
     timings: dict[str, float] = {}
     start = time.perf_counter()
     loaded = load_mission(mission_path, config.mission)
     timings["load"] = time.perf_counter() - start
-    out = OutputFolder(Path(out_dir))
+    publisher = Publisher(out_dir, mission_path)
+    with publisher.run() as run:
+        out = OutputFolder(run.staging)
+        start = time.perf_counter()
+        geometries = process_visits(loaded, config, out, progress=progress, cache=RecordCache(run.cache))
+        timings["geometry"] = time.perf_counter() - start
+        panoramas = [getattr(g, "panorama", None) for g in geometries]
+        exits = [getattr(g, "exits", None) for g in geometries]
 
-    start = time.perf_counter()
-    geometries = process_visits(loaded, config, out, progress=progress)
-    timings["geometry"] = time.perf_counter() - start
-    panoramas = [getattr(g, "panorama", None) for g in geometries]
-    exits = [getattr(g, "exits", None) for g in geometries]
+        result = mission_map.run(loaded, panoramas, exits, config)
+        timings.update(result.timings_s)
 
-    result = mission_map.run(loaded, panoramas, exits, config)
-    timings.update(result.timings_s)
-
-    start = time.perf_counter()
-    png = plot.render_png(result.topomap, config.map)
-    timings["plot"] = time.perf_counter() - start
-    plain_config = config_to_dict(config)
-    start = time.perf_counter()
-    graph_io.write_map(out, result.topomap, plain_config, png)
-    timings["write"] = time.perf_counter() - start
-    report = summary(result, out, timings)
-    write_json(out.stage_report("build_map"), report)
-    write_json(out.run_record, {
-        "command": "build-map",
-        "mission": str(mission_path),
-        "versions": versions(),
-        "config": plain_config,
-        "timings_s": report["timings_s"],
-    })
-    return BuildResult(result, out, report)
+        start = time.perf_counter()
+        png = plot.render_png(result.topomap, config.map)
+        timings["plot"] = time.perf_counter() - start
+        plain_config = config_to_dict(config)
+        start = time.perf_counter()
+        graph_io.write_map(out, result.topomap, plain_config, png)
+        timings["write"] = time.perf_counter() - start
+        report = summary(result, publisher.out, timings, failures(geometries), loaded.warnings)
+        write_json(out.stage_report("build_map"), report)
+        write_json(out.run_record, {
+            "command": "build-map",
+            "mission": str(mission_path),
+            "versions": versions(),
+            "config": plain_config,
+            "timings_s": report["timings_s"],
+        })
+        if before_publish is not None:
+            before_publish(out)
+        run.publish()
+    return BuildResult(result, OutputFolder(publisher.out), report)

@@ -6,6 +6,12 @@ and ``reports/exits.json`` with the timings. A visit whose records carry the sam
 digest and input fingerprint (images, pans, camera, heading) is read back, not recomputed. A
 visit that cannot be processed gets a record with its error; the other visits go on.
 
+A stitch record names the SHA-256 of its panorama PNG, and an exits record names the panorama
+it was found on, both checked on reuse: a run killed between writing a panorama and its record
+can never pair a stale record with a new panorama (or the reverse). With a :class:`RecordCache`
+the records live in the cache (panoramas named by their hash, so old and new never share a
+file) and are linked into ``out``; without one they are read back from ``out`` itself.
+
 What is returned is built from the records in both cases (values rounded as they are stored,
 the panorama quantised to 8 bits as in its PNG), so a resumed run gives exactly what a fresh
 run gives.
@@ -13,20 +19,26 @@ run gives.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
+import math
+import os
+import shutil
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
 
 from pipetopo.config import Config, config_to_dict
-from pipetopo.errors import PipetopoError
+from pipetopo.errors import MissionError, PipetopoError
 from pipetopo.geometry import detect_exits, stitch
+from pipetopo.geometry.cylinder import _undistorted_extent
 from pipetopo.geometry.detect_exits import Exit, Exits
 from pipetopo.geometry.stitch import Panorama
 from pipetopo.io import atomic
@@ -225,30 +237,135 @@ def _read_json(path: Any) -> dict[str, Any] | None:
     return data if isinstance(data, dict) else None
 
 
-def _resume(out: OutputFolder, visit: str, stages: Sequence[str], digests: dict[str, str],
-            fingerprint: str, heading: float | None) -> VisitGeometry | None:
-    """The visit's results from its records, when they are complete and current; else None."""
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+@dataclass(frozen=True)
+class RecordCache:
+    """Per-visit records kept across runs, outside any published output version.
+
+    ``visits/<visit>.<stage>.json`` and ``panoramas/<visit>.<sha256[:16]>.png``: a panorama is
+    named by its content, so a record can only ever point at the bytes it was written with.
+    """
+
+    root: Path
+
+    def record(self, visit: str, stage: str) -> Path:
+        return self.root / "visits" / f"{visit}.{stage}.json"
+
+    def panorama(self, visit: str, sha: str) -> Path:
+        return self.root / "panoramas" / f"{visit}.{sha[:16]}.png"
+
+    def forget_other_panoramas(self, visit: str, sha: str) -> None:
+        """Remove the visit's panoramas that its current record does not name."""
+        folder = self.root / "panoramas"
+        keep = self.panorama(visit, sha).name
+        prefix = f"{visit}."
+        for entry in os.scandir(folder):
+            rest = entry.name[len(prefix):]
+            if (entry.name.startswith(prefix) and entry.name != keep and len(rest) == 20
+                    and rest.endswith(".png")):
+                with contextlib.suppress(OSError):
+                    os.unlink(entry.path)
+
+
+class _Store:
+    """Where a visit's records are read and written: the cache, else the output folder."""
+
+    def __init__(self, out: OutputFolder, cache: RecordCache | None):
+        self.out, self.cache = out, cache
+
+    def record(self, visit: str, stage: str) -> Path:
+        return self.cache.record(visit, stage) if self.cache else self.out.visit_record(visit, stage)
+
+    def panorama(self, visit: str, sha: str) -> Path:
+        return self.cache.panorama(visit, sha) if self.cache else self.out.panorama_png(visit)
+
+    def write(self, visit: str, records: dict[str, dict[str, Any]], png: bytes | None) -> None:
+        """Panorama first, then the records that name it (each file atomic)."""
+        sha = records["stitch"].get("panorama_sha256")
+        if png is not None:
+            atomic.write_bytes(self.panorama(visit, sha), png)
+        for stage, record in records.items():
+            atomic.write_json(self.record(visit, stage), record)
+        if self.cache is not None and sha:
+            self.cache.forget_other_panoramas(visit, sha)
+
+    def export(self, visit: str, stages: Sequence[str], sha: str | None) -> None:
+        """Link the visit's current files from the cache into the output folder."""
+        if self.cache is None:
+            return
+        pairs = [(self.cache.record(visit, stage), self.out.visit_record(visit, stage)) for stage in stages]
+        if sha:
+            pairs.append((self.cache.panorama(visit, sha), self.out.panorama_png(visit)))
+        for source, target in pairs:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                os.link(source, target)  # cache files are never changed in place, only replaced
+            except FileExistsError:
+                os.unlink(target)
+                os.link(source, target)
+            except OSError:
+                shutil.copyfile(source, target)
+
+
+def _resume(store: _Store, visit: str, stages: Sequence[str], digests: dict[str, str],
+            fingerprint: str, heading: float | None) -> tuple[VisitGeometry, str | None] | None:
+    """The visit's results from its records, when they are complete and current; else None.
+
+    Also returns the panorama's SHA-256 (None for a failed stitch).
+    """
     records = {}
     for stage in stages:
-        record = _read_json(out.visit_record(visit, stage))
+        record = _read_json(store.record(visit, stage))
         if (record is None or record.get("config_digest") != digests[stage]
                 or record.get("input_fingerprint") != fingerprint):
             return None
         records[stage] = record
     stitched = records["stitch"]
-    if stitched["status"] != "ok":
-        return VisitGeometry(visit, None, None, heading, stitched["error"], True, 0.0)
+    if stitched.get("status") != "ok":
+        return VisitGeometry(visit, None, None, heading, stitched.get("error"), True, 0.0), None
+    sha = stitched.get("panorama_sha256")
+    if not isinstance(sha, str) or any(r.get("panorama_sha256") != sha for r in records.values()):
+        return None  # an exits record found on another panorama than this stitch record's
     try:
-        image, valid = read_panorama_png(out.panorama_png(visit).read_bytes())
+        data = store.panorama(visit, sha).read_bytes()
+        if _sha256(data) != sha:
+            return None  # the panorama is not the one the record was written with
+        image, valid = read_panorama_png(data)
         panorama = panorama_from_record(stitched, image, valid)
         found = None
         if "exits" in records:
             if records["exits"]["status"] != "ok":
-                return VisitGeometry(visit, panorama, None, heading, records["exits"]["error"], True, 0.0)
+                error = records["exits"]["error"]
+                return VisitGeometry(visit, panorama, None, heading, error, True, 0.0), sha
             found = exits_from_record(records["exits"])
     except (OSError, ValueError, KeyError, TypeError):
         return None
-    return VisitGeometry(visit, panorama, found, heading, None, True, 0.0)
+    return VisitGeometry(visit, panorama, found, heading, None, True, 0.0), sha
+
+
+def check_panorama_size(mission: Mission, config: Config) -> None:
+    """Refuse, before anything is allocated, a panorama larger than mission.max_image_pixels x 2.
+
+    The panorama is (cylinder height) x round(360 * px_per_deg) pixels; both follow from the
+    camera and ``stitch.px_per_deg``, so its size is known before any image is decoded.
+    """
+    camera = mission.camera
+    px_per_deg = config.stitch.px_per_deg or stitch.native_px_per_deg(camera)
+    width, px_per_deg = stitch.panorama_width(px_per_deg)
+    _, _, y_top, y_bottom = _undistorted_extent(camera)
+    scale = px_per_deg * 180.0 / math.pi
+    reach = max(-y_top, y_bottom)
+    height = 2 * math.ceil(reach * scale) + 1 if math.isfinite(reach) else math.inf
+    limit = 2 * config.mission.max_image_pixels
+    if not width * height <= limit:
+        raise MissionError(
+            f"the panoramas would be {width}x{height} pixels, over twice mission.max_image_pixels "
+            f"({limit}); set stitch.px_per_deg lower (now {px_per_deg:.3g} px/deg)",
+            mission.root / "mission.yaml",
+        )
 
 
 def _compute(mission: Mission, visit: Visit, config: Config, stages: Sequence[str],
@@ -274,9 +391,16 @@ def _compute(mission: Mission, visit: Visit, config: Config, stages: Sequence[st
         return panorama, None, str(err)
 
 
+def _encode_png(panorama: Panorama) -> bytes:
+    ok, encoded = cv2.imencode(".png", panorama_png(panorama))
+    if not ok:
+        raise ValueError(f"could not encode the panorama of shape {panorama.image.shape} as PNG")
+    return encoded.tobytes()
+
+
 def process_visits(mission: Mission, config: Config, out: OutputFolder | None,
                    progress: Progress | None = None,
-                   stages: Sequence[str] = STAGES) -> list[VisitGeometry]:
+                   stages: Sequence[str] = STAGES, cache: RecordCache | None = None) -> list[VisitGeometry]:
     """Stitch every visit's panorama and find its exits, writing and resuming records.
 
     Parameters
@@ -291,16 +415,26 @@ def process_visits(mission: Mission, config: Config, out: OutputFolder | None,
         ``progress(items, total=..., desc=...)`` wrapping the visit loop (a progress bar).
     stages
         ``("stitch", "exits")`` (default) or ``("stitch",)``.
+    cache
+        Where records are resumed from and written (then linked into ``out``); None uses
+        ``out`` itself.
 
     Returns
     -------
     list of VisitGeometry
         One per visit, in visit order; failed visits carry their error.
+
+    Raises
+    ------
+    MissionError
+        If the panoramas would be too large (checked before any image is decoded).
     """
     stages = tuple(s for s in STAGES if s in stages)
     if "stitch" not in stages:
         raise ValueError(f"stages must include 'stitch', got {stages}")
+    check_panorama_size(mission, config)
     digests = config_digests(config)
+    store = _Store(out, cache) if out is not None else None
     visits: Iterable[Visit] = mission.visits
     if progress is not None:
         visits = progress(mission.visits, total=len(mission.visits), desc="geometry")
@@ -309,13 +443,17 @@ def process_visits(mission: Mission, config: Config, out: OutputFolder | None,
     for visit in visits:
         start = time.perf_counter()
         heading = mission.visit_heading_deg(visit)
-        fingerprint = input_fingerprint(mission, visit, heading) if out is not None else ""
-        resumed = _resume(out, visit.name, stages, digests, fingerprint, heading) if out is not None else None
+        fingerprint = input_fingerprint(mission, visit, heading) if store is not None else ""
+        resumed = _resume(store, visit.name, stages, digests, fingerprint, heading) if store else None
         if resumed is not None:
-            results.append(dataclasses.replace(resumed, seconds=time.perf_counter() - start))
+            assert store is not None
+            store.export(visit.name, stages, resumed[1])
+            results.append(dataclasses.replace(resumed[0], seconds=time.perf_counter() - start))
             continue
         panorama, found, error = _compute(mission, visit, config, stages, heading)
         stitch_error = error if panorama is None else None
+        png = _encode_png(panorama) if panorama is not None else None
+        sha = _sha256(png) if png is not None else None
         records = {"stitch": stitch_record(visit.name, panorama, stitch_error, heading, digests["stitch"],
                                            fingerprint)}
         if "exits" in stages:
@@ -323,11 +461,12 @@ def process_visits(mission: Mission, config: Config, out: OutputFolder | None,
             if exits_error is None and found is None:
                 exits_error = "no panorama"
             records["exits"] = exits_record(visit.name, found, exits_error, digests["exits"], fingerprint)
-        if out is not None:
-            if panorama is not None:
-                atomic.write_png(out.panorama_png(visit.name), panorama_png(panorama))
-            for stage, record in records.items():
-                atomic.write_json(out.visit_record(visit.name, stage), record)
+        if sha is not None:
+            for record in records.values():
+                record["panorama_sha256"] = sha
+        if store is not None:
+            store.write(visit.name, records, png)
+            store.export(visit.name, stages, sha)
         # Return what the records hold, so that fresh and resumed runs agree exactly.
         if panorama is not None:
             panorama = panorama_from_record(records["stitch"], panorama.image, panorama.valid)
@@ -338,8 +477,8 @@ def process_visits(mission: Mission, config: Config, out: OutputFolder | None,
     if out is not None:
         total = time.perf_counter() - started
         for stage in stages:
-            atomic.write_json(out.stage_report(stage), stage_report(mission, stage, digests[stage], results,
-                                                                    total))
+            report = stage_report(mission, stage, digests[stage], results, total)
+            atomic.write_json(out.stage_report(stage), report)
     return results
 
 
@@ -372,5 +511,6 @@ def stage_report(mission: Mission, stage: str, digest: str, results: Sequence[Vi
         "seconds_total": round(seconds_total, 4),
         "seconds_per_computed_visit": round(compute_seconds / len(computed), 4) if computed else 0.0,
         "per_visit": per_visit,
+        "warnings": list(mission.warnings),
     }
 

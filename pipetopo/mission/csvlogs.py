@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from pipetopo.errors import MissionError
+from pipetopo.mission import logs as bounds
 from pipetopo.mission.logs import HeadingLog, OdometryLog, RangeLog, heading_track_rad
 
 HEADER_LINE = 1
@@ -161,42 +162,132 @@ class CsvTable:
             )
 
 
-def read_imu(path: Path) -> HeadingLog:
-    """Read ``imu.csv`` in any of its three variants (``yaw_rad``, quaternion, ``gyro_z_rad_s``)."""
-    table = CsvTable(path)
+MAX_LOG_BYTES = 2 * 1024 ** 3  # a 10-hour 100 Hz IMU log is about 100 MB; this bounds the parse
+
+
+def _check_size(path: Path) -> None:
+    try:
+        size = path.stat().st_size
+    except OSError as err:
+        raise MissionError(f"cannot read log: {err.strerror or err}", path) from err
+    if size > MAX_LOG_BYTES:
+        raise MissionError(f"log of {size} bytes is over {MAX_LOG_BYTES}; not a pipetopo log", path)
+
+
+def _bounded_times(table: CsvTable) -> np.ndarray:
     t = table.times()
+    wild = np.flatnonzero(np.abs(t) > bounds.MAX_ABS_TIME_S)
+    if wild.size:
+        raise MissionError(f"column 't': {t[wild[0]]:g} s is beyond ±{bounds.MAX_ABS_TIME_S:g} s (times are "
+                           "seconds, not nanoseconds)", table.path, table.line(int(wild[0])))
+    return t
+
+
+def _drop(table: CsvTable, bad: np.ndarray, column: str, bound: str, warnings: list[str] | None) -> None:
+    """Allow a few impossible samples (a glitch, named in a warning); refuse a log of many."""
+    count = int(np.count_nonzero(bad))
+    if count == 0:
+        return
+    first = int(np.flatnonzero(bad)[0])
+    if count > bounds.MAX_GLITCH_FRACTION * bad.size:
+        raise MissionError(
+            f"column '{column}': {count} of {bad.size} samples are impossible for a pipe robot ({bound}), "
+            f"the first on this line", table.path, table.line(first),
+        )
+    lines = [table.line(int(i)) for i in np.flatnonzero(bad)]
+    shown = ", ".join(str(n) for n in lines[:5]) + (f" and {len(lines) - 5} more" if len(lines) > 5 else "")
+    if warnings is not None:
+        warnings.append(f"{table.path.name}: {count} impossible sample(s) dropped ({bound}), line(s) {shown}")
+
+
+def _glitches(table: CsvTable, t: np.ndarray, values: np.ndarray, kind: str,
+              pre_bad: np.ndarray) -> np.ndarray:
+    """Samples out of their value bound (``pre_bad``) or off every possible track."""
+    keep = np.flatnonzero(~pre_bad)
+    bad = pre_bad.copy()
+    if keep.size:
+        ok = bounds.step_bounds_ok(t[keep][:-1], values[keep][:-1], t[keep][1:], values[keep][1:], kind)
+        if np.count_nonzero(~ok) > 2 * bounds.MAX_GLITCH_FRACTION * t.size + 2:
+            # Past twice the allowed glitches the log is refused anyway: no track search.
+            bad[keep[1:][~ok]] = True
+            return bad
+        bad[keep[bounds.impossible_samples(t[keep], values[keep], kind)]] = True
+    return bad
+
+
+def read_imu(path: Path, warnings: list[str] | None = None) -> HeadingLog:
+    """Read ``imu.csv`` in any of its three variants (``yaw_rad``, quaternion, ``gyro_z_rad_s``).
+
+    Samples no pipe robot can produce (a yaw rate over 20 rad/s, a quaternion far from unit
+    length) are dropped when they are at most a tenth of the log, named in ``warnings``;
+    more is an error.
+    """
+    _check_size(path)
+    table = CsvTable(path)
+    t = _bounded_times(table)
+    rate_bound = f"yaw rate over {bounds.MAX_YAW_RATE_RAD_S:g} rad/s"
     if table.has("yaw_rad"):
-        yaw, source = heading_track_rad(t, yaw_rad=table.numbers("yaw_rad"))
+        raw = table.numbers("yaw_rad")
+        bad = _glitches(table, t, raw, "heading", np.abs(raw) > bounds.MAX_ABS_YAW_RAD)
+        _drop(table, bad, "yaw_rad", rate_bound, warnings)
+        yaw, source = heading_track_rad(t[~bad], yaw_rad=raw[~bad])
     elif table.has("qw", "qx", "qy", "qz"):
         q = np.stack([table.numbers(c) for c in ("qw", "qx", "qy", "qz")], axis=1)
-        norms = np.linalg.norm(q, axis=1)
+        with np.errstate(over="ignore"):
+            norms = np.linalg.norm(q, axis=1)
         zero = np.flatnonzero(norms < 1e-9)
         if zero.size:
             raise MissionError("zero-length quaternion", path, table.line(int(zero[0])))
-        yaw, source = heading_track_rad(t, quaternion=q / norms[:, None])
+        far = ~((norms > 0.5) & (norms < 2.0))  # a unit quaternion, give or take scaling errors
+        unit = np.where(far[:, None], np.array([1.0, 0.0, 0.0, 0.0]), q / np.where(far, 1.0, norms)[:, None])
+        w, x, y, z = unit.T
+        raw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        bad = _glitches(table, t, raw, "heading", far)
+        _drop(table, bad, "qw", f"quaternion norm outside 0.5-2 or {rate_bound}", warnings)
+        yaw, source = heading_track_rad(t[~bad], quaternion=unit[~bad])
     elif table.has("gyro_z_rad_s"):
-        yaw, source = heading_track_rad(t, gyro_z_rad_s=table.numbers("gyro_z_rad_s"))
+        rate = table.numbers("gyro_z_rad_s")
+        bad = np.abs(rate) > bounds.MAX_YAW_RATE_RAD_S
+        _drop(table, bad, "gyro_z_rad_s", rate_bound, warnings)
+        yaw, source = heading_track_rad(t[~bad], gyro_z_rad_s=rate[~bad])
     else:
         raise MissionError(
             "an IMU log needs a 'yaw_rad' column, 'qw,qx,qy,qz' columns or a 'gyro_z_rad_s' "
             f"column (columns found: {', '.join(table.columns)})",
             path, HEADER_LINE,
         )
-    return HeadingLog(t=t, yaw_rad=yaw, source=source)
+    return HeadingLog(t=t[~bad], yaw_rad=yaw, source=source)
 
 
-def read_odometry(path: Path) -> OdometryLog:
-    """Read ``odometry.csv`` (``t,distance_m``, distance non-decreasing)."""
+def read_odometry(path: Path, warnings: list[str] | None = None) -> OdometryLog:
+    """Read ``odometry.csv`` (``t,distance_m``, distance non-decreasing, speed within 5 m/s).
+
+    A few impossible samples (a decrease, a jump faster than 5 m/s) are dropped and named in
+    ``warnings``; more than a tenth of the log is an error.
+    """
+    _check_size(path)
     table = CsvTable(path)
-    t = table.times()
+    t = _bounded_times(table)
     distance = table.numbers("distance_m")
-    table.non_decreasing(distance, "distance_m", "cumulative distance decreases")
-    return OdometryLog(t=t, distance_m=distance)
+    bad = _glitches(table, t, distance, "distance", np.abs(distance) > bounds.MAX_DISTANCE_M)
+    if np.count_nonzero(bad) > bounds.MAX_GLITCH_FRACTION * bad.size:
+        # The usual mistake is a decreasing column: say so as before, naming its line.
+        table.non_decreasing(distance, "distance_m", "cumulative distance decreases")
+    _drop(table, bad, "distance_m", f"a decrease or a speed over {bounds.MAX_SPEED_M_S:g} m/s", warnings)
+    return OdometryLog(t=t[~bad], distance_m=distance[~bad])
 
 
-def read_range(path: Path) -> RangeLog:
-    """Read ``range.csv`` (``t,front_m,left_m,right_m``; an empty cell is no return)."""
+def read_range(path: Path, warnings: list[str] | None = None) -> RangeLog:
+    """Read ``range.csv`` (``t,front_m,left_m,right_m``; an empty cell is no return).
+
+    Rows with a range below 0 or over 100 m are dropped (a few, named in ``warnings``).
+    """
+    _check_size(path)
     table = CsvTable(path)
-    t = table.times()
+    t = _bounded_times(table)
     columns = {c: table.numbers(c, allow_empty=True) for c in ("front_m", "left_m", "right_m")}
-    return RangeLog(t=t, **columns)
+    bad = np.zeros(t.size, dtype=bool)
+    for values in columns.values():
+        bad |= (values < 0.0) | (values > bounds.MAX_RANGE_M)
+    _drop(table, bad, "front_m", f"a range below 0 or over {bounds.MAX_RANGE_M:g} m", warnings)
+    return RangeLog(t=t[~bad], **{c: v[~bad] for c, v in columns.items()})

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import math
 import os
+import stat
 from pathlib import Path
 from typing import Any
 
-from pipetopo.config import MissionConfig, default_config
+from pipetopo.config import MissionConfig, default_config, parse_yaml
 from pipetopo.errors import MissionError
 from pipetopo.mission import csvlogs
 from pipetopo.mission.images import IMAGE_SUFFIXES, probe_image
@@ -16,6 +17,26 @@ from pipetopo.mission.model import Camera, CaptureSettings, FileImage, Frame, Mi
 
 MISSION_FORMAT = "pipetopo.mission/1"
 DISTORTION_LENGTHS = (4, 5, 8, 12, 14)
+
+# Physical bounds of a pipe robot's junction camera and capture pattern (docs/usage.md gives
+# each with its reason). Values outside them load but cannot be mapped: the stitcher's tables
+# grow without bound or its geometry degenerates.
+MIN_IMAGE_SIDE = 16  # px: below this no alignment window fits (the smallest test missions are 32x24)
+MAX_IMAGE_SIDE = 20_000  # px: beyond any inspection camera; width x height is bounded separately
+MIN_FOCAL_PX = 2.0  # px: a focal length shorter than two pixels images nothing
+MAX_HALF_FOV_DEG = 85.0  # a pinhole's field of view must stay under 170° (tan 90° is infinite)
+MIN_FOV_DEG = 3.0  # a narrower lens sees less than one pipe's width at a junction
+MAX_ASPECT_ERROR = 0.25  # |fx - fy| / fx: real sensors have square pixels within a few per cent
+MAX_OCCLUDED = 0.8  # the robot body cannot hide more than 80 % of the rows and leave the horizon
+MAX_TANGENTIAL = 0.2  # |p1|, |p2|: real lenses stay below 0.01
+MIN_YAW_STEP_DEG = 0.5  # a finer step takes over 720 images per burst
+MAX_YAW_STEP_DEG = 180.0  # a coarser step cannot say which way the camera turned
+MAX_AXIS_OFFSET_M = 1.0  # the optical centre sits within the robot, inside the pipe
+PIPE_DIAMETER_M = (0.02, 10.0)  # from service pipes to the largest sewers and culverts
+MAX_IMAGES_PER_VISIT = 720  # one image per half degree: every image of a burst is held at once
+MAX_PAN_DEG = 3600.0  # a logged pan beyond ten turns is not a servo angle
+MAX_YAML_BYTES = 1_000_000  # mission.yaml is a few hundred bytes
+MAX_FRAMES_CSV_BYTES = 10_000_000  # frames.csv: one short row per image
 MISSION_KEYS = ("format", "name", "robot", "pipe_diameter_m", "camera", "capture", "logs")
 CAMERA_KEYS = ("width", "height", "hfov_deg", "fx", "fy", "cx", "cy", "distortion", "occluded_bottom")
 CAPTURE_KEYS = ("yaw_step_deg", "axis_offset_m")
@@ -25,21 +46,32 @@ MCAP_MARKERS = ("mission.mcap", "metadata.yaml")
 DEFAULT_LOGS = {"imu": "imu.csv", "odometry": "odometry.csv", "range": "range.csv"}
 
 
-def _read_yaml_mapping(path: Path) -> dict[str, Any]:
-    import yaml
+def _regular_file(path: Path, what: str) -> bool:
+    """Whether ``path`` is a regular file; False when absent; an error when something else.
 
+    A FIFO or device would block or never end when read, so it is refused by its type.
+    """
     try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        return False
+    except OSError as err:
+        raise MissionError(f"cannot read {what}: {err.strerror or err}", path) from err
+    if not stat.S_ISREG(mode):
+        raise MissionError(f"{what} is not a regular file (a FIFO, device or folder)", path)
+    return True
+
+
+def _read_yaml_mapping(path: Path) -> dict[str, Any]:
+    if not _regular_file(path, "mission.yaml"):
+        raise MissionError("mission.yaml not found: this is not a mission folder", path)
+    try:
+        if path.stat().st_size > MAX_YAML_BYTES:
+            raise MissionError(f"mission.yaml is over {MAX_YAML_BYTES} bytes; not a mission file", path)
         text = path.read_text(encoding="utf-8")
-    except FileNotFoundError as err:
-        raise MissionError("mission.yaml not found: this is not a mission folder", path) from err
     except (OSError, UnicodeDecodeError) as err:
         raise MissionError(f"cannot read mission.yaml: {err}", path) from err
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        problem = getattr(err, "problem", None) or "malformed YAML"
-        raise MissionError(f"malformed YAML: {problem}", path, mark.line + 1 if mark else None) from err
+    data = parse_yaml(text, path, MissionError)
     if not isinstance(data, dict):
         raise MissionError("mission.yaml must be a mapping of keys", path)
     return data
@@ -78,12 +110,16 @@ def _number(data: dict[str, Any], key: str, where: str, path: Path, *, positive:
 
 
 def parse_camera(data: Any, path: Path) -> Camera:
-    """Build the :class:`Camera` of mission.yaml's ``camera`` mapping."""
+    """Build the :class:`Camera` of mission.yaml's ``camera`` mapping, within physical bounds."""
     if not isinstance(data, dict):
         raise MissionError("'camera' must be a mapping", path)
     _check_keys(data, CAMERA_KEYS, "camera", path)
     width = _number(data, "width", "camera", path, positive=True, integer=True)
     height = _number(data, "height", "camera", path, positive=True, integer=True)
+    for key, side in (("width", width), ("height", height)):
+        if not MIN_IMAGE_SIDE <= side <= MAX_IMAGE_SIDE:
+            raise MissionError(f"'camera.{key}' must be {MIN_IMAGE_SIDE} to {MAX_IMAGE_SIDE} pixels, "
+                               f"got {side}", path)
     distortion = data.get("distortion", [0.0] * 5)
     if (not isinstance(distortion, list) or len(distortion) not in DISTORTION_LENGTHS
             or not all(isinstance(d, (int, float)) and not isinstance(d, bool) and _finite(d)
@@ -93,23 +129,115 @@ def parse_camera(data: Any, path: Path) -> Camera:
             f"numbers (OpenCV order k1 k2 p1 p2 k3 ...), got {distortion!r}", path,
         )
     occluded = _number(data, "occluded_bottom", "camera", path, default=0.0)
-    if not 0.0 <= occluded < 1.0:
-        raise MissionError(f"'camera.occluded_bottom' must be in [0, 1), got {occluded}", path)
+    if not 0.0 <= occluded <= MAX_OCCLUDED:
+        raise MissionError(f"'camera.occluded_bottom' must be in [0, {MAX_OCCLUDED}] (the robot body "
+                           f"cannot hide more of the image), got {occluded}", path)
     distortion_t = tuple(float(d) for d in distortion)
     if "hfov_deg" in data:
         if any(k in data for k in ("fx", "fy", "cx", "cy")):
             raise MissionError("give either 'camera.hfov_deg' or 'fx, fy, cx, cy', not both", path)
         hfov = _number(data, "hfov_deg", "camera", path, positive=True)
-        if hfov >= 180.0:
-            raise MissionError(f"'camera.hfov_deg' must be below 180, got {hfov}", path)
-        return Camera.from_hfov(width, height, hfov, distortion_t, occluded)
+        if not MIN_FOV_DEG <= hfov <= 2 * MAX_HALF_FOV_DEG:
+            raise MissionError(f"'camera.hfov_deg' must be {MIN_FOV_DEG:g} to {2 * MAX_HALF_FOV_DEG:g}° for "
+                               f"a pinhole camera, got {hfov}", path)
+        camera = Camera.from_hfov(width, height, hfov, distortion_t, occluded)
+        check_camera(camera, path, focal_key="hfov_deg")
+        return camera
     if not all(k in data for k in ("fx", "cx", "cy")):
         raise MissionError("the camera needs 'hfov_deg' or 'fx, fy, cx, cy'", path)
     fx = _number(data, "fx", "camera", path, positive=True)
     fy = _number(data, "fy", "camera", path, positive=True, default=fx)
     cx = _number(data, "cx", "camera", path)
     cy = _number(data, "cy", "camera", path)
-    return Camera(width, height, fx, fy, cx, cy, distortion_t, occluded)
+    camera = Camera(width, height, fx, fy, cx, cy, distortion_t, occluded)
+    check_camera(camera, path)
+    return camera
+
+
+def check_camera(camera: Camera, path: Path, focal_key: str = "fx") -> None:
+    """Refuse intrinsics no real junction camera has (each bound and its reason: docs/usage.md).
+
+    Parameters
+    ----------
+    camera
+        The parsed camera.
+    path
+        mission.yaml (or the file the camera came from), for messages.
+    focal_key
+        The key that set the focal length (``fx`` or ``hfov_deg``), named in messages.
+    """
+    w, h = camera.width, camera.height
+    for key, focal in (("fx", camera.fx), ("fy", camera.fy)):
+        if focal < MIN_FOCAL_PX:
+            raise MissionError(f"'camera.{key}' must be at least {MIN_FOCAL_PX:g} px, got {focal:g}", path)
+    if abs(camera.fx - camera.fy) > MAX_ASPECT_ERROR * camera.fx:
+        raise MissionError(f"'camera.fy' ({camera.fy:g}) differs from fx ({camera.fx:g}) by more than "
+                           f"{MAX_ASPECT_ERROR:.0%}: real sensors have square pixels", path)
+    for key, centre, side in (("cx", camera.cx, w), ("cy", camera.cy, h)):
+        if not 0.0 <= centre <= side - 1:
+            raise MissionError(f"'camera.{key}' ({centre:g}) puts the principal point outside the image "
+                               f"(0 to {side - 1})", path)
+    cx, cy, fx, fy = camera.cx, camera.cy, camera.fx, camera.fy
+    halves = (
+        ("horizontal", math.atan((cx + 0.5) / fx), math.atan((w - 0.5 - cx) / fx)),
+        ("vertical", math.atan((cy + 0.5) / fy), math.atan((h - 0.5 - cy) / fy)),
+    )
+    for name, first, second in halves:
+        widest = math.degrees(max(first, second))
+        if widest > MAX_HALF_FOV_DEG:
+            raise MissionError(f"'camera.{focal_key}': the {name} field of view reaches {widest:.1f}° from "
+                               f"the axis; a pinhole model must stay within {MAX_HALF_FOV_DEG:g}°", path)
+        if math.degrees(first + second) < MIN_FOV_DEG:
+            raise MissionError(f"'camera.{focal_key}': a {name} field of view of "
+                               f"{math.degrees(first + second):.2f}° is narrower than {MIN_FOV_DEG:g}°", path)
+    visible = h * (1.0 - camera.occluded_bottom)
+    if visible < camera.cy + 1.0:
+        raise MissionError(f"'camera.occluded_bottom' ({camera.occluded_bottom:g}) hides the horizon row "
+                           f"(cy = {camera.cy:g}): no exit could be seen", path)
+    if camera.has_distortion:
+        check_distortion(camera, path)
+
+
+def check_distortion(camera: Camera, path: Path) -> None:
+    """Refuse a distortion whose undistortion is not unique over the image, or reaches 85°.
+
+    The radial factor r (1 + k1 r² + k2 r⁴ + k3 r⁶) / (1 + k4 r² + k5 r⁴ + k6 r⁶) must rise
+    monotonically from the axis until it reaches the image corners within 85° of the axis; the
+    iterative undistortion the stitcher uses must then stay within reach.
+    """
+    import cv2
+    import numpy as np
+
+    d = list(camera.distortion) + [0.0] * (14 - len(camera.distortion))
+    k1, k2, p1, p2, k3, k4, k5, k6 = d[:8]
+    if max(abs(p1), abs(p2)) > MAX_TANGENTIAL or max(abs(v) for v in d[8:]) > MAX_TANGENTIAL:
+        raise MissionError(f"'camera.distortion': tangential, prism and tilt terms must stay within "
+                           f"±{MAX_TANGENTIAL:g} (real lenses: under 0.01)", path)
+    xs = np.array([-0.5 - camera.cx, camera.width - 0.5 - camera.cx]) / camera.fx
+    ys = np.array([-0.5 - camera.cy, camera.height - 0.5 - camera.cy]) / camera.fy
+    corner = float(np.max(np.hypot(xs[:, None], ys[None, :])))
+    r = np.linspace(0.0, math.tan(math.radians(MAX_HALF_FOV_DEG)) * math.sqrt(2.0), 8193)
+    r2 = r * r
+    with np.errstate(all="ignore"):
+        denominator = 1.0 + k4 * r2 + k5 * r2 ** 2 + k6 * r2 ** 3
+        radial = r * (1.0 + k1 * r2 + k2 * r2 ** 2 + k3 * r2 ** 3) / denominator
+    reached = np.flatnonzero(radial >= corner)
+    if reached.size == 0:
+        raise MissionError("'camera.distortion' maps nothing within 85° of the axis onto the image "
+                           "corners: the lens would see more than a pinhole can", path)
+    upto = int(reached[0]) + 1
+    if np.any(denominator[:upto] <= 0) or np.any(np.diff(radial[:upto]) <= 0):
+        raise MissionError("'camera.distortion' folds back inside the image (not monotonic in the radius): "
+                           "its undistortion is not unique", path)
+    # The stitcher sizes its tables from OpenCV's iterative undistortion of the edges (five
+    # iterations: not exact for strong barrels, but it must stay finite and within reach).
+    edges = np.array([[u, v] for u in (-0.5, camera.width - 0.5) for v in (-0.5, camera.height - 0.5)]
+                     + [[camera.cx, -0.5], [camera.cx, camera.height - 0.5]], dtype=np.float64)
+    undistorted = cv2.undistortPoints(edges.reshape(-1, 1, 2), camera.matrix, np.asarray(camera.distortion))
+    reach = 2.0 * math.tan(math.radians(MAX_HALF_FOV_DEG))
+    if not (np.all(np.isfinite(undistorted)) and np.all(np.abs(undistorted) <= reach)):
+        raise MissionError("'camera.distortion' is too strong: OpenCV's undistortion of the image edges "
+                           f"leaves ±{reach:.0f} (normalised), the stitcher could not size its tables", path)
 
 
 def parse_capture(data: Any, path: Path) -> CaptureSettings:
@@ -118,9 +246,16 @@ def parse_capture(data: Any, path: Path) -> CaptureSettings:
         raise MissionError("'capture' must be a mapping", path)
     _check_keys(data, CAPTURE_KEYS, "capture", path)
     step = _number(data, "yaw_step_deg", "capture", path)
-    if step == 0.0 or abs(step) > 360.0:
-        raise MissionError(f"'capture.yaw_step_deg' must be non-zero and within ±360, got {step}", path)
+    if step == 0.0:
+        raise MissionError("'capture.yaw_step_deg' must be non-zero", path)
+    if not MIN_YAW_STEP_DEG <= abs(step) <= MAX_YAW_STEP_DEG:
+        raise MissionError(f"'capture.yaw_step_deg' must be {MIN_YAW_STEP_DEG:g} to {MAX_YAW_STEP_DEG:g}° "
+                           f"either way (non-zero, a burst of at most {MAX_IMAGES_PER_VISIT} images), "
+                           f"got {step}", path)
     offset = _number(data, "axis_offset_m", "capture", path, default=0.0)
+    if abs(offset) > MAX_AXIS_OFFSET_M:
+        raise MissionError(f"'capture.axis_offset_m' must be within ±{MAX_AXIS_OFFSET_M:g} m (the camera "
+                           f"sits inside the pipe), got {offset}", path)
     return CaptureSettings(yaw_step_deg=step, axis_offset_m=offset)
 
 
@@ -157,26 +292,39 @@ def _read_visit(folder: Path, index: int, capture: CaptureSettings, root: Path,
     with os.scandir(folder) as scan:
         entries = {entry.name: entry for entry in scan}
     frames_csv = folder / "frames.csv"
-    if "frames.csv" in entries and frames_csv.is_file():
+    if "frames.csv" in entries and _regular_file(frames_csv, "frames.csv"):
         if not _plain_file(entries["frames.csv"]):
             inside(root, f"junctions/{folder.name}/frames.csv", frames_csv, resolved_root)
+        if frames_csv.stat().st_size > MAX_FRAMES_CSV_BYTES:
+            raise MissionError(f"frames.csv is over {MAX_FRAMES_CSV_BYTES} bytes", frames_csv)
         table = csvlogs.CsvTable(frames_csv, numeric_first=False)
         names = table.text("file")
+        if len(names) > MAX_IMAGES_PER_VISIT:
+            raise MissionError(f"{len(names)} images in one visit; at most {MAX_IMAGES_PER_VISIT} (one per "
+                               "half degree) are held at once", frames_csv)
         times = table.times("t") if table.has("t") else None
         pans = table.numbers("pan_deg") if table.has("pan_deg") else None
+        if pans is not None:
+            _check_pans(pans, table)
         frames = []
+        first_line: dict[str, int] = {}
         for i, name in enumerate(names):
             line = table.line(i)
             if name == "":
                 raise MissionError("empty cell in column 'file'", frames_csv, line)
+            if name in first_line:
+                raise MissionError(f"image '{name}' is listed twice (first on line {first_line[name]})",
+                                   frames_csv, line)
+            first_line[name] = line
             if _plain_file(entries.get(name)):
                 path = folder / name
             else:
                 try:
                     path = inside(folder, name, frames_csv)
+                    present = _regular_file(path, f"image '{name}'")
                 except MissionError as err:
                     raise MissionError(err.message, frames_csv, line) from err
-                if not path.is_file():
+                if not present:
                     raise MissionError(f"image '{name}' does not exist", frames_csv, line)
             if path.suffix.lower() not in IMAGE_SUFFIXES:
                 raise MissionError(f"'{name}' is not a PNG or JPEG file", frames_csv, line)
@@ -194,9 +342,12 @@ def _read_visit(folder: Path, index: int, capture: CaptureSettings, root: Path,
         for name in names:
             if not _plain_file(entries[name]):
                 path = inside(folder, name, folder / name)
-                if not path.is_file():
+                if not _regular_file(path, "image"):
                     continue
             files.append(folder / name)
+        if len(files) > MAX_IMAGES_PER_VISIT:
+            raise MissionError(f"{len(files)} images in one visit; at most {MAX_IMAGES_PER_VISIT} (one per "
+                               "half degree) are held at once", folder)
         frames = [
             Frame(index=i, source=FileImage(p), t=None, pan_deg=i * capture.yaw_step_deg)
             for i, p in enumerate(files)
@@ -204,6 +355,17 @@ def _read_visit(folder: Path, index: int, capture: CaptureSettings, root: Path,
     if not frames:
         raise MissionError("visit folder holds no PNG or JPEG images", folder)
     return Visit(name=folder.name, index=index, frames=tuple(frames))
+
+
+def _check_pans(pans: Any, table: csvlogs.CsvTable) -> None:
+    """Logged pans must lie within a few turns of the body (a servo cannot wind up further)."""
+    import numpy as np
+
+    wild = np.flatnonzero(np.abs(pans) > MAX_PAN_DEG)
+    if wild.size:
+        row = int(wild[0])
+        raise MissionError(f"column 'pan_deg': {pans[row]:g} is beyond ±{MAX_PAN_DEG:g}° (a camera servo "
+                           "turns a few times at most)", table.path, table.line(row))
 
 
 def load_mission(path: str | Path, config: MissionConfig | None = None) -> Mission:
@@ -261,6 +423,9 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
         )
     capture = parse_capture(data["capture"], yaml_path)
     diameter = _number(data, "pipe_diameter_m", "mission", yaml_path, positive=True, default=None)
+    if diameter is not None and not PIPE_DIAMETER_M[0] <= diameter <= PIPE_DIAMETER_M[1]:
+        raise MissionError(f"'pipe_diameter_m' must be {PIPE_DIAMETER_M[0]:g} to {PIPE_DIAMETER_M[1]:g} m "
+                           f"(service pipes to the largest sewers), got {diameter}", yaml_path)
     for key in ("name", "robot"):
         if key in data and not isinstance(data[key], (str, int, float)):
             raise MissionError(f"'{key}' must be text", yaml_path)
@@ -296,7 +461,13 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
     if not folders:
         raise MissionError("junctions/ holds no visit folders", junctions)
     visits = tuple(_read_visit(folder, i, capture, root, resolved_root) for i, folder in enumerate(folders))
+    budget = (config or default_config().mission).max_visit_pixels
     for visit in visits:
+        if len(visit.frames) * camera.width * camera.height > budget:
+            raise MissionError(
+                f"{len(visit.frames)} images of {camera.width}x{camera.height} exceed "
+                f"mission.max_visit_pixels ({budget}) for one visit", junctions / visit.name,
+            )
         for frame in visit.frames:
             # Header and last kilobyte only: the size and completeness of every image are
             # known before anything is computed or written.
@@ -309,11 +480,12 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
 
     logs: dict[str, Any] = {}
     absent: list[str] = []
+    glitches: list[str] = []
     readers = {"imu": csvlogs.read_imu, "odometry": csvlogs.read_odometry, "range": csvlogs.read_range}
     for key, reader in readers.items():
         log_path = inside(root, log_names[key], yaml_path)
-        if log_path.is_file():
-            logs[key] = reader(log_path)
+        if _regular_file(log_path, f"the {key} log"):
+            logs[key] = reader(log_path, warnings=glitches)
         elif log_names[key] != DEFAULT_LOGS[key]:
             # A name of its own that is not there is a mistake; the default name is only the
             # contract's "these are the defaults", which a recorder may write with no log.
@@ -323,6 +495,7 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
 
     found = [f"junctions/{name}: not a visit folder, skipped" for name in skipped]
     found += absent
+    found += glitches
     found += mission_warnings(camera, capture, visits, logs.get("imu"), logs.get("odometry"))
     return Mission(
         root=root, name=name, robot=robot, pipe_diameter_m=diameter, camera=camera,

@@ -9,7 +9,11 @@ the end-of-image marker must stand in the file's last kilobyte.
 from __future__ import annotations
 
 import io
+import os
 import struct
+import sys
+import tempfile
+import threading
 import warnings
 from typing import BinaryIO, Literal, Protocol
 
@@ -110,6 +114,32 @@ def probe_image(source: ImageSource) -> tuple[int, int]:
     return width, height
 
 
+_LISTEN_LOCK = threading.Lock()
+
+
+def _decode_listening(data: bytes, flags: int) -> tuple[np.ndarray | None, str]:
+    """``cv2.imdecode`` with what libjpeg and libpng print on file descriptor 2 caught.
+
+    Their warnings ("Corrupt JPEG data: premature end of data segment", "libpng error: Not
+    enough image data") go to stderr, not to the caller; the decoder returns pixels anyway.
+    Measured on cut files (a JPEG cut in half with its end marker put back, a PNG with a short
+    IDAT): every one printed such a line, no intact file did. Returns (image, first line).
+    """
+    with _LISTEN_LOCK, tempfile.TemporaryFile() as capture:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        try:
+            os.dup2(capture.fileno(), 2)
+            image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), flags)
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        capture.seek(0)
+        printed = capture.read(4096).decode("utf-8", "replace").strip()
+    lines = [line for line in printed.splitlines() if line.strip()]
+    return image, (lines[0] if lines else "")
+
+
 def image_size(data: bytes, name: str) -> tuple[int, int]:
     """Width and height of an encoded image, from its header alone.
 
@@ -182,7 +212,10 @@ def decode_grey(
         raise MissionError(f"image of {width}x{height} pixels exceeds the limit of {max_pixels}", name)
     _check_complete(data[-TAIL_BYTES:], image_format, name)
     flags = cv2.IMREAD_GRAYSCALE | cv2.IMREAD_IGNORE_ORIENTATION
-    image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), flags)
+    image, complaint = _decode_listening(data, flags)
+    if complaint:
+        # libjpeg and libpng warn and still return pixels (grey-filled past a cut): refused.
+        raise MissionError(f"corrupt image: {complaint}", name)
     if image is None:
         raise MissionError("corrupt image: it could not be decoded", name)
     if image.shape != (height, width):

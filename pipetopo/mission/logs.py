@@ -260,3 +260,74 @@ def heading_track_rad(
     if source != "gyro_z":
         raw = np.unwrap(raw)
     return raw - raw[0], source
+
+
+# ---------------------------------------------------------------------------------------------
+# Physical bounds of a pipe robot's logs (docs/usage.md gives each with its reason)
+# ---------------------------------------------------------------------------------------------
+
+MAX_ABS_TIME_S = 1e10  # seconds: Unix time is 1.8e9; 1e10 is the year 2286 (nanoseconds are 1e18)
+MAX_YAW_RATE_RAD_S = 20.0  # a crawler turns at under 2 rad/s; 20 rad/s is three turns a second
+MAX_SPEED_M_S = 5.0  # pipe robots drive at well under 1 m/s
+MAX_DISTANCE_M = 1e6  # a thousand kilometres of pipe in one mission is not a mission
+MAX_RANGE_M = 100.0  # time-of-flight sensors reach tens of metres
+MAX_ABS_YAW_RAD = 1e4  # an unwrapped heading of 1600 turns
+YAW_NOISE_RAD = 0.05  # tolerance on a heading step, beyond the rate bound
+DISTANCE_NOISE_M = 0.05  # tolerance on an odometry step (encoder noise)
+MAX_GLITCH_FRACTION = 0.1  # more impossible samples than this and the log itself is wrong
+
+
+def _wrap(angle: np.ndarray | float) -> np.ndarray:
+    return np.mod(np.asarray(angle) + math.pi, 2.0 * math.pi) - math.pi
+
+
+def step_bounds_ok(t0: np.ndarray, v0: np.ndarray, t1: np.ndarray, v1: np.ndarray, kind: str) -> np.ndarray:
+    """Whether going from samples (t0, v0) to (t1, v1) is physically possible.
+
+    ``kind`` is ``"heading"`` (rad; differences wrapped, |step| <= MAX_YAW_RATE dt + noise, not
+    checkable beyond half a turn) or ``"distance"`` (m; 0 <= step <= MAX_SPEED dt + noise).
+    """
+    dt = np.abs(np.asarray(t1) - np.asarray(t0))
+    if kind == "heading":
+        allowed = MAX_YAW_RATE_RAD_S * dt + YAW_NOISE_RAD
+        return (allowed >= math.pi) | (np.abs(_wrap(np.asarray(v1) - np.asarray(v0))) <= allowed)
+    step = np.asarray(v1) - np.asarray(v0)
+    return (step >= 0.0) & (step <= MAX_SPEED_M_S * dt + DISTANCE_NOISE_M)
+
+
+def impossible_samples(t: np.ndarray, values: np.ndarray, kind: str) -> np.ndarray:
+    """Samples that no physically possible track passes through (a glitch), as a bool mask.
+
+    A track is grown from an anchor where three steps in a row are possible, forwards and
+    backwards, accepting each sample reachable from the last accepted one. Linear for a clean
+    log (one vectorised pass); the loop runs only where some step is impossible.
+
+    Parameters
+    ----------
+    t
+        Sample times (s), shape (n,), non-decreasing.
+    values
+        Heading (rad) or cumulative distance (m), shape (n,).
+    kind
+        ``"heading"`` or ``"distance"`` (see :func:`step_bounds_ok`).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    bad = np.zeros(t.size, dtype=bool)
+    if t.size < 2:
+        return bad
+    ok = step_bounds_ok(t[:-1], values[:-1], t[1:], values[1:], kind)
+    if ok.all():
+        return bad
+    run = np.convolve(ok.astype(np.int8), np.ones(3, dtype=np.int8), mode="valid") if ok.size >= 3 else ok
+    good_runs = np.flatnonzero(run == (3 if ok.size >= 3 else 1))
+    anchor = int(good_runs[0]) if good_runs.size else 0
+    for order in (range(anchor + 1, t.size), range(anchor - 1, -1, -1)):
+        last = anchor
+        for j in order:
+            first, second = (last, j) if j > last else (j, last)
+            if step_bounds_ok(t[first], values[first], t[second], values[second], kind):
+                last = j
+            else:
+                bad[j] = True
+    return bad

@@ -1,0 +1,295 @@
+"""Publishing an output folder as one atomic step, under a lock.
+
+A run never writes into the folder users read. ``OUT`` is a symbolic link to a complete,
+immutable version folder; a run builds the next version in a staging folder and then swaps
+the link with one ``rename(2)``, so a reader of ``OUT/map.json`` sees the old complete outputs
+or the new complete ones, never a mix and never half a file::
+
+    PARENT/OUT -> .OUT.pipetopo/v000007        relative symbolic link (what users open)
+    PARENT/.OUT.pipetopo/
+        lock, owner                           the run lock (filelock) and who holds it
+        v000006/, v000007/                    the previous and the current version
+        staging-<pid>/                        the version being built (removed on failure)
+        cache/                                per-visit records kept for resumption
+
+The same mechanism serves a whole mission (build-map) and a batch of missions: a run is
+``with Publisher(out).run() as run: ...write under run.staging...; run.publish()``. Why each
+instant is safe, including a killed run and a folder written by older versions of pipetopo,
+is in docs/reliability.md.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import errno
+import os
+import re
+import shutil
+import socket
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from filelock import FileLock, Timeout
+
+from pipetopo.errors import OutputError
+
+VERSION_PREFIX = "v"
+VERSION_RE = re.compile(r"^v(\d{6})$")
+STAGING_PREFIX = "staging-"
+KEEP_VERSIONS = 2  # the current one and the one before (a reader may still walk it)
+# What an output folder of older pipetopo versions holds; any of them marks a folder as ours.
+OUTPUT_MARKERS = ("run.json", "map.json", "reports", "panoramas", "visits")
+RENAME_EXCHANGE = 2
+
+
+def versions_dir(out: Path) -> Path:
+    """The hidden sibling folder holding every version, the lock and the cache of ``out``."""
+    return out.parent / f".{out.name}.pipetopo"
+
+
+def _inside(child: Path, parent: Path) -> bool:
+    return child == parent or parent in child.parents
+
+
+def _absolute(path: Path) -> Path:
+    """``path`` made absolute with its parent resolved (the last part may not exist)."""
+    path = Path(os.path.abspath(path))
+    return path.parent.resolve() / path.name
+
+
+def _fsync_dir(folder: Path) -> None:
+    with contextlib.suppress(OSError):
+        descriptor = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(descriptor)
+        finally:
+            os.close(descriptor)
+
+
+def _exchange(first: Path, second: Path) -> bool:
+    """Swap two paths atomically with ``renameat2(RENAME_EXCHANGE)``; False where unsupported."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd = -100
+    result = renameat2(at_fdcwd, os.fsencode(first), at_fdcwd, os.fsencode(second), RENAME_EXCHANGE)
+    if result != 0:
+        code = ctypes.get_errno()
+        if code in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+            return False
+        raise OSError(code, os.strerror(code), str(second))
+    return True
+
+
+def check_output_folder(out: str | Path, mission: str | Path | None = None) -> Path:
+    """Refuse an output folder that cannot be used, before any work is done.
+
+    Parameters
+    ----------
+    out
+        The ``--out`` folder.
+    mission
+        The mission folder read by the run: ``out`` may not lie inside it, nor it inside ``out``.
+
+    Returns
+    -------
+    Path
+        ``out`` made absolute (a symbolic link of the user's own is followed).
+
+    Raises
+    ------
+    OutputError
+        When ``out`` is an existing file, a folder pipetopo did not write, or overlaps the mission.
+    """
+    path = _absolute(Path(out))
+    if path.is_symlink() and not _managed_link(path):
+        path = path.resolve()  # a link of the user's own: publish where it points
+    if path.exists() and not path.is_dir():
+        raise OutputError("--out names an existing file, not a folder", path)
+    if mission is not None:
+        root = Path(mission).resolve()
+        target = path.resolve() if path.is_symlink() else path
+        if _inside(target, root) or _inside(versions_dir(path), root):
+            raise OutputError(f"--out lies inside the mission folder {root}; give a folder outside it", path)
+        if _inside(root, target) or _inside(root, versions_dir(path)):
+            raise OutputError(f"the mission {root} lies inside --out; give another output folder", path)
+    if path.is_dir() and not path.is_symlink():
+        entries = [e.name for e in os.scandir(path)]
+        if entries and not any(name in entries for name in OUTPUT_MARKERS):
+            raise OutputError(
+                "--out names a folder that pipetopo did not write (no run.json, map.json, reports/); "
+                "give a new or empty folder", path,
+            )
+    return path
+
+
+def _managed_link(path: Path) -> bool:
+    """Whether ``path`` is a link this module made (to ``.NAME.pipetopo/vNNNNNN``)."""
+    try:
+        target = Path(os.readlink(path))
+    except OSError:
+        return False
+    return (len(target.parts) == 2 and target.parts[0] == versions_dir(path).name
+            and VERSION_RE.match(target.parts[1]) is not None)
+
+
+def _holder(owner: Path) -> str:
+    try:
+        text = owner.read_text(encoding="utf-8").strip()
+    except OSError:
+        text = ""
+    return text or "another process"
+
+
+@dataclass
+class Run:
+    """One locked run on an output folder.
+
+    Attributes
+    ----------
+    out
+        The published path (a link once published).
+    staging
+        The folder to write this run's version into.
+    cache
+        The folder that survives runs (per-visit records for resumption).
+    """
+
+    out: Path
+    staging: Path
+    cache: Path
+    published: Path | None = None
+
+    def publish(self) -> Path:
+        """Make the staging folder the current version of ``out`` in one atomic step.
+
+        Returns the new version folder. Older versions beyond the last two are pruned.
+        """
+        home = self.staging.parent
+        numbers = [int(m.group(1)) for e in os.scandir(home) if (m := VERSION_RE.match(e.name))]
+        version = home / f"{VERSION_PREFIX}{max(numbers, default=0) + 1:06d}"
+        _fsync_tree(self.staging)
+        os.rename(self.staging, version)
+        link = home / f"link-{os.getpid()}"
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(link)
+        os.symlink(Path(home.name) / version.name, link)
+        if self.out.is_dir() and not self.out.is_symlink():
+            self._migrate(link, numbers)
+        else:
+            os.replace(link, self.out)  # rename(2) over the old link: atomic
+        _fsync_dir(self.out.parent)
+        self.published = version
+        _prune(home)
+        return version
+
+    def _migrate(self, link: Path, numbers: list[int]) -> None:
+        """Replace a real folder of older pipetopo versions by the link, keeping it as a version."""
+        legacy = self.staging.parent / f"{VERSION_PREFIX}{min(numbers, default=1) - 1:06d}"
+        if legacy.exists() or min(numbers, default=1) - 1 < 0:
+            legacy = self.staging.parent / f"legacy-{os.getpid()}"
+        if _exchange(link, self.out):
+            os.rename(link, legacy)  # ``link`` now names the old real folder
+        else:
+            # Without renameat2 there is an instant with no OUT at all (never a mixed one).
+            os.rename(self.out, legacy)
+            os.replace(link, self.out)
+
+
+def _fsync_tree(folder: Path) -> None:
+    """Flush the folder entries of a staged version (files are flushed as they are written)."""
+    for current, dirs, _ in os.walk(folder):
+        for name in dirs:
+            _fsync_dir(Path(current) / name)
+    _fsync_dir(folder)
+
+
+def _prune(home: Path) -> None:
+    """Remove all but the newest KEEP_VERSIONS versions (and legacy folders once superseded)."""
+    found = sorted(e.name for e in os.scandir(home) if VERSION_RE.match(e.name))
+    for name in found[:-KEEP_VERSIONS]:
+        shutil.rmtree(home / name, ignore_errors=True)
+    for entry in os.scandir(home):
+        if entry.name.startswith("legacy-") and len(found) >= KEEP_VERSIONS:
+            shutil.rmtree(entry.path, ignore_errors=True)
+
+
+def _clean_leftovers(home: Path) -> None:
+    """Staging folders and links of killed runs (only ever removed under the lock)."""
+    for entry in os.scandir(home):
+        if entry.name.startswith(STAGING_PREFIX):
+            shutil.rmtree(entry.path, ignore_errors=True)
+        elif entry.name.startswith("link-"):
+            with contextlib.suppress(OSError):
+                os.unlink(entry.path)
+    cache = home / "cache"
+    if cache.is_dir():
+        for current, _, files in os.walk(cache):
+            for name in files:
+                if name.endswith(".part"):
+                    with contextlib.suppress(OSError):
+                        os.unlink(Path(current) / name)
+
+
+class Publisher:
+    """Runs on one output folder: checks, the lock, staging, publishing and clean-up.
+
+    Parameters
+    ----------
+    out
+        The ``--out`` folder.
+    mission
+        The mission folder read (``out`` may not overlap it), or None.
+    """
+
+    def __init__(self, out: str | Path, mission: str | Path | None = None):
+        self.out = check_output_folder(out, mission)
+        self.home = versions_dir(self.out)
+
+    @contextlib.contextmanager
+    def run(self) -> Iterator[Run]:
+        """Lock ``out``, give a staging folder, and remove it unless it was published.
+
+        Raises
+        ------
+        OutputError
+            When another run holds the lock, or the folder cannot be written (read-only, full).
+        """
+        try:
+            self.home.mkdir(parents=True, exist_ok=True)
+            lock = FileLock(str(self.home / "lock"), timeout=0)
+            lock.acquire()
+        except Timeout as err:
+            raise OutputError(f"in use by another pipetopo run ({_holder(self.home / 'owner')}); "
+                              "wait for it or give another --out", self.out) from err
+        except OSError as err:
+            raise OutputError(f"cannot write the output folder: {err.strerror or err}", self.out) from err
+        try:
+            staging = self.home / f"{STAGING_PREFIX}{os.getpid()}"
+            try:
+                (self.home / "owner").write_text(f"pid {os.getpid()} on {socket.gethostname()}\n",
+                                                 encoding="utf-8")
+                _clean_leftovers(self.home)
+                staging.mkdir()
+            except OSError as err:
+                raise OutputError(f"cannot write the output folder: {err.strerror or err}", self.out) from err
+            run = Run(self.out, staging, self.home / "cache")
+            try:
+                yield run
+            except OSError as err:
+                if err.errno is None:
+                    raise
+                where = f" ({err.filename})" if err.filename else ""
+                raise OutputError(f"cannot write outputs: {err.strerror}{where}; the previous outputs "
+                                  "are unchanged", self.out) from err
+            finally:
+                if run.published is None:
+                    shutil.rmtree(staging, ignore_errors=True)
+        finally:
+            with contextlib.suppress(OSError):
+                (self.home / "owner").unlink()
+            lock.release()

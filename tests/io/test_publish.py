@@ -1,0 +1,129 @@
+"""Publishing an output folder: one atomic step, the lock, refusals, migration, clean-up."""
+
+from __future__ import annotations
+
+import errno
+import os
+from pathlib import Path
+
+import pytest
+
+from pipetopo.errors import OutputError
+from pipetopo.io import publish
+from pipetopo.io.publish import Publisher, check_output_folder, versions_dir
+
+
+def _write_version(out: Path, text: str) -> Path:
+    with Publisher(out).run() as run:
+        (run.staging / "map.json").write_text(text)
+        (run.staging / "panoramas").mkdir()
+        (run.staging / "panoramas" / "0000.png").write_text(text)
+        return run.publish()
+
+
+def test_publish_swaps_a_link_to_complete_versions(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    first = _write_version(out, "one")
+    assert out.is_symlink() and out.resolve() == first.resolve()
+    assert (out / "map.json").read_text() == "one"
+    second = _write_version(out, "two")
+    assert (out / "map.json").read_text() == "two" and (out / "panoramas" / "0000.png").read_text() == "two"
+    assert first.is_dir()  # the previous version stays for readers still inside it
+    third = _write_version(out, "three")
+    assert not first.exists() and second.is_dir() and third.is_dir()
+    # Nothing of the runs is left but versions, the cache, the lock.
+    names = sorted(p.name for p in versions_dir(out).iterdir())
+    assert names == ["lock", second.name, third.name]
+
+
+def test_a_failed_run_leaves_the_previous_outputs(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    _write_version(out, "old")
+    with pytest.raises(RuntimeError), Publisher(out).run() as run:
+        (run.staging / "map.json").write_text("half")
+        raise RuntimeError("stage failed")
+    assert (out / "map.json").read_text() == "old"
+    assert not [p for p in versions_dir(out).iterdir() if p.name.startswith("staging-")]
+
+
+def test_a_full_disk_is_one_line_and_keeps_the_old_outputs(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    _write_version(out, "old")
+    with pytest.raises(OutputError) as info, Publisher(out).run() as run:
+        with open("/dev/full", "w") as full:  # injected: every write fails with ENOSPC
+            full.write("x" * 10_000)
+            full.flush()
+        run.publish()
+    assert "No space left on device" in str(info.value) and "unchanged" in str(info.value)
+    assert (out / "map.json").read_text() == "old"
+
+
+def test_a_second_run_is_refused_while_one_holds_the_lock(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    with Publisher(out).run():
+        with pytest.raises(OutputError) as info, Publisher(out).run():
+            pass
+        assert "in use by another pipetopo run" in str(info.value)
+        assert f"pid {os.getpid()}" in str(info.value)
+    with Publisher(out).run():  # released
+        pass
+
+
+def test_unusable_output_folders_are_refused_before_any_work(tmp_path: Path) -> None:
+    mission = tmp_path / "mission"
+    (mission / "junctions").mkdir(parents=True)
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("x")
+    foreign = tmp_path / "home"
+    foreign.mkdir()
+    (foreign / "thesis.tex").write_text("x")
+    cases = [
+        (a_file, None, "existing file"),
+        (foreign, None, "did not write"),
+        (mission / "junctions" / "out", mission, "inside the mission"),
+        (mission / "out", mission, "inside the mission"),
+        (tmp_path, mission, "lies inside --out"),
+    ]
+    for out, owner, fragment in cases:
+        with pytest.raises(OutputError) as info:
+            check_output_folder(out, owner)
+        assert fragment in str(info.value), (out, str(info.value))
+    assert sorted(p.name for p in (mission / "junctions").iterdir()) == []
+
+
+def test_a_read_only_parent_is_one_line(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    def read_only(self: Path, *args: object, **kwargs: object) -> None:
+        raise OSError(errno.EROFS, "Read-only file system", str(self))
+
+    monkeypatch.setattr(publish.Path, "mkdir", read_only)
+    with pytest.raises(OutputError) as info, Publisher(tmp_path / "out").run():
+        pass
+    assert "Read-only file system" in str(info.value)
+
+
+@pytest.mark.parametrize("exchange", [True, False])
+def test_a_folder_of_older_versions_is_migrated(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                exchange: bool) -> None:
+    if not exchange:
+        monkeypatch.setattr(publish, "_exchange", lambda first, second: False)
+    out = tmp_path / "out"
+    (out / "reports").mkdir(parents=True)
+    (out / "map.json").write_text("legacy")
+    new = _write_version(out, "new")
+    assert out.is_symlink() and (out / "map.json").read_text() == "new"
+    kept = [p for p in versions_dir(out).iterdir() if p.is_dir() and p != new]
+    assert [(p / "map.json").read_text() for p in kept] == ["legacy"]
+
+
+def test_leftovers_of_a_killed_run_are_removed_under_the_lock(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    _write_version(out, "one")
+    home = versions_dir(out)
+    (home / "staging-99999").mkdir()
+    (home / "staging-99999" / "map.json").write_text("half")
+    (home / "cache" / "visits").mkdir(parents=True)
+    (home / "cache" / "visits" / ".0000.stitch.json.abc.part").write_text("{")
+    with Publisher(out).run():
+        assert not (home / "staging-99999").exists()
+        assert not list((home / "cache").rglob("*.part"))
+    assert (out / "map.json").read_text() == "one"
