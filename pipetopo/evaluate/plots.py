@@ -50,11 +50,15 @@ def _figure(width_in: float, height_in: float) -> Figure:
     return figure
 
 
+# Looked up once: the registry hands out a fresh copy, whose lookup table is rebuilt on first use.
+_ERROR_CMAP = colormaps[ERROR_CMAP]
+
+
 def error_colour(error_deg: float | None) -> Any:
     """RGBA of a heading error on the fixed scale (grey where there is none)."""
     if error_deg is None or not math.isfinite(float(error_deg)):
         return UNKNOWN
-    return colormaps[ERROR_CMAP](min(abs(float(error_deg)) / ERROR_SCALE_DEG, 1.0))
+    return _ERROR_CMAP(min(abs(float(error_deg)) / ERROR_SCALE_DEG, 1.0))
 
 
 def _registration(report: dict[str, Any]) -> tuple[float, float, float, float] | None:
@@ -249,7 +253,7 @@ def overlay_png(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout)
 
 
 def _error_mappable() -> Any:
-    return ScalarMappable(norm=Normalize(0.0, ERROR_SCALE_DEG), cmap=colormaps[ERROR_CMAP])
+    return ScalarMappable(norm=Normalize(0.0, ERROR_SCALE_DEG), cmap=_ERROR_CMAP)
 
 
 def _draw_exits(axes: Any, report: dict[str, Any], positions: dict[str, tuple[float, float]],
