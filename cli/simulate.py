@@ -68,7 +68,8 @@ def simulate_command(layout: Path | None, out: Path, use_random: bool, junctions
     else:
         network = load_layout(layout, merge_zero_length=merge_zero_length)  # type: ignore[arg-type]
     mission = simulate(network, config, seed, start=start)
-    summary = write_mission_as(mission, out, form, overwrite=overwrite, progress=progress)
+    summary = write_mission_as(mission, out, form, overwrite=overwrite, progress=progress,
+                               mission_config=config.mission)
     seconds = time.perf_counter() - started
     report = {
         "mission": str(summary.root), "layout": network.name, "nodes": len(network.nodes),

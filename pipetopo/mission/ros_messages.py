@@ -67,6 +67,9 @@ def _idl_decoder(schema: Schema, topic: str, where: Path) -> Decode:
             where,
         ) from err
     text = schema.data.decode("utf-8", errors="replace")
+    # rosidl's .idl files start with #include lines, which rosbags' parser does not take; the
+    # definitions they name follow in the same schema (each after an 'IDL:' separator).
+    text = "\n".join("" if line.lstrip().startswith("#") else line for line in text.split("\n"))
     types: dict = {}
     try:
         if text.startswith(f"{IDL_SEPARATOR}IDL: "):

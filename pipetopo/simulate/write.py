@@ -222,11 +222,12 @@ def _write_into(sim: SimulatedMission, root: Path, progress: Progress | None) ->
 
 
 def write_mission_as(sim: SimulatedMission, out: str | Path, form: str, *, overwrite: bool = False,
-                     progress: Progress | None = None) -> WriteSummary:
+                     progress: Progress | None = None, mission_config: Any = None) -> WriteSummary:
     """Write ``sim`` in ``form``: ``folder``, or ``mcap`` / ``rosbag2`` (docs/mcap.md).
 
     A bag is made from the folder form, written first into a staging folder beside ``out`` and
-    removed afterwards, so both forms hold the same images, stamps and logs.
+    removed afterwards, so both forms hold the same images, stamps and logs. ``mission_config``
+    (the ``mission:`` section: topic names, visit_gap_s) shapes the bag; the defaults when None.
     """
     if form == "folder":
         return write_mission(sim, out, overwrite=overwrite, progress=progress)
@@ -241,7 +242,7 @@ def write_mission_as(sim: SimulatedMission, out: str | Path, form: str, *, overw
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".folder", dir=out.parent))
     try:
         folder = write_mission(sim, staging / "mission", progress=progress)
-        config = default_config().mission
+        config = mission_config or default_config().mission
         done = convert(load_mission(folder.root, config), out, form, config, overwrite=overwrite)
     finally:
         shutil.rmtree(staging, ignore_errors=True)

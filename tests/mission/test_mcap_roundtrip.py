@@ -48,7 +48,9 @@ def assert_same_mission(a: Mission, b: Mission, *, names: bool = True) -> None:
         np.testing.assert_allclose(b.imu.yaw_rad, a.imu.yaw_rad, rtol=0, atol=1e-12)
     if a.odometry is not None:
         np.testing.assert_array_equal(a.odometry.t, b.odometry.t)
-        np.testing.assert_allclose(np.diff(b.odometry.distance_m), np.diff(a.odometry.distance_m), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(
+            np.diff(b.odometry.distance_m), np.diff(a.odometry.distance_m), rtol=0, atol=1e-9
+        )
     if a.range is not None:
         np.testing.assert_array_equal(a.range.t, b.range.t)
         for key in ("front_m", "left_m", "right_m"):
@@ -62,11 +64,17 @@ def tree6() -> Mission:
     return load_mission(TREE6)
 
 
-@pytest.mark.parametrize(("target", "name", "form"), [
-    ("mcap", "bag", "mcap-folder"), ("mcap", "bag.mcap", "mcap"), ("rosbag2", "bag", "rosbag2"),
-])
-def test_folder_to_bag_and_back_keeps_everything(tree6: Mission, tmp_path: Path, target: str, name: str,
-                                                 form: str) -> None:
+@pytest.mark.parametrize(
+    ("target", "name", "form"),
+    [
+        ("mcap", "bag", "mcap-folder"),
+        ("mcap", "bag.mcap", "mcap"),
+        ("rosbag2", "bag", "rosbag2"),
+    ],
+)
+def test_folder_to_bag_and_back_keeps_everything(
+    tree6: Mission, tmp_path: Path, target: str, name: str, form: str
+) -> None:
     done = convert(tree6, tmp_path / name, target, CONFIG)
     bag = load_mission(tmp_path / name, CONFIG)
     assert done.form == form and bag.form == form
@@ -82,8 +90,13 @@ def test_uncompressed_split_rosbag2_reads_the_same(tree6: Mission, tmp_path: Pat
     from pipetopo.mission.mcap_records import McapFile, ScanState, scan
     from pipetopo.mission.mcap_write import WriteOptions
 
-    convert(tree6, tmp_path / "split", "rosbag2", CONFIG,
-            options=WriteOptions(compression="none", chunk_bytes=64 * 1024, split_bytes=600_000))
+    convert(
+        tree6,
+        tmp_path / "split",
+        "rosbag2",
+        CONFIG,
+        options=WriteOptions(compression="none", chunk_bytes=64 * 1024, split_bytes=600_000),
+    )
     files = sorted((tmp_path / "split").glob("*.mcap"))
     assert len(files) >= 3
     bag = load_mission(tmp_path / "split", CONFIG)

@@ -1,0 +1,92 @@
+"""``pipetopo convert`` and ``simulate --format``: every form maps to the same map."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from cli.main import cli
+from pipetopo.mission import load_mission
+from tests.conftest import REPO, TINY_MISSION
+from tests.mission.test_mcap_roundtrip import assert_same_mission
+from tests.simulate.conftest import TINY
+
+TREE6 = REPO / "sample_missions" / "tree6"
+# Fields of map.json that name where the run read or wrote, not what it found.
+PATH_FIELDS = ("mission_path", "out", "root")
+
+
+def _run(*args: str) -> dict:
+    result = CliRunner().invoke(cli, [*args, "--json"])
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout)
+
+
+def _map(path: Path) -> dict:
+    data = json.loads((path / "map.json").read_text())
+    for key in PATH_FIELDS:
+        data.pop(key, None)
+    return data
+
+
+def test_build_map_gives_the_same_map_from_all_three_forms(tmp_path: Path) -> None:
+    bag = _run("convert", str(TREE6), str(tmp_path / "bag"), "--to", "rosbag2")
+    assert bag["form"] == "rosbag2" and bag["visits"] == 11
+    _run(
+        "convert",
+        str(tmp_path / "bag"),
+        str(tmp_path / "tree6.mcap"),
+        "--to",
+        "mcap",
+        "--compression",
+        "none",
+    )
+    maps = []
+    for name, source in (("folder", TREE6), ("rosbag2", tmp_path / "bag"), ("mcap", tmp_path / "tree6.mcap")):
+        _run("build-map", str(source), "--out", str(tmp_path / f"map-{name}"))
+        maps.append(_map(tmp_path / f"map-{name}"))
+    assert maps[0]["visits"] and maps[0] == maps[1] == maps[2]
+
+
+def test_convert_back_to_a_folder_and_its_messages(tmp_path: Path) -> None:
+    _run("convert", str(TREE6), str(tmp_path / "m"), "--to", "mcap")
+    back = _run("convert", str(tmp_path / "m"), str(tmp_path / "back"), "--to", "folder")
+    assert back["form"] == "folder" and back["images"] == 132
+    assert_same_mission(load_mission(TREE6), load_mission(tmp_path / "back"))
+    inspect = _run("inspect", str(tmp_path / "m"))
+    assert inspect["form"] == "mcap-folder"
+    assert {t["topic"]: t["messages"] for t in inspect["topics"]}["/camera/image/compressed"] == 132
+    again = CliRunner().invoke(cli, ["convert", str(TREE6), str(tmp_path / "m"), "--to", "mcap"])
+    assert again.exit_code == 2 and "--overwrite" in again.stderr
+    refused = CliRunner().invoke(
+        cli, ["convert", str(TINY_MISSION), str(tmp_path / "t.mcap"), "--to", "mcap"]
+    )
+    assert refused.exit_code == 2
+    assert refused.stderr.count("\n") == 1 and "no capture times" in refused.stderr
+    assert not (tmp_path / "t.mcap").exists()
+
+
+@pytest.mark.parametrize("form", ["mcap", "rosbag2"])
+def test_simulate_writes_a_bag(tmp_path: Path, form: str) -> None:
+    sets = [arg for item in TINY for arg in ("--set", item)]
+    report = _run(
+        "simulate",
+        "--random-layout",
+        "--junctions",
+        "3",
+        "--seed",
+        "2",
+        "--format",
+        form,
+        "--out",
+        str(tmp_path / "sim"),
+        *sets,
+    )
+    mission = load_mission(tmp_path / "sim")
+    assert mission.form == ("mcap-folder" if form == "mcap" else "rosbag2")
+    assert len(mission.visits) == report["visits"] == 5
+    assert mission.truth_path is not None and (tmp_path / "sim" / "layout.yaml").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sim"]

@@ -1,0 +1,76 @@
+"""The MCAP record reader on damaged mission bags: truncation, bad lengths, corrupt chunks."""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import pytest
+
+from pipetopo.config import default_config
+from pipetopo.errors import MissionError
+from pipetopo.mission import load_mission
+from pipetopo.mission.convert import convert
+from pipetopo.mission.mcap_records import DamagedMcapError, McapFile, ScanState, scan
+from pipetopo.mission.mcap_write import WriteOptions
+from tests.conftest import REPO
+
+CONFIG = default_config().mission
+TREE6 = REPO / "sample_missions" / "tree6"
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
+    folder = load_mission(TREE6)
+    path = tmp_path_factory.mktemp("bag") / "tree6.mcap"
+    convert(folder, path, "mcap", CONFIG, options=WriteOptions(chunk_bytes=128 * 1024))
+    return path, folder
+
+
+@pytest.mark.parametrize("fraction", [0.45, 0.8])
+def test_a_bag_cut_mid_chunk_keeps_the_complete_visits_before_the_cut(
+    bag: tuple, tmp_path: Path, fraction: float
+) -> None:
+    path, folder = bag
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * fraction)])
+    mission = load_mission(cut, CONFIG)
+    assert 0 < len(mission.visits) < len(folder.visits)
+    warning = next(w for w in mission.warnings if "the bag ends there" in w)
+    assert "truncated" in warning and str(cut) in warning
+    for kept, source in zip(mission.visits, folder.visits, strict=False):
+        assert [f.t for f in kept.frames] == [f.t for f in source.frames]
+        assert kept.frames[-1].source.read_bytes() == source.frames[-1].source.read_bytes()
+
+
+def test_a_bag_cut_in_its_first_visit_fails_clearly(bag: tuple, tmp_path: Path) -> None:
+    path, _ = bag
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(path.read_bytes()[:200_000])
+    with pytest.raises(MissionError, match=r"truncated.*no complete visit before it"):
+        load_mission(cut, CONFIG)
+
+
+def test_lengths_beyond_the_file_and_the_chunk_limit_are_refused_unread(bag: tuple, tmp_path: Path) -> None:
+    path, _ = bag
+    data = bytearray(path.read_bytes())
+    # The first chunk follows the header record: find it by walking records.
+    pos = 8
+    while data[pos] != 0x06:
+        pos += 9 + struct.unpack_from("<Q", data, pos + 1)[0]
+    huge = bytearray(data)
+    huge[pos + 1 : pos + 9] = (2**62).to_bytes(8, "little")
+    (tmp_path / "huge.mcap").write_bytes(bytes(huge))
+    with pytest.raises(DamagedMcapError, match=f"chunk record at byte {pos} claims {2**62} bytes"):
+        list(scan(McapFile(tmp_path / "huge.mcap"), ScanState()))
+    claims = bytearray(data)
+    claims[pos + 9 + 16 : pos + 9 + 24] = (2**40).to_bytes(8, "little")  # uncompressed size
+    (tmp_path / "claims.mcap").write_bytes(bytes(claims))
+    with pytest.raises(DamagedMcapError, match=r"above mission\.max_chunk_bytes"):
+        list(scan(McapFile(tmp_path / "claims.mcap", max_chunk_bytes=CONFIG.max_chunk_bytes), ScanState()))
+    flipped = bytearray(data)
+    flipped[pos + 200] ^= 0xFF  # inside the compressed records
+    (tmp_path / "flip.mcap").write_bytes(bytes(flipped))
+    with pytest.raises(MissionError, match=f"chunk at byte {pos}"):
+        load_mission(tmp_path / "flip.mcap", CONFIG)
