@@ -227,6 +227,10 @@ def render_markdown(report: dict[str, Any], map_doc: dict[str, Any]) -> str:
             total = _counted(report, title)
             more = f" (first {len(rows)} of {total})" if total > len(rows) else f" ({total})"
             out += ["", f"## {title}{more}", "", _md_table(header, rows)]
+    if 0 < len(report.get("nodes") or []) <= TABLE_MAX_VISITS:
+        out += ["", "## Nodes", "", _md_table(*node_table(report))]
+    if 0 < len(report.get("visits") or []) <= TABLE_MAX_VISITS:
+        out += ["", "## Visits", "", _md_table(*visit_table(report, map_doc))]
     out += ["", "The plots (the map over the layout, heading errors, the visit timeline, panoramas) "
             "are in report.html beside this file."]
     # Timings (report.json's timings_s) stay out of the pages, so that the pages of one map are

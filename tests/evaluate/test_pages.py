@@ -30,6 +30,8 @@ def test_pages_show_the_metrics_and_flag_the_wrong_parts() -> None:
     assert "The mission covered 5 of 6 layout nodes and 4 of 5 pipes." in md
     assert "| exit angle error | ±5° | ±10.0° (max) |" in md
     assert "## Layout nodes the mission did not reach (1)" in md and "| F |" in md
+    assert "| m3 | D | WRONG | 0.000 | 2 / 3 | 0.0 0.0 |" in md
+    assert "| 0004 | new | m3 | D | WRONG | n/a | 0.0 0.0 0.0 |  |" in md
     assert "<tr><td>m3</td><td>D</td><td>WRONG</td><td>0.000</td><td>2 / 3</td><td>0.0 0.0</td></tr>" in page
     assert ("<tr><td>m1</td><td>B</td><td>right</td><td>0.000</td><td>3 / 3</td><td>0.0 10.0 0.0</td></tr>"
             in page)
