@@ -16,30 +16,24 @@ from pipetopo.errors import MissionError
 from pipetopo.mission.logs import HeadingLog, OdometryLog, RangeLog, heading_track_rad
 
 
-def _sorted(t: list[float], *columns: list) -> tuple[np.ndarray, ...]:
-    times = np.asarray(t, dtype=np.float64)
-    order = np.argsort(times, kind="stable")
-    return (times[order], *(np.asarray(c, dtype=np.float64)[order] for c in columns))
-
-
 def heading_log(
-    t: list[float],
-    quaternions: list[tuple[float, float, float, float]],
-    orientation_known: list[bool],
-    gyro_z: list[float],
+    t: np.ndarray,
+    quaternions: np.ndarray,
+    orientation_known: np.ndarray,
+    gyro_z: np.ndarray,
     topic: str,
     where: Path,
 ) -> HeadingLog | None:
-    """Heading from sensor_msgs/Imu: the orientation (w, x, y, z) where every sample has one
-    (``orientation_covariance[0] != -1`` and a non-zero quaternion), else angular_velocity.z
-    integrated (trapezoid rule)."""
-    if not t:
+    """Heading from sensor_msgs/Imu: the orientation (w, x, y, z; shape (n, 4)) where every sample
+    has one (``orientation_covariance[0] != -1`` and a non-zero quaternion), else
+    angular_velocity.z (rad/s) integrated (trapezoid rule). ``t`` in seconds, shape (n,)."""
+    if len(t) == 0:
         return None
-    times, gyro = _sorted(t, gyro_z)
-    q = np.asarray(quaternions, dtype=np.float64)[np.argsort(np.asarray(t), kind="stable")]
+    order = np.argsort(t, kind="stable")
+    times, gyro = np.asarray(t, dtype=np.float64)[order], np.asarray(gyro_z, dtype=np.float64)[order]
+    q = np.asarray(quaternions, dtype=np.float64)[order]
     norms = np.linalg.norm(q, axis=1)
-    known = np.asarray(orientation_known, dtype=bool)
-    if known.all() and np.all(norms > 1e-9):
+    if np.all(orientation_known) and np.all(norms > 1e-9):
         yaw, source = heading_track_rad(times, quaternion=q / norms[:, None])
     else:
         if not np.all(np.isfinite(gyro)):
@@ -50,13 +44,12 @@ def heading_log(
     return HeadingLog(t=times, yaw_rad=yaw, source=source)
 
 
-def odometry_log(
-    t: list[float], positions: list[tuple[float, float, float]], topic: str, where: Path
-) -> OdometryLog | None:
-    """Path length of nav_msgs/Odometry's pose track: the summed lengths of its segments (m, from 0)."""
-    if not t:
+def odometry_log(t: np.ndarray, positions: np.ndarray, topic: str, where: Path) -> OdometryLog | None:
+    """Path length of nav_msgs/Odometry's pose track (positions (n, 3), m): the summed lengths of
+    its segments, from 0."""
+    if len(t) == 0:
         return None
-    order = np.argsort(np.asarray(t), kind="stable")
+    order = np.argsort(t, kind="stable")
     times = np.asarray(t, dtype=np.float64)[order]
     xyz = np.asarray(positions, dtype=np.float64)[order]
     if not np.all(np.isfinite(xyz)):
@@ -65,31 +58,32 @@ def odometry_log(
     return OdometryLog(t=times, distance_m=np.concatenate([[0.0], np.cumsum(steps)]))
 
 
-def range_log(series: dict[str, tuple[list[float], list[float]]]) -> RangeLog | None:
-    """One RangeLog of the front, left and right Range topics.
+def range_log(series: dict[str, tuple[np.ndarray, np.ndarray]]) -> RangeLog | None:
+    """One RangeLog of the front, left and right Range topics (times s, ranges m).
 
     The first present topic's times are the log's; the others take their nearest sample within
     half that topic's median interval (NaN where none, and NaN for no return: inf or NaN).
     """
-    present = [k for k in ("front_m", "left_m", "right_m") if series.get(k) and series[k][0]]
+    present = [k for k in ("front_m", "left_m", "right_m") if k in series and len(series[k][0])]
     if not present:
         return None
-    reference = series[present[0]]
-    t, _ = _sorted(*reference)
+    order = np.argsort(series[present[0]][0], kind="stable")
+    t = np.asarray(series[present[0]][0], dtype=np.float64)[order]
     columns = {}
     for key in ("front_m", "left_m", "right_m"):
         if key not in present:
             columns[key] = np.full(t.size, np.nan)
             continue
-        times, values = _sorted(*series[key])
+        own = np.argsort(series[key][0], kind="stable")
+        times = np.asarray(series[key][0], dtype=np.float64)[own]
+        values = np.asarray(series[key][1], dtype=np.float64)[own]
         values = np.where(np.isfinite(values), values, np.nan)
         gaps = np.diff(times)
         tolerance = 0.5 * float(np.median(gaps)) if gaps.size else math.inf
         index = np.clip(np.searchsorted(times, t), 0, times.size - 1)
         before = np.clip(index - 1, 0, times.size - 1)
         nearest = np.where(np.abs(times[before] - t) <= np.abs(times[index] - t), before, index)
-        picked = values[nearest]
-        columns[key] = np.where(np.abs(times[nearest] - t) <= max(tolerance, 1e-9), picked, np.nan)
+        columns[key] = np.where(np.abs(times[nearest] - t) <= max(tolerance, 1e-9), values[nearest], np.nan)
     return RangeLog(t=t, **columns)
 
 

@@ -115,15 +115,19 @@ class RawBagImage(BagImage):
         return grey
 
 
+def check_encoding(encoding: str, topic: str, name: str) -> str:
+    """The raw Image encoding, lower case, checked to be one that is read."""
+    found = str(encoding).strip().lower()
+    if found not in RAW_ENCODINGS:
+        raise MissionError(
+            f"topic {topic}: image encoding '{encoding}' is not one of {', '.join(RAW_ENCODINGS)}", name
+        )
+    return found
+
+
 def raw_layout(message: Any, topic: str, name: str) -> tuple[int, int, str]:
     """Width, height and encoding of a raw Image, the encoding checked to be one that is read."""
-    encoding = str(message.encoding).strip().lower()
-    if encoding not in RAW_ENCODINGS:
-        raise MissionError(
-            f"topic {topic}: image encoding '{message.encoding}' is not one of {', '.join(RAW_ENCODINGS)}",
-            name,
-        )
-    return int(message.width), int(message.height), encoding
+    return int(message.width), int(message.height), check_encoding(message.encoding, topic, name)
 
 
 def raw_to_grey(

@@ -149,17 +149,20 @@ def load_bag(form: MissionForm, config: MissionConfig | None = None) -> BagMissi
 
     visits, capture = _visits(images, groups, data, index, chosen, yaml_where, notes)
     imu = odometry = ranges = None
-    if "imu" in chosen:
+    if "imu" in chosen and index.topics[chosen["imu"]].columns:
         topic = index.topics[chosen["imu"]]
-        quats, known, gyro = zip(*topic.values, strict=True) if topic.values else ((), (), ())
-        imu = bag_logs.heading_log(topic.t, list(quats), list(known), list(gyro), topic.name, where)
-    if "odometry" in chosen:
+        t, qw, qx, qy, qz, covariance, gyro = (np.frombuffer(c, dtype=np.float64) for c in topic.columns)
+        imu = bag_logs.heading_log(
+            t, np.stack([qw, qx, qy, qz], axis=1), covariance != -1.0, gyro, topic.name, where
+        )
+    if "odometry" in chosen and index.topics[chosen["odometry"]].columns:
         topic = index.topics[chosen["odometry"]]
-        odometry = bag_logs.odometry_log(topic.t, topic.values, topic.name, where)
+        t, x, y, z = (np.frombuffer(c, dtype=np.float64) for c in topic.columns)
+        odometry = bag_logs.odometry_log(t, np.stack([x, y, z], axis=1), topic.name, where)
     series = {
-        f"{role[6:]}_m": (index.topics[name].t, index.topics[name].values)
+        f"{role[6:]}_m": tuple(np.frombuffer(c, dtype=np.float64) for c in index.topics[name].columns)
         for role, name in chosen.items()
-        if role.startswith("range_")
+        if role.startswith("range_") and index.topics[name].columns
     }
     ranges = bag_logs.range_log(series)
 
@@ -239,10 +242,10 @@ def _visits(
     from pipetopo.mission import folder
 
     pan_t = pan_rad = np.empty(0)
-    if "pan" in chosen and index.topics[chosen["pan"]].t:
-        topic = index.topics[chosen["pan"]]
-        order = np.argsort(np.asarray(topic.t), kind="stable")
-        pan_t, pan_rad = np.asarray(topic.t)[order], np.asarray(topic.values, dtype=np.float64)[order]
+    if "pan" in chosen and index.topics[chosen["pan"]].columns:
+        t, values = (np.frombuffer(c, dtype=np.float64) for c in index.topics[chosen["pan"]].columns)
+        order = np.argsort(t, kind="stable")
+        pan_t, pan_rad = t[order], values[order]
     capture = folder.parse_capture(data["capture"], yaml_where) if "capture" in data else None
     names = visit_names(index, len(groups))
     visits, logged_steps, estimated = [], [], []

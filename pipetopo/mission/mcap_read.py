@@ -12,14 +12,16 @@ from __future__ import annotations
 import io
 import json
 import math
+from array import array
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from pipetopo.config import MissionConfig
 from pipetopo.errors import MissionError
-from pipetopo.mission import ros_messages
-from pipetopo.mission.bag_source import BagImage, RawBagImage, image_kind, raw_layout
+from pipetopo.mission import fast_cdr, ros_messages
+from pipetopo.mission.bag_source import BagImage, RawBagImage, check_encoding, image_kind
 from pipetopo.mission.images import probe_image
 from pipetopo.mission.mcap_records import (
     Channel,
@@ -84,8 +86,7 @@ class _Topic:
     last_ns: int = 0
     problem: MissionError | None = None
     images: list[tuple[int, BagImage, tuple[int, int]]] = field(default_factory=list)
-    t: list[float] = field(default_factory=list)
-    values: list[Any] = field(default_factory=list)
+    columns: list[array] = field(default_factory=list)  # log samples: t (s), then the kept fields
     camera_info: Any = None
 
 
@@ -119,45 +120,46 @@ def _time_ns(message: Any, log_time: int) -> int:
 
 
 def _collect(
-    topic: _Topic, message: Any, t_ns: int, file: McapFile, channel: Channel, schema: Schema, record: Message
+    topic: _Topic,
+    fields: tuple,
+    log_time: int,
+    file: McapFile,
+    channel: Channel,
+    schema: Schema,
+    record: Message,
 ) -> None:
-    """Keep what the mission needs of one decoded message."""
+    """Keep what the mission needs of one message (``fields``: :mod:`pipetopo.mission.fast_cdr`'s tuple).
+
+    Log samples go into float64 arrays (8 bytes a value), images keep only where they lie.
+    """
     number = topic.messages - 1
+    t_ns = fields[0] if fields[0] > 0 else log_time
     kind = topic.type
     if kind == ros_messages.COMPRESSED_IMAGE:
         source = BagImage(file, channel, schema, record.place, number)
-        data = bytes(message.data)
-        image_kind(data, str(message.format), topic.name, source.name)
+        data = bytes(fields[2])
+        image_kind(data, fields[1], topic.name, source.name)
         topic.images.append((t_ns, source, probe_image(_Memory(data, source.name))))
     elif kind == ros_messages.IMAGE:
         source = RawBagImage(file, channel, schema, record.place, number)
-        width, height, _ = raw_layout(message, topic.name, source.name)
-        topic.images.append((t_ns, source, (width, height)))
-    elif kind == ros_messages.CAMERA_INFO:
-        if topic.camera_info is None:
-            topic.camera_info = message
-    elif kind == ros_messages.JOINT_STATE:
-        position = list(message.position)
-        if position:
-            topic.t.append(t_ns / NS)
-            topic.values.append(float(position[0]))
-    elif kind == ros_messages.IMU:
-        o = message.orientation
-        topic.t.append(t_ns / NS)
-        topic.values.append(
-            (
-                (float(o.w), float(o.x), float(o.y), float(o.z)),
-                float(next(iter(message.orientation_covariance))) != -1.0,
-                float(message.angular_velocity.z),
-            )
-        )
-    elif kind == ros_messages.ODOMETRY:
-        p = message.pose.pose.position
-        topic.t.append(t_ns / NS)
-        topic.values.append((float(p.x), float(p.y), float(p.z)))
-    elif kind == ros_messages.RANGE:
-        topic.t.append(t_ns / NS)
-        topic.values.append(float(message.range))
+        check_encoding(fields[3], topic.name, source.name)
+        topic.images.append((t_ns, source, (fields[1], fields[2])))
+    elif not (kind == ros_messages.JOINT_STATE and fields[1] is None):
+        if not topic.columns:
+            topic.columns = [array("d") for _ in fields]
+        topic.columns[0].append(t_ns / NS)
+        for column, value in zip(topic.columns[1:], fields[1:], strict=True):
+            column.append(value)
+
+
+def _reader(channel: Channel, schemas: dict[int, Schema], path: Path) -> Callable[[bytes], tuple]:
+    """Bytes -> the fields kept: struct at CDR offsets for a standard layout, else the schema's decoder."""
+    schema = schemas.get(channel.schema_id)
+    type_name = ros_messages.channel_type(channel, schemas)
+    if schema is not None and channel.message_encoding == "cdr" and fast_cdr.standard_layout(schema):
+        return fast_cdr.FAST[type_name]
+    decode = ros_messages.decoder(channel, schemas, path)
+    return lambda data: fast_cdr.generic(type_name, decode(data))
 
 
 def _scan_file(index: BagIndex, path: Path, config: MissionConfig) -> None:
@@ -165,7 +167,7 @@ def _scan_file(index: BagIndex, path: Path, config: MissionConfig) -> None:
     state = ScanState()
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
-    decoders: dict[int, ros_messages.Decode | None] = {}
+    readers: dict[int, Callable[[bytes], tuple]] = {}
     try:
         for event in scan(file, state):
             if isinstance(event, Schema):
@@ -191,26 +193,28 @@ def _scan_file(index: BagIndex, path: Path, config: MissionConfig) -> None:
                 topic.last_ns = max(topic.last_ns, event.log_time)
                 if topic.type not in MISSION_TYPES or topic.problem is not None:
                     continue
-                if channel.id not in decoders:
+                if topic.type == ros_messages.CAMERA_INFO:
+                    if topic.camera_info is None:
+                        _first_camera_info(topic, channel, schemas, file, event, path)
+                    continue
+                if channel.id not in readers:
                     try:
-                        decoders[channel.id] = ros_messages.decoder(channel, schemas, path)
+                        readers[channel.id] = _reader(channel, schemas, path)
                     except MissionError as err:
                         topic.problem = err
                         continue
                 data = file.message_data(event.place)
-                message = ros_messages.safe_decode(
-                    decoders[channel.id], data, topic.name, path, topic.messages - 1
-                )
                 try:
-                    _collect(
-                        topic,
-                        message,
-                        _time_ns(message, event.log_time),
-                        file,
-                        channel,
-                        schemas[channel.schema_id],
-                        event,
+                    fields = readers[channel.id](data)
+                except Exception as err:  # struct.error, ValueError, IndexError of a malformed payload
+                    topic.problem = MissionError(
+                        f"topic {topic.name}: message {topic.messages - 1} cannot be "
+                        f"decoded ({type(err).__name__}: {err})",
+                        path,
                     )
+                    continue
+                try:
+                    _collect(topic, fields, event.log_time, file, channel, schemas[channel.schema_id], event)
                 except MissionError as err:
                     topic.problem = err
     except DamagedMcapError as err:
@@ -219,6 +223,19 @@ def _scan_file(index: BagIndex, path: Path, config: MissionConfig) -> None:
     for record in state.metadata:
         if record.name == METADATA_NAME:
             index.metadata.update(record.entries)
+
+
+def _first_camera_info(
+    topic: _Topic, channel: Channel, schemas: dict[int, Schema], file: McapFile, event: Message, path: Path
+) -> None:
+    """Decode the first CameraInfo of a topic (the camera); later ones are only counted."""
+    try:
+        decode = ros_messages.decoder(channel, schemas, path)
+        topic.camera_info = ros_messages.safe_decode(
+            decode, file.message_data(event.place), topic.name, path, 0
+        )
+    except MissionError as err:
+        topic.problem = err
 
 
 def index_bag(files: list[Path], config: MissionConfig) -> BagIndex:

@@ -28,6 +28,8 @@ OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 
 OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX = 0x07, 0x08, 0x09, 0x0A
 OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0B, 0x0C, 0x0D, 0x0E, 0x0F
 RECORD_HEAD = 9  # opcode (1) + content length (8)
+RECORD = struct.Struct("<BQ")
+MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 FOOTER_BYTES = RECORD_HEAD + 20
 BLOCK = 1 << 20  # skipped records are read (for the data CRC) in blocks of this size
 DEFAULT_MAX_CHUNK_BYTES = 256 * 1024 * 1024
@@ -319,7 +321,7 @@ def _inner_records(mcap: McapFile, chunk_offset: int, records: bytes) -> Iterato
             raise DamagedMcapError(
                 f"chunk at byte {chunk_offset}: a record header runs past its end", mcap.path, chunk_offset
             )
-        opcode, length = struct.unpack_from("<BQ", records, pos)
+        opcode, length = RECORD.unpack_from(records, pos)
         start = pos + RECORD_HEAD
         if start + length > len(records):
             raise DamagedMcapError(
@@ -327,16 +329,16 @@ def _inner_records(mcap: McapFile, chunk_offset: int, records: bytes) -> Iterato
                 mcap.path,
                 chunk_offset,
             )
-        content = memoryview(records)[start : start + length]
-        fields = _Fields(content, "message", mcap.path, chunk_offset)
         if opcode == OP_MESSAGE:
-            channel, sequence, log_time, publish_time = fields.u16(), fields.u32(), fields.u64(), fields.u64()
-            place = MessagePlace(chunk_offset, start + fields.pos, length - fields.pos)
+            if length < MESSAGE_HEAD.size:
+                raise DamagedMcapError(f"chunk at byte {chunk_offset}: a message record of {length} bytes",
+                                       mcap.path, chunk_offset)
+            channel, sequence, log_time, publish_time = MESSAGE_HEAD.unpack_from(records, start)
+            place = MessagePlace(chunk_offset, start + MESSAGE_HEAD.size, length - MESSAGE_HEAD.size)
             yield Message(channel, sequence, log_time, publish_time, place)
-        elif opcode == OP_SCHEMA:
-            yield _schema(fields)
-        elif opcode == OP_CHANNEL:
-            yield _channel(fields)
+        elif opcode in (OP_SCHEMA, OP_CHANNEL):
+            fields = _Fields(memoryview(records)[start : start + length], "schema", mcap.path, chunk_offset)
+            yield _schema(fields) if opcode == OP_SCHEMA else _channel(fields)
         pos = start + length
 
 

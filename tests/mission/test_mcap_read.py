@@ -341,3 +341,41 @@ def test_a_bag_without_camera_says_so(tmp_path: Path) -> None:
     path = _mcap(tmp_path / "nocam.mcap", _images(CONFIG.topics.image_compressed))
     with pytest.raises(MissionError, match=r"no camera: mission.yaml gives none.*topics found"):
         load_mission(path, CONFIG)
+
+
+def test_the_fast_field_reader_agrees_with_the_schema_decoders(tmp_path: Path) -> None:
+    from pipetopo.mission import fast_cdr
+    from pipetopo.mission.mcap_records import Channel, McapFile, Message, Schema, ScanState, scan
+
+    write_rosbags_bag(tmp_path / "bag", ["mono16"])
+    items = _images(CONFIG.topics.image_compressed, count=2, fmt="bgr8; png compressed bgr8")
+    joint = {"header": rm.header(5, "j"), "name": ["a", "bc"], "position": [1.25, 2.0], "velocity": [],
+             "effort": []}
+    items += [("/pan", rm.JOINT_STATE, joint, 5), ("/pan", rm.JOINT_STATE, {**joint, "position": []}, 6)]
+    _mcap(tmp_path / "more.mcap", items)
+    checked: dict[str, int] = {}
+    for path in [*sorted((tmp_path / "bag").glob("*.mcap")), tmp_path / "more.mcap"]:
+        file, schemas, channels = McapFile(path), {}, {}
+        for event in scan(file, ScanState()):
+            if isinstance(event, Schema):
+                schemas[event.id] = event
+            elif isinstance(event, Channel):
+                channels[event.id] = event
+            elif isinstance(event, Message):
+                channel = channels[event.channel_id]
+                name = rm.channel_type(channel, schemas)
+                if name not in fast_cdr.FAST:
+                    continue
+                assert fast_cdr.standard_layout(schemas[channel.schema_id])
+                data = file.message_data(event.place)
+                slow = fast_cdr.generic(name, rm.decoder(channel, schemas, path)(data))
+                fast = fast_cdr.FAST[name](data)
+                assert tuple(bytes(v) if isinstance(v, (bytes, memoryview)) else v for v in fast) == slow
+                checked[name] = checked.get(name, 0) + 1
+    assert set(checked) == set(fast_cdr.FAST)
+    commented = Schema(1, rm.RANGE, "ros2msg", (
+        "# Single range reading\nuint8 ULTRASOUND=0\nstd_msgs/msg/Header header  # stamp\nuint8 radiation_type\n"
+        "float32 field_of_view\nfloat32 min_range\nfloat32 max_range\nfloat32 range\n").encode())
+    assert fast_cdr.standard_layout(commented)
+    extra = Schema(1, rm.RANGE, "ros2msg", commented.data + b"float32 variance\n")
+    assert not fast_cdr.standard_layout(extra)
