@@ -427,5 +427,5 @@ def render_pages(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout
     if 0 < len(rows) <= TABLE_MAX_VISITS:
         header, table = visit_table(report, map_doc)
         figures.append("<h2>Visits</h2>" + html_table(header, table))
-    strip = strip_html(thumbnails.strip_items(report, layout, map_dir), len(rows))
+    strip = strip_html(thumbnails.strip_items(report, map_doc, layout, map_dir), len(rows))
     return render_markdown(report, map_doc), render_html(report, map_doc, figures, strip)

@@ -4,8 +4,9 @@ Reads the build-map output folder (``panoramas/<visit>.png``, ``visits/<visit>.s
 ``visits/<visit>.exits.json``, written by :mod:`pipetopo.geometry.process`). A panorama column
 ``x`` looks at mission-frame heading ``heading_left_deg - x / px_per_deg`` (stitch record), so a
 heading ``h`` sits at column ``(heading_left_deg - h) mod 360 * px_per_deg``. Detected exits are
-drawn as solid ticks, the exits of the layout node the visit should be at (moved into the mission
-frame by the registration) as dashed ones. The strip is capped: the wrong visits first, then an
+drawn as solid ticks, the exits of the layout node the visit should be at (moved into the map's
+frame by the registration, then into the panorama's by the heading drift the map removed from
+that visit) as dashed ones. The strip is capped: the wrong visits first, then an
 even sample of the rest, so a 2,000-visit mission stays a small page.
 """
 
@@ -78,11 +79,53 @@ def _dashed_vline(image: np.ndarray, x: int, colour: tuple[int, int, int], dash:
         cv2.line(image, (x, y), (x, min(y + dash, image.shape[0] - 1)), colour, 2)
 
 
-def thumbnail(map_dir: Path, visit: str, expected_deg: list[float]) -> tuple[bytes, int, int] | None:
+def _wrap180(angle: float) -> float:
+    return (angle + 180.0) % 360.0 - 180.0
+
+
+def frame_correction_deg(map_visit: dict[str, Any] | None, stitch: dict[str, Any],
+                         record: dict[str, Any]) -> float:
+    """Degrees the map turned this visit's headings by (map frame = panorama frame + this).
+
+    The panorama and its exits record are in the raw heading frame of the visit; build-map
+    removes heading drift per visit, so a map heading sits this far from the panorama's. Taken
+    from the two visit headings where both are known, else from the exits (same count, same
+    order: the map's are the record's, corrected), else 0.
+    """
+    if not map_visit:
+        return 0.0
+    if map_visit.get("heading_deg") is not None and stitch.get("heading_deg") is not None:
+        return _wrap180(float(map_visit["heading_deg"]) - float(stitch["heading_deg"]))
+    raw = [float(e["heading_deg"]) for e in record.get("exits") or [] if e.get("heading_deg") is not None]
+    mapped = [float(h) for h in map_visit.get("exits_deg") or [] if h is not None]
+    if raw and len(raw) == len(mapped):
+        angles = np.radians([m - r for m, r in zip(mapped, raw, strict=True)])
+        return math.degrees(math.atan2(float(np.mean(np.sin(angles))), float(np.mean(np.cos(angles)))))
+    return 0.0
+
+
+def marks(stitch: dict[str, Any], record: dict[str, Any], expected_deg: list[float],
+          map_visit: dict[str, Any] | None) -> tuple[list[float], list[float]]:
+    """(detected, expected) exit columns (fractional, full-size panorama pixels).
+
+    ``expected_deg`` are map-frame headings; they are turned into the panorama's frame by
+    :func:`frame_correction_deg` before they are placed.
+    """
+    px_per_deg, left = float(stitch["px_per_deg"]), float(stitch.get("heading_left_deg") or 0.0)
+    correction = frame_correction_deg(map_visit, stitch, record)
+    detected = [_column(float(e["heading_deg"]), left, px_per_deg) for e in record.get("exits") or []
+                if e.get("heading_deg") is not None]
+    expected = [_column(h - correction, left, px_per_deg) for h in expected_deg]
+    return detected, expected
+
+
+def thumbnail(map_dir: Path, visit: str, expected_deg: list[float],
+              map_visit: dict[str, Any] | None = None) -> tuple[bytes, int, int] | None:
     """(JPEG bytes, width, height) of one visit's panorama with its exits drawn, or None when the
     folder lacks the panorama or its stitch record.
 
-    ``expected_deg``: the exits (mission-frame headings) the visit should have seen.
+    ``expected_deg``: the exits (map-frame headings) the visit should have seen; ``map_visit``:
+    the visit's row of map.json (its headings tell how far the map turned the visit).
     """
     if not visit or Path(visit).name != visit or visit in (".", ".."):
         return None  # a visit name is one path component (a map must not point the page elsewhere)
@@ -90,26 +133,23 @@ def thumbnail(map_dir: Path, visit: str, expected_deg: list[float]) -> tuple[byt
     stitch = _read_json(map_dir / "visits" / f"{visit}.stitch.json")
     if image is None or stitch is None or stitch.get("px_per_deg") is None:
         return None
-    px_per_deg, left = float(stitch["px_per_deg"]), float(stitch.get("heading_left_deg") or 0.0)
+    record = _read_json(map_dir / "visits" / f"{visit}.exits.json") or {}
+    detected, expected = marks(stitch, record, expected_deg, map_visit)
     scale = THUMB_WIDTH / image.shape[1]
     height = max(int(round(image.shape[0] * scale)), 8)
     small = cv2.resize(image, (THUMB_WIDTH, height), interpolation=cv2.INTER_AREA)
     canvas = cv2.cvtColor(small, cv2.COLOR_GRAY2BGR)
-    for heading in expected_deg:
-        x = int(round(_column(heading, left, px_per_deg) * scale)) % THUMB_WIDTH
-        _dashed_vline(canvas, x, LAYOUT_BGR)
-    record = _read_json(map_dir / "visits" / f"{visit}.exits.json") or {}
-    for exit_ in record.get("exits") or []:
-        if exit_.get("heading_deg") is None:
-            continue
-        x = int(round(_column(float(exit_["heading_deg"]), left, px_per_deg) * scale)) % THUMB_WIDTH
+    for column in expected:
+        _dashed_vline(canvas, int(round(column * scale)) % THUMB_WIDTH, LAYOUT_BGR)
+    for column in detected:
+        x = int(round(column * scale)) % THUMB_WIDTH
         cv2.line(canvas, (x, height // 4), (x, 3 * height // 4), DETECTED_BGR, 2)
     ok, encoded = cv2.imencode(".jpg", canvas, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
     return (encoded.tobytes(), THUMB_WIDTH, height) if ok else None
 
 
 def expected_exits(row: dict[str, Any], report: dict[str, Any], layout: Layout) -> list[float]:
-    """Mission-frame headings (deg) of the layout node a visit should be at: its true node, else
+    """Map-frame headings (deg) of the layout node a visit should be at: its true node, else
     the layout node its map node corresponds to; [] when neither is known or unregistered."""
     reg = report.get("registration") or {}
     node = row.get("true_node") or (report.get("correspondence") or {}).get(str(row.get("node")))
@@ -119,14 +159,16 @@ def expected_exits(row: dict[str, Any], report: dict[str, Any], layout: Layout) 
     return [wrap_deg(h - rotation) for h in layout.exits_deg(str(node))]
 
 
-def strip_items(report: dict[str, Any], layout: Layout, map_dir: Path | None) -> list[dict[str, Any]]:
+def strip_items(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout,
+                map_dir: Path | None) -> list[dict[str, Any]]:
     """The strip's thumbnails: [{visit, row, data_uri, width, height}] (empty without a folder)."""
     if map_dir is None or not (Path(map_dir) / "panoramas").is_dir():
         return []
+    map_visits = {str(v.get("visit")): v for v in map_doc.get("visits") or []}
     items = []
     for row in pick_visits(report.get("visits") or []):
         visit = str(row.get("visit"))
-        made = thumbnail(Path(map_dir), visit, expected_exits(row, report, layout))
+        made = thumbnail(Path(map_dir), visit, expected_exits(row, report, layout), map_visits.get(visit))
         if made is None:
             continue
         data, width, height = made

@@ -185,20 +185,31 @@ def empty_case() -> tuple[dict[str, Any], dict[str, Any], Layout]:
     return report, map_doc, layout
 
 
+def drift_deg(k: int) -> float:
+    """Heading drift (deg) the map removed from visit k (a few distinct values, so a long
+    mission's panoramas repeat)."""
+    return 3.0 * (k % 5)
+
+
 def write_map_folder(folder: Path, map_doc: dict[str, Any], width: int = 720, height: int = 180) -> Path:
     """A build-map-like folder for map_doc's visits: panoramas/<visit>.png (grey + alpha, dark
-    blobs at each visit's exits) and visits/<visit>.stitch.json / .exits.json records."""
+    blobs at each visit's exits) and visits/<visit>.stitch.json / .exits.json records.
+
+    As in build-map, the records are in each visit's raw heading frame, DRIFT_DEG(k) away from
+    the map's: raw = map - drift.
+    """
     (folder / "panoramas").mkdir(parents=True, exist_ok=True)
     (folder / "visits").mkdir(parents=True, exist_ok=True)
     px_per_deg = width / 360.0
     encoded: dict[tuple[float, ...], bytes] = {}  # one PNG per distinct picture (a long mission repeats)
     for k, visit in enumerate(map_doc["visits"]):
         left = (37.0 * (k % 7)) % 360.0
-        key = (left, *visit["exits_deg"])
+        raw = [wrap_deg(h - drift_deg(k)) for h in visit["exits_deg"]]
+        key = (left, *raw)
         if key not in encoded:
             grey = np.empty((height, width), dtype=np.uint8)
             grey[:, :] = (120 + 60 * np.sin(np.linspace(0, 6 * np.pi, width)))[None, :].astype(np.uint8)
-            for h in visit["exits_deg"]:
+            for h in raw:
                 column = ((left - h) % 360.0) * px_per_deg
                 cv2.circle(grey, (int(round(column)), height // 2), height // 5, 15, -1)
             alpha = np.full_like(grey, 255)
@@ -208,9 +219,10 @@ def write_map_folder(folder: Path, map_doc: dict[str, Any], width: int = 720, he
             encoded[key] = cv2.imencode(".png", bgra)[1].tobytes()
         (folder / "panoramas" / f"{visit['visit']}.png").write_bytes(encoded[key])
         stitch = {"format": "pipetopo.stitch/1", "visit": visit["visit"], "status": "ok", "error": None,
-                  "width": width, "height": height, "px_per_deg": px_per_deg, "heading_left_deg": left}
+                  "width": width, "height": height, "px_per_deg": px_per_deg, "heading_left_deg": left,
+                  "heading_deg": wrap_deg(visit["heading_deg"] - drift_deg(k))}
         exits = {"format": "pipetopo.exits/1", "visit": visit["visit"], "status": "ok", "error": None,
-                 "exits": [{"heading_deg": h, "confidence": 0.9} for h in visit["exits_deg"]]}
+                 "exits": [{"heading_deg": h, "confidence": 0.9} for h in raw]}
         (folder / "visits" / f"{visit['visit']}.stitch.json").write_text(json.dumps(stitch), encoding="utf-8")
         (folder / "visits" / f"{visit['visit']}.exits.json").write_text(json.dumps(exits), encoding="utf-8")
     return folder

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import json
 import re
 from pathlib import Path
 
@@ -11,7 +12,7 @@ import numpy as np
 
 from pipetopo.evaluate import thumbnails
 from pipetopo.evaluate.pages import png_size, render_pages
-from tests.evaluate.report_fixture import empty_case, make_case, write_map_folder
+from tests.evaluate.report_fixture import drift_deg, empty_case, make_case, write_map_folder
 
 IMG = re.compile(r'<img src="data:image/(png|jpeg);base64,([A-Za-z0-9+/=]+)" alt="([^"]*)"')
 
@@ -101,7 +102,7 @@ def test_strip_shows_wrong_visits_first_with_exits_drawn(tmp_path: Path) -> None
     wrong = [v["visit"] for v in report["visits"] if v["correct"] is False]
     assert strip[:len(wrong)] == [f"panorama of visit {v}" for v in wrong]
     assert len(strip) == len(map_doc["visits"])
-    # The detected exit of visit 0000 is drawn red at its column, the layout's exit in teal.
+    # The detected exit of visit 0000 (no drift) is drawn red at its column, the layout's in teal.
     visit = map_doc["visits"][0]
     jpeg, width, _ = thumbnails.thumbnail(folder, visit["visit"], [visit["exits_deg"][0]])
     image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR).astype(int)
@@ -161,3 +162,29 @@ def test_names_are_text_not_markup() -> None:
     md, page = render_pages(report, map_doc, layout, None)
     assert "<title>Evaluation of run $3 &lt;b&gt;&amp;</title>" in page
     assert r"m3_$\q$" in md and len(_images(page)) == 3
+
+
+def test_expected_exits_are_turned_by_the_drift_the_map_removed(tmp_path: Path) -> None:
+    report, map_doc, layout = make_case()
+    folder = write_map_folder(tmp_path / "map", map_doc)
+    for k in (3, 4):  # 9 and 12 degrees of drift
+        assert drift_deg(k) > 5.0
+        visit = map_doc["visits"][k]
+        stitch = json.loads((folder / "visits" / f"{visit['visit']}.stitch.json").read_text())
+        record = json.loads((folder / "visits" / f"{visit['visit']}.exits.json").read_text())
+        expected = thumbnails.expected_exits(report["visits"][k], report, layout)
+        detected, placed = thumbnails.marks(stitch, record, expected, visit)
+        width = stitch["width"]
+
+        def gap(a: float, b: float, width: int = width) -> float:
+            return abs((a - b + width / 2) % width - width / 2)
+
+        assert len(placed) == len(detected) > 0
+        assert all(min(gap(p, d) for d in detected) < 0.1 for p in placed)
+        # Without the map's row the drift is not known and the marks are off by it.
+        _, unturned = thumbnails.marks(stitch, record, expected, None)
+        assert all(abs(min(gap(p, d) for d in detected) - drift_deg(k) * width / 360) < 0.1 for p in unturned)
+        # From the exits alone (no headings) the same turn is found.
+        no_heading = {**visit, "heading_deg": None}
+        _, from_exits = thumbnails.marks(stitch, record, expected, no_heading)
+        assert all(min(gap(p, d) for d in detected) < 0.1 for p in from_exits)
