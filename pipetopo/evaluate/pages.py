@@ -159,42 +159,45 @@ def _sources(report: dict[str, Any]) -> list[tuple[str, str]]:
     return [(k, "none" if report.get(k) is None else str(report.get(k))) for k in ("map", "layout", "truth")]
 
 
-def listing_rows(report: dict[str, Any]) -> dict[str, tuple[tuple[str, ...], list[tuple[str, ...]]]]:
-    """The listings both pages show: {title: (header, rows)}, wrong things first, capped."""
-    nodes = [(str(n.get("id")), str(n.get("layout_node") or "none"), _number(n.get("position_error_m"), 3),
-              f"{_number(n.get('exit_count'), 0)} / {_number(n.get('layout_exit_count'), 0)}")
-             for n in wrong_nodes(report)[:MAX_LIST_ROWS]]
-    edges = [(str(e.get("id")), f"{e.get('source')} - {e.get('target')}", str(e.get("layout_pipe") or "none"),
-              _number(e.get("length_error_pct"), 1)) for e in wrong_edges(report)[:MAX_LIST_ROWS]]
-    visits = [(str(v.get("visit")), str(v.get("decision")), str(v.get("node")), str(v.get("true_node")),
-               _number(v.get("similarity"), 3)) for v in wrong_visits(report)[:MAX_LIST_ROWS]]
-    missing = [(str(p),) for p in (report.get("missing_edges") or [])[:MAX_LIST_ROWS]]
-    folded = [(str(k), str(v)) for k, v in sorted((report.get("folded") or {}).items())[:MAX_LIST_ROWS]]
-    uncovered = [(str(n),) for n in _uncovered(report)[:MAX_LIST_ROWS]]
-    return {
-        "Wrong or unmatched map nodes": (("map node", "layout node", "position error (m)",
-                                          "exits map / layout"), nodes),
-        "Wrong map pipes": (("map pipe", "between", "layout pipe", "length error (%)"), edges),
-        "Layout pipes between covered nodes that the map lacks": (("layout pipe",), missing),
-        "Visits decided wrongly": (("visit", "decision", "map node", "true node", "similarity"), visits),
-        "Coincident layout nodes folded together": (("layout node", "folded into"), folded),
-        "Layout nodes the mission did not reach": (("layout node",), uncovered),
-    }
+def _pipe_text(edge: dict[str, Any]) -> str:
+    if edge.get("layout_pipe"):
+        return str(edge["layout_pipe"])
+    path = edge.get("layout_path") or []
+    return ("passes " + " - ".join(str(p) for p in path)) if path else "none"
 
 
-def _uncovered(report: dict[str, Any]) -> list[Any]:
-    return list((report.get("coverage") or {}).get("uncovered_nodes") or [])
-
-
-def _counted(report: dict[str, Any], title: str) -> int:
-    """How many items a capped listing stands for."""
-    total = {"Wrong or unmatched map nodes": len(wrong_nodes(report)),
-             "Wrong map pipes": len(wrong_edges(report)),
-             "Layout pipes between covered nodes that the map lacks": len(report.get("missing_edges") or []),
-             "Visits decided wrongly": len(wrong_visits(report)),
-             "Coincident layout nodes folded together": len(report.get("folded") or {}),
-             "Layout nodes the mission did not reach": len(_uncovered(report))}
-    return total[title]
+def listings(report: dict[str, Any]) -> list[tuple[str, tuple[str, ...], list[tuple[str, ...]]]]:
+    """The listings both pages show: [(title with the count, header, rows)], rows capped at
+    MAX_LIST_ROWS; empty listings left out."""
+    cov = report.get("coverage") or {}
+    found: list[tuple[str, tuple[str, ...], list[Any], Any]] = [
+        ("Wrong or unmatched map nodes",
+         ("map node", "layout node", "position error (m)", "exits map / layout"), wrong_nodes(report),
+         lambda n: (str(n.get("id")), str(n.get("layout_node") or "none"),
+                    _number(n.get("position_error_m"), 3),
+                    f"{_number(n.get('exit_count'), 0)} / {_number(n.get('layout_exit_count'), 0)}")),
+        ("Wrong map pipes", ("map pipe", "between", "layout pipe", "length error (%)"), wrong_edges(report),
+         lambda e: (str(e.get("id")), f"{e.get('source')} - {e.get('target')}", _pipe_text(e),
+                    _number(e.get("length_error_pct"), 1))),
+        ("Layout pipes between reached nodes that the map lacks", ("layout pipe",),
+         list(report.get("missing_edges") or []), lambda p: (str(p),)),
+        ("Layout nodes the mission reached that the map lacks", ("layout node",),
+         list(cov.get("missing_nodes") or []), lambda n: (str(n),)),
+        ("Visits decided wrongly", ("visit", "decision", "map node", "true node", "similarity"),
+         wrong_visits(report),
+         lambda v: (str(v.get("visit")), str(v.get("decision")), str(v.get("node")), str(v.get("true_node")),
+                    _number(v.get("similarity"), 3))),
+        ("Coincident layout nodes folded together", ("layout node", "folded into"),
+         sorted((report.get("folded") or {}).items()), lambda kv: (str(kv[0]), str(kv[1]))),
+        ("Layout nodes the mission did not reach", ("layout node",), list(cov.get("uncovered_nodes") or []),
+         lambda n: (str(n),)),
+    ]
+    out = []
+    for title, header, items, row in found:
+        if items:
+            more = f"first {MAX_LIST_ROWS} of {len(items)}" if len(items) > MAX_LIST_ROWS else str(len(items))
+            out.append((f"{title} ({more})", header, [row(item) for item in items[:MAX_LIST_ROWS]]))
+    return out
 
 
 def render_markdown(report: dict[str, Any], map_doc: dict[str, Any]) -> str:
@@ -222,11 +225,8 @@ def render_markdown(report: dict[str, Any], map_doc: dict[str, Any]) -> str:
                 _md_table(("measure", "thesis", "pipetopo"),
                           [(str(r.get("measure")), str(r.get("thesis")), str(r.get("pipetopo")))
                            for r in thesis])]
-    for title, (header, rows) in listing_rows(report).items():
-        if rows:
-            total = _counted(report, title)
-            more = f" (first {len(rows)} of {total})" if total > len(rows) else f" ({total})"
-            out += ["", f"## {title}{more}", "", _md_table(header, rows)]
+    for title, header, rows in listings(report):
+        out += ["", f"## {title}", "", _md_table(header, rows)]
     if 0 < len(report.get("nodes") or []) <= TABLE_MAX_VISITS:
         out += ["", "## Nodes", "", _md_table(*node_table(report))]
     if 0 < len(report.get("visits") or []) <= TABLE_MAX_VISITS:
@@ -309,12 +309,9 @@ def render_html(report: dict[str, Any], map_doc: dict[str, Any], figures: list[s
                                  for r in thesis]))
     parts.append("</div></div>")
     parts.extend(figures or [])
-    for title_, (header, rows) in listing_rows(report).items():
-        if rows:
-            total = _counted(report, title_)
-            more = f" (first {len(rows)} of {total})" if total > len(rows) else f" ({total})"
-            parts.append(f"<h2>{_esc(title_ + more)}</h2>")
-            parts.append(html_table(header, rows))
+    for title, header, rows in listings(report):
+        parts.append(f"<h2>{_esc(title)}</h2>")
+        parts.append(html_table(header, rows))
     if strip:
         parts.append(strip)
     parts.append("</body></html>\n")

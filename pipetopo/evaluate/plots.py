@@ -188,6 +188,11 @@ def _draw_layout(axes: Any, report: dict[str, Any], layout: Layout, origin: tupl
     size = 6 if len(layout.nodes) > 300 else 30
     axes.scatter(xy[~faded, 0], xy[~faded, 1], s=size, color=LAYOUT_GREY, zorder=1, linewidths=0)
     axes.scatter(xy[faded, 0], xy[faded, 1], s=size, color=FADED_GREY, zorder=0, linewidths=0)
+    missing_nodes = {str(n) for n in (report.get("coverage") or {}).get("missing_nodes") or []}
+    lacking = np.array([n.id in missing_nodes for n in layout.nodes], dtype=bool)
+    if lacking.any():
+        axes.scatter(xy[lacking, 0], xy[lacking, 1], s=size * 3, facecolors="none", edgecolors=MISSING,
+                     linewidths=1.5, zorder=2)
 
 
 def _ray_length(layout: Layout, positions: dict[str, tuple[float, float]]) -> float:
@@ -239,7 +244,8 @@ def overlay_png(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout)
     axes.grid(True, linewidth=0.3, alpha=0.5)
     legend = [Line2D([], [], color=LAYOUT_GREY, lw=3, label="layout pipe"),
               Line2D([], [], color=FADED_GREY, lw=3, label="layout, not covered"),
-              Line2D([], [], color=MISSING, lw=2, ls="--", label="layout pipe the map lacks"),
+              Line2D([], [], color=MISSING, lw=2, ls="--", marker="o", markerfacecolor="none",
+                     label="layout pipe / node the map lacks"),
               Line2D([], [], color=RIGHT, lw=2, marker="o", label="map, right"),
               Line2D([], [], color=WRONG, lw=2, marker="X", label="map, wrong")]
     figure.legend(handles=legend, loc="outside lower center", ncol=5, fontsize=8, frameon=False)

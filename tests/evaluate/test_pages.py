@@ -188,3 +188,22 @@ def test_expected_exits_are_turned_by_the_drift_the_map_removed(tmp_path: Path) 
         no_heading = {**visit, "heading_deg": None}
         _, from_exits = thumbnails.marks(stitch, record, expected, no_heading)
         assert all(min(gap(p, d) for d in detected) < 0.1 for p in from_exits)
+
+
+def test_what_the_map_lacks_is_listed_and_a_pipe_through_several_names_its_path() -> None:
+    report, map_doc, layout = make_case()
+    report["coverage"]["missing_nodes"] = ["F"]
+    report["missing_edges"] = ["P5"]
+    report["edges"][3].update({"layout_pipe": None, "correct": False, "layout_path": ["P3", "P4"]})
+    md, _ = render_pages(report, map_doc, layout, None)
+    assert "## Layout nodes the mission reached that the map lacks (1)\n\n| layout node |\n|---|\n| F |" in md
+    assert "## Layout pipes between reached nodes that the map lacks (1)" in md and "| P5 |" in md
+    assert "| e3 | m3 - m4 | passes P3 - P4 | 10.0 |" in md
+
+
+def test_listings_are_capped_and_say_how_many_there_are() -> None:
+    report, map_doc, layout = make_case()
+    report["coverage"]["uncovered_nodes"] = [f"U{k}" for k in range(120)]
+    md, _ = render_pages(report, map_doc, layout, None)
+    assert "## Layout nodes the mission did not reach (first 50 of 120)" in md
+    assert "| U49 |" in md and "| U50 |" not in md
