@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 
 import click
@@ -11,6 +12,7 @@ from cli.common import build_config, config_options, print_json
 from pipetopo.errors import PipetopoError
 from pipetopo.evaluate.run import evaluate_map, parse_bound
 
+logger = logging.getLogger("pipetopo.evaluate")
 EXIT_BOUND_MISSED = 1
 EXIT_BAD_INPUT = 2
 
@@ -84,6 +86,11 @@ def evaluate_command(ctx: click.Context, map_path: Path, layout_path: Path, trut
         click.echo(f"{_summary_line(result.report)}; report in {result.out}")
         for warning in result.report["warnings"]:
             click.echo(f"warning: {warning}", err=True)
+    reg = result.report["registration"]
+    logger.info("registration %s: rotation %.3f deg, t (%.3f, %.3f), %d inliers, confidence %.3f%s",
+                reg["method"], reg["rotation_deg"], reg["tx"], reg["ty"], reg["inliers"], reg["confidence"],
+                " (ambiguous)" if reg["ambiguous"] else "")
+    logger.info("timings: %s", ", ".join(f"{k} {v:.3f} s" for k, v in result.report["timings_s"].items()))
     for failure in result.failures:
         click.echo(f"bound missed: {failure}", err=True)
     if result.failures:

@@ -34,8 +34,8 @@ def isomorphic(a: nx.MultiGraph, b: nx.MultiGraph, witness: bool, max_nodes: int
     """Whether two multigraphs are isomorphic.
 
     ``witness``: the correspondence already maps one onto the other (then True without a
-    search). Different sizes or degree sequences are False; otherwise VF2 up to ``max_nodes``
-    nodes, None (not decided) above.
+    search). Different sizes, degree sequences or Weisfeiler-Lehman hashes are False; otherwise
+    VF2 up to ``max_nodes`` nodes, None (not decided) above.
     """
     if witness:
         return True
@@ -43,9 +43,21 @@ def isomorphic(a: nx.MultiGraph, b: nx.MultiGraph, witness: bool, max_nodes: int
         return False
     if sorted(d for _, d in a.degree()) != sorted(d for _, d in b.degree()):
         return False
+    if _wl_hash(a) != _wl_hash(b):  # different hashes: not isomorphic (equal ones prove nothing)
+        return False
     if a.number_of_nodes() > max_nodes:
         return None
     return bool(nx.is_isomorphic(a, b))
+
+
+def _wl_hash(graph: nx.MultiGraph) -> str:
+    """Weisfeiler-Lehman hash of the graph with each pipe's multiplicity as its label."""
+    simple = nx.Graph()
+    simple.add_nodes_from(graph.nodes)
+    for u, v in graph.edges():
+        count = simple.edges[u, v]["count"] + 1 if simple.has_edge(u, v) else 1
+        simple.add_edge(u, v, count=str(count))
+    return nx.weisfeiler_lehman_graph_hash(simple, edge_attr="count")
 
 
 def edit_distance(a: nx.MultiGraph, b: nx.MultiGraph, max_nodes: int, timeout_s: float,
