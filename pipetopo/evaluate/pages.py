@@ -84,9 +84,19 @@ def format_metric(value: Any, kind: str) -> str:
 
 
 def metric_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
-    """(key, label, value text) of every metric the pages show, in order."""
+    """(label, value text, key) of every metric the pages show: the known ones in order, then
+    any other plain-valued metric the report holds, under its key."""
     metrics = report.get("metrics") or {}
-    return [(key, label, format_metric(metrics.get(key), kind)) for key, label, kind in METRIC_ROWS]
+    rows = [(label, format_metric(metrics.get(key), kind), key) for key, label, kind in METRIC_ROWS]
+    known = {key for key, _, _ in METRIC_ROWS} | {"decisions"}
+    for key, value in metrics.items():
+        if key not in known and (value is None or isinstance(value, (bool, int, float))):
+            rows.append((str(key).replace("_", " "), format_metric(value, "bool" if isinstance(value, bool)
+                                                                   else "number"), str(key)))
+    return rows
+
+
+METRIC_HEADER = ("metric", "value", "key (for --fail-under / --fail-over)")
 
 
 def registration_rows(report: dict[str, Any]) -> list[tuple[str, str]]:
@@ -211,7 +221,7 @@ def render_markdown(report: dict[str, Any], map_doc: dict[str, Any]) -> str:
     if _warnings(report):
         out += ["## Warnings", "", *[f"- {w}" for w in _warnings(report)], ""]
     out += ["## Metrics", "",
-            _md_table(("metric", "value"), [(label, value) for _, label, value in metric_rows(report)])]
+            _md_table(METRIC_HEADER, metric_rows(report))]
     decisions = (report.get("metrics") or {}).get("decisions")
     if decisions:
         out += ["", "### Visit decisions", "",
@@ -292,7 +302,7 @@ def render_html(report: dict[str, Any], map_doc: dict[str, Any], figures: list[s
         parts.append('<div class="warn"><b>Warnings</b><ul>'
                      + "".join(f"<li>{_esc(w)}</li>" for w in _warnings(report)) + "</ul></div>")
     parts.append('<div class="grid"><div><h2>Metrics</h2>')
-    parts.append(html_table(("metric", "value"), [(label, value) for _, label, value in metric_rows(report)]))
+    parts.append(html_table(METRIC_HEADER, metric_rows(report)))
     decisions = (report.get("metrics") or {}).get("decisions")
     if decisions:
         parts.append("<h2>Visit decisions</h2>")

@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 
 from pipetopo.evaluate import thumbnails
-from pipetopo.evaluate.pages import png_size, render_pages
+from pipetopo.evaluate.pages import png_size, render_html, render_markdown, render_pages
 from tests.evaluate.report_fixture import drift_deg, empty_case, make_case, write_map_folder
 
 IMG = re.compile(r'<img src="data:image/(png|jpeg);base64,([A-Za-z0-9+/=]+)" alt="([^"]*)"')
@@ -81,15 +81,15 @@ def test_pages_are_byte_identical_run_to_run(tmp_path: Path) -> None:
 def test_pages_cope_with_nulls_and_empty_lists() -> None:
     report, map_doc, layout = empty_case()
     md, page = render_pages(report, map_doc, layout, Path("/nonexistent"))
-    assert "| visits correct | n/a |" in md and "The registration is ambiguous" in md
+    assert "| visits correct | n/a | visits_correct |" in md and "The registration is ambiguous" in md
     assert "time limit reached" in md and "Coverage: not known." in md
     assert len(_images(page)) == 3
 
 
 def test_survey_only_report_says_there_is_no_truth() -> None:
-    report, map_doc, layout = make_case(truth=False, wrong_node=False, ambiguous=True)
-    md, page = render_pages(report, map_doc, layout, None)
-    assert "| visits correct | n/a |" in md and "| truth | none |" in md
+    report, map_doc, _ = make_case(truth=False, wrong_node=False, ambiguous=True)
+    md, page = render_markdown(report, map_doc), render_html(report, map_doc)
+    assert "| visits correct | n/a | visits_correct |" in md and "| truth | none |" in md
     assert "from the survey alone" in md and "Visit decisions" not in md
     assert "The registration is ambiguous" in page
 
@@ -115,9 +115,9 @@ def test_strip_shows_wrong_visits_first_with_exits_drawn(tmp_path: Path) -> None
 
 
 def test_warnings_are_shown() -> None:
-    report, map_doc, layout = make_case()
+    report, map_doc, _ = make_case()
     report["warnings"] = ["the layout has 2 coincident nodes folded", "a <b> tag"]
-    md, page = render_pages(report, map_doc, layout, None)
+    md, page = render_markdown(report, map_doc), render_html(report, map_doc)
     assert "## Warnings" in md and "- the layout has 2 coincident nodes folded" in md
     assert "<li>a &lt;b&gt; tag</li>" in page
 
@@ -191,19 +191,28 @@ def test_expected_exits_are_turned_by_the_drift_the_map_removed(tmp_path: Path) 
 
 
 def test_what_the_map_lacks_is_listed_and_a_pipe_through_several_names_its_path() -> None:
-    report, map_doc, layout = make_case()
+    report, map_doc, _ = make_case()
     report["coverage"]["missing_nodes"] = ["F"]
     report["missing_edges"] = ["P5"]
     report["edges"][3].update({"layout_pipe": None, "correct": False, "layout_path": ["P3", "P4"]})
-    md, _ = render_pages(report, map_doc, layout, None)
+    md = render_markdown(report, map_doc)
     assert "## Layout nodes the mission reached that the map lacks (1)\n\n| layout node |\n|---|\n| F |" in md
     assert "## Layout pipes between reached nodes that the map lacks (1)" in md and "| P5 |" in md
     assert "| e3 | m3 - m4 | passes P3 - P4 | 10.0 |" in md
 
 
 def test_listings_are_capped_and_say_how_many_there_are() -> None:
-    report, map_doc, layout = make_case()
+    report, map_doc, _ = make_case()
     report["coverage"]["uncovered_nodes"] = [f"U{k}" for k in range(120)]
-    md, _ = render_pages(report, map_doc, layout, None)
+    md = render_markdown(report, map_doc)
     assert "## Layout nodes the mission did not reach (first 50 of 120)" in md
     assert "| U49 |" in md and "| U50 |" not in md
+
+
+def test_metrics_name_their_keys_and_unknown_plain_metrics_are_shown() -> None:
+    report, map_doc, _ = make_case()
+    report["metrics"]["loops_closed"] = 3
+    report["metrics"]["nested_new"] = {"a": 1}
+    md = render_markdown(report, map_doc)
+    assert "| exit heading error (deg) | median 0.00, p95 10.00, max 10.00 | exit_heading_error_deg |" in md
+    assert "| loops closed | 3.000 | loops_closed |" in md and "nested_new" not in md
