@@ -96,7 +96,9 @@ def metric_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
     return rows
 
 
-METRIC_HEADER = ("metric", "value", "key (for --fail-under / --fail-over)")
+METRIC_HEADER = ("metric", "value", "key")
+METRIC_NOTE = ("key: the name --fail-under / --fail-over take (nested parts with a dot, e.g. "
+               "exit_heading_error_deg.p95).")
 
 
 def registration_rows(report: dict[str, Any]) -> list[tuple[str, str]]:
@@ -221,7 +223,7 @@ def render_markdown(report: dict[str, Any], map_doc: dict[str, Any]) -> str:
     if _warnings(report):
         out += ["## Warnings", "", *[f"- {w}" for w in _warnings(report)], ""]
     out += ["## Metrics", "",
-            _md_table(METRIC_HEADER, metric_rows(report))]
+            _md_table(METRIC_HEADER, metric_rows(report)), "", METRIC_NOTE]
     decisions = (report.get("metrics") or {}).get("decisions")
     if decisions:
         out += ["", "### Visit decisions", "",
@@ -264,7 +266,8 @@ figure{margin:1em 0}figcaption{font-size:.85em;color:#555}
 img{max-width:100%;height:auto}
 .strip{display:flex;flex-wrap:wrap;gap:6px}.strip figure{margin:0;width:320px}
 .strip figcaption{font-size:.75em}
-.grid{display:flex;flex-wrap:wrap;gap:2em}.grid>div{flex:1 1 320px}
+.grid{display:flex;flex-wrap:wrap;gap:2em}.grid>div{flex:2 1 320px}.grid>div:first-child{flex:3 1 420px}
+.note{font-size:.8em;color:#555;margin:.2em 0}
 """
 
 
@@ -303,6 +306,7 @@ def render_html(report: dict[str, Any], map_doc: dict[str, Any], figures: list[s
                      + "".join(f"<li>{_esc(w)}</li>" for w in _warnings(report)) + "</ul></div>")
     parts.append('<div class="grid"><div><h2>Metrics</h2>')
     parts.append(html_table(METRIC_HEADER, metric_rows(report)))
+    parts.append(f'<p class="note">{_esc(METRIC_NOTE)}</p>')
     decisions = (report.get("metrics") or {}).get("decisions")
     if decisions:
         parts.append("<h2>Visit decisions</h2>")
@@ -418,8 +422,9 @@ def render_pages(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout
         _figure_html(plots.overlay_png(report, map_doc, layout), "the map over the layout",
                      "The map moved into the layout's frame by the registration, over the layout. Grey: "
                      "layout pipes (faded where the mission did not go; orange dashed: layout pipes "
-                     "between covered nodes that the map lacks). Teal: map nodes and pipes that are "
-                     "right; red: wrong. Rays: the map's exits, coloured by heading error."),
+                     "between reached nodes that the map lacks; orange rings: layout nodes reached that "
+                     "the map lacks). Teal: map nodes and pipes that are right; red: wrong. Rays: the "
+                     "map's exits, coloured by heading error."),
         _figure_html(plots.histogram_png(report), "heading error histogram",
                      "Exit heading errors after registration (exits matched by assignment): left, the "
                      "exits of the map's nodes; right, the exits seen at each visit."),
