@@ -8,7 +8,9 @@ Raw ``sensor_msgs/msg/Image`` sources also offer ``decode_grey``, which
 
 from __future__ import annotations
 
+import functools
 import io
+import struct
 from dataclasses import dataclass
 from typing import Any, BinaryIO
 
@@ -16,7 +18,7 @@ import cv2
 import numpy as np
 
 from pipetopo.errors import MissionError
-from pipetopo.mission import ros_messages
+from pipetopo.mission import fast_cdr, ros_messages
 from pipetopo.mission.images import PNG_SIGNATURE
 from pipetopo.mission.mcap_records import Channel, McapFile, MessagePlace, Schema
 
@@ -33,6 +35,11 @@ def cached_decoder(file: McapFile, channel: Channel, schema: Schema) -> ros_mess
         found = ros_messages.decoder(channel, {schema.id: schema}, file.path)
         _DECODERS[key] = found
     return found
+
+
+@functools.lru_cache(maxsize=64)
+def _standard(schema: Schema) -> bool:
+    return fast_cdr.standard_layout(schema)
 
 
 def image_kind(data: bytes, format_string: str, topic: str, name: str) -> str:
@@ -81,6 +88,13 @@ class BagImage:
 
     def read_bytes(self) -> bytes:
         """The encoded image (CompressedImage.data)."""
+        if _standard(self.schema):
+            data = self.file.message_data(self.place)
+            try:
+                return bytes(fast_cdr.FAST[ros_messages.COMPRESSED_IMAGE](data)[2])
+            except (ValueError, IndexError, struct.error) as err:
+                raise MissionError(f"topic {self.channel.topic}: message {self.number} cannot be decoded "
+                                   f"({type(err).__name__}: {err})", self.file.path) from err
         return bytes(self.message().data)
 
     def open_stream(self) -> BinaryIO:

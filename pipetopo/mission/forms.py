@@ -64,10 +64,10 @@ def detect_form(path: str | Path) -> MissionForm | None:
         return None
     yaml_path = root / "mission.yaml"
     beside = yaml_path if yaml_path.is_file() else None
-    if (root / rosbag2.METADATA).is_file():
-        return MissionForm("rosbag2", root, tuple(rosbag2.bag_files(root)), beside)
     if (root / "junctions").is_dir():
         return None
+    if (root / rosbag2.METADATA).is_file():
+        return MissionForm("rosbag2", root, tuple(rosbag2.bag_files(root)), beside)
     found = sorted(p for p in root.iterdir() if p.suffix.lower() == ".mcap" and p.is_file())
     if len(found) > 1:
         raise MissionError(
@@ -147,6 +147,7 @@ def load_bag(form: MissionForm, config: MissionConfig | None = None) -> BagMissi
     elif damage is not None:
         notes.append(f"{damage} (after the last message: every message was read)")
 
+    _check_bursts(images, groups, camera, config, where)
     visits, capture = _visits(images, groups, data, index, chosen, yaml_where, notes)
     imu = odometry = ranges = None
     if "imu" in chosen and index.topics[chosen["imu"]].columns:
@@ -214,6 +215,8 @@ def _camera(
         camera = camera_from_info(
             index.topics[chosen["camera_info"]].camera_info, chosen["camera_info"], where
         )
+        if hasattr(folder, "check_camera"):  # the folder reader's physical bounds
+            folder.check_camera(camera, where)
     else:
         raise MissionError(
             f"no camera: mission.yaml gives none and there is no CameraInfo on "
@@ -227,6 +230,30 @@ def _camera(
             where,
         )
     return camera
+
+
+def _check_bursts(
+    images: list, groups: list[tuple[int, int]], camera: Camera, config: MissionConfig, where: Path
+) -> None:
+    """The folder reader's bounds on a burst: image count, and pixels held at once."""
+    from pipetopo.mission import folder
+
+    most = getattr(folder, "MAX_IMAGES_PER_VISIT", None)
+    budget = getattr(config, "max_visit_pixels", None)
+    for number, (start, end) in enumerate(groups):
+        count = end - start
+        if most is not None and count > most:
+            raise MissionError(
+                f"visit {number} (from {images[start][1].name}) has {count} images; at most "
+                f"{most} (check mission.visit_gap_s: the gap rule may have merged visits)",
+                where,
+            )
+        if budget is not None and count * camera.width * camera.height > budget:
+            raise MissionError(
+                f"visit {number} holds {count} images of {camera.width}x{camera.height}, above "
+                f"mission.max_visit_pixels ({budget}) for one visit",
+                where,
+            )
 
 
 def _visits(
