@@ -109,6 +109,7 @@ def _register() -> None:
     cli.add_command(exits.exits_command)
     cli.add_command(__import__("cli.convert", fromlist=["convert_command"]).convert_command)
     cli.add_command(__import__("cli.evaluate", fromlist=["evaluate_command"]).evaluate_command)
+    cli.add_command(__import__("cli.batch", fromlist=["batch_command"]).batch_command)
 
 
 _register()

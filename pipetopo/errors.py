@@ -73,3 +73,7 @@ class EvaluationError(PipetopoError):
 
 class OutputError(PipetopoError):
     """An output folder cannot be used or written (a file, inside the mission, locked, full)."""
+
+
+class BatchError(PipetopoError):
+    """A batch run cannot start: a missing archive, bad options, an unreadable manifest."""

@@ -1,0 +1,117 @@
+"""``pipetopo batch``: map (and evaluate) every mission of an archive, incrementally, cron-safe."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+from tqdm import tqdm
+
+from cli.common import config_options, print_json, quiet
+from pipetopo.batch.run import EXECUTORS, BatchOptions, run_batch
+from pipetopo.evaluate.run import parse_bound
+
+
+def _line(row: dict[str, Any]) -> str:
+    """One plain line per mission (cron mail stays readable)."""
+    name, status = row["mission"], row["status"]
+    if status in ("failed", "vanished", "pruned"):
+        return f"{status:8} {name}: {row['error']}"
+    text = (f"{status:8} {name}: {row['visits']} visits -> {row['nodes']} nodes, {row['pipes']} pipes, "
+            f"{row['unexplored_exits']} unexplored exits")
+    if row["visits_correct"] is not None:
+        text += f", visits correct {100 * row['visits_correct']:.1f} %"
+    if row["bounds_missed"]:
+        text += f"; bound missed: {'; '.join(row['bounds_missed'])}"
+    return text + (f" ({row['seconds']:.1f} s)" if status == "ok" else "")
+
+
+class _Reporter:
+    """A progress bar over missions on a terminal; otherwise one line per mission."""
+
+    def __init__(self, as_json: bool):
+        self.stream = sys.stderr if as_json else sys.stdout
+        self.quiet = quiet()
+        self.bar: tqdm | None = None
+        self.tty = sys.stderr.isatty() and not self.quiet
+
+    def __call__(self, row: dict[str, Any], total: int) -> None:
+        if self.tty and self.bar is None:
+            self.bar = tqdm(total=total, desc="missions", unit="mission", file=sys.stderr,
+                            dynamic_ncols=True, leave=False)
+        important = row["status"] == "failed" or bool(row["bounds_missed"])
+        if self.bar is not None:
+            if important or row["status"] in ("vanished", "pruned"):
+                self.bar.write(_line(row), file=sys.stderr)
+            if row["status"] not in ("vanished", "pruned"):
+                self.bar.update(1)
+        elif not self.quiet or important:
+            click.echo(_line(row), file=self.stream if not important else sys.stderr)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+@click.command("batch")
+@click.argument("archive", type=click.Path(path_type=Path))
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), required=True,
+              help="Output tree: OUT/<mission path>/ per mission, manifest.json, summary.csv, summary.json.")
+@click.option("--jobs", "-j", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Missions run at once (local executor), each in its own worker process.")
+@click.option("--force", is_flag=True, help="Redo every mission, changed or not.")
+@click.option("--verify", is_flag=True,
+              help="Tell changed inputs by their contents (hashes), not sizes and times.")
+@click.option("--prune", is_flag=True, help="Remove the outputs of missions gone from the archive.")
+@click.option("--mission-timeout", "timeout_s", type=click.FloatRange(min=0, min_open=True), default=None,
+              metavar="SECONDS",
+              help="Fail a mission that takes longer (its worker is stopped); the others go on.")
+@click.option("--executor", type=click.Choice(EXECUTORS), default="local", show_default=True,
+              help="local: a process pool on this machine; dask: tasks on a dask.distributed cluster.")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="The Dask scheduler (tcp://host:8786) for --executor dask.")
+@click.option("--fail-under", "fail_under", multiple=True, metavar="METRIC=VALUE",
+              help="Exit 1 when an evaluated mission's metric is below VALUE (repeatable).")
+@click.option("--fail-over", "fail_over", multiple=True, metavar="METRIC=VALUE",
+              help="Exit 1 when an evaluated mission's metric is above VALUE (repeatable).")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print summary.json on stdout (per-mission lines go to stderr).")
+@config_options
+@click.pass_context
+def batch_command(ctx: click.Context, archive: Path, out_dir: Path, jobs: int, force: bool, verify: bool,
+                  prune: bool, timeout_s: float | None, executor: str, scheduler: str | None,
+                  fail_under: tuple[str, ...], fail_over: tuple[str, ...], as_json: bool,
+                  config_files: tuple[str, ...], overrides: tuple[str, ...]) -> None:
+    """Map every mission under ARCHIVE into OUT, skipping those unchanged since the last run.
+
+    Missions are found at any depth: folder form, .mcap files, rosbag2 folders. A pipetopo.yaml
+    in a folder of the archive configures the missions below it (after --config, before --set).
+    A mission with truth.yaml, or under a layout.yaml / layout.geojson, is also evaluated.
+    Each mission's outputs are published atomically; a lock on OUT refuses a second run.
+
+    Exit codes: 0 every mission ok or skipped; 1 some failed or missed a --fail-under /
+    --fail-over bound; 2 bad arguments or OUT in use. See docs/batch.md (cron, Dask).
+
+    \b
+      pipetopo batch /data/inspections --out /data/maps --jobs 2
+      pipetopo batch ARCHIVE --out OUT --fail-under visits_correct=0.95 --json
+      pipetopo batch ARCHIVE --out OUT --executor dask --scheduler tcp://head:8786
+    """
+    bounds = tuple([parse_bound(b, "under") for b in fail_under]
+                   + [parse_bound(b, "over") for b in fail_over])
+    options = BatchOptions(archive, out_dir, config_files, overrides, jobs, force, verify, prune, timeout_s,
+                           executor, scheduler, bounds)
+    reporter = _Reporter(as_json)
+    try:
+        result = run_batch(options, reporter)
+    finally:
+        reporter.close()
+    if as_json:
+        print_json(result.document)
+    elif not quiet():
+        counts = result.document["counts"]
+        click.echo(", ".join(f"{n} {status}" for status, n in counts.items() if n)
+                   + f"; summary in {Path(result.document['out']) / 'summary.csv'}")
+    ctx.exit(result.exit_code)

@@ -1,0 +1,1 @@
+"""Batch runs over an archive of missions: discovery, manifest, executors, the batch loop."""

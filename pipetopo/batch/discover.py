@@ -1,0 +1,184 @@
+"""Finding the missions of an archive, with the configuration files and survey that apply to each.
+
+An archive is any folder tree. A folder that is a mission (the folder form: mission.yaml and
+junctions/; a rosbag2 folder: metadata.yaml beside its .mcap files; a folder holding one .mcap
+with mission.yaml or truth.yaml beside it, or named mission.mcap) is one mission and is never
+searched inside. Any other ``.mcap`` file is one mission of its own (a bare MCAP file). Hidden
+folders, symbolic links to folders and the batch's own output tree are not searched.
+
+Per mission, :func:`discover` also finds:
+
+- the ``pipetopo.yaml`` files (configuration file syntax) of the folders from the archive's root
+  down to the mission's folder, in that order (deeper ones win);
+- ``truth.yaml`` in the mission's folder (``<stem>.truth.yaml`` beside a bare .mcap file), and
+  the layout it names;
+- otherwise a ``layout.yaml`` / ``layout.geojson`` in the mission's folder (``<stem>.layout.yaml``
+  beside a bare file) or the nearest ancestor inside the archive (a site's survey).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from pipetopo.errors import BatchError, MissionError
+from pipetopo.mission import rosbag2
+from pipetopo.mission.forms import detect_form
+
+CONFIG_NAME = "pipetopo.yaml"
+TRUTH_NAME = "truth.yaml"
+LAYOUT_NAMES = ("layout.yaml", "layout.geojson")
+
+
+@dataclass(frozen=True)
+class ArchiveMission:
+    """One mission found in an archive.
+
+    Attributes
+    ----------
+    key
+        Its path relative to the archive, with '/' (``site1/run3``, ``site2/run4.mcap``): the
+        manifest's key and its output folder's path under OUT.
+    path
+        The mission (folder or .mcap file), absolute.
+    form
+        ``folder``, ``mcap``, ``mcap-folder`` or ``rosbag2``.
+    configs
+        The pipetopo.yaml files that apply, root first.
+    truth, layout
+        Ground truth and surveyed layout to evaluate against, or None.
+    problem
+        Why the mission cannot be run (its form could not be told), or None.
+    """
+
+    key: str
+    path: Path
+    form: str
+    configs: tuple[Path, ...]
+    truth: Path | None
+    layout: Path | None
+    problem: str | None = None
+
+    @property
+    def inputs(self) -> tuple[Path, ...]:
+        """The files beside the mission's own that its outputs depend on (truth, layout)."""
+        return tuple(p for p in (self.truth, self.layout) if p is not None)
+
+
+def _folder_form(folder: Path, names: set[str]) -> str | None:
+    """The form of a folder that is a mission, or None (not one: search inside)."""
+    if "mission.yaml" in names and "junctions" in names and (folder / "junctions").is_dir():
+        return "folder"
+    if rosbag2.METADATA in names:
+        return "rosbag2"
+    mcaps = [n for n in names if n.lower().endswith(".mcap") and (folder / n).is_file()]
+    if len(mcaps) == 1 and ({"mission.yaml", TRUTH_NAME} & names or mcaps[0] == "mission.mcap"):
+        return "mcap-folder"
+    return None
+
+
+def _checked_form(path: Path, guessed: str) -> tuple[str, str | None]:
+    """Confirm a form with the mission reader's own test; a problem it raises is kept."""
+    try:
+        form = detect_form(path)
+    except MissionError as err:
+        return guessed, str(err)
+    return (form.kind if form is not None else "folder"), None
+
+
+def _read_survey(path: Path) -> Path | None:
+    """The layout a truth.yaml names (relative to it), where it exists."""
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return None  # the evaluation names what is wrong with the truth file
+    name = data.get("layout") if isinstance(data, dict) else None
+    if isinstance(name, str) and name:
+        candidate = (path.parent / name).resolve()
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def _nearest_layout(folders: list[Path], own: list[Path]) -> Path | None:
+    for candidate in own:
+        if candidate.is_file():
+            return candidate
+    for folder in reversed(folders):
+        for name in LAYOUT_NAMES:
+            if (folder / name).is_file():
+                return folder / name
+    return None
+
+
+def _mission(archive: Path, path: Path, form: str, folders: list[Path],
+             problem: str | None) -> ArchiveMission:
+    """Assemble one mission with its configuration chain, truth and layout."""
+    key = path.relative_to(archive).as_posix()
+    configs = tuple(f / CONFIG_NAME for f in folders if (f / CONFIG_NAME).is_file())
+    if form == "mcap":
+        stem = path.name[: -len(path.suffix)] if path.suffix else path.name
+        truth_file = path.parent / f"{stem}.truth.yaml"
+        own_layouts = [path.parent / f"{stem}.{name}" for name in LAYOUT_NAMES]
+    else:
+        truth_file = path / TRUTH_NAME
+        own_layouts = [path / name for name in LAYOUT_NAMES]
+        configs += ((path / CONFIG_NAME),) if (path / CONFIG_NAME).is_file() else ()
+    truth = truth_file if truth_file.is_file() else None
+    layout = (_read_survey(truth) if truth else None) or _nearest_layout(folders, own_layouts)
+    return ArchiveMission(key, path, form, configs, truth, layout, problem)
+
+
+def discover(archive: str | Path, skip: tuple[Path, ...] = ()) -> list[ArchiveMission]:
+    """Every mission under ``archive``, at any depth, in path order.
+
+    Parameters
+    ----------
+    archive
+        The archive's root folder.
+    skip
+        Folders not to search (the batch's output tree when it lies inside the archive).
+
+    Raises
+    ------
+    BatchError
+        If ``archive`` is not a folder.
+    """
+    root = Path(os.path.abspath(archive))
+    if not root.is_dir():
+        raise BatchError("the archive is not a folder", root)
+    root = root.resolve()
+    if _folder_form(root, {e.name for e in os.scandir(root)}) is not None:
+        raise BatchError("the archive is itself a mission; give the folder that holds missions "
+                         "(or use build-map)", root)
+    skipped = {Path(os.path.abspath(s)).resolve() for s in skip}
+    found: list[ArchiveMission] = []
+    _walk(root, root, [], skipped, found)
+    return sorted(found, key=lambda m: m.key)
+
+
+def _walk(archive: Path, folder: Path, ancestors: list[Path], skipped: set[Path],
+          found: list[ArchiveMission]) -> None:
+    try:
+        entries = sorted(os.scandir(folder), key=lambda e: e.name)
+    except OSError:
+        return  # unreadable folders hold nothing we can run
+    names = {e.name for e in entries}
+    chain = [*ancestors, folder]
+    form = _folder_form(folder, names) if folder != archive else None
+    if form is not None:
+        form, problem = _checked_form(folder, form)
+        found.append(_mission(archive, folder, form, ancestors, problem))
+        return
+    for entry in entries:
+        if entry.name.startswith("."):
+            continue
+        path = Path(entry.path)
+        if entry.is_dir(follow_symlinks=False):
+            if path not in skipped:
+                _walk(archive, path, chain, skipped, found)
+        elif entry.name.lower().endswith(".mcap") and entry.is_file():
+            found.append(_mission(archive, path, "mcap", chain, None))

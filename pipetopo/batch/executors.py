@@ -1,0 +1,222 @@
+"""Where a batch's missions run: a local pool of worker processes, or a Dask cluster.
+
+Both take :class:`pipetopo.batch.worker.Task` items and yield ``(task, outcome)`` as missions
+finish, outcome being :func:`pipetopo.batch.worker.run_task`'s dict.
+
+The local pool keeps ``jobs`` long-lived worker processes, forked from a server that imported
+pipetopo once (``forkserver``, preloaded), so no mission pays the start-up. Each worker runs one
+mission at a time; one over the time limit is killed and replaced, the mission failed, the
+others go on; a worker that dies (a crash, the kernel's OOM killer) fails only its mission.
+Workers leave when the batch process is gone, even after a SIGKILL.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import threading
+import time
+from collections import deque
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection, wait
+from typing import Any
+
+from pipetopo.batch import worker
+from pipetopo.batch.worker import Task
+
+PRELOAD = ["pipetopo.batch.worker", "pipetopo.pipeline", "pipetopo.evaluate.run"]
+POLL_S = 0.5
+Outcome = dict[str, Any]
+
+
+def _failed(error: str, seconds: float) -> Outcome:
+    return {"status": "failed", "error": error, "seconds": seconds}
+
+
+def _watch_parent(parent: int) -> None:
+    """Leave when the batch process is gone (a killed batch must not leave missions running)."""
+    while True:
+        time.sleep(POLL_S)
+        try:
+            os.kill(parent, 0)
+        except ProcessLookupError:
+            os._exit(1)
+        except PermissionError:
+            pass
+
+
+def _serve(connection: Connection, parent: int) -> None:
+    """A worker process's loop: receive a task, send its outcome; None ends it."""
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    worker.init_worker()
+    while True:
+        try:
+            task = connection.recv()
+        except EOFError:
+            return
+        if task is None:
+            return
+        connection.send(worker.run_task(task))
+
+
+@dataclass
+class _Slot:
+    """One worker process and the mission it runs."""
+
+    process: Any
+    connection: Connection
+    task: Task | None = None
+    started: float = field(default=0.0)
+
+
+class LocalExecutor:
+    """``jobs`` worker processes on this machine, with a per-mission time limit.
+
+    Parameters
+    ----------
+    jobs
+        Worker processes (missions run at once).
+    timeout_s
+        Seconds a mission may take before its worker is killed and the mission failed; None: no limit.
+    """
+
+    def __init__(self, jobs: int = 1, timeout_s: float | None = None):
+        self.jobs = max(1, jobs)
+        self.timeout_s = timeout_s
+        worker.single_thread_environment()
+        methods = multiprocessing.get_all_start_methods()
+        self.context = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+        if "forkserver" in methods:
+            self.context.set_forkserver_preload(PRELOAD)
+
+    def _start(self) -> _Slot:
+        ours, theirs = self.context.Pipe()
+        process = self.context.Process(target=_serve, args=(theirs, os.getpid()), daemon=True,
+                                       name="pipetopo-batch-worker")
+        process.start()
+        theirs.close()
+        return _Slot(process, ours)
+
+    @staticmethod
+    def _stop(slot: _Slot, kill: bool) -> None:
+        if kill:
+            slot.process.kill()
+        else:
+            with contextlib.suppress(OSError, BrokenPipeError):
+                slot.connection.send(None)
+        slot.process.join(timeout=5)
+        if slot.process.is_alive():
+            slot.process.kill()
+            slot.process.join()
+        slot.connection.close()
+
+    def run(self, tasks: Iterable[Task]) -> Iterator[tuple[Task, Outcome]]:
+        """Run every task; yield each with its outcome as it finishes (not in task order)."""
+        pending = deque(tasks)
+        slots = [self._start() for _ in range(min(self.jobs, len(pending)))]
+        try:
+            while pending or any(s.task is not None for s in slots):
+                for slot in slots:
+                    if slot.task is None and pending:
+                        slot.task, slot.started = pending.popleft(), time.monotonic()
+                        slot.connection.send(slot.task)
+                busy = [s for s in slots if s.task is not None]
+                wait([s.connection for s in busy] + [s.process.sentinel for s in busy], timeout=POLL_S)
+                for index, slot in enumerate(slots):
+                    done = self._check(slot)
+                    if done is None:
+                        continue
+                    task, outcome, replace = done
+                    if replace:
+                        slots[index] = self._start()
+                    yield task, outcome
+        finally:
+            for slot in slots:
+                self._stop(slot, kill=slot.task is not None)
+
+    def _check(self, slot: _Slot) -> tuple[Task, Outcome, bool] | None:
+        """A finished, dead or timed-out slot's task, outcome and whether to replace its worker."""
+        if slot.task is None:
+            return None
+        task, seconds = slot.task, time.monotonic() - slot.started
+        try:
+            if slot.connection.poll():
+                outcome = slot.connection.recv()
+                slot.task = None
+                return task, outcome, False
+        except (EOFError, OSError):
+            pass
+        if not slot.process.is_alive():
+            code = slot.process.exitcode
+            why = f"killed by signal {-code}" if code is not None and code < 0 else f"exit code {code}"
+            self._stop(slot, kill=True)
+            return task, _failed(f"the worker process died ({why}); out of memory?", seconds), True
+        if self.timeout_s is not None and seconds > self.timeout_s:
+            self._stop(slot, kill=True)
+            return task, _failed(f"over --mission-timeout ({self.timeout_s:g} s): stopped", seconds), True
+        return None
+
+
+def dask_task(task: Task, timeout_s: float | None) -> Outcome:
+    """Run one mission on a Dask worker, in a thread watched for the time limit.
+
+    A thread cannot be killed: past the limit the mission is reported failed with the worker's
+    address, and the client restarts that worker (its nanny starts a fresh process).
+    """
+    worker.init_worker()
+    box: list[Outcome] = []
+    thread = threading.Thread(target=lambda: box.append(worker.run_task(task)), daemon=True)
+    started = time.monotonic()
+    thread.start()
+    thread.join(timeout_s)
+    if box:
+        return box[0]
+    from distributed import get_worker
+
+    outcome = _failed(f"over --mission-timeout ({timeout_s:g} s): stopped", time.monotonic() - started)
+    outcome["restart_worker"] = get_worker().address
+    return outcome
+
+
+class DaskExecutor:
+    """Missions as tasks on an existing ``dask.distributed`` cluster (pipetopo[dask]).
+
+    Parameters
+    ----------
+    scheduler
+        The scheduler's address (``tcp://host:8786``), or a ``distributed.Client`` (tests).
+    timeout_s
+        Per-mission time limit, or None.
+
+    The archive and OUT must be on storage every worker sees at the same paths.
+    """
+
+    def __init__(self, scheduler: Any, timeout_s: float | None = None):
+        self.scheduler = scheduler
+        self.timeout_s = timeout_s
+
+    def run(self, tasks: Iterable[Task]) -> Iterator[tuple[Task, Outcome]]:
+        from distributed import Client, as_completed
+
+        own = not isinstance(self.scheduler, Client)
+        client = Client(self.scheduler) if own else self.scheduler
+        try:
+            futures = {client.submit(dask_task, task, self.timeout_s, pure=False,
+                                     key=f"pipetopo-batch-{index}-{task.key}"): task
+                       for index, task in enumerate(tasks)}
+            for future in as_completed(futures):
+                task = futures[future]
+                try:
+                    outcome = future.result()
+                except Exception as err:  # the worker was lost, or the task could not run
+                    outcome = _failed(f"on the Dask cluster: {type(err).__name__}: {err}", 0.0)
+                address = outcome.pop("restart_worker", None)
+                if address:
+                    with contextlib.suppress(Exception):
+                        client.restart_workers([address])
+                yield task, outcome
+        finally:
+            if own:
+                client.close()

@@ -1,0 +1,87 @@
+"""The lock on a batch's output tree: one run per OUT at a time.
+
+On one machine it is a kernel lock (``filelock.FileLock``, flock(2)): it dies with its process,
+so a killed run never leaves it behind. On storage shared by Dask workers on several machines a
+kernel lock may not be honoured, so ``soft=True`` takes a ``filelock.SoftFileLease`` instead: a
+marker file naming its holder (pid, host), renewed by a heartbeat thread. One left by a killed
+run is taken over: at once when its holder was on this host and is gone, otherwise once its
+marker has gone unrenewed for ``LEASE_S`` (filelock measures it while this run waits).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import socket
+import time
+from pathlib import Path
+
+from filelock import FileLock, SoftFileLease, Timeout
+
+from pipetopo.errors import OutputError
+
+LOCK_NAME = ".batch.lock"
+OWNER_NAME = ".batch.owner"
+LEASE_S = 30.0  # every run on one OUT must agree on it (filelock checks)
+
+
+class BatchLock:
+    """Hold the lock on ``out`` for one batch run (a context manager).
+
+    Raises
+    ------
+    OutputError
+        When another run holds it: names that run (pid, host, when it started).
+    """
+
+    def __init__(self, out: Path, soft: bool = False):
+        self.out = out
+        self.soft = soft
+        self.path = out / LOCK_NAME
+        self.owner = out / OWNER_NAME
+        self._lock: FileLock | SoftFileLease | None = None
+
+    def _holder(self) -> tuple[str, str]:
+        """Who holds the lock (as written in the owner file) and on which host."""
+        try:
+            text = self.owner.read_text(encoding="utf-8").split()
+            return " ".join(text), text[3]
+        except (OSError, IndexError):
+            return "another run", ""
+
+    def _acquire(self) -> bool:
+        if not self.soft:
+            lock: FileLock | SoftFileLease = FileLock(str(self.path))
+            waits = [0.0]
+        else:
+            lock = SoftFileLease(str(self.path), lease_duration=LEASE_S)
+            # A holder on another host may be gone: only a lease left unrenewed tells.
+            waits = [0.0] if self._holder()[1] in ("", socket.gethostname()) else [0.0, LEASE_S * 1.5]
+        for wait in waits:
+            try:
+                lock.acquire(timeout=wait)
+            except Timeout:
+                continue
+            self._lock = lock
+            return True
+        return False
+
+    def __enter__(self) -> BatchLock:
+        try:
+            self.out.mkdir(parents=True, exist_ok=True)
+            taken = self._acquire()
+        except OSError as err:
+            raise OutputError(f"cannot lock the output folder: {err.strerror or err}", self.out) from err
+        if not taken:
+            raise OutputError(f"another pipetopo batch is working on this output folder "
+                              f"({self._holder()[0]}); wait for it to finish or give another --out", self.out)
+        started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        self.owner.write_text(f"pid {os.getpid()} on {socket.gethostname()} since {started}\n",
+                              encoding="utf-8")
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        with contextlib.suppress(OSError):
+            self.owner.unlink()
+        if self._lock is not None:
+            self._lock.release()

@@ -1,0 +1,138 @@
+"""The batch manifest: per mission, what its outputs were made from, written atomically.
+
+``OUT/manifest.json`` records, per mission key, the fingerprint of its inputs (file names, sizes
+and modification times; with ``--verify`` also a digest of their contents), the digest of the
+effective configuration, the pipetopo version, the outcome and its summary row. A mission whose
+three match the manifest and whose last outcome was ``ok`` is skipped. The file is replaced in
+one rename after every finished mission, so a killed run leaves the manifest of the missions
+finished before it, never half a file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pipetopo.config import Config, config_to_dict
+from pipetopo.errors import BatchError
+from pipetopo.io.atomic import dumps_json, write_json
+
+MANIFEST_NAME = "manifest.json"
+MANIFEST_FORMAT = "pipetopo.batch-manifest/1"
+CHUNK = 1 << 20
+
+
+def _files(path: Path) -> list[Path]:
+    """Every file of a mission (the file itself for a bare .mcap), sorted."""
+    if path.is_file():
+        return [path]
+    found = []
+    for current, dirs, files in os.walk(path):
+        dirs.sort()
+        found.extend(Path(current) / name for name in sorted(files))
+    return found
+
+
+def _content(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as handle:
+        while block := handle.read(CHUNK):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def fingerprint(mission: Path, extra: tuple[Path, ...] = (), verify: bool = False) -> tuple[str, str | None]:
+    """The fingerprint of a mission's inputs: (names + sizes + mtimes digest, contents digest).
+
+    Parameters
+    ----------
+    mission
+        The mission folder or file; every file under it counts.
+    extra
+        Files beside it that its outputs depend on (truth, layout).
+    verify
+        Also hash every file's contents (the second item; None without it).
+
+    A file that vanishes while it is read counts as missing (the mission is then run, and its
+    reader names what is wrong).
+    """
+    stats, contents = hashlib.sha256(), hashlib.sha256() if verify else None
+    root = mission if mission.is_dir() else mission.parent
+    for path in [*_files(mission), *extra]:
+        name = os.path.relpath(path, root)
+        try:
+            info = path.stat()
+            stats.update(f"{name}\0{info.st_size}\0{info.st_mtime_ns}\n".encode())
+            if contents is not None:
+                contents.update(f"{name}\0{_content(path)}\n".encode())
+        except OSError:
+            stats.update(f"{name}\0missing\n".encode())
+    return stats.hexdigest(), contents.hexdigest() if contents is not None else None
+
+
+def config_digest(config: Config) -> str:
+    """SHA-256 of the effective configuration's deterministic JSON."""
+    return hashlib.sha256(dumps_json(config_to_dict(config)).encode()).hexdigest()
+
+
+@dataclass
+class Entry:
+    """One mission's record: its inputs' fingerprint, config digest, version and outcome."""
+
+    form: str
+    fingerprint: str
+    content_digest: str | None
+    config_digest: str
+    pipetopo: str
+    status: str
+    row: dict[str, Any] = field(default_factory=dict)
+    metrics: dict[str, Any] | None = None
+
+    def unchanged(self, fingerprint: str, content: str | None, config: str, version: str) -> bool:
+        """Whether outputs made from these inputs are current (``content`` given: by contents)."""
+        if content is not None:
+            same_inputs = content == self.content_digest
+        else:
+            same_inputs = fingerprint == self.fingerprint
+        return (self.status == "ok" and same_inputs and config == self.config_digest
+                and version == self.pipetopo)
+
+
+class Manifest:
+    """``OUT/manifest.json``: entries by mission key; :meth:`save` writes it atomically."""
+
+    def __init__(self, path: Path, entries: dict[str, Entry] | None = None):
+        self.path = path
+        self.entries: dict[str, Entry] = entries or {}
+
+    @classmethod
+    def load(cls, out: Path) -> Manifest:
+        """Read the manifest of ``out`` (empty where there is none).
+
+        Raises
+        ------
+        BatchError
+            If it exists but is not a manifest (names the file; ``--force`` starts afresh).
+        """
+        path = out / MANIFEST_NAME
+        if not path.exists():
+            return cls(path)
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+            if data.get("format") != MANIFEST_FORMAT:
+                raise ValueError(f"format is {data.get('format')!r}, not {MANIFEST_FORMAT!r}")
+            entries = {key: Entry(**value) for key, value in data["missions"].items()}
+        except (OSError, ValueError, TypeError, KeyError, AttributeError) as err:
+            raise BatchError(f"not a batch manifest ({err}); remove it or run with --force", path) from err
+        return cls(path, entries)
+
+    def save(self) -> None:
+        """Replace the file in one rename (keys sorted: the same entries give the same bytes)."""
+        write_json(self.path, {
+            "format": MANIFEST_FORMAT,
+            "missions": {key: vars(self.entries[key]) for key in sorted(self.entries)},
+        })

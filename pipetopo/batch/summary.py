@@ -1,0 +1,99 @@
+"""A batch's summary: one row per mission, as ``summary.csv`` and ``summary.json`` in OUT.
+
+Columns (docs/batch.md): mission, form, status (ok / skipped / failed; vanished / pruned for a
+mission gone from the archive), visits, nodes, pipes, unexplored_exits, failed_visits, the key
+evaluation metrics where the mission was evaluated (visits_correct, exact, node_recall,
+edge_recall, exit_count_accuracy, exit_heading_error_p95_deg, length_error_median_pct,
+position_rmse_m, coverage), bounds_missed, seconds, error. Empty cells (null in JSON) where a
+value does not apply.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+from pipetopo.io.atomic import write_json, write_text
+
+SUMMARY_FORMAT = "pipetopo.batch-summary/1"
+STATUSES = ("ok", "skipped", "failed", "vanished", "pruned")
+# summary column -> path under report.json's metrics
+METRIC_COLUMNS = {
+    "visits_correct": "visits_correct",
+    "exact": "exact",
+    "node_recall": "node_recall",
+    "edge_recall": "edge_recall",
+    "exit_count_accuracy": "exit_count_accuracy",
+    "exit_heading_error_p95_deg": "exit_heading_error_deg.p95",
+    "length_error_median_pct": "length_error_pct.median",
+    "position_rmse_m": "position_rmse_m",
+    "coverage": "coverage",
+}
+COLUMNS = ("mission", "form", "status", "visits", "nodes", "pipes", "unexplored_exits", "failed_visits",
+           *METRIC_COLUMNS, "bounds_missed", "seconds", "error")
+
+
+def _lookup(metrics: dict[str, Any], dotted: str) -> Any:
+    value: Any = metrics
+    for part in dotted.split("."):
+        value = value.get(part) if isinstance(value, dict) else None
+    return value if not isinstance(value, dict) else None
+
+
+def metric_cells(metrics: dict[str, Any] | None) -> dict[str, Any]:
+    """The summary's metric columns of an evaluation's ``metrics`` (all None without one)."""
+    return {column: (_lookup(metrics, path) if metrics else None) for column, path in METRIC_COLUMNS.items()}
+
+
+def row(**values: Any) -> dict[str, Any]:
+    """A summary row with every column, in column order (missing ones None)."""
+    unknown = set(values) - set(COLUMNS)
+    if unknown:
+        raise ValueError(f"not summary columns: {sorted(unknown)}")
+    return {column: values.get(column) for column in COLUMNS}
+
+
+def counts(rows: list[dict[str, Any]]) -> dict[str, int]:
+    """Missions per status, every status listed."""
+    found = Counter(r["status"] for r in rows)
+    return {status: found.get(status, 0) for status in STATUSES}
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, list):
+        return "; ".join(str(v) for v in value)
+    return str(value)
+
+
+def csv_text(rows: list[dict[str, Any]]) -> str:
+    """The rows as CSV (header first, one line per mission)."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(COLUMNS)
+    for item in rows:
+        writer.writerow([_cell(item[c]) for c in COLUMNS])
+    return buffer.getvalue()
+
+
+def write_summary(out: Path, archive: Path, rows: list[dict[str, Any]], exit_code: int) -> dict[str, Any]:
+    """Write summary.csv and summary.json (each atomically); return the JSON document."""
+    document = {
+        "format": SUMMARY_FORMAT,
+        "archive": str(archive),
+        "out": str(out),
+        "exit_code": exit_code,
+        "counts": counts(rows),
+        "missions": rows,
+    }
+    write_text(out / "summary.csv", csv_text(rows))
+    write_json(out / "summary.json", document)
+    return document

@@ -1,0 +1,123 @@
+"""What a batch worker does with one mission: build-map, evaluate, one published folder.
+
+Runs in a long-lived worker process (a local pool's or a Dask worker's), so the imports are
+paid once per worker, not per mission. Every output of a mission (the map, the evaluation and
+``batch.json``) is staged together and published in one atomic step by
+:func:`pipetopo.pipeline.build_map_mission`, so a killed run leaves each mission with its old
+complete outputs or its new ones.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pipetopo.config import Config
+from pipetopo.errors import PipetopoError
+from pipetopo.io.atomic import write_json
+
+EVALUATION_DIR = "evaluation"
+BATCH_RECORD = "batch.json"
+# Libraries that start thread pools of their own read these when they are first imported.
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@dataclass(frozen=True)
+class Task:
+    """One mission to run: where it is, where its outputs go, with what configuration."""
+
+    key: str
+    mission: str
+    form: str
+    out: str
+    config: Config
+    config_sources: tuple[str, ...]
+    truth: str | None
+    layout: str | None
+
+
+def single_thread_environment() -> None:
+    """Ask numeric libraries for one thread each (before they are imported in a new process)."""
+    for name in THREAD_VARIABLES:
+        os.environ.setdefault(name, "1")
+
+
+def init_worker() -> None:
+    """Once per worker process: import the pipeline and give OpenCV one thread.
+
+    Workers run one mission each, side by side: threads inside a mission would only fight the
+    other workers for the same cores.
+    """
+    import cv2
+
+    import pipetopo.evaluate.run
+    import pipetopo.pipeline  # noqa: F401
+
+    cv2.setNumThreads(1)
+
+
+def _evaluate(task: Task, staged: Path) -> dict[str, Any] | None:
+    """Evaluate the staged map against the mission's layout (and truth); the metrics."""
+    from pipetopo.evaluate.run import evaluate_map
+
+    if task.layout is None:
+        return None
+    result = evaluate_map(staged, task.layout, task.config, task.truth, staged / EVALUATION_DIR)
+    report = dict(result.report)
+    report["map"] = ".."  # the published folder, not the staging path it was read from
+    write_json(staged / EVALUATION_DIR / "report.json", report)
+    return report["metrics"]
+
+
+def run_task(task: Task) -> dict[str, Any]:
+    """Run one mission to its published outputs; never raises for the mission's own faults.
+
+    Returns
+    -------
+    dict
+        ``status`` ("ok" or "failed"), ``error`` (one line or None), ``seconds``, and for ok
+        runs ``visits``, ``nodes``, ``pipes``, ``unexplored_exits``, ``failed_visits``,
+        ``metrics`` (the evaluation's, or None where the mission has no layout).
+    """
+    import cv2
+
+    from pipetopo.pipeline import build_map_mission
+
+    cv2.setNumThreads(1)
+    started = time.perf_counter()
+    metrics: dict[str, Any] | None = None
+
+    def finish(staged: Any) -> None:
+        nonlocal metrics
+        metrics = _evaluate(task, Path(staged.root))
+        write_json(Path(staged.root) / BATCH_RECORD, {
+            "mission": task.key,
+            "form": task.form,
+            "config_sources": list(task.config_sources),
+            "truth": task.truth,
+            "layout": task.layout,
+        })
+
+    try:
+        built = build_map_mission(task.mission, task.out, task.config, before_publish=finish)
+    except PipetopoError as err:
+        return {"status": "failed", "error": str(err), "seconds": time.perf_counter() - started}
+    except MemoryError:
+        return {"status": "failed", "error": "out of memory", "seconds": time.perf_counter() - started}
+    except Exception as err:  # a bug, not the mission's fault; the others go on
+        last = traceback.extract_tb(err.__traceback__)[-1]
+        where = f" at {Path(last.filename).name}:{last.lineno}"
+        first = (str(err).strip().splitlines() or [""])[0]
+        return {"status": "failed", "error": f"internal error: {type(err).__name__}: {first}{where}",
+                "seconds": time.perf_counter() - started}
+    report = built.report
+    return {
+        "status": "ok", "error": None, "seconds": time.perf_counter() - started,
+        "visits": report["visits"], "nodes": report["nodes"], "pipes": report["edges"],
+        "unexplored_exits": report["unexplored_exits"], "failed_visits": len(report["failed_visits"]),
+        "metrics": metrics,
+    }

@@ -1,0 +1,56 @@
+"""The executors: a mission over the time limit is stopped and failed while the others go on;
+the Dask executor gives the same summary as the local one (on a LocalCluster)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from pipetopo.batch.run import BatchOptions, run_batch
+from tests.batch.archives import corrupt_mcap, short_tree6, tiny
+
+TIMED = ("seconds",)
+
+
+def _rows(result) -> list[dict]:
+    return [{k: v for k, v in row.items() if k not in TIMED} for row in result.rows]
+
+
+@pytest.fixture(scope="module")
+def archive(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("archive")
+    short_tree6(root / "a" / "short", visits=2)
+    tiny(root / "b" / "tiny")
+    corrupt_mcap(root / "b" / "broken.mcap")
+    return root
+
+
+def test_a_mission_over_the_time_limit_fails_and_the_others_go_on(archive: Path, tmp_path: Path) -> None:
+    # 10 ms is far less than any mission takes (loading alone): every mission times out, each
+    # in a fresh worker (one job: the second could only run once the first worker was replaced).
+    result = run_batch(BatchOptions(archive, tmp_path / "out", timeout_s=0.01, jobs=1))
+    statuses = {r["mission"]: (r["status"], r["error"]) for r in result.rows}
+    assert result.exit_code == 1
+    assert statuses["a/short"][0] == "failed" and "--mission-timeout" in statuses["a/short"][1]
+    assert statuses["b/tiny"][0] == "failed" and "--mission-timeout" in statuses["b/tiny"][1]
+    assert "--mission-timeout" not in statuses["b/broken.mcap"][1]  # failed on its own, in time
+    assert not (tmp_path / "out" / "a" / "short").exists()  # nothing half-published
+    again = run_batch(BatchOptions(archive, tmp_path / "out"))
+    assert {r["mission"]: r["status"] for r in again.rows} == {"a/short": "ok", "b/tiny": "ok",
+                                                                "b/broken.mcap": "failed"}
+    assert not list((tmp_path / "out").rglob("staging-*"))  # the killed workers' staging is cleaned
+
+
+def test_dask_gives_the_same_summary_as_local(archive: Path, tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    local = run_batch(BatchOptions(archive, tmp_path / "local", jobs=2))
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        dask = run_batch(BatchOptions(archive, tmp_path / "dask", executor="dask",
+                                      scheduler=cluster.scheduler_address))
+    assert _rows(dask) == _rows(local)
+    assert {r["status"] for r in local.rows} == {"ok", "failed"}
+    for key in ("a/short", "b/tiny"):
+        assert (tmp_path / "dask" / key / "map.json").read_bytes().replace(b"/dask/", b"/local/") == \
+            (tmp_path / "local" / key / "map.json").read_bytes()

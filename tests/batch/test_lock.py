@@ -1,0 +1,82 @@
+"""The lock on OUT: a second holder is refused with who holds it; a soft lock left by a dead
+process (or with a stale heartbeat) is taken over, a live one is not."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from pipetopo.batch import lock as lock_module
+from pipetopo.batch.lock import OWNER_NAME, BatchLock
+from pipetopo.errors import OutputError
+
+HOLD = "import sys, time; from pipetopo.batch.lock import BatchLock; from pathlib import Path\n" \
+       "with BatchLock(Path(sys.argv[1])):\n    print('held', flush=True); time.sleep(60)\n"
+
+
+def test_kernel_lock_refuses_a_second_run_and_dies_with_its_process(tmp_path: Path) -> None:
+    holder = subprocess.Popen([sys.executable, "-c", HOLD, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(OutputError, match=f"another pipetopo batch .*pid {holder.pid} on"):
+            BatchLock(tmp_path).__enter__()
+    finally:
+        holder.kill()
+        holder.wait()
+    with BatchLock(tmp_path):  # killed: the kernel released it
+        assert (tmp_path / OWNER_NAME).read_text().startswith(f"pid {os.getpid()} ")
+    assert not (tmp_path / OWNER_NAME).exists()
+
+
+def _holder(out: Path, soft: bool, lease: float | None = None) -> subprocess.Popen:
+    """A process holding the lock on ``out`` (until killed)."""
+    setup = f"import pipetopo.batch.lock as m; m.LEASE_S = {lease}\n" if lease else ""
+    code = setup + HOLD.replace("BatchLock(Path(sys.argv[1]))", f"BatchLock(Path(sys.argv[1]), soft={soft})")
+    process = subprocess.Popen([sys.executable, "-c", code, str(out)], stdout=subprocess.PIPE, text=True)
+    assert process.stdout.readline().strip() == "held"
+    return process
+
+
+def test_soft_lock_of_a_killed_run_is_taken_over_at_once(tmp_path: Path) -> None:
+    holder = _holder(tmp_path, soft=True)
+    with pytest.raises(OutputError, match=f"pid {holder.pid} on {socket.gethostname()}"):
+        BatchLock(tmp_path, soft=True).__enter__()
+    holder.kill()
+    holder.wait()
+    started = time.monotonic()
+    with BatchLock(tmp_path, soft=True):
+        assert f"pid {os.getpid()}" in (tmp_path / OWNER_NAME).read_text()
+    assert time.monotonic() - started < lock_module.LEASE_S / 2
+
+
+def test_soft_lock_of_another_host_is_taken_once_its_lease_is_not_renewed(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(lock_module, "LEASE_S", 0.5)
+    holder = _holder(tmp_path, soft=True, lease=0.5)
+    try:
+        os.kill(holder.pid, signal.SIGSTOP)  # its heartbeat stops, as on a host that went down
+        (tmp_path / OWNER_NAME).write_text(f"pid {holder.pid} on elsewhere since 2026-01-01T00:00:00Z\n")
+        with BatchLock(tmp_path, soft=True):
+            assert f"pid {os.getpid()}" in (tmp_path / OWNER_NAME).read_text()
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_a_renewed_lease_of_another_host_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(lock_module, "LEASE_S", 0.5)
+    holder = _holder(tmp_path, soft=True, lease=0.5)
+    try:
+        (tmp_path / OWNER_NAME).write_text(f"pid {holder.pid} on elsewhere since 2026-01-01T00:00:00Z\n")
+        with pytest.raises(OutputError, match="elsewhere"):
+            BatchLock(tmp_path, soft=True).__enter__()
+    finally:
+        holder.kill()
+        holder.wait()

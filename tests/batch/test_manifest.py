@@ -1,0 +1,81 @@
+"""Fingerprints tell changed inputs; the manifest round-trips and refuses a foreign file."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from pipetopo.batch.manifest import MANIFEST_NAME, Entry, Manifest, config_digest, fingerprint
+from pipetopo.config import load_config
+from pipetopo.errors import BatchError
+from tests.batch.archives import tiny
+
+
+def test_fingerprint_follows_names_sizes_and_times(tmp_path: Path) -> None:
+    mission = tiny(tmp_path / "m")
+    first, _ = fingerprint(mission)
+    assert fingerprint(mission)[0] == first
+    log = mission / "odometry.csv"
+    info = log.stat()
+    os.utime(log, ns=(info.st_atime_ns, info.st_mtime_ns + 1_000_000_000))
+    touched, _ = fingerprint(mission)
+    assert touched != first
+    (mission / "junctions" / "0002" / "extra.txt").write_text("x")
+    assert fingerprint(mission)[0] not in (first, touched)
+
+
+def test_verify_sees_contents_not_times(tmp_path: Path) -> None:
+    mission = tiny(tmp_path / "m")
+    _, before = fingerprint(mission, verify=True)
+    log = mission / "odometry.csv"
+    info = log.stat()
+    os.utime(log, ns=(info.st_atime_ns, info.st_mtime_ns + 5_000_000_000))
+    assert fingerprint(mission, verify=True)[1] == before  # only touched: same contents
+    log.write_text(log.read_text().replace("0", "1", 1))
+    assert fingerprint(mission, verify=True)[1] != before
+
+
+def test_extra_inputs_count_and_a_missing_one_is_not_an_error(tmp_path: Path) -> None:
+    mission = tiny(tmp_path / "m")
+    layout = tmp_path / "layout.yaml"
+    layout.write_text("a")
+    with_layout, _ = fingerprint(mission, (layout,))
+    layout.write_text("ab")
+    assert fingerprint(mission, (layout,))[0] != with_layout
+    layout.unlink()
+    assert fingerprint(mission, (layout,))[0] not in (with_layout,)
+
+
+def test_config_digest_changes_with_a_value() -> None:
+    assert config_digest(load_config()) == config_digest(load_config())
+    assert config_digest(load_config()) != config_digest(load_config([], ["identify.method=thesis-ch4"]))
+
+
+def test_manifest_round_trip_and_unchanged(tmp_path: Path) -> None:
+    manifest = Manifest.load(tmp_path)
+    assert manifest.entries == {}
+    entry = Entry("folder", "f" * 64, None, "c" * 64, "1.0", "ok", {"mission": "a"}, {"coverage": 1.0})
+    manifest.entries["b/a"] = entry
+    manifest.save()
+    again = Manifest.load(tmp_path)
+    assert again.entries == {"b/a": entry}
+    assert entry.unchanged("f" * 64, None, "c" * 64, "1.0")
+    assert not entry.unchanged("f" * 64, None, "c" * 64, "1.1")
+    assert not entry.unchanged("e" * 64, None, "c" * 64, "1.0")
+    assert not entry.unchanged("f" * 64, "d" * 64, "c" * 64, "1.0")  # verify: no content digest before
+    failed = Entry("folder", "f" * 64, None, "c" * 64, "1.0", "failed")
+    assert not failed.unchanged("f" * 64, None, "c" * 64, "1.0")  # a failed mission is retried
+    first = (tmp_path / MANIFEST_NAME).read_bytes()
+    again.save()
+    assert (tmp_path / MANIFEST_NAME).read_bytes() == first
+
+
+def test_a_foreign_manifest_is_named(tmp_path: Path) -> None:
+    (tmp_path / MANIFEST_NAME).write_text('{"format": "something/1"}')
+    with pytest.raises(BatchError, match=r"manifest\.json: not a batch manifest"):
+        Manifest.load(tmp_path)
+    (tmp_path / MANIFEST_NAME).write_text('{"format": "pipetop')
+    with pytest.raises(BatchError, match="--force"):
+        Manifest.load(tmp_path)

@@ -1,0 +1,160 @@
+"""``pipetopo batch`` end to end: processed, failed and skipped missions, exit codes, the
+summary, a run killed with SIGKILL and run again, a concurrent run refused by the lock."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from cli.main import cli
+from pipetopo.batch.manifest import MANIFEST_NAME
+from pipetopo.batch.summary import COLUMNS
+from pipetopo.mission import load_mission
+from tests.batch.archives import as_mcap, corrupt_mcap, map_files, short_tree6, tiny
+from tests.conftest import REPO
+
+COMPLETE = {"map.json", "map.graphml", "map.geojson", "map.png", "run.json", "batch.json"}
+EVALUATED = {"evaluation/report.json", "evaluation/report.md", "evaluation/report.html"}
+
+
+def _batch(*args: str) -> tuple[int, dict, str]:
+    result = CliRunner().invoke(cli, ["batch", *args, "--json"])
+    document = json.loads(result.stdout) if result.exit_code in (0, 1) else {}
+    return result.exit_code, document, result.stderr
+
+
+def _statuses(document: dict) -> dict[str, str]:
+    return {row["mission"]: row["status"] for row in document["missions"]}
+
+
+@pytest.fixture(scope="module")
+def archive(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("archive")
+    short = short_tree6(root / "siteA" / "run1", visits=2)
+    as_mcap(short, root / "siteB" / "run2.mcap")
+    corrupt_mcap(root / "siteB" / "broken.mcap")
+    tiny(root / "siteB" / "tiny")
+    return root
+
+
+def test_processed_failed_then_skipped(archive: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    code, first, _ = _batch(str(archive), "--out", str(out), "--jobs", "2")
+    assert code == 1
+    assert _statuses(first) == {"siteA/run1": "ok", "siteB/broken.mcap": "failed", "siteB/run2.mcap": "ok",
+                                "siteB/tiny": "ok"}
+    rows = {r["mission"]: r for r in first["missions"]}
+    error = rows["siteB/broken.mcap"]["error"]
+    assert "siteB/broken.mcap" in error and "\n" not in error
+    truth = load_mission(archive / "siteA" / "run1")
+    for key in ("siteA/run1", "siteB/run2.mcap"):  # both forms map the same and are evaluated
+        assert rows[key]["visits"] == len(truth.visits) and rows[key]["visits_correct"] is not None
+        assert map_files(out / key) >= COMPLETE | EVALUATED
+    assert rows["siteA/run1"]["nodes"] == rows["siteB/run2.mcap"]["nodes"]
+    assert rows["siteB/tiny"]["visits_correct"] is None and not (out / "siteB/tiny/evaluation").exists()
+    with (out / "summary.csv").open() as handle:
+        table = list(csv.DictReader(handle))
+    assert tuple(table[0]) == COLUMNS and [r["mission"] for r in table] == sorted(rows)
+
+    code, second, _ = _batch(str(archive), "--out", str(out))
+    assert code == 1
+    assert _statuses(second) == {**_statuses(first), "siteA/run1": "skipped", "siteB/run2.mcap": "skipped",
+                                 "siteB/tiny": "skipped"}
+    again = {r["mission"]: r for r in second["missions"]}
+    assert again["siteA/run1"]["nodes"] == rows["siteA/run1"]["nodes"]
+
+    (archive / "siteB" / "tiny" / "range.csv").touch()  # a changed mission is redone
+    code, third, _ = _batch(str(archive), "--out", str(out), "--fail-under", "visits_correct=1.01")
+    assert code == 1
+    assert _statuses(third)["siteB/tiny"] == "ok" and _statuses(third)["siteA/run1"] == "skipped"
+    missed = {r["mission"]: r["bounds_missed"] for r in third["missions"]}
+    assert missed["siteA/run1"] and missed["siteB/run2.mcap"] and missed["siteB/tiny"] is None
+
+
+def test_configuration_per_subtree_and_vanished_missions(archive: Path, tmp_path: Path) -> None:
+    copy = tmp_path / "archive"
+    shutil.copytree(archive / "siteB" / "tiny", copy / "x" / "tiny")
+    shutil.copytree(archive / "siteB" / "tiny", copy / "y" / "tiny")
+    (copy / "y" / "pipetopo.yaml").write_text("identify:\n  method: thesis-ch4\n")
+    out = tmp_path / "out"
+    code, first, _ = _batch(str(copy), "--out", str(out))
+    assert code == 0 and set(_statuses(first).values()) == {"ok"}
+    methods = {k: json.loads((out / k / "map.json").read_text())["config"]["identify"]["method"]
+               for k in ("x/tiny", "y/tiny")}
+    assert methods == {"x/tiny": "fused", "y/tiny": "thesis-ch4"}
+    sources = json.loads((out / "y/tiny/batch.json").read_text())["config_sources"]
+    assert sources == [str(copy / "y" / "pipetopo.yaml")]
+
+    shutil.rmtree(copy / "x")
+    code, second, _ = _batch(str(copy), "--out", str(out))
+    assert code == 0 and _statuses(second) == {"x/tiny": "vanished", "y/tiny": "skipped"}
+    assert (out / "x/tiny/map.json").is_file()  # outputs kept
+    code, third, _ = _batch(str(copy), "--out", str(out), "--prune")
+    assert code == 0 and _statuses(third)["x/tiny"] == "pruned" and not (out / "x" / "tiny").exists()
+    assert "x/tiny" not in json.loads((out / MANIFEST_NAME).read_text())["missions"]
+
+
+def test_bad_arguments_exit_2(archive: Path, tmp_path: Path) -> None:
+    other = tmp_path / "theirs"
+    other.mkdir()
+    (other / "notes.txt").write_text("x")
+    for args, message in ((["--out", str(other)], "did not write"),
+                          (["--out", str(tmp_path / "o"), "--set", "nope.key=1"], "nope"),
+                          (["--out", str(tmp_path / "o"), "--fail-under", "visits_correct"], "METRIC=VALUE"),
+                          (["--out", str(tmp_path / "o"), "--executor", "dask"], "--scheduler")):
+        result = CliRunner().invoke(cli, ["batch", str(archive), *args])
+        assert result.exit_code == 2 and message in result.stderr, (args, result.output)
+
+
+def _complete_or_absent(out: Path, keys: list[str]) -> None:
+    for key in keys:
+        folder = out / key
+        if folder.exists():
+            assert map_files(folder) >= COMPLETE, key
+
+
+def test_killed_mid_way_then_run_again_and_a_concurrent_run_is_refused(tmp_path: Path) -> None:
+    archive = tmp_path / "archive"
+    keys = [f"run{i}" for i in range(8)]
+    for key in keys:
+        tiny(archive / key)
+    out = tmp_path / "out"
+    command = [sys.executable, "-c", "from cli.main import main; main()",
+               "batch", str(archive), "--out", str(out)]
+    process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / MANIFEST_NAME).exists() and time.monotonic() < deadline and process.poll() is None:
+            time.sleep(0.05)
+        refused = CliRunner().invoke(cli, ["batch", str(archive), "--out", str(out)])
+        assert refused.exit_code == 2
+        assert "another pipetopo batch is working on this output folder" in refused.stderr
+        assert process.poll() is None, "the batch finished before it could be killed"
+        os.kill(process.pid, signal.SIGKILL)
+    finally:
+        process.kill()
+        process.wait()
+    done = json.loads((out / MANIFEST_NAME).read_text())["missions"]
+    assert 1 <= len(done) < len(keys)
+    _complete_or_absent(out, keys)
+
+    code, document, _ = _batch(str(archive), "--out", str(out))
+    assert code == 0
+    statuses = _statuses(document)
+    assert all(statuses[k] == "skipped" for k in done) and set(statuses) == set(keys)
+    assert set(statuses.values()) <= {"ok", "skipped"}
+    _complete_or_absent(out, keys)
+    manifest = json.loads((out / MANIFEST_NAME).read_text())["missions"]
+    assert sorted(manifest) == keys and all(e["status"] == "ok" for e in manifest.values())
+    leftovers = [p for p in out.rglob("staging-*")]
+    assert not leftovers
