@@ -3,6 +3,9 @@
 # last. Unknown keys are an error. Angles are degrees, lengths metres, times seconds.
 
 mission:
+  # Loading also checks each value against what a pipe robot can produce (principal point inside
+  # the image, each half field of view <= 85 deg, yaw rate <= 20 rad/s, speed <= 5 m/s, ...):
+  # fixed bounds, not settings; docs/usage.md "What is checked at load" gives each and why.
   # MCAP form: a new visit begins where two consecutive images are more than this apart (s).
   visit_gap_s: 3.0
   # Largest image (width x height, pixels) that is ever decoded; checked from the file header

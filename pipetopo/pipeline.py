@@ -95,6 +95,17 @@ def failures(geometries: Iterable[VisitGeometry]) -> list[dict[str, str]]:
     return [{"visit": g.visit, "error": str(g.error)} for g in geometries if g.error]
 
 
+def open_bursts(geometries: Iterable[VisitGeometry]) -> list[str]:
+    """A warning per visit whose burst does not close the circle (used, with a lower weight)."""
+    found = []
+    for g in geometries:
+        panorama = g.panorama
+        if panorama is not None and not getattr(panorama, "closes_circle", True):
+            found.append(f"visit {g.visit}: the burst does not close the circle; used with weight "
+                         f"{getattr(panorama, 'weight', 1.0):g}")
+    return found
+
+
 @dataclass(frozen=True)
 class GeometryResult:
     """What one stitch or exits run made: the per-visit results, the mission's warnings."""
@@ -117,13 +128,14 @@ def geometry_mission(mission_path: str | Path, out_dir: str | Path | None, confi
     """
     loaded = load_mission(mission_path, config.mission)
     if out_dir is None:
-        return GeometryResult(process_visits(loaded, config, None, progress, stages), loaded.warnings, None)
+        visits = process_visits(loaded, config, None, progress, stages)
+        return GeometryResult(visits, (*loaded.warnings, *open_bursts(visits)), None)
     publisher = Publisher(out_dir, mission_path)
     with publisher.run() as run:
         staged = OutputFolder(run.staging)
         visits = process_visits(loaded, config, staged, progress, stages, cache=RecordCache(run.cache))
         run.publish()
-    return GeometryResult(visits, loaded.warnings, OutputFolder(publisher.out))
+    return GeometryResult(visits, (*loaded.warnings, *open_bursts(visits)), OutputFolder(publisher.out))
 
 
 def build_map_mission(mission_path: str | Path, out_dir: str | Path, config: Config,
@@ -182,7 +194,8 @@ def build_map_mission(mission_path: str | Path, out_dir: str | Path, config: Con
         start = time.perf_counter()
         graph_io.write_map(out, result.topomap, plain_config, png)
         timings["write"] = time.perf_counter() - start
-        report = summary(result, publisher.out, timings, failures(geometries), loaded.warnings)
+        report = summary(result, publisher.out, timings, failures(geometries),
+                         [*loaded.warnings, *open_bursts(geometries)])
         write_json(out.stage_report("build_map"), report)
         write_json(out.run_record, {
             "command": "build-map",

@@ -71,3 +71,31 @@ def test_logs_refuse_bad_arrays() -> None:
     log = HeadingLog(t=np.array([0.0, 1.0]), yaw_rad=np.zeros(2))
     with pytest.raises(ValueError):
         log.yaw_rad[0] = 1.0  # the arrays are read-only
+
+
+def test_impossible_samples_find_glitches_wherever_they_are() -> None:
+    from pipetopo.mission.logs import impossible_samples
+
+    t = np.arange(200) * 0.01  # 100 Hz: a heading step may be at most 0.25 rad
+    heading = 0.5 * t  # a slow, steady turn
+    assert not impossible_samples(t, heading, "heading").any()
+    for where in (0, 57, 199):  # at the start, inside, at the end
+        glitched = heading.copy()
+        glitched[where] += 2.0
+        assert list(np.flatnonzero(impossible_samples(t, glitched, "heading"))) == [where]
+    # Headings that wrap at ±π are one turn, not a glitch.
+    wrapped = np.angle(np.exp(1j * (3.0 + 2.0 * t)))
+    assert not impossible_samples(t, wrapped, "heading").any()
+    # Odometry: a dip and a jump are glitches; a reset half way makes half the log impossible.
+    distance = 0.2 * t
+    distance[[30, 120]] = [0.0, 50.0]
+    assert list(np.flatnonzero(impossible_samples(t, distance, "distance"))) == [30, 120]
+    reset = np.where(t < 1.0, 0.2 * t, 0.2 * t - 0.2)
+    assert impossible_samples(t, reset, "distance").sum() >= 90
+
+
+def test_a_slow_log_cannot_show_a_fast_turn() -> None:
+    from pipetopo.mission.logs import impossible_samples
+
+    t = np.arange(10.0)  # 1 Hz: 20 rad/s allows any heading between samples
+    assert not impossible_samples(t, np.array([0.0, 3.0] * 5), "heading").any()

@@ -201,3 +201,17 @@ def test_images_per_visit_are_bounded_before_they_are_decoded(mission: Path) -> 
     code, _, stderr = cli("inspect", str(mission))
     assert code == 2 and "'capture.yaw_step_deg'" in one_line_error(stderr)
     assert np.isfinite(data["camera"]["hfov_deg"])
+
+
+def test_a_burst_that_does_not_close_is_used_with_a_warning_and_exit_zero(mission: Path,
+                                                                         tmp_path: Path) -> None:
+    visit = mission / "junctions" / "0001"
+    frames = visit / "frames.csv"
+    frames.write_text("".join(line + "\n" for line in frames.read_text().splitlines()
+                              if not line.startswith("002")))
+    (visit / "002.png").unlink()  # a dropped frame: a 180° gap, wider than the field of view
+    code, stdout, stderr = cli("build-map", str(mission), "--out", str(tmp_path / "out"), "--json")
+    assert code == 0, stderr
+    said = "visit 0001: the burst does not close the circle; used with weight"
+    assert stderr.count(said) == 1
+    assert any(w.startswith(said) for w in json.loads(stdout)["warnings"])
