@@ -149,7 +149,32 @@ def load_bag(form: MissionForm, config: MissionConfig | None = None) -> BagMissi
 
     _check_bursts(images, groups, camera, config, where)
     visits, capture = _visits(images, groups, data, index, chosen, yaml_where, notes)
-    imu = odometry = ranges = None
+    imu, odometry, ranges = _logs(index, chosen, where)
+
+    diameter = folder._number(data, "pipe_diameter_m", "mission", yaml_where, positive=True, default=None)
+    name = str(data.get("name", form.root.stem if form.kind == "mcap" else form.root.resolve().name))
+    found = notes + folder.mission_warnings(camera, capture, visits, imu, odometry)
+    return BagMission(
+        root=form.root,
+        name=name,
+        robot=str(data.get("robot", "")),
+        pipe_diameter_m=diameter,
+        camera=camera,
+        capture=capture,
+        visits=visits,
+        imu=imu,
+        odometry=odometry,
+        range=ranges,
+        warnings=tuple(found),
+        form=form.kind,
+        files=tuple(str(f) for f in form.files),
+        topics=_topic_infos(index, chosen),
+    )
+
+
+def _logs(index: BagIndex, chosen: dict[str, str], where: Path) -> tuple:
+    """The heading, odometry and range logs of the chosen topics (None where absent)."""
+    imu = odometry = None
     if "imu" in chosen and index.topics[chosen["imu"]].columns:
         topic = index.topics[chosen["imu"]]
         t, qw, qx, qy, qz, covariance, gyro = (np.frombuffer(c, dtype=np.float64) for c in topic.columns)
@@ -165,13 +190,13 @@ def load_bag(form: MissionForm, config: MissionConfig | None = None) -> BagMissi
         for role, name in chosen.items()
         if role.startswith("range_") and index.topics[name].columns
     }
-    ranges = bag_logs.range_log(series)
+    return imu, odometry, bag_logs.range_log(series)
 
-    diameter = folder._number(data, "pipe_diameter_m", "mission", yaml_where, positive=True, default=None)
-    name = str(data.get("name", form.root.stem if form.kind == "mcap" else form.root.resolve().name))
-    found = notes + folder.mission_warnings(camera, capture, visits, imu, odometry)
+
+def _topic_infos(index: BagIndex, chosen: dict[str, str]) -> tuple[TopicInfo, ...]:
+    """Every topic with its type, count, mean rate (Hz, log time) and use."""
     uses = {name: role for role, name in chosen.items()}
-    topics = tuple(
+    return tuple(
         TopicInfo(
             t.name,
             t.type,
@@ -180,22 +205,6 @@ def load_bag(form: MissionForm, config: MissionConfig | None = None) -> BagMissi
             uses.get(t.name, ""),
         )
         for t in sorted(index.topics.values(), key=lambda t: t.name)
-    )
-    return BagMission(
-        root=form.root,
-        name=name,
-        robot=str(data.get("robot", "")),
-        pipe_diameter_m=diameter,
-        camera=camera,
-        capture=capture,
-        visits=visits,
-        imu=imu,
-        odometry=odometry,
-        range=ranges,
-        warnings=tuple(found),
-        form=form.kind,
-        files=tuple(str(f) for f in form.files),
-        topics=topics,
     )
 
 
