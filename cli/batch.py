@@ -17,12 +17,14 @@ from pipetopo.evaluate.run import parse_bound
 def _line(row: dict[str, Any]) -> str:
     """One plain line per mission (cron mail stays readable)."""
     name, status = row["mission"], row["status"]
-    if status in ("failed", "vanished", "pruned"):
+    if status in ("vanished", "pruned") or (status == "failed" and row["visits"] is None):
         return f"{status:8} {name}: {row['error']}"
     text = (f"{status:8} {name}: {row['visits']} visits -> {row['nodes']} nodes, {row['pipes']} pipes, "
             f"{row['unexplored_exits']} unexplored exits")
     if row["visits_correct"] is not None:
         text += f", visits correct {100 * row['visits_correct']:.1f} %"
+    if row["error"]:
+        text += f"; {row['error']}"
     if row["bounds_missed"]:
         text += f"; bound missed: {'; '.join(row['bounds_missed'])}"
     return text + (f" ({row['seconds']:.1f} s)" if status == "ok" else "")

@@ -72,9 +72,9 @@ def _folder_form(folder: Path, names: set[str]) -> str | None:
     """The form of a folder that is a mission, or None (not one: search inside)."""
     if "mission.yaml" in names and "junctions" in names and (folder / "junctions").is_dir():
         return "folder"
-    if rosbag2.METADATA in names:
-        return "rosbag2"
     mcaps = [n for n in names if n.lower().endswith(".mcap") and (folder / n).is_file()]
+    if rosbag2.METADATA in names and mcaps:
+        return "rosbag2"
     if len(mcaps) == 1 and ({"mission.yaml", TRUTH_NAME} & names or mcaps[0] == "mission.mcap"):
         return "mcap-folder"
     return None

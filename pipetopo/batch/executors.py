@@ -25,9 +25,11 @@ from typing import Any
 
 from pipetopo.batch import worker
 from pipetopo.batch.worker import Task
+from pipetopo.errors import BatchError
 
 PRELOAD = ["pipetopo.batch.worker", "pipetopo.pipeline", "pipetopo.evaluate.run"]
 POLL_S = 0.5
+CONNECT_S = 20  # seconds to reach a Dask scheduler
 Outcome = dict[str, Any]
 
 
@@ -201,7 +203,10 @@ class DaskExecutor:
         from distributed import Client, as_completed
 
         own = not isinstance(self.scheduler, Client)
-        client = Client(self.scheduler) if own else self.scheduler
+        try:
+            client = Client(self.scheduler, timeout=CONNECT_S) if own else self.scheduler
+        except (OSError, TimeoutError, ValueError) as err:
+            raise BatchError(f"cannot reach the Dask scheduler at {self.scheduler}: {err}") from err
         try:
             futures = {client.submit(dask_task, task, self.timeout_s, pure=False,
                                      key=f"pipetopo-batch-{index}-{task.key}"): task

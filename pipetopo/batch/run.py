@@ -148,7 +148,8 @@ def _plan(options: BatchOptions, missions: list[ArchiveMission], manifest: Manif
         if (not options.force and entry is not None and entry.unchanged(stats, content, digest, __version__)
                 and (target / "map.json").is_file()):
             missed = bound_misses(entry.metrics, options.bounds)
-            rows.append({**entry.row, "status": "skipped", "seconds": 0.0, "error": None,
+            rows.append({**summary.row(), **entry.row, "status": "skipped", "seconds": 0.0,
+                         "worker_peak_mb": None, "error": None,
                          "bounds_missed": missed or None})
             report(rows[-1])
             continue
@@ -162,16 +163,16 @@ def _plan(options: BatchOptions, missions: list[ArchiveMission], manifest: Manif
 
 def _outcome_row(mission: ArchiveMission, outcome: dict[str, Any],
                  bounds: tuple[Bound, ...]) -> dict[str, Any]:
-    if outcome["status"] != "ok":
+    if "visits" not in outcome:  # no map was made
         return _failed_row(mission, outcome["error"], outcome["seconds"])
     metrics = outcome.get("metrics")
     missed = bound_misses(metrics, bounds)
     return summary.row(
-        mission=mission.key, form=mission.form, status="ok",
+        mission=mission.key, form=mission.form, status=outcome["status"], error=outcome["error"],
         visits=outcome["visits"], nodes=outcome["nodes"], pipes=outcome["pipes"],
         unexplored_exits=outcome["unexplored_exits"], failed_visits=outcome["failed_visits"],
         **summary.metric_cells(metrics), bounds_missed=missed or None,
-        seconds=round(outcome["seconds"], 3),
+        seconds=round(outcome["seconds"], 3), worker_peak_mb=round(outcome["worker_peak_mb"], 1),
     )
 
 

@@ -10,6 +10,7 @@ complete outputs or its new ones.
 from __future__ import annotations
 
 import os
+import resource
 import time
 import traceback
 from dataclasses import dataclass
@@ -18,7 +19,7 @@ from typing import Any
 
 from pipetopo.config import Config
 from pipetopo.errors import PipetopoError
-from pipetopo.io.atomic import write_json
+from pipetopo.io.atomic import write_json, write_text
 
 EVALUATION_DIR = "evaluation"
 BATCH_RECORD = "batch.json"
@@ -66,11 +67,20 @@ def _evaluate(task: Task, staged: Path) -> dict[str, Any] | None:
 
     if task.layout is None:
         return None
-    result = evaluate_map(staged, task.layout, task.config, task.truth, staged / EVALUATION_DIR)
-    report = dict(result.report)
-    report["map"] = ".."  # the published folder, not the staging path it was read from
-    write_json(staged / EVALUATION_DIR / "report.json", report)
-    return report["metrics"]
+    folder = staged / EVALUATION_DIR
+    result = evaluate_map(staged, task.layout, task.config, task.truth, folder)
+    # The pages name the map by the staging path it was read from (with this worker's pid):
+    # name the published folder instead, so the same inputs give the same bytes.
+    for name in ("report.json", "report.md", "report.html"):
+        path = folder / name
+        if path.is_file():
+            write_text(path, path.read_text(encoding="utf-8").replace(str(staged), task.out))
+    return result.report["metrics"]
+
+
+def peak_mb() -> float:
+    """This process's peak resident memory so far, in MB (Linux reports kB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def run_task(task: Task) -> dict[str, Any]:
@@ -90,16 +100,21 @@ def run_task(task: Task) -> dict[str, Any]:
     cv2.setNumThreads(1)
     started = time.perf_counter()
     metrics: dict[str, Any] | None = None
+    evaluation_error: str | None = None
 
     def finish(staged: Any) -> None:
-        nonlocal metrics
-        metrics = _evaluate(task, Path(staged.root))
+        nonlocal metrics, evaluation_error
+        try:
+            metrics = _evaluate(task, Path(staged.root))
+        except PipetopoError as err:  # the map stands; the mission fails with why it was not judged
+            evaluation_error = f"the map was made, the evaluation failed: {err}"
         write_json(Path(staged.root) / BATCH_RECORD, {
             "mission": task.key,
             "form": task.form,
             "config_sources": list(task.config_sources),
             "truth": task.truth,
             "layout": task.layout,
+            "evaluation_error": evaluation_error,
         })
 
     try:
@@ -116,7 +131,8 @@ def run_task(task: Task) -> dict[str, Any]:
                 "seconds": time.perf_counter() - started}
     report = built.report
     return {
-        "status": "ok", "error": None, "seconds": time.perf_counter() - started,
+        "status": "failed" if evaluation_error else "ok", "error": evaluation_error,
+        "seconds": time.perf_counter() - started, "worker_peak_mb": peak_mb(),
         "visits": report["visits"], "nodes": report["nodes"], "pipes": report["edges"],
         "unexplored_exits": report["unexplored_exits"], "failed_visits": len(report["failed_visits"]),
         "metrics": metrics,

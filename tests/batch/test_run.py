@@ -61,6 +61,8 @@ def test_processed_failed_then_skipped(archive: Path, tmp_path: Path) -> None:
         assert rows[key]["visits"] == len(truth.visits) and rows[key]["visits_correct"] is not None
         assert map_files(out / key) >= COMPLETE | EVALUATED
     assert rows["siteA/run1"]["nodes"] == rows["siteB/run2.mcap"]["nodes"]
+    page = (out / "siteA/run1/evaluation/report.md").read_text()
+    assert "staging-" not in page and str(out / "siteA/run1") in page  # names the published map
     assert rows["siteB/tiny"]["visits_correct"] is None and not (out / "siteB/tiny/evaluation").exists()
     with (out / "summary.csv").open() as handle:
         table = list(csv.DictReader(handle))
@@ -102,6 +104,17 @@ def test_configuration_per_subtree_and_vanished_missions(archive: Path, tmp_path
     code, third, _ = _batch(str(copy), "--out", str(out), "--prune")
     assert code == 0 and _statuses(third)["x/tiny"] == "pruned" and not (out / "x" / "tiny").exists()
     assert "x/tiny" not in json.loads((out / MANIFEST_NAME).read_text())["missions"]
+
+
+def test_an_evaluation_that_fails_keeps_the_map_and_fails_the_mission(tmp_path: Path) -> None:
+    mission = tiny(tmp_path / "archive" / "tiny")
+    shutil.copy2(REPO / "sample_missions" / "tree6" / "layout.yaml", mission / "layout.yaml")
+    (mission / "truth.yaml").write_text("format: pipetopo.truth/1\nlayout: layout.yaml\nvisits: [S, T1]\n")
+    code, document, _ = _batch(str(tmp_path / "archive"), "--out", str(tmp_path / "out"))
+    row = document["missions"][0]
+    assert code == 1 and row["status"] == "failed" and row["visits"] == 3
+    assert "evaluation failed" in row["error"] and "truth.yaml" in row["error"]
+    assert (tmp_path / "out" / "tiny" / "map.json").is_file()
 
 
 def test_bad_arguments_exit_2(archive: Path, tmp_path: Path) -> None:
