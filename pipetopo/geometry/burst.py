@@ -112,8 +112,9 @@ def zero_shift_ncc(first: np.ndarray, second: np.ndarray) -> float:
     b = second.astype(np.float64).ravel()
     a = a - a.mean()
     b = b - b.mean()
-    denominator = math.sqrt(float(a @ a) * float(b @ b))
-    return float(a @ b) / denominator if denominator > 1e-12 else 0.0
+    # Element-wise sums, not BLAS dot products: a threaded BLAS costs more than the sum here.
+    denominator = math.sqrt(float(np.sum(a * a)) * float(np.sum(b * b)))
+    return float(np.sum(a * b)) / denominator if denominator > 1e-12 else 0.0
 
 
 def plan_burst(pans_deg: np.ndarray, times_s: Sequence[float] | None, pan_logged: bool,
@@ -269,4 +270,45 @@ def close_by_search(options: Sequence[Sequence[PairAlignment]], direction: float
     chosen.reverse()
     if abs(sum(p.step_deg for p in chosen) * direction - 360.0) > tolerance_deg:
         return None
+    return chosen
+
+
+def pattern_fails(pairs: list[PairAlignment], direction: float, config: StitchConfig) -> bool:
+    """Whether the nominal steps fail their check: a pair without a match, or no closed loop."""
+    miss = abs(sum(p.step_deg for p in pairs) - direction * 360.0)
+    return any(not p.measured for p in pairs) or miss > config.max_loop_residual_deg
+
+
+def wide_search(pairs: list[PairAlignment], bands: dict[int, np.ndarray], usable: list[int],
+                direction: float, px_per_deg: float, config: StitchConfig,
+                warnings: list[str]) -> list[PairAlignment] | None:
+    """Steps that close the loop from a search of every pair over all overlaps, or None.
+
+    Parameters
+    ----------
+    pairs
+        The windowed alignment of every cyclically consecutive pair of ``usable`` images.
+    bands
+        Their band-passed alignment images by index, at ``px_per_deg``.
+    usable
+        The images stitched, in capture order.
+    direction, config
+        As for :func:`wide_candidates`; ``max_loop_residual_deg`` bounds the closure.
+    warnings
+        Gets one line per step the search changed.
+    """
+    count = len(usable)
+    options = []
+    for k, pair in enumerate(pairs):
+        found = wide_candidates(bands[usable[k]], bands[usable[(k + 1) % count]], direction, px_per_deg,
+                                config)
+        options.append([pair, *found] if pair.measured else [*found, pair])
+    chosen = close_by_search(options, direction, config.max_loop_residual_deg)
+    if chosen is None:
+        return None
+    for k, (old, new) in enumerate(zip(pairs, chosen, strict=True)):
+        if new is not old:
+            pair = f"images {usable[k]}->{usable[(k + 1) % count]}"
+            warnings.append(f"{pair}: a {new.step_deg:.1f}° step found by a wide search (NCC {new.ncc:.2f}) "
+                            f"instead of the {old.step_deg:.1f}° expected")
     return chosen

@@ -15,6 +15,12 @@ Two methods (``stitch.method``):
     nominal turn puts it, widened by ``search_deg``) and the new columns appended; the strip is
     cut where the first image reappears and taken as 360° wide (no loop residual spread).
 
+Before either, the burst's own evidence corrects its capture pattern (:mod:`pipetopo.geometry.burst`):
+capture times give the steps of unlogged pans (a dropped frame), a repeated image is left out
+(a stalled servo), and with unlogged pans a wide alignment search replaces nominal steps that fail
+their check. A burst that still does not close the circle is flagged (``Panorama.closes_circle``,
+``Panorama.weight``).
+
 Frames: yaws are the camera's pan relative to the robot body at capture start (deg, CCW);
 panorama column ``x`` looks at heading ``heading_left_deg - x / px_per_deg`` (mission frame).
 """
@@ -338,33 +344,6 @@ def _align_loop(bands: dict[int, np.ndarray], usable: list[int], nominal: np.nda
     ]
 
 
-def _pattern_fails(pairs: list[PairAlignment], direction: float, config: StitchConfig) -> bool:
-    """Whether the nominal steps fail their check: a pair without a match, or no closed loop."""
-    miss = abs(sum(p.step_deg for p in pairs) - direction * 360.0)
-    return any(not p.measured for p in pairs) or miss > config.max_loop_residual_deg
-
-
-def _wide_search(pairs: list[PairAlignment], bands: dict[int, np.ndarray], usable: list[int],
-                 direction: float, px_per_deg: float, config: StitchConfig,
-                 warnings: list[str]) -> list[PairAlignment] | None:
-    """Steps from a search of every pair over all overlaps that close the loop, or None."""
-    count = len(usable)
-    options = []
-    for k, pair in enumerate(pairs):
-        found = burst.wide_candidates(bands[usable[k]], bands[usable[(k + 1) % count]], direction,
-                                      px_per_deg, config)
-        options.append([pair, *found] if pair.measured else [*found, pair])
-    chosen = burst.close_by_search(options, direction, config.max_loop_residual_deg)
-    if chosen is None:
-        return None
-    for k, (old, new) in enumerate(zip(pairs, chosen, strict=True)):
-        if new is not old:
-            pair = f"images {usable[k]}->{usable[(k + 1) % count]}"
-            warnings.append(f"{pair}: a {new.step_deg:.1f}° step found by a wide search (NCC {new.ncc:.2f}) "
-                            f"instead of the {old.step_deg:.1f}° expected")
-    return chosen
-
-
 def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarray, direction: float,
                      camera: Camera, heading: float, config: StitchConfig, visit: str,
                      pan_logged: bool, axis_offset_m: float, warnings: list[str],
@@ -395,8 +374,8 @@ def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarr
     assert best is not None
     alignments = best[1]
     # Logged pans are the evidence of the turn themselves: only a nominal pattern is searched.
-    if config.wide_search and not pan_logged and _pattern_fails(alignments, direction, config):
-        wide = _wide_search(alignments, best[2], usable, direction, align_scale, config, warnings)
+    if config.wide_search and not pan_logged and burst.pattern_fails(alignments, direction, config):
+        wide = burst.wide_search(alignments, best[2], usable, direction, align_scale, config, warnings)
         if wide is not None:
             # Where the search overruled the pattern, the pattern is no prior for the fusion.
             nominal = np.where([w is not a for w, a in zip(wide, alignments, strict=True)],

@@ -140,3 +140,16 @@ def test_shift_ncc_finds_a_known_shift() -> None:
     scores = stitch.shift_ncc(first, second, np.arange(-40, 41))
     assert int(np.arange(-40, 41)[np.argmax(scores)]) == 20
     assert scores.max() == pytest.approx(1.0)
+
+
+def test_thesis_baseline_takes_the_burst_evidence(world: np.ndarray, config: StitchConfig) -> None:
+    """The repeat check runs before either method: the thesis strip leaves a stall's repeat out."""
+    camera = Camera.from_hfov(320, 240, 80.0, occluded_bottom=0.15)
+    true = np.concatenate([np.arange(5) * 30.0, np.arange(4, 11) * 30.0])  # image 5 repeats image 4
+    thesis = dataclasses.replace(config, method="thesis")
+    panorama = stitch.run(burst(world, camera, 0.0, true), np.arange(12) * 30.0, camera, 0.0, thesis, "t")
+    assert any("image 5 repeats image 4" in w for w in panorama.warnings)
+    # The thesis takes its strip as 360° wide: yaws stretch by a few degrees, never by the 30°
+    # step the repeat would put on every later image.
+    yaws = np.array(panorama.image_yaw_deg)
+    assert yaws[5] == yaws[4] and np.max(np.abs(yaws - true)) < 5.0
