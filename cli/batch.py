@@ -70,6 +70,8 @@ class _Reporter:
 @click.option("--mission-timeout", "timeout_s", type=click.FloatRange(min=0, min_open=True), default=None,
               metavar="SECONDS",
               help="Fail a mission that takes longer (its worker is stopped); the others go on.")
+@click.option("--worker-memory", "memory_mb", type=click.FloatRange(min=0, min_open=True), default=None,
+              metavar="MB", help="Fail a mission whose worker passes this resident memory (local executor).")
 @click.option("--executor", type=click.Choice(EXECUTORS), default="local", show_default=True,
               help="local: a process pool on this machine; dask: tasks on a dask.distributed cluster.")
 @click.option("--scheduler", default=None, metavar="ADDRESS",
@@ -83,9 +85,9 @@ class _Reporter:
 @config_options
 @click.pass_context
 def batch_command(ctx: click.Context, archive: Path, out_dir: Path, jobs: int, force: bool, verify: bool,
-                  prune: bool, timeout_s: float | None, executor: str, scheduler: str | None,
-                  fail_under: tuple[str, ...], fail_over: tuple[str, ...], as_json: bool,
-                  config_files: tuple[str, ...], overrides: tuple[str, ...]) -> None:
+                  prune: bool, timeout_s: float | None, memory_mb: float | None, executor: str,
+                  scheduler: str | None, fail_under: tuple[str, ...], fail_over: tuple[str, ...],
+                  as_json: bool, config_files: tuple[str, ...], overrides: tuple[str, ...]) -> None:
     """Map every mission under ARCHIVE into OUT, skipping those unchanged since the last run.
 
     Missions are found at any depth: folder form, .mcap files, rosbag2 folders. A pipetopo.yaml
@@ -104,7 +106,7 @@ def batch_command(ctx: click.Context, archive: Path, out_dir: Path, jobs: int, f
     bounds = tuple([parse_bound(b, "under") for b in fail_under]
                    + [parse_bound(b, "over") for b in fail_over])
     options = BatchOptions(archive, out_dir, config_files, overrides, jobs, force, verify, prune, timeout_s,
-                           executor, scheduler, bounds)
+                           memory_mb, executor, scheduler, bounds)
     reporter = _Reporter(as_json)
     try:
         result = run_batch(options, reporter)

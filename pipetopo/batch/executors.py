@@ -7,14 +7,16 @@ The local pool keeps ``jobs`` long-lived worker processes, forked from a server 
 pipetopo once (``forkserver``, preloaded), so no mission pays the start-up. Each worker runs one
 mission at a time; one over the time limit is killed and replaced, the mission failed, the
 others go on; a worker that dies (a crash, the kernel's OOM killer) fails only its mission.
-Workers leave when the batch process is gone, even after a SIGKILL.
+Workers leave when the batch process is gone, even after a SIGKILL (within POLL_S).
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import multiprocessing
 import os
+import signal
 import threading
 import time
 from collections import deque
@@ -28,7 +30,10 @@ from pipetopo.batch.worker import Task
 from pipetopo.errors import BatchError
 
 PRELOAD = ["pipetopo.batch.worker", "pipetopo.pipeline", "pipetopo.evaluate.run"]
-POLL_S = 0.5
+POLL_S = 0.2
+PR_SET_PDEATHSIG = 1
+MEMORY_POLL_S = 0.05
+EXIT_MEMORY = 97  # a worker's exit code when it passed --worker-memory
 CONNECT_S = 20  # seconds to reach a Dask scheduler
 Outcome = dict[str, Any]
 
@@ -37,21 +42,41 @@ def _failed(error: str, seconds: float) -> Outcome:
     return {"status": "failed", "error": error, "seconds": seconds}
 
 
-def _watch_parent(parent: int) -> None:
-    """Leave when the batch process is gone (a killed batch must not leave missions running)."""
+def resident_mb() -> float:
+    """This process's resident memory now, in MB (0 where /proc is not there: no limit)."""
+    try:
+        with open("/proc/self/statm", encoding="ascii") as handle:
+            return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
+def _watch(parent: int, memory_mb: float | None) -> None:
+    """Leave when the batch process is gone (a killed batch must not leave missions running),
+    or when this worker's resident memory passes ``memory_mb``."""
     while True:
-        time.sleep(POLL_S)
+        if memory_mb is not None and resident_mb() > memory_mb:
+            os._exit(EXIT_MEMORY)
         try:
             os.kill(parent, 0)
         except ProcessLookupError:
             os._exit(1)
         except PermissionError:
             pass
+        time.sleep(MEMORY_POLL_S if memory_mb is not None else POLL_S)
 
 
-def _serve(connection: Connection, parent: int) -> None:
+def _die_with_parent() -> None:
+    """Linux: SIGKILL this worker when its parent (the fork server, which leaves with the batch
+    process) exits; the watch thread covers other systems."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+
+
+def _serve(connection: Connection, parent: int, memory_mb: float | None = None) -> None:
     """A worker process's loop: receive a task, send its outcome; None ends it."""
-    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    _die_with_parent()
+    threading.Thread(target=_watch, args=(parent, memory_mb), daemon=True).start()
     worker.init_worker()
     while True:
         try:
@@ -82,11 +107,15 @@ class LocalExecutor:
         Worker processes (missions run at once).
     timeout_s
         Seconds a mission may take before its worker is killed and the mission failed; None: no limit.
+    memory_mb
+        Resident memory (MB) a worker may reach before it stops and its mission fails (checked
+        every 50 ms, Linux); None: no limit.
     """
 
-    def __init__(self, jobs: int = 1, timeout_s: float | None = None):
+    def __init__(self, jobs: int = 1, timeout_s: float | None = None, memory_mb: float | None = None):
         self.jobs = max(1, jobs)
         self.timeout_s = timeout_s
+        self.memory_mb = memory_mb
         worker.single_thread_environment()
         methods = multiprocessing.get_all_start_methods()
         self.context = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
@@ -95,7 +124,7 @@ class LocalExecutor:
 
     def _start(self) -> _Slot:
         ours, theirs = self.context.Pipe()
-        process = self.context.Process(target=_serve, args=(theirs, os.getpid()), daemon=True,
+        process = self.context.Process(target=_serve, args=(theirs, os.getpid(), self.memory_mb), daemon=True,
                                        name="pipetopo-batch-worker")
         process.start()
         theirs.close()
@@ -123,7 +152,8 @@ class LocalExecutor:
                 for slot in slots:
                     if slot.task is None and pending:
                         slot.task, slot.started = pending.popleft(), time.monotonic()
-                        slot.connection.send(slot.task)
+                        with contextlib.suppress(OSError):  # a worker already gone: _check says why
+                            slot.connection.send(slot.task)
                 busy = [s for s in slots if s.task is not None]
                 wait([s.connection for s in busy] + [s.process.sentinel for s in busy], timeout=POLL_S)
                 for index, slot in enumerate(slots):
@@ -152,8 +182,10 @@ class LocalExecutor:
             pass
         if not slot.process.is_alive():
             code = slot.process.exitcode
-            why = f"killed by signal {-code}" if code is not None and code < 0 else f"exit code {code}"
             self._stop(slot, kill=True)
+            if code == EXIT_MEMORY:
+                return task, _failed(f"over --worker-memory ({self.memory_mb:g} MB): stopped", seconds), True
+            why = f"killed by signal {-code}" if code is not None and code < 0 else f"exit code {code}"
             return task, _failed(f"the worker process died ({why}); out of memory?", seconds), True
         if self.timeout_s is not None and seconds > self.timeout_s:
             self._stop(slot, kill=True)

@@ -48,6 +48,7 @@ class BatchOptions:
     verify: bool = False
     prune: bool = False
     timeout_s: float | None = None
+    memory_mb: float | None = None
     executor: str = "local"
     scheduler: Any = None
     bounds: tuple[Bound, ...] = ()
@@ -89,7 +90,7 @@ def _executor(options: BatchOptions) -> LocalExecutor | DaskExecutor:
         return DaskExecutor(options.scheduler, options.timeout_s)
     if options.executor != "local":
         raise BatchError(f"unknown executor {options.executor!r}; one of {', '.join(EXECUTORS)}")
-    return LocalExecutor(options.jobs, options.timeout_s)
+    return LocalExecutor(options.jobs, options.timeout_s, options.memory_mb)
 
 
 def bound_misses(metrics: dict[str, Any] | None, bounds: tuple[Bound, ...]) -> list[str]:

@@ -42,6 +42,13 @@ def test_a_mission_over_the_time_limit_fails_and_the_others_go_on(archive: Path,
     assert not list((tmp_path / "out").rglob("staging-*"))  # the killed workers' staging is cleaned
 
 
+def test_a_worker_over_the_memory_limit_fails_its_mission(archive: Path, tmp_path: Path) -> None:
+    # 1 MB is less than any Python process holds: each worker stops as it starts its mission.
+    result = run_batch(BatchOptions(archive / "b", tmp_path / "out", memory_mb=1.0))
+    errors = {r["mission"]: r["error"] for r in result.rows}
+    assert "over --worker-memory (1 MB)" in errors["tiny"] and not (tmp_path / "out" / "tiny").exists()
+
+
 def test_dask_gives_the_same_summary_as_local(archive: Path, tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed")
     local = run_batch(BatchOptions(archive, tmp_path / "local", jobs=2))

@@ -157,6 +157,7 @@ def test_killed_mid_way_then_run_again_and_a_concurrent_run_is_refused(tmp_path:
     finally:
         process.kill()
         process.wait()
+    time.sleep(1.0)  # its workers leave within 0.2 s of it (executors.POLL_S)
     done = json.loads((out / MANIFEST_NAME).read_text())["missions"]
     assert 1 <= len(done) < len(keys)
     _complete_or_absent(out, keys)
