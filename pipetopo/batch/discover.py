@@ -19,6 +19,7 @@ Per mission, :func:`discover` also finds:
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,6 +32,7 @@ from pipetopo.mission.forms import detect_form
 CONFIG_NAME = "pipetopo.yaml"
 TRUTH_NAME = "truth.yaml"
 LAYOUT_NAMES = ("layout.yaml", "layout.geojson")
+LAYOUT_LINE = re.compile(r"^layout:[ \t]*([^#\n]+?)[ \t]*(?:#.*)?$", re.MULTILINE)
 
 
 @dataclass(frozen=True)
@@ -90,12 +92,21 @@ def _checked_form(path: Path, guessed: str) -> tuple[str, str | None]:
 
 
 def _read_survey(path: Path) -> Path | None:
-    """The layout a truth.yaml names (relative to it), where it exists."""
+    """The layout a truth.yaml names (relative to it), where it exists.
+
+    A simulator's truth.yaml runs to megabytes of per-visit detail: the top-level ``layout:``
+    line is read first (a rerun parses every mission's), the whole YAML only without one.
+    """
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
+        found = LAYOUT_LINE.search(text)
+        if found:
+            name: object = found.group(1).strip().strip("'\"")
+        else:
+            data = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+            name = data.get("layout") if isinstance(data, dict) else None
     except (OSError, UnicodeDecodeError, yaml.YAMLError):
         return None  # the evaluation names what is wrong with the truth file
-    name = data.get("layout") if isinstance(data, dict) else None
     if isinstance(name, str) and name:
         candidate = (path.parent / name).resolve()
         if candidate.is_file():

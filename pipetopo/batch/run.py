@@ -112,8 +112,9 @@ class _Configs:
 
     def __init__(self, options: BatchOptions):
         self.options = options
-        self.cache: dict[tuple[Path, ...], tuple[Config, str]] = {}
-        load_config(list(options.config_files), list(options.overrides))  # bad options: exit 2 now
+        # Bad --config / --set: exit 2 now, before any mission.
+        config = load_config(list(options.config_files), list(options.overrides))
+        self.cache: dict[tuple[Path, ...], tuple[Config, str]] = {(): (config, config_digest(config))}
 
     def get(self, chain: tuple[Path, ...]) -> tuple[Config, str]:
         if chain not in self.cache:
@@ -150,7 +151,7 @@ def _plan(options: BatchOptions, missions: list[ArchiveMission], manifest: Manif
                 and (target / "map.json").is_file()):
             missed = bound_misses(entry.metrics, options.bounds)
             rows.append({**summary.row(), **entry.row, "status": "skipped", "seconds": 0.0,
-                         "worker_peak_mb": None, "error": None,
+                         "cpu_seconds": None, "worker_peak_mb": None, "error": None,
                          "bounds_missed": missed or None})
             report(rows[-1])
             continue
@@ -173,7 +174,8 @@ def _outcome_row(mission: ArchiveMission, outcome: dict[str, Any],
         visits=outcome["visits"], nodes=outcome["nodes"], pipes=outcome["pipes"],
         unexplored_exits=outcome["unexplored_exits"], failed_visits=outcome["failed_visits"],
         **summary.metric_cells(metrics), bounds_missed=missed or None,
-        seconds=round(outcome["seconds"], 3), worker_peak_mb=round(outcome["worker_peak_mb"], 1),
+        seconds=round(outcome["seconds"], 3), cpu_seconds=round(outcome["cpu_seconds"], 3),
+        worker_peak_mb=round(outcome["worker_peak_mb"], 1),
     )
 
 

@@ -4,7 +4,7 @@ Columns (docs/batch.md): mission, form, status (ok / skipped / failed; vanished 
 mission gone from the archive), visits, nodes, pipes, unexplored_exits, failed_visits, the key
 evaluation metrics where the mission was evaluated (visits_correct, exact, node_recall,
 edge_recall, exit_count_accuracy, exit_heading_error_p95_deg, length_error_median_pct,
-position_rmse_m, coverage), bounds_missed, seconds, worker_peak_mb (the worker process's peak
+position_rmse_m, coverage), bounds_missed, seconds, cpu_seconds, worker_peak_mb (the worker process's peak
 resident memory after the mission), error. Empty cells (null in JSON) where a
 value does not apply.
 """
@@ -34,7 +34,7 @@ METRIC_COLUMNS = {
     "coverage": "coverage",
 }
 COLUMNS = ("mission", "form", "status", "visits", "nodes", "pipes", "unexplored_exits", "failed_visits",
-           *METRIC_COLUMNS, "bounds_missed", "seconds", "worker_peak_mb", "error")
+           *METRIC_COLUMNS, "bounds_missed", "seconds", "cpu_seconds", "worker_peak_mb", "error")
 
 
 def _lookup(metrics: dict[str, Any], dotted: str) -> Any:

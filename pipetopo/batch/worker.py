@@ -89,8 +89,9 @@ def run_task(task: Task) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``status`` ("ok" or "failed"), ``error`` (one line or None), ``seconds``, and for ok
-        runs ``visits``, ``nodes``, ``pipes``, ``unexplored_exits``, ``failed_visits``,
+        ``status`` ("ok" or "failed"), ``error`` (one line or None), ``seconds``, and where a
+        map was made ``cpu_seconds`` (this process's CPU time on it), ``worker_peak_mb``,
+        ``visits``, ``nodes``, ``pipes``, ``unexplored_exits``, ``failed_visits``,
         ``metrics`` (the evaluation's, or None where the mission has no layout).
     """
     import cv2
@@ -98,7 +99,7 @@ def run_task(task: Task) -> dict[str, Any]:
     from pipetopo.pipeline import build_map_mission
 
     cv2.setNumThreads(1)
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     metrics: dict[str, Any] | None = None
     evaluation_error: str | None = None
 
@@ -132,7 +133,8 @@ def run_task(task: Task) -> dict[str, Any]:
     report = built.report
     return {
         "status": "failed" if evaluation_error else "ok", "error": evaluation_error,
-        "seconds": time.perf_counter() - started, "worker_peak_mb": peak_mb(),
+        "seconds": time.perf_counter() - started, "cpu_seconds": time.process_time() - cpu,
+        "worker_peak_mb": peak_mb(),
         "visits": report["visits"], "nodes": report["nodes"], "pipes": report["edges"],
         "unexplored_exits": report["unexplored_exits"], "failed_visits": len(report["failed_visits"]),
         "metrics": metrics,

@@ -10,7 +10,7 @@ import pytest
 from pipetopo.batch.run import BatchOptions, run_batch
 from tests.batch.archives import corrupt_mcap, short_tree6, tiny
 
-TIMED = ("seconds", "worker_peak_mb")  # differ from run to run
+TIMED = ("seconds", "cpu_seconds", "worker_peak_mb")  # differ from run to run
 
 
 def _rows(result) -> list[dict]:
