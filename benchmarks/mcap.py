@@ -42,7 +42,7 @@ from pipetopo.mission.model import Mission, Visit  # noqa: E402
 
 READ_LOOP = """
 import sys, time
-from pipetopo.mission import load_mission  # noqa: E402
+from pipetopo.mission import load_mission
 from pipetopo.mission.images import decode_grey
 start = time.perf_counter()
 mission = load_mission(sys.argv[1])
