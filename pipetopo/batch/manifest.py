@@ -93,8 +93,9 @@ class Entry:
     metrics: dict[str, Any] | None = None
 
     def unchanged(self, fingerprint: str, content: str | None, config: str, version: str) -> bool:
-        """Whether outputs made from these inputs are current (``content`` given: by contents)."""
-        if content is not None:
+        """Whether outputs made from these inputs are current: by contents where both digests
+        are known (``--verify``), else by names, sizes and times."""
+        if content is not None and self.content_digest is not None:
             same_inputs = content == self.content_digest
         else:
             same_inputs = fingerprint == self.fingerprint

@@ -149,6 +149,8 @@ def _plan(options: BatchOptions, missions: list[ArchiveMission], manifest: Manif
         target = out / mission.key
         if (not options.force and entry is not None and entry.unchanged(stats, content, digest, __version__)
                 and (target / "map.json").is_file()):
+            if options.verify:  # remember what was verified: later runs compare these
+                entry.fingerprint, entry.content_digest = stats, content
             missed = bound_misses(entry.metrics, options.bounds)
             rows.append({**summary.row(), **entry.row, "status": "skipped", "seconds": 0.0,
                          "cpu_seconds": None, "worker_peak_mb": None, "error": None,
@@ -185,8 +187,8 @@ def _gone(options: BatchOptions, manifest: Manifest, found: set[str], out: Path)
     for key in sorted(set(manifest.entries) - found):
         entry = manifest.entries[key]
         status = "vanished"
-        if options.prune:
-            target = out / key
+        if options.prune and ".." not in Path(key).parts and not Path(key).is_absolute():
+            target = out / key  # only ever under OUT, whatever the manifest says
             with contextlib.suppress(FileNotFoundError):
                 if target.is_symlink() or target.is_file():
                     target.unlink()

@@ -64,7 +64,10 @@ def test_manifest_round_trip_and_unchanged(tmp_path: Path) -> None:
     assert entry.unchanged("f" * 64, None, "c" * 64, "1.0")
     assert not entry.unchanged("f" * 64, None, "c" * 64, "1.1")
     assert not entry.unchanged("e" * 64, None, "c" * 64, "1.0")
-    assert not entry.unchanged("f" * 64, "d" * 64, "c" * 64, "1.0")  # verify: no content digest before
+    assert entry.unchanged("f" * 64, "d" * 64, "c" * 64, "1.0")  # no digest recorded: by stats
+    verified = Entry("folder", "f" * 64, "d" * 64, "c" * 64, "1.0", "ok")
+    assert verified.unchanged("e" * 64, "d" * 64, "c" * 64, "1.0")  # touched, same contents
+    assert not verified.unchanged("f" * 64, "b" * 64, "c" * 64, "1.0")  # same times, new contents
     failed = Entry("folder", "f" * 64, None, "c" * 64, "1.0", "failed")
     assert not failed.unchanged("f" * 64, None, "c" * 64, "1.0")  # a failed mission is retried
     first = (tmp_path / MANIFEST_NAME).read_bytes()

@@ -75,7 +75,16 @@ def test_processed_failed_then_skipped(archive: Path, tmp_path: Path) -> None:
     again = {r["mission"]: r for r in second["missions"]}
     assert again["siteA/run1"]["nodes"] == rows["siteA/run1"]["nodes"]
 
-    (archive / "siteB" / "tiny" / "range.csv").touch()  # a changed mission is redone
+    log = archive / "siteB" / "tiny" / "odometry.csv"
+    code, verified, _ = _batch(str(archive), "--out", str(out), "--verify")  # records digests
+    assert _statuses(verified)["siteB/tiny"] == "skipped"
+    os.utime(log, (time.time() + 5, time.time() + 5))  # touched only: --verify sees the same contents
+    code, verified, _ = _batch(str(archive), "--out", str(out), "--verify")
+    assert _statuses(verified)["siteB/tiny"] == "skipped"
+    code, fresh, _ = _batch(str(archive), "--out", str(out))  # verified stats recorded: still skipped
+    assert _statuses(fresh)["siteB/tiny"] == "skipped"
+
+    log.write_text(log.read_text() + "\n")  # a changed mission is redone
     code, third, _ = _batch(str(archive), "--out", str(out), "--fail-under", "visits_correct=1.01")
     assert code == 1
     assert _statuses(third)["siteB/tiny"] == "ok" and _statuses(third)["siteA/run1"] == "skipped"
