@@ -4,23 +4,31 @@ a full disk, --out in the wrong place. Each fault is injected (the tests run as 
 from __future__ import annotations
 
 import errno
+import json
 import os
+import resource
 import signal
 import time
 from pathlib import Path
 
 import pytest
 
+from pipetopo.config import default_config
+from pipetopo.geometry.process import config_digests
 from pipetopo.io import atomic
 from pipetopo.io.publish import versions_dir
 from pipetopo.mapping import graph_io
 from tests.reliability.helpers import cli, one_line_error, outputs, pipetopo, tiny_copy
 
-OTHER = ("--set", "stitch.px_per_deg=0.5")  # another configuration: other panoramas, other records
+# Another configuration whose panoramas have the same size but other pixels: a stale pair is then
+# only found by the record naming its panorama (a size check alone passes it).
+OTHER = ("--set", "stitch.feather=false", "--set", "stitch.exposure_compensation=false")
 
 # SIGKILL the run between a visit's panorama and its stitch record (the fault of issue 12).
 KILL_MID_VISIT = """
 import os, signal
+from pipetopo.config import default_config
+from pipetopo.geometry.process import config_digests
 from pipetopo.io import atomic
 real = atomic.write_json
 def write_json(path, data):
@@ -56,17 +64,21 @@ def test_killed_run_then_other_configuration_matches_a_clean_run(mission: Path, 
 
 
 def test_a_second_run_on_the_same_out_is_refused(mission: Path, tmp_path: Path) -> None:
-    out = tmp_path / "out"
-    slow = """
+    out, go = tmp_path / "out", tmp_path / "go"
+    # The first run holds the lock until the test has tried a second one.
+    hold = f"""
 import time
+from pathlib import Path
 from pipetopo.io import atomic
 real = atomic.write_json
 def write_json(path, data):
-    time.sleep(0.5)
+    deadline = time.monotonic() + 60
+    while not Path({str(go)!r}).exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
     real(path, data)
 atomic.write_json = write_json
 """
-    first = pipetopo("build-map", str(mission), "--out", str(out), hook=slow, wait=False)
+    first = pipetopo("build-map", str(mission), "--out", str(out), hook=hold, wait=False)
     owner = versions_dir(out) / "owner"
     deadline = time.monotonic() + 60
     while not owner.exists() and time.monotonic() < deadline:
@@ -74,9 +86,11 @@ atomic.write_json = write_json
     code, _, stderr = cli("build-map", str(mission), "--out", str(out), *OTHER)
     assert code == 2
     assert "in use by another pipetopo run" in one_line_error(stderr)
+    go.write_text("go")
     assert first.wait(timeout=120) == 0
-    records = list((out / "visits").glob("*.stitch.json"))
-    assert len(records) == 3 and all('"px_per_deg"' in r.read_text() for r in records)
+    records = [json.loads(r.read_text()) for r in (out / "visits").glob("*.stitch.json")]
+    digest = config_digests(default_config())["stitch"]
+    assert len(records) == 3 and all(r["config_digest"] == digest for r in records)
 
 
 @pytest.mark.parametrize(("signum", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
@@ -122,21 +136,24 @@ def test_a_full_disk_mid_run_is_one_line_and_keeps_the_old_map(mission: Path, tm
     assert not list(versions_dir(out).glob("staging-*"))
 
 
-def test_a_file_size_limit_mid_run_is_one_line(mission: Path, tmp_path: Path) -> None:
+def test_a_file_size_limit_mid_run_is_one_line(mission: Path, tmp_path: Path,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
     out = tmp_path / "out"
-    # RLIMIT_FSIZE makes writes past it fail (EFBIG once SIGXFSZ is ignored), as a full disk does.
-    hook = """
-import resource
-from pipetopo.mapping import graph_io
-real = graph_io.write_map
-def write_map(*args, **kwargs):
-    resource.setrlimit(resource.RLIMIT_FSIZE, (1000, resource.RLIM_INFINITY))
-    real(*args, **kwargs)
-graph_io.write_map = write_map
-"""
-    result = pipetopo("build-map", str(mission), "--out", str(out), hook=hook)
-    assert result.returncode == 2
-    assert "cannot write outputs: File too large" in one_line_error(result.stderr)
+    real = graph_io.write_map
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+
+    def write_map(*args: object, **kwargs: object) -> None:
+        # RLIMIT_FSIZE makes writes past it fail (EFBIG once SIGXFSZ is ignored), as a full disk does.
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1000, hard))
+        try:
+            real(*args, **kwargs)
+        finally:
+            resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+
+    monkeypatch.setattr(graph_io, "write_map", write_map)
+    code, _, stderr = cli("build-map", str(mission), "--out", str(out))
+    assert code == 2
+    assert "cannot write outputs: File too large" in one_line_error(stderr)
     assert not out.exists() and not list(versions_dir(out).glob("staging-*"))
 
 
