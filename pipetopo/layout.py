@@ -24,6 +24,7 @@ from typing import Any
 import networkx as nx
 import yaml
 
+from pipetopo.angles import wrap360 as wrap_deg
 from pipetopo.errors import LayoutError
 
 LAYOUT_FORMAT = "pipetopo.layout/1"
@@ -36,14 +37,6 @@ GEOJSON_SUFFIXES = (".geojson", ".json")
 SAME_DIRECTION_DEG = 1e-6
 # Nodes closer than this (m) are at one place (EPANET pumps and valves join such pairs).
 COINCIDENT_M = 1e-6
-
-
-def wrap_deg(angle: float) -> float:
-    """An angle in degrees mapped to [0, 360)."""
-    wrapped = math.fmod(angle, 360.0)
-    if wrapped < 0.0:
-        wrapped += 360.0
-    return 0.0 if wrapped >= 360.0 else wrapped
 
 
 def direction_deg(dx: float, dy: float) -> float:

@@ -45,6 +45,7 @@ import cv2
 import numpy as np
 from scipy import signal
 
+from pipetopo.angles import wrap360 as wrap_deg
 from pipetopo.config import ExitsConfig
 from pipetopo.geometry.stitch import Panorama
 
@@ -111,12 +112,6 @@ class Exits:
     def headings_deg(self) -> tuple[float, ...]:
         """Exit headings (deg, mission frame), sorted."""
         return tuple(e.heading_deg for e in self.exits)
-
-
-def wrap_deg(angle: float) -> float:
-    """An angle in degrees wrapped into [0, 360)."""
-    wrapped = float(np.mod(angle, 360.0))
-    return 0.0 if wrapped >= 360.0 else wrapped
 
 
 def clock_position(heading_deg: float, entry_heading_deg: float | None) -> float | None:

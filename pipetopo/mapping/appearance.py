@@ -24,8 +24,8 @@ from typing import Literal
 import cv2
 import numpy as np
 
+from pipetopo.angles import wrap180
 from pipetopo.config import IdentifyConfig
-from pipetopo.mapping.identify import wrap180
 
 MIN_OVERLAP = 0.3       # a shift must overlap this fraction of the best overlap to count
 DARK_FRACTION = 0.35    # pixels darker than this fraction of the median are exit openings

@@ -23,9 +23,10 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.linalg import spsolve
 
+from pipetopo.angles import circular_mean_deg, wrap180, wrap360
 from pipetopo.config import IdentifyConfig, MapConfig
 from pipetopo.mapping.embed import Offset, embed
-from pipetopo.mapping.identify import NO_PIPE, EdgeState, Identification, align_exits, wrap180, wrap360
+from pipetopo.mapping.identify import NO_PIPE, EdgeState, Identification, align_exits
 from pipetopo.mapping.observe import VisitObservation
 
 MAP_FORMAT = "pipetopo.map/1"
@@ -189,12 +190,6 @@ class TopoMap:
         return graph
 
 
-def circular_mean_deg(angles_deg: Sequence[float]) -> float:
-    """Circular mean of angles (deg), in [0, 360)."""
-    radians = np.radians(np.asarray(angles_deg, dtype=np.float64))
-    return wrap360(math.degrees(math.atan2(float(np.sin(radians).sum()), float(np.cos(radians).sum()))))
-
-
 def estimate_drift(identification: Identification, observations: Sequence[VisitObservation],
                    config: IdentifyConfig) -> np.ndarray:
     """Heading drift left after identification's online correction, per visit (deg).
@@ -339,8 +334,9 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
     for node_id in sorted(node_states):
         for k, heading in enumerate(node_states[node_id].exits_deg):
             samples = exit_samples.get((node_id, k))
-            exit_heading[(node_id, k)] = (circular_mean_deg(samples) if samples
-                                          else wrap360(heading - node_drift[node_id]))
+            exit_heading[(node_id, k)] = (
+                wrap360(circular_mean_deg(samples, min_resultant=0.0) or 0.0) if samples
+                else wrap360(heading - node_drift[node_id]))
     frame = {node_id: 0.0 for node_id in node_states}
     if not any(o.has_imu for o in observations):
         # Without an IMU each node's headings are in the frame of its first visit; the pipes

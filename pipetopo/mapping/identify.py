@@ -51,6 +51,7 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
+from pipetopo.angles import wrap180, wrap360
 from pipetopo.config import IdentifyConfig
 from pipetopo.mapping.observe import VisitObservation
 
@@ -78,17 +79,6 @@ class NoAppearance:
 
     def similarity(self, i: int, j: int) -> tuple[float, float]:
         return float("nan"), float("nan")
-
-
-def wrap180(angle_deg: float) -> float:
-    """An angle wrapped to [-180, 180)."""
-    return (angle_deg + 180.0) % 360.0 - 180.0
-
-
-def wrap360(angle_deg: float) -> float:
-    """An angle wrapped to [0, 360)."""
-    value = angle_deg % 360.0
-    return 0.0 if value >= 360.0 else value
 
 
 # ---------------------------------------------------------------------------------------------

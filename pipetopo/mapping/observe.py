@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipetopo.angles import circular_mean_deg
 from pipetopo.config import IdentifyConfig
 from pipetopo.mission.logs import HeadingLog, OdometryLog, distance_at_m
 from pipetopo.mission.model import Mission
@@ -91,17 +92,6 @@ class Drive:
     arrive_heading_deg: float | None
 
 
-def _circular_mean_deg(angles_deg: np.ndarray, weights: np.ndarray) -> float | None:
-    if angles_deg.size == 0 or float(np.sum(weights)) <= 0.0:
-        return None
-    radians = np.radians(angles_deg)
-    c = float(np.sum(weights * np.cos(radians)))
-    s = float(np.sum(weights * np.sin(radians)))
-    if math.hypot(c, s) < 1e-12:
-        return None
-    return math.degrees(math.atan2(s, c))
-
-
 def held_heading_deg(imu: HeadingLog, t0: float, t1: float, bin_deg: float = 1.0,
                      half_width_deg: float = 3.0) -> float | None:
     """The heading the robot held longest between ``t0`` and ``t1`` (deg, IMU frame), or None.
@@ -127,7 +117,7 @@ def held_heading_deg(imu: HeadingLog, t0: float, t1: float, bin_deg: float = 1.0
     kernel_sum = sum(np.roll(histogram, k) for k in range(-reach, reach + 1))
     peak = (int(np.argmax(kernel_sum)) + 0.5) * bin_deg
     near = np.abs(np.mod(degrees - peak + 180.0, 360.0) - 180.0) <= half_width_deg
-    centre = _circular_mean_deg(degrees[near], weight[near])
+    centre = circular_mean_deg(degrees[near], weight[near])
     # Mean shift in a narrower window: the peak's neighbourhood may reach a brief heading
     # nearby (a correction before the stop) that the held heading should not average in.
     for _ in range(5):
@@ -135,7 +125,7 @@ def held_heading_deg(imu: HeadingLog, t0: float, t1: float, bin_deg: float = 1.0
             return None
         offset = np.mod(degrees - centre + 180.0, 360.0) - 180.0
         near = np.abs(offset) <= 0.5 * half_width_deg
-        centre = _circular_mean_deg(degrees[near], weight[near])
+        centre = circular_mean_deg(degrees[near], weight[near])
     return centre
 
 
@@ -187,8 +177,8 @@ def observe_motion(
     travelled = np.cumsum(step) - 0.5 * step
     head_deg = np.degrees(heading)
     window = max(window_m, 1e-9)
-    leave = _circular_mean_deg(head_deg, step * (travelled <= window))
-    arrive = _circular_mean_deg(head_deg, step * (travelled >= total - window))
+    leave = circular_mean_deg(head_deg, step * (travelled <= window))
+    arrive = circular_mean_deg(head_deg, step * (travelled >= total - window))
     return Drive(total, (dx, dy), leave, arrive)
 
 

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipetopo.angles import wrap180, wrap360
 from pipetopo.layout import Layout
-from pipetopo.mapping.identify import wrap180, wrap360
 from pipetopo.mapping.observe import VisitObservation
 
 RouteStep = tuple[str, str | None]   # (node id, pipe arrived by; None for the first visit)
