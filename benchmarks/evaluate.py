@@ -10,9 +10,13 @@ No rendering: the map is drawn straight from the layout along a depth-first rout
 the survey's UTM-like frame (the layout is shifted to x ~ 5e5, y ~ 5e6 m), with noise on
 positions (0.15 m), exit headings (1.5°) and pipe lengths (2 %). Cases: the whole route, and
 its first 60 % (a mission that covered part of the network). Each case is evaluated with the
-truth and from the survey alone; seconds (best of ``--repeat``) and peak Python memory
+truth and from the survey alone; CPU seconds (best of ``--repeat``) and peak Python memory
 (tracemalloc: numpy's arrays included) per evaluation, and whether the survey-only
 correspondence equals the truth's.
+
+Then ``--seeds`` fused maps of observation-level missions (identification and map building on
+``pipetopo.mapping.synthetic`` observations, no rendering) are registered from the survey alone
+and compared with the truth's correspondence, ambiguous ones counted apart.
 """
 
 from __future__ import annotations
@@ -34,8 +38,12 @@ sys.path.insert(0, str(REPO))
 
 from pipetopo.config import default_config  # noqa: E402
 from pipetopo.evaluate.core import evaluate  # noqa: E402
+from pipetopo.evaluate.score import score_map  # noqa: E402
 from pipetopo.layout import Layout, Node, load_layout, make_layout, wrap_deg  # noqa: E402
-from pipetopo.mapping.synthetic import route_explore  # noqa: E402
+from pipetopo.mapping import build_map, identify  # noqa: E402
+from pipetopo.mapping.graph_io import map_to_dict  # noqa: E402
+from pipetopo.mapping.synthetic import SensorErrors, route_explore, simulate_observations  # noqa: E402
+from pipetopo.simulate.layouts import random_layout  # noqa: E402
 
 LAYOUTS = REPO.parent / "shared" / "data" / "layouts"
 ORIGIN = (512_000.0, 5_234_000.0)
@@ -88,10 +96,10 @@ def synthetic_map(layout: Layout, route: list[tuple[str, str | None]], seed: int
 def measure(doc: dict[str, Any], layout: Layout, truth: list[str] | None, repeat: int) -> dict[str, Any]:
     settings = default_config().evaluate
     best = math.inf
-    for _ in range(repeat):
-        start = time.perf_counter()
+    for _ in range(repeat):  # CPU seconds of this process: the machine is shared
+        start = time.process_time()
         report = evaluate(doc, layout, settings, truth=truth)
-        best = min(best, time.perf_counter() - start)
+        best = min(best, time.process_time() - start)
     tracemalloc.start()
     evaluate(doc, layout, settings, truth=truth)
     _, peak = tracemalloc.get_traced_memory()
@@ -99,10 +107,40 @@ def measure(doc: dict[str, Any], layout: Layout, truth: list[str] | None, repeat
     return {"seconds": best, "peak_mb": peak / 1e6, "report": report}
 
 
+def survey_agreement(seeds: int) -> dict[str, Any]:
+    """Fused maps of observation-level missions (random layouts of 6 to 60 junctions, a third with
+    loops): does the survey-only registration find the truth's correspondence? Ambiguous apart."""
+    config = default_config()
+    counts = {"maps": 0, "ambiguous": 0, "clear": 0, "clear_agreeing": 0, "disagreeing": []}
+    sizes = (6, 10, 15, 22, 30, 40, 50, 60)
+    for seed in range(seeds):
+        junctions = sizes[seed % len(sizes)]
+        loops = max(1, junctions // 10) if seed % 3 == 0 else 0
+        layout = random_layout(junctions, loops, 5000 + seed)
+        route = route_explore(layout, seed)
+        sim = simulate_observations(layout, route, SensorErrors(), seed)
+        result = identify.run(sim.observations, config.identify, sim.appearance)
+        topomap = build_map.run(result, sim.observations, config.map, config.identify, "bench")
+        truth = score_map(topomap, layout, sim.truth).report
+        alone = evaluate(map_to_dict(topomap, {}), layout, config.evaluate)
+        counts["maps"] += 1
+        if alone["registration"]["ambiguous"]:
+            counts["ambiguous"] += 1
+            continue
+        counts["clear"] += 1
+        if alone["correspondence"] == truth["correspondence"]:
+            counts["clear_agreeing"] += 1
+        else:
+            counts["disagreeing"].append(f"seed {seed} ({junctions} junctions, {loops} loops)")
+    return counts
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="Net3 (81 nodes) instead of KY4.")
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--seeds", type=int, default=48,
+                        help="Observation-level missions for the survey-vs-truth agreement (0: none).")
     args = parser.parse_args()
     name = "net3" if args.quick else "ky4"
     path = LAYOUTS / f"epanet-{name}.yaml"
@@ -114,7 +152,7 @@ def main() -> None:
           f"{time.strftime('%Y-%m-%d')}")
     print(f"layout {name}: {len(layout.nodes)} nodes (folded {len(layout.folded)}), "
           f"{len(layout.pipes)} pipes")
-    print("| case | map nodes / pipes / visits | with truth: s, peak MB | survey only: s, peak MB | "
+    print("| case | map nodes / pipes / visits | with truth: CPU s, peak MB | survey only: CPU s, peak MB | "
           "survey = truth correspondence | confidence | ambiguous | node F1 / pipe F1 (survey) |")
     print("|---|---|---|---|---|---|---|---|")
     for label, fraction in (("whole route", 1.0), ("first 60 % of the route", 0.6)):
@@ -131,6 +169,12 @@ def main() -> None:
               f"{with_truth['seconds']:.2f} s, {with_truth['peak_mb']:.1f} MB | "
               f"{alone['seconds']:.2f} s, {alone['peak_mb']:.1f} MB | {agrees} | {reg['confidence']:.3f} | "
               f"{reg['ambiguous']} | {m['node_f1']:.3f} / {m['edge_f1']:.3f} |")
+
+    if args.seeds:
+        found = survey_agreement(args.seeds)
+        print(f"survey-only registration of {found['maps']} observation-level fused maps: "
+              f"{found['ambiguous']} ambiguous; of the {found['clear']} others, {found['clear_agreeing']} "
+              f"find the truth's correspondence; disagreeing: {found['disagreeing'] or 'none'}")
 
 
 if __name__ == "__main__":
