@@ -84,7 +84,8 @@ def run(mission: Mission, panoramas: Sequence[Panorama | None], exits: Sequence[
     timings["observe"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    mode = "raw" if config.identify.method == "thesis-ch3" else "band-pass"
+    # Each method says which descriptor it compares (the thesis's chapter 3 used raw panoramas).
+    mode = identify.method_named(config.identify.method).appearance_mode
     descriptors: list[Descriptor | None] = []
     for visit, panorama in zip(mission.visits, panoramas, strict=True):
         if panorama is None or not panorama.valid.any():

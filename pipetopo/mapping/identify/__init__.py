@@ -1,0 +1,93 @@
+"""Junction identification: for every visit, a new junction or which known one, and at what heading.
+
+The core is pure: a sequence of :class:`~pipetopo.mapping.observe.VisitObservation` and an
+appearance model in, an :class:`Identification` (the decision of every visit, with its evidence,
+and the map state it implies) out. ``identify.method`` picks the method by name
+(:mod:`.method`): ``fused`` (the default, :mod:`.fused`), or the thesis baselines
+``thesis-ch3`` (:mod:`.thesis_ch3`) and ``thesis-ch4`` (:mod:`.thesis_ch4`).
+
+The package, in the order a visit meets it:
+
+* :mod:`.state` - the search state as typed records (nodes, pipes, hypotheses, the context of
+  a visit, decisions) and the lookups over the committed map and a hypothesis's overlay;
+* :mod:`.evidence` - exit alignment, departure choices, the predicted pose, and the position
+  and appearance likelihoods;
+* :mod:`.scoring` - one candidate's log-likelihood ratio against a new node;
+* a method's candidate generation (:mod:`.fused`, :mod:`.thesis_ch3`, :mod:`.thesis_ch4`);
+* :mod:`.updates` - the map update of a chosen candidate (pure: a new hypothesis out);
+* :mod:`.search` - the beam loop and the commits;
+* :mod:`.calibrate` - the appearance model measured on the mission, for a second pass.
+
+docs/identify.md describes the model (score terms, drift estimation, pruning).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import replace
+
+from pipetopo.config import IdentifyConfig
+from pipetopo.mapping.identify.calibrate import calibrate_appearance
+from pipetopo.mapping.identify.evidence import align_exits
+from pipetopo.mapping.identify.method import METHODS, Method, method_named
+from pipetopo.mapping.identify.search import Appearance, NoAppearance, Search
+from pipetopo.mapping.identify.state import (
+    NO_PIPE,
+    Candidate,
+    EdgeState,
+    Identification,
+    NodeState,
+    VisitDecision,
+)
+from pipetopo.mapping.observe import VisitObservation
+
+__all__ = [
+    "METHODS", "NO_PIPE", "Appearance", "Candidate", "EdgeState", "Identification", "Method",
+    "NoAppearance", "NodeState", "VisitDecision", "align_exits", "calibrate_appearance",
+    "method_named", "run",
+]
+
+
+def run(observations: Sequence[VisitObservation], config: IdentifyConfig,
+        appearance: Appearance | None = None) -> Identification:
+    """Identify every visit of a mission.
+
+    Parameters
+    ----------
+    observations
+        One per visit, in visit order (``index`` 0, 1, ...).
+    config
+        The ``identify`` section of the configuration (``method`` picks the method).
+    appearance
+        Panorama similarity between visits; None for no appearance evidence.
+
+    Returns
+    -------
+    Identification
+        The decision of every visit with its evidence, and the map state.
+
+    Raises
+    ------
+    ValueError
+        If there are no observations or they are not in index order.
+    """
+    for k, o in enumerate(observations):
+        if o.index != k:
+            raise ValueError(f"observation {k} has index {o.index}: observations must be in visit order")
+        if any(not math.isfinite(e) for e in o.exits_deg):
+            raise ValueError(f"visit {o.visit}: exit headings must be finite")
+    appearance = appearance or NoAppearance()
+    method = method_named(config.method)
+    result = Search(observations, appearance, config, method).run()
+    if not method.calibrates_appearance or not config.appearance_calibration:
+        return result
+    calibrated = calibrate_appearance(result, observations, appearance, config)
+    if calibrated is None:
+        return result
+    # Offline, the whole mission is known: identify again with the appearance it has.
+    again = Search(observations, appearance, calibrated, method).run()
+    note = (f"appearance calibrated on this mission: same junction "
+            f"{calibrated.appearance_same_mean:.3f} +- {calibrated.appearance_same_sigma:.3f}, different "
+            f"{calibrated.appearance_different_mean:.3f} +- {calibrated.appearance_different_sigma:.3f}")
+    return replace(again, notes=(*again.notes, note))

@@ -1,0 +1,176 @@
+"""The search loop: hypotheses expanded visit by visit, pruned, and their oldest decisions fixed.
+
+Hypotheses are pruned to the method's beam width and to within ``prune_log_likelihood`` of the
+best; decisions older than the commit depth are fixed (N-scan pruning) into the committed map,
+which every hypothesis shares, so each carries only what its pending decisions changed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any, Protocol
+
+from pipetopo.config import IdentifyConfig
+from pipetopo.mapping.identify.evidence import first_context
+from pipetopo.mapping.identify.method import Method, method_named
+from pipetopo.mapping.identify.scoring import score_new
+from pipetopo.mapping.identify.state import (
+    Candidate,
+    CommittedMap,
+    Context,
+    Hypothesis,
+    Identification,
+    NodeState,
+    VisitDecision,
+    same,
+)
+from pipetopo.mapping.identify.updates import apply
+from pipetopo.mapping.observe import VisitObservation
+
+__all__ = ["Appearance", "NoAppearance", "Search"]
+
+# (-score, hypothesis index, candidate index, candidate, context, the best alternatives)
+_Expansion = tuple[float, int, int, Candidate, Context, list[dict[str, Any]]]
+
+
+class Appearance(Protocol):
+    """Appearance similarity between two visits' panoramas."""
+
+    def similarity(self, i: int, j: int) -> tuple[float, float]:
+        """Similarity of visits ``i`` and ``j`` and their relative rotation.
+
+        Returns
+        -------
+        (score, rotation_deg)
+            Score in [-1, 1]; the rotation (deg) to add to visit ``i``'s mission-frame headings
+            so that its panorama lines up with visit ``j``'s.
+        """
+        ...
+
+
+class NoAppearance:
+    """The appearance model of a mission without panoramas: no evidence either way."""
+
+    def similarity(self, i: int, j: int) -> tuple[float, float]:
+        return float("nan"), float("nan")
+
+
+def _trimmed(overlay: dict[int, Any], ids: Sequence[int], committed: dict[int, Any]) -> dict[int, Any]:
+    """The overlay without the records ``ids`` where it equals the committed map."""
+    kept = dict(overlay)
+    for k in ids:
+        if same(kept.get(k), committed[k]):
+            del kept[k]
+    return kept
+
+
+class Search:
+    """One identification pass over a mission's visits (implements ``SearchView``)."""
+
+    def __init__(self, observations: Sequence[VisitObservation], appearance: Appearance,
+                 config: IdentifyConfig, method: Method | None = None):
+        self.obs = list(observations)
+        self.appearance = appearance
+        self.config = config
+        self.method = method or method_named(config.method)
+        self.base = CommittedMap(cell_m=config.grid_cell_m)
+        self.warnings: list[str] = []
+        self.hypotheses_max = 1
+        self.committed: list[VisitDecision] = []
+        self._similarity_cache: dict[tuple[int, int], tuple[float, float]] = {}
+
+    def visit_rotation(self, h: Hypothesis, j: int) -> float:
+        """Rotation (deg) that brought visit ``j``'s raw headings into the map frame."""
+        for step in h.pending:
+            if step.decision.index == j:
+                return step.decision.rotation_deg
+        return self.committed[j].rotation_deg
+
+    def similarity(self, i: int, node: NodeState,
+                   h: Hypothesis | None = None) -> tuple[float | None, float | None]:
+        """Best appearance score of visit ``i`` against the node's reference visits, and its rotation.
+
+        The rotation (deg) takes visit ``i``'s raw headings into the map frame (when ``h`` is
+        given; else into the raw frame of the matching visit).
+        """
+        best: tuple[float | None, float | None] = (None, None)
+        for j in self.method.references(node, self.config):
+            key = (i, j)
+            if key not in self._similarity_cache:
+                self._similarity_cache[key] = self.appearance.similarity(i, j)
+            score, rotation = self._similarity_cache[key]
+            if math.isnan(score):
+                continue
+            if best[0] is None or score > best[0]:
+                best = (score, rotation + (self.visit_rotation(h, j) if h is not None else 0.0))
+        return best
+
+    def commit_oldest(self, hypotheses: list[Hypothesis]) -> list[Hypothesis]:
+        """Fix the oldest pending decision of the best hypothesis; drop those that disagree."""
+        step = hypotheses[0].pending[0]
+
+        def key(d: VisitDecision) -> tuple[int, str, int | None]:
+            return d.node, d.decision, d.edge
+
+        kept = [h for h in hypotheses if key(h.pending[0].decision) == key(step.decision)]
+        for node in step.nodes:
+            self.base.put_node(node)
+        for edge in step.edges:
+            self.base.edges[edge.id] = edge
+        self.committed.append(step.decision)
+        node_ids = [node.id for node in step.nodes]
+        edge_ids = [edge.id for edge in step.edges]
+        # What the committed map now holds leaves the overlays.
+        return [replace(h, pending=h.pending[1:], nodes=_trimmed(h.nodes, node_ids, self.base.nodes),
+                        edges=_trimmed(h.edges, edge_ids, self.base.edges)) for h in kept]
+
+    def expand(self, hypotheses: list[Hypothesis], o: VisitObservation) -> list[_Expansion]:
+        """Every candidate of every hypothesis for visit ``o``, best first (ties by position)."""
+        expansions: list[_Expansion] = []
+        for hi, h in enumerate(hypotheses):
+            pairs = self.method.candidates(self, h, o)
+            pairs.sort(key=lambda p: -p[1].log_likelihood)
+            summary = [{"node": c.node, "departure_exit": x.departure,
+                        "log_likelihood": c.log_likelihood, "terms": dict(c.terms)}
+                       for x, c in pairs[:4]]
+            for ci, (ctx, cand) in enumerate(pairs):
+                expansions.append((-(h.score + cand.log_likelihood), hi, ci, cand, ctx, summary))
+        expansions.sort(key=lambda e: (e[0], e[1], e[2]))
+        return expansions
+
+    def _start(self) -> Hypothesis:
+        config = self.config
+        start = Hypothesis(0.0, (), {}, {}, 0, 0, -1, 0.0, 0.0, 0.0, 0.0,
+                           1.0 / config.drift_rate_deg_per_s**2, math.nan)
+        first = score_new(first_context(self.obs[0]), self.obs[0], config)
+        return apply(self.base, start, self.obs[0], None, first, [], config)
+
+    def run(self) -> Identification:
+        """Identify every visit; the best hypothesis's decisions and map."""
+        config = self.config
+        beam, depth = self.method.limits(config)
+        if not self.obs:
+            raise ValueError("identification needs at least one visit")
+        if not self.obs[0].has_imu:
+            self.warnings.append("no IMU heading: exits are aligned by appearance and exit pattern only")
+        if self.obs[0].odometry_m is None and len(self.obs) > 1:
+            self.warnings.append("no odometry: no pipe lengths and no dead-reckoned positions")
+        hypotheses = [self._start()]
+        for o in self.obs[1:]:
+            expansions = self.expand(hypotheses, o)
+            best_score = -expansions[0][0]
+            chosen = [e for e in expansions if -e[0] >= best_score - config.prune_log_likelihood][:beam]
+            hypotheses = [apply(self.base, hypotheses[hi], o, ctx, cand, summary, config)
+                          for _, hi, _, cand, ctx, summary in chosen]
+            self.hypotheses_max = max(self.hypotheses_max, len(hypotheses))
+            while len(hypotheses[0].pending) > depth:
+                hypotheses = self.commit_oldest(hypotheses)
+        while hypotheses[0].pending:
+            hypotheses = self.commit_oldest(hypotheses)
+        best = hypotheses[0]
+        nodes = tuple(self.base.nodes[k] for k in sorted(self.base.nodes))
+        edges = tuple(self.base.edges[k] for k in sorted(self.base.edges))
+        return Identification(self.method.name, tuple(self.committed), nodes, edges, best.score,
+                              self.hypotheses_max, tuple(self.warnings))
