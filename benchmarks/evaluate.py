@@ -6,7 +6,7 @@ Run by hand (results go to the evaluate section of docs/benchmarks.md)::
     python benchmarks/evaluate.py --quick         # Net3 only, a smoke run
 
 No rendering: the map is drawn straight from the layout along a depth-first route
-(``pipetopo.mapping.synthetic.route_explore``), in a mission frame turned by 123° and moved from
+(``pipetopo.simulate.synthetic.route_explore``), in a mission frame turned by 123° and moved from
 the survey's UTM-like frame (the layout is shifted to x ~ 5e5, y ~ 5e6 m), with noise on
 positions (0.15 m), exit headings (1.5°) and pipe lengths (2 %). Cases: the whole route, and
 its first 60 % (a mission that covered part of the network). Each case is evaluated with the
@@ -15,7 +15,7 @@ truth and from the survey alone; CPU seconds (best of ``--repeat``) and peak Pyt
 correspondence equals the truth's.
 
 Then ``--seeds`` fused maps of observation-level missions (identification and map building on
-``pipetopo.mapping.synthetic`` observations, no rendering) are registered from the survey alone
+``pipetopo.simulate.synthetic`` observations, no rendering) are registered from the survey alone
 and compared with the truth's correspondence, ambiguous ones counted apart.
 """
 
@@ -42,8 +42,8 @@ from pipetopo.evaluate.score import score_map  # noqa: E402
 from pipetopo.layout import Layout, Node, load_layout, make_layout, wrap_deg  # noqa: E402
 from pipetopo.mapping import build_map, identify  # noqa: E402
 from pipetopo.mapping.graph_io import map_to_dict  # noqa: E402
-from pipetopo.mapping.synthetic import SensorErrors, route_explore, simulate_observations  # noqa: E402
 from pipetopo.simulate.layouts import random_layout  # noqa: E402
+from pipetopo.simulate.synthetic import SensorErrors, route_explore, simulate_observations  # noqa: E402
 
 LAYOUTS = REPO.parent / "shared" / "data" / "layouts"
 ORIGIN = (512_000.0, 5_234_000.0)

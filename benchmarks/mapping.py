@@ -13,7 +13,7 @@ Run by hand (results go to the mapping section of docs/benchmarks.md)::
    position RMSE (rigid fit), and the mapping stage's time per visit.
 2. The EPANET layouts Net1, Anytown, Net3 (../shared/data/layouts), rendered with sim-realistic.
 3. Scaling: time per visit of identification + map building against mission length, on
-   observation-level data (``pipetopo.mapping.synthetic``: rendering 2,000 visits of ky4 would take
+   observation-level data (``pipetopo.simulate.synthetic``: rendering 2,000 visits of ky4 would take
    half an hour), 10 to 2,000+ visits; accuracy there too.
 """
 
@@ -42,9 +42,10 @@ from pipetopo.evaluate.core import evaluate  # noqa: E402
 from pipetopo.evaluate.score import score_map  # noqa: E402
 from pipetopo.geometry.process import process_visits  # noqa: E402
 from pipetopo.layout import Layout, load_layout  # noqa: E402
-from pipetopo.mapping import build_map, identify, mission_map, synthetic  # noqa: E402
+from pipetopo.mapping import build_map, identify, mission_map  # noqa: E402
 from pipetopo.mapping.graph_io import map_to_dict  # noqa: E402
 from pipetopo.mission import load_mission  # noqa: E402
+from pipetopo.simulate import synthetic  # noqa: E402
 from pipetopo.simulate.layouts import random_layout  # noqa: E402
 from pipetopo.simulate.run import simulate  # noqa: E402
 from pipetopo.simulate.write import write_mission  # noqa: E402

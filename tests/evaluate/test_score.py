@@ -14,8 +14,8 @@ from pipetopo.evaluate.registration import fit_transform
 from pipetopo.evaluate.score import score_map, visit_correctness
 from pipetopo.mapping import build_map, identify
 from pipetopo.mapping.graph_io import map_to_dict
-from pipetopo.mapping.synthetic import SensorErrors, route_explore, simulate_observations
 from pipetopo.simulate.layouts import random_layout
+from pipetopo.simulate.synthetic import SensorErrors, route_explore, simulate_observations
 
 CONFIG = default_config()
 

@@ -11,8 +11,8 @@ from pipetopo.config import default_config
 from pipetopo.evaluate.score import score_map
 from pipetopo.layout import Layout, Node, Pipe, make_layout, straight_pipe
 from pipetopo.mapping import build_map, identify
-from pipetopo.mapping.synthetic import SensorErrors, route_explore, simulate_observations
 from pipetopo.simulate.layouts import random_layout
+from pipetopo.simulate.synthetic import SensorErrors, route_explore, simulate_observations
 
 CONFIG = default_config()
 

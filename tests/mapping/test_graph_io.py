@@ -13,8 +13,8 @@ from pipetopo.errors import MapError
 from pipetopo.io.outputs import OutputFolder
 from pipetopo.mapping import build_map, graph_io, identify, plot
 from pipetopo.mapping.build_map import TopoMap
-from pipetopo.mapping.synthetic import SensorErrors, route_explore, simulate_observations
 from pipetopo.simulate.layouts import random_layout
+from pipetopo.simulate.synthetic import SensorErrors, route_explore, simulate_observations
 
 CONFIG = default_config()
 

@@ -12,14 +12,14 @@ from pipetopo.config import IdentifyConfig, default_config
 from pipetopo.layout import Layout, Node, load_layout, make_layout, straight_pipe
 from pipetopo.mapping import identify
 from pipetopo.mapping.observe import VisitObservation
-from pipetopo.mapping.synthetic import (
+from pipetopo.simulate.layouts import random_layout
+from pipetopo.simulate.synthetic import (
     SensorErrors,
     route_explore,
     route_wander,
     score_assignment,
     simulate_observations,
 )
-from pipetopo.simulate.layouts import random_layout
 
 REALISTIC = SensorErrors()
 HARD = SensorErrors(exit_sigma_deg=2.5, miss_probability=0.03, imu_drift_deg_per_s=0.02,

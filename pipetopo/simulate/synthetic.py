@@ -7,6 +7,11 @@ exits, IMU drift and noise, odometry scale error and noise, heading error on arr
 appearance model in which look-alike junctions (same exit count) score nearly as high as true
 revisits. Pure and deterministic for a seed.
 
+Routes: any route of :mod:`pipetopo.simulate.route` (``exploration_route``, ``random_route``,
+the drives the renderer uses) is simulated as it is; :func:`route_explore` (a random depth-first
+exploration) and :func:`route_wander` (a bounded joystick drive) are two more drives, as visit
+lists of (node, pipe arrived by).
+
 Frames: the layout's world frame is rotated and shifted into the mission frame so that the robot
 starts at the origin facing heading 0, as the IMU defines it.
 """
@@ -23,11 +28,17 @@ import numpy as np
 from pipetopo.angles import wrap180, wrap360
 from pipetopo.layout import Layout
 from pipetopo.mapping.observe import VisitObservation
+from pipetopo.simulate.route import Route, RouteStep
 
-RouteStep = tuple[str, str | None]   # (node id, pipe arrived by; None for the first visit)
+__all__ = [
+    "SensorErrors", "Stop", "SyntheticAppearance", "SyntheticMission", "route_explore", "route_wander",
+    "score_assignment", "simulate_observations", "stops",
+]
+
+Stop = tuple[str, str | None]   # (node id, pipe arrived by; None for the first visit)
 
 
-def route_explore(layout: Layout, seed: int, start: str | None = None) -> list[RouteStep]:
+def route_explore(layout: Layout, seed: int, start: str | None = None) -> list[Stop]:
     """A depth-first exploration that picks unexplored pipes at random (not the right-most rule).
 
     The robot turns back when it reaches a node already visited, backtracks when a node has no
@@ -49,7 +60,7 @@ def route_explore(layout: Layout, seed: int, start: str | None = None) -> list[R
     """
     rng = np.random.default_rng(seed)
     current = start or layout.entry.id
-    route: list[RouteStep] = [(current, None)]
+    route: list[Stop] = [(current, None)]
     visited = {current}
     explored: set[str] = set()
     stack: list[tuple[str, str]] = []     # (node we came from, pipe) to backtrack along
@@ -73,11 +84,11 @@ def route_explore(layout: Layout, seed: int, start: str | None = None) -> list[R
         current = parent
 
 
-def route_wander(layout: Layout, seed: int, visits: int, start: str | None = None) -> list[RouteStep]:
+def route_wander(layout: Layout, seed: int, visits: int, start: str | None = None) -> list[Stop]:
     """A joystick-like drive: random pipes, preferring unexplored ones, for a number of visits."""
     rng = np.random.default_rng(seed)
     current = start or layout.entry.id
-    route: list[RouteStep] = [(current, None)]
+    route: list[Stop] = [(current, None)]
     explored: set[str] = set()
     while len(route) < visits:
         exits = layout.exits(current)
@@ -191,8 +202,15 @@ class SyntheticAppearance:
         return score, rotation
 
 
+def stops(route: Route | Sequence[Stop | RouteStep]) -> list[Stop]:
+    """(node, pipe arrived by) of every visit, from a :class:`~pipetopo.simulate.route.Route`,
+    its steps, or (node, pipe) pairs."""
+    steps = route.steps if isinstance(route, Route) else route
+    return [(s.node, s.arrive_via) if isinstance(s, RouteStep) else s for s in steps]
+
+
 def simulate_observations(
-    layout: Layout, route: Sequence[RouteStep], errors: SensorErrors, seed: int,
+    layout: Layout, route: Route | Sequence[Stop | RouteStep], errors: SensorErrors, seed: int,
     imu: bool = True, odometry: bool = True,
 ) -> SyntheticMission:
     """Draw the observations of a route.
@@ -202,7 +220,8 @@ def simulate_observations(
     layout
         The network (world frame).
     route
-        Visits as (node, pipe arrived by), from :func:`route_explore` or any other source.
+        The visits: a :class:`~pipetopo.simulate.route.Route` or its steps, or (node, pipe
+        arrived by) pairs such as :func:`route_explore` gives.
     errors
         The robot's errors.
     seed
@@ -214,12 +233,13 @@ def simulate_observations(
     -------
     SyntheticMission
     """
-    if not route:
+    visits = stops(route)
+    if not visits:
         raise ValueError("a route needs at least one visit")
     rng = np.random.default_rng(seed)
     drift_rate = errors.imu_drift_deg_per_s * (1.0 if rng.random() < 0.5 else -1.0)
     scale = 1.0 + errors.odometry_scale * (1.0 if rng.random() < 0.5 else -1.0)
-    start = layout.node(route[0][0])
+    start = layout.node(visits[0][0])
     exits0 = layout.exits_deg(start.id)
     # The robot starts facing its first exit (any fixed choice defines the mission frame).
     rotation = exits0[0] if exits0 else 0.0
@@ -237,7 +257,7 @@ def simulate_observations(
     drifts: list[float] = []
     shapes: list[int] = []
     previous: str | None = None
-    for index, (node_id, pipe_id) in enumerate(route):
+    for index, (node_id, pipe_id) in enumerate(visits):
         distance = displacement = leave = arrive = None
         if pipe_id is None:
             body = 0.0
@@ -284,7 +304,7 @@ def simulate_observations(
         shapes.append(len(true_exits))
         t += errors.capture_s
         previous = node_id
-    truth = tuple(step[0] for step in route)
+    truth = tuple(step[0] for step in visits)
     appearance = SyntheticAppearance(truth, shapes, drifts, errors, seed)
     return SyntheticMission(tuple(observations), truth, appearance, rotation, origin)
 
