@@ -35,6 +35,7 @@ PR_SET_PDEATHSIG = 1
 MEMORY_POLL_S = 0.05
 EXIT_MEMORY = 97  # a worker's exit code when it passed --worker-memory
 CONNECT_S = 20  # seconds to reach a Dask scheduler
+RESTART_S = 120  # seconds a restarted Dask worker may take to come back
 Outcome = dict[str, Any]
 
 
@@ -214,6 +215,13 @@ def dask_task(task: Task, timeout_s: float | None) -> Outcome:
     return outcome
 
 
+def _restart(client: Any, address: str) -> None:
+    """Restart one Dask worker (its nanny starts a fresh process), off the batch's loop: the call
+    waits for the worker to come back."""
+    with contextlib.suppress(Exception):
+        client.restart_workers([address], timeout=RESTART_S, raise_for_error=False)
+
+
 class DaskExecutor:
     """Missions as tasks on an existing ``dask.distributed`` cluster (pipetopo[dask]).
 
@@ -240,19 +248,22 @@ class DaskExecutor:
         except (OSError, TimeoutError, ValueError) as err:
             raise BatchError(f"cannot reach the Dask scheduler at {self.scheduler}: {err}") from err
         try:
+            restarted: set[str] = set()
             futures = {client.submit(dask_task, task, self.timeout_s, pure=False,
                                      key=f"pipetopo-batch-{index}-{task.key}"): task
                        for index, task in enumerate(tasks)}
             for future in as_completed(futures):
-                task = futures[future]
+                task = futures.pop(future)
                 try:
                     outcome = future.result()
                 except Exception as err:  # the worker was lost, or the task could not run
                     outcome = _failed(f"on the Dask cluster: {type(err).__name__}: {err}", 0.0)
+                # Released, a finished mission is not recomputed when its worker is restarted.
+                future.release()
                 address = outcome.pop("restart_worker", None)
-                if address:
-                    with contextlib.suppress(Exception):
-                        client.restart_workers([address])
+                if address and address not in restarted:
+                    restarted.add(address)  # several missions may time out on one worker
+                    threading.Thread(target=_restart, args=(client, address), daemon=True).start()
                 yield task, outcome
         finally:
             if own:
