@@ -399,6 +399,36 @@ def _untangle(mapg: MapGeometry, layg: LayoutGeometry, tree: cKDTree, match: dic
     return match
 
 
+def _extend(mapg: MapGeometry, layg: LayoutGeometry, hyp: _Hypothesis, match: dict[int, int], gate: float,
+            gate_deg: float) -> dict[int, int]:
+    """Match map nodes left unmatched (drift took them past the gate) by the topology: a map pipe
+    from a matched node follows the layout exit nearest its rotated heading to a free layout node
+    of the same exit count, within three gates of where the transform puts the map node."""
+    match = dict(match)
+    used = set(match.values())
+    moved = hyp.scale * (mapg.xy @ _rotation(hyp.rotation_deg).T) + hyp.t
+    degrees_m, degrees_l = mapg.degrees, layg.degrees
+    changed = True
+    while changed:
+        changed = False
+        for i, j, _, hs, ht in mapg.edges:
+            for known, free, heading in ((i, j, hs), (j, i, ht)):
+                if known not in match or free in match or heading is None:
+                    continue
+                exits = layg.exits[match[known]]
+                if not len(exits):
+                    continue
+                errors = circular_error_deg(heading + hyp.rotation_deg, exits)
+                best = int(np.argmin(errors))
+                target = layg.exit_to[match[known]][best]
+                if (errors[best] <= gate_deg and target not in used and degrees_m[free] == degrees_l[target]
+                        and float(np.hypot(*(moved[free] - layg.xy[target]))) <= 3.0 * gate):
+                    match[free] = target
+                    used.add(target)
+                    changed = True
+    return match
+
+
 def _score(mapg: MapGeometry, layg: LayoutGeometry, match: dict[int, int]) -> float:
     """Matched nodes of the right exit count plus map pipes joining nodes the layout joins."""
     degrees_m, degrees_l = mapg.degrees, layg.degrees
@@ -423,7 +453,8 @@ def _refine(mapg: MapGeometry, layg: LayoutGeometry, tree: cKDTree, hyp: _Hypoth
                                            with_scale=not mapg.metric)
         hyp = _Hypothesis(rotation, t, scale, hyp.anchor)
     match = _assign(mapg, layg, tree, hyp, gate) if mapg.metric else match
-    return hyp, _untangle(mapg, layg, tree, match, gate)
+    match = _untangle(mapg, layg, tree, match, gate)
+    return hyp, _extend(mapg, layg, hyp, match, gate, settings.heading_gate_deg)
 
 
 def _walk(mapg: MapGeometry, layg: LayoutGeometry, hyp: _Hypothesis, gate_deg: float) -> dict[int, int]:
