@@ -13,7 +13,27 @@ from pathlib import Path
 import numpy as np
 
 from pipetopo.errors import MissionError
+from pipetopo.mission import logs as bounds
 from pipetopo.mission.logs import HeadingLog, OdometryLog, RangeLog, heading_track_rad
+
+
+def _drop_glitches(bad: np.ndarray, topic: str, bound: str, where: Path, warnings: list[str]) -> None:
+    """The CSV readers' rule (pipetopo.mission.csvlogs): a few impossible samples are dropped and
+    named, more than ``MAX_GLITCH_FRACTION`` of the log is an error."""
+    count = int(np.count_nonzero(bad))
+    if count == 0:
+        return
+    first = int(np.flatnonzero(bad)[0])
+    if count > bounds.MAX_GLITCH_FRACTION * bad.size:
+        raise MissionError(
+            f"topic {topic}: {count} of {bad.size} samples are impossible for a pipe robot "
+            f"({bound}), the first is message {first} in time order",
+            where,
+        )
+    warnings.append(
+        f"topic {topic}: {count} impossible sample(s) dropped ({bound}), the first is message "
+        f"{first} in time order"
+    )
 
 
 def heading_log(
@@ -23,30 +43,49 @@ def heading_log(
     gyro_z: np.ndarray,
     topic: str,
     where: Path,
+    warnings: list[str],
 ) -> HeadingLog | None:
     """Heading from sensor_msgs/Imu: the orientation (w, x, y, z; shape (n, 4)) where every sample
     has one (``orientation_covariance[0] != -1`` and a non-zero quaternion), else
-    angular_velocity.z (rad/s) integrated (trapezoid rule). ``t`` in seconds, shape (n,)."""
+    angular_velocity.z (rad/s) integrated (trapezoid rule). ``t`` in seconds, shape (n,).
+
+    Samples no pipe robot can produce are dropped as the CSV reader drops them (a yaw step beyond
+    ``MAX_YAW_RATE_RAD_S``, a quaternion norm outside 0.5-2; a yaw rate beyond the bound).
+    """
     if len(t) == 0:
         return None
     order = np.argsort(t, kind="stable")
     times, gyro = np.asarray(t, dtype=np.float64)[order], np.asarray(gyro_z, dtype=np.float64)[order]
     q = np.asarray(quaternions, dtype=np.float64)[order]
     norms = np.linalg.norm(q, axis=1)
+    rate_bound = f"yaw rate over {bounds.MAX_YAW_RATE_RAD_S:g} rad/s"
     if np.all(orientation_known) and np.all(norms > 1e-9):
-        yaw, source = heading_track_rad(times, quaternion=q / norms[:, None])
+        if not np.all(np.isfinite(q)):
+            raise MissionError(f"topic {topic}: orientation is not finite", where)
+        far = ~((norms > 0.5) & (norms < 2.0))
+        unit = np.where(far[:, None], np.array([1.0, 0.0, 0.0, 0.0]), q / np.where(far, 1.0, norms)[:, None])
+        w, x, y, z = unit.T
+        raw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        bad = far.copy()
+        keep = np.flatnonzero(~far)
+        bad[keep[bounds.impossible_samples(times[keep], raw[keep], "heading")]] = True
+        _drop_glitches(bad, topic, f"quaternion norm outside 0.5-2 or {rate_bound}", where, warnings)
+        yaw, source = heading_track_rad(times[~bad], quaternion=unit[~bad])
     else:
         if not np.all(np.isfinite(gyro)):
             raise MissionError(f"topic {topic}: angular_velocity.z is not finite", where)
-        yaw, source = heading_track_rad(times, gyro_z_rad_s=gyro)
-    if not np.all(np.isfinite(yaw)):
-        raise MissionError(f"topic {topic}: orientation is not finite", where)
-    return HeadingLog(t=times, yaw_rad=yaw, source=source)
+        bad = np.abs(gyro) > bounds.MAX_YAW_RATE_RAD_S
+        _drop_glitches(bad, topic, rate_bound, where, warnings)
+        yaw, source = heading_track_rad(times[~bad], gyro_z_rad_s=gyro[~bad])
+    return HeadingLog(t=times[~bad], yaw_rad=yaw, source=source)
 
 
-def odometry_log(t: np.ndarray, positions: np.ndarray, topic: str, where: Path) -> OdometryLog | None:
+def odometry_log(
+    t: np.ndarray, positions: np.ndarray, topic: str, where: Path, warnings: list[str]
+) -> OdometryLog | None:
     """Path length of nav_msgs/Odometry's pose track (positions (n, 3), m): the summed lengths of
-    its segments, from 0."""
+    its segments, from 0. Poses off every possible track (a jump faster than ``MAX_SPEED_M_S``)
+    are dropped first, as the CSV reader drops such distances."""
     if len(t) == 0:
         return None
     order = np.argsort(t, kind="stable")
@@ -54,8 +93,29 @@ def odometry_log(t: np.ndarray, positions: np.ndarray, topic: str, where: Path) 
     xyz = np.asarray(positions, dtype=np.float64)[order]
     if not np.all(np.isfinite(xyz)):
         raise MissionError(f"topic {topic}: a pose position is not finite", where)
+    bad = _off_track(times, xyz)
+    _drop_glitches(bad, topic, f"a jump faster than {bounds.MAX_SPEED_M_S:g} m/s", where, warnings)
+    times, xyz = times[~bad], xyz[~bad]
     steps = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
     return OdometryLog(t=times, distance_m=np.concatenate([[0.0], np.cumsum(steps)]))
+
+
+def _off_track(t: np.ndarray, xyz: np.ndarray) -> np.ndarray:
+    """Poses no robot reaches from its neighbours: a step longer than MAX_SPEED dt + noise.
+
+    A teleported pose makes two long steps (there and back): the pose between them is the one
+    dropped, where its neighbours are within reach of each other.
+    """
+    bad = np.zeros(t.size, dtype=bool)
+    if t.size < 3:
+        return bad
+    reach = bounds.MAX_SPEED_M_S * np.diff(t) + bounds.DISTANCE_NOISE_M
+    long = np.linalg.norm(np.diff(xyz, axis=0), axis=1) > reach
+    for i in np.flatnonzero(long[:-1] & long[1:]):
+        span = bounds.MAX_SPEED_M_S * (t[i + 2] - t[i]) + bounds.DISTANCE_NOISE_M
+        if np.linalg.norm(xyz[i + 2] - xyz[i]) <= span:
+            bad[i + 1] = True
+    return bad
 
 
 def range_log(series: dict[str, tuple[np.ndarray, np.ndarray]]) -> RangeLog | None:

@@ -16,7 +16,7 @@ import numpy as np
 
 from pipetopo.config import MissionConfig, default_config
 from pipetopo.errors import MissionError
-from pipetopo.mission import bag_logs, rosbag2
+from pipetopo.mission import bag_logs, bounds, rosbag2
 from pipetopo.mission.mcap_read import (
     NS,
     BagIndex,
@@ -149,7 +149,7 @@ def load_bag(form: MissionForm, config: MissionConfig | None = None) -> BagMissi
 
     _check_bursts(images, groups, camera, config, where)
     visits, capture = _visits(images, groups, data, index, chosen, yaml_where, notes)
-    imu, odometry, ranges = _logs(index, chosen, where)
+    imu, odometry, ranges = _logs(index, chosen, where, notes)
 
     diameter = folder._number(data, "pipe_diameter_m", "mission", yaml_where, positive=True, default=None)
     name = str(data.get("name", form.root.stem if form.kind == "mcap" else form.root.resolve().name))
@@ -172,19 +172,19 @@ def load_bag(form: MissionForm, config: MissionConfig | None = None) -> BagMissi
     )
 
 
-def _logs(index: BagIndex, chosen: dict[str, str], where: Path) -> tuple:
+def _logs(index: BagIndex, chosen: dict[str, str], where: Path, notes: list[str]) -> tuple:
     """The heading, odometry and range logs of the chosen topics (None where absent)."""
     imu = odometry = None
     if "imu" in chosen and index.topics[chosen["imu"]].columns:
         topic = index.topics[chosen["imu"]]
         t, qw, qx, qy, qz, covariance, gyro = (np.frombuffer(c, dtype=np.float64) for c in topic.columns)
         imu = bag_logs.heading_log(
-            t, np.stack([qw, qx, qy, qz], axis=1), covariance != -1.0, gyro, topic.name, where
+            t, np.stack([qw, qx, qy, qz], axis=1), covariance != -1.0, gyro, topic.name, where, notes
         )
     if "odometry" in chosen and index.topics[chosen["odometry"]].columns:
         topic = index.topics[chosen["odometry"]]
         t, x, y, z = (np.frombuffer(c, dtype=np.float64) for c in topic.columns)
-        odometry = bag_logs.odometry_log(t, np.stack([x, y, z], axis=1), topic.name, where)
+        odometry = bag_logs.odometry_log(t, np.stack([x, y, z], axis=1), topic.name, where, notes)
     series = {
         f"{role[6:]}_m": tuple(np.frombuffer(c, dtype=np.float64) for c in index.topics[name].columns)
         for role, name in chosen.items()
@@ -224,8 +224,7 @@ def _camera(
         camera = camera_from_info(
             index.topics[chosen["camera_info"]].camera_info, chosen["camera_info"], where
         )
-        if hasattr(folder, "check_camera"):  # the folder reader's physical bounds
-            folder.check_camera(camera, where)
+        bounds.check_camera(camera, where)  # the folder reader's physical bounds
     else:
         raise MissionError(
             f"no camera: mission.yaml gives none and there is no CameraInfo on "
@@ -245,19 +244,18 @@ def _check_bursts(
     images: list, groups: list[tuple[int, int]], camera: Camera, config: MissionConfig, where: Path
 ) -> None:
     """The folder reader's bounds on a burst: image count, and pixels held at once."""
-    from pipetopo.mission import folder
 
-    most = getattr(folder, "MAX_IMAGES_PER_VISIT", None)
-    budget = getattr(config, "max_visit_pixels", None)
+    most = bounds.MAX_IMAGES_PER_VISIT
+    budget = config.max_visit_pixels
     for number, (start, end) in enumerate(groups):
         count = end - start
-        if most is not None and count > most:
+        if count > most:
             raise MissionError(
                 f"visit {number} (from {images[start][1].name}) has {count} images; at most "
                 f"{most} (check mission.visit_gap_s: the gap rule may have merged visits)",
                 where,
             )
-        if budget is not None and count * camera.width * camera.height > budget:
+        if count * camera.width * camera.height > budget:
             raise MissionError(
                 f"visit {number} holds {count} images of {camera.width}x{camera.height}, above "
                 f"mission.max_visit_pixels ({budget}) for one visit",

@@ -23,12 +23,15 @@ import json, resource, sys, tempfile
 resource.setrlimit(resource.RLIMIT_AS, (2 * 1024**3, 2 * 1024**3))
 import functools
 from click.testing import CliRunner
-import cli.common as common
+import pipetopo.config as settings
 from cli.main import cli as group
 # Reading default.yaml costs ~75 ms a command; the same configuration serves every file.
-original = common.load_config
+original = settings.load_config
 cached = functools.lru_cache(maxsize=None)(lambda files, overrides: original(list(files), list(overrides)))
-common.load_config = lambda files, overrides: cached(tuple(files), tuple(overrides))
+settings.load_config = lambda files=(), overrides=(): cached(tuple(files), tuple(overrides))
+import cli.common as common
+if hasattr(common, "load_config"):  # imported by name there: the same cache
+    common.load_config = settings.load_config
 corpus, files = sys.argv[1], json.loads(sys.argv[2])
 runner, out = CliRunner(), tempfile.mkdtemp()
 results = []

@@ -345,12 +345,17 @@ def test_a_bag_without_camera_says_so(tmp_path: Path) -> None:
 
 def test_the_fast_field_reader_agrees_with_the_schema_decoders(tmp_path: Path) -> None:
     from pipetopo.mission import fast_cdr
-    from pipetopo.mission.mcap_records import Channel, McapFile, Message, Schema, ScanState, scan
+    from pipetopo.mission.mcap_records import Channel, McapFile, Message, ScanState, Schema, scan
 
     write_rosbags_bag(tmp_path / "bag", ["mono16"])
     items = _images(CONFIG.topics.image_compressed, count=2, fmt="bgr8; png compressed bgr8")
-    joint = {"header": rm.header(5, "j"), "name": ["a", "bc"], "position": [1.25, 2.0], "velocity": [],
-             "effort": []}
+    joint = {
+        "header": rm.header(5, "j"),
+        "name": ["a", "bc"],
+        "position": [1.25, 2.0],
+        "velocity": [],
+        "effort": [],
+    }
     items += [("/pan", rm.JOINT_STATE, joint, 5), ("/pan", rm.JOINT_STATE, {**joint, "position": []}, 6)]
     _mcap(tmp_path / "more.mcap", items)
     checked: dict[str, int] = {}
@@ -373,9 +378,64 @@ def test_the_fast_field_reader_agrees_with_the_schema_decoders(tmp_path: Path) -
                 assert tuple(bytes(v) if isinstance(v, (bytes, memoryview)) else v for v in fast) == slow
                 checked[name] = checked.get(name, 0) + 1
     assert set(checked) == set(fast_cdr.FAST)
-    commented = Schema(1, rm.RANGE, "ros2msg", (
-        "# Single range reading\nuint8 ULTRASOUND=0\nstd_msgs/msg/Header header  # stamp\nuint8 radiation_type\n"
-        "float32 field_of_view\nfloat32 min_range\nfloat32 max_range\nfloat32 range\n").encode())
+    commented = Schema(
+        1,
+        rm.RANGE,
+        "ros2msg",
+        (
+            b"# Single range reading\nuint8 ULTRASOUND=0\nstd_msgs/msg/Header header  # stamp\n"
+            b"uint8 radiation_type\n"
+            b"float32 field_of_view\nfloat32 min_range\nfloat32 max_range\nfloat32 range\n"
+        ),
+    )
     assert fast_cdr.standard_layout(commented)
     extra = Schema(1, rm.RANGE, "ros2msg", commented.data + b"float32 variance\n")
     assert not fast_cdr.standard_layout(extra)
+
+
+def test_impossible_poses_and_headings_are_dropped_as_the_csv_reader_drops_them(tmp_path: Path) -> None:
+    q = {"x": 0.0, "y": 0.0}
+    zero = {"x": 0.0, "y": 0.0, "z": 0.0}
+    items = _images(CONFIG.topics.image_compressed)
+    for i in range(200):  # 10 Hz from 99 s: 0.2 m/s along x, one pose 50 m away at i = 80
+        t_ns = 99 * 10**9 + i * 10**8
+        x = 50.0 if i == 80 else 0.02 * i
+        yaw = 0.001 * i + (2.5 if i == 120 else 0.0)  # one heading 2.5 rad off at i = 120
+        pose = {"position": {"x": x, "y": 0.0, "z": 0.0}, "orientation": {**q, "z": 0.0, "w": 1.0}}
+        items.append(
+            (
+                CONFIG.topics.odometry,
+                rm.ODOMETRY,
+                {
+                    "header": rm.header(t_ns, "odom"),
+                    "child_frame_id": "base",
+                    "pose": {"pose": pose, "covariance": [0.0] * 36},
+                    "twist": {"twist": {"linear": zero, "angular": zero}, "covariance": [0.0] * 36},
+                },
+                t_ns,
+            )
+        )
+        items.append(
+            (
+                CONFIG.topics.imu,
+                rm.IMU,
+                {
+                    "header": rm.header(t_ns, "imu"),
+                    "orientation": {**q, "z": math.sin(yaw / 2), "w": math.cos(yaw / 2)},
+                    "orientation_covariance": [0.0] * 9,
+                    "angular_velocity": zero,
+                    "angular_velocity_covariance": [0.0] * 9,
+                    "linear_acceleration": zero,
+                    "linear_acceleration_covariance": [0.0] * 9,
+                },
+                t_ns,
+            )
+        )
+    items.sort(key=lambda item: item[3])
+    _mcap(tmp_path / "mission.mcap", items)
+    (tmp_path / "mission.yaml").write_text(YAML)
+    mission = load_mission(tmp_path, CONFIG)
+    assert mission.odometry.t.size == 199 and mission.imu.t.size == 199
+    assert mission.odometry.distance_m[-1] == pytest.approx(0.02 * 199, abs=1e-9)
+    np.testing.assert_allclose(mission.imu.yaw_rad, 0.001 * np.delete(np.arange(200), 120), atol=1e-12)
+    assert sum("1 impossible sample(s) dropped" in w for w in mission.warnings) == 2
