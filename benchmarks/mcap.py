@@ -87,8 +87,10 @@ def repeated(mission: Mission, copies: int) -> Mission:
     return dataclasses.replace(
         mission, visits=tuple(visits),
         imu=HeadingLog(t=tile(imu.t), yaw_rad=np.tile(imu.yaw_rad, copies), source=imu.source),
-        odometry=OdometryLog(t=tile(odo.t), distance_m=np.concatenate(
-            [odo.distance_m + copy * total for copy in range(copies)])),
+        # copy * total + d rounds differently from the copy before's last value: keep it monotonic
+        # (the folder reader drops a decrease of even one ulp as an impossible sample).
+        odometry=OdometryLog(t=tile(odo.t), distance_m=np.maximum.accumulate(np.concatenate(
+            [odo.distance_m + copy * total for copy in range(copies)]))),
         range=RangeLog(t=tile(rng.t), front_m=np.tile(rng.front_m, copies),
                        left_m=np.tile(rng.left_m, copies), right_m=np.tile(rng.right_m, copies)),
     )
@@ -138,6 +140,9 @@ def measure(work: Path, build_map: bool) -> dict:
     for form, path in forms if build_map else ():
         found[f"build_map_{form}"] = timed([pipetopo, "-q", "build-map", str(path), "--out",
                                             str(work / f"map-{form}")])
+    if build_map:
+        maps = [json.loads((work / f"map-{form}" / "map.json").read_text()) for form, _ in forms]
+        found["same_map"] = maps[0] == maps[1]
     return found
 
 
