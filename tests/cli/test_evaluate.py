@@ -131,16 +131,17 @@ def test_bad_input_is_one_line_naming_the_file(case: dict[str, Path], tmp_path: 
         assert stderr.count("\n") == 1 and where in stderr and what in stderr, stderr
 
 
-def test_read_only_default_out_fails_clearly(case: dict[str, Path]) -> None:
-    if os.geteuid() == 0:
-        pytest.skip("root writes into read-only folders")
+def test_read_only_default_out_fails_clearly(case: dict[str, Path], monkeypatch: pytest.MonkeyPatch) -> None:
     folder = case["map"].parent
+    if os.geteuid() == 0:  # root writes anywhere: make the folder read-only as access() sees it
+        monkeypatch.setattr("pipetopo.evaluate.run.os.access", lambda path, mode: Path(path) != folder)
     os.chmod(folder, 0o555)
     try:
         code, _, stderr = run("evaluate", str(case["map"]), "--layout", str(case["layout"]))
     finally:
         os.chmod(folder, 0o755)
     assert code == 2 and "read-only" in stderr and "--out" in stderr
+    assert not (folder / "evaluation").exists()
 
 
 def test_lonlat_geojson_needs_a_crs(case: dict[str, Path], tmp_path: Path) -> None:
