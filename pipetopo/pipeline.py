@@ -188,11 +188,11 @@ def build_map_mission(mission_path: str | Path, out_dir: str | Path, config: Con
         timings.update(result.timings_s)
 
         start = time.perf_counter()
-        png = plot.render_png(result.topomap, config.map)
+        images = plot.render_map(result.topomap, config.map)
         timings["plot"] = time.perf_counter() - start
         plain_config = config_to_dict(config)
         start = time.perf_counter()
-        graph_io.write_map(out, result.topomap, plain_config, png)
+        graph_io.write_map(out, result.topomap, plain_config, images.png, images.svg)
         timings["write"] = time.perf_counter() - start
         report = summary(result, publisher.out, timings, failures(geometries),
                          [*loaded.warnings, *open_bursts(geometries)])

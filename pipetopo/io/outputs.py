@@ -4,6 +4,7 @@ Every stage asks :class:`OutputFolder` where its files go, so the layout lives i
 
     OUT/
       map.json, map.graphml, map.geojson, map.png     build_map (contract section 4)
+      map.svg                                         build_map: map.png as vector graphics
       panoramas/<visit>.png                           stitch
       visits/<visit>.stitch.json                      stitch: per-visit record
       visits/<visit>.exits.json                       detect_exits: per-visit record
@@ -69,6 +70,10 @@ class OutputFolder:
     @property
     def map_png(self) -> Path:
         return self.root / "map.png"
+
+    @property
+    def map_svg(self) -> Path:
+        return self.root / "map.svg"
 
     @property
     def run_record(self) -> Path:

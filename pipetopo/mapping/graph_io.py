@@ -120,6 +120,16 @@ def graphml_text(topomap: TopoMap) -> str:
     return buffer.getvalue().decode("utf-8")
 
 
+# map.geojson says its frame in the file (a foreign member, RFC 7946 section 6.1): GIS tools
+# take a GeoJSON without one for WGS84 lon/lat, which these coordinates are not.
+MISSION_FRAME = {
+    "name": "mission", "units": "m", "geographic": False,
+    "description": "x, y in metres of the mission frame (x along the robot's heading at the mission "
+    "start, headings counter-clockwise), not WGS84 longitude/latitude; for GIS use "
+    "map.survey.geojson or map.survey.wgs84.geojson written by `pipetopo evaluate`",
+}
+
+
 def geojson_dict(topomap: TopoMap) -> dict[str, Any]:
     """map.geojson: nodes as Points, pipes as straight LineStrings, metres of the mission frame."""
     position = {n.id: [_round(n.x), _round(n.y)] for n in topomap.nodes}
@@ -140,11 +150,13 @@ def geojson_dict(topomap: TopoMap) -> dict[str, Any]:
                            "heading_source_deg": _round(e.heading_source_deg),
                            "heading_target_deg": _round(e.heading_target_deg), "traversals": e.traversals},
         })
-    return {"type": "FeatureCollection", "name": topomap.mission or "map", "features": features}
+    return {"type": "FeatureCollection", "name": topomap.mission or "map", "frame": MISSION_FRAME,
+            "features": features}
 
 
-def write_map(out: OutputFolder, topomap: TopoMap, config: dict[str, Any], png: bytes | None = None) -> None:
-    """Write map.graphml, map.geojson, map.png (if given) and map.json, each atomically.
+def write_map(out: OutputFolder, topomap: TopoMap, config: dict[str, Any], png: bytes | None = None,
+              svg: bytes | None = None) -> None:
+    """Write map.graphml, map.geojson, map.png and map.svg (if given) and map.json, each atomically.
 
     Every content is made before anything is written, and map.json goes last, so a failure
     leaves either the previous map or the whole new one (up to the files renamed before it).
@@ -155,6 +167,8 @@ def write_map(out: OutputFolder, topomap: TopoMap, config: dict[str, Any], png: 
     ]
     if png is not None:
         contents.append((out.map_png, png))
+    if svg is not None:
+        contents.append((out.map_svg, svg))
     json_text = dumps_json(map_to_dict(topomap, config))
     for path, data in contents:
         write_bytes(path, data)
