@@ -2,24 +2,81 @@
 
 from __future__ import annotations
 
+import json
 import logging
+import os
 from pathlib import Path
 
 import click
 
-from cli.common import build_config, config_options, exit_for_failures, print_json, progress, show_warnings
-from pipetopo.pipeline import build_map_mission
+from cli.common import (
+    DEFAULT_OUT_ROOT,
+    build_config,
+    config_options,
+    exit_for_failures,
+    print_json,
+    progress,
+    show_warnings,
+)
+from pipetopo.errors import OutputError
 
-logger = logging.getLogger("pipetopo.build_map")
+logger = logging.getLogger(__name__)
+
+
+def default_out(mission: Path, cwd: Path | None = None) -> Path:
+    """``./pipetopo-out/<mission folder's name>/``, refused where it would fall inside the mission.
+
+    ``mission`` may name a file (an .mcap); its stem is used then. Raises :class:`OutputError`
+    when the working directory is the mission (or inside it), so the default would write into it.
+    """
+    cwd = Path(os.path.abspath(cwd or Path.cwd()))
+    source = Path(os.path.abspath(mission))
+    name = source.stem if source.is_file() else source.name
+    out = cwd / DEFAULT_OUT_ROOT / name
+    root = source if source.is_dir() else source.parent
+    if out == root or root in out.parents:
+        raise OutputError(f"the default output folder ./{DEFAULT_OUT_ROOT}/{name} would lie inside the "
+                          f"mission {root} (the working directory is the mission); give --out OUT "
+                          "outside it", out)
+    return out
+
+
+def stitch_warnings(out: Path) -> dict[str, list[str]]:
+    """The stitch warnings of every visit, read from the published ``visits/*.stitch.json``."""
+    found: dict[str, list[str]] = {}
+    for record in sorted((out / "visits").glob("*.stitch.json")):
+        try:
+            data = json.loads(record.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        if data.get("warnings"):
+            found[str(data.get("visit", record.name.split(".")[0]))] = list(data["warnings"])
+    return found
+
+
+def summarise_stitch(found: dict[str, list[str]]) -> str | None:
+    """One line counting the stitch warnings (unreliable matches, loop residuals), or None."""
+    if not found:
+        return None
+    every = [w for warnings in found.values() for w in warnings]
+    matches = sum("no reliable match" in w for w in every)
+    residuals = sum(w.startswith("loop residual") for w in every)
+    other = len(every) - matches - residuals
+    parts = [f"{matches} unreliable match{'es' * (matches != 1)}"] if matches else []
+    parts += [f"{residuals} loop residual{'s' * (residuals != 1)} over the limit"] if residuals else []
+    parts += [f"{other} other"] if other else []
+    return (f"stitch: {len(found)} of the visits have warnings ({', '.join(parts)}); "
+            "-v lists them, visits/<visit>.stitch.json holds them")
 
 
 @click.command("build-map")
 @click.argument("mission", type=click.Path(path_type=Path))
-@click.option("--out", "out_dir", type=click.Path(path_type=Path), required=True,
-              help="Output folder: map.json, map.graphml, map.geojson, map.png, panoramas/, run.json.")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
+              help=f"Output folder [default: ./{DEFAULT_OUT_ROOT}/<mission folder's name>/]: map.json, "
+              "map.graphml, map.geojson, map.png, map.svg, panoramas/, run.json.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary.")
 @config_options
-def build_map_command(mission: Path, out_dir: Path, as_json: bool, config_files: tuple[str, ...],
+def build_map_command(mission: Path, out_dir: Path | None, as_json: bool, config_files: tuple[str, ...],
                       overrides: tuple[str, ...]) -> None:
     """Build the topological map of MISSION: every visit identified as a new or known junction.
 
@@ -28,16 +85,22 @@ def build_map_command(mission: Path, out_dir: Path, as_json: bool, config_files:
     odometry and appearance (`identify.method`: fused, thesis-ch3, thesis-ch4), and writes the
     map: junctions with their exits, pipes with lengths, positions in metres of the mission frame.
 
-    The outputs are published together in one atomic step (OUT is a link to the version
-    written); a second run on the same OUT is refused while one runs. Exit code 0 when every
+    Without --out the map goes to ./pipetopo-out/<mission folder's name>/ (refused when the
+    working directory is the mission itself). The outputs are published together in one atomic
+    step (OUT is a link to the version written); a second run on the same OUT is refused while
+    one runs. Stitch warnings are counted at the end (-v lists each). Exit code 0 when every
     visit was used, 1 when the map was written but some visits failed (each is named), 2 on
     bad input or an unusable OUT.
 
     \b
-      pipetopo build-map sample_missions/tree6 --out out/tree6
+      pipetopo build-map sample_missions/tree6
       pipetopo build-map MISSION --out OUT --set identify.method=thesis-ch4 --json
     """
+    from pipetopo.pipeline import build_map_mission
+
     config = build_config(config_files, overrides)
+    if out_dir is None:
+        out_dir = default_out(mission)
     built = build_map_mission(
         mission, out_dir, config,
         progress=lambda items, total=None, desc="": progress(items, total=total, desc=desc or "geometry"),
@@ -49,7 +112,12 @@ def build_map_command(mission: Path, out_dir: Path, as_json: bool, config_files:
         click.echo(f"{report['visits']} visits -> {report['nodes']} nodes, {report['edges']} pipes "
                    f"({report['known']} revisits, {report['unexplored_exits']} unexplored exits); "
                    f"map in {out.root}")
-    show_warnings(report["warnings"])
+    found = stitch_warnings(Path(out.root))
+    for visit, warnings in found.items():
+        for warning in warnings:
+            logger.info("visit %s: stitch: %s", visit, warning)
+    line = summarise_stitch(found)
+    show_warnings([*report["warnings"], *([line] if line else [])])
     for note in report["notes"]:
         logger.info(note)
     exit_for_failures(built.failed)

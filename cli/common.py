@@ -5,13 +5,15 @@ from __future__ import annotations
 import json
 import sys
 from collections.abc import Callable, Iterable
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
-from tqdm import tqdm
 
-from pipetopo.config import Config, load_config
+if TYPE_CHECKING:
+    from pipetopo.config import Config
 
+# build-map's --out default: ./pipetopo-out/<mission folder's name>/
+DEFAULT_OUT_ROOT = "pipetopo-out"
 F = TypeVar("F", bound=Callable[..., Any])
 T = TypeVar("T")
 
@@ -32,6 +34,8 @@ def config_options(function: F) -> F:
 
 def build_config(config_files: Iterable[str], overrides: Iterable[str]) -> Config:
     """The effective configuration of a command's ``--config`` and ``--set`` options."""
+    from pipetopo.config import load_config
+
     return load_config(list(config_files), list(overrides))
 
 
@@ -69,6 +73,8 @@ def exit_for_failures(failed: Iterable[dict[str, str]]) -> None:
 
 def progress(items: Iterable[T], total: int | None = None, desc: str = "") -> Iterable[T]:
     """A progress bar on stderr, shown only when stderr is a terminal and not quiet."""
+    from tqdm import tqdm
+
     return tqdm(
         items, total=total, desc=desc, unit="visit", file=sys.stderr, leave=False,
         disable=quiet() or not sys.stderr.isatty(), dynamic_ncols=True,

@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import click
-import yaml
 
 from cli.common import build_config, config_options, print_json
-from pipetopo.config import config_to_dict, preset_names
 
 
 @click.group("config")
@@ -19,6 +17,10 @@ def config_group() -> None:
 @config_options
 def show(as_json: bool, config_files: tuple[str, ...], overrides: tuple[str, ...]) -> None:
     """Print the effective configuration: the defaults, then --config files, then --set."""
+    import yaml
+
+    from pipetopo.config import config_to_dict
+
     data = config_to_dict(build_config(config_files, overrides))
     if as_json:
         print_json(data)
@@ -27,7 +29,14 @@ def show(as_json: bool, config_files: tuple[str, ...], overrides: tuple[str, ...
 
 
 @config_group.command("presets")
-def presets() -> None:
+@click.option("--json", "as_json", is_flag=True, help="Print the names as a JSON list.")
+def presets(as_json: bool) -> None:
     """List the named presets usable with --config NAME."""
-    for name in preset_names():
-        click.echo(name)
+    from pipetopo.config import preset_names
+
+    names = list(preset_names())
+    if as_json:
+        print_json(names)
+    else:
+        for name in names:
+            click.echo(name)

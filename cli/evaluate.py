@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 
 import click
 
 from cli.common import build_config, config_options, print_json
-from pipetopo.errors import PipetopoError
-from pipetopo.evaluate.run import evaluate_map, parse_bound
 
 logger = logging.getLogger("pipetopo.evaluate")
 EXIT_BOUND_MISSED = 1
@@ -71,15 +68,12 @@ def evaluate_command(ctx: click.Context, map_path: Path, layout_path: Path, trut
       pipetopo evaluate map.json --layout survey.geojson --crs EPSG:27700 \
           --fail-over exit_heading_error_deg.p95=3
     """
-    try:
-        config = build_config(config_files, overrides)
-        bounds = [parse_bound(b, "under") for b in fail_under] + [parse_bound(b, "over") for b in fail_over]
-        result = evaluate_map(map_path, layout_path, config, truth_path, out_dir, crs, entry, bounds)
-    except PipetopoError as err:
-        if not as_json:
-            raise
-        click.echo(json.dumps({"error": str(err)}))
-        ctx.exit(EXIT_BAD_INPUT)
+    from pipetopo.evaluate.run import evaluate_map, parse_bound
+
+    # A PipetopoError goes to cli.main's handler (one line, or JSON on stdout with --json; exit 2).
+    config = build_config(config_files, overrides)
+    bounds = [parse_bound(b, "under") for b in fail_under] + [parse_bound(b, "over") for b in fail_over]
+    result = evaluate_map(map_path, layout_path, config, truth_path, out_dir, crs, entry, bounds)
     if as_json:
         print_json(result.report)
     else:

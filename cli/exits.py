@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
 from cli.common import config_options, print_json
 from cli.stitch import report_failures, run_geometry
-from pipetopo.geometry.process import VisitGeometry
+
+if TYPE_CHECKING:
+    from pipetopo.geometry.process import VisitGeometry
 
 
 def exits_summary(result: VisitGeometry) -> dict[str, Any]:

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import click
 
 from cli.common import build_config, config_options, print_json
-from pipetopo.mission import load_mission
-from pipetopo.mission.summary import MissionSummary, summarize
+
+if TYPE_CHECKING:
+    from pipetopo.mission.summary import MissionSummary
 
 
 def _number(value: float | None, spec: str) -> str:
@@ -71,6 +74,9 @@ def inspect_command(mission: str, as_json: bool, config_files: tuple[str, ...],
     (degrees, mission frame, unwrapped) and the distance driven since the previous visit.
     Every image's header and end are checked (no pixels are decoded).
     """
+    from pipetopo.mission import load_mission
+    from pipetopo.mission.summary import summarize
+
     config = build_config(config_files, overrides)
     summary = summarize(load_mission(mission, config.mission))
     if as_json:

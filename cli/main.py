@@ -1,7 +1,13 @@
-"""The ``pipetopo`` command group and the one place domain errors become exit codes."""
+"""The ``pipetopo`` command group and the one place domain errors become exit codes.
+
+Commands are registered by name and imported on first use (``LazyGroup``), so ``pipetopo
+--help`` and a plain command start without loading numpy, OpenCV, SciPy or matplotlib.
+"""
 
 from __future__ import annotations
 
+import importlib
+import json
 import logging
 import signal
 import sys
@@ -11,6 +17,7 @@ from typing import Any
 
 import click
 
+from cli.common import DEFAULT_OUT_ROOT
 from pipetopo import __version__
 from pipetopo.errors import PipetopoError
 
@@ -22,6 +29,23 @@ EXIT_INTERNAL = 3
 EXIT_INTERRUPTED = 130  # 128 + SIGINT
 EXIT_TERMINATED = 143  # 128 + SIGTERM
 log = logging.getLogger("pipetopo")
+
+# name -> ("module:attribute", short help shown by `pipetopo --help` without importing the module)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "inspect": ("cli.inspect_mission:inspect_command", "Show what a mission holds: form, visits, logs."),
+    "config": ("cli.config_cmd:config_group", "Show the configuration and the named presets."),
+    "simulate": ("cli.simulate:simulate_command", "Simulate a robot mission over a layout."),
+    "build-map": ("cli.build_map:build_map_command",
+                  f"Build the topological map (default --out ./{DEFAULT_OUT_ROOT}/<mission>/)."),
+    "stitch": ("cli.stitch:stitch_command", "Stitch every visit into a 360° panorama."),
+    "exits": ("cli.exits:exits_command", "Find the pipe exits of every visit."),
+    "evaluate": ("cli.evaluate:evaluate_command", "Score a map against a surveyed layout."),
+    "convert": ("cli.convert:convert_command", "Convert a mission between folder, MCAP and rosbag2."),
+    "batch": ("cli.batch:batch_command", "Map (and evaluate) every mission of an archive."),
+    "validate": ("cli.validate:validate_command", "Check a map, report, layout, truth or mission file."),
+}
+# Third-party loggers that flood -vv (matplotlib's font search, PIL's chunk reads, ...).
+QUIET_LOGGERS = ("matplotlib", "PIL", "numba", "fsspec", "distributed", "asyncio", "urllib3", "h5py")
 
 
 class Terminated(KeyboardInterrupt):
@@ -41,44 +65,100 @@ def install_signal_handlers() -> None:
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 
 
+def configure_logging(verbose: int, quiet: bool) -> None:
+    """One stderr handler; pipetopo's loggers at WARNING / INFO (-v) / DEBUG (-vv), ERROR with -q.
+
+    Third-party loggers stay at WARNING whatever -v says (ERROR with -q); the library itself
+    only creates loggers (``logging.getLogger(__name__)``), never handlers.
+    """
+    level = logging.ERROR if quiet else (logging.WARNING, logging.INFO, logging.DEBUG)[min(verbose, 2)]
+    logging.basicConfig(level=logging.ERROR if quiet else logging.WARNING,
+                        format="%(levelname)s: %(name)s: %(message)s" if verbose >= 2 else
+                        "%(levelname)s: %(message)s", stream=sys.stderr, force=True)
+    logging.getLogger("pipetopo").setLevel(level)
+    logging.getLogger("cli").setLevel(level)
+    for name in QUIET_LOGGERS:
+        logging.getLogger(name).setLevel(logging.ERROR if quiet else logging.WARNING)
+    logging.captureWarnings(True)
+    logging.getLogger("py.warnings").setLevel(logging.ERROR if quiet else logging.WARNING)
+
+
+def _wants_json(ctx: click.Context) -> bool:
+    """Whether the command line holds ``--json`` (before any ``--``)."""
+    args = [*getattr(ctx, "_protected_args", []), *ctx.args]
+    return "--json" in (args[: args.index("--")] if "--" in args else args)
+
+
+def _fail(message: str, code: int, as_json: bool, ctx: click.Context) -> None:
+    """Print one error line (stderr), or ``{"error", "exit_code"}`` on stdout with --json; exit."""
+    if as_json:
+        click.echo(json.dumps({"error": message, "exit_code": code}))
+    else:
+        click.echo(f"error: {message}" if not message.startswith("internal error") else message, err=True)
+    ctx.exit(code)
+
+
 class PipetopoGroup(click.Group):
-    """A click group that turns every :class:`PipetopoError` into one line and exit code 2.
+    """A lazy click group that turns every :class:`PipetopoError` into one line and exit code 2.
 
     An interruption (SIGINT, SIGTERM) ends with one line and 130 or 143 after the clean-up of
     the code it unwound (nothing is published); any other exception is a bug: one line, exit
-    code 3, the traceback with ``-vv``.
+    code 3, the traceback with ``-vv``. With ``--json`` the line is a JSON object on stdout
+    (``{"error": "...", "exit_code": 2}``), usage errors included.
     """
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted({*COMMANDS, *self.commands})
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name in self.commands:
+            return self.commands[name]
+        if name not in COMMANDS:
+            return None
+        module, attribute = COMMANDS[name][0].split(":")
+        command = getattr(importlib.import_module(module), attribute)
+        self.commands[name] = command
+        return command
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        rows = [(name, COMMANDS[name][1] if name in COMMANDS and name not in self.commands
+                 else self.commands[name].get_short_help_str(limit=formatter.width - 20))
+                for name in self.list_commands(ctx)]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
 
     def invoke(self, ctx: click.Context) -> Any:
         install_signal_handlers()
+        as_json = _wants_json(ctx)
         try:
             return super().invoke(ctx)
         except PipetopoError as err:
-            click.echo(f"error: {err}", err=True)
-            ctx.exit(EXIT_BAD_INPUT)
+            _fail(str(err), EXIT_BAD_INPUT, as_json, ctx)
         except KeyboardInterrupt as err:
             terminated = isinstance(err, Terminated)
-            click.echo(f"error: {'terminated' if terminated else 'interrupted'}; nothing new was "
-                       "published, earlier outputs are unchanged", err=True)
-            ctx.exit(EXIT_TERMINATED if terminated else EXIT_INTERRUPTED)
+            _fail(f"{'terminated' if terminated else 'interrupted'}; nothing new was published, earlier "
+                  "outputs are unchanged", EXIT_TERMINATED if terminated else EXIT_INTERRUPTED, as_json, ctx)
         except MemoryError:
-            click.echo("error: out of memory", err=True)
-            ctx.exit(EXIT_INTERNAL)
-        except (click.exceptions.Exit, click.ClickException, click.Abort, SystemExit):
+            _fail("out of memory", EXIT_INTERNAL, as_json, ctx)
+        except click.ClickException as err:
+            if not as_json:
+                raise
+            _fail(err.format_message(), err.exit_code, True, ctx)
+        except (click.exceptions.Exit, click.Abort, SystemExit):
             raise
         except Exception as err:  # the last resort: one line, never a traceback
             if (ctx.obj or {}).get("verbose", 0) >= 2:
                 traceback.print_exc()
             first = str(err).strip().splitlines()[0] if str(err).strip() else ""
-            click.echo(f"internal error: {type(err).__name__}: {first} (a bug; -vv shows the traceback)",
-                       err=True)
-            ctx.exit(EXIT_INTERNAL)
+            _fail(f"internal error: {type(err).__name__}: {first} (a bug; -vv shows the traceback)",
+                  EXIT_INTERNAL, as_json, ctx)
 
 
 @click.group(cls=PipetopoGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="pipetopo")
-@click.option("-v", "--verbose", count=True, help="More log output (-vv for debug).")
-@click.option("-q", "--quiet", is_flag=True, help="Only errors; no progress bars.")
+@click.option("-v", "--verbose", count=True,
+              help="pipetopo's log at INFO (-vv: DEBUG); other libraries stay quiet.")
+@click.option("-q", "--quiet", is_flag=True, help="Only errors: no warnings, no progress bars.")
 @click.pass_context
 def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
     """Turn recorded pipe-inspection robot missions into maps of the pipe network.
@@ -88,31 +168,17 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
 
     \b
       pipetopo inspect MISSION          what a mission holds
-      pipetopo build-map MISSION        the topological map
+      pipetopo build-map MISSION        the map, in ./pipetopo-out/<mission>/ (or --out OUT)
+      pipetopo validate OUT/map.json    check an output against the contract
       pipetopo config show              the effective configuration
+
+    Commands that report take --json (errors then go out as JSON on stdout too).
+    Exit codes: 0 ok, 1 some visits or bounds failed, 2 bad input, 3 a bug, 130/143 interrupted.
     """
-    level = logging.ERROR if quiet else (logging.WARNING, logging.INFO, logging.DEBUG)[min(verbose, 2)]
-    logging.basicConfig(level=level, format="%(levelname)s: %(message)s", stream=sys.stderr, force=True)
+    configure_logging(verbose, quiet)
     ctx.ensure_object(dict)
     ctx.obj["quiet"] = quiet
     ctx.obj["verbose"] = verbose
-
-
-def _register() -> None:
-    from cli import build_map, config_cmd, exits, inspect_mission, simulate, stitch
-
-    cli.add_command(inspect_mission.inspect_command)
-    cli.add_command(config_cmd.config_group)
-    cli.add_command(simulate.simulate_command)
-    cli.add_command(build_map.build_map_command)
-    cli.add_command(stitch.stitch_command)
-    cli.add_command(exits.exits_command)
-    cli.add_command(__import__("cli.convert", fromlist=["convert_command"]).convert_command)
-    cli.add_command(__import__("cli.evaluate", fromlist=["evaluate_command"]).evaluate_command)
-    cli.add_command(__import__("cli.batch", fromlist=["batch_command"]).batch_command)
-
-
-_register()
 
 
 def main() -> None:

@@ -9,10 +9,6 @@ import click
 
 from cli.common import build_config, config_options, print_json, progress
 from pipetopo.errors import LayoutError
-from pipetopo.layout import load_layout
-from pipetopo.simulate.layouts import random_layout
-from pipetopo.simulate.run import simulate
-from pipetopo.simulate.write import write_mission_as
 
 
 @click.command("simulate")
@@ -52,6 +48,11 @@ def simulate_command(layout: Path | None, out: Path, use_random: bool, junctions
       pipetopo simulate layout.yaml --out mission --config sim-realistic
       pipetopo simulate --random-layout --junctions 20 --loops 3 --seed 7 --out mission
     """
+    from pipetopo.layout import load_layout
+    from pipetopo.simulate.layouts import random_layout
+    from pipetopo.simulate.run import simulate
+    from pipetopo.simulate.write import write_mission_as
+
     config = build_config(config_files, overrides)
     if use_random == (layout is not None):
         raise click.UsageError("give either LAYOUT or --random-layout")

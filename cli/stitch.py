@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
 from cli.common import build_config, config_options, exit_for_failures, print_json, progress, show_warnings
-from pipetopo.geometry.process import VisitGeometry
-from pipetopo.io.outputs import OutputFolder
-from pipetopo.pipeline import failures, geometry_mission
+
+if TYPE_CHECKING:
+    from pipetopo.geometry.process import VisitGeometry
 
 
 def run_geometry(mission: Path, out_dir: Path | None, config_files: tuple[str, ...],
@@ -19,6 +19,8 @@ def run_geometry(mission: Path, out_dir: Path | None, config_files: tuple[str, .
 
     The mission's warnings are shown once (unless quiet); they are in reports/<stage>.json.
     """
+    from pipetopo.pipeline import geometry_mission
+
     config = build_config(config_files, overrides)
     made = geometry_mission(
         mission, out_dir, config, stages,
@@ -30,6 +32,8 @@ def run_geometry(mission: Path, out_dir: Path | None, config_files: tuple[str, .
 
 def report_failures(results: list[VisitGeometry]) -> None:
     """One line per failed visit on stderr; exit code 1 when there was any."""
+    from pipetopo.pipeline import failures
+
     exit_for_failures(failures(results))
 
 
@@ -69,6 +73,8 @@ def stitch_command(mission: Path, out_dir: Path, as_json: bool, config_files: tu
       pipetopo stitch sample_missions/tree6 --out out/tree6
       pipetopo stitch MISSION --out OUT --set stitch.method=thesis
     """
+    from pipetopo.io.outputs import OutputFolder
+
     results = run_geometry(mission, out_dir, config_files, overrides, ("stitch",))
     if as_json:
         print_json([stitch_summary(r) for r in results])

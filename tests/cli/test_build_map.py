@@ -21,11 +21,12 @@ from pipetopo.simulate.write import write_mission
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLES = REPO / "sample_missions"
-MAP_FILES = ("map.json", "map.graphml", "map.geojson", "map.png")
+MAP_FILES = ("map.json", "map.graphml", "map.geojson", "map.png", "map.svg")
 
 
-def build(mission: Path, out: Path, *extra: str) -> dict:
-    result = CliRunner().invoke(cli, ["-q", "build-map", str(mission), "--out", str(out), "--json", *extra])
+def build(mission: Path, out: Path | None, *extra: str) -> dict:
+    where = ["--out", str(out)] if out is not None else []
+    result = CliRunner().invoke(cli, ["-q", "build-map", str(mission), *where, "--json", *extra])
     assert result.exit_code == 0, result.output
     return json.loads(result.output)
 
@@ -56,11 +57,16 @@ def check_against_truth(mission: Path, out: Path) -> None:
 
 
 @pytest.mark.parametrize("name", ["tree6", "loop5"])
-def test_sample_missions_map_exactly(tmp_path: Path, name: str) -> None:
+def test_sample_missions_map_exactly(tmp_path: Path, name: str, monkeypatch: pytest.MonkeyPatch) -> None:
     mission = SAMPLES / name
     if not mission.is_dir():
         pytest.skip(f"sample mission {name} is not there")
-    summary = build(mission, tmp_path / "out")
+    # Without --out the map goes to ./pipetopo-out/<mission folder's name>/.
+    (tmp_path / "work").mkdir()
+    monkeypatch.chdir(tmp_path / "work")
+    summary = build(mission, None)
+    (tmp_path / "out").symlink_to(tmp_path / "work" / "pipetopo-out" / name)
+    assert Path(summary["out"]) == tmp_path / "work" / "pipetopo-out" / name
     assert summary["visits"] == summary["new"] + summary["known"]
     for file in (*MAP_FILES, "run.json", "reports/build_map.json"):
         assert (tmp_path / "out" / file).is_file(), file
@@ -105,5 +111,19 @@ def test_bad_input_is_one_line_and_exit_code_2(tmp_path: Path) -> None:
     result = runner.invoke(cli, ["build-map", str(SAMPLES / "tree6"), "--out", str(tmp_path / "o"),
                                  "--set", "identify.method=magic"])
     assert result.exit_code == 2 and "identify.method" in result.output
-    result = runner.invoke(cli, ["build-map", str(SAMPLES / "tree6")])
-    assert result.exit_code != 0 and "--out" in result.output
+
+
+
+def test_default_out_inside_the_mission_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    mission = tmp_path / "mission"
+    mission.mkdir()
+    (mission / "mission.yaml").write_text("not read: the output folder is checked first\n")
+    monkeypatch.chdir(mission)
+    result = CliRunner().invoke(cli, ["build-map", ".", "--json"])
+    assert result.exit_code == 2, result.output
+    error = json.loads(result.output)
+    assert error["exit_code"] == 2 and "inside the mission" in error["error"] and "--out" in error["error"]
+    assert sorted(p.name for p in mission.iterdir()) == ["mission.yaml"]
+    result = CliRunner().invoke(cli, ["build-map", "."])
+    assert result.exit_code == 2 and result.output.startswith("error: ")
+    assert len(result.output.splitlines()) == 1

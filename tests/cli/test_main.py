@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+import json
+import logging
+import subprocess
+import sys
+from pathlib import Path
+
+import click
+import pytest
 from click.testing import CliRunner
 
-from cli.main import cli
+from cli.main import COMMANDS, cli
 from pipetopo import __version__
 
 
@@ -32,3 +40,65 @@ def test_config_show_and_errors() -> None:
     assert result.exit_code == 2 and "allowed keys" in result.output
     result = runner.invoke(cli, ["config", "presets"])
     assert result.exit_code == 0 and result.output.splitlines()[0] == "default"
+
+
+HEAVY = ("numpy", "cv2", "scipy", "matplotlib", "pandas", "networkx")
+
+
+def _modules_after(*argv: str) -> set[str]:
+    """The heavy modules a fresh interpreter holds after running ``pipetopo ARGV``."""
+    code = "\n".join([
+        "import sys", "from cli.main import main", "sys.argv = ['pipetopo', *sys.argv[1:]]",
+        "try:", "    main()", "except SystemExit:", "    pass",
+        f"print(' '.join(m for m in sorted(sys.modules) if m in {HEAVY!r}), file=sys.stderr)",
+    ])
+    done = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, timeout=60,
+                          cwd=Path(__file__).resolve().parents[2])
+    assert done.returncode == 0, done.stderr
+    return set(done.stderr.split())
+
+
+def test_help_and_plain_commands_import_nothing_heavy() -> None:
+    # `pipetopo --help` lists every command from the group's table, importing none of them.
+    assert _modules_after("--help") == set()
+    assert _modules_after("config", "show") == set()
+    assert _modules_after("config", "presets", "--json") == set()
+    assert _modules_after("build-map", "--help") == set()
+
+
+def test_help_lists_every_command_with_the_default_out() -> None:
+    result = CliRunner().invoke(cli, ["--help"])
+    for name in COMMANDS:
+        assert f"  {name} " in result.output, name
+    assert "./pipetopo-out/<mission>/" in result.output
+    for name in COMMANDS:  # every registered command imports and has the name it is listed under
+        assert cli.get_command(click.Context(cli), name).name == name
+
+
+def test_errors_go_out_as_json_with_json(tmp_path: Path) -> None:
+    runner = CliRunner()
+    result = runner.invoke(cli, ["inspect", str(tmp_path / "missing"), "--json"])
+    assert result.exit_code == 2
+    assert json.loads(result.stdout) == {"error": f"{tmp_path / 'missing'}: mission folder not found",
+                                         "exit_code": 2}
+    result = runner.invoke(cli, ["config", "show", "--json", "--set", "mission.gap=7"])
+    assert result.exit_code == 2 and "allowed keys" in json.loads(result.stdout)["error"]
+    result = runner.invoke(cli, ["inspect", "--json"])  # a usage error too
+    assert result.exit_code == 2 and "MISSION" in json.loads(result.stdout)["error"]
+    result = runner.invoke(cli, ["config", "presets", "--json"])
+    assert result.exit_code == 0 and json.loads(result.stdout)[0] == "default"
+
+
+@pytest.mark.parametrize(("flags", "own", "third"), [
+    ([], logging.WARNING, logging.WARNING),
+    (["-v"], logging.INFO, logging.WARNING),
+    (["-vv"], logging.DEBUG, logging.WARNING),
+    (["-q"], logging.ERROR, logging.ERROR),
+])
+def test_verbosity_sets_pipetopo_loggers_and_keeps_libraries_quiet(flags: list[str], own: int,
+                                                                   third: int) -> None:
+    result = CliRunner().invoke(cli, [*flags, "config", "presets"])
+    assert result.exit_code == 0
+    assert logging.getLogger("pipetopo.geometry.stitch").getEffectiveLevel() == own
+    for name in ("matplotlib", "matplotlib.font_manager", "PIL", "distributed", "asyncio"):
+        assert logging.getLogger(name).getEffectiveLevel() == third, name

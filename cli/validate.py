@@ -1,0 +1,53 @@
+"""``pipetopo validate``: check a map, report, layout, truth or mission against the contract."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from cli.common import print_json
+
+KINDS = ("map", "report", "layout", "truth", "mission")  # pipetopo.schemas.KINDS, kept light here
+
+
+@click.command("validate")
+@click.argument("files", metavar="FILE...", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--kind", type=click.Choice(KINDS), default=None,
+              help="What FILE is [default: from its name and content; a folder with map.json is a map].")
+@click.option("--crs", default=None, metavar="EPSG:NNNN",
+              help="The projected CRS a lon/lat GeoJSON layout is read in (as `evaluate --crs`).")
+@click.option("--json", "as_json", is_flag=True, help="Print the results as JSON.")
+@click.pass_context
+def validate_command(ctx: click.Context, files: tuple[Path, ...], kind: str | None, crs: str | None,
+                     as_json: bool) -> None:
+    """Check each FILE against the file contract (docs/mission-format.md).
+
+    map.json and report.json are checked against their JSON Schemas (docs/schemas/) and for
+    references a schema cannot check (edges and visits naming nodes of the map); layouts,
+    truth.yaml and missions by the loaders build-map and evaluate use. Every problem is listed
+    with where it is. Exit code 0 when every FILE is valid, 2 otherwise.
+
+    \b
+      pipetopo validate out/tree6/map.json
+      pipetopo validate out/tree6 report/report.json sample_missions/tree6/layout.yaml
+      pipetopo validate survey.geojson --kind layout --crs EPSG:27700 --json
+    """
+    from pipetopo.schemas import validate_file
+
+    results = [validate_file(path, kind, crs) for path in files]
+    if as_json:
+        print_json(results[0].to_dict() if len(results) == 1 else [r.to_dict() for r in results])
+    else:
+        for result in results:
+            if result.valid:
+                detail = ", ".join(f"{k} {v}" for k, v in result.summary.items()
+                                   if isinstance(v, int | str) and k != "format")
+                click.echo(f"ok: {result.path} is a valid {result.kind}" + (f" ({detail})" if detail else ""))
+            else:
+                click.echo(f"invalid: {result.path} ({result.kind}): {len(result.problems)} "
+                           f"problem{'s' * (len(result.problems) != 1)}", err=True)
+                for problem in result.problems:
+                    click.echo(f"  {problem}", err=True)
+    if not all(r.valid for r in results):
+        ctx.exit(2)

@@ -1,0 +1,92 @@
+"""``pipetopo validate`` on real outputs (build-map of tree6, its evaluation) and hand-broken ones.
+
+The build also checks build-map's stitch warnings: listed at -v, counted once at the end.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from cli.main import cli
+
+REPO = Path(__file__).resolve().parents[2]
+TREE6 = REPO / "sample_missions" / "tree6"
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    if not TREE6.is_dir():
+        pytest.skip("sample mission tree6 is not there")
+    root = tmp_path_factory.mktemp("validate")
+    runner = CliRunner()
+    mapped = runner.invoke(cli, ["-v", "build-map", str(TREE6), "--out", str(root / "out")])
+    assert mapped.exit_code == 0, mapped.output
+    evaluated = runner.invoke(cli, ["-q", "evaluate", str(root / "out"), "--layout",
+                                    str(TREE6 / "layout.yaml"), "--truth", str(TREE6 / "truth.yaml"),
+                                    "--out", str(root / "eval")])
+    assert evaluated.exit_code == 0, evaluated.output
+    return {"root": root, "out": root / "out", "report": root / "eval" / "report.json", "log": mapped.stderr}
+
+
+def validate(*args: str) -> tuple[int, object]:
+    result = CliRunner().invoke(cli, ["validate", *args, "--json"])
+    return result.exit_code, json.loads(result.stdout)
+
+
+def test_real_outputs_and_inputs_are_valid(built: dict) -> None:
+    files = [built["out"], built["out"] / "map.json", built["report"], TREE6 / "layout.yaml",
+             TREE6 / "truth.yaml", TREE6]
+    code, results = validate(*map(str, files))
+    assert code == 0, results
+    assert [r["kind"] for r in results] == ["map", "map", "report", "layout", "truth", "mission"]
+    assert all(r["valid"] and r["problems"] == [] for r in results)
+    map_doc = json.loads((built["out"] / "map.json").read_text())
+    assert results[0]["summary"]["nodes"] == len(map_doc["nodes"]) == 6
+
+
+def test_hand_broken_outputs_fail_with_where_and_exit_2(built: dict, tmp_path: Path) -> None:
+    doc = json.loads((built["out"] / "map.json").read_text())
+    doc["edges"][0]["source"] = "N42"
+    doc["visits"][3]["decision"] = "guess"
+    (tmp_path / "map.json").write_text(json.dumps(doc))
+    code, result = validate(str(tmp_path / "map.json"))
+    assert code == 2 and not result["valid"]
+    assert [p["where"] for p in result["problems"]] == ["visits[3].decision"]  # schema first
+    doc["visits"][3]["decision"] = "known"
+    (tmp_path / "map.json").write_text(json.dumps(doc))
+    code, result = validate(str(tmp_path / "map.json"))
+    assert code == 2 and [p["where"] for p in result["problems"]] == ["edges[0].source"]
+
+    report = json.loads(built["report"].read_text())
+    report["metrics"]["visits_correct"] = 1.5
+    del report["registration"]["confidence"]
+    (tmp_path / "report.json").write_text(json.dumps(report))
+    code, result = validate(str(tmp_path / "report.json"))
+    assert code == 2
+    assert sorted(p["where"] for p in result["problems"]) == ["metrics.visits_correct", "registration"]
+
+
+def test_broken_inputs_name_the_file_and_line(tmp_path: Path) -> None:
+    (tmp_path / "layout.yaml").write_text((TREE6 / "layout.yaml").read_text().replace("nodes:", "nodez:", 1))
+    code, result = validate(str(tmp_path / "layout.yaml"))
+    assert code == 2 and str(tmp_path / "layout.yaml") in result["problems"][0]["where"]
+    truth = (TREE6 / "truth.yaml").read_text()
+    truth = truth.replace("layout: layout.yaml", f"layout: {TREE6 / 'layout.yaml'}")
+    (tmp_path / "truth.yaml").write_text(truth.replace("visits: [", "visits: [NOWHERE, ", 1))
+    code, result = validate(str(tmp_path / "truth.yaml"), "--kind", "truth")
+    assert code == 2 and "NOWHERE" in result["problems"][0]["message"]
+    plain = CliRunner().invoke(cli, ["validate", str(tmp_path / "missing.json")])
+    assert plain.exit_code == 2 and plain.output.startswith("error: ")
+
+
+def test_build_map_lists_stitch_warnings_at_v_and_counts_them_once(built: dict) -> None:
+    records = [json.loads(p.read_text()) for p in sorted((built["out"] / "visits").glob("*.stitch.json"))]
+    unreliable = sum("no reliable match" in w for r in records for w in r["warnings"])
+    listed = [line for line in built["log"].splitlines() if ": stitch: " in line and "INFO" in line]
+    assert len(listed) == sum(len(r["warnings"]) for r in records) > 0
+    summaries = [line for line in built["log"].splitlines() if line.startswith("warning: stitch:")]
+    assert len(summaries) == 1 and f"{unreliable} unreliable match" in summaries[0]
