@@ -9,6 +9,8 @@ no date or software metadata, and a fixed SVG id salt.
 from __future__ import annotations
 
 import io
+import itertools
+import logging
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -31,12 +33,13 @@ KIND_STYLE = {
 }
 KIND_NAME = {"entry": "entry", "junction": "junction", "bend": "bend", "dead_end": "dead end"}
 PIPE_COLOUR, EXIT_COLOUR, UNEXPLORED_COLOUR = "#777777", "#111111", "#d62828"
+logger = logging.getLogger(__name__)
 SVG_SALT = "pipetopo-map"  # svg.hashsalt: the ids inside map.svg stay the same from run to run
 NODES_PER_CANVAS = 20  # nodes that fit the configured plot size; above it the canvas grows
 MAX_SIZE_IN = 40.0
 # Offsets (points) tried around a node for its id label, in order of preference.
-NODE_OFFSETS = ((5, 5), (-5, 5), (5, -5), (-5, -5), (0, 8), (0, -8), (8, 0), (-8, 0),
-                (10, 10), (-10, 10), (10, -10), (-10, -10))
+NODE_OFFSETS = ((9, 7), (-9, 7), (9, -7), (-9, -7), (0, 9), (0, -9), (12, 0), (-12, 0),
+                (13, 11), (-13, 11), (13, -11), (-13, -11))
 # Places (fraction along the pipe, perpendicular offset in points) tried for a pipe's label.
 PIPE_SPOTS = ((0.5, 0), (0.5, 7), (0.5, -7), (0.35, 0), (0.65, 0), (0.35, 7), (0.65, -7),
               (0.35, -7), (0.65, 7), (0.5, 13), (0.5, -13), (0.25, 0), (0.75, 0))
@@ -80,11 +83,20 @@ class _Placer:
         self.left_out = 0
         self.placed: list[tuple[str, float, float, float, float]] = []
 
-    def place(self, text: str, spots: Sequence[tuple[float, float, float, float]], **style) -> bool:
+    def place(self, text: str, spots: Sequence[tuple[float, float, float, float]],
+              lines: np.ndarray | None = None, **style) -> bool:
         """Try ``(x, y, dx_pt, dy_pt)`` spots in turn; keep the first free one (False if none).
 
         The label is centred on each spot; its size is measured once, each spot's box follows.
+        With ``lines`` (points along the drawn lines, pixels, n x 2) a spot clear of them is
+        preferred; failing that, one clear of other labels only.
         """
+        if lines is not None and len(lines):
+            return self._place(text, spots, lines, **style) or self._place(text, spots, None, **style)
+        return self._place(text, spots, None, **style)
+
+    def _place(self, text: str, spots: Sequence[tuple[float, float, float, float]],
+               lines: np.ndarray | None, **style) -> bool:
         artist = self.axes.annotate(text, (spots[0][0], spots[0][1]), textcoords="offset points",
                                     xytext=(spots[0][2], spots[0][3]), **style)
         extent = artist.get_window_extent(self.renderer)
@@ -97,8 +109,10 @@ class _Placer:
             cx, cy = px + dx * pixels_per_point, py + dy * pixels_per_point
             x0, y0, x1, y1 = cx - half_w, cy - half_h, cx + half_w, cy + half_h
             fits = inside.x0 <= x0 and x1 <= inside.x1 and inside.y0 <= y0 and y1 <= inside.y1
-            if fits and not np.any((taken[:, 0] < x1) & (taken[:, 2] > x0) & (taken[:, 1] < y1)
-                                   & (taken[:, 3] > y0)):
+            clear = lines is None or not np.any((lines[:, 0] > x0) & (lines[:, 0] < x1)
+                                                & (lines[:, 1] > y0) & (lines[:, 1] < y1))
+            if fits and clear and not np.any((taken[:, 0] < x1) & (taken[:, 2] > x0) & (taken[:, 1] < y1)
+                                             & (taken[:, 3] > y0)):
                 artist.xy = (x, y)
                 artist.set_position((dx, dy))
                 self.taken.append((x0, y0, x1, y1))
@@ -106,7 +120,8 @@ class _Placer:
                                     cx + extent.width / 2, cy + extent.height / 2))
                 return True
         artist.remove()
-        self.left_out += 1
+        if lines is None:
+            self.left_out += 1
         return False
 
 
@@ -137,7 +152,7 @@ def _draw(axes, topomap: TopoMap, tick: float) -> dict[str, tuple[float, float]]
     return position
 
 
-def _legend(figure: Figure, topomap: TopoMap) -> None:
+def _legend(axes, topomap: TopoMap) -> None:
     kinds = sorted({n.kind for n in topomap.nodes}, key=lambda k: list(KIND_STYLE).index(k)
                    if k in KIND_STYLE else len(KIND_STYLE))
     handles = [Line2D([], [], linestyle="none", marker=KIND_STYLE.get(k, ("o", "#264653"))[0],
@@ -148,8 +163,22 @@ def _legend(figure: Figure, topomap: TopoMap) -> None:
         Line2D([], [], color=UNEXPLORED_COLOUR, linewidth=1.4, linestyle=(0, (2, 1.5)),
                label="exit (unexplored)"),
     ]
-    figure.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, frameon=False,
+    columns = max(1, min(len(handles), int(axes.figure.get_figwidth() / 1.15)))  # about 1.1 in each
+    axes.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=columns,
+                fontsize=7, frameon=False,
                   handlelength=1.8, columnspacing=1.2)
+
+
+def _line_points(axes, step_px: float = 3.0) -> np.ndarray:
+    """Points every ``step_px`` along every line drawn in ``axes`` (pipes and ticks), pixels, n x 2."""
+    chunks = []
+    for line in axes.get_lines():
+        xy = axes.transData.transform(np.column_stack(line.get_data()).astype(float))
+        for (x0, y0), (x1, y1) in itertools.pairwise(xy):
+            count = max(2, int(math.hypot(x1 - x0, y1 - y0) / step_px) + 1)
+            t = np.linspace(0.0, 1.0, count)[:, None]
+            chunks.append(np.array([x0, y0]) + t * np.array([x1 - x0, y1 - y0]))
+    return np.concatenate(chunks) if chunks else np.empty((0, 2))
 
 
 def _label(figure: Figure, axes, topomap: TopoMap, position: dict[str, tuple[float, float]]) -> _Placer:
@@ -160,10 +189,11 @@ def _label(figure: Figure, axes, topomap: TopoMap, position: dict[str, tuple[flo
         px, py = to_display((x, y))
         markers.append(Bbox.from_extents(px - 4, py - 4, px + 4, py + 4))
     placer = _Placer(figure, axes, markers)
+    lines = _line_points(axes)
     node_style = {"fontsize": 7, "color": "#111111", "zorder": 6, "ha": "center", "va": "center"}
     for node in sorted(topomap.nodes, key=lambda n: (-len(n.exits), n.id)):
         x, y = position[node.id]
-        placer.place(node.id, [(x, y, dx, dy) for dx, dy in NODE_OFFSETS], **node_style)
+        placer.place(node.id, [(x, y, dx, dy) for dx, dy in NODE_OFFSETS], lines, **node_style)
     pipe_style = {"fontsize": 6, "color": "#1d3557", "zorder": 5, "ha": "center", "va": "center",
                   "bbox": {"boxstyle": "round,pad=0.12", "facecolor": "white", "edgecolor": "none",
                            "alpha": 0.85}}
@@ -216,11 +246,13 @@ def render_map(topomap: TopoMap, config: MapConfig) -> MapImages:
         caption += f"; {left_out} labels left out where crowded (map.json has them all)"
     axes.set_title(caption, fontsize=7, loc="right", color="#444444")
     axes.grid(True, linewidth=0.3, alpha=0.5)
-    _legend(figure, topomap)
+    _legend(axes, topomap)
     png, svg = io.BytesIO(), io.BytesIO()
     figure.savefig(png, format="png", metadata={"Software": None})
     with matplotlib.rc_context({"svg.hashsalt": SVG_SALT, "svg.fonttype": "none"}):
         figure.savefig(svg, format="svg", metadata={"Date": None, "Creator": None})
+    logger.debug("map drawn at %.1f x %.1f in, %d labels placed, %d left out", width_in, height_in,
+                 len(placer.placed), left_out)
     return MapImages(png.getvalue(), svg.getvalue(), tuple(placer.placed), left_out)
 
 

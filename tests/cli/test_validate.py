@@ -90,3 +90,15 @@ def test_build_map_lists_stitch_warnings_at_v_and_counts_them_once(built: dict) 
     assert len(listed) == sum(len(r["warnings"]) for r in records) > 0
     summaries = [line for line in built["log"].splitlines() if line.startswith("warning: stitch:")]
     assert len(summaries) == 1 and f"{unreliable} unreliable match" in summaries[0]
+
+
+def test_geojson_states_its_frame_and_matches_the_map(built: dict) -> None:
+    geojson = json.loads((built["out"] / "map.geojson").read_text())
+    frame = geojson["frame"]
+    assert frame["name"] == "mission" and frame["units"] == "m" and frame["geographic"] is False
+    assert "not WGS84" in frame["description"]
+    nodes = {n["id"]: [n["x"], n["y"]] for n in json.loads((built["out"] / "map.json").read_text())["nodes"]}
+    points = {f["id"]: f["geometry"]["coordinates"] for f in geojson["features"]
+              if f["geometry"]["type"] == "Point"}
+    assert points == nodes
+    assert (built["out"] / "map.svg").read_bytes().startswith(b"<?xml")
