@@ -296,8 +296,9 @@ identify:
   position_sigma_per_m: 0.03
   # The map path to candidate nodes is searched up to this length (m).
   path_search_m: 60.0
-  # Length assumed for a pipe of unknown length in that search (m).
-  nominal_pipe_m: 4.0
+  # Length counted for a pipe of unknown length in that search (m); it sets how far the
+  # position uncertainty grows along such a pipe (formerly nominal_pipe_m).
+  path_search_unknown_length_m: 4.0
   # Spread of where a new junction may lie around the dead-reckoned position (m); sets the
   # position evidence of a known node against a new one.
   new_node_spread_m: 3.0
@@ -349,19 +350,24 @@ identify:
   # Without an IMU, assume the robot left by the right-most unexplored exit (the thesis rule)
   # to orient new junctions; an optional prior, never used when an IMU is present.
   rightmost_prior_without_imu: true
-  # thesis-ch3: similarity above which a visit is a known junction (the thesis's 0.36).
-  thesis_ncc_threshold: 0.36
-  # thesis-ch4: largest exit heading difference of a matching neighbour (deg).
-  thesis_exit_tolerance_deg: 10.0
-  # thesis-ch4: largest |IMU now - (IMU neighbour->previous + 180)| (deg).
-  thesis_imu_tolerance_deg: 20.0
+  # Method thesis-ch3 only (its keys were identify.thesis_*, still read with a warning).
+  thesis_ch3:
+    # Similarity above which a visit is a known junction (the thesis's 0.36).
+    ncc_threshold: 0.36
+  # Method thesis-ch4 only.
+  thesis_ch4:
+    # Largest exit heading difference of a matching neighbour (deg).
+    exit_tolerance_deg: 10.0
+    # Largest |IMU now - (IMU neighbour->previous + 180)| (deg).
+    imu_tolerance_deg: 20.0
 
 map:
   # An exit seen at fewer than this fraction of a node's visits, and tied to no pipe, is
   # dropped as a false detection (0..1).
   min_exit_support: 0.5
-  # Pipe length used to embed the map when the mission has no odometry (m).
-  nominal_length_m: 1.0
+  # Length drawn for a pipe of unknown length (a mission without odometry) when the map is
+  # embedded (m); the drawing's scale only (formerly nominal_length_m).
+  embed_unknown_length_m: 1.0
   # map.png: width and height (inches).
   plot_size_in: 8.0
   # map.png: resolution (dots per inch).

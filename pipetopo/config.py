@@ -19,6 +19,7 @@ import math
 import re
 import types
 import typing
+import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -167,6 +168,21 @@ class ExitsConfig:
 
 
 @dataclass(frozen=True)
+class ThesisCh3Config:
+    """Method ``thesis-ch3`` of identification (mapping.identify.thesis_ch3)."""
+
+    ncc_threshold: float = between(-1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class ThesisCh4Config:
+    """Method ``thesis-ch4`` of identification (mapping.identify.thesis_ch4)."""
+
+    exit_tolerance_deg: float = between(0.0, 180.0)
+    imu_tolerance_deg: float = between(0.0, 180.0)
+
+
+@dataclass(frozen=True)
 class IdentifyConfig:
     """How each visit is identified as a new or a known junction (mapping.identify)."""
 
@@ -191,7 +207,7 @@ class IdentifyConfig:
     new_node_spread_m: float
     search_radius_m: float
     path_search_m: float
-    nominal_pipe_m: float
+    path_search_unknown_length_m: float
     grid_cell_m: float
     max_candidates: int
     length_sigma_m: float
@@ -212,9 +228,8 @@ class IdentifyConfig:
     appearance_rows: int
     appearance_highpass_deg: float
     rightmost_prior_without_imu: bool
-    thesis_ncc_threshold: float
-    thesis_exit_tolerance_deg: float
-    thesis_imu_tolerance_deg: float
+    thesis_ch3: ThesisCh3Config
+    thesis_ch4: ThesisCh4Config
 
 
 @dataclass(frozen=True)
@@ -222,7 +237,7 @@ class MapConfig:
     """How the identified visits become the map (mapping.build_map, embed, plot)."""
 
     min_exit_support: float
-    nominal_length_m: float
+    embed_unknown_length_m: float
     plot_size_in: float
     plot_dpi: int
 
@@ -631,6 +646,49 @@ def config_to_dict(config: Any) -> dict[str, Any]:
     return plain(config)
 
 
+class ConfigDeprecationWarning(FutureWarning):
+    """A configuration key under a name that will stop working (shown to users by default)."""
+
+
+# Keys that moved: old path -> new path. The old names are read, with a warning, for one release
+# (cron jobs hold --set lines and configuration files).
+RENAMED_KEYS: dict[tuple[str, ...], tuple[str, ...]] = {
+    ("identify", "thesis_ncc_threshold"): ("identify", "thesis_ch3", "ncc_threshold"),
+    ("identify", "thesis_exit_tolerance_deg"): ("identify", "thesis_ch4", "exit_tolerance_deg"),
+    ("identify", "thesis_imu_tolerance_deg"): ("identify", "thesis_ch4", "imu_tolerance_deg"),
+    ("identify", "nominal_pipe_m"): ("identify", "path_search_unknown_length_m"),
+    ("map", "nominal_length_m"): ("map", "embed_unknown_length_m"),
+}
+
+
+def _renamed(layer: dict[str, Any], where: str) -> dict[str, Any]:
+    """``layer`` with deprecated keys moved to their new names, warning once for each.
+
+    Raises
+    ------
+    ConfigError
+        When a layer gives a key under both its old and its new name.
+    """
+    for old, new in RENAMED_KEYS.items():
+        section = layer.get(old[0])
+        if not isinstance(section, dict) or old[-1] not in section:
+            continue
+        value = section[old[-1]]
+        layer = {**layer, old[0]: {k: v for k, v in section.items() if k != old[-1]}}
+        cursor = layer
+        for key in new[:-1]:
+            child = cursor.get(key)
+            cursor[key] = dict(child) if isinstance(child, dict) else {}
+            cursor = cursor[key]
+        if new[-1] in cursor:
+            raise ConfigError(f"'{'.'.join(old)}' and '{'.'.join(new)}' both given{where}; "
+                              f"keep '{'.'.join(new)}'")
+        cursor[new[-1]] = value
+        warnings.warn(f"configuration key '{'.'.join(old)}'{where} is deprecated: "
+                      f"use '{'.'.join(new)}'", ConfigDeprecationWarning, stacklevel=3)
+    return layer
+
+
 def load_config(
     files: list[str | Path] | tuple[str | Path, ...] = (),
     overrides: list[str] | tuple[str, ...] = (),
@@ -666,6 +724,7 @@ def load_config(
         if not isinstance(layer, dict):
             raise ConfigError("a configuration file must be a mapping of sections", path)
         try:
+            layer = _renamed(layer, f" (in {path})")
             _build_partial_check(layer)
             data = _deep_merge(data, layer, "")
             _build(Config, data)  # type errors are named with the file that made them
@@ -678,7 +737,7 @@ def load_config(
         for key in keys[:-1]:
             cursor = cursor.setdefault(key, {})
         cursor[keys[-1]] = value
-        data = _deep_merge(data, layer, "")
+        data = _deep_merge(data, _renamed(layer, " (in --set)"), "")
     config = _build(Config, data)
     _check_relations(config)
     return config

@@ -26,10 +26,18 @@ from scipy.sparse.linalg import spsolve
 from pipetopo.angles import circular_mean_deg, wrap180, wrap360
 from pipetopo.config import IdentifyConfig, MapConfig
 from pipetopo.mapping.embed import Offset, embed
-from pipetopo.mapping.identify import NO_PIPE, EdgeState, Identification, align_exits
+from pipetopo.mapping.identify import (
+    NO_PIPE,
+    EdgeState,
+    Identification,
+    NodeState,
+    VisitDecision,
+    align_exits,
+)
 from pipetopo.mapping.observe import VisitObservation
 
 MAP_FORMAT = "pipetopo.map/1"
+ExitHeadings = dict[tuple[int, int], float]   # (node id, exit index) -> heading (deg, map frame)
 
 
 @dataclass(frozen=True)
@@ -315,7 +323,30 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
     node_name = {node_id: f"N{node_id}" for node_id in node_states}
     edge_name = {edge_id: f"P{edge_id + 1}" for edge_id in edge_states}
     first_node = decisions[0].node
+    node_drift, exit_heading, frame = _exit_headings(identification, observations, drift)
+    nodes = _map_nodes(node_states, exit_heading, node_name, edge_name, first_node, observations, config)
+    edges, offsets = _map_edges(edge_states, sorted(node_states), exit_heading, node_drift, node_name,
+                                edge_name, config, identify_config)
+    embedding = embed(len(nodes), offsets)
+    nodes = [MapNode(n.id, n.kind, n.exits, round(float(embedding.xy[i, 0]), 6),
+                     round(float(embedding.xy[i, 1]), 6), n.visits) for i, n in enumerate(nodes)]
+    visits = _map_visits(observations, decisions, drift, frame, node_name)
+    metric = any(e.length_count for e in edge_states.values())
+    warnings = list(identification.warnings)
+    if not metric:
+        warnings.append("positions are schematic: no odometry, pipes drawn at the nominal length")
+    return TopoMap(mission, identification.method, tuple(nodes), tuple(edges), tuple(visits), metric,
+                   tuple(float(v) for v in drift), embedding.residual_rms_m, tuple(warnings))
 
+
+def _exit_headings(identification: Identification, observations: Sequence[VisitObservation],
+                   drift: np.ndarray) -> tuple[dict[int, float], ExitHeadings, dict[int, float]]:
+    """Per node its drift (deg), per (node, exit) its heading (deg, map frame), per node its frame
+    rotation (deg; 0 with an IMU)."""
+    decisions = identification.decisions
+    node_states = {n.id: n for n in identification.nodes}
+    edge_states = {e.id: e for e in identification.edges}
+    first_node = decisions[0].node
     # Per node exit: the drift-corrected headings of every visit that saw it.
     exit_samples: dict[tuple[int, int], list[float]] = {}
     for o, d, e_k in zip(observations, decisions, drift, strict=True):
@@ -343,7 +374,13 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
         # tie them together (a pipe's two ends point opposite ways), from the first node out.
         frame = align_node_frames(sorted(node_states), list(edge_states.values()), exit_heading, first_node)
         exit_heading = {key: wrap360(value + frame[key[0]]) for key, value in exit_heading.items()}
+    return node_drift, exit_heading, frame
 
+
+def _map_nodes(node_states: dict[int, NodeState], exit_heading: dict[tuple[int, int], float],
+               node_name: dict[int, str], edge_name: dict[int, str], first_node: int,
+               observations: Sequence[VisitObservation], config: MapConfig) -> list[MapNode]:
+    """The map's nodes with their kept exits (positions still 0: the embedding sets them)."""
     nodes: list[MapNode] = []
     for node_id in sorted(node_states):
         state = node_states[node_id]
@@ -358,11 +395,17 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
         kept.sort(key=lambda e: (e.heading_deg, e.pipe or ""))
         nodes.append(MapNode(node_name[node_id], _kind(len(kept), node_id == first_node), tuple(kept),
                              0.0, 0.0, tuple(observations[v].visit for v in state.visits)))
+    return nodes
 
-    metric = any(e.length_count for e in edge_states.values())
+
+def _map_edges(edge_states: dict[int, EdgeState], node_ids: list[int],
+               exit_heading: dict[tuple[int, int], float], node_drift: dict[int, float],
+               node_name: dict[int, str], edge_name: dict[int, str], config: MapConfig,
+               identify_config: IdentifyConfig) -> tuple[list[MapEdge], list[Offset]]:
+    """The map's pipes, and each pipe's offset between its ends for the embedding (m)."""
     edges: list[MapEdge] = []
     offsets: list[Offset] = []
-    index_of = {node_id: i for i, node_id in enumerate(sorted(node_states))}
+    index_of = {node_id: i for i, node_id in enumerate(node_ids)}
     for edge_id in sorted(edge_states):
         e = edge_states[edge_id]
         mean_drift = 0.5 * (node_drift[e.source] + node_drift[e.target])
@@ -393,15 +436,17 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
             dx, dy = math.cos(rad) * dx - math.sin(rad) * dy, math.sin(rad) * dx + math.cos(rad) * dy
             reach = math.hypot(dx, dy)
         else:
-            reach = length if length is not None else config.nominal_length_m
+            reach = length if length is not None else config.embed_unknown_length_m
             chord = math.radians(h_source + 0.5 * wrap180(h_target + 180.0 - h_source))
             dx, dy = reach * math.cos(chord), reach * math.sin(chord)
         sigma = identify_config.position_sigma_m + identify_config.position_sigma_per_m * max(reach, 0.1)
         offsets.append(Offset(index_of[e.source], index_of[e.target], dx, dy, sigma))
-    embedding = embed(len(nodes), offsets)
-    nodes = [MapNode(n.id, n.kind, n.exits, round(float(embedding.xy[i, 0]), 6),
-                     round(float(embedding.xy[i, 1]), 6), n.visits) for i, n in enumerate(nodes)]
+    return edges, offsets
 
+
+def _map_visits(observations: Sequence[VisitObservation], decisions: Sequence[VisitDecision],
+                drift: np.ndarray, frame: dict[int, float], node_name: dict[int, str]) -> list[MapVisit]:
+    """Every visit's record: its node, decision, and exits and heading in the map frame."""
     visits: list[MapVisit] = []
     for o, d, e_k in zip(observations, decisions, drift, strict=True):
         if o.has_imu:
@@ -411,8 +456,4 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
             exits, heading = tuple(wrap360(e + frame[d.node]) for e in d.exits_deg), None
         visits.append(MapVisit(o.visit, node_name[d.node], d.decision, d.similarity, heading, exits,
                                d.evidence))
-    warnings = list(identification.warnings)
-    if not metric:
-        warnings.append("positions are schematic: no odometry, pipes drawn at the nominal length")
-    return TopoMap(mission, identification.method, tuple(nodes), tuple(edges), tuple(visits), metric,
-                   tuple(float(v) for v in drift), embedding.residual_rms_m, tuple(warnings))
+    return visits

@@ -202,6 +202,56 @@ class SyntheticAppearance:
         return score, rotation
 
 
+@dataclass
+class _Robot:
+    """The simulated robot between visits: clock (s), random-walk drift (deg), odometry (m)."""
+
+    layout: Layout
+    errors: SensorErrors
+    rng: np.random.Generator
+    drift_rate: float           # deg/s
+    scale: float                # odometry scale
+    rotation: float             # world -> mission frame (deg)
+    origin: tuple[float, float]  # world position of the mission origin (m)
+    t: float = 0.0
+    walk: float = 0.0
+    cumulative: float = 0.0
+
+    def to_mission(self, x: float, y: float) -> tuple[float, float]:
+        cos_r, sin_r = math.cos(math.radians(-self.rotation)), math.sin(math.radians(-self.rotation))
+        dx, dy = x - self.origin[0], y - self.origin[1]
+        return cos_r * dx - sin_r * dy, sin_r * dx + cos_r * dy
+
+    def drive(self, previous: str, node_id: str,
+              pipe_id: str) -> tuple[float, tuple[float, float], float, float, float]:
+        """One drive: (odometry distance m, displacement m, leave and arrive heading deg, body
+        heading on arrival deg), all in the mission frame with the IMU's drift."""
+        layout, errors, rng, rotation = self.layout, self.errors, self.rng, self.rotation
+        pipe = layout.pipe(pipe_id)
+        travel = pipe.length_m / errors.speed_m_s
+        leave_true = pipe.heading_at(previous) - rotation
+        arrive_true = pipe.heading_at(node_id) + 180.0 - rotation
+        drift_leave = self.drift_rate * self.t + self.walk
+        self.t += travel
+        self.walk += errors.imu_walk_deg_per_sqrt_s * math.sqrt(travel) * float(rng.normal())
+        drift_arrive = self.drift_rate * self.t + self.walk
+        measured = pipe.length_m * self.scale + errors.odometry_sigma_per_sqrt_m * math.sqrt(
+            pipe.length_m) * float(rng.normal())
+        distance = max(0.0, measured)
+        self.cumulative += distance
+        a = self.to_mission(layout.node(previous).x, layout.node(previous).y)
+        b = self.to_mission(layout.node(node_id).x, layout.node(node_id).y)
+        chord = math.hypot(b[0] - a[0], b[1] - a[1])
+        chord_heading = math.degrees(math.atan2(b[1] - a[1], b[0] - a[0]))
+        reach = distance * chord / pipe.length_m if pipe.length_m > 0 else 0.0
+        h = math.radians(chord_heading + 0.5 * (drift_leave + drift_arrive))
+        displacement = (reach * math.cos(h), reach * math.sin(h))
+        leave = leave_true + drift_leave + float(rng.normal(0.0, 1.0))
+        arrive = arrive_true + drift_arrive + float(rng.normal(0.0, 1.0))
+        body = arrive_true + float(rng.normal(0.0, errors.arrival_sigma_deg))
+        return distance, displacement, leave, arrive, body
+
+
 def stops(route: Route | Sequence[Stop | RouteStep]) -> list[Stop]:
     """(node, pipe arrived by) of every visit, from a :class:`~pipetopo.simulate.route.Route`,
     its steps, or (node, pipe) pairs."""
@@ -244,15 +294,7 @@ def simulate_observations(
     # The robot starts facing its first exit (any fixed choice defines the mission frame).
     rotation = exits0[0] if exits0 else 0.0
     origin = (start.x, start.y)
-    cos_r, sin_r = math.cos(math.radians(-rotation)), math.sin(math.radians(-rotation))
-
-    def to_mission(x: float, y: float) -> tuple[float, float]:
-        dx, dy = x - origin[0], y - origin[1]
-        return cos_r * dx - sin_r * dy, sin_r * dx + cos_r * dy
-
-    t = 0.0
-    walk = 0.0
-    cumulative = 0.0
+    robot = _Robot(layout, errors, rng, drift_rate, scale, rotation, origin)
     observations: list[VisitObservation] = []
     drifts: list[float] = []
     shapes: list[int] = []
@@ -262,30 +304,10 @@ def simulate_observations(
         if pipe_id is None:
             body = 0.0
         else:
-            pipe = layout.pipe(pipe_id)
             assert previous is not None
-            travel = pipe.length_m / errors.speed_m_s
-            leave_true = pipe.heading_at(previous) - rotation
-            arrive_true = pipe.heading_at(node_id) + 180.0 - rotation
-            drift_leave = drift_rate * t + walk
-            t += travel
-            walk += errors.imu_walk_deg_per_sqrt_s * math.sqrt(travel) * float(rng.normal())
-            drift_arrive = drift_rate * t + walk
-            measured = pipe.length_m * scale + errors.odometry_sigma_per_sqrt_m * math.sqrt(
-                pipe.length_m) * float(rng.normal())
-            distance = max(0.0, measured)
-            cumulative += distance
-            a = to_mission(layout.node(previous).x, layout.node(previous).y)
-            b = to_mission(layout.node(node_id).x, layout.node(node_id).y)
-            chord = math.hypot(b[0] - a[0], b[1] - a[1])
-            chord_heading = math.degrees(math.atan2(b[1] - a[1], b[0] - a[0]))
-            reach = distance * chord / pipe.length_m if pipe.length_m > 0 else 0.0
-            h = math.radians(chord_heading + 0.5 * (drift_leave + drift_arrive))
-            displacement = (reach * math.cos(h), reach * math.sin(h))
-            leave = leave_true + drift_leave + float(rng.normal(0.0, 1.0))
-            arrive = arrive_true + drift_arrive + float(rng.normal(0.0, 1.0))
-            body = arrive_true + float(rng.normal(0.0, errors.arrival_sigma_deg))
-        drift = drift_rate * t + walk
+            distance, displacement, leave, arrive, body = robot.drive(previous, node_id, pipe_id)
+        t, cumulative = robot.t, robot.cumulative
+        drift = drift_rate * t + robot.walk
         true_exits = [wrap360(e - rotation) for e in layout.exits_deg(node_id)]
         seen = [e for e in true_exits if rng.random() >= errors.miss_probability] or true_exits[:1]
         noisy = sorted(wrap360(e + drift + float(rng.normal(0.0, errors.exit_sigma_deg))) for e in seen)
@@ -302,7 +324,7 @@ def simulate_observations(
         ))
         drifts.append(drift if imu else drift - heading)
         shapes.append(len(true_exits))
-        t += errors.capture_s
+        robot.t += errors.capture_s
         previous = node_id
     truth = tuple(step[0] for step in visits)
     appearance = SyntheticAppearance(truth, shapes, drifts, errors, seed)

@@ -87,7 +87,7 @@ def candidates_for(view: SearchView, h: Hypothesis, o: VisitObservation,
     if ctx.mapped == NO_PIPE and ids:
         assert ctx.a is not None
         ctx = replace(ctx, paths=map_paths(view.base, h, ctx.a.id, set(ids), config.path_search_m,
-                                           config.nominal_pipe_m, config.position_sigma_per_m))
+                                           config.path_search_unknown_length_m, config.position_sigma_per_m))
     found = [score_new(ctx, o, config)]
     for node_id in sorted(ids):
         found.append(score_known(view, h, o, ctx, node_of(view.base, h, node_id), 0.0))

@@ -31,7 +31,7 @@ class ThesisCh3(Baseline):
             score, _ = view.similarity(o.index, node_of(view.base, h, node_id))
             if score is not None and (best is None or score > best[0]):
                 best = (score, node_id)
-        if best is not None and best[0] >= config.thesis_ncc_threshold:
+        if best is not None and best[0] >= config.thesis_ch3.ncc_threshold:
             known = score_known(view, h, o, ctx, node_of(view.base, h, best[1]), 0.0)
             return [(ctx, replace(known, log_likelihood=1.0))]
         new = score_new(ctx, o, config)

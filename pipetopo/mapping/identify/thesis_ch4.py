@@ -36,7 +36,7 @@ class ThesisCh4(Baseline):
 
     def candidates(self, view: SearchView, h: Hypothesis, o: VisitObservation) -> Explanations:
         config = view.config
-        own = config
+        own = config.thesis_ch4
         ctx = self.likeliest_context(view, h, o)
         a = ctx.a
         assert a is not None
@@ -50,14 +50,14 @@ class ThesisCh4(Baseline):
             stored = neighbour.exits_deg
             if len(stored) != len(exits):
                 continue
-            pairs = match(exits, stored, 0.0, own.thesis_exit_tolerance_deg)
+            pairs = match(exits, stored, 0.0, own.exit_tolerance_deg)
             if len(pairs) != len(stored):
                 continue
             if arriving is not None and neighbour_exit != NO_PIPE:
                 # |IMU_now - (IMU_neighbour->prev + 180)|: the neighbour's exit towards the
                 # previous node is the reverse of how we drive into the neighbour now.
                 expected = stored[neighbour_exit] + 180.0
-                if abs(wrap180(arriving - expected)) > own.thesis_imu_tolerance_deg:
+                if abs(wrap180(arriving - expected)) > own.imu_tolerance_deg:
                     continue
             known = score_known(view, h, o, ctx, neighbour, 0.0)
             return [(ctx, replace(known, log_likelihood=1.0))]
