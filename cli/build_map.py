@@ -65,8 +65,7 @@ def summarise_stitch(found: dict[str, list[str]]) -> str | None:
     parts = [f"{matches} unreliable match{'es' * (matches != 1)}"] if matches else []
     parts += [f"{residuals} loop residual{'s' * (residuals != 1)} over the limit"] if residuals else []
     parts += [f"{other} other"] if other else []
-    return (f"stitch: {len(found)} of the visits have warnings ({', '.join(parts)}); "
-            "-v lists them, visits/<visit>.stitch.json holds them")
+    return f"stitch: {len(found)} of the visits have warnings ({', '.join(parts)}); -v lists them"
 
 
 @click.command("build-map")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -12,13 +13,17 @@ from cli.common import build_config, config_options, exit_for_failures, print_js
 if TYPE_CHECKING:
     from pipetopo.geometry.process import VisitGeometry
 
+logger = logging.getLogger(__name__)
+
 
 def run_geometry(mission: Path, out_dir: Path | None, config_files: tuple[str, ...],
                  overrides: tuple[str, ...], stages: tuple[str, ...]) -> list[VisitGeometry]:
     """Load the mission and run the geometry stages over it (published to ``out_dir``, locked).
 
     The mission's warnings are shown once (unless quiet); they are in reports/<stage>.json.
+    Each visit's stitch warnings are logged at INFO (-v) and counted in one warning line.
     """
+    from cli.build_map import summarise_stitch
     from pipetopo.pipeline import geometry_mission
 
     config = build_config(config_files, overrides)
@@ -26,7 +31,13 @@ def run_geometry(mission: Path, out_dir: Path | None, config_files: tuple[str, .
         mission, out_dir, config, stages,
         progress=lambda items, total=None, desc="": progress(items, total=total, desc=desc),
     )
-    show_warnings(made.warnings)
+    found = {r.visit: list(r.panorama.warnings) for r in made.visits
+             if r.panorama is not None and r.panorama.warnings}
+    for visit, warnings in found.items():
+        for warning in warnings:
+            logger.info("visit %s: stitch: %s", visit, warning)
+    line = summarise_stitch(found)
+    show_warnings([*made.warnings, *([line] if line else [])])
     return made.visits
 
 
