@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Literal
 
 from pipetopo.config import IdentifyConfig
 from pipetopo.mapping.identify.evidence import context, departure_choices
@@ -99,7 +100,7 @@ class Fused:
 
     name = "fused"
     calibrates_appearance = True
-    appearance_mode = "band-pass"
+    appearance_mode: Literal["band-pass", "raw"] = "band-pass"
 
     def limits(self, config: IdentifyConfig) -> tuple[int, int]:
         return config.beam_width, config.commit_depth

@@ -8,6 +8,7 @@ hypothesis, decided at once, through the same map bookkeeping as ``fused``.
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Literal
 
 from pipetopo.mapping.identify.baseline import Baseline
 from pipetopo.mapping.identify.scoring import score_known, score_new
@@ -21,7 +22,7 @@ class ThesisCh3(Baseline):
     """Appearance NCC against every known junction, a fixed threshold."""
 
     name = "thesis-ch3"
-    appearance_mode = "raw"  # the thesis compares the panoramas unfiltered
+    appearance_mode: Literal["band-pass", "raw"] = "raw"  # the thesis compares the panoramas unfiltered
 
     def candidates(self, view: SearchView, h: Hypothesis, o: VisitObservation) -> Explanations:
         config = view.config

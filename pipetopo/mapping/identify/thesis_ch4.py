@@ -10,6 +10,7 @@ hypothesis, decided at once, through the same map bookkeeping as ``fused``.
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Literal
 
 from pipetopo.angles import wrap180
 from pipetopo.mapping.identify.baseline import Baseline
@@ -32,7 +33,7 @@ class ThesisCh4(Baseline):
     """Exit pattern and the IMU reversal check among the previous node's neighbours."""
 
     name = "thesis-ch4"
-    appearance_mode = "band-pass"
+    appearance_mode: Literal["band-pass", "raw"] = "band-pass"
 
     def candidates(self, view: SearchView, h: Hypothesis, o: VisitObservation) -> Explanations:
         config = view.config
