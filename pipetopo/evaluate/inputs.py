@@ -2,7 +2,7 @@
 
 :func:`load_map` and :func:`load_truth` read and check files, raising one-line errors that name
 the file and the problem; :func:`map_geometry` and :func:`layout_geometry` turn the checked
-inputs into the arrays of :mod:`pipetopo.evaluate.registration` (pure).
+inputs into the arrays of :mod:`pipetopo.evaluate.geometry` (pure).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 import yaml
 
 from pipetopo.errors import MapError, TruthError
-from pipetopo.evaluate.registration import LayoutGeometry, MapGeometry
+from pipetopo.evaluate.geometry import LayoutGeometry, MapGeometry
 from pipetopo.layout import Layout
 from pipetopo.mapping.graph_io import map_doc_from_graphml, read_map_json
 

@@ -25,73 +25,23 @@ the layout centroid, and only the returned translation is in the layout's own fr
 from __future__ import annotations
 
 import math
-from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
 from pipetopo.config import EvaluateConfig
+from pipetopo.evaluate import topology
 from pipetopo.evaluate.assign import circular_error_deg
+from pipetopo.evaluate.geometry import LayoutGeometry, MapGeometry
+
+__all__ = ["LayoutGeometry", "MapGeometry", "Registration", "Transform", "fit_transform", "register_survey",
+           "register_truth", "rotation_from_exits"]
 
 # Confidence = 1 - exp(-margin / this), the margin in agreeing nodes + pipes over the best
 # clearly different registration: 1 more agreeing element gives 0.28, 3 give 0.63, 10 give 0.96.
 CONFIDENCE_MARGIN = 3.0
-
-
-@dataclass(frozen=True)
-class MapGeometry:
-    """The parts of a map the registration needs, as arrays.
-
-    Attributes
-    ----------
-    ids
-        Map node ids, in map order.
-    xy
-        (n, 2) positions (m, mission frame; schematic when not ``metric``).
-    exits
-        Per node, its exit headings (deg, mission frame).
-    edges
-        (source index, target index, length_m or None, heading at source, heading at target).
-    metric
-        Whether the positions come from odometry.
-    entry
-        Index of the node the mission started at (the first visit's), or None.
-    """
-
-    ids: tuple[str, ...]
-    xy: np.ndarray
-    exits: tuple[np.ndarray, ...]
-    edges: tuple[tuple[int, int, float | None, float | None, float | None], ...]
-    metric: bool
-    entry: int | None = None
-
-    @property
-    def degrees(self) -> np.ndarray:
-        return np.array([len(e) for e in self.exits], dtype=np.int64)
-
-
-@dataclass(frozen=True)
-class LayoutGeometry:
-    """A layout as arrays, centred: ``xy`` is the layout's coordinates less ``centroid``.
-
-    ``exits[k]`` holds node k's exit headings (deg) and ``exit_to[k]`` the index of the node
-    each exit leads to; ``pairs`` the pipe count between two node indices (either order).
-    """
-
-    ids: tuple[str, ...]
-    xy: np.ndarray
-    centroid: np.ndarray
-    exits: tuple[np.ndarray, ...]
-    exit_to: tuple[tuple[int, ...], ...]
-    pairs: dict[tuple[int, int], int]
-    median_pipe_m: float
-    index: dict[str, int] = field(default_factory=dict)
-
-    @property
-    def degrees(self) -> np.ndarray:
-        return np.array([len(e) for e in self.exits], dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -347,88 +297,6 @@ def _assign(mapg: MapGeometry, layg: LayoutGeometry, tree: cKDTree, hyp: _Hypoth
     return {rows[r]: cols[c] for r, c in zip(r_idx, c_idx, strict=True) if cost[r, c] < big}
 
 
-def _untangle(mapg: MapGeometry, layg: LayoutGeometry, tree: cKDTree, match: dict[int, int], gate: float,
-              passes: int = 3) -> dict[int, int]:
-    """Swap (or move) matches between layout nodes within the gate of each other where that makes
-    more map pipes join nodes the layout joins: near-coincident nodes (KY4 has pipes of 2 cm) are
-    decided by the topology, which the positions cannot do."""
-    match = dict(match)
-    neighbours: dict[int, list[int]] = {}
-    for i, j, *_ in mapg.edges:
-        neighbours.setdefault(i, []).append(j)
-        neighbours.setdefault(j, []).append(i)
-    degrees_m, degrees_l = mapg.degrees, layg.degrees
-
-    def local(nodes: set[int]) -> int:
-        total = 0
-        for i in nodes:
-            if i in match:
-                total += 2 * int(degrees_m[i] == degrees_l[match[i]])
-                total += sum(1 for k in neighbours.get(i, ()) if k in match and
-                             layg.pairs.get((min(match[i], match[k]), max(match[i], match[k])), 0) > 0)
-        return total
-
-    for _ in range(passes):
-        changed = False
-        owner = {j: i for i, j in match.items()}
-        for i in sorted(match):
-            j = match[i]
-            near = [k for k in neighbours.get(i, ()) if k in match]
-            if all(layg.pairs.get((min(j, match[k]), max(j, match[k])), 0) > 0 for k in near):
-                continue
-            for other in sorted(tree.query_ball_point(layg.xy[j], r=gate)):
-                if other == j:
-                    continue
-                partner = owner.get(other)
-                touched = {i, *neighbours.get(i, ())}
-                if partner is not None:
-                    touched |= {partner, *neighbours.get(partner, ())}
-                before = local(touched)
-                match[i] = other
-                if partner is not None:
-                    match[partner] = j
-                if local(touched) > before:
-                    owner = {jj: ii for ii, jj in match.items()}
-                    changed = True
-                    break
-                match[i] = j
-                if partner is not None:
-                    match[partner] = other
-        if not changed:
-            break
-    return match
-
-
-def _extend(mapg: MapGeometry, layg: LayoutGeometry, hyp: _Hypothesis, match: dict[int, int], gate: float,
-            gate_deg: float) -> dict[int, int]:
-    """Match map nodes left unmatched (drift took them past the gate) by the topology: a map pipe
-    from a matched node follows the layout exit nearest its rotated heading to a free layout node
-    of the same exit count, within three gates of where the transform puts the map node."""
-    match = dict(match)
-    used = set(match.values())
-    moved = hyp.scale * (mapg.xy @ _rotation(hyp.rotation_deg).T) + hyp.t
-    degrees_m, degrees_l = mapg.degrees, layg.degrees
-    changed = True
-    while changed:
-        changed = False
-        for i, j, _, hs, ht in mapg.edges:
-            for known, free, heading in ((i, j, hs), (j, i, ht)):
-                if known not in match or free in match or heading is None:
-                    continue
-                exits = layg.exits[match[known]]
-                if not len(exits):
-                    continue
-                errors = circular_error_deg(heading + hyp.rotation_deg, exits)
-                best = int(np.argmin(errors))
-                target = layg.exit_to[match[known]][best]
-                if (errors[best] <= gate_deg and target not in used and degrees_m[free] == degrees_l[target]
-                        and float(np.hypot(*(moved[free] - layg.xy[target]))) <= 3.0 * gate):
-                    match[free] = target
-                    used.add(target)
-                    changed = True
-    return match
-
-
 def _score(mapg: MapGeometry, layg: LayoutGeometry, match: dict[int, int]) -> float:
     """Matched nodes of the right exit count plus map pipes joining nodes the layout joins."""
     degrees_m, degrees_l = mapg.degrees, layg.degrees
@@ -453,37 +321,9 @@ def _refine(mapg: MapGeometry, layg: LayoutGeometry, tree: cKDTree, hyp: _Hypoth
                                            with_scale=not mapg.metric)
         hyp = _Hypothesis(rotation, t, scale, hyp.anchor)
     match = _assign(mapg, layg, tree, hyp, gate) if mapg.metric else match
-    match = _untangle(mapg, layg, tree, match, gate)
-    return hyp, _extend(mapg, layg, hyp, match, gate, settings.heading_gate_deg)
-
-
-def _walk(mapg: MapGeometry, layg: LayoutGeometry, hyp: _Hypothesis, gate_deg: float) -> dict[int, int]:
-    """Topological matching from the hypothesis' anchor pair: each map pipe leaving a matched node
-    follows the layout exit nearest its rotated heading (within the gate) to the next layout node."""
-    a, j = hyp.anchor
-    match, used = {a: j}, {j}
-    incident: dict[int, list[tuple[int, float]]] = {}
-    for i, k, _, hs, ht in mapg.edges:
-        if hs is not None:
-            incident.setdefault(i, []).append((k, hs))
-        if ht is not None:
-            incident.setdefault(k, []).append((i, ht))
-    queue = deque([a])
-    while queue:
-        u = queue.popleft()
-        exits, to = layg.exits[match[u]], layg.exit_to[match[u]]
-        if not len(exits):
-            continue
-        for v, heading in incident.get(u, []):
-            errors = circular_error_deg(heading + hyp.rotation_deg, exits)
-            best = int(np.argmin(errors))
-            target = to[best]
-            if errors[best] > gate_deg or v in match or target in used:
-                continue
-            match[v] = target
-            used.add(target)
-            queue.append(v)
-    return match
+    match = topology.untangle(mapg, layg, tree, match, gate)
+    moved = hyp.scale * (mapg.xy @ _rotation(hyp.rotation_deg).T) + hyp.t
+    return hyp, topology.extend(mapg, layg, moved, hyp.rotation_deg, match, gate, settings.heading_gate_deg)
 
 
 def _different(a: dict[int, int], b: dict[int, int]) -> bool:
@@ -531,7 +371,7 @@ def register_survey(mapg: MapGeometry, layg: LayoutGeometry, settings: EvaluateC
             results.append((_score(mapg, layg, match), _rmse(mapg, layg, refined, match), k, refined, match))
     else:
         for k, h in enumerate(hyps):
-            match = _walk(mapg, layg, h, settings.heading_gate_deg)
+            match = topology.walk(mapg, layg, h.anchor, h.rotation_deg, settings.heading_gate_deg)
             results.append((_score(mapg, layg, match), 0.0, k, h, match))
     results.sort(key=lambda r: (-r[0], r[1], r[2]))
     best_score, _, _, best, match = results[0]
