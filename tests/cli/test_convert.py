@@ -56,6 +56,10 @@ def test_convert_back_to_a_folder_and_its_messages(tmp_path: Path) -> None:
     back = _run("convert", str(tmp_path / "m"), str(tmp_path / "back"), "--to", "folder")
     assert back["form"] == "folder" and back["images"] == 132
     assert_same_mission(load_mission(TREE6), load_mission(tmp_path / "back"))
+    table = CliRunner().invoke(cli, ["inspect", str(tmp_path / "m")])
+    assert table.exit_code == 0 and "form     mcap-folder  (1 file)" in table.stdout
+    assert any(line.split()[:2] == ["/imu", "sensor_msgs/msg/Imu"] and line.split()[-1] == "imu"
+               for line in table.stdout.splitlines())
     inspect = _run("inspect", str(tmp_path / "m"))
     assert inspect["form"] == "mcap-folder"
     assert {t["topic"]: t["messages"] for t in inspect["topics"]}["/camera/image/compressed"] == 132
