@@ -24,16 +24,13 @@ from pipetopo.mission.mcap_records import Channel, McapFile, MessagePlace, Schem
 
 # Raw encodings read: channels and bytes per channel value (sensor_msgs/image_encodings.hpp).
 RAW_ENCODINGS = {"mono8": (1, 1), "rgb8": (3, 1), "bgr8": (3, 1), "mono16": (1, 2)}
-_DECODERS: dict[tuple[int, int, str], ros_messages.Decode] = {}
-
-
 def cached_decoder(file: McapFile, channel: Channel, schema: Schema) -> ros_messages.Decode:
-    """The channel's decoder, built once per process (sources are pickled without it)."""
-    key = (id(file), channel.id, channel.topic)
-    found = _DECODERS.get(key)
+    """The channel's decoder, built once per open file (sources are pickled without it)."""
+    key = (channel.id, channel.topic, schema)
+    found = file.decoders.get(key)
     if found is None:
         found = ros_messages.decoder(channel, {schema.id: schema}, file.path)
-        _DECODERS[key] = found
+        file.decoders[key] = found
     return found
 
 

@@ -14,6 +14,7 @@ by seeking to its chunk; only the chunk last used is kept decompressed.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import struct
 import zlib
@@ -179,6 +180,7 @@ class McapFile:
         self._descriptor: int | None = None
         self._pid = -1
         self._cached: tuple[int, bytes] | None = None
+        self.decoders: dict = {}  # built by pipetopo.mission.bag_source, per channel
 
     # -- bounded reading ---------------------------------------------------------------------
 
@@ -191,8 +193,15 @@ class McapFile:
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
-        state.update(_descriptor=None, _pid=-1, _cached=None)
+        state.update(_descriptor=None, _pid=-1, _cached=None, decoders={})
         return state
+
+    def __del__(self) -> None:
+        # A batch reads thousands of bags in one worker: each file's descriptor goes with it.
+        descriptor = getattr(self, "_descriptor", None)
+        if descriptor is not None and getattr(self, "_pid", -1) == os.getpid():
+            with contextlib.suppress(OSError):
+                os.close(descriptor)
 
     def close(self) -> None:
         if self._descriptor is not None and self._pid == os.getpid():

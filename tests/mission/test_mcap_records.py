@@ -74,3 +74,19 @@ def test_lengths_beyond_the_file_and_the_chunk_limit_are_refused_unread(bag: tup
     (tmp_path / "flip.mcap").write_bytes(bytes(flipped))
     with pytest.raises(MissionError, match=f"chunk at byte {pos}"):
         load_mission(tmp_path / "flip.mcap", CONFIG)
+
+
+def test_reading_many_bags_keeps_no_descriptor_open(bag: tuple) -> None:
+    import gc
+    import os
+    import pickle
+
+    path, _ = bag
+    before = len(os.listdir("/proc/self/fd"))
+    for _ in range(20):
+        mission = load_mission(path, CONFIG)
+        copy = pickle.loads(pickle.dumps(mission))  # as a batch hands it to a worker
+        assert copy.visits[1].frames[0].source.read_bytes() == mission.visits[1].frames[0].source.read_bytes()
+        del mission, copy
+        gc.collect()
+    assert len(os.listdir("/proc/self/fd")) <= before
