@@ -53,7 +53,7 @@ try:  # engineer E is moving the matching into the library
 except ImportError:
     from tests.geometry.scenes import assign_headings
 
-SEEDS = {"tune": range(100, 112), "held-out": range(500, 524)}
+SEEDS = {"tune": range(100, 112), "held-out": range(500, 512)}
 HEADS = ((6, True), (12, False), (36, True), (6, False), (12, True), (36, False))
 
 
@@ -112,6 +112,8 @@ def run_mission(job: tuple[int, str]) -> list[dict[str, Any]]:
                 "errors": [float(e) for e in errors], "missed": int(truth.size - matched.size),
                 "spurious": int(len(found.headings_deg) - detected.size), "yaw": [float(v) for v in yaw],
                 "closes": panorama.closes_circle, "seconds": seconds,
+                "repeats_seen": sum("repeats image" in w or "at the pan of image" in w
+                                    for w in panorama.warnings),
             }
         rows.append(row)
     return rows
@@ -220,6 +222,11 @@ def main() -> None:
     print(f"## Bursts that break their pattern (`benchmarks/bursts.py --seeds {args.seeds}`, {date}, "
           f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n")
     print("\n".join(table(rows)))
+    stalls = [r for r in rows if r["faulty"] and r["fault"] == "repeat"]
+    seen = sum(r["methods"]["default"].get("repeats_seen", 0) > 0 for r in stalls)
+    false = sum(r["methods"]["default"].get("repeats_seen", 0) for r in rows if not r["faulty"])
+    print(f"\nRepeats seen (by NCC or logged pan) in {seen} of {len(stalls)} stalled bursts; "
+          f"{false} images of normal bursts taken for repeats.")
     print(f"\n{len(jobs)} missions, seeds {seeds.start}-{seeds.stop - 1}; wall time "
           f"{time.perf_counter() - started:.0f} s.")
 

@@ -215,28 +215,9 @@ def wide_candidates(first: np.ndarray, second: np.ndarray, direction: float, px_
                           True) for i in best]
 
 
-def close_by_search(options: Sequence[Sequence[PairAlignment]], direction: float,
-                    tolerance_deg: float) -> list[PairAlignment] | None:
-    """One option per pair whose steps add up to one turn, with the largest total NCC.
-
-    Parameters
-    ----------
-    options
-        Per cyclically consecutive pair, its possible steps: measured candidates (their NCC
-        is their score) and unmeasured ones (scored 0, so any match is preferred).
-    direction
-        +1 counter-clockwise, -1 clockwise.
-    tolerance_deg
-        Largest |sum - 360°| accepted.
-
-    Returns
-    -------
-    list of PairAlignment, or None when no choice closes the loop.
-    """
-    count = len(options)
-    low = -count * BACKWARD_DEG - 1.0
-    high = 360.0 + tolerance_deg + count * BACKWARD_DEG + 1.0
-    bins = int(math.ceil((high - low) / SUM_RESOLUTION_DEG)) + 1
+def _forward(options: Sequence[Sequence[PairAlignment]], direction: float, low: float,
+             bins: int) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Best total score for every reachable sum of one option per pair, and the choices made."""
     score = np.full(bins, -np.inf)
     score[int(round(-low / SUM_RESOLUTION_DEG))] = 0.0
     choices = []
@@ -256,18 +237,70 @@ def close_by_search(options: Sequence[Sequence[PairAlignment]], direction: float
             choice[better] = c
         score = best
         choices.append(choice)
-    target = np.arange(bins) * SUM_RESOLUTION_DEG + low
-    window = np.flatnonzero(np.abs(target - 360.0) <= tolerance_deg)
-    window = window[np.isfinite(score[window])]
-    if window.size == 0:
-        return None
-    end = int(window[np.argmax(score[window])])
+    return score, choices
+
+
+def _backtrack(options: Sequence[Sequence[PairAlignment]], choices: list[np.ndarray], end: int,
+               direction: float) -> list[PairAlignment]:
     chosen: list[PairAlignment] = []
     for pair, choice in zip(reversed(options), reversed(choices), strict=True):
         option = pair[int(choice[end])]
         chosen.append(option)
         end -= int(round(option.step_deg * direction / SUM_RESOLUTION_DEG))
     chosen.reverse()
+    return chosen
+
+
+def close_by_search(options: Sequence[Sequence[PairAlignment]], direction: float, tolerance_deg: float,
+                    min_gap_deg: float | None = None) -> list[PairAlignment] | None:
+    """One option per pair whose steps add up to one turn, with the largest total NCC.
+
+    Parameters
+    ----------
+    options
+        Per cyclically consecutive pair, its possible steps: measured candidates (their NCC
+        is their score) and unmeasured ones (scored 0, so any match is preferred).
+    direction
+        +1 counter-clockwise, -1 clockwise.
+    tolerance_deg
+        Largest |sum - 360°| accepted.
+    min_gap_deg
+        One pair may instead be a gap no overlap can match, at least this wide, taking what
+        the others leave of the turn (unmeasured): chosen when that lets more steps be
+        matched than any closure by the options alone (the best total NCC decides which pair
+        and whether). None: no gap.
+
+    Returns
+    -------
+    list of PairAlignment, or None when no choice closes the loop.
+    """
+    count = len(options)
+    low = -count * BACKWARD_DEG - 1.0
+    high = 360.0 + tolerance_deg + count * BACKWARD_DEG + 1.0
+    bins = int(math.ceil((high - low) / SUM_RESOLUTION_DEG)) + 1
+    target = np.arange(bins) * SUM_RESOLUTION_DEG + low
+    score, choices = _forward(options, direction, low, bins)
+    window = np.flatnonzero((np.abs(target - 360.0) <= tolerance_deg) & np.isfinite(score))
+    best: tuple[float, list[PairAlignment]] | None = None
+    if window.size:
+        end = int(window[np.argmax(score[window])])
+        best = (float(score[end]), _backtrack(options, choices, end, direction))
+    if min_gap_deg is not None:
+        # A gap wins only with more matched steps than any closure by nominal steps.
+        for gap in range(count):
+            others = [pair for k, pair in enumerate(options) if k != gap]
+            score, choices = _forward(others, direction, low, bins)
+            room = np.flatnonzero((360.0 - target >= min_gap_deg) & (target > 0) & np.isfinite(score))
+            if room.size == 0:
+                continue
+            end = int(room[np.argmax(score[room])])
+            if best is None or score[end] > best[0]:
+                rest = _backtrack(others, choices, end, direction)
+                step = direction * (360.0 - sum(p.step_deg * direction for p in rest))
+                best = (float(score[end]), [*rest[:gap], PairAlignment(step, 0.0, False), *rest[gap:]])
+    if best is None:
+        return None
+    chosen = best[1]
     if abs(sum(p.step_deg for p in chosen) * direction - 360.0) > tolerance_deg:
         return None
     return chosen
@@ -303,12 +336,17 @@ def wide_search(pairs: list[PairAlignment], bands: dict[int, np.ndarray], usable
         found = wide_candidates(bands[usable[k]], bands[usable[(k + 1) % count]], direction, px_per_deg,
                                 config)
         options.append([pair, *found] if pair.measured else [*found, pair])
-    chosen = close_by_search(options, direction, config.max_loop_residual_deg)
+    # A step wider than this has no overlap the search could match: a gap (a stall, a drop).
+    unmatchable = next(iter(bands.values())).shape[1] / px_per_deg - config.wide_min_overlap_deg
+    chosen = close_by_search(options, direction, config.max_loop_residual_deg, unmatchable)
     if chosen is None:
         return None
     for k, (old, new) in enumerate(zip(pairs, chosen, strict=True)):
-        if new is not old:
-            pair = f"images {usable[k]}->{usable[(k + 1) % count]}"
+        pair = f"images {usable[k]}->{usable[(k + 1) % count]}"
+        if new is not old and new.measured:
             warnings.append(f"{pair}: a {new.step_deg:.1f}° step found by a wide search (NCC {new.ncc:.2f}) "
                             f"instead of the {old.step_deg:.1f}° expected")
+        elif new is not old:
+            warnings.append(f"{pair}: a gap of {new.step_deg:.1f}° no overlap bridges (what the matched "
+                            f"steps leave of the turn) instead of the {old.step_deg:.1f}° expected")
     return chosen

@@ -145,6 +145,12 @@ def test_a_burst_that_cannot_close_is_flagged(world: np.ndarray, config: StitchC
     assert any("does not close the circle" in w for w in panorama.warnings)
     # The yaws the evidence gives are still right; only the gap is unseen.
     assert np.max(np.abs(np.array(panorama.image_yaw_deg) - true)) < 0.5
+    # A dropped frame without capture times: nothing says where the 120° gap is but the
+    # matches of the other steps, which leave the gap what they do not cover.
+    dropped, _, nominal = _faulty(6, drop=2, sigma=0.3, seed=4)
+    panorama = stitch.run(synthetic_burst(world, camera, 10.0, dropped), nominal, camera, 10.0, config, "d")
+    assert not panorama.closes_circle and any("a gap of" in w for w in panorama.warnings)
+    assert np.max(np.abs(np.array(panorama.image_yaw_deg) - dropped)) < 0.5
     # The same with logged pans (the encoder saw the stall): no error on non-monotonic pans.
     logged = true + np.array([0.0, 0.02, -0.03, -0.04, 0.01, 0.0])
     panorama = stitch.run(synthetic_burst(world, camera, 10.0, true), logged, camera, 10.0, config, "s",
