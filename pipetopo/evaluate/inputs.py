@@ -52,29 +52,67 @@ def _finite(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
-def check_map_doc(doc: dict[str, Any], path: Path) -> None:
-    """Reject a map whose values are off the contract (section 4), naming the first problem."""
+# Mission-frame coordinates beyond this (10 000 km) are a corrupt map, not a pipe network.
+MAX_COORD_M = 1e7
+DECISIONS = ("new", "known")
+
+
+def _check_nodes(doc: dict[str, Any], path: Path) -> None:
+    with_xy = []
     for node in doc["nodes"]:
         exits = node.get("exits_deg")
         if not isinstance(exits, list) or not all(_finite(h) for h in exits):
             raise MapError(f"node {node.get('id')}: exits_deg must be a list of numbers", path)
         for key in ("x", "y"):
-            if node.get(key) is not None and not _finite(node[key]):
-                raise MapError(f"node {node.get('id')}: '{key}' must be a number", path)
+            if node.get(key) is not None and not (_finite(node[key]) and abs(node[key]) <= MAX_COORD_M):
+                raise MapError(f"node {node.get('id')}: '{key}' must be a number within ±{MAX_COORD_M:g} m",
+                               path)
+        with_xy.append(node.get("x") is not None and node.get("y") is not None)
         if not isinstance(node.get("visits"), list):
             raise MapError(f"node {node.get('id')}: 'visits' must be a list", path)
+    # A metric map's positions are all or nothing: one node without them would move the rest.
+    if doc.get("metric", True) and any(with_xy) and not all(with_xy):
+        lacking = [n.get("id") for n, has in zip(doc["nodes"], with_xy, strict=True) if not has]
+        raise MapError(f"node {lacking[0]}: no x/y in a metric map whose other nodes have them "
+                       f"({len(lacking)} such node(s)); give every node x and y, or set metric: false", path)
     ids = [n["id"] for n in doc["nodes"]]
     if len(set(ids)) != len(ids):
         raise MapError("duplicate node ids", path)
-    known = set(ids)
+
+
+def check_map_doc(doc: dict[str, Any], path: Path) -> None:
+    """Reject a map whose values are off the contract (section 4), naming the first problem."""
+    _check_nodes(doc, path)
+    known = {n["id"] for n in doc["nodes"]}
+    names = []
     for visit in doc["visits"]:
+        name = visit.get("visit")
         if visit.get("node") not in known:
-            raise MapError(f"visit {visit.get('visit')} names unknown node {visit.get('node')!r}", path)
-        if not isinstance(visit.get("exits_deg", []), list):
-            raise MapError(f"visit {visit.get('visit')}: exits_deg must be a list", path)
+            raise MapError(f"visit {name} names unknown node {visit.get('node')!r}", path)
+        exits = visit.get("exits_deg", [])
+        if not isinstance(exits, list) or not all(_finite(h) for h in exits):
+            raise MapError(f"visit {name}: exits_deg must be a list of numbers", path)
+        if visit.get("decision") not in DECISIONS:
+            raise MapError(f"visit {name}: decision must be 'new' or 'known', got {visit.get('decision')!r}",
+                           path)
+        for key in ("similarity", "heading_deg"):
+            if visit.get(key) is not None and not _finite(visit[key]):
+                raise MapError(f"visit {name}: '{key}' must be a number or null", path)
+        names.append(str(name))
+    listed = set(names)
+    for node in doc["nodes"]:
+        unknown = [str(v) for v in node["visits"] if str(v) not in listed]
+        if unknown:
+            raise MapError(f"node {node['id']} lists visit {unknown[0]!r}, which 'visits' does not hold",
+                           path)
+    edge_ids = [e.get("id") for e in doc["edges"]]
+    if len(set(edge_ids)) != len(edge_ids):
+        dup = next(i for i in edge_ids if edge_ids.count(i) > 1)
+        raise MapError(f"duplicate edge id {dup!r}", path)
     for edge in doc["edges"]:
-        if edge.get("length_m") is not None and not _finite(edge["length_m"]):
-            raise MapError(f"edge {edge.get('id')}: length_m must be a number or null", path)
+        length = edge.get("length_m")
+        if length is not None and not (_finite(length) and length >= 0):
+            raise MapError(f"edge {edge.get('id')}: length_m must be a number >= 0 or null", path)
 
 
 def load_map(path: str | Path) -> LoadedMap:
