@@ -269,7 +269,9 @@ def resolve_topics(index: BagIndex, config: MissionConfig, where: Path) -> tuple
         wanted = getattr(config.topics, role)
         expected = ROLE_TYPES[role]
         if role == "image_raw" and "image_compressed" in chosen:
-            continue
+            if index.topics[chosen["image_compressed"]].messages:
+                continue
+            del chosen["image_compressed"]  # a channel recorded empty gives way to raw images
         found = index.topics.get(wanted)
         if found is not None:
             if found.problem is not None and found.type in (expected, ros_messages.NO_SCHEMA):
@@ -292,7 +294,9 @@ def resolve_topics(index: BagIndex, config: MissionConfig, where: Path) -> tuple
             continue  # three topics of one type: only their names can tell them apart
         taken = set(chosen.values())
         candidates = sorted(
-            t.name for t in index.topics.values() if t.type == expected and t.name not in taken
+            t.name
+            for t in index.topics.values()
+            if t.type == expected and t.name not in taken and t.messages
         )
         if len(candidates) == 1:
             chosen[role] = candidates[0]

@@ -439,3 +439,47 @@ def test_impossible_poses_and_headings_are_dropped_as_the_csv_reader_drops_them(
     assert mission.odometry.distance_m[-1] == pytest.approx(0.02 * 199, abs=1e-9)
     np.testing.assert_allclose(mission.imu.yaw_rad, 0.001 * np.delete(np.arange(200), 120), atol=1e-12)
     assert sum("1 impossible sample(s) dropped" in w for w in mission.warnings) == 2
+
+
+def _raw_images(topic: str, count: int = 8) -> list:
+    """``count`` mono8 Images in bursts of 4, 10 s apart, pixels ``pattern(i)[:, :, 0]``."""
+    items = []
+    for i in range(count):
+        t_ns = (100 + i // 4 * 10) * 10**9 + (i % 4) * 10**8
+        message = {
+            "header": rm.header(t_ns, "cam"),
+            "height": H,
+            "width": W,
+            "encoding": "mono8",
+            "is_bigendian": 0,
+            "step": W,
+            "data": pattern(i)[:, :, 0].tobytes(),
+        }
+        items.append((topic, rm.IMAGE, message, t_ns))
+    return items
+
+
+def test_an_empty_compressed_channel_gives_way_to_raw_images(tmp_path: Path) -> None:
+    # ros2 bag record registers a channel for every topic it subscribed to, published or not.
+    from mcap.writer import Writer as McapWriter
+
+    path = tmp_path / "mission.mcap"
+    with path.open("wb") as handle:
+        writer = McapWriter(handle)
+        writer.start(profile="ros2", library="test")
+        schema = writer.register_schema(
+            rm.COMPRESSED_IMAGE, "ros2msg", SCHEMAS[rm.COMPRESSED_IMAGE].encode()
+        )
+        writer.register_channel(CONFIG.topics.image_compressed, "cdr", schema)
+        raw = writer.register_channel(
+            CONFIG.topics.image_raw, "cdr", writer.register_schema(rm.IMAGE, "ros2msg", SCHEMAS[rm.IMAGE].encode())
+        )
+        for _, type_name, message, t_ns in _raw_images(CONFIG.topics.image_raw):
+            writer.add_message(raw, t_ns, rm.encode(type_name, message), t_ns)
+        writer.finish()
+    (tmp_path / "mission.yaml").write_text(YAML)
+    mission = load_mission(tmp_path, CONFIG)
+    assert [len(v.frames) for v in mission.visits] == [4, 4]
+    np.testing.assert_array_equal(decode_grey(mission.visits[1].frames[2].source, "uint8"), pattern(6)[:, :, 0])
+    uses = {t.topic: t.use for t in mission.topics}
+    assert uses == {CONFIG.topics.image_compressed: "", CONFIG.topics.image_raw: "image_raw"}
