@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from cli.common import build_config, config_options, print_json, progress
+from cli.common import build_config, config_options, print_json, progress, show_warnings
 from pipetopo.mission import load_mission
 from pipetopo.mission.convert import TARGETS, convert
 from pipetopo.mission.mcap_write import CHUNK_BYTES, WriteOptions
@@ -72,6 +72,7 @@ def convert_command(
     """
     config = build_config(config_files, overrides)
     loaded = load_mission(mission, config.mission)
+    show_warnings(loaded.warnings)  # what the copy lacks (a cut bag's last visit) must be said
     done = convert(
         loaded,
         out,

@@ -94,3 +94,20 @@ def test_simulate_writes_a_bag(tmp_path: Path, form: str) -> None:
     assert len(mission.visits) == report["visits"] == 5
     assert mission.truth_path is not None and (tmp_path / "sim" / "layout.yaml").is_file()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sim"]
+
+
+def test_convert_warns_of_what_the_mission_lost(tmp_path: Path) -> None:
+    # A bag cut short loses its last visits; the converted copy must not pass that off silently.
+    _run("convert", str(TREE6), str(tmp_path / "t6.mcap"), "--to", "mcap", "--compression", "none")
+    data = (tmp_path / "t6.mcap").read_bytes()
+    (tmp_path / "cut.mcap").write_bytes(data[: len(data) // 2])
+    args = [str(tmp_path / "cut.mcap"), "--to", "rosbag2"]
+    result = CliRunner().invoke(cli, ["convert", args[0], str(tmp_path / "out"), *args[1:]])
+    assert result.exit_code == 0, result.output
+    kept = len(load_mission(tmp_path / "out").visits)
+    assert 0 < kept < 11
+    assert f"the {kept} complete visits before it are read" in result.stderr
+    quiet = CliRunner().invoke(
+        cli, ["-q", "convert", args[0], str(tmp_path / "o2"), *args[1:]]
+    )
+    assert quiet.exit_code == 0 and "warning" not in quiet.stderr

@@ -471,15 +471,15 @@ def test_an_empty_compressed_channel_gives_way_to_raw_images(tmp_path: Path) -> 
             rm.COMPRESSED_IMAGE, "ros2msg", SCHEMAS[rm.COMPRESSED_IMAGE].encode()
         )
         writer.register_channel(CONFIG.topics.image_compressed, "cdr", schema)
-        raw = writer.register_channel(
-            CONFIG.topics.image_raw, "cdr", writer.register_schema(rm.IMAGE, "ros2msg", SCHEMAS[rm.IMAGE].encode())
-        )
+        raw_schema = writer.register_schema(rm.IMAGE, "ros2msg", SCHEMAS[rm.IMAGE].encode())
+        raw = writer.register_channel(CONFIG.topics.image_raw, "cdr", raw_schema)
         for _, type_name, message, t_ns in _raw_images(CONFIG.topics.image_raw):
             writer.add_message(raw, t_ns, rm.encode(type_name, message), t_ns)
         writer.finish()
     (tmp_path / "mission.yaml").write_text(YAML)
     mission = load_mission(tmp_path, CONFIG)
     assert [len(v.frames) for v in mission.visits] == [4, 4]
-    np.testing.assert_array_equal(decode_grey(mission.visits[1].frames[2].source, "uint8"), pattern(6)[:, :, 0])
+    grey = decode_grey(mission.visits[1].frames[2].source, "uint8")
+    np.testing.assert_array_equal(grey, pattern(6)[:, :, 0])
     uses = {t.topic: t.use for t in mission.topics}
     assert uses == {CONFIG.topics.image_compressed: "", CONFIG.topics.image_raw: "image_raw"}
