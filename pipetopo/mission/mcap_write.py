@@ -190,73 +190,13 @@ def events(mission: Mission, topics: McapTopics) -> Iterator[tuple[int, str, str
     track = _track(mission) if mission.odometry is not None else None
     for t_ns, _, kind, i, j in keyed:
         if kind == "image":
-            frame = mission.visits[i].frames[j]
-            type_name, message = _image(frame.source, t_ns)
-            yield (
-                t_ns,
-                topics.image_compressed if type_name == rm.COMPRESSED_IMAGE else topics.image_raw,
-                type_name,
-                message,
-            )
-            yield t_ns, topics.camera_info, rm.CAMERA_INFO, _camera_info(mission, t_ns)
-            if frame.pan_logged:
-                yield (
-                    t_ns,
-                    topics.pan,
-                    rm.JOINT_STATE,
-                    {
-                        "header": rm.header(t_ns, FRAME_BODY),
-                        "name": ["camera_pan"],
-                        "position": [math.radians(frame.pan_deg)],
-                        "velocity": [],
-                        "effort": [],
-                    },
-                )
+            yield from _image_messages(mission, mission.visits[i].frames[j], topics, t_ns)
         elif kind == "imu":
-            yaw = float(mission.imu.yaw_rad[i])
-            yield (
-                t_ns,
-                topics.imu,
-                rm.IMU,
-                {
-                    "header": rm.header(t_ns, FRAME_BODY),
-                    "orientation": _quaternion(yaw),
-                    "orientation_covariance": [0.0] * 9,
-                    "angular_velocity": {
-                        "x": 0.0,
-                        "y": 0.0,
-                        "z": float(gyro[i]) if gyro is not None else 0.0,
-                    },
-                    "angular_velocity_covariance": [0.0] * 9,
-                    "linear_acceleration": {"x": 0.0, "y": 0.0, "z": 0.0},
-                    "linear_acceleration_covariance": [-1.0] + [0.0] * 8,
-                },
-            )
+            z = float(gyro[i]) if gyro is not None else 0.0
+            yield t_ns, topics.imu, rm.IMU, _imu_message(float(mission.imu.yaw_rad[i]), z, t_ns)
         elif kind == "odometry":
-            x, y, yaw = track
-            yield (
-                t_ns,
-                topics.odometry,
-                rm.ODOMETRY,
-                {
-                    "header": rm.header(t_ns, FRAME_ODOM),
-                    "child_frame_id": FRAME_BODY,
-                    "pose": {
-                        "pose": {
-                            "position": {"x": float(x[i]), "y": float(y[i]), "z": 0.0},
-                            "orientation": _quaternion(float(yaw[i])),
-                        },
-                        "covariance": [0.0] * 36,
-                    },
-                    "twist": {
-                        "twist": {
-                            "linear": {"x": 0.0, "y": 0.0, "z": 0.0},
-                            "angular": {"x": 0.0, "y": 0.0, "z": 0.0},
-                        },
-                        "covariance": [0.0] * 36,
-                    },
-                },
-            )
+            x, y, yaw = (float(values[i]) for values in track)
+            yield t_ns, topics.odometry, rm.ODOMETRY, _odometry_message(x, y, yaw, t_ns)
         else:
             rows = mission.range
             for topic, values in (
@@ -264,20 +204,65 @@ def events(mission: Mission, topics: McapTopics) -> Iterator[tuple[int, str, str
                 (topics.range_left, rows.left_m),
                 (topics.range_right, rows.right_m),
             ):
-                value = float(values[i])
-                yield (
-                    t_ns,
-                    topic,
-                    rm.RANGE,
-                    {
-                        "header": rm.header(t_ns, f"range_{topic.rsplit('/', 1)[-1]}"),
-                        "radiation_type": 1,
-                        "field_of_view": 0.44,
-                        "min_range": 0.0,
-                        "max_range": 10.0,
-                        "range": value if math.isfinite(value) else math.inf,
-                    },
-                )
+                yield t_ns, topic, rm.RANGE, _range_message(topic, float(values[i]), t_ns)
+
+
+def _image_messages(
+    mission: Mission, frame: Any, topics: McapTopics, t_ns: int
+) -> Iterator[tuple[int, str, str, dict[str, Any]]]:
+    """A frame's image, the CameraInfo and, where the pan was logged, its JointState."""
+    type_name, message = _image(frame.source, t_ns)
+    topic = topics.image_compressed if type_name == rm.COMPRESSED_IMAGE else topics.image_raw
+    yield t_ns, topic, type_name, message
+    yield t_ns, topics.camera_info, rm.CAMERA_INFO, _camera_info(mission, t_ns)
+    if frame.pan_logged:
+        joint = {
+            "header": rm.header(t_ns, FRAME_BODY),
+            "name": ["camera_pan"],
+            "position": [math.radians(frame.pan_deg)],
+            "velocity": [],
+            "effort": [],
+        }
+        yield t_ns, topics.pan, rm.JOINT_STATE, joint
+
+
+def _imu_message(yaw_rad: float, gyro_z: float, t_ns: int) -> dict[str, Any]:
+    """sensor_msgs/Imu: the yaw as orientation, its derivative (rad/s) as angular_velocity.z."""
+    return {
+        "header": rm.header(t_ns, FRAME_BODY),
+        "orientation": _quaternion(yaw_rad),
+        "orientation_covariance": [0.0] * 9,
+        "angular_velocity": {"x": 0.0, "y": 0.0, "z": gyro_z},
+        "angular_velocity_covariance": [0.0] * 9,
+        "linear_acceleration": {"x": 0.0, "y": 0.0, "z": 0.0},
+        "linear_acceleration_covariance": [-1.0] + [0.0] * 8,
+    }
+
+
+def _odometry_message(x: float, y: float, yaw_rad: float, t_ns: int) -> dict[str, Any]:
+    """nav_msgs/Odometry at (x, y) m in the odometry frame, heading ``yaw_rad``."""
+    zero = {"x": 0.0, "y": 0.0, "z": 0.0}
+    return {
+        "header": rm.header(t_ns, FRAME_ODOM),
+        "child_frame_id": FRAME_BODY,
+        "pose": {
+            "pose": {"position": {"x": x, "y": y, "z": 0.0}, "orientation": _quaternion(yaw_rad)},
+            "covariance": [0.0] * 36,
+        },
+        "twist": {"twist": {"linear": zero, "angular": dict(zero)}, "covariance": [0.0] * 36},
+    }
+
+
+def _range_message(topic: str, value: float, t_ns: int) -> dict[str, Any]:
+    """sensor_msgs/Range in metres; no return (NaN) is +inf (REP 117)."""
+    return {
+        "header": rm.header(t_ns, f"range_{topic.rsplit('/', 1)[-1]}"),
+        "radiation_type": 1,
+        "field_of_view": 0.44,
+        "min_range": 0.0,
+        "max_range": 10.0,
+        "range": value if math.isfinite(value) else math.inf,
+    }
 
 
 class _File:
