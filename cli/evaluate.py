@@ -29,6 +29,13 @@ def _summary_line(report: dict) -> str:
     return text + (" (AMBIGUOUS)" if reg["ambiguous"] else "")
 
 
+def _out_path(value: str | None) -> Path | None:
+    # click.Path turns "" into "." (the cwd): an empty --out is a mistake, said as one.
+    if value is not None and not value.strip():
+        raise click.BadParameter("empty: give a folder", param_hint="--out")
+    return None if value is None else Path(value)
+
+
 @click.command("evaluate")
 @click.argument("map_path", metavar="MAP", type=click.Path(path_type=Path))
 @click.option("--layout", "layout_path", required=True, type=click.Path(path_type=Path),
@@ -36,7 +43,7 @@ def _summary_line(report: dict) -> str:
 @click.option("--truth", "truth_path", type=click.Path(path_type=Path), default=None,
               help="truth.yaml: the layout node of every visit (without it the map is registered "
                    "from the survey alone).")
-@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
+@click.option("--out", "out_dir", type=str, default=None, callback=lambda _c, _p, v: _out_path(v),
               help="Output folder (default: evaluation/ beside the map).")
 @click.option("--crs", default=None, metavar="EPSG:NNNN",
               help="The survey's projected CRS (metres): projects a lon/lat GeoJSON layout, and adds "
@@ -84,7 +91,7 @@ def evaluate_command(ctx: click.Context, map_path: Path, layout_path: Path, trut
     logger.info("registration %s: rotation %.3f deg, t (%.3f, %.3f), %d inliers, confidence %.3f%s",
                 reg["method"], reg["rotation_deg"], reg["tx"], reg["ty"], reg["inliers"], reg["confidence"],
                 " (ambiguous)" if reg["ambiguous"] else "")
-    logger.info("timings: %s", ", ".join(f"{k} {v:.3f} s" for k, v in result.report["timings_s"].items()))
+    logger.info("timings: %s", ", ".join(f"{k} {v:.3f} s" for k, v in result.timings_s.items()))
     for failure in result.failures:
         click.echo(f"bound missed: {failure}", err=True)
     if result.failures:

@@ -51,6 +51,16 @@ def thesis_comparison(summary: dict[str, Any]) -> list[dict[str, str]]:
     ]
 
 
+def check_entry(layout: Layout, entry: str, source: Any = None) -> str:
+    """The layout node ``--entry`` names (folded ids resolved); EvaluationError naming the layout."""
+    entry_id = layout.folded.get(entry, entry)
+    if not layout.has_node(entry_id):
+        ids = sorted(n.id for n in layout.nodes)
+        shown = ", ".join(ids[:8]) + (", ..." if len(ids) > 8 else "")
+        raise EvaluationError(f"--entry {entry}: the layout has no such node (it has {shown})", source)
+    return entry_id
+
+
 def _register(doc: dict[str, Any], layout: Layout, settings: EvaluateConfig, truth: Sequence[str] | None,
               entry: str | None, rotation_deg: float | None) -> tuple[Registration, dict[str, str | None]]:
     mapg, layg = map_geometry(doc), layout_geometry(layout)
@@ -61,12 +71,7 @@ def _register(doc: dict[str, Any], layout: Layout, settings: EvaluateConfig, tru
         reg = register_truth(mapg, layg, {index[m]: layg.index[v] for m, v in corr.items() if v is not None},
                              rotation_deg)
         return reg, corr
-    entry_index = None
-    if entry is not None:
-        entry_id = layout.folded.get(entry, entry)
-        if not layout.has_node(entry_id):
-            raise EvaluationError(f"--entry {entry}: the layout has no such node")
-        entry_index = layg.index[entry_id]
+    entry_index = None if entry is None else layg.index[check_entry(layout, entry)]
     reg = register_survey(mapg, layg, settings, entry_index)
     corr = {m: None for m in ids} | {ids[i]: layg.ids[j] for i, j in reg.correspondence.items()}
     return reg, corr

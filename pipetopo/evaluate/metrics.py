@@ -84,8 +84,7 @@ def correspondence_from_truth(doc: dict[str, Any], truth: Sequence[str]) -> dict
 
 def decisions(doc: dict[str, Any], truth: Sequence[str], correct: Sequence[bool]) -> dict[str, int]:
     """Confusion of the visit decisions against the truth (counts sum to the visits)."""
-    found = dict.fromkeys(("new_right", "known_right", "new_should_be_known", "known_should_be_new",
-                           "known_wrong_node"), 0)
+    found = dict.fromkeys(DECISION_KEYS, 0)
     seen: set[str] = set()
     for visit, true, ok in zip(doc["visits"], truth, correct, strict=True):
         new = visit["decision"] == "new"
@@ -238,6 +237,34 @@ def visit_rows(doc: dict[str, Any], layout: Layout, corr: dict[str, str | None],
     return rows
 
 
+# Every name --fail-under/--fail-over may use (nested ones dotted); tests keep it equal to summary()'s.
+DECISION_KEYS = ("new_right", "known_right", "new_should_be_known", "known_should_be_new", "known_wrong_node")
+METRIC_NAMES = tuple(sorted((
+    "visits_correct", "exact", *(f"decisions.{k}" for k in DECISION_KEYS), "node_precision", "node_recall",
+    "node_f1", "edge_precision", "edge_recall", "edge_f1", "isomorphic", "graph_edit_distance.value",
+    "graph_edit_distance.timed_out", "graph_edit_distance.skipped", "exit_count_accuracy",
+    "exit_heading_error_deg.median", "exit_heading_error_deg.p95", "exit_heading_error_deg.max",
+    "length_error_m.median", "length_error_m.p95", "length_error_pct.median", "length_error_pct.p95",
+    "position_rmse_m", "coverage")))
+
+
+def right_count_nodes(nodes: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Node rows matched to a layout node with its exit count (the heading statistics' nodes)."""
+    return [n for n in nodes if n["layout_node"] is not None and n["exit_count"] == n["layout_exit_count"]]
+
+
+def heading_errors(nodes: list[dict[str, Any]]) -> list[float]:
+    """Exit heading errors (deg) of the right-count nodes (:func:`right_count_nodes`)."""
+    return [x["error_deg"] for n in right_count_nodes(nodes) for x in n["exits"]
+            if x["error_deg"] is not None]
+
+
+def length_errors(edges: list[dict[str, Any]]) -> list[tuple[float, float | None]]:
+    """(|error| m, error %) of the matched pipe rows with a length."""
+    return [(abs(e["length_m"] - e["layout_length_m"]), e["length_error_pct"]) for e in edges
+            if e["layout_pipe"] is not None and e["length_m"] is not None]
+
+
 def summary(doc: dict[str, Any], layout: Layout, nodes: list[dict[str, Any]], edges: list[dict[str, Any]],
             expected: set[str], reached: set[str], correct_visits: Sequence[bool] | None,
             metric: bool) -> dict[str, Any]:
@@ -248,10 +275,7 @@ def summary(doc: dict[str, Any], layout: Layout, nodes: list[dict[str, Any]], ed
     edge_p = _ratio(sum(1 for e in edges if e["correct"]), len(edges))
     edge_r = _ratio(len(matched & expected), len(expected))
     judged = [n for n in nodes if n["layout_node"] is not None]
-    heading_errors = [x["error_deg"] for n in judged if n["exit_count"] == n["layout_exit_count"]
-                      for x in n["exits"] if x["error_deg"] is not None]
-    lengths = [(abs(e["length_m"] - e["layout_length_m"]), e["length_error_pct"]) for e in edges
-               if e["layout_pipe"] is not None and e["length_m"] is not None]
+    lengths = length_errors(edges)
     positions = [n["position_error_m"] for n in judged if n["position_error_m"] is not None]
     visits_ok = None if correct_visits is None else _ratio(sum(correct_visits), len(correct_visits))
     exact = None
@@ -263,9 +287,9 @@ def summary(doc: dict[str, Any], layout: Layout, nodes: list[dict[str, Any]], ed
         "node_precision": node_p, "node_recall": node_r, "node_f1": _f1(node_p, node_r),
         "edge_precision": edge_p, "edge_recall": edge_r, "edge_f1": _f1(edge_p, edge_r),
         "isomorphic": None, "graph_edit_distance": {"value": None, "timed_out": False, "skipped": True},
-        "exit_count_accuracy": _ratio(sum(1 for n in judged if n["exit_count"] == n["layout_exit_count"]),
-                                      len(judged)),
-        "exit_heading_error_deg": _spread(heading_errors),
+        # Of all map nodes (contract section 5): an unmatched node's exits are not right.
+        "exit_count_accuracy": _ratio(len(right_count_nodes(nodes)), len(nodes)),
+        "exit_heading_error_deg": _spread(heading_errors(nodes)),
         "length_error_m": _spread([a for a, _ in lengths], ("median", "p95")),
         "length_error_pct": _spread([p for _, p in lengths if p is not None], ("median", "p95")),
         "position_rmse_m": rounded(math.sqrt(sum(p * p for p in positions) / len(positions)))

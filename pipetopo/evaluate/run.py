@@ -9,8 +9,9 @@ them, each atomically, report.json last: a failure leaves no half-written evalua
 
 from __future__ import annotations
 
+import contextlib
 import math
-import os
+import tempfile
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -19,12 +20,18 @@ from typing import Any
 
 from pipetopo.config import Config
 from pipetopo.errors import EvaluationError
-from pipetopo.evaluate.core import evaluate
+from pipetopo.evaluate.core import check_entry, evaluate
 from pipetopo.evaluate.inputs import load_map, load_truth
+from pipetopo.evaluate.metrics import METRIC_NAMES
 from pipetopo.io.atomic import dumps_json, write_bytes, write_text
 from pipetopo.layout import load_layout
 
 REPORT_JSON = "report.json"
+# The run's timings, beside the report (as build-map's reports/build_map.json): report.json stays
+# byte-identical between runs of the same inputs.
+STAGE_REPORT = "reports/evaluate.json"
+# Written only with --crs: removed from OUT by a run without it, so no stale survey is left.
+CRS_FILES = ("map.survey.wgs84.geojson", "map.survey.gpkg")
 
 
 @dataclass(frozen=True)
@@ -47,6 +54,7 @@ class EvaluationResult:
     out: Path
     failures: tuple[str, ...]
     files: tuple[str, ...]
+    timings_s: dict[str, float]
 
 
 def parse_bound(text: str, kind: str) -> Bound:
@@ -74,16 +82,45 @@ def metric_value(metrics: dict[str, Any], name: str) -> float | None:
     """
     value: Any = metrics
     for part in name.split("."):
+        if value is None and name in METRIC_NAMES:
+            return None  # a nested metric whose parent is null (decisions without truth)
         if not isinstance(value, dict) or part not in value:
-            numeric = sorted(k for k, v in metrics.items() if not isinstance(v, dict))
-            raise EvaluationError(f"unknown metric {name!r}; metrics: {', '.join(numeric)}, and nested "
-                                  "ones such as exit_heading_error_deg.p95")
+            raise EvaluationError(f"unknown metric {name!r}; metrics: {', '.join(metric_names(metrics))}")
         value = value[part]
     if value is None:
         return None
     if isinstance(value, (bool, int, float)):
         return float(value)
     raise EvaluationError(f"metric {name!r} is not a number (give one of its parts, e.g. {name}.median)")
+
+
+def metric_names(metrics: dict[str, Any]) -> list[str]:
+    """Every name a bound may use: the numeric metrics, nested ones dotted (``decisions.new_right``)."""
+    names = []
+    for key, value in metrics.items():
+        if isinstance(value, dict):
+            names.extend(f"{key}.{part}" for part, inner in value.items() if not isinstance(inner, dict))
+        else:
+            names.append(key)
+    return sorted(names)
+
+
+# The metrics that are null without --truth (so a bound on them cannot be judged then).
+NEED_TRUTH = ("visits_correct", "exact", "decisions")
+
+
+def check_bound_names(bounds: Sequence[Bound], names: Sequence[str]) -> None:
+    """Reject bounds naming no metric before the (possibly long) evaluation runs."""
+    for bound in bounds:
+        if bound.metric not in names and bound.metric.split(".")[0] not in NEED_TRUTH:
+            raise EvaluationError(f"--fail-{bound.kind} {bound.metric}: unknown metric; metrics: "
+                                  f"{', '.join(names)}")
+
+
+def _null_reason(name: str) -> str:
+    if name.split(".")[0] in NEED_TRUTH:
+        return "it needs --truth"
+    return "this map and layout do not give it (e.g. a schematic map has no positions, lengths or headings)"
 
 
 def check_bounds(metrics: dict[str, Any], bounds: Sequence[Bound]) -> tuple[str, ...]:
@@ -93,7 +130,7 @@ def check_bounds(metrics: dict[str, Any], bounds: Sequence[Bound]) -> tuple[str,
         actual = metric_value(metrics, bound.metric)
         if actual is None:
             raise EvaluationError(f"--fail-{bound.kind} {bound.metric}: the metric is null for this "
-                                  "evaluation (visits_correct and exact need --truth)")
+                                  f"evaluation ({_null_reason(bound.metric)})")
         if bound.missed(actual):
             relation = "below" if bound.kind == "under" else "above"
             missed.append(f"{bound.metric} = {actual:g} is {relation} {bound.value:g}")
@@ -106,13 +143,35 @@ def default_out(map_path: Path) -> Path:
 
 
 def _check_writable(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise EvaluationError("the output folder is a file", out)
+    """Fail before the evaluation when OUT cannot be made: probe with a real file (root included)."""
     existing = out
     while not existing.exists() and existing != existing.parent:
         existing = existing.parent
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise EvaluationError(f"cannot write here ({existing} is read-only): give --out DIR", out)
+    if not existing.is_dir():
+        what = "the output folder" if existing == out else f"{existing}, on the way to it,"
+        raise EvaluationError(f"cannot write here: {what} is not a folder; give --out DIR", out)
+    try:
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as err:
+        raise EvaluationError(f"cannot write here ({existing} is read-only or not a real folder: "
+                              f"{err.strerror}): give --out DIR", out) from err
+
+
+def _write(out: Path, files: dict[str, bytes], report: dict[str, Any], stage: dict[str, Any]) -> None:
+    """The files, then report.json last; CRS files of an earlier run removed when not made now."""
+    try:
+        for name in sorted(files):
+            write_bytes(out / name, files[name])
+        for name in CRS_FILES:
+            if name not in files:
+                with contextlib.suppress(FileNotFoundError):
+                    (out / name).unlink()
+        write_text(out / STAGE_REPORT, dumps_json(stage))
+        write_text(out / REPORT_JSON, dumps_json(report))
+    except OSError as err:
+        raise EvaluationError(f"cannot write the evaluation: {err.strerror or err}",
+                              Path(err.filename) if err.filename else out) from err
 
 
 def _pages(report: dict[str, Any], doc: dict[str, Any], layout: Any, folder: Path | None,
@@ -161,23 +220,27 @@ def evaluate_map(map_path: str | Path, layout_path: str | Path, config: Config,
     """
     started = time.perf_counter()
     map_path, layout_path = Path(map_path), Path(layout_path)
+    if out_dir is not None and not str(out_dir).strip():
+        raise EvaluationError("--out is empty: give a folder")
     out = Path(out_dir) if out_dir is not None else default_out(map_path)
     loaded = load_map(map_path)
-    layout = load_layout(layout_path, merge_zero_length=True, crs=crs)
-    truth = load_truth(truth_path, layout, len(loaded.doc["visits"])) if truth_path is not None else None
     if not loaded.doc["nodes"]:
         raise EvaluationError("the map has no nodes", loaded.path)
+    layout = load_layout(layout_path, merge_zero_length=True, crs=crs)
+    if entry is not None:
+        check_entry(layout, entry, layout_path)
+    truth = load_truth(truth_path, layout, len(loaded.doc["visits"])) if truth_path is not None else None
+    check_bound_names(bounds, METRIC_NAMES)
     _check_writable(out)
     report = evaluate(loaded.doc, layout, config.evaluate, truth=truth.visits if truth else None,
                       driven=truth.driven if truth else None, entry=entry)
+    timings = report.pop("timings_s")
     report.update({"map": str(map_path), "layout": str(layout_path),
                    "truth": None if truth_path is None else str(truth_path)})
     failures = check_bounds(report["metrics"], bounds)
     start = time.perf_counter()
     files = _pages(report, loaded.doc, layout, loaded.folder, crs)
-    report["timings_s"]["pages"] = round(time.perf_counter() - start, 4)
-    report["timings_s"]["total"] = round(time.perf_counter() - started, 4)
-    for name in sorted(files):
-        write_bytes(out / name, files[name])
-    write_text(out / REPORT_JSON, dumps_json(report))
-    return EvaluationResult(report, out, failures, (*sorted(files), REPORT_JSON))
+    timings["pages"] = round(time.perf_counter() - start, 4)
+    timings["total"] = round(time.perf_counter() - started, 4)
+    _write(out, files, report, {"command": "evaluate", "timings_s": timings})
+    return EvaluationResult(report, out, failures, (*sorted(files), STAGE_REPORT, REPORT_JSON), timings)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from pipetopo.config import EvaluateConfig, default_config
+from pipetopo.evaluate import metrics
 from pipetopo.evaluate.core import evaluate
 from pipetopo.evaluate.metrics import visit_correctness
 from pipetopo.layout import Layout
@@ -80,11 +81,9 @@ def score_map(topomap: TopoMap, layout: Layout, truth: Sequence[str],
     report = evaluate(doc, layout, settings or default_config().evaluate, truth=list(truth),
                       driven=driven_pipes, rotation_deg=world_to_mission_deg)
     nodes = report["nodes"]
-    right_count = [n for n in nodes
-                   if n["layout_node"] is not None and n["exit_count"] == n["layout_exit_count"]]
-    errors = tuple(x["error_deg"] for n in right_count for x in n["exits"] if x["error_deg"] is not None)
-    lengths = tuple(abs(e["length_m"] - e["layout_length_m"]) for e in report["edges"]
-                    if e["layout_pipe"] is not None and e["length_m"] is not None)
+    right_count = metrics.right_count_nodes(nodes)
+    errors = tuple(metrics.heading_errors(nodes))
+    lengths = tuple(m for m, _ in metrics.length_errors(report["edges"]))
     rmse = report["metrics"]["position_rmse_m"]
     correct = sum(1 for v in report["visits"] if v["correct"])
     return MapScore(len(truth), correct, bool(report["metrics"]["exact"]), errors, len(right_count),

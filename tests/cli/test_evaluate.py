@@ -71,10 +71,10 @@ def test_report_json_is_byte_identical_across_runs(built: tuple[str, Path]) -> N
         code, _, stderr = run("evaluate", str(out), "--layout", str(SAMPLES / name / "layout.yaml"),
                               "--out", str(target))
         assert code == 0, stderr
-        report = json.loads((target / "report.json").read_text())
-        report.pop("timings_s")
-        texts.append(json.dumps(report))
-    assert texts[0] == texts[1]
+        texts.append((target / "report.json").read_bytes())
+        assert set(json.loads((target / "reports" / "evaluate.json").read_text())["timings_s"]) == {
+            "register", "metrics", "pages", "total"}
+    assert texts[0] == texts[1] and b"timings_s" not in texts[0]
 
 
 @pytest.fixture
@@ -131,10 +131,10 @@ def test_bad_input_is_one_line_naming_the_file(case: dict[str, Path], tmp_path: 
         assert stderr.count("\n") == 1 and where in stderr and what in stderr, stderr
 
 
-def test_read_only_default_out_fails_clearly(case: dict[str, Path], monkeypatch: pytest.MonkeyPatch) -> None:
+def test_read_only_default_out_fails_clearly(case: dict[str, Path]) -> None:
     folder = case["map"].parent
-    if os.geteuid() == 0:  # root writes anywhere: make the folder read-only as access() sees it
-        monkeypatch.setattr("pipetopo.evaluate.run.os.access", lambda path, mode: Path(path) != folder)
+    if os.geteuid() == 0:
+        pytest.skip("root writes into a 0555 folder; test_unwritable_out_exits_two covers root")
     os.chmod(folder, 0o555)
     try:
         code, _, stderr = run("evaluate", str(case["map"]), "--layout", str(case["layout"]))
@@ -142,6 +142,55 @@ def test_read_only_default_out_fails_clearly(case: dict[str, Path], monkeypatch:
         os.chmod(folder, 0o755)
     assert code == 2 and "read-only" in stderr and "--out" in stderr
     assert not (folder / "evaluation").exists()
+
+
+def test_unwritable_out_exits_two(case: dict[str, Path], tmp_path: Path) -> None:
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    base = ["evaluate", str(case["map"]), "--layout", str(case["layout"])]
+    targets = [(str(afile / "sub"), "afile, on the way to it, is not a folder"), ("/proc/evalout", "/proc"),
+               (str(afile), "the output folder is not a folder")]
+    if Path("/sys").is_dir():
+        targets.append(("/sys/evalout", "/sys"))
+    for out, what in targets:
+        code, _, stderr = run(*base, "--out", out)
+        assert code == 2 and stderr.startswith("error: ") and what in stderr, stderr
+        assert "Traceback" not in stderr and stderr.count("\n") == 1
+    code, _, stderr = run(*base, "--out", "")
+    assert code == 2 and "--out" in stderr and "empty" in stderr
+
+
+def test_entry_is_checked_with_truth_too(case: dict[str, Path], tmp_path: Path) -> None:
+    code, _, stderr = run("evaluate", str(case["map"]), "--layout", str(case["layout"]), "--truth",
+                          str(case["truth"]), "--entry", "ZZ", "--out", str(tmp_path / "o"))
+    assert code == 2 and "--entry ZZ" in stderr and "layout.geojson" in stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_bound_messages_name_the_reason(case: dict[str, Path], tmp_path: Path) -> None:
+    base = ["evaluate", str(case["map"]), "--layout", str(case["layout"]), "--out", str(tmp_path / "o")]
+    code, _, stderr = run(*base, "--fail-under", "decisions.new_right=1")
+    assert code == 2 and "null" in stderr and "--truth" in stderr
+    code, _, stderr = run(*base, "--fail-under", "nonsense=1")
+    assert code == 2 and "unknown metric" in stderr
+    assert "length_error_m.p95" in stderr and "decisions.new_right" in stderr
+    assert not (tmp_path / "o").exists()  # names checked before the evaluation
+
+
+def test_crs_files_of_an_earlier_run_are_removed(case: dict[str, Path], tmp_path: Path) -> None:
+    pytest.importorskip("pyproj")
+    pytest.importorskip("pyogrio")
+    lay = handmade.layout(origin=(500_000.0, 5_700_000.0))
+    utm = tmp_path / "utm.geojson"
+    utm.write_text(json.dumps(layout_to_geojson(lay)))
+    out = tmp_path / "o"
+    base = ["evaluate", str(case["map"]), "--layout", str(utm), "--out", str(out)]
+    assert run(*base, "--crs", "EPSG:32630")[0] == 0
+    assert (out / "map.survey.gpkg").is_file() and (out / "map.survey.wgs84.geojson").is_file()
+    code, _, stderr = run(*base)
+    assert code == 0, stderr
+    assert not (out / "map.survey.gpkg").exists() and not (out / "map.survey.wgs84.geojson").exists()
+    assert (out / "map.survey.geojson").is_file()
 
 
 def test_lonlat_geojson_needs_a_crs(case: dict[str, Path], tmp_path: Path) -> None:

@@ -203,3 +203,32 @@ def test_report_is_deterministic() -> None:
     for report in (first, second):
         report.pop("timings_s")
     assert json.dumps(first) == json.dumps(second)
+
+
+def test_exit_count_accuracy_is_a_fraction_of_all_map_nodes() -> None:
+    lay = handmade.layout()
+    doc = handmade.map_doc(lay, handmade.SMALL_ROUTE)
+    # The last revisit made a second node of its junction: that node corresponds to nothing.
+    visit = next(v for v in reversed(doc["visits"]) if v["decision"] == "known")
+    twin = copy.deepcopy(next(n for n in doc["nodes"] if n["id"] == visit["node"]))
+    for node in doc["nodes"]:
+        if node["id"] == visit["node"]:
+            node["visits"].remove(visit["visit"])
+    twin.update(id="twin", visits=[visit["visit"]])
+    doc["nodes"].append(twin)
+    visit.update(node="twin", decision="new")
+    report = evaluate(doc, lay, SETTINGS, truth=handmade.SMALL_ROUTE)
+    assert report["correspondence"]["twin"] is None
+    right = sum(1 for n in report["nodes"] if n["layout_node"] is not None
+                and n["exit_count"] == n["layout_exit_count"])
+    assert right == len(lay.nodes)
+    assert report["metrics"]["exit_count_accuracy"] == pytest.approx(right / len(doc["nodes"]), abs=1e-6)
+
+
+def test_metric_names_are_every_numeric_metric() -> None:
+    from pipetopo.evaluate.metrics import METRIC_NAMES
+    from pipetopo.evaluate.run import metric_names
+
+    lay = handmade.layout()
+    report = evaluate(handmade.map_doc(lay, handmade.SMALL_ROUTE), lay, SETTINGS, truth=handmade.SMALL_ROUTE)
+    assert tuple(metric_names(report["metrics"])) == METRIC_NAMES
