@@ -85,14 +85,16 @@ class BagImage:
 
     def read_bytes(self) -> bytes:
         """The encoded image (CompressedImage.data)."""
-        if _standard(self.schema):
-            data = self.file.message_data(self.place)
+        data = self.file.message_data(self.place)
+        if _standard(self.schema) and fast_cdr.plain_le(data):
             try:
                 return bytes(fast_cdr.FAST[ros_messages.COMPRESSED_IMAGE](data)[2])
             except (ValueError, IndexError, struct.error) as err:
                 raise MissionError(f"topic {self.channel.topic}: message {self.number} cannot be decoded "
                                    f"({type(err).__name__}: {err})", self.file.path) from err
-        return bytes(self.message().data)
+        decode = cached_decoder(self.file, self.channel, self.schema)
+        topic, path = self.channel.topic, self.file.path
+        return bytes(ros_messages.safe_decode(decode, data, topic, path, self.number).data)
 
     def open_stream(self) -> BinaryIO:
         return io.BytesIO(self.read_bytes())

@@ -33,13 +33,19 @@ _V3 = struct.Struct("<3d")
 NS = 1_000_000_000
 
 
+def plain_le(data: bytes | memoryview) -> bool:
+    """Whether ``data`` is plain little-endian CDR (encapsulation 0x0001), the only one read here;
+    big-endian or parameter-list CDR goes to the schema's decoder."""
+    return len(data) >= 4 and data[0] == 0 and data[1] == 1
+
+
 class _Cursor:
     """Little-endian CDR: alignment counted from the end of the 4-byte encapsulation header."""
 
     __slots__ = ("data", "pos")
 
     def __init__(self, data: bytes):
-        if len(data) < 4 or data[1] != 1:
+        if not plain_le(data):
             raise ValueError("not little-endian CDR")
         self.data, self.pos = data, 4
 

@@ -157,7 +157,17 @@ def _reader(channel: Channel, schemas: dict[int, Schema], path: Path) -> Callabl
     schema = schemas.get(channel.schema_id)
     type_name = ros_messages.channel_type(channel, schemas)
     if schema is not None and channel.message_encoding == "cdr" and fast_cdr.standard_layout(schema):
-        return fast_cdr.FAST[type_name]
+        fast = fast_cdr.FAST[type_name]
+        slow: list[Callable[[bytes], Any]] = []
+
+        def read(data: bytes) -> tuple:
+            if fast_cdr.plain_le(data):
+                return fast(data)
+            if not slow:  # big-endian CDR, valid if rare: the schema's decoder, built once
+                slow.append(ros_messages.decoder(channel, schemas, path))
+            return fast_cdr.generic(type_name, slow[0](data))
+
+        return read
     decode = ros_messages.decoder(channel, schemas, path)
     return lambda data: fast_cdr.generic(type_name, decode(data))
 

@@ -483,3 +483,38 @@ def test_an_empty_compressed_channel_gives_way_to_raw_images(tmp_path: Path) -> 
     np.testing.assert_array_equal(grey, pattern(6)[:, :, 0])
     uses = {t.topic: t.use for t in mission.topics}
     assert uses == {CONFIG.topics.image_compressed: "", CONFIG.topics.image_raw: "image_raw"}
+
+
+def test_big_endian_cdr_is_read_as_the_schema_decoder_reads_it(tmp_path: Path) -> None:
+    # CDR_BE (encapsulation 0x0000) is valid CDR; the struct fast path reads only CDR_LE.
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    t = store.types
+    with Writer(tmp_path / "bag", version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        image = writer.add_connection(CONFIG.topics.image_compressed, rm.COMPRESSED_IMAGE, typestore=store)
+        imu = writer.add_connection(CONFIG.topics.imu, rm.IMU, typestore=store)
+        v = t["geometry_msgs/msg/Vector3"]
+        for k in range(40):
+            t_ns = 99 * 10**9 + k * 10**8
+            message = t[rm.IMU](
+                header=_stamp(store, t_ns),
+                orientation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+                orientation_covariance=np.r_[-1.0, np.zeros(8)],
+                angular_velocity=v(x=0.0, y=0.0, z=0.2),
+                angular_velocity_covariance=np.zeros(9),
+                linear_acceleration=v(x=0.0, y=0.0, z=0.0),
+                linear_acceleration_covariance=np.zeros(9),
+            )
+            writer.write(imu, t_ns, bytes(store.serialize_cdr(message, rm.IMU, little_endian=False)))
+        for _, _, fields, t_ns in _images(CONFIG.topics.image_compressed):
+            message = t[rm.COMPRESSED_IMAGE](
+                header=_stamp(store, t_ns), format="png", data=np.frombuffer(fields["data"], np.uint8)
+            )
+            data = store.serialize_cdr(message, rm.COMPRESSED_IMAGE, little_endian=False)
+            writer.write(image, t_ns, bytes(data))
+    (tmp_path / "bag" / "mission.yaml").write_text(YAML)
+    mission = load_mission(tmp_path / "bag", CONFIG)
+    assert [len(v.frames) for v in mission.visits] == [4, 4]
+    grey = decode_grey(mission.visits[1].frames[1].source, "uint8")
+    np.testing.assert_array_equal(grey, pattern(5)[:, :, 0])
+    assert mission.imu.source == "gyro_z" and mission.imu.t.size == 40
+    np.testing.assert_allclose(mission.imu.yaw_rad, 0.2 * (mission.imu.t - mission.imu.t[0]), atol=1e-9)
