@@ -173,8 +173,12 @@ def _reader(channel: Channel, schemas: dict[int, Schema], path: Path) -> Callabl
 
 
 def _scan_file(index: BagIndex, path: Path, config: MissionConfig) -> None:
-    file = McapFile(path, config.max_chunk_bytes)
     state = ScanState()
+    try:
+        file = McapFile(path, config.max_chunk_bytes)
+    except DamagedMcapError as err:  # empty or not MCAP: as a cut at its first byte
+        index.damage, index.damage_in_data = err, True
+        return
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     readers: dict[int, Callable[[bytes], tuple]] = {}

@@ -90,3 +90,22 @@ def test_reading_many_bags_keeps_no_descriptor_open(bag: tuple) -> None:
         del mission, copy
         gc.collect()
     assert len(os.listdir("/proc/self/fd")) <= before
+
+
+@pytest.mark.parametrize("left", [0, 8])  # nothing, or the magic bytes alone
+def test_a_split_bag_whose_last_file_is_empty_keeps_the_visits_before_it(
+    bag: tuple, tmp_path: Path, left: int
+) -> None:
+    # A recording killed just after rosbag2 opened its next split file leaves that file empty.
+    _, folder = bag
+    options = WriteOptions(compression="none", chunk_bytes=64 * 1024, split_bytes=600_000)
+    convert(folder, tmp_path / "split", "rosbag2", CONFIG, options=options)
+    files = sorted((tmp_path / "split").glob("*.mcap"), key=lambda p: int(p.stem.rsplit("_", 1)[1]))
+    assert len(files) >= 3
+    files[-1].write_bytes(files[-1].read_bytes()[:left])
+    whole = load_mission(tmp_path / "split", CONFIG)
+    warning = next(w for w in whole.warnings if "the bag ends there" in w)
+    assert str(files[-1]) in warning
+    assert 0 < len(whole.visits) < len(folder.visits)
+    for kept, source in zip(whole.visits, folder.visits, strict=False):
+        assert [f.t for f in kept.frames] == [f.t for f in source.frames]
