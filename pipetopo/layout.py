@@ -13,7 +13,6 @@ writes the YAML form back, so that a layout round-trips exactly.
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import json
 import math
 from collections import Counter
@@ -406,6 +405,8 @@ def parse_layout(data: Any, source: str | Path | None = None, default_name: str 
         raise LayoutError("a layout must be a mapping with 'nodes' and 'pipes'", source)
     if data.get("type") == "FeatureCollection":
         return parse_geojson(data, source, default_name, merge_zero_length, crs)
+    if "type" in data:  # a GeoJSON object, but not the FeatureCollection a layout is
+        raise LayoutError(f"a GeoJSON layout must be a FeatureCollection, got type {data['type']!r}", source)
     unknown = sorted(str(k) for k in data if k not in ("format", "name", "nodes", "pipes"))
     if unknown:
         raise LayoutError(f"unknown key '{unknown[0]}'; allowed keys: format, name, nodes, pipes", source)
@@ -498,136 +499,6 @@ def fold_zero_length_pipes(nodes: list[Node],
     return kept_nodes, kept_pipes, {node_id: root(node_id) for node_id in sorted(alias)}
 
 
-def _polyline_length(points: list[tuple[float, float]]) -> float:
-    return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in itertools.pairwise(points))
-
-
-def _xy(value: Any, what: str, source: str | Path | None) -> tuple[float, float]:
-    if (not isinstance(value, (list, tuple)) or len(value) < 2
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value[:2])):
-        raise LayoutError(f"{what}: coordinates must be [x, y], got {value!r}", source)
-    return float(value[0]), float(value[1])
-
-
-def _declared_crs(data: dict[str, Any]) -> str | None:
-    """The name in a GeoJSON's (pre-RFC 7946) ``crs`` member, or None."""
-    member = data.get("crs")
-    if isinstance(member, dict) and isinstance(member.get("properties"), dict):
-        name = member["properties"].get("name")
-        return str(name) if name is not None else None
-    return None
-
-
-def _looks_lonlat(data: dict[str, Any], points: list[tuple[float, float]],
-                  raw_pipes: list[dict[str, Any]], lines: dict[int, list[tuple[float, float]]]) -> bool:
-    """Whether a FeatureCollection's coordinates are lon/lat degrees rather than metres.
-
-    A declared ``crs`` decides (CRS84 / EPSG:4326 are degrees). Without one: every coordinate
-    within lon/lat bounds and pipes shorter, in file units, than their own diameters (a network
-    of 2 cm pipes 15 cm wide is not metres; in degrees it is a 2 km network).
-    """
-    declared = _declared_crs(data)
-    if declared is not None:
-        return declared.upper().replace("::", ":").endswith(("CRS84", "EPSG:4326", "EPSG:4258"))
-    if not points or not all(-180.0 <= x <= 180.0 and -90.0 <= y <= 90.0 for x, y in points):
-        return False
-    spans = sorted(math.hypot(p[-1][0] - p[0][0], p[-1][1] - p[0][1]) for p in lines.values())
-    diameters = sorted(float(d) for d in (r.get("diameter_m") for r in raw_pipes)
-                       if isinstance(d, (int, float)) and not isinstance(d, bool))
-    if not spans:
-        return False
-    return spans[len(spans) // 2] < (diameters[len(diameters) // 2] if diameters else 0.1)
-
-
-def _projector(crs: str, source: str | Path | None) -> Any:
-    """A function (lon, lat) -> (x, y) metres of the projected ``crs`` (pyproj, ``pipetopo[gis]``)."""
-    try:
-        import pyproj
-    except ImportError as err:
-        raise LayoutError("projecting lon/lat needs pyproj: pip install 'pipetopo[gis]'", source) from err
-    try:
-        target = pyproj.CRS.from_user_input(crs)
-    except pyproj.exceptions.CRSError as err:
-        raise LayoutError(f"unknown CRS {crs!r}: {err}", source) from err
-    if not target.is_projected:
-        raise LayoutError(f"--crs {crs} is not a projected CRS in metres (e.g. a UTM zone, EPSG:27700)",
-                          source)
-    transformer = pyproj.Transformer.from_crs("EPSG:4326", target, always_xy=True)
-    return lambda lon, lat: tuple(float(v) for v in transformer.transform(lon, lat))
-
-
-def parse_geojson(data: dict[str, Any], source: str | Path | None = None,
-                  default_name: str = "layout", merge_zero_length: bool = False,
-                  crs: str | None = None) -> Layout:
-    """Build a layout from a GeoJSON FeatureCollection (contract section 2).
-
-    Point features are nodes (``id`` from the feature's ``id`` member or property, ``kind``
-    property); LineString features are pipes (``from``, ``to``, ``diameter_m`` properties and
-    optionally ``length_m``, ``heading_from_deg``, ``heading_to_deg``). A LineString of more
-    than two points is a curved pipe: its length and end headings default to the polyline's.
-    Coordinates are metres in a projected frame, or lon/lat degrees (RFC 7946, recognised by
-    :func:`_looks_lonlat`), which are projected into ``crs`` and rejected without one.
-    """
-    features = data.get("features")
-    if not isinstance(features, list):
-        raise LayoutError("a GeoJSON FeatureCollection needs a 'features' list", source)
-    nodes: list[Node] = []
-    raw_pipes: list[dict[str, Any]] = []
-    lines: dict[int, list[tuple[float, float]]] = {}
-    for i, feature in enumerate(features):
-        if not isinstance(feature, dict) or not isinstance(feature.get("geometry"), dict):
-            raise LayoutError(f"feature #{i + 1} has no geometry", source)
-        geometry = feature["geometry"]
-        properties = feature.get("properties") or {}
-        if not isinstance(properties, dict):
-            raise LayoutError(f"feature #{i + 1}: 'properties' must be a mapping", source)
-        feature_id = properties.get("id", feature.get("id"))
-        kind = geometry.get("type")
-        if kind == "Point":
-            if feature_id is None:
-                raise LayoutError(f"Point feature #{i + 1} has no 'id'", source)
-            node_id = _text_id(feature_id, f"Point feature #{i + 1} id", source)
-            x, y = _xy(geometry.get("coordinates"), f"node {node_id}", source)
-            node_kind = properties.get("kind", "junction")
-            if not isinstance(node_kind, str):
-                raise LayoutError(f"node {node_id}: 'kind' must be text, got {node_kind!r}", source)
-            nodes.append(Node(node_id, x, y, node_kind))
-        elif kind == "LineString":
-            if feature_id is None:
-                raise LayoutError(f"LineString feature #{i + 1} has no 'id'", source)
-            coordinates = geometry.get("coordinates")
-            if not isinstance(coordinates, list) or len(coordinates) < 2:
-                raise LayoutError(f"pipe {feature_id}: a LineString needs two or more points", source)
-            record = {k: properties[k] for k in PIPE_KEYS if k in properties}
-            record["id"] = feature_id
-            lines[len(raw_pipes)] = [_xy(c, f"pipe {feature_id}", source) for c in coordinates]
-            raw_pipes.append(record)
-        else:
-            raise LayoutError(
-                f"feature #{i + 1}: geometry {kind!r} is neither a Point nor a LineString", source
-            )
-    if not nodes:
-        raise LayoutError("the FeatureCollection has no Point features (nodes)", source)
-    if _looks_lonlat(data, [(n.x, n.y) for n in nodes], raw_pipes, lines):
-        if crs is None:
-            raise LayoutError("coordinates are lon/lat degrees (RFC 7946): give --crs EPSG:NNNN naming "
-                              "the projected CRS (metres) to put them in", source)
-        project = _projector(crs, source)
-        nodes = [dataclasses.replace(n, x=xy[0], y=xy[1]) for n in nodes for xy in [project(n.x, n.y)]]
-        lines = {k: [project(*point) for point in points] for k, points in lines.items()}
-    # A polyline of more than two points says how the pipe runs: use it where not given.
-    for index, points in lines.items():
-        record = raw_pipes[index]
-        if len(points) > 2:
-            record.setdefault("length_m", _polyline_length(points))
-            first = (points[1][0] - points[0][0], points[1][1] - points[0][1])
-            last = (points[-2][0] - points[-1][0], points[-2][1] - points[-1][1])
-            record.setdefault("heading_from_deg", direction_deg(*first))
-            record.setdefault("heading_to_deg", direction_deg(*last))
-    name = data.get("name", (data.get("properties") or {}).get("name", default_name))
-    return _finish(str(name), nodes, raw_pipes, source, merge_zero_length)
-
-
 def load_layout(path: str | Path, merge_zero_length: bool = False, crs: str | None = None) -> Layout:
     """Read a surveyed layout: ``layout.yaml`` or a GeoJSON FeatureCollection.
 
@@ -689,22 +560,8 @@ def dump_layout(layout: Layout) -> str:
     return yaml.safe_dump(layout_to_dict(layout), sort_keys=False, allow_unicode=True, width=100)
 
 
-def layout_to_geojson(layout: Layout) -> dict[str, Any]:
-    """The layout as a GeoJSON FeatureCollection (straight LineStrings, explicit headings)."""
-    features: list[dict[str, Any]] = [
-        {"type": "Feature", "geometry": {"type": "Point", "coordinates": [n.x, n.y]},
-         "properties": {"id": n.id, "kind": n.kind}}
-        for n in layout.nodes
-    ]
-    for p in layout.pipes:
-        a, b = layout.node(p.source), layout.node(p.target)
-        features.append({
-            "type": "Feature",
-            "geometry": {"type": "LineString", "coordinates": [[a.x, a.y], [b.x, b.y]]},
-            "properties": {
-                "id": p.id, "from": p.source, "to": p.target, "diameter_m": p.diameter_m,
-                "length_m": p.length_m, "heading_from_deg": p.heading_source_deg,
-                "heading_to_deg": p.heading_target_deg,
-            },
-        })
-    return {"type": "FeatureCollection", "name": layout.name, "features": features}
+# GeoJSON reading and writing, lon/lat and CRS checks live in layout_geo (imported last: it
+# builds on the names above).
+from pipetopo.layout_geo import layout_to_geojson, parse_geojson  # noqa: E402
+
+__all__ = ["layout_to_geojson", "parse_geojson"]

@@ -48,3 +48,39 @@ def test_lonlat_is_projected_and_a_geographic_crs_refused() -> None:
         parse_layout(data, "survey.geojson", crs="EPSG:4326")
     with pytest.raises(LayoutError, match="unknown CRS"):
         parse_layout(data, "survey.geojson", crs="EPSG:99999999")
+
+
+def test_a_proj_string_is_named_by_its_code_and_an_unnamed_one_refused() -> None:
+    pytest.importorskip("pyproj")
+    from pipetopo.layout_geo import projected_crs
+
+    assert projected_crs("+proj=utm +zone=30 +datum=WGS84")[1] == "EPSG:32630"
+    assert projected_crs("EPSG:27700")[1] == "EPSG:27700"
+    with pytest.raises(LayoutError, match="no EPSG"):
+        projected_crs("+proj=tmerc +lat_0=12.3 +lon_0=-3.21 +k=0.9991 +x_0=1234 +datum=WGS84 +units=m")
+
+
+def test_a_layout_outside_the_crs_or_badly_scaled_is_refused() -> None:
+    pyproj = pytest.importorskip("pyproj")
+    from pipetopo.layout_geo import check_crs_fits, projected_crs
+
+    def placed(crs: str, lon: float, lat: float) -> list[tuple[float, float]]:
+        x, y = pyproj.Transformer.from_crs("EPSG:4326", crs, always_xy=True).transform(lon, lat)
+        return [(x + n.x, y + n.y) for n in handmade.layout().nodes]
+
+    utm, name = projected_crs("EPSG:32630")
+    check_crs_fits(utm, name, placed(name, -3.0, 51.45))  # in zone 30N: fine
+    with pytest.raises(LayoutError, match="outside its area of use"):
+        check_crs_fits(utm, name, [(n.x, n.y) for n in handmade.layout().nodes])  # a local site grid
+    swiss, name = projected_crs("EPSG:2056")
+    with pytest.raises(LayoutError, match="outside its area of use"):
+        check_crs_fits(swiss, name, placed("EPSG:32630", -3.0, 51.45))
+    mercator, name = projected_crs("EPSG:3857")
+    with pytest.raises(LayoutError, match=r"scales distances by 1\.6"):
+        check_crs_fits(mercator, name, placed(name, -3.0, 51.45))
+    check_crs_fits(mercator, name, placed(name, 10.0, 0.2))  # at the equator Web Mercator is true
+
+
+def test_a_geojson_that_is_not_a_feature_collection_is_named() -> None:
+    with pytest.raises(LayoutError, match="must be a FeatureCollection, got type 'Feature'"):
+        parse_layout({"type": "Feature"}, "survey.geojson")

@@ -227,6 +227,11 @@ def evaluate_map(map_path: str | Path, layout_path: str | Path, config: Config,
     if not loaded.doc["nodes"]:
         raise EvaluationError("the map has no nodes", loaded.path)
     layout = load_layout(layout_path, merge_zero_length=True, crs=crs)
+    if crs is not None:
+        from pipetopo.layout_geo import check_crs_fits, projected_crs
+
+        parsed, crs = projected_crs(crs, layout_path)  # "EPSG:NNNN" from here on (GIS files name it)
+        check_crs_fits(parsed, crs, [(n.x, n.y) for n in layout.nodes], layout_path)
     if entry is not None:
         check_entry(layout, entry, layout_path)
     truth = load_truth(truth_path, layout, len(loaded.doc["visits"])) if truth_path is not None else None

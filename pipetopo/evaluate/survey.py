@@ -195,16 +195,15 @@ def _gis_modules() -> tuple[Any, Any]:
 
 
 def _projected_crs(pyproj: Any, crs: str) -> Any:
-    """The pyproj CRS named ``crs``, checked to be projected with metre axes."""
+    """The pyproj CRS ``crs`` names, by the one CRS check (:func:`pipetopo.layout_geo.projected_crs`)."""
+    del pyproj
+    from pipetopo.errors import LayoutError
+    from pipetopo.layout_geo import projected_crs
+
     try:
-        parsed = pyproj.CRS.from_user_input(crs)
-    except pyproj.exceptions.CRSError as err:
-        raise EvaluationError(f"--crs {crs}: not a coordinate reference system pyproj knows") from err
-    units = {axis.unit_name for axis in parsed.axis_info}
-    if not parsed.is_projected or units - {"metre"}:
-        raise EvaluationError(f"--crs {crs}: not a projected CRS in metres ({parsed.name}); name the "
-                              "survey's projected CRS, e.g. EPSG:27700 or a UTM zone")
-    return parsed
+        return projected_crs(crs)[0]
+    except LayoutError as err:
+        raise EvaluationError(err.message) from err
 
 
 def wgs84_geojson(pyproj: Any, features: list[dict[str, Any]], name: str, crs: Any) -> dict[str, Any]:

@@ -185,8 +185,10 @@ def test_crs_files_of_an_earlier_run_are_removed(case: dict[str, Path], tmp_path
     utm.write_text(json.dumps(layout_to_geojson(lay)))
     out = tmp_path / "o"
     base = ["evaluate", str(case["map"]), "--layout", str(utm), "--out", str(out)]
-    assert run(*base, "--crs", "EPSG:32630")[0] == 0
+    assert run(*base, "--crs", "+proj=utm +zone=30 +datum=WGS84")[0] == 0  # a PROJ string: named by its code
     assert (out / "map.survey.gpkg").is_file() and (out / "map.survey.wgs84.geojson").is_file()
+    member = json.loads((out / "map.survey.geojson").read_text())["crs"]
+    assert member["properties"]["name"] == "urn:ogc:def:crs:EPSG::32630"
     code, _, stderr = run(*base)
     assert code == 0, stderr
     assert not (out / "map.survey.gpkg").exists() and not (out / "map.survey.wgs84.geojson").exists()
