@@ -135,18 +135,7 @@ def load_bag(form: MissionForm, config: MissionConfig | None = None) -> BagMissi
                 f"image is {size[0]}x{size[1]}, the mission's camera is {camera.width}x{camera.height}",
                 source.name,
             )
-    groups = group_visits([t for t, _, _ in images], config.visit_gap_s)
-    if damage is not None and index.damage_in_data:
-        groups = groups[:-1]  # the visit the damage cut off may be incomplete
-        if not groups:
-            raise MissionError(f"{damage.message}; no complete visit before it", damage.path)
-        notes.append(
-            f"{damage}: the bag ends there; the {len(groups)} complete visits before it are read, "
-            "the visit it cut off is left out"
-        )
-    elif damage is not None:
-        notes.append(f"{damage} (after the last message: every message was read)")
-
+    groups = _complete_visits(images, index, config, notes)
     _check_bursts(images, groups, camera, config, where)
     visits, capture = _visits(images, groups, data, index, chosen, yaml_where, notes)
     imu, odometry, ranges = _logs(index, chosen, where, notes)
@@ -170,6 +159,24 @@ def load_bag(form: MissionForm, config: MissionConfig | None = None) -> BagMissi
         files=tuple(str(f) for f in form.files),
         topics=_topic_infos(index, chosen),
     )
+
+
+def _complete_visits(images: list, index: BagIndex, config: MissionConfig, notes: list[str]) -> list:
+    """The visits' ``(start, end)`` image ranges by the gap rule; damage inside the data drops
+    the last one (the cut may have shortened it) and is said in ``notes``."""
+    groups = group_visits([t for t, _, _ in images], config.visit_gap_s)
+    damage = index.damage
+    if damage is not None and index.damage_in_data:
+        groups = groups[:-1]
+        if not groups:
+            raise MissionError(f"{damage.message}; no complete visit before it", damage.path)
+        notes.append(
+            f"{damage}: the bag ends there; the {len(groups)} complete visits before it are read, "
+            "the visit it cut off is left out"
+        )
+    elif damage is not None:
+        notes.append(f"{damage} (after the last message: every message was read)")
+    return groups
 
 
 def _logs(index: BagIndex, chosen: dict[str, str], where: Path, notes: list[str]) -> tuple:
