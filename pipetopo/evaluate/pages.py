@@ -212,14 +212,24 @@ def listings(report: dict[str, Any]) -> list[tuple[str, tuple[str, ...], list[tu
     return out
 
 
+def ambiguity_reason(report: dict[str, Any]) -> str:
+    """Why the registration is ambiguous, as far as the report tells: a poor fit or a symmetric one."""
+    reg = report.get("registration") or {}
+    matched, nodes = int(reg.get("inliers") or 0), len(report.get("nodes") or [])
+    if nodes and 2 * matched < nodes:
+        return (f"the layout fits the map poorly (only {matched} of {nodes} map nodes placed on a layout "
+                "node): a map of another network, a wrong --entry, or a map too far off")
+    return "another placement of the map on the layout fits about as well (a symmetric layout?)"
+
+
 def render_markdown(report: dict[str, Any], map_doc: dict[str, Any]) -> str:
     """report.md text: the tables of report.html, no plots (report.md stays one file)."""
     out = [f"# {_title(report, map_doc)}", ""]
     out += [_md_table(("input", "path"), _sources(report)), ""]
     reg = report.get("registration") or {}
     if reg.get("ambiguous"):
-        out += ["**The registration is ambiguous**: another placement of the map on the layout fits about "
-                "as well (a symmetric layout); node correspondences and errors below may be wrong.", ""]
+        out += [f"**The registration is ambiguous**: {ambiguity_reason(report)}; node correspondences and "
+                "errors below may be wrong.", ""]
     if _warnings(report):
         out += ["## Warnings", "", *[f"- {w}" for w in _warnings(report)], ""]
     out += ["## Metrics", "",
@@ -298,9 +308,9 @@ def render_html(report: dict[str, Any], map_doc: dict[str, Any], figures: list[s
              html_table(("input", "path"), _sources(report))]
     reg = report.get("registration") or {}
     if reg.get("ambiguous"):
-        parts.append('<p class="warn"><b>The registration is ambiguous</b>: another placement of the map on '
-                     "the layout fits about as well (a symmetric layout); node correspondences and errors "
-                     "below may be wrong.</p>")
+        reason = _esc(ambiguity_reason(report))
+        parts.append(f'<p class="warn"><b>The registration is ambiguous</b>: {reason}; '
+                     "node correspondences and errors below may be wrong.</p>")
     if _warnings(report):
         parts.append('<div class="warn"><b>Warnings</b><ul>'
                      + "".join(f"<li>{_esc(w)}</li>" for w in _warnings(report)) + "</ul></div>")

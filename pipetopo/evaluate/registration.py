@@ -25,7 +25,7 @@ the layout centroid, and only the returned translation is in the layout's own fr
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -345,14 +345,32 @@ def register_survey(mapg: MapGeometry, layg: LayoutGeometry, settings: EvaluateC
     settings
         The ``evaluate`` configuration (gates, anchors, sample sizes, ambiguity ratio).
     entry
-        Layout node index the mission's first node is known to be (``--entry``), or None.
+        Layout node index the mission's first node is known to be (``--entry``), or None. The
+        map is registered without it too: where that fits better, the entry is doubted (a
+        note, ``ambiguous``, confidence 0) rather than trusted silently.
     """
+    registration, score = _register_survey(mapg, layg, settings, entry)
+    if entry is None:
+        return registration
+    free, free_score = _register_survey(mapg, layg, settings, None)
+    if free_score <= score:
+        return registration
+    start = free.correspondence.get(mapg.entry) if mapg.entry is not None else None
+    where = "elsewhere" if start is None else f"at {layg.ids[start]}"
+    note = (f"--entry {layg.ids[entry]} is doubtful: the map fits the layout better with its first node "
+            f"{where} (score {free_score:g} against {score:g}); check the entry")
+    return replace(registration, confidence=0.0, ambiguous=True, notes=(*registration.notes, note))
+
+
+def _register_survey(mapg: MapGeometry, layg: LayoutGeometry, settings: EvaluateConfig,
+                     entry: int | None) -> tuple[Registration, float]:
+    """:func:`register_survey` with ``entry`` taken as given, and the best hypothesis's score."""
     gate = max(settings.gate_m, settings.gate_pipe_fraction * layg.median_pipe_m)
     hyps = _hypotheses(mapg, layg, settings, entry)
     if not hyps:
         return Registration(Transform(0.0, float(layg.centroid[0]), float(layg.centroid[1])), {}, "survey",
                             0.0, True, None, ("no registration hypothesis: no map node's exits pair with "
-                                              "a layout node's",))
+                                              "a layout node's",)), 0.0
     tree = cKDTree(layg.xy)
     results: list[tuple[float, float, int, _Hypothesis, dict[int, int]]] = []
     if mapg.metric:
@@ -389,7 +407,7 @@ def register_survey(mapg: MapGeometry, layg: LayoutGeometry, settings: EvaluateC
     return Registration(transform, dict(sorted(match.items())), "survey",
                         float(np.clip(confidence, 0.0, 1.0)),
                         bool(best_score <= 0 or ratio >= settings.ambiguity_ratio),
-                        _rmse(mapg, layg, best, match) if mapg.metric else None)
+                        _rmse(mapg, layg, best, match) if mapg.metric else None), float(best_score)
 
 
 def _rmse(mapg: MapGeometry, layg: LayoutGeometry, hyp: _Hypothesis, match: dict[int, int]) -> float | None:

@@ -232,3 +232,16 @@ def test_metric_names_are_every_numeric_metric() -> None:
     lay = handmade.layout()
     report = evaluate(handmade.map_doc(lay, handmade.SMALL_ROUTE), lay, SETTINGS, truth=handmade.SMALL_ROUTE)
     assert tuple(metric_names(report["metrics"])) == METRIC_NAMES
+
+
+def test_a_wrong_entry_is_doubted_not_trusted() -> None:
+    lay = handmade.layout()
+    doc = handmade.map_doc(lay, handmade.SMALL_ROUTE, rotation_deg=37.0, offset=(5.0, 2.0))
+    right = evaluate(doc, lay, SETTINGS, entry=handmade.SMALL_ROUTE[0])
+    assert not right["registration"]["ambiguous"] and right["registration"]["confidence"] > 0.5
+    assert right["warnings"] == []
+    wrong_entry = next(n.id for n in lay.nodes if n.kind == "dead_end" and n.id != handmade.SMALL_ROUTE[0])
+    wrong = evaluate(doc, lay, SETTINGS, entry=wrong_entry)
+    assert wrong["registration"]["ambiguous"] is True and wrong["registration"]["confidence"] == 0.0
+    assert any(f"--entry {wrong_entry} is doubtful" in w and f"at {handmade.SMALL_ROUTE[0]}" in w
+               for w in wrong["warnings"])

@@ -216,3 +216,15 @@ def test_metrics_name_their_keys_and_unknown_plain_metrics_are_shown() -> None:
     md = render_markdown(report, map_doc)
     assert "| exit heading error (deg) | median 0.00, p95 10.00, max 10.00 | exit_heading_error_deg |" in md
     assert "| loops closed | 3.000 | loops_closed |" in md and "nested_new" not in md
+
+
+def test_an_ambiguous_registration_says_whether_the_fit_is_poor_or_symmetric() -> None:
+    report, map_doc, layout = make_case()
+    report["registration"]["ambiguous"] = True
+    report["registration"]["inliers"] = len(report["nodes"])
+    md = render_markdown(report, map_doc)
+    assert "fits about as well" in md and "fits the map poorly" not in md
+    report["registration"]["inliers"] = 1
+    md, page = render_pages(report, map_doc, layout, None)
+    for text in (md, page):
+        assert f"only 1 of {len(report['nodes'])} map nodes" in text and "symmetric" not in text
