@@ -44,7 +44,7 @@ from pipetopo.mission.mcap_write import CHUNK_BYTES, WriteOptions
     show_default=True,
     help="rosbag2: start a new .mcap file past this size (0: one file).",
 )
-@click.option("--overwrite", is_flag=True, help="Replace OUT if it exists.")
+@click.option("--overwrite", is_flag=True, help="Replace OUT if it exists and is a mission (not one holding MISSION).")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary.")
 @config_options
 def convert_command(
@@ -72,7 +72,6 @@ def convert_command(
     """
     config = build_config(config_files, overrides)
     loaded = load_mission(mission, config.mission)
-    show_warnings(loaded.warnings)  # what the copy lacks (a cut bag's last visit) must be said
     done = convert(
         loaded,
         out,
@@ -82,6 +81,7 @@ def convert_command(
         overwrite=overwrite,
         progress=progress,
     )
+    show_warnings(loaded.warnings)  # what the copy lacks (a cut bag's last visit) must be said
     report = {
         "mission": str(mission),
         "out": str(done.out),

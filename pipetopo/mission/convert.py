@@ -201,10 +201,7 @@ def convert(
         raise MissionError(f"unknown target form '{target}'; one of {', '.join(TARGETS)}")
     out = Path(out)
     options = options or mcap_write.WriteOptions()
-    if out.exists() and not overwrite:
-        raise MissionError("the output exists; pass --overwrite to replace it", out)
-    if out.resolve() == Path(mission.root).resolve() or Path(mission.root).resolve() in out.resolve().parents:
-        raise MissionError("the output must not be the mission itself or lie inside it", out)
+    _check_out(out, Path(mission.root), overwrite)
     if target != "folder":
         mcap_write.check_faithful(mission, config.visit_gap_s)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -229,6 +226,31 @@ def convert(
         shutil.rmtree(staging, ignore_errors=True)
     form = "mcap" if bare else {"mcap": "mcap-folder"}.get(target, target)
     return Converted(out, form, tuple(files) if not bare else (out.name,), len(mission.visits), images, size)
+
+
+# What a folder written by convert holds; --overwrite replaces only such a folder.
+MISSION_MARKERS = ("mission.yaml", "metadata.yaml", "mission.mcap")
+
+
+def _check_out(out: Path, mission_root: Path, overwrite: bool) -> None:
+    """Refuse an ``out`` whose replacement would destroy the mission or something not a mission."""
+    target, root = out.resolve(), mission_root.resolve()
+    if target == root or root in target.parents or target in root.parents:
+        raise MissionError("the output must not be the mission, lie inside it or hold it", out)
+    if not out.exists() and not out.is_symlink():
+        return
+    if not overwrite:
+        raise MissionError("the output exists; pass --overwrite to replace it", out)
+    if out.is_dir() and not out.is_symlink():
+        if any((out / name).is_file() for name in MISSION_MARKERS):
+            return
+    elif out.is_file() and out.suffix.lower() == ".mcap":
+        return
+    raise MissionError(
+        "the output exists and is not a mission (a folder with mission.yaml, metadata.yaml or "
+        "mission.mcap, or an .mcap file); --overwrite replaces only a mission: remove it yourself",
+        out,
+    )
 
 
 def _replace(made: Path, out: Path) -> None:

@@ -1,0 +1,51 @@
+"""``convert`` never destroys what it was not asked to write: the mission, or an unrelated folder."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from pipetopo.config import default_config
+from pipetopo.errors import MissionError
+from pipetopo.mission import load_mission
+from pipetopo.mission.convert import convert
+from tests.conftest import REPO
+
+CONFIG = default_config().mission
+
+
+@pytest.fixture
+def mission(tmp_path: Path):
+    shutil.copytree(REPO / "sample_missions" / "tree6", tmp_path / "data" / "tree6")
+    return load_mission(tmp_path / "data" / "tree6", CONFIG)
+
+
+def _tree(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.parametrize("target", ["folder", "rosbag2"])
+def test_the_folder_holding_the_mission_is_not_replaced(mission, tmp_path: Path, target: str) -> None:
+    before = _tree(tmp_path / "data")
+    with pytest.raises(MissionError, match="must not be the mission, lie inside it or hold it"):
+        convert(mission, tmp_path / "data", target, CONFIG, overwrite=True)
+    assert _tree(tmp_path / "data") == before
+
+
+def test_overwrite_replaces_a_mission_but_not_another_folder(mission, tmp_path: Path) -> None:
+    other = tmp_path / "notes"
+    other.mkdir()
+    (other / "thesis.tex").write_text("months of work")
+    with pytest.raises(MissionError, match="not a mission"):
+        convert(mission, other, "rosbag2", CONFIG, overwrite=True)
+    assert (other / "thesis.tex").read_text() == "months of work"
+    (tmp_path / "notes.txt").write_text("x")
+    with pytest.raises(MissionError, match="not a mission"):
+        convert(mission, tmp_path / "notes.txt", "folder", CONFIG, overwrite=True)
+    convert(mission, tmp_path / "bag", "rosbag2", CONFIG)
+    done = convert(mission, tmp_path / "bag", "folder", CONFIG, overwrite=True)
+    assert done.form == "folder" and (tmp_path / "bag" / "mission.yaml").is_file()
+    convert(mission, tmp_path / "m.mcap", "mcap", CONFIG)
+    assert convert(mission, tmp_path / "m.mcap", "mcap", CONFIG, overwrite=True).form == "mcap"
