@@ -44,7 +44,9 @@ from pipetopo.mission.mcap_write import CHUNK_BYTES, WriteOptions
     show_default=True,
     help="rosbag2: start a new .mcap file past this size (0: one file).",
 )
-@click.option("--overwrite", is_flag=True, help="Replace OUT if it exists and is a mission (not one holding MISSION).")
+@click.option(
+    "--overwrite", is_flag=True, help="Replace OUT if it exists and is a mission (not one holding MISSION)."
+)
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary.")
 @config_options
 def convert_command(
