@@ -13,9 +13,12 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from pipetopo.config import EvaluateConfig
 from pipetopo.errors import EvaluationError
 from pipetopo.evaluate import graphs, metrics
+from pipetopo.evaluate.geometry import inside_hull
 from pipetopo.evaluate.inputs import layout_geometry, map_geometry
 from pipetopo.evaluate.metrics import rounded
 from pipetopo.evaluate.registration import Registration, register_survey, register_truth
@@ -59,6 +62,16 @@ def check_entry(layout: Layout, entry: str, source: Any = None) -> str:
         shown = ", ".join(ids[:8]) + (", ..." if len(ids) > 8 else "")
         raise EvaluationError(f"--entry {entry}: the layout has no such node (it has {shown})", source)
     return entry_id
+
+
+def unreached_inside(layout: Layout, held: set[str], reached: set[str]) -> list[str]:
+    """Layout nodes not reached that lie inside the convex hull of the nodes the map holds, sorted."""
+    others = sorted(n.id for n in layout.nodes if n.id not in reached)
+    if not others:
+        return []
+    points = np.array([(layout.node(n).x, layout.node(n).y) for n in sorted(held)]).reshape(-1, 2)
+    queries = np.array([(layout.node(n).x, layout.node(n).y) for n in others])
+    return [n for n, inside in zip(others, inside_hull(points, queries), strict=True) if inside]
 
 
 def _register(doc: dict[str, Any], layout: Layout, settings: EvaluateConfig, truth: Sequence[str] | None,
@@ -140,6 +153,13 @@ def evaluate(doc: dict[str, Any], layout: Layout, settings: EvaluateConfig,
     timings["metrics"] = time.perf_counter() - start
     missing_edges = sorted(expected - matched_pipes)
     all_nodes, all_pipes = {n.id for n in layout.nodes}, {p.id for p in layout.pipes}
+    inside = unreached_inside(layout, held, reached)
+    notes = list(reg.notes)
+    if inside:
+        notes.append(f"{len(inside)} layout node(s) inside the area the map covers were not reached "
+                     f"({', '.join(inside[:8])}{', ...' if len(inside) > 8 else ''}): a branch the map "
+                     "lost, or one the mission did not drive; recall cannot tell without --truth"
+                     if truth is None else "")
     return {
         "format": REPORT_FORMAT, "map": None, "layout": None, "truth": None, "mission": doc.get("mission"),
         "metrics": summary,
@@ -152,9 +172,10 @@ def evaluate(doc: dict[str, Any], layout: Layout, settings: EvaluateConfig,
             "missing_nodes": sorted(missing_nodes),
             "layout_pipes": len(all_pipes), "covered_pipes": sorted(matched_pipes),
             "uncovered_pipes": sorted(all_pipes - matched_pipes - set(missing_edges)),
+            "unreached_inside_nodes": inside,
         },
         "nodes": nodes, "edges": edges, "missing_edges": missing_edges, "visits": visits,
         "thesis_comparison": thesis_comparison(summary),
-        "warnings": sorted(reg.notes),
+        "warnings": sorted(n for n in notes if n),
         "timings_s": {k: round(v, 4) for k, v in timings.items()},
     }

@@ -59,3 +59,22 @@ class LayoutGeometry:
     @property
     def degrees(self) -> np.ndarray:
         return np.array([len(e) for e in self.exits], dtype=np.int64)
+
+
+def inside_hull(points: np.ndarray, queries: np.ndarray) -> np.ndarray:
+    """Which of the (m, 2) ``queries`` lie inside (or on) the convex hull of the (n, 2) ``points``.
+
+    All False when the points span no area (fewer than 3, or on one line). Same units for both.
+    """
+    from scipy.spatial import Delaunay, QhullError
+
+    queries = np.asarray(queries, dtype=np.float64).reshape(-1, 2)
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(points) < 3 or not len(queries):
+        return np.zeros(len(queries), dtype=bool)
+    centre = points.mean(axis=0)  # UTM-sized coordinates lose precision in qhull otherwise
+    try:
+        triangles = Delaunay(points - centre)
+    except QhullError:
+        return np.zeros(len(queries), dtype=bool)
+    return triangles.find_simplex(queries - centre, tol=1e-9) >= 0

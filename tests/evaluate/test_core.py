@@ -245,3 +245,18 @@ def test_a_wrong_entry_is_doubted_not_trusted() -> None:
     assert wrong["registration"]["ambiguous"] is True and wrong["registration"]["confidence"] == 0.0
     assert any(f"--entry {wrong_entry} is doubtful" in w and f"at {handmade.SMALL_ROUTE[0]}" in w
                for w in wrong["warnings"])
+
+
+def test_a_node_inside_the_mapped_area_but_not_reached_is_named() -> None:
+    lay = handmade.grid()  # 3 x 3: G11 in the middle
+    route = ("G00", "G10", "G20", "G21", "G22", "G12", "G02", "G01", "G00")
+    doc = handmade.map_doc(lay, route, rotation_deg=20.0, offset=(3.0, -1.0))
+    report = evaluate(doc, lay, SETTINGS, entry="G00")
+    assert report["coverage"]["unreached_inside_nodes"] == ["G11"]
+    assert report["metrics"]["node_recall"] == 1.0  # the definition: it was not reached
+    assert any("G11" in w and "inside the area the map covers" in w for w in report["warnings"])
+    # A mission that stopped early leaves nothing inside its area.
+    lay = handmade.layout(tuple(handmade.XY))
+    route = ("A", "B", "E", "B", "C", "F", "G", "F", "C", "B", "A")
+    report = evaluate(handmade.map_doc(lay, route), lay, SETTINGS)
+    assert report["coverage"]["unreached_inside_nodes"] == [] and report["warnings"] == []
