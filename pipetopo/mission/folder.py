@@ -305,7 +305,8 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
     """
     root = Path(path)
     if not root.exists():
-        raise MissionError("mission folder not found", root)
+        missing = "MCAP file" if root.suffix.lower() == ".mcap" else "mission folder"
+        raise MissionError(f"{missing} not found", root)
     from pipetopo.mission import forms  # the bag forms (contract 1b): an .mcap file, a rosbag2 folder
 
     bag = forms.detect_form(root)

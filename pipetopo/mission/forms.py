@@ -78,6 +78,12 @@ def detect_form(path: str | Path) -> MissionForm | None:
         )
     if found:
         return MissionForm("mcap-folder", root, (found[0],), beside)
+    if beside is None and any(p.suffix.lower() == ".db3" for p in root.iterdir()):
+        raise MissionError(
+            "this folder holds .db3 files (a rosbag2 bag in sqlite3 storage) and no metadata.yaml; "
+            "pipetopo reads the mcap storage: convert it with `ros2 bag convert`",
+            root,
+        )
     return None
 
 
