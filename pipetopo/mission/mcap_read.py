@@ -402,11 +402,14 @@ def embedded_yaml(index: BagIndex, where: Path) -> dict[str, Any]:
 
 
 def visit_names(index: BagIndex, count: int) -> list[str]:
-    """The visit names the writer stored, when they fit the visits found; else 0000, 0001, ..."""
+    """The visit names the writer stored, when they fit the visits found (the first ``count`` of
+    them in a bag cut inside its data); else 0000, 0001, ..."""
     try:
         names = json.loads(index.metadata.get("visits", "null"))
     except ValueError:
         names = None
+    if isinstance(names, list) and index.damage_in_data and len(names) > count:
+        names = names[:count]  # the metadata record comes first: the cut took the last visits
     if (
         isinstance(names, list)
         and len(names) == count

@@ -109,3 +109,19 @@ def test_a_split_bag_whose_last_file_is_empty_keeps_the_visits_before_it(
     assert 0 < len(whole.visits) < len(folder.visits)
     for kept, source in zip(whole.visits, folder.visits, strict=False):
         assert [f.t for f in kept.frames] == [f.t for f in source.frames]
+
+
+def test_a_cut_bag_keeps_the_names_of_the_visits_before_the_cut(bag: tuple, tmp_path: Path) -> None:
+    import dataclasses
+
+    _, folder = bag
+    named = dataclasses.replace(
+        folder, visits=tuple(dataclasses.replace(v, name=f"J{v.index:02d}-entry") for v in folder.visits)
+    )
+    path = tmp_path / "named.mcap"
+    convert(named, path, "mcap", CONFIG, options=WriteOptions(chunk_bytes=128 * 1024))
+    data = path.read_bytes()
+    (tmp_path / "cut.mcap").write_bytes(data[: int(len(data) * 0.6)])
+    cut = load_mission(tmp_path / "cut.mcap", CONFIG)
+    assert 0 < len(cut.visits) < len(folder.visits)
+    assert [v.name for v in cut.visits] == [v.name for v in named.visits[: len(cut.visits)]]
