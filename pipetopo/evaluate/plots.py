@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
-from pipetopo.evaluate.survey import to_survey
+from pipetopo.evaluate.survey import survey_positions
 from pipetopo.layout import Layout
 
 DPI = 100
@@ -61,28 +61,9 @@ def error_colour(error_deg: float | None) -> Any:
     return _ERROR_CMAP(min(abs(float(error_deg)) / ERROR_SCALE_DEG, 1.0))
 
 
-def _registration(report: dict[str, Any]) -> tuple[float, float, float, float] | None:
-    reg = report.get("registration") or {}
-    if any(reg.get(k) is None for k in ("rotation_deg", "tx", "ty")):
-        return None
-    scale = reg.get("scale")
-    scale = 1.0 if scale is None else float(scale)
-    return float(reg["rotation_deg"]), float(reg["tx"]), float(reg["ty"]), scale
-
-
 def map_positions(report: dict[str, Any], map_doc: dict[str, Any]) -> dict[str, tuple[float, float]]:
-    """Map node positions in the layout frame (m): by the registration, else the report's
-    ``x_survey``/``y_survey``, else left out."""
-    transform = _registration(report)
-    rows = {str(n.get("id")): n for n in report.get("nodes") or []}
-    out: dict[str, tuple[float, float]] = {}
-    for node in map_doc.get("nodes") or []:
-        node_id = str(node["id"])
-        if transform is not None and node.get("x") is not None and node.get("y") is not None:
-            out[node_id] = to_survey(float(node["x"]), float(node["y"]), transform)
-        elif rows.get(node_id, {}).get("x_survey") is not None:
-            out[node_id] = (float(rows[node_id]["x_survey"]), float(rows[node_id]["y_survey"]))
-    return out
+    """Map node positions in the layout frame (m): :func:`pipetopo.evaluate.survey.survey_positions`."""
+    return survey_positions(report, map_doc)
 
 
 def _origin(layout: Layout, positions: dict[str, tuple[float, float]]) -> tuple[float, float]:

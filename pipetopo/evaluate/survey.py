@@ -52,11 +52,32 @@ def _transform(report: dict[str, Any]) -> tuple[float, float, float, float]:
     return float(rotation), float(tx), float(ty), 1.0 if scale is None else float(scale)
 
 
-def to_survey(x: float, y: float, transform: tuple[float, float, float, float]) -> tuple[float, float]:
-    """A mission-frame point (m) in the layout's frame (m)."""
-    rotation, tx, ty, scale = transform
-    c, s = math.cos(math.radians(rotation)), math.sin(math.radians(rotation))
-    return scale * (c * x - s * y) + tx, scale * (s * x + c * y) + ty
+def survey_positions(report: dict[str, Any], map_doc: dict[str, Any]) -> dict[str, tuple[float, float]]:
+    """Map node positions in the layout frame (m), for the GIS files and the plots alike.
+
+    The report's ``x_survey``/``y_survey`` (moved by the unrounded registration), else, for a
+    report without them, the report's registration applied (:meth:`Transform.apply`); nodes
+    without a position are left out.
+    """
+    from pipetopo.evaluate.registration import Transform
+
+    rows = {str(n.get("id")): n for n in report.get("nodes") or []}
+    reg = report.get("registration") or {}
+    transform = None
+    if all(reg.get(k) is not None for k in ("rotation_deg", "tx", "ty")):
+        scale = reg.get("scale")
+        transform = Transform(float(reg["rotation_deg"]), float(reg["tx"]), float(reg["ty"]),
+                              1.0 if scale is None else float(scale))
+    out: dict[str, tuple[float, float]] = {}
+    for node in map_doc.get("nodes") or []:
+        node_id = str(node["id"])
+        row = rows.get(node_id, {})
+        if row.get("x_survey") is not None and row.get("y_survey") is not None:
+            out[node_id] = (float(row["x_survey"]), float(row["y_survey"]))
+        elif transform is not None and _num(node.get("x")) is not None and _num(node.get("y")) is not None:
+            x, y = transform.apply(np.array([[float(node["x"]), float(node["y"])]]))[0]
+            out[node_id] = (float(x), float(y))
+    return out
 
 
 def _heading(value: Any, rotation: float) -> float | None:
@@ -69,8 +90,8 @@ def survey_features(map_doc: dict[str, Any], report: dict[str, Any]) -> list[dic
     Properties are map.json's, headings turned into the layout frame, plus ``layout_node`` /
     ``layout_pipe`` (the correspondence; null where none) and ``correct`` (from the report).
     """
-    transform = _transform(report)
-    rotation = transform[0]
+    rotation = _transform(report)[0]
+    moved = survey_positions(report, map_doc)
     correspondence = report.get("correspondence") or {}
     node_rows = {str(n.get("id")): n for n in report.get("nodes") or []}
     edge_rows = {str(e.get("id")): e for e in report.get("edges") or []}
@@ -79,9 +100,8 @@ def survey_features(map_doc: dict[str, Any], report: dict[str, Any]) -> list[dic
     for node in map_doc.get("nodes") or []:
         node_id = str(node["id"])
         position[node_id] = None
-        if _num(node.get("x")) is not None and _num(node.get("y")) is not None:
-            x, y = to_survey(float(node["x"]), float(node["y"]), transform)
-            position[node_id] = [_num(x), _num(y)]
+        if node_id in moved:
+            position[node_id] = [_num(moved[node_id][0]), _num(moved[node_id][1])]
         row = node_rows.get(node_id, {})
         features.append({
             "type": "Feature", "id": node_id,

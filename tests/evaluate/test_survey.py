@@ -124,6 +124,8 @@ def test_missing_gis_extra_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> N
 def test_a_node_without_position_has_no_geometry_and_its_pipes_are_left_out() -> None:
     report, map_doc, layout = make_case()
     map_doc["nodes"][4]["x"] = None  # m4 (layout E), the end of pipe e3
+    row = next(n for n in report["nodes"] if n["id"] == "m4")
+    row["x_survey"] = row["y_survey"] = None  # as the evaluation of that map reports it
     document = json.loads(survey_files(map_doc, report, layout, None)["map.survey.geojson"])
     by_id = {f["id"]: f for f in document["features"]}
     assert by_id["m4"]["geometry"] is None and by_id["m4"]["properties"]["layout_node"] == "E"
@@ -156,3 +158,13 @@ def test_a_lonlat_survey_goes_round_to_the_same_lonlat_within_a_centimetre() -> 
     for node_id, (lon, lat) in points.items():
         want = lonlat[report["correspondence"][node_id]]
         assert geod.inv(lon, lat, want[0], want[1])[2] < 0.01
+
+
+def test_gis_files_place_nodes_where_the_report_does() -> None:
+    # One transform application: the report's x_survey (unrounded registration) is the GIS position.
+    report, map_doc, layout = make_case()
+    row = report["nodes"][2]
+    row["x_survey"], row["y_survey"] = row["x_survey"] + 0.25, row["y_survey"] - 0.5
+    document = json.loads(survey_files(map_doc, report, layout, None)["map.survey.geojson"])
+    point = next(f for f in document["features"] if f["id"] == row["id"])["geometry"]["coordinates"]
+    assert point == [pytest.approx(row["x_survey"], abs=1e-6), pytest.approx(row["y_survey"], abs=1e-6)]
