@@ -126,16 +126,7 @@ def evaluate(doc: dict[str, Any], layout: Layout, settings: EvaluateConfig,
             truth_of_node.setdefault(node, set()).add(true)
     matched = metrics.match_edges(doc, layout, corr)
     paths = metrics.passed_paths(doc, layout, corr, matched, settings)
-    held = {v for v in corr.values() if v is not None}
-    passed = {p for path in paths.values() for pipe_id in path for p in (layout.pipe(pipe_id).source,
-                                                                         layout.pipe(pipe_id).target)}
-    reached = held | passed | set(truth or ())
-    missing_nodes = reached - held
-    if driven is not None:
-        expected = set(driven)
-    else:
-        expected = {p.id for p in layout.pipes if p.source in reached and p.target in reached}
-    expected |= {pipe_id for path in paths.values() for pipe_id in path}
+    held, reached, expected = _reached(layout, corr, paths, truth, driven)
     metric = map_geometry(doc).metric
     nodes = metrics.node_rows(doc, layout, corr, reg.transform, truth_of_node, metric)
     edges = metrics.edge_rows(doc, layout, matched, paths)
@@ -151,31 +142,54 @@ def evaluate(doc: dict[str, Any], layout: Layout, settings: EvaluateConfig,
     summary["graph_edit_distance"] = graphs.edit_distance(
         mg, cg, settings.ged_max_nodes, settings.ged_timeout_s, bool(summary["isomorphic"]))
     timings["metrics"] = time.perf_counter() - start
-    missing_edges = sorted(expected - matched_pipes)
-    all_nodes, all_pipes = {n.id for n in layout.nodes}, {p.id for p in layout.pipes}
-    inside = unreached_inside(layout, held, reached)
-    notes = list(reg.notes)
-    if inside:
-        notes.append(f"{len(inside)} layout node(s) inside the area the map covers were not reached "
-                     f"({', '.join(inside[:8])}{', ...' if len(inside) > 8 else ''}): a branch the map "
-                     "lost, or one the mission did not drive; recall cannot tell without --truth"
-                     if truth is None else "")
+    coverage = _coverage(layout, held, reached, matched_pipes, expected)
     return {
         "format": REPORT_FORMAT, "map": None, "layout": None, "truth": None, "mission": doc.get("mission"),
         "metrics": summary,
         "correspondence": corr,
         "registration": _registration_dict(reg, len(reg.correspondence)),
         "folded": dict(sorted(layout.folded.items())),
-        "coverage": {
-            "layout_nodes": len(all_nodes), "covered_nodes": sorted(held),
-            "uncovered_nodes": sorted(all_nodes - held - missing_nodes),
-            "missing_nodes": sorted(missing_nodes),
-            "layout_pipes": len(all_pipes), "covered_pipes": sorted(matched_pipes),
-            "uncovered_pipes": sorted(all_pipes - matched_pipes - set(missing_edges)),
-            "unreached_inside_nodes": inside,
-        },
-        "nodes": nodes, "edges": edges, "missing_edges": missing_edges, "visits": visits,
+        "coverage": coverage,
+        "nodes": nodes, "edges": edges, "missing_edges": sorted(expected - matched_pipes), "visits": visits,
         "thesis_comparison": thesis_comparison(summary),
-        "warnings": sorted(n for n in notes if n),
+        "warnings": _warnings(reg, coverage["unreached_inside_nodes"], truth is not None),
         "timings_s": {k: round(v, 4) for k, v in timings.items()},
     }
+
+
+def _reached(layout: Layout, corr: dict[str, str | None], paths: dict[str, list[str]],
+             truth: Sequence[str] | None,
+             driven: Sequence[str] | None) -> tuple[set[str], set[str], set[str]]:
+    """(held, reached layout nodes, expected layout pipes): see :mod:`pipetopo.evaluate.metrics`."""
+    held = {v for v in corr.values() if v is not None}
+    passed = {p for path in paths.values() for pipe_id in path for p in (layout.pipe(pipe_id).source,
+                                                                         layout.pipe(pipe_id).target)}
+    reached = held | passed | set(truth or ())
+    if driven is not None:
+        expected = set(driven)
+    else:
+        expected = {p.id for p in layout.pipes if p.source in reached and p.target in reached}
+    expected |= {pipe_id for path in paths.values() for pipe_id in path}
+    return held, reached, expected
+
+
+def _coverage(layout: Layout, held: set[str], reached: set[str], matched_pipes: set[str],
+              expected: set[str]) -> dict[str, Any]:
+    """report.json ``coverage``."""
+    all_nodes, all_pipes = {n.id for n in layout.nodes}, {p.id for p in layout.pipes}
+    return {
+        "layout_nodes": len(all_nodes), "covered_nodes": sorted(held),
+        "uncovered_nodes": sorted(all_nodes - reached), "missing_nodes": sorted(reached - held),
+        "layout_pipes": len(all_pipes), "covered_pipes": sorted(matched_pipes),
+        "uncovered_pipes": sorted(all_pipes - matched_pipes - expected),
+        "unreached_inside_nodes": unreached_inside(layout, held, reached),
+    }
+
+
+def _warnings(reg: Registration, inside: list[str], with_truth: bool) -> list[str]:
+    notes = list(reg.notes)
+    if inside and not with_truth:
+        notes.append(f"{len(inside)} layout node(s) inside the area the map covers were not reached "
+                     f"({', '.join(inside[:8])}{', ...' if len(inside) > 8 else ''}): a branch the map "
+                     "lost, or one the mission did not drive; recall cannot tell without --truth")
+    return sorted(notes)
