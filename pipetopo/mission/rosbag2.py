@@ -62,6 +62,8 @@ def bag_files(folder: Path) -> list[Path]:
         file = inside(folder, name, path)
         if not file.is_file():
             raise MissionError(f"bag file '{name}' listed in metadata.yaml does not exist", path)
+        if any(file.samefile(seen) for seen in files):  # its messages would be read twice
+            raise MissionError(f"bag file '{name}' is listed twice in metadata.yaml", path)
         files.append(file)
     return files
 

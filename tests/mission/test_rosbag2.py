@@ -99,3 +99,18 @@ def test_rosbag2_metadata_problems_are_named(
     (tmp_path / "metadata.yaml").write_text(yaml.safe_dump(info))
     with pytest.raises(MissionError, match=message):
         load_mission(tmp_path, CONFIG)
+
+
+def test_a_file_listed_twice_is_refused_not_read_twice(written: tuple, tmp_path: Path) -> None:
+    import shutil
+
+    root, _ = written
+    shutil.copytree(root / "bag", tmp_path / "bag")
+    path = tmp_path / "bag" / "metadata.yaml"
+    info = yaml.safe_load(path.read_text())
+    names = info["rosbag2_bagfile_information"]["relative_file_paths"]
+    for twice in ([names[0], *names], [*names, f"./{names[-1]}"]):
+        info["rosbag2_bagfile_information"]["relative_file_paths"] = twice
+        path.write_text(yaml.safe_dump(info))
+        with pytest.raises(MissionError, match=r"listed twice in metadata\.yaml"):
+            load_mission(tmp_path / "bag", CONFIG)
