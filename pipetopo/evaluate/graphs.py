@@ -72,7 +72,12 @@ def edit_distance(a: nx.MultiGraph, b: nx.MultiGraph, max_nodes: int, timeout_s:
         return {"value": 0.0, "timed_out": False, "skipped": False}
     if max_nodes <= 0 or max(a.number_of_nodes(), b.number_of_nodes()) > max_nodes:
         return {"value": None, "timed_out": False, "skipped": True}
+    simple_a, simple_b = nx.Graph(a), nx.Graph(b)
     start = time.perf_counter()
-    value = nx.graph_edit_distance(nx.Graph(a), nx.Graph(b), timeout=timeout_s)
-    timed_out = time.perf_counter() - start >= timeout_s
+    value = nx.graph_edit_distance(simple_a, simple_b, timeout=timeout_s)
+    # networkx does not say whether it stopped early. A value at the count lower bound is proven
+    # optimal whatever the clock says; otherwise a search that used up the time is taken as cut.
+    lower = (abs(simple_a.number_of_nodes() - simple_b.number_of_nodes())
+             + abs(simple_a.number_of_edges() - simple_b.number_of_edges()))
+    timed_out = value != lower and (value is None or time.perf_counter() - start >= timeout_s)
     return {"value": None if value is None else float(value), "timed_out": bool(timed_out), "skipped": False}

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
-import networkx as nx
+from types import SimpleNamespace
 
+import networkx as nx
+import pytest
+
+from pipetopo.evaluate import graphs
 from pipetopo.evaluate.graphs import edit_distance, isomorphic
 
 
@@ -35,3 +39,18 @@ def test_edit_distance_counts_edits_and_says_when_skipped() -> None:
     assert edit_distance(big, big, 12, 5.0, identical=False) == {"value": None, "timed_out": False,
                                                                    "skipped": True}
     assert edit_distance(big, big, 12, 5.0, identical=True)["value"] == 0.0
+
+
+def test_a_search_cut_by_its_time_limit_says_so_and_a_proven_value_does_not(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # Two different 14-node trees: the exact search takes far longer than 50 ms.
+    a, b = (nx.MultiGraph(nx.random_labeled_tree(14, seed=seed)) for seed in (1, 2))
+    cut = edit_distance(a, b, 60, 0.05, identical=False)
+    assert cut["timed_out"] is True and cut["value"] is not None and cut["value"] >= 0
+    # A path one node longer: 2 edits, the count lower bound, so proven even on a clock that says
+    # every search used up its time (a loaded machine).
+    clock = iter(range(0, 10**6, 100))
+    monkeypatch.setattr(graphs, "time", SimpleNamespace(perf_counter=lambda: float(next(clock))))
+    short, long = nx.MultiGraph(nx.path_graph(5)), nx.MultiGraph(nx.path_graph(6))
+    assert edit_distance(short, long, 60, 5.0, identical=False) == {"value": 2.0, "timed_out": False,
+                                                                     "skipped": False}
