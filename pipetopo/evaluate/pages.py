@@ -33,7 +33,7 @@ METRIC_ROWS = (
     ("graph_edit_distance", "graph edit distance", "ged"),
     ("exit_count_accuracy", "exit count accuracy", "fraction"),
     ("exit_heading_error_deg", "exit heading error (deg)", "spread"),
-    ("length_error_m", "pipe length error (m)", "spread"),
+    ("length_error_m", "pipe length error (m)", "spread_m"),
     ("length_error_pct", "pipe length error (%)", "spread"),
     ("position_rmse_m", "node position RMSE (m)", "number"),
     ("coverage", "coverage of the layout", "fraction"),
@@ -72,8 +72,9 @@ def format_metric(value: Any, kind: str) -> str:
         return f"{float(value):.3f} ({100 * float(value):.1f} %)"
     if kind == "bool":
         return "yes" if value else "no"
-    if kind == "spread" and isinstance(value, dict):
-        parts = [f"{k} {_number(value.get(k), 2)}" for k in ("median", "p95", "max") if k in value]
+    if kind in ("spread", "spread_m") and isinstance(value, dict):
+        digits = 3 if kind == "spread_m" else 2  # metres to the millimetre; degrees and % to 0.01
+        parts = [f"{k} {_number(value.get(k), digits)}" for k in ("median", "p95", "max") if k in value]
         return ", ".join(parts) or NA
     if kind == "ged" and isinstance(value, dict):
         if value.get("skipped"):
@@ -138,6 +139,19 @@ def wrong_nodes(report: dict[str, Any]) -> list[dict[str, Any]]:
     return [n for n in report.get("nodes") or [] if n.get("correct") is False or n.get("layout_node") is None]
 
 
+def wrong_node_reason(node: dict[str, Any], report: dict[str, Any]) -> str:
+    """Why a map node is listed as wrong, in a few words."""
+    if node.get("layout_node") is None:
+        return "no layout node (a second node of one junction, or off the layout)"
+    if node.get("exit_count") != node.get("layout_exit_count"):
+        return "exit count differs from its layout node's"
+    true = sorted({str(v["true_node"]) for v in report.get("visits") or []
+                   if v.get("node") == node.get("id") and v.get("true_node") is not None})
+    if true and true != [str(node["layout_node"])]:
+        return "its visits were at " + ", ".join(true) + " (truth)"
+    return "judged wrong"
+
+
 def wrong_edges(report: dict[str, Any]) -> list[dict[str, Any]]:
     """Report edge rows that are wrong."""
     return [e for e in report.get("edges") or [] if e.get("correct") is False]
@@ -184,10 +198,11 @@ def listings(report: dict[str, Any]) -> list[tuple[str, tuple[str, ...], list[tu
     cov = report.get("coverage") or {}
     found: list[tuple[str, tuple[str, ...], list[Any], Any]] = [
         ("Wrong or unmatched map nodes",
-         ("map node", "layout node", "position error (m)", "exits map / layout"), wrong_nodes(report),
+         ("map node", "layout node", "position error (m)", "exits map / layout", "why"), wrong_nodes(report),
          lambda n: (str(n.get("id")), str(n.get("layout_node") or "none"),
                     _number(n.get("position_error_m"), 3),
-                    f"{_number(n.get('exit_count'), 0)} / {_number(n.get('layout_exit_count'), 0)}")),
+                    f"{_number(n.get('exit_count'), 0)} / {_number(n.get('layout_exit_count'), 0)}",
+                    wrong_node_reason(n, report))),
         ("Wrong map pipes", ("map pipe", "between", "layout pipe", "length error (%)"), wrong_edges(report),
          lambda e: (str(e.get("id")), f"{e.get('source')} - {e.get('target')}", _pipe_text(e),
                     _number(e.get("length_error_pct"), 1))),
@@ -353,13 +368,24 @@ def png_size(png: bytes) -> tuple[int, int]:
     return int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
 
 
-def evidence_text(map_visit: dict[str, Any] | None) -> str:
-    """The decision's evidence in a few words: the best alternatives' log-likelihoods."""
+def evidence_text(map_visit: dict[str, Any] | None, node_ids: list[str] | None = None) -> str:
+    """The decision's evidence in a few words: the best alternatives' log-likelihoods.
+
+    An alternative's ``node`` is an index into the map's nodes: named by ``node_ids`` where given.
+    """
     evidence = (map_visit or {}).get("evidence") or {}
     alternatives = [a for a in evidence.get("alternatives") or [] if a.get("log_likelihood") is not None]
     alternatives.sort(key=lambda a: -float(a["log_likelihood"]))
-    words = [f"{'new' if a.get('node') is None else 'node #' + str(a['node'])} "
-             f"{float(a['log_likelihood']):.1f}" for a in alternatives[:3]]
+    ids = node_ids or []
+
+    def name(node: Any) -> str:
+        if node is None:
+            return "new"
+        if isinstance(node, int) and not isinstance(node, bool) and 0 <= node < len(ids):
+            return ids[node]
+        return f"node #{node}"
+
+    words = [f"{name(a.get('node'))} {float(a['log_likelihood']):.1f}" for a in alternatives[:3]]
     return ("log-likelihood: " + ", ".join(words)) if words else ""
 
 
@@ -387,6 +413,7 @@ def visit_table(report: dict[str, Any],
                 map_doc: dict[str, Any]) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
     """Every visit (for missions up to TABLE_MAX_VISITS) with its decision and evidence."""
     by_name = {str(v.get("visit")): v for v in map_doc.get("visits") or []}
+    node_ids = [str(n.get("id")) for n in map_doc.get("nodes") or []]
     rows = []
     for row in report.get("visits") or []:
         errors = [f"{float(e):.1f}" for e in row.get("exit_errors_deg") or [] if e is not None]
@@ -394,7 +421,7 @@ def visit_table(report: dict[str, Any],
         rows.append((str(row.get("visit")), str(row.get("decision")), str(row.get("node")),
                      "n/a" if row.get("true_node") is None else str(row.get("true_node")), verdict,
                      _number(row.get("similarity"), 3), " ".join(errors),
-                     evidence_text(by_name.get(str(row.get("visit"))))))
+                     evidence_text(by_name.get(str(row.get("visit"))), node_ids)))
     return ("visit", "decision", "map node", "true node", "verdict", "similarity", "exit errors (deg)",
             "evidence"), rows
 

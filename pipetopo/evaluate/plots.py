@@ -287,9 +287,13 @@ def _draw_nodes(axes: Any, report: dict[str, Any], positions: dict[str, tuple[fl
 
 
 def heading_errors(report: dict[str, Any]) -> tuple[list[float], list[float]]:
-    """(per map node exit errors, per visit exit errors), deg, absolute, nulls left out."""
-    per_node = [abs(float(e["error_deg"])) for n in report.get("nodes") or [] for e in n.get("exits") or []
-                if e.get("error_deg") is not None]
+    """(per map node exit errors, per visit exit errors), deg, absolute, nulls left out.
+
+    Map nodes of the right exit count only, as the report's median and p95 (a wrong count is an
+    exit count error, not a heading error)."""
+    per_node = [abs(float(e["error_deg"])) for n in report.get("nodes") or []
+                if n.get("layout_node") is not None and n.get("exit_count") == n.get("layout_exit_count")
+                for e in n.get("exits") or [] if e.get("error_deg") is not None]
     per_visit = [abs(float(v)) for row in report.get("visits") or [] for v in row.get("exit_errors_deg") or []
                  if v is not None]
     return per_node, per_visit
@@ -302,7 +306,7 @@ def histogram_png(report: dict[str, Any]) -> bytes:
     spread = (report.get("metrics") or {}).get("exit_heading_error_deg") or {}
     top = max(per_node + per_visit + [ERROR_SCALE_DEG / 3])
     bins = np.linspace(0.0, top * 1.0001, 31)
-    panels = ((per_node, "exits of map nodes"), (per_visit, "exits seen at visits"))
+    panels = ((per_node, "exits of map nodes of the right exit count"), (per_visit, "exits seen at visits"))
     for k, (values, title) in enumerate(panels):
         axes = figure.add_subplot(1, 2, k + 1)
         if values:

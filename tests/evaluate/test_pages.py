@@ -228,3 +228,17 @@ def test_an_ambiguous_registration_says_whether_the_fit_is_poor_or_symmetric() -
     md, page = render_pages(report, map_doc, layout, None)
     for text in (md, page):
         assert f"only 1 of {len(report['nodes'])} map nodes" in text and "symmetric" not in text
+
+
+def test_wrong_nodes_say_why_lengths_show_millimetres_and_evidence_names_map_nodes() -> None:
+    from pipetopo.evaluate.pages import evidence_text
+
+    report, map_doc, _ = make_case()
+    report["metrics"]["length_error_m"] = {"median": 0.013825, "p95": 0.0204}
+    md = render_markdown(report, map_doc)
+    assert "median 0.014, p95 0.020" in md
+    assert "| m3 | D | 0.000 | 2 / 3 | exit count differs from its layout node's |" in md
+    visit = {"evidence": {"alternatives": [{"node": None, "log_likelihood": -3.0},
+                                           {"node": 1, "log_likelihood": -1.0}]}}
+    ids = [str(n["id"]) for n in map_doc["nodes"]]
+    assert evidence_text(visit, ids) == f"log-likelihood: {ids[1]} -1.0, new -3.0"

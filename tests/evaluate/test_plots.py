@@ -35,7 +35,11 @@ def test_overlay_zooms_onto_a_map_that_covers_a_small_part_of_the_layout() -> No
 def test_heading_errors_per_node_and_per_visit_are_the_report_rows() -> None:
     report, _, _ = make_case()
     per_node, per_visit = plots.heading_errors(report)
-    assert sorted(per_node) == sorted(abs(e["error_deg"]) for n in report["nodes"] for e in n["exits"])
+    # Right-count nodes only, as the report's median and p95: m3 (2 exits, D has 3) is left out.
+    right = [n for n in report["nodes"] if n["layout_node"] is not None
+             and n["exit_count"] == n["layout_exit_count"]]
+    assert len(right) == len(report["nodes"]) - 1 and "m3" not in {n["id"] for n in right}
+    assert sorted(per_node) == sorted(abs(e["error_deg"]) for n in right for e in n["exits"])
     assert len(per_visit) == sum(len(v["exit_errors_deg"]) for v in report["visits"])
     assert per_node.count(10.0) == 1 and per_visit.count(10.0) == sum(v["true_node"] == "B"
                                                                         for v in report["visits"])
