@@ -176,10 +176,12 @@ def _draw_layout(axes: Any, report: dict[str, Any], layout: Layout, origin: tupl
                      linewidths=1.5, zorder=2)
 
 
-def _ray_length(layout: Layout, positions: dict[str, tuple[float, float]]) -> float:
-    lengths = sorted(p.length_m for p in layout.pipes)
-    typical = lengths[len(lengths) // 2] if lengths else 1.0
-    return 0.3 * typical
+def ray_length(layout: Layout, segments: list[list[tuple[float, float]]]) -> float:
+    """Exit ray length (m): 0.3 of the median map pipe drawn (``segments``, straight), so that a
+    map zoomed inside a large survey keeps rays shorter than its pipes; else of the layout's pipes."""
+    spans = sorted(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in segments)
+    spans = [s for s in spans if s > 0] or sorted(p.length_m for p in layout.pipes if p.length_m > 0)
+    return 0.3 * (spans[len(spans) // 2] if spans else 1.0)
 
 
 def overlay_png(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout) -> bytes:
@@ -215,7 +217,7 @@ def overlay_png(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout)
         if segments:
             axes.add_collection(LineCollection(segments, colors=colour, linewidths=0.8 if large else 1.6,
                                                zorder=3))
-    _draw_exits(axes, report, positions, origin, _ray_length(layout, positions), large)
+    _draw_exits(axes, report, positions, origin, ray_length(layout, right + wrong), large)
     _draw_nodes(axes, report, positions, origin, large)
     axes.set_xlim(limits[0], limits[1])
     axes.set_ylim(limits[2], limits[3])

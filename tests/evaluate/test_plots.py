@@ -49,3 +49,15 @@ def test_error_colours_run_green_to_red_and_grey_for_none() -> None:
     low, high = plots.error_colour(0.0), plots.error_colour(plots.ERROR_SCALE_DEG * 2)
     assert low[1] > low[0] and high[0] > high[1]
     assert plots.error_colour(None) == plots.UNKNOWN
+
+
+def test_exit_rays_stay_shorter_than_the_map_pipes_drawn_when_the_survey_is_larger() -> None:
+    from pipetopo.layout import Node, make_layout, straight_pipe
+
+    # A survey of 40 m mains; the map, zoomed inside it, has 2.5 m pipes.
+    nodes = [Node(f"N{k}", 40.0 * k, 0.0, "junction") for k in range(4)]
+    pipes = [straight_pipe(f"P{k}", nodes[k], nodes[k + 1], 0.3) for k in range(3)]
+    survey = make_layout("big", nodes, pipes)
+    segments = [[(0.0, 0.0), (2.5, 0.0)], [(2.5, 0.0), (2.5, 2.5)], [(2.5, 2.5), (5.0, 2.5)]]
+    assert abs(plots.ray_length(survey, segments) - 0.3 * 2.5) < 1e-9
+    assert abs(plots.ray_length(survey, []) - 0.3 * 40.0) < 1e-9  # no map pipe drawn: the survey's
