@@ -221,12 +221,20 @@ examples = st.fixed_dictionaries({
 })
 
 
+def _error_line(answer: dict[str, Any]) -> str:
+    """The one error a refused run gave: with --json it is {"error": ...} on stdout."""
+    try:
+        return str(json.loads(answer["stdout"])["error"])
+    except (ValueError, KeyError, TypeError):
+        return ""
+
+
 def _classify(answer: dict[str, Any]) -> str:
     """An outcome's kind for the report: the exit code and the error without numbers or paths."""
     code = answer["code"]
     if code != 2:
         return f"exit {code}"
-    line = answer["stderr"].strip().splitlines()[0] if answer["stderr"].strip() else ""
+    line = _error_line(answer)
     line = re.sub(r"\S*/", "", line)
     return "exit 2: " + re.sub(r"-?\d[\d.e+\-]*", "N", line)[:90]
 
@@ -249,8 +257,9 @@ def test_every_drawn_mission_ends_in_a_map_or_one_line(worker: Worker, example: 
         assert "Traceback" not in answer["stderr"], answer["stderr"]
         assert answer["code"] in (0, 1, 2), answer
         if answer["code"] == 2:
-            lines = answer["stderr"].strip().splitlines()
-            assert len(lines) == 1 and lines[0].startswith("error: "), answer["stderr"]
+            error = _error_line(answer)
+            assert error and "\n" not in error, answer
+            assert json.loads(answer["stdout"])["exit_code"] == 2
             assert not out.exists()
         else:
             assert (out / "map.json").is_file()
