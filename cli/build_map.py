@@ -74,9 +74,12 @@ def summarise_stitch(found: dict[str, list[str]]) -> str | None:
               help=f"Output folder [default: ./{DEFAULT_OUT_ROOT}/<mission folder's name>/]: map.json, "
               "map.graphml, map.geojson, map.png, map.svg, panoramas/, run.json.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary.")
+@click.option("--jobs", type=click.IntRange(min=1), default=None,
+              help="Worker processes for the visits' geometry [default: the cores available]; "
+              "the outputs are the same for every value.")
 @config_options
-def build_map_command(mission: Path, out_dir: Path | None, as_json: bool, config_files: tuple[str, ...],
-                      overrides: tuple[str, ...]) -> None:
+def build_map_command(mission: Path, out_dir: Path | None, as_json: bool, jobs: int | None,
+                      config_files: tuple[str, ...], overrides: tuple[str, ...]) -> None:
     """Build the topological map of MISSION: every visit identified as a new or known junction.
 
     Stitches each visit's panorama and finds its exits (resuming where an earlier run left
@@ -95,6 +98,7 @@ def build_map_command(mission: Path, out_dir: Path | None, as_json: bool, config
       pipetopo build-map sample_missions/tree6
       pipetopo build-map MISSION --out OUT --set identify.method=thesis-ch4 --json
     """
+    from pipetopo.geometry.parallel import available_cores
     from pipetopo.pipeline import build_map_mission
 
     config = build_config(config_files, overrides)
@@ -103,6 +107,7 @@ def build_map_command(mission: Path, out_dir: Path | None, as_json: bool, config
     built = build_map_mission(
         mission, out_dir, config,
         progress=lambda items, total=None, desc="": progress(items, total=total, desc=desc or "geometry"),
+        jobs=jobs or available_cores(),
     )
     report, out = built.report, built.out
     if as_json:

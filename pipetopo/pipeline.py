@@ -116,10 +116,12 @@ class GeometryResult:
 
 
 def geometry_mission(mission_path: str | Path, out_dir: str | Path | None, config: Config,
-                     stages: tuple[str, ...], progress: Progress | None = None) -> GeometryResult:
+                     stages: tuple[str, ...], progress: Progress | None = None,
+                     jobs: int = 1) -> GeometryResult:
     """Run the geometry stages over a mission, publishing panoramas and records in ``out_dir``.
 
-    Without ``out_dir`` everything is computed in memory and nothing is written.
+    Without ``out_dir`` everything is computed in memory and nothing is written. ``jobs``
+    worker processes compute the visits (1: this process); the results do not depend on it.
 
     Raises
     ------
@@ -128,19 +130,21 @@ def geometry_mission(mission_path: str | Path, out_dir: str | Path | None, confi
     """
     loaded = load_mission(mission_path, config.mission)
     if out_dir is None:
-        visits = process_visits(loaded, config, None, progress, stages)
+        visits = process_visits(loaded, config, None, progress, stages, jobs=jobs)
         return GeometryResult(visits, (*loaded.warnings, *open_bursts(visits)), None)
     publisher = Publisher(out_dir, mission_path)
     with publisher.run() as run:
         staged = OutputFolder(run.staging)
-        visits = process_visits(loaded, config, staged, progress, stages, cache=RecordCache(run.cache))
+        visits = process_visits(loaded, config, staged, progress, stages, cache=RecordCache(run.cache),
+                                jobs=jobs)
         run.publish()
     return GeometryResult(visits, (*loaded.warnings, *open_bursts(visits)), OutputFolder(publisher.out))
 
 
 def build_map_mission(mission_path: str | Path, out_dir: str | Path, config: Config,
                       progress: Progress | None = None,
-                      before_publish: Callable[[OutputFolder], None] | None = None) -> BuildResult:
+                      before_publish: Callable[[OutputFolder], None] | None = None,
+                      jobs: int = 1) -> BuildResult:
     """Map one mission folder and write every output (resuming per-visit geometry records).
 
     Parameters
@@ -158,6 +162,9 @@ def build_map_mission(mission_path: str | Path, out_dir: str | Path, config: Con
     before_publish
         Called with the staged folder once every output is written, before the one publish
         step, so callers (batch's evaluation) add files that appear together with the map.
+    jobs
+        Worker processes for the visits' geometry (1: this process). A run option: every
+        output is byte-identical for every value, and it is not recorded in map.json.
 
     Returns
     -------
@@ -179,7 +186,8 @@ def build_map_mission(mission_path: str | Path, out_dir: str | Path, config: Con
     with publisher.run() as run:
         out = OutputFolder(run.staging)
         start = time.perf_counter()
-        geometries = process_visits(loaded, config, out, progress=progress, cache=RecordCache(run.cache))
+        geometries = process_visits(loaded, config, out, progress=progress, cache=RecordCache(run.cache),
+                                    jobs=jobs)
         timings["geometry"] = time.perf_counter() - start
         panoramas = [getattr(g, "panorama", None) for g in geometries]
         exits = [getattr(g, "exits", None) for g in geometries]

@@ -27,7 +27,8 @@ import math
 import os
 import shutil
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -37,7 +38,7 @@ import numpy as np
 
 from pipetopo.config import Config, config_to_dict
 from pipetopo.errors import MissionError, PipetopoError
-from pipetopo.geometry import detect_exits, stitch
+from pipetopo.geometry import detect_exits, parallel, stitch
 from pipetopo.geometry.cylinder import _undistorted_extent
 from pipetopo.geometry.detect_exits import Exit, Exits
 from pipetopo.geometry.stitch import Panorama
@@ -398,9 +399,19 @@ def _encode_png(panorama: Panorama) -> bytes:
     return encoded.tobytes()
 
 
+def compute_visit(mission: Mission, config: Config, stages: Sequence[str], index: int,
+                  heading: float | None) -> parallel.Computed:
+    """One visit's panorama, exits and panorama PNG: the work a worker process does."""
+    start = time.perf_counter()
+    panorama, found, error = _compute(mission, mission.visits[index], config, stages, heading)
+    png = _encode_png(panorama) if panorama is not None else None
+    return parallel.Computed(panorama, found, error, png, time.perf_counter() - start)
+
+
 def process_visits(mission: Mission, config: Config, out: OutputFolder | None,
                    progress: Progress | None = None,
-                   stages: Sequence[str] = STAGES, cache: RecordCache | None = None) -> list[VisitGeometry]:
+                   stages: Sequence[str] = STAGES, cache: RecordCache | None = None,
+                   jobs: int = 1) -> list[VisitGeometry]:
     """Stitch every visit's panorama and find its exits, writing and resuming records.
 
     Parameters
@@ -418,6 +429,9 @@ def process_visits(mission: Mission, config: Config, out: OutputFolder | None,
     cache
         Where records are resumed from and written (then linked into ``out``); None uses
         ``out`` itself.
+    jobs
+        Worker processes computing visits (>= 1; 1 computes in this process). Results are
+        taken in visit order, so everything returned and written is the same for every value.
 
     Returns
     -------
@@ -432,15 +446,30 @@ def process_visits(mission: Mission, config: Config, out: OutputFolder | None,
     stages = tuple(s for s in STAGES if s in stages)
     if "stitch" not in stages:
         raise ValueError(f"stages must include 'stitch', got {stages}")
+    if not (isinstance(jobs, int) and jobs >= 1):
+        raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
     check_panorama_size(mission, config)
     digests = config_digests(config)
     store = _Store(out, cache) if out is not None else None
-    visits: Iterable[Visit] = mission.visits
-    if progress is not None:
-        visits = progress(mission.visits, total=len(mission.visits), desc="geometry")
-    results = []
     started = time.perf_counter()
-    for visit in visits:
+    with parallel.Runner(mission, config, stages, jobs) as runner:
+        finished = _finish_in_order(mission, stages, digests, store, runner)
+        if progress is not None:
+            finished = progress(finished, total=len(mission.visits), desc="geometry")
+        results = list(finished)
+    if out is not None:
+        total = time.perf_counter() - started
+        for stage in stages:
+            report = stage_report(mission, stage, digests[stage], results, total)
+            atomic.write_json(out.stage_report(stage), report)
+    return results
+
+
+def _finish_in_order(mission: Mission, stages: tuple[str, ...], digests: dict[str, str],
+                     store: _Store | None, runner: parallel.Runner) -> Iterator[VisitGeometry]:
+    """Each visit's result in visit order: resumed here, or computed by ``runner`` ahead of use."""
+    pending: deque[tuple[Visit, float | None, str, float, Any]] = deque()
+    for visit in mission.visits:
         start = time.perf_counter()
         heading = mission.visit_heading_deg(visit)
         fingerprint = input_fingerprint(mission, visit, heading) if store is not None else ""
@@ -448,38 +477,46 @@ def process_visits(mission: Mission, config: Config, out: OutputFolder | None,
         if resumed is not None:
             assert store is not None
             store.export(visit.name, stages, resumed[1])
-            results.append(dataclasses.replace(resumed[0], seconds=time.perf_counter() - start))
-            continue
-        panorama, found, error = _compute(mission, visit, config, stages, heading)
-        stitch_error = error if panorama is None else None
-        png = _encode_png(panorama) if panorama is not None else None
-        sha = _sha256(png) if png is not None else None
-        records = {"stitch": stitch_record(visit.name, panorama, stitch_error, heading, digests["stitch"],
-                                           fingerprint)}
-        if "exits" in stages:
-            exits_error = error if found is None else None
-            if exits_error is None and found is None:
-                exits_error = "no panorama"
-            records["exits"] = exits_record(visit.name, found, exits_error, digests["exits"], fingerprint)
-        if sha is not None:
-            for record in records.values():
-                record["panorama_sha256"] = sha
-        if store is not None:
-            store.write(visit.name, records, png)
-            store.export(visit.name, stages, sha)
-        # Return what the records hold, so that fresh and resumed runs agree exactly.
-        if panorama is not None:
-            panorama = panorama_from_record(records["stitch"], panorama.image, panorama.valid)
-        if found is not None:
-            found = exits_from_record(records["exits"])
-        results.append(VisitGeometry(visit.name, panorama, found, heading, error, False,
-                                     time.perf_counter() - start))
-    if out is not None:
-        total = time.perf_counter() - started
-        for stage in stages:
-            report = stage_report(mission, stage, digests[stage], results, total)
-            atomic.write_json(out.stage_report(stage), report)
-    return results
+            task: Any = dataclasses.replace(resumed[0], seconds=time.perf_counter() - start)
+        else:
+            task = runner.submit(visit, heading)
+        pending.append((visit, heading, fingerprint, time.perf_counter() - start, task))
+        while len(pending) > runner.window:
+            yield _finish(store, stages, digests, *pending.popleft())
+    while pending:
+        yield _finish(store, stages, digests, *pending.popleft())
+
+
+def _finish(store: _Store | None, stages: tuple[str, ...], digests: dict[str, str], visit: Visit,
+            heading: float | None, fingerprint: str, seconds: float, task: Any) -> VisitGeometry:
+    """The visit's records written (for a computed visit) and its result built from them."""
+    if isinstance(task, VisitGeometry):
+        return task
+    start = time.perf_counter()
+    computed: parallel.Computed = task.result()
+    panorama, found, error, png = computed.panorama, computed.exits, computed.error, computed.png
+    stitch_error = error if panorama is None else None
+    sha = _sha256(png) if png is not None else None
+    records = {"stitch": stitch_record(visit.name, panorama, stitch_error, heading, digests["stitch"],
+                                       fingerprint)}
+    if "exits" in stages:
+        exits_error = error if found is None else None
+        if exits_error is None and found is None:
+            exits_error = "no panorama"
+        records["exits"] = exits_record(visit.name, found, exits_error, digests["exits"], fingerprint)
+    if sha is not None:
+        for record in records.values():
+            record["panorama_sha256"] = sha
+    if store is not None:
+        store.write(visit.name, records, png)
+        store.export(visit.name, stages, sha)
+    # Return what the records hold, so that fresh and resumed runs agree exactly.
+    if panorama is not None:
+        panorama = panorama_from_record(records["stitch"], panorama.image, panorama.valid)
+    if found is not None:
+        found = exits_from_record(records["exits"])
+    seconds += computed.seconds + time.perf_counter() - start
+    return VisitGeometry(visit.name, panorama, found, heading, error, False, seconds)
 
 
 def stage_report(mission: Mission, stage: str, digest: str, results: Sequence[VisitGeometry],

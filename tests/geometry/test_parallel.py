@@ -1,0 +1,72 @@
+"""--jobs: visits' geometry in worker processes, outputs byte-identical for every job count."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from pipetopo.config import default_config
+from pipetopo.geometry.parallel import available_cores
+from pipetopo.geometry.process import process_visits
+from pipetopo.mission import load_mission
+from pipetopo.pipeline import build_map_mission
+from tests.conftest import REPO
+
+TREE6 = REPO / "sample_missions" / "tree6"
+# Outputs that hold timings (reports, run.json) differ between any two runs; the rest must not.
+TIMED = ("reports/", "run.json")
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    root = root.resolve()
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file() and not str(p.relative_to(root)).startswith(TIMED)}
+
+
+def test_the_outputs_are_byte_identical_for_one_two_and_three_jobs(tmp_path: Path) -> None:
+    config = default_config()
+    built = {jobs: build_map_mission(TREE6, tmp_path / f"out{jobs}", config, jobs=jobs) for jobs in (1, 2, 3)}
+    files = {jobs: _files(tmp_path / f"out{jobs}") for jobs in built}
+    assert "map.json" in files[1] and any(name.startswith("panoramas/") for name in files[1])
+    assert files[2] == files[1] and files[3] == files[1]
+    assert "jobs" not in json.dumps(json.loads(files[1]["map.json"]))
+    assert [g["visit"] for g in built[2].report["failed_visits"]] == []
+    assert built[2].report["timings_s"].keys() == built[1].report["timings_s"].keys()
+
+
+def test_a_failing_visit_fails_alone_in_a_worker_as_in_process(tmp_path: Path) -> None:
+    mission = tmp_path / "tree6"
+    shutil.copytree(TREE6, mission)
+    config = default_config()
+    loaded = load_mission(mission, config.mission)
+    broken = sorted((mission / "junctions" / "0003").glob("*.jpg"))[1]
+    broken.write_bytes(broken.read_bytes()[:200])  # truncated after loading: fails at decoding
+    serial = process_visits(loaded, config, None, jobs=1)
+    parallel = process_visits(loaded, config, None, jobs=2)
+    assert [g.visit for g in parallel] == [v.name for v in loaded.visits]
+    assert [g.error is not None for g in parallel] == [v.name == "0003" for v in loaded.visits]
+    assert [g.error for g in parallel] == [g.error for g in serial]
+    for a, b in zip(serial, parallel, strict=True):
+        if a.exits is not None:
+            assert a.exits.headings_deg == b.exits.headings_deg
+
+
+def test_a_second_run_with_two_jobs_reuses_every_visit(tmp_path: Path) -> None:
+    config = default_config()
+    build_map_mission(TREE6, tmp_path / "out", config, jobs=2)
+    first = _files(tmp_path / "out")
+    build_map_mission(TREE6, tmp_path / "out", config, jobs=2)
+    stitch = json.loads((tmp_path / "out" / "reports" / "stitch.json").read_text())
+    assert (stitch["computed"], stitch["reused"]) == (0, 11)
+    assert _files(tmp_path / "out") == first
+
+
+def test_jobs_must_be_positive_and_default_to_the_cores_available(tmp_path: Path) -> None:
+    config = default_config()
+    loaded = load_mission(TREE6, config.mission)
+    with pytest.raises(ValueError, match="jobs"):
+        process_visits(loaded, config, None, jobs=0)
+    assert available_cores() >= 1
