@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -29,29 +30,30 @@ def _check_times(t: np.ndarray, what: str) -> None:
 
 
 @dataclass(frozen=True)
-class HeadingLog:
-    """Robot heading over time.
+class TimeSeries:
+    """What every log shares: sample times and value arrays of the same shape.
+
+    Subclasses name their value fields in ``_series`` (each checked to have the shape of ``t``
+    and frozen) and themselves in ``_what`` (the prefix of their error messages).
 
     Attributes
     ----------
     t
         Sample times, shape (n,), seconds, non-decreasing.
-    yaw_rad
-        Unwrapped heading, shape (n,), radians, mission frame (0 at the first sample).
-    source
-        Which IMU variant it came from: ``yaw_rad``, ``quaternion`` or ``gyro_z``.
     """
 
     t: np.ndarray
-    yaw_rad: np.ndarray
-    source: str = "yaw_rad"
+    _what: ClassVar[str] = "time series"
+    _series: ClassVar[tuple[str, ...]] = ()
 
     def __post_init__(self) -> None:
-        _check_times(np.asarray(self.t), "heading log")
-        if np.shape(self.yaw_rad) != np.shape(self.t):
-            raise ValueError("heading log: yaw_rad must have the shape of t")
+        _check_times(np.asarray(self.t), self._what)
+        for name in self._series:
+            values = getattr(self, name)
+            if np.shape(values) != np.shape(self.t):
+                raise ValueError(f"{self._what}: {name} must have the shape of t")
+            object.__setattr__(self, name, _frozen_array(values))
         object.__setattr__(self, "t", _frozen_array(self.t))
-        object.__setattr__(self, "yaw_rad", _frozen_array(self.yaw_rad))
 
     @property
     def span_s(self) -> tuple[float, float]:
@@ -66,7 +68,27 @@ class HeadingLog:
 
 
 @dataclass(frozen=True)
-class OdometryLog:
+class HeadingLog(TimeSeries):
+    """Robot heading over time.
+
+    Attributes
+    ----------
+    t
+        Sample times, shape (n,), seconds, non-decreasing.
+    yaw_rad
+        Unwrapped heading, shape (n,), radians, mission frame (0 at the first sample).
+    source
+        Which IMU variant it came from: ``yaw_rad``, ``quaternion`` or ``gyro_z``.
+    """
+
+    yaw_rad: np.ndarray
+    source: str = "yaw_rad"
+    _what: ClassVar[str] = "heading log"
+    _series: ClassVar[tuple[str, ...]] = ("yaw_rad",)
+
+
+@dataclass(frozen=True)
+class OdometryLog(TimeSeries):
     """Cumulative path length from the wheel encoders.
 
     Attributes
@@ -77,28 +99,13 @@ class OdometryLog:
         Cumulative path length, shape (n,), metres, non-decreasing.
     """
 
-    t: np.ndarray
     distance_m: np.ndarray
-
-    def __post_init__(self) -> None:
-        _check_times(np.asarray(self.t), "odometry log")
-        if np.shape(self.distance_m) != np.shape(self.t):
-            raise ValueError("odometry log: distance_m must have the shape of t")
-        object.__setattr__(self, "t", _frozen_array(self.t))
-        object.__setattr__(self, "distance_m", _frozen_array(self.distance_m))
-
-    @property
-    def span_s(self) -> tuple[float, float]:
-        return float(self.t[0]), float(self.t[-1])
-
-    @property
-    def rate_hz(self) -> float:
-        duration = self.t[-1] - self.t[0]
-        return float((self.t.size - 1) / duration) if duration > 0 else 0.0
+    _what: ClassVar[str] = "odometry log"
+    _series: ClassVar[tuple[str, ...]] = ("distance_m",)
 
 
 @dataclass(frozen=True)
-class RangeLog:
+class RangeLog(TimeSeries):
     """Time-of-flight ranges; NaN where a sensor had no return.
 
     Attributes
@@ -109,28 +116,11 @@ class RangeLog:
         Ranges, each shape (n,), metres, NaN for no return.
     """
 
-    t: np.ndarray
     front_m: np.ndarray
     left_m: np.ndarray
     right_m: np.ndarray
-
-    def __post_init__(self) -> None:
-        _check_times(np.asarray(self.t), "range log")
-        for name in ("front_m", "left_m", "right_m"):
-            values = getattr(self, name)
-            if np.shape(values) != np.shape(self.t):
-                raise ValueError(f"range log: {name} must have the shape of t")
-            object.__setattr__(self, name, _frozen_array(values))
-        object.__setattr__(self, "t", _frozen_array(self.t))
-
-    @property
-    def span_s(self) -> tuple[float, float]:
-        return float(self.t[0]), float(self.t[-1])
-
-    @property
-    def rate_hz(self) -> float:
-        duration = self.t[-1] - self.t[0]
-        return float((self.t.size - 1) / duration) if duration > 0 else 0.0
+    _what: ClassVar[str] = "range log"
+    _series: ClassVar[tuple[str, ...]] = ("front_m", "left_m", "right_m")
 
 
 def _interpolate(t: np.ndarray, values: np.ndarray, at: float) -> float:
@@ -146,7 +136,7 @@ def _interpolate(t: np.ndarray, values: np.ndarray, at: float) -> float:
     return float(values[right - 1] + weight * (values[right] - values[right - 1]))
 
 
-def covers(log: HeadingLog | OdometryLog | RangeLog, t: float, slack_s: float = 1e-6) -> bool:
+def covers(log: TimeSeries, t: float, slack_s: float = 1e-6) -> bool:
     """Whether time ``t`` (s) lies within the log's span."""
     return bool(log.t[0] - slack_s <= t <= log.t[-1] + slack_s)
 

@@ -11,6 +11,7 @@ from pipetopo.mission.logs import (
     HeadingLog,
     OdometryLog,
     RangeLog,
+    TimeSeries,
     distance_between_m,
     heading_deg_at,
     heading_track_rad,
@@ -71,6 +72,23 @@ def test_logs_refuse_bad_arrays() -> None:
     log = HeadingLog(t=np.array([0.0, 1.0]), yaw_rad=np.zeros(2))
     with pytest.raises(ValueError):
         log.yaw_rad[0] = 1.0  # the arrays are read-only
+
+
+def test_every_log_shares_the_time_series_checks() -> None:
+    t = np.array([0.0, 2.0, 4.0])
+    logs = [HeadingLog(t, np.zeros(3)), OdometryLog(t, np.arange(3.0)),
+            RangeLog(t, np.ones(3), np.full(3, np.nan), np.ones(3))]
+    for log in logs:
+        assert isinstance(log, TimeSeries)
+        assert log.span_s == (0.0, 4.0) and log.rate_hz == pytest.approx(0.5)
+        for name in ("t", *log._series):
+            with pytest.raises(ValueError):
+                getattr(log, name)[0] = 1.0  # frozen: the arrays are read-only
+    with pytest.raises(ValueError, match="range log: left_m must have the shape of t"):
+        RangeLog(t, np.ones(3), np.ones(2), np.ones(3))
+    with pytest.raises(ValueError, match="odometry log: t must be non-decreasing"):
+        OdometryLog(t[::-1], np.arange(3.0))
+    assert HeadingLog(np.array([5.0]), np.zeros(1)).rate_hz == 0.0
 
 
 def test_impossible_samples_find_glitches_wherever_they_are() -> None:
