@@ -228,12 +228,13 @@ def listings(report: dict[str, Any]) -> list[tuple[str, tuple[str, ...], list[tu
 
 
 def ambiguity_reason(report: dict[str, Any]) -> str:
-    """Why the registration is ambiguous, as far as the report tells: a poor fit or a symmetric one."""
-    reg = report.get("registration") or {}
-    matched, nodes = int(reg.get("inliers") or 0), len(report.get("nodes") or [])
-    if nodes and 2 * matched < nodes:
-        return (f"the layout fits the map poorly (only {matched} of {nodes} map nodes placed on a layout "
-                "node): a map of another network, a wrong --entry, or a map too far off")
+    """Why the registration is ambiguous, as far as the report tells: a poor fit (fewer than half the
+    map nodes right where placed) or a symmetric one."""
+    rows = report.get("nodes") or []
+    right, nodes = sum(1 for n in rows if n.get("correct") is True), len(rows)
+    if nodes and 2 * right < nodes:
+        return (f"the layout fits the map poorly (only {right} of {nodes} map nodes right where placed): "
+                "a map of another network, a wrong --entry, or a map too far off")
     return "another placement of the map on the layout fits about as well (a symmetric layout?)"
 
 

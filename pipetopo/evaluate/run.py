@@ -120,7 +120,7 @@ def check_bound_names(bounds: Sequence[Bound], names: Sequence[str]) -> None:
 def _null_reason(name: str) -> str:
     if name.split(".")[0] in NEED_TRUTH:
         return "it needs --truth"
-    return "this map and layout do not give it (e.g. a schematic map has no positions, lengths or headings)"
+    return "this map and layout do not give it: a schematic map, for one, has no positions"
 
 
 def check_bounds(metrics: dict[str, Any], bounds: Sequence[Bound]) -> tuple[str, ...]:

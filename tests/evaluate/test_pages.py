@@ -221,13 +221,13 @@ def test_metrics_name_their_keys_and_unknown_plain_metrics_are_shown() -> None:
 def test_an_ambiguous_registration_says_whether_the_fit_is_poor_or_symmetric() -> None:
     report, map_doc, layout = make_case()
     report["registration"]["ambiguous"] = True
-    report["registration"]["inliers"] = len(report["nodes"])
     md = render_markdown(report, map_doc)
     assert "fits about as well" in md and "fits the map poorly" not in md
-    report["registration"]["inliers"] = 1
+    for node in report["nodes"][1:]:
+        node["correct"] = False
     md, page = render_pages(report, map_doc, layout, None)
     for text in (md, page):
-        assert f"only 1 of {len(report['nodes'])} map nodes" in text and "symmetric" not in text
+        assert f"only 1 of {len(report['nodes'])} map nodes right" in text and "symmetric" not in text
 
 
 def test_wrong_nodes_say_why_lengths_show_millimetres_and_evidence_names_map_nodes() -> None:
