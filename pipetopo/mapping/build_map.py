@@ -140,6 +140,10 @@ class MapVisit:
         The exits seen at this visit (deg, mission frame, drift-corrected).
     evidence
         The score terms of the decision and of its best alternatives.
+    weight
+        How much its exits counted (:attr:`VisitObservation.weight`; < 1 for an open burst).
+    closes_circle
+        Whether its burst covered the full circle.
     """
 
     visit: str
@@ -149,6 +153,8 @@ class MapVisit:
     heading_deg: float | None
     exits_deg: tuple[float, ...]
     evidence: dict
+    weight: float = 1.0
+    closes_circle: bool = True
 
 
 @dataclass(frozen=True)
@@ -182,6 +188,11 @@ class TopoMap:
     drift_deg: tuple[float, ...]
     embedding_rms_m: float
     warnings: tuple[str, ...]
+
+    @property
+    def open_bursts(self) -> int:
+        """How many visits' bursts did not close the circle (their exits weighed less)."""
+        return sum(1 for v in self.visits if not v.closes_circle)
 
     def graph(self) -> nx.MultiGraph:
         """The map as a networkx MultiGraph (edge key = pipe id; list attributes as tuples)."""
@@ -233,6 +244,9 @@ def estimate_drift(identification: Identification, observations: Sequence[VisitO
         rotation, pairs, _, _ = align_exits(corrected[k], corrected[j], 0.0, 30.0, config)
         if pairs:
             sigma = config.exit_sigma_deg / math.sqrt(len(pairs))
+            weight = min(observations[k].weight, observations[j].weight)
+            if weight != 1.0:  # an open burst's exits say less about the drift too
+                sigma /= math.sqrt(weight)
             rows.append((k, j, -rotation, sigma))
     m = len(rows)
     r_index = np.repeat(np.arange(m + 1), [2] * m + [1])
@@ -335,6 +349,11 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
     warnings = list(identification.warnings)
     if not metric:
         warnings.append("positions are schematic: no odometry, pipes drawn at the nominal length")
+    open_bursts = [o for o in observations if not o.closes_circle]
+    if open_bursts:
+        weights = sorted({round(o.weight, 6) for o in open_bursts})
+        warnings.append(f"{len(open_bursts)} of {len(observations)} visits' bursts do not close the circle: "
+                        f"their exits weighed {', '.join(f'{w:g}' for w in weights)}")
     return TopoMap(mission, identification.method, tuple(nodes), tuple(edges), tuple(visits), metric,
                    tuple(float(v) for v in drift), embedding.residual_rms_m, tuple(warnings))
 
@@ -349,6 +368,7 @@ def _exit_headings(identification: Identification, observations: Sequence[VisitO
     first_node = decisions[0].node
     # Per node exit: the drift-corrected headings of every visit that saw it.
     exit_samples: dict[tuple[int, int], list[float]] = {}
+    exit_weights: dict[tuple[int, int], list[float]] = {}   # each sample's burst weight
     for o, d, e_k in zip(observations, decisions, drift, strict=True):
         base = d.rotation_deg if not o.has_imu else d.drift_deg
         for i, node_exit in enumerate(d.exit_of):
@@ -356,6 +376,7 @@ def _exit_headings(identification: Identification, observations: Sequence[VisitO
             if not o.has_imu:
                 heading = d.exits_deg[i]
             exit_samples.setdefault((d.node, node_exit), []).append(heading)
+            exit_weights.setdefault((d.node, node_exit), []).append(o.weight)
     node_drift = {}
     for node_id in node_states:
         visits = [k for k, d in enumerate(decisions) if d.node == node_id]
@@ -365,8 +386,12 @@ def _exit_headings(identification: Identification, observations: Sequence[VisitO
     for node_id in sorted(node_states):
         for k, heading in enumerate(node_states[node_id].exits_deg):
             samples = exit_samples.get((node_id, k))
+            # An open burst's headings weigh its weight; all 1.0 is the plain mean.
+            weights = exit_weights.get((node_id, k))
+            if weights is not None and all(w == 1.0 for w in weights):
+                weights = None
             exit_heading[(node_id, k)] = (
-                wrap360(circular_mean_deg(samples, min_resultant=0.0) or 0.0) if samples
+                wrap360(circular_mean_deg(samples, weights, min_resultant=0.0) or 0.0) if samples
                 else wrap360(heading - node_drift[node_id]))
     frame = {node_id: 0.0 for node_id in node_states}
     if not any(o.has_imu for o in observations):
@@ -455,5 +480,5 @@ def _map_visits(observations: Sequence[VisitObservation], decisions: Sequence[Vi
         else:
             exits, heading = tuple(wrap360(e + frame[d.node]) for e in d.exits_deg), None
         visits.append(MapVisit(o.visit, node_name[d.node], d.decision, d.similarity, heading, exits,
-                               d.evidence))
+                               d.evidence, o.weight, o.closes_circle))
     return visits

@@ -90,6 +90,9 @@ def map_to_dict(topomap: TopoMap, config: dict[str, Any]) -> dict[str, Any]:
                 "heading_deg": _round(v.heading_deg), "exits_deg": [_round(h) for h in v.exits_deg],
                 "drift_deg": _round(topomap.drift_deg[k]) if k < len(topomap.drift_deg) else None,
                 "evidence": _plain(v.evidence),
+                # Only where the burst is not fully trusted: maps of good missions stay unchanged.
+                **({"weight": _round(v.weight), "closes_circle": v.closes_circle}
+                   if v.weight != 1.0 or not v.closes_circle else {}),
             }
             for k, v in enumerate(topomap.visits)
         ],

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from pipetopo.config import Config
 from pipetopo.geometry.detect_exits import Exits
@@ -81,6 +81,10 @@ def run(mission: Mission, panoramas: Sequence[Panorama | None], exits: Sequence[
         else:
             headings.append(found.headings_deg)
     observations = observe_mission(mission, headings, config.identify)
+    # An open burst's exits count for less (issue 12): identification and the map weigh them.
+    observations = tuple(
+        replace(o, weight=float(p.weight), closes_circle=bool(p.closes_circle)) if p is not None else o
+        for o, p in zip(observations, panoramas, strict=True))
     timings["observe"] = time.perf_counter() - start
 
     start = time.perf_counter()

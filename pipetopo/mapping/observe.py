@@ -54,6 +54,11 @@ class VisitObservation:
         Travel heading (deg, raw IMU frame) just after leaving the previous visit, or None.
     arrive_heading_deg
         Travel heading (deg, raw IMU frame) just before arriving at this visit, or None.
+    weight
+        How much the visit's exits are trusted, in (0, 1]: the burst's ``Panorama.weight``
+        (1.0, or ``stitch.open_burst_weight`` when the burst does not close the circle).
+    closes_circle
+        Whether the visit's burst covered the full circle (``Panorama.closes_circle``).
     """
 
     visit: str
@@ -66,6 +71,13 @@ class VisitObservation:
     displacement_m: tuple[float, float] | None = None
     leave_heading_deg: float | None = None
     arrive_heading_deg: float | None = None
+    weight: float = 1.0
+    closes_circle: bool = True
+
+    def __post_init__(self) -> None:
+        # Zero would leave a node exit with no heading at all; the weights scale evidence.
+        if not 0.0 < self.weight <= 1.0:
+            raise ValueError(f"visit {self.visit}: exits weight {self.weight} is not in (0, 1]")
 
     @property
     def has_imu(self) -> bool:

@@ -33,12 +33,22 @@ __all__ = ["score_known", "score_new"]
 
 
 def _upper_bound(terms: dict[str, float], position: float, ctx: Context, node: NodeState,
-                 config: IdentifyConfig) -> float:
-    """The most a known-node candidate could score, from its prior and position alone."""
+                 config: IdentifyConfig, weight: float = 1.0) -> float:
+    """The most a known-node candidate could score, from its prior and position alone.
+
+    ``weight`` is the visit's exits weight (:attr:`VisitObservation.weight`): the exit terms
+    of the bound are scaled like the exits evidence itself.
+    """
     per_exit = math.log(config.exit_chance_spread_deg / config.exit_sigma_deg) - LOG_SQRT_2PI
     n_obs, n_node = len(ctx.exits), len(node.exit_cos)
-    upper = (terms["prior"] + position + config.appearance_cap + per_exit * (min(n_obs, n_node) + 1)
-             + config.exit_miss_log_likelihood * abs(n_obs - n_node) * (n_obs > 0))
+    if weight == 1.0:  # the unweighted sum, in its order: results stay the same to the last bit
+        upper = (terms["prior"] + position + config.appearance_cap + per_exit * (min(n_obs, n_node) + 1)
+                 + config.exit_miss_log_likelihood * abs(n_obs - n_node) * (n_obs > 0))
+    else:
+        # A fit's misses scaled down cost less: the bound keeps the unscaled best match and the
+        # scaled misses, so it never falls below what the weighted score could reach.
+        upper = (terms["prior"] + position + config.appearance_cap + per_exit * (min(n_obs, n_node) + 1)
+                 + weight * config.exit_miss_log_likelihood * abs(n_obs - n_node) * (n_obs > 0))
     if ctx.mapped != NO_PIPE and (ctx.predicted is None or ctx.predicted[0] != node.id):
         upper += config.violation_log_likelihood
     return upper
@@ -124,7 +134,7 @@ def score_known(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Conte
     config = view.config
     terms: dict[str, float] = {"prior": prior_log + ctx.departure_prior}
     position, distance = position_llr(view.base, h, o, ctx, node, config)
-    upper = _upper_bound(terms, position, ctx, node, config)
+    upper = _upper_bound(terms, position, ctx, node, config, o.weight)
     if upper < -config.prune_log_likelihood:
         terms["position"] = position
         return Candidate(node.id, 0.0, upper, terms, (), None, None)
@@ -136,7 +146,8 @@ def score_known(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Conte
     else:
         # No exit found at all (the geometry failed: the robot came in by one): no evidence.
         rotation, pairs, exits_llr, rotation_llr = prior or 0.0, [], 0.0, 0.0
-    terms["exits"] = exits_llr
+    # An open burst's exits (weight < 1) count for less, so one cannot outvote closed ones.
+    terms["exits"] = exits_llr if o.weight == 1.0 else o.weight * exits_llr
     terms["rotation"] = rotation_llr
     arrival = nearest_exit(node.exits_deg, ctx.entry_heading + rotation, config.exit_match_tolerance_deg)
     if ctx.mapped != NO_PIPE:
