@@ -1,4 +1,4 @@
-"""``pipetopo batch`` throughput and overhead: ``nice -n 10 python benchmarks/batch.py``.
+"""``pipetopo batch`` throughput and overhead: ``nice -n 10 python -m benchmarks.batch``.
 
 Renders an archive of rendered missions (tree6 and loop5 layouts, sample_missions/make.py's
 recipes with other seeds; cached in --work), then measures:
@@ -29,15 +29,15 @@ from pathlib import Path
 import cv2
 from click.testing import CliRunner
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from benchmarks.report import add_doc_option, section
+from cli.main import cli
+from pipetopo.batch.run import BatchOptions, run_batch
+from pipetopo.batch.worker import peak_mb
+from pipetopo.config import load_config
+from pipetopo.evaluate.run import evaluate_map
+from pipetopo.pipeline import build_map_mission
 
-from cli.main import cli  # noqa: E402
-from pipetopo.batch.run import BatchOptions, run_batch  # noqa: E402
-from pipetopo.batch.worker import peak_mb  # noqa: E402
-from pipetopo.config import load_config  # noqa: E402
-from pipetopo.evaluate.run import evaluate_map  # noqa: E402
-from pipetopo.pipeline import build_map_mission  # noqa: E402
+REPO = Path(__file__).resolve().parents[1]
 
 JPEG = ["simulate.output.image_format=jpeg", "simulate.output.jpeg_quality=90"]
 RECIPES = {  # sample_missions/make.py's, with the seed free
@@ -132,6 +132,7 @@ def main() -> int:
     parser.add_argument("--missions", type=int, default=12)
     parser.add_argument("--work", type=Path, default=Path("/tmp/pipetopo-bench-batch"))
     parser.add_argument("--copies", type=int, default=10, help="archive copies for the large rerun")
+    add_doc_option(parser)
     args = parser.parse_args()
     archive = args.work / "archive"
     load_before = os.getloadavg()
@@ -154,31 +155,32 @@ def main() -> int:
     load_after = os.getloadavg()
     peak = max(r["worker_peak_mb"] for r in rows1 + rows2)
 
-    n = len(missions)
-    print(f"## Batch: throughput and overhead (`benchmarks/batch.py`, {time.strftime('%Y-%m-%d')}, "
-          f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n")
-    print(f"{n} rendered missions ({visits} visits: tree6 and loop5 layouts, seeds 101-{100 + n}), each "
-          "mapped and evaluated against its layout and truth. Load average (1 min) before / after: "
-          f"{load_before[0]:.1f} / {load_after[0]:.1f} on {os.cpu_count()} cores; this process in "
-          "`nice -n 10`.\n")
-    print("| run | wall s | missions/min | vs 1 job | CPU s: batch process + workers (in process) |")
-    print("|---|---|---|---|---|")
-    print(f"| in process, one after another (build_map_mission + evaluate_map) | {plain:.1f} | "
-          f"{60 * n / plain:.1f} | | {plain_cpu:.1f} |")
-    print(f"| batch, 1 job | {one:.1f} | {60 * n / one:.1f} | 1.00x | {one_cpu:.1f} + {workers1:.1f} |")
-    print(f"| batch, 2 jobs | {two:.1f} | {60 * n / two:.1f} | {one / two:.2f}x | "
-          f"{two_cpu:.1f} + {workers2:.1f} |")
-    print()
-    cpu_overhead = 100 * (one_cpu + workers1 - plain_cpu) / plain_cpu
-    print(f"- batch overhead over the in-process work, in CPU time: {cpu_overhead:+.1f} % "
-          f"(wall: {100 * (one - plain) / plain:+.1f} %); the missions' wall time inside the workers was "
-          f"{inside1:.1f} s, so the pool's start, discovery, fingerprints, manifest and summary took "
-          f"{one - inside1:.1f} s of wall time ({(one - inside1) / n:.2f} s per mission).")
-    print(f"- rerun with nothing changed: {rerun_s:.3f} s for {n} missions; {big_s:.3f} s for {big_n} "
-          f"missions ({100 * big_s / big_n:.2f} s per 100), in process; the CLI's start-up adds "
-          f"{startup:.1f} s once.")
-    print(f"- peak resident memory of a worker: {peak:.0f} MB (this process, after the in-process run: "
-          f"{peak_mb():.0f} MB).")
+    with section("batch", not args.no_doc):
+        n = len(missions)
+        print(f"## Batch: throughput and overhead (`benchmarks/batch.py`, {time.strftime('%Y-%m-%d')}, "
+              f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n")
+        print(f"{n} rendered missions ({visits} visits: tree6 and loop5 layouts, seeds 101-{100 + n}), each "
+              "mapped and evaluated against its layout and truth. Load average (1 min) before / after: "
+              f"{load_before[0]:.1f} / {load_after[0]:.1f} on {os.cpu_count()} cores; this process in "
+              "`nice -n 10`.\n")
+        print("| run | wall s | missions/min | vs 1 job | CPU s: batch process + workers (in process) |")
+        print("|---|---|---|---|---|")
+        print(f"| in process, one after another (build_map_mission + evaluate_map) | {plain:.1f} | "
+              f"{60 * n / plain:.1f} | | {plain_cpu:.1f} |")
+        print(f"| batch, 1 job | {one:.1f} | {60 * n / one:.1f} | 1.00x | {one_cpu:.1f} + {workers1:.1f} |")
+        print(f"| batch, 2 jobs | {two:.1f} | {60 * n / two:.1f} | {one / two:.2f}x | "
+              f"{two_cpu:.1f} + {workers2:.1f} |")
+        print()
+        cpu_overhead = 100 * (one_cpu + workers1 - plain_cpu) / plain_cpu
+        print(f"- batch overhead over the in-process work, in CPU time: {cpu_overhead:+.1f} % "
+              f"(wall: {100 * (one - plain) / plain:+.1f} %); the missions' wall time inside the workers was "
+              f"{inside1:.1f} s, so the pool's start, discovery, fingerprints, manifest and summary took "
+              f"{one - inside1:.1f} s of wall time ({(one - inside1) / n:.2f} s per mission).")
+        print(f"- rerun with nothing changed: {rerun_s:.3f} s for {n} missions; {big_s:.3f} s for {big_n} "
+              f"missions ({100 * big_s / big_n:.2f} s per 100), in process; the CLI's start-up adds "
+              f"{startup:.1f} s once.")
+        print(f"- peak resident memory of a worker: {peak:.0f} MB (this process, after the in-process run: "
+              f"{peak_mb():.0f} MB).")
     return 0
 
 

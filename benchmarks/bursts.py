@@ -2,10 +2,10 @@
 
 Run by hand from the repository root (results go to the "Bursts" section of docs/benchmarks.md)::
 
-    python benchmarks/bursts.py                       # held-out seeds (the figures reported)
-    python benchmarks/bursts.py --seeds tune          # the seeds the settings were chosen on
-    python benchmarks/bursts.py --ncc                 # zero-shift NCC of repeats vs normal pairs
-    python benchmarks/bursts.py --good 300 --json F   # the geometry benchmark's good bursts
+    python -m benchmarks.bursts                       # held-out seeds (the figures reported)
+    python -m benchmarks.bursts --seeds tune          # the seeds the settings were chosen on
+    python -m benchmarks.bursts --ncc                 # zero-shift NCC of repeats vs normal pairs
+    python -m benchmarks.bursts --good 300 --json F   # the geometry benchmark's good bursts
 
 Missions are simulated (``pipetopo.simulate``) over random layouts of 8 junctions and 2 loops at
 320 x 240 (90° field of view), every third burst with a broken pattern: one set with
@@ -39,19 +39,14 @@ from typing import Any
 import cv2
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
 from benchmarks.geometry import _stats
+from benchmarks.report import add_doc_option, section
 from pipetopo.config import Config, StitchConfig, load_config
 from pipetopo.errors import StageError
+from pipetopo.evaluate.assign import assign_headings
 from pipetopo.geometry import burst, detect_exits, stitch
 from pipetopo.simulate.layouts import random_layout
 from pipetopo.simulate.run import simulate
-
-try:  # engineer E is moving the matching into the library
-    from pipetopo.evaluate.headings import assign_headings  # type: ignore[import-not-found]
-except ImportError:
-    from tests.geometry.scenes import assign_headings
 
 SEEDS = {"tune": range(100, 112), "held-out": range(500, 512)}
 HEADS = ((6, True), (12, False), (36, True), (6, False), (12, True), (36, False))
@@ -192,6 +187,7 @@ def main() -> None:
     parser.add_argument("--good", type=int, default=0,
                         help="only the first N visits of the geometry benchmark (good bursts)")
     parser.add_argument("--json", type=Path, help="with --good: write the per-visit results here")
+    add_doc_option(parser)
     args = parser.parse_args()
     seeds = SEEDS[args.seeds]
     if args.good:
@@ -218,17 +214,18 @@ def main() -> None:
             print(f"default wrong: seed {row['seed']} {row['fault']} visit {row['visit']} "
                   f"faulty {row['faulty']} {row['images']} images logged {row['logged']}: {method}",
                   file=sys.stderr)
-    date = datetime.date.today().isoformat()
-    print(f"## Bursts that break their pattern (`benchmarks/bursts.py --seeds {args.seeds}`, {date}, "
-          f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n")
-    print("\n".join(table(rows)))
-    stalls = [r for r in rows if r["faulty"] and r["fault"] == "repeat"]
-    seen = sum(r["methods"]["default"].get("repeats_seen", 0) > 0 for r in stalls)
-    false = sum(r["methods"]["default"].get("repeats_seen", 0) for r in rows if not r["faulty"])
-    print(f"\nRepeats seen (by NCC or logged pan) in {seen} of {len(stalls)} stalled bursts; "
-          f"{false} images of normal bursts taken for repeats.")
-    print(f"\n{len(jobs)} missions, seeds {seeds.start}-{seeds.stop - 1}; wall time "
-          f"{time.perf_counter() - started:.0f} s.")
+    with section("bursts", not args.no_doc):
+        date = datetime.date.today().isoformat()
+        print(f"## Bursts that break their pattern (`benchmarks/bursts.py --seeds {args.seeds}`, {date}, "
+              f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n")
+        print("\n".join(table(rows)))
+        stalls = [r for r in rows if r["faulty"] and r["fault"] == "repeat"]
+        seen = sum(r["methods"]["default"].get("repeats_seen", 0) > 0 for r in stalls)
+        false = sum(r["methods"]["default"].get("repeats_seen", 0) for r in rows if not r["faulty"])
+        print(f"\nRepeats seen (by NCC or logged pan) in {seen} of {len(stalls)} stalled bursts; "
+              f"{false} images of normal bursts taken for repeats.")
+        print(f"\n{len(jobs)} missions, seeds {seeds.start}-{seeds.stop - 1}; wall time "
+              f"{time.perf_counter() - started:.0f} s.")
 
 
 if __name__ == "__main__":

@@ -2,8 +2,8 @@
 
 Run by hand (results go to the evaluate section of docs/benchmarks.md)::
 
-    python benchmarks/evaluate.py                 # KY4 (883 surveyed nodes, 1,056 pipes)
-    python benchmarks/evaluate.py --quick         # Net3 only, a smoke run
+    python -m benchmarks.evaluate                 # KY4 (883 surveyed nodes, 1,056 pipes)
+    python -m benchmarks.evaluate --quick         # Net3 only, a smoke run
 
 No rendering: the map is drawn straight from the layout along a depth-first route
 (``pipetopo.simulate.synthetic.route_explore``), in a mission frame turned by 123° and moved from
@@ -33,17 +33,17 @@ from typing import Any
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from benchmarks.report import add_doc_option, section
+from pipetopo.config import default_config
+from pipetopo.evaluate.core import evaluate
+from pipetopo.evaluate.score import score_map
+from pipetopo.layout import Layout, Node, load_layout, make_layout, wrap_deg
+from pipetopo.mapping import build_map, identify
+from pipetopo.mapping.graph_io import map_to_dict
+from pipetopo.simulate.layouts import random_layout
+from pipetopo.simulate.synthetic import SensorErrors, route_explore, simulate_observations
 
-from pipetopo.config import default_config  # noqa: E402
-from pipetopo.evaluate.core import evaluate  # noqa: E402
-from pipetopo.evaluate.score import score_map  # noqa: E402
-from pipetopo.layout import Layout, Node, load_layout, make_layout, wrap_deg  # noqa: E402
-from pipetopo.mapping import build_map, identify  # noqa: E402
-from pipetopo.mapping.graph_io import map_to_dict  # noqa: E402
-from pipetopo.simulate.layouts import random_layout  # noqa: E402
-from pipetopo.simulate.synthetic import SensorErrors, route_explore, simulate_observations  # noqa: E402
+REPO = Path(__file__).resolve().parents[1]
 
 LAYOUTS = REPO.parent / "shared" / "data" / "layouts"
 ORIGIN = (512_000.0, 5_234_000.0)
@@ -141,6 +141,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--seeds", type=int, default=48,
                         help="Observation-level missions for the survey-vs-truth agreement (0: none).")
+    add_doc_option(parser)
     args = parser.parse_args()
     name = "net3" if args.quick else "ky4"
     path = LAYOUTS / f"epanet-{name}.yaml"
@@ -148,33 +149,40 @@ def main() -> None:
         sys.exit(f"{path} not found (../shared/data/layouts)")
     layout = shifted(load_layout(path, merge_zero_length=True))
     route = route_explore(layout, 0)
-    print(f"{platform.platform()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
-          f"{time.strftime('%Y-%m-%d')}")
-    print(f"layout {name}: {len(layout.nodes)} nodes (folded {len(layout.folded)}), "
-          f"{len(layout.pipes)} pipes")
-    print("| case | map nodes / pipes / visits | with truth: CPU s, peak MB | survey only: CPU s, peak MB | "
-          "survey = truth correspondence | confidence | ambiguous | node F1 / pipe F1 (survey) |")
-    print("|---|---|---|---|---|---|---|---|")
-    for label, fraction in (("whole route", 1.0), ("first 60 % of the route", 0.6)):
-        part = route[:max(2, int(len(route) * fraction))]
-        doc = synthetic_map(layout, part, 1)
-        truth = [n for n, _ in part]
-        with_truth = measure(doc, layout, truth, args.repeat)
-        alone = measure(doc, layout, None, args.repeat)
-        t_report, s_report = with_truth["report"], alone["report"]
-        reg = s_report["registration"]
-        agrees = t_report["correspondence"] == s_report["correspondence"]
-        m = s_report["metrics"]
-        print(f"| {label} | {len(doc['nodes'])} / {len(doc['edges'])} / {len(doc['visits'])} | "
-              f"{with_truth['seconds']:.2f} s, {with_truth['peak_mb']:.1f} MB | "
-              f"{alone['seconds']:.2f} s, {alone['peak_mb']:.1f} MB | {agrees} | {reg['confidence']:.3f} | "
-              f"{reg['ambiguous']} | {m['node_f1']:.3f} / {m['edge_f1']:.3f} |")
+    with section("evaluate", not args.no_doc):
+        print(f"## Evaluation: `pipetopo evaluate` (`python -m benchmarks.evaluate`, "
+              f"{time.strftime('%Y-%m-%d')}, "
+              f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n")
+        print(f"{platform.platform()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
+              f"{time.strftime('%Y-%m-%d')}")
+        print(f"layout {name}: {len(layout.nodes)} nodes (folded {len(layout.folded)}), "
+              f"{len(layout.pipes)} pipes")
+        print("| case | map nodes / pipes / visits | with truth: CPU s, peak MB | survey only: CPU "
+              "s, peak MB | "
+              "survey = truth correspondence | confidence | ambiguous | node F1 / pipe F1 (survey) |")
+        print("|---|---|---|---|---|---|---|---|")
+        for label, fraction in (("whole route", 1.0), ("first 60 % of the route", 0.6)):
+            part = route[:max(2, int(len(route) * fraction))]
+            doc = synthetic_map(layout, part, 1)
+            truth = [n for n, _ in part]
+            with_truth = measure(doc, layout, truth, args.repeat)
+            alone = measure(doc, layout, None, args.repeat)
+            t_report, s_report = with_truth["report"], alone["report"]
+            reg = s_report["registration"]
+            agrees = t_report["correspondence"] == s_report["correspondence"]
+            m = s_report["metrics"]
+            print(f"| {label} | {len(doc['nodes'])} / {len(doc['edges'])} / {len(doc['visits'])} | "
+                  f"{with_truth['seconds']:.2f} s, {with_truth['peak_mb']:.1f} MB | "
+                  f"{alone['seconds']:.2f} s, {alone['peak_mb']:.1f} MB | {agrees} | "
+                  f"{reg['confidence']:.3f} | "
+                  f"{reg['ambiguous']} | {m['node_f1']:.3f} / {m['edge_f1']:.3f} |")
 
-    if args.seeds:
-        found = survey_agreement(args.seeds)
-        print(f"survey-only registration of {found['maps']} observation-level fused maps: "
-              f"{found['ambiguous']} ambiguous; of the {found['clear']} others, {found['clear_agreeing']} "
-              f"find the truth's correspondence; disagreeing: {found['disagreeing'] or 'none'}")
+        if args.seeds:
+            found = survey_agreement(args.seeds)
+            print(f"survey-only registration of {found['maps']} observation-level fused maps: "
+                  f"{found['ambiguous']} ambiguous; of the {found['clear']} others, "
+                  f"{found['clear_agreeing']} "
+                  f"find the truth's correspondence; disagreeing: {found['disagreeing'] or 'none'}")
 
 
 if __name__ == "__main__":

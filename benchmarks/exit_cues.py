@@ -2,8 +2,8 @@
 
 Run by hand from the repository root (results go to the geometry section of docs/benchmarks.md)::
 
-    python benchmarks/exit_cues.py                  # 3 sets of 300 visits, 2 worker processes
-    python benchmarks/exit_cues.py --visits 60
+    python -m benchmarks.exit_cues                  # 3 sets of 300 visits, 2 worker processes
+    python -m benchmarks.exit_cues --visits 60
 
 The visits are the geometry benchmark's mix (``benchmarks/geometry.py``) on three sets of seeds:
 the benchmark's own, another set, and a set whose walls carry real CCTV frames (where
@@ -58,18 +58,14 @@ import math
 import multiprocessing
 import os
 import platform
-import sys
 from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from geometry import CAMERA, SHARED_PHOTOS, render_case
-
+from benchmarks.geometry import CAMERA, SHARED_PHOTOS, render_case
+from benchmarks.report import add_doc_option, section
 from pipetopo.config import default_config
 from pipetopo.evaluate.assign import assign_headings
 from pipetopo.geometry import detect_exits, stitch
@@ -198,6 +194,7 @@ def main() -> None:
                         help="seed bases of the sets; 'photos:' before one textures its walls with --photos "
                              "(default: the benchmark's own, another set, and a CCTV-walled set)")
     parser.add_argument("--dump", type=Path, help="also write every exit's cues to this JSON file")
+    add_doc_option(parser)
     args = parser.parse_args()
     sets: list[tuple[str | None, int]] = []
     for name in args.sets:
@@ -214,38 +211,42 @@ def main() -> None:
         args.dump.write_text(json.dumps(visits, indent=1))
     true = [e for e in exits if e["true"]]
     spurious = [e for e in exits if not e["true"]]
-    date = datetime.date.today().isoformat()
-    print(f"## Exit cues (`benchmarks/exit_cues.py`, {date}, {platform.machine()}, {os.cpu_count()} cores, "
-          f"Python {platform.python_version()})\n")
-    print(f"{len(jobs)} visits in {len(sets)} sets of {args.visits}; without the wall-mark test, "
-          f"{len(true)} true exits detected and {len(spurious)} spurious:\n")
-    for e in spurious:
-        print(f"- set {e['set']} visit {e['index']} ({e['chamber']}, {'dark' if e['dark'] else 'lit'}): "
-              f"{e['heading']:.1f} deg, {e['width_deg']:.1f} deg wide")
-    print("\nExit count right per set, without / with the wall-mark test (`exits.wall_mark_*`):\n")
-    print("| set | visits | without | with |")
-    print("|---|---|---|---|")
-    for photos, seed_base in sets:
-        mine = [v for v in visits if v["set"] == seed_base]
-        print(f"| {seed_base}{' (CCTV walls)' if photos else ''} | {len(mine)} | "
-              f"{sum(v['ok_without'] for v in mine)} | {sum(v['ok_with'] for v in mine)} |")
-    print("\n| cue | true exits: min / 1st pct / median / max | spurious exits | true exits lost "
-          "by a threshold rejecting every spurious one |")
-    print("|---|---|---|---|")
-    for cue in CUES:
-        values = np.array([e[cue] for e in true], dtype=np.float64)
-        finite = values[np.isfinite(values)]
-        bad = np.array([e[cue] for e in spurious], dtype=np.float64)
-        lost, side = threshold_cost(values, bad)
-        stats = " / ".join(f"{v:.2f}" if v < 1000 else "> 1000"   # a wall with no dark patch
-                           for v in (finite.min(), np.percentile(finite, 1), np.median(finite), finite.max()))
-        print(f"| {cue} | {stats} | {', '.join(f'{v:.2f}' for v in bad)} | {lost} of {finite.size} "
-              f"(keeping exits {side}) |")
-    ratio, contrast = default_config().exits.wall_mark_entry_ratio, default_config().exits.wall_mark_contrast
-    under = [e for e in exits if e["darkness vs entry"] < ratio and e["wall contrast"] < contrast]
-    print(f"\nUnder both `wall_mark_entry_ratio` ({ratio}) and `wall_mark_contrast` ({contrast}): "
-          f"{sum(e['true'] for e in under)} of {len(true)} true exits, "
-          f"{sum(not e['true'] for e in under)} of {len(spurious)} spurious.")
+    with section("exit_cues", not args.no_doc):
+        date = datetime.date.today().isoformat()
+        print(f"## Exit cues (`benchmarks/exit_cues.py`, {date}, {platform.machine()}, "
+              f"{os.cpu_count()} cores, "
+              f"Python {platform.python_version()})\n")
+        print(f"{len(jobs)} visits in {len(sets)} sets of {args.visits}; without the wall-mark test, "
+              f"{len(true)} true exits detected and {len(spurious)} spurious:\n")
+        for e in spurious:
+            print(f"- set {e['set']} visit {e['index']} ({e['chamber']}, {'dark' if e['dark'] else 'lit'}): "
+                  f"{e['heading']:.1f} deg, {e['width_deg']:.1f} deg wide")
+        print("\nExit count right per set, without / with the wall-mark test (`exits.wall_mark_*`):\n")
+        print("| set | visits | without | with |")
+        print("|---|---|---|---|")
+        for photos, seed_base in sets:
+            mine = [v for v in visits if v["set"] == seed_base]
+            print(f"| {seed_base}{' (CCTV walls)' if photos else ''} | {len(mine)} | "
+                  f"{sum(v['ok_without'] for v in mine)} | {sum(v['ok_with'] for v in mine)} |")
+        print("\n| cue | true exits: min / 1st pct / median / max | spurious exits | true exits lost "
+              "by a threshold rejecting every spurious one |")
+        print("|---|---|---|---|")
+        for cue in CUES:
+            values = np.array([e[cue] for e in true], dtype=np.float64)
+            finite = values[np.isfinite(values)]
+            bad = np.array([e[cue] for e in spurious], dtype=np.float64)
+            lost, side = threshold_cost(values, bad)
+            stats = " / ".join(f"{v:.2f}" if v < 1000 else "> 1000"   # a wall with no dark patch
+                               for v in (finite.min(), np.percentile(finite, 1), np.median(finite),
+                                         finite.max()))
+            print(f"| {cue} | {stats} | {', '.join(f'{v:.2f}' for v in bad)} | {lost} of {finite.size} "
+                  f"(keeping exits {side}) |")
+        exits_config = default_config().exits
+        ratio, contrast = exits_config.wall_mark_entry_ratio, exits_config.wall_mark_contrast
+        under = [e for e in exits if e["darkness vs entry"] < ratio and e["wall contrast"] < contrast]
+        print(f"\nUnder both `wall_mark_entry_ratio` ({ratio}) and `wall_mark_contrast` ({contrast}): "
+              f"{sum(e['true'] for e in under)} of {len(true)} true exits, "
+              f"{sum(not e['true'] for e in under)} of {len(spurious)} spurious.")
 
 
 if __name__ == "__main__":

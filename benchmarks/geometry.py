@@ -2,8 +2,8 @@
 
 Run by hand from the repository root (results go to the geometry section of docs/benchmarks.md)::
 
-    python benchmarks/geometry.py                 # 300 visits, 2 worker processes
-    python benchmarks/geometry.py --visits 60 --workers 1
+    python -m benchmarks.geometry                 # 300 visits, 2 worker processes
+    python -m benchmarks.geometry --visits 60 --workers 1
 
 Every visit is a random junction (1 to 5 pipes, a quarter with a 45° branch, 40 % manholes,
 three materials, sediment, joints), rendered at 320 x 240 (90° field of view, bottom 15 % hidden
@@ -38,13 +38,12 @@ from typing import Any
 import cv2
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
+from benchmarks.report import add_doc_option, section
 from pipetopo.config import default_config
 from pipetopo.errors import StageError
 from pipetopo.geometry import detect_exits, stitch
 from pipetopo.mission.model import Camera
-from tests.geometry.scenes import darker, heading_errors, random_scene, render_visit
+from pipetopo.simulate.scenes import darker, heading_errors, random_scene, render_visit
 
 CAMERA = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.15)
 SHARED_PHOTOS = Path(__file__).resolve().parents[2] / "shared" / "data" / "sewer-cctv"
@@ -276,6 +275,7 @@ def main() -> None:
                         help="folder of real CCTV frames for a run on walls with their texture "
                              "(default: ../shared/data/sewer-cctv where present)")
     parser.add_argument("--photo-visits", type=int, default=100)
+    add_doc_option(parser)
     args = parser.parse_args()
     started = time.perf_counter()
     # Fresh worker processes: forking after OpenCV has started its threads can deadlock.
@@ -293,22 +293,24 @@ def main() -> None:
                   file=sys.stderr)
     large = time_large(args.large)
     elapsed = time.perf_counter() - started
-    date = datetime.date.today().isoformat()
-    print(f"## Geometry: stitching and exits (`benchmarks/geometry.py`, {date}, {platform.machine()}, "
-          f"{os.cpu_count()} cores, 1 core per visit, Python {platform.python_version()}, "
-          f"OpenCV {cv2.__version__})\n")
-    print("\n".join(table(results)))
-    print()
-    print("\n".join(breakdown(results)))
-    print()
-    if photo_results:
-        print(f"The default on {len(photo_results)} more visits (other seeds, the same mix) whose walls "
-              f"carry the texture of real CCTV frames ({args.photos.name}, `render.wall_photos`):\n")
-        print("\n".join(breakdown(photo_results, stitcher=False)))
+    with section("geometry", not args.no_doc):
+        date = datetime.date.today().isoformat()
+        print(f"## Geometry: stitching and exits (`benchmarks/geometry.py`, {date}, {platform.machine()}, "
+              f"{os.cpu_count()} cores, 1 core per visit, Python {platform.python_version()}, "
+              f"OpenCV {cv2.__version__})\n")
+        print("\n".join(table(results)))
         print()
-    print(f"Default stitch + exits per 12-image 640x480 visit, one core: median {large['all_median']:.3f} s "
-          f"(centred optics {large['centred_median']:.3f} s; 3 cm axis offset, with the parallax radius "
-          f"search, {large['offset_median']:.3f} s). Benchmark wall time {elapsed:.0f} s.")
+        print("\n".join(breakdown(results)))
+        print()
+        if photo_results:
+            print(f"The default on {len(photo_results)} more visits (other seeds, the same mix) whose walls "
+                  f"carry the texture of real CCTV frames ({args.photos.name}, `render.wall_photos`):\n")
+            print("\n".join(breakdown(photo_results, stitcher=False)))
+            print()
+        print(f"Default stitch + exits per 12-image 640x480 visit, one core: median "
+              f"{large['all_median']:.3f} s "
+              f"(centred optics {large['centred_median']:.3f} s; 3 cm axis offset, with the parallax radius "
+              f"search, {large['offset_median']:.3f} s). Benchmark wall time {elapsed:.0f} s.")
 
 
 if __name__ == "__main__":

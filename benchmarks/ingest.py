@@ -4,7 +4,7 @@ Builds a mission of VISITS x IMAGES images in a temporary folder (hard links to 
 it is quick to make), then measures :func:`pipetopo.mission.load_mission` (time, peak Python
 memory) and ``pipetopo inspect``'s summary. Run by hand:
 
-    python benchmarks/ingest.py [--visits 2000] [--images 50]
+    python -m benchmarks.ingest [--visits 2000] [--images 50]
 
 and copy the printed table into docs/benchmarks.md.
 """
@@ -23,6 +23,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from benchmarks.report import add_doc_option, section
 from pipetopo.mission import load_mission
 from pipetopo.mission.summary import summarize
 
@@ -56,6 +57,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--visits", type=int, default=2000)
     parser.add_argument("--images", type=int, default=50)
+    add_doc_option(parser)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
@@ -80,14 +82,15 @@ def main() -> None:
         images_only_s = time.perf_counter() - start
         _, images_peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
-    print(f"## Ingest ({date.today().isoformat()}, {platform.processor() or platform.machine()}, "
-          f"{os.cpu_count()} cores, Python {platform.python_version()})\n")
-    print("| images | visits | IMU rows | load_mission s | peak memory MB | without IMU: s | "
-          "peak MB | bytes/image | inspect summary s |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    print(f"| {n_images} | {args.visits} | {imu_rows} | {load_s:.2f} | {peak / 1e6:.1f} | "
-          f"{images_only_s:.2f} | {images_peak / 1e6:.1f} | {images_peak / n_images:.0f} | "
-          f"{inspect_s:.2f} |")
+    with section("ingest", not args.no_doc):
+        print(f"## Ingest ({date.today().isoformat()}, {platform.processor() or platform.machine()}, "
+              f"{os.cpu_count()} cores, Python {platform.python_version()})\n")
+        print("| images | visits | IMU rows | load_mission s | peak memory MB | without IMU: s | "
+              "peak MB | bytes/image | inspect summary s |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        print(f"| {n_images} | {args.visits} | {imu_rows} | {load_s:.2f} | {peak / 1e6:.1f} | "
+              f"{images_only_s:.2f} | {images_peak / 1e6:.1f} | {images_peak / n_images:.0f} | "
+              f"{inspect_s:.2f} |")
 
 
 if __name__ == "__main__":

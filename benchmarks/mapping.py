@@ -2,8 +2,8 @@
 
 Run by hand (results go to the mapping section of docs/benchmarks.md)::
 
-    python benchmarks/mapping.py --out /tmp/mapping.json            # everything (~15 min, 2 cores)
-    python benchmarks/mapping.py --quick                             # a smoke run
+    python -m benchmarks.mapping --out /tmp/mapping.json            # everything (~15 min, 2 cores)
+    python -m benchmarks.mapping --quick                             # a smoke run
 
 1. Rendered missions: random layouts of 6 to 60 junctions (a third with loops) across the
    sim-easy, sim-realistic and sim-hard presets, simulated and rendered by ``pipetopo.simulate``,
@@ -24,7 +24,6 @@ import dataclasses
 import json
 import os
 import platform
-import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -34,21 +33,21 @@ from typing import Any
 import numpy as np
 import yaml
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from benchmarks.report import add_doc_option, section
+from pipetopo.config import Config, load_config
+from pipetopo.evaluate.core import evaluate
+from pipetopo.evaluate.score import score_map
+from pipetopo.geometry.process import process_visits
+from pipetopo.layout import Layout, load_layout
+from pipetopo.mapping import build_map, identify, mission_map
+from pipetopo.mapping.graph_io import map_to_dict
+from pipetopo.mission import load_mission
+from pipetopo.simulate import synthetic
+from pipetopo.simulate.layouts import random_layout
+from pipetopo.simulate.run import simulate
+from pipetopo.simulate.write import write_mission
 
-from pipetopo.config import Config, load_config  # noqa: E402
-from pipetopo.evaluate.core import evaluate  # noqa: E402
-from pipetopo.evaluate.score import score_map  # noqa: E402
-from pipetopo.geometry.process import process_visits  # noqa: E402
-from pipetopo.layout import Layout, load_layout  # noqa: E402
-from pipetopo.mapping import build_map, identify, mission_map  # noqa: E402
-from pipetopo.mapping.graph_io import map_to_dict  # noqa: E402
-from pipetopo.mission import load_mission  # noqa: E402
-from pipetopo.simulate import synthetic  # noqa: E402
-from pipetopo.simulate.layouts import random_layout  # noqa: E402
-from pipetopo.simulate.run import simulate  # noqa: E402
-from pipetopo.simulate.write import write_mission  # noqa: E402
+REPO = Path(__file__).resolve().parents[1]
 
 METHODS = ("fused", "thesis-ch3", "thesis-ch4")
 PRESETS = ("sim-easy", "sim-realistic", "sim-hard")
@@ -255,6 +254,7 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--observation-only", action="store_true",
                         help="Only the observation-level parts (EPANET identification and scaling).")
+    add_doc_option(parser)
     args = parser.parse_args()
     started = time.perf_counter()
     specs = [] if args.observation_only else mission_specs(args.quick) + epanet_specs(args.quick)
@@ -286,34 +286,39 @@ def main() -> None:
     }
     if args.out:
         args.out.write_text(json.dumps(result, indent=2))
-    print(markdown(result["by_preset"], "preset"))
-    print()
-    if epanet:
-        print(markdown(result["epanet"], "layout"))
+    with section("mapping", not args.no_doc):
+        print(f"## Mapping: identification and the map (`python -m benchmarks.mapping`, "
+              f"{time.strftime('%Y-%m-%d')}, "
+              f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n")
+        print(markdown(result["by_preset"], "preset"))
         print()
-    print("| layout | method | visits | visits correct | exact | nodes (map/true) |")
-    print("|---|---|---|---|---|---|")
-    for row in observation_epanet:
-        print(f"| {row['layout']} | {row['method']} | {row['visits']} | "
-              f"{100 * row['visits_correct'] / row['visits']:.1f} % | {row['exact']} | "
-              f"{row['nodes_map']}/{row['nodes_true']} |")
-    print()
-    for m in failed:
-        print(f"FAILED {m['spec']['name']}: {m['error']}")
-    print("| case | visits | ms/visit (identify + build_map) | visits correct | exact | hypotheses max |")
-    print("|---|---|---|---|---|---|")
-    for row in scale:
-        print(f"| {row['case']} | {row['visits']} | {row['ms_per_visit']:.2f} | "
-              f"{100 * row['visits_correct'] / row['visits']:.1f} % | {row['exact']} | "
-              f"{row['hypotheses_max']} |")
-    print()
-    for m in missions:
-        fused = next(r for r in m["rows"] if r["method"] == "fused")
-        print(f"{m['spec']['name']}: {m['visits']} visits, render {m['render_s']:.0f} s, geometry "
-              f"{m['geometry_s']:.1f} s ({m['geometry_failures']} failed), fused {fused['visits_correct']}/"
-              f"{fused['visits']} exact={fused['exact']}")
-    print("survey-only registration of the fused maps:", json.dumps(result["survey_registration"]))
-    print(f"total {result['seconds']:.0f} s")
+        if epanet:
+            print(markdown(result["epanet"], "layout"))
+            print()
+        print("| layout | method | visits | visits correct | exact | nodes (map/true) |")
+        print("|---|---|---|---|---|---|")
+        for row in observation_epanet:
+            print(f"| {row['layout']} | {row['method']} | {row['visits']} | "
+                  f"{100 * row['visits_correct'] / row['visits']:.1f} % | {row['exact']} | "
+                  f"{row['nodes_map']}/{row['nodes_true']} |")
+        print()
+        for m in failed:
+            print(f"FAILED {m['spec']['name']}: {m['error']}")
+        print("| case | visits | ms/visit (identify + build_map) | visits correct | exact | hypotheses max |")
+        print("|---|---|---|---|---|---|")
+        for row in scale:
+            print(f"| {row['case']} | {row['visits']} | {row['ms_per_visit']:.2f} | "
+                  f"{100 * row['visits_correct'] / row['visits']:.1f} % | {row['exact']} | "
+                  f"{row['hypotheses_max']} |")
+        print()
+        for m in missions:
+            fused = next(r for r in m["rows"] if r["method"] == "fused")
+            print(f"{m['spec']['name']}: {m['visits']} visits, render {m['render_s']:.0f} s, geometry "
+                  f"{m['geometry_s']:.1f} s ({m['geometry_failures']} failed), fused "
+                  f"{fused['visits_correct']}/"
+                  f"{fused['visits']} exact={fused['exact']}")
+        print("survey-only registration of the fused maps:", json.dumps(result["survey_registration"]))
+        print(f"total {result['seconds']:.0f} s")
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ the folder form of the same mission. Then, each in its own process under ``/usr/
 - a bare ``mcap`` read loop (mcap's own reader, every message's bytes touched, nothing decoded);
 - optionally ``pipetopo build-map`` on both forms (``--build-map``; slow: every visit stitched).
 
-    nice -n 10 python benchmarks/mcap.py --mission /tmp/sim640 --work /tmp/mcap-bench [--build-map]
+    nice -n 10 python -m benchmarks.mcap --mission /tmp/sim640 --work /tmp/mcap-bench [--build-map]
 
 Results are printed as JSON and as the table docs/benchmarks.md holds. Delete ``--work`` after.
 """
@@ -27,18 +27,15 @@ import sys
 import time
 from pathlib import Path
 
-# Run as a script, this file's folder comes first on sys.path, where its own name would hide the
-# mcap package.
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from pipetopo.config import default_config  # noqa: E402
-from pipetopo.mission import load_mission  # noqa: E402
-from pipetopo.mission.convert import convert  # noqa: E402
-from pipetopo.mission.logs import HeadingLog, OdometryLog, RangeLog  # noqa: E402
-from pipetopo.mission.mcap_write import WriteOptions, write_mcap  # noqa: E402
-from pipetopo.mission.model import Mission, Visit  # noqa: E402
+from benchmarks.report import add_doc_option, section
+from pipetopo.config import default_config
+from pipetopo.mission import load_mission
+from pipetopo.mission.convert import convert
+from pipetopo.mission.logs import HeadingLog, OdometryLog, RangeLog
+from pipetopo.mission.mcap_write import WriteOptions, write_mcap
+from pipetopo.mission.model import Mission, Visit
 
 READ_LOOP = """
 import sys, time
@@ -175,6 +172,7 @@ def main() -> None:
     parser.add_argument("--target-gb", type=float, default=2.1)
     parser.add_argument("--build-map", action="store_true", help="also time build-map on both forms")
     parser.add_argument("--skip-make", action="store_true", help="reuse the bag already in --work")
+    add_doc_option(parser)
     args = parser.parse_args()
     made_file = args.work / "made.json"
     if args.skip_make:
@@ -187,7 +185,10 @@ def main() -> None:
                           "python": platform.python_version()},
               "date": time.strftime("%Y-%m-%d"), "made": made, "found": found}
     print(json.dumps(report, indent=1))
-    print(table(made, found))
+    with section("mcap", not args.no_doc):
+        print(f"## MCAP missions (`python -m benchmarks.mcap`, {time.strftime('%Y-%m-%d')}, "
+              f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n")
+        print(table(made, found))
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Make docs/images/panorama.png: one sample-mission panorama with its detected and true exits.
 
-    python benchmarks/panorama_figure.py [--visit 0001]
+    python -m benchmarks.panorama_figure [--visit 0001]
 
 Maps sample_missions/tree6 into a temporary folder with ``pipetopo build-map`` and draws the
 chosen visit's panorama, the exits found (orange) and the simulator's true exits (cyan).

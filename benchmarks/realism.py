@@ -16,7 +16,7 @@ and measures both the same way:
 Writes ``docs/images/realism.png`` (real frames beside renders, and the fall-off profiles) and
 prints a Markdown table for docs/realism.md.
 
-    python benchmarks/realism.py [--renders 8] [--out docs/images/realism.png]
+    python -m benchmarks.realism [--renders 8] [--out docs/images/realism.png]
 """
 
 from __future__ import annotations

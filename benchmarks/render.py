@@ -5,7 +5,7 @@ Times (CPU time of this single-threaded process, so other load on the machine do
 fitting tee and a 4-way brick manhole, a whole 12-image ``render_burst``, and building a new
 junction's textures (the first image of a junction pays it once; later images reuse them).
 
-    python benchmarks/render.py [--sheet docs/images/burst.png]
+    python -m benchmarks.render [--sheet docs/images/burst.png]
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from pathlib import Path  # noqa: E402
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
+from benchmarks.report import add_doc_option, section  # noqa: E402
 from pipetopo.config import load_config  # noqa: E402
 from pipetopo.mission.model import Camera  # noqa: E402
 from pipetopo.simulate.render import JunctionScene, PipeEnd, render_burst, render_view  # noqa: E402
@@ -128,6 +129,7 @@ def look_alike_ncc(settings, visits: int = 4) -> dict[str, tuple[float, float]]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sheet", type=Path, default=REPO / "docs" / "images" / "burst.png")
+    add_doc_option(parser)
     args = parser.parse_args(argv)
     cv2.setNumThreads(1)
     settings = load_config().render
@@ -142,21 +144,24 @@ def main(argv: list[str] | None = None) -> int:
     first_manhole = time_textures(MANHOLE, camera, settings)
     small = time_views(TEE, Camera.from_hfov(160, 120, 90.0), settings)
     large = time_views(TEE, Camera.from_hfov(640, 480, 90.0), settings, repeats=12)
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, python "
-          f"{platform.python_version()}, numpy {np.__version__}, opencv {cv2.__version__}; one thread")
-    print("| case | time |")
-    print("|---|---|")
-    print(f"| render_view 320x240, fitting tee (median of 36) | {1000 * tee:.1f} ms |")
-    print(f"| render_view 320x240, 4-way brick manhole (median of 36) | {1000 * manhole:.1f} ms |")
-    print(f"| render_view 160x120, tee | {1000 * small:.1f} ms |")
-    print(f"| render_view 640x480, tee | {1000 * large:.1f} ms |")
-    print(f"| render_burst 12 x 320x240, tee | {1000 * burst:.0f} ms |")
-    print(f"| first image of a new junction (textures built), tee | {1000 * first_tee:.0f} ms |")
-    print(f"| first image of a new junction (textures built), manhole | {1000 * first_manhole:.0f} ms |")
-    print("\n| burst NCC against a tee's burst (mean of 4 visits, 160x120) | raw | high-passed |")
-    print("|---|---|---|")
-    for name, (raw, high) in look_alike_ncc(settings).items():
-        print(f"| {name} | {raw:.2f} | {high:.2f} |")
+    with section("render", not args.no_doc):
+        print(f"## Renderer (`python -m benchmarks.render`, {time.strftime('%Y-%m-%d')}, "
+              f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n")
+        print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, python "
+              f"{platform.python_version()}, numpy {np.__version__}, opencv {cv2.__version__}; one thread")
+        print("| case | time |")
+        print("|---|---|")
+        print(f"| render_view 320x240, fitting tee (median of 36) | {1000 * tee:.1f} ms |")
+        print(f"| render_view 320x240, 4-way brick manhole (median of 36) | {1000 * manhole:.1f} ms |")
+        print(f"| render_view 160x120, tee | {1000 * small:.1f} ms |")
+        print(f"| render_view 640x480, tee | {1000 * large:.1f} ms |")
+        print(f"| render_burst 12 x 320x240, tee | {1000 * burst:.0f} ms |")
+        print(f"| first image of a new junction (textures built), tee | {1000 * first_tee:.0f} ms |")
+        print(f"| first image of a new junction (textures built), manhole | {1000 * first_manhole:.0f} ms |")
+        print("\n| burst NCC against a tee's burst (mean of 4 visits, 160x120) | raw | high-passed |")
+        print("|---|---|---|")
+        for name, (raw, high) in look_alike_ncc(settings).items():
+            print(f"| {name} | {raw:.2f} | {high:.2f} |")
     sheet = burst_sheet(settings)
     args.sheet.parent.mkdir(parents=True, exist_ok=True)
     ok, encoded = cv2.imencode(".png", sheet)

@@ -1,6 +1,6 @@
 """Make docs/images/report.png: report.html of a sample mission as headless chromium shows it.
 
-    python benchmarks/report_figure.py [--out docs/images/report.png] [--keep DIR]
+    python -m benchmarks.report_figure [--out docs/images/report.png] [--keep DIR]
 
 Maps sample_missions/tree6 with ``pipetopo build-map``, then spoils the map by hand so that the
 report has something to mark (visit 0008 moved to the wrong node, pipe P5 removed, node N3's exits

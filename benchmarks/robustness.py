@@ -2,8 +2,8 @@
 
 Run by hand (results go to the robustness section of docs/benchmarks.md)::
 
-    python benchmarks/robustness.py                 # every variant, 2 seeds each (~15 min, 2 cores)
-    python benchmarks/robustness.py --only jpeg     # variants whose name contains "jpeg"
+    python -m benchmarks.robustness                 # every variant, 2 seeds each (~15 min, 2 cores)
+    python -m benchmarks.robustness --only jpeg     # variants whose name contains "jpeg"
 
 The missions we are judged on are rendered by other tools, so the pipeline must not depend on
 this simulator's defaults. Each variant starts from ``sim-realistic`` and changes one thing: the
@@ -36,17 +36,17 @@ import cv2
 import numpy as np
 import yaml
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from benchmarks.report import add_doc_option, section
+from pipetopo.config import load_config
+from pipetopo.evaluate.score import score_map
+from pipetopo.geometry.process import process_visits
+from pipetopo.mapping import mission_map
+from pipetopo.mission import load_mission
+from pipetopo.simulate.layouts import random_layout
+from pipetopo.simulate.run import simulate
+from pipetopo.simulate.write import write_mission
 
-from pipetopo.config import load_config  # noqa: E402
-from pipetopo.evaluate.score import score_map  # noqa: E402
-from pipetopo.geometry.process import process_visits  # noqa: E402
-from pipetopo.mapping import mission_map  # noqa: E402
-from pipetopo.mission import load_mission  # noqa: E402
-from pipetopo.simulate.layouts import random_layout  # noqa: E402
-from pipetopo.simulate.run import simulate  # noqa: E402
-from pipetopo.simulate.write import write_mission  # noqa: E402
+REPO = Path(__file__).resolve().parents[1]
 
 
 def _images(root: Path) -> list[Path]:
@@ -168,6 +168,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=2, help="missions per variant")
     parser.add_argument("--only", default="", help="run the variants whose name contains this")
     parser.add_argument("--workers", type=int, default=2)
+    add_doc_option(parser)
     args = parser.parse_args()
     cases = [(name, 300 + s) for name in VARIANTS if args.only in name for s in range(args.seeds)]
     started = time.perf_counter()
@@ -176,12 +177,13 @@ def main() -> None:
     for r in rows:
         if "error" in r or not r["exact"]:
             print(f"{r['variant']} seed {r['seed']}: {r.get('error') or 'map not exact'}", file=sys.stderr)
-    print(f"## Robustness: one condition varied at a time (`benchmarks/robustness.py`, "
-          f"{datetime.date.today().isoformat()}, {platform.machine()}, {os.cpu_count()} cores, "
-          f"Python {platform.python_version()})\n")
-    print("Random 8-junction layouts with a loop, sim-realistic plus the variant, fused method.\n")
-    print("\n".join(table(rows)))
-    print(f"\nWall time {time.perf_counter() - started:.0f} s.")
+    with section("robustness", not args.no_doc):
+        print(f"## Robustness: one condition varied at a time (`benchmarks/robustness.py`, "
+              f"{datetime.date.today().isoformat()}, {platform.machine()}, {os.cpu_count()} cores, "
+              f"Python {platform.python_version()})\n")
+        print("Random 8-junction layouts with a loop, sim-realistic plus the variant, fused method.\n")
+        print("\n".join(table(rows)))
+        print(f"\nWall time {time.perf_counter() - started:.0f} s.")
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
 Run by hand (results go to the scaling section of docs/benchmarks.md)::
 
-    python benchmarks/scaling.py --work /tmp/pipetopo-scaling      # ~25 min on 2 cores, ~600 MB
+    python -m benchmarks.scaling --work /tmp/pipetopo-scaling      # ~25 min on 2 cores, ~600 MB
 
 One mission is rendered over the EPANET KY4 layout (882 junctions, full of loops; sim-realistic,
 JPEG files), about 2,100 visits. Missions of its first 10, 100, 1,000 visits and the whole are
@@ -26,15 +26,15 @@ from pathlib import Path
 
 import yaml
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from benchmarks.report import add_doc_option, section
+from pipetopo.config import load_config
+from pipetopo.evaluate.metrics import visit_correctness
+from pipetopo.layout import load_layout
+from pipetopo.pipeline import build_map_mission
+from pipetopo.simulate.run import simulate
+from pipetopo.simulate.write import write_mission
 
-from pipetopo.config import load_config  # noqa: E402
-from pipetopo.evaluate.metrics import visit_correctness  # noqa: E402
-from pipetopo.layout import load_layout  # noqa: E402
-from pipetopo.pipeline import build_map_mission  # noqa: E402
-from pipetopo.simulate.run import simulate  # noqa: E402
-from pipetopo.simulate.write import write_mission  # noqa: E402
+REPO = Path(__file__).resolve().parents[1]
 
 KY4 = REPO.parent / "shared" / "data" / "layouts" / "epanet-ky4.yaml"
 
@@ -73,6 +73,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--work", type=Path, default=Path("/tmp/pipetopo-scaling"))
     parser.add_argument("--sizes", default="10,100,1000,0", help="visits per mission; 0 = all")
+    add_doc_option(parser)
     args = parser.parse_args()
     if not KY4.is_file():
         sys.exit(f"{KY4} is missing")
@@ -94,18 +95,21 @@ def main() -> None:
         correct = sum(visit_correctness(truth, assignment))
         rows.append((visits, times, correct))
         print(visits, times, correct, file=sys.stderr, flush=True)
-    print(f"## Scaling end to end (`benchmarks/scaling.py`, {datetime.date.today().isoformat()}, "
-          f"{platform.machine()}, {os.cpu_count()} cores, one process, Python {platform.python_version()})\n")
-    print("| visits | s/visit total | load | geometry | mapping | write | visits correct | ratio to first |")
-    print("|---|---|---|---|---|---|---|---|")
-    base = None
-    for visits, times, correct in rows:
-        per = {k: 1000.0 * v / visits for k, v in times.items()}
-        total_ms = sum(per.values())
-        base = base or total_ms
-        print(f"| {visits} | {total_ms / 1000:.3f} | {per['load']:.1f} ms | {per['geometry']:.1f} ms | "
-              f"{per['mapping']:.1f} ms | {per['write']:.1f} ms | {correct}/{visits} | "
-              f"{total_ms / base:.2f} |")
+    with section("scaling", not args.no_doc):
+        print(f"## Scaling end to end (`benchmarks/scaling.py`, {datetime.date.today().isoformat()}, "
+              f"{platform.machine()}, {os.cpu_count()} cores, one process, Python "
+              f"{platform.python_version()})\n")
+        print("| visits | s/visit total | load | geometry | mapping | write | visits correct | "
+              "ratio to first |")
+        print("|---|---|---|---|---|---|---|---|")
+        base = None
+        for visits, times, correct in rows:
+            per = {k: 1000.0 * v / visits for k, v in times.items()}
+            total_ms = sum(per.values())
+            base = base or total_ms
+            print(f"| {visits} | {total_ms / 1000:.3f} | {per['load']:.1f} ms | {per['geometry']:.1f} ms | "
+                  f"{per['mapping']:.1f} ms | {per['write']:.1f} ms | {correct}/{visits} | "
+                  f"{total_ms / base:.2f} |")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Simulator speed: seconds per visit, split into planning/logs, rendering and writing.
 
-    python benchmarks/simulate.py [--junctions 10] [--loops 2]
+    python -m benchmarks.simulate [--junctions 10] [--loops 2]
 
 Times, on one core: ``simulate`` (route, errors, logs; no images) and ``write_mission`` (which
 renders each visit's burst and encodes it) for a random layout at the default configuration
@@ -26,6 +26,7 @@ from pathlib import Path  # noqa: E402
 
 import cv2  # noqa: E402
 
+from benchmarks.report import add_doc_option, section  # noqa: E402
 from pipetopo.config import load_config  # noqa: E402
 from pipetopo.layout import load_layout  # noqa: E402
 from pipetopo.simulate.layouts import random_layout  # noqa: E402
@@ -43,6 +44,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--junctions", type=int, default=10)
     parser.add_argument("--loops", type=int, default=2)
+    add_doc_option(parser)
     args = parser.parse_args()
     cv2.setNumThreads(1)
     rows = []
@@ -76,17 +78,19 @@ def main() -> None:
                  f"{len(sim.visits)} visits planned with their logs in {plan_s:.1f} s, "
                  f"logs formatted in {csv_s:.1f} s "
                  f"({logs / 1e6:.0f} MB of CSV); rendering them is the cost per visit above.")
-    today = datetime.date.today().isoformat()
-    print(f"## Simulate: seconds per visit (`benchmarks/simulate.py`, {today}, {platform.machine()}, "
-          f"1 core, Python {platform.python_version()})\n")
-    print("| mission | visits | simulate s (route, errors, logs) | write s (render + encode) | s/visit "
-          "| kB/visit |")
-    print("|---|---|---|---|---|---|")
-    print("\n".join(rows))
-    print(f"\n320 x 240, 12 images per visit, default configuration; random_layout took {layout_s:.3f} s. "
-          "Rendering is nearly all of the time; a junction's first visit also builds its textures "
-          "(the jpeg row reuses those the png row built in the same process)."
-          + large)
+    with section("simulate", not args.no_doc):
+        today = datetime.date.today().isoformat()
+        print(f"## Simulate: seconds per visit (`benchmarks/simulate.py`, {today}, {platform.machine()}, "
+              f"1 core, Python {platform.python_version()})\n")
+        print("| mission | visits | simulate s (route, errors, logs) | write s (render + encode) | s/visit "
+              "| kB/visit |")
+        print("|---|---|---|---|---|---|")
+        print("\n".join(rows))
+        print(f"\n320 x 240, 12 images per visit, default configuration; random_layout took "
+              f"{layout_s:.3f} s. "
+              "Rendering is nearly all of the time; a junction's first visit also builds its textures "
+              "(the jpeg row reuses those the png row built in the same process)."
+              + large)
 
 
 if __name__ == "__main__":

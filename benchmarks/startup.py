@@ -10,6 +10,7 @@ docs/benchmarks.md between the ``startup`` markers.
 
 from __future__ import annotations
 
+import argparse
 import os
 import platform
 import statistics
@@ -20,9 +21,9 @@ import time
 from datetime import date
 from pathlib import Path
 
+from benchmarks.report import add_doc_option, write_section
+
 REPO = Path(__file__).resolve().parents[1]
-DOC = REPO / "docs" / "benchmarks.md"
-BEGIN, END = "<!-- startup:begin -->", "<!-- startup:end -->"
 RUNS = 10
 # Runs `pipetopo ARGS` in-process but stops when the mission loader is entered.
 UNTIL_LOAD = """
@@ -86,7 +87,7 @@ def measure(mission: Path) -> dict[str, list[float]]:
 def markdown(figures: dict[str, list[float]], visits: int, imports: list[str]) -> str:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     lines = [
-        BEGIN, "## Start-up", "",
+        "## Start-up", "",
         f"`python -m benchmarks.startup`, {date.today().isoformat()}, {platform.machine()} "
         f"{os.cpu_count()} cores, Python {platform.python_version()}, load average {load:.1f} "
         "(the machine was shared). Median and max of 10 fresh interpreters (3 for the full inspect); "
@@ -96,29 +97,26 @@ def markdown(figures: dict[str, list[float]], visits: int, imports: list[str]) -
     lines += [f"| {name} | {statistics.median(v):.3f} | {max(v):.3f} |" for name, v in figures.items()]
     lines += ["", "Commands are imported on first use (cli/main.py's table of names), and no command "
               "module imports numpy, OpenCV, SciPy, pandas, networkx or matplotlib at module level. "
-              "Imports over 20 ms in `--help`: " + (", ".join(imports) or "none") + ".", END]
+              "Imports over 20 ms in `--help`: " + (", ".join(imports) or "none") + "."]
     return "\n".join(lines)
 
 
-def write_section(text: str) -> None:
-    doc = DOC.read_text(encoding="utf-8")
-    if BEGIN in doc and END in doc:
-        doc = doc[: doc.index(BEGIN)] + text + doc[doc.index(END) + len(END):]
-    else:
-        doc = doc.rstrip("\n") + "\n\n" + text + "\n"
-    DOC.write_text(doc, encoding="utf-8")
-
-
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("mission", nargs="?", type=Path,
+                        help="a mission of about 100 visits (default: one simulated into a temporary folder)")
+    add_doc_option(parser)
+    args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
-        mission = Path(sys.argv[1]) if len(sys.argv) > 1 else mission_of_100(Path(folder))
+        mission = args.mission or mission_of_100(Path(folder))
         visits = len([p for p in (mission / "junctions").iterdir() if p.is_dir()])
         figures = measure(mission)
         imports = heavy_imports(["-c", "import sys; from cli.main import main; "
                                  "sys.argv = ['pipetopo', '--help']; main()"])
     text = markdown(figures, visits, imports)
     print(text)
-    write_section(text)
+    if not args.no_doc:
+        write_section("startup", text)
 
 
 if __name__ == "__main__":
