@@ -64,6 +64,7 @@ class _Done:
 _WORKER: tuple[Any, ...] | None = None
 
 
+MIN_VISITS_PER_WORKER = 4
 PR_SET_PDEATHSIG = 1
 WATCH_S = 0.5
 
@@ -112,7 +113,9 @@ class Runner:
             from pipetopo.geometry.process import compute_visit
             work = compute_visit
         self.mission, self.config, self.stages, self.work = mission, config, tuple(stages), work
-        self.jobs = max(1, min(int(jobs), len(mission.visits) or 1))
+        # A worker's start-up (its imports, ~1 s) costs several visits' geometry: no worker for
+        # fewer than MIN_VISITS_PER_WORKER visits (a 3-visit mission runs in this process).
+        self.jobs = max(1, min(int(jobs), len(mission.visits) // MIN_VISITS_PER_WORKER))
         self.index = {id(v): i for i, v in enumerate(mission.visits)}
         # Two visits per worker in flight keep every worker busy while the parent writes.
         self.window = 0 if self.jobs == 1 else 2 * self.jobs

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from pipetopo.config import default_config
-from pipetopo.geometry.parallel import available_cores
+from pipetopo.geometry.parallel import MIN_VISITS_PER_WORKER, Runner, available_cores
 from pipetopo.geometry.process import process_visits
 from pipetopo.mission import load_mission
 from pipetopo.pipeline import build_map_mission
@@ -70,3 +70,12 @@ def test_jobs_must_be_positive_and_default_to_the_cores_available(tmp_path: Path
     with pytest.raises(ValueError, match="jobs"):
         process_visits(loaded, config, None, jobs=0)
     assert available_cores() >= 1
+
+
+def test_workers_are_started_only_for_missions_long_enough_to_pay_for_them(tiny_mission: Path) -> None:
+    config = default_config()
+    tree6 = load_mission(TREE6, config.mission)  # 11 visits
+    tiny = load_mission(tiny_mission, config.mission)  # 3 visits
+    assert Runner(tree6, config, ("stitch",), 2).jobs == 2
+    assert Runner(tree6, config, ("stitch",), 8).jobs == len(tree6.visits) // MIN_VISITS_PER_WORKER
+    assert Runner(tiny, config, ("stitch",), 2).jobs == 1
