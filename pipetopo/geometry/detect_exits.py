@@ -43,7 +43,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy import signal
 
 from pipetopo.angles import wrap360 as wrap_deg
 from pipetopo.config import ExitsConfig
@@ -486,6 +485,8 @@ def _profile_exits(panorama: Panorama, config: ExitsConfig,
     rolled = np.roll(-coarse, -shift)
     rolled = np.append(rolled, rolled[0])
     min_distance = max(1, int(round(config.min_separation_deg * panorama.px_per_deg)))
+    from scipy import signal  # lazily: 0.9 s of every start-up and every worker (docs/speed.md)
+
     peaks, properties = signal.find_peaks(rolled, prominence=min(config.min_depth, config.split_depth),
                                           distance=min_distance)
     kernel_fwhm = 2.0 * math.sqrt(2.0 * math.log(2.0)) * scales[0]
@@ -571,6 +572,8 @@ def _template_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.
     min_distance = max(1, int(round(config.min_separation_deg * panorama.px_per_deg)))
     shift = int(np.argmin(profile))
     rolled = np.append(np.roll(profile, -shift), profile[shift])
+    from scipy import signal  # lazily, as above
+
     peaks, properties = signal.find_peaks(rolled, height=config.template_threshold, distance=min_distance)
     found = [
         (float(np.mod(p + shift, width)), float(h), float(config.template_width_deg * panorama.px_per_deg))
