@@ -208,3 +208,39 @@ def warp(image: np.ndarray, maps: CylinderMaps) -> np.ndarray:
     warped = cv2.remap(source, maps.map1, maps.map2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     warped[~maps.valid] = 0.0
     return warped
+
+
+@functools.lru_cache(maxsize=64)
+def band_tables(camera: Camera, px_per_deg: float, axis_offset_m: float = 0.0,
+                radius_m: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
+    """The remap tables of :func:`cylinder_maps` cropped to its ``band`` (contiguous copies).
+
+    Alignment uses only the band, so warping just these rows and columns gives the very same
+    band pixels (remap is per output pixel) for a fraction of the cost. Cached like the maps.
+    """
+    maps = cylinder_maps(camera, px_per_deg, axis_offset_m, radius_m)
+    row0, row1, col0, col1 = maps.band
+    map1 = np.ascontiguousarray(maps.map1[row0:row1, col0:col1])
+    map2 = np.ascontiguousarray(maps.map2[row0:row1, col0:col1])
+    map1.setflags(write=False)
+    map2.setflags(write=False)
+    return map1, map2
+
+
+def warp_band(image: np.ndarray, tables: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """Warp one camera image onto the band of its cylinder image only.
+
+    Parameters
+    ----------
+    image
+        (camera.height, camera.width) greyscale, float32 0..1 (other dtypes are converted).
+    tables
+        From :func:`band_tables` for the image's camera and cylinder.
+
+    Returns
+    -------
+    ndarray, float32, shape (row1 - row0, col1 - col0) of ``maps.band``
+        Equal to ``warp(image, maps)[row0:row1, col0:col1]`` (every band pixel is valid).
+    """
+    source = np.asarray(image, dtype=np.float32)
+    return cv2.remap(source, tables[0], tables[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)

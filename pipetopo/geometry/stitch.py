@@ -37,7 +37,14 @@ import numpy as np
 from pipetopo.config import StitchConfig
 from pipetopo.errors import StageError
 from pipetopo.geometry import burst
-from pipetopo.geometry.cylinder import CylinderMaps, cylinder_maps, native_px_per_deg, warp
+from pipetopo.geometry.cylinder import (
+    CylinderMaps,
+    band_tables,
+    cylinder_maps,
+    native_px_per_deg,
+    warp,
+    warp_band,
+)
 from pipetopo.geometry.ncc import PairAlignment, parabolic_peak, shift_ncc
 from pipetopo.mission.model import Camera
 
@@ -207,12 +214,16 @@ def prepare_for_alignment(cylinder: np.ndarray, maps: CylinderMaps, config: Stit
     would otherwise pull every match towards zero shift; the light low-pass removes noise.
     """
     row0, row1, col0, col1 = maps.band
-    band = cylinder[row0:row1, col0:col1]
+    return _band_pass(cylinder[row0:row1, col0:col1], maps.px_per_deg, config)
+
+
+def _band_pass(band: np.ndarray, px_per_deg: float, config: StitchConfig) -> np.ndarray:
+    """:func:`prepare_for_alignment` of a band already cut out of its cylinder image."""
     bins = max(1, config.align_row_bin)
     rows = max(1, band.shape[0] // bins)
     if rows != band.shape[0]:
         band = cv2.resize(band, (band.shape[1], rows), interpolation=cv2.INTER_AREA)
-    large = max(config.highpass_deg * maps.px_per_deg, 1.0)
+    large = max(config.highpass_deg * px_per_deg, 1.0)
     fine = cv2.GaussianBlur(band, (0, 0), config.smooth_px) if config.smooth_px > 0 else band
     coarse = cv2.GaussianBlur(band, (0, 0), sigmaX=large, sigmaY=large / bins)
     return fine - coarse
@@ -329,8 +340,9 @@ def alignment_bands(images: list[np.ndarray], indices: Sequence[int], camera: Ca
                     px_per_deg: float, axis_offset_m: float = 0.0,
                     radius_m: float = math.inf) -> dict[int, np.ndarray]:
     """Band-passed cylinder bands (:func:`prepare_for_alignment`) of the images named, by index."""
-    maps = cylinder_maps(camera, px_per_deg, axis_offset_m if not math.isinf(radius_m) else 0.0, radius_m)
-    return {i: prepare_for_alignment(warp(images[i], maps), maps, config) for i in indices}
+    # Only the band is warped: the same pixels as cutting it out of the whole cylinder image.
+    tables = band_tables(camera, px_per_deg, axis_offset_m if not math.isinf(radius_m) else 0.0, radius_m)
+    return {i: _band_pass(warp_band(images[i], tables), px_per_deg, config) for i in indices}
 
 
 def _align_loop(bands: dict[int, np.ndarray], usable: list[int], nominal: np.ndarray, px_per_deg: float,
@@ -469,7 +481,7 @@ def _composite(cylinders: dict[int, np.ndarray], maps: CylinderMaps, headings: d
     weights = _feather_weights(maps) if feather else maps.valid.astype(np.float32)
     total = np.zeros((height, width), dtype=np.float32)
     weight_sum = np.zeros((height, width), dtype=np.float32)
-    columns = np.arange(cyl_width)
+    columns = np.arange(cyl_width) if cyl_width > width else None
     for i, cylinder in cylinders.items():
         # Column j of image i lands at x = (heading_left - heading_i) * ppd + j - centre_col.
         start = float(np.mod((heading_left - headings[i]) * px_per_deg - maps.centre_col, width))
@@ -483,12 +495,29 @@ def _composite(cylinders: dict[int, np.ndarray], maps: CylinderMaps, headings: d
             weight = cv2.warpAffine(weights, shift, (cyl_width, height), flags=cv2.INTER_LINEAR)
         else:
             image = image * weights
-        target = np.mod(whole + columns, width)
-        total[:, target] += image
-        weight_sum[:, target] += weight
+        if columns is None:
+            _add_wrapped(total, image, whole % width)
+            _add_wrapped(weight_sum, weight, whole % width)
+        else:  # an image wider than the panorama wraps onto itself
+            target = np.mod(whole + columns, width)
+            total[:, target] += image
+            weight_sum[:, target] += weight
     valid = weight_sum > 1e-3
     panorama = np.where(valid, total / np.maximum(weight_sum, 1e-6), 0.0).astype(np.float32)
     return np.clip(panorama, 0.0, 1.0), valid
+
+
+def _add_wrapped(target: np.ndarray, image: np.ndarray, start: int) -> None:
+    """``target[:, (start + j) % width] += image[:, j]`` in place, as at most two slices.
+
+    The same float32 additions as the fancy-indexed form, without its gather and scatter;
+    needs ``image`` no wider than ``target`` and ``0 <= start < width``.
+    """
+    width, columns = target.shape[1], image.shape[1]
+    first = min(columns, width - start)
+    target[:, start:start + first] += image[:, :first]
+    if first < columns:
+        target[:, :columns - first] += image[:, first:]
 
 
 def _gap_warning(valid: np.ndarray, px_per_deg: float, heading_left: float, warnings: list[str]) -> None:

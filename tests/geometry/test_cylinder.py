@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from pipetopo.geometry.cylinder import cylinder_maps, native_px_per_deg, warp
+from pipetopo.geometry.cylinder import band_tables, cylinder_maps, native_px_per_deg, warp, warp_band
 from pipetopo.mission.model import Camera
 from tests.geometry.synthetic import WORLD_PX_PER_DEG, pinhole_view, world_texture
 
@@ -95,3 +95,19 @@ def test_axis_centred_cylinder_matches_infinite_far_away() -> None:
     with pytest.raises(ValueError, match="px_per_deg"):
         cylinder_maps(camera, 0.0)
     assert math.isclose(native_px_per_deg(camera), camera.fx * math.pi / 180)
+
+
+@pytest.mark.parametrize(("distortion", "offset_m", "radius_m"),
+                         [((0.0,) * 5, 0.0, math.inf), ((-0.3, 0.1, 0.0, 0.0, 0.0), 0.03, 0.2),
+                          ((0.1, 0.0, 0.001, -0.002, 0.0), 0.05, 0.6)])
+def test_the_band_alone_warps_to_the_same_pixels(distortion: tuple[float, ...], offset_m: float,
+                                                  radius_m: float) -> None:
+    camera = Camera.from_hfov(200, 150, 85.0, distortion=distortion, occluded_bottom=0.2)
+    maps = cylinder_maps(camera, 2.5, offset_m, radius_m)
+    row0, row1, col0, col1 = maps.band
+    assert 0 < row1 - row0 < maps.shape[0] and 0 < col1 - col0 <= maps.shape[1]
+    for seed in (1, 2):
+        image = np.random.default_rng(seed).random((150, 200)).astype(np.float32)
+        band = warp_band(image, band_tables(camera, 2.5, offset_m, radius_m))
+        assert band.dtype == np.float32
+        assert np.array_equal(band, warp(image, maps)[row0:row1, col0:col1])

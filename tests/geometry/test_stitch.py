@@ -153,3 +153,17 @@ def test_thesis_baseline_takes_the_burst_evidence(world: np.ndarray, config: Sti
     # step the repeat would put on every later image.
     yaws = np.array(panorama.image_yaw_deg)
     assert yaws[5] == yaws[4] and np.max(np.abs(yaws - true)) < 5.0
+
+
+@pytest.mark.parametrize("start", [0, 17, 70, 99])
+def test_a_wrapped_add_is_the_fancy_indexed_add_bit_for_bit(start: int) -> None:
+    rng = np.random.default_rng(start)
+    target = rng.random((5, 100), dtype=np.float32)
+    image = rng.random((5, 40), dtype=np.float32) * np.float32(3.7)
+    expected = target.copy()
+    expected[:, np.mod(start + np.arange(40), 100)] += image
+    stitch._add_wrapped(target, image, start)
+    assert np.array_equal(target, expected)
+    whole = np.zeros((5, 100), dtype=np.float32)
+    stitch._add_wrapped(whole, image[:, :1].repeat(100, axis=1), start)
+    assert np.array_equal(whole, image[:, :1].repeat(100, axis=1))
