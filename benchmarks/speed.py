@@ -2,7 +2,7 @@
 
 Run by hand (results go to the speed section of docs/benchmarks.md)::
 
-    python benchmarks/speed.py MISSION [MISSION ...] [--jobs 1 2] [--repeat 1]
+    python -m benchmarks.speed MISSION [MISSION ...] [--jobs 1 2] [--repeat 1] [--no-doc]
 
 For each mission, in one run and alternating: a decode-only pass (a fresh interpreter doing
 cv2.imread of every image, greyscale, one thread; its import time excluded and reported apart)
@@ -25,6 +25,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from benchmarks.report import add_doc_option, section
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -80,6 +82,7 @@ def main() -> None:
     parser.add_argument("missions", nargs="+", type=Path)
     parser.add_argument("--jobs", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--repeat", type=int, default=1)
+    add_doc_option(parser)
     args = parser.parse_args()
     rows = []
     for mission in args.missions:
@@ -95,7 +98,23 @@ def main() -> None:
                       f"{b['cpu_s']:.2f} s cpu = {b['wall_s'] / decode['wall_s']:.1f}x; stages "
                       f"{b['timings_s']}; load {load0:.1f}", flush=True)
     peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    print(json.dumps({"rows": rows, "peak_child_rss_mb": round(peak, 1)}, indent=1))
+    print(json.dumps({"rows": rows, "peak_child_rss_mb": round(peak, 1)}, indent=1), file=sys.stderr)
+    with section("speed", not args.no_doc):
+        _table(rows, peak)
+
+
+def _table(rows: list[dict], peak_mb: float) -> None:
+    """The speed section of docs/benchmarks.md: one row per mission, repeat and --jobs."""
+    print(f"## Speed: build-map against decode-only ({time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores)\n")
+    print("| mission | images | decode wall / CPU s | --jobs | build-map wall / CPU s | ratio | load |")
+    print("|---|---|---|---|---|---|---|")
+    for row in rows:
+        d = row["decode"]
+        for b in row["build_map"]:
+            print(f"| {Path(row['mission']).name} | {d['images']} | {d['wall_s']:.2f} / {d['cpu_s']:.2f} "
+                  f"| {b['jobs']} | {b['wall_s']:.2f} / {b['cpu_s']:.2f} | {b['wall_s'] / d['wall_s']:.1f}x "
+                  f"| {row['load_before']:.1f} to {row['load_after']:.1f} |")
+    print(f"\nPeak resident memory of the largest process: {peak_mb:.0f} MB.")
 
 
 if __name__ == "__main__":

@@ -13,8 +13,8 @@ import pytest
 import benchmarks
 from benchmarks import report
 
-# speed.py is being written by engineer S; add it here once it answers --help.
-NOT_YET = {"report", "speed"}
+# report.py is the helper the others use, not a benchmark.
+NOT_YET = {"report"}
 MODULES = sorted(m.name for m in pkgutil.iter_modules(benchmarks.__path__) if m.name not in NOT_YET)
 
 
