@@ -1,11 +1,14 @@
 """The lock on a batch's output tree: one run per OUT at a time.
 
-On one machine it is a kernel lock (``filelock.FileLock``, flock(2)): it dies with its process,
-so a killed run never leaves it behind. On storage shared by Dask workers on several machines a
-kernel lock may not be honoured, so ``soft=True`` takes a ``filelock.SoftFileLease`` instead: a
-marker file naming its holder (pid, host), renewed by a heartbeat thread. One left by a killed
-run is taken over: at once when its holder was on this host and is gone, otherwise once its
-marker has gone unrenewed for ``LEASE_S`` (filelock measures it while this run waits).
+Every run, local or Dask, takes both locks, each on its own file, so a local and a Dask run
+on one OUT exclude each other. The kernel lock (``filelock.FileLock``, flock(2), ``.batch.lock``)
+dies with its process, so a killed run never leaves it behind. On storage shared by several
+machines a kernel lock may not be honoured, so the lease (``filelock.SoftFileLease``,
+``.batch.lease``) covers that: a marker naming its holder (pid, host), renewed by a heartbeat
+thread. One left by a killed run is taken over: at once when its holder was on this host and is
+gone, otherwise (``soft=True``, a Dask run) once its marker has gone unrenewed for ``LEASE_S``
+(filelock measures it while this run waits). The 0-byte file the kernel lock leaves is never
+read as a lease.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from filelock import FileLock, SoftFileLease, Timeout
 from pipetopo.errors import OutputError
 
 LOCK_NAME = ".batch.lock"
+LEASE_NAME = ".batch.lease"
 OWNER_NAME = ".batch.owner"
 LEASE_S = 30.0  # every run on one OUT must agree on it (filelock checks)
 
@@ -38,8 +42,9 @@ class BatchLock:
         self.out = out
         self.soft = soft
         self.path = out / LOCK_NAME
+        self.lease = out / LEASE_NAME
         self.owner = out / OWNER_NAME
-        self._lock: FileLock | SoftFileLease | None = None
+        self._locks: list[FileLock | SoftFileLease] = []
 
     def _holder(self) -> tuple[str, str]:
         """Who holds the lock (as written in the owner file) and on which host."""
@@ -50,21 +55,28 @@ class BatchLock:
             return "another run", ""
 
     def _acquire(self) -> bool:
-        if not self.soft:
-            lock: FileLock | SoftFileLease = FileLock(str(self.path))
-            waits = [0.0]
-        else:
-            lock = SoftFileLease(str(self.path), lease_duration=LEASE_S)
-            # A holder on another host may be gone: only a lease left unrenewed tells.
-            waits = [0.0] if self._holder()[1] in ("", socket.gethostname()) else [0.0, LEASE_S * 1.5]
-        for wait in waits:
+        kernel = FileLock(str(self.path))
+        try:
+            kernel.acquire(timeout=0.0)
+        except Timeout:
+            return False
+        self._locks.append(kernel)
+        lease = SoftFileLease(str(self.lease), lease_duration=LEASE_S)
+        # A holder on another host may be gone: only a lease left unrenewed tells (Dask runs wait).
+        far = self._holder()[1] not in ("", socket.gethostname())
+        for wait in [0.0, LEASE_S * 1.5] if self.soft and far else [0.0]:
             try:
-                lock.acquire(timeout=wait)
+                lease.acquire(timeout=wait)
             except Timeout:
                 continue
-            self._lock = lock
+            self._locks.append(lease)
             return True
+        self._release()
         return False
+
+    def _release(self) -> None:
+        while self._locks:
+            self._locks.pop().release()
 
     def __enter__(self) -> BatchLock:
         try:
@@ -83,5 +95,4 @@ class BatchLock:
     def __exit__(self, *exc: object) -> None:
         with contextlib.suppress(OSError):
             self.owner.unlink()
-        if self._lock is not None:
-            self._lock.release()
+        self._release()

@@ -23,7 +23,7 @@ from pipetopo import __version__
 from pipetopo.batch import summary
 from pipetopo.batch.discover import ArchiveMission, discover
 from pipetopo.batch.executors import DaskExecutor, LocalExecutor
-from pipetopo.batch.lock import LOCK_NAME, BatchLock
+from pipetopo.batch.lock import LEASE_NAME, LOCK_NAME, BatchLock
 from pipetopo.batch.manifest import MANIFEST_NAME, Entry, Manifest, config_digest, fingerprint
 from pipetopo.batch.worker import Task
 from pipetopo.config import Config, load_config
@@ -73,7 +73,7 @@ def check_out(out: Path, archive: Path) -> Path:
         raise BatchError("the archive lies inside --out; give an output folder beside it", path)
     if path.is_dir():
         names = {e.name for e in os.scandir(path)}
-        if names and not names & {MANIFEST_NAME, LOCK_NAME}:
+        if names and not names & {MANIFEST_NAME, LOCK_NAME, LEASE_NAME}:
             raise BatchError("--out is a folder that pipetopo batch did not write (no manifest.json); "
                              "give a new or empty folder", path)
     return path

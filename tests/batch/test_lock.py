@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from pipetopo.batch import lock as lock_module
-from pipetopo.batch.lock import OWNER_NAME, BatchLock
+from pipetopo.batch.lock import LEASE_NAME, LOCK_NAME, OWNER_NAME, BatchLock
 from pipetopo.errors import OutputError
 
 HOLD = "import sys, time; from pipetopo.batch.lock import BatchLock; from pathlib import Path\n" \
@@ -56,10 +56,45 @@ def test_soft_lock_of_a_killed_run_is_taken_over_at_once(tmp_path: Path) -> None
     assert time.monotonic() - started < lock_module.LEASE_S / 2
 
 
+def _remote_holder(out: Path, lease: float) -> subprocess.Popen:
+    """A process holding only the lease on ``out``, as a run on another host does whose kernel
+    lock this host does not see."""
+    code = ("import sys, time; from filelock import SoftFileLease\n"
+            f"with SoftFileLease(sys.argv[1], lease_duration={lease}):\n"
+            "    print('held', flush=True); time.sleep(60)\n")
+    process = subprocess.Popen([sys.executable, "-c", code, str(out / LEASE_NAME)], stdout=subprocess.PIPE,
+                               text=True)
+    assert process.stdout.readline().strip() == "held"
+    return process
+
+
+@pytest.mark.parametrize(("first", "second"), [(False, True), (True, False)])
+def test_a_local_and_a_dask_run_exclude_each_other(tmp_path: Path, first: bool, second: bool) -> None:
+    holder = _holder(tmp_path, soft=first)
+    try:
+        with pytest.raises(OutputError, match=f"pid {holder.pid} on"):
+            BatchLock(tmp_path, soft=second).__enter__()
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_the_file_a_finished_local_run_leaves_does_not_block_a_dask_run(tmp_path: Path) -> None:
+    with BatchLock(tmp_path):
+        pass
+    assert (tmp_path / LOCK_NAME).exists()  # flock leaves its 0-byte file behind
+    started = time.monotonic()
+    with BatchLock(tmp_path, soft=True):
+        assert f"pid {os.getpid()}" in (tmp_path / OWNER_NAME).read_text()
+    with BatchLock(tmp_path):  # and the other way round
+        pass
+    assert time.monotonic() - started < lock_module.LEASE_S / 2
+
+
 def test_soft_lock_of_another_host_is_taken_once_its_lease_is_not_renewed(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(lock_module, "LEASE_S", 0.5)
-    holder = _holder(tmp_path, soft=True, lease=0.5)
+    holder = _remote_holder(tmp_path, lease=0.5)
     try:
         os.kill(holder.pid, signal.SIGSTOP)  # its heartbeat stops, as on a host that went down
         (tmp_path / OWNER_NAME).write_text(f"pid {holder.pid} on elsewhere since 2026-01-01T00:00:00Z\n")
@@ -72,7 +107,7 @@ def test_soft_lock_of_another_host_is_taken_once_its_lease_is_not_renewed(
 
 def test_a_renewed_lease_of_another_host_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(lock_module, "LEASE_S", 0.5)
-    holder = _holder(tmp_path, soft=True, lease=0.5)
+    holder = _remote_holder(tmp_path, lease=0.5)
     try:
         (tmp_path / OWNER_NAME).write_text(f"pid {holder.pid} on elsewhere since 2026-01-01T00:00:00Z\n")
         with pytest.raises(OutputError, match="elsewhere"):
