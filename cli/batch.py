@@ -9,9 +9,10 @@ from typing import Any
 import click
 from tqdm import tqdm
 
-from cli.common import config_options, print_json, quiet
+from cli.common import config_options, print_json, quiet, show_warnings
 from pipetopo.batch.run import EXECUTORS, BatchOptions, run_batch
-from pipetopo.evaluate.run import parse_bound
+from pipetopo.evaluate.metrics import METRIC_NAMES
+from pipetopo.evaluate.run import check_bound_names, parse_bound
 
 
 def _line(row: dict[str, Any]) -> str:
@@ -105,6 +106,7 @@ def batch_command(ctx: click.Context, archive: Path, out_dir: Path, jobs: int, f
     """
     bounds = tuple([parse_bound(b, "under") for b in fail_under]
                    + [parse_bound(b, "over") for b in fail_over])
+    check_bound_names(bounds, METRIC_NAMES)  # an unknown metric: exit 2 before any mission
     options = BatchOptions(archive, out_dir, config_files, overrides, jobs, force, verify, prune, timeout_s,
                            memory_mb, executor, scheduler, bounds)
     reporter = _Reporter(as_json)
@@ -112,6 +114,7 @@ def batch_command(ctx: click.Context, archive: Path, out_dir: Path, jobs: int, f
         result = run_batch(options, reporter)
     finally:
         reporter.close()
+    show_warnings(result.warnings)
     if as_json:
         print_json(result.document)
     elif not quiet():

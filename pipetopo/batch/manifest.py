@@ -106,9 +106,10 @@ class Entry:
 class Manifest:
     """``OUT/manifest.json``: entries by mission key; :meth:`save` writes it atomically."""
 
-    def __init__(self, path: Path, entries: dict[str, Entry] | None = None):
+    def __init__(self, path: Path, entries: dict[str, Entry] | None = None, archive: str | None = None):
         self.path = path
         self.entries: dict[str, Entry] = entries or {}
+        self.archive = archive  # the archive's absolute path its outputs were made from (None: unknown)
 
     @classmethod
     def load(cls, out: Path) -> Manifest:
@@ -127,13 +128,15 @@ class Manifest:
             if data.get("format") != MANIFEST_FORMAT:
                 raise ValueError(f"format is {data.get('format')!r}, not {MANIFEST_FORMAT!r}")
             entries = {key: Entry(**value) for key, value in data["missions"].items()}
+            archive = data.get("archive")
         except (OSError, ValueError, TypeError, KeyError, AttributeError) as err:
             raise BatchError(f"not a batch manifest ({err}); remove it or run with --force", path) from err
-        return cls(path, entries)
+        return cls(path, entries, archive)
 
     def save(self) -> None:
         """Replace the file in one rename (keys sorted: the same entries give the same bytes)."""
         write_json(self.path, {
             "format": MANIFEST_FORMAT,
+            "archive": self.archive,
             "missions": {key: vars(self.entries[key]) for key in sorted(self.entries)},
         })

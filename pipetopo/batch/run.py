@@ -61,6 +61,7 @@ class BatchResult:
     rows: list[dict[str, Any]]
     document: dict[str, Any]
     exit_code: int
+    warnings: tuple[str, ...] = ()
 
 
 def check_out(out: Path, archive: Path) -> Path:
@@ -77,6 +78,26 @@ def check_out(out: Path, archive: Path) -> Path:
             raise BatchError("--out is a folder that pipetopo batch did not write (no manifest.json); "
                              "give a new or empty folder", path)
     return path
+
+
+def check_missions(out: Path, missions: list[ArchiveMission]) -> None:
+    """Refuse an OUT inside a mission folder (its outputs would be the mission's input)."""
+    real = out.resolve()
+    for mission in missions:
+        if mission.path.is_dir() and real.is_relative_to(mission.path.resolve()):
+            raise BatchError(f"--out lies inside mission {mission.key}; give an output folder outside "
+                             "every mission", out)
+
+
+def check_prune(manifest: Manifest, archive: Path, missions: list[ArchiveMission]) -> None:
+    """Refuse ``--prune`` where it would remove outputs by mistake: no mission found (an empty or
+    unmounted archive) or OUT made from another archive."""
+    if not missions and manifest.entries:
+        raise BatchError("--prune refused: no missions found in the archive (empty or not mounted?); "
+                         f"it would remove the outputs of all {len(manifest.entries)} missions", archive)
+    if manifest.archive is not None and manifest.archive != str(archive):
+        raise BatchError(f"--prune refused: this output folder was made from another archive "
+                         f"({manifest.archive}); run without --prune or give that archive", archive)
 
 
 def _executor(options: BatchOptions) -> LocalExecutor | DaskExecutor:
@@ -217,6 +238,10 @@ def run_batch(options: BatchOptions, report: Callable[[dict[str, Any], int], Non
     out = check_out(options.out, options.archive)
     executor = _executor(options)
     archive = Path(os.path.abspath(options.archive))
+    # Before the lock: a bad ARCHIVE or an OUT inside a mission creates nothing.
+    missions = discover(archive, skip=(out,))
+    check_missions(out, missions)
+    warnings = () if missions else (f"no missions found in {archive}",)
     with BatchLock(out, soft=options.executor == "dask"):
         try:
             manifest = Manifest.load(out)
@@ -224,7 +249,9 @@ def run_batch(options: BatchOptions, report: Callable[[dict[str, Any], int], Non
             if not options.force:
                 raise
             manifest = Manifest(out / MANIFEST_NAME)  # --force redoes everything: start afresh
-        missions = discover(archive, skip=(out,))
+        if options.prune:
+            check_prune(manifest, archive, missions)
+        manifest.archive = str(archive)
         tell = lambda row: report(row, len(missions))  # noqa: E731
         tasks, pending, rows = _plan(options, missions, manifest, out, tell)
         for task, outcome in executor.run(tasks):
@@ -243,4 +270,4 @@ def run_batch(options: BatchOptions, report: Callable[[dict[str, Any], int], Non
         bad = any(r["status"] == "failed" or r["bounds_missed"] for r in rows)
         code = EXIT_SOME_FAILED if bad else EXIT_OK
         document = summary.write_summary(out, archive, rows, code)
-    return BatchResult(rows, document, code)
+    return BatchResult(rows, document, code, warnings)

@@ -181,3 +181,35 @@ def test_killed_mid_way_then_run_again_and_a_concurrent_run_is_refused(tmp_path:
     assert sorted(manifest) == keys and all(e["status"] == "ok" for e in manifest.values())
     leftovers = [p for p in out.rglob("staging-*")]
     assert not leftovers
+
+
+def test_prune_refused_on_an_empty_or_another_archive(archive: Path, tmp_path: Path) -> None:
+    copy = tmp_path / "archive"
+    tiny(copy / "a" / "tiny")
+    out = tmp_path / "out"
+    assert _batch(str(copy), "--out", str(out))[0] == 0
+    empty = tmp_path / "empty"  # an unmounted or emptied archive
+    empty.mkdir()
+    for source, message in ((empty, "no missions found"), (archive, "another archive")):
+        result = CliRunner().invoke(cli, ["batch", str(source), "--out", str(out), "--prune"])
+        assert result.exit_code == 2 and message in result.stderr, result.output
+        assert (out / "a/tiny/map.json").is_file()
+        assert "a/tiny" in json.loads((out / MANIFEST_NAME).read_text())["missions"]
+    assert json.loads((out / MANIFEST_NAME).read_text())["archive"] == str(copy)
+
+
+def test_an_empty_archive_warns_and_exits_0(tmp_path: Path) -> None:
+    (tmp_path / "empty").mkdir()
+    result = CliRunner().invoke(cli, ["batch", str(tmp_path / "empty"), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 0 and "warning: no missions found in" in result.stderr, result.output
+
+
+def test_refused_up_front_without_creating_out(archive: Path, tmp_path: Path) -> None:
+    inside = archive / "siteA" / "run1" / "res"
+    for args, message in (([str(tmp_path / "nosuch"), "--out", str(tmp_path / "o1")], "not a folder"),
+                          ([str(archive), "--out", str(inside)], "inside mission siteA/run1"),
+                          ([str(archive), "--out", str(tmp_path / "o2"), "--fail-under", "nosuch=1"],
+                           "unknown metric")):
+        result = CliRunner().invoke(cli, ["batch", *args])
+        assert result.exit_code == 2 and message in result.stderr, (args, result.output)
+        assert not Path(args[2]).exists(), args
