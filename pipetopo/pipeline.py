@@ -99,7 +99,7 @@ def open_bursts(geometries: Iterable[VisitGeometry]) -> list[str]:
     """A warning per visit whose burst does not close the circle (used, with a lower weight)."""
     found = []
     for g in geometries:
-        panorama = g.panorama
+        panorama = g.panorama if g.kept is None else g.kept
         if panorama is not None and not getattr(panorama, "closes_circle", True):
             found.append(f"visit {g.visit}: the burst does not close the circle; used with weight "
                          f"{getattr(panorama, 'weight', 1.0):g}")
@@ -186,10 +186,11 @@ def build_map_mission(mission_path: str | Path, out_dir: str | Path, config: Con
     with publisher.run() as run:
         out = OutputFolder(run.staging)
         start = time.perf_counter()
+        # Each panorama is reduced to its descriptor at once: memory stays flat in mission length.
         geometries = process_visits(loaded, config, out, progress=progress, cache=RecordCache(run.cache),
-                                    jobs=jobs)
+                                    jobs=jobs, keep=lambda p: mission_map.describe_visit(p, config))
         timings["geometry"] = time.perf_counter() - start
-        panoramas = [getattr(g, "panorama", None) for g in geometries]
+        panoramas = [g.kept for g in geometries]
         exits = [getattr(g, "exits", None) for g in geometries]
 
         result = mission_map.run(loaded, panoramas, exits, config)

@@ -66,7 +66,8 @@ class VisitGeometry:
     visit
         The visit's name.
     panorama, exits
-        The results, or None where the stage failed (see ``error``) or was not run.
+        The results, or None where the stage failed (see ``error``) or was not run (or the
+        panorama was dropped for ``kept``).
     heading_deg
         IMU heading at capture start (deg, mission frame), or None (headings are then relative
         to the body at capture start).
@@ -76,6 +77,9 @@ class VisitGeometry:
         Whether the results were read back from earlier records.
     seconds
         Time spent on the visit in this run (s; not written to the per-visit records).
+    kept
+        What ``process_visits(keep=...)`` made of the panorama before dropping it (build-map:
+        its appearance descriptor), or None.
     """
 
     visit: str
@@ -85,6 +89,7 @@ class VisitGeometry:
     error: str | None
     reused: bool
     seconds: float
+    kept: Any = None
 
     @property
     def ok(self) -> bool:
@@ -411,7 +416,7 @@ def compute_visit(mission: Mission, config: Config, stages: Sequence[str], index
 def process_visits(mission: Mission, config: Config, out: OutputFolder | None,
                    progress: Progress | None = None,
                    stages: Sequence[str] = STAGES, cache: RecordCache | None = None,
-                   jobs: int = 1) -> list[VisitGeometry]:
+                   jobs: int = 1, keep: Callable[[Panorama], Any] | None = None) -> list[VisitGeometry]:
     """Stitch every visit's panorama and find its exits, writing and resuming records.
 
     Parameters
@@ -432,6 +437,9 @@ def process_visits(mission: Mission, config: Config, out: OutputFolder | None,
     jobs
         Worker processes computing visits (>= 1; 1 computes in this process). Results are
         taken in visit order, so everything returned and written is the same for every value.
+    keep
+        Reduces each panorama as soon as its visit is done (``kept``); the panorama itself is
+        then dropped (``panorama`` None), so memory does not grow with its pixels per visit.
 
     Returns
     -------
@@ -456,11 +464,16 @@ def process_visits(mission: Mission, config: Config, out: OutputFolder | None,
         finished = _finish_in_order(mission, stages, digests, store, runner)
         if progress is not None:
             finished = progress(finished, total=len(mission.visits), desc="geometry")
-        results = list(finished)
+        results, entries = [], []
+        for result in finished:
+            entries.append({stage: visit_entry(result, stage) for stage in stages})
+            if keep is not None and result.panorama is not None:
+                result = dataclasses.replace(result, panorama=None, kept=keep(result.panorama))
+            results.append(result)
     if out is not None:
         total = time.perf_counter() - started
         for stage in stages:
-            report = stage_report(mission, stage, digests[stage], results, total)
+            report = _report(mission, stage, digests[stage], results, [e[stage] for e in entries], total)
             atomic.write_json(out.stage_report(stage), report)
     return results
 
@@ -522,20 +535,28 @@ def _finish(store: _Store | None, stages: tuple[str, ...], digests: dict[str, st
 def stage_report(mission: Mission, stage: str, digest: str, results: Sequence[VisitGeometry],
                  seconds_total: float) -> dict[str, Any]:
     """``reports/<stage>.json``: counts, failures and timings of one run."""
+    return _report(mission, stage, digest, results, [visit_entry(r, stage) for r in results],
+                   seconds_total)
+
+
+def visit_entry(r: VisitGeometry, stage: str) -> dict[str, Any]:
+    """One visit's entry in ``reports/<stage>.json`` (taken while its panorama is still held)."""
+    entry: dict[str, Any] = {"visit": r.visit, "status": "error" if r.error else "ok",
+                             "reused": r.reused, "seconds": round(r.seconds, 4)}
+    if r.error:
+        entry["error"] = r.error
+    if stage == "stitch" and r.panorama is not None:
+        entry["loop_residual_deg"] = _round(r.panorama.loop_residual_deg)
+        entry["warnings"] = list(r.panorama.warnings)
+    if stage == "exits" and r.exits is not None:
+        entry["count"] = r.exits.count
+        entry["headings_deg"] = [_round(h) for h in r.exits.headings_deg]
+    return entry
+
+
+def _report(mission: Mission, stage: str, digest: str, results: Sequence[VisitGeometry],
+            per_visit: list[dict[str, Any]], seconds_total: float) -> dict[str, Any]:
     computed = [r for r in results if not r.reused]
-    per_visit = []
-    for r in results:
-        entry: dict[str, Any] = {"visit": r.visit, "status": "error" if r.error else "ok",
-                                 "reused": r.reused, "seconds": round(r.seconds, 4)}
-        if r.error:
-            entry["error"] = r.error
-        if stage == "stitch" and r.panorama is not None:
-            entry["loop_residual_deg"] = _round(r.panorama.loop_residual_deg)
-            entry["warnings"] = list(r.panorama.warnings)
-        if stage == "exits" and r.exits is not None:
-            entry["count"] = r.exits.count
-            entry["headings_deg"] = [_round(h) for h in r.exits.headings_deg]
-        per_visit.append(entry)
     compute_seconds = sum(r.seconds for r in computed)
     return {
         "stage": stage,

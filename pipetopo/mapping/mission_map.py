@@ -47,8 +47,36 @@ class MissionMap:
     warnings: tuple[str, ...]
 
 
-def run(mission: Mission, panoramas: Sequence[Panorama | None], exits: Sequence[Exits | None],
-        config: Config) -> MissionMap:
+@dataclass(frozen=True)
+class VisitAppearance:
+    """What mapping needs of a visit's panorama, without its pixels (a few kB, not MBs).
+
+    Attributes
+    ----------
+    descriptor
+        The appearance descriptor (None for a panorama with no valid pixel).
+    weight, closes_circle
+        The panorama's (see :class:`pipetopo.geometry.stitch.Panorama`).
+    """
+
+    descriptor: Descriptor | None
+    weight: float
+    closes_circle: bool
+
+
+def describe_visit(panorama: Panorama, config: Config) -> VisitAppearance:
+    """Reduce a panorama to what :func:`run` uses of it, as soon as it exists (issue 16)."""
+    # Each method says which descriptor it compares (the thesis's chapter 3 used raw panoramas).
+    mode = identify.method_named(config.identify.method).appearance_mode
+    descriptor = None
+    if panorama.valid.any():
+        descriptor = describe(panorama.image, panorama.valid, panorama.px_per_deg,
+                              panorama.heading_left_deg, config.identify, mode)
+    return VisitAppearance(descriptor, float(panorama.weight), bool(panorama.closes_circle))
+
+
+def run(mission: Mission, panoramas: Sequence[Panorama | VisitAppearance | None],
+        exits: Sequence[Exits | None], config: Config) -> MissionMap:
     """Map a mission from its visits' panoramas and exits.
 
     Parameters
@@ -56,7 +84,8 @@ def run(mission: Mission, panoramas: Sequence[Panorama | None], exits: Sequence[
     mission
         The mission (logs are queried, no image is read).
     panoramas, exits
-        Per visit, in visit order; None where the geometry stage failed for the visit.
+        Per visit, in visit order; None where the geometry stage failed for the visit. A
+        panorama may come already reduced by :func:`describe_visit` (the same result).
     config
         The whole configuration (``identify`` and ``map`` sections are used).
 
@@ -81,26 +110,25 @@ def run(mission: Mission, panoramas: Sequence[Panorama | None], exits: Sequence[
         else:
             headings.append(found.headings_deg)
     observations = observe_mission(mission, headings, config.identify)
-    # An open burst's exits count for less (issue 12): identification and the map weigh them.
-    observations = tuple(
-        replace(o, weight=float(p.weight), closes_circle=bool(p.closes_circle)) if p is not None else o
-        for o, p in zip(observations, panoramas, strict=True))
     timings["observe"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    # Each method says which descriptor it compares (the thesis's chapter 3 used raw panoramas).
-    mode = identify.method_named(config.identify.method).appearance_mode
+    reduced = [p if p is None or isinstance(p, VisitAppearance) else describe_visit(p, config)
+               for p in panoramas]
     descriptors: list[Descriptor | None] = []
-    for visit, panorama in zip(mission.visits, panoramas, strict=True):
-        if panorama is None or not panorama.valid.any():
-            if panorama is not None:
-                warnings.append(f"visit {visit.name}: empty panorama; no appearance evidence")
-            descriptors.append(None)
-            continue
-        descriptors.append(describe(panorama.image, panorama.valid, panorama.px_per_deg,
-                                    panorama.heading_left_deg, config.identify, mode))
+    for visit, found in zip(mission.visits, reduced, strict=True):
+        if found is not None and found.descriptor is None:
+            warnings.append(f"visit {visit.name}: empty panorama; no appearance evidence")
+        descriptors.append(None if found is None else found.descriptor)
     appearance = PanoramaAppearance(descriptors)
     timings["appearance"] = time.perf_counter() - start
+
+    start = time.perf_counter()
+    # An open burst's exits count for less (issue 12): identification and the map weigh them.
+    observations = tuple(
+        replace(o, weight=p.weight, closes_circle=p.closes_circle) if p is not None else o
+        for o, p in zip(observations, reduced, strict=True))
+    timings["observe"] += time.perf_counter() - start
 
     start = time.perf_counter()
     identification = identify.run(observations, config.identify, appearance)

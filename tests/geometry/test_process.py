@@ -100,3 +100,32 @@ def test_in_memory_run_writes_nothing(rendered_mission: tuple[Path, dict], tmp_p
     results = process_visits(load_mission(root), default_config(), None)
     assert results[0].ok and results[0].panorama is not None
     assert not (tmp_path / "out").exists()
+
+
+def test_keep_drops_each_panorama_for_what_it_kept(rendered_mission: tuple[Path, dict],
+                                                   tmp_path: Path) -> None:
+    # build-map keeps a descriptor per visit, not its pixels (issue 16): memory flat in visits.
+    root, _ = rendered_mission
+    mission, config = load_mission(root), default_config()
+    full = process_visits(mission, config, OutputFolder(tmp_path / "full"))
+    seen: list[str] = []
+
+    def keep(panorama: process.Panorama) -> tuple[str, tuple[int, ...], float]:
+        seen.append(panorama.visit)
+        return panorama.visit, panorama.image.shape, float(panorama.image.sum())
+
+    kept = process_visits(mission, config, OutputFolder(tmp_path / "kept"), keep=keep)
+    assert seen == [g.visit for g in full if g.panorama is not None] and len(seen) >= 2
+    for f, k in zip(full, kept, strict=True):
+        assert k.panorama is None and k.error == f.error and k.visit == f.visit
+        assert k.kept == (None if f.panorama is None else keep(f.panorama))
+        assert (k.exits is None) == (f.exits is None)
+    for stage in process.STAGES:
+        reports = [json.loads(OutputFolder(tmp_path / name).stage_report(stage).read_text())
+                   for name in ("full", "kept")]
+        for report in reports:
+            report.pop("seconds_total"), report.pop("seconds_per_computed_visit")
+            for entry in report["per_visit"]:
+                entry.pop("seconds")
+        assert reports[0] == reports[1]
+        assert any("loop_residual_deg" in e for e in reports[1]["per_visit"]) or stage == "exits"
