@@ -53,7 +53,8 @@ class ArchiveMission:
     truth, layout
         Ground truth and surveyed layout to evaluate against, or None.
     problem
-        Why the mission cannot be run (its form could not be told), or None.
+        Why the mission cannot be run (its form could not be told, its truth names no layout
+        or a missing one), or None.
     """
 
     key: str
@@ -91,9 +92,12 @@ def _checked_form(path: Path, guessed: str) -> tuple[str, str | None]:
     return (form.kind if form is not None else "folder"), None
 
 
-def _read_survey(path: Path) -> Path | None:
-    """The layout a truth.yaml names (relative to it), where it exists.
+def _read_survey(path: Path) -> tuple[Path | None, str | None]:
+    """The layout a truth.yaml names (relative to it), or why it cannot be used.
 
+    Returns (layout, None); (None, problem) where the truth names no layout or one that is not
+    there: its node names refer to that layout, so no other (a site's survey) may stand in;
+    (None, None) where the file cannot be read (the evaluation names what is wrong with it).
     A simulator's truth.yaml runs to megabytes of per-visit detail: the top-level ``layout:``
     line is read first (a rerun parses every mission's), the whole YAML only without one.
     """
@@ -101,17 +105,18 @@ def _read_survey(path: Path) -> Path | None:
         text = path.read_text(encoding="utf-8")
         found = LAYOUT_LINE.search(text)
         if found:
-            name: object = found.group(1).strip().strip("'\"")
+            name: object = yaml.safe_load(found.group(1))
         else:
             data = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
             name = data.get("layout") if isinstance(data, dict) else None
     except (OSError, UnicodeDecodeError, yaml.YAMLError):
-        return None  # the evaluation names what is wrong with the truth file
-    if isinstance(name, str) and name:
-        candidate = (path.parent / name).resolve()
-        if candidate.is_file():
-            return candidate
-    return None
+        return None, None
+    if not isinstance(name, str) or not name:
+        return None, f"{path}: truth names no layout (layout: a path relative to it)"
+    candidate = (path.parent / name).resolve()
+    if not candidate.is_file():
+        return None, f"{path}: truth names layout {name!r}, which is not there ({candidate})"
+    return candidate, None
 
 
 def _nearest_layout(folders: list[Path], own: list[Path]) -> Path | None:
@@ -139,7 +144,9 @@ def _mission(archive: Path, path: Path, form: str, folders: list[Path],
         own_layouts = [path / name for name in LAYOUT_NAMES]
         configs += ((path / CONFIG_NAME),) if (path / CONFIG_NAME).is_file() else ()
     truth = truth_file if truth_file.is_file() else None
-    layout = (_read_survey(truth) if truth else None) or _nearest_layout(folders, own_layouts)
+    named, wrong = _read_survey(truth) if truth else (None, None)
+    layout = named if named or wrong else _nearest_layout(folders, own_layouts)
+    problem = problem or wrong
     return ArchiveMission(key, path, form, configs, truth, layout, problem)
 
 

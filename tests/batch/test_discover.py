@@ -75,3 +75,18 @@ def test_two_bare_mcaps_in_one_folder_are_two_missions(tmp_path: Path) -> None:
     corrupt_mcap(tmp_path / "a" / "one.mcap")
     corrupt_mcap(tmp_path / "a" / "two.mcap")
     assert [m.key for m in discover(tmp_path)] == ["a/one.mcap", "a/two.mcap"]
+
+
+@pytest.mark.parametrize("layout", ["nosuch.yaml", "null", None])
+def test_a_truth_naming_no_or_a_missing_layout_is_the_missions_problem(tmp_path: Path, layout: str | None,
+                                                                       ) -> None:
+    mission = short_tree6(tmp_path / "site" / "run1", visits=2)
+    (tmp_path / "site" / "layout.yaml").write_text((mission / "layout.yaml").read_text())  # a site survey
+    (mission / "layout.yaml").unlink()
+    truth = mission / "truth.yaml"
+    lines = [line for line in truth.read_text().splitlines() if not line.startswith("layout:")]
+    truth.write_text("\n".join(lines + ([f"layout: {layout}"] if layout else [])) + "\n")
+    (found,) = discover(tmp_path)
+    assert found.layout is None and found.problem is not None  # never the site's survey instead
+    expected = "not there" if layout == "nosuch.yaml" else "no layout"
+    assert str(truth) in found.problem and expected in found.problem
