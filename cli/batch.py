@@ -24,6 +24,9 @@ def _line(row: dict[str, Any]) -> str:
             f"{row['unexplored_exits']} unexplored exits")
     if row["visits_correct"] is not None:
         text += f", visits correct {100 * row['visits_correct']:.1f} %"
+    if row.get("warnings"):
+        first, more = row["warnings"][0], len(row["warnings"]) - 1
+        text += f"; warning: {first}" + (f" (and {more} more in summary.csv)" if more else "")
     if row["error"]:
         text += f"; {row['error']}"
     if row["bounds_missed"]:

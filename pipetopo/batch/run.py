@@ -198,7 +198,7 @@ def _outcome_row(mission: ArchiveMission, outcome: dict[str, Any],
         unexplored_exits=outcome["unexplored_exits"], failed_visits=outcome["failed_visits"],
         **summary.metric_cells(metrics), bounds_missed=missed or None,
         seconds=round(outcome["seconds"], 3), cpu_seconds=round(outcome["cpu_seconds"], 3),
-        worker_peak_mb=round(outcome["worker_peak_mb"], 1),
+        worker_peak_mb=round(outcome["worker_peak_mb"], 1), warnings=outcome.get("warnings") or None,
     )
 
 

@@ -5,8 +5,8 @@ mission gone from the archive), visits, nodes, pipes, unexplored_exits, failed_v
 evaluation metrics where the mission was evaluated (visits_correct, exact, node_recall,
 edge_recall, exit_count_accuracy, exit_heading_error_p95_deg, length_error_median_pct,
 position_rmse_m, coverage), bounds_missed, seconds, cpu_seconds, worker_peak_mb (the worker process's peak
-resident memory after the mission), error. Empty cells (null in JSON) where a
-value does not apply.
+resident memory after the mission), warnings (build-map's, as in its report), error. Empty
+cells (null in JSON) where a value does not apply.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ METRIC_COLUMNS = {
     "coverage": "coverage",
 }
 COLUMNS = ("mission", "form", "status", "visits", "nodes", "pipes", "unexplored_exits", "failed_visits",
-           *METRIC_COLUMNS, "bounds_missed", "seconds", "cpu_seconds", "worker_peak_mb", "error")
+           *METRIC_COLUMNS, "bounds_missed", "seconds", "cpu_seconds", "worker_peak_mb", "warnings", "error")
 
 
 def _lookup(metrics: dict[str, Any], dotted: str) -> Any:

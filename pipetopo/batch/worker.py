@@ -92,7 +92,8 @@ def run_task(task: Task) -> dict[str, Any]:
         ``status`` ("ok" or "failed"), ``error`` (one line or None), ``seconds``, and where a
         map was made ``cpu_seconds`` (this process's CPU time on it), ``worker_peak_mb``,
         ``visits``, ``nodes``, ``pipes``, ``unexplored_exits``, ``failed_visits``,
-        ``metrics`` (the evaluation's, or None where the mission has no layout).
+        ``metrics`` (the evaluation's, or None where the mission has no layout), ``warnings``
+        (build-map's report's: a truncated recording, open bursts, ...).
     """
     import cv2
 
@@ -137,5 +138,5 @@ def run_task(task: Task) -> dict[str, Any]:
         "worker_peak_mb": peak_mb(),
         "visits": report["visits"], "nodes": report["nodes"], "pipes": report["edges"],
         "unexplored_exits": report["unexplored_exits"], "failed_visits": len(report["failed_visits"]),
-        "metrics": metrics,
+        "metrics": metrics, "warnings": list(report.get("warnings", [])),
     }

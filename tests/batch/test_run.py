@@ -213,3 +213,19 @@ def test_refused_up_front_without_creating_out(archive: Path, tmp_path: Path) ->
         result = CliRunner().invoke(cli, ["batch", *args])
         assert result.exit_code == 2 and message in result.stderr, (args, result.output)
         assert not Path(args[2]).exists(), args
+
+
+def test_build_map_warnings_reach_the_row_and_the_line(tmp_path: Path) -> None:
+    source = as_mcap(short_tree6(tmp_path / "src" / "run", visits=3), tmp_path / "src" / "whole.mcap")
+    data = source.read_bytes()
+    cut = tmp_path / "archive" / "cut.mcap"  # a download cut short: the last visit is lost
+    cut.parent.mkdir()
+    cut.write_bytes(data[: int(len(data) * 0.7)])
+    code, document, _ = _batch(str(tmp_path / "archive"), "--out", str(tmp_path / "out"))
+    (row,) = document["missions"]
+    assert code == 0 and row["status"] == "ok" and row["visits"] < 3
+    assert any("truncated" in w and str(cut) in w for w in row["warnings"])
+    with (tmp_path / "out" / "summary.csv").open() as handle:
+        assert "truncated" in next(csv.DictReader(handle))["warnings"]
+    again = CliRunner().invoke(cli, ["batch", str(tmp_path / "archive"), "--out", str(tmp_path / "out")])
+    assert again.exit_code == 0 and "skipped  cut.mcap" in again.stdout and "; warning: " in again.stdout
