@@ -39,7 +39,8 @@ class Descriptor:
     Attributes
     ----------
     values, mask
-        (rows, columns) float64 descriptor and its 0/1 validity.
+        (rows, columns) float64 descriptor and its bool validity (bool: one byte a cell, kept
+        per visit for the whole mission).
     heading_left_deg
         Heading (deg, the panorama's frame) of column 0; column x looks at
         ``heading_left_deg - x / px_per_deg``.
@@ -104,7 +105,7 @@ def describe(image: np.ndarray, valid: np.ndarray, px_per_deg: float, heading_le
         blur_m = cv2.GaussianBlur(padded_m, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)[:, pad:-pad]
         values = values - blur_v / np.maximum(blur_m, EPS)
     values = np.where(mask, values, 0.0)
-    return Descriptor(values, mask.astype(np.float64), float(heading_left_deg), width / 360.0)
+    return Descriptor(values, mask, float(heading_left_deg), width / 360.0)
 
 
 def ncc(a: Descriptor, b: Descriptor) -> tuple[float, float]:
@@ -120,8 +121,9 @@ def ncc(a: Descriptor, b: Descriptor) -> tuple[float, float]:
 
 
 def _spectra(d: Descriptor) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    return (np.fft.rfft(d.mask, axis=1), np.fft.rfft(d.values * d.mask, axis=1),
-            np.fft.rfft(d.values**2 * d.mask, axis=1))
+    mask = d.mask.astype(np.float64)
+    return (np.fft.rfft(mask, axis=1), np.fft.rfft(d.values * mask, axis=1),
+            np.fft.rfft(d.values**2 * mask, axis=1))
 
 
 def _ncc_spectra(sa: tuple[np.ndarray, np.ndarray, np.ndarray], sb: tuple[np.ndarray, np.ndarray, np.ndarray],
