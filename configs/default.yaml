@@ -167,8 +167,10 @@ stitch:
   time_step_tolerance: 0.25
   # Unlogged pans: where the nominal steps fail their check (a pair without a match, or a loop
   # residual over max_loop_residual_deg), search every pair over all overlaps and keep the
-  # candidates whose steps add up to 360° with the best total NCC (true/false).
-  wide_search: true
+  # candidates whose steps add up to 360° with the best total NCC (true/false). Off by default:
+  # on dark, noisy bursts (the sim-hard preset) the nominal check fails often and the search
+  # took chance peaks (a 67-visit sim-hard mission: 58 visits right with it, 67 without).
+  wide_search: false
   # Smallest overlap the wide search matches (deg): smaller overlaps give chance peaks.
   wide_min_overlap_deg: 10.0
   # Weight of a burst that does not close the circle (a gap no image bridges; unlogged pans:

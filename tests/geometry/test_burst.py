@@ -31,7 +31,8 @@ STEP_S = 0.5
 
 @pytest.fixture(scope="module")
 def config() -> StitchConfig:
-    return default_config().stitch
+    # The wide search is off by default (configs/default.yaml says why); these tests exercise it.
+    return dataclasses.replace(default_config().stitch, wide_search=True)
 
 
 @pytest.fixture(scope="module")
