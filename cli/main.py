@@ -163,12 +163,14 @@ class PipetopoGroup(click.Group):
 def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
     """Turn recorded pipe-inspection robot missions into maps of the pipe network.
 
-    A mission is a folder (mission.yaml, junctions/, logs); see docs/mission-format.md.
-    Typical use:
+    A mission is a folder (mission.yaml, junctions/, logs) or a ROS 2 bag (an .mcap file, a
+    folder holding one, a rosbag2 folder); see docs/mission-format.md. Typical use:
 
     \b
       pipetopo inspect MISSION          what a mission holds
       pipetopo build-map MISSION        the map, in ./pipetopo-out/<mission>/ (or --out OUT)
+      pipetopo evaluate OUT --layout L  the map against a surveyed layout (report.html)
+      pipetopo batch ARCHIVE --out OUT  every mission of an archive, incrementally (cron)
       pipetopo validate OUT/map.json    check an output against the contract
       pipetopo config show              the effective configuration
 

@@ -176,7 +176,7 @@ def _write(out: Path, files: dict[str, bytes], report: dict[str, Any], stage: di
 
 def _pages(report: dict[str, Any], doc: dict[str, Any], layout: Any, folder: Path | None,
            crs: str | None) -> dict[str, bytes]:
-    """report.md, report.html and the GIS files, in memory (engineer R's renderers)."""
+    """report.md, report.html and the GIS files, in memory (the renderers of pages.py and survey.py)."""
     from pipetopo.evaluate.pages import render_pages
     from pipetopo.evaluate.survey import survey_files
 
