@@ -24,6 +24,7 @@ import networkx as nx
 import yaml
 
 from pipetopo.angles import wrap360 as wrap_deg
+from pipetopo.config import parse_yaml
 from pipetopo.errors import LayoutError
 
 LAYOUT_FORMAT = "pipetopo.layout/1"
@@ -528,13 +529,9 @@ def load_layout(path: str | Path, merge_zero_length: bool = False, crs: str | No
         if path.suffix.lower() in GEOJSON_SUFFIXES or text.lstrip().startswith("{"):
             data = json.loads(text)
         else:
-            data = yaml.safe_load(text)
+            data = parse_yaml(text, path, LayoutError)
     except json.JSONDecodeError as err:
         raise LayoutError(f"malformed JSON: {err.msg}", path, err.lineno) from err
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        problem = getattr(err, "problem", None) or "malformed YAML"
-        raise LayoutError(f"malformed YAML: {problem}", path, mark.line + 1 if mark else None) from err
     return parse_layout(data, path, default_name=path.stem, merge_zero_length=merge_zero_length, crs=crs)
 
 

@@ -150,3 +150,10 @@ def test_shared_epanet_layouts_load(shared_data: Path) -> None:
         load_layout(ky4_path)
     ky4 = load_layout(ky4_path, merge_zero_length=True)
     assert (len(ky4.nodes), len(ky4.pipes)) == (882, 1055)
+
+
+def test_a_deeply_nested_layout_is_one_error_not_a_recursion(tmp_path: Path) -> None:
+    path = tmp_path / "layout.yaml"
+    path.write_text("format: pipetopo.layout/1\nnodes: " + "[" * 3000 + "]" * 3000 + "\n")
+    with pytest.raises(LayoutError, match="nested more than"):
+        load_layout(path)

@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from pipetopo.config import parse_yaml
 from pipetopo.errors import MapError, TruthError
 from pipetopo.evaluate.geometry import LayoutGeometry, MapGeometry
 from pipetopo.layout import Layout
@@ -151,12 +151,10 @@ def load_truth(path: str | Path, layout: Layout, n_visits: int) -> Truth:
     """
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
         raise TruthError(f"cannot read truth: {getattr(err, 'strerror', None) or err}", path) from err
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        raise TruthError("malformed YAML", path, mark.line + 1 if mark else None) from err
+    data = parse_yaml(text, path, TruthError)
     if not isinstance(data, dict):
         raise TruthError("truth must be a mapping with 'visits'", path)
     if data.get("format", TRUTH_FORMAT) != TRUTH_FORMAT:

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pipetopo.config import MissionConfig
+from pipetopo.config import MissionConfig, parse_yaml
 from pipetopo.errors import MissionError
 from pipetopo.mission import fast_cdr, ros_messages
 from pipetopo.mission.bag_source import BagImage, RawBagImage, check_encoding, image_kind
@@ -387,15 +387,13 @@ def group_visits(times_ns: list[int], gap_s: float) -> list[tuple[int, int]]:
 
 def embedded_yaml(index: BagIndex, where: Path) -> dict[str, Any]:
     """mission.yaml as pipetopo's writer embedded it in the bag's metadata (empty when absent)."""
-    import yaml
-
     text = index.metadata.get("mission.yaml")
     if not text:
         return {}
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise MissionError(f"the bag's '{METADATA_NAME}' metadata holds malformed YAML", where) from err
+        data = parse_yaml(text, where, MissionError)
+    except MissionError as err:
+        raise MissionError(f"the bag's '{METADATA_NAME}' metadata: {err.message}", where) from err
     if not isinstance(data, dict):
         raise MissionError(f"the bag's '{METADATA_NAME}' metadata is not a mapping", where)
     return data

@@ -11,6 +11,7 @@ from typing import Any
 
 import yaml
 
+from pipetopo.config import parse_yaml
 from pipetopo.errors import MissionError
 
 METADATA = "metadata.yaml"
@@ -30,11 +31,10 @@ def bag_files(folder: Path) -> list[Path]:
 
     path = folder / METADATA
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
         raise MissionError(f"cannot read metadata.yaml: {err}", path) from err
-    except yaml.YAMLError as err:
-        raise MissionError("malformed YAML in a rosbag2 metadata.yaml", path) from err
+    data = parse_yaml(text, path, MissionError)
     info = data.get("rosbag2_bagfile_information") if isinstance(data, dict) else None
     if not isinstance(info, dict):
         raise MissionError("not a rosbag2 metadata.yaml (no 'rosbag2_bagfile_information' mapping)", path)

@@ -9,8 +9,8 @@ from typing import Any
 
 import pytest
 
-from pipetopo.errors import MapError
-from pipetopo.evaluate.inputs import check_map_doc, map_geometry
+from pipetopo.errors import MapError, TruthError
+from pipetopo.evaluate.inputs import check_map_doc, load_truth, map_geometry
 from tests.evaluate import handmade
 
 PATH = Path("map.json")
@@ -71,3 +71,10 @@ def test_schematic_map_may_lack_positions_and_keeps_none() -> None:
     doc["metric"] = True  # no node has a position: schematic however it is labelled
     check_map_doc(doc, PATH)
     assert map_geometry(doc).metric is False
+
+
+def test_a_deeply_nested_truth_is_one_error_not_a_recursion(tmp_path: Path) -> None:
+    path = tmp_path / "truth.yaml"
+    path.write_text("format: pipetopo.truth/1\nvisits: " + "[" * 3000 + "]" * 3000 + "\n")
+    with pytest.raises(TruthError, match="nested more than"):
+        load_truth(path, handmade.layout(), 1)
