@@ -13,14 +13,12 @@ Workers leave when the batch process is gone, even after a SIGKILL (within POLL_
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import multiprocessing
 import os
-import signal
 import threading
 import time
 from collections import deque
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 from typing import Any
@@ -28,10 +26,10 @@ from typing import Any
 from pipetopo.batch import worker
 from pipetopo.batch.worker import Task
 from pipetopo.errors import BatchError
+from pipetopo.io.workers import die_with_parent, watch_parent
 
 PRELOAD = ["pipetopo.batch.worker", "pipetopo.pipeline", "pipetopo.evaluate.run"]
 POLL_S = 0.2
-PR_SET_PDEATHSIG = 1
 MEMORY_POLL_S = 0.05
 EXIT_MEMORY = 97  # a worker's exit code when it passed --worker-memory
 CONNECT_S = 20  # seconds to reach a Dask scheduler
@@ -52,32 +50,22 @@ def resident_mb() -> float:
         return 0.0
 
 
-def _watch(parent: int, memory_mb: float | None) -> None:
-    """Leave when the batch process is gone (a killed batch must not leave missions running),
-    or when this worker's resident memory passes ``memory_mb``."""
-    while True:
-        if memory_mb is not None and resident_mb() > memory_mb:
+def _memory_check(memory_mb: float) -> Callable[[], None]:
+    """Leave with EXIT_MEMORY when this worker's resident memory passes ``memory_mb``."""
+    def check() -> None:
+        if resident_mb() > memory_mb:
             os._exit(EXIT_MEMORY)
-        try:
-            os.kill(parent, 0)
-        except ProcessLookupError:
-            os._exit(1)
-        except PermissionError:
-            pass
-        time.sleep(MEMORY_POLL_S if memory_mb is not None else POLL_S)
-
-
-def _die_with_parent() -> None:
-    """Linux: SIGKILL this worker when its parent (the fork server, which leaves with the batch
-    process) exits; the watch thread covers other systems."""
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    return check
 
 
 def _serve(connection: Connection, parent: int, memory_mb: float | None = None) -> None:
     """A worker process's loop: receive a task, send its outcome; None ends it."""
-    _die_with_parent()
-    threading.Thread(target=_watch, args=(parent, memory_mb), daemon=True).start()
+    # Leave when the batch process is gone (a killed batch must not leave missions running).
+    die_with_parent()
+    if memory_mb is None:
+        watch_parent(parent, POLL_S)
+    else:
+        watch_parent(parent, MEMORY_POLL_S, _memory_check(memory_mb))
     worker.init_worker()
     while True:
         try:

@@ -9,13 +9,8 @@ yet taken stays bounded (docs/speed.md gives the peak per worker).
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import multiprocessing
 import os
-import signal
-import threading
-import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
@@ -25,6 +20,7 @@ import cv2
 
 from pipetopo.geometry.detect_exits import Exits
 from pipetopo.geometry.stitch import Panorama
+from pipetopo.io.workers import die_with_parent, watch_parent
 
 
 def available_cores() -> int:
@@ -65,19 +61,7 @@ _WORKER: tuple[Any, ...] | None = None
 
 
 MIN_VISITS_PER_WORKER = 4
-PR_SET_PDEATHSIG = 1
 WATCH_S = 0.5
-
-
-def _watch(parent: int) -> None:
-    while True:
-        try:
-            os.kill(parent, 0)
-        except ProcessLookupError:
-            os._exit(1)
-        except PermissionError:
-            pass
-        time.sleep(WATCH_S)
 
 
 def _init_worker(work: Callable[..., Computed], mission: Any, config: Any, stages: Sequence[str],
@@ -85,11 +69,10 @@ def _init_worker(work: Callable[..., Computed], mission: Any, config: Any, stage
     global _WORKER
     # A killed run must not leave workers behind (holding its pipes open): Linux kills this one
     # when the run's process dies; the watch covers other systems.
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    die_with_parent()
     if os.getppid() != parent:  # the run died while this worker was starting
         os._exit(1)
-    threading.Thread(target=_watch, args=(parent,), daemon=True).start()
+    watch_parent(parent, WATCH_S)
     cv2.setNumThreads(1)
     _WORKER = (work, mission, config, tuple(stages))
 
