@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
@@ -86,3 +87,19 @@ def write_png(path: str | Path, image: np.ndarray) -> None:
     if not ok:
         raise ValueError(f"could not encode an image of shape {image.shape} as PNG")
     write_bytes(path, encoded.tobytes())
+
+
+def replace_path(made: str | Path, out: str | Path) -> None:
+    """Put the complete file or folder ``made`` at ``out``, replacing what is there.
+
+    A folder cannot be swapped by one rename: the old one is moved aside into a private folder
+    beside ``out`` first, so ``out`` is briefly absent but never half-written, and then removed.
+    """
+    made, out = Path(made), Path(out)
+    if out.exists():
+        trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
+        os.replace(out, trash / out.name)
+        os.replace(made, out)
+        shutil.rmtree(trash, ignore_errors=True)
+    else:
+        os.replace(made, out)

@@ -22,6 +22,7 @@ import yaml
 
 from pipetopo.config import MissionConfig
 from pipetopo.errors import MissionError
+from pipetopo.io.atomic import replace_path
 from pipetopo.mission import mcap_write, rosbag2
 from pipetopo.mission.bag_source import RawBagImage
 from pipetopo.mission.images import PNG_SIGNATURE
@@ -219,7 +220,7 @@ def convert(
         if not bare:
             _copy_truth(mission, staging)
         size = sum(p.stat().st_size for p in staging.rglob("*") if p.is_file())
-        _replace(staging / "mission.mcap" if bare else staging, out)
+        replace_path(staging / "mission.mcap" if bare else staging, out)
     except OSError as err:
         raise MissionError(f"cannot write the converted mission: {err.strerror or err}", out) from err
     finally:
@@ -253,12 +254,3 @@ def _check_out(out: Path, mission_root: Path, overwrite: bool) -> None:
     )
 
 
-def _replace(made: Path, out: Path) -> None:
-    """Put ``made`` at ``out``, replacing what is there only once ``made`` is complete."""
-    if out.exists():
-        trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
-        os.replace(out, trash / out.name)
-        os.replace(made, out)
-        shutil.rmtree(trash, ignore_errors=True)
-    else:
-        os.replace(made, out)

@@ -28,6 +28,7 @@ import numpy as np
 import yaml
 
 from pipetopo.errors import MissionError
+from pipetopo.io.atomic import replace_path
 from pipetopo.layout import dump_layout
 from pipetopo.simulate.run import SimulatedMission, SimVisit
 
@@ -170,13 +171,7 @@ def write_mission(sim: SimulatedMission, out: str | Path, *, overwrite: bool = F
         # mkdtemp makes the folder private; a mission folder is as readable as any other.
         os.chmod(staging, FOLDER_MODE)
         summary = _write_into(sim, staging, progress)
-        if out.exists():
-            trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
-            os.replace(out, trash / out.name)
-            os.replace(staging, out)
-            shutil.rmtree(trash, ignore_errors=True)
-        else:
-            os.replace(staging, out)
+        replace_path(staging, out)
     except OSError as err:
         shutil.rmtree(staging, ignore_errors=True)
         raise MissionError(f"cannot write the mission: {err.strerror or err}", out) from err
