@@ -30,7 +30,7 @@ import cv2
 from click.testing import CliRunner
 
 from benchmarks.report import add_doc_option, section
-from cli.main import cli
+from pipetopo.cli.main import cli
 from pipetopo.batch.run import BatchOptions, run_batch
 from pipetopo.batch.worker import peak_mb
 from pipetopo.config import load_config
@@ -122,7 +122,7 @@ def rerun_at_scale(archive: Path, out: Path, copies: int) -> tuple[int, float]:
 
 def cli_startup() -> float:
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "from cli.main import main; main()", "--version"], cwd=REPO,
+    subprocess.run([sys.executable, "-c", "from pipetopo.cli.main import main; main()", "--version"], cwd=REPO,
                    check=True, capture_output=True)
     return time.perf_counter() - start
 

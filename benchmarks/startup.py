@@ -32,7 +32,7 @@ import pipetopo.mission as mission
 def stop(*args, **kwargs):
     raise SystemExit(0)
 mission.load_mission = stop
-from cli.main import main
+from pipetopo.cli.main import main
 sys.argv = ["pipetopo", *sys.argv[1:]]
 main()
 """
@@ -63,7 +63,7 @@ def heavy_imports(args: list[str]) -> list[str]:
 
 def mission_of_100(folder: Path) -> Path:
     out = folder / "m100"
-    subprocess.run([sys.executable, "-c", "from cli.main import main; main()", "-q", "simulate",
+    subprocess.run([sys.executable, "-c", "from pipetopo.cli.main import main; main()", "-q", "simulate",
                     "--random-layout", "--junctions", "50", "--loops", "2", "--seed", "5", "--out", str(out),
                     "--set", "simulate.capture.images=4", "--set", "simulate.capture.yaw_step_deg=90",
                     "--set", "simulate.camera.width=64", "--set", "simulate.camera.height=48"],
@@ -72,7 +72,7 @@ def mission_of_100(folder: Path) -> Path:
 
 
 def measure(mission: Path) -> dict[str, list[float]]:
-    cli = [sys.executable, "-c", "from cli.main import main; main()"]
+    cli = [sys.executable, "-c", "from pipetopo.cli.main import main; main()"]
     return {
         "python -c pass (the interpreter alone)": timed([sys.executable, "-c", "pass"]),
         "pipetopo --help": timed([*cli, "--help"]),
@@ -111,7 +111,7 @@ def main() -> None:
         mission = args.mission or mission_of_100(Path(folder))
         visits = len([p for p in (mission / "junctions").iterdir() if p.is_dir()])
         figures = measure(mission)
-        imports = heavy_imports(["-c", "import sys; from cli.main import main; "
+        imports = heavy_imports(["-c", "import sys; from pipetopo.cli.main import main; "
                                  "sys.argv = ['pipetopo', '--help']; main()"])
     text = markdown(figures, visits, imports)
     print(text)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import click
 
-from cli.common import (
+from pipetopo.cli.common import (
     DEFAULT_OUT_ROOT,
     build_config,
     config_options,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from cli.common import build_config, config_options, print_json
+from pipetopo.cli.common import build_config, config_options, print_json
 
 
 @click.group("config")

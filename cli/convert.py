@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from cli.common import build_config, config_options, print_json, progress, show_warnings
+from pipetopo.cli.common import build_config, config_options, print_json, progress, show_warnings
 from pipetopo.mission import load_mission
 from pipetopo.mission.convert import TARGETS, convert
 from pipetopo.mission.mcap_write import CHUNK_BYTES, WriteOptions

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from cli.common import build_config, config_options, print_json
+from pipetopo.cli.common import build_config, config_options, print_json
 
 logger = logging.getLogger("pipetopo.evaluate")
 EXIT_BOUND_MISSED = 1
@@ -77,7 +77,7 @@ def evaluate_command(ctx: click.Context, map_path: Path, layout_path: Path, trut
     """
     from pipetopo.evaluate.run import evaluate_map, parse_bound
 
-    # A PipetopoError goes to cli.main's handler (one line, or JSON on stdout with --json; exit 2).
+    # A PipetopoError goes to pipetopo.cli.main's handler (one line, or JSON on stdout with --json; exit 2).
     config = build_config(config_files, overrides)
     bounds = [parse_bound(b, "under") for b in fail_under] + [parse_bound(b, "over") for b in fail_over]
     result = evaluate_map(map_path, layout_path, config, truth_path, out_dir, crs, entry, bounds)

@@ -7,8 +7,8 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from cli.common import config_options, print_json
-from cli.stitch import report_failures, run_geometry
+from pipetopo.cli.common import config_options, print_json
+from pipetopo.cli.stitch import report_failures, run_geometry
 
 if TYPE_CHECKING:
     from pipetopo.geometry.process import VisitGeometry

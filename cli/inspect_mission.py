@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 import click
 
-from cli.common import build_config, config_options, print_json
+from pipetopo.cli.common import build_config, config_options, print_json
 
 if TYPE_CHECKING:
     from pipetopo.mission.summary import MissionSummary

@@ -17,7 +17,7 @@ from typing import Any
 
 import click
 
-from cli.common import DEFAULT_OUT_ROOT
+from pipetopo.cli.common import DEFAULT_OUT_ROOT
 from pipetopo import __version__
 from pipetopo.errors import PipetopoError
 
@@ -32,17 +32,17 @@ log = logging.getLogger("pipetopo")
 
 # name -> ("module:attribute", short help shown by `pipetopo --help` without importing the module)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "inspect": ("cli.inspect_mission:inspect_command", "Show what a mission holds: form, visits, logs."),
-    "config": ("cli.config_cmd:config_group", "Show the configuration and the named presets."),
-    "simulate": ("cli.simulate:simulate_command", "Simulate a robot mission over a layout."),
-    "build-map": ("cli.build_map:build_map_command",
+    "inspect": ("pipetopo.cli.inspect_mission:inspect_command", "Show what a mission holds: form, visits, logs."),
+    "config": ("pipetopo.cli.config_cmd:config_group", "Show the configuration and the named presets."),
+    "simulate": ("pipetopo.cli.simulate:simulate_command", "Simulate a robot mission over a layout."),
+    "build-map": ("pipetopo.cli.build_map:build_map_command",
                   f"Build the topological map (default --out ./{DEFAULT_OUT_ROOT}/<mission>/)."),
-    "stitch": ("cli.stitch:stitch_command", "Stitch every visit into a 360° panorama."),
-    "exits": ("cli.exits:exits_command", "Find the pipe exits of every visit."),
-    "evaluate": ("cli.evaluate:evaluate_command", "Score a map against a surveyed layout."),
-    "convert": ("cli.convert:convert_command", "Convert a mission between folder, MCAP and rosbag2."),
-    "batch": ("cli.batch:batch_command", "Map (and evaluate) every mission of an archive."),
-    "validate": ("cli.validate:validate_command", "Check a map, report, layout, truth or mission file."),
+    "stitch": ("pipetopo.cli.stitch:stitch_command", "Stitch every visit into a 360° panorama."),
+    "exits": ("pipetopo.cli.exits:exits_command", "Find the pipe exits of every visit."),
+    "evaluate": ("pipetopo.cli.evaluate:evaluate_command", "Score a map against a surveyed layout."),
+    "convert": ("pipetopo.cli.convert:convert_command", "Convert a mission between folder, MCAP and rosbag2."),
+    "batch": ("pipetopo.cli.batch:batch_command", "Map (and evaluate) every mission of an archive."),
+    "validate": ("pipetopo.cli.validate:validate_command", "Check a map, report, layout, truth or mission file."),
 }
 # Third-party loggers that flood -vv (matplotlib's font search, PIL's chunk reads, ...).
 QUIET_LOGGERS = ("matplotlib", "PIL", "numba", "fsspec", "distributed", "asyncio", "urllib3", "h5py")
@@ -76,7 +76,6 @@ def configure_logging(verbose: int, quiet: bool) -> None:
                         format="%(levelname)s: %(name)s: %(message)s" if verbose >= 2 else
                         "%(levelname)s: %(message)s", stream=sys.stderr, force=True)
     logging.getLogger("pipetopo").setLevel(level)
-    logging.getLogger("cli").setLevel(level)
     for name in QUIET_LOGGERS:
         logging.getLogger(name).setLevel(logging.ERROR if quiet else logging.WARNING)
     logging.captureWarnings(True)

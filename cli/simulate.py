@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from cli.common import build_config, config_options, print_json, progress
+from pipetopo.cli.common import build_config, config_options, print_json, progress
 from pipetopo.errors import LayoutError
 
 

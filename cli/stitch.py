@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from cli.common import build_config, config_options, exit_for_failures, print_json, progress, show_warnings
+from pipetopo.cli.common import build_config, config_options, exit_for_failures, print_json, progress, show_warnings
 
 if TYPE_CHECKING:
     from pipetopo.geometry.process import VisitGeometry
@@ -23,7 +23,7 @@ def run_geometry(mission: Path, out_dir: Path | None, config_files: tuple[str, .
     The mission's warnings are shown once (unless quiet); they are in reports/<stage>.json.
     Each visit's stitch warnings are logged at INFO (-v) and counted in one warning line.
     """
-    from cli.build_map import summarise_stitch
+    from pipetopo.cli.build_map import summarise_stitch
     from pipetopo.pipeline import geometry_mission
 
     config = build_config(config_files, overrides)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from cli.common import print_json
+from pipetopo.cli.common import print_json
 
 KINDS = ("map", "report", "layout", "truth", "mission")  # pipetopo.schemas.KINDS, kept light here
 

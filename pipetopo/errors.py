@@ -1,7 +1,7 @@
 """Domain errors of pipetopo.
 
 Every error a user can cause by giving bad input is a :class:`PipetopoError`. The command line
-turns each into a one-line message and exit code 2 in one place (``cli.main``); library users
+turns each into a one-line message and exit code 2 in one place (``pipetopo.cli.main``); library users
 catch them like any exception. Programming errors stay ordinary exceptions.
 """
 

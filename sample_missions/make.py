@@ -35,7 +35,7 @@ def command(name: str) -> list[str]:
 
 
 def main() -> int:
-    from cli.main import cli
+    from pipetopo.cli.main import cli
 
     for name in RECIPES:
         try:

@@ -20,7 +20,8 @@ def test_wheel_holds_every_package_and_preset(tmp_path: Path) -> None:
     wheel = next(tmp_path.glob("pipetopo-*.whl"))
     names = set(zipfile.ZipFile(wheel).namelist())
     packages = [p.parent.relative_to(REPO) for p in (REPO / "pipetopo").rglob("__init__.py")]
-    packages += [Path("cli")]
+    assert not any(name.startswith("cli/") for name in names), "cli/ must install as pipetopo.cli"
+    assert "pipetopo/cli/__init__.py" in names and "pipetopo/cli/main.py" in names
     for package in packages:
         assert f"{package.as_posix()}/__init__.py" in names, f"{package} is missing from the wheel"
     for preset in (REPO / "configs").glob("*.yaml"):

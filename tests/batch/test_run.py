@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from cli.main import cli
+from pipetopo.cli.main import cli
 from pipetopo.batch.manifest import MANIFEST_NAME
 from pipetopo.batch.summary import COLUMNS
 from pipetopo.mission import load_mission
@@ -151,7 +151,7 @@ def test_killed_mid_way_then_run_again_and_a_concurrent_run_is_refused(tmp_path:
     for key in keys:
         tiny(archive / key)
     out = tmp_path / "out"
-    command = [sys.executable, "-c", "from cli.main import main; main()",
+    command = [sys.executable, "-c", "from pipetopo.cli.main import main; main()",
                "batch", str(archive), "--out", str(out)]
     process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:

@@ -9,7 +9,7 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from cli.main import cli
+from pipetopo.cli.main import cli
 from pipetopo.config import load_config
 from pipetopo.evaluate.score import score_map
 from pipetopo.layout import load_layout

@@ -11,7 +11,7 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from cli.main import cli
+from pipetopo.cli.main import cli
 from pipetopo.layout import layout_to_geojson, load_layout
 from tests.evaluate import handmade
 

@@ -12,7 +12,7 @@ import click
 import pytest
 from click.testing import CliRunner
 
-from cli.main import COMMANDS, cli
+from pipetopo.cli.main import COMMANDS, cli
 from pipetopo import __version__
 
 
@@ -48,7 +48,7 @@ HEAVY = ("numpy", "cv2", "scipy", "matplotlib", "pandas", "networkx")
 def _modules_after(*argv: str) -> set[str]:
     """The heavy modules a fresh interpreter holds after running ``pipetopo ARGV``."""
     code = "\n".join([
-        "import sys", "from cli.main import main", "sys.argv = ['pipetopo', *sys.argv[1:]]",
+        "import sys", "from pipetopo.cli.main import main", "sys.argv = ['pipetopo', *sys.argv[1:]]",
         "try:", "    main()", "except SystemExit:", "    pass",
         f"print(' '.join(m for m in sorted(sys.modules) if m in {HEAVY!r}), file=sys.stderr)",
     ])

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from cli.main import cli
+from pipetopo.cli.main import cli
 
 REPO = Path(__file__).resolve().parents[2]
 TREE6 = REPO / "sample_missions" / "tree6"

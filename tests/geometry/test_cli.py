@@ -7,7 +7,7 @@ from pathlib import Path
 
 from click.testing import CliRunner
 
-from cli.main import cli
+from pipetopo.cli.main import cli
 from tests.geometry.conftest import write_mission
 
 

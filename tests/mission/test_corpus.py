@@ -3,7 +3,7 @@
 For every file, ``inspect`` and ``build-map`` exit with code 2 and exactly one ``error:`` line
 (a valid file: not a mission and the topics it holds; a damaged one: what is wrong and where),
 with no traceback, within a time limit and under an address-space limit of 2 GB. One child
-process runs the CLI's own code path (click's runner over ``cli.main.cli``) over every file, so
+process runs the CLI's own code path (click's runner over ``pipetopo.cli.main.cli``) over every file, so
 the test costs one interpreter start-up; a few true ``pipetopo`` runs check the real entry point.
 """
 
@@ -24,12 +24,12 @@ resource.setrlimit(resource.RLIMIT_AS, (2 * 1024**3, 2 * 1024**3))
 import functools
 from click.testing import CliRunner
 import pipetopo.config as settings
-from cli.main import cli as group
+from pipetopo.cli.main import cli as group
 # Reading default.yaml costs ~75 ms a command; the same configuration serves every file.
 original = settings.load_config
 cached = functools.lru_cache(maxsize=None)(lambda files, overrides: original(list(files), list(overrides)))
 settings.load_config = lambda files=(), overrides=(): cached(tuple(files), tuple(overrides))
-import cli.common as common
+import pipetopo.cli.common as common
 if hasattr(common, "load_config"):  # imported by name there: the same cache
     common.load_config = settings.load_config
 corpus, files = sys.argv[1], json.loads(sys.argv[2])

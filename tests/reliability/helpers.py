@@ -16,7 +16,7 @@ LAUNCHER = """
 import sys
 {hook}
 sys.argv = ["pipetopo", *sys.argv[1:]]
-from cli.main import main
+from pipetopo.cli.main import main
 main()
 """
 
@@ -59,7 +59,7 @@ def cli(*args: str) -> tuple[int, str, str]:
     """``pipetopo ARGS`` in this process (fast): exit code, stdout, stderr."""
     from click.testing import CliRunner
 
-    from cli.main import cli as group
+    from pipetopo.cli.main import cli as group
 
     result = CliRunner().invoke(group, list(args))
     return result.exit_code, result.stdout, result.stderr

@@ -21,7 +21,7 @@ def main() -> None:
     answers = os.fdopen(os.dup(1), "w", buffering=1)
     from click.testing import CliRunner
 
-    from cli.main import cli
+    from pipetopo.cli.main import cli
 
     runner = CliRunner()
     for line in sys.stdin:
