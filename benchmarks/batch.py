@@ -28,9 +28,9 @@ from pathlib import Path
 
 import cv2
 from click.testing import CliRunner
+from pipetopo.cli.main import cli
 
 from benchmarks.report import add_doc_option, section
-from pipetopo.cli.main import cli
 from pipetopo.batch.run import BatchOptions, run_batch
 from pipetopo.batch.worker import peak_mb
 from pipetopo.config import load_config

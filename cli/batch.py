@@ -7,9 +7,9 @@ from pathlib import Path
 from typing import Any
 
 import click
+from pipetopo.cli.common import config_options, print_json, quiet, show_warnings
 from tqdm import tqdm
 
-from pipetopo.cli.common import config_options, print_json, quiet, show_warnings
 from pipetopo.batch.run import EXECUTORS, BatchOptions, run_batch
 from pipetopo.evaluate.metrics import METRIC_NAMES
 from pipetopo.evaluate.run import check_bound_names, parse_bound

@@ -8,7 +8,6 @@ import os
 from pathlib import Path
 
 import click
-
 from pipetopo.cli.common import (
     DEFAULT_OUT_ROOT,
     build_config,
@@ -18,6 +17,7 @@ from pipetopo.cli.common import (
     progress,
     show_warnings,
 )
+
 from pipetopo.errors import OutputError
 
 logger = logging.getLogger(__name__)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import click
-
 from pipetopo.cli.common import build_config, config_options, print_json
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-
 from pipetopo.cli.common import build_config, config_options, print_json, progress, show_warnings
+
 from pipetopo.mission import load_mission
 from pipetopo.mission.convert import TARGETS, convert
 from pipetopo.mission.mcap_write import CHUNK_BYTES, WriteOptions

@@ -6,7 +6,6 @@ import logging
 from pathlib import Path
 
 import click
-
 from pipetopo.cli.common import build_config, config_options, print_json
 
 logger = logging.getLogger("pipetopo.evaluate")

@@ -6,7 +6,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import click
-
 from pipetopo.cli.common import config_options, print_json
 from pipetopo.cli.stitch import report_failures, run_geometry
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import click
-
 from pipetopo.cli.common import build_config, config_options, print_json
 
 if TYPE_CHECKING:

@@ -16,8 +16,8 @@ import traceback
 from typing import Any
 
 import click
-
 from pipetopo.cli.common import DEFAULT_OUT_ROOT
+
 from pipetopo import __version__
 from pipetopo.errors import PipetopoError
 

@@ -6,8 +6,8 @@ import time
 from pathlib import Path
 
 import click
-
 from pipetopo.cli.common import build_config, config_options, print_json, progress
+
 from pipetopo.errors import LayoutError
 
 

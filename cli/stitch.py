@@ -7,8 +7,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import click
-
-from pipetopo.cli.common import build_config, config_options, exit_for_failures, print_json, progress, show_warnings
+from pipetopo.cli.common import (
+    build_config,
+    config_options,
+    exit_for_failures,
+    print_json,
+    progress,
+    show_warnings,
+)
 
 if TYPE_CHECKING:
     from pipetopo.geometry.process import VisitGeometry
@@ -24,6 +30,7 @@ def run_geometry(mission: Path, out_dir: Path | None, config_files: tuple[str, .
     Each visit's stitch warnings are logged at INFO (-v) and counted in one warning line.
     """
     from pipetopo.cli.build_map import summarise_stitch
+
     from pipetopo.pipeline import geometry_mission
 
     config = build_config(config_files, overrides)

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
-
 from pipetopo.cli.main import cli
+
 from pipetopo.batch.manifest import MANIFEST_NAME
 from pipetopo.batch.summary import COLUMNS
 from pipetopo.mission import load_mission

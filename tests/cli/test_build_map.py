@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 import yaml
 from click.testing import CliRunner
-
 from pipetopo.cli.main import cli
+
 from pipetopo.config import load_config
 from pipetopo.evaluate.score import score_map
 from pipetopo.layout import load_layout

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
-
 from pipetopo.cli.main import cli
+
 from pipetopo.mission import load_mission
 from tests.conftest import REPO, TINY_MISSION
 from tests.mission.test_mcap_roundtrip import assert_same_mission

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 import yaml
 from click.testing import CliRunner
-
 from pipetopo.cli.main import cli
+
 from pipetopo.layout import layout_to_geojson, load_layout
 from tests.evaluate import handmade
 

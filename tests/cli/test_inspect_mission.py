@@ -6,8 +6,8 @@ import json
 from pathlib import Path
 
 from click.testing import CliRunner
-
 from pipetopo.cli.main import cli
+
 from tests.conftest import FIXTURES, TINY_MISSION
 
 GOLDEN = FIXTURES / "tiny_mission.inspect.json"

@@ -11,8 +11,8 @@ from pathlib import Path
 import click
 import pytest
 from click.testing import CliRunner
-
 from pipetopo.cli.main import COMMANDS, cli
+
 from pipetopo import __version__
 
 

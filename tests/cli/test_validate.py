@@ -10,7 +10,6 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
-
 from pipetopo.cli.main import cli
 
 REPO = Path(__file__).resolve().parents[2]

@@ -6,8 +6,8 @@ import json
 from pathlib import Path
 
 from click.testing import CliRunner
-
 from pipetopo.cli.main import cli
+
 from tests.geometry.conftest import write_mission
 
 

@@ -58,7 +58,6 @@ def one_line_error(stderr: str) -> str:
 def cli(*args: str) -> tuple[int, str, str]:
     """``pipetopo ARGS`` in this process (fast): exit code, stdout, stderr."""
     from click.testing import CliRunner
-
     from pipetopo.cli.main import cli as group
 
     result = CliRunner().invoke(group, list(args))

@@ -20,7 +20,6 @@ def main() -> None:
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     answers = os.fdopen(os.dup(1), "w", buffering=1)
     from click.testing import CliRunner
-
     from pipetopo.cli.main import cli
 
     runner = CliRunner()

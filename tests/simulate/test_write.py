@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 import yaml
 from click.testing import CliRunner
-
 from pipetopo.cli.main import cli
+
 from pipetopo.errors import MissionError
 from pipetopo.layout import Layout, load_layout, parse_layout
 from pipetopo.mission import load_mission
