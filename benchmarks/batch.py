@@ -122,7 +122,8 @@ def rerun_at_scale(archive: Path, out: Path, copies: int) -> tuple[int, float]:
 
 def cli_startup() -> float:
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "from pipetopo.cli.main import main; main()", "--version"], cwd=REPO,
+    subprocess.run([sys.executable, "-c", "from pipetopo.cli.main import main; main()", "--version"],
+                   cwd=REPO,
                    check=True, capture_output=True)
     return time.perf_counter() - start
 

@@ -30,19 +30,20 @@ EXIT_INTERRUPTED = 130  # 128 + SIGINT
 EXIT_TERMINATED = 143  # 128 + SIGTERM
 log = logging.getLogger("pipetopo")
 
-# name -> ("module:attribute", short help shown by `pipetopo --help` without importing the module)
+# name -> ("module:attribute" in this package, short help shown by `pipetopo --help` without
+# importing the module)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "inspect": ("pipetopo.cli.inspect_mission:inspect_command", "Show what a mission holds: form, visits, logs."),
-    "config": ("pipetopo.cli.config_cmd:config_group", "Show the configuration and the named presets."),
-    "simulate": ("pipetopo.cli.simulate:simulate_command", "Simulate a robot mission over a layout."),
-    "build-map": ("pipetopo.cli.build_map:build_map_command",
+    "inspect": ("inspect_mission:inspect_command", "Show what a mission holds: form, visits, logs."),
+    "config": ("config_cmd:config_group", "Show the configuration and the named presets."),
+    "simulate": ("simulate:simulate_command", "Simulate a robot mission over a layout."),
+    "build-map": ("build_map:build_map_command",
                   f"Build the topological map (default --out ./{DEFAULT_OUT_ROOT}/<mission>/)."),
-    "stitch": ("pipetopo.cli.stitch:stitch_command", "Stitch every visit into a 360° panorama."),
-    "exits": ("pipetopo.cli.exits:exits_command", "Find the pipe exits of every visit."),
-    "evaluate": ("pipetopo.cli.evaluate:evaluate_command", "Score a map against a surveyed layout."),
-    "convert": ("pipetopo.cli.convert:convert_command", "Convert a mission between folder, MCAP and rosbag2."),
-    "batch": ("pipetopo.cli.batch:batch_command", "Map (and evaluate) every mission of an archive."),
-    "validate": ("pipetopo.cli.validate:validate_command", "Check a map, report, layout, truth or mission file."),
+    "stitch": ("stitch:stitch_command", "Stitch every visit into a 360° panorama."),
+    "exits": ("exits:exits_command", "Find the pipe exits of every visit."),
+    "evaluate": ("evaluate:evaluate_command", "Score a map against a surveyed layout."),
+    "convert": ("convert:convert_command", "Convert a mission between folder, MCAP and rosbag2."),
+    "batch": ("batch:batch_command", "Map (and evaluate) every mission of an archive."),
+    "validate": ("validate:validate_command", "Check a map, report, layout, truth or mission file."),
 }
 # Third-party loggers that flood -vv (matplotlib's font search, PIL's chunk reads, ...).
 QUIET_LOGGERS = ("matplotlib", "PIL", "numba", "fsspec", "distributed", "asyncio", "urllib3", "h5py")
@@ -115,6 +116,7 @@ class PipetopoGroup(click.Group):
         if name not in COMMANDS:
             return None
         module, attribute = COMMANDS[name][0].split(":")
+        module = f"{__package__}.{module}"
         command = getattr(importlib.import_module(module), attribute)
         self.commands[name] = command
         return command
