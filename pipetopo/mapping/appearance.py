@@ -11,15 +11,17 @@ shifts at once, Padfield's masked NCC), refined to a sub-pixel shift. The shift 
 heading. Mode ``raw`` (the thesis-ch3 baseline) keeps raw intensity and masks only uncovered
 pixels.
 
-Pure apart from caching the per-visit FFTs.
+Pure apart from caching the per-visit FFTs (a bounded LRU, so memory does not grow with the
+mission; build-map keeps the descriptors themselves on disk, :mod:`.descriptor_store`).
 """
 
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, Protocol
 
 import cv2
 import numpy as np
@@ -30,6 +32,9 @@ from pipetopo.config import IdentifyConfig
 MIN_OVERLAP = 0.3       # a shift must overlap this fraction of the best overlap to count
 DARK_FRACTION = 0.35    # pixels darker than this fraction of the median are exit openings
 EPS = 1e-9
+# Spectra kept for reuse (bytes): 80 visits at the default 48 x 360 descriptor (417 kB each);
+# a miss costs three row FFTs (~0.3 ms). Does not change any result.
+SPECTRA_CACHE_BYTES = 32 * 2**20
 
 
 @dataclass(frozen=True)
@@ -52,6 +57,27 @@ class Descriptor:
     mask: np.ndarray
     heading_left_deg: float
     px_per_deg: float
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(rows, columns)."""
+        return tuple(self.values.shape)  # type: ignore[return-value]
+
+    def load(self) -> Descriptor:
+        """Itself (a :class:`~pipetopo.mapping.descriptor_store.StoredDescriptor` reads its arrays)."""
+        return self
+
+
+class DescriptorRef(Protocol):
+    """A descriptor or a stand-in for one: what the NCC needs besides its arrays, and the arrays."""
+
+    @property
+    def shape(self) -> tuple[int, int]: ...
+    @property
+    def heading_left_deg(self) -> float: ...
+    @property
+    def px_per_deg(self) -> float: ...
+    def load(self) -> Descriptor: ...
 
 
 def describe(image: np.ndarray, valid: np.ndarray, px_per_deg: float, heading_left_deg: float,
@@ -127,10 +153,10 @@ def _spectra(d: Descriptor) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _ncc_spectra(sa: tuple[np.ndarray, np.ndarray, np.ndarray], sb: tuple[np.ndarray, np.ndarray, np.ndarray],
-                 a: Descriptor, b: Descriptor) -> tuple[float, float]:
-    if a.values.shape != b.values.shape:
-        raise ValueError(f"descriptors differ in shape: {a.values.shape} and {b.values.shape}")
-    width = a.values.shape[1]
+                 a: DescriptorRef, b: DescriptorRef) -> tuple[float, float]:
+    if a.shape != b.shape:
+        raise ValueError(f"descriptors differ in shape: {a.shape} and {b.shape}")
+    width = a.shape[1]
     m_a, v_a, q_a = sa
     m_b, v_b, q_b = sb
 
@@ -169,23 +195,44 @@ class PanoramaAppearance:
     Parameters
     ----------
     descriptors
-        One per visit, None for a visit without a panorama.
+        One per visit, None for a visit without a panorama: descriptors, or stand-ins whose
+        ``load()`` reads them (build-map's are on disk, :mod:`.descriptor_store`).
+    cache_bytes
+        Bound of the spectra kept for reuse (least recently used dropped first).
+
+    Attributes
+    ----------
+    hits, misses
+        Spectra found in the cache / computed, so far.
     """
 
-    def __init__(self, descriptors: Sequence[Descriptor | None]):
+    def __init__(self, descriptors: Sequence[DescriptorRef | None], cache_bytes: int = SPECTRA_CACHE_BYTES):
         self.descriptors = list(descriptors)
-        self._spectra: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.cache_bytes = cache_bytes
+        self.hits = self.misses = 0
+        self._spectra: OrderedDict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
+        self._held = 0
 
     def _spectrum(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         found = self._spectra.get(i)
-        if found is None:
-            descriptor = self.descriptors[i]
-            assert descriptor is not None
-            found = self._spectra[i] = _spectra(descriptor)
+        if found is not None:
+            self.hits += 1
+            self._spectra.move_to_end(i)
+            return found
+        self.misses += 1
+        descriptor = self.descriptors[i]
+        assert descriptor is not None
+        found = self._spectra[i] = _spectra(descriptor.load())
+        self._held += sum(s.nbytes for s in found)
+        # The two visits being compared stay (each call holds at most two).
+        while self._held > self.cache_bytes and len(self._spectra) > 2:
+            _, dropped = self._spectra.popitem(last=False)
+            self._held -= sum(s.nbytes for s in dropped)
         return found
 
     def similarity(self, i: int, j: int) -> tuple[float, float]:
         a, b = self.descriptors[i], self.descriptors[j]
-        if a is None or b is None or a.values.shape != b.values.shape:
+        if a is None or b is None or a.shape != b.shape:
             return math.nan, math.nan
         return _ncc_spectra(self._spectrum(i), self._spectrum(j), a, b)
+
