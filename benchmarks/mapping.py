@@ -37,11 +37,11 @@ from benchmarks.report import add_doc_option, section
 from pipetopo.config import Config, load_config
 from pipetopo.evaluate.core import evaluate
 from pipetopo.evaluate.score import score_map
-from pipetopo.geometry.process import process_visits
 from pipetopo.layout import Layout, load_layout
 from pipetopo.mapping import build_map, identify, mission_map
 from pipetopo.mapping.graph_io import map_to_dict
 from pipetopo.mission import load_mission
+from pipetopo.pipeline import process_visits
 from pipetopo.simulate import synthetic
 from pipetopo.simulate.layouts import random_layout
 from pipetopo.simulate.run import simulate

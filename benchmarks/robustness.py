@@ -39,9 +39,9 @@ import yaml
 from benchmarks.report import add_doc_option, section
 from pipetopo.config import load_config
 from pipetopo.evaluate.score import score_map
-from pipetopo.geometry.process import process_visits
 from pipetopo.mapping import mission_map
 from pipetopo.mission import load_mission
+from pipetopo.pipeline import process_visits
 from pipetopo.simulate.layouts import random_layout
 from pipetopo.simulate.run import simulate
 from pipetopo.simulate.write import write_mission

@@ -54,20 +54,6 @@ def stitch_warnings(out: Path) -> dict[str, list[str]]:
     return found
 
 
-def summarise_stitch(found: dict[str, list[str]]) -> str | None:
-    """One line counting the stitch warnings (unreliable matches, loop residuals), or None."""
-    if not found:
-        return None
-    every = [w for warnings in found.values() for w in warnings]
-    matches = sum("no reliable match" in w for w in every)
-    residuals = sum(w.startswith("loop residual") for w in every)
-    other = len(every) - matches - residuals
-    parts = [f"{matches} unreliable match{'es' * (matches != 1)}"] if matches else []
-    parts += [f"{residuals} loop residual{'s' * (residuals != 1)} over the limit"] if residuals else []
-    parts += [f"{other} other"] if other else []
-    return f"stitch: {len(found)} of the visits have warnings ({', '.join(parts)}); -v lists them"
-
-
 @click.command("build-map")
 @click.argument("mission", type=click.Path(path_type=Path))
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
@@ -98,8 +84,8 @@ def build_map_command(mission: Path, out_dir: Path | None, as_json: bool, jobs: 
       pipetopo build-map sample_missions/tree6
       pipetopo build-map MISSION --out OUT --set identify.method=thesis-ch4 --json
     """
-    from pipetopo.geometry.parallel import available_cores
-    from pipetopo.pipeline import build_map_mission
+    from pipetopo.pipeline import build_map_mission, summarise_stitch
+    from pipetopo.pipeline.parallel import available_cores
 
     config = build_config(config_files, overrides)
     if out_dir is None:

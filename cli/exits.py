@@ -6,11 +6,17 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import click
-from pipetopo.cli.common import config_options, print_json
-from pipetopo.cli.stitch import report_failures, run_geometry
+from pipetopo.cli.common import (
+    build_config,
+    config_options,
+    exit_for_failures,
+    print_json,
+    progress,
+    show_warnings,
+)
 
 if TYPE_CHECKING:
-    from pipetopo.geometry.process import VisitGeometry
+    from pipetopo.pipeline import VisitGeometry
 
 
 def exits_summary(result: VisitGeometry) -> dict[str, Any]:
@@ -58,7 +64,12 @@ def exits_command(mission: Path, out_dir: Path | None, as_json: bool, config_fil
       pipetopo exits sample_missions/tree6
       pipetopo exits MISSION --out OUT --json --set exits.method=template
     """
-    results = run_geometry(mission, out_dir, config_files, overrides, ("stitch", "exits"))
+    from pipetopo.pipeline import geometry_mission
+
+    made = geometry_mission(mission, out_dir, build_config(config_files, overrides), ("stitch", "exits"),
+                            progress=progress)
+    show_warnings(made.all_warnings())
+    results = made.visits
     if as_json:
         print_json([exits_summary(r) for r in results])
     else:
@@ -70,4 +81,4 @@ def exits_command(mission: Path, out_dir: Path | None, as_json: bool, config_fil
             text = ", ".join(f"{e.heading_deg:.1f} ({_clock_text(e.clock)})" for e in r.exits.exits)
             suffix = "  dead end" if r.exits.dead_end else ""
             click.echo(f"{r.visit:<12} {r.exits.count:>5}  {text}{suffix}")
-    report_failures(results)
+    exit_for_failures(made.failed)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -17,42 +16,7 @@ from pipetopo.cli.common import (
 )
 
 if TYPE_CHECKING:
-    from pipetopo.geometry.process import VisitGeometry
-
-logger = logging.getLogger(__name__)
-
-
-def run_geometry(mission: Path, out_dir: Path | None, config_files: tuple[str, ...],
-                 overrides: tuple[str, ...], stages: tuple[str, ...]) -> list[VisitGeometry]:
-    """Load the mission and run the geometry stages over it (published to ``out_dir``, locked).
-
-    The mission's warnings are shown once (unless quiet); they are in reports/<stage>.json.
-    Each visit's stitch warnings are logged at INFO (-v) and counted in one warning line.
-    """
-    from pipetopo.cli.build_map import summarise_stitch
-
-    from pipetopo.pipeline import geometry_mission
-
-    config = build_config(config_files, overrides)
-    made = geometry_mission(
-        mission, out_dir, config, stages,
-        progress=lambda items, total=None, desc="": progress(items, total=total, desc=desc),
-    )
-    found = {r.visit: list(r.panorama.warnings) for r in made.visits
-             if r.panorama is not None and r.panorama.warnings}
-    for visit, warnings in found.items():
-        for warning in warnings:
-            logger.info("visit %s: stitch: %s", visit, warning)
-    line = summarise_stitch(found)
-    show_warnings([*made.warnings, *([line] if line else [])])
-    return made.visits
-
-
-def report_failures(results: list[VisitGeometry]) -> None:
-    """One line per failed visit on stderr; exit code 1 when there was any."""
-    from pipetopo.pipeline import failures
-
-    exit_for_failures(failures(results))
+    from pipetopo.pipeline import VisitGeometry
 
 
 def stitch_summary(result: VisitGeometry) -> dict[str, Any]:
@@ -92,8 +56,12 @@ def stitch_command(mission: Path, out_dir: Path, as_json: bool, config_files: tu
       pipetopo stitch MISSION --out OUT --set stitch.method=thesis
     """
     from pipetopo.io.outputs import OutputFolder
+    from pipetopo.pipeline import geometry_mission
 
-    results = run_geometry(mission, out_dir, config_files, overrides, ("stitch",))
+    made = geometry_mission(mission, out_dir, build_config(config_files, overrides), ("stitch",),
+                            progress=progress)
+    show_warnings(made.all_warnings())
+    results = made.visits
     if as_json:
         print_json([stitch_summary(r) for r in results])
     else:
@@ -106,4 +74,4 @@ def stitch_command(mission: Path, out_dir: Path, as_json: bool, config_files: tu
             residual = f"{p.loop_residual_deg:.2f}"
             click.echo(f"{r.visit:<12} {'ok':<7} {p.width:>6} {residual:>10}  {len(p.warnings)}")
         click.echo(f"panoramas in {OutputFolder(out_dir).panoramas_dir}")
-    report_failures(results)
+    exit_for_failures(made.failed)

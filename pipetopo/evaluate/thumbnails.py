@@ -1,7 +1,7 @@
 """The report's panorama strip: small JPEG thumbnails of visit panoramas with their exits drawn.
 
 Reads the build-map output folder (``panoramas/<visit>.png``, ``visits/<visit>.stitch.json`` and
-``visits/<visit>.exits.json``, written by :mod:`pipetopo.geometry.process`). A panorama column
+``visits/<visit>.exits.json``, written by :mod:`pipetopo.pipeline.records`). A panorama column
 ``x`` looks at mission-frame heading ``heading_left_deg - x / px_per_deg`` (stitch record), so a
 heading ``h`` sits at column ``(heading_left_deg - h) mod 360 * px_per_deg``. Detected exits are
 drawn as solid ticks, the exits of the layout node the visit should be at (moved into the map's
@@ -21,9 +21,10 @@ import cv2
 import numpy as np
 from PIL import Image
 
-# The per-visit records are read as the resuming stage reads them (None when absent or broken).
-from pipetopo.geometry.process import _read_json
 from pipetopo.layout import Layout, wrap_deg
+
+# The per-visit records are read as the resuming stage reads them (None when absent or broken).
+from pipetopo.pipeline.records import read_json
 
 MAX_THUMBNAILS = 40
 THUMB_WIDTH = 320
@@ -130,10 +131,10 @@ def thumbnail(map_dir: Path, visit: str, expected_deg: list[float],
     if not visit or Path(visit).name != visit or visit in (".", ".."):
         return None  # a visit name is one path component (a map must not point the page elsewhere)
     image = _read_panorama(map_dir / "panoramas" / f"{visit}.png")
-    stitch = _read_json(map_dir / "visits" / f"{visit}.stitch.json")
+    stitch = read_json(map_dir / "visits" / f"{visit}.stitch.json")
     if image is None or stitch is None or stitch.get("px_per_deg") is None:
         return None
-    record = _read_json(map_dir / "visits" / f"{visit}.exits.json") or {}
+    record = read_json(map_dir / "visits" / f"{visit}.exits.json") or {}
     detected, expected = marks(stitch, record, expected_deg, map_visit)
     scale = THUMB_WIDTH / image.shape[1]
     height = max(int(round(image.shape[0] * scale)), 8)

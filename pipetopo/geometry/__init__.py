@@ -1,1 +1,10 @@
-"""Panorama stitching and exit detection."""
+"""Panorama stitching and exit detection: the maths, pure (arrays in, results out).
+
+* :mod:`.stitch` - a visit's images into one 360° panorama (:mod:`.cylinder`, :mod:`.burst`,
+  :mod:`.ncc` underneath);
+* :mod:`.detect_exits` - the pipe exits seen in a panorama.
+
+Running them over a mission, with records and resumption, is :mod:`pipetopo.pipeline`.
+"""
+
+__all__ = ["burst", "cylinder", "detect_exits", "ncc", "stitch"]

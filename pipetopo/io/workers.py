@@ -1,6 +1,6 @@
 """Worker processes that never outlive the run that started them.
 
-Both process pools of pipetopo (build-map's ``--jobs`` in :mod:`pipetopo.geometry.parallel` and
+Both process pools of pipetopo (build-map's ``--jobs`` in :mod:`pipetopo.pipeline.parallel` and
 batch's local executor in :mod:`pipetopo.batch.executors`) start workers that must leave when
 their run dies, even by SIGKILL, so that no worker keeps computing or holds the run's pipes open.
 """

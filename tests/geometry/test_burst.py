@@ -229,7 +229,7 @@ def test_simulated_missions_break_the_pattern_every_nth_burst(tmp_path) -> None:
 def test_mission_records_flag_a_burst_that_cannot_close(tmp_path) -> None:
     """Through the reader and the geometry stage: a stalled 6 x 60° burst cannot close its circle
     (a 120° gap, 90° field of view); its record says so with a lower weight, the others do not."""
-    from pipetopo.geometry.process import process_visits
+    from pipetopo.pipeline import process_visits
     from pipetopo.io.outputs import OutputFolder
     from pipetopo.layout import parse_layout
 

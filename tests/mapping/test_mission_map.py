@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pipetopo.config import load_config
-from pipetopo.geometry.process import process_visits
+from pipetopo.pipeline import process_visits
 from pipetopo.mapping import mission_map
 from pipetopo.mission import load_mission
 from tests.geometry.conftest import write_mission

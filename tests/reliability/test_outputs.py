@@ -14,10 +14,10 @@ from pathlib import Path
 import pytest
 
 from pipetopo.config import default_config
-from pipetopo.geometry.process import config_digests
 from pipetopo.io import atomic
 from pipetopo.io.publish import versions_dir
 from pipetopo.mapping import graph_io
+from pipetopo.pipeline.records import config_digests
 from tests.reliability.helpers import cli, one_line_error, outputs, pipetopo, tiny_copy
 
 # Another configuration whose panoramas have the same size but other pixels: a stale pair is then
@@ -28,7 +28,7 @@ OTHER = ("--set", "stitch.feather=false", "--set", "stitch.exposure_compensation
 KILL_MID_VISIT = """
 import os, signal
 from pipetopo.config import default_config
-from pipetopo.geometry.process import config_digests
+from pipetopo.pipeline.records import config_digests
 from pipetopo.io import atomic
 real = atomic.write_json
 def write_json(path, data):

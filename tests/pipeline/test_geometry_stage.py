@@ -1,4 +1,4 @@
-"""process_visits: records, panoramas, per-visit errors, resumption and atomic writes."""
+"""geometry_stage.process_visits: records, panoramas, per-visit errors, resumption and atomic writes."""
 
 from __future__ import annotations
 
@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 from pipetopo.config import default_config, load_config
-from pipetopo.geometry import process
-from pipetopo.geometry.process import process_visits, read_panorama_png
 from pipetopo.io.outputs import OutputFolder
 from pipetopo.mission import load_mission
+from pipetopo.pipeline import geometry_stage as process
+from pipetopo.pipeline.geometry_stage import process_visits
+from pipetopo.pipeline.records import read_panorama_png
 from tests.geometry.scenes import heading_errors
 
 

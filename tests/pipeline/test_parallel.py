@@ -9,10 +9,9 @@ from pathlib import Path
 import pytest
 
 from pipetopo.config import default_config
-from pipetopo.geometry.parallel import MIN_VISITS_PER_WORKER, Runner, available_cores
-from pipetopo.geometry.process import process_visits
 from pipetopo.mission import load_mission
-from pipetopo.pipeline import build_map_mission
+from pipetopo.pipeline import build_map_mission, process_visits
+from pipetopo.pipeline.parallel import MIN_VISITS_PER_WORKER, Runner, available_cores
 from tests.conftest import REPO
 
 TREE6 = REPO / "sample_missions" / "tree6"

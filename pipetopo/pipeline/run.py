@@ -1,12 +1,13 @@
-"""The build-map pipeline: a mission folder in, the map and its records written out.
+"""A mission folder in, the map (or the panoramas and exits) and its records written out.
 
-The stages stay pure (``geometry``, ``mapping``); this module is the one place that strings
-them together with the mission reader and the output folder, for ``pipetopo build-map``, the
-benchmarks and batch runs alike.
+The stages stay pure (``geometry``, ``mapping``); this module strings them together with the
+mission reader and the output folder, for ``pipetopo build-map``, ``stitch`` and ``exits``,
+the benchmarks and batch runs alike.
 """
 
 from __future__ import annotations
 
+import logging
 import platform
 import time
 from collections.abc import Callable, Iterable
@@ -17,15 +18,17 @@ from typing import Any
 
 from pipetopo import __version__
 from pipetopo.config import Config, config_to_dict
-from pipetopo.geometry.process import RecordCache, VisitGeometry, process_visits
 from pipetopo.io.atomic import write_json
 from pipetopo.io.outputs import OutputFolder
 from pipetopo.io.publish import Publisher
 from pipetopo.mapping import graph_io, mission_map, plot
 from pipetopo.mission import load_mission
+from pipetopo.pipeline.geometry_stage import process_visits
+from pipetopo.pipeline.records import VisitGeometry
+from pipetopo.pipeline.resume import RecordCache
 
 Progress = Callable[..., Iterable[Any]]
-
+logger = logging.getLogger(__name__)
 
 PACKAGES = ("numpy", "scipy", "networkx", "opencv-python-headless", "matplotlib", "pyyaml")
 
@@ -106,6 +109,23 @@ def open_bursts(geometries: Iterable[VisitGeometry]) -> list[str]:
     return found
 
 
+def summarise_stitch(found: dict[str, list[str]]) -> str | None:
+    """One line counting the stitch warnings (unreliable matches, loop residuals), or None.
+
+    ``found`` maps each visit with warnings to them (:func:`stitch_warnings`).
+    """
+    if not found:
+        return None
+    every = [w for warnings in found.values() for w in warnings]
+    matches = sum("no reliable match" in w for w in every)
+    residuals = sum(w.startswith("loop residual") for w in every)
+    other = len(every) - matches - residuals
+    parts = [f"{matches} unreliable match{'es' * (matches != 1)}"] if matches else []
+    parts += [f"{residuals} loop residual{'s' * (residuals != 1)} over the limit"] if residuals else []
+    parts += [f"{other} other"] if other else []
+    return f"stitch: {len(found)} of the visits have warnings ({', '.join(parts)}); -v lists them"
+
+
 @dataclass(frozen=True)
 class GeometryResult:
     """What one stitch or exits run made: the per-visit results, the mission's warnings."""
@@ -113,6 +133,22 @@ class GeometryResult:
     visits: list[VisitGeometry]
     warnings: tuple[str, ...]
     out: OutputFolder | None
+
+    @property
+    def stitch_warnings(self) -> dict[str, list[str]]:
+        """Each visit with stitch warnings, mapped to them (in visit order)."""
+        return {r.visit: list(r.panorama.warnings) for r in self.visits
+                if r.panorama is not None and r.panorama.warnings}
+
+    @property
+    def failed(self) -> list[dict[str, str]]:
+        """The visits whose geometry failed: ``{"visit", "error"}`` each."""
+        return failures(self.visits)
+
+    def all_warnings(self) -> list[str]:
+        """The mission's warnings, then one line counting the stitch warnings (if any)."""
+        line = summarise_stitch(self.stitch_warnings)
+        return [*self.warnings, *([line] if line else [])]
 
 
 def geometry_mission(mission_path: str | Path, out_dir: str | Path | None, config: Config,
@@ -131,14 +167,24 @@ def geometry_mission(mission_path: str | Path, out_dir: str | Path | None, confi
     loaded = load_mission(mission_path, config.mission)
     if out_dir is None:
         visits = process_visits(loaded, config, None, progress, stages, jobs=jobs)
-        return GeometryResult(visits, (*loaded.warnings, *open_bursts(visits)), None)
+        return _geometry_result(visits, loaded.warnings, None)
     publisher = Publisher(out_dir, mission_path)
     with publisher.run() as run:
         staged = OutputFolder(run.staging)
         visits = process_visits(loaded, config, staged, progress, stages, cache=RecordCache(run.cache),
                                 jobs=jobs)
         run.publish()
-    return GeometryResult(visits, (*loaded.warnings, *open_bursts(visits)), OutputFolder(publisher.out))
+    return _geometry_result(visits, loaded.warnings, OutputFolder(publisher.out))
+
+
+def _geometry_result(visits: list[VisitGeometry], mission_warnings: Iterable[str],
+                     out: OutputFolder | None) -> GeometryResult:
+    made = GeometryResult(visits, (*mission_warnings, *open_bursts(visits)), out)
+    # Each stitch warning at INFO (-v); all_warnings() counts them in one line.
+    for visit, warnings in made.stitch_warnings.items():
+        for warning in warnings:
+            logger.info("visit %s: stitch: %s", visit, warning)
+    return made
 
 
 def build_map_mission(mission_path: str | Path, out_dir: str | Path, config: Config,

@@ -93,7 +93,7 @@ class Runner:
     def __init__(self, mission: Any, config: Any, stages: Sequence[str], jobs: int,
                  work: Callable[..., Computed] | None = None):
         if work is None:
-            from pipetopo.geometry.process import compute_visit
+            from pipetopo.pipeline.geometry_stage import compute_visit
             work = compute_visit
         self.mission, self.config, self.stages, self.work = mission, config, tuple(stages), work
         # A worker's start-up (its imports, ~1 s) costs several visits' geometry: no worker for

@@ -1,0 +1,264 @@
+"""Running stitch and detect_exits over a mission's visits, writing and resuming records.
+
+Every visit gets its panorama PNG and its records (:mod:`pipetopo.pipeline.records`), then
+``reports/stitch.json`` and ``reports/exits.json`` hold the timings. A visit whose records are
+current is read back, not recomputed (:mod:`pipetopo.pipeline.resume`); the others are
+computed here or in worker processes (:mod:`pipetopo.pipeline.parallel`). A visit that cannot
+be processed gets a record with its error; the other visits go on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import Any
+
+from pipetopo.config import Config
+from pipetopo.errors import MissionError, PipetopoError
+from pipetopo.geometry import detect_exits, stitch
+from pipetopo.geometry.cylinder import _undistorted_extent
+from pipetopo.geometry.detect_exits import Exits
+from pipetopo.geometry.stitch import Panorama
+from pipetopo.io import atomic
+from pipetopo.io.outputs import OutputFolder
+from pipetopo.mission.images import decode_grey
+from pipetopo.mission.model import Mission, Visit
+from pipetopo.pipeline import parallel
+from pipetopo.pipeline.records import (
+    VisitGeometry,
+    _round,
+    config_digests,
+    encode_png,
+    exits_from_record,
+    exits_record,
+    input_fingerprint,
+    panorama_from_record,
+    quantise,
+    sha256_hex,
+    stitch_record,
+)
+from pipetopo.pipeline.resume import RecordCache, Store, resume
+
+STAGES = ("stitch", "exits")
+
+Progress = Callable[..., Iterable[Any]]
+
+
+
+def check_panorama_size(mission: Mission, config: Config) -> None:
+    """Refuse, before anything is allocated, a panorama larger than mission.max_image_pixels x 2.
+
+    The panorama is (cylinder height) x round(360 * px_per_deg) pixels; both follow from the
+    camera and ``stitch.px_per_deg``, so its size is known before any image is decoded.
+    """
+    camera = mission.camera
+    px_per_deg = config.stitch.px_per_deg or stitch.native_px_per_deg(camera)
+    width, px_per_deg = stitch.panorama_width(px_per_deg)
+    _, _, y_top, y_bottom = _undistorted_extent(camera)
+    scale = px_per_deg * 180.0 / math.pi
+    reach = max(-y_top, y_bottom)
+    height = 2 * math.ceil(reach * scale) + 1 if math.isfinite(reach) else math.inf
+    limit = 2 * config.mission.max_image_pixels
+    if not width * height <= limit:
+        raise MissionError(
+            f"the panoramas would be {width}x{height} pixels, over twice mission.max_image_pixels "
+            f"({limit}); set stitch.px_per_deg lower (now {px_per_deg:.3g} px/deg)",
+            mission.root / "mission.yaml",
+        )
+
+
+def _compute(mission: Mission, visit: Visit, config: Config, stages: Sequence[str],
+             heading: float | None) -> tuple[Panorama | None, Exits | None, str | None]:
+    """Stitch (and find exits) for one visit; errors come back as a message."""
+    try:
+        images = [decode_grey(f.source, "uint8", (mission.camera.width, mission.camera.height),
+                              config.mission.max_image_pixels) for f in visit.frames]
+        panorama = stitch.run(
+            images, visit.pans_deg, mission.camera, heading, config.stitch, visit.name,
+            pan_logged=any(f.pan_logged for f in visit.frames), axis_offset_m=mission.capture.axis_offset_m,
+            times_s=[f.t for f in visit.frames] if visit.has_times else None,
+        )
+    except (PipetopoError, ValueError) as err:
+        return None, None, str(err)
+    panorama = dataclasses.replace(panorama, image=quantise(panorama.image))
+    if "exits" not in stages:
+        return panorama, None, None
+    entry = (0.0 if heading is None else heading) + 180.0
+    try:
+        return panorama, detect_exits.run(panorama, config.exits, entry), None
+    except (PipetopoError, ValueError) as err:
+        return panorama, None, str(err)
+
+
+
+
+def compute_visit(mission: Mission, config: Config, stages: Sequence[str], index: int,
+                  heading: float | None) -> parallel.Computed:
+    """One visit's panorama, exits and panorama PNG: the work a worker process does."""
+    start = time.perf_counter()
+    panorama, found, error = _compute(mission, mission.visits[index], config, stages, heading)
+    png = encode_png(panorama) if panorama is not None else None
+    return parallel.Computed(panorama, found, error, png, time.perf_counter() - start)
+
+
+def process_visits(mission: Mission, config: Config, out: OutputFolder | None,
+                   progress: Progress | None = None,
+                   stages: Sequence[str] = STAGES, cache: RecordCache | None = None,
+                   jobs: int = 1, keep: Callable[[Panorama], Any] | None = None) -> list[VisitGeometry]:
+    """Stitch every visit's panorama and find its exits, writing and resuming records.
+
+    Parameters
+    ----------
+    mission
+        The mission (images are decoded visit by visit).
+    config
+        The whole configuration (``stitch`` and ``exits`` sections).
+    out
+        The output folder; None computes everything in memory and writes nothing.
+    progress
+        ``progress(items, total=..., desc=...)`` wrapping the visit loop (a progress bar).
+    stages
+        ``("stitch", "exits")`` (default) or ``("stitch",)``.
+    cache
+        Where records are resumed from and written (then linked into ``out``); None uses
+        ``out`` itself.
+    jobs
+        Worker processes computing visits (>= 1; 1 computes in this process). Results are
+        taken in visit order, so everything returned and written is the same for every value.
+    keep
+        Reduces each panorama as soon as its visit is done (``kept``); the panorama itself is
+        then dropped (``panorama`` None), so memory does not grow with its pixels per visit.
+
+    Returns
+    -------
+    list of VisitGeometry
+        One per visit, in visit order; failed visits carry their error.
+
+    Raises
+    ------
+    MissionError
+        If the panoramas would be too large (checked before any image is decoded).
+    """
+    stages = tuple(s for s in STAGES if s in stages)
+    if "stitch" not in stages:
+        raise ValueError(f"stages must include 'stitch', got {stages}")
+    if not (isinstance(jobs, int) and jobs >= 1):
+        raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
+    check_panorama_size(mission, config)
+    digests = config_digests(config)
+    store = Store(out, cache) if out is not None else None
+    started = time.perf_counter()
+    with parallel.Runner(mission, config, stages, jobs) as runner:
+        finished = _finish_in_order(mission, stages, digests, store, runner)
+        if progress is not None:
+            finished = progress(finished, total=len(mission.visits), desc="geometry")
+        results, entries = [], []
+        for result in finished:
+            entries.append({stage: visit_entry(result, stage) for stage in stages})
+            if keep is not None and result.panorama is not None:
+                result = dataclasses.replace(result, panorama=None, kept=keep(result.panorama))
+            results.append(result)
+    if out is not None:
+        total = time.perf_counter() - started
+        for stage in stages:
+            report = _report(mission, stage, digests[stage], results, [e[stage] for e in entries], total)
+            atomic.write_json(out.stage_report(stage), report)
+    return results
+
+
+def _finish_in_order(mission: Mission, stages: tuple[str, ...], digests: dict[str, str],
+                     store: Store | None, runner: parallel.Runner) -> Iterator[VisitGeometry]:
+    """Each visit's result in visit order: resumed here, or computed by ``runner`` ahead of use."""
+    pending: deque[tuple[Visit, float | None, str, float, Any]] = deque()
+    for visit in mission.visits:
+        start = time.perf_counter()
+        heading = mission.visit_heading_deg(visit)
+        fingerprint = input_fingerprint(mission, visit, heading) if store is not None else ""
+        resumed = resume(store, visit.name, stages, digests, fingerprint, heading) if store else None
+        if resumed is not None:
+            assert store is not None
+            store.export(visit.name, stages, resumed[1])
+            task: Any = dataclasses.replace(resumed[0], seconds=time.perf_counter() - start)
+        else:
+            task = runner.submit(visit, heading)
+        pending.append((visit, heading, fingerprint, time.perf_counter() - start, task))
+        while len(pending) > runner.window:
+            yield _finish(store, stages, digests, *pending.popleft())
+    while pending:
+        yield _finish(store, stages, digests, *pending.popleft())
+
+
+def _finish(store: Store | None, stages: tuple[str, ...], digests: dict[str, str], visit: Visit,
+            heading: float | None, fingerprint: str, seconds: float, task: Any) -> VisitGeometry:
+    """The visit's records written (for a computed visit) and its result built from them."""
+    if isinstance(task, VisitGeometry):
+        return task
+    start = time.perf_counter()
+    computed: parallel.Computed = task.result()
+    panorama, found, error, png = computed.panorama, computed.exits, computed.error, computed.png
+    stitch_error = error if panorama is None else None
+    sha = sha256_hex(png) if png is not None else None
+    records = {"stitch": stitch_record(visit.name, panorama, stitch_error, heading, digests["stitch"],
+                                       fingerprint)}
+    if "exits" in stages:
+        exits_error = error if found is None else None
+        if exits_error is None and found is None:
+            exits_error = "no panorama"
+        records["exits"] = exits_record(visit.name, found, exits_error, digests["exits"], fingerprint)
+    if sha is not None:
+        for record in records.values():
+            record["panorama_sha256"] = sha
+    if store is not None:
+        store.write(visit.name, records, png)
+        store.export(visit.name, stages, sha)
+    # Return what the records hold, so that fresh and resumed runs agree exactly.
+    if panorama is not None:
+        panorama = panorama_from_record(records["stitch"], panorama.image, panorama.valid)
+    if found is not None:
+        found = exits_from_record(records["exits"])
+    seconds += computed.seconds + time.perf_counter() - start
+    return VisitGeometry(visit.name, panorama, found, heading, error, False, seconds)
+
+
+def stage_report(mission: Mission, stage: str, digest: str, results: Sequence[VisitGeometry],
+                 seconds_total: float) -> dict[str, Any]:
+    """``reports/<stage>.json``: counts, failures and timings of one run."""
+    return _report(mission, stage, digest, results, [visit_entry(r, stage) for r in results],
+                   seconds_total)
+
+
+def visit_entry(r: VisitGeometry, stage: str) -> dict[str, Any]:
+    """One visit's entry in ``reports/<stage>.json`` (taken while its panorama is still held)."""
+    entry: dict[str, Any] = {"visit": r.visit, "status": "error" if r.error else "ok",
+                             "reused": r.reused, "seconds": round(r.seconds, 4)}
+    if r.error:
+        entry["error"] = r.error
+    if stage == "stitch" and r.panorama is not None:
+        entry["loop_residual_deg"] = _round(r.panorama.loop_residual_deg)
+        entry["warnings"] = list(r.panorama.warnings)
+    if stage == "exits" and r.exits is not None:
+        entry["count"] = r.exits.count
+        entry["headings_deg"] = [_round(h) for h in r.exits.headings_deg]
+    return entry
+
+
+def _report(mission: Mission, stage: str, digest: str, results: Sequence[VisitGeometry],
+            per_visit: list[dict[str, Any]], seconds_total: float) -> dict[str, Any]:
+    computed = [r for r in results if not r.reused]
+    compute_seconds = sum(r.seconds for r in computed)
+    return {
+        "stage": stage,
+        "mission": mission.name,
+        "config_digest": digest,
+        "visits": len(results),
+        "computed": len(computed),
+        "reused": len(results) - len(computed),
+        "failed": sum(1 for r in results if r.error),
+        "seconds_total": round(seconds_total, 4),
+        "seconds_per_computed_visit": round(compute_seconds / len(computed), 4) if computed else 0.0,
+        "per_visit": per_visit,
+        "warnings": list(mission.warnings),
+    }

@@ -1,0 +1,231 @@
+"""The per-visit geometry records: their schema, the panorama PNG codec, the digests.
+
+For every visit: ``panoramas/<visit>.png`` (grey, with the valid mask as its alpha channel),
+``visits/<visit>.stitch.json`` and ``visits/<visit>.exits.json``. A record carries the digest
+of the configuration its stage depends on and a fingerprint of the visit's inputs (images,
+pans, camera, heading), which :mod:`pipetopo.pipeline.resume` compares before reusing it. A
+stitch record names the SHA-256 of its panorama PNG, and an exits record names the panorama it
+was found on.
+
+What the geometry stage returns is rebuilt from these records (values rounded as they are
+stored, the panorama quantised to 8 bits as in its PNG), so a resumed run gives exactly what a
+fresh run gives.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+
+from pipetopo.config import Config, config_to_dict
+from pipetopo.geometry.detect_exits import Exit, Exits
+from pipetopo.geometry.stitch import Panorama
+from pipetopo.mission.model import Mission, Visit
+
+# Bump when a change of the algorithms should invalidate records written before it.
+GEOMETRY_VERSION = 1
+STITCH_FORMAT = "pipetopo.stitch/1"
+EXITS_FORMAT = "pipetopo.exits/1"
+DIGITS = 6
+
+
+
+@dataclass(frozen=True)
+class VisitGeometry:
+    """What the geometry stages made of one visit.
+
+    Attributes
+    ----------
+    visit
+        The visit's name.
+    panorama, exits
+        The results, or None where the stage failed (see ``error``) or was not run (or the
+        panorama was dropped for ``kept``).
+    heading_deg
+        IMU heading at capture start (deg, mission frame), or None (headings are then relative
+        to the body at capture start).
+    error
+        Why the visit could not be processed, or None.
+    reused
+        Whether the results were read back from earlier records.
+    seconds
+        Time spent on the visit in this run (s; not written to the per-visit records).
+    kept
+        What ``process_visits(keep=...)`` made of the panorama before dropping it (build-map:
+        its appearance descriptor), or None.
+    """
+
+    visit: str
+    panorama: Panorama | None
+    exits: Exits | None
+    heading_deg: float | None
+    error: str | None
+    reused: bool
+    seconds: float
+    kept: Any = None
+
+    @property
+    def ok(self) -> bool:
+        """Whether the visit was processed without error."""
+        return self.error is None
+
+
+def _round(value: float) -> float:
+    return round(float(value), DIGITS)
+
+
+def _digest(data: Any) -> str:
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:32]
+
+
+def config_digests(config: Config) -> dict[str, str]:
+    """Digest of the configuration each stage's records depend on (exits depend on stitch too)."""
+    stitch_part = {"version": GEOMETRY_VERSION, "stitch": config_to_dict(config.stitch)}
+    return {
+        "stitch": _digest(stitch_part),
+        "exits": _digest({**stitch_part, "exits": config_to_dict(config.exits)}),
+    }
+
+
+def input_fingerprint(mission: Mission, visit: Visit, heading_deg: float | None) -> str:
+    """Digest of everything of the mission a visit's geometry depends on, image bytes included."""
+    hasher = hashlib.sha256()
+    hasher.update(json.dumps({
+        "camera": config_to_dict(mission.camera),
+        "axis_offset_m": mission.capture.axis_offset_m,
+        "pans_deg": [float(f.pan_deg) for f in visit.frames],
+        "pan_logged": [bool(f.pan_logged) for f in visit.frames],
+        "t": [None if f.t is None else repr(float(f.t)) for f in visit.frames],
+        "heading_deg": None if heading_deg is None else repr(float(heading_deg)),
+    }, sort_keys=True).encode("utf-8"))
+    for frame in visit.frames:
+        data = frame.source.read_bytes()
+        hasher.update(len(data).to_bytes(8, "little"))
+        hasher.update(data)
+    return hasher.hexdigest()[:32]
+
+
+
+
+def quantise(image: np.ndarray) -> np.ndarray:
+    """The float image as its 8-bit PNG holds it (0..1 in steps of 1/255)."""
+    return (np.clip(np.rint(image * 255.0), 0, 255) / 255.0).astype(np.float32)
+
+
+def panorama_png(panorama: Panorama) -> np.ndarray:
+    """(H, W, 4) uint8 BGRA: the grey panorama, alpha 255 where valid, 0 elsewhere."""
+    grey = np.clip(np.rint(panorama.image * 255.0), 0, 255).astype(np.uint8)
+    alpha = np.where(panorama.valid, 255, 0).astype(np.uint8)
+    return np.dstack([grey, grey, grey, alpha])
+
+
+def read_panorama_png(data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """Image (float32 0..1) and valid mask of a panorama PNG written by :func:`panorama_png`."""
+    decoded = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+    if decoded is None or decoded.ndim != 3 or decoded.shape[2] != 4:
+        raise ValueError("not a panorama PNG (grey + alpha)")
+    return decoded[:, :, 0].astype(np.float32) / np.float32(255.0), decoded[:, :, 3] > 127
+
+
+def stitch_record(visit: str, panorama: Panorama | None, error: str | None, heading_deg: float | None,
+                  digest: str, fingerprint: str) -> dict[str, Any]:
+    """The JSON record of one visit's stitch."""
+    record: dict[str, Any] = {
+        "format": STITCH_FORMAT, "visit": visit, "config_digest": digest, "input_fingerprint": fingerprint,
+        "status": "error" if error else "ok", "error": error,
+        "heading_deg": None if heading_deg is None else _round(heading_deg),
+    }
+    if panorama is not None:
+        record.update({
+            "method": panorama.method,
+            "width": int(panorama.image.shape[1]),
+            "height": int(panorama.image.shape[0]),
+            "px_per_deg": _round(panorama.px_per_deg),
+            "heading_left_deg": _round(panorama.heading_left_deg),
+            "image_yaw_deg": [_round(v) for v in panorama.image_yaw_deg],
+            "loop_residual_deg": _round(panorama.loop_residual_deg),
+            "warnings": list(panorama.warnings),
+            "closes_circle": bool(panorama.closes_circle),
+            "weight": _round(panorama.weight),
+        })
+    return record
+
+
+def panorama_from_record(record: dict[str, Any], image: np.ndarray, valid: np.ndarray) -> Panorama:
+    """Rebuild a :class:`Panorama` from its record and PNG pixels."""
+    if image.shape != (record["height"], record["width"]):
+        raise ValueError("panorama PNG does not match its record")
+    return Panorama(
+        visit=record["visit"], image=image, valid=valid, px_per_deg=float(record["px_per_deg"]),
+        heading_left_deg=float(record["heading_left_deg"]),
+        image_yaw_deg=tuple(float(v) for v in record["image_yaw_deg"]),
+        loop_residual_deg=float(record["loop_residual_deg"]), method=str(record["method"]),
+        warnings=tuple(str(w) for w in record["warnings"]),
+        closes_circle=bool(record.get("closes_circle", True)), weight=float(record.get("weight", 1.0)),
+    )
+
+
+def exits_record(visit: str, exits: Exits | None, error: str | None, digest: str,
+                 fingerprint: str) -> dict[str, Any]:
+    """The JSON record of one visit's exits."""
+    record: dict[str, Any] = {
+        "format": EXITS_FORMAT, "visit": visit, "config_digest": digest, "input_fingerprint": fingerprint,
+        "status": "error" if error else "ok", "error": error,
+    }
+    if exits is not None:
+        record.update({
+            "method": exits.method,
+            "entry_heading_deg": None if exits.entry_heading_deg is None else _round(exits.entry_heading_deg),
+            "count": exits.count,
+            "dead_end": exits.dead_end,
+            "exits": [
+                {"heading_deg": _round(e.heading_deg), "confidence": _round(e.confidence),
+                 "width_deg": _round(e.width_deg), "clock": None if e.clock is None else _round(e.clock)}
+                for e in exits.exits
+            ],
+            "profile": [round(float(v), 4) for v in exits.profile],
+        })
+    return record
+
+
+def exits_from_record(record: dict[str, Any]) -> Exits:
+    """Rebuild :class:`Exits` from its record."""
+    entry = record["entry_heading_deg"]
+    return Exits(
+        visit=record["visit"],
+        exits=tuple(
+            Exit(float(e["heading_deg"]), float(e["confidence"]), float(e["width_deg"]),
+                 None if e["clock"] is None else float(e["clock"]))
+            for e in record["exits"]
+        ),
+        entry_heading_deg=None if entry is None else float(entry),
+        profile=np.asarray(record["profile"], dtype=np.float32),
+        method=str(record["method"]),
+    )
+
+
+
+def read_json(path: Any) -> dict[str, Any] | None:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def sha256_hex(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def encode_png(panorama: Panorama) -> bytes:
+    """The panorama's PNG bytes (:func:`panorama_png`, encoded by OpenCV)."""
+    ok, encoded = cv2.imencode(".png", panorama_png(panorama))
+    if not ok:
+        raise ValueError(f"could not encode the panorama of shape {panorama.image.shape} as PNG")
+    return encoded.tobytes()
