@@ -20,6 +20,7 @@ import re
 import types
 import typing
 import warnings
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -435,6 +436,21 @@ def _nesting_depth(text: str) -> int:
     return max(deepest, len(indents))
 
 
+def check_keys(data: Mapping[Any, Any], allowed: Sequence[str], where: str,
+               error: type[PipetopoError] = ConfigError, path: str | Path | None = None,
+               prefix: str = "") -> None:
+    """Reject a mapping read from YAML that holds a key not in ``allowed``: the strict check.
+
+    The message names the first unknown key (sorted, so it is the same on every run), ``where``
+    it is (``"camera"``, ``"node J3"``) and every allowed key, as one ``error`` naming ``path``;
+    ``prefix`` is put before the key's name (``"stitch."``).
+    """
+    unknown = sorted(str(k) for k in data if k not in allowed)
+    if unknown:
+        raise error(f"unknown key '{prefix}{unknown[0]}' in {where}; allowed keys: {', '.join(allowed)}",
+                    path)
+
+
 def parse_yaml(text: str, path: str | Path | None, error: type[PipetopoError] = ConfigError) -> Any:
     """Parse YAML text safely (``yaml.safe_load``), every failure one ``error`` naming the line.
 
@@ -558,13 +574,7 @@ def _build(cls: type, data: dict[str, Any], prefix: str = "") -> Any:
     """Build dataclass ``cls`` from ``data`` strictly: no unknown keys, no missing keys."""
     hints = get_type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(data) - set(names))
-    if unknown:
-        allowed = ", ".join(names)
-        where = prefix.rstrip(".") or "the top level"
-        raise ConfigError(
-            f"unknown key '{prefix}{unknown[0]}' in {where}; allowed keys: {allowed}"
-        )
+    check_keys(data, names, prefix.rstrip(".") or "the top level", prefix=prefix)
     missing = [n for n in names if n not in data]
     if missing:
         raise ConfigError(f"missing key '{prefix}{missing[0]}'")
@@ -758,12 +768,8 @@ def _build_partial_check(layer: dict[str, Any], cls: type = Config, prefix: str 
     """Reject unknown keys in a partial layer before merging, so the file can be named."""
     hints = get_type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls)]
+    check_keys(layer, names, prefix.rstrip(".") or "the top level", prefix=prefix)
     for key, value in layer.items():
-        if key not in names:
-            where = prefix.rstrip(".") or "the top level"
-            raise ConfigError(
-                f"unknown key '{prefix}{key}' in {where}; allowed keys: {', '.join(names)}"
-            )
         if isinstance(value, dict) and dataclasses.is_dataclass(hints[key]):
             _build_partial_check(value, hints[key], f"{prefix}{key}.")
 

@@ -24,7 +24,7 @@ import networkx as nx
 import yaml
 
 from pipetopo.angles import wrap360 as wrap_deg
-from pipetopo.config import parse_yaml
+from pipetopo.config import check_keys, parse_yaml
 from pipetopo.errors import LayoutError
 
 LAYOUT_FORMAT = "pipetopo.layout/1"
@@ -316,14 +316,10 @@ def _float(record: dict[str, Any], key: str, what: str, source: str | Path | Non
 def _parse_node(record: Any, index: int, source: str | Path | None) -> Node:
     if not isinstance(record, dict):
         raise LayoutError(f"node #{index + 1} must be a mapping, got {record!r}", source)
-    unknown = sorted(str(k) for k in record if k not in NODE_KEYS)
     if "id" not in record:
         raise LayoutError(f"node #{index + 1} has no 'id'", source)
     node_id = _text_id(record["id"], f"node #{index + 1} id", source)
-    if unknown:
-        raise LayoutError(
-            f"node {node_id}: unknown key '{unknown[0]}'; allowed keys: {', '.join(NODE_KEYS)}", source
-        )
+    check_keys(record, NODE_KEYS, f"node {node_id}", LayoutError, source)
     coordinates = []
     for key in ("x", "y"):
         value = _float(record, key, f"node {node_id}", source)
@@ -342,11 +338,7 @@ def _parse_pipe(record: Any, index: int, nodes: dict[str, Node], source: str | P
     if "id" not in record:
         raise LayoutError(f"pipe #{index + 1} has no 'id'", source)
     pipe_id = _text_id(record["id"], f"pipe #{index + 1} id", source)
-    unknown = sorted(str(k) for k in record if k not in PIPE_KEYS)
-    if unknown:
-        raise LayoutError(
-            f"pipe {pipe_id}: unknown key '{unknown[0]}'; allowed keys: {', '.join(PIPE_KEYS)}", source
-        )
+    check_keys(record, PIPE_KEYS, f"pipe {pipe_id}", LayoutError, source)
     ends = []
     for key in ("from", "to"):
         if record.get(key) is None:
@@ -408,9 +400,7 @@ def parse_layout(data: Any, source: str | Path | None = None, default_name: str 
         return parse_geojson(data, source, default_name, merge_zero_length, crs)
     if "type" in data:  # a GeoJSON object, but not the FeatureCollection a layout is
         raise LayoutError(f"a GeoJSON layout must be a FeatureCollection, got type {data['type']!r}", source)
-    unknown = sorted(str(k) for k in data if k not in ("format", "name", "nodes", "pipes"))
-    if unknown:
-        raise LayoutError(f"unknown key '{unknown[0]}'; allowed keys: format, name, nodes, pipes", source)
+    check_keys(data, ("format", "name", "nodes", "pipes"), "the layout", LayoutError, source)
     fmt = data.get("format", LAYOUT_FORMAT)
     if fmt != LAYOUT_FORMAT:
         raise LayoutError(f"unsupported format {fmt!r}; this reader knows {LAYOUT_FORMAT!r}", source)

@@ -103,6 +103,13 @@ def test_parallel_pipes_make_a_multigraph() -> None:
                                       "length_m": 1.0}), ["P6", "C"]),
         (lambda d: d["nodes"][0].update(kind="valve"), ["kind", "A"]),
         (lambda d: d["pipes"][0].pop("diameter_m"), ["P1", "diameter_m"]),
+        # Strict keys (config.check_keys): the key, where it is, every allowed key.
+        (lambda d: d["nodes"][1].update(colour="red"),
+         ["unknown key 'colour' in node B", "allowed keys: id, x, y, kind"]),
+        (lambda d: d["pipes"][2].update(material="pvc"),
+         ["unknown key 'material' in pipe P3", "heading_to_deg"]),
+        (lambda d: d.update(author="me"),
+         ["unknown key 'author' in the layout", "format, name, nodes, pipes"]),
     ],
 )
 def test_bad_layouts_are_rejected_naming_the_ids(change, named: list[str]) -> None:

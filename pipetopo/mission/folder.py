@@ -8,7 +8,7 @@ import stat
 from pathlib import Path
 from typing import Any
 
-from pipetopo.config import MissionConfig, default_config, parse_yaml
+from pipetopo.config import MissionConfig, check_keys, default_config, parse_yaml
 from pipetopo.errors import MissionError
 from pipetopo.mission import csvlogs
 from pipetopo.mission.bounds import (  # noqa: F401 - check_camera is also used from here
@@ -75,14 +75,6 @@ def _read_yaml_mapping(path: Path) -> dict[str, Any]:
     return data
 
 
-def _check_keys(data: dict[str, Any], allowed: tuple[str, ...], where: str, path: Path) -> None:
-    unknown = sorted(str(k) for k in data if k not in allowed)
-    if unknown:
-        raise MissionError(
-            f"unknown key '{unknown[0]}' in {where}; allowed keys: {', '.join(allowed)}", path
-        )
-
-
 def _finite(value: float) -> bool:
     """Whether a YAML number is finite and fits a float (a 300-digit integer does not)."""
     try:
@@ -111,7 +103,7 @@ def parse_camera(data: Any, path: Path) -> Camera:
     """Build the :class:`Camera` of mission.yaml's ``camera`` mapping, within physical bounds."""
     if not isinstance(data, dict):
         raise MissionError("'camera' must be a mapping", path)
-    _check_keys(data, CAMERA_KEYS, "camera", path)
+    check_keys(data, CAMERA_KEYS, "camera", MissionError, path)
     width = _number(data, "width", "camera", path, positive=True, integer=True)
     height = _number(data, "height", "camera", path, positive=True, integer=True)
     for key, side in (("width", width), ("height", height)):
@@ -156,7 +148,7 @@ def parse_capture(data: Any, path: Path) -> CaptureSettings:
     """Build the :class:`CaptureSettings` of mission.yaml's ``capture`` mapping."""
     if not isinstance(data, dict):
         raise MissionError("'capture' must be a mapping", path)
-    _check_keys(data, CAPTURE_KEYS, "capture", path)
+    check_keys(data, CAPTURE_KEYS, "capture", MissionError, path)
     step = _number(data, "yaw_step_deg", "capture", path)
     if step == 0.0:
         raise MissionError("'capture.yaw_step_deg' must be non-zero", path)
@@ -317,7 +309,7 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
                            root)
     yaml_path = root / "mission.yaml"
     data = _read_yaml_mapping(yaml_path)
-    _check_keys(data, MISSION_KEYS, "mission.yaml", yaml_path)
+    check_keys(data, MISSION_KEYS, "mission.yaml", MissionError, yaml_path)
     fmt = data.get("format", MISSION_FORMAT)
     if fmt != MISSION_FORMAT:
         raise MissionError(f"unsupported format {fmt!r}; this reader knows {MISSION_FORMAT!r}", yaml_path)
@@ -348,7 +340,7 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
     if "logs" in data:
         if not isinstance(data["logs"], dict):
             raise MissionError("'logs' must be a mapping", yaml_path)
-        _check_keys(data["logs"], LOG_KEYS, "logs", yaml_path)
+        check_keys(data["logs"], LOG_KEYS, "logs", MissionError, yaml_path)
         for key, value in data["logs"].items():
             if not isinstance(value, str):
                 raise MissionError(f"'logs.{key}' must be a file name", yaml_path)

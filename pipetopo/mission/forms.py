@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from pipetopo.config import MissionConfig, default_config
+from pipetopo.config import MissionConfig, check_keys, default_config
 from pipetopo.errors import MissionError
 from pipetopo.mission import bag_logs, bounds, rosbag2
 from pipetopo.mission.mcap_read import (
@@ -127,7 +127,7 @@ def load_bag(form: MissionForm, config: MissionConfig | None = None) -> BagMissi
     yaml_where = form.yaml_path or where
     if form.yaml_path is not None:
         data = {**data, **folder._read_yaml_mapping(form.yaml_path)}
-    folder._check_keys(data, folder.MISSION_KEYS, "mission.yaml", yaml_where)
+    check_keys(data, folder.MISSION_KEYS, "mission.yaml", MissionError, yaml_where)
     if data.get("format", folder.MISSION_FORMAT) != folder.MISSION_FORMAT:
         raise MissionError(f"unsupported format {data.get('format')!r}", yaml_where)
     if "logs" in data:
