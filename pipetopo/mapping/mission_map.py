@@ -17,6 +17,7 @@ from pipetopo.geometry.stitch import Panorama
 from pipetopo.mapping import build_map, identify
 from pipetopo.mapping.appearance import Descriptor, PanoramaAppearance, describe
 from pipetopo.mapping.build_map import TopoMap
+from pipetopo.mapping.descriptor_store import DescriptorStore, StoredDescriptor
 from pipetopo.mapping.identify import Identification
 from pipetopo.mapping.observe import VisitObservation, observe_mission
 from pipetopo.mission.model import Mission
@@ -54,24 +55,32 @@ class VisitAppearance:
     Attributes
     ----------
     descriptor
-        The appearance descriptor (None for a panorama with no valid pixel).
+        The appearance descriptor, or where it was written to a store, what reads it back
+        (None for a panorama with no valid pixel).
     weight, closes_circle
         The panorama's (see :class:`pipetopo.geometry.stitch.Panorama`).
     """
 
-    descriptor: Descriptor | None
+    descriptor: Descriptor | StoredDescriptor | None
     weight: float
     closes_circle: bool
 
 
-def describe_visit(panorama: Panorama, config: Config) -> VisitAppearance:
-    """Reduce a panorama to what :func:`run` uses of it, as soon as it exists (issue 16)."""
+def describe_visit(panorama: Panorama, config: Config,
+                   store: DescriptorStore | None = None) -> VisitAppearance:
+    """Reduce a panorama to what :func:`run` uses of it, as soon as it exists (issue 16).
+
+    With a ``store`` the descriptor goes to disk there (the same result, memory flat in the
+    mission's length); the store must stay open until :func:`run` has returned.
+    """
     # Each method says which descriptor it compares (the thesis's chapter 3 used raw panoramas).
     mode = identify.method_named(config.identify.method).appearance_mode
     descriptor = None
     if panorama.valid.any():
         descriptor = describe(panorama.image, panorama.valid, panorama.px_per_deg,
                               panorama.heading_left_deg, config.identify, mode)
+        if store is not None:
+            descriptor = store.add(descriptor)
     return VisitAppearance(descriptor, float(panorama.weight), bool(panorama.closes_circle))
 
 
@@ -115,7 +124,7 @@ def run(mission: Mission, panoramas: Sequence[Panorama | VisitAppearance | None]
     start = time.perf_counter()
     reduced = [p if p is None or isinstance(p, VisitAppearance) else describe_visit(p, config)
                for p in panoramas]
-    descriptors: list[Descriptor | None] = []
+    descriptors: list[Descriptor | StoredDescriptor | None] = []
     for visit, found in zip(mission.visits, reduced, strict=True):
         if found is not None and found.descriptor is None:
             warnings.append(f"visit {visit.name}: empty panorama; no appearance evidence")

@@ -22,6 +22,7 @@ from pipetopo.io.atomic import write_json
 from pipetopo.io.outputs import OutputFolder
 from pipetopo.io.publish import Publisher
 from pipetopo.mapping import graph_io, mission_map, plot
+from pipetopo.mapping.descriptor_store import DescriptorStore
 from pipetopo.mission import load_mission
 from pipetopo.pipeline.geometry_stage import process_visits
 from pipetopo.pipeline.records import VisitGeometry
@@ -232,14 +233,17 @@ def build_map_mission(mission_path: str | Path, out_dir: str | Path, config: Con
     with publisher.run() as run:
         out = OutputFolder(run.staging)
         start = time.perf_counter()
-        # Each panorama is reduced to its descriptor at once: memory stays flat in mission length.
+        # Each panorama is reduced to its descriptor at once, kept on disk (an unlinked file beside
+        # the outputs, gone when closed): memory stays flat in mission length.
+        store = DescriptorStore(run.staging)
         geometries = process_visits(loaded, config, out, progress=progress, cache=RecordCache(run.cache),
-                                    jobs=jobs, keep=lambda p: mission_map.describe_visit(p, config))
+                                    jobs=jobs, keep=lambda p: mission_map.describe_visit(p, config, store))
         timings["geometry"] = time.perf_counter() - start
         panoramas = [g.kept for g in geometries]
         exits = [getattr(g, "exits", None) for g in geometries]
 
         result = mission_map.run(loaded, panoramas, exits, config)
+        store.close()
         timings.update(result.timings_s)
 
         start = time.perf_counter()

@@ -78,3 +78,5 @@ def test_the_cache_keeps_the_recent_visits() -> None:
     model.similarity(4, 0)
     assert model.misses == misses                   # both still held
 
+
+

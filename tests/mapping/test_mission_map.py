@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from pipetopo.config import load_config
-from pipetopo.pipeline import process_visits
 from pipetopo.mapping import mission_map
+from pipetopo.mapping.descriptor_store import DescriptorStore
 from pipetopo.mission import load_mission
+from pipetopo.pipeline import process_visits
 from tests.geometry.conftest import write_mission
 
 
@@ -42,3 +45,17 @@ def test_the_descriptor_follows_the_method(geometry: tuple) -> None:
                  for m in ("fused", "thesis-ch3"))
     assert band.descriptor is not None and raw.descriptor is not None
     assert not np.array_equal(band.descriptor.values, raw.descriptor.values)
+
+
+@pytest.mark.parametrize("method", ["fused", "thesis-ch3"])
+def test_descriptors_on_disk_map_the_same(tmp_path: Path, geometry: tuple, method: str) -> None:
+    mission, results = geometry
+    config = load_config([], [f"identify.method={method}"])
+    panoramas = [g.panorama for g in results]
+    exits = [g.exits for g in results]
+    with DescriptorStore(tmp_path) as store:
+        stored = [None if p is None else mission_map.describe_visit(p, config, store) for p in panoramas]
+        assert store.count >= 2
+        small = mission_map.run(mission, stored, exits, config)
+    full = mission_map.run(mission, panoramas, exits, config)
+    assert small.topomap == full.topomap and small.identification == full.identification
