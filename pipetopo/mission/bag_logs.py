@@ -24,7 +24,7 @@ def _drop_glitches(bad: np.ndarray, topic: str, bound: str, where: Path, warning
     if count == 0:
         return
     first = int(np.flatnonzero(bad)[0])
-    if count > bounds.MAX_GLITCH_FRACTION * bad.size:
+    if bounds.too_many_glitches(bad):
         raise MissionError(
             f"topic {topic}: {count} of {bad.size} samples are impossible for a pipe robot "
             f"({bound}), the first is message {first} in time order",
@@ -62,13 +62,8 @@ def heading_log(
     if np.all(orientation_known) and np.all(norms > 1e-9):
         if not np.all(np.isfinite(q)):
             raise MissionError(f"topic {topic}: orientation is not finite", where)
-        far = ~((norms > 0.5) & (norms < 2.0))
-        unit = np.where(far[:, None], np.array([1.0, 0.0, 0.0, 0.0]), q / np.where(far, 1.0, norms)[:, None])
-        w, x, y, z = unit.T
-        raw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-        bad = far.copy()
-        keep = np.flatnonzero(~far)
-        bad[keep[bounds.impossible_samples(times[keep], raw[keep], "heading")]] = True
+        unit, far = bounds.unit_quaternions(q)
+        bad = bounds.glitches(times, bounds.quaternion_yaw_rad(unit), "heading", far)
         _drop_glitches(bad, topic, f"quaternion norm outside 0.5-2 or {rate_bound}", where, warnings)
         yaw, source = heading_track_rad(times[~bad], quaternion=unit[~bad])
     else:

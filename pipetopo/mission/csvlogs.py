@@ -189,7 +189,7 @@ def _drop(table: CsvTable, bad: np.ndarray, column: str, bound: str, warnings: l
     if count == 0:
         return
     first = int(np.flatnonzero(bad)[0])
-    if count > bounds.MAX_GLITCH_FRACTION * bad.size:
+    if bounds.too_many_glitches(bad):
         raise MissionError(
             f"column '{column}': {count} of {bad.size} samples are impossible for a pipe robot ({bound}), "
             f"the first on this line", table.path, table.line(first),
@@ -198,21 +198,6 @@ def _drop(table: CsvTable, bad: np.ndarray, column: str, bound: str, warnings: l
     shown = ", ".join(str(n) for n in lines[:5]) + (f" and {len(lines) - 5} more" if len(lines) > 5 else "")
     if warnings is not None:
         warnings.append(f"{table.path.name}: {count} impossible sample(s) dropped ({bound}), line(s) {shown}")
-
-
-def _glitches(table: CsvTable, t: np.ndarray, values: np.ndarray, kind: str,
-              pre_bad: np.ndarray) -> np.ndarray:
-    """Samples out of their value bound (``pre_bad``) or off every possible track."""
-    keep = np.flatnonzero(~pre_bad)
-    bad = pre_bad.copy()
-    if keep.size:
-        ok = bounds.step_bounds_ok(t[keep][:-1], values[keep][:-1], t[keep][1:], values[keep][1:], kind)
-        if np.count_nonzero(~ok) > 2 * bounds.MAX_GLITCH_FRACTION * t.size + 2:
-            # Past twice the allowed glitches the log is refused anyway: no track search.
-            bad[keep[1:][~ok]] = True
-            return bad
-        bad[keep[bounds.impossible_samples(t[keep], values[keep], kind)]] = True
-    return bad
 
 
 def read_imu(path: Path, warnings: list[str] | None = None) -> HeadingLog:
@@ -228,21 +213,17 @@ def read_imu(path: Path, warnings: list[str] | None = None) -> HeadingLog:
     rate_bound = f"yaw rate over {bounds.MAX_YAW_RATE_RAD_S:g} rad/s"
     if table.has("yaw_rad"):
         raw = table.numbers("yaw_rad")
-        bad = _glitches(table, t, raw, "heading", np.abs(raw) > bounds.MAX_ABS_YAW_RAD)
+        bad = bounds.glitches(t, raw, "heading", np.abs(raw) > bounds.MAX_ABS_YAW_RAD)
         _drop(table, bad, "yaw_rad", rate_bound, warnings)
         yaw, source = heading_track_rad(t[~bad], yaw_rad=raw[~bad])
     elif table.has("qw", "qx", "qy", "qz"):
         q = np.stack([table.numbers(c) for c in ("qw", "qx", "qy", "qz")], axis=1)
         with np.errstate(over="ignore"):
-            norms = np.linalg.norm(q, axis=1)
-        zero = np.flatnonzero(norms < 1e-9)
+            zero = np.flatnonzero(np.linalg.norm(q, axis=1) < 1e-9)
         if zero.size:
             raise MissionError("zero-length quaternion", path, table.line(int(zero[0])))
-        far = ~((norms > 0.5) & (norms < 2.0))  # a unit quaternion, give or take scaling errors
-        unit = np.where(far[:, None], np.array([1.0, 0.0, 0.0, 0.0]), q / np.where(far, 1.0, norms)[:, None])
-        w, x, y, z = unit.T
-        raw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-        bad = _glitches(table, t, raw, "heading", far)
+        unit, far = bounds.unit_quaternions(q)
+        bad = bounds.glitches(t, bounds.quaternion_yaw_rad(unit), "heading", far)
         _drop(table, bad, "qw", f"quaternion norm outside 0.5-2 or {rate_bound}", warnings)
         yaw, source = heading_track_rad(t[~bad], quaternion=unit[~bad])
     elif table.has("gyro_z_rad_s"):
@@ -269,8 +250,8 @@ def read_odometry(path: Path, warnings: list[str] | None = None) -> OdometryLog:
     table = CsvTable(path)
     t = _bounded_times(table)
     distance = table.numbers("distance_m")
-    bad = _glitches(table, t, distance, "distance", np.abs(distance) > bounds.MAX_DISTANCE_M)
-    if np.count_nonzero(bad) > bounds.MAX_GLITCH_FRACTION * bad.size:
+    bad = bounds.glitches(t, distance, "distance", np.abs(distance) > bounds.MAX_DISTANCE_M)
+    if bounds.too_many_glitches(bad):
         # The usual mistake is a decreasing column: say so as before, naming its line.
         table.non_decreasing(distance, "distance_m", "cumulative distance decreases")
     _drop(table, bad, "distance_m", f"a decrease or a speed over {bounds.MAX_SPEED_M_S:g} m/s", warnings)

@@ -237,8 +237,7 @@ def heading_track_rad(
         q = np.asarray(quaternion, dtype=np.float64)
         if q.ndim != 2 or q.shape[1] != 4:
             raise ValueError(f"quaternion must have shape (n, 4), got {q.shape}")
-        w, x, y, z = q.T
-        raw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        raw = quaternion_yaw_rad(q)
         source = "quaternion"
     elif gyro_z_rad_s is not None:
         rate = np.asarray(gyro_z_rad_s, dtype=np.float64)
@@ -250,6 +249,30 @@ def heading_track_rad(
     if source != "gyro_z":
         raw = np.unwrap(raw)
     return raw - raw[0], source
+
+
+def quaternion_yaw_rad(q: np.ndarray) -> np.ndarray:
+    """Yaw (rad, about z, counter-clockwise, in -pi..pi) of quaternions (n, 4), order ``w, x, y, z``.
+
+    The one home of the conversion: imu.csv's quaternion variant, the bag's Imu.orientation
+    and :func:`heading_track_rad` all use it.
+    """
+    w, x, y, z = np.asarray(q, dtype=np.float64).T
+    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def unit_quaternions(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Quaternions (n, 4) scaled to unit length, and the mask of those too far from one.
+
+    A norm outside 0.5-2 is no rotation give or take a scaling error (an impossible sample):
+    such a row is marked and replaced by the identity so that its yaw is defined.
+    """
+    q = np.asarray(q, dtype=np.float64)
+    with np.errstate(over="ignore"):
+        norms = np.linalg.norm(q, axis=1)
+    far = ~((norms > 0.5) & (norms < 2.0))
+    unit = np.where(far[:, None], np.array([1.0, 0.0, 0.0, 0.0]), q / np.where(far, 1.0, norms)[:, None])
+    return unit, far
 
 
 # ---------------------------------------------------------------------------------------------
@@ -283,6 +306,29 @@ def step_bounds_ok(t0: np.ndarray, v0: np.ndarray, t1: np.ndarray, v1: np.ndarra
         return (allowed >= math.pi) | (np.abs(_wrap(np.asarray(v1) - np.asarray(v0))) <= allowed)
     step = np.asarray(v1) - np.asarray(v0)
     return (step >= 0.0) & (step <= MAX_SPEED_M_S * dt + DISTANCE_NOISE_M)
+
+
+def glitches(t: np.ndarray, values: np.ndarray, kind: str, pre_bad: np.ndarray) -> np.ndarray:
+    """Samples out of their value bound (``pre_bad``, bool (n,)) or off every possible track.
+
+    The one glitch rule of the CSV and bag readers (see :func:`too_many_glitches` for when a
+    log is refused instead). ``t`` (s) and ``values`` as :func:`impossible_samples`'s.
+    """
+    keep = np.flatnonzero(~pre_bad)
+    bad = np.array(pre_bad, dtype=bool)
+    if keep.size:
+        ok = step_bounds_ok(t[keep][:-1], values[keep][:-1], t[keep][1:], values[keep][1:], kind)
+        if np.count_nonzero(~ok) > 2 * MAX_GLITCH_FRACTION * t.size + 2:
+            # Past twice the allowed glitches the log is refused anyway: no track search.
+            bad[keep[1:][~ok]] = True
+            return bad
+        bad[keep[impossible_samples(t[keep], values[keep], kind)]] = True
+    return bad
+
+
+def too_many_glitches(bad: np.ndarray) -> bool:
+    """Whether a log's impossible samples (bool (n,)) are more than a glitch: the log is wrong."""
+    return int(np.count_nonzero(bad)) > MAX_GLITCH_FRACTION * bad.size
 
 
 def impossible_samples(t: np.ndarray, values: np.ndarray, kind: str) -> np.ndarray:
