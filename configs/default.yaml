@@ -364,9 +364,18 @@ identify:
     imu_tolerance_deg: 20.0
 
 map:
-  # An exit seen at fewer than this fraction of a node's visits, and tied to no pipe, is
-  # dropped as a false detection (0..1).
-  min_exit_support: 0.5
+  # Exits judged at the map (docs/mission-format.md section 4, pipetopo/mapping/map_exits.py).
+  # An exit no pipe was driven through counts (and is listed in unexplored_exits) when its
+  # confidence, the mean detection confidence over the node's visits (0 at visits that did not
+  # detect it), is at least this; below, it is a rejected detection (a stain) (0..1).
+  exit_min_confidence: 0.5
+  # A pipe driven through a node goes through the nearest detected exit within this of the
+  # heading it was driven at (deg); an undriven detection within this of a driven exit is the
+  # merged image of pipes already counted, not an exit of its own.
+  pipe_exit_tolerance_deg: 20.0
+  # Pipes driven through one detected exit at headings at least this far apart are two exits
+  # (a merged pipe pair, seen as one dark dip); closer, the same pipe (deg).
+  split_min_separation_deg: 10.0
   # Length drawn for a pipe of unknown length (a mission without odometry) when the map is
   # embedded (m); the drawing's scale only (formerly nominal_length_m).
   embed_unknown_length_m: 1.0

@@ -237,7 +237,9 @@ class IdentifyConfig:
 class MapConfig:
     """How the identified visits become the map (mapping.build_map, embed, plot)."""
 
-    min_exit_support: float
+    exit_min_confidence: float = between(0.0, 1.0)
+    pipe_exit_tolerance_deg: float = between(0.0, 90.0)
+    split_min_separation_deg: float = positive()
     embed_unknown_length_m: float
     plot_size_in: float
     plot_dpi: int
@@ -668,6 +670,7 @@ RENAMED_KEYS: dict[tuple[str, ...], tuple[str, ...]] = {
     ("identify", "thesis_imu_tolerance_deg"): ("identify", "thesis_ch4", "imu_tolerance_deg"),
     ("identify", "nominal_pipe_m"): ("identify", "path_search_unknown_length_m"),
     ("map", "nominal_length_m"): ("map", "embed_unknown_length_m"),
+    ("map", "min_exit_support"): ("map", "exit_min_confidence"),
 }
 
 

@@ -16,24 +16,23 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import networkx as nx
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.linalg import spsolve
 
 from pipetopo.angles import circular_mean_deg, wrap180, wrap360
 from pipetopo.config import IdentifyConfig, MapConfig
 from pipetopo.mapping.embed import Offset, embed
+from pipetopo.mapping.headings import align_node_frames, estimate_drift
 from pipetopo.mapping.identify import (
     NO_PIPE,
     EdgeState,
     Identification,
     NodeState,
     VisitDecision,
-    align_exits,
 )
+from pipetopo.mapping.map_exits import PipeEnd, judge_node_exits, pipe_ends
 from pipetopo.mapping.observe import VisitObservation
 
 MAP_FORMAT = "pipetopo.map/1"
@@ -53,11 +52,22 @@ class MapExit:
         Id of the pipe it is tied to, or None when unexplored.
     seen
         How many visits detected it (0 for a pipe driven but never detected).
+    confidence
+        0..1: 1 for a driven exit, else the detections' confidence over the node's visits
+        (:mod:`pipetopo.mapping.map_exits`).
+    driven
+        Whether a pipe was driven through it (default: whether ``pipe`` is set).
     """
 
     heading_deg: float
     pipe: str | None
     seen: int
+    confidence: float = 1.0
+    driven: bool | None = None
+
+    def __post_init__(self) -> None:
+        if self.driven is None:
+            object.__setattr__(self, "driven", self.pipe is not None)
 
 
 @dataclass(frozen=True)
@@ -71,11 +81,14 @@ class MapNode:
     kind
         ``entry`` (where the mission started), ``dead_end`` (1 exit), ``bend`` (2), ``junction``.
     exits
-        Its exits, sorted by heading.
+        Its exits, sorted by heading: the driven ones and those detected confidently enough.
     x, y
         Position (m, mission frame); the entry is at the origin.
     visits
         Names of the visits assigned to it, in order.
+    rejected_exits
+        Detections judged not to be exits (never driven, low confidence, or the merged image
+        of pipes counted already), sorted by heading.
     """
 
     id: str
@@ -84,6 +97,7 @@ class MapNode:
     x: float
     y: float
     visits: tuple[str, ...]
+    rejected_exits: tuple[MapExit, ...] = ()
 
     @property
     def exits_deg(self) -> tuple[float, ...]:
@@ -190,6 +204,12 @@ class TopoMap:
     warnings: tuple[str, ...]
 
     @property
+    def unexplored_exits(self) -> tuple[tuple[str, float, float], ...]:
+        """(node id, heading deg, confidence) of every exit counted but never driven, in node
+        then heading order: where a next mission should go."""
+        return tuple((n.id, e.heading_deg, e.confidence) for n in self.nodes for e in n.exits if not e.driven)
+
+    @property
     def open_bursts(self) -> int:
         """How many visits' bursts did not close the circle (their exits weighed less)."""
         return sum(1 for v in self.visits if not v.closes_circle)
@@ -199,7 +219,9 @@ class TopoMap:
         graph = nx.MultiGraph(format=MAP_FORMAT, mission=self.mission, method=self.method)
         for node in self.nodes:
             graph.add_node(node.id, kind=node.kind, exits_deg=node.exits_deg,
-                           exit_pipes=tuple(e.pipe for e in node.exits), x=node.x, y=node.y,
+                           exit_pipes=tuple(e.pipe for e in node.exits),
+                           exit_confidences=tuple(e.confidence for e in node.exits),
+                           exit_driven=tuple(e.driven for e in node.exits), x=node.x, y=node.y,
                            visits=node.visits)
         for edge in self.edges:
             graph.add_edge(edge.source, edge.target, key=edge.id, id=edge.id, source=edge.source,
@@ -207,60 +229,6 @@ class TopoMap:
                            heading_source_deg=edge.heading_source_deg,
                            heading_target_deg=edge.heading_target_deg, traversals=edge.traversals)
         return graph
-
-
-def estimate_drift(identification: Identification, observations: Sequence[VisitObservation],
-                   config: IdentifyConfig) -> np.ndarray:
-    """Heading drift left after identification's online correction, per visit (deg).
-
-    Unknowns: the drift e_k of every visit (e_0 = 0). Each pair of consecutive visits (j, k) of
-    one node gives e_k - e_j = -(rotation aligning k's exits onto j's); consecutive visits in time
-    give e_k - e_j = 0 with the random-walk variance of the time between them.
-
-    Returns
-    -------
-    ndarray, shape (n_visits,)
-        Degrees to subtract from the online-corrected headings; zeros without an IMU.
-    """
-    n = len(observations)
-    decisions = identification.decisions
-    if n < 2 or not all(o.has_imu for o in observations):
-        return np.zeros(n)
-    corrected = [tuple(wrap360(e + d.drift_deg) for e in o.exits_deg)
-                 for o, d in zip(observations, decisions, strict=True)]
-    times = [o.time_s for o in observations]
-    rows: list[tuple[int, int, float, float]] = []    # (k, j, value, sigma): e_k - e_j = value
-    for k in range(1, n):
-        dt = (times[k] - times[k - 1]) if times[k] is not None and times[k - 1] is not None else 60.0
-        sigma = math.sqrt(config.drift_walk_deg_per_sqrt_s**2 * max(dt, 1e-3) + 1e-4)
-        rows.append((k, k - 1, 0.0, sigma))
-    # Each revisit against the node's first visit: the longest baseline, so the drift between
-    # them stands out most from the exit noise.
-    first_visit: dict[int, int] = {}
-    for k, decision in enumerate(decisions):
-        j = first_visit.setdefault(decision.node, k)
-        if j == k or not corrected[k] or not corrected[j]:
-            continue
-        rotation, pairs, _, _ = align_exits(corrected[k], corrected[j], 0.0, 30.0, config)
-        if pairs:
-            sigma = config.exit_sigma_deg / math.sqrt(len(pairs))
-            weight = min(observations[k].weight, observations[j].weight)
-            if weight != 1.0:  # an open burst's exits say less about the drift too
-                sigma /= math.sqrt(weight)
-            rows.append((k, j, -rotation, sigma))
-    m = len(rows)
-    r_index = np.repeat(np.arange(m + 1), [2] * m + [1])
-    c_index = np.empty(2 * m + 1, dtype=np.int64)
-    values = np.empty(2 * m + 1)
-    rhs = np.zeros(m + 1)
-    for i, (k, j, value, sigma) in enumerate(rows):
-        c_index[2 * i], c_index[2 * i + 1] = k, j
-        values[2 * i], values[2 * i + 1] = 1.0 / sigma, -1.0 / sigma
-        rhs[i] = value / sigma
-    c_index[-1], values[-1] = 0, 1e3
-    matrix = coo_matrix((values, (r_index, c_index)), shape=(m + 1, n)).tocsr()
-    drift = np.asarray(spsolve((matrix.T @ matrix).tocsc(), matrix.T @ rhs)).reshape(n)
-    return drift - drift[0]
 
 
 def _kind(exit_count: int, is_entry: bool) -> str:
@@ -273,36 +241,9 @@ def _kind(exit_count: int, is_entry: bool) -> str:
     return "junction"
 
 
-def align_node_frames(node_ids: Sequence[int], edges: Sequence[EdgeState],
-                      exit_heading: dict[tuple[int, int], float], root: int) -> dict[int, float]:
-    """Rotation (deg) of each node's heading frame into the root node's, from the pipes.
-
-    A pipe leaves its source by one exit and enters its target by another; in one frame the
-    two headings differ by 180° (straight pipes). Breadth first from ``root`` over pipes whose
-    both exits are known, in id order; nodes no such pipe reaches keep rotation 0.
-    """
-    frame = {root: 0.0}
-    links: dict[int, list[tuple[int, float]]] = {n: [] for n in node_ids}
-    for e in sorted(edges, key=lambda e: e.id):
-        if e.source == e.target or e.source_exit == NO_PIPE or e.target_exit == NO_PIPE:
-            continue
-        h_source = exit_heading[(e.source, e.source_exit)]
-        h_target = exit_heading[(e.target, e.target_exit)]
-        turn = wrap180(h_source + 180.0 - h_target)  # target frame -> source frame
-        links[e.source].append((e.target, turn))
-        links[e.target].append((e.source, -turn))
-    queue = [root]
-    while queue:
-        node = queue.pop(0)
-        for other, turn in links.get(node, ()):
-            if other not in frame:
-                frame[other] = frame[node] + turn
-                queue.append(other)
-    return {n: frame.get(n, 0.0) for n in node_ids}
-
-
 def run(identification: Identification, observations: Sequence[VisitObservation], config: MapConfig,
-        identify_config: IdentifyConfig, mission: str = "") -> TopoMap:
+        identify_config: IdentifyConfig, mission: str = "",
+        exit_confidences: Sequence[Sequence[float]] | None = None) -> TopoMap:
     """Build the map of an identified mission.
 
     Parameters
@@ -317,6 +258,9 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
         The ``identify`` section (exit tolerances and drift model).
     mission
         The mission's name.
+    exit_confidences
+        Per visit, the detector's confidence (0..1) of each exit in ``exits_deg`` order, or
+        None (every detection counts 1).
 
     Returns
     -------
@@ -331,6 +275,9 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
     if len(decisions) != len(observations) or any(
             d.visit != o.visit for d, o in zip(decisions, observations, strict=True)):
         raise ValueError("identification and observations must cover the same visits in the same order")
+    if exit_confidences is not None and (len(exit_confidences) != len(observations) or any(
+            len(c) != len(o.exits_deg) for c, o in zip(exit_confidences, observations, strict=True))):
+        raise ValueError("exit_confidences must give one confidence per exit of every visit")
     drift = estimate_drift(identification, observations, identify_config)
     node_states = {n.id: n for n in identification.nodes}
     edge_states = {e.id: e for e in identification.edges}
@@ -338,12 +285,16 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
     edge_name = {edge_id: f"P{edge_id + 1}" for edge_id in edge_states}
     first_node = decisions[0].node
     node_drift, exit_heading, frame = _exit_headings(identification, observations, drift)
-    nodes = _map_nodes(node_states, exit_heading, node_name, edge_name, first_node, observations, config)
     edges, offsets = _map_edges(edge_states, sorted(node_states), exit_heading, node_drift, node_name,
                                 edge_name, config, identify_config)
+    ends = pipe_ends(edge_states, [(e.heading_source_deg, e.heading_target_deg) for e in edges],
+                     observations, decisions, drift)
+    nodes = _map_nodes(node_states, exit_heading, ends, node_name, edge_name, first_node, observations,
+                       decisions, exit_confidences, config)
+    edges = _edges_at_exits(edges, nodes)
     embedding = embed(len(nodes), offsets)
-    nodes = [MapNode(n.id, n.kind, n.exits, round(float(embedding.xy[i, 0]), 6),
-                     round(float(embedding.xy[i, 1]), 6), n.visits) for i, n in enumerate(nodes)]
+    nodes = [replace(n, x=round(float(embedding.xy[i, 0]), 6), y=round(float(embedding.xy[i, 1]), 6))
+             for i, n in enumerate(nodes)]
     visits = _map_visits(observations, decisions, drift, frame, node_name)
     metric = any(e.length_count for e in edge_states.values())
     warnings = list(identification.warnings)
@@ -403,24 +354,37 @@ def _exit_headings(identification: Identification, observations: Sequence[VisitO
 
 
 def _map_nodes(node_states: dict[int, NodeState], exit_heading: dict[tuple[int, int], float],
-               node_name: dict[int, str], edge_name: dict[int, str], first_node: int,
-               observations: Sequence[VisitObservation], config: MapConfig) -> list[MapNode]:
-    """The map's nodes with their kept exits (positions still 0: the embedding sets them)."""
+               ends: dict[int, list[PipeEnd]], node_name: dict[int, str], edge_name: dict[int, str],
+               first_node: int, observations: Sequence[VisitObservation], decisions: Sequence[VisitDecision],
+               confidences: Sequence[Sequence[float]] | None, config: MapConfig) -> list[MapNode]:
+    """The map's nodes with their exits judged (positions still 0: the embedding sets them)."""
     nodes: list[MapNode] = []
     for node_id in sorted(node_states):
         state = node_states[node_id]
-        kept: list[MapExit] = []
-        n_visits = len(state.visits)
-        for k in range(len(state.exits_deg)):
-            value = exit_heading[(node_id, k)]
-            pipe = state.exit_pipe[k]
-            if pipe == NO_PIPE and state.exit_seen[k] < config.min_exit_support * n_visits:
-                continue  # seen too rarely and never driven: a false detection
-            kept.append(MapExit(value, edge_name[pipe] if pipe != NO_PIPE else None, state.exit_seen[k]))
-        kept.sort(key=lambda e: (e.heading_deg, e.pipe or ""))
-        nodes.append(MapNode(node_name[node_id], _kind(len(kept), node_id == first_node), tuple(kept),
-                             0.0, 0.0, tuple(observations[v].visit for v in state.visits)))
+        headings = {k: exit_heading[(node_id, k)] for k in range(len(state.exit_cos))}
+        judged = judge_node_exits(state, headings, ends.get(node_id, []), observations, decisions,
+                                  confidences, config.pipe_exit_tolerance_deg,
+                                  config.split_min_separation_deg, config.exit_min_confidence)
+        made = [(j.counted, MapExit(j.heading_deg, None if j.edge is None else edge_name[j.edge], j.seen,
+                                    j.confidence, j.driven)) for j in judged]
+        kept = tuple(e for counted, e in made if counted)
+        rejected = tuple(e for counted, e in made if not counted)
+        nodes.append(MapNode(node_name[node_id], _kind(len(kept), node_id == first_node), kept, 0.0, 0.0,
+                             tuple(observations[v].visit for v in state.visits), rejected))
     return nodes
+
+
+def _edges_at_exits(edges: Sequence[MapEdge], nodes: Sequence[MapNode]) -> list[MapEdge]:
+    """The pipes with each end's heading that of the exit it was judged to leave by."""
+    at = {(n.id, e.pipe): e.heading_deg for n in nodes for e in n.exits if e.pipe is not None}
+    result = []
+    for e in edges:
+        if e.source == e.target:
+            result.append(e)
+            continue
+        result.append(replace(e, heading_source_deg=at.get((e.source, e.id), e.heading_source_deg),
+                              heading_target_deg=at.get((e.target, e.id), e.heading_target_deg)))
+    return result
 
 
 def _map_edges(edge_states: dict[int, EdgeState], node_ids: list[int],

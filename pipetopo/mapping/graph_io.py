@@ -14,6 +14,7 @@ from __future__ import annotations
 import io
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -22,9 +23,9 @@ import networkx as nx
 from pipetopo.errors import MapError
 from pipetopo.io.atomic import dumps_json, write_bytes, write_text
 from pipetopo.io.outputs import OutputFolder
-from pipetopo.mapping.build_map import MAP_FORMAT, TopoMap
+from pipetopo.mapping.build_map import MAP_FORMAT, MapExit, TopoMap
 
-LIST_NODE_ATTRIBUTES = ("exits_deg", "exit_pipes", "visits")
+LIST_NODE_ATTRIBUTES = ("exits_deg", "exit_pipes", "visits", "exits", "rejected_exits")
 NODE_KEYS = ("id", "kind", "exits_deg", "x", "y", "visits")
 EDGE_KEYS = ("id", "source", "target", "label", "length_m", "heading_source_deg", "heading_target_deg",
              "traversals")
@@ -49,6 +50,18 @@ def _plain(value: Any) -> Any:
     return value
 
 
+def exit_records(exits: Sequence[MapExit]) -> list[dict[str, Any]]:
+    """A node's exits as map.json gives them (contract section 4; ``seen`` is an extra key)."""
+    return [{"heading_deg": _round(e.heading_deg), "pipe": e.pipe, "confidence": _round(e.confidence),
+             "driven": bool(e.driven), "seen": e.seen} for e in exits]
+
+
+def unexplored_records(topomap: TopoMap) -> list[dict[str, Any]]:
+    """map.json ``unexplored_exits``: exits counted but never driven, in node then heading order."""
+    return [{"node": node, "heading_deg": _round(heading), "confidence": _round(confidence)}
+            for node, heading, confidence in topomap.unexplored_exits]
+
+
 def map_to_dict(topomap: TopoMap, config: dict[str, Any]) -> dict[str, Any]:
     """The content of map.json.
 
@@ -71,8 +84,9 @@ def map_to_dict(topomap: TopoMap, config: dict[str, Any]) -> dict[str, Any]:
             {
                 "id": n.id, "kind": n.kind, "exits_deg": [_round(h) for h in n.exits_deg],
                 "x": _round(n.x), "y": _round(n.y), "visits": list(n.visits),
-                "exits": [{"heading_deg": _round(e.heading_deg), "pipe": e.pipe, "seen": e.seen}
-                          for e in n.exits],
+                "exits": exit_records(n.exits),
+                # Detections judged not to be exits (wall marks): kept so a reader can see why.
+                **({"rejected_exits": exit_records(n.rejected_exits)} if n.rejected_exits else {}),
             }
             for n in topomap.nodes
         ],
@@ -96,6 +110,7 @@ def map_to_dict(topomap: TopoMap, config: dict[str, Any]) -> dict[str, Any]:
             }
             for k, v in enumerate(topomap.visits)
         ],
+        "unexplored_exits": unexplored_records(topomap),
         "embedding_rms_m": _round(topomap.embedding_rms_m),
         "warnings": list(topomap.warnings),
     }
@@ -104,11 +119,14 @@ def map_to_dict(topomap: TopoMap, config: dict[str, Any]) -> dict[str, Any]:
 def graphml_text(topomap: TopoMap) -> str:
     """map.graphml: the map as GraphML (list attributes as JSON strings, None left out)."""
     graph = nx.MultiGraph()
-    graph.graph.update({"format": MAP_FORMAT, "mission": topomap.mission, "method": topomap.method})
+    graph.graph.update({"format": MAP_FORMAT, "mission": topomap.mission, "method": topomap.method,
+                        "unexplored_exits": json.dumps(unexplored_records(topomap))})
     for n in topomap.nodes:
         graph.add_node(n.id, kind=n.kind, x=_round(n.x), y=_round(n.y),
                        exits_deg=json.dumps([_round(h) for h in n.exits_deg]),
-                       exit_pipes=json.dumps([e.pipe for e in n.exits]), visits=json.dumps(list(n.visits)))
+                       exit_pipes=json.dumps([e.pipe for e in n.exits]), visits=json.dumps(list(n.visits)),
+                       exits=json.dumps(exit_records(n.exits)),
+                       rejected_exits=json.dumps(exit_records(n.rejected_exits)))
     for e in topomap.edges:
         attributes: dict[str, Any] = {
             "id": e.id, "source": e.source, "target": e.target, "label": e.label,
@@ -142,7 +160,9 @@ def geojson_dict(topomap: TopoMap) -> dict[str, Any]:
             "type": "Feature", "id": n.id,
             "geometry": {"type": "Point", "coordinates": position[n.id]},
             "properties": {"id": n.id, "kind": n.kind, "exits_deg": [_round(h) for h in n.exits_deg],
-                           "exit_pipes": [e.pipe for e in n.exits], "visits": list(n.visits)},
+                           "exit_pipes": [e.pipe for e in n.exits], "visits": list(n.visits),
+                           "exits": exit_records(n.exits),
+                           "rejected_exits": exit_records(n.rejected_exits)},
         })
     for e in topomap.edges:
         features.append({
@@ -154,7 +174,7 @@ def geojson_dict(topomap: TopoMap) -> dict[str, Any]:
                            "heading_target_deg": _round(e.heading_target_deg), "traversals": e.traversals},
         })
     return {"type": "FeatureCollection", "name": topomap.mission or "map", "frame": MISSION_FRAME,
-            "features": features}
+            "unexplored_exits": unexplored_records(topomap), "features": features}
 
 
 def write_map(out: OutputFolder, topomap: TopoMap, config: dict[str, Any], png: bytes | None = None,
@@ -278,6 +298,8 @@ def map_doc_from_graphml(path: str | Path) -> dict[str, Any]:
             "x": _graphml_number(data.get("x"), f"node {node_id} x", path),
             "y": _graphml_number(data.get("y"), f"node {node_id} y", path),
             "visits": [str(v) for v in visits],
+            # Maps before issue 16 have no exit records in GraphML: leave the key out then.
+            **({"exits": data["exits"]} if isinstance(data.get("exits"), list) else {}),
         })
         for visit in visits:
             owner[str(visit)] = str(node_id)
@@ -297,6 +319,13 @@ def map_doc_from_graphml(path: str | Path) -> dict[str, Any]:
         visits.append({"visit": visit, "node": node, "decision": "known" if node in seen else "new",
                        "similarity": None, "heading_deg": None, "exits_deg": []})
         seen.add(node)
-    return {"format": MAP_FORMAT, "mission": str(graph.graph.get("mission", path.parent.name)),
-            "method": graph.graph.get("method"), "metric": True, "nodes": nodes, "edges": edges,
-            "visits": visits}
+    doc = {"format": MAP_FORMAT, "mission": str(graph.graph.get("mission", path.parent.name)),
+           "method": graph.graph.get("method"), "metric": True, "nodes": nodes, "edges": edges,
+           "visits": visits}
+    unexplored = graph.graph.get("unexplored_exits")
+    if isinstance(unexplored, str):
+        try:
+            doc["unexplored_exits"] = json.loads(unexplored)
+        except json.JSONDecodeError as err:
+            raise MapError("graph attribute 'unexplored_exits' is not a JSON list", path) from err
+    return doc

@@ -144,6 +144,10 @@ def run(mission: Mission, panoramas: Sequence[Panorama | VisitAppearance | None]
     timings["identify"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    topomap = build_map.run(identification, observations, config.map, config.identify, mission.name)
+    # Each detection's confidence, in the observations' (sorted) exit order, for the map's judgement.
+    confidences = [() if found is None else tuple(c for _, c in sorted(
+        (float(e.heading_deg) % 360.0, float(e.confidence)) for e in found.exits)) for found in exits]
+    topomap = build_map.run(identification, observations, config.map, config.identify, mission.name,
+                            confidences)
     timings["build_map"] = time.perf_counter() - start
     return MissionMap(topomap, identification, observations, timings, tuple(warnings))

@@ -1,0 +1,140 @@
+"""Exits judged at the map: merged pipe pairs split by the pipes driven, wall marks rejected."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from pipetopo.angles import wrap180
+from pipetopo.config import default_config
+from pipetopo.evaluate.score import score_map
+from pipetopo.layout import Layout, Node, make_layout, straight_pipe
+from pipetopo.mapping import build_map, identify
+from pipetopo.mapping.graph_io import map_to_dict
+from pipetopo.simulate.synthetic import SensorErrors, route_explore, simulate_observations
+
+CONFIG = default_config()
+
+
+def pair_layout(separation_deg: float) -> Layout:
+    """An entry E, a junction J whose pipes to a dead end B and to a bend C leave
+    ``separation_deg`` apart, and a pipe on from C to a dead end D (B and C differ in shape, so
+    identification tells them apart and the map's exits are what is tested)."""
+    e, j = Node("E", 0.0, 0.0, "entry"), Node("J", 4.0, 0.0, "junction")
+    half = math.radians(separation_deg / 2.0)
+    b = Node("B", 4.0 + 6.0 * math.cos(half), 6.0 * math.sin(half), "dead_end")
+    c = Node("C", 4.0 + 6.0 * math.cos(half), -6.0 * math.sin(half), "bend")
+    d = Node("D", c.x, c.y - 3.0, "dead_end")
+    pipes = [straight_pipe("P1", e, j, 0.2), straight_pipe("P2", j, b, 0.2), straight_pipe("P3", j, c, 0.2),
+             straight_pipe("P4", c, d, 0.2)]
+    return make_layout("pair", [e, j, b, c, d], pipes)
+
+
+# The detector sees the two mouths as one dark dip: every visit of J reports one exit between them.
+MERGING = SensorErrors(merge_deg=30.0)
+
+
+def mapped(layout: Layout, seed: int, errors: SensorErrors = MERGING, lose_second_leave: bool = False):
+    """The map of the route that explores ``layout``; with ``lose_second_leave`` the start of the
+    drive from J into the second pipe of the pair is not logged (no leave heading), so
+    identification cannot tell that the robot left by a pipe other than the one mapped there."""
+    route = route_explore(layout, seed)
+    sim = simulate_observations(layout, route, errors, seed)
+    observations = list(sim.observations)
+    if lose_second_leave:
+        first: dict[str, int] = {}
+        for k in range(1, len(observations)):
+            if sim.truth[k - 1] == "J" and sim.truth[k] in ("B", "C"):
+                first.setdefault(sim.truth[k], k)
+        k = max(first.values())
+        observations[k] = dataclasses.replace(observations[k], leave_heading_deg=None)
+    sim = dataclasses.replace(sim, observations=tuple(observations))
+    result = identify.run(sim.observations, CONFIG.identify, sim.appearance)
+    return build_map.run(result, sim.observations, CONFIG.map, CONFIG.identify, "pair"), sim, route
+
+
+def node_at(topomap: build_map.TopoMap, sim, truth_node: str) -> build_map.MapNode:
+    names = {v.visit: v.node for v in topomap.visits}
+    ids = {names[o.visit] for o, t in zip(sim.observations, sim.truth, strict=True) if t == truth_node}
+    assert len(ids) == 1
+    return next(n for n in topomap.nodes if n.id in ids)
+
+
+@pytest.mark.parametrize(("seed", "lose_second_leave"), [(3, False), (4, False), (3, True), (6, True)])
+def test_a_pair_24_degrees_apart_driven_both_ways_is_two_exits(seed: int, lose_second_leave: bool) -> None:
+    # Without the map's judgement the second case maps J with 2 exits: the pipe the robot left
+    # by unseen was tied to no exit; its return drive says where it leaves J.
+    layout = pair_layout(24.0)
+    topomap, sim, route = mapped(layout, seed, lose_second_leave=lose_second_leave)
+    j_obs = [o for o, t in zip(sim.observations, sim.truth, strict=True) if t == "J"]
+    assert all(len(o.exits_deg) == 2 for o in j_obs)  # the pair is merged in every panorama
+    j = node_at(topomap, sim, "J")
+    assert len(j.exits) == 3 and j.kind == "junction"
+    assert all(e.driven and e.pipe is not None for e in j.exits)
+    assert len({e.pipe for e in j.exits}) == 3
+    # The split exits lie near the true headings (mission frame), not at the merged dip.
+    for h in layout.exits_deg("J"):
+        assert min(abs(wrap180(h - sim.mission_rotation_deg - e.heading_deg)) for e in j.exits) < 5.0
+    score = score_map(topomap, layout, sim.truth, sim.mission_rotation_deg, [p for _, p in route if p])
+    assert score.exit_count_correct == score.nodes == len(layout.nodes)
+    assert topomap.unexplored_exits == ()
+
+
+def test_a_stain_seen_at_one_of_several_visits_is_rejected() -> None:
+    layout = pair_layout(90.0)
+    route = route_explore(layout, 1)
+    sim = simulate_observations(layout, route, SensorErrors(), 1)
+    visits_j = [k for k, t in enumerate(sim.truth) if t == "J"]
+    assert len(visits_j) >= 3
+    # A dark wall mark read as an exit at one visit of J, 90° from every pipe there.
+    k = visits_j[1]
+    o = sim.observations[k]
+    gaps = sorted(o.exits_deg)
+    stain = (gaps[0] + 180.0) % 360.0
+    observations = list(sim.observations)
+    observations[k] = dataclasses.replace(o, exits_deg=tuple(sorted((*o.exits_deg, stain))))
+    confidences = [tuple(0.9 for _ in ob.exits_deg) for ob in observations]
+    confidences[k] = tuple(0.6 if h == stain else 0.9 for h in observations[k].exits_deg)
+    result = identify.run(tuple(observations), CONFIG.identify, sim.appearance)
+    topomap = build_map.run(result, tuple(observations), CONFIG.map, CONFIG.identify, "stain", confidences)
+    j = node_at(topomap, sim, "J")
+    assert len(j.exits) == 3 and all(e.driven for e in j.exits)
+    assert len(j.rejected_exits) == 1
+    mark = j.rejected_exits[0]
+    assert not mark.driven and mark.pipe is None and mark.seen == 1
+    assert mark.confidence == pytest.approx(0.6 / len(visits_j), abs=1e-6)
+    assert topomap.unexplored_exits == ()
+    doc = map_to_dict(topomap, {})
+    node = next(n for n in doc["nodes"] if n["id"] == j.id)
+    assert len(node["exits_deg"]) == 3 and node["rejected_exits"][0]["driven"] is False
+    assert doc["unexplored_exits"] == []
+
+
+def test_an_exit_seen_at_every_visit_but_never_driven_is_unexplored() -> None:
+    layout = pair_layout(90.0)
+    # The route turns back at C: pipe P4 to D is never driven, but every visit of C sees it.
+    full = route_explore(layout, 1)
+    route = [step for step in full if step[0] != "D" and step[1] != "P4"]
+    cut = []
+    for step in route:  # drop the return to C from D (a repeated C after C)
+        if cut and cut[-1][0] == step[0]:
+            continue
+        cut.append(step)
+    sim = simulate_observations(layout, cut, SensorErrors(), 1)
+    assert "D" not in sim.truth
+    confidences = [tuple(0.8 for _ in ob.exits_deg) for ob in sim.observations]
+    result = identify.run(sim.observations, CONFIG.identify, sim.appearance)
+    topomap = build_map.run(result, sim.observations, CONFIG.map, CONFIG.identify, "cut", confidences)
+    b = node_at(topomap, sim, "C")
+    undriven = [e for e in b.exits if not e.driven]
+    assert len(b.exits) == 2 and len(undriven) == 1
+    assert undriven[0].confidence == pytest.approx(0.8)
+    assert topomap.unexplored_exits == ((b.id, undriven[0].heading_deg, undriven[0].confidence),)
+    # It points at DB.
+    to_db = next(x.heading_deg for x in layout.exits("C") if x.to == "D")
+    assert abs(wrap180(undriven[0].heading_deg - (to_db - sim.mission_rotation_deg))) < 5.0
+    doc = map_to_dict(topomap, {})
+    assert doc["unexplored_exits"] == [{"node": b.id, "heading_deg": round(undriven[0].heading_deg, 6),
+                                        "confidence": 0.8}]
