@@ -204,7 +204,7 @@ def convert(
     options = options or mcap_write.WriteOptions()
     _check_out(out, Path(mission.root), overwrite)
     if target != "folder":
-        mcap_write.check_faithful(mission, config.visit_gap_s)
+        mcap_write.check_faithful(mission, config.visit_gap_s, config.topics.image_compressed)
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
     try:

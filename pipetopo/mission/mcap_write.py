@@ -64,8 +64,13 @@ def stamp_ns(t: float) -> int:
     return int(round(t * NS))
 
 
-def check_faithful(mission: Mission, gap_s: float) -> None:
-    """Refuse a mission a bag cannot hold faithfully: visits are found again by the gap rule."""
+def check_faithful(mission: Mission, gap_s: float, topic: str = "the image topic") -> None:
+    """Refuse a mission a bag cannot hold faithfully: visits are found again by the gap rule.
+
+    A bag keeps images in time order on one ``topic``: a visit's images out of time order, two
+    of its images more than ``gap_s`` apart, visits out of time order or not more than ``gap_s``
+    apart would come back otherwise; each is named with the images' or visits' times (s).
+    """
     untimed = [visit.name for visit in mission.visits if not visit.has_times]
     if untimed:
         raise MissionError(
@@ -73,23 +78,39 @@ def check_faithful(mission: Mission, gap_s: float) -> None:
             "by time, so this mission cannot be put in a bag",
             mission.root,
         )
-    previous_end = None
+    previous = None
     for visit in mission.visits:
-        times = [f.t for f in visit.frames]
-        steps = [b - a for a, b in itertools.pairwise(times)]
-        if steps and (max(steps) > gap_s or min(steps) < 0):
+        for a, b in itertools.pairwise(visit.frames):
+            if b.t < a.t:
+                raise MissionError(
+                    f"visit {visit.name}: its images are not in time order: image {b.index} at "
+                    f"t={b.t:.9g} s comes before image {a.index} at t={a.t:.9g} s; a bag's {topic} holds "
+                    "images by time, so their order would change",
+                    mission.root,
+                )
+            if b.t - a.t > gap_s:
+                raise MissionError(
+                    f"visit {visit.name}: images {a.index} (t={a.t:.9g} s) and {b.index} "
+                    f"(t={b.t:.9g} s) lie {b.t - a.t:.3g} s apart, more than visit_gap_s "
+                    f"({gap_s:g} s), so a bag would split it",
+                    mission.root,
+                )
+        start, end = visit.frames[0].t, visit.frames[-1].t
+        if previous is not None and start < previous[2]:
             raise MissionError(
-                f"visit {visit.name}: its images are not in time order or lie more than "
-                f"visit_gap_s ({gap_s:g} s) apart, so a bag would split it",
+                f"visits are not in time order: visit {visit.name} (t={start:.9g} to {end:.9g} s) "
+                f"starts before visit {previous[0]} (t={previous[1]:.9g} to {previous[2]:.9g} s) "
+                f"ends; a bag's {topic} holds images by time, so the visits would change",
                 mission.root,
             )
-        if previous_end is not None and times[0] - previous_end <= gap_s:
+        if previous is not None and start - previous[2] <= gap_s:
             raise MissionError(
-                f"visit {visit.name} starts {times[0] - previous_end:.3g} s after the previous "
-                f"one ends, not more than visit_gap_s ({gap_s:g} s): a bag would merge them",
+                f"visit {visit.name} starts {start - previous[2]:.3g} s after visit {previous[0]} "
+                f"ends (t={previous[2]:.9g} s to t={start:.9g} s), not more than visit_gap_s "
+                f"({gap_s:g} s): a bag would merge them",
                 mission.root,
             )
-        previous_end = times[-1]
+        previous = (visit.name, start, end)
 
 
 def mission_yaml_data(mission: Mission) -> dict[str, Any]:
