@@ -10,7 +10,7 @@ from typing import Any
 
 from pipetopo.config import MissionConfig, check_keys, default_config, parse_yaml
 from pipetopo.errors import MissionError
-from pipetopo.mission import csvlogs
+from pipetopo.mission import clocks, csvlogs
 from pipetopo.mission.bounds import (  # noqa: F401 - check_camera is also used from here
     MAX_AXIS_OFFSET_M,
     MAX_HALF_FOV_DEG,
@@ -398,6 +398,7 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
         elif key in data.get("logs", {}):
             absent.append(f"{log_names[key]}: named in mission.yaml but absent, the mission has no {key} log")
 
+    clocks.check_clocks(visits, {log_names[key]: logs.get(key) for key in readers}, root)
     found = [f"junctions/{name}: not a visit folder, skipped" for name in skipped]
     found += absent
     found += glitches

@@ -16,7 +16,7 @@ import numpy as np
 
 from pipetopo.config import MissionConfig, check_keys, default_config
 from pipetopo.errors import MissionError
-from pipetopo.mission import bag_logs, bounds, rosbag2
+from pipetopo.mission import bag_logs, bounds, clocks, rosbag2
 from pipetopo.mission.mcap_read import (
     NS,
     BagIndex,
@@ -145,6 +145,7 @@ def load_bag(form: MissionForm, config: MissionConfig | None = None) -> BagMissi
     _check_bursts(images, groups, camera, config, where)
     visits, capture = _visits(images, groups, data, index, chosen, yaml_where, notes)
     imu, odometry, ranges = _logs(index, chosen, where, notes)
+    clocks.check_clocks(visits, clocks.bag_log_names(chosen, imu, odometry, ranges), where)
 
     diameter = folder._number(data, "pipe_diameter_m", "mission", yaml_where, positive=True, default=None)
     name = str(data.get("name", form.root.stem if form.kind == "mcap" else form.root.resolve().name))
