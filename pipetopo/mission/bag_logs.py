@@ -153,3 +153,27 @@ def pans_deg(pan_t: np.ndarray, pan_rad: np.ndarray, frame_t: np.ndarray) -> np.
     if t.size == 1:
         return np.full(frame_t.size, math.degrees(float(values[0])))
     return np.degrees(np.interp(frame_t, t, values))
+
+
+def partial_pan_note(pan_t: np.ndarray, frame_t: np.ndarray, topic: str, visit: str) -> str | None:
+    """Say so where a per-image pan log skips some images of a visit (their pans are interpolated).
+
+    A pan log is per image where every sample within the visit lies at an image's stamp (as
+    pipetopo writes it, one JointState per logged image); images without a sample of their own
+    then get :func:`pans_deg`'s interpolation, which a later conversion would keep as logged.
+    ``pan_t``, ``frame_t``: sorted times (s). None when nothing is interpolated that way.
+    """
+    tolerance = 1e-6  # s: stamps are nanoseconds, times their float seconds
+    inside = pan_t[(pan_t >= frame_t[0] - tolerance) & (pan_t <= frame_t[-1] + tolerance)]
+    if inside.size == 0:
+        return None
+    nearest = np.abs(frame_t[:, None] - inside[None, :]) <= tolerance
+    if not nearest.any(axis=0).all():
+        return None  # samples between the images: a joint log at its own rate, interpolation is right
+    missing = np.flatnonzero(~nearest.any(axis=1))
+    if missing.size == 0:
+        return None
+    shown = ", ".join(str(int(i)) for i in missing[:8]) + (" ..." if missing.size > 8 else "")
+    return (f"visit {visit}: {topic} logs the pan of {frame_t.size - missing.size} of its "
+            f"{frame_t.size} images; image(s) {shown} have none and get pans interpolated between "
+            "their neighbours (a conversion keeps those as logged pans)")

@@ -304,6 +304,8 @@ def _visits(
         logged = pans is not None
         if logged:
             logged_steps.extend(np.diff(pans).tolist())
+            note = bag_logs.partial_pan_note(pan_t, times, chosen["pan"], names[number])
+            notes.extend([note] if note else [])
         elif capture is not None:
             pans = np.arange(len(members)) * capture.yaw_step_deg
         else:
