@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import typing
 
 import numpy as np
 import pytest
@@ -105,6 +106,14 @@ def test_clock_positions() -> None:
     assert clock_position(181.0, 180.0) == pytest.approx(12.0 - 1.0 / 30.0)
     assert clock_position(179.0, 180.0) == pytest.approx(12.0 + 1.0 / 30.0)
     assert clock_position(10.0, None) is None
+
+
+def test_every_configurable_method_is_one_module_chosen_by_name() -> None:
+    configurable = typing.get_args(typing.get_type_hints(ExitsConfig)["method"])
+    assert sorted(detect_exits.METHODS) == sorted(configurable)
+    assert all(detect_exits.method_named(name).name == name for name in configurable)
+    with pytest.raises(ValueError, match="unknown exit method 'hough'; methods: profile, template"):
+        detect_exits.method_named("hough")
 
 
 def test_blank_panorama_has_no_exits(config: ExitsConfig) -> None:
