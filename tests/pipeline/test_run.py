@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
 from pipetopo.config import default_config
 from pipetopo.errors import MissionError
-from pipetopo.pipeline import build_map_mission
+from pipetopo.pipeline import GeometryResult, VisitGeometry, build_map_mission, summarise_stitch
 from tests.conftest import REPO
 
 
@@ -28,3 +29,25 @@ def test_a_bad_mission_writes_nothing(tmp_path: Path) -> None:
     with pytest.raises(MissionError):
         build_map_mission(tmp_path / "missing", tmp_path / "out", default_config())
     assert not (tmp_path / "out").exists()
+
+
+def _visit(name: str, warnings: tuple[str, ...] = (), error: str | None = None) -> VisitGeometry:
+    panorama = None if error else SimpleNamespace(warnings=warnings, closes_circle=True)
+    return VisitGeometry(name, panorama, None, None, error, False, 0.0)
+
+
+def test_a_geometry_run_counts_its_stitch_warnings_in_one_line() -> None:
+    visits = [
+        _visit("0000", ("image 3: no reliable match (NCC 0.21); its yaw is interpolated",)),
+        _visit("0001"),
+        _visit("0002", ("loop residual 4.1° over 3°", "image 5: no reliable match (NCC 0.3)")),
+        _visit("0003", error="1 image; a burst needs at least 2"),
+    ]
+    made = GeometryResult(visits, ("mission: range.csv absent",), None)
+    assert list(made.stitch_warnings) == ["0000", "0002"]
+    assert made.failed == [{"visit": "0003", "error": "1 image; a burst needs at least 2"}]
+    line = ("stitch: 2 of the visits have warnings (2 unreliable matches, 1 loop residual over the "
+            "limit); -v lists them")
+    assert made.all_warnings() == ["mission: range.csv absent", line]
+    assert summarise_stitch(made.stitch_warnings) == line
+    assert GeometryResult([_visit("0000")], (), None).all_warnings() == []
