@@ -10,364 +10,64 @@ headings are degrees, counter-clockwise seen from above, in [0, 360).
 writes the YAML form back, so that a layout round-trips exactly.
 """
 
+
 from __future__ import annotations
 
-import dataclasses
 import json
-import math
-from collections import Counter
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import networkx as nx
 import yaml
 
-from pipetopo.angles import wrap360 as wrap_deg
 from pipetopo.config import check_keys, parse_yaml
 from pipetopo.errors import LayoutError
+from pipetopo.layout_geo import layout_to_geojson, parse_geojson
+from pipetopo.layout_model import (
+    COINCIDENT_M,
+    GEOJSON_SUFFIXES,
+    LAYOUT_FORMAT,
+    NODE_KEYS,
+    NODE_KINDS,
+    PIPE_KEYS,
+    SAME_DIRECTION_DEG,
+    Exit,
+    Layout,
+    Node,
+    Pipe,
+    direction_deg,
+    fold_zero_length_pipes,
+    make_layout,
+    merge_zero_length_pipes,
+    straight_pipe,
+    wrap_deg,
+)
+from pipetopo.layout_records import build_layout, parse_node
 
-LAYOUT_FORMAT = "pipetopo.layout/1"
-NODE_KINDS = ("junction", "dead_end", "entry", "manhole", "bend")
-NODE_KEYS = ("id", "x", "y", "kind")
-PIPE_KEYS = ("id", "from", "to", "diameter_m", "length_m", "heading_from_deg", "heading_to_deg")
-GEOJSON_SUFFIXES = (".geojson", ".json")
-# Two pipe ends closer than this at one node are one direction (deg); a layout may hold such
-# parallel pipes, but the exits of a node then coincide, which callers may want to know.
-SAME_DIRECTION_DEG = 1e-6
-# Nodes closer than this (m) are at one place (EPANET pumps and valves join such pairs).
-COINCIDENT_M = 1e-6
-
-
-def direction_deg(dx: float, dy: float) -> float:
-    """Heading of the vector (dx, dy) in degrees, counter-clockwise from +x, in [0, 360)."""
-    return wrap_deg(math.degrees(math.atan2(dy, dx)))
-
-
-@dataclass(frozen=True)
-class Node:
-    """A junction, bend, dead end, manhole or entry of the network.
-
-    Attributes
-    ----------
-    id
-        Unique name.
-    x, y
-        Position in metres, world frame.
-    kind
-        One of ``junction``, ``dead_end``, ``entry``, ``manhole``, ``bend``.
-    """
-
-    id: str
-    x: float
-    y: float
-    kind: str
-
-
-@dataclass(frozen=True)
-class Pipe:
-    """A pipe between two nodes.
-
-    Attributes
-    ----------
-    id
-        Unique name.
-    source, target
-        Ids of the nodes at its two ends (contract keys ``from`` and ``to``); never equal.
-    diameter_m
-        Inner diameter in metres.
-    length_m
-        Length along the pipe in metres (the straight distance unless surveyed otherwise).
-    heading_source_deg, heading_target_deg
-        Direction the pipe leaves each end, degrees in [0, 360), world frame. For a straight
-        pipe they differ by 180°.
-    """
-
-    id: str
-    source: str
-    target: str
-    diameter_m: float
-    length_m: float
-    heading_source_deg: float
-    heading_target_deg: float
-
-    def other_end(self, node_id: str) -> str:
-        """The node at the other end from ``node_id``."""
-        if node_id == self.source:
-            return self.target
-        if node_id == self.target:
-            return self.source
-        raise ValueError(f"pipe {self.id} does not meet node {node_id}")
-
-    def heading_at(self, node_id: str) -> float:
-        """Direction (deg, world frame) the pipe leaves node ``node_id``."""
-        if node_id == self.source:
-            return self.heading_source_deg
-        if node_id == self.target:
-            return self.heading_target_deg
-        raise ValueError(f"pipe {self.id} does not meet node {node_id}")
-
-
-@dataclass(frozen=True)
-class Exit:
-    """One pipe leaving a node: its direction there and where it leads.
-
-    Attributes
-    ----------
-    heading_deg
-        Direction the pipe leaves the node, degrees in [0, 360), world frame.
-    pipe
-        The pipe.
-    to
-        The node at its other end.
-    """
-
-    heading_deg: float
-    pipe: Pipe
-    to: str
-
-
-@dataclass(frozen=True)
-class Layout:
-    """A pipe network: nodes and the pipes between them (a multigraph).
-
-    Use :func:`make_layout` or :func:`parse_layout` to build one checked; the constructor
-    itself only indexes.
-
-    Attributes
-    ----------
-    name
-        Free text.
-    nodes
-        The nodes, in file order.
-    pipes
-        The pipes, in file order.
-    folded
-        ``{node id folded away: the node id it was folded into}`` when zero-length pipes
-        between coincident nodes were folded (:func:`fold_zero_length_pipes`), else empty.
-    """
-
-    name: str
-    nodes: tuple[Node, ...]
-    pipes: tuple[Pipe, ...]
-    folded: dict[str, str] = field(default_factory=dict, compare=False)
-    _node_index: dict[str, Node] = field(init=False, repr=False, compare=False)
-    _pipe_index: dict[str, Pipe] = field(init=False, repr=False, compare=False)
-    _exits: dict[str, tuple[Exit, ...]] = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "_node_index", {n.id: n for n in self.nodes})
-        object.__setattr__(self, "_pipe_index", {p.id: p for p in self.pipes})
-        exits: dict[str, list[Exit]] = {n.id: [] for n in self.nodes}
-        for pipe in self.pipes:
-            for end in (pipe.source, pipe.target):
-                if end in exits:
-                    exits[end].append(Exit(pipe.heading_at(end), pipe, pipe.other_end(end)))
-        ordered = {
-            node: tuple(sorted(found, key=lambda e: (e.heading_deg, e.pipe.id)))
-            for node, found in exits.items()
-        }
-        object.__setattr__(self, "_exits", ordered)
-
-    def node(self, node_id: str) -> Node:
-        """The node named ``node_id`` (KeyError if unknown)."""
-        return self._node_index[node_id]
-
-    def pipe(self, pipe_id: str) -> Pipe:
-        """The pipe named ``pipe_id`` (KeyError if unknown)."""
-        return self._pipe_index[pipe_id]
-
-    def has_node(self, node_id: str) -> bool:
-        return node_id in self._node_index
-
-    def exits(self, node_id: str) -> tuple[Exit, ...]:
-        """The pipes leaving ``node_id``, sorted by heading (then pipe id)."""
-        return self._exits[node_id]
-
-    def exits_deg(self, node_id: str) -> tuple[float, ...]:
-        """Headings (deg, world frame, [0, 360), ascending) of the pipes at ``node_id``."""
-        return tuple(e.heading_deg for e in self._exits[node_id])
-
-    def degree(self, node_id: str) -> int:
-        """Number of pipe ends at ``node_id`` (its exit count)."""
-        return len(self._exits[node_id])
-
-    def neighbours(self, node_id: str) -> tuple[str, ...]:
-        """Distinct nodes one pipe away from ``node_id``, in exit order."""
-        seen: dict[str, None] = {}
-        for exit_ in self._exits[node_id]:
-            seen.setdefault(exit_.to, None)
-        return tuple(seen)
-
-    @property
-    def entry(self) -> Node:
-        """Where a mission starts: the first node of kind ``entry``, else the first node."""
-        for node in self.nodes:
-            if node.kind == "entry":
-                return node
-        return self.nodes[0]
-
-    @property
-    def independent_loops(self) -> int:
-        """Cycle rank E - V + C of the multigraph (C = connected components)."""
-        return len(self.pipes) - len(self.nodes) + nx.number_connected_components(self.graph())
-
-    def graph(self) -> nx.MultiGraph:
-        """The layout as a networkx MultiGraph (node attributes x, y, kind; edge key = pipe id)."""
-        graph = nx.MultiGraph(name=self.name)
-        for node in self.nodes:
-            graph.add_node(node.id, x=node.x, y=node.y, kind=node.kind)
-        for pipe in self.pipes:
-            graph.add_edge(
-                pipe.source, pipe.target, key=pipe.id, id=pipe.id, diameter_m=pipe.diameter_m,
-                length_m=pipe.length_m, heading_source_deg=pipe.heading_source_deg,
-                heading_target_deg=pipe.heading_target_deg, source=pipe.source,
-            )
-        return graph
-
-
-# ---------------------------------------------------------------------------------------------
-# Building and checking
-# ---------------------------------------------------------------------------------------------
-
-
-def _listing(ids: list[str], most: int = 8) -> str:
-    shown = ", ".join(ids[:most])
-    return shown + (f" (and {len(ids) - most} more)" if len(ids) > most else "")
-
-
-def make_layout(name: str, nodes: list[Node] | tuple[Node, ...], pipes: list[Pipe] | tuple[Pipe, ...],
-                source: str | Path | None = None, folded: dict[str, str] | None = None) -> Layout:
-    """Check nodes and pipes and build a :class:`Layout`.
-
-    Raises
-    ------
-    LayoutError
-        Naming the offending ids: duplicate node or pipe ids, a pipe end at an unknown node,
-        a pipe from a node to itself, a node without pipes (a dangling node), a length or
-        diameter that is not positive and finite, an unknown node kind.
-    """
-    for label, ids in (("node", [n.id for n in nodes]), ("pipe", [p.id for p in pipes])):
-        duplicates = sorted(i for i, count in Counter(ids).items() if count > 1)
-        if duplicates:
-            raise LayoutError(f"duplicate {label} ids: {_listing(duplicates)}", source)
-    if not nodes:
-        raise LayoutError("the layout has no nodes", source)
-    bad_kind = [f"{n.id} ({n.kind!r})" for n in nodes if n.kind not in NODE_KINDS]
-    if bad_kind:
-        raise LayoutError(
-            f"unknown node kind at {_listing(bad_kind)}; kinds: {', '.join(NODE_KINDS)}", source
-        )
-    bad_xy = [n.id for n in nodes if not (math.isfinite(n.x) and math.isfinite(n.y))]
-    if bad_xy:
-        raise LayoutError(f"node coordinates not finite at {_listing(bad_xy)}", source)
-    known = {n.id for n in nodes}
-    unknown = [f"{p.id} -> {end}" for p in pipes for end in (p.source, p.target) if end not in known]
-    if unknown:
-        raise LayoutError(f"pipes to unknown nodes: {_listing(unknown)}", source)
-    loops = [f"{p.id} at {p.source}" for p in pipes if p.source == p.target]
-    if loops:
-        raise LayoutError(f"pipes that start and end at one node: {_listing(loops)}", source)
-    zero = [p.id for p in pipes if not (math.isfinite(p.length_m) and p.length_m > 0.0)]
-    if zero:
-        hint = ""
-        if any(p.length_m == 0.0 for p in pipes):
-            hint = " (a pump or valve between coincident nodes? --merge-zero-length folds those)"
-        raise LayoutError(f"pipes of zero or invalid length: {_listing(zero)}{hint}", source)
-    thin = [p.id for p in pipes if not (math.isfinite(p.diameter_m) and p.diameter_m > 0.0)]
-    if thin:
-        raise LayoutError(f"pipes of zero or invalid diameter: {_listing(thin)}", source)
-    bad_heading = [
-        p.id for p in pipes
-        if not (math.isfinite(p.heading_source_deg) and math.isfinite(p.heading_target_deg))
-    ]
-    if bad_heading:
-        raise LayoutError(f"pipe headings not finite: {_listing(bad_heading)}", source)
-    used = {end for p in pipes for end in (p.source, p.target)}
-    lonely = [n.id for n in nodes if n.id not in used]
-    if lonely:
-        raise LayoutError(f"nodes without any pipe: {_listing(lonely)}", source)
-    return Layout(name=name, nodes=tuple(nodes), pipes=tuple(pipes), folded=dict(folded or {}))
-
-
-def straight_pipe(pipe_id: str, a: Node, b: Node, diameter_m: float) -> Pipe:
-    """A straight pipe from ``a`` to ``b``: length and headings from the coordinates."""
-    heading = direction_deg(b.x - a.x, b.y - a.y)
-    return Pipe(pipe_id, a.id, b.id, float(diameter_m), math.hypot(b.x - a.x, b.y - a.y),
-                heading, wrap_deg(heading + 180.0))
-
-
-def _text_id(value: Any, what: str, source: str | Path | None) -> str:
-    if isinstance(value, bool) or not isinstance(value, (str, int)) or str(value).strip() == "":
-        raise LayoutError(f"{what} must be a non-empty name, got {value!r}", source)
-    return str(value)
-
-
-def _float(record: dict[str, Any], key: str, what: str, source: str | Path | None) -> float | None:
-    """``record[key]`` as a finite float, or None when absent or null."""
-    value = record.get(key)
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise LayoutError(f"{what}: '{key}' must be a finite number, got {value!r}", source)
-    return float(value)
-
-
-def _parse_node(record: Any, index: int, source: str | Path | None) -> Node:
-    if not isinstance(record, dict):
-        raise LayoutError(f"node #{index + 1} must be a mapping, got {record!r}", source)
-    if "id" not in record:
-        raise LayoutError(f"node #{index + 1} has no 'id'", source)
-    node_id = _text_id(record["id"], f"node #{index + 1} id", source)
-    check_keys(record, NODE_KEYS, f"node {node_id}", LayoutError, source)
-    coordinates = []
-    for key in ("x", "y"):
-        value = _float(record, key, f"node {node_id}", source)
-        if value is None:
-            raise LayoutError(f"node {node_id} has no '{key}'", source)
-        coordinates.append(value)
-    kind = record.get("kind", "junction")
-    if not isinstance(kind, str):
-        raise LayoutError(f"node {node_id}: 'kind' must be text, got {kind!r}", source)
-    return Node(node_id, coordinates[0], coordinates[1], kind)
-
-
-def _parse_pipe(record: Any, index: int, nodes: dict[str, Node], source: str | Path | None) -> Pipe:
-    if not isinstance(record, dict):
-        raise LayoutError(f"pipe #{index + 1} must be a mapping, got {record!r}", source)
-    if "id" not in record:
-        raise LayoutError(f"pipe #{index + 1} has no 'id'", source)
-    pipe_id = _text_id(record["id"], f"pipe #{index + 1} id", source)
-    check_keys(record, PIPE_KEYS, f"pipe {pipe_id}", LayoutError, source)
-    ends = []
-    for key in ("from", "to"):
-        if record.get(key) is None:
-            raise LayoutError(f"pipe {pipe_id} has a dangling end: no '{key}' node", source)
-        ends.append(_text_id(record[key], f"pipe {pipe_id} '{key}'", source))
-    a_id, b_id = ends
-    for end in ends:
-        if end not in nodes:
-            raise LayoutError(f"pipes to unknown nodes: {pipe_id} -> {end}", source)
-    a, b = nodes[a_id], nodes[b_id]
-    diameter = _float(record, "diameter_m", f"pipe {pipe_id}", source)
-    if diameter is None:
-        raise LayoutError(f"pipe {pipe_id} has no 'diameter_m'", source)
-    straight = math.hypot(b.x - a.x, b.y - a.y)
-    length = _float(record, "length_m", f"pipe {pipe_id}", source)
-    heading_from = _float(record, "heading_from_deg", f"pipe {pipe_id}", source)
-    heading_to = _float(record, "heading_to_deg", f"pipe {pipe_id}", source)
-    if (heading_from is None or heading_to is None) and straight == 0.0 and a_id != b_id and length:
-        raise LayoutError(
-            f"pipe {pipe_id}: its ends {a_id} and {b_id} coincide, so it needs heading_from_deg "
-            "and heading_to_deg", source,
-        )
-    line = direction_deg(b.x - a.x, b.y - a.y)
-    return Pipe(
-        id=pipe_id, source=a_id, target=b_id, diameter_m=diameter,
-        length_m=straight if length is None else length,
-        heading_source_deg=line if heading_from is None else wrap_deg(heading_from),
-        heading_target_deg=wrap_deg(line + 180.0) if heading_to is None else wrap_deg(heading_to),
-    )
+__all__ = [
+    "COINCIDENT_M",
+    "GEOJSON_SUFFIXES",
+    "LAYOUT_FORMAT",
+    "NODE_KEYS",
+    "NODE_KINDS",
+    "PIPE_KEYS",
+    "SAME_DIRECTION_DEG",
+    "Exit",
+    "Layout",
+    "Node",
+    "Pipe",
+    "direction_deg",
+    "dump_layout",
+    "fold_zero_length_pipes",
+    "layout_to_dict",
+    "layout_to_geojson",
+    "load_layout",
+    "make_layout",
+    "merge_zero_length_pipes",
+    "parse_geojson",
+    "parse_layout",
+    "straight_pipe",
+    "wrap_deg",
+]
 
 
 def parse_layout(data: Any, source: str | Path | None = None, default_name: str = "layout",
@@ -409,85 +109,8 @@ def parse_layout(data: Any, source: str | Path | None = None, default_name: str 
         raise LayoutError("'nodes' must be a non-empty list", source)
     if not isinstance(raw_pipes, list):
         raise LayoutError("'pipes' must be a list", source)
-    nodes = [_parse_node(r, i, source) for i, r in enumerate(raw_nodes)]
-    return _finish(str(data.get("name", default_name)), nodes, raw_pipes, source, merge_zero_length)
-
-
-def _finish(name: str, nodes: list[Node], raw_pipes: list[Any], source: str | Path | None,
-            merge_zero_length: bool = False) -> Layout:
-    duplicates = sorted(i for i, count in Counter(n.id for n in nodes).items() if count > 1)
-    if duplicates:
-        raise LayoutError(f"duplicate node ids: {_listing(duplicates)}", source)
-    index = {n.id: n for n in nodes}
-    pipe_ids = [
-        str(r["id"]) for r in raw_pipes if isinstance(r, dict) and isinstance(r.get("id"), (str, int))
-    ]
-    duplicates = sorted(i for i, count in Counter(pipe_ids).items() if count > 1)
-    if duplicates:
-        raise LayoutError(f"duplicate pipe ids: {_listing(duplicates)}", source)
-    dangling = [
-        str(r.get("id", f"#{i + 1}")) for i, r in enumerate(raw_pipes)
-        if isinstance(r, dict) and (r.get("from") is None or r.get("to") is None)
-    ]
-    if dangling:
-        raise LayoutError(f"pipes with a dangling end (no 'from' or 'to' node): {_listing(dangling)}", source)
-    unknown = [
-        f"{r['id']} -> {r[key]}" for r in raw_pipes if isinstance(r, dict) and "id" in r
-        for key in ("from", "to") if str(r[key]) not in index
-    ]
-    if unknown:
-        raise LayoutError(f"pipes to unknown nodes: {_listing(unknown)}", source)
-    pipes = [_parse_pipe(r, i, index, source) for i, r in enumerate(raw_pipes)]
-    folded: dict[str, str] = {}
-    if merge_zero_length:
-        nodes, pipes, folded = fold_zero_length_pipes(nodes, pipes)
-    return make_layout(name, nodes, pipes, source, folded)
-
-
-def merge_zero_length_pipes(nodes: list[Node], pipes: list[Pipe]) -> tuple[list[Node], list[Pipe]]:
-    """:func:`fold_zero_length_pipes` without the names of the folded nodes."""
-    kept_nodes, kept_pipes, _ = fold_zero_length_pipes(nodes, pipes)
-    return kept_nodes, kept_pipes
-
-
-def fold_zero_length_pipes(nodes: list[Node],
-                           pipes: list[Pipe]) -> tuple[list[Node], list[Pipe], dict[str, str]]:
-    """Fold every zero-length pipe between two coincident nodes into one node.
-
-    EPANET models a pump or valve as a link of no length between two nodes at one place; to a
-    robot that is one junction. The first end's id, position and kind are kept, the other end's
-    pipes are re-attached to it. Zero-length pipes between nodes that do not coincide are left
-    alone (and :func:`make_layout` rejects them).
-
-    Returns
-    -------
-    (nodes, pipes, folded)
-        New lists (the input is not changed) and ``{folded node id: the kept node id}``.
-    """
-    index = {n.id: n for n in nodes}
-    alias: dict[str, str] = {}
-
-    def root(node_id: str) -> str:
-        while node_id in alias:
-            node_id = alias[node_id]
-        return node_id
-
-    for pipe in pipes:
-        a, b = root(pipe.source), root(pipe.target)
-        if pipe.length_m != 0.0 or a == b:
-            continue
-        if math.hypot(index[a].x - index[b].x, index[a].y - index[b].y) <= COINCIDENT_M:
-            alias[b] = a
-    if not alias:
-        return list(nodes), list(pipes), {}
-    kept_nodes = [n for n in nodes if n.id not in alias]
-    kept_pipes = []
-    for pipe in pipes:
-        a, b = root(pipe.source), root(pipe.target)
-        if a == b and pipe.length_m == 0.0:
-            continue
-        kept_pipes.append(dataclasses.replace(pipe, source=a, target=b))
-    return kept_nodes, kept_pipes, {node_id: root(node_id) for node_id in sorted(alias)}
+    nodes = [parse_node(r, i, source) for i, r in enumerate(raw_nodes)]
+    return build_layout(str(data.get("name", default_name)), nodes, raw_pipes, source, merge_zero_length)
 
 
 def load_layout(path: str | Path, merge_zero_length: bool = False, crs: str | None = None) -> Layout:
@@ -545,10 +168,3 @@ def layout_to_dict(layout: Layout) -> dict[str, Any]:
 def dump_layout(layout: Layout) -> str:
     """The layout as ``layout.yaml`` text; :func:`load_layout` reads it back exactly."""
     return yaml.safe_dump(layout_to_dict(layout), sort_keys=False, allow_unicode=True, width=100)
-
-
-# GeoJSON reading and writing, lon/lat and CRS checks live in layout_geo (imported last: it
-# builds on the names above).
-from pipetopo.layout_geo import layout_to_geojson, parse_geojson  # noqa: E402
-
-__all__ = ["layout_to_geojson", "parse_geojson"]

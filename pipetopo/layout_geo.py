@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from pipetopo.errors import LayoutError
-from pipetopo.layout import PIPE_KEYS, Layout, Node, _finish, _text_id, direction_deg
+from pipetopo.layout_model import PIPE_KEYS, Layout, Node, direction_deg
+from pipetopo.layout_records import build_layout, text_id
 
 GIS_HINT = "pip install 'pipetopo[gis]'"
 # Beyond its area of use a CRS is still defined, but a zone is commonly used a little past its
@@ -172,7 +173,7 @@ def parse_geojson(data: dict[str, Any], source: str | Path | None = None,
         if kind == "Point":
             if feature_id is None:
                 raise LayoutError(f"Point feature #{i + 1} has no 'id'", source)
-            node_id = _text_id(feature_id, f"Point feature #{i + 1} id", source)
+            node_id = text_id(feature_id, f"Point feature #{i + 1} id", source)
             x, y = _xy(geometry.get("coordinates"), f"node {node_id}", source)
             node_kind = properties.get("kind", "junction")
             if not isinstance(node_kind, str):
@@ -211,7 +212,7 @@ def parse_geojson(data: dict[str, Any], source: str | Path | None = None,
             record.setdefault("heading_from_deg", direction_deg(*first))
             record.setdefault("heading_to_deg", direction_deg(*last))
     name = data.get("name", (data.get("properties") or {}).get("name", default_name))
-    return _finish(str(name), nodes, raw_pipes, source, merge_zero_length)
+    return build_layout(str(name), nodes, raw_pipes, source, merge_zero_length)
 
 
 def layout_to_geojson(layout: Layout) -> dict[str, Any]:

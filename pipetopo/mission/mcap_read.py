@@ -28,10 +28,9 @@ from pipetopo.mission.mcap_records import (
     DamagedMcapError,
     McapFile,
     Message,
-    ScanState,
     Schema,
-    scan,
 )
+from pipetopo.mission.mcap_scan import ScanState, scan
 from pipetopo.mission.model import Camera, Mission
 from pipetopo.mission.ros_messages import ROLE_TYPES
 

@@ -7,9 +7,10 @@ that remain before anything is read, chunks are decompressed only up to the size
 states (itself bounded by ``mission.max_chunk_bytes``), and every CRC the writer stored (chunk,
 data section, summary) is checked.
 
-One pass over the data section (:func:`scan`) yields schemas, channels and messages with the
-place of every message, so a message's data can be read again later (:class:`McapFile.message_data`)
-by seeking to its chunk; only the chunk last used is kept decompressed.
+One pass over the data section (:func:`pipetopo.mission.mcap_scan.scan`) yields schemas,
+channels and messages with the place of every message, so a message's data can be read again
+later (:class:`McapFile.message_data`) by seeking to its chunk; only the chunk last used is
+kept decompressed. This module holds the records, their fields and the open file.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ import contextlib
 import os
 import struct
 import zlib
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -86,7 +86,7 @@ class Metadata:
     entries: dict[str, str]
 
 
-class _Fields:
+class RecordFields:
     """Sequential little-endian fields of one record, every read checked against its end."""
 
     def __init__(self, data: bytes | memoryview, what: str, path: Path, offset: int):
@@ -131,7 +131,7 @@ class _Fields:
         return self._take(len(self.data) - self.pos)
 
     def text_map(self) -> dict[str, str]:
-        inner = _Fields(self._take(self.u32()), self.what, self.path, self.offset)
+        inner = RecordFields(self._take(self.u32()), self.what, self.path, self.offset)
         found = {}
         while inner.pos < len(inner.data):
             key = inner.string()
@@ -139,16 +139,17 @@ class _Fields:
         return found
 
 
-def _schema(fields: _Fields) -> Schema:
+def schema_record(fields: RecordFields) -> Schema:
     return Schema(fields.u16(), fields.string(), fields.string(), fields.blob32())
 
 
-def _channel(fields: _Fields) -> Channel:
+def channel_record(fields: RecordFields) -> Channel:
     return Channel(fields.u16(), fields.u16(), fields.string(), fields.string(), fields.text_map())
 
 
 class McapFile:
-    """An open MCAP file: checked magic, bounded reads, and the data of messages found by :func:`scan`.
+    """An open MCAP file: checked magic, bounded reads, and the data of messages a scan found
+    (:func:`pipetopo.mission.mcap_scan.scan`).
 
     Parameters
     ----------
@@ -235,7 +236,7 @@ class McapFile:
                 raise DamagedMcapError(f"no chunk record at byte {offset}", self.path, offset)
             self.check_length(offset, length, "chunk")
             content = self.read_at(offset + RECORD_HEAD, length, "chunk record")
-        fields = _Fields(content, "chunk", self.path, offset)
+        fields = RecordFields(content, "chunk", self.path, offset)
         fields.u64(), fields.u64()  # message start and end time
         size, crc = fields.u64(), fields.u32()
         compression = fields.string()
@@ -256,7 +257,7 @@ class McapFile:
         return records
 
     def message_data(self, place: MessagePlace) -> bytes:
-        """The data of a message found by :func:`scan`."""
+        """The data of a message found by :func:`~pipetopo.mission.mcap_scan.scan`."""
         if place.chunk < 0:
             return self.read_at(place.offset, place.length, "message data")
         records = self.chunk_records(place.chunk)
@@ -309,197 +310,3 @@ def decompress(payload: bytes | memoryview, compression: str, size: int, path: P
             f"chunk at byte {offset}: decompressed to {len(data)} bytes, its record says {size}", path, offset
         )
     return data
-
-
-@dataclass
-class ScanState:
-    """What one pass found besides messages: header, metadata, the footer and damage."""
-
-    profile: str = ""
-    library: str = ""
-    attachments: int = 0
-    metadata: tuple[Metadata, ...] = ()
-    complete: bool = False
-    summary_checked: bool = False
-
-
-def _inner_records(mcap: McapFile, chunk_offset: int, records: bytes) -> Iterator[Schema | Channel | Message]:
-    pos = 0
-    while pos < len(records):
-        if pos + RECORD_HEAD > len(records):
-            raise DamagedMcapError(
-                f"chunk at byte {chunk_offset}: a record header runs past its end", mcap.path, chunk_offset
-            )
-        opcode, length = RECORD.unpack_from(records, pos)
-        start = pos + RECORD_HEAD
-        if start + length > len(records):
-            raise DamagedMcapError(
-                f"chunk at byte {chunk_offset}: a record claims {length} bytes beyond the chunk's end",
-                mcap.path,
-                chunk_offset,
-            )
-        if opcode == OP_MESSAGE:
-            if length < MESSAGE_HEAD.size:
-                raise DamagedMcapError(f"chunk at byte {chunk_offset}: a message record of {length} bytes",
-                                       mcap.path, chunk_offset)
-            channel, sequence, log_time, publish_time = MESSAGE_HEAD.unpack_from(records, start)
-            place = MessagePlace(chunk_offset, start + MESSAGE_HEAD.size, length - MESSAGE_HEAD.size)
-            yield Message(channel, sequence, log_time, publish_time, place)
-        elif opcode in (OP_SCHEMA, OP_CHANNEL):
-            fields = _Fields(memoryview(records)[start : start + length], "schema", mcap.path, chunk_offset)
-            yield _schema(fields) if opcode == OP_SCHEMA else _channel(fields)
-        pos = start + length
-
-
-def scan(mcap: McapFile, state: ScanState) -> Iterator[Schema | Channel | Message]:
-    """One pass over the data section, yielding schemas, channels and messages in file order.
-
-    ``state`` is filled as the pass goes (header, metadata, whether the footer and summary were
-    reached and checked). Damage raises :class:`DamagedMcapError` naming the byte; what was yielded
-    before it stays valid.
-    """
-    path, size = mcap.path, mcap.size
-    pos = len(MAGIC)
-    crc = zlib.crc32(MAGIC)
-    with open(path, "rb", buffering=BLOCK) as handle:
-        handle.seek(pos)
-        while True:
-            if pos == size:
-                raise DamagedMcapError(
-                    f"truncated: the file ends at byte {size} without a footer (no closing records)",
-                    path,
-                    pos,
-                )
-            if pos + RECORD_HEAD > size:
-                raise DamagedMcapError(
-                    f"truncated: the file ends at byte {size}, inside the record at byte {pos}", path, pos
-                )
-            head = handle.read(RECORD_HEAD)
-            opcode, length = struct.unpack("<BQ", head)
-            if pos == len(MAGIC) and opcode != OP_HEADER:
-                raise DamagedMcapError(f"no header record at byte {pos} (opcode {opcode:#04x})", path, pos)
-            mcap.check_length(pos, length, _opcode_name(opcode))
-            if opcode == OP_DATA_END:
-                content = handle.read(length)
-                stored = struct.unpack_from("<I", content)[0] if length >= 4 else 0
-                if stored != 0 and stored != crc:
-                    raise DamagedMcapError(
-                        f"data section CRC mismatch (checked at byte {pos}): the file is corrupt", path, pos
-                    )
-                _check_summary(mcap, pos + RECORD_HEAD + length, state)
-                state.complete = True
-                return
-            if opcode == OP_FOOTER:
-                # No data end record: a file that ends its data with the footer (old writers).
-                state.complete = True
-                return
-            wanted = opcode in (OP_HEADER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_METADATA)
-            crc = zlib.crc32(head, crc)
-            if wanted:
-                if opcode == OP_CHUNK and length > mcap.max_chunk_bytes + 4096:
-                    raise DamagedMcapError(
-                        f"chunk record at byte {pos} of {length} bytes exceeds "
-                        f"mission.max_chunk_bytes ({mcap.max_chunk_bytes})",
-                        path,
-                        pos,
-                    )
-                content = handle.read(length)
-                if len(content) != length:
-                    raise DamagedMcapError(f"truncated: the record at byte {pos} is cut off", path, pos)
-                crc = zlib.crc32(content, crc)
-                yield from _record(mcap, opcode, pos, content, state)
-            else:
-                if opcode == OP_ATTACHMENT:
-                    state.attachments += 1
-                left = length
-                while left:
-                    block = handle.read(min(left, BLOCK))
-                    if not block:
-                        raise DamagedMcapError(f"truncated: the record at byte {pos} is cut off", path, pos)
-                    crc = zlib.crc32(block, crc)
-                    left -= len(block)
-            pos += RECORD_HEAD + length
-
-
-def _record(
-    mcap: McapFile, opcode: int, pos: int, content: bytes, state: ScanState
-) -> Iterator[Schema | Channel | Message]:
-    fields = _Fields(content, _opcode_name(opcode), mcap.path, pos)
-    if opcode == OP_HEADER:
-        state.profile, state.library = fields.string(), fields.string()
-    elif opcode == OP_SCHEMA:
-        yield _schema(fields)
-    elif opcode == OP_CHANNEL:
-        yield _channel(fields)
-    elif opcode == OP_MESSAGE:
-        channel, sequence, log_time, publish_time = fields.u16(), fields.u32(), fields.u64(), fields.u64()
-        data_start = pos + RECORD_HEAD + fields.pos
-        yield Message(
-            channel, sequence, log_time, publish_time, MessagePlace(-1, data_start, len(content) - fields.pos)
-        )
-    elif opcode == OP_CHUNK:
-        records = mcap.chunk_records(pos, content)
-        yield from _inner_records(mcap, pos, records)
-    elif opcode == OP_METADATA:
-        state.metadata = (*state.metadata, Metadata(fields.string(), fields.text_map()))
-
-
-def _check_summary(mcap: McapFile, summary_start_guess: int, state: ScanState) -> None:
-    """Check the footer, the closing magic and the summary's CRC (the summary itself is not needed)."""
-    path, size = mcap.path, mcap.size
-    if size - len(MAGIC) - FOOTER_BYTES < summary_start_guess:
-        raise DamagedMcapError(f"truncated: the file ends at byte {size}, before its footer", path, size)
-    tail = mcap.read_at(size - len(MAGIC), len(MAGIC), "closing magic")
-    if tail != MAGIC:
-        raise DamagedMcapError(
-            f"truncated or corrupt: no closing magic at byte {size - len(MAGIC)}", path, size - len(MAGIC)
-        )
-    footer_at = size - len(MAGIC) - FOOTER_BYTES
-    footer = mcap.read_at(footer_at, FOOTER_BYTES, "footer")
-    opcode, length, summary_start, _, summary_crc = struct.unpack("<BQQQI", footer)
-    if opcode != OP_FOOTER or length != 20:
-        raise DamagedMcapError(f"corrupt footer at byte {footer_at}", path, footer_at)
-    if summary_start and not summary_start_guess <= summary_start <= footer_at:
-        raise DamagedMcapError(
-            f"corrupt footer at byte {footer_at}: summary start {summary_start} outside the file",
-            path,
-            footer_at,
-        )
-    if summary_crc:
-        start = summary_start or footer_at
-        crc = 0
-        with open(path, "rb", buffering=BLOCK) as handle:
-            handle.seek(start)
-            left = footer_at + FOOTER_BYTES - 4 - start
-            while left:
-                block = handle.read(min(left, BLOCK))
-                if not block:
-                    break
-                crc = zlib.crc32(block, crc)
-                left -= len(block)
-        if crc != summary_crc:
-            raise DamagedMcapError(
-                f"summary CRC mismatch (footer at byte {footer_at}): the summary is corrupt", path, footer_at
-            )
-    state.summary_checked = True
-
-
-def _opcode_name(opcode: int) -> str:
-    names = {
-        OP_HEADER: "header",
-        OP_FOOTER: "footer",
-        OP_SCHEMA: "schema",
-        OP_CHANNEL: "channel",
-        OP_MESSAGE: "message",
-        OP_CHUNK: "chunk",
-        OP_MESSAGE_INDEX: "message index",
-        OP_CHUNK_INDEX: "chunk index",
-        OP_ATTACHMENT: "attachment",
-        OP_ATTACHMENT_INDEX: "attachment index",
-        OP_STATISTICS: "statistics",
-        OP_METADATA: "metadata",
-        OP_METADATA_INDEX: "metadata index",
-        OP_SUMMARY_OFFSET: "summary offset",
-        OP_DATA_END: "data end",
-    }
-    return names.get(opcode, f"unknown (opcode {opcode:#04x})")

@@ -345,7 +345,8 @@ def test_a_bag_without_camera_says_so(tmp_path: Path) -> None:
 
 def test_the_fast_field_reader_agrees_with_the_schema_decoders(tmp_path: Path) -> None:
     from pipetopo.mission import fast_cdr
-    from pipetopo.mission.mcap_records import Channel, McapFile, Message, ScanState, Schema, scan
+    from pipetopo.mission.mcap_records import Channel, McapFile, Message, Schema
+    from pipetopo.mission.mcap_scan import ScanState, scan
 
     write_rosbags_bag(tmp_path / "bag", ["mono16"])
     items = _images(CONFIG.topics.image_compressed, count=2, fmt="bgr8; png compressed bgr8")

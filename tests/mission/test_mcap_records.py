@@ -11,7 +11,8 @@ from pipetopo.config import default_config
 from pipetopo.errors import MissionError
 from pipetopo.mission import load_mission
 from pipetopo.mission.convert import convert
-from pipetopo.mission.mcap_records import DamagedMcapError, McapFile, ScanState, scan
+from pipetopo.mission.mcap_records import DamagedMcapError, McapFile
+from pipetopo.mission.mcap_scan import ScanState, scan
 from pipetopo.mission.mcap_write import WriteOptions
 from tests.conftest import REPO
 

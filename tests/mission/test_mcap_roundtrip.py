@@ -87,7 +87,8 @@ def test_folder_to_bag_and_back_keeps_everything(
 
 
 def test_uncompressed_split_rosbag2_reads_the_same(tree6: Mission, tmp_path: Path) -> None:
-    from pipetopo.mission.mcap_records import McapFile, ScanState, scan
+    from pipetopo.mission.mcap_records import McapFile
+    from pipetopo.mission.mcap_scan import ScanState, scan
     from pipetopo.mission.mcap_write import WriteOptions
 
     convert(
