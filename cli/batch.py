@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 from typing import Any
 
 import click
-from pipetopo.cli.common import config_options, print_json, quiet, show_warnings
-from tqdm import tqdm
+from pipetopo.cli.common import bound_options, config_options, parse_bounds, print_json, quiet, show_warnings
 
-from pipetopo.batch.run import EXECUTORS, BatchOptions, run_batch
-from pipetopo.evaluate.metrics import METRIC_NAMES
-from pipetopo.evaluate.run import check_bound_names, parse_bound
+# Only what --help needs at import: the batch machinery (and through it the configuration,
+# numpy, OpenCV) is imported when the command runs.
+EXECUTORS = ("local", "dask")  # pipetopo.batch.run.EXECUTORS (a test checks they agree)
 
 
 def _line(row: dict[str, Any]) -> str:
@@ -40,11 +40,13 @@ class _Reporter:
     def __init__(self, as_json: bool):
         self.stream = sys.stderr if as_json else sys.stdout
         self.quiet = quiet()
-        self.bar: tqdm | None = None
+        self.bar: Any = None
         self.tty = sys.stderr.isatty() and not self.quiet
 
     def __call__(self, row: dict[str, Any], total: int) -> None:
         if self.tty and self.bar is None:
+            from tqdm import tqdm
+
             self.bar = tqdm(total=total, desc="missions", unit="mission", file=sys.stderr,
                             dynamic_ncols=True, leave=False)
         important = row["status"] == "failed" or bool(row["bounds_missed"])
@@ -59,6 +61,7 @@ class _Reporter:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+            self.bar = None
 
 
 @click.command("batch")
@@ -80,10 +83,7 @@ class _Reporter:
               help="local: a process pool on this machine; dask: tasks on a dask.distributed cluster.")
 @click.option("--scheduler", default=None, metavar="ADDRESS",
               help="The Dask scheduler (tcp://host:8786) for --executor dask.")
-@click.option("--fail-under", "fail_under", multiple=True, metavar="METRIC=VALUE",
-              help="Exit 1 when an evaluated mission's metric is below VALUE (repeatable).")
-@click.option("--fail-over", "fail_over", multiple=True, metavar="METRIC=VALUE",
-              help="Exit 1 when an evaluated mission's metric is above VALUE (repeatable).")
+@bound_options
 @click.option("--json", "as_json", is_flag=True,
               help="Print summary.json on stdout (per-mission lines go to stderr).")
 @config_options
@@ -100,28 +100,55 @@ def batch_command(ctx: click.Context, archive: Path, out_dir: Path, jobs: int, f
     Each mission's outputs are published atomically; a lock on OUT refuses a second run.
 
     Exit codes: 0 every mission ok or skipped; 1 some failed or missed a --fail-under /
-    --fail-over bound; 2 bad arguments or OUT in use. See docs/batch.md (cron, Dask).
+    --fail-over bound; 2 bad arguments (a bad --config or --set included: nothing is run) or
+    OUT in use; 130 / 143 interrupted or terminated (the unfinished missions are recorded
+    and rerun next time). See docs/batch.md (cron, Dask).
 
     \b
       pipetopo batch /data/inspections --out /data/maps --jobs 2
       pipetopo batch ARCHIVE --out OUT --fail-under visits_correct=0.95 --json
       pipetopo batch ARCHIVE --out OUT --executor dask --scheduler tcp://head:8786
     """
-    bounds = tuple([parse_bound(b, "under") for b in fail_under]
-                   + [parse_bound(b, "over") for b in fail_over])
-    check_bound_names(bounds, METRIC_NAMES)  # an unknown metric: exit 2 before any mission
+    from pipetopo.batch.run import BatchInterrupted, BatchOptions, run_batch
+
+    bounds = tuple(parse_bounds(fail_under, fail_over))
+    if bounds:  # an unknown metric: exit 2 before any mission
+        from pipetopo.evaluate.metrics import METRIC_NAMES
+        from pipetopo.evaluate.run import check_bound_names
+
+        check_bound_names(bounds, METRIC_NAMES)
     options = BatchOptions(archive, out_dir, config_files, overrides, jobs, force, verify, prune, timeout_s,
                            memory_mb, executor, scheduler, bounds)
     reporter = _Reporter(as_json)
     try:
         result = run_batch(options, reporter)
+    except BatchInterrupted as stopped:
+        reporter.close()
+        _interrupted(stopped, as_json)
+        ctx.exit(stopped.exit_code)
     finally:
         reporter.close()
     show_warnings(result.warnings)
     if as_json:
         print_json(result.document)
     elif not quiet():
-        counts = result.document["counts"]
-        click.echo(", ".join(f"{n} {status}" for status, n in counts.items() if n)
-                   + f"; summary in {Path(result.document['out']) / 'summary.csv'}")
+        click.echo(f"{_counts(result.document)}; summary in {Path(result.document['out']) / 'summary.csv'}")
     ctx.exit(result.exit_code)
+
+
+def _counts(document: dict[str, Any]) -> str:
+    text = ", ".join(f"{n} {status}" for status, n in document["counts"].items() if n) or "no missions"
+    skipped = document["folders_not_searched"]
+    return text + (f"; {skipped} folder{'s' if skipped > 1 else ''} not searched (warnings above)"
+                   if skipped else "")
+
+
+def _interrupted(stopped: Any, as_json: bool) -> None:
+    """What an interrupted run did, on stderr even with -q (summary.json on stdout with --json)."""
+    document = stopped.result.document
+    what = "terminated" if stopped.exit_code == 128 + signal.SIGTERM else "interrupted"
+    out = Path(document["out"])
+    click.echo(f"error: {what}: {_counts(document)}; the interrupted missions are recorded in "
+               f"{stopped.manifest} and run again next time; summary in {out / 'summary.csv'}", err=True)
+    if as_json:
+        print_json(document)

@@ -11,6 +11,7 @@ import click
 
 if TYPE_CHECKING:
     from pipetopo.config import Config
+    from pipetopo.evaluate.run import Bound
 
 # build-map's --out default: ./pipetopo-out/<mission folder's name>/
 DEFAULT_OUT_ROOT = "pipetopo-out"
@@ -30,6 +31,31 @@ def config_options(function: F) -> F:
         "the defaults; repeatable, later ones win.",
     )(function)
     return function
+
+
+def bound_options(function: F) -> F:
+    """Add ``--fail-under`` and ``--fail-over`` (``METRIC=VALUE``, repeatable) to a command."""
+    function = click.option(
+        "--fail-over", "fail_over", multiple=True, metavar="METRIC=VALUE",
+        help="Exit 1 when an evaluated metric is above VALUE, e.g. exit_heading_error_deg.p95=3 "
+        "(repeatable).",
+    )(function)
+    function = click.option(
+        "--fail-under", "fail_under", multiple=True, metavar="METRIC=VALUE",
+        help="Exit 1 when an evaluated metric is below VALUE (repeatable; nested ones with a dot).",
+    )(function)
+    return function
+
+
+def parse_bounds(fail_under: Iterable[str], fail_over: Iterable[str]) -> list[Bound]:
+    """The bounds of ``--fail-under`` and ``--fail-over``, in that order (EvaluationError when
+    one is not METRIC=VALUE)."""
+    fail_under, fail_over = list(fail_under), list(fail_over)
+    if not fail_under and not fail_over:
+        return []  # the evaluation's modules are not needed
+    from pipetopo.evaluate.run import parse_bound
+
+    return [parse_bound(b, "under") for b in fail_under] + [parse_bound(b, "over") for b in fail_over]
 
 
 def build_config(config_files: Iterable[str], overrides: Iterable[str]) -> Config:

@@ -6,7 +6,7 @@ import logging
 from pathlib import Path
 
 import click
-from pipetopo.cli.common import build_config, config_options, print_json
+from pipetopo.cli.common import bound_options, build_config, config_options, parse_bounds, print_json
 
 logger = logging.getLogger("pipetopo.evaluate")
 EXIT_BOUND_MISSED = 1
@@ -49,10 +49,7 @@ def _out_path(value: str | None) -> Path | None:
                    "map.survey.wgs84.geojson and map.survey.gpkg (needs pipetopo[gis]).")
 @click.option("--entry", default=None, metavar="NODE",
               help="Layout node the mission started at (anchors the survey-only registration).")
-@click.option("--fail-under", "fail_under", multiple=True, metavar="METRIC=VALUE",
-              help="Exit 1 when the metric is below VALUE (repeatable; nested with a dot).")
-@click.option("--fail-over", "fail_over", multiple=True, metavar="METRIC=VALUE",
-              help="Exit 1 when the metric is above VALUE, e.g. exit_heading_error_deg.p95=3 (repeatable).")
+@bound_options
 @click.option("--json", "as_json", is_flag=True, help="Print report.json (errors as {\"error\": ...}).")
 @config_options
 @click.pass_context
@@ -74,11 +71,11 @@ def evaluate_command(ctx: click.Context, map_path: Path, layout_path: Path, trut
       pipetopo evaluate map.json --layout survey.geojson --crs EPSG:27700 \
           --fail-over exit_heading_error_deg.p95=3
     """
-    from pipetopo.evaluate.run import evaluate_map, parse_bound
+    from pipetopo.evaluate.run import evaluate_map
 
     # A PipetopoError goes to pipetopo.cli.main's handler (one line, or JSON on stdout with --json; exit 2).
     config = build_config(config_files, overrides)
-    bounds = [parse_bound(b, "under") for b in fail_under] + [parse_bound(b, "over") for b in fail_over]
+    bounds = parse_bounds(fail_under, fail_over)
     result = evaluate_map(map_path, layout_path, config, truth_path, out_dir, crs, entry, bounds)
     if as_json:
         print_json(result.report)

@@ -52,6 +52,8 @@ QUIET_LOGGERS = ("matplotlib", "PIL", "numba", "fsspec", "distributed", "asyncio
 class Terminated(KeyboardInterrupt):
     """SIGTERM, raised like SIGINT's KeyboardInterrupt so the same clean-up runs."""
 
+    exit_code = EXIT_TERMINATED
+
 
 def _on_sigterm(signum: int, frame: Any) -> None:
     raise Terminated()

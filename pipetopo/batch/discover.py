@@ -4,7 +4,8 @@ An archive is any folder tree. A folder that is a mission (the folder form: miss
 junctions/; a rosbag2 folder: metadata.yaml beside its .mcap files; a folder holding one .mcap
 with mission.yaml or truth.yaml beside it, or named mission.mcap) is one mission and is never
 searched inside. Any other ``.mcap`` file is one mission of its own (a bare MCAP file). Hidden
-folders, symbolic links to folders and the batch's own output tree are not searched.
+folders and the batch's own output tree are not searched; neither are symbolic links to
+folders nor folders that cannot be read, and each of those is named (:attr:`Discovery.skipped`).
 
 Per mission, :func:`discover` also finds:
 
@@ -20,16 +21,17 @@ from __future__ import annotations
 
 import os
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import yaml
 
 from pipetopo.errors import BatchError, MissionError
-from pipetopo.mission import rosbag2
-from pipetopo.mission.forms import detect_form
 
 CONFIG_NAME = "pipetopo.yaml"
+# pipetopo.mission.rosbag2.METADATA: not imported here, so a rerun that skips every mission
+# never loads the mission readers (pandas among them); a test checks they agree.
+ROSBAG2_METADATA = "metadata.yaml"
 TRUTH_NAME = "truth.yaml"
 LAYOUT_NAMES = ("layout.yaml", "layout.geojson")
 LAYOUT_LINE = re.compile(r"^layout:[ \t]*([^#\n]+?)[ \t]*(?:#.*)?$", re.MULTILINE)
@@ -53,8 +55,8 @@ class ArchiveMission:
     truth, layout
         Ground truth and surveyed layout to evaluate against, or None.
     problem
-        Why the mission cannot be run (its form could not be told, its truth names no layout
-        or a missing one), or None.
+        Why the mission cannot be run (its truth names no layout or a missing one; after
+        :func:`confirm_form`, also its form could not be told), or None.
     """
 
     key: str
@@ -71,25 +73,40 @@ class ArchiveMission:
         return tuple(p for p in (self.truth, self.layout) if p is not None)
 
 
+@dataclass(frozen=True)
+class Discovery:
+    """What :func:`discover_all` found: the missions (path order) and the folders it did not
+    search, each as one line (a symbolic link to a folder, a folder it could not read)."""
+
+    missions: list[ArchiveMission]
+    skipped: tuple[str, ...]
+
+
 def _folder_form(folder: Path, names: set[str]) -> str | None:
     """The form of a folder that is a mission, or None (not one: search inside)."""
     if "mission.yaml" in names and "junctions" in names and (folder / "junctions").is_dir():
         return "folder"
     mcaps = [n for n in names if n.lower().endswith(".mcap") and (folder / n).is_file()]
-    if rosbag2.METADATA in names and mcaps:
+    if ROSBAG2_METADATA in names and mcaps:
         return "rosbag2"
     if len(mcaps) == 1 and ({"mission.yaml", TRUTH_NAME} & names or mcaps[0] == "mission.mcap"):
         return "mcap-folder"
     return None
 
 
-def _checked_form(path: Path, guessed: str) -> tuple[str, str | None]:
-    """Confirm a form with the mission reader's own test; a problem it raises is kept."""
+def confirm_form(mission: ArchiveMission) -> ArchiveMission:
+    """The mission with its form confirmed by the mission reader's own test (a problem it
+    raises becomes the mission's). Done only for missions about to run: an unchanged mission
+    was read by the last run, and the readers' imports cost a rerun more than its own work."""
+    if mission.form == "mcap" or mission.problem is not None:
+        return mission
+    from pipetopo.mission.forms import detect_form
+
     try:
-        form = detect_form(path)
+        form = detect_form(mission.path)
     except MissionError as err:
-        return guessed, str(err)
-    return (form.kind if form is not None else "folder"), None
+        return replace(mission, problem=str(err))
+    return replace(mission, form=form.kind if form is not None else "folder")
 
 
 def _read_survey(path: Path) -> tuple[Path | None, str | None]:
@@ -151,7 +168,12 @@ def _mission(archive: Path, path: Path, form: str, folders: list[Path],
 
 
 def discover(archive: str | Path, skip: tuple[Path, ...] = ()) -> list[ArchiveMission]:
-    """Every mission under ``archive``, at any depth, in path order.
+    """Every mission under ``archive``, at any depth, in path order (:func:`discover_all`'s)."""
+    return discover_all(archive, skip).missions
+
+
+def discover_all(archive: str | Path, skip: tuple[Path, ...] = ()) -> Discovery:
+    """Every mission under ``archive``, at any depth, and the folders not searched.
 
     Parameters
     ----------
@@ -174,22 +196,24 @@ def discover(archive: str | Path, skip: tuple[Path, ...] = ()) -> list[ArchiveMi
                          "(or use build-map)", root)
     skipped = {Path(os.path.abspath(s)).resolve() for s in skip}
     found: list[ArchiveMission] = []
-    _walk(root, root, [], skipped, found)
-    return sorted(found, key=lambda m: m.key)
+    notes: list[str] = []
+    _walk(root, root, [], skipped, found, notes)
+    return Discovery(sorted(found, key=lambda m: m.key), tuple(notes))
 
 
 def _walk(archive: Path, folder: Path, ancestors: list[Path], skipped: set[Path],
-          found: list[ArchiveMission]) -> None:
+          found: list[ArchiveMission], notes: list[str]) -> None:
     try:
         entries = sorted(os.scandir(folder), key=lambda e: e.name)
-    except OSError:
-        return  # unreadable folders hold nothing we can run
+    except OSError as err:
+        notes.append(f"{folder}: not searched, cannot read the folder ({err.strerror or err}); "
+                     "missions in it are not run")
+        return
     names = {e.name for e in entries}
     chain = [*ancestors, folder]
     form = _folder_form(folder, names) if folder != archive else None
     if form is not None:
-        form, problem = _checked_form(folder, form)
-        found.append(_mission(archive, folder, form, ancestors, problem))
+        found.append(_mission(archive, folder, form, ancestors, None))
         return
     for entry in entries:
         if entry.name.startswith("."):
@@ -197,6 +221,9 @@ def _walk(archive: Path, folder: Path, ancestors: list[Path], skipped: set[Path]
         path = Path(entry.path)
         if entry.is_dir(follow_symlinks=False):
             if path not in skipped:
-                _walk(archive, path, chain, skipped, found)
+                _walk(archive, path, chain, skipped, found, notes)
+        elif entry.is_symlink() and entry.is_dir():
+            notes.append(f"{path}: not searched, a symbolic link to a folder ({os.readlink(path)}); "
+                         "give the archive the folder itself, or link the files")
         elif entry.name.lower().endswith(".mcap") and entry.is_file():
             found.append(_mission(archive, path, "mcap", chain, None))

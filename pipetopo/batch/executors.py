@@ -24,7 +24,7 @@ from multiprocessing.connection import Connection, wait
 from typing import Any
 
 from pipetopo.batch import worker
-from pipetopo.batch.worker import Task
+from pipetopo.batch.worker import PublishGate, Task, failed_outcome
 from pipetopo.errors import BatchError
 from pipetopo.io.workers import die_with_parent, watch_parent
 
@@ -35,10 +35,6 @@ EXIT_MEMORY = 97  # a worker's exit code when it passed --worker-memory
 CONNECT_S = 20  # seconds to reach a Dask scheduler
 RESTART_S = 120  # seconds a restarted Dask worker may take to come back
 Outcome = dict[str, Any]
-
-
-def _failed(error: str, seconds: float) -> Outcome:
-    return {"status": "failed", "error": error, "seconds": seconds}
 
 
 def resident_mb() -> float:
@@ -105,6 +101,7 @@ class LocalExecutor:
         self.jobs = max(1, jobs)
         self.timeout_s = timeout_s
         self.memory_mb = memory_mb
+        self._slots: list[_Slot] = []
         worker.single_thread_environment()
         methods = multiprocessing.get_all_start_methods()
         self.context = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
@@ -132,10 +129,15 @@ class LocalExecutor:
             slot.process.join()
         slot.connection.close()
 
+    @property
+    def running(self) -> list[str]:
+        """The missions on a worker now (or when the run was stopped)."""
+        return [s.task.key for s in self._slots if s.task is not None]
+
     def run(self, tasks: Iterable[Task]) -> Iterator[tuple[Task, Outcome]]:
         """Run every task; yield each with its outcome as it finishes (not in task order)."""
         pending = deque(tasks)
-        slots = [self._start() for _ in range(min(self.jobs, len(pending)))]
+        slots = self._slots = [self._start() for _ in range(min(self.jobs, len(pending)))]
         try:
             while pending or any(s.task is not None for s in slots):
                 for slot in slots:
@@ -173,12 +175,14 @@ class LocalExecutor:
             code = slot.process.exitcode
             self._stop(slot, kill=True)
             if code == EXIT_MEMORY:
-                return task, _failed(f"over --worker-memory ({self.memory_mb:g} MB): stopped", seconds), True
+                why = f"over --worker-memory ({self.memory_mb:g} MB): stopped"
+                return task, failed_outcome(why, seconds), True
             why = f"killed by signal {-code}" if code is not None and code < 0 else f"exit code {code}"
-            return task, _failed(f"the worker process died ({why}); out of memory?", seconds), True
+            return task, failed_outcome(f"the worker process died ({why}); out of memory?", seconds), True
         if self.timeout_s is not None and seconds > self.timeout_s:
             self._stop(slot, kill=True)
-            return task, _failed(f"over --mission-timeout ({self.timeout_s:g} s): stopped", seconds), True
+            why = f"over --mission-timeout ({self.timeout_s:g} s): stopped"
+            return task, failed_outcome(why, seconds), True
         return None
 
 
@@ -186,21 +190,37 @@ def dask_task(task: Task, timeout_s: float | None) -> Outcome:
     """Run one mission on a Dask worker, in a thread watched for the time limit.
 
     A thread cannot be killed: past the limit the mission is reported failed with the worker's
-    address, and the client restarts that worker (its nanny starts a fresh process).
+    address (the client restarts that worker: its nanny starts a fresh process), and the
+    mission's :class:`~pipetopo.batch.worker.PublishGate` is shut, so a runaway mission that
+    goes on in the background never publishes. One already publishing when the limit passes
+    is waited for and reported as it ended (publishing is one rename, not a mission's work).
     """
     worker.init_worker()
     box: list[Outcome] = []
-    thread = threading.Thread(target=lambda: box.append(worker.run_task(task)), daemon=True)
+    gate = PublishGate()
+    thread = threading.Thread(target=lambda: box.append(worker.run_task(task, gate)), daemon=True)
     started = time.monotonic()
     thread.start()
     thread.join(timeout_s)
+    if not box and not gate.cancel():
+        thread.join()  # it won the race: publishing now
     if box:
         return box[0]
+    outcome = failed_outcome(f"over --mission-timeout ({timeout_s:g} s): stopped", time.monotonic() - started)
+    address = _worker_address()
+    if address is not None:
+        outcome["restart_worker"] = address
+    return outcome
+
+
+def _worker_address() -> str | None:
+    """The Dask worker this runs on, or None outside one."""
     from distributed import get_worker
 
-    outcome = _failed(f"over --mission-timeout ({timeout_s:g} s): stopped", time.monotonic() - started)
-    outcome["restart_worker"] = get_worker().address
-    return outcome
+    try:
+        return get_worker().address
+    except ValueError:
+        return None
 
 
 def _restart(client: Any, address: str) -> None:
@@ -226,6 +246,12 @@ class DaskExecutor:
     def __init__(self, scheduler: Any, timeout_s: float | None = None):
         self.scheduler = scheduler
         self.timeout_s = timeout_s
+        self._futures: dict[Any, Task] = {}
+
+    @property
+    def running(self) -> list[str]:
+        """The missions submitted and not finished (queued or running on the cluster)."""
+        return [task.key for task in self._futures.values()]
 
     def run(self, tasks: Iterable[Task]) -> Iterator[tuple[Task, Outcome]]:
         from distributed import Client, as_completed
@@ -237,7 +263,7 @@ class DaskExecutor:
             raise BatchError(f"cannot reach the Dask scheduler at {self.scheduler}: {err}") from err
         try:
             restarted: set[str] = set()
-            futures = {client.submit(dask_task, task, self.timeout_s, pure=False,
+            futures = self._futures = {client.submit(dask_task, task, self.timeout_s, pure=False,
                                      key=f"pipetopo-batch-{index}-{task.key}"): task
                        for index, task in enumerate(tasks)}
             for future in as_completed(futures):
@@ -245,7 +271,7 @@ class DaskExecutor:
                 try:
                     outcome = future.result()
                 except Exception as err:  # the worker was lost, or the task could not run
-                    outcome = _failed(f"on the Dask cluster: {type(err).__name__}: {err}", 0.0)
+                    outcome = failed_outcome(f"on the Dask cluster: {type(err).__name__}: {err}", 0.0)
                 # Released, a finished mission is not recomputed when its worker is restarted.
                 future.release()
                 address = outcome.pop("restart_worker", None)

@@ -1,15 +1,21 @@
-"""The batch manifest: per mission, what its outputs were made from, written atomically.
+"""The batch manifest: per mission, what its outputs were made from, never half-written.
 
 ``OUT/manifest.json`` records, per mission key, the fingerprint of its inputs (file names, sizes
 and modification times; with ``--verify`` also a digest of their contents), the digest of the
 effective configuration, the pipetopo version, the outcome and its summary row. A mission whose
-three match the manifest and whose last outcome was ``ok`` is skipped. The file is replaced in
-one rename after every finished mission, so a killed run leaves the manifest of the missions
-finished before it, never half a file.
+three match the manifest and whose last outcome was ``ok`` is skipped.
+
+During a run each finished mission is appended to ``OUT/manifest.journal`` as one JSON line,
+written by one ``write(2)`` and fsync'd (a line cut short by a crash has no newline and is
+ignored); at the end of the run the journal is folded into manifest.json (replaced in one
+rename), then removed. Reading replays the journal over manifest.json, so a killed run leaves
+the manifest of the missions finished before it, and a mission costs one line, not a rewrite
+of every mission's record (docs/benchmarks.md, section "Batch", has the numbers).
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -22,6 +28,7 @@ from pipetopo.errors import BatchError
 from pipetopo.io.atomic import dumps_json, write_json
 
 MANIFEST_NAME = "manifest.json"
+JOURNAL_NAME = "manifest.journal"
 MANIFEST_FORMAT = "pipetopo.batch-manifest/1"
 CHUNK = 1 << 20
 
@@ -104,39 +111,87 @@ class Entry:
 
 
 class Manifest:
-    """``OUT/manifest.json``: entries by mission key; :meth:`save` writes it atomically."""
+    """``OUT/manifest.json`` and its journal: entries by mission key.
+
+    :meth:`record` appends one mission to the journal; :meth:`save` folds everything into
+    manifest.json (one rename) and removes the journal.
+    """
 
     def __init__(self, path: Path, entries: dict[str, Entry] | None = None, archive: str | None = None):
         self.path = path
+        self.journal = path.with_name(JOURNAL_NAME)
         self.entries: dict[str, Entry] = entries or {}
         self.archive = archive  # the archive's absolute path its outputs were made from (None: unknown)
 
     @classmethod
     def load(cls, out: Path) -> Manifest:
-        """Read the manifest of ``out`` (empty where there is none).
+        """Read the manifest of ``out`` with its journal replayed (empty where there is none).
 
         Raises
         ------
         BatchError
-            If it exists but is not a manifest (names the file; ``--force`` starts afresh).
+            If either exists but is not a manifest (names the file; ``--force`` starts afresh).
         """
         path = out / MANIFEST_NAME
-        if not path.exists():
-            return cls(path)
+        manifest = cls(path)
+        if path.exists():
+            try:
+                data = json.loads(path.read_text(encoding="utf-8"))
+                if data.get("format") != MANIFEST_FORMAT:
+                    raise ValueError(f"format is {data.get('format')!r}, not {MANIFEST_FORMAT!r}")
+                manifest.entries = {key: Entry(**value) for key, value in data["missions"].items()}
+                manifest.archive = data.get("archive")
+            except (OSError, ValueError, TypeError, KeyError, AttributeError) as err:
+                raise BatchError(f"not a batch manifest ({err}); remove it or run with --force",
+                                 path) from err
+        manifest._replay()
+        return manifest
+
+    def _replay(self) -> None:
+        """Apply the journal's complete lines in order (a torn last line is skipped)."""
         try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-            if data.get("format") != MANIFEST_FORMAT:
-                raise ValueError(f"format is {data.get('format')!r}, not {MANIFEST_FORMAT!r}")
-            entries = {key: Entry(**value) for key, value in data["missions"].items()}
-            archive = data.get("archive")
-        except (OSError, ValueError, TypeError, KeyError, AttributeError) as err:
-            raise BatchError(f"not a batch manifest ({err}); remove it or run with --force", path) from err
-        return cls(path, entries, archive)
+            data = self.journal.read_bytes()
+        except FileNotFoundError:
+            return
+        except OSError as err:
+            raise BatchError(f"cannot read the manifest's journal: {err.strerror or err}",
+                             self.journal) from err
+        for number, line in enumerate(data.split(b"\n")[:-1], start=1):  # the last: "" or torn
+            try:
+                item = json.loads(line)
+                value = item["entry"]
+                entry = None if value is None else Entry(**value)
+                key = item["mission"]
+            except (ValueError, TypeError, KeyError) as err:
+                raise BatchError(f"line {number}: not a manifest journal line ({err}); remove it or run "
+                                 "with --force", self.journal) from err
+            if entry is None:
+                self.entries.pop(key, None)
+            else:
+                self.entries[key] = entry
+
+    def record(self, key: str, entry: Entry | None) -> None:
+        """Set (``None``: forget) one mission: one fsync'd line appended to the journal."""
+        if entry is None:
+            self.entries.pop(key, None)
+        else:
+            self.entries[key] = entry
+        line = json.dumps({"mission": key, "entry": None if entry is None else vars(entry)},
+                          sort_keys=True, separators=(",", ":")) + "\n"
+        descriptor = os.open(self.journal, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        try:
+            os.write(descriptor, line.encode())
+            os.fsync(descriptor)
+        finally:
+            os.close(descriptor)
 
     def save(self) -> None:
-        """Replace the file in one rename (keys sorted: the same entries give the same bytes)."""
+        """Fold every entry into manifest.json, replaced in one rename (keys sorted: the same
+        entries give the same bytes), then remove the journal."""
         write_json(self.path, {
             "format": MANIFEST_FORMAT,
             "archive": self.archive,
             "missions": {key: vars(self.entries[key]) for key in sorted(self.entries)},
         })
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self.journal)

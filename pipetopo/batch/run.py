@@ -4,9 +4,12 @@ Under the lock on OUT (:class:`pipetopo.batch.lock.BatchLock`), :func:`run_batch
 mission of the archive (:func:`pipetopo.batch.discover.discover`), builds each one's effective
 configuration (``--config`` files, then the archive's pipetopo.yaml files root first, then
 ``--set``), skips those whose fingerprint, configuration digest and pipetopo version match the
-manifest, runs the others on an executor, and after each finished mission replaces the
-manifest in one rename. A mission gone from the archive is reported and its outputs kept
-(``prune`` removes them). Finally summary.csv and summary.json are written.
+manifest, runs the others on an executor and appends each finished mission to the manifest's
+journal. A mission gone from the archive is reported and its outputs kept (``prune`` removes
+them, before the missions run, never where they hold or lie in a live mission's). Finally the
+journal is folded into manifest.json and summary.csv and summary.json are written; an
+interrupted run (SIGINT, SIGTERM) records the missions it did not finish as ``interrupted``
+and writes the summary before it raises :class:`BatchInterrupted`.
 """
 
 from __future__ import annotations
@@ -14,24 +17,29 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
-from collections.abc import Callable
+import signal
+import threading
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pipetopo import __version__
 from pipetopo.batch import summary
-from pipetopo.batch.discover import ArchiveMission, discover
+from pipetopo.batch.discover import ArchiveMission, confirm_form, discover_all
 from pipetopo.batch.executors import DaskExecutor, LocalExecutor
 from pipetopo.batch.lock import LEASE_NAME, LOCK_NAME, BatchLock
-from pipetopo.batch.manifest import MANIFEST_NAME, Entry, Manifest, config_digest, fingerprint
+from pipetopo.batch.manifest import JOURNAL_NAME, MANIFEST_NAME, Entry, Manifest, config_digest, fingerprint
 from pipetopo.batch.worker import Task
 from pipetopo.config import Config, load_config
 from pipetopo.errors import BatchError, EvaluationError, PipetopoError
-from pipetopo.evaluate.run import Bound, check_bounds, metric_value
 from pipetopo.io.publish import versions_dir
 
+if TYPE_CHECKING:
+    from pipetopo.evaluate.run import Bound
+
 EXIT_OK, EXIT_SOME_FAILED = 0, 1
+EXIT_INTERRUPTED = 130  # 128 + SIGINT; an interruption may carry its own (``exit_code``: SIGTERM's 143)
 EXECUTORS = ("local", "dask")
 
 
@@ -64,6 +72,25 @@ class BatchResult:
     warnings: tuple[str, ...] = ()
 
 
+class BatchInterrupted(KeyboardInterrupt):
+    """A run stopped by SIGINT or SIGTERM, after it recorded what it did.
+
+    Attributes
+    ----------
+    result
+        The summary of the run so far (rows with status ``interrupted`` for the missions it did
+        not finish; written to summary.csv and summary.json).
+    exit_code
+        130 (SIGINT) or 143 (SIGTERM).
+    manifest
+        The manifest's path (the unfinished missions are recorded there and rerun next time).
+    """
+
+    def __init__(self, result: BatchResult, exit_code: int, manifest: Path):
+        super().__init__("interrupted")
+        self.result, self.exit_code, self.manifest = result, exit_code, manifest
+
+
 def check_out(out: Path, archive: Path) -> Path:
     """OUT made absolute; refused where it is a file, another tool's folder or holds the archive."""
     path = Path(os.path.abspath(out))
@@ -74,7 +101,7 @@ def check_out(out: Path, archive: Path) -> Path:
         raise BatchError("the archive lies inside --out; give an output folder beside it", path)
     if path.is_dir():
         names = {e.name for e in os.scandir(path)}
-        if names and not names & {MANIFEST_NAME, LOCK_NAME, LEASE_NAME}:
+        if names and not names & {MANIFEST_NAME, JOURNAL_NAME, LOCK_NAME, LEASE_NAME}:
             raise BatchError("--out is a folder that pipetopo batch did not write (no manifest.json); "
                              "give a new or empty folder", path)
     return path
@@ -116,8 +143,10 @@ def _executor(options: BatchOptions) -> LocalExecutor | DaskExecutor:
 
 def bound_misses(metrics: dict[str, Any] | None, bounds: tuple[Bound, ...]) -> list[str]:
     """The bounds an evaluated mission missed (a null metric, e.g. without truth, is not judged)."""
-    if not metrics:
+    if not metrics or not bounds:
         return []
+    from pipetopo.evaluate.run import check_bounds, metric_value  # only with bounds to judge
+
     missed: list[str] = []
     for bound in bounds:
         try:
@@ -133,7 +162,7 @@ class _Configs:
 
     def __init__(self, options: BatchOptions):
         self.options = options
-        # Bad --config / --set: exit 2 now, before any mission.
+        # A bad --config / --set / preset: refused now (exit 2), before the lock or any mission.
         config = load_config(list(options.config_files), list(options.overrides))
         self.cache: dict[tuple[Path, ...], tuple[Config, str]] = {(): (config, config_digest(config))}
 
@@ -149,33 +178,45 @@ def _failed_row(mission: ArchiveMission, error: str, seconds: float = 0.0) -> di
                        seconds=round(seconds, 3))
 
 
-def _plan(options: BatchOptions, missions: list[ArchiveMission], manifest: Manifest, out: Path,
-          report: Callable[[dict[str, Any]], None]) -> tuple[list[Task], dict[str, tuple], list[dict]]:
-    """Tasks to run, their manifest data by key, and the rows already decided (skipped, failed)."""
-    configs = _Configs(options)
+def _entry(mission: ArchiveMission, stats: str, content: str | None, digest: str, status: str,
+           row: dict[str, Any], metrics: dict[str, Any] | None = None) -> Entry:
+    return Entry(mission.form, stats, content, digest, __version__, status, row, metrics)
+
+
+def _plan(options: BatchOptions, configs: _Configs, missions: list[ArchiveMission], manifest: Manifest,
+          out: Path, report: Callable[[dict[str, Any]], None],
+          ) -> tuple[list[Task], dict[str, tuple], list[dict]]:
+    """Tasks to run, their manifest data by key, and the rows already decided (skipped, failed).
+
+    A mission that cannot be run (its form, its truth, a pipetopo.yaml of its subtree) is
+    failed and recorded in the manifest with why, so the next run tries it again.
+    """
     tasks, pending, rows = [], {}, []
     for mission in missions:
-        if mission.problem is not None:
-            rows.append(_failed_row(mission, mission.problem))
-            report(rows[-1])
-            continue
+        stats, content = fingerprint(mission.path, mission.inputs, options.verify)
         try:
             config, digest = configs.get(mission.configs)
         except PipetopoError as err:
             rows.append(_failed_row(mission, str(err)))
+            manifest.record(mission.key, _entry(mission, stats, content, "", "failed", rows[-1]))
             report(rows[-1])
             continue
-        stats, content = fingerprint(mission.path, mission.inputs, options.verify)
         entry = manifest.entries.get(mission.key)
         target = out / mission.key
-        if (not options.force and entry is not None and entry.unchanged(stats, content, digest, __version__)
-                and (target / "map.json").is_file()):
+        if (not options.force and mission.problem is None and entry is not None
+                and entry.unchanged(stats, content, digest, __version__) and (target / "map.json").is_file()):
             if options.verify:  # remember what was verified: later runs compare these
                 entry.fingerprint, entry.content_digest = stats, content
             missed = bound_misses(entry.metrics, options.bounds)
             rows.append({**summary.row(), **entry.row, "status": "skipped", "seconds": 0.0,
                          "cpu_seconds": None, "worker_peak_mb": None, "error": None,
                          "bounds_missed": missed or None})
+            report(rows[-1])
+            continue
+        mission = confirm_form(mission)
+        if mission.problem is not None:
+            rows.append(_failed_row(mission, mission.problem))
+            manifest.record(mission.key, _entry(mission, stats, content, digest, "failed", rows[-1]))
             report(rows[-1])
             continue
         sources = tuple(str(p) for p in (*options.config_files, *mission.configs))
@@ -202,25 +243,87 @@ def _outcome_row(mission: ArchiveMission, outcome: dict[str, Any],
     )
 
 
-def _gone(options: BatchOptions, manifest: Manifest, found: set[str], out: Path) -> list[dict[str, Any]]:
-    """Rows of missions in the manifest but no longer in the archive (pruned with ``prune``)."""
+def _own_paths(out: Path, key: str) -> list[Path]:
+    """Where a mission's outputs live under OUT: its link and versions folder, each as named
+    and as resolved."""
+    paths = [out / key, versions_dir(out / key)]
+    return paths + [Path(os.path.realpath(p)) for p in paths]
+
+
+def _holder_of(out: Path, key: str, live: list[tuple[str, list[Path]]]) -> str | None:
+    """The live mission whose outputs the vanished ``key``'s outputs hold or are, or None."""
+    targets = _own_paths(out, key)
+    for other, paths in live:
+        if any(p == t or t in p.parents for p in paths for t in targets):
+            return other
+    return None
+
+
+def _remove_outputs(target: Path) -> None:
+    with contextlib.suppress(FileNotFoundError):
+        if target.is_symlink() or target.is_file():
+            target.unlink()
+        else:
+            shutil.rmtree(target)
+    shutil.rmtree(versions_dir(target), ignore_errors=True)
+
+
+def _gone(options: BatchOptions, manifest: Manifest, missions: list[ArchiveMission],
+          out: Path) -> list[dict[str, Any]]:
+    """Rows of missions in the manifest but no longer in the archive (pruned with ``prune``).
+
+    Pruning runs before the missions, so a vanished mission's outputs in the way of a live
+    one's (a mission that became a folder of missions, or the reverse) are gone before it
+    publishes; it never removes outputs that hold a live mission's or lie in them (those are
+    kept, the mission reported vanished with why).
+    """
+    found = {m.key for m in missions}
+    vanished = sorted(set(manifest.entries) - found)
+    live = [(m.key, _own_paths(out, m.key)) for m in missions] if options.prune and vanished else []
     rows = []
-    for key in sorted(set(manifest.entries) - found):
+    for key in vanished:
         entry = manifest.entries[key]
-        status = "vanished"
+        status, outputs = "vanished", "kept (--prune removes them)"
         if options.prune and ".." not in Path(key).parts and not Path(key).is_absolute():
-            target = out / key  # only ever under OUT, whatever the manifest says
-            with contextlib.suppress(FileNotFoundError):
-                if target.is_symlink() or target.is_file():
-                    target.unlink()
-                else:
-                    shutil.rmtree(target)
-            shutil.rmtree(versions_dir(target), ignore_errors=True)
-            del manifest.entries[key]
-            status = "pruned"
+            holder = _holder_of(out, key, live)
+            if holder is not None:
+                outputs = f"kept: they hold or lie in the outputs of mission {holder}"
+            else:
+                _remove_outputs(out / key)  # only ever under OUT, whatever the manifest says
+                manifest.record(key, None)
+                status, outputs = "pruned", "removed"
         rows.append(summary.row(mission=key, form=entry.form, status=status,
-                                error="the mission is no longer in the archive; outputs "
-                                + ("removed" if options.prune else "kept (--prune removes them)")))
+                                error=f"the mission is no longer in the archive; outputs {outputs}"))
+    return rows
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM ignored while an interrupted run records what it did (a second
+    signal would leave no summary); restored after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = {number: signal.signal(number, signal.SIG_IGN) for number in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for number, handler in held.items():
+            signal.signal(number, handler)
+
+
+def _interrupted_rows(tasks: list[Task], done: set[str], running: set[str], pending: dict[str, tuple],
+                      manifest: Manifest) -> list[dict[str, Any]]:
+    """Rows (and manifest entries) of the missions an interrupted run did not finish."""
+    rows = []
+    for task in tasks:
+        if task.key in done:
+            continue
+        mission, stats, content, digest = pending[task.key]
+        why = ("interrupted while it ran; redone next run" if task.key in running
+               else "not started: the run was interrupted; run next time")
+        rows.append(summary.row(mission=task.key, form=task.form, status="interrupted", error=why))
+        manifest.record(task.key, _entry(mission, stats, content, digest, "interrupted", rows[-1]))
     return rows
 
 
@@ -234,12 +337,16 @@ def run_batch(options: BatchOptions, report: Callable[[dict[str, Any], int], Non
     PipetopoError
         Bad options (BatchError, ConfigError, EvaluationError), a locked or unusable OUT
         (OutputError): before any mission runs.
+    BatchInterrupted
+        On SIGINT (KeyboardInterrupt) or SIGTERM, once the summary and manifest say what was done.
     """
     out = check_out(options.out, options.archive)
     executor = _executor(options)
     archive = Path(os.path.abspath(options.archive))
-    # Before the lock: a bad ARCHIVE or an OUT inside a mission creates nothing.
-    missions = discover(archive, skip=(out,))
+    # Before the lock: a bad --config / --set, a bad ARCHIVE or an OUT inside a mission creates nothing.
+    configs = _Configs(options)
+    found = discover_all(archive, skip=(out,))
+    missions = found.missions
     check_missions(out, missions)
     warnings = () if missions else (f"no missions found in {archive}",)
     with BatchLock(out, soft=options.executor == "dask"):
@@ -252,22 +359,35 @@ def run_batch(options: BatchOptions, report: Callable[[dict[str, Any], int], Non
         if options.prune:
             check_prune(manifest, archive, missions)
         manifest.archive = str(archive)
+        manifest.save()  # folds in a killed run's journal; records the archive
         tell = lambda row: report(row, len(missions))  # noqa: E731
-        tasks, pending, rows = _plan(options, missions, manifest, out, tell)
-        for task, outcome in executor.run(tasks):
-            mission, stats, content, digest = pending[task.key]
-            rows.append(_outcome_row(mission, outcome, options.bounds))
-            manifest.entries[task.key] = Entry(mission.form, stats, content, digest, __version__,
-                                               outcome["status"], rows[-1], outcome.get("metrics"))
-            manifest.save()
-            tell(rows[-1])
-        found = {m.key for m in missions}
-        gone = _gone(options, manifest, found, out)
+        tasks, pending, rows = _plan(options, configs, missions, manifest, out, tell)
+        gone = _gone(options, manifest, missions, out)
         for item in gone:
             tell(item)
+        done: set[str] = set()
+        try:
+            with contextlib.closing(executor.run(tasks)) as outcomes:
+                for task, outcome in outcomes:
+                    mission, stats, content, digest = pending[task.key]
+                    rows.append(_outcome_row(mission, outcome, options.bounds))
+                    manifest.record(task.key, _entry(mission, stats, content, digest, outcome["status"],
+                                                     rows[-1], outcome.get("metrics")))
+                    done.add(task.key)
+                    tell(rows[-1])
+        except KeyboardInterrupt as err:
+            with _signals_held():
+                running = set(executor.running)
+                rows += _interrupted_rows(tasks, done, running, pending, manifest)
+                code = getattr(err, "exit_code", EXIT_INTERRUPTED)
+                manifest.save()
+                rows = sorted(rows, key=lambda r: r["mission"]) + gone
+                document = summary.write_summary(out, archive, rows, code, found.skipped, warnings)
+            raise BatchInterrupted(BatchResult(rows, document, code, (*found.skipped, *warnings)), code,
+                                   manifest.path) from err
         manifest.save()
         rows = sorted(rows, key=lambda r: r["mission"]) + gone
         bad = any(r["status"] == "failed" or r["bounds_missed"] for r in rows)
         code = EXIT_SOME_FAILED if bad else EXIT_OK
-        document = summary.write_summary(out, archive, rows, code)
-    return BatchResult(rows, document, code, warnings)
+        document = summary.write_summary(out, archive, rows, code, found.skipped, warnings)
+    return BatchResult(rows, document, code, (*found.skipped, *warnings))

@@ -1,11 +1,12 @@
 """A batch's summary: one row per mission, as ``summary.csv`` and ``summary.json`` in OUT.
 
-Columns (docs/batch.md): mission, form, status (ok / skipped / failed; vanished / pruned for a
-mission gone from the archive), visits, nodes, pipes, unexplored_exits, failed_visits, the key
-evaluation metrics where the mission was evaluated (visits_correct, exact, node_recall,
-edge_recall, exit_count_accuracy, exit_heading_error_p95_deg, length_error_median_pct,
-position_rmse_m, coverage), bounds_missed, seconds, cpu_seconds, worker_peak_mb (the worker process's peak
-resident memory after the mission), warnings (build-map's, as in its report), error. Empty
+Columns (docs/batch.md): mission, form, status (ok / skipped / failed; interrupted when the run
+was stopped before the mission finished; vanished / pruned for a mission gone from the archive),
+visits, nodes, pipes, unexplored_exits, failed_visits, the key evaluation metrics where the
+mission was evaluated (visits_correct, exact, node_recall, edge_recall, exit_count_accuracy,
+exit_heading_error_p95_deg, length_error_median_pct, position_rmse_m, coverage), bounds_missed,
+seconds, cpu_seconds, worker_peak_mb (the worker process's peak resident memory after the
+mission), warnings (build-map's, as in its report), error. Empty
 cells (null in JSON) where a value does not apply.
 """
 
@@ -20,7 +21,7 @@ from typing import Any
 from pipetopo.io.atomic import write_json, write_text
 
 SUMMARY_FORMAT = "pipetopo.batch-summary/1"
-STATUSES = ("ok", "skipped", "failed", "vanished", "pruned")
+STATUSES = ("ok", "skipped", "failed", "interrupted", "vanished", "pruned")
 # summary column -> path under report.json's metrics
 METRIC_COLUMNS = {
     "visits_correct": "visits_correct",
@@ -37,16 +38,13 @@ COLUMNS = ("mission", "form", "status", "visits", "nodes", "pipes", "unexplored_
            *METRIC_COLUMNS, "bounds_missed", "seconds", "cpu_seconds", "worker_peak_mb", "warnings", "error")
 
 
-def _lookup(metrics: dict[str, Any], dotted: str) -> Any:
-    value: Any = metrics
-    for part in dotted.split("."):
-        value = value.get(part) if isinstance(value, dict) else None
-    return value if not isinstance(value, dict) else None
-
-
 def metric_cells(metrics: dict[str, Any] | None) -> dict[str, Any]:
     """The summary's metric columns of an evaluation's ``metrics`` (all None without one)."""
-    return {column: (_lookup(metrics, path) if metrics else None) for column, path in METRIC_COLUMNS.items()}
+    if not metrics:
+        return dict.fromkeys(METRIC_COLUMNS)
+    from pipetopo.evaluate.run import metric_lookup  # only once a mission was evaluated
+
+    return {column: metric_lookup(metrics, path) for column, path in METRIC_COLUMNS.items()}
 
 
 def row(**values: Any) -> dict[str, Any]:
@@ -85,14 +83,22 @@ def csv_text(rows: list[dict[str, Any]]) -> str:
     return buffer.getvalue()
 
 
-def write_summary(out: Path, archive: Path, rows: list[dict[str, Any]], exit_code: int) -> dict[str, Any]:
-    """Write summary.csv and summary.json (each atomically); return the JSON document."""
+def write_summary(out: Path, archive: Path, rows: list[dict[str, Any]], exit_code: int,
+                  skipped_folders: tuple[str, ...] = (), warnings: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Write summary.csv and summary.json (each atomically); return the JSON document.
+
+    ``skipped_folders``: the archive's folders not searched (a symbolic link, an unreadable
+    folder), one line each: counted in ``folders_not_searched`` and listed, with the run's
+    other ``warnings``, in ``warnings``.
+    """
     document = {
         "format": SUMMARY_FORMAT,
         "archive": str(archive),
         "out": str(out),
         "exit_code": exit_code,
         "counts": counts(rows),
+        "folders_not_searched": len(skipped_folders),
+        "warnings": [*skipped_folders, *warnings],
         "missions": rows,
     }
     write_text(out / "summary.csv", csv_text(rows))

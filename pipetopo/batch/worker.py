@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import resource
+import threading
 import time
 import traceback
 from dataclasses import dataclass
@@ -39,6 +40,44 @@ class Task:
     config_sources: tuple[str, ...]
     truth: str | None
     layout: str | None
+
+
+def failed_outcome(error: str, seconds: float) -> dict[str, Any]:
+    """The outcome of a mission that made no map: its one-line error and the seconds it took."""
+    return {"status": "failed", "error": error, "seconds": seconds}
+
+
+class PublishRefusedError(Exception):
+    """A mission's publication was refused: its time limit fired first (:class:`PublishGate`)."""
+
+
+class PublishGate:
+    """Decides, once, between a mission's publication and its time limit (thread-safe).
+
+    The mission thread calls :meth:`enter` right before it publishes; the watcher calls
+    :meth:`cancel` when the limit passes. Whichever comes first wins: a cancelled mission never
+    publishes, and a mission already publishing is waited for and reported as it ends.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._state = "running"
+
+    def enter(self) -> bool:
+        """True: publish now (the limit can no longer cancel); False: cancelled, do not."""
+        with self._lock:
+            if self._state == "cancelled":
+                return False
+            self._state = "publishing"
+            return True
+
+    def cancel(self) -> bool:
+        """True: cancelled (the mission will not publish); False: it is already publishing."""
+        with self._lock:
+            if self._state == "publishing":
+                return False
+            self._state = "cancelled"
+            return True
 
 
 def single_thread_environment() -> None:
@@ -83,8 +122,11 @@ def peak_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def run_task(task: Task) -> dict[str, Any]:
+def run_task(task: Task, gate: PublishGate | None = None) -> dict[str, Any]:
     """Run one mission to its published outputs; never raises for the mission's own faults.
+
+    ``gate``: asked right before the outputs are published (Dask's time limit); refused, the
+    staged outputs are removed and nothing is published.
 
     Returns
     -------
@@ -118,19 +160,24 @@ def run_task(task: Task) -> dict[str, Any]:
             "layout": task.layout,
             "evaluation_error": evaluation_error,
         })
+        if gate is not None and not gate.enter():
+            raise PublishRefusedError()
 
     try:
         built = build_map_mission(task.mission, task.out, task.config, before_publish=finish)
     except PipetopoError as err:
-        return {"status": "failed", "error": str(err), "seconds": time.perf_counter() - started}
+        return failed_outcome(str(err), time.perf_counter() - started)
+    except PublishRefusedError:
+        return failed_outcome("over --mission-timeout: stopped before publishing",
+                              time.perf_counter() - started)
     except MemoryError:
-        return {"status": "failed", "error": "out of memory", "seconds": time.perf_counter() - started}
+        return failed_outcome("out of memory", time.perf_counter() - started)
     except Exception as err:  # a bug, not the mission's fault; the others go on
         last = traceback.extract_tb(err.__traceback__)[-1]
         where = f" at {Path(last.filename).name}:{last.lineno}"
         first = (str(err).strip().splitlines() or [""])[0]
-        return {"status": "failed", "error": f"internal error: {type(err).__name__}: {first}{where}",
-                "seconds": time.perf_counter() - started}
+        return failed_outcome(f"internal error: {type(err).__name__}: {first}{where}",
+                              time.perf_counter() - started)
     report = built.report
     return {
         "status": "failed" if evaluation_error else "ok", "error": evaluation_error,

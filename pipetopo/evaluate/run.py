@@ -72,13 +72,14 @@ def parse_bound(text: str, kind: str) -> Bound:
     return Bound(name.strip(), number, kind)
 
 
-def metric_value(metrics: dict[str, Any], name: str) -> float | None:
-    """The metric ``name`` (dotted for nested ones) as a number; bools as 0/1; None when null.
+def metric_lookup(metrics: dict[str, Any], name: str) -> Any:
+    """The metric ``name`` (dotted for nested ones) as report.json holds it: a number, a bool,
+    a dict of parts, or None when null (also where a nested metric's parent is null).
 
     Raises
     ------
     EvaluationError
-        If no such metric exists or it is not a number.
+        If no such metric exists.
     """
     value: Any = metrics
     for part in name.split("."):
@@ -87,6 +88,18 @@ def metric_value(metrics: dict[str, Any], name: str) -> float | None:
         if not isinstance(value, dict) or part not in value:
             raise EvaluationError(f"unknown metric {name!r}; metrics: {', '.join(metric_names(metrics))}")
         value = value[part]
+    return value
+
+
+def metric_value(metrics: dict[str, Any], name: str) -> float | None:
+    """The metric ``name`` (dotted for nested ones) as a number; bools as 0/1; None when null.
+
+    Raises
+    ------
+    EvaluationError
+        If no such metric exists or it is not a number.
+    """
+    value = metric_lookup(metrics, name)
     if value is None:
         return None
     if isinstance(value, (bool, int, float)):

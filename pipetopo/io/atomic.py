@@ -13,10 +13,10 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
-import cv2
-import numpy as np
+if TYPE_CHECKING:  # imported by write_png: a batch's parent process writes JSON only
+    import numpy as np
 
 
 def _current_umask() -> int:
@@ -81,6 +81,9 @@ def write_png(path: str | Path, image: np.ndarray) -> None:
     image
         (H, W) greyscale or (H, W, 3) BGR; floats are scaled from 0..1 to 0..255.
     """
+    import cv2
+    import numpy as np
+
     if image.dtype != np.uint8:
         image = np.clip(np.rint(np.asarray(image, dtype=np.float64) * 255.0), 0, 255).astype(np.uint8)
     ok, encoded = cv2.imencode(".png", image)

@@ -1,13 +1,20 @@
-"""The executors: a mission over the time limit is stopped and failed while the others go on;
-the Dask executor gives the same summary as the local one (on a LocalCluster)."""
+"""The executors: a mission over the time limit is stopped and failed while the others go on
+(on Dask, one past it never publishes); the Dask executor gives the same summary as the local
+one (on a LocalCluster)."""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
+import pipetopo.pipeline as pipeline
+from pipetopo.batch.executors import dask_task
 from pipetopo.batch.run import BatchOptions, run_batch
+from pipetopo.batch.worker import PublishGate, Task
+from pipetopo.config import load_config
 from tests.batch.archives import corrupt_mcap, short_tree6, tiny
 
 TIMED = ("seconds", "cpu_seconds", "worker_peak_mb")  # differ from run to run
@@ -61,3 +68,44 @@ def test_dask_gives_the_same_summary_as_local(archive: Path, tmp_path: Path) -> 
     for key in ("a/short", "b/tiny"):
         assert (tmp_path / "dask" / key / "map.json").read_bytes().replace(b"/dask/", b"/local/") == \
             (tmp_path / "local" / key / "map.json").read_bytes()
+
+
+def _slow_mission(seconds: float, published: Path):
+    """A build_map_mission stand-in: works ``seconds``, then stages and publishes a marker."""
+    def build(mission, out, config, before_publish=None):
+        time.sleep(seconds)
+        staged = published.parent / f"staged-{published.name}"
+        staged.mkdir()
+        before_publish(SimpleNamespace(root=str(staged)))
+        staged.rename(published)  # the one publish step
+        return SimpleNamespace(report={"visits": 1, "nodes": 1, "edges": 0, "unexplored_exits": 0,
+                                       "failed_visits": []})
+    return build
+
+
+def _task(tmp_path: Path) -> Task:
+    return Task("slow", str(tmp_path / "mission"), "folder", str(tmp_path / "out"), load_config(), (),
+                None, None)
+
+
+@pytest.mark.parametrize("seconds", [0.6, 0.0])
+def test_dask_time_limit_is_authoritative(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                          seconds: float) -> None:
+    # A thread cannot be stopped: past the limit the mission is failed and must never publish
+    # afterwards; one done in time is published and reported ok.
+    published = tmp_path / "published"
+    monkeypatch.setattr(pipeline, "build_map_mission", _slow_mission(seconds, published))
+    outcome = dask_task(_task(tmp_path), 0.3)
+    time.sleep(seconds + 0.5)  # the runaway thread has long reached its publish step
+    if seconds:
+        assert outcome["status"] == "failed" and "--mission-timeout" in outcome["error"]
+        assert not published.exists()
+    else:
+        assert outcome["status"] == "ok" and published.is_dir()
+
+
+def test_the_publish_gate_lets_one_side_win() -> None:
+    late = PublishGate()
+    assert late.cancel() and not late.enter() and late.cancel()
+    publishing = PublishGate()
+    assert publishing.enter() and not publishing.cancel()

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from pipetopo.batch.manifest import MANIFEST_NAME, Entry, Manifest, config_digest, fingerprint
+from pipetopo.batch.manifest import JOURNAL_NAME, MANIFEST_NAME, Entry, Manifest, config_digest, fingerprint
 from pipetopo.config import load_config
 from pipetopo.errors import BatchError
 from tests.batch.archives import tiny
@@ -81,4 +81,41 @@ def test_a_foreign_manifest_is_named(tmp_path: Path) -> None:
         Manifest.load(tmp_path)
     (tmp_path / MANIFEST_NAME).write_text('{"format": "pipetop')
     with pytest.raises(BatchError, match="--force"):
+        Manifest.load(tmp_path)
+
+
+def _entry(index: int) -> Entry:
+    return Entry("folder", f"{index:064x}", None, "c" * 64, "1.0", "ok",
+                 {"mission": f"m{index}", "visits": 9}, {"coverage": 1.0, "visits_correct": 0.9})
+
+
+def test_a_finished_mission_is_one_journal_line_not_a_rewrite(tmp_path: Path) -> None:
+    manifest = Manifest.load(tmp_path)
+    for index in range(1000):
+        manifest.entries[f"site/m{index:04d}"] = _entry(index)
+    manifest.save()
+    folded = (tmp_path / MANIFEST_NAME).read_bytes()
+    manifest.record("site/new", _entry(5000))
+    manifest.record("site/m0001", None)  # forgotten (pruned)
+    assert (tmp_path / MANIFEST_NAME).read_bytes() == folded  # not rewritten per mission
+    lines = (tmp_path / JOURNAL_NAME).read_bytes().splitlines()
+    assert len(lines) == 2 and len(lines[0]) < 1000  # one short line each, whatever the manifest holds
+    again = Manifest.load(tmp_path)  # what a killed run leaves: manifest.json + journal
+    assert again.entries["site/new"] == _entry(5000) and "site/m0001" not in again.entries
+    assert len(again.entries) == 1000
+    again.save()
+    assert not (tmp_path / JOURNAL_NAME).exists()
+    assert Manifest.load(tmp_path).entries == again.entries
+
+
+def test_a_journal_line_cut_short_is_ignored(tmp_path: Path) -> None:
+    manifest = Manifest.load(tmp_path)
+    manifest.record("a", _entry(1))
+    manifest.record("b", _entry(2))
+    journal = tmp_path / JOURNAL_NAME
+    data = journal.read_bytes()
+    journal.write_bytes(data[: len(data) - 20])  # a crash in the middle of the second line
+    assert set(Manifest.load(tmp_path).entries) == {"a"}
+    journal.write_bytes(b'{"mission": "a", "entry": {"form": 1}}\n')
+    with pytest.raises(BatchError, match=r"manifest\.journal: line 1: not a manifest journal line"):
         Manifest.load(tmp_path)

@@ -3,6 +3,7 @@ summary, a run killed with SIGKILL and run again, a concurrent run refused by th
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -17,8 +18,9 @@ import pytest
 from click.testing import CliRunner
 from pipetopo.cli.main import cli
 
-from pipetopo.batch.manifest import MANIFEST_NAME
+from pipetopo.batch.manifest import MANIFEST_NAME, Manifest
 from pipetopo.batch.summary import COLUMNS
+from pipetopo.errors import BatchError
 from pipetopo.mission import load_mission
 from tests.batch.archives import as_mcap, corrupt_mcap, map_files, short_tree6, tiny
 from tests.conftest import REPO
@@ -138,6 +140,15 @@ def test_bad_arguments_exit_2(archive: Path, tmp_path: Path) -> None:
         assert result.exit_code == 2 and message in result.stderr, (args, result.output)
 
 
+def _wait_for_a_finished_mission(out: Path, process: subprocess.Popen) -> None:
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and process.poll() is None:
+        with contextlib.suppress(BatchError):
+            if Manifest.load(out).entries:
+                return
+        time.sleep(0.05)
+
+
 def _complete_or_absent(out: Path, keys: list[str]) -> None:
     for key in keys:
         folder = out / key
@@ -155,9 +166,7 @@ def test_killed_mid_way_then_run_again_and_a_concurrent_run_is_refused(tmp_path:
                "batch", str(archive), "--out", str(out)]
     process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
-        deadline = time.monotonic() + 120
-        while not (out / MANIFEST_NAME).exists() and time.monotonic() < deadline and process.poll() is None:
-            time.sleep(0.05)
+        _wait_for_a_finished_mission(out, process)
         refused = CliRunner().invoke(cli, ["batch", str(archive), "--out", str(out)])
         assert refused.exit_code == 2
         assert "another pipetopo batch is working on this output folder" in refused.stderr
@@ -167,7 +176,7 @@ def test_killed_mid_way_then_run_again_and_a_concurrent_run_is_refused(tmp_path:
         process.kill()
         process.wait()
     time.sleep(1.0)  # its workers leave within 0.2 s of it (executors.POLL_S)
-    done = json.loads((out / MANIFEST_NAME).read_text())["missions"]
+    done = Manifest.load(out).entries  # manifest.json and the journal of the killed run
     assert 1 <= len(done) < len(keys)
     _complete_or_absent(out, keys)
 
@@ -229,3 +238,143 @@ def test_build_map_warnings_reach_the_row_and_the_line(tmp_path: Path) -> None:
         assert "truncated" in next(csv.DictReader(handle))["warnings"]
     again = CliRunner().invoke(cli, ["batch", str(tmp_path / "archive"), "--out", str(tmp_path / "out")])
     assert again.exit_code == 0 and "skipped  cut.mcap" in again.stdout and "; warning: " in again.stdout
+
+
+def _move_into(folder: Path, name: str) -> None:
+    """Make ``folder`` (a mission) the folder holding it as ``folder/name``."""
+    aside = folder.with_name(folder.name + ".aside")
+    folder.rename(aside)
+    folder.mkdir()
+    aside.rename(folder / name)
+
+
+def _move_up(folder: Path) -> None:
+    """Make the only mission ``folder`` holds the folder itself (the reverse of _move_into)."""
+    (inner,) = list(folder.iterdir())
+    aside = folder.with_name(folder.name + ".aside")
+    inner.rename(aside)
+    folder.rmdir()
+    aside.rename(folder)
+
+
+def test_prune_never_removes_a_live_missions_outputs(tmp_path: Path) -> None:
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    tiny(archive / "a" / "run")  # will become a folder holding a mission: a/run/sub
+    tiny(archive / "b" / "run" / "sub")  # will become the mission b/run itself
+    assert _batch(str(archive), "--out", str(out))[0] == 0
+    _move_into(archive / "a" / "run", "sub")
+    _move_up(archive / "b" / "run")
+    code, document, _ = _batch(str(archive), "--out", str(out), "--prune")
+    rows = {r["mission"]: r for r in document["missions"]}
+    assert code == 0, rows
+    # b/run/sub's outputs were in b/run's way: pruned first, so b/run is published this run.
+    assert rows["b/run/sub"]["status"] == "pruned" and rows["b/run"]["status"] == "ok"
+    assert (out / "b/run/map.json").is_file() and not (out / "b/run/sub").exists()
+    # a/run's outputs hold a/run/sub's: kept, and said why.
+    assert rows["a/run/sub"]["status"] == "ok" and rows["a/run"]["status"] == "vanished"
+    assert "a/run/sub" in rows["a/run"]["error"] and "kept" in rows["a/run"]["error"]
+    code, again, _ = _batch(str(archive), "--out", str(out), "--prune")
+    assert code == 0 and _statuses(again)["a/run/sub"] == "skipped"
+    assert map_files(out / "a/run/sub") >= COMPLETE
+    assert "a/run" in Manifest.load(out).entries and "b/run/sub" not in Manifest.load(out).entries
+
+
+def test_sigterm_records_what_was_done_and_exits_143(tmp_path: Path) -> None:
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    keys = [f"run{i}" for i in range(6)]
+    for key in keys:
+        tiny(archive / key)
+    command = [sys.executable, "-c", "from pipetopo.cli.main import main; main()",
+               "batch", str(archive), "--out", str(out)]
+    process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for_a_finished_mission(out, process)
+        assert process.poll() is None, "the batch finished before it could be stopped"
+        process.send_signal(signal.SIGTERM)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        process.kill()
+    assert process.returncode == 143, stderr
+    last = stderr.strip().splitlines()[-1]
+    assert last.startswith("error: terminated: ") and str(out / MANIFEST_NAME) in last, stderr
+    entries = Manifest.load(out).entries
+    assert not (out / "manifest.journal").exists()  # folded into manifest.json
+    document = json.loads((out / "summary.json").read_text())
+    assert document["exit_code"] == 143 and set(_statuses(document)) == set(keys)
+    stopped = {k for k, s in _statuses(document).items() if s == "interrupted"}
+    assert stopped and {k for k, e in entries.items() if e.status == "interrupted"} == stopped
+    assert f"{document['counts']['interrupted']} interrupted" in last
+    code, rerun, _ = _batch(str(archive), "--out", str(out))
+    assert code == 0 and all(_statuses(rerun)[k] == "ok" for k in stopped)
+
+
+def test_a_bad_config_option_is_refused_before_anything(archive: Path, tmp_path: Path) -> None:
+    for args in (["--set", "nope.key=1"], ["--config", "no-such-preset"]):
+        out = tmp_path / "out"
+        result = CliRunner().invoke(cli, ["batch", str(archive), "--out", str(out), *args])
+        assert result.exit_code == 2 and not out.exists(), result.output
+        (line,) = result.stderr.strip().splitlines()
+        assert line.startswith("error: ") and args[1].split(".")[0] in line
+
+
+def test_a_bad_subtree_config_fails_its_missions_in_the_manifest(tmp_path: Path) -> None:
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    tiny(archive / "good" / "tiny")
+    mission = tiny(archive / "bad" / "tiny")
+    config = archive / "bad" / "pipetopo.yaml"
+    config.write_text("identify:\n  no_such_key: 1\n")
+    code, document, _ = _batch(str(archive), "--out", str(out))
+    rows = {r["mission"]: r for r in document["missions"]}
+    assert code == 1 and rows["good/tiny"]["status"] == "ok" and rows["bad/tiny"]["status"] == "failed"
+    assert str(config) in rows["bad/tiny"]["error"] and "no_such_key" in rows["bad/tiny"]["error"]
+    recorded = Manifest.load(out).entries["bad/tiny"]
+    assert recorded.status == "failed" and recorded.row["error"] == rows["bad/tiny"]["error"]
+    config.write_text("identify: {}\n")
+    code, again, _ = _batch(str(archive), "--out", str(out))
+    assert code == 0 and _statuses(again) == {"good/tiny": "skipped", "bad/tiny": "ok"}
+    assert (out / "bad/tiny/map.json").is_file() and mission.is_dir()
+
+
+def test_folders_not_searched_are_named_and_counted(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    tiny(archive / "real" / "tiny")
+    (archive / "linked").symlink_to(archive / "real", target_is_directory=True)
+    locked = archive / "locked"
+    tiny(locked / "tiny")
+    scandir = os.scandir
+
+    def unreadable(path: object = ".") -> object:  # root reads any folder: fake the refusal
+        if Path(os.fspath(path)) == locked:
+            raise PermissionError(13, "Permission denied", str(path))
+        return scandir(path)
+
+    monkeypatch.setattr(os, "scandir", unreadable)
+    result = CliRunner().invoke(cli, ["batch", str(archive), "--out", str(out), "--json"])
+    document = json.loads(result.stdout)
+    assert result.exit_code == 0 and _statuses(document) == {"real/tiny": "ok"}
+    assert document["folders_not_searched"] == 2
+    warned = [line for line in result.stderr.splitlines() if line.startswith("warning: ")]
+    assert len(warned) == 2 and document["warnings"] == [w[len("warning: "):] for w in warned]
+    assert any(str(archive / "linked") in w and "symbolic link" in w for w in warned)
+    assert any(str(locked) in w and "Permission denied" in w for w in warned)
+    assert json.loads((out / "summary.json").read_text())["folders_not_searched"] == 2
+    plain = CliRunner().invoke(cli, ["batch", str(archive), "--out", str(out)])
+    assert "2 folders not searched" in plain.stdout.splitlines()[-1]
+
+
+def test_help_and_an_up_to_date_rerun_import_no_heavy_module(tmp_path: Path) -> None:
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    tiny(archive / "a" / "tiny")
+    assert _batch(str(archive), "--out", str(out))[0] == 0
+    heavy = ("numpy", "cv2", "pandas", "scipy", "networkx", "pipetopo.mission", "pipetopo.evaluate.run",
+             "pipetopo.pipeline", "tqdm")
+    script = ("import sys\nfrom click.testing import CliRunner\nfrom pipetopo.cli.main import cli\n"
+              "result = CliRunner().invoke(cli, sys.argv[1:])\n"
+              "print(result.exit_code, 'skipped  a/tiny' in result.output)\n"
+              f"print(' '.join(m for m in {heavy!r} if m in sys.modules))\n")
+    rerun = ["batch", str(archive), "--out", str(out)]
+    for args, expected in ((["batch", "--help"], "0 False"), (rerun, "0 True")):
+        done = subprocess.run([sys.executable, "-c", script, *args], cwd=REPO, capture_output=True, text=True,
+                              check=True)
+        lines = done.stdout.splitlines()
+        assert lines[0] == expected and lines[1:] in ([], [""]), (args, done.stdout, done.stderr)
