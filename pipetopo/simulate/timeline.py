@@ -104,15 +104,35 @@ class Timeline:
     end_t: float
 
 
+def _burst(index: int, capture_start: float, settings: SimulateConfig, pan_rng: np.random.Generator,
+           seed: int) -> tuple[tuple[float, ...], np.ndarray, tuple[float, ...] | None]:
+    """Visit ``index``'s frame times (s), true pans (deg) and logged pans (deg, or None), with its
+    dropped frame and servo stall (:func:`burst_faults`) applied."""
+    errors, images = settings.errors, settings.capture.images
+    frame_times = tuple(capture_start + i * settings.capture.image_time_s for i in range(images))
+    steps_true = settings.capture.yaw_step_deg + errors.pan_step_deg * pan_rng.standard_normal(images - 1)
+    drop, stall = burst_faults(index, images, settings, seed)
+    if stall is not None:
+        steps_true[stall - 1] = 0.0  # the view before is taken again; the rest a step short
+    pans = np.concatenate([[0.0], np.cumsum(steps_true)])
+    logged = None
+    if settings.capture.log_pan:
+        logged = tuple(float(p) for p in pans + errors.pan_log_deg * pan_rng.standard_normal(images))
+    if drop is not None:
+        # The frame is not written; the others keep their times and pans.
+        frame_times = frame_times[:drop] + frame_times[drop + 1:]
+        pans = np.delete(pans, drop)
+        logged = None if logged is None else logged[:drop] + logged[drop + 1:]
+    return frame_times, pans, logged
+
+
 def drive_route(layout: Layout, route: Route, scenes: dict[str, JunctionScene], settings: SimulateConfig,
               offsets: list[tuple[float, float]], heading_errors: np.ndarray,
               pan_rng: np.random.Generator, seed: int = 0) -> Timeline:
     """Drive the route: stop, settle, take the burst, turn in place, drive the next pipe."""
-    errors = settings.errors
     steps = route.steps
     count = len(steps)
     images = settings.capture.images
-    step_deg = settings.capture.yaw_step_deg
     yaw_keys: list[tuple[float, float]] = []
     distance_keys: list[tuple[float, float]] = [(0.0, 0.0)]
     phases: list[Phase] = []
@@ -134,20 +154,7 @@ def drive_route(layout: Layout, route: Route, scenes: dict[str, JunctionScene], 
             body = yaw + float(heading_errors[k])
             yaw_keys.append((t + 0.5 * settings.capture.settle_time_s, body))
         capture_start = arrive_t + settings.capture.settle_time_s
-        frame_times = tuple(capture_start + i * settings.capture.image_time_s for i in range(images))
-        steps_true = step_deg + errors.pan_step_deg * pan_rng.standard_normal(images - 1)
-        drop, stall = burst_faults(k, images, settings, seed)
-        if stall is not None:
-            steps_true[stall - 1] = 0.0  # the view before is taken again; the rest a step short
-        pans = np.concatenate([[0.0], np.cumsum(steps_true)])
-        logged = None
-        if settings.capture.log_pan:
-            logged = tuple(float(p) for p in pans + errors.pan_log_deg * pan_rng.standard_normal(images))
-        if drop is not None:
-            # The frame is not written; the others keep their times and pans.
-            frame_times = frame_times[:drop] + frame_times[drop + 1:]
-            pans = np.delete(pans, drop)
-            logged = None if logged is None else logged[:drop] + logged[drop + 1:]
+        frame_times, pans, logged = _burst(k, capture_start, settings, pan_rng, seed)
         done = capture_start + images * settings.capture.image_time_s
         yaw_keys.append((done, body))
         visits.append(SimVisit(
