@@ -7,9 +7,11 @@ recipes with other seeds; cached in --work), then measures:
    in this process with ``cv2.setNumThreads(1)`` (what a batch worker does per mission);
 2. ``run_batch`` with 1 job and with 2 jobs into fresh output trees: wall time, the workers'
    start-up (the pool's first mission less its in-worker time) and the overhead per mission;
-3. a rerun with nothing changed (every mission skipped), in process, scaled to 100 missions,
-   and the CLI's own start-up (``pipetopo --version``), paid once per batch;
-4. the workers' peak resident memory (summary column worker_peak_mb).
+3. a rerun with nothing changed (every mission skipped), in process and through the CLI,
+   scaled to 100 missions, and the start-up of ``pipetopo batch --help``;
+4. the workers' peak resident memory (summary column worker_peak_mb);
+5. the manifest's cost per finished mission at 1,000 missions: the journal line it appends now
+   against the whole-file rewrite it replaced (``--manifest-only`` runs this part alone).
 
 Prints a markdown section for docs/benchmarks.md, with the machine's load before and after.
 """
@@ -31,6 +33,7 @@ from click.testing import CliRunner
 from pipetopo.cli.main import cli
 
 from benchmarks.report import add_doc_option, section
+from pipetopo.batch.manifest import JOURNAL_NAME, MANIFEST_NAME, Entry, Manifest
 from pipetopo.batch.run import BatchOptions, run_batch
 from pipetopo.batch.worker import peak_mb
 from pipetopo.config import load_config
@@ -120,12 +123,62 @@ def rerun_at_scale(archive: Path, out: Path, copies: int) -> tuple[int, float]:
     return len(result.rows), seconds
 
 
-def cli_startup() -> float:
+def cli_seconds(*args: str) -> float:
+    """Wall seconds of ``pipetopo ARGS`` in a fresh interpreter (its start-up included)."""
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "from pipetopo.cli.main import main; main()", "--version"],
-                   cwd=REPO,
-                   check=True, capture_output=True)
+    subprocess.run([sys.executable, "-c", "from pipetopo.cli.main import main; main()", *args],
+                   cwd=REPO, check=True, capture_output=True)
     return time.perf_counter() - start
+
+
+def _sample_entry(index: int, out: Path | None) -> Entry:
+    """A realistic manifest entry: a real run's (row and metrics included) where there is one."""
+    path = (out / MANIFEST_NAME) if out is not None else None
+    if path is not None and path.is_file():
+        value = next(iter(json.loads(path.read_text())["missions"].values()))
+        return Entry(**{**value, "fingerprint": f"{index:064x}"})
+    row = {"mission": f"site/run{index}", "visits": 11, "nodes": 6, "warnings": None}
+    return Entry("folder", f"{index:064x}", None, "c" * 64, "0.1.0", "ok", row, {"coverage": 1.0})
+
+
+def manifest_cost(work: Path, missions: int = 1000, source: Path | None = None) -> dict[str, float]:
+    """Seconds and bytes the manifest costs over ``missions`` finished missions, both ways.
+
+    ``rewrite``: the whole manifest replaced after every mission (the former behaviour);
+    ``journal``: one fsync'd line per mission, then one fold into manifest.json.
+    """
+    entries = [_sample_entry(index, source) for index in range(missions)]
+    results: dict[str, float] = {}
+    for way in ("rewrite", "journal"):
+        folder = work / f"manifest-{way}"
+        shutil.rmtree(folder, ignore_errors=True)
+        folder.mkdir(parents=True)
+        manifest, written = Manifest(folder / MANIFEST_NAME), 0
+        start = time.perf_counter()
+        for index, entry in enumerate(entries):
+            key = f"site/run{index:05d}"
+            if way == "rewrite":
+                manifest.entries[key] = entry
+                manifest.save()
+                written += (folder / MANIFEST_NAME).stat().st_size
+            else:
+                before = (folder / JOURNAL_NAME).stat().st_size if index else 0
+                manifest.record(key, entry)
+                written += (folder / JOURNAL_NAME).stat().st_size - before
+        manifest.save()
+        written += (folder / MANIFEST_NAME).stat().st_size
+        results[f"{way}_s"] = time.perf_counter() - start
+        results[f"{way}_mb"] = written / 2**20
+    results["manifest_mb"] = (work / "manifest-journal" / MANIFEST_NAME).stat().st_size / 2**20
+    return results
+
+
+def manifest_lines(cost: dict[str, float], missions: int) -> list[str]:
+    return [f"- **Manifest at {missions} missions**: one journal line per finished mission took "
+            f"{1000 * cost['journal_s'] / missions:.2f} ms ({cost['journal_s']:.2f} s in all, with the final "
+            f"fold into a {cost['manifest_mb']:.1f} MB manifest.json; {cost['journal_mb']:.1f} MB written); "
+            f"rewriting the whole manifest after each mission, as before, took {cost['rewrite_s']:.1f} s "
+            f"and wrote {cost['rewrite_mb']:.0f} MB (it grows with the square of the missions)."]
 
 
 def main() -> int:
@@ -133,8 +186,14 @@ def main() -> int:
     parser.add_argument("--missions", type=int, default=12)
     parser.add_argument("--work", type=Path, default=Path("/tmp/pipetopo-bench-batch"))
     parser.add_argument("--copies", type=int, default=10, help="archive copies for the large rerun")
+    parser.add_argument("--manifest-only", action="store_true",
+                        help="measure only the manifest's cost (item 5), print it, write nothing")
     add_doc_option(parser)
     args = parser.parse_args()
+    if args.manifest_only:
+        cost = manifest_cost(args.work, 1000, args.work / "out1")
+        print("\n".join(manifest_lines(cost, 1000)))
+        return 0
     archive = args.work / "archive"
     load_before = os.getloadavg()
     missions = render(archive, args.missions)
@@ -152,7 +211,10 @@ def main() -> int:
     rerun_s = time.perf_counter() - start
     assert {r["status"] for r in rerun.rows} == {"skipped"}
     big_n, big_s = rerun_at_scale(archive, args.work / "out1", args.copies)
-    startup = cli_startup()
+    big_cli_s = cli_seconds("-q", "batch", str(archive.parent / "archive-big"), "--out",
+                            str(archive.parent / "out-big"))
+    startup = cli_seconds("batch", "--help")
+    cost = manifest_cost(args.work, 1000, args.work / "out1")
     load_after = os.getloadavg()
     peak = max(r["worker_peak_mb"] for r in rows1 + rows2)
 
@@ -178,8 +240,10 @@ def main() -> int:
               f"{inside1:.1f} s, so the pool's start, discovery, fingerprints, manifest and summary took "
               f"{one - inside1:.1f} s of wall time ({(one - inside1) / n:.2f} s per mission).")
         print(f"- rerun with nothing changed: {rerun_s:.3f} s for {n} missions; {big_s:.3f} s for {big_n} "
-              f"missions ({100 * big_s / big_n:.2f} s per 100), in process; the CLI's start-up adds "
-              f"{startup:.1f} s once.")
+              f"missions ({100 * big_s / big_n:.2f} s per 100), in process; through the CLI (a fresh "
+              f"interpreter, imports included) {big_cli_s:.2f} s for the {big_n}; `pipetopo batch --help` "
+              f"takes {startup:.2f} s.")
+        print("\n".join(manifest_lines(cost, 1000)))
         print(f"- peak resident memory of a worker: {peak:.0f} MB (this process, after the in-process run: "
               f"{peak_mb():.0f} MB).")
     return 0

@@ -146,6 +146,7 @@ def _counts(document: dict[str, Any]) -> str:
 def _interrupted(stopped: Any, as_json: bool) -> None:
     """What an interrupted run did, on stderr even with -q (summary.json on stdout with --json)."""
     document = stopped.result.document
+    show_warnings(stopped.result.warnings)
     what = "terminated" if stopped.exit_code == 128 + signal.SIGTERM else "interrupted"
     out = Path(document["out"])
     click.echo(f"error: {what}: {_counts(document)}; the interrupted missions are recorded in "

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from pipetopo.batch.discover import discover
+from pipetopo.batch.discover import ROSBAG2_METADATA, discover, discover_all
 from pipetopo.errors import BatchError
 from tests.batch.archives import as_mcap, as_rosbag2, corrupt_mcap, short_tree6, tiny
 
@@ -90,3 +90,22 @@ def test_a_truth_naming_no_or_a_missing_layout_is_the_missions_problem(tmp_path:
     assert found.layout is None and found.problem is not None  # never the site's survey instead
     expected = "not there" if layout == "nosuch.yaml" else "no layout"
     assert str(truth) in found.problem and expected in found.problem
+
+
+def test_the_names_batch_keeps_to_stay_light_agree_with_their_owners() -> None:
+    from pipetopo.cli import batch
+
+    from pipetopo.batch import run
+    from pipetopo.mission import rosbag2
+
+    assert ROSBAG2_METADATA == rosbag2.METADATA
+    assert batch.EXECUTORS == run.EXECUTORS
+
+
+def test_links_to_folders_are_named_not_followed(tmp_path: Path) -> None:
+    tiny(tmp_path / "real" / "tiny")
+    (tmp_path / "linked").symlink_to(tmp_path / "real", target_is_directory=True)
+    found = discover_all(tmp_path)
+    assert [m.key for m in found.missions] == ["real/tiny"]
+    (note,) = found.skipped
+    assert note.startswith(f"{tmp_path / 'linked'}: not searched, a symbolic link")

@@ -378,3 +378,13 @@ def test_help_and_an_up_to_date_rerun_import_no_heavy_module(tmp_path: Path) -> 
                               check=True)
         lines = done.stdout.splitlines()
         assert lines[0] == expected and lines[1:] in ([], [""]), (args, done.stdout, done.stderr)
+
+
+def test_batch_and_evaluate_share_the_bound_options() -> None:
+    from pipetopo.cli.batch import batch_command
+    from pipetopo.cli.evaluate import evaluate_command
+
+    def bounds(command) -> list[tuple]:
+        return [(p.name, p.help, p.metavar, p.multiple) for p in command.params if p.name.startswith("fail_")]
+
+    assert bounds(batch_command) == bounds(evaluate_command) and len(bounds(batch_command)) == 2
