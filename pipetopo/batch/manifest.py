@@ -33,20 +33,44 @@ MANIFEST_FORMAT = "pipetopo.batch-manifest/1"
 CHUNK = 1 << 20
 
 
-def _files(path: Path) -> list[Path]:
-    """Every file of a mission (the file itself for a bare .mcap), sorted."""
+def _files(path: Path) -> list[tuple[str, str]]:
+    """Every file of a mission as (name relative to its folder, path), in os.walk's order
+    (sorted, a folder's files before its sub-folders'; links to folders not entered).
+
+    Strings and ``os.scandir``, not Path objects: a rerun fingerprints every file of every
+    mission, and path objects cost twice the system calls.
+    """
     if path.is_file():
-        return [path]
-    found = []
-    for current, dirs, files in os.walk(path):
-        dirs.sort()
-        found.extend(Path(current) / name for name in sorted(files))
+        return [(path.name, str(path))]
+    found: list[tuple[str, str]] = []
+    _walk(os.path.abspath(path), "", found)
     return found
 
 
-def _content(path: Path) -> str:
+def _walk(folder: str, prefix: str, found: list[tuple[str, str]]) -> None:
+    try:
+        with os.scandir(folder) as listing:
+            entries = list(listing)
+    except OSError:
+        return  # as os.walk: an unreadable folder adds nothing
+    files, folders = [], []
+    for entry in entries:
+        try:
+            inside = entry.is_dir()
+        except OSError:
+            inside = False
+        if not inside:
+            files.append(entry.name)
+        elif not entry.is_symlink():
+            folders.append(entry.name)
+    found.extend((prefix + name, os.path.join(folder, name)) for name in sorted(files))
+    for name in sorted(folders):
+        _walk(os.path.join(folder, name), f"{prefix}{name}/", found)
+
+
+def _content(path: str) -> str:
     digest = hashlib.sha256()
-    with path.open("rb") as handle:
+    with open(path, "rb") as handle:
         while block := handle.read(CHUNK):
             digest.update(block)
     return digest.hexdigest()
@@ -69,10 +93,9 @@ def fingerprint(mission: Path, extra: tuple[Path, ...] = (), verify: bool = Fals
     """
     stats, contents = hashlib.sha256(), hashlib.sha256() if verify else None
     root = mission if mission.is_dir() else mission.parent
-    for path in [*_files(mission), *extra]:
-        name = os.path.relpath(path, root)
+    for name, path in [*_files(mission), *((os.path.relpath(p, root), str(p)) for p in extra)]:
         try:
-            info = path.stat()
+            info = os.stat(path)
             stats.update(f"{name}\0{info.st_size}\0{info.st_mtime_ns}\n".encode())
             if contents is not None:
                 contents.update(f"{name}\0{_content(path)}\n".encode())

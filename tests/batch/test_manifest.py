@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
 
@@ -10,7 +11,7 @@ import pytest
 from pipetopo.batch.manifest import JOURNAL_NAME, MANIFEST_NAME, Entry, Manifest, config_digest, fingerprint
 from pipetopo.config import load_config
 from pipetopo.errors import BatchError
-from tests.batch.archives import tiny
+from tests.batch.archives import corrupt_mcap, tiny
 
 
 def test_fingerprint_follows_names_sizes_and_times(tmp_path: Path) -> None:
@@ -119,3 +120,38 @@ def test_a_journal_line_cut_short_is_ignored(tmp_path: Path) -> None:
     journal.write_bytes(b'{"mission": "a", "entry": {"form": 1}}\n')
     with pytest.raises(BatchError, match=r"manifest\.journal: line 1: not a manifest journal line"):
         Manifest.load(tmp_path)
+
+
+def _fingerprint_as_first_written(mission: Path, extra: tuple[Path, ...] = ()) -> str:
+    """The fingerprint as the first manifests recorded it (os.walk and Path objects)."""
+    root = mission if mission.is_dir() else mission.parent
+    files = [mission] if mission.is_file() else []
+    for current, dirs, names in os.walk(mission):
+        dirs.sort()
+        files.extend(Path(current) / name for name in sorted(names))
+    digest = hashlib.sha256()
+    for path in [*files, *extra]:
+        name = os.path.relpath(path, root)
+        try:
+            info = path.stat()
+            digest.update(f"{name}\0{info.st_size}\0{info.st_mtime_ns}\n".encode())
+        except OSError:
+            digest.update(f"{name}\0missing\n".encode())
+    return digest.hexdigest()
+
+
+def test_fingerprints_of_earlier_manifests_still_match(tmp_path: Path) -> None:
+    # The walk was rewritten for speed: an unchanged mission must keep its recorded fingerprint.
+    mission = tiny(tmp_path / "m")
+    (mission / "b").mkdir()
+    (mission / "b" / "z.txt").write_text("z")
+    (mission / "a.txt").write_text("a")
+    (mission / "b.txt").write_text("b")
+    (mission / "linked").symlink_to(mission / "b", target_is_directory=True)  # listed, not entered
+    (mission / "file-link").symlink_to(mission / "a.txt")
+    (mission / "broken").symlink_to(tmp_path / "nowhere")
+    layout = tmp_path / "layout.yaml"
+    layout.write_text("x")
+    bare = corrupt_mcap(tmp_path / "bare.mcap")
+    for path, extra in ((mission, (layout, tmp_path / "gone.yaml")), (bare, (layout,))):
+        assert fingerprint(path, extra)[0] == _fingerprint_as_first_written(path, extra)
