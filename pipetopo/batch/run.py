@@ -6,7 +6,7 @@ configuration (``--config`` files, then the archive's pipetopo.yaml files root f
 ``--set``), skips those whose fingerprint, configuration digest and pipetopo version match the
 manifest, runs the others on an executor and appends each finished mission to the manifest's
 journal. A mission gone from the archive is reported and its outputs kept (``prune`` removes
-them, before the missions run, never where they hold or lie in a live mission's). Finally the
+them, before the missions run, never where they are or hold a live mission's). Finally the
 journal is folded into manifest.json and summary.csv and summary.json are written; an
 interrupted run (SIGINT, SIGTERM) records the missions it did not finish as ``interrupted``
 and writes the summary before it raises :class:`BatchInterrupted`.
@@ -251,7 +251,8 @@ def _own_paths(out: Path, key: str) -> list[Path]:
 
 
 def _holder_of(out: Path, key: str, live: list[tuple[str, list[Path]]]) -> str | None:
-    """The live mission whose outputs the vanished ``key``'s outputs hold or are, or None."""
+    """The live mission whose outputs the vanished ``key``'s outputs hold (or are), or None:
+    a target that is, or is an ancestor of, one of its paths, as named or resolved."""
     targets = _own_paths(out, key)
     for other, paths in live:
         if any(p == t or t in p.parents for p in paths for t in targets):
@@ -272,10 +273,10 @@ def _gone(options: BatchOptions, manifest: Manifest, missions: list[ArchiveMissi
           out: Path) -> list[dict[str, Any]]:
     """Rows of missions in the manifest but no longer in the archive (pruned with ``prune``).
 
-    Pruning runs before the missions, so a vanished mission's outputs in the way of a live
-    one's (a mission that became a folder of missions, or the reverse) are gone before it
-    publishes; it never removes outputs that hold a live mission's or lie in them (those are
-    kept, the mission reported vanished with why).
+    Pruning runs before the missions, so a vanished mission's outputs in a live one's way
+    (inside the folder it publishes to: a mission's sub-folder became the mission) are gone
+    before it publishes; it never removes outputs that are or hold a live mission's (a mission
+    became a folder of missions): those are kept, the mission reported vanished with why.
     """
     found = {m.key for m in missions}
     vanished = sorted(set(manifest.entries) - found)
@@ -287,7 +288,7 @@ def _gone(options: BatchOptions, manifest: Manifest, missions: list[ArchiveMissi
         if options.prune and ".." not in Path(key).parts and not Path(key).is_absolute():
             holder = _holder_of(out, key, live)
             if holder is not None:
-                outputs = f"kept: they hold or lie in the outputs of mission {holder}"
+                outputs = f"kept: they hold the outputs of mission {holder}"
             else:
                 _remove_outputs(out / key)  # only ever under OUT, whatever the manifest says
                 manifest.record(key, None)
