@@ -297,7 +297,7 @@ identify:
   # (or of path driven since the node's last visit, where that is shorter) (m/m).
   position_sigma_per_m: 0.03
   # The map path to candidate nodes is searched up to this length (m).
-  path_search_m: 60.0
+  path_search_m: 200.0
   # Length counted for a pipe of unknown length in that search (m); it sets how far the
   # position uncertainty grows along such a pipe (formerly nominal_pipe_m).
   path_search_unknown_length_m: 4.0
@@ -352,6 +352,19 @@ identify:
   # Without an IMU, assume the robot left by the right-most unexplored exit (the thesis rule)
   # to orient new junctions; an optional prior, never used when an IMU is present.
   rightmost_prior_without_imu: true
+  # Pose graph: when a loop closes, re-solve the positions of the nodes nearest it (pipes'
+  # dead-reckoned displacements as constraints, least squares), so the next candidates are
+  # judged against corrected positions (docs/posegraph.md).
+  posegraph: true
+  # The most nodes one loop-closure correction moves (nearest the closure by map path; those
+  # beyond are held fixed): bounds its cost whatever the map's size.
+  posegraph_max_nodes: 200
+  # fused: a decision whose rival (a hypothesis deciding that visit otherwise) scores within
+  # defer_log_likelihood of the best stays open past commit_depth, up to this many later
+  # visits, so that the route's return can overturn it (commit_depth or less: never deferred).
+  defer_depth: 48
+  # ... and that margin (natural log-likelihood).
+  defer_log_likelihood: 8.0
   # Method thesis-ch3 only (its keys were identify.thesis_*, still read with a warning).
   thesis_ch3:
     # Similarity above which a visit is a known junction (the thesis's 0.36).

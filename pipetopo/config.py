@@ -229,6 +229,10 @@ class IdentifyConfig:
     appearance_rows: int
     appearance_highpass_deg: float
     rightmost_prior_without_imu: bool
+    posegraph: bool
+    posegraph_max_nodes: int = at_least(2)
+    defer_depth: int = at_least(0)
+    defer_log_likelihood: float = at_least(0.0)
     thesis_ch3: ThesisCh3Config
     thesis_ch4: ThesisCh4Config
 

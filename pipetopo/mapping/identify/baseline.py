@@ -22,6 +22,9 @@ class Baseline:
     def limits(self, config: IdentifyConfig) -> tuple[int, int]:
         return 1, 0
 
+    def defer_depth(self, config: IdentifyConfig) -> int:
+        return 0
+
     def references(self, node: NodeState, config: IdentifyConfig) -> tuple[int, ...]:
         return node.visits[:1]
 

@@ -37,7 +37,10 @@ def _near_ids(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Context
     config = view.config
     n_exits = len(o.exits_deg)
     near = view.base.near(ctx.px, ctx.py, config.search_radius_m)
-    near.extend(k for k, v in h.nodes.items() if v.has_position)
+    radius = config.search_radius_m
+    # Overlay nodes (a loop correction may have moved many): only those in the search box.
+    near.extend(k for k, v in h.nodes.items()
+                if abs(v.x - ctx.px) <= radius and abs(v.y - ctx.py) <= radius)
     ranked = []
     for node_id in set(near):
         if node_id in ids or node_id == h.node:
@@ -104,6 +107,9 @@ class Fused:
 
     def limits(self, config: IdentifyConfig) -> tuple[int, int]:
         return config.beam_width, config.commit_depth
+
+    def defer_depth(self, config: IdentifyConfig) -> int:
+        return max(config.commit_depth, config.defer_depth)
 
     def references(self, node: NodeState, config: IdentifyConfig) -> tuple[int, ...]:
         return node.visits[-config.appearance_references:]

@@ -42,6 +42,10 @@ class Method(Protocol):
         """(hypotheses kept per visit, visits before a decision is fixed)."""
         ...
 
+    def defer_depth(self, config: IdentifyConfig) -> int:
+        """Visits a close call may stay open (at most; ``limits``' depth when never deferred)."""
+        ...
+
     def references(self, node: NodeState, config: IdentifyConfig) -> tuple[int, ...]:
         """The visits of ``node`` a new visit's appearance is compared with."""
         ...

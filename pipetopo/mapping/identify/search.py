@@ -126,6 +126,25 @@ class Search:
         return [replace(h, pending=h.pending[1:], nodes=_trimmed(h.nodes, node_ids, self.base.nodes),
                         edges=_trimmed(h.edges, edge_ids, self.base.edges)) for h in kept]
 
+    def deferred(self, hypotheses: list[Hypothesis]) -> bool:
+        """Whether the oldest pending decision stays open: a rival that decides it otherwise
+        scores within ``defer_log_likelihood`` of the best, and ``defer_depth`` is not reached.
+
+        Later visits may still overturn a close call (a look-alike taken for a known junction
+        shows only when the route comes back round), so it is fixed only once they have had
+        their say; a clear decision is fixed at ``commit_depth`` as before.
+        """
+        best = hypotheses[0]
+        if len(best.pending) > self.method.defer_depth(self.config):
+            return False
+        first = best.pending[0].decision
+        for h in hypotheses[1:]:
+            other = h.pending[0].decision
+            if ((other.node, other.decision, other.edge) != (first.node, first.decision, first.edge)
+                    and h.score >= best.score - self.config.defer_log_likelihood):
+                return True
+        return False
+
     def expand(self, hypotheses: list[Hypothesis], o: VisitObservation) -> list[_Expansion]:
         """Every candidate of every hypothesis for visit ``o``, best first (ties by position)."""
         expansions: list[_Expansion] = []
@@ -165,7 +184,7 @@ class Search:
             hypotheses = [apply(self.base, hypotheses[hi], o, ctx, cand, summary, config)
                           for _, hi, _, cand, ctx, summary in chosen]
             self.hypotheses_max = max(self.hypotheses_max, len(hypotheses))
-            while len(hypotheses[0].pending) > depth:
+            while len(hypotheses[0].pending) > depth and not self.deferred(hypotheses):
                 hypotheses = self.commit_oldest(hypotheses)
         while hypotheses[0].pending:
             hypotheses = self.commit_oldest(hypotheses)

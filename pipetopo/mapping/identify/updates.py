@@ -14,6 +14,7 @@ from typing import Any
 from pipetopo.angles import wrap360
 from pipetopo.config import IdentifyConfig
 from pipetopo.mapping.identify.evidence import nearest_exit, rotate
+from pipetopo.mapping.identify.posegraph import correct_loop
 from pipetopo.mapping.identify.state import (
     NO_PIPE,
     Candidate,
@@ -241,6 +242,17 @@ def apply(base: CommittedMap, h: Hypothesis, o: VisitObservation, ctx: Context |
         if drive.a.id != node.id:
             nodes[drive.a.id] = changed_nodes[drive.a.id] = drive.a
     nodes[node.id] = changed_nodes[node.id] = node
+    x, y = visited.x, visited.y
+    if ctx is not None and cand.node is not None and drive.created and config.posegraph:
+        # A loop closed: spread its dead-reckoning error over the loop's pipes.
+        loop_m = ctx.paths.get(cand.node, math.inf) + (o.distance_m or 0.0)
+        corrected = correct_loop(base, h, nodes, edges, drive.edge, loop_m, config)
+        for moved in (corrected.nodes, corrected.edges):
+            for record in moved.values():
+                target = (nodes, changed_nodes) if isinstance(record, NodeState) else (edges, changed_edges)
+                target[0][record.id] = target[1][record.id] = record
+        node = nodes[node.id]
+        x, y = (node.x, node.y) if node.has_position else (x, y)
     heading = o.heading_deg + rotation_total if o.heading_deg is not None else (
         rotation_total if ctx is not None else 0.0)
     decision = VisitDecision(
@@ -255,6 +267,6 @@ def apply(base: CommittedMap, h: Hypothesis, o: VisitObservation, ctx: Context |
     step = Step(decision, tuple(changed_nodes.values()), tuple(changed_edges.values()))
     return Hypothesis(
         score=h.score + cand.log_likelihood, pending=(*h.pending, step), nodes=nodes, edges=edges,
-        next_node=next_node, next_edge=next_edge, node=node.id, x=visited.x, y=visited.y, drift_deg=drift,
+        next_node=next_node, next_edge=next_edge, node=node.id, x=x, y=y, drift_deg=drift,
         drift_rate=visited.drift_rate, drift_info=visited.drift_info, time_s=time_s,
     )

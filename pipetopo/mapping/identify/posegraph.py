@@ -1,0 +1,205 @@
+"""A pose graph under the map: node positions corrected when a loop closes.
+
+Every pipe driven is a constraint between the positions of its two ends (its mean dead-reckoned
+displacement, map frame, with a standard deviation growing with its length, as the position
+evidence's); a loop closure adds one more pipe between two nodes already placed, and the
+positions are then re-solved by least squares so that the loop's accumulated dead-reckoning
+error is spread over its pipes instead of being carried by the pipe that closed it. The next
+candidates are then judged against corrected positions (docs/posegraph.md).
+
+The headings are fixed here (the drift is estimated by the search, :mod:`.updates`), which makes
+the problem linear: one sparse normal-equation solve, exact, the same answer an iterative
+non-linear solver (GTSAM) reaches on the same factors. Only the nodes nearest the closure move
+(by map path: within twice the loop's length, at most ``posegraph_max_nodes``); the nodes
+around them are held fixed, so a correction costs what that neighbourhood holds, not what the
+map holds.
+
+Pure: the committed map and a hypothesis's overlay in, the moved records out.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.sparse import coo_matrix, identity
+from scipy.sparse.linalg import spsolve
+
+from pipetopo.config import IdentifyConfig
+from pipetopo.mapping.identify.state import NO_PIPE, CommittedMap, EdgeState, Hypothesis, NodeState
+
+__all__ = ["Correction", "correct_loop"]
+
+# A node moved less than this keeps its record: no score tells such a move apart (m).
+_SMALLEST_MOVE_M = 0.01
+
+
+@dataclass(frozen=True)
+class Correction:
+    """What one loop-closure correction moved.
+
+    Attributes
+    ----------
+    nodes
+        The nodes whose position changed (new records), by id.
+    edges
+        The pipes whose loop slack changed (new records), by id.
+    moved_m
+        Largest position change (m).
+    """
+
+    nodes: dict[int, NodeState]
+    edges: dict[int, EdgeState]
+    moved_m: float
+
+
+def _node(base: CommittedMap, nodes: dict[int, NodeState], node_id: int) -> NodeState:
+    found = nodes.get(node_id)
+    return found if found is not None else base.nodes[node_id]
+
+
+def _edge(base: CommittedMap, edges: dict[int, EdgeState], edge_id: int) -> EdgeState:
+    found = edges.get(edge_id)
+    return found if found is not None else base.edges[edge_id]
+
+
+def _sigma(edge: EdgeState, config: IdentifyConfig) -> float:
+    """Standard deviation (m) of a pipe's mean displacement, per axis."""
+    length = edge.length_m
+    if length is None:
+        length = math.hypot(edge.dx_sum, edge.dy_sum) / max(edge.displacement_count, 1)
+    sigma = config.position_sigma_m + config.position_sigma_per_m * length
+    return sigma / math.sqrt(max(edge.displacement_count, 1))
+
+
+def _region(base: CommittedMap, nodes: dict[int, NodeState], edges: dict[int, EdgeState],
+            closing: EdgeState, limit: int, reach_m: float) -> tuple[list[int], set[int]]:
+    """The nodes nearest the closing pipe's ends by map path (at most ``limit``, within
+    ``reach_m``), and their pipes.
+
+    Returns (node ids in the order reached, ids of the pipes met).
+    """
+    seen: dict[int, float] = {}
+    heap = [(0.0, closing.source), (0.0, closing.target)]
+    pipes: set[int] = {closing.id}
+    order: list[int] = []
+    while heap and len(order) < limit:
+        dist, node_id = heapq.heappop(heap)
+        if node_id in seen:
+            continue
+        seen[node_id] = dist
+        order.append(node_id)
+        for pipe in _node(base, nodes, node_id).exit_pipe:
+            if pipe == NO_PIPE:
+                continue
+            pipes.add(pipe)
+            edge = _edge(base, edges, pipe)
+            other = edge.target if edge.source == node_id else edge.source
+            further = dist + (edge.length_m or 1.0)
+            if other not in seen and further <= reach_m:
+                heapq.heappush(heap, (further, other))
+    return order, pipes
+
+
+def correct_loop(base: CommittedMap, h: Hypothesis, nodes: dict[int, NodeState],
+                 edges: dict[int, EdgeState], closing: EdgeState, loop_m: float,
+                 config: IdentifyConfig) -> Correction:
+    """Positions re-solved after ``closing`` (a pipe between two placed nodes) joined the map.
+
+    Parameters
+    ----------
+    base, h
+        The committed map and the hypothesis the closure is applied to (``h`` is unused apart
+        from documenting where ``nodes`` / ``edges`` come from).
+    nodes, edges
+        The hypothesis's overlay after the visit (the closing pipe included).
+    closing
+        The pipe that closed the loop.
+    loop_m
+        The loop's length (m): the map path between the pipe's ends plus the pipe, or inf when
+        the path search did not reach. Nodes up to twice that from either end move: the whole
+        loop, and the pipes hanging off it with it.
+    config
+        ``position_sigma_m``, ``position_sigma_per_m`` (the constraints' spread) and
+        ``posegraph_max_nodes`` (the most nodes one correction moves).
+
+    Returns
+    -------
+    Correction
+        Empty when nothing can move (no displacement, fewer than two placed nodes).
+    """
+    del h
+    empty = Correction({}, {}, 0.0)
+    if not closing.displacement_count or closing.slack_m < _SMALLEST_MOVE_M:
+        return empty
+    order, pipes = _region(base, nodes, edges, closing, config.posegraph_max_nodes, 2.0 * loop_m)
+    free = [k for k in order if _node(base, nodes, k).has_position]
+    if len(free) < 2:
+        return empty
+    index = {k: i for i, k in enumerate(free)}
+    constraints: list[tuple[EdgeState, int, int]] = []  # (edge, source col or -1, target col or -1)
+    for pipe in sorted(pipes):
+        edge = _edge(base, edges, pipe)
+        if not edge.displacement_count or edge.source == edge.target:
+            continue
+        s, t = _node(base, nodes, edge.source), _node(base, nodes, edge.target)
+        if not (s.has_position and t.has_position):
+            continue
+        constraints.append((edge, index.get(edge.source, -1), index.get(edge.target, -1)))
+    if not any(si < 0 or ti < 0 for _, si, ti in constraints):
+        # Nothing outside the region holds it: the oldest node stays where it is (the gauge).
+        anchor = min(free)
+        free.remove(anchor)
+        index = {k: i for i, k in enumerate(free)}
+        constraints = [(e, index.get(e.source, -1), index.get(e.target, -1)) for e, _, _ in constraints]
+    if not free:
+        return empty
+    n = len(free)
+    m = len(constraints)
+    src = np.array([si for _, si, _ in constraints], dtype=np.int64)
+    tgt = np.array([ti for _, _, ti in constraints], dtype=np.int64)
+    w = np.array([1.0 / _sigma(e, config) ** 2 for e, _, _ in constraints])
+    d = np.array([(e.dx_sum / e.displacement_count, e.dy_sum / e.displacement_count)
+                  for e, _, _ in constraints]).reshape(m, 2)
+    # A fixed end's position moves to the right-hand side: b = d + p_source(fixed) - p_target(fixed).
+    b = d.copy()
+    for k, (edge, si, ti) in enumerate(constraints):
+        if si < 0:
+            fixed = _node(base, nodes, edge.source)
+            b[k] += (fixed.x, fixed.y)
+        if ti < 0:
+            fixed = _node(base, nodes, edge.target)
+            b[k] -= (fixed.x, fixed.y)
+    # Residual of a pipe: p_target - p_source - d, weighted; J has +1 at the target, -1 at the source.
+    rows = np.concatenate([np.flatnonzero(tgt >= 0), np.flatnonzero(src >= 0)])
+    cols = np.concatenate([tgt[tgt >= 0], src[src >= 0]])
+    signs = np.concatenate([np.ones(int((tgt >= 0).sum())), -np.ones(int((src >= 0).sum()))])
+    jac = coo_matrix((signs, (rows, cols)), shape=(m, n)).tocsr()
+    weighted = jac.T.multiply(w).tocsr()
+    # A faint prior on every node's present position keeps a part no pipe ties down in place.
+    faint = 1e-6 / config.position_sigma_m**2
+    here = np.array([(_node(base, nodes, k).x, _node(base, nodes, k).y) for k in free])
+    normal = (weighted @ jac + identity(n, format="csr") * faint).tocsc()
+    rhs = weighted @ b + faint * here
+    solved = np.asarray(spsolve(normal, rhs)).reshape(n, 2)
+    if not np.all(np.isfinite(solved)):
+        return empty
+    moved: dict[int, NodeState] = {}
+    largest = 0.0
+    for k, (x, y) in zip(free, solved, strict=True):
+        node = _node(base, nodes, k)
+        shift = math.hypot(x - node.x, y - node.y)
+        if shift > _SMALLEST_MOVE_M:
+            moved[k] = replace(node, x=float(x), y=float(y))
+            largest = max(largest, shift)
+    slack: dict[int, EdgeState] = {}
+    for edge, _, _ in constraints:
+        s = moved.get(edge.source) or _node(base, nodes, edge.source)
+        t = moved.get(edge.target) or _node(base, nodes, edge.target)
+        residual = math.hypot(t.x - s.x - edge.dx_sum / edge.displacement_count,
+                              t.y - s.y - edge.dy_sum / edge.displacement_count)
+        if (edge.id == closing.id or edge.slack_m > 0.0) and abs(residual - edge.slack_m) > 1e-9:
+            slack[edge.id] = replace(edge, slack_m=residual)
+    return Correction(moved, slack, largest)

@@ -1,0 +1,47 @@
+"""The search: a close call is held open until the route's return can overturn it."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from pipetopo.config import IdentifyConfig, default_config
+from pipetopo.mapping import identify
+from pipetopo.simulate.synthetic import score_assignment
+from tests.mapping.identify.handmade import observe
+
+# Two crossings 6 m apart, Y1 and Y2, alike in every exit. The robot maps S-Y1-Y2-T, comes
+# back down from V into Y2 by its north pipe with 4 m of dead-reckoning error (so Y1, whose
+# north pipe is unexplored too, fits the position better), and leaves by Y2's south pipe into
+# new pipes that lead round to T: only there does the position say which crossing it was.
+POSITIONS = {"S": (-10.0, 0.0), "Y1": (0.0, 0.0), "Y2": (6.0, 0.0), "T": (16.0, 0.0), "U": (16.0, 12.0),
+             "V": (6.0, 12.0), "C1": (6.0, -10.0), "C2": (6.0, -20.0), "C3": (16.0, -20.0)}
+PIPES = [("S", "Y1"), ("Y1", "Y2"), ("Y2", "T"), ("T", "U"), ("U", "V"), ("V", "Y2"), ("Y2", "C1"),
+         ("C1", "C2"), ("C2", "C3"), ("C3", "T")]
+ROUTE = ["S", "Y1", "Y2", "T", "U", "V", "Y2", "C1", "C2", "C3", "T", "Y2"]
+LOOKALIKE_VISIT = ROUTE.index("V") + 1
+STUBS = {"Y1": (90.0, 270.0), "S": (180.0,), "C1": (0.0,), "C2": (180.0,), "C3": (0.0,)}
+
+
+def config(**changes: object) -> IdentifyConfig:
+    # A short commit depth keeps the mission short: the return comes 4 visits after the call.
+    return dataclasses.replace(default_config().identify, commit_depth=2, **changes)
+
+
+def test_a_misleading_lookalike_is_revised_when_the_route_comes_round() -> None:
+    observations = observe(POSITIONS, PIPES, ROUTE, bias={LOOKALIKE_VISIT: (-4.0, 0.0)}, stubs=STUBS)
+    deferred = identify.run(observations, config(defer_depth=8))
+    correct, exact = score_assignment(ROUTE, deferred.assignment)
+    assert exact, f"{len(ROUTE) - correct} visits wrong: {deferred.assignment}"
+    decision = deferred.decisions[LOOKALIKE_VISIT]
+    # At the visit itself the look-alike was the better explanation: the decision was revised.
+    rival = max(decision.evidence["alternatives"], key=lambda a: a["log_likelihood"])
+    assert rival["node"] == deferred.assignment[ROUTE.index("Y1")]
+    assert rival["log_likelihood"] > decision.log_likelihood
+
+
+def test_without_deferring_the_lookalike_is_kept() -> None:
+    observations = observe(POSITIONS, PIPES, ROUTE, bias={LOOKALIKE_VISIT: (-4.0, 0.0)}, stubs=STUBS)
+    fixed = identify.run(observations, config(defer_depth=0))
+    _, exact = score_assignment(ROUTE, fixed.assignment)
+    assert not exact
+    assert fixed.assignment[LOOKALIKE_VISIT] == fixed.assignment[ROUTE.index("Y1")]
