@@ -14,12 +14,15 @@ Missions are simulated (``pipetopo.simulate``) over random layouts of 8 junction
 mixes 6, 12 and 36 images per burst, and the two camera heads of the geometry benchmark:
 optical centre 3 cm in front of the turning axis with pans logged (to 0.05°), or centred optics
 with unlogged pans (the stitcher gets ``i * yaw_step`` for the i-th image written, as the
-mission reader gives it). Every visit is stitched from what the mission holds (images, pans,
-frames.csv times) and its exits found; exit headings are scored against the rendered scene
-with the visit's true body heading (so IMU drift does not count), matched by the optimal
-assignment of the geometry benchmark. Three stitchers: the new default; the same without
-capture times (a mission without frames.csv times: repeats and the wide search alone); and
-the stitcher before this change (no times, no repeat check, no wide search).
+mission reader gives it). The same two sets again under the ``sim-hard`` preset (dark, noisy,
+12 unlogged images, 3 cm axis offset, 1° step errors), whose normal bursts (two in three) show
+whether the wide search is taken in by chance peaks. Every visit is stitched from what the
+mission holds (images, pans, frames.csv times) and its exits found; exit headings are scored
+against the rendered scene with the visit's true body heading (so IMU drift does not count),
+matched by the optimal assignment of the geometry benchmark. Four stitchers: the default
+configuration; the same without capture times (a mission without frames.csv times: repeats and
+the wide search alone); the default with the wide search off; and the stitcher before the
+burst work (no times, no repeat check, no wide search).
 """
 
 from __future__ import annotations
@@ -50,16 +53,22 @@ from pipetopo.simulate.run import simulate
 
 SEEDS = {"tune": range(100, 112), "held-out": range(500, 512)}
 HEADS = ((6, True), (12, False), (36, True), (6, False), (12, True), (36, False))
+# Fault sets: (name, preset or None, fault).
+SETS = (("drop", None, "drop"), ("repeat", None, "repeat"),
+        ("sim-hard drop", "sim-hard", "drop"), ("sim-hard repeat", "sim-hard", "repeat"))
 
 
-def mission_config(seed: int, fault: str) -> Config:
-    """The simulator settings of one mission: images and camera head from the seed."""
+def mission_config(seed: int, fault: str, preset: str | None = None) -> Config:
+    """The simulator settings of one mission: images and camera head from the seed (the
+    preset's own under ``preset``)."""
+    overrides = [f"simulate.errors.{'drop' if fault == 'drop' else 'repeat'}_frame_every=3"]
+    if preset is not None:
+        return load_config((preset,), overrides)
     images, logged = HEADS[seed % len(HEADS)]
-    overrides = [
+    overrides += [
         f"simulate.capture.images={images}", f"simulate.capture.yaw_step_deg={360.0 / images}",
         f"simulate.capture.log_pan={'true' if logged else 'false'}",
         f"simulate.capture.axis_offset_m={0.03 if logged else 0.0}",
-        f"simulate.errors.{'drop' if fault == 'drop' else 'repeat'}_frame_every=3",
     ]
     return load_config((), overrides)
 
@@ -68,14 +77,15 @@ def stitchers(config: StitchConfig) -> dict[str, tuple[StitchConfig, bool]]:
     """Name -> (stitch settings, whether capture times are given)."""
     before = dataclasses.replace(config, wide_search=False, repeat_ncc=1.0, repeat_pan_fraction=0.0)
     return {"default": (config, True), "default, no capture times": (config, False),
+            "default, wide search off": (dataclasses.replace(config, wide_search=False), True),
             "before (nominal pattern)": (before, False)}
 
 
-def run_mission(job: tuple[int, str]) -> list[dict[str, Any]]:
-    """Every visit of one simulated mission, stitched three ways and scored."""
-    seed, fault = job
+def run_mission(job: tuple[int, str, str, str | None]) -> list[dict[str, Any]]:
+    """Every visit of one simulated mission, stitched every way and scored."""
+    seed, label, fault, preset = job
     cv2.setNumThreads(1)
-    config = mission_config(seed, fault)
+    config = mission_config(seed, fault, preset)
     layout = random_layout(8, 2, seed)
     sim = simulate(layout, config, seed)
     settings = config.simulate
@@ -88,7 +98,8 @@ def run_mission(job: tuple[int, str]) -> list[dict[str, Any]]:
         else:
             pans, logged = np.arange(len(images)) * settings.capture.yaw_step_deg, False
         truth = np.mod([p.heading_deg for p in visit.scene.pipes], 360.0)
-        row: dict[str, Any] = {"seed": seed, "fault": fault, "visit": visit.name, "faulty": bool(faulty),
+        row: dict[str, Any] = {"seed": seed, "fault": fault, "set": label, "visit": visit.name,
+                               "faulty": bool(faulty),
                                "images": settings.capture.images, "logged": logged, "methods": {}}
         for name, (stitch_config, with_times) in stitchers(config.stitch).items():
             start = time.process_time()
@@ -107,6 +118,7 @@ def run_mission(job: tuple[int, str]) -> list[dict[str, Any]]:
                 "errors": [float(e) for e in errors], "missed": int(truth.size - matched.size),
                 "spurious": int(len(found.headings_deg) - detected.size), "yaw": [float(v) for v in yaw],
                 "closes": panorama.closes_circle, "seconds": seconds,
+                "wide": sum("wide search" in w or "no overlap bridges" in w for w in panorama.warnings),
                 "repeats_seen": sum("repeats image" in w or "at the pan of image" in w
                                     for w in panorama.warnings),
             }
@@ -115,16 +127,20 @@ def run_mission(job: tuple[int, str]) -> list[dict[str, Any]]:
 
 
 def table(rows: list[dict[str, Any]]) -> list[str]:
-    """Markdown rows: per stitcher, fault set and faulty/normal visits."""
+    """Markdown rows: per preset, stitcher and faulty/normal visits."""
     lines = ["| stitcher | visits | visits stitched | exit count correct "
              "| exit heading error median / p95 / max (deg) | image yaw error p95 (deg) "
-             "| flagged as not closing | s/visit |",
-             "|---|---|---|---|---|---|---|---|"]
-    for name in stitchers(load_config().stitch):
+             "| flagged as not closing | steps changed by the wide search | s/visit |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    names = stitchers(load_config().stitch)
+    groups = [(preset, name) for preset in ("default", "sim-hard") for name in names]
+    for preset, name in groups:
+        hard = preset == "sim-hard"
         for label, keep in (("dropped frame", lambda r: r["faulty"] and r["fault"] == "drop"),
                             ("stalled servo", lambda r: r["faulty"] and r["fault"] == "repeat"),
                             ("normal bursts of the same missions", lambda r: not r["faulty"])):
-            chosen = [r["methods"][name] for r in rows if keep(r)]
+            chosen = [r["methods"][name] for r in rows
+                      if keep(r) and r.get("set", "").startswith("sim-hard") == hard]
             done = [m for m in chosen if "failed" not in m]
             if not chosen:
                 continue
@@ -132,9 +148,10 @@ def table(rows: list[dict[str, Any]]) -> list[str]:
             yaws = [v for m in done for v in m["yaw"]]
             share = 100 * correct / len(chosen)
             lines.append(
-                f"| {name}: {label} | {len(chosen)} | {len(done)} | {correct} ({share:.1f} %) "
+                f"| {preset}, {name}: {label} | {len(chosen)} | {len(done)} | {correct} ({share:.1f} %) "
                 f"| {_stats([e for m in done for e in m['errors']])} "
                 f"| {np.percentile(yaws, 95):.2f} | {sum(not m['closes'] for m in done)} "
+                f"| {sum(m.get('wide', 0) > 0 for m in done)} "
                 f"| {np.mean([m['seconds'] for m in done]):.3f} |")
     return lines
 
@@ -186,7 +203,7 @@ def main() -> None:
     parser.add_argument("--ncc", action="store_true", help="only the repeat NCC study")
     parser.add_argument("--good", type=int, default=0,
                         help="only the first N visits of the geometry benchmark (good bursts)")
-    parser.add_argument("--json", type=Path, help="with --good: write the per-visit results here")
+    parser.add_argument("--json", type=Path, help="write the per-visit results here")
     add_doc_option(parser)
     args = parser.parse_args()
     seeds = SEEDS[args.seeds]
@@ -205,13 +222,15 @@ def main() -> None:
         print("\n".join(ncc_study(seeds)))
         return
     started = time.perf_counter()
-    jobs = [(seed, fault) for seed in seeds for fault in ("drop", "repeat")]
+    jobs = [(seed, label, fault, preset) for seed in seeds for label, preset, fault in SETS]
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
         rows = [row for mission in pool.map(run_mission, jobs, chunksize=1) for row in mission]
+    if args.json:
+        args.json.write_text(json.dumps(rows))
     for row in rows:
         method = row["methods"]["default"]
         if "failed" in method or method["missed"] or method["spurious"]:
-            print(f"default wrong: seed {row['seed']} {row['fault']} visit {row['visit']} "
+            print(f"default wrong: {row['set']} seed {row['seed']} visit {row['visit']} "
                   f"faulty {row['faulty']} {row['images']} images logged {row['logged']}: {method}",
                   file=sys.stderr)
     with section("bursts", not args.no_doc):
@@ -219,7 +238,7 @@ def main() -> None:
         print(f"## Bursts that break their pattern (`benchmarks/bursts.py --seeds {args.seeds}`, {date}, "
               f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n")
         print("\n".join(table(rows)))
-        stalls = [r for r in rows if r["faulty"] and r["fault"] == "repeat"]
+        stalls = [r for r in rows if r["faulty"] and r["fault"] == "repeat" and r["set"] == "repeat"]
         seen = sum(r["methods"]["default"].get("repeats_seen", 0) > 0 for r in stalls)
         false = sum(r["methods"]["default"].get("repeats_seen", 0) for r in rows if not r["faulty"])
         print(f"\nRepeats seen (by NCC or logged pan) in {seen} of {len(stalls)} stalled bursts; "

@@ -254,10 +254,15 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--observation-only", action="store_true",
                         help="Only the observation-level parts (EPANET identification and scaling).")
+    parser.add_argument("--only", metavar="SUBSTRING",
+                        help="Only the rendered missions whose name holds SUBSTRING (e.g. sim-hard); "
+                        "skips the observation-level parts.")
     add_doc_option(parser)
     args = parser.parse_args()
     started = time.perf_counter()
     specs = [] if args.observation_only else mission_specs(args.quick) + epanet_specs(args.quick)
+    if args.only:
+        specs = [s for s in specs if args.only in s["name"]]
     # Largest first, so that the workers finish together.
     order = sorted(range(len(specs)), key=lambda k: -specs[k].get("junctions", 100))
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
@@ -267,8 +272,8 @@ def main() -> None:
     missions = [m for m in missions if "error" not in m]
     random_missions = [m for m in missions if "layout" not in m["spec"]]
     epanet = [m for m in missions if "layout" in m["spec"]]
-    scale = scaling(args.quick)
-    observation_epanet = epanet_observation_level(args.quick)
+    scale = [] if args.only else scaling(args.quick)
+    observation_epanet = [] if args.only else epanet_observation_level(args.quick)
     result = {
         "machine": {"platform": platform.platform(), "machine": platform.machine(), "cpus": os.cpu_count(),
                     "python": platform.python_version()},

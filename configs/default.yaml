@@ -166,15 +166,23 @@ stitch:
   # k pan steps, i.e. k - 1 dropped frames; irregular times are not used (0..0.5).
   time_step_tolerance: 0.25
   # Unlogged pans: where the nominal steps fail their check (a pair without a match, or a loop
-  # residual over max_loop_residual_deg), search every pair over all overlaps and keep the
-  # candidates whose steps add up to 360° with the best total NCC (true/false). Off by default:
-  # on dark, noisy bursts (the sim-hard preset) the nominal check fails often and the search
-  # took chance peaks (a 67-visit sim-hard mission: 58 visits right with it, 67 without).
-  wide_search: false
+  # residual over max_loop_residual_deg), search every pair over all overlaps and, where strong
+  # matches say the pattern broke, keep the candidates whose steps add up to 360° with the best
+  # total NCC (true/false; false: the search only flags such a burst as not closing).
+  wide_search: true
   # Smallest overlap the wide search matches (deg): smaller overlaps give chance peaks.
   wide_min_overlap_deg: 10.0
+  # A step the wide search puts in place of the nominal one needs at least this peak NCC, a
+  # whole number of steps (within a quarter) from the nominal step, as a dropped frame or a
+  # stall gives; such a match is also what says the pattern broke (0..1). Chosen on tune seeds
+  # with sim-hard renders (docs/benchmarks.md, "Bursts"): all 269 normal sim-hard bursts
+  # unchanged and unflagged, all 33 faulty default-preset bursts without times recovered.
+  wide_min_ncc: 0.6
+  # ... and must beat its pair's windowed peak by this much NCC, as the chosen steps must beat
+  # the nominal steps' total NCC (0..1).
+  wide_margin: 0.1
   # Weight of a burst that does not close the circle (a gap no image bridges; unlogged pans:
-  # also a step left unmatched or a loop residual over max_loop_residual_deg), for the stages
+  # also strong matches that contradict the pattern with no closed set of steps), for the stages
   # after stitching: the record's "weight" (1 for a closed burst), "closes_circle" false (0..1).
   open_burst_weight: 0.5
 

@@ -141,6 +141,8 @@ class StitchConfig:
     time_step_tolerance: float = between(0.0, 0.5)
     wide_search: bool
     wide_min_overlap_deg: float = positive()
+    wide_min_ncc: float = between(0.0, 1.0)
+    wide_margin: float = between(0.0, 1.0)
     open_burst_weight: float = between(0.0, 1.0)
 
 

@@ -39,6 +39,8 @@ BACKWARD_DEG = 2.0
 CANDIDATES = 3
 # Resolution of the sums searched for a closed loop (deg); the chosen sum is re-checked exactly.
 SUM_RESOLUTION_DEG = 0.05
+# A broken pattern moves a step (or the loop) by whole pan steps, to within this fraction of one.
+WHOLE_STEP_FRACTION = 0.25
 
 
 @dataclass(frozen=True)
@@ -252,7 +254,8 @@ def _backtrack(options: Sequence[Sequence[PairAlignment]], choices: list[np.ndar
 
 
 def close_by_search(options: Sequence[Sequence[PairAlignment]], direction: float, tolerance_deg: float,
-                    min_gap_deg: float | None = None) -> list[PairAlignment] | None:
+                    min_gap_deg: float | None = None,
+                    gap_allowed: Sequence[bool] | None = None) -> list[PairAlignment] | None:
     """One option per pair whose steps add up to one turn, with the largest total NCC.
 
     Parameters
@@ -269,6 +272,8 @@ def close_by_search(options: Sequence[Sequence[PairAlignment]], direction: float
         the others leave of the turn (unmeasured): chosen when that lets more steps be
         matched than any closure by the options alone (the best total NCC decides which pair
         and whether). None: no gap.
+    gap_allowed
+        Per pair, whether it may be the gap (None: every pair).
 
     Returns
     -------
@@ -288,6 +293,8 @@ def close_by_search(options: Sequence[Sequence[PairAlignment]], direction: float
     if min_gap_deg is not None:
         # A gap wins only with more matched steps than any closure by nominal steps.
         for gap in range(count):
+            if gap_allowed is not None and not gap_allowed[gap]:
+                continue
             others = [pair for k, pair in enumerate(options) if k != gap]
             score, choices = _forward(others, direction, low, bins)
             room = np.flatnonzero((360.0 - target >= min_gap_deg) & (target > 0) & np.isfinite(score))
@@ -307,46 +314,125 @@ def close_by_search(options: Sequence[Sequence[PairAlignment]], direction: float
 
 
 def pattern_fails(pairs: list[PairAlignment], direction: float, config: StitchConfig) -> bool:
-    """Whether the nominal steps fail their check: a pair without a match, or no closed loop."""
+    """Whether the nominal steps fail their check: a pair without a match, or no closed loop.
+
+    Dark, noisy bursts fail it often without any fault (weak matches); it only says the
+    evidence is worth a closer look (:func:`wide_search`), not that the pattern broke.
+    """
     miss = abs(sum(p.step_deg for p in pairs) - direction * 360.0)
     return any(not p.measured for p in pairs) or miss > config.max_loop_residual_deg
 
 
-def wide_search(pairs: list[PairAlignment], bands: dict[int, np.ndarray], usable: list[int],
-                direction: float, px_per_deg: float, config: StitchConfig,
-                warnings: list[str]) -> list[PairAlignment] | None:
-    """Steps that close the loop from a search of every pair over all overlaps, or None.
+@dataclass(frozen=True)
+class PatternCheck:
+    """What the wide search made of a burst whose nominal steps failed their check.
+
+    Attributes
+    ----------
+    steps
+        The steps that replace the nominal ones (one per cyclically consecutive pair, closing
+        the loop), or None: the nominal steps stand.
+    broken
+        Whether the evidence says the pattern broke: a pair has a strong match (at least
+        ``wide_min_ncc``, ``wide_margin`` above its windowed peak) a whole number of steps
+        from its nominal step (:func:`whole_steps`). A broken pattern without ``steps`` is a
+        burst that does not close the circle.
+    """
+
+    steps: list[PairAlignment] | None
+    broken: bool
+
+
+def whole_steps(offset_deg: float, step_deg: float, slack_deg: float = 0.0) -> bool:
+    """Whether ``offset_deg`` is a whole number (not 0) of pan steps ``step_deg``, within
+    ``WHOLE_STEP_FRACTION`` of a step plus ``slack_deg``: what a dropped frame (+1) or a stall
+    (-1) does to a step. Parallax (the optical centre off the turning axis) shifts near walls
+    by other amounts, which are no evidence of a broken pattern."""
+    step = max(abs(step_deg), 1e-9)
+    whole = round(abs(offset_deg) / step)
+    return whole >= 1 and abs(abs(offset_deg) - whole * step) <= WHOLE_STEP_FRACTION * step + slack_deg
+
+
+def _strong(pair: PairAlignment, nominal_deg: float, usual_deg: float, slack_deg: float,
+            found: Sequence[PairAlignment], config: StitchConfig) -> list[PairAlignment]:
+    """The wide candidates that clearly beat a pair's windowed peak, a whole number of usual
+    steps ``usual_deg`` (give or take ``slack_deg`` more) from its nominal step ``nominal_deg``."""
+    # An unmeasured pair's best NCC in its window is no peak (too weak, or on the window's
+    # edge, on the slope of the true peak outside it): only the floor applies.
+    floor = max(config.wide_min_ncc, pair.ncc + config.wide_margin) if pair.measured else config.wide_min_ncc
+    return [c for c in found
+            if c.ncc >= floor and whole_steps(c.step_deg - nominal_deg, usual_deg, slack_deg)]
+
+
+def wide_search(pairs: list[PairAlignment], nominal: np.ndarray, bands: dict[int, np.ndarray],
+                usable: list[int], direction: float, px_per_deg: float, config: StitchConfig,
+                warnings: list[str]) -> PatternCheck:
+    """Whether the pattern broke, and steps that close the loop from a search of every pair
+    over all overlaps where it did.
+
+    Only strong evidence overrules the pattern: a pair's step may change only to a candidate
+    of at least ``wide_min_ncc`` that beats its windowed peak by ``wide_margin`` and lies a
+    whole number of steps from its nominal step (a drop or a stall; not parallax), a gap may
+    only take a pair without a confident match, and the steps chosen must beat the nominal
+    ones' total NCC by ``wide_margin``; otherwise the nominal steps stand (a dark, noisy
+    burst's chance peaks and near walls' parallax do not move them).
 
     Parameters
     ----------
     pairs
         The windowed alignment of every cyclically consecutive pair of ``usable`` images.
+    nominal
+        (n,) their nominal steps (deg, signed).
     bands
         Their band-passed alignment images by index, at ``px_per_deg``.
     usable
         The images stitched, in capture order.
     direction, config
-        As for :func:`wide_candidates`; ``max_loop_residual_deg`` bounds the closure.
+        As for :func:`wide_candidates`; ``max_loop_residual_deg`` bounds the closure,
+        ``wide_search`` whether steps may be replaced at all.
     warnings
         Gets one line per step the search changed.
     """
     count = len(usable)
-    options = []
-    for k, pair in enumerate(pairs):
-        found = wide_candidates(bands[usable[k]], bands[usable[(k + 1) % count]], direction, px_per_deg,
-                                config)
-        options.append([pair, *found] if pair.measured else [*found, pair])
+    found = [wide_candidates(bands[usable[k]], bands[usable[(k + 1) % count]], direction, px_per_deg, config)
+             for k in range(count)]
     # A step wider than this has no overlap the search could match: a gap (a stall, a drop).
     unmatchable = next(iter(bands.values())).shape[1] / px_per_deg - config.wide_min_overlap_deg
-    chosen = close_by_search(options, direction, config.max_loop_residual_deg, unmatchable)
+    check = judge_pattern(pairs, nominal, found, direction, unmatchable, config)
+    if check.steps is not None:
+        for k, (old, new) in enumerate(zip(pairs, check.steps, strict=True)):
+            pair = f"images {usable[k]}->{usable[(k + 1) % count]}"
+            if new is not old and new.measured:
+                warnings.append(f"{pair}: a {new.step_deg:.1f}° step found by a wide search "
+                                f"(NCC {new.ncc:.2f}) instead of the {old.step_deg:.1f}° expected")
+            elif new is not old:
+                warnings.append(f"{pair}: a gap of {new.step_deg:.1f}° no overlap bridges (what the matched "
+                                f"steps leave of the turn) instead of the {old.step_deg:.1f}° expected")
+    return check
+
+
+def judge_pattern(pairs: list[PairAlignment], nominal: np.ndarray, found: Sequence[Sequence[PairAlignment]],
+                  direction: float, unmatchable_deg: float, config: StitchConfig) -> PatternCheck:
+    """:func:`wide_search` once the candidates are found: ``found`` holds each pair's
+    (:func:`wide_candidates`), ``unmatchable_deg`` the narrowest step no overlap can match."""
+    usual = float(np.median(np.abs(nominal)))
+    # The closing pair's nominal step carries the errors of all the others (pan_sigma_deg each).
+    slack = [0.0] * (len(pairs) - 1) + [config.pan_sigma_deg * math.sqrt(len(pairs) - 1)]
+    strong = [_strong(pair, float(step), usual, more, cands, config)
+              for pair, step, more, cands in zip(pairs, nominal, slack, found, strict=True)]
+    # Only a strong match says the pattern broke: a loop residual does not (with the optical
+    # centre off the axis, near walls make confident matches miss a turn by 15-30° unbroken).
+    broken = any(strong)
+    if not (broken and config.wide_search):
+        return PatternCheck(None, broken)
+    options = [[pair, *more] if pair.measured else [*more, pair] for pair, more in zip(pairs, strong,
+                                                                                      strict=True)]
+    confident = [p.measured and p.ncc >= config.wide_min_ncc for p in pairs]
+    chosen = close_by_search(options, direction, config.max_loop_residual_deg, unmatchable_deg,
+                             [not c for c in confident])
     if chosen is None:
-        return None
-    for k, (old, new) in enumerate(zip(pairs, chosen, strict=True)):
-        pair = f"images {usable[k]}->{usable[(k + 1) % count]}"
-        if new is not old and new.measured:
-            warnings.append(f"{pair}: a {new.step_deg:.1f}° step found by a wide search (NCC {new.ncc:.2f}) "
-                            f"instead of the {old.step_deg:.1f}° expected")
-        elif new is not old:
-            warnings.append(f"{pair}: a gap of {new.step_deg:.1f}° no overlap bridges (what the matched "
-                            f"steps leave of the turn) instead of the {old.step_deg:.1f}° expected")
-    return chosen
+        return PatternCheck(None, broken)
+    gain = sum(p.ncc for p in chosen if p.measured) - sum(p.ncc for p in pairs if p.measured)
+    if all(new is old for new, old in zip(chosen, pairs, strict=True)) or gain < config.wide_margin:
+        return PatternCheck(None, broken)
+    return PatternCheck(chosen, broken)

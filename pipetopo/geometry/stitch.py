@@ -18,8 +18,8 @@ Two methods (``stitch.method``):
 Before either, the burst's own evidence corrects its capture pattern (:mod:`pipetopo.geometry.burst`):
 capture times give the steps of unlogged pans (a dropped frame), a repeated image is left out
 (a stalled servo), and with unlogged pans a wide alignment search replaces nominal steps that fail
-their check. A burst that still does not close the circle is flagged (``Panorama.closes_circle``,
-``Panorama.weight``).
+their check where strong matches say so. A burst that still does not close the circle is flagged
+(``Panorama.closes_circle``, ``Panorama.weight``).
 
 Frames: yaws are the camera's pan relative to the robot body at capture start (deg, CCW);
 panorama column ``x`` looks at heading ``heading_left_deg - x / px_per_deg`` (mission frame).
@@ -77,11 +77,12 @@ class Panorama:
         Problems that did not stop the panorama (fallback steps, left-out images, gaps, a
         broken capture pattern).
     closes_circle
-        Whether the images overlap all round the turn and, for unlogged pans, every step was
-        matched on image content and the matches add up to 360° within
-        ``max_loop_residual_deg``; False for a burst with a gap (a stall or a dropped frame the
-        field of view cannot bridge) or a pattern no alignment could close: its headings past
-        the break are less sure.
+        Whether the images overlap all round the turn and, for unlogged pans, nothing says the
+        capture pattern broke without being recovered; False for a burst with a gap (a stall or
+        a dropped frame the field of view cannot bridge) or whose strong matches contradict its
+        pattern with no closed set of steps (:class:`pipetopo.geometry.burst.PatternCheck`):
+        its headings past the break are less sure. Weak or missing matches alone (a dark,
+        noisy burst) do not open a burst.
     weight
         How much the later stages should trust the panorama's headings: 1 for a closed
         burst, ``stitch.open_burst_weight`` for one that does not close the circle.
@@ -386,13 +387,20 @@ def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarr
     assert best is not None
     alignments = best[1]
     # Logged pans are the evidence of the turn themselves: only a nominal pattern is searched.
-    if config.wide_search and not pan_logged and burst.pattern_fails(alignments, direction, config):
-        wide = burst.wide_search(alignments, best[2], usable, direction, align_scale, config, warnings)
+    broken = False
+    if not pan_logged and burst.pattern_fails(alignments, direction, config):
+        check = burst.wide_search(alignments, nominal, best[2], usable, direction, align_scale, config,
+                                  warnings)
+        wide = check.steps
+        broken = check.broken and wide is None
         if wide is not None:
             # Where the search overruled the pattern, the pattern is no prior for the fusion.
             nominal = np.where([w is not a for w, a in zip(wide, alignments, strict=True)],
                                [w.step_deg for w in wide], nominal)
             alignments = wide
+        elif broken:
+            warnings.append("the burst does not close the circle: its matches contradict the capture "
+                            "pattern and no steps the search found close the turn")
     steps = np.array([p.step_deg for p in alignments])
     measured = np.array([p.measured for p in alignments])
     for k, result in enumerate(alignments):
@@ -404,11 +412,10 @@ def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarr
     sigma = config.pan_logged_sigma_deg if pan_logged else config.pan_sigma_deg
     closed, residual = close_loop(steps, measured, nominal, direction, sigma, config.min_step_sigma_deg,
                                   parallax=len(radii) > 1)
-    # Closed: the images overlap all round and, with unlogged pans, every step was matched and
-    # the matches add up to a turn (logged pans are the evidence of each step themselves).
+    # Closed: the images overlap all round and no evidence says the pattern broke unrecovered
+    # (weak or missing matches alone are not such evidence: dark bursts have many).
     covered = float(np.max(np.abs(closed))) < camera.hfov_deg - config.min_overlap_deg
-    matched = bool(np.all(measured)) and abs(residual) <= config.max_loop_residual_deg
-    closes = covered and (pan_logged or matched)
+    closes = covered and not broken
     if abs(residual) > config.max_loop_residual_deg:
         warnings.append(f"loop residual {residual:.2f}° exceeds {config.max_loop_residual_deg:g}°")
     yaw = {usable[0]: float(pans[usable[0]])}

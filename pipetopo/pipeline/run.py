@@ -61,6 +61,8 @@ def summary(result: mission_map.MissionMap, published: Path, timings: dict[str, 
         "nodes": len(topomap.nodes),
         "edges": len(topomap.edges),
         "unexplored_exits": unexplored,
+        # Visits whose burst does not close the circle (used with stitch.open_burst_weight).
+        "open_bursts": [v.visit for v in topomap.visits if not v.closes_circle],
         "metric": topomap.metric,
         "hypotheses_max": result.identification.hypotheses_max,
         "failed_visits": failed,

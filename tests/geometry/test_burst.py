@@ -18,6 +18,7 @@ from pipetopo.geometry import burst, detect_exits, stitch
 from pipetopo.geometry.ncc import PairAlignment
 from pipetopo.mission import load_mission
 from pipetopo.mission.model import Camera
+from pipetopo.simulate.layouts import random_layout
 from pipetopo.simulate.render import render_burst
 from pipetopo.simulate.run import simulate
 from pipetopo.simulate.write import write_mission
@@ -102,6 +103,53 @@ def test_close_by_search_picks_the_closing_candidates() -> None:
     clockwise = burst.close_by_search([[option(-90.0)], [option(-90.0)], [option(-180.0), option(-90.0)],
                                        [option(-90.0)]], -1.0, 3.0)
     assert clockwise is not None and [c.step_deg for c in clockwise] == [-90.0] * 4
+
+
+def _pairs(steps: list[float], ncc: list[float]) -> list[PairAlignment]:
+    return [PairAlignment(s, c, c >= 0.2) for s, c in zip(steps, ncc, strict=True)]
+
+
+def test_chance_peaks_do_not_overrule_the_pattern(config: StitchConfig) -> None:
+    """A dark burst: weak and missing matches, chance peaks elsewhere; the nominal steps stand
+    and the burst is not taken for a broken one."""
+    nominal = np.full(12, 30.0)
+    pairs = _pairs([30.0, 28.9, 30.0, 31.2, 30.0, 29.4, 30.8, 30.0, 29.1, 30.0, 30.6, 29.9],
+                   [0.3, 0.25, 0.1, 0.28, 0.12, 0.35, 0.3, 0.15, 0.33, 0.1, 0.27, 0.3])
+    # Chance peaks a little above the windowed ones, some far from the nominal step, closing
+    # the loop only together with a gap.
+    found = [[PairAlignment(30.0 + 17.0 * ((k % 3) - 1), 0.36, True)] for k in range(12)]
+    found[2] = [PairAlignment(47.9, 0.38, True), PairAlignment(14.7, 0.28, True)]
+    check = burst.judge_pattern(pairs, nominal, found, 1.0, 70.0, config)
+    assert check.steps is None and not check.broken
+    # Without the search the same evidence gives the same verdict.
+    off = dataclasses.replace(config, wide_search=False)
+    assert burst.judge_pattern(pairs, nominal, found, 1.0, 70.0, off) == check
+
+
+def test_strong_matches_overrule_the_pattern(config: StitchConfig) -> None:
+    """A dropped frame without capture times (11 images, nominal 30° steps): the pair across
+    the drop has a strong 60° match and the closing pair a strong 30° one."""
+    true = [30.2, 29.8, 30.1, 60.3, 29.7, 30.0, 30.4, 29.6, 30.1, 29.9, 29.9]
+    nominal = np.array([30.0] * 10 + [60.0])
+    ncc = [0.8, 0.75, 0.82, 0.15, 0.79, 0.8, 0.77, 0.81, 0.78, 0.8, 0.12]
+    pairs = _pairs([s if c > 0.2 else n for s, c, n in zip(true, ncc, nominal, strict=True)], ncc)
+    found: list[list[PairAlignment]] = [[] for _ in true]
+    found[3] = [PairAlignment(60.3, 0.7, True), PairAlignment(12.0, 0.3, True)]
+    found[10] = [PairAlignment(29.9, 0.74, True)]
+    check = burst.judge_pattern(pairs, nominal, found, 1.0, 70.0, config)
+    assert check.broken and check.steps is not None
+    assert np.allclose([p.step_deg for p in check.steps], true)
+    # Switched off, the search still says the pattern broke (the burst is flagged), steps unchanged.
+    off_config = dataclasses.replace(config, wide_search=False)
+    off = burst.judge_pattern(pairs, nominal, found, 1.0, 70.0, off_config)
+    assert off.broken and off.steps is None
+    # A strong match cannot be made a gap: with the drop pair's match gone and the closing
+    # pair matched, nothing closes the loop but a gap at a confident pair; the steps stand.
+    found[3] = []
+    check = burst.judge_pattern(pairs, nominal, found, 1.0, 70.0, config)
+    assert check.broken and (check.steps is None or all(
+        new is old or not old.measured or old.ncc < config.wide_min_ncc
+        for new, old in zip(check.steps, pairs, strict=True)))
 
 
 @pytest.mark.parametrize("images, drop, stall, times", [
@@ -229,9 +277,9 @@ def test_simulated_missions_break_the_pattern_every_nth_burst(tmp_path) -> None:
 def test_mission_records_flag_a_burst_that_cannot_close(tmp_path) -> None:
     """Through the reader and the geometry stage: a stalled 6 x 60° burst cannot close its circle
     (a 120° gap, 90° field of view); its record says so with a lower weight, the others do not."""
-    from pipetopo.pipeline import process_visits
     from pipetopo.io.outputs import OutputFolder
     from pipetopo.layout import parse_layout
+    from pipetopo.pipeline import process_visits
 
     layout = parse_layout(yaml.safe_load(LOOP_LAYOUT))
     overrides = ["simulate.camera.width=160", "simulate.camera.height=120", "simulate.capture.images=6",
@@ -253,3 +301,23 @@ def test_mission_records_flag_a_burst_that_cannot_close(tmp_path) -> None:
             assert any("does not close the circle" in w for w in record["warnings"])
         true = np.asarray(sim.visits[index].pans_deg)
         assert np.max(np.abs(np.array(result.panorama.image_yaw_deg) - true)) < 1.0
+
+
+def test_dark_noisy_bursts_keep_their_pattern_and_close() -> None:
+    """sim-hard renders (dark, noisy, off-axis optics, unlogged pans): their weak matches and the
+    near walls' parallax fail the nominal check often, but no burst is changed or flagged."""
+    config = load_config(("sim-hard",))
+    sim = simulate(random_layout(4, 0, 103), config, 103)
+    nominal_only = dataclasses.replace(config.stitch, wide_search=False)
+    checked = 0
+    for visit in sim.visits[:4]:
+        images = sim.images(visit)
+        pans = np.arange(len(images)) * config.simulate.capture.yaw_step_deg
+        runs = [stitch.run(images, pans, sim.camera, visit.body_heading_deg, c, visit.name,
+                           axis_offset_m=sim.capture.axis_offset_m, times_s=visit.frame_times_s)
+                for c in (config.stitch, nominal_only)]
+        assert runs[0].closes_circle and runs[0].weight == 1.0
+        assert not any("wide search" in w or "contradict" in w for w in runs[0].warnings)
+        assert runs[0].image_yaw_deg == runs[1].image_yaw_deg
+        checked += any("no reliable match" in w or "loop residual" in w for w in runs[0].warnings)
+    assert checked, "the fixture exercises the failed nominal check"
