@@ -11,6 +11,10 @@ the folder form of the same mission. Then, each in its own process under ``/usr/
 
     nice -n 10 python -m benchmarks.mcap --mission /tmp/sim640 --work /tmp/mcap-bench [--build-map]
 
+``--memory 2,6`` measures instead how build-map's peak memory grows with the mission's length:
+bags of the mission repeated 2 and 6 times, each mapped from scratch by ``pipetopo build-map``
+under ``/usr/bin/time -v`` (section ``mcap-memory``: peak RSS per bag, MB per visit between them).
+
 Results are printed as JSON and as the table docs/benchmarks.md holds. Delete ``--work`` after.
 """
 
@@ -164,6 +168,40 @@ def table(made: dict, found: dict) -> str:
     return f"{gb:.2f} GB bag\n\n" + "\n".join(rows)
 
 
+def memory(source: Path, work: Path, sizes: list[int]) -> list[dict]:
+    """build-map's peak RSS on bags of ``source`` repeated each of ``sizes`` times."""
+    mission = load_mission(source)
+    topics = default_config().mission.topics
+    pipetopo = str(Path(sys.executable).with_name("pipetopo"))
+    work.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for copies in sizes:
+        bag = work / f"memory-{copies}.mcap"
+        big = repeated(mission, copies)
+        write_mcap(big, iter([bag]), topics, WriteOptions())
+        run = timed([pipetopo, "-q", "build-map", str(bag), "--out", str(work / f"memory-{copies}-map"),
+                     "--json"])
+        if run["code"] != 0:
+            raise SystemExit(f"build-map failed on {bag}: {run['stdout']}")
+        images = sum(len(v.frames) for v in big.visits)
+        rows.append({"copies": copies, "visits": len(big.visits), "images": images,
+                     "bag_mb": round(bag.stat().st_size / 1e6, 1), **run})
+        bag.unlink()
+        print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
+def memory_table(rows: list[dict], source: Path) -> str:
+    lines = ["| bag | visits | images | bag MB | build-map wall s | peak RSS MB |",
+             "|---|---|---|---|---|---|"]
+    for row in rows:
+        lines.append(f"| {source.name} x {row['copies']} | {row['visits']} | {row['images']} | "
+                     f"{row['bag_mb']} | {row['wall_s']} | {row['peak_rss_mb']} |")
+    first, last = rows[0], rows[-1]
+    slope = (last["peak_rss_mb"] - first["peak_rss_mb"]) / max(last["visits"] - first["visits"], 1)
+    return "\n".join(lines) + f"\n\nPeak RSS grows {1000 * slope:.0f} kB a visit between the two bags."
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mission", type=Path, required=True, help="a simulated mission folder (640x480)")
@@ -172,8 +210,18 @@ def main() -> None:
     parser.add_argument("--target-gb", type=float, default=2.1)
     parser.add_argument("--build-map", action="store_true", help="also time build-map on both forms")
     parser.add_argument("--skip-make", action="store_true", help="reuse the bag already in --work")
+    parser.add_argument("--memory", metavar="N,M", help="build-map peak memory on bags of the mission "
+                        "repeated N and M times (instead of the 2 GB runs)")
     add_doc_option(parser)
     args = parser.parse_args()
+    if args.memory:
+        rows = memory(args.mission, args.work, [int(n) for n in args.memory.split(",")])
+        with section("mcap-memory", not args.no_doc):
+            print(f"## build-map memory on mission bags (`python -m benchmarks.mcap --memory`, "
+                  f"{time.strftime('%Y-%m-%d')}, {platform.machine()}, {os.cpu_count()} cores, "
+                  f"Python {platform.python_version()})\n")
+            print(memory_table(rows, args.mission))
+        return
     made_file = args.work / "made.json"
     if args.skip_make:
         made = json.loads(made_file.read_text())
