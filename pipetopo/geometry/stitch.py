@@ -15,6 +15,10 @@ Two methods (``stitch.method``):
     nominal turn puts it, widened by ``search_deg``) and the new columns appended; the strip is
     cut where the first image reappears and taken as 360° wide (no loop residual spread).
 
+The cylinder method's alignment and loop closure are here, its exposure gains and blending in
+:mod:`pipetopo.geometry.composite`; the thesis method is :mod:`pipetopo.geometry.stitch_thesis`;
+both return a :class:`pipetopo.geometry.panorama.Panorama`.
+
 Before either, the burst's own evidence corrects its capture pattern (:mod:`pipetopo.geometry.burst`):
 capture times give the steps of unlogged pans (a dropped frame), a repeated image is left out
 (a stalled servo), and with unlogged pans a wide alignment search replaces nominal steps that fail
@@ -29,14 +33,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
 from pipetopo.config import StitchConfig
 from pipetopo.errors import StageError
-from pipetopo.geometry import burst
+from pipetopo.geometry import burst, stitch_thesis
+from pipetopo.geometry.composite import composite, exposure_gains, gap_warning
 from pipetopo.geometry.cylinder import (
     CylinderMaps,
     band_tables,
@@ -46,79 +50,8 @@ from pipetopo.geometry.cylinder import (
     warp_band,
 )
 from pipetopo.geometry.ncc import PairAlignment, parabolic_peak, shift_ncc
+from pipetopo.geometry.panorama import Panorama, all_yaws, nominal_steps, panorama_width
 from pipetopo.mission.model import Camera
-
-
-@dataclass(frozen=True)
-class Panorama:
-    """A visit's unrolled 360° panorama.
-
-    Attributes
-    ----------
-    visit
-        The visit's name.
-    image
-        (H, W) float32 in 0..1; ``W = round(360 * px_per_deg)``; wraps cyclically; row
-        ``(H - 1) / 2`` is the horizon (elevation 0), where the open ends of pipes lie.
-    valid
-        (H, W) bool: pixels some image covered (inside its frame and not occluded).
-    px_per_deg
-        Pixels per degree of heading (exactly ``W / 360``).
-    heading_left_deg
-        Mission-frame heading of column 0 in [0, 360); column ``x`` looks at
-        ``heading_left_deg - x / px_per_deg``.
-    image_yaw_deg
-        Estimated pan of every image (deg, CCW, relative to the body heading at capture start).
-    loop_residual_deg
-        How far the aligned steps missed one full turn before the residual was spread (deg).
-    method
-        ``stitch.method`` that made it.
-    warnings
-        Problems that did not stop the panorama (fallback steps, left-out images, gaps, a
-        broken capture pattern).
-    closes_circle
-        Whether the images overlap all round the turn and, for unlogged pans, nothing says the
-        capture pattern broke without being recovered; False for a burst with a gap (a stall or
-        a dropped frame the field of view cannot bridge) or whose strong matches contradict its
-        pattern with no closed set of steps (:class:`pipetopo.geometry.burst.PatternCheck`):
-        its headings past the break are less sure. Weak or missing matches alone (a dark,
-        noisy burst) do not open a burst.
-    weight
-        How much the later stages should trust the panorama's headings: 1 for a closed
-        burst, ``stitch.open_burst_weight`` for one that does not close the circle.
-    """
-
-    visit: str
-    image: np.ndarray
-    valid: np.ndarray
-    px_per_deg: float
-    heading_left_deg: float
-    image_yaw_deg: tuple[float, ...]
-    loop_residual_deg: float
-    method: str
-    warnings: tuple[str, ...] = ()
-    closes_circle: bool = True
-    weight: float = 1.0
-
-    @property
-    def width(self) -> int:
-        """Panorama width in pixels (one full turn)."""
-        return int(self.image.shape[1])
-
-    def column_heading_deg(self, x: np.ndarray | float) -> np.ndarray | float:
-        """Mission-frame heading (deg, [0, 360)) that column ``x`` (fractional allowed) looks at."""
-        return np.mod(self.heading_left_deg - np.asarray(x) / self.px_per_deg, 360.0)
-
-    def heading_column(self, heading_deg: np.ndarray | float) -> np.ndarray | float:
-        """Column (fractional, [0, W)) that looks at mission-frame ``heading_deg``: the inverse
-        of :meth:`column_heading_deg`."""
-        return np.mod(self.heading_left_deg - np.asarray(heading_deg), 360.0) * self.px_per_deg
-
-
-def panorama_width(px_per_deg: float) -> tuple[int, float]:
-    """Width of a full turn in pixels and the exact scale it implies (``width / 360``)."""
-    width = max(int(round(360.0 * px_per_deg)), 36)
-    return width, width / 360.0
 
 
 def _as_float(image: np.ndarray) -> np.ndarray:
@@ -184,7 +117,7 @@ def _check_pattern(pans: np.ndarray, camera: Camera, visit: str, warnings: list[
     if abs(pans[-1] - pans[0]) >= 360.0:
         span = abs(pans[-1] - pans[0])
         raise StageError(f"visit {visit}: camera pans span {span:.1f}°, more than one turn")
-    cyclic = np.abs(_nominal_steps(pans, direction))
+    cyclic = np.abs(nominal_steps(pans, direction))
     usual = float(np.median(cyclic))
     largest = float(np.max(cyclic))
     if usual >= camera.hfov_deg:
@@ -196,11 +129,6 @@ def _check_pattern(pans: np.ndarray, camera: Camera, visit: str, warnings: list[
         warnings.append(f"the burst does not close the circle: a {largest:.1f}° step between images is "
                         f"wider than the {camera.hfov_deg:.1f}° field of view")
     return direction
-
-
-def _nominal_steps(pans: np.ndarray, direction: float) -> np.ndarray:
-    """Turn from image i to image i+1 (cyclic, the last one closes the loop), deg, signed."""
-    return np.append(np.diff(pans), direction * 360.0 - (pans[-1] - pans[0]))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -320,23 +248,6 @@ def close_loop(steps_deg: np.ndarray, measured: np.ndarray, nominal_deg: np.ndar
     return corrected, residual
 
 
-def _gains(means_first: np.ndarray, means_second: np.ndarray, pairs: list[tuple[int, int]],
-           count: int) -> np.ndarray:
-    """Per-image exposure gains from overlap means, least squares in log space, mean log gain 0."""
-    rows = []
-    rhs = []
-    for (i, j), m_i, m_j in zip(pairs, means_first, means_second, strict=True):
-        if m_i > 1e-4 and m_j > 1e-4:
-            row = np.zeros(count)
-            row[i], row[j] = 1.0, -1.0
-            rows.append(row)
-            rhs.append(math.log(m_j / m_i))
-    rows.append(np.full(count, 1.0))
-    rhs.append(0.0)
-    solution, *_ = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)
-    return np.exp(solution)
-
-
 def alignment_bands(images: list[np.ndarray], indices: Sequence[int], camera: Camera, config: StitchConfig,
                     px_per_deg: float, axis_offset_m: float = 0.0,
                     radius_m: float = math.inf) -> dict[int, np.ndarray]:
@@ -367,7 +278,7 @@ def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarr
     align_scale = _align_scale(camera, config)
     search = config.search_logged_deg if pan_logged else config.search_deg
     count = len(usable)
-    nominal = _nominal_steps(pans[usable], direction)
+    nominal = nominal_steps(pans[usable], direction)
     # With the optical centre off the turning axis, near walls shift more than the turn
     # (parallax); try projection cylinders around the axis at a few wall distances and keep
     # the one whose steps best close the loop.
@@ -421,202 +332,19 @@ def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarr
     yaw = {usable[0]: float(pans[usable[0]])}
     for k in range(1, count):
         yaw[usable[k]] = yaw[usable[k - 1]] + float(closed[k - 1])
-    image_yaw = _all_yaws(yaw, pans)
+    image_yaw = all_yaws(yaw, pans)
     cylinders = {i: warp(images[i], maps) for i in usable}
     gains = np.ones(len(images))
     if config.exposure_compensation:
-        solved = _exposure_gains(cylinders, usable, closed, maps)
+        solved = exposure_gains(cylinders, usable, closed, maps)
         for k, i in enumerate(usable):
             gains[i] = solved[k]
     heading_left = float(np.mod(heading + yaw[usable[0]] + maps.centre_col / px_per_deg, 360.0))
-    image, valid = _composite(cylinders, maps, {i: heading + yaw[i] for i in usable}, gains,
+    image, valid = composite(cylinders, maps, {i: heading + yaw[i] for i in usable}, gains,
                               heading_left, width, px_per_deg, config.feather)
-    _gap_warning(valid, px_per_deg, heading_left, warnings)
+    gap_warning(valid, px_per_deg, heading_left, warnings)
     return Panorama(visit, image, valid, px_per_deg, heading_left, image_yaw, residual, "cylinder",
                     tuple(warnings), closes, 1.0 if closes else config.open_burst_weight)
-
-
-def _exposure_gains(cylinders: dict[int, np.ndarray], usable: list[int], steps: np.ndarray,
-                    maps: CylinderMaps) -> np.ndarray:
-    """Per-usable-image gains that equalise the mean brightness of every overlap."""
-    row0, row1, col0, col1 = maps.band
-    count = len(usable)
-    firsts, seconds, pairs = [], [], []
-    for k in range(count):
-        i, j = usable[k], usable[(k + 1) % count]
-        shift = int(round(steps[k] * maps.px_per_deg))
-        overlap = (col1 - col0) - abs(shift)
-        if overlap <= 0:
-            continue
-        a = cylinders[i][row0:row1, col0:col1]
-        b = cylinders[j][row0:row1, col0:col1]
-        if shift >= 0:
-            firsts.append(float(a[:, :overlap].mean()))
-            seconds.append(float(b[:, shift:shift + overlap].mean()))
-        else:
-            firsts.append(float(a[:, -shift:-shift + overlap].mean()))
-            seconds.append(float(b[:, :overlap].mean()))
-        pairs.append((k, (k + 1) % count))
-    return _gains(np.array(firsts), np.array(seconds), pairs, count)
-
-
-def _all_yaws(yaw: dict[int, float], pans: np.ndarray) -> tuple[float, ...]:
-    """Yaw of every image: measured ones as given, left-out ones by the nominal pan offset."""
-    known = sorted(yaw)
-    result = []
-    for i in range(pans.size):
-        if i in yaw:
-            result.append(yaw[i])
-        else:
-            nearest = min(known, key=lambda k: abs(k - i))
-            result.append(yaw[nearest] + float(pans[i] - pans[nearest]))
-    return tuple(float(v) for v in result)
-
-
-def _feather_weights(maps: CylinderMaps) -> np.ndarray:
-    """Blend weights: distance to the nearest invalid pixel, so seams fade across overlaps."""
-    padded = np.pad(maps.valid.astype(np.uint8), 1)
-    distance = cv2.distanceTransform(padded, cv2.DIST_L2, 3)[1:-1, 1:-1]
-    return distance.astype(np.float32)
-
-
-def _composite(cylinders: dict[int, np.ndarray], maps: CylinderMaps, headings: dict[int, float],
-               gains: np.ndarray, heading_left: float, width: int, px_per_deg: float,
-               feather: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Place every cylinder image on the panorama at its heading and blend them."""
-    height, cyl_width = maps.shape
-    weights = _feather_weights(maps) if feather else maps.valid.astype(np.float32)
-    total = np.zeros((height, width), dtype=np.float32)
-    weight_sum = np.zeros((height, width), dtype=np.float32)
-    columns = np.arange(cyl_width) if cyl_width > width else None
-    for i, cylinder in cylinders.items():
-        # Column j of image i lands at x = (heading_left - heading_i) * ppd + j - centre_col.
-        start = float(np.mod((heading_left - headings[i]) * px_per_deg - maps.centre_col, width))
-        whole = math.floor(start)
-        fraction = start - whole
-        shift = np.float32([[1.0, 0.0, fraction], [0.0, 1.0, 0.0]])
-        image = cylinder * np.float32(gains[i])
-        weight = weights
-        if fraction > 1e-6:
-            image = cv2.warpAffine(image * weights, shift, (cyl_width, height), flags=cv2.INTER_LINEAR)
-            weight = cv2.warpAffine(weights, shift, (cyl_width, height), flags=cv2.INTER_LINEAR)
-        else:
-            image = image * weights
-        if columns is None:
-            _add_wrapped(total, image, whole % width)
-            _add_wrapped(weight_sum, weight, whole % width)
-        else:  # an image wider than the panorama wraps onto itself
-            target = np.mod(whole + columns, width)
-            total[:, target] += image
-            weight_sum[:, target] += weight
-    valid = weight_sum > 1e-3
-    panorama = np.where(valid, total / np.maximum(weight_sum, 1e-6), 0.0).astype(np.float32)
-    return np.clip(panorama, 0.0, 1.0), valid
-
-
-def _add_wrapped(target: np.ndarray, image: np.ndarray, start: int) -> None:
-    """``target[:, (start + j) % width] += image[:, j]`` in place, as at most two slices.
-
-    The same float32 additions as the fancy-indexed form, without its gather and scatter;
-    needs ``image`` no wider than ``target`` and ``0 <= start < width``.
-    """
-    width, columns = target.shape[1], image.shape[1]
-    first = min(columns, width - start)
-    target[:, start:start + first] += image[:, :first]
-    if first < columns:
-        target[:, :columns - first] += image[:, first:]
-
-
-def _gap_warning(valid: np.ndarray, px_per_deg: float, heading_left: float, warnings: list[str]) -> None:
-    covered = valid.any(axis=0)
-    if not covered.all():
-        missing = int(np.count_nonzero(~covered))
-        first = int(np.flatnonzero(~covered)[0])
-        warnings.append(
-            f"panorama has {missing / px_per_deg:.1f}° of headings no image covered "
-            f"(from heading {np.mod(heading_left - first / px_per_deg, 360.0):.1f}°)"
-        )
-
-
-# ---------------------------------------------------------------------------------------------
-# The thesis baseline (Algorithm 5)
-# ---------------------------------------------------------------------------------------------
-
-
-def _stitch_thesis(images: list[np.ndarray], usable: list[int], pans: np.ndarray, direction: float,
-                   camera: Camera, heading: float, config: StitchConfig, visit: str,
-                   warnings: list[str]) -> Panorama:
-    rows = max(2, int(round(camera.height * (1.0 - camera.occluded_bottom))))
-    native = native_px_per_deg(camera)
-    # Full-height strips (occluded rows invalid) keep the horizon at the principal point row.
-    height = camera.height
-    # The strip grows on the side new content arrives: the left for a counter-clockwise turn.
-    flip = direction < 0
-    raw = {i: (images[i][:, ::-1] if flip else images[i]) for i in usable}
-    steps = np.abs(_nominal_steps(pans[usable], direction))
-    w = camera.width
-    positions = {usable[0]: 0}
-    order = [*usable, usable[0]]
-    loop_position = 0
-    for k in range(1, len(order)):
-        a, b = order[k - 1], order[k]
-        overlap = int(round(w - steps[k - 1] * native))
-        template_width = max(8, int(round(overlap * config.thesis_template_fraction)))
-        template_width = min(template_width, w - 1)
-        start = w - template_width
-        template = raw[b][:rows, start:]
-        # The region of the previous image where the template should lie after the nominal
-        # turn (pinhole geometry), widened by the search window.
-        expected = camera.fx * math.tan(math.atan((start - camera.cx) / camera.fx)
-                                        - math.radians(steps[k - 1])) + camera.cx
-        margin = int(math.ceil(config.search_deg * native))
-        low = int(np.clip(math.floor(expected) - margin, 0, w - template_width))
-        high = int(np.clip(math.ceil(expected) + margin + template_width, low + template_width, w))
-        region = raw[a][:rows, low:high]
-        scores = cv2.matchTemplate(region, template, cv2.TM_CCOEFF_NORMED)
-        match = low + int(np.argmax(np.nan_to_num(scores[0], nan=-1.0)))
-        position = positions[a] + match - start
-        if k < len(order) - 1:
-            positions[b] = position
-        else:
-            loop_position = position
-    period = -loop_position
-    strip_left = min(positions.values())
-    closes = bool(np.max(steps) < camera.hfov_deg)
-    if period <= 0 or w - period < strip_left:
-        closes = False
-        warnings.append("thesis stitch: the strip does not close a full turn; taken as is")
-        period = max(w - strip_left, 2)
-    strip = np.zeros((height, w - strip_left), dtype=np.float32)
-    # Each image contributes its new columns only (appended, no blending), image 0 last-in-order.
-    for i in reversed(usable):
-        left = positions[i] - strip_left
-        strip[:, left:left + w] = raw[i]
-    window = strip[:, strip.shape[1] - period:]
-    width, px_per_deg = panorama_width(config.px_per_deg if config.px_per_deg is not None else native)
-    image = cv2.resize(window, (width, height), interpolation=cv2.INTER_LINEAR)
-    if flip:
-        image = image[:, ::-1]
-    degrees_per_strip_px = 360.0 / period
-    first = usable[0]
-    yaw = {i: float(pans[first]) + direction * (0 - positions[i]) * degrees_per_strip_px for i in usable}
-    centre = (w - 1) / 2.0
-    # Window column x is strip column s(x) = w - period + (x + 0.5) * period / width - 0.5
-    # (cv2.resize's pixel centres); the thesis takes period strip pixels as 360°.
-    if flip:
-        last = w - 0.5 - 0.5 * period / width
-        left_heading = heading + yaw[first] + (last - centre) * degrees_per_strip_px
-    else:
-        s0 = w - period + 0.5 * period / width - 0.5
-        left_heading = heading + yaw[first] - (s0 - centre) * degrees_per_strip_px
-    residual = period / native - 360.0
-    valid = np.zeros((height, width), dtype=bool)
-    valid[:rows] = True
-    return Panorama(
-        visit, np.ascontiguousarray(np.clip(image, 0.0, 1.0)), valid,
-        px_per_deg, float(np.mod(left_heading, 360.0)), _all_yaws(yaw, pans), float(residual), "thesis",
-        tuple(warnings), closes, 1.0 if closes else config.open_burst_weight,
-    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -689,12 +417,12 @@ def run(images: Sequence[np.ndarray], pans_deg: Sequence[float] | np.ndarray, ca
     usable = list(plan.kept)
     if len(usable) < 2:
         raise StageError(f"visit {visit}: fewer than two usable images ({len(usable)} of {len(floats)})")
-    gap = float(np.max(np.abs(_nominal_steps(pans[usable], direction))))
+    gap = float(np.max(np.abs(nominal_steps(pans[usable], direction))))
     if gap >= camera.hfov_deg and not any("does not close the circle" in w for w in warnings):
         warnings.append(f"left-out images leave a {gap:.0f}° step, wider than the field of view")
     heading = 0.0 if heading_deg is None else float(heading_deg)
     if config.method == "thesis":
-        return _stitch_thesis(floats, usable, pans, direction, camera, heading, config, visit, warnings)
+        return stitch_thesis.run(floats, usable, pans, direction, camera, heading, config, visit, warnings)
     return _stitch_cylinder(floats, usable, pans, direction, camera, heading, config, visit, pan_logged,
                             axis_offset_m, warnings, bands)
 

@@ -9,7 +9,7 @@ import pytest
 
 from pipetopo.config import StitchConfig, default_config
 from pipetopo.errors import StageError
-from pipetopo.geometry import stitch
+from pipetopo.geometry import composite, stitch
 from pipetopo.geometry.cylinder import cylinder_maps
 from pipetopo.mission.model import Camera
 from tests.geometry.scenes import random_scene, render_visit
@@ -162,8 +162,8 @@ def test_a_wrapped_add_is_the_fancy_indexed_add_bit_for_bit(start: int) -> None:
     image = rng.random((5, 40), dtype=np.float32) * np.float32(3.7)
     expected = target.copy()
     expected[:, np.mod(start + np.arange(40), 100)] += image
-    stitch._add_wrapped(target, image, start)
+    composite.add_wrapped(target, image, start)
     assert np.array_equal(target, expected)
     whole = np.zeros((5, 100), dtype=np.float32)
-    stitch._add_wrapped(whole, image[:, :1].repeat(100, axis=1), start)
+    composite.add_wrapped(whole, image[:, :1].repeat(100, axis=1), start)
     assert np.array_equal(whole, image[:, :1].repeat(100, axis=1))

@@ -1,0 +1,120 @@
+"""Placing a burst's cylinder images on the panorama: exposure gains, feathered blending, gaps.
+
+Used by the ``cylinder`` method of :mod:`pipetopo.geometry.stitch`; images are (h, w) float32
+cylinder warps (:mod:`pipetopo.geometry.cylinder`), headings in degrees (mission frame, CCW).
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from pipetopo.geometry.cylinder import CylinderMaps
+
+
+def _gains(means_first: np.ndarray, means_second: np.ndarray, pairs: list[tuple[int, int]],
+           count: int) -> np.ndarray:
+    """Per-image exposure gains from overlap means, least squares in log space, mean log gain 0."""
+    rows = []
+    rhs = []
+    for (i, j), m_i, m_j in zip(pairs, means_first, means_second, strict=True):
+        if m_i > 1e-4 and m_j > 1e-4:
+            row = np.zeros(count)
+            row[i], row[j] = 1.0, -1.0
+            rows.append(row)
+            rhs.append(math.log(m_j / m_i))
+    rows.append(np.full(count, 1.0))
+    rhs.append(0.0)
+    solution, *_ = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)
+    return np.exp(solution)
+
+
+def exposure_gains(cylinders: dict[int, np.ndarray], usable: list[int], steps: np.ndarray,
+                    maps: CylinderMaps) -> np.ndarray:
+    """Per-usable-image gains that equalise the mean brightness of every overlap."""
+    row0, row1, col0, col1 = maps.band
+    count = len(usable)
+    firsts, seconds, pairs = [], [], []
+    for k in range(count):
+        i, j = usable[k], usable[(k + 1) % count]
+        shift = int(round(steps[k] * maps.px_per_deg))
+        overlap = (col1 - col0) - abs(shift)
+        if overlap <= 0:
+            continue
+        a = cylinders[i][row0:row1, col0:col1]
+        b = cylinders[j][row0:row1, col0:col1]
+        if shift >= 0:
+            firsts.append(float(a[:, :overlap].mean()))
+            seconds.append(float(b[:, shift:shift + overlap].mean()))
+        else:
+            firsts.append(float(a[:, -shift:-shift + overlap].mean()))
+            seconds.append(float(b[:, :overlap].mean()))
+        pairs.append((k, (k + 1) % count))
+    return _gains(np.array(firsts), np.array(seconds), pairs, count)
+
+
+def feather_weights(maps: CylinderMaps) -> np.ndarray:
+    """Blend weights: distance to the nearest invalid pixel, so seams fade across overlaps."""
+    padded = np.pad(maps.valid.astype(np.uint8), 1)
+    distance = cv2.distanceTransform(padded, cv2.DIST_L2, 3)[1:-1, 1:-1]
+    return distance.astype(np.float32)
+
+
+def composite(cylinders: dict[int, np.ndarray], maps: CylinderMaps, headings: dict[int, float],
+               gains: np.ndarray, heading_left: float, width: int, px_per_deg: float,
+               feather: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Place every cylinder image on the panorama at its heading and blend them."""
+    height, cyl_width = maps.shape
+    weights = feather_weights(maps) if feather else maps.valid.astype(np.float32)
+    total = np.zeros((height, width), dtype=np.float32)
+    weight_sum = np.zeros((height, width), dtype=np.float32)
+    columns = np.arange(cyl_width) if cyl_width > width else None
+    for i, cylinder in cylinders.items():
+        # Column j of image i lands at x = (heading_left - heading_i) * ppd + j - centre_col.
+        start = float(np.mod((heading_left - headings[i]) * px_per_deg - maps.centre_col, width))
+        whole = math.floor(start)
+        fraction = start - whole
+        shift = np.float32([[1.0, 0.0, fraction], [0.0, 1.0, 0.0]])
+        image = cylinder * np.float32(gains[i])
+        weight = weights
+        if fraction > 1e-6:
+            image = cv2.warpAffine(image * weights, shift, (cyl_width, height), flags=cv2.INTER_LINEAR)
+            weight = cv2.warpAffine(weights, shift, (cyl_width, height), flags=cv2.INTER_LINEAR)
+        else:
+            image = image * weights
+        if columns is None:
+            add_wrapped(total, image, whole % width)
+            add_wrapped(weight_sum, weight, whole % width)
+        else:  # an image wider than the panorama wraps onto itself
+            target = np.mod(whole + columns, width)
+            total[:, target] += image
+            weight_sum[:, target] += weight
+    valid = weight_sum > 1e-3
+    panorama = np.where(valid, total / np.maximum(weight_sum, 1e-6), 0.0).astype(np.float32)
+    return np.clip(panorama, 0.0, 1.0), valid
+
+
+def add_wrapped(target: np.ndarray, image: np.ndarray, start: int) -> None:
+    """``target[:, (start + j) % width] += image[:, j]`` in place, as at most two slices.
+
+    The same float32 additions as the fancy-indexed form, without its gather and scatter;
+    needs ``image`` no wider than ``target`` and ``0 <= start < width``.
+    """
+    width, columns = target.shape[1], image.shape[1]
+    first = min(columns, width - start)
+    target[:, start:start + first] += image[:, :first]
+    if first < columns:
+        target[:, :columns - first] += image[:, first:]
+
+
+def gap_warning(valid: np.ndarray, px_per_deg: float, heading_left: float, warnings: list[str]) -> None:
+    covered = valid.any(axis=0)
+    if not covered.all():
+        missing = int(np.count_nonzero(~covered))
+        first = int(np.flatnonzero(~covered)[0])
+        warnings.append(
+            f"panorama has {missing / px_per_deg:.1f}° of headings no image covered "
+            f"(from heading {np.mod(heading_left - first / px_per_deg, 360.0):.1f}°)"
+        )
