@@ -386,10 +386,15 @@ identify:
 
 map:
   # Exits judged at the map (docs/mission-format.md section 4, pipetopo/mapping/map_exits.py).
-  # An exit no pipe was driven through counts (and is listed in unexplored_exits) when its
-  # confidence, the mean detection confidence over the node's visits (0 at visits that did not
-  # detect it), is at least this; below, it is a rejected detection (a stain) (0..1).
+  # An exit no pipe was driven through is listed in unexplored_exits (and, see explored, counts
+  # as an exit of its node) when its confidence, the mean detection confidence over the node's
+  # visits (0 at visits that did not detect it), is at least this; below, it is a wall mark (0..1).
   exit_min_confidence: 0.5
+  # Whether the mission drove every pipe it could: all (an exit no pipe was driven through is
+  # not counted, however confident; it is still listed in unexplored_exits), partial (counted
+  # when confident enough), auto (all when the mission ends at the node it started from, as an
+  # exploring route does, else partial).
+  explored: auto
   # A pipe driven through a node goes through the nearest detected exit within this of the
   # heading it was driven at (deg); an undriven detection within this of a driven exit is the
   # merged image of pipes already counted, not an exit of its own.

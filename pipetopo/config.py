@@ -244,6 +244,7 @@ class MapConfig:
     """How the identified visits become the map (mapping.build_map, embed, plot)."""
 
     exit_min_confidence: float = between(0.0, 1.0)
+    explored: Literal["auto", "all", "partial"]
     pipe_exit_tolerance_deg: float = between(0.0, 90.0)
     split_min_separation_deg: float = positive()
     embed_unknown_length_m: float

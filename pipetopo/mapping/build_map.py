@@ -86,9 +86,10 @@ class MapNode:
         Position (m, mission frame); the entry is at the origin.
     visits
         Names of the visits assigned to it, in order.
-    rejected_exits
-        Detections judged not to be exits (never driven, low confidence, or the merged image
-        of pipes counted already), sorted by heading.
+    uncounted_exits
+        Detections no pipe was driven through that do not count as exits (a wall mark, the
+        merged image of driven pipes, or in a mission that explored everything, a pipe it
+        could not enter), sorted by heading.
     """
 
     id: str
@@ -97,7 +98,7 @@ class MapNode:
     x: float
     y: float
     visits: tuple[str, ...]
-    rejected_exits: tuple[MapExit, ...] = ()
+    uncounted_exits: tuple[MapExit, ...] = ()
 
     @property
     def exits_deg(self) -> tuple[float, ...]:
@@ -191,6 +192,9 @@ class TopoMap:
         RMS residual of the position fit (m).
     warnings
         Degradations worth knowing.
+    unexplored_exits
+        (node id, heading deg, confidence) of every exit detected confidently but never
+        driven, in node then heading order: where a next mission should go.
     """
 
     mission: str
@@ -202,12 +206,7 @@ class TopoMap:
     drift_deg: tuple[float, ...]
     embedding_rms_m: float
     warnings: tuple[str, ...]
-
-    @property
-    def unexplored_exits(self) -> tuple[tuple[str, float, float], ...]:
-        """(node id, heading deg, confidence) of every exit counted but never driven, in node
-        then heading order: where a next mission should go."""
-        return tuple((n.id, e.heading_deg, e.confidence) for n in self.nodes for e in n.exits if not e.driven)
+    unexplored_exits: tuple[tuple[str, float, float], ...] = ()
 
     @property
     def open_bursts(self) -> int:
@@ -289,8 +288,10 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
                                 edge_name, config, identify_config)
     ends = pipe_ends(edge_states, [(e.heading_source_deg, e.heading_target_deg) for e in edges],
                      observations, decisions, drift)
-    nodes = _map_nodes(node_states, exit_heading, ends, node_name, edge_name, first_node, observations,
-                       decisions, exit_confidences, config)
+    explored_all = config.explored == "all" or (
+        config.explored == "auto" and len(decisions) > 1 and decisions[-1].node == first_node)
+    nodes, unexplored = _map_nodes(node_states, exit_heading, ends, node_name, edge_name, first_node,
+                                   observations, decisions, exit_confidences, config, explored_all)
     edges = _edges_at_exits(edges, nodes)
     embedding = embed(len(nodes), offsets)
     nodes = [replace(n, x=round(float(embedding.xy[i, 0]), 6), y=round(float(embedding.xy[i, 1]), 6))
@@ -306,7 +307,7 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
         warnings.append(f"{len(open_bursts)} of {len(observations)} visits' bursts do not close the circle: "
                         f"their exits weighed {', '.join(f'{w:g}' for w in weights)}")
     return TopoMap(mission, identification.method, tuple(nodes), tuple(edges), tuple(visits), metric,
-                   tuple(float(v) for v in drift), embedding.residual_rms_m, tuple(warnings))
+                   tuple(float(v) for v in drift), embedding.residual_rms_m, tuple(warnings), unexplored)
 
 
 def _exit_headings(identification: Identification, observations: Sequence[VisitObservation],
@@ -356,22 +357,27 @@ def _exit_headings(identification: Identification, observations: Sequence[VisitO
 def _map_nodes(node_states: dict[int, NodeState], exit_heading: dict[tuple[int, int], float],
                ends: dict[int, list[PipeEnd]], node_name: dict[int, str], edge_name: dict[int, str],
                first_node: int, observations: Sequence[VisitObservation], decisions: Sequence[VisitDecision],
-               confidences: Sequence[Sequence[float]] | None, config: MapConfig) -> list[MapNode]:
-    """The map's nodes with their exits judged (positions still 0: the embedding sets them)."""
+               confidences: Sequence[Sequence[float]] | None, config: MapConfig,
+               explored_all: bool) -> tuple[list[MapNode], tuple[tuple[str, float, float], ...]]:
+    """The map's nodes with their exits judged (positions still 0: the embedding sets them),
+    and the unexplored exits (node id, heading deg, confidence)."""
     nodes: list[MapNode] = []
+    unexplored: list[tuple[str, float, float]] = []
     for node_id in sorted(node_states):
         state = node_states[node_id]
         headings = {k: exit_heading[(node_id, k)] for k in range(len(state.exit_cos))}
         judged = judge_node_exits(state, headings, ends.get(node_id, []), observations, decisions,
                                   confidences, config.pipe_exit_tolerance_deg,
-                                  config.split_min_separation_deg, config.exit_min_confidence)
+                                  config.split_min_separation_deg, config.exit_min_confidence,
+                                  not explored_all)
         made = [(j.counted, MapExit(j.heading_deg, None if j.edge is None else edge_name[j.edge], j.seen,
                                     j.confidence, j.driven)) for j in judged]
         kept = tuple(e for counted, e in made if counted)
-        rejected = tuple(e for counted, e in made if not counted)
+        uncounted = tuple(e for counted, e in made if not counted)
         nodes.append(MapNode(node_name[node_id], _kind(len(kept), node_id == first_node), kept, 0.0, 0.0,
-                             tuple(observations[v].visit for v in state.visits), rejected))
-    return nodes
+                             tuple(observations[v].visit for v in state.visits), uncounted))
+        unexplored += [(node_name[node_id], j.heading_deg, j.confidence) for j in judged if j.unexplored]
+    return nodes, tuple(unexplored)
 
 
 def _edges_at_exits(edges: Sequence[MapEdge], nodes: Sequence[MapNode]) -> list[MapEdge]:

@@ -25,7 +25,7 @@ from pipetopo.io.atomic import dumps_json, write_bytes, write_text
 from pipetopo.io.outputs import OutputFolder
 from pipetopo.mapping.build_map import MAP_FORMAT, MapExit, TopoMap
 
-LIST_NODE_ATTRIBUTES = ("exits_deg", "exit_pipes", "visits", "exits", "rejected_exits")
+LIST_NODE_ATTRIBUTES = ("exits_deg", "exit_pipes", "visits", "exits", "uncounted_exits")
 NODE_KEYS = ("id", "kind", "exits_deg", "x", "y", "visits")
 EDGE_KEYS = ("id", "source", "target", "label", "length_m", "heading_source_deg", "heading_target_deg",
              "traversals")
@@ -57,7 +57,8 @@ def exit_records(exits: Sequence[MapExit]) -> list[dict[str, Any]]:
 
 
 def unexplored_records(topomap: TopoMap) -> list[dict[str, Any]]:
-    """map.json ``unexplored_exits``: exits counted but never driven, in node then heading order."""
+    """map.json ``unexplored_exits``: exits detected confidently but never driven, in node then
+    heading order."""
     return [{"node": node, "heading_deg": _round(heading), "confidence": _round(confidence)}
             for node, heading, confidence in topomap.unexplored_exits]
 
@@ -85,8 +86,8 @@ def map_to_dict(topomap: TopoMap, config: dict[str, Any]) -> dict[str, Any]:
                 "id": n.id, "kind": n.kind, "exits_deg": [_round(h) for h in n.exits_deg],
                 "x": _round(n.x), "y": _round(n.y), "visits": list(n.visits),
                 "exits": exit_records(n.exits),
-                # Detections judged not to be exits (wall marks): kept so a reader can see why.
-                **({"rejected_exits": exit_records(n.rejected_exits)} if n.rejected_exits else {}),
+                # Detections that do not count as exits (wall marks): kept so a reader can see why.
+                **({"uncounted_exits": exit_records(n.uncounted_exits)} if n.uncounted_exits else {}),
             }
             for n in topomap.nodes
         ],
@@ -126,7 +127,7 @@ def graphml_text(topomap: TopoMap) -> str:
                        exits_deg=json.dumps([_round(h) for h in n.exits_deg]),
                        exit_pipes=json.dumps([e.pipe for e in n.exits]), visits=json.dumps(list(n.visits)),
                        exits=json.dumps(exit_records(n.exits)),
-                       rejected_exits=json.dumps(exit_records(n.rejected_exits)))
+                       uncounted_exits=json.dumps(exit_records(n.uncounted_exits)))
     for e in topomap.edges:
         attributes: dict[str, Any] = {
             "id": e.id, "source": e.source, "target": e.target, "label": e.label,
@@ -162,7 +163,7 @@ def geojson_dict(topomap: TopoMap) -> dict[str, Any]:
             "properties": {"id": n.id, "kind": n.kind, "exits_deg": [_round(h) for h in n.exits_deg],
                            "exit_pipes": [e.pipe for e in n.exits], "visits": list(n.visits),
                            "exits": exit_records(n.exits),
-                           "rejected_exits": exit_records(n.rejected_exits)},
+                           "uncounted_exits": exit_records(n.uncounted_exits)},
         })
     for e in topomap.edges:
         features.append({

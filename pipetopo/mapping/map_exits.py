@@ -21,13 +21,16 @@ through it. That misses what the map as a whole knows:
   confidence at the visits that paired a detection with it and 0 at those that did not: a mark
   seen once at one of four visits with detection confidence 0.6 scores 0.15; a pipe mouth seen
   at every visit keeps its detector's confidence. A driven exit has confidence 1: a pipe was
-  driven through it. Undriven exits at or above ``map.exit_min_confidence`` count as exits of
-  the node (``exits_deg``, its kind) and are the map's **unexplored exits**; below, they are
-  kept as rejected detections (``driven`` false, ``counted`` false); so is an undriven
-  detection within ``map.pipe_exit_tolerance_deg`` of a driven exit (the merged image of
-  pipes already counted). The rule assumes nothing about whether the mission explored
-  everything: a mission that did leaves only wall marks undriven, and their confidence is
-  what rejects them.
+  driven through it. Undriven exits at or above ``map.exit_min_confidence`` are the map's
+  **unexplored exits**, and count as exits of the node (``exits_deg``, its kind) unless the
+  mission is taken to have driven every pipe it could (``map.explored``: ``all``, or ``auto``
+  and the route ended where it began, as exploring routes do): then an undriven detection is
+  a wall mark or a pipe the robot could not enter, listed but not counted. A dead end visited
+  once shows why: one panorama, a stain on it read at confidence 0.84 (benchmarks.map_exits),
+  and nothing but the route to say that no pipe leaves there. Undriven detections that do not
+  count are kept as the node's uncounted exits; an undriven detection within
+  ``map.pipe_exit_tolerance_deg`` of a driven exit is the merged image of pipes already
+  counted and never counts.
 
 Headings are degrees counter-clockwise in the map frame (the mission frame, drift-corrected),
 in [0, 360).
@@ -65,7 +68,10 @@ class JudgedExit:
     driven
         Whether a pipe was driven through it.
     counted
-        Whether it counts as an exit of the node (driven, or confident enough and not the
+        Whether it counts as an exit of the node (driven, or, in a mission not taken to have
+        explored everything, confident enough and not the merged image of driven pipes).
+    unexplored
+        Whether it is one of the map's unexplored exits (undriven, confident enough, not the
         merged image of driven pipes).
     """
 
@@ -75,6 +81,7 @@ class JudgedExit:
     confidence: float
     driven: bool
     counted: bool
+    unexplored: bool = False
 
 
 @dataclass(frozen=True)
@@ -222,7 +229,8 @@ def _detected_for(group: list[tuple[float, PipeEnd]], centre: float, state: Node
 def judge_node_exits(state: NodeState, heading: dict[int, float], ends: Sequence[PipeEnd],
                      observations: Sequence[VisitObservation], decisions: Sequence[VisitDecision],
                      confidences: Sequence[Sequence[float]] | None, tolerance_deg: float,
-                     split_min_separation_deg: float, min_confidence: float) -> list[JudgedExit]:
+                     split_min_separation_deg: float, min_confidence: float,
+                     count_undriven: bool = True) -> list[JudgedExit]:
     """The exits of one node, sorted by heading (then pipe).
 
     Parameters
@@ -241,6 +249,9 @@ def judge_node_exits(state: NodeState, heading: dict[int, float], ends: Sequence
     tolerance_deg, split_min_separation_deg, min_confidence
         ``map.pipe_exit_tolerance_deg``, ``map.split_min_separation_deg``,
         ``map.exit_min_confidence``.
+    count_undriven
+        Whether a confident undriven exit counts as an exit of the node (False when the
+        mission is taken to have driven every pipe it could, ``map.explored``).
     """
     confidence = _confidences(state, observations, decisions, confidences)
     groups = _driven_clusters(ends, heading, split_min_separation_deg)
@@ -260,8 +271,8 @@ def judge_node_exits(state: NodeState, heading: dict[int, float], ends: Sequence
         if k in through:
             continue
         absorbed = any(_gap(heading[k], c) <= tolerance_deg for c in centres)
-        counted = confidence[k] >= min_confidence and not absorbed
+        confident = confidence[k] >= min_confidence and not absorbed and state.exit_seen[k] > 0
         judged.append(JudgedExit(heading[k], None, state.exit_seen[k], round(confidence[k], 6), False,
-                                 counted))
+                                 confident and count_undriven, confident))
     judged.sort(key=lambda j: (j.heading_deg, -1 if j.edge is None else j.edge))
     return judged

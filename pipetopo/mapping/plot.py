@@ -138,12 +138,14 @@ def _draw(axes, topomap: TopoMap, tick: float) -> dict[str, tuple[float, float]]
     for node in topomap.nodes:
         x, y = position[node.id]
         for exit_ in node.exits:
-            dx, dy = math.cos(math.radians(exit_.heading_deg)), math.sin(math.radians(exit_.heading_deg))
-            if exit_.pipe is None:
-                axes.plot([x, x + 1.6 * tick * dx], [y, y + 1.6 * tick * dy], color=UNEXPLORED_COLOUR,
-                          linewidth=1.4, linestyle=(0, (2, 1.5)), zorder=3)
-            else:
+            if exit_.pipe is not None:
+                dx, dy = math.cos(math.radians(exit_.heading_deg)), math.sin(math.radians(exit_.heading_deg))
                 axes.plot([x, x + tick * dx], [y, y + tick * dy], color=EXIT_COLOUR, linewidth=1.4, zorder=3)
+    # The map's unexplored exits, counted as exits of their node or not (map.explored).
+    for node_id, heading, _ in topomap.unexplored_exits:
+        (x, y), rad = position[node_id], math.radians(heading)
+        axes.plot([x, x + 1.6 * tick * math.cos(rad)], [y, y + 1.6 * tick * math.sin(rad)],
+                  color=UNEXPLORED_COLOUR, linewidth=1.4, linestyle=(0, (2, 1.5)), zorder=3)
     for kind in sorted({n.kind for n in topomap.nodes}):
         marker, colour = KIND_STYLE.get(kind, ("o", "#264653"))
         points = [position[n.id] for n in topomap.nodes if n.kind == kind]
@@ -238,7 +240,7 @@ def render_map(topomap: TopoMap, config: MapConfig) -> MapImages:
     axes.set_xlabel(f"x ({unit})", fontsize=8)
     axes.set_ylabel(f"y ({unit})", fontsize=8)
     axes.tick_params(labelsize=7)
-    unexplored = sum(1 for n in topomap.nodes for e in n.exits if e.pipe is None)
+    unexplored = len(topomap.unexplored_exits)
     axes.set_title(f"Map of {topomap.mission or 'a mission'}", fontsize=10, loc="left")
     caption = (f"{len(topomap.nodes)} nodes, {len(topomap.edges)} pipes, {unexplored} unexplored exits; "
                f"method {topomap.method}")

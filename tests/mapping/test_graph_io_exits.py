@@ -24,6 +24,7 @@ def unexplored_map() -> build_map.TopoMap:
     layout = pair_layout(90.0)
     route = [s for s in route_explore(layout, 1) if s[0] != "D" and s[1] != "P4"]
     route = [s for k, s in enumerate(route) if k == 0 or route[k - 1][0] != s[0]]
+    route = route[:max(k for k, s in enumerate(route) if s[0] == "C") + 1]  # ends at C: partial
     sim = simulate_observations(layout, route, SensorErrors(), 1)
     observations = list(sim.observations)
     k = [i for i, t in enumerate(sim.truth) if t == "J"][1]
@@ -45,11 +46,11 @@ def written(tmp_path: Path) -> tuple[build_map.TopoMap, OutputFolder]:
 def test_every_map_file_gives_the_exits_and_the_unexplored_ones(tmp_path: Path) -> None:
     topomap, out = written(tmp_path)
     assert len(topomap.unexplored_exits) == 1
-    assert sum(len(n.rejected_exits) for n in topomap.nodes) == 1
+    assert sum(len(n.uncounted_exits) for n in topomap.nodes) == 1
     data = graph_io.read_map_json(out.map_json)
     for node in data["nodes"]:
         assert len(node["exits"]) == len(node["exits_deg"])
-        assert all(CONTRACT <= set(e) for e in node["exits"] + node.get("rejected_exits", []))
+        assert all(set(e) >= CONTRACT for e in node["exits"] + node.get("uncounted_exits", []))
         assert [e["heading_deg"] for e in node["exits"]] == node["exits_deg"]
     (node, heading, confidence), = topomap.unexplored_exits
     assert data["unexplored_exits"] == [{"node": node, "heading_deg": round(heading, 6),
@@ -59,7 +60,7 @@ def test_every_map_file_gives_the_exits_and_the_unexplored_ones(tmp_path: Path) 
     assert json.loads(graph.graph["unexplored_exits"]) == data["unexplored_exits"]
     for record in data["nodes"]:
         assert graph.nodes[record["id"]]["exits"] == record["exits"]
-        assert graph.nodes[record["id"]]["rejected_exits"] == record.get("rejected_exits", [])
+        assert graph.nodes[record["id"]]["uncounted_exits"] == record.get("uncounted_exits", [])
     from_graphml = graph_io.map_doc_from_graphml(out.map_graphml)
     assert from_graphml["unexplored_exits"] == data["unexplored_exits"]
     assert [n["exits"] for n in from_graphml["nodes"]] == [n["exits"] for n in data["nodes"]]
@@ -75,7 +76,7 @@ def test_a_map_written_before_judged_exits_still_loads(tmp_path: Path) -> None:
     # The pipetopo.map/1 map of before: exits {heading_deg, pipe, seen}, nothing else.
     data.pop("unexplored_exits")
     for node in data["nodes"]:
-        node.pop("rejected_exits", None)
+        node.pop("uncounted_exits", None)
         node["exits"] = [{"heading_deg": e["heading_deg"], "pipe": e["pipe"], "seen": e["seen"]}
                          for e in node["exits"]]
     old = tmp_path / "old" / "map.json"

@@ -101,40 +101,49 @@ def test_a_stain_seen_at_one_of_several_visits_is_rejected() -> None:
     topomap = build_map.run(result, tuple(observations), CONFIG.map, CONFIG.identify, "stain", confidences)
     j = node_at(topomap, sim, "J")
     assert len(j.exits) == 3 and all(e.driven for e in j.exits)
-    assert len(j.rejected_exits) == 1
-    mark = j.rejected_exits[0]
+    assert len(j.uncounted_exits) == 1
+    mark = j.uncounted_exits[0]
     assert not mark.driven and mark.pipe is None and mark.seen == 1
     assert mark.confidence == pytest.approx(0.6 / len(visits_j), abs=1e-6)
     assert topomap.unexplored_exits == ()
     doc = map_to_dict(topomap, {})
     node = next(n for n in doc["nodes"] if n["id"] == j.id)
-    assert len(node["exits_deg"]) == 3 and node["rejected_exits"][0]["driven"] is False
+    assert len(node["exits_deg"]) == 3 and node["uncounted_exits"][0]["driven"] is False
     assert doc["unexplored_exits"] == []
 
 
-def test_an_exit_seen_at_every_visit_but_never_driven_is_unexplored() -> None:
+def untaken_branch(end_at_c: bool):
+    """The pair layout driven without pipe P4 (C to its dead end D), which every visit of C
+    sees; the route returns to the entry, or with ``end_at_c`` stops at C's last visit."""
     layout = pair_layout(90.0)
-    # The route turns back at C: pipe P4 to D is never driven, but every visit of C sees it.
-    full = route_explore(layout, 1)
-    route = [step for step in full if step[0] != "D" and step[1] != "P4"]
-    cut = []
-    for step in route:  # drop the return to C from D (a repeated C after C)
-        if cut and cut[-1][0] == step[0]:
-            continue
-        cut.append(step)
-    sim = simulate_observations(layout, cut, SensorErrors(), 1)
-    assert "D" not in sim.truth
+    route = [s for s in route_explore(layout, 1) if s[0] != "D" and s[1] != "P4"]
+    route = [s for k, s in enumerate(route) if k == 0 or route[k - 1][0] != s[0]]  # C, D, C -> C
+    if end_at_c:
+        route = route[:max(k for k, s in enumerate(route) if s[0] == "C") + 1]
+    sim = simulate_observations(layout, route, SensorErrors(), 1)
+    assert "D" not in sim.truth and (sim.truth[-1] == "C") == end_at_c
+    return layout, sim
+
+
+@pytest.mark.parametrize(("explored", "end_at_c", "counted"),
+                         [("partial", False, True), ("all", False, False), ("auto", False, False),
+                          ("auto", True, True)])
+def test_an_exit_seen_at_every_visit_but_never_driven_is_unexplored(explored: str, end_at_c: bool,
+                                                                     counted: bool) -> None:
+    layout, sim = untaken_branch(end_at_c)
     confidences = [tuple(0.8 for _ in ob.exits_deg) for ob in sim.observations]
+    config = dataclasses.replace(CONFIG.map, explored=explored)
     result = identify.run(sim.observations, CONFIG.identify, sim.appearance)
-    topomap = build_map.run(result, sim.observations, CONFIG.map, CONFIG.identify, "cut", confidences)
-    b = node_at(topomap, sim, "C")
-    undriven = [e for e in b.exits if not e.driven]
-    assert len(b.exits) == 2 and len(undriven) == 1
-    assert undriven[0].confidence == pytest.approx(0.8)
-    assert topomap.unexplored_exits == ((b.id, undriven[0].heading_deg, undriven[0].confidence),)
-    # It points at DB.
-    to_db = next(x.heading_deg for x in layout.exits("C") if x.to == "D")
-    assert abs(wrap180(undriven[0].heading_deg - (to_db - sim.mission_rotation_deg))) < 5.0
+    topomap = build_map.run(result, sim.observations, config, CONFIG.identify, "cut", confidences)
+    c = node_at(topomap, sim, "C")
+    (node, heading, confidence), = topomap.unexplored_exits
+    assert node == c.id and confidence == pytest.approx(0.8)
+    to_d = next(x.heading_deg for x in layout.exits("C") if x.to == "D")
+    assert abs(wrap180(heading - (to_d - sim.mission_rotation_deg))) < 5.0
+    undriven = [e for e in c.exits + c.uncounted_exits if not e.driven]
+    assert [e.heading_deg for e in undriven] == [heading]
+    # Counted as an exit of C only where the mission may have left pipes unexplored.
+    assert len(c.exits) == (2 if counted else 1)
+    assert c.kind == ("bend" if counted else "dead_end")
     doc = map_to_dict(topomap, {})
-    assert doc["unexplored_exits"] == [{"node": b.id, "heading_deg": round(undriven[0].heading_deg, 6),
-                                        "confidence": 0.8}]
+    assert doc["unexplored_exits"] == [{"node": c.id, "heading_deg": round(heading, 6), "confidence": 0.8}]
