@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import struct
+import zlib
 from dataclasses import dataclass
 from typing import Any
 
@@ -224,8 +226,28 @@ def sha256_hex(data: bytes) -> str:
 
 
 def encode_png(panorama: Panorama) -> bytes:
-    """The panorama's PNG bytes (:func:`panorama_png`, encoded by OpenCV)."""
-    ok, encoded = cv2.imencode(".png", panorama_png(panorama))
-    if not ok:
-        raise ValueError(f"could not encode the panorama of shape {panorama.image.shape} as PNG")
-    return encoded.tobytes()
+    """The panorama's PNG bytes: 8-bit grey + alpha (colour type 4), alpha 255 where valid.
+
+    Written here rather than by ``cv2.imencode`` (which writes BGRA, grey three times): rows
+    filtered "Up" (each minus the row above), zlib level 1. Lossless, deterministic, 0.4x the
+    bytes in 0.6x the time (docs/speed.md); OpenCV decodes it as the same BGRA pixels as
+    :func:`panorama_png`, so :func:`read_panorama_png` reads both.
+    """
+    height, width = panorama.image.shape
+    raw = np.empty((height, width, 2), dtype=np.uint8)
+    raw[:, :, 0] = np.clip(np.rint(panorama.image * 255.0), 0, 255)
+    raw[:, :, 1] = np.where(panorama.valid, 255, 0)
+    raw = raw.reshape(height, 2 * width)
+    rows = np.empty((height, 1 + 2 * width), dtype=np.uint8)
+    rows[:, 0] = 2  # PNG filter type 2, "Up" (uint8 differences wrap modulo 256, as PNG wants)
+    rows[0, 1:] = raw[0]
+    np.subtract(raw[1:], raw[:-1], out=rows[1:, 1:])
+    header = struct.pack(">IIBBBBB", width, height, 8, 4, 0, 0, 0)
+    return b"".join([
+        b"\x89PNG\r\n\x1a\n", _png_chunk(b"IHDR", header),
+        _png_chunk(b"IDAT", zlib.compress(rows.tobytes(), 1)), _png_chunk(b"IEND", b""),
+    ])
+
+
+def _png_chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
