@@ -36,6 +36,7 @@ import cv2
 import numpy as np
 
 from pipetopo.config import ExitsConfig
+from pipetopo.geometry.peaks import find_peaks
 from pipetopo.geometry.stitch import Panorama
 
 # (x_centre, strength, width_px) per exit: panorama columns (fractional), method-specific, pixels.
@@ -398,10 +399,8 @@ def profile_exits(panorama: Panorama, config: ExitsConfig,
     rolled = np.roll(-coarse, -shift)
     rolled = np.append(rolled, rolled[0])
     min_distance = max(1, int(round(config.min_separation_deg * panorama.px_per_deg)))
-    from scipy import signal  # lazily: 0.9 s of every start-up and every worker (docs/speed.md)
-
-    peaks, properties = signal.find_peaks(rolled, prominence=min(config.min_depth, config.split_depth),
-                                          distance=min_distance)
+    peaks, properties = find_peaks(rolled, prominence=min(config.min_depth, config.split_depth),
+                                   distance=min_distance)
     kernel_fwhm = 2.0 * math.sqrt(2.0 * math.log(2.0)) * scales[0]
     rows: RowDarkness | None = None  # built for the first candidate that gets that far
     found: Found = []
