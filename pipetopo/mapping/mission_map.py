@@ -10,17 +10,20 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 from pipetopo.config import Config
 from pipetopo.geometry.detect_exits import Exits
 from pipetopo.geometry.stitch import Panorama
-from pipetopo.mapping import build_map, identify
+from pipetopo.mapping import identify
 from pipetopo.mapping.appearance import Descriptor, PanoramaAppearance, describe
-from pipetopo.mapping.build_map import TopoMap
 from pipetopo.mapping.descriptor_store import DescriptorStore, StoredDescriptor
 from pipetopo.mapping.identify import Identification
 from pipetopo.mapping.observe import VisitObservation, observe_mission
 from pipetopo.mission.model import Mission
+
+if TYPE_CHECKING:  # build_map (networkx, scipy.sparse) is imported when run() maps: docs/speed.md
+    from pipetopo.mapping.build_map import TopoMap
 
 
 @dataclass(frozen=True)
@@ -147,6 +150,8 @@ def run(mission: Mission, panoramas: Sequence[Panorama | VisitAppearance | None]
     # Each detection's confidence, in the observations' (sorted) exit order, for the map's judgement.
     confidences = [() if found is None else tuple(c for _, c in sorted(
         (float(e.heading_deg) % 360.0, float(e.confidence)) for e in found.exits)) for found in exits]
+    from pipetopo.mapping import build_map
+
     topomap = build_map.run(identification, observations, config.map, config.identify, mission.name,
                             confidences)
     timings["build_map"] = time.perf_counter() - start

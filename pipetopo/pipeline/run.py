@@ -21,7 +21,7 @@ from pipetopo.config import Config, config_to_dict
 from pipetopo.io.atomic import write_json
 from pipetopo.io.outputs import OutputFolder
 from pipetopo.io.publish import Publisher
-from pipetopo.mapping import graph_io, mission_map, plot
+from pipetopo.mapping import mission_map
 from pipetopo.mapping.descriptor_store import DescriptorStore
 from pipetopo.mission import load_mission
 from pipetopo.pipeline.geometry_stage import process_visits
@@ -247,6 +247,8 @@ def build_map_mission(mission_path: str | Path, out_dir: str | Path, config: Con
         result = mission_map.run(loaded, panoramas, exits, config)
         store.close()
         timings.update(result.timings_s)
+
+        from pipetopo.mapping import graph_io, plot  # lazily: matplotlib, networkx (docs/speed.md)
 
         start = time.perf_counter()
         images = plot.render_map(result.topomap, config.map)
