@@ -199,7 +199,8 @@ def memory_table(rows: list[dict], source: Path) -> str:
                      f"{row['bag_mb']} | {row['wall_s']} | {row['peak_rss_mb']} |")
     first, last = rows[0], rows[-1]
     slope = (last["peak_rss_mb"] - first["peak_rss_mb"]) / max(last["visits"] - first["visits"], 1)
-    return "\n".join(lines) + f"\n\nPeak RSS grows {1000 * slope:.0f} kB a visit between the two bags."
+    return ("\n".join(lines) + f"\n\nPeak RSS grows {1000 * slope:.0f} kB a visit between the first and "
+            "the last bag.")
 
 
 def main() -> None:
