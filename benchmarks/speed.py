@@ -106,15 +106,18 @@ def main() -> None:
 def _table(rows: list[dict], peak_mb: float) -> None:
     """The speed section of docs/benchmarks.md: one row per mission, repeat and --jobs."""
     print(f"## Speed: build-map against decode-only ({time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores)\n")
-    print("| mission | images | decode wall / CPU s | --jobs | build-map wall / CPU s | ratio | load |")
-    print("|---|---|---|---|---|---|---|")
+    print("| mission | images | decode wall / CPU s | --jobs | build-map wall / CPU s | wall ratio "
+          "| CPU ratio | load |")
+    print("|---|---|---|---|---|---|---|---|")
     for row in rows:
         d = row["decode"]
         for b in row["build_map"]:
             print(f"| {Path(row['mission']).name} | {d['images']} | {d['wall_s']:.2f} / {d['cpu_s']:.2f} "
                   f"| {b['jobs']} | {b['wall_s']:.2f} / {b['cpu_s']:.2f} | {b['wall_s'] / d['wall_s']:.1f}x "
+                  f"| {b['cpu_s'] / d['cpu_s']:.1f}x "
                   f"| {row['load_before']:.1f} to {row['load_after']:.1f} |")
-    print(f"\nPeak resident memory of the largest process: {peak_mb:.0f} MB.")
+    print(f"\nPeak resident memory of the largest process: {peak_mb:.0f} MB. The CPU ratio (build-map's "
+          "process and workers, start-up included, against the decode loop's) moves less with the load.")
 
 
 if __name__ == "__main__":

@@ -4,8 +4,10 @@ Run by hand: ``python -m benchmarks.startup [MISSION]`` (MISSION: a mission of a
 visits; without it one is simulated into a temporary folder). Each figure is the median of
 10 fresh interpreters (``time.perf_counter`` around ``subprocess.run``); ``inspect`` is timed
 until the mission loader is entered (the start-up a user waits before any visit is read) and
-in full. The imports of ``--help`` come from ``python -X importtime``. Writes its section of
-docs/benchmarks.md between the ``startup`` markers.
+in full, ``build-map --jobs 1`` until its first visit's work begins (imports, configuration,
+the mission loaded, the output folder checked and locked: issue 15's 0.5 s). The imports of
+``--help`` come from ``python -X importtime``. Writes its section of docs/benchmarks.md between
+the ``startup`` markers.
 """
 
 from __future__ import annotations
@@ -32,6 +34,17 @@ import pipetopo.mission as mission
 def stop(*args, **kwargs):
     raise SystemExit(0)
 mission.load_mission = stop
+from pipetopo.cli.main import main
+sys.argv = ["pipetopo", *sys.argv[1:]]
+main()
+"""
+# Runs `pipetopo build-map ARGS` in-process but stops when the first visit's work begins.
+UNTIL_VISIT = """
+import sys
+import pipetopo.pipeline.geometry_stage as stage
+def stop(*args, **kwargs):
+    raise SystemExit(0)
+stage.compute_visit = stop
 from pipetopo.cli.main import main
 sys.argv = ["pipetopo", *sys.argv[1:]]
 main()
@@ -71,7 +84,7 @@ def mission_of_100(folder: Path) -> Path:
     return out
 
 
-def measure(mission: Path) -> dict[str, list[float]]:
+def measure(mission: Path, scratch: Path) -> dict[str, list[float]]:
     cli = [sys.executable, "-c", "from pipetopo.cli.main import main; main()"]
     return {
         "python -c pass (the interpreter alone)": timed([sys.executable, "-c", "pass"]),
@@ -81,6 +94,9 @@ def measure(mission: Path) -> dict[str, list[float]]:
         "pipetopo inspect MISSION, until the loader starts": timed(
             [sys.executable, "-c", UNTIL_LOAD, "inspect", str(mission)]),
         "pipetopo inspect MISSION, in full": timed([*cli, "inspect", str(mission)], runs=3),
+        "pipetopo build-map MISSION --jobs 1, until the first visit's work": timed(
+            [sys.executable, "-c", UNTIL_VISIT, "-q", "build-map", str(mission), "--out",
+             str(scratch / "map"), "--jobs", "1"]),
     }
 
 
@@ -110,7 +126,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         mission = args.mission or mission_of_100(Path(folder))
         visits = len([p for p in (mission / "junctions").iterdir() if p.is_dir()])
-        figures = measure(mission)
+        figures = measure(mission, Path(folder))
         imports = heavy_imports(["-c", "import sys; from pipetopo.cli.main import main; "
                                  "sys.argv = ['pipetopo', '--help']; main()"])
     text = markdown(figures, visits, imports)
