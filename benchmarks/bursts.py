@@ -81,9 +81,9 @@ def stitchers(config: StitchConfig) -> dict[str, tuple[StitchConfig, bool]]:
             "before (nominal pattern)": (before, False)}
 
 
-def run_mission(job: tuple[int, str, str, str | None]) -> list[dict[str, Any]]:
-    """Every visit of one simulated mission, stitched every way and scored."""
-    seed, label, fault, preset = job
+def run_mission(job: tuple[int, str, str, str | None, tuple[str, ...]]) -> list[dict[str, Any]]:
+    """Every visit of one simulated mission, stitched by the stitchers named and scored."""
+    seed, label, fault, preset, names = job
     cv2.setNumThreads(1)
     config = mission_config(seed, fault, preset)
     layout = random_layout(8, 2, seed)
@@ -102,6 +102,8 @@ def run_mission(job: tuple[int, str, str, str | None]) -> list[dict[str, Any]]:
                                "faulty": bool(faulty),
                                "images": settings.capture.images, "logged": logged, "methods": {}}
         for name, (stitch_config, with_times) in stitchers(config.stitch).items():
+            if name not in names:
+                continue
             start = time.process_time()
             try:
                 panorama = stitch.run(images, pans, sim.camera, visit.body_heading_deg, stitch_config,
@@ -133,14 +135,14 @@ def table(rows: list[dict[str, Any]]) -> list[str]:
              "| flagged as not closing | steps changed by the wide search | s/visit |",
              "|---|---|---|---|---|---|---|---|---|"]
     names = stitchers(load_config().stitch)
-    groups = [(preset, name) for preset in ("default", "sim-hard") for name in names]
+    groups = [(preset, name) for preset in ("default preset", "sim-hard") for name in names]
     for preset, name in groups:
         hard = preset == "sim-hard"
         for label, keep in (("dropped frame", lambda r: r["faulty"] and r["fault"] == "drop"),
                             ("stalled servo", lambda r: r["faulty"] and r["fault"] == "repeat"),
                             ("normal bursts of the same missions", lambda r: not r["faulty"])):
             chosen = [r["methods"][name] for r in rows
-                      if keep(r) and r.get("set", "").startswith("sim-hard") == hard]
+                      if keep(r) and r.get("set", "").startswith("sim-hard") == hard and name in r["methods"]]
             done = [m for m in chosen if "failed" not in m]
             if not chosen:
                 continue
@@ -200,13 +202,20 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", choices=sorted(SEEDS), default="held-out")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--limit", type=int, help="only the first N seeds of the set")
+    parser.add_argument("--sets", default=",".join(name for name, _, _ in SETS),
+                        help="fault sets, comma-separated (default: all)")
+    parser.add_argument("--stitchers", help="stitchers per set, 'SET=NAME;NAME/SET=...' (default: every one)")
     parser.add_argument("--ncc", action="store_true", help="only the repeat NCC study")
     parser.add_argument("--good", type=int, default=0,
                         help="only the first N visits of the geometry benchmark (good bursts)")
     parser.add_argument("--json", type=Path, help="write the per-visit results here")
+    parser.add_argument("--from-json", type=Path, help="report the results of an earlier --json run")
     add_doc_option(parser)
     args = parser.parse_args()
     seeds = SEEDS[args.seeds]
+    if args.limit:
+        seeds = seeds[:args.limit]
     if args.good:
         with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
             good = pool.map(good_visit, range(args.good), chunksize=4)
@@ -222,11 +231,22 @@ def main() -> None:
         print("\n".join(ncc_study(seeds)))
         return
     started = time.perf_counter()
-    jobs = [(seed, label, fault, preset) for seed in seeds for label, preset, fault in SETS]
-    with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
-        rows = [row for mission in pool.map(run_mission, jobs, chunksize=1) for row in mission]
-    if args.json:
-        args.json.write_text(json.dumps(rows))
+    every = tuple(stitchers(load_config().stitch))
+    chosen = dict(item.split("=", 1) for item in args.stitchers.split("/")) if args.stitchers else {}
+    wanted = args.sets.split(",")
+    jobs = [(seed, label, fault, preset, tuple(chosen[label].split(";")) if label in chosen else every)
+            for seed in seeds for label, preset, fault in SETS if label in wanted]
+    rows: list[dict[str, Any]] = []
+    if args.from_json:
+        rows = json.loads(args.from_json.read_text())
+        jobs = sorted({(r["seed"], r["set"]) for r in rows})
+    else:
+        with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
+            # Written as each mission ends: a long run cut short keeps what it measured.
+            for mission in pool.imap(run_mission, jobs, chunksize=1):
+                rows.extend(mission)
+                if args.json:
+                    args.json.write_text(json.dumps(rows))
     for row in rows:
         method = row["methods"]["default"]
         if "failed" in method or method["missed"] or method["spurious"]:
@@ -243,7 +263,9 @@ def main() -> None:
         false = sum(r["methods"]["default"].get("repeats_seen", 0) for r in rows if not r["faulty"])
         print(f"\nRepeats seen (by NCC or logged pan) in {seen} of {len(stalls)} stalled bursts; "
               f"{false} images of normal bursts taken for repeats.")
-        print(f"\n{len(jobs)} missions, seeds {seeds.start}-{seeds.stop - 1}; wall time "
+        done = sorted({r["seed"] for r in rows})
+        missions = len({(r["seed"], r["set"]) for r in rows})
+        print(f"\n{missions} missions, seeds {done[0]}-{done[-1]}; wall time "
               f"{time.perf_counter() - started:.0f} s.")
 
 
