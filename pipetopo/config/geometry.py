@@ -1,0 +1,69 @@
+"""Sections of the geometry stages: ``stitch`` (geometry.stitch) and ``exits`` (geometry.detect_exits).
+
+Field docs live in ``configs/default.yaml``, next to the values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from pipetopo.config.bounds import at_least, between, positive
+
+
+@dataclass(frozen=True)
+class StitchConfig:
+    """How a visit's burst becomes a 360° panorama (geometry.stitch)."""
+
+    method: Literal["cylinder", "thesis"]
+    px_per_deg: float | None
+    search_deg: float
+    search_logged_deg: float
+    min_overlap_deg: float
+    min_ncc: float
+    align_row_bin: int
+    align_max_px_per_deg: float
+    smooth_px: float
+    highpass_deg: float
+    parallax_radii_m: tuple[float, ...]
+    pan_sigma_deg: float
+    pan_logged_sigma_deg: float
+    min_step_sigma_deg: float
+    exposure_compensation: bool
+    feather: bool
+    max_loop_residual_deg: float
+    blank_std: float
+    saturated_fraction: float
+    thesis_template_fraction: float
+    repeat_ncc: float = between(0.0, 1.0)
+    repeat_pan_fraction: float = between(0.0, 1.0)
+    time_step_tolerance: float = between(0.0, 0.5)
+    wide_search: bool
+    wide_min_overlap_deg: float = positive()
+    wide_min_ncc: float = between(0.0, 1.0)
+    wide_margin: float = between(0.0, 1.0)
+    open_burst_weight: float = between(0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class ExitsConfig:
+    """How the pipe exits are found in a panorama (geometry.detect_exits)."""
+
+    method: Literal["profile", "template"]
+    band_deg: float
+    smooth_deg: tuple[float, ...]
+    min_depth: float
+    min_darkness: float = at_least(0.0)
+    split_depth: float = at_least(0.0)
+    split_darkness: float = at_least(0.0)
+    floor_fraction: float
+    min_width_deg: float
+    max_aspect: float = at_least(1.0)
+    wall_mark_entry_ratio: float = between(0.0, 1.0)
+    wall_mark_contrast: float = at_least(0.0)
+    min_separation_deg: float
+    min_valid_fraction: float
+    template_width_deg: float
+    template_height_deg: float
+    template_blur_px: float
+    template_threshold: float

@@ -1,0 +1,93 @@
+"""Sections of the mapping stages: ``identify`` (with its thesis methods) and ``map``.
+
+Field docs live in ``configs/default.yaml``, next to the values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from pipetopo.config.bounds import at_least, between, positive
+
+
+@dataclass(frozen=True)
+class ThesisCh3Config:
+    """Method ``thesis-ch3`` of identification (mapping.identify.thesis_ch3)."""
+
+    ncc_threshold: float = between(-1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class ThesisCh4Config:
+    """Method ``thesis-ch4`` of identification (mapping.identify.thesis_ch4)."""
+
+    exit_tolerance_deg: float = between(0.0, 180.0)
+    imu_tolerance_deg: float = between(0.0, 180.0)
+
+
+@dataclass(frozen=True)
+class IdentifyConfig:
+    """How each visit is identified as a new or a known junction (mapping.identify)."""
+
+    method: Literal["fused", "thesis-ch3", "thesis-ch4"]
+    beam_width: int
+    commit_depth: int
+    prune_log_likelihood: float
+    exit_sigma_deg: float
+    exit_match_tolerance_deg: float
+    exit_miss_log_likelihood: float
+    exit_chance_spread_deg: float = between(1.0, 360.0)
+    departure_tolerance_deg: float
+    departure_sigma_deg: float
+    hidden_pipe_log_prior: float
+    hidden_pipe_trigger: float
+    leave_window_m: float
+    heading_sigma_deg: float
+    drift_rate_deg_per_s: float
+    drift_walk_deg_per_sqrt_s: float
+    position_sigma_m: float
+    position_sigma_per_m: float
+    new_node_spread_m: float
+    search_radius_m: float
+    path_search_m: float
+    path_search_unknown_length_m: float
+    grid_cell_m: float
+    max_candidates: int
+    length_sigma_m: float
+    length_sigma_fraction: float
+    loop_closure_log_prior: float
+    violation_log_likelihood: float
+    appearance_same_mean: float
+    appearance_same_sigma: float
+    appearance_different_mean: float
+    appearance_different_sigma: float
+    appearance_calibration: bool
+    appearance_calibration_min_samples: int = at_least(1)
+    appearance_sigma_min: float = positive()
+    appearance_cap: float
+    appearance_references: int
+    appearance_rotation_sigma_deg: float
+    appearance_px_per_deg: float
+    appearance_rows: int
+    appearance_highpass_deg: float
+    rightmost_prior_without_imu: bool
+    posegraph: bool
+    posegraph_max_nodes: int = at_least(2)
+    defer_depth: int = at_least(0)
+    defer_log_likelihood: float = at_least(0.0)
+    thesis_ch3: ThesisCh3Config
+    thesis_ch4: ThesisCh4Config
+
+
+@dataclass(frozen=True)
+class MapConfig:
+    """How the identified visits become the map (mapping.build_map, embed, plot)."""
+
+    exit_min_confidence: float = between(0.0, 1.0)
+    explored: Literal["auto", "all", "partial"]
+    pipe_exit_tolerance_deg: float = between(0.0, 90.0)
+    split_min_separation_deg: float = positive()
+    embed_unknown_length_m: float
+    plot_size_in: float
+    plot_dpi: int

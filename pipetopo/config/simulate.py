@@ -1,0 +1,158 @@
+"""Sections of the simulator: ``render`` (junction images) and ``simulate`` (robot, route, scenes).
+
+Field docs live in ``configs/default.yaml``, next to the values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from pipetopo.config.bounds import at_least
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """How the simulator renders junction images (lamp, camera response, textures)."""
+
+    lamp_power: float
+    lamp_reference_m: float
+    falloff_exponent: float
+    lamp_beam_exponent: float
+    ambient: float
+    exposure: float
+    auto_exposure_percentile: float
+    auto_exposure_level: float
+    auto_exposure_max_gain: float
+    flare: float
+    flare_radius: float
+    exposure_jitter_visit: float
+    exposure_jitter_image: float
+    gamma: float
+    vignetting: float
+    blur_sigma_px: float
+    noise_read: float
+    noise_shot: float
+    jpeg_quality: int
+    camera_height_m: float
+    texture_scale: float
+    texture_contrast: float
+    joint_depth: float
+    joint_width_m: float
+    sediment_albedo: float
+    body_level: float
+    wall_photos: str | None
+
+
+@dataclass(frozen=True)
+class SimCameraConfig:
+    """The simulated junction camera (written to mission.yaml)."""
+
+    width: int
+    height: int
+    hfov_deg: float
+    occluded_bottom: float
+    distortion: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class SimCaptureConfig:
+    """How the simulated robot takes a visit's burst."""
+
+    yaw_step_deg: float
+    images: int
+    axis_offset_m: float
+    image_time_s: float
+    settle_time_s: float
+    log_pan: bool
+
+
+@dataclass(frozen=True)
+class SimMotionConfig:
+    """How fast the simulated robot drives and turns."""
+
+    drive_speed_m_s: float
+    turn_rate_deg_s: float
+
+
+@dataclass(frozen=True)
+class SimErrorsConfig:
+    """The simulated robot's errors (all standard deviations unless named a maximum)."""
+
+    off_centre_m: float
+    arrival_heading_deg: float
+    pan_step_deg: float
+    pan_log_deg: float
+    imu_bias_deg_s: float
+    imu_random_walk_deg_sqrt_s: float
+    imu_noise_deg: float
+    odometry_scale: float
+    odometry_noise_m_sqrt_m: float
+    range_noise_m: float
+    drop_frame_every: int = at_least(0)
+    repeat_frame_every: int = at_least(0)
+
+
+@dataclass(frozen=True)
+class SimLogsConfig:
+    """Which logs the simulated robot writes, and how often it samples them."""
+
+    imu: Literal["yaw_rad", "quaternion", "gyro_z"]
+    imu_rate_hz: float
+    odometry_rate_hz: float
+    range_rate_hz: float
+    range_max_m: float
+
+
+@dataclass(frozen=True)
+class SimRouteConfig:
+    """Which way the simulated robot explores."""
+
+    rule: Literal["right-most", "random"]
+    unexplored_bias: float
+
+
+@dataclass(frozen=True)
+class SimSceneConfig:
+    """How each junction of a layout looks."""
+
+    materials: tuple[str, ...]
+    manhole_min_exits: int
+    chamber_radius_m: float
+    sediment_max: float
+    joint_spacing_m: tuple[float, ...]
+    lookalike_fraction: float
+
+
+@dataclass(frozen=True)
+class SimRandomLayoutConfig:
+    """The shape of ``simulate --random-layout`` networks."""
+
+    pipe_length_m: tuple[float, ...]
+    diameter_m: float
+    min_angle_deg: float
+    clearance_m: float
+
+
+@dataclass(frozen=True)
+class SimOutputConfig:
+    """How a simulated mission's images are stored."""
+
+    image_format: Literal["png", "jpeg"]
+    jpeg_quality: int
+
+
+@dataclass(frozen=True)
+class SimulateConfig:
+    """The simulator (``pipetopo simulate``): robot, camera, errors, route, scenes, output."""
+
+    robot: str
+    camera: SimCameraConfig
+    capture: SimCaptureConfig
+    motion: SimMotionConfig
+    errors: SimErrorsConfig
+    logs: SimLogsConfig
+    route: SimRouteConfig
+    scene: SimSceneConfig
+    random_layout: SimRandomLayoutConfig
+    output: SimOutputConfig

@@ -1,0 +1,93 @@
+"""Strict, bounded YAML reading shared by configurations, missions and layouts.
+
+YAML is only ever read with ``yaml.safe_load``; every failure becomes one PipetopoError naming the
+file and line.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from pipetopo.errors import ConfigError, PipetopoError
+
+# Largest YAML file read (bytes): mission.yaml, configurations and layouts are a few kB; a
+# larger one is a wrong file, and its parse would be bounded only by memory.
+MAX_YAML_BYTES = 16 * 1024 * 1024
+# Deepest nesting accepted: real files nest 3 or 4 levels; PyYAML recurses per level and a
+# 1000-deep file would end in a RecursionError.
+MAX_YAML_DEPTH = 64
+
+
+def _nesting_depth(text: str) -> int:
+    """An upper bound of the flow and block nesting depth of YAML text, without parsing it."""
+    depth = deepest = 0
+    for char in text:
+        if char in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif char in "]}":
+            depth = max(depth - 1, 0)
+    indents = {len(line) - len(line.lstrip(" -")) for line in text.splitlines() if line.strip()}
+    return max(deepest, len(indents))
+
+
+def check_keys(data: Mapping[Any, Any], allowed: Sequence[str], where: str,
+               error: type[PipetopoError] = ConfigError, path: str | Path | None = None,
+               prefix: str = "") -> None:
+    """Reject a mapping read from YAML that holds a key not in ``allowed``: the strict check.
+
+    The message names the first unknown key (sorted, so it is the same on every run), ``where``
+    it is (``"camera"``, ``"node J3"``) and every allowed key, as one ``error`` naming ``path``;
+    ``prefix`` is put before the key's name (``"stitch."``).
+    """
+    unknown = sorted(str(k) for k in data if k not in allowed)
+    if unknown:
+        raise error(f"unknown key '{prefix}{unknown[0]}' in {where}; allowed keys: {', '.join(allowed)}",
+                    path)
+
+
+def parse_yaml(text: str, path: str | Path | None, error: type[PipetopoError] = ConfigError) -> Any:
+    """Parse YAML text safely (``yaml.safe_load``), every failure one ``error`` naming the line.
+
+    Parameters
+    ----------
+    text
+        The YAML document.
+    path
+        The file it came from (for messages), or None.
+    error
+        The PipetopoError subclass raised (ConfigError, MissionError, LayoutError).
+    """
+    if len(text) > MAX_YAML_BYTES:
+        raise error(f"YAML file of {len(text)} bytes is larger than {MAX_YAML_BYTES}; not a pipetopo file",
+                    path)
+    if _nesting_depth(text) > MAX_YAML_DEPTH:
+        raise error(f"YAML nested more than {MAX_YAML_DEPTH} levels deep; not a pipetopo file", path)
+    try:
+        return yaml.safe_load(text)
+    except RecursionError as err:
+        raise error(f"YAML nested too deeply (more than {MAX_YAML_DEPTH} levels)", path) from err
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        problem = getattr(err, "problem", None)
+        context = getattr(err, "context", None)
+        if problem and context:
+            problem = f"{problem} ({context})"
+        lines = str(err).strip().splitlines()
+        message = problem or (lines[0] if lines else type(err).__name__)
+        raise error(f"malformed YAML: {message}", path, mark.line + 1 if mark else None) from err
+
+
+def read_yaml(path: str | Path) -> Any:
+    """Read a YAML file safely, wrapping every failure in :class:`ConfigError`."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        reason = getattr(err, "strerror", None) or err
+        raise ConfigError(f"cannot read configuration: {reason}", path) from err
+    return parse_yaml(text, path)
