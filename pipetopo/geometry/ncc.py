@@ -21,6 +21,31 @@ class PairAlignment:
     measured: bool       # False when the nominal step was kept (no overlap, weak or edge peak)
 
 
+@dataclass(frozen=True)
+class PreparedBand:
+    """What :func:`shift_ncc` computes of one image, kept to pair it with several others.
+
+    An image aligned with both its neighbours (every image of a burst) can be prepared once:
+    :func:`shift_ncc_prepared` of two prepared images gives exactly :func:`shift_ncc`'s numbers.
+    """
+
+    shape: tuple[int, int]  # (h, w) of the image
+    length: int             # FFT length (cv2.getOptimalDFTSize(2 * w))
+    spectrum: np.ndarray    # (h, length // 2 + 1) complex128: each row's real FFT
+    sums: np.ndarray        # (w + 1,) float64: prefix sums of the column sums
+    squares: np.ndarray     # (w + 1,) float64: prefix sums of the column sums of squares
+
+
+def prepare_band(image: np.ndarray) -> PreparedBand:
+    """Row spectra and column prefix sums of a (h, w) float image, every pixel valid."""
+    if image.ndim != 2:
+        raise ValueError(f"prepare_band needs a 2-D array, got shape {image.shape}")
+    a = image.astype(np.float64)
+    length = cv2.getOptimalDFTSize(2 * a.shape[1])
+    return PreparedBand(a.shape, length, np.fft.rfft(a, length, axis=1), _prefix(a.sum(axis=0)),
+                        _prefix((a * a).sum(axis=0)))
+
+
 def shift_ncc(first: np.ndarray, second: np.ndarray, shifts: np.ndarray) -> np.ndarray:
     """Zero-mean NCC of two equally sized images over their overlap, for horizontal shifts.
 
@@ -41,18 +66,37 @@ def shift_ncc(first: np.ndarray, second: np.ndarray, shifts: np.ndarray) -> np.n
     """
     if first.shape != second.shape or first.ndim != 2:
         raise ValueError(f"shift_ncc needs two equal 2-D arrays, got {first.shape} and {second.shape}")
-    height, width = first.shape
-    shifts = np.asarray(shifts, dtype=np.int64)
-    if np.any(np.abs(shifts) >= width):
-        raise ValueError(f"shifts must be smaller than the width {width}")
-    length = cv2.getOptimalDFTSize(2 * width)
+    length = cv2.getOptimalDFTSize(2 * first.shape[1])
     a = first.astype(np.float64)
     b = second.astype(np.float64)
     spectrum = np.sum(np.fft.rfft(b, length, axis=1) * np.conj(np.fft.rfft(a, length, axis=1)), axis=0)
+    return _ncc(spectrum, length, _prefix(a.sum(axis=0)), _prefix((a * a).sum(axis=0)),
+                _prefix(b.sum(axis=0)), _prefix((b * b).sum(axis=0)), first.shape, shifts)
+
+
+def shift_ncc_prepared(first: PreparedBand, second: PreparedBand, shifts: np.ndarray) -> np.ndarray:
+    """:func:`shift_ncc` of two images from their :func:`prepare_band` (the same numbers)."""
+    if first.shape != second.shape:
+        raise ValueError(f"shift_ncc needs two equal 2-D arrays, got {first.shape} and {second.shape}")
+    # A fresh left operand, as shift_ncc's own FFT result is: numpy multiplies a large temporary
+    # in place (another loop, other last bits), so the copy keeps shift_ncc's numbers exactly.
+    spectrum = np.sum(second.spectrum.copy() * np.conj(first.spectrum), axis=0)
+    return _ncc(spectrum, first.length, first.sums, first.squares, second.sums, second.squares,
+                first.shape, shifts)
+
+
+def _prefix(values: np.ndarray) -> np.ndarray:
+    return np.concatenate([[0.0], np.cumsum(values)])
+
+
+def _ncc(spectrum: np.ndarray, length: int, sa: np.ndarray, saa: np.ndarray, sb: np.ndarray,
+         sbb: np.ndarray, shape: tuple[int, ...], shifts: np.ndarray) -> np.ndarray:
+    """NCC per shift from the summed cross spectrum and both images' column prefix sums."""
+    height, width = shape
+    shifts = np.asarray(shifts, dtype=np.int64)
+    if np.any(np.abs(shifts) >= width):
+        raise ValueError(f"shifts must be smaller than the width {width}")
     cross = np.fft.irfft(spectrum, length)[np.mod(shifts, length)]
-    prefix = lambda v: np.concatenate([[0.0], np.cumsum(v)])  # noqa: E731
-    sa, saa = prefix(a.sum(axis=0)), prefix((a * a).sum(axis=0))
-    sb, sbb = prefix(b.sum(axis=0)), prefix((b * b).sum(axis=0))
     b0, b1 = np.maximum(0, shifts), np.minimum(width, width + shifts)
     a0, a1 = b0 - shifts, b1 - shifts
     count = (b1 - b0) * float(height)
