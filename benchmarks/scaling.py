@@ -57,9 +57,11 @@ def prefix_mission(full: Path, visits: int, out: Path) -> list[str]:
     return list(truth["visits"][:visits])
 
 
-def build(mission_root: Path, out_root: Path, config_name: str) -> tuple[dict[str, float], list[str]]:
-    """`pipetopo build-map` from scratch: the stage timings (s) and every visit's node."""
-    if out_root.exists():
+def build(mission_root: Path, out_root: Path, config_name: str,
+          resume: bool = False) -> tuple[dict[str, float], list[str]]:
+    """`pipetopo build-map` from scratch (or resuming the geometry records of the last run in
+    ``out_root`` when ``resume``): the stage timings (s) and every visit's node."""
+    if out_root.exists() and not resume:
         shutil.rmtree(out_root)
     built = build_map_mission(mission_root, out_root, load_config([config_name]))
     timings = built.report["timings_s"]
@@ -73,6 +75,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--work", type=Path, default=Path("/tmp/pipetopo-scaling"))
     parser.add_argument("--sizes", default="10,100,1000,0", help="visits per mission; 0 = all")
+    parser.add_argument("--resume", action="store_true",
+                        help="Keep each mission's output folder and resume its per-visit geometry "
+                        "records (identification experiments: the geometry timings then mean nothing).")
     add_doc_option(parser)
     args = parser.parse_args()
     if not KY4.is_file():
@@ -90,8 +95,11 @@ def main() -> None:
     for size in (int(s) for s in args.sizes.split(",")):
         visits = size or total
         root = args.work / f"prefix-{visits}"
-        truth = prefix_mission(full, visits, root)
-        times, assignment = build(root, args.work / f"out-{visits}", preset)
+        if args.resume and (root / "junctions").is_dir():
+            truth = yaml.safe_load((full / "truth.yaml").read_text())["visits"][:visits]
+        else:
+            truth = prefix_mission(full, visits, root)
+        times, assignment = build(root, args.work / f"out-{visits}", preset, args.resume)
         correct = sum(visit_correctness(truth, assignment))
         rows.append((visits, times, correct))
         print(visits, times, correct, file=sys.stderr, flush=True)

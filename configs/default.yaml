@@ -367,6 +367,9 @@ identify:
   # The most nodes one loop-closure correction moves (nearest the closure by map path; those
   # beyond are held fixed): bounds its cost whatever the map's size.
   posegraph_max_nodes: 200
+  # Only hypotheses within this of the best at the visit correct the loop they close (natural
+  # log-likelihood); those further behind rarely recover, and corrections are the cost.
+  posegraph_log_likelihood: 5.0
   # fused: a decision whose rival (a hypothesis deciding that visit otherwise) scores within
   # defer_log_likelihood of the best stays open past commit_depth, up to this many later
   # visits, so that the route's return can overturn it (commit_depth or less: never deferred).

@@ -74,6 +74,7 @@ class IdentifyConfig:
     rightmost_prior_without_imu: bool
     posegraph: bool
     posegraph_max_nodes: int = at_least(2)
+    posegraph_log_likelihood: float = at_least(0.0)
     defer_depth: int = at_least(0)
     defer_log_likelihood: float = at_least(0.0)
     thesis_ch3: ThesisCh3Config

@@ -18,6 +18,7 @@ class Baseline:
     """Base of the thesis methods (the search limits and references of a greedy method)."""
 
     calibrates_appearance = False
+    corrects_loops = False  # the thesis placed each node once
 
     def limits(self, config: IdentifyConfig) -> tuple[int, int]:
         return 1, 0

@@ -103,6 +103,7 @@ class Fused:
 
     name = "fused"
     calibrates_appearance = True
+    corrects_loops = True
     appearance_mode: Literal["band-pass", "raw"] = "band-pass"
 
     def limits(self, config: IdentifyConfig) -> tuple[int, int]:

@@ -32,10 +32,13 @@ class Method(Protocol):
     appearance_mode
         The panorama descriptor it compares: ``band-pass`` or ``raw``
         (:func:`pipetopo.mapping.appearance.describe`).
+    corrects_loops
+        Whether ``identify.posegraph`` applies (positions re-solved at loop closures).
     """
 
     name: str
     calibrates_appearance: bool
+    corrects_loops: bool
     appearance_mode: Literal["band-pass", "raw"]
 
     def limits(self, config: IdentifyConfig) -> tuple[int, int]:

@@ -177,12 +177,17 @@ class Search:
         if self.obs[0].odometry_m is None and len(self.obs) > 1:
             self.warnings.append("no odometry: no pipe lengths and no dead-reckoned positions")
         hypotheses = [self._start()]
+        correct = self.method.corrects_loops and config.posegraph
         for o in self.obs[1:]:
             expansions = self.expand(hypotheses, o)
             best_score = -expansions[0][0]
             chosen = [e for e in expansions if -e[0] >= best_score - config.prune_log_likelihood][:beam]
-            hypotheses = [apply(self.base, hypotheses[hi], o, ctx, cand, summary, config)
-                          for _, hi, _, cand, ctx, summary in chosen]
+            # A hypothesis far behind the best keeps its loop uncorrected: it rarely recovers,
+            # and corrections are most of the search's cost.
+            near = best_score - config.posegraph_log_likelihood
+            hypotheses = [apply(self.base, hypotheses[hi], o, ctx, cand, summary, config,
+                                correct and -negative >= near)
+                          for negative, hi, _, cand, ctx, summary in chosen]
             self.hypotheses_max = max(self.hypotheses_max, len(hypotheses))
             while len(hypotheses[0].pending) > depth and not self.deferred(hypotheses):
                 hypotheses = self.commit_oldest(hypotheses)

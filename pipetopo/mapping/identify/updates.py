@@ -208,10 +208,12 @@ def _drive(base: CommittedMap, h: Hypothesis, o: VisitObservation, ctx: Context,
 
 
 def apply(base: CommittedMap, h: Hypothesis, o: VisitObservation, ctx: Context | None, cand: Candidate,
-          alternatives: list[dict[str, Any]], config: IdentifyConfig) -> Hypothesis:
+          alternatives: list[dict[str, Any]], config: IdentifyConfig,
+          correct_loops: bool = False) -> Hypothesis:
     """The hypothesis after visit ``o`` is explained by ``cand`` (``ctx`` None: the first visit).
 
-    ``alternatives`` are the best other candidates, kept in the decision's evidence.
+    ``alternatives`` are the best other candidates, kept in the decision's evidence;
+    ``correct_loops``: a loop closure re-solves the positions around it (:mod:`.posegraph`).
     """
     nodes = dict(h.nodes)
     edges = dict(h.edges)
@@ -243,7 +245,7 @@ def apply(base: CommittedMap, h: Hypothesis, o: VisitObservation, ctx: Context |
             nodes[drive.a.id] = changed_nodes[drive.a.id] = drive.a
     nodes[node.id] = changed_nodes[node.id] = node
     x, y = visited.x, visited.y
-    if ctx is not None and cand.node is not None and drive.created and config.posegraph:
+    if ctx is not None and cand.node is not None and drive.created and correct_loops:
         # A loop closed: spread its dead-reckoning error over the loop's pipes.
         loop_m = ctx.paths.get(cand.node, math.inf) + (o.distance_m or 0.0)
         corrected = correct_loop(base, h, nodes, edges, drive.edge, loop_m, config)
