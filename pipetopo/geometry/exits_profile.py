@@ -36,7 +36,6 @@ import cv2
 import numpy as np
 
 from pipetopo.config import ExitsConfig
-from pipetopo.geometry.peaks import find_peaks
 from pipetopo.geometry.stitch import Panorama
 
 # (x_centre, strength, width_px) per exit: panorama columns (fractional), method-specific, pixels.
@@ -399,6 +398,9 @@ def profile_exits(panorama: Panorama, config: ExitsConfig,
     rolled = np.roll(-coarse, -shift)
     rolled = np.append(rolled, rolled[0])
     min_distance = max(1, int(round(config.min_separation_deg * panorama.px_per_deg)))
+    # Imported here: scipy.signal costs about a second of every start-up that never finds exits.
+    from scipy.signal import find_peaks
+
     peaks, properties = find_peaks(rolled, prominence=min(config.min_depth, config.split_depth),
                                    distance=min_distance)
     kernel_fwhm = 2.0 * math.sqrt(2.0 * math.log(2.0)) * scales[0]

@@ -14,7 +14,6 @@ import cv2
 import numpy as np
 
 from pipetopo.config import ExitsConfig
-from pipetopo.geometry.peaks import find_peaks
 from pipetopo.geometry.stitch import Panorama
 
 # (x_centre, score, width_px) per exit: panorama columns (fractional), NCC, pixels.
@@ -50,6 +49,9 @@ def template_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.n
     min_distance = max(1, int(round(config.min_separation_deg * panorama.px_per_deg)))
     shift = int(np.argmin(profile))
     rolled = np.append(np.roll(profile, -shift), profile[shift])
+    # Imported here: scipy.signal costs about a second of every start-up that never finds exits.
+    from scipy.signal import find_peaks
+
     peaks, properties = find_peaks(rolled, height=config.template_threshold, distance=min_distance)
     found = [
         (float(np.mod(p + shift, width)), float(h), float(config.template_width_deg * panorama.px_per_deg))
