@@ -42,6 +42,7 @@ LOG_KEYS = ("imu", "odometry", "range")
 # What marks a mission in the MCAP form (contract section 1b).
 MCAP_MARKERS = ("mission.mcap", "metadata.yaml")
 DEFAULT_LOGS = {"imu": "imu.csv", "odometry": "odometry.csv", "range": "range.csv"}
+LOG_READERS = {"imu": csvlogs.read_imu, "odometry": csvlogs.read_odometry, "range": csvlogs.read_range}
 
 
 def _regular_file(path: Path, what: str) -> bool:
@@ -309,24 +310,8 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
                            root)
     yaml_path = root / "mission.yaml"
     data = _read_yaml_mapping(yaml_path)
-    check_keys(data, MISSION_KEYS, "mission.yaml", MissionError, yaml_path)
-    fmt = data.get("format", MISSION_FORMAT)
-    if fmt != MISSION_FORMAT:
-        raise MissionError(f"unsupported format {fmt!r}; this reader knows {MISSION_FORMAT!r}", yaml_path)
-    if "camera" not in data:
-        raise MissionError("missing key 'camera'", yaml_path)
-    if "capture" not in data:
-        raise MissionError("missing key 'capture'", yaml_path)
-    camera = parse_camera(data["camera"], yaml_path)
-    limit = (config or default_config().mission).max_image_pixels
-    if camera.width * camera.height > limit:
-        # Every image is checked against the camera's size before decoding, so this bounds
-        # what is ever decoded.
-        raise MissionError(
-            f"camera of {camera.width}x{camera.height} pixels exceeds mission.max_image_pixels "
-            f"({limit})", yaml_path,
-        )
-    capture = parse_capture(data["capture"], yaml_path)
+    settings = config or default_config().mission
+    camera, capture = _read_header(data, yaml_path, settings)
     diameter = _number(data, "pipe_diameter_m", "mission", yaml_path, positive=True, default=None)
     if diameter is not None and not PIPE_DIAMETER_M[0] <= diameter <= PIPE_DIAMETER_M[1]:
         raise MissionError(f"'pipe_diameter_m' must be {PIPE_DIAMETER_M[0]:g} to {PIPE_DIAMETER_M[1]:g} m "
@@ -336,6 +321,55 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
             raise MissionError(f"'{key}' must be text", yaml_path)
     name = str(data.get("name", root.resolve().name))
     robot = str(data.get("robot", ""))
+    log_names = _log_names(data, yaml_path)
+
+    junctions = root / "junctions"
+    if not junctions.is_dir():
+        if any((root / name).exists() for name in MCAP_MARKERS) or any(root.glob("*.mcap")):
+            return forms.load_bag(forms.MissionForm("mcap-folder", root, tuple(sorted(root.glob("*.mcap"))),
+                                                    yaml_path), config)
+        raise MissionError("no junctions/ folder", junctions)
+    resolved_root = root.resolve()
+    folders, skipped = _visit_folders(root, junctions, resolved_root)
+    visits = tuple(_read_visit(folder, i, capture, root, resolved_root) for i, folder in enumerate(folders))
+    _check_visit_images(visits, camera, settings.max_visit_pixels, junctions)
+    logs, found = _read_logs(root, yaml_path, log_names, data.get("logs", {}))
+
+    clocks.check_clocks(visits, {log_names[key]: logs.get(key) for key in LOG_READERS}, root)
+    found = [f"junctions/{name}: not a visit folder, skipped" for name in skipped] + found
+    found += mission_warnings(camera, capture, visits, logs.get("imu"), logs.get("odometry"))
+    return Mission(
+        root=root, name=name, robot=robot, pipe_diameter_m=diameter, camera=camera,
+        capture=capture, visits=visits, imu=logs.get("imu"), odometry=logs.get("odometry"),
+        range=logs.get("range"), warnings=tuple(found),
+    )
+
+
+def _read_header(data: dict[str, Any], yaml_path: Path,
+                 config: MissionConfig) -> tuple[Camera, CaptureSettings]:
+    """Check mission.yaml's keys and format; its camera (within the pixel limit) and capture."""
+    check_keys(data, MISSION_KEYS, "mission.yaml", MissionError, yaml_path)
+    fmt = data.get("format", MISSION_FORMAT)
+    if fmt != MISSION_FORMAT:
+        raise MissionError(f"unsupported format {fmt!r}; this reader knows {MISSION_FORMAT!r}", yaml_path)
+    if "camera" not in data:
+        raise MissionError("missing key 'camera'", yaml_path)
+    if "capture" not in data:
+        raise MissionError("missing key 'capture'", yaml_path)
+    camera = parse_camera(data["camera"], yaml_path)
+    limit = config.max_image_pixels
+    if camera.width * camera.height > limit:
+        # Every image is checked against the camera's size before decoding, so this bounds
+        # what is ever decoded.
+        raise MissionError(
+            f"camera of {camera.width}x{camera.height} pixels exceeds mission.max_image_pixels "
+            f"({limit})", yaml_path,
+        )
+    return camera, parse_capture(data["capture"], yaml_path)
+
+
+def _log_names(data: dict[str, Any], yaml_path: Path) -> dict[str, str]:
+    """The file name of each log: mission.yaml's ``logs`` over the contract's defaults."""
     log_names = dict(DEFAULT_LOGS)
     if "logs" in data:
         if not isinstance(data["logs"], dict):
@@ -345,14 +379,11 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
             if not isinstance(value, str):
                 raise MissionError(f"'logs.{key}' must be a file name", yaml_path)
             log_names[key] = value
+    return log_names
 
-    junctions = root / "junctions"
-    if not junctions.is_dir():
-        if any((root / name).exists() for name in MCAP_MARKERS) or any(root.glob("*.mcap")):
-            return forms.load_bag(forms.MissionForm("mcap-folder", root, tuple(sorted(root.glob("*.mcap"))),
-                                                    yaml_path), config)
-        raise MissionError("no junctions/ folder", junctions)
-    resolved_root = root.resolve()
+
+def _visit_folders(root: Path, junctions: Path, resolved_root: Path) -> tuple[list[Path], list[str]]:
+    """The visit folders of ``junctions/`` in name order, and the names of litter folders skipped."""
     inside(root, "junctions", junctions, resolved_root)
     folders, skipped = [], []
     for entry in sorted(junctions.iterdir()):
@@ -365,8 +396,11 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
         folders.append(entry)
     if not folders:
         raise MissionError("junctions/ holds no visit folders", junctions)
-    visits = tuple(_read_visit(folder, i, capture, root, resolved_root) for i, folder in enumerate(folders))
-    budget = (config or default_config().mission).max_visit_pixels
+    return folders, skipped
+
+
+def _check_visit_images(visits: tuple[Visit, ...], camera: Camera, budget: int, junctions: Path) -> None:
+    """Reject a visit over the pixel budget, or an image whose size is not the camera's."""
     for visit in visits:
         if len(visit.frames) * camera.width * camera.height > budget:
             raise MissionError(
@@ -383,11 +417,17 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
                     f"{camera.width}x{camera.height}", frame.source.name,
                 )
 
+
+def _read_logs(root: Path, yaml_path: Path, log_names: dict[str, str],
+               named: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+    """Read the logs present; return them by kind and the warnings (logs named but absent, glitches).
+
+    ``named`` is mission.yaml's ``logs`` mapping (empty when it has none).
+    """
     logs: dict[str, Any] = {}
     absent: list[str] = []
     glitches: list[str] = []
-    readers = {"imu": csvlogs.read_imu, "odometry": csvlogs.read_odometry, "range": csvlogs.read_range}
-    for key, reader in readers.items():
+    for key, reader in LOG_READERS.items():
         log_path = inside(root, log_names[key], yaml_path)
         if _regular_file(log_path, f"the {key} log"):
             logs[key] = reader(log_path, warnings=glitches)
@@ -395,19 +435,9 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
             # A name of its own that is not there is a mistake; the default name is only the
             # contract's "these are the defaults", which a recorder may write with no log.
             raise MissionError(f"log file '{log_names[key]}' named in mission.yaml does not exist", log_path)
-        elif key in data.get("logs", {}):
+        elif key in named:
             absent.append(f"{log_names[key]}: named in mission.yaml but absent, the mission has no {key} log")
-
-    clocks.check_clocks(visits, {log_names[key]: logs.get(key) for key in readers}, root)
-    found = [f"junctions/{name}: not a visit folder, skipped" for name in skipped]
-    found += absent
-    found += glitches
-    found += mission_warnings(camera, capture, visits, logs.get("imu"), logs.get("odometry"))
-    return Mission(
-        root=root, name=name, robot=robot, pipe_diameter_m=diameter, camera=camera,
-        capture=capture, visits=visits, imu=logs.get("imu"), odometry=logs.get("odometry"),
-        range=logs.get("range"), warnings=tuple(found),
-    )
+    return logs, absent + glitches
 
 
 def mission_warnings(
