@@ -217,6 +217,39 @@ def _kind(index: int, exits: list[float]) -> str:
     return "junction"
 
 
+def _check_arguments(junctions: int, loops: int, pipe_length_m: tuple[float, float],
+                     min_angle_deg: float, clearance_m: float) -> None:
+    """Reject arguments of :func:`random_layout` out of range (ValueError)."""
+    if junctions < 2:
+        raise ValueError(f"junctions must be at least 2, got {junctions}")
+    if loops < 0:
+        raise ValueError(f"loops must be non-negative, got {loops}")
+    if not 0.0 < pipe_length_m[0] <= pipe_length_m[1]:
+        raise ValueError(f"pipe_length_m must be an increasing positive range, got {pipe_length_m}")
+    if not 0.0 < min_angle_deg <= LATTICE_STEP_DEG:
+        raise ValueError(f"min_angle_deg must be in (0, {LATTICE_STEP_DEG:g}], got {min_angle_deg}")
+    if clearance_m >= pipe_length_m[0]:
+        raise ValueError(f"clearance_m ({clearance_m}) must be below the shortest pipe ({pipe_length_m[0]})")
+    if loops > 2 * junctions - 5 and junctions >= 3:
+        # A planar simple graph has at most 3V - 6 edges: cycle rank at most 2V - 5.
+        raise ValueError(f"{loops} loops do not fit in a planar network of {junctions} nodes")
+
+
+def _to_layout(network: _Network, junctions: int, diameter_m: float, name: str) -> Layout:
+    """The grown network as a Layout: nodes ``N00..`` (zero-padded to the largest id), pipes ``P00..``."""
+    width = max(2, len(str(junctions - 1)))
+    nodes = [
+        Node(f"N{i:0{width}d}", float(x), float(y), _kind(i, network.exits[i]))
+        for i, (x, y) in enumerate(network.xy)
+    ]
+    pipe_width = max(2, len(str(len(network.segments) - 1)))
+    pipes: list[Pipe] = [
+        straight_pipe(f"P{k:0{pipe_width}d}", nodes[s.a], nodes[s.b], diameter_m)
+        for k, s in enumerate(network.segments)
+    ]
+    return make_layout(name, nodes, pipes)
+
+
 def random_layout(
     junctions: int,
     loops: int = 0,
@@ -263,19 +296,7 @@ def random_layout(
         If the arguments are out of range, or no layout fits after many attempts (too many
         loops for the nodes).
     """
-    if junctions < 2:
-        raise ValueError(f"junctions must be at least 2, got {junctions}")
-    if loops < 0:
-        raise ValueError(f"loops must be non-negative, got {loops}")
-    if not 0.0 < pipe_length_m[0] <= pipe_length_m[1]:
-        raise ValueError(f"pipe_length_m must be an increasing positive range, got {pipe_length_m}")
-    if not 0.0 < min_angle_deg <= LATTICE_STEP_DEG:
-        raise ValueError(f"min_angle_deg must be in (0, {LATTICE_STEP_DEG:g}], got {min_angle_deg}")
-    if clearance_m >= pipe_length_m[0]:
-        raise ValueError(f"clearance_m ({clearance_m}) must be below the shortest pipe ({pipe_length_m[0]})")
-    if loops > 2 * junctions - 5 and junctions >= 3:
-        # A planar simple graph has at most 3V - 6 edges: cycle rank at most 2V - 5.
-        raise ValueError(f"{loops} loops do not fit in a planar network of {junctions} nodes")
+    _check_arguments(junctions, loops, pipe_length_m, min_angle_deg, clearance_m)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x1A70]))
     for _attempt in range(ATTEMPTS):
         network = _Network(clearance_m, min_angle_deg)
@@ -285,17 +306,7 @@ def random_layout(
             continue
         if any(len(e) == 2 and _angle_gap_deg(*e) > 180.0 - min_angle_deg for e in network.exits):
             continue
-        width = max(2, len(str(junctions - 1)))
-        nodes = [
-            Node(f"N{i:0{width}d}", float(x), float(y), _kind(i, network.exits[i]))
-            for i, (x, y) in enumerate(network.xy)
-        ]
-        pipe_width = max(2, len(str(len(network.segments) - 1)))
-        pipes: list[Pipe] = [
-            straight_pipe(f"P{k:0{pipe_width}d}", nodes[s.a], nodes[s.b], diameter_m)
-            for k, s in enumerate(network.segments)
-        ]
-        return make_layout(name or f"random-N{junctions}-L{loops}-S{seed}", nodes, pipes)
+        return _to_layout(network, junctions, diameter_m, name or f"random-N{junctions}-L{loops}-S{seed}")
     raise ValueError(
         f"no planar layout of {junctions} nodes with {loops} loops found in {ATTEMPTS} attempts; "
         "ask for fewer loops or longer pipes"
