@@ -138,6 +138,9 @@ def batch_command(ctx: click.Context, archive: Path, out_dir: Path, jobs: int, f
 
 def _counts(document: dict[str, Any]) -> str:
     text = ", ".join(f"{n} {status}" for status, n in document["counts"].items() if n) or "no missions"
+    missed = sum(1 for row in document["missions"] if row["bounds_missed"])
+    if missed:
+        text += f", {missed} missed a bound"
     skipped = document["folders_not_searched"]
     return text + (f"; {skipped} folder{'s' if skipped > 1 else ''} not searched (warnings above)"
                    if skipped else "")

@@ -5,7 +5,8 @@ junctions/; a rosbag2 folder: metadata.yaml beside its .mcap files; a folder hol
 with mission.yaml or truth.yaml beside it, or named mission.mcap) is one mission and is never
 searched inside. Any other ``.mcap`` file is one mission of its own (a bare MCAP file). Hidden
 folders and the batch's own output tree are not searched; neither are symbolic links to
-folders nor folders that cannot be read, and each of those is named (:attr:`Discovery.skipped`).
+folders nor folders that cannot be read, and each of those (and a symbolic link to an .mcap
+file that is not there) is named (:attr:`Discovery.skipped`, :attr:`Discovery.not_searched`).
 
 Per mission, :func:`discover` also finds:
 
@@ -80,6 +81,11 @@ class Discovery:
 
     missions: list[ArchiveMission]
     skipped: tuple[str, ...]
+    not_searched: tuple[Path, ...] = ()  # those folders (and dangling .mcap links), as found
+
+    def hidden(self, path: Path) -> bool:
+        """Whether ``path`` is, or lies under, something not searched (its missions unknown)."""
+        return any(path == p or p in path.parents for p in self.not_searched)
 
 
 def _folder_form(folder: Path, names: set[str]) -> str | None:
@@ -196,18 +202,19 @@ def discover_all(archive: str | Path, skip: tuple[Path, ...] = ()) -> Discovery:
                          "(or use build-map)", root)
     skipped = {Path(os.path.abspath(s)).resolve() for s in skip}
     found: list[ArchiveMission] = []
-    notes: list[str] = []
+    notes: list[tuple[Path, str]] = []
     _walk(root, root, [], skipped, found, notes)
-    return Discovery(sorted(found, key=lambda m: m.key), tuple(notes))
+    return Discovery(sorted(found, key=lambda m: m.key), tuple(n for _, n in notes),
+                     tuple(p for p, _ in notes))
 
 
 def _walk(archive: Path, folder: Path, ancestors: list[Path], skipped: set[Path],
-          found: list[ArchiveMission], notes: list[str]) -> None:
+          found: list[ArchiveMission], notes: list[tuple[Path, str]]) -> None:
     try:
         entries = sorted(os.scandir(folder), key=lambda e: e.name)
     except OSError as err:
-        notes.append(f"{folder}: not searched, cannot read the folder ({err.strerror or err}); "
-                     "missions in it are not run")
+        notes.append((folder, f"{folder}: not searched, cannot read the folder ({err.strerror or err}); "
+                              "missions in it are not run"))
         return
     names = {e.name for e in entries}
     chain = [*ancestors, folder]
@@ -223,7 +230,10 @@ def _walk(archive: Path, folder: Path, ancestors: list[Path], skipped: set[Path]
             if path not in skipped:
                 _walk(archive, path, chain, skipped, found, notes)
         elif entry.is_symlink() and entry.is_dir():
-            notes.append(f"{path}: not searched, a symbolic link to a folder ({os.readlink(path)}); "
-                         "give the archive the folder itself, or link the files")
+            notes.append((path, f"{path}: not searched, a symbolic link to a folder ({os.readlink(path)}); "
+                                "give the archive the folder itself, or link the files"))
         elif entry.name.lower().endswith(".mcap") and entry.is_file():
             found.append(_mission(archive, path, "mcap", chain, None))
+        elif entry.name.lower().endswith(".mcap") and entry.is_symlink() and not os.path.exists(path):
+            notes.append((path, f"{path}: not searched, a symbolic link to a file that is not there "
+                                f"({os.readlink(path)}); its mission is not run, its outputs kept"))

@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import signal
 import threading
 import time
 from collections import deque
@@ -56,6 +57,9 @@ def _memory_check(memory_mb: float) -> Callable[[], None]:
 
 def _serve(connection: Connection, parent: int, memory_mb: float | None = None) -> None:
     """A worker process's loop: receive a task, send its outcome; None ends it."""
+    # Ctrl-C reaches the whole process group: the batch process stops the workers itself
+    # (a worker's KeyboardInterrupt would only print its traceback).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     # Leave when the batch process is gone (a killed batch must not leave missions running).
     die_with_parent()
     if memory_mb is None:
@@ -102,11 +106,27 @@ class LocalExecutor:
         self.timeout_s = timeout_s
         self.memory_mb = memory_mb
         self._slots: list[_Slot] = []
+        self.collected: list[tuple[Task, Outcome]] = []  # outcomes already sent when the run was stopped
         worker.single_thread_environment()
         methods = multiprocessing.get_all_start_methods()
         self.context = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
         if "forkserver" in methods:
             self.context.set_forkserver_preload(PRELOAD)
+
+    def _start_server(self) -> None:
+        """Start the fork server with SIGINT ignored: it inherits that through exec, so a Ctrl-C
+        during its imports (before it ignores SIGINT itself) prints no traceback, and the
+        workers it forks ignore SIGINT from their first instruction."""
+        main = threading.current_thread() is threading.main_thread()
+        if self.context.get_start_method() != "forkserver" or not main:
+            return
+        from multiprocessing import forkserver
+
+        held = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            forkserver.ensure_running()
+        finally:
+            signal.signal(signal.SIGINT, held)
 
     def _start(self) -> _Slot:
         ours, theirs = self.context.Pipe()
@@ -129,6 +149,12 @@ class LocalExecutor:
             slot.process.join()
         slot.connection.close()
 
+    def start(self) -> None:
+        """Nothing to connect to (the workers start with :meth:`run`)."""
+
+    def close(self) -> None:
+        """Nothing to release (:meth:`run` stops its workers)."""
+
     @property
     def running(self) -> list[str]:
         """The missions on a worker now (or when the run was stopped)."""
@@ -137,6 +163,8 @@ class LocalExecutor:
     def run(self, tasks: Iterable[Task]) -> Iterator[tuple[Task, Outcome]]:
         """Run every task; yield each with its outcome as it finishes (not in task order)."""
         pending = deque(tasks)
+        if pending:
+            self._start_server()
         slots = self._slots = [self._start() for _ in range(min(self.jobs, len(pending)))]
         try:
             while pending or any(s.task is not None for s in slots):
@@ -157,7 +185,15 @@ class LocalExecutor:
                     yield task, outcome
         finally:
             for slot in slots:
+                self._collect(slot)
                 self._stop(slot, kill=slot.task is not None)
+
+    def _collect(self, slot: _Slot) -> None:
+        """Keep the outcome a busy worker already sent (its mission published) before it is stopped."""
+        with contextlib.suppress(EOFError, OSError):
+            if slot.task is not None and slot.connection.poll():
+                self.collected.append((slot.task, slot.connection.recv()))
+                slot.task = None
 
     def _check(self, slot: _Slot) -> tuple[Task, Outcome, bool] | None:
         """A finished, dead or timed-out slot's task, outcome and whether to replace its worker."""
@@ -247,6 +283,34 @@ class DaskExecutor:
         self.scheduler = scheduler
         self.timeout_s = timeout_s
         self._futures: dict[Any, Task] = {}
+        self._client: Any = None
+        self._own = False  # whether start() opened the client (close() closes only that)
+        self.collected: list[tuple[Task, Outcome]] = []  # outcomes finished but not yet read when stopped
+
+    def start(self) -> None:
+        """Connect to the scheduler (before the batch locks, plans or prunes anything).
+
+        Raises
+        ------
+        BatchError
+            If the scheduler cannot be reached within CONNECT_S seconds.
+        """
+        from distributed import Client
+
+        if isinstance(self.scheduler, Client):
+            self._client = self.scheduler
+            return
+        try:
+            self._client = Client(self.scheduler, timeout=CONNECT_S)
+        except (OSError, TimeoutError, ValueError) as err:
+            raise BatchError(f"cannot reach the Dask scheduler at {self.scheduler}: {err}") from err
+        self._own = True
+
+    def close(self) -> None:
+        """Close a client :meth:`start` opened (the scheduler drops the missions still queued)."""
+        if self._own and self._client is not None:
+            self._client.close()
+        self._client = None
 
     @property
     def running(self) -> list[str]:
@@ -254,13 +318,12 @@ class DaskExecutor:
         return [task.key for task in self._futures.values()]
 
     def run(self, tasks: Iterable[Task]) -> Iterator[tuple[Task, Outcome]]:
-        from distributed import Client, as_completed
+        from distributed import as_completed
 
-        own = not isinstance(self.scheduler, Client)
-        try:
-            client = Client(self.scheduler, timeout=CONNECT_S) if own else self.scheduler
-        except (OSError, TimeoutError, ValueError) as err:
-            raise BatchError(f"cannot reach the Dask scheduler at {self.scheduler}: {err}") from err
+        if self._client is None:
+            self.start()
+        client = self._client
+        futures: dict[Any, Task] = {}
         try:
             restarted: set[str] = set()
             futures = self._futures = {client.submit(dask_task, task, self.timeout_s, pure=False,
@@ -280,5 +343,7 @@ class DaskExecutor:
                     threading.Thread(target=_restart, args=(client, address), daemon=True).start()
                 yield task, outcome
         finally:
-            if own:
-                client.close()
+            for future, task in list(futures.items()):
+                if future.status == "finished":
+                    with contextlib.suppress(Exception):
+                        self.collected.append((task, future.result(timeout=0)))

@@ -26,6 +26,7 @@ from pipetopo.errors import OutputError
 LOCK_NAME = ".batch.lock"
 LEASE_NAME = ".batch.lease"
 OWNER_NAME = ".batch.owner"
+HOLDER_WAIT_S = 1.0  # how long a refused run waits to read who holds the lock
 LEASE_S = 30.0  # every run on one OUT must agree on it (filelock checks)
 
 
@@ -46,13 +47,20 @@ class BatchLock:
         self.owner = out / OWNER_NAME
         self._locks: list[FileLock | SoftFileLease] = []
 
-    def _holder(self) -> tuple[str, str]:
-        """Who holds the lock (as written in the owner file) and on which host."""
-        try:
-            text = self.owner.read_text(encoding="utf-8").split()
-            return " ".join(text), text[3]
-        except (OSError, IndexError):
-            return "another run", ""
+    def _holder(self, wait: float = 0.0) -> tuple[str, str]:
+        """Who holds the lock (as written in the owner file) and on which host.
+
+        A run that has just taken the lock writes the file a moment later: the refusal reads it
+        for up to ``wait`` seconds (HOLDER_WAIT_S) before saying only "another run"."""
+        deadline = time.monotonic() + wait
+        while True:
+            try:
+                text = self.owner.read_text(encoding="utf-8").split()
+                return " ".join(text), text[3]
+            except (OSError, IndexError):
+                if time.monotonic() > deadline:
+                    return "another run", ""
+                time.sleep(0.05)
 
     def _acquire(self) -> bool:
         kernel = FileLock(str(self.path))
@@ -85,8 +93,9 @@ class BatchLock:
         except OSError as err:
             raise OutputError(f"cannot lock the output folder: {err.strerror or err}", self.out) from err
         if not taken:
-            raise OutputError(f"another pipetopo batch is working on this output folder "
-                              f"({self._holder()[0]}); wait for it to finish or give another --out", self.out)
+            holder = self._holder(HOLDER_WAIT_S)[0]
+            raise OutputError(f"another pipetopo batch is working on this output folder ({holder}); "
+                              "wait for it to finish or give another --out", self.out)
         started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
         self.owner.write_text(f"pid {os.getpid()} on {socket.gethostname()} since {started}\n",
                               encoding="utf-8")

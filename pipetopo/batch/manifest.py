@@ -19,6 +19,7 @@ import contextlib
 import hashlib
 import json
 import os
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -68,9 +69,26 @@ def _walk(folder: str, prefix: str, found: list[tuple[str, str]]) -> None:
         _walk(os.path.join(folder, name), f"{prefix}{name}/", found)
 
 
+def _kind(mode: int) -> str | None:
+    """None for a regular file; else what it is (a FIFO, a device, a socket: never opened, so
+    a stray FIFO in a mission folder cannot hang the run)."""
+    if stat.S_ISREG(mode):
+        return None
+    for test, name in ((stat.S_ISFIFO, "fifo"), (stat.S_ISCHR, "char-device"), (stat.S_ISBLK, "block-device"),
+                       (stat.S_ISSOCK, "socket")):
+        if test(mode):
+            return name
+    return "special"
+
+
 def _content(path: str) -> str:
     digest = hashlib.sha256()
-    with open(path, "rb") as handle:
+    # O_NONBLOCK: a file turned into a FIFO since its stat must not block the open.
+    descriptor = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    with open(descriptor, "rb") as handle:
+        kind = _kind(os.fstat(descriptor).st_mode)
+        if kind is not None:
+            return kind
         while block := handle.read(CHUNK):
             digest.update(block)
     return digest.hexdigest()
@@ -89,13 +107,20 @@ def fingerprint(mission: Path, extra: tuple[Path, ...] = (), verify: bool = Fals
         Also hash every file's contents (the second item; None without it).
 
     A file that vanishes while it is read counts as missing (the mission is then run, and its
-    reader names what is wrong).
+    reader names what is wrong). Only regular files are hashed: a FIFO, device or socket is
+    fingerprinted by its type alone (never opened: reading a FIFO would wait forever).
     """
     stats, contents = hashlib.sha256(), hashlib.sha256() if verify else None
     root = mission if mission.is_dir() else mission.parent
     for name, path in [*_files(mission), *((os.path.relpath(p, root), str(p)) for p in extra)]:
         try:
             info = os.stat(path)
+            kind = _kind(info.st_mode)
+            if kind is not None:
+                stats.update(f"{name}\0{kind}\n".encode())
+                if contents is not None:
+                    contents.update(f"{name}\0{kind}\n".encode())
+                continue
             stats.update(f"{name}\0{info.st_size}\0{info.st_mtime_ns}\n".encode())
             if contents is not None:
                 contents.update(f"{name}\0{_content(path)}\n".encode())

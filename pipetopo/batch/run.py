@@ -6,10 +6,11 @@ configuration (``--config`` files, then the archive's pipetopo.yaml files root f
 ``--set``), skips those whose fingerprint, configuration digest and pipetopo version match the
 manifest, runs the others on an executor and appends each finished mission to the manifest's
 journal. A mission gone from the archive is reported and its outputs kept (``prune`` removes
-them, before the missions run, never where they are or hold a live mission's). Finally the
-journal is folded into manifest.json and summary.csv and summary.json are written; an
+them, before the missions run, never where they are or hold a live mission's, nor where the
+mission may still be there unsearched). A Dask scheduler is connected to before OUT is locked.
+Finally the journal is folded into manifest.json and summary.csv and summary.json are written; an
 interrupted run (SIGINT, SIGTERM) records the missions it did not finish as ``interrupted``
-and writes the summary before it raises :class:`BatchInterrupted`.
+and writes the summary before it raises :class:`BatchInterrupted` (from the moment OUT is locked).
 """
 
 from __future__ import annotations
@@ -20,13 +21,13 @@ import shutil
 import signal
 import threading
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from pipetopo import __version__
 from pipetopo.batch import summary
-from pipetopo.batch.discover import ArchiveMission, confirm_form, discover_all
+from pipetopo.batch.discover import ArchiveMission, Discovery, confirm_form, discover_all
 from pipetopo.batch.executors import DaskExecutor, LocalExecutor
 from pipetopo.batch.lock import LEASE_NAME, LOCK_NAME, BatchLock
 from pipetopo.batch.manifest import JOURNAL_NAME, MANIFEST_NAME, Entry, Manifest, config_digest, fingerprint
@@ -41,6 +42,8 @@ if TYPE_CHECKING:
 EXIT_OK, EXIT_SOME_FAILED = 0, 1
 EXIT_INTERRUPTED = 130  # 128 + SIGINT; an interruption may carry its own (``exit_code``: SIGTERM's 143)
 EXECUTORS = ("local", "dask")
+# OUT's own files: a mission at the top of the archive named so is refused (its outputs would replace one).
+RESERVED_NAMES = frozenset({MANIFEST_NAME, JOURNAL_NAME, summary.CSV_NAME, summary.JSON_NAME})
 
 
 @dataclass(frozen=True)
@@ -183,23 +186,52 @@ def _entry(mission: ArchiveMission, stats: str, content: str | None, digest: str
     return Entry(mission.form, stats, content, digest, __version__, status, row, metrics)
 
 
+@dataclass
+class _Run:
+    """What a run has decided so far (kept whole when it is interrupted at any point)."""
+
+    tasks: list[Task] = field(default_factory=list)
+    pending: dict[str, tuple] = field(default_factory=dict)  # key -> (mission, stats, content, digest)
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    gone: list[dict[str, Any]] = field(default_factory=list)
+    done: set[str] = field(default_factory=set)
+    notes: list[str] = field(default_factory=list)  # missions not searched (inside a mission)
+
+    def decided(self) -> set[str]:
+        return {r["mission"] for r in self.rows} | set(self.pending)
+
+
+def _clash(key: str) -> str | None:
+    """The batch's own file a mission's outputs would replace (OUT/<key>), or None."""
+    first = key.split("/", 1)[0]
+    return first if first in RESERVED_NAMES else None
+
+
 def _plan(options: BatchOptions, configs: _Configs, missions: list[ArchiveMission], manifest: Manifest,
-          out: Path, report: Callable[[dict[str, Any]], None],
-          ) -> tuple[list[Task], dict[str, tuple], list[dict]]:
-    """Tasks to run, their manifest data by key, and the rows already decided (skipped, failed).
+          out: Path, report: Callable[[dict[str, Any]], None], state: _Run) -> None:
+    """Fill ``state``: tasks to run, their manifest data by key, the rows already decided
+    (skipped, failed).
 
     A mission that cannot be run (its form, its truth, a pipetopo.yaml of its subtree) is
-    failed and recorded in the manifest with why, so the next run tries it again.
+    failed and recorded in the manifest with why, so the next run tries it again. One named
+    like the batch's own files in OUT (summary.json, ...) is failed and not recorded (its
+    outputs would replace that file; a manifest entry could later prune it).
     """
-    tasks, pending, rows = [], {}, []
     for mission in missions:
+        clash = _clash(mission.key)
+        if clash is not None:
+            state.rows.append(_failed_row(mission, f"its name clashes with the batch's own {out / clash}; "
+                                          "rename the mission (pipetopo batch reserves "
+                                          f"{', '.join(sorted(RESERVED_NAMES))} at the top of OUT)"))
+            report(state.rows[-1])
+            continue
         stats, content = fingerprint(mission.path, mission.inputs, options.verify)
         try:
             config, digest = configs.get(mission.configs)
         except PipetopoError as err:
-            rows.append(_failed_row(mission, str(err)))
-            manifest.record(mission.key, _entry(mission, stats, content, "", "failed", rows[-1]))
-            report(rows[-1])
+            state.rows.append(_failed_row(mission, str(err)))
+            manifest.record(mission.key, _entry(mission, stats, content, "", "failed", state.rows[-1]))
+            report(state.rows[-1])
             continue
         entry = manifest.entries.get(mission.key)
         target = out / mission.key
@@ -208,23 +240,24 @@ def _plan(options: BatchOptions, configs: _Configs, missions: list[ArchiveMissio
             if options.verify:  # remember what was verified: later runs compare these
                 entry.fingerprint, entry.content_digest = stats, content
             missed = bound_misses(entry.metrics, options.bounds)
-            rows.append({**summary.row(), **entry.row, "status": "skipped", "seconds": 0.0,
-                         "cpu_seconds": None, "worker_peak_mb": None, "error": None,
-                         "bounds_missed": missed or None})
-            report(rows[-1])
+            state.rows.append({**summary.row(), **entry.row, "status": "skipped", "seconds": 0.0,
+                               "cpu_seconds": None, "worker_peak_mb": None, "error": None,
+                               "bounds_missed": missed or None})
+            report(state.rows[-1])
             continue
         mission = confirm_form(mission)
         if mission.problem is not None:
-            rows.append(_failed_row(mission, mission.problem))
-            manifest.record(mission.key, _entry(mission, stats, content, digest, "failed", rows[-1]))
-            report(rows[-1])
+            state.rows.append(_failed_row(mission, mission.problem))
+            manifest.record(mission.key, _entry(mission, stats, content, digest, "failed", state.rows[-1]))
+            report(state.rows[-1])
             continue
+        if content is None:  # a mission that runs stores its contents' digest: a later --verify compares it
+            stats, content = fingerprint(mission.path, mission.inputs, True)
         sources = tuple(str(p) for p in (*options.config_files, *mission.configs))
-        tasks.append(Task(mission.key, str(mission.path), mission.form, str(target), config, sources,
-                          str(mission.truth) if mission.truth else None,
-                          str(mission.layout) if mission.layout else None))
-        pending[mission.key] = (mission, stats, content, digest)
-    return tasks, pending, rows
+        state.tasks.append(Task(mission.key, str(mission.path), mission.form, str(target), config, sources,
+                                str(mission.truth) if mission.truth else None,
+                                str(mission.layout) if mission.layout else None))
+        state.pending[mission.key] = (mission, stats, content, digest)
 
 
 def _outcome_row(mission: ArchiveMission, outcome: dict[str, Any],
@@ -260,42 +293,77 @@ def _holder_of(out: Path, key: str, live: list[tuple[str, list[Path]]]) -> str |
     return None
 
 
-def _remove_outputs(target: Path) -> None:
+def _remove_outputs(out: Path, target: Path) -> None:
+    """Remove a mission's outputs (link or folder, and its versions folder), then the folders
+    above it up to OUT that this left empty."""
     with contextlib.suppress(FileNotFoundError):
         if target.is_symlink() or target.is_file():
             target.unlink()
         else:
             shutil.rmtree(target)
     shutil.rmtree(versions_dir(target), ignore_errors=True)
+    parent = target.parent
+    while parent != out and out in parent.parents:
+        try:
+            os.rmdir(parent)
+        except OSError:  # not empty (or gone): the folders above hold other outputs
+            break
+        parent = parent.parent
 
 
-def _gone(options: BatchOptions, manifest: Manifest, missions: list[ArchiveMission],
-          out: Path) -> list[dict[str, Any]]:
+def _unsearched(key: str, root: Path, found: Discovery, live: set[str]) -> tuple[str | None, str | None]:
+    """Why a mission missing from this run's missions may still be there: (why its outputs are
+    kept, a warning line) or (None, None) when it is gone.
+
+    It lies under a folder the run did not search (a symbolic link, an unreadable folder, a
+    dangling .mcap link: warned about already), or inside a folder that is now a mission (a
+    mission is never searched inside, so the one below it is hidden, not gone)."""
+    source = root / key
+    if found.hidden(source):
+        return "it lies under a folder not searched (warnings above)", None
+    parts = key.split("/")
+    holder = next((k for k in ("/".join(parts[:n]) for n in range(1, len(parts))) if k in live), None)
+    if holder is not None and os.path.lexists(source):
+        return (f"it lies inside mission {holder} (a mission is not searched inside)",
+                f"{source}: not searched, inside mission {holder} (a mission inside a mission is not "
+                "searched); its outputs are kept")
+    return None, None
+
+
+def _gone(options: BatchOptions, manifest: Manifest, missions: list[ArchiveMission], out: Path,
+          found: Discovery, root: Path, state: _Run, report: Callable[[dict[str, Any]], None]) -> None:
     """Rows of missions in the manifest but no longer in the archive (pruned with ``prune``).
 
     Pruning runs before the missions, so a vanished mission's outputs in a live one's way
     (inside the folder it publishes to: a mission's sub-folder became the mission) are gone
     before it publishes; it never removes outputs that are or hold a live mission's (a mission
-    became a folder of missions): those are kept, the mission reported vanished with why.
+    became a folder of missions), nor those of a mission that is still there but was not
+    searched (:func:`_unsearched`): those are kept, the mission reported vanished with why.
     """
-    found = {m.key for m in missions}
-    vanished = sorted(set(manifest.entries) - found)
+    keys = {m.key for m in missions}
+    vanished = sorted(set(manifest.entries) - keys)
     live = [(m.key, _own_paths(out, m.key)) for m in missions] if options.prune and vanished else []
-    rows = []
     for key in vanished:
         entry = manifest.entries[key]
         status, outputs = "vanished", "kept (--prune removes them)"
-        if options.prune and ".." not in Path(key).parts and not Path(key).is_absolute():
+        kept, note = _unsearched(key, root, found, keys)
+        if note is not None:
+            state.notes.append(note)
+        if kept is not None:
+            outputs = f"kept: {kept}"
+        elif (options.prune and ".." not in Path(key).parts and not Path(key).is_absolute()
+              and _clash(key) is None):
             holder = _holder_of(out, key, live)
             if holder is not None:
                 outputs = f"kept: they hold the outputs of mission {holder}"
             else:
-                _remove_outputs(out / key)  # only ever under OUT, whatever the manifest says
+                _remove_outputs(out, out / key)  # only ever under OUT, whatever the manifest says
                 manifest.record(key, None)
                 status, outputs = "pruned", "removed"
-        rows.append(summary.row(mission=key, form=entry.form, status=status,
-                                error=f"the mission is no longer in the archive; outputs {outputs}"))
-    return rows
+        why = "the mission is no longer in the archive" if kept is None else "the mission was not searched"
+        state.gone.append(summary.row(mission=key, form=entry.form, status=status,
+                                      error=f"{why}; outputs {outputs}"))
+        report(state.gone[-1])
 
 
 @contextlib.contextmanager
@@ -313,19 +381,50 @@ def _signals_held() -> Iterator[None]:
             signal.signal(number, handler)
 
 
-def _interrupted_rows(tasks: list[Task], done: set[str], running: set[str], pending: dict[str, tuple],
-                      manifest: Manifest) -> list[dict[str, Any]]:
-    """Rows (and manifest entries) of the missions an interrupted run did not finish."""
-    rows = []
-    for task in tasks:
-        if task.key in done:
+def _record(state: _Run, manifest: Manifest, task: Task, outcome: dict[str, Any],
+            bounds: tuple[Bound, ...]) -> dict[str, Any]:
+    """One finished mission: its row and its manifest line."""
+    mission, stats, content, digest = state.pending[task.key]
+    row = _outcome_row(mission, outcome, bounds)
+    manifest.record(task.key, _entry(mission, stats, content, digest, outcome["status"], row,
+                                     outcome.get("metrics")))
+    state.rows.append(row)
+    state.done.add(task.key)
+    return row
+
+
+def _interrupted(state: _Run, missions: list[ArchiveMission], running: set[str],
+                 manifest: Manifest | None) -> None:
+    """Rows (and manifest entries) of the missions an interrupted run did not finish.
+
+    A planned mission is recorded ``interrupted`` (run again next time); one the run had not
+    reached yet keeps its manifest entry (skipped next time if it is unchanged)."""
+    for task in state.tasks:
+        if task.key in state.done:
             continue
-        mission, stats, content, digest = pending[task.key]
+        mission, stats, content, digest = state.pending[task.key]
         why = ("interrupted while it ran; redone next run" if task.key in running
                else "not started: the run was interrupted; run next time")
-        rows.append(summary.row(mission=task.key, form=task.form, status="interrupted", error=why))
-        manifest.record(task.key, _entry(mission, stats, content, digest, "interrupted", rows[-1]))
-    return rows
+        state.rows.append(summary.row(mission=task.key, form=task.form, status="interrupted", error=why))
+        if manifest is not None:
+            manifest.record(task.key, _entry(mission, stats, content, digest, "interrupted", state.rows[-1]))
+    decided = state.decided()
+    for mission in missions:
+        if mission.key not in decided:
+            state.rows.append(summary.row(mission=mission.key, form=mission.form, status="interrupted",
+                                          error="not started: the run was interrupted before it got to it"))
+
+
+def _finish(state: _Run, out: Path, archive: Path, found: Discovery, warnings: tuple[str, ...],
+            code: int | None) -> BatchResult:
+    """Sort the rows, write the summary; ``code`` None: 0, or 1 where a mission failed or missed a bound."""
+    rows = sorted(state.rows, key=lambda r: r["mission"]) + state.gone
+    if code is None:
+        bad = any(r["status"] == "failed" or r["bounds_missed"] for r in rows)
+        code = EXIT_SOME_FAILED if bad else EXIT_OK
+    skipped = (*found.skipped, *state.notes)
+    document = summary.write_summary(out, archive, rows, code, skipped, warnings)
+    return BatchResult(rows, document, code, (*skipped, *warnings))
 
 
 def run_batch(options: BatchOptions, report: Callable[[dict[str, Any], int], None] = lambda row, total: None,
@@ -337,9 +436,10 @@ def run_batch(options: BatchOptions, report: Callable[[dict[str, Any], int], Non
     ------
     PipetopoError
         Bad options (BatchError, ConfigError, EvaluationError), a locked or unusable OUT
-        (OutputError): before any mission runs.
+        (OutputError), an unreachable Dask scheduler: before anything is run or recorded.
     BatchInterrupted
-        On SIGINT (KeyboardInterrupt) or SIGTERM, once the summary and manifest say what was done.
+        On SIGINT (KeyboardInterrupt) or SIGTERM, once the summary and manifest say what was done
+        (from the moment OUT is locked: planning, pruning and the missions alike).
     """
     out = check_out(options.out, options.archive)
     executor = _executor(options)
@@ -350,7 +450,22 @@ def run_batch(options: BatchOptions, report: Callable[[dict[str, Any], int], Non
     missions = found.missions
     check_missions(out, missions)
     warnings = () if missions else (f"no missions found in {archive}",)
-    with BatchLock(out, soft=options.executor == "dask"):
+    executor.start()  # an unreachable scheduler: exit 2 before OUT is touched
+    try:
+        with BatchLock(out, soft=options.executor == "dask"):
+            return _locked(options, configs, executor, found, out, archive, warnings, report)
+    finally:
+        executor.close()
+
+
+def _locked(options: BatchOptions, configs: _Configs, executor: LocalExecutor | DaskExecutor,
+            found: Discovery, out: Path, archive: Path, warnings: tuple[str, ...],
+            report: Callable[[dict[str, Any], int], None]) -> BatchResult:
+    """The run under the lock on OUT: plan, prune, run, record, summarise (see :func:`run_batch`)."""
+    missions = found.missions
+    state, manifest = _Run(), None
+    tell = lambda row: report(row, len(missions))  # noqa: E731
+    try:
         try:
             manifest = Manifest.load(out)
         except BatchError:
@@ -361,34 +476,21 @@ def run_batch(options: BatchOptions, report: Callable[[dict[str, Any], int], Non
             check_prune(manifest, archive, missions)
         manifest.archive = str(archive)
         manifest.save()  # folds in a killed run's journal; records the archive
-        tell = lambda row: report(row, len(missions))  # noqa: E731
-        tasks, pending, rows = _plan(options, configs, missions, manifest, out, tell)
-        gone = _gone(options, manifest, missions, out)
-        for item in gone:
-            tell(item)
-        done: set[str] = set()
-        try:
-            with contextlib.closing(executor.run(tasks)) as outcomes:
-                for task, outcome in outcomes:
-                    mission, stats, content, digest = pending[task.key]
-                    rows.append(_outcome_row(mission, outcome, options.bounds))
-                    manifest.record(task.key, _entry(mission, stats, content, digest, outcome["status"],
-                                                     rows[-1], outcome.get("metrics")))
-                    done.add(task.key)
-                    tell(rows[-1])
-        except KeyboardInterrupt as err:
-            with _signals_held():
-                running = set(executor.running)
-                rows += _interrupted_rows(tasks, done, running, pending, manifest)
-                code = getattr(err, "exit_code", EXIT_INTERRUPTED)
+        _plan(options, configs, missions, manifest, out, tell, state)
+        _gone(options, manifest, missions, out, found, archive.resolve(), state, tell)
+        with contextlib.closing(executor.run(state.tasks)) as outcomes:
+            for task, outcome in outcomes:
+                tell(_record(state, manifest, task, outcome, options.bounds))
+    except KeyboardInterrupt as err:
+        with _signals_held():
+            for task, outcome in executor.collected:  # sent before the stop: finished, published
+                if task.key not in state.done and manifest is not None:
+                    _record(state, manifest, task, outcome, options.bounds)
+            _interrupted(state, missions, set(executor.running), manifest)
+            code = getattr(err, "exit_code", EXIT_INTERRUPTED)
+            if manifest is not None:
                 manifest.save()
-                rows = sorted(rows, key=lambda r: r["mission"]) + gone
-                document = summary.write_summary(out, archive, rows, code, found.skipped, warnings)
-            raise BatchInterrupted(BatchResult(rows, document, code, (*found.skipped, *warnings)), code,
-                                   manifest.path) from err
-        manifest.save()
-        rows = sorted(rows, key=lambda r: r["mission"]) + gone
-        bad = any(r["status"] == "failed" or r["bounds_missed"] for r in rows)
-        code = EXIT_SOME_FAILED if bad else EXIT_OK
-        document = summary.write_summary(out, archive, rows, code, found.skipped, warnings)
-    return BatchResult(rows, document, code, (*found.skipped, *warnings))
+            result = _finish(state, out, archive, found, warnings, code)
+        raise BatchInterrupted(result, code, out / MANIFEST_NAME) from err
+    manifest.save()
+    return _finish(state, out, archive, found, warnings, None)

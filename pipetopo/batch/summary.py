@@ -21,6 +21,7 @@ from typing import Any
 from pipetopo.io.atomic import write_json, write_text
 
 SUMMARY_FORMAT = "pipetopo.batch-summary/1"
+CSV_NAME, JSON_NAME = "summary.csv", "summary.json"
 STATUSES = ("ok", "skipped", "failed", "interrupted", "vanished", "pruned")
 # summary column -> path under report.json's metrics
 METRIC_COLUMNS = {
@@ -101,6 +102,6 @@ def write_summary(out: Path, archive: Path, rows: list[dict[str, Any]], exit_cod
         "warnings": [*skipped_folders, *warnings],
         "missions": rows,
     }
-    write_text(out / "summary.csv", csv_text(rows))
-    write_json(out / "summary.json", document)
+    write_text(out / CSV_NAME, csv_text(rows))
+    write_json(out / JSON_NAME, document)
     return document

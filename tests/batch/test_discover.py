@@ -109,3 +109,13 @@ def test_links_to_folders_are_named_not_followed(tmp_path: Path) -> None:
     assert [m.key for m in found.missions] == ["real/tiny"]
     (note,) = found.skipped
     assert note.startswith(f"{tmp_path / 'linked'}: not searched, a symbolic link")
+
+
+def test_a_dangling_mcap_link_is_named_and_not_searched(tmp_path: Path) -> None:
+    tiny(tmp_path / "site" / "tiny")
+    (tmp_path / "site" / "gone.mcap").symlink_to(tmp_path / "nowhere.mcap")
+    found = discover_all(tmp_path)
+    assert [m.key for m in found.missions] == ["site/tiny"]
+    (note,) = found.skipped
+    assert note.startswith(f"{tmp_path / 'site' / 'gone.mcap'}: not searched") and "not there" in note
+    assert found.hidden(tmp_path / "site" / "gone.mcap") and not found.hidden(tmp_path / "site" / "tiny")

@@ -4,6 +4,8 @@ one (on a LocalCluster)."""
 
 from __future__ import annotations
 
+import os
+import signal
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -11,7 +13,7 @@ from types import SimpleNamespace
 import pytest
 
 import pipetopo.pipeline as pipeline
-from pipetopo.batch.executors import dask_task
+from pipetopo.batch.executors import LocalExecutor, dask_task
 from pipetopo.batch.run import BatchOptions, run_batch
 from pipetopo.batch.worker import PublishGate, Task
 from pipetopo.config import load_config
@@ -109,3 +111,39 @@ def test_the_publish_gate_lets_one_side_win() -> None:
     assert late.cancel() and not late.enter() and late.cancel()
     publishing = PublishGate()
     assert publishing.enter() and not publishing.cancel()
+
+
+def _ignores_sigint(pid: int) -> bool:
+    with open(f"/proc/{pid}/status", encoding="ascii") as handle:
+        mask = next(line for line in handle if line.startswith("SigIgn:")).split()[1]
+    return bool(int(mask, 16) & (1 << (signal.SIGINT - 1)))
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").is_file(), reason="reads /proc")
+def test_workers_ignore_sigint_and_an_outcome_sent_before_the_stop_is_kept(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # Ctrl-C reaches the whole process group: a worker must go on (the batch stops it), and an
+    # outcome it already sent when the batch is interrupted is a finished, published mission.
+    task = Task("m", str(tiny(tmp_path / "m")), "folder", str(tmp_path / "out" / "m"), load_config(), (),
+                None, None)
+    executor, original, sent = LocalExecutor(1), LocalExecutor._check, []
+    deadline = time.monotonic() + 30
+
+    def check(self, slot):
+        if slot.task is not None and not slot.connection.poll():
+            if not sent and (_ignores_sigint(slot.process.pid) or time.monotonic() > deadline):
+                os.kill(slot.process.pid, signal.SIGINT)
+                sent.append(slot.process.pid)
+            return None
+        if slot.task is not None:
+            raise KeyboardInterrupt  # the interruption lands just as the outcome arrives
+        return original(self, slot)
+
+    monkeypatch.setattr(LocalExecutor, "_check", check)
+    with pytest.raises(KeyboardInterrupt):
+        for _ in executor.run([task]):
+            pass
+    assert sent, "the mission finished before the worker was sent SIGINT"
+    ((done, outcome),) = executor.collected
+    assert done.key == "m" and outcome["status"] == "ok", outcome
+    assert (tmp_path / "out" / "m" / "map.json").is_file()

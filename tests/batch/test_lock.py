@@ -115,3 +115,20 @@ def test_a_renewed_lease_of_another_host_is_refused(tmp_path: Path, monkeypatch:
     finally:
         holder.kill()
         holder.wait()
+
+
+def test_the_refusal_names_a_holder_that_has_just_taken_the_lock(tmp_path: Path) -> None:
+    # The holder takes the kernel lock and writes its owner line only a moment later.
+    code = ("import sys, time; from filelock import FileLock\n"
+            "lock = FileLock(sys.argv[1] + '/.batch.lock'); lock.acquire()\n"
+            "print('held', flush=True); time.sleep(0.4)\n"
+            "open(sys.argv[1] + '/.batch.owner', 'w').write('pid 4242 on elsewhere since then\\n')\n"
+            "time.sleep(60)\n")
+    holder = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(OutputError, match="pid 4242 on elsewhere"):
+            BatchLock(tmp_path).__enter__()
+    finally:
+        holder.kill()
+        holder.wait()

@@ -155,3 +155,22 @@ def test_fingerprints_of_earlier_manifests_still_match(tmp_path: Path) -> None:
     bare = corrupt_mcap(tmp_path / "bare.mcap")
     for path, extra in ((mission, (layout, tmp_path / "gone.yaml")), (bare, (layout,))):
         assert fingerprint(path, extra)[0] == _fingerprint_as_first_written(path, extra)
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
+def test_a_fifo_in_a_mission_is_fingerprinted_by_its_type_never_opened(tmp_path: Path) -> None:
+    import threading
+
+    mission = tiny(tmp_path / "m")
+    os.mkfifo(mission / "stray.fifo")
+    box: list = []
+    thread = threading.Thread(target=lambda: box.append(fingerprint(mission, verify=True)), daemon=True)
+    thread.start()
+    thread.join(10)  # opening the FIFO to read it would wait here forever (no writer)
+    assert box, "fingerprint blocked on a FIFO"
+    stats, content = box[0]
+    assert fingerprint(mission, verify=True) == (stats, content)
+    (mission / "stray.fifo").unlink()
+    (mission / "stray.fifo").write_bytes(b"")  # a regular file in its place: another input
+    other = fingerprint(mission, verify=True)
+    assert other[0] != stats and other[1] != content

@@ -1,0 +1,167 @@
+"""``pipetopo batch`` where an archive or a run goes wrong: prune keeps what it did not search,
+OUT's own names are refused as missions, an unreachable scheduler changes nothing, an
+interruption before the missions still writes the summary, the last line counts missed bounds,
+the first --verify after a plain run does not redo every mission."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from pipetopo.cli.batch import _counts
+from pipetopo.cli.main import Terminated, cli
+
+from pipetopo.batch import executors, run
+from pipetopo.batch.manifest import MANIFEST_NAME, Manifest
+from pipetopo.batch.summary import STATUSES
+from tests.batch.archives import corrupt_mcap, tiny
+
+
+def _batch(*args: str) -> tuple[int, dict, str]:
+    result = CliRunner().invoke(cli, ["batch", *args, "--json"])
+    document = json.loads(result.stdout) if result.stdout.startswith("{") else {}
+    return result.exit_code, document, result.stderr
+
+
+def _statuses(document: dict) -> dict[str, str]:
+    return {row["mission"]: row["status"] for row in document["missions"]}
+
+
+def test_prune_keeps_what_was_not_searched_and_clears_empty_folders(tmp_path: Path) -> None:
+    archive, out, elsewhere = tmp_path / "archive", tmp_path / "out", tmp_path / "elsewhere"
+    tiny(archive / "site1" / "run1")
+    tiny(archive / "site2" / "deep" / "run2")
+    assert _batch(str(archive), "--out", str(out))[0] == 0
+    elsewhere.mkdir()
+    (archive / "site2").rename(elsewhere / "site2")  # the site became a link: not searched
+    (archive / "site2").symlink_to(elsewhere / "site2", target_is_directory=True)
+    code, document, stderr = _batch(str(archive), "--out", str(out), "--prune")
+    rows = {r["mission"]: r for r in document["missions"]}
+    assert code == 0 and rows["site2/deep/run2"]["status"] == "vanished", rows
+    assert "not searched" in rows["site2/deep/run2"]["error"] and "kept" in rows["site2/deep/run2"]["error"]
+    assert (out / "site2/deep/run2/map.json").is_file() and "site2/deep/run2" in Manifest.load(out).entries
+    assert document["folders_not_searched"] == 1 and "symbolic link" in stderr
+
+    (archive / "site2").unlink()  # now really gone: pruned, and the folders it leaves empty too
+    code, document, _ = _batch(str(archive), "--out", str(out), "--prune")
+    assert code == 0 and _statuses(document)["site2/deep/run2"] == "pruned"
+    assert not (out / "site2").exists() and (out / "site1/run1/map.json").is_file()
+
+
+def test_a_mission_hidden_inside_a_new_mission_is_warned_about_and_kept(tmp_path: Path) -> None:
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    tiny(archive / "site" / "sub")
+    assert _batch(str(archive), "--out", str(out))[0] == 0
+    corrupt_mcap(archive / "site" / "mission.mcap")  # site is now a mission: never searched inside
+    _, document, stderr = _batch(str(archive), "--out", str(out), "--prune")
+    rows = {r["mission"]: r for r in document["missions"]}
+    assert rows["site/sub"]["status"] == "vanished" and "inside mission site" in rows["site/sub"]["error"]
+    assert (out / "site/sub/map.json").is_file() and "site/sub" in Manifest.load(out).entries
+    assert document["folders_not_searched"] == 1
+    assert f"{archive / 'site' / 'sub'}: not searched, inside mission site" in stderr
+
+
+def test_a_dangling_mcap_link_is_warned_about_and_never_pruned(tmp_path: Path) -> None:
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    tiny(archive / "tiny")
+    target = corrupt_mcap(tmp_path / "store" / "run.mcap")
+    (archive / "run.mcap").symlink_to(target)
+    code, document, _ = _batch(str(archive), "--out", str(out))
+    assert code == 1 and _statuses(document)["run.mcap"] == "failed"  # followed, recorded
+    target.unlink()  # the store is not mounted
+    code, document, stderr = _batch(str(archive), "--out", str(out), "--prune")
+    assert code == 0 and _statuses(document)["run.mcap"] == "vanished"
+    assert document["folders_not_searched"] == 1 and "not there" in stderr
+    assert "run.mcap" in Manifest.load(out).entries
+
+
+def test_a_mission_named_like_outs_own_files_is_refused(tmp_path: Path) -> None:
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    tiny(archive / "summary.json")
+    tiny(archive / "manifest.json")
+    tiny(archive / "good")
+    for _ in range(2):  # and OUT stays usable
+        code, document, _ = _batch(str(archive), "--out", str(out))
+        rows = {r["mission"]: r for r in document["missions"]}
+        assert code == 1 and rows["good"]["status"] in ("ok", "skipped"), rows
+        for name in ("summary.json", "manifest.json"):
+            assert rows[name]["status"] == "failed" and str(out / name) in rows[name]["error"]
+        assert (out / "summary.json").is_file() and not (out / "summary.json").is_symlink()
+        assert json.loads((out / "summary.json").read_text())["missions"] == document["missions"]
+        assert set(Manifest.load(out).entries) == {"good"}
+
+
+def test_an_unreachable_scheduler_runs_and_records_nothing(tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("distributed")
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    tiny(archive / "a")
+    tiny(archive / "b")
+    assert _batch(str(archive), "--out", str(out))[0] == 0
+    shutil.rmtree(archive / "b")  # vanished: --prune would remove its outputs
+    before = {p: p.read_bytes() for p in (out / MANIFEST_NAME, out / "summary.json")}
+    monkeypatch.setattr(executors, "CONNECT_S", 1)
+    code, failure, _ = _batch(str(archive), "--out", str(out), "--prune", "--executor", "dask",
+                              "--scheduler", "tcp://127.0.0.1:1")
+    assert code == 2 and "cannot reach the Dask scheduler" in failure["error"]
+    assert (out / "b/map.json").is_file() and not (out / "manifest.journal").exists()
+    assert {p: p.read_bytes() for p in before} == before
+    fresh = tmp_path / "fresh"
+    assert _batch(str(archive), "--out", str(fresh), "--executor", "dask",
+                  "--scheduler", "tcp://127.0.0.1:1")[0] == 2 and not fresh.exists()
+
+
+def test_a_signal_while_planning_writes_the_summary(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    for key in ("a", "b", "c"):
+        tiny(archive / key)
+    assert _batch(str(archive), "--out", str(out))[0] == 0
+    (archive / "c" / "odometry.csv").write_text((archive / "c" / "odometry.csv").read_text() + "\n")
+    fingerprint, seen = run.fingerprint, []
+
+    def slow_hashing(path, *args):  # SIGTERM arrives during --verify's hashing, at the third mission
+        seen.append(path)
+        if len(seen) == 3:
+            raise Terminated()
+        return fingerprint(path, *args)
+
+    monkeypatch.setattr(run, "fingerprint", slow_hashing)
+    code, _, stderr = _batch(str(archive), "--out", str(out), "--verify")
+    assert code == 143
+    last = stderr.strip().splitlines()[-1]
+    assert last.startswith("error: terminated: 2 skipped, 1 interrupted;") and "summary in" in last, stderr
+    document = json.loads((out / "summary.json").read_text())
+    assert document["exit_code"] == 143 and _statuses(document) == {"a": "skipped", "b": "skipped",
+                                                                     "c": "interrupted"}
+    monkeypatch.setattr(run, "fingerprint", fingerprint)
+    code, document, _ = _batch(str(archive), "--out", str(out))
+    assert code == 0 and _statuses(document) == {"a": "skipped", "b": "skipped", "c": "ok"}
+
+
+def test_the_last_line_counts_missed_bounds() -> None:
+    rows = [{"mission": "a", "bounds_missed": ["exit_heading_error_deg.p95 = 3.1 > 2"]},
+            {"mission": "b", "bounds_missed": None}]
+    document = {"counts": {**dict.fromkeys(STATUSES, 0), "skipped": 2}, "missions": rows,
+                "folders_not_searched": 0}
+    assert _counts(document) == "2 skipped, 1 missed a bound"
+
+
+def test_the_first_verify_after_a_plain_run_compares_contents(tmp_path: Path) -> None:
+    # A copy that does not keep modification times: every file looks new by size and time.
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    tiny(archive / "a")
+    assert _batch(str(archive), "--out", str(out))[0] == 0
+    later = time.time() + 60
+    for folder, _, files in os.walk(archive):
+        for name in files:
+            os.utime(Path(folder) / name, (later, later))
+    code, document, _ = _batch(str(archive), "--out", str(out), "--verify")
+    assert code == 0 and _statuses(document) == {"a": "skipped"}
+    (archive / "a" / "odometry.csv").write_text((archive / "a" / "odometry.csv").read_text() + "\n")
+    code, document, _ = _batch(str(archive), "--out", str(out), "--verify")
+    assert code == 0 and _statuses(document) == {"a": "ok"}
