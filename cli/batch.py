@@ -10,9 +10,9 @@ from typing import Any
 import click
 from pipetopo.cli.common import bound_options, config_options, parse_bounds, print_json, quiet, show_warnings
 
-# Only what --help needs at import: the batch machinery (and through it the configuration,
-# numpy, OpenCV) is imported when the command runs.
-EXECUTORS = ("local", "dask")  # pipetopo.batch.run.EXECUTORS (a test checks they agree)
+# Only what --help needs at import (pipetopo.batch's __init__ is one constant): the batch
+# machinery (and through it the configuration, numpy, OpenCV) is imported when the command runs.
+from pipetopo.batch import EXECUTORS
 
 
 def _line(row: dict[str, Any]) -> str:

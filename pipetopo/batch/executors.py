@@ -35,6 +35,7 @@ MEMORY_POLL_S = 0.05
 EXIT_MEMORY = 97  # a worker's exit code when it passed --worker-memory
 CONNECT_S = 20  # seconds to reach a Dask scheduler
 RESTART_S = 120  # seconds a restarted Dask worker may take to come back
+PUBLISH_WAIT_S = 30.0  # past the time limit, how long a mission already publishing is waited for
 Outcome = dict[str, Any]
 
 
@@ -55,7 +56,40 @@ def _memory_check(memory_mb: float) -> Callable[[], None]:
     return check
 
 
-def _serve(connection: Connection, parent: int, memory_mb: float | None = None) -> None:
+class ProcessGate:
+    """:class:`~pipetopo.batch.worker.PublishGate` across processes (one byte of shared memory):
+    the worker calls :meth:`enter` right before it publishes, the batch process :meth:`cancel`
+    at the time limit; a worker killed just after its publish rename is not reported failed."""
+
+    RUNNING, PUBLISHING, CANCELLED = 0, 1, 2
+
+    def __init__(self, context: Any):
+        self.value = context.Value("b", self.RUNNING)
+
+    def reset(self) -> None:
+        """Before a new mission (its worker is idle, waiting for it)."""
+        with self.value.get_lock():
+            self.value.value = self.RUNNING
+
+    def enter(self) -> bool:
+        """True: publish now; False: cancelled, do not."""
+        with self.value.get_lock():
+            if self.value.value == self.CANCELLED:
+                return False
+            self.value.value = self.PUBLISHING
+            return True
+
+    def cancel(self) -> bool:
+        """True: cancelled (the mission will not publish); False: it is already publishing."""
+        with self.value.get_lock():
+            if self.value.value == self.PUBLISHING:
+                return False
+            self.value.value = self.CANCELLED
+            return True
+
+
+def _serve(connection: Connection, parent: int, memory_mb: float | None = None,
+           gate: ProcessGate | None = None) -> None:
     """A worker process's loop: receive a task, send its outcome; None ends it."""
     # Ctrl-C reaches the whole process group: the batch process stops the workers itself
     # (a worker's KeyboardInterrupt would only print its traceback).
@@ -74,7 +108,7 @@ def _serve(connection: Connection, parent: int, memory_mb: float | None = None) 
             return
         if task is None:
             return
-        connection.send(worker.run_task(task))
+        connection.send(worker.run_task(task, gate))
 
 
 @dataclass
@@ -83,6 +117,7 @@ class _Slot:
 
     process: Any
     connection: Connection
+    gate: ProcessGate | None = None
     task: Task | None = None
     started: float = field(default=0.0)
 
@@ -130,11 +165,12 @@ class LocalExecutor:
 
     def _start(self) -> _Slot:
         ours, theirs = self.context.Pipe()
-        process = self.context.Process(target=_serve, args=(theirs, os.getpid(), self.memory_mb), daemon=True,
-                                       name="pipetopo-batch-worker")
+        gate = ProcessGate(self.context)
+        process = self.context.Process(target=_serve, args=(theirs, os.getpid(), self.memory_mb, gate),
+                                       daemon=True, name="pipetopo-batch-worker")
         process.start()
         theirs.close()
-        return _Slot(process, ours)
+        return _Slot(process, ours, gate)
 
     @staticmethod
     def _stop(slot: _Slot, kill: bool) -> None:
@@ -171,6 +207,8 @@ class LocalExecutor:
                 for slot in slots:
                     if slot.task is None and pending:
                         slot.task, slot.started = pending.popleft(), time.monotonic()
+                        if slot.gate is not None:
+                            slot.gate.reset()
                         with contextlib.suppress(OSError):  # a worker already gone: _check says why
                             slot.connection.send(slot.task)
                 busy = [s for s in slots if s.task is not None]
@@ -216,6 +254,13 @@ class LocalExecutor:
             why = f"killed by signal {-code}" if code is not None and code < 0 else f"exit code {code}"
             return task, failed_outcome(f"the worker process died ({why}); out of memory?", seconds), True
         if self.timeout_s is not None and seconds > self.timeout_s:
+            # Already publishing (one rename): its outcome follows at once; kill only without it.
+            if slot.gate is not None and not slot.gate.cancel():
+                with contextlib.suppress(EOFError, OSError):
+                    if slot.connection.poll(PUBLISH_WAIT_S):
+                        outcome = slot.connection.recv()
+                        slot.task = None
+                        return task, outcome, False
             self._stop(slot, kill=True)
             why = f"over --mission-timeout ({self.timeout_s:g} s): stopped"
             return task, failed_outcome(why, seconds), True

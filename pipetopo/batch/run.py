@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from pipetopo import __version__
-from pipetopo.batch import summary
+from pipetopo.batch import EXECUTORS, summary
 from pipetopo.batch.discover import ArchiveMission, Discovery, confirm_form, discover_all
 from pipetopo.batch.executors import DaskExecutor, LocalExecutor
 from pipetopo.batch.lock import LEASE_NAME, LOCK_NAME, BatchLock
@@ -41,7 +41,6 @@ if TYPE_CHECKING:
 
 EXIT_OK, EXIT_SOME_FAILED = 0, 1
 EXIT_INTERRUPTED = 130  # 128 + SIGINT; an interruption may carry its own (``exit_code``: SIGTERM's 143)
-EXECUTORS = ("local", "dask")
 # OUT's own files: a mission at the top of the archive named so is refused (its outputs would replace one).
 RESERVED_NAMES = frozenset({MANIFEST_NAME, JOURNAL_NAME, summary.CSV_NAME, summary.JSON_NAME})
 

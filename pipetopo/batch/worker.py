@@ -125,8 +125,9 @@ def peak_mb() -> float:
 def run_task(task: Task, gate: PublishGate | None = None) -> dict[str, Any]:
     """Run one mission to its published outputs; never raises for the mission's own faults.
 
-    ``gate``: asked right before the outputs are published (Dask's time limit); refused, the
-    staged outputs are removed and nothing is published.
+    ``gate``: asked right before the outputs are published (the time limit: Dask's thread
+    gate, or the local worker's ProcessGate); refused, the staged outputs are removed and
+    nothing is published.
 
     Returns
     -------

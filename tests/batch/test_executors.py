@@ -13,7 +13,7 @@ from types import SimpleNamespace
 import pytest
 
 import pipetopo.pipeline as pipeline
-from pipetopo.batch.executors import LocalExecutor, dask_task
+from pipetopo.batch.executors import LocalExecutor, ProcessGate, _Slot, dask_task
 from pipetopo.batch.run import BatchOptions, run_batch
 from pipetopo.batch.worker import PublishGate, Task
 from pipetopo.config import load_config
@@ -147,3 +147,40 @@ def test_workers_ignore_sigint_and_an_outcome_sent_before_the_stop_is_kept(
     ((done, outcome),) = executor.collected
     assert done.key == "m" and outcome["status"] == "ok", outcome
     assert (tmp_path / "out" / "m" / "map.json").is_file()
+
+
+class _Pipe:
+    """A worker's end of the pipe as _check sees it: the outcome arrives after ``delay`` s."""
+
+    def __init__(self, outcome: dict, delay: float):
+        self.outcome, self.ready = outcome, time.monotonic() + delay
+
+    def poll(self, timeout: float = 0.0) -> bool:
+        time.sleep(max(0.0, min(timeout, self.ready - time.monotonic())))
+        return time.monotonic() >= self.ready
+
+    def recv(self) -> dict:
+        return self.outcome
+
+    def close(self) -> None:
+        pass
+
+
+@pytest.mark.parametrize("publishing", [True, False])
+def test_local_time_limit_waits_for_a_mission_already_publishing(tmp_path: Path, publishing: bool) -> None:
+    # Past the limit, a worker that has entered its publish step (one rename) is waited for and
+    # reported as it ended; one that has not is stopped and failed, and can no longer publish.
+    executor = LocalExecutor(1, timeout_s=0.05)
+    process = SimpleNamespace(is_alive=lambda: True, kill=lambda: None, join=lambda timeout=None: None,
+                              exitcode=None)
+    slot = _Slot(process, _Pipe({"status": "ok", "error": None}, 0.3), ProcessGate(executor.context),
+                 _task(tmp_path), time.monotonic() - 1.0)
+    if publishing:
+        assert slot.gate.enter()
+    task, outcome, replace = executor._check(slot)
+    assert task.key == "slow"
+    if publishing:
+        assert outcome["status"] == "ok" and not replace
+    else:
+        assert outcome["status"] == "failed" and "--mission-timeout" in outcome["error"] and replace
+        assert not slot.gate.enter()  # the worker, were it still running, would not publish
