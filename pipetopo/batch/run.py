@@ -319,7 +319,7 @@ def _unsearched(key: str, root: Path, found: Discovery, live: set[str]) -> tuple
     mission is never searched inside, so the one below it is hidden, not gone)."""
     source = root / key
     if found.hidden(source):
-        return "it lies under a folder not searched (warnings above)", None
+        return "it lies under a folder not searched (see the warnings)", None
     parts = key.split("/")
     holder = next((k for k in ("/".join(parts[:n]) for n in range(1, len(parts))) if k in live), None)
     if holder is not None and os.path.lexists(source):
