@@ -223,6 +223,8 @@ def _summarise(missions: list[dict[str, Any]], key: str) -> dict[str, dict[str, 
                 "exact_pct": 100.0 * sum(r["exact"] for r in rows) / max(len(rows), 1),
                 "nodes_map": sum(r["nodes_map"] for r in rows),
                 "nodes_true": sum(r["nodes_true"] for r in rows),
+                # Map nodes whose exit count is their layout node's (issue 16: exits judged at the map).
+                "exit_counts_right": sum(r["exit_count_correct"] for r in rows),
                 "exit_median_deg": float(np.median(exits)) if exits.size else float("nan"),
                 "exit_p95_deg": float(np.percentile(exits, 95)) if exits.size else float("nan"),
                 "length_median_m": float(np.median(lengths)) if lengths.size else float("nan"),
@@ -234,13 +236,15 @@ def _summarise(missions: list[dict[str, Any]], key: str) -> dict[str, dict[str, 
 
 def markdown(summary: dict[str, dict[str, Any]], title: str) -> str:
     lines = [f"| {title} | method | missions | visits | visits correct | maps exact | nodes (map/true) | "
-             "exit err median / p95 | pipe length err median | position RMSE median | mapping ms/visit |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "exit counts right | exit err median / p95 | pipe length err median | position RMSE median | "
+             "mapping ms/visit |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for key, s in summary.items():
         group, method = key.split("|")
         lines.append(f"| {group} | {method} | {s['missions']} | {s['visits']} | "
                      f"{s['visits_correct_pct']:.1f} % | {s['exact_pct']:.0f} % | "
                      f"{s['nodes_map']}/{s['nodes_true']} | "
+                     f"{s['exit_counts_right']}/{s['nodes_map']} | "
                      f"{s['exit_median_deg']:.2f}° / {s['exit_p95_deg']:.2f}° | "
                      f"{100 * s['length_median_m']:.1f} cm | "
                      f"{100 * s['position_rmse_median_m']:.1f} cm | {s['ms_per_visit']:.1f} |")

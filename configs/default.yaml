@@ -391,8 +391,9 @@ map:
   # Exits judged at the map (docs/mission-format.md section 4, pipetopo/mapping/map_exits.py).
   # An exit no pipe was driven through is listed in unexplored_exits (and, see explored, counts
   # as an exit of its node) when its confidence, the mean detection confidence over the node's
-  # visits (0 at visits that did not detect it), is at least this; below, it is a wall mark (0..1).
-  exit_min_confidence: 0.5
+  # visits (0 at visits that did not detect it), is at least this; below, it is a wall mark
+  # (0..1; chosen on tune seeds, docs/benchmarks.md "Exits judged at the map").
+  exit_min_confidence: 0.8
   # Whether the mission drove every pipe it could: all (an exit no pipe was driven through is
   # not counted, however confident; it is still listed in unexplored_exits), partial (counted
   # when confident enough), auto (all when the mission ends at the node it started from, as an

@@ -31,7 +31,7 @@ def unexplored_map() -> build_map.TopoMap:
     mark = (observations[k].exits_deg[0] + 180.0) % 360.0
     observations[k] = dataclasses.replace(observations[k],
                                           exits_deg=tuple(sorted((*observations[k].exits_deg, mark))))
-    confidences = [tuple(0.8 for _ in o.exits_deg) for o in observations]
+    confidences = [tuple(0.9 for _ in o.exits_deg) for o in observations]
     result = identify.run(tuple(observations), CONFIG.identify, sim.appearance)
     return build_map.run(result, tuple(observations), CONFIG.map, CONFIG.identify, "exits", confidences)
 

@@ -131,13 +131,13 @@ def untaken_branch(end_at_c: bool):
 def test_an_exit_seen_at_every_visit_but_never_driven_is_unexplored(explored: str, end_at_c: bool,
                                                                      counted: bool) -> None:
     layout, sim = untaken_branch(end_at_c)
-    confidences = [tuple(0.8 for _ in ob.exits_deg) for ob in sim.observations]
+    confidences = [tuple(0.9 for _ in ob.exits_deg) for ob in sim.observations]
     config = dataclasses.replace(CONFIG.map, explored=explored)
     result = identify.run(sim.observations, CONFIG.identify, sim.appearance)
     topomap = build_map.run(result, sim.observations, config, CONFIG.identify, "cut", confidences)
     c = node_at(topomap, sim, "C")
     (node, heading, confidence), = topomap.unexplored_exits
-    assert node == c.id and confidence == pytest.approx(0.8)
+    assert node == c.id and confidence == pytest.approx(0.9)
     to_d = next(x.heading_deg for x in layout.exits("C") if x.to == "D")
     assert abs(wrap180(heading - (to_d - sim.mission_rotation_deg))) < 5.0
     undriven = [e for e in c.exits + c.uncounted_exits if not e.driven]
@@ -146,4 +146,4 @@ def test_an_exit_seen_at_every_visit_but_never_driven_is_unexplored(explored: st
     assert len(c.exits) == (2 if counted else 1)
     assert c.kind == ("bend" if counted else "dead_end")
     doc = map_to_dict(topomap, {})
-    assert doc["unexplored_exits"] == [{"node": c.id, "heading_deg": round(heading, 6), "confidence": 0.8}]
+    assert doc["unexplored_exits"] == [{"node": c.id, "heading_deg": round(heading, 6), "confidence": 0.9}]
