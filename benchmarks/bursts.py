@@ -203,6 +203,7 @@ def main() -> None:
     parser.add_argument("--seeds", choices=sorted(SEEDS), default="held-out")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--limit", type=int, help="only the first N seeds of the set")
+    parser.add_argument("--offset", type=int, default=0, help="skip the first N seeds of the set")
     parser.add_argument("--sets", default=",".join(name for name, _, _ in SETS),
                         help="fault sets, comma-separated (default: all)")
     parser.add_argument("--stitchers", help="stitchers per set, 'SET=NAME;NAME/SET=...' (default: every one)")
@@ -214,8 +215,7 @@ def main() -> None:
     add_doc_option(parser)
     args = parser.parse_args()
     seeds = SEEDS[args.seeds]
-    if args.limit:
-        seeds = seeds[:args.limit]
+    seeds = seeds[args.offset:args.offset + args.limit if args.limit else None]
     if args.good:
         with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
             good = pool.map(good_visit, range(args.good), chunksize=4)
