@@ -45,8 +45,11 @@ REPO = Path(__file__).resolve().parents[1]
 JPEG = ["simulate.output.image_format=jpeg", "simulate.output.jpeg_quality=90"]
 RECIPES = {  # sample_missions/make.py's, with the seed free
     "tree6": ("tree6.yaml", [], JPEG),
-    "loop5": ("loop5.yaml", ["sim-realistic"],
-              [*JPEG, "simulate.capture.images=8", "simulate.capture.yaw_step_deg=45.0"]),
+    "loop5": (
+        "loop5.yaml",
+        ["sim-realistic"],
+        [*JPEG, "simulate.capture.images=8", "simulate.capture.yaw_step_deg=45.0"],
+    ),
 }
 
 
@@ -58,8 +61,15 @@ def render(archive: Path, count: int) -> list[Path]:
         layout, presets, overrides = RECIPES[name]
         target = archive / f"site-{name}" / f"{name}-s{101 + index}"
         if not (target / "truth.yaml").is_file():
-            args = ["simulate", str(REPO / "sample_missions" / "layouts" / layout), "--out", str(target),
-                    "--seed", str(101 + index), "--overwrite"]
+            args = [
+                "simulate",
+                str(REPO / "sample_missions" / "layouts" / layout),
+                "--out",
+                str(target),
+                "--seed",
+                str(101 + index),
+                "--overwrite",
+            ]
             for preset in presets:
                 args += ["--config", preset]
             for override in overrides:
@@ -78,8 +88,13 @@ def in_process(missions: list[Path], out: Path) -> tuple[float, float]:
     start, cpu = time.perf_counter(), time.process_time()
     for mission in missions:
         built = build_map_mission(mission, out / mission.name, config)
-        evaluate_map(built.out.root, mission / "layout.yaml", config, mission / "truth.yaml",
-                     out / mission.name / "evaluation-plain")
+        evaluate_map(
+            built.out.root,
+            mission / "layout.yaml",
+            config,
+            mission / "truth.yaml",
+            out / mission.name / "evaluation-plain",
+        )
     return time.perf_counter() - start, time.process_time() - cpu
 
 
@@ -126,8 +141,12 @@ def rerun_at_scale(archive: Path, out: Path, copies: int) -> tuple[int, float]:
 def cli_seconds(*args: str) -> float:
     """Wall seconds of ``pipetopo ARGS`` in a fresh interpreter (its start-up included)."""
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "from pipetopo.cli.main import main; main()", *args],
-                   cwd=REPO, check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-c", "from pipetopo.cli.main import main; main()", *args],
+        cwd=REPO,
+        check=True,
+        capture_output=True,
+    )
     return time.perf_counter() - start
 
 
@@ -174,11 +193,13 @@ def manifest_cost(work: Path, missions: int = 1000, source: Path | None = None) 
 
 
 def manifest_lines(cost: dict[str, float], missions: int) -> list[str]:
-    return [f"- **Manifest at {missions} missions**: one journal line per finished mission took "
-            f"{1000 * cost['journal_s'] / missions:.2f} ms ({cost['journal_s']:.2f} s in all, with the final "
-            f"fold into a {cost['manifest_mb']:.1f} MB manifest.json; {cost['journal_mb']:.1f} MB written); "
-            f"rewriting the whole manifest after each mission, as before, took {cost['rewrite_s']:.1f} s "
-            f"and wrote {cost['rewrite_mb']:.0f} MB (it grows with the square of the missions)."]
+    return [
+        f"- **Manifest at {missions} missions**: one journal line per finished mission took "
+        f"{1000 * cost['journal_s'] / missions:.2f} ms ({cost['journal_s']:.2f} s in all, with the final "
+        f"fold into a {cost['manifest_mb']:.1f} MB manifest.json; {cost['journal_mb']:.1f} MB written); "
+        f"rewriting the whole manifest after each mission, as before, took {cost['rewrite_s']:.1f} s "
+        f"and wrote {cost['rewrite_mb']:.0f} MB (it grows with the square of the missions)."
+    ]
 
 
 def main() -> int:
@@ -186,8 +207,11 @@ def main() -> int:
     parser.add_argument("--missions", type=int, default=12)
     parser.add_argument("--work", type=Path, default=Path("/tmp/pipetopo-bench-batch"))
     parser.add_argument("--copies", type=int, default=10, help="archive copies for the large rerun")
-    parser.add_argument("--manifest-only", action="store_true",
-                        help="measure only the manifest's cost (item 5), print it, write nothing")
+    parser.add_argument(
+        "--manifest-only",
+        action="store_true",
+        help="measure only the manifest's cost (item 5), print it, write nothing",
+    )
     add_doc_option(parser)
     args = parser.parse_args()
     if args.manifest_only:
@@ -211,8 +235,9 @@ def main() -> int:
     rerun_s = time.perf_counter() - start
     assert {r["status"] for r in rerun.rows} == {"skipped"}
     big_n, big_s = rerun_at_scale(archive, args.work / "out1", args.copies)
-    big_cli_s = cli_seconds("-q", "batch", str(archive.parent / "archive-big"), "--out",
-                            str(archive.parent / "out-big"))
+    big_cli_s = cli_seconds(
+        "-q", "batch", str(archive.parent / "archive-big"), "--out", str(archive.parent / "out-big")
+    )
     startup = cli_seconds("batch", "--help")
     cost = manifest_cost(args.work, 1000, args.work / "out1")
     load_after = os.getloadavg()
@@ -220,32 +245,46 @@ def main() -> int:
 
     with section("batch", not args.no_doc):
         n = len(missions)
-        print(f"## Batch: throughput and overhead (`benchmarks/batch.py`, {time.strftime('%Y-%m-%d')}, "
-              f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n")
-        print(f"{n} rendered missions ({visits} visits: tree6 and loop5 layouts, seeds 101-{100 + n}), each "
-              "mapped and evaluated against its layout and truth. Load average (1 min) before / after: "
-              f"{load_before[0]:.1f} / {load_after[0]:.1f} on {os.cpu_count()} cores; this process in "
-              "`nice -n 10`.\n")
+        print(
+            f"## Batch: throughput and overhead (`benchmarks/batch.py`, {time.strftime('%Y-%m-%d')}, "
+            f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n"
+        )
+        print(
+            f"{n} rendered missions ({visits} visits: tree6 and loop5 layouts, seeds 101-{100 + n}), each "
+            "mapped and evaluated against its layout and truth. Load average (1 min) before / after: "
+            f"{load_before[0]:.1f} / {load_after[0]:.1f} on {os.cpu_count()} cores; this process in "
+            "`nice -n 10`.\n"
+        )
         print("| run | wall s | missions/min | vs 1 job | CPU s: batch process + workers (in process) |")
         print("|---|---|---|---|---|")
-        print(f"| in process, one after another (build_map_mission + evaluate_map) | {plain:.1f} | "
-              f"{60 * n / plain:.1f} | | {plain_cpu:.1f} |")
+        print(
+            f"| in process, one after another (build_map_mission + evaluate_map) | {plain:.1f} | "
+            f"{60 * n / plain:.1f} | | {plain_cpu:.1f} |"
+        )
         print(f"| batch, 1 job | {one:.1f} | {60 * n / one:.1f} | 1.00x | {one_cpu:.1f} + {workers1:.1f} |")
-        print(f"| batch, 2 jobs | {two:.1f} | {60 * n / two:.1f} | {one / two:.2f}x | "
-              f"{two_cpu:.1f} + {workers2:.1f} |")
+        print(
+            f"| batch, 2 jobs | {two:.1f} | {60 * n / two:.1f} | {one / two:.2f}x | "
+            f"{two_cpu:.1f} + {workers2:.1f} |"
+        )
         print()
         cpu_overhead = 100 * (one_cpu + workers1 - plain_cpu) / plain_cpu
-        print(f"- batch overhead over the in-process work, in CPU time: {cpu_overhead:+.1f} % "
-              f"(wall: {100 * (one - plain) / plain:+.1f} %); the missions' wall time inside the workers was "
-              f"{inside1:.1f} s, so the pool's start, discovery, fingerprints, manifest and summary took "
-              f"{one - inside1:.1f} s of wall time ({(one - inside1) / n:.2f} s per mission).")
-        print(f"- rerun with nothing changed: {rerun_s:.3f} s for {n} missions; {big_s:.3f} s for {big_n} "
-              f"missions ({100 * big_s / big_n:.2f} s per 100), in process; through the CLI (a fresh "
-              f"interpreter, imports included) {big_cli_s:.2f} s for the {big_n}; `pipetopo batch --help` "
-              f"takes {startup:.2f} s.")
+        print(
+            f"- batch overhead over the in-process work, in CPU time: {cpu_overhead:+.1f} % "
+            f"(wall: {100 * (one - plain) / plain:+.1f} %); the missions' wall time inside the workers was "
+            f"{inside1:.1f} s, so the pool's start, discovery, fingerprints, manifest and summary took "
+            f"{one - inside1:.1f} s of wall time ({(one - inside1) / n:.2f} s per mission)."
+        )
+        print(
+            f"- rerun with nothing changed: {rerun_s:.3f} s for {n} missions; {big_s:.3f} s for {big_n} "
+            f"missions ({100 * big_s / big_n:.2f} s per 100), in process; through the CLI (a fresh "
+            f"interpreter, imports included) {big_cli_s:.2f} s for the {big_n}; `pipetopo batch --help` "
+            f"takes {startup:.2f} s."
+        )
         print("\n".join(manifest_lines(cost, 1000)))
-        print(f"- peak resident memory of a worker: {peak:.0f} MB (this process, after the in-process run: "
-              f"{peak_mb():.0f} MB).")
+        print(
+            f"- peak resident memory of a worker: {peak:.0f} MB (this process, after the in-process run: "
+            f"{peak_mb():.0f} MB)."
+        )
     return 0
 
 

@@ -54,8 +54,12 @@ from pipetopo.simulate.run import simulate
 SEEDS = {"tune": range(100, 112), "held-out": range(500, 512)}
 HEADS = ((6, True), (12, False), (36, True), (6, False), (12, True), (36, False))
 # Fault sets: (name, preset or None, fault).
-SETS = (("drop", None, "drop"), ("repeat", None, "repeat"),
-        ("sim-hard drop", "sim-hard", "drop"), ("sim-hard repeat", "sim-hard", "repeat"))
+SETS = (
+    ("drop", None, "drop"),
+    ("repeat", None, "repeat"),
+    ("sim-hard drop", "sim-hard", "drop"),
+    ("sim-hard repeat", "sim-hard", "repeat"),
+)
 
 
 def mission_config(seed: int, fault: str, preset: str | None = None) -> Config:
@@ -66,7 +70,8 @@ def mission_config(seed: int, fault: str, preset: str | None = None) -> Config:
         return load_config((preset,), overrides)
     images, logged = HEADS[seed % len(HEADS)]
     overrides += [
-        f"simulate.capture.images={images}", f"simulate.capture.yaw_step_deg={360.0 / images}",
+        f"simulate.capture.images={images}",
+        f"simulate.capture.yaw_step_deg={360.0 / images}",
         f"simulate.capture.log_pan={'true' if logged else 'false'}",
         f"simulate.capture.axis_offset_m={0.03 if logged else 0.0}",
     ]
@@ -76,9 +81,12 @@ def mission_config(seed: int, fault: str, preset: str | None = None) -> Config:
 def stitchers(config: StitchConfig) -> dict[str, tuple[StitchConfig, bool]]:
     """Name -> (stitch settings, whether capture times are given)."""
     before = dataclasses.replace(config, wide_search=False, repeat_ncc=1.0, repeat_pan_fraction=0.0)
-    return {"default": (config, True), "default, no capture times": (config, False),
-            "default, wide search off": (dataclasses.replace(config, wide_search=False), True),
-            "before (nominal pattern)": (before, False)}
+    return {
+        "default": (config, True),
+        "default, no capture times": (config, False),
+        "default, wide search off": (dataclasses.replace(config, wide_search=False), True),
+        "before (nominal pattern)": (before, False),
+    }
 
 
 def run_mission(job: tuple[int, str, str, str | None, tuple[str, ...]]) -> list[dict[str, Any]]:
@@ -98,17 +106,32 @@ def run_mission(job: tuple[int, str, str, str | None, tuple[str, ...]]) -> list[
         else:
             pans, logged = np.arange(len(images)) * settings.capture.yaw_step_deg, False
         truth = np.mod([p.heading_deg for p in visit.scene.pipes], 360.0)
-        row: dict[str, Any] = {"seed": seed, "fault": fault, "set": label, "visit": visit.name,
-                               "faulty": bool(faulty),
-                               "images": settings.capture.images, "logged": logged, "methods": {}}
+        row: dict[str, Any] = {
+            "seed": seed,
+            "fault": fault,
+            "set": label,
+            "visit": visit.name,
+            "faulty": bool(faulty),
+            "images": settings.capture.images,
+            "logged": logged,
+            "methods": {},
+        }
         for name, (stitch_config, with_times) in stitchers(config.stitch).items():
             if name not in names:
                 continue
             start = time.process_time()
             try:
-                panorama = stitch.run(images, pans, sim.camera, visit.body_heading_deg, stitch_config,
-                                      visit.name, pan_logged=logged, axis_offset_m=sim.capture.axis_offset_m,
-                                      times_s=visit.frame_times_s if with_times else None)
+                panorama = stitch.run(
+                    images,
+                    pans,
+                    sim.camera,
+                    visit.body_heading_deg,
+                    stitch_config,
+                    visit.name,
+                    pan_logged=logged,
+                    axis_offset_m=sim.capture.axis_offset_m,
+                    times_s=visit.frame_times_s if with_times else None,
+                )
             except StageError as err:
                 row["methods"][name] = {"failed": str(err)}
                 continue
@@ -117,12 +140,16 @@ def run_mission(job: tuple[int, str, str, str | None, tuple[str, ...]]) -> list[
             detected, matched, errors = assign_headings(np.array(found.headings_deg), truth)
             yaw = np.abs(np.array(panorama.image_yaw_deg) - np.asarray(visit.pans_deg))
             row["methods"][name] = {
-                "errors": [float(e) for e in errors], "missed": int(truth.size - matched.size),
-                "spurious": int(len(found.headings_deg) - detected.size), "yaw": [float(v) for v in yaw],
-                "closes": panorama.closes_circle, "seconds": seconds,
+                "errors": [float(e) for e in errors],
+                "missed": int(truth.size - matched.size),
+                "spurious": int(len(found.headings_deg) - detected.size),
+                "yaw": [float(v) for v in yaw],
+                "closes": panorama.closes_circle,
+                "seconds": seconds,
                 "wide": sum("wide search" in w or "no overlap bridges" in w for w in panorama.warnings),
-                "repeats_seen": sum("repeats image" in w or "at the pan of image" in w
-                                    for w in panorama.warnings),
+                "repeats_seen": sum(
+                    "repeats image" in w or "at the pan of image" in w for w in panorama.warnings
+                ),
             }
         rows.append(row)
     return rows
@@ -130,19 +157,26 @@ def run_mission(job: tuple[int, str, str, str | None, tuple[str, ...]]) -> list[
 
 def table(rows: list[dict[str, Any]]) -> list[str]:
     """Markdown rows: per preset, stitcher and faulty/normal visits."""
-    lines = ["| stitcher | visits | visits stitched | exit count correct "
-             "| exit heading error median / p95 / max (deg) | image yaw error p95 (deg) "
-             "| flagged as not closing | steps changed by the wide search | s/visit |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| stitcher | visits | visits stitched | exit count correct "
+        "| exit heading error median / p95 / max (deg) | image yaw error p95 (deg) "
+        "| flagged as not closing | steps changed by the wide search | s/visit |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     names = stitchers(load_config().stitch)
     groups = [(preset, name) for preset in ("default preset", "sim-hard") for name in names]
     for preset, name in groups:
         hard = preset == "sim-hard"
-        for label, keep in (("dropped frame", lambda r: r["faulty"] and r["fault"] == "drop"),
-                            ("stalled servo", lambda r: r["faulty"] and r["fault"] == "repeat"),
-                            ("normal bursts of the same missions", lambda r: not r["faulty"])):
-            chosen = [r["methods"][name] for r in rows
-                      if keep(r) and r.get("set", "").startswith("sim-hard") == hard and name in r["methods"]]
+        for label, keep in (
+            ("dropped frame", lambda r: r["faulty"] and r["fault"] == "drop"),
+            ("stalled servo", lambda r: r["faulty"] and r["fault"] == "repeat"),
+            ("normal bursts of the same missions", lambda r: not r["faulty"]),
+        ):
+            chosen = [
+                r["methods"][name]
+                for r in rows
+                if keep(r) and r.get("set", "").startswith("sim-hard") == hard and name in r["methods"]
+            ]
             done = [m for m in chosen if "failed" not in m]
             if not chosen:
                 continue
@@ -154,7 +188,8 @@ def table(rows: list[dict[str, Any]]) -> list[str]:
                 f"| {_stats([e for m in done for e in m['errors']])} "
                 f"| {np.percentile(yaws, 95):.2f} | {sum(not m['closes'] for m in done)} "
                 f"| {sum(m.get('wide', 0) > 0 for m in done)} "
-                f"| {np.mean([m['seconds'] for m in done]):.3f} |")
+                f"| {np.mean([m['seconds'] for m in done]):.3f} |"
+            )
     return lines
 
 
@@ -172,10 +207,12 @@ def ncc_study(seeds: range) -> list[str]:
             for i in range(len(images) - 1):
                 value = burst.zero_shift_ncc(bands[i], bands[i + 1])
                 (repeats if abs(steps[i]) < 1e-9 else normal).append(value)
-    return [f"repeats: {len(repeats)}, zero-shift NCC min {min(repeats):.3f}, 1st percentile "
-            f"{np.percentile(repeats, 1):.3f}, median {np.median(repeats):.3f}",
-            f"normal consecutive pairs: {len(normal)}, max {max(normal):.3f}, 99th percentile "
-            f"{np.percentile(normal, 99):.3f}, median {np.median(normal):.3f}"]
+    return [
+        f"repeats: {len(repeats)}, zero-shift NCC min {min(repeats):.3f}, 1st percentile "
+        f"{np.percentile(repeats, 1):.3f}, median {np.median(repeats):.3f}",
+        f"normal consecutive pairs: {len(normal)}, max {max(normal):.3f}, 99th percentile "
+        f"{np.percentile(normal, 99):.3f}, median {np.median(normal):.3f}",
+    ]
 
 
 def good_visit(index: int) -> dict[str, Any]:
@@ -186,16 +223,29 @@ def good_visit(index: int) -> dict[str, Any]:
     config = load_config()
     case, _, visit, pans, axis_offset = render_case(index)
     start = time.process_time()
-    panorama = stitch.run(visit.images, pans, CAMERA, visit.body_heading_deg, config.stitch, str(index),
-                          pan_logged=case["parallax"], axis_offset_m=axis_offset)
+    panorama = stitch.run(
+        visit.images,
+        pans,
+        CAMERA,
+        visit.body_heading_deg,
+        config.stitch,
+        str(index),
+        pan_logged=case["parallax"],
+        axis_offset_m=axis_offset,
+    )
     found = detect_exits.run(panorama, config.exits, visit.body_heading_deg + 180.0)
     seconds = time.process_time() - start
     detected, matched, errors = assign_headings(np.array(found.headings_deg), visit.exit_headings_deg)
-    return {"index": index, "errors": [float(e) for e in errors],
-            "missed": int(visit.exit_headings_deg.size - matched.size),
-            "spurious": int(len(found.headings_deg) - detected.size),
-            "yaw": [float(v) for v in panorama.image_yaw_deg], "seconds": seconds,
-            "warnings": list(panorama.warnings), "closes": panorama.closes_circle}
+    return {
+        "index": index,
+        "errors": [float(e) for e in errors],
+        "missed": int(visit.exit_headings_deg.size - matched.size),
+        "spurious": int(len(found.headings_deg) - detected.size),
+        "yaw": [float(v) for v in panorama.image_yaw_deg],
+        "seconds": seconds,
+        "warnings": list(panorama.warnings),
+        "closes": panorama.closes_circle,
+    }
 
 
 def main() -> None:
@@ -204,26 +254,32 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--limit", type=int, help="only the first N seeds of the set")
     parser.add_argument("--offset", type=int, default=0, help="skip the first N seeds of the set")
-    parser.add_argument("--sets", default=",".join(name for name, _, _ in SETS),
-                        help="fault sets, comma-separated (default: all)")
+    parser.add_argument(
+        "--sets",
+        default=",".join(name for name, _, _ in SETS),
+        help="fault sets, comma-separated (default: all)",
+    )
     parser.add_argument("--stitchers", help="stitchers per set, 'SET=NAME;NAME/SET=...' (default: every one)")
     parser.add_argument("--ncc", action="store_true", help="only the repeat NCC study")
-    parser.add_argument("--good", type=int, default=0,
-                        help="only the first N visits of the geometry benchmark (good bursts)")
+    parser.add_argument(
+        "--good", type=int, default=0, help="only the first N visits of the geometry benchmark (good bursts)"
+    )
     parser.add_argument("--json", type=Path, help="write the per-visit results here")
     parser.add_argument("--from-json", type=Path, help="report the results of an earlier --json run")
     add_doc_option(parser)
     args = parser.parse_args()
     seeds = SEEDS[args.seeds]
-    seeds = seeds[args.offset:args.offset + args.limit if args.limit else None]
+    seeds = seeds[args.offset : args.offset + args.limit if args.limit else None]
     if args.good:
         with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
             good = pool.map(good_visit, range(args.good), chunksize=4)
         errors = [e for r in good for e in r["errors"]]
         correct = sum(1 for r in good if r["missed"] == 0 and r["spurious"] == 0)
-        print(f"{len(good)} good bursts: exit count correct {correct}, heading error {_stats(errors)}, "
-              f"not closing {sum(not r['closes'] for r in good)}, "
-              f"s/visit {np.mean([r['seconds'] for r in good]):.3f}")
+        print(
+            f"{len(good)} good bursts: exit count correct {correct}, heading error {_stats(errors)}, "
+            f"not closing {sum(not r['closes'] for r in good)}, "
+            f"s/visit {np.mean([r['seconds'] for r in good]):.3f}"
+        )
         if args.json:
             args.json.write_text(json.dumps(good))
         return
@@ -234,8 +290,12 @@ def main() -> None:
     every = tuple(stitchers(load_config().stitch))
     chosen = dict(item.split("=", 1) for item in args.stitchers.split("/")) if args.stitchers else {}
     wanted = args.sets.split(",")
-    jobs = [(seed, label, fault, preset, tuple(chosen[label].split(";")) if label in chosen else every)
-            for seed in seeds for label, preset, fault in SETS if label in wanted]
+    jobs = [
+        (seed, label, fault, preset, tuple(chosen[label].split(";")) if label in chosen else every)
+        for seed in seeds
+        for label, preset, fault in SETS
+        if label in wanted
+    ]
     rows: list[dict[str, Any]] = []
     if args.from_json:
         rows = json.loads(args.from_json.read_text())
@@ -250,23 +310,31 @@ def main() -> None:
     for row in rows:
         method = row["methods"]["default"]
         if "failed" in method or method["missed"] or method["spurious"]:
-            print(f"default wrong: {row['set']} seed {row['seed']} visit {row['visit']} "
-                  f"faulty {row['faulty']} {row['images']} images logged {row['logged']}: {method}",
-                  file=sys.stderr)
+            print(
+                f"default wrong: {row['set']} seed {row['seed']} visit {row['visit']} "
+                f"faulty {row['faulty']} {row['images']} images logged {row['logged']}: {method}",
+                file=sys.stderr,
+            )
     with section("bursts", not args.no_doc):
         date = datetime.date.today().isoformat()
-        print(f"## Bursts that break their pattern (`benchmarks/bursts.py --seeds {args.seeds}`, {date}, "
-              f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n")
+        print(
+            f"## Bursts that break their pattern (`benchmarks/bursts.py --seeds {args.seeds}`, {date}, "
+            f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n"
+        )
         print("\n".join(table(rows)))
         stalls = [r for r in rows if r["faulty"] and r["fault"] == "repeat" and r["set"] == "repeat"]
         seen = sum(r["methods"]["default"].get("repeats_seen", 0) > 0 for r in stalls)
         false = sum(r["methods"]["default"].get("repeats_seen", 0) for r in rows if not r["faulty"])
-        print(f"\nRepeats seen (by NCC or logged pan) in {seen} of {len(stalls)} stalled bursts; "
-              f"{false} images of normal bursts taken for repeats.")
+        print(
+            f"\nRepeats seen (by NCC or logged pan) in {seen} of {len(stalls)} stalled bursts; "
+            f"{false} images of normal bursts taken for repeats."
+        )
         done = sorted({r["seed"] for r in rows})
         missions = len({(r["seed"], r["set"]) for r in rows})
-        print(f"\n{missions} missions, seeds {done[0]}-{done[-1]}; wall time "
-              f"{time.perf_counter() - started:.0f} s.")
+        print(
+            f"\n{missions} missions, seeds {done[0]}-{done[-1]}; wall time "
+            f"{time.perf_counter() - started:.0f} s."
+        )
 
 
 if __name__ == "__main__":

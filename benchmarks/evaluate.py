@@ -63,9 +63,18 @@ def synthetic_map(layout: Layout, route: list[tuple[str, str | None]], seed: int
     start = layout.node(route[0][0])
     names = list(dict.fromkeys(n for n, _ in route))
     mid = {n: f"N{k}" for k, n in enumerate(names)}
-    visits = [{"visit": f"{k:04d}", "node": mid[n], "decision": "known" if n in seen else "new",
-               "similarity": None, "heading_deg": None, "exits_deg": []}
-              for k, (n, _) in enumerate(route) for seen in [set(x for x, _ in route[:k])]]
+    visits = [
+        {
+            "visit": f"{k:04d}",
+            "node": mid[n],
+            "decision": "known" if n in seen else "new",
+            "similarity": None,
+            "heading_deg": None,
+            "exits_deg": [],
+        }
+        for k, (n, _) in enumerate(route)
+        for seen in [set(x for x, _ in route[:k])]
+    ]
     nodes = []
     for n in names:
         node = layout.node(n)
@@ -73,24 +82,47 @@ def synthetic_map(layout: Layout, route: list[tuple[str, str | None]], seed: int
         x, y = c * dx + s * dy, -s * dx + c * dy
         noise = rng.normal(0.0, 0.15, 2)
         exits = [wrap_deg(h - ROTATION_DEG + float(rng.normal(0.0, 1.5))) for h in layout.exits_deg(n)]
-        nodes.append({"id": mid[n], "kind": node.kind, "x": x + noise[0], "y": y + noise[1],
-                      "exits_deg": exits, "visits": [v["visit"] for v in visits if v["node"] == mid[n]]})
+        nodes.append(
+            {
+                "id": mid[n],
+                "kind": node.kind,
+                "x": x + noise[0],
+                "y": y + noise[1],
+                "exits_deg": exits,
+                "visits": [v["visit"] for v in visits if v["node"] == mid[n]],
+            }
+        )
     for visit, (n, _) in zip(visits, route, strict=True):
-        visit["exits_deg"] = [wrap_deg(h - ROTATION_DEG + float(rng.normal(0.0, 1.5)))
-                              for h in layout.exits_deg(n)]
+        visit["exits_deg"] = [
+            wrap_deg(h - ROTATION_DEG + float(rng.normal(0.0, 1.5))) for h in layout.exits_deg(n)
+        ]
     edges, seen_pipes = [], set()
     for _, pipe_id in route:
         if pipe_id is None or pipe_id in seen_pipes:
             continue
         seen_pipes.add(pipe_id)
         pipe = layout.pipe(pipe_id)
-        edges.append({"id": f"P{len(edges) + 1}", "source": mid[pipe.source], "target": mid[pipe.target],
-                      "label": len(edges) + 1, "length_m": pipe.length_m * float(1.0 + rng.normal(0.0, 0.02)),
-                      "heading_source_deg": wrap_deg(pipe.heading_source_deg - ROTATION_DEG),
-                      "heading_target_deg": wrap_deg(pipe.heading_target_deg - ROTATION_DEG),
-                      "traversals": 1})
-    return {"format": "pipetopo.map/1", "mission": layout.name, "method": "fused", "metric": True,
-            "nodes": nodes, "edges": edges, "visits": visits}
+        edges.append(
+            {
+                "id": f"P{len(edges) + 1}",
+                "source": mid[pipe.source],
+                "target": mid[pipe.target],
+                "label": len(edges) + 1,
+                "length_m": pipe.length_m * float(1.0 + rng.normal(0.0, 0.02)),
+                "heading_source_deg": wrap_deg(pipe.heading_source_deg - ROTATION_DEG),
+                "heading_target_deg": wrap_deg(pipe.heading_target_deg - ROTATION_DEG),
+                "traversals": 1,
+            }
+        )
+    return {
+        "format": "pipetopo.map/1",
+        "mission": layout.name,
+        "method": "fused",
+        "metric": True,
+        "nodes": nodes,
+        "edges": edges,
+        "visits": visits,
+    }
 
 
 def measure(doc: dict[str, Any], layout: Layout, truth: list[str] | None, repeat: int) -> dict[str, Any]:
@@ -139,8 +171,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="Net3 (81 nodes) instead of KY4.")
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--seeds", type=int, default=48,
-                        help="Observation-level missions for the survey-vs-truth agreement (0: none).")
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        default=48,
+        help="Observation-level missions for the survey-vs-truth agreement (0: none).",
+    )
     add_doc_option(parser)
     args = parser.parse_args()
     name = "net3" if args.quick else "ky4"
@@ -150,19 +186,27 @@ def main() -> None:
     layout = shifted(load_layout(path, merge_zero_length=True))
     route = route_explore(layout, 0)
     with section("evaluate", not args.no_doc):
-        print(f"## Evaluation: `pipetopo evaluate` (`python -m benchmarks.evaluate`, "
-              f"{time.strftime('%Y-%m-%d')}, "
-              f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n")
-        print(f"{platform.platform()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
-              f"{time.strftime('%Y-%m-%d')}")
-        print(f"layout {name}: {len(layout.nodes)} nodes (folded {len(layout.folded)}), "
-              f"{len(layout.pipes)} pipes")
-        print("| case | map nodes / pipes / visits | with truth: CPU s, peak MB | survey only: CPU "
-              "s, peak MB | "
-              "survey = truth correspondence | confidence | ambiguous | node F1 / pipe F1 (survey) |")
+        print(
+            f"## Evaluation: `pipetopo evaluate` (`python -m benchmarks.evaluate`, "
+            f"{time.strftime('%Y-%m-%d')}, "
+            f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n"
+        )
+        print(
+            f"{platform.platform()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
+            f"{time.strftime('%Y-%m-%d')}"
+        )
+        print(
+            f"layout {name}: {len(layout.nodes)} nodes (folded {len(layout.folded)}), "
+            f"{len(layout.pipes)} pipes"
+        )
+        print(
+            "| case | map nodes / pipes / visits | with truth: CPU s, peak MB | survey only: CPU "
+            "s, peak MB | "
+            "survey = truth correspondence | confidence | ambiguous | node F1 / pipe F1 (survey) |"
+        )
         print("|---|---|---|---|---|---|---|---|")
         for label, fraction in (("whole route", 1.0), ("first 60 % of the route", 0.6)):
-            part = route[:max(2, int(len(route) * fraction))]
+            part = route[: max(2, int(len(route) * fraction))]
             doc = synthetic_map(layout, part, 1)
             truth = [n for n, _ in part]
             with_truth = measure(doc, layout, truth, args.repeat)
@@ -171,18 +215,22 @@ def main() -> None:
             reg = s_report["registration"]
             agrees = t_report["correspondence"] == s_report["correspondence"]
             m = s_report["metrics"]
-            print(f"| {label} | {len(doc['nodes'])} / {len(doc['edges'])} / {len(doc['visits'])} | "
-                  f"{with_truth['seconds']:.2f} s, {with_truth['peak_mb']:.1f} MB | "
-                  f"{alone['seconds']:.2f} s, {alone['peak_mb']:.1f} MB | {agrees} | "
-                  f"{reg['confidence']:.3f} | "
-                  f"{reg['ambiguous']} | {m['node_f1']:.3f} / {m['edge_f1']:.3f} |")
+            print(
+                f"| {label} | {len(doc['nodes'])} / {len(doc['edges'])} / {len(doc['visits'])} | "
+                f"{with_truth['seconds']:.2f} s, {with_truth['peak_mb']:.1f} MB | "
+                f"{alone['seconds']:.2f} s, {alone['peak_mb']:.1f} MB | {agrees} | "
+                f"{reg['confidence']:.3f} | "
+                f"{reg['ambiguous']} | {m['node_f1']:.3f} / {m['edge_f1']:.3f} |"
+            )
 
         if args.seeds:
             found = survey_agreement(args.seeds)
-            print(f"survey-only registration of {found['maps']} observation-level fused maps: "
-                  f"{found['ambiguous']} ambiguous; of the {found['clear']} others, "
-                  f"{found['clear_agreeing']} "
-                  f"find the truth's correspondence; disagreeing: {found['disagreeing'] or 'none'}")
+            print(
+                f"survey-only registration of {found['maps']} observation-level fused maps: "
+                f"{found['ambiguous']} ambiguous; of the {found['clear']} others, "
+                f"{found['clear_agreeing']} "
+                f"find the truth's correspondence; disagreeing: {found['disagreeing'] or 'none'}"
+            )
 
 
 if __name__ == "__main__":

@@ -71,12 +71,22 @@ from pipetopo.evaluate.assign import assign_headings
 from pipetopo.geometry import detect_exits, exits_profile, stitch
 from pipetopo.geometry.exits_profile import band_profile
 
-CUES = ("darkness", "darkness vs entry", "aspect", "wall contrast", "size vs entry", "rim sectors",
-        "sharpness", "uniformity", "confidence")
+CUES = (
+    "darkness",
+    "darkness vs entry",
+    "aspect",
+    "wall contrast",
+    "size vs entry",
+    "rim sectors",
+    "sharpness",
+    "uniformity",
+    "confidence",
+)
 
 
-def _shape_cues(darkness: np.ndarray, valid: np.ndarray, column: int, horizon: int, width_px: float
-                ) -> tuple[float, float, float]:
+def _shape_cues(
+    darkness: np.ndarray, valid: np.ndarray, column: int, horizon: int, width_px: float
+) -> tuple[float, float, float]:
     """(rim sectors, sharpness, uniformity) of the dark disc centred on (horizon, column).
 
     rim sectors: the fraction of 8 sectors of the ring 1.3-1.8 radii out whose mean darkness is
@@ -94,7 +104,7 @@ def _shape_cues(darkness: np.ndarray, valid: np.ndarray, column: int, horizon: i
     weight = cv2.GaussianBlur(known, (0, 0), sigma)
     with np.errstate(invalid="ignore", divide="ignore"):
         smooth = np.where(weight > 0.5, smooth / weight, np.nan)
-    dy, dx = np.mgrid[row0 - horizon:row1 - horizon, -half:half + 1]
+    dy, dx = np.mgrid[row0 - horizon : row1 - horizon, -half : half + 1]
     r = np.hypot(dy, dx) / radius
     angle = np.arctan2(dy, dx)
 
@@ -125,15 +135,28 @@ def measure_visit(job: tuple[int, str | None, int]) -> dict[str, Any]:
     cv2.setNumThreads(1)
     config = default_config()
     case, scene, visit, pans, axis_offset = render_case(index, photos, seed_base)
-    panorama = stitch.run(visit.images, pans, CAMERA, visit.body_heading_deg, config.stitch, str(index),
-                          pan_logged=case["parallax"], axis_offset_m=axis_offset)
+    panorama = stitch.run(
+        visit.images,
+        pans,
+        CAMERA,
+        visit.body_heading_deg,
+        config.stitch,
+        str(index),
+        pan_logged=case["parallax"],
+        axis_offset_m=axis_offset,
+    )
     entry = float(np.mod(visit.body_heading_deg + 180.0, 360.0))
     without = dataclasses.replace(config.exits, wall_mark_entry_ratio=0.0)
     found = detect_exits.run(panorama, without, entry)
     with_test = detect_exits.run(panorama, config.exits, entry)
     truth = visit.exit_headings_deg
-    result: dict[str, Any] = {"set": seed_base, "index": index, "ok_without": found.count == truth.size,
-                              "ok_with": with_test.count == truth.size, "exits": []}
+    result: dict[str, Any] = {
+        "set": seed_base,
+        "index": index,
+        "ok_without": found.count == truth.size,
+        "ok_with": with_test.count == truth.size,
+        "exits": [],
+    }
     if not found.exits:
         return result
     matched = np.zeros(found.count, dtype=bool)
@@ -142,8 +165,9 @@ def measure_visit(job: tuple[int, str | None, int]) -> dict[str, Any]:
     brightness, _ = band_profile(panorama, config.exits.band_deg, config.exits.min_valid_fraction)
     rows = exits_profile.RowDarkness(panorama, exits_profile.log_floor(brightness))
     darkness, valid = rows.image_darkness()
-    centres = [int(round(float(panorama.heading_column(e.heading_deg)))) % panorama.width
-               for e in found.exits]
+    centres = [
+        int(round(float(panorama.heading_column(e.heading_deg)))) % panorama.width for e in found.exits
+    ]
     widths = [e.width_deg * panorama.px_per_deg for e in found.exits]
     # As the detector's test takes it: None where no exit lies within reach of the entry heading.
     entry_index = exits_profile.entry_exit_index(found.headings_deg, entry)
@@ -157,19 +181,32 @@ def measure_visit(job: tuple[int, str | None, int]) -> dict[str, Any]:
             size_ratio = against_entry = math.nan
         else:
             entry_width = found.exits[entry_index].width_deg
-            size_ratio = (math.tan(math.radians(exit_.width_deg / 2.0))
-                          / math.tan(math.radians(entry_width / 2.0)))
+            size_ratio = math.tan(math.radians(exit_.width_deg / 2.0)) / math.tan(
+                math.radians(entry_width / 2.0)
+            )
             against_entry = exit_darkness[k] / reference if reference > 0 else math.nan
-        result["exits"].append({
-            "set": seed_base, "index": index, "chamber": scene.chamber, "dark": case["dark"],
-            "true": bool(matched[k]), "heading": exit_.heading_deg, "width_deg": exit_.width_deg,
-            "darkness": exit_darkness[k], "darkness vs entry": against_entry,
-            "aspect": rows.extent_px(column, width_px) / width_px,
-            "wall contrast": exits_profile.wall_contrast(darkness, valid, rows.horizon, column, width_px,
-                                                         centres, widths),
-            "size vs entry": size_ratio, "confidence": exit_.confidence,
-            "rim sectors": rim, "sharpness": sharp, "uniformity": uniform,
-        })
+        result["exits"].append(
+            {
+                "set": seed_base,
+                "index": index,
+                "chamber": scene.chamber,
+                "dark": case["dark"],
+                "true": bool(matched[k]),
+                "heading": exit_.heading_deg,
+                "width_deg": exit_.width_deg,
+                "darkness": exit_darkness[k],
+                "darkness vs entry": against_entry,
+                "aspect": rows.extent_px(column, width_px) / width_px,
+                "wall contrast": exits_profile.wall_contrast(
+                    darkness, valid, rows.horizon, column, width_px, centres, widths
+                ),
+                "size vs entry": size_ratio,
+                "confidence": exit_.confidence,
+                "rim sectors": rim,
+                "sharpness": sharp,
+                "uniformity": uniform,
+            }
+        )
     return result
 
 
@@ -179,8 +216,8 @@ def threshold_cost(true_values: np.ndarray, spurious_values: np.ndarray) -> tupl
     spurious_values = spurious_values[np.isfinite(spurious_values)]
     if spurious_values.size == 0:
         return 0, "-"
-    keep_above = int(np.sum(true_values <= spurious_values.max()))   # exits need a value above t
-    keep_below = int(np.sum(true_values >= spurious_values.min()))   # exits need a value below t
+    keep_above = int(np.sum(true_values <= spurious_values.max()))  # exits need a value above t
+    keep_below = int(np.sum(true_values >= spurious_values.min()))  # exits need a value below t
     return (keep_above, "above") if keep_above <= keep_below else (keep_below, "below")
 
 
@@ -188,11 +225,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--visits", type=int, default=300, help="visits per set")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--photos", type=Path, default=SHARED_PHOTOS if SHARED_PHOTOS.is_dir() else None,
-                        help="folder of CCTV frames for the photo-walled sets")
-    parser.add_argument("--sets", nargs="+", default=["90000", "190000", "photos:290000"],
-                        help="seed bases of the sets; 'photos:' before one textures its walls with --photos "
-                             "(default: the benchmark's own, another set, and a CCTV-walled set)")
+    parser.add_argument(
+        "--photos",
+        type=Path,
+        default=SHARED_PHOTOS if SHARED_PHOTOS.is_dir() else None,
+        help="folder of CCTV frames for the photo-walled sets",
+    )
+    parser.add_argument(
+        "--sets",
+        nargs="+",
+        default=["90000", "190000", "photos:290000"],
+        help="seed bases of the sets; 'photos:' before one textures its walls with --photos "
+        "(default: the benchmark's own, another set, and a CCTV-walled set)",
+    )
     parser.add_argument("--dump", type=Path, help="also write every exit's cues to this JSON file")
     add_doc_option(parser)
     args = parser.parse_args()
@@ -213,40 +258,55 @@ def main() -> None:
     spurious = [e for e in exits if not e["true"]]
     with section("exit_cues", not args.no_doc):
         date = datetime.date.today().isoformat()
-        print(f"## Exit cues (`benchmarks/exit_cues.py`, {date}, {platform.machine()}, "
-              f"{os.cpu_count()} cores, "
-              f"Python {platform.python_version()})\n")
-        print(f"{len(jobs)} visits in {len(sets)} sets of {args.visits}; without the wall-mark test, "
-              f"{len(true)} true exits detected and {len(spurious)} spurious:\n")
+        print(
+            f"## Exit cues (`benchmarks/exit_cues.py`, {date}, {platform.machine()}, "
+            f"{os.cpu_count()} cores, "
+            f"Python {platform.python_version()})\n"
+        )
+        print(
+            f"{len(jobs)} visits in {len(sets)} sets of {args.visits}; without the wall-mark test, "
+            f"{len(true)} true exits detected and {len(spurious)} spurious:\n"
+        )
         for e in spurious:
-            print(f"- set {e['set']} visit {e['index']} ({e['chamber']}, {'dark' if e['dark'] else 'lit'}): "
-                  f"{e['heading']:.1f} deg, {e['width_deg']:.1f} deg wide")
+            print(
+                f"- set {e['set']} visit {e['index']} ({e['chamber']}, {'dark' if e['dark'] else 'lit'}): "
+                f"{e['heading']:.1f} deg, {e['width_deg']:.1f} deg wide"
+            )
         print("\nExit count right per set, without / with the wall-mark test (`exits.wall_mark_*`):\n")
         print("| set | visits | without | with |")
         print("|---|---|---|---|")
         for photos, seed_base in sets:
             mine = [v for v in visits if v["set"] == seed_base]
-            print(f"| {seed_base}{' (CCTV walls)' if photos else ''} | {len(mine)} | "
-                  f"{sum(v['ok_without'] for v in mine)} | {sum(v['ok_with'] for v in mine)} |")
-        print("\n| cue | true exits: min / 1st pct / median / max | spurious exits | true exits lost "
-              "by a threshold rejecting every spurious one |")
+            print(
+                f"| {seed_base}{' (CCTV walls)' if photos else ''} | {len(mine)} | "
+                f"{sum(v['ok_without'] for v in mine)} | {sum(v['ok_with'] for v in mine)} |"
+            )
+        print(
+            "\n| cue | true exits: min / 1st pct / median / max | spurious exits | true exits lost "
+            "by a threshold rejecting every spurious one |"
+        )
         print("|---|---|---|---|")
         for cue in CUES:
             values = np.array([e[cue] for e in true], dtype=np.float64)
             finite = values[np.isfinite(values)]
             bad = np.array([e[cue] for e in spurious], dtype=np.float64)
             lost, side = threshold_cost(values, bad)
-            stats = " / ".join(f"{v:.2f}" if v < 1000 else "> 1000"   # a wall with no dark patch
-                               for v in (finite.min(), np.percentile(finite, 1), np.median(finite),
-                                         finite.max()))
-            print(f"| {cue} | {stats} | {', '.join(f'{v:.2f}' for v in bad)} | {lost} of {finite.size} "
-                  f"(keeping exits {side}) |")
+            stats = " / ".join(
+                f"{v:.2f}" if v < 1000 else "> 1000"  # a wall with no dark patch
+                for v in (finite.min(), np.percentile(finite, 1), np.median(finite), finite.max())
+            )
+            print(
+                f"| {cue} | {stats} | {', '.join(f'{v:.2f}' for v in bad)} | {lost} of {finite.size} "
+                f"(keeping exits {side}) |"
+            )
         exits_config = default_config().exits
         ratio, contrast = exits_config.wall_mark_entry_ratio, exits_config.wall_mark_contrast
         under = [e for e in exits if e["darkness vs entry"] < ratio and e["wall contrast"] < contrast]
-        print(f"\nUnder both `wall_mark_entry_ratio` ({ratio}) and `wall_mark_contrast` ({contrast}): "
-              f"{sum(e['true'] for e in under)} of {len(true)} true exits, "
-              f"{sum(not e['true'] for e in under)} of {len(spurious)} spurious.")
+        print(
+            f"\nUnder both `wall_mark_entry_ratio` ({ratio}) and `wall_mark_contrast` ({contrast}): "
+            f"{sum(e['true'] for e in under)} of {len(true)} true exits, "
+            f"{sum(not e['true'] for e in under)} of {len(spurious)} spurious."
+        )
 
 
 if __name__ == "__main__":

@@ -80,8 +80,13 @@ def _opencv_stitcher(images: list[np.ndarray], true_pans: np.ndarray) -> dict[st
     except cv2.error:
         status = -1
     seconds = time.process_time() - start
-    result: dict[str, Any] = {"ok": False, "status_ok": status == cv2.Stitcher_OK, "used": 0,
-                              "seconds": seconds, "yaw_errors": []}
+    result: dict[str, Any] = {
+        "ok": False,
+        "status_ok": status == cv2.Stitcher_OK,
+        "used": 0,
+        "seconds": seconds,
+        "yaw_errors": [],
+    }
     if status != cv2.Stitcher_OK:
         return result
     used = list(np.asarray(stitcher.component()).ravel())
@@ -96,14 +101,17 @@ def _opencv_stitcher(images: list[np.ndarray], true_pans: np.ndarray) -> dict[st
         yaws.append(math.degrees(math.atan2(axis[0], axis[2])))
     yaws_arr = np.array(yaws)
     truth = true_pans[np.array(used)]
-    errors = min((_relative_yaw_error(sign * yaws_arr, truth) for sign in (1.0, -1.0)),
-                 key=lambda e: float(np.median(e)))
+    errors = min(
+        (_relative_yaw_error(sign * yaws_arr, truth) for sign in (1.0, -1.0)),
+        key=lambda e: float(np.median(e)),
+    )
     result.update(ok=True, yaw_errors=[float(e) for e in errors])
     return result
 
 
-def render_case(index: int, photos: str | None = None, seed_base: int | None = None
-                ) -> tuple[dict[str, Any], Any, Any, np.ndarray, float]:
+def render_case(
+    index: int, photos: str | None = None, seed_base: int | None = None
+) -> tuple[dict[str, Any], Any, Any, np.ndarray, float]:
     """Visit ``index`` of the benchmark's mix (``photos``: the CCTV-walled set, other seeds;
     ``seed_base``: yet other seeds, for sets to check a change on that it was not made on).
 
@@ -118,8 +126,16 @@ def render_case(index: int, photos: str | None = None, seed_base: int | None = N
     settings = darker(config.render, 0.1, 3.0) if case["dark"] else config.render
     settings = dataclasses.replace(settings, wall_photos=photos)
     axis_offset = 0.03 if case["parallax"] else 0.0
-    visit = render_visit(rng, scene, CAMERA, settings, images=case["images"], off_centre_m=0.03,
-                         axis_offset_m=axis_offset, pan_sigma_deg=0.3)
+    visit = render_visit(
+        rng,
+        scene,
+        CAMERA,
+        settings,
+        images=case["images"],
+        off_centre_m=0.03,
+        axis_offset_m=axis_offset,
+        pan_sigma_deg=0.3,
+    )
     if case["parallax"]:
         pans = visit.true_pans_deg + rng.normal(0.0, 0.05, visit.true_pans_deg.size)
     else:
@@ -134,15 +150,29 @@ def run_visit(index: int, photos: str | None = None) -> dict[str, Any]:
     config = default_config()
     case, scene, visit, pans, axis_offset = render_case(index, photos)
     truth = visit.exit_headings_deg
-    out: dict[str, Any] = {"index": index, **case, "chamber": scene.chamber, "exits": int(truth.size),
-                           "methods": {}, "photos": bool(photos)}
+    out: dict[str, Any] = {
+        "index": index,
+        **case,
+        "chamber": scene.chamber,
+        "exits": int(truth.size),
+        "methods": {},
+        "photos": bool(photos),
+    }
     panoramas: dict[str, Any] = {}
     for stitch_method in ("cylinder",) if photos else ("cylinder", "thesis"):
         stitch_config = dataclasses.replace(config.stitch, method=stitch_method)
         start = time.process_time()
         try:
-            panorama = stitch.run(visit.images, pans, CAMERA, visit.body_heading_deg, stitch_config,
-                                  str(index), pan_logged=case["parallax"], axis_offset_m=axis_offset)
+            panorama = stitch.run(
+                visit.images,
+                pans,
+                CAMERA,
+                visit.body_heading_deg,
+                stitch_config,
+                str(index),
+                pan_logged=case["parallax"],
+                axis_offset_m=axis_offset,
+            )
         except StageError as err:
             panorama = err
         panoramas[stitch_method] = (panorama, time.process_time() - start)
@@ -160,9 +190,13 @@ def run_visit(index: int, photos: str | None = None) -> dict[str, Any]:
         errors, missed, spurious = heading_errors(np.array(found.headings_deg), truth)
         yaw = np.abs(np.array(panorama.image_yaw_deg) - visit.true_pans_deg)
         out["methods"][name] = {
-            "count_ok": missed == 0 and spurious == 0, "missed": missed, "spurious": spurious,
-            "errors": [float(e) for e in errors], "yaw_errors": [float(e) for e in yaw],
-            "residual": float(panorama.loop_residual_deg), "seconds": stitch_seconds + exits_seconds,
+            "count_ok": missed == 0 and spurious == 0,
+            "missed": missed,
+            "spurious": spurious,
+            "errors": [float(e) for e in errors],
+            "yaw_errors": [float(e) for e in yaw],
+            "residual": float(panorama.loop_residual_deg),
+            "seconds": stitch_seconds + exits_seconds,
         }
     if not photos:
         out["opencv"] = _opencv_stitcher(visit.images, visit.true_pans_deg)
@@ -177,18 +211,35 @@ def time_large(visits: int) -> dict[str, float]:
     times = []
     for index in range(visits):
         rng = np.random.default_rng(7_000 + index)
-        visit = render_visit(rng, random_scene(rng), camera, config.render, images=12, off_centre_m=0.03,
-                             axis_offset_m=0.03 if index % 2 else 0.0)
+        visit = render_visit(
+            rng,
+            random_scene(rng),
+            camera,
+            config.render,
+            images=12,
+            off_centre_m=0.03,
+            axis_offset_m=0.03 if index % 2 else 0.0,
+        )
         for _ in range(2):
             start = time.process_time()
-            panorama = stitch.run(visit.images, visit.true_pans_deg, camera, 0.0, config.stitch,
-                                  pan_logged=bool(index % 2), axis_offset_m=0.03 if index % 2 else 0.0)
+            panorama = stitch.run(
+                visit.images,
+                visit.true_pans_deg,
+                camera,
+                0.0,
+                config.stitch,
+                pan_logged=bool(index % 2),
+                axis_offset_m=0.03 if index % 2 else 0.0,
+            )
             detect_exits.run(panorama, config.exits, 180.0)
             times.append((index % 2, time.process_time() - start))
     centred = [t for p, t in times if not p] or [math.nan]
     offset = [t for p, t in times if p] or [math.nan]
-    return {"centred_median": float(np.median(centred)), "offset_median": float(np.median(offset)),
-            "all_median": float(np.median([t for _, t in times]))}
+    return {
+        "centred_median": float(np.median(centred)),
+        "offset_median": float(np.median(offset)),
+        "all_median": float(np.median([t for _, t in times])),
+    }
 
 
 def _stats(values: list[float]) -> str:
@@ -236,13 +287,18 @@ def breakdown(results: list[dict[str, Any]], stitcher: bool = True) -> list[str]
     name = next(iter(METHODS))
     groups = {
         "all visits": lambda r: True,
-        "6 images": lambda r: r["images"] == 6, "12 images": lambda r: r["images"] == 12,
-        "36 images": lambda r: r["images"] == 36, "dark and noisy": lambda r: r["dark"],
-        "normal light": lambda r: not r["dark"], "fitting": lambda r: r["chamber"] == "fitting",
-        "manhole": lambda r: r["chamber"] == "manhole", "45° branch": lambda r: r["branch_45"],
+        "6 images": lambda r: r["images"] == 6,
+        "12 images": lambda r: r["images"] == 12,
+        "36 images": lambda r: r["images"] == 36,
+        "dark and noisy": lambda r: r["dark"],
+        "normal light": lambda r: not r["dark"],
+        "fitting": lambda r: r["chamber"] == "fitting",
+        "manhole": lambda r: r["chamber"] == "manhole",
+        "45° branch": lambda r: r["branch_45"],
         "axis offset 3 cm, logged pans": lambda r: r["parallax"],
         "centred optics, nominal pans": lambda r: not r["parallax"],
-        "1 exit (dead end)": lambda r: r["exits"] == 1, "5 exits": lambda r: r["exits"] == 5,
+        "1 exit (dead end)": lambda r: r["exits"] == 1,
+        "5 exits": lambda r: r["exits"] == 5,
     }
     lines = [
         "| default, by condition | visits | exit count correct | heading error median / p95 / max (deg) "
@@ -258,8 +314,10 @@ def breakdown(results: list[dict[str, Any]], stitcher: bool = True) -> list[str]
         if not chosen:
             continue
         yaw_text = f"{np.median(yaws):.2f} / {np.percentile(yaws, 95):.2f}" if yaws.size else "-"
-        line = (f"| {label} | {len(chosen)} | {count} ({100 * count / len(chosen):.1f} %) "
-                f"| {_stats(errors)} | {yaw_text} |")
+        line = (
+            f"| {label} | {len(chosen)} | {count} ({100 * count / len(chosen):.1f} %) "
+            f"| {_stats(errors)} | {yaw_text} |"
+        )
         if stitcher:
             line += f" {sum(r['opencv']['ok'] for r in chosen)}/{len(chosen)} |"
         lines.append(line)
@@ -271,9 +329,13 @@ def main() -> None:
     parser.add_argument("--visits", type=int, default=300)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--large", type=int, default=6, help="640x480 visits to time")
-    parser.add_argument("--photos", type=Path, default=SHARED_PHOTOS if SHARED_PHOTOS.is_dir() else None,
-                        help="folder of real CCTV frames for a run on walls with their texture "
-                             "(default: ../shared/data/sewer-cctv where present)")
+    parser.add_argument(
+        "--photos",
+        type=Path,
+        default=SHARED_PHOTOS if SHARED_PHOTOS.is_dir() else None,
+        help="folder of real CCTV frames for a run on walls with their texture "
+        "(default: ../shared/data/sewer-cctv where present)",
+    )
     parser.add_argument("--photo-visits", type=int, default=100)
     add_doc_option(parser)
     args = parser.parse_args()
@@ -281,36 +343,47 @@ def main() -> None:
     # Fresh worker processes: forking after OpenCV has started its threads can deadlock.
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
         results = pool.map(run_visit, range(args.visits), chunksize=4)
-        photo_results = pool.starmap(run_visit, [(i, str(args.photos)) for i in range(args.photo_visits)],
-                                     chunksize=4) if args.photos else []
+        photo_results = (
+            pool.starmap(run_visit, [(i, str(args.photos)) for i in range(args.photo_visits)], chunksize=4)
+            if args.photos
+            else []
+        )
     name = next(iter(METHODS))
     for r in results + photo_results:
         row = r["methods"][name]
         if "failed" in row or not row["count_ok"]:
             kind = "photo-textured visit" if r["photos"] else "visit"
-            print(f"default wrong: {kind} {r['index']} {r['chamber']} {r['exits']} exits, {r['images']} "
-                  f"images, dark {r['dark']}: missed {row.get('missed')}, spurious {row.get('spurious')}",
-                  file=sys.stderr)
+            print(
+                f"default wrong: {kind} {r['index']} {r['chamber']} {r['exits']} exits, {r['images']} "
+                f"images, dark {r['dark']}: missed {row.get('missed')}, spurious {row.get('spurious')}",
+                file=sys.stderr,
+            )
     large = time_large(args.large)
     elapsed = time.perf_counter() - started
     with section("geometry", not args.no_doc):
         date = datetime.date.today().isoformat()
-        print(f"## Geometry: stitching and exits (`benchmarks/geometry.py`, {date}, {platform.machine()}, "
-              f"{os.cpu_count()} cores, 1 core per visit, Python {platform.python_version()}, "
-              f"OpenCV {cv2.__version__})\n")
+        print(
+            f"## Geometry: stitching and exits (`benchmarks/geometry.py`, {date}, {platform.machine()}, "
+            f"{os.cpu_count()} cores, 1 core per visit, Python {platform.python_version()}, "
+            f"OpenCV {cv2.__version__})\n"
+        )
         print("\n".join(table(results)))
         print()
         print("\n".join(breakdown(results)))
         print()
         if photo_results:
-            print(f"The default on {len(photo_results)} more visits (other seeds, the same mix) whose walls "
-                  f"carry the texture of real CCTV frames ({args.photos.name}, `render.wall_photos`):\n")
+            print(
+                f"The default on {len(photo_results)} more visits (other seeds, the same mix) whose walls "
+                f"carry the texture of real CCTV frames ({args.photos.name}, `render.wall_photos`):\n"
+            )
             print("\n".join(breakdown(photo_results, stitcher=False)))
             print()
-        print(f"Default stitch + exits per 12-image 640x480 visit, one core: median "
-              f"{large['all_median']:.3f} s "
-              f"(centred optics {large['centred_median']:.3f} s; 3 cm axis offset, with the parallax radius "
-              f"search, {large['offset_median']:.3f} s). Benchmark wall time {elapsed:.0f} s.")
+        print(
+            f"Default stitch + exits per 12-image 640x480 visit, one core: median "
+            f"{large['all_median']:.3f} s "
+            f"(centred optics {large['centred_median']:.3f} s; 3 cm axis offset, with the parallax radius "
+            f"search, {large['offset_median']:.3f} s). Benchmark wall time {elapsed:.0f} s."
+        )
 
 
 if __name__ == "__main__":

@@ -83,14 +83,20 @@ def main() -> None:
         _, images_peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
     with section("ingest", not args.no_doc):
-        print(f"## Ingest ({date.today().isoformat()}, {platform.processor() or platform.machine()}, "
-              f"{os.cpu_count()} cores, Python {platform.python_version()})\n")
-        print("| images | visits | IMU rows | load_mission s | peak memory MB | without IMU: s | "
-              "peak MB | bytes/image | inspect summary s |")
+        print(
+            f"## Ingest ({date.today().isoformat()}, {platform.processor() or platform.machine()}, "
+            f"{os.cpu_count()} cores, Python {platform.python_version()})\n"
+        )
+        print(
+            "| images | visits | IMU rows | load_mission s | peak memory MB | without IMU: s | "
+            "peak MB | bytes/image | inspect summary s |"
+        )
         print("|---|---|---|---|---|---|---|---|---|")
-        print(f"| {n_images} | {args.visits} | {imu_rows} | {load_s:.2f} | {peak / 1e6:.1f} | "
-              f"{images_only_s:.2f} | {images_peak / 1e6:.1f} | {images_peak / n_images:.0f} | "
-              f"{inspect_s:.2f} |")
+        print(
+            f"| {n_images} | {args.visits} | {imu_rows} | {load_s:.2f} | {peak / 1e6:.1f} | "
+            f"{images_only_s:.2f} | {images_peak / 1e6:.1f} | {images_peak / n_images:.0f} | "
+            f"{inspect_s:.2f} |"
+        )
 
 
 if __name__ == "__main__":

@@ -49,7 +49,7 @@ REPO = Path(__file__).resolve().parents[1]
 CCTV = REPO.parent / "shared" / "data" / "sewer-cctv"
 CONFIDENCES = (0.3, 0.5, 0.7, 0.8, 0.9)
 SEPARATIONS = (6.0, 10.0, 14.0)
-PREFIX = 0.6   # the share of a route kept for the partial-exploration maps
+PREFIX = 0.6  # the share of a route kept for the partial-exploration maps
 
 
 def specs(tune: int, held_out: int, junctions: int, pairs: int) -> list[dict[str, Any]]:
@@ -57,8 +57,16 @@ def specs(tune: int, held_out: int, junctions: int, pairs: int) -> list[dict[str
     for group, base, count in (("tune", 2000, tune), ("held-out", 3000, held_out)):
         for k in range(count):
             walls = "cctv" if k % 2 and CCTV.is_dir() else "stains"
-            rows.append({"group": group, "seed": base + k, "junctions": junctions,
-                         "loops": 1 if k % 3 == 0 else 0, "walls": walls, "pairs": pairs})
+            rows.append(
+                {
+                    "group": group,
+                    "seed": base + k,
+                    "junctions": junctions,
+                    "loops": 1 if k % 3 == 0 else 0,
+                    "walls": walls,
+                    "pairs": pairs,
+                }
+            )
     return rows
 
 
@@ -107,8 +115,12 @@ def paired_layout(junctions: int, loops: int, seed: int, pairs: int) -> Layout:
             if min(abs((new - h + 180.0) % 360.0 - 180.0) for h in headings) < 19.0:
                 continue
             length = float(rng.uniform(3.0, 4.5))
-            end = Node(f"X{added}", node.x + length * math.cos(math.radians(new)),
-                       node.y + length * math.sin(math.radians(new)), "dead_end")
+            end = Node(
+                f"X{added}",
+                node.x + length * math.cos(math.radians(new)),
+                node.y + length * math.sin(math.radians(new)),
+                "dead_end",
+            )
             grown = make_layout(layout.name, nodes, pipes)
             if _clear(grown, node, end, 0.8):
                 nodes.append(end)
@@ -120,8 +132,11 @@ def paired_layout(junctions: int, loops: int, seed: int, pairs: int) -> Layout:
 
 
 def _config(spec: dict[str, Any]):
-    overrides = {"render": {"texture_contrast": 2.6}} if spec["walls"] == "stains" else {
-        "render": {"wall_photos": str(CCTV)}}
+    overrides = (
+        {"render": {"texture_contrast": 2.6}}
+        if spec["walls"] == "stains"
+        else {"render": {"wall_photos": str(CCTV)}}
+    )
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as handle:
         yaml.safe_dump(overrides, handle)
     try:
@@ -137,38 +152,58 @@ def _score(topomap, layout, truth, before: bool = False) -> dict[str, Any]:
     for row in score.report["nodes"]:
         if row["exit_count"] != row["layout_exit_count"]:
             node = nodes[row["id"]]
-            wrong.append({"node": row["id"], "layout_node": row["layout_node"], "visits": len(node.visits),
-                          "layout_exits": row["layout_exit_count"],
-                          "exits": [[round(e.heading_deg, 1), e.pipe, e.seen, round(e.confidence, 3)]
-                                    for e in node.exits],
-                          "uncounted": [[round(e.heading_deg, 1), e.seen, round(e.confidence, 3)]
-                                       for e in node.uncounted_exits]})
-    return {"nodes": score.nodes, "exit_count_correct": score.exit_count_correct,
-            "visits_correct": score.visits_correct, "visits": score.visits,
-            "unexplored": 0 if before else len(topomap.unexplored_exits), "wrong": wrong}
+            wrong.append(
+                {
+                    "node": row["id"],
+                    "layout_node": row["layout_node"],
+                    "visits": len(node.visits),
+                    "layout_exits": row["layout_exit_count"],
+                    "exits": [
+                        [round(e.heading_deg, 1), e.pipe, e.seen, round(e.confidence, 3)] for e in node.exits
+                    ],
+                    "uncounted": [
+                        [round(e.heading_deg, 1), e.seen, round(e.confidence, 3)]
+                        for e in node.uncounted_exits
+                    ],
+                }
+            )
+    return {
+        "nodes": score.nodes,
+        "exit_count_correct": score.exit_count_correct,
+        "visits_correct": score.visits_correct,
+        "visits": score.visits,
+        "unexplored": 0 if before else len(topomap.unexplored_exits),
+        "wrong": wrong,
+    }
 
 
 def _old_build_map():
     """build_map as it was before issue 16 (git HEAD~ of this change is not needed: the old rule
     is identification's exits with the seen-at-half-the-visits cut)."""
+
     def run(identification, observations, config, identify_config, name):
         topomap = build_map.run(identification, observations, config, identify_config, name)
         state = {n.id: n for n in identification.nodes}
         nodes = []
         for node, node_id in zip(topomap.nodes, sorted(state), strict=True):
             s = state[node_id]
-            kept = [k for k in range(len(s.exit_cos))
-                    if s.exit_pipe[k] != -1 or s.exit_seen[k] >= 0.5 * len(s.visits)]
+            kept = [
+                k
+                for k in range(len(s.exit_cos))
+                if s.exit_pipe[k] != -1 or s.exit_seen[k] >= 0.5 * len(s.visits)
+            ]
             exits = tuple(build_map.MapExit(h, None, 1) for h in (s.exits_deg[k] for k in kept))
             nodes.append(dataclasses.replace(node, exits=exits, uncounted_exits=()))
         return dataclasses.replace(topomap, nodes=tuple(nodes))
+
     return run
 
 
 def benchmark_specs() -> list[dict[str, Any]]:
     """The mapping benchmark's 24 random missions and its EPANET layouts (benchmarks.mapping)."""
-    return [{"group": "benchmark", **spec}
-            for spec in mapping.mission_specs(False) + mapping.epanet_specs(False)]
+    return [
+        {"group": "benchmark", **spec} for spec in mapping.mission_specs(False) + mapping.epanet_specs(False)
+    ]
 
 
 def _name(spec: dict[str, Any]) -> str:
@@ -185,8 +220,9 @@ def _geometry(spec: dict[str, Any], config, layout: Layout, cache: Path | None):
         mission = load_mission(Path(folder) / "mission", config.mission)
         truth = yaml.safe_load((Path(folder) / "mission" / "truth.yaml").read_text())
         geometry = process_visits(mission, config, None)
-    reduced = [None if g.panorama is None else mission_map.describe_visit(g.panorama, config)
-               for g in geometry]
+    reduced = [
+        None if g.panorama is None else mission_map.describe_visit(g.panorama, config) for g in geometry
+    ]
     result = (mission, reduced, [g.exits for g in geometry], truth)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -198,16 +234,30 @@ def _variants(mission, reduced, exits, config, layout, truth, explored: str) -> 
     """Before, and every setting of the grid, on one mission (or mission prefix)."""
     config = dataclasses.replace(config, map=dataclasses.replace(config.map, explored=explored))
     result = mission_map.run(mission, reduced, exits, config)
-    confidences = [() if found is None else tuple(c for _, c in sorted(
-        (float(e.heading_deg) % 360.0, float(e.confidence)) for e in found.exits)) for found in exits]
-    rows = {"before": _score(_old_build_map()(result.identification, result.observations, config.map,
-                                              config.identify, "m"), layout, truth, True)}
+    confidences = [
+        ()
+        if found is None
+        else tuple(
+            c for _, c in sorted((float(e.heading_deg) % 360.0, float(e.confidence)) for e in found.exits)
+        )
+        for found in exits
+    ]
+    rows = {
+        "before": _score(
+            _old_build_map()(result.identification, result.observations, config.map, config.identify, "m"),
+            layout,
+            truth,
+            True,
+        )
+    }
     for confidence in CONFIDENCES:
         for separation in SEPARATIONS:
-            chosen = dataclasses.replace(config.map, exit_min_confidence=confidence,
-                                         split_min_separation_deg=separation)
-            topomap = build_map.run(result.identification, result.observations, chosen, config.identify, "m",
-                                    confidences)
+            chosen = dataclasses.replace(
+                config.map, exit_min_confidence=confidence, split_min_separation_deg=separation
+            )
+            topomap = build_map.run(
+                result.identification, result.observations, chosen, config.identify, "m", confidences
+            )
             rows[f"{confidence}|{separation}"] = _score(topomap, layout, truth)
     return {"rows": rows, "detections": _detection_confidences(result, confidences)}
 
@@ -218,8 +268,13 @@ def run_mission(spec: dict[str, Any], cache: Path | None = None) -> dict[str, An
     else:
         config = _config(spec)
         layout = paired_layout(spec["junctions"], spec["loops"], spec["seed"], spec["pairs"])
-    close = sum(1 for n in layout.nodes for a in layout.exits_deg(n.id) for b in layout.exits_deg(n.id)
-                if a < b and min(b - a, 360 - (b - a)) < 32.0)
+    close = sum(
+        1
+        for n in layout.nodes
+        for a in layout.exits_deg(n.id)
+        for b in layout.exits_deg(n.id)
+        if a < b and min(b - a, 360 - (b - a)) < 32.0
+    )
     start = time.perf_counter()
     mission, reduced, exits, truth = _geometry(spec, config, layout, cache)
     seconds = time.perf_counter() - start
@@ -227,10 +282,17 @@ def run_mission(spec: dict[str, Any], cache: Path | None = None) -> dict[str, An
     # The first PREFIX of the route: pipes left unexplored, whose exits the map must still count.
     n = max(2, int(PREFIX * len(mission.visits)))
     part = dataclasses.replace(mission, visits=mission.visits[:n])
-    prefix = _variants(part, reduced[:n], exits[:n], config, layout, truth | {"visits": truth["visits"][:n]},
-                       "partial")
-    return {"spec": spec, "close_pairs": close, "seconds": seconds, "rows": whole["rows"],
-            "detections": whole["detections"], "prefix_rows": prefix["rows"]}
+    prefix = _variants(
+        part, reduced[:n], exits[:n], config, layout, truth | {"visits": truth["visits"][:n]}, "partial"
+    )
+    return {
+        "spec": spec,
+        "close_pairs": close,
+        "seconds": seconds,
+        "rows": whole["rows"],
+        "detections": whole["detections"],
+        "prefix_rows": prefix["rows"],
+    }
 
 
 def _detection_confidences(result, confidences) -> dict[str, list[float]]:
@@ -239,8 +301,9 @@ def _detection_confidences(result, confidences) -> dict[str, list[float]]:
     these missions that drive every pipe)."""
     split: dict[str, list[float]] = {"driven": [], "undriven": []}
     for state in result.identification.nodes:
-        values = map_exits._confidences(state, result.observations, result.identification.decisions,
-                                        confidences)
+        values = map_exits._confidences(
+            state, result.observations, result.identification.decisions, confidences
+        )
         for k, value in enumerate(values):
             if state.exit_seen[k] > 0:
                 split["driven" if state.exit_pipe[k] != -1 else "undriven"].append(round(value, 3))
@@ -261,8 +324,17 @@ def totals(missions: list[dict[str, Any]], group: str, which: str = "rows") -> d
         if m["spec"]["group"] != group or "error" in m:
             continue
         for key, row in m[which].items():
-            t = out.setdefault(key, {"missions": 0, "nodes": 0, "exit_count_correct": 0, "visits": 0,
-                                     "visits_correct": 0, "unexplored": 0})
+            t = out.setdefault(
+                key,
+                {
+                    "missions": 0,
+                    "nodes": 0,
+                    "exit_count_correct": 0,
+                    "visits": 0,
+                    "visits_correct": 0,
+                    "unexplored": 0,
+                },
+            )
             t["missions"] += 1
             for k in ("nodes", "exit_count_correct", "visits", "visits_correct", "unexplored"):
                 t[k] += row[k]
@@ -280,13 +352,18 @@ def main() -> None:
     parser.add_argument("--junctions", type=int, default=12)
     parser.add_argument("--pairs", type=int, default=3, help="merged pipe pairs added per layout")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--benchmark-missions", action="store_true",
-                        help="also the mapping benchmark's missions (its 24 random ones and EPANET layouts)")
+    parser.add_argument(
+        "--benchmark-missions",
+        action="store_true",
+        help="also the mapping benchmark's missions (its 24 random ones and EPANET layouts)",
+    )
     parser.add_argument("--out", type=Path)
-    parser.add_argument("--cached-only", action="store_true",
-                        help="only the missions whose geometry --cache already holds")
-    parser.add_argument("--cache", type=Path,
-                        help="keep each mission's geometry here (reruns skip rendering)")
+    parser.add_argument(
+        "--cached-only", action="store_true", help="only the missions whose geometry --cache already holds"
+    )
+    parser.add_argument(
+        "--cache", type=Path, help="keep each mission's geometry here (reruns skip rendering)"
+    )
     add_doc_option(parser)
     args = parser.parse_args()
     started = time.perf_counter()
@@ -306,23 +383,44 @@ def main() -> None:
     default = "0.5|10.0"
     # Chosen on the tune seeds: most right exit counts over whole routes and prefixes, then the
     # setting nearest the default (ties broken towards it).
-    best = max(settings, key=lambda k: (
-        whole["tune"][k]["exit_count_correct"] + prefix["tune"][k]["exit_count_correct"],
-        -abs(float(k.split("|")[0]) - 0.5), -abs(float(k.split("|")[1]) - 10.0))) if settings else default
-    result = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
-              "date": time.strftime("%Y-%m-%d"), "whole": whole, "prefix": prefix, "chosen": best,
-              "missions": missions, "seconds": time.perf_counter() - started}
+    best = (
+        max(
+            settings,
+            key=lambda k: (
+                whole["tune"][k]["exit_count_correct"] + prefix["tune"][k]["exit_count_correct"],
+                -abs(float(k.split("|")[0]) - 0.5),
+                -abs(float(k.split("|")[1]) - 10.0),
+            ),
+        )
+        if settings
+        else default
+    )
+    result = {
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+        "date": time.strftime("%Y-%m-%d"),
+        "whole": whole,
+        "prefix": prefix,
+        "chosen": best,
+        "missions": missions,
+        "seconds": time.perf_counter() - started,
+    }
     if args.out:
         args.out.write_text(json.dumps(result, indent=2))
     with section("map-exits", not args.no_doc):
-        print(f"## Exits judged at the map (`python -m benchmarks.map_exits`, {time.strftime('%Y-%m-%d')}, "
-              f"{platform.machine()}, {os.cpu_count()} cores shared with other work)\n")
-        print("Node exit counts at the map against the layout; whole routes (every pipe driven, "
-              f"`map.explored: auto`) and their first {PREFIX:.0%} (`partial`: undriven pipes must be "
-              "counted from the detections). Settings: `map.exit_min_confidence`, "
-              "`map.split_min_separation_deg`; before: the map of before issue 16.\n")
-        print("| missions | setting | missions | whole: map nodes | whole: exit count right | "
-              "whole: unexplored exits | prefix: map nodes | prefix: exit count right |")
+        print(
+            f"## Exits judged at the map (`python -m benchmarks.map_exits`, {time.strftime('%Y-%m-%d')}, "
+            f"{platform.machine()}, {os.cpu_count()} cores shared with other work)\n"
+        )
+        print(
+            "Node exit counts at the map against the layout; whole routes (every pipe driven, "
+            f"`map.explored: auto`) and their first {PREFIX:.0%} (`partial`: undriven pipes must be "
+            "counted from the detections). Settings: `map.exit_min_confidence`, "
+            "`map.split_min_separation_deg`; before: the map of before issue 16.\n"
+        )
+        print(
+            "| missions | setting | missions | whole: map nodes | whole: exit count right | "
+            "whole: unexplored exits | prefix: map nodes | prefix: exit count right |"
+        )
         print("|---|---|---|---|---|---|---|---|")
         for group in groups:
             keys = ["before", *settings] if group == "tune" else ["before", default, best]
@@ -330,13 +428,16 @@ def main() -> None:
                 t, q = whole[group].get(key), prefix[group].get(key)
                 if not t:
                     continue
-                print(f"| {group} | {key.replace('|', ', ')} | {t['missions']} | {t['nodes']} | "
-                      f"{_share(t)} | {t['unexplored']} | {q['nodes']} | {_share(q)} |")
+                print(
+                    f"| {group} | {key.replace('|', ', ')} | {t['missions']} | {t['nodes']} | "
+                    f"{_share(t)} | {t['unexplored']} | {q['nodes']} | {_share(q)} |"
+                )
         print()
         for m in missions:
             if "error" in m:
                 print(f"FAILED {m['spec'].get('name', m['spec'])}: {m['error']}")
         print(f"\nchosen on tune seeds: {best}; total {result['seconds']:.0f} s")
+
 
 if __name__ == "__main__":
     main()

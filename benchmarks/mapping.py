@@ -63,16 +63,30 @@ def mission_specs(quick: bool) -> list[dict[str, Any]]:
         loops = max(1, junctions // 10) if k % 3 == 0 else 0
         for p, preset in enumerate(PRESETS):
             seed = 1000 + 10 * k + p
-            specs.append({"name": f"random-{junctions}-{loops}-{preset}", "preset": preset, "seed": seed,
-                          "junctions": junctions, "loops": loops})
+            specs.append(
+                {
+                    "name": f"random-{junctions}-{loops}-{preset}",
+                    "preset": preset,
+                    "seed": seed,
+                    "junctions": junctions,
+                    "loops": loops,
+                }
+            )
     return specs
 
 
 def epanet_specs(quick: bool) -> list[dict[str, Any]]:
     names = ("net1",) if quick else ("net1", "anytown", "net3")
-    return [{"name": f"epanet-{n}", "preset": "sim-realistic", "seed": 7,
-             "layout": str(LAYOUTS / f"epanet-{n}.yaml")}
-            for n in names if (LAYOUTS / f"epanet-{n}.yaml").is_file()]
+    return [
+        {
+            "name": f"epanet-{n}",
+            "preset": "sim-realistic",
+            "seed": 7,
+            "layout": str(LAYOUTS / f"epanet-{n}.yaml"),
+        }
+        for n in names
+        if (LAYOUTS / f"epanet-{n}.yaml").is_file()
+    ]
 
 
 def _layout(spec: dict[str, Any]) -> Layout:
@@ -81,8 +95,15 @@ def _layout(spec: dict[str, Any]) -> Layout:
     return random_layout(spec["junctions"], spec["loops"], spec["seed"])
 
 
-def _score(config: Config, mission: Any, panoramas: list, exits: list, layout: Layout,
-           truth: dict[str, Any], method: str) -> dict[str, Any]:
+def _score(
+    config: Config,
+    mission: Any,
+    panoramas: list,
+    exits: list,
+    layout: Layout,
+    truth: dict[str, Any],
+    method: str,
+) -> dict[str, Any]:
     chosen = dataclasses.replace(config, identify=dataclasses.replace(config.identify, method=method))
     start = time.perf_counter()
     result = mission_map.run(mission, panoramas, exits, chosen)
@@ -90,37 +111,54 @@ def _score(config: Config, mission: Any, panoramas: list, exits: list, layout: L
     score = score_map(result.topomap, layout, truth["visits"], truth["mission_frame"]["heading_deg"])
     survey = survey_registration(result.topomap, layout, score.report, config) if method == "fused" else None
     return {
-        "survey": survey, "map": map_to_dict(result.topomap, {}) if method == "fused" else None,
+        "survey": survey,
+        "map": map_to_dict(result.topomap, {}) if method == "fused" else None,
         "truth_correspondence": score.report["correspondence"],
-        "method": method, "visits": score.visits, "visits_correct": score.visits_correct,
-        "exact": score.exact, "nodes_map": len(result.topomap.nodes), "nodes_true": len(set(truth["visits"])),
-        "exit_errors_deg": list(score.exit_errors_deg), "exit_count_correct": score.exit_count_correct,
-        "length_errors_m": list(score.length_errors_m), "position_rmse_m": score.position_rmse_m,
-        "mapping_s": seconds, "identify_s": result.timings_s["identify"],
+        "method": method,
+        "visits": score.visits,
+        "visits_correct": score.visits_correct,
+        "exact": score.exact,
+        "nodes_map": len(result.topomap.nodes),
+        "nodes_true": len(set(truth["visits"])),
+        "exit_errors_deg": list(score.exit_errors_deg),
+        "exit_count_correct": score.exit_count_correct,
+        "length_errors_m": list(score.length_errors_m),
+        "position_rmse_m": score.position_rmse_m,
+        "mapping_s": seconds,
+        "identify_s": result.timings_s["identify"],
     }
 
 
-def survey_registration(topomap: Any, layout: Layout, with_truth: dict[str, Any],
-                        config: Config) -> dict[str, Any]:
+def survey_registration(
+    topomap: Any, layout: Layout, with_truth: dict[str, Any], config: Config
+) -> dict[str, Any]:
     """The map registered from the survey alone, against the correspondence the truth gives."""
     start = time.perf_counter()
     alone = evaluate(map_to_dict(topomap, {}), layout, config.evaluate)
     reg = alone["registration"]
-    return {"agrees": alone["correspondence"] == with_truth["correspondence"], "ambiguous": reg["ambiguous"],
-            "confidence": reg["confidence"], "seconds": time.perf_counter() - start,
-            "nodes": len(topomap.nodes)}
+    return {
+        "agrees": alone["correspondence"] == with_truth["correspondence"],
+        "ambiguous": reg["ambiguous"],
+        "confidence": reg["confidence"],
+        "seconds": time.perf_counter() - start,
+        "nodes": len(topomap.nodes),
+    }
 
 
 def survey_summary(missions: list[dict[str, Any]]) -> dict[str, Any]:
     """Fused maps whose survey-only registration finds the truth's correspondence, ambiguous ones apart."""
     rows = [(m["spec"]["name"], r["survey"]) for m in missions for r in m["rows"] if r.get("survey")]
     clear = [(name, s) for name, s in rows if not s["ambiguous"]]
-    return {"maps": len(rows), "ambiguous": sum(1 for _, s in rows if s["ambiguous"]),
-            "ambiguous_but_agreeing": sum(1 for _, s in rows if s["ambiguous"] and s["agrees"]),
-            "clear": len(clear), "clear_agreeing": sum(1 for _, s in clear if s["agrees"]),
-            "clear_disagreeing": [name for name, s in clear if not s["agrees"]],
-            "confidence_min_clear": min((s["confidence"] for _, s in clear), default=None),
-            "seconds_max": max((s["seconds"] for _, s in rows), default=None)}
+    return {
+        "maps": len(rows),
+        "ambiguous": sum(1 for _, s in rows if s["ambiguous"]),
+        "ambiguous_but_agreeing": sum(1 for _, s in rows if s["ambiguous"] and s["agrees"]),
+        "clear": len(clear),
+        "clear_agreeing": sum(1 for _, s in clear if s["agrees"]),
+        "clear_disagreeing": [name for name, s in clear if not s["agrees"]],
+        "confidence_min_clear": min((s["confidence"] for _, s in clear), default=None),
+        "seconds_max": max((s["seconds"] for _, s in rows), default=None),
+    }
 
 
 def run_mission(spec: dict[str, Any]) -> dict[str, Any]:
@@ -139,8 +177,14 @@ def run_mission(spec: dict[str, Any]) -> dict[str, Any]:
         panoramas = [g.panorama for g in geometry]
         exits = [g.exits for g in geometry]
         rows = [_score(config, mission, panoramas, exits, layout, truth, m) for m in METHODS]
-    return {"spec": spec, "visits": len(truth["visits"]), "render_s": render_s, "geometry_s": geometry_s,
-            "geometry_failures": sum(1 for g in geometry if g.error), "rows": rows}
+    return {
+        "spec": spec,
+        "visits": len(truth["visits"]),
+        "render_s": render_s,
+        "geometry_s": geometry_s,
+        "geometry_failures": sum(1 for g in geometry if g.error),
+        "rows": rows,
+    }
 
 
 def run_mission_safely(spec: dict[str, Any]) -> dict[str, Any]:
@@ -168,8 +212,17 @@ def epanet_observation_level(quick: bool) -> list[dict[str, Any]]:
             chosen = dataclasses.replace(config.identify, method=method)
             result = identify.run(sim.observations, chosen, sim.appearance)
             correct, exact = synthetic.score_assignment(sim.truth, result.assignment)
-            rows.append({"layout": name, "method": method, "visits": len(route), "visits_correct": correct,
-                         "exact": exact, "nodes_map": len(result.nodes), "nodes_true": len(set(sim.truth))})
+            rows.append(
+                {
+                    "layout": name,
+                    "method": method,
+                    "visits": len(route),
+                    "visits_correct": correct,
+                    "exact": exact,
+                    "nodes_map": len(result.nodes),
+                    "nodes_true": len(set(sim.truth)),
+                }
+            )
     return rows
 
 
@@ -203,8 +256,16 @@ def scaling(quick: bool) -> list[dict[str, Any]]:
             build_map.run(result, sim.observations, config.map, config.identify)
             best = min(best, time.perf_counter() - start)
         correct, exact = synthetic.score_assignment(sim.truth, result.assignment)
-        rows.append({"case": name, "visits": len(route), "ms_per_visit": 1000 * best / len(route),
-                     "visits_correct": correct, "exact": exact, "hypotheses_max": result.hypotheses_max})
+        rows.append(
+            {
+                "case": name,
+                "visits": len(route),
+                "ms_per_visit": 1000 * best / len(route),
+                "visits_correct": correct,
+                "exact": exact,
+                "hypotheses_max": result.hypotheses_max,
+            }
+        )
     return rows
 
 
@@ -212,13 +273,15 @@ def _summarise(missions: list[dict[str, Any]], key: str) -> dict[str, dict[str, 
     table: dict[str, dict[str, Any]] = {}
     for method in METHODS:
         for group in sorted({m["spec"][key] for m in missions}):
-            rows = [r for m in missions if m["spec"][key] == group
-                    for r in m["rows"] if r["method"] == method]
+            rows = [
+                r for m in missions if m["spec"][key] == group for r in m["rows"] if r["method"] == method
+            ]
             exits = np.concatenate([r["exit_errors_deg"] for r in rows]) if rows else np.array([])
             lengths = np.concatenate([r["length_errors_m"] for r in rows]) if rows else np.array([])
             visits = sum(r["visits"] for r in rows)
             table[f"{group}|{method}"] = {
-                "missions": len(rows), "visits": visits,
+                "missions": len(rows),
+                "visits": visits,
                 "visits_correct_pct": 100.0 * sum(r["visits_correct"] for r in rows) / max(visits, 1),
                 "exact_pct": 100.0 * sum(r["exact"] for r in rows) / max(len(rows), 1),
                 "nodes_map": sum(r["nodes_map"] for r in rows),
@@ -235,19 +298,23 @@ def _summarise(missions: list[dict[str, Any]], key: str) -> dict[str, dict[str, 
 
 
 def markdown(summary: dict[str, dict[str, Any]], title: str) -> str:
-    lines = [f"| {title} | method | missions | visits | visits correct | maps exact | nodes (map/true) | "
-             "exit counts right | exit err median / p95 | pipe length err median | position RMSE median | "
-             "mapping ms/visit |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"| {title} | method | missions | visits | visits correct | maps exact | nodes (map/true) | "
+        "exit counts right | exit err median / p95 | pipe length err median | position RMSE median | "
+        "mapping ms/visit |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for key, s in summary.items():
         group, method = key.split("|")
-        lines.append(f"| {group} | {method} | {s['missions']} | {s['visits']} | "
-                     f"{s['visits_correct_pct']:.1f} % | {s['exact_pct']:.0f} % | "
-                     f"{s['nodes_map']}/{s['nodes_true']} | "
-                     f"{s['exit_counts_right']}/{s['nodes_map']} | "
-                     f"{s['exit_median_deg']:.2f}° / {s['exit_p95_deg']:.2f}° | "
-                     f"{100 * s['length_median_m']:.1f} cm | "
-                     f"{100 * s['position_rmse_median_m']:.1f} cm | {s['ms_per_visit']:.1f} |")
+        lines.append(
+            f"| {group} | {method} | {s['missions']} | {s['visits']} | "
+            f"{s['visits_correct_pct']:.1f} % | {s['exact_pct']:.0f} % | "
+            f"{s['nodes_map']}/{s['nodes_true']} | "
+            f"{s['exit_counts_right']}/{s['nodes_map']} | "
+            f"{s['exit_median_deg']:.2f}° / {s['exit_p95_deg']:.2f}° | "
+            f"{100 * s['length_median_m']:.1f} cm | "
+            f"{100 * s['position_rmse_median_m']:.1f} cm | {s['ms_per_visit']:.1f} |"
+        )
     return "\n".join(lines)
 
 
@@ -256,11 +323,17 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="A few small missions only.")
     parser.add_argument("--out", type=Path, help="Write every result as JSON here.")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    parser.add_argument("--observation-only", action="store_true",
-                        help="Only the observation-level parts (EPANET identification and scaling).")
-    parser.add_argument("--only", metavar="SUBSTRING",
-                        help="Only the rendered missions whose name holds SUBSTRING (e.g. sim-hard); "
-                        "skips the observation-level parts.")
+    parser.add_argument(
+        "--observation-only",
+        action="store_true",
+        help="Only the observation-level parts (EPANET identification and scaling).",
+    )
+    parser.add_argument(
+        "--only",
+        metavar="SUBSTRING",
+        help="Only the rendered missions whose name holds SUBSTRING (e.g. sim-hard); "
+        "skips the observation-level parts.",
+    )
     add_doc_option(parser)
     args = parser.parse_args()
     started = time.perf_counter()
@@ -279,8 +352,12 @@ def main() -> None:
     scale = [] if args.only else scaling(args.quick)
     observation_epanet = [] if args.only else epanet_observation_level(args.quick)
     result = {
-        "machine": {"platform": platform.platform(), "machine": platform.machine(), "cpus": os.cpu_count(),
-                    "python": platform.python_version()},
+        "machine": {
+            "platform": platform.platform(),
+            "machine": platform.machine(),
+            "cpus": os.cpu_count(),
+            "python": platform.python_version(),
+        },
         "date": time.strftime("%Y-%m-%d"),
         "by_preset": _summarise(random_missions, "preset"),
         "epanet": _summarise(epanet, "name") if epanet else {},
@@ -288,17 +365,26 @@ def main() -> None:
         "survey_registration": survey_summary(missions),
         "epanet_observation_level": observation_epanet,
         "failed": [{"spec": m["spec"], "error": m["error"]} for m in failed],
-        "missions": [{k: v for k, v in m.items() if k != "rows"} | {"rows": [
-            {k: v for k, v in r.items() if k not in ("exit_errors_deg", "length_errors_m")}
-            for r in m["rows"]]} for m in missions],
+        "missions": [
+            {k: v for k, v in m.items() if k != "rows"}
+            | {
+                "rows": [
+                    {k: v for k, v in r.items() if k not in ("exit_errors_deg", "length_errors_m")}
+                    for r in m["rows"]
+                ]
+            }
+            for m in missions
+        ],
         "seconds": time.perf_counter() - started,
     }
     if args.out:
         args.out.write_text(json.dumps(result, indent=2))
     with section("mapping", not args.no_doc):
-        print(f"## Mapping: identification and the map (`python -m benchmarks.mapping`, "
-              f"{time.strftime('%Y-%m-%d')}, "
-              f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n")
+        print(
+            f"## Mapping: identification and the map (`python -m benchmarks.mapping`, "
+            f"{time.strftime('%Y-%m-%d')}, "
+            f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n"
+        )
         print(markdown(result["by_preset"], "preset"))
         print()
         if epanet:
@@ -307,25 +393,31 @@ def main() -> None:
         print("| layout | method | visits | visits correct | exact | nodes (map/true) |")
         print("|---|---|---|---|---|---|")
         for row in observation_epanet:
-            print(f"| {row['layout']} | {row['method']} | {row['visits']} | "
-                  f"{100 * row['visits_correct'] / row['visits']:.1f} % | {row['exact']} | "
-                  f"{row['nodes_map']}/{row['nodes_true']} |")
+            print(
+                f"| {row['layout']} | {row['method']} | {row['visits']} | "
+                f"{100 * row['visits_correct'] / row['visits']:.1f} % | {row['exact']} | "
+                f"{row['nodes_map']}/{row['nodes_true']} |"
+            )
         print()
         for m in failed:
             print(f"FAILED {m['spec']['name']}: {m['error']}")
         print("| case | visits | ms/visit (identify + build_map) | visits correct | exact | hypotheses max |")
         print("|---|---|---|---|---|---|")
         for row in scale:
-            print(f"| {row['case']} | {row['visits']} | {row['ms_per_visit']:.2f} | "
-                  f"{100 * row['visits_correct'] / row['visits']:.1f} % | {row['exact']} | "
-                  f"{row['hypotheses_max']} |")
+            print(
+                f"| {row['case']} | {row['visits']} | {row['ms_per_visit']:.2f} | "
+                f"{100 * row['visits_correct'] / row['visits']:.1f} % | {row['exact']} | "
+                f"{row['hypotheses_max']} |"
+            )
         print()
         for m in missions:
             fused = next(r for r in m["rows"] if r["method"] == "fused")
-            print(f"{m['spec']['name']}: {m['visits']} visits, render {m['render_s']:.0f} s, geometry "
-                  f"{m['geometry_s']:.1f} s ({m['geometry_failures']} failed), fused "
-                  f"{fused['visits_correct']}/"
-                  f"{fused['visits']} exact={fused['exact']}")
+            print(
+                f"{m['spec']['name']}: {m['visits']} visits, render {m['render_s']:.0f} s, geometry "
+                f"{m['geometry_s']:.1f} s ({m['geometry_failures']} failed), fused "
+                f"{fused['visits_correct']}/"
+                f"{fused['visits']} exact={fused['exact']}"
+            )
         print("survey-only registration of the fused maps:", json.dumps(result["survey_registration"]))
         print(f"total {result['seconds']:.0f} s")
 

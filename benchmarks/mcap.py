@@ -71,8 +71,10 @@ print(n, total, time.perf_counter() - start)
 
 def repeated(mission: Mission, copies: int) -> Mission:
     """``mission`` with its visits and logs repeated ``copies`` times, each copy later in time."""
-    span = max(mission.imu.t[-1], mission.odometry.t[-1], mission.range.t[-1],
-               mission.visits[-1].frames[-1].t) + 10.0
+    span = (
+        max(mission.imu.t[-1], mission.odometry.t[-1], mission.range.t[-1], mission.visits[-1].frames[-1].t)
+        + 10.0
+    )
     visits, number = [], 0
     for copy in range(copies):
         for visit in mission.visits:
@@ -86,14 +88,23 @@ def repeated(mission: Mission, copies: int) -> Mission:
     imu, odo, rng = mission.imu, mission.odometry, mission.range
     total = float(odo.distance_m[-1])
     return dataclasses.replace(
-        mission, visits=tuple(visits),
+        mission,
+        visits=tuple(visits),
         imu=HeadingLog(t=tile(imu.t), yaw_rad=np.tile(imu.yaw_rad, copies), source=imu.source),
         # copy * total + d rounds differently from the copy before's last value: keep it monotonic
         # (the folder reader drops a decrease of even one ulp as an impossible sample).
-        odometry=OdometryLog(t=tile(odo.t), distance_m=np.maximum.accumulate(np.concatenate(
-            [odo.distance_m + copy * total for copy in range(copies)]))),
-        range=RangeLog(t=tile(rng.t), front_m=np.tile(rng.front_m, copies),
-                       left_m=np.tile(rng.left_m, copies), right_m=np.tile(rng.right_m, copies)),
+        odometry=OdometryLog(
+            t=tile(odo.t),
+            distance_m=np.maximum.accumulate(
+                np.concatenate([odo.distance_m + copy * total for copy in range(copies)])
+            ),
+        ),
+        range=RangeLog(
+            t=tile(rng.t),
+            front_m=np.tile(rng.front_m, copies),
+            left_m=np.tile(rng.left_m, copies),
+            right_m=np.tile(rng.right_m, copies),
+        ),
     )
 
 
@@ -110,11 +121,16 @@ def make(source: Path, work: Path, target_gb: float) -> dict:
     write_s = time.perf_counter() - start
     convert(big, work / "big-folder", "folder", config, overwrite=True)
     images = sum(len(v.frames) for v in big.visits)
-    return {"copies": copies, "visits": len(big.visits), "images": images,
-            "bag_bytes": (work / "big.mcap").stat().st_size,
-            "folder_bytes": sum(p.stat().st_size for p in (work / "big-folder").rglob("*") if p.is_file()),
-            "write_s": round(write_s, 1), "image_bytes_per_visit": per_copy / len(mission.visits),
-            "messages": sum(sum(w.counts.values()) for w in written)}
+    return {
+        "copies": copies,
+        "visits": len(big.visits),
+        "images": images,
+        "bag_bytes": (work / "big.mcap").stat().st_size,
+        "folder_bytes": sum(p.stat().st_size for p in (work / "big-folder").rglob("*") if p.is_file()),
+        "write_s": round(write_s, 1),
+        "image_bytes_per_visit": per_copy / len(mission.visits),
+        "messages": sum(sum(w.counts.values()) for w in written),
+    }
 
 
 def timed(command: list[str]) -> dict:
@@ -123,9 +139,12 @@ def timed(command: list[str]) -> dict:
     run = subprocess.run(["/usr/bin/time", "-v", *command], capture_output=True, text=True)
     wall = time.perf_counter() - start
     rss = re.search(r"Maximum resident set size \(kbytes\): (\d+)", run.stderr)
-    return {"code": run.returncode, "wall_s": round(wall, 2),
-            "peak_rss_mb": round(int(rss.group(1)) / 1024, 1) if rss else None,
-            "stdout": run.stdout.strip()[-400:]}
+    return {
+        "code": run.returncode,
+        "wall_s": round(wall, 2),
+        "peak_rss_mb": round(int(rss.group(1)) / 1024, 1) if rss else None,
+        "stdout": run.stdout.strip()[-400:],
+    }
 
 
 def measure(work: Path, build_map: bool) -> dict:
@@ -139,8 +158,9 @@ def measure(work: Path, build_map: bool) -> dict:
     found["mcap_loop"] = timed([python, "-c", MCAP_LOOP, str(work / "big.mcap")])
     print(json.dumps(found), flush=True)  # the quick part, in case build-map is stopped
     for form, path in forms if build_map else ():
-        found[f"build_map_{form}"] = timed([pipetopo, "-q", "build-map", str(path), "--out",
-                                            str(work / f"map-{form}")])
+        found[f"build_map_{form}"] = timed(
+            [pipetopo, "-q", "build-map", str(path), "--out", str(work / f"map-{form}")]
+        )
     if build_map:
         maps = [json.loads((work / f"map-{form}" / "map.json").read_text()) for form, _ in forms]
         found["same_map"] = maps[0] == maps[1]
@@ -150,8 +170,11 @@ def measure(work: Path, build_map: bool) -> dict:
 def table(made: dict, found: dict) -> str:
     gb = made["bag_bytes"] / 1e9
     rows = ["| run | form | wall s | peak RSS MB | throughput |", "|---|---|---|---|---|"]
-    for key, label in (("inspect", "`pipetopo inspect`"), ("read", "load + decode every image"),
-                       ("build_map", "`pipetopo build-map`")):
+    for key, label in (
+        ("inspect", "`pipetopo inspect`"),
+        ("read", "load + decode every image"),
+        ("build_map", "`pipetopo build-map`"),
+    ):
         for form in ("mcap", "folder"):
             item = found.get(f"{key}_{form}")
             if not item:
@@ -163,8 +186,10 @@ def table(made: dict, found: dict) -> str:
                 rate += f" ({int(n) / item['wall_s']:.0f} images/s; load {float(load_s):.1f} s)"
             rows.append(f"| {label} | {form} | {item['wall_s']} | {item['peak_rss_mb']} | {rate} |")
     loop = found["mcap_loop"]
-    rows.append(f"| bare `mcap` read loop (mcap.reader, bytes only) | mcap | {loop['wall_s']} | "
-                f"{loop['peak_rss_mb']} | {made['bag_bytes'] / 1e6 / loop['wall_s']:.0f} MB/s |")
+    rows.append(
+        f"| bare `mcap` read loop (mcap.reader, bytes only) | mcap | {loop['wall_s']} | "
+        f"{loop['peak_rss_mb']} | {made['bag_bytes'] / 1e6 / loop['wall_s']:.0f} MB/s |"
+    )
     return f"{gb:.2f} GB bag\n\n" + "\n".join(rows)
 
 
@@ -179,48 +204,68 @@ def memory(source: Path, work: Path, sizes: list[int]) -> list[dict]:
         bag = work / f"memory-{copies}.mcap"
         big = repeated(mission, copies)
         write_mcap(big, iter([bag]), topics, WriteOptions())
-        run = timed([pipetopo, "-q", "build-map", str(bag), "--out", str(work / f"memory-{copies}-map"),
-                     "--json"])
+        run = timed(
+            [pipetopo, "-q", "build-map", str(bag), "--out", str(work / f"memory-{copies}-map"), "--json"]
+        )
         if run["code"] != 0:
             raise SystemExit(f"build-map failed on {bag}: {run['stdout']}")
         images = sum(len(v.frames) for v in big.visits)
-        rows.append({"copies": copies, "visits": len(big.visits), "images": images,
-                     "bag_mb": round(bag.stat().st_size / 1e6, 1), **run})
+        rows.append(
+            {
+                "copies": copies,
+                "visits": len(big.visits),
+                "images": images,
+                "bag_mb": round(bag.stat().st_size / 1e6, 1),
+                **run,
+            }
+        )
         bag.unlink()
         print(json.dumps(rows[-1]), flush=True)
     return rows
 
 
 def memory_table(rows: list[dict], source: Path) -> str:
-    lines = ["| bag | visits | images | bag MB | build-map wall s | peak RSS MB |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "| bag | visits | images | bag MB | build-map wall s | peak RSS MB |",
+        "|---|---|---|---|---|---|",
+    ]
     for row in rows:
-        lines.append(f"| {source.name} x {row['copies']} | {row['visits']} | {row['images']} | "
-                     f"{row['bag_mb']} | {row['wall_s']} | {row['peak_rss_mb']} |")
+        lines.append(
+            f"| {source.name} x {row['copies']} | {row['visits']} | {row['images']} | "
+            f"{row['bag_mb']} | {row['wall_s']} | {row['peak_rss_mb']} |"
+        )
     first, last = rows[0], rows[-1]
     slope = (last["peak_rss_mb"] - first["peak_rss_mb"]) / max(last["visits"] - first["visits"], 1)
-    return ("\n".join(lines) + f"\n\nPeak RSS grows {1000 * slope:.0f} kB a visit between the first and "
-            "the last bag.")
+    return (
+        "\n".join(lines) + f"\n\nPeak RSS grows {1000 * slope:.0f} kB a visit between the first and "
+        "the last bag."
+    )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mission", type=Path, required=True, help="a simulated mission folder (640x480)")
-    parser.add_argument("--work", type=Path, required=True,
-                        help="scratch folder for the big bag (delete it afterwards)")
+    parser.add_argument(
+        "--work", type=Path, required=True, help="scratch folder for the big bag (delete it afterwards)"
+    )
     parser.add_argument("--target-gb", type=float, default=2.1)
     parser.add_argument("--build-map", action="store_true", help="also time build-map on both forms")
     parser.add_argument("--skip-make", action="store_true", help="reuse the bag already in --work")
-    parser.add_argument("--memory", metavar="N,M", help="build-map peak memory on bags of the mission "
-                        "repeated N and M times (instead of the 2 GB runs)")
+    parser.add_argument(
+        "--memory",
+        metavar="N,M",
+        help="build-map peak memory on bags of the mission repeated N and M times (instead of the 2 GB runs)",
+    )
     add_doc_option(parser)
     args = parser.parse_args()
     if args.memory:
         rows = memory(args.mission, args.work, [int(n) for n in args.memory.split(",")])
         with section("mcap-memory", not args.no_doc):
-            print(f"## build-map memory on mission bags (`python -m benchmarks.mcap --memory`, "
-                  f"{time.strftime('%Y-%m-%d')}, {platform.machine()}, {os.cpu_count()} cores, "
-                  f"Python {platform.python_version()})\n")
+            print(
+                f"## build-map memory on mission bags (`python -m benchmarks.mcap --memory`, "
+                f"{time.strftime('%Y-%m-%d')}, {platform.machine()}, {os.cpu_count()} cores, "
+                f"Python {platform.python_version()})\n"
+            )
             print(memory_table(rows, args.mission))
         return
     made_file = args.work / "made.json"
@@ -230,13 +275,22 @@ def main() -> None:
         made = make(args.mission, args.work, args.target_gb)
         made_file.write_text(json.dumps(made))
     found = measure(args.work, args.build_map)
-    report = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
-                          "python": platform.python_version()},
-              "date": time.strftime("%Y-%m-%d"), "made": made, "found": found}
+    report = {
+        "machine": {
+            "cpu": platform.processor() or platform.machine(),
+            "cores": os.cpu_count(),
+            "python": platform.python_version(),
+        },
+        "date": time.strftime("%Y-%m-%d"),
+        "made": made,
+        "found": found,
+    }
     print(json.dumps(report, indent=1))
     with section("mcap", not args.no_doc):
-        print(f"## MCAP missions (`python -m benchmarks.mcap`, {time.strftime('%Y-%m-%d')}, "
-              f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n")
+        print(
+            f"## MCAP missions (`python -m benchmarks.mcap`, {time.strftime('%Y-%m-%d')}, "
+            f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n"
+        )
         print(table(made, found))
 
 

@@ -45,14 +45,21 @@ def main() -> None:
     axes.imshow(pano, cmap="gray", vmin=0, vmax=255, aspect="auto")
     for found in exits:
         axes.axvline(column(found["heading_deg"]), color="tab:orange", lw=1.5)
-        axes.text(column(found["heading_deg"]) + 4, 18, f"{found['heading_deg']:.1f}°",
-                  color="tab:orange", fontsize=9)
+        axes.text(
+            column(found["heading_deg"]) + 4,
+            18,
+            f"{found['heading_deg']:.1f}°",
+            color="tab:orange",
+            fontsize=9,
+        )
     for heading in true_exits:
         axes.axvline(column(heading), color="tab:cyan", lw=1, ls="--")
     axes.set_xlabel("panorama column (heading decreases to the right, as the camera saw it)")
     axes.set_yticks([])
-    axes.set_title(f"sample_missions/tree6 visit {args.visit}: detected exits (orange) and true "
-                   "exits (cyan, dashed)", fontsize=10)
+    axes.set_title(
+        f"sample_missions/tree6 visit {args.visit}: detected exits (orange) and true exits (cyan, dashed)",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(REPO / "docs" / "images" / "panorama.png")
 

@@ -90,11 +90,14 @@ def measure(grey: np.ndarray) -> Stats:
     yy, xx = np.mgrid[0:h, 0:w]
     radius = np.hypot(xx - cx, yy - cy) / h
     usable = yy >= TEXT_ROWS * h
-    profile = np.array([
-        grey[usable & (radius >= a) & (radius < b)].mean() if np.any(usable & (radius >= a) & (radius < b))
-        else np.nan
-        for a, b in itertools.pairwise(PROFILE_EDGES)
-    ])
+    profile = np.array(
+        [
+            grey[usable & (radius >= a) & (radius < b)].mean()
+            if np.any(usable & (radius >= a) & (radius < b))
+            else np.nan
+            for a, b in itertools.pairwise(PROFILE_EDGES)
+        ]
+    )
     wall = usable & (radius >= WALL_RADII[0]) & (radius < WALL_RADII[1])
     far = radius < 0.1
     mean = cv2.blur(grey, (7, 7))
@@ -135,9 +138,13 @@ def render_views(count: int, width: int, height: int) -> list[np.ndarray]:
     for index in range(count):
         views.append(
             straight_pipe_view(
-                camera, settings, rng,
-                diameter_m=diameters[index % 3], material=materials[(index // 3 + index) % 3],
-                texture_seed=index, sediment=float(rng.uniform(0.0, 0.12)),
+                camera,
+                settings,
+                rng,
+                diameter_m=diameters[index % 3],
+                material=materials[(index // 3 + index) % 3],
+                texture_seed=index,
+                sediment=float(rng.uniform(0.0, 0.12)),
                 joint_spacing_m=(1.0, 2.0, 0.6)[index % 3],
                 offset_m=(float(rng.uniform(-0.02, 0.02)), float(rng.uniform(-0.04, 0.0))),
             )

@@ -36,13 +36,25 @@ REPO = Path(__file__).resolve().parents[1]
 
 TEE = JunctionScene(
     pipes=(PipeEnd(0.0, 0.2, 8.0), PipeEnd(90.0, 0.2, 8.0), PipeEnd(180.0, 0.2, 8.0)),
-    chamber="fitting", chamber_radius_m=0.0, material="concrete", texture_seed=1, sediment=0.08,
+    chamber="fitting",
+    chamber_radius_m=0.0,
+    material="concrete",
+    texture_seed=1,
+    sediment=0.08,
     joint_spacing_m=1.0,
 )
 MANHOLE = JunctionScene(
-    pipes=(PipeEnd(0.0, 0.225, 8.0), PipeEnd(80.0, 0.15, 8.0), PipeEnd(180.0, 0.225, 8.0),
-           PipeEnd(275.0, 0.15, 8.0)),
-    chamber="manhole", chamber_radius_m=0.6, material="brick", texture_seed=2, sediment=0.05,
+    pipes=(
+        PipeEnd(0.0, 0.225, 8.0),
+        PipeEnd(80.0, 0.15, 8.0),
+        PipeEnd(180.0, 0.225, 8.0),
+        PipeEnd(275.0, 0.15, 8.0),
+    ),
+    chamber="manhole",
+    chamber_radius_m=0.6,
+    material="brick",
+    texture_seed=2,
+    sediment=0.05,
     joint_spacing_m=0.0,
 )
 
@@ -119,10 +131,12 @@ def look_alike_ncc(settings, visits: int = 4) -> dict[str, tuple[float, float]]:
             "look-alike": burst(replace(TEE, texture_seed=50 + visit), (0.0, 0.0), 300 + visit),
         }
         for name, other in others.items():
-            results[name].append((
-                normalized_cross_correlation(reference, other),
-                normalized_cross_correlation(high_pass(reference), high_pass(other)),
-            ))
+            results[name].append(
+                (
+                    normalized_cross_correlation(reference, other),
+                    normalized_cross_correlation(high_pass(reference), high_pass(other)),
+                )
+            )
     return {name: tuple(np.mean(values, axis=0)) for name, values in results.items()}
 
 
@@ -137,18 +151,23 @@ def main(argv: list[str] | None = None) -> int:
     tee = time_views(TEE, camera, settings)
     manhole = time_views(MANHOLE, camera, settings)
     start = time.process_time()
-    render_burst(TEE, camera, (0.01, 0.0), 0.0, [30.0 * i for i in range(12)], 0.02, settings,
-                 np.random.default_rng(1))
+    render_burst(
+        TEE, camera, (0.01, 0.0), 0.0, [30.0 * i for i in range(12)], 0.02, settings, np.random.default_rng(1)
+    )
     burst = time.process_time() - start
     first_tee = time_textures(TEE, camera, settings)
     first_manhole = time_textures(MANHOLE, camera, settings)
     small = time_views(TEE, Camera.from_hfov(160, 120, 90.0), settings)
     large = time_views(TEE, Camera.from_hfov(640, 480, 90.0), settings, repeats=12)
     with section("render", not args.no_doc):
-        print(f"## Renderer (`python -m benchmarks.render`, {time.strftime('%Y-%m-%d')}, "
-              f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n")
-        print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, python "
-              f"{platform.python_version()}, numpy {np.__version__}, opencv {cv2.__version__}; one thread")
+        print(
+            f"## Renderer (`python -m benchmarks.render`, {time.strftime('%Y-%m-%d')}, "
+            f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()})\n"
+        )
+        print(
+            f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, python "
+            f"{platform.python_version()}, numpy {np.__version__}, opencv {cv2.__version__}; one thread"
+        )
         print("| case | time |")
         print("|---|---|")
         print(f"| render_view 320x240, fitting tee (median of 36) | {1000 * tee:.1f} ms |")

@@ -34,7 +34,7 @@ def replace_section(doc: str, name: str, markdown: str) -> str:
         raise ValueError(f"docs/benchmarks.md: section {name!r} is marked more than once")
     start, stop = doc.find(begin), doc.find(end)
     if start >= 0 and stop > start:
-        return doc[:start] + body + doc[stop + len(end):]
+        return doc[:start] + body + doc[stop + len(end) :]
     if start >= 0 or stop >= 0:
         raise ValueError(f"docs/benchmarks.md: section {name!r} has only one of its markers")
     return doc.rstrip("\n") + "\n\n" + body + "\n"
@@ -49,8 +49,9 @@ def write_section(name: str, markdown: str, doc: Path = DOC) -> Path:
 
 def add_doc_option(parser: argparse.ArgumentParser) -> None:
     """Add ``--no-doc``: print the section without writing it into docs/benchmarks.md."""
-    parser.add_argument("--no-doc", action="store_true",
-                        help="print the results only; leave docs/benchmarks.md as it is")
+    parser.add_argument(
+        "--no-doc", action="store_true", help="print the results only; leave docs/benchmarks.md as it is"
+    )
 
 
 class _Tee(io.TextIOBase):

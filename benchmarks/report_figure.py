@@ -44,8 +44,9 @@ def spoil(map_json: Path) -> None:
 
 def screenshot(page: Path, width: int, height: int) -> bytes:
     with sync_playwright() as manager:
-        browser = manager.chromium.launch(executable_path=shutil.which("chromium"), args=["--no-sandbox"],
-                                          headless=True)
+        browser = manager.chromium.launch(
+            executable_path=shutil.which("chromium"), args=["--no-sandbox"], headless=True
+        )
         tab = browser.new_page(viewport={"width": width, "height": height})
         tab.goto(page.resolve().as_uri(), wait_until="load")
         data = tab.screenshot(full_page=False)
@@ -67,8 +68,22 @@ def main() -> None:
         spoil(built / "map.json")
         for name in ("layout.yaml", "truth.yaml"):
             shutil.copy(MISSION / name, work / name)
-        subprocess.run(["pipetopo", "-q", "evaluate", built.name, "--layout", "layout.yaml",
-                        "--truth", "truth.yaml", "--out", evaluation.name], check=True, cwd=work)
+        subprocess.run(
+            [
+                "pipetopo",
+                "-q",
+                "evaluate",
+                built.name,
+                "--layout",
+                "layout.yaml",
+                "--truth",
+                "truth.yaml",
+                "--out",
+                evaluation.name,
+            ],
+            check=True,
+            cwd=work,
+        )
         shot = Image.open(io.BytesIO(screenshot(evaluation / "report.html", 1150, 1900)))
         if args.keep:
             shutil.copytree(evaluation, args.keep, dirs_exist_ok=True)

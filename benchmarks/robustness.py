@@ -55,9 +55,11 @@ def _images(root: Path) -> list[Path]:
 
 def _rewrite_images(convert: Callable[[np.ndarray], np.ndarray]) -> Callable[[Path], None]:
     """Re-encode every image of a mission from its greyscale pixels through ``convert``."""
+
     def edit(root: Path) -> None:
         for path in _images(root):
             cv2.imwrite(str(path), convert(cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)))
+
     return edit
 
 
@@ -72,6 +74,7 @@ def _sixteen_bit(grey: np.ndarray) -> np.ndarray:
 
 def _remove(name: str, log: str | None = None) -> Callable[[Path], None]:
     """Delete every file called ``name``; for a log, also its entry in mission.yaml."""
+
     def edit(root: Path) -> None:
         for path in root.rglob(name):
             path.unlink()
@@ -79,6 +82,7 @@ def _remove(name: str, log: str | None = None) -> Callable[[Path], None]:
             meta = yaml.safe_load((root / "mission.yaml").read_text())
             del meta["logs"][log]
             (root / "mission.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+
     return edit
 
 
@@ -129,10 +133,19 @@ def run_case(case: tuple[str, int]) -> dict[str, Any]:
         result = mission_map.run(mission, [g.panorama for g in geometry], [g.exits for g in geometry], config)
         seconds = time.perf_counter() - start
         score = score_map(result.topomap, layout, truth["visits"], truth["mission_frame"]["heading_deg"])
-        return {"variant": name, "seed": seed, "visits": score.visits, "visits_correct": score.visits_correct,
-                "exact": score.exact, "exit_count_correct": score.exit_count_correct, "nodes": score.nodes,
-                "nodes_true": len(set(truth["visits"])), "exit_errors_deg": list(score.exit_errors_deg),
-                "geometry_failures": sum(1 for g in geometry if g.error), "seconds": seconds}
+        return {
+            "variant": name,
+            "seed": seed,
+            "visits": score.visits,
+            "visits_correct": score.visits_correct,
+            "exact": score.exact,
+            "exit_count_correct": score.exit_count_correct,
+            "nodes": score.nodes,
+            "nodes_true": len(set(truth["visits"])),
+            "exit_errors_deg": list(score.exit_errors_deg),
+            "geometry_failures": sum(1 for g in geometry if g.error),
+            "seconds": seconds,
+        }
     except Exception as err:  # a crash is a result here: it is what the sweep looks for
         return {"variant": name, "seed": seed, "error": f"{type(err).__name__}: {err}"}
     finally:
@@ -140,9 +153,11 @@ def run_case(case: tuple[str, int]) -> dict[str, Any]:
 
 
 def table(rows: list[dict[str, Any]]) -> list[str]:
-    lines = ["| variant | missions | visits correct | maps exact | exit count correct | "
-             "exit error median / p95 / max (deg) | geometry failures | s per visit |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| variant | missions | visits correct | maps exact | exit count correct | "
+        "exit error median / p95 / max (deg) | geometry failures | s per visit |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for name in VARIANTS:
         group = [r for r in rows if r["variant"] == name]
         if not group:
@@ -151,15 +166,19 @@ def table(rows: list[dict[str, Any]]) -> list[str]:
         good = [r for r in group if "error" not in r]
         visits = sum(r["visits"] for r in good)
         exits = np.concatenate([r["exit_errors_deg"] for r in good]) if good else np.array([])
-        exit_text = (f"{np.median(exits):.2f} / {np.percentile(exits, 95):.2f} / {exits.max():.2f}"
-                     if exits.size else "-")
+        exit_text = (
+            f"{np.median(exits):.2f} / {np.percentile(exits, 95):.2f} / {exits.max():.2f}"
+            if exits.size
+            else "-"
+        )
         crashed = f" ({len(errors)} crashed: {errors[0]['error'][:80]})" if errors else ""
         lines.append(
             f"| {name} | {len(group)}{crashed} | {sum(r['visits_correct'] for r in good)}/{visits} | "
             f"{sum(r['exact'] for r in good)}/{len(good)} | "
             f"{sum(r['exit_count_correct'] for r in good)}/{sum(r['nodes'] for r in good)} | {exit_text} | "
             f"{sum(r['geometry_failures'] for r in good)} | "
-            f"{sum(r['seconds'] for r in good) / max(visits, 1):.2f} |")
+            f"{sum(r['seconds'] for r in good) / max(visits, 1):.2f} |"
+        )
     return lines
 
 
@@ -178,9 +197,11 @@ def main() -> None:
         if "error" in r or not r["exact"]:
             print(f"{r['variant']} seed {r['seed']}: {r.get('error') or 'map not exact'}", file=sys.stderr)
     with section("robustness", not args.no_doc):
-        print(f"## Robustness: one condition varied at a time (`benchmarks/robustness.py`, "
-              f"{datetime.date.today().isoformat()}, {platform.machine()}, {os.cpu_count()} cores, "
-              f"Python {platform.python_version()})\n")
+        print(
+            f"## Robustness: one condition varied at a time (`benchmarks/robustness.py`, "
+            f"{datetime.date.today().isoformat()}, {platform.machine()}, {os.cpu_count()} cores, "
+            f"Python {platform.python_version()})\n"
+        )
         print("Random 8-junction layouts with a loop, sim-realistic plus the variant, fused method.\n")
         print("\n".join(table(rows)))
         print(f"\nWall time {time.perf_counter() - started:.0f} s.")

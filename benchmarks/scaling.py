@@ -57,17 +57,21 @@ def prefix_mission(full: Path, visits: int, out: Path) -> list[str]:
     return list(truth["visits"][:visits])
 
 
-def build(mission_root: Path, out_root: Path, config_name: str,
-          resume: bool = False) -> tuple[dict[str, float], list[str]]:
+def build(
+    mission_root: Path, out_root: Path, config_name: str, resume: bool = False
+) -> tuple[dict[str, float], list[str]]:
     """`pipetopo build-map` from scratch (or resuming the geometry records of the last run in
     ``out_root`` when ``resume``): the stage timings (s) and every visit's node."""
     if out_root.exists() and not resume:
         shutil.rmtree(out_root)
     built = build_map_mission(mission_root, out_root, load_config([config_name]))
     timings = built.report["timings_s"]
-    stages = {"load": timings["load"], "geometry": timings["geometry"],
-              "mapping": sum(timings[k] for k in ("observe", "appearance", "identify", "build_map")),
-              "write": timings["plot"] + timings["write"]}
+    stages = {
+        "load": timings["load"],
+        "geometry": timings["geometry"],
+        "mapping": sum(timings[k] for k in ("observe", "appearance", "identify", "build_map")),
+        "write": timings["plot"] + timings["write"],
+    }
     return stages, [v.node for v in built.result.topomap.visits]
 
 
@@ -75,9 +79,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--work", type=Path, default=Path("/tmp/pipetopo-scaling"))
     parser.add_argument("--sizes", default="10,100,1000,0", help="visits per mission; 0 = all")
-    parser.add_argument("--resume", action="store_true",
-                        help="Keep each mission's output folder and resume its per-visit geometry "
-                        "records (identification experiments: the geometry timings then mean nothing).")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="Keep each mission's output folder and resume its per-visit geometry "
+        "records (identification experiments: the geometry timings then mean nothing).",
+    )
     add_doc_option(parser)
     args = parser.parse_args()
     if not KY4.is_file():
@@ -104,20 +111,25 @@ def main() -> None:
         rows.append((visits, times, correct))
         print(visits, times, correct, file=sys.stderr, flush=True)
     with section("scaling", not args.no_doc):
-        print(f"## Scaling end to end (`benchmarks/scaling.py`, {datetime.date.today().isoformat()}, "
-              f"{platform.machine()}, {os.cpu_count()} cores, one process, Python "
-              f"{platform.python_version()})\n")
-        print("| visits | s/visit total | load | geometry | mapping | write | visits correct | "
-              "ratio to first |")
+        print(
+            f"## Scaling end to end (`benchmarks/scaling.py`, {datetime.date.today().isoformat()}, "
+            f"{platform.machine()}, {os.cpu_count()} cores, one process, Python "
+            f"{platform.python_version()})\n"
+        )
+        print(
+            "| visits | s/visit total | load | geometry | mapping | write | visits correct | ratio to first |"
+        )
         print("|---|---|---|---|---|---|---|---|")
         base = None
         for visits, times, correct in rows:
             per = {k: 1000.0 * v / visits for k, v in times.items()}
             total_ms = sum(per.values())
             base = base or total_ms
-            print(f"| {visits} | {total_ms / 1000:.3f} | {per['load']:.1f} ms | {per['geometry']:.1f} ms | "
-                  f"{per['mapping']:.1f} ms | {per['write']:.1f} ms | {correct}/{visits} | "
-                  f"{total_ms / base:.2f} |")
+            print(
+                f"| {visits} | {total_ms / 1000:.3f} | {per['load']:.1f} ms | {per['geometry']:.1f} ms | "
+                f"{per['mapping']:.1f} ms | {per['write']:.1f} ms | {correct}/{visits} | "
+                f"{total_ms / base:.2f} |"
+            )
 
 
 if __name__ == "__main__":

@@ -63,8 +63,10 @@ def main() -> None:
             size = folder_bytes(Path(folder) / "mission")
         visits = len(sim.visits)
         per_visit = (plan_s + write_s) / visits
-        rows.append(f"| random {args.junctions} nodes, {args.loops} loops, {label} | {visits} | "
-                    f"{plan_s:.2f} | {write_s:.1f} | {per_visit:.2f} | {size / visits / 1e3:.0f} |")
+        rows.append(
+            f"| random {args.junctions} nodes, {args.loops} loops, {label} | {visits} | "
+            f"{plan_s:.2f} | {write_s:.1f} | {per_visit:.2f} | {size / visits / 1e3:.0f} |"
+        )
     large = ""
     if KY4.is_file():
         ky4 = load_layout(KY4, merge_zero_length=True)
@@ -74,23 +76,30 @@ def main() -> None:
         start = time.perf_counter()
         logs = sum(len(csv_text(columns)) for columns in log_columns(sim).values())
         csv_s = time.perf_counter() - start
-        large = (f"\nOver EPANET ky4 ({len(ky4.nodes)} nodes, {len(ky4.pipes)} pipes): "
-                 f"{len(sim.visits)} visits planned with their logs in {plan_s:.1f} s, "
-                 f"logs formatted in {csv_s:.1f} s "
-                 f"({logs / 1e6:.0f} MB of CSV); rendering them is the cost per visit above.")
+        large = (
+            f"\nOver EPANET ky4 ({len(ky4.nodes)} nodes, {len(ky4.pipes)} pipes): "
+            f"{len(sim.visits)} visits planned with their logs in {plan_s:.1f} s, "
+            f"logs formatted in {csv_s:.1f} s "
+            f"({logs / 1e6:.0f} MB of CSV); rendering them is the cost per visit above."
+        )
     with section("simulate", not args.no_doc):
         today = datetime.date.today().isoformat()
-        print(f"## Simulate: seconds per visit (`benchmarks/simulate.py`, {today}, {platform.machine()}, "
-              f"1 core, Python {platform.python_version()})\n")
-        print("| mission | visits | simulate s (route, errors, logs) | write s (render + encode) | s/visit "
-              "| kB/visit |")
+        print(
+            f"## Simulate: seconds per visit (`benchmarks/simulate.py`, {today}, {platform.machine()}, "
+            f"1 core, Python {platform.python_version()})\n"
+        )
+        print(
+            "| mission | visits | simulate s (route, errors, logs) | write s (render + encode) | s/visit "
+            "| kB/visit |"
+        )
         print("|---|---|---|---|---|---|")
         print("\n".join(rows))
-        print(f"\n320 x 240, 12 images per visit, default configuration; random_layout took "
-              f"{layout_s:.3f} s. "
-              "Rendering is nearly all of the time; a junction's first visit also builds its textures "
-              "(the jpeg row reuses those the png row built in the same process)."
-              + large)
+        print(
+            f"\n320 x 240, 12 images per visit, default configuration; random_layout took "
+            f"{layout_s:.3f} s. "
+            "Rendering is nearly all of the time; a junction's first visit also builds its textures "
+            "(the jpeg row reuses those the png row built in the same process)." + large
+        )
 
 
 if __name__ == "__main__":

@@ -61,20 +61,41 @@ def run(command: list[str]) -> tuple[float, float, str]:
 def decode_only(mission: Path) -> dict[str, float]:
     wall, _cpu, out = run([sys.executable, "-c", DECODE, str(mission)])
     images, loop_wall, loop_cpu, imports = out.split()
-    return {"images": int(images), "wall_s": float(loop_wall), "cpu_s": float(loop_cpu),
-            "process_wall_s": wall, "imports_s": float(imports)}
+    return {
+        "images": int(images),
+        "wall_s": float(loop_wall),
+        "cpu_s": float(loop_cpu),
+        "process_wall_s": wall,
+        "imports_s": float(imports),
+    }
 
 
 def build_map(mission: Path, jobs: int) -> dict[str, object]:
     out = Path(tempfile.mkdtemp(prefix="pipetopo-speed-"))
     try:
-        wall, cpu, stdout = run([str(Path(sys.executable).with_name("pipetopo")), "-q", "build-map",
-                                 str(mission), "--out", str(out / "map"), "--jobs", str(jobs), "--json"])
+        wall, cpu, stdout = run(
+            [
+                str(Path(sys.executable).with_name("pipetopo")),
+                "-q",
+                "build-map",
+                str(mission),
+                "--out",
+                str(out / "map"),
+                "--jobs",
+                str(jobs),
+                "--json",
+            ]
+        )
         report = json.loads(stdout)
     finally:
         shutil.rmtree(out, ignore_errors=True)
-    return {"jobs": jobs, "wall_s": wall, "cpu_s": cpu, "timings_s": report["timings_s"],
-            "visits": report["visits"]}
+    return {
+        "jobs": jobs,
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "timings_s": report["timings_s"],
+        "visits": report["visits"],
+    }
 
 
 def main() -> None:
@@ -90,13 +111,23 @@ def main() -> None:
             load0 = os.getloadavg()[0]
             decode = decode_only(mission)
             builds = [build_map(mission, jobs) for jobs in args.jobs]
-            rows.append({"mission": str(mission), "load_before": load0, "load_after": os.getloadavg()[0],
-                         "decode": decode, "build_map": builds})
+            rows.append(
+                {
+                    "mission": str(mission),
+                    "load_before": load0,
+                    "load_after": os.getloadavg()[0],
+                    "decode": decode,
+                    "build_map": builds,
+                }
+            )
             for b in builds:
-                print(f"{mission.name}: {decode['images']} images, decode {decode['wall_s']:.2f} s wall "
-                      f"{decode['cpu_s']:.2f} s cpu; build-map --jobs {b['jobs']} {b['wall_s']:.2f} s wall "
-                      f"{b['cpu_s']:.2f} s cpu = {b['wall_s'] / decode['wall_s']:.1f}x; stages "
-                      f"{b['timings_s']}; load {load0:.1f}", flush=True)
+                print(
+                    f"{mission.name}: {decode['images']} images, decode {decode['wall_s']:.2f} s wall "
+                    f"{decode['cpu_s']:.2f} s cpu; build-map --jobs {b['jobs']} {b['wall_s']:.2f} s wall "
+                    f"{b['cpu_s']:.2f} s cpu = {b['wall_s'] / decode['wall_s']:.1f}x; stages "
+                    f"{b['timings_s']}; load {load0:.1f}",
+                    flush=True,
+                )
     peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     print(json.dumps({"rows": rows, "peak_child_rss_mb": round(peak, 1)}, indent=1), file=sys.stderr)
     with section("speed", not args.no_doc):
@@ -106,18 +137,24 @@ def main() -> None:
 def _table(rows: list[dict], peak_mb: float) -> None:
     """The speed section of docs/benchmarks.md: one row per mission, repeat and --jobs."""
     print(f"## Speed: build-map against decode-only ({time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores)\n")
-    print("| mission | images | decode wall / CPU s | --jobs | build-map wall / CPU s | wall ratio "
-          "| CPU ratio | load |")
+    print(
+        "| mission | images | decode wall / CPU s | --jobs | build-map wall / CPU s | wall ratio "
+        "| CPU ratio | load |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for row in rows:
         d = row["decode"]
         for b in row["build_map"]:
-            print(f"| {Path(row['mission']).name} | {d['images']} | {d['wall_s']:.2f} / {d['cpu_s']:.2f} "
-                  f"| {b['jobs']} | {b['wall_s']:.2f} / {b['cpu_s']:.2f} | {b['wall_s'] / d['wall_s']:.1f}x "
-                  f"| {b['cpu_s'] / d['cpu_s']:.1f}x "
-                  f"| {row['load_before']:.1f} to {row['load_after']:.1f} |")
-    print(f"\nPeak resident memory of the largest process: {peak_mb:.0f} MB. The CPU ratio (build-map's "
-          "process and workers, start-up included, against the decode loop's) moves less with the load.")
+            print(
+                f"| {Path(row['mission']).name} | {d['images']} | {d['wall_s']:.2f} / {d['cpu_s']:.2f} "
+                f"| {b['jobs']} | {b['wall_s']:.2f} / {b['cpu_s']:.2f} | {b['wall_s'] / d['wall_s']:.1f}x "
+                f"| {b['cpu_s'] / d['cpu_s']:.1f}x "
+                f"| {row['load_before']:.1f} to {row['load_after']:.1f} |"
+            )
+    print(
+        f"\nPeak resident memory of the largest process: {peak_mb:.0f} MB. The CPU ratio (build-map's "
+        "process and workers, start-up included, against the decode loop's) moves less with the load."
+    )
 
 
 if __name__ == "__main__":

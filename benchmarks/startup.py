@@ -63,8 +63,9 @@ def timed(args: list[str], runs: int = RUNS) -> list[float]:
 
 def heavy_imports(args: list[str]) -> list[str]:
     """Top-level modules over 20 ms cumulative in ``python -X importtime`` of ``args``."""
-    done = subprocess.run([sys.executable, "-X", "importtime", *args], cwd=REPO, capture_output=True,
-                          text=True, check=False)
+    done = subprocess.run(
+        [sys.executable, "-X", "importtime", *args], cwd=REPO, capture_output=True, text=True, check=False
+    )
     found = []
     for line in done.stderr.splitlines():
         parts = line.split("|")
@@ -76,11 +77,34 @@ def heavy_imports(args: list[str]) -> list[str]:
 
 def mission_of_100(folder: Path) -> Path:
     out = folder / "m100"
-    subprocess.run([sys.executable, "-c", "from pipetopo.cli.main import main; main()", "-q", "simulate",
-                    "--random-layout", "--junctions", "50", "--loops", "2", "--seed", "5", "--out", str(out),
-                    "--set", "simulate.capture.images=4", "--set", "simulate.capture.yaw_step_deg=90",
-                    "--set", "simulate.camera.width=64", "--set", "simulate.camera.height=48"],
-                   cwd=REPO, check=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "from pipetopo.cli.main import main; main()",
+            "-q",
+            "simulate",
+            "--random-layout",
+            "--junctions",
+            "50",
+            "--loops",
+            "2",
+            "--seed",
+            "5",
+            "--out",
+            str(out),
+            "--set",
+            "simulate.capture.images=4",
+            "--set",
+            "simulate.capture.yaw_step_deg=90",
+            "--set",
+            "simulate.camera.width=64",
+            "--set",
+            "simulate.camera.height=48",
+        ],
+        cwd=REPO,
+        check=True,
+    )
     return out
 
 
@@ -92,43 +116,69 @@ def measure(mission: Path, scratch: Path) -> dict[str, list[float]]:
         "pipetopo config show": timed([*cli, "config", "show"]),
         "pipetopo build-map --help": timed([*cli, "build-map", "--help"]),
         "pipetopo inspect MISSION, until the loader starts": timed(
-            [sys.executable, "-c", UNTIL_LOAD, "inspect", str(mission)]),
+            [sys.executable, "-c", UNTIL_LOAD, "inspect", str(mission)]
+        ),
         "pipetopo inspect MISSION, in full": timed([*cli, "inspect", str(mission)], runs=3),
         "pipetopo build-map MISSION --jobs 1, until the first visit's work": timed(
-            [sys.executable, "-c", UNTIL_VISIT, "-q", "build-map", str(mission), "--out",
-             str(scratch / "map"), "--jobs", "1"]),
+            [
+                sys.executable,
+                "-c",
+                UNTIL_VISIT,
+                "-q",
+                "build-map",
+                str(mission),
+                "--out",
+                str(scratch / "map"),
+                "--jobs",
+                "1",
+            ]
+        ),
     }
 
 
 def markdown(figures: dict[str, list[float]], visits: int, imports: list[str]) -> str:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     lines = [
-        "## Start-up", "",
+        "## Start-up",
+        "",
         f"`python -m benchmarks.startup`, {date.today().isoformat()}, {platform.machine()} "
         f"{os.cpu_count()} cores, Python {platform.python_version()}, load average {load:.1f} "
         "(the machine was shared). Median and max of 10 fresh interpreters (3 for the full inspect); "
-        f"the mission has {visits} visits.", "",
-        "| command | median s | max s |", "|---|---:|---:|",
+        f"the mission has {visits} visits.",
+        "",
+        "| command | median s | max s |",
+        "|---|---:|---:|",
     ]
     lines += [f"| {name} | {statistics.median(v):.3f} | {max(v):.3f} |" for name, v in figures.items()]
-    lines += ["", "Commands are imported on first use (cli/main.py's table of names), and no command "
-              "module imports numpy, OpenCV, SciPy, pandas, networkx or matplotlib at module level. "
-              "Imports over 20 ms in `--help`: " + (", ".join(imports) or "none") + "."]
+    lines += [
+        "",
+        "Commands are imported on first use (cli/main.py's table of names), and no command "
+        "module imports numpy, OpenCV, SciPy, pandas, networkx or matplotlib at module level. "
+        "Imports over 20 ms in `--help`: " + (", ".join(imports) or "none") + ".",
+    ]
     return "\n".join(lines)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("mission", nargs="?", type=Path,
-                        help="a mission of about 100 visits (default: one simulated into a temporary folder)")
+    parser.add_argument(
+        "mission",
+        nargs="?",
+        type=Path,
+        help="a mission of about 100 visits (default: one simulated into a temporary folder)",
+    )
     add_doc_option(parser)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
         mission = args.mission or mission_of_100(Path(folder))
         visits = len([p for p in (mission / "junctions").iterdir() if p.is_dir()])
         figures = measure(mission, Path(folder))
-        imports = heavy_imports(["-c", "import sys; from pipetopo.cli.main import main; "
-                                 "sys.argv = ['pipetopo', '--help']; main()"])
+        imports = heavy_imports(
+            [
+                "-c",
+                "import sys; from pipetopo.cli.main import main; sys.argv = ['pipetopo', '--help']; main()",
+            ]
+        )
     text = markdown(figures, visits, imports)
     print(text)
     if not args.no_doc:

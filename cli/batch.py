@@ -20,8 +20,10 @@ def _line(row: dict[str, Any]) -> str:
     name, status = row["mission"], row["status"]
     if status in ("vanished", "pruned") or (status == "failed" and row["visits"] is None):
         return f"{status:8} {name}: {row['error']}"
-    text = (f"{status:8} {name}: {row['visits']} visits -> {row['nodes']} nodes, {row['pipes']} pipes, "
-            f"{row['unexplored_exits']} unexplored exits")
+    text = (
+        f"{status:8} {name}: {row['visits']} visits -> {row['nodes']} nodes, {row['pipes']} pipes, "
+        f"{row['unexplored_exits']} unexplored exits"
+    )
     if row["visits_correct"] is not None:
         text += f", visits correct {100 * row['visits_correct']:.1f} %"
     if row.get("warnings"):
@@ -47,8 +49,9 @@ class _Reporter:
         if self.tty and self.bar is None:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, desc="missions", unit="mission", file=sys.stderr,
-                            dynamic_ncols=True, leave=False)
+            self.bar = tqdm(
+                total=total, desc="missions", unit="mission", file=sys.stderr, dynamic_ncols=True, leave=False
+            )
         important = row["status"] == "failed" or bool(row["bounds_missed"])
         if self.bar is not None:
             if important or row["status"] in ("vanished", "pruned"):
@@ -66,32 +69,79 @@ class _Reporter:
 
 @click.command("batch")
 @click.argument("archive", type=click.Path(path_type=Path))
-@click.option("--out", "out_dir", type=click.Path(path_type=Path), required=True,
-              help="Output tree: OUT/<mission path>/ per mission, manifest.json, summary.csv, summary.json.")
-@click.option("--jobs", "-j", type=click.IntRange(min=1), default=1, show_default=True,
-              help="Missions run at once (local executor), each in its own worker process.")
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(path_type=Path),
+    required=True,
+    help="Output tree: OUT/<mission path>/ per mission, manifest.json, summary.csv, summary.json.",
+)
+@click.option(
+    "--jobs",
+    "-j",
+    type=click.IntRange(min=1),
+    default=1,
+    show_default=True,
+    help="Missions run at once (local executor), each in its own worker process.",
+)
 @click.option("--force", is_flag=True, help="Redo every mission, changed or not.")
-@click.option("--verify", is_flag=True,
-              help="Tell changed inputs by their contents (hashes), not sizes and times.")
+@click.option(
+    "--verify", is_flag=True, help="Tell changed inputs by their contents (hashes), not sizes and times."
+)
 @click.option("--prune", is_flag=True, help="Remove the outputs of missions gone from the archive.")
-@click.option("--mission-timeout", "timeout_s", type=click.FloatRange(min=0, min_open=True), default=None,
-              metavar="SECONDS",
-              help="Fail a mission that takes longer (its worker is stopped); the others go on.")
-@click.option("--worker-memory", "memory_mb", type=click.FloatRange(min=0, min_open=True), default=None,
-              metavar="MB", help="Fail a mission whose worker passes this resident memory (local executor).")
-@click.option("--executor", type=click.Choice(EXECUTORS), default="local", show_default=True,
-              help="local: a process pool on this machine; dask: tasks on a dask.distributed cluster.")
-@click.option("--scheduler", default=None, metavar="ADDRESS",
-              help="The Dask scheduler (tcp://host:8786) for --executor dask.")
+@click.option(
+    "--mission-timeout",
+    "timeout_s",
+    type=click.FloatRange(min=0, min_open=True),
+    default=None,
+    metavar="SECONDS",
+    help="Fail a mission that takes longer (its worker is stopped); the others go on.",
+)
+@click.option(
+    "--worker-memory",
+    "memory_mb",
+    type=click.FloatRange(min=0, min_open=True),
+    default=None,
+    metavar="MB",
+    help="Fail a mission whose worker passes this resident memory (local executor).",
+)
+@click.option(
+    "--executor",
+    type=click.Choice(EXECUTORS),
+    default="local",
+    show_default=True,
+    help="local: a process pool on this machine; dask: tasks on a dask.distributed cluster.",
+)
+@click.option(
+    "--scheduler",
+    default=None,
+    metavar="ADDRESS",
+    help="The Dask scheduler (tcp://host:8786) for --executor dask.",
+)
 @bound_options
-@click.option("--json", "as_json", is_flag=True,
-              help="Print summary.json on stdout (per-mission lines go to stderr).")
+@click.option(
+    "--json", "as_json", is_flag=True, help="Print summary.json on stdout (per-mission lines go to stderr)."
+)
 @config_options
 @click.pass_context
-def batch_command(ctx: click.Context, archive: Path, out_dir: Path, jobs: int, force: bool, verify: bool,
-                  prune: bool, timeout_s: float | None, memory_mb: float | None, executor: str,
-                  scheduler: str | None, fail_under: tuple[str, ...], fail_over: tuple[str, ...],
-                  as_json: bool, config_files: tuple[str, ...], overrides: tuple[str, ...]) -> None:
+def batch_command(
+    ctx: click.Context,
+    archive: Path,
+    out_dir: Path,
+    jobs: int,
+    force: bool,
+    verify: bool,
+    prune: bool,
+    timeout_s: float | None,
+    memory_mb: float | None,
+    executor: str,
+    scheduler: str | None,
+    fail_under: tuple[str, ...],
+    fail_over: tuple[str, ...],
+    as_json: bool,
+    config_files: tuple[str, ...],
+    overrides: tuple[str, ...],
+) -> None:
     """Map every mission under ARCHIVE into OUT, skipping those unchanged since the last run.
 
     Missions are found at any depth: folder form, .mcap files, rosbag2 folders. A pipetopo.yaml
@@ -117,8 +167,21 @@ def batch_command(ctx: click.Context, archive: Path, out_dir: Path, jobs: int, f
         from pipetopo.evaluate.run import check_bound_names
 
         check_bound_names(bounds, METRIC_NAMES)
-    options = BatchOptions(archive, out_dir, config_files, overrides, jobs, force, verify, prune, timeout_s,
-                           memory_mb, executor, scheduler, bounds)
+    options = BatchOptions(
+        archive,
+        out_dir,
+        config_files,
+        overrides,
+        jobs,
+        force,
+        verify,
+        prune,
+        timeout_s,
+        memory_mb,
+        executor,
+        scheduler,
+        bounds,
+    )
     reporter = _Reporter(as_json)
     try:
         result = run_batch(options, reporter)
@@ -142,8 +205,9 @@ def _counts(document: dict[str, Any]) -> str:
     if missed:
         text += f", {missed} missed a bound"
     skipped = document["folders_not_searched"]
-    return text + (f"; {skipped} folder{'s' if skipped > 1 else ''} not searched (warnings above)"
-                   if skipped else "")
+    return text + (
+        f"; {skipped} folder{'s' if skipped > 1 else ''} not searched (warnings above)" if skipped else ""
+    )
 
 
 def _interrupted(stopped: Any, as_json: bool) -> None:
@@ -152,7 +216,10 @@ def _interrupted(stopped: Any, as_json: bool) -> None:
     show_warnings(stopped.result.warnings)
     what = "terminated" if stopped.exit_code == 128 + signal.SIGTERM else "interrupted"
     out = Path(document["out"])
-    click.echo(f"error: {what}: {_counts(document)}; the interrupted missions are recorded in "
-               f"{stopped.manifest} and run again next time; summary in {out / 'summary.csv'}", err=True)
+    click.echo(
+        f"error: {what}: {_counts(document)}; the interrupted missions are recorded in "
+        f"{stopped.manifest} and run again next time; summary in {out / 'summary.csv'}",
+        err=True,
+    )
     if as_json:
         print_json(document)

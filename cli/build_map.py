@@ -35,9 +35,12 @@ def default_out(mission: Path, cwd: Path | None = None) -> Path:
     out = cwd / DEFAULT_OUT_ROOT / name
     root = source if source.is_dir() else source.parent
     if out == root or root in out.parents:
-        raise OutputError(f"the default output folder ./{DEFAULT_OUT_ROOT}/{name} would lie inside the "
-                          f"mission {root} (the working directory is the mission); give --out OUT "
-                          "outside it", out)
+        raise OutputError(
+            f"the default output folder ./{DEFAULT_OUT_ROOT}/{name} would lie inside the "
+            f"mission {root} (the working directory is the mission); give --out OUT "
+            "outside it",
+            out,
+        )
     return out
 
 
@@ -56,16 +59,31 @@ def stitch_warnings(out: Path) -> dict[str, list[str]]:
 
 @click.command("build-map")
 @click.argument("mission", type=click.Path(path_type=Path))
-@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
-              help=f"Output folder [default: ./{DEFAULT_OUT_ROOT}/<mission folder's name>/]: map.json, "
-              "map.graphml, map.geojson, map.png, map.svg, panoramas/, run.json.")
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(path_type=Path),
+    default=None,
+    help=f"Output folder [default: ./{DEFAULT_OUT_ROOT}/<mission folder's name>/]: map.json, "
+    "map.graphml, map.geojson, map.png, map.svg, panoramas/, run.json.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary.")
-@click.option("--jobs", type=click.IntRange(min=1), default=None,
-              help="Worker processes for the visits' geometry [default: the cores available]; "
-              "the outputs are the same for every value.")
+@click.option(
+    "--jobs",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Worker processes for the visits' geometry [default: the cores available]; "
+    "the outputs are the same for every value.",
+)
 @config_options
-def build_map_command(mission: Path, out_dir: Path | None, as_json: bool, jobs: int | None,
-                      config_files: tuple[str, ...], overrides: tuple[str, ...]) -> None:
+def build_map_command(
+    mission: Path,
+    out_dir: Path | None,
+    as_json: bool,
+    jobs: int | None,
+    config_files: tuple[str, ...],
+    overrides: tuple[str, ...],
+) -> None:
     """Build the topological map of MISSION: every visit identified as a new or known junction.
 
     Stitches each visit's panorama and finds its exits (resuming where an earlier run left
@@ -91,7 +109,9 @@ def build_map_command(mission: Path, out_dir: Path | None, as_json: bool, jobs: 
     if out_dir is None:
         out_dir = default_out(mission)
     built = build_map_mission(
-        mission, out_dir, config,
+        mission,
+        out_dir,
+        config,
         progress=lambda items, total=None, desc="": progress(items, total=total, desc=desc or "geometry"),
         jobs=jobs or available_cores(),
     )
@@ -99,9 +119,11 @@ def build_map_command(mission: Path, out_dir: Path | None, as_json: bool, jobs: 
     if as_json:
         print_json(report)
     else:
-        click.echo(f"{report['visits']} visits -> {report['nodes']} nodes, {report['edges']} pipes "
-                   f"({report['known']} revisits, {report['unexplored_exits']} unexplored exits); "
-                   f"map in {out.root}")
+        click.echo(
+            f"{report['visits']} visits -> {report['nodes']} nodes, {report['edges']} pipes "
+            f"({report['known']} revisits, {report['unexplored_exits']} unexplored exits); "
+            f"map in {out.root}"
+        )
     found = stitch_warnings(Path(out.root))
     for visit, warnings in found.items():
         for warning in warnings:

@@ -22,11 +22,17 @@ T = TypeVar("T")
 def config_options(function: F) -> F:
     """Add ``--config`` and ``--set`` to a command."""
     function = click.option(
-        "--set", "overrides", multiple=True, metavar="SECTION.KEY=VALUE",
+        "--set",
+        "overrides",
+        multiple=True,
+        metavar="SECTION.KEY=VALUE",
         help="Override one configuration value (repeatable), e.g. --set identify.method=thesis-ch3.",
     )(function)
     function = click.option(
-        "--config", "config_files", multiple=True, metavar="FILE|PRESET",
+        "--config",
+        "config_files",
+        multiple=True,
+        metavar="FILE|PRESET",
         help="A partial YAML file or a preset name (see `pipetopo config presets`), merged over "
         "the defaults; repeatable, later ones win.",
     )(function)
@@ -36,12 +42,18 @@ def config_options(function: F) -> F:
 def bound_options(function: F) -> F:
     """Add ``--fail-under`` and ``--fail-over`` (``METRIC=VALUE``, repeatable) to a command."""
     function = click.option(
-        "--fail-over", "fail_over", multiple=True, metavar="METRIC=VALUE",
+        "--fail-over",
+        "fail_over",
+        multiple=True,
+        metavar="METRIC=VALUE",
         help="Exit 1 when an evaluated metric is above VALUE, e.g. exit_heading_error_deg.p95=3 "
         "(repeatable).",
     )(function)
     function = click.option(
-        "--fail-under", "fail_under", multiple=True, metavar="METRIC=VALUE",
+        "--fail-under",
+        "fail_under",
+        multiple=True,
+        metavar="METRIC=VALUE",
         help="Exit 1 when an evaluated metric is below VALUE (repeatable; nested ones with a dot).",
     )(function)
     return function
@@ -102,6 +114,12 @@ def progress(items: Iterable[T], total: int | None = None, desc: str = "") -> It
     from tqdm import tqdm
 
     return tqdm(
-        items, total=total, desc=desc, unit="visit", file=sys.stderr, leave=False,
-        disable=quiet() or not sys.stderr.isatty(), dynamic_ncols=True,
+        items,
+        total=total,
+        desc=desc,
+        unit="visit",
+        file=sys.stderr,
+        leave=False,
+        disable=quiet() or not sys.stderr.isatty(),
+        dynamic_ncols=True,
     )

@@ -20,11 +20,13 @@ def _summary_line(report: dict) -> str:
         return "n/a" if value is None else f"{100 * value:.1f} %"
 
     heading = m["exit_heading_error_deg"]
-    text = (f"visits correct {pct(m['visits_correct'])}, nodes P/R {pct(m['node_precision'])}/"
-            f"{pct(m['node_recall'])}, pipes P/R {pct(m['edge_precision'])}/{pct(m['edge_recall'])}, "
-            f"exit counts {pct(m['exit_count_accuracy'])}, heading error p95 "
-            f"{'n/a' if heading['p95'] is None else format(heading['p95'], '.2f') + '°'}, coverage "
-            f"{pct(m['coverage'])}; registration {reg['method']}, confidence {reg['confidence']:.2f}")
+    text = (
+        f"visits correct {pct(m['visits_correct'])}, nodes P/R {pct(m['node_precision'])}/"
+        f"{pct(m['node_recall'])}, pipes P/R {pct(m['edge_precision'])}/{pct(m['edge_recall'])}, "
+        f"exit counts {pct(m['exit_count_accuracy'])}, heading error p95 "
+        f"{'n/a' if heading['p95'] is None else format(heading['p95'], '.2f') + '°'}, coverage "
+        f"{pct(m['coverage'])}; registration {reg['method']}, confidence {reg['confidence']:.2f}"
+    )
     return text + (" (AMBIGUOUS)" if reg["ambiguous"] else "")
 
 
@@ -37,26 +39,60 @@ def _out_path(value: str | None) -> Path | None:
 
 @click.command("evaluate")
 @click.argument("map_path", metavar="MAP", type=click.Path(path_type=Path))
-@click.option("--layout", "layout_path", required=True, type=click.Path(path_type=Path),
-              help="The surveyed layout: layout.yaml or GeoJSON (lon/lat GeoJSON needs --crs).")
-@click.option("--truth", "truth_path", type=click.Path(path_type=Path), default=None,
-              help="truth.yaml: the layout node of every visit (without it the map is registered "
-                   "from the survey alone).")
-@click.option("--out", "out_dir", type=str, default=None, callback=lambda _c, _p, v: _out_path(v),
-              help="Output folder (default: evaluation/ beside the map).")
-@click.option("--crs", default=None, metavar="EPSG:NNNN",
-              help="The survey's projected CRS (metres): projects a lon/lat GeoJSON layout, and adds "
-                   "map.survey.wgs84.geojson and map.survey.gpkg (needs pipetopo[gis]).")
-@click.option("--entry", default=None, metavar="NODE",
-              help="Layout node the mission started at (anchors the survey-only registration).")
+@click.option(
+    "--layout",
+    "layout_path",
+    required=True,
+    type=click.Path(path_type=Path),
+    help="The surveyed layout: layout.yaml or GeoJSON (lon/lat GeoJSON needs --crs).",
+)
+@click.option(
+    "--truth",
+    "truth_path",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="truth.yaml: the layout node of every visit (without it the map is registered "
+    "from the survey alone).",
+)
+@click.option(
+    "--out",
+    "out_dir",
+    type=str,
+    default=None,
+    callback=lambda _c, _p, v: _out_path(v),
+    help="Output folder (default: evaluation/ beside the map).",
+)
+@click.option(
+    "--crs",
+    default=None,
+    metavar="EPSG:NNNN",
+    help="The survey's projected CRS (metres): projects a lon/lat GeoJSON layout, and adds "
+    "map.survey.wgs84.geojson and map.survey.gpkg (needs pipetopo[gis]).",
+)
+@click.option(
+    "--entry",
+    default=None,
+    metavar="NODE",
+    help="Layout node the mission started at (anchors the survey-only registration).",
+)
 @bound_options
-@click.option("--json", "as_json", is_flag=True, help="Print report.json (errors as {\"error\": ...}).")
+@click.option("--json", "as_json", is_flag=True, help='Print report.json (errors as {"error": ...}).')
 @config_options
 @click.pass_context
-def evaluate_command(ctx: click.Context, map_path: Path, layout_path: Path, truth_path: Path | None,
-                     out_dir: Path | None, crs: str | None, entry: str | None, fail_under: tuple[str, ...],
-                     fail_over: tuple[str, ...], as_json: bool, config_files: tuple[str, ...],
-                     overrides: tuple[str, ...]) -> None:
+def evaluate_command(
+    ctx: click.Context,
+    map_path: Path,
+    layout_path: Path,
+    truth_path: Path | None,
+    out_dir: Path | None,
+    crs: str | None,
+    entry: str | None,
+    fail_under: tuple[str, ...],
+    fail_over: tuple[str, ...],
+    as_json: bool,
+    config_files: tuple[str, ...],
+    overrides: tuple[str, ...],
+) -> None:
     """Evaluate MAP (a build-map folder, map.json or map.graphml) against a surveyed layout.
 
     Writes report.json, report.md, report.html and map.survey.geojson (with --crs also
@@ -84,9 +120,16 @@ def evaluate_command(ctx: click.Context, map_path: Path, layout_path: Path, trut
         for warning in result.report["warnings"]:
             click.echo(f"warning: {warning}", err=True)
     reg = result.report["registration"]
-    logger.info("registration %s: rotation %.3f deg, t (%.3f, %.3f), %d inliers, confidence %.3f%s",
-                reg["method"], reg["rotation_deg"], reg["tx"], reg["ty"], reg["inliers"], reg["confidence"],
-                " (ambiguous)" if reg["ambiguous"] else "")
+    logger.info(
+        "registration %s: rotation %.3f deg, t (%.3f, %.3f), %d inliers, confidence %.3f%s",
+        reg["method"],
+        reg["rotation_deg"],
+        reg["tx"],
+        reg["ty"],
+        reg["inliers"],
+        reg["confidence"],
+        " (ambiguous)" if reg["ambiguous"] else "",
+    )
     logger.info("timings: %s", ", ".join(f"{k} {v:.3f} s" for k, v in result.timings_s.items()))
     for failure in result.failures:
         click.echo(f"bound missed: {failure}", err=True)

@@ -25,14 +25,23 @@ def exits_summary(result: VisitGeometry) -> dict[str, Any]:
     if result.error:
         entry["error"] = result.error
     if result.exits is not None:
-        entry.update({
-            "heading_deg": result.heading_deg,
-            "entry_heading_deg": result.exits.entry_heading_deg,
-            "count": result.exits.count,
-            "dead_end": result.exits.dead_end,
-            "exits": [{"heading_deg": e.heading_deg, "confidence": e.confidence, "width_deg": e.width_deg,
-                       "clock": e.clock} for e in result.exits.exits],
-        })
+        entry.update(
+            {
+                "heading_deg": result.heading_deg,
+                "entry_heading_deg": result.exits.entry_heading_deg,
+                "count": result.exits.count,
+                "dead_end": result.exits.dead_end,
+                "exits": [
+                    {
+                        "heading_deg": e.heading_deg,
+                        "confidence": e.confidence,
+                        "width_deg": e.width_deg,
+                        "clock": e.clock,
+                    }
+                    for e in result.exits.exits
+                ],
+            }
+        )
     return entry
 
 
@@ -48,12 +57,22 @@ def _clock_text(clock: float | None) -> str:
 
 @click.command("exits")
 @click.argument("mission", type=click.Path(path_type=Path))
-@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
-              help="Output folder for panoramas and records (resumed); without it nothing is written.")
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Output folder for panoramas and records (resumed); without it nothing is written.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the per-visit exits as JSON.")
 @config_options
-def exits_command(mission: Path, out_dir: Path | None, as_json: bool, config_files: tuple[str, ...],
-                  overrides: tuple[str, ...]) -> None:
+def exits_command(
+    mission: Path,
+    out_dir: Path | None,
+    as_json: bool,
+    config_files: tuple[str, ...],
+    overrides: tuple[str, ...],
+) -> None:
     """Find the pipe exits of every visit of MISSION (`exits.method`: profile, template).
 
     Headings are degrees in the mission frame (counter-clockwise); clock positions put the
@@ -66,8 +85,9 @@ def exits_command(mission: Path, out_dir: Path | None, as_json: bool, config_fil
     """
     from pipetopo.pipeline import geometry_mission
 
-    made = geometry_mission(mission, out_dir, build_config(config_files, overrides), ("stitch", "exits"),
-                            progress=progress)
+    made = geometry_mission(
+        mission, out_dir, build_config(config_files, overrides), ("stitch", "exits"), progress=progress
+    )
     show_warnings(made.all_warnings())
     results = made.visits
     if as_json:

@@ -24,17 +24,18 @@ def render_table(summary: MissionSummary) -> str:
         f"mission  {summary.mission}" + (f"  (robot {summary.robot})" if summary.robot else ""),
         f"camera   {camera['width']}x{camera['height']}, hfov {camera['hfov_deg']:.1f}°, "
         f"yaw step {summary.yaw_step_deg:g}°",
-        f"form     {summary.form}" + (f"  ({len(summary.files)} file{'s' * (len(summary.files) != 1)})"
-                                      if summary.files else ""),
+        f"form     {summary.form}"
+        + (f"  ({len(summary.files)} file{'s' * (len(summary.files) != 1)})" if summary.files else ""),
     ]
     if summary.topics:
         lines += ["", f"{'topic':<28} {'type':<32} {'messages':>8} {'rate Hz':>8}  use"]
-        lines += [f"{t.topic:<28} {t.type:<32} {t.messages:>8} {t.rate_hz:8.2f}  {t.use or '-'}"
-                  for t in summary.topics]
+        lines += [
+            f"{t.topic:<28} {t.type:<32} {t.messages:>8} {t.rate_hz:8.2f}  {t.use or '-'}"
+            for t in summary.topics
+        ]
     lines += [
         "",
-        f"{'visit':<12} {'images':>6} {'size':>9} {'start s':>9} {'dur s':>7} "
-        f"{'heading°':>9} {'dist m':>8}",
+        f"{'visit':<12} {'images':>6} {'size':>9} {'start s':>9} {'dur s':>7} {'heading°':>9} {'dist m':>8}",
     ]
     for visit in summary.visits:
         size = f"{visit.width}x{visit.height}"
@@ -62,8 +63,9 @@ def render_table(summary: MissionSummary) -> str:
 @click.argument("mission", type=click.Path(path_type=str))
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
 @config_options
-def inspect_command(mission: str, as_json: bool, config_files: tuple[str, ...],
-                    overrides: tuple[str, ...]) -> None:
+def inspect_command(
+    mission: str, as_json: bool, config_files: tuple[str, ...], overrides: tuple[str, ...]
+) -> None:
     """Show what MISSION holds: its form, visits, logs and anything amiss.
 
     MISSION is a mission folder, an .mcap file, a folder holding one, or a rosbag2 folder; for

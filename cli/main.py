@@ -36,8 +36,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "inspect": ("inspect_mission:inspect_command", "Show what a mission holds: form, visits, logs."),
     "config": ("config_cmd:config_group", "Show the configuration and the named presets."),
     "simulate": ("simulate:simulate_command", "Simulate a robot mission over a layout."),
-    "build-map": ("build_map:build_map_command",
-                  f"Build the topological map (default --out ./{DEFAULT_OUT_ROOT}/<mission>/)."),
+    "build-map": (
+        "build_map:build_map_command",
+        f"Build the topological map (default --out ./{DEFAULT_OUT_ROOT}/<mission>/).",
+    ),
     "stitch": ("stitch:stitch_command", "Stitch every visit into a 360° panorama."),
     "exits": ("exits:exits_command", "Find the pipe exits of every visit."),
     "evaluate": ("evaluate:evaluate_command", "Score a map against a surveyed layout."),
@@ -75,9 +77,12 @@ def configure_logging(verbose: int, quiet: bool) -> None:
     only creates loggers (``logging.getLogger(__name__)``), never handlers.
     """
     level = logging.ERROR if quiet else (logging.WARNING, logging.INFO, logging.DEBUG)[min(verbose, 2)]
-    logging.basicConfig(level=logging.ERROR if quiet else logging.WARNING,
-                        format="%(levelname)s: %(name)s: %(message)s" if verbose >= 2 else
-                        "%(levelname)s: %(message)s", stream=sys.stderr, force=True)
+    logging.basicConfig(
+        level=logging.ERROR if quiet else logging.WARNING,
+        format="%(levelname)s: %(name)s: %(message)s" if verbose >= 2 else "%(levelname)s: %(message)s",
+        stream=sys.stderr,
+        force=True,
+    )
     logging.getLogger("pipetopo").setLevel(level)
     for name in QUIET_LOGGERS:
         logging.getLogger(name).setLevel(logging.ERROR if quiet else logging.WARNING)
@@ -124,9 +129,15 @@ class PipetopoGroup(click.Group):
         return command
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
-        rows = [(name, COMMANDS[name][1] if name in COMMANDS and name not in self.commands
-                 else self.commands[name].get_short_help_str(limit=formatter.width - 20))
-                for name in self.list_commands(ctx)]
+        rows = [
+            (
+                name,
+                COMMANDS[name][1]
+                if name in COMMANDS and name not in self.commands
+                else self.commands[name].get_short_help_str(limit=formatter.width - 20),
+            )
+            for name in self.list_commands(ctx)
+        ]
         with formatter.section("Commands"):
             formatter.write_dl(rows)
 
@@ -139,8 +150,13 @@ class PipetopoGroup(click.Group):
             _fail(str(err), EXIT_BAD_INPUT, as_json, ctx)
         except KeyboardInterrupt as err:
             terminated = isinstance(err, Terminated)
-            _fail(f"{'terminated' if terminated else 'interrupted'}; nothing new was published, earlier "
-                  "outputs are unchanged", EXIT_TERMINATED if terminated else EXIT_INTERRUPTED, as_json, ctx)
+            _fail(
+                f"{'terminated' if terminated else 'interrupted'}; nothing new was published, earlier "
+                "outputs are unchanged",
+                EXIT_TERMINATED if terminated else EXIT_INTERRUPTED,
+                as_json,
+                ctx,
+            )
         except MemoryError:
             _fail("out of memory", EXIT_INTERNAL, as_json, ctx)
         except click.ClickException as err:
@@ -153,14 +169,19 @@ class PipetopoGroup(click.Group):
             if (ctx.obj or {}).get("verbose", 0) >= 2:
                 traceback.print_exc()
             first = str(err).strip().splitlines()[0] if str(err).strip() else ""
-            _fail(f"internal error: {type(err).__name__}: {first} (a bug; -vv shows the traceback)",
-                  EXIT_INTERNAL, as_json, ctx)
+            _fail(
+                f"internal error: {type(err).__name__}: {first} (a bug; -vv shows the traceback)",
+                EXIT_INTERNAL,
+                as_json,
+                ctx,
+            )
 
 
 @click.group(cls=PipetopoGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="pipetopo")
-@click.option("-v", "--verbose", count=True,
-              help="pipetopo's log at INFO (-vv: DEBUG); other libraries stay quiet.")
+@click.option(
+    "-v", "--verbose", count=True, help="pipetopo's log at INFO (-vv: DEBUG); other libraries stay quiet."
+)
 @click.option("-q", "--quiet", is_flag=True, help="Only errors: no warnings, no progress bars.")
 @click.pass_context
 def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:

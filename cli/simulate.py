@@ -13,30 +13,78 @@ from pipetopo.errors import LayoutError
 
 @click.command("simulate")
 @click.argument("layout", required=False, type=click.Path(path_type=Path))
-@click.option("--out", "out", required=True, type=click.Path(path_type=Path),
-              help="The mission folder to write (with truth.yaml and layout.yaml inside).")
-@click.option("--random-layout", "use_random", is_flag=True,
-              help="Generate a random planar layout instead of reading LAYOUT.")
-@click.option("--junctions", type=click.IntRange(min=2), default=8, show_default=True,
-              help="--random-layout: number of nodes.")
-@click.option("--loops", type=click.IntRange(min=0), default=0, show_default=True,
-              help="--random-layout: number of independent loops.")
-@click.option("--seed", type=int, default=0, show_default=True,
-              help="Seed of the layout (with --random-layout) and of every simulated error.")
-@click.option("--start", metavar="NODE", default=None,
-              help="Node the mission starts and ends at (default: the layout's entry, else its first node).")
-@click.option("--merge-zero-length", is_flag=True,
-              help="Fold zero-length pipes between coincident nodes (EPANET pumps, valves) into one node.")
-@click.option("--format", "form", type=click.Choice(("folder", "mcap", "rosbag2")), default="folder",
-              show_default=True, help="Mission form written: the folder form, a folder holding mission.mcap, "
-              "or a rosbag2 folder (docs/mcap.md).")
+@click.option(
+    "--out",
+    "out",
+    required=True,
+    type=click.Path(path_type=Path),
+    help="The mission folder to write (with truth.yaml and layout.yaml inside).",
+)
+@click.option(
+    "--random-layout",
+    "use_random",
+    is_flag=True,
+    help="Generate a random planar layout instead of reading LAYOUT.",
+)
+@click.option(
+    "--junctions",
+    type=click.IntRange(min=2),
+    default=8,
+    show_default=True,
+    help="--random-layout: number of nodes.",
+)
+@click.option(
+    "--loops",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="--random-layout: number of independent loops.",
+)
+@click.option(
+    "--seed",
+    type=int,
+    default=0,
+    show_default=True,
+    help="Seed of the layout (with --random-layout) and of every simulated error.",
+)
+@click.option(
+    "--start",
+    metavar="NODE",
+    default=None,
+    help="Node the mission starts and ends at (default: the layout's entry, else its first node).",
+)
+@click.option(
+    "--merge-zero-length",
+    is_flag=True,
+    help="Fold zero-length pipes between coincident nodes (EPANET pumps, valves) into one node.",
+)
+@click.option(
+    "--format",
+    "form",
+    type=click.Choice(("folder", "mcap", "rosbag2")),
+    default="folder",
+    show_default=True,
+    help="Mission form written: the folder form, a folder holding mission.mcap, "
+    "or a rosbag2 folder (docs/mcap.md).",
+)
 @click.option("--overwrite", is_flag=True, help="Replace --out if it exists.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary.")
 @config_options
-def simulate_command(layout: Path | None, out: Path, use_random: bool, junctions: int, loops: int,
-                     seed: int, start: str | None, merge_zero_length: bool, form: str, overwrite: bool,
-                     as_json: bool,
-                     config_files: tuple[str, ...], overrides: tuple[str, ...]) -> None:
+def simulate_command(
+    layout: Path | None,
+    out: Path,
+    use_random: bool,
+    junctions: int,
+    loops: int,
+    seed: int,
+    start: str | None,
+    merge_zero_length: bool,
+    form: str,
+    overwrite: bool,
+    as_json: bool,
+    config_files: tuple[str, ...],
+    overrides: tuple[str, ...],
+) -> None:
     """Simulate a robot exploring LAYOUT (layout.yaml or GeoJSON) and write the mission to --out.
 
     The robot explores by the configured route rule, stops at every junction, turns its camera
@@ -61,21 +109,34 @@ def simulate_command(layout: Path | None, out: Path, use_random: bool, junctions
         shape = config.simulate.random_layout
         try:
             network = random_layout(
-                junctions, loops, seed, pipe_length_m=tuple(shape.pipe_length_m),  # type: ignore[arg-type]
-                diameter_m=shape.diameter_m, min_angle_deg=shape.min_angle_deg, clearance_m=shape.clearance_m,
+                junctions,
+                loops,
+                seed,
+                pipe_length_m=tuple(shape.pipe_length_m),  # type: ignore[arg-type]
+                diameter_m=shape.diameter_m,
+                min_angle_deg=shape.min_angle_deg,
+                clearance_m=shape.clearance_m,
             )
         except ValueError as err:
             raise LayoutError(str(err)) from err
     else:
         network = load_layout(layout, merge_zero_length=merge_zero_length)  # type: ignore[arg-type]
     mission = simulate(network, config, seed, start=start)
-    summary = write_mission_as(mission, out, form, overwrite=overwrite, progress=progress,
-                               mission_config=config.mission)
+    summary = write_mission_as(
+        mission, out, form, overwrite=overwrite, progress=progress, mission_config=config.mission
+    )
     seconds = time.perf_counter() - started
     report = {
-        "mission": str(summary.root), "layout": network.name, "nodes": len(network.nodes),
-        "pipes": len(network.pipes), "loops": network.independent_loops, "route_rule": mission.route.rule,
-        "visits": summary.visits, "images": summary.images, "bytes": summary.bytes, "seed": seed,
+        "mission": str(summary.root),
+        "layout": network.name,
+        "nodes": len(network.nodes),
+        "pipes": len(network.pipes),
+        "loops": network.independent_loops,
+        "route_rule": mission.route.rule,
+        "visits": summary.visits,
+        "images": summary.images,
+        "bytes": summary.bytes,
+        "seed": seed,
         "seconds": round(seconds, 3),
         "seconds_per_visit": round(seconds / max(summary.visits, 1), 4),
     }

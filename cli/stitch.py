@@ -21,28 +21,42 @@ if TYPE_CHECKING:
 
 def stitch_summary(result: VisitGeometry) -> dict[str, Any]:
     """A visit's stitch, for --json."""
-    entry: dict[str, Any] = {"visit": result.visit, "status": "error" if result.error else "ok",
-                             "reused": result.reused}
+    entry: dict[str, Any] = {
+        "visit": result.visit,
+        "status": "error" if result.error else "ok",
+        "reused": result.reused,
+    }
     panorama = result.panorama
     if result.error:
         entry["error"] = result.error
     if panorama is not None:
-        entry.update({
-            "width": panorama.width, "px_per_deg": panorama.px_per_deg,
-            "heading_left_deg": panorama.heading_left_deg, "loop_residual_deg": panorama.loop_residual_deg,
-            "image_yaw_deg": list(panorama.image_yaw_deg), "warnings": list(panorama.warnings),
-        })
+        entry.update(
+            {
+                "width": panorama.width,
+                "px_per_deg": panorama.px_per_deg,
+                "heading_left_deg": panorama.heading_left_deg,
+                "loop_residual_deg": panorama.loop_residual_deg,
+                "image_yaw_deg": list(panorama.image_yaw_deg),
+                "warnings": list(panorama.warnings),
+            }
+        )
     return entry
 
 
 @click.command("stitch")
 @click.argument("mission", type=click.Path(path_type=Path))
-@click.option("--out", "out_dir", type=click.Path(path_type=Path), required=True,
-              help="Output folder: panoramas/<visit>.png, visits/<visit>.stitch.json, reports/stitch.json.")
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(path_type=Path),
+    required=True,
+    help="Output folder: panoramas/<visit>.png, visits/<visit>.stitch.json, reports/stitch.json.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the per-visit results as JSON.")
 @config_options
-def stitch_command(mission: Path, out_dir: Path, as_json: bool, config_files: tuple[str, ...],
-                   overrides: tuple[str, ...]) -> None:
+def stitch_command(
+    mission: Path, out_dir: Path, as_json: bool, config_files: tuple[str, ...], overrides: tuple[str, ...]
+) -> None:
     """Stitch every visit of MISSION into a 360° panorama (`stitch.method`: cylinder, thesis).
 
     Visits whose records in --out have the same configuration and inputs are not recomputed;
@@ -58,8 +72,9 @@ def stitch_command(mission: Path, out_dir: Path, as_json: bool, config_files: tu
     from pipetopo.io.outputs import OutputFolder
     from pipetopo.pipeline import geometry_mission
 
-    made = geometry_mission(mission, out_dir, build_config(config_files, overrides), ("stitch",),
-                            progress=progress)
+    made = geometry_mission(
+        mission, out_dir, build_config(config_files, overrides), ("stitch",), progress=progress
+    )
     show_warnings(made.all_warnings())
     results = made.visits
     if as_json:

@@ -12,14 +12,23 @@ KINDS = ("map", "report", "layout", "truth", "mission")  # pipetopo.schemas.KIND
 
 @click.command("validate")
 @click.argument("files", metavar="FILE...", nargs=-1, required=True, type=click.Path(path_type=Path))
-@click.option("--kind", type=click.Choice(KINDS), default=None,
-              help="What FILE is [default: from its name and content; a folder with map.json is a map].")
-@click.option("--crs", default=None, metavar="EPSG:NNNN",
-              help="The projected CRS a lon/lat GeoJSON layout is read in (as `evaluate --crs`).")
+@click.option(
+    "--kind",
+    type=click.Choice(KINDS),
+    default=None,
+    help="What FILE is [default: from its name and content; a folder with map.json is a map].",
+)
+@click.option(
+    "--crs",
+    default=None,
+    metavar="EPSG:NNNN",
+    help="The projected CRS a lon/lat GeoJSON layout is read in (as `evaluate --crs`).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the results as JSON.")
 @click.pass_context
-def validate_command(ctx: click.Context, files: tuple[Path, ...], kind: str | None, crs: str | None,
-                     as_json: bool) -> None:
+def validate_command(
+    ctx: click.Context, files: tuple[Path, ...], kind: str | None, crs: str | None, as_json: bool
+) -> None:
     """Check each FILE against the file contract (docs/mission-format.md).
 
     map.json and report.json are checked against their JSON Schemas (docs/schemas/) and for
@@ -40,12 +49,18 @@ def validate_command(ctx: click.Context, files: tuple[Path, ...], kind: str | No
     else:
         for result in results:
             if result.valid:
-                detail = ", ".join(f"{k} {v}" for k, v in result.summary.items()
-                                   if isinstance(v, int | str) and k != "format")
+                detail = ", ".join(
+                    f"{k} {v}"
+                    for k, v in result.summary.items()
+                    if isinstance(v, int | str) and k != "format"
+                )
                 click.echo(f"ok: {result.path} is a valid {result.kind}" + (f" ({detail})" if detail else ""))
             else:
-                click.echo(f"invalid: {result.path} ({result.kind}): {len(result.problems)} "
-                           f"problem{'s' * (len(result.problems) != 1)}", err=True)
+                click.echo(
+                    f"invalid: {result.path} ({result.kind}): {len(result.problems)} "
+                    f"problem{'s' * (len(result.problems) != 1)}",
+                    err=True,
+                )
                 for problem in result.problems:
                     click.echo(f"  {problem}", err=True)
     if not all(r.valid for r in results):

@@ -27,9 +27,11 @@ def wrap360(angle_deg: float) -> float:
     return 0.0 if value >= 360.0 else value
 
 
-def circular_mean_deg(angles_deg: Sequence[float] | np.ndarray,
-                      weights: Sequence[float] | np.ndarray | None = None,
-                      min_resultant: float = 1e-12) -> float | None:
+def circular_mean_deg(
+    angles_deg: Sequence[float] | np.ndarray,
+    weights: Sequence[float] | np.ndarray | None = None,
+    min_resultant: float = 1e-12,
+) -> float | None:
     """Weighted circular mean of angles (deg), in (-180, 180].
 
     Parameters

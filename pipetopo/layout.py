@@ -10,7 +10,6 @@ headings are degrees, counter-clockwise seen from above, in [0, 360).
 writes the YAML form back, so that a layout round-trips exactly.
 """
 
-
 from __future__ import annotations
 
 import json
@@ -70,8 +69,13 @@ __all__ = [
 ]
 
 
-def parse_layout(data: Any, source: str | Path | None = None, default_name: str = "layout",
-                 merge_zero_length: bool = False, crs: str | None = None) -> Layout:
+def parse_layout(
+    data: Any,
+    source: str | Path | None = None,
+    default_name: str = "layout",
+    merge_zero_length: bool = False,
+    crs: str | None = None,
+) -> Layout:
     """Build a layout from parsed ``layout.yaml`` data (contract section 2).
 
     Parameters
@@ -156,8 +160,12 @@ def layout_to_dict(layout: Layout) -> dict[str, Any]:
         "nodes": [{"id": n.id, "x": n.x, "y": n.y, "kind": n.kind} for n in layout.nodes],
         "pipes": [
             {
-                "id": p.id, "from": p.source, "to": p.target, "diameter_m": p.diameter_m,
-                "length_m": p.length_m, "heading_from_deg": p.heading_source_deg,
+                "id": p.id,
+                "from": p.source,
+                "to": p.target,
+                "diameter_m": p.diameter_m,
+                "length_m": p.length_m,
+                "heading_from_deg": p.heading_source_deg,
                 "heading_to_deg": p.heading_target_deg,
             }
             for p in layout.pipes

@@ -55,26 +55,36 @@ def projected_crs(crs: str, source: str | Path | None = None) -> tuple[Any, str]
         raise LayoutError(f"--crs {crs}: unknown CRS ({err})", source) from err
     units = {axis.unit_name for axis in parsed.axis_info}
     if not parsed.is_projected or units - {"metre"}:
-        raise LayoutError(f"--crs {crs} is not a projected CRS in metres ({parsed.name}); name the survey's "
-                          "projected CRS, e.g. a UTM zone or EPSG:27700", source)
+        raise LayoutError(
+            f"--crs {crs} is not a projected CRS in metres ({parsed.name}); name the survey's "
+            "projected CRS, e.g. a UTM zone or EPSG:27700",
+            source,
+        )
     authority = parsed.to_authority(min_confidence=70)
     if authority is None:
-        raise LayoutError(f"--crs {crs}: no EPSG (or other authority) code matches it; give the code, "
-                          "e.g. EPSG:32630, so that the GIS files can name it", source)
+        raise LayoutError(
+            f"--crs {crs}: no EPSG (or other authority) code matches it; give the code, "
+            "e.g. EPSG:32630, so that the GIS files can name it",
+            source,
+        )
     name = ":".join(authority)
     return pyproj.CRS.from_user_input(name), name
 
 
-def check_crs_fits(crs: Any, name: str, points: Sequence[tuple[float, float]],
-                   source: str | Path | None = None) -> None:
+def check_crs_fits(
+    crs: Any, name: str, points: Sequence[tuple[float, float]], source: str | Path | None = None
+) -> None:
     """Reject a layout (projected metres ``points``) lying outside ``crs``'s area of use, or where
     the projection's scale is off by more than :data:`MAX_SCALE_ERROR` (Web Mercator)."""
     pyproj = _pyproj(source)
     to_lonlat = pyproj.Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
     lonlat = [to_lonlat.transform(x, y) for x, y in points]
     if not all(math.isfinite(v) for p in lonlat for v in p):
-        raise LayoutError(f"--crs {name}: the layout's coordinates are not valid {name} positions (a local "
-                          "site grid? then give no --crs)", source)
+        raise LayoutError(
+            f"--crs {name}: the layout's coordinates are not valid {name} positions (a local "
+            "site grid? then give no --crs)",
+            source,
+        )
     area = crs.area_of_use
     if area is not None:
         west, south, east, north = area.bounds
@@ -82,16 +92,22 @@ def check_crs_fits(crs: Any, name: str, points: Sequence[tuple[float, float]],
         outside = [p for p in lonlat if not (west - m <= p[0] <= east + m and south - m <= p[1] <= north + m)]
         if outside:
             lon, lat = outside[0]
-            raise LayoutError(f"--crs {name}: the layout lies outside its area of use (lon "
-                              f"{west:g}..{east:g}, lat {south:g}..{north:g}; a node at lon {lon:.4f}, "
-                              f"lat {lat:.4f}): the wrong CRS, or a local grid that needs no --crs", source)
+            raise LayoutError(
+                f"--crs {name}: the layout lies outside its area of use (lon "
+                f"{west:g}..{east:g}, lat {south:g}..{north:g}; a node at lon {lon:.4f}, "
+                f"lat {lat:.4f}): the wrong CRS, or a local grid that needs no --crs",
+                source,
+            )
     lon = sum(p[0] for p in lonlat) / len(lonlat)
     lat = sum(p[1] for p in lonlat) / len(lonlat)
     factors = pyproj.Proj(crs).get_factors(lon, lat)
     scale = max(abs(factors.meridional_scale - 1.0), abs(factors.parallel_scale - 1.0))
     if not math.isfinite(scale) or scale > MAX_SCALE_ERROR:
-        raise LayoutError(f"--crs {name} scales distances by {1 + scale:.3f} at the layout (lon {lon:.4f}, "
-                          f"lat {lat:.4f}): not a survey CRS here; name the local projected CRS", source)
+        raise LayoutError(
+            f"--crs {name} scales distances by {1 + scale:.3f} at the layout (lon {lon:.4f}, "
+            f"lat {lat:.4f}): not a survey CRS here; name the local projected CRS",
+            source,
+        )
 
 
 def _projector(crs: str, source: str | Path | None) -> Any:
@@ -107,8 +123,11 @@ def _polyline_length(points: list[tuple[float, float]]) -> float:
 
 
 def _xy(value: Any, what: str, source: str | Path | None) -> tuple[float, float]:
-    if (not isinstance(value, (list, tuple)) or len(value) < 2
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value[:2])):
+    if (
+        not isinstance(value, (list, tuple))
+        or len(value) < 2
+        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value[:2])
+    ):
         raise LayoutError(f"{what}: coordinates must be [x, y], got {value!r}", source)
     return float(value[0]), float(value[1])
 
@@ -122,8 +141,12 @@ def _declared_crs(data: dict[str, Any]) -> str | None:
     return None
 
 
-def _looks_lonlat(data: dict[str, Any], points: list[tuple[float, float]],
-                  raw_pipes: list[dict[str, Any]], lines: dict[int, list[tuple[float, float]]]) -> bool:
+def _looks_lonlat(
+    data: dict[str, Any],
+    points: list[tuple[float, float]],
+    raw_pipes: list[dict[str, Any]],
+    lines: dict[int, list[tuple[float, float]]],
+) -> bool:
     """Whether a FeatureCollection's coordinates are lon/lat degrees rather than metres.
 
     A declared ``crs`` decides (CRS84 / EPSG:4326 are degrees). Without one: every coordinate
@@ -136,16 +159,23 @@ def _looks_lonlat(data: dict[str, Any], points: list[tuple[float, float]],
     if not points or not all(-180.0 <= x <= 180.0 and -90.0 <= y <= 90.0 for x, y in points):
         return False
     spans = sorted(math.hypot(p[-1][0] - p[0][0], p[-1][1] - p[0][1]) for p in lines.values())
-    diameters = sorted(float(d) for d in (r.get("diameter_m") for r in raw_pipes)
-                       if isinstance(d, (int, float)) and not isinstance(d, bool))
+    diameters = sorted(
+        float(d)
+        for d in (r.get("diameter_m") for r in raw_pipes)
+        if isinstance(d, (int, float)) and not isinstance(d, bool)
+    )
     if not spans:
         return False
     return spans[len(spans) // 2] < (diameters[len(diameters) // 2] if diameters else 0.1)
 
 
-def parse_geojson(data: dict[str, Any], source: str | Path | None = None,
-                  default_name: str = "layout", merge_zero_length: bool = False,
-                  crs: str | None = None) -> Layout:
+def parse_geojson(
+    data: dict[str, Any],
+    source: str | Path | None = None,
+    default_name: str = "layout",
+    merge_zero_length: bool = False,
+    crs: str | None = None,
+) -> Layout:
     """Build a layout from a GeoJSON FeatureCollection (contract section 2).
 
     Point features are nodes (``id`` from the feature's ``id`` member or property, ``kind``
@@ -197,8 +227,11 @@ def parse_geojson(data: dict[str, Any], source: str | Path | None = None,
         raise LayoutError("the FeatureCollection has no Point features (nodes)", source)
     if _looks_lonlat(data, [(n.x, n.y) for n in nodes], raw_pipes, lines):
         if crs is None:
-            raise LayoutError("coordinates are lon/lat degrees (RFC 7946): give --crs EPSG:NNNN naming "
-                              "the projected CRS (metres) to put them in", source)
+            raise LayoutError(
+                "coordinates are lon/lat degrees (RFC 7946): give --crs EPSG:NNNN naming "
+                "the projected CRS (metres) to put them in",
+                source,
+            )
         project = _projector(crs, source)
         nodes = [dataclasses.replace(n, x=xy[0], y=xy[1]) for n in nodes for xy in [project(n.x, n.y)]]
         lines = {k: [project(*point) for point in points] for k, points in lines.items()}
@@ -218,19 +251,28 @@ def parse_geojson(data: dict[str, Any], source: str | Path | None = None,
 def layout_to_geojson(layout: Layout) -> dict[str, Any]:
     """The layout as a GeoJSON FeatureCollection (straight LineStrings, explicit headings)."""
     features: list[dict[str, Any]] = [
-        {"type": "Feature", "geometry": {"type": "Point", "coordinates": [n.x, n.y]},
-         "properties": {"id": n.id, "kind": n.kind}}
+        {
+            "type": "Feature",
+            "geometry": {"type": "Point", "coordinates": [n.x, n.y]},
+            "properties": {"id": n.id, "kind": n.kind},
+        }
         for n in layout.nodes
     ]
     for p in layout.pipes:
         a, b = layout.node(p.source), layout.node(p.target)
-        features.append({
-            "type": "Feature",
-            "geometry": {"type": "LineString", "coordinates": [[a.x, a.y], [b.x, b.y]]},
-            "properties": {
-                "id": p.id, "from": p.source, "to": p.target, "diameter_m": p.diameter_m,
-                "length_m": p.length_m, "heading_from_deg": p.heading_source_deg,
-                "heading_to_deg": p.heading_target_deg,
-            },
-        })
+        features.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "LineString", "coordinates": [[a.x, a.y], [b.x, b.y]]},
+                "properties": {
+                    "id": p.id,
+                    "from": p.source,
+                    "to": p.target,
+                    "diameter_m": p.diameter_m,
+                    "length_m": p.length_m,
+                    "heading_from_deg": p.heading_source_deg,
+                    "heading_to_deg": p.heading_target_deg,
+                },
+            }
+        )
     return {"type": "FeatureCollection", "name": layout.name, "features": features}

@@ -213,9 +213,15 @@ class Layout:
             graph.add_node(node.id, x=node.x, y=node.y, kind=node.kind)
         for pipe in self.pipes:
             graph.add_edge(
-                pipe.source, pipe.target, key=pipe.id, id=pipe.id, diameter_m=pipe.diameter_m,
-                length_m=pipe.length_m, heading_source_deg=pipe.heading_source_deg,
-                heading_target_deg=pipe.heading_target_deg, source=pipe.source,
+                pipe.source,
+                pipe.target,
+                key=pipe.id,
+                id=pipe.id,
+                diameter_m=pipe.diameter_m,
+                length_m=pipe.length_m,
+                heading_source_deg=pipe.heading_source_deg,
+                heading_target_deg=pipe.heading_target_deg,
+                source=pipe.source,
             )
         return graph
 
@@ -230,8 +236,13 @@ def id_listing(ids: list[str], most: int = 8) -> str:
     return shown + (f" (and {len(ids) - most} more)" if len(ids) > most else "")
 
 
-def make_layout(name: str, nodes: list[Node] | tuple[Node, ...], pipes: list[Pipe] | tuple[Pipe, ...],
-                source: str | Path | None = None, folded: dict[str, str] | None = None) -> Layout:
+def make_layout(
+    name: str,
+    nodes: list[Node] | tuple[Node, ...],
+    pipes: list[Pipe] | tuple[Pipe, ...],
+    source: str | Path | None = None,
+    folded: dict[str, str] | None = None,
+) -> Layout:
     """Check nodes and pipes and build a :class:`Layout`.
 
     Raises
@@ -272,7 +283,8 @@ def make_layout(name: str, nodes: list[Node] | tuple[Node, ...], pipes: list[Pip
     if thin:
         raise LayoutError(f"pipes of zero or invalid diameter: {id_listing(thin)}", source)
     bad_heading = [
-        p.id for p in pipes
+        p.id
+        for p in pipes
         if not (math.isfinite(p.heading_source_deg) and math.isfinite(p.heading_target_deg))
     ]
     if bad_heading:
@@ -287,8 +299,15 @@ def make_layout(name: str, nodes: list[Node] | tuple[Node, ...], pipes: list[Pip
 def straight_pipe(pipe_id: str, a: Node, b: Node, diameter_m: float) -> Pipe:
     """A straight pipe from ``a`` to ``b``: length and headings from the coordinates."""
     heading = direction_deg(b.x - a.x, b.y - a.y)
-    return Pipe(pipe_id, a.id, b.id, float(diameter_m), math.hypot(b.x - a.x, b.y - a.y),
-                heading, wrap_deg(heading + 180.0))
+    return Pipe(
+        pipe_id,
+        a.id,
+        b.id,
+        float(diameter_m),
+        math.hypot(b.x - a.x, b.y - a.y),
+        heading,
+        wrap_deg(heading + 180.0),
+    )
 
 
 def merge_zero_length_pipes(nodes: list[Node], pipes: list[Pipe]) -> tuple[list[Node], list[Pipe]]:
@@ -297,8 +316,9 @@ def merge_zero_length_pipes(nodes: list[Node], pipes: list[Pipe]) -> tuple[list[
     return kept_nodes, kept_pipes
 
 
-def fold_zero_length_pipes(nodes: list[Node],
-                           pipes: list[Pipe]) -> tuple[list[Node], list[Pipe], dict[str, str]]:
+def fold_zero_length_pipes(
+    nodes: list[Node], pipes: list[Pipe]
+) -> tuple[list[Node], list[Pipe], dict[str, str]]:
     """Fold every zero-length pipe between two coincident nodes into one node.
 
     EPANET models a pump or valve as a link of no length between two nodes at one place; to a

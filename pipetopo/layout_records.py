@@ -87,19 +87,28 @@ def parse_pipe(record: Any, index: int, nodes: dict[str, Node], source: str | Pa
     if (heading_from is None or heading_to is None) and straight == 0.0 and a_id != b_id and length:
         raise LayoutError(
             f"pipe {pipe_id}: its ends {a_id} and {b_id} coincide, so it needs heading_from_deg "
-            "and heading_to_deg", source,
+            "and heading_to_deg",
+            source,
         )
     line = direction_deg(b.x - a.x, b.y - a.y)
     return Pipe(
-        id=pipe_id, source=a_id, target=b_id, diameter_m=diameter,
+        id=pipe_id,
+        source=a_id,
+        target=b_id,
+        diameter_m=diameter,
         length_m=straight if length is None else length,
         heading_source_deg=line if heading_from is None else wrap_deg(heading_from),
         heading_target_deg=wrap_deg(line + 180.0) if heading_to is None else wrap_deg(heading_to),
     )
 
 
-def build_layout(name: str, nodes: list[Node], raw_pipes: list[Any], source: str | Path | None,
-            merge_zero_length: bool = False) -> Layout:
+def build_layout(
+    name: str,
+    nodes: list[Node],
+    raw_pipes: list[Any],
+    source: str | Path | None,
+    merge_zero_length: bool = False,
+) -> Layout:
     duplicates = sorted(i for i, count in Counter(n.id for n in nodes).items() if count > 1)
     if duplicates:
         raise LayoutError(f"duplicate node ids: {id_listing(duplicates)}", source)
@@ -111,15 +120,20 @@ def build_layout(name: str, nodes: list[Node], raw_pipes: list[Any], source: str
     if duplicates:
         raise LayoutError(f"duplicate pipe ids: {id_listing(duplicates)}", source)
     dangling = [
-        str(r.get("id", f"#{i + 1}")) for i, r in enumerate(raw_pipes)
+        str(r.get("id", f"#{i + 1}"))
+        for i, r in enumerate(raw_pipes)
         if isinstance(r, dict) and (r.get("from") is None or r.get("to") is None)
     ]
     if dangling:
-        raise LayoutError(f"pipes with a dangling end (no 'from' or 'to' node): {id_listing(dangling)}",
-                          source)
+        raise LayoutError(
+            f"pipes with a dangling end (no 'from' or 'to' node): {id_listing(dangling)}", source
+        )
     unknown = [
-        f"{r['id']} -> {r[key]}" for r in raw_pipes if isinstance(r, dict) and "id" in r
-        for key in ("from", "to") if str(r[key]) not in index
+        f"{r['id']} -> {r[key]}"
+        for r in raw_pipes
+        if isinstance(r, dict) and "id" in r
+        for key in ("from", "to")
+        if str(r[key]) not in index
     ]
     if unknown:
         raise LayoutError(f"pipes to unknown nodes: {id_listing(unknown)}", source)

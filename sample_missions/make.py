@@ -18,8 +18,12 @@ RECIPES: dict[str, tuple[str, int, list[str], list[str]]] = {
     # The thesis's kind of network: a tree of six junctions, 12 images at 30° per visit.
     "tree6": ("layouts/tree6.yaml", 1, [], JPEG),
     # One loop of look-alike bends, realistic errors, 8 images at 45° per visit.
-    "loop5": ("layouts/loop5.yaml", 2, ["sim-realistic"],
-                   [*JPEG, "simulate.capture.images=8", "simulate.capture.yaw_step_deg=45.0"]),
+    "loop5": (
+        "layouts/loop5.yaml",
+        2,
+        ["sim-realistic"],
+        [*JPEG, "simulate.capture.images=8", "simulate.capture.yaw_step_deg=45.0"],
+    ),
 }
 
 

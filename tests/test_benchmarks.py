@@ -24,8 +24,9 @@ def test_every_benchmark_is_found() -> None:
 
 
 @pytest.mark.parametrize("name", MODULES)
-def test_benchmark_answers_help(name: str, monkeypatch: pytest.MonkeyPatch,
-                                capsys: pytest.CaptureFixture[str]) -> None:
+def test_benchmark_answers_help(
+    name: str, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     environment = dict(os.environ)
     try:
         module = importlib.import_module(f"benchmarks.{name}")
@@ -40,8 +41,10 @@ def test_benchmark_answers_help(name: str, monkeypatch: pytest.MonkeyPatch,
 
 
 def test_a_section_is_replaced_between_its_markers_and_nothing_else() -> None:
-    doc = ("# B\n\nintro\n\n<!-- a:begin -->\nold a\n<!-- a:end -->\n\nprose\n\n"
-           "<!-- b:begin -->\nold b\n<!-- b:end -->\n")
+    doc = (
+        "# B\n\nintro\n\n<!-- a:begin -->\nold a\n<!-- a:end -->\n\nprose\n\n"
+        "<!-- b:begin -->\nold b\n<!-- b:end -->\n"
+    )
     new = report.replace_section(doc, "a", "## A\n\nnew a\n")
     assert new == doc.replace("old a", "## A\n\nnew a")
     assert report.replace_section(new, "a", "old a") == doc
@@ -52,15 +55,22 @@ def test_a_missing_section_is_added_at_the_end() -> None:
     assert new == "# B\n\ntext\n\n<!-- c:begin -->\n## C\n<!-- c:end -->\n"
 
 
-@pytest.mark.parametrize("doc", ["<!-- a:begin -->\nx\n", "<!-- a:end -->\n<!-- a:begin -->\n",
-                                 "<!-- a:begin -->\n<!-- a:end -->\n<!-- a:begin -->\n<!-- a:end -->\n"])
+@pytest.mark.parametrize(
+    "doc",
+    [
+        "<!-- a:begin -->\nx\n",
+        "<!-- a:end -->\n<!-- a:begin -->\n",
+        "<!-- a:begin -->\n<!-- a:end -->\n<!-- a:begin -->\n<!-- a:end -->\n",
+    ],
+)
 def test_broken_markers_are_refused(doc: str) -> None:
     with pytest.raises(ValueError, match="section 'a'"):
         report.replace_section(doc, "a", "y")
 
 
-def test_section_tees_what_is_printed_into_the_file(tmp_path: Path,
-                                                    capsys: pytest.CaptureFixture[str]) -> None:
+def test_section_tees_what_is_printed_into_the_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     doc = tmp_path / "benchmarks.md"
     doc.write_text("# B\n\n<!-- t:begin -->\nold\n<!-- t:end -->\n\nafter\n")
     with report.section("t", doc=doc):
@@ -77,9 +87,22 @@ def test_section_tees_what_is_printed_into_the_file(tmp_path: Path,
 
 def test_the_repository_document_has_one_pair_of_markers_per_benchmark() -> None:
     text = report.DOC.read_text(encoding="utf-8")
-    for name in ("ingest", "simulate", "render", "geometry", "exit_cues", "bursts", "mapping", "scaling",
-                 "evaluate", "robustness", "mcap", "batch", "startup"):
+    for name in (
+        "ingest",
+        "simulate",
+        "render",
+        "geometry",
+        "exit_cues",
+        "bursts",
+        "mapping",
+        "scaling",
+        "evaluate",
+        "robustness",
+        "mcap",
+        "batch",
+        "startup",
+    ):
         begin, end = report.markers(name)
         assert text.count(begin) == 1 and text.count(end) == 1 and text.index(begin) < text.index(end), name
-        inside = text[text.index(begin) + len(begin) + 1:text.index(end) - 1]
+        inside = text[text.index(begin) + len(begin) + 1 : text.index(end) - 1]
         assert report.replace_section(text, name, inside) == text

@@ -60,12 +60,22 @@ def test_geojson_polyline_gives_curved_pipe_length_and_headings(tmp_path: Path) 
     data = {
         "type": "FeatureCollection",
         "features": [
-            {"type": "Feature", "id": "A", "geometry": {"type": "Point", "coordinates": [0, 0]},
-             "properties": {"kind": "entry"}},
-            {"type": "Feature", "geometry": {"type": "Point", "coordinates": [2, 2]},
-             "properties": {"id": "B", "kind": "dead_end"}},
-            {"type": "Feature", "geometry": {"type": "LineString", "coordinates": [[0, 0], [2, 0], [2, 2]]},
-             "properties": {"id": "P", "from": "A", "to": "B", "diameter_m": 0.3}},
+            {
+                "type": "Feature",
+                "id": "A",
+                "geometry": {"type": "Point", "coordinates": [0, 0]},
+                "properties": {"kind": "entry"},
+            },
+            {
+                "type": "Feature",
+                "geometry": {"type": "Point", "coordinates": [2, 2]},
+                "properties": {"id": "B", "kind": "dead_end"},
+            },
+            {
+                "type": "Feature",
+                "geometry": {"type": "LineString", "coordinates": [[0, 0], [2, 0], [2, 2]]},
+                "properties": {"id": "P", "from": "A", "to": "B", "diameter_m": 0.3},
+            },
         ],
     }
     layout = load_layout(write(tmp_path, json.dumps(data), "net.json"))
@@ -78,8 +88,17 @@ def test_geojson_polyline_gives_curved_pipe_length_and_headings(tmp_path: Path) 
 
 def test_parallel_pipes_make_a_multigraph() -> None:
     data = yaml.safe_load(TEE)
-    data["pipes"].append({"id": "P5", "from": "B", "to": "A", "diameter_m": 0.1,
-                          "length_m": 3.3, "heading_from_deg": 200.0, "heading_to_deg": 20.0})
+    data["pipes"].append(
+        {
+            "id": "P5",
+            "from": "B",
+            "to": "A",
+            "diameter_m": 0.1,
+            "length_m": 3.3,
+            "heading_from_deg": 200.0,
+            "heading_to_deg": 20.0,
+        }
+    )
     layout = parse_layout(data)
     assert layout.degree("A") == 2 and layout.degree("B") == 4
     assert layout.independent_loops == 1
@@ -90,26 +109,45 @@ def test_parallel_pipes_make_a_multigraph() -> None:
     ("change", "named"),
     [
         (lambda d: d["nodes"].append({"id": "B", "x": 9.0, "y": 9.0}), ["duplicate node", "B"]),
-        (lambda d: d["pipes"].append({"id": "P2", "from": "A", "to": "C", "diameter_m": 0.1}),
-         ["duplicate pipe", "P2"]),
-        (lambda d: d["pipes"].append({"id": "P9", "from": "C", "to": "Z", "diameter_m": 0.1}),
-         ["unknown node", "P9", "Z"]),
+        (
+            lambda d: d["pipes"].append({"id": "P2", "from": "A", "to": "C", "diameter_m": 0.1}),
+            ["duplicate pipe", "P2"],
+        ),
+        (
+            lambda d: d["pipes"].append({"id": "P9", "from": "C", "to": "Z", "diameter_m": 0.1}),
+            ["unknown node", "P9", "Z"],
+        ),
         (lambda d: d["pipes"].append({"id": "P7", "from": "C", "diameter_m": 0.1}), ["dangling", "P7"]),
         (lambda d: d["pipes"][1].update(length_m=0.0), ["zero", "P2"]),
-        (lambda d: d["nodes"].append({"id": "F", "x": 3.0, "y": 4.0, "kind": "dead_end"})
-         or d["pipes"].append({"id": "P8", "from": "C", "to": "F", "diameter_m": 0.1}), ["zero", "P8"]),
+        (
+            lambda d: (
+                d["nodes"].append({"id": "F", "x": 3.0, "y": 4.0, "kind": "dead_end"})
+                or d["pipes"].append({"id": "P8", "from": "C", "to": "F", "diameter_m": 0.1})
+            ),
+            ["zero", "P8"],
+        ),
         (lambda d: d["nodes"].append({"id": "G", "x": 20.0, "y": 0.0}), ["without any pipe", "G"]),
-        (lambda d: d["pipes"].append({"id": "P6", "from": "C", "to": "C", "diameter_m": 0.1,
-                                      "length_m": 1.0}), ["P6", "C"]),
+        (
+            lambda d: d["pipes"].append(
+                {"id": "P6", "from": "C", "to": "C", "diameter_m": 0.1, "length_m": 1.0}
+            ),
+            ["P6", "C"],
+        ),
         (lambda d: d["nodes"][0].update(kind="valve"), ["kind", "A"]),
         (lambda d: d["pipes"][0].pop("diameter_m"), ["P1", "diameter_m"]),
         # Strict keys (config.check_keys): the key, where it is, every allowed key.
-        (lambda d: d["nodes"][1].update(colour="red"),
-         ["unknown key 'colour' in node B", "allowed keys: id, x, y, kind"]),
-        (lambda d: d["pipes"][2].update(material="pvc"),
-         ["unknown key 'material' in pipe P3", "heading_to_deg"]),
-        (lambda d: d.update(author="me"),
-         ["unknown key 'author' in the layout", "format, name, nodes, pipes"]),
+        (
+            lambda d: d["nodes"][1].update(colour="red"),
+            ["unknown key 'colour' in node B", "allowed keys: id, x, y, kind"],
+        ),
+        (
+            lambda d: d["pipes"][2].update(material="pvc"),
+            ["unknown key 'material' in pipe P3", "heading_to_deg"],
+        ),
+        (
+            lambda d: d.update(author="me"),
+            ["unknown key 'author' in the layout", "format, name, nodes, pipes"],
+        ),
     ],
 )
 def test_bad_layouts_are_rejected_naming_the_ids(change, named: list[str]) -> None:

@@ -12,9 +12,10 @@ from tests.conftest import REPO
 
 def test_wheel_holds_every_package_and_preset(tmp_path: Path) -> None:
     result = subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", str(REPO), "--no-deps",
-         "-q", "-w", str(tmp_path)],
-        capture_output=True, text=True, check=False,
+        [sys.executable, "-m", "pip", "wheel", str(REPO), "--no-deps", "-q", "-w", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        check=False,
     )
     assert result.returncode == 0, result.stderr
     wheel = next(tmp_path.glob("pipetopo-*.whl"))

@@ -50,21 +50,25 @@ def _set(doc: dict, path: tuple, value: object) -> None:
         doc[path[-1]] = value
 
 
-@pytest.mark.parametrize(("path", "value", "where"), [
-    (("format",), "pipetopo.map/2", "format"),
-    (("nodes",), KeyError, ""),
-    (("nodes", 1, "kind"), "tee", "nodes[1].kind"),
-    (("nodes", 0, "x"), "3.0", "nodes[0].x"),
-    (("nodes", 0, "exits_deg", 0), 400.0, "nodes[0].exits_deg[0]"),
-    (("edges", 0, "length_m"), -1.0, "edges[0].length_m"),
-    (("edges", 0, "label"), 0, "edges[0].label"),
-    (("visits", 2, "decision"), "maybe", "visits[2].decision"),
-    (("visits", 0, "heading_deg"), KeyError, "visits[0]"),
-    (("edges", 0, "target"), "N999", "edges[0].target"),
-    (("visits", 1, "node"), "N999", "visits[1].node"),
-])
-def test_hand_broken_maps_are_caught_where_they_break(map_doc: dict, path: tuple, value: object,
-                                                     where: str) -> None:
+@pytest.mark.parametrize(
+    ("path", "value", "where"),
+    [
+        (("format",), "pipetopo.map/2", "format"),
+        (("nodes",), KeyError, ""),
+        (("nodes", 1, "kind"), "tee", "nodes[1].kind"),
+        (("nodes", 0, "x"), "3.0", "nodes[0].x"),
+        (("nodes", 0, "exits_deg", 0), 400.0, "nodes[0].exits_deg[0]"),
+        (("edges", 0, "length_m"), -1.0, "edges[0].length_m"),
+        (("edges", 0, "label"), 0, "edges[0].label"),
+        (("visits", 2, "decision"), "maybe", "visits[2].decision"),
+        (("visits", 0, "heading_deg"), KeyError, "visits[0]"),
+        (("edges", 0, "target"), "N999", "edges[0].target"),
+        (("visits", 1, "node"), "N999", "visits[1].node"),
+    ],
+)
+def test_hand_broken_maps_are_caught_where_they_break(
+    map_doc: dict, path: tuple, value: object, where: str
+) -> None:
     broken = copy.deepcopy(map_doc)
     _set(broken, path, value)
     problems = check_json(broken, "map")

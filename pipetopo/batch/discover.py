@@ -153,8 +153,9 @@ def _nearest_layout(folders: list[Path], own: list[Path]) -> Path | None:
     return None
 
 
-def _mission(archive: Path, path: Path, form: str, folders: list[Path],
-             problem: str | None) -> ArchiveMission:
+def _mission(
+    archive: Path, path: Path, form: str, folders: list[Path], problem: str | None
+) -> ArchiveMission:
     """Assemble one mission with its configuration chain, truth and layout."""
     key = path.relative_to(archive).as_posix()
     configs = tuple(f / CONFIG_NAME for f in folders if (f / CONFIG_NAME).is_file())
@@ -198,23 +199,36 @@ def discover_all(archive: str | Path, skip: tuple[Path, ...] = ()) -> Discovery:
         raise BatchError("the archive is not a folder", root)
     root = root.resolve()
     if _folder_form(root, {e.name for e in os.scandir(root)}) is not None:
-        raise BatchError("the archive is itself a mission; give the folder that holds missions "
-                         "(or use build-map)", root)
+        raise BatchError(
+            "the archive is itself a mission; give the folder that holds missions (or use build-map)", root
+        )
     skipped = {Path(os.path.abspath(s)).resolve() for s in skip}
     found: list[ArchiveMission] = []
     notes: list[tuple[Path, str]] = []
     _walk(root, root, [], skipped, found, notes)
-    return Discovery(sorted(found, key=lambda m: m.key), tuple(n for _, n in notes),
-                     tuple(p for p, _ in notes))
+    return Discovery(
+        sorted(found, key=lambda m: m.key), tuple(n for _, n in notes), tuple(p for p, _ in notes)
+    )
 
 
-def _walk(archive: Path, folder: Path, ancestors: list[Path], skipped: set[Path],
-          found: list[ArchiveMission], notes: list[tuple[Path, str]]) -> None:
+def _walk(
+    archive: Path,
+    folder: Path,
+    ancestors: list[Path],
+    skipped: set[Path],
+    found: list[ArchiveMission],
+    notes: list[tuple[Path, str]],
+) -> None:
     try:
         entries = sorted(os.scandir(folder), key=lambda e: e.name)
     except OSError as err:
-        notes.append((folder, f"{folder}: not searched, cannot read the folder ({err.strerror or err}); "
-                              "missions in it are not run"))
+        notes.append(
+            (
+                folder,
+                f"{folder}: not searched, cannot read the folder ({err.strerror or err}); "
+                "missions in it are not run",
+            )
+        )
         return
     names = {e.name for e in entries}
     chain = [*ancestors, folder]
@@ -230,10 +244,20 @@ def _walk(archive: Path, folder: Path, ancestors: list[Path], skipped: set[Path]
             if path not in skipped:
                 _walk(archive, path, chain, skipped, found, notes)
         elif entry.is_symlink() and entry.is_dir():
-            notes.append((path, f"{path}: not searched, a symbolic link to a folder ({os.readlink(path)}); "
-                                "give the archive the folder itself, or link the files"))
+            notes.append(
+                (
+                    path,
+                    f"{path}: not searched, a symbolic link to a folder ({os.readlink(path)}); "
+                    "give the archive the folder itself, or link the files",
+                )
+            )
         elif entry.name.lower().endswith(".mcap") and entry.is_file():
             found.append(_mission(archive, path, "mcap", chain, None))
         elif entry.name.lower().endswith(".mcap") and entry.is_symlink() and not os.path.exists(path):
-            notes.append((path, f"{path}: not searched, a symbolic link to a file that is not there "
-                                f"({os.readlink(path)}); its mission is not run, its outputs kept"))
+            notes.append(
+                (
+                    path,
+                    f"{path}: not searched, a symbolic link to a file that is not there "
+                    f"({os.readlink(path)}); its mission is not run, its outputs kept",
+                )
+            )

@@ -50,9 +50,11 @@ def resident_mb() -> float:
 
 def _memory_check(memory_mb: float) -> Callable[[], None]:
     """Leave with EXIT_MEMORY when this worker's resident memory passes ``memory_mb``."""
+
     def check() -> None:
         if resident_mb() > memory_mb:
             os._exit(EXIT_MEMORY)
+
     return check
 
 
@@ -88,8 +90,9 @@ class ProcessGate:
             return True
 
 
-def _serve(connection: Connection, parent: int, memory_mb: float | None = None,
-           gate: ProcessGate | None = None) -> None:
+def _serve(
+    connection: Connection, parent: int, memory_mb: float | None = None, gate: ProcessGate | None = None
+) -> None:
     """A worker process's loop: receive a task, send its outcome; None ends it."""
     # Ctrl-C reaches the whole process group: the batch process stops the workers itself
     # (a worker's KeyboardInterrupt would only print its traceback).
@@ -166,8 +169,12 @@ class LocalExecutor:
     def _start(self) -> _Slot:
         ours, theirs = self.context.Pipe()
         gate = ProcessGate(self.context)
-        process = self.context.Process(target=_serve, args=(theirs, os.getpid(), self.memory_mb, gate),
-                                       daemon=True, name="pipetopo-batch-worker")
+        process = self.context.Process(
+            target=_serve,
+            args=(theirs, os.getpid(), self.memory_mb, gate),
+            daemon=True,
+            name="pipetopo-batch-worker",
+        )
         process.start()
         theirs.close()
         return _Slot(process, ours, gate)
@@ -371,9 +378,12 @@ class DaskExecutor:
         futures: dict[Any, Task] = {}
         try:
             restarted: set[str] = set()
-            futures = self._futures = {client.submit(dask_task, task, self.timeout_s, pure=False,
-                                     key=f"pipetopo-batch-{index}-{task.key}"): task
-                       for index, task in enumerate(tasks)}
+            futures = self._futures = {
+                client.submit(
+                    dask_task, task, self.timeout_s, pure=False, key=f"pipetopo-batch-{index}-{task.key}"
+                ): task
+                for index, task in enumerate(tasks)
+            }
             for future in as_completed(futures):
                 task = futures.pop(future)
                 try:

@@ -94,11 +94,15 @@ class BatchLock:
             raise OutputError(f"cannot lock the output folder: {err.strerror or err}", self.out) from err
         if not taken:
             holder = self._holder(HOLDER_WAIT_S)[0]
-            raise OutputError(f"another pipetopo batch is working on this output folder ({holder}); "
-                              "wait for it to finish or give another --out", self.out)
+            raise OutputError(
+                f"another pipetopo batch is working on this output folder ({holder}); "
+                "wait for it to finish or give another --out",
+                self.out,
+            )
         started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-        self.owner.write_text(f"pid {os.getpid()} on {socket.gethostname()} since {started}\n",
-                              encoding="utf-8")
+        self.owner.write_text(
+            f"pid {os.getpid()} on {socket.gethostname()} since {started}\n", encoding="utf-8"
+        )
         return self
 
     def __exit__(self, *exc: object) -> None:

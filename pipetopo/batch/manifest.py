@@ -74,8 +74,12 @@ def _kind(mode: int) -> str | None:
     a stray FIFO in a mission folder cannot hang the run)."""
     if stat.S_ISREG(mode):
         return None
-    for test, name in ((stat.S_ISFIFO, "fifo"), (stat.S_ISCHR, "char-device"), (stat.S_ISBLK, "block-device"),
-                       (stat.S_ISSOCK, "socket")):
+    for test, name in (
+        (stat.S_ISFIFO, "fifo"),
+        (stat.S_ISCHR, "char-device"),
+        (stat.S_ISBLK, "block-device"),
+        (stat.S_ISSOCK, "socket"),
+    ):
         if test(mode):
             return name
     return "special"
@@ -154,8 +158,9 @@ class Entry:
             same_inputs = content == self.content_digest
         else:
             same_inputs = fingerprint == self.fingerprint
-        return (self.status == "ok" and same_inputs and config == self.config_digest
-                and version == self.pipetopo)
+        return (
+            self.status == "ok" and same_inputs and config == self.config_digest and version == self.pipetopo
+        )
 
 
 class Manifest:
@@ -190,8 +195,9 @@ class Manifest:
                 manifest.entries = {key: Entry(**value) for key, value in data["missions"].items()}
                 manifest.archive = data.get("archive")
             except (OSError, ValueError, TypeError, KeyError, AttributeError) as err:
-                raise BatchError(f"not a batch manifest ({err}); remove it or run with --force",
-                                 path) from err
+                raise BatchError(
+                    f"not a batch manifest ({err}); remove it or run with --force", path
+                ) from err
         manifest._replay()
         return manifest
 
@@ -202,8 +208,9 @@ class Manifest:
         except FileNotFoundError:
             return
         except OSError as err:
-            raise BatchError(f"cannot read the manifest's journal: {err.strerror or err}",
-                             self.journal) from err
+            raise BatchError(
+                f"cannot read the manifest's journal: {err.strerror or err}", self.journal
+            ) from err
         for number, line in enumerate(data.split(b"\n")[:-1], start=1):  # the last: "" or torn
             try:
                 item = json.loads(line)
@@ -211,8 +218,10 @@ class Manifest:
                 entry = None if value is None else Entry(**value)
                 key = item["mission"]
             except (ValueError, TypeError, KeyError) as err:
-                raise BatchError(f"line {number}: not a manifest journal line ({err}); remove it or run "
-                                 "with --force", self.journal) from err
+                raise BatchError(
+                    f"line {number}: not a manifest journal line ({err}); remove it or run with --force",
+                    self.journal,
+                ) from err
             if entry is None:
                 self.entries.pop(key, None)
             else:
@@ -224,8 +233,14 @@ class Manifest:
             self.entries.pop(key, None)
         else:
             self.entries[key] = entry
-        line = json.dumps({"mission": key, "entry": None if entry is None else vars(entry)},
-                          sort_keys=True, separators=(",", ":")) + "\n"
+        line = (
+            json.dumps(
+                {"mission": key, "entry": None if entry is None else vars(entry)},
+                sort_keys=True,
+                separators=(",", ":"),
+            )
+            + "\n"
+        )
         descriptor = os.open(self.journal, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         try:
             os.write(descriptor, line.encode())
@@ -236,10 +251,13 @@ class Manifest:
     def save(self) -> None:
         """Fold every entry into manifest.json, replaced in one rename (keys sorted: the same
         entries give the same bytes), then remove the journal."""
-        write_json(self.path, {
-            "format": MANIFEST_FORMAT,
-            "archive": self.archive,
-            "missions": {key: vars(self.entries[key]) for key in sorted(self.entries)},
-        })
+        write_json(
+            self.path,
+            {
+                "format": MANIFEST_FORMAT,
+                "archive": self.archive,
+                "missions": {key: vars(self.entries[key]) for key in sorted(self.entries)},
+            },
+        )
         with contextlib.suppress(FileNotFoundError):
             os.unlink(self.journal)

@@ -104,8 +104,11 @@ def check_out(out: Path, archive: Path) -> Path:
     if path.is_dir():
         names = {e.name for e in os.scandir(path)}
         if names and not names & {MANIFEST_NAME, JOURNAL_NAME, LOCK_NAME, LEASE_NAME}:
-            raise BatchError("--out is a folder that pipetopo batch did not write (no manifest.json); "
-                             "give a new or empty folder", path)
+            raise BatchError(
+                "--out is a folder that pipetopo batch did not write (no manifest.json); "
+                "give a new or empty folder",
+                path,
+            )
     return path
 
 
@@ -114,19 +117,26 @@ def check_missions(out: Path, missions: list[ArchiveMission]) -> None:
     real = out.resolve()
     for mission in missions:
         if mission.path.is_dir() and real.is_relative_to(mission.path.resolve()):
-            raise BatchError(f"--out lies inside mission {mission.key}; give an output folder outside "
-                             "every mission", out)
+            raise BatchError(
+                f"--out lies inside mission {mission.key}; give an output folder outside every mission", out
+            )
 
 
 def check_prune(manifest: Manifest, archive: Path, missions: list[ArchiveMission]) -> None:
     """Refuse ``--prune`` where it would remove outputs by mistake: no mission found (an empty or
     unmounted archive) or OUT made from another archive."""
     if not missions and manifest.entries:
-        raise BatchError("--prune refused: no missions found in the archive (empty or not mounted?); "
-                         f"it would remove the outputs of all {len(manifest.entries)} missions", archive)
+        raise BatchError(
+            "--prune refused: no missions found in the archive (empty or not mounted?); "
+            f"it would remove the outputs of all {len(manifest.entries)} missions",
+            archive,
+        )
     if manifest.archive is not None and manifest.archive != str(archive):
-        raise BatchError(f"--prune refused: this output folder was made from another archive "
-                         f"({manifest.archive}); run without --prune or give that archive", archive)
+        raise BatchError(
+            f"--prune refused: this output folder was made from another archive "
+            f"({manifest.archive}); run without --prune or give that archive",
+            archive,
+        )
 
 
 def _executor(options: BatchOptions) -> LocalExecutor | DaskExecutor:
@@ -176,12 +186,20 @@ class _Configs:
 
 
 def _failed_row(mission: ArchiveMission, error: str, seconds: float = 0.0) -> dict[str, Any]:
-    return summary.row(mission=mission.key, form=mission.form, status="failed", error=error,
-                       seconds=round(seconds, 3))
+    return summary.row(
+        mission=mission.key, form=mission.form, status="failed", error=error, seconds=round(seconds, 3)
+    )
 
 
-def _entry(mission: ArchiveMission, stats: str, content: str | None, digest: str, status: str,
-           row: dict[str, Any], metrics: dict[str, Any] | None = None) -> Entry:
+def _entry(
+    mission: ArchiveMission,
+    stats: str,
+    content: str | None,
+    digest: str,
+    status: str,
+    row: dict[str, Any],
+    metrics: dict[str, Any] | None = None,
+) -> Entry:
     return Entry(mission.form, stats, content, digest, __version__, status, row, metrics)
 
 
@@ -206,8 +224,15 @@ def _clash(key: str) -> str | None:
     return first if first in RESERVED_NAMES else None
 
 
-def _plan(options: BatchOptions, configs: _Configs, missions: list[ArchiveMission], manifest: Manifest,
-          out: Path, report: Callable[[dict[str, Any]], None], state: _Run) -> None:
+def _plan(
+    options: BatchOptions,
+    configs: _Configs,
+    missions: list[ArchiveMission],
+    manifest: Manifest,
+    out: Path,
+    report: Callable[[dict[str, Any]], None],
+    state: _Run,
+) -> None:
     """Fill ``state``: tasks to run, their manifest data by key, the rows already decided
     (skipped, failed).
 
@@ -219,9 +244,14 @@ def _plan(options: BatchOptions, configs: _Configs, missions: list[ArchiveMissio
     for mission in missions:
         clash = _clash(mission.key)
         if clash is not None:
-            state.rows.append(_failed_row(mission, f"its name clashes with the batch's own {out / clash}; "
-                                          "rename the mission (pipetopo batch reserves "
-                                          f"{', '.join(sorted(RESERVED_NAMES))} at the top of OUT)"))
+            state.rows.append(
+                _failed_row(
+                    mission,
+                    f"its name clashes with the batch's own {out / clash}; "
+                    "rename the mission (pipetopo batch reserves "
+                    f"{', '.join(sorted(RESERVED_NAMES))} at the top of OUT)",
+                )
+            )
             report(state.rows[-1])
             continue
         stats, content = fingerprint(mission.path, mission.inputs, options.verify)
@@ -234,14 +264,28 @@ def _plan(options: BatchOptions, configs: _Configs, missions: list[ArchiveMissio
             continue
         entry = manifest.entries.get(mission.key)
         target = out / mission.key
-        if (not options.force and mission.problem is None and entry is not None
-                and entry.unchanged(stats, content, digest, __version__) and (target / "map.json").is_file()):
+        if (
+            not options.force
+            and mission.problem is None
+            and entry is not None
+            and entry.unchanged(stats, content, digest, __version__)
+            and (target / "map.json").is_file()
+        ):
             if options.verify:  # remember what was verified: later runs compare these
                 entry.fingerprint, entry.content_digest = stats, content
             missed = bound_misses(entry.metrics, options.bounds)
-            state.rows.append({**summary.row(), **entry.row, "status": "skipped", "seconds": 0.0,
-                               "cpu_seconds": None, "worker_peak_mb": None, "error": None,
-                               "bounds_missed": missed or None})
+            state.rows.append(
+                {
+                    **summary.row(),
+                    **entry.row,
+                    "status": "skipped",
+                    "seconds": 0.0,
+                    "cpu_seconds": None,
+                    "worker_peak_mb": None,
+                    "error": None,
+                    "bounds_missed": missed or None,
+                }
+            )
             report(state.rows[-1])
             continue
         mission = confirm_form(mission)
@@ -253,25 +297,44 @@ def _plan(options: BatchOptions, configs: _Configs, missions: list[ArchiveMissio
         if content is None:  # a mission that runs stores its contents' digest: a later --verify compares it
             stats, content = fingerprint(mission.path, mission.inputs, True)
         sources = tuple(str(p) for p in (*options.config_files, *mission.configs))
-        state.tasks.append(Task(mission.key, str(mission.path), mission.form, str(target), config, sources,
-                                str(mission.truth) if mission.truth else None,
-                                str(mission.layout) if mission.layout else None))
+        state.tasks.append(
+            Task(
+                mission.key,
+                str(mission.path),
+                mission.form,
+                str(target),
+                config,
+                sources,
+                str(mission.truth) if mission.truth else None,
+                str(mission.layout) if mission.layout else None,
+            )
+        )
         state.pending[mission.key] = (mission, stats, content, digest)
 
 
-def _outcome_row(mission: ArchiveMission, outcome: dict[str, Any],
-                 bounds: tuple[Bound, ...]) -> dict[str, Any]:
+def _outcome_row(
+    mission: ArchiveMission, outcome: dict[str, Any], bounds: tuple[Bound, ...]
+) -> dict[str, Any]:
     if "visits" not in outcome:  # no map was made
         return _failed_row(mission, outcome["error"], outcome["seconds"])
     metrics = outcome.get("metrics")
     missed = bound_misses(metrics, bounds)
     return summary.row(
-        mission=mission.key, form=mission.form, status=outcome["status"], error=outcome["error"],
-        visits=outcome["visits"], nodes=outcome["nodes"], pipes=outcome["pipes"],
-        unexplored_exits=outcome["unexplored_exits"], failed_visits=outcome["failed_visits"],
-        **summary.metric_cells(metrics), bounds_missed=missed or None,
-        seconds=round(outcome["seconds"], 3), cpu_seconds=round(outcome["cpu_seconds"], 3),
-        worker_peak_mb=round(outcome["worker_peak_mb"], 1), warnings=outcome.get("warnings") or None,
+        mission=mission.key,
+        form=mission.form,
+        status=outcome["status"],
+        error=outcome["error"],
+        visits=outcome["visits"],
+        nodes=outcome["nodes"],
+        pipes=outcome["pipes"],
+        unexplored_exits=outcome["unexplored_exits"],
+        failed_visits=outcome["failed_visits"],
+        **summary.metric_cells(metrics),
+        bounds_missed=missed or None,
+        seconds=round(outcome["seconds"], 3),
+        cpu_seconds=round(outcome["cpu_seconds"], 3),
+        worker_peak_mb=round(outcome["worker_peak_mb"], 1),
+        warnings=outcome.get("warnings") or None,
     )
 
 
@@ -323,14 +386,24 @@ def _unsearched(key: str, root: Path, found: Discovery, live: set[str]) -> tuple
     parts = key.split("/")
     holder = next((k for k in ("/".join(parts[:n]) for n in range(1, len(parts))) if k in live), None)
     if holder is not None and os.path.lexists(source):
-        return (f"it lies inside mission {holder} (a mission is not searched inside)",
-                f"{source}: not searched, inside mission {holder} (a mission inside a mission is not "
-                "searched); its outputs are kept")
+        return (
+            f"it lies inside mission {holder} (a mission is not searched inside)",
+            f"{source}: not searched, inside mission {holder} (a mission inside a mission is not "
+            "searched); its outputs are kept",
+        )
     return None, None
 
 
-def _gone(options: BatchOptions, manifest: Manifest, missions: list[ArchiveMission], out: Path,
-          found: Discovery, root: Path, state: _Run, report: Callable[[dict[str, Any]], None]) -> None:
+def _gone(
+    options: BatchOptions,
+    manifest: Manifest,
+    missions: list[ArchiveMission],
+    out: Path,
+    found: Discovery,
+    root: Path,
+    state: _Run,
+    report: Callable[[dict[str, Any]], None],
+) -> None:
     """Rows of missions in the manifest but no longer in the archive (pruned with ``prune``).
 
     Pruning runs before the missions, so a vanished mission's outputs in a live one's way
@@ -350,8 +423,12 @@ def _gone(options: BatchOptions, manifest: Manifest, missions: list[ArchiveMissi
             state.notes.append(note)
         if kept is not None:
             outputs = f"kept: {kept}"
-        elif (options.prune and ".." not in Path(key).parts and not Path(key).is_absolute()
-              and _clash(key) is None):
+        elif (
+            options.prune
+            and ".." not in Path(key).parts
+            and not Path(key).is_absolute()
+            and _clash(key) is None
+        ):
             holder = _holder_of(out, key, live)
             if holder is not None:
                 outputs = f"kept: they hold the outputs of mission {holder}"
@@ -360,8 +437,9 @@ def _gone(options: BatchOptions, manifest: Manifest, missions: list[ArchiveMissi
                 manifest.record(key, None)
                 status, outputs = "pruned", "removed"
         why = "the mission is no longer in the archive" if kept is None else "the mission was not searched"
-        state.gone.append(summary.row(mission=key, form=entry.form, status=status,
-                                      error=f"{why}; outputs {outputs}"))
+        state.gone.append(
+            summary.row(mission=key, form=entry.form, status=status, error=f"{why}; outputs {outputs}")
+        )
         report(state.gone[-1])
 
 
@@ -380,20 +458,23 @@ def _signals_held() -> Iterator[None]:
             signal.signal(number, handler)
 
 
-def _record(state: _Run, manifest: Manifest, task: Task, outcome: dict[str, Any],
-            bounds: tuple[Bound, ...]) -> dict[str, Any]:
+def _record(
+    state: _Run, manifest: Manifest, task: Task, outcome: dict[str, Any], bounds: tuple[Bound, ...]
+) -> dict[str, Any]:
     """One finished mission: its row and its manifest line."""
     mission, stats, content, digest = state.pending[task.key]
     row = _outcome_row(mission, outcome, bounds)
-    manifest.record(task.key, _entry(mission, stats, content, digest, outcome["status"], row,
-                                     outcome.get("metrics")))
+    manifest.record(
+        task.key, _entry(mission, stats, content, digest, outcome["status"], row, outcome.get("metrics"))
+    )
     state.rows.append(row)
     state.done.add(task.key)
     return row
 
 
-def _interrupted(state: _Run, missions: list[ArchiveMission], running: set[str],
-                 manifest: Manifest | None) -> None:
+def _interrupted(
+    state: _Run, missions: list[ArchiveMission], running: set[str], manifest: Manifest | None
+) -> None:
     """Rows (and manifest entries) of the missions an interrupted run did not finish.
 
     A planned mission is recorded ``interrupted`` (run again next time); one the run had not
@@ -402,20 +483,30 @@ def _interrupted(state: _Run, missions: list[ArchiveMission], running: set[str],
         if task.key in state.done:
             continue
         mission, stats, content, digest = state.pending[task.key]
-        why = ("interrupted while it ran; redone next run" if task.key in running
-               else "not started: the run was interrupted; run next time")
+        why = (
+            "interrupted while it ran; redone next run"
+            if task.key in running
+            else "not started: the run was interrupted; run next time"
+        )
         state.rows.append(summary.row(mission=task.key, form=task.form, status="interrupted", error=why))
         if manifest is not None:
             manifest.record(task.key, _entry(mission, stats, content, digest, "interrupted", state.rows[-1]))
     decided = state.decided()
     for mission in missions:
         if mission.key not in decided:
-            state.rows.append(summary.row(mission=mission.key, form=mission.form, status="interrupted",
-                                          error="not started: the run was interrupted before it got to it"))
+            state.rows.append(
+                summary.row(
+                    mission=mission.key,
+                    form=mission.form,
+                    status="interrupted",
+                    error="not started: the run was interrupted before it got to it",
+                )
+            )
 
 
-def _finish(state: _Run, out: Path, archive: Path, found: Discovery, warnings: tuple[str, ...],
-            code: int | None) -> BatchResult:
+def _finish(
+    state: _Run, out: Path, archive: Path, found: Discovery, warnings: tuple[str, ...], code: int | None
+) -> BatchResult:
     """Sort the rows, write the summary; ``code`` None: 0, or 1 where a mission failed or missed a bound."""
     rows = sorted(state.rows, key=lambda r: r["mission"]) + state.gone
     if code is None:
@@ -426,8 +517,10 @@ def _finish(state: _Run, out: Path, archive: Path, found: Discovery, warnings: t
     return BatchResult(rows, document, code, (*skipped, *warnings))
 
 
-def run_batch(options: BatchOptions, report: Callable[[dict[str, Any], int], None] = lambda row, total: None,
-              ) -> BatchResult:
+def run_batch(
+    options: BatchOptions,
+    report: Callable[[dict[str, Any], int], None] = lambda row, total: None,
+) -> BatchResult:
     """Run a batch; ``report(row, total)`` is called with each mission's row as it is decided
     (``total``: the missions found in the archive).
 
@@ -457,9 +550,16 @@ def run_batch(options: BatchOptions, report: Callable[[dict[str, Any], int], Non
         executor.close()
 
 
-def _locked(options: BatchOptions, configs: _Configs, executor: LocalExecutor | DaskExecutor,
-            found: Discovery, out: Path, archive: Path, warnings: tuple[str, ...],
-            report: Callable[[dict[str, Any], int], None]) -> BatchResult:
+def _locked(
+    options: BatchOptions,
+    configs: _Configs,
+    executor: LocalExecutor | DaskExecutor,
+    found: Discovery,
+    out: Path,
+    archive: Path,
+    warnings: tuple[str, ...],
+    report: Callable[[dict[str, Any], int], None],
+) -> BatchResult:
     """The run under the lock on OUT: plan, prune, run, record, summarise (see :func:`run_batch`)."""
     missions = found.missions
     state, manifest = _Run(), None

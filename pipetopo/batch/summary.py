@@ -35,8 +35,23 @@ METRIC_COLUMNS = {
     "position_rmse_m": "position_rmse_m",
     "coverage": "coverage",
 }
-COLUMNS = ("mission", "form", "status", "visits", "nodes", "pipes", "unexplored_exits", "failed_visits",
-           *METRIC_COLUMNS, "bounds_missed", "seconds", "cpu_seconds", "worker_peak_mb", "warnings", "error")
+COLUMNS = (
+    "mission",
+    "form",
+    "status",
+    "visits",
+    "nodes",
+    "pipes",
+    "unexplored_exits",
+    "failed_visits",
+    *METRIC_COLUMNS,
+    "bounds_missed",
+    "seconds",
+    "cpu_seconds",
+    "worker_peak_mb",
+    "warnings",
+    "error",
+)
 
 
 def metric_cells(metrics: dict[str, Any] | None) -> dict[str, Any]:
@@ -84,8 +99,14 @@ def csv_text(rows: list[dict[str, Any]]) -> str:
     return buffer.getvalue()
 
 
-def write_summary(out: Path, archive: Path, rows: list[dict[str, Any]], exit_code: int,
-                  skipped_folders: tuple[str, ...] = (), warnings: tuple[str, ...] = ()) -> dict[str, Any]:
+def write_summary(
+    out: Path,
+    archive: Path,
+    rows: list[dict[str, Any]],
+    exit_code: int,
+    skipped_folders: tuple[str, ...] = (),
+    warnings: tuple[str, ...] = (),
+) -> dict[str, Any]:
     """Write summary.csv and summary.json (each atomically); return the JSON document.
 
     ``skipped_folders``: the archive's folders not searched (a symbolic link, an unreadable

@@ -153,14 +153,17 @@ def run_task(task: Task, gate: PublishGate | None = None) -> dict[str, Any]:
             metrics = _evaluate(task, Path(staged.root))
         except PipetopoError as err:  # the map stands; the mission fails with why it was not judged
             evaluation_error = f"the map was made, the evaluation failed: {err}"
-        write_json(Path(staged.root) / BATCH_RECORD, {
-            "mission": task.key,
-            "form": task.form,
-            "config_sources": list(task.config_sources),
-            "truth": task.truth,
-            "layout": task.layout,
-            "evaluation_error": evaluation_error,
-        })
+        write_json(
+            Path(staged.root) / BATCH_RECORD,
+            {
+                "mission": task.key,
+                "form": task.form,
+                "config_sources": list(task.config_sources),
+                "truth": task.truth,
+                "layout": task.layout,
+                "evaluation_error": evaluation_error,
+            },
+        )
         if gate is not None and not gate.enter():
             raise PublishRefusedError()
 
@@ -169,22 +172,30 @@ def run_task(task: Task, gate: PublishGate | None = None) -> dict[str, Any]:
     except PipetopoError as err:
         return failed_outcome(str(err), time.perf_counter() - started)
     except PublishRefusedError:
-        return failed_outcome("over --mission-timeout: stopped before publishing",
-                              time.perf_counter() - started)
+        return failed_outcome(
+            "over --mission-timeout: stopped before publishing", time.perf_counter() - started
+        )
     except MemoryError:
         return failed_outcome("out of memory", time.perf_counter() - started)
     except Exception as err:  # a bug, not the mission's fault; the others go on
         last = traceback.extract_tb(err.__traceback__)[-1]
         where = f" at {Path(last.filename).name}:{last.lineno}"
         first = (str(err).strip().splitlines() or [""])[0]
-        return failed_outcome(f"internal error: {type(err).__name__}: {first}{where}",
-                              time.perf_counter() - started)
+        return failed_outcome(
+            f"internal error: {type(err).__name__}: {first}{where}", time.perf_counter() - started
+        )
     report = built.report
     return {
-        "status": "failed" if evaluation_error else "ok", "error": evaluation_error,
-        "seconds": time.perf_counter() - started, "cpu_seconds": time.process_time() - cpu,
+        "status": "failed" if evaluation_error else "ok",
+        "error": evaluation_error,
+        "seconds": time.perf_counter() - started,
+        "cpu_seconds": time.process_time() - cpu,
         "worker_peak_mb": peak_mb(),
-        "visits": report["visits"], "nodes": report["nodes"], "pipes": report["edges"],
-        "unexplored_exits": report["unexplored_exits"], "failed_visits": len(report["failed_visits"]),
-        "metrics": metrics, "warnings": list(report.get("warnings", [])),
+        "visits": report["visits"],
+        "nodes": report["nodes"],
+        "pipes": report["edges"],
+        "unexplored_exits": report["unexplored_exits"],
+        "failed_visits": len(report["failed_visits"]),
+        "metrics": metrics,
+        "warnings": list(report.get("warnings", [])),
     }

@@ -111,9 +111,7 @@ def resolve_config_file(name_or_path: str | Path) -> Path:
         )
     preset = configs_dir() / f"{name_or_path}{PRESET_SUFFIX}"
     if not preset.is_file():
-        raise ConfigError(
-            f"no preset named '{name_or_path}'; presets: {', '.join(preset_names())}"
-        )
+        raise ConfigError(f"no preset named '{name_or_path}'; presets: {', '.join(preset_names())}")
     return preset
 
 
@@ -166,11 +164,15 @@ def _renamed(layer: dict[str, Any], where: str) -> dict[str, Any]:
             cursor[key] = dict(child) if isinstance(child, dict) else {}
             cursor = cursor[key]
         if new[-1] in cursor:
-            raise ConfigError(f"'{'.'.join(old)}' and '{'.'.join(new)}' both given{where}; "
-                              f"keep '{'.'.join(new)}'")
+            raise ConfigError(
+                f"'{'.'.join(old)}' and '{'.'.join(new)}' both given{where}; keep '{'.'.join(new)}'"
+            )
         cursor[new[-1]] = value
-        warnings.warn(f"configuration key '{'.'.join(old)}'{where} is deprecated: "
-                      f"use '{'.'.join(new)}'", ConfigDeprecationWarning, stacklevel=3)
+        warnings.warn(
+            f"configuration key '{'.'.join(old)}'{where} is deprecated: use '{'.'.join(new)}'",
+            ConfigDeprecationWarning,
+            stacklevel=3,
+        )
     return layer
 
 
@@ -232,11 +234,15 @@ def _check_relations(config: Config) -> None:
     """Reject values that are each in range but make no sense together, naming both keys."""
     exits = config.exits
     if not 0.0 < exits.split_depth <= exits.min_depth:
-        raise ConfigError(f"'exits.split_depth' must be above 0 and at most 'exits.min_depth' "
-                          f"({exits.min_depth}), got {exits.split_depth}")
+        raise ConfigError(
+            f"'exits.split_depth' must be above 0 and at most 'exits.min_depth' "
+            f"({exits.min_depth}), got {exits.split_depth}"
+        )
     if exits.split_darkness < exits.min_darkness:
-        raise ConfigError(f"'exits.split_darkness' must be at least 'exits.min_darkness' "
-                          f"({exits.min_darkness}), got {exits.split_darkness}")
+        raise ConfigError(
+            f"'exits.split_darkness' must be at least 'exits.min_darkness' "
+            f"({exits.min_darkness}), got {exits.split_darkness}"
+        )
 
 
 def default_config() -> Config:

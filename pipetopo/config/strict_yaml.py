@@ -35,9 +35,14 @@ def _nesting_depth(text: str) -> int:
     return max(deepest, len(indents))
 
 
-def check_keys(data: Mapping[Any, Any], allowed: Sequence[str], where: str,
-               error: type[PipetopoError] = ConfigError, path: str | Path | None = None,
-               prefix: str = "") -> None:
+def check_keys(
+    data: Mapping[Any, Any],
+    allowed: Sequence[str],
+    where: str,
+    error: type[PipetopoError] = ConfigError,
+    path: str | Path | None = None,
+    prefix: str = "",
+) -> None:
     """Reject a mapping read from YAML that holds a key not in ``allowed``: the strict check.
 
     The message names the first unknown key (sorted, so it is the same on every run), ``where``
@@ -46,8 +51,9 @@ def check_keys(data: Mapping[Any, Any], allowed: Sequence[str], where: str,
     """
     unknown = sorted(str(k) for k in data if k not in allowed)
     if unknown:
-        raise error(f"unknown key '{prefix}{unknown[0]}' in {where}; allowed keys: {', '.join(allowed)}",
-                    path)
+        raise error(
+            f"unknown key '{prefix}{unknown[0]}' in {where}; allowed keys: {', '.join(allowed)}", path
+        )
 
 
 def parse_yaml(text: str, path: str | Path | None, error: type[PipetopoError] = ConfigError) -> Any:
@@ -63,8 +69,9 @@ def parse_yaml(text: str, path: str | Path | None, error: type[PipetopoError] = 
         The PipetopoError subclass raised (ConfigError, MissionError, LayoutError).
     """
     if len(text) > MAX_YAML_BYTES:
-        raise error(f"YAML file of {len(text)} bytes is larger than {MAX_YAML_BYTES}; not a pipetopo file",
-                    path)
+        raise error(
+            f"YAML file of {len(text)} bytes is larger than {MAX_YAML_BYTES}; not a pipetopo file", path
+        )
     if _nesting_depth(text) > MAX_YAML_DEPTH:
         raise error(f"YAML nested more than {MAX_YAML_DEPTH} levels deep; not a pipetopo file", path)
     try:

@@ -12,8 +12,9 @@ from scipy.optimize import linear_sum_assignment
 
 def circular_error_deg(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:
     """|a - b| on the circle (deg, in [0, 180]), elementwise with broadcasting."""
-    return np.abs(np.mod(np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64) + 180.0, 360.0)
-                  - 180.0)
+    return np.abs(
+        np.mod(np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64) + 180.0, 360.0) - 180.0
+    )
 
 
 def assign_headings(detected: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

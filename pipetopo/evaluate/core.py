@@ -33,9 +33,17 @@ THESIS_RECOGNITION = "image-set NCC, known above 0.36 (chapter 3); no figure on 
 
 def _registration_dict(reg: Registration, inliers: int) -> dict[str, Any]:
     t = reg.transform
-    return {"rotation_deg": rounded(t.rotation_deg % 360.0), "tx": rounded(t.tx), "ty": rounded(t.ty),
-            "scale": rounded(t.scale), "method": reg.method, "confidence": rounded(reg.confidence),
-            "ambiguous": reg.ambiguous, "inliers": inliers, "rmse_m": rounded(reg.rmse_m)}
+    return {
+        "rotation_deg": rounded(t.rotation_deg % 360.0),
+        "tx": rounded(t.tx),
+        "ty": rounded(t.ty),
+        "scale": rounded(t.scale),
+        "method": reg.method,
+        "confidence": rounded(reg.confidence),
+        "ambiguous": reg.ambiguous,
+        "inliers": inliers,
+        "rmse_m": rounded(reg.rmse_m),
+    }
 
 
 def thesis_comparison(summary: dict[str, Any]) -> list[dict[str, str]]:
@@ -43,14 +51,23 @@ def thesis_comparison(summary: dict[str, Any]) -> list[dict[str, str]]:
     count = summary["exit_count_accuracy"]
     errors = summary["exit_heading_error_deg"]
     visits = summary["visits_correct"]
-    angle = "n/a" if errors["max"] is None else (
-        f"within ±{errors['max']:.1f}° (median {errors['median']:.2f}°, p95 {errors['p95']:.2f}°)")
+    angle = (
+        "n/a"
+        if errors["max"] is None
+        else (f"within ±{errors['max']:.1f}° (median {errors['median']:.2f}°, p95 {errors['p95']:.2f}°)")
+    )
     return [
-        {"measure": "exit count accuracy", "thesis": THESIS_EXIT_COUNT,
-         "pipetopo": "n/a" if count is None else f"{100 * count:.1f} %"},
+        {
+            "measure": "exit count accuracy",
+            "thesis": THESIS_EXIT_COUNT,
+            "pipetopo": "n/a" if count is None else f"{100 * count:.1f} %",
+        },
         {"measure": "exit angle error", "thesis": THESIS_ANGLE, "pipetopo": angle},
-        {"measure": "visits identified correctly", "thesis": THESIS_RECOGNITION,
-         "pipetopo": "n/a (no truth)" if visits is None else f"{100 * visits:.1f} %"},
+        {
+            "measure": "visits identified correctly",
+            "thesis": THESIS_RECOGNITION,
+            "pipetopo": "n/a (no truth)" if visits is None else f"{100 * visits:.1f} %",
+        },
     ]
 
 
@@ -74,15 +91,22 @@ def unreached_inside(layout: Layout, held: set[str], reached: set[str]) -> list[
     return [n for n, inside in zip(others, inside_hull(points, queries), strict=True) if inside]
 
 
-def _register(doc: dict[str, Any], layout: Layout, settings: EvaluateConfig, truth: Sequence[str] | None,
-              entry: str | None, rotation_deg: float | None) -> tuple[Registration, dict[str, str | None]]:
+def _register(
+    doc: dict[str, Any],
+    layout: Layout,
+    settings: EvaluateConfig,
+    truth: Sequence[str] | None,
+    entry: str | None,
+    rotation_deg: float | None,
+) -> tuple[Registration, dict[str, str | None]]:
     mapg, layg = map_geometry(doc), layout_geometry(layout)
     ids = [n["id"] for n in doc["nodes"]]
     if truth is not None:
         corr = metrics.correspondence_from_truth(doc, truth)
         index = {m: k for k, m in enumerate(ids)}
-        reg = register_truth(mapg, layg, {index[m]: layg.index[v] for m, v in corr.items() if v is not None},
-                             rotation_deg)
+        reg = register_truth(
+            mapg, layg, {index[m]: layg.index[v] for m, v in corr.items() if v is not None}, rotation_deg
+        )
         return reg, corr
     entry_index = None if entry is None else layg.index[check_entry(layout, entry)]
     reg = register_survey(mapg, layg, settings, entry_index)
@@ -90,9 +114,15 @@ def _register(doc: dict[str, Any], layout: Layout, settings: EvaluateConfig, tru
     return reg, corr
 
 
-def evaluate(doc: dict[str, Any], layout: Layout, settings: EvaluateConfig,
-             truth: Sequence[str] | None = None, driven: Sequence[str] | None = None,
-             entry: str | None = None, rotation_deg: float | None = None) -> dict[str, Any]:
+def evaluate(
+    doc: dict[str, Any],
+    layout: Layout,
+    settings: EvaluateConfig,
+    truth: Sequence[str] | None = None,
+    driven: Sequence[str] | None = None,
+    entry: str | None = None,
+    rotation_deg: float | None = None,
+) -> dict[str, Any]:
     """The report of one map against its layout (report.json without paths and timings).
 
     Parameters
@@ -135,35 +165,55 @@ def evaluate(doc: dict[str, Any], layout: Layout, settings: EvaluateConfig,
     if truth is not None and correct is not None:
         summary["decisions"] = metrics.decisions(doc, truth, correct)
     matched_pipes = {p for p in matched.values() if p is not None}
-    witness = (all(n["correct"] for n in nodes) and all(e["correct"] for e in edges)
-               and matched_pipes == expected and held == reached)
+    witness = (
+        all(n["correct"] for n in nodes)
+        and all(e["correct"] for e in edges)
+        and matched_pipes == expected
+        and held == reached
+    )
     mg, cg = graphs.map_graph(doc), graphs.covered_graph(layout, reached, expected)
     summary["isomorphic"] = graphs.isomorphic(mg, cg, witness)
     summary["graph_edit_distance"] = graphs.edit_distance(
-        mg, cg, settings.ged_max_nodes, settings.ged_timeout_s, bool(summary["isomorphic"]))
+        mg, cg, settings.ged_max_nodes, settings.ged_timeout_s, bool(summary["isomorphic"])
+    )
     timings["metrics"] = time.perf_counter() - start
     coverage = _coverage(layout, held, reached, matched_pipes, expected)
     return {
-        "format": REPORT_FORMAT, "map": None, "layout": None, "truth": None, "mission": doc.get("mission"),
+        "format": REPORT_FORMAT,
+        "map": None,
+        "layout": None,
+        "truth": None,
+        "mission": doc.get("mission"),
         "metrics": summary,
         "correspondence": corr,
         "registration": _registration_dict(reg, len(reg.correspondence)),
         "folded": dict(sorted(layout.folded.items())),
         "coverage": coverage,
-        "nodes": nodes, "edges": edges, "missing_edges": sorted(expected - matched_pipes), "visits": visits,
+        "nodes": nodes,
+        "edges": edges,
+        "missing_edges": sorted(expected - matched_pipes),
+        "visits": visits,
         "thesis_comparison": thesis_comparison(summary),
         "warnings": _warnings(reg, coverage["unreached_inside_nodes"], truth is not None),
         "timings_s": {k: round(v, 4) for k, v in timings.items()},
     }
 
 
-def _reached(layout: Layout, corr: dict[str, str | None], paths: dict[str, list[str]],
-             truth: Sequence[str] | None,
-             driven: Sequence[str] | None) -> tuple[set[str], set[str], set[str]]:
+def _reached(
+    layout: Layout,
+    corr: dict[str, str | None],
+    paths: dict[str, list[str]],
+    truth: Sequence[str] | None,
+    driven: Sequence[str] | None,
+) -> tuple[set[str], set[str], set[str]]:
     """(held, reached layout nodes, expected layout pipes): see :mod:`pipetopo.evaluate.metrics`."""
     held = {v for v in corr.values() if v is not None}
-    passed = {p for path in paths.values() for pipe_id in path for p in (layout.pipe(pipe_id).source,
-                                                                         layout.pipe(pipe_id).target)}
+    passed = {
+        p
+        for path in paths.values()
+        for pipe_id in path
+        for p in (layout.pipe(pipe_id).source, layout.pipe(pipe_id).target)
+    }
     reached = held | passed | set(truth or ())
     if driven is not None:
         expected = set(driven)
@@ -173,14 +223,18 @@ def _reached(layout: Layout, corr: dict[str, str | None], paths: dict[str, list[
     return held, reached, expected
 
 
-def _coverage(layout: Layout, held: set[str], reached: set[str], matched_pipes: set[str],
-              expected: set[str]) -> dict[str, Any]:
+def _coverage(
+    layout: Layout, held: set[str], reached: set[str], matched_pipes: set[str], expected: set[str]
+) -> dict[str, Any]:
     """report.json ``coverage``."""
     all_nodes, all_pipes = {n.id for n in layout.nodes}, {p.id for p in layout.pipes}
     return {
-        "layout_nodes": len(all_nodes), "covered_nodes": sorted(held),
-        "uncovered_nodes": sorted(all_nodes - reached), "missing_nodes": sorted(reached - held),
-        "layout_pipes": len(all_pipes), "covered_pipes": sorted(matched_pipes),
+        "layout_nodes": len(all_nodes),
+        "covered_nodes": sorted(held),
+        "uncovered_nodes": sorted(all_nodes - reached),
+        "missing_nodes": sorted(reached - held),
+        "layout_pipes": len(all_pipes),
+        "covered_pipes": sorted(matched_pipes),
         "uncovered_pipes": sorted(all_pipes - matched_pipes - expected),
         "unreached_inside_nodes": unreached_inside(layout, held, reached),
     }
@@ -189,7 +243,9 @@ def _coverage(layout: Layout, held: set[str], reached: set[str], matched_pipes: 
 def _warnings(reg: Registration, inside: list[str], with_truth: bool) -> list[str]:
     notes = list(reg.notes)
     if inside and not with_truth:
-        notes.append(f"{len(inside)} layout node(s) inside the area the map covers were not reached "
-                     f"({', '.join(inside[:8])}{', ...' if len(inside) > 8 else ''}): a branch the map "
-                     "lost, or one the mission did not drive; recall cannot tell without --truth")
+        notes.append(
+            f"{len(inside)} layout node(s) inside the area the map covers were not reached "
+            f"({', '.join(inside[:8])}{', ...' if len(inside) > 8 else ''}): a branch the map "
+            "lost, or one the mission did not drive; recall cannot tell without --truth"
+        )
     return sorted(notes)

@@ -60,8 +60,9 @@ def _wl_hash(graph: nx.MultiGraph) -> str:
     return nx.weisfeiler_lehman_graph_hash(simple, edge_attr="count")
 
 
-def edit_distance(a: nx.MultiGraph, b: nx.MultiGraph, max_nodes: int, timeout_s: float,
-                  identical: bool) -> dict[str, Any]:
+def edit_distance(
+    a: nx.MultiGraph, b: nx.MultiGraph, max_nodes: int, timeout_s: float, identical: bool
+) -> dict[str, Any]:
     """Graph edit distance (unit costs, on the simple graphs) within a time limit.
 
     Returns ``{value, timed_out, skipped}``: skipped when either graph has more than
@@ -77,7 +78,8 @@ def edit_distance(a: nx.MultiGraph, b: nx.MultiGraph, max_nodes: int, timeout_s:
     value = nx.graph_edit_distance(simple_a, simple_b, timeout=timeout_s)
     # networkx does not say whether it stopped early. A value at the count lower bound is proven
     # optimal whatever the clock says; otherwise a search that used up the time is taken as cut.
-    lower = (abs(simple_a.number_of_nodes() - simple_b.number_of_nodes())
-             + abs(simple_a.number_of_edges() - simple_b.number_of_edges()))
+    lower = abs(simple_a.number_of_nodes() - simple_b.number_of_nodes()) + abs(
+        simple_a.number_of_edges() - simple_b.number_of_edges()
+    )
     timed_out = value != lower and (value is None or time.perf_counter() - start >= timeout_s)
     return {"value": None if value is None else float(value), "timed_out": bool(timed_out), "skipped": False}

@@ -65,16 +65,20 @@ def _check_nodes(doc: dict[str, Any], path: Path) -> None:
             raise MapError(f"node {node.get('id')}: exits_deg must be a list of numbers", path)
         for key in ("x", "y"):
             if node.get(key) is not None and not (_finite(node[key]) and abs(node[key]) <= MAX_COORD_M):
-                raise MapError(f"node {node.get('id')}: '{key}' must be a number within ±{MAX_COORD_M:g} m",
-                               path)
+                raise MapError(
+                    f"node {node.get('id')}: '{key}' must be a number within ±{MAX_COORD_M:g} m", path
+                )
         with_xy.append(node.get("x") is not None and node.get("y") is not None)
         if not isinstance(node.get("visits"), list):
             raise MapError(f"node {node.get('id')}: 'visits' must be a list", path)
     # A metric map's positions are all or nothing: one node without them would move the rest.
     if doc.get("metric", True) and any(with_xy) and not all(with_xy):
         lacking = [n.get("id") for n, has in zip(doc["nodes"], with_xy, strict=True) if not has]
-        raise MapError(f"node {lacking[0]}: no x/y in a metric map whose other nodes have them "
-                       f"({len(lacking)} such node(s)); give every node x and y, or set metric: false", path)
+        raise MapError(
+            f"node {lacking[0]}: no x/y in a metric map whose other nodes have them "
+            f"({len(lacking)} such node(s)); give every node x and y, or set metric: false",
+            path,
+        )
     ids = [n["id"] for n in doc["nodes"]]
     if len(set(ids)) != len(ids):
         raise MapError("duplicate node ids", path)
@@ -93,8 +97,9 @@ def check_map_doc(doc: dict[str, Any], path: Path) -> None:
         if not isinstance(exits, list) or not all(_finite(h) for h in exits):
             raise MapError(f"visit {name}: exits_deg must be a list of numbers", path)
         if visit.get("decision") not in DECISIONS:
-            raise MapError(f"visit {name}: decision must be 'new' or 'known', got {visit.get('decision')!r}",
-                           path)
+            raise MapError(
+                f"visit {name}: decision must be 'new' or 'known', got {visit.get('decision')!r}", path
+            )
         for key in ("similarity", "heading_deg"):
             if visit.get(key) is not None and not _finite(visit[key]):
                 raise MapError(f"visit {name}: '{key}' must be a number or null", path)
@@ -103,8 +108,9 @@ def check_map_doc(doc: dict[str, Any], path: Path) -> None:
     for node in doc["nodes"]:
         unknown = [str(v) for v in node["visits"] if str(v) not in listed]
         if unknown:
-            raise MapError(f"node {node['id']} lists visit {unknown[0]!r}, which 'visits' does not hold",
-                           path)
+            raise MapError(
+                f"node {node['id']} lists visit {unknown[0]!r}, which 'visits' does not hold", path
+            )
     edge_ids = [e.get("id") for e in doc["edges"]]
     if len(set(edge_ids)) != len(edge_ids):
         dup = next(i for i in edge_ids if edge_ids.count(i) > 1)
@@ -198,12 +204,25 @@ def map_geometry(doc: dict[str, Any]) -> MapGeometry:
     index = {n["id"]: k for k, n in enumerate(nodes)}
     has_xy = all(n.get("x") is not None and n.get("y") is not None for n in nodes)
     xy = np.array([[float(n["x"]), float(n["y"])] if has_xy else [0.0, 0.0] for n in nodes], dtype=np.float64)
-    edges = tuple((index[e["source"]], index[e["target"]], e.get("length_m"), e.get("heading_source_deg"),
-                   e.get("heading_target_deg")) for e in doc["edges"])
+    edges = tuple(
+        (
+            index[e["source"]],
+            index[e["target"]],
+            e.get("length_m"),
+            e.get("heading_source_deg"),
+            e.get("heading_target_deg"),
+        )
+        for e in doc["edges"]
+    )
     first = doc["visits"][0]["node"] if doc["visits"] else None
-    return MapGeometry(tuple(index), xy.reshape(-1, 2),
-                       tuple(np.array(n["exits_deg"], dtype=np.float64) for n in nodes), edges,
-                       bool(doc.get("metric", True)) and has_xy, index.get(first))
+    return MapGeometry(
+        tuple(index),
+        xy.reshape(-1, 2),
+        tuple(np.array(n["exits_deg"], dtype=np.float64) for n in nodes),
+        edges,
+        bool(doc.get("metric", True)) and has_xy,
+        index.get(first),
+    )
 
 
 def layout_geometry(layout: Layout) -> LayoutGeometry:
@@ -218,8 +237,12 @@ def layout_geometry(layout: Layout) -> LayoutGeometry:
         pairs[key] = pairs.get(key, 0) + 1  # type: ignore[index]
     lengths = sorted(p.length_m for p in layout.pipes)
     return LayoutGeometry(
-        ids, xy - centroid, centroid,
+        ids,
+        xy - centroid,
+        centroid,
         tuple(np.array(layout.exits_deg(i), dtype=np.float64) for i in ids),
-        tuple(tuple(index[e.to] for e in layout.exits(i)) for i in ids), pairs,
-        float(lengths[len(lengths) // 2]) if lengths else 1.0, index,
+        tuple(tuple(index[e.to] for e in layout.exits(i)) for i in ids),
+        pairs,
+        float(lengths[len(lengths) // 2]) if lengths else 1.0,
+        index,
     )

@@ -100,13 +100,17 @@ def decisions(doc: dict[str, Any], truth: Sequence[str], correct: Sequence[bool]
     return found
 
 
-def _spread(values: Sequence[float],
-            keys: tuple[str, ...] = ("median", "p95", "max")) -> dict[str, float | None]:
+def _spread(
+    values: Sequence[float], keys: tuple[str, ...] = ("median", "p95", "max")
+) -> dict[str, float | None]:
     if not len(values):
         return dict.fromkeys(keys)
     array = np.asarray(values, dtype=np.float64)
-    stats = {"median": float(np.median(array)), "p95": float(np.percentile(array, 95)),
-             "max": float(array.max())}
+    stats = {
+        "median": float(np.median(array)),
+        "p95": float(np.percentile(array, 95)),
+        "max": float(array.max()),
+    }
     return {k: rounded(stats[k]) for k in keys}
 
 
@@ -139,8 +143,13 @@ def match_edges(doc: dict[str, Any], layout: Layout, corr: dict[str, str | None]
     return result
 
 
-def passed_paths(doc: dict[str, Any], layout: Layout, corr: dict[str, str | None],
-                 matched: dict[str, str | None], settings: EvaluateConfig) -> dict[str, list[str]]:
+def passed_paths(
+    doc: dict[str, Any],
+    layout: Layout,
+    corr: dict[str, str | None],
+    matched: dict[str, str | None],
+    settings: EvaluateConfig,
+) -> dict[str, list[str]]:
     """Map edge id -> layout pipe ids of the path it drove without stopping (see the docstring)."""
     graph = nx.Graph()
     for pipe in layout.pipes:
@@ -168,8 +177,14 @@ def passed_paths(doc: dict[str, Any], layout: Layout, corr: dict[str, str | None
     return result
 
 
-def node_rows(doc: dict[str, Any], layout: Layout, corr: dict[str, str | None], transform: Transform,
-              truth_of_node: dict[str, set[str]] | None, metric: bool) -> list[dict[str, Any]]:
+def node_rows(
+    doc: dict[str, Any],
+    layout: Layout,
+    corr: dict[str, str | None],
+    transform: Transform,
+    truth_of_node: dict[str, set[str]] | None,
+    metric: bool,
+) -> list[dict[str, Any]]:
     """report.json ``nodes``: each map node in the survey frame, its layout node and exit errors."""
     rows = []
     for node in doc["nodes"]:
@@ -179,12 +194,18 @@ def node_rows(doc: dict[str, Any], layout: Layout, corr: dict[str, str | None], 
         layout_exits = np.array(layout.exits_deg(target)) if target is not None else np.zeros(0)
         surveyed = np.mod(np.asarray(node["exits_deg"], dtype=np.float64) + transform.rotation_deg, 360.0)
         rows_i, cols_i, errors = assign_headings(surveyed, layout_exits)
-        paired = {int(r): (float(layout_exits[c]), float(e))
-                  for r, c, e in zip(rows_i, cols_i, errors, strict=True)}
-        exits = [{"heading_deg": rounded(h), "heading_survey_deg": rounded(wrap_deg(float(s))),
-                  "layout_heading_deg": rounded(paired[k][0]) if k in paired else None,
-                  "error_deg": rounded(paired[k][1]) if k in paired else None}
-                 for k, (h, s) in enumerate(zip(node["exits_deg"], surveyed, strict=True))]
+        paired = {
+            int(r): (float(layout_exits[c]), float(e)) for r, c, e in zip(rows_i, cols_i, errors, strict=True)
+        }
+        exits = [
+            {
+                "heading_deg": rounded(h),
+                "heading_survey_deg": rounded(wrap_deg(float(s))),
+                "layout_heading_deg": rounded(paired[k][0]) if k in paired else None,
+                "error_deg": rounded(paired[k][1]) if k in paired else None,
+            }
+            for k, (h, s) in enumerate(zip(node["exits_deg"], surveyed, strict=True))
+        ]
         error = None
         if target is not None and has_xy and metric:
             true = layout.node(target)
@@ -195,17 +216,25 @@ def node_rows(doc: dict[str, Any], layout: Layout, corr: dict[str, str | None], 
             correct = truth_of_node.get(node["id"], set()) == {target}
         else:
             correct = len(node["exits_deg"]) == len(layout_exits)
-        rows.append({
-            "id": node["id"], "layout_node": target, "correct": correct,
-            "x_survey": None if xs is None else rounded(xs), "y_survey": None if ys is None else rounded(ys),
-            "position_error_m": error, "exit_count": len(node["exits_deg"]),
-            "layout_exit_count": len(layout_exits) if target is not None else None, "exits": exits,
-        })
+        rows.append(
+            {
+                "id": node["id"],
+                "layout_node": target,
+                "correct": correct,
+                "x_survey": None if xs is None else rounded(xs),
+                "y_survey": None if ys is None else rounded(ys),
+                "position_error_m": error,
+                "exit_count": len(node["exits_deg"]),
+                "layout_exit_count": len(layout_exits) if target is not None else None,
+                "exits": exits,
+            }
+        )
     return rows
 
 
-def edge_rows(doc: dict[str, Any], layout: Layout, matched: dict[str, str | None],
-              paths: dict[str, list[str]]) -> list[dict[str, Any]]:
+def edge_rows(
+    doc: dict[str, Any], layout: Layout, matched: dict[str, str | None], paths: dict[str, list[str]]
+) -> list[dict[str, Any]]:
     """report.json ``edges``: each map pipe, its layout pipe (or the path it passed) and length error."""
     rows = []
     for edge in doc["edges"]:
@@ -213,15 +242,30 @@ def edge_rows(doc: dict[str, Any], layout: Layout, matched: dict[str, str | None
         true = layout.pipe(pipe).length_m if pipe is not None else None
         length = edge.get("length_m")
         pct = 100.0 * abs(length - true) / true if pipe is not None and length is not None and true else None
-        rows.append({"id": edge["id"], "source": edge["source"], "target": edge["target"],
-                     "layout_pipe": pipe, "correct": pipe is not None, "length_m": rounded(length),
-                     "layout_length_m": rounded(true), "length_error_pct": rounded(pct),
-                     "layout_path": paths.get(edge["id"], [])})
+        rows.append(
+            {
+                "id": edge["id"],
+                "source": edge["source"],
+                "target": edge["target"],
+                "layout_pipe": pipe,
+                "correct": pipe is not None,
+                "length_m": rounded(length),
+                "layout_length_m": rounded(true),
+                "length_error_pct": rounded(pct),
+                "layout_path": paths.get(edge["id"], []),
+            }
+        )
     return rows
 
 
-def visit_rows(doc: dict[str, Any], layout: Layout, corr: dict[str, str | None], rotation_deg: float,
-               truth: Sequence[str] | None, correct: Sequence[bool] | None) -> list[dict[str, Any]]:
+def visit_rows(
+    doc: dict[str, Any],
+    layout: Layout,
+    corr: dict[str, str | None],
+    rotation_deg: float,
+    truth: Sequence[str] | None,
+    correct: Sequence[bool] | None,
+) -> list[dict[str, Any]]:
     """report.json ``visits``: decision, true node, and the visit's own exit errors after registration."""
     rows = []
     for k, visit in enumerate(doc["visits"]):
@@ -231,21 +275,51 @@ def visit_rows(doc: dict[str, Any], layout: Layout, corr: dict[str, str | None],
         if target is not None and visit.get("exits_deg"):
             seen = np.mod(np.asarray(visit["exits_deg"], dtype=np.float64) + rotation_deg, 360.0)
             errors = [rounded(e) for e in assign_headings(seen, np.array(layout.exits_deg(target)))[2]]
-        rows.append({"visit": visit["visit"], "node": visit["node"], "decision": visit["decision"],
-                     "true_node": true, "correct": None if correct is None else bool(correct[k]),
-                     "similarity": rounded(visit.get("similarity")), "exit_errors_deg": errors})
+        rows.append(
+            {
+                "visit": visit["visit"],
+                "node": visit["node"],
+                "decision": visit["decision"],
+                "true_node": true,
+                "correct": None if correct is None else bool(correct[k]),
+                "similarity": rounded(visit.get("similarity")),
+                "exit_errors_deg": errors,
+            }
+        )
     return rows
 
 
 # Every name --fail-under/--fail-over may use (nested ones dotted); tests keep it equal to summary()'s.
 DECISION_KEYS = ("new_right", "known_right", "new_should_be_known", "known_should_be_new", "known_wrong_node")
-METRIC_NAMES = tuple(sorted((
-    "visits_correct", "exact", *(f"decisions.{k}" for k in DECISION_KEYS), "node_precision", "node_recall",
-    "node_f1", "edge_precision", "edge_recall", "edge_f1", "isomorphic", "graph_edit_distance.value",
-    "graph_edit_distance.timed_out", "graph_edit_distance.skipped", "exit_count_accuracy",
-    "exit_heading_error_deg.median", "exit_heading_error_deg.p95", "exit_heading_error_deg.max",
-    "length_error_m.median", "length_error_m.p95", "length_error_pct.median", "length_error_pct.p95",
-    "position_rmse_m", "coverage")))
+METRIC_NAMES = tuple(
+    sorted(
+        (
+            "visits_correct",
+            "exact",
+            *(f"decisions.{k}" for k in DECISION_KEYS),
+            "node_precision",
+            "node_recall",
+            "node_f1",
+            "edge_precision",
+            "edge_recall",
+            "edge_f1",
+            "isomorphic",
+            "graph_edit_distance.value",
+            "graph_edit_distance.timed_out",
+            "graph_edit_distance.skipped",
+            "exit_count_accuracy",
+            "exit_heading_error_deg.median",
+            "exit_heading_error_deg.p95",
+            "exit_heading_error_deg.max",
+            "length_error_m.median",
+            "length_error_m.p95",
+            "length_error_pct.median",
+            "length_error_pct.p95",
+            "position_rmse_m",
+            "coverage",
+        )
+    )
+)
 
 
 def right_count_nodes(nodes: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -255,19 +329,30 @@ def right_count_nodes(nodes: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def heading_errors(nodes: list[dict[str, Any]]) -> list[float]:
     """Exit heading errors (deg) of the right-count nodes (:func:`right_count_nodes`)."""
-    return [x["error_deg"] for n in right_count_nodes(nodes) for x in n["exits"]
-            if x["error_deg"] is not None]
+    return [
+        x["error_deg"] for n in right_count_nodes(nodes) for x in n["exits"] if x["error_deg"] is not None
+    ]
 
 
 def length_errors(edges: list[dict[str, Any]]) -> list[tuple[float, float | None]]:
     """(|error| m, error %) of the matched pipe rows with a length."""
-    return [(abs(e["length_m"] - e["layout_length_m"]), e["length_error_pct"]) for e in edges
-            if e["layout_pipe"] is not None and e["length_m"] is not None]
+    return [
+        (abs(e["length_m"] - e["layout_length_m"]), e["length_error_pct"])
+        for e in edges
+        if e["layout_pipe"] is not None and e["length_m"] is not None
+    ]
 
 
-def summary(doc: dict[str, Any], layout: Layout, nodes: list[dict[str, Any]], edges: list[dict[str, Any]],
-            expected: set[str], reached: set[str], correct_visits: Sequence[bool] | None,
-            metric: bool) -> dict[str, Any]:
+def summary(
+    doc: dict[str, Any],
+    layout: Layout,
+    nodes: list[dict[str, Any]],
+    edges: list[dict[str, Any]],
+    expected: set[str],
+    reached: set[str],
+    correct_visits: Sequence[bool] | None,
+    metric: bool,
+) -> dict[str, Any]:
     """report.json ``metrics`` but for isomorphism and graph edit distance."""
     right_nodes = sum(1 for n in nodes if n["correct"])
     node_p, node_r = _ratio(right_nodes, len(nodes)), _ratio(right_nodes, len(reached))
@@ -280,19 +365,31 @@ def summary(doc: dict[str, Any], layout: Layout, nodes: list[dict[str, Any]], ed
     visits_ok = None if correct_visits is None else _ratio(sum(correct_visits), len(correct_visits))
     exact = None
     if correct_visits is not None:
-        exact = bool(all(correct_visits) and all(e["correct"] for e in edges) and expected <= matched
-                     and all(n["correct"] for n in nodes))
+        exact = bool(
+            all(correct_visits)
+            and all(e["correct"] for e in edges)
+            and expected <= matched
+            and all(n["correct"] for n in nodes)
+        )
     return {
-        "visits_correct": visits_ok, "exact": exact, "decisions": None,
-        "node_precision": node_p, "node_recall": node_r, "node_f1": _f1(node_p, node_r),
-        "edge_precision": edge_p, "edge_recall": edge_r, "edge_f1": _f1(edge_p, edge_r),
-        "isomorphic": None, "graph_edit_distance": {"value": None, "timed_out": False, "skipped": True},
+        "visits_correct": visits_ok,
+        "exact": exact,
+        "decisions": None,
+        "node_precision": node_p,
+        "node_recall": node_r,
+        "node_f1": _f1(node_p, node_r),
+        "edge_precision": edge_p,
+        "edge_recall": edge_r,
+        "edge_f1": _f1(edge_p, edge_r),
+        "isomorphic": None,
+        "graph_edit_distance": {"value": None, "timed_out": False, "skipped": True},
         # Of all map nodes (contract section 5): an unmatched node's exits are not right.
         "exit_count_accuracy": _ratio(len(right_count_nodes(nodes)), len(nodes)),
         "exit_heading_error_deg": _spread(heading_errors(nodes)),
         "length_error_m": _spread([a for a, _ in lengths], ("median", "p95")),
         "length_error_pct": _spread([p for _, p in lengths if p is not None], ("median", "p95")),
         "position_rmse_m": rounded(math.sqrt(sum(p * p for p in positions) / len(positions)))
-        if positions and metric else None,
+        if positions and metric
+        else None,
         "coverage": _ratio(len({n["layout_node"] for n in judged}), len(layout.nodes)),
     }

@@ -92,14 +92,21 @@ def metric_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
     known = {key for key, _, _ in METRIC_ROWS} | {"decisions"}
     for key, value in metrics.items():
         if key not in known and (value is None or isinstance(value, (bool, int, float))):
-            rows.append((str(key).replace("_", " "), format_metric(value, "bool" if isinstance(value, bool)
-                                                                   else "number"), str(key)))
+            rows.append(
+                (
+                    str(key).replace("_", " "),
+                    format_metric(value, "bool" if isinstance(value, bool) else "number"),
+                    str(key),
+                )
+            )
     return rows
 
 
 METRIC_HEADER = ("metric", "value", "key")
-METRIC_NOTE = ("key: the name --fail-under / --fail-over take (nested parts with a dot, e.g. "
-               "exit_heading_error_deg.p95).")
+METRIC_NOTE = (
+    "key: the name --fail-under / --fail-over take (nested parts with a dot, e.g. "
+    "exit_heading_error_deg.p95)."
+)
 
 
 def registration_rows(report: dict[str, Any]) -> list[tuple[str, str]]:
@@ -107,15 +114,20 @@ def registration_rows(report: dict[str, Any]) -> list[tuple[str, str]]:
     reg = report.get("registration") or {}
     method = reg.get("method")
     method = {"truth": "from the truth's visits", "survey": "from the survey alone"}.get(
-        str(method), NA if method is None else str(method))
+        str(method), NA if method is None else str(method)
+    )
     return [
         ("method", method),
         ("rotation (deg)", _number(reg.get("rotation_deg"), 3)),
         ("offset tx, ty (m)", f"{_number(reg.get('tx'), 3)}, {_number(reg.get('ty'), 3)}"),
         ("scale", _number(reg.get("scale"), 4)),
         ("confidence", _number(reg.get("confidence"), 3)),
-        ("ambiguous", NA if reg.get("ambiguous") is None else ("YES: another registration fits about as well"
-                                                               if reg.get("ambiguous") else "no")),
+        (
+            "ambiguous",
+            NA
+            if reg.get("ambiguous") is None
+            else ("YES: another registration fits about as well" if reg.get("ambiguous") else "no"),
+        ),
         ("inliers (nodes)", _number(reg.get("inliers"), 0)),
         ("residual RMSE (m)", _number(reg.get("rmse_m"), 3)),
     ]
@@ -145,8 +157,13 @@ def wrong_node_reason(node: dict[str, Any], report: dict[str, Any]) -> str:
         return "no layout node (a second node of one junction, or off the layout)"
     if node.get("exit_count") != node.get("layout_exit_count"):
         return "exit count differs from its layout node's"
-    true = sorted({str(v["true_node"]) for v in report.get("visits") or []
-                   if v.get("node") == node.get("id") and v.get("true_node") is not None})
+    true = sorted(
+        {
+            str(v["true_node"])
+            for v in report.get("visits") or []
+            if v.get("node") == node.get("id") and v.get("true_node") is not None
+        }
+    )
     if true and true != [str(node["layout_node"])]:
         return "its visits were at " + ", ".join(true) + " (truth)"
     return "judged wrong"
@@ -197,27 +214,65 @@ def listings(report: dict[str, Any]) -> list[tuple[str, tuple[str, ...], list[tu
     MAX_LIST_ROWS; empty listings left out."""
     cov = report.get("coverage") or {}
     found: list[tuple[str, tuple[str, ...], list[Any], Any]] = [
-        ("Wrong or unmatched map nodes",
-         ("map node", "layout node", "position error (m)", "exits map / layout", "why"), wrong_nodes(report),
-         lambda n: (str(n.get("id")), str(n.get("layout_node") or "none"),
-                    _number(n.get("position_error_m"), 3),
-                    f"{_number(n.get('exit_count'), 0)} / {_number(n.get('layout_exit_count'), 0)}",
-                    wrong_node_reason(n, report))),
-        ("Wrong map pipes", ("map pipe", "between", "layout pipe", "length error (%)"), wrong_edges(report),
-         lambda e: (str(e.get("id")), f"{e.get('source')} - {e.get('target')}", _pipe_text(e),
-                    _number(e.get("length_error_pct"), 1))),
-        ("Layout pipes between reached nodes that the map lacks", ("layout pipe",),
-         list(report.get("missing_edges") or []), lambda p: (str(p),)),
-        ("Layout nodes the mission reached that the map lacks", ("layout node",),
-         list(cov.get("missing_nodes") or []), lambda n: (str(n),)),
-        ("Visits decided wrongly", ("visit", "decision", "map node", "true node", "similarity"),
-         wrong_visits(report),
-         lambda v: (str(v.get("visit")), str(v.get("decision")), str(v.get("node")), str(v.get("true_node")),
-                    _number(v.get("similarity"), 3))),
-        ("Coincident layout nodes folded together", ("layout node", "folded into"),
-         sorted((report.get("folded") or {}).items()), lambda kv: (str(kv[0]), str(kv[1]))),
-        ("Layout nodes the mission did not reach", ("layout node",), list(cov.get("uncovered_nodes") or []),
-         lambda n: (str(n),)),
+        (
+            "Wrong or unmatched map nodes",
+            ("map node", "layout node", "position error (m)", "exits map / layout", "why"),
+            wrong_nodes(report),
+            lambda n: (
+                str(n.get("id")),
+                str(n.get("layout_node") or "none"),
+                _number(n.get("position_error_m"), 3),
+                f"{_number(n.get('exit_count'), 0)} / {_number(n.get('layout_exit_count'), 0)}",
+                wrong_node_reason(n, report),
+            ),
+        ),
+        (
+            "Wrong map pipes",
+            ("map pipe", "between", "layout pipe", "length error (%)"),
+            wrong_edges(report),
+            lambda e: (
+                str(e.get("id")),
+                f"{e.get('source')} - {e.get('target')}",
+                _pipe_text(e),
+                _number(e.get("length_error_pct"), 1),
+            ),
+        ),
+        (
+            "Layout pipes between reached nodes that the map lacks",
+            ("layout pipe",),
+            list(report.get("missing_edges") or []),
+            lambda p: (str(p),),
+        ),
+        (
+            "Layout nodes the mission reached that the map lacks",
+            ("layout node",),
+            list(cov.get("missing_nodes") or []),
+            lambda n: (str(n),),
+        ),
+        (
+            "Visits decided wrongly",
+            ("visit", "decision", "map node", "true node", "similarity"),
+            wrong_visits(report),
+            lambda v: (
+                str(v.get("visit")),
+                str(v.get("decision")),
+                str(v.get("node")),
+                str(v.get("true_node")),
+                _number(v.get("similarity"), 3),
+            ),
+        ),
+        (
+            "Coincident layout nodes folded together",
+            ("layout node", "folded into"),
+            sorted((report.get("folded") or {}).items()),
+            lambda kv: (str(kv[0]), str(kv[1])),
+        ),
+        (
+            "Layout nodes the mission did not reach",
+            ("layout node",),
+            list(cov.get("uncovered_nodes") or []),
+            lambda n: (str(n),),
+        ),
     ]
     out = []
     for title, header, items, row in found:
@@ -233,8 +288,10 @@ def ambiguity_reason(report: dict[str, Any]) -> str:
     rows = report.get("nodes") or []
     right, nodes = sum(1 for n in rows if n.get("correct") is True), len(rows)
     if nodes and 2 * right < nodes:
-        return (f"the layout fits the map poorly (only {right} of {nodes} map nodes right where placed): "
-                "a map of another network, a wrong --entry, or a map too far off")
+        return (
+            f"the layout fits the map poorly (only {right} of {nodes} map nodes right where placed): "
+            "a map of another network, a wrong --entry, or a map too far off"
+        )
     return "another placement of the map on the layout fits about as well (a symmetric layout?)"
 
 
@@ -244,33 +301,56 @@ def render_markdown(report: dict[str, Any], map_doc: dict[str, Any]) -> str:
     out += [_md_table(("input", "path"), _sources(report)), ""]
     reg = report.get("registration") or {}
     if reg.get("ambiguous"):
-        out += [f"**The registration is ambiguous**: {ambiguity_reason(report)}; node correspondences and "
-                "errors below may be wrong.", ""]
+        out += [
+            f"**The registration is ambiguous**: {ambiguity_reason(report)}; node correspondences and "
+            "errors below may be wrong.",
+            "",
+        ]
     if _warnings(report):
         out += ["## Warnings", "", *[f"- {w}" for w in _warnings(report)], ""]
-    out += ["## Metrics", "",
-            _md_table(METRIC_HEADER, metric_rows(report)), "", METRIC_NOTE]
+    out += ["## Metrics", "", _md_table(METRIC_HEADER, metric_rows(report)), "", METRIC_NOTE]
     decisions = (report.get("metrics") or {}).get("decisions")
     if decisions:
-        out += ["", "### Visit decisions", "",
-                _md_table(("decision", "visits"),
-                          [(label, str(decisions.get(key, NA))) for key, label in DECISION_ROWS])]
-    out += ["", "## Registration", "", _md_table(("", "value"), registration_rows(report)), "",
-            "## Coverage", "", coverage_text(report)]
+        out += [
+            "",
+            "### Visit decisions",
+            "",
+            _md_table(
+                ("decision", "visits"), [(label, str(decisions.get(key, NA))) for key, label in DECISION_ROWS]
+            ),
+        ]
+    out += [
+        "",
+        "## Registration",
+        "",
+        _md_table(("", "value"), registration_rows(report)),
+        "",
+        "## Coverage",
+        "",
+        coverage_text(report),
+    ]
     thesis = report.get("thesis_comparison") or []
     if thesis:
-        out += ["", "## Beside the thesis", "",
-                _md_table(("measure", "thesis", "pipetopo"),
-                          [(str(r.get("measure")), str(r.get("thesis")), str(r.get("pipetopo")))
-                           for r in thesis])]
+        out += [
+            "",
+            "## Beside the thesis",
+            "",
+            _md_table(
+                ("measure", "thesis", "pipetopo"),
+                [(str(r.get("measure")), str(r.get("thesis")), str(r.get("pipetopo"))) for r in thesis],
+            ),
+        ]
     for title, header, rows in listings(report):
         out += ["", f"## {title}", "", _md_table(header, rows)]
     if 0 < len(report.get("nodes") or []) <= TABLE_MAX_VISITS:
         out += ["", "## Nodes", "", _md_table(*node_table(report))]
     if 0 < len(report.get("visits") or []) <= TABLE_MAX_VISITS:
         out += ["", "## Visits", "", _md_table(*visit_table(report, map_doc))]
-    out += ["", "The plots (the map over the layout, heading errors, the visit timeline, panoramas) "
-            "are in report.html beside this file."]
+    out += [
+        "",
+        "The plots (the map over the layout, heading errors, the visit timeline, panoramas) "
+        "are in report.html beside this file.",
+    ]
     # Timings (report.json's timings_s) stay out of the pages, so that the pages of one map are
     # byte-identical from run to run.
     return "\n".join(out) + "\n"
@@ -314,39 +394,54 @@ def img_tag(data_uri: str, alt: str, width: int | None = None, height: int | Non
     return f'<img src="{data_uri}" alt="{_esc(alt)}"{size}>'
 
 
-def render_html(report: dict[str, Any], map_doc: dict[str, Any], figures: list[str] | None = None,
-                strip: str = "") -> str:
+def render_html(
+    report: dict[str, Any], map_doc: dict[str, Any], figures: list[str] | None = None, strip: str = ""
+) -> str:
     """report.html text. ``figures``: ready HTML fragments (plots) placed after the metrics;
     ``strip``: the panorama strip's HTML."""
     title = _title(report, map_doc)
-    parts = [f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{_esc(title)}</title>",
-             f"<style>{CSS}</style></head><body>", f"<h1>{_esc(title)}</h1>",
-             html_table(("input", "path"), _sources(report))]
+    parts = [
+        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{_esc(title)}</title>',
+        f"<style>{CSS}</style></head><body>",
+        f"<h1>{_esc(title)}</h1>",
+        html_table(("input", "path"), _sources(report)),
+    ]
     reg = report.get("registration") or {}
     if reg.get("ambiguous"):
         reason = _esc(ambiguity_reason(report))
-        parts.append(f'<p class="warn"><b>The registration is ambiguous</b>: {reason}; '
-                     "node correspondences and errors below may be wrong.</p>")
+        parts.append(
+            f'<p class="warn"><b>The registration is ambiguous</b>: {reason}; '
+            "node correspondences and errors below may be wrong.</p>"
+        )
     if _warnings(report):
-        parts.append('<div class="warn"><b>Warnings</b><ul>'
-                     + "".join(f"<li>{_esc(w)}</li>" for w in _warnings(report)) + "</ul></div>")
+        parts.append(
+            '<div class="warn"><b>Warnings</b><ul>'
+            + "".join(f"<li>{_esc(w)}</li>" for w in _warnings(report))
+            + "</ul></div>"
+        )
     parts.append('<div class="grid"><div><h2>Metrics</h2>')
     parts.append(html_table(METRIC_HEADER, metric_rows(report)))
     parts.append(f'<p class="note">{_esc(METRIC_NOTE)}</p>')
     decisions = (report.get("metrics") or {}).get("decisions")
     if decisions:
         parts.append("<h2>Visit decisions</h2>")
-        parts.append(html_table(("decision", "visits"),
-                                [(label, str(decisions.get(key, NA))) for key, label in DECISION_ROWS]))
+        parts.append(
+            html_table(
+                ("decision", "visits"), [(label, str(decisions.get(key, NA))) for key, label in DECISION_ROWS]
+            )
+        )
     parts.append("</div><div><h2>Registration</h2>")
     parts.append(html_table(None, registration_rows(report)))
     parts.append(f"<h2>Coverage</h2><p>{_esc(coverage_text(report))}</p>")
     thesis = report.get("thesis_comparison") or []
     if thesis:
         parts.append("<h2>Beside the thesis</h2>")
-        parts.append(html_table(("measure", "thesis", "pipetopo"),
-                                [(str(r.get("measure")), str(r.get("thesis")), str(r.get("pipetopo")))
-                                 for r in thesis]))
+        parts.append(
+            html_table(
+                ("measure", "thesis", "pipetopo"),
+                [(str(r.get("measure")), str(r.get("thesis")), str(r.get("pipetopo"))) for r in thesis],
+            )
+        )
     parts.append("</div></div>")
     parts.extend(figures or [])
     for title, header, rows in listings(report):
@@ -399,19 +494,33 @@ def node_table(report: dict[str, Any]) -> tuple[tuple[str, ...], list[tuple[str,
     """Every map node with its layout node, position error and exit errors (deg)."""
     rows = []
     for row in report.get("nodes") or []:
-        errors = [f"{float(e['error_deg']):.1f}" for e in row.get("exits") or []
-                  if e.get("error_deg") is not None]
+        errors = [
+            f"{float(e['error_deg']):.1f}" for e in row.get("exits") or [] if e.get("error_deg") is not None
+        ]
         layout_node = "none" if row.get("layout_node") is None else str(row["layout_node"])
-        rows.append((str(row.get("id")), layout_node,
-                     verdict_text(row.get("correct")), _number(row.get("position_error_m"), 3),
-                     f"{_number(row.get('exit_count'), 0)} / {_number(row.get('layout_exit_count'), 0)}",
-                     " ".join(errors)))
-    return ("map node", "layout node", "verdict", "position error (m)", "exits map / layout",
-            "exit errors (deg)"), rows
+        rows.append(
+            (
+                str(row.get("id")),
+                layout_node,
+                verdict_text(row.get("correct")),
+                _number(row.get("position_error_m"), 3),
+                f"{_number(row.get('exit_count'), 0)} / {_number(row.get('layout_exit_count'), 0)}",
+                " ".join(errors),
+            )
+        )
+    return (
+        "map node",
+        "layout node",
+        "verdict",
+        "position error (m)",
+        "exits map / layout",
+        "exit errors (deg)",
+    ), rows
 
 
-def visit_table(report: dict[str, Any],
-                map_doc: dict[str, Any]) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
+def visit_table(
+    report: dict[str, Any], map_doc: dict[str, Any]
+) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
     """Every visit (for missions up to TABLE_MAX_VISITS) with its decision and evidence."""
     by_name = {str(v.get("visit")): v for v in map_doc.get("visits") or []}
     node_ids = [str(n.get("id")) for n in map_doc.get("nodes") or []]
@@ -419,12 +528,28 @@ def visit_table(report: dict[str, Any],
     for row in report.get("visits") or []:
         errors = [f"{float(e):.1f}" for e in row.get("exit_errors_deg") or [] if e is not None]
         verdict = verdict_text(row.get("correct"))
-        rows.append((str(row.get("visit")), str(row.get("decision")), str(row.get("node")),
-                     "n/a" if row.get("true_node") is None else str(row.get("true_node")), verdict,
-                     _number(row.get("similarity"), 3), " ".join(errors),
-                     evidence_text(by_name.get(str(row.get("visit"))), node_ids)))
-    return ("visit", "decision", "map node", "true node", "verdict", "similarity", "exit errors (deg)",
-            "evidence"), rows
+        rows.append(
+            (
+                str(row.get("visit")),
+                str(row.get("decision")),
+                str(row.get("node")),
+                "n/a" if row.get("true_node") is None else str(row.get("true_node")),
+                verdict,
+                _number(row.get("similarity"), 3),
+                " ".join(errors),
+                evidence_text(by_name.get(str(row.get("visit"))), node_ids),
+            )
+        )
+    return (
+        "visit",
+        "decision",
+        "map node",
+        "true node",
+        "verdict",
+        "similarity",
+        "exit errors (deg)",
+        "evidence",
+    ), rows
 
 
 def strip_html(items: list[dict[str, Any]], total: int) -> str:
@@ -432,17 +557,22 @@ def strip_html(items: list[dict[str, Any]], total: int) -> str:
     if not items:
         return ""
     cells = "".join(
-        "<figure>" + img_tag(item["data_uri"], "panorama of visit " + item["visit"], item["width"],
-                             item["height"])
-        + f"<figcaption>{_esc(caption(item['row']))}</figcaption></figure>" for item in items)
-    note = (f"{len(items)} of {total} visits: the wrongly decided ones first, then an even sample. "
-            "Red ticks: exits detected in the panorama; teal dashes: the exits of the layout node the "
-            "visit should be at, turned into the mission frame by the registration.")
+        "<figure>"
+        + img_tag(item["data_uri"], "panorama of visit " + item["visit"], item["width"], item["height"])
+        + f"<figcaption>{_esc(caption(item['row']))}</figcaption></figure>"
+        for item in items
+    )
+    note = (
+        f"{len(items)} of {total} visits: the wrongly decided ones first, then an even sample. "
+        "Red ticks: exits detected in the panorama; teal dashes: the exits of the layout node the "
+        "visit should be at, turned into the mission frame by the registration."
+    )
     return f'<h2>Panoramas</h2><p>{_esc(note)}</p><div class="strip">{cells}</div>'
 
 
-def render_pages(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout,
-                 map_dir: Path | None) -> tuple[str, str]:
+def render_pages(
+    report: dict[str, Any], map_doc: dict[str, Any], layout: Layout, map_dir: Path | None
+) -> tuple[str, str]:
     """(report.md text, report.html text).
 
     Parameters
@@ -457,18 +587,27 @@ def render_pages(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout
         The build-map output folder holding ``panoramas/`` and ``visits/``, or None (no strip).
     """
     figures = [
-        _figure_html(plots.overlay_png(report, map_doc, layout), "the map over the layout",
-                     "The map moved into the layout's frame by the registration, over the layout. Grey: "
-                     "layout pipes (faded where the mission did not go; orange dashed: layout pipes "
-                     "between reached nodes that the map lacks; orange rings: layout nodes reached that "
-                     "the map lacks). Teal: map nodes and pipes that are right; red: wrong. Rays: the "
-                     "map's exits, coloured by heading error."),
-        _figure_html(plots.histogram_png(report), "heading error histogram",
-                     "Exit heading errors after registration (exits matched by assignment): left, the "
-                     "exits of the map's nodes; right, the exits seen at each visit."),
-        _figure_html(plots.timeline_png(report), "visit timeline",
-                     "Each visit's decision (new / known) and its similarity to the node it was "
-                     "matched to; red: decided wrongly (with truth), grey: no truth to judge by."),
+        _figure_html(
+            plots.overlay_png(report, map_doc, layout),
+            "the map over the layout",
+            "The map moved into the layout's frame by the registration, over the layout. Grey: "
+            "layout pipes (faded where the mission did not go; orange dashed: layout pipes "
+            "between reached nodes that the map lacks; orange rings: layout nodes reached that "
+            "the map lacks). Teal: map nodes and pipes that are right; red: wrong. Rays: the "
+            "map's exits, coloured by heading error.",
+        ),
+        _figure_html(
+            plots.histogram_png(report),
+            "heading error histogram",
+            "Exit heading errors after registration (exits matched by assignment): left, the "
+            "exits of the map's nodes; right, the exits seen at each visit.",
+        ),
+        _figure_html(
+            plots.timeline_png(report),
+            "visit timeline",
+            "Each visit's decision (new / known) and its similarity to the node it was "
+            "matched to; red: decided wrongly (with truth), grey: no truth to judge by.",
+        ),
     ]
     if 0 < len(report.get("nodes") or []) <= TABLE_MAX_VISITS:
         header, table = node_table(report)

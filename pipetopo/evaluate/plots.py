@@ -78,8 +78,9 @@ def _origin(layout: Layout, positions: dict[str, tuple[float, float]]) -> tuple[
     return math.floor(x0 / 100.0) * 100.0, math.floor(y0 / 100.0) * 100.0
 
 
-def _limits(points: list[tuple[float, float]], origin: tuple[float, float],
-            margin: float = 0.08) -> tuple[float, float, float, float]:
+def _limits(
+    points: list[tuple[float, float]], origin: tuple[float, float], margin: float = 0.08
+) -> tuple[float, float, float, float]:
     """(x0, x1, y0, y1) framing ``points`` (layout frame) relative to ``origin``, with a margin
     (a fraction of the larger side), never degenerate."""
     xs = [p[0] - origin[0] for p in points] or [0.0]
@@ -93,9 +94,12 @@ def _limits(points: list[tuple[float, float]], origin: tuple[float, float],
     return cx - half_x, cx + half_x, cy - half_y, cy + half_y
 
 
-def _frames(report: dict[str, Any], layout: Layout, positions: dict[str, tuple[float, float]],
-            origin: tuple[float, float]) -> tuple[tuple[float, float, float, float],
-                                                  tuple[float, float, float, float] | None]:
+def _frames(
+    report: dict[str, Any],
+    layout: Layout,
+    positions: dict[str, tuple[float, float]],
+    origin: tuple[float, float],
+) -> tuple[tuple[float, float, float, float], tuple[float, float, float, float] | None]:
     """(limits of the main drawing, limits of the whole layout or None).
 
     When the map and the covered layout fill less than ZOOM_BELOW of the layout's extent, the
@@ -109,18 +113,25 @@ def _frames(report: dict[str, Any], layout: Layout, positions: dict[str, tuple[f
     if not focus:
         return whole, None
     zoomed = _limits(focus, origin, margin=0.15)
-    if max(zoomed[1] - zoomed[0], zoomed[3] - zoomed[2]) >= ZOOM_BELOW * max(whole[1] - whole[0],
-                                                                             whole[3] - whole[2]):
+    if max(zoomed[1] - zoomed[0], zoomed[3] - zoomed[2]) >= ZOOM_BELOW * max(
+        whole[1] - whole[0], whole[3] - whole[2]
+    ):
         return whole, None
     return zoomed, whole
 
 
-def _draw_overview(axes: Any, layout: Layout, positions: dict[str, tuple[float, float]],
-                   origin: tuple[float, float], zoomed: tuple[float, float, float, float],
-                   whole: tuple[float, float, float, float]) -> None:
+def _draw_overview(
+    axes: Any,
+    layout: Layout,
+    positions: dict[str, tuple[float, float]],
+    origin: tuple[float, float],
+    zoomed: tuple[float, float, float, float],
+    whole: tuple[float, float, float, float],
+) -> None:
     """The whole layout, small: pipes grey, the map's nodes teal, the zoomed frame outlined."""
-    axes.add_collection(LineCollection(_layout_segments(layout, None, origin), colors=LAYOUT_GREY,
-                                       linewidths=0.6))
+    axes.add_collection(
+        LineCollection(_layout_segments(layout, None, origin), colors=LAYOUT_GREY, linewidths=0.6)
+    )
     if positions:
         xy = np.array([(x - origin[0], y - origin[1]) for x, y in positions.values()])
         axes.scatter(xy[:, 0], xy[:, 1], s=3, color=RIGHT, linewidths=0, zorder=2)
@@ -158,11 +169,21 @@ def _draw_layout(axes: Any, report: dict[str, Any], layout: Layout, origin: tupl
         covered = {p.id for p in layout.pipes}
     rest = covered | ({p.id for p in layout.pipes} - uncovered - missing)
     width = 1.5 if len(layout.pipes) > 300 else 5.0
-    for ids, colour, line, z in ((uncovered, FADED_GREY, "-", 0), (rest - missing, LAYOUT_GREY, "-", 1),
-                                 (missing, MISSING, "--", 2)):
+    for ids, colour, line, z in (
+        (uncovered, FADED_GREY, "-", 0),
+        (rest - missing, LAYOUT_GREY, "-", 1),
+        (missing, MISSING, "--", 2),
+    ):
         if ids:
-            axes.add_collection(LineCollection(_layout_segments(layout, ids, origin), colors=colour,
-                                               linewidths=width, linestyles=line, zorder=z))
+            axes.add_collection(
+                LineCollection(
+                    _layout_segments(layout, ids, origin),
+                    colors=colour,
+                    linewidths=width,
+                    linestyles=line,
+                    zorder=z,
+                )
+            )
     uncovered_nodes = {str(n) for n in (report.get("coverage") or {}).get("uncovered_nodes") or []}
     xy = np.array([(n.x - origin[0], n.y - origin[1]) for n in layout.nodes]).reshape(-1, 2)
     faded = np.array([n.id in uncovered_nodes for n in layout.nodes], dtype=bool)
@@ -172,8 +193,15 @@ def _draw_layout(axes: Any, report: dict[str, Any], layout: Layout, origin: tupl
     missing_nodes = {str(n) for n in (report.get("coverage") or {}).get("missing_nodes") or []}
     lacking = np.array([n.id in missing_nodes for n in layout.nodes], dtype=bool)
     if lacking.any():
-        axes.scatter(xy[lacking, 0], xy[lacking, 1], s=size * 3, facecolors="none", edgecolors=MISSING,
-                     linewidths=1.5, zorder=2)
+        axes.scatter(
+            xy[lacking, 0],
+            xy[lacking, 1],
+            s=size * 3,
+            facecolors="none",
+            edgecolors=MISSING,
+            linewidths=1.5,
+            zorder=2,
+        )
 
 
 def ray_length(layout: Layout, segments: list[list[tuple[float, float]]]) -> float:
@@ -215,8 +243,9 @@ def overlay_png(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout)
     large = len(positions) > 300
     for segments, colour in ((right, RIGHT), (wrong, WRONG)):
         if segments:
-            axes.add_collection(LineCollection(segments, colors=colour, linewidths=0.8 if large else 1.6,
-                                               zorder=3))
+            axes.add_collection(
+                LineCollection(segments, colors=colour, linewidths=0.8 if large else 1.6, zorder=3)
+            )
     _draw_exits(axes, report, positions, origin, ray_length(layout, right + wrong), large)
     _draw_nodes(axes, report, positions, origin, large)
     axes.set_xlim(limits[0], limits[1])
@@ -225,19 +254,42 @@ def overlay_png(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout)
     axes.set_xlabel(f"x - {origin[0]:.0f} (m, layout frame)" if origin[0] else "x (m, layout frame)")
     axes.set_ylabel(f"y - {origin[1]:.0f} (m, layout frame)" if origin[1] else "y (m, layout frame)")
     axes.grid(True, linewidth=0.3, alpha=0.5)
-    legend = [Line2D([], [], color=LAYOUT_GREY, lw=3, label="layout pipe"),
-              Line2D([], [], color=FADED_GREY, lw=3, label="layout, not covered"),
-              Line2D([], [], color=MISSING, lw=2, ls="--", marker="o", markerfacecolor="none",
-                     label="layout pipe / node the map lacks"),
-              Line2D([], [], color=RIGHT, lw=2, marker="o", label="map, right"),
-              Line2D([], [], color=WRONG, lw=2, marker="X", label="map, wrong")]
+    legend = [
+        Line2D([], [], color=LAYOUT_GREY, lw=3, label="layout pipe"),
+        Line2D([], [], color=FADED_GREY, lw=3, label="layout, not covered"),
+        Line2D(
+            [],
+            [],
+            color=MISSING,
+            lw=2,
+            ls="--",
+            marker="o",
+            markerfacecolor="none",
+            label="layout pipe / node the map lacks",
+        ),
+        Line2D([], [], color=RIGHT, lw=2, marker="o", label="map, right"),
+        Line2D([], [], color=WRONG, lw=2, marker="X", label="map, wrong"),
+    ]
     figure.legend(handles=legend, loc="outside lower center", ncol=5, fontsize=8, frameon=False)
-    figure.colorbar(_error_mappable(), ax=axes, location="bottom", shrink=0.6, aspect=40, pad=0.01,
-                    label="exit heading error (deg)", extend="max")
+    figure.colorbar(
+        _error_mappable(),
+        ax=axes,
+        location="bottom",
+        shrink=0.6,
+        aspect=40,
+        pad=0.01,
+        label="exit heading error (deg)",
+        extend="max",
+    )
     reg = report.get("registration") or {}
-    axes.set_title(f"{report.get('mission') or map_doc.get('mission') or 'map'} over the layout "
-                   f"(registration: {reg.get('method') or 'n/a'}"
-                   + (", AMBIGUOUS" if reg.get("ambiguous") else "") + ")", fontsize=10, parse_math=False)
+    axes.set_title(
+        f"{report.get('mission') or map_doc.get('mission') or 'map'} over the layout "
+        f"(registration: {reg.get('method') or 'n/a'}"
+        + (", AMBIGUOUS" if reg.get("ambiguous") else "")
+        + ")",
+        fontsize=10,
+        parse_math=False,
+    )
     return png_bytes(figure)
 
 
@@ -245,8 +297,14 @@ def _error_mappable() -> Any:
     return ScalarMappable(norm=Normalize(0.0, ERROR_SCALE_DEG), cmap=_ERROR_CMAP)
 
 
-def _draw_exits(axes: Any, report: dict[str, Any], positions: dict[str, tuple[float, float]],
-                origin: tuple[float, float], length: float, large: bool) -> None:
+def _draw_exits(
+    axes: Any,
+    report: dict[str, Any],
+    positions: dict[str, tuple[float, float]],
+    origin: tuple[float, float],
+    length: float,
+    large: bool,
+) -> None:
     segments, colours = [], []
     for row in report.get("nodes") or []:
         where = positions.get(str(row.get("id")))
@@ -261,31 +319,57 @@ def _draw_exits(axes: Any, report: dict[str, Any], positions: dict[str, tuple[fl
             segments.append([(x, y), (x + length * math.cos(h), y + length * math.sin(h))])
             colours.append(error_colour(exit_.get("error_deg")))
     if segments:
-        axes.add_collection(LineCollection(segments, colors=colours, linewidths=1.2 if large else 2.5,
-                                           zorder=4))
+        axes.add_collection(
+            LineCollection(segments, colors=colours, linewidths=1.2 if large else 2.5, zorder=4)
+        )
 
 
-def _draw_nodes(axes: Any, report: dict[str, Any], positions: dict[str, tuple[float, float]],
-                origin: tuple[float, float], large: bool) -> None:
+def _draw_nodes(
+    axes: Any,
+    report: dict[str, Any],
+    positions: dict[str, tuple[float, float]],
+    origin: tuple[float, float],
+    large: bool,
+) -> None:
     rows = {str(n.get("id")): n for n in report.get("nodes") or []}
     groups: dict[str, list[tuple[float, float]]] = {"right": [], "wrong": [], "unknown": []}
     for node_id, (x, y) in positions.items():
         row = rows.get(node_id, {})
-        group = ("wrong" if row.get("correct") is False or (row and row.get("layout_node") is None)
-                 else "right" if row.get("correct") else "unknown")
+        group = (
+            "wrong"
+            if row.get("correct") is False or (row and row.get("layout_node") is None)
+            else "right"
+            if row.get("correct")
+            else "unknown"
+        )
         groups[group].append((x - origin[0], y - origin[1]))
     size = 8 if large else 40
     for group, colour, marker in (("right", RIGHT, "o"), ("unknown", UNKNOWN, "o"), ("wrong", WRONG, "X")):
         if groups[group]:
             xy = np.array(groups[group])
-            axes.scatter(xy[:, 0], xy[:, 1], s=size * (3.0 if group == "wrong" else 1.0), color=colour,
-                         marker=marker, zorder=5, edgecolors="white", linewidths=0.5)
+            axes.scatter(
+                xy[:, 0],
+                xy[:, 1],
+                s=size * (3.0 if group == "wrong" else 1.0),
+                color=colour,
+                marker=marker,
+                zorder=5,
+                edgecolors="white",
+                linewidths=0.5,
+            )
     if len(positions) <= LABEL_MAX_NODES:
         for node_id, (x, y) in positions.items():
             layout_node = rows.get(node_id, {}).get("layout_node")
             label = node_id + (f" → {layout_node}" if layout_node else "")
-            axes.annotate(label, (x - origin[0], y - origin[1]), textcoords="offset points", xytext=(5, 5),
-                          fontsize=7, zorder=6, parse_math=False)  # ids are text, '$' is no maths
+            axes.annotate(
+                label,
+                (x - origin[0], y - origin[1]),
+                textcoords="offset points",
+                xytext=(5, 5),
+                fontsize=7,
+                zorder=6,
+                parse_math=False,
+            )  # ids are text, '$' is no maths
 
 
 def heading_errors(report: dict[str, Any]) -> tuple[list[float], list[float]]:
@@ -293,11 +377,19 @@ def heading_errors(report: dict[str, Any]) -> tuple[list[float], list[float]]:
 
     Map nodes of the right exit count only, as the report's median and p95 (a wrong count is an
     exit count error, not a heading error)."""
-    per_node = [abs(float(e["error_deg"])) for n in report.get("nodes") or []
-                if n.get("layout_node") is not None and n.get("exit_count") == n.get("layout_exit_count")
-                for e in n.get("exits") or [] if e.get("error_deg") is not None]
-    per_visit = [abs(float(v)) for row in report.get("visits") or [] for v in row.get("exit_errors_deg") or []
-                 if v is not None]
+    per_node = [
+        abs(float(e["error_deg"]))
+        for n in report.get("nodes") or []
+        if n.get("layout_node") is not None and n.get("exit_count") == n.get("layout_exit_count")
+        for e in n.get("exits") or []
+        if e.get("error_deg") is not None
+    ]
+    per_visit = [
+        abs(float(v))
+        for row in report.get("visits") or []
+        for v in row.get("exit_errors_deg") or []
+        if v is not None
+    ]
     return per_node, per_visit
 
 
@@ -314,8 +406,14 @@ def histogram_png(report: dict[str, Any]) -> bytes:
         if values:
             counts, edges = np.histogram(values, bins=bins)
             centres = 0.5 * (edges[:-1] + edges[1:])
-            axes.bar(centres, counts, width=np.diff(edges), color=[error_colour(c) for c in centres],
-                     edgecolor="#444444", linewidth=0.3)
+            axes.bar(
+                centres,
+                counts,
+                width=np.diff(edges),
+                color=[error_colour(c) for c in centres],
+                edgecolor="#444444",
+                linewidth=0.3,
+            )
             axes.set_title(f"{title} ({len(values)})", fontsize=9)
         else:
             axes.text(0.5, 0.5, "no matched exits", ha="center", va="center", transform=axes.transAxes)
@@ -323,8 +421,13 @@ def histogram_png(report: dict[str, Any]) -> bytes:
         if k == 0:
             for key, style in (("median", "-"), ("p95", "--")):
                 if spread.get(key) is not None:
-                    axes.axvline(float(spread[key]), color="#222222", linestyle=style, linewidth=0.8,
-                                 label=f"{key} {float(spread[key]):.2f}°")
+                    axes.axvline(
+                        float(spread[key]),
+                        color="#222222",
+                        linestyle=style,
+                        linewidth=0.8,
+                        label=f"{key} {float(spread[key]):.2f}°",
+                    )
             if any(spread.get(k_) is not None for k_ in ("median", "p95")):
                 axes.legend(fontsize=7, frameon=False)
         axes.set_xlabel("heading error (deg)")
@@ -350,14 +453,24 @@ def timeline_png(report: dict[str, Any]) -> bytes:
     size = 30 if n <= 100 else 12 if n <= 500 else 4
     for decision, marker in (("new", "^"), ("known", "o")):
         for colour in (RIGHT, UNKNOWN, WRONG):
-            picked = [(k, r) for k, r in enumerate(rows)
-                      if (r.get("decision") == "new") == (decision == "new") and visit_colour(r) == colour]
+            picked = [
+                (k, r)
+                for k, r in enumerate(rows)
+                if (r.get("decision") == "new") == (decision == "new") and visit_colour(r) == colour
+            ]
             if not picked:
                 continue
             xs = [k for k, _ in picked]
             ys = [-0.1 if r.get("similarity") is None else float(r["similarity"]) for _, r in picked]
-            axes.scatter(xs, ys, marker=marker, s=size * (2.5 if colour == WRONG else 1.0), color=colour,
-                         zorder=3 if colour == WRONG else 2, linewidths=0)
+            axes.scatter(
+                xs,
+                ys,
+                marker=marker,
+                s=size * (2.5 if colour == WRONG else 1.0),
+                color=colour,
+                zorder=3 if colour == WRONG else 2,
+                linewidths=0,
+            )
     if not rows:
         axes.text(0.5, 0.5, "no visits", ha="center", va="center", transform=axes.transAxes)
     axes.axhline(0.0, color="#bbbbbb", linewidth=0.5)
@@ -366,10 +479,12 @@ def timeline_png(report: dict[str, Any]) -> bytes:
     axes.set_xlim(-0.5, max(n - 0.5, 0.5))
     axes.set_xlabel("visit (in mission order)")
     axes.set_ylabel("similarity")
-    legend = [Line2D([], [], ls="", marker="^", color=UNKNOWN, label="new"),
-              Line2D([], [], ls="", marker="o", color=UNKNOWN, label="known"),
-              Line2D([], [], ls="", marker="s", color=RIGHT, label="right"),
-              Line2D([], [], ls="", marker="s", color=WRONG, label="wrong")]
+    legend = [
+        Line2D([], [], ls="", marker="^", color=UNKNOWN, label="new"),
+        Line2D([], [], ls="", marker="o", color=UNKNOWN, label="known"),
+        Line2D([], [], ls="", marker="s", color=RIGHT, label="right"),
+        Line2D([], [], ls="", marker="s", color=WRONG, label="wrong"),
+    ]
     if any(r.get("correct") is None for r in rows):
         legend.append(Line2D([], [], ls="", marker="s", color=UNKNOWN, label="no truth"))
     axes.legend(handles=legend, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)

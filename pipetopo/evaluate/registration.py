@@ -36,8 +36,16 @@ from pipetopo.evaluate import topology
 from pipetopo.evaluate.assign import circular_error_deg
 from pipetopo.evaluate.geometry import LayoutGeometry, MapGeometry
 
-__all__ = ["LayoutGeometry", "MapGeometry", "Registration", "Transform", "fit_transform", "register_survey",
-           "register_truth", "rotation_from_exits"]
+__all__ = [
+    "LayoutGeometry",
+    "MapGeometry",
+    "Registration",
+    "Transform",
+    "fit_transform",
+    "register_survey",
+    "register_truth",
+    "rotation_from_exits",
+]
 
 # Confidence = 1 - exp(-margin / this), the margin in agreeing nodes + pipes over the best
 # clearly different registration: 1 more agreeing element gives 0.28, 3 give 0.63, 10 give 0.96.
@@ -96,8 +104,9 @@ def _rotation(angle_deg: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
-def fit_transform(a: np.ndarray, b: np.ndarray, with_scale: bool = False,
-                  rotation_deg: float | None = None) -> tuple[float, np.ndarray, float]:
+def fit_transform(
+    a: np.ndarray, b: np.ndarray, with_scale: bool = False, rotation_deg: float | None = None
+) -> tuple[float, np.ndarray, float]:
     """Least-squares (rotation_deg, t, scale) with ``scale R a + t ~ b`` (2-D Procrustes).
 
     ``a``, ``b``: (n, 2), n >= 1. With ``rotation_deg`` given only t (and scale) are fitted.
@@ -136,18 +145,23 @@ def rotation_from_exits(pairs: list[tuple[np.ndarray, np.ndarray]], cap_deg: flo
     true_of = np.full((mapped.size, width), np.nan)
     k = 0
     for m, t in rows:
-        true_of[k:k + len(m), :len(t)] = t
+        true_of[k : k + len(m), : len(t)] = t
         k += len(m)
     grid = np.arange(0.0, 360.0, 0.25)
     cost = np.empty(grid.size)
     for start in range(0, grid.size, 48):  # in chunks: (angles, exits, width) stays small
-        angles = grid[start:start + 48]
+        angles = grid[start : start + 48]
         diff = circular_error_deg(mapped[None, :, None] + angles[:, None, None], true_of[None])
-        cost[start:start + angles.size] = np.minimum(np.nanmin(diff, axis=2), cap_deg).sum(axis=1)
+        cost[start : start + angles.size] = np.minimum(np.nanmin(diff, axis=2), cap_deg).sum(axis=1)
     best = float(grid[int(np.argmin(cost))])
     offsets = _nearest_offsets(mapped + best, true_of)
-    return float((best + math.degrees(math.atan2(np.sin(np.radians(offsets)).sum(),
-                                                 np.cos(np.radians(offsets)).sum()))) % 360.0)
+    return float(
+        (
+            best
+            + math.degrees(math.atan2(np.sin(np.radians(offsets)).sum(), np.cos(np.radians(offsets)).sum()))
+        )
+        % 360.0
+    )
 
 
 def _nearest_offsets(mapped: np.ndarray, true_of: np.ndarray) -> np.ndarray:
@@ -157,8 +171,9 @@ def _nearest_offsets(mapped: np.ndarray, true_of: np.ndarray) -> np.ndarray:
     return diff[np.arange(len(mapped)), np.argmin(np.abs(diff), axis=1)]
 
 
-def register_truth(mapg: MapGeometry, layg: LayoutGeometry, correspondence: dict[int, int],
-                   rotation_deg: float | None = None) -> Registration:
+def register_truth(
+    mapg: MapGeometry, layg: LayoutGeometry, correspondence: dict[int, int], rotation_deg: float | None = None
+) -> Registration:
     """The registration implied by a known correspondence (map index -> layout index).
 
     Rotation from the positions (two or more distinct matched nodes of a metric map), else
@@ -167,8 +182,15 @@ def register_truth(mapg: MapGeometry, layg: LayoutGeometry, correspondence: dict
     notes: list[str] = []
     pairs = sorted(correspondence.items())
     if not pairs:
-        return Registration(Transform(0.0, float(layg.centroid[0]), float(layg.centroid[1])), {}, "truth",
-                            1.0, False, None, ("no map node corresponds to a layout node",))
+        return Registration(
+            Transform(0.0, float(layg.centroid[0]), float(layg.centroid[1])),
+            {},
+            "truth",
+            1.0,
+            False,
+            None,
+            ("no map node corresponds to a layout node",),
+        )
     a = mapg.xy[[i for i, _ in pairs]]
     b = layg.xy[[j for _, j in pairs]]
     spread = len(pairs) >= 2 and not np.allclose(a - a.mean(axis=0), 0.0)
@@ -192,14 +214,15 @@ def register_truth(mapg: MapGeometry, layg: LayoutGeometry, correspondence: dict
 @dataclass(frozen=True)
 class _Hypothesis:
     rotation_deg: float
-    t: np.ndarray          # centred layout frame
+    t: np.ndarray  # centred layout frame
     scale: float
     anchor: tuple[int, int]
 
 
 def _edge_headings_at(mapg: MapGeometry, node: int) -> np.ndarray:
-    found = [h for i, j, _, hs, ht in mapg.edges for end, h in ((i, hs), (j, ht))
-             if end == node and h is not None]
+    found = [
+        h for i, j, _, hs, ht in mapg.edges for end, h in ((i, hs), (j, ht)) if end == node and h is not None
+    ]
     return np.array(found, dtype=np.float64)
 
 
@@ -218,14 +241,15 @@ def _rotations(map_exits: np.ndarray, layout_exits: np.ndarray, gate_deg: float)
     return found
 
 
-def _hypotheses(mapg: MapGeometry, layg: LayoutGeometry, settings: EvaluateConfig,
-                entry: int | None) -> list[_Hypothesis]:
+def _hypotheses(
+    mapg: MapGeometry, layg: LayoutGeometry, settings: EvaluateConfig, entry: int | None
+) -> list[_Hypothesis]:
     degrees_l = layg.degrees
     if entry is not None and mapg.entry is not None:
         anchors, targets = [mapg.entry], {mapg.entry: [entry]}
     else:
         order = sorted(range(len(mapg.ids)), key=lambda i: (-len(mapg.exits[i]), i))
-        anchors = order[:settings.anchors]
+        anchors = order[: settings.anchors]
         targets = {}
         for a in anchors:
             same = np.flatnonzero(degrees_l == len(mapg.exits[a]))
@@ -250,30 +274,39 @@ def _spread_sample(n: int, most: int) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, min(n, most)).round().astype(np.int64))
 
 
-def _quick_scores(hyps: list[_Hypothesis], mapg: MapGeometry, layg: LayoutGeometry, tree: cKDTree,
-                  gate: float, settings: EvaluateConfig) -> np.ndarray:
+def _quick_scores(
+    hyps: list[_Hypothesis],
+    mapg: MapGeometry,
+    layg: LayoutGeometry,
+    tree: cKDTree,
+    gate: float,
+    settings: EvaluateConfig,
+) -> np.ndarray:
     """Per hypothesis: sampled map nodes landing within the gate (1 with the right exit count, else 0.5)."""
     sample = _spread_sample(len(mapg.ids), settings.quick_sample)
     points, degrees_m, degrees_l = mapg.xy[sample], mapg.degrees[sample], layg.degrees
     scores = np.zeros(len(hyps))
     for start in range(0, len(hyps), 512):
-        chunk = hyps[start:start + 512]
+        chunk = hyps[start : start + 512]
         angles = np.radians([h.rotation_deg for h in chunk])
         c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
         t = np.array([h.t for h in chunk])
-        moved = np.stack([c * points[:, 0] - s * points[:, 1] + t[:, :1],
-                          s * points[:, 0] + c * points[:, 1] + t[:, 1:]], axis=-1)
+        moved = np.stack(
+            [c * points[:, 0] - s * points[:, 1] + t[:, :1], s * points[:, 0] + c * points[:, 1] + t[:, 1:]],
+            axis=-1,
+        )
         dist, idx = tree.query(moved.reshape(-1, 2), distance_upper_bound=gate)
         hit = np.isfinite(dist).reshape(len(chunk), -1)
         same = np.zeros_like(hit)
         ok = idx < len(degrees_l)
         same.reshape(-1)[ok] = degrees_l[idx[ok]] == np.tile(degrees_m, len(chunk))[ok]
-        scores[start:start + len(chunk)] = np.sum(np.where(hit, np.where(same, 1.0, 0.5), 0.0), axis=1)
+        scores[start : start + len(chunk)] = np.sum(np.where(hit, np.where(same, 1.0, 0.5), 0.0), axis=1)
     return scores
 
 
-def _assign(mapg: MapGeometry, layg: LayoutGeometry, tree: cKDTree, hyp: _Hypothesis,
-            gate: float) -> dict[int, int]:
+def _assign(
+    mapg: MapGeometry, layg: LayoutGeometry, tree: cKDTree, hyp: _Hypothesis, gate: float
+) -> dict[int, int]:
     """Optimal one-to-one matching of moved map nodes to layout nodes within the gate.
 
     Cost: distance, plus half a gate where the exit counts differ; only pairs within the gate
@@ -301,13 +334,24 @@ def _score(mapg: MapGeometry, layg: LayoutGeometry, match: dict[int, int]) -> fl
     """Matched nodes of the right exit count plus map pipes joining nodes the layout joins."""
     degrees_m, degrees_l = mapg.degrees, layg.degrees
     nodes = sum(1 for i, j in match.items() if degrees_m[i] == degrees_l[j])
-    pipes = sum(1 for i, j, *_ in mapg.edges if i in match and j in match
-                and layg.pairs.get((min(match[i], match[j]), max(match[i], match[j])), 0) > 0)
+    pipes = sum(
+        1
+        for i, j, *_ in mapg.edges
+        if i in match
+        and j in match
+        and layg.pairs.get((min(match[i], match[j]), max(match[i], match[j])), 0) > 0
+    )
     return float(nodes + pipes)
 
 
-def _refine(mapg: MapGeometry, layg: LayoutGeometry, tree: cKDTree, hyp: _Hypothesis, gate: float,
-            settings: EvaluateConfig) -> tuple[_Hypothesis, dict[int, int]]:
+def _refine(
+    mapg: MapGeometry,
+    layg: LayoutGeometry,
+    tree: cKDTree,
+    hyp: _Hypothesis,
+    gate: float,
+    settings: EvaluateConfig,
+) -> tuple[_Hypothesis, dict[int, int]]:
     """Rounds of gated assignment and least squares; the first round with a doubled gate (drift)."""
     match: dict[int, int] = {}
     for k in range(settings.refine_iterations):
@@ -317,8 +361,9 @@ def _refine(mapg: MapGeometry, layg: LayoutGeometry, tree: cKDTree, hyp: _Hypoth
             break
         match = found
         pairs = sorted(match.items())
-        rotation, t, scale = fit_transform(mapg.xy[[i for i, _ in pairs]], layg.xy[[j for _, j in pairs]],
-                                           with_scale=not mapg.metric)
+        rotation, t, scale = fit_transform(
+            mapg.xy[[i for i, _ in pairs]], layg.xy[[j for _, j in pairs]], with_scale=not mapg.metric
+        )
         hyp = _Hypothesis(rotation, t, scale, hyp.anchor)
     match = _assign(mapg, layg, tree, hyp, gate) if mapg.metric else match
     match = topology.untangle(mapg, layg, tree, match, gate)
@@ -334,8 +379,9 @@ def _different(a: dict[int, int], b: dict[int, int]) -> bool:
     return same < 0.5 * len(a)
 
 
-def register_survey(mapg: MapGeometry, layg: LayoutGeometry, settings: EvaluateConfig,
-                    entry: int | None = None) -> Registration:
+def register_survey(
+    mapg: MapGeometry, layg: LayoutGeometry, settings: EvaluateConfig, entry: int | None = None
+) -> Registration:
     """Register a map to a layout from the survey alone (module docstring).
 
     Parameters
@@ -357,20 +403,29 @@ def register_survey(mapg: MapGeometry, layg: LayoutGeometry, settings: EvaluateC
         return registration
     start = free.correspondence.get(mapg.entry) if mapg.entry is not None else None
     where = "elsewhere" if start is None else f"at {layg.ids[start]}"
-    note = (f"--entry {layg.ids[entry]} is doubtful: the map fits the layout better with its first node "
-            f"{where} (score {free_score:g} against {score:g}); check the entry")
+    note = (
+        f"--entry {layg.ids[entry]} is doubtful: the map fits the layout better with its first node "
+        f"{where} (score {free_score:g} against {score:g}); check the entry"
+    )
     return replace(registration, confidence=0.0, ambiguous=True, notes=(*registration.notes, note))
 
 
-def _register_survey(mapg: MapGeometry, layg: LayoutGeometry, settings: EvaluateConfig,
-                     entry: int | None) -> tuple[Registration, float]:
+def _register_survey(
+    mapg: MapGeometry, layg: LayoutGeometry, settings: EvaluateConfig, entry: int | None
+) -> tuple[Registration, float]:
     """:func:`register_survey` with ``entry`` taken as given, and the best hypothesis's score."""
     gate = max(settings.gate_m, settings.gate_pipe_fraction * layg.median_pipe_m)
     hyps = _hypotheses(mapg, layg, settings, entry)
     if not hyps:
-        return Registration(Transform(0.0, float(layg.centroid[0]), float(layg.centroid[1])), {}, "survey",
-                            0.0, True, None, ("no registration hypothesis: no map node's exits pair with "
-                                              "a layout node's",)), 0.0
+        return Registration(
+            Transform(0.0, float(layg.centroid[0]), float(layg.centroid[1])),
+            {},
+            "survey",
+            0.0,
+            True,
+            None,
+            ("no registration hypothesis: no map node's exits pair with a layout node's",),
+        ), 0.0
     tree = cKDTree(layg.xy)
     results: list[tuple[float, float, int, _Hypothesis, dict[int, int]]] = []
     if mapg.metric:
@@ -379,8 +434,11 @@ def _register_survey(mapg: MapGeometry, layg: LayoutGeometry, settings: Evaluate
         chosen: list[_Hypothesis] = []
         for k in order:  # distinct transforms only: many anchors give the same one
             h = hyps[k]
-            if all(abs(((h.rotation_deg - c.rotation_deg + 180.0) % 360.0) - 180.0) > 5.0
-                   or float(np.hypot(*(h.t - c.t))) > gate for c in chosen):
+            if all(
+                abs(((h.rotation_deg - c.rotation_deg + 180.0) % 360.0) - 180.0) > 5.0
+                or float(np.hypot(*(h.t - c.t))) > gate
+                for c in chosen
+            ):
                 chosen.append(h)
             if len(chosen) >= settings.refine_top:
                 break
@@ -395,19 +453,31 @@ def _register_survey(mapg: MapGeometry, layg: LayoutGeometry, settings: Evaluate
     best_score, _, _, best, match = results[0]
     if not mapg.metric and len(match) >= 1:
         pairs = sorted(match.items())
-        rotation, t, scale = fit_transform(mapg.xy[[i for i, _ in pairs]], layg.xy[[j for _, j in pairs]],
-                                           with_scale=True, rotation_deg=best.rotation_deg)
+        rotation, t, scale = fit_transform(
+            mapg.xy[[i for i, _ in pairs]],
+            layg.xy[[j for _, j in pairs]],
+            with_scale=True,
+            rotation_deg=best.rotation_deg,
+        )
         best = _Hypothesis(rotation, t, scale, best.anchor)
     second = next((r[0] for r in results[1:] if _different(match, r[4])), 0.0)
     ratio = second / best_score if best_score > 0 else 1.0
     # The margin counts nodes and pipes that agree with the best and not with the runner-up.
     confidence = 1.0 - math.exp(-(best_score - second) / CONFIDENCE_MARGIN)
-    transform = Transform(best.rotation_deg % 360.0, float(best.t[0] + layg.centroid[0]),
-                          float(best.t[1] + layg.centroid[1]), best.scale)
-    return Registration(transform, dict(sorted(match.items())), "survey",
-                        float(np.clip(confidence, 0.0, 1.0)),
-                        bool(best_score <= 0 or ratio >= settings.ambiguity_ratio),
-                        _rmse(mapg, layg, best, match) if mapg.metric else None), float(best_score)
+    transform = Transform(
+        best.rotation_deg % 360.0,
+        float(best.t[0] + layg.centroid[0]),
+        float(best.t[1] + layg.centroid[1]),
+        best.scale,
+    )
+    return Registration(
+        transform,
+        dict(sorted(match.items())),
+        "survey",
+        float(np.clip(confidence, 0.0, 1.0)),
+        bool(best_score <= 0 or ratio >= settings.ambiguity_ratio),
+        _rmse(mapg, layg, best, match) if mapg.metric else None,
+    ), float(best_score)
 
 
 def _rmse(mapg: MapGeometry, layg: LayoutGeometry, hyp: _Hypothesis, match: dict[int, int]) -> float | None:

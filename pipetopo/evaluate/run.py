@@ -126,8 +126,9 @@ def check_bound_names(bounds: Sequence[Bound], names: Sequence[str]) -> None:
     """Reject bounds naming no metric before the (possibly long) evaluation runs."""
     for bound in bounds:
         if bound.metric not in names and bound.metric.split(".")[0] not in NEED_TRUTH:
-            raise EvaluationError(f"--fail-{bound.kind} {bound.metric}: unknown metric; metrics: "
-                                  f"{', '.join(names)}")
+            raise EvaluationError(
+                f"--fail-{bound.kind} {bound.metric}: unknown metric; metrics: {', '.join(names)}"
+            )
 
 
 def _null_reason(name: str) -> str:
@@ -142,8 +143,10 @@ def check_bounds(metrics: dict[str, Any], bounds: Sequence[Bound]) -> tuple[str,
     for bound in bounds:
         actual = metric_value(metrics, bound.metric)
         if actual is None:
-            raise EvaluationError(f"--fail-{bound.kind} {bound.metric}: the metric is null for this "
-                                  f"evaluation ({_null_reason(bound.metric)})")
+            raise EvaluationError(
+                f"--fail-{bound.kind} {bound.metric}: the metric is null for this "
+                f"evaluation ({_null_reason(bound.metric)})"
+            )
         if bound.missed(actual):
             relation = "below" if bound.kind == "under" else "above"
             missed.append(f"{bound.metric} = {actual:g} is {relation} {bound.value:g}")
@@ -167,8 +170,11 @@ def _check_writable(out: Path) -> None:
         with tempfile.TemporaryFile(dir=existing):
             pass
     except OSError as err:
-        raise EvaluationError(f"cannot write here ({existing} is read-only or not a real folder: "
-                              f"{err.strerror}): give --out DIR", out) from err
+        raise EvaluationError(
+            f"cannot write here ({existing} is read-only or not a real folder: "
+            f"{err.strerror}): give --out DIR",
+            out,
+        ) from err
 
 
 def _write(out: Path, files: dict[str, bytes], report: dict[str, Any], stage: dict[str, Any]) -> None:
@@ -183,12 +189,14 @@ def _write(out: Path, files: dict[str, bytes], report: dict[str, Any], stage: di
         write_text(out / STAGE_REPORT, dumps_json(stage))
         write_text(out / REPORT_JSON, dumps_json(report))
     except OSError as err:
-        raise EvaluationError(f"cannot write the evaluation: {err.strerror or err}",
-                              Path(err.filename) if err.filename else out) from err
+        raise EvaluationError(
+            f"cannot write the evaluation: {err.strerror or err}", Path(err.filename) if err.filename else out
+        ) from err
 
 
-def _pages(report: dict[str, Any], doc: dict[str, Any], layout: Any, folder: Path | None,
-           crs: str | None) -> dict[str, bytes]:
+def _pages(
+    report: dict[str, Any], doc: dict[str, Any], layout: Any, folder: Path | None, crs: str | None
+) -> dict[str, bytes]:
     """report.md, report.html and the GIS files, in memory (the renderers of pages.py and survey.py)."""
     from pipetopo.evaluate.pages import render_pages
     from pipetopo.evaluate.survey import survey_files
@@ -199,10 +207,16 @@ def _pages(report: dict[str, Any], doc: dict[str, Any], layout: Any, folder: Pat
     return files
 
 
-def evaluate_map(map_path: str | Path, layout_path: str | Path, config: Config,
-                 truth_path: str | Path | None = None, out_dir: str | Path | None = None,
-                 crs: str | None = None, entry: str | None = None,
-                 bounds: Sequence[Bound] = ()) -> EvaluationResult:
+def evaluate_map(
+    map_path: str | Path,
+    layout_path: str | Path,
+    config: Config,
+    truth_path: str | Path | None = None,
+    out_dir: str | Path | None = None,
+    crs: str | None = None,
+    entry: str | None = None,
+    bounds: Sequence[Bound] = (),
+) -> EvaluationResult:
     """Evaluate a map against a surveyed layout and write the evaluation folder.
 
     Parameters
@@ -250,11 +264,22 @@ def evaluate_map(map_path: str | Path, layout_path: str | Path, config: Config,
     truth = load_truth(truth_path, layout, len(loaded.doc["visits"])) if truth_path is not None else None
     check_bound_names(bounds, METRIC_NAMES)
     _check_writable(out)
-    report = evaluate(loaded.doc, layout, config.evaluate, truth=truth.visits if truth else None,
-                      driven=truth.driven if truth else None, entry=entry)
+    report = evaluate(
+        loaded.doc,
+        layout,
+        config.evaluate,
+        truth=truth.visits if truth else None,
+        driven=truth.driven if truth else None,
+        entry=entry,
+    )
     timings = report.pop("timings_s")
-    report.update({"map": str(map_path), "layout": str(layout_path),
-                   "truth": None if truth_path is None else str(truth_path)})
+    report.update(
+        {
+            "map": str(map_path),
+            "layout": str(layout_path),
+            "truth": None if truth_path is None else str(truth_path),
+        }
+    )
     failures = check_bounds(report["metrics"], bounds)
     start = time.perf_counter()
     files = _pages(report, loaded.doc, layout, loaded.folder, crs)

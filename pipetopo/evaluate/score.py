@@ -56,9 +56,14 @@ class MapScore:
     report: dict[str, Any]
 
 
-def score_map(topomap: TopoMap, layout: Layout, truth: Sequence[str],
-              world_to_mission_deg: float | None = None, driven_pipes: Sequence[str] | None = None,
-              settings: EvaluateConfig | None = None) -> MapScore:
+def score_map(
+    topomap: TopoMap,
+    layout: Layout,
+    truth: Sequence[str],
+    world_to_mission_deg: float | None = None,
+    driven_pipes: Sequence[str] | None = None,
+    settings: EvaluateConfig | None = None,
+) -> MapScore:
     """Score a map against its layout and the true node of every visit.
 
     Parameters
@@ -78,13 +83,28 @@ def score_map(topomap: TopoMap, layout: Layout, truth: Sequence[str],
         The ``evaluate`` configuration (default: configs/default.yaml's).
     """
     doc = map_to_dict(topomap, {})
-    report = evaluate(doc, layout, settings or default_config().evaluate, truth=list(truth),
-                      driven=driven_pipes, rotation_deg=world_to_mission_deg)
+    report = evaluate(
+        doc,
+        layout,
+        settings or default_config().evaluate,
+        truth=list(truth),
+        driven=driven_pipes,
+        rotation_deg=world_to_mission_deg,
+    )
     nodes = report["nodes"]
     right_count = metrics.right_count_nodes(nodes)
     errors = tuple(metrics.heading_errors(nodes))
     lengths = tuple(m for m, _ in metrics.length_errors(report["edges"]))
     rmse = report["metrics"]["position_rmse_m"]
     correct = sum(1 for v in report["visits"] if v["correct"])
-    return MapScore(len(truth), correct, bool(report["metrics"]["exact"]), errors, len(right_count),
-                    len(nodes), lengths, math.nan if rmse is None else float(rmse), report)
+    return MapScore(
+        len(truth),
+        correct,
+        bool(report["metrics"]["exact"]),
+        errors,
+        len(right_count),
+        len(nodes),
+        lengths,
+        math.nan if rmse is None else float(rmse),
+        report,
+    )

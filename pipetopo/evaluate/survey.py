@@ -66,8 +66,12 @@ def survey_positions(report: dict[str, Any], map_doc: dict[str, Any]) -> dict[st
     transform = None
     if all(reg.get(k) is not None for k in ("rotation_deg", "tx", "ty")):
         scale = reg.get("scale")
-        transform = Transform(float(reg["rotation_deg"]), float(reg["tx"]), float(reg["ty"]),
-                              1.0 if scale is None else float(scale))
+        transform = Transform(
+            float(reg["rotation_deg"]),
+            float(reg["tx"]),
+            float(reg["ty"]),
+            1.0 if scale is None else float(scale),
+        )
     out: dict[str, tuple[float, float]] = {}
     for node in map_doc.get("nodes") or []:
         node_id = str(node["id"])
@@ -103,45 +107,62 @@ def survey_features(map_doc: dict[str, Any], report: dict[str, Any]) -> list[dic
         if node_id in moved:
             position[node_id] = [_num(moved[node_id][0]), _num(moved[node_id][1])]
         row = node_rows.get(node_id, {})
-        features.append({
-            "type": "Feature", "id": node_id,
-            # A node without a position (not in any contract map, but cheap to bear) has no geometry.
-            "geometry": None if position[node_id] is None
-            else {"type": "Point", "coordinates": position[node_id]},
-            "properties": {
-                "id": node_id, "kind": node.get("kind"),
-                "exits_deg": [_heading(h, rotation) for h in node.get("exits_deg") or []],
-                "visits": list(node.get("visits") or []),
-                "layout_node": correspondence.get(node_id), "correct": row.get("correct"),
-                "position_error_m": _num(row.get("position_error_m")),
-            },
-        })
+        features.append(
+            {
+                "type": "Feature",
+                "id": node_id,
+                # A node without a position (not in any contract map, but cheap to bear) has no geometry.
+                "geometry": None
+                if position[node_id] is None
+                else {"type": "Point", "coordinates": position[node_id]},
+                "properties": {
+                    "id": node_id,
+                    "kind": node.get("kind"),
+                    "exits_deg": [_heading(h, rotation) for h in node.get("exits_deg") or []],
+                    "visits": list(node.get("visits") or []),
+                    "layout_node": correspondence.get(node_id),
+                    "correct": row.get("correct"),
+                    "position_error_m": _num(row.get("position_error_m")),
+                },
+            }
+        )
     for edge in map_doc.get("edges") or []:
         source, target = str(edge["source"]), str(edge["target"])
         if position.get(source) is None or position.get(target) is None:
             continue
         row = edge_rows.get(str(edge["id"]), {})
-        features.append({
-            "type": "Feature", "id": str(edge["id"]),
-            "geometry": {"type": "LineString", "coordinates": [position[source], position[target]]},
-            "properties": {
-                "id": str(edge["id"]), "from": source, "to": target, "source": source, "target": target,
-                "label": edge.get("label"), "length_m": _num(edge.get("length_m")),
-                "heading_source_deg": _heading(edge.get("heading_source_deg"), rotation),
-                "heading_target_deg": _heading(edge.get("heading_target_deg"), rotation),
-                "traversals": edge.get("traversals"), "layout_pipe": row.get("layout_pipe"),
-                "correct": row.get("correct"),
-            },
-        })
+        features.append(
+            {
+                "type": "Feature",
+                "id": str(edge["id"]),
+                "geometry": {"type": "LineString", "coordinates": [position[source], position[target]]},
+                "properties": {
+                    "id": str(edge["id"]),
+                    "from": source,
+                    "to": target,
+                    "source": source,
+                    "target": target,
+                    "label": edge.get("label"),
+                    "length_m": _num(edge.get("length_m")),
+                    "heading_source_deg": _heading(edge.get("heading_source_deg"), rotation),
+                    "heading_target_deg": _heading(edge.get("heading_target_deg"), rotation),
+                    "traversals": edge.get("traversals"),
+                    "layout_pipe": row.get("layout_pipe"),
+                    "correct": row.get("correct"),
+                },
+            }
+        )
     return features
 
 
 def _frame_text(report: dict[str, Any], crs: str | None) -> str:
     rotation, tx, ty, scale = _transform(report)
     where = f"the survey's projected CRS {crs}" if crs else "the layout's own coordinates"
-    return (f"layout: {where}, metres, headings in degrees counter-clockwise; moved from the mission "
-            f"frame by the registration rotation {rotation:.6f} deg, scale {scale:.6f}, "
-            f"offset ({tx:.6f}, {ty:.6f}) m")
+    return (
+        f"layout: {where}, metres, headings in degrees counter-clockwise; moved from the mission "
+        f"frame by the registration rotation {rotation:.6f} deg, scale {scale:.6f}, "
+        f"offset ({tx:.6f}, {ty:.6f}) m"
+    )
 
 
 def _dumps(document: dict[str, Any]) -> bytes:
@@ -151,8 +172,11 @@ def _dumps(document: dict[str, Any]) -> bytes:
 def survey_geojson(map_doc: dict[str, Any], report: dict[str, Any], crs: str | None) -> dict[str, Any]:
     """map.survey.geojson as a dict: the map in the layout's coordinates; with ``crs``, a named
     ``crs`` member (GeoJSON 2008 form, which GDAL reads) so GIS tools place it right."""
-    document: dict[str, Any] = {"type": "FeatureCollection", "name": str(map_doc.get("mission") or "map"),
-                                "frame": _frame_text(report, crs)}
+    document: dict[str, Any] = {
+        "type": "FeatureCollection",
+        "name": str(map_doc.get("mission") or "map"),
+        "frame": _frame_text(report, crs),
+    }
     if crs:
         authority, _, code = crs.partition(":")
         document["crs"] = {"type": "name", "properties": {"name": f"urn:ogc:def:crs:{authority}::{code}"}}
@@ -160,8 +184,9 @@ def survey_geojson(map_doc: dict[str, Any], report: dict[str, Any], crs: str | N
     return document
 
 
-def survey_files(map_doc: dict[str, Any], report: dict[str, Any], layout: Layout,
-                 crs: str | None) -> dict[str, bytes]:
+def survey_files(
+    map_doc: dict[str, Any], report: dict[str, Any], layout: Layout, crs: str | None
+) -> dict[str, bytes]:
     """The GIS files of an evaluation: ``{file name: bytes}``.
 
     Parameters
@@ -245,10 +270,13 @@ def wgs84_geojson(pyproj: Any, features: list[dict[str, Any]], name: str, crs: A
         else:
             coordinates = [lonlat(p) for p in geometry["coordinates"]]
         moved.append({**feature, "geometry": {"type": geometry["type"], "coordinates": coordinates}})
-    return {"type": "FeatureCollection", "name": name,
-            "frame": "WGS84 longitude, latitude (degrees, RFC 7946); headings in the properties are "
-                     f"degrees counter-clockwise from grid east of {crs.to_string()}",
-            "features": moved}
+    return {
+        "type": "FeatureCollection",
+        "name": name,
+        "frame": "WGS84 longitude, latitude (degrees, RFC 7946); headings in the properties are "
+        f"degrees counter-clockwise from grid east of {crs.to_string()}",
+        "features": moved,
+    }
 
 
 def _wkb(geometry: dict[str, Any]) -> bytes:
@@ -276,8 +304,11 @@ def _layer_columns(features: list[dict[str, Any]]) -> tuple[list[str], list[Any]
         present = [v for v in values if v is not None]
         if present and all(isinstance(v, bool) for v in present):
             arrays.append(np.array(["" if v is None else str(v).lower() for v in values], dtype=object))
-        elif present and all(isinstance(v, int) and not isinstance(v, bool) for v in present) \
-                and len(present) == len(values):
+        elif (
+            present
+            and all(isinstance(v, int) and not isinstance(v, bool) for v in present)
+            and len(present) == len(values)
+        ):
             arrays.append(np.array(values, dtype=np.int64))
         elif present and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in present):
             arrays.append(np.array([np.nan if v is None else float(v) for v in values], dtype=np.float64))
@@ -291,8 +322,10 @@ def geopackage(pyogrio: Any, features: list[dict[str, Any]], crs: Any) -> bytes:
 
     GDAL writes files, not buffers, so it goes through a temporary folder that is removed after.
     """
-    layers = {"nodes": [f for f in features if "from" not in f["properties"]],
-              "pipes": [f for f in features if "from" in f["properties"]]}
+    layers = {
+        "nodes": [f for f in features if "from" not in f["properties"]],
+        "pipes": [f for f in features if "from" in f["properties"]],
+    }
     wkt = crs.to_wkt()
     before = pyogrio.get_gdal_config_option("OGR_CURRENT_DATE")
     pyogrio.set_gdal_config_options({"OGR_CURRENT_DATE": FIXED_DATE})
@@ -309,11 +342,20 @@ def _write_geopackage(pyogrio: Any, layers: dict[str, list[dict[str, Any]]], wkt
             if not rows:
                 continue
             names, arrays = _layer_columns(rows)
-            geometry = np.array([None if f["geometry"] is None else _wkb(f["geometry"]) for f in rows],
-                                dtype=object)
-            pyogrio.raw.write(str(path), geometry, arrays, names, layer=layer, driver="GPKG",
-                              geometry_type="Point" if layer == "nodes" else "LineString", crs=wkt,
-                              append=path.exists())
+            geometry = np.array(
+                [None if f["geometry"] is None else _wkb(f["geometry"]) for f in rows], dtype=object
+            )
+            pyogrio.raw.write(
+                str(path),
+                geometry,
+                arrays,
+                names,
+                layer=layer,
+                driver="GPKG",
+                geometry_type="Point" if layer == "nodes" else "LineString",
+                crs=wkt,
+                append=path.exists(),
+            )
         if not path.exists():
             raise EvaluationError("the map has no nodes: no GeoPackage to write")
         return path.read_bytes()

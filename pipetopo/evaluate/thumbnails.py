@@ -84,8 +84,9 @@ def _wrap180(angle: float) -> float:
     return (angle + 180.0) % 360.0 - 180.0
 
 
-def frame_correction_deg(map_visit: dict[str, Any] | None, stitch: dict[str, Any],
-                         record: dict[str, Any]) -> float:
+def frame_correction_deg(
+    map_visit: dict[str, Any] | None, stitch: dict[str, Any], record: dict[str, Any]
+) -> float:
     """Degrees the map turned this visit's headings by (map frame = panorama frame + this).
 
     The panorama and its exits record are in the raw heading frame of the visit; build-map
@@ -105,8 +106,12 @@ def frame_correction_deg(map_visit: dict[str, Any] | None, stitch: dict[str, Any
     return 0.0
 
 
-def marks(stitch: dict[str, Any], record: dict[str, Any], expected_deg: list[float],
-          map_visit: dict[str, Any] | None) -> tuple[list[float], list[float]]:
+def marks(
+    stitch: dict[str, Any],
+    record: dict[str, Any],
+    expected_deg: list[float],
+    map_visit: dict[str, Any] | None,
+) -> tuple[list[float], list[float]]:
     """(detected, expected) exit columns (fractional, full-size panorama pixels).
 
     ``expected_deg`` are map-frame headings; they are turned into the panorama's frame by
@@ -114,14 +119,18 @@ def marks(stitch: dict[str, Any], record: dict[str, Any], expected_deg: list[flo
     """
     px_per_deg, left = float(stitch["px_per_deg"]), float(stitch.get("heading_left_deg") or 0.0)
     correction = frame_correction_deg(map_visit, stitch, record)
-    detected = [_column(float(e["heading_deg"]), left, px_per_deg) for e in record.get("exits") or []
-                if e.get("heading_deg") is not None]
+    detected = [
+        _column(float(e["heading_deg"]), left, px_per_deg)
+        for e in record.get("exits") or []
+        if e.get("heading_deg") is not None
+    ]
     expected = [_column(h - correction, left, px_per_deg) for h in expected_deg]
     return detected, expected
 
 
-def thumbnail(map_dir: Path, visit: str, expected_deg: list[float],
-              map_visit: dict[str, Any] | None = None) -> tuple[bytes, int, int] | None:
+def thumbnail(
+    map_dir: Path, visit: str, expected_deg: list[float], map_visit: dict[str, Any] | None = None
+) -> tuple[bytes, int, int] | None:
     """(JPEG bytes, width, height) of one visit's panorama with its exits drawn, or None when the
     folder lacks the panorama or its stitch record.
 
@@ -160,8 +169,9 @@ def expected_exits(row: dict[str, Any], report: dict[str, Any], layout: Layout) 
     return [wrap_deg(h - rotation) for h in layout.exits_deg(str(node))]
 
 
-def strip_items(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout,
-                map_dir: Path | None) -> list[dict[str, Any]]:
+def strip_items(
+    report: dict[str, Any], map_doc: dict[str, Any], layout: Layout, map_dir: Path | None
+) -> list[dict[str, Any]]:
     """The strip's thumbnails: [{visit, row, data_uri, width, height}] (empty without a folder)."""
     if map_dir is None or not (Path(map_dir) / "panoramas").is_dir():
         return []
@@ -173,8 +183,15 @@ def strip_items(report: dict[str, Any], map_doc: dict[str, Any], layout: Layout,
         if made is None:
             continue
         data, width, height = made
-        items.append({"visit": visit, "row": row, "width": width, "height": height,
-                      "data_uri": "data:image/jpeg;base64," + base64.b64encode(data).decode("ascii")})
+        items.append(
+            {
+                "visit": visit,
+                "row": row,
+                "width": width,
+                "height": height,
+                "data_uri": "data:image/jpeg;base64," + base64.b64encode(data).decode("ascii"),
+            }
+        )
     return items
 
 

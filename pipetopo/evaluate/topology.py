@@ -17,8 +17,14 @@ from pipetopo.evaluate.assign import circular_error_deg
 from pipetopo.evaluate.geometry import LayoutGeometry, MapGeometry
 
 
-def untangle(mapg: MapGeometry, layg: LayoutGeometry, tree: cKDTree, match: dict[int, int], gate: float,
-             passes: int = 3) -> dict[int, int]:
+def untangle(
+    mapg: MapGeometry,
+    layg: LayoutGeometry,
+    tree: cKDTree,
+    match: dict[int, int],
+    gate: float,
+    passes: int = 3,
+) -> dict[int, int]:
     """Swap (or move) matches between layout nodes within the gate of each other where that makes
     more map pipes join nodes the layout joins: near-coincident nodes (KY4 has pipes of 2 cm) are
     decided by the topology, which the positions cannot do."""
@@ -34,8 +40,12 @@ def untangle(mapg: MapGeometry, layg: LayoutGeometry, tree: cKDTree, match: dict
         for i in nodes:
             if i in match:
                 total += 2 * int(degrees_m[i] == degrees_l[match[i]])
-                total += sum(1 for k in neighbours.get(i, ()) if k in match and
-                             layg.pairs.get((min(match[i], match[k]), max(match[i], match[k])), 0) > 0)
+                total += sum(
+                    1
+                    for k in neighbours.get(i, ())
+                    if k in match
+                    and layg.pairs.get((min(match[i], match[k]), max(match[i], match[k])), 0) > 0
+                )
         return total
 
     for _ in range(passes):
@@ -69,8 +79,15 @@ def untangle(mapg: MapGeometry, layg: LayoutGeometry, tree: cKDTree, match: dict
     return match
 
 
-def extend(mapg: MapGeometry, layg: LayoutGeometry, moved: np.ndarray, rotation_deg: float,
-           match: dict[int, int], gate: float, gate_deg: float) -> dict[int, int]:
+def extend(
+    mapg: MapGeometry,
+    layg: LayoutGeometry,
+    moved: np.ndarray,
+    rotation_deg: float,
+    match: dict[int, int],
+    gate: float,
+    gate_deg: float,
+) -> dict[int, int]:
     """Match map nodes left unmatched (drift took them past the gate) by the topology: a map pipe
     from a matched node follows the layout exit nearest its rotated heading to a free layout node
     of the same exit count, within three gates of where the transform puts the map node (``moved``:
@@ -91,16 +108,21 @@ def extend(mapg: MapGeometry, layg: LayoutGeometry, moved: np.ndarray, rotation_
                 errors = circular_error_deg(heading + rotation_deg, exits)
                 best = int(np.argmin(errors))
                 target = layg.exit_to[match[known]][best]
-                if (errors[best] <= gate_deg and target not in used and degrees_m[free] == degrees_l[target]
-                        and float(np.hypot(*(moved[free] - layg.xy[target]))) <= 3.0 * gate):
+                if (
+                    errors[best] <= gate_deg
+                    and target not in used
+                    and degrees_m[free] == degrees_l[target]
+                    and float(np.hypot(*(moved[free] - layg.xy[target]))) <= 3.0 * gate
+                ):
                     match[free] = target
                     used.add(target)
                     changed = True
     return match
 
 
-def walk(mapg: MapGeometry, layg: LayoutGeometry, anchor: tuple[int, int], rotation_deg: float,
-         gate_deg: float) -> dict[int, int]:
+def walk(
+    mapg: MapGeometry, layg: LayoutGeometry, anchor: tuple[int, int], rotation_deg: float, gate_deg: float
+) -> dict[int, int]:
     """Topological matching from an anchor pair (map index, layout index): each map pipe leaving a
     matched node follows the layout exit nearest its rotated heading (within the gate) to the next
     layout node."""

@@ -71,8 +71,9 @@ def nominal_step_deg(pans_deg: np.ndarray) -> float:
     return float(np.median(np.diff(pans_deg)))
 
 
-def time_step_counts(times_s: Sequence[float] | None,
-                     tolerance: float) -> tuple[np.ndarray | None, str | None]:
+def time_step_counts(
+    times_s: Sequence[float] | None, tolerance: float
+) -> tuple[np.ndarray | None, str | None]:
     """How many nominal steps each consecutive pair of capture times spans.
 
     Parameters
@@ -102,8 +103,9 @@ def time_step_counts(times_s: Sequence[float] | None,
     counts = np.rint(ratio)
     if np.any(counts < 1) or np.any(np.abs(ratio - counts) > tolerance):
         if np.any(ratio > 1.5):
-            return None, ("capture times are irregular; a long gap between images is not taken as "
-                          "dropped frames")
+            return None, (
+                "capture times are irregular; a long gap between images is not taken as dropped frames"
+            )
         return None, None
     return counts.astype(np.int64), None
 
@@ -119,8 +121,14 @@ def zero_shift_ncc(first: np.ndarray, second: np.ndarray) -> float:
     return float(np.sum(a * b)) / denominator if denominator > 1e-12 else 0.0
 
 
-def plan_burst(pans_deg: np.ndarray, times_s: Sequence[float] | None, pan_logged: bool,
-               bands: dict[int, np.ndarray] | None, usable: Sequence[int], config: StitchConfig) -> BurstPlan:
+def plan_burst(
+    pans_deg: np.ndarray,
+    times_s: Sequence[float] | None,
+    pan_logged: bool,
+    bands: dict[int, np.ndarray] | None,
+    usable: Sequence[int],
+    config: StitchConfig,
+) -> BurstPlan:
     """The pans and the images to stitch, from capture times and repeated images.
 
     Parameters
@@ -148,15 +156,19 @@ def plan_burst(pans_deg: np.ndarray, times_s: Sequence[float] | None, pan_logged
         if last is not None:
             if pan_logged and abs(pans[index] - pans[last]) < config.repeat_pan_fraction * abs(step):
                 repeats.append((index, last))
-                warnings.append(f"image {index} was logged at the pan of image {last} "
-                                f"({pans[index] - pans[last]:+.2f}°): the servo stalled; left out")
+                warnings.append(
+                    f"image {index} was logged at the pan of image {last} "
+                    f"({pans[index] - pans[last]:+.2f}°): the servo stalled; left out"
+                )
                 continue
             if bands is not None:
                 score = zero_shift_ncc(bands[last], bands[index])
                 if score >= config.repeat_ncc:
                     repeats.append((index, last))
-                    warnings.append(f"image {index} repeats image {last} (NCC {score:.2f} without a shift): "
-                                    f"the servo stalled or the frame was sent twice; left out")
+                    warnings.append(
+                        f"image {index} repeats image {last} (NCC {score:.2f} without a shift): "
+                        f"the servo stalled or the frame was sent twice; left out"
+                    )
                     continue
         last = index
     if not pan_logged and pans.size > 1:
@@ -166,8 +178,10 @@ def plan_burst(pans_deg: np.ndarray, times_s: Sequence[float] | None, pan_logged
         factors = np.ones(pans.size - 1) if counts is None else counts.astype(np.float64)
         for i, gap in enumerate(factors):
             if gap > 1:
-                warnings.append(f"images {i}->{i + 1}: capture times {int(gap)} steps apart: "
-                                f"{int(gap) - 1} frame(s) dropped")
+                warnings.append(
+                    f"images {i}->{i + 1}: capture times {int(gap)} steps apart: "
+                    f"{int(gap) - 1} frame(s) dropped"
+                )
         for image, original in repeats:
             # A stall: the camera did not turn between the two, so later images are a step back.
             factors[original:image] = 0.0
@@ -181,8 +195,9 @@ def plan_burst(pans_deg: np.ndarray, times_s: Sequence[float] | None, pan_logged
     return BurstPlan(pans, kept, tuple(repeats), tuple(warnings))
 
 
-def wide_candidates(first: np.ndarray, second: np.ndarray, direction: float, px_per_deg: float,
-                    config: StitchConfig) -> list[PairAlignment]:
+def wide_candidates(
+    first: np.ndarray, second: np.ndarray, direction: float, px_per_deg: float, config: StitchConfig
+) -> list[PairAlignment]:
     """The best few turns between two band-passed images over every overlap.
 
     Parameters
@@ -210,15 +225,23 @@ def wide_candidates(first: np.ndarray, second: np.ndarray, direction: float, px_
     shifts = np.arange(-back, limit + 1) if direction > 0 else np.arange(-limit, back + 1)
     scores = shift_ncc(first, second, shifts)
     inner = np.arange(1, scores.size - 1)
-    peaks = inner[(scores[inner] > scores[inner - 1]) & (scores[inner] >= scores[inner + 1])
-                  & (scores[inner] >= config.min_ncc)]
+    peaks = inner[
+        (scores[inner] > scores[inner - 1])
+        & (scores[inner] >= scores[inner + 1])
+        & (scores[inner] >= config.min_ncc)
+    ]
     best = peaks[np.argsort(-scores[peaks], kind="stable")][:CANDIDATES]
-    return [PairAlignment(float((shifts[i] + parabolic_peak(scores, int(i))) / px_per_deg), float(scores[i]),
-                          True) for i in best]
+    return [
+        PairAlignment(
+            float((shifts[i] + parabolic_peak(scores, int(i))) / px_per_deg), float(scores[i]), True
+        )
+        for i in best
+    ]
 
 
-def _forward(options: Sequence[Sequence[PairAlignment]], direction: float, low: float,
-             bins: int) -> tuple[np.ndarray, list[np.ndarray]]:
+def _forward(
+    options: Sequence[Sequence[PairAlignment]], direction: float, low: float, bins: int
+) -> tuple[np.ndarray, list[np.ndarray]]:
     """Best total score for every reachable sum of one option per pair, and the choices made."""
     score = np.full(bins, -np.inf)
     score[int(round(-low / SUM_RESOLUTION_DEG))] = 0.0
@@ -231,7 +254,7 @@ def _forward(options: Sequence[Sequence[PairAlignment]], direction: float, low: 
             value = option.ncc if option.measured else 0.0
             moved = np.full(bins, -np.inf)
             if move >= 0:
-                moved[move:] = score[:bins - move] + value
+                moved[move:] = score[: bins - move] + value
             else:
                 moved[:move] = score[-move:] + value
             better = moved > best
@@ -242,8 +265,9 @@ def _forward(options: Sequence[Sequence[PairAlignment]], direction: float, low: 
     return score, choices
 
 
-def _backtrack(options: Sequence[Sequence[PairAlignment]], choices: list[np.ndarray], end: int,
-               direction: float) -> list[PairAlignment]:
+def _backtrack(
+    options: Sequence[Sequence[PairAlignment]], choices: list[np.ndarray], end: int, direction: float
+) -> list[PairAlignment]:
     chosen: list[PairAlignment] = []
     for pair, choice in zip(reversed(options), reversed(choices), strict=True):
         option = pair[int(choice[end])]
@@ -253,9 +277,13 @@ def _backtrack(options: Sequence[Sequence[PairAlignment]], choices: list[np.ndar
     return chosen
 
 
-def close_by_search(options: Sequence[Sequence[PairAlignment]], direction: float, tolerance_deg: float,
-                    min_gap_deg: float | None = None,
-                    gap_allowed: Sequence[bool] | None = None) -> list[PairAlignment] | None:
+def close_by_search(
+    options: Sequence[Sequence[PairAlignment]],
+    direction: float,
+    tolerance_deg: float,
+    min_gap_deg: float | None = None,
+    gap_allowed: Sequence[bool] | None = None,
+) -> list[PairAlignment] | None:
     """One option per pair whose steps add up to one turn, with the largest total NCC.
 
     Parameters
@@ -353,20 +381,34 @@ def whole_steps(offset_deg: float, step_deg: float, slack_deg: float = 0.0) -> b
     return whole >= 1 and abs(abs(offset_deg) - whole * step) <= WHOLE_STEP_FRACTION * step + slack_deg
 
 
-def _strong(pair: PairAlignment, nominal_deg: float, usual_deg: float, slack_deg: float,
-            found: Sequence[PairAlignment], config: StitchConfig) -> list[PairAlignment]:
+def _strong(
+    pair: PairAlignment,
+    nominal_deg: float,
+    usual_deg: float,
+    slack_deg: float,
+    found: Sequence[PairAlignment],
+    config: StitchConfig,
+) -> list[PairAlignment]:
     """The wide candidates that clearly beat a pair's windowed peak, a whole number of usual
     steps ``usual_deg`` (give or take ``slack_deg`` more) from its nominal step ``nominal_deg``."""
     # An unmeasured pair's best NCC in its window is no peak (too weak, or on the window's
     # edge, on the slope of the true peak outside it): only the floor applies.
     floor = max(config.wide_min_ncc, pair.ncc + config.wide_margin) if pair.measured else config.wide_min_ncc
-    return [c for c in found
-            if c.ncc >= floor and whole_steps(c.step_deg - nominal_deg, usual_deg, slack_deg)]
+    return [
+        c for c in found if c.ncc >= floor and whole_steps(c.step_deg - nominal_deg, usual_deg, slack_deg)
+    ]
 
 
-def wide_search(pairs: list[PairAlignment], nominal: np.ndarray, bands: dict[int, np.ndarray],
-                usable: list[int], direction: float, px_per_deg: float, config: StitchConfig,
-                warnings: list[str]) -> PatternCheck:
+def wide_search(
+    pairs: list[PairAlignment],
+    nominal: np.ndarray,
+    bands: dict[int, np.ndarray],
+    usable: list[int],
+    direction: float,
+    px_per_deg: float,
+    config: StitchConfig,
+    warnings: list[str],
+) -> PatternCheck:
     """Whether the pattern broke, and steps that close the loop from a search of every pair
     over all overlaps where it did.
 
@@ -394,8 +436,10 @@ def wide_search(pairs: list[PairAlignment], nominal: np.ndarray, bands: dict[int
         Gets one line per step the search changed.
     """
     count = len(usable)
-    found = [wide_candidates(bands[usable[k]], bands[usable[(k + 1) % count]], direction, px_per_deg, config)
-             for k in range(count)]
+    found = [
+        wide_candidates(bands[usable[k]], bands[usable[(k + 1) % count]], direction, px_per_deg, config)
+        for k in range(count)
+    ]
     # A step wider than this has no overlap the search could match: a gap (a stall, a drop).
     unmatchable = next(iter(bands.values())).shape[1] / px_per_deg - config.wide_min_overlap_deg
     check = judge_pattern(pairs, nominal, found, direction, unmatchable, config)
@@ -403,33 +447,47 @@ def wide_search(pairs: list[PairAlignment], nominal: np.ndarray, bands: dict[int
         for k, (old, new) in enumerate(zip(pairs, check.steps, strict=True)):
             pair = f"images {usable[k]}->{usable[(k + 1) % count]}"
             if new is not old and new.measured:
-                warnings.append(f"{pair}: a {new.step_deg:.1f}° step found by a wide search "
-                                f"(NCC {new.ncc:.2f}) instead of the {old.step_deg:.1f}° expected")
+                warnings.append(
+                    f"{pair}: a {new.step_deg:.1f}° step found by a wide search "
+                    f"(NCC {new.ncc:.2f}) instead of the {old.step_deg:.1f}° expected"
+                )
             elif new is not old:
-                warnings.append(f"{pair}: a gap of {new.step_deg:.1f}° no overlap bridges (what the matched "
-                                f"steps leave of the turn) instead of the {old.step_deg:.1f}° expected")
+                warnings.append(
+                    f"{pair}: a gap of {new.step_deg:.1f}° no overlap bridges (what the matched "
+                    f"steps leave of the turn) instead of the {old.step_deg:.1f}° expected"
+                )
     return check
 
 
-def judge_pattern(pairs: list[PairAlignment], nominal: np.ndarray, found: Sequence[Sequence[PairAlignment]],
-                  direction: float, unmatchable_deg: float, config: StitchConfig) -> PatternCheck:
+def judge_pattern(
+    pairs: list[PairAlignment],
+    nominal: np.ndarray,
+    found: Sequence[Sequence[PairAlignment]],
+    direction: float,
+    unmatchable_deg: float,
+    config: StitchConfig,
+) -> PatternCheck:
     """:func:`wide_search` once the candidates are found: ``found`` holds each pair's
     (:func:`wide_candidates`), ``unmatchable_deg`` the narrowest step no overlap can match."""
     usual = float(np.median(np.abs(nominal)))
     # The closing pair's nominal step carries the errors of all the others (pan_sigma_deg each).
     slack = [0.0] * (len(pairs) - 1) + [config.pan_sigma_deg * math.sqrt(len(pairs) - 1)]
-    strong = [_strong(pair, float(step), usual, more, cands, config)
-              for pair, step, more, cands in zip(pairs, nominal, slack, found, strict=True)]
+    strong = [
+        _strong(pair, float(step), usual, more, cands, config)
+        for pair, step, more, cands in zip(pairs, nominal, slack, found, strict=True)
+    ]
     # Only a strong match says the pattern broke: a loop residual does not (with the optical
     # centre off the axis, near walls make confident matches miss a turn by 15-30° unbroken).
     broken = any(strong)
     if not (broken and config.wide_search):
         return PatternCheck(None, broken)
-    options = [[pair, *more] if pair.measured else [*more, pair] for pair, more in zip(pairs, strong,
-                                                                                      strict=True)]
+    options = [
+        [pair, *more] if pair.measured else [*more, pair] for pair, more in zip(pairs, strong, strict=True)
+    ]
     confident = [p.measured and p.ncc >= config.wide_min_ncc for p in pairs]
-    chosen = close_by_search(options, direction, config.max_loop_residual_deg, unmatchable_deg,
-                             [not c for c in confident])
+    chosen = close_by_search(
+        options, direction, config.max_loop_residual_deg, unmatchable_deg, [not c for c in confident]
+    )
     if chosen is None:
         return PatternCheck(None, broken)
     gain = sum(p.ncc for p in chosen if p.measured) - sum(p.ncc for p in pairs if p.measured)

@@ -14,8 +14,9 @@ import numpy as np
 from pipetopo.geometry.cylinder import CylinderMaps
 
 
-def _gains(means_first: np.ndarray, means_second: np.ndarray, pairs: list[tuple[int, int]],
-           count: int) -> np.ndarray:
+def _gains(
+    means_first: np.ndarray, means_second: np.ndarray, pairs: list[tuple[int, int]], count: int
+) -> np.ndarray:
     """Per-image exposure gains from overlap means, least squares in log space, mean log gain 0."""
     rows = []
     rhs = []
@@ -31,8 +32,9 @@ def _gains(means_first: np.ndarray, means_second: np.ndarray, pairs: list[tuple[
     return np.exp(solution)
 
 
-def exposure_gains(cylinders: dict[int, np.ndarray], usable: list[int], steps: np.ndarray,
-                    maps: CylinderMaps) -> np.ndarray:
+def exposure_gains(
+    cylinders: dict[int, np.ndarray], usable: list[int], steps: np.ndarray, maps: CylinderMaps
+) -> np.ndarray:
     """Per-usable-image gains that equalise the mean brightness of every overlap."""
     row0, row1, col0, col1 = maps.band
     count = len(usable)
@@ -47,9 +49,9 @@ def exposure_gains(cylinders: dict[int, np.ndarray], usable: list[int], steps: n
         b = cylinders[j][row0:row1, col0:col1]
         if shift >= 0:
             firsts.append(float(a[:, :overlap].mean()))
-            seconds.append(float(b[:, shift:shift + overlap].mean()))
+            seconds.append(float(b[:, shift : shift + overlap].mean()))
         else:
-            firsts.append(float(a[:, -shift:-shift + overlap].mean()))
+            firsts.append(float(a[:, -shift : -shift + overlap].mean()))
             seconds.append(float(b[:, :overlap].mean()))
         pairs.append((k, (k + 1) % count))
     return _gains(np.array(firsts), np.array(seconds), pairs, count)
@@ -62,9 +64,16 @@ def feather_weights(maps: CylinderMaps) -> np.ndarray:
     return distance.astype(np.float32)
 
 
-def composite(cylinders: dict[int, np.ndarray], maps: CylinderMaps, headings: dict[int, float],
-               gains: np.ndarray, heading_left: float, width: int, px_per_deg: float,
-               feather: bool) -> tuple[np.ndarray, np.ndarray]:
+def composite(
+    cylinders: dict[int, np.ndarray],
+    maps: CylinderMaps,
+    headings: dict[int, float],
+    gains: np.ndarray,
+    heading_left: float,
+    width: int,
+    px_per_deg: float,
+    feather: bool,
+) -> tuple[np.ndarray, np.ndarray]:
     """Place every cylinder image on the panorama at its heading and blend them."""
     height, cyl_width = maps.shape
     weights = feather_weights(maps) if feather else maps.valid.astype(np.float32)
@@ -104,9 +113,9 @@ def add_wrapped(target: np.ndarray, image: np.ndarray, start: int) -> None:
     """
     width, columns = target.shape[1], image.shape[1]
     first = min(columns, width - start)
-    target[:, start:start + first] += image[:, :first]
+    target[:, start : start + first] += image[:, :first]
     if first < columns:
-        target[:, :columns - first] += image[:, first:]
+        target[:, : columns - first] += image[:, first:]
 
 
 def gap_warning(valid: np.ndarray, px_per_deg: float, heading_left: float, warnings: list[str]) -> None:

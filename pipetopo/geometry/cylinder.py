@@ -94,7 +94,7 @@ def _undistorted_extent(camera: Camera) -> tuple[float, float, float, float]:
     n = rows.size
     return (
         float(np.min(undistorted[:n, 0])),
-        float(np.max(undistorted[n:2 * n, 0])),
+        float(np.max(undistorted[n : 2 * n, 0])),
         float(undistorted[2 * n, 1]),
         float(undistorted[2 * n + 1, 1]),
     )
@@ -120,8 +120,9 @@ def _largest_valid_band(valid: np.ndarray, centre_row: float) -> tuple[int, int,
 
 
 @functools.lru_cache(maxsize=64)
-def cylinder_maps(camera: Camera, px_per_deg: float, axis_offset_m: float = 0.0,
-                  radius_m: float = math.inf) -> CylinderMaps:
+def cylinder_maps(
+    camera: Camera, px_per_deg: float, axis_offset_m: float = 0.0, radius_m: float = math.inf
+) -> CylinderMaps:
     """Remap tables that undistort and warp a camera image onto the cylinder.
 
     With the default infinite radius the cylinder is centred on the optical centre: exact for
@@ -211,8 +212,9 @@ def warp(image: np.ndarray, maps: CylinderMaps) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=64)
-def band_tables(camera: Camera, px_per_deg: float, axis_offset_m: float = 0.0,
-                radius_m: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
+def band_tables(
+    camera: Camera, px_per_deg: float, axis_offset_m: float = 0.0, radius_m: float = math.inf
+) -> tuple[np.ndarray, np.ndarray]:
     """The remap tables of :func:`cylinder_maps` cropped to its ``band`` (contiguous copies).
 
     Alignment uses only the band, so warping just these rows and columns gives the very same

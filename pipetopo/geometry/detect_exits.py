@@ -119,8 +119,9 @@ class ExitMethod(Protocol):
 
     name: str
 
-    def find(self, panorama: Panorama, config: ExitsConfig,
-             entry_heading_deg: float | None) -> tuple[list[tuple[float, float, float]], np.ndarray]:
+    def find(
+        self, panorama: Panorama, config: ExitsConfig, entry_heading_deg: float | None
+    ) -> tuple[list[tuple[float, float, float]], np.ndarray]:
         """The exits of ``panorama`` and the profile they were found in.
 
         Returns
@@ -169,14 +170,22 @@ def run(panorama: Panorama, config: ExitsConfig, entry_heading_deg: float | None
         Sorted by heading; one exit makes a dead end.
     """
     if panorama.image.ndim != 2 or panorama.image.shape != panorama.valid.shape:
-        raise ValueError(f"panorama image and valid mask must be equal 2-D arrays, got "
-                         f"{panorama.image.shape} and {panorama.valid.shape}")
+        raise ValueError(
+            f"panorama image and valid mask must be equal 2-D arrays, got "
+            f"{panorama.image.shape} and {panorama.valid.shape}"
+        )
     found, profile = method_named(config.method).find(panorama, config, entry_heading_deg)
     exits = []
     for x, confidence, width_px in found:
         heading = wrap_deg(panorama.heading_left_deg - x / panorama.px_per_deg)
-        exits.append(Exit(heading, float(confidence), width_px / panorama.px_per_deg,
-                          clock_position(heading, entry_heading_deg)))
+        exits.append(
+            Exit(
+                heading,
+                float(confidence),
+                width_px / panorama.px_per_deg,
+                clock_position(heading, entry_heading_deg),
+            )
+        )
     exits.sort(key=lambda e: e.heading_deg)
     entry = None if entry_heading_deg is None else wrap_deg(entry_heading_deg)
     return Exits(panorama.visit, tuple(exits), entry, profile.astype(np.float32), config.method)

@@ -55,8 +55,9 @@ def circular_smooth(values: np.ndarray, sigma: float) -> np.ndarray:
     return np.convolve(padded, kernel, mode="valid")
 
 
-def band_profile(panorama: Panorama, band_deg: float,
-                 min_valid_fraction: float) -> tuple[np.ndarray, np.ndarray]:
+def band_profile(
+    panorama: Panorama, band_deg: float, min_valid_fraction: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Mean brightness of the horizon band per column.
 
     Returns
@@ -108,8 +109,14 @@ def _crossing(values: np.ndarray, start: int, level: float, step: int) -> float:
     return float(index)
 
 
-def _floor_centre(profile: np.ndarray, bottom: int, depth: float, fraction: float,
-                  bounds: tuple[int, int], outline: np.ndarray) -> float:
+def _floor_centre(
+    profile: np.ndarray,
+    bottom: int,
+    depth: float,
+    fraction: float,
+    bounds: tuple[int, int],
+    outline: np.ndarray,
+) -> float:
     """Heading (fractional index) of a pipe's far end: the vertex of a parabola fitted to the
     dip's floor, or the floor's middle where the floor is flat.
 
@@ -162,7 +169,6 @@ def _floor_centre(profile: np.ndarray, bottom: int, depth: float, fraction: floa
     return float(np.clip(bottom - slope / (2.0 * curvature), left, right))
 
 
-
 def _webs(rolled: np.ndarray, columns: list[int]) -> list[int]:
     """The wall between each pair of neighbouring dips: the brightest column between them.
 
@@ -171,7 +177,7 @@ def _webs(rolled: np.ndarray, columns: list[int]) -> list[int]:
     Returns ``len(columns) + 1`` columns: dip i lies between webs i and i + 1.
     """
     ends = [0, *columns, rolled.size - 1]
-    return [a + int(np.argmin(rolled[a:b + 1])) for a, b in itertools.pairwise(ends)]
+    return [a + int(np.argmin(rolled[a : b + 1])) for a, b in itertools.pairwise(ends)]
 
 
 class RowDarkness:
@@ -226,7 +232,7 @@ class RowDarkness:
         return self._at_horizon(self.core_darkness(column, width_px))
 
     def _at_horizon(self, darkness: np.ndarray) -> float:
-        near = darkness[max(0, self.horizon - 2):self.horizon + 3]
+        near = darkness[max(0, self.horizon - 2) : self.horizon + 3]
         near = near[np.isfinite(near)]
         return float(near.mean()) if near.size else math.nan
 
@@ -281,11 +287,18 @@ def _box_means(values: np.ndarray, known: np.ndarray, size: int) -> np.ndarray:
     count = cv2.boxFilter(weight, -1, (size, size), normalize=False, borderType=cv2.BORDER_CONSTANT)
     with np.errstate(invalid="ignore", divide="ignore"):
         means = np.where(count > 0.8 * size * size, total / count, np.nan)
-    return means[:, size:size + width]
+    return means[:, size : size + width]
 
 
-def wall_contrast(darkness: np.ndarray, known: np.ndarray, horizon: int, column: int, width_px: float,
-                  exit_columns: list[int], exit_widths_px: list[float]) -> float:
+def wall_contrast(
+    darkness: np.ndarray,
+    known: np.ndarray,
+    horizon: int,
+    column: int,
+    width_px: float,
+    exit_columns: list[int],
+    exit_widths_px: list[float],
+) -> float:
     """How much darker an exit is than the darkest mark on the visit's own wall.
 
     A constant-false-alarm-rate test: the mean darkness of a square of side half the exit's
@@ -329,8 +342,9 @@ def wall_contrast(darkness: np.ndarray, known: np.ndarray, horizon: int, column:
     return own / darkest if darkest > 0 and math.isfinite(own) else math.inf
 
 
-def entry_exit_index(headings_deg: list[float] | tuple[float, ...], entry_heading_deg: float | None
-                     ) -> int | None:
+def entry_exit_index(
+    headings_deg: list[float] | tuple[float, ...], entry_heading_deg: float | None
+) -> int | None:
     """Index of the exit that is the entry pipe's open end: the one nearest the entry heading,
     if within ``_ENTRY_REACH_DEG``; None when there is none (or no entry heading)."""
     if entry_heading_deg is None or not headings_deg:
@@ -340,8 +354,14 @@ def entry_exit_index(headings_deg: list[float] | tuple[float, ...], entry_headin
     return entry if distances[entry] <= _ENTRY_REACH_DEG else None
 
 
-def _drop_wall_marks(found: Found, panorama: Panorama, rows: RowDarkness, config: ExitsConfig,
-                     entry_heading_deg: float | None, stripes: Found) -> Found:
+def _drop_wall_marks(
+    found: Found,
+    panorama: Panorama,
+    rows: RowDarkness,
+    config: ExitsConfig,
+    entry_heading_deg: float | None,
+    stripes: Found,
+) -> Found:
     """The exits less any that is a mark on the wall by both of two cues of this very visit.
 
     The entry pipe (:func:`entry_exit_index`) is an open pipe end for certain; its far field is
@@ -370,19 +390,25 @@ def _drop_wall_marks(found: Found, panorama: Panorama, rows: RowDarkness, config
     image: tuple[np.ndarray, np.ndarray] | None = None  # built for the first exit that needs it
     kept = []
     for index, exit_ in enumerate(found):
-        if index != entry and rows.horizon_darkness(columns[index], widths[index]) \
-                < config.wall_mark_entry_ratio * reference:
+        if (
+            index != entry
+            and rows.horizon_darkness(columns[index], widths[index])
+            < config.wall_mark_entry_ratio * reference
+        ):
             if image is None:
                 image = rows.image_darkness()
-            if wall_contrast(*image, rows.horizon, columns[index], widths[index], left_out, left_out_widths) \
-                    < config.wall_mark_contrast:
+            if (
+                wall_contrast(*image, rows.horizon, columns[index], widths[index], left_out, left_out_widths)
+                < config.wall_mark_contrast
+            ):
                 continue
         kept.append(exit_)
     return kept
 
 
-def profile_exits(panorama: Panorama, config: ExitsConfig,
-                   entry_heading_deg: float | None = None) -> tuple[Found, np.ndarray]:
+def profile_exits(
+    panorama: Panorama, config: ExitsConfig, entry_heading_deg: float | None = None
+) -> tuple[Found, np.ndarray]:
     """(x_centre, depth, width_px) of each exit, and the log-brightness profile."""
     brightness, known = band_profile(panorama, config.band_deg, config.min_valid_fraction)
     width = brightness.size
@@ -401,8 +427,9 @@ def profile_exits(panorama: Panorama, config: ExitsConfig,
     # Imported here: scipy.signal costs about a second of every start-up that never finds exits.
     from scipy.signal import find_peaks
 
-    peaks, properties = find_peaks(rolled, prominence=min(config.min_depth, config.split_depth),
-                                   distance=min_distance)
+    peaks, properties = find_peaks(
+        rolled, prominence=min(config.min_depth, config.split_depth), distance=min_distance
+    )
     kernel_fwhm = 2.0 * math.sqrt(2.0 * math.log(2.0)) * scales[0]
     rows: RowDarkness | None = None  # built for the first candidate that gets that far
     found: Found = []
@@ -431,8 +458,7 @@ def profile_exits(panorama: Panorama, config: ExitsConfig,
         # width (FWHM widths add in quadrature: exact for a bowl-shaped dip; one with a sharp
         # rim reads up to about 1.5° narrower near min_width_deg).
         half_level = -rolled[peak] + 0.5 * depth
-        coarse_width = (_crossing(-rolled, peak, half_level, +1)
-                        - _crossing(-rolled, peak, half_level, -1))
+        coarse_width = _crossing(-rolled, peak, half_level, +1) - _crossing(-rolled, peak, half_level, -1)
         exit_width = math.sqrt(max(coarse_width**2 - kernel_fwhm**2, 0.0))
         if exit_width < config.min_width_deg * panorama.px_per_deg:
             continue
@@ -441,8 +467,9 @@ def profile_exits(panorama: Panorama, config: ExitsConfig,
     for index, (_, bottom, depth, exit_width) in enumerate(candidates):
         # The heading is the middle of the exit's floor, which ends at the web to either
         # neighbour: a dip holding an abutting pipe's end must not take that end's floor too.
-        centre = _floor_centre(fine_rolled, bottom, depth, config.floor_fraction,
-                               (webs[index], webs[index + 1]), -rolled)
+        centre = _floor_centre(
+            fine_rolled, bottom, depth, config.floor_fraction, (webs[index], webs[index + 1]), -rolled
+        )
         centre = np.mod(centre + shift, width)
         if not known[int(centre) % width]:
             continue
@@ -462,12 +489,14 @@ class ProfileMethod:
 
     name = "profile"
 
-    def find(self, panorama: Panorama, config: ExitsConfig,
-             entry_heading_deg: float | None) -> tuple[Found, np.ndarray]:
+    def find(
+        self, panorama: Panorama, config: ExitsConfig, entry_heading_deg: float | None
+    ) -> tuple[Found, np.ndarray]:
         """(x_centre, confidence, width_px) of each exit and the (W,) log-brightness profile."""
         found, profile = profile_exits(panorama, config, entry_heading_deg)
-        return [(x, depth**2 / (depth**2 + config.min_depth**2), width_px)
-                for x, depth, width_px in found], profile
+        return [
+            (x, depth**2 / (depth**2 + config.min_depth**2), width_px) for x, depth, width_px in found
+        ], profile
 
 
 PROFILE = ProfileMethod()

@@ -42,7 +42,7 @@ def template_exits(panorama: Panorama, config: ExitsConfig) -> tuple[Found, np.n
         t_height = height
     half = t_width // 2
     # Wrap the panorama so a template may straddle its 0/360° seam.
-    wrapped = np.concatenate([image[:, width - half:], image, image[:, :t_width - half - 1]], axis=1)
+    wrapped = np.concatenate([image[:, width - half :], image, image[:, : t_width - half - 1]], axis=1)
     scores = cv2.matchTemplate(wrapped, template, cv2.TM_CCOEFF_NORMED)
     scores = np.nan_to_num(scores, nan=-1.0)
     profile = scores.max(axis=0)[:width].astype(np.float64)
@@ -65,8 +65,9 @@ class TemplateMethod:
 
     name = "template"
 
-    def find(self, panorama: Panorama, config: ExitsConfig,
-             entry_heading_deg: float | None) -> tuple[Found, np.ndarray]:
+    def find(
+        self, panorama: Panorama, config: ExitsConfig, entry_heading_deg: float | None
+    ) -> tuple[Found, np.ndarray]:
         """(x_centre, confidence, width_px) of each exit and the (W,) best NCC per column.
 
         ``entry_heading_deg`` is not used (the thesis's method has no entry cue).

@@ -16,9 +16,9 @@ import numpy as np
 class PairAlignment:
     """The measured turn between two images of a burst."""
 
-    step_deg: float      # measured turn from the first to the second image (deg, CCW)
-    ncc: float           # peak zero-mean NCC, -1..1
-    measured: bool       # False when the nominal step was kept (no overlap, weak or edge peak)
+    step_deg: float  # measured turn from the first to the second image (deg, CCW)
+    ncc: float  # peak zero-mean NCC, -1..1
+    measured: bool  # False when the nominal step was kept (no overlap, weak or edge peak)
 
 
 @dataclass(frozen=True)
@@ -30,10 +30,10 @@ class PreparedBand:
     """
 
     shape: tuple[int, int]  # (h, w) of the image
-    length: int             # FFT length (cv2.getOptimalDFTSize(2 * w))
-    spectrum: np.ndarray    # (h, length // 2 + 1) complex128: each row's real FFT
-    sums: np.ndarray        # (w + 1,) float64: prefix sums of the column sums
-    squares: np.ndarray     # (w + 1,) float64: prefix sums of the column sums of squares
+    length: int  # FFT length (cv2.getOptimalDFTSize(2 * w))
+    spectrum: np.ndarray  # (h, length // 2 + 1) complex128: each row's real FFT
+    sums: np.ndarray  # (w + 1,) float64: prefix sums of the column sums
+    squares: np.ndarray  # (w + 1,) float64: prefix sums of the column sums of squares
 
 
 def prepare_band(image: np.ndarray) -> PreparedBand:
@@ -42,8 +42,9 @@ def prepare_band(image: np.ndarray) -> PreparedBand:
         raise ValueError(f"prepare_band needs a 2-D array, got shape {image.shape}")
     a = image.astype(np.float64)
     length = cv2.getOptimalDFTSize(2 * a.shape[1])
-    return PreparedBand(a.shape, length, np.fft.rfft(a, length, axis=1), _prefix(a.sum(axis=0)),
-                        _prefix((a * a).sum(axis=0)))
+    return PreparedBand(
+        a.shape, length, np.fft.rfft(a, length, axis=1), _prefix(a.sum(axis=0)), _prefix((a * a).sum(axis=0))
+    )
 
 
 def shift_ncc(first: np.ndarray, second: np.ndarray, shifts: np.ndarray) -> np.ndarray:
@@ -70,8 +71,16 @@ def shift_ncc(first: np.ndarray, second: np.ndarray, shifts: np.ndarray) -> np.n
     a = first.astype(np.float64)
     b = second.astype(np.float64)
     spectrum = np.sum(np.fft.rfft(b, length, axis=1) * np.conj(np.fft.rfft(a, length, axis=1)), axis=0)
-    return _ncc(spectrum, length, _prefix(a.sum(axis=0)), _prefix((a * a).sum(axis=0)),
-                _prefix(b.sum(axis=0)), _prefix((b * b).sum(axis=0)), first.shape, shifts)
+    return _ncc(
+        spectrum,
+        length,
+        _prefix(a.sum(axis=0)),
+        _prefix((a * a).sum(axis=0)),
+        _prefix(b.sum(axis=0)),
+        _prefix((b * b).sum(axis=0)),
+        first.shape,
+        shifts,
+    )
 
 
 def shift_ncc_prepared(first: PreparedBand, second: PreparedBand, shifts: np.ndarray) -> np.ndarray:
@@ -81,16 +90,25 @@ def shift_ncc_prepared(first: PreparedBand, second: PreparedBand, shifts: np.nda
     # A fresh left operand, as shift_ncc's own FFT result is: numpy multiplies a large temporary
     # in place (another loop, other last bits), so the copy keeps shift_ncc's numbers exactly.
     spectrum = np.sum(second.spectrum.copy() * np.conj(first.spectrum), axis=0)
-    return _ncc(spectrum, first.length, first.sums, first.squares, second.sums, second.squares,
-                first.shape, shifts)
+    return _ncc(
+        spectrum, first.length, first.sums, first.squares, second.sums, second.squares, first.shape, shifts
+    )
 
 
 def _prefix(values: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(values)])
 
 
-def _ncc(spectrum: np.ndarray, length: int, sa: np.ndarray, saa: np.ndarray, sb: np.ndarray,
-         sbb: np.ndarray, shape: tuple[int, ...], shifts: np.ndarray) -> np.ndarray:
+def _ncc(
+    spectrum: np.ndarray,
+    length: int,
+    sa: np.ndarray,
+    saa: np.ndarray,
+    sb: np.ndarray,
+    sbb: np.ndarray,
+    shape: tuple[int, ...],
+    shifts: np.ndarray,
+) -> np.ndarray:
     """NCC per shift from the summed cross spectrum and both images' column prefix sums."""
     height, width = shape
     shifts = np.asarray(shifts, dtype=np.int64)
@@ -117,5 +135,3 @@ def parabolic_peak(values: np.ndarray, index: int) -> float:
     if curvature >= 0:
         return 0.0
     return float(np.clip(0.5 * (left - right) / curvature, -0.5, 0.5))
-
-

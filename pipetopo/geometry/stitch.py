@@ -83,8 +83,9 @@ def image_problem(image: np.ndarray, camera: Camera, config: StitchConfig) -> st
     return None
 
 
-def _check_inputs(images: Sequence[np.ndarray], pans_deg: Sequence[float], camera: Camera,
-                  visit: str) -> tuple[list[np.ndarray], np.ndarray]:
+def _check_inputs(
+    images: Sequence[np.ndarray], pans_deg: Sequence[float], camera: Camera, visit: str
+) -> tuple[list[np.ndarray], np.ndarray]:
     """Validate the arrays; return float images and pans."""
     pans = np.asarray(pans_deg, dtype=np.float64)
     if pans.ndim != 1 or pans.size != len(images):
@@ -126,8 +127,10 @@ def _check_pattern(pans: np.ndarray, camera: Camera, visit: str, warnings: list[
             f"wider than the {camera.hfov_deg:.1f}° field of view"
         )
     if largest >= camera.hfov_deg:
-        warnings.append(f"the burst does not close the circle: a {largest:.1f}° step between images is "
-                        f"wider than the {camera.hfov_deg:.1f}° field of view")
+        warnings.append(
+            f"the burst does not close the circle: a {largest:.1f}° step between images is "
+            f"wider than the {camera.hfov_deg:.1f}° field of view"
+        )
     return direction
 
 
@@ -158,8 +161,14 @@ def _band_pass(band: np.ndarray, px_per_deg: float, config: StitchConfig) -> np.
     return fine - coarse
 
 
-def align_pair(first: np.ndarray, second: np.ndarray, nominal_deg: float, search_deg: float,
-               px_per_deg: float, config: StitchConfig) -> PairAlignment:
+def align_pair(
+    first: np.ndarray,
+    second: np.ndarray,
+    nominal_deg: float,
+    search_deg: float,
+    px_per_deg: float,
+    config: StitchConfig,
+) -> PairAlignment:
     """Measure the turn between two prepared (band-passed) cylinder bands.
 
     Parameters
@@ -192,9 +201,15 @@ def align_pair(first: np.ndarray, second: np.ndarray, nominal_deg: float, search
     return PairAlignment(float((shifts[best] + offset) / px_per_deg), peak, True)
 
 
-def close_loop(steps_deg: np.ndarray, measured: np.ndarray, nominal_deg: np.ndarray, direction: float,
-               pan_sigma_deg: float, min_step_sigma_deg: float,
-               parallax: bool = False) -> tuple[np.ndarray, float]:
+def close_loop(
+    steps_deg: np.ndarray,
+    measured: np.ndarray,
+    nominal_deg: np.ndarray,
+    direction: float,
+    pan_sigma_deg: float,
+    min_step_sigma_deg: float,
+    parallax: bool = False,
+) -> tuple[np.ndarray, float]:
     """Fuse measured and nominal steps and make them add up to one full turn.
 
     The measured steps' own uncertainty is judged from how far their loop misses 360° (the
@@ -248,30 +263,53 @@ def close_loop(steps_deg: np.ndarray, measured: np.ndarray, nominal_deg: np.ndar
     return corrected, residual
 
 
-def alignment_bands(images: list[np.ndarray], indices: Sequence[int], camera: Camera, config: StitchConfig,
-                    px_per_deg: float, axis_offset_m: float = 0.0,
-                    radius_m: float = math.inf) -> dict[int, np.ndarray]:
+def alignment_bands(
+    images: list[np.ndarray],
+    indices: Sequence[int],
+    camera: Camera,
+    config: StitchConfig,
+    px_per_deg: float,
+    axis_offset_m: float = 0.0,
+    radius_m: float = math.inf,
+) -> dict[int, np.ndarray]:
     """Band-passed cylinder bands (:func:`prepare_for_alignment`) of the images named, by index."""
     # Only the band is warped: the same pixels as cutting it out of the whole cylinder image.
     tables = band_tables(camera, px_per_deg, axis_offset_m if not math.isinf(radius_m) else 0.0, radius_m)
     return {i: _band_pass(warp_band(images[i], tables), px_per_deg, config) for i in indices}
 
 
-def _align_loop(bands: dict[int, np.ndarray], usable: list[int], nominal: np.ndarray, px_per_deg: float,
-                search: float, config: StitchConfig) -> list[PairAlignment]:
+def _align_loop(
+    bands: dict[int, np.ndarray],
+    usable: list[int],
+    nominal: np.ndarray,
+    px_per_deg: float,
+    search: float,
+    config: StitchConfig,
+) -> list[PairAlignment]:
     """Align every cyclically consecutive pair of usable images on one projection cylinder."""
     count = len(usable)
     return [
-        align_pair(bands[usable[k]], bands[usable[(k + 1) % count]], float(nominal[k]), search, px_per_deg,
-                   config)
+        align_pair(
+            bands[usable[k]], bands[usable[(k + 1) % count]], float(nominal[k]), search, px_per_deg, config
+        )
         for k in range(count)
     ]
 
 
-def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarray, direction: float,
-                     camera: Camera, heading: float, config: StitchConfig, visit: str,
-                     pan_logged: bool, axis_offset_m: float, warnings: list[str],
-                     inf_bands: dict[int, np.ndarray]) -> Panorama:
+def _stitch_cylinder(
+    images: list[np.ndarray],
+    usable: list[int],
+    pans: np.ndarray,
+    direction: float,
+    camera: Camera,
+    heading: float,
+    config: StitchConfig,
+    visit: str,
+    pan_logged: bool,
+    axis_offset_m: float,
+    warnings: list[str],
+    inf_bands: dict[int, np.ndarray],
+) -> Panorama:
     requested = config.px_per_deg if config.px_per_deg is not None else native_px_per_deg(camera)
     width, px_per_deg = panorama_width(requested)
     maps = cylinder_maps(camera, px_per_deg)
@@ -287,8 +325,11 @@ def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarr
         radii += [r for r in config.parallax_radii_m if r > 2.0 * abs(axis_offset_m)]
     best: tuple[tuple[int, float], list[PairAlignment], dict[int, np.ndarray]] | None = None
     for radius in radii:
-        bands = inf_bands if math.isinf(radius) else alignment_bands(images, usable, camera, config,
-                                                                     align_scale, axis_offset_m, radius)
+        bands = (
+            inf_bands
+            if math.isinf(radius)
+            else alignment_bands(images, usable, camera, config, align_scale, axis_offset_m, radius)
+        )
         pairs = _align_loop(bands, usable, nominal, align_scale, search, config)
         unmeasured = sum(not p.measured for p in pairs)
         miss = abs(sum(p.step_deg for p in pairs) - direction * 360.0)
@@ -300,18 +341,24 @@ def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarr
     # Logged pans are the evidence of the turn themselves: only a nominal pattern is searched.
     broken = False
     if not pan_logged and burst.pattern_fails(alignments, direction, config):
-        check = burst.wide_search(alignments, nominal, best[2], usable, direction, align_scale, config,
-                                  warnings)
+        check = burst.wide_search(
+            alignments, nominal, best[2], usable, direction, align_scale, config, warnings
+        )
         wide = check.steps
         broken = check.broken and wide is None
         if wide is not None:
             # Where the search overruled the pattern, the pattern is no prior for the fusion.
-            nominal = np.where([w is not a for w, a in zip(wide, alignments, strict=True)],
-                               [w.step_deg for w in wide], nominal)
+            nominal = np.where(
+                [w is not a for w, a in zip(wide, alignments, strict=True)],
+                [w.step_deg for w in wide],
+                nominal,
+            )
             alignments = wide
         elif broken:
-            warnings.append("the burst does not close the circle: its matches contradict the capture "
-                            "pattern and no steps the search found close the turn")
+            warnings.append(
+                "the burst does not close the circle: its matches contradict the capture "
+                "pattern and no steps the search found close the turn"
+            )
     steps = np.array([p.step_deg for p in alignments])
     measured = np.array([p.measured for p in alignments])
     for k, result in enumerate(alignments):
@@ -321,8 +368,9 @@ def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarr
                 f"nominal {nominal[k]:.1f}° step kept"
             )
     sigma = config.pan_logged_sigma_deg if pan_logged else config.pan_sigma_deg
-    closed, residual = close_loop(steps, measured, nominal, direction, sigma, config.min_step_sigma_deg,
-                                  parallax=len(radii) > 1)
+    closed, residual = close_loop(
+        steps, measured, nominal, direction, sigma, config.min_step_sigma_deg, parallax=len(radii) > 1
+    )
     # Closed: the images overlap all round and no evidence says the pattern broke unrecovered
     # (weak or missing matches alone are not such evidence: dark bursts have many).
     covered = float(np.max(np.abs(closed))) < camera.hfov_deg - config.min_overlap_deg
@@ -340,11 +388,30 @@ def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarr
         for k, i in enumerate(usable):
             gains[i] = solved[k]
     heading_left = float(np.mod(heading + yaw[usable[0]] + maps.centre_col / px_per_deg, 360.0))
-    image, valid = composite(cylinders, maps, {i: heading + yaw[i] for i in usable}, gains,
-                              heading_left, width, px_per_deg, config.feather)
+    image, valid = composite(
+        cylinders,
+        maps,
+        {i: heading + yaw[i] for i in usable},
+        gains,
+        heading_left,
+        width,
+        px_per_deg,
+        config.feather,
+    )
     gap_warning(valid, px_per_deg, heading_left, warnings)
-    return Panorama(visit, image, valid, px_per_deg, heading_left, image_yaw, residual, "cylinder",
-                    tuple(warnings), closes, 1.0 if closes else config.open_burst_weight)
+    return Panorama(
+        visit,
+        image,
+        valid,
+        px_per_deg,
+        heading_left,
+        image_yaw,
+        residual,
+        "cylinder",
+        tuple(warnings),
+        closes,
+        1.0 if closes else config.open_burst_weight,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -352,10 +419,17 @@ def _stitch_cylinder(images: list[np.ndarray], usable: list[int], pans: np.ndarr
 # ---------------------------------------------------------------------------------------------
 
 
-def run(images: Sequence[np.ndarray], pans_deg: Sequence[float] | np.ndarray, camera: Camera,
-        heading_deg: float | None, config: StitchConfig, visit: str = "",
-        pan_logged: bool = False, axis_offset_m: float = 0.0,
-        times_s: Sequence[float] | None = None) -> Panorama:
+def run(
+    images: Sequence[np.ndarray],
+    pans_deg: Sequence[float] | np.ndarray,
+    camera: Camera,
+    heading_deg: float | None,
+    config: StitchConfig,
+    visit: str = "",
+    pan_logged: bool = False,
+    axis_offset_m: float = 0.0,
+    times_s: Sequence[float] | None = None,
+) -> Panorama:
     """Stitch one visit's burst into a 360° panorama.
 
     Parameters
@@ -423,8 +497,20 @@ def run(images: Sequence[np.ndarray], pans_deg: Sequence[float] | np.ndarray, ca
     heading = 0.0 if heading_deg is None else float(heading_deg)
     if config.method == "thesis":
         return stitch_thesis.run(floats, usable, pans, direction, camera, heading, config, visit, warnings)
-    return _stitch_cylinder(floats, usable, pans, direction, camera, heading, config, visit, pan_logged,
-                            axis_offset_m, warnings, bands)
+    return _stitch_cylinder(
+        floats,
+        usable,
+        pans,
+        direction,
+        camera,
+        heading,
+        config,
+        visit,
+        pan_logged,
+        axis_offset_m,
+        warnings,
+        bands,
+    )
 
 
 def _align_scale(camera: Camera, config: StitchConfig) -> float:

@@ -20,9 +20,17 @@ from pipetopo.geometry.panorama import Panorama, all_yaws, nominal_steps, panora
 from pipetopo.mission.model import Camera
 
 
-def run(images: list[np.ndarray], usable: list[int], pans: np.ndarray, direction: float,
-        camera: Camera, heading: float, config: StitchConfig, visit: str,
-        warnings: list[str]) -> Panorama:
+def run(
+    images: list[np.ndarray],
+    usable: list[int],
+    pans: np.ndarray,
+    direction: float,
+    camera: Camera,
+    heading: float,
+    config: StitchConfig,
+    visit: str,
+    warnings: list[str],
+) -> Panorama:
     """Stitch the ``usable`` images (float 0..1, camera-sized) of a burst at pans ``pans`` (deg,
     direction ``direction``) into a panorama; ``heading`` is the body's (deg, mission frame) and
     ``warnings`` the lines so far (this method's are added)."""
@@ -47,8 +55,10 @@ def run(images: list[np.ndarray], usable: list[int], pans: np.ndarray, direction
         template = raw[b][:rows, start:]
         # The region of the previous image where the template should lie after the nominal
         # turn (pinhole geometry), widened by the search window.
-        expected = camera.fx * math.tan(math.atan((start - camera.cx) / camera.fx)
-                                        - math.radians(steps[k - 1])) + camera.cx
+        expected = (
+            camera.fx * math.tan(math.atan((start - camera.cx) / camera.fx) - math.radians(steps[k - 1]))
+            + camera.cx
+        )
         margin = int(math.ceil(config.search_deg * native))
         low = int(np.clip(math.floor(expected) - margin, 0, w - template_width))
         high = int(np.clip(math.ceil(expected) + margin + template_width, low + template_width, w))
@@ -71,8 +81,8 @@ def run(images: list[np.ndarray], usable: list[int], pans: np.ndarray, direction
     # Each image contributes its new columns only (appended, no blending), image 0 last-in-order.
     for i in reversed(usable):
         left = positions[i] - strip_left
-        strip[:, left:left + w] = raw[i]
-    window = strip[:, strip.shape[1] - period:]
+        strip[:, left : left + w] = raw[i]
+    window = strip[:, strip.shape[1] - period :]
     width, px_per_deg = panorama_width(config.px_per_deg if config.px_per_deg is not None else native)
     image = cv2.resize(window, (width, height), interpolation=cv2.INTER_LINEAR)
     if flip:
@@ -93,7 +103,15 @@ def run(images: list[np.ndarray], usable: list[int], pans: np.ndarray, direction
     valid = np.zeros((height, width), dtype=bool)
     valid[:rows] = True
     return Panorama(
-        visit, np.ascontiguousarray(np.clip(image, 0.0, 1.0)), valid,
-        px_per_deg, float(np.mod(left_heading, 360.0)), all_yaws(yaw, pans), float(residual), "thesis",
-        tuple(warnings), closes, 1.0 if closes else config.open_burst_weight,
+        visit,
+        np.ascontiguousarray(np.clip(image, 0.0, 1.0)),
+        valid,
+        px_per_deg,
+        float(np.mod(left_heading, 360.0)),
+        all_yaws(yaw, pans),
+        float(residual),
+        "thesis",
+        tuple(warnings),
+        closes,
+        1.0 if closes else config.open_burst_weight,
     )

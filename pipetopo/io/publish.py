@@ -122,7 +122,8 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None) -> P
         if entries and not any(name in entries for name in OUTPUT_MARKERS):
             raise OutputError(
                 "--out names a folder that pipetopo did not write (no run.json, map.json, reports/); "
-                "give a new or empty folder", path,
+                "give a new or empty folder",
+                path,
             )
     return path
 
@@ -133,8 +134,11 @@ def _managed_link(path: Path) -> bool:
         target = Path(os.readlink(path))
     except OSError:
         return False
-    return (len(target.parts) == 2 and target.parts[0] == versions_dir(path).name
-            and VERSION_RE.match(target.parts[1]) is not None)
+    return (
+        len(target.parts) == 2
+        and target.parts[0] == versions_dir(path).name
+        and VERSION_RE.match(target.parts[1]) is not None
+    )
 
 
 def _holder(owner: Path) -> str:
@@ -264,15 +268,19 @@ class Publisher:
             lock = FileLock(str(self.home / "lock"), timeout=0)
             lock.acquire()
         except Timeout as err:
-            raise OutputError(f"in use by another pipetopo run ({_holder(self.home / 'owner')}); "
-                              "wait for it or give another --out", self.out) from err
+            raise OutputError(
+                f"in use by another pipetopo run ({_holder(self.home / 'owner')}); "
+                "wait for it or give another --out",
+                self.out,
+            ) from err
         except OSError as err:
             raise OutputError(f"cannot write the output folder: {err.strerror or err}", self.out) from err
         try:
             staging = self.home / f"{STAGING_PREFIX}{os.getpid()}"
             try:
-                (self.home / "owner").write_text(f"pid {os.getpid()} on {socket.gethostname()}\n",
-                                                 encoding="utf-8")
+                (self.home / "owner").write_text(
+                    f"pid {os.getpid()} on {socket.gethostname()}\n", encoding="utf-8"
+                )
                 _clean_leftovers(self.home)
                 staging.mkdir()
             except OSError as err:
@@ -284,8 +292,10 @@ class Publisher:
                 if err.errno is None:
                     raise
                 where = f" ({err.filename})" if err.filename else ""
-                raise OutputError(f"cannot write outputs: {err.strerror}{where}; the previous outputs "
-                                  "are unchanged", self.out) from err
+                raise OutputError(
+                    f"cannot write outputs: {err.strerror}{where}; the previous outputs are unchanged",
+                    self.out,
+                ) from err
             finally:
                 if run.published is None:
                     shutil.rmtree(staging, ignore_errors=True)

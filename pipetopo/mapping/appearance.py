@@ -29,8 +29,8 @@ import numpy as np
 from pipetopo.angles import wrap180
 from pipetopo.config import IdentifyConfig
 
-MIN_OVERLAP = 0.3       # a shift must overlap this fraction of the best overlap to count
-DARK_FRACTION = 0.35    # pixels darker than this fraction of the median are exit openings
+MIN_OVERLAP = 0.3  # a shift must overlap this fraction of the best overlap to count
+DARK_FRACTION = 0.35  # pixels darker than this fraction of the median are exit openings
 EPS = 1e-9
 # Spectra kept for reuse (bytes): 80 visits at the default 48 x 360 descriptor (417 kB each);
 # a miss costs three row FFTs (~0.3 ms). Does not change any result.
@@ -80,8 +80,14 @@ class DescriptorRef(Protocol):
     def load(self) -> Descriptor: ...
 
 
-def describe(image: np.ndarray, valid: np.ndarray, px_per_deg: float, heading_left_deg: float,
-             config: IdentifyConfig, mode: Literal["band-pass", "raw"] = "band-pass") -> Descriptor:
+def describe(
+    image: np.ndarray,
+    valid: np.ndarray,
+    px_per_deg: float,
+    heading_left_deg: float,
+    config: IdentifyConfig,
+    mode: Literal["band-pass", "raw"] = "band-pass",
+) -> Descriptor:
     """The descriptor of one panorama.
 
     Parameters
@@ -113,8 +119,9 @@ def describe(image: np.ndarray, valid: np.ndarray, px_per_deg: float, heading_le
     width = max(8, round(360.0 * config.appearance_px_per_deg))
     rows = max(2, min(config.appearance_rows, image.shape[0]))
     weight = cv2.resize(valid.astype(np.float32), (width, rows), interpolation=cv2.INTER_AREA)
-    summed = cv2.resize(np.where(valid, image, 0.0).astype(np.float32), (width, rows),
-                        interpolation=cv2.INTER_AREA)
+    summed = cv2.resize(
+        np.where(valid, image, 0.0).astype(np.float32), (width, rows), interpolation=cv2.INTER_AREA
+    )
     small = summed / np.maximum(weight, EPS)
     mask = weight > 0.5
     values = np.log(np.maximum(small, 1e-3)).astype(np.float64)
@@ -148,12 +155,19 @@ def ncc(a: Descriptor, b: Descriptor) -> tuple[float, float]:
 
 def _spectra(d: Descriptor) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     mask = d.mask.astype(np.float64)
-    return (np.fft.rfft(mask, axis=1), np.fft.rfft(d.values * mask, axis=1),
-            np.fft.rfft(d.values**2 * mask, axis=1))
+    return (
+        np.fft.rfft(mask, axis=1),
+        np.fft.rfft(d.values * mask, axis=1),
+        np.fft.rfft(d.values**2 * mask, axis=1),
+    )
 
 
-def _ncc_spectra(sa: tuple[np.ndarray, np.ndarray, np.ndarray], sb: tuple[np.ndarray, np.ndarray, np.ndarray],
-                 a: DescriptorRef, b: DescriptorRef) -> tuple[float, float]:
+def _ncc_spectra(
+    sa: tuple[np.ndarray, np.ndarray, np.ndarray],
+    sb: tuple[np.ndarray, np.ndarray, np.ndarray],
+    a: DescriptorRef,
+    b: DescriptorRef,
+) -> tuple[float, float]:
     if a.shape != b.shape:
         raise ValueError(f"descriptors differ in shape: {a.shape} and {b.shape}")
     width = a.shape[1]
@@ -235,4 +249,3 @@ class PanoramaAppearance:
         if a is None or b is None or a.shape != b.shape:
             return math.nan, math.nan
         return _ncc_spectra(self._spectrum(i), self._spectrum(j), a, b)
-

@@ -36,7 +36,7 @@ from pipetopo.mapping.map_exits import PipeEnd, judge_node_exits, pipe_ends
 from pipetopo.mapping.observe import VisitObservation
 
 MAP_FORMAT = "pipetopo.map/1"
-ExitHeadings = dict[tuple[int, int], float]   # (node id, exit index) -> heading (deg, map frame)
+ExitHeadings = dict[tuple[int, int], float]  # (node id, exit index) -> heading (deg, map frame)
 
 
 @dataclass(frozen=True)
@@ -217,16 +217,31 @@ class TopoMap:
         """The map as a networkx MultiGraph (edge key = pipe id; list attributes as tuples)."""
         graph = nx.MultiGraph(format=MAP_FORMAT, mission=self.mission, method=self.method)
         for node in self.nodes:
-            graph.add_node(node.id, kind=node.kind, exits_deg=node.exits_deg,
-                           exit_pipes=tuple(e.pipe for e in node.exits),
-                           exit_confidences=tuple(e.confidence for e in node.exits),
-                           exit_driven=tuple(e.driven for e in node.exits), x=node.x, y=node.y,
-                           visits=node.visits)
+            graph.add_node(
+                node.id,
+                kind=node.kind,
+                exits_deg=node.exits_deg,
+                exit_pipes=tuple(e.pipe for e in node.exits),
+                exit_confidences=tuple(e.confidence for e in node.exits),
+                exit_driven=tuple(e.driven for e in node.exits),
+                x=node.x,
+                y=node.y,
+                visits=node.visits,
+            )
         for edge in self.edges:
-            graph.add_edge(edge.source, edge.target, key=edge.id, id=edge.id, source=edge.source,
-                           target=edge.target, label=edge.label, length_m=edge.length_m,
-                           heading_source_deg=edge.heading_source_deg,
-                           heading_target_deg=edge.heading_target_deg, traversals=edge.traversals)
+            graph.add_edge(
+                edge.source,
+                edge.target,
+                key=edge.id,
+                id=edge.id,
+                source=edge.source,
+                target=edge.target,
+                label=edge.label,
+                length_m=edge.length_m,
+                heading_source_deg=edge.heading_source_deg,
+                heading_target_deg=edge.heading_target_deg,
+                traversals=edge.traversals,
+            )
         return graph
 
 
@@ -240,9 +255,14 @@ def _kind(exit_count: int, is_entry: bool) -> str:
     return "junction"
 
 
-def run(identification: Identification, observations: Sequence[VisitObservation], config: MapConfig,
-        identify_config: IdentifyConfig, mission: str = "",
-        exit_confidences: Sequence[Sequence[float]] | None = None) -> TopoMap:
+def run(
+    identification: Identification,
+    observations: Sequence[VisitObservation],
+    config: MapConfig,
+    identify_config: IdentifyConfig,
+    mission: str = "",
+    exit_confidences: Sequence[Sequence[float]] | None = None,
+) -> TopoMap:
     """Build the map of an identified mission.
 
     Parameters
@@ -272,10 +292,13 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
     """
     decisions = identification.decisions
     if len(decisions) != len(observations) or any(
-            d.visit != o.visit for d, o in zip(decisions, observations, strict=True)):
+        d.visit != o.visit for d, o in zip(decisions, observations, strict=True)
+    ):
         raise ValueError("identification and observations must cover the same visits in the same order")
-    if exit_confidences is not None and (len(exit_confidences) != len(observations) or any(
-            len(c) != len(o.exits_deg) for c, o in zip(exit_confidences, observations, strict=True))):
+    if exit_confidences is not None and (
+        len(exit_confidences) != len(observations)
+        or any(len(c) != len(o.exits_deg) for c, o in zip(exit_confidences, observations, strict=True))
+    ):
         raise ValueError("exit_confidences must give one confidence per exit of every visit")
     drift = estimate_drift(identification, observations, identify_config)
     node_states = {n.id: n for n in identification.nodes}
@@ -284,18 +307,45 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
     edge_name = {edge_id: f"P{edge_id + 1}" for edge_id in edge_states}
     first_node = decisions[0].node
     node_drift, exit_heading, frame = _exit_headings(identification, observations, drift)
-    edges, offsets = _map_edges(edge_states, sorted(node_states), exit_heading, node_drift, node_name,
-                                edge_name, config, identify_config)
-    ends = pipe_ends(edge_states, [(e.heading_source_deg, e.heading_target_deg) for e in edges],
-                     observations, decisions, drift)
+    edges, offsets = _map_edges(
+        edge_states,
+        sorted(node_states),
+        exit_heading,
+        node_drift,
+        node_name,
+        edge_name,
+        config,
+        identify_config,
+    )
+    ends = pipe_ends(
+        edge_states,
+        [(e.heading_source_deg, e.heading_target_deg) for e in edges],
+        observations,
+        decisions,
+        drift,
+    )
     explored_all = config.explored == "all" or (
-        config.explored == "auto" and len(decisions) > 1 and decisions[-1].node == first_node)
-    nodes, unexplored = _map_nodes(node_states, exit_heading, ends, node_name, edge_name, first_node,
-                                   observations, decisions, exit_confidences, config, explored_all)
+        config.explored == "auto" and len(decisions) > 1 and decisions[-1].node == first_node
+    )
+    nodes, unexplored = _map_nodes(
+        node_states,
+        exit_heading,
+        ends,
+        node_name,
+        edge_name,
+        first_node,
+        observations,
+        decisions,
+        exit_confidences,
+        config,
+        explored_all,
+    )
     edges = _edges_at_exits(edges, nodes)
     embedding = embed(len(nodes), offsets)
-    nodes = [replace(n, x=round(float(embedding.xy[i, 0]), 6), y=round(float(embedding.xy[i, 1]), 6))
-             for i, n in enumerate(nodes)]
+    nodes = [
+        replace(n, x=round(float(embedding.xy[i, 0]), 6), y=round(float(embedding.xy[i, 1]), 6))
+        for i, n in enumerate(nodes)
+    ]
     visits = _map_visits(observations, decisions, drift, frame, node_name)
     metric = any(e.length_count for e in edge_states.values())
     warnings = list(identification.warnings)
@@ -304,14 +354,27 @@ def run(identification: Identification, observations: Sequence[VisitObservation]
     open_bursts = [o for o in observations if not o.closes_circle]
     if open_bursts:
         weights = sorted({round(o.weight, 6) for o in open_bursts})
-        warnings.append(f"{len(open_bursts)} of {len(observations)} visits' bursts do not close the circle: "
-                        f"their exits weighed {', '.join(f'{w:g}' for w in weights)}")
-    return TopoMap(mission, identification.method, tuple(nodes), tuple(edges), tuple(visits), metric,
-                   tuple(float(v) for v in drift), embedding.residual_rms_m, tuple(warnings), unexplored)
+        warnings.append(
+            f"{len(open_bursts)} of {len(observations)} visits' bursts do not close the circle: "
+            f"their exits weighed {', '.join(f'{w:g}' for w in weights)}"
+        )
+    return TopoMap(
+        mission,
+        identification.method,
+        tuple(nodes),
+        tuple(edges),
+        tuple(visits),
+        metric,
+        tuple(float(v) for v in drift),
+        embedding.residual_rms_m,
+        tuple(warnings),
+        unexplored,
+    )
 
 
-def _exit_headings(identification: Identification, observations: Sequence[VisitObservation],
-                   drift: np.ndarray) -> tuple[dict[int, float], ExitHeadings, dict[int, float]]:
+def _exit_headings(
+    identification: Identification, observations: Sequence[VisitObservation], drift: np.ndarray
+) -> tuple[dict[int, float], ExitHeadings, dict[int, float]]:
     """Per node its drift (deg), per (node, exit) its heading (deg, map frame), per node its frame
     rotation (deg; 0 with an IMU)."""
     decisions = identification.decisions
@@ -320,7 +383,7 @@ def _exit_headings(identification: Identification, observations: Sequence[VisitO
     first_node = decisions[0].node
     # Per node exit: the drift-corrected headings of every visit that saw it.
     exit_samples: dict[tuple[int, int], list[float]] = {}
-    exit_weights: dict[tuple[int, int], list[float]] = {}   # each sample's burst weight
+    exit_weights: dict[tuple[int, int], list[float]] = {}  # each sample's burst weight
     for o, d, e_k in zip(observations, decisions, drift, strict=True):
         base = d.rotation_deg if not o.has_imu else d.drift_deg
         for i, node_exit in enumerate(d.exit_of):
@@ -343,8 +406,10 @@ def _exit_headings(identification: Identification, observations: Sequence[VisitO
             if weights is not None and all(w == 1.0 for w in weights):
                 weights = None
             exit_heading[(node_id, k)] = (
-                wrap360(circular_mean_deg(samples, weights, min_resultant=0.0) or 0.0) if samples
-                else wrap360(heading - node_drift[node_id]))
+                wrap360(circular_mean_deg(samples, weights, min_resultant=0.0) or 0.0)
+                if samples
+                else wrap360(heading - node_drift[node_id])
+            )
     frame = {node_id: 0.0 for node_id in node_states}
     if not any(o.has_imu for o in observations):
         # Without an IMU each node's headings are in the frame of its first visit; the pipes
@@ -354,11 +419,19 @@ def _exit_headings(identification: Identification, observations: Sequence[VisitO
     return node_drift, exit_heading, frame
 
 
-def _map_nodes(node_states: dict[int, NodeState], exit_heading: dict[tuple[int, int], float],
-               ends: dict[int, list[PipeEnd]], node_name: dict[int, str], edge_name: dict[int, str],
-               first_node: int, observations: Sequence[VisitObservation], decisions: Sequence[VisitDecision],
-               confidences: Sequence[Sequence[float]] | None, config: MapConfig,
-               explored_all: bool) -> tuple[list[MapNode], tuple[tuple[str, float, float], ...]]:
+def _map_nodes(
+    node_states: dict[int, NodeState],
+    exit_heading: dict[tuple[int, int], float],
+    ends: dict[int, list[PipeEnd]],
+    node_name: dict[int, str],
+    edge_name: dict[int, str],
+    first_node: int,
+    observations: Sequence[VisitObservation],
+    decisions: Sequence[VisitDecision],
+    confidences: Sequence[Sequence[float]] | None,
+    config: MapConfig,
+    explored_all: bool,
+) -> tuple[list[MapNode], tuple[tuple[str, float, float], ...]]:
     """The map's nodes with their exits judged (positions still 0: the embedding sets them),
     and the unexplored exits (node id, heading deg, confidence)."""
     nodes: list[MapNode] = []
@@ -366,16 +439,44 @@ def _map_nodes(node_states: dict[int, NodeState], exit_heading: dict[tuple[int, 
     for node_id in sorted(node_states):
         state = node_states[node_id]
         headings = {k: exit_heading[(node_id, k)] for k in range(len(state.exit_cos))}
-        judged = judge_node_exits(state, headings, ends.get(node_id, []), observations, decisions,
-                                  confidences, config.pipe_exit_tolerance_deg,
-                                  config.split_min_separation_deg, config.exit_min_confidence,
-                                  not explored_all)
-        made = [(j.counted, MapExit(j.heading_deg, None if j.edge is None else edge_name[j.edge], j.seen,
-                                    j.confidence, j.driven)) for j in judged]
+        judged = judge_node_exits(
+            state,
+            headings,
+            ends.get(node_id, []),
+            observations,
+            decisions,
+            confidences,
+            config.pipe_exit_tolerance_deg,
+            config.split_min_separation_deg,
+            config.exit_min_confidence,
+            not explored_all,
+        )
+        made = [
+            (
+                j.counted,
+                MapExit(
+                    j.heading_deg,
+                    None if j.edge is None else edge_name[j.edge],
+                    j.seen,
+                    j.confidence,
+                    j.driven,
+                ),
+            )
+            for j in judged
+        ]
         kept = tuple(e for counted, e in made if counted)
         uncounted = tuple(e for counted, e in made if not counted)
-        nodes.append(MapNode(node_name[node_id], _kind(len(kept), node_id == first_node), kept, 0.0, 0.0,
-                             tuple(observations[v].visit for v in state.visits), uncounted))
+        nodes.append(
+            MapNode(
+                node_name[node_id],
+                _kind(len(kept), node_id == first_node),
+                kept,
+                0.0,
+                0.0,
+                tuple(observations[v].visit for v in state.visits),
+                uncounted,
+            )
+        )
         unexplored += [(node_name[node_id], j.heading_deg, j.confidence) for j in judged if j.unexplored]
     return nodes, tuple(unexplored)
 
@@ -388,15 +489,26 @@ def _edges_at_exits(edges: Sequence[MapEdge], nodes: Sequence[MapNode]) -> list[
         if e.source == e.target:
             result.append(e)
             continue
-        result.append(replace(e, heading_source_deg=at.get((e.source, e.id), e.heading_source_deg),
-                              heading_target_deg=at.get((e.target, e.id), e.heading_target_deg)))
+        result.append(
+            replace(
+                e,
+                heading_source_deg=at.get((e.source, e.id), e.heading_source_deg),
+                heading_target_deg=at.get((e.target, e.id), e.heading_target_deg),
+            )
+        )
     return result
 
 
-def _map_edges(edge_states: dict[int, EdgeState], node_ids: list[int],
-               exit_heading: dict[tuple[int, int], float], node_drift: dict[int, float],
-               node_name: dict[int, str], edge_name: dict[int, str], config: MapConfig,
-               identify_config: IdentifyConfig) -> tuple[list[MapEdge], list[Offset]]:
+def _map_edges(
+    edge_states: dict[int, EdgeState],
+    node_ids: list[int],
+    exit_heading: dict[tuple[int, int], float],
+    node_drift: dict[int, float],
+    node_name: dict[int, str],
+    edge_name: dict[int, str],
+    config: MapConfig,
+    identify_config: IdentifyConfig,
+) -> tuple[list[MapEdge], list[Offset]]:
     """The map's pipes, and each pipe's offset between its ends for the embedding (m)."""
     edges: list[MapEdge] = []
     offsets: list[Offset] = []
@@ -421,8 +533,18 @@ def _map_edges(edge_states: dict[int, EdgeState], node_ids: list[int],
         if math.isnan(h_target):
             h_target = wrap360(h_source + 180.0)
         length = e.length_m
-        edges.append(MapEdge(edge_name[edge_id], node_name[e.source], node_name[e.target], edge_id + 1,
-                             length, h_source, h_target, e.traversals))
+        edges.append(
+            MapEdge(
+                edge_name[edge_id],
+                node_name[e.source],
+                node_name[e.target],
+                edge_id + 1,
+                length,
+                h_source,
+                h_target,
+                e.traversals,
+            )
+        )
         if e.source == e.target:
             continue
         if e.displacement_count:
@@ -439,8 +561,13 @@ def _map_edges(edge_states: dict[int, EdgeState], node_ids: list[int],
     return edges, offsets
 
 
-def _map_visits(observations: Sequence[VisitObservation], decisions: Sequence[VisitDecision],
-                drift: np.ndarray, frame: dict[int, float], node_name: dict[int, str]) -> list[MapVisit]:
+def _map_visits(
+    observations: Sequence[VisitObservation],
+    decisions: Sequence[VisitDecision],
+    drift: np.ndarray,
+    frame: dict[int, float],
+    node_name: dict[int, str],
+) -> list[MapVisit]:
     """Every visit's record: its node, decision, and exits and heading in the map frame."""
     visits: list[MapVisit] = []
     for o, d, e_k in zip(observations, decisions, drift, strict=True):
@@ -449,6 +576,17 @@ def _map_visits(observations: Sequence[VisitObservation], decisions: Sequence[Vi
             heading = wrap360(o.heading_deg + d.drift_deg - e_k) if o.heading_deg is not None else None
         else:
             exits, heading = tuple(wrap360(e + frame[d.node]) for e in d.exits_deg), None
-        visits.append(MapVisit(o.visit, node_name[d.node], d.decision, d.similarity, heading, exits,
-                               d.evidence, o.weight, o.closes_circle))
+        visits.append(
+            MapVisit(
+                o.visit,
+                node_name[d.node],
+                d.decision,
+                d.similarity,
+                heading,
+                exits,
+                d.evidence,
+                o.weight,
+                o.closes_circle,
+            )
+        )
     return visits

@@ -73,8 +73,14 @@ class DescriptorStore:
         valid = np.ascontiguousarray(descriptor.values[mask], dtype=np.float64)
         record = valid.tobytes() + np.packbits(mask, axis=None).tobytes()
         os.pwrite(self._file.fileno(), record, self._end)
-        stored = StoredDescriptor(self, self._end, int(valid.size), tuple(descriptor.values.shape),
-                                  descriptor.heading_left_deg, descriptor.px_per_deg)
+        stored = StoredDescriptor(
+            self,
+            self._end,
+            int(valid.size),
+            tuple(descriptor.values.shape),
+            descriptor.heading_left_deg,
+            descriptor.px_per_deg,
+        )
         self._end += len(record)
         self.count += 1
         return stored

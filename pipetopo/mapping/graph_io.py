@@ -27,8 +27,16 @@ from pipetopo.mapping.build_map import MAP_FORMAT, MapExit, TopoMap
 
 LIST_NODE_ATTRIBUTES = ("exits_deg", "exit_pipes", "visits", "exits", "uncounted_exits")
 NODE_KEYS = ("id", "kind", "exits_deg", "x", "y", "visits")
-EDGE_KEYS = ("id", "source", "target", "label", "length_m", "heading_source_deg", "heading_target_deg",
-             "traversals")
+EDGE_KEYS = (
+    "id",
+    "source",
+    "target",
+    "label",
+    "length_m",
+    "heading_source_deg",
+    "heading_target_deg",
+    "traversals",
+)
 VISIT_KEYS = ("visit", "node", "decision", "similarity", "heading_deg", "exits_deg")
 DIGITS = 6
 
@@ -52,15 +60,25 @@ def _plain(value: Any) -> Any:
 
 def exit_records(exits: Sequence[MapExit]) -> list[dict[str, Any]]:
     """A node's exits as map.json gives them (contract section 4; ``seen`` is an extra key)."""
-    return [{"heading_deg": _round(e.heading_deg), "pipe": e.pipe, "confidence": _round(e.confidence),
-             "driven": bool(e.driven), "seen": e.seen} for e in exits]
+    return [
+        {
+            "heading_deg": _round(e.heading_deg),
+            "pipe": e.pipe,
+            "confidence": _round(e.confidence),
+            "driven": bool(e.driven),
+            "seen": e.seen,
+        }
+        for e in exits
+    ]
 
 
 def unexplored_records(topomap: TopoMap) -> list[dict[str, Any]]:
     """map.json ``unexplored_exits``: exits detected confidently but never driven, in node then
     heading order."""
-    return [{"node": node, "heading_deg": _round(heading), "confidence": _round(confidence)}
-            for node, heading, confidence in topomap.unexplored_exits]
+    return [
+        {"node": node, "heading_deg": _round(heading), "confidence": _round(confidence)}
+        for node, heading, confidence in topomap.unexplored_exits
+    ]
 
 
 def map_to_dict(topomap: TopoMap, config: dict[str, Any]) -> dict[str, Any]:
@@ -79,12 +97,16 @@ def map_to_dict(topomap: TopoMap, config: dict[str, Any]) -> dict[str, Any]:
         "method": topomap.method,
         "metric": topomap.metric,
         "frame": "mission: x along the robot's heading at the mission start, metres, headings in "
-                 "degrees counter-clockwise",
+        "degrees counter-clockwise",
         "config": config,
         "nodes": [
             {
-                "id": n.id, "kind": n.kind, "exits_deg": [_round(h) for h in n.exits_deg],
-                "x": _round(n.x), "y": _round(n.y), "visits": list(n.visits),
+                "id": n.id,
+                "kind": n.kind,
+                "exits_deg": [_round(h) for h in n.exits_deg],
+                "x": _round(n.x),
+                "y": _round(n.y),
+                "visits": list(n.visits),
                 "exits": exit_records(n.exits),
                 # Detections that do not count as exits (wall marks): kept so a reader can see why.
                 **({"uncounted_exits": exit_records(n.uncounted_exits)} if n.uncounted_exits else {}),
@@ -93,21 +115,33 @@ def map_to_dict(topomap: TopoMap, config: dict[str, Any]) -> dict[str, Any]:
         ],
         "edges": [
             {
-                "id": e.id, "source": e.source, "target": e.target, "label": e.label,
-                "length_m": _round(e.length_m), "heading_source_deg": _round(e.heading_source_deg),
-                "heading_target_deg": _round(e.heading_target_deg), "traversals": e.traversals,
+                "id": e.id,
+                "source": e.source,
+                "target": e.target,
+                "label": e.label,
+                "length_m": _round(e.length_m),
+                "heading_source_deg": _round(e.heading_source_deg),
+                "heading_target_deg": _round(e.heading_target_deg),
+                "traversals": e.traversals,
             }
             for e in topomap.edges
         ],
         "visits": [
             {
-                "visit": v.visit, "node": v.node, "decision": v.decision, "similarity": _round(v.similarity),
-                "heading_deg": _round(v.heading_deg), "exits_deg": [_round(h) for h in v.exits_deg],
+                "visit": v.visit,
+                "node": v.node,
+                "decision": v.decision,
+                "similarity": _round(v.similarity),
+                "heading_deg": _round(v.heading_deg),
+                "exits_deg": [_round(h) for h in v.exits_deg],
                 "drift_deg": _round(topomap.drift_deg[k]) if k < len(topomap.drift_deg) else None,
                 "evidence": _plain(v.evidence),
                 # Only where the burst is not fully trusted: maps of good missions stay unchanged.
-                **({"weight": _round(v.weight), "closes_circle": v.closes_circle}
-                   if v.weight != 1.0 or not v.closes_circle else {}),
+                **(
+                    {"weight": _round(v.weight), "closes_circle": v.closes_circle}
+                    if v.weight != 1.0 or not v.closes_circle
+                    else {}
+                ),
             }
             for k, v in enumerate(topomap.visits)
         ],
@@ -120,19 +154,35 @@ def map_to_dict(topomap: TopoMap, config: dict[str, Any]) -> dict[str, Any]:
 def graphml_text(topomap: TopoMap) -> str:
     """map.graphml: the map as GraphML (list attributes as JSON strings, None left out)."""
     graph = nx.MultiGraph()
-    graph.graph.update({"format": MAP_FORMAT, "mission": topomap.mission, "method": topomap.method,
-                        "unexplored_exits": json.dumps(unexplored_records(topomap))})
+    graph.graph.update(
+        {
+            "format": MAP_FORMAT,
+            "mission": topomap.mission,
+            "method": topomap.method,
+            "unexplored_exits": json.dumps(unexplored_records(topomap)),
+        }
+    )
     for n in topomap.nodes:
-        graph.add_node(n.id, kind=n.kind, x=_round(n.x), y=_round(n.y),
-                       exits_deg=json.dumps([_round(h) for h in n.exits_deg]),
-                       exit_pipes=json.dumps([e.pipe for e in n.exits]), visits=json.dumps(list(n.visits)),
-                       exits=json.dumps(exit_records(n.exits)),
-                       uncounted_exits=json.dumps(exit_records(n.uncounted_exits)))
+        graph.add_node(
+            n.id,
+            kind=n.kind,
+            x=_round(n.x),
+            y=_round(n.y),
+            exits_deg=json.dumps([_round(h) for h in n.exits_deg]),
+            exit_pipes=json.dumps([e.pipe for e in n.exits]),
+            visits=json.dumps(list(n.visits)),
+            exits=json.dumps(exit_records(n.exits)),
+            uncounted_exits=json.dumps(exit_records(n.uncounted_exits)),
+        )
     for e in topomap.edges:
         attributes: dict[str, Any] = {
-            "id": e.id, "source": e.source, "target": e.target, "label": e.label,
+            "id": e.id,
+            "source": e.source,
+            "target": e.target,
+            "label": e.label,
             "heading_source_deg": _round(e.heading_source_deg),
-            "heading_target_deg": _round(e.heading_target_deg), "traversals": e.traversals,
+            "heading_target_deg": _round(e.heading_target_deg),
+            "traversals": e.traversals,
         }
         if e.length_m is not None:
             attributes["length_m"] = _round(e.length_m)
@@ -145,7 +195,9 @@ def graphml_text(topomap: TopoMap) -> str:
 # map.geojson says its frame in the file (a foreign member, RFC 7946 section 6.1): GIS tools
 # take a GeoJSON without one for WGS84 lon/lat, which these coordinates are not.
 MISSION_FRAME = {
-    "name": "mission", "units": "m", "geographic": False,
+    "name": "mission",
+    "units": "m",
+    "geographic": False,
     "description": "x, y in metres of the mission frame (x along the robot's heading at the mission "
     "start, headings counter-clockwise), not WGS84 longitude/latitude; for GIS use "
     "map.survey.geojson or map.survey.wgs84.geojson written by `pipetopo evaluate`",
@@ -157,29 +209,58 @@ def geojson_dict(topomap: TopoMap) -> dict[str, Any]:
     position = {n.id: [_round(n.x), _round(n.y)] for n in topomap.nodes}
     features: list[dict[str, Any]] = []
     for n in topomap.nodes:
-        features.append({
-            "type": "Feature", "id": n.id,
-            "geometry": {"type": "Point", "coordinates": position[n.id]},
-            "properties": {"id": n.id, "kind": n.kind, "exits_deg": [_round(h) for h in n.exits_deg],
-                           "exit_pipes": [e.pipe for e in n.exits], "visits": list(n.visits),
-                           "exits": exit_records(n.exits),
-                           "uncounted_exits": exit_records(n.uncounted_exits)},
-        })
+        features.append(
+            {
+                "type": "Feature",
+                "id": n.id,
+                "geometry": {"type": "Point", "coordinates": position[n.id]},
+                "properties": {
+                    "id": n.id,
+                    "kind": n.kind,
+                    "exits_deg": [_round(h) for h in n.exits_deg],
+                    "exit_pipes": [e.pipe for e in n.exits],
+                    "visits": list(n.visits),
+                    "exits": exit_records(n.exits),
+                    "uncounted_exits": exit_records(n.uncounted_exits),
+                },
+            }
+        )
     for e in topomap.edges:
-        features.append({
-            "type": "Feature", "id": e.id,
-            "geometry": {"type": "LineString", "coordinates": [position[e.source], position[e.target]]},
-            "properties": {"id": e.id, "from": e.source, "to": e.target, "source": e.source,
-                           "target": e.target, "label": e.label, "length_m": _round(e.length_m),
-                           "heading_source_deg": _round(e.heading_source_deg),
-                           "heading_target_deg": _round(e.heading_target_deg), "traversals": e.traversals},
-        })
-    return {"type": "FeatureCollection", "name": topomap.mission or "map", "frame": MISSION_FRAME,
-            "unexplored_exits": unexplored_records(topomap), "features": features}
+        features.append(
+            {
+                "type": "Feature",
+                "id": e.id,
+                "geometry": {"type": "LineString", "coordinates": [position[e.source], position[e.target]]},
+                "properties": {
+                    "id": e.id,
+                    "from": e.source,
+                    "to": e.target,
+                    "source": e.source,
+                    "target": e.target,
+                    "label": e.label,
+                    "length_m": _round(e.length_m),
+                    "heading_source_deg": _round(e.heading_source_deg),
+                    "heading_target_deg": _round(e.heading_target_deg),
+                    "traversals": e.traversals,
+                },
+            }
+        )
+    return {
+        "type": "FeatureCollection",
+        "name": topomap.mission or "map",
+        "frame": MISSION_FRAME,
+        "unexplored_exits": unexplored_records(topomap),
+        "features": features,
+    }
 
 
-def write_map(out: OutputFolder, topomap: TopoMap, config: dict[str, Any], png: bytes | None = None,
-              svg: bytes | None = None) -> None:
+def write_map(
+    out: OutputFolder,
+    topomap: TopoMap,
+    config: dict[str, Any],
+    png: bytes | None = None,
+    svg: bytes | None = None,
+) -> None:
     """Write map.graphml, map.geojson, map.png and map.svg (if given) and map.json, each atomically.
 
     Every content is made before anything is written, and map.json goes last, so a failure
@@ -293,15 +374,18 @@ def map_doc_from_graphml(path: str | Path) -> dict[str, Any]:
         visits = data.get("visits", [])
         if not isinstance(exits, list) or not isinstance(visits, list):
             raise MapError(f"node {node_id}: exits_deg and visits must be JSON lists", path)
-        nodes.append({
-            "id": str(node_id), "kind": str(data.get("kind", "junction")),
-            "exits_deg": [_graphml_number(h, f"node {node_id} exits_deg", path) for h in exits],
-            "x": _graphml_number(data.get("x"), f"node {node_id} x", path),
-            "y": _graphml_number(data.get("y"), f"node {node_id} y", path),
-            "visits": [str(v) for v in visits],
-            # Maps before issue 16 have no exit records in GraphML: leave the key out then.
-            **({"exits": data["exits"]} if isinstance(data.get("exits"), list) else {}),
-        })
+        nodes.append(
+            {
+                "id": str(node_id),
+                "kind": str(data.get("kind", "junction")),
+                "exits_deg": [_graphml_number(h, f"node {node_id} exits_deg", path) for h in exits],
+                "x": _graphml_number(data.get("x"), f"node {node_id} x", path),
+                "y": _graphml_number(data.get("y"), f"node {node_id} y", path),
+                "visits": [str(v) for v in visits],
+                # Maps before issue 16 have no exit records in GraphML: leave the key out then.
+                **({"exits": data["exits"]} if isinstance(data.get("exits"), list) else {}),
+            }
+        )
         for visit in visits:
             owner[str(visit)] = str(node_id)
     edges = []
@@ -309,20 +393,44 @@ def map_doc_from_graphml(path: str | Path) -> dict[str, Any]:
         # The edge's own source/target say the direction first driven; the graph's may be swapped.
         first = str(data.get("source", source))
         other = str(data.get("target", target if first == str(source) else source))
-        number = {k: _graphml_number(data.get(k), f"edge {key} {k}", path)
-                  for k in ("length_m", "heading_source_deg", "heading_target_deg")}
-        edges.append({"id": str(data.get("id", key)), "source": first, "target": other,
-                      "label": data.get("label"), **number, "traversals": data.get("traversals", 1)})
+        number = {
+            k: _graphml_number(data.get(k), f"edge {key} {k}", path)
+            for k in ("length_m", "heading_source_deg", "heading_target_deg")
+        }
+        edges.append(
+            {
+                "id": str(data.get("id", key)),
+                "source": first,
+                "target": other,
+                "label": data.get("label"),
+                **number,
+                "traversals": data.get("traversals", 1),
+            }
+        )
     seen: set[str] = set()
     visits = []
     for visit in sorted(owner):
         node = owner[visit]
-        visits.append({"visit": visit, "node": node, "decision": "known" if node in seen else "new",
-                       "similarity": None, "heading_deg": None, "exits_deg": []})
+        visits.append(
+            {
+                "visit": visit,
+                "node": node,
+                "decision": "known" if node in seen else "new",
+                "similarity": None,
+                "heading_deg": None,
+                "exits_deg": [],
+            }
+        )
         seen.add(node)
-    doc = {"format": MAP_FORMAT, "mission": str(graph.graph.get("mission", path.parent.name)),
-           "method": graph.graph.get("method"), "metric": True, "nodes": nodes, "edges": edges,
-           "visits": visits}
+    doc = {
+        "format": MAP_FORMAT,
+        "mission": str(graph.graph.get("mission", path.parent.name)),
+        "method": graph.graph.get("method"),
+        "metric": True,
+        "nodes": nodes,
+        "edges": edges,
+        "visits": visits,
+    }
     unexplored = graph.graph.get("unexplored_exits")
     if isinstance(unexplored, str):
         try:

@@ -23,8 +23,9 @@ from pipetopo.mapping.observe import VisitObservation
 __all__ = ["align_node_frames", "estimate_drift"]
 
 
-def estimate_drift(identification: Identification, observations: Sequence[VisitObservation],
-                   config: IdentifyConfig) -> np.ndarray:
+def estimate_drift(
+    identification: Identification, observations: Sequence[VisitObservation], config: IdentifyConfig
+) -> np.ndarray:
     """Heading drift left after identification's online correction, per visit (deg).
 
     Unknowns: the drift e_k of every visit (e_0 = 0). Each pair of consecutive visits (j, k) of
@@ -40,10 +41,12 @@ def estimate_drift(identification: Identification, observations: Sequence[VisitO
     decisions = identification.decisions
     if n < 2 or not all(o.has_imu for o in observations):
         return np.zeros(n)
-    corrected = [tuple(wrap360(e + d.drift_deg) for e in o.exits_deg)
-                 for o, d in zip(observations, decisions, strict=True)]
+    corrected = [
+        tuple(wrap360(e + d.drift_deg) for e in o.exits_deg)
+        for o, d in zip(observations, decisions, strict=True)
+    ]
     times = [o.time_s for o in observations]
-    rows: list[tuple[int, int, float, float]] = []    # (k, j, value, sigma): e_k - e_j = value
+    rows: list[tuple[int, int, float, float]] = []  # (k, j, value, sigma): e_k - e_j = value
     for k in range(1, n):
         dt = (times[k] - times[k - 1]) if times[k] is not None and times[k - 1] is not None else 60.0
         sigma = math.sqrt(config.drift_walk_deg_per_sqrt_s**2 * max(dt, 1e-3) + 1e-4)
@@ -77,8 +80,9 @@ def estimate_drift(identification: Identification, observations: Sequence[VisitO
     return drift - drift[0]
 
 
-def align_node_frames(node_ids: Sequence[int], edges: Sequence[EdgeState],
-                      exit_heading: dict[tuple[int, int], float], root: int) -> dict[int, float]:
+def align_node_frames(
+    node_ids: Sequence[int], edges: Sequence[EdgeState], exit_heading: dict[tuple[int, int], float], root: int
+) -> dict[int, float]:
     """Rotation (deg) of each node's heading frame into the root node's, from the pipes.
 
     A pipe leaves its source by one exit and enters its target by another; in one frame the

@@ -50,7 +50,6 @@ from pipetopo.mapping.observe import VisitObservation
 __all__ = ["JudgedExit", "PipeEnd", "driven_headings", "judge_node_exits", "pipe_ends"]
 
 
-
 @dataclass(frozen=True)
 class JudgedExit:
     """One exit of a node as the map judges it.
@@ -114,8 +113,12 @@ class PipeEnd:
         return self.driven_deg if self.driven_deg is not None else self.fallback_deg
 
 
-def driven_headings(observations: Sequence[VisitObservation], decisions: Sequence[VisitDecision],
-                    drift: np.ndarray, edges: dict[int, EdgeState]) -> dict[tuple[int, str], float]:
+def driven_headings(
+    observations: Sequence[VisitObservation],
+    decisions: Sequence[VisitDecision],
+    drift: np.ndarray,
+    edges: dict[int, EdgeState],
+) -> dict[tuple[int, str], float]:
     """Per (edge id, ``"source"``/``"target"``) the mean heading the pipe leaves that end by (deg).
 
     Every traversal gives the travel heading on leaving one node (the pipe leaves that node so)
@@ -136,17 +139,24 @@ def driven_headings(observations: Sequence[VisitObservation], decisions: Sequenc
         near, far = ("source", "target") if a == edge.source else ("target", "source")
         if o.leave_heading_deg is not None:
             samples.setdefault((d.edge, near), []).append(
-                wrap360(o.leave_heading_deg + d.drift_deg - float(drift[k - 1])))
+                wrap360(o.leave_heading_deg + d.drift_deg - float(drift[k - 1]))
+            )
         if o.arrive_heading_deg is not None:
             samples.setdefault((d.edge, far), []).append(
-                wrap360(o.arrive_heading_deg + 180.0 + d.drift_deg - float(drift[k])))
-    return {key: wrap360(circular_mean_deg(values, min_resultant=0.0) or 0.0)
-            for key, values in samples.items()}
+                wrap360(o.arrive_heading_deg + 180.0 + d.drift_deg - float(drift[k]))
+            )
+    return {
+        key: wrap360(circular_mean_deg(values, min_resultant=0.0) or 0.0) for key, values in samples.items()
+    }
 
 
-def pipe_ends(edges: dict[int, EdgeState], fallback_deg: Sequence[tuple[float, float]],
-              observations: Sequence[VisitObservation], decisions: Sequence[VisitDecision],
-              drift: np.ndarray) -> dict[int, list[PipeEnd]]:
+def pipe_ends(
+    edges: dict[int, EdgeState],
+    fallback_deg: Sequence[tuple[float, float]],
+    observations: Sequence[VisitObservation],
+    decisions: Sequence[VisitDecision],
+    drift: np.ndarray,
+) -> dict[int, list[PipeEnd]]:
     """Per node id, the ends of the pipes that meet there (a pipe from a node to itself twice).
 
     ``fallback_deg`` gives, per edge in id order, the heading the map's pipe record has at its
@@ -156,10 +166,13 @@ def pipe_ends(edges: dict[int, EdgeState], fallback_deg: Sequence[tuple[float, f
     ends: dict[int, list[PipeEnd]] = {}
     for edge_id, (at_source, at_target) in zip(sorted(edges), fallback_deg, strict=True):
         e = edges[edge_id]
-        for end, node, exit_index, fallback in (("source", e.source, e.source_exit, at_source),
-                                                ("target", e.target, e.target_exit, at_target)):
+        for end, node, exit_index, fallback in (
+            ("source", e.source, e.source_exit, at_source),
+            ("target", e.target, e.target_exit, at_target),
+        ):
             ends.setdefault(node, []).append(
-                PipeEnd(edge_id, node, exit_index, driven.get((edge_id, end)), fallback))
+                PipeEnd(edge_id, node, exit_index, driven.get((edge_id, end)), fallback)
+            )
     return ends
 
 
@@ -167,9 +180,12 @@ def _gap(a: float, b: float) -> float:
     return abs(wrap180(a - b))
 
 
-def _confidences(state: NodeState, observations: Sequence[VisitObservation],
-                 decisions: Sequence[VisitDecision],
-                 confidences: Sequence[Sequence[float]] | None) -> list[float]:
+def _confidences(
+    state: NodeState,
+    observations: Sequence[VisitObservation],
+    decisions: Sequence[VisitDecision],
+    confidences: Sequence[Sequence[float]] | None,
+) -> list[float]:
     """Per node exit, its detection confidence over the node's visits (module docstring)."""
     total = [0.0] * len(state.exit_cos)
     weight_sum = 0.0
@@ -187,8 +203,9 @@ def _confidences(state: NodeState, observations: Sequence[VisitObservation],
     return [min(t / weight_sum, 1.0) for t in total]
 
 
-def _driven_clusters(ends: Sequence[PipeEnd], heading: dict[int, float],
-                     min_separation_deg: float) -> list[list[tuple[float, PipeEnd]]]:
+def _driven_clusters(
+    ends: Sequence[PipeEnd], heading: dict[int, float], min_separation_deg: float
+) -> list[list[tuple[float, PipeEnd]]]:
     """The node's pipe ends grouped into exits: each end at the heading it was driven at (else
     the heading of the exit identification tied it to), neighbours closer than the separation
     in one group (one pipe mapped twice, or one pipe's headings spread by noise)."""
@@ -213,24 +230,42 @@ def _driven_clusters(ends: Sequence[PipeEnd], heading: dict[int, float],
     return groups
 
 
-def _detected_for(group: list[tuple[float, PipeEnd]], centre: float, state: NodeState,
-                  heading: dict[int, float], tolerance_deg: float) -> int | None:
+def _detected_for(
+    group: list[tuple[float, PipeEnd]],
+    centre: float,
+    state: NodeState,
+    heading: dict[int, float],
+    tolerance_deg: float,
+) -> int | None:
     """The detected exit a group of pipe ends goes through: the one identification tied most of
     them to, else the nearest detected (seen) exit within the tolerance, or None."""
-    tied = [end.exit_index for _, end in group
-            if end.exit_index in heading and state.exit_seen[end.exit_index] > 0]
+    tied = [
+        end.exit_index
+        for _, end in group
+        if end.exit_index in heading and state.exit_seen[end.exit_index] > 0
+    ]
     if tied:
         return max(sorted(set(tied)), key=tied.count)
-    near = sorted((_gap(heading[k], centre), k) for k in heading
-                  if state.exit_seen[k] > 0 and _gap(heading[k], centre) <= tolerance_deg)
+    near = sorted(
+        (_gap(heading[k], centre), k)
+        for k in heading
+        if state.exit_seen[k] > 0 and _gap(heading[k], centre) <= tolerance_deg
+    )
     return near[0][1] if near else None
 
 
-def judge_node_exits(state: NodeState, heading: dict[int, float], ends: Sequence[PipeEnd],
-                     observations: Sequence[VisitObservation], decisions: Sequence[VisitDecision],
-                     confidences: Sequence[Sequence[float]] | None, tolerance_deg: float,
-                     split_min_separation_deg: float, min_confidence: float,
-                     count_undriven: bool = True) -> list[JudgedExit]:
+def judge_node_exits(
+    state: NodeState,
+    heading: dict[int, float],
+    ends: Sequence[PipeEnd],
+    observations: Sequence[VisitObservation],
+    decisions: Sequence[VisitDecision],
+    confidences: Sequence[Sequence[float]] | None,
+    tolerance_deg: float,
+    split_min_separation_deg: float,
+    min_confidence: float,
+    count_undriven: bool = True,
+) -> list[JudgedExit]:
     """The exits of one node, sorted by heading (then pipe).
 
     Parameters
@@ -256,8 +291,9 @@ def judge_node_exits(state: NodeState, heading: dict[int, float], ends: Sequence
     confidence = _confidences(state, observations, decisions, confidences)
     groups = _driven_clusters(ends, heading, split_min_separation_deg)
     centres = [wrap360(circular_mean_deg([h for h, _ in g], min_resultant=0.0) or 0.0) for g in groups]
-    through = [_detected_for(g, c, state, heading, tolerance_deg)
-               for g, c in zip(groups, centres, strict=True)]
+    through = [
+        _detected_for(g, c, state, heading, tolerance_deg) for g, c in zip(groups, centres, strict=True)
+    ]
     judged: list[JudgedExit] = []
     for group, centre, k in zip(groups, centres, through, strict=True):
         edge = min(end.edge for _, end in group)
@@ -272,7 +308,16 @@ def judge_node_exits(state: NodeState, heading: dict[int, float], ends: Sequence
             continue
         absorbed = any(_gap(heading[k], c) <= tolerance_deg for c in centres)
         confident = confidence[k] >= min_confidence and not absorbed and state.exit_seen[k] > 0
-        judged.append(JudgedExit(heading[k], None, state.exit_seen[k], round(confidence[k], 6), False,
-                                 confident and count_undriven, confident))
+        judged.append(
+            JudgedExit(
+                heading[k],
+                None,
+                state.exit_seen[k],
+                round(confidence[k], 6),
+                False,
+                confident and count_undriven,
+                confident,
+            )
+        )
     judged.sort(key=lambda j: (j.heading_deg, -1 if j.edge is None else j.edge))
     return judged

@@ -69,8 +69,9 @@ class VisitAppearance:
     closes_circle: bool
 
 
-def describe_visit(panorama: Panorama, config: Config,
-                   store: DescriptorStore | None = None) -> VisitAppearance:
+def describe_visit(
+    panorama: Panorama, config: Config, store: DescriptorStore | None = None
+) -> VisitAppearance:
     """Reduce a panorama to what :func:`run` uses of it, as soon as it exists (issue 16).
 
     With a ``store`` the descriptor goes to disk there (the same result, memory flat in the
@@ -80,15 +81,25 @@ def describe_visit(panorama: Panorama, config: Config,
     mode = identify.method_named(config.identify.method).appearance_mode
     descriptor = None
     if panorama.valid.any():
-        descriptor = describe(panorama.image, panorama.valid, panorama.px_per_deg,
-                              panorama.heading_left_deg, config.identify, mode)
+        descriptor = describe(
+            panorama.image,
+            panorama.valid,
+            panorama.px_per_deg,
+            panorama.heading_left_deg,
+            config.identify,
+            mode,
+        )
         if store is not None:
             descriptor = store.add(descriptor)
     return VisitAppearance(descriptor, float(panorama.weight), bool(panorama.closes_circle))
 
 
-def run(mission: Mission, panoramas: Sequence[Panorama | VisitAppearance | None],
-        exits: Sequence[Exits | None], config: Config) -> MissionMap:
+def run(
+    mission: Mission,
+    panoramas: Sequence[Panorama | VisitAppearance | None],
+    exits: Sequence[Exits | None],
+    config: Config,
+) -> MissionMap:
     """Map a mission from its visits' panoramas and exits.
 
     Parameters
@@ -125,8 +136,9 @@ def run(mission: Mission, panoramas: Sequence[Panorama | VisitAppearance | None]
     timings["observe"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    reduced = [p if p is None or isinstance(p, VisitAppearance) else describe_visit(p, config)
-               for p in panoramas]
+    reduced = [
+        p if p is None or isinstance(p, VisitAppearance) else describe_visit(p, config) for p in panoramas
+    ]
     descriptors: list[Descriptor | StoredDescriptor | None] = []
     for visit, found in zip(mission.visits, reduced, strict=True):
         if found is not None and found.descriptor is None:
@@ -139,7 +151,8 @@ def run(mission: Mission, panoramas: Sequence[Panorama | VisitAppearance | None]
     # An open burst's exits count for less (issue 12): identification and the map weigh them.
     observations = tuple(
         replace(o, weight=p.weight, closes_circle=p.closes_circle) if p is not None else o
-        for o, p in zip(observations, reduced, strict=True))
+        for o, p in zip(observations, reduced, strict=True)
+    )
     timings["observe"] += time.perf_counter() - start
 
     start = time.perf_counter()
@@ -148,11 +161,18 @@ def run(mission: Mission, panoramas: Sequence[Panorama | VisitAppearance | None]
 
     start = time.perf_counter()
     # Each detection's confidence, in the observations' (sorted) exit order, for the map's judgement.
-    confidences = [() if found is None else tuple(c for _, c in sorted(
-        (float(e.heading_deg) % 360.0, float(e.confidence)) for e in found.exits)) for found in exits]
+    confidences = [
+        ()
+        if found is None
+        else tuple(
+            c for _, c in sorted((float(e.heading_deg) % 360.0, float(e.confidence)) for e in found.exits)
+        )
+        for found in exits
+    ]
     from pipetopo.mapping import build_map
 
-    topomap = build_map.run(identification, observations, config.map, config.identify, mission.name,
-                            confidences)
+    topomap = build_map.run(
+        identification, observations, config.map, config.identify, mission.name, confidences
+    )
     timings["build_map"] = time.perf_counter() - start
     return MissionMap(topomap, identification, observations, timings, tuple(warnings))

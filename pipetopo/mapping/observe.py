@@ -104,8 +104,9 @@ class Drive:
     arrive_heading_deg: float | None
 
 
-def held_heading_deg(imu: HeadingLog, t0: float, t1: float, bin_deg: float = 1.0,
-                     half_width_deg: float = 3.0) -> float | None:
+def held_heading_deg(
+    imu: HeadingLog, t0: float, t1: float, bin_deg: float = 1.0, half_width_deg: float = 3.0
+) -> float | None:
     """The heading the robot held longest between ``t0`` and ``t1`` (deg, IMU frame), or None.
 
     Without odometry the drive cannot be told from the turns in place at either end; but a
@@ -142,7 +143,10 @@ def held_heading_deg(imu: HeadingLog, t0: float, t1: float, bin_deg: float = 1.0
 
 
 def observe_motion(
-    imu: HeadingLog | None, odometry: OdometryLog | None, t0: float | None, t1: float | None,
+    imu: HeadingLog | None,
+    odometry: OdometryLog | None,
+    t0: float | None,
+    t1: float | None,
     window_m: float,
 ) -> Drive:
     """Dead-reckon the drive from time ``t0`` (end of a visit) to ``t1`` (start of the next).
@@ -194,8 +198,9 @@ def observe_motion(
     return Drive(total, (dx, dy), leave, arrive)
 
 
-def observe_mission(mission: Mission, exits: Sequence[Sequence[float] | None],
-                    config: IdentifyConfig) -> tuple[VisitObservation, ...]:
+def observe_mission(
+    mission: Mission, exits: Sequence[Sequence[float] | None], config: IdentifyConfig
+) -> tuple[VisitObservation, ...]:
     """The observation of every visit of a mission.
 
     Parameters
@@ -223,19 +228,29 @@ def observe_mission(mission: Mission, exits: Sequence[Sequence[float] | None],
     previous_end: float | None = None
     for visit, found in zip(mission.visits, exits, strict=True):
         heading = mission.visit_heading_deg(visit)
-        drive = observe_motion(mission.imu, mission.odometry, previous_end, visit.start_time,
-                               config.leave_window_m) if visit.index > 0 else Drive(None, None, None, None)
+        drive = (
+            observe_motion(
+                mission.imu, mission.odometry, previous_end, visit.start_time, config.leave_window_m
+            )
+            if visit.index > 0
+            else Drive(None, None, None, None)
+        )
         odometry = None
         if mission.odometry is not None and visit.start_time is not None:
             odometry = distance_at_m(mission.odometry, visit.start_time)
-        observations.append(VisitObservation(
-            visit=visit.name, index=visit.index,
-            exits_deg=tuple(sorted(float(h) % 360.0 for h in found)) if found is not None else (),
-            heading_deg=heading, time_s=visit.start_time,
-            distance_m=drive.distance_m if visit.index > 0 else None, odometry_m=odometry,
-            displacement_m=drive.displacement_m if heading is not None else None,
-            leave_heading_deg=drive.leave_heading_deg if heading is not None else None,
-            arrive_heading_deg=drive.arrive_heading_deg if heading is not None else None,
-        ))
+        observations.append(
+            VisitObservation(
+                visit=visit.name,
+                index=visit.index,
+                exits_deg=tuple(sorted(float(h) % 360.0 for h in found)) if found is not None else (),
+                heading_deg=heading,
+                time_s=visit.start_time,
+                distance_m=drive.distance_m if visit.index > 0 else None,
+                odometry_m=odometry,
+                displacement_m=drive.displacement_m if heading is not None else None,
+                leave_heading_deg=drive.leave_heading_deg if heading is not None else None,
+                arrive_heading_deg=drive.arrive_heading_deg if heading is not None else None,
+            )
+        )
         previous_end = visit.end_time
     return tuple(observations)

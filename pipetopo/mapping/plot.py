@@ -38,11 +38,36 @@ SVG_SALT = "pipetopo-map"  # svg.hashsalt: the ids inside map.svg stay the same 
 NODES_PER_CANVAS = 20  # nodes that fit the configured plot size; above it the canvas grows
 MAX_SIZE_IN = 40.0
 # Offsets (points) tried around a node for its id label, in order of preference.
-NODE_OFFSETS = ((9, 7), (-9, 7), (9, -7), (-9, -7), (0, 9), (0, -9), (12, 0), (-12, 0),
-                (13, 11), (-13, 11), (13, -11), (-13, -11))
+NODE_OFFSETS = (
+    (9, 7),
+    (-9, 7),
+    (9, -7),
+    (-9, -7),
+    (0, 9),
+    (0, -9),
+    (12, 0),
+    (-12, 0),
+    (13, 11),
+    (-13, 11),
+    (13, -11),
+    (-13, -11),
+)
 # Places (fraction along the pipe, perpendicular offset in points) tried for a pipe's label.
-PIPE_SPOTS = ((0.5, 0), (0.5, 7), (0.5, -7), (0.35, 0), (0.65, 0), (0.35, 7), (0.65, -7),
-              (0.35, -7), (0.65, 7), (0.5, 13), (0.5, -13), (0.25, 0), (0.75, 0))
+PIPE_SPOTS = (
+    (0.5, 0),
+    (0.5, 7),
+    (0.5, -7),
+    (0.35, 0),
+    (0.65, 0),
+    (0.35, 7),
+    (0.65, -7),
+    (0.35, -7),
+    (0.65, 7),
+    (0.5, 13),
+    (0.5, -13),
+    (0.25, 0),
+    (0.75, 0),
+)
 
 
 @dataclass(frozen=True)
@@ -83,8 +108,13 @@ class _Placer:
         self.left_out = 0
         self.placed: list[tuple[str, float, float, float, float]] = []
 
-    def place(self, text: str, spots: Sequence[tuple[float, float, float, float]],
-              lines: np.ndarray | None = None, **style) -> bool:
+    def place(
+        self,
+        text: str,
+        spots: Sequence[tuple[float, float, float, float]],
+        lines: np.ndarray | None = None,
+        **style,
+    ) -> bool:
         """Try ``(x, y, dx_pt, dy_pt)`` spots in turn; keep the first free one (False if none).
 
         The label is centred on each spot; its size is measured once, each spot's box follows.
@@ -95,10 +125,16 @@ class _Placer:
             return self._place(text, spots, lines, **style) or self._place(text, spots, None, **style)
         return self._place(text, spots, None, **style)
 
-    def _place(self, text: str, spots: Sequence[tuple[float, float, float, float]],
-               lines: np.ndarray | None, **style) -> bool:
-        artist = self.axes.annotate(text, (spots[0][0], spots[0][1]), textcoords="offset points",
-                                    xytext=(spots[0][2], spots[0][3]), **style)
+    def _place(
+        self, text: str, spots: Sequence[tuple[float, float, float, float]], lines: np.ndarray | None, **style
+    ) -> bool:
+        artist = self.axes.annotate(
+            text,
+            (spots[0][0], spots[0][1]),
+            textcoords="offset points",
+            xytext=(spots[0][2], spots[0][3]),
+            **style,
+        )
         extent = artist.get_window_extent(self.renderer)
         half_w, half_h = 0.54 * extent.width, 0.575 * extent.height  # a little room around it
         inside = self.axes.get_window_extent(self.renderer)
@@ -109,15 +145,28 @@ class _Placer:
             cx, cy = px + dx * pixels_per_point, py + dy * pixels_per_point
             x0, y0, x1, y1 = cx - half_w, cy - half_h, cx + half_w, cy + half_h
             fits = inside.x0 <= x0 and x1 <= inside.x1 and inside.y0 <= y0 and y1 <= inside.y1
-            clear = lines is None or not np.any((lines[:, 0] > x0) & (lines[:, 0] < x1)
-                                                & (lines[:, 1] > y0) & (lines[:, 1] < y1))
-            if fits and clear and not np.any((taken[:, 0] < x1) & (taken[:, 2] > x0) & (taken[:, 1] < y1)
-                                             & (taken[:, 3] > y0)):
+            clear = lines is None or not np.any(
+                (lines[:, 0] > x0) & (lines[:, 0] < x1) & (lines[:, 1] > y0) & (lines[:, 1] < y1)
+            )
+            if (
+                fits
+                and clear
+                and not np.any(
+                    (taken[:, 0] < x1) & (taken[:, 2] > x0) & (taken[:, 1] < y1) & (taken[:, 3] > y0)
+                )
+            ):
                 artist.xy = (x, y)
                 artist.set_position((dx, dy))
                 self.taken.append((x0, y0, x1, y1))
-                self.placed.append((text, cx - extent.width / 2, cy - extent.height / 2,
-                                    cx + extent.width / 2, cy + extent.height / 2))
+                self.placed.append(
+                    (
+                        text,
+                        cx - extent.width / 2,
+                        cy - extent.height / 2,
+                        cx + extent.width / 2,
+                        cy + extent.height / 2,
+                    )
+                )
                 return True
         artist.remove()
         if lines is None:
@@ -144,31 +193,64 @@ def _draw(axes, topomap: TopoMap, tick: float) -> dict[str, tuple[float, float]]
     # The map's unexplored exits, counted as exits of their node or not (map.explored).
     for node_id, heading, _ in topomap.unexplored_exits:
         (x, y), rad = position[node_id], math.radians(heading)
-        axes.plot([x, x + 1.6 * tick * math.cos(rad)], [y, y + 1.6 * tick * math.sin(rad)],
-                  color=UNEXPLORED_COLOUR, linewidth=1.4, linestyle=(0, (2, 1.5)), zorder=3)
+        axes.plot(
+            [x, x + 1.6 * tick * math.cos(rad)],
+            [y, y + 1.6 * tick * math.sin(rad)],
+            color=UNEXPLORED_COLOUR,
+            linewidth=1.4,
+            linestyle=(0, (2, 1.5)),
+            zorder=3,
+        )
     for kind in sorted({n.kind for n in topomap.nodes}):
         marker, colour = KIND_STYLE.get(kind, ("o", "#264653"))
         points = [position[n.id] for n in topomap.nodes if n.kind == kind]
-        axes.scatter([p[0] for p in points], [p[1] for p in points], marker=marker, s=36, color=colour,
-                     zorder=4, edgecolors="white", linewidths=0.5)
+        axes.scatter(
+            [p[0] for p in points],
+            [p[1] for p in points],
+            marker=marker,
+            s=36,
+            color=colour,
+            zorder=4,
+            edgecolors="white",
+            linewidths=0.5,
+        )
     return position
 
 
 def _legend(axes, topomap: TopoMap) -> None:
-    kinds = sorted({n.kind for n in topomap.nodes}, key=lambda k: list(KIND_STYLE).index(k)
-                   if k in KIND_STYLE else len(KIND_STYLE))
-    handles = [Line2D([], [], linestyle="none", marker=KIND_STYLE.get(k, ("o", "#264653"))[0],
-                      color=KIND_STYLE.get(k, ("o", "#264653"))[1], label=KIND_NAME.get(k, k)) for k in kinds]
+    kinds = sorted(
+        {n.kind for n in topomap.nodes},
+        key=lambda k: list(KIND_STYLE).index(k) if k in KIND_STYLE else len(KIND_STYLE),
+    )
+    handles = [
+        Line2D(
+            [],
+            [],
+            linestyle="none",
+            marker=KIND_STYLE.get(k, ("o", "#264653"))[0],
+            color=KIND_STYLE.get(k, ("o", "#264653"))[1],
+            label=KIND_NAME.get(k, k),
+        )
+        for k in kinds
+    ]
     handles += [
         Line2D([], [], color=PIPE_COLOUR, linewidth=1.6, label="pipe: id, length"),
         Line2D([], [], color=EXIT_COLOUR, linewidth=1.4, label="exit (explored)"),
-        Line2D([], [], color=UNEXPLORED_COLOUR, linewidth=1.4, linestyle=(0, (2, 1.5)),
-               label="exit (unexplored)"),
+        Line2D(
+            [], [], color=UNEXPLORED_COLOUR, linewidth=1.4, linestyle=(0, (2, 1.5)), label="exit (unexplored)"
+        ),
     ]
     columns = max(1, min(len(handles), int(axes.figure.get_figwidth() / 1.15)))  # about 1.1 in each
-    axes.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=columns,
-                fontsize=7, frameon=False,
-                  handlelength=1.8, columnspacing=1.2)
+    axes.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.07),
+        ncol=columns,
+        fontsize=7,
+        frameon=False,
+        handlelength=1.8,
+        columnspacing=1.2,
+    )
 
 
 def _line_points(axes, step_px: float = 3.0) -> np.ndarray:
@@ -196,9 +278,14 @@ def _label(figure: Figure, axes, topomap: TopoMap, position: dict[str, tuple[flo
     for node in sorted(topomap.nodes, key=lambda n: (-len(n.exits), n.id)):
         x, y = position[node.id]
         placer.place(node.id, [(x, y, dx, dy) for dx, dy in NODE_OFFSETS], lines, **node_style)
-    pipe_style = {"fontsize": 6, "color": "#1d3557", "zorder": 5, "ha": "center", "va": "center",
-                  "bbox": {"boxstyle": "round,pad=0.12", "facecolor": "white", "edgecolor": "none",
-                           "alpha": 0.85}}
+    pipe_style = {
+        "fontsize": 6,
+        "color": "#1d3557",
+        "zorder": 5,
+        "ha": "center",
+        "va": "center",
+        "bbox": {"boxstyle": "round,pad=0.12", "facecolor": "white", "edgecolor": "none", "alpha": 0.85},
+    }
     for edge in topomap.edges:
         (x0, y0), (x1, y1) = position[edge.source], position[edge.target]
         (p0, q0), (p1, q1) = to_display((x0, y0)), to_display((x1, y1))
@@ -242,8 +329,10 @@ def render_map(topomap: TopoMap, config: MapConfig) -> MapImages:
     axes.tick_params(labelsize=7)
     unexplored = len(topomap.unexplored_exits)
     axes.set_title(f"Map of {topomap.mission or 'a mission'}", fontsize=10, loc="left")
-    caption = (f"{len(topomap.nodes)} nodes, {len(topomap.edges)} pipes, {unexplored} unexplored exits; "
-               f"method {topomap.method}")
+    caption = (
+        f"{len(topomap.nodes)} nodes, {len(topomap.edges)} pipes, {unexplored} unexplored exits; "
+        f"method {topomap.method}"
+    )
     if left_out:
         caption += f"; {left_out} labels left out where crowded (map.json has them all)"
     axes.set_title(caption, fontsize=7, loc="right", color="#444444")
@@ -253,8 +342,13 @@ def render_map(topomap: TopoMap, config: MapConfig) -> MapImages:
     figure.savefig(png, format="png", metadata={"Software": None})
     with matplotlib.rc_context({"svg.hashsalt": SVG_SALT, "svg.fonttype": "none"}):
         figure.savefig(svg, format="svg", metadata={"Date": None, "Creator": None})
-    logger.debug("map drawn at %.1f x %.1f in, %d labels placed, %d left out", width_in, height_in,
-                 len(placer.placed), left_out)
+    logger.debug(
+        "map drawn at %.1f x %.1f in, %d labels placed, %d left out",
+        width_in,
+        height_in,
+        len(placer.placed),
+        left_out,
+    )
     return MapImages(png.getvalue(), svg.getvalue(), tuple(placer.placed), left_out)
 
 

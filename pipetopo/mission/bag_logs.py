@@ -174,6 +174,8 @@ def partial_pan_note(pan_t: np.ndarray, frame_t: np.ndarray, topic: str, visit: 
     if missing.size == 0:
         return None
     shown = ", ".join(str(int(i)) for i in missing[:8]) + (" ..." if missing.size > 8 else "")
-    return (f"visit {visit}: {topic} logs the pan of {frame_t.size - missing.size} of its "
-            f"{frame_t.size} images; image(s) {shown} have none and get pans interpolated between "
-            "their neighbours (a conversion keeps those as logged pans)")
+    return (
+        f"visit {visit}: {topic} logs the pan of {frame_t.size - missing.size} of its "
+        f"{frame_t.size} images; image(s) {shown} have none and get pans interpolated between "
+        "their neighbours (a conversion keeps those as logged pans)"
+    )

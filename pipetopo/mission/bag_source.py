@@ -24,6 +24,8 @@ from pipetopo.mission.mcap_records import Channel, McapFile, MessagePlace, Schem
 
 # Raw encodings read: channels and bytes per channel value (sensor_msgs/image_encodings.hpp).
 RAW_ENCODINGS = {"mono8": (1, 1), "rgb8": (3, 1), "bgr8": (3, 1), "mono16": (1, 2)}
+
+
 def cached_decoder(file: McapFile, channel: Channel, schema: Schema) -> ros_messages.Decode:
     """The channel's decoder, built once per open file (sources are pickled without it)."""
     key = (channel.id, channel.topic, schema)
@@ -90,8 +92,11 @@ class BagImage:
             try:
                 return bytes(fast_cdr.FAST[ros_messages.COMPRESSED_IMAGE](data)[2])
             except (ValueError, IndexError, struct.error) as err:
-                raise MissionError(f"topic {self.channel.topic}: message {self.number} cannot be decoded "
-                                   f"({type(err).__name__}: {err})", self.file.path) from err
+                raise MissionError(
+                    f"topic {self.channel.topic}: message {self.number} cannot be decoded "
+                    f"({type(err).__name__}: {err})",
+                    self.file.path,
+                ) from err
         decode = cached_decoder(self.file, self.channel, self.schema)
         topic, path = self.channel.topic, self.file.path
         return bytes(ros_messages.safe_decode(decode, data, topic, path, self.number).data)

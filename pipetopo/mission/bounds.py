@@ -45,12 +45,17 @@ def check_camera(camera: Camera, path: Path, focal_key: str = "fx") -> None:
         if focal < MIN_FOCAL_PX:
             raise MissionError(f"'camera.{key}' must be at least {MIN_FOCAL_PX:g} px, got {focal:g}", path)
     if abs(camera.fx - camera.fy) > MAX_ASPECT_ERROR * camera.fx:
-        raise MissionError(f"'camera.fy' ({camera.fy:g}) differs from fx ({camera.fx:g}) by more than "
-                           f"{MAX_ASPECT_ERROR:.0%}: real sensors have square pixels", path)
+        raise MissionError(
+            f"'camera.fy' ({camera.fy:g}) differs from fx ({camera.fx:g}) by more than "
+            f"{MAX_ASPECT_ERROR:.0%}: real sensors have square pixels",
+            path,
+        )
     for key, centre, side in (("cx", camera.cx, w), ("cy", camera.cy, h)):
         if not 0.0 <= centre <= side - 1:
-            raise MissionError(f"'camera.{key}' ({centre:g}) puts the principal point outside the image "
-                               f"(0 to {side - 1})", path)
+            raise MissionError(
+                f"'camera.{key}' ({centre:g}) puts the principal point outside the image (0 to {side - 1})",
+                path,
+            )
     cx, cy, fx, fy = camera.cx, camera.cy, camera.fx, camera.fy
     halves = (
         ("horizontal", math.atan((cx + 0.5) / fx), math.atan((w - 0.5 - cx) / fx)),
@@ -59,15 +64,24 @@ def check_camera(camera: Camera, path: Path, focal_key: str = "fx") -> None:
     for name, first, second in halves:
         widest = math.degrees(max(first, second))
         if widest > MAX_HALF_FOV_DEG:
-            raise MissionError(f"'camera.{focal_key}': the {name} field of view reaches {widest:.1f}° from "
-                               f"the axis; a pinhole model must stay within {MAX_HALF_FOV_DEG:g}°", path)
+            raise MissionError(
+                f"'camera.{focal_key}': the {name} field of view reaches {widest:.1f}° from "
+                f"the axis; a pinhole model must stay within {MAX_HALF_FOV_DEG:g}°",
+                path,
+            )
         if math.degrees(first + second) < MIN_FOV_DEG:
-            raise MissionError(f"'camera.{focal_key}': a {name} field of view of "
-                               f"{math.degrees(first + second):.2f}° is narrower than {MIN_FOV_DEG:g}°", path)
+            raise MissionError(
+                f"'camera.{focal_key}': a {name} field of view of "
+                f"{math.degrees(first + second):.2f}° is narrower than {MIN_FOV_DEG:g}°",
+                path,
+            )
     visible = h * (1.0 - camera.occluded_bottom)
     if visible < camera.cy + 1.0:
-        raise MissionError(f"'camera.occluded_bottom' ({camera.occluded_bottom:g}) hides the horizon row "
-                           f"(cy = {camera.cy:g}): no exit could be seen", path)
+        raise MissionError(
+            f"'camera.occluded_bottom' ({camera.occluded_bottom:g}) hides the horizon row "
+            f"(cy = {camera.cy:g}): no exit could be seen",
+            path,
+        )
     if camera.has_distortion:
         check_distortion(camera, path)
 
@@ -85,30 +99,45 @@ def check_distortion(camera: Camera, path: Path) -> None:
     d = list(camera.distortion) + [0.0] * (14 - len(camera.distortion))
     k1, k2, p1, p2, k3, k4, k5, k6 = d[:8]
     if max(abs(p1), abs(p2)) > MAX_TANGENTIAL or max(abs(v) for v in d[8:]) > MAX_TANGENTIAL:
-        raise MissionError(f"'camera.distortion': tangential, prism and tilt terms must stay within "
-                           f"±{MAX_TANGENTIAL:g} (real lenses: under 0.01)", path)
+        raise MissionError(
+            f"'camera.distortion': tangential, prism and tilt terms must stay within "
+            f"±{MAX_TANGENTIAL:g} (real lenses: under 0.01)",
+            path,
+        )
     xs = np.array([-0.5 - camera.cx, camera.width - 0.5 - camera.cx]) / camera.fx
     ys = np.array([-0.5 - camera.cy, camera.height - 0.5 - camera.cy]) / camera.fy
     corner = float(np.max(np.hypot(xs[:, None], ys[None, :])))
     r = np.linspace(0.0, math.tan(math.radians(MAX_HALF_FOV_DEG)) * math.sqrt(2.0), 8193)
     r2 = r * r
     with np.errstate(all="ignore"):
-        denominator = 1.0 + k4 * r2 + k5 * r2 ** 2 + k6 * r2 ** 3
-        radial = r * (1.0 + k1 * r2 + k2 * r2 ** 2 + k3 * r2 ** 3) / denominator
+        denominator = 1.0 + k4 * r2 + k5 * r2**2 + k6 * r2**3
+        radial = r * (1.0 + k1 * r2 + k2 * r2**2 + k3 * r2**3) / denominator
     reached = np.flatnonzero(radial >= corner)
     if reached.size == 0:
-        raise MissionError("'camera.distortion' maps nothing within 85° of the axis onto the image "
-                           "corners: the lens would see more than a pinhole can", path)
+        raise MissionError(
+            "'camera.distortion' maps nothing within 85° of the axis onto the image "
+            "corners: the lens would see more than a pinhole can",
+            path,
+        )
     upto = int(reached[0]) + 1
     if np.any(denominator[:upto] <= 0) or np.any(np.diff(radial[:upto]) <= 0):
-        raise MissionError("'camera.distortion' folds back inside the image (not monotonic in the radius): "
-                           "its undistortion is not unique", path)
+        raise MissionError(
+            "'camera.distortion' folds back inside the image (not monotonic in the radius): "
+            "its undistortion is not unique",
+            path,
+        )
     # The stitcher sizes its tables from OpenCV's iterative undistortion of the edges (five
     # iterations: not exact for strong barrels, but it must stay finite and within reach).
-    edges = np.array([[u, v] for u in (-0.5, camera.width - 0.5) for v in (-0.5, camera.height - 0.5)]
-                     + [[camera.cx, -0.5], [camera.cx, camera.height - 0.5]], dtype=np.float64)
+    edges = np.array(
+        [[u, v] for u in (-0.5, camera.width - 0.5) for v in (-0.5, camera.height - 0.5)]
+        + [[camera.cx, -0.5], [camera.cx, camera.height - 0.5]],
+        dtype=np.float64,
+    )
     undistorted = cv2.undistortPoints(edges.reshape(-1, 1, 2), camera.matrix, np.asarray(camera.distortion))
     reach = 2.0 * math.tan(math.radians(MAX_HALF_FOV_DEG))
     if not (np.all(np.isfinite(undistorted)) and np.all(np.abs(undistorted) <= reach)):
-        raise MissionError("'camera.distortion' is too strong: OpenCV's undistortion of the image edges "
-                           f"leaves ±{reach:.0f} (normalised), the stitcher could not size its tables", path)
+        raise MissionError(
+            "'camera.distortion' is too strong: OpenCV's undistortion of the image edges "
+            f"leaves ±{reach:.0f} (normalised), the stitcher could not size its tables",
+            path,
+        )

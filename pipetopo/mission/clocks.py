@@ -60,9 +60,13 @@ def check_clocks(visits: Iterable[Visit], logs: Mapping[str, TimeSeries | None],
             )
 
 
-def bag_log_names(chosen: Mapping[str, str], imu: TimeSeries | None, odometry: TimeSeries | None,
-                  ranges: TimeSeries | None) -> dict[str, TimeSeries | None]:
+def bag_log_names(
+    chosen: Mapping[str, str], imu: TimeSeries | None, odometry: TimeSeries | None, ranges: TimeSeries | None
+) -> dict[str, TimeSeries | None]:
     """A bag's logs by their topics (``chosen``: role -> topic, as ``mission.topics`` resolved)."""
     ranged = ", ".join(name for role, name in sorted(chosen.items()) if role.startswith("range_"))
-    return {f"topic {chosen.get('imu')}": imu, f"topic {chosen.get('odometry')}": odometry,
-            f"the range topics ({ranged})": ranges}
+    return {
+        f"topic {chosen.get('imu')}": imu,
+        f"topic {chosen.get('odometry')}": odometry,
+        f"the range topics ({ranged})": ranges,
+    }

@@ -252,5 +252,3 @@ def _check_out(out: Path, mission_root: Path, overwrite: bool) -> None:
         "mission.mcap, or an .mcap file); --overwrite replaces only a mission: remove it yourself",
         out,
     )
-
-

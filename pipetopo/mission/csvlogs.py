@@ -39,16 +39,19 @@ class CsvTable:
             try:
                 # Only an empty cell becomes NaN; the text "nan" keeps its column textual.
                 numeric = pd.read_csv(
-                    path, skipinitialspace=True, engine="c", keep_default_na=False,
-                    na_values=[""], low_memory=False, encoding="utf-8-sig",
+                    path,
+                    skipinitialspace=True,
+                    engine="c",
+                    keep_default_na=False,
+                    na_values=[""],
+                    low_memory=False,
+                    encoding="utf-8-sig",
                 )
             except (ValueError, pd.errors.ParserError, UnicodeDecodeError, OSError):
                 numeric = None  # the text reader below says what is wrong, with the line
             # A row with more cells than the header makes pandas take the first column as an
             # index: that file is read as text, which names the line.
-            if numeric is not None and len(numeric) > 0 and numeric.index.equals(
-                pd.RangeIndex(len(numeric))
-            ):
+            if numeric is not None and len(numeric) > 0 and numeric.index.equals(pd.RangeIndex(len(numeric))):
                 numeric.columns = [str(c).strip() for c in numeric.columns]
                 self.numeric = numeric
                 return
@@ -72,7 +75,8 @@ class CsvTable:
                     if len(row) != len(columns):
                         raise MissionError(
                             f"expected {len(columns)} cells ({','.join(columns)}), found {len(row)}",
-                            path, reader.line_num,
+                            path,
+                            reader.line_num,
                         )
                     cells.append([cell.strip() for cell in row])
                     lines.append(reader.line_num)
@@ -106,7 +110,8 @@ class CsvTable:
         if missing:
             raise MissionError(
                 f"missing column '{missing[0]}' (columns found: {', '.join(self.columns)})",
-                self.path, HEADER_LINE,
+                self.path,
+                HEADER_LINE,
             )
 
     def text(self, name: str) -> list[str]:
@@ -158,11 +163,12 @@ class CsvTable:
             row = int(back[0]) + 1
             raise MissionError(
                 f"column '{name}': {what} ({values[row]:g} after {values[row - 1]:g})",
-                self.path, self.line(row),
+                self.path,
+                self.line(row),
             )
 
 
-MAX_LOG_BYTES = 2 * 1024 ** 3  # a 10-hour 100 Hz IMU log is about 100 MB; this bounds the parse
+MAX_LOG_BYTES = 2 * 1024**3  # a 10-hour 100 Hz IMU log is about 100 MB; this bounds the parse
 
 
 def _check_size(path: Path) -> None:
@@ -178,8 +184,12 @@ def _bounded_times(table: CsvTable) -> np.ndarray:
     t = table.times()
     wild = np.flatnonzero(np.abs(t) > bounds.MAX_ABS_TIME_S)
     if wild.size:
-        raise MissionError(f"column 't': {t[wild[0]]:g} s is beyond ±{bounds.MAX_ABS_TIME_S:g} s (times are "
-                           "seconds, not nanoseconds)", table.path, table.line(int(wild[0])))
+        raise MissionError(
+            f"column 't': {t[wild[0]]:g} s is beyond ±{bounds.MAX_ABS_TIME_S:g} s (times are "
+            "seconds, not nanoseconds)",
+            table.path,
+            table.line(int(wild[0])),
+        )
     return t
 
 
@@ -192,7 +202,9 @@ def _drop(table: CsvTable, bad: np.ndarray, column: str, bound: str, warnings: l
     if bounds.too_many_glitches(bad):
         raise MissionError(
             f"column '{column}': {count} of {bad.size} samples are impossible for a pipe robot ({bound}), "
-            f"the first on this line", table.path, table.line(first),
+            f"the first on this line",
+            table.path,
+            table.line(first),
         )
     lines = [table.line(int(i)) for i in np.flatnonzero(bad)]
     shown = ", ".join(str(n) for n in lines[:5]) + (f" and {len(lines) - 5} more" if len(lines) > 5 else "")
@@ -235,7 +247,8 @@ def read_imu(path: Path, warnings: list[str] | None = None) -> HeadingLog:
         raise MissionError(
             "an IMU log needs a 'yaw_rad' column, 'qw,qx,qy,qz' columns or a 'gyro_z_rad_s' "
             f"column (columns found: {', '.join(table.columns)})",
-            path, HEADER_LINE,
+            path,
+            HEADER_LINE,
         )
     return HeadingLog(t=t[~bad], yaw_rad=yaw, source=source)
 

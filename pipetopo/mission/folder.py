@@ -84,8 +84,16 @@ def _finite(value: float) -> bool:
         return False
 
 
-def _number(data: dict[str, Any], key: str, where: str, path: Path, *, positive: bool = False,
-            integer: bool = False, default: Any = ...) -> Any:
+def _number(
+    data: dict[str, Any],
+    key: str,
+    where: str,
+    path: Path,
+    *,
+    positive: bool = False,
+    integer: bool = False,
+    default: Any = ...,
+) -> Any:
     if key not in data:
         if default is ...:
             raise MissionError(f"missing key '{key}' in {where}", path)
@@ -109,28 +117,38 @@ def parse_camera(data: Any, path: Path) -> Camera:
     height = _number(data, "height", "camera", path, positive=True, integer=True)
     for key, side in (("width", width), ("height", height)):
         if not MIN_IMAGE_SIDE <= side <= MAX_IMAGE_SIDE:
-            raise MissionError(f"'camera.{key}' must be {MIN_IMAGE_SIDE} to {MAX_IMAGE_SIDE} pixels, "
-                               f"got {side}", path)
+            raise MissionError(
+                f"'camera.{key}' must be {MIN_IMAGE_SIDE} to {MAX_IMAGE_SIDE} pixels, got {side}", path
+            )
     distortion = data.get("distortion", [0.0] * 5)
-    if (not isinstance(distortion, list) or len(distortion) not in DISTORTION_LENGTHS
-            or not all(isinstance(d, (int, float)) and not isinstance(d, bool) and _finite(d)
-                       for d in distortion)):
+    if (
+        not isinstance(distortion, list)
+        or len(distortion) not in DISTORTION_LENGTHS
+        or not all(isinstance(d, (int, float)) and not isinstance(d, bool) and _finite(d) for d in distortion)
+    ):
         raise MissionError(
             f"'camera.distortion' must be a list of {', '.join(map(str, DISTORTION_LENGTHS))} "
-            f"numbers (OpenCV order k1 k2 p1 p2 k3 ...), got {distortion!r}", path,
+            f"numbers (OpenCV order k1 k2 p1 p2 k3 ...), got {distortion!r}",
+            path,
         )
     occluded = _number(data, "occluded_bottom", "camera", path, default=0.0)
     if not 0.0 <= occluded <= MAX_OCCLUDED:
-        raise MissionError(f"'camera.occluded_bottom' must be in [0, {MAX_OCCLUDED}] (the robot body "
-                           f"cannot hide more of the image), got {occluded}", path)
+        raise MissionError(
+            f"'camera.occluded_bottom' must be in [0, {MAX_OCCLUDED}] (the robot body "
+            f"cannot hide more of the image), got {occluded}",
+            path,
+        )
     distortion_t = tuple(float(d) for d in distortion)
     if "hfov_deg" in data:
         if any(k in data for k in ("fx", "fy", "cx", "cy")):
             raise MissionError("give either 'camera.hfov_deg' or 'fx, fy, cx, cy', not both", path)
         hfov = _number(data, "hfov_deg", "camera", path, positive=True)
         if not MIN_FOV_DEG <= hfov <= 2 * MAX_HALF_FOV_DEG:
-            raise MissionError(f"'camera.hfov_deg' must be {MIN_FOV_DEG:g} to {2 * MAX_HALF_FOV_DEG:g}° for "
-                               f"a pinhole camera, got {hfov}", path)
+            raise MissionError(
+                f"'camera.hfov_deg' must be {MIN_FOV_DEG:g} to {2 * MAX_HALF_FOV_DEG:g}° for "
+                f"a pinhole camera, got {hfov}",
+                path,
+            )
         camera = Camera.from_hfov(width, height, hfov, distortion_t, occluded)
         check_camera(camera, path, focal_key="hfov_deg")
         return camera
@@ -154,13 +172,19 @@ def parse_capture(data: Any, path: Path) -> CaptureSettings:
     if step == 0.0:
         raise MissionError("'capture.yaw_step_deg' must be non-zero", path)
     if not MIN_YAW_STEP_DEG <= abs(step) <= MAX_YAW_STEP_DEG:
-        raise MissionError(f"'capture.yaw_step_deg' must be {MIN_YAW_STEP_DEG:g} to {MAX_YAW_STEP_DEG:g}° "
-                           f"either way (non-zero, a burst of at most {MAX_IMAGES_PER_VISIT} images), "
-                           f"got {step}", path)
+        raise MissionError(
+            f"'capture.yaw_step_deg' must be {MIN_YAW_STEP_DEG:g} to {MAX_YAW_STEP_DEG:g}° "
+            f"either way (non-zero, a burst of at most {MAX_IMAGES_PER_VISIT} images), "
+            f"got {step}",
+            path,
+        )
     offset = _number(data, "axis_offset_m", "capture", path, default=0.0)
     if abs(offset) > MAX_AXIS_OFFSET_M:
-        raise MissionError(f"'capture.axis_offset_m' must be within ±{MAX_AXIS_OFFSET_M:g} m (the camera "
-                           f"sits inside the pipe), got {offset}", path)
+        raise MissionError(
+            f"'capture.axis_offset_m' must be within ±{MAX_AXIS_OFFSET_M:g} m (the camera "
+            f"sits inside the pipe), got {offset}",
+            path,
+        )
     return CaptureSettings(yaw_step_deg=step, axis_offset_m=offset)
 
 
@@ -191,8 +215,7 @@ def _plain_file(entry: os.DirEntry[str] | None) -> bool:
     return entry is not None and not entry.is_symlink() and entry.is_file()
 
 
-def _read_visit(folder: Path, index: int, capture: CaptureSettings, root: Path,
-                resolved_root: Path) -> Visit:
+def _read_visit(folder: Path, index: int, capture: CaptureSettings, root: Path, resolved_root: Path) -> Visit:
     # One directory scan gives every entry's type, instead of two stat calls per image.
     with os.scandir(folder) as scan:
         entries = {entry.name: entry for entry in scan}
@@ -205,8 +228,11 @@ def _read_visit(folder: Path, index: int, capture: CaptureSettings, root: Path,
         table = csvlogs.CsvTable(frames_csv, numeric_first=False)
         names = table.text("file")
         if len(names) > MAX_IMAGES_PER_VISIT:
-            raise MissionError(f"{len(names)} images in one visit; at most {MAX_IMAGES_PER_VISIT} (one per "
-                               "half degree) are held at once", frames_csv)
+            raise MissionError(
+                f"{len(names)} images in one visit; at most {MAX_IMAGES_PER_VISIT} (one per "
+                "half degree) are held at once",
+                frames_csv,
+            )
         times = table.times("t") if table.has("t") else None
         pans = table.numbers("pan_deg") if table.has("pan_deg") else None
         if pans is not None:
@@ -218,8 +244,9 @@ def _read_visit(folder: Path, index: int, capture: CaptureSettings, root: Path,
             if name == "":
                 raise MissionError("empty cell in column 'file'", frames_csv, line)
             if name in first_line:
-                raise MissionError(f"image '{name}' is listed twice (first on line {first_line[name]})",
-                                   frames_csv, line)
+                raise MissionError(
+                    f"image '{name}' is listed twice (first on line {first_line[name]})", frames_csv, line
+                )
             first_line[name] = line
             if _plain_file(entries.get(name)):
                 path = folder / name
@@ -234,13 +261,15 @@ def _read_visit(folder: Path, index: int, capture: CaptureSettings, root: Path,
             if path.suffix.lower() not in IMAGE_SUFFIXES:
                 raise MissionError(f"'{name}' is not a PNG or JPEG file", frames_csv, line)
             logged = pans is not None
-            frames.append(Frame(
-                index=i,
-                source=FileImage(path),
-                t=float(times[i]) if times is not None else None,
-                pan_deg=float(pans[i]) if logged else i * capture.yaw_step_deg,
-                pan_logged=logged,
-            ))
+            frames.append(
+                Frame(
+                    index=i,
+                    source=FileImage(path),
+                    t=float(times[i]) if times is not None else None,
+                    pan_deg=float(pans[i]) if logged else i * capture.yaw_step_deg,
+                    pan_logged=logged,
+                )
+            )
     else:
         names = sorted(n for n in entries if Path(n).suffix.lower() in IMAGE_SUFFIXES)
         files = []
@@ -251,8 +280,11 @@ def _read_visit(folder: Path, index: int, capture: CaptureSettings, root: Path,
                     continue
             files.append(folder / name)
         if len(files) > MAX_IMAGES_PER_VISIT:
-            raise MissionError(f"{len(files)} images in one visit; at most {MAX_IMAGES_PER_VISIT} (one per "
-                               "half degree) are held at once", folder)
+            raise MissionError(
+                f"{len(files)} images in one visit; at most {MAX_IMAGES_PER_VISIT} (one per "
+                "half degree) are held at once",
+                folder,
+            )
         frames = [
             Frame(index=i, source=FileImage(p), t=None, pan_deg=i * capture.yaw_step_deg)
             for i, p in enumerate(files)
@@ -269,8 +301,12 @@ def _check_pans(pans: Any, table: csvlogs.CsvTable) -> None:
     wild = np.flatnonzero(np.abs(pans) > MAX_PAN_DEG)
     if wild.size:
         row = int(wild[0])
-        raise MissionError(f"column 'pan_deg': {pans[row]:g} is beyond ±{MAX_PAN_DEG:g}° (a camera servo "
-                           "turns a few times at most)", table.path, table.line(row))
+        raise MissionError(
+            f"column 'pan_deg': {pans[row]:g} is beyond ±{MAX_PAN_DEG:g}° (a camera servo "
+            "turns a few times at most)",
+            table.path,
+            table.line(row),
+        )
 
 
 def load_mission(path: str | Path, config: MissionConfig | None = None) -> Mission:
@@ -306,16 +342,20 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
     if bag is not None:
         return forms.load_bag(bag, config)
     if not root.is_dir():
-        raise MissionError("a mission is a folder holding mission.yaml, an .mcap file or a rosbag2 folder",
-                           root)
+        raise MissionError(
+            "a mission is a folder holding mission.yaml, an .mcap file or a rosbag2 folder", root
+        )
     yaml_path = root / "mission.yaml"
     data = _read_yaml_mapping(yaml_path)
     settings = config or default_config().mission
     camera, capture = _read_header(data, yaml_path, settings)
     diameter = _number(data, "pipe_diameter_m", "mission", yaml_path, positive=True, default=None)
     if diameter is not None and not PIPE_DIAMETER_M[0] <= diameter <= PIPE_DIAMETER_M[1]:
-        raise MissionError(f"'pipe_diameter_m' must be {PIPE_DIAMETER_M[0]:g} to {PIPE_DIAMETER_M[1]:g} m "
-                           f"(service pipes to the largest sewers), got {diameter}", yaml_path)
+        raise MissionError(
+            f"'pipe_diameter_m' must be {PIPE_DIAMETER_M[0]:g} to {PIPE_DIAMETER_M[1]:g} m "
+            f"(service pipes to the largest sewers), got {diameter}",
+            yaml_path,
+        )
     for key in ("name", "robot"):
         if key in data and not isinstance(data[key], (str, int, float)):
             raise MissionError(f"'{key}' must be text", yaml_path)
@@ -326,8 +366,9 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
     junctions = root / "junctions"
     if not junctions.is_dir():
         if any((root / name).exists() for name in MCAP_MARKERS) or any(root.glob("*.mcap")):
-            return forms.load_bag(forms.MissionForm("mcap-folder", root, tuple(sorted(root.glob("*.mcap"))),
-                                                    yaml_path), config)
+            return forms.load_bag(
+                forms.MissionForm("mcap-folder", root, tuple(sorted(root.glob("*.mcap"))), yaml_path), config
+            )
         raise MissionError("no junctions/ folder", junctions)
     resolved_root = root.resolve()
     folders, skipped = _visit_folders(root, junctions, resolved_root)
@@ -339,14 +380,23 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
     found = [f"junctions/{name}: not a visit folder, skipped" for name in skipped] + found
     found += mission_warnings(camera, capture, visits, logs.get("imu"), logs.get("odometry"))
     return Mission(
-        root=root, name=name, robot=robot, pipe_diameter_m=diameter, camera=camera,
-        capture=capture, visits=visits, imu=logs.get("imu"), odometry=logs.get("odometry"),
-        range=logs.get("range"), warnings=tuple(found),
+        root=root,
+        name=name,
+        robot=robot,
+        pipe_diameter_m=diameter,
+        camera=camera,
+        capture=capture,
+        visits=visits,
+        imu=logs.get("imu"),
+        odometry=logs.get("odometry"),
+        range=logs.get("range"),
+        warnings=tuple(found),
     )
 
 
-def _read_header(data: dict[str, Any], yaml_path: Path,
-                 config: MissionConfig) -> tuple[Camera, CaptureSettings]:
+def _read_header(
+    data: dict[str, Any], yaml_path: Path, config: MissionConfig
+) -> tuple[Camera, CaptureSettings]:
     """Check mission.yaml's keys and format; its camera (within the pixel limit) and capture."""
     check_keys(data, MISSION_KEYS, "mission.yaml", MissionError, yaml_path)
     fmt = data.get("format", MISSION_FORMAT)
@@ -362,8 +412,8 @@ def _read_header(data: dict[str, Any], yaml_path: Path,
         # Every image is checked against the camera's size before decoding, so this bounds
         # what is ever decoded.
         raise MissionError(
-            f"camera of {camera.width}x{camera.height} pixels exceeds mission.max_image_pixels "
-            f"({limit})", yaml_path,
+            f"camera of {camera.width}x{camera.height} pixels exceeds mission.max_image_pixels ({limit})",
+            yaml_path,
         )
     return camera, parse_capture(data["capture"], yaml_path)
 
@@ -405,7 +455,8 @@ def _check_visit_images(visits: tuple[Visit, ...], camera: Camera, budget: int, 
         if len(visit.frames) * camera.width * camera.height > budget:
             raise MissionError(
                 f"{len(visit.frames)} images of {camera.width}x{camera.height} exceed "
-                f"mission.max_visit_pixels ({budget}) for one visit", junctions / visit.name,
+                f"mission.max_visit_pixels ({budget}) for one visit",
+                junctions / visit.name,
             )
         for frame in visit.frames:
             # Header and last kilobyte only: the size and completeness of every image are
@@ -413,13 +464,14 @@ def _check_visit_images(visits: tuple[Visit, ...], camera: Camera, budget: int, 
             size = probe_image(frame.source)
             if size != (camera.width, camera.height):
                 raise MissionError(
-                    f"image is {size[0]}x{size[1]}, mission.yaml's camera is "
-                    f"{camera.width}x{camera.height}", frame.source.name,
+                    f"image is {size[0]}x{size[1]}, mission.yaml's camera is {camera.width}x{camera.height}",
+                    frame.source.name,
                 )
 
 
-def _read_logs(root: Path, yaml_path: Path, log_names: dict[str, str],
-               named: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+def _read_logs(
+    root: Path, yaml_path: Path, log_names: dict[str, str], named: dict[str, Any]
+) -> tuple[dict[str, Any], list[str]]:
     """Read the logs present; return them by kind and the warnings (logs named but absent, glitches).
 
     ``named`` is mission.yaml's ``logs`` mapping (empty when it has none).
@@ -441,8 +493,11 @@ def _read_logs(root: Path, yaml_path: Path, log_names: dict[str, str],
 
 
 def mission_warnings(
-    camera: Camera, capture: CaptureSettings, visits: tuple[Visit, ...],
-    imu: HeadingLog | None, odometry: OdometryLog | None,
+    camera: Camera,
+    capture: CaptureSettings,
+    visits: tuple[Visit, ...],
+    imu: HeadingLog | None,
+    odometry: OdometryLog | None,
 ) -> list[str]:
     """Problems that do not stop a mission being read, but that a user should know."""
     found = []

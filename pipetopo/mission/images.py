@@ -204,8 +204,7 @@ def decode_grey(
     if expected_size is not None:
         if (width, height) != tuple(expected_size):
             raise MissionError(
-                f"image is {width}x{height}, the mission's camera is "
-                f"{expected_size[0]}x{expected_size[1]}",
+                f"image is {width}x{height}, the mission's camera is {expected_size[0]}x{expected_size[1]}",
                 name,
             )
     elif width * height > max_pixels:

@@ -208,7 +208,9 @@ def ranges_at_m(log: RangeLog, t: float, tolerance_s: float = 0.5) -> dict[str, 
 
 
 def heading_track_rad(
-    t: np.ndarray, yaw_rad: np.ndarray | None = None, quaternion: np.ndarray | None = None,
+    t: np.ndarray,
+    yaw_rad: np.ndarray | None = None,
+    quaternion: np.ndarray | None = None,
     gyro_z_rad_s: np.ndarray | None = None,
 ) -> tuple[np.ndarray, str]:
     """Turn any of the contract's three IMU variants into an unwrapped heading track.

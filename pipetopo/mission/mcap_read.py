@@ -307,9 +307,7 @@ def resolve_topics(index: BagIndex, config: MissionConfig, where: Path) -> tuple
             continue  # three topics of one type: only their names can tell them apart
         taken = set(chosen.values())
         candidates = sorted(
-            t.name
-            for t in index.topics.values()
-            if t.type == expected and t.name not in taken and t.messages
+            t.name for t in index.topics.values() if t.type == expected and t.name not in taken and t.messages
         )
         if len(candidates) == 1:
             chosen[role] = candidates[0]

@@ -219,8 +219,9 @@ class McapFile:
             )
         data = os.pread(self._fd(), length, offset)
         if len(data) != length:
-            raise DamagedMcapError(f"the file shrank while being read ({what} at byte {offset})", self.path,
-                                   offset)
+            raise DamagedMcapError(
+                f"the file shrank while being read ({what} at byte {offset})", self.path, offset
+            )
         return data
 
     # -- chunks --------------------------------------------------------------------------------
@@ -298,8 +299,9 @@ def decompress(payload: bytes | memoryview, compression: str, size: int, path: P
 
             data = lz4.frame.LZ4FrameDecompressor().decompress(bytes(payload), max_length=size)
         else:
-            raise DamagedMcapError(f"chunk at byte {offset}: unknown compression '{compression}'", path,
-                                   offset)
+            raise DamagedMcapError(
+                f"chunk at byte {offset}: unknown compression '{compression}'", path, offset
+            )
     except DamagedMcapError:
         raise
     except Exception as err:  # zstandard.ZstdError, RuntimeError of lz4: a corrupt stream

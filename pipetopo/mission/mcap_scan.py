@@ -77,14 +77,18 @@ def _inner_records(mcap: McapFile, chunk_offset: int, records: bytes) -> Iterato
             )
         if opcode == OP_MESSAGE:
             if length < MESSAGE_HEAD.size:
-                raise DamagedMcapError(f"chunk at byte {chunk_offset}: a message record of {length} bytes",
-                                       mcap.path, chunk_offset)
+                raise DamagedMcapError(
+                    f"chunk at byte {chunk_offset}: a message record of {length} bytes",
+                    mcap.path,
+                    chunk_offset,
+                )
             channel, sequence, log_time, publish_time = MESSAGE_HEAD.unpack_from(records, start)
             place = MessagePlace(chunk_offset, start + MESSAGE_HEAD.size, length - MESSAGE_HEAD.size)
             yield Message(channel, sequence, log_time, publish_time, place)
         elif opcode in (OP_SCHEMA, OP_CHANNEL):
-            fields = RecordFields(memoryview(records)[start : start + length], "schema", mcap.path,
-                                  chunk_offset)
+            fields = RecordFields(
+                memoryview(records)[start : start + length], "schema", mcap.path, chunk_offset
+            )
             yield schema_record(fields) if opcode == OP_SCHEMA else channel_record(fields)
         pos = start + length
 

@@ -79,40 +79,60 @@ def summarize(mission: Mission) -> MissionSummary:
     visits = []
     for visit in mission.visits:
         start, end = visit.start_time, visit.end_time
-        visits.append(VisitSummary(
-            name=visit.name,
-            images=len(visit.frames),
-            width=mission.camera.width,
-            height=mission.camera.height,
-            start_s=start,
-            duration_s=(end - start) if start is not None and end is not None else None,
-            heading_deg=mission.visit_heading_deg(visit),
-            distance_m=mission.distance_since_previous_m(visit),
-            pan_logged=any(f.pan_logged for f in visit.frames),
-        ))
+        visits.append(
+            VisitSummary(
+                name=visit.name,
+                images=len(visit.frames),
+                width=mission.camera.width,
+                height=mission.camera.height,
+                start_s=start,
+                duration_s=(end - start) if start is not None and end is not None else None,
+                heading_deg=mission.visit_heading_deg(visit),
+                distance_m=mission.distance_since_previous_m(visit),
+                pan_logged=any(f.pan_logged for f in visit.frames),
+            )
+        )
     logs = []
     for name in ("imu", "odometry", "range"):
         log = getattr(mission, name)
         if log is None:
             continue
         start, end = log.span_s
-        logs.append(LogSummary(
-            name=name, source=getattr(log, "source", "-"), start_s=start, end_s=end,
-            samples=int(log.t.size), rate_hz=log.rate_hz,
-        ))
+        logs.append(
+            LogSummary(
+                name=name,
+                source=getattr(log, "source", "-"),
+                start_s=start,
+                end_s=end,
+                samples=int(log.t.size),
+                rate_hz=log.rate_hz,
+            )
+        )
     camera = {
-        "width": mission.camera.width, "height": mission.camera.height,
-        "hfov_deg": mission.camera.hfov_deg, "fx": mission.camera.fx, "fy": mission.camera.fy,
-        "cx": mission.camera.cx, "cy": mission.camera.cy,
+        "width": mission.camera.width,
+        "height": mission.camera.height,
+        "hfov_deg": mission.camera.hfov_deg,
+        "fx": mission.camera.fx,
+        "fy": mission.camera.fy,
+        "cx": mission.camera.cx,
+        "cy": mission.camera.cy,
         "distortion": list(mission.camera.distortion),
         "occluded_bottom": mission.camera.occluded_bottom,
     }
     # Bag forms (pipetopo.mission.mcap_read.BagMission) add their form, files and topics.
-    topics = tuple(TopicSummary(t.topic, t.type, t.messages, t.rate_hz, t.use)
-                   for t in getattr(mission, "topics", ()))
+    topics = tuple(
+        TopicSummary(t.topic, t.type, t.messages, t.rate_hz, t.use) for t in getattr(mission, "topics", ())
+    )
     return MissionSummary(
-        mission=mission.name, robot=mission.robot, root=str(mission.root),
-        form=getattr(mission, "form", "folder"), camera=camera,
-        yaw_step_deg=mission.capture.yaw_step_deg, visits=tuple(visits), logs=tuple(logs),
-        warnings=mission.warnings, files=tuple(getattr(mission, "files", ())), topics=topics,
+        mission=mission.name,
+        robot=mission.robot,
+        root=str(mission.root),
+        form=getattr(mission, "form", "folder"),
+        camera=camera,
+        yaw_step_deg=mission.capture.yaw_step_deg,
+        visits=tuple(visits),
+        logs=tuple(logs),
+        warnings=mission.warnings,
+        files=tuple(getattr(mission, "files", ())),
+        topics=topics,
     )

@@ -47,7 +47,6 @@ STAGES = ("stitch", "exits")
 Progress = Callable[..., Iterable[Any]]
 
 
-
 def check_panorama_size(mission: Mission, config: Config) -> None:
     """Refuse, before anything is allocated, a panorama larger than mission.max_image_pixels x 2.
 
@@ -70,15 +69,29 @@ def check_panorama_size(mission: Mission, config: Config) -> None:
         )
 
 
-def _compute(mission: Mission, visit: Visit, config: Config, stages: Sequence[str],
-             heading: float | None) -> tuple[Panorama | None, Exits | None, str | None]:
+def _compute(
+    mission: Mission, visit: Visit, config: Config, stages: Sequence[str], heading: float | None
+) -> tuple[Panorama | None, Exits | None, str | None]:
     """Stitch (and find exits) for one visit; errors come back as a message."""
     try:
-        images = [decode_grey(f.source, "uint8", (mission.camera.width, mission.camera.height),
-                              config.mission.max_image_pixels) for f in visit.frames]
+        images = [
+            decode_grey(
+                f.source,
+                "uint8",
+                (mission.camera.width, mission.camera.height),
+                config.mission.max_image_pixels,
+            )
+            for f in visit.frames
+        ]
         panorama = stitch.run(
-            images, visit.pans_deg, mission.camera, heading, config.stitch, visit.name,
-            pan_logged=any(f.pan_logged for f in visit.frames), axis_offset_m=mission.capture.axis_offset_m,
+            images,
+            visit.pans_deg,
+            mission.camera,
+            heading,
+            config.stitch,
+            visit.name,
+            pan_logged=any(f.pan_logged for f in visit.frames),
+            axis_offset_m=mission.capture.axis_offset_m,
             times_s=[f.t for f in visit.frames] if visit.has_times else None,
         )
     except (PipetopoError, ValueError) as err:
@@ -93,10 +106,9 @@ def _compute(mission: Mission, visit: Visit, config: Config, stages: Sequence[st
         return panorama, None, str(err)
 
 
-
-
-def compute_visit(mission: Mission, config: Config, stages: Sequence[str], index: int,
-                  heading: float | None) -> parallel.Computed:
+def compute_visit(
+    mission: Mission, config: Config, stages: Sequence[str], index: int, heading: float | None
+) -> parallel.Computed:
     """One visit's panorama, exits and panorama PNG: the work a worker process does."""
     start = time.perf_counter()
     panorama, found, error = _compute(mission, mission.visits[index], config, stages, heading)
@@ -104,10 +116,16 @@ def compute_visit(mission: Mission, config: Config, stages: Sequence[str], index
     return parallel.Computed(panorama, found, error, png, time.perf_counter() - start)
 
 
-def process_visits(mission: Mission, config: Config, out: OutputFolder | None,
-                   progress: Progress | None = None,
-                   stages: Sequence[str] = STAGES, cache: RecordCache | None = None,
-                   jobs: int = 1, keep: Callable[[Panorama], Any] | None = None) -> list[VisitGeometry]:
+def process_visits(
+    mission: Mission,
+    config: Config,
+    out: OutputFolder | None,
+    progress: Progress | None = None,
+    stages: Sequence[str] = STAGES,
+    cache: RecordCache | None = None,
+    jobs: int = 1,
+    keep: Callable[[Panorama], Any] | None = None,
+) -> list[VisitGeometry]:
     """Stitch every visit's panorama and find its exits, writing and resuming records.
 
     Parameters
@@ -169,8 +187,13 @@ def process_visits(mission: Mission, config: Config, out: OutputFolder | None,
     return results
 
 
-def _finish_in_order(mission: Mission, stages: tuple[str, ...], digests: dict[str, str],
-                     store: Store | None, runner: parallel.Runner) -> Iterator[VisitGeometry]:
+def _finish_in_order(
+    mission: Mission,
+    stages: tuple[str, ...],
+    digests: dict[str, str],
+    store: Store | None,
+    runner: parallel.Runner,
+) -> Iterator[VisitGeometry]:
     """Each visit's result in visit order: resumed here, or computed by ``runner`` ahead of use."""
     pending: deque[tuple[Visit, float | None, str, float, Any]] = deque()
     for visit in mission.visits:
@@ -191,8 +214,16 @@ def _finish_in_order(mission: Mission, stages: tuple[str, ...], digests: dict[st
         yield _finish(store, stages, digests, *pending.popleft())
 
 
-def _finish(store: Store | None, stages: tuple[str, ...], digests: dict[str, str], visit: Visit,
-            heading: float | None, fingerprint: str, seconds: float, task: Any) -> VisitGeometry:
+def _finish(
+    store: Store | None,
+    stages: tuple[str, ...],
+    digests: dict[str, str],
+    visit: Visit,
+    heading: float | None,
+    fingerprint: str,
+    seconds: float,
+    task: Any,
+) -> VisitGeometry:
     """The visit's records written (for a computed visit) and its result built from them."""
     if isinstance(task, VisitGeometry):
         return task
@@ -201,8 +232,9 @@ def _finish(store: Store | None, stages: tuple[str, ...], digests: dict[str, str
     panorama, found, error, png = computed.panorama, computed.exits, computed.error, computed.png
     stitch_error = error if panorama is None else None
     sha = sha256_hex(png) if png is not None else None
-    records = {"stitch": stitch_record(visit.name, panorama, stitch_error, heading, digests["stitch"],
-                                       fingerprint)}
+    records = {
+        "stitch": stitch_record(visit.name, panorama, stitch_error, heading, digests["stitch"], fingerprint)
+    }
     if "exits" in stages:
         exits_error = error if found is None else None
         if exits_error is None and found is None:
@@ -223,17 +255,21 @@ def _finish(store: Store | None, stages: tuple[str, ...], digests: dict[str, str
     return VisitGeometry(visit.name, panorama, found, heading, error, False, seconds)
 
 
-def stage_report(mission: Mission, stage: str, digest: str, results: Sequence[VisitGeometry],
-                 seconds_total: float) -> dict[str, Any]:
+def stage_report(
+    mission: Mission, stage: str, digest: str, results: Sequence[VisitGeometry], seconds_total: float
+) -> dict[str, Any]:
     """``reports/<stage>.json``: counts, failures and timings of one run."""
-    return _report(mission, stage, digest, results, [visit_entry(r, stage) for r in results],
-                   seconds_total)
+    return _report(mission, stage, digest, results, [visit_entry(r, stage) for r in results], seconds_total)
 
 
 def visit_entry(r: VisitGeometry, stage: str) -> dict[str, Any]:
     """One visit's entry in ``reports/<stage>.json`` (taken while its panorama is still held)."""
-    entry: dict[str, Any] = {"visit": r.visit, "status": "error" if r.error else "ok",
-                             "reused": r.reused, "seconds": round(r.seconds, 4)}
+    entry: dict[str, Any] = {
+        "visit": r.visit,
+        "status": "error" if r.error else "ok",
+        "reused": r.reused,
+        "seconds": round(r.seconds, 4),
+    }
     if r.error:
         entry["error"] = r.error
     if stage == "stitch" and r.panorama is not None:
@@ -245,8 +281,14 @@ def visit_entry(r: VisitGeometry, stage: str) -> dict[str, Any]:
     return entry
 
 
-def _report(mission: Mission, stage: str, digest: str, results: Sequence[VisitGeometry],
-            per_visit: list[dict[str, Any]], seconds_total: float) -> dict[str, Any]:
+def _report(
+    mission: Mission,
+    stage: str,
+    digest: str,
+    results: Sequence[VisitGeometry],
+    per_visit: list[dict[str, Any]],
+    seconds_total: float,
+) -> dict[str, Any]:
     computed = [r for r in results if not r.reused]
     compute_seconds = sum(r.seconds for r in computed)
     return {

@@ -64,8 +64,9 @@ MIN_VISITS_PER_WORKER = 4
 WATCH_S = 0.5
 
 
-def _init_worker(work: Callable[..., Computed], mission: Any, config: Any, stages: Sequence[str],
-                 parent: int) -> None:
+def _init_worker(
+    work: Callable[..., Computed], mission: Any, config: Any, stages: Sequence[str], parent: int
+) -> None:
     global _WORKER
     # A killed run must not leave workers behind (holding its pipes open): Linux kills this one
     # when the run's process dies; the watch covers other systems.
@@ -90,10 +91,17 @@ class Runner:
     With ``jobs == 1`` the work is done in this process at submission.
     """
 
-    def __init__(self, mission: Any, config: Any, stages: Sequence[str], jobs: int,
-                 work: Callable[..., Computed] | None = None):
+    def __init__(
+        self,
+        mission: Any,
+        config: Any,
+        stages: Sequence[str],
+        jobs: int,
+        work: Callable[..., Computed] | None = None,
+    ):
         if work is None:
             from pipetopo.pipeline.geometry_stage import compute_visit
+
             work = compute_visit
         self.mission, self.config, self.stages, self.work = mission, config, tuple(stages), work
         # A worker's start-up (its imports, ~1 s) costs several visits' geometry: no worker for
@@ -110,8 +118,11 @@ class Runner:
             # cv2.setNumThreads. Not the fork server: it outlives a killed run (docs/speed.md).
             context = multiprocessing.get_context("spawn")
             self.pool = ProcessPoolExecutor(
-                self.jobs, mp_context=context, initializer=_init_worker,
-                initargs=(self.work, self.mission, self.config, self.stages, os.getpid()))
+                self.jobs,
+                mp_context=context,
+                initializer=_init_worker,
+                initargs=(self.work, self.mission, self.config, self.stages, os.getpid()),
+            )
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -36,7 +36,6 @@ EXITS_FORMAT = "pipetopo.exits/1"
 DIGITS = 6
 
 
-
 @dataclass(frozen=True)
 class VisitGeometry:
     """What the geometry stages made of one visit.
@@ -98,21 +97,24 @@ def config_digests(config: Config) -> dict[str, str]:
 def input_fingerprint(mission: Mission, visit: Visit, heading_deg: float | None) -> str:
     """Digest of everything of the mission a visit's geometry depends on, image bytes included."""
     hasher = hashlib.sha256()
-    hasher.update(json.dumps({
-        "camera": config_to_dict(mission.camera),
-        "axis_offset_m": mission.capture.axis_offset_m,
-        "pans_deg": [float(f.pan_deg) for f in visit.frames],
-        "pan_logged": [bool(f.pan_logged) for f in visit.frames],
-        "t": [None if f.t is None else repr(float(f.t)) for f in visit.frames],
-        "heading_deg": None if heading_deg is None else repr(float(heading_deg)),
-    }, sort_keys=True).encode("utf-8"))
+    hasher.update(
+        json.dumps(
+            {
+                "camera": config_to_dict(mission.camera),
+                "axis_offset_m": mission.capture.axis_offset_m,
+                "pans_deg": [float(f.pan_deg) for f in visit.frames],
+                "pan_logged": [bool(f.pan_logged) for f in visit.frames],
+                "t": [None if f.t is None else repr(float(f.t)) for f in visit.frames],
+                "heading_deg": None if heading_deg is None else repr(float(heading_deg)),
+            },
+            sort_keys=True,
+        ).encode("utf-8")
+    )
     for frame in visit.frames:
         data = frame.source.read_bytes()
         hasher.update(len(data).to_bytes(8, "little"))
         hasher.update(data)
     return hasher.hexdigest()[:32]
-
-
 
 
 def quantise(image: np.ndarray) -> np.ndarray:
@@ -135,27 +137,39 @@ def read_panorama_png(data: bytes) -> tuple[np.ndarray, np.ndarray]:
     return decoded[:, :, 0].astype(np.float32) / np.float32(255.0), decoded[:, :, 3] > 127
 
 
-def stitch_record(visit: str, panorama: Panorama | None, error: str | None, heading_deg: float | None,
-                  digest: str, fingerprint: str) -> dict[str, Any]:
+def stitch_record(
+    visit: str,
+    panorama: Panorama | None,
+    error: str | None,
+    heading_deg: float | None,
+    digest: str,
+    fingerprint: str,
+) -> dict[str, Any]:
     """The JSON record of one visit's stitch."""
     record: dict[str, Any] = {
-        "format": STITCH_FORMAT, "visit": visit, "config_digest": digest, "input_fingerprint": fingerprint,
-        "status": "error" if error else "ok", "error": error,
+        "format": STITCH_FORMAT,
+        "visit": visit,
+        "config_digest": digest,
+        "input_fingerprint": fingerprint,
+        "status": "error" if error else "ok",
+        "error": error,
         "heading_deg": None if heading_deg is None else _round(heading_deg),
     }
     if panorama is not None:
-        record.update({
-            "method": panorama.method,
-            "width": int(panorama.image.shape[1]),
-            "height": int(panorama.image.shape[0]),
-            "px_per_deg": _round(panorama.px_per_deg),
-            "heading_left_deg": _round(panorama.heading_left_deg),
-            "image_yaw_deg": [_round(v) for v in panorama.image_yaw_deg],
-            "loop_residual_deg": _round(panorama.loop_residual_deg),
-            "warnings": list(panorama.warnings),
-            "closes_circle": bool(panorama.closes_circle),
-            "weight": _round(panorama.weight),
-        })
+        record.update(
+            {
+                "method": panorama.method,
+                "width": int(panorama.image.shape[1]),
+                "height": int(panorama.image.shape[0]),
+                "px_per_deg": _round(panorama.px_per_deg),
+                "heading_left_deg": _round(panorama.heading_left_deg),
+                "image_yaw_deg": [_round(v) for v in panorama.image_yaw_deg],
+                "loop_residual_deg": _round(panorama.loop_residual_deg),
+                "warnings": list(panorama.warnings),
+                "closes_circle": bool(panorama.closes_circle),
+                "weight": _round(panorama.weight),
+            }
+        )
     return record
 
 
@@ -164,35 +178,53 @@ def panorama_from_record(record: dict[str, Any], image: np.ndarray, valid: np.nd
     if image.shape != (record["height"], record["width"]):
         raise ValueError("panorama PNG does not match its record")
     return Panorama(
-        visit=record["visit"], image=image, valid=valid, px_per_deg=float(record["px_per_deg"]),
+        visit=record["visit"],
+        image=image,
+        valid=valid,
+        px_per_deg=float(record["px_per_deg"]),
         heading_left_deg=float(record["heading_left_deg"]),
         image_yaw_deg=tuple(float(v) for v in record["image_yaw_deg"]),
-        loop_residual_deg=float(record["loop_residual_deg"]), method=str(record["method"]),
+        loop_residual_deg=float(record["loop_residual_deg"]),
+        method=str(record["method"]),
         warnings=tuple(str(w) for w in record["warnings"]),
-        closes_circle=bool(record.get("closes_circle", True)), weight=float(record.get("weight", 1.0)),
+        closes_circle=bool(record.get("closes_circle", True)),
+        weight=float(record.get("weight", 1.0)),
     )
 
 
-def exits_record(visit: str, exits: Exits | None, error: str | None, digest: str,
-                 fingerprint: str) -> dict[str, Any]:
+def exits_record(
+    visit: str, exits: Exits | None, error: str | None, digest: str, fingerprint: str
+) -> dict[str, Any]:
     """The JSON record of one visit's exits."""
     record: dict[str, Any] = {
-        "format": EXITS_FORMAT, "visit": visit, "config_digest": digest, "input_fingerprint": fingerprint,
-        "status": "error" if error else "ok", "error": error,
+        "format": EXITS_FORMAT,
+        "visit": visit,
+        "config_digest": digest,
+        "input_fingerprint": fingerprint,
+        "status": "error" if error else "ok",
+        "error": error,
     }
     if exits is not None:
-        record.update({
-            "method": exits.method,
-            "entry_heading_deg": None if exits.entry_heading_deg is None else _round(exits.entry_heading_deg),
-            "count": exits.count,
-            "dead_end": exits.dead_end,
-            "exits": [
-                {"heading_deg": _round(e.heading_deg), "confidence": _round(e.confidence),
-                 "width_deg": _round(e.width_deg), "clock": None if e.clock is None else _round(e.clock)}
-                for e in exits.exits
-            ],
-            "profile": [round(float(v), 4) for v in exits.profile],
-        })
+        record.update(
+            {
+                "method": exits.method,
+                "entry_heading_deg": None
+                if exits.entry_heading_deg is None
+                else _round(exits.entry_heading_deg),
+                "count": exits.count,
+                "dead_end": exits.dead_end,
+                "exits": [
+                    {
+                        "heading_deg": _round(e.heading_deg),
+                        "confidence": _round(e.confidence),
+                        "width_deg": _round(e.width_deg),
+                        "clock": None if e.clock is None else _round(e.clock),
+                    }
+                    for e in exits.exits
+                ],
+                "profile": [round(float(v), 4) for v in exits.profile],
+            }
+        )
     return record
 
 
@@ -202,15 +234,18 @@ def exits_from_record(record: dict[str, Any]) -> Exits:
     return Exits(
         visit=record["visit"],
         exits=tuple(
-            Exit(float(e["heading_deg"]), float(e["confidence"]), float(e["width_deg"]),
-                 None if e["clock"] is None else float(e["clock"]))
+            Exit(
+                float(e["heading_deg"]),
+                float(e["confidence"]),
+                float(e["width_deg"]),
+                None if e["clock"] is None else float(e["clock"]),
+            )
             for e in record["exits"]
         ),
         entry_heading_deg=None if entry is None else float(entry),
         profile=np.asarray(record["profile"], dtype=np.float32),
         method=str(record["method"]),
     )
-
 
 
 def read_json(path: Any) -> dict[str, Any] | None:
@@ -243,10 +278,14 @@ def encode_png(panorama: Panorama) -> bytes:
     rows[0, 1:] = raw[0]
     np.subtract(raw[1:], raw[:-1], out=rows[1:, 1:])
     header = struct.pack(">IIBBBBB", width, height, 8, 4, 0, 0, 0)
-    return b"".join([
-        b"\x89PNG\r\n\x1a\n", _png_chunk(b"IHDR", header),
-        _png_chunk(b"IDAT", zlib.compress(rows.tobytes(), 1)), _png_chunk(b"IEND", b""),
-    ])
+    return b"".join(
+        [
+            b"\x89PNG\r\n\x1a\n",
+            _png_chunk(b"IHDR", header),
+            _png_chunk(b"IDAT", zlib.compress(rows.tobytes(), 1)),
+            _png_chunk(b"IEND", b""),
+        ]
+    )
 
 
 def _png_chunk(kind: bytes, data: bytes) -> bytes:

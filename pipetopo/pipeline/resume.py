@@ -52,9 +52,13 @@ class RecordCache:
         keep = self.panorama(visit, sha).name
         prefix = f"{visit}."
         for entry in os.scandir(folder):
-            rest = entry.name[len(prefix):]
-            if (entry.name.startswith(prefix) and entry.name != keep and len(rest) == 20
-                    and rest.endswith(".png")):
+            rest = entry.name[len(prefix) :]
+            if (
+                entry.name.startswith(prefix)
+                and entry.name != keep
+                and len(rest) == 20
+                and rest.endswith(".png")
+            ):
                 with contextlib.suppress(OSError):
                     os.unlink(entry.path)
 
@@ -99,8 +103,14 @@ class Store:
                 shutil.copyfile(source, target)
 
 
-def resume(store: Store, visit: str, stages: Sequence[str], digests: dict[str, str],
-            fingerprint: str, heading: float | None) -> tuple[VisitGeometry, str | None] | None:
+def resume(
+    store: Store,
+    visit: str,
+    stages: Sequence[str],
+    digests: dict[str, str],
+    fingerprint: str,
+    heading: float | None,
+) -> tuple[VisitGeometry, str | None] | None:
     """The visit's results from its records, when they are complete and current; else None.
 
     Also returns the panorama's SHA-256 (None for a failed stitch).
@@ -108,8 +118,11 @@ def resume(store: Store, visit: str, stages: Sequence[str], digests: dict[str, s
     records = {}
     for stage in stages:
         record = read_json(store.record(visit, stage))
-        if (record is None or record.get("config_digest") != digests[stage]
-                or record.get("input_fingerprint") != fingerprint):
+        if (
+            record is None
+            or record.get("config_digest") != digests[stage]
+            or record.get("input_fingerprint") != fingerprint
+        ):
             return None
         records[stage] = record
     stitched = records["stitch"]

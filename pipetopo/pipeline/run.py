@@ -45,8 +45,13 @@ def versions() -> dict[str, str]:
     return found
 
 
-def summary(result: mission_map.MissionMap, published: Path, timings: dict[str, float],
-            failed: list[dict[str, str]], mission_warnings: Iterable[str]) -> dict[str, Any]:
+def summary(
+    result: mission_map.MissionMap,
+    published: Path,
+    timings: dict[str, float],
+    failed: list[dict[str, str]],
+    mission_warnings: Iterable[str],
+) -> dict[str, Any]:
     """The --json summary (and the stage report's body)."""
     topomap = result.topomap
     decisions = [v.decision for v in topomap.visits]
@@ -107,8 +112,10 @@ def open_bursts(geometries: Iterable[VisitGeometry]) -> list[str]:
     for g in geometries:
         panorama = g.panorama if g.kept is None else g.kept
         if panorama is not None and not getattr(panorama, "closes_circle", True):
-            found.append(f"visit {g.visit}: the burst does not close the circle; used with weight "
-                         f"{getattr(panorama, 'weight', 1.0):g}")
+            found.append(
+                f"visit {g.visit}: the burst does not close the circle; used with weight "
+                f"{getattr(panorama, 'weight', 1.0):g}"
+            )
     return found
 
 
@@ -140,8 +147,11 @@ class GeometryResult:
     @property
     def stitch_warnings(self) -> dict[str, list[str]]:
         """Each visit with stitch warnings, mapped to them (in visit order)."""
-        return {r.visit: list(r.panorama.warnings) for r in self.visits
-                if r.panorama is not None and r.panorama.warnings}
+        return {
+            r.visit: list(r.panorama.warnings)
+            for r in self.visits
+            if r.panorama is not None and r.panorama.warnings
+        }
 
     @property
     def failed(self) -> list[dict[str, str]]:
@@ -154,9 +164,14 @@ class GeometryResult:
         return [*self.warnings, *([line] if line else [])]
 
 
-def geometry_mission(mission_path: str | Path, out_dir: str | Path | None, config: Config,
-                     stages: tuple[str, ...], progress: Progress | None = None,
-                     jobs: int = 1) -> GeometryResult:
+def geometry_mission(
+    mission_path: str | Path,
+    out_dir: str | Path | None,
+    config: Config,
+    stages: tuple[str, ...],
+    progress: Progress | None = None,
+    jobs: int = 1,
+) -> GeometryResult:
     """Run the geometry stages over a mission, publishing panoramas and records in ``out_dir``.
 
     Without ``out_dir`` everything is computed in memory and nothing is written. ``jobs``
@@ -174,14 +189,16 @@ def geometry_mission(mission_path: str | Path, out_dir: str | Path | None, confi
     publisher = Publisher(out_dir, mission_path)
     with publisher.run() as run:
         staged = OutputFolder(run.staging)
-        visits = process_visits(loaded, config, staged, progress, stages, cache=RecordCache(run.cache),
-                                jobs=jobs)
+        visits = process_visits(
+            loaded, config, staged, progress, stages, cache=RecordCache(run.cache), jobs=jobs
+        )
         run.publish()
     return _geometry_result(visits, loaded.warnings, OutputFolder(publisher.out))
 
 
-def _geometry_result(visits: list[VisitGeometry], mission_warnings: Iterable[str],
-                     out: OutputFolder | None) -> GeometryResult:
+def _geometry_result(
+    visits: list[VisitGeometry], mission_warnings: Iterable[str], out: OutputFolder | None
+) -> GeometryResult:
     made = GeometryResult(visits, (*mission_warnings, *open_bursts(visits)), out)
     # Each stitch warning at INFO (-v); all_warnings() counts them in one line.
     for visit, warnings in made.stitch_warnings.items():
@@ -190,10 +207,14 @@ def _geometry_result(visits: list[VisitGeometry], mission_warnings: Iterable[str
     return made
 
 
-def build_map_mission(mission_path: str | Path, out_dir: str | Path, config: Config,
-                      progress: Progress | None = None,
-                      before_publish: Callable[[OutputFolder], None] | None = None,
-                      jobs: int = 1) -> BuildResult:
+def build_map_mission(
+    mission_path: str | Path,
+    out_dir: str | Path,
+    config: Config,
+    progress: Progress | None = None,
+    before_publish: Callable[[OutputFolder], None] | None = None,
+    jobs: int = 1,
+) -> BuildResult:
     """Map one mission folder and write every output (resuming per-visit geometry records).
 
     Parameters
@@ -238,8 +259,15 @@ def build_map_mission(mission_path: str | Path, out_dir: str | Path, config: Con
         # Each panorama is reduced to its descriptor at once, kept on disk (an unlinked file beside
         # the outputs, gone when closed): memory stays flat in mission length.
         store = DescriptorStore(run.staging)
-        geometries = process_visits(loaded, config, out, progress=progress, cache=RecordCache(run.cache),
-                                    jobs=jobs, keep=lambda p: mission_map.describe_visit(p, config, store))
+        geometries = process_visits(
+            loaded,
+            config,
+            out,
+            progress=progress,
+            cache=RecordCache(run.cache),
+            jobs=jobs,
+            keep=lambda p: mission_map.describe_visit(p, config, store),
+        )
         timings["geometry"] = time.perf_counter() - start
         panoramas = [g.kept for g in geometries]
         exits = [getattr(g, "exits", None) for g in geometries]
@@ -257,16 +285,20 @@ def build_map_mission(mission_path: str | Path, out_dir: str | Path, config: Con
         start = time.perf_counter()
         graph_io.write_map(out, result.topomap, plain_config, images.png, images.svg)
         timings["write"] = time.perf_counter() - start
-        report = summary(result, publisher.out, timings, failures(geometries),
-                         [*loaded.warnings, *open_bursts(geometries)])
+        report = summary(
+            result, publisher.out, timings, failures(geometries), [*loaded.warnings, *open_bursts(geometries)]
+        )
         write_json(out.stage_report("build_map"), report)
-        write_json(out.run_record, {
-            "command": "build-map",
-            "mission": str(mission_path),
-            "versions": versions(),
-            "config": plain_config,
-            "timings_s": report["timings_s"],
-        })
+        write_json(
+            out.run_record,
+            {
+                "command": "build-map",
+                "mission": str(mission_path),
+                "versions": versions(),
+                "config": plain_config,
+                "timings_s": report["timings_s"],
+            },
+        )
         if before_publish is not None:
             before_publish(out)
         run.publish()

@@ -47,9 +47,13 @@ class Validation:
         return not self.problems
 
     def to_dict(self) -> dict[str, Any]:
-        return {"file": str(self.path), "kind": self.kind, "valid": self.valid,
-                "problems": [{"where": p.where, "message": p.message} for p in self.problems],
-                "summary": self.summary}
+        return {
+            "file": str(self.path),
+            "kind": self.kind,
+            "valid": self.valid,
+            "problems": [{"where": p.where, "message": p.message} for p in self.problems],
+            "summary": self.summary,
+        }
 
 
 @cache
@@ -96,9 +100,12 @@ def check_json(data: Any, kind: str) -> list[Problem]:
     from jsonschema import Draft202012Validator
 
     validator = Draft202012Validator(schema(kind))
-    problems = [Problem(_json_path(e.absolute_path), e.message)
-                for e in sorted(validator.iter_errors(data), key=lambda e: (list(map(str, e.absolute_path)),
-                                                                            e.message))]
+    problems = [
+        Problem(_json_path(e.absolute_path), e.message)
+        for e in sorted(
+            validator.iter_errors(data), key=lambda e: (list(map(str, e.absolute_path)), e.message)
+        )
+    ]
     if kind == "map" and not problems:
         problems += _map_references(data)
     return problems
@@ -130,8 +137,12 @@ def _map_references(data: dict[str, Any]) -> list[Problem]:
 
 def _summary(data: dict[str, Any], kind: str) -> dict[str, Any]:
     if kind == "map":
-        return {"format": data.get("format"), "nodes": len(data.get("nodes", [])),
-                "edges": len(data.get("edges", [])), "visits": len(data.get("visits", []))}
+        return {
+            "format": data.get("format"),
+            "nodes": len(data.get("nodes", [])),
+            "edges": len(data.get("edges", [])),
+            "visits": len(data.get("visits", [])),
+        }
     return {"format": data.get("format"), "metrics": len(data.get("metrics", {}))}
 
 

@@ -32,9 +32,21 @@ def validate_settings(settings: RenderConfig) -> None:
     """
     positive = ("lamp_reference_m", "gamma", "texture_scale", "joint_width_m", "auto_exposure_max_gain")
     non_negative = (
-        "lamp_power", "falloff_exponent", "lamp_beam_exponent", "ambient", "exposure",
-        "exposure_jitter_visit", "exposure_jitter_image", "blur_sigma_px", "noise_read",
-        "noise_shot", "texture_contrast", "sediment_albedo", "body_level", "flare", "flare_radius",
+        "lamp_power",
+        "falloff_exponent",
+        "lamp_beam_exponent",
+        "ambient",
+        "exposure",
+        "exposure_jitter_visit",
+        "exposure_jitter_image",
+        "blur_sigma_px",
+        "noise_read",
+        "noise_shot",
+        "texture_contrast",
+        "sediment_albedo",
+        "body_level",
+        "flare",
+        "flare_radius",
         "auto_exposure_level",
     )
     for key in positive:
@@ -83,8 +95,9 @@ def optics(radiance: np.ndarray, camera: Camera, settings: RenderConfig) -> np.n
     signal = radiance * _vignette(camera, settings.vignetting)
     if settings.flare > 0:
         # A wide blur computed at 1/8 resolution: glare carries no detail.
-        small = cv2.resize(signal, (max(1, camera.width // 8), max(1, camera.height // 8)),
-                           interpolation=cv2.INTER_AREA)
+        small = cv2.resize(
+            signal, (max(1, camera.width // 8), max(1, camera.height // 8)), interpolation=cv2.INTER_AREA
+        )
         sigma = max(settings.flare_radius * camera.width / 8.0, 0.5)
         small = cv2.GaussianBlur(small, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
         glare = cv2.resize(small, (camera.width, camera.height), interpolation=cv2.INTER_LINEAR)
@@ -104,8 +117,9 @@ def auto_gain(signals: Sequence[np.ndarray], camera: Camera, settings: RenderCon
     return settings.auto_exposure_level / max(bright, 1e-6)
 
 
-def sensor_image(signal: np.ndarray, settings: RenderConfig, gain: float,
-                 rng: np.random.Generator) -> np.ndarray:
+def sensor_image(
+    signal: np.ndarray, settings: RenderConfig, gain: float, rng: np.random.Generator
+) -> np.ndarray:
     """The sensor and encoder: exposure, shot and read noise, analog gain, gamma, 8 bits, JPEG.
 
     The camera first lengthens its exposure (noise-free) up to ``auto_exposure_max_gain``;
@@ -145,6 +159,10 @@ def sensor_image(signal: np.ndarray, settings: RenderConfig, gain: float,
 def without_noise(settings: RenderConfig) -> RenderConfig:
     """The same settings with every random and lossy step off (noise, jitter, JPEG)."""
     return replace(
-        settings, noise_read=0.0, noise_shot=0.0, exposure_jitter_visit=0.0, exposure_jitter_image=0.0,
+        settings,
+        noise_read=0.0,
+        noise_shot=0.0,
+        exposure_jitter_visit=0.0,
+        exposure_jitter_image=0.0,
         jpeg_quality=0,
     )

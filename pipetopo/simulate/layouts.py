@@ -54,8 +54,9 @@ def _segments_cross(p1: np.ndarray, p2: np.ndarray, a: np.ndarray, b: np.ndarray
     """Whether segment p1-p2 properly intersects each segment a-b ((n, 2) arrays)."""
 
     def orient(u: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
-        return ((v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1])
-                - (v[..., 1] - u[..., 1]) * (w[..., 0] - u[..., 0]))
+        return (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) - (v[..., 1] - u[..., 1]) * (
+            w[..., 0] - u[..., 0]
+        )
 
     d1 = orient(a, b, p1)
     d2 = orient(a, b, p2)
@@ -104,12 +105,14 @@ class _Network:
         if far.any():
             # Two disjoint segments are as close as the closest endpoint to the other segment.
             a_far, b_far = a[far], b[far]
-            gaps = np.minimum.reduce([
-                _point_segment_distance(a_far, p_arr[None, :], q_arr[None, :]),
-                _point_segment_distance(b_far, p_arr[None, :], q_arr[None, :]),
-                _point_segment_distance(np.broadcast_to(p_arr, a_far.shape), a_far, b_far),
-                _point_segment_distance(np.broadcast_to(q_arr, a_far.shape), a_far, b_far),
-            ])
+            gaps = np.minimum.reduce(
+                [
+                    _point_segment_distance(a_far, p_arr[None, :], q_arr[None, :]),
+                    _point_segment_distance(b_far, p_arr[None, :], q_arr[None, :]),
+                    _point_segment_distance(np.broadcast_to(p_arr, a_far.shape), a_far, b_far),
+                    _point_segment_distance(np.broadcast_to(q_arr, a_far.shape), a_far, b_far),
+                ]
+            )
             if np.any(gaps < self.clearance):
                 return False
         return True
@@ -123,8 +126,9 @@ class _Network:
         self.lengths.append(math.hypot(xb - xa, yb - ya))
 
 
-def _grow_tree(junctions: int, rng: np.random.Generator, length_range: tuple[float, float],
-               network: _Network) -> bool:
+def _grow_tree(
+    junctions: int, rng: np.random.Generator, length_range: tuple[float, float], network: _Network
+) -> bool:
     """Grow a tree of ``junctions`` nodes; False when the geometry left no room."""
     lattice = np.arange(0.0, 360.0, LATTICE_STEP_DEG)
     network.add_node(0.0, 0.0)
@@ -145,8 +149,11 @@ def _grow_tree(junctions: int, rng: np.random.Generator, length_range: tuple[flo
         if len(network.exits[node]) == 1:
             # The second exit never runs straight through (that would be a coupling).
             incoming = network.exits[node][0]
-            headings = [h for h in headings
-                        if any(abs(_angle_gap_deg(h, incoming) - s) < 1e-6 for s in BEND_SEPARATIONS_DEG)]
+            headings = [
+                h
+                for h in headings
+                if any(abs(_angle_gap_deg(h, incoming) - s) < 1e-6 for s in BEND_SEPARATIONS_DEG)
+            ]
         placed = False
         for heading in rng.permutation(headings):
             length = float(np.round(rng.uniform(*length_range), 2))
@@ -169,13 +176,16 @@ def _grow_tree(junctions: int, rng: np.random.Generator, length_range: tuple[flo
     return True
 
 
-def _close_loops(loops: int, rng: np.random.Generator, length_range: tuple[float, float],
-                 network: _Network) -> bool:
+def _close_loops(
+    loops: int, rng: np.random.Generator, length_range: tuple[float, float], network: _Network
+) -> bool:
     """Add ``loops`` pipes between nearby nodes; False when no more fit."""
     xy = np.array(network.xy)
     longest = 1.5 * length_range[1]
     pairs = [
-        (i, j) for i in range(len(xy)) for j in range(i + 1, len(xy))
+        (i, j)
+        for i in range(len(xy))
+        for j in range(i + 1, len(xy))
         if length_range[0] <= math.dist(xy[i], xy[j]) <= longest
     ]
     order = rng.permutation(len(pairs))
@@ -194,8 +204,10 @@ def _close_loops(loops: int, rng: np.random.Generator, length_range: tuple[float
             continue
         # No straight-through two-exit node: it would be a coupling, not a junction.
         straight = 180.0 - network.min_angle
-        if any(len(network.exits[n]) == 1 and _angle_gap_deg(network.exits[n][0], h) > straight
-               for n, h in ((i, heading), (j, back))):
+        if any(
+            len(network.exits[n]) == 1 and _angle_gap_deg(network.exits[n][0], h) > straight
+            for n, h in ((i, heading), (j, back))
+        ):
             continue
         if not network.clear(network.xy[i], network.xy[j], (i, j)):
             continue
@@ -217,8 +229,9 @@ def _kind(index: int, exits: list[float]) -> str:
     return "junction"
 
 
-def _check_arguments(junctions: int, loops: int, pipe_length_m: tuple[float, float],
-                     min_angle_deg: float, clearance_m: float) -> None:
+def _check_arguments(
+    junctions: int, loops: int, pipe_length_m: tuple[float, float], min_angle_deg: float, clearance_m: float
+) -> None:
     """Reject arguments of :func:`random_layout` out of range (ValueError)."""
     if junctions < 2:
         raise ValueError(f"junctions must be at least 2, got {junctions}")

@@ -46,9 +46,7 @@ def validate_camera(camera: Camera) -> None:
 @functools.lru_cache(maxsize=16)
 def camera_rays(camera: Camera) -> Rays:
     """Unit ray of every pixel (row-major), undistorted through the OpenCV model when needed."""
-    u, v = np.meshgrid(
-        np.arange(camera.width, dtype=np.float64), np.arange(camera.height, dtype=np.float64)
-    )
+    u, v = np.meshgrid(np.arange(camera.width, dtype=np.float64), np.arange(camera.height, dtype=np.float64))
     if camera.has_distortion:
         points = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
         normal = cv2.undistortPoints(
@@ -64,7 +62,6 @@ def camera_rays(camera: Camera) -> Rays:
     directions.setflags(write=False)
     cos_axis = np.ascontiguousarray(directions[:, 2])
     return Rays(directions, cos_axis)
-
 
 
 # Kinds of surface where a ray leaves a cylinder.
@@ -109,8 +106,14 @@ def scene_solids(scene: JunctionScene) -> list[Shape]:
     widest = 0.5 * max(p.diameter_m for p in scene.pipes)
     if scene.chamber == "manhole":
         shapes.append(
-            Cylinder((0.0, 0.0, 1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), scene.chamber_radius_m,
-                      -widest - FLOOR_STEP_M, CHAMBER_HEIGHT_M)
+            Cylinder(
+                (0.0, 0.0, 1.0),
+                (1.0, 0.0, 0.0),
+                (0.0, 1.0, 0.0),
+                scene.chamber_radius_m,
+                -widest - FLOOR_STEP_M,
+                CHAMBER_HEIGHT_M,
+            )
         )
     else:
         shapes.append(Sphere(widest))
@@ -204,7 +207,8 @@ def exit_union(
         Surface kind of that cylinder at the exit.
     """
     intervals = [
-        _sphere_interval(shape, origin, directions) if isinstance(shape, Sphere)
+        _sphere_interval(shape, origin, directions)
+        if isinstance(shape, Sphere)
         else _interval(shape, origin, directions)
         for shape in shapes
     ]

@@ -87,9 +87,7 @@ def _check_connected(layout: Layout, start: str) -> None:
     missing = [n.id for n in layout.nodes if n.id not in reached]
     if missing:
         shown = ", ".join(missing[:8]) + (" ..." if len(missing) > 8 else "")
-        raise LayoutError(
-            f"{len(missing)} nodes cannot be reached from the entry {start}: {shown}"
-        )
+        raise LayoutError(f"{len(missing)} nodes cannot be reached from the entry {start}: {shown}")
 
 
 def rightmost(exits: list[Exit] | tuple[Exit, ...], arrival_heading_deg: float) -> Exit:
@@ -211,8 +209,9 @@ def _toward(layout: Layout, node: str, goal: str) -> str:
     raise LayoutError(f"no way from {node} to {goal}")
 
 
-def random_route(layout: Layout, rng: np.random.Generator, start: str | None = None,
-                 unexplored_bias: float = 0.8) -> Route:
+def random_route(
+    layout: Layout, rng: np.random.Generator, start: str | None = None, unexplored_bias: float = 0.8
+) -> Route:
     """A joystick-like route that covers every pipe and returns to the start.
 
     At each stop: with probability ``unexplored_bias`` an unexplored exit there (uniformly),
@@ -266,8 +265,13 @@ def random_route(layout: Layout, rng: np.random.Generator, start: str | None = N
     return Route(tuple(steps), "random", facing)
 
 
-def plan_route(layout: Layout, rule: str, rng: np.random.Generator, unexplored_bias: float = 0.8,
-               start: str | None = None) -> Route:
+def plan_route(
+    layout: Layout,
+    rule: str,
+    rng: np.random.Generator,
+    unexplored_bias: float = 0.8,
+    start: str | None = None,
+) -> Route:
     """The route of ``rule`` (``right-most`` or ``random``)."""
     if rule == "right-most":
         return exploration_route(layout, start)

@@ -49,8 +49,16 @@ from pipetopo.simulate.simulated import (
 )
 from pipetopo.simulate.timeline import drive_route, footprints, range_log, stop_poses
 
-__all__ = ["NodeLook", "Renderer", "SimVisit", "SimulatedMission", "check_settings", "junction_scene",
-           "node_looks", "simulate"]
+__all__ = [
+    "NodeLook",
+    "Renderer",
+    "SimVisit",
+    "SimulatedMission",
+    "check_settings",
+    "junction_scene",
+    "node_looks",
+    "simulate",
+]
 
 
 def _node_hash(seed: int, node_id: str) -> int:
@@ -66,28 +74,41 @@ def check_settings(settings: SimulateConfig) -> None:
     ConfigError
     """
     positive = {
-        "camera.width": settings.camera.width, "camera.height": settings.camera.height,
-        "capture.images": settings.capture.images, "capture.image_time_s": settings.capture.image_time_s,
+        "camera.width": settings.camera.width,
+        "camera.height": settings.camera.height,
+        "capture.images": settings.capture.images,
+        "capture.image_time_s": settings.capture.image_time_s,
         "capture.settle_time_s": settings.capture.settle_time_s,
         "motion.drive_speed_m_s": settings.motion.drive_speed_m_s,
         "motion.turn_rate_deg_s": settings.motion.turn_rate_deg_s,
         "logs.imu_rate_hz": settings.logs.imu_rate_hz,
         "logs.odometry_rate_hz": settings.logs.odometry_rate_hz,
-        "logs.range_rate_hz": settings.logs.range_rate_hz, "logs.range_max_m": settings.logs.range_max_m,
+        "logs.range_rate_hz": settings.logs.range_rate_hz,
+        "logs.range_max_m": settings.logs.range_max_m,
         "scene.chamber_radius_m": settings.scene.chamber_radius_m,
     }
     for key, value in positive.items():
         if not value > 0:
             raise ConfigError(f"'simulate.{key}' must be positive, got {value}")
     errors = settings.errors
-    for name in ("off_centre_m", "arrival_heading_deg", "pan_step_deg", "pan_log_deg", "imu_bias_deg_s",
-                 "imu_random_walk_deg_sqrt_s", "imu_noise_deg", "odometry_scale", "odometry_noise_m_sqrt_m",
-                 "range_noise_m"):
+    for name in (
+        "off_centre_m",
+        "arrival_heading_deg",
+        "pan_step_deg",
+        "pan_log_deg",
+        "imu_bias_deg_s",
+        "imu_random_walk_deg_sqrt_s",
+        "imu_noise_deg",
+        "odometry_scale",
+        "odometry_noise_m_sqrt_m",
+        "range_noise_m",
+    ):
         if not getattr(errors, name) >= 0:
             raise ConfigError(f"'simulate.errors.{name}' must be >= 0, got {getattr(errors, name)}")
     if (errors.drop_frame_every or errors.repeat_frame_every) and settings.capture.images < 3:
-        raise ConfigError("'simulate.errors.drop_frame_every' and 'repeat_frame_every' need "
-                          "'simulate.capture.images' >= 3")
+        raise ConfigError(
+            "'simulate.errors.drop_frame_every' and 'repeat_frame_every' need 'simulate.capture.images' >= 3"
+        )
     if settings.capture.yaw_step_deg == 0 or abs(settings.capture.yaw_step_deg) > 360:
         raise ConfigError("'simulate.capture.yaw_step_deg' must be non-zero and within ±360")
     if settings.capture.axis_offset_m < 0:
@@ -131,8 +152,11 @@ def node_looks(layout: Layout, settings: SimulateConfig, seed: int) -> dict[str,
         sediment = float(rng.uniform(0.0, scene.sediment_max))
         joints = float(scene.joint_spacing_m[int(rng.integers(len(scene.joint_spacing_m)))])
         copy_draw = float(rng.random())
-        pattern = (exit_pattern(layout, node.id), chamber,
-                   tuple(sorted(round(e.pipe.diameter_m, 4) for e in layout.exits(node.id))))
+        pattern = (
+            exit_pattern(layout, node.id),
+            chamber,
+            tuple(sorted(round(e.pipe.diameter_m, 4) for e in layout.exits(node.id))),
+        )
         original = first_of_pattern.get(pattern)
         lookalike_of = None
         if original is None:
@@ -150,14 +174,19 @@ def junction_scene(layout: Layout, node_id: str, look: NodeLook, chamber_radius_
     pipes = tuple(PipeEnd(e.heading_deg, e.pipe.diameter_m, e.pipe.length_m) for e in layout.exits(node_id))
     widest = max(p.diameter_m for p in pipes)
     return JunctionScene(
-        pipes=pipes, chamber=look.chamber, chamber_radius_m=max(chamber_radius_m, 0.5 * widest),
-        material=look.material, texture_seed=look.texture_seed, sediment=look.sediment,
+        pipes=pipes,
+        chamber=look.chamber,
+        chamber_radius_m=max(chamber_radius_m, 0.5 * widest),
+        material=look.material,
+        texture_seed=look.texture_seed,
+        sediment=look.sediment,
         joint_spacing_m=look.joint_spacing_m,
     )
 
 
-def simulate(layout: Layout, config: Config, seed: int = 0, renderer: Renderer | None = None,
-             start: str | None = None) -> SimulatedMission:
+def simulate(
+    layout: Layout, config: Config, seed: int = 0, renderer: Renderer | None = None, start: str | None = None
+) -> SimulatedMission:
     """Simulate a mission over ``layout``.
 
     Parameters
@@ -203,14 +232,21 @@ def simulate(layout: Layout, config: Config, seed: int = 0, renderer: Renderer |
         except ValueError as err:
             raise LayoutError(f"node {node.id} cannot be simulated: {err}") from err
         scenes[node.id] = scene
-    route = plan_route(layout, settings.route.rule, stream_rng(seed, STREAM_ROUTE),
-                       settings.route.unexplored_bias, start)
-    camera = Camera.from_hfov(settings.camera.width, settings.camera.height, settings.camera.hfov_deg,
-                              tuple(settings.camera.distortion), settings.camera.occluded_bottom)
+    route = plan_route(
+        layout, settings.route.rule, stream_rng(seed, STREAM_ROUTE), settings.route.unexplored_bias, start
+    )
+    camera = Camera.from_hfov(
+        settings.camera.width,
+        settings.camera.height,
+        settings.camera.hfov_deg,
+        tuple(settings.camera.distortion),
+        settings.camera.occluded_bottom,
+    )
     capture = CaptureSettings(settings.capture.yaw_step_deg, settings.capture.axis_offset_m)
     offsets, heading_errors = stop_poses(route, scenes, settings, seed)
-    timeline = drive_route(layout, route, scenes, settings, offsets, heading_errors,
-                           stream_rng(seed, STREAM_PAN), seed)
+    timeline = drive_route(
+        layout, route, scenes, settings, offsets, heading_errors, stream_rng(seed, STREAM_PAN), seed
+    )
     errors, end_t, visits = settings.errors, timeline.end_t, timeline.visits
 
     # The logs, each from the true motion with its own errors.
@@ -222,17 +258,38 @@ def simulate(layout: Layout, config: Config, seed: int = 0, renderer: Renderer |
     odometry_t = sensors.sample_times(end_t, settings.logs.odometry_rate_hz)
     distance_t = np.array([k[0] for k in timeline.distance_keys])
     distance_m = np.array([k[1] for k in timeline.distance_keys])
-    odometry_m = sensors.odometry_distance(odometry_t, distance_t, distance_m, errors,
-                                           stream_rng(seed, STREAM_ODOMETRY))
-    range_t, ranges = range_log(timeline.phases, footprints(layout, scenes), key_t, key_yaw, end_t, settings,
-                              stream_rng(seed, STREAM_RANGE))
+    odometry_m = sensors.odometry_distance(
+        odometry_t, distance_t, distance_m, errors, stream_rng(seed, STREAM_ODOMETRY)
+    )
+    range_t, ranges = range_log(
+        timeline.phases,
+        footprints(layout, scenes),
+        key_t,
+        key_yaw,
+        end_t,
+        settings,
+        stream_rng(seed, STREAM_RANGE),
+    )
 
     entry = layout.node(route.steps[0].node)
     return SimulatedMission(
-        name=f"sim-{layout.name}-s{seed}", robot=settings.robot, seed=int(seed), layout=layout, route=route,
-        camera=camera, capture=capture, visits=tuple(visits), looks=looks,
-        mission_heading_deg=float(visits[0].body_heading_deg), origin_m=(entry.x, entry.y),
-        imu=tuple(imu_columns.items()), odometry_t_s=odometry_t, odometry_m=odometry_m,
-        range_t_s=range_t, range_m=ranges, settings=settings, render_settings=config.render,
+        name=f"sim-{layout.name}-s{seed}",
+        robot=settings.robot,
+        seed=int(seed),
+        layout=layout,
+        route=route,
+        camera=camera,
+        capture=capture,
+        visits=tuple(visits),
+        looks=looks,
+        mission_heading_deg=float(visits[0].body_heading_deg),
+        origin_m=(entry.x, entry.y),
+        imu=tuple(imu_columns.items()),
+        odometry_t_s=odometry_t,
+        odometry_m=odometry_m,
+        range_t_s=range_t,
+        range_m=ranges,
+        settings=settings,
+        render_settings=config.render,
         renderer=renderer,
     )

@@ -25,8 +25,8 @@ class RenderedVisit:
 
     scene: JunctionScene
     images: list[np.ndarray]
-    nominal_pans_deg: np.ndarray   # what the robot reports
-    true_pans_deg: np.ndarray      # where the camera really pointed
+    nominal_pans_deg: np.ndarray  # what the robot reports
+    true_pans_deg: np.ndarray  # where the camera really pointed
     body_heading_deg: float
     offset_m: tuple[float, float]
     axis_offset_m: float
@@ -37,8 +37,9 @@ class RenderedVisit:
         return np.sort(np.mod([p.heading_deg for p in self.scene.pipes], 360.0))
 
 
-def random_scene(rng: np.random.Generator, exits: int | None = None, chamber: str | None = None,
-                 branch_45: bool = False) -> JunctionScene:
+def random_scene(
+    rng: np.random.Generator, exits: int | None = None, chamber: str | None = None, branch_45: bool = False
+) -> JunctionScene:
     """A junction of 1..5 pipes at least 40° apart (45° when ``branch_45``), fitting or manhole."""
     count = int(exits if exits is not None else rng.integers(1, 6))
     chamber = chamber or ("manhole" if rng.random() < 0.4 else "fitting")
@@ -62,9 +63,13 @@ def random_scene(rng: np.random.Generator, exits: int | None = None, chamber: st
         pipes.append(PipeEnd(float(np.mod(heading, 360.0)), diameter, float(rng.uniform(3.0, 8.0))))
     radius = float(rng.uniform(0.4, 0.7)) if chamber == "manhole" else 0.0
     return JunctionScene(
-        pipes=tuple(pipes), chamber=chamber, chamber_radius_m=radius,
-        material=str(rng.choice(MATERIALS)), texture_seed=int(rng.integers(0, 2**31)),
-        sediment=float(rng.uniform(0.0, 0.15)), joint_spacing_m=float(rng.choice([0.0, 1.0, 2.0])),
+        pipes=tuple(pipes),
+        chamber=chamber,
+        chamber_radius_m=radius,
+        material=str(rng.choice(MATERIALS)),
+        texture_seed=int(rng.integers(0, 2**31)),
+        sediment=float(rng.uniform(0.0, 0.15)),
+        joint_spacing_m=float(rng.choice([0.0, 1.0, 2.0])),
     )
 
 
@@ -74,13 +79,24 @@ def darker(settings: RenderConfig, factor: float, noise: float) -> RenderConfig:
     The renderer's auto-exposure makes up for a weak lamp with gain, up to its limit, so a
     weak lamp gives noisier images as well as darker ones.
     """
-    return dataclasses.replace(settings, lamp_power=settings.lamp_power * factor,
-                               noise_read=settings.noise_read * noise, noise_shot=settings.noise_shot * noise)
+    return dataclasses.replace(
+        settings,
+        lamp_power=settings.lamp_power * factor,
+        noise_read=settings.noise_read * noise,
+        noise_shot=settings.noise_shot * noise,
+    )
 
 
-def render_visit(rng: np.random.Generator, scene: JunctionScene, camera: Camera, settings: RenderConfig,
-                 images: int = 12, off_centre_m: float = 0.02, axis_offset_m: float = 0.0,
-                 pan_sigma_deg: float = 0.5) -> RenderedVisit:
+def render_visit(
+    rng: np.random.Generator,
+    scene: JunctionScene,
+    camera: Camera,
+    settings: RenderConfig,
+    images: int = 12,
+    off_centre_m: float = 0.02,
+    axis_offset_m: float = 0.0,
+    pan_sigma_deg: float = 0.5,
+) -> RenderedVisit:
     """Render a burst of ``images`` at equal nominal steps from an off-centre stop.
 
     The body points along a pipe (the robot arrived by it: entry = body + 180°) with a small

@@ -33,8 +33,13 @@ def sample_times(t_end: float, rate_hz: float) -> np.ndarray:
     return t
 
 
-def imu_heading(t: np.ndarray, key_t: np.ndarray, key_yaw_deg: np.ndarray, errors: SimErrorsConfig,
-                rng: np.random.Generator) -> np.ndarray:
+def imu_heading(
+    t: np.ndarray,
+    key_t: np.ndarray,
+    key_yaw_deg: np.ndarray,
+    errors: SimErrorsConfig,
+    rng: np.random.Generator,
+) -> np.ndarray:
     """The logged heading: truth, plus a gyro bias, an angle random walk and white noise.
 
     Parameters
@@ -89,8 +94,13 @@ def imu_columns(t: np.ndarray, yaw_rad: np.ndarray, variant: str) -> dict[str, n
     raise ValueError(f"IMU variant must be yaw_rad, quaternion or gyro_z, got {variant!r}")
 
 
-def odometry_distance(t: np.ndarray, key_t: np.ndarray, key_distance_m: np.ndarray,
-                      errors: SimErrorsConfig, rng: np.random.Generator) -> np.ndarray:
+def odometry_distance(
+    t: np.ndarray,
+    key_t: np.ndarray,
+    key_distance_m: np.ndarray,
+    errors: SimErrorsConfig,
+    rng: np.random.Generator,
+) -> np.ndarray:
     """The logged cumulative path length: truth times a scale error, plus random-walk noise.
 
     Parameters
@@ -137,8 +147,9 @@ class Footprint:
     beyond_m: np.ndarray
 
 
-def _strip_intervals(origin: np.ndarray, direction: np.ndarray, heading_deg: float, radius: float,
-                     length: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _strip_intervals(
+    origin: np.ndarray, direction: np.ndarray, heading_deg: float, radius: float, length: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Entry and exit ray parameters of a strip (a pipe from 0 to ``length``), shape (n,) each,
     and whether the exit is through the far end."""
     h = math.radians(heading_deg)
@@ -194,11 +205,21 @@ def cast_rays(footprint: Footprint, origin_m: np.ndarray, heading_deg: np.ndarra
     origin = np.asarray(origin_m, dtype=np.float64).reshape(-1, 2)
     angle = np.radians(np.asarray(heading_deg, dtype=np.float64).reshape(-1))
     direction = np.stack([np.cos(angle), np.sin(angle)], axis=1)
-    intervals = [(*_disc_interval(origin, direction, footprint.core_radius_m), np.zeros(len(angle), bool),
-                  np.zeros(len(angle)))]
+    intervals = [
+        (
+            *_disc_interval(origin, direction, footprint.core_radius_m),
+            np.zeros(len(angle), bool),
+            np.zeros(len(angle)),
+        )
+    ]
     for k in range(footprint.headings_deg.size):
-        t_in, t_out, end = _strip_intervals(origin, direction, float(footprint.headings_deg[k]),
-                                            float(footprint.radii_m[k]), float(footprint.lengths_m[k]))
+        t_in, t_out, end = _strip_intervals(
+            origin,
+            direction,
+            float(footprint.headings_deg[k]),
+            float(footprint.radii_m[k]),
+            float(footprint.lengths_m[k]),
+        )
         intervals.append((t_in, t_out, end, np.full(len(angle), footprint.beyond_m[k])))
     reach = np.zeros(len(angle))
     extra = np.zeros(len(angle))
@@ -211,8 +232,9 @@ def cast_rays(footprint: Footprint, origin_m: np.ndarray, heading_deg: np.ndarra
     return reach + extra
 
 
-def add_range_noise(ranges: np.ndarray, errors: SimErrorsConfig, max_m: float,
-                    rng: np.random.Generator) -> np.ndarray:
+def add_range_noise(
+    ranges: np.ndarray, errors: SimErrorsConfig, max_m: float, rng: np.random.Generator
+) -> np.ndarray:
     """True ranges (m) with Gaussian noise; NaN (no return) beyond ``max_m``."""
     noisy = ranges + errors.range_noise_m * rng.standard_normal(ranges.shape)
     noisy = np.maximum(noisy, 0.0)

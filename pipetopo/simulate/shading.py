@@ -49,15 +49,22 @@ def _seed(scene_seed: int, *parts: int) -> int:
 def scene_look(scene: JunctionScene, scale: float, contrast: float, wall_photos: str | None) -> SceneLook:
     details = photos.wall_details(wall_photos) if wall_photos else ()
 
-    def wall(material: str, seed: int, period_u_m: float, period_v_m: float, texel_m: float,
-             round_along_u: bool = False) -> Tile:
+    def wall(
+        material: str,
+        seed: int,
+        period_u_m: float,
+        period_v_m: float,
+        texel_m: float,
+        round_along_u: bool = False,
+    ) -> Tile:
         # A wall of the scene's material, or one cut from a photo of a real pipe wall (laid with
         # the photo's round-the-pipe direction round this wall: along v in a pipe, u in a chamber).
         if details:
             detail = details[seed % len(details)]
             albedo = textures.LOOKS[material].albedo
-            return textures.photo_tile(detail, seed, period_u_m, period_v_m, texel_m, albedo, contrast,
-                                       round_along_u)
+            return textures.photo_tile(
+                detail, seed, period_u_m, period_v_m, texel_m, albedo, contrast, round_along_u
+            )
         return textures.wall_tile(material, seed, period_u_m, period_v_m, texel_m, scale, contrast)
 
     walls, sediments, offsets, sources = [], [], [], []
@@ -152,8 +159,13 @@ def shade_pipe_wall(
     facing = np.clip(directions @ np.asarray(shape.axis, dtype=np.float32), 0.0, 1.0)
     face_width = np.float32(settings.joint_width_m) * facing / np.maximum(cosine, np.float32(0.05))
     darkening, face = textures.joint_rings(
-        along, scene.joint_spacing_m, look.joint_offsets_m[source], settings.joint_width_m,
-        settings.joint_depth, footprint, face_width,
+        along,
+        scene.joint_spacing_m,
+        look.joint_offsets_m[source],
+        settings.joint_width_m,
+        settings.joint_depth,
+        footprint,
+        face_width,
     )
     if scene.chamber == "fitting" and scene.joint_spacing_m > 0:
         # The fitting's socket, where the pipe leaves the core (it also hides the texture seam).
@@ -168,8 +180,14 @@ def shade_pipe_wall(
     cosine = cosine * (1.0 - face) + facing * face
     if scene.sediment > 0:
         value = _with_sediment(
-            value, p2 + np.float32(shape.radius), along, arc, footprint,
-            scene.sediment * 2.0 * shape.radius, look.pipe_sediment[source], settings.sediment_albedo,
+            value,
+            p2 + np.float32(shape.radius),
+            along,
+            arc,
+            footprint,
+            scene.sediment * 2.0 * shape.radius,
+            look.pipe_sediment[source],
+            settings.sediment_albedo,
         )
     return value, cosine
 
@@ -196,8 +214,14 @@ def shade_core(
     value = textures.sample(look.pipe_walls[widest], latitude, longitude, footprint)
     if scene.sediment > 0:
         value = _with_sediment(
-            value, points[:, 2] + radius, latitude, longitude, footprint,
-            scene.sediment * 2.0 * shape.radius, look.pipe_sediment[widest], settings.sediment_albedo,
+            value,
+            points[:, 2] + radius,
+            latitude,
+            longitude,
+            footprint,
+            scene.sediment * 2.0 * shape.radius,
+            look.pipe_sediment[widest],
+            settings.sediment_albedo,
         )
     return value, cosine
 

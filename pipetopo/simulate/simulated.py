@@ -169,8 +169,13 @@ class SimulatedMission:
 
             renderer = render_burst
         return renderer(
-            visit.scene, self.camera, visit.offset_m, visit.body_heading_deg,
-            visit.pans_deg, self.capture.axis_offset_m, self.render_settings,
+            visit.scene,
+            self.camera,
+            visit.offset_m,
+            visit.body_heading_deg,
+            visit.pans_deg,
+            self.capture.axis_offset_m,
+            self.render_settings,
             stream_rng(self.seed, STREAM_RENDER, visit.index),
         )
 
@@ -203,24 +208,28 @@ class SimulatedMission:
             entry = None
             if visit.arrive_via is not None:
                 entry = self.to_mission_heading(self.layout.pipe(visit.arrive_via).heading_at(node.id))
-            entries.append({
-                "visit": visit.name,
-                "node": visit.node,
-                "arrive_via": visit.arrive_via,
-                "leave_via": visit.leave_via,
-                "start_time_s": truth_value(visit.start_time_s),
-                "body_heading_deg": truth_value(wrap_deg(visit.body_heading_deg - self.mission_heading_deg)),
-                "body_heading_unwrapped_deg": truth_value(visit.body_heading_deg - start_heading),
-                "entry_heading_deg": None if entry is None else truth_value(entry),
-                "exits_deg": [truth_value(h) for h, _, _ in exits],
-                "exit_pipes": [p for _, p, _ in exits],
-                "exit_nodes": [n for _, _, n in exits],
-                "position_m": [truth_value(axis[0]), truth_value(axis[1])],
-                "node_position_m": [truth_value(v) for v in self.to_mission_xy((node.x, node.y))],
-                "offset_m": [truth_value(offset[0]), truth_value(offset[1])],
-                "pans_deg": [truth_value(p) for p in visit.pans_deg],
-                "distance_m": truth_value(visit.distance_m),
-            })
+            entries.append(
+                {
+                    "visit": visit.name,
+                    "node": visit.node,
+                    "arrive_via": visit.arrive_via,
+                    "leave_via": visit.leave_via,
+                    "start_time_s": truth_value(visit.start_time_s),
+                    "body_heading_deg": truth_value(
+                        wrap_deg(visit.body_heading_deg - self.mission_heading_deg)
+                    ),
+                    "body_heading_unwrapped_deg": truth_value(visit.body_heading_deg - start_heading),
+                    "entry_heading_deg": None if entry is None else truth_value(entry),
+                    "exits_deg": [truth_value(h) for h, _, _ in exits],
+                    "exit_pipes": [p for _, p, _ in exits],
+                    "exit_nodes": [n for _, _, n in exits],
+                    "position_m": [truth_value(axis[0]), truth_value(axis[1])],
+                    "node_position_m": [truth_value(v) for v in self.to_mission_xy((node.x, node.y))],
+                    "offset_m": [truth_value(offset[0]), truth_value(offset[1])],
+                    "pans_deg": [truth_value(p) for p in visit.pans_deg],
+                    "distance_m": truth_value(visit.distance_m),
+                }
+            )
         return {
             "format": "pipetopo.truth/1",
             "layout": layout_file,
@@ -235,9 +244,12 @@ class SimulatedMission:
             "visit_truth": entries,
             "nodes": {
                 node_id: {
-                    "material": look.material, "texture_seed": look.texture_seed,
-                    "chamber": look.chamber, "sediment": truth_value(look.sediment),
-                    "joint_spacing_m": look.joint_spacing_m, "lookalike_of": look.lookalike_of,
+                    "material": look.material,
+                    "texture_seed": look.texture_seed,
+                    "chamber": look.chamber,
+                    "sediment": truth_value(look.sediment),
+                    "joint_spacing_m": look.joint_spacing_m,
+                    "lookalike_of": look.lookalike_of,
                 }
                 for node_id, look in self.looks.items()
             },

@@ -31,11 +31,18 @@ from pipetopo.mapping.observe import VisitObservation
 from pipetopo.simulate.route import Route, RouteStep
 
 __all__ = [
-    "SensorErrors", "Stop", "SyntheticAppearance", "SyntheticMission", "route_explore", "route_wander",
-    "score_assignment", "simulate_observations", "stops",
+    "SensorErrors",
+    "Stop",
+    "SyntheticAppearance",
+    "SyntheticMission",
+    "route_explore",
+    "route_wander",
+    "score_assignment",
+    "simulate_observations",
+    "stops",
 ]
 
-Stop = tuple[str, str | None]   # (node id, pipe arrived by; None for the first visit)
+Stop = tuple[str, str | None]  # (node id, pipe arrived by; None for the first visit)
 
 
 def route_explore(layout: Layout, seed: int, start: str | None = None) -> list[Stop]:
@@ -63,7 +70,7 @@ def route_explore(layout: Layout, seed: int, start: str | None = None) -> list[S
     route: list[Stop] = [(current, None)]
     visited = {current}
     explored: set[str] = set()
-    stack: list[tuple[str, str]] = []     # (node we came from, pipe) to backtrack along
+    stack: list[tuple[str, str]] = []  # (node we came from, pipe) to backtrack along
     while True:
         options = [e for e in layout.exits(current) if e.pipe.id not in explored]
         if options:
@@ -71,7 +78,7 @@ def route_explore(layout: Layout, seed: int, start: str | None = None) -> list[S
             explored.add(chosen.pipe.id)
             route.append((chosen.to, chosen.pipe.id))
             if chosen.to in visited:
-                route.append((current, chosen.pipe.id))   # loop closed: turn back
+                route.append((current, chosen.pipe.id))  # loop closed: turn back
                 continue
             visited.add(chosen.to)
             stack.append((current, chosen.pipe.id))
@@ -176,8 +183,14 @@ class SyntheticMission:
 class SyntheticAppearance:
     """Pairwise visit similarity drawn per pair, deterministic for the seed."""
 
-    def __init__(self, truth: Sequence[str], shapes: Sequence[int], drift_deg: Sequence[float],
-                 errors: SensorErrors, seed: int):
+    def __init__(
+        self,
+        truth: Sequence[str],
+        shapes: Sequence[int],
+        drift_deg: Sequence[float],
+        errors: SensorErrors,
+        seed: int,
+    ):
         self.truth = list(truth)
         self.shapes = list(shapes)
         self.drift = list(drift_deg)
@@ -209,9 +222,9 @@ class _Robot:
     layout: Layout
     errors: SensorErrors
     rng: np.random.Generator
-    drift_rate: float           # deg/s
-    scale: float                # odometry scale
-    rotation: float             # world -> mission frame (deg)
+    drift_rate: float  # deg/s
+    scale: float  # odometry scale
+    rotation: float  # world -> mission frame (deg)
     origin: tuple[float, float]  # world position of the mission origin (m)
     t: float = 0.0
     walk: float = 0.0
@@ -222,8 +235,9 @@ class _Robot:
         dx, dy = x - self.origin[0], y - self.origin[1]
         return cos_r * dx - sin_r * dy, sin_r * dx + cos_r * dy
 
-    def drive(self, previous: str, node_id: str,
-              pipe_id: str) -> tuple[float, tuple[float, float], float, float, float]:
+    def drive(
+        self, previous: str, node_id: str, pipe_id: str
+    ) -> tuple[float, tuple[float, float], float, float, float]:
         """One drive: (odometry distance m, displacement m, leave and arrive heading deg, body
         heading on arrival deg), all in the mission frame with the IMU's drift."""
         layout, errors, rng, rotation = self.layout, self.errors, self.rng, self.rotation
@@ -236,7 +250,8 @@ class _Robot:
         self.walk += errors.imu_walk_deg_per_sqrt_s * math.sqrt(travel) * float(rng.normal())
         drift_arrive = self.drift_rate * self.t + self.walk
         measured = pipe.length_m * self.scale + errors.odometry_sigma_per_sqrt_m * math.sqrt(
-            pipe.length_m) * float(rng.normal())
+            pipe.length_m
+        ) * float(rng.normal())
         distance = max(0.0, measured)
         self.cumulative += distance
         a = self.to_mission(layout.node(previous).x, layout.node(previous).y)
@@ -260,8 +275,12 @@ def stops(route: Route | Sequence[Stop | RouteStep]) -> list[Stop]:
 
 
 def simulate_observations(
-    layout: Layout, route: Route | Sequence[Stop | RouteStep], errors: SensorErrors, seed: int,
-    imu: bool = True, odometry: bool = True,
+    layout: Layout,
+    route: Route | Sequence[Stop | RouteStep],
+    errors: SensorErrors,
+    seed: int,
+    imu: bool = True,
+    odometry: bool = True,
 ) -> SyntheticMission:
     """Draw the observations of a route.
 
@@ -313,15 +332,20 @@ def simulate_observations(
         noisy = sorted(wrap360(e + drift + float(rng.normal(0.0, errors.exit_sigma_deg))) for e in seen)
         exits = _merge(noisy, errors.merge_deg)
         heading = body + drift + float(rng.normal(0.0, errors.imu_noise_deg))
-        observations.append(VisitObservation(
-            visit=f"{index:04d}", index=index, exits_deg=tuple(exits) if imu else tuple(
-                wrap360(e - heading) for e in exits),
-            heading_deg=heading if imu else None, time_s=t,
-            distance_m=distance if odometry else None,
-            odometry_m=cumulative if odometry else None,
-            displacement_m=displacement if (imu and odometry) else None,
-            leave_heading_deg=leave if imu else None, arrive_heading_deg=arrive if imu else None,
-        ))
+        observations.append(
+            VisitObservation(
+                visit=f"{index:04d}",
+                index=index,
+                exits_deg=tuple(exits) if imu else tuple(wrap360(e - heading) for e in exits),
+                heading_deg=heading if imu else None,
+                time_s=t,
+                distance_m=distance if odometry else None,
+                odometry_m=cumulative if odometry else None,
+                displacement_m=displacement if (imu and odometry) else None,
+                leave_heading_deg=leave if imu else None,
+                arrive_heading_deg=arrive if imu else None,
+            )
+        )
         drifts.append(drift if imu else drift - heading)
         shapes.append(len(true_exits))
         robot.t += errors.capture_s

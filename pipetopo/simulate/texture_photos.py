@@ -44,8 +44,9 @@ def photo_detail(photo: np.ndarray) -> np.ndarray:
         If the photo is not a 2-D image of at least 64 x 64 pixels.
     """
     if photo.ndim != 2 or min(photo.shape) < 64:
-        raise ValueError(f"a wall photo must be a 2-D greyscale image of at least 64 x 64 pixels, "
-                         f"got shape {photo.shape}")
+        raise ValueError(
+            f"a wall photo must be a 2-D greyscale image of at least 64 x 64 pixels, got shape {photo.shape}"
+        )
     image = photo.astype(np.float32)
     if photo.dtype == np.uint8:
         image /= 255.0
@@ -58,9 +59,14 @@ def photo_detail(photo: np.ndarray) -> np.ndarray:
     # The unwrapped circle stays inside the frame: no sample falls outside it.
     radius = min(col, row, width - 1 - col, height - 1 - row)
     radial = 256
-    polar = cv2.warpPolar(image, (radial, 1024), (float(col), float(row)), float(radius),
-                          cv2.WARP_POLAR_LINEAR | cv2.INTER_LINEAR | cv2.WARP_FILL_OUTLIERS)
-    band = polar[:, int(_PHOTO_BAND[0] * radial):int(_PHOTO_BAND[1] * radial)]
+    polar = cv2.warpPolar(
+        image,
+        (radial, 1024),
+        (float(col), float(row)),
+        float(radius),
+        cv2.WARP_POLAR_LINEAR | cv2.INTER_LINEAR | cv2.WARP_FILL_OUTLIERS,
+    )
+    band = polar[:, int(_PHOTO_BAND[0] * radial) : int(_PHOTO_BAND[1] * radial)]
     log = np.log(band + np.float32(0.02))
     # The band is periodic round the pipe: blur it wrapped that way (3 sigma of rows each side).
     pad = 36
@@ -69,8 +75,16 @@ def photo_detail(photo: np.ndarray) -> np.ndarray:
     return (log - local_mean).astype(np.float32)
 
 
-def photo_tile(detail: np.ndarray, seed: int, period_u_m: float, period_v_m: float, texel_m: float,
-               albedo: float, contrast: float = 1.0, round_along_u: bool = False) -> Tile:
+def photo_tile(
+    detail: np.ndarray,
+    seed: int,
+    period_u_m: float,
+    period_v_m: float,
+    texel_m: float,
+    albedo: float,
+    contrast: float = 1.0,
+    round_along_u: bool = False,
+) -> Tile:
     """A periodic albedo tile cut from a photo's wall texture (:func:`photo_detail`).
 
     The detail band, mirrored along its length so it repeats seamlessly, is laid at about

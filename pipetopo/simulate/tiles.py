@@ -79,7 +79,18 @@ LOOKS: dict[str, MaterialLook] = {
     "brick": MaterialLook(0.42, 0.15, 2.2, 0.5, 0.0015, 3000.0, 0.0012, 0.45, 0.25, 0.15, brick=True),
     # Deposits at the invert and on chamber floors: dark, rough, lumpy.
     "sediment": MaterialLook(
-        0.4, 0.30, 1.8, 0.12, 0.002, 9000.0, 0.002, 0.6, 0.3, 0.05, lumps_per_m2=60.0, lump_size_m=0.006,
+        0.4,
+        0.30,
+        1.8,
+        0.12,
+        0.002,
+        9000.0,
+        0.002,
+        0.6,
+        0.3,
+        0.05,
+        lumps_per_m2=60.0,
+        lump_size_m=0.006,
         lump_albedo=0.9,
     ),
 }
@@ -176,7 +187,10 @@ def sample(tile: Tile, u_m: np.ndarray, v_m: np.ndarray, footprint_m: np.ndarray
         scale = np.float32(0.5**index)
         offset = np.float32(0.5 * 0.5**index - 0.5)
         values = cv2.remap(
-            tile.levels[index], x0 * scale + offset, y0 * scale + offset, cv2.INTER_LINEAR,
+            tile.levels[index],
+            x0 * scale + offset,
+            y0 * scale + offset,
+            cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_WRAP,
         )
         out += weight * values.reshape(-1)[:n]
@@ -184,8 +198,13 @@ def sample(tile: Tile, u_m: np.ndarray, v_m: np.ndarray, footprint_m: np.ndarray
 
 
 def joint_rings(
-    axial_m: np.ndarray, spacing_m: float, offset_m: float, width_m: float, depth: float,
-    footprint_m: np.ndarray, face_width_m: np.ndarray | None = None,
+    axial_m: np.ndarray,
+    spacing_m: float,
+    offset_m: float,
+    width_m: float,
+    depth: float,
+    footprint_m: np.ndarray,
+    face_width_m: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pipe joints every ``spacing_m``: a dark gap, and beside it the socket's lit end face.
 

@@ -63,8 +63,9 @@ class Phase:
     heading_deg: float | None  # fixed ray heading while driving; None = the body's true yaw
 
 
-def stop_poses(route: Route, scenes: dict[str, JunctionScene], settings: SimulateConfig,
-                seed: int) -> tuple[list[tuple[float, float]], np.ndarray]:
+def stop_poses(
+    route: Route, scenes: dict[str, JunctionScene], settings: SimulateConfig, seed: int
+) -> tuple[list[tuple[float, float]], np.ndarray]:
     """Where each stop really is (offset from the node centre, m, world axes) and the body's
     heading error there (deg), shape (visits,)."""
     errors = settings.errors
@@ -80,8 +81,9 @@ def stop_poses(route: Route, scenes: dict[str, JunctionScene], settings: Simulat
     return offsets, heading_errors
 
 
-def burst_faults(index: int, images: int, settings: SimulateConfig,
-                  seed: int) -> tuple[int | None, int | None]:
+def burst_faults(
+    index: int, images: int, settings: SimulateConfig, seed: int
+) -> tuple[int | None, int | None]:
     """Which image visit ``index`` drops and at which image its servo stalls (None = no fault)."""
     errors = settings.errors
     rng = stream_rng(seed, STREAM_BURST_FAULT, index)
@@ -104,8 +106,9 @@ class Timeline:
     end_t: float
 
 
-def _burst(index: int, capture_start: float, settings: SimulateConfig, pan_rng: np.random.Generator,
-           seed: int) -> tuple[tuple[float, ...], np.ndarray, tuple[float, ...] | None]:
+def _burst(
+    index: int, capture_start: float, settings: SimulateConfig, pan_rng: np.random.Generator, seed: int
+) -> tuple[tuple[float, ...], np.ndarray, tuple[float, ...] | None]:
     """Visit ``index``'s frame times (s), true pans (deg) and logged pans (deg, or None), with its
     dropped frame and servo stall (:func:`burst_faults`) applied."""
     errors, images = settings.errors, settings.capture.images
@@ -120,15 +123,22 @@ def _burst(index: int, capture_start: float, settings: SimulateConfig, pan_rng: 
         logged = tuple(float(p) for p in pans + errors.pan_log_deg * pan_rng.standard_normal(images))
     if drop is not None:
         # The frame is not written; the others keep their times and pans.
-        frame_times = frame_times[:drop] + frame_times[drop + 1:]
+        frame_times = frame_times[:drop] + frame_times[drop + 1 :]
         pans = np.delete(pans, drop)
-        logged = None if logged is None else logged[:drop] + logged[drop + 1:]
+        logged = None if logged is None else logged[:drop] + logged[drop + 1 :]
     return frame_times, pans, logged
 
 
-def drive_route(layout: Layout, route: Route, scenes: dict[str, JunctionScene], settings: SimulateConfig,
-              offsets: list[tuple[float, float]], heading_errors: np.ndarray,
-              pan_rng: np.random.Generator, seed: int = 0) -> Timeline:
+def drive_route(
+    layout: Layout,
+    route: Route,
+    scenes: dict[str, JunctionScene],
+    settings: SimulateConfig,
+    offsets: list[tuple[float, float]],
+    heading_errors: np.ndarray,
+    pan_rng: np.random.Generator,
+    seed: int = 0,
+) -> Timeline:
     """Drive the route: stop, settle, take the burst, turn in place, drive the next pipe."""
     steps = route.steps
     count = len(steps)
@@ -157,12 +167,22 @@ def drive_route(layout: Layout, route: Route, scenes: dict[str, JunctionScene], 
         frame_times, pans, logged = _burst(k, capture_start, settings, pan_rng, seed)
         done = capture_start + images * settings.capture.image_time_s
         yaw_keys.append((done, body))
-        visits.append(SimVisit(
-            name=f"{k:0{width}d}", index=k, node=node.id, arrive_via=step.arrive_via,
-            leave_via=step.leave_via,
-            frame_times_s=frame_times, pans_deg=tuple(float(p) for p in pans), pans_logged_deg=logged,
-            body_heading_deg=body, offset_m=offsets[k], distance_m=driven, scene=scenes[node.id],
-        ))
+        visits.append(
+            SimVisit(
+                name=f"{k:0{width}d}",
+                index=k,
+                node=node.id,
+                arrive_via=step.arrive_via,
+                leave_via=step.leave_via,
+                frame_times_s=frame_times,
+                pans_deg=tuple(float(p) for p in pans),
+                pans_logged_deg=logged,
+                body_heading_deg=body,
+                offset_m=offsets[k],
+                distance_m=driven,
+                scene=scenes[node.id],
+            )
+        )
         t = done
         if step.leave_via is None:
             phases.append(Phase(arrive_t, t, node.id, offsets[k], offsets[k], None))
@@ -189,20 +209,41 @@ def drive_route(layout: Layout, route: Route, scenes: dict[str, JunctionScene], 
         middle = 0.5 * (turn_end + drive_end)
         half = 0.5 * driven
         # First half seen in the departure junction's frame, second half in the arrival's.
-        phases.append(Phase(turn_end, middle, node.id, off_a,
-                             (off_a[0] + half * u_a[0], off_a[1] + half * u_a[1]), leave_heading))
-        phases.append(Phase(middle, drive_end, target,
-                             (off_b[0] + half * u_b[0], off_b[1] + half * u_b[1]), off_b,
-                             wrap_deg(arrive_heading + 180.0)))
+        phases.append(
+            Phase(
+                turn_end,
+                middle,
+                node.id,
+                off_a,
+                (off_a[0] + half * u_a[0], off_a[1] + half * u_a[1]),
+                leave_heading,
+            )
+        )
+        phases.append(
+            Phase(
+                middle,
+                drive_end,
+                target,
+                (off_b[0] + half * u_b[0], off_b[1] + half * u_b[1]),
+                off_b,
+                wrap_deg(arrive_heading + 180.0),
+            )
+        )
         t = drive_end
     end_t = t
     distance_keys.append((end_t, travelled))
     return Timeline(tuple(visits), tuple(yaw_keys), tuple(distance_keys), tuple(phases), end_t)
 
 
-def range_log(phases: Sequence[Phase], footprints: dict[str, sensors.Footprint], key_t: np.ndarray,
-            key_yaw: np.ndarray, end_t: float, settings: SimulateConfig,
-            rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def range_log(
+    phases: Sequence[Phase],
+    footprints: dict[str, sensors.Footprint],
+    key_t: np.ndarray,
+    key_yaw: np.ndarray,
+    end_t: float,
+    settings: SimulateConfig,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
     """range.csv: front, left and right rays from the true pose at every sample time."""
     t = sensors.sample_times(end_t, settings.logs.range_rate_hz)
     starts = np.array([p.t0 for p in phases])

@@ -157,7 +157,11 @@ def _stains(
 
 
 def _with_lumps(
-    rng: np.random.Generator, albedo: np.ndarray, texel_v_m: float, texel_u_m: float, look: MaterialLook,
+    rng: np.random.Generator,
+    albedo: np.ndarray,
+    texel_v_m: float,
+    texel_u_m: float,
+    look: MaterialLook,
     scale: float,
 ) -> np.ndarray:
     """Bright debris lumps with sharp edges laid over an albedo tile (periodic)."""
@@ -262,8 +266,12 @@ def wall_tile(
     )
     relative = 1.0 + contrast * (look.contrast * mottling + look.speckle_contrast * grains)
     if look.stain_contrast > 0:
-        relative = relative * (1.0 + contrast * look.stain_contrast * _stains(rng, shape, texel_v, texel_u,
-                                                                              look.stain_size_m * scale))
+        relative = relative * (
+            1.0
+            + contrast
+            * look.stain_contrast
+            * _stains(rng, shape, texel_v, texel_u, look.stain_size_m * scale)
+        )
     if look.brick:
         relative = relative * _bricks(rng, shape, period_v_m, period_u_m, scale)
     albedo = np.float32(look.albedo) * relative

@@ -39,9 +39,18 @@ Progress = Callable[[Iterable[T], int, str], Iterable[T]]
 # Number formats of the CSV logs: enough digits for the sensors' resolution, no more.
 TIME_FORMAT = "{:.4f}"
 FORMATS = {
-    "t": TIME_FORMAT, "yaw_rad": "{:.7f}", "qw": "{:.9f}", "qx": "{:.1f}", "qy": "{:.1f}", "qz": "{:.9f}",
-    "gyro_z_rad_s": "{:.7f}", "distance_m": "{:.5f}", "front_m": "{:.4f}", "left_m": "{:.4f}",
-    "right_m": "{:.4f}", "pan_deg": "{:.4f}",
+    "t": TIME_FORMAT,
+    "yaw_rad": "{:.7f}",
+    "qw": "{:.9f}",
+    "qx": "{:.1f}",
+    "qy": "{:.1f}",
+    "qz": "{:.9f}",
+    "gyro_z_rad_s": "{:.7f}",
+    "distance_m": "{:.5f}",
+    "front_m": "{:.4f}",
+    "left_m": "{:.4f}",
+    "right_m": "{:.4f}",
+    "pan_deg": "{:.4f}",
 }
 
 
@@ -83,7 +92,9 @@ def log_columns(sim: SimulatedMission) -> dict[str, list[tuple[str, np.ndarray]]
         "imu.csv": list(sim.imu),
         "odometry.csv": [("t", sim.odometry_t_s), ("distance_m", sim.odometry_m)],
         "range.csv": [
-            ("t", sim.range_t_s), ("front_m", sim.range_m[:, 0]), ("left_m", sim.range_m[:, 1]),
+            ("t", sim.range_t_s),
+            ("front_m", sim.range_m[:, 0]),
+            ("left_m", sim.range_m[:, 1]),
             ("right_m", sim.range_m[:, 2]),
         ],
     }
@@ -103,7 +114,8 @@ def mission_yaml(sim: SimulatedMission) -> dict[str, Any]:
         "robot": sim.robot,
         "pipe_diameter_m": float(diameters[len(diameters) // 2]),
         "camera": {
-            "width": sim.camera.width, "height": sim.camera.height,
+            "width": sim.camera.width,
+            "height": sim.camera.height,
             "hfov_deg": float(settings.camera.hfov_deg),
             "distortion": [float(d) for d in settings.camera.distortion],
             "occluded_bottom": float(settings.camera.occluded_bottom),
@@ -138,8 +150,9 @@ def frames_csv(visit: SimVisit, files: Sequence[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_mission(sim: SimulatedMission, out: str | Path, *, overwrite: bool = False,
-                  progress: Progress | None = None) -> WriteSummary:
+def write_mission(
+    sim: SimulatedMission, out: str | Path, *, overwrite: bool = False, progress: Progress | None = None
+) -> WriteSummary:
     """Write ``sim`` as a mission folder with truth.yaml and layout.yaml.
 
     Parameters
@@ -216,8 +229,15 @@ def _write_into(sim: SimulatedMission, root: Path, progress: Progress | None) ->
     return WriteSummary(root=root, visits=len(sim.visits), images=images, bytes=written)
 
 
-def write_mission_as(sim: SimulatedMission, out: str | Path, form: str, *, overwrite: bool = False,
-                     progress: Progress | None = None, mission_config: Any = None) -> WriteSummary:
+def write_mission_as(
+    sim: SimulatedMission,
+    out: str | Path,
+    form: str,
+    *,
+    overwrite: bool = False,
+    progress: Progress | None = None,
+    mission_config: Any = None,
+) -> WriteSummary:
     """Write ``sim`` in ``form``: ``folder``, or ``mcap`` / ``rosbag2`` (docs/mcap.md).
 
     A bag is made from the folder form, written first into a staging folder beside ``out`` and

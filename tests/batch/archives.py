@@ -27,9 +27,15 @@ def short_tree6(target: Path, visits: int = 3) -> Path:
     for folder in sorted((TREE6 / "junctions").iterdir())[:visits]:
         shutil.copytree(folder, target / "junctions" / folder.name)
     truth = yaml.safe_load((TREE6 / "truth.yaml").read_text())
-    (target / "truth.yaml").write_text(yaml.safe_dump({
-        "format": truth["format"], "layout": "layout.yaml", "visits": truth["visits"][:visits],
-    }))
+    (target / "truth.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "format": truth["format"],
+                "layout": "layout.yaml",
+                "visits": truth["visits"][:visits],
+            }
+        )
+    )
     return target
 
 
@@ -70,6 +76,11 @@ def as_rosbag2(mission: Path, target: Path, split_bytes: int = 100_000) -> Path:
     from pipetopo.mission.mcap_write import WriteOptions
 
     config = default_config().mission
-    convert(load_mission(mission, config), target, "rosbag2", config,
-            options=WriteOptions(split_bytes=split_bytes, chunk_bytes=split_bytes // 2))
+    convert(
+        load_mission(mission, config),
+        target,
+        "rosbag2",
+        config,
+        options=WriteOptions(split_bytes=split_bytes, chunk_bytes=split_bytes // 2),
+    )
     return target

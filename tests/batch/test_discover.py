@@ -33,11 +33,20 @@ def archive(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_every_form_at_any_depth_once(archive: Path) -> None:
     found = {m.key: m for m in discover(archive, skip=(archive / "out",))}
-    assert sorted(found) == ["siteA/2026/run1", "siteA/2026/run2", "siteB/broken.mcap",
-                             "siteB/deeper/tiny", "siteB/run3.mcap"]
+    assert sorted(found) == [
+        "siteA/2026/run1",
+        "siteA/2026/run2",
+        "siteB/broken.mcap",
+        "siteB/deeper/tiny",
+        "siteB/run3.mcap",
+    ]
     assert {k: m.form for k, m in found.items()} == {
-        "siteA/2026/run1": "folder", "siteA/2026/run2": "rosbag2", "siteB/broken.mcap": "mcap",
-        "siteB/deeper/tiny": "folder", "siteB/run3.mcap": "mcap"}
+        "siteA/2026/run1": "folder",
+        "siteA/2026/run2": "rosbag2",
+        "siteB/broken.mcap": "mcap",
+        "siteB/deeper/tiny": "folder",
+        "siteB/run3.mcap": "mcap",
+    }
     bag = archive / "siteA" / "2026" / "run2"
     assert len(list(bag.glob("*.mcap"))) > 1  # a split bag: several files, one mission
     assert all(m.problem is None for m in found.values())
@@ -59,8 +68,11 @@ def test_truth_layouts_and_configuration_chain(archive: Path) -> None:
     assert bare.layout == (archive / "siteB/run3.layout.yaml").resolve()
     deep = found["siteB/deeper/tiny"]
     assert deep.truth is None and deep.layout == archive / "siteB/layout.yaml"  # the site's survey
-    assert deep.configs == (archive / "pipetopo.yaml", archive / "siteB/pipetopo.yaml",
-                            archive / "siteB/deeper/tiny/pipetopo.yaml")
+    assert deep.configs == (
+        archive / "pipetopo.yaml",
+        archive / "siteB/pipetopo.yaml",
+        archive / "siteB/deeper/tiny/pipetopo.yaml",
+    )
     assert found["siteB/broken.mcap"].layout == archive / "siteB/layout.yaml"
 
 
@@ -78,8 +90,10 @@ def test_two_bare_mcaps_in_one_folder_are_two_missions(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("layout", ["nosuch.yaml", "null", None])
-def test_a_truth_naming_no_or_a_missing_layout_is_the_missions_problem(tmp_path: Path, layout: str | None,
-                                                                       ) -> None:
+def test_a_truth_naming_no_or_a_missing_layout_is_the_missions_problem(
+    tmp_path: Path,
+    layout: str | None,
+) -> None:
     mission = short_tree6(tmp_path / "site" / "run1", visits=2)
     (tmp_path / "site" / "layout.yaml").write_text((mission / "layout.yaml").read_text())  # a site survey
     (mission / "layout.yaml").unlink()

@@ -46,8 +46,11 @@ def test_a_mission_over_the_time_limit_fails_and_the_others_go_on(archive: Path,
     assert "--mission-timeout" not in statuses["b/broken.mcap"][1]  # failed on its own, in time
     assert not (tmp_path / "out" / "a" / "short").exists()  # nothing half-published
     again = run_batch(BatchOptions(archive, tmp_path / "out"))
-    assert {r["mission"]: r["status"] for r in again.rows} == {"a/short": "ok", "b/tiny": "ok",
-                                                                "b/broken.mcap": "failed"}
+    assert {r["mission"]: r["status"] for r in again.rows} == {
+        "a/short": "ok",
+        "b/tiny": "ok",
+        "b/broken.mcap": "failed",
+    }
     assert not list((tmp_path / "out").rglob("staging-*"))  # the killed workers' staging is cleaned
 
 
@@ -61,38 +64,46 @@ def test_a_worker_over_the_memory_limit_fails_its_mission(archive: Path, tmp_pat
 def test_dask_gives_the_same_summary_as_local(archive: Path, tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed")
     local = run_batch(BatchOptions(archive, tmp_path / "local", jobs=2))
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
-        dask = run_batch(BatchOptions(archive, tmp_path / "dask", executor="dask",
-                                      scheduler=cluster.scheduler_address))
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        dask = run_batch(
+            BatchOptions(archive, tmp_path / "dask", executor="dask", scheduler=cluster.scheduler_address)
+        )
     assert _rows(dask) == _rows(local)
     assert {r["status"] for r in local.rows} == {"ok", "failed"}
     for key in ("a/short", "b/tiny"):
-        assert (tmp_path / "dask" / key / "map.json").read_bytes().replace(b"/dask/", b"/local/") == \
-            (tmp_path / "local" / key / "map.json").read_bytes()
+        assert (tmp_path / "dask" / key / "map.json").read_bytes().replace(b"/dask/", b"/local/") == (
+            tmp_path / "local" / key / "map.json"
+        ).read_bytes()
 
 
 def _slow_mission(seconds: float, published: Path):
     """A build_map_mission stand-in: works ``seconds``, then stages and publishes a marker."""
+
     def build(mission, out, config, before_publish=None):
         time.sleep(seconds)
         staged = published.parent / f"staged-{published.name}"
         staged.mkdir()
         before_publish(SimpleNamespace(root=str(staged)))
         staged.rename(published)  # the one publish step
-        return SimpleNamespace(report={"visits": 1, "nodes": 1, "edges": 0, "unexplored_exits": 0,
-                                       "failed_visits": []})
+        return SimpleNamespace(
+            report={"visits": 1, "nodes": 1, "edges": 0, "unexplored_exits": 0, "failed_visits": []}
+        )
+
     return build
 
 
 def _task(tmp_path: Path) -> Task:
-    return Task("slow", str(tmp_path / "mission"), "folder", str(tmp_path / "out"), load_config(), (),
-                None, None)
+    return Task(
+        "slow", str(tmp_path / "mission"), "folder", str(tmp_path / "out"), load_config(), (), None, None
+    )
 
 
 @pytest.mark.parametrize("seconds", [0.6, 0.0])
-def test_dask_time_limit_is_authoritative(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                          seconds: float) -> None:
+def test_dask_time_limit_is_authoritative(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, seconds: float
+) -> None:
     # A thread cannot be stopped: past the limit the mission is failed and must never publish
     # afterwards; one done in time is published and reported ok.
     published = tmp_path / "published"
@@ -121,11 +132,13 @@ def _ignores_sigint(pid: int) -> bool:
 
 @pytest.mark.skipif(not Path("/proc/self/status").is_file(), reason="reads /proc")
 def test_workers_ignore_sigint_and_an_outcome_sent_before_the_stop_is_kept(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     # Ctrl-C reaches the whole process group: a worker must go on (the batch stops it), and an
     # outcome it already sent when the batch is interrupted is a finished, published mission.
-    task = Task("m", str(tiny(tmp_path / "m")), "folder", str(tmp_path / "out" / "m"), load_config(), (),
-                None, None)
+    task = Task(
+        "m", str(tiny(tmp_path / "m")), "folder", str(tmp_path / "out" / "m"), load_config(), (), None, None
+    )
     executor, original, sent = LocalExecutor(1), LocalExecutor._check, []
     deadline = time.monotonic() + 30
 
@@ -171,10 +184,16 @@ def test_local_time_limit_waits_for_a_mission_already_publishing(tmp_path: Path,
     # Past the limit, a worker that has entered its publish step (one rename) is waited for and
     # reported as it ended; one that has not is stopped and failed, and can no longer publish.
     executor = LocalExecutor(1, timeout_s=0.05)
-    process = SimpleNamespace(is_alive=lambda: True, kill=lambda: None, join=lambda timeout=None: None,
-                              exitcode=None)
-    slot = _Slot(process, _Pipe({"status": "ok", "error": None}, 0.3), ProcessGate(executor.context),
-                 _task(tmp_path), time.monotonic() - 1.0)
+    process = SimpleNamespace(
+        is_alive=lambda: True, kill=lambda: None, join=lambda timeout=None: None, exitcode=None
+    )
+    slot = _Slot(
+        process,
+        _Pipe({"status": "ok", "error": None}, 0.3),
+        ProcessGate(executor.context),
+        _task(tmp_path),
+        time.monotonic() - 1.0,
+    )
     if publishing:
         assert slot.gate.enter()
     task, outcome, replace = executor._check(slot)

@@ -17,8 +17,10 @@ from pipetopo.batch import lock as lock_module
 from pipetopo.batch.lock import LEASE_NAME, LOCK_NAME, OWNER_NAME, BatchLock
 from pipetopo.errors import OutputError
 
-HOLD = "import sys, time; from pipetopo.batch.lock import BatchLock; from pathlib import Path\n" \
-       "with BatchLock(Path(sys.argv[1])):\n    print('held', flush=True); time.sleep(60)\n"
+HOLD = (
+    "import sys, time; from pipetopo.batch.lock import BatchLock; from pathlib import Path\n"
+    "with BatchLock(Path(sys.argv[1])):\n    print('held', flush=True); time.sleep(60)\n"
+)
 
 
 def test_kernel_lock_refuses_a_second_run_and_dies_with_its_process(tmp_path: Path) -> None:
@@ -59,11 +61,14 @@ def test_soft_lock_of_a_killed_run_is_taken_over_at_once(tmp_path: Path) -> None
 def _remote_holder(out: Path, lease: float) -> subprocess.Popen:
     """A process holding only the lease on ``out``, as a run on another host does whose kernel
     lock this host does not see."""
-    code = ("import sys, time; from filelock import SoftFileLease\n"
-            f"with SoftFileLease(sys.argv[1], lease_duration={lease}):\n"
-            "    print('held', flush=True); time.sleep(60)\n")
-    process = subprocess.Popen([sys.executable, "-c", code, str(out / LEASE_NAME)], stdout=subprocess.PIPE,
-                               text=True)
+    code = (
+        "import sys, time; from filelock import SoftFileLease\n"
+        f"with SoftFileLease(sys.argv[1], lease_duration={lease}):\n"
+        "    print('held', flush=True); time.sleep(60)\n"
+    )
+    process = subprocess.Popen(
+        [sys.executable, "-c", code, str(out / LEASE_NAME)], stdout=subprocess.PIPE, text=True
+    )
     assert process.stdout.readline().strip() == "held"
     return process
 
@@ -92,7 +97,8 @@ def test_the_file_a_finished_local_run_leaves_does_not_block_a_dask_run(tmp_path
 
 
 def test_soft_lock_of_another_host_is_taken_once_its_lease_is_not_renewed(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.setattr(lock_module, "LEASE_S", 0.5)
     holder = _remote_holder(tmp_path, lease=0.5)
     try:
@@ -119,11 +125,13 @@ def test_a_renewed_lease_of_another_host_is_refused(tmp_path: Path, monkeypatch:
 
 def test_the_refusal_names_a_holder_that_has_just_taken_the_lock(tmp_path: Path) -> None:
     # The holder takes the kernel lock and writes its owner line only a moment later.
-    code = ("import sys, time; from filelock import FileLock\n"
-            "lock = FileLock(sys.argv[1] + '/.batch.lock'); lock.acquire()\n"
-            "print('held', flush=True); time.sleep(0.4)\n"
-            "open(sys.argv[1] + '/.batch.owner', 'w').write('pid 4242 on elsewhere since then\\n')\n"
-            "time.sleep(60)\n")
+    code = (
+        "import sys, time; from filelock import FileLock\n"
+        "lock = FileLock(sys.argv[1] + '/.batch.lock'); lock.acquire()\n"
+        "print('held', flush=True); time.sleep(0.4)\n"
+        "open(sys.argv[1] + '/.batch.owner', 'w').write('pid 4242 on elsewhere since then\\n')\n"
+        "time.sleep(60)\n"
+    )
     holder = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout.readline().strip() == "held"

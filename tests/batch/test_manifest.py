@@ -86,8 +86,16 @@ def test_a_foreign_manifest_is_named(tmp_path: Path) -> None:
 
 
 def _entry(index: int) -> Entry:
-    return Entry("folder", f"{index:064x}", None, "c" * 64, "1.0", "ok",
-                 {"mission": f"m{index}", "visits": 9}, {"coverage": 1.0, "visits_correct": 0.9})
+    return Entry(
+        "folder",
+        f"{index:064x}",
+        None,
+        "c" * 64,
+        "1.0",
+        "ok",
+        {"mission": f"m{index}", "visits": 9},
+        {"coverage": 1.0, "visits_correct": 0.9},
+    )
 
 
 def test_a_finished_mission_is_one_journal_line_not_a_rewrite(tmp_path: Path) -> None:

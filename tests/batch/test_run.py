@@ -53,8 +53,12 @@ def test_processed_failed_then_skipped(archive: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     code, first, _ = _batch(str(archive), "--out", str(out), "--jobs", "2")
     assert code == 1
-    assert _statuses(first) == {"siteA/run1": "ok", "siteB/broken.mcap": "failed", "siteB/run2.mcap": "ok",
-                                "siteB/tiny": "ok"}
+    assert _statuses(first) == {
+        "siteA/run1": "ok",
+        "siteB/broken.mcap": "failed",
+        "siteB/run2.mcap": "ok",
+        "siteB/tiny": "ok",
+    }
     rows = {r["mission"]: r for r in first["missions"]}
     error = rows["siteB/broken.mcap"]["error"]
     assert "siteB/broken.mcap" in error and "\n" not in error
@@ -72,8 +76,12 @@ def test_processed_failed_then_skipped(archive: Path, tmp_path: Path) -> None:
 
     code, second, _ = _batch(str(archive), "--out", str(out))
     assert code == 1
-    assert _statuses(second) == {**_statuses(first), "siteA/run1": "skipped", "siteB/run2.mcap": "skipped",
-                                 "siteB/tiny": "skipped"}
+    assert _statuses(second) == {
+        **_statuses(first),
+        "siteA/run1": "skipped",
+        "siteB/run2.mcap": "skipped",
+        "siteB/tiny": "skipped",
+    }
     again = {r["mission"]: r for r in second["missions"]}
     assert again["siteA/run1"]["nodes"] == rows["siteA/run1"]["nodes"]
 
@@ -102,8 +110,10 @@ def test_configuration_per_subtree_and_vanished_missions(archive: Path, tmp_path
     out = tmp_path / "out"
     code, first, _ = _batch(str(copy), "--out", str(out))
     assert code == 0 and set(_statuses(first).values()) == {"ok"}
-    methods = {k: json.loads((out / k / "map.json").read_text())["config"]["identify"]["method"]
-               for k in ("x/tiny", "y/tiny")}
+    methods = {
+        k: json.loads((out / k / "map.json").read_text())["config"]["identify"]["method"]
+        for k in ("x/tiny", "y/tiny")
+    }
     assert methods == {"x/tiny": "fused", "y/tiny": "thesis-ch4"}
     sources = json.loads((out / "y/tiny/batch.json").read_text())["config_sources"]
     assert sources == [str(copy / "y" / "pipetopo.yaml")]
@@ -132,10 +142,12 @@ def test_bad_arguments_exit_2(archive: Path, tmp_path: Path) -> None:
     other = tmp_path / "theirs"
     other.mkdir()
     (other / "notes.txt").write_text("x")
-    for args, message in ((["--out", str(other)], "did not write"),
-                          (["--out", str(tmp_path / "o"), "--set", "nope.key=1"], "nope"),
-                          (["--out", str(tmp_path / "o"), "--fail-under", "visits_correct"], "METRIC=VALUE"),
-                          (["--out", str(tmp_path / "o"), "--executor", "dask"], "--scheduler")):
+    for args, message in (
+        (["--out", str(other)], "did not write"),
+        (["--out", str(tmp_path / "o"), "--set", "nope.key=1"], "nope"),
+        (["--out", str(tmp_path / "o"), "--fail-under", "visits_correct"], "METRIC=VALUE"),
+        (["--out", str(tmp_path / "o"), "--executor", "dask"], "--scheduler"),
+    ):
         result = CliRunner().invoke(cli, ["batch", str(archive), *args])
         assert result.exit_code == 2 and message in result.stderr, (args, result.output)
 
@@ -162,8 +174,15 @@ def test_killed_mid_way_then_run_again_and_a_concurrent_run_is_refused(tmp_path:
     for key in keys:
         tiny(archive / key)
     out = tmp_path / "out"
-    command = [sys.executable, "-c", "from pipetopo.cli.main import main; main()",
-               "batch", str(archive), "--out", str(out)]
+    command = [
+        sys.executable,
+        "-c",
+        "from pipetopo.cli.main import main; main()",
+        "batch",
+        str(archive),
+        "--out",
+        str(out),
+    ]
     process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         _wait_for_a_finished_mission(out, process)
@@ -215,10 +234,11 @@ def test_an_empty_archive_warns_and_exits_0(tmp_path: Path) -> None:
 
 def test_refused_up_front_without_creating_out(archive: Path, tmp_path: Path) -> None:
     inside = archive / "siteA" / "run1" / "res"
-    for args, message in (([str(tmp_path / "nosuch"), "--out", str(tmp_path / "o1")], "not a folder"),
-                          ([str(archive), "--out", str(inside)], "inside mission siteA/run1"),
-                          ([str(archive), "--out", str(tmp_path / "o2"), "--fail-under", "nosuch=1"],
-                           "unknown metric")):
+    for args, message in (
+        ([str(tmp_path / "nosuch"), "--out", str(tmp_path / "o1")], "not a folder"),
+        ([str(archive), "--out", str(inside)], "inside mission siteA/run1"),
+        ([str(archive), "--out", str(tmp_path / "o2"), "--fail-under", "nosuch=1"], "unknown metric"),
+    ):
         result = CliRunner().invoke(cli, ["batch", *args])
         assert result.exit_code == 2 and message in result.stderr, (args, result.output)
         assert not Path(args[2]).exists(), args
@@ -284,8 +304,15 @@ def test_sigterm_records_what_was_done_and_exits_143(tmp_path: Path) -> None:
     keys = [f"run{i}" for i in range(6)]
     for key in keys:
         tiny(archive / key)
-    command = [sys.executable, "-c", "from pipetopo.cli.main import main; main()",
-               "batch", str(archive), "--out", str(out)]
+    command = [
+        sys.executable,
+        "-c",
+        "from pipetopo.cli.main import main; main()",
+        "batch",
+        str(archive),
+        "--out",
+        str(out),
+    ]
     process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         _wait_for_a_finished_mission(out, process)
@@ -354,7 +381,7 @@ def test_folders_not_searched_are_named_and_counted(tmp_path: Path, monkeypatch:
     assert result.exit_code == 0 and _statuses(document) == {"real/tiny": "ok"}
     assert document["folders_not_searched"] == 2
     warned = [line for line in result.stderr.splitlines() if line.startswith("warning: ")]
-    assert len(warned) == 2 and document["warnings"] == [w[len("warning: "):] for w in warned]
+    assert len(warned) == 2 and document["warnings"] == [w[len("warning: ") :] for w in warned]
     assert any(str(archive / "linked") in w and "symbolic link" in w for w in warned)
     assert any(str(locked) in w and "Permission denied" in w for w in warned)
     assert json.loads((out / "summary.json").read_text())["folders_not_searched"] == 2
@@ -366,16 +393,28 @@ def test_help_and_an_up_to_date_rerun_import_no_heavy_module(tmp_path: Path) -> 
     archive, out = tmp_path / "archive", tmp_path / "out"
     tiny(archive / "a" / "tiny")
     assert _batch(str(archive), "--out", str(out))[0] == 0
-    heavy = ("numpy", "cv2", "pandas", "scipy", "networkx", "pipetopo.mission", "pipetopo.evaluate.run",
-             "pipetopo.pipeline", "tqdm")
-    script = ("import sys\nfrom click.testing import CliRunner\nfrom pipetopo.cli.main import cli\n"
-              "result = CliRunner().invoke(cli, sys.argv[1:])\n"
-              "print(result.exit_code, 'skipped  a/tiny' in result.output)\n"
-              f"print(' '.join(m for m in {heavy!r} if m in sys.modules))\n")
+    heavy = (
+        "numpy",
+        "cv2",
+        "pandas",
+        "scipy",
+        "networkx",
+        "pipetopo.mission",
+        "pipetopo.evaluate.run",
+        "pipetopo.pipeline",
+        "tqdm",
+    )
+    script = (
+        "import sys\nfrom click.testing import CliRunner\nfrom pipetopo.cli.main import cli\n"
+        "result = CliRunner().invoke(cli, sys.argv[1:])\n"
+        "print(result.exit_code, 'skipped  a/tiny' in result.output)\n"
+        f"print(' '.join(m for m in {heavy!r} if m in sys.modules))\n"
+    )
     rerun = ["batch", str(archive), "--out", str(out)]
     for args, expected in ((["batch", "--help"], "0 False"), (rerun, "0 True")):
-        done = subprocess.run([sys.executable, "-c", script, *args], cwd=REPO, capture_output=True, text=True,
-                              check=True)
+        done = subprocess.run(
+            [sys.executable, "-c", script, *args], cwd=REPO, capture_output=True, text=True, check=True
+        )
         lines = done.stdout.splitlines()
         assert lines[0] == expected and lines[1:] in ([], [""]), (args, done.stdout, done.stderr)
 

@@ -96,8 +96,9 @@ def test_a_mission_named_like_outs_own_files_is_refused(tmp_path: Path) -> None:
         assert set(Manifest.load(out).entries) == {"good"}
 
 
-def test_an_unreachable_scheduler_runs_and_records_nothing(tmp_path: Path,
-                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+def test_an_unreachable_scheduler_runs_and_records_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     pytest.importorskip("distributed")
     archive, out = tmp_path / "archive", tmp_path / "out"
     tiny(archive / "a")
@@ -106,14 +107,18 @@ def test_an_unreachable_scheduler_runs_and_records_nothing(tmp_path: Path,
     shutil.rmtree(archive / "b")  # vanished: --prune would remove its outputs
     before = {p: p.read_bytes() for p in (out / MANIFEST_NAME, out / "summary.json")}
     monkeypatch.setattr(executors, "CONNECT_S", 1)
-    code, failure, _ = _batch(str(archive), "--out", str(out), "--prune", "--executor", "dask",
-                              "--scheduler", "tcp://127.0.0.1:1")
+    code, failure, _ = _batch(
+        str(archive), "--out", str(out), "--prune", "--executor", "dask", "--scheduler", "tcp://127.0.0.1:1"
+    )
     assert code == 2 and "cannot reach the Dask scheduler" in failure["error"]
     assert (out / "b/map.json").is_file() and not (out / "manifest.journal").exists()
     assert {p: p.read_bytes() for p in before} == before
     fresh = tmp_path / "fresh"
-    assert _batch(str(archive), "--out", str(fresh), "--executor", "dask",
-                  "--scheduler", "tcp://127.0.0.1:1")[0] == 2 and not fresh.exists()
+    assert (
+        _batch(str(archive), "--out", str(fresh), "--executor", "dask", "--scheduler", "tcp://127.0.0.1:1")[0]
+        == 2
+        and not fresh.exists()
+    )
 
 
 def test_a_signal_while_planning_writes_the_summary(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -136,18 +141,26 @@ def test_a_signal_while_planning_writes_the_summary(tmp_path: Path, monkeypatch:
     last = stderr.strip().splitlines()[-1]
     assert last.startswith("error: terminated: 2 skipped, 1 interrupted;") and "summary in" in last, stderr
     document = json.loads((out / "summary.json").read_text())
-    assert document["exit_code"] == 143 and _statuses(document) == {"a": "skipped", "b": "skipped",
-                                                                     "c": "interrupted"}
+    assert document["exit_code"] == 143 and _statuses(document) == {
+        "a": "skipped",
+        "b": "skipped",
+        "c": "interrupted",
+    }
     monkeypatch.setattr(run, "fingerprint", fingerprint)
     code, document, _ = _batch(str(archive), "--out", str(out))
     assert code == 0 and _statuses(document) == {"a": "skipped", "b": "skipped", "c": "ok"}
 
 
 def test_the_last_line_counts_missed_bounds() -> None:
-    rows = [{"mission": "a", "bounds_missed": ["exit_heading_error_deg.p95 = 3.1 > 2"]},
-            {"mission": "b", "bounds_missed": None}]
-    document = {"counts": {**dict.fromkeys(STATUSES, 0), "skipped": 2}, "missions": rows,
-                "folders_not_searched": 0}
+    rows = [
+        {"mission": "a", "bounds_missed": ["exit_heading_error_deg.p95 = 3.1 > 2"]},
+        {"mission": "b", "bounds_missed": None},
+    ]
+    document = {
+        "counts": {**dict.fromkeys(STATUSES, 0), "skipped": 2},
+        "missions": rows,
+        "folders_not_searched": 0,
+    }
     assert _counts(document) == "2 skipped, 1 missed a bound"
 
 

@@ -33,14 +33,36 @@ def build(mission: Path, out: Path | None, *extra: str) -> dict:
 
 def map_from_json(data: dict) -> TopoMap:
     """Just enough of a TopoMap from map.json to score it."""
-    nodes = tuple(MapNode(n["id"], n["kind"], tuple(MapExit(e["heading_deg"], e["pipe"], e["seen"])
-                                                    for e in n["exits"]), n["x"], n["y"], tuple(n["visits"]))
-                  for n in data["nodes"])
-    edges = tuple(MapEdge(e["id"], e["source"], e["target"], e["label"], e["length_m"],
-                          e["heading_source_deg"], e["heading_target_deg"], e["traversals"])
-                  for e in data["edges"])
-    visits = tuple(MapVisit(v["visit"], v["node"], v["decision"], v["similarity"], v["heading_deg"],
-                            tuple(v["exits_deg"]), {}) for v in data["visits"])
+    nodes = tuple(
+        MapNode(
+            n["id"],
+            n["kind"],
+            tuple(MapExit(e["heading_deg"], e["pipe"], e["seen"]) for e in n["exits"]),
+            n["x"],
+            n["y"],
+            tuple(n["visits"]),
+        )
+        for n in data["nodes"]
+    )
+    edges = tuple(
+        MapEdge(
+            e["id"],
+            e["source"],
+            e["target"],
+            e["label"],
+            e["length_m"],
+            e["heading_source_deg"],
+            e["heading_target_deg"],
+            e["traversals"],
+        )
+        for e in data["edges"]
+    )
+    visits = tuple(
+        MapVisit(
+            v["visit"], v["node"], v["decision"], v["similarity"], v["heading_deg"], tuple(v["exits_deg"]), {}
+        )
+        for v in data["visits"]
+    )
     return TopoMap(data["mission"], data["method"], nodes, edges, visits, data["metric"], (), 0.0, ())
 
 
@@ -77,8 +99,15 @@ def test_sample_missions_map_exactly(tmp_path: Path, name: str, monkeypatch: pyt
 
 
 def test_generated_loop_mission_and_determinism(tmp_path: Path) -> None:
-    config = load_config(["sim-realistic"], ["simulate.capture.images=8", "simulate.capture.yaw_step_deg=45",
-                                             "simulate.camera.width=160", "simulate.camera.height=120"])
+    config = load_config(
+        ["sim-realistic"],
+        [
+            "simulate.capture.images=8",
+            "simulate.capture.yaw_step_deg=45",
+            "simulate.camera.width=160",
+            "simulate.camera.height=120",
+        ],
+    )
     layout = random_layout(7, 2, 31)
     write_mission(simulate(layout, config, seed=31), tmp_path / "mission")
     first = build(tmp_path / "mission", tmp_path / "a")
@@ -108,10 +137,11 @@ def test_bad_input_is_one_line_and_exit_code_2(tmp_path: Path) -> None:
     result = runner.invoke(cli, ["build-map", str(tmp_path / "missing"), "--out", str(tmp_path / "o")])
     assert result.exit_code == 2 and "mission folder not found" in result.output
     assert not (tmp_path / "o" / "map.json").exists()
-    result = runner.invoke(cli, ["build-map", str(SAMPLES / "tree6"), "--out", str(tmp_path / "o"),
-                                 "--set", "identify.method=magic"])
+    result = runner.invoke(
+        cli,
+        ["build-map", str(SAMPLES / "tree6"), "--out", str(tmp_path / "o"), "--set", "identify.method=magic"],
+    )
     assert result.exit_code == 2 and "identify.method" in result.output
-
 
 
 def test_default_out_inside_the_mission_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -58,8 +58,10 @@ def test_convert_back_to_a_folder_and_its_messages(tmp_path: Path) -> None:
     assert_same_mission(load_mission(TREE6), load_mission(tmp_path / "back"))
     table = CliRunner().invoke(cli, ["inspect", str(tmp_path / "m")])
     assert table.exit_code == 0 and "form     mcap-folder  (1 file)" in table.stdout
-    assert any(line.split()[:2] == ["/imu", "sensor_msgs/msg/Imu"] and line.split()[-1] == "imu"
-               for line in table.stdout.splitlines())
+    assert any(
+        line.split()[:2] == ["/imu", "sensor_msgs/msg/Imu"] and line.split()[-1] == "imu"
+        for line in table.stdout.splitlines()
+    )
     inspect = _run("inspect", str(tmp_path / "m"))
     assert inspect["form"] == "mcap-folder"
     assert {t["topic"]: t["messages"] for t in inspect["topics"]}["/camera/image/compressed"] == 132
@@ -107,7 +109,5 @@ def test_convert_warns_of_what_the_mission_lost(tmp_path: Path) -> None:
     kept = len(load_mission(tmp_path / "out").visits)
     assert 0 < kept < 11
     assert f"the {kept} complete visits before it are read" in result.stderr
-    quiet = CliRunner().invoke(
-        cli, ["-q", "convert", args[0], str(tmp_path / "o2"), *args[1:]]
-    )
+    quiet = CliRunner().invoke(cli, ["-q", "convert", args[0], str(tmp_path / "o2"), *args[1:]])
     assert quiet.exit_code == 0 and "warning" not in quiet.stderr

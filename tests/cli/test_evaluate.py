@@ -36,8 +36,19 @@ def built(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFacto
 def test_sample_missions_score_perfectly_with_and_without_truth(built: tuple[str, Path]) -> None:
     name, out = built
     layout, truth = SAMPLES / name / "layout.yaml", SAMPLES / name / "truth.yaml"
-    code, stdout, stderr = run("evaluate", str(out), "--layout", str(layout), "--truth", str(truth), "--json",
-                               "--fail-under", "visits_correct=1", "--fail-under", "edge_recall=1")
+    code, stdout, stderr = run(
+        "evaluate",
+        str(out),
+        "--layout",
+        str(layout),
+        "--truth",
+        str(truth),
+        "--json",
+        "--fail-under",
+        "visits_correct=1",
+        "--fail-under",
+        "edge_recall=1",
+    )
     assert code == 0, stderr
     with_truth = json.loads(stdout)
     m = with_truth["metrics"]
@@ -48,8 +59,9 @@ def test_sample_missions_score_perfectly_with_and_without_truth(built: tuple[str
     written = {p.name for p in (out / "evaluation").iterdir()}
     assert written >= {"report.json", "report.md", "report.html", "map.survey.geojson"}
     # From the survey alone: the same correspondence, not ambiguous, the same scores.
-    code, stdout, stderr = run("evaluate", str(out / "map.json"), "--layout", str(layout), "--json",
-                               "--out", str(out / "survey"))
+    code, stdout, stderr = run(
+        "evaluate", str(out / "map.json"), "--layout", str(layout), "--json", "--out", str(out / "survey")
+    )
     assert code == 0, stderr
     alone = json.loads(stdout)
     assert alone["correspondence"] == with_truth["correspondence"]
@@ -57,8 +69,17 @@ def test_sample_missions_score_perfectly_with_and_without_truth(built: tuple[str
     assert alone["metrics"]["visits_correct"] is None and alone["metrics"]["exact"] is None
     assert alone["metrics"]["edge_f1"] == 1.0
     # map.graphml works too (visits rebuilt from the nodes' lists).
-    code, stdout, stderr = run("evaluate", str(out / "map.graphml"), "--layout", str(layout), "--truth",
-                               str(truth), "--json", "--out", str(out / "graphml"))
+    code, stdout, stderr = run(
+        "evaluate",
+        str(out / "map.graphml"),
+        "--layout",
+        str(layout),
+        "--truth",
+        str(truth),
+        "--json",
+        "--out",
+        str(out / "graphml"),
+    )
     assert code == 0, stderr
     assert json.loads(stdout)["correspondence"] == with_truth["correspondence"]
 
@@ -68,12 +89,17 @@ def test_report_json_is_byte_identical_across_runs(built: tuple[str, Path]) -> N
     texts = []
     for k in range(2):
         target = out / f"again{k}"
-        code, _, stderr = run("evaluate", str(out), "--layout", str(SAMPLES / name / "layout.yaml"),
-                              "--out", str(target))
+        code, _, stderr = run(
+            "evaluate", str(out), "--layout", str(SAMPLES / name / "layout.yaml"), "--out", str(target)
+        )
         assert code == 0, stderr
         texts.append((target / "report.json").read_bytes())
         assert set(json.loads((target / "reports" / "evaluate.json").read_text())["timings_s"]) == {
-            "register", "metrics", "pages", "total"}
+            "register",
+            "metrics",
+            "pages",
+            "total",
+        }
     assert texts[0] == texts[1] and b"timings_s" not in texts[0]
 
 
@@ -86,11 +112,19 @@ def case(tmp_path: Path) -> dict[str, Path]:
     (tmp_path / "m").mkdir()
     (tmp_path / "m" / "map.json").write_text(json.dumps(doc))
     (tmp_path / "layout.geojson").write_text(json.dumps(layout_to_geojson(lay)))
-    truth = {"format": "pipetopo.truth/1", "layout": "layout.geojson", "visits": list(handmade.SMALL_ROUTE),
-             "extra": 1}
+    truth = {
+        "format": "pipetopo.truth/1",
+        "layout": "layout.geojson",
+        "visits": list(handmade.SMALL_ROUTE),
+        "extra": 1,
+    }
     (tmp_path / "truth.yaml").write_text(yaml.safe_dump(truth))
-    return {"map": tmp_path / "m" / "map.json", "layout": tmp_path / "layout.geojson",
-            "truth": tmp_path / "truth.yaml", "root": tmp_path}
+    return {
+        "map": tmp_path / "m" / "map.json",
+        "layout": tmp_path / "layout.geojson",
+        "truth": tmp_path / "truth.yaml",
+        "root": tmp_path,
+    }
 
 
 def test_bounds_exit_one_and_null_bound_exits_two(case: dict[str, Path]) -> None:
@@ -148,8 +182,11 @@ def test_unwritable_out_exits_two(case: dict[str, Path], tmp_path: Path) -> None
     afile = tmp_path / "afile"
     afile.write_text("x")
     base = ["evaluate", str(case["map"]), "--layout", str(case["layout"])]
-    targets = [(str(afile / "sub"), "afile, on the way to it, is not a folder"), ("/proc/evalout", "/proc"),
-               (str(afile), "the output folder is not a folder")]
+    targets = [
+        (str(afile / "sub"), "afile, on the way to it, is not a folder"),
+        ("/proc/evalout", "/proc"),
+        (str(afile), "the output folder is not a folder"),
+    ]
     if Path("/sys").is_dir():
         targets.append(("/sys/evalout", "/sys"))
     for out, what in targets:
@@ -161,8 +198,18 @@ def test_unwritable_out_exits_two(case: dict[str, Path], tmp_path: Path) -> None
 
 
 def test_entry_is_checked_with_truth_too(case: dict[str, Path], tmp_path: Path) -> None:
-    code, _, stderr = run("evaluate", str(case["map"]), "--layout", str(case["layout"]), "--truth",
-                          str(case["truth"]), "--entry", "ZZ", "--out", str(tmp_path / "o"))
+    code, _, stderr = run(
+        "evaluate",
+        str(case["map"]),
+        "--layout",
+        str(case["layout"]),
+        "--truth",
+        str(case["truth"]),
+        "--entry",
+        "ZZ",
+        "--out",
+        str(tmp_path / "o"),
+    )
     assert code == 2 and "--entry ZZ" in stderr and "layout.geojson" in stderr
     assert not (tmp_path / "o").exists()
 
@@ -216,9 +263,22 @@ def test_lonlat_geojson_needs_a_crs(case: dict[str, Path], tmp_path: Path) -> No
     projected = load_layout(lonlat, crs=crs)
     for node in lay.nodes:
         assert (projected.node(node.id).x, projected.node(node.id).y) == (
-            pytest.approx(node.x, abs=1e-3), pytest.approx(node.y, abs=1e-3))
-    code, stdout, stderr = run("evaluate", str(case["map"]), "--layout", str(lonlat), "--crs", crs,
-                               "--truth", str(case["truth"]), "--json", "--out", str(tmp_path / "y"))
+            pytest.approx(node.x, abs=1e-3),
+            pytest.approx(node.y, abs=1e-3),
+        )
+    code, stdout, stderr = run(
+        "evaluate",
+        str(case["map"]),
+        "--layout",
+        str(lonlat),
+        "--crs",
+        crs,
+        "--truth",
+        str(case["truth"]),
+        "--json",
+        "--out",
+        str(tmp_path / "y"),
+    )
     assert code == 0, stderr
     assert json.loads(stdout)["metrics"]["exact"] is True
 
@@ -228,8 +288,17 @@ def test_folded_nodes_are_named(tmp_path: Path) -> None:
     data = yaml.safe_load((tmp_path / "layout.yaml").read_text())
     # A pump: T1b at T1's place, joined by a zero-length pipe; B1's pipe now leaves T1b.
     data["nodes"].append({"id": "T1b", "x": 3.0, "y": 0.0, "kind": "junction"})
-    data["pipes"].append({"id": "PUMP", "from": "T1", "to": "T1b", "diameter_m": 0.15, "length_m": 0.0,
-                          "heading_from_deg": 0.0, "heading_to_deg": 180.0})
+    data["pipes"].append(
+        {
+            "id": "PUMP",
+            "from": "T1",
+            "to": "T1b",
+            "diameter_m": 0.15,
+            "length_m": 0.0,
+            "heading_from_deg": 0.0,
+            "heading_to_deg": 180.0,
+        }
+    )
     for pipe in data["pipes"]:
         if pipe["id"] != "PUMP" and "T1" in (pipe["from"], pipe["to"]) and "B1" in (pipe["from"], pipe["to"]):
             pipe["from" if pipe["from"] == "T1" else "to"] = "T1b"

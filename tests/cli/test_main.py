@@ -47,13 +47,25 @@ HEAVY = ("numpy", "cv2", "scipy", "matplotlib", "pandas", "networkx")
 
 def _modules_after(*argv: str) -> set[str]:
     """The heavy modules a fresh interpreter holds after running ``pipetopo ARGV``."""
-    code = "\n".join([
-        "import sys", "from pipetopo.cli.main import main", "sys.argv = ['pipetopo', *sys.argv[1:]]",
-        "try:", "    main()", "except SystemExit:", "    pass",
-        f"print(' '.join(m for m in sorted(sys.modules) if m in {HEAVY!r}), file=sys.stderr)",
-    ])
-    done = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, timeout=60,
-                          cwd=Path(__file__).resolve().parents[2])
+    code = "\n".join(
+        [
+            "import sys",
+            "from pipetopo.cli.main import main",
+            "sys.argv = ['pipetopo', *sys.argv[1:]]",
+            "try:",
+            "    main()",
+            "except SystemExit:",
+            "    pass",
+            f"print(' '.join(m for m in sorted(sys.modules) if m in {HEAVY!r}), file=sys.stderr)",
+        ]
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code, *argv],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=Path(__file__).resolve().parents[2],
+    )
     assert done.returncode == 0, done.stderr
     return set(done.stderr.split())
 
@@ -79,8 +91,10 @@ def test_errors_go_out_as_json_with_json(tmp_path: Path) -> None:
     runner = CliRunner()
     result = runner.invoke(cli, ["inspect", str(tmp_path / "missing"), "--json"])
     assert result.exit_code == 2
-    assert json.loads(result.stdout) == {"error": f"{tmp_path / 'missing'}: mission folder not found",
-                                         "exit_code": 2}
+    assert json.loads(result.stdout) == {
+        "error": f"{tmp_path / 'missing'}: mission folder not found",
+        "exit_code": 2,
+    }
     result = runner.invoke(cli, ["config", "show", "--json", "--set", "mission.gap=7"])
     assert result.exit_code == 2 and "allowed keys" in json.loads(result.stdout)["error"]
     result = runner.invoke(cli, ["inspect", "--json"])  # a usage error too
@@ -89,14 +103,18 @@ def test_errors_go_out_as_json_with_json(tmp_path: Path) -> None:
     assert result.exit_code == 0 and json.loads(result.stdout)[0] == "default"
 
 
-@pytest.mark.parametrize(("flags", "own", "third"), [
-    ([], logging.WARNING, logging.WARNING),
-    (["-v"], logging.INFO, logging.WARNING),
-    (["-vv"], logging.DEBUG, logging.WARNING),
-    (["-q"], logging.ERROR, logging.ERROR),
-])
-def test_verbosity_sets_pipetopo_loggers_and_keeps_libraries_quiet(flags: list[str], own: int,
-                                                                   third: int) -> None:
+@pytest.mark.parametrize(
+    ("flags", "own", "third"),
+    [
+        ([], logging.WARNING, logging.WARNING),
+        (["-v"], logging.INFO, logging.WARNING),
+        (["-vv"], logging.DEBUG, logging.WARNING),
+        (["-q"], logging.ERROR, logging.ERROR),
+    ],
+)
+def test_verbosity_sets_pipetopo_loggers_and_keeps_libraries_quiet(
+    flags: list[str], own: int, third: int
+) -> None:
     result = CliRunner().invoke(cli, [*flags, "config", "presets"])
     assert result.exit_code == 0
     assert logging.getLogger("pipetopo.geometry.stitch").getEffectiveLevel() == own

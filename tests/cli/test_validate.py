@@ -24,9 +24,20 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> dict:
     runner = CliRunner()
     mapped = runner.invoke(cli, ["-v", "build-map", str(TREE6), "--out", str(root / "out")])
     assert mapped.exit_code == 0, mapped.output
-    evaluated = runner.invoke(cli, ["-q", "evaluate", str(root / "out"), "--layout",
-                                    str(TREE6 / "layout.yaml"), "--truth", str(TREE6 / "truth.yaml"),
-                                    "--out", str(root / "eval")])
+    evaluated = runner.invoke(
+        cli,
+        [
+            "-q",
+            "evaluate",
+            str(root / "out"),
+            "--layout",
+            str(TREE6 / "layout.yaml"),
+            "--truth",
+            str(TREE6 / "truth.yaml"),
+            "--out",
+            str(root / "eval"),
+        ],
+    )
     assert evaluated.exit_code == 0, evaluated.output
     return {"root": root, "out": root / "out", "report": root / "eval" / "report.json", "log": mapped.stderr}
 
@@ -37,8 +48,14 @@ def validate(*args: str) -> tuple[int, object]:
 
 
 def test_real_outputs_and_inputs_are_valid(built: dict) -> None:
-    files = [built["out"], built["out"] / "map.json", built["report"], TREE6 / "layout.yaml",
-             TREE6 / "truth.yaml", TREE6]
+    files = [
+        built["out"],
+        built["out"] / "map.json",
+        built["report"],
+        TREE6 / "layout.yaml",
+        TREE6 / "truth.yaml",
+        TREE6,
+    ]
     code, results = validate(*map(str, files))
     assert code == 0, results
     assert [r["kind"] for r in results] == ["map", "map", "report", "layout", "truth", "mission"]
@@ -97,7 +114,8 @@ def test_geojson_states_its_frame_and_matches_the_map(built: dict) -> None:
     assert frame["name"] == "mission" and frame["units"] == "m" and frame["geographic"] is False
     assert "not WGS84" in frame["description"]
     nodes = {n["id"]: [n["x"], n["y"]] for n in json.loads((built["out"] / "map.json").read_text())["nodes"]}
-    points = {f["id"]: f["geometry"]["coordinates"] for f in geojson["features"]
-              if f["geometry"]["type"] == "Point"}
+    points = {
+        f["id"]: f["geometry"]["coordinates"] for f in geojson["features"] if f["geometry"]["type"] == "Point"
+    }
     assert points == nodes
     assert (built["out"] / "map.svg").read_bytes().startswith(b"<?xml")

@@ -22,19 +22,49 @@ from typing import Any
 
 from pipetopo.layout import Layout, Node, make_layout, straight_pipe, wrap_deg
 
-XY = {"A": (0.0, 0.0), "B": (4.0, 0.0), "C": (11.0, 0.0), "D": (17.5, 0.0), "E": (4.0, 3.0),
-      "F": (11.0, -5.0), "G": (16.0, -5.0), "H": (17.5, 3.5), "I": (21.0, 0.0), "J": (23.5, 0.0)}
-KIND = {"A": "entry", "B": "junction", "C": "junction", "D": "junction", "E": "dead_end", "F": "bend",
-        "G": "dead_end", "H": "dead_end", "I": "bend", "J": "dead_end"}
-PIPES = (("P1", "A", "B"), ("P2", "B", "E"), ("P3", "B", "C"), ("P4", "C", "F"), ("P5", "F", "G"),
-         ("P6", "C", "D"), ("P7", "D", "H"), ("P8", "D", "I"), ("P9", "I", "J"))
+XY = {
+    "A": (0.0, 0.0),
+    "B": (4.0, 0.0),
+    "C": (11.0, 0.0),
+    "D": (17.5, 0.0),
+    "E": (4.0, 3.0),
+    "F": (11.0, -5.0),
+    "G": (16.0, -5.0),
+    "H": (17.5, 3.5),
+    "I": (21.0, 0.0),
+    "J": (23.5, 0.0),
+}
+KIND = {
+    "A": "entry",
+    "B": "junction",
+    "C": "junction",
+    "D": "junction",
+    "E": "dead_end",
+    "F": "bend",
+    "G": "dead_end",
+    "H": "dead_end",
+    "I": "bend",
+    "J": "dead_end",
+}
+PIPES = (
+    ("P1", "A", "B"),
+    ("P2", "B", "E"),
+    ("P3", "B", "C"),
+    ("P4", "C", "F"),
+    ("P5", "F", "G"),
+    ("P6", "C", "D"),
+    ("P7", "D", "H"),
+    ("P8", "D", "I"),
+    ("P9", "I", "J"),
+)
 SMALL = ("A", "B", "C", "D", "E", "F", "G")  # the seven-node tree: P1..P6
 # A route over the seven-node tree (depth first, back to the entry).
 SMALL_ROUTE = ("A", "B", "E", "B", "C", "D", "C", "F", "G", "F", "C", "B", "A")
 
 
-def layout(names: Sequence[str] = SMALL, origin: tuple[float, float] = (0.0, 0.0),
-           spacing: float = 1.0) -> Layout:
+def layout(
+    names: Sequence[str] = SMALL, origin: tuple[float, float] = (0.0, 0.0), spacing: float = 1.0
+) -> Layout:
     """The layout of ``names`` (and the pipes between them), shifted to ``origin``."""
     nodes = [Node(n, origin[0] + spacing * XY[n][0], origin[1] + spacing * XY[n][1], KIND[n]) for n in names]
     index = {n.id: n for n in nodes}
@@ -72,30 +102,63 @@ def route_edges(layout_: Layout, route: Sequence[str]) -> list[str]:
     return list(driven)
 
 
-def map_doc(layout_: Layout, route: Sequence[str], rotation_deg: float = 0.0,
-            offset: tuple[float, float] = (0.0, 0.0), metric: bool = True) -> dict[str, Any]:
+def map_doc(
+    layout_: Layout,
+    route: Sequence[str],
+    rotation_deg: float = 0.0,
+    offset: tuple[float, float] = (0.0, 0.0),
+    metric: bool = True,
+) -> dict[str, Any]:
     """A perfect map of the route over ``layout_``: node ``m<k>`` for the k-th layout node reached."""
     names = list(dict.fromkeys(route))
     mid = {n: f"m{k}" for k, n in enumerate(names)}
     visits = []
     for k, n in enumerate(route):
-        visits.append({"visit": f"{k:04d}", "node": mid[n], "decision": "known" if n in route[:k] else "new",
-                       "similarity": None, "heading_deg": None,
-                       "exits_deg": [wrap_deg(h - rotation_deg) for h in layout_.exits_deg(n)]})
+        visits.append(
+            {
+                "visit": f"{k:04d}",
+                "node": mid[n],
+                "decision": "known" if n in route[:k] else "new",
+                "similarity": None,
+                "heading_deg": None,
+                "exits_deg": [wrap_deg(h - rotation_deg) for h in layout_.exits_deg(n)],
+            }
+        )
     nodes = []
     for n in names:
         node = layout_.node(n)
         x, y = to_mission(node.x, node.y, rotation_deg, offset)
-        nodes.append({"id": mid[n], "kind": node.kind, "x": x, "y": y,
-                      "exits_deg": [wrap_deg(h - rotation_deg) for h in layout_.exits_deg(n)],
-                      "visits": [v["visit"] for v in visits if v["node"] == mid[n]]})
+        nodes.append(
+            {
+                "id": mid[n],
+                "kind": node.kind,
+                "x": x,
+                "y": y,
+                "exits_deg": [wrap_deg(h - rotation_deg) for h in layout_.exits_deg(n)],
+                "visits": [v["visit"] for v in visits if v["node"] == mid[n]],
+            }
+        )
     edges = []
     for k, pipe_id in enumerate(route_edges(layout_, route)):
         pipe = layout_.pipe(pipe_id)
-        edges.append({"id": f"P{k + 1}", "source": mid[pipe.source], "target": mid[pipe.target],
-                      "label": k + 1, "length_m": pipe.length_m,
-                      "heading_source_deg": wrap_deg(pipe.heading_source_deg - rotation_deg),
-                      "heading_target_deg": wrap_deg(pipe.heading_target_deg - rotation_deg),
-                      "traversals": 1})
-    return {"format": "pipetopo.map/1", "mission": "handmade", "method": "fused", "metric": metric,
-            "nodes": nodes, "edges": edges, "visits": visits}
+        edges.append(
+            {
+                "id": f"P{k + 1}",
+                "source": mid[pipe.source],
+                "target": mid[pipe.target],
+                "label": k + 1,
+                "length_m": pipe.length_m,
+                "heading_source_deg": wrap_deg(pipe.heading_source_deg - rotation_deg),
+                "heading_target_deg": wrap_deg(pipe.heading_target_deg - rotation_deg),
+                "traversals": 1,
+            }
+        )
+    return {
+        "format": "pipetopo.map/1",
+        "mission": "handmade",
+        "method": "fused",
+        "metric": metric,
+        "nodes": nodes,
+        "edges": edges,
+        "visits": visits,
+    }

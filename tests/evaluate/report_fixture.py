@@ -25,8 +25,14 @@ from pipetopo.layout import Layout, Node, make_layout, straight_pipe, wrap_deg
 
 ORIGIN = (530_120.25, 181_340.75)  # metres, EPSG:27700-like
 CRS = "EPSG:27700"
-LAYOUT_XY = {"A": (0.0, 0.0), "B": (6.0, 0.0), "C": (6.0, 5.0), "D": (13.0, 0.0), "E": (19.0, 0.0),
-             "F": (13.0, -4.5)}
+LAYOUT_XY = {
+    "A": (0.0, 0.0),
+    "B": (6.0, 0.0),
+    "C": (6.0, 5.0),
+    "D": (13.0, 0.0),
+    "E": (19.0, 0.0),
+    "F": (13.0, -4.5),
+}
 KINDS = {"A": "entry", "B": "junction", "C": "dead_end", "D": "junction", "E": "dead_end", "F": "dead_end"}
 PIPES = (("P1", "A", "B"), ("P2", "B", "C"), ("P3", "B", "D"), ("P4", "D", "E"), ("P5", "D", "F"))
 # The mission's route through the covered part: A B C B D E D B A (F never visited).
@@ -48,9 +54,14 @@ def _to_mission(x: float, y: float, rotation_deg: float, tx: float, ty: float) -
     return c * dx + s * dy, -s * dx + c * dy
 
 
-def make_case(rotation_deg: float = 37.0, n_visits: int | None = None, wrong_node: bool = True,
-              ambiguous: bool = False, truth: bool = True,
-              layout: Layout | None = None) -> tuple[dict[str, Any], dict[str, Any], Layout]:
+def make_case(
+    rotation_deg: float = 37.0,
+    n_visits: int | None = None,
+    wrong_node: bool = True,
+    ambiguous: bool = False,
+    truth: bool = True,
+    layout: Layout | None = None,
+) -> tuple[dict[str, Any], dict[str, Any], Layout]:
     """(report, map_doc, layout) for a perfectly registered map of A..E.
 
     ``wrong_node`` marks map node m3 (layout D) wrong and one pipe wrong, so the pages have
@@ -74,34 +85,69 @@ def make_case(rotation_deg: float = 37.0, n_visits: int | None = None, wrong_nod
         exits = [wrap_deg(h - rotation_deg) for h in layout.exits_deg(lid)]
         decision = "known" if lid in seen else "new"
         seen.add(lid)
-        visits.append({"visit": f"{k:04d}", "node": map_id[lid], "decision": decision,
-                       "similarity": None if decision == "new" else round(0.6 + 0.3 * ((k * 7) % 10) / 10, 3),
-                       "heading_deg": round(wrap_deg(20.0 * k), 3), "exits_deg": exits})
+        visits.append(
+            {
+                "visit": f"{k:04d}",
+                "node": map_id[lid],
+                "decision": decision,
+                "similarity": None if decision == "new" else round(0.6 + 0.3 * ((k * 7) % 10) / 10, 3),
+                "heading_deg": round(wrap_deg(20.0 * k), 3),
+                "exits_deg": exits,
+            }
+        )
     nodes = []
     for lid in covered:
         node = layout.node(lid)
         x, y = _to_mission(node.x, node.y, rotation_deg, tx, ty)
-        nodes.append({"id": map_id[lid], "kind": node.kind if lid != "A" else "entry", "x": x, "y": y,
-                      "exits_deg": [wrap_deg(h - rotation_deg) for h in layout.exits_deg(lid)]
-                      if lid != "D" else [wrap_deg(h - rotation_deg) for h in layout.exits_deg(lid)][:2],
-                      "visits": [v["visit"] for v in visits if v["node"] == map_id[lid]]})
+        nodes.append(
+            {
+                "id": map_id[lid],
+                "kind": node.kind if lid != "A" else "entry",
+                "x": x,
+                "y": y,
+                "exits_deg": [wrap_deg(h - rotation_deg) for h in layout.exits_deg(lid)]
+                if lid != "D"
+                else [wrap_deg(h - rotation_deg) for h in layout.exits_deg(lid)][:2],
+                "visits": [v["visit"] for v in visits if v["node"] == map_id[lid]],
+            }
+        )
     edges = []
     for k, (pid, a, b) in enumerate(p for p in PIPES if p[0] != "P5"):
         pipe = layout.pipe(pid)
-        edges.append({"id": f"e{k}", "source": map_id[a], "target": map_id[b], "label": str(k),
-                      "length_m": pipe.length_m * (1.1 if pid == "P4" else 1.0),
-                      "heading_source_deg": wrap_deg(pipe.heading_source_deg - rotation_deg),
-                      "heading_target_deg": wrap_deg(pipe.heading_target_deg - rotation_deg),
-                      "traversals": 2})
-    map_doc = {"format": "pipetopo.map/1", "mission": "fixture", "nodes": nodes, "edges": edges,
-               "visits": visits}
+        edges.append(
+            {
+                "id": f"e{k}",
+                "source": map_id[a],
+                "target": map_id[b],
+                "label": str(k),
+                "length_m": pipe.length_m * (1.1 if pid == "P4" else 1.0),
+                "heading_source_deg": wrap_deg(pipe.heading_source_deg - rotation_deg),
+                "heading_target_deg": wrap_deg(pipe.heading_target_deg - rotation_deg),
+                "traversals": 2,
+            }
+        )
+    map_doc = {
+        "format": "pipetopo.map/1",
+        "mission": "fixture",
+        "nodes": nodes,
+        "edges": edges,
+        "visits": visits,
+    }
     report = _report(layout, map_doc, map_id, route, rotation_deg, (tx, ty), wrong_node, ambiguous, truth)
     return report, map_doc, layout
 
 
-def _report(layout: Layout, map_doc: dict[str, Any], map_id: dict[str, str], route: list[str],
-            rotation_deg: float, t: tuple[float, float], wrong_node: bool, ambiguous: bool,
-            truth: bool) -> dict[str, Any]:
+def _report(
+    layout: Layout,
+    map_doc: dict[str, Any],
+    map_id: dict[str, str],
+    route: list[str],
+    rotation_deg: float,
+    t: tuple[float, float],
+    wrong_node: bool,
+    ambiguous: bool,
+    truth: bool,
+) -> dict[str, Any]:
     back = {m: lid for lid, m in map_id.items()}
     node_rows = []
     for node in map_doc["nodes"]:
@@ -111,54 +157,119 @@ def _report(layout: Layout, map_doc: dict[str, Any], map_id: dict[str, str], rou
         for h in node["exits_deg"]:
             hs = wrap_deg(h + rotation_deg)
             err = 10.0 if (lid == "B" and abs(hs - 90.0) < 1e-6) else 0.0
-            exits.append({"heading_deg": h, "heading_survey_deg": wrap_deg(hs + err),
-                          "layout_heading_deg": hs, "error_deg": err})
-        node_rows.append({"id": node["id"], "layout_node": lid,
-                          "correct": not (wrong_node and lid == "D"),
-                          "x_survey": lnode.x, "y_survey": lnode.y, "position_error_m": 0.0,
-                          "exit_count": len(node["exits_deg"]), "layout_exit_count": layout.degree(lid),
-                          "exits": exits})
+            exits.append(
+                {
+                    "heading_deg": h,
+                    "heading_survey_deg": wrap_deg(hs + err),
+                    "layout_heading_deg": hs,
+                    "error_deg": err,
+                }
+            )
+        node_rows.append(
+            {
+                "id": node["id"],
+                "layout_node": lid,
+                "correct": not (wrong_node and lid == "D"),
+                "x_survey": lnode.x,
+                "y_survey": lnode.y,
+                "position_error_m": 0.0,
+                "exit_count": len(node["exits_deg"]),
+                "layout_exit_count": layout.degree(lid),
+                "exits": exits,
+            }
+        )
     edge_rows = []
     for edge, (pid, _a, _b) in zip(map_doc["edges"], [p for p in PIPES if p[0] != "P5"], strict=True):
         lay_len = layout.pipe(pid).length_m
-        edge_rows.append({"id": edge["id"], "source": edge["source"], "target": edge["target"],
-                          "layout_pipe": pid, "correct": not (wrong_node and pid == "P4"),
-                          "length_m": edge["length_m"], "layout_length_m": lay_len,
-                          "length_error_pct": 100.0 * (edge["length_m"] - lay_len) / lay_len})
+        edge_rows.append(
+            {
+                "id": edge["id"],
+                "source": edge["source"],
+                "target": edge["target"],
+                "layout_pipe": pid,
+                "correct": not (wrong_node and pid == "P4"),
+                "length_m": edge["length_m"],
+                "layout_length_m": lay_len,
+                "length_error_pct": 100.0 * (edge["length_m"] - lay_len) / lay_len,
+            }
+        )
     visit_rows = []
     for k, v in enumerate(map_doc["visits"]):
         ok = not (wrong_node and route[k] == "D" and k % 2 == 0)
-        visit_rows.append({"visit": v["visit"], "node": v["node"], "decision": v["decision"],
-                           "true_node": route[k] if truth else None, "correct": ok if truth else None,
-                           "similarity": v["similarity"],
-                           "exit_errors_deg": [10.0 if route[k] == "B" and j == 1 else 0.0
-                                               for j in range(len(v["exits_deg"]))]})
+        visit_rows.append(
+            {
+                "visit": v["visit"],
+                "node": v["node"],
+                "decision": v["decision"],
+                "true_node": route[k] if truth else None,
+                "correct": ok if truth else None,
+                "similarity": v["similarity"],
+                "exit_errors_deg": [
+                    10.0 if route[k] == "B" and j == 1 else 0.0 for j in range(len(v["exits_deg"]))
+                ],
+            }
+        )
     n_ok = sum(1 for v in visit_rows if v["correct"])
     metrics = {
         "visits_correct": n_ok / len(visit_rows) if truth else None,
         "exact": (n_ok == len(visit_rows)) if truth else None,
-        "decisions": ({"new_right": 5, "known_right": n_ok - 5, "new_should_be_known": 0,
-                       "known_should_be_new": 0, "known_wrong_node": len(visit_rows) - n_ok}
-                      if truth else None),
-        "node_precision": 1.0, "node_recall": 1.0, "node_f1": 1.0,
-        "edge_precision": 0.75 if wrong_node else 1.0, "edge_recall": 0.75 if wrong_node else 1.0,
-        "edge_f1": 0.75 if wrong_node else 1.0, "isomorphic": not wrong_node,
+        "decisions": (
+            {
+                "new_right": 5,
+                "known_right": n_ok - 5,
+                "new_should_be_known": 0,
+                "known_should_be_new": 0,
+                "known_wrong_node": len(visit_rows) - n_ok,
+            }
+            if truth
+            else None
+        ),
+        "node_precision": 1.0,
+        "node_recall": 1.0,
+        "node_f1": 1.0,
+        "edge_precision": 0.75 if wrong_node else 1.0,
+        "edge_recall": 0.75 if wrong_node else 1.0,
+        "edge_f1": 0.75 if wrong_node else 1.0,
+        "isomorphic": not wrong_node,
         "graph_edit_distance": {"value": 2.0 if wrong_node else 0.0, "timed_out": False, "skipped": False},
-        "exit_count_accuracy": 0.8, "exit_heading_error_deg": {"median": 0.0, "p95": 10.0, "max": 10.0},
-        "length_error_m": {"median": 0.0, "p95": 0.6}, "length_error_pct": {"median": 0.0, "p95": 10.0},
-        "position_rmse_m": 0.0, "coverage": 5 / 6,
+        "exit_count_accuracy": 0.8,
+        "exit_heading_error_deg": {"median": 0.0, "p95": 10.0, "max": 10.0},
+        "length_error_m": {"median": 0.0, "p95": 0.6},
+        "length_error_pct": {"median": 0.0, "p95": 10.0},
+        "position_rmse_m": 0.0,
+        "coverage": 5 / 6,
     }
     return {
-        "format": "pipetopo.report/1", "map": "/data/fixture/map.json", "layout": "/data/layout.yaml",
-        "truth": "/data/truth.yaml" if truth else None, "mission": "fixture", "metrics": metrics,
+        "format": "pipetopo.report/1",
+        "map": "/data/fixture/map.json",
+        "layout": "/data/layout.yaml",
+        "truth": "/data/truth.yaml" if truth else None,
+        "mission": "fixture",
+        "metrics": metrics,
         "correspondence": {m: lid for lid, m in map_id.items()},
-        "registration": {"rotation_deg": rotation_deg, "tx": t[0], "ty": t[1], "scale": 1.0,
-                         "method": "truth" if truth else "survey", "confidence": 0.4 if ambiguous else 0.97,
-                         "ambiguous": ambiguous, "inliers": 5, "rmse_m": 0.0},
+        "registration": {
+            "rotation_deg": rotation_deg,
+            "tx": t[0],
+            "ty": t[1],
+            "scale": 1.0,
+            "method": "truth" if truth else "survey",
+            "confidence": 0.4 if ambiguous else 0.97,
+            "ambiguous": ambiguous,
+            "inliers": 5,
+            "rmse_m": 0.0,
+        },
         "folded": {},
-        "coverage": {"layout_nodes": 6, "covered_nodes": ["A", "B", "C", "D", "E"], "uncovered_nodes": ["F"],
-                     "layout_pipes": 5, "covered_pipes": ["P1", "P2", "P3", "P4"], "uncovered_pipes": ["P5"]},
-        "nodes": node_rows, "edges": edge_rows, "missing_edges": [],
+        "coverage": {
+            "layout_nodes": 6,
+            "covered_nodes": ["A", "B", "C", "D", "E"],
+            "uncovered_nodes": ["F"],
+            "layout_pipes": 5,
+            "covered_pipes": ["P1", "P2", "P3", "P4"],
+            "uncovered_pipes": ["P5"],
+        },
+        "nodes": node_rows,
+        "edges": edge_rows,
+        "missing_edges": [],
         "visits": visit_rows,
         "thesis_comparison": [
             {"measure": "exit count accuracy", "thesis": "92 %", "pipetopo": "80.0 %"},
@@ -171,16 +282,41 @@ def _report(layout: Layout, map_doc: dict[str, Any], map_id: dict[str, str], rou
 def empty_case() -> tuple[dict[str, Any], dict[str, Any], Layout]:
     """A report where everything that may be null is null and every list is empty."""
     layout = survey_layout()
-    report = {"format": "pipetopo.report/1", "map": None, "layout": None, "truth": None, "mission": "",
-              "metrics": {"visits_correct": None, "exact": None, "decisions": None,
-                          "graph_edit_distance": {"value": None, "timed_out": True, "skipped": False},
-                          "exit_heading_error_deg": {"median": None, "p95": None, "max": None},
-                          "coverage": 0.0},
-              "correspondence": {}, "registration": {"rotation_deg": 0.0, "tx": 0.0, "ty": 0.0, "scale": 1.0,
-                                                     "method": "survey", "confidence": 0.0,
-                                                     "ambiguous": True, "inliers": 0, "rmse_m": None},
-              "folded": {}, "coverage": {}, "nodes": [], "edges": [], "missing_edges": [], "visits": [],
-              "thesis_comparison": [], "timings_s": {}}
+    report = {
+        "format": "pipetopo.report/1",
+        "map": None,
+        "layout": None,
+        "truth": None,
+        "mission": "",
+        "metrics": {
+            "visits_correct": None,
+            "exact": None,
+            "decisions": None,
+            "graph_edit_distance": {"value": None, "timed_out": True, "skipped": False},
+            "exit_heading_error_deg": {"median": None, "p95": None, "max": None},
+            "coverage": 0.0,
+        },
+        "correspondence": {},
+        "registration": {
+            "rotation_deg": 0.0,
+            "tx": 0.0,
+            "ty": 0.0,
+            "scale": 1.0,
+            "method": "survey",
+            "confidence": 0.0,
+            "ambiguous": True,
+            "inliers": 0,
+            "rmse_m": None,
+        },
+        "folded": {},
+        "coverage": {},
+        "nodes": [],
+        "edges": [],
+        "missing_edges": [],
+        "visits": [],
+        "thesis_comparison": [],
+        "timings_s": {},
+    }
     map_doc = {"format": "pipetopo.map/1", "mission": "", "nodes": [], "edges": [], "visits": []}
     return report, map_doc, layout
 
@@ -213,16 +349,29 @@ def write_map_folder(folder: Path, map_doc: dict[str, Any], width: int = 720, he
                 column = ((left - h) % 360.0) * px_per_deg
                 cv2.circle(grey, (int(round(column)), height // 2), height // 5, 15, -1)
             alpha = np.full_like(grey, 255)
-            alpha[-height // 10:, :] = 0  # rows no image covered, as build-map writes them
-            grey[-height // 10:, :] = 0
+            alpha[-height // 10 :, :] = 0  # rows no image covered, as build-map writes them
+            grey[-height // 10 :, :] = 0
             bgra = np.dstack([grey, grey, grey, alpha])
             encoded[key] = cv2.imencode(".png", bgra)[1].tobytes()
         (folder / "panoramas" / f"{visit['visit']}.png").write_bytes(encoded[key])
-        stitch = {"format": "pipetopo.stitch/1", "visit": visit["visit"], "status": "ok", "error": None,
-                  "width": width, "height": height, "px_per_deg": px_per_deg, "heading_left_deg": left,
-                  "heading_deg": wrap_deg(visit["heading_deg"] - drift_deg(k))}
-        exits = {"format": "pipetopo.exits/1", "visit": visit["visit"], "status": "ok", "error": None,
-                 "exits": [{"heading_deg": h, "confidence": 0.9} for h in raw]}
+        stitch = {
+            "format": "pipetopo.stitch/1",
+            "visit": visit["visit"],
+            "status": "ok",
+            "error": None,
+            "width": width,
+            "height": height,
+            "px_per_deg": px_per_deg,
+            "heading_left_deg": left,
+            "heading_deg": wrap_deg(visit["heading_deg"] - drift_deg(k)),
+        }
+        exits = {
+            "format": "pipetopo.exits/1",
+            "visit": visit["visit"],
+            "status": "ok",
+            "error": None,
+            "exits": [{"heading_deg": h, "confidence": 0.9} for h in raw],
+        }
         (folder / "visits" / f"{visit['visit']}.stitch.json").write_text(json.dumps(stitch), encoding="utf-8")
         (folder / "visits" / f"{visit['visit']}.exits.json").write_text(json.dumps(exits), encoding="utf-8")
     return folder

@@ -43,7 +43,8 @@ def open_report(page_path: Path, screenshot: Path | None = None) -> dict:
         page.on("request", lambda r: requests.append(r.url))
         page.goto(page_path.resolve().as_uri(), wait_until="load")
         widths = page.eval_on_selector_all(
-            "img", "els => els.map(e => [e.alt, e.complete ? e.naturalWidth : 0])")
+            "img", "els => els.map(e => [e.alt, e.complete ? e.naturalWidth : 0])"
+        )
         if screenshot is not None:
             page.screenshot(path=str(screenshot), full_page=False)
         return {"widths": widths, "errors": errors, "requests": requests}

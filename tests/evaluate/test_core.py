@@ -17,8 +17,15 @@ UTM = (512_345.678, 5_234_567.891)
 
 def _perfect(report: dict) -> None:
     m = report["metrics"]
-    for key in ("node_precision", "node_recall", "node_f1", "edge_precision", "edge_recall", "edge_f1",
-                "exit_count_accuracy"):
+    for key in (
+        "node_precision",
+        "node_recall",
+        "node_f1",
+        "edge_precision",
+        "edge_recall",
+        "edge_f1",
+        "exit_count_accuracy",
+    ):
         assert m[key] == 1.0, key
     assert m["isomorphic"] is True
     assert m["graph_edit_distance"] == {"value": 0.0, "timed_out": False, "skipped": False}
@@ -35,8 +42,13 @@ def test_perfect_map_with_truth() -> None:
     _perfect(report)
     m = report["metrics"]
     assert m["visits_correct"] == 1.0 and m["exact"] is True and m["coverage"] == 1.0
-    assert m["decisions"] == {"new_right": 7, "known_right": 6, "new_should_be_known": 0,
-                              "known_should_be_new": 0, "known_wrong_node": 0}
+    assert m["decisions"] == {
+        "new_right": 7,
+        "known_right": 6,
+        "new_should_be_known": 0,
+        "known_should_be_new": 0,
+        "known_wrong_node": 0,
+    }
     assert report["registration"]["method"] == "truth"
     assert report["correspondence"] == {f"m{k}": n for k, n in enumerate(dict.fromkeys(handmade.SMALL_ROUTE))}
     json.dumps(report, allow_nan=False)  # report.json must be plain JSON
@@ -100,8 +112,18 @@ def test_missing_node_is_found_on_the_pipe_that_passed_it() -> None:
 def test_extra_pipe() -> None:
     lay = handmade.layout()
     doc = handmade.map_doc(lay, handmade.SMALL_ROUTE)
-    doc["edges"].append({"id": "P99", "source": "m2", "target": "m3", "label": 99, "length_m": 13.0,
-                         "heading_source_deg": 0.0, "heading_target_deg": 180.0, "traversals": 1})
+    doc["edges"].append(
+        {
+            "id": "P99",
+            "source": "m2",
+            "target": "m3",
+            "label": 99,
+            "length_m": 13.0,
+            "heading_source_deg": 0.0,
+            "heading_target_deg": 180.0,
+            "traversals": 1,
+        }
+    )
     for truth in (handmade.SMALL_ROUTE, None):
         report = evaluate(doc, lay, SETTINGS, truth=truth)
         m = report["metrics"]
@@ -125,16 +147,27 @@ def test_two_junctions_wrongly_merged() -> None:
     for visit in merged["visits"]:
         if visit["node"] == "m3":
             visit["node"], visit["decision"] = "m1", "known"
-    merged["edges"] = [{**e, "source": "m1" if e["source"] == "m3" else e["source"],
-                        "target": "m1" if e["target"] == "m3" else e["target"]} for e in merged["edges"]]
+    merged["edges"] = [
+        {
+            **e,
+            "source": "m1" if e["source"] == "m3" else e["source"],
+            "target": "m1" if e["target"] == "m3" else e["target"],
+        }
+        for e in merged["edges"]
+    ]
     merged["edges"] = [e for e in merged["edges"] if e["source"] != e["target"]]
     report = evaluate(merged, lay, SETTINGS, truth=route)
     m = report["metrics"]
-    assert report["correspondence"]["m1"] == "B"   # three visits each: the earlier one wins
+    assert report["correspondence"]["m1"] == "B"  # three visits each: the earlier one wins
     assert report["coverage"]["missing_nodes"] == ["C"]
     assert m["visits_correct"] == pytest.approx(10 / 13, abs=1e-6)
-    assert m["decisions"] == {"new_right": 6, "known_right": 4, "new_should_be_known": 0,
-                              "known_should_be_new": 1, "known_wrong_node": 2}
+    assert m["decisions"] == {
+        "new_right": 6,
+        "known_right": 4,
+        "new_should_be_known": 0,
+        "known_should_be_new": 1,
+        "known_wrong_node": 2,
+    }
     assert m["node_precision"] == pytest.approx(5 / 6, abs=1e-6)
     assert m["node_recall"] == pytest.approx(5 / 7, abs=1e-6)
     # A-B, B-E, F-G right; the merged node's pipes to D and F are not B's.
@@ -219,8 +252,11 @@ def test_exit_count_accuracy_is_a_fraction_of_all_map_nodes() -> None:
     visit.update(node="twin", decision="new")
     report = evaluate(doc, lay, SETTINGS, truth=handmade.SMALL_ROUTE)
     assert report["correspondence"]["twin"] is None
-    right = sum(1 for n in report["nodes"] if n["layout_node"] is not None
-                and n["exit_count"] == n["layout_exit_count"])
+    right = sum(
+        1
+        for n in report["nodes"]
+        if n["layout_node"] is not None and n["exit_count"] == n["layout_exit_count"]
+    )
     assert right == len(lay.nodes)
     assert report["metrics"]["exit_count_accuracy"] == pytest.approx(right / len(doc["nodes"]), abs=1e-6)
 
@@ -243,8 +279,10 @@ def test_a_wrong_entry_is_doubted_not_trusted() -> None:
     wrong_entry = next(n.id for n in lay.nodes if n.kind == "dead_end" and n.id != handmade.SMALL_ROUTE[0])
     wrong = evaluate(doc, lay, SETTINGS, entry=wrong_entry)
     assert wrong["registration"]["ambiguous"] is True and wrong["registration"]["confidence"] == 0.0
-    assert any(f"--entry {wrong_entry} is doubtful" in w and f"at {handmade.SMALL_ROUTE[0]}" in w
-               for w in wrong["warnings"])
+    assert any(
+        f"--entry {wrong_entry} is doubtful" in w and f"at {handmade.SMALL_ROUTE[0]}" in w
+        for w in wrong["warnings"]
+    )
 
 
 def test_a_node_inside_the_mapped_area_but_not_reached_is_named() -> None:

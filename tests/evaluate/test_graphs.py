@@ -33,16 +33,23 @@ def test_isomorphism_sees_through_names_but_not_structure() -> None:
 def test_edit_distance_counts_edits_and_says_when_skipped() -> None:
     path = _multi(nx.path_graph(4))
     star = _multi(nx.star_graph(3))
-    assert edit_distance(path, star, 12, 5.0, identical=False) == {"value": 2.0, "timed_out": False,
-                                                                     "skipped": False}
+    assert edit_distance(path, star, 12, 5.0, identical=False) == {
+        "value": 2.0,
+        "timed_out": False,
+        "skipped": False,
+    }
     big = _multi(nx.path_graph(13))
-    assert edit_distance(big, big, 12, 5.0, identical=False) == {"value": None, "timed_out": False,
-                                                                   "skipped": True}
+    assert edit_distance(big, big, 12, 5.0, identical=False) == {
+        "value": None,
+        "timed_out": False,
+        "skipped": True,
+    }
     assert edit_distance(big, big, 12, 5.0, identical=True)["value"] == 0.0
 
 
 def test_a_search_cut_by_its_time_limit_says_so_and_a_proven_value_does_not(
-        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     # Two different 14-node trees: the exact search takes far longer than 50 ms.
     a, b = (nx.MultiGraph(nx.random_labeled_tree(14, seed=seed)) for seed in (1, 2))
     cut = edit_distance(a, b, 60, 0.05, identical=False)
@@ -52,5 +59,8 @@ def test_a_search_cut_by_its_time_limit_says_so_and_a_proven_value_does_not(
     clock = iter(range(0, 10**6, 100))
     monkeypatch.setattr(graphs, "time", SimpleNamespace(perf_counter=lambda: float(next(clock))))
     short, long = nx.MultiGraph(nx.path_graph(5)), nx.MultiGraph(nx.path_graph(6))
-    assert edit_distance(short, long, 60, 5.0, identical=False) == {"value": 2.0, "timed_out": False,
-                                                                     "skipped": False}
+    assert edit_distance(short, long, 60, 5.0, identical=False) == {
+        "value": 2.0,
+        "timed_out": False,
+        "skipped": False,
+    }

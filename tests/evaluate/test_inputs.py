@@ -23,6 +23,7 @@ def _doc() -> dict[str, Any]:
 def _set(getter: Callable[[dict], dict], key: str, value: Any) -> Callable[[dict], None]:
     def spoil(doc: dict) -> None:
         getter(doc)[key] = value
+
     return spoil
 
 

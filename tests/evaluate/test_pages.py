@@ -34,8 +34,10 @@ def test_pages_show_the_metrics_and_flag_the_wrong_parts() -> None:
     assert "| m3 | D | WRONG | 0.000 | 2 / 3 | 0.0 0.0 |" in md
     assert "| 0004 | new | m3 | D | WRONG | n/a | 0.0 0.0 0.0 |  |" in md
     assert "<tr><td>m3</td><td>D</td><td>WRONG</td><td>0.000</td><td>2 / 3</td><td>0.0 0.0</td></tr>" in page
-    assert ("<tr><td>m1</td><td>B</td><td>right</td><td>0.000</td><td>3 / 3</td><td>0.0 10.0 0.0</td></tr>"
-            in page)
+    assert (
+        "<tr><td>m1</td><td>B</td><td>right</td><td>0.000</td><td>3 / 3</td><td>0.0 10.0 0.0</td></tr>"
+        in page
+    )
     assert page.startswith("<!DOCTYPE html>") and page.rstrip().endswith("</html>")
     assert "http://" not in page and "https://" not in page and "<script" not in page
 
@@ -44,8 +46,11 @@ def test_html_plots_are_decodable_inline_images() -> None:
     report, map_doc, layout = make_case()
     _, page = render_pages(report, map_doc, layout, None)
     images = _images(page)
-    assert [alt for _, alt, _ in images] == ["the map over the layout", "heading error histogram",
-                                              "visit timeline"]
+    assert [alt for _, alt, _ in images] == [
+        "the map over the layout",
+        "heading error histogram",
+        "visit timeline",
+    ]
     for _, _, data in images:
         decoded = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
         assert decoded is not None and decoded.shape[1] == png_size(data)[0]
@@ -100,14 +105,14 @@ def test_strip_shows_wrong_visits_first_with_exits_drawn(tmp_path: Path) -> None
     _, page = render_pages(report, map_doc, layout, folder)
     strip = [alt for kind, alt, _ in _images(page) if kind == "jpeg"]
     wrong = [v["visit"] for v in report["visits"] if v["correct"] is False]
-    assert strip[:len(wrong)] == [f"panorama of visit {v}" for v in wrong]
+    assert strip[: len(wrong)] == [f"panorama of visit {v}" for v in wrong]
     assert len(strip) == len(map_doc["visits"])
     # The detected exit of visit 0000 (no drift) is drawn red at its column, the layout's in teal.
     visit = map_doc["visits"][0]
     jpeg, width, _ = thumbnails.thumbnail(folder, visit["visit"], [visit["exits_deg"][0]])
     image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR).astype(int)
     column = int(round(((0.0 - visit["exits_deg"][0]) % 360.0) * width / 360.0)) % width
-    band = image[:, max(column - 2, 0):column + 3]
+    band = image[:, max(column - 2, 0) : column + 3]
     assert np.any((band[:, :, 2] > 150) & (band[:, :, 1] < 90))  # red (BGR)
     assert np.any((band[:, :, 0] > 120) & (band[:, :, 2] < 90))  # teal
     # Rows no camera image covered (alpha 0) are light grey, not black.
@@ -238,7 +243,10 @@ def test_wrong_nodes_say_why_lengths_show_millimetres_and_evidence_names_map_nod
     md = render_markdown(report, map_doc)
     assert "median 0.014, p95 0.020" in md
     assert "| m3 | D | 0.000 | 2 / 3 | exit count differs from its layout node's |" in md
-    visit = {"evidence": {"alternatives": [{"node": None, "log_likelihood": -3.0},
-                                           {"node": 1, "log_likelihood": -1.0}]}}
+    visit = {
+        "evidence": {
+            "alternatives": [{"node": None, "log_likelihood": -3.0}, {"node": 1, "log_likelihood": -1.0}]
+        }
+    }
     ids = [str(n["id"]) for n in map_doc["nodes"]]
     assert evidence_text(visit, ids) == f"log-likelihood: {ids[1]} -1.0, new -3.0"

@@ -8,15 +8,19 @@ from tests.evaluate.report_fixture import make_case
 
 
 def _line(n: int):
-    nodes = [Node(f"L{k}", 1000.0 * k / (n - 1), 0.0, "junction" if 0 < k < n - 1 else "dead_end")
-             for k in range(n)]
+    nodes = [
+        Node(f"L{k}", 1000.0 * k / (n - 1), 0.0, "junction" if 0 < k < n - 1 else "dead_end")
+        for k in range(n)
+    ]
     pipes = [straight_pipe(f"P{k}", nodes[k], nodes[k + 1], 0.2) for k in range(n - 1)]
     return make_layout("line", nodes, pipes)
 
 
 def _covering(layout, count: int):
-    report = {"registration": {"rotation_deg": 0.0, "tx": 0.0, "ty": 0.0},
-              "coverage": {"covered_nodes": [n.id for n in layout.nodes[:count]]}}
+    report = {
+        "registration": {"rotation_deg": 0.0, "tx": 0.0, "ty": 0.0},
+        "coverage": {"covered_nodes": [n.id for n in layout.nodes[:count]]},
+    }
     positions = {f"m{k}": (n.x, n.y) for k, n in enumerate(layout.nodes[:count])}
     return report, positions
 
@@ -36,13 +40,17 @@ def test_heading_errors_per_node_and_per_visit_are_the_report_rows() -> None:
     report, _, _ = make_case()
     per_node, per_visit = plots.heading_errors(report)
     # Right-count nodes only, as the report's median and p95: m3 (2 exits, D has 3) is left out.
-    right = [n for n in report["nodes"] if n["layout_node"] is not None
-             and n["exit_count"] == n["layout_exit_count"]]
+    right = [
+        n
+        for n in report["nodes"]
+        if n["layout_node"] is not None and n["exit_count"] == n["layout_exit_count"]
+    ]
     assert len(right) == len(report["nodes"]) - 1 and "m3" not in {n["id"] for n in right}
     assert sorted(per_node) == sorted(abs(e["error_deg"]) for n in right for e in n["exits"])
     assert len(per_visit) == sum(len(v["exit_errors_deg"]) for v in report["visits"])
-    assert per_node.count(10.0) == 1 and per_visit.count(10.0) == sum(v["true_node"] == "B"
-                                                                        for v in report["visits"])
+    assert per_node.count(10.0) == 1 and per_visit.count(10.0) == sum(
+        v["true_node"] == "B" for v in report["visits"]
+    )
 
 
 def test_error_colours_run_green_to_red_and_grey_for_none() -> None:

@@ -17,8 +17,11 @@ from tests.evaluate.report_fixture import CRS, make_case, survey_layout
 
 
 def _points(document: dict) -> dict[str, list[float]]:
-    return {f["id"]: f["geometry"]["coordinates"] for f in document["features"]
-            if f["geometry"]["type"] == "Point"}
+    return {
+        f["id"]: f["geometry"]["coordinates"]
+        for f in document["features"]
+        if f["geometry"]["type"] == "Point"
+    }
 
 
 def test_survey_geojson_puts_each_node_on_its_layout_node() -> None:
@@ -59,7 +62,8 @@ def _gis():
 
 
 def test_gdal_reads_the_geopackage_and_wgs84_geojson_with_the_right_crs_within_a_centimetre(
-        tmp_path: Path) -> None:
+    tmp_path: Path,
+) -> None:
     pyproj, pyogrio = _gis()
     raw = pytest.importorskip("pyogrio.raw")
     report, map_doc, layout = make_case(rotation_deg=37.0)
@@ -85,8 +89,9 @@ def test_gdal_reads_the_geopackage_and_wgs84_geojson_with_the_right_crs_within_a
     back = pyproj.Transformer.from_crs("EPSG:4326", CRS, always_xy=True)
     _, _, geometry, fields = raw.read(tmp_path / "map.survey.wgs84.geojson")
     names = list(info["fields"])
-    points = [(i, bytes(g)) for i, g in zip(fields[names.index("id")], geometry, strict=True)
-              if bytes(g)[1] == 1]
+    points = [
+        (i, bytes(g)) for i, g in zip(fields[names.index("id")], geometry, strict=True) if bytes(g)[1] == 1
+    ]
     assert len(points) == len(map_doc["nodes"])
     for node_id, wkb in points:
         lon, lat = struct.unpack("<dd", wkb[5:21])
@@ -139,11 +144,19 @@ def test_a_lonlat_survey_goes_round_to_the_same_lonlat_within_a_centimetre() -> 
     exported = layout_to_geojson(survey_layout())
     lonlat = {}
     for feature in exported["features"]:
-        feature["properties"] = {k: v for k, v in feature["properties"].items()
-                                 if k not in ("length_m", "heading_from_deg", "heading_to_deg")}
-        coordinates = [list(to_lonlat.transform(x, y)) for x, y in
-                       ([feature["geometry"]["coordinates"]] if feature["geometry"]["type"] == "Point"
-                        else feature["geometry"]["coordinates"])]
+        feature["properties"] = {
+            k: v
+            for k, v in feature["properties"].items()
+            if k not in ("length_m", "heading_from_deg", "heading_to_deg")
+        }
+        coordinates = [
+            list(to_lonlat.transform(x, y))
+            for x, y in (
+                [feature["geometry"]["coordinates"]]
+                if feature["geometry"]["type"] == "Point"
+                else feature["geometry"]["coordinates"]
+            )
+        ]
         if feature["geometry"]["type"] == "Point":
             feature["geometry"]["coordinates"] = coordinates[0]
             lonlat[feature["properties"]["id"]] = coordinates[0]

@@ -13,8 +13,12 @@ from pipetopo.mission.model import Camera
 WORLD_PX_PER_DEG = 20.0
 
 
-def world_texture(rng: np.random.Generator, rows: int = 1200, dark_headings: tuple[float, ...] = (),
-                  dark_width_deg: float = 20.0) -> np.ndarray:
+def world_texture(
+    rng: np.random.Generator,
+    rows: int = 1200,
+    dark_headings: tuple[float, ...] = (),
+    dark_width_deg: float = 20.0,
+) -> np.ndarray:
     """A random-texture cylinder, (rows, 360 * 20) float32 0..1; column c looks at heading -c/20.
 
     Rows span cylinder heights -1.5..1.5 (tan of elevation). ``dark_headings`` get dark
@@ -47,11 +51,17 @@ def pinhole_view(world: np.ndarray, camera: Camera, heading_deg: float) -> np.nd
     columns = np.mod(-heading * WORLD_PX_PER_DEG, world.shape[1])
     rows = (height + 1.5) / 3.0 * (world.shape[0] - 1)
     padded = np.concatenate([world, world[:, :1]], axis=1)
-    return cv2.remap(padded, columns.astype(np.float32), rows.astype(np.float32), cv2.INTER_LINEAR,
-                     borderMode=cv2.BORDER_REFLECT)
+    return cv2.remap(
+        padded,
+        columns.astype(np.float32),
+        rows.astype(np.float32),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REFLECT,
+    )
 
 
-def burst(world: np.ndarray, camera: Camera, body_heading_deg: float,
-          pans_deg: np.ndarray) -> list[np.ndarray]:
+def burst(
+    world: np.ndarray, camera: Camera, body_heading_deg: float, pans_deg: np.ndarray
+) -> list[np.ndarray]:
     """One view per pan."""
     return [pinhole_view(world, camera, body_heading_deg + pan) for pan in pans_deg]

@@ -41,8 +41,9 @@ def world() -> np.ndarray:
     return world_texture(np.random.default_rng(21))
 
 
-def _faulty(images: int, drop: int | None = None, stall: int | None = None, sigma: float = 0.4,
-            seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _faulty(
+    images: int, drop: int | None = None, stall: int | None = None, sigma: float = 0.4, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """True pans, capture times and the pans the mission reader gives (``i * step``) of a burst
     with a dropped frame and/or a stalled servo."""
     rng = np.random.default_rng(seed)
@@ -100,8 +101,9 @@ def test_close_by_search_picks_the_closing_candidates() -> None:
     assert [round(c.step_deg, 1) for c in chosen[-2:]] == [60.2, 29.6]
     assert abs(sum(c.step_deg for c in chosen) - 360.0) <= 3.0
     assert burst.close_by_search([[option(30.0)]] * 4, 1.0, 3.0) is None
-    clockwise = burst.close_by_search([[option(-90.0)], [option(-90.0)], [option(-180.0), option(-90.0)],
-                                       [option(-90.0)]], -1.0, 3.0)
+    clockwise = burst.close_by_search(
+        [[option(-90.0)], [option(-90.0)], [option(-180.0), option(-90.0)], [option(-90.0)]], -1.0, 3.0
+    )
     assert clockwise is not None and [c.step_deg for c in clockwise] == [-90.0] * 4
 
 
@@ -113,8 +115,10 @@ def test_chance_peaks_do_not_overrule_the_pattern(config: StitchConfig) -> None:
     """A dark burst: weak and missing matches, chance peaks elsewhere; the nominal steps stand
     and the burst is not taken for a broken one."""
     nominal = np.full(12, 30.0)
-    pairs = _pairs([30.0, 28.9, 30.0, 31.2, 30.0, 29.4, 30.8, 30.0, 29.1, 30.0, 30.6, 29.9],
-                   [0.3, 0.25, 0.1, 0.28, 0.12, 0.35, 0.3, 0.15, 0.33, 0.1, 0.27, 0.3])
+    pairs = _pairs(
+        [30.0, 28.9, 30.0, 31.2, 30.0, 29.4, 30.8, 30.0, 29.1, 30.0, 30.6, 29.9],
+        [0.3, 0.25, 0.1, 0.28, 0.12, 0.35, 0.3, 0.15, 0.33, 0.1, 0.27, 0.3],
+    )
     # Chance peaks a little above the windowed ones, some far from the nominal step, closing
     # the loop only together with a gap.
     found = [[PairAlignment(30.0 + 17.0 * ((k % 3) - 1), 0.36, True)] for k in range(12)]
@@ -147,22 +151,42 @@ def test_strong_matches_overrule_the_pattern(config: StitchConfig) -> None:
     # pair matched, nothing closes the loop but a gap at a confident pair; the steps stand.
     found[3] = []
     check = burst.judge_pattern(pairs, nominal, found, 1.0, 70.0, config)
-    assert check.broken and (check.steps is None or all(
-        new is old or not old.measured or old.ncc < config.wide_min_ncc
-        for new, old in zip(check.steps, pairs, strict=True)))
+    assert check.broken and (
+        check.steps is None
+        or all(
+            new is old or not old.measured or old.ncc < config.wide_min_ncc
+            for new, old in zip(check.steps, pairs, strict=True)
+        )
+    )
 
 
-@pytest.mark.parametrize("images, drop, stall, times", [
-    (12, 5, None, True), (12, 5, None, False), (12, None, 4, True), (12, None, 11, False),
-    (36, 20, None, False), (36, None, 9, True), (12, 3, 8, True),
-])
-def test_broken_bursts_get_their_true_yaws(world: np.ndarray, config: StitchConfig, images: int,
-                                           drop: int | None, stall: int | None, times: bool) -> None:
+@pytest.mark.parametrize(
+    "images, drop, stall, times",
+    [
+        (12, 5, None, True),
+        (12, 5, None, False),
+        (12, None, 4, True),
+        (12, None, 11, False),
+        (36, 20, None, False),
+        (36, None, 9, True),
+        (12, 3, 8, True),
+    ],
+)
+def test_broken_bursts_get_their_true_yaws(
+    world: np.ndarray, config: StitchConfig, images: int, drop: int | None, stall: int | None, times: bool
+) -> None:
     camera = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.15)
     true, stamps, given = _faulty(images, drop, stall, seed=images + (drop or 0) + (stall or 0))
     body = 40.0
-    panorama = stitch.run(synthetic_burst(world, camera, body, true), given, camera, body, config, "b",
-                          times_s=stamps if times else None)
+    panorama = stitch.run(
+        synthetic_burst(world, camera, body, true),
+        given,
+        camera,
+        body,
+        config,
+        "b",
+        times_s=stamps if times else None,
+    )
     errors = np.abs(np.array(panorama.image_yaw_deg) - true)
     assert np.max(errors) < 0.3
     assert panorama.closes_circle and panorama.weight == 1.0
@@ -188,8 +212,9 @@ def test_a_burst_that_cannot_close_is_flagged(world: np.ndarray, config: StitchC
     # Six images at 60° and a 90° field of view: a stall leaves a 120° gap no image can bridge.
     camera = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.15)
     true, stamps, given = _faulty(6, stall=3, sigma=0.3, seed=2)
-    panorama = stitch.run(synthetic_burst(world, camera, 10.0, true), given, camera, 10.0, config, "s",
-                          times_s=stamps)
+    panorama = stitch.run(
+        synthetic_burst(world, camera, 10.0, true), given, camera, 10.0, config, "s", times_s=stamps
+    )
     assert not panorama.closes_circle and panorama.weight == config.open_burst_weight
     assert any("does not close the circle" in w for w in panorama.warnings)
     # The yaws the evidence gives are still right; only the gap is unseen.
@@ -202,8 +227,9 @@ def test_a_burst_that_cannot_close_is_flagged(world: np.ndarray, config: StitchC
     assert np.max(np.abs(np.array(panorama.image_yaw_deg) - dropped)) < 0.5
     # The same with logged pans (the encoder saw the stall): no error on non-monotonic pans.
     logged = true + np.array([0.0, 0.02, -0.03, -0.04, 0.01, 0.0])
-    panorama = stitch.run(synthetic_burst(world, camera, 10.0, true), logged, camera, 10.0, config, "s",
-                          pan_logged=True)
+    panorama = stitch.run(
+        synthetic_burst(world, camera, 10.0, true), logged, camera, 10.0, config, "s", pan_logged=True
+    )
     assert not panorama.closes_circle
     assert np.max(np.abs(np.array(panorama.image_yaw_deg) - true)) < 0.5
 
@@ -211,14 +237,16 @@ def test_a_burst_that_cannot_close_is_flagged(world: np.ndarray, config: StitchC
 def test_good_bursts_close(world: np.ndarray, config: StitchConfig) -> None:
     camera = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.15)
     true, stamps, given = _faulty(12, sigma=0.5, seed=8)
-    panorama = stitch.run(synthetic_burst(world, camera, 0.0, true), given, camera, 0.0, config, "g",
-                          times_s=stamps)
+    panorama = stitch.run(
+        synthetic_burst(world, camera, 0.0, true), given, camera, 0.0, config, "g", times_s=stamps
+    )
     assert panorama.closes_circle and panorama.weight == 1.0 and panorama.warnings == ()
 
 
 @pytest.mark.parametrize("seed, drop, stall", [(31, 7, None), (32, None, 5)])
-def test_rendered_broken_bursts_keep_their_exits(config: StitchConfig, seed: int, drop: int | None,
-                                                 stall: int | None) -> None:
+def test_rendered_broken_bursts_keep_their_exits(
+    config: StitchConfig, seed: int, drop: int | None, stall: int | None
+) -> None:
     rng = np.random.default_rng(seed)
     camera = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.15)
     scene = random_scene(rng, exits=3)
@@ -229,8 +257,9 @@ def test_rendered_broken_bursts_keep_their_exits(config: StitchConfig, seed: int
         panorama = stitch.run(images, given, camera, body, config, "r", times_s=times)
         assert np.max(np.abs(np.array(panorama.image_yaw_deg) - true)) < 0.5
         found = detect_exits.run(panorama, default_config().exits, body + 180.0)
-        errors, missed, spurious = heading_errors(np.array(found.headings_deg),
-                                                  np.mod([p.heading_deg for p in scene.pipes], 360.0))
+        errors, missed, spurious = heading_errors(
+            np.array(found.headings_deg), np.mod([p.heading_deg for p in scene.pipes], 360.0)
+        )
         assert missed == 0 and spurious == 0 and np.max(errors) < 3.0
 
 
@@ -238,11 +267,16 @@ def test_simulated_missions_break_the_pattern_every_nth_burst(tmp_path) -> None:
     from pipetopo.layout import parse_layout
 
     layout = parse_layout(yaml.safe_load(LOOP_LAYOUT))
-    tiny = ["simulate.camera.width=64", "simulate.camera.height=48", "simulate.capture.images=6",
-            "simulate.capture.yaw_step_deg=60.0"]
+    tiny = [
+        "simulate.camera.width=64",
+        "simulate.camera.height=48",
+        "simulate.capture.images=6",
+        "simulate.capture.yaw_step_deg=60.0",
+    ]
     clean = simulate(layout, load_config((), tiny), 4, renderer=stand_in_render)
-    faulty_config = load_config((), [*tiny, "simulate.errors.drop_frame_every=3",
-                                     "simulate.errors.repeat_frame_every=2"])
+    faulty_config = load_config(
+        (), [*tiny, "simulate.errors.drop_frame_every=3", "simulate.errors.repeat_frame_every=2"]
+    )
     faulty = simulate(layout, faulty_config, 4, renderer=stand_in_render)
     step_s = faulty_config.simulate.capture.image_time_s
     for index, (a, b) in enumerate(zip(clean.visits, faulty.visits, strict=True)):
@@ -270,8 +304,12 @@ def test_simulated_missions_break_the_pattern_every_nth_burst(tmp_path) -> None:
         assert np.allclose(record["pans_deg"], sim_visit.pans_deg, atol=1e-6)
         assert np.allclose([f.t for f in visit.frames], sim_visit.frame_times_s, atol=1e-4)
     with pytest.raises(ConfigError, match="images' >= 3"):
-        simulate(layout, load_config((), [*tiny, "simulate.capture.images=2",
-                                          "simulate.errors.drop_frame_every=1"]), 0, renderer=stand_in_render)
+        simulate(
+            layout,
+            load_config((), [*tiny, "simulate.capture.images=2", "simulate.errors.drop_frame_every=1"]),
+            0,
+            renderer=stand_in_render,
+        )
 
 
 def test_mission_records_flag_a_burst_that_cannot_close(tmp_path) -> None:
@@ -282,8 +320,13 @@ def test_mission_records_flag_a_burst_that_cannot_close(tmp_path) -> None:
     from pipetopo.pipeline import process_visits
 
     layout = parse_layout(yaml.safe_load(LOOP_LAYOUT))
-    overrides = ["simulate.camera.width=160", "simulate.camera.height=120", "simulate.capture.images=6",
-                 "simulate.capture.yaw_step_deg=60.0", "simulate.errors.repeat_frame_every=2"]
+    overrides = [
+        "simulate.camera.width=160",
+        "simulate.camera.height=120",
+        "simulate.capture.images=6",
+        "simulate.capture.yaw_step_deg=60.0",
+        "simulate.errors.repeat_frame_every=2",
+    ]
     config = load_config((), overrides)
     sim = simulate(layout, config, 6)
     sim = dataclasses.replace(sim, visits=sim.visits[:4])
@@ -313,9 +356,19 @@ def test_dark_noisy_bursts_keep_their_pattern_and_close() -> None:
     for visit in sim.visits[:4]:
         images = sim.images(visit)
         pans = np.arange(len(images)) * config.simulate.capture.yaw_step_deg
-        runs = [stitch.run(images, pans, sim.camera, visit.body_heading_deg, c, visit.name,
-                           axis_offset_m=sim.capture.axis_offset_m, times_s=visit.frame_times_s)
-                for c in (config.stitch, nominal_only)]
+        runs = [
+            stitch.run(
+                images,
+                pans,
+                sim.camera,
+                visit.body_heading_deg,
+                c,
+                visit.name,
+                axis_offset_m=sim.capture.axis_offset_m,
+                times_s=visit.frame_times_s,
+            )
+            for c in (config.stitch, nominal_only)
+        ]
         assert runs[0].closes_circle and runs[0].weight == 1.0
         assert not any("wide search" in w or "contradict" in w for w in runs[0].warnings)
         assert runs[0].image_yaw_deg == runs[1].image_yaw_deg

@@ -97,11 +97,17 @@ def test_axis_centred_cylinder_matches_infinite_far_away() -> None:
     assert math.isclose(native_px_per_deg(camera), camera.fx * math.pi / 180)
 
 
-@pytest.mark.parametrize(("distortion", "offset_m", "radius_m"),
-                         [((0.0,) * 5, 0.0, math.inf), ((-0.3, 0.1, 0.0, 0.0, 0.0), 0.03, 0.2),
-                          ((0.1, 0.0, 0.001, -0.002, 0.0), 0.05, 0.6)])
-def test_the_band_alone_warps_to_the_same_pixels(distortion: tuple[float, ...], offset_m: float,
-                                                  radius_m: float) -> None:
+@pytest.mark.parametrize(
+    ("distortion", "offset_m", "radius_m"),
+    [
+        ((0.0,) * 5, 0.0, math.inf),
+        ((-0.3, 0.1, 0.0, 0.0, 0.0), 0.03, 0.2),
+        ((0.1, 0.0, 0.001, -0.002, 0.0), 0.05, 0.6),
+    ],
+)
+def test_the_band_alone_warps_to_the_same_pixels(
+    distortion: tuple[float, ...], offset_m: float, radius_m: float
+) -> None:
     camera = Camera.from_hfov(200, 150, 85.0, distortion=distortion, occluded_bottom=0.2)
     maps = cylinder_maps(camera, 2.5, offset_m, radius_m)
     row0, row1, col0, col1 = maps.band

@@ -23,17 +23,31 @@ def config() -> ExitsConfig:
     return default_config().exits
 
 
-def _detect(seed: int, settings_factor: float = 1.0, noise: float = 1.0, method: str = "profile",
-            **scene_options: object) -> tuple[np.ndarray, detect_exits.Exits]:
+def _detect(
+    seed: int,
+    settings_factor: float = 1.0,
+    noise: float = 1.0,
+    method: str = "profile",
+    **scene_options: object,
+) -> tuple[np.ndarray, detect_exits.Exits]:
     rng = np.random.default_rng(seed)
     config = default_config()
     settings = darker(config.render, settings_factor, noise)
     scene = random_scene(rng, **scene_options)  # type: ignore[arg-type]
-    visit = render_visit(rng, scene, CAMERA, settings, off_centre_m=0.03, axis_offset_m=0.03,
-                         pan_sigma_deg=0.3)
+    visit = render_visit(
+        rng, scene, CAMERA, settings, off_centre_m=0.03, axis_offset_m=0.03, pan_sigma_deg=0.3
+    )
     pans = visit.true_pans_deg + rng.normal(0.0, 0.05, visit.true_pans_deg.size)
-    panorama = stitch.run(visit.images, pans, CAMERA, visit.body_heading_deg, config.stitch, str(seed),
-                          pan_logged=True, axis_offset_m=0.03)
+    panorama = stitch.run(
+        visit.images,
+        pans,
+        CAMERA,
+        visit.body_heading_deg,
+        config.stitch,
+        str(seed),
+        pan_logged=True,
+        axis_offset_m=0.03,
+    )
     exits_config = dataclasses.replace(config.exits, method=method)
     return visit.exit_headings_deg, detect_exits.run(panorama, exits_config, visit.body_heading_deg + 180.0)
 
@@ -87,8 +101,14 @@ def test_exit_straddling_the_seam(config: ExitsConfig) -> None:
     pans = np.arange(12) * 30.0
     panorama = stitch.run(burst(world, camera, 0.0, pans), pans, camera, 0.0, default_config().stitch, "s")
     # Put the seam (column 0) right on the first exit.
-    seam = dataclasses.replace(panorama, image=np.roll(panorama.image, -int(panorama.px_per_deg * (
-        panorama.heading_left_deg - 0.4) % panorama.width), axis=1))
+    seam = dataclasses.replace(
+        panorama,
+        image=np.roll(
+            panorama.image,
+            -int(panorama.px_per_deg * (panorama.heading_left_deg - 0.4) % panorama.width),
+            axis=1,
+        ),
+    )
     seam = dataclasses.replace(seam, heading_left_deg=0.4, valid=np.ones_like(seam.valid))
     found = detect_exits.run(seam, config, entry_heading_deg=130.0)
     matched, missed, spurious = heading_errors(np.array(found.headings_deg), np.array([0.4, 130.0, 250.0]))
@@ -117,15 +137,19 @@ def test_every_configurable_method_is_one_module_chosen_by_name() -> None:
 
 
 def test_blank_panorama_has_no_exits(config: ExitsConfig) -> None:
-    panorama = stitch.Panorama("b", np.full((50, 360), 0.5, np.float32), np.ones((50, 360), bool), 1.0,
-                               0.0, (0.0,), 0.0, "cylinder")
+    panorama = stitch.Panorama(
+        "b", np.full((50, 360), 0.5, np.float32), np.ones((50, 360), bool), 1.0, 0.0, (0.0,), 0.0, "cylinder"
+    )
     assert detect_exits.run(panorama, config).exits == ()
     with pytest.raises(ValueError, match="equal 2-D"):
         detect_exits.run(dataclasses.replace(panorama, valid=np.ones((5, 5), bool)), config)
 
 
-def _drawn_panorama(openings: list[tuple[float, float, float]], stripes: tuple[tuple[float, float], ...] = (),
-                    px_per_deg: float = 2.0) -> stitch.Panorama:
+def _drawn_panorama(
+    openings: list[tuple[float, float, float]],
+    stripes: tuple[tuple[float, float], ...] = (),
+    px_per_deg: float = 2.0,
+) -> stitch.Panorama:
     """A lit wall (brightness 0.6) with round dark openings and full-height dark stripes.
 
     ``openings``: (heading, diameter, brightness on the axis) in deg, deg, 0..1, darkening
@@ -156,7 +180,7 @@ def test_noise_in_an_exit_floor_does_not_narrow_it(config: ExitsConfig) -> None:
     panorama = _drawn_panorama([(100.0, 24.0, 0.12), (250.0, 24.0, 0.12)])
     column = int(round((360.0 - 100.0) * panorama.px_per_deg))
     image = panorama.image.copy()
-    image[:, column - 1:column + 1] = 0.01
+    image[:, column - 1 : column + 1] = 0.01
     found = detect_exits.run(dataclasses.replace(panorama, image=image), config)
     matched, missed, spurious = heading_errors(np.array(found.headings_deg), np.array([100.0, 250.0]))
     assert (missed, spurious) == (0, 0), found.headings_deg
@@ -211,8 +235,8 @@ def test_a_flat_noisy_floor_is_placed_at_its_middle(config: ExitsConfig, seed: i
     rng = np.random.default_rng(seed)
     gain = np.exp(rng.normal(0.0, 0.1, panorama.width))
     side = float(rng.choice([-1.0, 1.0]))
-    gain[np.abs(offset - side * 12.0) <= 0.75] *= 0.7   # the notch
-    gain[np.abs(offset - side * 6.0) <= 0.75] *= 1.25   # the spike: no web between two exits
+    gain[np.abs(offset - side * 12.0) <= 0.75] *= 0.7  # the notch
+    gain[np.abs(offset - side * 6.0) <= 0.75] *= 1.25  # the spike: no web between two exits
     image = np.where(inside, 0.1 * gain[None, :], panorama.image).astype(np.float32)
     found = detect_exits.run(dataclasses.replace(panorama, image=image), config)
     errors, missed, spurious = heading_errors(np.array(found.headings_deg), np.array([100.0, 250.0]))

@@ -12,7 +12,7 @@ def _direct(first: np.ndarray, second: np.ndarray, shift: int) -> float:
     """Zero-mean NCC of the overlap of ``second[:, j]`` with ``first[:, j - shift]``."""
     width = first.shape[1]
     lo, hi = max(0, shift), min(width, width + shift)
-    a = first[:, lo - shift:hi - shift].astype(np.float64).ravel()
+    a = first[:, lo - shift : hi - shift].astype(np.float64).ravel()
     b = second[:, lo:hi].astype(np.float64).ravel()
     a, b = a - a.mean(), b - b.mean()
     denominator = np.sqrt((a * a).sum() * (b * b).sum())

@@ -41,15 +41,17 @@ def _heading_offset(panorama: stitch.Panorama, world: np.ndarray, row: int) -> f
 
 
 @pytest.mark.parametrize("images, step_sigma", [(12, 1.5), (6, 0.8), (36, 0.3)])
-def test_pure_rotation_yaws_and_headings(world: np.ndarray, config: StitchConfig, images: int,
-                                         step_sigma: float) -> None:
+def test_pure_rotation_yaws_and_headings(
+    world: np.ndarray, config: StitchConfig, images: int, step_sigma: float
+) -> None:
     rng = np.random.default_rng(images)
     camera = Camera.from_hfov(320, 240, 80.0, occluded_bottom=0.15)
     step = 360.0 / images
     true_pans = np.concatenate([[0.0], np.cumsum(step + rng.normal(0, step_sigma, images - 1))])
     body = float(rng.uniform(0, 360))
-    panorama = stitch.run(burst(world, camera, body, true_pans), np.arange(images) * step, camera, body,
-                          config, "v")
+    panorama = stitch.run(
+        burst(world, camera, body, true_pans), np.arange(images) * step, camera, body, config, "v"
+    )
     assert panorama.width == round(360 * panorama.px_per_deg)
     assert np.max(np.abs(np.array(panorama.image_yaw_deg) - true_pans)) < 0.15
     assert abs(panorama.loop_residual_deg) < 0.5
@@ -84,12 +86,27 @@ def test_rendered_bursts(seed: int, axis_offset: float, config: StitchConfig) ->
     rng = np.random.default_rng(seed)
     camera = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.15)
     settings = default_config().render
-    visit = render_visit(rng, random_scene(rng, exits=3), camera, settings, off_centre_m=0.03,
-                         axis_offset_m=axis_offset, pan_sigma_deg=0.3)
+    visit = render_visit(
+        rng,
+        random_scene(rng, exits=3),
+        camera,
+        settings,
+        off_centre_m=0.03,
+        axis_offset_m=axis_offset,
+        pan_sigma_deg=0.3,
+    )
     logged = axis_offset > 0
     pans = visit.true_pans_deg + rng.normal(0, 0.05, 12) if logged else visit.nominal_pans_deg
-    panorama = stitch.run(visit.images, pans, camera, visit.body_heading_deg, config, "r",
-                          pan_logged=logged, axis_offset_m=axis_offset)
+    panorama = stitch.run(
+        visit.images,
+        pans,
+        camera,
+        visit.body_heading_deg,
+        config,
+        "r",
+        pan_logged=logged,
+        axis_offset_m=axis_offset,
+    )
     errors = np.abs(np.array(panorama.image_yaw_deg) - visit.true_pans_deg)
     assert np.median(errors) < 0.3
     assert np.max(errors) < 0.8

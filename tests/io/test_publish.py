@@ -102,8 +102,9 @@ def test_a_read_only_parent_is_one_line(tmp_path: Path, monkeypatch: pytest.Monk
 
 
 @pytest.mark.parametrize("exchange", [True, False])
-def test_a_folder_of_older_versions_is_migrated(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                                exchange: bool) -> None:
+def test_a_folder_of_older_versions_is_migrated(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, exchange: bool
+) -> None:
     if not exchange:
         monkeypatch.setattr(publish, "_exchange", lambda first, second: False)
     out = tmp_path / "out"

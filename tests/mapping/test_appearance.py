@@ -25,14 +25,14 @@ def texture(seed: int, height: int = 60) -> np.ndarray:
 def test_rotated_view_is_found_with_its_heading(shift_deg: float) -> None:
     image = texture(1)
     valid = np.ones(image.shape, bool)
-    valid[-10:] = False                       # the robot body hides the bottom rows
+    valid[-10:] = False  # the robot body hides the bottom rows
     shift_px = round(shift_deg * PX_PER_DEG)
     rolled = np.roll(image, shift_px, axis=1)
     # Same scene, second visit: both panoramas say heading 40° at column 0.
     a = describe(image, valid, PX_PER_DEG, 40.0, CONFIG)
     b = describe(rolled, np.roll(valid, shift_px, axis=1), PX_PER_DEG, 40.0, CONFIG)
     score, rotation = ncc(a, b)
-    assert score > 0.9   # half-degree shifts lose a little to resampling
+    assert score > 0.9  # half-degree shifts lose a little to resampling
     # Content moved right by shift_deg: it is seen shift_deg further clockwise.
     assert ((rotation + shift_deg + 180.0) % 360.0) - 180.0 == pytest.approx(0.0, abs=0.6)
 

@@ -68,8 +68,12 @@ def test_kinds_exits_and_labels() -> None:
 def test_parallel_pipes_make_a_multigraph() -> None:
     a, b = Node("A", 0.0, 0.0, "entry"), Node("B", 4.0, 0.0, "junction")
     c, d = Node("C", -3.0, 0.0, "dead_end"), Node("D", 7.0, 0.0, "dead_end")
-    pipes = [straight_pipe("P1", a, b, 0.2), Pipe("P2", "A", "B", 0.2, 6.3, 60.0, 120.0),
-             straight_pipe("P3", c, a, 0.2), straight_pipe("P4", b, d, 0.2)]
+    pipes = [
+        straight_pipe("P1", a, b, 0.2),
+        Pipe("P2", "A", "B", 0.2, 6.3, 60.0, 120.0),
+        straight_pipe("P3", c, a, 0.2),
+        straight_pipe("P4", b, d, 0.2),
+    ]
     layout = make_layout("parallel", [a, b, c, d], pipes)
     topomap, sim, route = make(layout, 3)
     score = score_map(topomap, layout, sim.truth, sim.mission_rotation_deg, [p for _, p in route if p])

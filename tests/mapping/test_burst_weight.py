@@ -16,7 +16,7 @@ from pipetopo.simulate.synthetic import SensorErrors, route_explore, simulate_ob
 
 CONFIG = default_config()
 OPEN_WEIGHT = CONFIG.stitch.open_burst_weight
-WRONG_BY_DEG = 12.0   # one exit of the bad visit off by this much (inside the match tolerance)
+WRONG_BY_DEG = 12.0  # one exit of the bad visit off by this much (inside the match tolerance)
 
 
 def _map(observations: tuple[VisitObservation, ...], appearance):
@@ -45,12 +45,13 @@ def _wrong_visit(seed: int):
     return sim, clean, k, node, f"P{pipe_id + 1}"
 
 
-def _turned(observations: tuple[VisitObservation, ...], k: int,
-            weight: float) -> tuple[VisitObservation, ...]:
+def _turned(
+    observations: tuple[VisitObservation, ...], k: int, weight: float
+) -> tuple[VisitObservation, ...]:
     o = observations[k]
     exits = sorted(wrap360(e + (WRONG_BY_DEG if i == 0 else 0.0)) for i, e in enumerate(o.exits_deg))
     bad = dataclasses.replace(o, exits_deg=tuple(exits), weight=weight, closes_circle=weight == 1.0)
-    return (*observations[:k], bad, *observations[k + 1:])
+    return (*observations[:k], bad, *observations[k + 1 :])
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -74,8 +75,10 @@ def test_an_open_burst_pulls_a_node_exit_less(seed: int) -> None:
 def test_open_burst_exits_evidence_is_scaled_and_reported() -> None:
     sim, _, k, _, _ = _wrong_visit(0)
     full, full_map = _map(sim.observations, sim.appearance)
-    opened = tuple(dataclasses.replace(o, weight=OPEN_WEIGHT, closes_circle=False) if i == k else o
-                   for i, o in enumerate(sim.observations))
+    opened = tuple(
+        dataclasses.replace(o, weight=OPEN_WEIGHT, closes_circle=False) if i == k else o
+        for i, o in enumerate(sim.observations)
+    )
     weak, weak_map = _map(opened, sim.appearance)
     assert full.decisions[k].node == weak.decisions[k].node
     exits_full = full.decisions[k].evidence["terms"]["exits"]

@@ -23,9 +23,9 @@ def descriptors(count: int, seed: int = 0) -> list:
     for k in range(count):
         image = cv2.GaussianBlur(rng.random((60, 720)).astype(np.float32), (0, 0), 2.0)
         image = 0.2 + 0.6 * (image - image.min()) / (image.max() - image.min())
-        image[:, 100 + 7 * k:160 + 7 * k] = 0.01          # an exit opening: masked out
+        image[:, 100 + 7 * k : 160 + 7 * k] = 0.01  # an exit opening: masked out
         valid = np.ones(image.shape, bool)
-        valid[-8 - k % 5:] = False                      # the robot body
+        valid[-8 - k % 5 :] = False  # the robot body
         found.append(describe(image, valid, 2.0, float(rng.uniform(-180, 180)), CONFIG))
     return found
 
@@ -39,7 +39,10 @@ def test_a_stored_descriptor_reads_back_exactly(tmp_path: Path) -> None:
             assert back.values.tobytes() == d.values.tobytes()
             assert np.array_equal(back.mask, d.mask) and back.mask.dtype == bool
             assert (back.heading_left_deg, back.px_per_deg, s.shape) == (
-                d.heading_left_deg, d.px_per_deg, d.values.shape)
+                d.heading_left_deg,
+                d.px_per_deg,
+                d.values.shape,
+            )
         # Valid values as float64 and the mask as bits: smaller than the arrays in memory.
         assert store.bytes_written < sum(d.values.nbytes for d in originals)
 
@@ -47,7 +50,7 @@ def test_a_stored_descriptor_reads_back_exactly(tmp_path: Path) -> None:
 def test_the_store_leaves_no_file(tmp_path: Path) -> None:
     store = DescriptorStore(tmp_path)
     store.add(descriptors(1)[0])
-    assert os.listdir(tmp_path) == []               # unlinked from the start: nothing to publish
+    assert os.listdir(tmp_path) == []  # unlinked from the start: nothing to publish
     store.close()
     with pytest.raises(ValueError):
         store.add(descriptors(1)[0])
@@ -72,11 +75,8 @@ def test_the_cache_keeps_the_recent_visits() -> None:
     one = sum(s.nbytes for s in _spectra(originals[0]))
     model = PanoramaAppearance(originals, cache_bytes=3 * one)
     for j in (1, 2, 3, 4):
-        model.similarity(0, j)                      # visit 0 stays recent throughout
+        model.similarity(0, j)  # visit 0 stays recent throughout
     assert list(model._spectra) == [3, 0, 4]
     misses = model.misses
     model.similarity(4, 0)
-    assert model.misses == misses                   # both still held
-
-
-
+    assert model.misses == misses  # both still held

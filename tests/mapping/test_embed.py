@@ -20,8 +20,12 @@ def test_consistent_offsets_are_reproduced_exactly() -> None:
 def test_loop_error_is_spread_by_weight() -> None:
     # A square loop whose last side is measured 0.4 m too long: the error is shared out,
     # mostly by the least certain pipe.
-    offsets = [Offset(0, 1, 4.0, 0.0, 0.1), Offset(1, 2, 0.0, 4.0, 0.1), Offset(2, 3, -4.0, 0.0, 0.1),
-               Offset(3, 0, 0.0, -4.4, 1.0)]
+    offsets = [
+        Offset(0, 1, 4.0, 0.0, 0.1),
+        Offset(1, 2, 0.0, 4.0, 0.1),
+        Offset(2, 3, -4.0, 0.0, 0.1),
+        Offset(3, 0, 0.0, -4.4, 1.0),
+    ]
     result = embed(4, offsets)
     np.testing.assert_allclose(result.xy[0], [0.0, 0.0], atol=1e-9)
     side = result.xy[2, 1] - result.xy[1, 1]

@@ -51,7 +51,11 @@ def test_graphml_round_trips_through_networkx(tmp_path: Path) -> None:
     for edge in topomap.edges:
         data = edges[edge.id]
         assert (data["source"], data["target"], data["label"], data["traversals"]) == (
-            edge.source, edge.target, edge.label, edge.traversals)
+            edge.source,
+            edge.target,
+            edge.label,
+            edge.traversals,
+        )
         assert data["length_m"] == pytest.approx(edge.length_m, abs=1e-6)
         assert data["heading_source_deg"] == pytest.approx(edge.heading_source_deg, abs=1e-6)
     # Plain networkx reads it too (the JSON strings stay strings there).
@@ -82,8 +86,10 @@ def test_geojson_points_and_lines(tmp_path: Path) -> None:
     assert len(points) == len(topomap.nodes) and len(lines) == len(topomap.edges)
     where = {f["properties"]["id"]: f["geometry"]["coordinates"] for f in points}
     for line in lines:
-        assert line["geometry"]["coordinates"] == [where[line["properties"]["from"]],
-                                                   where[line["properties"]["to"]]]
+        assert line["geometry"]["coordinates"] == [
+            where[line["properties"]["from"]],
+            where[line["properties"]["to"]],
+        ]
 
 
 def test_outputs_are_byte_identical(tmp_path: Path) -> None:
@@ -115,16 +121,28 @@ def test_a_failure_leaves_no_half_written_map(tmp_path: Path, monkeypatch: pytes
     assert not out.root.exists() or not any(out.root.iterdir())
 
 
-@pytest.mark.parametrize("text, message", [
-    ("not json", "malformed JSON"),
-    ('{"format": "other/1"}', "format must be"),
-    ('{"format": "pipetopo.map/1", "mission": "m", "config": {}, "nodes": [], "edges": []}', "missing key"),
-    ('{"format": "pipetopo.map/1", "mission": "m", "config": {}, "nodes": [{"id": "N0"}], "edges": [],'
-     ' "visits": []}', "lacks"),
-    ('{"format": "pipetopo.map/1", "mission": "m", "config": {}, "nodes": [], "edges": [{"id": "P1",'
-     ' "source": "N0", "target": "N1", "label": 1, "length_m": 1, "heading_source_deg": 0,'
-     ' "heading_target_deg": 180, "traversals": 1}], "visits": []}', "unknown node"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("not json", "malformed JSON"),
+        ('{"format": "other/1"}', "format must be"),
+        (
+            '{"format": "pipetopo.map/1", "mission": "m", "config": {}, "nodes": [], "edges": []}',
+            "missing key",
+        ),
+        (
+            '{"format": "pipetopo.map/1", "mission": "m", "config": {}, "nodes": [{"id": "N0"}], "edges": [],'
+            ' "visits": []}',
+            "lacks",
+        ),
+        (
+            '{"format": "pipetopo.map/1", "mission": "m", "config": {}, "nodes": [], "edges": [{"id": "P1",'
+            ' "source": "N0", "target": "N1", "label": 1, "length_m": 1, "heading_source_deg": 0,'
+            ' "heading_target_deg": 180, "traversals": 1}], "visits": []}',
+            "unknown node",
+        ),
+    ],
+)
 def test_bad_map_json_is_rejected(tmp_path: Path, text: str, message: str) -> None:
     path = tmp_path / "map.json"
     path.write_text(text)

@@ -24,13 +24,14 @@ def unexplored_map() -> build_map.TopoMap:
     layout = pair_layout(90.0)
     route = [s for s in route_explore(layout, 1) if s[0] != "D" and s[1] != "P4"]
     route = [s for k, s in enumerate(route) if k == 0 or route[k - 1][0] != s[0]]
-    route = route[:max(k for k, s in enumerate(route) if s[0] == "C") + 1]  # ends at C: partial
+    route = route[: max(k for k, s in enumerate(route) if s[0] == "C") + 1]  # ends at C: partial
     sim = simulate_observations(layout, route, SensorErrors(), 1)
     observations = list(sim.observations)
     k = [i for i, t in enumerate(sim.truth) if t == "J"][1]
     mark = (observations[k].exits_deg[0] + 180.0) % 360.0
-    observations[k] = dataclasses.replace(observations[k],
-                                          exits_deg=tuple(sorted((*observations[k].exits_deg, mark))))
+    observations[k] = dataclasses.replace(
+        observations[k], exits_deg=tuple(sorted((*observations[k].exits_deg, mark)))
+    )
     confidences = [tuple(0.9 for _ in o.exits_deg) for o in observations]
     result = identify.run(tuple(observations), CONFIG.identify, sim.appearance)
     return build_map.run(result, tuple(observations), CONFIG.map, CONFIG.identify, "exits", confidences)
@@ -52,9 +53,10 @@ def test_every_map_file_gives_the_exits_and_the_unexplored_ones(tmp_path: Path) 
         assert len(node["exits"]) == len(node["exits_deg"])
         assert all(set(e) >= CONTRACT for e in node["exits"] + node.get("uncounted_exits", []))
         assert [e["heading_deg"] for e in node["exits"]] == node["exits_deg"]
-    (node, heading, confidence), = topomap.unexplored_exits
-    assert data["unexplored_exits"] == [{"node": node, "heading_deg": round(heading, 6),
-                                         "confidence": round(confidence, 6)}]
+    ((node, heading, confidence),) = topomap.unexplored_exits
+    assert data["unexplored_exits"] == [
+        {"node": node, "heading_deg": round(heading, 6), "confidence": round(confidence, 6)}
+    ]
     assert validate_file(out.map_json).valid
     graph = graph_io.read_graphml(out.map_graphml)
     assert json.loads(graph.graph["unexplored_exits"]) == data["unexplored_exits"]
@@ -77,8 +79,9 @@ def test_a_map_written_before_judged_exits_still_loads(tmp_path: Path) -> None:
     data.pop("unexplored_exits")
     for node in data["nodes"]:
         node.pop("uncounted_exits", None)
-        node["exits"] = [{"heading_deg": e["heading_deg"], "pipe": e["pipe"], "seen": e["seen"]}
-                         for e in node["exits"]]
+        node["exits"] = [
+            {"heading_deg": e["heading_deg"], "pipe": e["pipe"], "seen": e["seen"]} for e in node["exits"]
+        ]
     old = tmp_path / "old" / "map.json"
     old.parent.mkdir()
     old.write_text(json.dumps(data))

@@ -22,9 +22,16 @@ from pipetopo.simulate.synthetic import (
 )
 
 REALISTIC = SensorErrors()
-HARD = SensorErrors(exit_sigma_deg=2.5, miss_probability=0.03, imu_drift_deg_per_s=0.02,
-                    imu_walk_deg_per_sqrt_s=0.05, odometry_scale=0.05, odometry_sigma_per_sqrt_m=0.05,
-                    appearance_same=(0.5, 0.15), appearance_lookalike=(0.45, 0.15))
+HARD = SensorErrors(
+    exit_sigma_deg=2.5,
+    miss_probability=0.03,
+    imu_drift_deg_per_s=0.02,
+    imu_walk_deg_per_sqrt_s=0.05,
+    odometry_scale=0.05,
+    odometry_sigma_per_sqrt_m=0.05,
+    appearance_same=(0.5, 0.15),
+    appearance_lookalike=(0.45, 0.15),
+)
 
 
 def config(**changes: object) -> IdentifyConfig:
@@ -34,8 +41,15 @@ def config(**changes: object) -> IdentifyConfig:
 Case = tuple[int, int, bool, identify.Identification]
 
 
-def run_case(layout: Layout, seed: int, errors: SensorErrors = REALISTIC, method: str = "fused",
-             wander: int = 0, imu: bool = True, odometry: bool = True) -> Case:
+def run_case(
+    layout: Layout,
+    seed: int,
+    errors: SensorErrors = REALISTIC,
+    method: str = "fused",
+    wander: int = 0,
+    imu: bool = True,
+    odometry: bool = True,
+) -> Case:
     route = route_wander(layout, seed, wander) if wander else route_explore(layout, seed)
     sim = simulate_observations(layout, route, errors, seed, imu=imu, odometry=odometry)
     result = identify.run(sim.observations, config(method=method), sim.appearance)
@@ -86,8 +100,11 @@ def test_hard_errors_stay_above_99_percent() -> None:
 
 def lookalike_grid() -> Layout:
     """A 3x3 grid of crosses and tees: many junctions of one shape and orientation, 4 loops."""
-    nodes = [Node(f"G{i}{j}", 4.0 * i, 4.0 * j, "entry" if i == j == 0 else "junction")
-             for i in range(3) for j in range(3)]
+    nodes = [
+        Node(f"G{i}{j}", 4.0 * i, 4.0 * j, "entry" if i == j == 0 else "junction")
+        for i in range(3)
+        for j in range(3)
+    ]
     by_id = {n.id: n for n in nodes}
     pipes = []
     for i in range(3):
@@ -114,8 +131,8 @@ def test_thesis_ch3_merges_lookalikes_and_ch4_duplicates_loop_closures() -> None
     _, _, exact_ch4, ch4 = run_case(layout, 0, errors=errors, method="thesis-ch4")
     _, _, exact_fused, fused = run_case(layout, 0, errors=errors)
     assert exact_fused and len(fused.nodes) == 9
-    assert not exact_ch3 and len(ch3.nodes) < 9       # look-alikes above 0.36 are merged
-    assert not exact_ch4 and len(ch4.nodes) > 9       # every loop closure is a new node
+    assert not exact_ch3 and len(ch3.nodes) < 9  # look-alikes above 0.36 are merged
+    assert not exact_ch4 and len(ch4.nodes) > 9  # every loop closure is a new node
 
 
 def test_beam_of_one_is_worse_than_the_search_on_hard_data() -> None:
@@ -218,8 +235,12 @@ def test_deterministic() -> None:
 def test_appearance_is_calibrated_on_the_mission() -> None:
     # A clean mission: revisits score about 0.85, different junctions about 0.3 (the configured
     # model says 0.6 and 0.25); the calibration measures that from the first identification.
-    errors = dataclasses.replace(REALISTIC, appearance_same=(0.85, 0.05), appearance_lookalike=(0.35, 0.1),
-                                 appearance_different=(0.3, 0.1))
+    errors = dataclasses.replace(
+        REALISTIC,
+        appearance_same=(0.85, 0.05),
+        appearance_lookalike=(0.35, 0.1),
+        appearance_different=(0.3, 0.1),
+    )
     layout = random_layout(20, 2, 31)
     route = route_explore(layout, 31)
     sim = simulate_observations(layout, route, errors, 31)
@@ -243,9 +264,13 @@ def test_a_visit_without_exits_can_still_be_a_revisit() -> None:
     layout = random_layout(12, 2, 41)
     route = route_explore(layout, 41)
     sim = simulate_observations(layout, route, REALISTIC, 41)
-    revisit = next(k for k, (node, pipe) in enumerate(route)
-                   if node in [n for n, _ in route[:k]] and pipe not in [p for _, p in route[:k]]
-                   and len(layout.exits_deg(node)) >= 3)
+    revisit = next(
+        k
+        for k, (node, pipe) in enumerate(route)
+        if node in [n for n, _ in route[:k]]
+        and pipe not in [p for _, p in route[:k]]
+        and len(layout.exits_deg(node)) >= 3
+    )
     observations = list(sim.observations)
     observations[revisit] = dataclasses.replace(observations[revisit], exits_deg=())
     result = identify.run(observations, config(), sim.appearance)

@@ -32,8 +32,9 @@ def _identify(method: str, **section: float) -> identify.Identification:
     sim = simulate_observations(layout, route_explore(layout, 2), SensorErrors(), 2)
     base = default_config().identify
     own = getattr(base, method.replace("-", "_"))
-    config = dataclasses.replace(base, method=method,
-                                 **{method.replace("-", "_"): dataclasses.replace(own, **section)})
+    config = dataclasses.replace(
+        base, method=method, **{method.replace("-", "_"): dataclasses.replace(own, **section)}
+    )
     return identify.run(sim.observations, config, sim.appearance)
 
 
@@ -51,15 +52,19 @@ def test_thesis_ch4_reads_its_tolerances() -> None:
     assert any(d.decision == "known" for d in _identify("thesis-ch4").decisions)
 
 
-@pytest.mark.parametrize(("old", "new", "value"), [
-    ("identify.thesis_ncc_threshold", ("identify", "thesis_ch3", "ncc_threshold"), 0.5),
-    ("identify.thesis_exit_tolerance_deg", ("identify", "thesis_ch4", "exit_tolerance_deg"), 12.0),
-    ("identify.thesis_imu_tolerance_deg", ("identify", "thesis_ch4", "imu_tolerance_deg"), 25.0),
-    ("identify.nominal_pipe_m", ("identify", "path_search_unknown_length_m"), 3.0),
-    ("map.nominal_length_m", ("map", "embed_unknown_length_m"), 2.0),
-])
-def test_old_key_names_still_work_and_warn(old: str, new: tuple[str, ...], value: float,
-                                           tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("old", "new", "value"),
+    [
+        ("identify.thesis_ncc_threshold", ("identify", "thesis_ch3", "ncc_threshold"), 0.5),
+        ("identify.thesis_exit_tolerance_deg", ("identify", "thesis_ch4", "exit_tolerance_deg"), 12.0),
+        ("identify.thesis_imu_tolerance_deg", ("identify", "thesis_ch4", "imu_tolerance_deg"), 25.0),
+        ("identify.nominal_pipe_m", ("identify", "path_search_unknown_length_m"), 3.0),
+        ("map.nominal_length_m", ("map", "embed_unknown_length_m"), 2.0),
+    ],
+)
+def test_old_key_names_still_work_and_warn(
+    old: str, new: tuple[str, ...], value: float, tmp_path: Path
+) -> None:
     def read(config: object) -> object:
         for key in new:
             config = getattr(config, key)

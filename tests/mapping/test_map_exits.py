@@ -27,8 +27,12 @@ def pair_layout(separation_deg: float) -> Layout:
     b = Node("B", 4.0 + 6.0 * math.cos(half), 6.0 * math.sin(half), "dead_end")
     c = Node("C", 4.0 + 6.0 * math.cos(half), -6.0 * math.sin(half), "bend")
     d = Node("D", c.x, c.y - 3.0, "dead_end")
-    pipes = [straight_pipe("P1", e, j, 0.2), straight_pipe("P2", j, b, 0.2), straight_pipe("P3", j, c, 0.2),
-             straight_pipe("P4", c, d, 0.2)]
+    pipes = [
+        straight_pipe("P1", e, j, 0.2),
+        straight_pipe("P2", j, b, 0.2),
+        straight_pipe("P3", j, c, 0.2),
+        straight_pipe("P4", c, d, 0.2),
+    ]
     return make_layout("pair", [e, j, b, c, d], pipes)
 
 
@@ -119,24 +123,26 @@ def untaken_branch(end_at_c: bool):
     route = [s for s in route_explore(layout, 1) if s[0] != "D" and s[1] != "P4"]
     route = [s for k, s in enumerate(route) if k == 0 or route[k - 1][0] != s[0]]  # C, D, C -> C
     if end_at_c:
-        route = route[:max(k for k, s in enumerate(route) if s[0] == "C") + 1]
+        route = route[: max(k for k, s in enumerate(route) if s[0] == "C") + 1]
     sim = simulate_observations(layout, route, SensorErrors(), 1)
     assert "D" not in sim.truth and (sim.truth[-1] == "C") == end_at_c
     return layout, sim
 
 
-@pytest.mark.parametrize(("explored", "end_at_c", "counted"),
-                         [("partial", False, True), ("all", False, False), ("auto", False, False),
-                          ("auto", True, True)])
-def test_an_exit_seen_at_every_visit_but_never_driven_is_unexplored(explored: str, end_at_c: bool,
-                                                                     counted: bool) -> None:
+@pytest.mark.parametrize(
+    ("explored", "end_at_c", "counted"),
+    [("partial", False, True), ("all", False, False), ("auto", False, False), ("auto", True, True)],
+)
+def test_an_exit_seen_at_every_visit_but_never_driven_is_unexplored(
+    explored: str, end_at_c: bool, counted: bool
+) -> None:
     layout, sim = untaken_branch(end_at_c)
     confidences = [tuple(0.9 for _ in ob.exits_deg) for ob in sim.observations]
     config = dataclasses.replace(CONFIG.map, explored=explored)
     result = identify.run(sim.observations, CONFIG.identify, sim.appearance)
     topomap = build_map.run(result, sim.observations, config, CONFIG.identify, "cut", confidences)
     c = node_at(topomap, sim, "C")
-    (node, heading, confidence), = topomap.unexplored_exits
+    ((node, heading, confidence),) = topomap.unexplored_exits
     assert node == c.id and confidence == pytest.approx(0.9)
     to_d = next(x.heading_deg for x in layout.exits("C") if x.to == "D")
     assert abs(wrap180(heading - (to_d - sim.mission_rotation_deg))) < 5.0

@@ -41,8 +41,10 @@ def test_reduced_panoramas_map_the_same(geometry: tuple, method: str) -> None:
 def test_the_descriptor_follows_the_method(geometry: tuple) -> None:
     _, results = geometry
     panorama = next(g.panorama for g in results if g.panorama is not None)
-    band, raw = (mission_map.describe_visit(panorama, load_config([], [f"identify.method={m}"]))
-                 for m in ("fused", "thesis-ch3"))
+    band, raw = (
+        mission_map.describe_visit(panorama, load_config([], [f"identify.method={m}"]))
+        for m in ("fused", "thesis-ch3")
+    )
     assert band.descriptor is not None and raw.descriptor is not None
     assert not np.array_equal(band.descriptor.values, raw.descriptor.values)
 

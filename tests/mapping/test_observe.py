@@ -40,7 +40,7 @@ def test_missing_logs_degrade() -> None:
     assert no_odometry.arrive_heading_deg == pytest.approx(90.0, abs=1e-6)
     assert observe_motion(None, None, 0.0, 14.0, 0.3).leave_heading_deg is None
     assert observe_motion(imu, odometry, None, 14.0, 0.3).distance_m is None
-    assert observe_motion(imu, odometry, 0.0, 99.0, 0.3).distance_m is None   # outside the log
+    assert observe_motion(imu, odometry, 0.0, 99.0, 0.3).distance_m is None  # outside the log
 
 
 def test_held_heading_wraps_and_ignores_the_turns() -> None:

@@ -30,8 +30,11 @@ def small() -> TopoMap:
 
 
 def svg_texts(svg: bytes) -> list[str]:
-    return [re.sub(r"<[^>]+>", "", t).strip() for t in re.findall(rb"<text[^>]*>(.*?)</text>", svg, re.S)
-            for t in [t.decode()]]
+    return [
+        re.sub(r"<[^>]+>", "", t).strip()
+        for t in re.findall(rb"<text[^>]*>(.*?)</text>", svg, re.S)
+        for t in [t.decode()]
+    ]
 
 
 def test_svg_and_png_are_deterministic_and_undated(small: TopoMap) -> None:
@@ -68,6 +71,6 @@ def test_dense_map_grows_the_canvas_and_no_labels_overlap(seed: int) -> None:
     assert images.labels_left_out <= 0.2 * len(boxes)
     for i, (text_a, *a) in enumerate(boxes):
         assert a[0] >= 0 and a[2] <= width and a[1] >= 0 and a[3] <= height, text_a
-        for text_b, *b in boxes[i + 1:]:
+        for text_b, *b in boxes[i + 1 :]:
             overlap = a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
             assert not overlap, (text_a, text_b)

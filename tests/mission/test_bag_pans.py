@@ -27,9 +27,11 @@ def test_images_without_their_own_pan_are_named(tmp_path: Path, unlogged: tuple[
     notes = [w for w in back.warnings if "get pans interpolated" in w]
     assert len(notes) == 1, back.warnings
     count = len(frames)
-    assert notes[0].startswith(f"visit {visits[3].name}: {CONFIG.topics.pan} logs the pan of "
-                               f"{count - len(unlogged)} of its {count} images; image(s) "
-                               f"{', '.join(map(str, unlogged))} have none")
+    assert notes[0].startswith(
+        f"visit {visits[3].name}: {CONFIG.topics.pan} logs the pan of "
+        f"{count - len(unlogged)} of its {count} images; image(s) "
+        f"{', '.join(map(str, unlogged))} have none"
+    )
 
 
 def test_a_fully_logged_mission_says_nothing(tmp_path: Path) -> None:

@@ -57,6 +57,9 @@ def test_a_gap_inside_a_visit_names_the_two_images(tmp_path: Path) -> None:
     steps = [b.t - a.t for a, b in itertools.pairwise(frames)]
     config = dataclasses.replace(CONFIG, visit_gap_s=max(steps) - 1e-3)
     widest = steps.index(max(steps))
-    with pytest.raises(MissionError, match=rf"visit {mission.visits[0].name}: images {widest} "
-                                           rf"\(t=.* s\) and {widest + 1} .* apart, more than visit_gap_s"):
+    with pytest.raises(
+        MissionError,
+        match=rf"visit {mission.visits[0].name}: images {widest} "
+        rf"\(t=.* s\) and {widest + 1} .* apart, more than visit_gap_s",
+    ):
         convert(mission, tmp_path / "c.mcap", "mcap", config)

@@ -118,21 +118,35 @@ def test_missing_folder_and_missing_yaml(tmp_path: Path) -> None:
     [
         ("camera: [1, 2\n", ("malformed YAML", "mission.yaml:")),
         ("- a\n- b\n", ("must be a mapping",)),
-        ("format: other/2\ncamera: {width: 32, height: 24, hfov_deg: 90}\ncapture: {yaw_step_deg: 90}\n",
-         ("unsupported format",)),
-        ("camera: {width: 32, height: 24, hfov_deg: 90}\ncapture: {yaw_step_deg: 90}\ncolour: red\n",
-         ("unknown key 'colour'", "allowed keys")),
-        ("camera: {width: 32, height: 24, hfov_deg: 90, lens: x}\ncapture: {yaw_step_deg: 90}\n",
-         ("unknown key 'lens' in camera",)),
-        ("camera: {width: '32', height: 24, hfov_deg: 90}\ncapture: {yaw_step_deg: 90}\n",
-         ("camera.width' must be an integer",)),
+        (
+            "format: other/2\ncamera: {width: 32, height: 24, hfov_deg: 90}\ncapture: {yaw_step_deg: 90}\n",
+            ("unsupported format",),
+        ),
+        (
+            "camera: {width: 32, height: 24, hfov_deg: 90}\ncapture: {yaw_step_deg: 90}\ncolour: red\n",
+            ("unknown key 'colour'", "allowed keys"),
+        ),
+        (
+            "camera: {width: 32, height: 24, hfov_deg: 90, lens: x}\ncapture: {yaw_step_deg: 90}\n",
+            ("unknown key 'lens' in camera",),
+        ),
+        (
+            "camera: {width: '32', height: 24, hfov_deg: 90}\ncapture: {yaw_step_deg: 90}\n",
+            ("camera.width' must be an integer",),
+        ),
         ("camera: {width: 32, height: 24}\ncapture: {yaw_step_deg: 90}\n", ("needs 'hfov_deg'",)),
         ("camera: {width: 32, height: 24, hfov_deg: 90}\n", ("missing key 'capture'",)),
         ("camera: {width: 32, height: 24, hfov_deg: 90}\ncapture: {yaw_step_deg: 0}\n", ("non-zero",)),
-        ("camera: {width: 32, height: 24, hfov_deg: 90, distortion: [1, 2]}\ncapture: {yaw_step_deg: 90}\n",
-         ("camera.distortion",)),
-        ("camera: {width: 32, height: 24, hfov_deg: 90}\ncapture: {yaw_step_deg: 90}\n"
-         "pipe_diameter_m: -1\n", ("must be positive",)),
+        (
+            "camera: {width: 32, height: 24, hfov_deg: 90, distortion: [1, 2]}\n"
+            "capture: {yaw_step_deg: 90}\n",
+            ("camera.distortion",),
+        ),
+        (
+            "camera: {width: 32, height: 24, hfov_deg: 90}\ncapture: {yaw_step_deg: 90}\n"
+            "pipe_diameter_m: -1\n",
+            ("must be positive",),
+        ),
         ("!!python/object/apply:os.system ['echo unsafe']\n", ("malformed YAML",)),
     ],
 )
@@ -369,15 +383,32 @@ def test_mcap_form_gets_a_clear_message(tmp_path: Path) -> None:
     _expect(tmp_path, "mission.mcap", "truncated", "byte 8")  # read as a bag (pipetopo.mission.forms)
 
 
-@pytest.mark.parametrize("camera", [
-    {"width": 640, "height": 480, "hfov_deg": 80.0},
-    {"width": 640, "height": 480, "hfov_deg": 160.0, "occluded_bottom": 0.3},
-    {"width": 1280, "height": 720, "fx": 700.0, "fy": 705.0, "cx": 652.3, "cy": 361.8,
-     "distortion": [-0.25, 0.07, 0.001, -0.0005, -0.009]},  # a typical wide-angle calibration
-    {"width": 640, "height": 480, "fx": 260.0, "fy": 260.0, "cx": 330.0, "cy": 235.0,
-     "distortion": [-0.28, 0.07, 0.0, 0.0, 0.0, 0.05, 0.01, 0.0]},  # rational model
-    {"width": 32, "height": 24, "hfov_deg": 100.0, "occluded_bottom": 0.125},
-])
+@pytest.mark.parametrize(
+    "camera",
+    [
+        {"width": 640, "height": 480, "hfov_deg": 80.0},
+        {"width": 640, "height": 480, "hfov_deg": 160.0, "occluded_bottom": 0.3},
+        {
+            "width": 1280,
+            "height": 720,
+            "fx": 700.0,
+            "fy": 705.0,
+            "cx": 652.3,
+            "cy": 361.8,
+            "distortion": [-0.25, 0.07, 0.001, -0.0005, -0.009],
+        },  # a typical wide-angle calibration
+        {
+            "width": 640,
+            "height": 480,
+            "fx": 260.0,
+            "fy": 260.0,
+            "cx": 330.0,
+            "cy": 235.0,
+            "distortion": [-0.28, 0.07, 0.0, 0.0, 0.0, 0.05, 0.01, 0.0],
+        },  # rational model
+        {"width": 32, "height": 24, "hfov_deg": 100.0, "occluded_bottom": 0.125},
+    ],
+)
 def test_plausible_cameras_pass_the_physical_bounds(camera: dict) -> None:
     from pipetopo.mission.folder import parse_camera
 

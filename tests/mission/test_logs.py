@@ -56,8 +56,12 @@ def test_distance_between_times() -> None:
 
 
 def test_ranges_nearest_sample_within_tolerance() -> None:
-    log = RangeLog(t=np.array([0.0, 1.0]), front_m=np.array([1.0, np.nan]),
-                   left_m=np.array([0.1, 0.2]), right_m=np.array([0.3, 0.4]))
+    log = RangeLog(
+        t=np.array([0.0, 1.0]),
+        front_m=np.array([1.0, np.nan]),
+        left_m=np.array([0.1, 0.2]),
+        right_m=np.array([0.3, 0.4]),
+    )
     near = ranges_at_m(log, 0.8)
     assert near is not None and math.isnan(near["front_m"]) and near["left_m"] == 0.2
     assert ranges_at_m(log, 0.1)["front_m"] == 1.0
@@ -76,8 +80,11 @@ def test_logs_refuse_bad_arrays() -> None:
 
 def test_every_log_shares_the_time_series_checks() -> None:
     t = np.array([0.0, 2.0, 4.0])
-    logs = [HeadingLog(t, np.zeros(3)), OdometryLog(t, np.arange(3.0)),
-            RangeLog(t, np.ones(3), np.full(3, np.nan), np.ones(3))]
+    logs = [
+        HeadingLog(t, np.zeros(3)),
+        OdometryLog(t, np.arange(3.0)),
+        RangeLog(t, np.ones(3), np.full(3, np.nan), np.ones(3)),
+    ]
     for log in logs:
         assert isinstance(log, TimeSeries)
         assert log.span_s == (0.0, 4.0) and log.rate_hz == pytest.approx(0.5)

@@ -468,9 +468,7 @@ def test_an_empty_compressed_channel_gives_way_to_raw_images(tmp_path: Path) -> 
     with path.open("wb") as handle:
         writer = McapWriter(handle)
         writer.start(profile="ros2", library="test")
-        schema = writer.register_schema(
-            rm.COMPRESSED_IMAGE, "ros2msg", SCHEMAS[rm.COMPRESSED_IMAGE].encode()
-        )
+        schema = writer.register_schema(rm.COMPRESSED_IMAGE, "ros2msg", SCHEMAS[rm.COMPRESSED_IMAGE].encode())
         writer.register_channel(CONFIG.topics.image_compressed, "cdr", schema)
         raw_schema = writer.register_schema(rm.IMAGE, "ros2msg", SCHEMAS[rm.IMAGE].encode())
         raw = writer.register_channel(CONFIG.topics.image_raw, "cdr", raw_schema)

@@ -18,12 +18,16 @@ from tests.geometry.scenes import heading_errors
 
 
 def _files(root: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
-            and p.parent.name != "reports"}
+    return {
+        str(p.relative_to(root)): p.read_bytes()
+        for p in sorted(root.rglob("*"))
+        if p.is_file() and p.parent.name != "reports"
+    }
 
 
-def test_records_errors_and_resume(rendered_mission: tuple[Path, dict], tmp_path: Path,
-                                   monkeypatch: pytest.MonkeyPatch) -> None:
+def test_records_errors_and_resume(
+    rendered_mission: tuple[Path, dict], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     root, truth = rendered_mission
     mission = load_mission(root)
     config = default_config()
@@ -78,8 +82,9 @@ def test_changed_config_recomputes(rendered_mission: tuple[Path, dict], tmp_path
     assert again[0].panorama.method == "thesis" and not again[0].reused
 
 
-def test_writes_are_atomic(rendered_mission: tuple[Path, dict], tmp_path: Path,
-                           monkeypatch: pytest.MonkeyPatch) -> None:
+def test_writes_are_atomic(
+    rendered_mission: tuple[Path, dict], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     root, _ = rendered_mission
     calls: list[str] = []
     real_replace = process.atomic.os.replace
@@ -103,8 +108,9 @@ def test_in_memory_run_writes_nothing(rendered_mission: tuple[Path, dict], tmp_p
     assert not (tmp_path / "out").exists()
 
 
-def test_keep_drops_each_panorama_for_what_it_kept(rendered_mission: tuple[Path, dict],
-                                                   tmp_path: Path) -> None:
+def test_keep_drops_each_panorama_for_what_it_kept(
+    rendered_mission: tuple[Path, dict], tmp_path: Path
+) -> None:
     # build-map keeps a descriptor per visit, not its pixels (issue 16): memory flat in visits.
     root, _ = rendered_mission
     mission, config = load_mission(root), default_config()
@@ -122,8 +128,10 @@ def test_keep_drops_each_panorama_for_what_it_kept(rendered_mission: tuple[Path,
         assert k.kept == (None if f.panorama is None else keep(f.panorama))
         assert (k.exits is None) == (f.exits is None)
     for stage in process.STAGES:
-        reports = [json.loads(OutputFolder(tmp_path / name).stage_report(stage).read_text())
-                   for name in ("full", "kept")]
+        reports = [
+            json.loads(OutputFolder(tmp_path / name).stage_report(stage).read_text())
+            for name in ("full", "kept")
+        ]
         for report in reports:
             report.pop("seconds_total"), report.pop("seconds_per_computed_visit")
             for entry in report["per_visit"]:

@@ -21,8 +21,11 @@ TIMED = ("reports/", "run.json")
 
 def _files(root: Path) -> dict[str, bytes]:
     root = root.resolve()
-    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
-            if p.is_file() and not str(p.relative_to(root)).startswith(TIMED)}
+    return {
+        str(p.relative_to(root)): p.read_bytes()
+        for p in sorted(root.rglob("*"))
+        if p.is_file() and not str(p.relative_to(root)).startswith(TIMED)
+    }
 
 
 def test_the_outputs_are_byte_identical_for_one_two_and_three_jobs(tmp_path: Path) -> None:

@@ -46,8 +46,10 @@ def test_a_geometry_run_counts_its_stitch_warnings_in_one_line() -> None:
     made = GeometryResult(visits, ("mission: range.csv absent",), None)
     assert list(made.stitch_warnings) == ["0000", "0002"]
     assert made.failed == [{"visit": "0003", "error": "1 image; a burst needs at least 2"}]
-    line = ("stitch: 2 of the visits have warnings (2 unreliable matches, 1 loop residual over the "
-            "limit); -v lists them")
+    line = (
+        "stitch: 2 of the visits have warnings (2 unreliable matches, 1 loop residual over the "
+        "limit); -v lists them"
+    )
     assert made.all_warnings() == ["mission: range.csv absent", line]
     assert summarise_stitch(made.stitch_warnings) == line
     assert GeometryResult([_visit("0000")], (), None).all_warnings() == []

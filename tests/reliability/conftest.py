@@ -9,6 +9,5 @@ from __future__ import annotations
 
 from hypothesis import settings
 
-settings.register_profile("reliability-ci", max_examples=30, deadline=None, derandomize=True,
-                          print_blob=True)
+settings.register_profile("reliability-ci", max_examples=30, deadline=None, derandomize=True, print_blob=True)
 settings.register_profile("reliability-long", max_examples=2000, deadline=None, print_blob=True)

@@ -21,17 +21,23 @@ main()
 """
 
 
-def pipetopo(*args: str, hook: str = "", timeout: float = 120.0, wait: bool = True,
-             ) -> subprocess.CompletedProcess[str] | subprocess.Popen[str]:
+def pipetopo(
+    *args: str,
+    hook: str = "",
+    timeout: float = 120.0,
+    wait: bool = True,
+) -> subprocess.CompletedProcess[str] | subprocess.Popen[str]:
     """``pipetopo ARGS`` in a fresh interpreter; ``hook`` is Python run before the command."""
     code = LAUNCHER.format(hook=textwrap.dedent(hook))
     command = [sys.executable, "-c", code, *args]
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     if not wait:
-        return subprocess.Popen(command, cwd=REPO, env=env, text=True, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE)
-    return subprocess.run(command, cwd=REPO, env=env, text=True, capture_output=True, timeout=timeout,
-                          check=False)
+        return subprocess.Popen(
+            command, cwd=REPO, env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+        )
+    return subprocess.run(
+        command, cwd=REPO, env=env, text=True, capture_output=True, timeout=timeout, check=False
+    )
 
 
 def tiny_copy(target: Path) -> Path:
@@ -43,8 +49,11 @@ def tiny_copy(target: Path) -> Path:
 def outputs(out: Path) -> dict[str, bytes]:
     """Every published file of an output folder but the timings (reports/, run.json)."""
     root = out.resolve()
-    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
-            if p.is_file() and p.parent.name != "reports" and p.name != "run.json"}
+    return {
+        str(p.relative_to(root)): p.read_bytes()
+        for p in sorted(root.rglob("*"))
+        if p.is_file() and p.parent.name != "reports" and p.name != "run.json"
+    }
 
 
 def one_line_error(stderr: str) -> str:

@@ -29,19 +29,26 @@ def _set_camera(mission: Path, **camera: object) -> None:
     path.write_text(yaml.safe_dump(data))
 
 
-@pytest.mark.parametrize(("camera", "key"), [
-    ({"fx": 20.0, "cx": 900.0, "cy": 12.0}, "camera.cx"),  # principal point far off the image
-    ({"fx": 0.01, "cx": 16.0, "cy": 12.0}, "camera.fx"),  # focal length near zero
-    ({"hfov_deg": 179.9}, "camera.hfov_deg"),  # field of view near 180°
-    ({"fx": 1.4, "cx": 16.0, "cy": 12.0}, "camera.fx"),  # the same through fx: 170° and more
-    ({"hfov_deg": 100.0, "occluded_bottom": 0.99}, "camera.occluded_bottom"),  # nearly all rows hidden
-    ({"hfov_deg": 100.0, "occluded_bottom": 0.6}, "camera.occluded_bottom"),  # the horizon hidden
-    ({"hfov_deg": 100.0, "distortion": [-5.0, 0.0, 0.0, 0.0, 0.0]}, "camera.distortion"),  # folds back
-    ({"hfov_deg": 100.0, "distortion": [0.0, 0.0, 3.0, 0.0, 0.0]}, "camera.distortion"),  # absurd tangential
-    ({"fx": 20.0, "fy": 60.0, "cx": 16.0, "cy": 12.0}, "camera.fy"),  # pixels three times as tall
-])
-def test_camera_values_that_cannot_be_mapped_are_refused_at_load(mission: Path, tmp_path: Path,
-                                                                 camera: dict, key: str) -> None:
+@pytest.mark.parametrize(
+    ("camera", "key"),
+    [
+        ({"fx": 20.0, "cx": 900.0, "cy": 12.0}, "camera.cx"),  # principal point far off the image
+        ({"fx": 0.01, "cx": 16.0, "cy": 12.0}, "camera.fx"),  # focal length near zero
+        ({"hfov_deg": 179.9}, "camera.hfov_deg"),  # field of view near 180°
+        ({"fx": 1.4, "cx": 16.0, "cy": 12.0}, "camera.fx"),  # the same through fx: 170° and more
+        ({"hfov_deg": 100.0, "occluded_bottom": 0.99}, "camera.occluded_bottom"),  # nearly all rows hidden
+        ({"hfov_deg": 100.0, "occluded_bottom": 0.6}, "camera.occluded_bottom"),  # the horizon hidden
+        ({"hfov_deg": 100.0, "distortion": [-5.0, 0.0, 0.0, 0.0, 0.0]}, "camera.distortion"),  # folds back
+        (
+            {"hfov_deg": 100.0, "distortion": [0.0, 0.0, 3.0, 0.0, 0.0]},
+            "camera.distortion",
+        ),  # absurd tangential
+        ({"fx": 20.0, "fy": 60.0, "cx": 16.0, "cy": 12.0}, "camera.fy"),  # pixels three times as tall
+    ],
+)
+def test_camera_values_that_cannot_be_mapped_are_refused_at_load(
+    mission: Path, tmp_path: Path, camera: dict, key: str
+) -> None:
     _set_camera(mission, **camera)
     for command in (("inspect", str(mission)), ("build-map", str(mission), "--out", str(tmp_path / "out"))):
         code, _, stderr = cli(*command)
@@ -51,13 +58,20 @@ def test_camera_values_that_cannot_be_mapped_are_refused_at_load(mission: Path, 
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.parametrize(("name", "text", "fragment"), [
-    ("imu.csv", "t,gyro_z_rad_s\n0,0\n1,1e308\n2,0\n", "imu.csv:3"),  # a yaw rate of 1e308
-    ("odometry.csv", "t,distance_m\n" + "".join(f"{i},{i * 1e306}\n" for i in range(8)), "odometry.csv:3"),
-    ("imu.csv", "t,yaw_rad\n" + "".join(f"{i / 100},{i % 2 * 1.5}\n" for i in range(8)), "imu.csv:3"),
-    ("range.csv", "t,front_m,left_m,right_m\n0,1e300,1,1\n1,-5,1,1\n", "range.csv:2"),
-    ("odometry.csv", "t,distance_m\n0,0\n1e19,1\n", "odometry.csv:3"),  # nanoseconds taken for seconds
-])
+@pytest.mark.parametrize(
+    ("name", "text", "fragment"),
+    [
+        ("imu.csv", "t,gyro_z_rad_s\n0,0\n1,1e308\n2,0\n", "imu.csv:3"),  # a yaw rate of 1e308
+        (
+            "odometry.csv",
+            "t,distance_m\n" + "".join(f"{i},{i * 1e306}\n" for i in range(8)),
+            "odometry.csv:3",
+        ),
+        ("imu.csv", "t,yaw_rad\n" + "".join(f"{i / 100},{i % 2 * 1.5}\n" for i in range(8)), "imu.csv:3"),
+        ("range.csv", "t,front_m,left_m,right_m\n0,1e300,1,1\n1,-5,1,1\n", "range.csv:2"),
+        ("odometry.csv", "t,distance_m\n0,0\n1e19,1\n", "odometry.csv:3"),  # nanoseconds taken for seconds
+    ],
+)
 def test_finite_but_absurd_logs_are_refused(mission: Path, name: str, text: str, fragment: str) -> None:
     (mission / name).write_text(text)
     code, _, stderr = cli("inspect", str(mission))
@@ -79,8 +93,11 @@ def test_a_glitch_in_a_log_is_dropped_with_a_warning_naming_its_line(mission: Pa
 def test_warnings_reach_every_command_once_and_its_json(mission: Path, tmp_path: Path) -> None:
     (mission / "junctions" / ".DS_Store_folder").mkdir()
     skipped = "junctions/.DS_Store_folder: not a visit folder, skipped"
-    for command in (("build-map", "--out", str(tmp_path / "a")), ("stitch", "--out", str(tmp_path / "b")),
-                    ("exits",)):
+    for command in (
+        ("build-map", "--out", str(tmp_path / "a")),
+        ("stitch", "--out", str(tmp_path / "b")),
+        ("exits",),
+    ):
         code, _, stderr = cli(command[0], str(mission), *command[1:])
         assert code == 0, stderr
         assert stderr.count(skipped) == 1, stderr
@@ -116,8 +133,8 @@ def _short_png(path: Path) -> None:
     data = path.read_bytes()
     chunks, i = [], 8
     while i < len(data):
-        (length,) = struct.unpack(">I", data[i:i + 4])
-        chunks.append((data[i + 4:i + 8], data[i + 8:i + 8 + length]))
+        (length,) = struct.unpack(">I", data[i : i + 4])
+        chunks.append((data[i + 4 : i + 8], data[i + 8 : i + 8 + length]))
         i += 12 + length
     idat = b"".join(d for t, d in chunks if t == b"IDAT")
 
@@ -125,13 +142,15 @@ def _short_png(path: Path) -> None:
         return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
 
     header = next(d for t, d in chunks if t == b"IHDR")
-    path.write_bytes(data[:8] + chunk(b"IHDR", header) + chunk(b"IDAT", idat[: len(idat) // 2])
-                     + chunk(b"IEND", b""))
+    path.write_bytes(
+        data[:8] + chunk(b"IHDR", header) + chunk(b"IDAT", idat[: len(idat) // 2]) + chunk(b"IEND", b"")
+    )
 
 
 @pytest.mark.parametrize("damage", ["jpeg", "png"])
-def test_an_image_that_is_corrupt_but_decodes_fails_its_visit_by_name(mission: Path, tmp_path: Path,
-                                                                      damage: str) -> None:
+def test_an_image_that_is_corrupt_but_decodes_fails_its_visit_by_name(
+    mission: Path, tmp_path: Path, damage: str
+) -> None:
     visit = mission / "junctions" / "0001"
     if damage == "jpeg":
         for png in sorted(visit.glob("*.png")):
@@ -203,12 +222,14 @@ def test_images_per_visit_are_bounded_before_they_are_decoded(mission: Path) -> 
     assert np.isfinite(data["camera"]["hfov_deg"])
 
 
-def test_a_burst_that_does_not_close_is_used_with_a_warning_and_exit_zero(mission: Path,
-                                                                         tmp_path: Path) -> None:
+def test_a_burst_that_does_not_close_is_used_with_a_warning_and_exit_zero(
+    mission: Path, tmp_path: Path
+) -> None:
     visit = mission / "junctions" / "0001"
     frames = visit / "frames.csv"
-    frames.write_text("".join(line + "\n" for line in frames.read_text().splitlines()
-                              if not line.startswith("002")))
+    frames.write_text(
+        "".join(line + "\n" for line in frames.read_text().splitlines() if not line.startswith("002"))
+    )
     (visit / "002.png").unlink()  # a dropped frame: a 180° gap, wider than the field of view
     code, stdout, stderr = cli("build-map", str(mission), "--out", str(tmp_path / "out"), "--json")
     assert code == 0, stderr

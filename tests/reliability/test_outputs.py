@@ -94,8 +94,9 @@ atomic.write_json = write_json
 
 
 @pytest.mark.parametrize(("signum", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_sigterm_cleans_up_like_sigint(mission: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                       signum: int, code: int) -> None:
+def test_sigterm_cleans_up_like_sigint(
+    mission: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, signum: int, code: int
+) -> None:
     out = tmp_path / "out"
     assert cli("build-map", str(mission), "--out", str(out))[0] == 0
     before = outputs(out)
@@ -116,8 +117,9 @@ def test_sigterm_cleans_up_like_sigint(mission: Path, tmp_path: Path, monkeypatc
     assert not list(home.rglob("*.part")) and not list(home.glob("staging-*"))
 
 
-def test_a_full_disk_mid_run_is_one_line_and_keeps_the_old_map(mission: Path, tmp_path: Path,
-                                                                monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_full_disk_mid_run_is_one_line_and_keeps_the_old_map(
+    mission: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     out = tmp_path / "out"
     assert cli("build-map", str(mission), "--out", str(out))[0] == 0
     before = outputs(out)
@@ -136,8 +138,9 @@ def test_a_full_disk_mid_run_is_one_line_and_keeps_the_old_map(mission: Path, tm
     assert not list(versions_dir(out).glob("staging-*"))
 
 
-def test_a_file_size_limit_mid_run_is_one_line(mission: Path, tmp_path: Path,
-                                                monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_file_size_limit_mid_run_is_one_line(
+    mission: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     out = tmp_path / "out"
     real = graph_io.write_map
     soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)

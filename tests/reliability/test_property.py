@@ -36,7 +36,7 @@ from tests.conftest import FIXTURES, REPO
 
 BASE = FIXTURES / "property_mission"
 PROFILE = os.environ.get("PIPETOPO_RELIABILITY_PROFILE", "reliability-ci")
-MEMORY_LIMIT = 3 * 1024 ** 3  # bytes of address space for the worker (it starts at about 1.3 GB)
+MEMORY_LIMIT = 3 * 1024**3  # bytes of address space for the worker (it starts at about 1.3 GB)
 WORKER = Path(__file__).with_name("worker.py")
 
 
@@ -48,9 +48,15 @@ class Worker:
 
     def start(self) -> None:
         env = {**os.environ, "PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
-        self.process = subprocess.Popen([sys.executable, str(WORKER), str(MEMORY_LIMIT)], cwd=REPO, env=env,
-                                        text=True, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                        stderr=subprocess.DEVNULL)
+        self.process = subprocess.Popen(
+            [sys.executable, str(WORKER), str(MEMORY_LIMIT)],
+            cwd=REPO,
+            env=env,
+            text=True,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+        )
 
     def run(self, args: list[str]) -> dict[str, Any]:
         if self.process is None or self.process.poll() is not None:
@@ -82,16 +88,17 @@ def worker() -> Iterator[Worker]:
     running.stop()
     report = os.environ.get("PIPETOPO_RELIABILITY_REPORT")
     if report:
-        Path(report).write_text(json.dumps({"profile": PROFILE, "outcomes": dict(OUTCOMES.most_common())},
-                                           indent=2) + "\n")
+        Path(report).write_text(
+            json.dumps({"profile": PROFILE, "outcomes": dict(OUTCOMES.most_common())}, indent=2) + "\n"
+        )
 
 
 # Numbers a hostile file holds: non-finite, huge, tiny, negative, plausible.
-SPECIAL = [0, -0.0, 1, -1, 0.5, 2, 90, 180, 360, 1e-300, 5e-324, 1e300, 1e308, -1e308, 10 ** 400, -10 ** 30]
+SPECIAL = [0, -0.0, 1, -1, 0.5, 2, 90, 180, 360, 1e-300, 5e-324, 1e300, 1e308, -1e308, 10**400, -(10**30)]
 numbers = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
     st.floats(min_value=-1000, max_value=1000),
-    st.integers(min_value=-(10 ** 6), max_value=10 ** 6),
+    st.integers(min_value=-(10**6), max_value=10**6),
     st.sampled_from(SPECIAL),
 )
 cells = st.one_of(
@@ -108,10 +115,17 @@ def _mutate(draw: st.DrawFn, rate: int = 8) -> bool:
 
 # Near each key's physical range, where the loader must decide and the pipeline must survive.
 PLAUSIBLE = {
-    "width": st.integers(1, 200), "height": st.integers(1, 200), "hfov_deg": st.floats(0.1, 179.99),
-    "occluded_bottom": st.floats(0.0, 0.999), "fx": st.floats(0.1, 400.0), "fy": st.floats(0.1, 400.0),
-    "cx": st.floats(-20.0, 90.0), "cy": st.floats(-20.0, 70.0), "yaw_step_deg": st.floats(-200.0, 200.0),
-    "axis_offset_m": st.floats(-1.5, 1.5), "pipe_diameter_m": st.floats(0.0, 12.0),
+    "width": st.integers(1, 200),
+    "height": st.integers(1, 200),
+    "hfov_deg": st.floats(0.1, 179.99),
+    "occluded_bottom": st.floats(0.0, 0.999),
+    "fx": st.floats(0.1, 400.0),
+    "fy": st.floats(0.1, 400.0),
+    "cx": st.floats(-20.0, 90.0),
+    "cy": st.floats(-20.0, 70.0),
+    "yaw_step_deg": st.floats(-200.0, 200.0),
+    "axis_offset_m": st.floats(-1.5, 1.5),
+    "pipe_diameter_m": st.floats(0.0, 12.0),
 }
 distortions = st.one_of(
     st.lists(numbers, min_size=0, max_size=15),
@@ -151,8 +165,11 @@ def csv_edits(draw: st.DrawFn, rows: int, columns: int) -> list[tuple[int, int, 
     """A few (row, column, cell) replacements; none most of the time."""
     if not _mutate(draw, 3):
         return []
-    return draw(st.lists(st.tuples(st.integers(0, rows - 1), st.integers(0, columns - 1), cells),
-                         min_size=1, max_size=4))
+    return draw(
+        st.lists(
+            st.tuples(st.integers(0, rows - 1), st.integers(0, columns - 1), cells), min_size=1, max_size=4
+        )
+    )
 
 
 NAMES = ["000.png", "009.png", "../x.png", "", "/etc/passwd", "frames.csv", "001.PNG"]
@@ -166,8 +183,7 @@ def frames_edits(draw: st.DrawFn) -> list[tuple[str, Any]]:
     edit = st.one_of(
         st.tuples(st.just("duplicate"), st.integers(0, 5)),
         st.tuples(st.just("drop"), st.integers(0, 5)),
-        st.tuples(st.just("file"), st.tuples(st.integers(0, 5),
-                                             st.sampled_from(NAMES))),
+        st.tuples(st.just("file"), st.tuples(st.integers(0, 5), st.sampled_from(NAMES))),
         st.tuples(st.just("cell"), st.tuples(st.integers(0, 5), st.integers(1, 2), cells)),
     )
     return draw(st.lists(edit, min_size=1, max_size=3))
@@ -208,17 +224,21 @@ def _apply_frames(path: Path, edits: list[tuple[str, Any]]) -> None:
 
 
 def _log_shapes() -> dict[str, tuple[int, int]]:
-    return {name: (len(_read_rows(BASE / name)) - 1, len(_read_rows(BASE / name)[0]))
-            for name in ("imu.csv", "odometry.csv", "range.csv")}
+    return {
+        name: (len(_read_rows(BASE / name)) - 1, len(_read_rows(BASE / name)[0]))
+        for name in ("imu.csv", "odometry.csv", "range.csv")
+    }
 
 
 BASE_YAML = yaml.safe_load((BASE / "mission.yaml").read_text())
 SHAPES = _log_shapes()
-examples = st.fixed_dictionaries({
-    "mission": mission_yaml(BASE_YAML),
-    "logs": st.fixed_dictionaries({name: csv_edits(*shape) for name, shape in SHAPES.items()}),
-    "frames": frames_edits(),
-})
+examples = st.fixed_dictionaries(
+    {
+        "mission": mission_yaml(BASE_YAML),
+        "logs": st.fixed_dictionaries({name: csv_edits(*shape) for name, shape in SHAPES.items()}),
+        "frames": frames_edits(),
+    }
+)
 
 
 def _error_line(answer: dict[str, Any]) -> str:
@@ -239,8 +259,10 @@ def _classify(answer: dict[str, Any]) -> str:
     return "exit 2: " + re.sub(r"-?\d[\d.e+\-]*", "N", line)[:90]
 
 
-@settings(settings.get_profile(PROFILE), suppress_health_check=[HealthCheck.function_scoped_fixture,
-                                                                  HealthCheck.too_slow])
+@settings(
+    settings.get_profile(PROFILE),
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 @given(example=examples)
 def test_every_drawn_mission_ends_in_a_map_or_one_line(worker: Worker, example: dict[str, Any]) -> None:
     with tempfile.TemporaryDirectory(prefix="pipetopo-property-") as scratch:

@@ -29,8 +29,17 @@ def main() -> None:
         exception = None
         if result.exception is not None and not isinstance(result.exception, SystemExit):
             exception = "".join(traceback.format_exception(result.exception))[-4000:]
-        answers.write(json.dumps({"code": result.exit_code, "stdout": result.stdout[-4000:],
-                                  "stderr": result.stderr[-4000:], "exception": exception}) + "\n")
+        answers.write(
+            json.dumps(
+                {
+                    "code": result.exit_code,
+                    "stdout": result.stdout[-4000:],
+                    "stderr": result.stderr[-4000:],
+                    "exception": exception,
+                }
+            )
+            + "\n"
+        )
 
 
 if __name__ == "__main__":

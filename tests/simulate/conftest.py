@@ -15,7 +15,9 @@ from pipetopo.simulate.render import without_noise
 
 # 64 x 48 images and 6 of them per visit keep every rendered test fast.
 TINY = [
-    "simulate.camera.width=64", "simulate.camera.height=48", "simulate.capture.images=6",
+    "simulate.camera.width=64",
+    "simulate.camera.height=48",
+    "simulate.capture.images=6",
     "simulate.capture.yaw_step_deg=60.0",
 ]
 
@@ -41,8 +43,16 @@ pipes:
 """
 
 
-def stand_in_render(scene, camera, robot_xy_m, body_heading_deg: float, pans_deg: Sequence[float],
-                    axis_offset_m: float, settings, rng: np.random.Generator) -> list[np.ndarray]:
+def stand_in_render(
+    scene,
+    camera,
+    robot_xy_m,
+    body_heading_deg: float,
+    pans_deg: Sequence[float],
+    axis_offset_m: float,
+    settings,
+    rng: np.random.Generator,
+) -> list[np.ndarray]:
     """A fast deterministic stand-in for render_burst: grey levels from the scene and pose."""
     base = (scene.texture_seed % 97) + len(scene.pipes)
     shape = (camera.height, camera.width)

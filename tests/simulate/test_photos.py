@@ -112,8 +112,9 @@ def test_exits_are_found_on_walls_textured_by_real_cctv_frames(shared_data: Path
     for seed in range(3):
         rng = np.random.default_rng(500 + seed)
         visit = render_visit(rng, replace(TEE, texture_seed=seed), camera, settings, off_centre_m=0.03)
-        panorama = stitch.run(visit.images, visit.nominal_pans_deg, camera, visit.body_heading_deg,
-                              config.stitch, str(seed))
+        panorama = stitch.run(
+            visit.images, visit.nominal_pans_deg, camera, visit.body_heading_deg, config.stitch, str(seed)
+        )
         found = detect_exits.run(panorama, config.exits)
         errors, missed, spurious = heading_errors(np.array(found.headings_deg), visit.exit_headings_deg)
         assert (missed, spurious) == (0, 0), (seed, found.headings_deg, visit.exit_headings_deg)

@@ -41,8 +41,15 @@ def test_thesis_rule_on_a_hand_checked_loop(loop_layout: Layout) -> None:
     assert Counter(route.pipes_driven) == {p.id: 2 for p in loop_layout.pipes}
 
 
-def rule_choice(layout: Layout, route: Route, index: int, explored: set[str],
-                first_pipe: dict[str, str | None], visited: set[str], came_new: bool) -> str | None:
+def rule_choice(
+    layout: Layout,
+    route: Route,
+    index: int,
+    explored: set[str],
+    first_pipe: dict[str, str | None],
+    visited: set[str],
+    came_new: bool,
+) -> str | None:
     """What the thesis rule says the robot must do at step ``index`` (an independent statement)."""
     step = route.steps[index]
     if step.arrive_via is not None and came_new and step.node in visited:

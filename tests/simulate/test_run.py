@@ -19,9 +19,17 @@ from pipetopo.simulate.write import write_mission
 from tests.simulate.conftest import LOOP_LAYOUT, config_with, stand_in_render
 
 NO_ERRORS = [
-    f"simulate.errors.{key}=0.0" for key in (
-        "off_centre_m", "arrival_heading_deg", "pan_step_deg", "pan_log_deg", "imu_bias_deg_s",
-        "imu_random_walk_deg_sqrt_s", "imu_noise_deg", "odometry_scale", "odometry_noise_m_sqrt_m",
+    f"simulate.errors.{key}=0.0"
+    for key in (
+        "off_centre_m",
+        "arrival_heading_deg",
+        "pan_step_deg",
+        "pan_log_deg",
+        "imu_bias_deg_s",
+        "imu_random_walk_deg_sqrt_s",
+        "imu_noise_deg",
+        "odometry_scale",
+        "odometry_noise_m_sqrt_m",
         "range_noise_m",
     )
 ]
@@ -47,7 +55,10 @@ def test_truth_matches_the_route(loop_layout: Layout, tmp_path: Path) -> None:
     assert [v.name for v in mission.visits] == [v["visit"] for v in truth["visit_truth"]]
     for step, record in zip(route.steps, truth["visit_truth"], strict=True):
         assert (record["node"], record["arrive_via"], record["leave_via"]) == (
-            step.node, step.arrive_via, step.leave_via)
+            step.node,
+            step.arrive_via,
+            step.leave_via,
+        )
     # The layout beside the truth is the one simulated.
     assert load_layout(tmp_path / "mission" / truth["layout"]) == loop_layout
     assert mission.warnings == ()
@@ -88,8 +99,12 @@ def test_imu_and_odometry_agree_with_truth_within_the_errors(tmp_path: Path, pre
     for visit, record in zip(mission.visits, records, strict=True):
         t = visit.start_time
         heading = mission.visit_heading_deg(visit)
-        budget = (4 * errors.imu_bias_deg_s * t + 5 * errors.imu_random_walk_deg_sqrt_s * math.sqrt(t)
-                  + 8 * errors.imu_noise_deg + 1e-3)
+        budget = (
+            4 * errors.imu_bias_deg_s * t
+            + 5 * errors.imu_random_walk_deg_sqrt_s * math.sqrt(t)
+            + 8 * errors.imu_noise_deg
+            + 1e-3
+        )
         assert abs(heading - record["body_heading_unwrapped_deg"]) <= budget, (visit.name, preset)
         if visit.index == 0:
             continue
@@ -98,8 +113,11 @@ def test_imu_and_odometry_agree_with_truth_within_the_errors(tmp_path: Path, pre
         # The true path is the pipe length, give or take the two off-centre stops.
         assert abs(true_distance - pipe.length_m) <= 2 * errors.off_centre_m + 1e-6
         measured = mission.distance_since_previous_m(visit)
-        odometry_budget = (4 * errors.odometry_scale * true_distance
-                           + 5 * errors.odometry_noise_m_sqrt_m * math.sqrt(true_distance) + 1e-3)
+        odometry_budget = (
+            4 * errors.odometry_scale * true_distance
+            + 5 * errors.odometry_noise_m_sqrt_m * math.sqrt(true_distance)
+            + 1e-3
+        )
         assert abs(measured - true_distance) <= odometry_budget, (visit.name, preset)
 
 
@@ -118,8 +136,9 @@ def test_without_errors_the_logs_are_exact(loop_layout: Layout, tmp_path: Path) 
 
 
 @pytest.mark.parametrize("variant", ["quaternion", "gyro_z"])
-def test_imu_variants_read_back_as_the_same_heading(loop_layout: Layout, tmp_path: Path,
-                                                    variant: str) -> None:
+def test_imu_variants_read_back_as_the_same_heading(
+    loop_layout: Layout, tmp_path: Path, variant: str
+) -> None:
     _, reference, _, _ = written(loop_layout, tmp_path / "yaw")
     _, other, _, _ = written(loop_layout, tmp_path / variant, f"simulate.logs.imu={variant}")
     header = (tmp_path / variant / "mission" / "imu.csv").read_text().splitlines()[0]
@@ -135,8 +154,9 @@ def test_renderer_gets_the_actual_pose(loop_layout: Layout) -> None:
 
     def spy(scene, camera, robot_xy_m, body_heading_deg, pans_deg, axis_offset_m, settings, rng):
         calls.append((scene, robot_xy_m, body_heading_deg, tuple(pans_deg), axis_offset_m))
-        return stand_in_render(scene, camera, robot_xy_m, body_heading_deg, pans_deg, axis_offset_m,
-                               settings, rng)
+        return stand_in_render(
+            scene, camera, robot_xy_m, body_heading_deg, pans_deg, axis_offset_m, settings, rng
+        )
 
     config = config_with()
     sim = simulate(loop_layout, config, 5, renderer=spy)
@@ -159,8 +179,9 @@ def test_renderer_gets_the_actual_pose(loop_layout: Layout) -> None:
 
 def test_random_route_and_unlogged_pans(tmp_path: Path) -> None:
     layout = random_layout(8, 2, 6)
-    sim, mission, truth, _ = written(layout, tmp_path, "simulate.route.rule=random",
-                                     "simulate.capture.log_pan=false")
+    sim, mission, truth, _ = written(
+        layout, tmp_path, "simulate.route.rule=random", "simulate.capture.log_pan=false"
+    )
     assert truth["route_rule"] == "random"
     assert tuple(truth["visits"]) == sim.route.nodes != exploration_route(layout).nodes
     driven = {r["leave_via"] for r in truth["visit_truth"]} - {None}
@@ -178,7 +199,11 @@ def test_look_alikes_share_all_but_texture(tmp_path: Path) -> None:
     for node_id, look in copies:
         original = nodes[look["lookalike_of"]]
         assert (look["material"], look["sediment"], look["joint_spacing_m"], look["chamber"]) == (
-            original["material"], original["sediment"], original["joint_spacing_m"], original["chamber"])
+            original["material"],
+            original["sediment"],
+            original["joint_spacing_m"],
+            original["chamber"],
+        )
         assert look["texture_seed"] != original["texture_seed"]
         assert layout.degree(node_id) == layout.degree(look["lookalike_of"])
     manholes = [n.id for n in layout.nodes if n.kind == "manhole"]
@@ -188,8 +213,11 @@ def test_look_alikes_share_all_but_texture(tmp_path: Path) -> None:
 def test_range_rays_see_the_true_pipe_walls() -> None:
     # A straight run: pipe east 3 m (far junction core 0.1 m) and west 2 m, diameter 0.2 m.
     footprint = sensors.Footprint(
-        core_radius_m=0.1, headings_deg=np.array([0.0, 180.0]), radii_m=np.array([0.1, 0.1]),
-        lengths_m=np.array([3.0, 2.0]), beyond_m=np.array([0.1, 0.1]),
+        core_radius_m=0.1,
+        headings_deg=np.array([0.0, 180.0]),
+        radii_m=np.array([0.1, 0.1]),
+        lengths_m=np.array([3.0, 2.0]),
+        beyond_m=np.array([0.1, 0.1]),
     )
     origin = np.array([[1.0, 0.03], [1.0, 0.03], [1.0, 0.03], [-0.5, 0.0]])
     heading = np.array([0.0, 90.0, 270.0, 180.0])
@@ -211,8 +239,17 @@ def test_range_log_marks_no_return_beyond_the_maximum(loop_layout: Layout, tmp_p
 def test_parallel_curved_pipes_are_driven_and_seen(tmp_path: Path) -> None:
     data = yaml.safe_load(LOOP_LAYOUT)
     # A second, curved pipe between B and D, leaving B at 30° and D at 150°.
-    data["pipes"].append({"id": "P7", "from": "B", "to": "D", "diameter_m": 0.15, "length_m": 3.4,
-                          "heading_from_deg": 30.0, "heading_to_deg": 150.0})
+    data["pipes"].append(
+        {
+            "id": "P7",
+            "from": "B",
+            "to": "D",
+            "diameter_m": 0.15,
+            "length_m": 3.4,
+            "heading_from_deg": 30.0,
+            "heading_to_deg": 150.0,
+        }
+    )
     layout = parse_layout(data)
     _, mission, truth, _ = written(layout, tmp_path)
     assert sum(r["arrive_via"] == "P7" for r in truth["visit_truth"]) == 2

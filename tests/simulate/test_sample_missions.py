@@ -42,7 +42,8 @@ def test_sample_mission_loads_and_fits_its_truth(name: str) -> None:
     # The recipe still makes these logs and this truth (images aside: they are the renderer's).
     sim = simulate(layout, load_config(presets, overrides), seed)
     assert yaml.safe_load((SAMPLES / name / "truth.yaml").read_text()) == yaml.safe_load(
-        yaml.safe_dump(sim.truth()))
+        yaml.safe_dump(sim.truth())
+    )
     for log, columns in log_columns(sim).items():
         assert (SAMPLES / name / log).read_text() == csv_text(columns), log
     assert yaml.safe_load((SAMPLES / name / "mission.yaml").read_text()) == mission_yaml(sim)

@@ -34,6 +34,6 @@ def test_a_route_of_the_renderer_drives_the_same_visits_as_its_pairs() -> None:
 def test_score_assignment_counts_the_visits_a_wrong_merge_breaks() -> None:
     truth = ("a", "b", "a", "c", "b")
     assert score_assignment(truth, (0, 1, 0, 2, 1)) == (5, True)
-    assert score_assignment(truth, (7, 3, 7, 9, 3)) == (5, True)   # node ids are arbitrary
+    assert score_assignment(truth, (7, 3, 7, 9, 3)) == (5, True)  # node ids are arbitrary
     # c merged into a: visit 3 is wrong, the rest right.
     assert score_assignment(truth, (0, 1, 0, 0, 1)) == (4, False)

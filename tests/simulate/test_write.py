@@ -86,9 +86,21 @@ def test_existing_output_is_replaced_only_when_asked(chain: Layout, tmp_path: Pa
 def test_cli_simulates_a_random_layout(tmp_path: Path) -> None:
     out = tmp_path / "mission"
     sets = [arg for item in TINY for arg in ("--set", item)]
-    result = CliRunner().invoke(cli, [
-        "simulate", "--random-layout", "--junctions", "3", "--seed", "2", "--out", str(out), "--json", *sets,
-    ])
+    result = CliRunner().invoke(
+        cli,
+        [
+            "simulate",
+            "--random-layout",
+            "--junctions",
+            "3",
+            "--seed",
+            "2",
+            "--out",
+            str(out),
+            "--json",
+            *sets,
+        ],
+    )
     assert result.exit_code == 0, result.output
     report = json.loads(result.output)
     assert report["visits"] == 5 and report["nodes"] == 3 and report["loops"] == 0
@@ -120,6 +132,7 @@ def test_separate_processes_write_the_same_bytes(tmp_path: Path) -> None:
     )
     for index, hash_seed in enumerate(("1", "2")):
         environment = {**os.environ, "PYTHONHASHSEED": hash_seed}
-        subprocess.run([sys.executable, "-c", script, str(tmp_path / f"m{index}")], check=True, cwd=REPO,
-                       env=environment)
+        subprocess.run(
+            [sys.executable, "-c", script, str(tmp_path / f"m{index}")], check=True, cwd=REPO, env=environment
+        )
     assert files(tmp_path / "m0") == files(tmp_path / "m1")

@@ -43,14 +43,26 @@ from pipetopo.mapping.identify.state import (
 from pipetopo.mapping.observe import VisitObservation
 
 __all__ = [
-    "METHODS", "NO_PIPE", "Appearance", "Candidate", "EdgeState", "Identification", "Method",
-    "NoAppearance", "NodeState", "VisitDecision", "align_exits", "calibrate_appearance",
-    "method_named", "run",
+    "METHODS",
+    "NO_PIPE",
+    "Appearance",
+    "Candidate",
+    "EdgeState",
+    "Identification",
+    "Method",
+    "NoAppearance",
+    "NodeState",
+    "VisitDecision",
+    "align_exits",
+    "calibrate_appearance",
+    "method_named",
+    "run",
 ]
 
 
-def run(observations: Sequence[VisitObservation], config: IdentifyConfig,
-        appearance: Appearance | None = None) -> Identification:
+def run(
+    observations: Sequence[VisitObservation], config: IdentifyConfig, appearance: Appearance | None = None
+) -> Identification:
     """Identify every visit of a mission.
 
     Parameters
@@ -87,7 +99,9 @@ def run(observations: Sequence[VisitObservation], config: IdentifyConfig,
         return result
     # Offline, the whole mission is known: identify again with the appearance it has.
     again = Search(observations, appearance, calibrated, method).run()
-    note = (f"appearance calibrated on this mission: same junction "
-            f"{calibrated.appearance_same_mean:.3f} +- {calibrated.appearance_same_sigma:.3f}, different "
-            f"{calibrated.appearance_different_mean:.3f} +- {calibrated.appearance_different_sigma:.3f}")
+    note = (
+        f"appearance calibrated on this mission: same junction "
+        f"{calibrated.appearance_same_mean:.3f} +- {calibrated.appearance_same_sigma:.3f}, different "
+        f"{calibrated.appearance_different_mean:.3f} +- {calibrated.appearance_different_sigma:.3f}"
+    )
     return replace(again, notes=(*again.notes, note))

@@ -23,8 +23,12 @@ def _robust_spread(values: Sequence[float], floor: float) -> tuple[float, float]
     return median, max(floor, 1.4826 * float(np.median(np.abs(array - median))))
 
 
-def calibrate_appearance(identification: Identification, observations: Sequence[VisitObservation],
-                         appearance: Appearance, config: IdentifyConfig) -> IdentifyConfig | None:
+def calibrate_appearance(
+    identification: Identification,
+    observations: Sequence[VisitObservation],
+    appearance: Appearance,
+    config: IdentifyConfig,
+) -> IdentifyConfig | None:
     """The appearance model measured on a mission's own visits, from a first identification.
 
     Same junction: the similarity of every revisit found (``VisitDecision.similarity``, the best
@@ -39,18 +43,24 @@ def calibrate_appearance(identification: Identification, observations: Sequence[
         ``config`` with the four appearance figures replaced, or None with too few samples.
     """
     decisions = identification.decisions
-    same = [d.similarity for d in decisions
-            if d.decision == "known" and d.similarity is not None and math.isfinite(d.similarity)]
+    same = [
+        d.similarity
+        for d in decisions
+        if d.decision == "known" and d.similarity is not None and math.isfinite(d.similarity)
+    ]
     visits_of: dict[int, list[int]] = {}
     different: list[float] = []
     for d, o in zip(decisions, observations, strict=True):
         # A junction's exit count is the one its first visit saw.
-        others = sorted((visits[-1], node) for node, visits in visits_of.items()
-                        if node != d.node
-                        and abs(len(observations[visits[0]].exits_deg) - len(o.exits_deg)) <= 1)
+        others = sorted(
+            (visits[-1], node)
+            for node, visits in visits_of.items()
+            if node != d.node and abs(len(observations[visits[0]].exits_deg) - len(o.exits_deg)) <= 1
+        )
         for _, node in others[-2:]:
-            scores = [appearance.similarity(d.index, j)[0]
-                      for j in visits_of[node][-config.appearance_references:]]
+            scores = [
+                appearance.similarity(d.index, j)[0] for j in visits_of[node][-config.appearance_references :]
+            ]
             scores = [s for s in scores if math.isfinite(s)]
             if scores:
                 different.append(max(scores))
@@ -64,7 +74,10 @@ def calibrate_appearance(identification: Identification, observations: Sequence[
         # Revisits that look no more alike than different junctions: either the mission's
         # junctions are all alike or the first pass merged wrongly; keep the configured model.
         return None
-    return replace(config, appearance_same_mean=same_mean, appearance_same_sigma=same_sigma,
-                   appearance_different_mean=different_mean, appearance_different_sigma=different_sigma)
-
-
+    return replace(
+        config,
+        appearance_same_mean=same_mean,
+        appearance_same_sigma=same_sigma,
+        appearance_different_mean=different_mean,
+        appearance_different_sigma=different_sigma,
+    )

@@ -24,9 +24,20 @@ from pipetopo.mapping.identify.state import (
 from pipetopo.mapping.observe import VisitObservation
 
 __all__ = [
-    "LOG_SQRT_2PI", "align_exits", "appearance_llr", "context", "departure_choices", "drift_now",
-    "first_context", "gauss_llr", "hidden", "match", "nearest_exit", "position_llr",
-    "rightmost_unexplored", "rotate",
+    "LOG_SQRT_2PI",
+    "align_exits",
+    "appearance_llr",
+    "context",
+    "departure_choices",
+    "drift_now",
+    "first_context",
+    "gauss_llr",
+    "hidden",
+    "match",
+    "nearest_exit",
+    "position_llr",
+    "rightmost_unexplored",
+    "rotate",
 ]
 
 LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
@@ -37,8 +48,9 @@ def gauss_llr(residual: float, sigma: float, spread: float) -> float:
     return math.log(spread / sigma) - LOG_SQRT_2PI - 0.5 * (residual / sigma) ** 2
 
 
-def match(observed: Sequence[float], stored: Sequence[float], rotation: float,
-          tolerance: float) -> list[tuple[int, int, float]]:
+def match(
+    observed: Sequence[float], stored: Sequence[float], rotation: float, tolerance: float
+) -> list[tuple[int, int, float]]:
     """Greedy one-to-one matching of rotated observed exits to stored ones (smallest first).
 
     Returns (observed index, stored index, residual deg) sorted by observed index.
@@ -63,8 +75,13 @@ def match(observed: Sequence[float], stored: Sequence[float], rotation: float,
     return chosen
 
 
-def _anchors(observed: Sequence[float], stored: Sequence[float], prior_deg: float | None,
-             prior_sigma_deg: float, tolerance: float) -> list[float]:
+def _anchors(
+    observed: Sequence[float],
+    stored: Sequence[float],
+    prior_deg: float | None,
+    prior_sigma_deg: float,
+    tolerance: float,
+) -> list[float]:
     """Rotations (deg) to start the alignment from."""
     if prior_deg is None:
         return [wrap180(s - o) for o in observed for s in stored] or [0.0]
@@ -73,15 +90,20 @@ def _anchors(observed: Sequence[float], stored: Sequence[float], prior_deg: floa
     for o in observed:
         for s in stored:
             rot = wrap180(s - o)
-            if abs(wrap180(rot - prior_deg)) <= 3.0 * prior_sigma_deg and abs(
-                    wrap180(rot - prior_deg)) > 0.5 * tolerance:
+            if (
+                abs(wrap180(rot - prior_deg)) <= 3.0 * prior_sigma_deg
+                and abs(wrap180(rot - prior_deg)) > 0.5 * tolerance
+            ):
                 anchors.append(rot)
     return anchors
 
 
 def align_exits(
-    observed: Sequence[float], stored: Sequence[float], prior_deg: float | None,
-    prior_sigma_deg: float, config: IdentifyConfig,
+    observed: Sequence[float],
+    stored: Sequence[float],
+    prior_deg: float | None,
+    prior_sigma_deg: float,
+    config: IdentifyConfig,
 ) -> tuple[float, list[tuple[int, int, float]], float, float]:
     """Best rotation of the observed exits onto a node's, and the evidence of the fit.
 
@@ -116,7 +138,8 @@ def align_exits(
                 weight_prior = 1.0 / prior_sigma_deg**2
                 shift_to_prior = wrap180(prior_deg - anchor)
                 delta = (weight_data * mean_residual + weight_prior * shift_to_prior) / (
-                    weight_data + weight_prior)
+                    weight_data + weight_prior
+                )
             else:
                 delta = mean_residual
             rotation = wrap180(anchor + delta)
@@ -125,8 +148,9 @@ def align_exits(
         exits_llr = sum(per_exit - 0.5 * (r / sigma) ** 2 for _, _, r in pairs)
         exits_llr += unmatched * config.exit_miss_log_likelihood
         if prior_deg is not None:
-            rotation_llr = gauss_llr(wrap180(rotation - prior_deg), prior_sigma_deg,
-                                     config.exit_chance_spread_deg)
+            rotation_llr = gauss_llr(
+                wrap180(rotation - prior_deg), prior_sigma_deg, config.exit_chance_spread_deg
+            )
         else:
             # A free rotation costs one exit's worth of evidence (one fitted parameter).
             rotation_llr = -per_exit if pairs else 0.0
@@ -187,8 +211,9 @@ def _last_arrival(h: Hypothesis) -> int | None:
     return None
 
 
-def departure_choices(base: CommittedMap, h: Hypothesis, o: VisitObservation,
-                      config: IdentifyConfig) -> list[tuple[int | None, float]]:
+def departure_choices(
+    base: CommittedMap, h: Hypothesis, o: VisitObservation, config: IdentifyConfig
+) -> list[tuple[int | None, float]]:
     """Exits the robot may have left by, with log priors (0 for the most likely).
 
     With an IMU: every exit within ``departure_tolerance_deg`` of the travel heading on
@@ -215,8 +240,13 @@ def departure_choices(base: CommittedMap, h: Hypothesis, o: VisitObservation,
     return [(k, math.log(0.5) if k == favourite else math.log(0.5 / (n - 1))) for k in range(n)]
 
 
-def context(base: CommittedMap, h: Hypothesis, o: VisitObservation, departure_choice: int | None = None,
-            departure_log_prior: float = 0.0) -> Context:
+def context(
+    base: CommittedMap,
+    h: Hypothesis,
+    o: VisitObservation,
+    departure_choice: int | None = None,
+    departure_log_prior: float = 0.0,
+) -> Context:
     """What the candidates of one hypothesis share: departure exit, predicted pose.
 
     ``departure_choice`` is the exit left by (the search branches over the exits the travel
@@ -252,21 +282,51 @@ def context(base: CommittedMap, h: Hypothesis, o: VisitObservation, departure_ch
         entry_heading = 180.0  # the visit's own frame: the body faces 0°
     exits = tuple(wrap360(e + c) for e in o.exits_deg) if o.has_imu else tuple(o.exits_deg)
     paths = {predicted[0]: 0.0} if predicted is not None else {}
-    return Context(a=a, drift_deg=c, departure=departure, departure_prior=departure_log_prior,
-                   missing_departure=missing_departure, mapped=mapped, predicted=predicted,
-                   displacement=disp, px=px, py=py, entry_heading=entry_heading, exits=exits, paths=paths)
+    return Context(
+        a=a,
+        drift_deg=c,
+        departure=departure,
+        departure_prior=departure_log_prior,
+        missing_departure=missing_departure,
+        mapped=mapped,
+        predicted=predicted,
+        displacement=disp,
+        px=px,
+        py=py,
+        entry_heading=entry_heading,
+        exits=exits,
+        paths=paths,
+    )
 
 
 def first_context(o: VisitObservation) -> Context:
     """The context of the mission's first visit: nothing left, nothing predicted."""
     entry = 180.0 if o.heading_deg is None else o.heading_deg + 180.0
-    return Context(a=None, drift_deg=0.0, departure=None, departure_prior=0.0, missing_departure=None,
-                   mapped=NO_PIPE, predicted=None, displacement=None, px=0.0, py=0.0,
-                   entry_heading=entry, exits=tuple(o.exits_deg), paths={})
+    return Context(
+        a=None,
+        drift_deg=0.0,
+        departure=None,
+        departure_prior=0.0,
+        missing_departure=None,
+        mapped=NO_PIPE,
+        predicted=None,
+        displacement=None,
+        px=0.0,
+        py=0.0,
+        entry_heading=entry,
+        exits=tuple(o.exits_deg),
+        paths={},
+    )
 
 
-def position_llr(base: CommittedMap, h: Hypothesis, o: VisitObservation, ctx: Context, node: NodeState,
-                 config: IdentifyConfig) -> tuple[float, float]:
+def position_llr(
+    base: CommittedMap,
+    h: Hypothesis,
+    o: VisitObservation,
+    ctx: Context,
+    node: NodeState,
+    config: IdentifyConfig,
+) -> tuple[float, float]:
     """(llr, distance) of the dead-reckoned position against the node's; (0, nan) if unknown."""
     if math.isnan(ctx.px) or not node.has_position:
         return 0.0, math.nan

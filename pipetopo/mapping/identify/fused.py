@@ -31,16 +31,16 @@ from pipetopo.mapping.observe import VisitObservation
 __all__ = ["FUSED", "Fused"]
 
 
-def _near_ids(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Context,
-              ids: dict[int, float]) -> None:
+def _near_ids(
+    view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Context, ids: dict[int, float]
+) -> None:
     """Known nodes within ``search_radius_m`` of the dead-reckoned position, nearest first."""
     config = view.config
     n_exits = len(o.exits_deg)
     near = view.base.near(ctx.px, ctx.py, config.search_radius_m)
     radius = config.search_radius_m
     # Overlay nodes (a loop correction may have moved many): only those in the search box.
-    near.extend(k for k, v in h.nodes.items()
-                if abs(v.x - ctx.px) <= radius and abs(v.y - ctx.py) <= radius)
+    near.extend(k for k, v in h.nodes.items() if abs(v.x - ctx.px) <= radius and abs(v.y - ctx.py) <= radius)
     ranked = []
     for node_id in set(near):
         if node_id in ids or node_id == h.node:
@@ -59,8 +59,9 @@ def _near_ids(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Context
         ids[node_id] = distance
 
 
-def _signature_ids(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Context,
-                   ids: dict[int, float]) -> None:
+def _signature_ids(
+    view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Context, ids: dict[int, float]
+) -> None:
     """Without a dead-reckoned position: known nodes whose exit count fits (+-1)."""
     n_exits = len(o.exits_deg)
     # The exit-pattern signature is the only pruning, so the cost grows with the map here.
@@ -77,8 +78,7 @@ def _signature_ids(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Co
         ids.pop(h.node, None)  # the node just left is not a loop closure (as above)
 
 
-def candidates_for(view: SearchView, h: Hypothesis, o: VisitObservation,
-                   ctx: Context) -> Explanations:
+def candidates_for(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Context) -> Explanations:
     """A new node, the predicted node and the nearby (or pattern-matching) known nodes, scored."""
     config = view.config
     ids: dict[int, float] = {}
@@ -90,8 +90,18 @@ def candidates_for(view: SearchView, h: Hypothesis, o: VisitObservation,
         _signature_ids(view, h, o, ctx, ids)
     if ctx.mapped == NO_PIPE and ids:
         assert ctx.a is not None
-        ctx = replace(ctx, paths=map_paths(view.base, h, ctx.a.id, set(ids), config.path_search_m,
-                                           config.path_search_unknown_length_m, config.position_sigma_per_m))
+        ctx = replace(
+            ctx,
+            paths=map_paths(
+                view.base,
+                h,
+                ctx.a.id,
+                set(ids),
+                config.path_search_m,
+                config.path_search_unknown_length_m,
+                config.position_sigma_per_m,
+            ),
+        )
     found = [score_new(ctx, o, config)]
     for node_id in sorted(ids):
         found.append(score_known(view, h, o, ctx, node_of(view.base, h, node_id), 0.0))
@@ -113,7 +123,7 @@ class Fused:
         return max(config.commit_depth, config.defer_depth)
 
     def references(self, node: NodeState, config: IdentifyConfig) -> tuple[int, ...]:
-        return node.visits[-config.appearance_references:]
+        return node.visits[-config.appearance_references :]
 
     def candidates(self, view: SearchView, h: Hypothesis, o: VisitObservation) -> Explanations:
         config = view.config

@@ -74,8 +74,14 @@ def _sigma(edge: EdgeState, config: IdentifyConfig) -> float:
     return sigma / math.sqrt(max(edge.displacement_count, 1))
 
 
-def _region(base: CommittedMap, nodes: dict[int, NodeState], edges: dict[int, EdgeState],
-            closing: EdgeState, limit: int, reach_m: float) -> tuple[list[int], set[int]]:
+def _region(
+    base: CommittedMap,
+    nodes: dict[int, NodeState],
+    edges: dict[int, EdgeState],
+    closing: EdgeState,
+    limit: int,
+    reach_m: float,
+) -> tuple[list[int], set[int]]:
     """The nodes nearest the closing pipe's ends by map path (at most ``limit``, within
     ``reach_m``), and their pipes.
 
@@ -103,9 +109,15 @@ def _region(base: CommittedMap, nodes: dict[int, NodeState], edges: dict[int, Ed
     return order, pipes
 
 
-def correct_loop(base: CommittedMap, h: Hypothesis, nodes: dict[int, NodeState],
-                 edges: dict[int, EdgeState], closing: EdgeState, loop_m: float,
-                 config: IdentifyConfig) -> Correction:
+def correct_loop(
+    base: CommittedMap,
+    h: Hypothesis,
+    nodes: dict[int, NodeState],
+    edges: dict[int, EdgeState],
+    closing: EdgeState,
+    loop_m: float,
+    config: IdentifyConfig,
+) -> Correction:
     """Positions re-solved after ``closing`` (a pipe between two placed nodes) joined the map.
 
     Parameters
@@ -161,8 +173,9 @@ def correct_loop(base: CommittedMap, h: Hypothesis, nodes: dict[int, NodeState],
     src = np.array([si for _, si, _ in constraints], dtype=np.int64)
     tgt = np.array([ti for _, _, ti in constraints], dtype=np.int64)
     w = np.array([1.0 / _sigma(e, config) ** 2 for e, _, _ in constraints])
-    d = np.array([(e.dx_sum / e.displacement_count, e.dy_sum / e.displacement_count)
-                  for e, _, _ in constraints]).reshape(m, 2)
+    d = np.array(
+        [(e.dx_sum / e.displacement_count, e.dy_sum / e.displacement_count) for e, _, _ in constraints]
+    ).reshape(m, 2)
     # A fixed end's position moves to the right-hand side: b = d + p_source(fixed) - p_target(fixed).
     b = d.copy()
     for k, (edge, si, ti) in enumerate(constraints):
@@ -198,8 +211,10 @@ def correct_loop(base: CommittedMap, h: Hypothesis, nodes: dict[int, NodeState],
     for edge, _, _ in constraints:
         s = moved.get(edge.source) or _node(base, nodes, edge.source)
         t = moved.get(edge.target) or _node(base, nodes, edge.target)
-        residual = math.hypot(t.x - s.x - edge.dx_sum / edge.displacement_count,
-                              t.y - s.y - edge.dy_sum / edge.displacement_count)
+        residual = math.hypot(
+            t.x - s.x - edge.dx_sum / edge.displacement_count,
+            t.y - s.y - edge.dy_sum / edge.displacement_count,
+        )
         if (edge.id == closing.id or edge.slack_m > 0.0) and abs(residual - edge.slack_m) > 1e-9:
             slack[edge.id] = replace(edge, slack_m=residual)
     return Correction(moved, slack, largest)

@@ -32,8 +32,14 @@ from pipetopo.mapping.observe import VisitObservation
 __all__ = ["score_known", "score_new"]
 
 
-def _upper_bound(terms: dict[str, float], position: float, ctx: Context, node: NodeState,
-                 config: IdentifyConfig, weight: float = 1.0) -> float:
+def _upper_bound(
+    terms: dict[str, float],
+    position: float,
+    ctx: Context,
+    node: NodeState,
+    config: IdentifyConfig,
+    weight: float = 1.0,
+) -> float:
     """The most a known-node candidate could score, from its prior and position alone.
 
     ``weight`` is the visit's exits weight (:attr:`VisitObservation.weight`): the exit terms
@@ -42,28 +48,45 @@ def _upper_bound(terms: dict[str, float], position: float, ctx: Context, node: N
     per_exit = math.log(config.exit_chance_spread_deg / config.exit_sigma_deg) - LOG_SQRT_2PI
     n_obs, n_node = len(ctx.exits), len(node.exit_cos)
     if weight == 1.0:  # the unweighted sum, in its order: results stay the same to the last bit
-        upper = (terms["prior"] + position + config.appearance_cap + per_exit * (min(n_obs, n_node) + 1)
-                 + config.exit_miss_log_likelihood * abs(n_obs - n_node) * (n_obs > 0))
+        upper = (
+            terms["prior"]
+            + position
+            + config.appearance_cap
+            + per_exit * (min(n_obs, n_node) + 1)
+            + config.exit_miss_log_likelihood * abs(n_obs - n_node) * (n_obs > 0)
+        )
     else:
         # A fit's misses scaled down cost less: the bound keeps the unscaled best match and the
         # scaled misses, so it never falls below what the weighted score could reach.
-        upper = (terms["prior"] + position + config.appearance_cap + per_exit * (min(n_obs, n_node) + 1)
-                 + weight * config.exit_miss_log_likelihood * abs(n_obs - n_node) * (n_obs > 0))
+        upper = (
+            terms["prior"]
+            + position
+            + config.appearance_cap
+            + per_exit * (min(n_obs, n_node) + 1)
+            + weight * config.exit_miss_log_likelihood * abs(n_obs - n_node) * (n_obs > 0)
+        )
     if ctx.mapped != NO_PIPE and (ctx.predicted is None or ctx.predicted[0] != node.id):
         upper += config.violation_log_likelihood
     return upper
 
 
-def _rotation_prior(h: Hypothesis, o: VisitObservation, ctx: Context, node: NodeState,
-                    app_rotation: float | None, config: IdentifyConfig) -> tuple[float | None, float]:
+def _rotation_prior(
+    h: Hypothesis,
+    o: VisitObservation,
+    ctx: Context,
+    node: NodeState,
+    app_rotation: float | None,
+    config: IdentifyConfig,
+) -> tuple[float | None, float]:
     """Expected rotation (deg) of the visit's exits onto the node's, and its standard deviation."""
     if o.has_imu:
         dt = 0.0
         if o.time_s is not None and not math.isnan(node.time_s):
             dt = max(0.0, o.time_s - node.time_s)
         rate_sigma = 1.0 / math.sqrt(h.drift_info)
-        prior_sigma = math.sqrt(config.heading_sigma_deg**2 + (rate_sigma * dt) ** 2
-                                + config.drift_walk_deg_per_sqrt_s**2 * dt)
+        prior_sigma = math.sqrt(
+            config.heading_sigma_deg**2 + (rate_sigma * dt) ** 2 + config.drift_walk_deg_per_sqrt_s**2 * dt
+        )
         return 0.0, prior_sigma
     predicted_end = ctx.predicted
     if predicted_end is not None and predicted_end[0] == node.id and predicted_end[1] != NO_PIPE:
@@ -75,9 +98,16 @@ def _rotation_prior(h: Hypothesis, o: VisitObservation, ctx: Context, node: Node
     return None, 360.0
 
 
-def _structure_mapped(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Context, node: NodeState,
-                      rotation: float, arrival: int | None,
-                      terms: dict[str, float]) -> tuple[float, int | None]:
+def _structure_mapped(
+    view: SearchView,
+    h: Hypothesis,
+    o: VisitObservation,
+    ctx: Context,
+    node: NodeState,
+    rotation: float,
+    arrival: int | None,
+    terms: dict[str, float],
+) -> tuple[float, int | None]:
     """Structure term and arrival exit when the robot left by a mapped pipe (adds ``length``)."""
     config = view.config
     structure = 0.0
@@ -92,8 +122,10 @@ def _structure_mapped(view: SearchView, h: Hypothesis, o: VisitObservation, ctx:
                 # read as one dip). Charge the angle, as a miss, not a contradiction.
                 gap = abs(wrap180(node.exits_deg[predicted[1]] - (ctx.entry_heading + rotation)))
                 sigma = config.exit_match_tolerance_deg / 2.0
-                structure += max(0.5 * config.violation_log_likelihood,
-                                 config.exit_miss_log_likelihood - 0.5 * (gap / sigma) ** 2)
+                structure += max(
+                    0.5 * config.violation_log_likelihood,
+                    config.exit_miss_log_likelihood - 0.5 * (gap / sigma) ** 2,
+                )
             else:
                 structure += config.violation_log_likelihood * 0.5
             arrival = predicted[1]
@@ -104,8 +136,9 @@ def _structure_mapped(view: SearchView, h: Hypothesis, o: VisitObservation, ctx:
     return structure, arrival
 
 
-def _structure_unmapped(view: SearchView, h: Hypothesis, ctx: Context, node: NodeState,
-                        arrival: int | None) -> float:
+def _structure_unmapped(
+    view: SearchView, h: Hypothesis, ctx: Context, node: NodeState, arrival: int | None
+) -> float:
     """Structure term of reaching a known node by an unmapped exit (a loop closure)."""
     config = view.config
     structure = config.loop_closure_log_prior
@@ -123,8 +156,9 @@ def _structure_unmapped(view: SearchView, h: Hypothesis, ctx: Context, node: Nod
     return structure
 
 
-def score_known(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Context, node: NodeState,
-                prior_log: float) -> Candidate:
+def score_known(
+    view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Context, node: NodeState, prior_log: float
+) -> Candidate:
     """Visit ``o`` explained as a revisit of ``node`` under hypothesis ``h``.
 
     A branch and bound comes first: a candidate that could not come within
@@ -142,7 +176,8 @@ def score_known(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Conte
     prior, prior_sigma = _rotation_prior(h, o, ctx, node, app_rotation, config)
     if ctx.exits:
         rotation, pairs, exits_llr, rotation_llr = align_exits(
-            ctx.exits, node.exits_deg, prior, prior_sigma, config)
+            ctx.exits, node.exits_deg, prior, prior_sigma, config
+        )
     else:
         # No exit found at all (the geometry failed: the robot came in by one): no evidence.
         rotation, pairs, exits_llr, rotation_llr = prior or 0.0, [], 0.0, 0.0

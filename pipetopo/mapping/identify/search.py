@@ -69,8 +69,13 @@ def _trimmed(overlay: dict[int, Any], ids: Sequence[int], committed: dict[int, A
 class Search:
     """One identification pass over a mission's visits (implements ``SearchView``)."""
 
-    def __init__(self, observations: Sequence[VisitObservation], appearance: Appearance,
-                 config: IdentifyConfig, method: Method | None = None):
+    def __init__(
+        self,
+        observations: Sequence[VisitObservation],
+        appearance: Appearance,
+        config: IdentifyConfig,
+        method: Method | None = None,
+    ):
         self.obs = list(observations)
         self.appearance = appearance
         self.config = config
@@ -88,8 +93,9 @@ class Search:
                 return step.decision.rotation_deg
         return self.committed[j].rotation_deg
 
-    def similarity(self, i: int, node: NodeState,
-                   h: Hypothesis | None = None) -> tuple[float | None, float | None]:
+    def similarity(
+        self, i: int, node: NodeState, h: Hypothesis | None = None
+    ) -> tuple[float | None, float | None]:
         """Best appearance score of visit ``i`` against the node's reference visits, and its rotation.
 
         The rotation (deg) takes visit ``i``'s raw headings into the map frame (when ``h`` is
@@ -123,8 +129,15 @@ class Search:
         node_ids = [node.id for node in step.nodes]
         edge_ids = [edge.id for edge in step.edges]
         # What the committed map now holds leaves the overlays.
-        return [replace(h, pending=h.pending[1:], nodes=_trimmed(h.nodes, node_ids, self.base.nodes),
-                        edges=_trimmed(h.edges, edge_ids, self.base.edges)) for h in kept]
+        return [
+            replace(
+                h,
+                pending=h.pending[1:],
+                nodes=_trimmed(h.nodes, node_ids, self.base.nodes),
+                edges=_trimmed(h.edges, edge_ids, self.base.edges),
+            )
+            for h in kept
+        ]
 
     def deferred(self, hypotheses: list[Hypothesis]) -> bool:
         """Whether the oldest pending decision stays open: a rival that decides it otherwise
@@ -140,8 +153,11 @@ class Search:
         first = best.pending[0].decision
         for h in hypotheses[1:]:
             other = h.pending[0].decision
-            if ((other.node, other.decision, other.edge) != (first.node, first.decision, first.edge)
-                    and h.score >= best.score - self.config.defer_log_likelihood):
+            if (other.node, other.decision, other.edge) != (
+                first.node,
+                first.decision,
+                first.edge,
+            ) and h.score >= best.score - self.config.defer_log_likelihood:
                 return True
         return False
 
@@ -151,9 +167,15 @@ class Search:
         for hi, h in enumerate(hypotheses):
             pairs = self.method.candidates(self, h, o)
             pairs.sort(key=lambda p: -p[1].log_likelihood)
-            summary = [{"node": c.node, "departure_exit": x.departure,
-                        "log_likelihood": c.log_likelihood, "terms": dict(c.terms)}
-                       for x, c in pairs[:4]]
+            summary = [
+                {
+                    "node": c.node,
+                    "departure_exit": x.departure,
+                    "log_likelihood": c.log_likelihood,
+                    "terms": dict(c.terms),
+                }
+                for x, c in pairs[:4]
+            ]
             for ci, (ctx, cand) in enumerate(pairs):
                 expansions.append((-(h.score + cand.log_likelihood), hi, ci, cand, ctx, summary))
         expansions.sort(key=lambda e: (e[0], e[1], e[2]))
@@ -161,8 +183,9 @@ class Search:
 
     def _start(self) -> Hypothesis:
         config = self.config
-        start = Hypothesis(0.0, (), {}, {}, 0, 0, -1, 0.0, 0.0, 0.0, 0.0,
-                           1.0 / config.drift_rate_deg_per_s**2, math.nan)
+        start = Hypothesis(
+            0.0, (), {}, {}, 0, 0, -1, 0.0, 0.0, 0.0, 0.0, 1.0 / config.drift_rate_deg_per_s**2, math.nan
+        )
         first = score_new(first_context(self.obs[0]), self.obs[0], config)
         return apply(self.base, start, self.obs[0], None, first, [], config)
 
@@ -185,9 +208,10 @@ class Search:
             # A hypothesis far behind the best keeps its loop uncorrected: it rarely recovers,
             # and corrections are most of the search's cost.
             near = best_score - config.posegraph_log_likelihood
-            hypotheses = [apply(self.base, hypotheses[hi], o, ctx, cand, summary, config,
-                                correct and -negative >= near)
-                          for negative, hi, _, cand, ctx, summary in chosen]
+            hypotheses = [
+                apply(self.base, hypotheses[hi], o, ctx, cand, summary, config, correct and -negative >= near)
+                for negative, hi, _, cand, ctx, summary in chosen
+            ]
             self.hypotheses_max = max(self.hypotheses_max, len(hypotheses))
             while len(hypotheses[0].pending) > depth and not self.deferred(hypotheses):
                 hypotheses = self.commit_oldest(hypotheses)
@@ -196,5 +220,12 @@ class Search:
         best = hypotheses[0]
         nodes = tuple(self.base.nodes[k] for k in sorted(self.base.nodes))
         edges = tuple(self.base.edges[k] for k in sorted(self.base.edges))
-        return Identification(self.method.name, tuple(self.committed), nodes, edges, best.score,
-                              self.hypotheses_max, tuple(self.warnings))
+        return Identification(
+            self.method.name,
+            tuple(self.committed),
+            nodes,
+            edges,
+            best.score,
+            self.hypotheses_max,
+            tuple(self.warnings),
+        )

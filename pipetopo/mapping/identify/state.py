@@ -21,9 +21,22 @@ from pipetopo.angles import wrap360
 from pipetopo.config import IdentifyConfig
 
 __all__ = [
-    "NO_PIPE", "Candidate", "CommittedMap", "Context", "EdgeState", "Explanations", "Hypothesis",
-    "Identification", "NodeState", "SearchView", "Step", "VisitDecision", "edge_of", "map_paths",
-    "node_of", "same",
+    "NO_PIPE",
+    "Candidate",
+    "CommittedMap",
+    "Context",
+    "EdgeState",
+    "Explanations",
+    "Hypothesis",
+    "Identification",
+    "NodeState",
+    "SearchView",
+    "Step",
+    "VisitDecision",
+    "edge_of",
+    "map_paths",
+    "node_of",
+    "same",
 ]
 
 NO_PIPE = -1
@@ -185,12 +198,12 @@ class CommittedMap:
 class Candidate:
     """One way to explain a visit, with its score terms."""
 
-    node: int | None                 # None: a new node
-    rotation_deg: float              # added to the drift-corrected headings of the visit
+    node: int | None  # None: a new node
+    rotation_deg: float  # added to the drift-corrected headings of the visit
     log_likelihood: float
     terms: dict[str, float]
-    pairs: tuple[tuple[int, int], ...]   # (observed exit, node exit) matched
-    arrival_exit: int | None         # node exit the robot arrived by (index in node's exits)
+    pairs: tuple[tuple[int, int], ...]  # (observed exit, node exit) matched
+    arrival_exit: int | None  # node exit the robot arrived by (index in node's exits)
     similarity: float | None
 
 
@@ -322,13 +335,13 @@ class Hypothesis:
     edges: dict[int, EdgeState]
     next_node: int
     next_edge: int
-    node: int                        # current node (-1 before the first visit)
+    node: int  # current node (-1 before the first visit)
     x: float
     y: float
-    drift_deg: float                 # heading correction added to raw IMU headings (deg)
-    drift_rate: float                # estimated drift rate, subtracted over time (deg/s)
-    drift_info: float                # information (1 / variance) of the rate estimate (s²/deg²)
-    time_s: float                    # capture time of the current visit (s), NaN when unknown
+    drift_deg: float  # heading correction added to raw IMU headings (deg)
+    drift_rate: float  # estimated drift rate, subtracted over time (deg/s)
+    drift_info: float  # information (1 / variance) of the rate estimate (s²/deg²)
+    time_s: float  # capture time of the current visit (s), NaN when unknown
 
 
 @dataclass(frozen=True)
@@ -374,8 +387,9 @@ class SearchView(Protocol):
     base: CommittedMap
     config: IdentifyConfig
 
-    def similarity(self, i: int, node: NodeState,
-                   h: Hypothesis | None = None) -> tuple[float | None, float | None]:
+    def similarity(
+        self, i: int, node: NodeState, h: Hypothesis | None = None
+    ) -> tuple[float | None, float | None]:
         """Best appearance score of visit ``i`` against the node, and its rotation (deg)."""
         ...
 
@@ -397,8 +411,15 @@ def edge_of(base: CommittedMap, h: Hypothesis, edge_id: int) -> EdgeState:
     return found if found is not None else base.edges[edge_id]
 
 
-def map_paths(base: CommittedMap, h: Hypothesis, start: int, targets: set[int], cutoff_m: float,
-              unknown_length_m: float, sigma_per_m: float) -> dict[int, float]:
+def map_paths(
+    base: CommittedMap,
+    h: Hypothesis,
+    start: int,
+    targets: set[int],
+    cutoff_m: float,
+    unknown_length_m: float,
+    sigma_per_m: float,
+) -> dict[int, float]:
     """Map path lengths (m) from ``start`` to the ``targets`` within ``cutoff_m``.
 
     Dijkstra over the hypothesis's pipes, stopped at the cut-off or when every target is

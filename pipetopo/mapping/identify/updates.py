@@ -37,8 +37,11 @@ def with_exit(node: NodeState, heading_deg: float) -> tuple[NodeState, int]:
     """The node with one more (undetected, so unseen) exit at ``heading_deg``, and its index."""
     radians = math.radians(heading_deg)
     grown = replace(
-        node, exit_cos=(*node.exit_cos, math.cos(radians)), exit_sin=(*node.exit_sin, math.sin(radians)),
-        exit_seen=(*node.exit_seen, 0), exit_pipe=(*node.exit_pipe, NO_PIPE),
+        node,
+        exit_cos=(*node.exit_cos, math.cos(radians)),
+        exit_sin=(*node.exit_sin, math.sin(radians)),
+        exit_seen=(*node.exit_seen, 0),
+        exit_pipe=(*node.exit_pipe, NO_PIPE),
     )
     return grown, len(node.exit_cos)
 
@@ -55,21 +58,43 @@ class _Visited:
     drift_info: float
 
 
-def _new_node(node_id: int, exits: tuple[float, ...], px: float, py: float, odometry: float,
-              time_s: float, index: int, h: Hypothesis) -> _Visited:
+def _new_node(
+    node_id: int,
+    exits: tuple[float, ...],
+    px: float,
+    py: float,
+    odometry: float,
+    time_s: float,
+    index: int,
+    h: Hypothesis,
+) -> _Visited:
     node = NodeState(
         id=node_id,
         exit_cos=tuple(math.cos(math.radians(e)) for e in exits),
         exit_sin=tuple(math.sin(math.radians(e)) for e in exits),
-        exit_seen=tuple(1 for _ in exits), exit_pipe=tuple(NO_PIPE for _ in exits),
-        x=px, y=py, odometry_m=odometry, time_s=time_s, visits=(index,),
+        exit_seen=tuple(1 for _ in exits),
+        exit_pipe=tuple(NO_PIPE for _ in exits),
+        x=px,
+        y=py,
+        odometry_m=odometry,
+        time_s=time_s,
+        visits=(index,),
     )
     return _Visited(node, px, py, tuple(range(len(exits))), h.drift_rate, h.drift_info)
 
 
-def _revisit(old: NodeState, cand: Candidate, exits: tuple[float, ...], px: float, py: float,
-             odometry: float, time_s: float, o: VisitObservation, h: Hypothesis,
-             config: IdentifyConfig) -> _Visited:
+def _revisit(
+    old: NodeState,
+    cand: Candidate,
+    exits: tuple[float, ...],
+    px: float,
+    py: float,
+    odometry: float,
+    time_s: float,
+    o: VisitObservation,
+    h: Hypothesis,
+    config: IdentifyConfig,
+) -> _Visited:
     """A known node with this visit's exits merged in, and the drift rate updated."""
     drift_rate, drift_info = h.drift_rate, h.drift_info
     cos_l, sin_l = list(old.exit_cos), list(old.exit_sin)
@@ -98,17 +123,26 @@ def _revisit(old: NodeState, cand: Candidate, exits: tuple[float, ...], px: floa
             weight = dt**2 / (config.heading_sigma_deg**2 + config.drift_walk_deg_per_sqrt_s**2 * dt)
             drift_info += weight
             drift_rate += weight * (-cand.rotation_deg / dt) / drift_info
-    node = replace(old, exit_cos=tuple(cos_l), exit_sin=tuple(sin_l), exit_seen=tuple(seen),
-                   exit_pipe=tuple(pipes), odometry_m=odometry, time_s=time_s,
-                   visits=(*old.visits, o.index))
+    node = replace(
+        old,
+        exit_cos=tuple(cos_l),
+        exit_sin=tuple(sin_l),
+        exit_seen=tuple(seen),
+        exit_pipe=tuple(pipes),
+        odometry_m=odometry,
+        time_s=time_s,
+        visits=(*old.visits, o.index),
+    )
     return _Visited(node, x, y, tuple(assigned[i] for i in range(len(exits))), drift_rate, drift_info)
 
 
-def _traverse(edge: EdgeState, a: NodeState, departure: int | None, dist: float | None,
-              disp: tuple[float, float] | None) -> EdgeState:
+def _traverse(
+    edge: EdgeState, a: NodeState, departure: int | None, dist: float | None, disp: tuple[float, float] | None
+) -> EdgeState:
     """A mapped pipe driven once more: its length and displacement sums updated."""
     forward = edge.source == a.id and (
-        edge.source_exit == departure or departure is None or edge.target != a.id)
+        edge.source_exit == departure or departure is None or edge.target != a.id
+    )
     sign = 1.0 if forward else -1.0
     return replace(
         edge,
@@ -128,9 +162,18 @@ def _tied(node: NodeState, exit_index: int, edge_id: int) -> NodeState:
     return replace(node, exit_pipe=tuple(pipes))
 
 
-def _new_pipe(edge_id: int, a: NodeState, node: NodeState, departure: int | None, arrival: int | None,
-              o: VisitObservation, ctx: Context, cand: Candidate, base_rotation: float,
-              disp: tuple[float, float] | None) -> tuple[EdgeState, NodeState, NodeState]:
+def _new_pipe(
+    edge_id: int,
+    a: NodeState,
+    node: NodeState,
+    departure: int | None,
+    arrival: int | None,
+    o: VisitObservation,
+    ctx: Context,
+    cand: Candidate,
+    base_rotation: float,
+    disp: tuple[float, float] | None,
+) -> tuple[EdgeState, NodeState, NodeState]:
     """A pipe first driven, tied to the free exits at its ends: (pipe, node left, node reached)."""
     source_free = departure is not None and a.exit_pipe[departure] == NO_PIPE
     target_free = arrival is not None and node.exit_pipe[arrival] == NO_PIPE
@@ -145,11 +188,20 @@ def _new_pipe(edge_id: int, a: NodeState, node: NodeState, departure: int | None
     arrive = math.nan if o.arrive_heading_deg is None else o.arrive_heading_deg + base_rotation
     dist = o.distance_m
     edge = EdgeState(
-        id=edge_id, source=a.id, target=node.id, source_exit=source_exit,
-        target_exit=target_exit, length_sum=dist or 0.0, length_count=int(dist is not None),
-        dx_sum=disp[0] if disp else 0.0, dy_sum=disp[1] if disp else 0.0,
-        displacement_count=int(disp is not None), leave_heading_deg=leave,
-        arrive_heading_deg=arrive, traversals=1, slack_m=slack,
+        id=edge_id,
+        source=a.id,
+        target=node.id,
+        source_exit=source_exit,
+        target_exit=target_exit,
+        length_sum=dist or 0.0,
+        length_count=int(dist is not None),
+        dx_sum=disp[0] if disp else 0.0,
+        dy_sum=disp[1] if disp else 0.0,
+        displacement_count=int(disp is not None),
+        leave_heading_deg=leave,
+        arrive_heading_deg=arrive,
+        traversals=1,
+        slack_m=slack,
     )
     if source_exit != NO_PIPE:
         a = _tied(a, source_exit, edge.id)
@@ -171,17 +223,27 @@ class _Drive:
     edge: EdgeState
     departure: int | None
     arrival: int | None
-    created: bool      # the pipe is new (takes the next edge id)
+    created: bool  # the pipe is new (takes the next edge id)
 
 
-def _drive(base: CommittedMap, h: Hypothesis, o: VisitObservation, ctx: Context, cand: Candidate,
-           node: NodeState, next_edge: int, base_rotation: float, config: IdentifyConfig) -> _Drive:
+def _drive(
+    base: CommittedMap,
+    h: Hypothesis,
+    o: VisitObservation,
+    ctx: Context,
+    cand: Candidate,
+    node: NodeState,
+    next_edge: int,
+    base_rotation: float,
+    config: IdentifyConfig,
+) -> _Drive:
     """The pipe driven from the node left to ``node``: an existing one traversed, or a new one."""
     departure = ctx.departure
     arrival = cand.arrival_exit
     if arrival is None:
-        arrival = nearest_exit(node.exits_deg, ctx.entry_heading + cand.rotation_deg,
-                               config.exit_match_tolerance_deg)
+        arrival = nearest_exit(
+            node.exits_deg, ctx.entry_heading + cand.rotation_deg, config.exit_match_tolerance_deg
+        )
         if arrival is None:
             # The pipe the robot arrived by was not detected: it is an exit all the same.
             node, arrival = with_exit(node, ctx.entry_heading + cand.rotation_deg)
@@ -207,9 +269,16 @@ def _drive(base: CommittedMap, h: Hypothesis, o: VisitObservation, ctx: Context,
     return _Drive(a, node, edge, departure, arrival, True)
 
 
-def apply(base: CommittedMap, h: Hypothesis, o: VisitObservation, ctx: Context | None, cand: Candidate,
-          alternatives: list[dict[str, Any]], config: IdentifyConfig,
-          correct_loops: bool = False) -> Hypothesis:
+def apply(
+    base: CommittedMap,
+    h: Hypothesis,
+    o: VisitObservation,
+    ctx: Context | None,
+    cand: Candidate,
+    alternatives: list[dict[str, Any]],
+    config: IdentifyConfig,
+    correct_loops: bool = False,
+) -> Hypothesis:
     """The hypothesis after visit ``o`` is explained by ``cand`` (``ctx`` None: the first visit).
 
     ``alternatives`` are the best other candidates, kept in the decision's evidence;
@@ -255,20 +324,41 @@ def apply(base: CommittedMap, h: Hypothesis, o: VisitObservation, ctx: Context |
                 target[0][record.id] = target[1][record.id] = record
         node = nodes[node.id]
         x, y = (node.x, node.y) if node.has_position else (x, y)
-    heading = o.heading_deg + rotation_total if o.heading_deg is not None else (
-        rotation_total if ctx is not None else 0.0)
+    heading = (
+        o.heading_deg + rotation_total
+        if o.heading_deg is not None
+        else (rotation_total if ctx is not None else 0.0)
+    )
     decision = VisitDecision(
-        visit=o.visit, index=o.index, node=node.id, decision="new" if cand.node is None else "known",
-        similarity=cand.similarity, rotation_deg=rotation_total, drift_deg=drift,
+        visit=o.visit,
+        index=o.index,
+        node=node.id,
+        decision="new" if cand.node is None else "known",
+        similarity=cand.similarity,
+        rotation_deg=rotation_total,
+        drift_deg=drift,
         heading_deg=heading if (o.heading_deg is not None) else None,
-        exits_deg=exits, departure_exit=departure, arrival_exit=arrival, exit_of=visited.exit_of,
+        exits_deg=exits,
+        departure_exit=departure,
+        arrival_exit=arrival,
+        exit_of=visited.exit_of,
         edge=edge_id,
         log_likelihood=cand.log_likelihood,
         evidence={"terms": dict(cand.terms), "alternatives": alternatives},
     )
     step = Step(decision, tuple(changed_nodes.values()), tuple(changed_edges.values()))
     return Hypothesis(
-        score=h.score + cand.log_likelihood, pending=(*h.pending, step), nodes=nodes, edges=edges,
-        next_node=next_node, next_edge=next_edge, node=node.id, x=x, y=y, drift_deg=drift,
-        drift_rate=visited.drift_rate, drift_info=visited.drift_info, time_s=time_s,
+        score=h.score + cand.log_likelihood,
+        pending=(*h.pending, step),
+        nodes=nodes,
+        edges=edges,
+        next_node=next_node,
+        next_edge=next_edge,
+        node=node.id,
+        x=x,
+        y=y,
+        drift_deg=drift,
+        drift_rate=visited.drift_rate,
+        drift_info=visited.drift_info,
+        time_s=time_s,
     )

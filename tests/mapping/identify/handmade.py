@@ -15,9 +15,13 @@ def heading(a: Point, b: Point) -> float:
     return math.degrees(math.atan2(b[1] - a[1], b[0] - a[0])) % 360.0
 
 
-def observe(positions: Mapping[str, Point], pipes: Sequence[tuple[str, str]], route: Sequence[str],
-            bias: Mapping[int, Point] | None = None,
-            stubs: Mapping[str, Sequence[float]] | None = None) -> list[VisitObservation]:
+def observe(
+    positions: Mapping[str, Point],
+    pipes: Sequence[tuple[str, str]],
+    route: Sequence[str],
+    bias: Mapping[int, Point] | None = None,
+    stubs: Mapping[str, Sequence[float]] | None = None,
+) -> list[VisitObservation]:
     """The observations of ``route`` over straight pipes, exits and headings exact.
 
     ``bias`` adds a dead-reckoning error (m) to the drive that reaches visit ``i``; ``stubs``
@@ -35,8 +39,9 @@ def observe(positions: Mapping[str, Point], pipes: Sequence[tuple[str, str]], ro
     for i, node in enumerate(route):
         found = tuple(sorted(exits[node]))
         if i == 0:
-            observations.append(VisitObservation("0000", 0, found, heading_deg=0.0, time_s=0.0,
-                                                 odometry_m=0.0))
+            observations.append(
+                VisitObservation("0000", 0, found, heading_deg=0.0, time_s=0.0, odometry_m=0.0)
+            )
             continue
         a, b = positions[route[i - 1]], positions[node]
         if (route[i - 1], node) not in pipes and (node, route[i - 1]) not in pipes:
@@ -46,8 +51,18 @@ def observe(positions: Mapping[str, Point], pipes: Sequence[tuple[str, str]], ro
         t += 25.0 + length / 0.2
         odometry += length
         off = bias.get(i, (0.0, 0.0))
-        observations.append(VisitObservation(
-            f"{i:04d}", i, found, heading_deg=travel, time_s=t, distance_m=length, odometry_m=odometry,
-            displacement_m=(b[0] - a[0] + off[0], b[1] - a[1] + off[1]), leave_heading_deg=travel,
-            arrive_heading_deg=travel))
+        observations.append(
+            VisitObservation(
+                f"{i:04d}",
+                i,
+                found,
+                heading_deg=travel,
+                time_s=t,
+                distance_m=length,
+                odometry_m=odometry,
+                displacement_m=(b[0] - a[0] + off[0], b[1] - a[1] + off[1]),
+                leave_heading_deg=travel,
+                arrive_heading_deg=travel,
+            )
+        )
     return observations

@@ -11,8 +11,16 @@ from pipetopo.mapping.observe import VisitObservation
 
 SIDE_M = 15.0
 # Eight junctions round a 30 m square, each with a dead-end stub pointing outwards.
-RING = [(0.0, 0.0), (15.0, 0.0), (30.0, 0.0), (30.0, 15.0), (30.0, 30.0), (15.0, 30.0), (0.0, 30.0),
-        (0.0, 15.0)]
+RING = [
+    (0.0, 0.0),
+    (15.0, 0.0),
+    (30.0, 0.0),
+    (30.0, 15.0),
+    (30.0, 30.0),
+    (15.0, 30.0),
+    (0.0, 30.0),
+    (0.0, 15.0),
+]
 CENTRE = (15.0, 15.0)
 
 
@@ -28,7 +36,7 @@ def node_exits(k: int) -> tuple[float, ...]:
     here = RING[k]
     neighbours = (RING[(k - 1) % 8], RING[(k + 1) % 8])
     # The stub points away from the square's centre (at a corner, along the diagonal).
-    stub = (heading(CENTRE, here) if here != CENTRE else 0.0)
+    stub = heading(CENTRE, here) if here != CENTRE else 0.0
     return tuple(sorted([*(heading(here, n) for n in neighbours), stub]))
 
 
@@ -38,16 +46,27 @@ def loop_mission(bias_per_leg: tuple[float, float]) -> tuple[list[VisitObservati
     observations = []
     for i, k in enumerate(route):
         if i == 0:
-            observations.append(VisitObservation("0000", 0, node_exits(k), heading_deg=0.0, time_s=0.0,
-                                                 odometry_m=0.0))
+            observations.append(
+                VisitObservation("0000", 0, node_exits(k), heading_deg=0.0, time_s=0.0, odometry_m=0.0)
+            )
             continue
         a, b = RING[route[i - 1]], RING[k]
         travel = heading(a, b)
         displacement = (b[0] - a[0] + bias_per_leg[0], b[1] - a[1] + bias_per_leg[1])
-        observations.append(VisitObservation(
-            f"{i:04d}", i, node_exits(k), heading_deg=travel, time_s=100.0 * i, distance_m=SIDE_M,
-            odometry_m=SIDE_M * i, displacement_m=displacement, leave_heading_deg=travel,
-            arrive_heading_deg=travel))
+        observations.append(
+            VisitObservation(
+                f"{i:04d}",
+                i,
+                node_exits(k),
+                heading_deg=travel,
+                time_s=100.0 * i,
+                distance_m=SIDE_M,
+                odometry_m=SIDE_M * i,
+                displacement_m=displacement,
+                leave_heading_deg=travel,
+                arrive_heading_deg=travel,
+            )
+        )
     return observations, route
 
 

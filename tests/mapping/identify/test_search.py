@@ -13,10 +13,29 @@ from tests.mapping.identify.handmade import observe
 # back down from V into Y2 by its north pipe with 4 m of dead-reckoning error (so Y1, whose
 # north pipe is unexplored too, fits the position better), and leaves by Y2's south pipe into
 # new pipes that lead round to T: only there does the position say which crossing it was.
-POSITIONS = {"S": (-10.0, 0.0), "Y1": (0.0, 0.0), "Y2": (6.0, 0.0), "T": (16.0, 0.0), "U": (16.0, 12.0),
-             "V": (6.0, 12.0), "C1": (6.0, -10.0), "C2": (6.0, -20.0), "C3": (16.0, -20.0)}
-PIPES = [("S", "Y1"), ("Y1", "Y2"), ("Y2", "T"), ("T", "U"), ("U", "V"), ("V", "Y2"), ("Y2", "C1"),
-         ("C1", "C2"), ("C2", "C3"), ("C3", "T")]
+POSITIONS = {
+    "S": (-10.0, 0.0),
+    "Y1": (0.0, 0.0),
+    "Y2": (6.0, 0.0),
+    "T": (16.0, 0.0),
+    "U": (16.0, 12.0),
+    "V": (6.0, 12.0),
+    "C1": (6.0, -10.0),
+    "C2": (6.0, -20.0),
+    "C3": (16.0, -20.0),
+}
+PIPES = [
+    ("S", "Y1"),
+    ("Y1", "Y2"),
+    ("Y2", "T"),
+    ("T", "U"),
+    ("U", "V"),
+    ("V", "Y2"),
+    ("Y2", "C1"),
+    ("C1", "C2"),
+    ("C2", "C3"),
+    ("C3", "T"),
+]
 ROUTE = ["S", "Y1", "Y2", "T", "U", "V", "Y2", "C1", "C2", "C3", "T", "Y2"]
 LOOKALIKE_VISIT = ROUTE.index("V") + 1
 STUBS = {"Y1": (90.0, 270.0), "S": (180.0,), "C1": (0.0,), "C2": (180.0,), "C3": (0.0,)}
