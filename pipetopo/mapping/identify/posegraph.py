@@ -109,6 +109,49 @@ def _region(
     return order, pipes
 
 
+def _least_squares(
+    base: CommittedMap,
+    nodes: dict[int, NodeState],
+    free: list[int],
+    constraints: list[tuple[EdgeState, int, int]],
+    config: IdentifyConfig,
+) -> np.ndarray:
+    """The free nodes' positions (n x 2, m, mission frame) that best fit the pipes' displacements.
+
+    ``constraints`` holds (pipe, source column or -1, target column or -1): -1 is a node held fixed.
+    """
+    n = len(free)
+    m = len(constraints)
+    src = np.array([si for _, si, _ in constraints], dtype=np.int64)
+    tgt = np.array([ti for _, _, ti in constraints], dtype=np.int64)
+    w = np.array([1.0 / _sigma(e, config) ** 2 for e, _, _ in constraints])
+    d = np.array(
+        [(e.dx_sum / e.displacement_count, e.dy_sum / e.displacement_count) for e, _, _ in constraints]
+    ).reshape(m, 2)
+    # A fixed end's position moves to the right-hand side: b = d + p_source(fixed) - p_target(fixed).
+    b = d.copy()
+    for k, (edge, si, ti) in enumerate(constraints):
+        if si < 0:
+            fixed = _node(base, nodes, edge.source)
+            b[k] += (fixed.x, fixed.y)
+        if ti < 0:
+            fixed = _node(base, nodes, edge.target)
+            b[k] -= (fixed.x, fixed.y)
+    # Residual of a pipe: p_target - p_source - d, weighted; J has +1 at the target, -1 at the source.
+    rows = np.concatenate([np.flatnonzero(tgt >= 0), np.flatnonzero(src >= 0)])
+    cols = np.concatenate([tgt[tgt >= 0], src[src >= 0]])
+    signs = np.concatenate([np.ones(int((tgt >= 0).sum())), -np.ones(int((src >= 0).sum()))])
+    jac = coo_matrix((signs, (rows, cols)), shape=(m, n)).tocsr()
+    weighted = jac.T.multiply(w).tocsr()
+    # A faint prior on every node's present position keeps a part no pipe ties down in place.
+    faint = 1e-6 / config.position_sigma_m**2
+    here = np.array([(_node(base, nodes, k).x, _node(base, nodes, k).y) for k in free])
+    normal = (weighted @ jac + identity(n, format="csr") * faint).tocsc()
+    rhs = weighted @ b + faint * here
+    solved = np.asarray(spsolve(normal, rhs)).reshape(n, 2)
+    return solved
+
+
 def correct_loop(
     base: CommittedMap,
     h: Hypothesis,
@@ -168,35 +211,7 @@ def correct_loop(
         constraints = [(e, index.get(e.source, -1), index.get(e.target, -1)) for e, _, _ in constraints]
     if not free:
         return empty
-    n = len(free)
-    m = len(constraints)
-    src = np.array([si for _, si, _ in constraints], dtype=np.int64)
-    tgt = np.array([ti for _, _, ti in constraints], dtype=np.int64)
-    w = np.array([1.0 / _sigma(e, config) ** 2 for e, _, _ in constraints])
-    d = np.array(
-        [(e.dx_sum / e.displacement_count, e.dy_sum / e.displacement_count) for e, _, _ in constraints]
-    ).reshape(m, 2)
-    # A fixed end's position moves to the right-hand side: b = d + p_source(fixed) - p_target(fixed).
-    b = d.copy()
-    for k, (edge, si, ti) in enumerate(constraints):
-        if si < 0:
-            fixed = _node(base, nodes, edge.source)
-            b[k] += (fixed.x, fixed.y)
-        if ti < 0:
-            fixed = _node(base, nodes, edge.target)
-            b[k] -= (fixed.x, fixed.y)
-    # Residual of a pipe: p_target - p_source - d, weighted; J has +1 at the target, -1 at the source.
-    rows = np.concatenate([np.flatnonzero(tgt >= 0), np.flatnonzero(src >= 0)])
-    cols = np.concatenate([tgt[tgt >= 0], src[src >= 0]])
-    signs = np.concatenate([np.ones(int((tgt >= 0).sum())), -np.ones(int((src >= 0).sum()))])
-    jac = coo_matrix((signs, (rows, cols)), shape=(m, n)).tocsr()
-    weighted = jac.T.multiply(w).tocsr()
-    # A faint prior on every node's present position keeps a part no pipe ties down in place.
-    faint = 1e-6 / config.position_sigma_m**2
-    here = np.array([(_node(base, nodes, k).x, _node(base, nodes, k).y) for k in free])
-    normal = (weighted @ jac + identity(n, format="csr") * faint).tocsc()
-    rhs = weighted @ b + faint * here
-    solved = np.asarray(spsolve(normal, rhs)).reshape(n, 2)
+    solved = _least_squares(base, nodes, free, constraints, config)
     if not np.all(np.isfinite(solved)):
         return empty
     moved: dict[int, NodeState] = {}
