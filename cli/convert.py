@@ -7,9 +7,7 @@ from pathlib import Path
 import click
 from pipetopo.cli.common import build_config, config_options, print_json, progress, show_warnings
 
-from pipetopo.mission import load_mission
-from pipetopo.mission.convert import TARGETS, convert
-from pipetopo.mission.mcap_write import CHUNK_BYTES, WriteOptions
+from pipetopo.mission.targets import CHUNK_BYTES, TARGETS
 
 
 @click.command("convert")
@@ -72,6 +70,10 @@ def convert_command(
       pipetopo convert sample_missions/tree6 out/tree6-bag --to rosbag2
       pipetopo convert out/tree6-bag out/tree6.mcap --to mcap --compression none
     """
+    from pipetopo.mission import load_mission
+    from pipetopo.mission.convert import convert
+    from pipetopo.mission.mcap_write import WriteOptions
+
     config = build_config(config_files, overrides)
     loaded = load_mission(mission, config.mission)
     done = convert(

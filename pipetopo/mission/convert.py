@@ -28,8 +28,8 @@ from pipetopo.mission.bag_source import RawBagImage
 from pipetopo.mission.images import PNG_SIGNATURE
 from pipetopo.mission.model import Mission
 from pipetopo.mission.ros_schemas import RIHS01
+from pipetopo.mission.targets import TARGETS
 
-TARGETS = ("mcap", "rosbag2", "folder")
 Progress = Callable[[Iterable, int, str], Iterable]
 
 

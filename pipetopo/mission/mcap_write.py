@@ -40,9 +40,9 @@ from pipetopo.mission.images import PNG_SIGNATURE
 from pipetopo.mission.logs import heading_deg_at
 from pipetopo.mission.model import Mission
 from pipetopo.mission.ros_schemas import SCHEMAS
+from pipetopo.mission.targets import CHUNK_BYTES
 
 NS = 1_000_000_000
-CHUNK_BYTES = 1024 * 1024
 IDENTITY = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
 FRAME_CAMERA, FRAME_BODY, FRAME_ODOM = "camera", "base_link", "odom"
 
