@@ -31,7 +31,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipetopo.config import StitchConfig
-from pipetopo.geometry.ncc import PairAlignment, parabolic_peak, shift_ncc
+from pipetopo.geometry.ncc import (
+    PairAlignment,
+    PreparedBand,
+    parabolic_peak,
+    prepare_band,
+    shift_ncc_prepared,
+)
 
 # A wide-search step may run this far against the turn (deg): a stall's repeat is at zero.
 BACKWARD_DEG = 2.0
@@ -196,14 +202,19 @@ def plan_burst(
 
 
 def wide_candidates(
-    first: np.ndarray, second: np.ndarray, direction: float, px_per_deg: float, config: StitchConfig
+    first: np.ndarray | PreparedBand,
+    second: np.ndarray | PreparedBand,
+    direction: float,
+    px_per_deg: float,
+    config: StitchConfig,
 ) -> list[PairAlignment]:
     """The best few turns between two band-passed images over every overlap.
 
     Parameters
     ----------
     first, second
-        (h, w) outputs of :func:`pipetopo.geometry.stitch.prepare_for_alignment`.
+        (h, w) outputs of :func:`pipetopo.geometry.stitch.prepare_for_alignment`, or their
+        :func:`pipetopo.geometry.ncc.prepare_band` (the same result, each transformed once).
     direction
         +1 for a counter-clockwise burst, -1 for clockwise: steps run that way (up to
         ``BACKWARD_DEG`` against it, where a stall's repeat lies).
@@ -223,7 +234,11 @@ def wide_candidates(
     if limit <= back + 2:
         return []
     shifts = np.arange(-back, limit + 1) if direction > 0 else np.arange(-limit, back + 1)
-    scores = shift_ncc(first, second, shifts)
+    if not isinstance(first, PreparedBand):
+        first = prepare_band(first)
+    if not isinstance(second, PreparedBand):
+        second = prepare_band(second)
+    scores = shift_ncc_prepared(first, second, shifts)
     inner = np.arange(1, scores.size - 1)
     peaks = inner[
         (scores[inner] > scores[inner - 1])
@@ -402,7 +417,7 @@ def _strong(
 def wide_search(
     pairs: list[PairAlignment],
     nominal: np.ndarray,
-    bands: dict[int, np.ndarray],
+    bands: dict[int, np.ndarray] | dict[int, PreparedBand],
     usable: list[int],
     direction: float,
     px_per_deg: float,
@@ -426,7 +441,8 @@ def wide_search(
     nominal
         (n,) their nominal steps (deg, signed).
     bands
-        Their band-passed alignment images by index, at ``px_per_deg``.
+        Their band-passed alignment images by index, at ``px_per_deg``, or those images'
+        :func:`pipetopo.geometry.ncc.prepare_band`.
     usable
         The images stitched, in capture order.
     direction, config

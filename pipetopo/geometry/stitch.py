@@ -49,7 +49,14 @@ from pipetopo.geometry.cylinder import (
     warp,
     warp_band,
 )
-from pipetopo.geometry.ncc import PairAlignment, parabolic_peak, shift_ncc
+from pipetopo.geometry.ncc import (
+    PairAlignment,
+    PreparedBand,
+    parabolic_peak,
+    prepare_band,
+    shift_ncc,  # noqa: F401  (still stitch.shift_ncc for callers and tests)
+    shift_ncc_prepared,
+)
 from pipetopo.geometry.panorama import Panorama, all_yaws, nominal_steps, panorama_width
 from pipetopo.mission.model import Camera
 
@@ -162,8 +169,8 @@ def _band_pass(band: np.ndarray, px_per_deg: float, config: StitchConfig) -> np.
 
 
 def align_pair(
-    first: np.ndarray,
-    second: np.ndarray,
+    first: np.ndarray | PreparedBand,
+    second: np.ndarray | PreparedBand,
     nominal_deg: float,
     search_deg: float,
     px_per_deg: float,
@@ -174,7 +181,8 @@ def align_pair(
     Parameters
     ----------
     first, second
-        (h, w) outputs of :func:`prepare_for_alignment` for consecutive images.
+        (h, w) outputs of :func:`prepare_for_alignment` for consecutive images, or their
+        :func:`pipetopo.geometry.ncc.prepare_band` (the same result, each band transformed once).
     nominal_deg
         Expected turn from ``first`` to ``second`` (deg, CCW positive).
     search_deg
@@ -192,13 +200,18 @@ def align_pair(
     if high - low < 3:
         return PairAlignment(nominal_deg, 0.0, False)
     shifts = np.arange(low, high + 1)
-    scores = shift_ncc(first, second, shifts)
+    scores = shift_ncc_prepared(_as_prepared(first), _as_prepared(second), shifts)
     best = int(np.argmax(scores))
     peak = float(scores[best])
     if best == 0 or best == shifts.size - 1 or peak < config.min_ncc:
         return PairAlignment(nominal_deg, peak, False)
     offset = parabolic_peak(scores, best)
     return PairAlignment(float((shifts[best] + offset) / px_per_deg), peak, True)
+
+
+def _as_prepared(band: np.ndarray | PreparedBand) -> PreparedBand:
+    """A band's :func:`pipetopo.geometry.ncc.prepare_band` (itself when already prepared)."""
+    return band if isinstance(band, PreparedBand) else prepare_band(band)
 
 
 def close_loop(
@@ -279,7 +292,7 @@ def alignment_bands(
 
 
 def _align_loop(
-    bands: dict[int, np.ndarray],
+    bands: dict[int, PreparedBand],
     usable: list[int],
     nominal: np.ndarray,
     px_per_deg: float,
@@ -323,13 +336,15 @@ def _stitch_cylinder(
     radii = [math.inf]
     if abs(axis_offset_m) > 1e-6:
         radii += [r for r in config.parallax_radii_m if r > 2.0 * abs(axis_offset_m)]
-    best: tuple[tuple[int, float], list[PairAlignment], dict[int, np.ndarray]] | None = None
+    best: tuple[tuple[int, float], list[PairAlignment], dict[int, PreparedBand]] | None = None
     for radius in radii:
-        bands = (
+        raw = (
             inf_bands
             if math.isinf(radius)
             else alignment_bands(images, usable, camera, config, align_scale, axis_offset_m, radius)
         )
+        # Each band serves two pairs (and the wide search): transformed once, the same numbers.
+        bands = {i: prepare_band(raw[i]) for i in usable}
         pairs = _align_loop(bands, usable, nominal, align_scale, search, config)
         unmeasured = sum(not p.measured for p in pairs)
         miss = abs(sum(p.step_deg for p in pairs) - direction * 360.0)
