@@ -158,18 +158,7 @@ def layout_to_dict(layout: Layout) -> dict[str, Any]:
         "format": LAYOUT_FORMAT,
         "name": layout.name,
         "nodes": [{"id": n.id, "x": n.x, "y": n.y, "kind": n.kind} for n in layout.nodes],
-        "pipes": [
-            {
-                "id": p.id,
-                "from": p.source,
-                "to": p.target,
-                "diameter_m": p.diameter_m,
-                "length_m": p.length_m,
-                "heading_from_deg": p.heading_source_deg,
-                "heading_to_deg": p.heading_target_deg,
-            }
-            for p in layout.pipes
-        ],
+        "pipes": [p.record() for p in layout.pipes],
     }
 
 

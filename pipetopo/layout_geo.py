@@ -264,15 +264,7 @@ def layout_to_geojson(layout: Layout) -> dict[str, Any]:
             {
                 "type": "Feature",
                 "geometry": {"type": "LineString", "coordinates": [[a.x, a.y], [b.x, b.y]]},
-                "properties": {
-                    "id": p.id,
-                    "from": p.source,
-                    "to": p.target,
-                    "diameter_m": p.diameter_m,
-                    "length_m": p.length_m,
-                    "heading_from_deg": p.heading_source_deg,
-                    "heading_to_deg": p.heading_target_deg,
-                },
+                "properties": p.record(),
             }
         )
     return {"type": "FeatureCollection", "name": layout.name, "features": features}

@@ -15,6 +15,7 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import networkx as nx
 
@@ -84,6 +85,12 @@ class Pipe:
     length_m: float
     heading_source_deg: float
     heading_target_deg: float
+
+    def record(self) -> dict[str, Any]:
+        """The pipe under the contract's keys (``PIPE_KEYS``, in that order): layout files and GeoJSON."""
+        values = (self.id, self.source, self.target, self.diameter_m, self.length_m)
+        values += (self.heading_source_deg, self.heading_target_deg)
+        return dict(zip(PIPE_KEYS, values, strict=True))
 
     def other_end(self, node_id: str) -> str:
         """The node at the other end from ``node_id``."""

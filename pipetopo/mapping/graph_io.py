@@ -23,7 +23,7 @@ import networkx as nx
 from pipetopo.errors import MapError
 from pipetopo.io.atomic import dumps_json, write_bytes, write_text
 from pipetopo.io.outputs import OutputFolder
-from pipetopo.mapping.build_map import MAP_FORMAT, MapExit, TopoMap
+from pipetopo.mapping.build_map import MAP_FORMAT, MapEdge, MapExit, TopoMap
 
 LIST_NODE_ATTRIBUTES = ("exits_deg", "exit_pipes", "visits", "exits", "uncounted_exits")
 NODE_KEYS = ("id", "kind", "exits_deg", "x", "y", "visits")
@@ -72,6 +72,20 @@ def exit_records(exits: Sequence[MapExit]) -> list[dict[str, Any]]:
     ]
 
 
+def edge_record(e: MapEdge) -> dict[str, Any]:
+    """A pipe of the map under contract section 4's keys (map.json ``edges``, GeoJSON properties)."""
+    return {
+        "id": e.id,
+        "source": e.source,
+        "target": e.target,
+        "label": e.label,
+        "length_m": _round(e.length_m),
+        "heading_source_deg": _round(e.heading_source_deg),
+        "heading_target_deg": _round(e.heading_target_deg),
+        "traversals": e.traversals,
+    }
+
+
 def unexplored_records(topomap: TopoMap) -> list[dict[str, Any]]:
     """map.json ``unexplored_exits``: exits detected confidently but never driven, in node then
     heading order."""
@@ -113,19 +127,7 @@ def map_to_dict(topomap: TopoMap, config: dict[str, Any]) -> dict[str, Any]:
             }
             for n in topomap.nodes
         ],
-        "edges": [
-            {
-                "id": e.id,
-                "source": e.source,
-                "target": e.target,
-                "label": e.label,
-                "length_m": _round(e.length_m),
-                "heading_source_deg": _round(e.heading_source_deg),
-                "heading_target_deg": _round(e.heading_target_deg),
-                "traversals": e.traversals,
-            }
-            for e in topomap.edges
-        ],
+        "edges": [edge_record(e) for e in topomap.edges],
         "visits": [
             {
                 "visit": v.visit,
@@ -231,18 +233,8 @@ def geojson_dict(topomap: TopoMap) -> dict[str, Any]:
                 "type": "Feature",
                 "id": e.id,
                 "geometry": {"type": "LineString", "coordinates": [position[e.source], position[e.target]]},
-                "properties": {
-                    "id": e.id,
-                    "from": e.source,
-                    "to": e.target,
-                    "source": e.source,
-                    "target": e.target,
-                    "label": e.label,
-                    "length_m": _round(e.length_m),
-                    "heading_source_deg": _round(e.heading_source_deg),
-                    "heading_target_deg": _round(e.heading_target_deg),
-                    "traversals": e.traversals,
-                },
+                # from/to as a layout GeoJSON names a pipe's ends, beside the map's source/target.
+                "properties": {"id": e.id, "from": e.source, "to": e.target, **edge_record(e)},
             }
         )
     return {
