@@ -122,15 +122,20 @@ def quantise(image: np.ndarray) -> np.ndarray:
     return (np.clip(np.rint(image * 255.0), 0, 255) / 255.0).astype(np.float32)
 
 
-def panorama_png(panorama: Panorama) -> np.ndarray:
-    """(H, W, 4) uint8 BGRA: the grey panorama, alpha 255 where valid, 0 elsewhere."""
+def _grey_alpha(panorama: Panorama) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W) uint8 grey and alpha (255 where valid, 0 elsewhere) of the panorama's PNG."""
     grey = np.clip(np.rint(panorama.image * 255.0), 0, 255).astype(np.uint8)
-    alpha = np.where(panorama.valid, 255, 0).astype(np.uint8)
+    return grey, np.where(panorama.valid, 255, 0).astype(np.uint8)
+
+
+def panorama_png(panorama: Panorama) -> np.ndarray:
+    """(H, W, 4) uint8 BGRA, as OpenCV decodes the panorama's PNG: grey three times, then alpha."""
+    grey, alpha = _grey_alpha(panorama)
     return np.dstack([grey, grey, grey, alpha])
 
 
 def read_panorama_png(data: bytes) -> tuple[np.ndarray, np.ndarray]:
-    """Image (float32 0..1) and valid mask of a panorama PNG written by :func:`panorama_png`."""
+    """Image (float32 0..1) and valid mask of a panorama PNG (:func:`encode_png`, or OpenCV's BGRA)."""
     decoded = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
     if decoded is None or decoded.ndim != 3 or decoded.shape[2] != 4:
         raise ValueError("not a panorama PNG (grey + alpha)")
@@ -269,10 +274,7 @@ def encode_png(panorama: Panorama) -> bytes:
     :func:`panorama_png`, so :func:`read_panorama_png` reads both.
     """
     height, width = panorama.image.shape
-    raw = np.empty((height, width, 2), dtype=np.uint8)
-    raw[:, :, 0] = np.clip(np.rint(panorama.image * 255.0), 0, 255)
-    raw[:, :, 1] = np.where(panorama.valid, 255, 0)
-    raw = raw.reshape(height, 2 * width)
+    raw = np.dstack(_grey_alpha(panorama)).reshape(height, 2 * width)
     rows = np.empty((height, 1 + 2 * width), dtype=np.uint8)
     rows[:, 0] = 2  # PNG filter type 2, "Up" (uint8 differences wrap modulo 256, as PNG wants)
     rows[0, 1:] = raw[0]
