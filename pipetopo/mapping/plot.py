@@ -240,11 +240,17 @@ def _legend(axes, topomap: TopoMap) -> None:
             [], [], color=UNEXPLORED_COLOUR, linewidth=1.4, linestyle=(0, (2, 1.5)), label="exit (unexplored)"
         ),
     ]
-    columns = max(1, min(len(handles), int(axes.figure.get_figwidth() / 1.15)))  # about 1.1 in each
-    axes.legend(
+    figure = axes.figure
+    columns = max(1, min(len(handles), int(figure.get_figwidth() / 1.15)))  # about 1.1 in each
+    # Under the x label wherever the equal aspect leaves the axes' bottom (a fixed axes fraction
+    # fell on the label of a long, flat map).
+    below = axes.get_tightbbox(figure.canvas.get_renderer()).transformed(figure.transFigure.inverted())
+    centre = axes.get_position().x0 + 0.5 * axes.get_position().width
+    figure.legend(
         handles=handles,
         loc="upper center",
-        bbox_to_anchor=(0.5, -0.07),
+        bbox_to_anchor=(centre, below.y0),
+        bbox_transform=figure.transFigure,
         ncol=columns,
         fontsize=7,
         frameon=False,
