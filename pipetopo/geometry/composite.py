@@ -6,6 +6,7 @@ cylinder warps (:mod:`pipetopo.geometry.cylinder`), headings in degrees (mission
 
 from __future__ import annotations
 
+import functools
 import math
 
 import cv2
@@ -57,11 +58,25 @@ def exposure_gains(
     return _gains(np.array(firsts), np.array(seconds), pairs, count)
 
 
+@functools.lru_cache(maxsize=16)
 def feather_weights(maps: CylinderMaps) -> np.ndarray:
-    """Blend weights: distance to the nearest invalid pixel, so seams fade across overlaps."""
+    """Blend weights: distance to the nearest invalid pixel, so seams fade across overlaps.
+
+    (h, w) float32, read-only; computed once per maps (a camera and scale).
+    """
     padded = np.pad(maps.valid.astype(np.uint8), 1)
     distance = cv2.distanceTransform(padded, cv2.DIST_L2, 3)[1:-1, 1:-1]
-    return distance.astype(np.float32)
+    weights = distance.astype(np.float32)
+    weights.setflags(write=False)
+    return weights
+
+
+@functools.lru_cache(maxsize=16)
+def _valid_weights(maps: CylinderMaps) -> np.ndarray:
+    """Unfeathered blend weights: 1 on valid pixels, 0 elsewhere (read-only float32)."""
+    weights = maps.valid.astype(np.float32)
+    weights.setflags(write=False)
+    return weights
 
 
 def composite(
@@ -76,33 +91,36 @@ def composite(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Place every cylinder image on the panorama at its heading and blend them."""
     height, cyl_width = maps.shape
-    weights = feather_weights(maps) if feather else maps.valid.astype(np.float32)
+    weights = feather_weights(maps) if feather else _valid_weights(maps)
     total = np.zeros((height, width), dtype=np.float32)
     weight_sum = np.zeros((height, width), dtype=np.float32)
     columns = np.arange(cyl_width) if cyl_width > width else None
+    image = np.empty((height, cyl_width), dtype=np.float32)
     for i, cylinder in cylinders.items():
         # Column j of image i lands at x = (heading_left - heading_i) * ppd + j - centre_col.
         start = float(np.mod((heading_left - headings[i]) * px_per_deg - maps.centre_col, width))
         whole = math.floor(start)
         fraction = start - whole
         shift = np.float32([[1.0, 0.0, fraction], [0.0, 1.0, 0.0]])
-        image = cylinder * np.float32(gains[i])
-        weight = weights
+        # (cylinder * gain) * weights, in place: the same float32 products as new arrays.
+        np.multiply(cylinder, np.float32(gains[i]), out=image)
+        np.multiply(image, weights, out=image)
+        placed, weight = image, weights
         if fraction > 1e-6:
-            image = cv2.warpAffine(image * weights, shift, (cyl_width, height), flags=cv2.INTER_LINEAR)
+            placed = cv2.warpAffine(image, shift, (cyl_width, height), flags=cv2.INTER_LINEAR)
             weight = cv2.warpAffine(weights, shift, (cyl_width, height), flags=cv2.INTER_LINEAR)
-        else:
-            image = image * weights
         if columns is None:
-            add_wrapped(total, image, whole % width)
+            add_wrapped(total, placed, whole % width)
             add_wrapped(weight_sum, weight, whole % width)
         else:  # an image wider than the panorama wraps onto itself
             target = np.mod(whole + columns, width)
-            total[:, target] += image
+            total[:, target] += placed
             weight_sum[:, target] += weight
     valid = weight_sum > 1e-3
-    panorama = np.where(valid, total / np.maximum(weight_sum, 1e-6), 0.0).astype(np.float32)
-    return np.clip(panorama, 0.0, 1.0), valid
+    # total / max(weight_sum, 1e-6) where valid, 0 elsewhere, clipped to 0..1 (in place).
+    panorama = np.zeros((height, width), dtype=np.float32)
+    np.divide(total, np.maximum(weight_sum, np.float32(1e-6), out=weight_sum), out=panorama, where=valid)
+    return np.clip(panorama, 0.0, 1.0, out=panorama), valid
 
 
 def add_wrapped(target: np.ndarray, image: np.ndarray, start: int) -> None:

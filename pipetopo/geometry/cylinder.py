@@ -24,9 +24,12 @@ import numpy as np
 from pipetopo.mission.model import Camera
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class CylinderMaps:
     """Precomputed remap tables from a camera image to its cylinder image.
+
+    Compared and hashed by identity (:func:`cylinder_maps` returns one object per camera and
+    scale), so what is derived from the maps can be cached on them.
 
     Attributes
     ----------
@@ -206,9 +209,30 @@ def warp(image: np.ndarray, maps: CylinderMaps) -> np.ndarray:
         The cylinder image; pixels outside ``maps.valid`` are 0.
     """
     source = np.asarray(image, dtype=np.float32)
-    warped = cv2.remap(source, maps.map1, maps.map2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    warped[~maps.valid] = 0.0
+    rows, cols, map1, map2, unseen = _seen_tables(maps)
+    warped = np.zeros(maps.shape, dtype=np.float32)
+    # Only the rectangle round the valid pixels is warped: remap is per output pixel.
+    seen = warped[rows, cols]
+    done = cv2.remap(source, map1, map2, cv2.INTER_LINEAR, dst=seen, borderMode=cv2.BORDER_REPLICATE)
+    if done is not seen:  # OpenCV wrote elsewhere (it should not for a row-strided view)
+        seen[...] = done
+    np.copyto(seen, 0.0, where=unseen)
     return warped
+
+
+@functools.lru_cache(maxsize=16)
+def _seen_tables(maps: CylinderMaps) -> tuple[slice, slice, np.ndarray, np.ndarray, np.ndarray]:
+    """The remap tables cropped to the bounding rectangle of ``maps.valid`` and the invalid
+    pixels inside it: what :func:`warp` needs, once per maps."""
+    rows = np.flatnonzero(maps.valid.any(axis=1))
+    cols = np.flatnonzero(maps.valid.any(axis=0))
+    if rows.size == 0:
+        rows = cols = np.array([0])
+    box = (slice(int(rows[0]), int(rows[-1]) + 1), slice(int(cols[0]), int(cols[-1]) + 1))
+    tables = [np.ascontiguousarray(a[box]) for a in (maps.map1, maps.map2, ~maps.valid)]
+    for table in tables:
+        table.setflags(write=False)
+    return box[0], box[1], tables[0], tables[1], tables[2]
 
 
 @functools.lru_cache(maxsize=64)

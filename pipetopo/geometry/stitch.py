@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -63,7 +64,8 @@ from pipetopo.mission.model import Camera
 
 def _as_float(image: np.ndarray) -> np.ndarray:
     if image.dtype == np.uint8:
-        return image.astype(np.float32) * np.float32(1.0 / 255.0)
+        # One pass; the same float32 products as astype(float32) * float32(1 / 255).
+        return np.multiply(image, np.float32(1.0 / 255.0), dtype=np.float32)
     return np.asarray(image, dtype=np.float32)
 
 
@@ -93,23 +95,23 @@ def image_problem(image: np.ndarray, camera: Camera, config: StitchConfig) -> st
 def _check_inputs(
     images: Sequence[np.ndarray], pans_deg: Sequence[float], camera: Camera, visit: str
 ) -> tuple[list[np.ndarray], np.ndarray]:
-    """Validate the arrays; return float images and pans."""
+    """Validate the arrays; return them (as given, not yet converted to float) and the pans."""
     pans = np.asarray(pans_deg, dtype=np.float64)
     if pans.ndim != 1 or pans.size != len(images):
         raise ValueError(f"pans_deg must have one value per image ({len(images)}), got shape {pans.shape}")
     if not np.all(np.isfinite(pans)):
         raise ValueError("pans_deg must be finite")
-    floats = []
+    arrays = []
     for index, image in enumerate(images):
         array = np.asarray(image)
         if array.shape != (camera.height, camera.width):
             raise ValueError(
                 f"image {index} has shape {array.shape}, the camera is ({camera.height}, {camera.width})"
             )
-        floats.append(_as_float(array))
+        arrays.append(array)
     if len(images) < 2:
         raise StageError(f"visit {visit}: a burst of {len(images)} image(s) cannot cover 360°")
-    return floats, pans
+    return arrays, pans
 
 
 def _check_pattern(pans: np.ndarray, camera: Camera, visit: str, warnings: list[str]) -> float:
@@ -319,30 +321,22 @@ def _stitch_cylinder(
     config: StitchConfig,
     visit: str,
     pan_logged: bool,
-    axis_offset_m: float,
     warnings: list[str],
-    inf_bands: dict[int, np.ndarray],
+    warped: _Warped,
 ) -> Panorama:
-    requested = config.px_per_deg if config.px_per_deg is not None else native_px_per_deg(camera)
-    width, px_per_deg = panorama_width(requested)
+    width, px_per_deg = _panorama_scale(camera, config)
     maps = cylinder_maps(camera, px_per_deg)
     align_scale = _align_scale(camera, config)
     search = config.search_logged_deg if pan_logged else config.search_deg
     count = len(usable)
     nominal = nominal_steps(pans[usable], direction)
     # With the optical centre off the turning axis, near walls shift more than the turn
-    # (parallax); try projection cylinders around the axis at a few wall distances and keep
-    # the one whose steps best close the loop.
-    radii = [math.inf]
-    if abs(axis_offset_m) > 1e-6:
-        radii += [r for r in config.parallax_radii_m if r > 2.0 * abs(axis_offset_m)]
+    # (parallax); projection cylinders around the axis at a few wall distances are tried
+    # (_radii) and the one whose steps best close the loop kept.
+    radii = list(warped.bands)
     best: tuple[tuple[int, float], list[PairAlignment], dict[int, PreparedBand]] | None = None
     for radius in radii:
-        raw = (
-            inf_bands
-            if math.isinf(radius)
-            else alignment_bands(images, usable, camera, config, align_scale, axis_offset_m, radius)
-        )
+        raw = warped.bands[radius]
         # Each band serves two pairs (and the wide search): transformed once, the same numbers.
         bands = {i: prepare_band(raw[i]) for i in usable}
         pairs = _align_loop(bands, usable, nominal, align_scale, search, config)
@@ -396,7 +390,7 @@ def _stitch_cylinder(
     for k in range(1, count):
         yaw[usable[k]] = yaw[usable[k - 1]] + float(closed[k - 1])
     image_yaw = all_yaws(yaw, pans)
-    cylinders = {i: warp(images[i], maps) for i in usable}
+    cylinders = {i: warped.cylinders[i] for i in usable}
     gains = np.ones(len(images))
     if config.exposure_compensation:
         solved = exposure_gains(cylinders, usable, closed, maps)
@@ -486,17 +480,11 @@ def run(
     ValueError
         On arrays of the wrong shape or non-finite pans.
     """
-    floats, given = _check_inputs(images, pans_deg, camera, visit)
+    arrays, given = _check_inputs(images, pans_deg, camera, visit)
     warnings: list[str] = []
-    usable = []
-    for index, image in enumerate(floats):
-        problem = image_problem(image, camera, config)
-        if problem is None:
-            usable.append(index)
-        else:
-            warnings.append(f"image {index} is {problem}; left out")
+    floats, usable, warped = _warp_images(arrays, camera, config, axis_offset_m, warnings)
     # The bands on the infinite cylinder serve the repeat check and the first alignment.
-    bands = alignment_bands(floats, usable, camera, config, _align_scale(camera, config))
+    bands = warped.bands[math.inf]
     plan = burst.plan_burst(given, times_s, pan_logged, bands, usable, config)
     warnings.extend(plan.warnings)
     repeated = {image for image, _ in plan.repeats}
@@ -522,10 +510,68 @@ def run(
         config,
         visit,
         pan_logged,
-        axis_offset_m,
         warnings,
-        bands,
+        warped,
     )
+
+
+@dataclass(frozen=True)
+class _Warped:
+    """What :func:`_warp_images` made of a burst's usable images, by image index.
+
+    ``bands``: per projection radius (m, ``math.inf`` first; :func:`_radii`), the band-passed
+    alignment bands (:func:`alignment_bands`); ``cylinders``: the whole cylinder images at the
+    panorama's scale (:func:`pipetopo.geometry.cylinder.warp`), empty for the thesis method.
+    """
+
+    bands: dict[float, dict[int, np.ndarray]]
+    cylinders: dict[int, np.ndarray]
+
+
+def _warp_images(
+    arrays: list[np.ndarray], camera: Camera, config: StitchConfig, axis_offset_m: float, warnings: list[str]
+) -> tuple[list[np.ndarray], list[int], _Warped]:
+    """Float images, the usable ones (blank and saturated ones left out, said in ``warnings``)
+    and their warps, one image at a time: every warp of an image reads it while it is in the
+    CPU cache (the same numbers as warping all images per cylinder, in about 2/3 of the time
+    at 640x480; docs/speed.md)."""
+    scale = _align_scale(camera, config)
+    cylinder_method = config.method != "thesis"
+    radii = _radii(axis_offset_m, config) if cylinder_method else [math.inf]
+    tables = {r: band_tables(camera, scale, 0.0 if math.isinf(r) else axis_offset_m, r) for r in radii}
+    maps = cylinder_maps(camera, _panorama_scale(camera, config)[1]) if cylinder_method else None
+    floats: list[np.ndarray] = []
+    usable: list[int] = []
+    bands: dict[float, dict[int, np.ndarray]] = {r: {} for r in radii}
+    cylinders: dict[int, np.ndarray] = {}
+    for index, array in enumerate(arrays):
+        image = _as_float(array)
+        floats.append(image)
+        problem = image_problem(image, camera, config)
+        if problem is not None:
+            warnings.append(f"image {index} is {problem}; left out")
+            continue
+        usable.append(index)
+        for radius, table in tables.items():
+            bands[radius][index] = _band_pass(warp_band(image, table), scale, config)
+        if maps is not None:
+            cylinders[index] = warp(image, maps)
+    return floats, usable, _Warped(bands, cylinders)
+
+
+def _radii(axis_offset_m: float, config: StitchConfig) -> list[float]:
+    """Projection radii tried for alignment (m): infinity, and with the optical centre off the
+    turning axis the configured wall distances beyond twice the offset."""
+    radii = [math.inf]
+    if abs(axis_offset_m) > 1e-6:
+        radii += [r for r in config.parallax_radii_m if r > 2.0 * abs(axis_offset_m)]
+    return radii
+
+
+def _panorama_scale(camera: Camera, config: StitchConfig) -> tuple[int, float]:
+    """The panorama's width (px) and exact scale (px/deg)."""
+    requested = config.px_per_deg if config.px_per_deg is not None else native_px_per_deg(camera)
+    return panorama_width(requested)
 
 
 def _align_scale(camera: Camera, config: StitchConfig) -> float:
