@@ -23,6 +23,16 @@ def _robust_spread(values: Sequence[float], floor: float) -> tuple[float, float]
     return median, max(floor, 1.4826 * float(np.median(np.abs(array - median))))
 
 
+def _most_recent(order: dict[int, int], count: int) -> list[tuple[int, int]]:
+    """The last ``count`` (node, latest visit) pairs of an insertion-ordered dict."""
+    found = []
+    for node in reversed(order):
+        if len(found) == count:
+            break
+        found.append((node, order[node]))
+    return found
+
+
 def calibrate_appearance(
     identification: Identification,
     observations: Sequence[VisitObservation],
@@ -49,13 +59,17 @@ def calibrate_appearance(
         if d.decision == "known" and d.similarity is not None and math.isfinite(d.similarity)
     ]
     visits_of: dict[int, list[int]] = {}
+    # A junction's exit count is the one its first visit saw; per count, its junctions in the
+    # order of their latest visit, so a visit looks at a few of them, not at the whole map.
+    latest: dict[int, dict[int, int]] = {}
     different: list[float] = []
     for d, o in zip(decisions, observations, strict=True):
-        # A junction's exit count is the one its first visit saw.
+        n = len(o.exits_deg)
         others = sorted(
-            (visits[-1], node)
-            for node, visits in visits_of.items()
-            if node != d.node and abs(len(observations[visits[0]].exits_deg) - len(o.exits_deg)) <= 1
+            (last, node)
+            for count in (n - 1, n, n + 1)
+            for node, last in _most_recent(latest.get(count, {}), 3)
+            if node != d.node
         )
         for _, node in others[-2:]:
             scores = [
@@ -65,6 +79,9 @@ def calibrate_appearance(
             if scores:
                 different.append(max(scores))
         visits_of.setdefault(d.node, []).append(d.index)
+        order = latest.setdefault(len(observations[visits_of[d.node][0]].exits_deg), {})
+        order.pop(d.node, None)
+        order[d.node] = d.index
     needed = config.appearance_calibration_min_samples
     if len(same) < needed or len(different) < 2 * needed:
         return None

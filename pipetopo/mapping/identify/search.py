@@ -124,7 +124,7 @@ class Search:
         for node in step.nodes:
             self.base.put_node(node)
         for edge in step.edges:
-            self.base.edges[edge.id] = edge
+            self.base.put_edge(edge)
         self.committed.append(step.decision)
         node_ids = [node.id for node in step.nodes]
         edge_ids = [edge.id for edge in step.edges]

@@ -154,7 +154,9 @@ class CommittedMap:
 
     ``grid`` buckets node positions into square cells of ``cell_m`` metres and ``by_exit_count``
     nodes by their number of exits, so that candidate lookups cost what the neighbourhood holds,
-    not what the map holds.
+    not what the map holds. ``adjacency`` caches, per committed node, its pipes' far ends and
+    path lengths (the map-path search's inner loop); records change only through
+    :meth:`put_node` and :meth:`put_edge`, which drop the entries they make stale.
     """
 
     cell_m: float
@@ -163,11 +165,39 @@ class CommittedMap:
     grid: dict[tuple[int, int], set[int]] = field(default_factory=dict)
     cell_of: dict[int, tuple[int, int]] = field(default_factory=dict)
     by_exit_count: dict[int, set[int]] = field(default_factory=dict)
+    adjacency: dict[int, tuple[tuple[int, float], ...]] = field(default_factory=dict)
+    adjacency_lengths: tuple[float, float] = (math.nan, math.nan)
 
     def cell(self, x: float, y: float) -> tuple[int, int]:
         return math.floor(x / self.cell_m), math.floor(y / self.cell_m)
 
+    def put_edge(self, edge: EdgeState) -> None:
+        self.edges[edge.id] = edge
+        self.adjacency.pop(edge.source, None)
+        self.adjacency.pop(edge.target, None)
+
+    def neighbours(
+        self, node_id: int, unknown_length_m: float, slack_scale: float
+    ) -> tuple[tuple[int, float], ...]:
+        """(far-end node, path length m) per mapped exit of committed node ``node_id``, in exit
+        order, lengths as :func:`pipe_path_length` gives them (cached)."""
+        found = self.adjacency_for(unknown_length_m, slack_scale).get(node_id)
+        if found is None:
+            found = _read_neighbours(self, self.nodes[node_id], {}, unknown_length_m, slack_scale)
+            self.adjacency[node_id] = found
+        return found
+
+    def adjacency_for(
+        self, unknown_length_m: float, slack_scale: float
+    ) -> dict[int, tuple[tuple[int, float], ...]]:
+        """The cached adjacency for these path-length settings (emptied when they change)."""
+        if self.adjacency_lengths != (unknown_length_m, slack_scale):
+            self.adjacency.clear()
+            self.adjacency_lengths = (unknown_length_m, slack_scale)
+        return self.adjacency
+
     def put_node(self, node: NodeState) -> None:
+        self.adjacency.pop(node.id, None)
         old = self.nodes.get(node.id)
         if old is not None:
             self.by_exit_count.get(len(old.exit_cos), set()).discard(node.id)
@@ -431,25 +461,77 @@ def map_paths(
     best = {start: 0.0}
     heap = [(0.0, start)]
     remaining = set(targets)
+    scale = max(sigma_per_m, 1e-9)
+    adjacency = base.adjacency_for(unknown_length_m, scale)
+    committed = base.nodes
+    nodes, edges = h.nodes, h.edges
+    # Nodes at an end of a pipe the hypothesis changed read their pipes from the records.
+    touched = _ends(base, edges)
+    pop, push, inf = heapq.heappop, heapq.heappush, math.inf
     while heap and remaining:
-        dist, node_id = heapq.heappop(heap)
-        if dist > best.get(node_id, math.inf):
+        dist, node_id = pop(heap)
+        if dist > best.get(node_id, inf):
             continue
         if node_id in remaining:
             found[node_id] = dist
             remaining.discard(node_id)
-        for k, pipe in enumerate(node_of(base, h, node_id).exit_pipe):
-            if pipe == NO_PIPE:
-                continue
-            edge = edge_of(base, h, pipe)
-            other = edge.other_end(node_id, k)[0]
-            length = edge.length_m if edge.length_m is not None else unknown_length_m
-            length += edge.slack_m / max(sigma_per_m, 1e-9)
+        node = nodes.get(node_id)
+        if node_id in touched or (
+            node is not None and (node_id not in committed or node.exit_pipe != committed[node_id].exit_pipe)
+        ):
+            neighbours = _read_neighbours(
+                base, node if node is not None else committed[node_id], edges, unknown_length_m, scale
+            )
+        else:
+            # Not changed, or only moved or seen again (loop corrections move many): the
+            # committed map's cached list holds.
+            neighbours = adjacency.get(node_id) or base.neighbours(node_id, unknown_length_m, scale)
+        for other, length in neighbours:
             candidate = dist + length
-            if candidate <= cutoff_m and candidate < best.get(other, math.inf):
+            if candidate <= cutoff_m and candidate < best.get(other, inf):
                 best[other] = candidate
-                heapq.heappush(heap, (candidate, other))
+                push(heap, (candidate, other))
     return found
+
+
+def pipe_path_length(edge: EdgeState, unknown_length_m: float, slack_scale: float) -> float:
+    """A pipe's length (m) in the map-path search: its mean length (``unknown_length_m`` when
+    unknown) plus the path length its loop slack amounts to (slack / ``slack_scale``, m/m)."""
+    length = edge.length_m if edge.length_m is not None else unknown_length_m
+    return length + edge.slack_m / slack_scale
+
+
+def _ends(base: CommittedMap, edges: Mapping[int, EdgeState]) -> set[int]:
+    """The end nodes of the pipes ``edges`` (a hypothesis's changed pipes), committed or not."""
+    ends: set[int] = set()
+    for edge_id, edge in edges.items():
+        ends.add(edge.source)
+        ends.add(edge.target)
+        old = base.edges.get(edge_id)
+        if old is not None:
+            ends.add(old.source)
+            ends.add(old.target)
+    return ends
+
+
+def _read_neighbours(
+    base: CommittedMap,
+    node: NodeState,
+    edges: Mapping[int, EdgeState],
+    unknown_length_m: float,
+    slack_scale: float,
+) -> tuple[tuple[int, float], ...]:
+    """(far end, path length) per mapped exit of ``node``, its pipes read from ``edges`` first,
+    then from the committed map."""
+    found = []
+    for k, pipe in enumerate(node.exit_pipe):
+        if pipe == NO_PIPE:
+            continue
+        edge = edges.get(pipe)
+        if edge is None:
+            edge = base.edges[pipe]
+        found.append((edge.other_end(node.id, k)[0], pipe_path_length(edge, unknown_length_m, slack_scale)))
+    return tuple(found)
 
 
 def same(a: Any, b: Any) -> bool:

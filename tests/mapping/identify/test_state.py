@@ -1,0 +1,143 @@
+"""The search state's lookups: map paths through the committed map's cached adjacency."""
+
+from __future__ import annotations
+
+import heapq
+import math
+import random
+from dataclasses import replace
+
+from pipetopo.mapping.identify.state import (
+    NO_PIPE,
+    CommittedMap,
+    EdgeState,
+    Hypothesis,
+    NodeState,
+    edge_of,
+    map_paths,
+    node_of,
+)
+
+UNKNOWN_M = 4.0
+SIGMA_PER_M = 0.02
+
+
+def _node(node_id: int, pipes: list[int], x: float, y: float) -> NodeState:
+    n = len(pipes)
+    return NodeState(node_id, (1.0,) * n, (0.0,) * n, (1,) * n, tuple(pipes), x, y, 0.0, 0.0, (node_id,))
+
+
+def _random_map(
+    rng: random.Random, n_nodes: int, n_edges: int
+) -> tuple[dict[int, NodeState], list[EdgeState]]:
+    """Nodes with pipes between random pairs (some of unknown length, some with loop slack)."""
+    pipes: dict[int, list[int]] = {k: [] for k in range(n_nodes)}
+    edges = []
+    for e in range(n_edges):
+        a, b = rng.sample(range(n_nodes), 2)
+        known = rng.random() < 0.8
+        edges.append(
+            EdgeState(
+                e, a, b, len(pipes[a]), len(pipes[b]),
+                rng.uniform(1.0, 30.0) if known else 0.0, int(known), 0.0, 0.0, 0,
+                math.nan, math.nan, 1, rng.choice([0.0, 0.0, rng.uniform(0.0, 2.0)]),
+            )
+        )  # fmt: skip
+        pipes[a].append(e)
+        pipes[b].append(e)
+    for k in range(n_nodes):
+        if rng.random() < 0.2:
+            pipes[k].append(NO_PIPE)  # an unexplored exit
+    nodes = {k: _node(k, pipes[k], rng.uniform(0, 100), rng.uniform(0, 100)) for k in range(n_nodes)}
+    return nodes, edges
+
+
+def _hypothesis(nodes: dict[int, NodeState], edges: dict[int, EdgeState]) -> Hypothesis:
+    return Hypothesis(0.0, (), nodes, edges, 0, 0, -1, 0.0, 0.0, 0.0, 0.0, 1.0, math.nan)
+
+
+def _reference_paths(
+    base: CommittedMap,
+    h: Hypothesis,
+    start: int,
+    targets: set[int],
+    cutoff: float,
+    unknown_m: float = UNKNOWN_M,
+) -> dict[int, float]:
+    """Dijkstra straight over the records, nothing cached (the definition)."""
+    found: dict[int, float] = {}
+    best = {start: 0.0}
+    heap = [(0.0, start)]
+    remaining = set(targets)
+    while heap and remaining:
+        dist, node_id = heapq.heappop(heap)
+        if dist > best.get(node_id, math.inf):
+            continue
+        if node_id in remaining:
+            found[node_id] = dist
+            remaining.discard(node_id)
+        for k, pipe in enumerate(node_of(base, h, node_id).exit_pipe):
+            if pipe == NO_PIPE:
+                continue
+            edge = edge_of(base, h, pipe)
+            other = edge.other_end(node_id, k)[0]
+            length = edge.length_m if edge.length_m is not None else unknown_m
+            length += edge.slack_m / SIGMA_PER_M
+            if dist + length <= cutoff and dist + length < best.get(other, math.inf):
+                best[other] = dist + length
+                heapq.heappush(heap, (dist + length, other))
+    return found
+
+
+def test_map_paths_equal_a_plain_dijkstra_under_overlays_and_commits() -> None:
+    rng = random.Random(7)
+    for trial in range(30):
+        nodes, edges = _random_map(rng, 40, 70)
+        base = CommittedMap(cell_m=4.0)
+        for node in nodes.values():
+            base.put_node(node)
+        for edge in edges:
+            base.put_edge(edge)
+        for _ in range(6):
+            # A hypothesis's overlay: pipes re-measured or given slack by a loop correction,
+            # nodes moved (same pipes) or with a pipe cut off.
+            overlay_edges = {
+                e.id: replace(e, length_sum=e.length_sum * rng.uniform(0.5, 1.5), slack_m=rng.uniform(0, 1))
+                for e in rng.sample(edges, 5)
+            }
+            overlay_nodes = {k: replace(nodes[k], x=nodes[k].x + 1.0) for k in rng.sample(range(40), 5)}
+            for k in rng.sample(range(40), 3):
+                cut = list(nodes[k].exit_pipe)
+                if cut:
+                    cut[0] = NO_PIPE
+                overlay_nodes[k] = replace(nodes[k], exit_pipe=tuple(cut))
+            h = _hypothesis(overlay_nodes, overlay_edges)
+            start = rng.randrange(40)
+            targets = set(rng.sample(range(40), 6))
+            cutoff = rng.choice([30.0, 80.0, 1e9])
+            got = map_paths(base, h, start, targets, cutoff, UNKNOWN_M, SIGMA_PER_M)
+            assert got == _reference_paths(base, h, start, targets, cutoff), trial
+            # The committed map changes (a commit): the cached adjacency must follow.
+            edge = rng.choice(edges)
+            changed = replace(base.edges[edge.id], length_sum=rng.uniform(1.0, 30.0), length_count=1)
+            base.put_edge(changed)
+            k = rng.randrange(40)
+            pipes = list(base.nodes[k].exit_pipe)
+            rng.shuffle(pipes)
+            base.put_node(replace(base.nodes[k], exit_pipe=tuple(pipes)))
+
+
+def test_the_cached_adjacency_is_dropped_when_the_path_lengths_change() -> None:
+    nodes, edges = _random_map(random.Random(3), 10, 20)
+    base = CommittedMap(cell_m=4.0)
+    for node in nodes.values():
+        base.put_node(node)
+    for edge in edges:
+        base.put_edge(edge)
+    h = _hypothesis({}, {})
+    found = []
+    for unknown in (UNKNOWN_M, 40.0):
+        got = map_paths(base, h, 0, set(range(1, 10)), 1e9, unknown, SIGMA_PER_M)
+        assert got == _reference_paths(base, h, 0, set(range(1, 10)), 1e9, unknown)
+        found.append(got)
+    assert found[0] != found[1]  # the unknown length mattered
