@@ -26,6 +26,7 @@ class StitchConfig:
     smooth_px: float
     highpass_deg: float
     parallax_radii_m: tuple[float, ...]
+    parallax_search: Literal["nearest-first", "all"]
     pan_sigma_deg: float
     pan_logged_sigma_deg: float
     min_step_sigma_deg: float

@@ -12,7 +12,7 @@ import math
 import cv2
 import numpy as np
 
-from pipetopo.geometry.cylinder import CylinderMaps
+from pipetopo.geometry.cylinder import CylinderMaps, seen_rows
 
 
 def _gains(
@@ -89,13 +89,21 @@ def composite(
     px_per_deg: float,
     feather: bool,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Place every cylinder image on the panorama at its heading and blend them."""
+    """Place every cylinder image on the panorama at its heading and blend them.
+
+    ``cylinders``: (h, w) float32 warps (finite), by image; rows no image saw (outside
+    :func:`pipetopo.geometry.cylinder.seen_rows`) weigh 0 and are left out of the sums (adding
+    zeros changes no float), so the panorama is 0 and invalid there.
+    """
     height, cyl_width = maps.shape
-    weights = feather_weights(maps) if feather else _valid_weights(maps)
-    total = np.zeros((height, width), dtype=np.float32)
-    weight_sum = np.zeros((height, width), dtype=np.float32)
+    rows = seen_rows(maps)
+    weights = (feather_weights(maps) if feather else _valid_weights(maps))[rows]
+    panorama = np.zeros((height, width), dtype=np.float32)
+    valid = np.zeros((height, width), dtype=bool)
+    total = np.zeros((weights.shape[0], width), dtype=np.float32)
+    weight_sum = np.zeros_like(total)
     columns = np.arange(cyl_width) if cyl_width > width else None
-    image = np.empty((height, cyl_width), dtype=np.float32)
+    image = np.empty(weights.shape, dtype=np.float32)
     for i, cylinder in cylinders.items():
         # Column j of image i lands at x = (heading_left - heading_i) * ppd + j - centre_col.
         start = float(np.mod((heading_left - headings[i]) * px_per_deg - maps.centre_col, width))
@@ -103,12 +111,12 @@ def composite(
         fraction = start - whole
         shift = np.float32([[1.0, 0.0, fraction], [0.0, 1.0, 0.0]])
         # (cylinder * gain) * weights, in place: the same float32 products as new arrays.
-        np.multiply(cylinder, np.float32(gains[i]), out=image)
+        np.multiply(cylinder[rows], np.float32(gains[i]), out=image)
         np.multiply(image, weights, out=image)
         placed, weight = image, weights
-        if fraction > 1e-6:
-            placed = cv2.warpAffine(image, shift, (cyl_width, height), flags=cv2.INTER_LINEAR)
-            weight = cv2.warpAffine(weights, shift, (cyl_width, height), flags=cv2.INTER_LINEAR)
+        if fraction > 1e-6:  # a shift along rows: row r of the result is row r shifted
+            placed = cv2.warpAffine(image, shift, image.shape[::-1], flags=cv2.INTER_LINEAR)
+            weight = cv2.warpAffine(weights, shift, image.shape[::-1], flags=cv2.INTER_LINEAR)
         if columns is None:
             add_wrapped(total, placed, whole % width)
             add_wrapped(weight_sum, weight, whole % width)
@@ -116,11 +124,12 @@ def composite(
             target = np.mod(whole + columns, width)
             total[:, target] += placed
             weight_sum[:, target] += weight
-    valid = weight_sum > 1e-3
+    seen = np.greater(weight_sum, 1e-3, out=valid[rows])
     # total / max(weight_sum, 1e-6) where valid, 0 elsewhere, clipped to 0..1 (in place).
-    panorama = np.zeros((height, width), dtype=np.float32)
-    np.divide(total, np.maximum(weight_sum, np.float32(1e-6), out=weight_sum), out=panorama, where=valid)
-    return np.clip(panorama, 0.0, 1.0, out=panorama), valid
+    blended = panorama[rows]
+    np.divide(total, np.maximum(weight_sum, np.float32(1e-6), out=weight_sum), out=blended, where=seen)
+    np.clip(blended, 0.0, 1.0, out=blended)
+    return panorama, valid
 
 
 def add_wrapped(target: np.ndarray, image: np.ndarray, start: int) -> None:

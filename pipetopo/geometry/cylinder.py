@@ -220,6 +220,11 @@ def warp(image: np.ndarray, maps: CylinderMaps) -> np.ndarray:
     return warped
 
 
+def seen_rows(maps: CylinderMaps) -> slice:
+    """The rows of the cylinder image holding valid pixels, first to last (at least one row)."""
+    return _seen_tables(maps)[0]
+
+
 @functools.lru_cache(maxsize=16)
 def _seen_tables(maps: CylinderMaps) -> tuple[slice, slice, np.ndarray, np.ndarray, np.ndarray]:
     """The remap tables cropped to the bounding rectangle of ``maps.valid`` and the invalid

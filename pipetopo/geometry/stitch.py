@@ -32,7 +32,7 @@ panorama column ``x`` looks at heading ``heading_left_deg - x / px_per_deg`` (mi
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -83,7 +83,8 @@ def image_problem(image: np.ndarray, camera: Camera, config: StitchConfig) -> st
     """
     rows = max(1, int(round(camera.height * (1.0 - camera.occluded_bottom))))
     seen = image[:rows]
-    saturated = float(np.mean(seen >= 254.5 / 255.0))
+    # The count over the size: np.mean of the mask's exact float64 sum, at half the cost.
+    saturated = np.count_nonzero(seen >= 254.5 / 255.0) / seen.size
     if saturated > config.saturated_fraction:
         return f"saturated ({saturated:.0%} of pixels at full scale)"
     spread = float(np.std(seen))
@@ -330,28 +331,27 @@ def _stitch_cylinder(
     search = config.search_logged_deg if pan_logged else config.search_deg
     count = len(usable)
     nominal = nominal_steps(pans[usable], direction)
-    # With the optical centre off the turning axis, near walls shift more than the turn
-    # (parallax); projection cylinders around the axis at a few wall distances are tried
-    # (_radii) and the one whose steps best close the loop kept.
-    radii = list(warped.bands)
-    best: tuple[tuple[int, float], list[PairAlignment], dict[int, PreparedBand]] | None = None
-    for radius in radii:
-        raw = warped.bands[radius]
+
+    def align_on(radius: float) -> _OnCylinder:
+        raw = warped.bands.get(radius)
+        if raw is None:  # a radius the scan reached beyond those warped up front
+            raw = alignment_bands(images, usable, camera, config, align_scale, warped.axis_offset_m, radius)
         # Each band serves two pairs (and the wide search): transformed once, the same numbers.
         bands = {i: prepare_band(raw[i]) for i in usable}
         pairs = _align_loop(bands, usable, nominal, align_scale, search, config)
-        unmeasured = sum(not p.measured for p in pairs)
         miss = abs(sum(p.step_deg for p in pairs) - direction * 360.0)
-        key = (unmeasured, miss)
-        if best is None or key < best[0]:
-            best = (key, pairs, bands)
-    assert best is not None
-    alignments = best[1]
+        return _OnCylinder((sum(not p.measured for p in pairs), miss), pairs, bands)
+
+    # With the optical centre off the turning axis, near walls shift more than the turn
+    # (parallax): alignment on cylinders around the axis at a few wall distances (_radii).
+    radii = _radii(warped.axis_offset_m, config)
+    best = _best_radius(align_on, radii, config)
+    alignments = best.pairs
     # Logged pans are the evidence of the turn themselves: only a nominal pattern is searched.
     broken = False
     if not pan_logged and burst.pattern_fails(alignments, direction, config):
         check = burst.wide_search(
-            alignments, nominal, best[2], usable, direction, align_scale, config, warnings
+            alignments, nominal, best.bands, usable, direction, align_scale, config, warnings
         )
         wide = check.steps
         broken = check.broken and wide is None
@@ -519,13 +519,50 @@ def run(
 class _Warped:
     """What :func:`_warp_images` made of a burst's usable images, by image index.
 
-    ``bands``: per projection radius (m, ``math.inf`` first; :func:`_radii`), the band-passed
-    alignment bands (:func:`alignment_bands`); ``cylinders``: the whole cylinder images at the
-    panorama's scale (:func:`pipetopo.geometry.cylinder.warp`), empty for the thesis method.
+    ``bands``: per projection radius warped up front (m, ``math.inf`` first; :func:`_radii`),
+    the band-passed alignment bands (:func:`alignment_bands`); ``cylinders``: the whole
+    cylinder images at the panorama's scale (:func:`pipetopo.geometry.cylinder.warp`), empty
+    for the thesis method; ``axis_offset_m`` as given to :func:`run`.
     """
 
     bands: dict[float, dict[int, np.ndarray]]
     cylinders: dict[int, np.ndarray]
+    axis_offset_m: float
+
+
+@dataclass(frozen=True)
+class _OnCylinder:
+    """The alignment of a burst on one projection cylinder: its ranking key (unmeasured
+    pairs, |loop sum - 360°|), the pairs and the prepared bands."""
+
+    key: tuple[int, float]
+    pairs: list[PairAlignment]
+    bands: dict[int, PreparedBand]
+
+
+def _best_radius(
+    align_on: Callable[[float], _OnCylinder], radii: list[float], config: StitchConfig
+) -> _OnCylinder:
+    """The alignment of the radius whose steps best close the loop (fewest unmeasured pairs,
+    then the smallest miss; the first in ``radii`` on a tie).
+
+    ``stitch.parallax_search``: ``all`` aligns on every radius; ``nearest-first`` on infinity
+    and then the finite radii from the nearest wall outwards, stopping at the first that does
+    not improve on the one before: the same choice where the key has one minimum along the
+    radii, in about half the alignments (docs/speed.md).
+    """
+    tried = {math.inf: align_on(math.inf)}
+    finite = [r for r in radii if not math.isinf(r)]
+    if config.parallax_search == "all":
+        tried.update((r, align_on(r)) for r in finite)
+    else:
+        previous = None
+        for radius in sorted(finite):
+            tried[radius] = align_on(radius)
+            if previous is not None and not tried[radius].key < tried[previous].key:
+                break
+            previous = radius
+    return min((tried[r] for r in radii if r in tried), key=lambda result: result.key)
 
 
 def _warp_images(
@@ -538,6 +575,8 @@ def _warp_images(
     scale = _align_scale(camera, config)
     cylinder_method = config.method != "thesis"
     radii = _radii(axis_offset_m, config) if cylinder_method else [math.inf]
+    if config.parallax_search != "all":  # the radii every nearest-first scan aligns on
+        radii = radii[:1] + sorted(radii[1:])[:2]
     tables = {r: band_tables(camera, scale, 0.0 if math.isinf(r) else axis_offset_m, r) for r in radii}
     maps = cylinder_maps(camera, _panorama_scale(camera, config)[1]) if cylinder_method else None
     floats: list[np.ndarray] = []
@@ -556,7 +595,7 @@ def _warp_images(
             bands[radius][index] = _band_pass(warp_band(image, table), scale, config)
         if maps is not None:
             cylinders[index] = warp(image, maps)
-    return floats, usable, _Warped(bands, cylinders)
+    return floats, usable, _Warped(bands, cylinders, axis_offset_m)
 
 
 def _radii(axis_offset_m: float, config: StitchConfig) -> list[float]:

@@ -117,3 +117,22 @@ def test_the_band_alone_warps_to_the_same_pixels(
         band = warp_band(image, band_tables(camera, 2.5, offset_m, radius_m))
         assert band.dtype == np.float32
         assert np.array_equal(band, warp(image, maps)[row0:row1, col0:col1])
+
+
+@pytest.mark.parametrize(
+    ("distortion", "occluded"),
+    [((0.0,) * 5, 0.15), ((-0.3, 0.1, 0.0, 0.0, 0.0), 0.0), ((0.2,) + (0.0,) * 4, 0.4)],
+)
+def test_the_warp_is_the_whole_remap_masked(distortion: tuple[float, ...], occluded: float) -> None:
+    # warp() remaps only the bounding box of the valid pixels: the very pixels of remapping the
+    # whole image and zeroing what the camera did not see.
+    camera = Camera.from_hfov(200, 150, 85.0, distortion=distortion, occluded_bottom=occluded)
+    maps = cylinder_maps(camera, 2.5)
+    for seed in (1, 2):
+        image = np.random.default_rng(seed).random((150, 200)).astype(np.float32)
+        whole = cv2.remap(image, maps.map1, maps.map2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        whole[~maps.valid] = 0.0
+        warped = warp(image, maps)
+        assert warped.dtype == np.float32 and warped.shape == maps.shape
+        assert np.array_equal(warped, whole)
+        assert np.all(warped[~maps.valid] == 0.0) and np.all(warped[maps.valid] > 0.0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -184,3 +185,84 @@ def test_a_wrapped_add_is_the_fancy_indexed_add_bit_for_bit(start: int) -> None:
     whole = np.zeros((5, 100), dtype=np.float32)
     composite.add_wrapped(whole, image[:, :1].repeat(100, axis=1), start)
     assert np.array_equal(whole, image[:, :1].repeat(100, axis=1))
+
+
+def _keys_aligner(
+    keys: dict[float, tuple[int, float]], calls: list[float]
+) -> Callable[[float], stitch._OnCylinder]:
+    def align_on(radius: float) -> stitch._OnCylinder:
+        calls.append(radius)
+        return stitch._OnCylinder(keys[radius], [], {})
+
+    return align_on
+
+
+@pytest.mark.parametrize(
+    "keys",
+    [
+        # One minimum along the radii, near, middle and far, and a tie kept at the nearer radius.
+        {np.inf: (12, 0.0), 0.1: (4, 3.9), 0.15: (8, 2.0), 0.25: (10, 3.3), 0.4: (11, 2.6), 0.7: (12, 0.0)},
+        {np.inf: (11, 3.3), 0.1: (6, 13.6), 0.15: (1, 4.7), 0.25: (6, 7.3), 0.4: (9, 3.9), 0.7: (8, 9.7)},
+        {np.inf: (6, 24.4), 0.1: (2, 36.6), 0.15: (2, 4.5), 0.25: (1, 25.9), 0.4: (3, 24.8), 0.7: (3, 33.3)},
+        {np.inf: (3, 1.0), 0.1: (9, 0.0), 0.15: (7, 0.0), 0.25: (5, 0.0), 0.4: (5, 0.0), 0.7: (6, 0.0)},
+        {np.inf: (0, 0.2), 0.1: (9, 0.0), 0.15: (7, 0.0), 0.25: (5, 0.0), 0.4: (4, 0.0), 0.7: (6, 0.0)},
+    ],
+)
+def test_nearest_first_scan_picks_what_trying_every_radius_picks(
+    config: StitchConfig, keys: dict[float, tuple[int, float]]
+) -> None:
+    radii = [np.inf, 0.7, 0.1, 0.4, 0.15, 0.25]  # any configured order
+    chosen = {}
+    calls: dict[str, list[float]] = {"all": [], "nearest-first": []}
+    for search in calls:
+        scan = dataclasses.replace(config, parallax_search=search)
+        chosen[search] = stitch._best_radius(_keys_aligner(keys, calls[search]), radii, scan).key
+    truth = min(keys[r] for r in radii)
+    assert chosen["all"] == chosen["nearest-first"] == truth
+    assert sorted(calls["all"]) == sorted(radii)
+    # Infinity, then outwards from the nearest wall up to one radius past the best.
+    finite = sorted(r for r in radii if np.isfinite(r))
+    best = min(finite, key=lambda r: keys[r])  # the nearest of equals
+    assert calls["nearest-first"] == [np.inf, *finite[: min(finite.index(best) + 2, len(finite))]]
+
+
+def test_nearest_first_scan_stops_at_the_first_minimum(config: StitchConfig) -> None:
+    # Two minima along the radii: the scan keeps the nearer one (what "all" would not).
+    keys = {np.inf: (12, 0.0), 0.1: (3, 1.0), 0.15: (5, 1.0), 0.25: (1, 0.5), 0.4: (6, 1.0)}
+    calls: list[float] = []
+    scan = dataclasses.replace(config, parallax_search="nearest-first")
+    assert stitch._best_radius(_keys_aligner(keys, calls), list(keys), scan).key == (3, 1.0)
+    assert calls == [np.inf, 0.1, 0.15]
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_nearest_first_parallax_search_stitches_as_well_as_every_radius(
+    seed: int, config: StitchConfig
+) -> None:
+    rng = np.random.default_rng(seed)
+    camera = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.15)
+    visit = render_visit(
+        rng,
+        random_scene(rng, exits=3),
+        camera,
+        default_config().render,
+        off_centre_m=0.03,
+        axis_offset_m=0.03,
+        pan_sigma_deg=0.3,
+    )
+    pans = visit.true_pans_deg + rng.normal(0, 0.05, 12)
+    errors = {}
+    for search in ("all", "nearest-first"):
+        panorama = stitch.run(
+            visit.images,
+            pans,
+            camera,
+            visit.body_heading_deg,
+            dataclasses.replace(config, parallax_search=search),
+            "r",
+            pan_logged=True,
+            axis_offset_m=0.03,
+        )
+        errors[search] = np.abs(np.array(panorama.image_yaw_deg) - visit.true_pans_deg)
+    assert np.max(errors["nearest-first"]) < 0.8
+    assert np.median(errors["nearest-first"]) <= np.median(errors["all"]) + 0.05
