@@ -323,6 +323,7 @@ def run(
         observations,
         decisions,
         drift,
+        (identify_config.length_sigma_m, identify_config.length_sigma_fraction),
     )
     explored_all = config.explored == "all" or (
         config.explored == "auto" and len(decisions) > 1 and decisions[-1].node == first_node

@@ -10,7 +10,12 @@ through it. That misses what the map as a whole knows:
   the heading the robot drove it at (the odometry-weighted travel heading on leaving, or the
   reverse of that on arriving, averaged over its traversals; without an IMU, the heading of
   the exit identification tied it to), and ends closer than ``map.split_min_separation_deg``
-  are one exit (one pipe mapped twice, or noise). Each such driven exit goes through the
+  are one exit when they may be one pipe mapped twice: pipes joining the same two nodes, or
+  pipes of one length (within three standard deviations of identification's length model)
+  arriving at their far nodes from one direction (within ``map.pipe_exit_tolerance_deg``), as
+  a far node mapped twice gives. Other pipes are different pipes however close they leave:
+  on rendered KY4, 13 of 814 rightly identified junctions have two pipes 0-10° apart, both
+  driven (docs/exits_large.md). Each such driven exit goes through the
   detected exit identification tied it to, else the nearest detected exit within
   ``map.pipe_exit_tolerance_deg``; where one detected exit is the only one's, its heading is
   the detections' (the pipe's dark far end places it best); where several driven exits go
@@ -100,6 +105,13 @@ class PipeEnd:
         frame), or None without IMU travel headings.
     fallback_deg
         The heading the map's pipe record gives this end (deg), used without ``driven_deg``.
+    far_node
+        Node id at the pipe's other end, or None (unknown: any close end may be the same pipe).
+    far_heading_deg
+        The heading the pipe leaves its other end by (deg, map frame; driven, else the record's).
+    length_m, length_sigma_m
+        The pipe's mean odometry length and its standard deviation under identification's
+        length model (m), or None and 0 without odometry.
     """
 
     edge: int
@@ -107,6 +119,10 @@ class PipeEnd:
     exit_index: int
     driven_deg: float | None
     fallback_deg: float
+    far_node: int | None = None
+    far_heading_deg: float | None = None
+    length_m: float | None = None
+    length_sigma_m: float = 0.0
 
     @property
     def heading_deg(self) -> float:
@@ -156,22 +172,37 @@ def pipe_ends(
     observations: Sequence[VisitObservation],
     decisions: Sequence[VisitDecision],
     drift: np.ndarray,
+    length_sigma: tuple[float, float] = (0.0, 0.0),
 ) -> dict[int, list[PipeEnd]]:
     """Per node id, the ends of the pipes that meet there (a pipe from a node to itself twice).
 
     ``fallback_deg`` gives, per edge in id order, the heading the map's pipe record has at its
-    source and target end (deg).
+    source and target end (deg); ``length_sigma`` is identification's ``(length_sigma_m,
+    length_sigma_fraction)``.
     """
     driven = driven_headings(observations, decisions, drift, edges)
     ends: dict[int, list[PipeEnd]] = {}
     for edge_id, (at_source, at_target) in zip(sorted(edges), fallback_deg, strict=True):
         e = edges[edge_id]
-        for end, node, exit_index, fallback in (
-            ("source", e.source, e.source_exit, at_source),
-            ("target", e.target, e.target_exit, at_target),
+        length = e.length_sum / e.length_count if e.length_count > 0 else None
+        sigma = 0.0 if length is None else float(np.hypot(length_sigma[0], length_sigma[1] * length))
+        for end, node, exit_index, fallback, far, other, far_fallback in (
+            ("source", e.source, e.source_exit, at_source, e.target, "target", at_target),
+            ("target", e.target, e.target_exit, at_target, e.source, "source", at_source),
         ):
+            far_heading = driven.get((edge_id, other), far_fallback)
             ends.setdefault(node, []).append(
-                PipeEnd(edge_id, node, exit_index, driven.get((edge_id, end)), fallback)
+                PipeEnd(
+                    edge_id,
+                    node,
+                    exit_index,
+                    driven.get((edge_id, end)),
+                    fallback,
+                    far,
+                    far_heading,
+                    length,
+                    sigma,
+                )
             )
     return ends
 
@@ -204,11 +235,11 @@ def _confidences(
 
 
 def _driven_clusters(
-    ends: Sequence[PipeEnd], heading: dict[int, float], min_separation_deg: float
+    ends: Sequence[PipeEnd], heading: dict[int, float], min_separation_deg: float, tolerance_deg: float
 ) -> list[list[tuple[float, PipeEnd]]]:
     """The node's pipe ends grouped into exits: each end at the heading it was driven at (else
-    the heading of the exit identification tied it to), neighbours closer than the separation
-    in one group (one pipe mapped twice, or one pipe's headings spread by noise)."""
+    the heading of the exit identification tied it to), ends closer than the separation in one
+    group when they may be one pipe mapped twice (:func:`_same_pipe`)."""
     placed: list[tuple[float, PipeEnd]] = []
     for end in ends:
         if end.driven_deg is not None:
@@ -219,15 +250,34 @@ def _driven_clusters(
     placed.sort(key=lambda p: (p[0], p[1].edge))
     if not placed:
         return []
-    groups = [[placed[0]]]
-    for item in placed[1:]:
-        if _gap(item[0], groups[-1][-1][0]) < min_separation_deg:
-            groups[-1].append(item)
+    groups: list[list[tuple[float, PipeEnd]]] = []
+    for item in placed:
+        # Into the nearest group that holds a close end of the same pipe, else a group of its own.
+        near = [
+            (min(_gap(item[0], h) for h, _ in g), i)
+            for i, g in enumerate(groups)
+            if any(
+                _gap(item[0], h) < min_separation_deg and _same_pipe(item[1], e, tolerance_deg) for h, e in g
+            )
+        ]
+        if near:
+            groups[min(near)[1]].append(item)
         else:
             groups.append([item])
-    if len(groups) > 1 and _gap(groups[0][0][0], groups[-1][-1][0]) < min_separation_deg:
-        groups[0] = groups.pop() + groups[0]
     return groups
+
+
+def _same_pipe(a: PipeEnd, b: PipeEnd, tolerance_deg: float) -> bool:
+    """Whether two ends at one node may be one pipe mapped twice (module docstring). A pipe
+    from the node to itself leaves by two exits."""
+    if a.edge == b.edge:
+        return False
+    if a.far_node is None or b.far_node is None or a.far_node == b.far_node:
+        return True
+    if a.length_m is None or b.length_m is None or a.far_heading_deg is None or b.far_heading_deg is None:
+        return True  # nothing to tell them apart by: one pipe, as before
+    same_length = abs(a.length_m - b.length_m) <= 3.0 * float(np.hypot(a.length_sigma_m, b.length_sigma_m))
+    return same_length and _gap(a.far_heading_deg, b.far_heading_deg) <= tolerance_deg
 
 
 def _detected_for(
@@ -289,7 +339,7 @@ def judge_node_exits(
         mission is taken to have driven every pipe it could, ``map.explored``).
     """
     confidence = _confidences(state, observations, decisions, confidences)
-    groups = _driven_clusters(ends, heading, split_min_separation_deg)
+    groups = _driven_clusters(ends, heading, split_min_separation_deg, tolerance_deg)
     centres = [wrap360(circular_mean_deg([h for h, _ in g], min_resultant=0.0) or 0.0) for g in groups]
     through = [
         _detected_for(g, c, state, heading, tolerance_deg) for g, c in zip(groups, centres, strict=True)

@@ -13,19 +13,22 @@ from pipetopo.evaluate.score import score_map
 from pipetopo.layout import Layout, Node, make_layout, straight_pipe
 from pipetopo.mapping import build_map, identify
 from pipetopo.mapping.graph_io import map_to_dict
+from pipetopo.mapping.identify import NO_PIPE
+from pipetopo.mapping.map_exits import PipeEnd, _driven_clusters
 from pipetopo.simulate.synthetic import SensorErrors, route_explore, simulate_observations
 
 CONFIG = default_config()
 
 
-def pair_layout(separation_deg: float) -> Layout:
-    """An entry E, a junction J whose pipes to a dead end B and to a bend C leave
-    ``separation_deg`` apart, and a pipe on from C to a dead end D (B and C differ in shape, so
-    identification tells them apart and the map's exits are what is tested)."""
+def pair_layout(separation_deg: float, length_c_m: float = 6.0) -> Layout:
+    """An entry E, a junction J whose pipes to a dead end B (6 m) and to a bend C
+    (``length_c_m``) leave ``separation_deg`` apart, and a pipe on from C to a dead end D (B and
+    C differ in shape, so identification tells them apart and the map's exits are what is
+    tested)."""
     e, j = Node("E", 0.0, 0.0, "entry"), Node("J", 4.0, 0.0, "junction")
     half = math.radians(separation_deg / 2.0)
     b = Node("B", 4.0 + 6.0 * math.cos(half), 6.0 * math.sin(half), "dead_end")
-    c = Node("C", 4.0 + 6.0 * math.cos(half), -6.0 * math.sin(half), "bend")
+    c = Node("C", 4.0 + length_c_m * math.cos(half), -length_c_m * math.sin(half), "bend")
     d = Node("D", c.x, c.y - 3.0, "dead_end")
     pipes = [
         straight_pipe("P1", e, j, 0.2),
@@ -153,3 +156,61 @@ def test_an_exit_seen_at_every_visit_but_never_driven_is_unexplored(
     assert c.kind == ("bend" if counted else "dead_end")
     doc = map_to_dict(topomap, {})
     assert doc["unexplored_exits"] == [{"node": c.id, "heading_deg": round(heading, 6), "confidence": 0.9}]
+
+
+@pytest.mark.parametrize("seed", [1, 2, 5])
+@pytest.mark.parametrize("separation_deg", [3.0, 7.0])
+def test_pipes_a_few_degrees_apart_to_different_nodes_are_two_exits(seed: int, separation_deg: float) -> None:
+    # Closer than map.split_min_separation_deg, the driven headings alone cannot part them (as
+    # before: J mapped with 2 exits of 3); that they end at different nodes, of different
+    # lengths, does.
+    layout = pair_layout(separation_deg, length_c_m=9.0)
+    assert separation_deg < CONFIG.map.split_min_separation_deg
+    topomap, sim, route = mapped(layout, seed)
+    assert all(len(o.exits_deg) == 2 for o, t in zip(sim.observations, sim.truth, strict=True) if t == "J")
+    j = node_at(topomap, sim, "J")
+    assert len(j.exits) == 3 and j.kind == "junction"
+    assert all(e.driven for e in j.exits) and len({e.pipe for e in j.exits}) == 3
+    score = score_map(topomap, layout, sim.truth, sim.mission_rotation_deg, [p for _, p in route if p])
+    assert score.visits_correct == score.visits
+    assert score.exit_count_correct == score.nodes == len(layout.nodes)
+
+
+@pytest.mark.parametrize(
+    ("far_b", "length_b", "far_heading_b", "exits"),
+    [
+        (7, 6.0, 180.0, 1),  # one pipe mapped twice between the same two nodes
+        (8, 6.05, 181.0, 1),  # a far node mapped twice: one length, arriving from one direction
+        (8, 9.0, 181.0, 2),  # different lengths: two pipes
+        (8, 6.05, 140.0, 2),  # arriving at their far nodes from different directions: two pipes
+        (None, 9.0, 140.0, 1),  # far node unknown: nothing to part them by
+    ],
+)
+def test_close_ends_are_one_exit_only_when_they_may_be_one_pipe(
+    far_b: int | None, length_b: float, far_heading_b: float, exits: int
+) -> None:
+    sigma = (CONFIG.identify.length_sigma_m, CONFIG.identify.length_sigma_fraction)
+
+    def end(edge: int, heading: float, far: int | None, length: float, far_heading: float) -> PipeEnd:
+        return PipeEnd(
+            edge,
+            1,
+            NO_PIPE,
+            heading,
+            heading,
+            far,
+            far_heading,
+            length,
+            math.hypot(sigma[0], sigma[1] * length),
+        )
+
+    ends = [
+        end(0, 10.0, 7, 6.0, 180.0),
+        end(1, 14.0, far_b, length_b, far_heading_b),
+        end(2, 200.0, 9, 3.0, 20.0),
+    ]
+    groups = _driven_clusters(
+        ends, {}, CONFIG.map.split_min_separation_deg, CONFIG.map.pipe_exit_tolerance_deg
+    )
+    assert len(groups) == exits + 1
+    assert sorted(len(g) for g in groups) == ([1, 2] if exits == 1 else [1, 1, 1])
