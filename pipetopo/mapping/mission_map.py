@@ -131,7 +131,7 @@ def run(
             warnings.append(f"visit {visit.name}: no exits (geometry failed); identified without them")
             headings.append(None)
         else:
-            headings.append(found.headings_deg)
+            headings.append(found.exits)  # with each exit's confidence and width
     observations = observe_mission(mission, headings, config.identify)
     timings["observe"] = time.perf_counter() - start
 

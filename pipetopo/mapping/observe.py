@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,6 +24,9 @@ from pipetopo.angles import circular_mean_deg
 from pipetopo.config import IdentifyConfig
 from pipetopo.mission.logs import HeadingLog, OdometryLog, distance_at_m
 from pipetopo.mission.model import Mission
+
+if TYPE_CHECKING:  # the detector's module (and OpenCV) only where exits are found
+    from pipetopo.geometry.detect_exits import Exit
 
 
 @dataclass(frozen=True)
@@ -59,6 +63,12 @@ class VisitObservation:
         (1.0, or ``stitch.open_burst_weight`` when the burst does not close the circle).
     closes_circle
         Whether the visit's burst covered the full circle (``Panorama.closes_circle``).
+    exit_confidences, exit_widths_deg
+        Per exit, in ``exits_deg`` order, the detector's confidence (0..1) and the opening's
+        angular width at half depth (deg), or empty where not known (observations simulated
+        from headings). A dip holding two pipe mouths a few degrees apart reads wider than one
+        mouth (on rendered KY4 a median 55° against 39°, docs/exits_large.md), so
+        identification may take a visit one exit short as a merged pair at its wide exits.
     """
 
     visit: str
@@ -73,11 +83,17 @@ class VisitObservation:
     arrive_heading_deg: float | None = None
     weight: float = 1.0
     closes_circle: bool = True
+    exit_confidences: tuple[float, ...] = ()
+    exit_widths_deg: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         # Zero would leave a node exit with no heading at all; the weights scale evidence.
         if not 0.0 < self.weight <= 1.0:
             raise ValueError(f"visit {self.visit}: exits weight {self.weight} is not in (0, 1]")
+        for name in ("exit_confidences", "exit_widths_deg"):
+            values = getattr(self, name)
+            if values and len(values) != len(self.exits_deg):
+                raise ValueError(f"visit {self.visit}: {len(values)} {name} for {len(self.exits_deg)} exits")
 
     @property
     def has_imu(self) -> bool:
@@ -198,8 +214,19 @@ def observe_motion(
     return Drive(total, (dx, dy), leave, arrive)
 
 
+def _sorted_exits(
+    found: Sequence[float] | Sequence[Exit],
+) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+    """(headings in [0, 360), confidences, widths), sorted by heading; the last two empty for
+    bare headings."""
+    if found and all(hasattr(e, "heading_deg") for e in found):
+        rows = sorted((float(e.heading_deg) % 360.0, float(e.confidence), float(e.width_deg)) for e in found)  # type: ignore[union-attr]
+        return tuple(r[0] for r in rows), tuple(r[1] for r in rows), tuple(r[2] for r in rows)
+    return tuple(sorted(float(h) % 360.0 for h in found)), (), ()  # type: ignore[arg-type]
+
+
 def observe_mission(
-    mission: Mission, exits: Sequence[Sequence[float] | None], config: IdentifyConfig
+    mission: Mission, exits: Sequence[Sequence[float] | Sequence[Exit] | None], config: IdentifyConfig
 ) -> tuple[VisitObservation, ...]:
     """The observation of every visit of a mission.
 
@@ -208,8 +235,10 @@ def observe_mission(
     mission
         The mission (its logs are queried; no image is read).
     exits
-        Per visit, the exit headings found (deg: mission frame when the IMU gave the
-        panorama's heading, else the visit's own frame), or None where the geometry failed.
+        Per visit, the exits found: their headings (deg: mission frame when the IMU gave the
+        panorama's heading, else the visit's own frame), or the detector's
+        :class:`~pipetopo.geometry.detect_exits.Exit` records (their confidences and widths
+        are kept too); None where the geometry failed.
     config
         The ``identify`` section (``leave_window_m``).
 
@@ -238,11 +267,12 @@ def observe_mission(
         odometry = None
         if mission.odometry is not None and visit.start_time is not None:
             odometry = distance_at_m(mission.odometry, visit.start_time)
+        headings, confidences, widths = _sorted_exits(found) if found is not None else ((), (), ())
         observations.append(
             VisitObservation(
                 visit=visit.name,
                 index=visit.index,
-                exits_deg=tuple(sorted(float(h) % 360.0 for h in found)) if found is not None else (),
+                exits_deg=headings,
                 heading_deg=heading,
                 time_s=visit.start_time,
                 distance_m=drive.distance_m if visit.index > 0 else None,
@@ -250,6 +280,8 @@ def observe_mission(
                 displacement_m=drive.displacement_m if heading is not None else None,
                 leave_heading_deg=drive.leave_heading_deg if heading is not None else None,
                 arrive_heading_deg=drive.arrive_heading_deg if heading is not None else None,
+                exit_confidences=confidences,
+                exit_widths_deg=widths,
             )
         )
         previous_end = visit.end_time

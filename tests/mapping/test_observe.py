@@ -64,3 +64,28 @@ def test_held_heading_is_not_the_wait_after_a_capture() -> None:
     assert held is not None and abs((held - 359.6 + 180.0) % 360.0 - 180.0) < 0.1
     # Outside the log: no answer rather than a guess from part of the drive.
     assert held_heading_deg(imu, 50.0, 120.0) is None
+
+
+def test_detected_exits_keep_their_confidence_and_width_in_heading_order(tmp_path) -> None:
+    from pipetopo.config import load_config
+    from pipetopo.geometry.detect_exits import Exit
+    from pipetopo.mapping.observe import VisitObservation, observe_mission
+    from pipetopo.mission import load_mission
+    from tests.geometry.conftest import write_mission
+
+    write_mission(tmp_path, visits=3)  # and a one-image visit
+    mission = load_mission(tmp_path)
+    # Out of heading order, one past 360°: sorted by heading, each keeps its own width.
+    found = [Exit(370.0, 0.9, 30.0, None), Exit(200.0, 0.6, 55.0, None), Exit(90.0, 0.8, 40.0, None)]
+    config = load_config([], []).identify
+    with_exits = observe_mission(mission, [found, None, [90.0, 10.0], None], config)
+    assert with_exits[0].exits_deg == (10.0, 90.0, 200.0)
+    assert with_exits[0].exit_widths_deg == (30.0, 40.0, 55.0)
+    assert with_exits[0].exit_confidences == (0.9, 0.8, 0.6)
+    assert with_exits[1].exits_deg == () and with_exits[1].exit_widths_deg == ()
+    # Bare headings (simulated observations) give the same exits, nothing else.
+    assert with_exits[2].exits_deg == (10.0, 90.0) and with_exits[2].exit_confidences == ()
+    headings_only = observe_mission(mission, [[370.0, 200.0, 90.0], None, [90.0, 10.0], None], config)
+    assert [o.exits_deg for o in headings_only] == [o.exits_deg for o in with_exits]
+    with pytest.raises(ValueError, match="exit_widths_deg"):
+        VisitObservation("v", 0, (10.0, 90.0), exit_widths_deg=(30.0,))
