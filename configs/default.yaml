@@ -135,8 +135,9 @@ stitch:
   parallax_radii_m: [0.1, 0.15, 0.25, 0.4, 0.7, 1.5]
   # Which of those radii are aligned on: all | nearest-first (infinity, then from the nearest
   # wall outwards until a radius closes the loop no better than the one before: the same
-  # choice as all where the fit has one optimum along the radii, in half the time).
-  parallax_search: all
+  # choice as all where the fit has one optimum along the radii, in about half the alignments;
+  # benchmarked in docs/speed.md).
+  parallax_search: nearest-first
   # Standard deviation of the error of a nominal pan step (deg): the prior the measured steps
   # are fused with.
   pan_sigma_deg: 1.0
