@@ -71,6 +71,7 @@ def build(
         "geometry": timings["geometry"],
         "mapping": sum(timings[k] for k in ("observe", "appearance", "identify", "build_map")),
         "write": timings["plot"] + timings["write"],
+        "identify": timings["identify"],  # part of mapping
     }
     return stages, [v.node for v in built.result.topomap.visits]
 
@@ -117,18 +118,19 @@ def main() -> None:
             f"{platform.python_version()})\n"
         )
         print(
-            "| visits | s/visit total | load | geometry | mapping | write | visits correct | ratio to first |"
+            "| visits | s/visit total | load | geometry | mapping | of which identify | write "
+            "| visits correct | ratio to first |"
         )
-        print("|---|---|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|---|---|")
         base = None
         for visits, times, correct in rows:
             per = {k: 1000.0 * v / visits for k, v in times.items()}
-            total_ms = sum(per.values())
+            total_ms = sum(v for k, v in per.items() if k != "identify")
             base = base or total_ms
             print(
                 f"| {visits} | {total_ms / 1000:.3f} | {per['load']:.1f} ms | {per['geometry']:.1f} ms | "
-                f"{per['mapping']:.1f} ms | {per['write']:.1f} ms | {correct}/{visits} | "
-                f"{total_ms / base:.2f} |"
+                f"{per['mapping']:.1f} ms | {per['identify']:.1f} ms | {per['write']:.1f} ms | "
+                f"{correct}/{visits} | {total_ms / base:.2f} |"
             )
 
 

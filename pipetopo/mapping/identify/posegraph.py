@@ -21,16 +21,17 @@ from __future__ import annotations
 
 import heapq
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from typing import Any, TypeVar
 
 import numpy as np
-from scipy.sparse import coo_matrix, identity
-from scipy.sparse.linalg import spsolve
 
 from pipetopo.config import IdentifyConfig
 from pipetopo.mapping.identify.state import NO_PIPE, CommittedMap, EdgeState, Hypothesis, NodeState
 
 __all__ = ["Correction", "correct_loop"]
+
+_Record = TypeVar("_Record", NodeState, EdgeState)
 
 # A node moved less than this keeps its record: no score tells such a move apart (m).
 _SMALLEST_MOVE_M = 0.01
@@ -65,6 +66,17 @@ def _edge(base: CommittedMap, edges: dict[int, EdgeState], edge_id: int) -> Edge
     return found if found is not None else base.edges[edge_id]
 
 
+def _with(record: _Record, **changes: float) -> _Record:
+    """``dataclasses.replace`` for the frozen slotted records, without its per-call field
+    introspection (a correction rebuilds a hundred of them). For positions and slack only: the
+    record's caches (a node's exit headings) are carried over."""
+    assert not changes.keys() - {"x", "y", "slack_m"}
+    new = object.__new__(type(record))
+    for name in type(record).__slots__:
+        object.__setattr__(new, name, changes[name] if name in changes else getattr(record, name))
+    return new
+
+
 def _sigma(edge: EdgeState, config: IdentifyConfig) -> float:
     """Standard deviation (m) of a pipe's mean displacement, per axis."""
     length = edge.length_m
@@ -91,22 +103,65 @@ def _region(
     heap = [(0.0, closing.source), (0.0, closing.target)]
     pipes: set[int] = {closing.id}
     order: list[int] = []
+    base_nodes, base_edges = base.nodes, base.edges
+    pop, push = heapq.heappop, heapq.heappush
     while heap and len(order) < limit:
-        dist, node_id = heapq.heappop(heap)
+        dist, node_id = pop(heap)
         if node_id in seen:
             continue
         seen[node_id] = dist
         order.append(node_id)
-        for pipe in _node(base, nodes, node_id).exit_pipe:
+        node = nodes.get(node_id)
+        for pipe in (node if node is not None else base_nodes[node_id]).exit_pipe:
             if pipe == NO_PIPE:
                 continue
             pipes.add(pipe)
-            edge = _edge(base, edges, pipe)
+            edge = edges.get(pipe)
+            if edge is None:
+                edge = base_edges[pipe]
             other = edge.target if edge.source == node_id else edge.source
             further = dist + (edge.length_m or 1.0)
             if other not in seen and further <= reach_m:
-                heapq.heappush(heap, (further, other))
+                push(heap, (further, other))
     return order, pipes
+
+
+def _normal_equations(
+    n: int, src: np.ndarray, tgt: np.ndarray, w: np.ndarray, b: np.ndarray, faint: float, here: np.ndarray
+) -> tuple[Any, np.ndarray]:
+    """J^T W J + faint I (CSC, n x n) and J^T W b + faint * here (n x 2) of the pipes' residuals
+    p_target - p_source - b (J: +1 at a free target column, -1 at a free source column, -1 = fixed).
+
+    Assembled straight from the arrays, each entry summed over the pipes in pipe order, as
+    scipy's sparse products sum them (the same matrix to the last bit, so the same solve), at a
+    fraction of their cost (tests/mapping/identify/test_posegraph.py checks it against them).
+    """
+    from scipy.sparse import csc_matrix
+
+    ends = np.stack([tgt, src], axis=1).ravel()  # per pipe: its target column, then its source's
+    kept = ends >= 0
+    weights = np.repeat(w, 2)[kept]
+    signs = np.tile([1.0, -1.0], len(w))[kept]
+    diagonal = np.zeros(n)
+    np.add.at(diagonal, ends[kept], weights)  # in order: each node's pipes summed in pipe order
+    rhs = np.zeros((n, 2))
+    np.add.at(rhs, ends[kept], signs[:, None] * (weights[:, None] * np.repeat(b, 2, axis=0)[kept]))
+    rhs = rhs + faint * here
+    both = (src >= 0) & (tgt >= 0)
+    s, t, v = src[both], tgt[both], -w[both]
+    # Both orientations of each pipe, pipe by pipe, keyed column-major (CSC order).
+    rows = np.stack([s, t], axis=1).ravel()
+    cols = np.stack([t, s], axis=1).ravel()
+    keys, where = np.unique(cols * n + rows, return_inverse=True)
+    values = np.zeros(len(keys))
+    np.add.at(values, where, np.repeat(v, 2))
+    rows = np.concatenate([keys % n, np.arange(n)])
+    cols = np.concatenate([keys // n, np.arange(n)])
+    data = np.concatenate([values, diagonal + faint])
+    order = np.lexsort((rows, cols))
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=n))])
+    normal = csc_matrix((data[order], rows[order].astype(np.int32), indptr.astype(np.int32)), shape=(n, n))
+    return normal, rhs
 
 
 def _least_squares(
@@ -120,34 +175,31 @@ def _least_squares(
 
     ``constraints`` holds (pipe, source column or -1, target column or -1): -1 is a node held fixed.
     """
+    # Imported here: scipy.sparse costs 0.2 to 0.3 s of every build-map's start-up (docs/speed.md).
+    from scipy.sparse.linalg import spsolve
+
     n = len(free)
     m = len(constraints)
     src = np.array([si for _, si, _ in constraints], dtype=np.int64)
     tgt = np.array([ti for _, _, ti in constraints], dtype=np.int64)
     w = np.array([1.0 / _sigma(e, config) ** 2 for e, _, _ in constraints])
-    d = np.array(
-        [(e.dx_sum / e.displacement_count, e.dy_sum / e.displacement_count) for e, _, _ in constraints]
-    ).reshape(m, 2)
-    # A fixed end's position moves to the right-hand side: b = d + p_source(fixed) - p_target(fixed).
-    b = d.copy()
-    for k, (edge, si, ti) in enumerate(constraints):
+    # A fixed end's position moves to the right-hand side: b = d + p_source(fixed) - p_target(fixed),
+    # d the pipe's mean displacement (summed in that order, as floats).
+    rhs_rows = []
+    for edge, si, ti in constraints:
+        bx, by = edge.dx_sum / edge.displacement_count, edge.dy_sum / edge.displacement_count
         if si < 0:
             fixed = _node(base, nodes, edge.source)
-            b[k] += (fixed.x, fixed.y)
+            bx, by = bx + fixed.x, by + fixed.y
         if ti < 0:
             fixed = _node(base, nodes, edge.target)
-            b[k] -= (fixed.x, fixed.y)
-    # Residual of a pipe: p_target - p_source - d, weighted; J has +1 at the target, -1 at the source.
-    rows = np.concatenate([np.flatnonzero(tgt >= 0), np.flatnonzero(src >= 0)])
-    cols = np.concatenate([tgt[tgt >= 0], src[src >= 0]])
-    signs = np.concatenate([np.ones(int((tgt >= 0).sum())), -np.ones(int((src >= 0).sum()))])
-    jac = coo_matrix((signs, (rows, cols)), shape=(m, n)).tocsr()
-    weighted = jac.T.multiply(w).tocsr()
+            bx, by = bx - fixed.x, by - fixed.y
+        rhs_rows.append((bx, by))
+    b = np.array(rhs_rows, dtype=np.float64).reshape(m, 2)
     # A faint prior on every node's present position keeps a part no pipe ties down in place.
     faint = 1e-6 / config.position_sigma_m**2
-    here = np.array([(_node(base, nodes, k).x, _node(base, nodes, k).y) for k in free])
-    normal = (weighted @ jac + identity(n, format="csr") * faint).tocsc()
-    rhs = weighted @ b + faint * here
+    here = np.array([(node.x, node.y) for node in (_node(base, nodes, k) for k in free)])
+    normal, rhs = _normal_equations(n, src, tgt, w, b.reshape(m, 2), faint, here)
     solved = np.asarray(spsolve(normal, rhs)).reshape(n, 2)
     return solved
 
@@ -216,11 +268,11 @@ def correct_loop(
         return empty
     moved: dict[int, NodeState] = {}
     largest = 0.0
-    for k, (x, y) in zip(free, solved, strict=True):
+    for k, (x, y) in zip(free, solved.tolist(), strict=True):
         node = _node(base, nodes, k)
         shift = math.hypot(x - node.x, y - node.y)
         if shift > _SMALLEST_MOVE_M:
-            moved[k] = replace(node, x=float(x), y=float(y))
+            moved[k] = _with(node, x=x, y=y)
             largest = max(largest, shift)
     slack: dict[int, EdgeState] = {}
     for edge, _, _ in constraints:
@@ -231,5 +283,5 @@ def correct_loop(
             t.y - s.y - edge.dy_sum / edge.displacement_count,
         )
         if (edge.id == closing.id or edge.slack_m > 0.0) and abs(residual - edge.slack_m) > 1e-9:
-            slack[edge.id] = replace(edge, slack_m=residual)
+            slack[edge.id] = _with(edge, slack_m=residual)
     return Correction(moved, slack, largest)

@@ -65,6 +65,9 @@ class NodeState:
         Capture time of the node's last visit (s), NaN when unknown.
     visits
         Indices of the visits assigned to it.
+
+    ``_exits_deg`` caches :attr:`exits_deg` (not part of the record's value: a record built
+    with other exits starts without it).
     """
 
     id: int
@@ -77,13 +80,20 @@ class NodeState:
     odometry_m: float
     time_s: float
     visits: tuple[int, ...]
+    _exits_deg: tuple[float, ...] | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def exits_deg(self) -> tuple[float, ...]:
         """Circular-mean heading of every exit (deg, [0, 360))."""
-        return tuple(
-            wrap360(math.degrees(math.atan2(s, c))) for c, s in zip(self.exit_cos, self.exit_sin, strict=True)
-        )
+        found = self._exits_deg
+        if found is None:
+            # Every candidate's alignment reads it: computed once per record.
+            found = tuple(
+                wrap360(math.degrees(math.atan2(s, c)))
+                for c, s in zip(self.exit_cos, self.exit_sin, strict=True)
+            )
+            object.__setattr__(self, "_exits_deg", found)
+        return found
 
     @property
     def has_position(self) -> bool:
@@ -212,13 +222,17 @@ class CommittedMap:
             self.cell_of[node.id] = cell
 
     def near(self, x: float, y: float, radius: float) -> list[int]:
-        """Nodes in the grid cells within ``radius`` (m) of (x, y) (a superset of the disc)."""
-        cx, cy = self.cell(x, y)
-        reach = max(0, math.ceil(radius / self.cell_m))
+        """Nodes in the grid cells the square of half-side ``radius`` (m) round (x, y) meets
+        (a superset of the disc), in no particular order."""
+        # A micrometre more each way: a node on the disc's edge stays in whatever rounding.
+        reach = max(radius, 0.0) + 1e-6
+        x0, y0 = self.cell(x - reach, y - reach)
+        x1, y1 = self.cell(x + reach, y + reach)
+        grid = self.grid
         found: list[int] = []
-        for ix in range(cx - reach, cx + reach + 1):
-            for iy in range(cy - reach, cy + reach + 1):
-                ids = self.grid.get((ix, iy))
+        for ix in range(x0, x1 + 1):
+            for iy in range(y0, y1 + 1):
+                ids = grid.get((ix, iy))
                 if ids:
                     found.extend(ids)
         return found
@@ -541,6 +555,8 @@ def same(a: Any, b: Any) -> bool:
     if a is None or b is None or type(a) is not type(b):
         return False
     for name in a.__slots__:
+        if name.startswith("_"):
+            continue  # a cache, not the value
         x, y = getattr(a, name), getattr(b, name)
         if x != y and not (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y)):
             return False

@@ -5,8 +5,11 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+
 from pipetopo.config import IdentifyConfig, default_config
 from pipetopo.mapping import identify
+from pipetopo.mapping.identify.posegraph import _normal_equations
 from pipetopo.mapping.observe import VisitObservation
 
 SIDE_M = 15.0
@@ -103,3 +106,39 @@ def test_the_correction_keeps_the_start_and_spreads_the_error_evenly() -> None:
     assert max(errors) < 0.3, errors
     # The pipe that closed the loop no longer carries the whole gap as slack.
     assert max(e.slack_m for e in result.edges) < 1.0
+
+
+def _scipy_normal_equations(n, src, tgt, w, b, faint, here):  # type: ignore[no-untyped-def]
+    """The normal equations by scipy's sparse products (how they were first assembled)."""
+    from scipy.sparse import coo_matrix, identity
+
+    m = len(src)
+    rows = np.concatenate([np.flatnonzero(tgt >= 0), np.flatnonzero(src >= 0)])
+    cols = np.concatenate([tgt[tgt >= 0], src[src >= 0]])
+    signs = np.concatenate([np.ones(int((tgt >= 0).sum())), -np.ones(int((src >= 0).sum()))])
+    jac = coo_matrix((signs, (rows, cols)), shape=(m, n)).tocsr()
+    weighted = jac.T.multiply(w).tocsr()
+    normal = (weighted @ jac + identity(n, format="csr") * faint).tocsc()
+    normal.sort_indices()
+    return normal, weighted @ b + faint * here
+
+
+def test_the_normal_equations_equal_scipys_products_to_the_last_bit() -> None:
+    rng = np.random.default_rng(11)
+    for _ in range(40):
+        n, m = int(rng.integers(2, 60)), int(rng.integers(1, 120))
+        # Pipes between free columns or a fixed node (-1), parallel pipes included.
+        src = rng.integers(-1, n, m)
+        tgt = rng.integers(-1, n, m)
+        tgt[tgt == src] = -1
+        src[:3], tgt[:3] = 0, 1  # three parallel pipes: their order of summation matters
+        w = rng.uniform(0.1, 50.0, m)
+        b = rng.normal(0.0, 20.0, (m, 2))
+        here = rng.normal(0.0, 100.0, (n, 2))
+        faint = 1e-6 / 0.05**2
+        ours, rhs = _normal_equations(n, src, tgt, w, b, faint, here)
+        theirs, their_rhs = _scipy_normal_equations(n, src, tgt, w, b, faint, here)
+        assert np.array_equal(ours.indptr, theirs.indptr)
+        assert np.array_equal(ours.indices, theirs.indices)
+        assert np.array_equal(ours.data, theirs.data)
+        assert np.array_equal(rhs, their_rhs)
