@@ -164,6 +164,7 @@ def decode_grey(
     mode: ImageMode = "float32",
     expected_size: tuple[int, int] | None = None,
     max_pixels: int = DEFAULT_MAX_PIXELS,
+    data: bytes | None = None,
 ) -> np.ndarray:
     """Decode an image source as greyscale.
 
@@ -178,6 +179,9 @@ def decode_grey(
         The mission's camera size, itself bounded by ``mission.max_image_pixels``.
     max_pixels
         Largest width x height decoded when no ``expected_size`` is given.
+    data
+        The source's bytes when the caller has read them already (build-map hashes them for
+        its records), so they are not read twice.
 
     Returns
     -------
@@ -197,7 +201,8 @@ def decode_grey(
         return own(mode, expected_size, max_pixels)
     name = source.name
     try:
-        data = source.read_bytes()
+        if data is None:
+            data = source.read_bytes()
     except OSError as err:
         raise MissionError(f"cannot read image: {err.strerror or err}", name) from err
     width, height, image_format = _header(io.BytesIO(data), name)

@@ -14,6 +14,7 @@ import math
 import time
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 from pipetopo.config import Config
@@ -69,8 +70,49 @@ def check_panorama_size(mission: Mission, config: Config) -> None:
         )
 
 
+@dataclass(frozen=True)
+class Computed:
+    """One visit computed (in a worker or here): what its records hold, and the files to write.
+
+    ``panorama`` and ``exits`` are rebuilt from ``records`` (None where failed; the panorama
+    also None when ``reduce`` made ``kept`` of it), ``png`` and ``sha`` the panorama PNG and
+    its SHA-256 (None without a panorama), ``entries`` the visit's report entries per stage
+    (their ``seconds`` filled in by the caller), ``seconds`` the time the work took (s).
+    """
+
+    panorama: Panorama | None
+    exits: Exits | None
+    error: str | None
+    records: dict[str, dict[str, Any]]
+    png: bytes | None
+    sha: str | None
+    kept: Any
+    entries: dict[str, dict[str, Any]]
+    seconds: float
+
+
+def _read_images(visit: Visit) -> list[bytes | None]:
+    """Each frame's encoded bytes, read once for the fingerprint and the decoder.
+
+    None where the source decodes itself (a raw ROS Image message) or cannot be read: the
+    decoder and the fingerprint then read it themselves and say what is wrong.
+    """
+    found: list[bytes | None] = []
+    for frame in visit.frames:
+        try:
+            found.append(None if hasattr(frame.source, "decode_grey") else frame.source.read_bytes())
+        except OSError:
+            found.append(None)
+    return found
+
+
 def _compute(
-    mission: Mission, visit: Visit, config: Config, stages: Sequence[str], heading: float | None
+    mission: Mission,
+    visit: Visit,
+    config: Config,
+    stages: Sequence[str],
+    heading: float | None,
+    data: Sequence[bytes | None] | None = None,
 ) -> tuple[Panorama | None, Exits | None, str | None]:
     """Stitch (and find exits) for one visit; errors come back as a message."""
     try:
@@ -80,8 +122,9 @@ def _compute(
                 "uint8",
                 (mission.camera.width, mission.camera.height),
                 config.mission.max_image_pixels,
+                data=None if data is None else data[i],
             )
-            for f in visit.frames
+            for i, f in enumerate(visit.frames)
         ]
         panorama = stitch.run(
             images,
@@ -107,13 +150,67 @@ def _compute(
 
 
 def compute_visit(
-    mission: Mission, config: Config, stages: Sequence[str], index: int, heading: float | None
-) -> parallel.Computed:
-    """One visit's panorama, exits and panorama PNG: the work a worker process does."""
+    mission: Mission,
+    config: Config,
+    stages: Sequence[str],
+    visit: Visit,
+    heading: float | None,
+    digests: dict[str, str],
+    fingerprint: str | None,
+    reduce: Callable[[Panorama], Any] | None = None,
+) -> Computed:
+    """One visit's geometry, its records, PNG and hash: the work a worker process does.
+
+    ``mission`` needs only its camera and capture settings; ``fingerprint`` None has it
+    computed here from the image bytes the decoder reads anyway. ``reduce`` (picklable), when
+    given, turns the panorama into what the caller keeps, here, so its pixels never travel.
+    """
     start = time.perf_counter()
-    panorama, found, error = _compute(mission, mission.visits[index], config, stages, heading)
+    data = _read_images(visit)
+    if fingerprint is None:
+        fingerprint = input_fingerprint(mission, visit, heading, data)
+    panorama, found, error = _compute(mission, visit, config, stages, heading, data)
     png = encode_png(panorama) if panorama is not None else None
-    return parallel.Computed(panorama, found, error, png, time.perf_counter() - start)
+    sha = sha256_hex(png) if png is not None else None
+    records = _records(visit.name, stages, panorama, found, error, heading, digests, fingerprint, sha)
+    # What the records hold, so that fresh and resumed runs agree exactly.
+    if panorama is not None:
+        panorama = panorama_from_record(records["stitch"], panorama.image, panorama.valid)
+    if found is not None:
+        found = exits_from_record(records["exits"])
+    made = VisitGeometry(visit.name, panorama, found, heading, error, False, 0.0)
+    entries = {stage: visit_entry(made, stage) for stage in stages}
+    kept = None
+    if reduce is not None and panorama is not None:
+        kept, panorama = reduce(panorama), None
+    return Computed(panorama, found, error, records, png, sha, kept, entries, time.perf_counter() - start)
+
+
+def _records(
+    visit: str,
+    stages: Sequence[str],
+    panorama: Panorama | None,
+    found: Exits | None,
+    error: str | None,
+    heading: float | None,
+    digests: dict[str, str],
+    fingerprint: str,
+    sha: str | None,
+) -> dict[str, dict[str, Any]]:
+    """The visit's stitch (and exits) records."""
+    stitch_error = error if panorama is None else None
+    records = {
+        "stitch": stitch_record(visit, panorama, stitch_error, heading, digests["stitch"], fingerprint)
+    }
+    if "exits" in stages:
+        exits_error = error if found is None else None
+        if exits_error is None and found is None:
+            exits_error = "no panorama"
+        records["exits"] = exits_record(visit, found, exits_error, digests["exits"], fingerprint)
+    if sha is not None:
+        for record in records.values():
+            record["panorama_sha256"] = sha
+    return records
 
 
 def process_visits(
@@ -124,7 +221,8 @@ def process_visits(
     stages: Sequence[str] = STAGES,
     cache: RecordCache | None = None,
     jobs: int = 1,
-    keep: Callable[[Panorama], Any] | None = None,
+    keep: Callable[[Any], Any] | None = None,
+    reduce: Callable[[Panorama], Any] | None = None,
 ) -> list[VisitGeometry]:
     """Stitch every visit's panorama and find its exits, writing and resuming records.
 
@@ -144,11 +242,15 @@ def process_visits(
         Where records are resumed from and written (then linked into ``out``); None uses
         ``out`` itself.
     jobs
-        Worker processes computing visits (>= 1; 1 computes in this process). Results are
-        taken in visit order, so everything returned and written is the same for every value.
+        Processes computing visits (>= 1, this one included; 1 computes here alone). Results
+        are taken in visit order, so everything returned and written is the same for every value.
     keep
         Reduces each panorama as soon as its visit is done (``kept``); the panorama itself is
         then dropped (``panorama`` None), so memory does not grow with its pixels per visit.
+        Called here, in visit order.
+    reduce
+        With ``keep``: a picklable function applied to the panorama where it is computed (a
+        worker), so only its result travels; ``keep`` then receives ``reduce(panorama)``.
 
     Returns
     -------
@@ -170,14 +272,17 @@ def process_visits(
     store = Store(out, cache) if out is not None else None
     started = time.perf_counter()
     with parallel.Runner(mission, config, stages, jobs) as runner:
-        finished = _finish_in_order(mission, stages, digests, store, runner)
+        finished = _finish_in_order(mission, stages, digests, store, runner, reduce if keep else None)
         if progress is not None:
             finished = progress(finished, total=len(mission.visits), desc="geometry")
         results, entries = [], []
-        for result in finished:
-            entries.append({stage: visit_entry(result, stage) for stage in stages})
-            if keep is not None and result.panorama is not None:
-                result = dataclasses.replace(result, panorama=None, kept=keep(result.panorama))
+        for result, entry in finished:
+            entries.append(entry)
+            if keep is not None and (result.panorama is not None or result.kept is not None):
+                reduced = result.kept
+                if result.panorama is not None:
+                    reduced = reduce(result.panorama) if reduce is not None else result.panorama
+                result = dataclasses.replace(result, panorama=None, kept=keep(reduced))
             results.append(result)
     if out is not None:
         total = time.perf_counter() - started
@@ -187,72 +292,66 @@ def process_visits(
     return results
 
 
+Finished = tuple[VisitGeometry, dict[str, dict[str, Any]]]
+
+
 def _finish_in_order(
     mission: Mission,
     stages: tuple[str, ...],
     digests: dict[str, str],
     store: Store | None,
     runner: parallel.Runner,
-) -> Iterator[VisitGeometry]:
-    """Each visit's result in visit order: resumed here, or computed by ``runner`` ahead of use."""
-    pending: deque[tuple[Visit, float | None, str, float, Any]] = deque()
+    reduce: Callable[[Panorama], Any] | None,
+) -> Iterator[Finished]:
+    """Each visit's result and report entries in visit order: resumed here, or computed by
+    ``runner`` (a worker, or here when none has room) ahead of use."""
+    pending: deque[tuple[Visit, float | None, float, Any]] = deque()
     for visit in mission.visits:
         start = time.perf_counter()
         heading = mission.visit_heading_deg(visit)
-        fingerprint = input_fingerprint(mission, visit, heading) if store is not None else ""
-        resumed = resume(store, visit.name, stages, digests, fingerprint, heading) if store else None
+        resumed, fingerprint = None, None if store is not None else ""
+        # Without a record to compare, the fingerprint is left to the computing process, which
+        # reads the image bytes anyway (read and hashed once, not twice).
+        if store is not None and store.has_records(visit.name, stages):
+            fingerprint = input_fingerprint(mission, visit, heading)
+            resumed = resume(store, visit.name, stages, digests, fingerprint, heading)
         if resumed is not None:
             assert store is not None
             store.export(visit.name, stages, resumed[1])
-            task: Any = dataclasses.replace(resumed[0], seconds=time.perf_counter() - start)
+            task: Any = parallel.Done(dataclasses.replace(resumed[0], seconds=time.perf_counter() - start))
         else:
-            task = runner.submit(visit, heading)
-        pending.append((visit, heading, fingerprint, time.perf_counter() - start, task))
-        while len(pending) > runner.window:
-            yield _finish(store, stages, digests, *pending.popleft())
+            task = runner.submit(visit, heading, digests, fingerprint, reduce)
+        pending.append((visit, heading, time.perf_counter() - start, task))
+        # Finish whatever is ready; wait for the oldest only when too many are held.
+        while pending and (pending[0][3].done() or len(pending) > runner.window):
+            yield _finish(stages, store, *pending.popleft())
     while pending:
-        yield _finish(store, stages, digests, *pending.popleft())
+        yield _finish(stages, store, *pending.popleft())
 
 
 def _finish(
-    store: Store | None,
     stages: tuple[str, ...],
-    digests: dict[str, str],
+    store: Store | None,
     visit: Visit,
     heading: float | None,
-    fingerprint: str,
     seconds: float,
     task: Any,
-) -> VisitGeometry:
-    """The visit's records written (for a computed visit) and its result built from them."""
-    if isinstance(task, VisitGeometry):
-        return task
+) -> Finished:
+    """The visit's files written (for a computed visit) and its result."""
     start = time.perf_counter()
-    computed: parallel.Computed = task.result()
-    panorama, found, error, png = computed.panorama, computed.exits, computed.error, computed.png
-    stitch_error = error if panorama is None else None
-    sha = sha256_hex(png) if png is not None else None
-    records = {
-        "stitch": stitch_record(visit.name, panorama, stitch_error, heading, digests["stitch"], fingerprint)
-    }
-    if "exits" in stages:
-        exits_error = error if found is None else None
-        if exits_error is None and found is None:
-            exits_error = "no panorama"
-        records["exits"] = exits_record(visit.name, found, exits_error, digests["exits"], fingerprint)
-    if sha is not None:
-        for record in records.values():
-            record["panorama_sha256"] = sha
+    done = task.result()
+    if isinstance(done, VisitGeometry):
+        return done, {stage: visit_entry(done, stage) for stage in stages}
+    computed: Computed = done
     if store is not None:
-        store.write(visit.name, records, png)
-        store.export(visit.name, stages, sha)
-    # Return what the records hold, so that fresh and resumed runs agree exactly.
-    if panorama is not None:
-        panorama = panorama_from_record(records["stitch"], panorama.image, panorama.valid)
-    if found is not None:
-        found = exits_from_record(records["exits"])
+        store.write(visit.name, computed.records, computed.png)
+        store.export(visit.name, stages, computed.sha)
     seconds += computed.seconds + time.perf_counter() - start
-    return VisitGeometry(visit.name, panorama, found, heading, error, False, seconds)
+    result = VisitGeometry(
+        visit.name, computed.panorama, computed.exits, heading, computed.error, False, seconds, computed.kept
+    )
+    entries = {stage: {**entry, "seconds": round(seconds, 4)} for stage, entry in computed.entries.items()}
+    return result, entries
 
 
 def stage_report(

@@ -1,25 +1,28 @@
-"""Computing visits' geometry in worker processes, results taken back in visit order.
+"""Computing visits' geometry in worker processes and in this one, results taken in visit order.
 
-``build-map --jobs N`` hands each visit that must be computed (not resumed from its records)
-to one of N worker processes; the parent writes the records and builds the results in visit
-order, so the outputs are byte-identical for every N. Each worker runs OpenCV on one thread
-(N workers, N cores). At most ``window`` visits are in flight, so the memory of results not
-yet taken stays bounded (docs/speed.md gives the peak per worker).
+``build-map --jobs N`` runs N processes on the visits that must be computed (not resumed from
+their records): this one and N - 1 spawned workers. A visit goes to a worker while a worker has
+room (two visits queued each), else this process computes it at once, between writing the
+records of the visits done; the caller takes the results in visit order, so the outputs are
+byte-identical for every N. Each worker runs OpenCV on one thread (N processes, N cores).
+
+What a worker receives is kept small: the mission without its logs or visits (the camera and
+the capture settings), the configuration, and per task one visit. Spawning writes the
+worker's arguments into a pipe the new interpreter reads only after its imports, so a large
+payload (a mission's logs) would hold this process for each worker's whole start-up
+(docs/speed.md, third pass).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import importlib
 import multiprocessing
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
-from dataclasses import dataclass
 from typing import Any
 
-import cv2
-
-from pipetopo.geometry.detect_exits import Exits
-from pipetopo.geometry.stitch import Panorama
 from pipetopo.io.workers import die_with_parent, watch_parent
 
 
@@ -31,41 +34,29 @@ def available_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-@dataclass(frozen=True)
-class Computed:
-    """One visit computed: its panorama and exits (None where failed), the error, the PNG.
+class Done:
+    """A result computed at once, with a Future's ``result()`` and ``done()``."""
 
-    ``png`` is the panorama PNG's bytes (None without a panorama); ``seconds`` the time the
-    computation took where it ran (s).
-    """
-
-    panorama: Panorama | None
-    exits: Exits | None
-    error: str | None
-    png: bytes | None
-    seconds: float
-
-
-class _Done:
-    """A result computed at once, with a Future's ``result()``."""
-
-    def __init__(self, value: Computed):
+    def __init__(self, value: Any):
         self.value = value
 
-    def result(self) -> Computed:
+    def result(self) -> Any:
         return self.value
+
+    def done(self) -> bool:
+        return True
 
 
 # Set in each worker by _init_worker: (work, mission, config, stages).
 _WORKER: tuple[Any, ...] | None = None
 
-
 MIN_VISITS_PER_WORKER = 4
 WATCH_S = 0.5
+QUEUED_PER_WORKER = 2
 
 
 def _init_worker(
-    work: Callable[..., Computed], mission: Any, config: Any, stages: Sequence[str], parent: int
+    work: Callable[..., Any], mission: Any, config: Any, stages: Sequence[str], parent: int
 ) -> None:
     global _WORKER
     # A killed run must not leave workers behind (holding its pipes open): Linux kills this one
@@ -74,21 +65,38 @@ def _init_worker(
     if os.getppid() != parent:  # the run died while this worker was starting
         os._exit(1)
     watch_parent(parent, WATCH_S)
+    import cv2
+
     cv2.setNumThreads(1)
     _WORKER = (work, mission, config, tuple(stages))
 
 
-def _run(index: int, heading: float | None) -> Computed:
+def _run(*args: Any) -> Any:
     assert _WORKER is not None, "worker not initialised"
     work, mission, config, stages = _WORKER
-    return work(mission, config, stages, index, heading)
+    return work(mission, config, stages, *args)
+
+
+def processes(jobs: int, visits: int) -> int:
+    """How many of ``jobs`` processes ``visits`` visits pay for (at least 1)."""
+    return max(1, min(int(jobs), visits // MIN_VISITS_PER_WORKER))
+
+
+def without_logs(mission: Any) -> Any:
+    """The mission as a worker needs it: camera and capture, no visits, no logs (a few kB)."""
+    if not dataclasses.is_dataclass(mission):
+        return mission
+    return dataclasses.replace(mission, visits=(), imu=None, odometry=None, range=None, warnings=())
 
 
 class Runner:
-    """Runs ``work(mission, config, stages, index, heading)`` for visits, here or in workers.
+    """Runs ``work(mission, config, stages, *args)`` for visits, in workers or here.
 
-    Use as a context manager; ``submit(visit, heading)`` returns something with ``result()``.
-    With ``jobs == 1`` the work is done in this process at submission.
+    Use as a context manager; ``submit(*args)`` returns something with ``result()`` and
+    ``done()``. ``jobs`` counts the processes computing, this one included: ``jobs - 1``
+    workers, none for fewer than ``MIN_VISITS_PER_WORKER`` visits per process (a worker's
+    imports cost several visits' geometry). ``window`` is how many results the caller may
+    hold unfinished before it must wait for the oldest.
     """
 
     def __init__(
@@ -97,20 +105,19 @@ class Runner:
         config: Any,
         stages: Sequence[str],
         jobs: int,
-        work: Callable[..., Computed] | None = None,
+        work: Callable[..., Any] | None = None,
     ):
         if work is None:
             from pipetopo.pipeline.geometry_stage import compute_visit
 
             work = compute_visit
         self.mission, self.config, self.stages, self.work = mission, config, tuple(stages), work
-        # A worker's start-up (its imports, ~1 s) costs several visits' geometry: no worker for
-        # fewer than MIN_VISITS_PER_WORKER visits (a 3-visit mission runs in this process).
-        self.jobs = max(1, min(int(jobs), len(mission.visits) // MIN_VISITS_PER_WORKER))
-        self.index = {id(v): i for i, v in enumerate(mission.visits)}
-        # Two visits per worker in flight keep every worker busy while the parent writes.
-        self.window = 0 if self.jobs == 1 else 2 * self.jobs
+        self.jobs = processes(jobs, len(mission.visits))
+        self.slots = QUEUED_PER_WORKER * (self.jobs - 1)
+        # Room for the workers' queued visits and a few computed here while the oldest runs.
+        self.window = 0 if self.jobs == 1 else self.slots + 2 * self.jobs
         self.pool: ProcessPoolExecutor | None = None
+        self._queued: list[Future[Any]] = []
 
     def __enter__(self) -> Runner:
         if self.jobs > 1:
@@ -118,10 +125,10 @@ class Runner:
             # cv2.setNumThreads. Not the fork server: it outlives a killed run (docs/speed.md).
             context = multiprocessing.get_context("spawn")
             self.pool = ProcessPoolExecutor(
-                self.jobs,
+                self.jobs - 1,
                 mp_context=context,
                 initializer=_init_worker,
-                initargs=(self.work, self.mission, self.config, self.stages, os.getpid()),
+                initargs=(self.work, without_logs(self.mission), self.config, self.stages, os.getpid()),
             )
         return self
 
@@ -130,8 +137,46 @@ class Runner:
             self.pool.shutdown(wait=True, cancel_futures=True)
             self.pool = None
 
-    def submit(self, visit: Any, heading: float | None) -> Future[Computed] | _Done:
-        index = self.index[id(visit)]
-        if self.pool is None:
-            return _Done(self.work(self.mission, self.config, self.stages, index, heading))
-        return self.pool.submit(_run, index, heading)
+    def submit(self, *args: Any) -> Future[Any] | Done:
+        """Queue the work for a worker when one has room, else do it here and now."""
+        if self.pool is not None:
+            self._queued = [f for f in self._queued if not f.done()]
+            if len(self._queued) < self.slots:
+                future = self.pool.submit(_run, *args)
+                self._queued.append(future)
+                return future
+        return Done(self.work(self.mission, self.config, self.stages, *args))
+
+
+def _init_helper(parent: int, modules: Sequence[str]) -> None:
+    die_with_parent()
+    if os.getppid() != parent:
+        os._exit(1)
+    watch_parent(parent, WATCH_S)
+    for name in modules:
+        importlib.import_module(name)
+
+
+def helper(modules: Sequence[str]) -> ProcessPoolExecutor:
+    """One spawned process, started now, that imports ``modules`` while this one works on.
+
+    build-map draws its map.png and map.svg there: matplotlib's import (0.3 s idle, 2 s on a
+    busy machine) then overlaps the visits, not the end of the run. Shut it down when done.
+    """
+    pool = ProcessPoolExecutor(
+        1,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_init_helper,
+        initargs=(os.getpid(), tuple(modules)),
+    )
+    pool.submit(int)  # workers are spawned on the first task: this one
+    return pool
+
+
+def render_map(topomap: Any, config: Any) -> tuple[bytes, bytes]:
+    """map.png's and map.svg's bytes (:func:`pipetopo.mapping.plot.render_map`), by a name and
+    of types that neither the caller nor the unpickling of the result import matplotlib for."""
+    from pipetopo.mapping import plot
+
+    images = plot.render_map(topomap, config)
+    return images.png, images.svg

@@ -18,6 +18,7 @@ import hashlib
 import json
 import struct
 import zlib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -94,8 +95,13 @@ def config_digests(config: Config) -> dict[str, str]:
     }
 
 
-def input_fingerprint(mission: Mission, visit: Visit, heading_deg: float | None) -> str:
-    """Digest of everything of the mission a visit's geometry depends on, image bytes included."""
+def input_fingerprint(
+    mission: Mission, visit: Visit, heading_deg: float | None, data: Sequence[bytes | None] | None = None
+) -> str:
+    """Digest of everything of the mission a visit's geometry depends on, image bytes included.
+
+    ``data``: the frames' bytes where already read (None entries, or None, are read here).
+    """
     hasher = hashlib.sha256()
     hasher.update(
         json.dumps(
@@ -110,10 +116,12 @@ def input_fingerprint(mission: Mission, visit: Visit, heading_deg: float | None)
             sort_keys=True,
         ).encode("utf-8")
     )
-    for frame in visit.frames:
-        data = frame.source.read_bytes()
-        hasher.update(len(data).to_bytes(8, "little"))
-        hasher.update(data)
+    for i, frame in enumerate(visit.frames):
+        read = data[i] if data is not None else None
+        if read is None:
+            read = frame.source.read_bytes()
+        hasher.update(len(read).to_bytes(8, "little"))
+        hasher.update(read)
     return hasher.hexdigest()[:32]
 
 

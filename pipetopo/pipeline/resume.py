@@ -75,6 +75,10 @@ class Store:
     def panorama(self, visit: str, sha: str) -> Path:
         return self.cache.panorama(visit, sha) if self.cache else self.out.panorama_png(visit)
 
+    def has_records(self, visit: str, stages: Sequence[str]) -> bool:
+        """Whether the visit has a record file for every stage (current or not)."""
+        return all(self.record(visit, stage).is_file() for stage in stages)
+
     def write(self, visit: str, records: dict[str, dict[str, Any]], png: bytes | None) -> None:
         """Panorama first, then the records that name it (each file atomic)."""
         sha = records["stitch"].get("panorama_sha256")

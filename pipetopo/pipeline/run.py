@@ -7,6 +7,8 @@ the benchmarks and batch runs alike.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import logging
 import platform
 import time
@@ -24,6 +26,8 @@ from pipetopo.io.publish import Publisher
 from pipetopo.mapping import mission_map
 from pipetopo.mapping.descriptor_store import DescriptorStore
 from pipetopo.mission import load_mission
+from pipetopo.mission.model import Mission
+from pipetopo.pipeline import parallel
 from pipetopo.pipeline.geometry_stage import process_visits
 from pipetopo.pipeline.records import VisitGeometry
 from pipetopo.pipeline.resume import RecordCache
@@ -31,6 +35,7 @@ from pipetopo.pipeline.resume import RecordCache
 Progress = Callable[..., Iterable[Any]]
 logger = logging.getLogger(__name__)
 
+PLOT_MODULE = "pipetopo.mapping.plot"
 PACKAGES = ("numpy", "scipy", "networkx", "opencv-python-headless", "matplotlib", "pyyaml")
 
 
@@ -207,6 +212,13 @@ def _geometry_result(
     return made
 
 
+def _stored(appearance: mission_map.VisitAppearance, store: DescriptorStore) -> mission_map.VisitAppearance:
+    """The visit's appearance with its descriptor moved to ``store``."""
+    if appearance.descriptor is None:
+        return appearance
+    return dataclasses.replace(appearance, descriptor=store.add(appearance.descriptor))
+
+
 def build_map_mission(
     mission_path: str | Path,
     out_dir: str | Path,
@@ -253,53 +265,83 @@ def build_map_mission(
     loaded = load_mission(mission_path, config.mission)
     timings["load"] = time.perf_counter() - start
     publisher = Publisher(out_dir, mission_path)
-    with publisher.run() as run:
-        out = OutputFolder(run.staging)
-        start = time.perf_counter()
-        # Each panorama is reduced to its descriptor at once, kept on disk (an unlinked file beside
-        # the outputs, gone when closed): memory stays flat in mission length.
-        store = DescriptorStore(run.staging)
-        geometries = process_visits(
-            loaded,
-            config,
-            out,
-            progress=progress,
-            cache=RecordCache(run.cache),
-            jobs=jobs,
-            keep=lambda p: mission_map.describe_visit(p, config, store),
-        )
-        timings["geometry"] = time.perf_counter() - start
-        panoramas = [g.kept for g in geometries]
-        exits = [getattr(g, "exits", None) for g in geometries]
+    # With workers, the map is drawn in a helper process that imports matplotlib meanwhile.
+    plotter = parallel.helper([PLOT_MODULE]) if parallel.processes(jobs, len(loaded.visits)) > 1 else None
+    try:
+        with publisher.run() as run:
+            return _build(
+                loaded, mission_path, config, publisher, run, progress, before_publish, jobs, plotter, timings
+            )
+    finally:
+        if plotter is not None:
+            plotter.shutdown(wait=True, cancel_futures=True)  # idle by now: it leaves at once
 
-        result = mission_map.run(loaded, panoramas, exits, config)
-        store.close()
-        timings.update(result.timings_s)
 
-        from pipetopo.mapping import graph_io, plot  # lazily: matplotlib, networkx (docs/speed.md)
+def _build(
+    loaded: Mission,
+    mission_path: str | Path,
+    config: Config,
+    publisher: Publisher,
+    run: Any,
+    progress: Progress | None,
+    before_publish: Callable[[OutputFolder], None] | None,
+    jobs: int,
+    plotter: Any,
+    timings: dict[str, float],
+) -> BuildResult:
+    """build_map_mission's work inside the locked run: every output staged, then published."""
+    out = OutputFolder(run.staging)
+    start = time.perf_counter()
+    # Each panorama is reduced to its descriptor at once, kept on disk (an unlinked file beside
+    # the outputs, gone when closed): memory stays flat in mission length.
+    store = DescriptorStore(run.staging)
+    geometries = process_visits(
+        loaded,
+        config,
+        out,
+        progress=progress,
+        cache=RecordCache(run.cache),
+        jobs=jobs,
+        # Described where the visit is computed (its pixels never leave the worker), then
+        # stored here in visit order: the same descriptors as describe_visit(p, config, store).
+        reduce=functools.partial(mission_map.describe_visit, config=config),
+        keep=lambda appearance: _stored(appearance, store),
+    )
+    timings["geometry"] = time.perf_counter() - start
+    panoramas = [g.kept for g in geometries]
+    exits = [getattr(g, "exits", None) for g in geometries]
 
-        start = time.perf_counter()
-        images = plot.render_map(result.topomap, config.map)
-        timings["plot"] = time.perf_counter() - start
-        plain_config = config_to_dict(config)
-        start = time.perf_counter()
-        graph_io.write_map(out, result.topomap, plain_config, images.png, images.svg)
-        timings["write"] = time.perf_counter() - start
-        report = summary(
-            result, publisher.out, timings, failures(geometries), [*loaded.warnings, *open_bursts(geometries)]
-        )
-        write_json(out.stage_report("build_map"), report)
-        write_json(
-            out.run_record,
-            {
-                "command": "build-map",
-                "mission": str(mission_path),
-                "versions": versions(),
-                "config": plain_config,
-                "timings_s": report["timings_s"],
-            },
-        )
-        if before_publish is not None:
-            before_publish(out)
-        run.publish()
+    result = mission_map.run(loaded, panoramas, exits, config)
+    store.close()
+    timings.update(result.timings_s)
+
+    from pipetopo.mapping import graph_io  # lazily: networkx (docs/speed.md)
+
+    start = time.perf_counter()
+    if plotter is not None:
+        png, svg = plotter.submit(parallel.render_map, result.topomap, config.map).result()
+    else:
+        png, svg = parallel.render_map(result.topomap, config.map)
+    timings["plot"] = time.perf_counter() - start
+    plain_config = config_to_dict(config)
+    start = time.perf_counter()
+    graph_io.write_map(out, result.topomap, plain_config, png, svg)
+    timings["write"] = time.perf_counter() - start
+    report = summary(
+        result, publisher.out, timings, failures(geometries), [*loaded.warnings, *open_bursts(geometries)]
+    )
+    write_json(out.stage_report("build_map"), report)
+    write_json(
+        out.run_record,
+        {
+            "command": "build-map",
+            "mission": str(mission_path),
+            "versions": versions(),
+            "config": plain_config,
+            "timings_s": report["timings_s"],
+        },
+    )
+    if before_publish is not None:
+        before_publish(out)
+    run.publish()
     return BuildResult(result, OutputFolder(publisher.out), report)

@@ -2,15 +2,21 @@
 
 from __future__ import annotations
 
+import functools
 import json
+import os
+import pickle
 import shutil
+import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pipetopo.config import default_config
+from pipetopo.mapping import mission_map
 from pipetopo.mission import load_mission
-from pipetopo.pipeline import build_map_mission, process_visits
+from pipetopo.pipeline import build_map_mission, parallel, process_visits
 from pipetopo.pipeline.parallel import MIN_VISITS_PER_WORKER, Runner, available_cores
 from tests.conftest import REPO
 
@@ -28,7 +34,11 @@ def _files(root: Path) -> dict[str, bytes]:
     }
 
 
-def test_the_outputs_are_byte_identical_for_one_two_and_three_jobs(tmp_path: Path) -> None:
+def test_the_outputs_are_byte_identical_for_one_two_and_three_jobs(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Three jobs on tree6's 11 visits: two workers and this process (none held back for length).
+    monkeypatch.setattr(parallel, "MIN_VISITS_PER_WORKER", 3)
     config = default_config()
     built = {jobs: build_map_mission(TREE6, tmp_path / f"out{jobs}", config, jobs=jobs) for jobs in (1, 2, 3)}
     files = {jobs: _files(tmp_path / f"out{jobs}") for jobs in built}
@@ -46,14 +56,22 @@ def test_a_failing_visit_fails_alone_in_a_worker_as_in_process(tmp_path: Path) -
     loaded = load_mission(mission, config.mission)
     broken = sorted((mission / "junctions" / "0003").glob("*.jpg"))[1]
     broken.write_bytes(broken.read_bytes()[:200])  # truncated after loading: fails at decoding
-    serial = process_visits(loaded, config, None, jobs=1)
-    parallel = process_visits(loaded, config, None, jobs=2)
-    assert [g.visit for g in parallel] == [v.name for v in loaded.visits]
-    assert [g.error is not None for g in parallel] == [v.name == "0003" for v in loaded.visits]
-    assert [g.error for g in parallel] == [g.error for g in serial]
-    for a, b in zip(serial, parallel, strict=True):
+    # build-map's appearance descriptors: made here (keep) or where the visit is computed (reduce).
+    describe = functools.partial(mission_map.describe_visit, config=config)
+    serial = process_visits(loaded, config, None, jobs=1, keep=describe)
+    workers = process_visits(loaded, config, None, jobs=2, reduce=describe, keep=lambda kept: kept)
+    assert [g.visit for g in workers] == [v.name for v in loaded.visits]
+    assert [g.error is not None for g in workers] == [v.name == "0003" for v in loaded.visits]
+    assert [g.error for g in workers] == [g.error for g in serial]
+    for a, b in zip(serial, workers, strict=True):
+        assert a.panorama is None and b.panorama is None
         if a.exits is not None:
             assert a.exits.headings_deg == b.exits.headings_deg
+        if a.kept is not None:
+            assert np.array_equal(a.kept.descriptor.values, b.kept.descriptor.values)
+            assert np.array_equal(a.kept.descriptor.mask, b.kept.descriptor.mask)
+            assert (a.kept.weight, a.kept.closes_circle) == (b.kept.weight, b.kept.closes_circle)
+    assert sum(g.kept is not None for g in workers) == len(workers) - 1
 
 
 def test_a_second_run_with_two_jobs_reuses_every_visit(tmp_path: Path) -> None:
@@ -81,3 +99,28 @@ def test_workers_are_started_only_for_missions_long_enough_to_pay_for_them(tiny_
     assert Runner(tree6, config, ("stitch",), 2).jobs == 2
     assert Runner(tree6, config, ("stitch",), 8).jobs == len(tree6.visits) // MIN_VISITS_PER_WORKER
     assert Runner(tiny, config, ("stitch",), 2).jobs == 1
+
+
+def _work_pid(mission: object, config: object, stages: object, seconds: float) -> int:
+    time.sleep(seconds)
+    return os.getpid()
+
+
+def test_this_process_computes_too_while_the_workers_are_busy() -> None:
+    config = default_config()
+    mission = load_mission(TREE6, config.mission)
+    runner = Runner(mission, config, ("stitch",), 2, work=_work_pid)
+    with runner:
+        tasks = [runner.submit(0.15) for _ in range(16)]
+        pids = [t.result() for t in tasks]
+    assert os.getpid() in pids and len(set(pids)) == 2
+
+
+def test_a_worker_receives_the_mission_without_its_logs() -> None:
+    config = default_config()
+    mission = load_mission(TREE6, config.mission)
+    light = parallel.without_logs(mission)
+    assert (light.camera, light.capture) == (mission.camera, mission.capture)
+    assert light.visits == () and light.imu is None and light.odometry is None
+    # Spawning writes this into a pipe the worker reads after its imports: under 64 kB, no wait.
+    assert len(pickle.dumps((light, config))) < 16_000 < len(pickle.dumps(mission))
