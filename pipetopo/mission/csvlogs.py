@@ -3,17 +3,62 @@
 from __future__ import annotations
 
 import csv
+import io
 import math
+import re
+import warnings
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from pipetopo.errors import MissionError
 from pipetopo.mission import logs as bounds
 from pipetopo.mission.logs import HeadingLog, OdometryLog, RangeLog, heading_track_rad
 
 HEADER_LINE = 1
+
+
+# An empty cell (or one of blanks): parsed as NaN, which only allow_empty columns accept.
+_EMPTY_CELL = re.compile(r"(?m)(?:^|(?<=,))[ \t]*(?=,|\r?$)")
+
+
+def _numeric_columns(path: Path) -> dict[str, np.ndarray] | None:
+    """Every data cell of a CSV file as float64 by numpy's C parser, or None when any cell is
+    not a plain number (or empty), a line is blank, or a row has another length than the
+    header: the text reader then names the problem with its line.
+
+    A text NaN ("nan", which float() reads but the contract refuses) must not pass for an
+    empty cell: without empty cells any NaN parsed is one; with them the text is searched.
+    Quotes, blank lines and short rows fail the parse or the shape check.
+    """
+    try:
+        text = path.read_bytes().decode("utf-8-sig")
+    except (OSError, UnicodeDecodeError):
+        return None
+    first, _, body = text.partition("\n")
+    body = body.rstrip("\r\n")  # the last line's end (blank lines after it hold no rows)
+    header = next(csv.reader([first.rstrip("\r")], skipinitialspace=True), None)
+    if not header or not body.strip():
+        return None
+    empty = body.startswith(",") or body.endswith(",") or any(m in body for m in (",,", ",\n", ",\r", "\n,"))
+    if empty:
+        lower = body.lower()
+        if "nan" in lower:
+            return None
+        body = _EMPTY_CELL.sub("nan", body)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # numpy warns on an empty input; None says it here
+            table = np.loadtxt(io.StringIO(body), delimiter=",", dtype=np.float64, comments=None, ndmin=2)
+    except ValueError:
+        return None
+    columns = [h.strip() for h in header]
+    if table.shape != (body.count("\n") + 1, len(columns)) or (not empty and np.isnan(table).any()):
+        return None
+    found: dict[str, np.ndarray] = {}
+    for index, name in enumerate(columns):
+        found.setdefault(name, table[:, index])
+    return found
 
 
 class CsvTable:
@@ -24,36 +69,21 @@ class CsvTable:
     path
         The CSV file; its first line is the header.
     numeric_first
-        Parse straight to numbers with pandas' C parser first (fast for logs of millions of
+        Parse straight to numbers with numpy's C parser first (fast for logs of millions of
         rows); the cells are read as text, with their line numbers, only to name a problem.
         False for small tables with text columns, which are read as text at once.
     """
 
     def __init__(self, path: Path, numeric_first: bool = True):
         self.path = path
-        self.numeric: pd.DataFrame | None = None
+        self.numeric: dict[str, np.ndarray] | None = None
         self._columns: list[str] | None = None
         self._cells: list[list[str]] | None = None
         self._lines: list[int] | None = None
         if numeric_first:
-            try:
-                # Only an empty cell becomes NaN; the text "nan" keeps its column textual.
-                numeric = pd.read_csv(
-                    path,
-                    skipinitialspace=True,
-                    engine="c",
-                    keep_default_na=False,
-                    na_values=[""],
-                    low_memory=False,
-                    encoding="utf-8-sig",
-                )
-            except (ValueError, pd.errors.ParserError, UnicodeDecodeError, OSError):
-                numeric = None  # the text reader below says what is wrong, with the line
-            # A row with more cells than the header makes pandas take the first column as an
-            # index: that file is read as text, which names the line.
-            if numeric is not None and len(numeric) > 0 and numeric.index.equals(pd.RangeIndex(len(numeric))):
-                numeric.columns = [str(c).strip() for c in numeric.columns]
-                self.numeric = numeric
+            # Empty cells become NaN; any other doubt reads the file as text, which names the line.
+            self.numeric = _numeric_columns(path)
+            if self.numeric is not None:
                 return
         self._read_text()
 
@@ -93,7 +123,7 @@ class CsvTable:
         if self._columns is not None:
             return self._columns
         assert self.numeric is not None
-        return list(self.numeric.columns)
+        return list(self.numeric)
 
     def line(self, row: int) -> int:
         """The 1-based file line of data row ``row``."""
@@ -127,11 +157,9 @@ class CsvTable:
         """Column ``name`` as float64; empty cells become NaN only where ``allow_empty``."""
         self.require(name)
         if self._cells is None and self.numeric is not None:
-            column = self.numeric[name]
-            if pd.api.types.is_numeric_dtype(column.dtype):
-                values = column.to_numpy(dtype=np.float64, copy=True)
-                if not np.isinf(values).any() and (allow_empty or not np.isnan(values).any()):
-                    return values
+            values = self.numeric[name].copy()
+            if not np.isinf(values).any() and (allow_empty or not np.isnan(values).any()):
+                return values
         # Textual, or something is wrong: read the cells to name the first bad one.
         values = np.empty(len(self.text(name)), dtype=np.float64)
         for row, cell in enumerate(self.text(name)):

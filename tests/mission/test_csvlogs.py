@@ -1,0 +1,78 @@
+"""csvlogs.CsvTable: the numeric fast parse agrees with the text reader, cell for cell."""
+
+from __future__ import annotations
+
+import contextlib
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipetopo.errors import MissionError
+from pipetopo.mission.csvlogs import CsvTable
+
+# Cells of every kind the logs meet: plain numbers, blanks, text the contract refuses.
+CELLS = ["0", "-2.5", " 3", "4 ", "1e3", "+7", ".5", "5.", "", " ", "nan", "NaN", "inf", "1e400", "x", '"5"']
+
+
+def _outcome(path: Path, columns: list[str], allow_empty: bool, numeric_first: bool = True) -> list[object]:
+    """Columns found, then per column its values (NaN as -999) or the error naming file and line."""
+    try:
+        table = CsvTable(path, numeric_first=numeric_first)
+    except MissionError as err:
+        return [str(err)]
+    found: list[object] = [tuple(table.columns)]
+    for name in columns:
+        try:
+            found.append(np.nan_to_num(table.numbers(name, allow_empty=allow_empty), nan=-999.0).tolist())
+        except MissionError as err:
+            found.append(str(err))
+    return found
+
+
+@pytest.mark.parametrize("seed", [3, 11])
+def test_the_numeric_parse_gives_what_the_text_reader_gives(tmp_path: Path, seed: int) -> None:
+    # The text reader is the reference (every cell stripped, float(), blank lines skipped);
+    # the fast parse must return the same numbers or leave the file to it.
+    rng = random.Random(seed)
+    fast = 0
+    for k in range(300):
+        columns = ["t", "a", "b"][: rng.randint(1, 3)]
+        rows = []
+        for _ in range(rng.randint(1, 6)):
+            cells = [rng.choice(CELLS) if rng.random() < 0.15 else repr(rng.uniform(-5, 5)) for _ in columns]
+            rows.append(",".join(cells))
+        eol = "\r\n" if rng.random() < 0.2 else "\n"
+        path = tmp_path / f"log{k}.csv"
+        path.write_text(",".join(columns) + eol + eol.join(rows) + eol, encoding="utf-8", newline="")
+        allow = rng.random() < 0.5
+        assert _outcome(path, columns, allow) == _outcome(path, columns, allow, False), path.read_text()
+        with contextlib.suppress(MissionError):
+            fast += CsvTable(path).numeric is not None
+    assert 100 < fast < 300  # both paths were taken
+
+
+def test_a_text_nan_is_refused_even_among_empty_cells(tmp_path: Path) -> None:
+    path = tmp_path / "range.csv"
+    path.write_text("t,front_m\n0,1\n1,\n2,nan\n")
+    table = CsvTable(path)
+    with pytest.raises(MissionError, match=r"range.csv:4.*'nan' is not a finite number"):
+        table.numbers("front_m", allow_empty=True)
+
+
+def test_empty_cells_are_nan_where_allowed_and_named_elsewhere(tmp_path: Path) -> None:
+    path = tmp_path / "range.csv"
+    path.write_text("t,front_m,left_m\n0,,1\n1,2,\n")
+    table = CsvTable(path)
+    assert table.numeric is not None  # the fast parse took it
+    assert np.isnan(table.numbers("front_m", allow_empty=True)).tolist() == [True, False]
+    with pytest.raises(MissionError, match=r"range.csv:3: column 'left_m': empty cell"):
+        table.numbers("left_m")
+
+
+def test_a_short_row_is_named_whatever_columns_are_read(tmp_path: Path) -> None:
+    path = tmp_path / "range.csv"
+    path.write_text("t,front_m,left_m\n0,1,1\n1,2\n")
+    with pytest.raises(MissionError, match=r"range.csv:3: expected 3 cells"):
+        CsvTable(path)
