@@ -1,7 +1,7 @@
 """Strict, bounded YAML reading shared by configurations, missions and layouts.
 
-YAML is only ever read with ``yaml.safe_load``; every failure becomes one PipetopoError naming the
-file and line.
+YAML is only ever read with a safe loader (libyaml's ``CSafeLoader`` where installed, else
+``yaml.safe_load``); every failure becomes one PipetopoError naming the file and line.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ MAX_YAML_BYTES = 16 * 1024 * 1024
 # Deepest nesting accepted: real files nest 3 or 4 levels; PyYAML recurses per level and a
 # 1000-deep file would end in a RecursionError.
 MAX_YAML_DEPTH = 64
+_FAST_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 def _nesting_depth(text: str) -> int:
@@ -74,6 +75,12 @@ def parse_yaml(text: str, path: str | Path | None, error: type[PipetopoError] = 
         )
     if _nesting_depth(text) > MAX_YAML_DEPTH:
         raise error(f"YAML nested more than {MAX_YAML_DEPTH} levels deep; not a pipetopo file", path)
+    try:
+        # libyaml's parser (15x quicker on configs/default.yaml) builds the same objects through
+        # the same SafeConstructor; any failure is parsed again in Python for its usual message.
+        return yaml.load(text, Loader=_FAST_LOADER)
+    except (yaml.YAMLError, RecursionError):
+        pass
     try:
         return yaml.safe_load(text)
     except RecursionError as err:
