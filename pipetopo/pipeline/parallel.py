@@ -114,8 +114,10 @@ class Runner:
         self.mission, self.config, self.stages, self.work = mission, config, tuple(stages), work
         self.jobs = processes(jobs, len(mission.visits))
         self.slots = QUEUED_PER_WORKER * (self.jobs - 1)
-        # Room for the workers' queued visits and a few computed here while the oldest runs.
-        self.window = 0 if self.jobs == 1 else self.slots + 2 * self.jobs
+        # Room for the workers' queued visits and those computed here while the oldest runs (a
+        # worker's start-up is several visits long): small with build-map's reduce, a panorama each
+        # without (5 MB at 640x480).
+        self.window = 0 if self.jobs == 1 else self.slots + 2 * self.jobs + 4
         self.pool: ProcessPoolExecutor | None = None
         self._queued: list[Future[Any]] = []
 
