@@ -213,7 +213,7 @@ def wide_candidates(
     Parameters
     ----------
     first, second
-        (h, w) outputs of :func:`pipetopo.geometry.stitch.prepare_for_alignment`, or their
+        (h, w) outputs of :func:`pipetopo.geometry.align.prepare_for_alignment`, or their
         :func:`pipetopo.geometry.ncc.prepare_band` (the same result, each transformed once).
     direction
         +1 for a counter-clockwise burst, -1 for clockwise: steps run that way (up to

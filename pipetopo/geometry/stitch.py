@@ -15,7 +15,8 @@ Two methods (``stitch.method``):
     nominal turn puts it, widened by ``search_deg``) and the new columns appended; the strip is
     cut where the first image reappears and taken as 360° wide (no loop residual spread).
 
-The cylinder method's alignment and loop closure are here, its exposure gains and blending in
+The cylinder method's warps and its steps are here, its alignment and loop closure in
+:mod:`pipetopo.geometry.align`, its exposure gains and blending in
 :mod:`pipetopo.geometry.composite`; the thesis method is :mod:`pipetopo.geometry.stitch_thesis`;
 both return a :class:`pipetopo.geometry.panorama.Panorama`.
 
@@ -32,33 +33,24 @@ panorama column ``x`` looks at heading ``heading_left_deg - x / px_per_deg`` (mi
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from pipetopo.config import StitchConfig
 from pipetopo.errors import StageError
-from pipetopo.geometry import burst, stitch_thesis
+from pipetopo.geometry import align, burst, stitch_thesis
+from pipetopo.geometry.align import (  # noqa: F401  (also stitch.* for callers and tests)
+    align_pair,
+    alignment_bands,
+    close_loop,
+    prepare_for_alignment,
+)
 from pipetopo.geometry.composite import composite, exposure_gains, gap_warning
-from pipetopo.geometry.cylinder import (
-    CylinderMaps,
-    band_tables,
-    cylinder_maps,
-    native_px_per_deg,
-    warp,
-    warp_band,
-)
-from pipetopo.geometry.ncc import (
-    PairAlignment,
-    PreparedBand,
-    parabolic_peak,
-    prepare_band,
-    shift_ncc,  # noqa: F401  (still stitch.shift_ncc for callers and tests)
-    shift_ncc_prepared,
-)
-from pipetopo.geometry.panorama import Panorama, all_yaws, nominal_steps, panorama_width
+from pipetopo.geometry.cylinder import band_tables, cylinder_maps, native_px_per_deg, warp, warp_band  # noqa: F401
+from pipetopo.geometry.ncc import prepare_band, shift_ncc  # noqa: F401  (stitch.shift_ncc for tests)
+from pipetopo.geometry.panorama import Panorama, all_yaws, nominal_steps, panorama_width  # noqa: F401
 from pipetopo.mission.model import Camera
 
 
@@ -144,174 +136,6 @@ def _check_pattern(pans: np.ndarray, camera: Camera, visit: str, warnings: list[
     return direction
 
 
-# ---------------------------------------------------------------------------------------------
-# Alignment (the NCC itself is in pipetopo.geometry.ncc)
-# ---------------------------------------------------------------------------------------------
-
-
-def prepare_for_alignment(cylinder: np.ndarray, maps: CylinderMaps, config: StitchConfig) -> np.ndarray:
-    """The all-valid band of a cylinder image, binned over rows and band-pass filtered.
-
-    The high-pass removes what turns with the camera (lamp beam, vignetting, exposure), which
-    would otherwise pull every match towards zero shift; the light low-pass removes noise.
-    """
-    row0, row1, col0, col1 = maps.band
-    return _band_pass(cylinder[row0:row1, col0:col1], maps.px_per_deg, config)
-
-
-def _band_pass(band: np.ndarray, px_per_deg: float, config: StitchConfig) -> np.ndarray:
-    """:func:`prepare_for_alignment` of a band already cut out of its cylinder image."""
-    bins = max(1, config.align_row_bin)
-    rows = max(1, band.shape[0] // bins)
-    if rows != band.shape[0]:
-        band = cv2.resize(band, (band.shape[1], rows), interpolation=cv2.INTER_AREA)
-    large = max(config.highpass_deg * px_per_deg, 1.0)
-    fine = cv2.GaussianBlur(band, (0, 0), config.smooth_px) if config.smooth_px > 0 else band
-    coarse = cv2.GaussianBlur(band, (0, 0), sigmaX=large, sigmaY=large / bins)
-    return fine - coarse
-
-
-def align_pair(
-    first: np.ndarray | PreparedBand,
-    second: np.ndarray | PreparedBand,
-    nominal_deg: float,
-    search_deg: float,
-    px_per_deg: float,
-    config: StitchConfig,
-) -> PairAlignment:
-    """Measure the turn between two prepared (band-passed) cylinder bands.
-
-    Parameters
-    ----------
-    first, second
-        (h, w) outputs of :func:`prepare_for_alignment` for consecutive images, or their
-        :func:`pipetopo.geometry.ncc.prepare_band` (the same result, each band transformed once).
-    nominal_deg
-        Expected turn from ``first`` to ``second`` (deg, CCW positive).
-    search_deg
-        Half-width of the search window around the nominal turn (deg).
-    px_per_deg
-        Scale of the bands.
-    """
-    width = first.shape[1]
-    min_overlap = max(int(math.ceil(config.min_overlap_deg * px_per_deg)), 8)
-    limit = width - min_overlap
-    nominal_px = nominal_deg * px_per_deg
-    low = int(math.floor(nominal_px - search_deg * px_per_deg)) - 1
-    high = int(math.ceil(nominal_px + search_deg * px_per_deg)) + 1
-    low, high = max(low, -limit), min(high, limit)
-    if high - low < 3:
-        return PairAlignment(nominal_deg, 0.0, False)
-    shifts = np.arange(low, high + 1)
-    scores = shift_ncc_prepared(_as_prepared(first), _as_prepared(second), shifts)
-    best = int(np.argmax(scores))
-    peak = float(scores[best])
-    if best == 0 or best == shifts.size - 1 or peak < config.min_ncc:
-        return PairAlignment(nominal_deg, peak, False)
-    offset = parabolic_peak(scores, best)
-    return PairAlignment(float((shifts[best] + offset) / px_per_deg), peak, True)
-
-
-def _as_prepared(band: np.ndarray | PreparedBand) -> PreparedBand:
-    """A band's :func:`pipetopo.geometry.ncc.prepare_band` (itself when already prepared)."""
-    return band if isinstance(band, PreparedBand) else prepare_band(band)
-
-
-def close_loop(
-    steps_deg: np.ndarray,
-    measured: np.ndarray,
-    nominal_deg: np.ndarray,
-    direction: float,
-    pan_sigma_deg: float,
-    min_step_sigma_deg: float,
-    parallax: bool = False,
-) -> tuple[np.ndarray, float]:
-    """Fuse measured and nominal steps and make them add up to one full turn.
-
-    The measured steps' own uncertainty is judged from how far their loop misses 360° (the
-    residual spread over ``n`` independent steps) and from how far they stray from the nominal
-    steps beyond the nominal steps' own uncertainty; each step is then the inverse-variance
-    mean of its measurement and its nominal pan, and what is still missing from 360° is spread
-    in proportion to each step's variance (unmeasured steps take most of it).
-
-    Parameters
-    ----------
-    steps_deg
-        (n,) signed measured turns between cyclically consecutive images (deg); unmeasured
-        entries hold the nominal step.
-    measured
-        (n,) bool: which steps were measured.
-    nominal_deg
-        (n,) signed nominal (or logged) turns (deg).
-    direction
-        +1 for a counter-clockwise burst, -1 for clockwise.
-    pan_sigma_deg
-        Standard deviation of a nominal step's error (deg).
-    min_step_sigma_deg
-        Floor of a measured step's standard deviation (deg).
-    parallax
-        Whether the optical centre swings round with the camera: measured steps may then close
-        the loop and still be wrong, so their disagreement with the nominal steps counts too.
-
-    Returns
-    -------
-    (steps, residual)
-        Corrected steps (deg, signed, summing to ``direction * 360``) and the measured loop's
-        residual (deg: how much more than a full turn the measured steps add up to).
-    """
-    n = steps_deg.size
-    residual = float(np.sum(steps_deg) - direction * 360.0) * direction
-    count = max(int(np.count_nonzero(measured)), 1)
-    # The measurements' own error: how far their loop misses a turn; with parallax also how far
-    # they stray from the nominal steps beyond the nominal steps' own error (the loop can
-    # close with every step wrong), the larger of the two.
-    measured_sigma = max(abs(residual) / math.sqrt(count), min_step_sigma_deg)
-    if parallax:
-        disagreement = float(np.sum(((steps_deg - nominal_deg) ** 2)[measured]) / count)
-        measured_sigma = max(measured_sigma, math.sqrt(max(disagreement - pan_sigma_deg**2, 0.0)))
-    weight_nominal = 1.0 / pan_sigma_deg**2
-    weight_measured = np.where(measured, 1.0 / measured_sigma**2, 0.0)
-    fused = (weight_measured * steps_deg + weight_nominal * nominal_deg) / (weight_measured + weight_nominal)
-    variance = 1.0 / (weight_measured + weight_nominal)
-    missing = float(np.sum(fused) - direction * 360.0)
-    corrected = fused - missing * variance / np.sum(variance)
-    assert corrected.size == n
-    return corrected, residual
-
-
-def alignment_bands(
-    images: list[np.ndarray],
-    indices: Sequence[int],
-    camera: Camera,
-    config: StitchConfig,
-    px_per_deg: float,
-    axis_offset_m: float = 0.0,
-    radius_m: float = math.inf,
-) -> dict[int, np.ndarray]:
-    """Band-passed cylinder bands (:func:`prepare_for_alignment`) of the images named, by index."""
-    # Only the band is warped: the same pixels as cutting it out of the whole cylinder image.
-    tables = band_tables(camera, px_per_deg, axis_offset_m if not math.isinf(radius_m) else 0.0, radius_m)
-    return {i: _band_pass(warp_band(images[i], tables), px_per_deg, config) for i in indices}
-
-
-def _align_loop(
-    bands: dict[int, PreparedBand],
-    usable: list[int],
-    nominal: np.ndarray,
-    px_per_deg: float,
-    search: float,
-    config: StitchConfig,
-) -> list[PairAlignment]:
-    """Align every cyclically consecutive pair of usable images on one projection cylinder."""
-    count = len(usable)
-    return [
-        align_pair(
-            bands[usable[k]], bands[usable[(k + 1) % count]], float(nominal[k]), search, px_per_deg, config
-        )
-        for k in range(count)
-    ]
-
-
 def _stitch_cylinder(
     images: list[np.ndarray],
     usable: list[int],
@@ -325,34 +149,32 @@ def _stitch_cylinder(
     warnings: list[str],
     warped: _Warped,
 ) -> Panorama:
-    width, px_per_deg = _panorama_scale(camera, config)
+    width, px_per_deg = align.panorama_scale(camera, config)
     maps = cylinder_maps(camera, px_per_deg)
-    align_scale = _align_scale(camera, config)
+    scale = align.align_scale(camera, config)
     search = config.search_logged_deg if pan_logged else config.search_deg
     count = len(usable)
     nominal = nominal_steps(pans[usable], direction)
 
-    def align_on(radius: float) -> _OnCylinder:
+    def align_on(radius: float) -> align.OnCylinder:
         raw = warped.bands.get(radius)
         if raw is None:  # a radius the scan reached beyond those warped up front
-            raw = alignment_bands(images, usable, camera, config, align_scale, warped.axis_offset_m, radius)
+            raw = align.alignment_bands(images, usable, camera, config, scale, warped.axis_offset_m, radius)
         # Each band serves two pairs (and the wide search): transformed once, the same numbers.
         bands = {i: prepare_band(raw[i]) for i in usable}
-        pairs = _align_loop(bands, usable, nominal, align_scale, search, config)
+        pairs = align.align_loop(bands, usable, nominal, scale, search, config)
         miss = abs(sum(p.step_deg for p in pairs) - direction * 360.0)
-        return _OnCylinder((sum(not p.measured for p in pairs), miss), pairs, bands)
+        return align.OnCylinder((sum(not p.measured for p in pairs), miss), pairs, bands)
 
     # With the optical centre off the turning axis, near walls shift more than the turn
-    # (parallax): alignment on cylinders around the axis at a few wall distances (_radii).
-    radii = _radii(warped.axis_offset_m, config)
-    best = _best_radius(align_on, radii, config)
+    # (parallax): alignment on cylinders around the axis at a few wall distances (align.radii_tried).
+    radii = align.radii_tried(warped.axis_offset_m, config)
+    best = align.best_radius(align_on, radii, config)
     alignments = best.pairs
     # Logged pans are the evidence of the turn themselves: only a nominal pattern is searched.
     broken = False
     if not pan_logged and burst.pattern_fails(alignments, direction, config):
-        check = burst.wide_search(
-            alignments, nominal, best.bands, usable, direction, align_scale, config, warnings
-        )
+        check = burst.wide_search(alignments, nominal, best.bands, usable, direction, scale, config, warnings)
         wide = check.steps
         broken = check.broken and wide is None
         if wide is not None:
@@ -377,7 +199,7 @@ def _stitch_cylinder(
                 f"nominal {nominal[k]:.1f}° step kept"
             )
     sigma = config.pan_logged_sigma_deg if pan_logged else config.pan_sigma_deg
-    closed, residual = close_loop(
+    closed, residual = align.close_loop(
         steps, measured, nominal, direction, sigma, config.min_step_sigma_deg, parallax=len(radii) > 1
     )
     # Closed: the images overlap all round and no evidence says the pattern broke unrecovered
@@ -519,50 +341,16 @@ def run(
 class _Warped:
     """What :func:`_warp_images` made of a burst's usable images, by image index.
 
-    ``bands``: per projection radius warped up front (m, ``math.inf`` first; :func:`_radii`),
-    the band-passed alignment bands (:func:`alignment_bands`); ``cylinders``: the whole
-    cylinder images at the panorama's scale (:func:`pipetopo.geometry.cylinder.warp`), empty
-    for the thesis method; ``axis_offset_m`` as given to :func:`run`.
+    ``bands``: per projection radius warped up front (m, ``math.inf`` first;
+    :func:`pipetopo.geometry.align.radii_tried`), the band-passed alignment bands
+    (:func:`pipetopo.geometry.align.alignment_bands`); ``cylinders``: the whole cylinder
+    images at the panorama's scale (:func:`pipetopo.geometry.cylinder.warp`), empty for the
+    thesis method; ``axis_offset_m`` as given to :func:`run`.
     """
 
     bands: dict[float, dict[int, np.ndarray]]
     cylinders: dict[int, np.ndarray]
     axis_offset_m: float
-
-
-@dataclass(frozen=True)
-class _OnCylinder:
-    """The alignment of a burst on one projection cylinder: its ranking key (unmeasured
-    pairs, |loop sum - 360°|), the pairs and the prepared bands."""
-
-    key: tuple[int, float]
-    pairs: list[PairAlignment]
-    bands: dict[int, PreparedBand]
-
-
-def _best_radius(
-    align_on: Callable[[float], _OnCylinder], radii: list[float], config: StitchConfig
-) -> _OnCylinder:
-    """The alignment of the radius whose steps best close the loop (fewest unmeasured pairs,
-    then the smallest miss; the first in ``radii`` on a tie).
-
-    ``stitch.parallax_search``: ``all`` aligns on every radius; ``nearest-first`` on infinity
-    and then the finite radii from the nearest wall outwards, stopping at the first that does
-    not improve on the one before: the same choice where the key has one minimum along the
-    radii, in about half the alignments (docs/speed.md).
-    """
-    tried = {math.inf: align_on(math.inf)}
-    finite = [r for r in radii if not math.isinf(r)]
-    if config.parallax_search == "all":
-        tried.update((r, align_on(r)) for r in finite)
-    else:
-        previous = None
-        for radius in sorted(finite):
-            tried[radius] = align_on(radius)
-            if previous is not None and not tried[radius].key < tried[previous].key:
-                break
-            previous = radius
-    return min((tried[r] for r in radii if r in tried), key=lambda result: result.key)
 
 
 def _warp_images(
@@ -572,13 +360,13 @@ def _warp_images(
     and their warps, one image at a time: every warp of an image reads it while it is in the
     CPU cache (the same numbers as warping all images per cylinder, in about 2/3 of the time
     at 640x480; docs/speed.md)."""
-    scale = _align_scale(camera, config)
+    scale = align.align_scale(camera, config)
     cylinder_method = config.method != "thesis"
-    radii = _radii(axis_offset_m, config) if cylinder_method else [math.inf]
+    radii = align.radii_tried(axis_offset_m, config) if cylinder_method else [math.inf]
     if config.parallax_search != "all":  # the radii every nearest-first scan aligns on
         radii = radii[:1] + sorted(radii[1:])[:2]
     tables = {r: band_tables(camera, scale, 0.0 if math.isinf(r) else axis_offset_m, r) for r in radii}
-    maps = cylinder_maps(camera, _panorama_scale(camera, config)[1]) if cylinder_method else None
+    maps = cylinder_maps(camera, align.panorama_scale(camera, config)[1]) if cylinder_method else None
     floats: list[np.ndarray] = []
     usable: list[int] = []
     bands: dict[float, dict[int, np.ndarray]] = {r: {} for r in radii}
@@ -592,29 +380,10 @@ def _warp_images(
             continue
         usable.append(index)
         for radius, table in tables.items():
-            bands[radius][index] = _band_pass(warp_band(image, table), scale, config)
+            bands[radius][index] = align.band_pass(warp_band(image, table), scale, config)
         if maps is not None:
             cylinders[index] = warp(image, maps)
     return floats, usable, _Warped(bands, cylinders, axis_offset_m)
 
 
-def _radii(axis_offset_m: float, config: StitchConfig) -> list[float]:
-    """Projection radii tried for alignment (m): infinity, and with the optical centre off the
-    turning axis the configured wall distances beyond twice the offset."""
-    radii = [math.inf]
-    if abs(axis_offset_m) > 1e-6:
-        radii += [r for r in config.parallax_radii_m if r > 2.0 * abs(axis_offset_m)]
-    return radii
-
-
-def _panorama_scale(camera: Camera, config: StitchConfig) -> tuple[int, float]:
-    """The panorama's width (px) and exact scale (px/deg)."""
-    requested = config.px_per_deg if config.px_per_deg is not None else native_px_per_deg(camera)
-    return panorama_width(requested)
-
-
-def _align_scale(camera: Camera, config: StitchConfig) -> float:
-    """Scale of the alignment bands (px/deg): no more than a few pixels per degree, as the peak
-    is refined below a pixel."""
-    requested = config.px_per_deg if config.px_per_deg is not None else native_px_per_deg(camera)
-    return min(panorama_width(requested)[1], config.align_max_px_per_deg)
+_align_scale = align.align_scale  # the name benchmarks/bursts.py uses

@@ -10,7 +10,7 @@ import pytest
 
 from pipetopo.config import StitchConfig, default_config
 from pipetopo.errors import StageError
-from pipetopo.geometry import composite, stitch
+from pipetopo.geometry import align, composite, stitch
 from pipetopo.geometry.cylinder import cylinder_maps
 from pipetopo.mission.model import Camera
 from tests.geometry.scenes import random_scene, render_visit
@@ -189,10 +189,10 @@ def test_a_wrapped_add_is_the_fancy_indexed_add_bit_for_bit(start: int) -> None:
 
 def _keys_aligner(
     keys: dict[float, tuple[int, float]], calls: list[float]
-) -> Callable[[float], stitch._OnCylinder]:
-    def align_on(radius: float) -> stitch._OnCylinder:
+) -> Callable[[float], align.OnCylinder]:
+    def align_on(radius: float) -> align.OnCylinder:
         calls.append(radius)
-        return stitch._OnCylinder(keys[radius], [], {})
+        return align.OnCylinder(keys[radius], [], {})
 
     return align_on
 
@@ -216,7 +216,7 @@ def test_nearest_first_scan_picks_what_trying_every_radius_picks(
     calls: dict[str, list[float]] = {"all": [], "nearest-first": []}
     for search in calls:
         scan = dataclasses.replace(config, parallax_search=search)
-        chosen[search] = stitch._best_radius(_keys_aligner(keys, calls[search]), radii, scan).key
+        chosen[search] = align.best_radius(_keys_aligner(keys, calls[search]), radii, scan).key
     truth = min(keys[r] for r in radii)
     assert chosen["all"] == chosen["nearest-first"] == truth
     assert sorted(calls["all"]) == sorted(radii)
@@ -231,7 +231,7 @@ def test_nearest_first_scan_stops_at_the_first_minimum(config: StitchConfig) -> 
     keys = {np.inf: (12, 0.0), 0.1: (3, 1.0), 0.15: (5, 1.0), 0.25: (1, 0.5), 0.4: (6, 1.0)}
     calls: list[float] = []
     scan = dataclasses.replace(config, parallax_search="nearest-first")
-    assert stitch._best_radius(_keys_aligner(keys, calls), list(keys), scan).key == (3, 1.0)
+    assert align.best_radius(_keys_aligner(keys, calls), list(keys), scan).key == (3, 1.0)
     assert calls == [np.inf, 0.1, 0.15]
 
 
