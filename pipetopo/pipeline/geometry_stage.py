@@ -271,7 +271,12 @@ def process_visits(
     digests = config_digests(config)
     store = Store(out, cache) if out is not None else None
     started = time.perf_counter()
-    with parallel.Runner(mission, config, stages, jobs) as runner:
+    # What a visit imports on first use: find_peaks (exits), the reduction's module (build-map's
+    # describe_visit: identification).
+    warm = ["scipy.signal"] if "exits" in stages else []
+    if keep is not None and reduce is not None:
+        warm.append(getattr(getattr(reduce, "func", reduce), "__module__", "") or "")
+    with parallel.Runner(mission, config, stages, jobs, warm=[w for w in warm if w]) as runner:
         finished = _finish_in_order(mission, stages, digests, store, runner, reduce if keep else None)
         if progress is not None:
             finished = progress(finished, total=len(mission.visits), desc="geometry")

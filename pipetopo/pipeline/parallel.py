@@ -2,9 +2,10 @@
 
 ``build-map --jobs N`` runs N processes on the visits that must be computed (not resumed from
 their records): this one and N - 1 spawned workers. A visit goes to a worker while a worker has
-room (two visits queued each), else this process computes it at once, between writing the
-records of the visits done; the caller takes the results in visit order, so the outputs are
-byte-identical for every N. Each worker runs OpenCV on one thread (N processes, N cores).
+room (two visits queued each, once it has started: its imports take several visits' time),
+else this process computes it at once, between writing the records of the visits done. The
+caller takes the results in visit order, so the outputs are byte-identical for every N. Each
+worker runs OpenCV on one thread (N processes, N cores).
 
 What a worker receives is kept small: the mission without its logs or visits (the camera and
 the capture settings), the configuration, and per task one visit. Spawning writes the
@@ -56,7 +57,12 @@ QUEUED_PER_WORKER = 2
 
 
 def _init_worker(
-    work: Callable[..., Any], mission: Any, config: Any, stages: Sequence[str], parent: int
+    work: Callable[..., Any],
+    mission: Any,
+    config: Any,
+    stages: Sequence[str],
+    parent: int,
+    warm: Sequence[str] = (),
 ) -> None:
     global _WORKER
     # A killed run must not leave workers behind (holding its pipes open): Linux kills this one
@@ -68,6 +74,10 @@ def _init_worker(
     import cv2
 
     cv2.setNumThreads(1)
+    # What the first visit would import (scipy.signal for find_peaks, ...), imported before the
+    # worker reports ready: its first visit then takes a visit's time, not 2 s on a busy machine.
+    for name in warm:
+        importlib.import_module(name)
     _WORKER = (work, mission, config, tuple(stages))
 
 
@@ -95,8 +105,9 @@ class Runner:
     Use as a context manager; ``submit(*args)`` returns something with ``result()`` and
     ``done()``. ``jobs`` counts the processes computing, this one included: ``jobs - 1``
     workers, none for fewer than ``MIN_VISITS_PER_WORKER`` visits per process (a worker's
-    imports cost several visits' geometry). ``window`` is how many results the caller may
-    hold unfinished before it must wait for the oldest.
+    imports cost several visits' geometry). ``warm`` names modules a worker imports before it
+    takes visits. ``window`` is how many results the caller may hold unfinished before it
+    must wait for the oldest.
     """
 
     def __init__(
@@ -106,12 +117,14 @@ class Runner:
         stages: Sequence[str],
         jobs: int,
         work: Callable[..., Any] | None = None,
+        warm: Sequence[str] = (),
     ):
         if work is None:
             from pipetopo.pipeline.geometry_stage import compute_visit
 
             work = compute_visit
         self.mission, self.config, self.stages, self.work = mission, config, tuple(stages), work
+        self.warm = tuple(warm)
         self.jobs = processes(jobs, len(mission.visits))
         self.slots = QUEUED_PER_WORKER * (self.jobs - 1)
         # Room for the workers' queued visits and those computed here while the oldest runs (a
@@ -120,6 +133,7 @@ class Runner:
         self.window = 0 if self.jobs == 1 else self.slots + 2 * self.jobs + 4
         self.pool: ProcessPoolExecutor | None = None
         self._queued: list[Future[Any]] = []
+        self._probes: list[Future[int]] = []
 
     def __enter__(self) -> Runner:
         if self.jobs > 1:
@@ -130,8 +144,18 @@ class Runner:
                 self.jobs - 1,
                 mp_context=context,
                 initializer=_init_worker,
-                initargs=(self.work, without_logs(self.mission), self.config, self.stages, os.getpid()),
+                initargs=(
+                    self.work,
+                    without_logs(self.mission),
+                    self.config,
+                    self.stages,
+                    os.getpid(),
+                    self.warm,
+                ),
             )
+            # One probe a worker (and the spawn of each): a worker gets visits once one is back, so
+            # none waits queued behind a worker's imports while this process could compute it.
+            self._probes = [self.pool.submit(os.getpid) for _ in range(self.jobs - 1)]
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -143,7 +167,8 @@ class Runner:
         """Queue the work for a worker when one has room, else do it here and now."""
         if self.pool is not None:
             self._queued = [f for f in self._queued if not f.done()]
-            if len(self._queued) < self.slots:
+            ready = sum(probe.done() for probe in self._probes)
+            if len(self._queued) < QUEUED_PER_WORKER * ready:
                 future = self.pool.submit(_run, *args)
                 self._queued.append(future)
                 return future
