@@ -35,6 +35,10 @@ EPS = 1e-9
 # Spectra kept for reuse (bytes): 80 visits at the default 48 x 360 descriptor (417 kB each);
 # a miss costs three row FFTs (~0.3 ms). Does not change any result.
 SPECTRA_CACHE_BYTES = 32 * 2**20
+# Similarities kept for reuse: identification's second pass (the calibrated one) and the
+# calibration compare mostly the pairs the first pass compared; about 0.2 kB an entry, a pair
+# costs ~0.3 ms to compute. Does not change any result.
+SIMILARITY_CACHE_ENTRIES = 200_000
 
 
 @dataclass(frozen=True)
@@ -218,14 +222,17 @@ class PanoramaAppearance:
     ----------
     hits, misses
         Spectra found in the cache / computed, so far.
+    reused
+        Similarities answered from the cache of results (:data:`SIMILARITY_CACHE_ENTRIES`).
     """
 
     def __init__(self, descriptors: Sequence[DescriptorRef | None], cache_bytes: int = SPECTRA_CACHE_BYTES):
         self.descriptors = list(descriptors)
         self.cache_bytes = cache_bytes
-        self.hits = self.misses = 0
+        self.hits = self.misses = self.reused = 0
         self._spectra: OrderedDict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
         self._held = 0
+        self._results: dict[tuple[int, int], tuple[float, float]] = {}
 
     def _spectrum(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         found = self._spectra.get(i)
@@ -245,7 +252,15 @@ class PanoramaAppearance:
         return found
 
     def similarity(self, i: int, j: int) -> tuple[float, float]:
+        found = self._results.get((i, j))
+        if found is not None:
+            self.reused += 1
+            return found
         a, b = self.descriptors[i], self.descriptors[j]
         if a is None or b is None or a.shape != b.shape:
             return math.nan, math.nan
-        return _ncc_spectra(self._spectrum(i), self._spectrum(j), a, b)
+        found = _ncc_spectra(self._spectrum(i), self._spectrum(j), a, b)
+        if len(self._results) >= SIMILARITY_CACHE_ENTRIES:
+            del self._results[next(iter(self._results))]  # the oldest: memory stays bounded
+        self._results[(i, j)] = found
+        return found

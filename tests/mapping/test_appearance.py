@@ -74,3 +74,18 @@ def test_bad_input() -> None:
         describe(np.zeros((10, 20)), np.ones((10, 21), bool), 1.0, 0.0, CONFIG)
     with pytest.raises(ValueError, match="no valid pixel"):
         describe(np.zeros((10, 720)), np.zeros((10, 720), bool), 2.0, 0.0, CONFIG)
+
+
+def test_similarities_are_computed_once_and_the_cache_stays_bounded(monkeypatch: pytest.MonkeyPatch) -> None:
+    from pipetopo.mapping import appearance
+
+    valid = np.ones((60, 720), bool)
+    descriptors = [describe(texture(20 + k), valid, PX_PER_DEG, 10.0 * k, CONFIG) for k in range(5)]
+    pairs = [(i, j) for i in range(5) for j in range(5) if i != j]
+    expected = {pair: ncc(descriptors[pair[0]], descriptors[pair[1]]) for pair in pairs}
+    monkeypatch.setattr(appearance, "SIMILARITY_CACHE_ENTRIES", 7)
+    model = PanoramaAppearance(descriptors)
+    for pair in pairs + pairs[::-1] + pairs[-5:]:
+        assert model.similarity(*pair) == expected[pair]  # the same numbers, cached or not
+        assert len(model._results) <= 7
+    assert model.reused == 7  # the reversed list's first seven: the seven pairs kept
