@@ -265,16 +265,20 @@ def build_map_mission(
     loaded = load_mission(mission_path, config.mission)
     timings["load"] = time.perf_counter() - start
     publisher = Publisher(out_dir, mission_path)
-    # With workers, the map is drawn in a helper process that imports matplotlib meanwhile.
-    plotter = parallel.helper([PLOT_MODULE]) if parallel.processes(jobs, len(loaded.visits)) > 1 else None
-    try:
-        with publisher.run() as run:
-            return _build(
+    with publisher.run() as run:
+        # With workers, the map is drawn in a helper process that imports matplotlib meanwhile.
+        plotter = parallel.helper([PLOT_MODULE]) if parallel.processes(jobs, len(loaded.visits)) > 1 else None
+        try:
+            built = _build(
                 loaded, mission_path, config, publisher, run, progress, before_publish, jobs, plotter, timings
             )
-    finally:
+        except BaseException:
+            if plotter is not None:  # not waited for: it dies with this process at the latest
+                plotter.shutdown(wait=False, cancel_futures=True)
+            raise
         if plotter is not None:
-            plotter.shutdown(wait=True, cancel_futures=True)  # idle by now: it leaves at once
+            plotter.shutdown(wait=True)  # idle by now: it leaves at once
+        return built
 
 
 def _build(
