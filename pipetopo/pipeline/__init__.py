@@ -11,40 +11,21 @@
 The maths stays in :mod:`pipetopo.geometry` and :mod:`pipetopo.mapping` (pure stages).
 """
 
-from typing import Any
-
-# Imported on first use (PEP 562): a --jobs worker imports pipetopo.pipeline.parallel and
-# geometry_stage only, not run's mapping (identify, scipy.sparse) nor the loader (docs/speed.md).
-_WHERE = {
-    "STAGES": "geometry_stage",
-    "process_visits": "geometry_stage",
-    "VisitGeometry": "records",
-    "RecordCache": "resume",
-    **dict.fromkeys(
-        (
-            "PACKAGES",
-            "BuildResult",
-            "GeometryResult",
-            "build_map_mission",
-            "failures",
-            "geometry_mission",
-            "open_bursts",
-            "summarise_stitch",
-            "summary",
-            "versions",
-        ),
-        "run",
-    ),
-}
-
-
-def __getattr__(name: str) -> Any:
-    if name not in _WHERE:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    import importlib
-
-    return getattr(importlib.import_module(f"{__name__}.{_WHERE[name]}"), name)
-
+from pipetopo.pipeline.geometry_stage import STAGES, process_visits
+from pipetopo.pipeline.records import VisitGeometry
+from pipetopo.pipeline.resume import RecordCache
+from pipetopo.pipeline.run import (
+    PACKAGES,
+    BuildResult,
+    GeometryResult,
+    build_map_mission,
+    failures,
+    geometry_mission,
+    open_bursts,
+    summarise_stitch,
+    summary,
+    versions,
+)
 
 __all__ = [
     "PACKAGES",

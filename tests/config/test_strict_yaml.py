@@ -1,0 +1,41 @@
+"""strict_yaml.parse_yaml: libyaml's parser first, the same data and messages as yaml.safe_load."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pipetopo.config.strict_yaml import parse_yaml
+from pipetopo.errors import ConfigError
+from tests.conftest import REPO
+
+
+@pytest.mark.parametrize(
+    "path",
+    sorted([*REPO.glob("configs/*.yaml"), *REPO.glob("sample_missions/**/*.yaml")]),
+    ids=lambda p: str(p.relative_to(REPO)),
+)
+def test_every_yaml_file_of_the_repository_reads_as_safe_load_reads_it(path: Path) -> None:
+    text = path.read_text(encoding="utf-8")
+    assert parse_yaml(text, path) == yaml.safe_load(text)
+
+
+def test_a_document_only_python_accepts_gets_python_s_reading() -> None:
+    text = 'name: "\\ud800"\n'  # a lone surrogate escape: libyaml refuses it, PyYAML does not
+    if hasattr(yaml, "CSafeLoader"):
+        with pytest.raises(yaml.YAMLError):
+            yaml.load(text, Loader=yaml.CSafeLoader)
+    assert parse_yaml(text, None) == {"name": "\ud800"}
+
+
+@pytest.mark.parametrize("text", ["a: [1, 2\nb: 3\n", "a: 1\n  b: 2\n", "a: 'open\n", "- a\nb: 1\n"])
+def test_a_malformed_document_is_named_as_safe_load_names_it(text: str) -> None:
+    with pytest.raises(yaml.YAMLError) as python:
+        yaml.safe_load(text)
+    mark = python.value.problem_mark
+    with pytest.raises(ConfigError) as ours:
+        parse_yaml(text, "broken.yaml")
+    assert f"broken.yaml:{mark.line + 1}:" in str(ours.value)
+    assert python.value.problem in str(ours.value)
