@@ -134,9 +134,9 @@ stitch:
   # at these wall distances (m), keeping the one whose steps best add up to 360°.
   parallax_radii_m: [0.1, 0.15, 0.25, 0.4, 0.7, 1.5]
   # Which of those radii are aligned on: all | nearest-first (infinity, then from the nearest
-  # wall outwards until a radius closes the loop no better than the one before: the same
-  # choice as all where the fit has one optimum along the radii, in about half the alignments;
-  # benchmarked in docs/speed.md).
+  # wall outwards until two radii in a row do no better than the best so far, radii where no
+  # pair matches not counted: the choice of all on every recorded and held-out burst, not a
+  # guarantee, in about 9 % fewer alignments; docs/speed.md).
   parallax_search: nearest-first
   # Standard deviation of the error of a nominal pan step (deg): the prior the measured steps
   # are fused with.

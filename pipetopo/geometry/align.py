@@ -209,22 +209,32 @@ def best_radius(
     """The alignment of the radius whose steps best close the loop (fewest unmeasured pairs,
     then the smallest miss; the first in ``radii`` on a tie).
 
-    ``stitch.parallax_search``: ``all`` aligns on every radius; ``nearest-first`` on infinity
-    and then the finite radii from the nearest wall outwards, stopping at the first that does
-    not improve on the one before: the same choice where the key has one minimum along the
-    radii, in about half the alignments (docs/speed.md).
+    ``align_on`` aligns the burst on the cylinder of one radius (m, ``math.inf`` for the plain
+    one); ``radii`` as :func:`radii_tried` gives them. ``stitch.parallax_search``: ``all``
+    aligns on every radius; ``nearest-first`` on infinity and then the finite radii from the
+    nearest wall outwards, stopping after two consecutive finite radii that do not improve on
+    the best finite one so far. A cylinder on which no pair matches (radii just beyond twice
+    the axis offset) is no evidence either way and is not counted. The key is not unimodal
+    along the radii, so this is a rule checked against ``all``, not a guarantee: it made the
+    same choice on every recorded and held-out burst (docs/speed.md).
     """
     tried = {math.inf: align_on(math.inf)}
-    finite = [r for r in radii if not math.isinf(r)]
+    finite = sorted(r for r in radii if not math.isinf(r))
     if config.parallax_search == "all":
         tried.update((r, align_on(r)) for r in finite)
     else:
-        previous = None
-        for radius in sorted(finite):
-            tried[radius] = align_on(radius)
-            if previous is not None and not tried[radius].key < tried[previous].key:
-                break
-            previous = radius
+        best: tuple[int, float] | None = None
+        misses = 0
+        for radius in finite:
+            result = tried[radius] = align_on(radius)
+            if result.pairs and result.key[0] >= len(result.pairs):
+                continue  # every pair unmatched: a degenerate cylinder
+            if best is None or result.key < best:
+                best, misses = result.key, 0
+            else:
+                misses += 1
+                if misses >= 2:
+                    break
     return min((tried[r] for r in radii if r in tried), key=lambda result: result.key)
 
 

@@ -188,81 +188,115 @@ def test_a_wrapped_add_is_the_fancy_indexed_add_bit_for_bit(start: int) -> None:
 
 
 def _keys_aligner(
-    keys: dict[float, tuple[int, float]], calls: list[float]
+    keys: dict[float, tuple[int, float]], calls: list[float], pairs: int = 12
 ) -> Callable[[float], align.OnCylinder]:
     def align_on(radius: float) -> align.OnCylinder:
         calls.append(radius)
-        return align.OnCylinder(keys[radius], [], {})
+        return align.OnCylinder(keys[radius], [None] * pairs, {})  # type: ignore[list-item]
 
     return align_on
 
 
-@pytest.mark.parametrize(
-    "keys",
-    [
-        # One minimum along the radii, near, middle and far, and a tie kept at the nearer radius.
-        {np.inf: (12, 0.0), 0.1: (4, 3.9), 0.15: (8, 2.0), 0.25: (10, 3.3), 0.4: (11, 2.6), 0.7: (12, 0.0)},
-        {np.inf: (11, 3.3), 0.1: (6, 13.6), 0.15: (1, 4.7), 0.25: (6, 7.3), 0.4: (9, 3.9), 0.7: (8, 9.7)},
-        {np.inf: (6, 24.4), 0.1: (2, 36.6), 0.15: (2, 4.5), 0.25: (1, 25.9), 0.4: (3, 24.8), 0.7: (3, 33.3)},
-        {np.inf: (3, 1.0), 0.1: (9, 0.0), 0.15: (7, 0.0), 0.25: (5, 0.0), 0.4: (5, 0.0), 0.7: (6, 0.0)},
-        {np.inf: (0, 0.2), 0.1: (9, 0.0), 0.15: (7, 0.0), 0.25: (5, 0.0), 0.4: (4, 0.0), 0.7: (6, 0.0)},
-    ],
-)
-def test_nearest_first_scan_picks_what_trying_every_radius_picks(
-    config: StitchConfig, keys: dict[float, tuple[int, float]]
-) -> None:
-    radii = [np.inf, 0.7, 0.1, 0.4, 0.15, 0.25]  # any configured order
+def _chosen(keys: dict[float, tuple[int, float]], config: StitchConfig, pairs: int = 12) -> dict[str, tuple]:
+    """The key each ``stitch.parallax_search`` keeps, and the radii it aligned on."""
+    radii = [np.inf, *sorted((r for r in keys if np.isfinite(r)), reverse=True)]  # any configured order
     chosen = {}
-    calls: dict[str, list[float]] = {"all": [], "nearest-first": []}
-    for search in calls:
+    for search in ("all", "nearest-first"):
+        calls: list[float] = []
         scan = dataclasses.replace(config, parallax_search=search)
-        chosen[search] = align.best_radius(_keys_aligner(keys, calls[search]), radii, scan).key
-    truth = min(keys[r] for r in radii)
-    assert chosen["all"] == chosen["nearest-first"] == truth
-    assert sorted(calls["all"]) == sorted(radii)
-    # Infinity, then outwards from the nearest wall up to one radius past the best.
-    finite = sorted(r for r in radii if np.isfinite(r))
-    best = min(finite, key=lambda r: keys[r])  # the nearest of equals
-    assert calls["nearest-first"] == [np.inf, *finite[: min(finite.index(best) + 2, len(finite))]]
+        chosen[search] = (align.best_radius(_keys_aligner(keys, calls, pairs), radii, scan).key, calls)
+    return chosen
 
 
-def test_nearest_first_scan_stops_at_the_first_minimum(config: StitchConfig) -> None:
-    # Two minima along the radii: the scan keeps the nearer one (what "all" would not).
-    keys = {np.inf: (12, 0.0), 0.1: (3, 1.0), 0.15: (5, 1.0), 0.25: (1, 0.5), 0.4: (6, 1.0)}
-    calls: list[float] = []
-    scan = dataclasses.replace(config, parallax_search="nearest-first")
-    assert align.best_radius(_keys_aligner(keys, calls), list(keys), scan).key == (3, 1.0)
-    assert calls == [np.inf, 0.1, 0.15]
+# Keys (unmatched pairs, |loop sum - 360°|) recorded on every radius of rendered bursts
+# (reviewer R1's runs under `all`, docs/speed.md): the key is not unimodal along the radii.
+RECORDED = {
+    # seed 770807, 12 logged pans, 3 cm axis offset: 0.1 and 0.15 m are degenerate cylinders
+    # (every pair unmatched), the best radius lies beyond them.
+    "770807": (
+        12,
+        {
+            np.inf: (0, 23.675),
+            0.1: (12, 0.0),
+            0.15: (12, 0.0),
+            0.25: (0, 19.995),
+            0.4: (0, 3.592),
+            0.7: (0, 8.082),
+            1.5: (0, 16.405),
+        },
+    ),
+    # seed 770717, 6 unlogged pans, 5 cm offset: integer unmatched counts tie before the best.
+    "770717": (
+        6,
+        {
+            np.inf: (5, 2.140),
+            0.15: (2, 15.525),
+            0.25: (2, 16.608),
+            0.4: (2, 1.145),
+            0.7: (5, 1.816),
+            1.5: (5, 0.556),
+        },
+    ),
+    # Made up: one minimum near, in the middle, far; a tie kept at the nearer radius.
+    "near": (
+        12,
+        {np.inf: (12, 0.0), 0.1: (4, 3.9), 0.15: (8, 2.0), 0.25: (10, 3.3), 0.4: (11, 2.6), 0.7: (12, 0.0)},
+    ),
+    "middle": (
+        12,
+        {np.inf: (11, 3.3), 0.1: (6, 13.6), 0.15: (1, 4.7), 0.25: (6, 7.3), 0.4: (9, 3.9), 0.7: (8, 9.7)},
+    ),
+    "tie": (
+        12,
+        {np.inf: (6, 24.4), 0.1: (2, 36.6), 0.15: (2, 4.5), 0.25: (1, 25.9), 0.4: (3, 24.8), 0.7: (3, 33.3)},
+    ),
+    "infinity": (
+        12,
+        {np.inf: (0, 0.2), 0.1: (9, 0.0), 0.15: (7, 0.0), 0.25: (5, 0.0), 0.4: (4, 0.0), 0.7: (6, 0.0)},
+    ),
+}
 
 
-@pytest.mark.parametrize("seed", [3, 4, 5])
-def test_nearest_first_parallax_search_stitches_as_well_as_every_radius(
-    seed: int, config: StitchConfig
-) -> None:
-    rng = np.random.default_rng(seed)
+@pytest.mark.parametrize("name", list(RECORDED))
+def test_nearest_first_scan_keeps_what_trying_every_radius_keeps(config: StitchConfig, name: str) -> None:
+    pairs, keys = RECORDED[name]
+    chosen = _chosen(keys, config, pairs)
+    assert chosen["all"][0] == chosen["nearest-first"][0] == min(keys.values())
+    assert sorted(chosen["all"][1]) == sorted(keys)
+    assert chosen["nearest-first"][1][0] == np.inf
+
+
+def test_nearest_first_scan_stops_after_two_radii_worse_than_the_best(config: StitchConfig) -> None:
+    # Degenerate radii (every pair unmatched) are passed over, not counted.
+    keys = {
+        np.inf: (3, 9.0),
+        0.1: (12, 0.0),
+        0.15: (1, 5.0),
+        0.25: (12, 0.0),
+        0.4: (1, 6.0),
+        0.7: (2, 0.5),
+        1.5: (0, 0.1),
+    }
+    assert _chosen(keys, config)["nearest-first"] == ((1, 5.0), [np.inf, 0.1, 0.15, 0.25, 0.4, 0.7])
+
+
+def test_nearest_first_parallax_search_where_the_choice_matters(config: StitchConfig) -> None:
+    # Seed 770717 (R1): with unlogged pans at a 5 cm offset the radius decides the yaws; a scan
+    # stopping at the first tie kept 0.15 m (yaw error median 0.20°), every radius 0.4 m (0.05°).
+    rng = np.random.default_rng(770717)
     camera = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.15)
     visit = render_visit(
         rng,
-        random_scene(rng, exits=3),
+        random_scene(rng),
         camera,
         default_config().render,
+        images=6,
         off_centre_m=0.03,
-        axis_offset_m=0.03,
-        pan_sigma_deg=0.3,
+        axis_offset_m=0.05,
+        pan_sigma_deg=1.0,
     )
-    pans = visit.true_pans_deg + rng.normal(0, 0.05, 12)
-    errors = {}
-    for search in ("all", "nearest-first"):
-        panorama = stitch.run(
-            visit.images,
-            pans,
-            camera,
-            visit.body_heading_deg,
-            dataclasses.replace(config, parallax_search=search),
-            "r",
-            pan_logged=True,
-            axis_offset_m=0.03,
-        )
-        errors[search] = np.abs(np.array(panorama.image_yaw_deg) - visit.true_pans_deg)
-    assert np.max(errors["nearest-first"]) < 0.8
-    assert np.median(errors["nearest-first"]) <= np.median(errors["all"]) + 0.05
+    panorama = stitch.run(
+        visit.images, visit.nominal_pans_deg, camera, visit.body_heading_deg, config, "r", axis_offset_m=0.05
+    )
+    errors = np.mod(np.array(panorama.image_yaw_deg) - visit.true_pans_deg + 180.0, 360.0) - 180.0
+    assert np.median(np.abs(errors - np.median(errors))) < 0.1
