@@ -42,10 +42,12 @@ class IdentifyConfig:
     departure_sigma_deg: float
     hidden_pipe_log_prior: float
     hidden_pipe_trigger: float
+    merged_arrival_log_prior: float
     leave_window_m: float
     heading_sigma_deg: float
     drift_rate_deg_per_s: float
     drift_walk_deg_per_sqrt_s: float
+    drift_rate_walk_deg_per_s_sqrt_s: float = at_least(0.0)
     position_sigma_m: float
     position_sigma_per_m: float
     new_node_spread_m: float
@@ -63,6 +65,8 @@ class IdentifyConfig:
     appearance_different_mean: float
     appearance_different_sigma: float
     appearance_calibration: bool
+    reheading: bool
+    reheading_min_deg: float = at_least(0.0)
     appearance_calibration_min_samples: int = at_least(1)
     appearance_sigma_min: float = positive()
     appearance_cap: float

@@ -88,7 +88,8 @@ def test_parallel_pipes_make_a_multigraph() -> None:
 
 def test_global_drift_estimate_follows_the_true_drift() -> None:
     # A random-walk drift, which no rate estimate removes: revisits must measure it.
-    config = dataclasses.replace(CONFIG.identify, drift_walk_deg_per_sqrt_s=0.1)
+    # (reheading off: it would apply this same estimate inside identification already)
+    config = dataclasses.replace(CONFIG.identify, drift_walk_deg_per_sqrt_s=0.1, reheading=False)
     errors = dataclasses.replace(SensorErrors(), imu_drift_deg_per_s=0.0, imu_walk_deg_per_sqrt_s=0.1)
     before = after = 0.0
     for seed in range(80, 83):

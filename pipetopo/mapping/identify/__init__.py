@@ -16,7 +16,8 @@ The package, in the order a visit meets it:
 * a method's candidate generation (:mod:`.fused`, :mod:`.thesis_ch3`, :mod:`.thesis_ch4`);
 * :mod:`.updates` - the map update of a chosen candidate (pure: a new hypothesis out);
 * :mod:`.search` - the beam loop and the commits;
-* :mod:`.calibrate` - the appearance model measured on the mission, for a second pass.
+* :mod:`.calibrate` - the appearance model measured on the mission, for a second pass;
+* :mod:`.reheading` - the IMU drift estimated over the whole first pass, for the second.
 
 docs/identify.md describes the model (score terms, drift estimation, pruning).
 """
@@ -31,6 +32,7 @@ from pipetopo.config import IdentifyConfig
 from pipetopo.mapping.identify.calibrate import calibrate_appearance
 from pipetopo.mapping.identify.evidence import align_exits
 from pipetopo.mapping.identify.method import METHODS, Method, method_named
+from pipetopo.mapping.identify.reheading import fold, heading_corrections, turned
 from pipetopo.mapping.identify.search import Appearance, NoAppearance, Search
 from pipetopo.mapping.identify.state import (
     NO_PIPE,
@@ -41,6 +43,9 @@ from pipetopo.mapping.identify.state import (
     VisitDecision,
 )
 from pipetopo.mapping.observe import VisitObservation
+
+# The drift rate prior of the second pass over turned headings (deg/s): as good as none.
+REHEADED_RATE_DEG_PER_S = 1e-6
 
 __all__ = [
     "METHODS",
@@ -92,16 +97,37 @@ def run(
     appearance = appearance or NoAppearance()
     method = method_named(config.method)
     result = Search(observations, appearance, config, method).run()
-    if not method.calibrates_appearance or not config.appearance_calibration:
+    if not method.calibrates_appearance:
         return result
-    calibrated = calibrate_appearance(result, observations, appearance, config)
-    if calibrated is None:
+    calibrated = None
+    if config.appearance_calibration:
+        calibrated = calibrate_appearance(result, observations, appearance, config)
+    corrections = heading_corrections(result, observations, config) if config.reheading else None
+    if calibrated is None and corrections is None:
         return result
-    # Offline, the whole mission is known: identify again with the appearance it has.
-    again = Search(observations, appearance, calibrated, method).run()
-    note = (
-        f"appearance calibrated on this mission: same junction "
-        f"{calibrated.appearance_same_mean:.3f} +- {calibrated.appearance_same_sigma:.3f}, different "
-        f"{calibrated.appearance_different_mean:.3f} +- {calibrated.appearance_different_sigma:.3f}"
-    )
-    return replace(again, notes=(*again.notes, note))
+    # Offline, the whole mission is known: identify again with the appearance it has and the
+    # headings of the whole mission.
+    second = calibrated or config
+    turned_observations = observations
+    if corrections is not None:
+        turned_observations = turned(observations, corrections)
+        # Turned headings have no drift rate left to estimate: the online estimate, from the
+        # revisits seen so far, would only wander off the whole mission's.
+        second = replace(
+            second, drift_rate_deg_per_s=REHEADED_RATE_DEG_PER_S, drift_rate_walk_deg_per_s_sqrt_s=0.0
+        )
+    again = Search(turned_observations, appearance, second, method).run()
+    notes = list(again.notes)
+    if calibrated is not None:
+        notes.append(
+            f"appearance calibrated on this mission: same junction "
+            f"{calibrated.appearance_same_mean:.3f} +- {calibrated.appearance_same_sigma:.3f}, different "
+            f"{calibrated.appearance_different_mean:.3f} +- {calibrated.appearance_different_sigma:.3f}"
+        )
+    if corrections is not None:
+        again = fold(again, corrections)
+        notes.append(
+            "headings of the second pass turned by the drift estimated over the whole first pass "
+            f"(up to {float(max(abs(corrections - [d.drift_deg for d in result.decisions]))):.1f} deg)"
+        )
+    return replace(again, notes=tuple(notes))

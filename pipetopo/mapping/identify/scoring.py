@@ -29,7 +29,11 @@ from pipetopo.mapping.identify.state import (
 )
 from pipetopo.mapping.observe import VisitObservation
 
-__all__ = ["score_known", "score_new"]
+__all__ = ["MERGED_ARRIVAL", "score_known", "score_new"]
+
+# Candidate.arrival_exit of a closure by a second pipe hidden beside a mapped exit: the node
+# gains that exit when the candidate is applied.
+MERGED_ARRIVAL = -2
 
 
 def _upper_bound(
@@ -138,8 +142,14 @@ def _structure_mapped(
 
 def _structure_unmapped(
     view: SearchView, h: Hypothesis, ctx: Context, node: NodeState, arrival: int | None
-) -> float:
-    """Structure term of reaching a known node by an unmapped exit (a loop closure)."""
+) -> tuple[float, int | None]:
+    """Structure term and arrival exit of reaching a known node by an unmapped exit (a loop
+    closure).
+
+    The arrival exit returned is :data:`MERGED_ARRIVAL` when the robot is taken to have
+    come in by a second pipe hidden beside a mapped exit: :func:`.updates.apply` then gives the
+    node that exit.
+    """
     config = view.config
     structure = config.loop_closure_log_prior
     unseen = nearest_exit(ctx.exits, ctx.entry_heading, config.exit_match_tolerance_deg) is None
@@ -152,8 +162,12 @@ def _structure_unmapped(
         # Arriving by a mapped pipe is fine only when its far end is where we came from
         # and the exit we left by was not known.
         if not (ctx.departure is None and far[0] == h.node):
+            if config.merged_arrival_log_prior > config.violation_log_likelihood:
+                # Two pipes 20-30° apart read as one exit at every visit so far: the robot
+                # came in by the one never driven. A prior, not a contradiction.
+                return structure + config.merged_arrival_log_prior, MERGED_ARRIVAL
             structure += config.violation_log_likelihood
-    return structure
+    return structure, arrival
 
 
 def score_known(
@@ -188,7 +202,7 @@ def score_known(
     if ctx.mapped != NO_PIPE:
         structure, arrival = _structure_mapped(view, h, o, ctx, node, rotation, arrival, terms)
     else:
-        structure = _structure_unmapped(view, h, ctx, node, arrival)
+        structure, arrival = _structure_unmapped(view, h, ctx, node, arrival)
     terms["structure"] = structure
     terms["position"] = position
     if not math.isnan(distance):

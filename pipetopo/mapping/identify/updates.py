@@ -15,6 +15,7 @@ from pipetopo.angles import wrap360
 from pipetopo.config import IdentifyConfig
 from pipetopo.mapping.identify.evidence import nearest_exit, rotate
 from pipetopo.mapping.identify.posegraph import correct_loop
+from pipetopo.mapping.identify.scoring import MERGED_ARRIVAL
 from pipetopo.mapping.identify.state import (
     NO_PIPE,
     Candidate,
@@ -240,7 +241,10 @@ def _drive(
     """The pipe driven from the node left to ``node``: an existing one traversed, or a new one."""
     departure = ctx.departure
     arrival = cand.arrival_exit
-    if arrival is None:
+    if arrival == MERGED_ARRIVAL:
+        # Arrived by a second pipe hidden beside a mapped exit (scoring's merged arrival).
+        node, arrival = with_exit(node, ctx.entry_heading + cand.rotation_deg)
+    elif arrival is None:
         arrival = nearest_exit(
             node.exits_deg, ctx.entry_heading + cand.rotation_deg, config.exit_match_tolerance_deg
         )
@@ -284,6 +288,11 @@ def apply(
     ``alternatives`` are the best other candidates, kept in the decision's evidence;
     ``correct_loops``: a loop closure re-solves the positions around it (:mod:`.posegraph`).
     """
+    walk = config.drift_rate_walk_deg_per_s_sqrt_s
+    if walk > 0.0 and o.time_s is not None and not math.isnan(h.time_s) and o.time_s > h.time_s:
+        # The drift rate itself wanders (temperature, a gyro's bias instability): its estimate
+        # forgets, so revisits late in a long mission still correct a rate set early.
+        h = replace(h, drift_info=1.0 / (1.0 / h.drift_info + walk**2 * (o.time_s - h.time_s)))
     nodes = dict(h.nodes)
     edges = dict(h.edges)
     next_node, next_edge = h.next_node, h.next_edge

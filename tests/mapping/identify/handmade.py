@@ -21,12 +21,16 @@ def observe(
     route: Sequence[str],
     bias: Mapping[int, Point] | None = None,
     stubs: Mapping[str, Sequence[float]] | None = None,
+    drift_deg_per_s: float = 0.0,
+    merged: Mapping[str, tuple[float, float]] | None = None,
 ) -> list[VisitObservation]:
     """The observations of ``route`` over straight pipes, exits and headings exact.
 
     ``bias`` adds a dead-reckoning error (m) to the drive that reaches visit ``i``; ``stubs``
     gives a node more exits (deg) that lead nowhere the route goes. The robot drives at 0.2 m/s
-    and stops 25 s at each junction.
+    and stops 25 s at each junction. ``drift_deg_per_s`` turns every IMU heading (exits, body,
+    travel, displacement) by that rate times the mission time; ``merged`` names, per node, two
+    of its exit headings (deg) that every visit sees as one, at their mean.
     """
     bias = bias or {}
     stubs = stubs or {}
@@ -37,8 +41,18 @@ def observe(
     observations: list[VisitObservation] = []
     t = odometry = 0.0
     for i, node in enumerate(route):
-        found = tuple(sorted(exits[node]))
+        seen = list(exits[node])
+        if merged and node in merged:
+            pair = merged[node]
+            kept = [e for e in seen if min(abs((e - p + 180.0) % 360.0 - 180.0) for p in pair) > 1e-6]
+            mean = math.degrees(
+                math.atan2(
+                    sum(math.sin(math.radians(p)) for p in pair), sum(math.cos(math.radians(p)) for p in pair)
+                )
+            )
+            seen = [*kept, mean % 360.0]
         if i == 0:
+            found = tuple(sorted(seen))
             observations.append(
                 VisitObservation("0000", 0, found, heading_deg=0.0, time_s=0.0, odometry_m=0.0)
             )
@@ -51,18 +65,21 @@ def observe(
         t += 25.0 + length / 0.2
         odometry += length
         off = bias.get(i, (0.0, 0.0))
+        turn = drift_deg_per_s * t
+        dx, dy = b[0] - a[0] + off[0], b[1] - a[1] + off[1]
+        c, s = math.cos(math.radians(turn)), math.sin(math.radians(turn))
         observations.append(
             VisitObservation(
                 f"{i:04d}",
                 i,
-                found,
-                heading_deg=travel,
+                tuple(sorted((e + turn) % 360.0 for e in seen)),
+                heading_deg=travel + turn,
                 time_s=t,
                 distance_m=length,
                 odometry_m=odometry,
-                displacement_m=(b[0] - a[0] + off[0], b[1] - a[1] + off[1]),
-                leave_heading_deg=travel,
-                arrive_heading_deg=travel,
+                displacement_m=(c * dx - s * dy, s * dx + c * dy),
+                leave_heading_deg=travel + turn,
+                arrive_heading_deg=travel + turn,
             )
         )
     return observations
