@@ -6,9 +6,11 @@ Field docs live in ``configs/default.yaml``, next to the values.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import pairwise
 from typing import Literal
 
 from pipetopo.config.bounds import at_least, between, positive
+from pipetopo.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,15 @@ class StitchConfig:
     wide_min_ncc: float = between(0.0, 1.0)
     wide_margin: float = between(0.0, 1.0)
     open_burst_weight: float = between(0.0, 1.0)
+
+    def __post_init__(self) -> None:
+        radii = self.parallax_radii_m
+        # Radii are wall distances scanned nearest-first (geometry.align.best_radius); [] = no search.
+        if any(not r > 0.0 for r in radii) or any(b <= a for a, b in pairwise(radii)):
+            raise ConfigError(
+                f"'stitch.parallax_radii_m' must be strictly increasing positive distances (m) "
+                f"or [] for no parallax search, got {list(radii)}"
+            )
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,8 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from pipetopo.config import StitchConfig, default_config
-from pipetopo.errors import StageError
+from pipetopo.config import StitchConfig, default_config, load_config
+from pipetopo.errors import ConfigError, StageError
 from pipetopo.geometry import align, composite, stitch
 from pipetopo.geometry.cylinder import cylinder_maps
 from pipetopo.mission.model import Camera
@@ -300,3 +300,14 @@ def test_nearest_first_parallax_search_where_the_choice_matters(config: StitchCo
     )
     errors = np.mod(np.array(panorama.image_yaw_deg) - visit.true_pans_deg + 180.0, 360.0) - 180.0
     assert np.median(np.abs(errors - np.median(errors))) < 0.1
+
+
+@pytest.mark.parametrize("radii", ["[0.1, 0.1]", "[0.4, 0.25]", "[0, 0.1]", "[-0.1, 0.2]"])
+def test_parallax_radii_must_be_strictly_increasing_and_positive(radii: str) -> None:
+    with pytest.raises(ConfigError, match=r"stitch\.parallax_radii_m"):
+        load_config(overrides=[f"stitch.parallax_radii_m={radii}"])
+
+
+def test_no_parallax_radii_is_no_parallax_search() -> None:
+    config = load_config(overrides=["stitch.parallax_radii_m=[]"]).stitch
+    assert align.radii_tried(0.05, config) == [np.inf]
