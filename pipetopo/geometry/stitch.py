@@ -88,7 +88,8 @@ def image_problem(image: np.ndarray, camera: Camera, config: StitchConfig) -> st
 def _check_inputs(
     images: Sequence[np.ndarray], pans_deg: Sequence[float], camera: Camera, visit: str
 ) -> tuple[list[np.ndarray], np.ndarray]:
-    """Validate the arrays; return them (as given, not yet converted to float) and the pans."""
+    """Validate the arrays (shapes, finite pixels and pans); return them (as given, not yet
+    converted to float) and the pans as a float64 array."""
     pans = np.asarray(pans_deg, dtype=np.float64)
     if pans.ndim != 1 or pans.size != len(images):
         raise ValueError(f"pans_deg must have one value per image ({len(images)}), got shape {pans.shape}")
@@ -101,6 +102,10 @@ def _check_inputs(
             raise ValueError(
                 f"image {index} has shape {array.shape}, the camera is ({camera.height}, {camera.width})"
             )
+        # One inf or NaN would spread through the warps, the gains and the blend.
+        if array.dtype.kind in "fc" and not np.all(np.isfinite(array)):
+            bad = int(np.count_nonzero(~np.isfinite(array)))
+            raise ValueError(f"image {index} has {bad} non-finite pixel(s) (NaN or inf)")
         arrays.append(array)
     if len(images) < 2:
         raise StageError(f"visit {visit}: a burst of {len(images)} image(s) cannot cover 360°")
@@ -300,7 +305,7 @@ def run(
         saturated and repeated ones are left out with a warning). A single gap wider than the
         field of view (a dropped frame, a stall) gives a panorama with ``closes_circle`` False.
     ValueError
-        On arrays of the wrong shape or non-finite pans.
+        On arrays of the wrong shape, non-finite pixels or non-finite pans.
     """
     arrays, given = _check_inputs(images, pans_deg, camera, visit)
     warnings: list[str] = []

@@ -151,6 +151,18 @@ def test_bad_arrays_are_rejected(config: StitchConfig) -> None:
         stitch.run([image] * 3, [0.0, 60.0, 30.0], camera, None, config)
 
 
+@pytest.mark.parametrize("bad", [np.inf, -np.inf, np.nan])
+def test_non_finite_pixels_are_rejected_naming_the_image(
+    world: np.ndarray, config: StitchConfig, bad: float
+) -> None:
+    camera = Camera.from_hfov(160, 120, 80.0)
+    pans = np.arange(12) * 30.0
+    images = [np.asarray(image, dtype=np.float32) for image in burst(world, camera, 0.0, pans)]
+    images[7][10, 20] = bad
+    with pytest.raises(ValueError, match="image 7 has 1 non-finite pixel"):
+        stitch.run(images, pans, camera, None, config)
+
+
 def test_shift_ncc_finds_a_known_shift() -> None:
     rng = np.random.default_rng(5)
     base = rng.random((20, 300))
