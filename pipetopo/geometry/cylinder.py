@@ -35,7 +35,7 @@ class CylinderMaps:
     ----------
     map1, map2
         OpenCV fixed-point remap tables (``cv2.convertMaps``), for an output of shape
-        (height, width).
+        (height, width); read-only, like ``valid``.
     valid
         (height, width) bool: cylinder pixels the camera saw (inside the frame, not occluded).
     px_per_deg
@@ -188,7 +188,8 @@ def cylinder_maps(
     visible_rows = camera.height * (1.0 - camera.occluded_bottom)
     valid = (map_x >= -0.5) & (map_x <= camera.width - 0.5) & (map_y >= -0.5) & (map_y <= visible_rows - 0.5)
     map1, map2 = cv2.convertMaps(map_x.astype(np.float32), map_y.astype(np.float32), cv2.CV_16SC2)
-    valid.setflags(write=False)
+    for table in (map1, map2, valid):  # cached and shared: no caller may change them
+        table.setflags(write=False)
     band = _largest_valid_band(valid, centre_row)
     return CylinderMaps(map1, map2, valid, float(px_per_deg), centre_col, float(centre_row), band)
 

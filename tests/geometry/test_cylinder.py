@@ -136,3 +136,12 @@ def test_the_warp_is_the_whole_remap_masked(distortion: tuple[float, ...], occlu
         assert warped.dtype == np.float32 and warped.shape == maps.shape
         assert np.array_equal(warped, whole)
         assert np.all(warped[~maps.valid] == 0.0) and np.all(warped[maps.valid] > 0.0)
+
+
+@pytest.mark.parametrize("axis_offset_m, radius_m", [(0.0, math.inf), (0.05, 0.4)])
+def test_cached_tables_cannot_be_changed_by_a_caller(axis_offset_m: float, radius_m: float) -> None:
+    # cylinder_maps is cached: one caller writing into its tables would change every later warp.
+    maps = cylinder_maps(Camera.from_hfov(64, 48, 80.0), 1.5, axis_offset_m, radius_m)
+    for table in (maps.map1, maps.map2, maps.valid, *band_tables(Camera.from_hfov(64, 48, 80.0), 1.5)):
+        with pytest.raises(ValueError, match="read-only"):
+            table.flat[0] = 0
