@@ -309,9 +309,9 @@ def run(
     """
     arrays, given = _check_inputs(images, pans_deg, camera, visit)
     warnings: list[str] = []
-    floats, usable, warped = _warp_images(arrays, camera, config, axis_offset_m, warnings)
-    # The bands on the infinite cylinder serve the repeat check and the first alignment.
-    bands = warped.bands[math.inf]
+    # The bands on the infinite cylinder serve the repeat check and the first alignment; the
+    # other warps wait until the plan says which images are kept and the pattern is sound.
+    floats, usable, bands = _screen_images(arrays, camera, config, warnings)
     plan = burst.plan_burst(given, times_s, pan_logged, bands, usable, config)
     warnings.extend(plan.warnings)
     repeated = {image for image, _ in plan.repeats}
@@ -327,6 +327,7 @@ def run(
     heading = 0.0 if heading_deg is None else float(heading_deg)
     if config.method == "thesis":
         return stitch_thesis.run(floats, usable, pans, direction, camera, heading, config, visit, warnings)
+    warped = _warp_kept(floats, usable, bands, camera, config, axis_offset_m)
     return _stitch_cylinder(
         floats,
         usable,
@@ -344,13 +345,20 @@ def run(
 
 @dataclass(frozen=True)
 class _Warped:
-    """What :func:`_warp_images` made of a burst's usable images, by image index.
+    """The warps of a burst's kept images, by image index.
 
-    ``bands``: per projection radius warped up front (m, ``math.inf`` first;
-    :func:`pipetopo.geometry.align.radii_tried`), the band-passed alignment bands
-    (:func:`pipetopo.geometry.align.alignment_bands`); ``cylinders``: the whole cylinder
-    images at the panorama's scale (:func:`pipetopo.geometry.cylinder.warp`), empty for the
-    thesis method; ``axis_offset_m`` as given to :func:`run`.
+    Attributes
+    ----------
+    bands
+        Per projection radius warped up front (m, ``math.inf`` first;
+        :func:`pipetopo.geometry.align.radii_tried`): image index -> (band rows, band columns)
+        float32 band-passed alignment band (:func:`pipetopo.geometry.align.alignment_bands`).
+        The infinite cylinder's also holds the usable images the plan left out (repeats).
+    cylinders
+        Image index -> (cylinder height, panorama-scale width of one image) float32 cylinder
+        image in 0..1 (:func:`pipetopo.geometry.cylinder.warp`), 0 outside ``maps.valid``.
+    axis_offset_m
+        As given to :func:`run` (m).
     """
 
     bands: dict[float, dict[int, np.ndarray]]
@@ -358,24 +366,16 @@ class _Warped:
     axis_offset_m: float
 
 
-def _warp_images(
-    arrays: list[np.ndarray], camera: Camera, config: StitchConfig, axis_offset_m: float, warnings: list[str]
-) -> tuple[list[np.ndarray], list[int], _Warped]:
-    """Float images, the usable ones (blank and saturated ones left out, said in ``warnings``)
-    and their warps, one image at a time: every warp of an image reads it while it is in the
-    CPU cache (the same numbers as warping all images per cylinder, in about 2/3 of the time
-    at 640x480; docs/speed.md)."""
+def _screen_images(
+    arrays: list[np.ndarray], camera: Camera, config: StitchConfig, warnings: list[str]
+) -> tuple[list[np.ndarray], list[int], dict[int, np.ndarray]]:
+    """Float images (H, W) float32 0..1, the usable ones (blank and saturated ones left out,
+    said in ``warnings``) and their band-passed bands on the infinite cylinder, by index."""
     scale = align.align_scale(camera, config)
-    cylinder_method = config.method != "thesis"
-    radii = align.radii_tried(axis_offset_m, config) if cylinder_method else [math.inf]
-    if config.parallax_search != "all":  # the radii every nearest-first scan aligns on
-        radii = radii[:1] + sorted(radii[1:])[:2]
-    tables = {r: band_tables(camera, scale, 0.0 if math.isinf(r) else axis_offset_m, r) for r in radii}
-    maps = cylinder_maps(camera, align.panorama_scale(camera, config)[1]) if cylinder_method else None
+    table = band_tables(camera, scale, 0.0, math.inf)
     floats: list[np.ndarray] = []
     usable: list[int] = []
-    bands: dict[float, dict[int, np.ndarray]] = {r: {} for r in radii}
-    cylinders: dict[int, np.ndarray] = {}
+    bands: dict[int, np.ndarray] = {}
     for index, array in enumerate(arrays):
         image = _as_float(array)
         floats.append(image)
@@ -384,11 +384,35 @@ def _warp_images(
             warnings.append(f"image {index} is {problem}; left out")
             continue
         usable.append(index)
+        bands[index] = align.band_pass(warp_band(image, table), scale, config)
+    return floats, usable, bands
+
+
+def _warp_kept(
+    floats: list[np.ndarray],
+    kept: list[int],
+    infinite: dict[int, np.ndarray],
+    camera: Camera,
+    config: StitchConfig,
+    axis_offset_m: float,
+) -> _Warped:
+    """The cylinder method's other warps of the kept images, one image at a time: every warp
+    of an image reads it while it is in the CPU cache (docs/speed.md). ``infinite``: the bands
+    of :func:`_screen_images`."""
+    scale = align.align_scale(camera, config)
+    radii = align.radii_tried(axis_offset_m, config)[1:]
+    if config.parallax_search != "all":  # the radii every nearest-first scan aligns on
+        radii = sorted(radii)[:2]
+    tables = {r: band_tables(camera, scale, axis_offset_m, r) for r in radii}
+    maps = cylinder_maps(camera, align.panorama_scale(camera, config)[1])
+    bands: dict[float, dict[int, np.ndarray]] = {math.inf: infinite, **{r: {} for r in radii}}
+    cylinders: dict[int, np.ndarray] = {}
+    for index in kept:
+        image = floats[index]
         for radius, table in tables.items():
             bands[radius][index] = align.band_pass(warp_band(image, table), scale, config)
-        if maps is not None:
-            cylinders[index] = warp(image, maps)
-    return floats, usable, _Warped(bands, cylinders, axis_offset_m)
+        cylinders[index] = warp(image, maps)
+    return _Warped(bands, cylinders, axis_offset_m)
 
 
 _align_scale = align.align_scale  # the name benchmarks/bursts.py uses

@@ -163,6 +163,33 @@ def test_non_finite_pixels_are_rejected_naming_the_image(
         stitch.run(images, pans, camera, None, config)
 
 
+def test_only_the_kept_images_are_warped_after_the_pattern_check(
+    world: np.ndarray, config: StitchConfig, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    warped: list[int] = []
+    real = stitch.warp
+    monkeypatch.setattr(
+        stitch, "warp", lambda image, maps: warped.append(image.shape[0]) or real(image, maps)
+    )
+    camera = Camera.from_hfov(160, 120, 80.0)
+    pans = np.arange(12) * 30.0
+    images = burst(world, camera, 0.0, pans)
+    with pytest.raises(StageError, match="monotonic"):
+        stitch.run(images, pans[[0, 2, 1, *range(3, 12)]], camera, None, config, pan_logged=True)
+    assert warped == []
+    # A stalled servo: image 4 logged at image 3's pan is left out, never warped.
+    stalled = stitch.run(
+        [*images[:4], images[3], *images[4:]],
+        np.insert(pans, 4, 90.01),
+        camera,
+        None,
+        config,
+        pan_logged=True,
+    )
+    assert any("image 4 was logged at the pan of image 3" in w for w in stalled.warnings)
+    assert len(warped) == 12
+
+
 def test_shift_ncc_finds_a_known_shift() -> None:
     rng = np.random.default_rng(5)
     base = rng.random((20, 300))
