@@ -2,14 +2,16 @@
 
 Run by hand from the repository root (results go to docs/speed.md by hand)::
 
-    python -m benchmarks.stitch_speed MISSION [MISSION ...] [--against REV] [--rounds 5]
+    python -m benchmarks.stitch_speed MISSION [MISSION ...] [--against REV] [--rounds 5] [--search all]
 
 Every visit's images are decoded once, in memory, as build-map decodes them; then, alternating in
 one process (the machine may be shared: one process and alternation make the two comparable),
 each round stitches every visit with this tree's `pipetopo.geometry.stitch` and with the stitcher
-of revision REV (default HEAD: its geometry modules, copied from git into a temporary package).
-Reported per mission: min and median over the rounds of the CPU seconds a visit, and how many
-visits' panoramas (every field, every pixel) differ between the two.
+of revision REV (default HEAD: its geometry modules, copied from git into a temporary package),
+the one first in even rounds the other first in odd ones. Reported per mission: min and median
+over the rounds of the CPU seconds a visit, and how many visits' panoramas (every field, every
+pixel, NaN equal to NaN) differ between the two. ``--search all`` sets
+``stitch.parallax_search`` (a revision before it existed tried every radius).
 """
 
 from __future__ import annotations
@@ -62,9 +64,9 @@ def revision_stitcher(revision: str, folder: Path) -> ModuleType:
     return importlib.import_module("s1rev.stitch")
 
 
-def visits(mission_path: str) -> list[dict[str, Any]]:
+def visits(mission_path: str, overrides: list[str]) -> list[dict[str, Any]]:
     """Keyword arguments of `stitch.run` for every visit, images decoded."""
-    config = load_config()
+    config = load_config(overrides=overrides)
     mission = load_mission(mission_path, config.mission)
     size, limit = (mission.camera.width, mission.camera.height), config.mission.max_image_pixels
     return [
@@ -94,7 +96,10 @@ def _same(a: Any, b: Any) -> bool:
     if isinstance(a, str) or isinstance(b, str):
         return a == b
     pairs = [(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a)]
-    return all(np.array_equal(x, y) if isinstance(x, np.ndarray) else x == y for x, y in pairs)
+    return all(
+        np.array_equal(x, y, equal_nan=x.dtype.kind == "f") if isinstance(x, np.ndarray) else x == y
+        for x, y in pairs
+    )
 
 
 def _cpu_ms(module: ModuleType, jobs: list[dict[str, Any]]) -> float:
@@ -109,6 +114,7 @@ def main() -> None:
     parser.add_argument("missions", nargs="+")
     parser.add_argument("--against", default="HEAD", help="git revision whose stitcher is timed too")
     parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--search", choices=("all", "nearest-first"), help="stitch.parallax_search")
     args = parser.parse_args()
     cv2.setNumThreads(1)
     with tempfile.TemporaryDirectory() as folder:
@@ -116,12 +122,13 @@ def main() -> None:
         print(f"| mission | visits | differ | {args.against} min / median | this tree min / median |")
         print("|---|---:|---:|---:|---:|")
         for path in args.missions:
-            jobs = visits(path)
+            jobs = visits(path, [f"stitch.parallax_search={args.search}"] if args.search else [])
             differ = sum(not _same(_run(old, job), _run(stitch, job)) for job in jobs)
             times: dict[str, list[float]] = {"old": [], "new": []}
-            for _ in range(args.rounds):
-                times["old"].append(_cpu_ms(old, jobs))
-                times["new"].append(_cpu_ms(stitch, jobs))
+            for round_ in range(args.rounds):
+                # Alternating which goes first: a machine warming up or loaded later favours neither.
+                for name in ("old", "new") if round_ % 2 == 0 else ("new", "old"):
+                    times[name].append(_cpu_ms(old if name == "old" else stitch, jobs))
             cells = [f"{min(t):.1f} / {statistics.median(t):.1f} ms" for t in (times["old"], times["new"])]
             print(f"| {Path(path).name} | {len(jobs)} | {differ} | {cells[0]} | {cells[1]} |", flush=True)
 
