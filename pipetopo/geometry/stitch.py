@@ -55,6 +55,7 @@ from pipetopo.mission.model import Camera
 
 
 def _as_float(image: np.ndarray) -> np.ndarray:
+    """An (H, W) image as float32 in 0..1: uint8 scaled by 1/255, any other dtype cast as is."""
     if image.dtype == np.uint8:
         # One pass; the same float32 products as astype(float32) * float32(1 / 255).
         return np.multiply(image, np.float32(1.0 / 255.0), dtype=np.float32)
@@ -141,27 +142,30 @@ def _check_pattern(pans: np.ndarray, camera: Camera, visit: str, warnings: list[
     return direction
 
 
-def _stitch_cylinder(
+def _align_burst(
     images: list[np.ndarray],
     usable: list[int],
-    pans: np.ndarray,
+    nominal: np.ndarray,
     direction: float,
     camera: Camera,
-    heading: float,
     config: StitchConfig,
-    visit: str,
     pan_logged: bool,
     warnings: list[str],
     warped: _Warped,
-) -> Panorama:
-    width, px_per_deg = align.panorama_scale(camera, config)
-    maps = cylinder_maps(camera, px_per_deg)
+) -> tuple[list[align.PairAlignment], np.ndarray, bool]:
+    """Align every cyclically consecutive pair of the usable images on the best projection
+    cylinder, with the wide search where unlogged pans fail their pattern check.
+
+    ``nominal``: (len(usable),) nominal steps (deg). Returns the pair alignments, the nominal
+    steps as the fusion's prior (the wide search's steps where it overruled the pattern) and
+    whether the pattern broke with no steps that close the turn.
+    """
     scale = align.align_scale(camera, config)
     search = config.search_logged_deg if pan_logged else config.search_deg
-    count = len(usable)
-    nominal = nominal_steps(pans[usable], direction)
 
     def align_on(radius: float) -> align.OnCylinder:
+        """The alignment of the burst on the cylinder of ``radius`` (m; ``math.inf``: around the
+        optical centre), keyed by unmeasured pairs and |loop sum - 360°| (deg)."""
         raw = warped.bands.get(radius)
         if raw is None:  # a radius the scan reached beyond those warped up front
             raw = align.alignment_bands(images, usable, camera, config, scale, warped.axis_offset_m, radius)
@@ -173,8 +177,7 @@ def _stitch_cylinder(
 
     # With the optical centre off the turning axis, near walls shift more than the turn
     # (parallax): alignment on cylinders around the axis at a few wall distances (align.radii_tried).
-    radii = align.radii_tried(warped.axis_offset_m, config)
-    best = align.best_radius(align_on, radii, config)
+    best = align.best_radius(align_on, align.radii_tried(warped.axis_offset_m, config), config)
     alignments = best.pairs
     # Logged pans are the evidence of the turn themselves: only a nominal pattern is searched.
     broken = False
@@ -195,6 +198,37 @@ def _stitch_cylinder(
                 "the burst does not close the circle: its matches contradict the capture "
                 "pattern and no steps the search found close the turn"
             )
+    return alignments, nominal, broken
+
+
+def _stitch_cylinder(
+    images: list[np.ndarray],
+    usable: list[int],
+    pans: np.ndarray,
+    direction: float,
+    camera: Camera,
+    heading: float,
+    config: StitchConfig,
+    visit: str,
+    pan_logged: bool,
+    warnings: list[str],
+    warped: _Warped,
+) -> Panorama:
+    """The cylinder method on a planned burst: align (:func:`_align_burst`), close the loop,
+    compensate exposure and composite.
+
+    ``images``: all n float32 images (H, W) in 0..1; ``usable``: the kept ones' indices in
+    capture order; ``pans``: (n,) pans (deg, CCW, relative to the body) after the plan;
+    ``direction`` +1 CCW / -1 CW; ``heading``: body heading at capture start (deg, mission
+    frame); ``warnings`` is extended; ``warped``: the kept images' warps (:func:`_warp_kept`).
+    """
+    width, px_per_deg = align.panorama_scale(camera, config)
+    maps = cylinder_maps(camera, px_per_deg)
+    count = len(usable)
+    nominal = nominal_steps(pans[usable], direction)
+    alignments, nominal, broken = _align_burst(
+        images, usable, nominal, direction, camera, config, pan_logged, warnings, warped
+    )
     steps = np.array([p.step_deg for p in alignments])
     measured = np.array([p.measured for p in alignments])
     for k, result in enumerate(alignments):
@@ -204,8 +238,9 @@ def _stitch_cylinder(
                 f"nominal {nominal[k]:.1f}° step kept"
             )
     sigma = config.pan_logged_sigma_deg if pan_logged else config.pan_sigma_deg
+    parallax = len(align.radii_tried(warped.axis_offset_m, config)) > 1
     closed, residual = align.close_loop(
-        steps, measured, nominal, direction, sigma, config.min_step_sigma_deg, parallax=len(radii) > 1
+        steps, measured, nominal, direction, sigma, config.min_step_sigma_deg, parallax=parallax
     )
     # Closed: the images overlap all round and no evidence says the pattern broke unrecovered
     # (weak or missing matches alone are not such evidence: dark bursts have many).
@@ -216,7 +251,6 @@ def _stitch_cylinder(
     yaw = {usable[0]: float(pans[usable[0]])}
     for k in range(1, count):
         yaw[usable[k]] = yaw[usable[k - 1]] + float(closed[k - 1])
-    image_yaw = all_yaws(yaw, pans)
     cylinders = {i: warped.cylinders[i] for i in usable}
     gains = np.ones(len(images))
     if config.exposure_compensation:
@@ -241,7 +275,7 @@ def _stitch_cylinder(
         valid,
         px_per_deg,
         heading_left,
-        image_yaw,
+        all_yaws(yaw, pans),
         residual,
         "cylinder",
         tuple(warnings),
