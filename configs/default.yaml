@@ -137,7 +137,8 @@ stitch:
   # Which of those radii are aligned on: all | nearest-first (infinity, then from the nearest
   # wall outwards until two radii in a row do no better than the best so far, radii where no
   # pair matches not counted: the choice of all on every recorded and held-out burst, not a
-  # guarantee, in about 9 % fewer alignments; docs/speed.md).
+  # guarantee; 9 % fewer alignments on rendered bursts, 17-31 % less stitching CPU on the
+  # sample missions; docs/speed.md).
   parallax_search: nearest-first
   # Standard deviation of the error of a nominal pan step (deg): the prior the measured steps
   # are fused with.
