@@ -296,6 +296,10 @@ identify:
   # That hypothesis is tried when the best explanation of a visit scores below this
   # (log-likelihood ratio against a new node); lower is faster.
   hidden_pipe_trigger: 0.0
+  # Log prior of a loop closure arriving by a second pipe hidden beside an exit already tied
+  # to another pipe (two pipes 20-30° apart seen as one exit at every visit so far); at or
+  # below violation_log_likelihood such an arrival is a violation, as before. Negative.
+  merged_arrival_log_prior: -6.0
   # Path length at each end of a drive over which the leave / arrive heading is averaged (m).
   leave_window_m: 0.3
   # Standard deviation of the rotation between two visits of one junction once the drift
@@ -306,6 +310,10 @@ identify:
   drift_rate_deg_per_s: 0.02
   # Random-walk part of the drift, which no rate estimate removes (deg/sqrt(s)).
   drift_walk_deg_per_sqrt_s: 0.05
+  # How fast the drift rate itself may wander, as a random walk (deg/s per sqrt(s)): the rate
+  # estimate's variance grows by its square each second, so it keeps following revisits over
+  # a long mission; 0 treats the rate as constant.
+  drift_rate_walk_deg_per_s_sqrt_s: 0.0001
   # Standard deviation of a dead-reckoned position right after a visit (m).
   position_sigma_m: 0.3
   # Growth of that standard deviation per metre of map path between the robot and the node
@@ -347,6 +355,13 @@ identify:
   # other junctions of its exit count, and runs again with the medians and spreads measured
   # (lighting, texture and stop offsets make them differ from mission to mission; fused only).
   appearance_calibration: true
+  # fused, with an IMU: identify a second time with every heading turned by the drift
+  # estimated over all the first pass's revisits at once (the online estimate lags early in
+  # a long mission; docs/posegraph.md).
+  reheading: true
+  # ... only when the drift the first pass left exceeds this at some visit (deg; half of
+  # heading_sigma_deg): below it a second smoothing only adds its own error.
+  reheading_min_deg: 1.5
   # Fewest revisits (and twice as many different-junction pairs) the calibration needs.
   appearance_calibration_min_samples: 10
   # Smallest standard deviation the calibration may set.
