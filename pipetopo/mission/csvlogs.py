@@ -29,7 +29,7 @@ def _numeric_columns(path: Path) -> dict[str, np.ndarray] | None:
 
     A text NaN ("nan", which float() reads but the contract refuses) must not pass for an
     empty cell: without empty cells any NaN parsed is one; with them the text is searched.
-    Quotes, blank lines and short rows fail the parse or the shape check.
+    Quotes, blank lines and short rows fail the parse or the shape check (then read as text).
     """
     try:
         text = path.read_bytes().decode("utf-8-sig")
@@ -102,6 +102,10 @@ class CsvTable:
                 for row in reader:
                     if not any(cell.strip() for cell in row):
                         continue  # a blank line
+                    if len(row) < len(columns):
+                        # Missing trailing cells are empty cells, as pandas and spreadsheets
+                        # read them (range.csv: no return); a column that needs a value says so.
+                        row = row + [""] * (len(columns) - len(row))
                     if len(row) != len(columns):
                         raise MissionError(
                             f"expected {len(columns)} cells ({','.join(columns)}), found {len(row)}",

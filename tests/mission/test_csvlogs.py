@@ -71,8 +71,20 @@ def test_empty_cells_are_nan_where_allowed_and_named_elsewhere(tmp_path: Path) -
         table.numbers("left_m")
 
 
-def test_a_short_row_is_named_whatever_columns_are_read(tmp_path: Path) -> None:
+def test_a_short_row_has_empty_trailing_cells(tmp_path: Path) -> None:
+    # Writers that drop trailing separators (pandas and spreadsheets read them as empty cells).
     path = tmp_path / "range.csv"
     path.write_text("t,front_m,left_m\n0,1,1\n1,2\n")
+    table = CsvTable(path)
+    assert table.numbers("front_m").tolist() == [1.0, 2.0]
+    left = table.numbers("left_m", allow_empty=True)
+    assert left[0] == 1.0 and np.isnan(left[1])
+    with pytest.raises(MissionError, match=r"range.csv:3: column 'left_m': empty cell"):
+        table.numbers("left_m")
+
+
+def test_a_long_row_is_named_whatever_columns_are_read(tmp_path: Path) -> None:
+    path = tmp_path / "range.csv"
+    path.write_text("t,front_m,left_m\n0,1,1\n1,2,3,4\n")
     with pytest.raises(MissionError, match=r"range.csv:3: expected 3 cells"):
         CsvTable(path)
