@@ -212,16 +212,20 @@ exits:
   # chamber's walls; a stain or a shaded stretch of wall is only darker than its neighbours.
   # Measured on 300 rendered visits: true exits >= 0.75, wall dips <= 0.57.
   min_darkness: 0.65
-  # profile: two pipe ends that abut (a 45° branch in a fitting) can be parted by a web only a
-  # little brighter than their floors, lit obliquely: a dip at least this deep but shallower
-  # than min_depth is an exit when its floor lies split_darkness below the lit walls (natural
-  # log). On 900 rendered visits (3 seeds, one set with real CCTV wall texture) any value from
-  # 0.2 to 0.35 found the same exits.
-  split_depth: 0.25
-  # profile: ... that far below the profile's upper quartile: a pipe's unlit far field, four
+  # profile: two pipe ends that abut (a 45° branch in a fitting, two pipes 15-25° apart) can be
+  # parted by a web only a little brighter than their floors, lit obliquely: a dip at least
+  # this deep but shallower than min_depth is an exit when its floor lies split_darkness below
+  # the lit walls (natural log). On 900 rendered visits (3 seeds, one set with real CCTV wall
+  # texture) any value from 0.2 to 0.35 found the same exits; 0.15 also parts 8 merged pairs
+  # 17-23° apart on rendered KY4 (2,111 visits) and adds no exit there or on 1,300 other
+  # rendered visits (docs/exits_large.md).
+  split_depth: 0.15
+  # profile: ... that far below the profile's upper quartile: a pipe's unlit far field, three
   # times darker than the lit walls. In those 900 visits such shallow dips from stains and
-  # shading reached at most 1.06, the floors of abutting pipes at least 1.87.
-  split_darkness: 1.4
+  # shading reached at most 1.06, the floors of abutting pipes at least 1.87; two pipes 24°
+  # apart at rendered Anytown's 7-pipe junction have floors 1.15-1.27 below (1.4 lost them at
+  # 4 of its 7 visits).
+  split_darkness: 1.1
   # profile: an exit is placed at the vertex of a parabola fitted to its floor: the part of
   # the dip within this fraction of its depth above the darkest point (0..1); at the floor's
   # middle where the floor is flat (no significant curvature). That is the pipe's dark far

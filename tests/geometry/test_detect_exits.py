@@ -221,6 +221,24 @@ def test_abutting_pipe_ends_are_two_exits(config: ExitsConfig, first: float) -> 
     assert len(detect_exits.run(_abutting_pair(floor=0.22, diameter=71.0, first=first), config).exits) == 1
 
 
+@pytest.mark.parametrize("first", [78.0, 350.0], ids=["wall", "across-the-seam"])
+@pytest.mark.parametrize("floor", [0.13, 0.17], ids=["1.5-below", "1.25-below"])
+def test_pipes_24_degrees_apart_with_dim_floors_are_two_exits(
+    config: ExitsConfig, first: float, floor: float
+) -> None:
+    # Rendered Anytown's junction of 7 pipes: two 24° apart whose overlapping mouths leave a web
+    # under 0.25 between floors only 1.15-1.27 below the walls; with split_depth 0.25 and
+    # split_darkness 1.4 they were one exit at 4 of its 7 visits (docs/exits_large.md).
+    found = detect_exits.run(
+        _drawn_panorama([(first, 40.0, floor), ((first + 24.0) % 360.0, 40.0, 1.15 * floor)]), config
+    )
+    matched, missed, spurious = heading_errors(
+        np.array(found.headings_deg), np.array([first, (first + 24.0) % 360.0])
+    )
+    assert (missed, spurious) == (0, 0), found.headings_deg
+    assert np.max(matched) < 3.0
+
+
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_a_flat_noisy_floor_is_placed_at_its_middle(config: ExitsConfig, seed: int) -> None:
     # A wide far field (a pipe opening right beside the camera, as in a fitting) is a flat floor
