@@ -34,7 +34,7 @@ def run(walk: float) -> tuple[bool, float]:
 
 
 def test_a_wandering_rate_estimate_follows_a_rate_that_starts_mid_mission() -> None:
-    exact, worst = run(default_config().identify.drift_rate_walk_deg_per_s_sqrt_s)
+    exact, worst = run(1e-4)
     assert exact
     assert worst < 20.0
 
