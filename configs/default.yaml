@@ -216,10 +216,9 @@ exits:
   # parted by a web only a little brighter than their floors, lit obliquely: a dip at least
   # this deep but shallower than min_depth is an exit when its floor lies split_darkness below
   # the lit walls (natural log). On 900 rendered visits (3 seeds, one set with real CCTV wall
-  # texture) any value from 0.2 to 0.35 found the same exits; 0.15 also parts 8 merged pairs
-  # 17-23° apart on rendered KY4 (2,111 visits) and adds no exit there or on 1,300 other
-  # rendered visits (docs/exits_large.md).
-  split_depth: 0.15
+  # texture) any value from 0.2 to 0.35 found the same exits; 0.15 parts 8 more merged pairs
+  # of rendered KY4 but places sim-hard's exits worse at the map (docs/exits_large.md).
+  split_depth: 0.25
   # profile: ... that far below the profile's upper quartile: a pipe's unlit far field, three
   # times darker than the lit walls. In those 900 visits such shallow dips from stains and
   # shading reached at most 1.06, the floors of abutting pipes at least 1.87; two pipes 24°
