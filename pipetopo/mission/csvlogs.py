@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import re
 import warnings
 from pathlib import Path
 
@@ -18,8 +17,30 @@ from pipetopo.mission.logs import HeadingLog, OdometryLog, RangeLog, heading_tra
 HEADER_LINE = 1
 
 
-# An empty cell (or one of blanks): parsed as NaN, which only allow_empty columns accept.
-_EMPTY_CELL = re.compile(r"(?m)(?:^|(?<=,))[ \t]*(?=,|\r?$)")
+def _fill_empty_cells(body: str) -> str:
+    """``body`` with "nan" in every empty cell, which only allow_empty columns accept.
+
+    Plain replacements (a regular expression took 3.5x as long on a 1.3M-row range.csv); a
+    cell of blanks is left as it is, so the parse fails and the text reader names it. A blank
+    line stays blank, which the row count then catches.
+    """
+    body = body.replace(",,", ",nan,").replace(",,", ",nan,")  # twice: ",,," overlaps
+    body = body.replace(",\n", ",nan\n").replace(",\r", ",nan\r").replace("\n,", "\nnan,")
+    if body.startswith(","):
+        body = "nan" + body
+    if body.endswith(","):
+        body += "nan"
+    return body
+
+
+def _loadtxt(body: str) -> np.ndarray | None:
+    """``body``'s rows as float64, shape (rows, columns), or None where numpy's parser refuses."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # numpy warns on an empty input; None says it here
+            return np.loadtxt(io.StringIO(body), delimiter=",", dtype=np.float64, comments=None, ndmin=2)
+    except ValueError:
+        return None
 
 
 def _numeric_columns(path: Path) -> dict[str, np.ndarray] | None:
@@ -40,18 +61,18 @@ def _numeric_columns(path: Path) -> dict[str, np.ndarray] | None:
     header = next(csv.reader([first.rstrip("\r")], skipinitialspace=True), None)
     if not header or not body.strip():
         return None
-    empty = body.startswith(",") or body.endswith(",") or any(m in body for m in (",,", ",\n", ",\r", "\n,"))
-    if empty:
-        lower = body.lower()
-        if "nan" in lower:
+    # Most logs have no empty cell: parsed at once, not scanned for one first (a scan of a
+    # 37 MB imu.csv costs as much as half its parse). numpy refuses an empty cell.
+    table, empty = _loadtxt(body), False
+    if table is None:
+        if "nan" in body.lower():
             return None
-        body = _EMPTY_CELL.sub("nan", body)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # numpy warns on an empty input; None says it here
-            table = np.loadtxt(io.StringIO(body), delimiter=",", dtype=np.float64, comments=None, ndmin=2)
-    except ValueError:
-        return None
+        filled = _fill_empty_cells(body)
+        if filled == body:
+            return None  # no empty cell: something else numpy refused
+        table, empty, body = _loadtxt(filled), True, filled
+        if table is None:
+            return None
     columns = [h.strip() for h in header]
     if table.shape != (body.count("\n") + 1, len(columns)) or (not empty and np.isnan(table).any()):
         return None

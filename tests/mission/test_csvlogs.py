@@ -88,3 +88,19 @@ def test_a_long_row_is_named_whatever_columns_are_read(tmp_path: Path) -> None:
     path.write_text("t,front_m,left_m\n0,1,1\n1,2,3,4\n")
     with pytest.raises(MissionError, match=r"range.csv:3: expected 3 cells"):
         CsvTable(path)
+
+
+@pytest.mark.parametrize("newline", ["\n", "\r\n"])
+def test_the_fast_parse_reads_empty_cells_as_the_text_reader_does(tmp_path: Path, newline: str) -> None:
+    rng = np.random.default_rng(7)
+    cells = rng.choice(["", "1", "2.5", "-3e-2"], size=(300, 4), p=[0.3, 0.3, 0.2, 0.2])
+    cells[:, 0] = np.arange(300).astype(str)  # t, never empty
+    cells[0, 1] = cells[-1, 3] = ""  # empty at a row's start of data and at the file's end
+    path = tmp_path / "range.csv"
+    path.write_text(newline.join(["t,front_m,left_m,right_m", *(",".join(r) for r in cells)]), newline="")
+    fast, text = CsvTable(path), CsvTable(path, numeric_first=False)
+    assert fast.numeric is not None  # the fast parse took it
+    for column, name in enumerate(("t", "front_m", "left_m", "right_m")):
+        a, b = fast.numbers(name, allow_empty=True), text.numbers(name, allow_empty=True)
+        assert np.array_equal(a, b, equal_nan=True)
+        assert np.isnan(a).tolist() == [c == "" for c in cells[:, column]]
