@@ -315,8 +315,10 @@ identify:
   drift_walk_deg_per_sqrt_s: 0.05
   # How fast the drift rate itself may wander, as a random walk (deg/s per sqrt(s)): the rate
   # estimate's variance grows by its square each second, so it keeps following revisits over
-  # a long mission; 0 treats the rate as constant.
-  drift_rate_walk_deg_per_s_sqrt_s: 0.0001
+  # a long mission; 0 treats the rate as constant. Off by default: 1e-4 helps the one rendered
+  # KY4 it was chosen on (98.4 -> 99.2 % of visits) but not held-out observation seeds 5-7
+  # (6,296 -> 6,290 visits right), and costs exit headings at the map (Net3 1.12 -> 1.48 deg).
+  drift_rate_walk_deg_per_s_sqrt_s: 0.0
   # Standard deviation of a dead-reckoned position right after a visit (m).
   position_sigma_m: 0.3
   # Growth of that standard deviation per metre of map path between the robot and the node
