@@ -56,6 +56,16 @@ WATCH_S = 0.5
 QUEUED_PER_WORKER = 2
 
 
+def _tie_to_parent(parent: int) -> None:
+    """End this spawned process with the run's process ``parent``, even if that died already."""
+    # A killed run must not leave children behind (holding its pipes open): Linux kills this one
+    # when the run's process dies; the watch covers other systems.
+    die_with_parent()
+    if os.getppid() != parent:  # the run died while this child was starting
+        os._exit(1)
+    watch_parent(parent, WATCH_S)
+
+
 def _init_worker(
     work: Callable[..., Any],
     mission: Any,
@@ -65,12 +75,7 @@ def _init_worker(
     warm: Sequence[str] = (),
 ) -> None:
     global _WORKER
-    # A killed run must not leave workers behind (holding its pipes open): Linux kills this one
-    # when the run's process dies; the watch covers other systems.
-    die_with_parent()
-    if os.getppid() != parent:  # the run died while this worker was starting
-        os._exit(1)
-    watch_parent(parent, WATCH_S)
+    _tie_to_parent(parent)
     import cv2
 
     cv2.setNumThreads(1)
@@ -176,10 +181,7 @@ class Runner:
 
 
 def _init_helper(parent: int, modules: Sequence[str]) -> None:
-    die_with_parent()
-    if os.getppid() != parent:
-        os._exit(1)
-    watch_parent(parent, WATCH_S)
+    _tie_to_parent(parent)
     for name in modules:
         importlib.import_module(name)
 
