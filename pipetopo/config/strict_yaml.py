@@ -20,7 +20,43 @@ MAX_YAML_BYTES = 16 * 1024 * 1024
 # Deepest nesting accepted: real files nest 3 or 4 levels; PyYAML recurses per level and a
 # 1000-deep file would end in a RecursionError.
 MAX_YAML_DEPTH = 64
-_FAST_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
+class _UniqueKeys:
+    """A safe loader's mapping constructor that refuses a key given twice in one mapping.
+
+    PyYAML keeps the last value of a repeated key without a word, so a second ``stitch:`` block
+    would silently replace the first. Merge keys (``<<``) may still be overridden, as YAML says.
+    """
+
+    def construct_mapping(self, node: yaml.Node, deep: bool = False) -> dict[Any, Any]:
+        if isinstance(node, yaml.MappingNode):
+            first: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                if key_node.tag == _MERGE_TAG or not isinstance(key_node, yaml.ScalarNode):
+                    continue
+                key = self.construct_object(key_node)  # type: ignore[attr-defined]
+                if key in first:
+                    raise yaml.constructor.ConstructorError(
+                        "while constructing a mapping",
+                        node.start_mark,
+                        f"found duplicate key {key!r} (first given on line {first[key] + 1})",
+                        key_node.start_mark,
+                    )
+                first[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep)  # type: ignore[misc]
+
+
+class _FastLoader(_UniqueKeys, getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignore[misc]
+    """libyaml's parser where installed, with unique keys."""
+
+
+class _PythonLoader(_UniqueKeys, yaml.SafeLoader):
+    """PyYAML's own parser (its messages), with unique keys."""
+
+
+_FAST_LOADER = _FastLoader
 
 
 def _nesting_depth(text: str) -> int:
@@ -60,6 +96,8 @@ def check_keys(
 def parse_yaml(text: str, path: str | Path | None, error: type[PipetopoError] = ConfigError) -> Any:
     """Parse YAML text safely (``yaml.safe_load``), every failure one ``error`` naming the line.
 
+    A key given twice in one mapping is refused (PyYAML would keep the last silently).
+
     Parameters
     ----------
     text
@@ -82,7 +120,7 @@ def parse_yaml(text: str, path: str | Path | None, error: type[PipetopoError] = 
     except (yaml.YAMLError, RecursionError):
         pass
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_PythonLoader)  # a SafeLoader: no arbitrary objects
     except RecursionError as err:
         raise error(f"YAML nested too deeply (more than {MAX_YAML_DEPTH} levels)", path) from err
     except yaml.YAMLError as err:

@@ -39,3 +39,24 @@ def test_a_malformed_document_is_named_as_safe_load_names_it(text: str) -> None:
         parse_yaml(text, "broken.yaml")
     assert f"broken.yaml:{mark.line + 1}:" in str(ours.value)
     assert python.value.problem in str(ours.value)
+
+
+@pytest.mark.parametrize(
+    ("text", "line", "key"),
+    [
+        ("a: 1\nb: 2\na: 3\n", 3, "'a'"),
+        ("stitch:\n  feather: 1\n  px_per_deg: 2\n  feather: 4\n", 4, "'feather'"),
+        ("- {x: 1, y: 2, x: 3}\n", 1, "'x'"),
+    ],
+)
+def test_a_key_given_twice_is_refused_naming_its_line(text: str, line: int, key: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        parse_yaml(text, "twice.yaml")
+    assert f"twice.yaml:{line}:" in str(err.value)
+    assert f"duplicate key {key}" in str(err.value)
+
+
+def test_merge_keys_may_still_be_overridden_and_equal_looking_keys_of_two_types_differ() -> None:
+    text = "base: &b {x: 1, y: 2}\nd:\n  <<: *b\n  x: 5\nn:\n  1: a\n  '1': b\n"
+    assert parse_yaml(text, None) == yaml.safe_load(text)
+    assert parse_yaml(text, None)["d"] == {"x": 5, "y": 2}
