@@ -17,13 +17,13 @@ from __future__ import annotations
 import hashlib
 import json
 import struct
-import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import cv2
 import numpy as np
+from isal import isal_zlib
 
 from pipetopo.config import Config, config_to_dict
 from pipetopo.geometry.detect_exits import Exit, Exits
@@ -35,6 +35,8 @@ GEOMETRY_VERSION = 1
 STITCH_FORMAT = "pipetopo.stitch/1"
 EXITS_FORMAT = "pipetopo.exits/1"
 DIGITS = 6
+# ISA-L deflate level (0-3) of the panorama PNGs: 2 is the smallest, measured in docs/speed.md.
+PNG_LEVEL = 2
 
 
 @dataclass(frozen=True)
@@ -132,8 +134,20 @@ def quantise(image: np.ndarray) -> np.ndarray:
 
 def _grey_alpha(panorama: Panorama) -> tuple[np.ndarray, np.ndarray]:
     """(H, W) uint8 grey and alpha (255 where valid, 0 elsewhere) of the panorama's PNG."""
-    grey = np.clip(np.rint(panorama.image * 255.0), 0, 255).astype(np.uint8)
-    return grey, np.where(panorama.valid, 255, 0).astype(np.uint8)
+    pixels = _interleaved(panorama)
+    return pixels[:, :, 0], pixels[:, :, 1]
+
+
+def _interleaved(panorama: Panorama) -> np.ndarray:
+    """(H, W, 2) uint8: grey (the image x 255, rounded half to even, clipped) and alpha."""
+    height, width = panorama.image.shape
+    pixels = np.empty((height, width, 2), dtype=np.uint8)
+    scaled = np.multiply(panorama.image, 255.0)  # in place from here: one temporary, not four
+    np.rint(scaled, out=scaled)
+    np.clip(scaled, 0, 255, out=scaled)
+    pixels[:, :, 0] = scaled
+    np.multiply(np.asarray(panorama.valid, dtype=bool), np.uint8(255), out=pixels[:, :, 1])
+    return pixels
 
 
 def panorama_png(panorama: Panorama) -> np.ndarray:
@@ -277,12 +291,14 @@ def encode_png(panorama: Panorama) -> bytes:
     """The panorama's PNG bytes: 8-bit grey + alpha (colour type 4), alpha 255 where valid.
 
     Written here rather than by ``cv2.imencode`` (which writes BGRA, grey three times): rows
-    filtered "Up" (each minus the row above), zlib level 1. Lossless, deterministic, 0.4x the
-    bytes in 0.6x the time (docs/speed.md); OpenCV decodes it as the same BGRA pixels as
-    :func:`panorama_png`, so :func:`read_panorama_png` reads both.
+    filtered "Up" (each minus the row above), deflated by ISA-L at level ``PNG_LEVEL`` (about
+    zlib level 1's size in a quarter of its time, docs/speed.md). Lossless and deterministic
+    for one ISA-L version; OpenCV decodes it as the same BGRA pixels as :func:`panorama_png`,
+    so :func:`read_panorama_png` reads both, and PNGs deflated otherwise (records written by
+    earlier versions) read back the same.
     """
     height, width = panorama.image.shape
-    raw = np.dstack(_grey_alpha(panorama)).reshape(height, 2 * width)
+    raw = _interleaved(panorama).reshape(height, 2 * width)
     rows = np.empty((height, 1 + 2 * width), dtype=np.uint8)
     rows[:, 0] = 2  # PNG filter type 2, "Up" (uint8 differences wrap modulo 256, as PNG wants)
     rows[0, 1:] = raw[0]
@@ -291,12 +307,14 @@ def encode_png(panorama: Panorama) -> bytes:
     return b"".join(
         [
             b"\x89PNG\r\n\x1a\n",
-            _png_chunk(b"IHDR", header),
-            _png_chunk(b"IDAT", zlib.compress(rows.tobytes(), 1)),
-            _png_chunk(b"IEND", b""),
+            *_png_chunk(b"IHDR", header),
+            *_png_chunk(b"IDAT", isal_zlib.compress(rows, PNG_LEVEL)),
+            *_png_chunk(b"IEND", b""),
         ]
     )
 
 
-def _png_chunk(kind: bytes, data: bytes) -> bytes:
-    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+def _png_chunk(kind: bytes, data: bytes) -> tuple[bytes, ...]:
+    """A PNG chunk's four parts: length, type, data, CRC-32 of type and data."""
+    crc = isal_zlib.crc32(data, isal_zlib.crc32(kind))
+    return struct.pack(">I", len(data)), kind, data, struct.pack(">I", crc)

@@ -138,3 +138,43 @@ def test_keep_drops_each_panorama_for_what_it_kept(
                 entry.pop("seconds")
         assert reports[0] == reports[1]
         assert any("loop_residual_deg" in e for e in reports[1]["per_visit"]) or stage == "exits"
+
+
+def test_records_with_a_differently_deflated_png_resume(
+    rendered_mission: tuple[Path, dict], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Records written before the ISA-L deflate hold zlib's (or OpenCV's) bytes for the same pixels:
+    # each PNG is checked against its own record's hash, so they resume as they are.
+    import cv2
+
+    from pipetopo.pipeline.records import panorama_png, sha256_hex
+
+    root, _ = rendered_mission
+    config = default_config()
+    out = OutputFolder(tmp_path / "out")
+    first = process_visits(load_mission(root), config, out)
+    for result in first:
+        if result.panorama is None:
+            continue
+        path = out.panorama_png(result.visit)
+        ok, encoded = cv2.imencode(".png", panorama_png(result.panorama))  # BGRA, libpng's zlib
+        assert ok and encoded.tobytes() != path.read_bytes()
+        path.write_bytes(encoded.tobytes())
+        for stage in process.STAGES:
+            record_path = out.visit_record(result.visit, stage)
+            record = json.loads(record_path.read_text())
+            record["panorama_sha256"] = sha256_hex(encoded.tobytes())
+            record_path.write_text(json.dumps(record))
+
+    def fail(*args: object, **kwargs: object) -> None:
+        raise AssertionError("recomputed")
+
+    monkeypatch.setattr(process, "_compute", fail)
+    second = process_visits(load_mission(root), config, out)
+    assert all(r.reused for r in second) and sum(r.panorama is not None for r in second) >= 2
+    for a, b in zip(first, second, strict=True):
+        assert a.error == b.error
+        if a.panorama is not None:
+            assert np.array_equal(a.panorama.image, b.panorama.image)
+            assert np.array_equal(a.panorama.valid, b.panorama.valid)
+            assert a.exits.exits == b.exits.exits
