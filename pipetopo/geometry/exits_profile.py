@@ -207,6 +207,8 @@ class RowDarkness:
                 quartile[row] = np.percentile(panorama.image[row, panorama.valid[row]], 75)
         self.reference = np.log(quartile + floor)
         self.horizon = int(round((height - 1) / 2.0))
+        # An exit's core is asked for by the aspect test and again by the wall-mark test.
+        self._cores: dict[tuple[int, float], np.ndarray] = {}
 
     def core_darkness(self, column: int, width_px: float) -> np.ndarray:
         """(H,) darkness of the exit's core (its middle half) per row; NaN where no pixel is valid.
@@ -218,6 +220,12 @@ class RowDarkness:
         width_px
             The exit's width at half depth (pixels).
         """
+        key = (int(column), float(width_px))
+        if key not in self._cores:
+            self._cores[key] = self._core_darkness(*key)
+        return self._cores[key]
+
+    def _core_darkness(self, column: int, width_px: float) -> np.ndarray:
         half = max(1, int(round(width_px / 4.0)))
         columns = np.arange(column - half, column + half + 1) % self.image.shape[1]
         core_valid = self.valid[:, columns]
@@ -225,7 +233,9 @@ class RowDarkness:
         log_core = np.log(self.image[:, columns].astype(np.float64) + self.floor)
         with np.errstate(invalid="ignore"):
             core_mean = np.where(counts > 0, np.where(core_valid, log_core, 0.0).sum(axis=1) / counts, np.nan)
-        return self.reference - core_mean
+        darkness = self.reference - core_mean
+        darkness.setflags(write=False)  # kept and shared between the callers
+        return darkness
 
     def horizon_darkness(self, column: int, width_px: float) -> float:
         """Darkness of the exit's core on the horizon (the rows within 2 of it; NaN if none valid)."""

@@ -122,10 +122,14 @@ def describe(
         raise ValueError("the panorama has no valid pixel")
     width = max(8, round(360.0 * config.appearance_px_per_deg))
     rows = max(2, min(config.appearance_rows, image.shape[0]))
-    weight = cv2.resize(valid.astype(np.float32), (width, rows), interpolation=cv2.INTER_AREA)
-    summed = cv2.resize(
-        np.where(valid, image, 0.0).astype(np.float32), (width, rows), interpolation=cv2.INTER_AREA
-    )
+    # The mask and the masked image as the two channels of one resize: OpenCV's area resize
+    # weighs every channel alike, so each is what its own resize gives, in half the time.
+    pair = np.empty((*image.shape, 2), dtype=np.float32)
+    pair[..., 0] = valid
+    np.copyto(pair[..., 1], image)
+    np.copyto(pair[..., 1], 0.0, where=~valid)
+    resized = cv2.resize(pair, (width, rows), interpolation=cv2.INTER_AREA)
+    weight, summed = resized[..., 0], resized[..., 1]
     small = summed / np.maximum(weight, EPS)
     mask = weight > 0.5
     values = np.log(np.maximum(small, 1e-3)).astype(np.float64)

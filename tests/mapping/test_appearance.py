@@ -89,3 +89,27 @@ def test_similarities_are_computed_once_and_the_cache_stays_bounded(monkeypatch:
         assert model.similarity(*pair) == expected[pair]  # the same numbers, cached or not
         assert len(model._results) <= 7
     assert model.reused == 7  # the reversed list's first seven: the seven pairs kept
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_the_descriptor_is_the_masked_mean_of_each_cell(seed: int) -> None:
+    # describe() resizes mask and masked image as two channels of one resize: each must be the
+    # area mean its own resize gives, whatever the invalid pixels hold (NaN here).
+    rng = np.random.default_rng(seed)
+    image = texture(seed, height=97).astype(np.float32)
+    valid = rng.random(image.shape) > 0.2
+    valid[:, 100:180] = False
+    image[~valid] = np.nan
+    config = CONFIG
+    found = describe(image, valid, PX_PER_DEG, 0.0, config, "raw")
+    rows, width = found.shape
+    weight = cv2.resize(valid.astype(np.float32), (width, rows), interpolation=cv2.INTER_AREA)
+    summed = cv2.resize(
+        np.where(valid, image, 0.0).astype(np.float32), (width, rows), interpolation=cv2.INTER_AREA
+    )
+    small = summed / np.maximum(weight, 1e-9)
+    mask = weight > 0.5
+    assert np.array_equal(found.mask, mask) and 0 < mask.sum() < mask.size
+    assert np.array_equal(
+        found.values, np.where(mask, np.log(np.maximum(small, 1e-3)).astype(np.float64), 0.0)
+    )
