@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
@@ -42,6 +43,19 @@ def default_out(mission: Path, cwd: Path | None = None) -> Path:
             out,
         )
     return out
+
+
+def visit_folders(mission: Path) -> int:
+    """The visit folders of a folder mission (``junctions/*/``), 0 for another form or none.
+
+    Counted before anything is loaded, to start the workers a mission that long pays for; the
+    loaded mission has the last word (a run uses fewer workers than started, never more).
+    """
+    try:
+        with os.scandir(mission / "junctions") as entries:
+            return sum(entry.is_dir() for entry in entries)
+    except OSError:
+        return 0
 
 
 def stitch_warnings(out: Path) -> dict[str, list[str]]:
@@ -102,19 +116,27 @@ def build_map_command(
       pipetopo build-map sample_missions/tree6
       pipetopo build-map MISSION --out OUT --set identify.method=thesis-ch4 --json
     """
-    from pipetopo.pipeline import build_map_mission, summarise_stitch
-    from pipetopo.pipeline.parallel import available_cores
+    from pipetopo.io.workers import PIPELINE_SETUP, WorkerPool, available_cores, processes
 
-    config = build_config(config_files, overrides)
-    if out_dir is None:
-        out_dir = default_out(mission)
-    built = build_map_mission(
-        mission,
-        out_dir,
-        config,
-        progress=lambda items, total=None, desc="": progress(items, total=total, desc=desc or "geometry"),
-        jobs=jobs or available_cores(),
-    )
+    jobs = jobs or available_cores()
+    workers = processes(jobs, visit_folders(mission)) - 1
+    # Started first: their start-up (imports) overlaps this process's own and the loading.
+    with WorkerPool(workers, PIPELINE_SETUP, ("build-map",)) if workers else contextlib.nullcontext() as pool:
+        from pipetopo.pipeline import build_map_mission
+
+        config = build_config(config_files, overrides)
+        if out_dir is None:
+            out_dir = default_out(mission)
+        built = build_map_mission(
+            mission,
+            out_dir,
+            config,
+            progress=lambda items, total=None, desc="": progress(items, total=total, desc=desc or "geometry"),
+            jobs=jobs,
+            pool=pool,
+        )
+    from pipetopo.pipeline import summarise_stitch
+
     report, out = built.report, built.out
     if as_json:
         print_json(report)

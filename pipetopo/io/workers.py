@@ -3,17 +3,25 @@
 Both process pools of pipetopo (build-map's ``--jobs`` in :mod:`pipetopo.pipeline.parallel` and
 batch's local executor in :mod:`pipetopo.batch.executors`) start workers that must leave when
 their run dies, even by SIGKILL, so that no worker keeps computing or holds the run's pipes open.
+
+:class:`WorkerPool` starts spawned workers without importing what they will run: build-map
+starts its workers before it imports the pipeline, so that their start-up overlaps its own.
 """
 
 from __future__ import annotations
 
 import contextlib
 import ctypes
+import importlib
 import os
 import signal
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # imported when a pool starts: the commands that start none never load them
+    from concurrent.futures import Future
 
 PR_SET_PDEATHSIG = 1
 
@@ -41,3 +49,84 @@ def watch_parent(parent: int, poll_s: float, check: Callable[[], None] | None = 
     """Exit this process when ``parent`` is gone, polled every ``poll_s`` seconds in a daemon thread
     (covers systems without PR_SET_PDEATHSIG); ``check`` runs at each poll (e.g. a memory bound)."""
     threading.Thread(target=_watch, args=(parent, poll_s, check), daemon=True).start()
+
+
+def available_cores() -> int:
+    """The cores this process may run on (its CPU affinity), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+WATCH_S = 0.5
+MIN_VISITS_PER_WORKER = 4
+# The set-up of the pipeline's workers (pipetopo.pipeline.parallel), named and not imported here.
+PIPELINE_SETUP = "pipetopo.pipeline.parallel:set_up_worker"
+
+
+def processes(jobs: int, visits: int) -> int:
+    """How many of ``jobs`` processes ``visits`` visits pay for (at least 1): a worker's start-up
+    costs several visits' geometry, so one process per ``MIN_VISITS_PER_WORKER`` visits at most."""
+    return max(1, min(int(jobs), visits // MIN_VISITS_PER_WORKER))
+
+
+def tie_to_parent(parent: int) -> None:
+    """End this spawned process with the run's process ``parent``, even if that died already."""
+    # A killed run must not leave children behind (holding its pipes open): Linux kills this one
+    # when the run's process dies; the watch covers other systems.
+    die_with_parent()
+    if os.getppid() != parent:  # the run died while this child was starting
+        os._exit(1)
+    watch_parent(parent, WATCH_S)
+
+
+def _set_up(parent: int, setup: str, args: Sequence[Any]) -> None:
+    tie_to_parent(parent)
+    module, _, name = setup.partition(":")
+    getattr(importlib.import_module(module), name)(*args)
+
+
+class WorkerPool:
+    """``size`` spawned worker processes, started now, each set up by ``setup`` before any task.
+
+    ``setup`` names a function as ``"module:function"`` (called with ``args`` in each worker,
+    after it is tied to this process), so that this process need not import it. Use as a
+    context manager or call :meth:`shutdown`; shutting down twice is harmless.
+    """
+
+    def __init__(self, size: int, setup: str, args: Sequence[Any] = ()):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        self.size = size
+        # Not fork: a forked child of a process whose OpenCV ran threads deadlocks in
+        # cv2.setNumThreads. Not the fork server: it outlives a killed run (docs/speed.md).
+        self.executor = ProcessPoolExecutor(
+            size,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_set_up,
+            initargs=(os.getpid(), setup, tuple(args)),
+        )
+        # One probe a worker (and the spawn of each: a worker starts on a task). A probe is back
+        # once a worker has set up: the caller gives work to the workers ready, not to a queue
+        # behind a start-up it could spend computing.
+        self.probes = [self.executor.submit(os.getpid) for _ in range(size)]
+
+    def ready(self) -> int:
+        """How many workers have set up (probes back)."""
+        return sum(probe.done() for probe in self.probes)
+
+    def submit(self, function: Callable[..., Any], *args: Any) -> Future[Any]:
+        """Run ``function(*args)`` (picklable) in a worker."""
+        return self.executor.submit(function, *args)
+
+    def shutdown(self, wait: bool = True) -> None:
+        """Cancel what has not started; with ``wait``, wait for the rest and the workers' exit."""
+        self.executor.shutdown(wait=wait, cancel_futures=True)
+
+    def __enter__(self) -> WorkerPool:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.shutdown(wait=exc[0] is None)

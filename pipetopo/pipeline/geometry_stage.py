@@ -25,6 +25,7 @@ from pipetopo.geometry.detect_exits import Exits
 from pipetopo.geometry.stitch import Panorama
 from pipetopo.io import atomic
 from pipetopo.io.outputs import OutputFolder
+from pipetopo.io.workers import WorkerPool
 from pipetopo.mission.images import decode_grey
 from pipetopo.mission.model import Mission, Visit
 from pipetopo.pipeline import parallel
@@ -223,6 +224,8 @@ def process_visits(
     jobs: int = 1,
     keep: Callable[[Any], Any] | None = None,
     reduce: Callable[[Panorama], Any] | None = None,
+    pool: WorkerPool | None = None,
+    on_start: Callable[[int], None] | None = None,
 ) -> list[VisitGeometry]:
     """Stitch every visit's panorama and find its exits, writing and resuming records.
 
@@ -251,6 +254,12 @@ def process_visits(
     reduce
         With ``keep``: a picklable function applied to the panorama where it is computed (a
         worker), so only its result travels; ``keep`` then receives ``reduce(panorama)``.
+    pool
+        Workers started already (``workers.PIPELINE_SETUP``, build-map), used in place of ``jobs - 1``
+        new ones when the mission is long enough for workers; their owner shuts them down.
+    on_start
+        Called with the number of workers once they are started (0: none), before the first
+        visit: build-map imports the modules of its end there.
 
     Returns
     -------
@@ -271,12 +280,12 @@ def process_visits(
     digests = config_digests(config)
     store = Store(out, cache) if out is not None else None
     started = time.perf_counter()
-    # What a visit imports on first use: find_peaks (exits), the reduction's module (build-map's
-    # describe_visit: identification).
-    warm = ["scipy.signal"] if "exits" in stages else []
-    if keep is not None and reduce is not None:
-        warm.append(getattr(getattr(reduce, "func", reduce), "__module__", "") or "")
-    with parallel.Runner(mission, config, stages, jobs, warm=[w for w in warm if w]) as runner:
+    # What new workers import before their first visit (parallel.WARM): find_peaks for exits,
+    # identification for build-map's describe_visit.
+    warm = "stitch" if "exits" not in stages else "build-map" if keep and reduce else "geometry"
+    with parallel.Runner(mission, config, stages, jobs, warm=warm, pool=pool) as runner:
+        if on_start is not None:
+            on_start(runner.jobs - 1)
         finished = _finish_in_order(mission, stages, digests, store, runner, reduce if keep else None)
         if progress is not None:
             finished = progress(finished, total=len(mission.visits), desc="geometry")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import importlib
 import logging
 import platform
 import time
@@ -23,11 +24,11 @@ from pipetopo.config import Config, config_to_dict
 from pipetopo.io.atomic import write_json
 from pipetopo.io.outputs import OutputFolder
 from pipetopo.io.publish import Publisher
+from pipetopo.io.workers import WorkerPool
 from pipetopo.mapping import mission_map
 from pipetopo.mapping.descriptor_store import DescriptorStore
 from pipetopo.mission import load_mission
 from pipetopo.mission.model import Mission
-from pipetopo.pipeline import parallel
 from pipetopo.pipeline.geometry_stage import process_visits
 from pipetopo.pipeline.records import VisitGeometry
 from pipetopo.pipeline.resume import RecordCache
@@ -35,7 +36,7 @@ from pipetopo.pipeline.resume import RecordCache
 Progress = Callable[..., Iterable[Any]]
 logger = logging.getLogger(__name__)
 
-PLOT_MODULE = "pipetopo.mapping.plot"
+TAIL_MODULES = ("pipetopo.mapping.plot", "pipetopo.mapping.build_map", "pipetopo.mapping.graph_io")
 PACKAGES = ("numpy", "scipy", "networkx", "opencv-python-headless", "matplotlib", "pyyaml")
 
 
@@ -226,6 +227,7 @@ def build_map_mission(
     progress: Progress | None = None,
     before_publish: Callable[[OutputFolder], None] | None = None,
     jobs: int = 1,
+    pool: WorkerPool | None = None,
 ) -> BuildResult:
     """Map one mission folder and write every output (resuming per-visit geometry records).
 
@@ -247,6 +249,10 @@ def build_map_mission(
     jobs
         Worker processes for the visits' geometry (1: this process). A run option: every
         output is byte-identical for every value, and it is not recorded in map.json.
+    pool
+        Workers the caller started already (``workers.PIPELINE_SETUP`` for build-map;
+        the command starts them before its imports), used for the geometry in place of ``jobs - 1`` new ones.
+        The caller shuts them down.
 
     Returns
     -------
@@ -266,19 +272,18 @@ def build_map_mission(
     timings["load"] = time.perf_counter() - start
     publisher = Publisher(out_dir, mission_path)
     with publisher.run() as run:
-        # With workers, the map is drawn in a helper process that imports matplotlib meanwhile.
-        plotter = parallel.helper([PLOT_MODULE]) if parallel.processes(jobs, len(loaded.visits)) > 1 else None
-        try:
-            built = _build(
-                loaded, mission_path, config, publisher, run, progress, before_publish, jobs, plotter, timings
-            )
-        except BaseException:
-            if plotter is not None:  # not waited for: it dies with this process at the latest
-                plotter.shutdown(wait=False, cancel_futures=True)
-            raise
-        if plotter is not None:
-            plotter.shutdown(wait=True)  # idle by now: it leaves at once
-        return built
+        return _build(
+            loaded, mission_path, config, publisher, run, progress, before_publish, jobs, pool, timings
+        )
+
+
+def _import_tail(workers: int) -> None:
+    """With workers, the modules of the map's drawing (matplotlib), building (networkx,
+    scipy.sparse) and writing imported now, while they compute too, not at the end with them
+    idle (docs/speed.md)."""
+    if workers:
+        for name in TAIL_MODULES:
+            importlib.import_module(name)
 
 
 def _build(
@@ -290,7 +295,7 @@ def _build(
     progress: Progress | None,
     before_publish: Callable[[OutputFolder], None] | None,
     jobs: int,
-    plotter: Any,
+    pool: WorkerPool | None,
     timings: dict[str, float],
 ) -> BuildResult:
     """build_map_mission's work inside the locked run: every output staged, then published."""
@@ -306,6 +311,8 @@ def _build(
         progress=progress,
         cache=RecordCache(run.cache),
         jobs=jobs,
+        pool=pool,
+        on_start=_import_tail,
         # Described where the visit is computed (its pixels never leave the worker), then
         # stored here in visit order: the same descriptors as describe_visit(p, config, store).
         reduce=functools.partial(mission_map.describe_visit, config=config),
@@ -319,13 +326,11 @@ def _build(
     store.close()
     timings.update(result.timings_s)
 
-    from pipetopo.mapping import graph_io  # lazily: networkx (docs/speed.md)
+    from pipetopo.mapping import graph_io, plot  # lazily: networkx, matplotlib (docs/speed.md)
 
     start = time.perf_counter()
-    if plotter is not None:
-        png, svg = plotter.submit(parallel.render_map, result.topomap, config.map).result()
-    else:
-        png, svg = parallel.render_map(result.topomap, config.map)
+    images = plot.render_map(result.topomap, config.map)
+    png, svg = images.png, images.svg
     timings["plot"] = time.perf_counter() - start
     plain_config = config_to_dict(config)
     start = time.perf_counter()

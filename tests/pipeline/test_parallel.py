@@ -13,7 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipetopo.config import default_config
+from pipetopo.config import default_config, load_config
+from pipetopo.io import workers
+from pipetopo.io.workers import WorkerPool
 from pipetopo.mapping import mission_map
 from pipetopo.mission import load_mission
 from pipetopo.pipeline import build_map_mission, parallel, process_visits
@@ -38,7 +40,7 @@ def test_the_outputs_are_byte_identical_for_one_two_and_three_jobs(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     # Three jobs on tree6's 11 visits: two workers and this process (none held back for length).
-    monkeypatch.setattr(parallel, "MIN_VISITS_PER_WORKER", 3)
+    monkeypatch.setattr(workers, "MIN_VISITS_PER_WORKER", 3)
     config = default_config()
     built = {jobs: build_map_mission(TREE6, tmp_path / f"out{jobs}", config, jobs=jobs) for jobs in (1, 2, 3)}
     files = {jobs: _files(tmp_path / f"out{jobs}") for jobs in built}
@@ -124,3 +126,23 @@ def test_a_worker_receives_the_mission_without_its_logs() -> None:
     assert light.visits == () and light.imu is None and light.odometry is None
     # Spawning writes this into a pipe the worker reads after its imports: under 64 kB, no wait.
     assert len(pickle.dumps((light, config))) < 16_000 < len(pickle.dumps(mission))
+
+
+def _work_config(mission: object, config: object, stages: object, visit: int) -> tuple[int, float, int]:
+    return os.getpid(), config.stitch.px_per_deg, visit
+
+
+def test_a_pool_started_before_the_run_serves_runs_with_their_own_configurations() -> None:
+    # build-map starts its workers before the mission and configuration exist; each run's context
+    # reaches them with its tasks, so two runs on one pool never mix their configurations.
+    mission = load_mission(TREE6, default_config().mission)
+    configs = [load_config([], [f"stitch.px_per_deg={value}"]) for value in (5.0, 7.0)]
+    with WorkerPool(1, workers.PIPELINE_SETUP, ("",)) as pool:
+        pool.probes[0].result(timeout=120)
+        for config in configs:
+            with Runner(mission, config, ("stitch",), 2, work=_work_config, pool=pool) as runner:
+                assert runner.jobs == 2
+                done = [task.result() for task in [runner.submit(i) for i in range(8)]]
+            assert [(px, i) for _, px, i in done] == [(config.stitch.px_per_deg, i) for i in range(8)]
+            assert any(pid != os.getpid() for pid, _, _ in done)
+        assert pool.submit(os.getpid).result(timeout=60) != os.getpid()  # left to its owner

@@ -1,0 +1,35 @@
+"""WorkerPool: workers started before the work is known, tied to the run, set up by name."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from pipetopo.io import workers
+from pipetopo.io.workers import WorkerPool, processes
+
+
+def test_a_pool_sets_up_its_workers_by_name_before_their_first_task() -> None:
+    # "os:getpid" stands for the pipeline's set-up: named, so this process imports nothing for it.
+    with WorkerPool(2, "os:getpid") as pool:
+        pids = {probe.result(timeout=60) for probe in pool.probes}
+        assert pool.ready() == 2 and os.getpid() not in pids
+        assert pool.submit(os.getppid).result(timeout=60) == os.getpid()
+    pool.shutdown()  # a second shutdown is harmless
+    with pytest.raises(RuntimeError):
+        pool.submit(os.getpid)
+
+
+def test_a_set_up_that_fails_breaks_the_pool_instead_of_hanging() -> None:
+    with WorkerPool(1, "os:no_such_function") as pool, pytest.raises(Exception, match="pool"):
+        pool.probes[0].result(timeout=60)
+
+
+@pytest.mark.parametrize(
+    ("jobs", "visits", "expected"),
+    [(2, 3, 1), (2, 8, 2), (8, 11, 2), (1, 100, 1), (4, 0, 1)],
+)
+def test_processes_follow_the_mission_length(jobs: int, visits: int, expected: int) -> None:
+    assert workers.MIN_VISITS_PER_WORKER == 4
+    assert processes(jobs, visits) == expected
