@@ -86,8 +86,8 @@ def stitch_warnings(out: Path) -> dict[str, list[str]]:
     "--jobs",
     type=click.IntRange(min=1),
     default=None,
-    help="Worker processes for the visits' geometry [default: the cores available]; "
-    "the outputs are the same for every value.",
+    help="Processes computing the visits' geometry [default: the cores available less those the "
+    "1-minute load average says are busy, at least 1]; the outputs are the same for every value.",
 )
 @config_options
 def build_map_command(
@@ -116,9 +116,9 @@ def build_map_command(
       pipetopo build-map sample_missions/tree6
       pipetopo build-map MISSION --out OUT --set identify.method=thesis-ch4 --json
     """
-    from pipetopo.io.workers import PIPELINE_SETUP, WorkerPool, available_cores, processes
+    from pipetopo.io.workers import PIPELINE_SETUP, WorkerPool, default_jobs, processes
 
-    jobs = jobs or available_cores()
+    jobs = jobs or default_jobs()
     workers = processes(jobs, visit_folders(mission)) - 1
     # Started first: their start-up (imports) overlaps this process's own and the loading.
     with WorkerPool(workers, PIPELINE_SETUP, ("build-map",)) if workers else contextlib.nullcontext() as pool:

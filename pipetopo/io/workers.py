@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import importlib
+import math
 import os
 import signal
 import threading
@@ -57,6 +58,26 @@ def available_cores() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not Linux
         return max(1, os.cpu_count() or 1)
+
+
+def default_jobs(cores: int | None = None, total: int | None = None, load: float | None = None) -> int:
+    """build-map's default ``--jobs``: the ``cores`` this process may use (its affinity) less
+    the cores the last minute's load average says others keep busy, at least 1.
+
+    ``total`` is the machine's core count (``os.cpu_count()``), ``load`` its 1-minute load
+    average (``os.getloadavg()``, 0 where unknown). A core counts as busy for each whole unit of
+    load: on 2 cores, a load under 1 gives 2 jobs, 1 or more gives 1 (with a core's worth of
+    other work, a second process costs its start-up and shares a core: no faster, docs/speed.md).
+    """
+    cores = available_cores() if cores is None else cores
+    total = (os.cpu_count() or cores) if total is None else total
+    if load is None:
+        try:
+            load = os.getloadavg()[0]
+        except (OSError, AttributeError):  # not available on this system
+            load = 0.0
+    free = total - math.floor(max(0.0, load))
+    return max(1, min(cores, free))
 
 
 WATCH_S = 0.5

@@ -33,3 +33,29 @@ def test_a_set_up_that_fails_breaks_the_pool_instead_of_hanging() -> None:
 def test_processes_follow_the_mission_length(jobs: int, visits: int, expected: int) -> None:
     assert workers.MIN_VISITS_PER_WORKER == 4
     assert processes(jobs, visits) == expected
+
+
+@pytest.mark.parametrize(
+    ("cores", "total", "load", "expected"),
+    [
+        (2, 2, 0.0, 2),
+        (2, 2, 0.6, 2),  # a machine idle but for short jobs
+        (2, 2, 1.0, 1),  # a core's worth of other work: a second process only shares it
+        (2, 2, 7.5, 1),  # at least one, however busy
+        (8, 8, 3.2, 5),
+        (2, 8, 3.2, 2),  # this process may use 2 of 8 cores: the machine's load leaves both free
+        (4, 4, -1.0, 4),
+    ],
+)
+def test_default_jobs_leave_the_cores_others_keep_busy(
+    cores: int, total: int, load: float, expected: int
+) -> None:
+    assert workers.default_jobs(cores, total, load) == expected
+
+
+def test_default_jobs_read_the_load_average(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(workers.os, "getloadavg", lambda: (2.5, 0.0, 0.0))
+    monkeypatch.setattr(workers.os, "cpu_count", lambda: 4)
+    assert workers.default_jobs(cores=4) == 2
+    monkeypatch.setattr(workers.os, "getloadavg", lambda: (_ for _ in ()).throw(OSError()))
+    assert workers.default_jobs(cores=4) == 4
