@@ -30,6 +30,7 @@ from pipetopo.mission.images import decode_grey
 from pipetopo.mission.model import Mission, Visit
 from pipetopo.pipeline import parallel
 from pipetopo.pipeline.records import (
+    PackedPanorama,
     VisitGeometry,
     _round,
     config_digests,
@@ -107,15 +108,14 @@ def _read_images(visit: Visit) -> list[bytes | None]:
     return found
 
 
-def _compute(
+def _stitch(
     mission: Mission,
     visit: Visit,
     config: Config,
-    stages: Sequence[str],
     heading: float | None,
     data: Sequence[bytes | None] | None = None,
-) -> tuple[Panorama | None, Exits | None, str | None]:
-    """Stitch (and find exits) for one visit; errors come back as a message."""
+) -> tuple[Panorama | None, str | None]:
+    """One visit's panorama, quantised as its PNG holds it; errors come back as a message."""
     try:
         images = [
             decode_grey(
@@ -139,15 +139,110 @@ def _compute(
             times_s=[f.t for f in visit.frames] if visit.has_times else None,
         )
     except (PipetopoError, ValueError) as err:
-        return None, None, str(err)
-    panorama = dataclasses.replace(panorama, image=quantise(panorama.image))
-    if "exits" not in stages:
-        return panorama, None, None
+        return None, str(err)
+    return dataclasses.replace(panorama, image=quantise(panorama.image)), None
+
+
+def _exits(panorama: Panorama, config: Config, heading: float | None) -> tuple[Exits | None, str | None]:
+    """The panorama's exits (the pipe behind the robot at ``heading`` + 180°), or why not."""
     entry = (0.0 if heading is None else heading) + 180.0
     try:
-        return panorama, detect_exits.run(panorama, config.exits, entry), None
+        return detect_exits.run(panorama, config.exits, entry), None
     except (PipetopoError, ValueError) as err:
-        return panorama, None, str(err)
+        return None, str(err)
+
+
+@dataclass(frozen=True)
+class Stitched:
+    """A visit stitched, its PNG made: the first half of :func:`compute_visit`.
+
+    ``remote`` says the second half (:func:`finish_visit`: exits, records, ``reduce``) has
+    work a worker can do with the panorama :meth:`packed` for the pipe; ``seconds`` is the
+    time taken so far (s).
+    """
+
+    visit: str
+    heading: float | None
+    panorama: Panorama | PackedPanorama | None
+    error: str | None
+    png: bytes | None
+    sha: str | None
+    digests: dict[str, str]
+    fingerprint: str
+    reduce: Callable[[Panorama], Any] | None
+    remote: bool
+    seconds: float
+
+    def packed(self) -> Stitched:
+        """The same, its panorama as 8-bit grey and a bit mask (a quarter of the bytes)."""
+        panorama = self.panorama
+        return dataclasses.replace(
+            self, panorama=PackedPanorama.of(panorama) if panorama is not None else None
+        )
+
+
+def stitch_visit(
+    mission: Mission,
+    config: Config,
+    stages: Sequence[str],
+    visit: Visit,
+    heading: float | None,
+    digests: dict[str, str],
+    fingerprint: str | None,
+    reduce: Callable[[Panorama], Any] | None = None,
+) -> Stitched:
+    """The first half of :func:`compute_visit` (same arguments): images read, fingerprinted,
+    decoded and stitched, the panorama's PNG and hash made."""
+    start = time.perf_counter()
+    data = _read_images(visit)
+    if fingerprint is None:
+        fingerprint = input_fingerprint(mission, visit, heading, data)
+    panorama, error = _stitch(mission, visit, config, heading, data)
+    png = encode_png(panorama) if panorama is not None else None
+    sha = sha256_hex(png) if png is not None else None
+    remote = panorama is not None and "exits" in stages
+    return Stitched(
+        visit.name,
+        heading,
+        panorama,
+        error,
+        png,
+        sha,
+        digests,
+        fingerprint,
+        reduce,
+        remote,
+        time.perf_counter() - start,
+    )
+
+
+def finish_visit(mission: Mission, config: Config, stages: Sequence[str], done: Stitched) -> Computed:
+    """The second half of :func:`compute_visit`: exits found, records built, ``reduce`` applied.
+
+    A worker runs it for a visit stitched by the run's own process when workers are used, so
+    that process never imports what finding exits needs (scipy.signal, docs/speed.md).
+    """
+    start = time.perf_counter()
+    panorama = done.panorama.unpack() if isinstance(done.panorama, PackedPanorama) else done.panorama
+    found, error = None, done.error
+    if panorama is not None and "exits" in stages:
+        found, error = _exits(panorama, config, done.heading)
+    visit, heading = done.visit, done.heading
+    records = _records(
+        visit, stages, panorama, found, error, heading, done.digests, done.fingerprint, done.sha
+    )
+    # What the records hold, so that fresh and resumed runs agree exactly.
+    if panorama is not None:
+        panorama = panorama_from_record(records["stitch"], panorama.image, panorama.valid)
+    if found is not None:
+        found = exits_from_record(records["exits"])
+    made = VisitGeometry(visit, panorama, found, heading, error, False, 0.0)
+    entries = {stage: visit_entry(made, stage) for stage in stages}
+    kept = None
+    if done.reduce is not None and panorama is not None:
+        kept, panorama = done.reduce(panorama), None
+    seconds = done.seconds + time.perf_counter() - start
+    return Computed(panorama, found, error, records, done.png, done.sha, kept, entries, seconds)
 
 
 def compute_visit(
@@ -165,26 +260,10 @@ def compute_visit(
     ``mission`` needs only its camera and capture settings; ``fingerprint`` None has it
     computed here from the image bytes the decoder reads anyway. ``reduce`` (picklable), when
     given, turns the panorama into what the caller keeps, here, so its pixels never travel.
+    :func:`stitch_visit` then :func:`finish_visit`.
     """
-    start = time.perf_counter()
-    data = _read_images(visit)
-    if fingerprint is None:
-        fingerprint = input_fingerprint(mission, visit, heading, data)
-    panorama, found, error = _compute(mission, visit, config, stages, heading, data)
-    png = encode_png(panorama) if panorama is not None else None
-    sha = sha256_hex(png) if png is not None else None
-    records = _records(visit.name, stages, panorama, found, error, heading, digests, fingerprint, sha)
-    # What the records hold, so that fresh and resumed runs agree exactly.
-    if panorama is not None:
-        panorama = panorama_from_record(records["stitch"], panorama.image, panorama.valid)
-    if found is not None:
-        found = exits_from_record(records["exits"])
-    made = VisitGeometry(visit.name, panorama, found, heading, error, False, 0.0)
-    entries = {stage: visit_entry(made, stage) for stage in stages}
-    kept = None
-    if reduce is not None and panorama is not None:
-        kept, panorama = reduce(panorama), None
-    return Computed(panorama, found, error, records, png, sha, kept, entries, time.perf_counter() - start)
+    stitched = stitch_visit(mission, config, stages, visit, heading, digests, fingerprint, reduce)
+    return finish_visit(mission, config, stages, stitched)
 
 
 def _records(
@@ -283,7 +362,8 @@ def process_visits(
     # What new workers import before their first visit (parallel.WARM): find_peaks for exits,
     # identification for build-map's describe_visit.
     warm = "stitch" if "exits" not in stages else "build-map" if keep and reduce else "geometry"
-    with parallel.Runner(mission, config, stages, jobs, warm=warm, pool=pool) as runner:
+    split = (stitch_visit, finish_visit)
+    with parallel.Runner(mission, config, stages, jobs, warm=warm, pool=pool, split=split) as runner:
         if on_start is not None:
             on_start(runner.jobs - 1)
         finished = _finish_in_order(mission, stages, digests, store, runner, reduce if keep else None)

@@ -70,12 +70,21 @@ def set_up_worker(purpose: str) -> None:
         importlib.import_module(name)
 
 
-def _run(token: Any, context: bytes, *args: Any) -> Any:
+def _context(token: Any, context: bytes) -> Any:
     global _CONTEXT
     if _CONTEXT[0] != token:  # a new run (a pool may serve several): unpickled once, not per task
         _CONTEXT = (token, pickle.loads(context))
-    work, mission, config, stages = _CONTEXT[1]
+    return _CONTEXT[1]
+
+
+def _run(token: Any, context: bytes, *args: Any) -> Any:
+    work, _, mission, config, stages = _context(token, context)
     return work(mission, config, stages, *args)
+
+
+def _run_second(token: Any, context: bytes, first: Any) -> Any:
+    _, second, mission, config, stages = _context(token, context)
+    return second(mission, config, stages, first)
 
 
 def processes(jobs: int, visits: int) -> int:
@@ -96,7 +105,10 @@ class Runner:
     Use as a context manager; ``submit(*args)`` returns something with ``result()`` and
     ``done()``. ``jobs`` counts the processes computing, this one included: ``jobs - 1``
     workers, none for fewer than ``MIN_VISITS_PER_WORKER`` visits per process (a worker's
-    imports cost several visits' geometry). ``pool``: workers started already (a
+    imports cost several visits' geometry). ``split``: ``(first, second)`` with ``work`` the
+    same as ``second(mission, config, stages, first(mission, config, stages, *args))``; work this
+    process does while it has workers runs ``first`` here and, where that result's ``remote`` is
+    true, ``second`` in a worker (on the result's ``packed()``). ``pool``: workers started already (a
     :class:`WorkerPool` set up by ``set_up_worker("build-map")``), used in place of ``jobs - 1`` new
     ones and left to its owner to shut down; else ``warm`` names the ``WARM`` set the new
     workers import before they take visits. ``window`` is how many results the caller may hold
@@ -112,13 +124,14 @@ class Runner:
         work: Callable[..., Any] | None = None,
         warm: str = "",
         pool: WorkerPool | None = None,
+        split: tuple[Callable[..., Any], Callable[..., Any]] | None = None,
     ):
         if work is None:
             from pipetopo.pipeline.geometry_stage import compute_visit
 
             work = compute_visit
         self.mission, self.config, self.stages, self.work = mission, config, tuple(stages), work
-        self.warm, self.given = warm, pool
+        self.warm, self.given, self.split = warm, pool, split
         self.jobs = processes(jobs, len(mission.visits))
         if pool is not None and self.jobs > 1:
             self.jobs = pool.size + 1
@@ -135,7 +148,8 @@ class Runner:
     def __enter__(self) -> Runner:
         if self.jobs > 1:
             self.pool = self.given or WorkerPool(self.jobs - 1, workers.PIPELINE_SETUP, (self.warm,))
-            light = (self.work, without_logs(self.mission), self.config, self.stages)
+            second = self.split[1] if self.split else None
+            light = (self.work, second, without_logs(self.mission), self.config, self.stages)
             self._context = pickle.dumps(light, protocol=pickle.HIGHEST_PROTOCOL)
         return self
 
@@ -152,4 +166,9 @@ class Runner:
                 future = self.pool.submit(_run, self._token, self._context, *args)
                 self._queued.append(future)
                 return future
+            if self.split is not None:
+                first = self.split[0](self.mission, self.config, self.stages, *args)
+                if first.remote:  # not counted as queued: a few ms of a worker's time
+                    return self.pool.submit(_run_second, self._token, self._context, first.packed())
+                return Done(self.split[1](self.mission, self.config, self.stages, first))
         return Done(self.work(self.mission, self.config, self.stages, *args))

@@ -14,6 +14,7 @@ fresh run gives.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import struct
@@ -162,6 +163,29 @@ def read_panorama_png(data: bytes) -> tuple[np.ndarray, np.ndarray]:
     if decoded is None or decoded.ndim != 3 or decoded.shape[2] != 4:
         raise ValueError("not a panorama PNG (grey + alpha)")
     return decoded[:, :, 0].astype(np.float32) / np.float32(255.0), decoded[:, :, 3] > 127
+
+
+@dataclass(frozen=True)
+class PackedPanorama:
+    """A quantised panorama (:func:`quantise`) as its PNG's 8-bit grey and a bit mask: what a
+    worker is sent of it (1.1 MB at 640x480 images, not 4.9). :meth:`unpack` gives it back
+    exactly, pixels and fields."""
+
+    fields: Panorama  # the panorama, image and mask left out (None)
+    grey: np.ndarray  # (H, W) uint8
+    bits: np.ndarray  # the mask, np.packbits
+
+    @staticmethod
+    def of(panorama: Panorama) -> PackedPanorama:
+        grey, _ = _grey_alpha(panorama)
+        fields = dataclasses.replace(panorama, image=None, valid=None)
+        return PackedPanorama(fields, np.ascontiguousarray(grey), np.packbits(panorama.valid, axis=None))
+
+    def unpack(self) -> Panorama:
+        # As read_panorama_png reads the PNG: the same floats as quantise() made.
+        image = self.grey.astype(np.float32) / np.float32(255.0)
+        valid = np.unpackbits(self.bits, count=self.grey.size).reshape(self.grey.shape).view(bool)
+        return dataclasses.replace(self.fields, image=image, valid=valid)
 
 
 def stitch_record(

@@ -54,7 +54,7 @@ def test_records_errors_and_resume(
     def fail(*args: object, **kwargs: object) -> None:
         raise AssertionError("recomputed")
 
-    monkeypatch.setattr(process, "_compute", fail)
+    monkeypatch.setattr(process, "_stitch", fail)
     second = process_visits(load_mission(root), config, out)
     assert all(r.reused for r in second)
     assert _files(out.root) == written
@@ -169,7 +169,7 @@ def test_records_with_a_differently_deflated_png_resume(
     def fail(*args: object, **kwargs: object) -> None:
         raise AssertionError("recomputed")
 
-    monkeypatch.setattr(process, "_compute", fail)
+    monkeypatch.setattr(process, "_stitch", fail)
     second = process_visits(load_mission(root), config, out)
     assert all(r.reused for r in second) and sum(r.panorama is not None for r in second) >= 2
     for a, b in zip(first, second, strict=True):

@@ -146,3 +146,28 @@ def test_a_pool_started_before_the_run_serves_runs_with_their_own_configurations
             assert [(px, i) for _, px, i in done] == [(config.stitch.px_per_deg, i) for i in range(8)]
             assert any(pid != os.getpid() for pid, _, _ in done)
         assert pool.submit(os.getpid).result(timeout=60) != os.getpid()  # left to its owner
+
+
+def test_with_workers_this_process_leaves_every_visits_exits_to_them(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Finding exits imports scipy.signal (about 1 s a process): with workers, only they pay it.
+    from pipetopo.pipeline import geometry_stage
+
+    config = default_config()
+    loaded = load_mission(TREE6, config.mission)
+    serial = process_visits(loaded, config, None, jobs=1)
+
+    def here(*args: object) -> None:
+        raise AssertionError("exits found in the run's own process")
+
+    monkeypatch.setattr(geometry_stage, "_exits", here)
+    split = process_visits(loaded, config, None, jobs=2)
+    assert [g.error for g in split] == [g.error for g in serial] == [None] * len(serial)
+    for a, b in zip(serial, split, strict=True):
+        assert (a.exits.exits, a.exits.entry_heading_deg) == (b.exits.exits, b.exits.entry_heading_deg)
+        assert np.array_equal(a.exits.profile, b.exits.profile)
+        assert (
+            np.array_equal(a.panorama.image, b.panorama.image)
+            and a.panorama.image_yaw_deg == b.panorama.image_yaw_deg
+        )

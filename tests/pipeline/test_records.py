@@ -43,3 +43,41 @@ def test_the_png_holds_the_pixels_and_mask_exactly(shape: tuple[int, int], seed:
 def test_the_same_panorama_gives_the_same_bytes() -> None:
     assert encode_png(_panorama((20, 50), 3)) == encode_png(_panorama((20, 50), 3))
     assert encode_png(_panorama((20, 50), 3)) != encode_png(_panorama((20, 50), 4))
+
+
+@pytest.mark.parametrize(("shape", "seed"), [((1, 1), 0), ((3, 7), 1), ((48, 361), 2)])
+def test_a_packed_panorama_unpacks_to_the_same_pixels_and_fields(shape: tuple[int, int], seed: int) -> None:
+    from pipetopo.geometry.panorama import Panorama
+    from pipetopo.pipeline.records import PackedPanorama
+
+    pixels = _panorama(shape, seed)
+    panorama = Panorama(
+        visit="0007",
+        image=pixels.image,
+        valid=pixels.valid,
+        px_per_deg=5.123456789,
+        heading_left_deg=-12.3456789,
+        image_yaw_deg=(0.1, 30.2),
+        loop_residual_deg=0.0123456789,
+        method="fused",
+        warnings=("a warning",),
+    )
+    packed = PackedPanorama.of(panorama)
+    if panorama.image.size >= 64:  # what travels to a worker: a byte and a bit a pixel, not 4 and 1
+        assert packed.grey.nbytes + packed.bits.nbytes < (panorama.image.nbytes + panorama.valid.nbytes) / 4
+    back = packed.unpack()
+    assert back.image.dtype == panorama.image.dtype and back.valid.dtype == np.bool_
+    assert np.array_equal(back.image, panorama.image) and np.array_equal(back.valid, panorama.valid)
+    assert back.image.tobytes() == panorama.image.tobytes()  # bit for bit, not only equal as floats
+    rest = {k: v for k, v in vars(back).items() if k not in ("image", "valid")}
+    assert rest == {k: v for k, v in vars(panorama).items() if k not in ("image", "valid")}
+
+
+def test_every_grey_level_survives_quantise_pack_and_unpack() -> None:
+    from pipetopo.geometry.panorama import Panorama
+    from pipetopo.pipeline.records import PackedPanorama
+
+    image = quantise((np.arange(256, dtype=np.float64) / 255.0).astype(np.float32)[None, :])
+    panorama = Panorama("v", image, np.ones(image.shape, bool), 1.0, 0.0, (), 0.0, "m", ())
+    assert np.array_equal(PackedPanorama.of(panorama).grey[0], np.arange(256))
+    assert PackedPanorama.of(panorama).unpack().image.tobytes() == image.tobytes()
