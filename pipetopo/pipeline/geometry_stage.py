@@ -191,8 +191,14 @@ def stitch_visit(
     fingerprint: str | None,
     reduce: Callable[[Panorama], Any] | None = None,
 ) -> Stitched:
-    """The first half of :func:`compute_visit` (same arguments): images read, fingerprinted,
-    decoded and stitched, the panorama's PNG and hash made."""
+    """The first half of :func:`compute_visit`: images read, fingerprinted, decoded and
+    stitched, the panorama's PNG and hash made.
+
+    ``mission`` needs only its camera and capture settings; ``fingerprint`` None has it
+    computed here from the image bytes the decoder reads anyway. ``reduce`` (picklable), when
+    given, turns the panorama into what the caller keeps, where it is computed, so its pixels
+    never travel.
+    """
     start = time.perf_counter()
     data = _read_images(visit)
     if fingerprint is None:
@@ -245,25 +251,12 @@ def finish_visit(mission: Mission, config: Config, stages: Sequence[str], done: 
     return Computed(panorama, found, error, records, done.png, done.sha, kept, entries, seconds)
 
 
-def compute_visit(
-    mission: Mission,
-    config: Config,
-    stages: Sequence[str],
-    visit: Visit,
-    heading: float | None,
-    digests: dict[str, str],
-    fingerprint: str | None,
-    reduce: Callable[[Panorama], Any] | None = None,
-) -> Computed:
+def compute_visit(mission: Mission, config: Config, stages: Sequence[str], *args: Any) -> Computed:
     """One visit's geometry, its records, PNG and hash: the work a worker process does.
 
-    ``mission`` needs only its camera and capture settings; ``fingerprint`` None has it
-    computed here from the image bytes the decoder reads anyway. ``reduce`` (picklable), when
-    given, turns the panorama into what the caller keeps, here, so its pixels never travel.
-    :func:`stitch_visit` then :func:`finish_visit`.
+    :func:`stitch_visit` (whose arguments follow ``stages``) then :func:`finish_visit`.
     """
-    stitched = stitch_visit(mission, config, stages, visit, heading, digests, fingerprint, reduce)
-    return finish_visit(mission, config, stages, stitched)
+    return finish_visit(mission, config, stages, stitch_visit(mission, config, stages, *args))
 
 
 def _records(
