@@ -2,15 +2,16 @@
 
 Run by hand (results go to the speed section of docs/benchmarks.md)::
 
-    python -m benchmarks.speed MISSION [MISSION ...] [--jobs 1 2] [--repeat 1] [--no-doc]
+    python -m benchmarks.speed MISSION [MISSION ...] [--jobs 1 2 0] [--repeat 1] [--no-doc]
 
 For each mission, in one run and alternating: a decode-only pass (a fresh interpreter doing
 cv2.imread of every image, greyscale, one thread; its import time excluded and reported apart)
 and `pipetopo build-map MISSION --out TMP --jobs N` from scratch (fresh interpreter, start-up
-included), for each N. Reported: wall and CPU seconds (the process and its workers), the ratio
-to decode-only, build-map's own per-stage timings, the peak resident memory of the largest
-worker, and the load average before and after (the machine may be shared: the figures are
-only comparable within one run).
+included), for each N (0: no --jobs, the command's default, which reads the load average).
+Reported: wall and CPU seconds (the process and its workers), the ratio to decode-only,
+build-map's own per-stage timings, the peak resident memory of the largest worker, and the
+load average before and after (the machine may be shared: the figures are only comparable
+within one run).
 """
 
 from __future__ import annotations
@@ -119,7 +120,7 @@ def decode_only(mission: Path) -> dict[str, float]:
 
 
 # `pipetopo ARGS` as the console script runs it, then the peak resident memory of this process
-# and of its largest child (a --jobs worker or the plot helper), in kB, on stderr's last line.
+# and of its largest child (a --jobs worker), in kB, on stderr's last line.
 CLI = """
 import json, resource, sys
 from pipetopo.cli.main import main
@@ -142,7 +143,11 @@ def build_map(mission: Path, jobs: int) -> dict[str, object]:
     try:
         cpu0, start = _child_cpu(), time.perf_counter()
         done = subprocess.run(
-            [*command, "--jobs", str(jobs), "--json"], capture_output=True, text=True, check=True, cwd=REPO
+            [*command, *(["--jobs", str(jobs)] if jobs else []), "--json"],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=REPO,
         )
         wall, cpu = time.perf_counter() - start, _child_cpu() - cpu0
         report = json.loads(done.stdout)
@@ -150,7 +155,7 @@ def build_map(mission: Path, jobs: int) -> dict[str, object]:
     finally:
         shutil.rmtree(out, ignore_errors=True)
     return {
-        "jobs": jobs,
+        "jobs": jobs or "default",
         "wall_s": wall,
         "cpu_s": cpu,
         "timings_s": report["timings_s"],
