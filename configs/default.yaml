@@ -282,6 +282,9 @@ identify:
   # Log-likelihood of an exit seen at one visit of a node but not at the other (missed or
   # spurious detection); negative.
   exit_miss_log_likelihood: -5.0
+  # The same for an exit of a node that no visit saw, known from a drive only (the second
+  # pipe of a pair seen as one dip): not seeing it again is what to expect. Negative or 0.
+  unseen_exit_miss_log_likelihood: 0.0
   # How widely the exits and the alignment rotation of a different junction spread over
   # heading, for the evidence of a match: log(spread / sigma) - log(sqrt(2 pi)) per matched
   # exit and for the rotation (deg). 360 would treat headings as uniform; pipe networks are

@@ -37,6 +37,7 @@ class IdentifyConfig:
     exit_sigma_deg: float
     exit_match_tolerance_deg: float
     exit_miss_log_likelihood: float
+    unseen_exit_miss_log_likelihood: float
     exit_chance_spread_deg: float = between(1.0, 360.0)
     departure_tolerance_deg: float
     departure_sigma_deg: float

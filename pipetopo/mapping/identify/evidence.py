@@ -49,9 +49,16 @@ def gauss_llr(residual: float, sigma: float, spread: float) -> float:
 
 
 def match(
-    observed: Sequence[float], stored: Sequence[float], rotation: float, tolerance: float
+    observed: Sequence[float],
+    stored: Sequence[float],
+    rotation: float,
+    tolerance: float,
+    last: frozenset[int] | set[int] = frozenset(),
 ) -> list[tuple[int, int, float]]:
     """Greedy one-to-one matching of rotated observed exits to stored ones (smallest first).
+
+    Stored exits in ``last`` are matched only after every other (exits no visit saw: one seen
+    beside them should take the seen one).
 
     Returns (observed index, stored index, residual deg) sorted by observed index.
     """
@@ -61,7 +68,10 @@ def match(
             r = wrap180(s - (o + rotation))
             if abs(r) <= tolerance:
                 pairs.append((abs(r), i, j, r))
-    pairs.sort()
+    if last:
+        pairs.sort(key=lambda p: (p[2] in last, p))
+    else:
+        pairs.sort()
     used_i: set[int] = set()
     used_j: set[int] = set()
     chosen = []
@@ -104,6 +114,7 @@ def align_exits(
     prior_deg: float | None,
     prior_sigma_deg: float,
     config: IdentifyConfig,
+    stored_seen: Sequence[int] = (),
 ) -> tuple[float, list[tuple[int, int, float]], float, float]:
     """Best rotation of the observed exits onto a node's, and the evidence of the fit.
 
@@ -116,7 +127,11 @@ def align_exits(
         (no IMU and no appearance heading).
     config
         Identification settings (``exit_sigma_deg``, ``exit_match_tolerance_deg``,
-        ``exit_miss_log_likelihood``).
+        ``exit_miss_log_likelihood``, ``unseen_exit_miss_log_likelihood``).
+    stored_seen
+        Per stored exit, how many visits saw it (:attr:`.NodeState.exit_seen`); an unmatched
+        one no visit saw (an exit known from a drive only, e.g. the second pipe of a pair seen
+        as one dip) costs ``unseen_exit_miss_log_likelihood``. Empty: every exit was seen.
 
     Returns
     -------
@@ -127,8 +142,9 @@ def align_exits(
     tolerance = config.exit_match_tolerance_deg
     best: tuple[float, list[tuple[int, int, float]], float, float] | None = None
     per_exit = math.log(config.exit_chance_spread_deg / sigma) - LOG_SQRT_2PI
+    unseen = {j for j, n in enumerate(stored_seen) if n == 0}
     for anchor in _anchors(observed, stored, prior_deg, prior_sigma_deg, tolerance):
-        pairs = match(observed, stored, anchor, tolerance)
+        pairs = match(observed, stored, anchor, tolerance, unseen)
         rotation = anchor
         if pairs:
             # Refine: the mean residual, pulled towards the prior by its weight.
@@ -143,9 +159,14 @@ def align_exits(
             else:
                 delta = mean_residual
             rotation = wrap180(anchor + delta)
-            pairs = match(observed, stored, rotation, tolerance)
+            pairs = match(observed, stored, rotation, tolerance, unseen)
         unmatched = len(observed) + len(stored) - 2 * len(pairs)
         exits_llr = sum(per_exit - 0.5 * (r / sigma) ** 2 for _, _, r in pairs)
+        if unseen:
+            # Not seeing again an exit no visit ever saw is what to expect: it costs less.
+            missed_unseen = len(unseen - {j for _, j, _ in pairs})
+            unmatched -= missed_unseen
+            exits_llr += missed_unseen * config.unseen_exit_miss_log_likelihood
         exits_llr += unmatched * config.exit_miss_log_likelihood
         if prior_deg is not None:
             rotation_llr = gauss_llr(

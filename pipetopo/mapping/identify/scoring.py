@@ -51,6 +51,20 @@ def _upper_bound(
     """
     per_exit = math.log(config.exit_chance_spread_deg / config.exit_sigma_deg) - LOG_SQRT_2PI
     n_obs, n_node = len(ctx.exits), len(node.exit_cos)
+    n_unseen = node.exit_seen.count(0)
+    if n_unseen:
+        # Exits no visit saw cost less when unmatched (align_exits): the bound charges none.
+        misses = max(0, abs(n_obs - (n_node - n_unseen)) - n_unseen)
+        upper = (
+            terms["prior"]
+            + position
+            + config.appearance_cap
+            + per_exit * (min(n_obs, n_node) + 1)
+            + weight * config.exit_miss_log_likelihood * misses * (n_obs > 0)
+        )
+        if ctx.mapped != NO_PIPE and (ctx.predicted is None or ctx.predicted[0] != node.id):
+            upper += config.violation_log_likelihood
+        return upper
     if weight == 1.0:  # the unweighted sum, in its order: results stay the same to the last bit
         upper = (
             terms["prior"]
@@ -120,11 +134,15 @@ def _structure_mapped(
         structure += config.violation_log_likelihood
     else:
         if predicted[1] != NO_PIPE and arrival != predicted[1]:
-            if arrival is None:
+            gap = abs(wrap180(node.exits_deg[predicted[1]] - (ctx.entry_heading + rotation)))
+            if gap <= config.exit_match_tolerance_deg:
+                # Two exits of the node lie where the robot came in (a pair seen as one dip,
+                # split by an earlier drive): it came in by the pipe's own, at no cost.
+                pass
+            elif arrival is None:
                 # No exit of the node lies where the robot came in: the mapped pipe's
                 # exit was seen merged with a neighbour or shifted (pipes 20-30° apart
                 # read as one dip). Charge the angle, as a miss, not a contradiction.
-                gap = abs(wrap180(node.exits_deg[predicted[1]] - (ctx.entry_heading + rotation)))
                 sigma = config.exit_match_tolerance_deg / 2.0
                 structure += max(
                     0.5 * config.violation_log_likelihood,
@@ -140,8 +158,33 @@ def _structure_mapped(
     return structure, arrival
 
 
+def _retraced(view: SearchView, h: Hypothesis, ctx: Context, node: NodeState, arrival: int) -> bool:
+    """Whether arriving by exit ``arrival`` is consistent: a free exit, or a mapped pipe whose
+    far end is where the robot came from and the exit it left by was not known."""
+    if node.exit_pipe[arrival] == NO_PIPE:
+        return True
+    far = edge_of(view.base, h, node.exit_pipe[arrival]).other_end(node.id, arrival)
+    return ctx.departure is None and far[0] == h.node
+
+
+def _free_arrival(node: NodeState, heading: float, tolerance: float, nearest: int) -> int:
+    """The exit of ``node`` nearest ``heading`` (deg) within ``tolerance`` that no pipe is tied
+    to, or ``nearest`` when every exit there is tied."""
+    best, best_error = nearest, math.inf
+    for k, e in enumerate(node.exits_deg):
+        error = abs(wrap180(e - heading))
+        if node.exit_pipe[k] == NO_PIPE and error <= tolerance and error < best_error:
+            best, best_error = k, error
+    return best
+
+
 def _structure_unmapped(
-    view: SearchView, h: Hypothesis, ctx: Context, node: NodeState, arrival: int | None
+    view: SearchView,
+    h: Hypothesis,
+    ctx: Context,
+    node: NodeState,
+    arrival: int | None,
+    heading: float,
 ) -> tuple[float, int | None]:
     """Structure term and arrival exit of reaching a known node by an unmapped exit (a loop
     closure).
@@ -153,20 +196,21 @@ def _structure_unmapped(
     config = view.config
     structure = config.loop_closure_log_prior
     unseen = nearest_exit(ctx.exits, ctx.entry_heading, config.exit_match_tolerance_deg) is None
+    if arrival is not None and not _retraced(view, h, ctx, node, arrival):
+        # A pair seen as one dip and split by an earlier drive leaves two exits where the
+        # robot came in: the free one is the pipe it came by.
+        arrival = _free_arrival(node, heading, config.exit_match_tolerance_deg, arrival)
     if arrival is None and unseen:
         # Not even this visit saw the pipe it arrived by (a visit that did see it is
         # already charged for the node's missing exit under "exits").
         structure += config.exit_miss_log_likelihood
-    elif arrival is not None and node.exit_pipe[arrival] != NO_PIPE:
-        far = edge_of(view.base, h, node.exit_pipe[arrival]).other_end(node.id, arrival)
-        # Arriving by a mapped pipe is fine only when its far end is where we came from
-        # and the exit we left by was not known.
-        if not (ctx.departure is None and far[0] == h.node):
-            if config.merged_arrival_log_prior > config.violation_log_likelihood:
-                # Two pipes 20-30° apart read as one exit at every visit so far: the robot
-                # came in by the one never driven. A prior, not a contradiction.
-                return structure + config.merged_arrival_log_prior, MERGED_ARRIVAL
-            structure += config.violation_log_likelihood
+    elif arrival is not None and not _retraced(view, h, ctx, node, arrival):
+        # Arriving by a mapped pipe is fine only when its far end is where we came from.
+        if config.merged_arrival_log_prior > config.violation_log_likelihood:
+            # Two pipes 20-30° apart read as one exit at every visit so far: the robot
+            # came in by the one never driven. A prior, not a contradiction.
+            return structure + config.merged_arrival_log_prior, MERGED_ARRIVAL
+        structure += config.violation_log_likelihood
     return structure, arrival
 
 
@@ -190,7 +234,7 @@ def score_known(
     prior, prior_sigma = _rotation_prior(h, o, ctx, node, app_rotation, config)
     if ctx.exits:
         rotation, pairs, exits_llr, rotation_llr = align_exits(
-            ctx.exits, node.exits_deg, prior, prior_sigma, config
+            ctx.exits, node.exits_deg, prior, prior_sigma, config, node.exit_seen
         )
     else:
         # No exit found at all (the geometry failed: the robot came in by one): no evidence.
@@ -202,7 +246,7 @@ def score_known(
     if ctx.mapped != NO_PIPE:
         structure, arrival = _structure_mapped(view, h, o, ctx, node, rotation, arrival, terms)
     else:
-        structure, arrival = _structure_unmapped(view, h, ctx, node, arrival)
+        structure, arrival = _structure_unmapped(view, h, ctx, node, arrival, ctx.entry_heading + rotation)
     terms["structure"] = structure
     terms["position"] = position
     if not math.isnan(distance):

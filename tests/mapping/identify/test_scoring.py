@@ -44,3 +44,38 @@ def test_without_merged_arrivals_the_closure_is_refused() -> None:
     _, exact = score_assignment(ROUTE, result.assignment)
     assert not exact
     assert result.assignment[4] != result.assignment[1]  # J's second visit taken for a new node
+
+
+# Two pipes leave J due east, to A (10 m) and on to B (20 m; KY4's J-853/J-854/J-873 are drawn
+# so): every visit of J sees them as one exit, as every visit of B sees its two western pipes.
+# The robot maps J-A-B, then drives J-B by the long pipe (a hidden departure and a merged
+# arrival at B), and later A-B again: B then has two exits due west, one seen, one known only
+# from the drive, and the robot comes in by the short pipe's.
+LINE = {"S": (-10.0, 0.0), "J": (0.0, 0.0), "A": (10.0, 0.0), "B": (20.0, 0.0)}
+LINE_PIPES = [("S", "J"), ("J", "A"), ("A", "B"), ("J", "B")]
+LINE_ROUTE = ["S", "J", "A", "B", "A", "J", "B", "J", "A", "B", "A", "J", "S"]
+LINE_MERGED = {"J": (0.0, 0.0), "B": (180.0, 180.0)}
+LINE_STUBS = {"S": (180.0,), "A": (270.0,), "B": (90.0,)}
+
+
+def test_a_pair_split_by_a_drive_is_driven_again_at_no_cost() -> None:
+    observations = observe(LINE, LINE_PIPES, LINE_ROUTE, stubs=LINE_STUBS, merged=LINE_MERGED)
+    assert len(observations[3].exits_deg) == 2  # B seen with two exits for three pipes
+    cfg = dataclasses.replace(default_config().identify, commit_depth=4)
+    result = identify.run(observations, cfg)
+    correct, exact = score_assignment(LINE_ROUTE, result.assignment)
+    assert exact, f"{len(LINE_ROUTE) - correct} visits wrong: {result.assignment}"
+    # B's second visit by A's pipe (visit 9) arrives by that pipe's own exit, uncharged.
+    terms = result.decisions[9].evidence["terms"]
+    assert terms["structure"] == 0.0 and terms["exits"] > 0.0
+
+
+def test_an_exit_no_visit_saw_costs_unseen_exit_miss_when_unmatched() -> None:
+    cfg = config()
+    seen_only = identify.align_exits((0.0, 90.0), (0.0, 90.0), 0.0, 3.0, cfg)
+    # The node's third exit, at the first one's heading, was gained by a drive (seen 0).
+    with_unseen = identify.align_exits((0.0, 90.0), (0.0, 90.0, 0.0), 0.0, 3.0, cfg, (2, 2, 0))
+    assert with_unseen[1] == seen_only[1]  # the seen exits are the ones matched
+    assert math.isclose(with_unseen[2], seen_only[2] + cfg.unseen_exit_miss_log_likelihood)
+    counted = identify.align_exits((0.0, 90.0), (0.0, 90.0, 0.0), 0.0, 3.0, cfg)
+    assert math.isclose(counted[2], seen_only[2] + cfg.exit_miss_log_likelihood)
