@@ -39,7 +39,7 @@ import cv2
 import numpy as np
 
 from benchmarks.report import add_doc_option, section
-from pipetopo.config import default_config
+from pipetopo.config import Config, default_config
 from pipetopo.errors import StageError
 from pipetopo.geometry import detect_exits, stitch
 from pipetopo.mission.model import Camera
@@ -110,15 +110,16 @@ def _opencv_stitcher(images: list[np.ndarray], true_pans: np.ndarray) -> dict[st
 
 
 def render_case(
-    index: int, photos: str | None = None, seed_base: int | None = None
+    index: int, photos: str | None = None, seed_base: int | None = None, config: Config | None = None
 ) -> tuple[dict[str, Any], Any, Any, np.ndarray, float]:
     """Visit ``index`` of the benchmark's mix (``photos``: the CCTV-walled set, other seeds;
-    ``seed_base``: yet other seeds, for sets to check a change on that it was not made on).
+    ``seed_base``: yet other seeds, for sets to check a change on that it was not made on;
+    ``config``: the configuration whose render settings are used, default_config() if None).
 
     Returns (case, scene, rendered visit, the pans the stitcher is given (deg), axis offset (m)).
     """
     case = _visit_case(index)
-    config = default_config()
+    config = default_config() if config is None else config
     if seed_base is None:
         seed_base = 290_000 if photos else 90_000
     rng = np.random.default_rng(seed_base + index)

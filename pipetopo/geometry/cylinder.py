@@ -66,6 +66,10 @@ class CylinderMaps:
         return self.px_per_deg * 180.0 / math.pi
 
 
+# One grey level of a uint8 image in float32 0..1 (the stitcher's own conversion of an image).
+_LEVEL = np.float32(1.0 / 255.0)
+
+
 def native_px_per_deg(camera: Camera) -> float:
     """The camera's own resolution at the optical axis, in pixels per degree."""
     return camera.fx * math.pi / 180.0
@@ -200,23 +204,31 @@ def warp(image: np.ndarray, maps: CylinderMaps) -> np.ndarray:
     Parameters
     ----------
     image
-        (camera.height, camera.width) greyscale, float32 0..1 (other dtypes are converted).
+        (camera.height, camera.width) greyscale: uint8 (0..255), or float32 0..1 (other dtypes
+        are converted to float32).
     maps
         From :func:`cylinder_maps` for the image's camera.
 
     Returns
     -------
     ndarray, float32, shape ``maps.shape``
-        The cylinder image; pixels outside ``maps.valid`` are 0.
+        The cylinder image in 0..1; pixels outside ``maps.valid`` are 0. A uint8 image is
+        interpolated in uint8 (OpenCV's vectorised path, about twice as fast as float32;
+        docs/speed.md), so its values are whole grey levels / 255: within 0.5/255 of the float
+        image's warp.
     """
-    source = np.asarray(image, dtype=np.float32)
     rows, cols, map1, map2, unseen = _seen_tables(maps)
     warped = np.zeros(maps.shape, dtype=np.float32)
     # Only the rectangle round the valid pixels is warped: remap is per output pixel.
     seen = warped[rows, cols]
-    done = cv2.remap(source, map1, map2, cv2.INTER_LINEAR, dst=seen, borderMode=cv2.BORDER_REPLICATE)
-    if done is not seen:  # OpenCV wrote elsewhere (it should not for a row-strided view)
-        seen[...] = done
+    if image.dtype == np.uint8:
+        levels = cv2.remap(image, map1, map2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        np.multiply(levels, _LEVEL, out=seen, dtype=np.float32)
+    else:
+        source = np.asarray(image, dtype=np.float32)
+        done = cv2.remap(source, map1, map2, cv2.INTER_LINEAR, dst=seen, borderMode=cv2.BORDER_REPLICATE)
+        if done is not seen:  # OpenCV wrote elsewhere (it should not for a row-strided view)
+            seen[...] = done
     np.copyto(seen, 0.0, where=unseen)
     return warped
 
@@ -265,7 +277,7 @@ def warp_band(image: np.ndarray, tables: tuple[np.ndarray, np.ndarray]) -> np.nd
     Parameters
     ----------
     image
-        (camera.height, camera.width) greyscale, float32 0..1 (other dtypes are converted).
+        (camera.height, camera.width) greyscale, uint8 or float32 0..1 (as :func:`warp`).
     tables
         From :func:`band_tables` for the image's camera and cylinder.
 
@@ -274,5 +286,8 @@ def warp_band(image: np.ndarray, tables: tuple[np.ndarray, np.ndarray]) -> np.nd
     ndarray, float32, shape (row1 - row0, col1 - col0) of ``maps.band``
         Equal to ``warp(image, maps)[row0:row1, col0:col1]`` (every band pixel is valid).
     """
+    if image.dtype == np.uint8:
+        levels = cv2.remap(image, tables[0], tables[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        return np.multiply(levels, _LEVEL, dtype=np.float32)
     source = np.asarray(image, dtype=np.float32)
     return cv2.remap(source, tables[0], tables[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)

@@ -36,6 +36,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from pipetopo.config import StitchConfig
@@ -68,7 +69,8 @@ def image_problem(image: np.ndarray, camera: Camera, config: StitchConfig) -> st
     Parameters
     ----------
     image
-        (H, W) float32 greyscale in 0..1.
+        (H, W) greyscale: float32 in 0..1, or uint8 (the same answer as for its float32
+        image ``image / 255``).
     camera
         The camera, for the occluded rows (ignored by the check).
     config
@@ -76,6 +78,16 @@ def image_problem(image: np.ndarray, camera: Camera, config: StitchConfig) -> st
     """
     rows = max(1, int(round(camera.height * (1.0 - camera.occluded_bottom))))
     seen = image[:rows]
+    if seen.dtype == np.uint8:
+        # 255 is the only level at or above 254.5/255; OpenCV's float64 spread decides as
+        # np.std of the float image does except within 0.1 % of the threshold, where (and for
+        # the message) the float image's own is taken.
+        saturated = np.count_nonzero(seen == 255) / seen.size
+        if saturated > config.saturated_fraction:
+            return f"saturated ({saturated:.0%} of pixels at full scale)"
+        if float(cv2.meanStdDev(seen)[1][0, 0]) / 255.0 > config.blank_std * 1.001:
+            return None
+        seen = _as_float(seen)
     # The count over the size: np.mean of the mask's exact float64 sum, at half the cost.
     saturated = np.count_nonzero(seen >= 254.5 / 255.0) / seen.size
     if saturated > config.saturated_fraction:
@@ -217,8 +229,9 @@ def _stitch_cylinder(
     """The cylinder method on a planned burst: align (:func:`_align_burst`), close the loop,
     compensate exposure and composite.
 
-    ``images``: all n float32 images (H, W) in 0..1; ``usable``: the kept ones' indices in
-    capture order; ``pans``: (n,) pans (deg, CCW, relative to the body) after the plan;
+    ``images``: all n images (H, W), uint8 or float32 0..1 (:func:`_screen_images`);
+    ``usable``: the kept ones' indices in capture order; ``pans``: (n,) pans (deg, CCW,
+    relative to the body) after the plan;
     ``direction`` +1 CCW / -1 CW; ``heading``: body heading at capture start (deg, mission
     frame); ``warnings`` is extended; ``warped``: the kept images' warps (:func:`_warp_kept`).
     """
@@ -345,7 +358,7 @@ def run(
     warnings: list[str] = []
     # The bands on the infinite cylinder serve the repeat check and the first alignment; the
     # other warps wait until the plan says which images are kept and the pattern is sound.
-    floats, usable, bands = _screen_images(arrays, camera, config, warnings)
+    sources, usable, bands = _screen_images(arrays, camera, config, warnings)
     plan = burst.plan_burst(given, times_s, pan_logged, bands, usable, config)
     warnings.extend(plan.warnings)
     repeated = {image for image, _ in plan.repeats}
@@ -354,16 +367,17 @@ def run(
     direction = _check_pattern(kept_pans, camera, visit, warnings)
     usable = list(plan.kept)
     if len(usable) < 2:
-        raise StageError(f"visit {visit}: fewer than two usable images ({len(usable)} of {len(floats)})")
+        raise StageError(f"visit {visit}: fewer than two usable images ({len(usable)} of {len(sources)})")
     gap = float(np.max(np.abs(nominal_steps(pans[usable], direction))))
     if gap >= camera.hfov_deg and not any("does not close the circle" in w for w in warnings):
         warnings.append(f"left-out images leave a {gap:.0f}° step, wider than the field of view")
     heading = 0.0 if heading_deg is None else float(heading_deg)
     if config.method == "thesis":
+        floats = [_as_float(image) for image in sources]
         return stitch_thesis.run(floats, usable, pans, direction, camera, heading, config, visit, warnings)
-    warped = _warp_kept(floats, usable, bands, camera, config, axis_offset_m)
+    warped = _warp_kept(sources, usable, bands, camera, config, axis_offset_m)
     return _stitch_cylinder(
-        floats,
+        sources,
         usable,
         pans,
         direction,
@@ -403,27 +417,29 @@ class _Warped:
 def _screen_images(
     arrays: list[np.ndarray], camera: Camera, config: StitchConfig, warnings: list[str]
 ) -> tuple[list[np.ndarray], list[int], dict[int, np.ndarray]]:
-    """Float images (H, W) float32 0..1, the usable ones (blank and saturated ones left out,
-    said in ``warnings``) and their band-passed bands on the infinite cylinder, by index."""
+    """The images to warp (H, W): uint8 as given (warped in uint8,
+    :func:`pipetopo.geometry.cylinder.warp`), any other dtype as float32 0..1; the usable ones
+    (blank and saturated ones left out, said in ``warnings``) and their band-passed bands on the
+    infinite cylinder, by index."""
     scale = align.align_scale(camera, config)
     table = band_tables(camera, scale, 0.0, math.inf)
-    floats: list[np.ndarray] = []
+    sources: list[np.ndarray] = []
     usable: list[int] = []
     bands: dict[int, np.ndarray] = {}
     for index, array in enumerate(arrays):
-        image = _as_float(array)
-        floats.append(image)
+        image = array if array.dtype == np.uint8 else _as_float(array)
+        sources.append(image)
         problem = image_problem(image, camera, config)
         if problem is not None:
             warnings.append(f"image {index} is {problem}; left out")
             continue
         usable.append(index)
         bands[index] = align.band_pass(warp_band(image, table), scale, config)
-    return floats, usable, bands
+    return sources, usable, bands
 
 
 def _warp_kept(
-    floats: list[np.ndarray],
+    sources: list[np.ndarray],
     kept: list[int],
     infinite: dict[int, np.ndarray],
     camera: Camera,
@@ -442,7 +458,7 @@ def _warp_kept(
     bands: dict[float, dict[int, np.ndarray]] = {math.inf: infinite, **{r: {} for r in radii}}
     cylinders: dict[int, np.ndarray] = {}
     for index in kept:
-        image = floats[index]
+        image = sources[index]
         for radius, table in tables.items():
             bands[radius][index] = align.band_pass(warp_band(image, table), scale, config)
         cylinders[index] = warp(image, maps)

@@ -114,9 +114,10 @@ def test_the_band_alone_warps_to_the_same_pixels(
     assert 0 < row1 - row0 < maps.shape[0] and 0 < col1 - col0 <= maps.shape[1]
     for seed in (1, 2):
         image = np.random.default_rng(seed).random((150, 200)).astype(np.float32)
-        band = warp_band(image, band_tables(camera, 2.5, offset_m, radius_m))
-        assert band.dtype == np.float32
-        assert np.array_equal(band, warp(image, maps)[row0:row1, col0:col1])
+        for source in (image, np.round(image * 255.0).astype(np.uint8)):  # uint8 warps in uint8
+            band = warp_band(source, band_tables(camera, 2.5, offset_m, radius_m))
+            assert band.dtype == np.float32
+            assert np.array_equal(band, warp(source, maps)[row0:row1, col0:col1])
 
 
 @pytest.mark.parametrize(
@@ -145,3 +146,20 @@ def test_cached_tables_cannot_be_changed_by_a_caller(axis_offset_m: float, radiu
     for table in (maps.map1, maps.map2, maps.valid, *band_tables(Camera.from_hfov(64, 48, 80.0), 1.5)):
         with pytest.raises(ValueError, match="read-only"):
             table.flat[0] = 0
+
+
+@pytest.mark.parametrize("distortion", [(0.0,) * 5, (-0.3, 0.1, 0.0, 0.0, 0.0)])
+def test_a_uint8_image_warps_to_whole_levels_within_half_a_level_of_its_float_warp(
+    distortion: tuple[float, ...],
+) -> None:
+    # uint8 is interpolated in uint8 (rounded to a level); the float32 image / 255 exactly.
+    maps = cylinder_maps(Camera.from_hfov(200, 150, 85.0, distortion=distortion, occluded_bottom=0.2), 2.5)
+    for seed in (1, 2):
+        levels = np.random.default_rng(seed).integers(0, 256, (150, 200)).astype(np.uint8)
+        exact = warp(levels.astype(np.float32) / np.float32(255.0), maps)
+        warped = warp(levels, maps)
+        assert warped.dtype == np.float32 and warped.shape == maps.shape
+        assert np.all(warped[~maps.valid] == 0.0)
+        assert np.max(np.abs(warped - exact)) <= 0.5 / 255.0 + 1e-6
+        levels_seen = warped.astype(np.float64) * 255.0
+        assert np.max(np.abs(levels_seen - np.round(levels_seen))) < 1e-4  # whole levels

@@ -140,6 +140,29 @@ def test_blank_and_saturated_images_are_left_out(world: np.ndarray, config: Stit
     assert np.max(np.abs(np.array(panorama.image_yaw_deg) - pans)) < 0.3
 
 
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_uint8_image_is_judged_as_its_float_image(seed: int, config: StitchConfig) -> None:
+    # image_problem takes the uint8 image as decoded (OpenCV's spread away from the threshold):
+    # the same verdicts and messages as for the float image, near the thresholds too.
+    camera = Camera.from_hfov(64, 48, 80.0, occluded_bottom=0.15)
+    rng = np.random.default_rng(seed)
+    verdicts = set()
+    for case in range(300):
+        base = int(rng.integers(0, 256))
+        image = np.full((48, 64), base, np.uint8)
+        if case % 3 == 0:  # a spread around blank_std (1.02 of 255 levels)
+            changed = rng.integers(0, image.size, int(rng.integers(0, 1500)))
+            image.flat[changed] = np.clip(base + rng.choice([-2, -1, 1, 2], changed.size), 0, 255)
+        elif case % 3 == 1:  # a share of full-scale pixels around saturated_fraction
+            image = np.where(rng.random(image.shape) < rng.uniform(0.3, 0.7), 255, image).astype(np.uint8)
+        else:
+            image = rng.integers(0, 256, image.shape).astype(np.uint8)
+        expected = stitch.image_problem(image.astype(np.float32) / np.float32(255.0), camera, config)
+        assert stitch.image_problem(image, camera, config) == expected
+        verdicts.add(None if expected is None else expected.split()[0])
+    assert verdicts == {None, "blank", "saturated"}
+
+
 def test_bad_arrays_are_rejected(config: StitchConfig) -> None:
     camera = Camera.from_hfov(64, 48, 80.0)
     image = np.zeros((48, 64), np.uint8)
