@@ -58,12 +58,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=0, help="route and sensor seed")
     parser.add_argument("--sizes", default="100,1000,0", help="visits per prefix; 0 = the whole route")
+    parser.add_argument(
+        "--set", dest="overrides", action="append", default=[], help="identify.KEY=VALUE, as pipetopo's --set"
+    )
     add_doc_option(parser)
     args = parser.parse_args()
     if not KY4.is_file():
         sys.exit(f"{KY4} is missing")
     layout = load_layout(KY4, merge_zero_length=True)
-    config = load_config(["sim-realistic"]).identify
+    config = load_config(["sim-realistic"], args.overrides).identify
     route = synthetic.route_explore(layout, args.seed)
     sims = []
     for size in (int(s) for s in args.sizes.split(",")):
@@ -90,7 +93,9 @@ def main() -> None:
         )
         print(
             f"Observation-level KY4, seed {args.seed}, route prefixes, both passes, CPU time. "
-            "See docs/posegraph.md, section Cost per visit, for where the time goes.\n"
+            "See docs/posegraph.md, section Cost per visit, for where the time goes."
+            + (f" Settings: {', '.join(args.overrides)}." if args.overrides else "")
+            + "\n"
         )
         print(
             "| visits | ms a visit | ratio to first | candidates scored a visit | µs a candidate "

@@ -341,6 +341,20 @@ identify:
   grid_cell_m: 4.0
   # At most this many known nodes (nearest first) are scored per hypothesis and visit.
   max_candidates: 6
+  # Position gate: a known node is a candidate only within this many standard deviations of
+  # the position model (position_sigma_m + position_sigma_per_m * reach, reach as the position
+  # evidence's: the shorter of the map path and the path driven since the node's last visit),
+  # so narrower where the robot is well localised; 0 = the fixed search_radius_m alone.
+  search_gate_sigmas: 4.0
+  # A visit reached by an unmapped pipe that no candidate explains (see search_wide_trigger)
+  # may close a long loop whose drift put the node beyond search_radius_m: known nodes out to
+  # this radius (m) that the gate admits are scored too (the best hypothesis only); at most
+  # search_radius_m: never. docs/posegraph.md, "Long loops".
+  search_radius_max_m: 40.0
+  # ... when the best candidate's log-likelihood ratio against a new node is under this.
+  search_wide_trigger: 3.0
+  # ... at most this many of them (the ones the robot is most lost against first).
+  search_wide_candidates: 6
   # Standard deviation of a driven distance against a mapped pipe's length: fixed part (m)...
   length_sigma_m: 0.15
   # ... plus this fraction of the length.
@@ -370,6 +384,9 @@ identify:
   # ... only when the drift the first pass left exceeds this at some visit (deg; half of
   # heading_sigma_deg): below it a second smoothing only adds its own error.
   reheading_min_deg: 1.5
+  # Passes over turned headings, at most: each pass after the first re-estimates the drift
+  # from the loops the pass before closed (and stops when it leaves under reheading_min_deg).
+  reheading_passes: 2
   # Fewest revisits (and twice as many different-junction pairs) the calibration needs.
   appearance_calibration_min_samples: 10
   # Smallest standard deviation the calibration may set.

@@ -57,6 +57,10 @@ class IdentifyConfig:
     path_search_unknown_length_m: float
     grid_cell_m: float
     max_candidates: int
+    search_gate_sigmas: float = at_least(0.0)
+    search_radius_max_m: float = at_least(0.0)
+    search_wide_trigger: float
+    search_wide_candidates: int = at_least(0)
     length_sigma_m: float
     length_sigma_fraction: float
     loop_closure_log_prior: float
@@ -68,6 +72,7 @@ class IdentifyConfig:
     appearance_calibration: bool
     reheading: bool
     reheading_min_deg: float = at_least(0.0)
+    reheading_passes: int = at_least(1)
     appearance_calibration_min_samples: int = at_least(1)
     appearance_sigma_min: float = positive()
     appearance_cap: float

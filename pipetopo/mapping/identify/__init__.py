@@ -117,6 +117,15 @@ def run(
             second, drift_rate_deg_per_s=REHEADED_RATE_DEG_PER_S, drift_rate_walk_deg_per_s_sqrt_s=0.0
         )
     again = Search(turned_observations, appearance, second, method).run()
+    for _ in range(config.reheading_passes - 1 if corrections is not None else 0):
+        # The pass over turned headings may close loops the first could not (its drift put
+        # them out of reach): the drift their revisits measure is removed, and again.
+        more = heading_corrections(again, turned_observations, second)
+        if more is None:
+            break
+        corrections = corrections + more
+        turned_observations = turned(observations, corrections)
+        again = Search(turned_observations, appearance, second, method).run()
     notes = list(again.notes)
     if calibrated is not None:
         notes.append(

@@ -31,14 +31,39 @@ from pipetopo.mapping.observe import VisitObservation
 __all__ = ["FUSED", "Fused"]
 
 
+def _gate_sigma(o: VisitObservation, node: NodeState, path_m: float, config: IdentifyConfig) -> float:
+    """Standard deviation (m) of the dead-reckoned position against ``node``, as the position
+    evidence models it (:func:`.evidence.position_llr`): grown along the shorter of the map
+    path (``path_m``, inf when unknown, plus this drive) and the path driven since the node's
+    last visit; inf when neither is known."""
+    driven = math.inf
+    if o.odometry_m is not None and not math.isnan(node.odometry_m):
+        driven = max(0.0, o.odometry_m - node.odometry_m)
+    reach = min(driven, path_m + (o.distance_m or 0.0))
+    return config.position_sigma_m + config.position_sigma_per_m * reach
+
+
 def _near_ids(
-    view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Context, ids: dict[int, float]
+    view: SearchView,
+    h: Hypothesis,
+    o: VisitObservation,
+    ctx: Context,
+    ids: dict[int, float],
+    inner_m: float,
+    radius: float,
+    limit: int,
 ) -> None:
-    """Known nodes within ``search_radius_m`` of the dead-reckoned position, nearest first."""
+    """Known nodes between ``inner_m`` (exclusive, -1 for none) and ``radius`` (m) of the
+    dead-reckoned position, at most ``limit``, nearest first.
+
+    With ``search_gate_sigmas`` (k > 0) a node is kept only within k standard deviations of the
+    position model (:func:`_gate_sigma`, by the path driven since its last visit: the map path
+    is not known yet); beyond ``inner_m`` ranked by that Mahalanobis distance.
+    """
     config = view.config
+    gate = config.search_gate_sigmas
     n_exits = len(o.exits_deg)
-    near = view.base.near(ctx.px, ctx.py, config.search_radius_m)
-    radius = config.search_radius_m
+    near = view.base.near(ctx.px, ctx.py, radius)
     # Overlay nodes (a loop correction may have moved many): only those in the search box.
     near.extend(k for k, v in h.nodes.items() if abs(v.x - ctx.px) <= radius and abs(v.y - ctx.py) <= radius)
     ranked = []
@@ -51,12 +76,32 @@ def _near_ids(
         if not node.has_position or (n_exits and abs(len(node.exit_cos) - n_exits) > 1):
             continue  # a visit that found no exit at all says nothing of the count
         distance = math.hypot(ctx.px - node.x, ctx.py - node.y)
-        if distance > config.search_radius_m:
+        if distance > radius or distance <= inner_m:
             continue
-        ranked.append((distance, node_id))
+        key = distance
+        if gate > 0.0:
+            sigma = _gate_sigma(o, node, math.inf, config)
+            if distance > gate * sigma:
+                continue
+            if inner_m >= 0.0:
+                # Beyond the fixed radius, where position barely tells them apart, the nodes
+                # the robot is most lost against come first.
+                key = distance / sigma if math.isfinite(sigma) else 0.0
+        ranked.append((key, distance, node_id))
     ranked.sort()
-    for distance, node_id in ranked[: config.max_candidates]:
+    for _, distance, node_id in ranked[:limit]:
         ids[node_id] = distance
+
+
+def _gated(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Context, ids: dict[int, float]) -> None:
+    """Drop the known nodes (not the predicted one) farther than ``search_gate_sigmas``
+    standard deviations of the position model, now that their map paths are known."""
+    gate = view.config.search_gate_sigmas
+    keep = ctx.predicted[0] if ctx.predicted is not None else None
+    for node_id in [k for k in ids if k != keep]:
+        sigma = _gate_sigma(o, node_of(view.base, h, node_id), ctx.paths.get(node_id, math.inf), view.config)
+        if ids[node_id] > gate * sigma:
+            del ids[node_id]
 
 
 def _signature_ids(
@@ -78,34 +123,69 @@ def _signature_ids(
         ids.pop(h.node, None)  # the node just left is not a loop closure (as above)
 
 
+def _with_paths(view: SearchView, h: Hypothesis, ctx: Context, targets: set[int]) -> Context:
+    """``ctx`` with the map path lengths from the node left to ``targets`` added."""
+    config = view.config
+    assert ctx.a is not None
+    found = map_paths(
+        view.base,
+        h,
+        ctx.a.id,
+        targets,
+        config.path_search_m,
+        config.path_search_unknown_length_m,
+        config.position_sigma_per_m,
+    )
+    return replace(ctx, paths={**ctx.paths, **found} if ctx.paths else found)
+
+
+def _scored(
+    view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Context, ids: dict[int, float]
+) -> Explanations:
+    return [(ctx, score_known(view, h, o, ctx, node_of(view.base, h, k), 0.0)) for k in sorted(ids)]
+
+
 def candidates_for(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Context) -> Explanations:
-    """A new node, the predicted node and the nearby (or pattern-matching) known nodes, scored."""
+    """A new node, the predicted node and the nearby (or pattern-matching) known nodes, scored.
+
+    A visit that none of them explains (the best under ``search_wide_trigger``), reached by a
+    pipe not mapped yet, may close a loop whose dead-reckoning error put the node beyond
+    ``search_radius_m``: the known nodes out to ``search_radius_max_m`` whose position
+    uncertainty (the path driven since their last visit, and the map path) admits them
+    within ``search_gate_sigmas`` standard deviations are scored too.
+    """
     config = view.config
     ids: dict[int, float] = {}
     if ctx.predicted is not None:
         ids[ctx.predicted[0]] = 0.0
-    if not math.isnan(ctx.px):
-        _near_ids(view, h, o, ctx, ids)
+    positioned = not math.isnan(ctx.px)
+    if positioned:
+        _near_ids(view, h, o, ctx, ids, -1.0, config.search_radius_m, config.max_candidates)
     else:
         _signature_ids(view, h, o, ctx, ids)
     if ctx.mapped == NO_PIPE and ids:
-        assert ctx.a is not None
-        ctx = replace(
-            ctx,
-            paths=map_paths(
-                view.base,
-                h,
-                ctx.a.id,
-                set(ids),
-                config.path_search_m,
-                config.path_search_unknown_length_m,
-                config.position_sigma_per_m,
-            ),
-        )
-    found = [score_new(ctx, o, config)]
-    for node_id in sorted(ids):
-        found.append(score_known(view, h, o, ctx, node_of(view.base, h, node_id), 0.0))
-    return [(ctx, c) for c in found]
+        ctx = _with_paths(view, h, ctx, set(ids))
+    if positioned and config.search_gate_sigmas > 0.0:
+        _gated(view, h, o, ctx, ids)
+    found = [(ctx, score_new(ctx, o, config)), *_scored(view, h, o, ctx, ids)]
+    if (
+        positioned
+        and ctx.mapped == NO_PIPE
+        and h is view.leader  # a recovery: the beam follows the leader if it finds the closure
+        and config.search_radius_max_m > config.search_radius_m
+        and config.search_gate_sigmas > 0.0
+        and max(c.log_likelihood for _, c in found) < config.search_wide_trigger
+    ):
+        wide: dict[int, float] = {}
+        inner, outer = config.search_radius_m, config.search_radius_max_m
+        _near_ids(view, h, o, ctx, wide, inner, outer, config.search_wide_candidates)
+        for k in ids:
+            wide.pop(k, None)
+        if wide:
+            ctx = _with_paths(view, h, ctx, set(wide))
+            _gated(view, h, o, ctx, wide)
+            found.extend(_scored(view, h, o, ctx, wide))
+    return found
 
 
 class Fused:

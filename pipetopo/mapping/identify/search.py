@@ -85,6 +85,7 @@ class Search:
         self.hypotheses_max = 1
         self.committed: list[VisitDecision] = []
         self._similarity_cache: dict[tuple[int, int], tuple[float, float]] = {}
+        self.leader: Hypothesis | None = None
 
     def visit_rotation(self, h: Hypothesis, j: int) -> float:
         """Rotation (deg) that brought visit ``j``'s raw headings into the map frame."""
@@ -164,6 +165,7 @@ class Search:
     def expand(self, hypotheses: list[Hypothesis], o: VisitObservation) -> list[_Expansion]:
         """Every candidate of every hypothesis for visit ``o``, best first (ties by position)."""
         expansions: list[_Expansion] = []
+        self.leader = hypotheses[0]
         for hi, h in enumerate(hypotheses):
             pairs = self.method.candidates(self, h, o)
             pairs.sort(key=lambda p: -p[1].log_likelihood)

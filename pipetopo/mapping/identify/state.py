@@ -40,6 +40,8 @@ __all__ = [
 ]
 
 NO_PIPE = -1
+# Side of a coarse grid cell, in grid cells.
+COARSE = 4
 
 
 @dataclass(frozen=True, slots=True)
@@ -177,6 +179,8 @@ class CommittedMap:
     by_exit_count: dict[int, set[int]] = field(default_factory=dict)
     adjacency: dict[int, tuple[tuple[int, float], ...]] = field(default_factory=dict)
     adjacency_lengths: tuple[float, float] = (math.nan, math.nan)
+    # The same positions in cells COARSE times larger, for the wide searches after long loops.
+    coarse: dict[tuple[int, int], set[int]] = field(default_factory=dict)
 
     def cell(self, x: float, y: float) -> tuple[int, int]:
         return math.floor(x / self.cell_m), math.floor(y / self.cell_m)
@@ -216,9 +220,11 @@ class CommittedMap:
         previous = self.cell_of.pop(node.id, None)
         if previous is not None:
             self.grid[previous].discard(node.id)
+            self.coarse[(previous[0] // COARSE, previous[1] // COARSE)].discard(node.id)
         if node.has_position:
             cell = self.cell(node.x, node.y)
             self.grid.setdefault(cell, set()).add(node.id)
+            self.coarse.setdefault((cell[0] // COARSE, cell[1] // COARSE), set()).add(node.id)
             self.cell_of[node.id] = cell
 
     def near(self, x: float, y: float, radius: float) -> list[int]:
@@ -229,6 +235,10 @@ class CommittedMap:
         x0, y0 = self.cell(x - reach, y - reach)
         x1, y1 = self.cell(x + reach, y + reach)
         grid = self.grid
+        if x1 - x0 >= 2 * COARSE:
+            # A wide square: fewer, larger cells to visit (more nodes to filter, far fewer look-ups).
+            x0, y0, x1, y1 = x0 // COARSE, y0 // COARSE, x1 // COARSE, y1 // COARSE
+            grid = self.coarse
         found: list[int] = []
         for ix in range(x0, x1 + 1):
             for iy in range(y0, y1 + 1):
@@ -430,6 +440,7 @@ class SearchView(Protocol):
 
     base: CommittedMap
     config: IdentifyConfig
+    leader: Hypothesis | None  # the best hypothesis at the visit being expanded
 
     def similarity(
         self, i: int, node: NodeState, h: Hypothesis | None = None

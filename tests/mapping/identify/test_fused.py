@@ -1,0 +1,103 @@
+"""Candidate search of method ``fused``: the position gate, narrow where the robot is well
+localised and wide after a long loop, and the reheading passes that follow such closures."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+from pipetopo.config import IdentifyConfig, default_config
+from pipetopo.layout import Layout, load_layout
+from pipetopo.mapping import identify
+from pipetopo.mapping.identify import fused
+from pipetopo.mapping.observe import VisitObservation
+from pipetopo.simulate import synthetic
+from tests.mapping.identify.handmade import heading, observe
+
+# Sixteen junctions round a 200 m square, 50 m apart, each with a stub pointing outwards (the
+# corners along the diagonal): an 800 m loop, its map path far beyond ``path_search_m``.
+SIDE = 200.0
+STEP = 50.0
+RING = (
+    [(STEP * k, 0.0) for k in range(4)]
+    + [(SIDE, STEP * k) for k in range(4)]
+    + [(SIDE - STEP * k, SIDE) for k in range(4)]
+    + [(0.0, SIDE - STEP * k) for k in range(4)]
+)
+CENTRE = (SIDE / 2, SIDE / 2)
+
+
+def config(**changes: object) -> IdentifyConfig:
+    return dataclasses.replace(default_config().identify, **changes)
+
+
+def ring_mission(drift_m: float, laps: float = 1.25) -> tuple[list[VisitObservation], list[int]]:
+    """Round the ring ``laps`` times; every drive's dead reckoning off diagonally so that the
+    loop's drift is ``drift_m`` (m) when the robot is back at the first junction."""
+    n = len(RING)
+    names = {f"R{k}": point for k, point in enumerate(RING)}
+    pipes = [(f"R{k}", f"R{(k + 1) % n}") for k in range(n)]
+    stubs = {f"R{k}": [heading(CENTRE, point)] for k, point in enumerate(RING)}
+    route = [k % n for k in range(int(laps * n) + 1)]
+    off = drift_m / n / math.sqrt(2.0)
+    bias = {i: (off, off) for i in range(1, len(route))}
+    return observe(names, pipes, [f"R{k}" for k in route], bias=bias, stubs=stubs), route
+
+
+# The gate and the wide search as named here, independent of the defaults; FIXED: neither.
+WIDE = {"search_gate_sigmas": 4.0, "search_radius_max_m": 40.0}
+FIXED = {"search_gate_sigmas": 0.0, "search_radius_max_m": 12.0}
+
+
+def test_a_long_loop_drifting_past_the_fixed_radius_is_closed_by_the_wide_gate() -> None:
+    observations, route = ring_mission(drift_m=25.0)
+    truth = [route.index(k) for k in route]  # each junction's first visit
+    result = identify.run(observations, config(**WIDE))
+    first = [result.assignment[t] for t in truth]
+    assert list(result.assignment) == first
+    assert len(result.nodes) == len(RING)
+    # The check that the test can fail: within the fixed 12 m the first junction, 25 m off,
+    # is never a candidate, and the second lap maps the ring again.
+    fixed = identify.run(observations, config(**{**WIDE, "search_radius_max_m": 12.0}))
+    assert len(fixed.nodes) > len(RING)
+
+
+def test_the_wide_gate_needs_the_path_driven_to_admit_a_far_node() -> None:
+    # The same ring with 25 m of drift, but the robot's position error modelled as 20 times
+    # smaller: 25 m off is then beyond four standard deviations, and no closure is made.
+    observations, _ = ring_mission(drift_m=25.0)
+    result = identify.run(observations, config(**WIDE, position_sigma_per_m=0.0015))
+    assert len(result.nodes) > len(RING)
+
+
+def _identified(cfg: IdentifyConfig, layout: Layout, seed: int) -> tuple[int, int, bool, int]:
+    """(visits, visits right, map exact, known-node candidates scored) of ``layout`` explored
+    with realistic sensor errors."""
+    route = synthetic.route_explore(layout, seed)
+    sim = synthetic.simulate_observations(layout, route, synthetic.SensorErrors(), seed)
+    calls = 0
+    original = fused.score_known
+
+    def counting(*args):  # type: ignore[no-untyped-def]
+        nonlocal calls
+        calls += 1
+        return original(*args)
+
+    fused.score_known = counting  # type: ignore[assignment]
+    try:
+        result = identify.run(sim.observations, cfg, sim.appearance)
+    finally:
+        fused.score_known = original
+    correct, exact = synthetic.score_assignment(sim.truth, result.assignment)
+    return len(route), correct, exact, calls
+
+
+def test_the_gate_scores_fewer_candidates_where_the_robot_is_well_localised(shared_data: Path) -> None:
+    layout = load_layout(shared_data / "layouts" / "epanet-net3.yaml", merge_zero_length=True)
+    visits, correct, exact, gated = _identified(config(**WIDE), layout, 1)
+    *_, fixed = _identified(config(**FIXED), layout, 1)
+    # Every visit still right, at fewer candidates: a junction visited a few pipes ago is
+    # within a metre or two of where dead reckoning puts it, not anywhere within 12 m.
+    assert exact, (correct, visits)
+    assert gated < 0.8 * fixed, (gated, fixed)
