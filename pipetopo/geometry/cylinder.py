@@ -70,6 +70,15 @@ class CylinderMaps:
 _LEVEL = np.float32(1.0 / 255.0)
 
 
+def _levels_to_float(levels: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """uint8 levels times ``_LEVEL`` as float32 (into ``out`` if given): numpy's products,
+    every one of the 256 checked, by OpenCV in about half the time."""
+    done = cv2.multiply(levels, 1.0, dst=out, scale=float(_LEVEL), dtype=cv2.CV_32F)
+    if out is not None and done is not out:  # OpenCV wrote elsewhere (not for a row-strided view)
+        out[...] = done
+    return done if out is None else out
+
+
 def native_px_per_deg(camera: Camera) -> float:
     """The camera's own resolution at the optical axis, in pixels per degree."""
     return camera.fx * math.pi / 180.0
@@ -223,7 +232,7 @@ def warp(image: np.ndarray, maps: CylinderMaps) -> np.ndarray:
     seen = warped[rows, cols]
     if image.dtype == np.uint8:
         levels = cv2.remap(image, map1, map2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        np.multiply(levels, _LEVEL, out=seen, dtype=np.float32)
+        _levels_to_float(levels, out=seen)
     else:
         source = np.asarray(image, dtype=np.float32)
         done = cv2.remap(source, map1, map2, cv2.INTER_LINEAR, dst=seen, borderMode=cv2.BORDER_REPLICATE)
@@ -288,6 +297,6 @@ def warp_band(image: np.ndarray, tables: tuple[np.ndarray, np.ndarray]) -> np.nd
     """
     if image.dtype == np.uint8:
         levels = cv2.remap(image, tables[0], tables[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        return np.multiply(levels, _LEVEL, dtype=np.float32)
+        return _levels_to_float(levels)
     source = np.asarray(image, dtype=np.float32)
     return cv2.remap(source, tables[0], tables[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)

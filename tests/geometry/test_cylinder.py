@@ -8,7 +8,14 @@ import cv2
 import numpy as np
 import pytest
 
-from pipetopo.geometry.cylinder import band_tables, cylinder_maps, native_px_per_deg, warp, warp_band
+from pipetopo.geometry.cylinder import (
+    _levels_to_float,
+    band_tables,
+    cylinder_maps,
+    native_px_per_deg,
+    warp,
+    warp_band,
+)
 from pipetopo.mission.model import Camera
 from tests.geometry.synthetic import WORLD_PX_PER_DEG, pinhole_view, world_texture
 
@@ -163,3 +170,13 @@ def test_a_uint8_image_warps_to_whole_levels_within_half_a_level_of_its_float_wa
         assert np.max(np.abs(warped - exact)) <= 0.5 / 255.0 + 1e-6
         levels_seen = warped.astype(np.float64) * 255.0
         assert np.max(np.abs(levels_seen - np.round(levels_seen))) < 1e-4  # whole levels
+
+
+def test_uint8_levels_become_the_float_image_every_level() -> None:
+    # The warps convert levels with OpenCV: the very float32 products numpy's conversion gives.
+    levels = np.arange(256, dtype=np.uint8).reshape(16, 16)
+    expected = levels.astype(np.float32) * np.float32(1.0 / 255.0)
+    assert np.array_equal(_levels_to_float(levels), expected)
+    target = np.zeros((20, 30), np.float32)
+    _levels_to_float(levels, out=target[2:18, 5:21])  # a row-strided view is written in place
+    assert np.array_equal(target[2:18, 5:21], expected) and target.sum() == expected.sum()
