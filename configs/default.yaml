@@ -345,7 +345,8 @@ identify:
   # the position model (position_sigma_m + position_sigma_per_m * reach, reach as the position
   # evidence's: the shorter of the map path and the path driven since the node's last visit),
   # so narrower where the robot is well localised; 0 = the fixed search_radius_m alone.
-  search_gate_sigmas: 4.0
+  # 3 and 4 map rendered KY4 alike; 3 scores fewer candidates (docs/posegraph.md).
+  search_gate_sigmas: 3.0
   # A visit reached by an unmapped pipe that no candidate explains (see search_wide_trigger)
   # may close a long loop whose drift put the node beyond search_radius_m: known nodes out to
   # this radius (m) that the gate admits are scored too (the best hypothesis only); at most
