@@ -101,3 +101,27 @@ def test_the_gate_scores_fewer_candidates_where_the_robot_is_well_localised(shar
     # within a metre or two of where dead reckoning puts it, not anywhere within 12 m.
     assert exact, (correct, visits)
     assert gated < 0.8 * fixed, (gated, fixed)
+
+
+def test_a_second_reheading_pass_removes_the_drift_the_first_left() -> None:
+    # The ring driven 2.25 times with the IMU drifting 0.0035 deg/s (35 deg over the mission):
+    # the first pass's revisits give a drift the pass over turned headings still finds 1.7 deg
+    # off; a second reheading pass, from that pass's revisits, removes it.
+    n = len(RING)
+    names = {f"R{k}": point for k, point in enumerate(RING)}
+    pipes = [(f"R{k}", f"R{(k + 1) % n}") for k in range(n)]
+    stubs = {f"R{k}": [heading(CENTRE, point)] for k, point in enumerate(RING)}
+    route = [k % n for k in range(int(2.25 * n) + 1)]
+    rate = 0.0035
+    observations = observe(names, pipes, [f"R{k}" for k in route], stubs=stubs, drift_deg_per_s=rate)
+    truth = [route.index(k) for k in route]
+
+    def heading_errors(passes: int) -> list[float]:
+        result = identify.run(observations, config(**WIDE, reheading_passes=passes))
+        assert list(result.assignment) == [result.assignment[t] for t in truth]
+        # The drift removed against the drift applied, relative to the first visit (deg).
+        errors = [d.drift_deg + rate * o.time_s for d, o in zip(result.decisions, observations, strict=True)]
+        return [abs(e - errors[0]) for e in errors]
+
+    assert max(heading_errors(2)) < 0.6
+    assert max(heading_errors(1)) > 1.5  # the check that the test can fail
