@@ -223,9 +223,10 @@ def warp(image: np.ndarray, maps: CylinderMaps) -> np.ndarray:
     ndarray, float32, shape ``maps.shape``
         The cylinder image in 0..1; pixels outside ``maps.valid`` are 0. A uint8 image is
         interpolated in uint8 (OpenCV's vectorised path, about twice as fast as float32;
-        docs/speed.md), so its values are whole grey levels / 255: within 0.5/255 of the float
-        image's warp.
+        docs/speed.md), so its values are whole grey levels / 255: within half a grey level
+        (rounding, plus OpenCV's float rounding: 0.50002/255 measured) of the float image's warp.
     """
+    image = np.asarray(image)
     rows, cols, map1, map2, unseen = _seen_tables(maps)
     warped = np.zeros(maps.shape, dtype=np.float32)
     # Only the rectangle round the valid pixels is warped: remap is per output pixel.
@@ -295,6 +296,7 @@ def warp_band(image: np.ndarray, tables: tuple[np.ndarray, np.ndarray]) -> np.nd
     ndarray, float32, shape (row1 - row0, col1 - col0) of ``maps.band``
         Equal to ``warp(image, maps)[row0:row1, col0:col1]`` (every band pixel is valid).
     """
+    image = np.asarray(image)
     if image.dtype == np.uint8:
         levels = cv2.remap(image, tables[0], tables[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         return _levels_to_float(levels)

@@ -418,7 +418,8 @@ def _screen_images(
     arrays: list[np.ndarray], camera: Camera, config: StitchConfig, warnings: list[str]
 ) -> tuple[list[np.ndarray], list[int], dict[int, np.ndarray]]:
     """The images to warp (H, W): uint8 as given (warped in uint8,
-    :func:`pipetopo.geometry.cylinder.warp`), any other dtype as float32 0..1; the usable ones
+    :func:`pipetopo.geometry.cylinder.warp`), float images as float32 (0..1), other integer types
+    cast to float32 as they are (uint16 in 0..65535: :func:`_as_float`); the usable ones
     (blank and saturated ones left out, said in ``warnings``) and their band-passed bands on the
     infinite cylinder, by index."""
     scale = align.align_scale(camera, config)

@@ -122,8 +122,8 @@ def describe(
         raise ValueError("the panorama has no valid pixel")
     width = max(8, round(360.0 * config.appearance_px_per_deg))
     rows = max(2, min(config.appearance_rows, image.shape[0]))
-    # The mask and the masked image as the two channels of one resize: OpenCV's area resize
-    # weighs every channel alike, so each is what its own resize gives, in half the time.
+    # The mask and the masked image as the two channels of one resize, in half the time: each is
+    # what its own resize gives, but for an exact 2x2 reduction (summed in another order: 1 ulp).
     pair = np.empty((*image.shape, 2), dtype=np.float32)
     pair[..., 0] = valid
     np.copyto(pair[..., 1], image)

@@ -32,7 +32,7 @@ from pipetopo.geometry.stitch import Panorama
 from pipetopo.mission.model import Mission, Visit
 
 # Bump when a change of the algorithms should invalidate records written before it.
-# 2: uint8 images warped in uint8 (panorama pixels within half a grey level; docs/speed.md).
+# 2: uint8 images warped in uint8 (warped pixels within half a grey level; docs/speed.md).
 GEOMETRY_VERSION = 2
 STITCH_FORMAT = "pipetopo.stitch/1"
 EXITS_FORMAT = "pipetopo.exits/1"

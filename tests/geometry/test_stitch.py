@@ -163,6 +163,29 @@ def test_a_uint8_image_is_judged_as_its_float_image(seed: int, config: StitchCon
     assert verdicts == {None, "blank", "saturated"}
 
 
+def test_spreads_within_the_fallback_band_of_blank_std_are_judged_as_the_float_image(
+    config: StitchConfig,
+) -> None:
+    # Two grey levels d apart, k pixels at the upper one: spreads stepping ~1e-5 relative through
+    # blank_std, so many fall inside image_problem's 0.1 % band where the float check decides.
+    camera = Camera.from_hfov(640, 480, 80.0, occluded_bottom=0.15)
+    rows = max(1, int(round(camera.height * (1.0 - camera.occluded_bottom))))
+    pixels, d = rows * camera.width, 3
+    target = config.blank_std * 255.0 / d  # sqrt(p (1 - p)) at the threshold
+    k0 = int(round(pixels * (1.0 - np.sqrt(1.0 - 4.0 * target**2)) / 2.0))
+    inside = 0
+    verdicts = set()
+    for k in range(k0 - 120, k0 + 121, 3):
+        image = np.full((camera.height, camera.width), 100, np.uint8)
+        image.flat[:k] = 100 + d  # the first rows: all inside the rows judged
+        spread = float(np.std(image[:rows].astype(np.float64))) / 255.0
+        inside += abs(spread / config.blank_std - 1.0) < 1e-3
+        expected = stitch.image_problem(image.astype(np.float32) / np.float32(255.0), camera, config)
+        assert stitch.image_problem(image, camera, config) == expected
+        verdicts.add(expected is None)
+    assert inside >= 10 and verdicts == {True, False}
+
+
 def test_bad_arrays_are_rejected(config: StitchConfig) -> None:
     camera = Camera.from_hfov(64, 48, 80.0)
     image = np.zeros((48, 64), np.uint8)

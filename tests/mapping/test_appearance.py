@@ -113,3 +113,22 @@ def test_the_descriptor_is_the_masked_mean_of_each_cell(seed: int) -> None:
     assert np.array_equal(
         found.values, np.where(mask, np.log(np.maximum(small, 1e-3)).astype(np.float64), 0.0)
     )
+
+
+def test_an_exact_two_by_two_reduction_is_within_an_ulp_of_the_separate_resizes() -> None:
+    # 96 rows x 720 columns onto 48 x 360: OpenCV's one-channel path sums such a reduction in
+    # another order than the two-channel one describe() uses (1 ulp, found in review).
+    rng = np.random.default_rng(5)
+    image = texture(5, height=96).astype(np.float32)
+    valid = rng.random(image.shape) > 0.2
+    found = describe(image, valid, PX_PER_DEG, 0.0, CONFIG, "raw")
+    rows, width = found.shape
+    assert (rows * 2, width * 2) == image.shape
+    weight = cv2.resize(valid.astype(np.float32), (width, rows), interpolation=cv2.INTER_AREA)
+    summed = cv2.resize(
+        np.where(valid, image, 0).astype(np.float32), (width, rows), interpolation=cv2.INTER_AREA
+    )
+    mask = weight > 0.5
+    assert np.array_equal(found.mask, mask)
+    expected = np.where(mask, np.log(np.maximum(summed / np.maximum(weight, 1e-9), 1e-3)), 0.0)
+    np.testing.assert_allclose(found.values, expected, rtol=0, atol=1e-6)
