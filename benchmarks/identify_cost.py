@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import math
 import os
 import platform
 import sys
@@ -54,12 +55,38 @@ def _candidates_scored(sim: synthetic.SyntheticMission, config: IdentifyConfig) 
     return calls
 
 
+def _side_by_side(
+    sims: list[synthetic.SyntheticMission], ours: IdentifyConfig, other: IdentifyConfig
+) -> None:
+    """CPU ms a visit of two settings on each prefix, timed alternately, the lowest of three."""
+    print("| visits | ms a visit, --set | ms a visit, --against |")
+    print("|---|---|---|")
+    for sim in sims:
+        visits = len(sim.observations)
+        best = [math.inf, math.inf]
+        for _ in range(3):
+            for k, config in enumerate((ours, other)):
+                repeats = max(1, 2000 // visits)
+                start = time.process_time()
+                for _ in range(repeats):
+                    identify.run(sim.observations, config, sim.appearance)
+                best[k] = min(best[k], (time.process_time() - start) / repeats)
+        print(f"| {visits} | {1e3 * best[0] / visits:.2f} | {1e3 * best[1] / visits:.2f} |", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=0, help="route and sensor seed")
     parser.add_argument("--sizes", default="100,1000,0", help="visits per prefix; 0 = the whole route")
     parser.add_argument(
         "--set", dest="overrides", action="append", default=[], help="identify.KEY=VALUE, as pipetopo's --set"
+    )
+    parser.add_argument(
+        "--against",
+        action="append",
+        default=[],
+        help="identify.KEY=VALUE: also time these settings, alternately with --set's on each prefix "
+        "(the lowest of three each), and print both; for a loaded machine. Writes no doc.",
     )
     add_doc_option(parser)
     args = parser.parse_args()
@@ -73,6 +100,9 @@ def main() -> None:
         prefix = route[:size] if size else route
         sims.append(synthetic.simulate_observations(layout, prefix, synthetic.SensorErrors(), args.seed))
     identify.run(sims[0].observations, config, sims[0].appearance)  # warm-up (imports)
+    if args.against:
+        _side_by_side(sims, config, load_config(["sim-realistic"], args.against).identify)
+        return
     rows = []
     for sim in sims:
         visits = len(sim.observations)
