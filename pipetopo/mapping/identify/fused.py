@@ -148,6 +148,10 @@ def _scored(
 def candidates_for(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Context) -> Explanations:
     """A new node, the predicted node and the nearby (or pattern-matching) known nodes, scored.
 
+    Leaving by a mapped pipe, only its far end and a new node are scored: any other known node
+    would contradict the map (``violation_log_likelihood``, as the new node does), and the
+    branch and bound ended three in four of them unscored at 2,111 visits of KY4.
+
     A visit that none of them explains (the best under ``search_wide_trigger``), reached by a
     pipe not mapped yet, may close a loop whose dead-reckoning error put the node beyond
     ``search_radius_m``: the known nodes out to ``search_radius_max_m`` whose position
@@ -159,9 +163,9 @@ def candidates_for(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Co
     if ctx.predicted is not None:
         ids[ctx.predicted[0]] = 0.0
     positioned = not math.isnan(ctx.px)
-    if positioned:
+    if positioned and ctx.mapped == NO_PIPE:
         _near_ids(view, h, o, ctx, ids, -1.0, config.search_radius_m, config.max_candidates)
-    else:
+    elif not positioned:
         _signature_ids(view, h, o, ctx, ids)
     if ctx.mapped == NO_PIPE and ids:
         ctx = _with_paths(view, h, ctx, set(ids))

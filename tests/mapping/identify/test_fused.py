@@ -125,3 +125,26 @@ def test_a_second_reheading_pass_removes_the_drift_the_first_left() -> None:
 
     assert max(heading_errors(2)) < 0.6
     assert max(heading_errors(1)) > 1.5  # the check that the test can fail
+
+
+def test_leaving_by_a_mapped_pipe_scores_only_its_far_end_and_a_new_node(shared_data: Path) -> None:
+    layout = load_layout(shared_data / "layouts" / "epanet-net3.yaml", merge_zero_length=True)
+    route = synthetic.route_explore(layout, 1)
+    sim = synthetic.simulate_observations(layout, route, synthetic.SensorErrors(), 1)
+    elsewhere = mapped = 0
+    original = fused.score_known
+
+    def counting(view, h, o, ctx, node, prior):  # type: ignore[no-untyped-def]
+        nonlocal elsewhere, mapped
+        if ctx.predicted is not None:
+            mapped += 1
+            elsewhere += node.id != ctx.predicted[0]
+        return original(view, h, o, ctx, node, prior)
+
+    fused.score_known = counting  # type: ignore[assignment]
+    try:
+        result = identify.run(sim.observations, config(), sim.appearance)
+    finally:
+        fused.score_known = original
+    assert synthetic.score_assignment(sim.truth, result.assignment)[1]
+    assert mapped > 100 and elsewhere == 0, (mapped, elsewhere)
