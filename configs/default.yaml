@@ -306,6 +306,13 @@ identify:
   # to another pipe (two pipes 20-30° apart seen as one exit at every visit so far); at or
   # below violation_log_likelihood such an arrival is a violation, as before. Negative.
   merged_arrival_log_prior: -6.0
+  # A departure by a second pipe hidden beside the mapped exit left by is tried whatever the
+  # other candidates score when that exit's dip at the previous visit was at least this wide
+  # (deg, at half depth; 51 is the 90th percentile of single mouths on rendered KY4, a dip
+  # wider holds a pair about 7x more often; docs/exits_large.md) ...
+  hidden_pipe_wide_deg: 51.0
+  # ... with this log prior instead of hidden_pipe_log_prior (negative; docs/exits_large.md).
+  hidden_pipe_wide_log_prior: -15.0
   # Path length at each end of a drive over which the leave / arrive heading is averaged (m).
   leave_window_m: 0.3
   # Standard deviation of the rotation between two visits of one junction once the drift

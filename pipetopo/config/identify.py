@@ -44,6 +44,8 @@ class IdentifyConfig:
     hidden_pipe_log_prior: float
     hidden_pipe_trigger: float
     merged_arrival_log_prior: float
+    hidden_pipe_wide_deg: float = at_least(0.0)
+    hidden_pipe_wide_log_prior: float
     leave_window_m: float
     heading_sigma_deg: float
     drift_rate_deg_per_s: float

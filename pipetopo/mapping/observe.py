@@ -69,6 +69,10 @@ class VisitObservation:
         from headings). A dip holding two pipe mouths a few degrees apart reads wider than one
         mouth (on rendered KY4 a median 55° against 39°, docs/exits_large.md), so
         identification may take a visit one exit short as a merged pair at its wide exits.
+    leave_exit_width_deg
+        Width at half depth (deg) of the previous visit's exit nearest ``leave_heading_deg``
+        (within ``identify.departure_tolerance_deg``): how wide the dip the robot left by
+        looked. None where widths or the leave heading are not known.
     """
 
     visit: str
@@ -85,6 +89,7 @@ class VisitObservation:
     closes_circle: bool = True
     exit_confidences: tuple[float, ...] = ()
     exit_widths_deg: tuple[float, ...] = ()
+    leave_exit_width_deg: float | None = None
 
     def __post_init__(self) -> None:
         # Zero would leave a node exit with no heading at all; the weights scale evidence.
@@ -253,7 +258,7 @@ def observe_mission(
     """
     if len(exits) != len(mission.visits):
         raise ValueError(f"{len(exits)} exit lists for {len(mission.visits)} visits")
-    observations = []
+    observations: list[VisitObservation] = []
     previous_end: float | None = None
     for visit, found in zip(mission.visits, exits, strict=True):
         heading = mission.visit_heading_deg(visit)
@@ -282,7 +287,27 @@ def observe_mission(
                 arrive_heading_deg=drive.arrive_heading_deg if heading is not None else None,
                 exit_confidences=confidences,
                 exit_widths_deg=widths,
+                leave_exit_width_deg=_leave_width(
+                    observations[-1] if observations else None,
+                    drive.leave_heading_deg if heading is not None else None,
+                    config.departure_tolerance_deg,
+                ),
             )
         )
         previous_end = visit.end_time
     return tuple(observations)
+
+
+def _leave_width(
+    previous: VisitObservation | None, leave_deg: float | None, tolerance_deg: float
+) -> float | None:
+    """Width (deg) of ``previous``'s exit nearest the leave heading ``leave_deg`` (both in the
+    raw IMU frame), within ``tolerance_deg``; None when not known."""
+    if previous is None or leave_deg is None or not previous.exit_widths_deg:
+        return None
+    best: tuple[float, float] | None = None
+    for e, w in zip(previous.exits_deg, previous.exit_widths_deg, strict=True):
+        gap = abs((e - leave_deg + 180.0) % 360.0 - 180.0)
+        if gap <= tolerance_deg and (best is None or gap < best[0]):
+            best = (gap, w)
+    return None if best is None else best[1]

@@ -89,3 +89,13 @@ def test_detected_exits_keep_their_confidence_and_width_in_heading_order(tmp_pat
     assert [o.exits_deg for o in headings_only] == [o.exits_deg for o in with_exits]
     with pytest.raises(ValueError, match="exit_widths_deg"):
         VisitObservation("v", 0, (10.0, 90.0), exit_widths_deg=(30.0,))
+
+
+def test_the_leave_width_is_that_of_the_previous_visits_exit_nearest_the_leave_heading() -> None:
+    from pipetopo.mapping.observe import VisitObservation, _leave_width
+
+    previous = VisitObservation("0000", 0, (10.0, 100.0, 350.0), exit_widths_deg=(40.0, 70.0, 55.0))
+    assert _leave_width(previous, 95.0, 30.0) == 70.0
+    assert _leave_width(previous, 2.0, 30.0) == 40.0  # 8° from 10°, 12° from 350°
+    assert _leave_width(previous, 200.0, 30.0) is None  # no exit within 30°
+    assert _leave_width(VisitObservation("0000", 0, (10.0,)), 10.0, 30.0) is None  # no widths

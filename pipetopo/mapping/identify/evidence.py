@@ -38,6 +38,7 @@ __all__ = [
     "position_llr",
     "rightmost_unexplored",
     "rotate",
+    "wide_hidden_choices",
 ]
 
 LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
@@ -259,6 +260,33 @@ def departure_choices(
         return [(k, -math.log(n)) for k in range(n)]
     favourite = rightmost_unexplored(a, _last_arrival(h))
     return [(k, math.log(0.5) if k == favourite else math.log(0.5 / (n - 1))) for k in range(n)]
+
+
+def wide_hidden_choices(
+    base: CommittedMap,
+    h: Hypothesis,
+    o: VisitObservation,
+    choices: Sequence[tuple[int | None, float]],
+    config: IdentifyConfig,
+) -> list[tuple[int, float]]:
+    """A second pipe hidden beside the mapped exit left by, when its dip looked wide.
+
+    A dip wider than ``hidden_pipe_wide_deg`` at the previous visit holds two pipe mouths
+    several times more often than a narrow one (docs/exits_large.md): the departure by the
+    pipe beside the mapped one is then a choice like the others, with log prior
+    ``hidden_pipe_wide_log_prior`` added to the exit's, tried whatever the other candidates
+    score. Returns (``-2 - k``, log prior) for the likeliest mapped exit k, or nothing.
+    """
+    width = o.leave_exit_width_deg
+    if width is None or width < config.hidden_pipe_wide_deg or not o.has_imu:
+        return []
+    mapped = [(prior, k) for k, prior in choices if k is not None and k >= 0]
+    if not mapped:
+        return []
+    prior, k = max(mapped)
+    if node_of(base, h, h.node).exit_pipe[k] == NO_PIPE:
+        return []
+    return [(-2 - k, prior + config.hidden_pipe_wide_log_prior)]
 
 
 def context(

@@ -14,7 +14,7 @@ from dataclasses import replace
 from typing import Literal
 
 from pipetopo.config import IdentifyConfig
-from pipetopo.mapping.identify.evidence import context, departure_choices
+from pipetopo.mapping.identify.evidence import context, departure_choices, wide_hidden_choices
 from pipetopo.mapping.identify.scoring import score_known, score_new
 from pipetopo.mapping.identify.state import (
     NO_PIPE,
@@ -213,6 +213,8 @@ class Fused:
         config = view.config
         found: Explanations = []
         choices = departure_choices(view.base, h, o, config)
+        hidden = wide_hidden_choices(view.base, h, o, choices, config)
+        choices = [*choices, *hidden]
         for choice, prior in choices:
             found.extend(candidates_for(view, h, o, context(view.base, h, o, choice, prior)))
         best = max(c.log_likelihood for _, c in found)
@@ -223,6 +225,8 @@ class Fused:
             for choice, prior in choices:
                 if choice is None or choice < 0 or a.exit_pipe[choice] == NO_PIPE:
                     continue
+                if any(k == -2 - choice for k, _ in hidden):
+                    continue  # already tried, as a wide dip's second pipe
                 ctx = context(view.base, h, o, -2 - choice, prior + config.hidden_pipe_log_prior)
                 found.extend(candidates_for(view, h, o, ctx))
         return found
