@@ -15,6 +15,7 @@ from typing import Literal
 
 from pipetopo.config import IdentifyConfig
 from pipetopo.mapping.identify.evidence import context, departure_choices, wide_hidden_choices
+from pipetopo.mapping.identify.paths import map_paths
 from pipetopo.mapping.identify.scoring import score_known, score_new
 from pipetopo.mapping.identify.state import (
     NO_PIPE,
@@ -23,7 +24,6 @@ from pipetopo.mapping.identify.state import (
     Hypothesis,
     NodeState,
     SearchView,
-    map_paths,
     node_of,
 )
 from pipetopo.mapping.observe import VisitObservation

@@ -1,4 +1,4 @@
-"""The search state's lookups: map paths through the committed map's cached adjacency."""
+"""identify.paths.map_paths (and the committed map's cached adjacency it reads): against a plain Dijkstra."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import math
 import random
 from dataclasses import replace
 
+from pipetopo.mapping.identify.paths import map_paths
 from pipetopo.mapping.identify.state import (
     NO_PIPE,
     CommittedMap,
@@ -14,7 +15,6 @@ from pipetopo.mapping.identify.state import (
     Hypothesis,
     NodeState,
     edge_of,
-    map_paths,
     node_of,
 )
 
