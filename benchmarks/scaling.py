@@ -29,6 +29,7 @@ import yaml
 from benchmarks.report import add_doc_option, section
 from pipetopo.config import load_config
 from pipetopo.evaluate.metrics import visit_correctness
+from pipetopo.io.publish import versions_dir
 from pipetopo.layout import load_layout
 from pipetopo.pipeline import build_map_mission
 from pipetopo.simulate.run import simulate
@@ -62,8 +63,14 @@ def build(
 ) -> tuple[dict[str, float], list[str]]:
     """`pipetopo build-map` from scratch (or resuming the geometry records of the last run in
     ``out_root`` when ``resume``): the stage timings (s) and every visit's node."""
-    if out_root.exists() and not resume:
-        shutil.rmtree(out_root)
+    if not resume:
+        # build-map publishes OUT as a link to a version in a hidden sibling (with the records'
+        # cache): both go, or a second run of this benchmark would resume (or fail on the link).
+        if out_root.is_symlink():
+            out_root.unlink()
+        elif out_root.exists():
+            shutil.rmtree(out_root)
+        shutil.rmtree(versions_dir(out_root), ignore_errors=True)
     built = build_map_mission(mission_root, out_root, load_config([config_name]))
     timings = built.report["timings_s"]
     stages = {
