@@ -87,11 +87,6 @@ def _run_second(token: Any, context: bytes, first: Any) -> Any:
     return second(mission, config, stages, first)
 
 
-def processes(jobs: int, visits: int) -> int:
-    """How many of ``jobs`` processes ``visits`` visits pay for (:func:`workers.processes`)."""
-    return workers.processes(jobs, visits)
-
-
 def without_logs(mission: Any) -> Any:
     """The mission as a worker needs it: camera and capture, no visits, no logs (a few kB)."""
     if not dataclasses.is_dataclass(mission):
@@ -132,7 +127,7 @@ class Runner:
             work = compute_visit
         self.mission, self.config, self.stages, self.work = mission, config, tuple(stages), work
         self.warm, self.given, self.split = warm, pool, split
-        self.jobs = processes(jobs, len(mission.visits))
+        self.jobs = workers.processes(jobs, len(mission.visits))
         if pool is not None and self.jobs > 1:
             self.jobs = pool.size + 1
         self.slots = QUEUED_PER_WORKER * (self.jobs - 1)
