@@ -23,7 +23,7 @@ import networkx as nx
 from pipetopo.errors import MapError
 from pipetopo.io.atomic import dumps_json, write_bytes, write_text
 from pipetopo.io.outputs import OutputFolder
-from pipetopo.mapping.build_map import MAP_FORMAT, MapEdge, MapExit, TopoMap
+from pipetopo.mapping.topomap import MAP_FORMAT, MapEdge, MapExit, TopoMap
 
 LIST_NODE_ATTRIBUTES = ("exits_deg", "exit_pipes", "visits", "exits", "uncounted_exits")
 NODE_KEYS = ("id", "kind", "exits_deg", "x", "y", "visits")
