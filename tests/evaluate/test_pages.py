@@ -236,7 +236,7 @@ def test_an_ambiguous_registration_says_whether_the_fit_is_poor_or_symmetric() -
 
 
 def test_wrong_nodes_say_why_lengths_show_millimetres_and_evidence_names_map_nodes() -> None:
-    from pipetopo.evaluate.pages import evidence_text
+    from pipetopo.evaluate.page_rows import evidence_text
 
     report, map_doc, _ = make_case()
     report["metrics"]["length_error_m"] = {"median": 0.013825, "p95": 0.0204}
