@@ -34,19 +34,23 @@ SCRIPT = r"""
 import functools, importlib.abc, importlib.util, os, sys, time
 OUT = os.environ["TIMELINE_OUT"]
 WATCH = {
-    "pipetopo.pipeline.geometry_stage": ("stitch_visit", "finish_visit", "compute_visit"),
+    "pipetopo.pipeline.geometry_stage": ("stitch_visit", "finish_visit", "compute_visit", "_finish"),
     "pipetopo.pipeline.parallel": ("set_up_worker",),
-    "pipetopo.pipeline.run": ("build_map_mission",),
+    "pipetopo.pipeline.run": ("build_map_mission", "_import_tail"),
     "pipetopo.mapping.mission_map": ("run",),
     "pipetopo.mapping.plot": ("render_map",),
     "pipetopo.mapping.graph_io": ("write_map",),
+    "pipetopo.io.publish": ("Run.publish",),
+    "pipetopo.io.workers": ("WorkerPool.shutdown",),
     "scipy.signal": (),
 }
 def log(kind, name):
     with open(OUT, "a") as f:
         f.write(f"{os.getpid()} {kind} {name} {time.process_time():.4f} {time.time():.4f}\n")
 def wrap(module, name):
-    function = getattr(module, name, None)
+    owner, _, attribute = name.rpartition(".")
+    owner = getattr(module, owner, None) if owner else module
+    function = getattr(owner, attribute, None)
     if function is None:
         return
     label = module.__name__.rsplit(".", 1)[-1] + "." + name
@@ -57,7 +61,7 @@ def wrap(module, name):
             return function(*args, **kwargs)
         finally:
             log("E", label)
-    setattr(module, name, logged)
+    setattr(owner, attribute, logged)
 class Hook(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path, target=None):
         if name not in WATCH:
@@ -81,6 +85,8 @@ class Hook(importlib.abc.MetaPathFinder):
 sys.meta_path.insert(0, Hook())
 log("B", "process")
 if __name__ == "__main__":
+    import atexit
+    atexit.register(log, "E", "atexit")  # registered first, so it runs after the other handlers
     from pipetopo.cli.main import main
     sys.argv = ["pipetopo", *sys.argv[1:]]
     try:
@@ -120,16 +126,23 @@ def summarise(events: list[tuple[int, str, str, float, float]]) -> list[dict[str
     for pid, found in by_pid.items():
         steps: dict[str, dict[str, float]] = {}
         counts: collections.Counter[str] = collections.Counter()
+        inside: dict[str, list[float]] = collections.defaultdict(lambda: [0.0, 0.0])
+        began: dict[str, tuple[float, float]] = {}
         for kind, name, cpu, at in found:
             step = steps.setdefault(name, {})
             if kind == "B":
                 step.setdefault("begin_s", round(at, 3))
                 step.setdefault("begin_cpu_s", round(cpu, 3))
+                began[name] = (cpu, at)
             else:
                 counts[name] += 1
                 step["end_s"], step["end_cpu_s"] = round(at, 3), round(cpu, 3)
+                if name in began:  # the time spent inside the calls, summed (wall, CPU)
+                    inside[name][0] += at - began[name][1]
+                    inside[name][1] += cpu - began[name][0]
         for name, n in counts.items():
             steps[name]["calls"] = n
+            steps[name]["inside_s"], steps[name]["inside_cpu_s"] = (round(v, 3) for v in inside[name])
         role = "run" if "run.build_map_mission" in steps else "worker"
         cpu = max(c for _, _, c, _ in found)
         processes.append({"pid": pid, "role": role, "cpu_s": round(cpu, 3), "steps": steps})
@@ -151,7 +164,8 @@ def main() -> None:
     for process in processes:
         print(f"{process['role']} (pid {process['pid']}): {process['cpu_s']:.2f} s CPU")
         for name, step in sorted(process["steps"].items(), key=lambda kv: kv[1].get("begin_s", 0.0)):
-            calls = f" x{step['calls']}" if step.get("calls", 1) > 1 else ""
+            n = step.get("calls", 1)
+            calls = f" x{n}, in {step['inside_s']:.2f} s (CPU {step['inside_cpu_s']:.2f})" if n > 1 else ""
             print(
                 f"  {name}{calls}: {step.get('begin_s', 0):.2f} -> {step.get('end_s', float('nan')):.2f} s "
                 f"(CPU {step.get('begin_cpu_s', 0):.2f} -> {step.get('end_cpu_s', float('nan')):.2f})"

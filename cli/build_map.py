@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import atexit
 import contextlib
+import gc
 import json
 import logging
 import os
@@ -118,6 +120,10 @@ def build_map_command(
     """
     from pipetopo.io.workers import PIPELINE_SETUP, WorkerPool, default_jobs, processes
 
+    # At the interpreter's exit, nothing left is collected: its final collections would walk
+    # every object of the imports (0.3 s idle, 1 s under load; docs/speed.md, sixth pass).
+    atexit.unregister(gc.freeze)
+    atexit.register(gc.freeze)
     jobs = jobs or default_jobs()
     workers = processes(jobs, visit_folders(mission)) - 1
     # Started first: their start-up (imports) overlaps this process's own and the loading.

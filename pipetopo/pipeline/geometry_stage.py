@@ -297,7 +297,7 @@ def process_visits(
     keep: Callable[[Any], Any] | None = None,
     reduce: Callable[[Panorama], Any] | None = None,
     pool: WorkerPool | None = None,
-    on_start: Callable[[int], None] | None = None,
+    on_idle: Callable[[], None] | None = None,
 ) -> list[VisitGeometry]:
     """Stitch every visit's panorama and find its exits, writing and resuming records.
 
@@ -329,9 +329,10 @@ def process_visits(
     pool
         Workers started already (``workers.PIPELINE_SETUP``, build-map), used in place of ``jobs - 1``
         new ones when the mission is long enough for workers; their owner shuts them down.
-    on_start
-        Called with the number of workers once they are started (0: none), before the first
-        visit: build-map imports the modules of its end there.
+    on_idle
+        Called once, the first time this process would wait for a worker's result (nothing of
+        its own left to compute then; never with one process): build-map imports the modules
+        of its end there, not before its first visit (docs/speed.md, sixth pass).
 
     Returns
     -------
@@ -357,9 +358,8 @@ def process_visits(
     warm = "stitch" if "exits" not in stages else "build-map" if keep and reduce else "geometry"
     split = (stitch_visit, finish_visit)
     with parallel.Runner(mission, config, stages, jobs, warm=warm, pool=pool, split=split) as runner:
-        if on_start is not None:
-            on_start(runner.jobs - 1)
-        finished = _finish_in_order(mission, stages, digests, store, runner, reduce if keep else None)
+        reducing = reduce if keep else None
+        finished = _finish_in_order(mission, stages, digests, store, runner, reducing, on_idle)
         if progress is not None:
             finished = progress(finished, total=len(mission.visits), desc="geometry")
         results, entries = [], []
@@ -389,9 +389,11 @@ def _finish_in_order(
     store: Store | None,
     runner: parallel.Runner,
     reduce: Callable[[Panorama], Any] | None,
+    idle: Callable[[], None] | None = None,
 ) -> Iterator[Finished]:
     """Each visit's result and report entries in visit order: resumed here, or computed by
-    ``runner`` (a worker, or here when none has room) ahead of use."""
+    ``runner`` (a worker, or here when none has room) ahead of use; ``idle`` called once, before
+    the first wait for a result not done."""
     pending: deque[tuple[Visit, float | None, float, Any]] = deque()
     for visit in mission.visits:
         start = time.perf_counter()
@@ -411,9 +413,19 @@ def _finish_in_order(
         pending.append((visit, heading, time.perf_counter() - start, task))
         # Finish whatever is ready; wait for the oldest only when too many are held.
         while pending and (pending[0][3].done() or len(pending) > runner.window):
+            idle = _before_wait(pending[0][3], idle)
             yield _finish(stages, store, *pending.popleft())
     while pending:
+        idle = _before_wait(pending[0][3], idle)
         yield _finish(stages, store, *pending.popleft())
+
+
+def _before_wait(task: Any, idle: Callable[[], None] | None) -> Callable[[], None] | None:
+    """``idle()`` if ``task`` is not done (this process would wait for it); what is left to call."""
+    if idle is None or task.done():
+        return idle
+    idle()
+    return None
 
 
 def _finish(

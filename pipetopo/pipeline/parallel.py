@@ -19,6 +19,7 @@ reads only after its imports, which a large payload would hold this process for
 from __future__ import annotations
 
 import dataclasses
+import gc
 import importlib
 import itertools
 import os
@@ -62,12 +63,16 @@ _RUNS = itertools.count()
 
 
 def set_up_worker(purpose: str) -> None:
-    """A worker's set-up (``workers.PIPELINE_SETUP``): one OpenCV thread, the ``WARM`` imports."""
+    """A worker's set-up (``workers.PIPELINE_SETUP``): one OpenCV thread, the ``WARM`` imports,
+    then what they made frozen (``gc.freeze``)."""
     import cv2
 
     cv2.setNumThreads(1)
     for name in WARM[purpose]:
         importlib.import_module(name)
+    # Modules are never garbage: left out of every collection, the worker's exit (which the run
+    # waits for) skips walking them, 0.1 to 0.5 s (docs/speed.md, sixth pass).
+    gc.freeze()
 
 
 def _context(token: Any, context: bytes) -> Any:

@@ -277,13 +277,12 @@ def build_map_mission(
         )
 
 
-def _import_tail(workers: int) -> None:
-    """With workers, the modules of the map's drawing (matplotlib), building (networkx,
-    scipy.sparse) and writing imported now, while they compute too, not at the end with them
-    idle (docs/speed.md)."""
-    if workers:
-        for name in TAIL_MODULES:
-            importlib.import_module(name)
+def _import_tail() -> None:
+    """The modules of the map's drawing (matplotlib), building (networkx, scipy.sparse) and
+    writing, imported while this process waits for the workers' last visits: not before its
+    first visit, when it could compute (docs/speed.md, sixth pass)."""
+    for name in TAIL_MODULES:
+        importlib.import_module(name)
 
 
 def _build(
@@ -312,7 +311,7 @@ def _build(
         cache=RecordCache(run.cache),
         jobs=jobs,
         pool=pool,
-        on_start=_import_tail,
+        on_idle=_import_tail,
         # Described where the visit is computed (its pixels never leave the worker), then
         # stored here in visit order: the same descriptors as describe_visit(p, config, store).
         reduce=functools.partial(mission_map.describe_visit, config=config),

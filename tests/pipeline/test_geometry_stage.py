@@ -178,3 +178,51 @@ def test_records_with_a_differently_deflated_png_resume(
             assert np.array_equal(a.panorama.image, b.panorama.image)
             assert np.array_equal(a.panorama.valid, b.panorama.valid)
             assert a.exits.exits == b.exits.exits
+
+
+class _Later:
+    """A worker's result: not done until this process asks for it (and so waits)."""
+
+    def __init__(self, value: object, log: list[str]):
+        self.value, self.log, self.asked = value, log, False
+
+    def done(self) -> bool:
+        return self.asked
+
+    def result(self) -> object:
+        self.log.append("wait")
+        self.asked = True
+        return self.value
+
+
+class _Runner:
+    """A stand-in for parallel.Runner: the first ``here`` visits done at once, the rest in a worker."""
+
+    window = 100
+
+    def __init__(self, here: int, log: list[str]):
+        self.here, self.log = here, log
+
+    def submit(self, visit, heading, *args):
+        from pipetopo.pipeline.parallel import Done
+        from pipetopo.pipeline.records import VisitGeometry
+
+        made = VisitGeometry(visit.name, None, None, heading, None, False, 0.0)
+        self.here -= 1
+        return Done(made) if self.here >= 0 else _Later(made, self.log)
+
+
+@pytest.mark.parametrize(("here", "idle_calls"), [(0, 1), (2, 1), (3, 0)])
+def test_idle_is_called_once_before_the_first_wait_for_a_worker(
+    rendered_mission: tuple[Path, dict], here: int, idle_calls: int
+) -> None:
+    # build-map imports the modules of its end there, when it has nothing to compute; a run whose
+    # every visit was done here (one process) never waits, and imports them when it needs them.
+    mission = load_mission(rendered_mission[0])
+    log: list[str] = []
+    finished = process._finish_in_order(
+        mission, ("stitch",), {}, None, _Runner(here, log), None, lambda: log.append("idle")
+    )
+    assert [g.visit for g, _ in finished] == ["0000", "0001", "0002"]
+    assert log.count("idle") == idle_calls
+    assert log == ["idle", *["wait"] * (3 - here)][1 - idle_calls :]

@@ -171,3 +171,11 @@ def test_with_workers_this_process_leaves_every_visits_exits_to_them(
             np.array_equal(a.panorama.image, b.panorama.image)
             and a.panorama.image_yaw_deg == b.panorama.image_yaw_deg
         )
+
+
+def test_a_worker_freezes_what_its_set_up_imported() -> None:
+    # Left out of every collection, the modules are not walked again when the worker exits.
+    import gc
+
+    with WorkerPool(1, workers.PIPELINE_SETUP, ("",)) as pool:
+        assert pool.submit(gc.get_freeze_count).result(timeout=120) > 1000
