@@ -30,8 +30,6 @@ METRIC_ROWS = (
     ("position_rmse_m", "node position RMSE (m)", "number"),
     ("coverage", "coverage of the layout", "fraction"),
 )
-
-
 DECISION_ROWS = (
     ("new_right", "new, rightly"),
     ("known_right", "known, rightly"),
@@ -39,15 +37,9 @@ DECISION_ROWS = (
     ("known_should_be_new", "known, but it was a new node"),
     ("known_wrong_node", "known, but the wrong node"),
 )
-
-
 NA = "n/a"
-
-
 # At most this many rows of a listing (wrong nodes, pipes, visits) go on a page.
 MAX_LIST_ROWS = 50
-
-
 # report.html lists every node and every visit (with its evidence) up to this many of them; the
 # plots show all of them whatever their number.
 TABLE_MAX_VISITS = 200
@@ -103,8 +95,6 @@ def metric_rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
 
 
 METRIC_HEADER = ("metric", "value", "key")
-
-
 METRIC_NOTE = (
     "key: the name --fail-under / --fail-over take (nested parts with a dot, e.g. "
     "exit_heading_error_deg.p95)."
