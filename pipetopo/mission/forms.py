@@ -16,7 +16,7 @@ import numpy as np
 
 from pipetopo.config import MissionConfig, check_keys, default_config
 from pipetopo.errors import MissionError
-from pipetopo.mission import bag_logs, bounds, clocks, rosbag2
+from pipetopo.mission import bag_logs, bounds, clocks, mission_yaml, rosbag2
 from pipetopo.mission.mcap_read import (
     NS,
     BagIndex,
@@ -127,8 +127,8 @@ def load_bag(form: MissionForm, config: MissionConfig | None = None) -> BagMissi
     yaml_where = form.yaml_path or where
     if form.yaml_path is not None:
         data = {**data, **folder._read_yaml_mapping(form.yaml_path)}
-    check_keys(data, folder.MISSION_KEYS, "mission.yaml", MissionError, yaml_where)
-    if data.get("format", folder.MISSION_FORMAT) != folder.MISSION_FORMAT:
+    check_keys(data, mission_yaml.MISSION_KEYS, "mission.yaml", MissionError, yaml_where)
+    if data.get("format", mission_yaml.MISSION_FORMAT) != mission_yaml.MISSION_FORMAT:
         raise MissionError(f"unsupported format {data.get('format')!r}", yaml_where)
     if "logs" in data:
         notes.append("mission.yaml's 'logs' is ignored: a bag's logs are its topics (mission.topics)")
@@ -147,7 +147,9 @@ def load_bag(form: MissionForm, config: MissionConfig | None = None) -> BagMissi
     imu, odometry, ranges = _logs(index, chosen, where, notes)
     clocks.check_clocks(visits, clocks.bag_log_names(chosen, imu, odometry, ranges), where)
 
-    diameter = folder._number(data, "pipe_diameter_m", "mission", yaml_where, positive=True, default=None)
+    diameter = mission_yaml.read_number(
+        data, "pipe_diameter_m", "mission", yaml_where, positive=True, default=None
+    )
     name = str(data.get("name", form.root.stem if form.kind == "mcap" else form.root.resolve().name))
     found = notes + folder.mission_warnings(camera, capture, visits, imu, odometry)
     return BagMission(
@@ -230,10 +232,8 @@ def _camera(
     yaml_where: Path,
     where: Path,
 ) -> Camera:
-    from pipetopo.mission import folder
-
     if "camera" in data:
-        camera = folder.parse_camera(data["camera"], yaml_where)
+        camera = mission_yaml.parse_camera(data["camera"], yaml_where)
     elif "camera_info" in chosen and index.topics[chosen["camera_info"]].camera_info is not None:
         camera = camera_from_info(
             index.topics[chosen["camera_info"]].camera_info, chosen["camera_info"], where
@@ -287,14 +287,12 @@ def _visits(
     notes: list[str],
 ) -> tuple[tuple[Visit, ...], CaptureSettings]:
     """The visits, with pans logged (JointState), from the capture pattern, or estimated."""
-    from pipetopo.mission import folder
-
     pan_t = pan_rad = np.empty(0)
     if "pan" in chosen and index.topics[chosen["pan"]].columns:
         t, values = (np.frombuffer(c, dtype=np.float64) for c in index.topics[chosen["pan"]].columns)
         order = np.argsort(t, kind="stable")
         pan_t, pan_rad = t[order], values[order]
-    capture = folder.parse_capture(data["capture"], yaml_where) if "capture" in data else None
+    capture = mission_yaml.parse_capture(data["capture"], yaml_where) if "capture" in data else None
     names = visit_names(index, len(groups))
     visits, logged_steps, estimated = [], [], []
     for number, (start, end) in enumerate(groups):
