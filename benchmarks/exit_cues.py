@@ -24,7 +24,7 @@ size vs entry
     tan(width / 2) of the exit over that of the entry pipe's exit (the one nearest the entry
     heading): every opening of a junction lies at about the same distance from the camera, so
     the ratio follows the pipes' diameters. The entry pipe's exit is the one the detector's
-    wall-mark test takes (``exits_profile.entry_exit_index``: within 30° of the entry heading);
+    wall-mark test takes (``exits_darkness.entry_exit_index``: within 30° of the entry heading);
     where there is none, both ratios are left out.
 darkness vs entry
     The exit's darkness over that of the entry pipe's exit: the robot came in by that pipe, so
@@ -68,7 +68,7 @@ from benchmarks.geometry import CAMERA, SHARED_PHOTOS, render_case
 from benchmarks.report import add_doc_option, section
 from pipetopo.config import default_config
 from pipetopo.evaluate.assign import assign_headings
-from pipetopo.geometry import detect_exits, exits_profile, stitch
+from pipetopo.geometry import detect_exits, exits_darkness, exits_profile, stitch
 from pipetopo.geometry.exits_profile import band_profile
 
 CUES = (
@@ -163,14 +163,14 @@ def measure_visit(job: tuple[int, str | None, int]) -> dict[str, Any]:
     matched[assign_headings(np.array(found.headings_deg), truth)[0]] = True
 
     brightness, _ = band_profile(panorama, config.exits.band_deg, config.exits.min_valid_fraction)
-    rows = exits_profile.RowDarkness(panorama, exits_profile.log_floor(brightness))
+    rows = exits_darkness.RowDarkness(panorama, exits_profile.log_floor(brightness))
     darkness, valid = rows.image_darkness()
     centres = [
         int(round(float(panorama.heading_column(e.heading_deg)))) % panorama.width for e in found.exits
     ]
     widths = [e.width_deg * panorama.px_per_deg for e in found.exits]
     # As the detector's test takes it: None where no exit lies within reach of the entry heading.
-    entry_index = exits_profile.entry_exit_index(found.headings_deg, entry)
+    entry_index = exits_darkness.entry_exit_index(found.headings_deg, entry)
     exit_darkness = [rows.horizon_darkness(c, w) for c, w in zip(centres, widths, strict=True)]
     reference = math.nan if entry_index is None else exit_darkness[entry_index]
 
@@ -197,7 +197,7 @@ def measure_visit(job: tuple[int, str | None, int]) -> dict[str, Any]:
                 "darkness": exit_darkness[k],
                 "darkness vs entry": against_entry,
                 "aspect": rows.extent_px(column, width_px) / width_px,
-                "wall contrast": exits_profile.wall_contrast(
+                "wall contrast": exits_darkness.wall_contrast(
                     darkness, valid, rows.horizon, column, width_px, centres, widths
                 ),
                 "size vs entry": size_ratio,

@@ -49,7 +49,7 @@ REPO = Path(__file__).resolve().parents[1]
 # The stitcher's own modules; the rest of pipetopo is shared by both sides.
 MODULES = ("align", "burst", "composite", "cylinder", "ncc", "panorama", "stitch", "stitch_thesis")
 # With --tail: the exit finders and the appearance descriptor as well.
-TAIL_MODULES = ("detect_exits", "exits_profile", "exits_template")
+TAIL_MODULES = ("detect_exits", "exits_darkness", "exits_profile", "exits_template")
 
 
 def revision_stitcher(revision: str, folder: Path, tail: bool = False) -> ModuleType:

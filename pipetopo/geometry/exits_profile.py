@@ -24,7 +24,9 @@ patch of its size elsewhere on the wall by more than ``wall_mark_contrast`` is a
 cluster of spots, not an exit; either cue alone keeps it.
 
 :class:`ProfileMethod` is this method behind :class:`pipetopo.geometry.detect_exits.ExitMethod`;
-the rest are its steps, pure functions of the panorama (float 0..1 grey, its valid mask).
+the rest are its steps, pure functions of the panorama (float 0..1 grey, its valid mask); the
+darkness against the lit walls that the aspect and wall-mark tests take is in
+:mod:`pipetopo.geometry.exits_darkness`.
 """
 
 from __future__ import annotations
@@ -32,10 +34,10 @@ from __future__ import annotations
 import itertools
 import math
 
-import cv2
 import numpy as np
 
 from pipetopo.config import ExitsConfig
+from pipetopo.geometry.exits_darkness import RowDarkness, drop_wall_marks
 from pipetopo.geometry.stitch import Panorama
 
 # (x_centre, strength, width_px) per exit: panorama columns (fractional), method-specific, pixels.
@@ -180,242 +182,6 @@ def _webs(rolled: np.ndarray, columns: list[int]) -> list[int]:
     return [a + int(np.argmin(rolled[a : b + 1])) for a, b in itertools.pairwise(ends)]
 
 
-class RowDarkness:
-    """Darkness of a panorama's pixels against the lit walls of their rows: an exit's core per
-    row, on the horizon, how far it reaches up and down, and the whole image.
-
-    Darkness of a pixel is the upper quartile of its row's log brightness (that elevation's lit
-    walls, taken over every fourth column) less its own log brightness, so the wall's fall-off
-    with elevation is taken out.
-    """
-
-    def __init__(self, panorama: Panorama, floor: float) -> None:
-        self.image, self.valid, self.floor = panorama.image, panorama.valid, floor
-        height = panorama.image.shape[0]
-        sample, sample_valid = panorama.image[:, ::4], panorama.valid[:, ::4]
-        # The log of a percentile is the percentile of the logs (to within the interpolation
-        # between two neighbouring samples): one log per row, not one per pixel.
-        quartile = np.full(height, np.nan)
-        full = sample_valid.all(axis=1)
-        if full.any():
-            quartile[full] = np.percentile(sample[full], 75, axis=1)
-        for row in np.flatnonzero(~full & panorama.valid.any(axis=1)):
-            # A row only partly covered; if none of its every-fourth columns is, all of it.
-            if sample_valid[row].any():
-                quartile[row] = np.percentile(sample[row, sample_valid[row]], 75)
-            else:
-                quartile[row] = np.percentile(panorama.image[row, panorama.valid[row]], 75)
-        self.reference = np.log(quartile + floor)
-        self.horizon = int(round((height - 1) / 2.0))
-        # An exit's core is asked for by the aspect test and again by the wall-mark test.
-        self._cores: dict[tuple[int, float], np.ndarray] = {}
-
-    def core_darkness(self, column: int, width_px: float) -> np.ndarray:
-        """(H,) darkness of the exit's core (its middle half) per row; NaN where no pixel is valid.
-
-        Parameters
-        ----------
-        column
-            Panorama column of the exit's centre.
-        width_px
-            The exit's width at half depth (pixels).
-        """
-        key = (int(column), float(width_px))
-        if key not in self._cores:
-            self._cores[key] = self._core_darkness(*key)
-        return self._cores[key]
-
-    def _core_darkness(self, column: int, width_px: float) -> np.ndarray:
-        half = max(1, int(round(width_px / 4.0)))
-        columns = np.arange(column - half, column + half + 1) % self.image.shape[1]
-        core_valid = self.valid[:, columns]
-        counts = core_valid.sum(axis=1)
-        log_core = np.log(self.image[:, columns].astype(np.float64) + self.floor)
-        with np.errstate(invalid="ignore"):
-            core_mean = np.where(counts > 0, np.where(core_valid, log_core, 0.0).sum(axis=1) / counts, np.nan)
-        darkness = self.reference - core_mean
-        darkness.setflags(write=False)  # kept and shared between the callers
-        return darkness
-
-    def horizon_darkness(self, column: int, width_px: float) -> float:
-        """Darkness of the exit's core on the horizon (the rows within 2 of it; NaN if none valid)."""
-        return self._at_horizon(self.core_darkness(column, width_px))
-
-    def _at_horizon(self, darkness: np.ndarray) -> float:
-        near = darkness[max(0, self.horizon - 2) : self.horizon + 3]
-        near = near[np.isfinite(near)]
-        return float(near.mean()) if near.size else math.nan
-
-    def image_darkness(self) -> tuple[np.ndarray, np.ndarray]:
-        """(H, W) darkness of every pixel (0 where invalid) and (H, W) bool where it is known."""
-        with np.errstate(divide="ignore", invalid="ignore"):
-            darkness = self.reference[:, None] - np.log(self.image.astype(np.float64) + self.floor)
-        known = self.valid & np.isfinite(darkness)
-        return np.where(known, darkness, 0.0), known
-
-    def extent_px(self, column: int, width_px: float) -> float:
-        """Rows above plus below the horizon where the exit's core is at least half as dark.
-
-        Half its darkness against the lit walls, not half its depth as for the width: measured
-        so on 900 rendered visits a full-height stripe read 14 times taller than wide and pipe
-        ends at most 2.4 (by half depth: 3.5 and 2.0, too close for one threshold).
-
-        Parameters
-        ----------
-        column
-            Panorama column of the exit's centre.
-        width_px
-            The exit's width at half depth (pixels); the core is its middle half.
-        """
-        darkness = self.core_darkness(column, width_px)
-        at_horizon = self._at_horizon(darkness)
-        if not at_horizon > 0:
-            return 0.0
-        inside = np.isfinite(darkness) & (darkness >= 0.5 * at_horizon)
-        up = self.horizon
-        while up > 0 and inside[up - 1]:
-            up -= 1
-        down = self.horizon
-        while down < inside.size - 1 and inside[down + 1]:
-            down += 1
-        return float(down - up)
-
-
-# An exit within this of the entry heading is the entry pipe's open end (deg): the robot stops
-# roughly along the pipe it came by; farther off, the entry pipe was not found as an exit.
-_ENTRY_REACH_DEG = 30.0
-
-
-def _box_means(values: np.ndarray, known: np.ndarray, size: int) -> np.ndarray:
-    """(H, W) mean of the ``known`` ``values`` over the size x size square around every pixel
-    (centred for odd ``size``; OpenCV's anchor for even), wrapping round the columns; NaN unless
-    more than 80 % of the square is ``known``."""
-    width = values.shape[1]
-    padded = np.concatenate([values[:, -size:], values, values[:, :size]], axis=1)
-    weight = np.concatenate([known[:, -size:], known, known[:, :size]], axis=1).astype(np.float64)
-    total = cv2.boxFilter(padded, -1, (size, size), normalize=False, borderType=cv2.BORDER_CONSTANT)
-    count = cv2.boxFilter(weight, -1, (size, size), normalize=False, borderType=cv2.BORDER_CONSTANT)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        means = np.where(count > 0.8 * size * size, total / count, np.nan)
-    return means[:, size : size + width]
-
-
-def wall_contrast(
-    darkness: np.ndarray,
-    known: np.ndarray,
-    horizon: int,
-    column: int,
-    width_px: float,
-    exit_columns: list[int],
-    exit_widths_px: list[float],
-) -> float:
-    """How much darker an exit is than the darkest mark on the visit's own wall.
-
-    A constant-false-alarm-rate test: the mean darkness of a square of side half the exit's
-    width centred on it, over the largest mean of such a square on the wall away from the
-    horizon (its centre farther than half the exit's width plus half the square) and from every
-    excluded stretch of columns (its centre farther than that stretch's width plus half the
-    square: a mouth's rim lies about 1.4 half-widths from its centre).
-
-    Parameters
-    ----------
-    darkness, known
-        (H, W) darkness of every pixel (log brightness below its row's lit walls) and where it is
-        known, from ``RowDarkness.image_darkness``.
-    horizon
-        The horizon's row.
-    column, width_px
-        The exit's centre column and width at half depth (pixels).
-    exit_columns, exit_widths_px
-        Centre columns and widths (pixels) of the stretches to leave out: every exit found, this
-        one included, and the dark full-height stripes ``max_aspect`` set aside.
-
-    Returns
-    -------
-    float
-        The ratio; inf where the exit's own square is under 80 % known or no square of the
-        wall is darker than its row's lit walls (a clean wall gives a huge finite ratio).
-    """
-    height, width = darkness.shape
-    size = max(3, int(round(width_px / 2.0)))
-    means = _box_means(darkness, known, size)
-    away_rows = np.abs(np.arange(height) - horizon) > width_px / 2.0 + size / 2.0
-    away_columns = np.ones(width, dtype=bool)
-    columns = np.arange(width)
-    for other_column, other_width in zip(exit_columns, exit_widths_px, strict=True):
-        distance = np.abs(np.mod(columns - other_column + width / 2.0, width) - width / 2.0)
-        away_columns &= distance > other_width + size / 2.0
-    wall = means[np.ix_(away_rows, away_columns)]
-    wall = wall[np.isfinite(wall)]
-    darkest = float(wall.max()) if wall.size else 0.0
-    own = float(means[horizon, column % width])
-    return own / darkest if darkest > 0 and math.isfinite(own) else math.inf
-
-
-def entry_exit_index(
-    headings_deg: list[float] | tuple[float, ...], entry_heading_deg: float | None
-) -> int | None:
-    """Index of the exit that is the entry pipe's open end: the one nearest the entry heading,
-    if within ``_ENTRY_REACH_DEG``; None when there is none (or no entry heading)."""
-    if entry_heading_deg is None or not headings_deg:
-        return None
-    distances = np.abs(np.mod(np.asarray(headings_deg) - entry_heading_deg + 180.0, 360.0) - 180.0)
-    entry = int(np.argmin(distances))
-    return entry if distances[entry] <= _ENTRY_REACH_DEG else None
-
-
-def _drop_wall_marks(
-    found: Found,
-    panorama: Panorama,
-    rows: RowDarkness,
-    config: ExitsConfig,
-    entry_heading_deg: float | None,
-    stripes: Found,
-) -> Found:
-    """The exits less any that is a mark on the wall by both of two cues of this very visit.
-
-    The entry pipe (:func:`entry_exit_index`) is an open pipe end for certain; its far field is
-    as dark as this visit's lamp, exposure and noise let an open end be. A mark (stain, spot
-    cluster, shadow) darkens the wall only by its albedo. An exit is dropped when it is both
-    less dark than ``wall_mark_entry_ratio`` times the entry's end and less than
-    ``wall_mark_contrast`` times as dark as the darkest patch of its size elsewhere on the wall
-    (:func:`wall_contrast`; the ``stripes`` ``max_aspect`` set aside are not wall marks of a
-    size to compare with). Unchanged when the test is off, there is no entry heading, one exit
-    only, or no exit within ``_ENTRY_REACH_DEG`` of the entry heading.
-    """
-    if config.wall_mark_entry_ratio <= 0 or len(found) < 2:
-        return found
-    width = panorama.width
-    headings = [float(panorama.column_heading_deg(x)) for x, _, _ in found]
-    entry = entry_exit_index(headings, entry_heading_deg)
-    if entry is None:
-        return found
-    columns = [int(round(x)) % width for x, _, _ in found]
-    widths = [w for _, _, w in found]
-    left_out = columns + [int(round(x)) % width for x, _, _ in stripes]
-    left_out_widths = widths + [w for _, _, w in stripes]
-    reference = rows.horizon_darkness(columns[entry], widths[entry])
-    if not reference > 0:
-        return found
-    image: tuple[np.ndarray, np.ndarray] | None = None  # built for the first exit that needs it
-    kept = []
-    for index, exit_ in enumerate(found):
-        if (
-            index != entry
-            and rows.horizon_darkness(columns[index], widths[index])
-            < config.wall_mark_entry_ratio * reference
-        ):
-            if image is None:
-                image = rows.image_darkness()
-            if (
-                wall_contrast(*image, rows.horizon, columns[index], widths[index], left_out, left_out_widths)
-                < config.wall_mark_contrast
-            ):
-                continue
-        kept.append(exit_)
-    return kept
-
-
 def profile_exits(
     panorama: Panorama, config: ExitsConfig, entry_heading_deg: float | None = None
 ) -> tuple[Found, np.ndarray]:
@@ -490,7 +256,7 @@ def profile_exits(
             continue
         found.append((float(centre), float(depth), float(exit_width)))
     if rows is not None:
-        found = _drop_wall_marks(found, panorama, rows, config, entry_heading_deg, stripes)
+        found = drop_wall_marks(found, panorama, rows, config, entry_heading_deg, stripes)
     return found, profile
 
 
