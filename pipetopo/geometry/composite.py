@@ -1,7 +1,8 @@
 """Placing a burst's cylinder images on the panorama: exposure gains, feathered blending, gaps.
 
-Used by the ``cylinder`` method of :mod:`pipetopo.geometry.stitch`; images are (h, w) float32
-cylinder warps (:mod:`pipetopo.geometry.cylinder`), headings in degrees (mission frame, CCW).
+Used by the ``cylinder`` method of :mod:`pipetopo.geometry.stitch`; images are the rows of their
+cylinder warps that hold valid pixels, unmasked (:func:`pipetopo.geometry.cylinder.warp_seen`:
+uint8 levels or float32 0..1), headings in degrees (mission frame, CCW).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import math
 import cv2
 import numpy as np
 
-from pipetopo.geometry.cylinder import CylinderMaps, seen_rows
+from pipetopo.geometry.cylinder import CylinderMaps, levels_to_float, seen_rows
 
 
 def _gains(
@@ -36,9 +37,17 @@ def _gains(
 def exposure_gains(
     cylinders: dict[int, np.ndarray], usable: list[int], steps: np.ndarray, maps: CylinderMaps
 ) -> np.ndarray:
-    """Per-usable-image gains that equalise the mean brightness of every overlap."""
+    """Per-usable-image gains that equalise the mean brightness of every overlap.
+
+    ``cylinders``: :func:`pipetopo.geometry.cylinder.warp_seen` images; only ``maps.band`` (every
+    pixel valid) is read, as the float32 values :func:`pipetopo.geometry.cylinder.warp` gives.
+    """
     row0, row1, col0, col1 = maps.band
+    start = seen_rows(maps).start
     count = len(usable)
+    # Whole rows as float, then the band's columns: the views (and so numpy's summation order)
+    # of the float cylinder images this read before.
+    bands = {i: levels_to_float(cylinders[i][row0 - start : row1 - start])[:, col0:col1] for i in usable}
     firsts, seconds, pairs = [], [], []
     for k in range(count):
         i, j = usable[k], usable[(k + 1) % count]
@@ -46,8 +55,7 @@ def exposure_gains(
         overlap = (col1 - col0) - abs(shift)
         if overlap <= 0:
             continue
-        a = cylinders[i][row0:row1, col0:col1]
-        b = cylinders[j][row0:row1, col0:col1]
+        a, b = bands[i], bands[j]
         if shift >= 0:
             firsts.append(float(a[:, :overlap].mean()))
             seconds.append(float(b[:, shift : shift + overlap].mean()))
@@ -91,9 +99,11 @@ def composite(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Place every cylinder image on the panorama at its heading and blend them.
 
-    ``cylinders``: (h, w) float32 warps (finite), by image; rows no image saw (outside
-    :func:`pipetopo.geometry.cylinder.seen_rows`) weigh 0 and are left out of the sums (adding
-    zeros changes no float), so the panorama is 0 and invalid there.
+    ``cylinders``: :func:`pipetopo.geometry.cylinder.warp_seen` images (finite), by image: the
+    rows some pixel is valid in, unmasked, as every pixel outside ``maps.valid`` weighs 0; rows
+    no image saw are left out of the sums (adding zeros changes no float), so the panorama is 0
+    and invalid there. Returns the (maps.shape[0], width) float32 panorama in 0..1 and its
+    bool valid mask.
     """
     height, cyl_width = maps.shape
     rows = seen_rows(maps)
@@ -110,8 +120,9 @@ def composite(
         whole = math.floor(start)
         fraction = start - whole
         shift = np.float32([[1.0, 0.0, fraction], [0.0, 1.0, 0.0]])
-        # (cylinder * gain) * weights, in place: the same float32 products as new arrays.
-        np.multiply(cylinder[rows], np.float32(gains[i]), out=image)
+        # ((levels / 255) * gain) * weights, in place: the float32 products of the masked float
+        # warp's, as 0 weights make 0 of whatever lies outside the valid pixels.
+        np.multiply(levels_to_float(cylinder, out=image), np.float32(gains[i]), out=image)
         np.multiply(image, weights, out=image)
         placed, weight = image, weights
         if fraction > 1e-6:  # a shift along rows: row r of the result is row r shifted
@@ -140,9 +151,17 @@ def add_wrapped(target: np.ndarray, image: np.ndarray, start: int) -> None:
     """
     width, columns = target.shape[1], image.shape[1]
     first = min(columns, width - start)
-    target[:, start : start + first] += image[:, :first]
+    _add_into(target[:, start : start + first], image[:, :first])
     if first < columns:
-        target[:, : columns - first] += image[:, first:]
+        _add_into(target[:, : columns - first], image[:, first:])
+
+
+def _add_into(view: np.ndarray, values: np.ndarray) -> None:
+    """``view += values`` by OpenCV (the same IEEE additions, about twice numpy's speed on a
+    row-strided view)."""
+    done = cv2.add(view, values, dst=view)
+    if done is not view:  # OpenCV wrote elsewhere (it should not for a row-strided view)
+        view[...] = done
 
 
 def gap_warning(valid: np.ndarray, px_per_deg: float, heading_left: float, warnings: list[str]) -> None:

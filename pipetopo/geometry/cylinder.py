@@ -243,6 +243,33 @@ def warp(image: np.ndarray, maps: CylinderMaps) -> np.ndarray:
     return warped
 
 
+def warp_seen(image: np.ndarray, maps: CylinderMaps) -> np.ndarray:
+    """Warp one camera image onto the rows of its cylinder image that hold valid pixels, unmasked.
+
+    What :func:`warp` computes (the same ``image`` and ``maps``), without its float copy and its
+    masking, for a caller that weighs every pixel outside ``maps.valid`` by 0 anyway (the
+    composite's feather weights). Returns an array of shape (rows of :func:`seen_rows`,
+    ``maps.shape[1]``): uint8 levels for a uint8 image (:func:`levels_to_float` of them is
+    ``warp``'s float image), float32 0..1 otherwise; equal to ``warp(image, maps)[seen_rows(maps)]``
+    so on every pixel of ``maps.valid`` (remap is per output pixel); the other pixels hold what
+    the replicated border gave, not 0.
+    """
+    image = np.asarray(image)
+    rows = seen_rows(maps)
+    map1, map2 = maps.map1[rows], maps.map2[rows]  # whole rows of C-contiguous tables: contiguous
+    if image.dtype != np.uint8:
+        image = np.asarray(image, dtype=np.float32)
+    return cv2.remap(image, map1, map2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
+def levels_to_float(levels: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """uint8 levels as float32 0..1 (into ``out`` if given), the very values :func:`warp` gives
+    them; a float32 array is returned as it is."""
+    if levels.dtype == np.uint8:
+        return _levels_to_float(levels, out)
+    return np.asarray(levels, dtype=np.float32)
+
+
 def seen_rows(maps: CylinderMaps) -> slice:
     """The rows of the cylinder image holding valid pixels, first to last (at least one row)."""
     return _seen_tables(maps)[0]

@@ -31,7 +31,7 @@ class PreparedBand:
 
     shape: tuple[int, int]  # (h, w) of the image
     length: int  # FFT length (cv2.getOptimalDFTSize(2 * w))
-    spectrum: np.ndarray  # (h, length // 2 + 1) complex128: each row's real FFT
+    spectrum: np.ndarray  # (h, length) float64: each row's real DFT, OpenCV's packed (CCS) layout
     sums: np.ndarray  # (w + 1,) float64: prefix sums of the column sums
     squares: np.ndarray  # (w + 1,) float64: prefix sums of the column sums of squares
 
@@ -42,9 +42,10 @@ def prepare_band(image: np.ndarray) -> PreparedBand:
         raise ValueError(f"prepare_band needs a 2-D array, got shape {image.shape}")
     a = image.astype(np.float64)
     length = cv2.getOptimalDFTSize(2 * a.shape[1])
-    return PreparedBand(
-        a.shape, length, np.fft.rfft(a, length, axis=1), _prefix(a.sum(axis=0)), _prefix((a * a).sum(axis=0))
-    )
+    # OpenCV's row DFTs: about 4x faster than numpy's rfft at these sizes (docs/speed.md).
+    padded = cv2.copyMakeBorder(a, 0, 0, 0, length - a.shape[1], cv2.BORDER_CONSTANT, value=0.0)
+    spectrum = cv2.dft(padded, flags=cv2.DFT_ROWS)
+    return PreparedBand(a.shape, length, spectrum, _prefix(a.sum(axis=0)), _prefix((a * a).sum(axis=0)))
 
 
 def shift_ncc(first: np.ndarray, second: np.ndarray, shifts: np.ndarray) -> np.ndarray:
@@ -67,32 +68,19 @@ def shift_ncc(first: np.ndarray, second: np.ndarray, shifts: np.ndarray) -> np.n
     """
     if first.shape != second.shape or first.ndim != 2:
         raise ValueError(f"shift_ncc needs two equal 2-D arrays, got {first.shape} and {second.shape}")
-    length = cv2.getOptimalDFTSize(2 * first.shape[1])
-    a = first.astype(np.float64)
-    b = second.astype(np.float64)
-    spectrum = np.sum(np.fft.rfft(b, length, axis=1) * np.conj(np.fft.rfft(a, length, axis=1)), axis=0)
-    return _ncc(
-        spectrum,
-        length,
-        _prefix(a.sum(axis=0)),
-        _prefix((a * a).sum(axis=0)),
-        _prefix(b.sum(axis=0)),
-        _prefix((b * b).sum(axis=0)),
-        first.shape,
-        shifts,
-    )
+    return shift_ncc_prepared(prepare_band(first), prepare_band(second), shifts)
 
 
 def shift_ncc_prepared(first: PreparedBand, second: PreparedBand, shifts: np.ndarray) -> np.ndarray:
     """:func:`shift_ncc` of two images from their :func:`prepare_band` (the same numbers)."""
     if first.shape != second.shape:
         raise ValueError(f"shift_ncc needs two equal 2-D arrays, got {first.shape} and {second.shape}")
-    # A fresh left operand, as shift_ncc's own FFT result is: numpy multiplies a large temporary
-    # in place (another loop, other last bits), so the copy keeps shift_ncc's numbers exactly.
-    spectrum = np.sum(second.spectrum.copy() * np.conj(first.spectrum), axis=0)
-    return _ncc(
-        spectrum, first.length, first.sums, first.squares, second.sums, second.squares, first.shape, shifts
-    )
+    # Cross-power of every row pair, summed over the rows, back to shifts: the rows' cross-correlation.
+    product = cv2.mulSpectrums(second.spectrum, first.spectrum, cv2.DFT_ROWS, conjB=True)
+    summed = cv2.reduce(product, 0, cv2.REDUCE_SUM, dtype=cv2.CV_64F)
+    cross = cv2.dft(summed, flags=cv2.DFT_INVERSE | cv2.DFT_REAL_OUTPUT | cv2.DFT_SCALE).ravel()
+    sums = (first.sums, first.squares, second.sums, second.squares)
+    return _ncc(cross, first.length, *sums, first.shape, shifts)
 
 
 def _prefix(values: np.ndarray) -> np.ndarray:
@@ -100,7 +88,7 @@ def _prefix(values: np.ndarray) -> np.ndarray:
 
 
 def _ncc(
-    spectrum: np.ndarray,
+    cross: np.ndarray,
     length: int,
     sa: np.ndarray,
     saa: np.ndarray,
@@ -109,12 +97,13 @@ def _ncc(
     shape: tuple[int, ...],
     shifts: np.ndarray,
 ) -> np.ndarray:
-    """NCC per shift from the summed cross spectrum and both images' column prefix sums."""
+    """NCC per shift from the rows' summed cross-correlation ((length,), circular) and both
+    images' column prefix sums."""
     height, width = shape
     shifts = np.asarray(shifts, dtype=np.int64)
     if np.any(np.abs(shifts) >= width):
         raise ValueError(f"shifts must be smaller than the width {width}")
-    cross = np.fft.irfft(spectrum, length)[np.mod(shifts, length)]
+    cross = cross[np.mod(shifts, length)]
     b0, b1 = np.maximum(0, shifts), np.minimum(width, width + shifts)
     a0, a1 = b0 - shifts, b1 - shifts
     count = (b1 - b0) * float(height)

@@ -49,7 +49,14 @@ from pipetopo.geometry.align import (  # noqa: F401  (also stitch.* for callers 
     prepare_for_alignment,
 )
 from pipetopo.geometry.composite import composite, exposure_gains, gap_warning
-from pipetopo.geometry.cylinder import band_tables, cylinder_maps, native_px_per_deg, warp, warp_band  # noqa: F401
+from pipetopo.geometry.cylinder import (  # noqa: F401  (warp: also stitch.warp for callers)
+    band_tables,
+    cylinder_maps,
+    native_px_per_deg,
+    warp,
+    warp_band,
+    warp_seen,
+)
 from pipetopo.geometry.ncc import prepare_band, shift_ncc  # noqa: F401  (stitch.shift_ncc for tests)
 from pipetopo.geometry.panorama import Panorama, all_yaws, nominal_steps, panorama_width  # noqa: F401
 from pipetopo.mission.model import Camera
@@ -403,8 +410,9 @@ class _Warped:
         float32 band-passed alignment band (:func:`pipetopo.geometry.align.alignment_bands`).
         The infinite cylinder's also holds the usable images the plan left out (repeats).
     cylinders
-        Image index -> (cylinder height, panorama-scale width of one image) float32 cylinder
-        image in 0..1 (:func:`pipetopo.geometry.cylinder.warp`), 0 outside ``maps.valid``.
+        Image index -> the panorama-scale cylinder image's rows that hold valid pixels
+        (:func:`pipetopo.geometry.cylinder.warp_seen`: uint8 levels for a uint8 image, else
+        float32 0..1; unmasked, the composite weighs pixels outside ``maps.valid`` by 0).
     axis_offset_m
         As given to :func:`run` (m).
     """
@@ -462,7 +470,7 @@ def _warp_kept(
         image = sources[index]
         for radius, table in tables.items():
             bands[radius][index] = align.band_pass(warp_band(image, table), scale, config)
-        cylinders[index] = warp(image, maps)
+        cylinders[index] = warp_seen(image, maps)
     return _Warped(bands, cylinders, axis_offset_m)
 
 

@@ -12,9 +12,12 @@ from pipetopo.geometry.cylinder import (
     _levels_to_float,
     band_tables,
     cylinder_maps,
+    levels_to_float,
     native_px_per_deg,
+    seen_rows,
     warp,
     warp_band,
+    warp_seen,
 )
 from pipetopo.mission.model import Camera
 from tests.geometry.synthetic import WORLD_PX_PER_DEG, pinhole_view, world_texture
@@ -144,6 +147,31 @@ def test_the_warp_is_the_whole_remap_masked(distortion: tuple[float, ...], occlu
         assert warped.dtype == np.float32 and warped.shape == maps.shape
         assert np.array_equal(warped, whole)
         assert np.all(warped[~maps.valid] == 0.0) and np.all(warped[maps.valid] > 0.0)
+
+
+@pytest.mark.parametrize(
+    ("distortion", "occluded"),
+    [((0.0,) * 5, 0.15), ((-0.3, 0.1, 0.0, 0.0, 0.0), 0.0), ((0.2,) + (0.0,) * 4, 0.4)],
+)
+def test_the_seen_rows_warp_is_the_warp_on_every_valid_pixel(
+    distortion: tuple[float, ...], occluded: float
+) -> None:
+    # warp_seen() leaves out the float copy and the masking: uint8 levels (float images as
+    # float32) on the seen rows, whose valid pixels are warp()'s very values.
+    camera = Camera.from_hfov(200, 150, 85.0, distortion=distortion, occluded_bottom=occluded)
+    maps = cylinder_maps(camera, 2.5)
+    rows = seen_rows(maps)
+    valid = maps.valid[rows]
+    assert np.all(valid.any(axis=1))
+    for seed in (1, 2):
+        image = np.random.default_rng(seed).random((150, 200)).astype(np.float32)
+        for source in (image, np.round(image * 255.0).astype(np.uint8), image.astype(np.float64)):
+            seen = warp_seen(source, maps)
+            assert seen.shape == (rows.stop - rows.start, maps.shape[1])
+            assert seen.dtype == (np.uint8 if source.dtype == np.uint8 else np.float32)
+            whole = warp(source, maps)
+            assert np.array_equal(levels_to_float(seen)[valid], whole[rows][valid])
+            assert not np.any(whole[: rows.start]) and not np.any(whole[rows.stop :])
 
 
 @pytest.mark.parametrize("axis_offset_m, radius_m", [(0.0, math.inf), (0.05, 0.4)])

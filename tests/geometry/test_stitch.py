@@ -213,9 +213,9 @@ def test_only_the_kept_images_are_warped_after_the_pattern_check(
     world: np.ndarray, config: StitchConfig, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     warped: list[int] = []
-    real = stitch.warp
+    real = stitch.warp_seen
     monkeypatch.setattr(
-        stitch, "warp", lambda image, maps: warped.append(image.shape[0]) or real(image, maps)
+        stitch, "warp_seen", lambda image, maps: warped.append(image.shape[0]) or real(image, maps)
     )
     camera = Camera.from_hfov(160, 120, 80.0)
     pans = np.arange(12) * 30.0
