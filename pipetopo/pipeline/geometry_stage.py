@@ -393,9 +393,12 @@ def _finish_in_order(
 ) -> Iterator[Finished]:
     """Each visit's result and report entries in visit order: resumed here, or computed by
     ``runner`` (a worker, or here when none has room) ahead of use; ``idle`` called once, before
-    the first wait for a result not done."""
+    the first wait for a result not done. While ``idle`` is to come, the last visits may queue
+    deeper in the workers (``parallel.END_QUEUED_PER_WORKER``): this process idles sooner, and
+    its ``idle`` work overlaps theirs."""
     pending: deque[tuple[Visit, float | None, float, Any]] = deque()
-    for visit in mission.visits:
+    last = parallel.END_QUEUED_PER_WORKER * (runner.jobs - 1)
+    for index, visit in enumerate(mission.visits):
         start = time.perf_counter()
         heading = mission.visit_heading_deg(visit)
         resumed, fingerprint = None, None if store is not None else ""
@@ -409,7 +412,9 @@ def _finish_in_order(
             store.export(visit.name, stages, resumed[1])
             task: Any = parallel.Done(dataclasses.replace(resumed[0], seconds=time.perf_counter() - start))
         else:
-            task = runner.submit(visit, heading, digests, fingerprint, reduce)
+            near_end = idle is not None and len(mission.visits) - index <= last
+            spare = parallel.END_QUEUED_PER_WORKER if near_end else 0
+            task = runner.submit(visit, heading, digests, fingerprint, reduce, spare=spare)
         pending.append((visit, heading, time.perf_counter() - start, task))
         # Finish whatever is ready; wait for the oldest only when too many are held.
         while pending and (pending[0][3].done() or len(pending) > runner.window):

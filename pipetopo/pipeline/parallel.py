@@ -48,6 +48,10 @@ class Done:
 
 
 QUEUED_PER_WORKER = 2
+# How many more of the run's last visits a worker may queue while build-map's end imports
+# (matplotlib, networkx) are still to come: this process imports while the workers compute
+# them, instead of stitching them (the imports take about 3 of its visits' time; docs/speed.md).
+END_QUEUED_PER_WORKER = 3
 # What build-map's workers import before they report ready: what a first visit would (find_peaks'
 # scipy.signal, describe_visit's identification), so that it takes a visit's time, not 2 s.
 WARM = {
@@ -158,11 +162,12 @@ class Runner:
             self.pool.shutdown(wait=True)
         self.pool = None
 
-    def submit(self, *args: Any) -> Future[Any] | Done:
-        """Queue the work for a worker when one has room, else do it here and now."""
+    def submit(self, *args: Any, spare: int = 0) -> Future[Any] | Done:
+        """Queue the work for a worker when one has room (``QUEUED_PER_WORKER`` visits each, and
+        ``spare`` more), else do it here and now."""
         if self.pool is not None:
             self._queued = [f for f in self._queued if not f.done()]
-            if len(self._queued) < QUEUED_PER_WORKER * self.pool.ready():
+            if len(self._queued) < (QUEUED_PER_WORKER + spare) * self.pool.ready():
                 future = self.pool.submit(_run, self._token, self._context, *args)
                 self._queued.append(future)
                 return future

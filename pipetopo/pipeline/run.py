@@ -12,6 +12,7 @@ import functools
 import importlib
 import logging
 import platform
+import sys
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -311,7 +312,7 @@ def _build(
         cache=RecordCache(run.cache),
         jobs=jobs,
         pool=pool,
-        on_idle=_import_tail,
+        on_idle=None if all(name in sys.modules for name in TAIL_MODULES) else _import_tail,
         # Described where the visit is computed (its pixels never leave the worker), then
         # stored here in visit order: the same descriptors as describe_visit(p, config, store).
         reduce=functools.partial(mission_map.describe_visit, config=config),

@@ -198,15 +198,16 @@ class _Later:
 class _Runner:
     """A stand-in for parallel.Runner: the first ``here`` visits done at once, the rest in a worker."""
 
-    window = 100
+    window, jobs = 100, 2
 
     def __init__(self, here: int, log: list[str]):
-        self.here, self.log = here, log
+        self.here, self.log, self.spares = here, log, []
 
-    def submit(self, visit, heading, *args):
+    def submit(self, visit, heading, *args, spare=0):
         from pipetopo.pipeline.parallel import Done
         from pipetopo.pipeline.records import VisitGeometry
 
+        self.spares.append(spare)
         made = VisitGeometry(visit.name, None, None, heading, None, False, 0.0)
         self.here -= 1
         return Done(made) if self.here >= 0 else _Later(made, self.log)
@@ -226,3 +227,16 @@ def test_idle_is_called_once_before_the_first_wait_for_a_worker(
     assert [g.visit for g, _ in finished] == ["0000", "0001", "0002"]
     assert log.count("idle") == idle_calls
     assert log == ["idle", *["wait"] * (3 - here)][1 - idle_calls :]
+
+
+def test_the_last_visits_queue_deeper_in_a_worker_only_while_idle_is_to_come(
+    rendered_mission: tuple[Path, dict], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from pipetopo.pipeline import parallel
+
+    monkeypatch.setattr(parallel, "END_QUEUED_PER_WORKER", 2)  # one worker: the last two visits
+    mission = load_mission(rendered_mission[0])
+    for idle, spares in ((lambda: None, [0, 2, 2]), (None, [0, 0, 0])):
+        runner = _Runner(0, [])
+        list(process._finish_in_order(mission, ("stitch",), {}, None, runner, None, idle))
+        assert runner.spares == spares

@@ -118,6 +118,17 @@ def test_this_process_computes_too_while_the_workers_are_busy() -> None:
     assert os.getpid() in pids and len(set(pids)) == 2
 
 
+def test_spare_room_queues_more_visits_in_a_ready_worker() -> None:
+    config = default_config()
+    mission = load_mission(TREE6, config.mission)
+    with Runner(mission, config, ("stitch",), 2, work=_work_pid) as runner:
+        runner.pool.probes[0].result(timeout=120)
+        normal = [runner.submit(0.5) for _ in range(parallel.QUEUED_PER_WORKER + 1)]
+        assert [t.result() == os.getpid() for t in normal] == [False] * (len(normal) - 1) + [True]
+        deeper = [runner.submit(0.5, spare=2) for _ in range(parallel.QUEUED_PER_WORKER + 2)]
+        assert os.getpid() not in [t.result() for t in deeper]
+
+
 def test_a_worker_receives_the_mission_without_its_logs() -> None:
     config = default_config()
     mission = load_mission(TREE6, config.mission)
