@@ -244,12 +244,11 @@ def _legend(axes, topomap: TopoMap) -> None:
     columns = max(1, min(len(handles), int(figure.get_figwidth() / 1.15)))  # about 1.1 in each
     # Under the x label wherever the equal aspect leaves the axes' bottom (a fixed axes fraction
     # fell on the label of a long, flat map).
-    below = axes.get_tightbbox(figure.canvas.get_renderer()).transformed(figure.transFigure.inverted())
     centre = axes.get_position().x0 + 0.5 * axes.get_position().width
     figure.legend(
         handles=handles,
         loc="upper center",
-        bbox_to_anchor=(centre, below.y0),
+        bbox_to_anchor=(centre, _bottom(axes)),
         bbox_transform=figure.transFigure,
         ncol=columns,
         fontsize=7,
@@ -257,6 +256,16 @@ def _legend(axes, topomap: TopoMap) -> None:
         handlelength=1.8,
         columnspacing=1.2,
     )
+
+
+def _bottom(axes) -> float:
+    """The bottom of ``axes.get_tightbbox`` (figure fraction) without its titles (above the axes)
+    and artists (clipped to the axes, or labels placed inside): a tenth of the drawing's time
+    less (docs/speed.md, sixth pass)."""
+    renderer = axes.figure.canvas.get_renderer()
+    parts = [axes.xaxis.get_tightbbox(renderer), axes.yaxis.get_tightbbox(renderer)]
+    box = Bbox.union([b for b in [*parts, axes.get_window_extent(renderer)] if b is not None])
+    return float(box.transformed(axes.figure.transFigure.inverted()).y0)
 
 
 def _line_points(axes, step_px: float = 3.0) -> np.ndarray:

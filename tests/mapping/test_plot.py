@@ -74,3 +74,20 @@ def test_dense_map_grows_the_canvas_and_no_labels_overlap(seed: int) -> None:
         for text_b, *b in boxes[i + 1 :]:
             overlap = a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
             assert not overlap, (text_a, text_b)
+
+
+@pytest.mark.parametrize(("nodes", "loops", "seed"), [(10, 1, 3), (45, 6, 11), (6, 0, 21)])
+def test_the_legend_hangs_from_the_bottom_of_everything_the_axes_draw(
+    nodes: int, loops: int, seed: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # plot._bottom leaves out the parts of axes.get_tightbbox that cannot reach below the axes.
+    legend, seen = plot._legend, []
+
+    def checked(axes, topomap: TopoMap) -> None:
+        full = axes.get_tightbbox(axes.figure.canvas.get_renderer())
+        seen.append((plot._bottom(axes), float(full.transformed(axes.figure.transFigure.inverted()).y0)))
+        legend(axes, topomap)
+
+    monkeypatch.setattr(plot, "_legend", checked)
+    plot.render_map(a_map(nodes, loops, seed), CONFIG.map)
+    assert len(seen) == 1 and seen[0][0] == seen[0][1]
