@@ -8,9 +8,11 @@ Run by hand (a reading, not a table of docs/benchmarks.md; docs/speed.md quotes 
 The run is `pipetopo build-map MISSION --out TMP --jobs N` from scratch in a fresh interpreter,
 started from a script that spawned workers import too (as `__mp_main__`), so every process
 logs the wall and CPU time (s) at which its imports of scipy.signal, its set-up, its visits'
-halves (`stitch_visit`, `finish_visit`, `compute_visit`) and the run's last stages begin and
-end, relative to the run's start. The logging adds a few ms; time the run with
-benchmarks/speed.py, not with this.
+halves (`stitch_visit`, `finish_visit`, `compute_visit`), the records written (`_finish`), the
+end's imports (`_import_tail`) and the run's last stages (publish, the pool's shutdown, the
+atexit handlers) begin and end, relative to the run's start; steps called more than once also
+show the time spent inside them. The run's wall less its atexit end is the interpreter's exit.
+The logging adds a few ms; time the run with benchmarks/speed.py, not with this.
 """
 
 from __future__ import annotations
