@@ -121,7 +121,7 @@ def build_map_command(
     from pipetopo.io.workers import PIPELINE_SETUP, WorkerPool, default_jobs, processes
 
     # At the interpreter's exit, nothing left is collected: its final collections would walk
-    # every object of the imports (0.3 s idle, 1 s under load; docs/speed.md, sixth pass).
+    # every object of the imports (0.4 to 1.1 s -> 0.1 s at load 6; docs/speed.md, sixth pass).
     atexit.unregister(gc.freeze)
     atexit.register(gc.freeze)
     jobs = jobs or default_jobs()

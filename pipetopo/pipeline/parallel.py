@@ -75,7 +75,7 @@ def set_up_worker(purpose: str) -> None:
     for name in WARM[purpose]:
         importlib.import_module(name)
     # Modules are never garbage: left out of every collection, the worker's exit (which the run
-    # waits for) skips walking them, 0.1 to 0.5 s (docs/speed.md, sixth pass).
+    # waits for) skips walking them: 0.3 to 0.9 s -> 0.1 s at load 6 (docs/speed.md, sixth pass).
     gc.freeze()
 
 
