@@ -12,7 +12,8 @@ the route's first 100, 1,000 visits and the whole (2,111). Reported per prefix: 
 process pays scipy's import), the ratio to the first prefix, and what drives the cost, counted
 in a separate untimed run: the known-node candidates scored a visit (the search's work,
 which grows with how many mapped junctions lie near the robot, not with the map's size) and
-the CPU time per candidate.
+the CPU time per candidate, and the peak of the memory identification allocates (tracemalloc,
+in that untimed run).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import os
 import platform
 import sys
 import time
+import tracemalloc
 from pathlib import Path
 
 from benchmarks.report import add_doc_option, section
@@ -37,8 +39,9 @@ REPO = Path(__file__).resolve().parents[1]
 KY4 = REPO.parent / "shared" / "data" / "layouts" / "epanet-ky4.yaml"
 
 
-def _candidates_scored(sim: synthetic.SyntheticMission, config: IdentifyConfig) -> int:
-    """Known-node candidates scored over one identification (both passes)."""
+def _candidates_scored(sim: synthetic.SyntheticMission, config: IdentifyConfig) -> tuple[int, int]:
+    """Known-node candidates scored over one identification (both passes), and the peak of
+    the memory it allocated (bytes, tracemalloc: Python's allocations, numpy's included)."""
     calls = 0
     original = fused.score_known
 
@@ -48,11 +51,14 @@ def _candidates_scored(sim: synthetic.SyntheticMission, config: IdentifyConfig) 
         return original(*args)  # type: ignore[arg-type]
 
     fused.score_known = counting  # type: ignore[assignment]
+    tracemalloc.start()
     try:
         identify.run(sim.observations, config, sim.appearance)
+        peak = tracemalloc.get_traced_memory()[1]
     finally:
+        tracemalloc.stop()
         fused.score_known = original
-    return calls
+    return calls, peak
 
 
 def _side_by_side(
@@ -113,7 +119,7 @@ def main() -> None:
             times.append(time.process_time() - start)
         cpu = sorted(times)[len(times) // 2]
         correct, _ = synthetic.score_assignment(sim.truth, result.assignment)
-        rows.append((visits, cpu, _candidates_scored(sim, config), correct))
+        rows.append((visits, cpu, *_candidates_scored(sim, config), correct))
         print(visits, f"{1e3 * cpu / visits:.2f} ms a visit", file=sys.stderr, flush=True)
     with section("identify-cost", not args.no_doc):
         print(
@@ -129,16 +135,16 @@ def main() -> None:
         )
         print(
             "| visits | ms a visit | ratio to first | candidates scored a visit | µs a candidate "
-            "| visits right |"
+            "| peak MiB allocated | visits right |"
         )
-        print("|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|")
         first = None
-        for visits, cpu, scored, correct in rows:
+        for visits, cpu, scored, peak, correct in rows:
             per_visit = 1e3 * cpu / visits
             first = first or per_visit
             print(
                 f"| {visits} | {per_visit:.2f} | {per_visit / first:.2f} | {scored / visits:.1f} | "
-                f"{1e6 * cpu / scored:.0f} | {correct}/{visits} |"
+                f"{1e6 * cpu / scored:.0f} | {peak / 2**20:.1f} | {correct}/{visits} |"
             )
 
 

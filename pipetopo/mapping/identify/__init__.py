@@ -24,8 +24,10 @@ docs/identify.md describes the model (score terms, drift estimation, pruning).
 
 from __future__ import annotations
 
+import gc
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import replace
 
 from pipetopo.config import IdentifyConfig
@@ -94,9 +96,31 @@ def run(
             raise ValueError(f"observation {k} has index {o.index}: observations must be in visit order")
         if any(not math.isfinite(e) for e in o.exits_deg):
             raise ValueError(f"visit {o.visit}: exit headings must be finite")
-    appearance = appearance or NoAppearance()
+    with _no_cycle_collection():
+        return _run(observations, config, appearance or NoAppearance())
+
+
+@contextmanager
+def _no_cycle_collection() -> Iterator[None]:
+    """Python's cycle collector held off: the search makes no reference cycles (a test checks
+    it), yet its allocations set off full collections whose cost grows with everything alive,
+    the map included (docs/identify_cost.md)."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _run(
+    observations: Sequence[VisitObservation], config: IdentifyConfig, appearance: Appearance
+) -> Identification:
     method = method_named(config.method)
-    result = Search(observations, appearance, config, method).run()
+    # Every pass asks the appearance model about the same pairs of visits.
+    similarities: dict[tuple[int, int], tuple[float, float]] = {}
+    result = Search(observations, appearance, config, method, similarities).run()
     if not method.calibrates_appearance:
         return result
     calibrated = None
@@ -116,7 +140,7 @@ def run(
         second = replace(
             second, drift_rate_deg_per_s=REHEADED_RATE_DEG_PER_S, drift_rate_walk_deg_per_s_sqrt_s=0.0
         )
-    again = Search(turned_observations, appearance, second, method).run()
+    again = Search(turned_observations, appearance, second, method, similarities).run()
     for _ in range(config.reheading_passes - 1 if corrections is not None else 0):
         # The pass over turned headings may close loops the first could not (its drift put
         # them out of reach): the drift their revisits measure is removed, and again.
@@ -125,7 +149,7 @@ def run(
             break
         corrections = corrections + more
         turned_observations = turned(observations, corrections)
-        again = Search(turned_observations, appearance, second, method).run()
+        again = Search(turned_observations, appearance, second, method, similarities).run()
     notes = list(again.notes)
     if calibrated is not None:
         notes.append(

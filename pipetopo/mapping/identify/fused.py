@@ -123,10 +123,20 @@ def _signature_ids(
         ids.pop(h.node, None)  # the node just left is not a loop closure (as above)
 
 
-def _with_paths(view: SearchView, h: Hypothesis, ctx: Context, targets: set[int]) -> Context:
-    """``ctx`` with the map path lengths from the node left to ``targets`` added."""
+def _with_paths(
+    view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Context, targets: set[int]
+) -> Context:
+    """``ctx`` with the map path lengths from the node left to ``targets`` added.
+
+    The search stops at the longest path that can still change a score: every use of a path
+    (the gate, the position evidence) takes the shorter of it plus this drive and the path
+    driven since the node's last visit, so a target's path beyond that is as good as none
+    (:func:`_path_reach`). Where it stopped short, ``paths_short`` says so.
+    """
     config = view.config
     assert ctx.a is not None
+    reach = _path_reach(view, h, o, targets)
+    short = reach < config.path_search_m
     found = map_paths(
         view.base,
         h,
@@ -135,8 +145,28 @@ def _with_paths(view: SearchView, h: Hypothesis, ctx: Context, targets: set[int]
         config.path_search_m,
         config.path_search_unknown_length_m,
         config.position_sigma_per_m,
+        reach,
     )
-    return replace(ctx, paths={**ctx.paths, **found} if ctx.paths else found)
+    return replace(
+        ctx, paths={**ctx.paths, **found} if ctx.paths else found, paths_short=short or ctx.paths_short
+    )
+
+
+def _path_reach(view: SearchView, h: Hypothesis, o: VisitObservation, targets: set[int]) -> float:
+    """The longest map path (m) to any of ``targets`` that a score reads: beyond
+    ``driven - distance`` (the path driven since the target's last visit, less this drive) the
+    position model takes the path driven instead; inf where a target has no odometry."""
+    if o.odometry_m is None:
+        return math.inf
+    reach = 0.0
+    drive = o.distance_m or 0.0
+    for k in targets:
+        last = node_of(view.base, h, k).odometry_m
+        if math.isnan(last):
+            return math.inf
+        # A millimetre more: a path at the limit, rounded either way, is still found.
+        reach = max(reach, max(0.0, o.odometry_m - last) - drive + 1e-3)
+    return reach
 
 
 def _scored(
@@ -168,7 +198,7 @@ def candidates_for(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Co
     elif not positioned:
         _signature_ids(view, h, o, ctx, ids)
     if ctx.mapped == NO_PIPE and ids:
-        ctx = _with_paths(view, h, ctx, set(ids))
+        ctx = _with_paths(view, h, o, ctx, set(ids))
     if positioned and config.search_gate_sigmas > 0.0:
         _gated(view, h, o, ctx, ids)
     found = [(ctx, score_new(ctx, o, config)), *_scored(view, h, o, ctx, ids)]
@@ -186,7 +216,7 @@ def candidates_for(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Co
         for k in ids:
             wide.pop(k, None)
         if wide:
-            ctx = _with_paths(view, h, ctx, set(wide))
+            ctx = _with_paths(view, h, o, ctx, set(wide))
             _gated(view, h, o, ctx, wide)
             found.extend(_scored(view, h, o, ctx, wide))
     return found

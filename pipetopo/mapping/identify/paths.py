@@ -19,6 +19,63 @@ from pipetopo.mapping.identify.state import (
 __all__ = ["map_paths"]
 
 
+class _Dijkstra:
+    """One search from one node over one hypothesis's map, resumable: the nodes it settled
+    keep their lengths, and a later call for other targets pops on from where it stopped.
+
+    A node's settled length does not depend on the targets nor on where popping stopped, so
+    a resumed search finds what a fresh one would.
+    """
+
+    def __init__(
+        self, base: CommittedMap, h: Hypothesis, start: int, cutoff_m: float, unknown_m: float, scale: float
+    ):
+        # The overlay's dicts, not the hypothesis: kept in its memo, it would make a cycle.
+        self.base, self.nodes, self.edges = base, h.nodes, h.edges
+        self.cutoff, self.unknown, self.scale = cutoff_m, unknown_m, scale
+        self.read: dict[int, tuple[tuple[int, float], ...]] = {}
+        self.best = {start: 0.0}
+        self.heap = [(0.0, start)]
+        self.settled: dict[int, float] = {}
+        self.adjacency = base.adjacency_for(unknown_m, scale)
+        # Nodes at an end of a pipe the hypothesis changed read their pipes from the records.
+        self.touched = _ends(base, h.edges)
+
+    def neighbours(self, node_id: int) -> tuple[tuple[int, float], ...]:
+        base, committed = self.base, self.base.nodes
+        node = self.nodes.get(node_id)
+        if node_id in self.touched or (
+            node is not None and (node_id not in committed or node.exit_pipe != committed[node_id].exit_pipe)
+        ):
+            found = self.read.get(node_id)
+            if found is None:
+                record = node if node is not None else committed[node_id]
+                found = self.read[node_id] = read_neighbours(
+                    base, record, self.edges, self.unknown, self.scale
+                )
+            return found
+        # Not changed, or only moved or seen again (loop corrections move many): the
+        # committed map's cached list holds.
+        return self.adjacency.get(node_id) or base.neighbours(node_id, self.unknown, self.scale)
+
+    def run(self, remaining: set[int], reach_m: float) -> None:
+        """Pop until every node of ``remaining`` is settled, or the next is beyond ``reach_m``."""
+        heap, best, settled = self.heap, self.best, self.settled
+        pop, push, inf, cutoff = heapq.heappop, heapq.heappush, math.inf, self.cutoff
+        neighbours = self.neighbours
+        while heap and remaining and heap[0][0] <= reach_m:
+            dist, node_id = pop(heap)
+            if dist > best.get(node_id, inf):
+                continue
+            settled[node_id] = dist
+            remaining.discard(node_id)
+            for other, length in neighbours(node_id):
+                candidate = dist + length
+                if candidate <= cutoff and candidate < best.get(other, inf):
+                    best[other] = candidate
+                    push(heap, (candidate, other))
+
+
 def map_paths(
     base: CommittedMap,
     h: Hypothesis,
@@ -27,49 +84,34 @@ def map_paths(
     cutoff_m: float,
     unknown_length_m: float,
     sigma_per_m: float,
+    reach_m: float = math.inf,
 ) -> dict[int, float]:
     """Map path lengths (m) from ``start`` to the ``targets`` within ``cutoff_m``.
 
     Dijkstra over the hypothesis's pipes, stopped at the cut-off or when every target is
     reached, so its cost is bounded by the map's density, not its size. A pipe of unknown
     length counts ``unknown_length_m``; a pipe's loop slack (m) adds the path length whose
-    position error (``sigma_per_m``, m/m) it amounts to.
+    position error (``sigma_per_m``, m/m) it amounts to. With ``reach_m`` the search stops
+    beyond it: a target farther than that may be missing (and is, unless an earlier search
+    of this hypothesis from ``start`` reached it).
+
+    The search is kept with the hypothesis (``h.memo``, while the committed map is
+    unchanged): the candidates of its other departures search on from where it stopped.
     """
-    found: dict[int, float] = {}
-    best = {start: 0.0}
-    heap = [(0.0, start)]
-    remaining = set(targets)
     scale = max(sigma_per_m, 1e-9)
-    adjacency = base.adjacency_for(unknown_length_m, scale)
-    committed = base.nodes
-    nodes, edges = h.nodes, h.edges
-    # Nodes at an end of a pipe the hypothesis changed read their pipes from the records.
-    touched = _ends(base, edges)
-    pop, push, inf = heapq.heappop, heapq.heappush, math.inf
-    while heap and remaining:
-        dist, node_id = pop(heap)
-        if dist > best.get(node_id, inf):
-            continue
-        if node_id in remaining:
-            found[node_id] = dist
-            remaining.discard(node_id)
-        node = nodes.get(node_id)
-        if node_id in touched or (
-            node is not None and (node_id not in committed or node.exit_pipe != committed[node_id].exit_pipe)
-        ):
-            neighbours = read_neighbours(
-                base, node if node is not None else committed[node_id], edges, unknown_length_m, scale
-            )
-        else:
-            # Not changed, or only moved or seen again (loop corrections move many): the
-            # committed map's cached list holds.
-            neighbours = adjacency.get(node_id) or base.neighbours(node_id, unknown_length_m, scale)
-        for other, length in neighbours:
-            candidate = dist + length
-            if candidate <= cutoff_m and candidate < best.get(other, inf):
-                best[other] = candidate
-                push(heap, (candidate, other))
-    return found
+    memo = h.memo
+    if memo.get("version") != base.version:
+        memo.clear()
+        memo["version"] = base.version
+    key = ("paths", start, cutoff_m, unknown_length_m, scale)
+    search = memo.get(key)
+    if search is None:
+        search = memo[key] = _Dijkstra(base, h, start, cutoff_m, unknown_length_m, scale)
+    settled = search.settled
+    remaining = {k for k in targets if k not in settled}
+    if remaining:
+        search.run(remaining, reach_m)
+    return {k: settled[k] for k in targets if k in settled}
 
 
 def _ends(base: CommittedMap, edges: Mapping[int, EdgeState]) -> set[int]:

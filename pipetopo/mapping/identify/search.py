@@ -75,7 +75,10 @@ class Search:
         appearance: Appearance,
         config: IdentifyConfig,
         method: Method | None = None,
+        similarities: dict[tuple[int, int], tuple[float, float]] | None = None,
     ):
+        """``similarities`` caches the appearance model's answers by (visit, visit); passes over
+        one mission may share it (the panoramas do not change between passes)."""
         self.obs = list(observations)
         self.appearance = appearance
         self.config = config
@@ -84,7 +87,7 @@ class Search:
         self.warnings: list[str] = []
         self.hypotheses_max = 1
         self.committed: list[VisitDecision] = []
-        self._similarity_cache: dict[tuple[int, int], tuple[float, float]] = {}
+        self._similarity_cache = {} if similarities is None else similarities
         self.leader: Hypothesis | None = None
 
     def visit_rotation(self, h: Hypothesis, j: int) -> float:

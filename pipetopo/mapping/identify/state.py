@@ -179,11 +179,14 @@ class CommittedMap:
     adjacency_lengths: tuple[float, float] = (math.nan, math.nan)
     # The same positions in cells COARSE times larger, for the wide searches after long loops.
     coarse: dict[tuple[int, int], set[int]] = field(default_factory=dict)
+    # Bumped by every change of a record: what was read from an older map is stale.
+    version: int = 0
 
     def cell(self, x: float, y: float) -> tuple[int, int]:
         return math.floor(x / self.cell_m), math.floor(y / self.cell_m)
 
     def put_edge(self, edge: EdgeState) -> None:
+        self.version += 1
         self.edges[edge.id] = edge
         self.adjacency.pop(edge.source, None)
         self.adjacency.pop(edge.target, None)
@@ -209,6 +212,7 @@ class CommittedMap:
         return self.adjacency
 
     def put_node(self, node: NodeState) -> None:
+        self.version += 1
         self.adjacency.pop(node.id, None)
         old = self.nodes.get(node.id)
         if old is not None:
@@ -289,6 +293,10 @@ class Context:
         The visit's exit headings (deg, map frame when there is an IMU, else the visit's frame).
     paths
         Map path lengths (m) from ``a`` to candidate nodes (filled by candidate generation).
+    paths_short
+        Whether the search behind ``paths`` stopped short of ``path_search_m`` (where no
+        longer path could change a score): a node missing from ``paths`` may still lie within
+        ``path_search_m``.
     """
 
     a: NodeState | None
@@ -304,6 +312,7 @@ class Context:
     entry_heading: float
     exits: tuple[float, ...]
     paths: Mapping[int, float]
+    paths_short: bool = False
 
 
 Explanations = list[tuple[Context, Candidate]]
@@ -394,6 +403,9 @@ class Hypothesis:
     drift_rate: float  # estimated drift rate, subtracted over time (deg/s)
     drift_info: float  # information (1 / variance) of the rate estimate (s²/deg²)
     time_s: float  # capture time of the current visit (s), NaN when unknown
+    # What searches over this hypothesis's map found (paths.py), valid while the committed
+    # map's ``version`` is the one recorded with it: not part of the hypothesis's value.
+    memo: dict[Any, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
 
 @dataclass(frozen=True)

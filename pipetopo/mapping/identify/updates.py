@@ -14,6 +14,7 @@ from typing import Any
 from pipetopo.angles import wrap360
 from pipetopo.config import IdentifyConfig
 from pipetopo.mapping.identify.evidence import nearest_exit, rotate
+from pipetopo.mapping.identify.paths import map_paths
 from pipetopo.mapping.identify.posegraph import correct_loop
 from pipetopo.mapping.identify.scoring import MERGED_ARRIVAL
 from pipetopo.mapping.identify.state import (
@@ -273,6 +274,28 @@ def _drive(
     return _Drive(a, node, edge, departure, arrival, True)
 
 
+def _loop_path(
+    base: CommittedMap, h: Hypothesis, ctx: Context, node_id: int, config: IdentifyConfig
+) -> float:
+    """Map path (m) from the node left to ``node_id`` within ``path_search_m``, inf beyond: the
+    candidate search's when it reached the node, else searched out to ``path_search_m`` (the
+    candidates' search stops where no longer path changes a score, a loop's length still does)."""
+    found = ctx.paths.get(node_id)
+    if found is not None or not ctx.paths_short:
+        return math.inf if found is None else found
+    assert ctx.a is not None
+    full = map_paths(
+        base,
+        h,
+        ctx.a.id,
+        {node_id},
+        config.path_search_m,
+        config.path_search_unknown_length_m,
+        config.position_sigma_per_m,
+    )
+    return full.get(node_id, math.inf)
+
+
 def apply(
     base: CommittedMap,
     h: Hypothesis,
@@ -325,7 +348,7 @@ def apply(
     x, y = visited.x, visited.y
     if ctx is not None and cand.node is not None and drive.created and correct_loops:
         # A loop closed: spread its dead-reckoning error over the loop's pipes.
-        loop_m = ctx.paths.get(cand.node, math.inf) + (o.distance_m or 0.0)
+        loop_m = _loop_path(base, h, ctx, cand.node, config) + (o.distance_m or 0.0)
         corrected = correct_loop(base, h, nodes, edges, drive.edge, loop_m, config)
         for moved in (corrected.nodes, corrected.edges):
             for record in moved.values():

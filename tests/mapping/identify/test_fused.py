@@ -6,8 +6,11 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
+from typing import Any, cast
 
-from pipetopo.config import IdentifyConfig, default_config
+import pytest
+
+from pipetopo.config import IdentifyConfig, default_config, load_config
 from pipetopo.layout import Layout, load_layout
 from pipetopo.mapping import identify
 from pipetopo.mapping.identify import fused
@@ -148,3 +151,34 @@ def test_leaving_by_a_mapped_pipe_scores_only_its_far_end_and_a_new_node(shared_
         fused.score_known = original
     assert synthetic.score_assignment(sim.truth, result.assignment)[1]
     assert mapped > 100 and elsewhere == 0, (mapped, elsewhere)
+
+
+def _decisions(result: identify.Identification) -> list[tuple[object, ...]]:
+    """Everything a decision holds, the score terms and the alternatives included."""
+    return [dataclasses.astuple(d) for d in result.decisions]
+
+
+def test_map_paths_stopped_where_no_score_reads_them_change_no_decision(
+    shared_data: Path, monkeypatch: object
+) -> None:
+    layout = load_layout(shared_data / "layouts" / "epanet-ky4.yaml", merge_zero_length=True)
+    route = synthetic.route_explore(layout, 3)[:500]
+    sim = synthetic.simulate_observations(layout, route, synthetic.SensorErrors(), 3)
+    settings = load_config(["sim-realistic"]).identify
+    short = 0
+    original_with_paths = fused._with_paths
+
+    def counting_with_paths(*args: Any) -> Any:
+        nonlocal short
+        found = original_with_paths(*args)
+        short += found.paths_short
+        return found
+
+    mp = cast(pytest.MonkeyPatch, monkeypatch)
+    mp.setattr(fused, "_with_paths", counting_with_paths)
+    bounded = identify.run(sim.observations, settings, sim.appearance)
+    mp.setattr(fused, "_path_reach", lambda *args: math.inf)  # every search out to path_search_m
+    full = identify.run(sim.observations, settings, sim.appearance)
+    assert _decisions(bounded) == _decisions(full)
+    assert bounded.nodes == full.nodes and bounded.edges == full.edges
+    assert short > 100, short  # not vacuous: searches did stop short

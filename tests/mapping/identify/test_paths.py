@@ -141,3 +141,41 @@ def test_the_cached_adjacency_is_dropped_when_the_path_lengths_change() -> None:
         assert got == _reference_paths(base, h, 0, set(range(1, 10)), 1e9, unknown)
         found.append(got)
     assert found[0] != found[1]  # the unknown length mattered
+
+
+def _committed(nodes: dict[int, NodeState], edges: list[EdgeState]) -> CommittedMap:
+    base = CommittedMap(cell_m=4.0)
+    for node in nodes.values():
+        base.put_node(node)
+    for edge in edges:
+        base.put_edge(edge)
+    return base
+
+
+def test_a_resumed_search_finds_what_a_fresh_one_finds() -> None:
+    # One hypothesis searched again and again from one node (its departures, the wide search,
+    # a loop's length): each call pops on from where the last stopped, at its own reach.
+    rng = random.Random(11)
+    cut_short = 0
+    for trial in range(30):
+        nodes, edges = _random_map(rng, 40, 70)
+        base = _committed(nodes, edges)
+        overlay = {e.id: replace(e, slack_m=rng.uniform(0, 1)) for e in rng.sample(edges, 5)}
+        h = _hypothesis({}, overlay)
+        start = rng.randrange(40)
+        for _ in range(5):
+            targets = set(rng.sample(range(40), 4))
+            reach = rng.choice([5.0, 20.0, 60.0, math.inf])
+            got = map_paths(base, h, start, targets, 80.0, UNKNOWN_M, SIGMA_PER_M, reach)
+            want = _reference_paths(base, h, start, targets, 80.0)
+            # What it returns is the full search's; it may leave out only what lies beyond reach.
+            assert all(want.get(k) == v for k, v in got.items()), trial
+            assert {k for k, v in want.items() if v <= reach} <= got.keys(), trial
+            cut_short += len(want) > len(got)
+        # A commit changes the committed map: the kept search is dropped, not resumed.
+        edge = rng.choice(edges)
+        base.put_edge(replace(base.edges[edge.id], length_sum=rng.uniform(1.0, 30.0), length_count=1))
+        targets = set(range(40))
+        got = map_paths(base, h, start, targets, 80.0, UNKNOWN_M, SIGMA_PER_M)
+        assert got == _reference_paths(base, h, start, targets, 80.0), trial
+    assert cut_short  # the reach did stop some searches short

@@ -1,11 +1,16 @@
-"""The search: a close call is held open until the route's return can overturn it."""
+"""The search: a close call is held open until the route's return can overturn it; the search
+makes no reference cycles (the cycle collector is held off while it runs)."""
 
 from __future__ import annotations
 
 import dataclasses
+import gc
+from pathlib import Path
 
-from pipetopo.config import IdentifyConfig, default_config
+from pipetopo.config import IdentifyConfig, default_config, load_config
+from pipetopo.layout import load_layout
 from pipetopo.mapping import identify
+from pipetopo.simulate import synthetic
 from pipetopo.simulate.synthetic import score_assignment
 from tests.mapping.identify.handmade import observe
 
@@ -64,3 +69,26 @@ def test_without_deferring_the_lookalike_is_kept() -> None:
     _, exact = score_assignment(ROUTE, fixed.assignment)
     assert not exact
     assert fixed.assignment[LOOKALIKE_VISIT] == fixed.assignment[ROUTE.index("Y1")]
+
+
+def test_identification_leaves_no_reference_cycles_and_the_collector_as_it_was(shared_data: Path) -> None:
+    # Identification holds the cycle collector off (its full collections would cost what the
+    # whole map holds): that is safe only while the search makes no cycles to collect.
+    layout = load_layout(shared_data / "layouts" / "epanet-ky4.yaml", merge_zero_length=True)
+    route = synthetic.route_explore(layout, 1)[:300]
+    sim = synthetic.simulate_observations(layout, route, synthetic.SensorErrors(), 1)
+    settings = load_config(["sim-realistic"]).identify
+    enabled = gc.isenabled()
+    try:
+        gc.collect()
+        gc.enable()
+        result = identify.run(sim.observations, settings, sim.appearance)
+        assert gc.isenabled()
+        gc.disable()
+        identify.run(sim.observations, settings, sim.appearance)
+        assert not gc.isenabled()
+        assert gc.collect() == 0
+    finally:
+        if enabled:
+            gc.enable()
+    assert sum(d.decision == "known" for d in result.decisions) > 50  # loops were closed
