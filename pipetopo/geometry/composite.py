@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from pipetopo.geometry.cylinder import CylinderMaps, levels_to_float, seen_rows
+from pipetopo.geometry.cylinder import CylinderMaps, seen_rows
 
 
 def _gains(
@@ -40,14 +41,12 @@ def exposure_gains(
     """Per-usable-image gains that equalise the mean brightness of every overlap.
 
     ``cylinders``: :func:`pipetopo.geometry.cylinder.warp_seen` images; only ``maps.band`` (every
-    pixel valid) is read, as the float32 values :func:`pipetopo.geometry.cylinder.warp` gives.
+    pixel valid) is read. Gains are ratios of means, so uint8 levels are averaged as they are.
     """
     row0, row1, col0, col1 = maps.band
     start = seen_rows(maps).start
     count = len(usable)
-    # Whole rows as float, then the band's columns: the views (and so numpy's summation order)
-    # of the float cylinder images this read before.
-    bands = {i: levels_to_float(cylinders[i][row0 - start : row1 - start])[:, col0:col1] for i in usable}
+    bands = {i: cylinders[i][row0 - start : row1 - start, col0:col1] for i in usable}
     firsts, seconds, pairs = [], [], []
     for k in range(count):
         i, j = usable[k], usable[(k + 1) % count]
@@ -57,11 +56,11 @@ def exposure_gains(
             continue
         a, b = bands[i], bands[j]
         if shift >= 0:
-            firsts.append(float(a[:, :overlap].mean()))
-            seconds.append(float(b[:, shift : shift + overlap].mean()))
+            firsts.append(cv2.mean(a[:, :overlap])[0])
+            seconds.append(cv2.mean(b[:, shift : shift + overlap])[0])
         else:
-            firsts.append(float(a[:, -shift : -shift + overlap].mean()))
-            seconds.append(float(b[:, :overlap].mean()))
+            firsts.append(cv2.mean(a[:, -shift : -shift + overlap])[0])
+            seconds.append(cv2.mean(b[:, :overlap])[0])
         pairs.append((k, (k + 1) % count))
     return _gains(np.array(firsts), np.array(seconds), pairs, count)
 
@@ -87,6 +86,21 @@ def _valid_weights(maps: CylinderMaps) -> np.ndarray:
     return weights
 
 
+# Rows blended at a time: a strip's accumulators (2 x 64 x 2011 float32 at 640x480) stay in the
+# CPU cache while every image is added; the whole accumulators did not (docs/speed.md).
+STRIP_ROWS = 64
+
+
+@dataclass(frozen=True)
+class _Placement:
+    """Where and how one cylinder image is added to the panorama."""
+
+    cylinder: np.ndarray  # warp_seen image: uint8 levels or float32 0..1
+    scale: float  # gain, divided by 255 for levels
+    kernel: np.ndarray | None  # (1, 2) float32 sub-pixel shift along rows, None for a whole pixel
+    start: int  # panorama column of the image's column 0 (0 <= start < width)
+
+
 def composite(
     cylinders: dict[int, np.ndarray],
     maps: CylinderMaps,
@@ -103,44 +117,69 @@ def composite(
     rows some pixel is valid in, unmasked, as every pixel outside ``maps.valid`` weighs 0; rows
     no image saw are left out of the sums (adding zeros changes no float), so the panorama is 0
     and invalid there. Returns the (maps.shape[0], width) float32 panorama in 0..1 and its
-    bool valid mask.
+    bool valid mask. Blended ``STRIP_ROWS`` rows at a time (every operation is row by row).
     """
     height, cyl_width = maps.shape
     rows = seen_rows(maps)
     weights = (feather_weights(maps) if feather else _valid_weights(maps))[rows]
     panorama = np.zeros((height, width), dtype=np.float32)
     valid = np.zeros((height, width), dtype=bool)
-    total = np.zeros((weights.shape[0], width), dtype=np.float32)
-    weight_sum = np.zeros_like(total)
-    columns = np.arange(cyl_width) if cyl_width > width else None
-    image = np.empty(weights.shape, dtype=np.float32)
+    placements = []
     for i, cylinder in cylinders.items():
         # Column j of image i lands at x = (heading_left - heading_i) * ppd + j - centre_col.
         start = float(np.mod((heading_left - headings[i]) * px_per_deg - maps.centre_col, width))
         whole = math.floor(start)
         fraction = start - whole
-        shift = np.float32([[1.0, 0.0, fraction], [0.0, 1.0, 0.0]])
-        # ((levels / 255) * gain) * weights, in place: the float32 products of the masked float
-        # warp's, as 0 weights make 0 of whatever lies outside the valid pixels.
-        np.multiply(levels_to_float(cylinder, out=image), np.float32(gains[i]), out=image)
-        np.multiply(image, weights, out=image)
-        placed, weight = image, weights
-        if fraction > 1e-6:  # a shift along rows: row r of the result is row r shifted
-            placed = cv2.warpAffine(image, shift, image.shape[::-1], flags=cv2.INTER_LINEAR)
-            weight = cv2.warpAffine(weights, shift, image.shape[::-1], flags=cv2.INTER_LINEAR)
+        # (1 - f) x[j] + f x[j - 1] along rows, 0 before column 0: placed f pixels further right.
+        kernel = np.array([[fraction, 1.0 - fraction]], dtype=np.float32) if fraction > 1e-6 else None
+        scale = float(gains[i]) / 255.0 if cylinder.dtype == np.uint8 else float(gains[i])
+        placements.append(_Placement(cylinder, scale, kernel, whole % width))
+    columns = np.arange(cyl_width) if cyl_width > width else None
+    total = np.empty((min(STRIP_ROWS, weights.shape[0]), width), dtype=np.float32)
+    weight_sum = np.empty_like(total)
+    image = np.empty((total.shape[0], cyl_width), dtype=np.float32)
+    for row0 in range(0, weights.shape[0], STRIP_ROWS):
+        strip = slice(row0, min(row0 + STRIP_ROWS, weights.shape[0]))
+        count = strip.stop - strip.start
+        sums = (total[:count], weight_sum[:count])
+        _add_strip(placements, strip, weights[strip], sums, image[:count], columns)
+        out = slice(rows.start + strip.start, rows.start + strip.stop)
+        seen = np.greater(sums[1], 1e-3, out=valid[out])
+        # total / max(weight_sum, 1e-6) where valid, 0 elsewhere, clipped to 0..1 (in place).
+        blended = panorama[out]
+        np.divide(sums[0], np.maximum(sums[1], np.float32(1e-6), out=sums[1]), out=blended, where=seen)
+        np.clip(blended, 0.0, 1.0, out=blended)
+    return panorama, valid
+
+
+def _add_strip(
+    placements: list[_Placement],
+    strip: slice,
+    weights: np.ndarray,
+    sums: tuple[np.ndarray, np.ndarray],
+    image: np.ndarray,
+    columns: np.ndarray | None,
+) -> None:
+    """Zero the (rows, width) weighted sum and weight sum of one strip of rows and add every
+    image's rows ``strip`` into them; ``image``: a (rows, cylinder width) float32 buffer."""
+    total, weight_sum = sums
+    total.fill(0.0)
+    weight_sum.fill(0.0)
+    for place in placements:
+        # levels * (gain / 255) * weights in one pass: 0 weights make 0 of what lies outside
+        # the valid pixels.
+        done = cv2.multiply(place.cylinder[strip], weights, dst=image, scale=place.scale, dtype=cv2.CV_32F)
+        placed, weight = done, weights
+        if place.kernel is not None:
+            placed = cv2.filter2D(done, -1, place.kernel, anchor=(1, 0), borderType=cv2.BORDER_CONSTANT)
+            weight = cv2.filter2D(weights, -1, place.kernel, anchor=(1, 0), borderType=cv2.BORDER_CONSTANT)
         if columns is None:
-            add_wrapped(total, placed, whole % width)
-            add_wrapped(weight_sum, weight, whole % width)
+            add_wrapped(total, placed, place.start)
+            add_wrapped(weight_sum, weight, place.start)
         else:  # an image wider than the panorama wraps onto itself
-            target = np.mod(whole + columns, width)
+            target = np.mod(place.start + columns, total.shape[1])
             total[:, target] += placed
             weight_sum[:, target] += weight
-    seen = np.greater(weight_sum, 1e-3, out=valid[rows])
-    # total / max(weight_sum, 1e-6) where valid, 0 elsewhere, clipped to 0..1 (in place).
-    blended = panorama[rows]
-    np.divide(total, np.maximum(weight_sum, np.float32(1e-6), out=weight_sum), out=blended, where=seen)
-    np.clip(blended, 0.0, 1.0, out=blended)
-    return panorama, valid
 
 
 def add_wrapped(target: np.ndarray, image: np.ndarray, start: int) -> None:

@@ -33,7 +33,9 @@ from pipetopo.mission.model import Mission, Visit
 
 # Bump when a change of the algorithms should invalidate records written before it.
 # 2: uint8 images warped in uint8 (warped pixels within half a grey level; docs/speed.md).
-GEOMETRY_VERSION = 2
+# 3: the composite's products fused and its sub-pixel shift by filter2D (panorama pixels move by
+#    float32 rounding, at most 3e-7; docs/speed.md, "Stitcher, fifth pass").
+GEOMETRY_VERSION = 3
 STITCH_FORMAT = "pipetopo.stitch/1"
 EXITS_FORMAT = "pipetopo.exits/1"
 DIGITS = 6

@@ -1,4 +1,4 @@
-"""Compositing: the unmasked seen-rows warps blend to the very panorama of the masked float warps."""
+"""Compositing: the unmasked seen-rows warps blend to the panorama of the masked float warps."""
 
 from __future__ import annotations
 
@@ -16,7 +16,8 @@ def test_seen_rows_warps_composite_as_the_masked_float_warps(
     distortion: tuple[float, ...], feather: bool
 ) -> None:
     # The composite weighs what lies outside the valid pixels by 0: the uint8 levels of
-    # warp_seen, unmasked, give every bit of the panorama (and the gains) the float warps give.
+    # warp_seen, unmasked, give the panorama (and the gains) the masked float warps give, but
+    # for float32 rounding (levels * (gain / 255) * weight in one product against three).
     camera = Camera.from_hfov(200, 150, 85.0, distortion=distortion, occluded_bottom=0.2)
     width, px_per_deg = panorama_width(2.5)
     maps = cylinder_maps(camera, px_per_deg)
@@ -31,11 +32,29 @@ def test_seen_rows_warps_composite_as_the_masked_float_warps(
     unmasked = {i: warp_seen(image, maps) for i, image in images.items()}  # uint8, not masked
     assert any(np.any(unmasked[i][~maps.valid[rows]]) for i in usable)  # the masking is really left out
     gains = exposure_gains(unmasked, usable, steps, maps)
-    assert np.array_equal(gains, exposure_gains(masked, usable, steps, maps))
+    assert np.allclose(gains, exposure_gains(masked, usable, steps, maps), rtol=1e-6, atol=0.0)
+    assert np.std(np.log(gains)) > 1e-3  # the gains are not all 1
     made = composite(unmasked, maps, headings, gains, 40.0, width, px_per_deg, feather)
     expected = composite(masked, maps, headings, gains, 40.0, width, px_per_deg, feather)
-    assert np.array_equal(made[0], expected[0]) and np.array_equal(made[1], expected[1])
-    assert made[1].any() and np.all(made[0][~made[1]] == 0.0)
+    assert np.array_equal(made[1], expected[1]) and made[1].any()
+    assert np.max(np.abs(made[0] - expected[0])) < 1e-6 and np.all(made[0][~made[1]] == 0.0)
+
+
+def test_a_sub_pixel_placement_moves_the_content_by_that_fraction() -> None:
+    # An image placed a quarter pixel further right: 3/4 of each pixel and 1/4 of its left neighbour.
+    camera = Camera.from_hfov(120, 90, 70.0)
+    width, px_per_deg = panorama_width(2.0)
+    maps = cylinder_maps(camera, px_per_deg)
+    image = np.random.default_rng(5).integers(0, 256, (90, 120), dtype=np.uint8)
+    seen = {0: warp_seen(image, maps)}
+    whole = composite(seen, maps, {0: 0.0}, np.ones(1), 0.0, width, px_per_deg, False)[0]
+    moved = composite(seen, maps, {0: -0.25 / px_per_deg}, np.ones(1), 0.0, width, px_per_deg, False)[0]
+    rows = seen_rows(maps)
+    inner = maps.valid[rows][:, 1:] & maps.valid[rows][:, :-1]  # both neighbours valid
+    start = round(-maps.centre_col) % width
+    columns = (start + 1 + np.arange(maps.shape[1] - 1)) % width
+    expected = 0.25 * whole[rows][:, (columns - 1) % width] + 0.75 * whole[rows][:, columns]
+    assert np.allclose(moved[rows][:, columns][inner], expected[inner], atol=1e-6)
 
 
 def test_add_wrapped_adds_in_place_across_the_seam() -> None:
@@ -49,3 +68,29 @@ def test_add_wrapped_adds_in_place_across_the_seam() -> None:
         add_wrapped(target, image, start)
         assert np.array_equal(target, expected)
         target = before
+
+
+@pytest.mark.parametrize("strip_rows", [1, 7, 1000])
+def test_the_panorama_does_not_depend_on_the_strips_it_is_blended_in(
+    strip_rows: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    camera = Camera.from_hfov(160, 120, 85.0, occluded_bottom=0.2)
+    width, px_per_deg = panorama_width(2.5)
+    maps = cylinder_maps(camera, px_per_deg)
+    rng = np.random.default_rng(21)
+    seen = {i: warp_seen(rng.integers(0, 256, (120, 160), dtype=np.uint8), maps) for i in range(4)}
+    args = (
+        maps,
+        {i: 90.0 * i + 0.37 for i in seen},
+        np.array([1.0, 1.1, 0.9, 1.05]),
+        12.0,
+        width,
+        px_per_deg,
+        True,
+    )
+    expected = composite(seen, *args)
+    assert seen_rows(maps).stop - seen_rows(maps).start > 64  # the default blends several strips
+    monkeypatch.setattr("pipetopo.geometry.composite.STRIP_ROWS", strip_rows)
+    made = composite(seen, *args)
+    assert np.array_equal(made[1], expected[1])
+    assert np.max(np.abs(made[0] - expected[0])) < 1e-6
