@@ -92,10 +92,13 @@ class Search:
 
     def visit_rotation(self, h: Hypothesis, j: int) -> float:
         """Rotation (deg) that brought visit ``j``'s raw headings into the map frame."""
-        for step in h.pending:
-            if step.decision.index == j:
-                return step.decision.rotation_deg
-        return self.committed[j].rotation_deg
+        # The pending decisions are those of the visits after the committed ones, in order.
+        k = j - len(self.committed)
+        if k < 0:
+            return self.committed[j].rotation_deg
+        step = h.pending[k]
+        assert step.decision.index == j
+        return step.decision.rotation_deg
 
     def similarity(
         self, i: int, node: NodeState, h: Hypothesis | None = None

@@ -12,6 +12,7 @@ frame (the mission frame corrected by the hypothesis's IMU drift estimate); time
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
@@ -215,16 +216,20 @@ class CommittedMap:
         self.version += 1
         self.adjacency.pop(node.id, None)
         old = self.nodes.get(node.id)
-        if old is not None:
-            self.by_exit_count.get(len(old.exit_cos), set()).discard(node.id)
         self.nodes[node.id] = node
-        self.by_exit_count.setdefault(len(node.exit_cos), set()).add(node.id)
-        previous = self.cell_of.pop(node.id, None)
+        if old is None or len(old.exit_cos) != len(node.exit_cos):
+            if old is not None:
+                self.by_exit_count[len(old.exit_cos)].discard(node.id)
+            self.by_exit_count.setdefault(len(node.exit_cos), set()).add(node.id)
+        cell = self.cell(node.x, node.y) if node.has_position else None
+        previous = self.cell_of.get(node.id)
+        if cell == previous:
+            return  # a loop correction moves many nodes a little: most stay in their cell
         if previous is not None:
+            del self.cell_of[node.id]
             self.grid[previous].discard(node.id)
             self.coarse[(previous[0] // COARSE, previous[1] // COARSE)].discard(node.id)
-        if node.has_position:
-            cell = self.cell(node.x, node.y)
+        if cell is not None:
             self.grid.setdefault(cell, set()).add(node.id)
             self.coarse.setdefault((cell[0] // COARSE, cell[1] // COARSE), set()).add(node.id)
             self.cell_of[node.id] = cell
@@ -509,10 +514,15 @@ def same(a: Any, b: Any) -> bool:
         return True
     if a is None or b is None or type(a) is not type(b):
         return False
-    for name in a.__slots__:
-        if name.startswith("_"):
-            continue  # a cache, not the value
-        x, y = getattr(a, name), getattr(b, name)
+    values = _VALUES[type(a)]
+    for x, y in zip(values(a), values(b), strict=True):
         if x != y and not (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y)):
             return False
     return True
+
+
+# A record's value, its caches left out (the fields ``same`` compares).
+_VALUES = {
+    cls: operator.attrgetter(*(name for name in cls.__slots__ if not name.startswith("_")))
+    for cls in (NodeState, EdgeState)
+}
