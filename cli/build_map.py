@@ -122,6 +122,7 @@ def build_map_command(
 
     # At the interpreter's exit, nothing left is collected: its final collections would walk
     # every object of the imports (0.4 to 1.1 s -> 0.1 s at load 6; docs/speed.md, sixth pass).
+    # So no __del__ in a reference cycle runs then: every output is closed explicitly before.
     atexit.unregister(gc.freeze)
     atexit.register(gc.freeze)
     jobs = jobs or default_jobs()

@@ -330,9 +330,11 @@ def process_visits(
         Workers started already (``workers.PIPELINE_SETUP``, build-map), used in place of ``jobs - 1``
         new ones when the mission is long enough for workers; their owner shuts them down.
     on_idle
-        Called once, the first time this process would wait for a worker's result (nothing of
-        its own left to compute then; never with one process): build-map imports the modules
-        of its end there, not before its first visit (docs/speed.md, sixth pass).
+        Called once, the first time this process would wait for a worker's result (never with
+        one process): usually at the end, once it has submitted every visit; earlier if more
+        than the runner's window of results are held unfinished (a worker slow to start on a
+        long mission). build-map imports the modules of its end there, not before its first
+        visit (docs/speed.md, sixth pass).
 
     Returns
     -------

@@ -280,8 +280,9 @@ def build_map_mission(
 
 def _import_tail() -> None:
     """The modules of the map's drawing (matplotlib), building (networkx, scipy.sparse) and
-    writing, imported while this process waits for the workers' last visits: not before its
-    first visit, when it could compute (docs/speed.md, sixth pass)."""
+    writing, imported the first time this process waits for a worker (``on_idle``; usually for
+    the workers' last visits): not before its first visit, when it could compute (docs/speed.md,
+    sixth pass)."""
     for name in TAIL_MODULES:
         importlib.import_module(name)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import re
 
@@ -76,9 +77,13 @@ def test_dense_map_grows_the_canvas_and_no_labels_overlap(seed: int) -> None:
             assert not overlap, (text_a, text_b)
 
 
-@pytest.mark.parametrize(("nodes", "loops", "seed"), [(10, 1, 3), (45, 6, 11), (6, 0, 21)])
+@pytest.mark.parametrize(
+    ("nodes", "loops", "seed", "flat", "size_in"),
+    # A flat map on a small canvas: the rotated y label, not the x axis, reaches lowest.
+    [(10, 1, 3, False, None), (45, 6, 11, False, None), (6, 0, 21, False, None), (10, 1, 3, True, 2.0)],
+)
 def test_the_legend_hangs_from_the_bottom_of_everything_the_axes_draw(
-    nodes: int, loops: int, seed: int, monkeypatch: pytest.MonkeyPatch
+    nodes: int, loops: int, seed: int, flat: bool, size_in: float | None, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     # plot._bottom leaves out the parts of axes.get_tightbbox that cannot reach below the axes.
     legend, seen = plot._legend, []
@@ -89,5 +94,10 @@ def test_the_legend_hangs_from_the_bottom_of_everything_the_axes_draw(
         legend(axes, topomap)
 
     monkeypatch.setattr(plot, "_legend", checked)
-    plot.render_map(a_map(nodes, loops, seed), CONFIG.map)
+    topomap = a_map(nodes, loops, seed)
+    if flat:
+        nodes_flat = tuple(dataclasses.replace(n, y=0.01 * n.y) for n in topomap.nodes)
+        topomap = dataclasses.replace(topomap, nodes=nodes_flat)
+    config = CONFIG.map if size_in is None else dataclasses.replace(CONFIG.map, plot_size_in=size_in)
+    plot.render_map(topomap, config)
     assert len(seen) == 1 and seen[0][0] == seen[0][1]

@@ -229,6 +229,22 @@ def test_idle_is_called_once_before_the_first_wait_for_a_worker(
     assert log == ["idle", *["wait"] * (3 - here)][1 - idle_calls :]
 
 
+def test_idle_comes_before_a_wait_the_window_forces_mid_run(rendered_mission: tuple[Path, dict]) -> None:
+    # Holding more than ``window`` results unfinished makes this process wait for the oldest in
+    # the visit loop, not only after it: idle is called there, before that first wait.
+    mission = load_mission(rendered_mission[0])
+    log: list[str] = []
+    runner = _Runner(0, log)
+    runner.window = 1
+    finished = process._finish_in_order(
+        mission, ("stitch",), {}, None, runner, None, lambda: log.append("idle")
+    )
+    first = next(finished)
+    assert first[0].visit == "0000" and log == ["idle", "wait"]  # waited inside the loop
+    assert [g.visit for g, _ in finished] == ["0001", "0002"]
+    assert log == ["idle", "wait", "wait", "wait"]
+
+
 def test_the_last_visits_queue_deeper_in_a_worker_only_while_idle_is_to_come(
     rendered_mission: tuple[Path, dict], monkeypatch: pytest.MonkeyPatch
 ) -> None:

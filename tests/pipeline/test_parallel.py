@@ -18,7 +18,7 @@ from pipetopo.io import workers
 from pipetopo.io.workers import WorkerPool
 from pipetopo.mapping import mission_map
 from pipetopo.mission import load_mission
-from pipetopo.pipeline import build_map_mission, parallel, process_visits
+from pipetopo.pipeline import build_map_mission, parallel, process_visits, run
 from pipetopo.pipeline.parallel import MIN_VISITS_PER_WORKER, Runner, available_cores
 from tests.conftest import REPO
 
@@ -41,8 +41,23 @@ def test_the_outputs_are_byte_identical_for_one_two_and_three_jobs(
 ) -> None:
     # Three jobs on tree6's 11 visits: two workers and this process (none held back for length).
     monkeypatch.setattr(workers, "MIN_VISITS_PER_WORKER", 3)
+    # build-map's end imports and the deeper queue of its last visits run only while the end's
+    # modules are not imported yet: a stand-in module (never imported in the suite) keeps them on.
+    calls: list[int] = []
+    monkeypatch.setattr(run, "TAIL_MODULES", (*run.TAIL_MODULES, "json.tool"))
+    monkeypatch.setattr(run, "_import_tail", lambda: calls.append(1))
+    spares: list[int] = []
+    submit = Runner.submit
+    monkeypatch.setattr(
+        Runner, "submit", lambda self, *a, spare=0: (spares.append(spare), submit(self, *a, spare=spare))[1]
+    )
     config = default_config()
-    built = {jobs: build_map_mission(TREE6, tmp_path / f"out{jobs}", config, jobs=jobs) for jobs in (1, 2, 3)}
+    built = {}
+    for jobs in (1, 2, 3):
+        calls.clear()
+        built[jobs] = build_map_mission(TREE6, tmp_path / f"out{jobs}", config, jobs=jobs)
+        assert len(calls) == (jobs > 1) and (max(spares) > 0) == (jobs > 1)
+        spares.clear()
     files = {jobs: _files(tmp_path / f"out{jobs}") for jobs in built}
     assert "map.json" in files[1] and any(name.startswith("panoramas/") for name in files[1])
     assert files[2] == files[1] and files[3] == files[1]
