@@ -131,7 +131,12 @@ def main() -> None:
             f"{datetime.date.today().isoformat()}, {platform.machine()}, {os.cpu_count()} cores, "
             f"Python {platform.python_version()})\n"
         )
-        print("Rendered KY4, sim-realistic, 160x120 images, 6 a visit.\n")
+        print(
+            "Rendered KY4 (seed 11), sim-realistic, 160x120 images, 6 a visit. The logs are whole in\n"
+            "every prefix (as a recorder's are), so what grows with length is what build-map keeps\n"
+            "per visit. Wall times from a shared machine are not speed figures (benchmarks/speed.py\n"
+            "and benchmarks/scaling.py are).\n"
+        )
         print("| visits | --jobs | wall s | s/visit | peak RSS MB: build-map | largest worker |")
         print("|---:|---:|---:|---:|---:|---:|")
         for visits, jobs, wall, parent, worker in rows:
