@@ -24,6 +24,7 @@ from pipetopo.geometry.ncc import (
     PreparedBand,
     parabolic_peak,
     prepare_band,
+    shift_ncc_pairs,
     shift_ncc_prepared,
 )
 from pipetopo.geometry.panorama import panorama_width
@@ -74,17 +75,30 @@ def align_pair(
     px_per_deg
         Scale of the bands.
     """
-    width = first.shape[1]
+    shifts = _window(first.shape[1], nominal_deg, search_deg, px_per_deg, config)
+    if shifts is None:
+        return PairAlignment(nominal_deg, 0.0, False)
+    scores = shift_ncc_prepared(_as_prepared(first), _as_prepared(second), shifts)
+    return _peak(scores, shifts, nominal_deg, px_per_deg, config)
+
+
+def _window(
+    width: int, nominal_deg: float, search_deg: float, px_per_deg: float, config: StitchConfig
+) -> np.ndarray | None:
+    """The shifts (px) :func:`align_pair` tries, or None where the window is too narrow."""
     min_overlap = max(int(math.ceil(config.min_overlap_deg * px_per_deg)), 8)
     limit = width - min_overlap
     nominal_px = nominal_deg * px_per_deg
     low = int(math.floor(nominal_px - search_deg * px_per_deg)) - 1
     high = int(math.ceil(nominal_px + search_deg * px_per_deg)) + 1
     low, high = max(low, -limit), min(high, limit)
-    if high - low < 3:
-        return PairAlignment(nominal_deg, 0.0, False)
-    shifts = np.arange(low, high + 1)
-    scores = shift_ncc_prepared(_as_prepared(first), _as_prepared(second), shifts)
+    return None if high - low < 3 else np.arange(low, high + 1)
+
+
+def _peak(
+    scores: np.ndarray, shifts: np.ndarray, nominal_deg: float, px_per_deg: float, config: StitchConfig
+) -> PairAlignment:
+    """The turn at the NCC peak, refined below a pixel; the nominal one for a weak or edge peak."""
     best = int(np.argmax(scores))
     peak = float(scores[best])
     if best == 0 or best == shifts.size - 1 or peak < config.min_ncc:
@@ -183,12 +197,22 @@ def align_loop(
     search: float,
     config: StitchConfig,
 ) -> list[PairAlignment]:
-    """Align every cyclically consecutive pair of usable images on one projection cylinder."""
+    """Align every cyclically consecutive pair of usable images on one projection cylinder:
+    :func:`align_pair` of each, its NCCs computed for all the pairs together
+    (:func:`pipetopo.geometry.ncc.shift_ncc_pairs`, the same numbers)."""
     count = len(usable)
+    prepared = {i: _as_prepared(bands[i]) for i in usable}
+    pairs = [(prepared[usable[k]], prepared[usable[(k + 1) % count]]) for k in range(count)]
+    steps = [float(nominal[k]) for k in range(count)]
+    windows = [_window(a.shape[1], steps[k], search, px_per_deg, config) for k, (a, _) in enumerate(pairs)]
+    tried = [k for k in range(count) if windows[k] is not None]
+    scores = dict(
+        zip(tried, shift_ncc_pairs([pairs[k] for k in tried], [windows[k] for k in tried]), strict=True)
+    )
     return [
-        align_pair(
-            bands[usable[k]], bands[usable[(k + 1) % count]], float(nominal[k]), search, px_per_deg, config
-        )
+        _peak(scores[k], windows[k], steps[k], px_per_deg, config)
+        if k in scores
+        else PairAlignment(steps[k], 0.0, False)
         for k in range(count)
     ]
 

@@ -6,6 +6,7 @@ Shared by the stitcher's alignment (:mod:`pipetopo.geometry.stitch`) and the bur
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -83,6 +84,37 @@ def shift_ncc_prepared(first: PreparedBand, second: PreparedBand, shifts: np.nda
     return _ncc(cross, first.length, *sums, first.shape, shifts)
 
 
+def shift_ncc_pairs(
+    pairs: Sequence[tuple[PreparedBand, PreparedBand]], shifts: Sequence[np.ndarray]
+) -> list[np.ndarray]:
+    """:func:`shift_ncc_prepared` of every pair at its own shifts: the same numbers, with one
+    inverse DFT and one NCC pass for all the pairs (equally sized, equally long transforms)."""
+    if not pairs:
+        return []
+    first = pairs[0][0]
+    if any(a.shape != first.shape or b.shape != first.shape or b.length != first.length for a, b in pairs):
+        raise ValueError("shift_ncc_pairs needs equal 2-D arrays, all prepared alike")
+    summed = np.empty((len(pairs), first.length))
+    for k, (a, b) in enumerate(pairs):  # pair by pair: each product stays in the cache
+        product = cv2.mulSpectrums(b.spectrum, a.spectrum, cv2.DFT_ROWS, conjB=True)
+        summed[k] = cv2.reduce(product, 0, cv2.REDUCE_SUM, dtype=cv2.CV_64F)[0]
+    cross = cv2.dft(summed, flags=cv2.DFT_INVERSE | cv2.DFT_REAL_OUTPUT | cv2.DFT_SCALE | cv2.DFT_ROWS)
+    # Every pair's shifts padded to the longest with its last one: element-wise the same NCC.
+    sizes = [np.size(d) for d in shifts]
+    padded = np.empty((len(pairs), max(sizes)), dtype=np.int64)
+    for row, d, n in zip(padded, shifts, sizes, strict=True):
+        row[:n] = d
+        row[n:] = row[n - 1]
+    firsts, seconds = [a for a, _ in pairs], [b for _, b in pairs]
+    sums = [
+        np.stack([getattr(x, name) for x in side])
+        for side in (firsts, seconds)
+        for name in ("sums", "squares")
+    ]
+    scores = _ncc(cross, first.length, *sums, first.shape, padded)
+    return [row[:n] for row, n in zip(scores, sizes, strict=True)]
+
+
 def _prefix(values: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(values)])
 
@@ -98,21 +130,29 @@ def _ncc(
     shifts: np.ndarray,
 ) -> np.ndarray:
     """NCC per shift from the rows' summed cross-correlation ((length,), circular) and both
-    images' column prefix sums."""
+    images' column prefix sums ((w + 1,)); or of n pairs at once: (n, length), (n, w + 1) and
+    (n, k) shifts."""
     height, width = shape
     shifts = np.asarray(shifts, dtype=np.int64)
     if np.any(np.abs(shifts) >= width):
         raise ValueError(f"shifts must be smaller than the width {width}")
-    cross = cross[np.mod(shifts, length)]
+    cross = _gather(cross, np.mod(shifts, length))
     b0, b1 = np.maximum(0, shifts), np.minimum(width, width + shifts)
     a0, a1 = b0 - shifts, b1 - shifts
     count = (b1 - b0) * float(height)
-    sum_a, sum_b = sa[a1] - sa[a0], sb[b1] - sb[b0]
-    var_a = saa[a1] - saa[a0] - sum_a * sum_a / count
-    var_b = sbb[b1] - sbb[b0] - sum_b * sum_b / count
+    sum_a, sum_b = _gather(sa, a1) - _gather(sa, a0), _gather(sb, b1) - _gather(sb, b0)
+    var_a = _gather(saa, a1) - _gather(saa, a0) - sum_a * sum_a / count
+    var_b = _gather(sbb, b1) - _gather(sbb, b0) - sum_b * sum_b / count
     cov = cross - sum_a * sum_b / count
     denominator = np.sqrt(np.maximum(var_a, 0.0) * np.maximum(var_b, 0.0))
     return np.where(denominator > 1e-12, cov / np.maximum(denominator, 1e-12), 0.0)
+
+
+def _gather(values: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``values[index]`` of a 1-D array, or row by row of an (n, m) one with (n, k) indices."""
+    if values.ndim == 1:
+        return values[index]
+    return values[np.arange(values.shape[0])[:, None], index]
 
 
 def parabolic_peak(values: np.ndarray, index: int) -> float:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipetopo.geometry.ncc import prepare_band, shift_ncc, shift_ncc_prepared
+from pipetopo.geometry.ncc import prepare_band, shift_ncc, shift_ncc_pairs, shift_ncc_prepared
 
 
 def _direct(first: np.ndarray, second: np.ndarray, shift: int) -> float:
@@ -48,3 +48,22 @@ def test_unequal_images_and_too_wide_shifts_are_refused() -> None:
         shift_ncc_prepared(prepare_band(np.zeros((3, 4))), prepare_band(np.zeros((3, 5))), np.array([0]))
     with pytest.raises(ValueError, match="smaller than the width"):
         shift_ncc(np.zeros((3, 4)), np.zeros((3, 4)), np.array([4]))
+
+
+@pytest.mark.parametrize(("height", "width"), [(1, 2), (7, 41), (38, 271)])
+def test_pairs_at_once_give_each_pairs_numbers_exactly(height: int, width: int) -> None:
+    # One inverse DFT and one NCC pass for all pairs, each at its own shifts (padded inside).
+    rng = np.random.default_rng(height + width)
+    images = [rng.random((height, width)).astype(np.float32) for _ in range(5)]
+    images[3][:] = 0.25  # no variance: NCC 0
+    prepared = [prepare_band(image) for image in images]
+    pairs = [(prepared[k], prepared[(k + 1) % 5]) for k in range(5)]
+    shifts = []
+    for _ in pairs:
+        low = int(rng.integers(-(width - 1), width))
+        shifts.append(np.arange(low, min(width - 1, low + int(rng.integers(0, 30))) + 1))
+    found = shift_ncc_pairs(pairs, shifts)
+    assert [f.shape for f in found] == [s.shape for s in shifts]
+    for scores, (first, second), window in zip(found, pairs, shifts, strict=True):
+        assert np.array_equal(scores, shift_ncc_prepared(first, second, window))
+    assert shift_ncc_pairs([], []) == []
