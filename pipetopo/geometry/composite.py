@@ -41,12 +41,14 @@ def exposure_gains(
     """Per-usable-image gains that equalise the mean brightness of every overlap.
 
     ``cylinders``: :func:`pipetopo.geometry.cylinder.warp_seen` images; only ``maps.band`` (every
-    pixel valid) is read. Gains are ratios of means, so uint8 levels are averaged as they are.
+    pixel valid) is read. Means are taken on the 0..1 scale (uint8 levels / 255), so a burst may
+    mix dtypes and the darkness cut-off of ``_gains`` means the same for both.
     """
     row0, row1, col0, col1 = maps.band
     start = seen_rows(maps).start
     count = len(usable)
     bands = {i: cylinders[i][row0 - start : row1 - start, col0:col1] for i in usable}
+    scale = {i: 1.0 / 255.0 if bands[i].dtype == np.uint8 else 1.0 for i in usable}
     firsts, seconds, pairs = [], [], []
     for k in range(count):
         i, j = usable[k], usable[(k + 1) % count]
@@ -56,11 +58,11 @@ def exposure_gains(
             continue
         a, b = bands[i], bands[j]
         if shift >= 0:
-            firsts.append(cv2.mean(a[:, :overlap])[0])
-            seconds.append(cv2.mean(b[:, shift : shift + overlap])[0])
+            firsts.append(cv2.mean(a[:, :overlap])[0] * scale[i])
+            seconds.append(cv2.mean(b[:, shift : shift + overlap])[0] * scale[j])
         else:
-            firsts.append(cv2.mean(a[:, -shift : -shift + overlap])[0])
-            seconds.append(cv2.mean(b[:, :overlap])[0])
+            firsts.append(cv2.mean(a[:, -shift : -shift + overlap])[0] * scale[i])
+            seconds.append(cv2.mean(b[:, :overlap])[0] * scale[j])
         pairs.append((k, (k + 1) % count))
     return _gains(np.array(firsts), np.array(seconds), pairs, count)
 

@@ -94,3 +94,26 @@ def test_the_panorama_does_not_depend_on_the_strips_it_is_blended_in(
     made = composite(seen, *args)
     assert np.array_equal(made[1], expected[1])
     assert np.max(np.abs(made[0] - expected[0])) < 1e-6
+
+
+def test_gains_read_uint8_and_float_images_on_one_scale() -> None:
+    # Means are compared on 0..1 whatever the dtype: a burst may mix uint8 and float images, and
+    # an overlap too dark to weigh (a near-black frame, mean level below 1e-4 of full scale) is
+    # left out of the fit for both, not given a gain of thousands when the images are uint8.
+    camera = Camera.from_hfov(200, 150, 85.0, occluded_bottom=0.2)
+    _, px_per_deg = panorama_width(2.5)
+    maps = cylinder_maps(camera, px_per_deg)
+    rng = np.random.default_rng(5)
+    images = {i: rng.integers(60, 200, (150, 200), dtype=np.uint8) for i in range(6)}
+    black = np.zeros((150, 200), np.uint8)
+    black.flat[rng.choice(black.size, black.size // 400, replace=False)] = 1  # 0.25 % at level 1
+    images[2] = black
+    usable = list(images)
+    steps = np.full(6, 60.0)
+    as_uint8 = {i: warp_seen(image, maps) for i, image in images.items()}
+    as_float = {i: (warp_seen(image, maps) / 255.0).astype(np.float32) for i, image in images.items()}
+    mixed = {i: as_float[i] if i % 2 else as_uint8[i] for i in usable}
+    expected = exposure_gains(as_float, usable, steps, maps)
+    assert expected[2] == pytest.approx(1.0, abs=0.2)  # its overlaps left out: no gain of its own
+    assert np.allclose(exposure_gains(as_uint8, usable, steps, maps), expected, rtol=1e-6, atol=0.0)
+    assert np.allclose(exposure_gains(mixed, usable, steps, maps), expected, rtol=1e-6, atol=0.0)
