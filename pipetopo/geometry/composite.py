@@ -123,6 +123,9 @@ def composite(
     """
     height, cyl_width = maps.shape
     rows = seen_rows(maps)
+    for i, cylinder in cylinders.items():
+        if cylinder.shape != (rows.stop - rows.start, cyl_width):  # e.g. a full-height warp()
+            raise ValueError(f"composite: image {i} is {cylinder.shape}, not warp_seen's rows")
     weights = (feather_weights(maps) if feather else _valid_weights(maps))[rows]
     panorama = np.zeros((height, width), dtype=np.float32)
     valid = np.zeros((height, width), dtype=bool)
@@ -178,10 +181,10 @@ def _add_strip(
         if columns is None:
             add_wrapped(total, placed, place.start)
             add_wrapped(weight_sum, weight, place.start)
-        else:  # an image wider than the panorama wraps onto itself
-            target = np.mod(place.start + columns, total.shape[1])
-            total[:, target] += placed
-            weight_sum[:, target] += weight
+        else:  # an image wider than the panorama wraps onto itself: columns land twice
+            target = (slice(None), np.mod(place.start + columns, total.shape[1]))
+            np.add.at(total, target, placed)  # unbuffered: `+=` would keep one of the twice-landed
+            np.add.at(weight_sum, target, weight)
 
 
 def add_wrapped(target: np.ndarray, image: np.ndarray, start: int) -> None:

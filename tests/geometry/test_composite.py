@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -117,3 +119,41 @@ def test_gains_read_uint8_and_float_images_on_one_scale() -> None:
     assert expected[2] == pytest.approx(1.0, abs=0.2)  # its overlaps left out: no gain of its own
     assert np.allclose(exposure_gains(as_uint8, usable, steps, maps), expected, rtol=1e-6, atol=0.0)
     assert np.allclose(exposure_gains(mixed, usable, steps, maps), expected, rtol=1e-6, atol=0.0)
+
+
+def test_an_image_wider_than_the_panorama_adds_both_columns_that_land_on_one() -> None:
+    # Columns j and j + width of one image land on the same panorama column: both are blended
+    # (a buffered `+=` on repeated indices kept only the last).
+    camera = Camera.from_hfov(200, 150, 85.0)
+    _, px_per_deg = panorama_width(2.5)
+    maps = cylinder_maps(camera, px_per_deg)
+    rows = seen_rows(maps)
+    cyl_width = maps.shape[1]
+    width = cyl_width - 12  # a panorama narrower than one image: 12 columns land twice
+    image = np.tile(np.linspace(10, 250, camera.width).astype(np.uint8), (camera.height, 1))
+    cylinder = warp_seen(image, maps)
+    # A heading that places the image on whole pixels (no sub-pixel shift to model here).
+    heading = (math.ceil(maps.centre_col) - maps.centre_col) / px_per_deg
+    placed_at = float(np.mod(-heading * px_per_deg - maps.centre_col, width))
+    start = math.floor(placed_at)
+    assert placed_at - start <= 1e-6
+    panorama, valid = composite({0: cylinder}, maps, {0: heading}, np.ones(1), 0.0, width, px_per_deg, False)
+    levels = cylinder.astype(np.float64) / 255.0
+    weight = maps.valid[rows].astype(np.float64)
+    total, weights = np.zeros((levels.shape[0], width)), np.zeros((levels.shape[0], width))
+    for j in range(cyl_width):
+        total[:, (start + j) % width] += levels[:, j] * weight[:, j]
+        weights[:, (start + j) % width] += weight[:, j]
+    seen = weights > 1e-3
+    expected = np.where(seen, total / np.maximum(weights, 1e-6), 0.0)
+    assert np.array_equal(valid[rows], seen)
+    assert np.max(np.abs(panorama[rows] - expected)) < 1e-5
+
+
+def test_composite_refuses_images_that_are_not_warp_seen_rows() -> None:
+    camera = Camera.from_hfov(200, 150, 85.0, occluded_bottom=0.2)
+    width, px_per_deg = panorama_width(2.5)
+    maps = cylinder_maps(camera, px_per_deg)
+    full = warp(np.full((150, 200), 100, np.uint8), maps)  # every row, not only those seen
+    with pytest.raises(ValueError, match="image 0"):
+        composite({0: full}, maps, {0: 0.0}, np.ones(1), 0.0, width, px_per_deg, False)
