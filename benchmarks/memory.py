@@ -20,7 +20,6 @@ import argparse
 import datetime
 import os
 import platform
-import shutil
 import subprocess
 import sys
 import time
@@ -29,9 +28,8 @@ from pathlib import Path
 import yaml
 
 from benchmarks.report import add_doc_option, section
-from benchmarks.scaling import KY4, prefix_mission
+from benchmarks.scaling import KY4, clear_output, prefix_mission
 from pipetopo.config import load_config
-from pipetopo.io.publish import versions_dir
 from pipetopo.layout import load_layout
 from pipetopo.simulate.run import simulate
 from pipetopo.simulate.write import write_mission
@@ -83,11 +81,7 @@ def _high_water_mb(pid: int) -> float:
 def build_map(mission: Path, out: Path, jobs: int) -> tuple[float, float, float]:
     """`pipetopo build-map MISSION --out OUT --jobs N` from scratch: (wall s, peak MB of the
     build-map process, peak MB of its largest worker)."""
-    if out.is_symlink():
-        out.unlink()
-    elif out.exists():
-        shutil.rmtree(out)
-    shutil.rmtree(versions_dir(out), ignore_errors=True)
+    clear_output(out)
     entry = "from pipetopo.cli.main import main; main()"
     command = [sys.executable, "-c", entry, "-q", "build-map", str(mission), "--out", str(out)]
     command += ["--jobs", str(jobs), "--config", PRESET]

@@ -58,19 +58,24 @@ def prefix_mission(full: Path, visits: int, out: Path) -> list[str]:
     return list(truth["visits"][:visits])
 
 
+def clear_output(out: Path) -> None:
+    """Remove a build-map OUT and its versions. build-map publishes OUT as a link to a version in
+    a hidden sibling (with the records' cache): both go, or a second run would resume (or fail on
+    the link)."""
+    if out.is_symlink():
+        out.unlink()
+    elif out.exists():
+        shutil.rmtree(out)
+    shutil.rmtree(versions_dir(out), ignore_errors=True)
+
+
 def build(
     mission_root: Path, out_root: Path, config_name: str, resume: bool = False
 ) -> tuple[dict[str, float], list[str]]:
     """`pipetopo build-map` from scratch (or resuming the geometry records of the last run in
     ``out_root`` when ``resume``): the stage timings (s) and every visit's node."""
     if not resume:
-        # build-map publishes OUT as a link to a version in a hidden sibling (with the records'
-        # cache): both go, or a second run of this benchmark would resume (or fail on the link).
-        if out_root.is_symlink():
-            out_root.unlink()
-        elif out_root.exists():
-            shutil.rmtree(out_root)
-        shutil.rmtree(versions_dir(out_root), ignore_errors=True)
+        clear_output(out_root)
     built = build_map_mission(mission_root, out_root, load_config([config_name]))
     timings = built.report["timings_s"]
     stages = {
