@@ -23,9 +23,7 @@ from pipetopo.geometry.ncc import (
     PairAlignment,
     PreparedBand,
     parabolic_peak,
-    prepare_band,
     shift_ncc_pairs,
-    shift_ncc_prepared,
 )
 from pipetopo.geometry.panorama import panorama_width
 from pipetopo.mission.model import Camera
@@ -53,39 +51,10 @@ def band_pass(band: np.ndarray, px_per_deg: float, config: StitchConfig) -> np.n
     return fine - coarse
 
 
-def align_pair(
-    first: np.ndarray | PreparedBand,
-    second: np.ndarray | PreparedBand,
-    nominal_deg: float,
-    search_deg: float,
-    px_per_deg: float,
-    config: StitchConfig,
-) -> PairAlignment:
-    """Measure the turn between two prepared (band-passed) cylinder bands.
-
-    Parameters
-    ----------
-    first, second
-        (h, w) outputs of :func:`prepare_for_alignment` for consecutive images, or their
-        :func:`pipetopo.geometry.ncc.prepare_band` (the same result, each band transformed once).
-    nominal_deg
-        Expected turn from ``first`` to ``second`` (deg, CCW positive).
-    search_deg
-        Half-width of the search window around the nominal turn (deg).
-    px_per_deg
-        Scale of the bands.
-    """
-    shifts = _window(first.shape[1], nominal_deg, search_deg, px_per_deg, config)
-    if shifts is None:
-        return PairAlignment(nominal_deg, 0.0, False)
-    scores = shift_ncc_prepared(_as_prepared(first), _as_prepared(second), shifts)
-    return _peak(scores, shifts, nominal_deg, px_per_deg, config)
-
-
 def _window(
     width: int, nominal_deg: float, search_deg: float, px_per_deg: float, config: StitchConfig
 ) -> np.ndarray | None:
-    """The shifts (px) :func:`align_pair` tries, or None where the window is too narrow."""
+    """The shifts (px) a pair's alignment tries, or None where the window is too narrow."""
     min_overlap = max(int(math.ceil(config.min_overlap_deg * px_per_deg)), 8)
     limit = width - min_overlap
     nominal_px = nominal_deg * px_per_deg
@@ -105,11 +74,6 @@ def _peak(
         return PairAlignment(nominal_deg, peak, False)
     offset = parabolic_peak(scores, best)
     return PairAlignment(float((shifts[best] + offset) / px_per_deg), peak, True)
-
-
-def _as_prepared(band: np.ndarray | PreparedBand) -> PreparedBand:
-    """A band's :func:`pipetopo.geometry.ncc.prepare_band` (itself when already prepared)."""
-    return band if isinstance(band, PreparedBand) else prepare_band(band)
 
 
 def close_loop(
@@ -197,12 +161,15 @@ def align_loop(
     search: float,
     config: StitchConfig,
 ) -> list[PairAlignment]:
-    """Align every cyclically consecutive pair of usable images on one projection cylinder:
-    :func:`align_pair` of each, its NCCs computed for all the pairs together
-    (:func:`pipetopo.geometry.ncc.shift_ncc_pairs`, the same numbers)."""
+    """Align every cyclically consecutive pair of usable images on one projection cylinder.
+
+    ``bands``: :func:`pipetopo.geometry.ncc.prepare_band` of each image's band-passed band. Each
+    pair's turn is its NCC peak within ``search`` deg of its nominal step, refined below a pixel
+    (the nominal step for a weak or edge peak); the NCCs of all the pairs are computed together
+    (:func:`pipetopo.geometry.ncc.shift_ncc_pairs`).
+    """
     count = len(usable)
-    prepared = {i: _as_prepared(bands[i]) for i in usable}
-    pairs = [(prepared[usable[k]], prepared[usable[(k + 1) % count]]) for k in range(count)]
+    pairs = [(bands[usable[k]], bands[usable[(k + 1) % count]]) for k in range(count)]
     steps = [float(nominal[k]) for k in range(count)]
     windows = [_window(a.shape[1], steps[k], search, px_per_deg, config) for k, (a, _) in enumerate(pairs)]
     tried = [k for k in range(count) if windows[k] is not None]

@@ -76,10 +76,9 @@ def shift_ncc_prepared(first: PreparedBand, second: PreparedBand, shifts: np.nda
     """:func:`shift_ncc` of two images from their :func:`prepare_band` (the same numbers)."""
     if first.shape != second.shape:
         raise ValueError(f"shift_ncc needs two equal 2-D arrays, got {first.shape} and {second.shape}")
-    # Cross-power of every row pair, summed over the rows, back to shifts: the rows' cross-correlation.
-    product = cv2.mulSpectrums(second.spectrum, first.spectrum, cv2.DFT_ROWS, conjB=True)
-    summed = cv2.reduce(product, 0, cv2.REDUCE_SUM, dtype=cv2.CV_64F)
-    cross = cv2.dft(summed, flags=cv2.DFT_INVERSE | cv2.DFT_REAL_OUTPUT | cv2.DFT_SCALE).ravel()
+    # The summed cross-power back to shifts: the rows' cross-correlation.
+    inverse = cv2.DFT_INVERSE | cv2.DFT_REAL_OUTPUT | cv2.DFT_SCALE
+    cross = cv2.dft(_summed_cross(first, second), flags=inverse).ravel()
     sums = (first.sums, first.squares, second.sums, second.squares)
     return _ncc(cross, first.length, *sums, first.shape, shifts)
 
@@ -96,8 +95,7 @@ def shift_ncc_pairs(
         raise ValueError("shift_ncc_pairs needs equal 2-D arrays, all prepared alike")
     summed = np.empty((len(pairs), first.length))
     for k, (a, b) in enumerate(pairs):  # pair by pair: each product stays in the cache
-        product = cv2.mulSpectrums(b.spectrum, a.spectrum, cv2.DFT_ROWS, conjB=True)
-        summed[k] = cv2.reduce(product, 0, cv2.REDUCE_SUM, dtype=cv2.CV_64F)[0]
+        summed[k] = _summed_cross(a, b)[0]
     cross = cv2.dft(summed, flags=cv2.DFT_INVERSE | cv2.DFT_REAL_OUTPUT | cv2.DFT_SCALE | cv2.DFT_ROWS)
     # Every pair's shifts padded to the longest with its last one: element-wise the same NCC.
     sizes = [np.size(d) for d in shifts]
@@ -113,6 +111,12 @@ def shift_ncc_pairs(
     ]
     scores = _ncc(cross, first.length, *sums, first.shape, padded)
     return [row[:n] for row, n in zip(scores, sizes, strict=True)]
+
+
+def _summed_cross(first: PreparedBand, second: PreparedBand) -> np.ndarray:
+    """The cross-power spectrum of every row pair, summed over the rows: (1, length) float64."""
+    product = cv2.mulSpectrums(second.spectrum, first.spectrum, cv2.DFT_ROWS, conjB=True)
+    return cv2.reduce(product, 0, cv2.REDUCE_SUM, dtype=cv2.CV_64F)
 
 
 def _prefix(values: np.ndarray) -> np.ndarray:

@@ -43,7 +43,6 @@ from pipetopo.config import StitchConfig
 from pipetopo.errors import StageError
 from pipetopo.geometry import align, burst, stitch_thesis
 from pipetopo.geometry.align import (  # noqa: F401  (also stitch.* for callers and tests)
-    align_pair,
     alignment_bands,
     close_loop,
     prepare_for_alignment,
