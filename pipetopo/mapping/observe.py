@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pipetopo.angles import circular_mean_deg
+from pipetopo.angles import circular_mean_deg, wrap180
 from pipetopo.config import IdentifyConfig
 from pipetopo.mission.logs import HeadingLog, OdometryLog, distance_at_m
 from pipetopo.mission.model import Mission
@@ -307,7 +307,7 @@ def _leave_width(
         return None
     best: tuple[float, float] | None = None
     for e, w in zip(previous.exits_deg, previous.exit_widths_deg, strict=True):
-        gap = abs((e - leave_deg + 180.0) % 360.0 - 180.0)
+        gap = abs(wrap180(e - leave_deg))
         if gap <= tolerance_deg and (best is None or gap < best[0]):
             best = (gap, w)
     return None if best is None else best[1]

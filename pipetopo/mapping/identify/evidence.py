@@ -192,6 +192,14 @@ def nearest_exit(headings: Sequence[float], heading: float, tolerance: float) ->
     return best
 
 
+def driven_since_last_visit(o: VisitObservation, node: NodeState) -> float:
+    """The path (m) the robot drove from ``node``'s last visit to visit ``o`` (wheel odometry);
+    inf where either has none."""
+    if o.odometry_m is None or math.isnan(node.odometry_m):
+        return math.inf
+    return max(0.0, o.odometry_m - node.odometry_m)
+
+
 def hidden(choice: int) -> int:
     """The exit beside which a departure choice ``-2 - k`` supposes a hidden pipe (k)."""
     return -2 - choice
@@ -397,9 +405,7 @@ def position_llr(
     # The error between the dead-reckoned pose and the node grows with the map path between
     # them (the pose is reset to each node revisited); the path the robot drove since the
     # node's last visit bounds it where the map search did not reach.
-    driven = math.inf
-    if o.odometry_m is not None and not math.isnan(node.odometry_m):
-        driven = max(0.0, o.odometry_m - node.odometry_m)
+    driven = driven_since_last_visit(o, node)
     path = ctx.paths.get(node.id, math.inf) + (o.distance_m or 0.0)
     reach = min(driven, path)
     if math.isinf(reach):

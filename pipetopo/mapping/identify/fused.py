@@ -14,7 +14,12 @@ from dataclasses import replace
 from typing import Literal
 
 from pipetopo.config import IdentifyConfig
-from pipetopo.mapping.identify.evidence import context, departure_choices, wide_hidden_choices
+from pipetopo.mapping.identify.evidence import (
+    context,
+    departure_choices,
+    driven_since_last_visit,
+    wide_hidden_choices,
+)
 from pipetopo.mapping.identify.paths import map_paths
 from pipetopo.mapping.identify.scoring import score_known, score_new
 from pipetopo.mapping.identify.state import (
@@ -36,10 +41,7 @@ def _gate_sigma(o: VisitObservation, node: NodeState, path_m: float, config: Ide
     evidence models it (:func:`.evidence.position_llr`): grown along the shorter of the map
     path (``path_m``, inf when unknown, plus this drive) and the path driven since the node's
     last visit; inf when neither is known."""
-    driven = math.inf
-    if o.odometry_m is not None and not math.isnan(node.odometry_m):
-        driven = max(0.0, o.odometry_m - node.odometry_m)
-    reach = min(driven, path_m + (o.distance_m or 0.0))
+    reach = min(driven_since_last_visit(o, node), path_m + (o.distance_m or 0.0))
     return config.position_sigma_m + config.position_sigma_per_m * reach
 
 
@@ -161,11 +163,11 @@ def _path_reach(view: SearchView, h: Hypothesis, o: VisitObservation, targets: s
     reach = 0.0
     drive = o.distance_m or 0.0
     for k in targets:
-        last = node_of(view.base, h, k).odometry_m
-        if math.isnan(last):
+        driven = driven_since_last_visit(o, node_of(view.base, h, k))
+        if math.isinf(driven):
             return math.inf
         # A millimetre more: a path at the limit, rounded either way, is still found.
-        reach = max(reach, max(0.0, o.odometry_m - last) - drive + 1e-3)
+        reach = max(reach, driven - drive + 1e-3)
     return reach
 
 
