@@ -25,14 +25,8 @@ import sys
 import time
 from pathlib import Path
 
-import yaml
-
 from benchmarks.report import add_doc_option, section
-from benchmarks.scaling import KY4, clear_output, prefix_mission
-from pipetopo.config import load_config
-from pipetopo.layout import load_layout
-from pipetopo.simulate.run import simulate
-from pipetopo.simulate.write import write_mission
+from benchmarks.scaling import KY4, clear_output, prefix_mission, render_ky4
 
 PRESET = "sim-realistic"
 CAMERA = [
@@ -41,17 +35,6 @@ CAMERA = [
     "simulate.capture.images=6",
     "simulate.capture.yaw_step_deg=60",
 ]
-
-
-def render(full: Path) -> int:
-    """Render the KY4 mission into ``full`` unless it is there; its number of visits."""
-    if not (full / "truth.yaml").exists():
-        start = time.perf_counter()
-        config = load_config([PRESET], CAMERA)
-        layout = load_layout(KY4, merge_zero_length=True)
-        write_mission(simulate(layout, config, seed=11), full, overwrite=True)
-        print(f"rendered in {time.perf_counter() - start:.0f} s", file=sys.stderr)
-    return len(yaml.safe_load((full / "truth.yaml").read_text())["visits"])
 
 
 def _tree(pid: int) -> list[int]:
@@ -109,7 +92,7 @@ def main() -> None:
     if not KY4.is_file():
         sys.exit(f"{KY4} is missing")
     full = args.work / "ky4"
-    total = render(full)
+    total = render_ky4(full, [PRESET], CAMERA, seed=11)
     rows = []
     for size in (int(s) for s in args.sizes.split(",")):
         visits = size or total

@@ -58,6 +58,17 @@ def prefix_mission(full: Path, visits: int, out: Path) -> list[str]:
     return list(truth["visits"][:visits])
 
 
+def render_ky4(full: Path, presets: list[str], overrides: list[str], seed: int) -> int:
+    """Render the KY4 mission into ``full`` unless it is there; its number of visits."""
+    if not (full / "truth.yaml").exists():
+        start = time.perf_counter()
+        config = load_config(presets, overrides)
+        layout = load_layout(KY4, merge_zero_length=True)
+        write_mission(simulate(layout, config, seed=seed), full, overwrite=True)
+        print(f"rendered in {time.perf_counter() - start:.0f} s", file=sys.stderr)
+    return len(yaml.safe_load((full / "truth.yaml").read_text())["visits"])
+
+
 def clear_output(out: Path) -> None:
     """Remove a build-map OUT and its versions. build-map publishes OUT as a link to a version in
     a hidden sibling (with the records' cache): both go, or a second run would resume (or fail on
@@ -104,13 +115,7 @@ def main() -> None:
         sys.exit(f"{KY4} is missing")
     preset = "sim-realistic"
     full = args.work / "ky4"
-    if not (full / "truth.yaml").exists():
-        config = load_config([preset], ["simulate.output.image_format=jpeg"])
-        start = time.perf_counter()
-        layout = load_layout(KY4, merge_zero_length=True)
-        write_mission(simulate(layout, config, seed=5), full, overwrite=True)
-        print(f"rendered in {time.perf_counter() - start:.0f} s", file=sys.stderr)
-    total = len(yaml.safe_load((full / "truth.yaml").read_text())["visits"])
+    total = render_ky4(full, [preset], ["simulate.output.image_format=jpeg"], seed=5)
     rows = []
     for size in (int(s) for s in args.sizes.split(",")):
         visits = size or total
