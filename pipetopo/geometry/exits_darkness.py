@@ -23,6 +23,35 @@ if TYPE_CHECKING:
     from pipetopo.geometry.exits_profile import Found
 
 
+def upper_quartiles(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(H,) float64 ``np.percentile(values[r][valid[r]], 75)`` of every row ``r`` of an (H, N)
+    array, bit for bit; NaN for a row with no valid value.
+
+    The rows are sorted together (NumPy's vectorised sort: a tenth of what the percentile's
+    own partitions along the moved axis cost, docs/speed.md) and ``np.percentile`` is taken of
+    each row's few middle order statistics only: with ``n`` valid values its linear method
+    reads order statistics ``floor(0.75 (n - 1))`` and the next, ``0.75 (n - 1) = 3q + 0.75 r``
+    for ``n - 1 = 4q + r``, so the ``r + 1`` values from order ``3q`` on hold both at the same
+    interpolation fraction (``0.75 r`` in them). Rows holding a non-finite valid value are
+    passed to ``np.percentile`` whole.
+    """
+    counts = np.count_nonzero(valid, axis=1)
+    result = np.full(values.shape[0], np.nan)
+    ordered = np.sort(np.where(valid, values, np.inf), axis=1)  # the invalid ones last
+    rows = np.flatnonzero(counts > 0)
+    last = ordered[rows, counts[rows] - 1]
+    for row in rows[~np.isfinite(last)]:  # a NaN sorts after the fill, an inf with it
+        result[row] = np.percentile(values[row][valid[row]], 75)
+    rows = rows[np.isfinite(last)]
+    for remainder in range(4):
+        chosen = rows[(counts[rows] - 1) % 4 == remainder]
+        if chosen.size:
+            start = 3 * ((counts[chosen] - 1) // 4)
+            window = ordered[chosen[:, None], start[:, None] + np.arange(remainder + 1)]
+            result[chosen] = np.percentile(window, 75, axis=1)
+    return result
+
+
 class RowDarkness:
     """Darkness of a panorama's pixels against the lit walls of their rows: an exit's core per
     row, on the horizon, how far it reaches up and down, and the whole image.
@@ -34,22 +63,15 @@ class RowDarkness:
 
     def __init__(self, panorama: Panorama, floor: float) -> None:
         self.image, self.valid, self.floor = panorama.image, panorama.valid, floor
-        height = panorama.image.shape[0]
         sample, sample_valid = panorama.image[:, ::4], panorama.valid[:, ::4]
         # The log of a percentile is the percentile of the logs (to within the interpolation
         # between two neighbouring samples): one log per row, not one per pixel.
-        quartile = np.full(height, np.nan)
-        full = sample_valid.all(axis=1)
-        if full.any():
-            quartile[full] = np.percentile(sample[full], 75, axis=1)
-        for row in np.flatnonzero(~full & panorama.valid.any(axis=1)):
-            # A row only partly covered; if none of its every-fourth columns is, all of it.
-            if sample_valid[row].any():
-                quartile[row] = np.percentile(sample[row, sample_valid[row]], 75)
-            else:
-                quartile[row] = np.percentile(panorama.image[row, panorama.valid[row]], 75)
+        quartile = upper_quartiles(sample, sample_valid)
+        for row in np.flatnonzero(~sample_valid.any(axis=1) & panorama.valid.any(axis=1)):
+            # None of the row's every-fourth columns is covered: all of its pixels.
+            quartile[row] = np.percentile(panorama.image[row, panorama.valid[row]], 75)
         self.reference = np.log(quartile + floor)
-        self.horizon = int(round((height - 1) / 2.0))
+        self.horizon = int(round((panorama.image.shape[0] - 1) / 2.0))
         # An exit's core is asked for by the aspect test and again by the wall-mark test.
         self._cores: dict[tuple[int, float], np.ndarray] = {}
 
@@ -91,10 +113,15 @@ class RowDarkness:
 
     def image_darkness(self) -> tuple[np.ndarray, np.ndarray]:
         """(H, W) darkness of every pixel (0 where invalid) and (H, W) bool where it is known."""
+        # In place: the same operations as reference - log(image + floor), in one (H, W) array.
+        darkness = self.image.astype(np.float64)
+        darkness += self.floor
         with np.errstate(divide="ignore", invalid="ignore"):
-            darkness = self.reference[:, None] - np.log(self.image.astype(np.float64) + self.floor)
+            np.log(darkness, out=darkness)
+            np.subtract(self.reference[:, None], darkness, out=darkness)
         known = self.valid & np.isfinite(darkness)
-        return np.where(known, darkness, 0.0), known
+        np.copyto(darkness, 0.0, where=~known)
+        return darkness, known
 
     def extent_px(self, column: int, width_px: float) -> float:
         """Rows above plus below the horizon where the exit's core is at least half as dark.
@@ -134,13 +161,16 @@ def _box_means(values: np.ndarray, known: np.ndarray, size: int) -> np.ndarray:
     (centred for odd ``size``; OpenCV's anchor for even), wrapping round the columns; NaN unless
     more than 80 % of the square is ``known``."""
     width = values.shape[1]
+    kept = slice(size, size + width)
     padded = np.concatenate([values[:, -size:], values, values[:, :size]], axis=1)
-    weight = np.concatenate([known[:, -size:], known, known[:, :size]], axis=1).astype(np.float64)
-    total = cv2.boxFilter(padded, -1, (size, size), normalize=False, borderType=cv2.BORDER_CONSTANT)
-    count = cv2.boxFilter(weight, -1, (size, size), normalize=False, borderType=cv2.BORDER_CONSTANT)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        means = np.where(count > 0.8 * size * size, total / count, np.nan)
-    return means[:, size : size + width]
+    weight = np.concatenate([known[:, -size:], known, known[:, :size]], axis=1).view(np.uint8)
+    total = cv2.boxFilter(padded, -1, (size, size), normalize=False, borderType=cv2.BORDER_CONSTANT)[:, kept]
+    # The counts as int32 sums of uint8: exactly the float64 sums of 0s and 1s, for less.
+    count = cv2.boxFilter(weight, cv2.CV_32S, (size, size), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    count = count[:, kept]
+    means = np.full(total.shape, np.nan)
+    np.divide(total, count, out=means, where=count > 0.8 * size * size)
+    return means
 
 
 def wall_contrast(
