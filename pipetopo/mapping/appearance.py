@@ -124,11 +124,10 @@ def describe(
     rows = max(2, min(config.appearance_rows, image.shape[0]))
     # The mask and the masked image as the two channels of one resize, in half the time: each is
     # what its own resize gives, but for an exact 2x2 reduction (summed in another order: 1 ulp).
-    # The masked image by copyTo (into zeros: OpenCV zero-fills a new destination), merged with
-    # the mask: the same two channels as the copies and masked fill of before, in less time.
-    levels = np.ascontiguousarray(valid).view(np.uint8)
-    masked = cv2.copyTo(np.ascontiguousarray(image), levels)
-    pair = cv2.merge((levels.astype(np.float32), masked))
+    pair = np.empty((*image.shape, 2), dtype=np.float32)
+    pair[..., 0] = valid
+    np.copyto(pair[..., 1], image)
+    np.copyto(pair[..., 1], 0.0, where=~valid)
     resized = cv2.resize(pair, (width, rows), interpolation=cv2.INTER_AREA)
     weight, summed = resized[..., 0], resized[..., 1]
     small = summed / np.maximum(weight, EPS)
