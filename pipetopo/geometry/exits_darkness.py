@@ -168,9 +168,11 @@ def _box_means(values: np.ndarray, known: np.ndarray, size: int) -> np.ndarray:
     # The counts as int32 sums of uint8: exactly the float64 sums of 0s and 1s, for less.
     count = cv2.boxFilter(weight, cv2.CV_32S, (size, size), normalize=False, borderType=cv2.BORDER_CONSTANT)
     count = count[:, kept]
-    means = np.full(total.shape, np.nan)
-    np.divide(total, count, out=means, where=count > 0.8 * size * size)
-    return means
+    # In place in the filter's own output: a fresh (H, W) float64 array costs its page faults.
+    enough = count > 0.8 * size * size
+    np.divide(total, count, out=total, where=enough)
+    np.copyto(total, np.nan, where=~enough)
+    return total
 
 
 def wall_contrast(

@@ -100,3 +100,18 @@ def test_box_means_are_the_float_sums_over_the_float_counts(size: int) -> None:
     found = _box_means(values, known, size)
     assert np.isnan(found).any() and np.isfinite(found).any()
     np.testing.assert_array_equal(found, expected)
+
+
+@pytest.mark.parametrize("column", [0, 3, 300, 716, 719])
+def test_core_darkness_is_the_plain_formula_wrapping_or_not(column: int) -> None:
+    panorama = _panorama(3)
+    rows = RowDarkness(panorama, 1e-3)
+    half = 5
+    columns = np.arange(column - half, column + half + 1) % panorama.width
+    core_valid = panorama.valid[:, columns]
+    counts = core_valid.sum(axis=1)
+    log_core = np.log(panorama.image[:, columns].astype(np.float64) + 1e-3)
+    with np.errstate(invalid="ignore"):
+        mean = np.where(counts > 0, np.where(core_valid, log_core, 0.0).sum(axis=1) / counts, np.nan)
+    found = rows.core_darkness(column, 4.0 * half)
+    assert found.tobytes() == (rows.reference - mean).tobytes()
