@@ -8,7 +8,10 @@ import gc
 import json
 import logging
 import os
+import sys
+from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 import click
 from pipetopo.cli.common import (
@@ -18,6 +21,7 @@ from pipetopo.cli.common import (
     exit_for_failures,
     print_json,
     progress,
+    quiet,
     show_warnings,
 )
 
@@ -58,6 +62,11 @@ def visit_folders(mission: Path) -> int:
             return sum(entry.is_dir() for entry in entries)
     except OSError:
         return 0
+
+
+def bar(items: Iterable[Any], total: int | None = None, desc: str = "") -> Iterable[Any]:
+    """The visits' progress bar."""
+    return progress(items, total=total, desc=desc or "geometry")
 
 
 def stitch_warnings(out: Path) -> dict[str, list[str]]:
@@ -118,17 +127,22 @@ def build_map_command(
       pipetopo build-map sample_missions/tree6
       pipetopo build-map MISSION --out OUT --set identify.method=thesis-ch4 --json
     """
-    from pipetopo.io.workers import PIPELINE_SETUP, WorkerPool, default_jobs, processes
+    from pipetopo.io import workers as process
 
+    # Before numpy loads here or in a worker (spawned with this environment): OpenBLAS on one
+    # thread; and freed memory kept for the next visit's arrays (docs/speed.md, seventh pass).
+    process.single_threaded_libraries()
+    process.keep_heap()
     # At the interpreter's exit, nothing left is collected: its final collections would walk
     # every object of the imports (0.4 to 1.1 s -> 0.1 s at load 6; docs/speed.md, sixth pass).
     # So no __del__ in a reference cycle runs then: every output is closed explicitly before.
     atexit.unregister(gc.freeze)
     atexit.register(gc.freeze)
-    jobs = jobs or default_jobs()
-    workers = processes(jobs, visit_folders(mission)) - 1
+    jobs = jobs or process.default_jobs()
+    workers = process.processes(jobs, visit_folders(mission)) - 1
     # Started first: their start-up (imports) overlaps this process's own and the loading.
-    with WorkerPool(workers, PIPELINE_SETUP, ("build-map",)) if workers else contextlib.nullcontext() as pool:
+    start = process.WorkerPool(workers, process.PIPELINE_SETUP, ("build-map",)) if workers else None
+    with start or contextlib.nullcontext() as pool:
         from pipetopo.pipeline import build_map_mission
 
         config = build_config(config_files, overrides)
@@ -138,7 +152,7 @@ def build_map_command(
             mission,
             out_dir,
             config,
-            progress=lambda items, total=None, desc="": progress(items, total=total, desc=desc or "geometry"),
+            progress=bar if not quiet() and sys.stderr.isatty() else None,  # tqdm's import only for a bar
             jobs=jobs,
             pool=pool,
         )

@@ -18,7 +18,6 @@ from typing import Any
 import click
 from pipetopo.cli.common import DEFAULT_OUT_ROOT
 
-from pipetopo import __version__
 from pipetopo.errors import PipetopoError
 
 # The exit codes, as docs/usage.md tabulates them (batch statuses follow the same table).
@@ -177,8 +176,25 @@ class PipetopoGroup(click.Group):
             )
 
 
+def _show_version(ctx: click.Context, param: click.Parameter, value: bool) -> None:
+    """``--version``: the version read only when asked (importlib.metadata is slow to import)."""
+    if not value or ctx.resilient_parsing:
+        return
+    import pipetopo
+
+    click.echo(f"pipetopo, version {pipetopo.__version__}")
+    ctx.exit()
+
+
 @click.group(cls=PipetopoGroup, context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(__version__, prog_name="pipetopo")
+@click.option(
+    "--version",
+    is_flag=True,
+    expose_value=False,
+    is_eager=True,
+    callback=_show_version,
+    help="Show the version and exit.",
+)
 @click.option(
     "-v", "--verbose", count=True, help="pipetopo's log at INFO (-vv: DEBUG); other libraries stay quiet."
 )

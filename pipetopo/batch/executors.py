@@ -29,7 +29,7 @@ from pipetopo.batch.worker import PublishGate, Task, failed_outcome
 from pipetopo.errors import BatchError
 from pipetopo.io.workers import die_with_parent, watch_parent
 
-PRELOAD = ["pipetopo.batch.worker", "pipetopo.pipeline", "pipetopo.evaluate.run"]
+PRELOAD = ["pipetopo.batch.worker", "pipetopo.pipeline.run", "pipetopo.evaluate.run"]
 POLL_S = 0.2
 MEMORY_POLL_S = 0.05
 EXIT_MEMORY = 97  # a worker's exit code when it passed --worker-memory

@@ -95,7 +95,7 @@ def init_worker() -> None:
     import cv2
 
     import pipetopo.evaluate.run
-    import pipetopo.pipeline  # noqa: F401
+    import pipetopo.pipeline.run  # noqa: F401
 
     cv2.setNumThreads(1)
 

@@ -52,6 +52,38 @@ def watch_parent(parent: int, poll_s: float, check: Callable[[], None] | None = 
     threading.Thread(target=_watch, args=(parent, poll_s, check), daemon=True).start()
 
 
+# glibc's mallopt parameters and what build-map's processes set: blocks under 32 MB from the
+# heap, never trimmed under 256 MB free, so each visit's arrays reuse pages already faulted in
+# (glibc's defaults map and unmap them afresh each visit; docs/speed.md, seventh pass).
+M_TRIM_THRESHOLD = -1
+M_MMAP_THRESHOLD = -3
+HEAP_MMAP_BYTES = 32 << 20
+HEAP_TRIM_BYTES = 256 << 20
+# Read by the OpenBLAS copies of numpy, SciPy and OpenCV as they load: with more threads, each
+# starts threads that spin for CPU at start-up in every process (docs/speed.md, seventh pass).
+SINGLE_THREADED = {"OPENBLAS_NUM_THREADS": "1"}
+
+
+def keep_heap() -> bool:
+    """glibc: keep freed memory in this process's heap for reuse (``mallopt``); False elsewhere.
+
+    Peak memory is what it was (the heap's high-water mark stays resident instead of being
+    returned between visits)."""
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):  # not glibc
+        return False
+    mapped = mallopt(M_MMAP_THRESHOLD, HEAP_MMAP_BYTES)
+    return bool(mapped) and bool(mallopt(M_TRIM_THRESHOLD, HEAP_TRIM_BYTES))
+
+
+def single_threaded_libraries() -> None:
+    """OpenBLAS on one thread in this process and the processes it starts, unless the user's
+    environment says otherwise. Only effective before numpy is first imported."""
+    for name, value in SINGLE_THREADED.items():
+        os.environ.setdefault(name, value)
+
+
 def available_cores() -> int:
     """The cores this process may run on (its CPU affinity), at least 1."""
     try:

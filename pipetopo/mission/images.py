@@ -115,6 +115,17 @@ def probe_image(source: ImageSource) -> tuple[int, int]:
 
 
 _LISTEN_LOCK = threading.Lock()
+# (pid, file) of this process's capture of fd 2: opened once, emptied after each decoder that
+# printed (a file per image cost an open and an unlink each: 396 to 1,140 a run).
+_CAPTURE: tuple[int, BinaryIO] | None = None
+
+
+def _capture() -> BinaryIO:
+    """This process's capture file (a forked child opens its own: the offset is shared)."""
+    global _CAPTURE
+    if _CAPTURE is None or _CAPTURE[0] != os.getpid():
+        _CAPTURE = (os.getpid(), tempfile.TemporaryFile())  # noqa: SIM115 - open for the process's life
+    return _CAPTURE[1]
 
 
 def _decode_listening(data: bytes, flags: int) -> tuple[np.ndarray | None, str]:
@@ -125,17 +136,21 @@ def _decode_listening(data: bytes, flags: int) -> tuple[np.ndarray | None, str]:
     Measured on cut files (a JPEG cut in half with its end marker put back, a PNG with a short
     IDAT): every one printed such a line, no intact file did. Returns (image, first line).
     """
-    with _LISTEN_LOCK, tempfile.TemporaryFile() as capture:
+    with _LISTEN_LOCK:
+        capture = _capture().fileno()
         sys.stderr.flush()
         saved = os.dup(2)
         try:
-            os.dup2(capture.fileno(), 2)
+            os.dup2(capture, 2)
             image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), flags)
         finally:
             os.dup2(saved, 2)
             os.close(saved)
-        capture.seek(0)
-        printed = capture.read(4096).decode("utf-8", "replace").strip()
+        printed = ""
+        if os.fstat(capture).st_size:  # something was printed: read it, then empty the file
+            printed = os.pread(capture, 4096, 0).decode("utf-8", "replace").strip()
+            os.ftruncate(capture, 0)
+            os.lseek(capture, 0, os.SEEK_SET)
     lines = [line for line in printed.splitlines() if line.strip()]
     return image, (lines[0] if lines else "")
 

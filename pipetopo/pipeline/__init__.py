@@ -11,21 +11,59 @@
 The maths stays in :mod:`pipetopo.geometry` and :mod:`pipetopo.mapping` (pure stages).
 """
 
-from pipetopo.pipeline.geometry_stage import STAGES, process_visits
-from pipetopo.pipeline.records import VisitGeometry
-from pipetopo.pipeline.resume import RecordCache
-from pipetopo.pipeline.run import (
-    PACKAGES,
-    BuildResult,
-    GeometryResult,
-    build_map_mission,
-    failures,
-    geometry_mission,
-    open_bursts,
-    summarise_stitch,
-    summary,
-    versions,
-)
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from pipetopo.pipeline.geometry_stage import STAGES, process_visits
+    from pipetopo.pipeline.records import VisitGeometry
+    from pipetopo.pipeline.resume import RecordCache
+    from pipetopo.pipeline.run import (
+        PACKAGES,
+        BuildResult,
+        GeometryResult,
+        build_map_mission,
+        failures,
+        geometry_mission,
+        open_bursts,
+        summarise_stitch,
+        summary,
+        versions,
+    )
+
+# Each name's module, imported on first use: a worker importing geometry_stage (which runs this
+# file first) does not load run's publishing and mission loading (docs/speed.md, seventh pass).
+_HOMES = {
+    "STAGES": "geometry_stage",
+    "process_visits": "geometry_stage",
+    "VisitGeometry": "records",
+    "RecordCache": "resume",
+    **dict.fromkeys(
+        (
+            "PACKAGES",
+            "BuildResult",
+            "GeometryResult",
+            "build_map_mission",
+            "failures",
+            "geometry_mission",
+            "open_bursts",
+            "summarise_stitch",
+            "summary",
+            "versions",
+        ),
+        "run",
+    ),
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _HOMES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    found = getattr(importlib.import_module(f"{__name__}.{_HOMES[name]}"), name)
+    globals()[name] = found
+    return found
+
 
 __all__ = [
     "PACKAGES",

@@ -67,10 +67,12 @@ _RUNS = itertools.count()
 
 
 def set_up_worker(purpose: str) -> None:
-    """A worker's set-up (``workers.PIPELINE_SETUP``): one OpenCV thread, the ``WARM`` imports,
-    then what they made frozen (``gc.freeze``)."""
+    """A worker's set-up (``workers.PIPELINE_SETUP``): freed memory kept for reuse
+    (``workers.keep_heap``), one OpenCV thread, the ``WARM`` imports, then what they made frozen
+    (``gc.freeze``)."""
     import cv2
 
+    workers.keep_heap()
     cv2.setNumThreads(1)
     for name in WARM[purpose]:
         importlib.import_module(name)
@@ -148,9 +150,16 @@ class Runner:
         self._queued: list[Future[Any]] = []
         self._token = (os.getpid(), next(_RUNS))
         self._context = b""
+        self._threads: int | None = None
 
     def __enter__(self) -> Runner:
         if self.jobs > 1:
+            import cv2
+
+            # One OpenCV thread here too while workers compute: its other threads would take
+            # the workers' cores, and spin (docs/speed.md, seventh pass).
+            self._threads = cv2.getNumThreads()
+            cv2.setNumThreads(1)
             self.pool = self.given or WorkerPool(self.jobs - 1, workers.PIPELINE_SETUP, (self.warm,))
             second = self.split[1] if self.split else None
             light = (self.work, second, without_logs(self.mission), self.config, self.stages)
@@ -161,6 +170,11 @@ class Runner:
         if self.pool is not None and self.pool is not self.given:
             self.pool.shutdown(wait=True)
         self.pool = None
+        if self._threads is not None:
+            import cv2
+
+            cv2.setNumThreads(self._threads)
+            self._threads = None
 
     def submit(self, *args: Any, spare: int = 0) -> Future[Any] | Done:
         """Queue the work for a worker when one has room (``QUEUED_PER_WORKER`` visits each, and

@@ -16,11 +16,10 @@ import sys
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from pipetopo import __version__
+import pipetopo
 from pipetopo.config import Config, config_to_dict
 from pipetopo.io.atomic import write_json
 from pipetopo.io.outputs import OutputFolder
@@ -43,7 +42,15 @@ PACKAGES = ("numpy", "scipy", "networkx", "opencv-python-headless", "matplotlib"
 
 def versions() -> dict[str, str]:
     """Versions of pipetopo, Python and the libraries that shape its results."""
-    found = {"pipetopo": __version__, "python": platform.python_version()}
+    return dict(_versions())
+
+
+@functools.cache
+def _versions() -> dict[str, str]:
+    # Read once per process: build-map reads them while it waits for its workers (_import_tail).
+    from importlib import metadata
+
+    found = {"pipetopo": pipetopo.__version__, "python": platform.python_version()}
     for name in PACKAGES:
         try:
             found[name] = metadata.version(name)
@@ -285,6 +292,7 @@ def _import_tail() -> None:
     sixth pass)."""
     for name in TAIL_MODULES:
         importlib.import_module(name)
+    versions()
 
 
 def _build(

@@ -59,3 +59,47 @@ def test_default_jobs_read_the_load_average(monkeypatch: pytest.MonkeyPatch) -> 
     assert workers.default_jobs(cores=4) == 2
     monkeypatch.setattr(workers.os, "getloadavg", lambda: (_ for _ in ()).throw(OSError()))
     assert workers.default_jobs(cores=4) == 4
+
+
+def test_keep_heap_sets_glibcs_thresholds_where_there_is_glibc() -> None:
+    import ctypes
+    import platform
+
+    kept = workers.keep_heap()
+    if platform.system() == "Linux" and platform.libc_ver()[0] == "glibc":
+        assert kept
+        # Setting the same values again is accepted; an impossible one is refused: the calls land.
+        mallopt = ctypes.CDLL(None).mallopt
+        assert mallopt(workers.M_MMAP_THRESHOLD, workers.HEAP_MMAP_BYTES) == 1
+    else:
+        assert kept is False
+
+
+def test_single_threaded_libraries_leave_the_users_choice(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    workers.single_threaded_libraries()
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "1"
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "4")
+    workers.single_threaded_libraries()
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "4"
+
+
+def test_a_worker_started_after_it_inherits_the_setting(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    workers.single_threaded_libraries()
+    with WorkerPool(1, "os:getpid") as pool:
+        assert pool.submit(_environment, "OPENBLAS_NUM_THREADS").result(timeout=60) == "1"
+
+
+def _environment(name: str) -> str | None:
+    return os.environ.get(name)
+
+
+def test_build_map_sets_them_before_numpy_loads() -> None:
+    # OpenBLAS reads its thread count as numpy loads: the command must come before any import of it.
+    import subprocess
+    import sys
+
+    script = "import sys, pipetopo.cli.main, pipetopo.cli.build_map\nprint('numpy' in sys.modules)\n"
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    assert done.stdout.split() == ["False"]

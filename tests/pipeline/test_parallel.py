@@ -205,3 +205,39 @@ def test_a_worker_freezes_what_its_set_up_imported() -> None:
 
     with WorkerPool(1, workers.PIPELINE_SETUP, ("",)) as pool:
         assert pool.submit(gc.get_freeze_count).result(timeout=120) > 1000
+
+
+def _threads(mission: object, config: object, stages: object, visit: int) -> tuple[int, int]:
+    import cv2
+
+    return os.getpid(), cv2.getNumThreads()
+
+
+def test_every_process_computing_visits_runs_opencv_on_one_thread_and_this_one_gets_its_back() -> None:
+    # Two processes on two cores: OpenCV's own threads in this one would take the worker's core.
+    import cv2
+
+    config = default_config()
+    mission = load_mission(TREE6, config.mission)
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(2)
+    try:
+        with Runner(mission, config, ("stitch",), 2, work=_threads) as runner:
+            done = [t.result() for t in [runner.submit(i) for i in range(12)]]
+            assert cv2.getNumThreads() == 1
+        assert {threads for _, threads in done} == {1} and os.getpid() in {pid for pid, _ in done}
+        assert cv2.getNumThreads() == 2  # restored once the workers are gone
+        with Runner(mission, config, ("stitch",), 1, work=_threads) as runner:
+            assert runner.submit(0).result() == (os.getpid(), 2)  # one process: left as it was
+    finally:
+        cv2.setNumThreads(before)
+
+
+def test_a_pipeline_worker_imports_what_its_visits_need_and_not_the_runs_end() -> None:
+    with WorkerPool(1, workers.PIPELINE_SETUP, ("build-map",)) as pool:
+        pool.probes[0].result(timeout=120)
+        # eval, not a function of this module: unpickling one would import this module's imports.
+        loaded = pool.submit(eval, "sorted(__import__('sys').modules)").result(timeout=60)
+    # What build-map's workers need (the visits' halves, describe_visit) but not the run's end.
+    assert {"pipetopo.pipeline.geometry_stage", "pipetopo.mapping.mission_map", "scipy.signal"} <= set(loaded)
+    assert not {"pipetopo.pipeline.run", "pipetopo.io.publish"} & set(loaded)

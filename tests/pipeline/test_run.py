@@ -53,3 +53,34 @@ def test_a_geometry_run_counts_its_stitch_warnings_in_one_line() -> None:
     assert made.all_warnings() == ["mission: range.csv absent", line]
     assert summarise_stitch(made.stitch_warnings) == line
     assert GeometryResult([_visit("0000")], (), None).all_warnings() == []
+
+
+def test_versions_are_read_once_and_handed_out_as_copies() -> None:
+    import pipetopo
+    from pipetopo.pipeline import PACKAGES, versions
+
+    first = versions()
+    assert first["pipetopo"] == pipetopo.__version__ and set(PACKAGES) <= set(first)
+    first["numpy"] = "changed"
+    assert versions()["numpy"] != "changed"
+
+
+def test_the_package_names_its_exports_without_importing_them_all() -> None:
+    import subprocess
+    import sys
+
+    script = (
+        "import sys, pipetopo.pipeline.geometry_stage as g\n"
+        "print('pipetopo.pipeline.run' in sys.modules, 'importlib.metadata' in sys.modules)\n"
+        "from pipetopo.pipeline import build_map_mission, STAGES, RecordCache, VisitGeometry\n"
+        "import pipetopo\n"
+        "print('pipetopo.pipeline.run' in sys.modules, STAGES == g.STAGES, bool(pipetopo.__version__))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    assert done.stdout.split() == ["False", "False", "True", "True", "True"]
+    import pipetopo.pipeline
+
+    with pytest.raises(AttributeError):
+        pipetopo.pipeline.no_such_name  # noqa: B018
+    with pytest.raises(AttributeError):
+        pipetopo.no_such_name  # noqa: B018
