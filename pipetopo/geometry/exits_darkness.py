@@ -35,16 +35,21 @@ def upper_quartiles(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
     interpolation fraction (``0.75 r`` in them). Rows holding a non-finite valid value are
     passed to ``np.percentile`` whole.
     """
+    valid = np.ascontiguousarray(valid)  # (a strided view counts and masks at half the speed)
     counts = np.count_nonzero(valid, axis=1)
     result = np.full(values.shape[0], np.nan)
-    ordered = np.sort(np.where(valid, values, np.inf), axis=1)  # the invalid ones last
+    # A contiguous copy, the invalid ones as +inf, sorted in place: last in every row.
+    ordered = np.array(values, dtype=np.result_type(values.dtype, np.float32))
+    np.copyto(ordered, np.inf, where=~valid)
+    ordered.sort(axis=1)
     rows = np.flatnonzero(counts > 0)
     last = ordered[rows, counts[rows] - 1]
     for row in rows[~np.isfinite(last)]:  # a NaN sorts after the fill, an inf with it
         result[row] = np.percentile(values[row][valid[row]], 75)
     rows = rows[np.isfinite(last)]
+    remainders = (counts[rows] - 1) % 4
     for remainder in range(4):
-        chosen = rows[(counts[rows] - 1) % 4 == remainder]
+        chosen = rows[remainders == remainder]
         if chosen.size:
             start = 3 * ((counts[chosen] - 1) // 4)
             window = ordered[chosen[:, None], start[:, None] + np.arange(remainder + 1)]
