@@ -12,8 +12,8 @@ the route's first 100, 1,000 visits and the whole (2,111). Reported per prefix: 
 process pays scipy's import), the ratio to the first prefix, and what drives the cost, counted
 in a separate untimed run: the known-node candidates scored a visit (the search's work,
 which grows with how many mapped junctions lie near the robot, not with the map's size) and
-the CPU time per candidate, and the peak of the memory identification allocates (tracemalloc,
-in that untimed run).
+the CPU time per candidate, the nodes the map-path searches settle a visit, and the peak of
+the memory identification allocates (tracemalloc, in that untimed run).
 """
 
 from __future__ import annotations
@@ -32,25 +32,33 @@ from benchmarks.report import add_doc_option, section
 from pipetopo.config import IdentifyConfig, load_config
 from pipetopo.layout import load_layout
 from pipetopo.mapping import identify
-from pipetopo.mapping.identify import fused
+from pipetopo.mapping.identify import fused, paths
 from pipetopo.simulate import synthetic
 
 REPO = Path(__file__).resolve().parents[1]
 KY4 = REPO.parent / "shared" / "data" / "layouts" / "epanet-ky4.yaml"
 
 
-def _candidates_scored(sim: synthetic.SyntheticMission, config: IdentifyConfig) -> tuple[int, int]:
-    """Known-node candidates scored over one identification (both passes), and the peak of
-    the memory it allocated (bytes, tracemalloc: Python's allocations, numpy's included)."""
-    calls = 0
-    original = fused.score_known
+def _candidates_scored(sim: synthetic.SyntheticMission, config: IdentifyConfig) -> tuple[int, int, int]:
+    """Known-node candidates scored over one identification (both passes), the nodes its
+    map-path searches settled, and the peak of the memory it allocated (bytes, tracemalloc:
+    Python's allocations, numpy's included)."""
+    calls = settled = 0
+    original, run = fused.score_known, paths._Dijkstra.run
 
     def counting(*args: object) -> object:
         nonlocal calls
         calls += 1
         return original(*args)  # type: ignore[arg-type]
 
+    def settling(search: paths._Dijkstra, *args: object) -> None:
+        nonlocal settled
+        before = len(search.settled)
+        run(search, *args)  # type: ignore[arg-type]
+        settled += len(search.settled) - before
+
     fused.score_known = counting  # type: ignore[assignment]
+    paths._Dijkstra.run = settling  # type: ignore[method-assign]
     tracemalloc.start()
     try:
         identify.run(sim.observations, config, sim.appearance)
@@ -58,7 +66,8 @@ def _candidates_scored(sim: synthetic.SyntheticMission, config: IdentifyConfig) 
     finally:
         tracemalloc.stop()
         fused.score_known = original
-    return calls, peak
+        paths._Dijkstra.run = run  # type: ignore[method-assign]
+    return calls, settled, peak
 
 
 def _side_by_side(
@@ -135,16 +144,17 @@ def main() -> None:
         )
         print(
             "| visits | ms a visit | ratio to first | candidates scored a visit | µs a candidate "
-            "| peak MiB allocated | visits right |"
+            "| map-path nodes settled a visit | peak MiB allocated | visits right |"
         )
-        print("|---|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|---|")
         first = None
-        for visits, cpu, scored, peak, correct in rows:
+        for visits, cpu, scored, settled, peak, correct in rows:
             per_visit = 1e3 * cpu / visits
             first = first or per_visit
             print(
                 f"| {visits} | {per_visit:.2f} | {per_visit / first:.2f} | {scored / visits:.1f} | "
-                f"{1e6 * cpu / scored:.0f} | {peak / 2**20:.1f} | {correct}/{visits} |"
+                f"{1e6 * cpu / scored:.0f} | {settled / visits:.0f} | {peak / 2**20:.1f} | "
+                f"{correct}/{visits} |"
             )
 
 

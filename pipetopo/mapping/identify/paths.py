@@ -8,6 +8,7 @@ from __future__ import annotations
 import heapq
 import math
 from collections.abc import Mapping
+from typing import Any
 
 from pipetopo.mapping.identify.state import (
     CommittedMap,
@@ -33,7 +34,7 @@ class _Dijkstra:
         # The overlay's dicts, not the hypothesis: kept in its memo, it would make a cycle.
         self.base, self.nodes, self.edges = base, h.nodes, h.edges
         self.cutoff, self.unknown, self.scale = cutoff_m, unknown_m, scale
-        self.read: dict[int, tuple[tuple[int, float], ...]] = {}
+        self.read = _links(base, h, unknown_m, scale)
         self.best = {start: 0.0}
         self.heap = [(0.0, start)]
         self.settled: dict[int, float] = {}
@@ -42,17 +43,16 @@ class _Dijkstra:
         self.touched = _ends(base, h.edges)
 
     def neighbours(self, node_id: int) -> tuple[tuple[int, float], ...]:
+        found = self.read.get(node_id)
+        if found is not None:
+            return found
         base, committed = self.base, self.base.nodes
         node = self.nodes.get(node_id)
         if node_id in self.touched or (
             node is not None and (node_id not in committed or node.exit_pipe != committed[node_id].exit_pipe)
         ):
-            found = self.read.get(node_id)
-            if found is None:
-                record = node if node is not None else committed[node_id]
-                found = self.read[node_id] = read_neighbours(
-                    base, record, self.edges, self.unknown, self.scale
-                )
+            record = node if node is not None else committed[node_id]
+            found = self.read[node_id] = read_neighbours(base, record, self.edges, self.unknown, self.scale)
             return found
         # Not changed, or only moved or seen again (loop corrections move many): the
         # committed map's cached list holds.
@@ -62,14 +62,22 @@ class _Dijkstra:
         """Pop until every node of ``remaining`` is settled, or the next is beyond ``reach_m``."""
         heap, best, settled = self.heap, self.best, self.settled
         pop, push, inf, cutoff = heapq.heappop, heapq.heappush, math.inf, self.cutoff
-        neighbours = self.neighbours
+        # The lists already read (the hypothesis's own) and the committed map's, looked up
+        # here: the method only for the rest (the search's innermost loop).
+        read, adjacency, neighbours = self.read.get, self.adjacency.get, self.neighbours
+        touched, overlay = self.touched, self.nodes
         while heap and remaining and heap[0][0] <= reach_m:
             dist, node_id = pop(heap)
-            if dist > best.get(node_id, inf):
-                continue
+            if node_id in settled:
+                continue  # a longer path to a node settled already
             settled[node_id] = dist
             remaining.discard(node_id)
-            for other, length in neighbours(node_id):
+            found = read(node_id)
+            if found is None:
+                found = None if node_id in touched or node_id in overlay else adjacency(node_id)
+                if not found:
+                    found = neighbours(node_id)
+            for other, length in found:
                 candidate = dist + length
                 if candidate <= cutoff and candidate < best.get(other, inf):
                     best[other] = candidate
@@ -112,6 +120,18 @@ def map_paths(
     if remaining:
         search.run(remaining, reach_m)
     return {k: settled[k] for k in targets if k in settled}
+
+
+def _links(base: CommittedMap, h: Hypothesis, unknown_m: float, scale: float) -> dict[Any, Any]:
+    """The hypothesis's neighbour lists read from its records (``Hypothesis.links``), for
+    these path-length settings, emptied when they change or when the committed map changed
+    other than by the search's commits (which hand the lists on with the map's version)."""
+    links = h.links
+    if links.get("lengths") != (unknown_m, scale) or links.get("version") != base.version:
+        links.clear()
+        links["lengths"] = (unknown_m, scale)
+        links["version"] = base.version
+    return links
 
 
 def _ends(base: CommittedMap, edges: Mapping[int, EdgeState]) -> set[int]:

@@ -24,6 +24,7 @@ from pipetopo.mapping.identify.state import (
     Identification,
     NodeState,
     VisitDecision,
+    links_without,
     same,
 )
 from pipetopo.mapping.identify.updates import apply
@@ -142,6 +143,13 @@ class Search:
                 pending=h.pending[1:],
                 nodes=_trimmed(h.nodes, node_ids, self.base.nodes),
                 edges=_trimmed(h.edges, edge_ids, self.base.edges),
+                # The committed records may differ from this hypothesis's own (another's step).
+                links=links_without(
+                    h.links,
+                    step.nodes,
+                    [*step.edges, *(h.edges[k] for k in edge_ids if k in h.edges)],
+                    self.base.version,
+                ),
             )
             for h in kept
         ]

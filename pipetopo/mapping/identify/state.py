@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
@@ -214,8 +214,10 @@ class CommittedMap:
 
     def put_node(self, node: NodeState) -> None:
         self.version += 1
-        self.adjacency.pop(node.id, None)
         old = self.nodes.get(node.id)
+        if old is None or old.exit_pipe != node.exit_pipe:
+            # A node's pipes are all its cached adjacency reads (a correction only moves it).
+            self.adjacency.pop(node.id, None)
         self.nodes[node.id] = node
         if old is None or len(old.exit_cos) != len(node.exit_cos):
             if old is not None:
@@ -411,6 +413,11 @@ class Hypothesis:
     # What searches over this hypothesis's map found (paths.py), valid while the committed
     # map's ``version`` is the one recorded with it: not part of the hypothesis's value.
     memo: dict[Any, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
+    # The map-path search's neighbour lists of nodes whose records the overlay changed, by id
+    # (paths.py): handed on to the hypotheses made from this one, less the ids a visit or a
+    # commit changes (:func:`links_without`), so a search reads each record once, not once
+    # a hypothesis a visit. Not part of the hypothesis's value.
+    links: dict[Any, Any] = field(default_factory=dict, repr=False, compare=False)
 
 
 @dataclass(frozen=True)
@@ -479,6 +486,30 @@ def edge_of(base: CommittedMap, h: Hypothesis, edge_id: int) -> EdgeState:
     """Pipe ``edge_id`` as hypothesis ``h`` sees it."""
     found = h.edges.get(edge_id)
     return found if found is not None else base.edges[edge_id]
+
+
+def links_without(
+    links: dict[Any, Any],
+    nodes: Iterable[NodeState],
+    edges: Iterable[EdgeState],
+    version: int | None = None,
+) -> dict[Any, Any]:
+    """A copy of a hypothesis's ``links`` without the neighbour lists that records ``nodes``
+    and ``edges`` (new or changed) make stale: those of the nodes and of both ends of the pipes.
+    ``version``: the committed map's, after a commit that put those records (else the copy
+    keeps the one it was read at)."""
+    if not links:
+        return {}
+    kept = dict(links)
+    if version is not None:
+        kept["version"] = version
+    pop = kept.pop
+    for node in nodes:
+        pop(node.id, None)
+    for edge in edges:
+        pop(edge.source, None)
+        pop(edge.target, None)
+    return kept
 
 
 def pipe_path_length(edge: EdgeState, unknown_length_m: float, slack_scale: float) -> float:

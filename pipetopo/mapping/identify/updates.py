@@ -28,6 +28,7 @@ from pipetopo.mapping.identify.state import (
     Step,
     VisitDecision,
     edge_of,
+    links_without,
     node_of,
 )
 from pipetopo.mapping.observe import VisitObservation
@@ -393,4 +394,5 @@ def apply(
         drift_rate=visited.drift_rate,
         drift_info=visited.drift_info,
         time_s=time_s,
+        links=links_without(h.links, changed_nodes.values(), changed_edges.values()),
     )

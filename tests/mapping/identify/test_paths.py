@@ -6,7 +6,14 @@ import heapq
 import math
 import random
 from dataclasses import replace
+from pathlib import Path
 
+import pytest
+
+from pipetopo.config import load_config
+from pipetopo.layout import load_layout
+from pipetopo.mapping import identify
+from pipetopo.mapping.identify import paths
 from pipetopo.mapping.identify.paths import map_paths
 from pipetopo.mapping.identify.state import (
     NO_PIPE,
@@ -17,6 +24,7 @@ from pipetopo.mapping.identify.state import (
     edge_of,
     node_of,
 )
+from pipetopo.simulate import synthetic
 
 UNKNOWN_M = 4.0
 SIGMA_PER_M = 0.02
@@ -179,3 +187,30 @@ def test_a_resumed_search_finds_what_a_fresh_one_finds() -> None:
         got = map_paths(base, h, start, targets, 80.0, UNKNOWN_M, SIGMA_PER_M)
         assert got == _reference_paths(base, h, start, targets, 80.0), trial
     assert cut_short  # the reach did stop some searches short
+
+
+def test_neighbour_lists_handed_on_give_what_reading_every_record_gives(
+    shared_data: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Hypotheses hand their record-read neighbour lists to the hypotheses made from them, less
+    # what a visit or a commit changed (loop corrections move many nodes and re-slack pipes):
+    # the decisions and the map must be those of searches that read every record afresh.
+    layout = load_layout(shared_data / "layouts" / "epanet-ky4.yaml", merge_zero_length=True)
+    route = synthetic.route_explore(layout, 2)[:400]
+    sim = synthetic.simulate_observations(layout, route, synthetic.SensorErrors(), 2)
+    settings = load_config(["sim-realistic"]).identify
+    handed = identify.run(sim.observations, settings, sim.appearance)
+    reads = {"calls": 0}
+    original = paths._links
+
+    def fresh(*args: object) -> dict[object, object]:
+        reads["calls"] += 1
+        original(*args)  # type: ignore[arg-type]
+        return {}
+
+    monkeypatch.setattr(paths, "_links", fresh)
+    afresh = identify.run(sim.observations, settings, sim.appearance)
+    assert reads["calls"] > 100 and sum(d.decision == "known" for d in afresh.decisions) > 50
+    assert repr((handed.decisions, handed.nodes, handed.edges)) == repr(
+        (afresh.decisions, afresh.nodes, afresh.edges)
+    )
