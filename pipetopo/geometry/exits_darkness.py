@@ -169,7 +169,9 @@ def _box_means(values: np.ndarray, known: np.ndarray, size: int) -> np.ndarray:
     kept = slice(size, size + width)
     padded = np.concatenate([values[:, -size:], values, values[:, :size]], axis=1)
     weight = np.concatenate([known[:, -size:], known, known[:, :size]], axis=1).view(np.uint8)
-    total = cv2.boxFilter(padded, -1, (size, size), normalize=False, borderType=cv2.BORDER_CONSTANT)[:, kept]
+    # In place (OpenCV filters row by row through its own buffers): one 8 MB array less to fault in.
+    border = cv2.BORDER_CONSTANT
+    total = cv2.boxFilter(padded, -1, (size, size), dst=padded, normalize=False, borderType=border)[:, kept]
     # The counts as int32 sums of uint8: exactly the float64 sums of 0s and 1s, for less.
     count = cv2.boxFilter(weight, cv2.CV_32S, (size, size), normalize=False, borderType=cv2.BORDER_CONSTANT)
     count = count[:, kept]
