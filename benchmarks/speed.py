@@ -8,7 +8,8 @@ For each mission, in one run and alternating: a decode-only pass (a fresh interp
 cv2.imread of every image, greyscale, one thread; its import time excluded and reported apart)
 and `pipetopo build-map MISSION --out TMP --jobs N` from scratch (fresh interpreter, start-up
 included), for each N (0: no --jobs, the command's default, which reads the load average).
-Reported: wall and CPU seconds (the process and its workers), the ratio to decode-only,
+Reported: wall and CPU seconds (the process and its workers; of it the kernel's, with the page
+faults), the ratio to decode-only,
 build-map's own per-stage timings, the peak resident memory of the largest worker, and the
 load average before and after (the machine may be shared: the figures are only comparable
 within one run).
@@ -141,7 +142,8 @@ def build_map(mission: Path, jobs: int) -> dict[str, object]:
     script.write_text(CLI, encoding="utf-8")
     command = [sys.executable, str(script), "-q", "build-map", str(mission), "--out", str(out / "map")]
     try:
-        cpu0, start = _child_cpu(), time.perf_counter()
+        before, start = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
+        cpu0 = before.ru_utime + before.ru_stime
         done = subprocess.run(
             [*command, *(["--jobs", str(jobs)] if jobs else []), "--json"],
             capture_output=True,
@@ -150,6 +152,7 @@ def build_map(mission: Path, jobs: int) -> dict[str, object]:
             cwd=REPO,
         )
         wall, cpu = time.perf_counter() - start, _child_cpu() - cpu0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
         report = json.loads(done.stdout)
         peak = json.loads(done.stderr.strip().splitlines()[-1])
     finally:
@@ -158,6 +161,9 @@ def build_map(mission: Path, jobs: int) -> dict[str, object]:
         "jobs": jobs or "default",
         "wall_s": wall,
         "cpu_s": cpu,
+        # Kernel time and page faults (the process and its workers): where a cold heap shows.
+        "sys_s": after.ru_stime - before.ru_stime,
+        "minor_faults": after.ru_minflt - before.ru_minflt,
         "timings_s": report["timings_s"],
         "visits": report["visits"],
         "peak_parent_mb": peak["RUSAGE_SELF"] / 1024,
@@ -193,7 +199,8 @@ def main() -> None:
                 print(
                     f"{mission.name}: {decode['images']} images, decode {decode['wall_s']:.2f} s wall "
                     f"{decode['cpu_s']:.2f} s cpu; build-map --jobs {b['jobs']} {b['wall_s']:.2f} s wall "
-                    f"{b['cpu_s']:.2f} s cpu = {b['wall_s'] / decode['wall_s']:.1f}x; stages "
+                    f"{b['cpu_s']:.2f} s cpu (sys {b['sys_s']:.2f}, {b['minor_faults']} faults) = "
+                    f"{b['wall_s'] / decode['wall_s']:.1f}x; stages "
                     f"{b['timings_s']}; load {load0:.1f}",
                     flush=True,
                 )

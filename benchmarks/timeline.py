@@ -11,8 +11,9 @@ logs the wall and CPU time (s) at which its imports of scipy.signal, its set-up,
 halves (`stitch_visit`, `finish_visit`, `compute_visit`), the records written (`_finish`), the
 end's imports (`_import_tail`) and the run's last stages (publish, the pool's shutdown, the
 atexit handlers) begin and end, relative to the run's start; steps called more than once also
-show the time spent inside them. The run's wall less its atexit end is the interpreter's exit.
-The logging adds a few ms; time the run with benchmarks/speed.py, not with this.
+show the time spent inside them and the page faults they took (a cold heap's cost). The run's
+wall less its atexit end is the interpreter's exit. The logging adds a few ms; time the run
+with benchmarks/speed.py, not with this.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ REPO = Path(__file__).resolve().parents[1]
 # The main module of the run (and of every spawned child): each function named below is wrapped
 # to log "pid B|E name cpu_s wall_s" lines to TIMELINE_OUT as its module is first imported.
 SCRIPT = r"""
-import functools, importlib.abc, importlib.util, os, sys, time
+import functools, importlib.abc, importlib.util, os, resource, sys, time
 OUT = os.environ["TIMELINE_OUT"]
 WATCH = {
     "pipetopo.pipeline.geometry_stage": ("stitch_visit", "finish_visit", "compute_visit", "_finish"),
@@ -48,7 +49,8 @@ WATCH = {
 }
 def log(kind, name):
     with open(OUT, "a") as f:
-        f.write(f"{os.getpid()} {kind} {name} {time.process_time():.4f} {time.time():.4f}\n")
+        faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        f.write(f"{os.getpid()} {kind} {name} {time.process_time():.4f} {time.time():.4f} {faults}\n")
 def wrap(module, name):
     owner, _, attribute = name.rpartition(".")
     owner = getattr(module, owner, None) if owner else module
@@ -98,8 +100,9 @@ if __name__ == "__main__":
 """
 
 
-def record(mission: Path, jobs: int) -> tuple[list[tuple[int, str, str, float, float]], float]:
-    """The events of one run (pid, B/E, name, CPU s, wall s since the run's start), its wall s."""
+def record(mission: Path, jobs: int) -> tuple[list[tuple[int, str, str, float, float, int]], float]:
+    """The events of one run (pid, B/E, name, CPU s, wall s since the run's start, minor page
+    faults so far), its wall s."""
     work = Path(tempfile.mkdtemp(prefix="pipetopo-timeline-"))
     try:
         script, events = work / "timeline_cli.py", work / "events.txt"
@@ -112,41 +115,44 @@ def record(mission: Path, jobs: int) -> tuple[list[tuple[int, str, str, float, f
         found = []
         for line in events.read_text(encoding="utf-8").splitlines():
             pid, kind, rest = line.split(" ", 2)
-            name, cpu, at = rest.rsplit(" ", 2)
-            found.append((int(pid), kind, name, float(cpu), float(at) - start))
+            name, cpu, at, faults = rest.rsplit(" ", 3)
+            found.append((int(pid), kind, name, float(cpu), float(at) - start, int(faults)))
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return found, wall
 
 
-def summarise(events: list[tuple[int, str, str, float, float]]) -> list[dict[str, object]]:
-    """Per process: its role, CPU, and when (wall s) each watched step first began and last ended."""
-    by_pid: dict[int, list[tuple[str, str, float, float]]] = collections.defaultdict(list)
-    for pid, kind, name, cpu, at in events:
-        by_pid[pid].append((kind, name, cpu, at))
+def summarise(events: list[tuple[int, str, str, float, float, int]]) -> list[dict[str, object]]:
+    """Per process: its role, CPU, and when (wall s) each watched step first began and last ended;
+    for steps called more than once, the wall and CPU s and the page faults inside them."""
+    by_pid: dict[int, list[tuple[str, str, float, float, int]]] = collections.defaultdict(list)
+    for pid, kind, name, cpu, at, faults in events:
+        by_pid[pid].append((kind, name, cpu, at, faults))
     processes = []
     for pid, found in by_pid.items():
         steps: dict[str, dict[str, float]] = {}
         counts: collections.Counter[str] = collections.Counter()
-        inside: dict[str, list[float]] = collections.defaultdict(lambda: [0.0, 0.0])
-        began: dict[str, tuple[float, float]] = {}
-        for kind, name, cpu, at in found:
+        inside: dict[str, list[float]] = collections.defaultdict(lambda: [0.0, 0.0, 0])
+        began: dict[str, tuple[float, float, int]] = {}
+        for kind, name, cpu, at, faults in found:
             step = steps.setdefault(name, {})
             if kind == "B":
                 step.setdefault("begin_s", round(at, 3))
                 step.setdefault("begin_cpu_s", round(cpu, 3))
-                began[name] = (cpu, at)
+                began[name] = (cpu, at, faults)
             else:
                 counts[name] += 1
                 step["end_s"], step["end_cpu_s"] = round(at, 3), round(cpu, 3)
-                if name in began:  # the time spent inside the calls, summed (wall, CPU)
+                if name in began:  # the time spent inside the calls, summed (wall, CPU, faults)
                     inside[name][0] += at - began[name][1]
                     inside[name][1] += cpu - began[name][0]
+                    inside[name][2] += faults - began[name][2]
         for name, n in counts.items():
             steps[name]["calls"] = n
-            steps[name]["inside_s"], steps[name]["inside_cpu_s"] = (round(v, 3) for v in inside[name])
+            steps[name]["inside_s"], steps[name]["inside_cpu_s"] = (round(v, 3) for v in inside[name][:2])
+            steps[name]["inside_faults"] = inside[name][2]
         role = "run" if "run.build_map_mission" in steps else "worker"
-        cpu = max(c for _, _, c, _ in found)
+        cpu = max(c for _, _, c, _, _ in found)
         processes.append({"pid": pid, "role": role, "cpu_s": round(cpu, 3), "steps": steps})
     return sorted(processes, key=lambda p: (p["role"] != "run", p["pid"]))
 
@@ -167,7 +173,12 @@ def main() -> None:
         print(f"{process['role']} (pid {process['pid']}): {process['cpu_s']:.2f} s CPU")
         for name, step in sorted(process["steps"].items(), key=lambda kv: kv[1].get("begin_s", 0.0)):
             n = step.get("calls", 1)
-            calls = f" x{n}, in {step['inside_s']:.2f} s (CPU {step['inside_cpu_s']:.2f})" if n > 1 else ""
+            calls = (
+                f" x{n}, in {step['inside_s']:.2f} s (CPU {step['inside_cpu_s']:.2f}, "
+                f"{step['inside_faults']} page faults)"
+                if n > 1
+                else ""
+            )
             print(
                 f"  {name}{calls}: {step.get('begin_s', 0):.2f} -> {step.get('end_s', float('nan')):.2f} s "
                 f"(CPU {step.get('begin_cpu_s', 0):.2f} -> {step.get('end_cpu_s', float('nan')):.2f})"

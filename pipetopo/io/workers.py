@@ -67,8 +67,8 @@ SINGLE_THREADED = {"OPENBLAS_NUM_THREADS": "1"}
 def keep_heap() -> bool:
     """glibc: keep freed memory in this process's heap for reuse (``mallopt``); False elsewhere.
 
-    Peak memory is what it was (the heap's high-water mark stays resident instead of being
-    returned between visits)."""
+    What is freed stays resident for the next visit instead of going back to the system, so the
+    peak is a little higher (the heap's fragments stay; docs/speed.md, seventh pass)."""
     try:
         mallopt = ctypes.CDLL(None).mallopt
     except (OSError, AttributeError):  # not glibc
