@@ -17,6 +17,8 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from pipetopo.config import Config
 from pipetopo.errors import MissionError, PipetopoError
 from pipetopo.geometry import detect_exits, stitch
@@ -39,7 +41,7 @@ from pipetopo.pipeline.records import (
     exits_record,
     input_fingerprint,
     panorama_from_record,
-    quantise,
+    quantise_grey,
     sha256_hex,
     stitch_record,
 )
@@ -114,8 +116,9 @@ def _stitch(
     config: Config,
     heading: float | None,
     data: Sequence[bytes | None] | None = None,
-) -> tuple[Panorama | None, str | None]:
-    """One visit's panorama, quantised as its PNG holds it; errors come back as a message."""
+) -> tuple[Panorama | None, np.ndarray | None, str | None]:
+    """One visit's panorama, quantised as its PNG holds it, with those (H, W) uint8 grey levels;
+    errors come back as a message."""
     try:
         images = [
             decode_grey(
@@ -139,8 +142,9 @@ def _stitch(
             times_s=[f.t for f in visit.frames] if visit.has_times else None,
         )
     except (PipetopoError, ValueError) as err:
-        return None, str(err)
-    return dataclasses.replace(panorama, image=quantise(panorama.image)), None
+        return None, None, str(err)
+    image, grey = quantise_grey(panorama.image)
+    return dataclasses.replace(panorama, image=image), grey, None
 
 
 def _exits(panorama: Panorama, config: Config, heading: float | None) -> tuple[Exits | None, str | None]:
@@ -158,7 +162,7 @@ class Stitched:
 
     ``remote`` says the second half (:func:`finish_visit`: exits, records, ``reduce``) has
     work a worker can do with the panorama :meth:`packed` for the pipe; ``seconds`` is the
-    time taken so far (s).
+    time taken so far (s); ``grey`` the panorama's 8 bits (None once packed).
     """
 
     visit: str
@@ -172,13 +176,13 @@ class Stitched:
     reduce: Callable[[Panorama], Any] | None
     remote: bool
     seconds: float
+    grey: np.ndarray | None = None
 
     def packed(self) -> Stitched:
         """The same, its panorama as 8-bit grey and a bit mask (a quarter of the bytes)."""
         panorama = self.panorama
-        return dataclasses.replace(
-            self, panorama=PackedPanorama.of(panorama) if panorama is not None else None
-        )
+        packed = PackedPanorama.of(panorama, self.grey) if panorama is not None else None
+        return dataclasses.replace(self, panorama=packed, grey=None)
 
 
 def stitch_visit(
@@ -203,8 +207,8 @@ def stitch_visit(
     data = _read_images(visit)
     if fingerprint is None:
         fingerprint = input_fingerprint(mission, visit, heading, data)
-    panorama, error = _stitch(mission, visit, config, heading, data)
-    png = encode_png(panorama) if panorama is not None else None
+    panorama, grey, error = _stitch(mission, visit, config, heading, data)
+    png = encode_png(panorama, grey) if panorama is not None else None
     sha = sha256_hex(png) if png is not None else None
     remote = panorama is not None and "exits" in stages
     return Stitched(
@@ -219,6 +223,7 @@ def stitch_visit(
         reduce,
         remote,
         time.perf_counter() - start,
+        grey,
     )
 
 

@@ -136,20 +136,36 @@ def quantise(image: np.ndarray) -> np.ndarray:
     return (np.clip(np.rint(image * 255.0), 0, 255) / 255.0).astype(np.float32)
 
 
-def _grey_alpha(panorama: Panorama) -> tuple[np.ndarray, np.ndarray]:
+def quantise_grey(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`quantise` of the (H, W) float image and its PNG's 8 bits, (H, W) uint8, in one go.
+
+    The same floats as ``quantise(image)`` and the same grey as the PNG of the quantised image
+    (k / 255 x 255 rounds back to k for every k of 0..255), for a third of the passes."""
+    scaled = np.multiply(image, 255.0)  # in place from here: one temporary
+    np.rint(scaled, out=scaled)
+    np.clip(scaled, 0, 255, out=scaled)
+    grey = scaled.astype(np.uint8)
+    np.divide(scaled, 255.0, out=scaled)
+    return scaled.astype(np.float32, copy=False), grey
+
+
+def _grey_alpha(panorama: Panorama, grey: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(H, W) uint8 grey and alpha (255 where valid, 0 elsewhere) of the panorama's PNG."""
-    pixels = _interleaved(panorama)
+    pixels = _interleaved(panorama, grey)
     return pixels[:, :, 0], pixels[:, :, 1]
 
 
-def _interleaved(panorama: Panorama) -> np.ndarray:
-    """(H, W, 2) uint8: grey (the image x 255, rounded half to even, clipped) and alpha."""
+def _interleaved(panorama: Panorama, grey: np.ndarray | None = None) -> np.ndarray:
+    """(H, W, 2) uint8: grey (the image x 255, rounded half to even, clipped; ``grey`` where the
+    caller has it, from :func:`quantise_grey`) and alpha."""
     height, width = panorama.image.shape
     pixels = np.empty((height, width, 2), dtype=np.uint8)
-    scaled = np.multiply(panorama.image, 255.0)  # in place from here: one temporary, not four
-    np.rint(scaled, out=scaled)
-    np.clip(scaled, 0, 255, out=scaled)
-    pixels[:, :, 0] = scaled
+    if grey is None:
+        scaled = np.multiply(panorama.image, 255.0)  # in place from here: one temporary, not four
+        np.rint(scaled, out=scaled)
+        np.clip(scaled, 0, 255, out=scaled)
+        grey = scaled
+    pixels[:, :, 0] = grey
     np.multiply(np.asarray(panorama.valid, dtype=bool), np.uint8(255), out=pixels[:, :, 1])
     return pixels
 
@@ -179,8 +195,9 @@ class PackedPanorama:
     bits: np.ndarray  # the mask, np.packbits
 
     @staticmethod
-    def of(panorama: Panorama) -> PackedPanorama:
-        grey, _ = _grey_alpha(panorama)
+    def of(panorama: Panorama, grey: np.ndarray | None = None) -> PackedPanorama:
+        """``grey``: the panorama's 8 bits where the caller has them (:func:`quantise_grey`)."""
+        grey = grey if grey is not None else _grey_alpha(panorama)[0]
         fields = dataclasses.replace(panorama, image=None, valid=None)
         return PackedPanorama(fields, np.ascontiguousarray(grey), np.packbits(panorama.valid, axis=None))
 
@@ -314,8 +331,9 @@ def sha256_hex(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def encode_png(panorama: Panorama) -> bytes:
-    """The panorama's PNG bytes: 8-bit grey + alpha (colour type 4), alpha 255 where valid.
+def encode_png(panorama: Panorama, grey: np.ndarray | None = None) -> bytes:
+    """The panorama's PNG bytes: 8-bit grey + alpha (colour type 4), alpha 255 where valid;
+    ``grey`` its 8 bits where the caller has them (:func:`quantise_grey`).
 
     Written here rather than by ``cv2.imencode`` (which writes BGRA, grey three times): rows
     filtered "Up" (each minus the row above), deflated by ISA-L at level ``PNG_LEVEL`` (about
@@ -325,7 +343,7 @@ def encode_png(panorama: Panorama) -> bytes:
     earlier versions) read back the same.
     """
     height, width = panorama.image.shape
-    raw = _interleaved(panorama).reshape(height, 2 * width)
+    raw = _interleaved(panorama, grey).reshape(height, 2 * width)
     rows = np.empty((height, 1 + 2 * width), dtype=np.uint8)
     rows[:, 0] = 2  # PNG filter type 2, "Up" (uint8 differences wrap modulo 256, as PNG wants)
     rows[0, 1:] = raw[0]

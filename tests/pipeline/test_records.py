@@ -81,3 +81,22 @@ def test_every_grey_level_survives_quantise_pack_and_unpack() -> None:
     panorama = Panorama("v", image, np.ones(image.shape, bool), 1.0, 0.0, (), 0.0, "m", ())
     assert np.array_equal(PackedPanorama.of(panorama).grey[0], np.arange(256))
     assert PackedPanorama.of(panorama).unpack().image.tobytes() == image.tobytes()
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_quantise_grey_gives_quantise_and_the_pngs_grey_in_one_go(dtype: type) -> None:
+    from pipetopo.geometry.panorama import Panorama
+    from pipetopo.pipeline.records import PackedPanorama, _grey_alpha, quantise_grey
+
+    rng = np.random.default_rng(7)
+    raw = (rng.random((37, 301)) * 1.1 - 0.05).astype(dtype)  # out of 0..1 too: clipped alike
+    raw[0, :256] = np.arange(256) / 255.0  # every level exactly, and the halves between two
+    raw[1, :255] = (np.arange(255) + 0.5) / 255.0
+    image, grey = quantise_grey(raw)
+    assert image.dtype == np.float32 and grey.dtype == np.uint8
+    assert np.array_equal(image, quantise(raw))
+    panorama = Panorama("0001", image, rng.random(raw.shape) > 0.2, 5.0, 0.0, (0.0,), 0.0, "fused")
+    assert np.array_equal(grey, _grey_alpha(panorama)[0])
+    assert encode_png(panorama, grey) == encode_png(panorama)
+    given, made = PackedPanorama.of(panorama, grey), PackedPanorama.of(panorama)
+    assert np.array_equal(given.grey, made.grey) and np.array_equal(given.bits, made.bits)
