@@ -18,6 +18,7 @@ within one run).
 from __future__ import annotations
 
 import argparse
+import compileall
 import json
 import os
 import platform
@@ -171,6 +172,15 @@ def build_map(mission: Path, jobs: int) -> dict[str, object]:
     }
 
 
+def compile_sources() -> None:
+    """Byte-compile pipetopo's sources, as pip does at install and Python at a first import:
+    with PYTHONDONTWRITEBYTECODE set (this team's machine sets it) an edited module would be
+    compiled again in every process of every run, about 0.13 s of CPU a run that users' installs
+    do not pay."""
+    for folder in ("pipetopo", "cli"):
+        compileall.compile_dir(REPO / folder, quiet=1)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("missions", nargs="+", type=Path)
@@ -179,6 +189,7 @@ def main() -> None:
     parser.add_argument("--no-stages", action="store_true", help="skip the per-visit stage breakdown")
     add_doc_option(parser)
     args = parser.parse_args()
+    compile_sources()
     rows = []
     for mission in args.missions:
         for _ in range(args.repeat):
