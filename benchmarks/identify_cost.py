@@ -8,7 +8,7 @@ The KY4 layout (882 junctions, 1,055 pipes, full of loops) is driven along the b
 exploring route (`pipetopo.simulate.synthetic`, realistic sensor errors, one seed); the
 identification (`pipetopo.mapping.identify.run`, both passes, default configuration) runs on
 the route's first 100, 1,000 visits and the whole (2,111). Reported per prefix: CPU ms a visit
-(median of repeats timing at least 2,000 visits, after one warm-up run: the first run of a
+(lowest of repeats timing at least 2,000 visits, after one warm-up run: the first run of a
 process pays scipy's import), the ratio to the first prefix, and what drives the cost, counted
 in a separate untimed run: the known-node candidates scored a visit (the search's work,
 which grows with how many mapped junctions lie near the robot, not with the map's size) and
@@ -126,7 +126,7 @@ def main() -> None:
             start = time.process_time()
             result = identify.run(sim.observations, config, sim.appearance)
             times.append(time.process_time() - start)
-        cpu = sorted(times)[len(times) // 2]
+        cpu = min(times)  # a shared machine's load only ever adds: the lowest is the run's own cost
         correct, _ = synthetic.score_assignment(sim.truth, result.assignment)
         rows.append((visits, cpu, *_candidates_scored(sim, config), correct))
         print(visits, f"{1e3 * cpu / visits:.2f} ms a visit", file=sys.stderr, flush=True)
