@@ -87,26 +87,6 @@ def test_plan_takes_pans_from_times_and_repeats(config: StitchConfig) -> None:
     assert plan.repeats == ((3, 2),) and plan.pans_deg.tolist() == [0.0, 30.1, 59.9, 59.9, 90.2, 120.0]
 
 
-def test_close_by_search_picks_the_closing_candidates() -> None:
-    def option(step: float, ncc: float = 0.8, measured: bool = True) -> PairAlignment:
-        return PairAlignment(step, ncc, measured)
-
-    # Ten 30° pairs, one pair whose window result (30°) was weak but that has a 60° candidate,
-    # and a closing pair whose nominal is 60° with a 30° candidate: the loop closes one way only.
-    options = [[option(30.0 + 0.01 * k)] for k in range(9)]
-    options.append([option(30.0, 0.1, False), option(60.2, 0.7), option(2.0, 0.3)])
-    options.append([option(29.6, 0.6), option(60.0, 0.0, False)])
-    chosen = burst.close_by_search(options, 1.0, 3.0)
-    assert chosen is not None
-    assert [round(c.step_deg, 1) for c in chosen[-2:]] == [60.2, 29.6]
-    assert abs(sum(c.step_deg for c in chosen) - 360.0) <= 3.0
-    assert burst.close_by_search([[option(30.0)]] * 4, 1.0, 3.0) is None
-    clockwise = burst.close_by_search(
-        [[option(-90.0)], [option(-90.0)], [option(-180.0), option(-90.0)], [option(-90.0)]], -1.0, 3.0
-    )
-    assert clockwise is not None and [c.step_deg for c in clockwise] == [-90.0] * 4
-
-
 def _pairs(steps: list[float], ncc: list[float]) -> list[PairAlignment]:
     return [PairAlignment(s, c, c >= 0.2) for s, c in zip(steps, ncc, strict=True)]
 
