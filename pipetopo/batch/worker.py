@@ -21,11 +21,10 @@ from typing import Any
 from pipetopo.config import Config
 from pipetopo.errors import PipetopoError
 from pipetopo.io.atomic import write_json, write_text
+from pipetopo.io.workers import THREAD_VARIABLES as THREAD_VARIABLES
 
 EVALUATION_DIR = "evaluation"
 BATCH_RECORD = "batch.json"
-# Libraries that start thread pools of their own read these when they are first imported.
-THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 @dataclass(frozen=True)

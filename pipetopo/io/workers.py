@@ -16,6 +16,7 @@ import importlib
 import math
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -29,7 +30,9 @@ PR_SET_PDEATHSIG = 1
 
 def die_with_parent() -> None:
     """Linux: have the kernel SIGKILL this process when its parent exits (elsewhere a no-op)."""
-    with contextlib.suppress(OSError, AttributeError):
+    if not sys.platform.startswith("linux"):  # Windows' ctypes.CDLL(None) is a TypeError
+        return
+    with contextlib.suppress(OSError, AttributeError, TypeError):
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
@@ -59,29 +62,55 @@ M_TRIM_THRESHOLD = -1
 M_MMAP_THRESHOLD = -3
 HEAP_MMAP_BYTES = 32 << 20
 HEAP_TRIM_BYTES = 256 << 20
-# Read by the OpenBLAS copies of numpy, SciPy and OpenCV as they load: with more threads, each
-# starts threads that spin for CPU at start-up in every process (docs/speed.md, seventh pass).
+# Read by the libraries that start thread pools of their own (numpy's, SciPy's and OpenCV's
+# OpenBLAS, OpenMP, MKL) as they load. Any of them set: the user chose, pipetopo sets none.
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+# What build-map sets otherwise: with more threads, each OpenBLAS copy starts threads that spin
+# for CPU at start-up in every process (docs/speed.md, seventh pass).
 SINGLE_THREADED = {"OPENBLAS_NUM_THREADS": "1"}
 
 
+def fresh_process() -> bool:
+    """Whether numpy is not imported yet: only then do the thread variables have any effect, and
+    only then is this process build-map's own (not a test's or a program's that called it)."""
+    return "numpy" not in sys.modules
+
+
+def _glibc_mallopt() -> Callable[[int, int], int] | None:
+    """glibc's ``mallopt``, or None on any other system or C library."""
+    if not sys.platform.startswith("linux"):  # Windows' ctypes.CDLL(None) is a TypeError
+        return None
+    try:
+        if not (os.confstr("CS_GNU_LIBC_VERSION") or "").startswith("glibc"):
+            return None
+        mallopt: Callable[[int, int], int] = ctypes.CDLL(None).mallopt
+    except (OSError, ValueError, AttributeError, TypeError):  # musl and others: no such name
+        return None
+    return mallopt
+
+
 def keep_heap() -> bool:
-    """glibc: keep freed memory in this process's heap for reuse (``mallopt``); False elsewhere.
+    """glibc, in a fresh process (:func:`fresh_process`): keep freed memory in this process's
+    heap for reuse (``mallopt``); False (nothing done) elsewhere. The setting lasts for the
+    process's life, so a process that was running before build-map was called keeps its own.
 
     What is freed stays resident for the next visit instead of going back to the system, so the
     peak is a little higher (the heap's fragments stay; docs/speed.md, seventh pass)."""
-    try:
-        mallopt = ctypes.CDLL(None).mallopt
-    except (OSError, AttributeError):  # not glibc
+    mallopt = _glibc_mallopt() if fresh_process() else None
+    if mallopt is None:
         return False
     mapped = mallopt(M_MMAP_THRESHOLD, HEAP_MMAP_BYTES)
     return bool(mapped) and bool(mallopt(M_TRIM_THRESHOLD, HEAP_TRIM_BYTES))
 
 
-def single_threaded_libraries() -> None:
-    """OpenBLAS on one thread in this process and the processes it starts, unless the user's
-    environment says otherwise. Only effective before numpy is first imported."""
-    for name, value in SINGLE_THREADED.items():
-        os.environ.setdefault(name, value)
+def single_threaded_libraries() -> bool:
+    """OpenBLAS on one thread in this process and the processes it starts (``os.environ``), only
+    in a fresh process (:func:`fresh_process`) and unless the user set any of
+    ``THREAD_VARIABLES``. True if it set them."""
+    if not fresh_process() or any(name in os.environ for name in THREAD_VARIABLES):
+        return False
+    os.environ.update(SINGLE_THREADED)
+    return True
 
 
 def available_cores() -> int:

@@ -8,6 +8,7 @@ import pytest
 
 from pipetopo.io import workers
 from pipetopo.io.workers import WorkerPool, processes
+from tests.conftest import REPO
 
 
 def test_a_pool_sets_up_its_workers_by_name_before_their_first_task() -> None:
@@ -61,31 +62,114 @@ def test_default_jobs_read_the_load_average(monkeypatch: pytest.MonkeyPatch) -> 
     assert workers.default_jobs(cores=4) == 4
 
 
-def test_keep_heap_sets_glibcs_thresholds_where_there_is_glibc() -> None:
+def freed_mb_resident() -> int:
+    """The MB still resident after 100 blocks of 1 MB are malloc'd, touched and freed (glibc's
+    default gives 1 MB blocks back at once, a kept heap does not). Linux only."""
     import ctypes
-    import platform
 
-    kept = workers.keep_heap()
-    if platform.system() == "Linux" and platform.libc_ver()[0] == "glibc":
-        assert kept
-        # Setting the same values again is accepted; an impossible one is refused: the calls land.
-        mallopt = ctypes.CDLL(None).mallopt
-        assert mallopt(workers.M_MMAP_THRESHOLD, workers.HEAP_MMAP_BYTES) == 1
-    else:
-        assert kept is False
+    libc = ctypes.CDLL(None)
+    libc.malloc.restype = ctypes.c_void_p
+    libc.free.argtypes = [ctypes.c_void_p]
+
+    def rss() -> int:
+        with open("/proc/self/status") as status:
+            return int(next(line for line in status if line.startswith("VmRSS")).split()[1]) // 1024
+
+    start = rss()
+    blocks = [libc.malloc(1 << 20) for _ in range(100)]
+    for block in blocks:
+        ctypes.memset(block, 1, 1 << 20)
+    for block in blocks:
+        libc.free(block)
+    return rss() - start
 
 
-def test_single_threaded_libraries_leave_the_users_choice(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
-    workers.single_threaded_libraries()
+def _probe_heap(before: str = "") -> tuple[str, int]:
+    # In a fresh interpreter: ``before``, then keep_heap, then the probe.
+    import subprocess
+    import sys
+
+    script = (
+        f"{before}\nfrom pipetopo.io import workers\nkept = workers.keep_heap()\n"
+        "from tests.io.test_workers import freed_mb_resident\nprint(kept, freed_mb_resident())\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, check=True, cwd=REPO
+    )
+    kept, resident = done.stdout.split()
+    return kept, int(resident)
+
+
+@pytest.mark.skipif(workers._glibc_mallopt() is None, reason="glibc only")
+def test_keep_heap_keeps_freed_memory_in_a_fresh_process_only() -> None:
+    # A process that had numpy loaded before (a test's, a program's calling build-map) keeps its
+    # heap as it was: the setting would last beyond the call.
+    assert _probe_heap() == ("True", pytest.approx(100, abs=10))
+    kept, resident = _probe_heap("import numpy")
+    assert kept == "False" and resident < 20
+
+
+def test_keep_heap_changes_nothing_in_a_process_that_loaded_numpy() -> None:
+    import numpy  # noqa: F401 - as in a test's process, or a program's that calls build-map
+
+    assert workers.keep_heap() is False
+
+
+def _windows_cdll(name: object, *args: object, **kwargs: object) -> object:
+    # What ctypes.CDLL(None) does on Windows ("'/' in name" on None).
+    raise TypeError("argument of type 'NoneType' is not iterable")
+
+
+@pytest.mark.parametrize("platform", ["win32", "linux"])
+def test_keep_heap_and_die_with_parent_are_quiet_where_ctypes_cannot_load_the_c_library(
+    monkeypatch: pytest.MonkeyPatch, platform: str
+) -> None:
+    monkeypatch.setattr(workers.sys, "platform", platform)
+    monkeypatch.setattr(workers.ctypes, "CDLL", _windows_cdll)
+    monkeypatch.setattr(workers, "fresh_process", lambda: True)
+    assert workers.keep_heap() is False
+    workers.die_with_parent()  # no error: a no-op
+
+
+THREADS_UNSET = dict.fromkeys(workers.THREAD_VARIABLES)
+
+
+def _unset_thread_variables(monkeypatch: pytest.MonkeyPatch) -> None:
+    for name in workers.THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+
+
+def test_single_threaded_libraries_set_openblas_in_a_fresh_process(monkeypatch: pytest.MonkeyPatch) -> None:
+    _unset_thread_variables(monkeypatch)
+    monkeypatch.setattr(workers, "fresh_process", lambda: True)
+    assert workers.single_threaded_libraries() is True
     assert os.environ["OPENBLAS_NUM_THREADS"] == "1"
-    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "4")
-    workers.single_threaded_libraries()
-    assert os.environ["OPENBLAS_NUM_THREADS"] == "4"
+
+
+@pytest.mark.parametrize("name", workers.THREAD_VARIABLES)
+def test_single_threaded_libraries_leave_the_users_choice(monkeypatch: pytest.MonkeyPatch, name: str) -> None:
+    # Any one of them set: the user chose the threads (e.g. OMP_NUM_THREADS=4), nothing is added.
+    _unset_thread_variables(monkeypatch)
+    monkeypatch.setattr(workers, "fresh_process", lambda: True)
+    monkeypatch.setenv(name, "4")
+    assert workers.single_threaded_libraries() is False
+    assert {n: os.environ.get(n) for n in workers.THREAD_VARIABLES} == {**THREADS_UNSET, name: "4"}
+
+
+def test_single_threaded_libraries_leave_a_process_that_loaded_numpy_as_it_was(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # Called from a test or a program: the variable would outlive the call (and numpy ignores it).
+    import numpy  # noqa: F401
+
+    _unset_thread_variables(monkeypatch)
+    assert workers.single_threaded_libraries() is False
+    assert {n: os.environ.get(n) for n in workers.THREAD_VARIABLES} == THREADS_UNSET
 
 
 def test_a_worker_started_after_it_inherits_the_setting(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    _unset_thread_variables(monkeypatch)
+    monkeypatch.setattr(workers, "fresh_process", lambda: True)
     workers.single_threaded_libraries()
     with WorkerPool(1, "os:getpid") as pool:
         assert pool.submit(_environment, "OPENBLAS_NUM_THREADS").result(timeout=60) == "1"
