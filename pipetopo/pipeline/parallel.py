@@ -24,6 +24,7 @@ import importlib
 import itertools
 import os
 import pickle
+import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future
 from typing import Any
@@ -67,12 +68,14 @@ _RUNS = itertools.count()
 
 
 def set_up_worker(purpose: str) -> None:
-    """A worker's set-up (``workers.PIPELINE_SETUP``): freed memory kept for reuse
-    (``workers.keep_heap``), one OpenCV thread, the ``WARM`` imports, then what they made frozen
-    (``gc.freeze``)."""
+    """A worker's set-up (``workers.PIPELINE_SETUP``): OpenBLAS on one thread and freed memory
+    kept for reuse (``workers.single_threaded_libraries``, ``keep_heap``), one OpenCV thread, the
+    ``WARM`` imports, then what they made frozen (``gc.freeze``)."""
+    # Before cv2 brings numpy: both apply only in a process that has not loaded it yet.
+    workers.single_threaded_libraries()
+    workers.keep_heap()
     import cv2
 
-    workers.keep_heap()
     cv2.setNumThreads(1)
     for name in WARM[purpose]:
         importlib.import_module(name)
@@ -160,21 +163,27 @@ class Runner:
             # the workers' cores, and spin (docs/speed.md, seventh pass).
             self._threads = cv2.getNumThreads()
             cv2.setNumThreads(1)
-            self.pool = self.given or WorkerPool(self.jobs - 1, workers.PIPELINE_SETUP, (self.warm,))
-            second = self.split[1] if self.split else None
-            light = (self.work, second, without_logs(self.mission), self.config, self.stages)
-            self._context = pickle.dumps(light, protocol=pickle.HIGHEST_PROTOCOL)
+            try:
+                self.pool = self.given or WorkerPool(self.jobs - 1, workers.PIPELINE_SETUP, (self.warm,))
+                second = self.split[1] if self.split else None
+                light = (self.work, second, without_logs(self.mission), self.config, self.stages)
+                self._context = pickle.dumps(light, protocol=pickle.HIGHEST_PROTOCOL)
+            except BaseException:  # unpicklable work, a pool that cannot start: nothing left behind
+                self.__exit__(*sys.exc_info())
+                raise
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self.pool is not None and self.pool is not self.given:
-            self.pool.shutdown(wait=True)
-        self.pool = None
-        if self._threads is not None:
-            import cv2
+        try:
+            if self.pool is not None and self.pool is not self.given:
+                self.pool.shutdown(wait=True)
+        finally:
+            self.pool = None
+            if self._threads is not None:
+                import cv2
 
-            cv2.setNumThreads(self._threads)
-            self._threads = None
+                cv2.setNumThreads(self._threads)
+                self._threads = None
 
     def submit(self, *args: Any, spare: int = 0) -> Future[Any] | Done:
         """Queue the work for a worker when one has room (``QUEUED_PER_WORKER`` visits each, and

@@ -21,6 +21,7 @@ from pipetopo.mission import load_mission
 from pipetopo.pipeline import build_map_mission, parallel, process_visits, run
 from pipetopo.pipeline.parallel import MIN_VISITS_PER_WORKER, Runner, available_cores
 from tests.conftest import REPO
+from tests.io.test_workers import freed_mb_resident
 
 TREE6 = REPO / "sample_missions" / "tree6"
 # Outputs that hold timings (reports, run.json) differ between any two runs; the rest must not.
@@ -241,3 +242,83 @@ def test_a_pipeline_worker_imports_what_its_visits_need_and_not_the_runs_end() -
     # What build-map's workers need (the visits' halves, describe_visit) but not the run's end.
     assert {"pipetopo.pipeline.geometry_stage", "pipetopo.mapping.mission_map", "scipy.signal"} <= set(loaded)
     assert not {"pipetopo.pipeline.run", "pipetopo.io.publish"} & set(loaded)
+
+
+_STARTED: list[_Pool] = []
+
+
+class _Pool:
+    """A WorkerPool's stand-in: records its shutdown, which may raise ``fails``."""
+
+    def __init__(self, size: int, *args: object, fails: BaseException | None = None):
+        self.size, self.fails, self.shut = size, fails, False
+        _STARTED.append(self)
+
+    def shutdown(self, wait: bool = True) -> None:
+        self.shut = True
+        if self.fails is not None:
+            raise self.fails
+
+
+def _pool_that_cannot_start(*args: object) -> None:
+    raise OSError("no more processes")
+
+
+@pytest.mark.parametrize("failure", ["unpicklable work", "pool start"])
+def test_a_runner_that_fails_to_start_leaves_opencv_and_no_pool_behind(
+    monkeypatch: pytest.MonkeyPatch, failure: str
+) -> None:
+    import cv2
+
+    config = default_config()
+    mission = load_mission(TREE6, config.mission)
+    _STARTED.clear()
+    start = _Pool if failure == "unpicklable work" else _pool_that_cannot_start
+    monkeypatch.setattr(parallel, "WorkerPool", start)
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(2)
+    try:
+        runner = Runner(mission, config, ("stitch",), 2, work=lambda *args: None)
+        with pytest.raises((pickle.PicklingError, AttributeError, OSError)), runner:
+            pytest.fail("entered")
+        assert cv2.getNumThreads() == 2
+        assert runner.pool is None and all(pool.shut for pool in _STARTED)
+        assert len(_STARTED) == (failure == "unpicklable work")
+    finally:
+        cv2.setNumThreads(before)
+
+
+def test_a_runner_gives_opencv_its_threads_back_even_if_the_pools_shutdown_is_interrupted(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import cv2
+
+    config = default_config()
+    mission = load_mission(TREE6, config.mission)
+    monkeypatch.setattr(parallel, "WorkerPool", functools.partial(_Pool, fails=KeyboardInterrupt()))
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(2)
+    try:
+        runner = Runner(mission, config, ("stitch",), 2, work=_threads)
+        with pytest.raises(KeyboardInterrupt), runner:
+            assert cv2.getNumThreads() == 1
+        assert cv2.getNumThreads() == 2 and runner.pool is None
+    finally:
+        cv2.setNumThreads(before)
+
+
+def _heap_and_threads() -> tuple[int, str | None]:
+    return freed_mb_resident(), os.environ.get("OPENBLAS_NUM_THREADS")
+
+
+@pytest.mark.skipif(workers._glibc_mallopt() is None, reason="glibc only")
+def test_a_pipeline_worker_keeps_its_heap_and_one_openblas_thread_whatever_this_process_did(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # This process (pytest's, numpy loaded) sets neither; a worker, fresh, sets both for itself.
+    for name in workers.THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    with WorkerPool(1, workers.PIPELINE_SETUP, ("",)) as pool:
+        resident, threads = pool.submit(_heap_and_threads).result(timeout=120)
+    assert resident == pytest.approx(100, abs=10) and threads == "1"
+    assert "OPENBLAS_NUM_THREADS" not in os.environ
