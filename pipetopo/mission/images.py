@@ -128,6 +128,16 @@ def _capture() -> BinaryIO:
     return _CAPTURE[1]
 
 
+def _take(capture: int) -> str:
+    """What the capture file (descriptor ``capture``) holds, stripped; the file left empty."""
+    if not os.fstat(capture).st_size:
+        return ""
+    printed = os.pread(capture, 4096, 0).decode("utf-8", "replace").strip()
+    os.ftruncate(capture, 0)
+    os.lseek(capture, 0, os.SEEK_SET)
+    return printed
+
+
 def _decode_listening(data: bytes, flags: int) -> tuple[np.ndarray | None, str]:
     """``cv2.imdecode`` with what libjpeg and libpng print on file descriptor 2 caught.
 
@@ -138,6 +148,7 @@ def _decode_listening(data: bytes, flags: int) -> tuple[np.ndarray | None, str]:
     """
     with _LISTEN_LOCK:
         capture = _capture().fileno()
+        _take(capture)  # what a call interrupted before its own read left: not this image's
         sys.stderr.flush()
         saved = os.dup(2)
         try:
@@ -146,11 +157,8 @@ def _decode_listening(data: bytes, flags: int) -> tuple[np.ndarray | None, str]:
         finally:
             os.dup2(saved, 2)
             os.close(saved)
-        printed = ""
-        if os.fstat(capture).st_size:  # something was printed: read it, then empty the file
-            printed = os.pread(capture, 4096, 0).decode("utf-8", "replace").strip()
-            os.ftruncate(capture, 0)
-            os.lseek(capture, 0, os.SEEK_SET)
+            # Emptied even when the decoder raised after printing: the next image is not blamed.
+            printed = _take(capture)
     lines = [line for line in printed.splitlines() if line.strip()]
     return image, (lines[0] if lines else "")
 

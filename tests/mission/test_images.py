@@ -103,3 +103,28 @@ def test_decoding_opens_no_file_per_image(tmp_path: Path) -> None:
         images.decode_grey(source, "uint8")
         seen.add(images._capture().fileno())
     assert len(os.listdir("/proc/self/fd")) == before and len(seen) == 1
+
+
+def _prints_then_raises(buffer: np.ndarray, flags: int) -> None:
+    """A decoder that prints its complaint on descriptor 2, then raises."""
+    os.write(2, b"libpng error: IDAT: CRC error\n")
+    raise cv2.error("decoder failed")
+
+
+def test_a_decoder_that_prints_then_raises_leaves_nothing_for_the_next_image(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    pixels = _png(tmp_path / "good.png", 2)
+    with monkeypatch.context() as patched:
+        patched.setattr(images.cv2, "imdecode", _prints_then_raises)
+        with pytest.raises(cv2.error):
+            images.decode_grey(File(tmp_path / "good.png"), "uint8", (64, 48))
+    assert np.array_equal(images.decode_grey(File(tmp_path / "good.png"), "uint8", (64, 48)), pixels)
+
+
+def test_what_an_interrupted_decode_left_in_the_capture_is_not_the_next_images(tmp_path: Path) -> None:
+    # A KeyboardInterrupt between a decode and its read leaves the text in the file.
+    pixels = _png(tmp_path / "good.png", 4)
+    images.decode_grey(File(tmp_path / "good.png"), "uint8", (64, 48))  # the capture opened
+    os.write(images._capture().fileno(), b"Corrupt JPEG data: premature end of data segment\n")
+    assert np.array_equal(images.decode_grey(File(tmp_path / "good.png"), "uint8", (64, 48)), pixels)
