@@ -55,14 +55,23 @@ _HOMES = {
 }
 
 
+_SUBMODULES = ("geometry_stage", "parallel", "records", "resume", "run")
+
+
 def __getattr__(name: str) -> Any:
-    if name not in _HOMES:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    # Looked up in its module at each access, not cached here: the import is (sys.modules), and a
+    # copy here would keep what a test had patched on the module (``run.versions``) after it.
     import importlib
 
-    found = getattr(importlib.import_module(f"{__name__}.{_HOMES[name]}"), name)
-    globals()[name] = found
-    return found
+    if name in _HOMES:
+        return getattr(importlib.import_module(f"{__name__}.{_HOMES[name]}"), name)
+    if name in _SUBMODULES:  # ``pipetopo.pipeline.run`` after a bare ``import pipetopo.pipeline``
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_HOMES, *_SUBMODULES})
 
 
 __all__ = [

@@ -84,3 +84,34 @@ def test_the_package_names_its_exports_without_importing_them_all() -> None:
         pipetopo.pipeline.no_such_name  # noqa: B018
     with pytest.raises(AttributeError):
         pipetopo.no_such_name  # noqa: B018
+
+
+def test_a_name_patched_on_its_module_is_what_the_package_gives_and_only_while_patched(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import pipetopo.pipeline as package
+    from pipetopo.pipeline import run
+
+    real = run.versions
+
+    def fake() -> dict[str, str]:
+        return {"fake": "1"}
+
+    with monkeypatch.context() as patched:
+        patched.setattr(run, "versions", fake)
+        assert package.versions is fake  # first reached through the package while patched
+    assert package.versions is real and run.versions is real
+
+
+def test_the_package_lists_and_reaches_its_exports_and_modules() -> None:
+    import subprocess
+    import sys
+
+    import pipetopo.pipeline as package
+
+    modules = sorted(p.stem for p in Path(package.__file__).parent.glob("*.py") if p.stem != "__init__")
+    assert set(package.__all__) | set(modules) <= set(dir(package))
+    # A bare import, then a module as an attribute (as before the exports were loaded lazily).
+    script = "import pipetopo.pipeline as p\nprint(p.run.versions is p.versions, p.records.__name__)\n"
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    assert done.stdout.split() == ["True", "pipetopo.pipeline.records"]
