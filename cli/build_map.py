@@ -131,7 +131,8 @@ def build_map_command(
 
     # Before numpy loads here or in a worker (spawned with this environment): OpenBLAS on one
     # thread; and freed memory kept for the next visit's arrays (docs/speed.md, seventh pass).
-    process.single_threaded_libraries()
+    # Both only in a process that has not loaded numpy: not in a test's or a program's.
+    threads_set = process.single_threaded_libraries()
     process.keep_heap()
     # At the interpreter's exit, nothing left is collected: its final collections would walk
     # every object of the imports (0.4 to 1.1 s -> 0.1 s at load 6; docs/speed.md, sixth pass).
@@ -142,20 +143,24 @@ def build_map_command(
     workers = process.processes(jobs, visit_folders(mission)) - 1
     # Started first: their start-up (imports) overlaps this process's own and the loading.
     start = process.WorkerPool(workers, process.PIPELINE_SETUP, ("build-map",)) if workers else None
-    with start or contextlib.nullcontext() as pool:
-        from pipetopo.pipeline import build_map_mission
+    try:
+        with start or contextlib.nullcontext() as pool:
+            from pipetopo.pipeline import build_map_mission
 
-        config = build_config(config_files, overrides)
-        if out_dir is None:
-            out_dir = default_out(mission)
-        built = build_map_mission(
-            mission,
-            out_dir,
-            config,
-            progress=bar if not quiet() and sys.stderr.isatty() else None,  # tqdm's import only for a bar
-            jobs=jobs,
-            pool=pool,
-        )
+            config = build_config(config_files, overrides)
+            if out_dir is None:
+                out_dir = default_out(mission)
+            built = build_map_mission(
+                mission,
+                out_dir,
+                config,
+                progress=bar if not quiet() and sys.stderr.isatty() else None,  # tqdm only for a bar
+                jobs=jobs,
+                pool=pool,
+            )
+    finally:
+        if threads_set:  # read as numpy loaded and by the workers: not left for a caller's process
+            process.forget_single_threaded()
     from pipetopo.pipeline import summarise_stitch
 
     report, out = built.report, built.out

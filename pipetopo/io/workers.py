@@ -113,6 +113,14 @@ def single_threaded_libraries() -> bool:
     return True
 
 
+def forget_single_threaded() -> None:
+    """Take out of ``os.environ`` what :func:`single_threaded_libraries` set, once the libraries
+    and the workers have read it: a program that called build-map does not keep it."""
+    for name, value in SINGLE_THREADED.items():
+        if os.environ.get(name) == value:
+            del os.environ[name]
+
+
 def available_cores() -> int:
     """The cores this process may run on (its CPU affinity), at least 1."""
     try:

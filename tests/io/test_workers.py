@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import pytest
 
@@ -187,3 +188,26 @@ def test_build_map_sets_them_before_numpy_loads() -> None:
     script = "import sys, pipetopo.cli.main, pipetopo.cli.build_map\nprint('numpy' in sys.modules)\n"
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
     assert done.stdout.split() == ["False"]
+
+
+TREE6 = REPO / "sample_missions" / "tree6"
+
+
+def test_a_build_map_called_from_a_program_leaves_its_environment_as_it_was(tmp_path: Path) -> None:
+    # A fresh program (numpy not loaded) calling the command: OpenBLAS's variable is set for the
+    # run (numpy reads it as it loads), then taken out again.
+    import subprocess
+    import sys
+
+    script = (
+        "import os, sys\nfrom pipetopo.cli.main import cli\nseen = []\n"
+        "import pipetopo.io.workers as w\nkeep = w.keep_heap\n"
+        "w.keep_heap = lambda: seen.append(os.environ.get('OPENBLAS_NUM_THREADS')) or keep()\n"
+        f"args = ['-q', 'build-map', {str(TREE6)!r}, '--out', {str(tmp_path)!r}]\n"
+        "cli([*args, '--jobs', '1'], standalone_mode=False)\n"
+        "print(seen, os.environ.get('OPENBLAS_NUM_THREADS'))\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in workers.THREAD_VARIABLES}
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1].split() == ["['1']", "None"]
