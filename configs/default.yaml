@@ -346,10 +346,8 @@ identify:
   search_radius_m: 12.0
   # Cell size of the spatial grid of node positions (m).
   grid_cell_m: 4.0
-  # At most this many known nodes (nearest first) are scored per hypothesis and visit: bounds
-  # the work a visit in a dense map. 3 (6 before) and 2 map KY4 observation seeds 0-4 alike;
-  # held-out seeds 5-7 and rendered KY4, Net3, Anytown the same (docs/identify_cost.md).
-  max_candidates: 3
+  # At most this many known nodes (nearest first) are scored per hypothesis and visit.
+  max_candidates: 6
   # Position gate: a known node is a candidate only within this many standard deviations of
   # the position model (position_sigma_m + position_sigma_per_m * reach, reach as the position
   # evidence's: the shorter of the map path and the path driven since the node's last visit),
@@ -363,9 +361,8 @@ identify:
   search_radius_max_m: 40.0
   # ... when the best candidate's log-likelihood ratio against a new node is under this.
   search_wide_trigger: 3.0
-  # ... at most this many of them (the ones the robot is most lost against first; 3, 6
-  # before: chosen as max_candidates).
-  search_wide_candidates: 3
+  # ... at most this many of them (the ones the robot is most lost against first).
+  search_wide_candidates: 6
   # Standard deviation of a driven distance against a mapped pipe's length: fixed part (m)...
   length_sigma_m: 0.15
   # ... plus this fraction of the length.
@@ -423,9 +420,8 @@ identify:
   # judged against corrected positions (docs/posegraph.md).
   posegraph: true
   # The most nodes one loop-closure correction moves (nearest the closure by map path; those
-  # beyond are held fixed): bounds its cost whatever the map's size. 30 (200 before), 50 and
-  # 15 map KY4 observation seeds 0-4 alike; confirmed as max_candidates (docs/identify_cost.md).
-  posegraph_max_nodes: 30
+  # beyond are held fixed): bounds its cost whatever the map's size.
+  posegraph_max_nodes: 200
   # Only hypotheses within this of the best at the visit correct the loop they close (natural
   # log-likelihood); those further behind rarely recover, and corrections are the cost.
   posegraph_log_likelihood: 5.0
