@@ -106,10 +106,16 @@ def test_sigterm_cleans_up_like_sigint(
         os.kill(os.getpid(), signum)
         real(descriptor)
 
+    # Python's own SIGINT handler, as a pipetopo started from a shell has: in the whole suite an
+    # earlier test leaves SIGINT ignored in this process (not traced yet; each half alone does not).
+    held = signal.signal(signal.SIGINT, signal.default_int_handler)
     monkeypatch.setattr(atomic.os, "fsync", fsync)
-    exit_code, _, stderr = cli("build-map", str(mission), "--out", str(out), *OTHER)
-    monkeypatch.undo()
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        exit_code, _, stderr = cli("build-map", str(mission), "--out", str(out), *OTHER)
+    finally:
+        monkeypatch.undo()
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.signal(signal.SIGINT, held)
     assert exit_code == code, stderr
     assert "earlier outputs are unchanged" in one_line_error(stderr)
     assert outputs(out) == before
