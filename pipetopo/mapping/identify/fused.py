@@ -69,24 +69,20 @@ def _near_ids(
     # Overlay nodes (a loop correction may have moved many): only those in the search box.
     near.extend(k for k, v in h.nodes.items() if abs(v.x - ctx.px) <= radius and abs(v.y - ctx.py) <= radius)
     ranked = []
-    overlay, committed, hypot, inf = h.nodes.get, view.base.nodes, math.hypot, math.inf
-    sigma0, per_m, odometry = config.position_sigma_m, config.position_sigma_per_m, o.odometry_m
     for node_id in set(near):
         if node_id in ids or node_id == h.node:
             # The node just left is not a loop closure: layouts have no pipe from a node
             # to itself (a mapped exit that leads back to it is the predicted node).
             continue
-        node = overlay(node_id) or committed[node_id]
-        distance = hypot(ctx.px - node.x, ctx.py - node.y)
+        node = node_of(view.base, h, node_id)
+        distance = math.hypot(ctx.px - node.x, ctx.py - node.y)
         if not inner_m < distance <= radius:
             continue  # (also a node without a position: its distance is NaN)
         if n_exits and abs(len(node.exit_cos) - n_exits) > 1:
             continue  # a visit that found no exit at all says nothing of the count
         key = distance
         if gate > 0.0:
-            # _gate_sigma without a map path, inlined (the loop runs over every node nearby).
-            last = node.odometry_m
-            sigma = sigma0 + per_m * (inf if odometry is None or last != last else max(0.0, odometry - last))
+            sigma = _gate_sigma(o, node, math.inf, config)
             if distance > gate * sigma:
                 continue
             if inner_m >= 0.0:
