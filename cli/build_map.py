@@ -8,7 +8,6 @@ import gc
 import json
 import logging
 import os
-import sys
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -21,7 +20,6 @@ from pipetopo.cli.common import (
     exit_for_failures,
     print_json,
     progress,
-    quiet,
     show_warnings,
 )
 
@@ -154,7 +152,7 @@ def build_map_command(
                 mission,
                 out_dir,
                 config,
-                progress=bar if not quiet() and sys.stderr.isatty() else None,  # tqdm only for a bar
+                progress=bar,
                 jobs=jobs,
                 pool=pool,
             )

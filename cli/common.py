@@ -110,16 +110,10 @@ def exit_for_failures(failed: Iterable[dict[str, str]]) -> None:
 
 
 def progress(items: Iterable[T], total: int | None = None, desc: str = "") -> Iterable[T]:
-    """A progress bar on stderr, shown only when stderr is a terminal and not quiet."""
+    """A progress bar on stderr, shown only when stderr is a terminal and not quiet (else the
+    items as they are: tqdm, about 60 ms to import, is loaded only for a bar)."""
+    if quiet() or not sys.stderr.isatty():
+        return items
     from tqdm import tqdm
 
-    return tqdm(
-        items,
-        total=total,
-        desc=desc,
-        unit="visit",
-        file=sys.stderr,
-        leave=False,
-        disable=quiet() or not sys.stderr.isatty(),
-        dynamic_ncols=True,
-    )
+    return tqdm(items, total=total, desc=desc, unit="visit", file=sys.stderr, leave=False, dynamic_ncols=True)
