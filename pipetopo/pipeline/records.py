@@ -136,14 +136,21 @@ def quantise(image: np.ndarray) -> np.ndarray:
     return (np.clip(np.rint(image * 255.0), 0, 255) / 255.0).astype(np.float32)
 
 
+def _levels(image: np.ndarray) -> np.ndarray:
+    """(H, W) float64: the image x 255, rounded half to even, clipped to 0..255 (its PNG's 8 bits
+    as floats), in place in one temporary, not four."""
+    scaled = np.multiply(image, 255.0)
+    np.rint(scaled, out=scaled)
+    np.clip(scaled, 0, 255, out=scaled)
+    return scaled
+
+
 def quantise_grey(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`quantise` of the (H, W) float image and its PNG's 8 bits, (H, W) uint8, in one go.
 
     The same floats as ``quantise(image)`` and the same grey as the PNG of the quantised image
     (k / 255 x 255 rounds back to k for every k of 0..255), for a third of the passes."""
-    scaled = np.multiply(image, 255.0)  # in place from here: one temporary
-    np.rint(scaled, out=scaled)
-    np.clip(scaled, 0, 255, out=scaled)
+    scaled = _levels(image)
     grey = scaled.astype(np.uint8)
     np.divide(scaled, 255.0, out=scaled)
     return scaled.astype(np.float32, copy=False), grey
@@ -160,12 +167,7 @@ def _interleaved(panorama: Panorama, grey: np.ndarray | None = None) -> np.ndarr
     caller has it, from :func:`quantise_grey`) and alpha."""
     height, width = panorama.image.shape
     pixels = np.empty((height, width, 2), dtype=np.uint8)
-    if grey is None:
-        scaled = np.multiply(panorama.image, 255.0)  # in place from here: one temporary, not four
-        np.rint(scaled, out=scaled)
-        np.clip(scaled, 0, 255, out=scaled)
-        grey = scaled
-    pixels[:, :, 0] = grey
+    pixels[:, :, 0] = _levels(panorama.image) if grey is None else grey
     np.multiply(np.asarray(panorama.valid, dtype=bool), np.uint8(255), out=pixels[:, :, 1])
     return pixels
 
