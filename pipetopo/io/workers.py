@@ -28,12 +28,23 @@ if TYPE_CHECKING:  # imported when a pool starts: the commands that start none n
 PR_SET_PDEATHSIG = 1
 
 
+def _libc_function(name: str) -> Callable[..., int] | None:
+    """The C library's function ``name`` on Linux, or None (another system, or no such name)."""
+    if not sys.platform.startswith("linux"):  # Windows' ctypes.CDLL(None) is a TypeError
+        return None
+    try:
+        function: Callable[..., int] = getattr(ctypes.CDLL(None, use_errno=True), name)
+    except (OSError, ValueError, AttributeError, TypeError):
+        return None
+    return function
+
+
 def die_with_parent() -> None:
     """Linux: have the kernel SIGKILL this process when its parent exits (elsewhere a no-op)."""
-    if not sys.platform.startswith("linux"):  # Windows' ctypes.CDLL(None) is a TypeError
-        return
-    with contextlib.suppress(OSError, AttributeError, TypeError):
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    prctl = _libc_function("prctl")
+    if prctl is not None:
+        with contextlib.suppress(OSError):
+            prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
 def _watch(parent: int, poll_s: float, check: Callable[[], None] | None) -> None:
@@ -77,16 +88,15 @@ def fresh_process() -> bool:
 
 
 def _glibc_mallopt() -> Callable[[int, int], int] | None:
-    """glibc's ``mallopt``, or None on any other system or C library."""
-    if not sys.platform.startswith("linux"):  # Windows' ctypes.CDLL(None) is a TypeError
+    """glibc's ``mallopt``, or None on any other system or C library (musl has the name too)."""
+    if not sys.platform.startswith("linux"):
         return None
     try:
         if not (os.confstr("CS_GNU_LIBC_VERSION") or "").startswith("glibc"):
             return None
-        mallopt: Callable[[int, int], int] = ctypes.CDLL(None).mallopt
-    except (OSError, ValueError, AttributeError, TypeError):  # musl and others: no such name
+    except (OSError, ValueError):  # the name unknown to this C library
         return None
-    return mallopt
+    return _libc_function("mallopt")
 
 
 def keep_heap() -> bool:
