@@ -34,7 +34,6 @@ from pipetopo.pipeline import parallel
 from pipetopo.pipeline.records import (
     PackedPanorama,
     VisitGeometry,
-    _round,
     config_digests,
     encode_png,
     exits_from_record,
@@ -46,6 +45,7 @@ from pipetopo.pipeline.records import (
     stitch_record,
 )
 from pipetopo.pipeline.resume import RecordCache, Store, resume
+from pipetopo.pipeline.stage_reports import stage_report, visit_entry
 
 STAGES = ("stitch", "exits")
 
@@ -381,7 +381,7 @@ def process_visits(
     if out is not None:
         total = time.perf_counter() - started
         for stage in stages:
-            report = _report(mission, stage, digests[stage], results, [e[stage] for e in entries], total)
+            report = stage_report(mission, stage, digests[stage], results, [e[stage] for e in entries], total)
             atomic.write_json(out.stage_report(stage), report)
     return results
 
@@ -463,54 +463,3 @@ def _finish(
     )
     entries = {stage: {**entry, "seconds": round(seconds, 4)} for stage, entry in computed.entries.items()}
     return result, entries
-
-
-def stage_report(
-    mission: Mission, stage: str, digest: str, results: Sequence[VisitGeometry], seconds_total: float
-) -> dict[str, Any]:
-    """``reports/<stage>.json``: counts, failures and timings of one run."""
-    return _report(mission, stage, digest, results, [visit_entry(r, stage) for r in results], seconds_total)
-
-
-def visit_entry(r: VisitGeometry, stage: str) -> dict[str, Any]:
-    """One visit's entry in ``reports/<stage>.json`` (taken while its panorama is still held)."""
-    entry: dict[str, Any] = {
-        "visit": r.visit,
-        "status": "error" if r.error else "ok",
-        "reused": r.reused,
-        "seconds": round(r.seconds, 4),
-    }
-    if r.error:
-        entry["error"] = r.error
-    if stage == "stitch" and r.panorama is not None:
-        entry["loop_residual_deg"] = _round(r.panorama.loop_residual_deg)
-        entry["warnings"] = list(r.panorama.warnings)
-    if stage == "exits" and r.exits is not None:
-        entry["count"] = r.exits.count
-        entry["headings_deg"] = [_round(h) for h in r.exits.headings_deg]
-    return entry
-
-
-def _report(
-    mission: Mission,
-    stage: str,
-    digest: str,
-    results: Sequence[VisitGeometry],
-    per_visit: list[dict[str, Any]],
-    seconds_total: float,
-) -> dict[str, Any]:
-    computed = [r for r in results if not r.reused]
-    compute_seconds = sum(r.seconds for r in computed)
-    return {
-        "stage": stage,
-        "mission": mission.name,
-        "config_digest": digest,
-        "visits": len(results),
-        "computed": len(computed),
-        "reused": len(results) - len(computed),
-        "failed": sum(1 for r in results if r.error),
-        "seconds_total": round(seconds_total, 4),
-        "seconds_per_computed_visit": round(compute_seconds / len(computed), 4) if computed else 0.0,
-        "per_visit": per_visit,
-        "warnings": list(mission.warnings),
-    }
