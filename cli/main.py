@@ -60,13 +60,18 @@ def _on_sigterm(signum: int, frame: Any) -> None:
     raise Terminated()
 
 
-def install_signal_handlers() -> None:
-    """SIGTERM unwinds like SIGINT; SIGXFSZ (a file-size limit) becomes an ordinary write error."""
+def install_signal_handlers() -> dict[int, Any]:
+    """SIGTERM unwinds like SIGINT; SIGXFSZ (a file-size limit) becomes an ordinary write error.
+
+    Returns the handlers it replaced, which :meth:`PipetopoGroup.invoke` puts back: a caller
+    running the command in its own process (``CliRunner``, ``standalone_mode=False``) keeps its own.
+    """
     if threading.current_thread() is not threading.main_thread():
-        return
-    signal.signal(signal.SIGTERM, _on_sigterm)
+        return {}
+    held = {signal.SIGTERM: signal.signal(signal.SIGTERM, _on_sigterm)}
     if hasattr(signal, "SIGXFSZ"):
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        held[signal.SIGXFSZ] = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    return held
 
 
 def configure_logging(verbose: int, quiet: bool) -> None:
@@ -141,7 +146,7 @@ class PipetopoGroup(click.Group):
             formatter.write_dl(rows)
 
     def invoke(self, ctx: click.Context) -> Any:
-        install_signal_handlers()
+        held = install_signal_handlers()
         as_json = _wants_json(ctx)
         try:
             return super().invoke(ctx)
@@ -174,6 +179,10 @@ class PipetopoGroup(click.Group):
                 as_json,
                 ctx,
             )
+        finally:
+            for number, handler in held.items():
+                if handler is not None:  # None: not set from Python, nothing to put back
+                    signal.signal(number, handler)
 
 
 def _show_version(ctx: click.Context, param: click.Parameter, value: bool) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -120,3 +121,34 @@ def test_verbosity_sets_pipetopo_loggers_and_keeps_libraries_quiet(
     assert logging.getLogger("pipetopo.geometry.stitch").getEffectiveLevel() == own
     for name in ("matplotlib", "matplotlib.font_manager", "PIL", "distributed", "asyncio"):
         assert logging.getLogger(name).getEffectiveLevel() == third, name
+
+
+def test_a_command_run_in_process_gives_the_callers_signal_handlers_back() -> None:
+    from pipetopo.cli.main import PipetopoGroup, _on_sigterm
+
+    from pipetopo.errors import PipetopoError
+
+    seen: list[object] = []
+    group = PipetopoGroup(name="probe")
+
+    @group.command()
+    @click.option("--fail", is_flag=True)
+    def run(fail: bool) -> None:
+        seen.append(signal.getsignal(signal.SIGTERM))
+        if fail:
+            raise PipetopoError("refused")
+
+    def mine(signum: int, frame: object) -> None:  # the caller's own handler
+        raise AssertionError("not raised")
+
+    held = signal.signal(signal.SIGTERM, mine)
+    xfsz = signal.getsignal(signal.SIGXFSZ)
+    try:
+        for args in (["run"], ["run", "--fail"]):
+            result = CliRunner().invoke(group, args)
+            assert result.exit_code == (2 if "--fail" in args else 0), result.output
+            assert seen.pop() is _on_sigterm  # the command itself unwinds on SIGTERM
+            assert signal.getsignal(signal.SIGTERM) is mine, args
+            assert signal.getsignal(signal.SIGXFSZ) == xfsz, args
+    finally:
+        signal.signal(signal.SIGTERM, held)
