@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import shutil
+import signal
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -27,3 +29,29 @@ def shared_data() -> Path:
     if not SHARED_DATA.is_dir():
         pytest.skip("../shared/data is not present")
     return SHARED_DATA
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Python's own SIGINT handler even where the suite was started with SIGINT ignored.
+
+    A command started in the background of a non-interactive shell (``cmd &``) inherits SIGINT
+    ignored, and Python then installs no KeyboardInterrupt handler. The tests that raise SIGINT,
+    here or in the pipetopo processes started from here (which inherit the ignore), expect what a
+    pipetopo started from a terminal has.
+    """
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+@pytest.fixture(autouse=True)
+def _signal_handlers_kept() -> Iterator[None]:
+    """Fail the test that leaves pytest's SIGINT or SIGTERM handler changed, and put it back:
+    a later test raising that signal in this process would meet another handler."""
+    before = {number: signal.getsignal(number) for number in (signal.SIGINT, signal.SIGTERM)}
+    yield
+    changed = [number for number, handler in before.items() if signal.getsignal(number) != handler]
+    for number in changed:
+        signal.signal(number, before[number])
+    if changed:
+        names = ", ".join(signal.Signals(number).name for number in changed)
+        pytest.fail(f"the test left the {names} handler changed in pytest's process", pytrace=False)
