@@ -41,6 +41,7 @@ from pipetopo.layout_model import (
     wrap_deg,
 )
 from pipetopo.layout_records import build_layout, parse_node
+from pipetopo.schemas.files import MAX_LAYOUT_BYTES, NON_FINITE, non_finite_path, read_regular_text
 
 __all__ = [
     "COINCIDENT_M",
@@ -134,17 +135,18 @@ def load_layout(path: str | Path, merge_zero_length: bool = False, crs: str | No
     Raises
     ------
     LayoutError
-        If the file cannot be read or parsed, or the layout is inconsistent (the offending
-        ids are named).
+        If the file cannot be read or parsed (a FIFO or device is refused unopened, a file over
+        ``MAX_LAYOUT_BYTES`` unread, NaN in JSON rejected), or the layout is inconsistent (the
+        offending ids are named).
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
-        raise LayoutError(f"cannot read layout: {getattr(err, 'strerror', None) or err}", path) from err
+    text = read_regular_text(path, "layout", LayoutError, MAX_LAYOUT_BYTES)
     try:
         if path.suffix.lower() in GEOJSON_SUFFIXES or text.lstrip().startswith("{"):
             data = json.loads(text)
+            where = non_finite_path(data)
+            if where is not None:
+                raise LayoutError(f"{where}: {NON_FINITE}", path)
         else:
             data = parse_yaml(text, path, LayoutError)
     except json.JSONDecodeError as err:

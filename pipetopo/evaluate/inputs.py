@@ -19,6 +19,7 @@ from pipetopo.errors import MapError, TruthError
 from pipetopo.evaluate.geometry import LayoutGeometry, MapGeometry
 from pipetopo.layout import Layout
 from pipetopo.mapping.graph_io import map_doc_from_graphml, read_map_json
+from pipetopo.schemas.files import MAX_TRUTH_BYTES, read_regular_text
 
 TRUTH_FORMAT = "pipetopo.truth/1"
 
@@ -143,6 +144,11 @@ def load_map(path: str | Path) -> LoadedMap:
     return LoadedMap(doc, path, folder)
 
 
+def read_truth_yaml(path: Path) -> Any:
+    """truth.yaml parsed: a regular file (a FIFO or device is refused unopened) of bounded size."""
+    return parse_yaml(read_regular_text(path, "truth", TruthError, MAX_TRUTH_BYTES), path, TruthError)
+
+
 def load_truth(path: str | Path, layout: Layout, n_visits: int) -> Truth:
     """Read truth.yaml (contract section 3) and check it against the layout and the map.
 
@@ -156,11 +162,7 @@ def load_truth(path: str | Path, layout: Layout, n_visits: int) -> Truth:
         count other than the map's.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
-        raise TruthError(f"cannot read truth: {getattr(err, 'strerror', None) or err}", path) from err
-    data = parse_yaml(text, path, TruthError)
+    data = read_truth_yaml(path)
     if not isinstance(data, dict):
         raise TruthError("truth must be a mapping with 'visits'", path)
     if data.get("format", TRUTH_FORMAT) != TRUTH_FORMAT:

@@ -166,16 +166,11 @@ def _check_loader(path: Path, kind: str, crs: str | None) -> tuple[list[Problem]
 
 
 def _check_truth(path: Path, crs: str | None) -> tuple[list[Problem], dict[str, Any]]:
-    from pipetopo.config import parse_yaml
     from pipetopo.errors import TruthError
-    from pipetopo.evaluate.inputs import load_truth
+    from pipetopo.evaluate.inputs import load_truth, read_truth_yaml
     from pipetopo.layout import load_layout
 
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
-        raise TruthError(f"cannot read truth: {err}", path) from err
-    data = parse_yaml(text, path, TruthError)
+    data = read_truth_yaml(path)
     if not isinstance(data, dict) or not isinstance(data.get("layout"), str):
         raise TruthError("truth must be a mapping naming its 'layout' (a path relative to it)", path)
     layout = load_layout(path.parent / data["layout"], crs=crs)

@@ -1,0 +1,91 @@
+"""Contract files are read only when regular and bounded; NaN and Infinity are found by path."""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from pipetopo.errors import LayoutError, TruthError
+from pipetopo.evaluate.inputs import read_truth_yaml
+from pipetopo.layout import load_layout
+from pipetopo.schemas.files import non_finite_path, read_regular_text
+
+
+@pytest.fixture
+def fifo(tmp_path: Path) -> Iterator[Path]:
+    """A FIFO; should a reader open it after all, a writer unblocks it in 5 s: the test fails, not hangs."""
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("no FIFOs here")
+    path = tmp_path / "layout.yaml"
+    os.mkfifo(path)
+    done = threading.Event()
+
+    def unblock() -> None:
+        if not done.wait(5.0):
+            with open(path, "w") as stream:
+                stream.write("format: unblocked\n")
+
+    thread = threading.Thread(target=unblock, daemon=True)
+    thread.start()
+    yield path
+    done.set()
+
+
+def test_a_fifo_layout_or_truth_is_refused_unopened(fifo: Path) -> None:
+    with pytest.raises(LayoutError, match="not a regular file") as err:
+        load_layout(fifo)
+    assert err.value.path == fifo
+    with pytest.raises(TruthError, match="not a regular file"):
+        read_truth_yaml(fifo)
+
+
+def test_a_device_is_refused_by_its_type() -> None:
+    device = Path("/dev/null")  # /dev/zero would never end; /dev/null reads as empty if opened
+    if not device.is_char_device():
+        pytest.skip("no /dev/null")
+    with pytest.raises(LayoutError, match=r"/dev/null: layout is not a regular file"):
+        load_layout(device)
+    with pytest.raises(TruthError, match="not a regular file"):
+        read_truth_yaml(device)
+
+
+def test_size_bound_folder_and_encoding(tmp_path: Path) -> None:
+    path = tmp_path / "big.yaml"
+    path.write_bytes(b"x" * 101)
+    with pytest.raises(LayoutError, match="101 bytes, over 100"):
+        read_regular_text(path, "layout", LayoutError, 100)
+    assert read_regular_text(path, "layout", LayoutError, 101) == "x" * 101
+    with pytest.raises(LayoutError, match="a folder"):
+        read_regular_text(tmp_path, "layout", LayoutError, 100)
+    path.write_bytes(b"\xff\xfe")
+    with pytest.raises(LayoutError, match="not UTF-8"):
+        read_regular_text(path, "layout", LayoutError, 100)
+    with pytest.raises(LayoutError, match="cannot read layout"):
+        read_regular_text(tmp_path / "absent", "layout", LayoutError, 100)
+
+
+def test_non_finite_numbers_are_found_by_their_path() -> None:
+    doc = json.loads('{"nodes": [{"id": "N0", "exits_deg": [1.0, NaN]}], "m": {"p": {"q": -Infinity}}}')
+    assert non_finite_path(doc) == "nodes[0].exits_deg[1]"
+    del doc["nodes"]
+    assert non_finite_path(doc) == "m.p.q"
+    assert non_finite_path({"a": [1, 2.5, None, "NaN", True]}) is None
+    deep: list = [float("nan")]
+    for _ in range(5000):
+        deep = [deep]
+    assert non_finite_path(deep) == "[0]" * 5000 + "[0]"
+
+
+def test_a_geojson_layout_with_nan_is_rejected_naming_where(tmp_path: Path) -> None:
+    path = tmp_path / "layout.geojson"
+    path.write_text(
+        '{"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"id": "A"},'
+        ' "geometry": {"type": "Point", "coordinates": [NaN, 0]}}]}'
+    )
+    with pytest.raises(LayoutError, match=r"features\[0\]\.geometry\.coordinates\[0\]: NaN"):
+        load_layout(path)
