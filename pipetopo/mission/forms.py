@@ -104,6 +104,12 @@ def load_bag(form: MissionForm, config: MissionConfig | None = None) -> BagMissi
     where = form.files[0] if form.kind != "rosbag2" else form.root
     index = index_bag(list(form.files), config)
     damage = index.damage
+    if damage is not None and index.damage_inside:
+        raise MissionError(
+            f"{damage.message}; {index.damage_inside}: the bag is damaged there, not cut short "
+            "where a recording stopped",
+            damage.path,
+        )
     if damage is not None and not index.topics:
         raise damage
     try:

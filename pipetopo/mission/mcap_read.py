@@ -24,6 +24,7 @@ from pipetopo.mission import fast_cdr, ros_messages
 from pipetopo.mission.bag_source import BagImage, RawBagImage, check_encoding, image_kind
 from pipetopo.mission.images import probe_image
 from pipetopo.mission.mcap_records import (
+    MAGIC,
     Channel,
     DamagedMcapError,
     McapFile,
@@ -99,6 +100,8 @@ class BagIndex:
     attachments: int = 0
     damage: DamagedMcapError | None = None
     damage_in_data: bool = False
+    # Why the damage is not a recording that stopped (intact data follows it), or '' for a cut.
+    damage_inside: str = ""
 
     def listing(self) -> str:
         """``/topic (type, n messages), ...`` for messages."""
@@ -175,7 +178,9 @@ def _scan_file(index: BagIndex, path: Path, config: MissionConfig) -> None:
     state = ScanState()
     try:
         file = McapFile(path, config.max_chunk_bytes)
-    except DamagedMcapError as err:  # empty or not MCAP: as a cut at its first byte
+    except DamagedMcapError as err:  # empty, or cut inside the magic: as a cut at its first byte
+        if err.ends_at is None:  # not MCAP at all: nothing of it can be a recording that stopped
+            raise
         index.damage, index.damage_in_data = err, True
         return
     schemas: dict[int, Schema] = {}
@@ -231,11 +236,30 @@ def _scan_file(index: BagIndex, path: Path, config: MissionConfig) -> None:
                 except MissionError as err:
                     topic.problem = err
     except DamagedMcapError as err:
-        index.damage, index.damage_in_data = err, not state.complete
+        index.damage, index.damage_in_data = err, not state.data_end
+        index.damage_inside = _damage_inside(err, file, state)
     index.attachments += state.attachments
     for record in state.metadata:
         if record.name == METADATA_NAME:
             index.metadata.update(record.entries)
+
+
+def _damage_inside(err: DamagedMcapError, file: McapFile, state: ScanState) -> str:
+    """Why damage in a file is not where a recording stopped ('' when it may be: a cut at the tail).
+
+    A recorder killed mid-write leaves a file without its closing magic whose last record runs to
+    the end; damage with intact bytes after it, or in a file its writer finished, is corruption.
+    """
+    if state.data_end:
+        if state.data_crc_bad and state.unchecked:
+            return "some messages lie outside CRC-checked chunks, so which of them are damaged cannot be told"
+        return ""
+    closed = file.closed()
+    if err.ends_at is not None and err.ends_at >= file.size and not closed:
+        return ""
+    if closed:
+        return f"the file goes on after it to its footer (it ends at byte {file.size})"
+    return f"the file goes on after it (to byte {file.size})"
 
 
 def _first_camera_info(
@@ -255,13 +279,29 @@ def index_bag(files: list[Path], config: MissionConfig) -> BagIndex:
     """One pass over every file of a bag, in order (split bags: their files in sequence).
 
     Damage inside a file's data ends the pass there (``damage``); what came before is kept.
+    Where intact data follows the damage (``damage_inside`` says how: later bytes of the file,
+    its footer, later split files), the bag is corrupt rather than cut short.
     """
     index = BagIndex(files=list(files))
-    for path in files:
+    for number, path in enumerate(files):
         _scan_file(index, path, config)
         if index.damage is not None and index.damage_in_data:
+            later = [p.name for p in files[number + 1 :] if _holds_records(p)]
+            if later and not index.damage_inside:
+                index.damage_inside = (
+                    f"{len(later)} more bag file{'s' * (len(later) != 1)} follow{'s' * (len(later) == 1)} it "
+                    f"({', '.join(later[:3])})"
+                )
             break
     return index
+
+
+def _holds_records(path: Path) -> bool:
+    """Whether a split file holds more than the magic bytes (an empty one is where a recording stopped)."""
+    try:
+        return path.stat().st_size > len(MAGIC)
+    except OSError:
+        return True
 
 
 # ---------------------------------------------------------------------------------------------

@@ -37,11 +37,17 @@ DEFAULT_MAX_CHUNK_BYTES = 256 * 1024 * 1024
 
 
 class DamagedMcapError(MissionError):
-    """An MCAP file is not well formed; ``offset`` is the byte where the problem was found."""
+    """An MCAP file is not well formed; ``offset`` is the byte where the problem was found.
 
-    def __init__(self, message: str, path: str | Path | None, offset: int):
+    ``ends_at`` is the file offset where the damaged record ends, where known: the file's size
+    when the file ends inside it (a cut), so a reader can tell a cut at the tail from damage
+    that intact data follows.
+    """
+
+    def __init__(self, message: str, path: str | Path | None, offset: int, ends_at: int | None = None):
         super().__init__(message, path)
         self.offset = offset
+        self.ends_at = ends_at
 
 
 @dataclass(frozen=True)
@@ -169,12 +175,13 @@ class McapFile:
         except OSError as err:
             raise MissionError(f"cannot read the MCAP file: {err.strerror or err}", self.path) from err
         if self.size == 0:
-            raise DamagedMcapError("empty file, not an MCAP file", self.path, 0)
+            raise DamagedMcapError("empty file, not an MCAP file", self.path, 0, 0)
         if start != MAGIC[: len(start)] or len(start) < len(MAGIC):
             if start == MAGIC[: len(start)]:
                 raise DamagedMcapError(
                     f"truncated: the file ends at byte {self.size}, inside the magic bytes",
                     self.path,
+                    self.size,
                     self.size,
                 )
             raise DamagedMcapError("not an MCAP file (its first bytes are not the MCAP magic)", self.path, 0)
@@ -216,6 +223,7 @@ class McapFile:
                 f"truncated: {what} at byte {offset} needs {length} bytes, the file ends at byte {self.size}",
                 self.path,
                 offset,
+                self.size,
             )
         data = os.pread(self._fd(), length, offset)
         if len(data) != length:
@@ -268,6 +276,12 @@ class McapFile:
             )
         return records[place.offset : place.offset + place.length]
 
+    def closed(self) -> bool:
+        """Whether the file ends with the closing magic: its writer finished it (not cut short)."""
+        if self.size < 2 * len(MAGIC) + FOOTER_BYTES:
+            return False
+        return os.pread(self._fd(), len(MAGIC), self.size - len(MAGIC)) == MAGIC
+
     def check_length(self, offset: int, length: int, what: str) -> None:
         end = offset + RECORD_HEAD + length
         if end > self.size:
@@ -276,6 +290,7 @@ class McapFile:
                 f"the file ends at byte {self.size}",
                 self.path,
                 offset,
+                self.size,
             )
 
 

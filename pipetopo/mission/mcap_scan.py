@@ -58,6 +58,9 @@ class ScanState:
     metadata: tuple[Metadata, ...] = ()
     complete: bool = False
     summary_checked: bool = False
+    data_end: bool = False  # the data end record was reached: every message was read
+    unchecked: bool = False  # a message lay outside any CRC-checked chunk
+    data_crc_bad: bool = False  # the data section's CRC is wrong
 
 
 def _inner_records(mcap: McapFile, chunk_offset: int, records: bytes) -> Iterator[Schema | Channel | Message]:
@@ -111,10 +114,14 @@ def scan(mcap: McapFile, state: ScanState) -> Iterator[Schema | Channel | Messag
                     f"truncated: the file ends at byte {size} without a footer (no closing records)",
                     path,
                     pos,
+                    size,
                 )
             if pos + RECORD_HEAD > size:
                 raise DamagedMcapError(
-                    f"truncated: the file ends at byte {size}, inside the record at byte {pos}", path, pos
+                    f"truncated: the file ends at byte {size}, inside the record at byte {pos}",
+                    path,
+                    pos,
+                    size,
                 )
             head = handle.read(RECORD_HEAD)
             opcode, length = struct.unpack("<BQ", head)
@@ -124,7 +131,9 @@ def scan(mcap: McapFile, state: ScanState) -> Iterator[Schema | Channel | Messag
             if opcode == OP_DATA_END:
                 content = handle.read(length)
                 stored = struct.unpack_from("<I", content)[0] if length >= 4 else 0
+                state.data_end = True
                 if stored != 0 and stored != crc:
+                    state.data_crc_bad = True
                     raise DamagedMcapError(
                         f"data section CRC mismatch (checked at byte {pos}): the file is corrupt", path, pos
                     )
@@ -147,9 +156,14 @@ def scan(mcap: McapFile, state: ScanState) -> Iterator[Schema | Channel | Messag
                     )
                 content = handle.read(length)
                 if len(content) != length:
-                    raise DamagedMcapError(f"truncated: the record at byte {pos} is cut off", path, pos)
+                    raise DamagedMcapError(f"truncated: the record at byte {pos} is cut off", path, pos, size)
                 crc = zlib.crc32(content, crc)
-                yield from _record(mcap, opcode, pos, content, state)
+                try:
+                    yield from _record(mcap, opcode, pos, content, state)
+                except DamagedMcapError as err:
+                    if err.ends_at is None:  # damage inside a whole record: the file goes on after it
+                        err.ends_at = pos + RECORD_HEAD + length
+                    raise
             else:
                 if opcode == OP_ATTACHMENT:
                     state.attachments += 1
@@ -157,7 +171,9 @@ def scan(mcap: McapFile, state: ScanState) -> Iterator[Schema | Channel | Messag
                 while left:
                     block = handle.read(min(left, BLOCK))
                     if not block:
-                        raise DamagedMcapError(f"truncated: the record at byte {pos} is cut off", path, pos)
+                        raise DamagedMcapError(
+                            f"truncated: the record at byte {pos} is cut off", path, pos, size
+                        )
                     crc = zlib.crc32(block, crc)
                     left -= len(block)
             pos += RECORD_HEAD + length
@@ -174,12 +190,15 @@ def _record(
     elif opcode == OP_CHANNEL:
         yield channel_record(fields)
     elif opcode == OP_MESSAGE:
+        state.unchecked = True
         channel, sequence, log_time, publish_time = fields.u16(), fields.u32(), fields.u64(), fields.u64()
         data_start = pos + RECORD_HEAD + fields.pos
         yield Message(
             channel, sequence, log_time, publish_time, MessagePlace(-1, data_start, len(content) - fields.pos)
         )
     elif opcode == OP_CHUNK:
+        # The chunk's CRC (after its start and end times and size): 0 means the writer stored none.
+        state.unchecked = state.unchecked or len(content) < 28 or not struct.unpack_from("<I", content, 24)[0]
         records = mcap.chunk_records(pos, content)
         yield from _inner_records(mcap, pos, records)
     elif opcode == OP_METADATA:

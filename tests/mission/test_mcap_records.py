@@ -126,3 +126,93 @@ def test_a_cut_bag_keeps_the_names_of_the_visits_before_the_cut(bag: tuple, tmp_
     cut = load_mission(tmp_path / "cut.mcap", CONFIG)
     assert 0 < len(cut.visits) < len(folder.visits)
     assert [v.name for v in cut.visits] == [v.name for v in named.visits[: len(cut.visits)]]
+
+
+def _records(data: bytes) -> list[tuple[int, int, int]]:
+    """``(offset, opcode, length)`` of every top-level record, walking from the header."""
+    found, pos = [], 8
+    while pos + 9 <= len(data) - 8:
+        opcode, length = struct.unpack_from("<BQ", data, pos)
+        found.append((pos, opcode, length))
+        if opcode == 0x02:  # footer
+            break
+        pos += 9 + length
+    return found
+
+
+@pytest.mark.parametrize("which", [0, "middle"])  # the first chunk, and one with whole visits before it
+def test_a_flipped_bit_in_a_complete_bag_is_an_error_naming_the_chunk(
+    bag: tuple, tmp_path: Path, which: int | str
+) -> None:
+    # One flipped bit once threw away every visit after it with only a warning (exit 0).
+    path, _ = bag
+    data = bytearray(path.read_bytes())
+    chunks = [pos for pos, opcode, _ in _records(bytes(data)) if opcode == 0x06]
+    chunk = chunks[len(chunks) // 2] if which == "middle" else chunks[which]
+    data[chunk + 300] ^= 0x10
+    broken = tmp_path / "flip.mcap"
+    broken.write_bytes(bytes(data))
+    with pytest.raises(MissionError) as caught:
+        load_mission(broken, CONFIG)
+    message = str(caught.value)
+    assert str(broken) in message and f"chunk at byte {chunk}" in message
+    assert "the file goes on after it to its footer" in message and "damaged" in message
+
+
+def test_a_record_length_past_the_end_of_a_finished_bag_is_damage_not_a_cut(
+    bag: tuple, tmp_path: Path
+) -> None:
+    path, _ = bag
+    data = bytearray(path.read_bytes())
+    chunk = [pos for pos, opcode, _ in _records(bytes(data)) if opcode == 0x06][3]
+    data[chunk + 1 : chunk + 9] = (len(data) * 2).to_bytes(8, "little")
+    (tmp_path / "long.mcap").write_bytes(bytes(data))
+    with pytest.raises(
+        MissionError, match=f"record at byte {chunk} claims .*the file goes on after it to its footer"
+    ):
+        load_mission(tmp_path / "long.mcap", CONFIG)
+
+
+def test_a_lost_summary_keeps_every_visit(bag: tuple, tmp_path: Path) -> None:
+    # Damage after the data end record: every message was read, so no visit may be dropped.
+    path, folder = bag
+    data = path.read_bytes()
+    data_end = next(pos for pos, opcode, _ in _records(data) if opcode == 0x0F)
+    (tmp_path / "nosummary.mcap").write_bytes(data[: data_end + 9 + 4 + 50])
+    mission = load_mission(tmp_path / "nosummary.mcap", CONFIG)
+    assert [v.name for v in mission.visits] == [v.name for v in folder.visits]
+    assert any("every message was read" in w for w in mission.warnings)
+
+
+def test_damage_outside_the_crc_checked_chunks_keeps_every_visit(bag: tuple, tmp_path: Path) -> None:
+    # A message index is covered only by the data section's CRC; every chunk's own CRC holds.
+    path, folder = bag
+    data = bytearray(path.read_bytes())
+    index = next(pos for pos, opcode, length in _records(bytes(data)) if opcode == 0x07 and length > 40)
+    data[index + 30] ^= 0x01
+    (tmp_path / "index.mcap").write_bytes(bytes(data))
+    mission = load_mission(tmp_path / "index.mcap", CONFIG)
+    assert len(mission.visits) == len(folder.visits)
+    assert any("data section CRC mismatch" in w for w in mission.warnings)
+
+
+def test_a_cut_in_a_split_file_that_later_files_follow_is_an_error(bag: tuple, tmp_path: Path) -> None:
+    # The intact later files were once ignored: the bag read as ending at the cut (exit 0).
+    _, folder = bag
+    options = WriteOptions(compression="none", chunk_bytes=64 * 1024, split_bytes=600_000)
+    convert(folder, tmp_path / "split", "rosbag2", CONFIG, options=options)
+    files = sorted((tmp_path / "split").glob("*.mcap"), key=lambda p: int(p.stem.rsplit("_", 1)[1]))
+    assert len(files) >= 3
+    whole = files[1].read_bytes()
+    files[1].write_bytes(whole[:300_000])
+    with pytest.raises(MissionError) as caught:
+        load_mission(tmp_path / "split", CONFIG)
+    message = str(caught.value)
+    assert str(files[1]) in message and "the file ends at byte 300000" in message
+    assert f"{len(files) - 2} more bag file" in message and files[2].name in message
+    # A cut in the last file is where a recording stopped: the visits before it load.
+    files[1].write_bytes(whole)
+    files[-1].write_bytes(files[-1].read_bytes()[:100_000])
+    mission = load_mission(tmp_path / "split", CONFIG)
+    assert 0 < len(mission.visits) < len(folder.visits)
+    assert any(str(files[-1]) in w and "the bag ends there" in w for w in mission.warnings)
