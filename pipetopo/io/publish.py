@@ -34,13 +34,13 @@ from pathlib import Path
 from filelock import FileLock, Timeout
 
 from pipetopo.errors import OutputError
+from pipetopo.io.ownership import folder_kind, foreign_entries
 
 VERSION_PREFIX = "v"
 VERSION_RE = re.compile(r"^v(\d{6})$")
 STAGING_PREFIX = "staging-"
 KEEP_VERSIONS = 2  # the current one and the one before (a reader may still walk it)
-# What an output folder of older pipetopo versions holds; any of them marks a folder as ours.
-OUTPUT_MARKERS = ("run.json", "map.json", "reports", "panoramas", "visits")
+HOME_RE = re.compile(r"^\..+\.pipetopo$")  # .NAME.pipetopo: a versions folder
 RENAME_EXCHANGE = 2
 
 
@@ -85,7 +85,7 @@ def _exchange(first: Path, second: Path) -> bool:
     return True
 
 
-def check_output_folder(out: str | Path, mission: str | Path | None = None) -> Path:
+def check_output_folder(out: str | Path, mission: str | Path | None = None, kind: str = "map") -> Path:
     """Refuse an output folder that cannot be used, before any work is done.
 
     Parameters
@@ -94,6 +94,9 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None) -> P
         The ``--out`` folder.
     mission
         The mission folder read by the run: ``out`` may not lie inside it, nor it inside ``out``.
+    kind
+        What the run publishes: ``"map"`` (build-map, stitch, exits) or ``"evaluation"``; a
+        folder holding the other kind is refused (an evaluation never replaces a map).
 
     Returns
     -------
@@ -103,13 +106,16 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None) -> P
     Raises
     ------
     OutputError
-        When ``out`` is an existing file, a folder pipetopo did not write, or overlaps the mission.
+        When ``out`` is an existing file, a folder pipetopo did not write (the rule is in
+        :mod:`pipetopo.io.ownership`), inside a versions folder, overlaps the mission, holds the
+        other kind of output, or its name leaves no room for ``.NAME.pipetopo`` beside it.
     """
     path = _absolute(Path(out))
     if path.is_symlink() and not _managed_link(path):
         path = path.resolve()  # a link of the user's own: publish where it points
     if path.exists() and not path.is_dir():
         raise OutputError("--out names an existing file, not a folder", path)
+    _check_name(path)
     if mission is not None:
         root = Path(mission).resolve()
         target = path.resolve() if path.is_symlink() else path
@@ -117,15 +123,75 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None) -> P
             raise OutputError(f"--out lies inside the mission folder {root}; give a folder outside it", path)
         if _inside(root, target) or _inside(root, versions_dir(path)):
             raise OutputError(f"the mission {root} lies inside --out; give another output folder", path)
-    if path.is_dir() and not path.is_symlink():
-        entries = [e.name for e in os.scandir(path)]
-        if entries and not any(name in entries for name in OUTPUT_MARKERS):
-            raise OutputError(
-                "--out names a folder that pipetopo did not write (no run.json, map.json, reports/); "
-                "give a new or empty folder",
-                path,
-            )
+    try:
+        found = folder_kind(path) if path.is_dir() else None
+        if path.is_dir() and not path.is_symlink():
+            _check_real_folder(path, found)
+    except OSError as err:
+        raise OutputError(f"cannot read the output folder: {err.strerror or err}", path) from err
+    if found is not None and found != kind:
+        what = "a map (map.json)" if found == "map" else "an evaluation (report.json)"
+        raise OutputError(f"--out holds {what}, which this run would replace; give another folder", path)
     return path
+
+
+def _check_name(path: Path) -> None:
+    """Refuse a path inside pipetopo's versions folders, or a name too long for ``.NAME.pipetopo``."""
+    inside = next((p for p in (path, *path.parents) if HOME_RE.match(p.name)), None)
+    if inside is not None:
+        owner = inside.parent / inside.name[1:-9]
+        raise OutputError(
+            f"--out lies inside {inside}, where pipetopo keeps the versions of {owner} "
+            "(a version is never modified); give a folder outside it",
+            path,
+        )
+    existing = next(p for p in path.parents if p.exists())
+    try:
+        limit = os.pathconf(existing, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    needed = len(os.fsencode(versions_dir(path).name))
+    if needed > limit:
+        raise OutputError(
+            f"--out's name is {len(os.fsencode(path.name))} bytes long: pipetopo keeps its versions "
+            f"beside it in .NAME.pipetopo, which this file system allows for names of at most "
+            f"{limit - (needed - len(os.fsencode(path.name)))} bytes; give a shorter --out",
+            path,
+        )
+
+
+def _check_real_folder(path: Path, kind: str | None) -> None:
+    """A real (not published) folder may be taken over only when it is empty or pipetopo's own
+    (``kind``: what :func:`folder_kind` found in it)."""
+    with os.scandir(path) as listing:
+        if next(listing, None) is None:
+            return
+    if kind is None:
+        raise OutputError(
+            "--out names a folder that pipetopo did not write (no map.json or report.json of "
+            "pipetopo's); give a new or empty folder",
+            path,
+        )
+    foreign = foreign_entries(path)
+    if foreign:
+        raise OutputError(
+            f"--out holds files pipetopo did not write ({', '.join(foreign)}); a run replaces the "
+            "whole folder: move them out or give another folder",
+            path,
+        )
+
+
+def published_out(folder: str | Path) -> Path | None:
+    """The published ``OUT`` whose version ``folder`` is (``OUT`` itself, or the version folder
+    it links to), or None: where a command must not write into ``folder``."""
+    folder = Path(folder)
+    if folder.is_symlink() and _managed_link(folder):
+        return folder
+    real = Path(os.path.realpath(folder))
+    home = real.parent
+    if VERSION_RE.match(real.name) and HOME_RE.match(home.name):
+        return home.parent / home.name[1:-9]
+    return None
 
 
 def _managed_link(path: Path) -> bool:

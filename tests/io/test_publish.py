@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import errno
+import json
 import os
 from pathlib import Path
 
@@ -11,6 +12,8 @@ import pytest
 from pipetopo.errors import OutputError
 from pipetopo.io import publish
 from pipetopo.io.publish import Publisher, check_output_folder, versions_dir
+
+LEGACY_MAP = json.dumps({"format": "pipetopo.map/1", "mission": "m", "nodes": [], "edges": [], "visits": []})
 
 
 def _write_version(out: Path, text: str) -> Path:
@@ -109,11 +112,12 @@ def test_a_folder_of_older_versions_is_migrated(
         monkeypatch.setattr(publish, "_exchange", lambda first, second: False)
     out = tmp_path / "out"
     (out / "reports").mkdir(parents=True)
-    (out / "map.json").write_text("legacy")
+    (out / "reports" / "build_map.json").write_text("{}")
+    (out / "map.json").write_text(LEGACY_MAP)
     new = _write_version(out, "new")
     assert out.is_symlink() and (out / "map.json").read_text() == "new"
     kept = [p for p in versions_dir(out).iterdir() if p.is_dir() and p != new]
-    assert [(p / "map.json").read_text() for p in kept] == ["legacy"]
+    assert [(p / "map.json").read_text() for p in kept] == [LEGACY_MAP]
 
 
 def test_leftovers_of_a_killed_run_are_removed_under_the_lock(tmp_path: Path) -> None:
@@ -128,3 +132,101 @@ def test_leftovers_of_a_killed_run_are_removed_under_the_lock(tmp_path: Path) ->
         assert not (home / "staging-99999").exists()
         assert not list((home / "cache").rglob("*.part"))
     assert (out / "map.json").read_text() == "one"
+
+
+def _tree(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): p.read_text() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_a_users_folder_with_a_reports_folder_is_never_taken_over(tmp_path: Path) -> None:
+    # The hostile user's case: a project folder that happens to hold reports/.
+    out = tmp_path / "myproj"
+    (out / "reports").mkdir(parents=True)
+    (out / "reports" / "q3.docx").write_text("q3")
+    (out / "notes.txt").write_text("notes")
+    (out / "map.json").write_text(json.dumps({"format": "someone.else/2"}))
+    before = _tree(out)
+    for _ in range(3):
+        with pytest.raises(OutputError) as info:
+            _write_version(out, "new")
+        assert "did not write" in str(info.value) and "--force" not in str(info.value)
+    assert not out.is_symlink() and _tree(out) == before
+    assert not versions_dir(out).exists()
+
+
+def test_an_old_output_folder_holding_a_users_file_is_refused_naming_it(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    (out / "reports").mkdir(parents=True)
+    (out / "map.json").write_text(LEGACY_MAP)
+    (out / "reports" / "q3.docx").write_text("q3")
+    (out / "notes.txt").write_text("notes")
+    with pytest.raises(OutputError) as info:
+        check_output_folder(out)
+    assert "notes.txt" in str(info.value) and "reports/q3.docx" in str(info.value)
+    (out / "notes.txt").unlink()
+    (out / "reports" / "q3.docx").unlink()
+    assert check_output_folder(out) == out  # pipetopo's files alone: taken over
+
+
+def test_old_outputs_are_recognised_by_what_their_files_say(tmp_path: Path) -> None:
+    stitch = tmp_path / "stitch"  # what `pipetopo stitch` wrote before publishing existed
+    (stitch / "visits").mkdir(parents=True)
+    (stitch / "panoramas").mkdir()
+    (stitch / "visits" / "0000.stitch.json").write_text(json.dumps({"format": "pipetopo.stitch/1"}))
+    (stitch / "panoramas" / "0000.png").write_bytes(b"png")
+    run_only = tmp_path / "run"
+    run_only.mkdir()
+    (run_only / "run.json").write_text(json.dumps({"command": "build-map", "versions": {"pipetopo": "0.1"}}))
+    evaluation = tmp_path / "evaluation"
+    evaluation.mkdir()
+    (evaluation / "report.json").write_text(json.dumps({"format": "pipetopo.report/1"}))
+    (evaluation / "report.md").write_text("#")
+    for folder, kind in ((stitch, "map"), (run_only, "map"), (evaluation, "evaluation")):
+        assert check_output_folder(folder, kind=kind) == folder
+    # A map is never replaced by an evaluation, nor an evaluation by a map.
+    for folder, kind, what in (
+        (stitch, "evaluation", "holds a map"),
+        (evaluation, "map", "holds an evaluation"),
+    ):
+        with pytest.raises(OutputError) as info:
+            check_output_folder(folder, kind=kind)
+        assert what in str(info.value)
+    # Names without pipetopo's content are not enough.
+    fake = tmp_path / "fake"
+    (fake / "visits").mkdir(parents=True)
+    (fake / "visits" / "a.stitch.json").write_text("{}")
+    (fake / "run.json").write_text(json.dumps({"command": "make"}))
+    with pytest.raises(OutputError, match="did not write"):
+        check_output_folder(fake)
+
+
+def test_a_fifo_named_map_json_is_not_opened(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    os.mkfifo(out / "map.json")  # opening it for reading would wait forever
+    with pytest.raises(OutputError, match="did not write"):
+        check_output_folder(out)
+
+
+def test_inside_a_versions_folder_and_too_long_names_are_refused(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    version = _write_version(out, "one")
+    for inside in (out / "sub", version, version / "sub", versions_dir(out) / "x"):
+        with pytest.raises(OutputError) as info:
+            check_output_folder(inside)
+        assert "a version is never modified" in str(info.value), inside
+    limit = os.pathconf(tmp_path, "PC_NAME_MAX")
+    longest = tmp_path / ("n" * (limit - len(".") - len(".pipetopo")))
+    assert check_output_folder(longest) == longest
+    longer = tmp_path / ("n" * (len(longest.name) + 1))
+    with pytest.raises(OutputError) as info:
+        check_output_folder(longer)
+    assert f"at most {len(longest.name)} bytes" in str(info.value)
+
+
+def test_published_out_names_the_link_of_a_version(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    version = _write_version(out, "one")
+    assert publish.published_out(out) == out
+    assert publish.published_out(version) == out
+    assert publish.published_out(tmp_path) is None
