@@ -57,7 +57,9 @@ def _set(doc: dict, path: tuple, value: object) -> None:
         (("nodes",), KeyError, ""),
         (("nodes", 1, "kind"), "tee", "nodes[1].kind"),
         (("nodes", 0, "x"), "3.0", "nodes[0].x"),
-        (("nodes", 0, "exits_deg", 0), 400.0, "nodes[0].exits_deg[0]"),
+        (("nodes", 0, "exits_deg", 0), "north", "nodes[0].exits_deg[0]"),
+        (("nodes", 0, "exits_deg", 0), float("nan"), "nodes[0].exits_deg[0]"),
+        (("visits", 0, "similarity"), float("inf"), "visits[0].similarity"),
         (("edges", 0, "length_m"), -1.0, "edges[0].length_m"),
         (("edges", 0, "label"), 0, "edges[0].label"),
         (("visits", 2, "decision"), "maybe", "visits[2].decision"),
@@ -73,6 +75,15 @@ def test_hand_broken_maps_are_caught_where_they_break(
     _set(broken, path, value)
     problems = check_json(broken, "map")
     assert problems and where in [p.where for p in problems], problems
+
+
+def test_headings_are_any_finite_number_read_modulo_360(map_doc: dict) -> None:
+    """The contract gives headings no range; evaluate reads them modulo 360, so validate takes them."""
+    turned = copy.deepcopy(map_doc)
+    turned["nodes"][0]["exits_deg"] = [h + 720.0 for h in turned["nodes"][0]["exits_deg"]]
+    turned["edges"][0]["heading_source_deg"] -= 400.0
+    turned["visits"][0]["exits_deg"] = [-90.0]
+    assert check_json(turned, "map") == []
 
 
 def test_repeated_ids_are_caught(map_doc: dict) -> None:

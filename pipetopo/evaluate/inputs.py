@@ -19,7 +19,7 @@ from pipetopo.errors import MapError, TruthError
 from pipetopo.evaluate.geometry import LayoutGeometry, MapGeometry
 from pipetopo.layout import Layout
 from pipetopo.mapping.graph_io import map_doc_from_graphml, read_map_json
-from pipetopo.schemas.files import MAX_TRUTH_BYTES, read_regular_text
+from pipetopo.schemas.files import MAX_TRUTH_BYTES, NON_FINITE, non_finite_path, read_regular_text
 
 TRUTH_FORMAT = "pipetopo.truth/1"
 
@@ -86,7 +86,14 @@ def _check_nodes(doc: dict[str, Any], path: Path) -> None:
 
 
 def check_map_doc(doc: dict[str, Any], path: Path) -> None:
-    """Reject a map whose values are off the contract (section 4), naming the first problem."""
+    """Reject a map whose values are off the contract (section 4), naming the first problem.
+
+    NaN and Infinity are rejected anywhere (they are not JSON); headings may be any finite
+    number, read modulo 360.
+    """
+    where = non_finite_path(doc)
+    if where is not None:
+        raise MapError(f"{where}: {NON_FINITE}", path)
     _check_nodes(doc, path)
     known = {n["id"] for n in doc["nodes"]}
     names = []

@@ -25,15 +25,8 @@ MAX_JSON_BYTES = 512 * 1024 * 1024
 NON_FINITE = "NaN or Infinity is not a JSON number (RFC 8259); give a number or null"
 
 
-def read_regular_text(path: Path, what: str, error: type[PipetopoError], max_bytes: int) -> str:
-    """The UTF-8 text of ``path``, a regular file of at most ``max_bytes``.
-
-    Raises
-    ------
-    error
-        Naming ``path``: absent, not a regular file (a FIFO, device, socket or folder: never
-        opened), larger than ``max_bytes``, unreadable or not UTF-8.
-    """
+def check_regular(path: Path, what: str, error: type[PipetopoError], max_bytes: int) -> None:
+    """Raise ``error`` naming ``path`` unless it is a regular file of at most ``max_bytes`` (stat only)."""
     try:
         info = path.stat()
     except OSError as err:
@@ -43,6 +36,18 @@ def read_regular_text(path: Path, what: str, error: type[PipetopoError], max_byt
         raise error(f"{what} is not a regular file ({kind}); not read", path)
     if info.st_size > max_bytes:
         raise error(f"{what} is {info.st_size} bytes, over {max_bytes}; not a pipetopo {what}", path)
+
+
+def read_regular_text(path: Path, what: str, error: type[PipetopoError], max_bytes: int) -> str:
+    """The UTF-8 text of ``path``, a regular file of at most ``max_bytes``.
+
+    Raises
+    ------
+    error
+        Naming ``path``: absent, not a regular file (a FIFO, device, socket or folder: never
+        opened), larger than ``max_bytes``, unreadable or not UTF-8.
+    """
+    check_regular(path, what, error, max_bytes)
     try:
         # O_NONBLOCK: had the path been swapped for a FIFO since the stat, open would not wait.
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))

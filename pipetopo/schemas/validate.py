@@ -1,10 +1,12 @@
 """Checking a file against the contract (docs/mission-format.md): map, report, layout, truth, mission.
 
-map.json and report.json are checked against their JSON Schemas (draft 2020-12, in this
-package and in docs/schemas/) and then for what a schema cannot say (every edge's ends and
-every visit's node are nodes of the map). Layouts, truth files and missions are checked by the
-loaders the commands use, so ``validate`` accepts exactly what ``build-map`` and ``evaluate``
-accept.
+One rule with the commands: a map (map.json, map.graphml, or the map's GeoJSON) is checked
+against its JSON Schema (draft 2020-12, in this package and in docs/schemas/), then for what a
+schema cannot say (:mod:`pipetopo.schemas.references`), then by the checks ``evaluate`` makes
+when it reads a map; a report by its schema and its correspondence against the map's nodes.
+NaN and Infinity are rejected in every JSON file. Layouts, truth files and missions are checked
+by the loaders the commands use, so ``validate`` accepts exactly what ``build-map`` and
+``evaluate`` accept.
 """
 
 from __future__ import annotations
@@ -16,21 +18,25 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from pipetopo.errors import PipetopoError
+from pipetopo.errors import MapError, PipetopoError
+from pipetopo.schemas.files import (
+    MAX_JSON_BYTES,
+    NON_FINITE,
+    check_regular,
+    non_finite_path,
+    read_regular_text,
+)
+from pipetopo.schemas.references import (
+    Problem,
+    geojson_records,
+    looks_like_map_geojson,
+    map_references,
+    report_map_ids,
+    report_references,
+)
 
 KINDS = ("map", "report", "layout", "truth", "mission")
 SCHEMA_FILES = {"map": "map.schema.json", "report": "report.schema.json"}
-
-
-@dataclass(frozen=True)
-class Problem:
-    """One thing wrong: where (a JSON path like ``nodes[3].kind``, or ``file:line``) and what."""
-
-    where: str
-    message: str
-
-    def __str__(self) -> str:
-        return f"{self.where}: {self.message}" if self.where else self.message
 
 
 @dataclass(frozen=True)
@@ -63,6 +69,14 @@ def schema(kind: str) -> dict[str, Any]:
     return json.loads(text)
 
 
+def _peek_json(path: Path) -> Any:
+    """``path`` parsed as JSON, or None where it is not a readable regular JSON file."""
+    try:
+        return json.loads(read_regular_text(path, "file", PipetopoError, MAX_JSON_BYTES))
+    except (PipetopoError, ValueError):
+        return None
+
+
 def detect_kind(path: Path) -> str:
     """The kind of ``path`` from its name and content (a folder: a mission, or a build-map OUT)."""
     if path.is_dir():
@@ -72,14 +86,20 @@ def detect_kind(path: Path) -> str:
     name = path.name.lower()
     if name.endswith(".mcap"):
         return "mission"
-    if name.endswith(".json"):
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            return "report" if "report" in name else "map"
+    if name.endswith(".graphml"):
+        return "map"
+    if name.endswith((".json", ".geojson")):
+        data = _peek_json(path)
+        if isinstance(data, dict) and data.get("type") == "FeatureCollection":
+            return "map" if looks_like_map_geojson(data) else "layout"
         form = str(data.get("format", "")) if isinstance(data, dict) else ""
-        return "report" if form.startswith("pipetopo.report") or "report" in name else "map"
-    if name.endswith((".geojson", ".gpkg")) or "layout" in name:
+        for kind in ("report", "map", "layout", "truth"):
+            if form.startswith(f"pipetopo.{kind}/"):
+                return kind
+        if name.endswith(".geojson"):
+            return "map" if name.startswith("map.") else "layout"
+        return "report" if "report" in name else "map"
+    if name.endswith(".gpkg") or "layout" in name:
         return "layout"
     if "truth" in name:
         return "truth"
@@ -95,44 +115,56 @@ def _json_path(parts: Any) -> str:
     return text
 
 
-def check_json(data: Any, kind: str) -> list[Problem]:
-    """Schema errors of a parsed map.json or report.json, then the cross-references of a map."""
+def _schema_errors(data: Any, kind: str, definition: str | None = None, prefix: str = "") -> list[Problem]:
+    """Schema errors of ``data`` against ``kind``'s schema (or one of its ``$defs``), sorted by path."""
     from jsonschema import Draft202012Validator
 
-    validator = Draft202012Validator(schema(kind))
-    problems = [
-        Problem(_json_path(e.absolute_path), e.message)
-        for e in sorted(
-            validator.iter_errors(data), key=lambda e: (list(map(str, e.absolute_path)), e.message)
-        )
+    full = schema(kind)
+    target = full if definition is None else {"$ref": f"#/$defs/{definition}", "$defs": full["$defs"]}
+    validator = Draft202012Validator(target)
+    found = sorted(validator.iter_errors(data), key=lambda e: (list(map(str, e.absolute_path)), e.message))
+    return [
+        Problem(prefix + _json_path(e.absolute_path) if e.absolute_path else prefix.rstrip("."), e.message)
+        for e in found
     ]
-    if kind == "map" and not problems:
-        problems += _map_references(data)
+
+
+def _structure(data: Any, kind: str) -> list[Problem]:
+    """NaN/Infinity anywhere (the first), else the schema errors."""
+    where = non_finite_path(data)
+    if where is not None:
+        return [Problem(where, NON_FINITE)]
+    return _schema_errors(data, kind)
+
+
+def check_json(data: Any, kind: str) -> list[Problem]:
+    """Problems of a parsed map.json or report.json: NaN/Infinity, schema errors, then references.
+
+    A map with neither also gets the checks ``evaluate`` makes on reading it
+    (:func:`pipetopo.evaluate.inputs.check_map_doc`); a report its correspondence against its
+    own per-node rows (see :func:`validate_file` for the map and layout files).
+    """
+    problems = _structure(data, kind)
+    if problems:
+        return problems
+    if kind == "map":
+        problems = map_references(data)
+        if not problems:
+            problems = _evaluate_rule(data)
+    else:
+        problems = report_references(data, report_map_ids(data), None)
     return problems
 
 
-def _map_references(data: dict[str, Any]) -> list[Problem]:
-    """What the schema cannot say: ids unique, edges and visits naming nodes, exits naming edges."""
-    problems = []
-    nodes = [n["id"] for n in data["nodes"]]
-    edges = [e["id"] for e in data["edges"]]
-    for what, ids in (("nodes", nodes), ("edges", edges)):
-        repeated = sorted({i for i in ids if ids.count(i) > 1})
-        if repeated:
-            problems.append(Problem(what, f"ids repeated: {', '.join(repeated)}"))
-    known_nodes, known_edges = set(nodes), set(edges)
-    for i, edge in enumerate(data["edges"]):
-        for end in ("source", "target"):
-            if edge[end] not in known_nodes:
-                problems.append(Problem(f"edges[{i}].{end}", f"{edge[end]!r} is not a node of the map"))
-    for i, visit in enumerate(data["visits"]):
-        if visit["node"] not in known_nodes:
-            problems.append(Problem(f"visits[{i}].node", f"{visit['node']!r} is not a node of the map"))
-    for i, node in enumerate(data["nodes"]):
-        for j, exit_ in enumerate(node.get("exits", [])):
-            if exit_["pipe"] is not None and exit_["pipe"] not in known_edges:
-                problems.append(Problem(f"nodes[{i}].exits[{j}].pipe", f"{exit_['pipe']!r} is not an edge"))
-    return problems
+def _evaluate_rule(doc: dict[str, Any]) -> list[Problem]:
+    """The map checks ``evaluate`` makes, as problems: validate rejects whatever evaluate rejects."""
+    from pipetopo.evaluate.inputs import check_map_doc
+
+    try:
+        check_map_doc(doc, Path("map"))
+    except MapError as err:
+        return [Problem("", err.message)]
+    return []
 
 
 def _summary(data: dict[str, Any], kind: str) -> dict[str, Any]:
@@ -144,6 +176,97 @@ def _summary(data: dict[str, Any], kind: str) -> dict[str, Any]:
             "visits": len(data.get("visits", [])),
         }
     return {"format": data.get("format"), "metrics": len(data.get("metrics", {}))}
+
+
+def _read_json(path: Path) -> tuple[Any, list[Problem]]:
+    try:
+        text = read_regular_text(path, "file", PipetopoError, MAX_JSON_BYTES)
+    except PipetopoError as err:
+        return None, [Problem(str(path), err.message)]
+    try:
+        return json.loads(text), []
+    except ValueError as err:
+        line = getattr(err, "lineno", None)
+        return None, [Problem(f"{path}:{line}" if line else str(path), f"not JSON: {err}")]
+
+
+def _check_graphml(path: Path) -> Validation:
+    """A map.graphml: read as ``evaluate`` reads it, then the map's schema and references."""
+    from pipetopo.mapping.graph_io import map_doc_from_graphml
+
+    try:
+        check_regular(path, "map", MapError, MAX_JSON_BYTES)
+        doc = map_doc_from_graphml(path)
+    except MapError as err:
+        return Validation(path, "map", (Problem(str(err.path or path), err.message),))
+    doc.setdefault("config", {})  # GraphML holds the graph (contract section 4), not the configuration
+    summary = _summary(doc, "map") | {"form": "graphml"}
+    return Validation(path, "map", tuple(check_json(doc, "map")), summary)
+
+
+def _check_map_geojson(path: Path, data: Any) -> Validation:
+    """A map's GeoJSON (contract section 4): Point nodes and LineString pipes with map.json's properties."""
+    nodes, edges, problems, wheres = geojson_records(data)
+    kinds = ["node"] * len(nodes) + ["edge"] * len(edges)
+    for record, definition, where in zip([*nodes, *edges], kinds, wheres, strict=True):
+        problems += _schema_errors(record, "map", definition, f"{where}.properties.")
+    if not problems:
+        problems = map_references({"nodes": nodes, "edges": edges, "visits": []})
+    summary = {"form": "geojson", "nodes": len(nodes), "edges": len(edges)}
+    return Validation(path, "map", tuple(problems), summary)
+
+
+def _check_map(path: Path) -> Validation:
+    target = path / "map.json" if path.is_dir() else path
+    if target.suffix.lower() == ".graphml":
+        return _check_graphml(target)
+    data, problems = _read_json(target)
+    if problems:
+        return Validation(target, "map", tuple(problems))
+    if isinstance(data, dict) and data.get("type") == "FeatureCollection":
+        return _check_map_geojson(target, data)
+    summary = _summary(data, "map") if isinstance(data, dict) else {}
+    return Validation(target, "map", tuple(check_json(data, "map")), summary)
+
+
+def _check_report(path: Path) -> Validation:
+    target = path / "report.json" if path.is_dir() else path
+    data, problems = _read_json(target)
+    if problems:
+        return Validation(target, "report", tuple(problems))
+    problems = _structure(data, "report") or report_references(data, *_report_files(target, data))
+    summary = _summary(data, "report") if isinstance(data, dict) else {}
+    return Validation(target, "report", tuple(problems), summary)
+
+
+def _report_files(path: Path, data: dict[str, Any]) -> tuple[list[str] | None, set[str] | None]:
+    """The map's node ids and the layout's, from the files the report names where they are readable
+    (a path as given, or relative to the report's folder), else from the report's own rows."""
+    from pipetopo.evaluate.inputs import load_map
+    from pipetopo.layout import load_layout
+
+    def found(name: Any) -> Path | None:
+        if not isinstance(name, str) or not name:
+            return None
+        for candidate in (Path(name), path.parent / name):
+            if candidate.exists():
+                return candidate
+        return None
+
+    map_ids, layout_ids = report_map_ids(data), None
+    map_file, layout_file = found(data.get("map")), found(data.get("layout"))
+    try:
+        if map_file is not None:
+            map_ids = [n["id"] for n in load_map(map_file).doc["nodes"]]
+    except PipetopoError:
+        pass  # a map changed or gone since: the report's own rows stand
+    try:
+        if layout_file is not None:
+            layout = load_layout(layout_file, merge_zero_length=True)
+            layout_ids = {n.id for n in layout.nodes} | set(layout.folded)
+    except PipetopoError:
+        pass
+    return map_ids, layout_ids
 
 
 def _check_loader(path: Path, kind: str, crs: str | None) -> tuple[list[Problem], dict[str, Any]]:
@@ -182,8 +305,9 @@ def _check_truth(path: Path, crs: str | None) -> tuple[list[Problem], dict[str, 
 def validate_file(path: str | Path, kind: str | None = None, crs: str | None = None) -> Validation:
     """Check ``path`` against the contract as ``kind`` (detected from the file when None).
 
-    A build-map output folder is checked as its map.json; a mission folder, .mcap file or
-    rosbag2 folder as a mission. ``crs`` is passed to the layout loader (lon/lat GeoJSON).
+    A build-map output folder is checked as its map.json; map.graphml and the map's GeoJSON
+    (map.geojson, map.survey.geojson) as maps; a mission folder, .mcap file or rosbag2 folder
+    as a mission. ``crs`` is passed to the layout loader (lon/lat GeoJSON).
 
     Raises
     ------
@@ -196,15 +320,13 @@ def validate_file(path: str | Path, kind: str | None = None, crs: str | None = N
     kind = kind or detect_kind(path)
     if kind not in KINDS:
         raise PipetopoError(f"unknown kind {kind!r}; one of {', '.join(KINDS)}", path)
-    if kind in SCHEMA_FILES:
-        target = path / f"{kind}.json" if path.is_dir() else path
-        try:
-            data = json.loads(target.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError) as err:
-            return Validation(target, kind, (Problem(str(target), f"cannot read: {err}"),))
-        except ValueError as err:
-            return Validation(target, kind, (Problem(str(target), f"not JSON: {err}"),))
-        summary = _summary(data, kind) if isinstance(data, dict) else {}
-        return Validation(target, kind, tuple(check_json(data, kind)), summary)
+    if kind == "map":
+        return _check_map(path)
+    if kind == "report":
+        return _check_report(path)
     problems, summary = _check_loader(path, kind, crs)
+    if problems and kind == "layout" and path.is_file() and looks_like_map_geojson(_peek_json(path)):
+        problems.append(
+            Problem(str(path), "this is a map's GeoJSON (nodes with exits_deg): check it with --kind map")
+        )
     return Validation(path, kind, tuple(problems), summary)

@@ -6,6 +6,7 @@ The build also checks build-map's stitch warnings: listed at -v, counted once at
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -119,3 +120,66 @@ def test_geojson_states_its_frame_and_matches_the_map(built: dict) -> None:
     }
     assert points == nodes
     assert (built["out"] / "map.svg").read_bytes().startswith(b"<?xml")
+
+
+def test_the_maps_graphml_and_geojson_are_valid_maps(built: dict) -> None:
+    out = built["out"]
+    code, results = validate(
+        str(out / "map.graphml"), str(out / "map.geojson"), str(built["report"].parent / "map.survey.geojson")
+    )
+    assert code == 0, results
+    assert [(r["kind"], r["summary"]["form"], r["summary"]["nodes"]) for r in results] == [
+        ("map", "graphml", 6),
+        ("map", "geojson", 6),
+        ("map", "geojson", 6),
+    ]
+    code, result = validate(str(out / "map.graphml"), "--kind", "map")
+    assert code == 0 and result["valid"]
+    code, result = validate(str(out / "map.geojson"), "--kind", "layout")
+    assert code == 2 and "check it with --kind map" in result["problems"][-1]["message"]
+
+
+def test_a_broken_map_geojson_names_the_feature(built: dict, tmp_path: Path) -> None:
+    geojson = json.loads((built["out"] / "map.geojson").read_text())
+    lines = [i for i, f in enumerate(geojson["features"]) if f["geometry"]["type"] == "LineString"]
+    geojson["features"][lines[0]]["properties"]["target"] = "N42"
+    geojson["features"][0]["properties"]["kind"] = "tee"
+    (tmp_path / "map.geojson").write_text(json.dumps(geojson))
+    code, result = validate(str(tmp_path / "map.geojson"))
+    assert code == 2 and [p["where"] for p in result["problems"]] == ["features[0].properties.kind"]
+    geojson["features"][0]["properties"]["kind"] = "entry"
+    (tmp_path / "map.geojson").write_text(json.dumps(geojson))
+    code, result = validate(str(tmp_path / "map.geojson"))
+    assert code == 2 and "'N42' is not a node" in result["problems"][0]["message"]
+
+
+def test_nan_is_rejected_where_evaluate_rejects_it(built: dict, tmp_path: Path) -> None:
+    doc = json.loads((built["out"] / "map.json").read_text())
+    doc["nodes"][0]["exits_deg"] = [float("nan")]
+    (tmp_path / "map.json").write_text(json.dumps(doc))  # Python writes the non-JSON NaN
+    code, result = validate(str(tmp_path / "map.json"))
+    assert code == 2 and result["problems"][0]["where"] == "nodes[0].exits_deg[0]"
+    assert "NaN" in result["problems"][0]["message"]
+    report = json.loads(built["report"].read_text())
+    report["metrics"]["position_rmse_m"] = float("inf")
+    (tmp_path / "report.json").write_text(json.dumps(report))
+    code, result = validate(str(tmp_path / "report.json"))
+    assert code == 2 and [p["where"] for p in result["problems"]] == ["metrics.position_rmse_m"]
+
+
+def test_a_report_must_answer_for_every_map_node(built: dict, tmp_path: Path) -> None:
+    report = json.loads(built["report"].read_text())
+    report["correspondence"] = {"N0": "ZZZ"}
+    (tmp_path / "report.json").write_text(json.dumps(report))
+    code, result = validate(str(tmp_path / "report.json"))
+    messages = " | ".join(p["message"] for p in result["problems"])
+    assert code == 2
+    assert "no entry for map node(s) N1, N2, N3, N4, N5" in messages
+    assert "the layout does not have: ZZZ" in messages  # the layout the report names, read
+
+
+def test_a_fifo_named_as_a_map_is_not_opened(tmp_path: Path) -> None:
+    fifo = tmp_path / "map.json"
+    os.mkfifo(fifo)
+    code, result = validate(str(fifo))
+    assert code == 2 and result["kind"] == "map" and "not a regular file" in result["problems"][0]["message"]

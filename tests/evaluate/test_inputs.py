@@ -48,6 +48,11 @@ CASES = [
     (_set(lambda d: d["visits"][0], "decision", "maybe"), "decision must be 'new' or 'known'"),
     (_set(lambda d: d["visits"][0], "heading_deg", "north"), "'heading_deg' must be a number"),
     (_set(lambda d: d["edges"][0], "length_m", -1.0), "length_m must be a number >= 0"),
+    (
+        _set(lambda d: d["edges"][0], "heading_source_deg", float("nan")),
+        r"edges\[0\]\.heading_source_deg: NaN",
+    ),
+    (_set(lambda d: d, "config", {"k": float("inf")}), r"config\.k: NaN or Infinity is not a JSON number"),
     (_dup_edge, "duplicate edge id"),
     (_no_visits, "which 'visits' does not hold"),
 ]
@@ -60,6 +65,30 @@ def test_off_contract_maps_are_rejected(spoil: Callable[[dict], None], message: 
     spoil(doc)
     with pytest.raises(MapError, match=message):
         check_map_doc(doc, PATH)
+
+
+def test_headings_are_read_modulo_360() -> None:
+    """Headings off [0, 360) are valid (validate takes them too) and evaluate to the same report."""
+    from pipetopo.config import default_config
+    from pipetopo.evaluate.core import evaluate
+
+    doc = _doc()
+    turned = copy.deepcopy(doc)
+    for k, node in enumerate(turned["nodes"]):
+        node["exits_deg"] = [h + (720.0 if k % 2 else -360.0) for h in node["exits_deg"]]
+    for edge in turned["edges"]:
+        edge["heading_source_deg"] -= 360.0
+        edge["heading_target_deg"] += 1080.0
+    check_map_doc(turned, PATH)
+    settings = default_config().evaluate
+    truth = list(handmade.SMALL_ROUTE)
+    for with_truth in (truth, None):
+        plain, shifted = (
+            evaluate(doc, handmade.layout(), settings, with_truth),
+            evaluate(turned, handmade.layout(), settings, with_truth),
+        )
+        assert shifted["metrics"] == plain["metrics"] and shifted["correspondence"] == plain["correspondence"]
+        assert plain["metrics"]["exit_count_accuracy"] == 1.0
 
 
 def test_schematic_map_may_lack_positions_and_keeps_none() -> None:

@@ -1,0 +1,177 @@
+"""What a JSON Schema cannot say about a map or a report: references between their parts.
+
+A map's edges and visits name its nodes, ids are unique, exits name edges; a report's
+``correspondence`` has one key per map node (contract section 5: null where none) and agrees
+with its own per-node rows; a map's GeoJSON form (section 4) holds Point nodes and LineString
+pipes whose properties are map.json's. Pure: parsed documents in, :class:`Problem` lists out.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One thing wrong: where (a JSON path like ``nodes[3].kind``, or ``file:line``) and what."""
+
+    where: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"{self.where}: {self.message}" if self.where else self.message
+
+
+def listing(ids: list[str], most: int = 8) -> str:
+    return ", ".join(ids[:most]) + (f" (and {len(ids) - most} more)" if len(ids) > most else "")
+
+
+def map_references(data: dict[str, Any]) -> list[Problem]:
+    """Ids unique, edges and visits naming nodes of the map, exits naming its edges (a schema-valid map)."""
+    problems = []
+    nodes = [n["id"] for n in data["nodes"]]
+    edges = [e["id"] for e in data["edges"]]
+    for what, ids in (("nodes", nodes), ("edges", edges)):
+        repeated = sorted(i for i, count in Counter(ids).items() if count > 1)
+        if repeated:
+            problems.append(Problem(what, f"ids repeated: {', '.join(repeated)}"))
+    known_nodes, known_edges = set(nodes), set(edges)
+    for i, edge in enumerate(data["edges"]):
+        for end in ("source", "target"):
+            if edge[end] not in known_nodes:
+                problems.append(Problem(f"edges[{i}].{end}", f"{edge[end]!r} is not a node of the map"))
+    for i, visit in enumerate(data["visits"]):
+        if visit["node"] not in known_nodes:
+            problems.append(Problem(f"visits[{i}].node", f"{visit['node']!r} is not a node of the map"))
+    for i, node in enumerate(data["nodes"]):
+        for j, exit_ in enumerate(node.get("exits", [])):
+            if exit_["pipe"] is not None and exit_["pipe"] not in known_edges:
+                problems.append(Problem(f"nodes[{i}].exits[{j}].pipe", f"{exit_['pipe']!r} is not an edge"))
+    return problems
+
+
+def report_references(
+    data: dict[str, Any], map_ids: list[str] | None, layout_ids: set[str] | None
+) -> list[Problem]:
+    """A schema-valid report's ``correspondence`` against the map's nodes and the layout's.
+
+    ``map_ids``: the map's node ids (from the map file, else the report's own ``nodes`` rows),
+    None where neither is there; ``layout_ids``: the layout's node ids (folded ids included), or None.
+    """
+    problems = []
+    corr = data["correspondence"]
+    rows = data.get("nodes")
+    if map_ids is not None:
+        missing = [m for m in map_ids if m not in corr]
+        if missing:
+            problems.append(
+                Problem(
+                    "correspondence",
+                    f"no entry for map node(s) {listing(missing)}: every map node needs one "
+                    "(null where none corresponds)",
+                )
+            )
+        extra = sorted(set(corr) - set(map_ids))
+        if extra:
+            problems.append(
+                Problem("correspondence", f"names node(s) the map does not have: {listing(extra)}")
+            )
+    if isinstance(rows, list):
+        for i, row in enumerate(rows):
+            known = isinstance(row, dict) and row.get("id") in corr and "layout_node" in row
+            if known and corr[row["id"]] != row["layout_node"]:
+                problems.append(
+                    Problem(
+                        f"correspondence.{row['id']}",
+                        f"{corr[row['id']]!r} but nodes[{i}].layout_node says {row['layout_node']!r}",
+                    )
+                )
+    if layout_ids is not None:
+        unknown = sorted({v for v in corr.values() if v is not None and v not in layout_ids})
+        if unknown:
+            problems.append(
+                Problem("correspondence", f"names node(s) the layout does not have: {listing(unknown)}")
+            )
+    return problems
+
+
+def report_map_ids(data: dict[str, Any]) -> list[str] | None:
+    """The map node ids a report's own per-node rows name (pipetopo writes one per map node), or None."""
+    rows = data.get("nodes")
+    if not isinstance(rows, list) or not all(
+        isinstance(r, dict) and isinstance(r.get("id"), str) for r in rows
+    ):
+        return None
+    return [r["id"] for r in rows]
+
+
+def looks_like_map_geojson(data: Any) -> bool:
+    """Whether a FeatureCollection is a map's GeoJSON (nodes with ``exits_deg``, pipes with
+    ``source``/``target``, or build-map's ``frame`` member) rather than a surveyed layout."""
+    if not isinstance(data, dict) or data.get("type") != "FeatureCollection":
+        return False
+    if isinstance(data.get("frame"), dict | str):
+        return True
+    for feature in data.get("features") or []:
+        props = feature.get("properties") if isinstance(feature, dict) else None
+        if isinstance(props, dict) and ("exits_deg" in props or {"source", "target"} <= props.keys()):
+            return True
+    return False
+
+
+def _point(value: Any) -> bool:
+    return (
+        isinstance(value, list)
+        and len(value) >= 2
+        and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value[:2]
+        )
+    )
+
+
+def geojson_records(data: Any) -> tuple[list[dict[str, Any]], list[dict[str, Any]], list[Problem], list[str]]:
+    """A map's GeoJSON as (node records, edge records, problems, where each record came from).
+
+    Node records are a Point's properties with ``x``, ``y`` from its coordinates (map.json's
+    node shape); edge records a LineString's properties. ``where`` is ``features[i]`` per record,
+    nodes first, for messages.
+    """
+    problems: list[Problem] = []
+    if not isinstance(data, dict) or data.get("type") != "FeatureCollection":
+        return [], [], [Problem("type", "a map's GeoJSON must be a FeatureCollection")], []
+    features = data.get("features")
+    if not isinstance(features, list):
+        return [], [], [Problem("features", "must be a list")], []
+    nodes: list[tuple[str, dict[str, Any]]] = []
+    edges: list[tuple[str, dict[str, Any]]] = []
+    for i, feature in enumerate(features):
+        where = f"features[{i}]"
+        geometry = feature.get("geometry") if isinstance(feature, dict) else None
+        props = feature.get("properties") if isinstance(feature, dict) else None
+        if not isinstance(geometry, dict) or not isinstance(props, dict):
+            problems.append(Problem(where, "a feature needs a 'geometry' and 'properties' object"))
+            continue
+        kind, coords = geometry.get("type"), geometry.get("coordinates")
+        if kind == "Point":
+            if not _point(coords):
+                problems.append(Problem(f"{where}.geometry.coordinates", "must be [x, y], finite numbers"))
+                continue
+            nodes.append((where, {**props, "x": coords[0], "y": coords[1]}))
+        elif kind == "LineString":
+            if not isinstance(coords, list) or len(coords) < 2 or not all(_point(c) for c in coords):
+                problems.append(
+                    Problem(f"{where}.geometry.coordinates", "a LineString needs two or more [x, y] points")
+                )
+                continue
+            edges.append((where, props))
+        else:
+            problems.append(
+                Problem(
+                    f"{where}.geometry.type",
+                    f"{kind!r}: a map's GeoJSON holds Point nodes and LineString pipes",
+                )
+            )
+    return [r for _, r in nodes], [r for _, r in edges], problems, [w for w, _ in nodes + edges]
