@@ -133,6 +133,25 @@ def fingerprint(mission: Path, extra: tuple[Path, ...] = (), verify: bool = Fals
     return stats.hexdigest(), contents.hexdigest() if contents is not None else None
 
 
+def foreign_manifest(path: Path) -> str | None:
+    """Why ``path`` (an existing manifest.json) is not a manifest pipetopo batch wrote, or None
+    when it is one: a JSON object whose ``format`` is ``pipetopo.batch-manifest/...``. pipetopo
+    writes it in one rename, so it is never torn: a file that does not parse is someone else's,
+    and neither the run nor ``--force`` replaces it."""
+    try:
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            return "not a pipetopo batch manifest (not a regular file)"
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        why = getattr(err, "strerror", None) or err
+    else:
+        name = data.get("format") if isinstance(data, dict) else None
+        if isinstance(name, str) and name.startswith(MANIFEST_FORMAT.split("/")[0] + "/"):
+            return None
+        why = f"format is {name!r}"
+    return f"not a pipetopo batch manifest ({why}): this folder is not one pipetopo batch wrote"
+
+
 def config_digest(config: Config) -> str:
     """SHA-256 of the effective configuration's deterministic JSON."""
     return hashlib.sha256(dumps_json(config_to_dict(config)).encode()).hexdigest()
@@ -183,11 +202,17 @@ class Manifest:
         Raises
         ------
         BatchError
-            If either exists but is not a manifest (names the file; ``--force`` starts afresh).
+            If either exists but is not a manifest (names the file). A file that is not
+            pipetopo's (:func:`foreign_manifest`) is refused whatever the options; one of
+            pipetopo's it cannot read (another format version, damaged entries) names
+            ``--force``, which starts afresh.
         """
         path = out / MANIFEST_NAME
         manifest = cls(path)
         if path.exists():
+            why = foreign_manifest(path)
+            if why is not None:
+                raise BatchError(f"{why}; give a new or empty --out", path)
             try:
                 data = json.loads(path.read_text(encoding="utf-8"))
                 if data.get("format") != MANIFEST_FORMAT:
@@ -196,7 +221,9 @@ class Manifest:
                 manifest.archive = data.get("archive")
             except (OSError, ValueError, TypeError, KeyError, AttributeError) as err:
                 raise BatchError(
-                    f"not a batch manifest ({err}); remove it or run with --force", path
+                    f"a batch manifest this pipetopo cannot read ({err}); --force starts afresh, "
+                    "redoing every mission",
+                    path,
                 ) from err
         manifest._replay()
         return manifest
@@ -219,7 +246,8 @@ class Manifest:
                 key = item["mission"]
             except (ValueError, TypeError, KeyError) as err:
                 raise BatchError(
-                    f"line {number}: not a manifest journal line ({err}); remove it or run with --force",
+                    f"line {number}: not a manifest journal line ({err}); --force starts afresh, "
+                    "redoing every mission",
                     self.journal,
                 ) from err
             if entry is None:

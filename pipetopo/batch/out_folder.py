@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 from pipetopo.batch import summary
 from pipetopo.batch.discover import ArchiveMission, Discovery
 from pipetopo.batch.lock import LEASE_NAME, LOCK_NAME
-from pipetopo.batch.manifest import JOURNAL_NAME, MANIFEST_NAME, Manifest
+from pipetopo.batch.manifest import JOURNAL_NAME, MANIFEST_NAME, Manifest, foreign_manifest
 from pipetopo.errors import BatchError
 from pipetopo.io.publish import versions_dir
 
@@ -31,7 +31,12 @@ RESERVED_NAMES = frozenset({MANIFEST_NAME, JOURNAL_NAME, summary.CSV_NAME, summa
 
 
 def check_out(out: Path, archive: Path) -> Path:
-    """OUT made absolute; refused where it is a file, another tool's folder or holds the archive."""
+    """OUT made absolute; refused where it is a file, another tool's folder or holds the archive.
+
+    OUT is batch's own when it holds the batch's files, its manifest.json being pipetopo's by
+    content (:func:`pipetopo.batch.manifest.foreign_manifest`); a mission's folder under it is
+    checked when the mission publishes (:func:`pipetopo.io.publish.check_output_folder`).
+    """
     path = Path(os.path.abspath(out))
     if path.exists() and not path.is_dir():
         raise BatchError("--out names an existing file, not a folder", path)
@@ -46,6 +51,9 @@ def check_out(out: Path, archive: Path) -> Path:
                 "give a new or empty folder",
                 path,
             )
+        why = foreign_manifest(path / MANIFEST_NAME) if MANIFEST_NAME in names else None
+        if why is not None:  # refused before the lock, whatever the options (--force included)
+            raise BatchError(f"{why}; give a new or empty --out", path / MANIFEST_NAME)
     return path
 
 

@@ -76,13 +76,23 @@ def test_manifest_round_trip_and_unchanged(tmp_path: Path) -> None:
     assert (tmp_path / MANIFEST_NAME).read_bytes() == first
 
 
-def test_a_foreign_manifest_is_named(tmp_path: Path) -> None:
-    (tmp_path / MANIFEST_NAME).write_text('{"format": "something/1"}')
-    with pytest.raises(BatchError, match=r"manifest\.json: not a batch manifest"):
-        Manifest.load(tmp_path)
-    (tmp_path / MANIFEST_NAME).write_text('{"format": "pipetop')
-    with pytest.raises(BatchError, match="--force"):
-        Manifest.load(tmp_path)
+def test_a_foreign_manifest_is_named_and_force_is_never_offered(tmp_path: Path) -> None:
+    # Not pipetopo's (another format, not JSON, not an object): refused, --force not named.
+    for text in ('{"format": "something/1"}', '{"format": "pipetop', "[1, 2]", '{"mine": 1}'):
+        (tmp_path / MANIFEST_NAME).write_text(text)
+        with pytest.raises(BatchError) as info:
+            Manifest.load(tmp_path)
+        message = str(info.value)
+        assert "manifest.json: not a pipetopo batch manifest" in message, text
+        assert "--force" not in message and "new or empty --out" in message, text
+    # pipetopo's own manifest it cannot read (another format version, broken entries): --force.
+    for text in (
+        '{"format": "pipetopo.batch-manifest/9", "missions": {}}',
+        '{"format": "pipetopo.batch-manifest/1", "missions": {"a": {"form": 1}}}',
+    ):
+        (tmp_path / MANIFEST_NAME).write_text(text)
+        with pytest.raises(BatchError, match=r"cannot read.*--force starts afresh"):
+            Manifest.load(tmp_path)
 
 
 def _entry(index: int) -> Entry:

@@ -1,0 +1,65 @@
+"""OUT's checks: a folder pipetopo batch did not write is refused, ``--force`` included, and a
+user's folder under a batch's OUT is never taken over by a mission's outputs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from pipetopo.cli.main import cli
+
+from pipetopo.batch.manifest import MANIFEST_NAME, Manifest
+from pipetopo.batch.out_folder import check_out
+from pipetopo.errors import BatchError
+from tests.batch.archives import tiny
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_a_foreign_manifest_json_is_refused_before_the_run(tmp_path: Path) -> None:
+    archive = tmp_path / "archive"
+    tiny(archive / "a")
+    out = tmp_path / "userout"
+    (out / "a").mkdir(parents=True)
+    (out / "a" / "file.txt").write_text("mine")
+    (out / MANIFEST_NAME).write_text('{"mine": 1}\n')
+    before = _tree(out)
+    with pytest.raises(BatchError) as info:
+        check_out(out, archive)
+    assert "not a pipetopo batch manifest" in str(info.value)
+    for extra in ([], ["--force"]):  # the user's report: --force overwrote it and took over a/
+        result = CliRunner().invoke(cli, ["-q", "batch", str(archive), "--out", str(out), *extra])
+        assert result.exit_code == 2, result.output
+        assert "not a pipetopo batch manifest" in result.stderr and "--force" not in result.stderr
+        assert result.stderr.count("\n") == 1
+    assert _tree(out) == before and sorted(p.name for p in out.iterdir()) == ["a", MANIFEST_NAME]
+
+
+def test_a_batch_out_with_its_own_manifest_is_accepted(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    Manifest(out / MANIFEST_NAME).save()
+    assert json.loads((out / MANIFEST_NAME).read_text())["format"].startswith("pipetopo.batch-manifest/")
+    assert check_out(out, tmp_path / "archive") == out
+
+
+def test_a_users_folder_in_a_batch_out_fails_its_mission_and_is_kept(tmp_path: Path) -> None:
+    archive = tmp_path / "archive"
+    tiny(archive / "a")
+    tiny(archive / "b")
+    out = tmp_path / "out"
+    out.mkdir()
+    Manifest(out / MANIFEST_NAME).save()
+    (out / "a").mkdir()
+    (out / "a" / "file.txt").write_text("mine")
+    result = CliRunner().invoke(cli, ["batch", str(archive), "--out", str(out), "--json", "--force"])
+    assert result.exit_code == 1, result.output
+    rows = {row["mission"]: row for row in json.loads(result.stdout)["missions"]}
+    assert rows["a"]["status"] == "failed" and "did not write" in rows["a"]["error"]
+    assert rows["b"]["status"] == "ok" and (out / "b" / "map.json").is_file()
+    assert not (out / "a").is_symlink() and (out / "a" / "file.txt").read_text() == "mine"
+    assert sorted(p.name for p in (out / "a").iterdir()) == ["file.txt"]
