@@ -13,13 +13,15 @@ from pipetopo.cli.common import bound_options, config_options, parse_bounds, pri
 # Only what --help needs at import (pipetopo.batch's __init__ is one constant): the batch
 # machinery (and through it the configuration, numpy, OpenCV) is imported when the command runs.
 from pipetopo.batch import EXECUTORS
+from pipetopo.batch.names import one_line
 
 
 def _line(row: dict[str, Any]) -> str:
-    """One plain line per mission (cron mail stays readable)."""
+    """One plain line per mission (cron mail stays readable): a line break or other control
+    character in a mission's name or error is escaped (``\\n``)."""
     name, status = row["mission"], row["status"]
     if status in ("vanished", "pruned") or (status == "failed" and row["visits"] is None):
-        return f"{status:8} {name}: {row['error']}"
+        return one_line(f"{status:8} {name}: {row['error']}")
     text = (
         f"{status:8} {name}: {row['visits']} visits -> {row['nodes']} nodes, {row['pipes']} pipes, "
         f"{row['unexplored_exits']} unexplored exits"
@@ -33,7 +35,7 @@ def _line(row: dict[str, Any]) -> str:
         text += f"; {row['error']}"
     if row["bounds_missed"]:
         text += f"; bound missed: {'; '.join(row['bounds_missed'])}"
-    return text + (f" ({row['seconds']:.1f} s)" if status == "ok" else "")
+    return one_line(text + (f" ({row['seconds']:.1f} s)" if status == "ok" else ""))
 
 
 class _Reporter:
@@ -191,7 +193,7 @@ def batch_command(
         ctx.exit(stopped.exit_code)
     finally:
         reporter.close()
-    show_warnings(result.warnings)
+    show_warnings(one_line(w) for w in result.warnings)
     if as_json:
         print_json(result.document)
     elif not quiet():
@@ -213,7 +215,7 @@ def _counts(document: dict[str, Any]) -> str:
 def _interrupted(stopped: Any, as_json: bool) -> None:
     """What an interrupted run did, on stderr even with -q (summary.json on stdout with --json)."""
     document = stopped.result.document
-    show_warnings(stopped.result.warnings)
+    show_warnings(one_line(w) for w in stopped.result.warnings)
     what = "terminated" if stopped.exit_code == 128 + signal.SIGTERM else "interrupted"
     out = Path(document["out"])
     click.echo(

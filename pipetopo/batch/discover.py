@@ -27,6 +27,7 @@ from pathlib import Path
 
 import yaml
 
+from pipetopo.batch.names import utf8_text
 from pipetopo.errors import BatchError, MissionError
 
 CONFIG_NAME = "pipetopo.yaml"
@@ -46,7 +47,8 @@ class ArchiveMission:
     ----------
     key
         Its path relative to the archive, with '/' (``site1/run3``, ``site2/run4.mcap``): the
-        manifest's key and its output folder's path under OUT.
+        manifest's key and its output folder's path under OUT; a name that is not valid UTF-8
+        has each undecodable byte as ``\\xNN`` (:mod:`pipetopo.batch.names`).
     path
         The mission (folder or .mcap file), absolute.
     form
@@ -157,7 +159,9 @@ def _mission(
     archive: Path, path: Path, form: str, folders: list[Path], problem: str | None
 ) -> ArchiveMission:
     """Assemble one mission with its configuration chain, truth and layout."""
-    key = path.relative_to(archive).as_posix()
+    # Valid UTF-8 (undecodable bytes as \xNN): the key is written to the manifest and summary
+    # and names the outputs under OUT; ``path`` keeps the real name to read the mission by.
+    key = utf8_text(path.relative_to(archive).as_posix())
     configs = tuple(f / CONFIG_NAME for f in folders if (f / CONFIG_NAME).is_file())
     if form == "mcap":
         stem = path.name[: -len(path.suffix)] if path.suffix else path.name

@@ -31,6 +31,7 @@ from pipetopo.batch.discover import ArchiveMission, Discovery, confirm_form, dis
 from pipetopo.batch.executors import DaskExecutor, LocalExecutor
 from pipetopo.batch.lock import BatchLock
 from pipetopo.batch.manifest import MANIFEST_NAME, Entry, Manifest, config_digest, fingerprint
+from pipetopo.batch.names import utf8_text, utf8_values
 from pipetopo.batch.out_folder import (
     RESERVED_NAMES,
     check_missions,
@@ -159,7 +160,10 @@ def _entry(
     row: dict[str, Any],
     metrics: dict[str, Any] | None = None,
 ) -> Entry:
-    return Entry(mission.form, stats, content, digest, __version__, status, row, metrics)
+    # Text valid UTF-8: an entry the manifest cannot write would stop the whole run.
+    return Entry(
+        mission.form, stats, content, digest, __version__, status, utf8_values(row), utf8_values(metrics)
+    )
 
 
 @dataclass
@@ -191,10 +195,23 @@ def _plan(
 
     A mission that cannot be run (its form, its truth, a pipetopo.yaml of its subtree) is
     failed and recorded in the manifest with why, so the next run tries it again. One named
-    like the batch's own files in OUT (summary.json, ...) is failed and not recorded (its
-    outputs would replace that file; a manifest entry could later prune it).
+    like the batch's own files in OUT (summary.json, ...), or whose key another mission has
+    already (a name with an undecodable byte ``\\xNN`` and one spelt so), is failed and not
+    recorded (its outputs would replace that file or the other's).
     """
+    keys: set[str] = set()
     for mission in missions:
+        if mission.key in keys:  # two names alike once undecodable bytes are written as \xNN
+            state.rows.append(
+                _failed_row(
+                    mission,
+                    f"{utf8_text(str(mission.path))}: its name is written {mission.key} in OUT, the same "
+                    "as another mission's (a byte that is not UTF-8 is written \\xNN); rename one",
+                )
+            )
+            report(state.rows[-1])
+            continue
+        keys.add(mission.key)
         clash = reserved_clash(mission.key)
         if clash is not None:
             state.rows.append(
@@ -309,12 +326,26 @@ def _signals_held() -> Iterator[None]:
 def _record(
     state: _Run, manifest: Manifest, task: Task, outcome: dict[str, Any], bounds: tuple[Bound, ...]
 ) -> dict[str, Any]:
-    """One finished mission: its row and its manifest line."""
+    """One finished mission: its row and its manifest line.
+
+    Whatever goes wrong recording it (an outcome it cannot read, a manifest line it cannot
+    write) fails this mission alone, with why: the others and the summary go on.
+    """
     mission, stats, content, digest = state.pending[task.key]
-    row = _outcome_row(mission, outcome, bounds)
-    manifest.record(
-        task.key, _entry(mission, stats, content, digest, outcome["status"], row, outcome.get("metrics"))
-    )
+    try:
+        row = _outcome_row(mission, outcome, bounds)
+        manifest.record(
+            task.key, _entry(mission, stats, content, digest, outcome["status"], row, outcome.get("metrics"))
+        )
+    except Exception as err:  # one mission's record must not end the run
+        first = (str(err).strip().splitlines() or [""])[0]
+        row = _failed_row(
+            mission,
+            f"internal error recording its result: {type(err).__name__}: {first}",
+            float(outcome.get("seconds") or 0.0) if isinstance(outcome, dict) else 0.0,
+        )
+        with contextlib.suppress(Exception):  # failed in the manifest: run again next time
+            manifest.record(task.key, _entry(mission, stats, content, digest, "failed", row))
     state.rows.append(row)
     state.done.add(task.key)
     return row
@@ -421,7 +452,7 @@ def _locked(
             manifest = Manifest(out / MANIFEST_NAME)  # --force redoes everything: start afresh
         if options.prune:
             check_prune(manifest, archive, missions)
-        manifest.archive = str(archive)
+        manifest.archive = utf8_text(str(archive))
         manifest.save()  # folds in a killed run's journal; records the archive
         _plan(options, configs, missions, manifest, out, tell, state)
         record_gone(options, manifest, missions, out, found, archive.resolve(), state, tell)

@@ -18,6 +18,7 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+from pipetopo.batch.names import utf8_values
 from pipetopo.io.atomic import write_json, write_text
 
 SUMMARY_FORMAT = "pipetopo.batch-summary/1"
@@ -64,11 +65,12 @@ def metric_cells(metrics: dict[str, Any] | None) -> dict[str, Any]:
 
 
 def row(**values: Any) -> dict[str, Any]:
-    """A summary row with every column, in column order (missing ones None)."""
+    """A summary row with every column, in column order (missing ones None); its text valid
+    UTF-8 (a path with an undecodable byte in an error names it as ``\\xNN``)."""
     unknown = set(values) - set(COLUMNS)
     if unknown:
         raise ValueError(f"not summary columns: {sorted(unknown)}")
-    return {column: values.get(column) for column in COLUMNS}
+    return {column: utf8_values(values.get(column)) for column in COLUMNS}
 
 
 def counts(rows: list[dict[str, Any]]) -> dict[str, int]:
@@ -113,16 +115,18 @@ def write_summary(
     folder), one line each: counted in ``folders_not_searched`` and listed, with the run's
     other ``warnings``, in ``warnings``.
     """
-    document = {
-        "format": SUMMARY_FORMAT,
-        "archive": str(archive),
-        "out": str(out),
-        "exit_code": exit_code,
-        "counts": counts(rows),
-        "folders_not_searched": len(skipped_folders),
-        "warnings": [*skipped_folders, *warnings],
-        "missions": rows,
-    }
+    document = utf8_values(
+        {
+            "format": SUMMARY_FORMAT,
+            "archive": str(archive),
+            "out": str(out),
+            "exit_code": exit_code,
+            "counts": counts(rows),
+            "folders_not_searched": len(skipped_folders),
+            "warnings": [*skipped_folders, *warnings],
+            "missions": rows,
+        }
+    )
     write_text(out / CSV_NAME, csv_text(rows))
     write_json(out / JSON_NAME, document)
     return document

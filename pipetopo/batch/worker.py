@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pipetopo.batch.names import utf8_values
 from pipetopo.config import Config
 from pipetopo.errors import PipetopoError
 from pipetopo.io.atomic import write_json, write_text
@@ -154,14 +155,16 @@ def run_task(task: Task, gate: PublishGate | None = None) -> dict[str, Any]:
             evaluation_error = f"the map was made, the evaluation failed: {err}"
         write_json(
             Path(staged.root) / BATCH_RECORD,
-            {
-                "mission": task.key,
-                "form": task.form,
-                "config_sources": list(task.config_sources),
-                "truth": task.truth,
-                "layout": task.layout,
-                "evaluation_error": evaluation_error,
-            },
+            utf8_values(  # paths with an undecodable byte as \xNN: valid UTF-8
+                {
+                    "mission": task.key,
+                    "form": task.form,
+                    "config_sources": list(task.config_sources),
+                    "truth": task.truth,
+                    "layout": task.layout,
+                    "evaluation_error": evaluation_error,
+                }
+            ),
         )
         if gate is not None and not gate.enter():
             raise PublishRefusedError()

@@ -178,3 +178,27 @@ def test_the_first_verify_after_a_plain_run_compares_contents(tmp_path: Path) ->
     (archive / "a" / "odometry.csv").write_text((archive / "a" / "odometry.csv").read_text() + "\n")
     code, document, _ = _batch(str(archive), "--out", str(out), "--verify")
     assert code == 0 and _statuses(document) == {"a": "ok"}
+
+
+def test_a_mission_whose_result_cannot_be_recorded_fails_alone(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    tiny(archive / "a")
+    tiny(archive / "b")
+    real = run._outcome_row
+
+    def broken(mission, outcome, bounds):  # run._outcome_row's signature
+        if mission.key == "a":
+            raise RuntimeError("no row today")
+        return real(mission, outcome, bounds)
+
+    monkeypatch.setattr(run, "_outcome_row", broken)
+    code, document, _ = _batch(str(archive), "--out", str(out))
+    assert code == 1 and _statuses(document) == {"a": "failed", "b": "ok"}
+    error = document["missions"][0]["error"]
+    assert "recording its result" in error and "RuntimeError: no row today" in error
+    assert json.loads((out / "summary.json").read_text())["counts"]["failed"] == 1
+    entries = Manifest.load(out).entries
+    assert entries["a"].status == "failed" and entries["b"].status == "ok"
+    assert not (out / "manifest.journal").exists()

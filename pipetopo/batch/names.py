@@ -1,0 +1,50 @@
+"""Names a batch writes down: valid UTF-8 in its files, one line on its console.
+
+A file name on Linux is bytes; Python hands one that is not valid UTF-8 over as a ``str`` with
+lone surrogates (``'caf\\udce9'`` for the Latin-1 ``café``), which no UTF-8 file can hold. The
+batch writes such a name with each undecodable byte as ``\\xNN`` (``caf\\xe9``): its manifest
+key, its summary row and its output folder under OUT all use that form, so every file of OUT
+has a valid UTF-8 name and a rerun finds the same key. The mission itself is read by its real
+path. A name holding a line break or another control character keeps it in the files (JSON and
+CSV quote it); :func:`one_line` escapes it for the console, one line per mission.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+_CONTROL = re.compile(r"[\x00-\x1f\x7f]")
+
+
+def utf8_text(text: str) -> str:
+    """``text`` with every undecodable file-name byte (a lone surrogate) written as ``\\xNN``;
+    any other lone surrogate as ``\\udcNN``. Text that is valid already is returned as it is."""
+    try:
+        text.encode("utf-8")
+        return text
+    except UnicodeEncodeError:
+        pass
+    try:
+        return text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+    except UnicodeEncodeError:  # a surrogate no file name gave (U+D800..U+DC7F)
+        return text.encode("utf-8", "backslashreplace").decode("utf-8")
+
+
+def utf8_values(value: Any) -> Any:
+    """``value`` (str, list, tuple, dict, or a scalar) with :func:`utf8_text` applied to every
+    string in it, keys included; anything else is returned as it is."""
+    if isinstance(value, str):
+        return utf8_text(value)
+    if isinstance(value, dict):
+        return {utf8_values(k): utf8_values(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(utf8_values(v) for v in value)
+    return value
+
+
+def one_line(text: str) -> str:
+    """``text`` as one printable line: line breaks, tabs and other control characters escaped
+    (``\\n``, ``\\t``, ``\\x1b``), undecodable bytes as ``\\xNN``."""
+    named = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
+    return _CONTROL.sub(lambda m: named.get(m.group(), f"\\x{ord(m.group()):02x}"), utf8_text(text))
