@@ -5,6 +5,7 @@ mission.yaml's keys, camera and capture are checked by :mod:`pipetopo.mission.mi
 
 from __future__ import annotations
 
+import itertools
 import os
 import stat
 from pathlib import Path
@@ -139,6 +140,7 @@ def _read_visit(folder: Path, index: int, capture: CaptureSettings, root: Path, 
                     pan_logged=logged,
                 )
             )
+        _check_all_listed(folder, entries, names, frames_csv)  # after the rows: their own errors first
     else:
         names = sorted(n for n in entries if Path(n).suffix.lower() in IMAGE_SUFFIXES)
         files = []
@@ -161,6 +163,27 @@ def _read_visit(folder: Path, index: int, capture: CaptureSettings, root: Path, 
     if not frames:
         raise MissionError("visit folder holds no PNG or JPEG images", folder)
     return Visit(name=folder.name, index=index, frames=tuple(frames))
+
+
+def _check_all_listed(
+    folder: Path, entries: dict[str, os.DirEntry[str]], names: list[str], where: Path
+) -> None:
+    """Every image file of a visit folder must have its row in frames.csv (contract 1a: one row
+    per image); an unlisted one means a stale or cut frames.csv, and wrong pans and times."""
+    listed = {os.path.normpath(name) for name in names}
+    images = [
+        name
+        for name, entry in entries.items()
+        if Path(name).suffix.lower() in IMAGE_SUFFIXES and not name.startswith(".") and entry.is_file()
+    ]
+    missing = sorted(name for name in images if name not in listed)
+    if missing:
+        shown = ", ".join(missing[:5]) + (f", ... ({len(missing)} in all)" if len(missing) > 5 else "")
+        raise MissionError(
+            f"frames.csv lists {len(images) - len(missing)} of the {len(images)} images in "
+            f"junctions/{folder.name} (missing: {shown}); it must have one row per image",
+            where,
+        )
 
 
 def _check_pans(pans: Any, table: csvlogs.CsvTable) -> None:
@@ -242,11 +265,12 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
     resolved_root = root.resolve()
     folders, skipped = _visit_folders(root, junctions, resolved_root)
     visits = tuple(_read_visit(folder, i, capture, root, resolved_root) for i, folder in enumerate(folders))
+    order_note = _check_visit_order(visits, junctions)
     _check_visit_images(visits, camera, settings.max_visit_pixels, junctions)
     logs, found = _read_logs(root, yaml_path, log_names, data.get("logs", {}))
 
     clocks.check_clocks(visits, {log_names[key]: logs.get(key) for key in LOG_READERS}, root)
-    found = [f"junctions/{name}: not a visit folder, skipped" for name in skipped] + found
+    found = [f"junctions/{name}: not a visit folder, skipped" for name in skipped] + order_note + found
     found += mission_warnings(camera, capture, visits, logs.get("imu"), logs.get("odometry"))
     return Mission(
         root=root,
@@ -278,6 +302,54 @@ def _visit_folders(root: Path, junctions: Path, resolved_root: Path) -> tuple[li
     if not folders:
         raise MissionError("junctions/ holds no visit folders", junctions)
     return folders, skipped
+
+
+def _numeric_order_differs(names: list[str]) -> tuple[str, str] | None:
+    """Two all-digit visit names whose text order is not their number order ('10' before '2')."""
+    numbers = [name for name in names if name.isdigit()]
+    for a, b in itertools.pairwise(numbers):
+        if int(a) > int(b):
+            return a, b
+    return None
+
+
+def _check_visit_order(visits: tuple[Visit, ...], junctions: Path) -> list[str]:
+    """Refuse visits whose capture times go backwards in name order; a warning where untimed
+    all-digit names sort otherwise as text than as numbers (the return: warnings).
+
+    Contract 1a: visit folders are named so that they sort in time order; name order is the
+    visit order every stage uses, so times running against it make a wrong map.
+    """
+    swapped = _numeric_order_differs([visit.name for visit in visits])
+    previous = None
+    for visit in visits:
+        if not visit.has_times:
+            continue
+        start, end = visit.start_time, visit.end_time
+        if previous is not None and start < previous.end_time:
+            pair = _numeric_order_differs([previous.name, visit.name]) or swapped
+            hint = (
+                f"; the names sort as text ({pair[0]} before {pair[1]}): zero-pad the numbers "
+                f"({int(pair[1]):04d}, {int(pair[0]):04d})"
+                if pair
+                else ""
+            )
+            raise MissionError(
+                f"visits are not in time order: visit {visit.name} (t={start:.9g} to {end:.9g} s) "
+                f"starts before visit {previous.name} (t={previous.start_time:.9g} to "
+                f"{previous.end_time:.9g} s) ends, yet sorts after it: visit folders are taken "
+                f"in name order (contract: named so that they sort in time order){hint}",
+                junctions / visit.name,
+            )
+        previous = visit
+    if swapped and not all(visit.has_times for visit in visits):
+        return [
+            f"junctions/: visit folders are taken in name order, and {swapped[0]} sorts before "
+            f"{swapped[1]} as text; without capture times (frames.csv t) the order cannot be "
+            f"checked: zero-pad the numbers ({int(swapped[1]):04d}, {int(swapped[0]):04d}) if "
+            f"{swapped[1]} came first"
+        ]
+    return []
 
 
 def _check_visit_images(visits: tuple[Visit, ...], camera: Camera, budget: int, junctions: Path) -> None:

@@ -366,7 +366,8 @@ def test_symlinked_visit_folder_or_frames_csv_outside_is_refused(tiny_mission: P
 
 
 def test_symlinked_visit_folder_inside_the_mission_is_read(tiny_mission: Path) -> None:
-    os.symlink(tiny_mission / "junctions/0000", tiny_mission / "junctions/0003")
+    # 0002 has no capture times: a link to it cannot break the visits' time order.
+    os.symlink(tiny_mission / "junctions/0002", tiny_mission / "junctions/0003")
     assert [v.name for v in load_mission(tiny_mission).visits] == ["0000", "0001", "0002", "0003"]
 
 
@@ -381,3 +382,45 @@ def test_mcap_form_gets_a_clear_message(tmp_path: Path) -> None:
         "camera: {width: 32, height: 24, hfov_deg: 90}\ncapture: {yaw_step_deg: 90}\n"
     )
     _expect(tmp_path, "mission.mcap", "truncated", "byte 8")  # read as a bag (pipetopo.mission.forms)
+
+
+def _rename_visits(tiny: Path, names: dict[str, str]) -> None:
+    for old, new in names.items():
+        (tiny / "junctions" / old).rename(tiny / "junctions" / new)
+
+
+def test_visits_whose_times_go_back_in_name_order_are_refused(tiny_mission: Path) -> None:
+    # Folders 9, 10, 11 sort as text 10, 11, 9: visit 9 (t=0.5 s) would follow visit 10 (t=5 s).
+    _rename_visits(tiny_mission, {"0000": "9", "0001": "10", "0002": "11"})
+    err = _expect(tiny_mission, "visits are not in time order", "visit 9 (t=0.5 to 2 s)")
+    assert "starts before visit 10 (t=5 to 6.5 s) ends" in err.message
+    assert "(10 before 9): zero-pad the numbers (0009, 0010)" in err.message
+    assert err.path == tiny_mission / "junctions" / "9"
+
+
+def test_overlapping_visits_are_refused_whatever_their_names(tiny_mission: Path) -> None:
+    csv = tiny_mission / "junctions" / "0001" / "frames.csv"
+    csv.write_text(csv.read_text().replace("5.0\n", "1.5\n", 1))  # starts before 0000 ends (t=2 s)
+    err = _expect(tiny_mission, "visit 0001 (t=1.5", "starts before visit 0000 (t=0.5 to 2 s) ends")
+    assert "zero-pad" not in err.message
+
+
+def test_untimed_visits_named_as_unpadded_numbers_get_a_warning(tiny_mission: Path) -> None:
+    for visit in ("0000", "0001"):
+        (tiny_mission / "junctions" / visit / "frames.csv").unlink()
+    _rename_visits(tiny_mission, {"0000": "9", "0001": "10", "0002": "11"})
+    mission = load_mission(tiny_mission)
+    assert [v.name for v in mission.visits] == ["10", "11", "9"]  # the contract's name order
+    assert any("11 sorts before 9 as text" in w and "(0009, 0011)" in w for w in mission.warnings)
+    assert not any("sorts before" in w for w in load_mission(TINY_MISSION).warnings)
+
+
+def test_an_image_missing_from_frames_csv_is_named(tiny_mission: Path) -> None:
+    # A frames.csv cut short once dropped its images silently (or failed on a wrong pan step).
+    csv = tiny_mission / "junctions" / "0000" / "frames.csv"
+    csv.write_text("".join(csv.read_text().splitlines(keepends=True)[:4]))  # header + 3 of 4 rows
+    (tiny_mission / "junctions" / "0000" / "notes.txt").write_text("not an image\n")
+    err = _expect(tiny_mission, "frames.csv lists 3 of the 4 images in junctions/0000 (missing: 003.png)")
+    assert err.path == csv
+    csv.write_text("file,t\n000.png,0.5\n")
+    _expect(tiny_mission, "lists 1 of the 4 images", "(missing: 001.png, 002.png, 003.png)")
