@@ -8,12 +8,21 @@ from pathlib import Path
 from typing import Any
 
 import click
-from pipetopo.cli.common import bound_options, config_options, parse_bounds, print_json, quiet, show_warnings
+from pipetopo.cli.common import (
+    UserPath,
+    bound_options,
+    config_options,
+    parse_bounds,
+    print_json,
+    quiet,
+    show_warnings,
+)
 
 # Only what --help needs at import (pipetopo.batch's __init__ is one constant): the batch
 # machinery (and through it the configuration, numpy, OpenCV) is imported when the command runs.
 from pipetopo.batch import EXECUTORS
 from pipetopo.batch.names import one_line
+from pipetopo.errors import BatchError, OutputError
 
 
 def _line(row: dict[str, Any]) -> str:
@@ -70,11 +79,11 @@ class _Reporter:
 
 
 @click.command("batch")
-@click.argument("archive", type=click.Path(path_type=Path))
+@click.argument("archive", type=UserPath(BatchError))
 @click.option(
     "--out",
     "out_dir",
-    type=click.Path(path_type=Path),
+    type=UserPath(OutputError),
     required=True,
     help="Output tree: OUT/<mission path>/ per mission, manifest.json, summary.csv, summary.json.",
 )

@@ -15,15 +15,17 @@ from typing import Any
 import click
 from pipetopo.cli.common import (
     DEFAULT_OUT_ROOT,
+    UserPath,
     build_config,
     config_options,
     exit_for_failures,
     print_json,
     progress,
+    require_mission,
     show_warnings,
 )
 
-from pipetopo.errors import OutputError
+from pipetopo.errors import MissionError, OutputError
 
 logger = logging.getLogger(__name__)
 
@@ -81,11 +83,11 @@ def stitch_warnings(out: Path) -> dict[str, list[str]]:
 
 
 @click.command("build-map")
-@click.argument("mission", type=click.Path(path_type=Path))
+@click.argument("mission", type=UserPath(MissionError))
 @click.option(
     "--out",
     "out_dir",
-    type=click.Path(path_type=Path),
+    type=UserPath(OutputError),
     default=None,
     help=f"Output folder [default: ./{DEFAULT_OUT_ROOT}/<mission folder's name>/]: map.json, "
     "map.graphml, map.geojson, map.png, map.svg, panoramas/, run.json.",
@@ -147,6 +149,7 @@ def build_map_command(
 
             config = build_config(config_files, overrides)
             if out_dir is None:
+                require_mission(mission)  # not found: said so, not that the default is inside it
                 out_dir = default_out(mission)
             built = build_map_mission(
                 mission,

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import errno
 import json
+import os
 import sys
 from collections.abc import Callable, Iterable
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
+
+from pipetopo.errors import MissionError, OutputError, PipetopoError
 
 if TYPE_CHECKING:
     from pipetopo.config import Config
@@ -17,6 +22,95 @@ if TYPE_CHECKING:
 DEFAULT_OUT_ROOT = "pipetopo-out"
 F = TypeVar("F", bound=Callable[..., Any])
 T = TypeVar("T")
+
+
+# A file name's longest, in bytes, where the file system does not say (Linux's NAME_MAX).
+NAME_MAX = 255
+
+
+def _existing_ancestor(path: str) -> str:
+    """The nearest of ``path`` and its parents that exists (``/`` at worst)."""
+    while not os.path.lexists(path) and os.path.dirname(path) != path:
+        path = os.path.dirname(path)
+    return path
+
+
+def _name_max(path: str) -> int:
+    try:
+        return int(os.pathconf(_existing_ancestor(path), "PC_NAME_MAX"))
+    except (OSError, ValueError):
+        return NAME_MAX
+
+
+def _first(path: str, test: Callable[[str], bool]) -> str | None:
+    """The first of ``path``'s leading parts (``/a``, ``/a/b``, ...) that passes ``test``."""
+    parts = Path(path).parts
+    for end in range(1, len(parts) + 1):
+        if test(os.path.join(*parts[:end])):
+            return os.path.join(*parts[:end])
+    return None
+
+
+def _loops(part: str) -> bool:
+    try:
+        os.stat(part)
+    except OSError as err:
+        return err.errno == errno.ELOOP
+    return False
+
+
+def path_problem(path: str | Path) -> str | None:
+    """Why no file or folder can be at ``path``, in a few words, or None when one can (whether
+    one is there or not: that is for the command to judge).
+
+    Caught: a name longer than the file system allows, a symbolic link loop, a part of the
+    path that is a file, a folder that may not be searched. Checked where a command's
+    arguments are parsed, so such a path is bad input (exit 2), never an internal error.
+    """
+    absolute = os.path.abspath(path)
+    limit = _name_max(absolute)
+    for part in Path(absolute).parts:
+        size = len(os.fsencode(part))
+        if size > limit:
+            return f"a name in the path is too long ({size} bytes; the file system allows {limit})"
+    try:
+        os.stat(absolute)
+    except FileNotFoundError:
+        return None
+    except OSError as err:
+        if err.errno == errno.ELOOP:
+            return f"a symbolic link loop at {_first(absolute, _loops) or absolute}"
+        if err.errno == errno.ENOTDIR:
+            file = _first(absolute, lambda p: os.path.exists(p) and not os.path.isdir(p))
+            return f"{file or 'a part of it'} is a file, not a folder"
+        if err.errno == errno.ENAMETOOLONG:
+            return "the path is too long for the file system"
+        return err.strerror or str(err)
+    return None
+
+
+class UserPath(click.ParamType):
+    """A path a user gives (a mission, an output folder), refused up front where no file can be
+    there (:func:`path_problem`): the ``error`` class, naming the path, exit 2."""
+
+    name = "path"
+
+    def __init__(self, error: type[PipetopoError] = OutputError, text: bool = False):
+        self.error, self.text = error, text
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> Any:
+        problem = path_problem(value)
+        if problem is not None:
+            raise self.error(problem, Path(value))
+        return os.fspath(value) if self.text else Path(value)
+
+
+def require_mission(mission: Path) -> None:
+    """MissionError ``mission folder not found`` (``MCAP file`` for an .mcap) where nothing is at
+    ``mission`` (a dangling link included): said before any output path is derived from it."""
+    if not os.path.exists(mission):
+        what = "MCAP file" if mission.suffix.lower() == ".mcap" else "mission folder"
+        raise MissionError(f"{what} not found", mission)
 
 
 def config_options(function: F) -> F:

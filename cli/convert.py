@@ -5,14 +5,15 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from pipetopo.cli.common import build_config, config_options, print_json, progress, show_warnings
+from pipetopo.cli.common import UserPath, build_config, config_options, print_json, progress, show_warnings
 
+from pipetopo.errors import MissionError, OutputError
 from pipetopo.mission.targets import CHUNK_BYTES, TARGETS
 
 
 @click.command("convert")
-@click.argument("mission", type=click.Path(path_type=Path))
-@click.argument("out", type=click.Path(path_type=Path))
+@click.argument("mission", type=UserPath(MissionError))
+@click.argument("out", type=UserPath(OutputError))
 @click.option(
     "--to",
     "target",

@@ -5,7 +5,9 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import click
-from pipetopo.cli.common import build_config, config_options, print_json
+from pipetopo.cli.common import UserPath, build_config, config_options, print_json
+
+from pipetopo.errors import MissionError
 
 if TYPE_CHECKING:
     from pipetopo.mission.summary import MissionSummary
@@ -60,7 +62,7 @@ def render_table(summary: MissionSummary) -> str:
 
 
 @click.command("inspect")
-@click.argument("mission", type=click.Path(path_type=str))
+@click.argument("mission", type=UserPath(MissionError, text=True))
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
 @config_options
 def inspect_command(

@@ -6,9 +6,11 @@ Commands are registered by name and imported on first use (``LazyGroup``), so ``
 
 from __future__ import annotations
 
+import errno
 import importlib
 import json
 import logging
+import re
 import signal
 import sys
 import threading
@@ -46,6 +48,26 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "batch": ("batch:batch_command", "Map (and evaluate) every mission of an archive."),
     "validate": ("validate:validate_command", "Check a map, report, layout, truth or mission file."),
 }
+# OSErrors that say a path the user gave (or the disk it is on) cannot be used, not a bug:
+# exit 2 naming the path. Commands check their paths up front (pipetopo.cli.common.UserPath);
+# these catch the rest (a folder made read-only, a full disk, a name too long deeper down).
+PATH_ERRNOS = frozenset(
+    {
+        errno.ENAMETOOLONG,
+        errno.ELOOP,
+        errno.ENOTDIR,
+        errno.EISDIR,
+        errno.EEXIST,
+        errno.EACCES,
+        errno.EPERM,
+        errno.EROFS,
+        errno.ENOSPC,
+        errno.EDQUOT,
+        errno.EFBIG,
+    }
+)
+# pathlib's resolve() on a symbolic link loop (Python < 3.13) raises RuntimeError, not OSError.
+SYMLINK_LOOP = re.compile(r"^Symlink loop from (['\"])(?P<path>.*)\1$")
 # Third-party loggers that flood -vv (matplotlib's font search, PIL's chunk reads, ...).
 QUIET_LOGGERS = ("matplotlib", "PIL", "numba", "fsspec", "distributed", "asyncio", "urllib3", "h5py")
 
@@ -100,6 +122,19 @@ def _wants_json(ctx: click.Context) -> bool:
     return "--json" in (args[: args.index("--")] if "--" in args else args)
 
 
+def environment_error(err: BaseException) -> str | None:
+    """The one line of an error that a user's path or disk caused (:data:`PATH_ERRNOS`, a
+    symbolic link loop), naming the path; None for any other error (a bug)."""
+    if isinstance(err, OSError) and err.errno in PATH_ERRNOS:
+        names = [str(n) for n in (err.filename, err.filename2) if n is not None]
+        what = err.strerror or str(err)
+        return f"{' -> '.join(names)}: {what}" if names else what
+    found = SYMLINK_LOOP.match(str(err)) if type(err) is RuntimeError else None
+    if found:
+        return f"{found.group('path')}: a symbolic link loop"
+    return None
+
+
 def _fail(message: str, code: int, as_json: bool, ctx: click.Context) -> None:
     """Print one error line (stderr), or ``{"error", "exit_code"}`` on stdout with --json; exit."""
     if as_json:
@@ -113,7 +148,9 @@ class PipetopoGroup(click.Group):
     """A lazy click group that turns every :class:`PipetopoError` into one line and exit code 2.
 
     An interruption (SIGINT, SIGTERM) ends with one line and 130 or 143 after the clean-up of
-    the code it unwound (nothing is published); any other exception is a bug: one line, exit
+    the code it unwound (nothing is published); an OSError a path or disk caused (a name too
+    long, a link loop, a file where a folder should be, no permission, a full disk) is bad
+    input: one line naming the path, exit 2; any other exception is a bug: one line, exit
     code 3, the traceback with ``-vv``. With ``--json`` the line is a JSON object on stdout
     (``{"error": "...", "exit_code": 2}``), usage errors included.
     """
@@ -172,6 +209,9 @@ class PipetopoGroup(click.Group):
         except Exception as err:  # the last resort: one line, never a traceback
             if (ctx.obj or {}).get("verbose", 0) >= 2:
                 traceback.print_exc()
+            bad_path = environment_error(err)
+            if bad_path is not None:  # a path or a disk the user gave, not a bug
+                _fail(bad_path, EXIT_BAD_INPUT, as_json, ctx)
             first = str(err).strip().splitlines()[0] if str(err).strip() else ""
             _fail(
                 f"internal error: {type(err).__name__}: {first} (a bug; -vv shows the traceback)",

@@ -157,3 +157,21 @@ def test_default_out_inside_the_mission_is_refused(tmp_path: Path, monkeypatch: 
     result = CliRunner().invoke(cli, ["build-map", "."])
     assert result.exit_code == 2 and result.output.startswith("error: ")
     assert len(result.output.splitlines()) == 1
+
+
+@pytest.mark.parametrize("given", ["nonexist", "../tree66", "ABSOLUTE", "dangling"])
+def test_a_mistyped_mission_is_not_found_whatever_the_working_directory(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, given: str
+) -> None:
+    clean = tmp_path / "clean"
+    clean.mkdir()
+    (clean / "dangling").symlink_to(tmp_path / "gone")
+    monkeypatch.chdir(clean)
+    mission = str(tmp_path / "tree66") if given == "ABSOLUTE" else given
+    for extra in ([], ["--json"], ["--out", str(tmp_path / "out")]):
+        result = CliRunner().invoke(cli, ["build-map", mission, *extra])
+        # Before: "the default output folder ... would lie inside the mission" without --out.
+        text = json.loads(result.output)["error"] if extra == ["--json"] else result.output
+        assert result.exit_code == 2 and "mission folder not found" in text and mission in text, text
+        assert "inside" not in text
+    assert sorted(p.name for p in clean.iterdir()) == ["dangling"]

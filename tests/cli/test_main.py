@@ -152,3 +152,36 @@ def test_a_command_run_in_process_gives_the_callers_signal_handlers_back() -> No
             assert signal.getsignal(signal.SIGXFSZ) == xfsz, args
     finally:
         signal.signal(signal.SIGTERM, held)
+
+
+def test_path_shaped_os_errors_are_bad_input_and_other_errors_bugs() -> None:
+    from pipetopo.cli.main import environment_error
+
+    @click.command("boom")
+    @click.argument("kind")
+    def boom(kind: str) -> None:
+        raise {
+            "long": OSError(36, "File name too long", "out/yyy"),
+            "exists": FileExistsError(17, "File exists", "afile"),
+            "full": OSError(28, "No space left on device"),
+            "loop": RuntimeError("Symlink loop from '/tmp/x/loopA'"),
+            "bug": RuntimeError("something else"),
+            "other": OSError(5, "Input/output error", "disk"),
+        }[kind]
+
+    cli.add_command(boom)
+    try:
+        expect = {
+            "long": (2, "error: out/yyy: File name too long"),
+            "exists": (2, "error: afile: File exists"),
+            "full": (2, "error: No space left on device"),
+            "loop": (2, "error: /tmp/x/loopA: a symbolic link loop"),
+            "bug": (3, "internal error: RuntimeError: something else"),
+            "other": (3, "internal error: OSError:"),
+        }
+        for kind, (code, start) in expect.items():
+            result = CliRunner().invoke(cli, ["boom", kind])
+            assert result.exit_code == code and result.output.startswith(start), (kind, result.output)
+    finally:
+        cli.commands.pop("boom")
+    assert environment_error(ValueError("x")) is None

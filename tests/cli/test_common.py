@@ -1,0 +1,63 @@
+"""What the commands share: the user's paths checked where they are parsed."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from pipetopo.cli.common import path_problem
+from pipetopo.cli.main import cli
+
+from tests.conftest import REPO
+
+TREE6 = REPO / "sample_missions" / "tree6"
+LONG = "y" * 256
+
+
+def test_path_problem_names_what_no_file_system_takes(tmp_path: Path) -> None:
+    (tmp_path / "loopA").symlink_to(tmp_path / "loopB")
+    (tmp_path / "loopB").symlink_to(tmp_path / "loopA")
+    (tmp_path / "afile").write_text("")
+    assert "too long (256 bytes" in path_problem(tmp_path / "out" / LONG)
+    assert path_problem(tmp_path / "loopA" / "x") == f"a symbolic link loop at {tmp_path / 'loopA'}"
+    assert path_problem(tmp_path / "afile" / "x.mcap") == f"{tmp_path / 'afile'} is a file, not a folder"
+    for fine in (tmp_path / "new" / "deeper", tmp_path / "afile", tmp_path / ("y" * 255)):
+        assert path_problem(fine) is None
+
+
+@pytest.fixture()
+def scratch(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    (tmp_path / "loopA").symlink_to("loopB")
+    (tmp_path / "loopB").symlink_to("loopA")
+    (tmp_path / "afile").write_text("")
+    (tmp_path / "arch").mkdir()
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+@pytest.mark.parametrize(
+    ("args", "named", "why"),
+    [
+        (["build-map", str(TREE6), "--out", f"out/{LONG}"], f"out/{LONG}", "too long"),
+        (["build-map", LONG], LONG, "too long"),
+        (["inspect", LONG], LONG, "too long"),
+        (["build-map", str(TREE6), "--out", "loopA"], "loopA", "symbolic link loop"),
+        (["batch", "loopA", "--out", "x"], "loopA", "symbolic link loop"),
+        (["batch", "arch", "--out", "loopA"], "loopA", "symbolic link loop"),
+        (["convert", str(TREE6), "loopA", "--to", "mcap"], "loopA", "symbolic link loop"),
+        (["convert", str(TREE6), "afile/x.mcap", "--to", "mcap"], "afile/x.mcap", "is a file, not a folder"),
+    ],
+)
+def test_bad_paths_are_bad_input_not_bugs(scratch: Path, args: list[str], named: str, why: str) -> None:
+    before = sorted(os.listdir(scratch))
+    result = CliRunner().invoke(cli, args)
+    # Before: "internal error: OSError / RuntimeError / FileExistsError ..." and exit 3.
+    assert result.exit_code == 2, result.output
+    assert result.output.startswith(f"error: {named}: ") and why in result.output
+    assert len(result.output.splitlines()) == 1 and "internal error" not in result.output
+    assert sorted(os.listdir(scratch)) == before  # nothing made
+    as_json = CliRunner().invoke(cli, [*args, "--json"])
+    assert as_json.exit_code == 2 and why in json.loads(as_json.output)["error"]
