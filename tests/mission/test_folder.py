@@ -424,3 +424,25 @@ def test_an_image_missing_from_frames_csv_is_named(tiny_mission: Path) -> None:
     assert err.path == csv
     csv.write_text("file,t\n000.png,0.5\n")
     _expect(tiny_mission, "lists 1 of the 4 images", "(missing: 001.png, 002.png, 003.png)")
+
+
+def test_a_folder_name_that_is_not_utf8_gives_text_the_outputs_can_hold(tiny_mission: Path) -> None:
+    # A mission folder named caf<0xE9> (Latin-1) once crashed build-map writing map.json (exit 3).
+    import json
+    import shutil
+
+    root = Path(os.fsdecode(os.fsencode(tiny_mission.parent) + b"/caf\xe9"))
+    try:
+        shutil.copytree(tiny_mission, root)
+    except (OSError, UnicodeError):
+        pytest.skip("this file system does not take file names that are not UTF-8")
+    text = (root / "mission.yaml").read_text()
+    kept = [line for line in text.splitlines() if not line.startswith("name:")]
+    (root / "mission.yaml").write_text("\n".join(kept) + "\n")
+    (root / "junctions" / "0002").rename(Path(os.fsdecode(os.fsencode(root) + b"/junctions/0002-\xff")))
+    mission = load_mission(root)
+    assert mission.name == "caf\\xe9"  # the byte that is not UTF-8, as a backslash escape
+    assert [v.name for v in mission.visits] == ["0000", "0001", "0002-\\xff"]
+    document = {"mission": mission.name, "visits": [v.name for v in mission.visits], "w": mission.warnings}
+    json.dumps(document, ensure_ascii=False).encode("utf-8")  # strict: no lone surrogate left
+    assert load_mission(TINY_MISSION).name == "tiny-fixture"
