@@ -68,7 +68,11 @@ def _header(stream: BinaryIO, name: str) -> tuple[int, int, str]:
                 if header.format not in ("PNG", "JPEG", "MPO"):
                     raise MissionError(f"not a PNG or JPEG image ({header.format})", name)
                 return int(header.size[0]), int(header.size[1]), str(header.format)
-    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as err:
+    except UnidentifiedImageError as err:  # its message names Pillow's stream object, not the file
+        raise MissionError(
+            "corrupt image: no image format recognises its first bytes (not a PNG or JPEG)", name
+        ) from err
+    except (OSError, SyntaxError, ValueError) as err:
         raise MissionError(f"corrupt image: {err}", name) from err
 
 

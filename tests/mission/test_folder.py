@@ -189,7 +189,8 @@ def test_image_changed_after_loading_is_refused_at_decode(tiny_mission: Path) ->
 
 def test_corrupt_and_truncated_images_are_named(tiny_mission: Path) -> None:
     (tiny_mission / "junctions/0000/000.png").write_bytes(b"not an image at all")
-    _expect(tiny_mission, "0000/000.png", "corrupt image")
+    err = _expect(tiny_mission, "0000/000.png", "corrupt image: no image format recognises its first bytes")
+    assert "_io." not in err.message and "<" not in err.message  # no Python object shown to the user
     noise = np.random.default_rng(0).integers(0, 255, (24, 32), np.uint8)
     _, png = cv2.imencode(".png", noise)
     (tiny_mission / "junctions/0000/000.png").write_bytes(png.tobytes()[:-40])
