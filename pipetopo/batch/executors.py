@@ -27,7 +27,7 @@ from typing import Any
 from pipetopo.batch import worker
 from pipetopo.batch.worker import PublishGate, Task, failed_outcome
 from pipetopo.errors import BatchError
-from pipetopo.io.workers import die_with_parent, watch_parent
+from pipetopo.io.workers import die_with_parent, quiet_resource_tracker, watch_parent
 
 PRELOAD = ["pipetopo.batch.worker", "pipetopo.pipeline.run", "pipetopo.evaluate.run"]
 POLL_S = 0.2
@@ -107,11 +107,11 @@ def _serve(
     while True:
         try:
             task = connection.recv()
-        except EOFError:
+            if task is None:
+                return
+            connection.send(worker.run_task(task, gate))
+        except (EOFError, OSError):  # the batch process is gone (killed): leave without a word
             return
-        if task is None:
-            return
-        connection.send(worker.run_task(task, gate))
 
 
 @dataclass
@@ -155,6 +155,7 @@ class LocalExecutor:
         """Start the fork server with SIGINT ignored: it inherits that through exec, so a Ctrl-C
         during its imports (before it ignores SIGINT itself) prints no traceback, and the
         workers it forks ignore SIGINT from their first instruction."""
+        quiet_resource_tracker()  # before the fork server: it would start the tracker itself
         main = threading.current_thread() is threading.main_thread()
         if self.context.get_start_method() != "forkserver" or not main:
             return

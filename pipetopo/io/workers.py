@@ -171,6 +171,30 @@ def processes(jobs: int, visits: int) -> int:
     return max(1, min(int(jobs), visits // MIN_VISITS_PER_WORKER))
 
 
+# multiprocessing's resource tracker's warning about what a run killed by SIGKILL left (it still
+# removes those semaphores): printed on the run's stderr, into the cron mail, and nothing to act on.
+TRACKER_WARNINGS = "ignore:resource_tracker:UserWarning"
+
+
+def quiet_resource_tracker() -> None:
+    """Start multiprocessing's resource tracker now (if it is not running) with its leak warnings
+    off: a run killed by SIGKILL or the OOM killer leaves no warning behind. Call before a pool or
+    fork server starts (each would start the tracker with the warnings on)."""
+    if sys.platform == "win32":  # no resource tracker there
+        return
+    from multiprocessing import resource_tracker
+
+    held = os.environ.get("PYTHONWARNINGS")
+    os.environ["PYTHONWARNINGS"] = f"{held},{TRACKER_WARNINGS}" if held else TRACKER_WARNINGS
+    try:  # the tracker, spawned now, reads the variable; this process's filters stay as they are
+        resource_tracker.ensure_running()
+    finally:
+        if held is None:
+            del os.environ["PYTHONWARNINGS"]
+        else:
+            os.environ["PYTHONWARNINGS"] = held
+
+
 def tie_to_parent(parent: int) -> None:
     """End this spawned process with the run's process ``parent``, even if that died already."""
     # A killed run must not leave children behind (holding its pipes open): Linux kills this one
@@ -200,6 +224,7 @@ class WorkerPool:
         from concurrent.futures import ProcessPoolExecutor
 
         self.size = size
+        quiet_resource_tracker()
         # Not fork: a forked child of a process whose OpenCV ran threads deadlocks in
         # cv2.setNumThreads. Not the fork server: it outlives a killed run (docs/speed.md).
         self.executor = ProcessPoolExecutor(
