@@ -190,7 +190,12 @@ def _complete_visits(images: list, index: BagIndex, config: MissionConfig, notes
             "the visit it cut off is left out"
         )
     elif damage is not None:
-        notes.append(f"{damage} (after the last message: every message was read)")
+        where = (
+            "every chunk's own CRC holds: the damage lies outside the messages"
+            if "data section CRC" in damage.message
+            else "after the last message: every message was read"
+        )
+        notes.append(f"{damage} ({where})")
     return groups
 
 

@@ -193,7 +193,7 @@ def test_damage_outside_the_crc_checked_chunks_keeps_every_visit(bag: tuple, tmp
     (tmp_path / "index.mcap").write_bytes(bytes(data))
     mission = load_mission(tmp_path / "index.mcap", CONFIG)
     assert len(mission.visits) == len(folder.visits)
-    assert any("data section CRC mismatch" in w for w in mission.warnings)
+    assert any("data section CRC mismatch" in w and "outside the messages" in w for w in mission.warnings)
 
 
 def test_a_cut_in_a_split_file_that_later_files_follow_is_an_error(bag: tuple, tmp_path: Path) -> None:
