@@ -105,7 +105,11 @@ def _register(
         corr = metrics.correspondence_from_truth(doc, truth)
         index = {m: k for k, m in enumerate(ids)}
         reg = register_truth(
-            mapg, layg, {index[m]: layg.index[v] for m, v in corr.items() if v is not None}, rotation_deg
+            mapg,
+            layg,
+            {index[m]: layg.index[v] for m, v in corr.items() if v is not None},
+            rotation_deg,
+            settings,
         )
         return reg, corr
     entry_index = None if entry is None else layg.index[check_entry(layout, entry)]

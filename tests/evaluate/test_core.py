@@ -298,3 +298,28 @@ def test_a_node_inside_the_mapped_area_but_not_reached_is_named() -> None:
     route = ("A", "B", "E", "B", "C", "F", "G", "F", "C", "B", "A")
     report = evaluate(handmade.map_doc(lay, route), lay, SETTINGS)
     assert report["coverage"]["unreached_inside_nodes"] == [] and report["warnings"] == []
+
+
+def _poor_fit_warnings(report: dict) -> list[str]:
+    return [w for w in report["warnings"] if "the truth fits the map poorly" in w]
+
+
+def test_a_truth_that_fits_is_trusted_and_a_wrong_one_is_flagged() -> None:
+    """Confidence from truth is the fraction of corresponding nodes the fit lays together."""
+    from pipetopo.evaluate.registration import TRUTH_MIN_AGREEMENT
+
+    lay = handmade.layout()
+    doc = handmade.map_doc(lay, handmade.SMALL_ROUTE, rotation_deg=37.0, offset=(5.0, 2.0))
+    right = evaluate(doc, lay, SETTINGS, truth=handmade.SMALL_ROUTE)
+    assert right["registration"]["confidence"] == 1.0 and _poor_fit_warnings(right) == []
+    # Dead ends E and G exchanged (tree6's B1/B2 case): 5 of the 7 map nodes still fit.
+    swap = {"E": "G", "G": "E"}
+    swapped = evaluate(doc, lay, SETTINGS, truth=[swap.get(v, v) for v in handmade.SMALL_ROUTE])
+    confidence = swapped["registration"]["confidence"]
+    assert confidence == pytest.approx(5 / 7, abs=1e-6) and confidence < TRUTH_MIN_AGREEMENT
+    (note,) = _poor_fit_warnings(swapped)
+    node_of = {n: f"m{k}" for k, n in enumerate(dict.fromkeys(handmade.SMALL_ROUTE))}
+    assert "only 5 of 7 map nodes" in note and f"{node_of['E']} (G), {node_of['G']} (E)" in note
+    # The truth of another network with the same names (every pipe twice as long): nothing fits.
+    other = evaluate(doc, handmade.layout(spacing=2.0), SETTINGS, truth=handmade.SMALL_ROUTE)
+    assert other["registration"]["confidence"] < 0.5 and len(_poor_fit_warnings(other)) == 1

@@ -1,0 +1,110 @@
+"""The confidence of a registration from truth: right truths against wrong ones, held-out seeds.
+
+Run by hand (``nice -n 10 python -m benchmarks.truth_confidence``); the figures go to the
+registration section of docs/evaluate.md. Observation-level missions (random layouts of 6 to 60
+junctions, a third with loops; default sensor errors, and on odd seeds three to five times the
+drift and odometry errors; every fifth mission without odometry, so a schematic map) are mapped
+and evaluated with (a) their own truth, (b) the truth of another mission on another layout with
+as many visits (the user's loop5 map against tree6's layout and truth), (c) their truth with two
+layout nodes of one exit count swapped (B1 and B2 of tree6). ``TRUTH_MIN_AGREEMENT`` and
+``TRUTH_GATE_FACTOR`` were chosen on seeds 0-39 and 100-139 and are checked on seeds 200-239,
+which no choice looked at.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from pipetopo.config import default_config
+from pipetopo.evaluate.core import evaluate
+from pipetopo.evaluate.registration import TRUTH_MIN_AGREEMENT
+from pipetopo.mapping import build_map, identify
+from pipetopo.mapping.graph_io import map_to_dict
+from pipetopo.simulate.layouts import random_layout
+from pipetopo.simulate.synthetic import SensorErrors, route_explore, route_wander, simulate_observations
+
+SIZES = (6, 10, 15, 22, 30, 40, 50, 60)
+HARD = dataclasses.replace(
+    SensorErrors(),
+    imu_drift_deg_per_s=0.02,
+    imu_walk_deg_per_sqrt_s=0.06,
+    odometry_scale=0.05,
+    odometry_sigma_per_sqrt_m=0.06,
+)
+
+
+def _layout(seed: int) -> Any:
+    junctions = SIZES[seed % len(SIZES)]
+    return random_layout(junctions, max(1, junctions // 10) if seed % 3 == 0 else 0, 7000 + seed)
+
+
+def _swapped(layout: Any, truth: list[str], seed: int) -> list[str] | None:
+    """``truth`` with two visited layout nodes of one exit count (and apart) exchanged."""
+    rng = np.random.default_rng(seed)
+    visited = sorted(set(truth))
+    for _ in range(50):
+        a, b = rng.choice(len(visited), 2, replace=False)
+        na, nb = visited[a], visited[b]
+        pa, pb = layout.node(na), layout.node(nb)
+        if layout.degree(na) == layout.degree(nb) and np.hypot(pa.x - pb.x, pa.y - pb.y) > 1.0:
+            return [nb if v == na else na if v == nb else v for v in truth]
+    return None
+
+
+def run(seeds: range) -> dict[str, list[float]]:
+    config = default_config()
+    out: dict[str, list[float]] = {"right": [], "other mission": [], "swapped": []}
+    for seed in seeds:
+        layout = _layout(seed)
+        errors = HARD if seed % 2 else SensorErrors()
+        sim = simulate_observations(layout, route_explore(layout, seed), errors, seed, odometry=seed % 5 != 4)
+        result = identify.run(sim.observations, config.identify, sim.appearance)
+        topomap = build_map.run(result, sim.observations, config.map, config.identify, "bench")
+        doc = map_to_dict(topomap, {})
+        truth = list(sim.truth)
+        out["right"].append(evaluate(doc, layout, config.evaluate, truth)["registration"]["confidence"])
+        other = _layout(seed + 1000)
+        wander = [node for node, _ in route_wander(other, seed, len(truth))][: len(truth)]
+        if len(wander) == len(truth):
+            report = evaluate(doc, other, config.evaluate, wander)
+            out["other mission"].append(report["registration"]["confidence"])
+        swapped = _swapped(layout, truth, seed)
+        if swapped is not None:
+            out["swapped"].append(
+                evaluate(doc, layout, config.evaluate, swapped)["registration"]["confidence"]
+            )
+    return out
+
+
+def _rates(found: dict[str, list[float]], threshold: float) -> str:
+    right = np.array(found["right"])
+    rows = [f"right truths flagged {np.mean(right < threshold):.1%} (of {right.size})"]
+    for key in ("other mission", "swapped"):
+        wrong = np.array(found[key])
+        rows.append(f"{key} missed {np.mean(wrong >= threshold):.1%} (of {wrong.size})")
+    return "; ".join(rows)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=40)
+    args = parser.parse_args()
+    choosing, held_out = run(range(args.seeds)), run(range(200, 200 + args.seeds))
+    for name, found in (("choosing", choosing), ("held-out", held_out)):
+        for key, values in found.items():
+            v = np.array(values)
+            print(
+                f"{name:9} {key:14} n={v.size:3} min {v.min():.2f} p5 {np.percentile(v, 5):.2f} "
+                f"median {np.median(v):.2f} p95 {np.percentile(v, 95):.2f} max {v.max():.2f}"
+            )
+    for threshold in (0.5, 0.6, 0.7, 0.75, 0.8, 0.85, 0.9):
+        print(f"threshold {threshold:.2f} choosing: {_rates(choosing, threshold)}")
+    print(f"held-out at TRUTH_MIN_AGREEMENT {TRUTH_MIN_AGREEMENT}: {_rates(held_out, TRUTH_MIN_AGREEMENT)}")
+
+
+if __name__ == "__main__":
+    main()
