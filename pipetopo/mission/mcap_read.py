@@ -248,18 +248,30 @@ def _damage_inside(err: DamagedMcapError, file: McapFile, state: ScanState) -> s
     """Why damage in a file is not where a recording stopped ('' when it may be: a cut at the tail).
 
     A recorder killed mid-write leaves a file without its closing magic whose last record runs to
-    the end; damage with intact bytes after it, or in a file its writer finished, is corruption.
+    the end (or to zeros a crash left); damage with data after it, or in a finished file, is
+    corruption.
     """
     if state.data_end:
         if state.data_crc_bad and state.unchecked:
             return "some messages lie outside CRC-checked chunks, so which of them are damaged cannot be told"
         return ""
     closed = file.closed()
-    if err.ends_at is not None and err.ends_at >= file.size and not closed:
+    if err.ends_at is not None and not closed and _zeros_to_end(file.path, err.ends_at):
         return ""
     if closed:
         return f"the file goes on after it to its footer (it ends at byte {file.size})"
     return f"the file goes on after it (to byte {file.size})"
+
+
+def _zeros_to_end(path: Path, start: int) -> bool:
+    """Whether the file holds only zero bytes from ``start`` to its end (nothing, or the zeros a
+    file system leaves where a crash lost the last writes): nothing intact follows ``start``."""
+    with open(path, "rb") as handle:
+        handle.seek(start)
+        while block := handle.read(1 << 20):
+            if block.count(0) != len(block):
+                return False
+    return True
 
 
 def _first_camera_info(

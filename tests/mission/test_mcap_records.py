@@ -216,3 +216,20 @@ def test_a_cut_in_a_split_file_that_later_files_follow_is_an_error(bag: tuple, t
     mission = load_mission(tmp_path / "split", CONFIG)
     assert 0 < len(mission.visits) < len(folder.visits)
     assert any(str(files[-1]) in w and "the bag ends there" in w for w in mission.warnings)
+
+
+def test_a_cut_bag_padded_with_zeros_to_its_size_is_still_a_cut(bag: tuple, tmp_path: Path) -> None:
+    # A crash can leave a file at its full size with zeros where the last writes were lost.
+    path, folder = bag
+    data = path.read_bytes()
+    keep = int(len(data) * 0.6)
+    padded = tmp_path / "padded.mcap"
+    padded.write_bytes(data[:keep] + bytes(len(data) - keep))
+    mission = load_mission(padded, CONFIG)
+    assert 0 < len(mission.visits) < len(folder.visits)
+    assert any("the bag ends there" in w for w in mission.warnings)
+    one = bytearray(padded.read_bytes())
+    one[-100] = 1  # something after the zeros: not a cut
+    padded.write_bytes(bytes(one))
+    with pytest.raises(MissionError, match="the file goes on after it"):
+        load_mission(padded, CONFIG)
