@@ -418,6 +418,9 @@ def run_batch(
     # Before the lock: a bad --config / --set, a bad ARCHIVE or an OUT inside a mission creates nothing.
     configs = _Configs(options)
     found = discover_all(archive, skip=(out,))
+    # The archive as resolved, in the manifest and summary alike: reached through a symbolic
+    # link or by its own path, it is the same archive (--prune compares the two).
+    archive = Path(os.path.realpath(archive))
     missions = found.missions
     check_missions(out, missions)
     warnings = () if missions else (f"no missions found in {archive}",)
@@ -427,6 +430,14 @@ def run_batch(
             return _locked(options, configs, executor, found, out, archive, warnings, report)
     finally:
         executor.close()
+
+
+def _same_folder(recorded: str, archive: Path) -> bool:
+    """Whether the manifest's ``recorded`` archive path is ``archive`` (resolved), e.g. a link to it."""
+    try:
+        return os.path.samefile(recorded, archive)
+    except (OSError, ValueError):  # gone, unreadable, or not a path this system takes
+        return False
 
 
 def _locked(
@@ -450,12 +461,15 @@ def _locked(
             if not options.force:
                 raise
             manifest = Manifest(out / MANIFEST_NAME)  # --force redoes everything: start afresh
+        recorded = utf8_text(str(archive))
+        if manifest.archive is not None and _same_folder(manifest.archive, archive):
+            manifest.archive = recorded  # an earlier run recorded it as a link to it
         if options.prune:
-            check_prune(manifest, archive, missions)
-        manifest.archive = utf8_text(str(archive))
+            check_prune(manifest, Path(recorded), missions)
+        manifest.archive = recorded
         manifest.save()  # folds in a killed run's journal; records the archive
         _plan(options, configs, missions, manifest, out, tell, state)
-        record_gone(options, manifest, missions, out, found, archive.resolve(), state, tell)
+        record_gone(options, manifest, missions, out, found, archive, state, tell)
         with contextlib.closing(executor.run(state.tasks)) as outcomes:
             for task, outcome in outcomes:
                 tell(_record(state, manifest, task, outcome, options.bounds))

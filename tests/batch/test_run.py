@@ -230,6 +230,28 @@ def test_prune_refused_on_an_empty_or_another_archive(archive: Path, tmp_path: P
     assert json.loads((out / MANIFEST_NAME).read_text())["archive"] == str(copy)
 
 
+def test_prune_through_a_link_to_the_archive_is_the_same_archive(tmp_path: Path) -> None:
+    real, link, out = tmp_path / "archive", tmp_path / "link", tmp_path / "out"
+    tiny(real / "a")
+    tiny(real / "b")
+    link.symlink_to(real, target_is_directory=True)
+    assert _batch(str(link), "--out", str(out))[0] == 0
+    assert json.loads((out / MANIFEST_NAME).read_text())["archive"] == str(real.resolve())  # one form
+    shutil.rmtree(real / "b")
+    # Before: "--prune refused: this output folder was made from another archive" both ways.
+    code, document, stderr = _batch(str(link), "--out", str(out), "--prune")
+    assert code == 0 and _statuses(document) == {"a": "skipped", "b": "pruned"}, stderr
+    assert document["archive"] == str(real.resolve()) and not (out / "b").exists()
+    manifest = json.loads((out / MANIFEST_NAME).read_text())
+    manifest["archive"] = str(link)  # as an earlier version recorded a run through the link
+    (out / MANIFEST_NAME).write_text(json.dumps(manifest))
+    tiny(real / "c")
+    shutil.rmtree(real / "a")
+    code, document, stderr = _batch(str(real), "--out", str(out), "--prune")
+    assert code == 0 and _statuses(document) == {"a": "pruned", "c": "ok"}, stderr
+    assert json.loads((out / MANIFEST_NAME).read_text())["archive"] == str(real.resolve())
+
+
 def test_an_empty_archive_warns_and_exits_0(tmp_path: Path) -> None:
     (tmp_path / "empty").mkdir()
     result = CliRunner().invoke(cli, ["batch", str(tmp_path / "empty"), "--out", str(tmp_path / "out")])
