@@ -116,6 +116,47 @@ def configure_logging(verbose: int, quiet: bool) -> None:
     logging.getLogger("py.warnings").setLevel(logging.ERROR if quiet else logging.WARNING)
 
 
+def _verbosity_after(ctx: click.Context, param: click.Parameter, value: Any) -> None:
+    """``-v`` / ``-q`` given after the command (``pipetopo build-map X -q``): as before it."""
+    if ctx.resilient_parsing or not value:
+        return
+    settings = ctx.find_root().ensure_object(dict)
+    if param.name == "quiet":
+        settings["quiet"] = True
+    else:
+        settings["verbose"] = settings.get("verbose", 0) + value
+    configure_logging(settings.get("verbose", 0), settings.get("quiet", False))
+
+
+def with_verbosity(command: click.Command) -> click.Command:
+    """``command`` (and a group's commands) taking ``-v`` and ``-q`` as ``pipetopo`` itself does,
+    where it has no options of those names."""
+    names = {name for param in command.params for name in (*param.opts, *param.secondary_opts)}
+    if not names & {"-v", "--verbose"}:
+        command.params.append(
+            click.Option(
+                ["-v", "--verbose"],
+                count=True,
+                expose_value=False,
+                callback=_verbosity_after,
+                help="As `pipetopo -v` (-vv: DEBUG).",
+            )
+        )
+    if not names & {"-q", "--quiet"}:
+        command.params.append(
+            click.Option(
+                ["-q", "--quiet"],
+                is_flag=True,
+                expose_value=False,
+                callback=_verbosity_after,
+                help="As `pipetopo -q`: only errors.",
+            )
+        )
+    for sub in getattr(command, "commands", {}).values():
+        with_verbosity(sub)
+    return command
+
+
 def _wants_json(ctx: click.Context) -> bool:
     """Whether the command line holds ``--json`` (before any ``--``)."""
     args = [*getattr(ctx, "_protected_args", []), *ctx.args]
@@ -165,7 +206,7 @@ class PipetopoGroup(click.Group):
             return None
         module, attribute = COMMANDS[name][0].split(":")
         module = f"{__package__}.{module}"
-        command = getattr(importlib.import_module(module), attribute)
+        command = with_verbosity(getattr(importlib.import_module(module), attribute))
         self.commands[name] = command
         return command
 

@@ -185,3 +185,18 @@ def test_path_shaped_os_errors_are_bad_input_and_other_errors_bugs() -> None:
     finally:
         cli.commands.pop("boom")
     assert environment_error(ValueError("x")) is None
+
+
+def test_verbosity_is_taken_after_the_command_too(tmp_path: Path) -> None:
+    from tests.conftest import TINY_MISSION
+
+    args = ["build-map", str(TINY_MISSION), "--out", str(tmp_path / "out")]
+    loud = CliRunner().invoke(cli, args)
+    assert loud.exit_code == 0 and "warning: " in loud.stderr  # the tiny mission has warnings
+    for quiet in (["-q", *args], [*args, "-q"], [*args, "--quiet"]):
+        result = CliRunner().invoke(cli, quiet)  # before: "No such option: -q" after the command
+        assert result.exit_code == 0 and "warning: " not in result.stderr, (quiet, result.output)
+    result = CliRunner().invoke(cli, ["config", "presets", "-vv"])
+    assert result.exit_code == 0 and logging.getLogger("pipetopo.x").getEffectiveLevel() == logging.DEBUG
+    help_text = CliRunner().invoke(cli, ["batch", "--help"]).output
+    assert "-q, --quiet" in help_text and "-v, --verbose" in help_text
