@@ -140,5 +140,33 @@ def build_layout(
     pipes = [parse_pipe(r, i, index, source) for i, r in enumerate(raw_pipes)]
     folded: dict[str, str] = {}
     if merge_zero_length:
+        before = pipes
         nodes, pipes, folded = fold_zero_length_pipes(nodes, pipes)
+        _check_folded_ends(nodes, before, pipes, folded, source)
     return make_layout(name, nodes, pipes, source, folded)
+
+
+def _check_folded_ends(
+    nodes: list[Node],
+    before: list[Pipe],
+    after: list[Pipe],
+    folded: dict[str, str],
+    source: str | Path | None,
+) -> None:
+    """Name the zero-length pipes that left a node without any pipe once folded (else make_layout
+    would only say "nodes without any pipe", of a node that had one in the file)."""
+    used = {end for p in after for end in (p.source, p.target)}
+    lonely = [n.id for n in nodes if n.id not in used and n.id in folded.values()]
+    if lonely:
+        gone = {p.id for p in before} - {p.id for p in after}
+        pipes = [
+            f"{p.id} ({p.source}-{p.target})"
+            for p in before
+            if p.id in gone and folded.get(p.source, p.source) in lonely
+        ]
+        raise LayoutError(
+            f"node {id_listing(lonely)}: its only pipes are of zero length between coincident nodes "
+            f"({id_listing(pipes)}), folded into one node; a layout needs a pipe of positive length "
+            "at every node",
+            source,
+        )

@@ -181,6 +181,18 @@ def test_zero_length_pump_between_coincident_nodes_can_be_merged() -> None:
     assert merged.degree("B") == 3
 
 
+def test_coincident_nodes_joined_only_by_a_zero_length_pipe_are_named_as_such() -> None:
+    """Folded, A would be left with no pipe: the message says why, not "nodes without any pipe: A"."""
+    data = {
+        "nodes": [{"id": "A", "x": 0.0, "y": 0.0}, {"id": "B", "x": 0.0, "y": 0.0}],
+        "pipes": [{"id": "P1", "from": "A", "to": "B", "diameter_m": 0.15}],
+    }
+    with pytest.raises(LayoutError, match=r"node A: its only pipes are of zero length .*P1 \(A-B\)"):
+        parse_layout(data, merge_zero_length=True)
+    with pytest.raises(LayoutError, match="zero or invalid length: P1"):
+        parse_layout(data)
+
+
 def test_shared_epanet_layouts_load(shared_data: Path) -> None:
     expected = {"epanet-net1": (10, 12, 3), "epanet-anytown": (23, 42, 20), "epanet-net3": (81, 103, 23)}
     for stem, (nodes, pipes, loops) in expected.items():

@@ -275,8 +275,9 @@ def _check_loader(path: Path, kind: str, crs: str | None) -> tuple[list[Problem]
         if kind == "layout":
             from pipetopo.layout import load_layout
 
-            layout = load_layout(path, crs=crs)
-            return [], {"name": layout.name, "nodes": len(layout.nodes), "pipes": len(layout.pipes)}
+            layout = load_layout(path, merge_zero_length=True, crs=crs)  # as evaluate reads it
+            summary = {"name": layout.name, "nodes": len(layout.nodes), "pipes": len(layout.pipes)}
+            return [], summary | ({"folded": len(layout.folded)} if layout.folded else {})
         if kind == "truth":
             return _check_truth(path, crs)
         from pipetopo.mission import load_mission
@@ -296,7 +297,7 @@ def _check_truth(path: Path, crs: str | None) -> tuple[list[Problem], dict[str, 
     data = read_truth_yaml(path)
     if not isinstance(data, dict) or not isinstance(data.get("layout"), str):
         raise TruthError("truth must be a mapping naming its 'layout' (a path relative to it)", path)
-    layout = load_layout(path.parent / data["layout"], crs=crs)
+    layout = load_layout(path.parent / data["layout"], merge_zero_length=True, crs=crs)
     visits = data.get("visits")
     truth = load_truth(path, layout, len(visits) if isinstance(visits, list) else 0)
     return [], {"layout": data["layout"], "visits": len(truth.visits)}

@@ -183,3 +183,15 @@ def test_a_fifo_named_as_a_map_is_not_opened(tmp_path: Path) -> None:
     os.mkfifo(fifo)
     code, result = validate(str(fifo))
     assert code == 2 and result["kind"] == "map" and "not a regular file" in result["problems"][0]["message"]
+
+
+def test_a_layout_is_read_as_evaluate_reads_it(tmp_path: Path) -> None:
+    """Zero-length pipes between coincident nodes are folded by evaluate, so validate takes them."""
+    text = (TREE6 / "layout.yaml").read_text()
+    text = text.replace(
+        "- id: T1\n  x: 3.0", "- id: T1b\n  x: 3.0\n  y: 0.0\n  kind: bend\n- id: T1\n  x: 3.0", 1
+    )
+    text += "- {id: PUMP, from: T1, to: T1b, diameter_m: 0.2, length_m: 0.0}\n"
+    (tmp_path / "layout.yaml").write_text(text)
+    code, result = validate(str(tmp_path / "layout.yaml"))
+    assert code == 0 and result["summary"]["folded"] == 1 and result["summary"]["nodes"] == 6
