@@ -219,6 +219,14 @@ def parse_geojson(
             record["id"] = feature_id
             lines[len(raw_pipes)] = [_xy(c, f"pipe {feature_id}", source) for c in coordinates]
             raw_pipes.append(record)
+        elif kind == "MultiLineString":
+            # The contract's pipes are LineStrings; QGIS exports lines as multi-part by default.
+            raise LayoutError(
+                f"feature #{i + 1} (pipe {feature_id}): geometry 'MultiLineString'; a layout's pipes "
+                "are LineString features (contract section 2): export single-part lines (QGIS: "
+                "Processing 'Merge lines', then 'Multipart to singleparts', one pipe per feature)",
+                source,
+            )
         else:
             raise LayoutError(
                 f"feature #{i + 1}: geometry {kind!r} is neither a Point nor a LineString", source

@@ -84,3 +84,11 @@ def test_a_layout_outside_the_crs_or_badly_scaled_is_refused() -> None:
 def test_a_geojson_that_is_not_a_feature_collection_is_named() -> None:
     with pytest.raises(LayoutError, match="must be a FeatureCollection, got type 'Feature'"):
         parse_layout({"type": "Feature"}, "survey.geojson")
+
+
+def test_a_multilinestring_pipe_is_refused_saying_how_to_export_it() -> None:
+    data = layout_to_geojson(handmade.layout())
+    line = next(f for f in data["features"] if f["geometry"]["type"] == "LineString")
+    line["geometry"] = {"type": "MultiLineString", "coordinates": [line["geometry"]["coordinates"]]}
+    with pytest.raises(LayoutError, match=r"pipe P1\): geometry 'MultiLineString'.*LineString.*single-part"):
+        parse_layout(data, "survey.geojson")
