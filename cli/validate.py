@@ -31,13 +31,15 @@ def validate_command(
 ) -> None:
     """Check each FILE against the file contract (docs/mission-format.md).
 
-    map.json and report.json are checked against their JSON Schemas (docs/schemas/) and for
-    references a schema cannot check (edges and visits naming nodes of the map); layouts,
-    truth.yaml and missions by the loaders build-map and evaluate use. Every problem is listed
-    with where it is. Exit code 0 when every FILE is valid, 2 otherwise.
+    Maps (map.json, map.graphml, map.geojson, map.survey.geojson) and report.json are checked
+    against their JSON Schemas (docs/schemas/), for references a schema cannot check (edges and
+    visits naming nodes of the map, a correspondence entry per map node) and by evaluate's own
+    checks; NaN and Infinity are refused in any JSON. Layouts, truth.yaml and missions are
+    checked by the loaders build-map and evaluate use. Every problem is listed with where it
+    is. Exit code 0 when every FILE is valid, 2 otherwise.
 
     \b
-      pipetopo validate out/tree6/map.json
+      pipetopo validate out/tree6/map.json out/tree6/map.graphml out/tree6/map.geojson
       pipetopo validate out/tree6 report/report.json sample_missions/tree6/layout.yaml
       pipetopo validate survey.geojson --kind layout --crs EPSG:27700 --json
     """

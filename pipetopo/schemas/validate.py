@@ -240,8 +240,9 @@ def _check_report(path: Path) -> Validation:
 
 
 def _report_files(path: Path, data: dict[str, Any]) -> tuple[list[str] | None, set[str] | None]:
-    """The map's node ids and the layout's, from the files the report names where they are readable
-    (a path as given, or relative to the report's folder), else from the report's own rows."""
+    """The map's node ids (the report's own per-node rows, else the map file it names) and the
+    layout's (the layout file it names), each None where not to be had. A named file is looked
+    for as given, then relative to the report's folder."""
     from pipetopo.evaluate.inputs import load_map
     from pipetopo.layout import load_layout
 
@@ -256,10 +257,10 @@ def _report_files(path: Path, data: dict[str, Any]) -> tuple[list[str] | None, s
     map_ids, layout_ids = report_map_ids(data), None
     map_file, layout_file = found(data.get("map")), found(data.get("layout"))
     try:
-        if map_file is not None:
+        if map_ids is None and map_file is not None:  # the report's own rows first: the map may be newer
             map_ids = [n["id"] for n in load_map(map_file).doc["nodes"]]
     except PipetopoError:
-        pass  # a map changed or gone since: the report's own rows stand
+        pass  # a map gone unreadable since: nothing to check the keys against
     try:
         if layout_file is not None:
             layout = load_layout(layout_file, merge_zero_length=True)

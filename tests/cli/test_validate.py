@@ -176,6 +176,10 @@ def test_a_report_must_answer_for_every_map_node(built: dict, tmp_path: Path) ->
     assert code == 2
     assert "no entry for map node(s) N1, N2, N3, N4, N5" in messages
     assert "the layout does not have: ZZZ" in messages  # the layout the report names, read
+    del report["nodes"]  # another tool's report, without per-node rows: the map it names is read
+    (tmp_path / "report.json").write_text(json.dumps(report))
+    code, result = validate(str(tmp_path / "report.json"))
+    assert code == 2 and "no entry for map node(s) N1, N2, N3, N4, N5" in result["problems"][0]["message"]
 
 
 def test_a_fifo_named_as_a_map_is_not_opened(tmp_path: Path) -> None:
