@@ -16,7 +16,7 @@ no other change.
 
 from __future__ import annotations
 
-from pipetopo.config.bounds import at_least, between, positive
+from pipetopo.config.bounds import above, at_least, between, positive
 from pipetopo.config.evaluate import EvaluateConfig
 from pipetopo.config.geometry import ExitsConfig, StitchConfig
 from pipetopo.config.identify import IdentifyConfig, MapConfig, ThesisCh3Config, ThesisCh4Config
@@ -79,6 +79,7 @@ __all__ = [
     "StitchConfig",
     "ThesisCh3Config",
     "ThesisCh4Config",
+    "above",
     "at_least",
     "between",
     "check_keys",

@@ -19,3 +19,11 @@ def at_least(minimum: float) -> Any:
 def between(minimum: float, maximum: float) -> Any:
     """A dataclass field whose value must lie in ``[minimum, maximum]``."""
     return dataclasses.field(metadata={"min": minimum, "max": maximum})
+
+
+def above(minimum: float, at_most: float | None = None) -> Any:
+    """A dataclass field whose value must be greater than ``minimum`` (and at most ``at_most``)."""
+    bounds: dict[str, float] = {"above": minimum}
+    if at_most is not None:
+        bounds["max"] = at_most
+    return dataclasses.field(metadata=bounds)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from itertools import pairwise
 from typing import Literal
 
-from pipetopo.config.bounds import at_least, between, positive
+from pipetopo.config.bounds import above, at_least, between, positive
 from pipetopo.errors import ConfigError
 
 
@@ -18,26 +18,26 @@ class StitchConfig:
     """How a visit's burst becomes a 360° panorama (geometry.stitch)."""
 
     method: Literal["cylinder", "thesis"]
-    px_per_deg: float | None
-    search_deg: float
-    search_logged_deg: float
-    min_overlap_deg: float
-    min_ncc: float
-    align_row_bin: int
-    align_max_px_per_deg: float
-    smooth_px: float
-    highpass_deg: float
+    px_per_deg: float | None = positive()
+    search_deg: float = at_least(0.0)
+    search_logged_deg: float = at_least(0.0)
+    min_overlap_deg: float = at_least(0.0)
+    min_ncc: float = between(-1.0, 1.0)
+    align_row_bin: int = at_least(1)
+    align_max_px_per_deg: float = positive()
+    smooth_px: float = at_least(0.0)
+    highpass_deg: float = at_least(0.0)
     parallax_radii_m: tuple[float, ...]
     parallax_search: Literal["nearest-first", "all"]
-    pan_sigma_deg: float
-    pan_logged_sigma_deg: float
-    min_step_sigma_deg: float
+    pan_sigma_deg: float = positive()
+    pan_logged_sigma_deg: float = positive()
+    min_step_sigma_deg: float = positive()
     exposure_compensation: bool
     feather: bool
-    max_loop_residual_deg: float
-    blank_std: float
-    saturated_fraction: float
-    thesis_template_fraction: float
+    max_loop_residual_deg: float = at_least(0.0)
+    blank_std: float = between(0.0, 1.0)
+    saturated_fraction: float = between(0.0, 1.0)
+    thesis_template_fraction: float = above(0, at_most=1.0)
     repeat_ncc: float = between(0.0, 1.0)
     repeat_pan_fraction: float = between(0.0, 1.0)
     time_step_tolerance: float = between(0.0, 0.5)
@@ -62,20 +62,27 @@ class ExitsConfig:
     """How the pipe exits are found in a panorama (geometry.detect_exits)."""
 
     method: Literal["profile", "template"]
-    band_deg: float
+    band_deg: float = positive()
     smooth_deg: tuple[float, ...]
-    min_depth: float
+    min_depth: float = at_least(0.0)
     min_darkness: float = at_least(0.0)
     split_depth: float = at_least(0.0)
     split_darkness: float = at_least(0.0)
-    floor_fraction: float
-    min_width_deg: float
+    floor_fraction: float = between(0.0, 1.0)
+    min_width_deg: float = at_least(0.0)
     max_aspect: float = at_least(1.0)
     wall_mark_entry_ratio: float = between(0.0, 1.0)
     wall_mark_contrast: float = at_least(0.0)
-    min_separation_deg: float
-    min_valid_fraction: float
-    template_width_deg: float
-    template_height_deg: float
-    template_blur_px: float
-    template_threshold: float
+    min_separation_deg: float = at_least(0.0)
+    min_valid_fraction: float = between(0.0, 1.0)
+    template_width_deg: float = positive()
+    template_height_deg: float = positive()
+    template_blur_px: float = at_least(0.0)
+    template_threshold: float = between(-1.0, 1.0)
+
+    def __post_init__(self) -> None:
+        if any(not s > 0.0 for s in self.smooth_deg):  # [] is no smoothing (exits_profile)
+            raise ConfigError(
+                f"'exits.smooth_deg' must be positive standard deviations (deg) or [] for none, "
+                f"got {list(self.smooth_deg)}"
+            )

@@ -31,58 +31,58 @@ class IdentifyConfig:
     """How each visit is identified as a new or a known junction (mapping.identify)."""
 
     method: Literal["fused", "thesis-ch3", "thesis-ch4"]
-    beam_width: int
-    commit_depth: int
+    beam_width: int = at_least(1)
+    commit_depth: int = at_least(0)
     prune_log_likelihood: float
-    exit_sigma_deg: float
-    exit_match_tolerance_deg: float
+    exit_sigma_deg: float = positive()
+    exit_match_tolerance_deg: float = at_least(0.0)
     exit_miss_log_likelihood: float
     unseen_exit_miss_log_likelihood: float
     exit_chance_spread_deg: float = between(1.0, 360.0)
-    departure_tolerance_deg: float
-    departure_sigma_deg: float
+    departure_tolerance_deg: float = at_least(0.0)
+    departure_sigma_deg: float = positive()
     hidden_pipe_log_prior: float
     hidden_pipe_trigger: float
     merged_arrival_log_prior: float
     hidden_pipe_wide_deg: float = at_least(0.0)
     hidden_pipe_wide_log_prior: float
-    leave_window_m: float
-    heading_sigma_deg: float
-    drift_rate_deg_per_s: float
-    drift_walk_deg_per_sqrt_s: float
+    leave_window_m: float = at_least(0.0)
+    heading_sigma_deg: float = positive()
+    drift_rate_deg_per_s: float = at_least(0.0)
+    drift_walk_deg_per_sqrt_s: float = at_least(0.0)
     drift_rate_walk_deg_per_s_sqrt_s: float = at_least(0.0)
-    position_sigma_m: float
-    position_sigma_per_m: float
-    new_node_spread_m: float
-    search_radius_m: float
-    path_search_m: float
-    path_search_unknown_length_m: float
-    grid_cell_m: float
-    max_candidates: int
+    position_sigma_m: float = positive()
+    position_sigma_per_m: float = at_least(0.0)
+    new_node_spread_m: float = positive()
+    search_radius_m: float = positive()
+    path_search_m: float = at_least(0.0)
+    path_search_unknown_length_m: float = at_least(0.0)
+    grid_cell_m: float = positive()
+    max_candidates: int = at_least(1)
     search_gate_sigmas: float = at_least(0.0)
     search_radius_max_m: float = at_least(0.0)
     search_wide_trigger: float
     search_wide_candidates: int = at_least(0)
-    length_sigma_m: float
-    length_sigma_fraction: float
+    length_sigma_m: float = positive()
+    length_sigma_fraction: float = at_least(0.0)
     loop_closure_log_prior: float
     violation_log_likelihood: float
     appearance_same_mean: float
-    appearance_same_sigma: float
+    appearance_same_sigma: float = positive()
     appearance_different_mean: float
-    appearance_different_sigma: float
+    appearance_different_sigma: float = positive()
     appearance_calibration: bool
     reheading: bool
     reheading_min_deg: float = at_least(0.0)
     reheading_passes: int = at_least(1)
     appearance_calibration_min_samples: int = at_least(1)
     appearance_sigma_min: float = positive()
-    appearance_cap: float
-    appearance_references: int
-    appearance_rotation_sigma_deg: float
-    appearance_px_per_deg: float
-    appearance_rows: int
-    appearance_highpass_deg: float
+    appearance_cap: float = at_least(0.0)
+    appearance_references: int = at_least(1)
+    appearance_rotation_sigma_deg: float = positive()
+    appearance_px_per_deg: float = positive()
+    appearance_rows: int = at_least(1)
+    appearance_highpass_deg: float = at_least(0.0)
     rightmost_prior_without_imu: bool
     posegraph: bool
     posegraph_max_nodes: int = at_least(2)
@@ -101,6 +101,6 @@ class MapConfig:
     explored: Literal["auto", "all", "partial"]
     pipe_exit_tolerance_deg: float = between(0.0, 90.0)
     split_min_separation_deg: float = positive()
-    embed_unknown_length_m: float
-    plot_size_in: float
-    plot_dpi: int
+    embed_unknown_length_m: float = positive()
+    plot_size_in: float = positive()
+    plot_dpi: int = at_least(1)

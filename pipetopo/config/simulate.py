@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from pipetopo.config.bounds import at_least
+from pipetopo.config.bounds import at_least, between, positive
 
 
 @dataclass(frozen=True)
@@ -48,10 +48,10 @@ class RenderConfig:
 class SimCameraConfig:
     """The simulated junction camera (written to mission.yaml)."""
 
-    width: int
-    height: int
-    hfov_deg: float
-    occluded_bottom: float
+    width: int = at_least(1)
+    height: int = at_least(1)
+    hfov_deg: float = positive()
+    occluded_bottom: float = between(0.0, 1.0)
     distortion: tuple[float, ...]
 
 
@@ -60,10 +60,10 @@ class SimCaptureConfig:
     """How the simulated robot takes a visit's burst."""
 
     yaw_step_deg: float
-    images: int
-    axis_offset_m: float
-    image_time_s: float
-    settle_time_s: float
+    images: int = at_least(1)
+    axis_offset_m: float = at_least(0.0)
+    image_time_s: float = at_least(0.0)
+    settle_time_s: float = at_least(0.0)
     log_pan: bool
 
 
@@ -71,8 +71,8 @@ class SimCaptureConfig:
 class SimMotionConfig:
     """How fast the simulated robot drives and turns."""
 
-    drive_speed_m_s: float
-    turn_rate_deg_s: float
+    drive_speed_m_s: float = positive()
+    turn_rate_deg_s: float = positive()
 
 
 @dataclass(frozen=True)
@@ -98,10 +98,10 @@ class SimLogsConfig:
     """Which logs the simulated robot writes, and how often it samples them."""
 
     imu: Literal["yaw_rad", "quaternion", "gyro_z"]
-    imu_rate_hz: float
-    odometry_rate_hz: float
-    range_rate_hz: float
-    range_max_m: float
+    imu_rate_hz: float = positive()
+    odometry_rate_hz: float = positive()
+    range_rate_hz: float = positive()
+    range_max_m: float = positive()
 
 
 @dataclass(frozen=True)
@@ -118,7 +118,7 @@ class SimSceneConfig:
 
     materials: tuple[str, ...]
     manhole_min_exits: int
-    chamber_radius_m: float
+    chamber_radius_m: float = positive()
     sediment_max: float
     joint_spacing_m: tuple[float, ...]
     lookalike_fraction: float
@@ -129,9 +129,9 @@ class SimRandomLayoutConfig:
     """The shape of ``simulate --random-layout`` networks."""
 
     pipe_length_m: tuple[float, ...]
-    diameter_m: float
-    min_angle_deg: float
-    clearance_m: float
+    diameter_m: float = positive()
+    min_angle_deg: float = at_least(0.0)
+    clearance_m: float = at_least(0.0)
 
 
 @dataclass(frozen=True)
@@ -139,7 +139,7 @@ class SimOutputConfig:
     """How a simulated mission's images are stored."""
 
     image_format: Literal["png", "jpeg"]
-    jpeg_quality: int
+    jpeg_quality: int = between(0, 100)
 
 
 @dataclass(frozen=True)

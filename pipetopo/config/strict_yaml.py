@@ -23,6 +23,22 @@ MAX_YAML_DEPTH = 64
 _MERGE_TAG = "tag:yaml.org,2002:merge"
 
 
+def shown(value: Any) -> str:
+    """A YAML value as an error message shows it, in YAML's words, not Python's: ``true (a
+    boolean)``, ``null (no value)``, ``a mapping``, ``'abc' (text)``; numbers and lists as written."""
+    if isinstance(value, bool):
+        return f"{'true' if value else 'false'} (a boolean)"
+    if value is None:
+        return "null (no value)"
+    if isinstance(value, Mapping):
+        return "a mapping"
+    if isinstance(value, str):
+        return f"{value!r} (text)"
+    if isinstance(value, Sequence):
+        return f"a list {list(value)!r}" if len(repr(list(value))) <= 60 else f"a list of {len(value)} items"
+    return repr(value)
+
+
 class _UniqueKeys:
     """A safe loader's mapping constructor that refuses a key given twice in one mapping.
 

@@ -13,7 +13,7 @@ import types
 import typing
 from typing import Any, Literal, get_args, get_origin, get_type_hints
 
-from pipetopo.config.strict_yaml import check_keys
+from pipetopo.config.strict_yaml import check_keys, shown
 from pipetopo.errors import ConfigError
 
 
@@ -22,13 +22,13 @@ def _check_value(value: Any, hint: Any, key: str) -> Any:
     origin = get_origin(hint)
     if dataclasses.is_dataclass(hint):
         if not isinstance(value, dict):
-            raise ConfigError(f"'{key}' must be a mapping, got {type(value).__name__}")
+            raise ConfigError(f"'{key}' must be a mapping, got {shown(value)}")
         return _build(hint, value, f"{key}.")
     if origin is Literal:
         choices = get_args(hint)
         if value not in choices:
             allowed = ", ".join(repr(c) for c in choices)
-            raise ConfigError(f"'{key}' must be one of {allowed}, got {value!r}")
+            raise ConfigError(f"'{key}' must be one of {allowed}, got {shown(value)}")
         return value
     if origin in (typing.Union, types.UnionType):
         options = get_args(hint)
@@ -45,7 +45,7 @@ def _check_value(value: Any, hint: Any, key: str) -> Any:
         raise ConfigError(errors[0] if errors else f"'{key}' has an invalid value {value!r}")
     if origin is tuple:
         if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"'{key}' must be a list, got {type(value).__name__}")
+            raise ConfigError(f"'{key}' must be a list, got {shown(value)}")
         args = get_args(hint)
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_check_value(v, args[0], f"{key}[{i}]") for i, v in enumerate(value))
@@ -55,11 +55,11 @@ def _check_value(value: Any, hint: Any, key: str) -> Any:
         return tuple(_check_value(v, a, f"{key}[{i}]") for i, (v, a) in pairs)
     if hint is bool:
         if not isinstance(value, bool):
-            raise ConfigError(f"'{key}' must be true or false, got {value!r}")
+            raise ConfigError(f"'{key}' must be true or false, got {shown(value)}")
         return value
     if hint is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"'{key}' must be an integer, got {value!r}")
+            raise ConfigError(f"'{key}' must be an integer, got {shown(value)}")
         return value
     if hint is float:
         if isinstance(value, str):
@@ -67,7 +67,7 @@ def _check_value(value: Any, hint: Any, key: str) -> Any:
             with contextlib.suppress(ValueError):
                 value = float(value.strip())
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"'{key}' must be a number, got {value!r}")
+            raise ConfigError(f"'{key}' must be a number, got {shown(value)}")
         try:
             number = float(value)
         except OverflowError:
@@ -77,7 +77,7 @@ def _check_value(value: Any, hint: Any, key: str) -> Any:
         return number
     if hint is str:
         if not isinstance(value, str):
-            raise ConfigError(f"'{key}' must be a string, got {value!r}")
+            raise ConfigError(f"'{key}' must be a string, got {shown(value)}")
         return value
     raise TypeError(f"unsupported configuration type {hint!r} for '{key}'")
 
