@@ -93,7 +93,7 @@ def in_process(missions: list[Path], out: Path) -> tuple[float, float]:
             mission / "layout.yaml",
             config,
             mission / "truth.yaml",
-            out / mission.name / "evaluation-plain",
+            out / f"{mission.name}-evaluation-plain",  # beside the map: a published version is never modified
         )
     return time.perf_counter() - start, time.process_time() - cpu
 

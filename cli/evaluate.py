@@ -60,7 +60,8 @@ def _out_path(value: str | None) -> Path | None:
     type=str,
     default=None,
     callback=lambda _c, _p, v: _out_path(v),
-    help="Output folder (default: evaluation/ beside the map).",
+    help="Output folder, published in one step as build-map's is [default: NAME-evaluation beside "
+    "a build-map folder NAME; evaluation/ in a folder of your own holding the map].",
 )
 @click.option(
     "--crs",
@@ -98,8 +99,9 @@ def evaluate_command(
     Writes report.json, report.md, report.html and map.survey.geojson (with --crs also
     map.survey.wgs84.geojson and map.survey.gpkg). Without --truth the map is registered to the
     survey from its positions, exits and pipes; the report says how confident that is and
-    whether it is ambiguous. Exit codes: 0 ok, 1 a --fail-under/--fail-over bound missed,
-    2 bad input (one line naming the file and the problem).
+    whether it is ambiguous. The files are published together (a failed write leaves the
+    previous evaluation whole); OUT is a link: copy it with cp -rL. Exit codes: 0 ok, 1 a
+    --fail-under/--fail-over bound missed, 2 bad input (one line naming the file and the problem).
 
     \b
       pipetopo evaluate out/tree6 --layout sample_missions/tree6/layout.yaml

@@ -3,14 +3,17 @@
 :func:`evaluate_map` reads and checks every input (one-line errors naming the file), runs
 :func:`pipetopo.evaluate.core.evaluate`, renders the pages (:func:`pipetopo.evaluate.pages.render_pages`)
 and the GIS files (:func:`pipetopo.evaluate.survey.survey_files`) in memory, and only then writes
-them, each atomically, report.json last: a failure leaves no half-written evaluation.
+them: staged and published together as build-map's outputs are (:mod:`pipetopo.io.publish`: OUT a
+link to a complete version), so a failure (a full disk, a file-size limit) leaves the previous
+evaluation whole, never a mix. Inside a staging folder (batch's evaluation of a staged map) the
+files are written into it directly, report.json last, and published with it by its run.
 ``--fail-under`` / ``--fail-over`` bounds (contract section 5) are checked here too.
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
+import os
 import tempfile
 import time
 from collections.abc import Sequence
@@ -24,14 +27,13 @@ from pipetopo.evaluate.core import check_entry, evaluate
 from pipetopo.evaluate.inputs import load_map, load_truth
 from pipetopo.evaluate.metrics import METRIC_NAMES
 from pipetopo.io.atomic import dumps_json, write_bytes, write_text
+from pipetopo.io.publish import Publisher, in_staging, inside_versions, published_out
 from pipetopo.layout import load_layout
 
 REPORT_JSON = "report.json"
 # The run's timings, beside the report (as build-map's reports/build_map.json): report.json stays
 # byte-identical between runs of the same inputs.
 STAGE_REPORT = "reports/evaluate.json"
-# Written only with --crs: removed from OUT by a run without it, so no stale survey is left.
-CRS_FILES = ("map.survey.wgs84.geojson", "map.survey.gpkg")
 
 
 @dataclass(frozen=True)
@@ -154,18 +156,29 @@ def check_bounds(metrics: dict[str, Any], bounds: Sequence[Bound]) -> tuple[str,
 
 
 def default_out(map_path: Path) -> Path:
-    """``evaluation/`` in the map folder (MAP a folder) or beside the map file."""
-    return (map_path if map_path.is_dir() else map_path.parent) / "evaluation"
+    """Where the evaluation goes without ``--out``: beside a build-map output folder, as
+    ``NAME-evaluation`` (its versions are never modified, and the next build-map would drop
+    anything put inside one); else ``evaluation/`` in the folder holding the map (MAP a folder,
+    or the folder of a map file)."""
+    folder = map_path if map_path.is_dir() else map_path.parent
+    published = published_out(folder)
+    if published is None:
+        return folder / "evaluation"
+    return published.with_name(f"{published.name}-evaluation")
 
 
 def _check_writable(out: Path) -> None:
-    """Fail before the evaluation when OUT cannot be made: probe with a real file (root included)."""
-    existing = out
+    """Fail before the evaluation when OUT cannot be made: probe where its link and versions go
+    (the first existing folder above it) with a real file, root included."""
+    if out.exists() and not out.is_dir():
+        raise EvaluationError("cannot write here: the output folder is not a folder; give --out DIR", out)
+    existing = Path(os.path.abspath(out)).parent
     while not existing.exists() and existing != existing.parent:
         existing = existing.parent
     if not existing.is_dir():
-        what = "the output folder" if existing == out else f"{existing}, on the way to it,"
-        raise EvaluationError(f"cannot write here: {what} is not a folder; give --out DIR", out)
+        raise EvaluationError(
+            f"cannot write here: {existing}, on the way to it, is not a folder; give --out DIR", out
+        )
     try:
         with tempfile.TemporaryFile(dir=existing):
             pass
@@ -177,20 +190,68 @@ def _check_writable(out: Path) -> None:
         ) from err
 
 
+def _check_out(out: Path, map_file: Path) -> Publisher:
+    """The publisher of OUT, refused (exit 2) where OUT is the map's own folder or holds it, or
+    lies in a mission folder (one holding mission.yaml: a recording is read, never written)."""
+    real = Path(os.path.realpath(out))
+    if _within(Path(os.path.realpath(map_file)), real):
+        raise EvaluationError("--out holds the map being evaluated; give another folder", out)
+    home = inside_versions(Path(os.path.realpath(Path(os.path.abspath(out)).parent)) / out.name)
+    if home is not None:  # through a published folder's link, into one of its versions
+        raise EvaluationError(
+            f"--out lies inside the published folder {home.parent / home.name[1:-9]} (its versions "
+            "are never modified; the next build-map would drop it); give a folder beside it",
+            out,
+        )
+    mission = next((p for p in (real, *real.parents) if (p / "mission.yaml").is_file()), None)
+    if mission is not None:
+        where = "is" if mission == real else "lies inside"
+        raise EvaluationError(
+            f"--out {where} the mission folder {mission} (it holds mission.yaml: a recording is "
+            "never written); give a folder outside it",
+            out,
+        )
+    return Publisher(out, kind="evaluation")
+
+
+def _within(child: Path, parent: Path) -> bool:
+    return child == parent or parent in child.parents
+
+
 def _write(out: Path, files: dict[str, bytes], report: dict[str, Any], stage: dict[str, Any]) -> None:
-    """The files, then report.json last; CRS files of an earlier run removed when not made now."""
+    """The files, then report.json last (each atomically), into ``out``."""
+    for name in sorted(files):
+        write_bytes(out / name, files[name])
+    write_text(out / STAGE_REPORT, dumps_json(stage))
+    write_text(out / REPORT_JSON, dumps_json(report))
+
+
+def _store(
+    out: Path,
+    publisher: Publisher | None,
+    files: dict[str, bytes],
+    report: dict[str, Any],
+    stage: dict[str, Any],
+) -> None:
+    """Write the evaluation: staged and published in one step with ``publisher``, else (OUT
+    inside a caller's staging folder) into ``out`` directly."""
+    if publisher is None:
+        _write_or_say(out, out, files, report, stage)
+        return
+    with publisher.run() as run:
+        _write_or_say(run.staging, out, files, report, stage)
+        run.publish()
+
+
+def _write_or_say(
+    folder: Path, out: Path, files: dict[str, bytes], report: dict[str, Any], stage: dict[str, Any]
+) -> None:
     try:
-        for name in sorted(files):
-            write_bytes(out / name, files[name])
-        for name in CRS_FILES:
-            if name not in files:
-                with contextlib.suppress(FileNotFoundError):
-                    (out / name).unlink()
-        write_text(out / STAGE_REPORT, dumps_json(stage))
-        write_text(out / REPORT_JSON, dumps_json(report))
+        _write(folder, files, report, stage)
     except OSError as err:
         raise EvaluationError(
-            f"cannot write the evaluation: {err.strerror or err}", Path(err.filename) if err.filename else out
+            f"cannot write the evaluation: {err.strerror or err}; the previous evaluation is unchanged",
+            out,
         ) from err
 
 
@@ -216,6 +277,7 @@ def evaluate_map(
     crs: str | None = None,
     entry: str | None = None,
     bounds: Sequence[Bound] = (),
+    publish: bool | None = None,
 ) -> EvaluationResult:
     """Evaluate a map against a surveyed layout and write the evaluation folder.
 
@@ -239,6 +301,9 @@ def evaluate_map(
         Layout node the mission started at (anchors the survey-only registration).
     bounds
         ``--fail-under`` / ``--fail-over`` bounds.
+    publish
+        Publish OUT as one version (True), or write the files into it (False: a caller's
+        staging folder); None: publish unless OUT lies inside a staging folder.
 
     Raises
     ------
@@ -264,6 +329,9 @@ def evaluate_map(
     truth = load_truth(truth_path, layout, len(loaded.doc["visits"])) if truth_path is not None else None
     check_bound_names(bounds, METRIC_NAMES)
     _check_writable(out)
+    if publish is None:
+        publish = not in_staging(out)
+    publisher = _check_out(out, loaded.path) if publish else None
     report = evaluate(
         loaded.doc,
         layout,
@@ -285,5 +353,5 @@ def evaluate_map(
     files = _pages(report, loaded.doc, layout, loaded.folder, crs)
     timings["pages"] = round(time.perf_counter() - start, 4)
     timings["total"] = round(time.perf_counter() - started, 4)
-    _write(out, files, report, {"command": "evaluate", "timings_s": timings})
+    _store(out, publisher, files, report, {"command": "evaluate", "timings_s": timings})
     return EvaluationResult(report, out, failures, (*sorted(files), STAGE_REPORT, REPORT_JSON), timings)

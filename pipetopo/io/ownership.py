@@ -48,7 +48,10 @@ MAX_MARKER_BYTES = 1 << 30  # a marker file larger than this is not read (not a 
 
 
 def _temporary(name: str) -> bool:
-    """A temporary file of :mod:`pipetopo.io.atomic` left by a killed run (``.NAME.xxxx.part``)."""
+    """A temporary file of :mod:`pipetopo.io.atomic` left by a killed run (``.NAME.xxxx.part``),
+    or the versions folder of a published sub-folder (``.evaluation.pipetopo``)."""
+    if name.startswith(".") and name.endswith(".pipetopo"):
+        return name[1 : -len(".pipetopo")] in OWN_NAMES
     return name.startswith(".") and (name.endswith(".part") or name.endswith(".old"))
 
 

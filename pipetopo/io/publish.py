@@ -115,7 +115,7 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None, kind
         path = path.resolve()  # a link of the user's own: publish where it points
     if path.exists() and not path.is_dir():
         raise OutputError("--out names an existing file, not a folder", path)
-    _check_name(path)
+    _check_name(path, Path(out))
     if mission is not None:
         root = Path(mission).resolve()
         target = path.resolve() if path.is_symlink() else path
@@ -135,9 +135,18 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None, kind
     return path
 
 
-def _check_name(path: Path) -> None:
-    """Refuse a path inside pipetopo's versions folders, or a name too long for ``.NAME.pipetopo``."""
-    inside = next((p for p in (path, *path.parents) if HOME_RE.match(p.name)), None)
+def inside_versions(path: str | Path) -> Path | None:
+    """The ``.NAME.pipetopo`` versions folder that ``path`` (taken as written, links not
+    followed) lies in, or None."""
+    path = Path(os.path.abspath(path))
+    return next((p for p in (path, *path.parents) if HOME_RE.match(p.name)), None)
+
+
+def _check_name(path: Path, given: Path) -> None:
+    """Refuse a path written into pipetopo's versions folders (``given``, as the caller wrote it;
+    batch publishes a mission inside a folder that is another's link on purpose, see
+    docs/batch.md), or a name too long for ``.NAME.pipetopo``."""
+    inside = inside_versions(given)
     if inside is not None:
         owner = inside.parent / inside.name[1:-9]
         raise OutputError(
@@ -179,6 +188,15 @@ def _check_real_folder(path: Path, kind: str | None) -> None:
             "whole folder: move them out or give another folder",
             path,
         )
+
+
+def in_staging(path: str | Path) -> bool:
+    """Whether ``path`` lies inside a run's staging folder (``.NAME.pipetopo/staging-<pid>/``):
+    a folder its run is building, to be published with it."""
+    path = _absolute(Path(path))
+    return any(
+        p.name.startswith(STAGING_PREFIX) and HOME_RE.match(p.parent.name) for p in (path, *path.parents)
+    )
 
 
 def published_out(folder: str | Path) -> Path | None:
@@ -314,10 +332,12 @@ class Publisher:
         The ``--out`` folder.
     mission
         The mission folder read (``out`` may not overlap it), or None.
+    kind
+        What is published: ``"map"`` or ``"evaluation"`` (see :func:`check_output_folder`).
     """
 
-    def __init__(self, out: str | Path, mission: str | Path | None = None):
-        self.out = check_output_folder(out, mission)
+    def __init__(self, out: str | Path, mission: str | Path | None = None, kind: str = "map"):
+        self.out = check_output_folder(out, mission, kind)
         self.home = versions_dir(self.out)
 
     @contextlib.contextmanager

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import shutil
 from pathlib import Path
 
@@ -56,11 +57,19 @@ def test_sample_missions_score_perfectly_with_and_without_truth(built: tuple[str
     assert m["node_precision"] == m["node_recall"] == m["edge_precision"] == m["edge_recall"] == 1.0
     assert m["exit_count_accuracy"] == 1.0 and m["coverage"] == 1.0
     assert m["exit_heading_error_deg"]["max"] < 12.0 and m["position_rmse_m"] < 0.3
-    written = {p.name for p in (out / "evaluation").iterdir()}
+    # The default --out: beside the published map folder (its versions are never modified).
+    written = {p.name for p in out.with_name(f"{out.name}-evaluation").iterdir()}
     assert written >= {"report.json", "report.md", "report.html", "map.survey.geojson"}
+    assert not (out / "evaluation").exists()
     # From the survey alone: the same correspondence, not ambiguous, the same scores.
     code, stdout, stderr = run(
-        "evaluate", str(out / "map.json"), "--layout", str(layout), "--json", "--out", str(out / "survey")
+        "evaluate",
+        str(out / "map.json"),
+        "--layout",
+        str(layout),
+        "--json",
+        "--out",
+        str(out.with_name("survey")),
     )
     assert code == 0, stderr
     alone = json.loads(stdout)
@@ -78,7 +87,7 @@ def test_sample_missions_score_perfectly_with_and_without_truth(built: tuple[str
         str(truth),
         "--json",
         "--out",
-        str(out / "graphml"),
+        str(out.with_name("graphml")),
     )
     assert code == 0, stderr
     assert json.loads(stdout)["correspondence"] == with_truth["correspondence"]
@@ -88,7 +97,7 @@ def test_report_json_is_byte_identical_across_runs(built: tuple[str, Path]) -> N
     name, out = built
     texts = []
     for k in range(2):
-        target = out / f"again{k}"
+        target = out.with_name(f"again{k}")
         code, _, stderr = run(
             "evaluate", str(out), "--layout", str(SAMPLES / name / "layout.yaml"), "--out", str(target)
         )
@@ -305,3 +314,41 @@ def test_folded_nodes_are_named(tmp_path: Path) -> None:
     (tmp_path / "layout.yaml").write_text(yaml.safe_dump(data))
     layout = load_layout(tmp_path / "layout.yaml", merge_zero_length=True)
     assert layout.folded == {"T1b": "T1"} and layout.degree("T1") == 3
+
+
+def test_a_file_size_limit_leaves_the_previous_evaluation_whole(
+    case: dict[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # The user's report: `ulimit -f 100` left the new map.survey.geojson beside the old pages.
+    from pipetopo.evaluate import run as evaluate_run
+
+    out = tmp_path / "ev"
+    code, _, stderr = run(
+        "evaluate",
+        str(case["map"]),
+        "--layout",
+        str(case["layout"]),
+        "--truth",
+        str(case["truth"]),
+        "--out",
+        str(out),
+    )
+    assert code == 0, stderr
+    before = {p.name: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    real = evaluate_run._write
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+
+    def limited(*args: object) -> None:
+        # Writes past RLIMIT_FSIZE fail with EFBIG (SIGXFSZ ignored by the command), as a full disk does.
+        resource.setrlimit(resource.RLIMIT_FSIZE, (6000, hard))
+        try:
+            real(*args)
+        finally:
+            resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+
+    monkeypatch.setattr(evaluate_run, "_write", limited)
+    code, _, stderr = run("evaluate", str(case["map"]), "--layout", str(case["layout"]), "--out", str(out))
+    assert code == 2 and stderr.count("\n") == 1
+    assert "File too large" in stderr and "the previous evaluation is unchanged" in stderr
+    assert {p.name: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+    assert json.loads((out / "report.json").read_text())["registration"]["method"] == "truth"

@@ -211,10 +211,12 @@ def test_a_fifo_named_map_json_is_not_opened(tmp_path: Path) -> None:
 def test_inside_a_versions_folder_and_too_long_names_are_refused(tmp_path: Path) -> None:
     out = tmp_path / "out"
     version = _write_version(out, "one")
-    for inside in (out / "sub", version, version / "sub", versions_dir(out) / "x"):
+    for inside in (version, version / "sub", versions_dir(out) / "x"):
         with pytest.raises(OutputError) as info:
             check_output_folder(inside)
         assert "a version is never modified" in str(info.value), inside
+    # Through the link is batch's case of a mission inside another's folder (docs/batch.md).
+    assert check_output_folder(out / "sub") == version / "sub"
     limit = os.pathconf(tmp_path, "PC_NAME_MAX")
     longest = tmp_path / ("n" * (limit - len(".") - len(".pipetopo")))
     assert check_output_folder(longest) == longest
@@ -230,3 +232,16 @@ def test_published_out_names_the_link_of_a_version(tmp_path: Path) -> None:
     assert publish.published_out(out) == out
     assert publish.published_out(version) == out
     assert publish.published_out(tmp_path) is None
+
+
+def test_an_old_map_folder_with_a_published_evaluation_in_it_is_taken_over(tmp_path: Path) -> None:
+    out = tmp_path / "old"
+    out.mkdir()
+    (out / "map.json").write_text(LEGACY_MAP)
+    with Publisher(out / "evaluation", kind="evaluation").run() as run:  # evaluate's old default
+        (run.staging / "report.json").write_text(json.dumps({"format": "pipetopo.report/1"}))
+        run.publish()
+    assert check_output_folder(out) == out
+    (out / ".notes.pipetopo").mkdir()  # hidden, but not the versions of a name pipetopo writes
+    with pytest.raises(OutputError, match=r"\.notes\.pipetopo"):
+        check_output_folder(out)
