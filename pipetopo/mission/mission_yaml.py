@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from pipetopo.config import MissionConfig, check_keys
+from pipetopo.config.strict_yaml import shown
 from pipetopo.errors import MissionError
 from pipetopo.mission.bounds import (
     MAX_AXIS_OFFSET_M,
@@ -62,7 +63,7 @@ def read_number(
     kind = int if integer else (int, float)
     if isinstance(value, bool) or not isinstance(value, kind) or not _finite(value):
         wanted = "an integer" if integer else "a number"
-        raise MissionError(f"'{where}.{key}' must be {wanted}, got {value!r}", path)
+        raise MissionError(f"'{where}.{key}' must be {wanted}, got {shown(value)}", path)
     if positive and value <= 0:
         raise MissionError(f"'{where}.{key}' must be positive, got {value!r}", path)
     return value if integer else float(value)

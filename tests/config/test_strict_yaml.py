@@ -60,3 +60,26 @@ def test_merge_keys_may_still_be_overridden_and_equal_looking_keys_of_two_types_
     text = "base: &b {x: 1, y: 2}\nd:\n  <<: *b\n  x: 5\nn:\n  1: a\n  '1': b\n"
     assert parse_yaml(text, None) == yaml.safe_load(text)
     assert parse_yaml(text, None)["d"] == {"x": 5, "y": 2}
+
+
+def test_shown_names_a_value_in_yamls_words() -> None:
+    from pathlib import Path
+
+    from pipetopo.config.strict_yaml import shown
+    from pipetopo.errors import MissionError
+    from pipetopo.mission.mission_yaml import read_number
+
+    assert [shown(v) for v in (True, False, None, {"a": 1}, "x", [1, 2], 3.5)] == [
+        "true (a boolean)",
+        "false (a boolean)",
+        "null (no value)",
+        "a mapping",
+        "'x' (text)",
+        "a list [1, 2]",
+        "3.5",
+    ]
+    assert shown(list(range(100))) == "a list of 100 items"
+    # The user's mission.yaml with `pipe_diameter_m: true`: before, "got True".
+    wanted = r"'mission\.pipe_diameter_m' must be a number, got true \(a boolean\)"
+    with pytest.raises(MissionError, match=wanted):
+        read_number({"pipe_diameter_m": True}, "pipe_diameter_m", "mission", Path("mission.yaml"))
