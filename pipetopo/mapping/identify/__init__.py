@@ -9,7 +9,8 @@ and the map state it implies) out. ``identify.method`` picks the method by name
 The package, in the order a visit meets it:
 
 * :mod:`.state` - the search state as typed records (nodes, pipes, hypotheses, the context of
-  a visit, decisions) and the lookups over the committed map and a hypothesis's overlay;
+  a visit, decisions);
+* :mod:`.committed` - the committed map and the lookups over it and a hypothesis's overlay;
 * :mod:`.evidence` - exit alignment, departure choices, the predicted pose, and the position
   and appearance likelihoods;
 * :mod:`.scoring` - one candidate's log-likelihood ratio against a new node;
@@ -35,7 +36,7 @@ from pipetopo.mapping.identify.calibrate import calibrate_appearance
 from pipetopo.mapping.identify.evidence import align_exits
 from pipetopo.mapping.identify.method import METHODS, Method, method_named
 from pipetopo.mapping.identify.reheading import fold, heading_corrections, turned
-from pipetopo.mapping.identify.search import Appearance, NoAppearance, Search
+from pipetopo.mapping.identify.search import Appearance, NoAppearance, Search, SimilarityCache
 from pipetopo.mapping.identify.state import (
     NO_PIPE,
     Candidate,
@@ -118,8 +119,8 @@ def _run(
     observations: Sequence[VisitObservation], config: IdentifyConfig, appearance: Appearance
 ) -> Identification:
     method = method_named(config.method)
-    # Every pass asks the appearance model about the same pairs of visits.
-    similarities: dict[tuple[int, int], tuple[float, float]] = {}
+    # Every pass asks the appearance model about the same pairs of visits (the latest kept).
+    similarities = SimilarityCache()
     result = Search(observations, appearance, config, method, similarities).run()
     if not method.calibrates_appearance:
         return result

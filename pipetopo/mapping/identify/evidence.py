@@ -12,15 +12,8 @@ from collections.abc import Sequence
 
 from pipetopo.angles import wrap180, wrap360
 from pipetopo.config import IdentifyConfig
-from pipetopo.mapping.identify.state import (
-    NO_PIPE,
-    CommittedMap,
-    Context,
-    Hypothesis,
-    NodeState,
-    edge_of,
-    node_of,
-)
+from pipetopo.mapping.identify.committed import CommittedMap, edge_of, node_of
+from pipetopo.mapping.identify.state import NO_PIPE, Context, Hypothesis, NodeState
 from pipetopo.mapping.observe import VisitObservation
 
 __all__ = [

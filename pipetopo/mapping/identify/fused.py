@@ -14,6 +14,7 @@ from dataclasses import replace
 from typing import Literal
 
 from pipetopo.config import IdentifyConfig
+from pipetopo.mapping.identify.committed import node_of
 from pipetopo.mapping.identify.evidence import (
     context,
     departure_choices,
@@ -22,15 +23,7 @@ from pipetopo.mapping.identify.evidence import (
 )
 from pipetopo.mapping.identify.paths import map_paths
 from pipetopo.mapping.identify.scoring import score_known, score_new
-from pipetopo.mapping.identify.state import (
-    NO_PIPE,
-    Context,
-    Explanations,
-    Hypothesis,
-    NodeState,
-    SearchView,
-    node_of,
-)
+from pipetopo.mapping.identify.state import NO_PIPE, Context, Explanations, Hypothesis, NodeState, SearchView
 from pipetopo.mapping.observe import VisitObservation
 
 __all__ = ["FUSED", "Fused"]

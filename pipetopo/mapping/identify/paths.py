@@ -10,12 +10,8 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from pipetopo.mapping.identify.state import (
-    CommittedMap,
-    EdgeState,
-    Hypothesis,
-    read_neighbours,
-)
+from pipetopo.mapping.identify.committed import CommittedMap, read_neighbours
+from pipetopo.mapping.identify.state import EdgeState, Hypothesis
 
 __all__ = ["map_paths"]
 

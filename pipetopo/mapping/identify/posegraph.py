@@ -27,7 +27,8 @@ from typing import Any, TypeVar
 import numpy as np
 
 from pipetopo.config import IdentifyConfig
-from pipetopo.mapping.identify.state import NO_PIPE, CommittedMap, EdgeState, Hypothesis, NodeState
+from pipetopo.mapping.identify.committed import CommittedMap
+from pipetopo.mapping.identify.state import NO_PIPE, EdgeState, Hypothesis, NodeState
 
 __all__ = ["Correction", "correct_loop"]
 

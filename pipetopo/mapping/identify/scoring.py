@@ -11,6 +11,7 @@ import math
 
 from pipetopo.angles import wrap180, wrap360
 from pipetopo.config import IdentifyConfig
+from pipetopo.mapping.identify.committed import edge_of
 from pipetopo.mapping.identify.evidence import (
     LOG_SQRT_2PI,
     align_exits,
@@ -18,15 +19,7 @@ from pipetopo.mapping.identify.evidence import (
     nearest_exit,
     position_llr,
 )
-from pipetopo.mapping.identify.state import (
-    NO_PIPE,
-    Candidate,
-    Context,
-    Hypothesis,
-    NodeState,
-    SearchView,
-    edge_of,
-)
+from pipetopo.mapping.identify.state import NO_PIPE, Candidate, Context, Hypothesis, NodeState, SearchView
 from pipetopo.mapping.observe import VisitObservation
 
 __all__ = ["MERGED_ARRIVAL", "score_known", "score_new"]

@@ -8,29 +8,34 @@ which every hypothesis shares, so each carries only what its pending decisions c
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any, Protocol
 
 from pipetopo.config import IdentifyConfig
+from pipetopo.mapping.identify.committed import CommittedMap, links_without
 from pipetopo.mapping.identify.evidence import first_context
 from pipetopo.mapping.identify.method import Method, method_named
 from pipetopo.mapping.identify.scoring import score_new
 from pipetopo.mapping.identify.state import (
     Candidate,
-    CommittedMap,
     Context,
     Hypothesis,
     Identification,
     NodeState,
     VisitDecision,
-    links_without,
     same,
 )
 from pipetopo.mapping.identify.updates import apply
 from pipetopo.mapping.observe import VisitObservation
 
-__all__ = ["Appearance", "NoAppearance", "Search"]
+__all__ = ["Appearance", "NoAppearance", "Search", "SimilarityCache"]
+
+# Similarities a search keeps (entries, least recently used dropped first): the hypotheses of
+# one visit ask the same few pairs, and build-map's appearance model keeps its own results for
+# the later passes. ~100 B an entry; a dropped pair is asked again, the same numbers.
+SIMILARITY_CACHE_ENTRIES = 4096
 
 # (-score, hypothesis index, candidate index, candidate, context, the best alternatives)
 _Expansion = tuple[float, int, int, Candidate, Context, list[dict[str, Any]]]
@@ -67,6 +72,39 @@ def _trimmed(overlay: dict[int, Any], ids: Sequence[int], committed: dict[int, A
     return kept
 
 
+class SimilarityCache:
+    """The appearance model's answers by (visit, visit): at most ``entries`` kept (LRU), so the
+    memory of identification does not grow with the mission (issue 16).
+
+    ``entries`` None: :data:`SIMILARITY_CACHE_ENTRIES`. ``hits`` and ``misses`` count lookups.
+    """
+
+    def __init__(self, entries: int | None = None):
+        self.entries = SIMILARITY_CACHE_ENTRIES if entries is None else entries
+        if self.entries < 1:
+            raise ValueError(f"a similarity cache needs room for one entry, got {self.entries}")
+        # (i << 32 | j) -> complex(score, rotation): a third of a tuple-keyed entry's bytes.
+        self._pairs: OrderedDict[int, complex] = OrderedDict()
+        self.hits = self.misses = 0
+
+    def __len__(self) -> int:
+        return len(self._pairs)
+
+    def similarity(self, appearance: Appearance, i: int, j: int) -> tuple[float, float]:
+        """``appearance.similarity(i, j)``, from the cache when it holds the pair."""
+        key = i << 32 | j
+        found = self._pairs.get(key)
+        if found is not None:
+            self.hits += 1
+            self._pairs.move_to_end(key)
+            return found.real, found.imag
+        self.misses += 1
+        found = self._pairs[key] = complex(*appearance.similarity(i, j))
+        if len(self._pairs) > self.entries:
+            self._pairs.popitem(last=False)
+        return found.real, found.imag
+
+
 class Search:
     """One identification pass over a mission's visits (implements ``SearchView``)."""
 
@@ -76,10 +114,10 @@ class Search:
         appearance: Appearance,
         config: IdentifyConfig,
         method: Method | None = None,
-        similarities: dict[tuple[int, int], tuple[float, float]] | None = None,
+        similarities: SimilarityCache | None = None,
     ):
-        """``similarities`` caches the appearance model's answers by (visit, visit); passes over
-        one mission may share it (the panoramas do not change between passes)."""
+        """``similarities`` caches the appearance model's answers; passes over one mission may
+        share it (the panoramas do not change between passes)."""
         self.obs = list(observations)
         self.appearance = appearance
         self.config = config
@@ -88,7 +126,7 @@ class Search:
         self.warnings: list[str] = []
         self.hypotheses_max = 1
         self.committed: list[VisitDecision] = []
-        self._similarity_cache = {} if similarities is None else similarities
+        self._similarity_cache = SimilarityCache() if similarities is None else similarities
         self.leader: Hypothesis | None = None
 
     def visit_rotation(self, h: Hypothesis, j: int) -> float:
@@ -111,10 +149,7 @@ class Search:
         """
         best: tuple[float | None, float | None] = (None, None)
         for j in self.method.references(node, self.config):
-            key = (i, j)
-            if key not in self._similarity_cache:
-                self._similarity_cache[key] = self.appearance.similarity(i, j)
-            score, rotation = self._similarity_cache[key]
+            score, rotation = self._similarity_cache.similarity(self.appearance, i, j)
             if math.isnan(score):
                 continue
             if best[0] is None or score > best[0]:

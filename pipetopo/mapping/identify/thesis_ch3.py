@@ -11,8 +11,9 @@ from dataclasses import replace
 from typing import Literal
 
 from pipetopo.mapping.identify.baseline import Baseline
+from pipetopo.mapping.identify.committed import node_of
 from pipetopo.mapping.identify.scoring import score_known, score_new
-from pipetopo.mapping.identify.state import Explanations, Hypothesis, SearchView, node_of
+from pipetopo.mapping.identify.state import Explanations, Hypothesis, SearchView
 from pipetopo.mapping.observe import VisitObservation
 
 __all__ = ["THESIS_CH3", "ThesisCh3"]

@@ -14,16 +14,10 @@ from typing import Literal
 
 from pipetopo.angles import wrap180
 from pipetopo.mapping.identify.baseline import Baseline
+from pipetopo.mapping.identify.committed import edge_of, node_of
 from pipetopo.mapping.identify.evidence import match
 from pipetopo.mapping.identify.scoring import score_known, score_new
-from pipetopo.mapping.identify.state import (
-    NO_PIPE,
-    Explanations,
-    Hypothesis,
-    SearchView,
-    edge_of,
-    node_of,
-)
+from pipetopo.mapping.identify.state import NO_PIPE, Explanations, Hypothesis, SearchView
 from pipetopo.mapping.observe import VisitObservation
 
 __all__ = ["THESIS_CH4", "ThesisCh4"]

@@ -13,6 +13,7 @@ from typing import Any
 
 from pipetopo.angles import wrap360
 from pipetopo.config import IdentifyConfig
+from pipetopo.mapping.identify.committed import CommittedMap, edge_of, links_without, node_of
 from pipetopo.mapping.identify.evidence import nearest_exit, rotate
 from pipetopo.mapping.identify.paths import map_paths
 from pipetopo.mapping.identify.posegraph import correct_loop
@@ -20,16 +21,12 @@ from pipetopo.mapping.identify.scoring import MERGED_ARRIVAL
 from pipetopo.mapping.identify.state import (
     NO_PIPE,
     Candidate,
-    CommittedMap,
     Context,
     EdgeState,
     Hypothesis,
     NodeState,
     Step,
     VisitDecision,
-    edge_of,
-    links_without,
-    node_of,
 )
 from pipetopo.mapping.observe import VisitObservation
 

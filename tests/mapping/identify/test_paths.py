@@ -11,20 +11,12 @@ from pathlib import Path
 import pytest
 
 from pipetopo.config import load_config
-from pipetopo.layout import load_layout
 from pipetopo.mapping import identify
 from pipetopo.mapping.identify import paths
+from pipetopo.mapping.identify.committed import CommittedMap, edge_of, node_of
 from pipetopo.mapping.identify.paths import map_paths
-from pipetopo.mapping.identify.state import (
-    NO_PIPE,
-    CommittedMap,
-    EdgeState,
-    Hypothesis,
-    NodeState,
-    edge_of,
-    node_of,
-)
-from pipetopo.simulate import synthetic
+from pipetopo.mapping.identify.state import NO_PIPE, EdgeState, Hypothesis, NodeState
+from tests.mapping.identify.epanet import simulated
 
 UNKNOWN_M = 4.0
 SIGMA_PER_M = 0.02
@@ -195,9 +187,7 @@ def test_neighbour_lists_handed_on_give_what_reading_every_record_gives(
     # Hypotheses hand their record-read neighbour lists to the hypotheses made from them, less
     # what a visit or a commit changed (loop corrections move many nodes and re-slack pipes):
     # the decisions and the map must be those of searches that read every record afresh.
-    layout = load_layout(shared_data / "layouts" / "epanet-ky4.yaml", merge_zero_length=True)
-    route = synthetic.route_explore(layout, 2)[:400]
-    sim = synthetic.simulate_observations(layout, route, synthetic.SensorErrors(), 2)
+    sim = simulated(shared_data, "ky4", 400, 2)
     settings = load_config(["sim-realistic"]).identify
     handed = identify.run(sim.observations, settings, sim.appearance)
     reads = {"calls": 0}

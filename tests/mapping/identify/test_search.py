@@ -1,5 +1,6 @@
 """The search: a close call is held open until the route's return can overturn it; the search
-makes no reference cycles (the cycle collector is held off while it runs)."""
+makes no reference cycles (the cycle collector is held off while it runs); its cache of
+similarities stays within its bound."""
 
 from __future__ import annotations
 
@@ -7,11 +8,13 @@ import dataclasses
 import gc
 from pathlib import Path
 
+import pytest
+
 from pipetopo.config import IdentifyConfig, default_config, load_config
-from pipetopo.layout import load_layout
 from pipetopo.mapping import identify
-from pipetopo.simulate import synthetic
+from pipetopo.mapping.identify import search
 from pipetopo.simulate.synthetic import score_assignment
+from tests.mapping.identify.epanet import simulated
 from tests.mapping.identify.handmade import observe
 
 # Two crossings 6 m apart, Y1 and Y2, alike in every exit. The robot maps S-Y1-Y2-T, comes
@@ -74,9 +77,7 @@ def test_without_deferring_the_lookalike_is_kept() -> None:
 def test_identification_leaves_no_reference_cycles_and_the_collector_as_it_was(shared_data: Path) -> None:
     # Identification holds the cycle collector off (its full collections would cost what the
     # whole map holds): that is safe only while the search makes no cycles to collect.
-    layout = load_layout(shared_data / "layouts" / "epanet-ky4.yaml", merge_zero_length=True)
-    route = synthetic.route_explore(layout, 1)[:300]
-    sim = synthetic.simulate_observations(layout, route, synthetic.SensorErrors(), 1)
+    sim = simulated(shared_data, "ky4", 300, 1)
     settings = load_config(["sim-realistic"]).identify
     enabled = gc.isenabled()
     try:
@@ -92,3 +93,34 @@ def test_identification_leaves_no_reference_cycles_and_the_collector_as_it_was(s
         if enabled:
             gc.enable()
     assert sum(d.decision == "known" for d in result.decisions) > 50  # loops were closed
+
+
+def test_the_similarity_cache_keeps_its_bound_and_no_decision_changes(
+    shared_data: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Issue 16: the search's cache of appearance answers was a dict of every pair it ever asked.
+    sim = simulated(shared_data, "ky4", 200, 2)
+    settings = load_config(["sim-realistic"]).identify
+    caches: list[Recording] = []
+
+    class Recording(search.SimilarityCache):
+        def __init__(self) -> None:
+            super().__init__()
+            self.largest = 0
+            caches.append(self)
+
+        def similarity(self, appearance: identify.Appearance, i: int, j: int) -> tuple[float, float]:
+            found = super().similarity(appearance, i, j)
+            self.largest = max(self.largest, len(self))
+            return found
+
+    monkeypatch.setattr(identify, "SimilarityCache", Recording)
+    runs = {}
+    for bound in (10**9, 16):
+        monkeypatch.setattr(search, "SIMILARITY_CACHE_ENTRIES", bound)
+        runs[bound] = identify.run(sim.observations, settings, sim.appearance)
+    unbounded, bounded = caches
+    assert bounded.largest == 16 < unbounded.largest
+    assert bounded.misses > unbounded.misses  # pairs dropped were asked again...
+    assert runs[16] == runs[10**9]  # ... and gave the same numbers: the same decisions and map
+    assert sum(d.decision == "known" for d in runs[16].decisions) > 30  # loops were closed

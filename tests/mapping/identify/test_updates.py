@@ -10,9 +10,10 @@ import numpy as np
 
 from pipetopo.config import default_config
 from pipetopo.mapping import identify
+from pipetopo.mapping.identify.committed import CommittedMap
 from pipetopo.mapping.identify.evidence import first_context
 from pipetopo.mapping.identify.reheading import turned
-from pipetopo.mapping.identify.state import CommittedMap, EdgeState, Hypothesis, NodeState
+from pipetopo.mapping.identify.state import EdgeState, Hypothesis, NodeState
 from pipetopo.mapping.identify.updates import _loop_path
 from pipetopo.simulate.synthetic import score_assignment
 from tests.mapping.identify.handmade import observe
