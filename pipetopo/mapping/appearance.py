@@ -36,8 +36,8 @@ EPS = 1e-9
 # a miss costs three row FFTs (~0.3 ms). Does not change any result.
 SPECTRA_CACHE_BYTES = 32 * 2**20
 # Similarities kept for reuse: identification's second pass (the calibrated one) and the
-# calibration compare mostly the pairs the first pass compared; about 0.2 kB an entry, a pair
-# costs ~0.3 ms to compute. Does not change any result.
+# calibration compare mostly the pairs the first pass compared; about 0.1 kB an entry (26k
+# entries at 2,111 visits), a pair costs ~0.3 ms to compute. Does not change any result.
 SIMILARITY_CACHE_ENTRIES = 200_000
 
 
@@ -236,7 +236,8 @@ class PanoramaAppearance:
         self.hits = self.misses = self.reused = 0
         self._spectra: OrderedDict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
         self._held = 0
-        self._results: dict[tuple[int, int], tuple[float, float]] = {}
+        # (i << 32 | j) -> complex(score, rotation): 94 B an entry where tuples took 253.
+        self._results: dict[int, complex] = {}
 
     def _spectrum(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         found = self._spectra.get(i)
@@ -256,15 +257,16 @@ class PanoramaAppearance:
         return found
 
     def similarity(self, i: int, j: int) -> tuple[float, float]:
-        found = self._results.get((i, j))
+        key = i << 32 | j
+        found = self._results.get(key)
         if found is not None:
             self.reused += 1
-            return found
+            return found.real, found.imag
         a, b = self.descriptors[i], self.descriptors[j]
         if a is None or b is None or a.shape != b.shape:
             return math.nan, math.nan
-        found = _ncc_spectra(self._spectrum(i), self._spectrum(j), a, b)
+        found = complex(*_ncc_spectra(self._spectrum(i), self._spectrum(j), a, b))
         if len(self._results) >= SIMILARITY_CACHE_ENTRIES:
             del self._results[next(iter(self._results))]  # the oldest: memory stays bounded
-        self._results[(i, j)] = found
-        return found
+        self._results[key] = found
+        return found.real, found.imag

@@ -8,6 +8,7 @@ no date or software metadata, and a fixed SVG id salt.
 
 from __future__ import annotations
 
+import gc
 import io
 import itertools
 import logging
@@ -320,6 +321,14 @@ def render_map(topomap: TopoMap, config: MapConfig) -> MapImages:
     A label that finds no free spot is left out (map.json has every id and length); the
     caption says how many.
     """
+    images = _render_map(topomap, config)
+    # The figure's artists refer to each other (cycles): freed now, not at some later
+    # collection, so the map's writing reuses their memory (~50 MB at 900 nodes; issue 16).
+    gc.collect()
+    return images
+
+
+def _render_map(topomap: TopoMap, config: MapConfig) -> MapImages:
     width_in, height_in = canvas_size_in(topomap, config)
     figure = Figure(figsize=(width_in, height_in + 0.6), dpi=config.plot_dpi)
     FigureCanvasAgg(figure)

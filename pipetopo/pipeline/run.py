@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 import pipetopo
 from pipetopo.config import Config, config_to_dict
 from pipetopo.io.atomic import write_json
@@ -37,6 +39,7 @@ Progress = Callable[..., Iterable[Any]]
 logger = logging.getLogger(__name__)
 
 TAIL_MODULES = ("pipetopo.mapping.plot", "pipetopo.mapping.build_map", "pipetopo.mapping.graph_io")
+NO_PROFILE = np.zeros(0, np.float32)
 PACKAGES = ("numpy", "scipy", "networkx", "opencv-python-headless", "matplotlib", "pyyaml")
 
 
@@ -328,11 +331,17 @@ def _build(
         keep=lambda appearance: _stored(appearance, store),
     )
     timings["geometry"] = time.perf_counter() - start
+    failed, bursts = failures(geometries), open_bursts(geometries)
     panoramas = [g.kept for g in geometries]
-    exits = [getattr(g, "exits", None) for g in geometries]
+    # Mapping reads an exit set's exits, not its profile (2 kB a visit; the records have it).
+    exits = [
+        None if g.exits is None else dataclasses.replace(g.exits, profile=NO_PROFILE) for g in geometries
+    ]
+    del geometries  # what is left of each visit: its appearance and exits (issue 16)
 
     result = mission_map.run(loaded, panoramas, exits, config)
     store.close()
+    del panoramas, exits
     timings.update(result.timings_s)
 
     from pipetopo.mapping import graph_io, plot  # lazily: networkx, matplotlib (docs/speed.md)
@@ -345,9 +354,7 @@ def _build(
     start = time.perf_counter()
     graph_io.write_map(out, result.topomap, plain_config, png, svg)
     timings["write"] = time.perf_counter() - start
-    report = summary(
-        result, publisher.out, timings, failures(geometries), [*loaded.warnings, *open_bursts(geometries)]
-    )
+    report = summary(result, publisher.out, timings, failed, [*loaded.warnings, *bursts])
     write_json(out.stage_report("build_map"), report)
     write_json(
         out.run_record,

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import math
+import tracemalloc
+from types import SimpleNamespace
+
 import cv2
 import numpy as np
 import pytest
@@ -132,3 +136,29 @@ def test_an_exact_two_by_two_reduction_is_within_an_ulp_of_the_separate_resizes(
     assert np.array_equal(found.mask, mask)
     expected = np.where(mask, np.log(np.maximum(summed / np.maximum(weight, 1e-9), 1e-3)), 0.0)
     np.testing.assert_allclose(found.values, expected, rtol=0, atol=1e-6)
+
+
+def test_a_kept_similarity_costs_under_120_bytes(monkeypatch: pytest.MonkeyPatch) -> None:
+    # Issue 16: up to SIMILARITY_CACHE_ENTRIES answers are kept; as tuples keyed by tuples each
+    # took 253 B (50 MB at the bound), packed (one int key, one complex value) about 95 B.
+    from pipetopo.mapping import appearance
+
+    def answer(i: int, j: int) -> tuple[float, float]:
+        return math.sin(0.37 * i + j), ((37 * i + 11 * j) % 3600) / 10.0 - 180.0 + 1e-9 * i
+
+    monkeypatch.setattr(PanoramaAppearance, "_spectrum", lambda self, i: i)
+    monkeypatch.setattr(appearance, "_ncc_spectra", lambda sa, sb, a, b: answer(sa, sb))
+    model = PanoramaAppearance([SimpleNamespace(shape=(48, 360))] * 1000)
+    pairs = [(i, j) for i in range(300, 400) for j in range(400, 460)]
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        for pair in pairs:
+            model.similarity(*pair)
+        held = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+    assert held / len(pairs) < 120
+    # The same numbers, computed or from the cache.
+    assert [model.similarity(*pair) for pair in pairs] == [answer(*pair) for pair in pairs]
+    assert model.reused == len(pairs)

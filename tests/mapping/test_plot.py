@@ -1,12 +1,16 @@
-"""map.png and map.svg: deterministic bytes, a legend, every label placed without overlaps."""
+"""map.png and map.svg: deterministic bytes, a legend, every label placed without overlaps, the
+figure freed once drawn."""
 
 from __future__ import annotations
 
 import dataclasses
+import gc
 import io
 import re
+import weakref
 
 import pytest
+from matplotlib.figure import Figure
 from PIL import Image
 
 from pipetopo.config import default_config
@@ -101,3 +105,25 @@ def test_the_legend_hangs_from_the_bottom_of_everything_the_axes_draw(
     config = CONFIG.map if size_in is None else dataclasses.replace(CONFIG.map, plot_size_in=size_in)
     plot.render_map(topomap, config)
     assert len(seen) == 1 and seen[0][0] == seen[0][1]
+
+
+def test_the_figure_is_freed_when_its_bytes_are_made(small: TopoMap, monkeypatch: pytest.MonkeyPatch) -> None:
+    # Issue 16: the figure's artists refer to each other, so without a collection they (and
+    # the canvas's pixels) outlived render_map and were still held while the map was written.
+    made: list[weakref.ref[Figure]] = []
+
+    class Tracked(Figure):
+        def __init__(self, *args: object, **kwargs: object) -> None:
+            super().__init__(*args, **kwargs)
+            made.append(weakref.ref(self))
+
+    monkeypatch.setattr(plot, "Figure", Tracked)
+    enabled = gc.isenabled()
+    gc.disable()  # only render_map's own collection may free the figure
+    try:
+        images = plot.render_map(small, CONFIG.map)
+        assert len(made) == 1 and made[0]() is None
+    finally:
+        if enabled:
+            gc.enable()
+    assert images.png.startswith(b"\x89PNG") and b"<svg" in images.svg

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import weakref
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -115,3 +116,37 @@ def test_the_package_lists_and_reaches_its_exports_and_modules() -> None:
     script = "import pipetopo.pipeline as p\nprint(p.run.versions is p.versions, p.records.__name__)\n"
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
     assert done.stdout.split() == ["True", "pipetopo.pipeline.records"]
+
+
+def test_mapping_gets_each_visit_without_its_geometry_records(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Issue 16: what build-map keeps of a visit while it maps is its appearance and its exits;
+    # the geometry results (and each exit set's profile, one value per panorama column) are
+    # dropped once the mapping has its inputs.
+    from pipetopo.mapping import mission_map
+    from pipetopo.pipeline import run
+
+    made: list[weakref.ref[VisitGeometry]] = []
+    seen: dict[str, object] = {}
+    process, mapping = run.process_visits, mission_map.run
+
+    def tracked(*args: object, **kwargs: object) -> list[VisitGeometry]:
+        found = process(*args, **kwargs)
+        made.extend(weakref.ref(g) for g in found)
+        return found
+
+    def checked(mission: object, panoramas: list[object], exits: list[object], config: object) -> object:
+        seen["alive"] = sum(ref() is not None for ref in made)
+        seen["profiles"] = [e.profile.size for e in exits if e is not None]
+        return mapping(mission, panoramas, exits, config)
+
+    monkeypatch.setattr(run, "process_visits", tracked)
+    monkeypatch.setattr(mission_map, "run", checked)
+    built = build_map_mission(REPO / "sample_missions" / "tree6", tmp_path / "out", default_config())
+    assert len(made) == built.report["visits"] == 11
+    assert seen["alive"] == 0
+    assert seen["profiles"] == [0] * 11
+    # The records on disk still have every profile.
+    record = json.loads((tmp_path / "out" / "visits" / "0000.exits.json").read_text())
+    assert len(record["profile"]) > 100
