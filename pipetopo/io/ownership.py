@@ -79,10 +79,16 @@ def _written_by_pipetopo(run_json: Path) -> bool:
     return isinstance(versions, dict) and isinstance(versions.get("pipetopo"), str)
 
 
-def folder_kind(folder: Path) -> str | None:
-    """What pipetopo output the real folder ``folder`` holds, by the content of its files:
-    ``"map"`` (build-map, stitch, exits) or ``"evaluation"``; None when no file says pipetopo
-    wrote it."""
+def folder_kind(folder: Path, published: bool = False) -> str | None:
+    """What pipetopo output ``folder`` holds, by the content of its files: ``"map"`` (build-map,
+    stitch, exits) or ``"evaluation"``; None when no file says pipetopo wrote it.
+
+    ``published``: ``folder`` is a link pipetopo published, which says whose it is; its kind is
+    then told by the names alone (no map.json of a large map parsed at every run)."""
+    if published:
+        if any((folder / name).exists() for name in ("map.json", "run.json", "visits", "panoramas")):
+            return "map"
+        return "evaluation" if (folder / "report.json").exists() else None
     if _format(folder / "map.json").startswith("pipetopo.map/") or _written_by_pipetopo(folder / "run.json"):
         return "map"
     if _format(folder / "report.json").startswith("pipetopo.report/"):

@@ -124,7 +124,7 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None, kind
         if _inside(root, target) or _inside(root, versions_dir(path)):
             raise OutputError(f"the mission {root} lies inside --out; give another output folder", path)
     try:
-        found = folder_kind(path) if path.is_dir() else None
+        found = folder_kind(path, published=path.is_symlink()) if path.is_dir() else None
         if path.is_dir() and not path.is_symlink():
             _check_real_folder(path, found)
     except OSError as err:
