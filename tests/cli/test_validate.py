@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import threading
 from pathlib import Path
 
 import pytest
@@ -185,7 +186,16 @@ def test_a_report_must_answer_for_every_map_node(built: dict, tmp_path: Path) ->
 def test_a_fifo_named_as_a_map_is_not_opened(tmp_path: Path) -> None:
     fifo = tmp_path / "map.json"
     os.mkfifo(fifo)
+    done = threading.Event()
+
+    def unblock() -> None:  # should validate open it after all, the test fails rather than hangs
+        if not done.wait(5.0):
+            with open(fifo, "w") as stream:
+                stream.write("{}")
+
+    threading.Thread(target=unblock, daemon=True).start()
     code, result = validate(str(fifo))
+    done.set()
     assert code == 2 and result["kind"] == "map" and "not a regular file" in result["problems"][0]["message"]
 
 
