@@ -212,74 +212,98 @@ def _plan(
             report(state.rows[-1])
             continue
         keys.add(mission.key)
-        clash = reserved_clash(mission.key)
-        if clash is not None:
-            state.rows.append(
-                _failed_row(
-                    mission,
-                    f"its name clashes with the batch's own {out / clash}; "
-                    "rename the mission (pipetopo batch reserves "
-                    f"{', '.join(sorted(RESERVED_NAMES))} at the top of OUT)",
-                )
-            )
-            report(state.rows[-1])
-            continue
-        stats, content = fingerprint(mission.path, mission.inputs, options.verify)
         try:
-            config, digest = configs.get(mission.configs)
-        except PipetopoError as err:
-            state.rows.append(_failed_row(mission, str(err)))
-            manifest.record(mission.key, _entry(mission, stats, content, "", "failed", state.rows[-1]))
-            report(state.rows[-1])
-            continue
-        entry = manifest.entries.get(mission.key)
-        target = out / mission.key
-        if (
-            not options.force
-            and mission.problem is None
-            and entry is not None
-            and entry.unchanged(stats, content, digest, __version__)
-            and (target / "map.json").is_file()
-        ):
-            if options.verify:  # remember what was verified: later runs compare these
-                entry.fingerprint, entry.content_digest = stats, content
-            missed = bound_misses(entry.metrics, options.bounds)
+            _plan_one(options, configs, mission, manifest, out, report, state)
+        except Exception as err:  # one mission's planning must not end the run: it fails alone
+            first = (str(err).strip().splitlines() or [""])[0]
+            state.pending.pop(mission.key, None)
+            state.tasks = [t for t in state.tasks if t.key != mission.key]
+            if state.rows and state.rows[-1]["mission"] == mission.key:  # decided, then failed
+                state.rows.pop()
             state.rows.append(
-                {
-                    **summary.row(),
-                    **entry.row,
-                    "status": "skipped",
-                    "seconds": 0.0,
-                    "cpu_seconds": None,
-                    "worker_peak_mb": None,
-                    "error": None,
-                    "bounds_missed": missed or None,
-                }
+                _failed_row(mission, f"internal error planning it: {type(err).__name__}: {first}")
             )
             report(state.rows[-1])
-            continue
-        mission = confirm_form(mission)
-        if mission.problem is not None:
-            state.rows.append(_failed_row(mission, mission.problem))
-            manifest.record(mission.key, _entry(mission, stats, content, digest, "failed", state.rows[-1]))
-            report(state.rows[-1])
-            continue
-        if content is None:  # a mission that runs stores its contents' digest: a later --verify compares it
-            stats, content = fingerprint(mission.path, mission.inputs, True)
-        sources = tuple(str(p) for p in (*options.config_files, *mission.configs))
-        state.tasks.append(
-            Task(
-                mission.key,
-                str(mission.path),
-                mission.form,
-                str(target),
-                config,
-                sources,
-                str(mission.truth) if mission.truth else None,
-                str(mission.layout) if mission.layout else None,
+
+
+def _plan_one(
+    options: BatchOptions,
+    configs: _Configs,
+    mission: ArchiveMission,
+    manifest: Manifest,
+    out: Path,
+    report: Callable[[dict[str, Any]], None],
+    state: _Run,
+) -> None:
+    """Decide one mission (see :func:`_plan`): a row, or a task and its manifest data."""
+    clash = reserved_clash(mission.key)
+    if clash is not None:
+        state.rows.append(
+            _failed_row(
+                mission,
+                f"its name clashes with the batch's own {out / clash}; "
+                "rename the mission (pipetopo batch reserves "
+                f"{', '.join(sorted(RESERVED_NAMES))} at the top of OUT)",
             )
         )
-        state.pending[mission.key] = (mission, stats, content, digest)
+        report(state.rows[-1])
+        return
+    stats, content = fingerprint(mission.path, mission.inputs, options.verify)
+    try:
+        config, digest = configs.get(mission.configs)
+    except PipetopoError as err:
+        state.rows.append(_failed_row(mission, str(err)))
+        manifest.record(mission.key, _entry(mission, stats, content, "", "failed", state.rows[-1]))
+        report(state.rows[-1])
+        return
+    entry = manifest.entries.get(mission.key)
+    target = out / mission.key
+    if (
+        not options.force
+        and mission.problem is None
+        and entry is not None
+        and entry.unchanged(stats, content, digest, __version__)
+        and (target / "map.json").is_file()
+    ):
+        if options.verify:  # remember what was verified: later runs compare these
+            entry.fingerprint, entry.content_digest = stats, content
+        missed = bound_misses(entry.metrics, options.bounds)
+        state.rows.append(
+            {
+                **summary.row(),
+                **entry.row,
+                "status": "skipped",
+                "seconds": 0.0,
+                "cpu_seconds": None,
+                "worker_peak_mb": None,
+                "error": None,
+                "bounds_missed": missed or None,
+            }
+        )
+        report(state.rows[-1])
+        return
+    mission = confirm_form(mission)
+    if mission.problem is not None:
+        state.rows.append(_failed_row(mission, mission.problem))
+        manifest.record(mission.key, _entry(mission, stats, content, digest, "failed", state.rows[-1]))
+        report(state.rows[-1])
+        return
+    if content is None:  # a mission that runs stores its contents' digest: a later --verify compares it
+        stats, content = fingerprint(mission.path, mission.inputs, True)
+    sources = tuple(str(p) for p in (*options.config_files, *mission.configs))
+    state.tasks.append(
+        Task(
+            mission.key,
+            str(mission.path),
+            mission.form,
+            str(target),
+            config,
+            sources,
+            str(mission.truth) if mission.truth else None,
+            str(mission.layout) if mission.layout else None,
+        )
+    )
+    state.pending[mission.key] = (mission, stats, content, digest)
 
 
 def _outcome_row(

@@ -202,3 +202,26 @@ def test_a_mission_whose_result_cannot_be_recorded_fails_alone(
     entries = Manifest.load(out).entries
     assert entries["a"].status == "failed" and entries["b"].status == "ok"
     assert not (out / "manifest.journal").exists()
+
+
+def test_a_mission_that_cannot_be_planned_fails_alone(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    tiny(archive / "a")
+    tiny(archive / "b")
+    real = run.fingerprint
+
+    def broken(mission, *args):  # run.fingerprint's signature
+        if mission.name == "a":
+            raise RuntimeError("cannot fingerprint today")
+        return real(mission, *args)
+
+    monkeypatch.setattr(run, "fingerprint", broken)
+    code, document, _ = _batch(str(archive), "--out", str(out))
+    assert code == 1 and _statuses(document) == {"a": "failed", "b": "ok"}
+    assert (
+        "internal error planning it: RuntimeError: cannot fingerprint today"
+        in document["missions"][0]["error"]
+    )
+    assert (out / "summary.csv").is_file() and (out / "b/map.json").is_file() and not (out / "a").exists()
