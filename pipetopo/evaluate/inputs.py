@@ -135,7 +135,8 @@ def load_map(path: str | Path) -> LoadedMap:
     Raises
     ------
     MapError
-        If nothing readable is there, or the map is off the contract.
+        If nothing readable is there, or the map is off the contract: :func:`check_map_doc`,
+        then the JSON Schema and references ``pipetopo validate`` checks.
     """
     path = Path(path)
     if path.is_dir():
@@ -145,10 +146,25 @@ def load_map(path: str | Path) -> LoadedMap:
         raise MapError("no map.json or map.graphml in this folder (a build-map output folder?)", path)
     if not path.is_file():
         raise MapError("no such map file or folder", path)
-    doc = map_doc_from_graphml(path) if path.suffix.lower() == ".graphml" else read_map_json(path)
+    graphml = path.suffix.lower() == ".graphml"
+    doc = map_doc_from_graphml(path) if graphml else read_map_json(path)
     check_map_doc(doc, path)
+    _check_contract({**doc, "config": doc.get("config", {})} if graphml else doc, path)
     folder = path.parent if any((path.parent / d).is_dir() for d in ("panoramas", "visits")) else None
     return LoadedMap(doc, path, folder)
+
+
+def _check_contract(doc: dict[str, Any], path: Path) -> None:
+    """The map's schema and references, as ``pipetopo validate`` checks them: one rule for both.
+
+    GraphML carries no configuration, so its doc is checked with an empty one.
+    """
+    from pipetopo.schemas.validate import map_contract_problems
+
+    problems = map_contract_problems(doc)
+    if problems:
+        more = f" (and {len(problems) - 1} more: pipetopo validate lists them)" if len(problems) > 1 else ""
+        raise MapError(f"{problems[0]}{more}", path)
 
 
 def read_truth_yaml(path: Path) -> Any:

@@ -144,16 +144,15 @@ def check_json(data: Any, kind: str) -> list[Problem]:
     (:func:`pipetopo.evaluate.inputs.check_map_doc`); a report its correspondence against its
     own per-node rows (see :func:`validate_file` for the map and layout files).
     """
-    problems = _structure(data, kind)
-    if problems:
-        return problems
     if kind == "map":
-        problems = map_references(data)
-        if not problems:
-            problems = _evaluate_rule(data)
-    else:
-        problems = report_references(data, report_map_ids(data), None)
-    return problems
+        return map_contract_problems(data) or _evaluate_rule(data)
+    return _structure(data, kind) or report_references(data, report_map_ids(data), None)
+
+
+def map_contract_problems(data: Any) -> list[Problem]:
+    """A parsed map's NaN/Infinity, else its schema errors, else its references (what
+    ``evaluate`` checks on reading a map beyond :func:`pipetopo.evaluate.inputs.check_map_doc`)."""
+    return _structure(data, "map") or map_references(data)
 
 
 def _evaluate_rule(doc: dict[str, Any]) -> list[Problem]:

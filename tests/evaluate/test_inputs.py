@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import copy
+import json
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -10,7 +12,7 @@ from typing import Any
 import pytest
 
 from pipetopo.errors import MapError, TruthError
-from pipetopo.evaluate.inputs import check_map_doc, load_truth, map_geometry
+from pipetopo.evaluate.inputs import check_map_doc, load_map, load_truth, map_geometry
 from tests.evaluate import handmade
 
 PATH = Path("map.json")
@@ -108,3 +110,31 @@ def test_a_deeply_nested_truth_is_one_error_not_a_recursion(tmp_path: Path) -> N
     path.write_text("format: pipetopo.truth/1\nvisits: " + "[" * 3000 + "]" * 3000 + "\n")
     with pytest.raises(TruthError, match="nested more than"):
         load_truth(path, handmade.layout(), 1)
+
+
+@pytest.mark.parametrize(
+    ("spoil", "where"),
+    [
+        (_set(lambda d: d["nodes"][1], "kind", "tee"), "nodes[1].kind"),
+        (_set(lambda d: d["edges"][0], "label", 0), "edges[0].label"),
+        (
+            _set(lambda d: d["nodes"][0], "exits", [{"heading_deg": 0.0, "pipe": "P99"}]),
+            "nodes[0].exits[0].pipe",
+        ),
+    ],
+)
+def test_load_map_applies_the_rule_validate_applies(
+    tmp_path: Path, spoil: Callable[[dict], None], where: str
+) -> None:
+    """What the schema or the references reject, evaluate rejects too, naming the same place."""
+    from pipetopo.schemas import validate_file
+
+    doc = _doc() | {"config": {}}
+    path = tmp_path / "map.json"
+    path.write_text(json.dumps(doc))
+    assert load_map(path).doc == doc and validate_file(path).valid
+    spoil(doc)
+    path.write_text(json.dumps(doc))
+    with pytest.raises(MapError, match=re.escape(where)):
+        load_map(path)
+    assert [p.where for p in validate_file(path).problems] == [where]
