@@ -200,7 +200,7 @@ def register_truth(
             Transform(0.0, float(layg.centroid[0]), float(layg.centroid[1])),
             {},
             "truth",
-            1.0,
+            0.0,
             False,
             None,
             ("no map node corresponds to a layout node",),

@@ -323,3 +323,13 @@ def test_a_truth_that_fits_is_trusted_and_a_wrong_one_is_flagged() -> None:
     # The truth of another network with the same names (every pipe twice as long): nothing fits.
     other = evaluate(doc, handmade.layout(spacing=2.0), SETTINGS, truth=handmade.SMALL_ROUTE)
     assert other["registration"]["confidence"] < 0.5 and len(_poor_fit_warnings(other)) == 1
+
+
+def test_a_truth_naming_no_map_node_gives_no_confidence() -> None:
+    from pipetopo.evaluate.inputs import layout_geometry, map_geometry
+    from pipetopo.evaluate.registration import register_truth
+
+    lay = handmade.layout()
+    doc = handmade.map_doc(lay, handmade.SMALL_ROUTE)
+    reg = register_truth(map_geometry(doc), layout_geometry(lay), {}, None, SETTINGS)
+    assert reg.confidence == 0.0 and reg.notes == ("no map node corresponds to a layout node",)
