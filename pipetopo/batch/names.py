@@ -14,21 +14,10 @@ from __future__ import annotations
 import re
 from typing import Any
 
+from pipetopo.text import utf8_text
+
+__all__ = ["one_line", "utf8_text", "utf8_values"]
 _CONTROL = re.compile(r"[\x00-\x1f\x7f]")
-
-
-def utf8_text(text: str) -> str:
-    """``text`` with every undecodable file-name byte (a lone surrogate) written as ``\\xNN``;
-    any other lone surrogate as ``\\udcNN``. Text that is valid already is returned as it is."""
-    try:
-        text.encode("utf-8")
-        return text
-    except UnicodeEncodeError:
-        pass
-    try:
-        return text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
-    except UnicodeEncodeError:  # a surrogate no file name gave (U+D800..U+DC7F)
-        return text.encode("utf-8", "backslashreplace").decode("utf-8")
 
 
 def utf8_values(value: Any) -> Any:

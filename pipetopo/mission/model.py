@@ -21,6 +21,7 @@ import numpy as np
 from pipetopo.mission import logs
 from pipetopo.mission.images import ImageMode, ImageSource, decode_grey
 from pipetopo.mission.logs import HeadingLog, OdometryLog, RangeLog
+from pipetopo.text import utf8_text
 
 
 @dataclass(frozen=True)
@@ -194,25 +195,6 @@ class Frame:
         return decode_grey(self.source, mode=mode, expected_size=expected)
 
 
-def valid_text(text: str) -> str:
-    r"""``text`` as valid UTF-8: the bytes of a file name that are not UTF-8 (which Python holds
-    as lone surrogates) become backslash escapes, so the folder ``caf<0xE9>`` is named
-    ``caf\xe9`` (the characters ``\``, ``x``, ``e``, ``9``); valid text is returned unchanged.
-    Outputs (JSON, GraphML) can hold the result."""
-    if text.isascii():
-        return text
-    try:
-        text.encode("utf-8")
-        return text
-    except UnicodeEncodeError:
-        pass
-    try:
-        raw = text.encode("utf-8", "surrogateescape")
-    except UnicodeEncodeError:  # a surrogate no file name holds: escaped as itself
-        return text.encode("utf-8", "backslashreplace").decode("utf-8")
-    return raw.decode("utf-8", "backslashreplace")
-
-
 @dataclass(frozen=True)
 class Visit:
     """One stop at a junction: a burst of images turning through a full circle.
@@ -233,7 +215,7 @@ class Visit:
 
     def __post_init__(self) -> None:
         # A folder name that is not UTF-8 would make every output holding it unwritable.
-        object.__setattr__(self, "name", valid_text(self.name))
+        object.__setattr__(self, "name", utf8_text(self.name))
 
     @property
     def has_times(self) -> bool:
@@ -292,8 +274,8 @@ class Mission:
 
     def __post_init__(self) -> None:
         # The name defaults to the folder's, and warnings name files: both reach the outputs.
-        object.__setattr__(self, "name", valid_text(self.name))
-        object.__setattr__(self, "warnings", tuple(valid_text(w) for w in self.warnings))
+        object.__setattr__(self, "name", utf8_text(self.name))
+        object.__setattr__(self, "warnings", tuple(utf8_text(w) for w in self.warnings))
 
     @property
     def truth_path(self) -> Path | None:

@@ -11,16 +11,13 @@ from click.testing import CliRunner
 from pipetopo.cli.main import cli
 
 from pipetopo.batch.manifest import JOURNAL_NAME, MANIFEST_NAME, Manifest
-from pipetopo.batch.names import one_line, utf8_text, utf8_values
+from pipetopo.batch.names import one_line, utf8_values
 from tests.batch.archives import tiny
 
 LATIN1 = os.fsdecode(b"caf\xe9")  # "café" in Latin-1: 'caf\udce9' to Python
 
 
-def test_utf8_text_writes_undecodable_bytes_as_hex_and_keeps_valid_text() -> None:
-    assert utf8_text(LATIN1) == "caf\\xe9"
-    assert utf8_text("café/run\n1") == "café/run\n1"
-    assert utf8_text("\ud800x") == "\\ud800x"  # a surrogate no file name gives
+def test_utf8_values_and_one_line_escape_names() -> None:
     assert utf8_values({LATIN1: [LATIN1, 1, None], "k": (LATIN1,)}) == {
         "caf\\xe9": ["caf\\xe9", 1, None],
         "k": ("caf\\xe9",),

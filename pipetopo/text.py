@@ -1,0 +1,26 @@
+"""Text pipetopo writes into its outputs: always valid UTF-8.
+
+A file name on Linux is bytes; Python hands one that is not valid UTF-8 over as a ``str`` with
+lone surrogates (``'caf\\udce9'`` for the Latin-1 ``café``), which no UTF-8 file can hold. Such a
+name is written with each undecodable byte as ``\\xNN`` (``caf\\xe9``): mission and visit names
+in maps, a batch's manifest keys and summary rows. The files themselves are still read by their
+real paths.
+"""
+
+from __future__ import annotations
+
+
+def utf8_text(text: str) -> str:
+    """``text`` with every undecodable file-name byte (a lone surrogate) written as ``\\xNN``;
+    any other lone surrogate as ``\\udcNN``. Text that is valid already is returned as it is."""
+    if text.isascii():
+        return text
+    try:
+        text.encode("utf-8")
+        return text
+    except UnicodeEncodeError:
+        pass
+    try:
+        return text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+    except UnicodeEncodeError:  # a surrogate no file name gave (U+D800..U+DC7F)
+        return text.encode("utf-8", "backslashreplace").decode("utf-8")
