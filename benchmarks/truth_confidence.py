@@ -21,7 +21,7 @@ import numpy as np
 
 from pipetopo.config import default_config
 from pipetopo.evaluate.core import evaluate
-from pipetopo.evaluate.registration import TRUTH_MIN_AGREEMENT
+from pipetopo.evaluate.truth_registration import TRUTH_MIN_AGREEMENT
 from pipetopo.mapping import build_map, identify
 from pipetopo.mapping.graph_io import map_to_dict
 from pipetopo.simulate.layouts import random_layout

@@ -21,7 +21,8 @@ from pipetopo.evaluate import graphs, metrics
 from pipetopo.evaluate.geometry import inside_hull
 from pipetopo.evaluate.inputs import layout_geometry, map_geometry
 from pipetopo.evaluate.metrics import rounded
-from pipetopo.evaluate.registration import Registration, register_survey, register_truth
+from pipetopo.evaluate.registration import Registration, register_survey
+from pipetopo.evaluate.truth_registration import register_truth
 from pipetopo.layout import Layout
 
 REPORT_FORMAT = "pipetopo.report/1"

@@ -3,9 +3,10 @@
 The transform is ``p_layout = scale * R(rotation_deg) @ p_mission + [tx, ty]``, headings
 ``h_layout = h_mission + rotation_deg``. Two ways to find it:
 
-* :func:`register_truth`: the correspondence is given (from the true node of every visit) and
-  the transform is the least-squares fit over it (2-D Procrustes; scale only for maps without
-  metric positions), or from the exit headings where fewer than two nodes are apart.
+* from truth (:mod:`pipetopo.evaluate.truth_registration`): the correspondence is given (from
+  the true node of every visit) and the transform is the least-squares fit over it (2-D
+  Procrustes; scale only for maps without metric positions), or from the exit headings where
+  fewer than two nodes are apart.
 * :func:`register_survey`: from the survey alone. Hypotheses pair an anchor map node (most
   exits first) with every layout node of its exit count, one rotation per cyclic pairing of
   their exits; each is scored by how many (spread-out) map nodes land within the gate of a layout
@@ -43,19 +44,12 @@ __all__ = [
     "Transform",
     "fit_transform",
     "register_survey",
-    "register_truth",
     "rotation_from_exits",
 ]
 
 # Confidence = 1 - exp(-margin / this), the margin in agreeing nodes + pipes over the best
 # clearly different registration: 1 more agreeing element gives 0.28, 3 give 0.63, 10 give 0.96.
 CONFIDENCE_MARGIN = 3.0
-# A registration from truth whose fit lays fewer than this fraction of the corresponding nodes
-# together is reported as poor (chosen on held-out simulated missions: docs/evaluate.md).
-TRUTH_MIN_AGREEMENT = 0.8
-# ... a node lying within this many survey gates of its true layout node after the fit (the
-# survey's first refinement round allows as much for drift).
-TRUTH_GATE_FACTOR = 2.0
 
 
 @dataclass(frozen=True)
@@ -88,7 +82,8 @@ class Registration:
     confidence
         0..1: ``1 - exp(-margin / CONFIDENCE_MARGIN)``, the margin being how many more nodes and
         pipes agree with the best registration than with the best clearly different one; from
-        truth, the fraction of corresponding nodes the fit lays together (:func:`truth_agreement`).
+        truth, the fraction of corresponding nodes the fit lays together
+        (:func:`pipetopo.evaluate.truth_registration.truth_agreement`).
     ambiguous
         Another registration fits about as well (its score at least ``ambiguity_ratio`` of the best).
     rmse_m
@@ -176,92 +171,6 @@ def _nearest_offsets(mapped: np.ndarray, true_of: np.ndarray) -> np.ndarray:
     diff = np.mod(true_of - mapped[:, None] + 180.0, 360.0) - 180.0
     diff = np.where(np.isnan(diff), np.inf, diff)
     return diff[np.arange(len(mapped)), np.argmin(np.abs(diff), axis=1)]
-
-
-def register_truth(
-    mapg: MapGeometry,
-    layg: LayoutGeometry,
-    correspondence: dict[int, int],
-    rotation_deg: float | None = None,
-    settings: EvaluateConfig | None = None,
-) -> Registration:
-    """The registration implied by a known correspondence (map index -> layout index).
-
-    Rotation from the positions (two or more distinct matched nodes of a metric map), else
-    from the exit headings; ``rotation_deg`` fixes it (a simulator's known mission frame).
-    Confidence is the fraction of corresponding nodes the fit lays together
-    (:func:`truth_agreement`, within :data:`TRUTH_GATE_FACTOR` survey gates of ``settings``); below
-    :data:`TRUTH_MIN_AGREEMENT` a note says the truth fits poorly.
-    """
-    notes: list[str] = []
-    pairs = sorted(correspondence.items())
-    if not pairs:
-        return Registration(
-            Transform(0.0, float(layg.centroid[0]), float(layg.centroid[1])),
-            {},
-            "truth",
-            0.0,
-            False,
-            None,
-            ("no map node corresponds to a layout node",),
-        )
-    a = mapg.xy[[i for i, _ in pairs]]
-    b = layg.xy[[j for _, j in pairs]]
-    spread = len(pairs) >= 2 and not np.allclose(a - a.mean(axis=0), 0.0)
-    if rotation_deg is None and not (mapg.metric and spread):
-        rotation_deg = rotation_from_exits([(mapg.exits[i], layg.exits[j]) for i, j in pairs])
-        if rotation_deg is None:
-            rotation_deg = 0.0
-            notes.append("rotation unknown: too few distinct positions and no exits")
-    rotation, t, scale = fit_transform(a, b, with_scale=not mapg.metric and spread, rotation_deg=rotation_deg)
-    transform = Transform(rotation, float(t[0] + layg.centroid[0]), float(t[1] + layg.centroid[1]), scale)
-    residual = scale * (a @ _rotation(rotation).T) + t - b
-    distances = np.sqrt(np.sum(residual**2, axis=1))
-    rmse = float(np.sqrt(np.mean(distances**2))) if mapg.metric else None
-    if settings is None:
-        from pipetopo.config import default_config
-
-        settings = default_config().evaluate
-    gate = TRUTH_GATE_FACTOR * max(settings.gate_m, settings.gate_pipe_fraction * layg.median_pipe_m)
-    agree = truth_agreement(mapg, layg, pairs, rotation, distances, gate, settings.heading_gate_deg)
-    confidence = float(np.mean(agree))
-    if confidence < TRUTH_MIN_AGREEMENT:
-        off = [f"{mapg.ids[i]} ({layg.ids[j]})" for (i, j), ok in zip(pairs, agree, strict=True) if not ok]
-        notes.append(
-            f"the truth fits the map poorly (confidence {confidence:.2f}): only {int(np.sum(agree))} "
-            f"of {len(agree)} map nodes land within {gate:g} m of their true layout node with their "
-            f"exits within {settings.heading_gate_deg:g}° of its"
-            + ("" if rmse is None else f" (rmse {rmse:.2f} m)")
-            + f"; off: {', '.join(off[:8])}{', ...' if len(off) > 8 else ''}. The truth of another "
-            "mission or layout, or a map far off?"
-        )
-    return Registration(transform, dict(pairs), "truth", confidence, False, rmse, tuple(notes))
-
-
-def truth_agreement(
-    mapg: MapGeometry,
-    layg: LayoutGeometry,
-    pairs: list[tuple[int, int]],
-    rotation_deg: float,
-    distances: np.ndarray,
-    gate_m: float,
-    heading_gate_deg: float,
-) -> np.ndarray:
-    """Per corresponding (map, layout) node pair: whether the fit lays them together (bool, (n,)).
-
-    Together means within ``gate_m`` after the fit (metric maps only: schematic positions say
-    nothing) and every map exit, turned by ``rotation_deg``, within ``heading_gate_deg`` of one
-    of the layout node's exits (where both have exits). ``distances``: (n,) residuals in metres.
-    """
-    agree = np.ones(len(pairs), dtype=bool)
-    if mapg.metric:
-        agree &= np.asarray(distances) <= gate_m
-    for k, (i, j) in enumerate(pairs):
-        exits, true = mapg.exits[i], layg.exits[j]
-        if len(exits) and len(true):
-            errors = circular_error_deg((exits + rotation_deg)[:, None], true[None, :]).min(axis=1)
-            agree[k] &= bool(np.all(errors <= heading_gate_deg))
-    return agree
 
 
 # ---------------------------------------------------------------------------------------------

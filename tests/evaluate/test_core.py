@@ -306,7 +306,7 @@ def _poor_fit_warnings(report: dict) -> list[str]:
 
 def test_a_truth_that_fits_is_trusted_and_a_wrong_one_is_flagged() -> None:
     """Confidence from truth is the fraction of corresponding nodes the fit lays together."""
-    from pipetopo.evaluate.registration import TRUTH_MIN_AGREEMENT
+    from pipetopo.evaluate.truth_registration import TRUTH_MIN_AGREEMENT
 
     lay = handmade.layout()
     doc = handmade.map_doc(lay, handmade.SMALL_ROUTE, rotation_deg=37.0, offset=(5.0, 2.0))
@@ -327,7 +327,7 @@ def test_a_truth_that_fits_is_trusted_and_a_wrong_one_is_flagged() -> None:
 
 def test_a_truth_naming_no_map_node_gives_no_confidence() -> None:
     from pipetopo.evaluate.inputs import layout_geometry, map_geometry
-    from pipetopo.evaluate.registration import register_truth
+    from pipetopo.evaluate.truth_registration import register_truth
 
     lay = handmade.layout()
     doc = handmade.map_doc(lay, handmade.SMALL_ROUTE)
