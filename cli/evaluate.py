@@ -106,7 +106,7 @@ def evaluate_command(
     \b
       pipetopo evaluate out/tree6 --layout sample_missions/tree6/layout.yaml
       pipetopo evaluate out/tree6 --layout layout.yaml --truth truth.yaml --fail-under visits_correct=1
-      pipetopo evaluate map.json --layout survey.geojson --crs EPSG:27700 \
+      pipetopo evaluate map.json --layout survey.geojson --crs EPSG:27700 \\
           --fail-over exit_heading_error_deg.p95=3
     """
     from pipetopo.evaluate.run import evaluate_map

@@ -29,6 +29,7 @@ from pipetopo.evaluate.metrics import METRIC_NAMES
 from pipetopo.io.atomic import dumps_json, write_bytes, write_text
 from pipetopo.io.publish import Publisher, in_staging, inside_versions, published_out
 from pipetopo.layout import load_layout
+from pipetopo.text import utf8_text
 
 REPORT_JSON = "report.json"
 # The run's timings, beside the report (as build-map's reports/build_map.json): report.json stays
@@ -343,9 +344,9 @@ def evaluate_map(
     timings = report.pop("timings_s")
     report.update(
         {
-            "map": str(map_path),
-            "layout": str(layout_path),
-            "truth": None if truth_path is None else str(truth_path),
+            "map": utf8_text(str(map_path)),
+            "layout": utf8_text(str(layout_path)),
+            "truth": None if truth_path is None else utf8_text(str(truth_path)),
         }
     )
     failures = check_bounds(report["metrics"], bounds)

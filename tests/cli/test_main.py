@@ -200,3 +200,17 @@ def test_verbosity_is_taken_after_the_command_too(tmp_path: Path) -> None:
     assert result.exit_code == 0 and logging.getLogger("pipetopo.x").getEffectiveLevel() == logging.DEBUG
     help_text = CliRunner().invoke(cli, ["batch", "--help"]).output
     assert "-q, --quiet" in help_text and "-v, --verbose" in help_text
+
+
+def test_every_commands_help_keeps_its_examples_on_their_lines() -> None:
+    # A backslash ending a docstring line (a shell continuation in an example) joins the two
+    # lines with the next line's indentation unless it is written "\\": seen in evaluate's help.
+    import re
+
+    group = CliRunner().invoke(cli, ["--help"]).output
+    names = re.findall(r"^  ([a-z][a-z-]+)  ", group.split("Commands:")[1], flags=re.M)
+    assert "evaluate" in names and "batch" in names
+    for name in names:
+        text = CliRunner().invoke(cli, [name, "--help"], terminal_width=200).output
+        usage = text.partition("Options:")[0]
+        assert not re.search(r"\S {6,}\S", usage), (name, usage)
