@@ -99,6 +99,8 @@ class UserPath(click.ParamType):
         self.error, self.text = error, text
 
     def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> Any:
+        if not os.fspath(value).strip():  # Path("") is the working directory: a mistake, said so
+            self.fail("empty: give a path", param, ctx)
         problem = path_problem(value)
         if problem is not None:
             raise self.error(problem, Path(value))

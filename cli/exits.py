@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 from pipetopo.cli.common import (
+    UserPath,
     build_config,
     config_options,
     exit_for_failures,
@@ -14,6 +15,8 @@ from pipetopo.cli.common import (
     progress,
     show_warnings,
 )
+
+from pipetopo.errors import MissionError, OutputError
 
 if TYPE_CHECKING:
     from pipetopo.pipeline import VisitGeometry
@@ -56,11 +59,11 @@ def _clock_text(clock: float | None) -> str:
 
 
 @click.command("exits")
-@click.argument("mission", type=click.Path(path_type=Path))
+@click.argument("mission", type=UserPath(MissionError))
 @click.option(
     "--out",
     "out_dir",
-    type=click.Path(path_type=Path),
+    type=UserPath(OutputError),
     default=None,
     help="Output folder for panoramas and records (resumed); without it nothing is written.",
 )

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 from pipetopo.cli.common import (
+    UserPath,
     build_config,
     config_options,
     exit_for_failures,
@@ -14,6 +15,8 @@ from pipetopo.cli.common import (
     progress,
     show_warnings,
 )
+
+from pipetopo.errors import MissionError, OutputError
 
 if TYPE_CHECKING:
     from pipetopo.pipeline import VisitGeometry
@@ -44,11 +47,11 @@ def stitch_summary(result: VisitGeometry) -> dict[str, Any]:
 
 
 @click.command("stitch")
-@click.argument("mission", type=click.Path(path_type=Path))
+@click.argument("mission", type=UserPath(MissionError))
 @click.option(
     "--out",
     "out_dir",
-    type=click.Path(path_type=Path),
+    type=UserPath(OutputError),
     required=True,
     help="Output folder: panoramas/<visit>.png, visits/<visit>.stitch.json, reports/stitch.json.",
 )

@@ -61,3 +61,15 @@ def test_bad_paths_are_bad_input_not_bugs(scratch: Path, args: list[str], named:
     assert sorted(os.listdir(scratch)) == before  # nothing made
     as_json = CliRunner().invoke(cli, [*args, "--json"])
     assert as_json.exit_code == 2 and why in json.loads(as_json.output)["error"]
+
+
+@pytest.mark.parametrize("command", ["build-map", "stitch", "exits"])
+def test_an_empty_path_is_refused_not_taken_for_the_working_directory(
+    command: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    for args in ([str(TREE6), "--out", ""], ["", "--out", str(tmp_path / "out")]):
+        result = CliRunner().invoke(cli, [command, *args])
+        assert result.exit_code == 2, result.output
+        assert "empty: give a path" in result.output
+    assert list(tmp_path.iterdir()) == []  # nothing written anywhere
