@@ -34,6 +34,7 @@ from pipetopo.mission.model import Mission
 from pipetopo.pipeline.geometry_stage import process_visits
 from pipetopo.pipeline.records import VisitGeometry
 from pipetopo.pipeline.resume import RecordCache
+from pipetopo.text import utf8_text
 
 Progress = Callable[..., Iterable[Any]]
 logger = logging.getLogger(__name__)
@@ -360,7 +361,7 @@ def _build(
         out.run_record,
         {
             "command": "build-map",
-            "mission": str(mission_path),
+            "mission": utf8_text(str(mission_path)),
             "versions": versions(),
             "config": plain_config,
             "timings_s": report["timings_s"],

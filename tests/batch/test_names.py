@@ -43,11 +43,11 @@ def test_a_mission_named_in_latin1_does_not_stop_the_run(tmp_path: Path) -> None
     tiny(archive / LATIN1)
     result = CliRunner().invoke(cli, ["batch", str(archive), "--out", str(out)])
     # Before: exit 3, no summary, the manifest empty and its journal left behind.
-    assert result.exit_code in (0, 1), result.output
+    assert result.exit_code == 0, result.output
     document = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     rows = {r["mission"]: r for r in document["missions"]}
     assert set(rows) == {"good", "caf\\xe9"} and rows["good"]["status"] == "ok"
-    assert rows["caf\\xe9"]["status"] in ("ok", "failed")  # its own map: the mission readers' part
+    assert rows["caf\\xe9"]["status"] == "ok"  # mapped too: run.json and report paths as \\xNN
     assert "caf\\xe9" in (out / "summary.csv").read_text(encoding="utf-8")
     assert not (out / JOURNAL_NAME).exists()
     (out / MANIFEST_NAME).read_bytes().decode("utf-8")  # valid UTF-8 throughout
