@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from pipetopo.cli.common import print_json
+from pipetopo.cli.common import print_json, show_warnings
 
 KINDS = ("map", "report", "layout", "truth", "mission")  # pipetopo.schemas.KINDS, kept light here
 
@@ -57,6 +57,7 @@ def validate_command(
                     if isinstance(v, int | str) and k != "format"
                 )
                 click.echo(f"ok: {result.path} is a valid {result.kind}" + (f" ({detail})" if detail else ""))
+                show_warnings(f"{result.path}: {w}" for w in result.summary.get("warnings", []))
             else:
                 click.echo(
                     f"invalid: {result.path} ({result.kind}): {len(result.problems)} "

@@ -85,7 +85,10 @@ def _plain_file(entry: os.DirEntry[str] | None) -> bool:
     return entry is not None and not entry.is_symlink() and entry.is_file()
 
 
-def _read_visit(folder: Path, index: int, capture: CaptureSettings, root: Path, resolved_root: Path) -> Visit:
+def _read_visit(
+    folder: Path, index: int, capture: CaptureSettings, root: Path, resolved_root: Path, found: list[str]
+) -> Visit:
+    """One visit folder; a warning is appended to ``found`` for images frames.csv leaves out."""
     # One directory scan gives every entry's type, instead of two stat calls per image.
     with os.scandir(folder) as scan:
         entries = {entry.name: entry for entry in scan}
@@ -140,7 +143,7 @@ def _read_visit(folder: Path, index: int, capture: CaptureSettings, root: Path, 
                     pan_logged=logged,
                 )
             )
-        _check_all_listed(folder, entries, names, frames_csv)  # after the rows: their own errors first
+        found += _unlisted_images(folder, entries, names)  # after the rows: their own errors first
     else:
         names = sorted(n for n in entries if Path(n).suffix.lower() in IMAGE_SUFFIXES)
         files = []
@@ -165,25 +168,26 @@ def _read_visit(folder: Path, index: int, capture: CaptureSettings, root: Path, 
     return Visit(name=folder.name, index=index, frames=tuple(frames))
 
 
-def _check_all_listed(
-    folder: Path, entries: dict[str, os.DirEntry[str]], names: list[str], where: Path
-) -> None:
-    """Every image file of a visit folder must have its row in frames.csv (contract 1a: one row
-    per image); an unlisted one means a stale or cut frames.csv, and wrong pans and times."""
+def _unlisted_images(folder: Path, entries: dict[str, os.DirEntry[str]], names: list[str]) -> list[str]:
+    """A warning naming the image files of a visit folder that its frames.csv does not list.
+
+    Where frames.csv exists it says which images the visit has (contract 1a: one row per image),
+    so the others are left out; a stray ``preview.JPG`` is common, a cut frames.csv is not silent.
+    """
     listed = {os.path.normpath(name) for name in names}
     images = [
         name
         for name, entry in entries.items()
         if Path(name).suffix.lower() in IMAGE_SUFFIXES and not name.startswith(".") and entry.is_file()
     ]
-    missing = sorted(name for name in images if name not in listed)
-    if missing:
-        shown = ", ".join(missing[:5]) + (f", ... ({len(missing)} in all)" if len(missing) > 5 else "")
-        raise MissionError(
-            f"frames.csv lists {len(images) - len(missing)} of the {len(images)} images in "
-            f"junctions/{folder.name} (missing: {shown}); it must have one row per image",
-            where,
-        )
+    left_out = sorted(name for name in images if name not in listed)
+    if not left_out:
+        return []
+    shown = ", ".join(left_out[:5]) + (f", ... ({len(left_out)} in all)" if len(left_out) > 5 else "")
+    return [
+        f"junctions/{folder.name}: frames.csv lists {len(images) - len(left_out)} of the "
+        f"{len(images)} images; left out: {shown}"
+    ]
 
 
 def _check_pans(pans: Any, table: csvlogs.CsvTable) -> None:
@@ -264,13 +268,18 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
         raise MissionError("no junctions/ folder", junctions)
     resolved_root = root.resolve()
     folders, skipped = _visit_folders(root, junctions, resolved_root)
-    visits = tuple(_read_visit(folder, i, capture, root, resolved_root) for i, folder in enumerate(folders))
+    unlisted: list[str] = []
+    visits = tuple(
+        _read_visit(folder, i, capture, root, resolved_root, unlisted) for i, folder in enumerate(folders)
+    )
     order_note = _check_visit_order(visits, junctions)
     _check_visit_images(visits, camera, settings.max_visit_pixels, junctions)
     logs, found = _read_logs(root, yaml_path, log_names, data.get("logs", {}))
 
     clocks.check_clocks(visits, {log_names[key]: logs.get(key) for key in LOG_READERS}, root)
-    found = [f"junctions/{name}: not a visit folder, skipped" for name in skipped] + order_note + found
+    found = (
+        [f"junctions/{name}: not a visit folder, skipped" for name in skipped] + unlisted + order_note + found
+    )
     found += mission_warnings(camera, capture, visits, logs.get("imu"), logs.get("odometry"))
     return Mission(
         root=root,

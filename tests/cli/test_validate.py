@@ -209,3 +209,18 @@ def test_a_layout_is_read_as_evaluate_reads_it(tmp_path: Path) -> None:
     (tmp_path / "layout.yaml").write_text(text)
     code, result = validate(str(tmp_path / "layout.yaml"))
     assert code == 0 and result["summary"]["folded"] == 1 and result["summary"]["nodes"] == 6
+
+
+def test_a_valid_missions_warnings_are_shown(tiny_mission: Path) -> None:
+    """A mission's warnings (here an image frames.csv leaves out) reach validate's plain output."""
+    (tiny_mission / "junctions" / "0001" / "preview.png").write_bytes(
+        (tiny_mission / "junctions" / "0001" / "000.png").read_bytes()
+    )
+    shown = CliRunner().invoke(cli, ["validate", str(tiny_mission)])
+    assert shown.exit_code == 0 and "valid mission" in shown.stdout
+    assert (
+        f"warning: {tiny_mission}: junctions/0001: frames.csv lists 4 of the 5 images; left out: preview.png"
+        in (shown.stderr)
+    )
+    quiet = CliRunner().invoke(cli, ["-q", "validate", str(tiny_mission)])
+    assert quiet.exit_code == 0 and "warning" not in quiet.stderr

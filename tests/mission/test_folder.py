@@ -416,15 +416,35 @@ def test_untimed_visits_named_as_unpadded_numbers_get_a_warning(tiny_mission: Pa
     assert not any("sorts before" in w for w in load_mission(TINY_MISSION).warnings)
 
 
-def test_an_image_missing_from_frames_csv_is_named(tiny_mission: Path) -> None:
-    # A frames.csv cut short once dropped its images silently (or failed on a wrong pan step).
+def test_images_frames_csv_leaves_out_are_left_out_with_a_warning(tiny_mission: Path) -> None:
+    # A frames.csv cut short once dropped its images silently; a stray preview.JPG beside the
+    # burst then became an error (exit 2). frames.csv says which images the visit has.
+    import shutil
+
+    folder = tiny_mission / "junctions" / "0000"
+    csv = folder / "frames.csv"
+    rows = csv.read_text().splitlines(keepends=True)
+    shutil.copyfile(folder / "000.png", folder / "preview.PNG")
+    (folder / "notes.txt").write_text("not an image\n")
+    mission = load_mission(tiny_mission)
+    listed = [row.split(",")[0] for row in rows[1:]]
+    assert [f.source.path.name for f in mission.visits[0].frames] == listed
+    assert "junctions/0000: frames.csv lists 4 of the 5 images; left out: preview.PNG" in mission.warnings
+    csv.write_text("".join(rows[:2]))  # header + the first row
+    mission = load_mission(tiny_mission)
+    assert [f.source.path.name for f in mission.visits[0].frames] == listed[:1]
+    assert (
+        "junctions/0000: frames.csv lists 1 of the 5 images; left out: 001.png, 002.png, 003.png, preview.PNG"
+        in mission.warnings
+    )
+    assert not any("left out" in w for w in load_mission(TINY_MISSION).warnings)
+
+
+def test_an_image_frames_csv_lists_that_is_absent_is_an_error(tiny_mission: Path) -> None:
     csv = tiny_mission / "junctions" / "0000" / "frames.csv"
-    csv.write_text("".join(csv.read_text().splitlines(keepends=True)[:4]))  # header + 3 of 4 rows
-    (tiny_mission / "junctions" / "0000" / "notes.txt").write_text("not an image\n")
-    err = _expect(tiny_mission, "frames.csv lists 3 of the 4 images in junctions/0000 (missing: 003.png)")
-    assert err.path == csv
-    csv.write_text("file,t\n000.png,0.5\n")
-    _expect(tiny_mission, "lists 1 of the 4 images", "(missing: 001.png, 002.png, 003.png)")
+    (tiny_mission / "junctions" / "0000" / "002.png").unlink()
+    err = _expect(tiny_mission, "image '002.png' does not exist")
+    assert err.path == csv and err.line == 4
 
 
 def test_a_folder_name_that_is_not_utf8_gives_text_the_outputs_can_hold(tiny_mission: Path) -> None:
