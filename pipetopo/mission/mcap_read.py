@@ -31,7 +31,7 @@ from pipetopo.mission.mcap_records import (
     Message,
     Schema,
 )
-from pipetopo.mission.mcap_scan import ScanState, scan
+from pipetopo.mission.mcap_scan import ScanState, first_nonzero, scan
 from pipetopo.mission.model import Camera, Mission
 from pipetopo.mission.ros_messages import ROLE_TYPES
 
@@ -256,22 +256,19 @@ def _damage_inside(err: DamagedMcapError, file: McapFile, state: ScanState) -> s
             return "some messages lie outside CRC-checked chunks, so which of them are damaged cannot be told"
         return ""
     closed = file.closed()
-    if err.ends_at is not None and not closed and _zeros_to_end(file.path, err.ends_at):
+    if err.ends_at is not None and not closed and first_nonzero(file.path, err.ends_at) >= file.size:
         return ""
+    # A record claiming to run past the end (ends_at is then the size) has nothing after it.
+    after = err.ends_at is not None and err.ends_at < file.size
+    if closed and after:
+        return (
+            f"the file goes on after it, from byte {err.ends_at} to its footer (it ends at byte {file.size})"
+        )
     if closed:
-        return f"the file goes on after it to its footer (it ends at byte {file.size})"
+        return "the file still has its footer and closing magic"
+    if after:
+        return f"the file goes on after it, from byte {err.ends_at} to byte {file.size}"
     return f"the file goes on after it (to byte {file.size})"
-
-
-def _zeros_to_end(path: Path, start: int) -> bool:
-    """Whether the file holds only zero bytes from ``start`` to its end (nothing, or the zeros a
-    file system leaves where a crash lost the last writes): nothing intact follows ``start``."""
-    with open(path, "rb") as handle:
-        handle.seek(start)
-        while block := handle.read(1 << 20):
-            if block.count(0) != len(block):
-                return False
-    return True
 
 
 def _first_camera_info(

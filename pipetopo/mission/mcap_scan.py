@@ -12,6 +12,7 @@ import struct
 import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass
+from pathlib import Path
 
 from pipetopo.mission.mcap_records import (
     BLOCK,
@@ -125,6 +126,24 @@ def scan(mcap: McapFile, state: ScanState) -> Iterator[Schema | Channel | Messag
                 )
             head = handle.read(RECORD_HEAD)
             opcode, length = struct.unpack("<BQ", head)
+            if opcode == 0 and length == 0:
+                # Zeros where a record starts (opcode 0 is reserved): a crash that lost the last
+                # writes if only zeros follow, else damage that the data after them follows.
+                data_after = first_nonzero(path, pos)
+                if data_after == size:
+                    raise DamagedMcapError(
+                        f"truncated: the file holds only zero bytes from byte {pos} to its end "
+                        f"(byte {size}), as a crash that lost the last writes leaves",
+                        path,
+                        pos,
+                        pos,
+                    )
+                raise DamagedMcapError(
+                    f"zero bytes where a record should start, at byte {pos} (to byte {data_after})",
+                    path,
+                    pos,
+                    data_after,
+                )
             if pos == len(MAGIC) and opcode != OP_HEADER:
                 raise DamagedMcapError(f"no header record at byte {pos} (opcode {opcode:#04x})", path, pos)
             mcap.check_length(pos, length, _opcode_name(opcode))
@@ -177,6 +196,19 @@ def scan(mcap: McapFile, state: ScanState) -> Iterator[Schema | Channel | Messag
                     crc = zlib.crc32(block, crc)
                     left -= len(block)
             pos += RECORD_HEAD + length
+
+
+def first_nonzero(path: Path, start: int) -> int:
+    """The offset of the first non-zero byte at or after ``start``; the file's size if none."""
+    with open(path, "rb") as handle:
+        handle.seek(start)
+        at = start
+        while block := handle.read(1 << 20):
+            zeros = len(block) - len(block.lstrip(b"\0"))
+            if zeros < len(block):
+                return at + zeros
+            at += len(block)
+    return at
 
 
 def _record(

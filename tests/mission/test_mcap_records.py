@@ -147,8 +147,8 @@ def test_a_flipped_bit_in_a_complete_bag_is_an_error_naming_the_chunk(
     # One flipped bit once threw away every visit after it with only a warning (exit 0).
     path, _ = bag
     data = bytearray(path.read_bytes())
-    chunks = [pos for pos, opcode, _ in _records(bytes(data)) if opcode == 0x06]
-    chunk = chunks[len(chunks) // 2] if which == "middle" else chunks[which]
+    chunks = {pos: length for pos, opcode, length in _records(bytes(data)) if opcode == 0x06}
+    chunk = list(chunks)[len(chunks) // 2] if which == "middle" else list(chunks)[which]
     data[chunk + 300] ^= 0x10
     broken = tmp_path / "flip.mcap"
     broken.write_bytes(bytes(data))
@@ -156,7 +156,11 @@ def test_a_flipped_bit_in_a_complete_bag_is_an_error_naming_the_chunk(
         load_mission(broken, CONFIG)
     message = str(caught.value)
     assert str(broken) in message and f"chunk at byte {chunk}" in message
-    assert "the file goes on after it to its footer" in message and "damaged" in message
+    after = chunk + 9 + chunks[chunk]
+    assert (
+        f"the file goes on after it, from byte {after} to its footer (it ends at byte {len(data)})" in message
+    )
+    assert "damaged" in message
 
 
 def test_a_record_length_past_the_end_of_a_finished_bag_is_damage_not_a_cut(
@@ -167,10 +171,15 @@ def test_a_record_length_past_the_end_of_a_finished_bag_is_damage_not_a_cut(
     chunk = [pos for pos, opcode, _ in _records(bytes(data)) if opcode == 0x06][3]
     data[chunk + 1 : chunk + 9] = (len(data) * 2).to_bytes(8, "little")
     (tmp_path / "long.mcap").write_bytes(bytes(data))
-    with pytest.raises(
-        MissionError, match=f"record at byte {chunk} claims .*the file goes on after it to its footer"
-    ):
+    with pytest.raises(MissionError) as caught:
         load_mission(tmp_path / "long.mcap", CONFIG)
+    message = str(caught.value)
+    # A record running past the end has nothing after it: the file is told finished by its footer.
+    assert (
+        f"record at byte {chunk} claims {len(data) * 2} bytes, the file ends at byte {len(data)}" in message
+    )
+    assert "the file still has its footer and closing magic: the bag is damaged there" in message
+    assert "goes on after it" not in message
 
 
 def test_a_lost_summary_keeps_every_visit(bag: tuple, tmp_path: Path) -> None:
@@ -228,8 +237,21 @@ def test_a_cut_bag_padded_with_zeros_to_its_size_is_still_a_cut(bag: tuple, tmp_
     mission = load_mission(padded, CONFIG)
     assert 0 < len(mission.visits) < len(folder.visits)
     assert any("the bag ends there" in w for w in mission.warnings)
+    # Cut where a record starts: the warning names the byte where the zeros begin.
+    chunk = [pos for pos, opcode, _ in _records(data) if opcode == 0x06][len(folder.visits) // 2]
+    padded.write_bytes(data[:chunk] + bytes(len(data) - chunk))
+    mission = load_mission(padded, CONFIG)
+    assert 0 < len(mission.visits) < len(folder.visits)
+    assert any(
+        f"only zero bytes from byte {chunk} to its end (byte {len(data)})" in w and "the bag ends there" in w
+        for w in mission.warnings
+    ), mission.warnings
     one = bytearray(padded.read_bytes())
     one[-100] = 1  # something after the zeros: not a cut
     padded.write_bytes(bytes(one))
-    with pytest.raises(MissionError, match="the file goes on after it"):
+    after = len(data) - 100
+    with pytest.raises(
+        MissionError,
+        match=f"a record should start, at byte {chunk} .*the file goes on after it, from byte {after}",
+    ):
         load_mission(padded, CONFIG)
