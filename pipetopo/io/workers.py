@@ -113,6 +113,14 @@ def keep_heap() -> bool:
     return bool(mapped) and bool(mallopt(M_TRIM_THRESHOLD, HEAP_TRIM_BYTES))
 
 
+def trim_heap() -> bool:
+    """glibc: give the heap's free pages back to the system (``malloc_trim``), once the stage that
+    kept them for reuse (:func:`keep_heap`) is over, so the next starts from what is live (issue
+    16); False (nothing done) elsewhere."""
+    trim = _libc_function("malloc_trim") if _glibc_mallopt() is not None else None
+    return trim is not None and bool(trim(0))
+
+
 def single_threaded_libraries() -> bool:
     """OpenBLAS on one thread in this process and the processes it starts (``os.environ``), only
     in a fresh process (:func:`fresh_process`) and unless the user set any of

@@ -26,7 +26,7 @@ from pipetopo.config import Config, config_to_dict
 from pipetopo.io.atomic import write_json
 from pipetopo.io.outputs import OutputFolder
 from pipetopo.io.publish import Publisher
-from pipetopo.io.workers import WorkerPool
+from pipetopo.io.workers import WorkerPool, trim_heap
 from pipetopo.mapping import mission_map
 from pipetopo.mapping.descriptor_store import DescriptorStore
 from pipetopo.mission import load_mission
@@ -339,10 +339,13 @@ def _build(
         None if g.exits is None else dataclasses.replace(g.exits, profile=NO_PROFILE) for g in geometries
     ]
     del geometries  # what is left of each visit: its appearance and exits (issue 16)
+    # The visits' loop kept freed pages for its next visit (keep_heap): mapping starts without.
+    trim_heap()
 
     result = mission_map.run(loaded, panoramas, exits, config)
     store.close()
     del panoramas, exits
+    trim_heap()  # and the drawing without identification's (its spectra: 32 MB)
     timings.update(result.timings_s)
 
     from pipetopo.mapping import graph_io, plot  # lazily: networkx, matplotlib (docs/speed.md)

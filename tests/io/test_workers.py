@@ -110,6 +110,28 @@ def test_keep_heap_keeps_freed_memory_in_a_fresh_process_only() -> None:
     assert kept == "False" and resident < 20
 
 
+@pytest.mark.skipif(workers._glibc_mallopt() is None, reason="glibc only")
+def test_trim_heap_gives_the_kept_heap_back() -> None:
+    # build-map trims once its visits' loop is over (issue 16): the pages kept go back.
+    import subprocess
+    import sys
+
+    script = (
+        "from pipetopo.io import workers\nfrom tests.io.test_workers import freed_mb_resident\n"
+        "kept = workers.keep_heap()\nfreed = freed_mb_resident()\n"
+        "def rss():\n    with open('/proc/self/status') as status:\n"
+        "        return int(next(x for x in status if x.startswith('VmRSS')).split()[1]) // 1024\n"
+        "before = rss()\ntrimmed = workers.trim_heap()\nprint(kept, trimmed, freed, before - rss())\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, check=True, cwd=REPO
+    )
+    kept, trimmed, freed, released = done.stdout.split()
+    assert (kept, trimmed) == ("True", "True")
+    assert int(freed) == pytest.approx(100, abs=10)  # kept resident...
+    assert int(released) == pytest.approx(100, abs=10)  # ... until trimmed
+
+
 def test_keep_heap_changes_nothing_in_a_process_that_loaded_numpy() -> None:
     import numpy  # noqa: F401 - as in a test's process, or a program's that calls build-map
 

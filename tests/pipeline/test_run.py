@@ -123,30 +123,41 @@ def test_mapping_gets_each_visit_without_its_geometry_records(
 ) -> None:
     # Issue 16: what build-map keeps of a visit while it maps is its appearance and its exits;
     # the geometry results (and each exit set's profile, one value per panorama column) are
-    # dropped once the mapping has its inputs.
-    from pipetopo.mapping import mission_map
+    # dropped once the mapping has its inputs, and the heap kept for the visits' loop is
+    # given back before the mapping and again before the drawing.
+    from pipetopo.mapping import mission_map, plot
     from pipetopo.pipeline import run
 
     made: list[weakref.ref[VisitGeometry]] = []
     seen: dict[str, object] = {}
-    process, mapping = run.process_visits, mission_map.run
+    events: list[str] = []
+    process, mapping, render = run.process_visits, mission_map.run, plot.render_map
 
     def tracked(*args: object, **kwargs: object) -> list[VisitGeometry]:
         found = process(*args, **kwargs)
         made.extend(weakref.ref(g) for g in found)
+        events.append("geometry")
         return found
 
     def checked(mission: object, panoramas: list[object], exits: list[object], config: object) -> object:
         seen["alive"] = sum(ref() is not None for ref in made)
         seen["profiles"] = [e.profile.size for e in exits if e is not None]
+        events.append("mapping")
         return mapping(mission, panoramas, exits, config)
+
+    def drawn(*args: object) -> object:
+        events.append("plot")
+        return render(*args)
 
     monkeypatch.setattr(run, "process_visits", tracked)
     monkeypatch.setattr(mission_map, "run", checked)
+    monkeypatch.setattr(plot, "render_map", drawn)
+    monkeypatch.setattr(run, "trim_heap", lambda: events.append("trim") or True)
     built = build_map_mission(REPO / "sample_missions" / "tree6", tmp_path / "out", default_config())
     assert len(made) == built.report["visits"] == 11
     assert seen["alive"] == 0
     assert seen["profiles"] == [0] * 11
+    assert events == ["geometry", "trim", "mapping", "trim", "plot"]
     # The records on disk still have every profile.
     record = json.loads((tmp_path / "out" / "visits" / "0000.exits.json").read_text())
     assert len(record["profile"]) > 100
