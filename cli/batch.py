@@ -15,7 +15,10 @@ from pipetopo.cli.common import (
     parse_bounds,
     print_json,
     quiet,
+    reader_gone,
+    say,
     show_warnings,
+    silence,
 )
 
 # Only what --help needs at import (pipetopo.batch's __init__ is one constant): the batch
@@ -57,6 +60,18 @@ class _Reporter:
         self.tty = sys.stderr.isatty() and not self.quiet
 
     def __call__(self, row: dict[str, Any], total: int) -> None:
+        try:
+            self._show(row, total)
+        except OSError as err:  # the reader has gone (| head): that stream silenced, the run goes on
+            if not reader_gone(err):
+                raise
+            for stream in (sys.stdout, sys.stderr):
+                try:
+                    stream.flush()
+                except OSError:
+                    silence(stream)
+
+    def _show(self, row: dict[str, Any], total: int) -> None:
         if self.tty and self.bar is None:
             from tqdm import tqdm
 
@@ -204,9 +219,9 @@ def batch_command(
         reporter.close()
     show_warnings(one_line(w) for w in result.warnings)
     if as_json:
-        print_json(result.document)
+        print_json(result.document, carry_on=True)
     elif not quiet():
-        click.echo(f"{_counts(result.document)}; summary in {Path(result.document['out']) / 'summary.csv'}")
+        say(f"{_counts(result.document)}; summary in {Path(result.document['out']) / 'summary.csv'}")
     ctx.exit(result.exit_code)
 
 
@@ -227,10 +242,10 @@ def _interrupted(stopped: Any, as_json: bool) -> None:
     show_warnings(one_line(w) for w in stopped.result.warnings)
     what = "terminated" if stopped.exit_code == 128 + signal.SIGTERM else "interrupted"
     out = Path(document["out"])
-    click.echo(
+    say(
         f"error: {what}: {_counts(document)}; the interrupted missions are recorded in "
         f"{stopped.manifest} and run again next time; summary in {out / 'summary.csv'}",
         err=True,
     )
     if as_json:
-        print_json(document)
+        print_json(document, carry_on=True)

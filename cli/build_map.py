@@ -22,6 +22,7 @@ from pipetopo.cli.common import (
     print_json,
     progress,
     require_mission,
+    say,
     show_warnings,
 )
 
@@ -166,9 +167,9 @@ def build_map_command(
 
     report, out = built.report, built.out
     if as_json:
-        print_json(report)
+        print_json(report, carry_on=True)
     else:
-        click.echo(
+        say(
             f"{report['visits']} visits -> {report['nodes']} nodes, {report['edges']} pipes "
             f"({report['known']} revisits, {report['unexplored_exits']} unexplored exits); "
             f"map in {out.root}"

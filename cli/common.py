@@ -173,9 +173,43 @@ def build_config(config_files: Iterable[str], overrides: Iterable[str]) -> Confi
     return load_config(list(config_files), list(overrides))
 
 
-def print_json(data: Any) -> None:
-    """Print ``data`` as indented JSON on stdout."""
-    click.echo(json.dumps(data, indent=2, sort_keys=False, default=str))
+def reader_gone(err: BaseException) -> bool:
+    """Whether ``err`` says the reader of a stream has gone (EPIPE: ``| head`` closed the pipe)."""
+    return isinstance(err, OSError) and err.errno == errno.EPIPE
+
+
+def silence(stream: Any) -> None:
+    """Point ``stream``'s file descriptor at /dev/null, as well-behaved tools do once the reader
+    has gone: later writes, and the flush at exit, succeed unseen (a stream with no descriptor,
+    as a test's buffer, is left as it is)."""
+    try:
+        fd = stream.fileno()
+    except (AttributeError, OSError, ValueError):
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+    finally:
+        os.close(devnull)
+
+
+def say(text: str, err: bool = False) -> None:
+    """``click.echo(text)``, on stderr with ``err``; where the reader has gone, that stream is
+    silenced and the command goes on (its work and exit code are not the console's to stop)."""
+    try:
+        click.echo(text, err=err)
+    except OSError as error:
+        if not reader_gone(error):
+            raise
+        silence(sys.stderr if err else sys.stdout)
+
+
+def print_json(data: Any, carry_on: bool = False) -> None:
+    """Print ``data`` as indented JSON on stdout. Where the reader has gone, the command stops
+    (exit 141, cli/main.py) unless ``carry_on``: a command whose work is on disk (build-map,
+    batch) goes on to its own exit code (:func:`say`)."""
+    text = json.dumps(data, indent=2, sort_keys=False, default=str)
+    say(text) if carry_on else click.echo(text)
 
 
 def quiet() -> bool:
@@ -189,7 +223,7 @@ def show_warnings(warnings: Iterable[str]) -> None:
     if quiet():
         return
     for warning in dict.fromkeys(warnings):
-        click.echo(f"warning: {warning}", err=True)
+        say(f"warning: {warning}", err=True)
 
 
 def exit_for_failures(failed: Iterable[dict[str, str]]) -> None:
@@ -200,7 +234,7 @@ def exit_for_failures(failed: Iterable[dict[str, str]]) -> None:
     """
     failed = list(failed)
     for item in failed:
-        click.echo(f"error: visit {item['visit']} failed: {item['error']}", err=True)
+        say(f"error: visit {item['visit']} failed: {item['error']}", err=True)
     if failed:
         sys.exit(1)
 

@@ -18,7 +18,7 @@ import traceback
 from typing import Any
 
 import click
-from pipetopo.cli.common import DEFAULT_OUT_ROOT
+from pipetopo.cli.common import DEFAULT_OUT_ROOT, reader_gone, silence
 
 from pipetopo.errors import PipetopoError
 
@@ -29,6 +29,7 @@ EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 3
 EXIT_INTERRUPTED = 130  # 128 + SIGINT
 EXIT_TERMINATED = 143  # 128 + SIGTERM
+EXIT_READER_GONE = 141  # 128 + SIGPIPE: what a shell reports for a tool stopped by a closed pipe
 log = logging.getLogger("pipetopo")
 
 # name -> ("module:attribute" in this package, short help shown by `pipetopo --help` without
@@ -48,9 +49,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "batch": ("batch:batch_command", "Map (and evaluate) every mission of an archive."),
     "validate": ("validate:validate_command", "Check a map, report, layout, truth or mission file."),
 }
-# OSErrors that say a path the user gave (or the disk it is on) cannot be used, not a bug:
-# exit 2 naming the path. Commands check their paths up front (pipetopo.cli.common.UserPath);
-# these catch the rest (a folder made read-only, a full disk, a name too long deeper down).
+# OSErrors that say a path the user gave cannot be used, not a bug: exit 2 naming the path, so
+# only when the error names one (a bare EEXIST or EPERM is a bug: exit 3). Commands check their
+# paths up front (pipetopo.cli.common.UserPath); these catch the rest (a folder made read-only,
+# a name too long deeper down).
 PATH_ERRNOS = frozenset(
     {
         errno.ENAMETOOLONG,
@@ -61,11 +63,11 @@ PATH_ERRNOS = frozenset(
         errno.EACCES,
         errno.EPERM,
         errno.EROFS,
-        errno.ENOSPC,
-        errno.EDQUOT,
-        errno.EFBIG,
     }
 )
+# A full disk or quota, a file-size limit: the environment's, with or without a file name (a
+# write names none), exit 2.
+DISK_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
 # pathlib's resolve() on a symbolic link loop (Python < 3.13) raises RuntimeError, not OSError.
 SYMLINK_LOOP = re.compile(r"^Symlink loop from (['\"])(?P<path>.*)\1$")
 # Third-party loggers that flood -vv (matplotlib's font search, PIL's chunk reads, ...).
@@ -164,12 +166,16 @@ def _wants_json(ctx: click.Context) -> bool:
 
 
 def environment_error(err: BaseException) -> str | None:
-    """The one line of an error that a user's path or disk caused (:data:`PATH_ERRNOS`, a
-    symbolic link loop), naming the path; None for any other error (a bug)."""
-    if isinstance(err, OSError) and err.errno in PATH_ERRNOS:
+    """The one line of an error that a user's path or disk caused (:data:`PATH_ERRNOS` naming a
+    path, :data:`DISK_ERRNOS`, a symbolic link loop), naming the path; None for any other error
+    (a bug, a path error naming no path included)."""
+    if isinstance(err, OSError) and err.errno in PATH_ERRNOS | DISK_ERRNOS:
         names = [str(n) for n in (err.filename, err.filename2) if n is not None]
         what = err.strerror or str(err)
-        return f"{' -> '.join(names)}: {what}" if names else what
+        if names:
+            return f"{' -> '.join(names)}: {what}"
+        if err.errno in DISK_ERRNOS:
+            return what
     found = SYMLINK_LOOP.match(str(err)) if type(err) is RuntimeError else None
     if found:
         return f"{found.group('path')}: a symbolic link loop"
@@ -248,6 +254,10 @@ class PipetopoGroup(click.Group):
         except (click.exceptions.Exit, click.Abort, SystemExit):
             raise
         except Exception as err:  # the last resort: one line, never a traceback
+            if reader_gone(err):  # `| head` closed stdout: stop quietly, as coreutils do
+                silence(sys.stdout)
+                silence(sys.stderr)
+                ctx.exit(EXIT_READER_GONE)
             if (ctx.obj or {}).get("verbose", 0) >= 2:
                 traceback.print_exc()
             bad_path = environment_error(err)

@@ -17,6 +17,7 @@ missions it did not finish as ``interrupted`` and writes the summary before it r
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import signal
 import threading
@@ -47,6 +48,7 @@ from pipetopo.errors import BatchError, EvaluationError, PipetopoError
 if TYPE_CHECKING:
     from pipetopo.evaluate.run import Bound
 
+log = logging.getLogger(__name__)
 EXIT_OK, EXIT_SOME_FAILED = 0, 1
 EXIT_INTERRUPTED = 130  # 128 + SIGINT; an interruption may carry its own (``exit_code``: SIGTERM's 143)
 
@@ -464,6 +466,28 @@ def _same_folder(recorded: str, archive: Path) -> bool:
         return False
 
 
+def _console(report: Callable[[dict[str, Any], int], None], total: int) -> Callable[[dict[str, Any]], None]:
+    """``report(row, total)`` for each row, outside any mission's record: a console that fails
+    (a bug in printing; the CLI's own copes with a closed pipe) is said once on the log and not
+    told again, and the run and its summary go on."""
+    failed: list[Exception] = []
+
+    def tell(row: dict[str, Any]) -> None:
+        if failed:
+            return
+        try:
+            report(row, total)
+        except Exception as err:
+            failed.append(err)
+            log.warning(
+                "mission lines stopped (%s: %s); the run goes on, summary.csv has them all",
+                type(err).__name__,
+                err,
+            )
+
+    return tell
+
+
 def _locked(
     options: BatchOptions,
     configs: _Configs,
@@ -477,7 +501,7 @@ def _locked(
     """The run under the lock on OUT: plan, prune, run, record, summarise (see :func:`run_batch`)."""
     missions = found.missions
     state, manifest = _Run(), None
-    tell = lambda row: report(row, len(missions))  # noqa: E731
+    tell = _console(report, len(missions))
     try:
         try:
             manifest = Manifest.load(out)

@@ -196,8 +196,10 @@ def test_killed_mid_way_then_run_again_and_a_concurrent_run_is_refused(tmp_path:
         process.wait()
     time.sleep(1.0)  # its workers leave within 0.2 s of it (executors.POLL_S)
     # Nothing on stderr (the cron mail): no worker's BrokenPipeError traceback, no resource
-    # tracker's "leaked semaphore" warning. EOF once the workers and the tracker are gone.
-    errors = process.stderr.read().decode(errors="replace")
+    # tracker's "leaked semaphore" warning. EOF once the workers and the tracker are gone; a
+    # worker left alive holds stderr open: TimeoutExpired fails the test rather than hanging it.
+    _, raw = process.communicate(timeout=30)
+    errors = raw.decode(errors="replace")
     assert "Traceback" not in errors and "leaked" not in errors and not errors.strip(), errors
     done = Manifest.load(out).entries  # manifest.json and the journal of the killed run
     assert 1 <= len(done) < len(keys)

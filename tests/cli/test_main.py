@@ -167,6 +167,10 @@ def test_path_shaped_os_errors_are_bad_input_and_other_errors_bugs() -> None:
             "loop": RuntimeError("Symlink loop from '/tmp/x/loopA'"),
             "bug": RuntimeError("something else"),
             "other": OSError(5, "Input/output error", "disk"),
+            # A path's error that names no path is not the user's to fix: a bug.
+            "bare_exists": OSError(17, "File exists"),
+            "bare_perm": PermissionError(1, "Operation not permitted"),
+            "bare_dir": IsADirectoryError(21, "Is a directory"),
         }[kind]
 
     cli.add_command(boom)
@@ -178,6 +182,9 @@ def test_path_shaped_os_errors_are_bad_input_and_other_errors_bugs() -> None:
             "loop": (2, "error: /tmp/x/loopA: a symbolic link loop"),
             "bug": (3, "internal error: RuntimeError: something else"),
             "other": (3, "internal error: OSError:"),
+            "bare_exists": (3, "internal error: FileExistsError: [Errno 17] File exists (a bug"),
+            "bare_perm": (3, "internal error: PermissionError:"),
+            "bare_dir": (3, "internal error: IsADirectoryError:"),
         }
         for kind, (code, start) in expect.items():
             result = CliRunner().invoke(cli, ["boom", kind])
@@ -185,6 +192,30 @@ def test_path_shaped_os_errors_are_bad_input_and_other_errors_bugs() -> None:
     finally:
         cli.commands.pop("boom")
     assert environment_error(ValueError("x")) is None
+    assert environment_error(OSError(122, "Disk quota exceeded")) == "Disk quota exceeded"
+
+
+def _closed_stdout(args: list[str], cwd: Path) -> tuple[int, str]:
+    """``pipetopo ARGS`` with its stdout a pipe whose reader has gone (``| head`` done reading)."""
+    command = [sys.executable, "-c", "from pipetopo.cli.main import main; main()", *args]
+    process = subprocess.Popen(command, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    process.stdout.close()  # before the command writes anything: its first write is EPIPE
+    _, errors = process.communicate(timeout=120)
+    return process.returncode, errors.decode(errors="replace")
+
+
+def test_a_closed_stdout_ends_a_command_quietly(tmp_path: Path) -> None:
+    from tests.conftest import TINY_MISSION
+
+    # Before: "internal error: BrokenPipeError ... (a bug)", exit 3.
+    for args in (["config", "show"], ["inspect", str(TINY_MISSION)], ["config", "show", "--json"]):
+        code, errors = _closed_stdout(args, tmp_path)
+        assert code == 141 and errors == "", (args, code, errors)  # 128 + SIGPIPE, as coreutils
+    # build-map's work is done when it reports: its own exit code, the map published.
+    for out, extra in (("out", []), ("out2", ["--json"])):
+        code, errors = _closed_stdout(["build-map", str(TINY_MISSION), "--out", out, "-q", *extra], tmp_path)
+        assert code == 0 and errors == "", errors
+        assert (tmp_path / out / "map.json").is_file()
 
 
 def test_verbosity_is_taken_after_the_command_too(tmp_path: Path) -> None:
