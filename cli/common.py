@@ -89,22 +89,36 @@ def path_problem(path: str | Path) -> str | None:
     return None
 
 
-class UserPath(click.ParamType):
-    """A path a user gives (a mission, an output folder), refused up front where no file can be
-    there (:func:`path_problem`): the ``error`` class, naming the path, exit 2."""
+class GivenPath(click.ParamType):
+    """A path a user gives, refused when empty (a usage error, exit 2): ``Path("")`` is the
+    working directory, and an empty ``$VAR`` is a mistake, not a wish to use it."""
 
     name = "path"
 
-    def __init__(self, error: type[PipetopoError] = OutputError, text: bool = False):
-        self.error, self.text = error, text
+    def __init__(self, text: bool = False, what: str = "a path"):
+        self.text, self.what = text, what
 
     def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> Any:
-        if not os.fspath(value).strip():  # Path("") is the working directory: a mistake, said so
-            self.fail("empty: give a path", param, ctx)
+        if not os.fspath(value).strip():
+            self.fail(f"empty: give {self.what}", param, ctx)
+        return os.fspath(value) if self.text else Path(value)
+
+
+class UserPath(GivenPath):
+    """A path a user gives (a mission, a layout, an output folder), refused up front when empty
+    (:class:`GivenPath`) or where no file can be there (:func:`path_problem`): the ``error``
+    class, naming the path, exit 2."""
+
+    def __init__(self, error: type[PipetopoError] = OutputError, text: bool = False):
+        super().__init__(text)
+        self.error = error
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> Any:
+        value = super().convert(value, param, ctx)
         problem = path_problem(value)
         if problem is not None:
             raise self.error(problem, Path(value))
-        return os.fspath(value) if self.text else Path(value)
+        return value
 
 
 def require_mission(mission: Path) -> None:
@@ -128,6 +142,7 @@ def config_options(function: F) -> F:
         "--config",
         "config_files",
         multiple=True,
+        type=GivenPath(text=True, what="a file or a preset name"),
         metavar="FILE|PRESET",
         help="A partial YAML file or a preset name (see `pipetopo config presets`), merged over "
         "the defaults; repeatable, later ones win.",

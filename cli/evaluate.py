@@ -6,7 +6,16 @@ import logging
 from pathlib import Path
 
 import click
-from pipetopo.cli.common import bound_options, build_config, config_options, parse_bounds, print_json
+from pipetopo.cli.common import (
+    UserPath,
+    bound_options,
+    build_config,
+    config_options,
+    parse_bounds,
+    print_json,
+)
+
+from pipetopo.errors import LayoutError, MapError, OutputError, TruthError
 
 logger = logging.getLogger("pipetopo.evaluate")
 EXIT_BOUND_MISSED = 1
@@ -30,26 +39,19 @@ def _summary_line(report: dict) -> str:
     return text + (" (AMBIGUOUS)" if reg["ambiguous"] else "")
 
 
-def _out_path(value: str | None) -> Path | None:
-    # click.Path turns "" into "." (the cwd): an empty --out is a mistake, said as one.
-    if value is not None and not value.strip():
-        raise click.BadParameter("empty: give a folder", param_hint="--out")
-    return None if value is None else Path(value)
-
-
 @click.command("evaluate")
-@click.argument("map_path", metavar="MAP", type=click.Path(path_type=Path))
+@click.argument("map_path", metavar="MAP", type=UserPath(MapError))
 @click.option(
     "--layout",
     "layout_path",
     required=True,
-    type=click.Path(path_type=Path),
+    type=UserPath(LayoutError),
     help="The surveyed layout: layout.yaml or GeoJSON (lon/lat GeoJSON needs --crs).",
 )
 @click.option(
     "--truth",
     "truth_path",
-    type=click.Path(path_type=Path),
+    type=UserPath(TruthError),
     default=None,
     help="truth.yaml: the layout node of every visit (without it the map is registered "
     "from the survey alone).",
@@ -57,9 +59,8 @@ def _out_path(value: str | None) -> Path | None:
 @click.option(
     "--out",
     "out_dir",
-    type=str,
+    type=UserPath(OutputError),
     default=None,
-    callback=lambda _c, _p, v: _out_path(v),
     help="Output folder, published in one step as build-map's is [default: NAME-evaluation beside "
     "a build-map folder NAME; evaluation/ in a folder of your own holding the map].",
 )

@@ -6,18 +6,18 @@ import time
 from pathlib import Path
 
 import click
-from pipetopo.cli.common import build_config, config_options, print_json, progress
+from pipetopo.cli.common import UserPath, build_config, config_options, print_json, progress
 
-from pipetopo.errors import LayoutError
+from pipetopo.errors import LayoutError, OutputError
 
 
 @click.command("simulate")
-@click.argument("layout", required=False, type=click.Path(path_type=Path))
+@click.argument("layout", required=False, type=UserPath(LayoutError))
 @click.option(
     "--out",
     "out",
     required=True,
-    type=click.Path(path_type=Path),
+    type=UserPath(OutputError),
     help="The mission folder to write (with truth.yaml and layout.yaml inside).",
 )
 @click.option(

@@ -5,13 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from pipetopo.cli.common import print_json, show_warnings
+from pipetopo.cli.common import GivenPath, print_json, quiet, show_warnings
 
 KINDS = ("map", "report", "layout", "truth", "mission")  # pipetopo.schemas.KINDS, kept light here
 
 
 @click.command("validate")
-@click.argument("files", metavar="FILE...", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.argument("files", metavar="FILE...", nargs=-1, required=True, type=GivenPath())
 @click.option(
     "--kind",
     type=click.Choice(KINDS),
@@ -34,9 +34,11 @@ def validate_command(
     Maps (map.json, map.graphml, map.geojson, map.survey.geojson) and report.json are checked
     against their JSON Schemas (docs/schemas/), for references a schema cannot check (edges and
     visits naming nodes of the map, a correspondence entry per map node) and by evaluate's own
-    checks; NaN and Infinity are refused in any JSON. Layouts, truth.yaml and missions are
-    checked by the loaders build-map and evaluate use. Every problem is listed with where it
-    is. Exit code 0 when every FILE is valid, 2 otherwise.
+    checks; NaN and Infinity are refused in any JSON. A report's relative paths are looked for
+    beside it only (never in the working directory). Layouts and truth.yaml are read as
+    evaluate reads them (zero-length pipes folded; simulate needs --merge-zero-length for
+    that), missions as build-map reads them. Every problem is listed with where it is. Exit
+    code 0 when every FILE is valid, 2 otherwise.
 
     \b
       pipetopo validate out/tree6/map.json out/tree6/map.graphml out/tree6/map.geojson
@@ -58,6 +60,9 @@ def validate_command(
                 )
                 click.echo(f"ok: {result.path} is a valid {result.kind}" + (f" ({detail})" if detail else ""))
                 show_warnings(f"{result.path}: {w}" for w in result.summary.get("warnings", []))
+                if not quiet():
+                    for note in result.summary.get("notes", []):
+                        click.echo(f"note: {result.path}: {note}", err=True)
             else:
                 click.echo(
                     f"invalid: {result.path} ({result.kind}): {len(result.problems)} "

@@ -73,3 +73,36 @@ def test_an_empty_path_is_refused_not_taken_for_the_working_directory(
         assert result.exit_code == 2, result.output
         assert "empty: give a path" in result.output
     assert list(tmp_path.iterdir()) == []  # nothing written anywhere
+
+
+LAYOUT = str(TREE6 / "layout.yaml")
+
+
+@pytest.mark.parametrize(
+    ("args", "names"),
+    [
+        (["inspect", ""], "'MISSION'"),
+        (["convert", "", "x.mcap", "--to", "mcap"], "'MISSION'"),
+        (["convert", str(TREE6), "", "--to", "mcap"], "'OUT'"),
+        (["batch", "", "--out", "x"], "'ARCHIVE'"),
+        (["batch", "arch", "--out", ""], "'--out'"),
+        (["evaluate", "", "--layout", LAYOUT], "'MAP'"),
+        (["evaluate", str(TREE6), "--layout", ""], "'--layout'"),
+        (["evaluate", str(TREE6), "--layout", LAYOUT, "--truth", ""], "'--truth'"),
+        (["evaluate", str(TREE6), "--layout", LAYOUT, "--out", ""], "'--out'"),
+        (["simulate", "", "--out", "x"], "'[LAYOUT]'"),
+        (["simulate", LAYOUT, "--out", "", "--overwrite"], "'--out'"),
+        (["validate", ""], "'FILE...'"),
+        (["validate", str(TREE6 / "mission.yaml"), ""], "'FILE...'"),
+        (["config", "show", "--config", ""], "'--config'"),
+        (["build-map", str(TREE6), "--out", "x", "--config", ""], "'--config'"),
+    ],
+)
+def test_every_commands_empty_path_is_refused(scratch: Path, args: list[str], names: str) -> None:
+    # Before: "" was the working directory (".: no map.json", ".: layout is not a regular file",
+    # validate checking ".", simulate --out "" leaving a ..xxxx.old folder in it).
+    before = sorted(os.listdir(scratch))
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 2, result.output
+    assert f"Invalid value for {names}: empty: give a " in result.output, result.output
+    assert sorted(os.listdir(scratch)) == before  # nothing made, nothing moved aside

@@ -192,7 +192,7 @@ def test_unwritable_out_exits_two(case: dict[str, Path], tmp_path: Path) -> None
     afile.write_text("x")
     base = ["evaluate", str(case["map"]), "--layout", str(case["layout"])]
     targets = [
-        (str(afile / "sub"), "afile, on the way to it, is not a folder"),
+        (str(afile / "sub"), "afile is a file, not a folder"),  # as every command says it
         ("/proc/evalout", "/proc"),
         (str(afile), "the output folder is not a folder"),
     ]
