@@ -3,7 +3,8 @@ of missions gone from the archive (kept and reported, or with ``--prune`` remove
 
 A mission's outputs under OUT are its link ``OUT/<key>`` and its versions folder
 (:func:`pipetopo.io.publish.versions_dir`). Pruning removes them only under OUT, never where they
-are or hold a live mission's, nor where the mission may still be there unsearched.
+are or hold a live mission's, nor where the mission may still be there unsearched, nor
+what pipetopo did not publish there (a user's folder at ``OUT/<key>``).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from pipetopo.batch.discover import ArchiveMission, Discovery
 from pipetopo.batch.lock import LEASE_NAME, LOCK_NAME
 from pipetopo.batch.manifest import JOURNAL_NAME, MANIFEST_NAME, Manifest, foreign_manifest
 from pipetopo.errors import BatchError
-from pipetopo.io.publish import versions_dir
+from pipetopo.io.publish import prune_refusal, versions_dir
 
 if TYPE_CHECKING:
     from pipetopo.batch.run import BatchOptions, _Run
@@ -182,8 +183,11 @@ def record_gone(
             and reserved_clash(key) is None
         ):
             holder = _holder_of(out, key, live)
+            refusal = prune_refusal(out / key) if holder is None else None
             if holder is not None:
                 outputs = f"kept: they hold the outputs of mission {holder}"
+            elif refusal is not None:  # e.g. a user's folder its mission was refused to publish over
+                outputs = f"kept: {refusal}; --prune removes only what pipetopo published"
             else:
                 _remove_outputs(out, out / key)  # only ever under OUT, whatever the manifest says
                 manifest.record(key, None)

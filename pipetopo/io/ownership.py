@@ -12,9 +12,11 @@ A real folder is pipetopo's when
    ``run.json`` naming the pipetopo version that wrote it, or a per-visit record
    ``visits/*.stitch.json`` / ``*.exits.json`` with ``format: pipetopo.stitch/...`` /
    ``pipetopo.exits/...`` (what ``stitch`` and ``exits`` wrote); and
-2. everything in it is a name pipetopo writes there (:data:`OWN_NAMES`; in ``panoramas/``,
-   ``visits/`` and ``reports/`` the files pipetopo writes there), so a user's file put into an
-   old output folder is never swept away with it.
+2. everything in it is a name pipetopo writes there (:data:`OWN_NAMES`), and so is everything
+   in its sub-folders: in ``reports/`` the stage reports (:data:`REPORT_NAMES`), in ``visits/``
+   the per-visit records, in ``panoramas/`` ``<visit>.png`` of a visit the folder's records or
+   map.json name, in ``evaluation/`` (evaluate's old default) what an evaluation folder holds.
+   So a user's file put into an old output folder is never swept away with it.
 """
 
 from __future__ import annotations
@@ -41,8 +43,11 @@ EVALUATION_NAMES = frozenset(
     }
 )
 OWN_NAMES = MAP_NAMES | EVALUATION_NAMES | {"reports", "evaluation", "batch.json"}
-# What pipetopo writes inside its sub-folders, by suffix.
-SUB_FOLDER_SUFFIXES = {"panoramas": (".png",), "visits": (".json",), "reports": (".json",)}
+# The stage reports pipetopo has written in reports/ (OutputFolder.stage_report, evaluate's).
+REPORT_NAMES = frozenset({"stitch.json", "exits.json", "build_map.json", "evaluate.json"})
+RECORD_SUFFIXES = (".stitch.json", ".exits.json")  # visits/<visit>.<stage>.json
+# What an evaluation folder holds (evaluate's old default evaluation/ inside a map folder too).
+EVALUATION_FOLDER = EVALUATION_NAMES | {"reports"}
 RECORD_FORMATS = ("pipetopo.stitch/", "pipetopo.exits/")
 MAX_MARKER_BYTES = 1 << 30  # a marker file larger than this is not read (not a pipetopo output)
 
@@ -102,24 +107,70 @@ def folder_kind(folder: Path, published: bool = False) -> str | None:
     return None
 
 
-def foreign_entries(folder: Path, limit: int = 3) -> list[str]:
-    """Up to ``limit`` entries of ``folder`` pipetopo would not have written there (relative
-    names, sorted): a user's file in an old output folder."""
+def _visit_names(folder: Path) -> set[str]:
+    """The visits an old output folder names: its ``visits/`` records and map.json's visits."""
+    names: set[str] = set()
+    visits = folder / "visits"
+    if visits.is_dir() and not visits.is_symlink():
+        with os.scandir(visits) as listing:
+            for entry in listing:
+                stage = next((s for s in RECORD_SUFFIXES if entry.name.endswith(s)), None)
+                if stage is not None:
+                    names.add(entry.name[: -len(stage)])
+    data = _json(folder / "map.json")
+    rows = data.get("visits") if isinstance(data, dict) else None
+    for row in rows if isinstance(rows, list) else ():
+        if isinstance(row, dict) and isinstance(row.get("visit"), str):
+            names.add(row["visit"])
+    return names
+
+
+def _inner_foreign(path: str, name: str, visits: set[str], evaluation: bool) -> list[str]:
+    """Entries of the sub-folder ``name`` (at ``path``) pipetopo would not have written there."""
     found: list[str] = []
-    with os.scandir(folder) as listing:
-        entries = sorted(listing, key=lambda e: e.name)
+    with os.scandir(path) as inner:
+        entries = sorted(inner, key=lambda e: e.name)
     for entry in entries:
         if _temporary(entry.name):
             continue
-        if entry.name not in OWN_NAMES:
-            found.append(entry.name)
+        if name == "evaluation":  # evaluate's old default folder, inside a map folder
+            found.extend(f"{name}/{n}" for n in _foreign_in(entry, EVALUATION_FOLDER, visits, True))
             continue
-        suffixes = SUB_FOLDER_SUFFIXES.get(entry.name)
-        if suffixes is None or entry.is_symlink() or not entry.is_dir():
-            continue
-        with os.scandir(entry.path) as inner:
-            names = sorted(e.name for e in inner)
-        found.extend(
-            f"{entry.name}/{name}" for name in names if not name.endswith(suffixes) and not _temporary(name)
-        )
+        if name == "reports":
+            own = entry.name in ({"evaluate.json"} if evaluation else REPORT_NAMES)
+        elif name == "visits":
+            own = entry.name.endswith(RECORD_SUFFIXES)
+        else:  # panoramas: one per visit the folder names
+            own = entry.name.endswith(".png") and entry.name[: -len(".png")] in visits
+        if not own or entry.is_dir(follow_symlinks=False):
+            found.append(f"{name}/{entry.name}")
+    return found
+
+
+def _foreign_in(
+    entry: os.DirEntry[str], allowed: frozenset[str], visits: set[str], evaluation: bool
+) -> list[str]:
+    """``entry`` (a name at the top of an output folder, or of its ``evaluation/``) and whatever
+    inside it pipetopo would not have written there."""
+    if entry.name not in allowed:
+        return [entry.name]
+    folder = entry.name in {"reports", "visits", "panoramas", "evaluation"}
+    if entry.is_symlink():  # a link is moved and pruned as a link: its target is never touched
+        return []
+    if folder != entry.is_dir():
+        return [entry.name]  # a file where pipetopo writes a folder, or the other way round
+    return _inner_foreign(entry.path, entry.name, visits, evaluation) if folder else []
+
+
+def foreign_entries(folder: Path, limit: int = 3, kind: str | None = None) -> list[str]:
+    """Up to ``limit`` entries of ``folder`` pipetopo would not have written there (relative
+    names, sorted): a user's file in an old output folder. ``kind``: ``"evaluation"`` where
+    the folder is an evaluation (its ``reports/`` holds evaluate.json alone)."""
+    found: list[str] = []
+    visits = _visit_names(folder)
+    with os.scandir(folder) as listing:
+        entries = sorted(listing, key=lambda e: e.name)
+    for entry in entries:
+        if not _temporary(entry.name):
+            found.extend(_foreign_in(entry, OWN_NAMES, visits, kind == "evaluation"))
     return found[:limit]

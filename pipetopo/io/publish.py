@@ -111,8 +111,10 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None, kind
         other kind of output, or its name leaves no room for ``.NAME.pipetopo`` beside it.
     """
     path = _absolute(Path(out))
-    if path.is_symlink() and not _managed_link(path):
-        path = path.resolve()  # a link of the user's own: publish where it points
+    followed = _follow_user_links(path)  # a link of the user's own: publish where it points
+    if followed != path:
+        _check_name(followed, followed)  # a user's link into a version would change that version
+        path = followed
     if path.exists() and not path.is_dir():
         raise OutputError("--out names an existing file, not a folder", path)
     _check_name(path, Path(out))
@@ -133,6 +135,40 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None, kind
         what = "a map (map.json)" if found == "map" else "an evaluation (report.json)"
         raise OutputError(f"--out holds {what}, which this run would replace; give another folder", path)
     return path
+
+
+def _follow_user_links(path: Path) -> Path:
+    """``path`` with its user's links followed (each made absolute, its parent resolved), up to
+    a link pipetopo published (kept: publishing replaces it) or a path that is no link."""
+    for _ in range(40):  # as the kernel's ELOOP limit
+        if not path.is_symlink() or _managed_link(path):
+            return path
+        path = _absolute(path.parent / os.readlink(path))
+    raise OutputError("--out is a loop of symbolic links", path)
+
+
+def prune_refusal(path: Path) -> str | None:
+    """Why ``path`` (a vanished mission's ``OUT/<key>`` in a batch) must not be removed, or None:
+    it is absent, a link pipetopo published, or a real folder pipetopo wrote whose every entry
+    is pipetopo's (:mod:`pipetopo.io.ownership`). Anything else is the user's."""
+    if not os.path.lexists(path) or _managed_link(path):
+        return None
+    if path.is_symlink():
+        return f"{path} is a symbolic link pipetopo did not make"
+    if not path.is_dir():
+        return f"{path} is a file pipetopo did not write"
+    try:
+        kind = folder_kind(path)
+        foreign = foreign_entries(path, kind=kind) if kind is not None else []
+        with os.scandir(path) as listing:
+            empty = next(listing, None) is None
+    except OSError as err:
+        return f"{path} cannot be read ({err.strerror or err})"
+    if kind is None and not empty:
+        return f"{path} is a folder pipetopo did not write"
+    if foreign:
+        return f"{path} holds files pipetopo did not write ({', '.join(foreign)})"
+    return None
 
 
 def inside_versions(path: str | Path) -> Path | None:
@@ -181,7 +217,7 @@ def _check_real_folder(path: Path, kind: str | None) -> None:
             "pipetopo's); give a new or empty folder",
             path,
         )
-    foreign = foreign_entries(path)
+    foreign = foreign_entries(path, kind=kind)
     if foreign:
         raise OutputError(
             f"--out holds files pipetopo did not write ({', '.join(foreign)}); a run replaces the "
@@ -300,10 +336,20 @@ def _prune(home: Path) -> None:
     """Remove all but the newest KEEP_VERSIONS versions (and legacy folders once superseded)."""
     found = sorted(e.name for e in os.scandir(home) if VERSION_RE.match(e.name))
     for name in found[:-KEEP_VERSIONS]:
-        shutil.rmtree(home / name, ignore_errors=True)
+        _remove(home / name)
     for entry in os.scandir(home):
         if entry.name.startswith("legacy-") and len(found) >= KEEP_VERSIONS:
-            shutil.rmtree(entry.path, ignore_errors=True)
+            _remove(Path(entry.path))
+
+
+def _remove(path: Path) -> None:
+    """Remove a version: a folder, or a link found in its place (rmtree refuses a link, and
+    ignore_errors would leave it there for good)."""
+    if path.is_symlink():
+        with contextlib.suppress(OSError):
+            path.unlink()
+    else:
+        shutil.rmtree(path, ignore_errors=True)
 
 
 def _clean_leftovers(home: Path) -> None:

@@ -4,6 +4,8 @@ user's folder under a batch's OUT is never taken over by a mission's outputs."""
 from __future__ import annotations
 
 import json
+import os
+import shutil
 from pathlib import Path
 
 import pytest
@@ -47,15 +49,21 @@ def test_a_batch_out_with_its_own_manifest_is_accepted(tmp_path: Path) -> None:
     assert check_out(out, tmp_path / "archive") == out
 
 
-def test_a_users_folder_in_a_batch_out_fails_its_mission_and_is_kept(tmp_path: Path) -> None:
+def _users_folder_in_batch_out(tmp_path: Path, missions: str) -> tuple[Path, Path]:
+    """An archive of tiny ``missions`` and a batch OUT holding the user's folder ``a/``."""
     archive = tmp_path / "archive"
-    tiny(archive / "a")
-    tiny(archive / "b")
+    for name in missions:
+        tiny(archive / name)
     out = tmp_path / "out"
     out.mkdir()
     Manifest(out / MANIFEST_NAME).save()
     (out / "a").mkdir()
     (out / "a" / "file.txt").write_text("mine")
+    return archive, out
+
+
+def test_a_users_folder_in_a_batch_out_fails_its_mission_and_is_kept(tmp_path: Path) -> None:
+    archive, out = _users_folder_in_batch_out(tmp_path, "ab")
     result = CliRunner().invoke(cli, ["batch", str(archive), "--out", str(out), "--json", "--force"])
     assert result.exit_code == 1, result.output
     rows = {row["mission"]: row for row in json.loads(result.stdout)["missions"]}
@@ -63,3 +71,24 @@ def test_a_users_folder_in_a_batch_out_fails_its_mission_and_is_kept(tmp_path: P
     assert rows["b"]["status"] == "ok" and (out / "b" / "map.json").is_file()
     assert not (out / "a").is_symlink() and (out / "a" / "file.txt").read_text() == "mine"
     assert sorted(p.name for p in (out / "a").iterdir()) == ["file.txt"]
+
+
+def test_prune_keeps_a_users_folder_whose_mission_was_refused(tmp_path: Path) -> None:
+    # The reviewer's case: mission a failed on the user's OUT/a, stayed in the manifest, and
+    # once a left the archive --prune removed OUT/a with the user's file.
+    archive, out = _users_folder_in_batch_out(tmp_path, "abc")
+    first = CliRunner().invoke(cli, ["-q", "batch", str(archive), "--out", str(out)])
+    assert first.exit_code == 1, first.output
+    assert (out / "c").is_symlink()
+    for name in ("a", "c"):
+        shutil.rmtree(archive / name)
+    result = CliRunner().invoke(cli, ["batch", str(archive), "--out", str(out), "--prune", "--json"])
+    assert result.exit_code == 0, result.output
+    rows = {row["mission"]: row for row in json.loads(result.stdout)["missions"]}
+    assert rows["a"]["status"] == "vanished"
+    assert "a folder pipetopo did not write" in rows["a"]["error"], rows["a"]
+    assert (out / "a" / "file.txt").read_text() == "mine"
+    assert sorted(p.name for p in (out / "a").iterdir()) == ["file.txt"]
+    # What pipetopo published is still pruned.
+    assert rows["c"]["status"] == "pruned"
+    assert not os.path.lexists(out / "c") and not (out / ".c.pipetopo").exists()

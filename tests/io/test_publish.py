@@ -245,3 +245,121 @@ def test_an_old_map_folder_with_a_published_evaluation_in_it_is_taken_over(tmp_p
     (out / ".notes.pipetopo").mkdir()  # hidden, but not the versions of a name pipetopo writes
     with pytest.raises(OutputError, match=r"\.notes\.pipetopo"):
         check_output_folder(out)
+
+
+def _old_map_folder(out: Path) -> None:
+    """An output folder as build-map wrote it before publishing, with evaluate's old default
+    evaluation/ in it: every file a name pipetopo writes there."""
+    for sub in ("visits", "panoramas", "reports", "evaluation/reports"):
+        (out / sub).mkdir(parents=True)
+    (out / "map.json").write_text(
+        json.dumps({"format": "pipetopo.map/1", "visits": [{"visit": "0000"}, {"visit": "0001"}]})
+    )
+    (out / "visits" / "0000.stitch.json").write_text(json.dumps({"format": "pipetopo.stitch/1"}))
+    for visit in ("0000", "0001"):
+        (out / "panoramas" / f"{visit}.png").write_bytes(b"png")
+    for stage in ("stitch", "exits", "build_map"):
+        (out / "reports" / f"{stage}.json").write_text("{}")
+    (out / "evaluation" / "report.json").write_text(json.dumps({"format": "pipetopo.report/1"}))
+    (out / "evaluation" / "report.md").write_text("#")
+    (out / "evaluation" / "reports" / "evaluate.json").write_text("{}")
+
+
+@pytest.mark.parametrize(
+    ("users", "shown"),
+    [
+        (
+            ("evaluation/notes.txt", "evaluation/mydocs/q3.docx"),
+            ("evaluation/mydocs", "evaluation/notes.txt"),
+        ),
+        (("reports/budget.json",), ("reports/budget.json",)),
+        (("panoramas/holiday.png",), ("panoramas/holiday.png",)),  # a .png, but of no visit named
+        (("visits/notes.json",), ("visits/notes.json",)),
+        (("evaluation/reports/budget.json",), ("evaluation/reports/budget.json",)),
+        (("evaluation/panoramas/0000.png",), ("evaluation/panoramas",)),  # an evaluation has none
+    ],
+)
+def test_users_files_inside_an_old_outputs_sub_folders_are_refused(
+    tmp_path: Path, users: tuple[str, ...], shown: tuple[str, ...]
+) -> None:
+    # The reviewer's case: only top-level names and file endings were checked, so these were
+    # moved into v000000 and deleted two runs later.
+    out = tmp_path / "c4"
+    _old_map_folder(out)
+    assert check_output_folder(out) == out  # pipetopo's files alone: taken over
+    for name in users:
+        (out / name).parent.mkdir(parents=True, exist_ok=True)
+        (out / name).write_text("mine")
+    before = _tree(out)
+    for _ in range(3):
+        with pytest.raises(OutputError) as info:
+            _write_version(out, "new")
+        assert f"did not write ({', '.join(shown)})" in str(info.value)
+    assert not out.is_symlink() and _tree(out) == before
+
+
+def test_an_old_evaluation_folder_is_checked_as_one(tmp_path: Path) -> None:
+    out = tmp_path / "ev"
+    (out / "reports").mkdir(parents=True)
+    (out / "report.json").write_text(json.dumps({"format": "pipetopo.report/1"}))
+    (out / "reports" / "evaluate.json").write_text("{}")
+    assert check_output_folder(out, kind="evaluation") == out
+    (out / "reports" / "stitch.json").write_text("{}")  # evaluate never wrote a stage report of build-map's
+    with pytest.raises(OutputError, match=r"reports/stitch\.json"):
+        check_output_folder(out, kind="evaluation")
+
+
+def test_a_users_link_into_a_version_is_refused(tmp_path: Path) -> None:
+    out = tmp_path / "sv"
+    version = _write_version(out, "one")
+    link = tmp_path / "mylink"
+    link.symlink_to(Path(".sv.pipetopo") / version.name)
+    with pytest.raises(OutputError) as info:
+        check_output_folder(link)
+    assert "a version is never modified" in str(info.value)
+    assert sorted(p.name for p in versions_dir(out).iterdir()) == ["lock", version.name]
+    # A user's link to the published folder itself publishes there, as a new version.
+    (tmp_path / "tosv").symlink_to("sv")
+    assert check_output_folder(tmp_path / "tosv") == out
+    with Publisher(tmp_path / "tosv").run() as run:
+        (run.staging / "map.json").write_text("two")
+        new = run.publish()
+    assert (out / "map.json").read_text() == "two" and new.parent == versions_dir(out)
+    assert (tmp_path / "tosv").readlink() == Path("sv") and (version / "map.json").read_text() == "one"
+
+
+def test_a_link_in_place_of_an_old_version_is_pruned(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    first = _write_version(out, "one")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "keep.txt").write_text("keep")
+    os.rename(first, tmp_path / "moved")
+    first.symlink_to(elsewhere)  # e.g. left by an older pipetopo; rmtree refuses a link
+    for text in ("two", "three"):
+        _write_version(out, text)
+    assert not os.path.lexists(first)  # unlinked, not left for good
+    assert (elsewhere / "keep.txt").read_text() == "keep"  # its target never entered
+
+
+def test_prune_refusal_accepts_only_what_pipetopo_wrote(tmp_path: Path) -> None:
+    published = tmp_path / "pub"
+    _write_version(published, "one")
+    old = tmp_path / "old"
+    _old_map_folder(old)
+    (tmp_path / "empty").mkdir()
+    for path in (published, old, tmp_path / "empty", tmp_path / "absent"):
+        assert publish.prune_refusal(path) is None, path
+    users = tmp_path / "users"
+    users.mkdir()
+    (users / "file.txt").write_text("mine")
+    (old / "notes.txt").write_text("mine")
+    (tmp_path / "link").symlink_to(users)
+    (tmp_path / "file").write_text("mine")
+    for path, why in (
+        (users, "a folder pipetopo did not write"),
+        (old, "holds files pipetopo did not write (notes.txt)"),
+        (tmp_path / "link", "a symbolic link pipetopo did not make"),
+        (tmp_path / "file", "a file pipetopo did not write"),
+    ):
+        assert why in (publish.prune_refusal(path) or ""), path
