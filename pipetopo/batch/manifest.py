@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pipetopo.batch.lock import LEASE_NAME, LOCK_NAME, OWNER_NAME
+from pipetopo.batch.summary import JSON_NAME, SUMMARY_FORMAT
 from pipetopo.config import Config, config_to_dict
 from pipetopo.errors import BatchError
 from pipetopo.io.atomic import dumps_json, write_json
@@ -133,22 +135,45 @@ def fingerprint(mission: Path, extra: tuple[Path, ...] = (), verify: bool = Fals
     return stats.hexdigest(), contents.hexdigest() if contents is not None else None
 
 
+# Files only a batch run leaves in OUT (its lock, lease and owner, its journal), and the
+# summary's format: a folder holding one is batch's, whatever became of its manifest.
+BATCH_FILES = (LOCK_NAME, LEASE_NAME, OWNER_NAME, JOURNAL_NAME)
+SUMMARY_PREFIX = SUMMARY_FORMAT.split("/")[0] + "/"
+
+
+def _batch_output(out: Path) -> bool:
+    """Whether ``out``'s other files show a pipetopo batch wrote it (see :data:`BATCH_FILES`)."""
+    if any(os.path.lexists(out / name) for name in BATCH_FILES):
+        return True
+    try:
+        if not stat.S_ISREG(os.stat(out / JSON_NAME).st_mode):
+            return False
+        data = json.loads((out / JSON_NAME).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    name = data.get("format") if isinstance(data, dict) else None
+    return isinstance(name, str) and name.startswith(SUMMARY_PREFIX)
+
+
 def foreign_manifest(path: Path) -> str | None:
     """Why ``path`` (an existing manifest.json) is not a manifest pipetopo batch wrote, or None
-    when it is one: a JSON object whose ``format`` is ``pipetopo.batch-manifest/...``. pipetopo
-    writes it in one rename, so it is never torn: a file that does not parse is someone else's,
-    and neither the run nor ``--force`` replaces it."""
+    when it is one: a JSON object whose ``format`` is ``pipetopo.batch-manifest/...``, or a
+    damaged one (empty, cut, no format) in a folder whose other files show a batch wrote it
+    (a full disk or a copy cut short; :meth:`Manifest.load` then names ``--force``). Anything
+    else is someone else's, and neither the run nor ``--force`` replaces it."""
     try:
         if not stat.S_ISREG(os.stat(path).st_mode):
             return "not a pipetopo batch manifest (not a regular file)"
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as err:
-        why = getattr(err, "strerror", None) or err
+        why, name = getattr(err, "strerror", None) or err, None
     else:
         name = data.get("format") if isinstance(data, dict) else None
         if isinstance(name, str) and name.startswith(MANIFEST_FORMAT.split("/")[0] + "/"):
             return None
         why = f"format is {name!r}"
+    if name is None and _batch_output(path.parent):  # another tool's format is never damage
+        return None
     return f"not a pipetopo batch manifest ({why}): this folder is not one pipetopo batch wrote"
 
 

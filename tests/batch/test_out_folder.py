@@ -92,3 +92,29 @@ def test_prune_keeps_a_users_folder_whose_mission_was_refused(tmp_path: Path) ->
     # What pipetopo published is still pruned.
     assert rows["c"]["status"] == "pruned"
     assert not os.path.lexists(out / "c") and not (out / ".c.pipetopo").exists()
+
+
+@pytest.mark.parametrize("damage", [b"", b'{"format": "pipetopo.batch-manifest/1", "missions": {"a": '])
+def test_a_damaged_manifest_of_a_batch_out_names_force_which_starts_afresh(
+    tmp_path: Path, damage: bytes
+) -> None:
+    # The reviewer's case: an emptied or cut manifest.json in a folder batch clearly wrote was
+    # taken for a foreign one, refused for good, --force included.
+    archive = tmp_path / "archive"
+    tiny(archive / "a")
+    out = tmp_path / "out"
+    first = CliRunner().invoke(cli, ["-q", "batch", str(archive), "--out", str(out)])
+    assert first.exit_code == 0, first.output
+    (out / MANIFEST_NAME).write_bytes(damage)
+    result = CliRunner().invoke(cli, ["-q", "batch", str(archive), "--out", str(out)])
+    assert (
+        result.exit_code == 2 and "cannot read" in result.stderr and "--force starts afresh" in result.stderr
+    )
+    result = CliRunner().invoke(cli, ["-q", "batch", str(archive), "--out", str(out), "--force"])
+    assert result.exit_code == 0, result.output
+    assert "a" in json.loads((out / MANIFEST_NAME).read_text())["missions"]
+    # Another tool's manifest stays refused even beside batch's files, --force included.
+    (out / MANIFEST_NAME).write_text('{"format": "other.tool/1"}')
+    result = CliRunner().invoke(cli, ["-q", "batch", str(archive), "--out", str(out), "--force"])
+    assert result.exit_code == 2 and "not a pipetopo batch manifest" in result.stderr
+    assert (out / MANIFEST_NAME).read_text() == '{"format": "other.tool/1"}'
