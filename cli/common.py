@@ -123,10 +123,20 @@ class UserPath(GivenPath):
 
 def require_mission(mission: Path) -> None:
     """MissionError ``mission folder not found`` (``MCAP file`` for an .mcap) where nothing is at
-    ``mission`` (a dangling link included): said before any output path is derived from it."""
+    ``mission`` (a dangling link included), and the loader's ``this is not a mission folder``
+    for a folder of no form (no mission.yaml, no bag): said before any output path is derived
+    from it (``build-map .`` in such a folder would otherwise be told its default --out lies
+    inside the mission). Anything more is the loader's to judge."""
     if not os.path.exists(mission):
         what = "MCAP file" if mission.suffix.lower() == ".mcap" else "mission folder"
         raise MissionError(f"{what} not found", mission)
+    if os.path.isdir(mission) and not os.path.lexists(mission / "mission.yaml"):
+        from pipetopo.mission.forms import detect_form
+
+        if detect_form(mission) is None:  # the folder form, without its mission.yaml
+            raise MissionError(
+                "mission.yaml not found: this is not a mission folder", mission / "mission.yaml"
+            )
 
 
 def config_options(function: F) -> F:

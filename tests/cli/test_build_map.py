@@ -159,6 +159,24 @@ def test_default_out_inside_the_mission_is_refused(tmp_path: Path, monkeypatch: 
     assert len(result.output.splitlines()) == 1
 
 
+@pytest.mark.parametrize("where", ["inside", "parent"])
+def test_a_folder_that_is_no_mission_is_said_so_before_the_default_out(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, where: str
+) -> None:
+    folder = tmp_path / "nm"
+    (folder / "photos").mkdir(parents=True)  # something, but no mission.yaml and no bag
+    monkeypatch.chdir(folder if where == "inside" else tmp_path)
+    given = "." if where == "inside" else "nm"
+    for extra in ([], ["--json"], ["--out", str(tmp_path / "out")]):
+        result = CliRunner().invoke(cli, ["build-map", given, *extra])
+        # Before, from inside: "the default output folder ./pipetopo-out/nm would lie inside the mission".
+        text = json.loads(result.output)["error"] if extra == ["--json"] else result.output
+        assert result.exit_code == 2 and "this is not a mission folder" in text, text
+        assert "mission.yaml" in text and "inside" not in text
+    assert sorted(p.name for p in folder.iterdir()) == ["photos"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["nm"]
+
+
 @pytest.mark.parametrize("given", ["nonexist", "../tree66", "ABSOLUTE", "dangling"])
 def test_a_mistyped_mission_is_not_found_whatever_the_working_directory(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, given: str
