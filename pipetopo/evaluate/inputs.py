@@ -19,7 +19,14 @@ from pipetopo.errors import MapError, TruthError
 from pipetopo.evaluate.geometry import LayoutGeometry, MapGeometry
 from pipetopo.layout import Layout
 from pipetopo.mapping.graph_io import map_doc_from_graphml, read_map_json
-from pipetopo.schemas.files import MAX_TRUTH_BYTES, NON_FINITE, non_finite_path, read_regular_text
+from pipetopo.schemas.files import (
+    MAX_JSON_BYTES,
+    MAX_TRUTH_BYTES,
+    NON_FINITE,
+    check_regular,
+    non_finite_path,
+    read_regular_text,
+)
 
 TRUTH_FORMAT = "pipetopo.truth/1"
 
@@ -127,6 +134,9 @@ def check_map_doc(doc: dict[str, Any], path: Path) -> None:
         length = edge.get("length_m")
         if length is not None and not (_finite(length) and length >= 0):
             raise MapError(f"edge {edge.get('id')}: length_m must be a number >= 0 or null", path)
+        for key in ("heading_source_deg", "heading_target_deg"):
+            if edge.get(key) is not None and not _finite(edge[key]):
+                raise MapError(f"edge {edge.get('id')}: '{key}' must be a number or null", path)
 
 
 def load_map(path: str | Path) -> LoadedMap:
@@ -135,36 +145,23 @@ def load_map(path: str | Path) -> LoadedMap:
     Raises
     ------
     MapError
-        If nothing readable is there, or the map is off the contract: :func:`check_map_doc`,
-        then the JSON Schema and references ``pipetopo validate`` checks.
+        If nothing readable is there, or the map is off the contract where evaluate needs it
+        (:func:`check_map_doc`). Keys evaluate does not use are not checked: ``pipetopo
+        validate`` also checks their types against the map's JSON Schema.
     """
     path = Path(path)
     if path.is_dir():
         for name in ("map.json", "map.graphml"):
-            if (path / name).is_file():
+            if (path / name).exists():
                 return load_map(path / name)
         raise MapError("no map.json or map.graphml in this folder (a build-map output folder?)", path)
-    if not path.is_file():
+    if not path.exists():
         raise MapError("no such map file or folder", path)
-    graphml = path.suffix.lower() == ".graphml"
-    doc = map_doc_from_graphml(path) if graphml else read_map_json(path)
+    check_regular(path, "map", MapError, MAX_JSON_BYTES)  # a FIFO or device is refused unopened
+    doc = map_doc_from_graphml(path) if path.suffix.lower() == ".graphml" else read_map_json(path)
     check_map_doc(doc, path)
-    _check_contract({**doc, "config": doc.get("config", {})} if graphml else doc, path)
     folder = path.parent if any((path.parent / d).is_dir() for d in ("panoramas", "visits")) else None
     return LoadedMap(doc, path, folder)
-
-
-def _check_contract(doc: dict[str, Any], path: Path) -> None:
-    """The map's schema and references, as ``pipetopo validate`` checks them: one rule for both.
-
-    GraphML carries no configuration, so its doc is checked with an empty one.
-    """
-    from pipetopo.schemas.validate import map_contract_problems
-
-    problems = map_contract_problems(doc)
-    if problems:
-        more = f" (and {len(problems) - 1} more: pipetopo validate lists them)" if len(problems) > 1 else ""
-        raise MapError(f"{problems[0]}{more}", path)
 
 
 def read_truth_yaml(path: Path) -> Any:

@@ -10,18 +10,8 @@ from pipetopo.schemas.validate import (
     Validation,
     check_json,
     detect_kind,
-    map_contract_problems,
     schema,
     validate_file,
 )
 
-__all__ = [
-    "KINDS",
-    "Problem",
-    "Validation",
-    "check_json",
-    "detect_kind",
-    "map_contract_problems",
-    "schema",
-    "validate_file",
-]
+__all__ = ["KINDS", "Problem", "Validation", "check_json", "detect_kind", "schema", "validate_file"]

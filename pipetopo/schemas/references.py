@@ -35,7 +35,7 @@ def map_references(data: dict[str, Any]) -> list[Problem]:
     nodes = [n["id"] for n in data["nodes"]]
     edges = [e["id"] for e in data["edges"]]
     for what, ids in (("nodes", nodes), ("edges", edges)):
-        repeated = sorted(i for i, count in Counter(ids).items() if count > 1)
+        repeated = sorted(str(i) for i, count in Counter(ids).items() if count > 1)
         if repeated:
             problems.append(Problem(what, f"ids repeated: {', '.join(repeated)}"))
     known_nodes, known_edges = set(nodes), set(edges)

@@ -1,12 +1,13 @@
 """Checking a file against the contract (docs/mission-format.md): map, report, layout, truth, mission.
 
-One rule with the commands: a map (map.json, map.graphml, or the map's GeoJSON) is checked
-against its JSON Schema (draft 2020-12, in this package and in docs/schemas/), then for what a
-schema cannot say (:mod:`pipetopo.schemas.references`), then by the checks ``evaluate`` makes
-when it reads a map; a report by its schema and its correspondence against the map's nodes.
-NaN and Infinity are rejected in every JSON file. Layouts, truth files and missions are checked
-by the loaders the commands use, so ``validate`` accepts exactly what ``build-map`` and
-``evaluate`` accept.
+A map (map.json, map.graphml, or the map's GeoJSON) is checked against its JSON Schema (draft
+2020-12, in this package and in docs/schemas/: the keys contract section 4 requires, typed as it
+says, the rest free), then for what a schema cannot say (:mod:`pipetopo.schemas.references`),
+then by the checks ``evaluate`` makes when it reads a map, so a valid map is one ``evaluate``
+reads. A report is checked by its schema and its correspondence against the map's nodes. NaN
+and Infinity are rejected in every JSON file. Layouts and truth files are read by ``evaluate``'s
+loader (zero-length pipes between coincident nodes folded; ``simulate`` folds them only with
+``--merge-zero-length``), missions by ``build-map``'s.
 """
 
 from __future__ import annotations
@@ -145,14 +146,8 @@ def check_json(data: Any, kind: str) -> list[Problem]:
     own per-node rows (see :func:`validate_file` for the map and layout files).
     """
     if kind == "map":
-        return map_contract_problems(data) or _evaluate_rule(data)
+        return _structure(data, "map") or map_references(data) or _evaluate_rule(data)
     return _structure(data, kind) or report_references(data, report_map_ids(data), None)
-
-
-def map_contract_problems(data: Any) -> list[Problem]:
-    """A parsed map's NaN/Infinity, else its schema errors, else its references (what
-    ``evaluate`` checks on reading a map beyond :func:`pipetopo.evaluate.inputs.check_map_doc`)."""
-    return _structure(data, "map") or map_references(data)
 
 
 def _evaluate_rule(doc: dict[str, Any]) -> list[Problem]:

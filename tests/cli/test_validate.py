@@ -144,7 +144,7 @@ def test_a_broken_map_geojson_names_the_feature(built: dict, tmp_path: Path) -> 
     geojson = json.loads((built["out"] / "map.geojson").read_text())
     lines = [i for i, f in enumerate(geojson["features"]) if f["geometry"]["type"] == "LineString"]
     geojson["features"][lines[0]]["properties"]["target"] = "N42"
-    geojson["features"][0]["properties"]["kind"] = "tee"
+    geojson["features"][0]["properties"]["kind"] = 5  # any name is a kind, but a name it must be
     (tmp_path / "map.geojson").write_text(json.dumps(geojson))
     code, result = validate(str(tmp_path / "map.geojson"))
     assert code == 2 and [p["where"] for p in result["problems"]] == ["features[0].properties.kind"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
-import re
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -112,29 +112,130 @@ def test_a_deeply_nested_truth_is_one_error_not_a_recursion(tmp_path: Path) -> N
         load_truth(path, handmade.layout(), 1)
 
 
-@pytest.mark.parametrize(
-    ("spoil", "where"),
-    [
-        (_set(lambda d: d["nodes"][1], "kind", "tee"), "nodes[1].kind"),
-        (_set(lambda d: d["edges"][0], "label", 0), "edges[0].label"),
-        (
-            _set(lambda d: d["nodes"][0], "exits", [{"heading_deg": 0.0, "pipe": "P99"}]),
-            "nodes[0].exits[0].pipe",
-        ),
-    ],
-)
-def test_load_map_applies_the_rule_validate_applies(
-    tmp_path: Path, spoil: Callable[[dict], None], where: str
+def _each(what: str, key: str, value: Any) -> Callable[[dict], None]:
+    def spoil(doc: dict) -> None:
+        for item in doc[what]:
+            item[key] = value
+
+    return spoil
+
+
+def _schematic_one_without_xy(doc: dict) -> None:
+    doc["metric"] = False
+    doc["nodes"][1]["x"] = doc["nodes"][1]["y"] = None
+
+
+def _integer_ids(doc: dict) -> None:
+    number = {n["id"]: k for k, n in enumerate(doc["nodes"])}
+    for node in doc["nodes"]:
+        node["id"] = number[node["id"]]
+    for edge in doc["edges"]:
+        edge["source"], edge["target"] = number[edge["source"]], number[edge["target"]]
+    for visit in doc["visits"]:
+        visit["node"] = number[visit["node"]]
+
+
+def _repeat_node(doc: dict) -> None:
+    doc["nodes"].append(copy.deepcopy(doc["nodes"][0]))
+
+
+# Maps other tools write to contract section 4 (keys it defines typed as it says, the rest free).
+ACCEPTED = {
+    "kind manhole": _set(lambda d: d["nodes"][1], "kind", "manhole"),
+    "kind unknown": _set(lambda d: d["nodes"][1], "kind", "unknown"),
+    "kind tee": _set(lambda d: d["nodes"][0], "kind", "tee"),
+    "x/y null, metric false": _schematic_one_without_xy,
+    "label a string": _each("edges", "label", "first"),
+    "label 0": _each("edges", "label", 0),
+    "integer ids": _integer_ids,
+    "traversals null": _each("edges", "traversals", None),
+    "warnings objects": _set(lambda d: d, "warnings", [{"code": "drift", "text": "high"}]),
+    "frame an object": _set(lambda d: d, "frame", {"x": "east", "units": "m"}),
+    "metric yes": _set(lambda d: d, "metric", "yes"),
+}
+REFUSED = {
+    "a node id twice": (_repeat_node, "duplicate node ids", "ids repeated"),
+    "an edge naming no node": (
+        _set(lambda d: d["edges"][0], "target", "nowhere"),
+        "names unknown node 'nowhere'",
+        "'nowhere' is not a node of the map",
+    ),
+    "NaN": (
+        _set(lambda d: d["nodes"][0], "exits_deg", [float("nan")]),
+        r"nodes\[0\]\.exits_deg\[0\]: NaN",
+        "NaN or Infinity",
+    ),
+}
+
+
+def _write(tmp_path: Path, doc: dict) -> Path:
+    path = tmp_path / "map.json"
+    path.write_text(json.dumps(doc | {"config": {}}))
+    return path
+
+
+@pytest.mark.parametrize("spoil", ACCEPTED.values(), ids=ACCEPTED.keys())
+def test_maps_other_tools_write_are_accepted_by_evaluate_and_validate(
+    tmp_path: Path, spoil: Callable[[dict], None]
 ) -> None:
-    """What the schema or the references reject, evaluate rejects too, naming the same place."""
+    """The contract is the rule: what it does not define or type, neither command refuses."""
     from pipetopo.schemas import validate_file
 
-    doc = _doc() | {"config": {}}
-    path = tmp_path / "map.json"
-    path.write_text(json.dumps(doc))
-    assert load_map(path).doc == doc and validate_file(path).valid
+    doc = _doc()
     spoil(doc)
-    path.write_text(json.dumps(doc))
-    with pytest.raises(MapError, match=re.escape(where)):
+    path = _write(tmp_path, doc)
+    assert load_map(path).doc == doc | {"config": {}}
+    assert validate_file(path).problems == ()
+
+
+def test_a_networkx_graphml_without_positions_or_labels_is_accepted(tmp_path: Path) -> None:
+    import networkx as nx
+
+    from pipetopo.schemas import validate_file
+
+    doc, graph = _doc(), nx.MultiGraph()
+    for node in doc["nodes"]:
+        graph.add_node(
+            node["id"],
+            kind="manhole",
+            exits_deg=json.dumps(node["exits_deg"]),
+            visits=json.dumps(node["visits"]),
+        )
+    for edge in doc["edges"]:
+        graph.add_edge(edge["source"], edge["target"], key=edge["id"], length_m=edge["length_m"])
+    path = tmp_path / "map.graphml"
+    nx.write_graphml(graph, path)
+    loaded = load_map(path).doc
+    assert [(n["x"], n["y"], n["kind"]) for n in loaded["nodes"]] == [(None, None, "manhole")] * len(
+        doc["nodes"]
+    )
+    assert {e["label"] for e in loaded["edges"]} == {None}
+    assert validate_file(path).problems == ()
+
+
+@pytest.mark.parametrize(("spoil", "evaluate_says", "validate_says"), REFUSED.values(), ids=REFUSED.keys())
+def test_real_errors_are_refused_by_evaluate_and_validate(
+    tmp_path: Path, spoil: Callable[[dict], None], evaluate_says: str, validate_says: str
+) -> None:
+    from pipetopo.schemas import validate_file
+
+    doc = _doc()
+    spoil(doc)
+    path = _write(tmp_path, doc)
+    with pytest.raises(MapError, match=evaluate_says):
         load_map(path)
-    assert [p.where for p in validate_file(path).problems] == [where]
+    problems = validate_file(path).problems
+    assert problems and validate_says in str(problems[0])
+
+
+def test_a_fifo_map_is_refused_by_its_type_unopened(tmp_path: Path) -> None:
+    """Not 'no such map file': the path is there, and is refused as layouts and truths are."""
+    fifo = tmp_path / "map.json"
+    os.mkfifo(fifo)
+    for given in (fifo, tmp_path):
+        with pytest.raises(
+            MapError, match=r"map is not a regular file \(a FIFO, device or socket\); not read"
+        ):
+            load_map(given)
+    with pytest.raises(MapError, match="no such map file or folder"):
+        load_map(tmp_path / "absent.json")
