@@ -228,39 +228,51 @@ def _check_report(path: Path) -> Validation:
     data, problems = _read_json(target)
     if problems:
         return Validation(target, "report", tuple(problems))
-    problems = _structure(data, "report") or report_references(data, *_report_files(target, data))
+    notes: list[str] = []
+    problems = _structure(data, "report")
+    if not problems:
+        problems = report_references(data, *_report_files(target, data, notes))
     summary = _summary(data, "report") if isinstance(data, dict) else {}
-    return Validation(target, "report", tuple(problems), summary)
+    return Validation(target, "report", tuple(problems), summary | ({"notes": notes} if notes else {}))
 
 
-def _report_files(path: Path, data: dict[str, Any]) -> tuple[list[str] | None, set[str] | None]:
+def _named_file(report: Path, name: Any, what: str, notes: list[str]) -> Path | None:
+    """The file a report names, if it is there: an absolute path, or a relative one beside the
+    report. Never the working directory: evaluate records paths as it was given them (relative
+    to where it ran), so a relative path elsewhere may be another mission's file."""
+    if not isinstance(name, str) or not name:
+        return None
+    given = Path(name)
+    candidate = given if given.is_absolute() else report.parent / given
+    if candidate.exists():
+        return candidate
+    where = "not there" if given.is_absolute() else "a relative path, not beside the report"
+    notes.append(f"correspondence not checked against the {what} it names ({name}: {where})")
+    return None
+
+
+def _report_files(
+    path: Path, data: dict[str, Any], notes: list[str]
+) -> tuple[list[str] | None, set[str] | None]:
     """The map's node ids (the report's own per-node rows, else the map file it names) and the
-    layout's (the layout file it names), each None where not to be had. A named file is looked
-    for as given, then relative to the report's folder."""
+    layout's (the layout file it names), each None where not to be had (said in ``notes``)."""
     from pipetopo.evaluate.inputs import load_map
     from pipetopo.layout import load_layout
 
-    def found(name: Any) -> Path | None:
-        if not isinstance(name, str) or not name:
-            return None
-        for candidate in (Path(name), path.parent / name):
-            if candidate.exists():
-                return candidate
-        return None
-
     map_ids, layout_ids = report_map_ids(data), None
-    map_file, layout_file = found(data.get("map")), found(data.get("layout"))
+    map_file = None if map_ids is not None else _named_file(path, data.get("map"), "map", notes)
+    layout_file = _named_file(path, data.get("layout"), "layout", notes)
     try:
-        if map_ids is None and map_file is not None:  # the report's own rows first: the map may be newer
+        if map_file is not None:  # the report's own rows first: the map may be newer
             map_ids = [n["id"] for n in load_map(map_file).doc["nodes"]]
-    except PipetopoError:
-        pass  # a map gone unreadable since: nothing to check the keys against
+    except PipetopoError as err:
+        notes.append(f"correspondence not checked against the map it names ({err})")
     try:
         if layout_file is not None:
             layout = load_layout(layout_file, merge_zero_length=True)
             layout_ids = {n.id for n in layout.nodes} | set(layout.folded)
-    except PipetopoError:
-        pass
+    except PipetopoError as err:
+        notes.append(f"correspondence not checked against the layout it names ({err})")
     return map_ids, layout_ids
 
 

@@ -183,6 +183,34 @@ def test_a_report_must_answer_for_every_map_node(built: dict, tmp_path: Path) ->
     assert code == 2 and "no entry for map node(s) N1, N2, N3, N4, N5" in result["problems"][0]["message"]
 
 
+def test_a_reports_relative_layout_is_never_looked_for_in_the_working_directory(
+    built: dict, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """evaluate records paths as given (relative to where it ran): another cwd's layout.yaml,
+    here loop5's, must not turn a valid report invalid; beside the report it is checked."""
+    loop5 = REPO / "sample_missions" / "loop5" / "layout.yaml"
+    if not loop5.is_file():
+        pytest.skip("sample mission loop5 is not there")
+    report = json.loads(built["report"].read_text()) | {"layout": "layout.yaml"}
+    (tmp_path / "eval").mkdir()
+    (tmp_path / "eval" / "report.json").write_text(json.dumps(report))
+    (tmp_path / "elsewhere").mkdir()
+    (tmp_path / "elsewhere" / "layout.yaml").write_text(loop5.read_text())
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    code, result = validate("../eval/report.json")
+    assert code == 0 and result["valid"], result
+    assert result["summary"]["notes"] == [
+        "correspondence not checked against the layout it names "
+        "(layout.yaml: a relative path, not beside the report)"
+    ]
+    (tmp_path / "eval" / "layout.yaml").write_text(loop5.read_text())  # beside it: read, and wrong
+    code, result = validate("../eval/report.json")
+    assert code == 2 and "the layout does not have" in result["problems"][0]["message"]
+    (tmp_path / "eval" / "layout.yaml").write_text((TREE6 / "layout.yaml").read_text())
+    code, result = validate("../eval/report.json")
+    assert code == 0 and "notes" not in result["summary"]
+
+
 def test_a_fifo_named_as_a_map_is_not_opened(tmp_path: Path) -> None:
     fifo = tmp_path / "map.json"
     os.mkfifo(fifo)
