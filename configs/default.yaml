@@ -480,7 +480,7 @@ simulate:
     height: 240
     # Pinhole horizontal field of view (deg).
     hfov_deg: 90.0
-    # Fraction of image rows, from the bottom, hidden by the robot body (0 to < 1).
+    # Fraction of image rows, from the bottom, hidden by the robot body (0 to 0.8, as mission.yaml).
     occluded_bottom: 0.15
     # OpenCV lens distortion k1 k2 p1 p2 k3 (all zero = pinhole).
     distortion: [0.0, 0.0, 0.0, 0.0, 0.0]
@@ -491,9 +491,9 @@ simulate:
     images: 12
     # Optical centre's distance in front of the camera's turning axis (m).
     axis_offset_m: 0.03
-    # Time per image: the camera step and the exposure (s).
+    # Time per image: the camera step and the exposure (s, > 0).
     image_time_s: 0.5
-    # Still time between arriving at a junction and its first image (s).
+    # Still time between arriving at a junction and its first image (s, > 0).
     settle_time_s: 1.0
     # Log each image's measured pan in frames.csv (pan_deg); false = nominal i * yaw_step_deg.
     log_pan: true

@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from pipetopo.config.bounds import at_least, between, positive
+from pipetopo.config.bounds import at_least, between, positive, strictly_between
 
 
 @dataclass(frozen=True)
@@ -50,8 +50,9 @@ class SimCameraConfig:
 
     width: int = at_least(1)
     height: int = at_least(1)
-    hfov_deg: float = positive()
-    occluded_bottom: float = between(0.0, 1.0)
+    hfov_deg: float = strictly_between(0, 180)  # a pinhole camera
+    # as a mission.yaml may say (pipetopo.mission.bounds.MAX_OCCLUDED): the mission is read back
+    occluded_bottom: float = between(0.0, 0.8)
     distortion: tuple[float, ...]
 
 
@@ -62,8 +63,8 @@ class SimCaptureConfig:
     yaw_step_deg: float
     images: int = at_least(1)
     axis_offset_m: float = at_least(0.0)
-    image_time_s: float = at_least(0.0)
-    settle_time_s: float = at_least(0.0)
+    image_time_s: float = positive()  # a burst's frames at one instant are no burst
+    settle_time_s: float = positive()
     log_pan: bool
 
 
@@ -139,7 +140,7 @@ class SimOutputConfig:
     """How a simulated mission's images are stored."""
 
     image_format: Literal["png", "jpeg"]
-    jpeg_quality: int = between(0, 100)
+    jpeg_quality: int = between(1, 100)
 
 
 @dataclass(frozen=True)

@@ -99,7 +99,7 @@ def _build(cls: type, data: dict[str, Any], prefix: str = "") -> Any:
 
 
 def _check_bounds(value: Any, bounds: Any, key: str) -> None:
-    """Check a number against its field's ``metadata`` bounds: ``min``, ``max``, ``above``."""
+    """Check a number against its field's ``metadata`` bounds: ``min``, ``max``, ``above``, ``below``."""
     if not isinstance(value, (int, float)) or isinstance(value, bool):
         return
     if "min" in bounds and value < bounds["min"]:
@@ -108,6 +108,21 @@ def _check_bounds(value: Any, bounds: Any, key: str) -> None:
         raise ConfigError(f"'{key}' must be at most {bounds['max']}, got {value}")
     if "above" in bounds and value <= bounds["above"]:
         raise ConfigError(f"'{key}' must be greater than {bounds['above']}, got {value}")
+    if "below" in bounds and value >= bounds["below"]:
+        raise ConfigError(f"'{key}' must be less than {bounds['below']}, got {value}")
+
+
+def check_bounds_of(section: Any, prefix: str) -> None:
+    """Check every field of the config dataclass ``section`` (nested ones too) against its
+    ``metadata`` bounds, as the loader does: for a section made without the loader
+    (``dataclasses.replace``), so a consumer keeps no copy of the bounds. ``prefix``: the
+    section's key with its dot (``"simulate."``). Raises ConfigError naming the key."""
+    for item in dataclasses.fields(section):
+        value = getattr(section, item.name)
+        if dataclasses.is_dataclass(value):
+            check_bounds_of(value, f"{prefix}{item.name}.")
+        else:
+            _check_bounds(value, item.metadata, f"{prefix}{item.name}")
 
 
 def _build_partial_check(layer: dict[str, Any], cls: type, prefix: str = "") -> None:

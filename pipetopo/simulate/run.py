@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from pipetopo.config import Config, SimulateConfig
+from pipetopo.config.typed import check_bounds_of
 from pipetopo.errors import ConfigError, LayoutError
 from pipetopo.layout import Layout
 from pipetopo.mission.model import Camera, CaptureSettings
@@ -69,27 +70,15 @@ def _node_hash(seed: int, node_id: str) -> int:
 def check_settings(settings: SimulateConfig) -> None:
     """Reject simulator settings that cannot be simulated, naming the key.
 
+    The configuration's own bounds (pipetopo/config/simulate.py: positive sizes, rates, times; hfov_deg
+    below 180; occluded_bottom as a mission.yaml may say) are checked as the loader checks them, for a
+    section made without it; what follows is only what those bounds cannot say.
+
     Raises
     ------
     ConfigError
     """
-    positive = {
-        "camera.width": settings.camera.width,
-        "camera.height": settings.camera.height,
-        "capture.images": settings.capture.images,
-        "capture.image_time_s": settings.capture.image_time_s,
-        "capture.settle_time_s": settings.capture.settle_time_s,
-        "motion.drive_speed_m_s": settings.motion.drive_speed_m_s,
-        "motion.turn_rate_deg_s": settings.motion.turn_rate_deg_s,
-        "logs.imu_rate_hz": settings.logs.imu_rate_hz,
-        "logs.odometry_rate_hz": settings.logs.odometry_rate_hz,
-        "logs.range_rate_hz": settings.logs.range_rate_hz,
-        "logs.range_max_m": settings.logs.range_max_m,
-        "scene.chamber_radius_m": settings.scene.chamber_radius_m,
-    }
-    for key, value in positive.items():
-        if not value > 0:
-            raise ConfigError(f"'simulate.{key}' must be positive, got {value}")
+    check_bounds_of(settings, "simulate.")
     errors = settings.errors
     for name in (
         "off_centre_m",
@@ -111,12 +100,6 @@ def check_settings(settings: SimulateConfig) -> None:
         )
     if settings.capture.yaw_step_deg == 0 or abs(settings.capture.yaw_step_deg) > 360:
         raise ConfigError("'simulate.capture.yaw_step_deg' must be non-zero and within ±360")
-    if settings.capture.axis_offset_m < 0:
-        raise ConfigError("'simulate.capture.axis_offset_m' must be >= 0")
-    if not 0.0 < settings.camera.hfov_deg < 180.0:
-        raise ConfigError("'simulate.camera.hfov_deg' must be in (0, 180)")
-    if not 0.0 <= settings.camera.occluded_bottom < 1.0:
-        raise ConfigError("'simulate.camera.occluded_bottom' must be in [0, 1)")
     if not settings.scene.materials:
         raise ConfigError("'simulate.scene.materials' must name at least one material")
     if not settings.scene.joint_spacing_m or any(j < 0 for j in settings.scene.joint_spacing_m):
@@ -127,8 +110,6 @@ def check_settings(settings: SimulateConfig) -> None:
         raise ConfigError("'simulate.scene.lookalike_fraction' must be in [0, 1]")
     if not 0.0 < settings.route.unexplored_bias <= 1.0:
         raise ConfigError("'simulate.route.unexplored_bias' must be in (0, 1]")
-    if not 1 <= settings.output.jpeg_quality <= 100:
-        raise ConfigError("'simulate.output.jpeg_quality' must be in 1..100")
 
 
 def node_looks(layout: Layout, settings: SimulateConfig, seed: int) -> dict[str, NodeLook]:

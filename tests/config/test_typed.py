@@ -61,7 +61,7 @@ def test_every_default_and_bound_agree() -> None:
         if value is None:
             continue
         assert value > bounds.get("above", -float("inf")) and value >= bounds.get("min", -float("inf")), key
-        assert value <= bounds.get("max", float("inf")), key
+        assert value <= bounds.get("max", float("inf")) and value < bounds.get("below", float("inf")), key
 
 
 def test_smoothing_scales_must_be_positive() -> None:

@@ -275,3 +275,42 @@ def test_epanet_layout_with_curved_pipes(shared_data: Path, tmp_path: Path) -> N
     sim = simulate(anytown, config, 1, renderer=stand_in_render)
     assert max(len(anytown.exits(n.id)) for n in anytown.nodes) == 7
     assert {v.node for v in sim.visits} == {n.id for n in anytown.nodes}
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "words"),
+    [
+        # Before: the config took these and simulate refused them (or the other way round).
+        ("capture.image_time_s", 0.0, "greater than 0"),
+        ("capture.settle_time_s", 0.0, "greater than 0"),
+        ("camera.occluded_bottom", 1.0, "at most 0.8"),  # a mission.yaml may say no more
+        ("camera.hfov_deg", 180.0, "less than 180,"),
+        ("output.jpeg_quality", 0, "at least 1"),
+        ("logs.imu_rate_hz", -1.0, "greater than 0"),
+    ],
+)
+def test_the_config_and_the_simulator_keep_one_rule(key: str, value: float, words: str) -> None:
+    from dataclasses import replace
+
+    from pipetopo.config import default_config, load_config
+    from pipetopo.errors import ConfigError
+    from pipetopo.simulate.run import check_settings
+
+    with pytest.raises(ConfigError, match=rf"'simulate\.{key}' must be {words}") as from_config:
+        load_config(overrides=[f"simulate.{key}={value}"])
+    section, name = key.split(".")
+    settings = default_config().simulate
+    bad = replace(settings, **{section: replace(getattr(settings, section), **{name: value})})
+    with pytest.raises(ConfigError) as from_simulator:  # a section made without the loader
+        check_settings(bad)
+    assert str(from_simulator.value) == str(from_config.value)
+
+
+def test_the_config_bounds_edges_pass_the_simulator_and_the_mission_reader() -> None:
+    from pipetopo.config import load_config
+    from pipetopo.mission.bounds import MAX_OCCLUDED
+    from pipetopo.simulate.run import check_settings
+
+    edges = ["simulate.camera.occluded_bottom=0.8", "simulate.output.jpeg_quality=1"]
+    check_settings(load_config(overrides=edges).simulate)  # accepted by the config: simulated
+    assert MAX_OCCLUDED == 0.8  # the config's bound is the mission reader's
