@@ -18,7 +18,7 @@ import traceback
 from typing import Any
 
 import click
-from pipetopo.cli.common import DEFAULT_OUT_ROOT, reader_gone, silence
+from pipetopo.cli.common import DEFAULT_OUT_ROOT, reader_gone, say, silence
 
 from pipetopo.errors import PipetopoError
 
@@ -185,10 +185,10 @@ def environment_error(err: BaseException) -> str | None:
 def _fail(message: str, code: int, as_json: bool, ctx: click.Context) -> None:
     """Print one error line (stderr), or ``{"error", "exit_code"}`` on stdout with --json; exit."""
     if as_json:
-        click.echo(json.dumps({"error": message, "exit_code": code}))
+        say(json.dumps({"error": message, "exit_code": code}))
     else:
-        click.echo(f"error: {message}" if not message.startswith("internal error") else message, err=True)
-    ctx.exit(code)
+        say(f"error: {message}" if not message.startswith("internal error") else message, err=True)
+    ctx.exit(code)  # the code stands where the line could not be written (the reader gone)
 
 
 class PipetopoGroup(click.Group):

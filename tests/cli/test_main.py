@@ -211,6 +211,9 @@ def test_a_closed_stdout_ends_a_command_quietly(tmp_path: Path) -> None:
     for args in (["config", "show"], ["inspect", str(TINY_MISSION)], ["config", "show", "--json"]):
         code, errors = _closed_stdout(args, tmp_path)
         assert code == 141 and errors == "", (args, code, errors)  # 128 + SIGPIPE, as coreutils
+    # An error that cannot be written keeps its exit code (click's own EPIPE exit is 1).
+    code, errors = _closed_stdout(["inspect", "missing", "--json"], tmp_path)
+    assert code == 2 and errors == "", errors
     # build-map's work is done when it reports: its own exit code, the map published.
     for out, extra in (("out", []), ("out2", ["--json"])):
         code, errors = _closed_stdout(["build-map", str(TINY_MISSION), "--out", out, "-q", *extra], tmp_path)
