@@ -1,14 +1,16 @@
 """The confidence of a registration from truth: right truths against wrong ones, held-out seeds.
 
-Run by hand (``nice -n 10 python -m benchmarks.truth_confidence``); the figures go to the
-registration section of docs/evaluate.md. Observation-level missions (random layouts of 6 to 60
+Run by hand (``nice -n 10 python -m benchmarks.truth_confidence``: both seed sets;
+``--held-out-only`` to confirm the chosen threshold on the held-out set alone; ``--seeds`` and
+``--held-out`` take other sets as ``0-39,100-139``); the figures go to docs/benchmarks.md
+(section "Truth registration confidence"). Observation-level missions (random layouts of 6 to 60
 junctions, a third with loops; default sensor errors, and on odd seeds three to five times the
 drift and odometry errors; every fifth mission without odometry, so a schematic map) are mapped
 and evaluated with (a) their own truth, (b) the truth of another mission on another layout with
 as many visits (the user's loop5 map against tree6's layout and truth), (c) their truth with two
 layout nodes of one exit count swapped (B1 and B2 of tree6). ``TRUTH_MIN_AGREEMENT`` and
-``TRUTH_GATE_FACTOR`` were chosen on seeds 0-39 and 100-139 and are checked on seeds 200-239,
-which no choice looked at.
+``TRUTH_GATE_FACTOR`` were chosen on seeds 0-39 and 100-139 (``--seeds``' default) and are
+checked on seeds 200-239 (``--held-out``'s), which no choice looked at.
 """
 
 from __future__ import annotations
@@ -55,7 +57,18 @@ def _swapped(layout: Any, truth: list[str], seed: int) -> list[str] | None:
     return None
 
 
-def run(seeds: range) -> dict[str, list[float]]:
+def seed_set(text: str) -> list[int]:
+    """``"0-39,100-139"`` as the list of seeds it names (ranges inclusive, single seeds allowed)."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        first, _, last = part.strip().partition("-")
+        seeds.extend(range(int(first), int(last or first) + 1))
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"{text!r}: give distinct seeds as 0-39,100-139")
+    return seeds
+
+
+def run(seeds: list[int]) -> dict[str, list[float]]:
     config = default_config()
     out: dict[str, list[float]] = {"right": [], "other mission": [], "swapped": []}
     for seed in seeds:
@@ -91,17 +104,25 @@ def _rates(found: dict[str, list[float]], threshold: float) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=40)
+    parser.add_argument("--seeds", type=seed_set, default="0-39,100-139", help="the choosing set")
+    parser.add_argument("--held-out", type=seed_set, default="200-239", help="the checking set")
+    parser.add_argument("--held-out-only", action="store_true", help="run the held-out set alone")
     args = parser.parse_args()
-    choosing, held_out = run(range(args.seeds)), run(range(200, 200 + args.seeds))
+    if set(args.seeds) & set(args.held_out):
+        parser.error("the held-out seeds must not be among the choosing ones")
+    print(f"choosing seeds {len(args.seeds)}, held-out seeds {len(args.held_out)} ({args.held_out[0]}-...)")
+    held_out = run(args.held_out)
+    choosing = None if args.held_out_only else run(args.seeds)
     for name, found in (("choosing", choosing), ("held-out", held_out)):
+        if found is None:
+            continue
         for key, values in found.items():
             v = np.array(values)
             print(
                 f"{name:9} {key:14} n={v.size:3} min {v.min():.2f} p5 {np.percentile(v, 5):.2f} "
                 f"median {np.median(v):.2f} p95 {np.percentile(v, 95):.2f} max {v.max():.2f}"
             )
-    for threshold in (0.5, 0.6, 0.7, 0.75, 0.8, 0.85, 0.9):
+    for threshold in (0.5, 0.6, 0.7, 0.75, 0.8, 0.85, 0.9) if choosing is not None else ():
         print(f"threshold {threshold:.2f} choosing: {_rates(choosing, threshold)}")
     print(f"held-out at TRUTH_MIN_AGREEMENT {TRUTH_MIN_AGREEMENT}: {_rates(held_out, TRUTH_MIN_AGREEMENT)}")
 

@@ -64,7 +64,7 @@ class Transform:
     def apply(self, xy: np.ndarray) -> np.ndarray:
         """(n, 2) mission-frame points in the layout frame."""
         points = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-        return self.scale * (points @ _rotation(self.rotation_deg).T) + [self.tx, self.ty]
+        return self.scale * (points @ rotation_matrix(self.rotation_deg).T) + [self.tx, self.ty]
 
 
 @dataclass(frozen=True)
@@ -101,7 +101,8 @@ class Registration:
     notes: tuple[str, ...] = ()
 
 
-def _rotation(angle_deg: float) -> np.ndarray:
+def rotation_matrix(angle_deg: float) -> np.ndarray:
+    """The 2x2 matrix turning points by ``angle_deg`` counter-clockwise (apply as ``points @ R.T``)."""
     c, s = math.cos(math.radians(angle_deg)), math.sin(math.radians(angle_deg))
     return np.array([[c, -s], [s, c]])
 
@@ -124,11 +125,11 @@ def fit_transform(
             cross = float(np.sum(da[:, 0] * db[:, 1] - da[:, 1] * db[:, 0]))
             dot = float(np.sum(da[:, 0] * db[:, 0] + da[:, 1] * db[:, 1]))
             rotation_deg = math.degrees(math.atan2(cross, dot))
-    rotated = da @ _rotation(rotation_deg).T
+    rotated = da @ rotation_matrix(rotation_deg).T
     scale = 1.0
     if with_scale and float(np.sum(rotated * rotated)) > 0.0:
         scale = max(float(np.sum(rotated * db)) / float(np.sum(rotated * rotated)), 1e-9)
-    t = cb - scale * (ca @ _rotation(rotation_deg).T)
+    t = cb - scale * (ca @ rotation_matrix(rotation_deg).T)
     return float(rotation_deg) % 360.0, t, scale
 
 
@@ -232,7 +233,7 @@ def _hypotheses(
             else:
                 rotations = _rotations(headings, layout_exits, settings.heading_gate_deg)
             for rotation in rotations:
-                t = layg.xy[j] - mapg.xy[a] @ _rotation(rotation).T
+                t = layg.xy[j] - mapg.xy[a] @ rotation_matrix(rotation).T
                 found.append(_Hypothesis(rotation, t, 1.0, (a, j)))
     return found
 
@@ -279,7 +280,7 @@ def _assign(
     Cost: distance, plus half a gate where the exit counts differ; only pairs within the gate
     (cKDTree) enter the dense problem, the rest cost more than any gated pair.
     """
-    moved = hyp.scale * (mapg.xy @ _rotation(hyp.rotation_deg).T) + hyp.t
+    moved = hyp.scale * (mapg.xy @ rotation_matrix(hyp.rotation_deg).T) + hyp.t
     near = tree.query_ball_point(moved, r=gate)
     rows = [i for i, found in enumerate(near) if found]
     if not rows:
@@ -334,7 +335,7 @@ def _refine(
         hyp = _Hypothesis(rotation, t, scale, hyp.anchor)
     match = _assign(mapg, layg, tree, hyp, gate) if mapg.metric else match
     match = topology.untangle(mapg, layg, tree, match, gate)
-    moved = hyp.scale * (mapg.xy @ _rotation(hyp.rotation_deg).T) + hyp.t
+    moved = hyp.scale * (mapg.xy @ rotation_matrix(hyp.rotation_deg).T) + hyp.t
     return hyp, topology.extend(mapg, layg, moved, hyp.rotation_deg, match, gate, settings.heading_gate_deg)
 
 
@@ -451,5 +452,5 @@ def _rmse(mapg: MapGeometry, layg: LayoutGeometry, hyp: _Hypothesis, match: dict
     if not match:
         return None
     pairs = sorted(match.items())
-    moved = hyp.scale * (mapg.xy[[i for i, _ in pairs]] @ _rotation(hyp.rotation_deg).T) + hyp.t
+    moved = hyp.scale * (mapg.xy[[i for i, _ in pairs]] @ rotation_matrix(hyp.rotation_deg).T) + hyp.t
     return float(np.sqrt(np.mean(np.sum((moved - layg.xy[[j for _, j in pairs]]) ** 2, axis=1))))

@@ -16,9 +16,9 @@ from pipetopo.evaluate.geometry import LayoutGeometry, MapGeometry
 from pipetopo.evaluate.registration import (
     Registration,
     Transform,
-    _rotation,
     fit_transform,
     rotation_from_exits,
+    rotation_matrix,
 )
 
 # A registration from truth whose fit lays fewer than this fraction of the corresponding nodes
@@ -66,7 +66,7 @@ def register_truth(
             notes.append("rotation unknown: too few distinct positions and no exits")
     rotation, t, scale = fit_transform(a, b, with_scale=not mapg.metric and spread, rotation_deg=rotation_deg)
     transform = Transform(rotation, float(t[0] + layg.centroid[0]), float(t[1] + layg.centroid[1]), scale)
-    residual = scale * (a @ _rotation(rotation).T) + t - b
+    residual = scale * (a @ rotation_matrix(rotation).T) + t - b
     distances = np.sqrt(np.sum(residual**2, axis=1))
     rmse = float(np.sqrt(np.mean(distances**2))) if mapg.metric else None
     if settings is None:
