@@ -1,9 +1,10 @@
 """The search state as typed records, and their equality (:func:`same`).
 
 A hypothesis's map is the committed map (:class:`~.committed.CommittedMap`, shared by every
-hypothesis and grown by commits; :mod:`.committed` has the lookups over both) overlaid with what the hypothesis's pending decisions changed
-(:class:`Hypothesis` ``nodes`` / ``edges``). Every record here is frozen apart from the committed
-map, so a map update builds new records and a hypothesis never changes under another.
+hypothesis and grown by commits; :mod:`.committed` has the lookups over both) overlaid with
+what the hypothesis's pending decisions changed (:class:`Hypothesis` ``nodes`` / ``edges``).
+Every record here is frozen apart from the committed map, so a map update builds new records
+and a hypothesis never changes under another.
 
 Frames and units: headings in degrees counter-clockwise, positions in metres, both in the map
 frame (the mission frame corrected by the hypothesis's IMU drift estimate); times in seconds.
