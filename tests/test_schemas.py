@@ -62,6 +62,8 @@ def _set(doc: dict, path: tuple, value: object) -> None:
         (("visits", 0, "similarity"), float("inf"), "visits[0].similarity"),
         (("edges", 0, "length_m"), -1.0, "edges[0].length_m"),
         (("edges", 0, "traversals"), -1, "edges[0].traversals"),
+        (("edges", 0, "heading_source_deg"), "north", "edges[0].heading_source_deg"),
+        (("visits", 0, "heading_deg"), "north", "visits[0].heading_deg"),
         (("visits", 2, "decision"), "maybe", "visits[2].decision"),
         (("visits", 0, "heading_deg"), KeyError, "visits[0]"),
         (("edges", 0, "target"), "N999", "edges[0].target"),

@@ -51,6 +51,10 @@ CASES = [
     (_set(lambda d: d["visits"][0], "heading_deg", "north"), "'heading_deg' must be a number"),
     (_set(lambda d: d["edges"][0], "length_m", -1.0), "length_m must be a number >= 0"),
     (
+        _set(lambda d: d["edges"][0], "heading_target_deg", "north"),
+        "'heading_target_deg' must be a number or null",
+    ),
+    (
         _set(lambda d: d["edges"][0], "heading_source_deg", float("nan")),
         r"edges\[0\]\.heading_source_deg: NaN",
     ),
