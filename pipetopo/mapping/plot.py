@@ -37,6 +37,7 @@ PIPE_COLOUR, EXIT_COLOUR, UNEXPLORED_COLOUR = "#777777", "#111111", "#d62828"
 logger = logging.getLogger(__name__)
 SVG_SALT = "pipetopo-map"  # svg.hashsalt: the ids inside map.svg stay the same from run to run
 NODES_PER_CANVAS = 20  # nodes that fit the configured plot size; above it the canvas grows
+COLLECT_FIGURE_NODES = 200  # from here the figure's memory (~50 kB a node) is collected at once
 MAX_SIZE_IN = 40.0
 # Offsets (points) tried around a node for its id label, in order of preference.
 NODE_OFFSETS = (
@@ -324,7 +325,9 @@ def render_map(topomap: TopoMap, config: MapConfig) -> MapImages:
     images = _render_map(topomap, config)
     # The figure's artists refer to each other (cycles): freed now, not at some later
     # collection, so the map's writing reuses their memory (~50 MB at 900 nodes; issue 16).
-    gc.collect()
+    # A small map's figure is a few MB, not worth a full collection (40-80 ms) on every run.
+    if len(topomap.nodes) >= COLLECT_FIGURE_NODES:
+        gc.collect()
     return images
 
 

@@ -118,6 +118,7 @@ def test_the_figure_is_freed_when_its_bytes_are_made(small: TopoMap, monkeypatch
             made.append(weakref.ref(self))
 
     monkeypatch.setattr(plot, "Figure", Tracked)
+    monkeypatch.setattr(plot, "COLLECT_FIGURE_NODES", len(small.nodes))  # as a large map's
     enabled = gc.isenabled()
     gc.disable()  # only render_map's own collection may free the figure
     try:
@@ -127,3 +128,17 @@ def test_the_figure_is_freed_when_its_bytes_are_made(small: TopoMap, monkeypatch
         if enabled:
             gc.enable()
     assert images.png.startswith(b"\x89PNG") and b"<svg" in images.svg
+
+
+def test_a_small_maps_figure_is_left_to_the_collector(
+    small: TopoMap, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A full collection costs 40-80 ms at the end of every build-map; a small figure is not worth it.
+    calls: list[tuple] = []
+    monkeypatch.setattr(plot.gc, "collect", lambda *a: calls.append(a) or 0)
+    assert len(small.nodes) < plot.COLLECT_FIGURE_NODES
+    plot.render_map(small, CONFIG.map)
+    assert calls == []
+    monkeypatch.setattr(plot, "COLLECT_FIGURE_NODES", len(small.nodes))
+    plot.render_map(small, CONFIG.map)
+    assert len(calls) == 1
