@@ -25,8 +25,8 @@ class Problem:
         return f"{self.where}: {self.message}" if self.where else self.message
 
 
-def listing(ids: list[str], most: int = 8) -> str:
-    return ", ".join(ids[:most]) + (f" (and {len(ids) - most} more)" if len(ids) > most else "")
+def listing(ids: list[Any], most: int = 8) -> str:
+    return ", ".join(map(str, ids[:most])) + (f" (and {len(ids) - most} more)" if len(ids) > most else "")
 
 
 def map_references(data: dict[str, Any]) -> list[Problem]:
@@ -60,11 +60,13 @@ def report_references(
 
     ``map_ids``: the map's node ids (from the map file, else the report's own ``nodes`` rows),
     None where neither is there; ``layout_ids``: the layout's node ids (folded ids included), or None.
+    Ids are compared as text: a map's integer id 3 is the report's key "3" (JSON keys are strings).
     """
     problems = []
     corr = data["correspondence"]
     rows = data.get("nodes")
     if map_ids is not None:
+        map_ids = [str(m) for m in map_ids]
         missing = [m for m in map_ids if m not in corr]
         if missing:
             problems.append(
@@ -81,16 +83,16 @@ def report_references(
             )
     if isinstance(rows, list):
         for i, row in enumerate(rows):
-            known = isinstance(row, dict) and row.get("id") in corr and "layout_node" in row
-            if known and corr[row["id"]] != row["layout_node"]:
+            key = str(row.get("id")) if isinstance(row, dict) else None
+            if key in corr and "layout_node" in row and corr[key] != row["layout_node"]:
                 problems.append(
                     Problem(
-                        f"correspondence.{row['id']}",
-                        f"{corr[row['id']]!r} but nodes[{i}].layout_node says {row['layout_node']!r}",
+                        f"correspondence.{key}",
+                        f"{corr[key]!r} but nodes[{i}].layout_node says {row['layout_node']!r}",
                     )
                 )
     if layout_ids is not None:
-        unknown = sorted({v for v in corr.values() if v is not None and v not in layout_ids})
+        unknown = sorted({v for v in corr.values() if v is not None and v not in layout_ids}, key=str)
         if unknown:
             problems.append(
                 Problem("correspondence", f"names node(s) the layout does not have: {listing(unknown)}")
@@ -99,13 +101,15 @@ def report_references(
 
 
 def report_map_ids(data: dict[str, Any]) -> list[str] | None:
-    """The map node ids a report's own per-node rows name (pipetopo writes one per map node), or None."""
+    """The map node ids a report's own per-node rows name (pipetopo writes one per map node), as
+    text, or None."""
     rows = data.get("nodes")
     if not isinstance(rows, list) or not all(
-        isinstance(r, dict) and isinstance(r.get("id"), str) for r in rows
+        isinstance(r, dict) and isinstance(r.get("id"), str | int) and not isinstance(r["id"], bool)
+        for r in rows
     ):
         return None
-    return [r["id"] for r in rows]
+    return [str(r["id"]) for r in rows]
 
 
 def looks_like_map_geojson(data: Any) -> bool:

@@ -1,0 +1,31 @@
+"""A report's correspondence against a map whose node ids are integers (contract section 4
+does not type ids; JSON object keys are always strings)."""
+
+from __future__ import annotations
+
+from pipetopo.schemas.references import report_map_ids, report_references
+
+
+def _report(corr: dict, rows: list | None) -> dict:
+    return {"correspondence": corr} | ({"nodes": rows} if rows is not None else {})
+
+
+def test_integer_map_ids_are_the_reports_string_keys() -> None:
+    corr = {"0": "S", "1": "T1", "2": None}
+    rows = [{"id": 0, "layout_node": "S"}, {"id": 1, "layout_node": "T1"}, {"id": 2, "layout_node": None}]
+    assert report_map_ids(_report(corr, rows)) == ["0", "1", "2"]
+    assert report_references(_report(corr, rows), [0, 1, 2], {"S", "T1"}) == []
+    assert report_references(_report(corr, None), [0, 1, 2], {"S", "T1"}) == []
+
+
+def test_a_missing_or_disagreeing_integer_node_is_named() -> None:
+    rows = [{"id": 0, "layout_node": "S"}, {"id": 1, "layout_node": "B2"}]
+    problems = report_references(_report({"0": "S", "1": "T1"}, rows), [0, 1, 7], {"S", "T1", "B2"})
+    assert [(p.where, p.message) for p in problems] == [
+        (
+            "correspondence",
+            "no entry for map node(s) 7: every map node needs one (null where none corresponds)",
+        ),
+        ("correspondence.1", "'T1' but nodes[1].layout_node says 'B2'"),
+    ]
+    assert report_map_ids(_report({}, [{"id": True}])) is None  # a bool is not an id
