@@ -140,8 +140,10 @@ def geojson_records(data: Any) -> tuple[list[dict[str, Any]], list[dict[str, Any
     """A map's GeoJSON as (node records, edge records, problems, where each record came from).
 
     Node records are a Point's properties with ``x``, ``y`` from its coordinates (map.json's
-    node shape); edge records a LineString's properties. ``where`` is ``features[i]`` per record,
-    nodes first, for messages.
+    node shape); edge records a LineString's properties. A feature with a null geometry (RFC 7946
+    section 3.2: unlocated, as a map node without a position is) is an edge where its properties
+    name ``source`` and ``target``, else a node with null ``x``, ``y``. ``where`` is
+    ``features[i]`` per record, nodes first, for messages.
     """
     problems: list[Problem] = []
     if not isinstance(data, dict) or data.get("type") != "FeatureCollection":
@@ -153,10 +155,18 @@ def geojson_records(data: Any) -> tuple[list[dict[str, Any]], list[dict[str, Any
     edges: list[tuple[str, dict[str, Any]]] = []
     for i, feature in enumerate(features):
         where = f"features[{i}]"
-        geometry = feature.get("geometry") if isinstance(feature, dict) else None
+        geometry = feature.get("geometry", {}) if isinstance(feature, dict) else None
         props = feature.get("properties") if isinstance(feature, dict) else None
-        if not isinstance(geometry, dict) or not isinstance(props, dict):
-            problems.append(Problem(where, "a feature needs a 'geometry' and 'properties' object"))
+        if not isinstance(geometry, dict | None) or not isinstance(props, dict):
+            problems.append(
+                Problem(where, "a feature needs a 'geometry' (or null) and a 'properties' object")
+            )
+            continue
+        if geometry is None:
+            if {"source", "target"} <= props.keys():
+                edges.append((where, props))
+            else:
+                nodes.append((where, {**props, "x": None, "y": None}))
             continue
         kind, coords = geometry.get("type"), geometry.get("coordinates")
         if kind == "Point":

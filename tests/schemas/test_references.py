@@ -29,3 +29,27 @@ def test_a_missing_or_disagreeing_integer_node_is_named() -> None:
         ("correspondence.1", "'T1' but nodes[1].layout_node says 'B2'"),
     ]
     assert report_map_ids(_report({}, [{"id": True}])) is None  # a bool is not an id
+
+
+def test_an_unlocated_feature_is_a_node_without_position_or_a_pipe() -> None:
+    """evaluate writes a map node without x/y as a feature with a null geometry (RFC 7946 3.2)."""
+    from pipetopo.schemas.references import geojson_records
+
+    collection = {
+        "type": "FeatureCollection",
+        "features": [
+            {
+                "type": "Feature",
+                "geometry": {"type": "Point", "coordinates": [1.0, 2.0]},
+                "properties": {"id": "A"},
+            },
+            {"type": "Feature", "geometry": None, "properties": {"id": "B", "exits_deg": [0.0]}},
+            {"type": "Feature", "geometry": None, "properties": {"id": "P1", "source": "A", "target": "B"}},
+            {"type": "Feature", "geometry": 7, "properties": {"id": "C"}},
+        ],
+    }
+    nodes, edges, problems, wheres = geojson_records(collection)
+    assert nodes == [{"id": "A", "x": 1.0, "y": 2.0}, {"id": "B", "exits_deg": [0.0], "x": None, "y": None}]
+    assert edges == [{"id": "P1", "source": "A", "target": "B"}]
+    assert wheres == ["features[0]", "features[1]", "features[2]"]
+    assert [p.where for p in problems] == ["features[3]"]
