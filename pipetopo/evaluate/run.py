@@ -193,7 +193,8 @@ def _check_writable(out: Path) -> None:
 
 def _check_out(out: Path, map_file: Path) -> Publisher:
     """The publisher of OUT, refused (exit 2) where OUT is the map's own folder or holds it, or
-    lies in a mission folder (one holding mission.yaml: a recording is read, never written)."""
+    lies in a mission folder (one holding mission.yaml, or a rosbag2 folder's metadata.yaml: a
+    recording is read, never written)."""
     real = Path(os.path.realpath(out))
     if _within(Path(os.path.realpath(map_file)), real):
         raise EvaluationError("--out holds the map being evaluated; give another folder", out)
@@ -204,11 +205,15 @@ def _check_out(out: Path, map_file: Path) -> Publisher:
             "are never modified; the next build-map would drop it); give a folder beside it",
             out,
         )
-    mission = next((p for p in (real, *real.parents) if (p / "mission.yaml").is_file()), None)
+    # A folder mission, a rosbag2 recording (mission.rosbag2.METADATA, whose package is not
+    # imported here: evaluate reads no missions).
+    marks = ("mission.yaml", "metadata.yaml")
+    found = ((p, name) for p in (real, *real.parents) for name in marks if (p / name).is_file())
+    mission, mark = next(found, (None, None))
     if mission is not None:
         where = "is" if mission == real else "lies inside"
         raise EvaluationError(
-            f"--out {where} the mission folder {mission} (it holds mission.yaml: a recording is "
+            f"--out {where} the mission folder {mission} (it holds {mark}: a recording is "
             "never written); give a folder outside it",
             out,
         )

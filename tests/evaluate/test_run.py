@@ -102,6 +102,9 @@ def test_folders_an_evaluation_must_not_be_written_to(case: dict[str, Path]) -> 
     recording = root / "mission"
     (recording / "junctions").mkdir(parents=True)
     (recording / "mission.yaml").write_text("format: pipetopo.mission/1\n")
+    bag = root / "bag"  # a rosbag2 recording: metadata.yaml and its .mcap files
+    bag.mkdir()
+    (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
     published = root / "pub"
     with Publisher(published).run() as run:
         (run.staging / "map.json").write_bytes(case["m"].read_bytes())
@@ -112,6 +115,7 @@ def test_folders_an_evaluation_must_not_be_written_to(case: dict[str, Path]) -> 
     cases = [
         (recording, "is the mission folder"),
         (recording / "eval", "lies inside the mission folder"),
+        (bag / "eval", "it holds metadata.yaml"),
         (case["m"].parent, "holds the map being evaluated"),
         (published / "eval", "versions are never modified"),
         (versions_dir(published) / "eval", "never modified"),
@@ -125,6 +129,7 @@ def test_folders_an_evaluation_must_not_be_written_to(case: dict[str, Path]) -> 
     with pytest.raises(OutputError, match="holds a map"):
         _evaluate(case, "turned", published)
     assert sorted(p.name for p in recording.iterdir()) == ["junctions", "mission.yaml"]
+    assert sorted(p.name for p in bag.iterdir()) == ["metadata.yaml"]
     assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
     assert (published / "map.json").read_bytes() == case["m"].read_bytes()
 
