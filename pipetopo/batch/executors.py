@@ -125,6 +125,28 @@ class _Slot:
     started: float = field(default=0.0)
 
 
+def swap_handlers(handlers: dict[int, Any]) -> dict[int, Any]:
+    """Set each signal's handler (signal number -> handler), returning what each had; all or none.
+
+    ``signal.signal`` first runs a pending Python handler: a SIGTERM landing between two swaps
+    raises in the second, which used to leave the first (SIGINT ignored) in place for good. The
+    swaps made are undone before the exception goes on. (Blocking the signals would not do: the
+    mask is per thread, and another thread of the process takes the signal.)"""
+    # Read first, so that a handler running right after a swap (before its result is stored)
+    # still leaves what to undo.
+    before = {number: signal.getsignal(number) for number in handlers}
+    try:
+        for number, handler in handlers.items():
+            if handler is not None:  # what getsignal gives for a handler set outside Python
+                signal.signal(number, handler)
+    except BaseException:
+        for number, handler in before.items():
+            if handler is not None:
+                signal.signal(number, handler)
+        raise
+    return before
+
+
 class LocalExecutor:
     """``jobs`` worker processes on this machine, with a per-mission time limit.
 
@@ -161,11 +183,11 @@ class LocalExecutor:
             return
         from multiprocessing import forkserver
 
-        held = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        held = swap_handlers({signal.SIGINT: signal.SIG_IGN})
         try:
             forkserver.ensure_running()
         finally:
-            signal.signal(signal.SIGINT, held)
+            swap_handlers(held)
 
     def _start(self) -> _Slot:
         ours, theirs = self.context.Pipe()

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 from pipetopo import __version__
 from pipetopo.batch import EXECUTORS, summary
 from pipetopo.batch.discover import ArchiveMission, Discovery, confirm_form, discover_all
-from pipetopo.batch.executors import DaskExecutor, LocalExecutor
+from pipetopo.batch.executors import DaskExecutor, LocalExecutor, swap_handlers
 from pipetopo.batch.lock import BatchLock
 from pipetopo.batch.manifest import MANIFEST_NAME, Entry, Manifest, config_digest, fingerprint
 from pipetopo.batch.names import utf8_text, utf8_values
@@ -341,12 +341,11 @@ def _signals_held() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    held = {number: signal.signal(number, signal.SIG_IGN) for number in (signal.SIGINT, signal.SIGTERM)}
+    held = swap_handlers({signal.SIGINT: signal.SIG_IGN, signal.SIGTERM: signal.SIG_IGN})
     try:
         yield
     finally:
-        for number, handler in held.items():
-            signal.signal(number, handler)
+        swap_handlers(held)
 
 
 def _record(
