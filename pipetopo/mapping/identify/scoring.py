@@ -178,9 +178,10 @@ def _structure_unmapped(
     node: NodeState,
     arrival: int | None,
     heading: float,
+    headed: bool = True,
 ) -> tuple[float, int | None]:
     """Structure term and arrival exit of reaching a known node by an unmapped exit (a loop
-    closure).
+    closure). ``headed``: the visit has an IMU heading.
 
     The arrival exit returned is :data:`MERGED_ARRIVAL` when the robot is taken to have
     come in by a second pipe hidden beside a mapped exit: :func:`.updates.apply` then gives the
@@ -199,9 +200,10 @@ def _structure_unmapped(
         structure += config.exit_miss_log_likelihood
     elif arrival is not None and not _retraced(view, h, ctx, node, arrival):
         # Arriving by a mapped pipe is fine only when its far end is where we came from.
-        if config.merged_arrival_log_prior > config.violation_log_likelihood:
+        if headed and config.merged_arrival_log_prior > config.violation_log_likelihood:
             # Two pipes 20-30° apart read as one exit at every visit so far: the robot
-            # came in by the one never driven. A prior, not a contradiction.
+            # came in by the one never driven. A prior, not a contradiction; without an IMU
+            # the arrival heading is a guess that cannot tell the pair's pipes apart.
             return structure + config.merged_arrival_log_prior, MERGED_ARRIVAL
         structure += config.violation_log_likelihood
     return structure, arrival
@@ -239,7 +241,9 @@ def score_known(
     if ctx.mapped != NO_PIPE:
         structure, arrival = _structure_mapped(view, h, o, ctx, node, rotation, arrival, terms)
     else:
-        structure, arrival = _structure_unmapped(view, h, ctx, node, arrival, ctx.entry_heading + rotation)
+        structure, arrival = _structure_unmapped(
+            view, h, ctx, node, arrival, ctx.entry_heading + rotation, o.has_imu
+        )
     terms["structure"] = structure
     terms["position"] = position
     if not math.isnan(distance):

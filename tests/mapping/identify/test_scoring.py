@@ -79,3 +79,16 @@ def test_an_exit_no_visit_saw_costs_unseen_exit_miss_when_unmatched() -> None:
     assert math.isclose(with_unseen[2], seen_only[2] + cfg.unseen_exit_miss_log_likelihood)
     counted = identify.align_exits((0.0, 90.0), (0.0, 90.0, 0.0), 0.0, 3.0, cfg)
     assert math.isclose(counted[2], seen_only[2] + cfg.exit_miss_log_likelihood)
+
+
+def test_without_an_imu_no_closure_is_taken_by_a_merged_pairs_hidden_pipe() -> None:
+    # Without an IMU the arrival heading is a guess: it cannot tell a merged pair's two pipes
+    # apart, and the prior took wrong closures (robustness sweep, "no imu.csv": 34 -> 29 of 34).
+    observations = observe(POSITIONS, PIPES, ROUTE, stubs=STUBS, merged=MERGED)
+    headless = [dataclasses.replace(o, heading_deg=None) for o in observations]
+    assert not any(o.has_imu for o in headless)
+    for obs, gains_exit in ((observations, True), (headless, False)):
+        result = identify.run(obs, config())
+        j = next(n for n in result.nodes if n.id == result.assignment[1])
+        assert (len(j.exit_pipe) == 3) is gains_exit  # the hidden pipe's exit, from the closure
+        assert (result.assignment[4] == result.assignment[1]) is gains_exit
