@@ -21,6 +21,7 @@ import click
 from pipetopo.cli.common import DEFAULT_OUT_ROOT, reader_gone, say, silence
 
 from pipetopo.errors import PipetopoError
+from pipetopo.io.signals import swap_handlers
 
 # The exit codes, as docs/usage.md tabulates them (batch statuses follow the same table).
 EXIT_OK = 0
@@ -92,10 +93,10 @@ def install_signal_handlers() -> dict[int, Any]:
     """
     if threading.current_thread() is not threading.main_thread():
         return {}
-    held = {signal.SIGTERM: signal.signal(signal.SIGTERM, _on_sigterm)}
+    handlers: dict[int, Any] = {signal.SIGTERM: _on_sigterm}
     if hasattr(signal, "SIGXFSZ"):
-        held[signal.SIGXFSZ] = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-    return held
+        handlers[signal.SIGXFSZ] = signal.SIG_IGN
+    return swap_handlers(handlers)
 
 
 def configure_logging(verbose: int, quiet: bool) -> None:
@@ -118,6 +119,13 @@ def configure_logging(verbose: int, quiet: bool) -> None:
     logging.getLogger("py.warnings").setLevel(logging.ERROR if quiet else logging.WARNING)
 
 
+# -v and -q after a command (:func:`with_verbosity`): their names, kind and help.
+VERBOSITY_OPTIONS = (
+    (("-v", "--verbose"), {"count": True}, "As `pipetopo -v` (-vv: DEBUG)."),
+    (("-q", "--quiet"), {"is_flag": True}, "As `pipetopo -q`: only errors."),
+)
+
+
 def _verbosity_after(ctx: click.Context, param: click.Parameter, value: Any) -> None:
     """``-v`` / ``-q`` given after the command (``pipetopo build-map X -q``): as before it."""
     if ctx.resilient_parsing or not value:
@@ -134,26 +142,13 @@ def with_verbosity(command: click.Command) -> click.Command:
     """``command`` (and a group's commands) taking ``-v`` and ``-q`` as ``pipetopo`` itself does,
     where it has no options of those names."""
     names = {name for param in command.params for name in (*param.opts, *param.secondary_opts)}
-    if not names & {"-v", "--verbose"}:
-        command.params.append(
-            click.Option(
-                ["-v", "--verbose"],
-                count=True,
-                expose_value=False,
-                callback=_verbosity_after,
-                help="As `pipetopo -v` (-vv: DEBUG).",
+    for opts, kind, help_text in VERBOSITY_OPTIONS:
+        if not names & set(opts):
+            command.params.append(
+                click.Option(
+                    list(opts), expose_value=False, callback=_verbosity_after, help=help_text, **kind
+                )
             )
-        )
-    if not names & {"-q", "--quiet"}:
-        command.params.append(
-            click.Option(
-                ["-q", "--quiet"],
-                is_flag=True,
-                expose_value=False,
-                callback=_verbosity_after,
-                help="As `pipetopo -q`: only errors.",
-            )
-        )
     for sub in getattr(command, "commands", {}).values():
         with_verbosity(sub)
     return command
@@ -271,9 +266,7 @@ class PipetopoGroup(click.Group):
                 ctx,
             )
         finally:
-            for number, handler in held.items():
-                if handler is not None:  # None: not set from Python, nothing to put back
-                    signal.signal(number, handler)
+            swap_handlers(held)
 
 
 def _show_version(ctx: click.Context, param: click.Parameter, value: bool) -> None:

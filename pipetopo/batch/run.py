@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 from pipetopo import __version__
 from pipetopo.batch import EXECUTORS, summary
 from pipetopo.batch.discover import ArchiveMission, Discovery, confirm_form, discover_all
-from pipetopo.batch.executors import DaskExecutor, LocalExecutor, swap_handlers
+from pipetopo.batch.executors import DaskExecutor, LocalExecutor
 from pipetopo.batch.lock import BatchLock
 from pipetopo.batch.manifest import MANIFEST_NAME, Entry, Manifest, config_digest, fingerprint
 from pipetopo.batch.names import utf8_text, utf8_values
@@ -44,6 +44,7 @@ from pipetopo.batch.out_folder import (
 from pipetopo.batch.worker import Task
 from pipetopo.config import Config, load_config
 from pipetopo.errors import BatchError, EvaluationError, PipetopoError
+from pipetopo.io.signals import swap_handlers
 
 if TYPE_CHECKING:
     from pipetopo.evaluate.run import Bound

@@ -13,7 +13,7 @@ from types import SimpleNamespace
 import pytest
 
 import pipetopo.pipeline as pipeline
-from pipetopo.batch.executors import LocalExecutor, ProcessGate, _Slot, dask_task, swap_handlers
+from pipetopo.batch.executors import LocalExecutor, ProcessGate, _Slot, dask_task
 from pipetopo.batch.run import BatchOptions, run_batch
 from pipetopo.batch.worker import PublishGate, Task
 from pipetopo.config import load_config
@@ -203,36 +203,3 @@ def test_local_time_limit_waits_for_a_mission_already_publishing(tmp_path: Path,
     else:
         assert outcome["status"] == "failed" and "--mission-timeout" in outcome["error"] and replace
         assert not slot.gate.enter()  # the worker, were it still running, would not publish
-
-
-def test_a_signal_between_two_swaps_leaves_no_swap_behind(monkeypatch: pytest.MonkeyPatch) -> None:
-    # signal.signal runs a pending Python handler first: a SIGTERM landing after SIGINT's swap
-    # raised in SIGTERM's and left SIGINT ignored in the caller's process for good.
-    class LandedError(Exception):
-        pass
-
-    def on_term(*_: object) -> None:
-        raise LandedError
-
-    real = signal.signal
-    before = real(signal.SIGINT, signal.default_int_handler), real(signal.SIGTERM, on_term)
-    calls = []
-
-    def lands_after_the_first(number: int, handler: object) -> object:
-        previous = real(number, handler)
-        calls.append(number)
-        if len(calls) == 1:
-            os.kill(os.getpid(), signal.SIGTERM)  # between the two swaps
-        return previous
-
-    monkeypatch.setattr(signal, "signal", lands_after_the_first)
-    try:
-        with pytest.raises(LandedError):
-            swap_handlers({signal.SIGINT: signal.SIG_IGN, signal.SIGTERM: signal.SIG_IGN})
-        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # undone
-        assert signal.getsignal(signal.SIGTERM) is on_term
-        assert swap_handlers({signal.SIGINT: signal.SIG_IGN}) == {signal.SIGINT: signal.default_int_handler}
-    finally:
-        monkeypatch.undo()
-        real(signal.SIGINT, before[0])
-        real(signal.SIGTERM, before[1])
