@@ -29,6 +29,7 @@ from pipetopo.batch.summary import JSON_NAME, SUMMARY_FORMAT
 from pipetopo.config import Config, config_to_dict
 from pipetopo.errors import BatchError
 from pipetopo.io.atomic import dumps_json, write_json
+from pipetopo.io.ownership import json_format
 
 MANIFEST_NAME = "manifest.json"
 JOURNAL_NAME = "manifest.journal"
@@ -145,14 +146,7 @@ def _batch_output(out: Path) -> bool:
     """Whether ``out``'s other files show a pipetopo batch wrote it (see :data:`BATCH_FILES`)."""
     if any(os.path.lexists(out / name) for name in BATCH_FILES):
         return True
-    try:
-        if not stat.S_ISREG(os.stat(out / JSON_NAME).st_mode):
-            return False
-        data = json.loads((out / JSON_NAME).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return False
-    name = data.get("format") if isinstance(data, dict) else None
-    return isinstance(name, str) and name.startswith(SUMMARY_PREFIX)
+    return json_format(out / JSON_NAME).startswith(SUMMARY_PREFIX)
 
 
 def foreign_manifest(path: Path) -> str | None:

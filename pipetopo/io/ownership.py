@@ -72,7 +72,9 @@ def _json(path: Path) -> Any:
         return None
 
 
-def _format(path: Path) -> str:
+def json_format(path: Path) -> str:
+    """The ``format`` string of the JSON document at ``path``; "" where it has none or is not a
+    regular, readable JSON file (never opened when it is a FIFO)."""
     data = _json(path)
     value = data.get("format") if isinstance(data, dict) else None
     return value if isinstance(value, str) else ""
@@ -94,15 +96,16 @@ def folder_kind(folder: Path, published: bool = False) -> str | None:
         if any((folder / name).exists() for name in ("map.json", "run.json", "visits", "panoramas")):
             return "map"
         return "evaluation" if (folder / "report.json").exists() else None
-    if _format(folder / "map.json").startswith("pipetopo.map/") or _written_by_pipetopo(folder / "run.json"):
+    mapped = json_format(folder / "map.json").startswith("pipetopo.map/")
+    if mapped or _written_by_pipetopo(folder / "run.json"):
         return "map"
-    if _format(folder / "report.json").startswith("pipetopo.report/"):
+    if json_format(folder / "report.json").startswith("pipetopo.report/"):
         return "evaluation"
     visits = folder / "visits"
     if visits.is_dir() and not visits.is_symlink():
         with os.scandir(visits) as listing:
             records = sorted(e.name for e in listing if e.name.endswith((".stitch.json", ".exits.json")))
-        if records and _format(visits / records[0]).startswith(RECORD_FORMATS):
+        if records and json_format(visits / records[0]).startswith(RECORD_FORMATS):
             return "map"
     return None
 
