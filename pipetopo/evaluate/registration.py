@@ -101,6 +101,13 @@ class Registration:
     notes: tuple[str, ...] = ()
 
 
+def no_registration(layg: LayoutGeometry, method: str, ambiguous: bool, note: str) -> Registration:
+    """No correspondence at all: the map laid at the layout's centroid unturned, confidence 0,
+    ``note`` saying why."""
+    centre = Transform(0.0, float(layg.centroid[0]), float(layg.centroid[1]))
+    return Registration(centre, {}, method, 0.0, ambiguous, None, (note,))
+
+
 def rotation_matrix(angle_deg: float) -> np.ndarray:
     """The 2x2 matrix turning points by ``angle_deg`` counter-clockwise (apply as ``points @ R.T``)."""
     c, s = math.cos(math.radians(angle_deg)), math.sin(math.radians(angle_deg))
@@ -385,15 +392,8 @@ def _register_survey(
     gate = max(settings.gate_m, settings.gate_pipe_fraction * layg.median_pipe_m)
     hyps = _hypotheses(mapg, layg, settings, entry)
     if not hyps:
-        return Registration(
-            Transform(0.0, float(layg.centroid[0]), float(layg.centroid[1])),
-            {},
-            "survey",
-            0.0,
-            True,
-            None,
-            ("no registration hypothesis: no map node's exits pair with a layout node's",),
-        ), 0.0
+        note = "no registration hypothesis: no map node's exits pair with a layout node's"
+        return no_registration(layg, "survey", True, note), 0.0
     tree = cKDTree(layg.xy)
     results: list[tuple[float, float, int, _Hypothesis, dict[int, int]]] = []
     if mapg.metric:

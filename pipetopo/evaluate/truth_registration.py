@@ -17,6 +17,7 @@ from pipetopo.evaluate.registration import (
     Registration,
     Transform,
     fit_transform,
+    no_registration,
     rotation_from_exits,
     rotation_matrix,
 )
@@ -47,15 +48,7 @@ def register_truth(
     notes: list[str] = []
     pairs = sorted(correspondence.items())
     if not pairs:
-        return Registration(
-            Transform(0.0, float(layg.centroid[0]), float(layg.centroid[1])),
-            {},
-            "truth",
-            0.0,
-            False,
-            None,
-            ("no map node corresponds to a layout node",),
-        )
+        return no_registration(layg, "truth", False, "no map node corresponds to a layout node")
     a = mapg.xy[[i for i, _ in pairs]]
     b = layg.xy[[j for _, j in pairs]]
     spread = len(pairs) >= 2 and not np.allclose(a - a.mean(axis=0), 0.0)
