@@ -87,8 +87,9 @@ def fresh_process() -> bool:
     return "numpy" not in sys.modules
 
 
-def _glibc_mallopt() -> Callable[[int, int], int] | None:
-    """glibc's ``mallopt``, or None on any other system or C library (musl has the name too)."""
+def _glibc_function(name: str) -> Callable[..., int] | None:
+    """glibc's function ``name``, or None on any other system or C library (musl has the
+    heap functions' names too, with other meanings)."""
     if not sys.platform.startswith("linux"):
         return None
     try:
@@ -96,7 +97,7 @@ def _glibc_mallopt() -> Callable[[int, int], int] | None:
             return None
     except (OSError, ValueError):  # the name unknown to this C library
         return None
-    return _libc_function("mallopt")
+    return _libc_function(name)
 
 
 def keep_heap() -> bool:
@@ -106,7 +107,7 @@ def keep_heap() -> bool:
 
     What is freed stays resident for the next visit instead of going back to the system, so the
     peak is a little higher (the heap's fragments stay; docs/speed.md, seventh pass)."""
-    mallopt = _glibc_mallopt() if fresh_process() else None
+    mallopt = _glibc_function("mallopt") if fresh_process() else None
     if mallopt is None:
         return False
     mapped = mallopt(M_MMAP_THRESHOLD, HEAP_MMAP_BYTES)
@@ -117,7 +118,7 @@ def trim_heap() -> bool:
     """glibc: give the heap's free pages back to the system (``malloc_trim``), once the stage that
     kept them for reuse (:func:`keep_heap`) is over, so the next starts from what is live (issue
     16); False (nothing done) elsewhere."""
-    trim = _libc_function("malloc_trim") if _glibc_mallopt() is not None else None
+    trim = _glibc_function("malloc_trim")
     return trim is not None and bool(trim(0))
 
 

@@ -101,7 +101,7 @@ def _probe_heap(before: str = "") -> tuple[str, int]:
     return kept, int(resident)
 
 
-@pytest.mark.skipif(workers._glibc_mallopt() is None, reason="glibc only")
+@pytest.mark.skipif(workers._glibc_function("mallopt") is None, reason="glibc only")
 def test_keep_heap_keeps_freed_memory_in_a_fresh_process_only() -> None:
     # A process that had numpy loaded before (a test's, a program's calling build-map) keeps its
     # heap as it was: the setting would last beyond the call.
@@ -110,7 +110,7 @@ def test_keep_heap_keeps_freed_memory_in_a_fresh_process_only() -> None:
     assert kept == "False" and resident < 20
 
 
-@pytest.mark.skipif(workers._glibc_mallopt() is None, reason="glibc only")
+@pytest.mark.skipif(workers._glibc_function("mallopt") is None, reason="glibc only")
 def test_trim_heap_gives_the_kept_heap_back() -> None:
     # build-map trims once its visits' loop is over (issue 16): the pages kept go back.
     import subprocess

@@ -311,7 +311,7 @@ def _heap_and_threads() -> tuple[int, str | None]:
     return freed_mb_resident(), os.environ.get("OPENBLAS_NUM_THREADS")
 
 
-@pytest.mark.skipif(workers._glibc_mallopt() is None, reason="glibc only")
+@pytest.mark.skipif(workers._glibc_function("mallopt") is None, reason="glibc only")
 def test_a_pipeline_worker_keeps_its_heap_and_one_openblas_thread_whatever_this_process_did(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
