@@ -27,7 +27,7 @@ from pipetopo.evaluate.core import check_entry, evaluate
 from pipetopo.evaluate.inputs import load_map, load_truth
 from pipetopo.evaluate.metrics import METRIC_NAMES
 from pipetopo.io.atomic import dumps_json, write_bytes, write_text
-from pipetopo.io.publish import Publisher, in_staging, inside_versions, published_out
+from pipetopo.io.publish import Publisher, in_staging, inside_versions, published_out, versions_owner
 from pipetopo.layout import load_layout
 from pipetopo.text import utf8_text
 
@@ -201,7 +201,7 @@ def _check_out(out: Path, map_file: Path) -> Publisher:
     home = inside_versions(Path(os.path.realpath(Path(os.path.abspath(out)).parent)) / out.name)
     if home is not None:  # through a published folder's link, into one of its versions
         raise EvaluationError(
-            f"--out lies inside the published folder {home.parent / home.name[1:-9]} (its versions "
+            f"--out lies inside the published folder {versions_owner(home)} (its versions "
             "are never modified; the next build-map would drop it); give a folder beside it",
             out,
         )

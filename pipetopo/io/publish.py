@@ -49,6 +49,11 @@ def versions_dir(out: Path) -> Path:
     return out.parent / f".{out.name}.pipetopo"
 
 
+def versions_owner(home: Path) -> Path:
+    """The ``out`` whose versions folder ``home`` (``.NAME.pipetopo``) is: :func:`versions_dir`'s inverse."""
+    return home.parent / home.name[1 : -len(".pipetopo")]
+
+
 def _inside(child: Path, parent: Path) -> bool:
     return child == parent or parent in child.parents
 
@@ -184,7 +189,7 @@ def _check_name(path: Path, given: Path) -> None:
     docs/batch.md), or a name too long for ``.NAME.pipetopo``."""
     inside = inside_versions(given)
     if inside is not None:
-        owner = inside.parent / inside.name[1:-9]
+        owner = versions_owner(inside)
         raise OutputError(
             f"--out lies inside {inside}, where pipetopo keeps the versions of {owner} "
             "(a version is never modified); give a folder outside it",
@@ -244,7 +249,7 @@ def published_out(folder: str | Path) -> Path | None:
     real = Path(os.path.realpath(folder))
     home = real.parent
     if VERSION_RE.match(real.name) and HOME_RE.match(home.name):
-        return home.parent / home.name[1:-9]
+        return versions_owner(home)
     return None
 
 
