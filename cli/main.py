@@ -20,7 +20,7 @@ from typing import Any
 import click
 from pipetopo.cli.common import DEFAULT_OUT_ROOT, reader_gone, say, silence
 
-from pipetopo.errors import PipetopoError
+from pipetopo.errors import PipetopoError, bug_summary
 from pipetopo.io.signals import swap_handlers
 
 # The exit codes, as docs/usage.md tabulates them (batch statuses follow the same table).
@@ -258,9 +258,8 @@ class PipetopoGroup(click.Group):
             bad_path = environment_error(err)
             if bad_path is not None:  # a path or a disk the user gave, not a bug
                 _fail(bad_path, EXIT_BAD_INPUT, as_json, ctx)
-            first = str(err).strip().splitlines()[0] if str(err).strip() else ""
             _fail(
-                f"internal error: {type(err).__name__}: {first} (a bug; -vv shows the traceback)",
+                f"internal error: {bug_summary(err)} (a bug; -vv shows the traceback)",
                 EXIT_INTERNAL,
                 as_json,
                 ctx,

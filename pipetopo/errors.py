@@ -77,3 +77,9 @@ class OutputError(PipetopoError):
 
 class BatchError(PipetopoError):
     """A batch run cannot start: a missing archive, bad options, an unreadable manifest."""
+
+
+def bug_summary(err: BaseException) -> str:
+    """``TypeName: first line of the message`` of an unexpected error, for a one-line report."""
+    first = (str(err).strip().splitlines() or [""])[0]
+    return f"{type(err).__name__}: {first}"

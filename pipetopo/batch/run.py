@@ -43,7 +43,7 @@ from pipetopo.batch.out_folder import (
 )
 from pipetopo.batch.worker import Task
 from pipetopo.config import Config, load_config
-from pipetopo.errors import BatchError, EvaluationError, PipetopoError
+from pipetopo.errors import BatchError, EvaluationError, PipetopoError, bug_summary
 from pipetopo.io.signals import swap_handlers
 
 if TYPE_CHECKING:
@@ -218,14 +218,11 @@ def _plan(
         try:
             _plan_one(options, configs, mission, manifest, out, report, state)
         except Exception as err:  # one mission's planning must not end the run: it fails alone
-            first = (str(err).strip().splitlines() or [""])[0]
             state.pending.pop(mission.key, None)
             state.tasks = [t for t in state.tasks if t.key != mission.key]
             if state.rows and state.rows[-1]["mission"] == mission.key:  # decided, then failed
                 state.rows.pop()
-            state.rows.append(
-                _failed_row(mission, f"internal error planning it: {type(err).__name__}: {first}")
-            )
+            state.rows.append(_failed_row(mission, f"internal error planning it: {bug_summary(err)}"))
             report(state.rows[-1])
 
 
@@ -364,10 +361,9 @@ def _record(
             task.key, _entry(mission, stats, content, digest, outcome["status"], row, outcome.get("metrics"))
         )
     except Exception as err:  # one mission's record must not end the run
-        first = (str(err).strip().splitlines() or [""])[0]
         row = _failed_row(
             mission,
-            f"internal error recording its result: {type(err).__name__}: {first}",
+            f"internal error recording its result: {bug_summary(err)}",
             float(outcome.get("seconds") or 0.0) if isinstance(outcome, dict) else 0.0,
         )
         with contextlib.suppress(Exception):  # failed in the manifest: run again next time

@@ -20,7 +20,7 @@ from typing import Any
 
 from pipetopo.batch.names import utf8_values
 from pipetopo.config import Config
-from pipetopo.errors import PipetopoError
+from pipetopo.errors import PipetopoError, bug_summary
 from pipetopo.io.atomic import write_json, write_text
 from pipetopo.io.workers import THREAD_VARIABLES as THREAD_VARIABLES
 
@@ -182,10 +182,7 @@ def run_task(task: Task, gate: PublishGate | None = None) -> dict[str, Any]:
     except Exception as err:  # a bug, not the mission's fault; the others go on
         last = traceback.extract_tb(err.__traceback__)[-1]
         where = f" at {Path(last.filename).name}:{last.lineno}"
-        first = (str(err).strip().splitlines() or [""])[0]
-        return failed_outcome(
-            f"internal error: {type(err).__name__}: {first}{where}", time.perf_counter() - started
-        )
+        return failed_outcome(f"internal error: {bug_summary(err)}{where}", time.perf_counter() - started)
     report = built.report
     return {
         "status": "failed" if evaluation_error else "ok",
