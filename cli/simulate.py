@@ -42,7 +42,7 @@ from pipetopo.errors import LayoutError, OutputError
 )
 @click.option(
     "--seed",
-    type=int,
+    type=click.IntRange(min=0),  # numpy's SeedSequence takes no negative seed
     default=0,
     show_default=True,
     help="Seed of the layout (with --random-layout) and of every simulated error.",
