@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import click
-from pipetopo.cli.common import UserPath, build_config, config_options, print_json
+from pipetopo.cli.common import UserPath, build_config, config_options, print_json, show_warnings
 
 from pipetopo.errors import MissionError
 
@@ -20,7 +20,7 @@ def _number(value: float | None, spec: str) -> str:
 
 
 def render_table(summary: MissionSummary) -> str:
-    """The human-readable report of ``inspect``."""
+    """The human-readable report of ``inspect`` (its warnings go to stderr, not here)."""
     camera = summary.camera
     lines = [
         f"mission  {summary.mission}" + (f"  (robot {summary.robot})" if summary.robot else ""),
@@ -56,8 +56,6 @@ def render_table(summary: MissionSummary) -> str:
             )
     else:
         lines.append("no logs")
-    for warning in summary.warnings:
-        lines.append(f"warning: {warning}")
     return "\n".join(lines)
 
 
@@ -86,3 +84,5 @@ def inspect_command(
         print_json(summary.to_dict())
     else:
         click.echo(render_table(summary))
+    # On stderr as every command's load warnings (not with -q); the JSON keeps them too.
+    show_warnings(summary.warnings)

@@ -16,7 +16,7 @@ GOLDEN = FIXTURES / "tiny_mission.inspect.json"
 def _inspect_json(path: Path) -> dict:
     result = CliRunner().invoke(cli, ["inspect", str(path), "--json"])
     assert result.exit_code == 0, result.output
-    data = json.loads(result.output)
+    data = json.loads(result.stdout)
     data["root"] = "<root>"
     return data
 
@@ -41,7 +41,17 @@ def test_inspect_table() -> None:
     assert result.exit_code == 0
     row = next(line for line in result.output.splitlines() if line.startswith("0001"))
     assert row.split() == ["0001", "4", "32x24", "5.00", "1.50", "42.97", "1.500"]
-    assert "warning: visit 0002: no capture times" in result.output
+    # Load warnings go to stderr as every command's do: stdout is the table alone.
+    assert "warning: visit 0002: no capture times" in result.stderr
+    assert "warning" not in result.stdout
+
+
+def test_inspect_quiet_silences_the_warnings_json_keeps_them() -> None:
+    quiet = CliRunner().invoke(cli, ["-q", "inspect", str(TINY_MISSION)])
+    assert quiet.exit_code == 0 and quiet.stderr == "" and "0001" in quiet.stdout
+    as_json = CliRunner().invoke(cli, ["inspect", str(TINY_MISSION), "--json"])
+    assert any("no capture times" in w for w in json.loads(as_json.stdout)["warnings"])
+    assert "warning: visit 0002: no capture times" in as_json.stderr
 
 
 def test_inspect_bad_mission_exit_2_writes_nothing(tiny_mission: Path) -> None:
