@@ -37,6 +37,15 @@ MANIFEST_FORMAT = "pipetopo.batch-manifest/1"
 CHUNK = 1 << 20
 
 
+def _loads(text: str | bytes) -> Any:
+    """``text`` parsed as JSON; nesting too deep for Python's parser (a RecursionError) is a
+    ValueError, as any other unparsable text: a damaged manifest, never an internal error."""
+    try:
+        return json.loads(text)
+    except RecursionError:
+        raise ValueError("JSON nested too deep to parse") from None
+
+
 def _files(path: Path) -> list[tuple[str, str]]:
     """Every file of a mission as (name relative to its folder, path), in os.walk's order
     (sorted, a folder's files before its sub-folders'; links to folders not entered).
@@ -146,7 +155,10 @@ def _batch_output(out: Path) -> bool:
     """Whether ``out``'s other files show a pipetopo batch wrote it (see :data:`BATCH_FILES`)."""
     if any(os.path.lexists(out / name) for name in BATCH_FILES):
         return True
-    return json_format(out / JSON_NAME).startswith(SUMMARY_PREFIX)
+    try:
+        return json_format(out / JSON_NAME).startswith(SUMMARY_PREFIX)
+    except RecursionError:  # nested too deep to parse: not pipetopo's summary
+        return False
 
 
 def foreign_manifest(path: Path) -> str | None:
@@ -158,7 +170,7 @@ def foreign_manifest(path: Path) -> str | None:
     try:
         if not stat.S_ISREG(os.stat(path).st_mode):
             return "not a pipetopo batch manifest (not a regular file)"
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = _loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as err:
         why, name = getattr(err, "strerror", None) or err, None
     else:
@@ -233,7 +245,7 @@ class Manifest:
             if why is not None:
                 raise BatchError(f"{why}; give a new or empty --out", path)
             try:
-                data = json.loads(path.read_text(encoding="utf-8"))
+                data = _loads(path.read_text(encoding="utf-8"))
                 if data.get("format") != MANIFEST_FORMAT:
                     raise ValueError(f"format is {data.get('format')!r}, not {MANIFEST_FORMAT!r}")
                 manifest.entries = {key: Entry(**value) for key, value in data["missions"].items()}
@@ -259,7 +271,7 @@ class Manifest:
             ) from err
         for number, line in enumerate(data.split(b"\n")[:-1], start=1):  # the last: "" or torn
             try:
-                item = json.loads(line)
+                item = _loads(line)
                 value = item["entry"]
                 entry = None if value is None else Entry(**value)
                 key = item["mission"]

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from pipetopo.batch.lock import LOCK_NAME
 from pipetopo.batch.manifest import JOURNAL_NAME, MANIFEST_NAME, Entry, Manifest, config_digest, fingerprint
 from pipetopo.config import load_config
 from pipetopo.errors import BatchError
@@ -93,6 +94,28 @@ def test_a_foreign_manifest_is_named_and_force_is_never_offered(tmp_path: Path) 
         (tmp_path / MANIFEST_NAME).write_text(text)
         with pytest.raises(BatchError, match=r"cannot read.*--force starts afresh"):
             Manifest.load(tmp_path)
+
+
+DEEP = "[" * 100_000 + "]" * 100_000  # deeper than Python's json can parse (RecursionError)
+
+
+def test_a_manifest_nested_too_deep_is_damaged_not_a_bug(tmp_path: Path) -> None:
+    manifest = Manifest.load(tmp_path)
+    manifest.entries["a"] = _entry(1)
+    manifest.save()
+    path = tmp_path / MANIFEST_NAME
+    text = path.read_text().rstrip()
+    path.write_text(text[:-1] + f', "x": {DEEP}}}')
+    # A folder with nothing else of a batch's: someone else's file, refused, --force not offered.
+    with pytest.raises(BatchError, match=r"manifest\.json: not a pipetopo batch manifest \(JSON nested"):
+        Manifest.load(tmp_path)
+    (tmp_path / LOCK_NAME).write_bytes(b"")  # a batch's OUT: its own manifest, damaged
+    with pytest.raises(BatchError, match=r"manifest\.json: a batch manifest this pipetopo cannot read"):
+        Manifest.load(tmp_path)
+    path.unlink()
+    (tmp_path / JOURNAL_NAME).write_text('{"mission": "a", "entry": ' + DEEP + "}\n")
+    with pytest.raises(BatchError, match=r"manifest\.journal: line 1: not a manifest journal line"):
+        Manifest.load(tmp_path)
 
 
 def _entry(index: int) -> Entry:
