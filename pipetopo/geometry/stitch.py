@@ -131,6 +131,23 @@ def _check_inputs(
     return arrays, pans
 
 
+def _coverage(cyclic: np.ndarray, hfov_deg: float) -> str:
+    """What a burst of cyclic steps ``cyclic`` (deg, unsigned, the closing one last) sees, in
+    words: the steps themselves, not their median (of 30° and 330° steps, 180° is neither)."""
+    seen = float(np.sum(np.minimum(cyclic, hfov_deg)))
+    steps = cyclic[:-1]
+    if steps.size == 0:
+        between = "one image sees"
+    elif float(np.ptp(steps)) < 0.05:
+        between = f"{steps.size + 1} images {float(steps[0]):.1f}° apart see"
+    else:
+        between = f"{steps.size + 1} images {float(steps.min()):.1f}° to {float(steps.max()):.1f}° apart see"
+    return (
+        f"{between} {seen:.0f}° of the circle with a {hfov_deg:.1f}° field of view "
+        f"(the widest gap between them {float(cyclic.max()):.1f}°)"
+    )
+
+
 def _check_pattern(pans: np.ndarray, camera: Camera, visit: str, warnings: list[str]) -> float:
     """Check the pans of the images kept (repeats left out); return the direction (+1 CCW, -1 CW).
 
@@ -148,10 +165,7 @@ def _check_pattern(pans: np.ndarray, camera: Camera, visit: str, warnings: list[
     usual = float(np.median(cyclic))
     largest = float(np.max(cyclic))
     if usual >= camera.hfov_deg:
-        raise StageError(
-            f"visit {visit}: burst does not cover 360°: a {usual:.1f}° step between images is "
-            f"wider than the {camera.hfov_deg:.1f}° field of view"
-        )
+        raise StageError(f"visit {visit}: burst does not cover 360°: {_coverage(cyclic, camera.hfov_deg)}")
     if largest >= camera.hfov_deg:
         warnings.append(
             f"the burst does not close the circle: a {largest:.1f}° step between images is "

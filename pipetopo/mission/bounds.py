@@ -6,7 +6,9 @@ geometry degenerates. docs/usage.md ("What is checked at load") gives each bound
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 from pipetopo.errors import MissionError
@@ -26,6 +28,19 @@ MAX_AXIS_OFFSET_M = 1.0  # the optical centre sits within the robot, inside the 
 PIPE_DIAMETER_M = (0.02, 10.0)  # from service pipes to the largest sewers and culverts
 MAX_IMAGES_PER_VISIT = 720  # one image per half degree: every image of a burst is held at once
 MAX_PAN_DEG = 3600.0  # a logged pan beyond ten turns is not a servo angle
+
+
+def widest_pan_gap_deg(pans_deg: Sequence[float]) -> float:
+    """The widest turn between consecutive images of a burst, the one from the last image back
+    round to the first included (deg). A burst whose widest gap reaches its field of view does
+    not cover 360° (the stitcher refuses it, or makes an open panorama: pipetopo/geometry/stitch.py).
+
+    ``pans_deg`` are the images' pans in capture order (deg, logged or nominal), at least one.
+    """
+    pans = [float(p) for p in pans_deg]
+    steps = [b - a for a, b in itertools.pairwise(pans)]
+    direction = 1.0 if sum(steps) >= 0 else -1.0
+    return max(abs(step) for step in [*steps, direction * 360.0 - (pans[-1] - pans[0])])
 
 
 def check_camera(camera: Camera, path: Path, focal_key: str = "fx") -> None:

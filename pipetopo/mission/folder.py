@@ -14,7 +14,7 @@ from typing import Any
 from pipetopo.config import MissionConfig, default_config, parse_yaml
 from pipetopo.errors import MissionError
 from pipetopo.mission import clocks, csvlogs
-from pipetopo.mission.bounds import MAX_IMAGES_PER_VISIT, MAX_PAN_DEG, PIPE_DIAMETER_M
+from pipetopo.mission.bounds import MAX_IMAGES_PER_VISIT, MAX_PAN_DEG, PIPE_DIAMETER_M, widest_pan_gap_deg
 from pipetopo.mission.images import IMAGE_SUFFIXES, probe_image
 from pipetopo.mission.logs import HeadingLog, OdometryLog
 from pipetopo.mission.mission_yaml import DEFAULT_LOGS, read_header, read_log_names, read_number
@@ -418,12 +418,20 @@ def mission_warnings(
         if not visit.has_times:
             if imu is not None or odometry is not None:
                 found.append(f"visit {visit.name}: no capture times (frames.csv), logs cannot be tied to it")
+        else:
+            for log_name, log in (("imu", imu), ("odometry", odometry)):
+                if log is not None and not (log.t[0] <= visit.start_time and visit.end_time <= log.t[-1]):
+                    found.append(f"visit {visit.name}: not covered by the {log_name} log")
+        # Timed or not, logged pans or nominal: the stitcher's rule, before seconds of stitching.
+        gap = widest_pan_gap_deg(visit.pans_deg)
+        if gap < camera.hfov_deg:
             continue
-        for log_name, log in (("imu", imu), ("odometry", odometry)):
-            if log is not None and not (log.t[0] <= visit.start_time and visit.end_time <= log.t[-1]):
-                found.append(f"visit {visit.name}: not covered by the {log_name} log")
-        covered = len(visit.frames) * step
-        if not any(f.pan_logged for f in visit.frames) and covered + camera.hfov_deg - step < 360.0:
+        if any(f.pan_logged for f in visit.frames):
+            found.append(
+                f"visit {visit.name}: {len(visit.frames)} images whose logged pans leave a "
+                f"{gap:.0f}° gap with a {camera.hfov_deg:.0f}° field of view do not cover 360°"
+            )
+        else:
             found.append(
                 f"visit {visit.name}: {len(visit.frames)} images of {step:g}° steps with a "
                 f"{camera.hfov_deg:.0f}° field of view do not cover 360°"

@@ -128,6 +128,18 @@ def test_too_few_images_for_the_field_of_view(world: np.ndarray, config: StitchC
         stitch.run(burst(world, camera, 0.0, pans), pans, camera, None, config, "gap")
 
 
+def test_a_short_burst_is_told_by_its_steps_not_their_median(world: np.ndarray, config: StitchConfig) -> None:
+    # Before: "a 180.0° step between images" (the median of the cyclic 30° and 330° steps).
+    camera = Camera.from_hfov(160, 120, 90.0)
+    pans = np.array([0.0, 30.0])
+    with pytest.raises(StageError) as refused:
+        stitch.run(burst(world, camera, 0.0, pans), pans, camera, None, config, "0003")
+    assert str(refused.value) == (
+        "visit 0003: burst does not cover 360°: 2 images 30.0° apart see 120° of the circle "
+        "with a 90.0° field of view (the widest gap between them 330.0°)"
+    )
+
+
 def test_blank_and_saturated_images_are_left_out(world: np.ndarray, config: StitchConfig) -> None:
     camera = Camera.from_hfov(160, 120, 80.0)
     pans = np.arange(12) * 30.0

@@ -406,6 +406,22 @@ def test_overlapping_visits_are_refused_whatever_their_names(tiny_mission: Path)
     assert "zero-pad" not in err.message
 
 
+def test_a_burst_short_of_360_is_warned_with_or_without_times_or_logged_pans(tiny_mission: Path) -> None:
+    # Before: a visit without frames.csv, or with logged pans, was never checked (it failed only
+    # later, in build-map's stitcher).
+    for name in ("002.png", "003.png"):
+        (tiny_mission / "junctions/0002" / name).unlink()  # 0002 has no frames.csv
+    frames = tiny_mission / "junctions/0000/frames.csv"
+    frames.write_text(frames.read_text().replace("003.png,2.0,270.0", "003.png,2.0,200.0"))
+    warnings = load_mission(tiny_mission).warnings
+    assert "visit 0002: 2 images of 90° steps with a 100° field of view do not cover 360°" in warnings
+    assert (
+        "visit 0000: 4 images whose logged pans leave a 160° gap with a 100° field of view do not cover 360°"
+    ) in warnings
+    assert not any("0001" in w for w in warnings)
+    assert not any("cover 360" in w for w in load_mission(TINY_MISSION).warnings)
+
+
 def test_untimed_visits_named_as_unpadded_numbers_get_a_warning(tiny_mission: Path) -> None:
     for visit in ("0000", "0001"):
         (tiny_mission / "junctions" / visit / "frames.csv").unlink()
