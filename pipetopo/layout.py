@@ -12,7 +12,6 @@ writes the YAML form back, so that a layout round-trips exactly.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +19,7 @@ import yaml
 
 from pipetopo.config import check_keys, parse_yaml
 from pipetopo.errors import LayoutError
+from pipetopo.io.json_read import loads_json
 from pipetopo.layout_geo import layout_to_geojson, parse_geojson
 from pipetopo.layout_model import (
     COINCIDENT_M,
@@ -141,16 +141,13 @@ def load_layout(path: str | Path, merge_zero_length: bool = False, crs: str | No
     """
     path = Path(path)
     text = read_regular_text(path, "layout", LayoutError, MAX_LAYOUT_BYTES)
-    try:
-        if path.suffix.lower() in GEOJSON_SUFFIXES or text.lstrip().startswith("{"):
-            data = json.loads(text)
-            where = non_finite_path(data)
-            if where is not None:
-                raise LayoutError(f"{where}: {NON_FINITE}", path)
-        else:
-            data = parse_yaml(text, path, LayoutError)
-    except json.JSONDecodeError as err:
-        raise LayoutError(f"malformed JSON: {err.msg}", path, err.lineno) from err
+    if path.suffix.lower() in GEOJSON_SUFFIXES or text.lstrip().startswith("{"):
+        data = loads_json(text, path, LayoutError)
+        where = non_finite_path(data)
+        if where is not None:
+            raise LayoutError(f"{where}: {NON_FINITE}", path)
+    else:
+        data = parse_yaml(text, path, LayoutError)
     return parse_layout(data, path, default_name=path.stem, merge_zero_length=merge_zero_length, crs=crs)
 
 

@@ -166,6 +166,9 @@ def test_malformed_files_are_layout_errors(tmp_path: Path) -> None:
         load_layout(tmp_path / "missing.yaml")
     with pytest.raises(LayoutError, match="malformed JSON"):
         load_layout(write(tmp_path, "{not json", "x.geojson"))
+    deep = '{"type": "FeatureCollection", "features": ' + "[" * 100_000 + "]" * 100_000 + "}"
+    with pytest.raises(LayoutError, match=r"deep.geojson: JSON nested more than 64 levels deep"):
+        load_layout(write(tmp_path, deep, "deep.geojson"))  # json's RecursionError, an input error
 
 
 def test_zero_length_pump_between_coincident_nodes_can_be_merged() -> None:

@@ -22,6 +22,7 @@ import networkx as nx
 
 from pipetopo.errors import MapError
 from pipetopo.io.atomic import dumps_json, write_bytes, write_text
+from pipetopo.io.json_read import loads_json
 from pipetopo.io.outputs import OutputFolder
 from pipetopo.mapping.topomap import MAP_FORMAT, MapEdge, MapExit, TopoMap
 
@@ -291,9 +292,9 @@ def read_graphml(path: str | Path) -> nx.MultiGraph:
         for key in LIST_NODE_ATTRIBUTES:
             if key in data and isinstance(data[key], str):
                 try:
-                    data[key] = json.loads(data[key])
-                except json.JSONDecodeError as err:
-                    raise MapError(f"node {node}: attribute '{key}' is not a JSON list", path) from err
+                    data[key] = loads_json(data[key], path, MapError)
+                except MapError as err:
+                    raise MapError(f"node {node}: attribute '{key}': {err.message}", path) from err
     return graph
 
 
@@ -307,11 +308,10 @@ def read_map_json(path: str | Path) -> dict[str, Any]:
     """
     path = Path(path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
         raise MapError(f"cannot read map: {err}", path) from err
-    except json.JSONDecodeError as err:
-        raise MapError(f"malformed JSON: {err.msg}", path, err.lineno) from err
+    data = loads_json(text, path, MapError)
     if not isinstance(data, dict):
         raise MapError("a map must be a JSON object", path)
     if data.get("format") != MAP_FORMAT:
@@ -426,7 +426,7 @@ def map_doc_from_graphml(path: str | Path) -> dict[str, Any]:
     unexplored = graph.graph.get("unexplored_exits")
     if isinstance(unexplored, str):
         try:
-            doc["unexplored_exits"] = json.loads(unexplored)
-        except json.JSONDecodeError as err:
-            raise MapError("graph attribute 'unexplored_exits' is not a JSON list", path) from err
+            doc["unexplored_exits"] = loads_json(unexplored, path, MapError)
+        except MapError as err:
+            raise MapError(f"graph attribute 'unexplored_exits': {err.message}", path) from err
     return doc

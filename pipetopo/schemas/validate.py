@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from pipetopo.errors import MapError, PipetopoError
+from pipetopo.io.json_read import loads_json
 from pipetopo.schemas.files import (
     MAX_JSON_BYTES,
     NON_FINITE,
@@ -72,10 +73,7 @@ def schema(kind: str) -> dict[str, Any]:
 
 def _peek_json(path: Path) -> Any:
     """``path`` parsed as JSON, or None where it is not a readable regular JSON file."""
-    try:
-        return json.loads(read_regular_text(path, "file", PipetopoError, MAX_JSON_BYTES))
-    except (PipetopoError, ValueError):
-        return None
+    return _read_json(path)[0]
 
 
 def detect_kind(path: Path) -> str:
@@ -175,13 +173,9 @@ def _summary(data: dict[str, Any], kind: str) -> dict[str, Any]:
 def _read_json(path: Path) -> tuple[Any, list[Problem]]:
     try:
         text = read_regular_text(path, "file", PipetopoError, MAX_JSON_BYTES)
+        return loads_json(text, path, PipetopoError), []
     except PipetopoError as err:
-        return None, [Problem(str(path), err.message)]
-    try:
-        return json.loads(text), []
-    except ValueError as err:
-        line = getattr(err, "lineno", None)
-        return None, [Problem(f"{path}:{line}" if line else str(path), f"not JSON: {err}")]
+        return None, [Problem(str(path) + (f":{err.line}" if err.line else ""), err.message)]
 
 
 def _check_graphml(path: Path) -> Validation:

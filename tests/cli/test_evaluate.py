@@ -161,7 +161,15 @@ def test_bad_input_is_one_line_naming_the_file(case: dict[str, Path], tmp_path: 
     empty.write_text(yaml.safe_dump({"format": "pipetopo.layout/1", "nodes": [], "pipes": []}))
     broken = tmp_path / "broken.json"
     broken.write_text(json.dumps({"format": "pipetopo.map/1", "nodes": []}))
+    # As deep as json's own recursion fails on (an internal error, exit 3, before the bound).
+    nested = "[" * 100_000 + "]" * 100_000
+    deep_map, deep_layout = tmp_path / "deep.json", tmp_path / "deep.geojson"
+    deep_map.write_text(case["map"].read_text().rstrip()[:-1] + f', "extra": {nested}}}')
+    deep_layout.write_text('{"type": "FeatureCollection", "features": ' + nested + "}")
+    deep = "JSON nested more than 64 levels deep; not a pipetopo file"
     cases = [
+        (["evaluate", str(deep_map), "--layout", str(case["layout"])], "deep.json", deep),
+        (["evaluate", str(case["map"]), "--layout", str(deep_layout)], "deep.geojson", deep),
         ([*base, "--truth", str(unknown)], "unknown.yaml", "Z9"),
         ([*base, "--truth", str(shorter)], "short.yaml", "2 visits in the truth but 13"),
         (["evaluate", str(case["map"]), "--layout", str(empty)], "empty.yaml", "non-empty"),

@@ -243,3 +243,24 @@ def test_a_fifo_map_is_refused_by_its_type_unopened(tmp_path: Path) -> None:
             load_map(given)
     with pytest.raises(MapError, match="no such map file or folder"):
         load_map(tmp_path / "absent.json")
+
+
+def test_a_deeply_nested_map_is_one_error_for_evaluate_and_validate(tmp_path: Path) -> None:
+    """json recurses per level: 100 000 brackets were a RecursionError (an internal error)."""
+    import networkx as nx
+
+    from pipetopo.schemas import validate_file
+
+    nested = "[" * 100_000 + "]" * 100_000
+    deep = "JSON nested more than 64 levels deep; not a pipetopo file"
+    path = _write(tmp_path, _doc())
+    path.write_text(path.read_text()[:-1] + f', "extra": {nested}}}')
+    graph = nx.MultiGraph()
+    graph.add_node("N0", exits_deg=nested, visits="[]")
+    graphml = tmp_path / "map.graphml"
+    nx.write_graphml(graph, graphml)
+    for given, says in ((path, deep), (graphml, f"node N0: attribute 'exits_deg': {deep}")):
+        with pytest.raises(MapError) as caught:
+            load_map(given)
+        assert str(caught.value) == f"{given}: {says}"
+        assert [str(p) for p in validate_file(given).problems] == [f"{given}: {says}"]

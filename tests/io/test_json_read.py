@@ -1,0 +1,38 @@
+"""The bounded JSON parse: deep nesting and malformed text are one input error, never a RecursionError."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from pipetopo.errors import LayoutError, MapError
+from pipetopo.io.json_read import MAX_JSON_DEPTH, json_depth, loads_json
+
+
+def _nested(depth: int) -> str:
+    return "[" * depth + "]" * depth
+
+
+@pytest.mark.parametrize(
+    ("text", "depth"), [("1", 0), ("[]", 1), ('{"a": [1]}', 2), ('[{"a": {}}, [[2]]]', 3)]
+)
+def test_depth_counts_containers(text: str, depth: int) -> None:
+    assert json_depth(json.loads(text)) == depth
+
+
+def test_the_bound_is_inclusive_and_the_same_deep_or_deeper_than_json_survives() -> None:
+    assert loads_json(_nested(MAX_JSON_DEPTH), "ok.json", MapError) is not None
+    # 65 levels parse in json and are refused after; 100 000 make json itself recurse out.
+    for depth in (MAX_JSON_DEPTH + 1, 100_000):
+        with pytest.raises(LayoutError) as caught:
+            loads_json('{"features": ' + _nested(depth) + "}", "deep.geojson", LayoutError)
+        assert str(caught.value) == (
+            f"deep.geojson: JSON nested more than {MAX_JSON_DEPTH} levels deep; not a pipetopo file"
+        )
+
+
+def test_malformed_json_names_the_line() -> None:
+    with pytest.raises(MapError) as caught:
+        loads_json('{\n"a": 1,\n}', "map.json", MapError)
+    assert caught.value.line == 3 and str(caught.value).startswith("map.json:3: malformed JSON: ")
