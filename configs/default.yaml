@@ -297,11 +297,15 @@ identify:
   # of these are both kept as hypotheses.
   departure_sigma_deg: 5.0
   # Log prior of a second pipe hidden beside a mapped exit (two pipes a few degrees apart seen
-  # as one exit), tried only when nothing else explains a visit; negative.
-  hidden_pipe_log_prior: -20.0
+  # as one exit; near-duplicate junctions: a triangle with one short side), tried only when
+  # nothing else explains a visit well; negative. -15, as hidden_pipe_wide_log_prior: -8 lost
+  # rendered KY4, -20 kept the hypothesis from living until later visits decide
+  # (docs/posegraph.md, "Near-duplicate junctions").
+  hidden_pipe_log_prior: -15.0
   # That hypothesis is tried when the best explanation of a visit scores below this
-  # (log-likelihood ratio against a new node); lower is faster.
-  hidden_pipe_trigger: 0.0
+  # (log-likelihood ratio against a new node); lower is faster. 3: a near-duplicate's neighbour,
+  # alike in exits and position, scores 0 to 3 for it (length or appearance against).
+  hidden_pipe_trigger: 3.0
   # Log prior of a loop closure arriving by a second pipe hidden beside an exit already tied
   # to another pipe (two pipes 20-30° apart seen as one exit at every visit so far); at or
   # below violation_log_likelihood such an arrival is a violation, as before. Negative.

@@ -1,5 +1,6 @@
 """Candidate search of method ``fused``: the position gate, narrow where the robot is well
-localised and wide after a long loop, and the reheading passes that follow such closures."""
+localised and wide after a long loop, the reheading passes that follow such closures, and a
+second pipe inside a mapped exit tried at a close call (near-duplicate junctions)."""
 
 from __future__ import annotations
 
@@ -182,3 +183,44 @@ def test_map_paths_stopped_where_no_score_reads_them_change_no_decision(
     assert _decisions(bounded) == _decisions(full)
     assert bounded.nodes == full.nodes and bounded.edges == full.edges
     assert short > 100, short  # not vacuous: searches did stop short
+
+
+def _polar(origin: tuple[float, float], r: float, deg: float) -> tuple[float, float]:
+    return (origin[0] + r * math.cos(math.radians(deg)), origin[1] + r * math.sin(math.radians(deg)))
+
+
+# Near-duplicate junctions (KY4's J-651 -> J-652 / J-761): A's pipes to B (3.5 m) and to C
+# (2.8 m) leave 1.5 deg apart, so every visit of A sees them as one exit; B and C are 0.7 m
+# apart and alike in their exits (B: A, D at 90, a stub at 300; C: A, E at 95, a stub at 315).
+# The robot maps A-B first, then leaves A by that exit again and reaches C for the first time.
+TWIN_A = (0.0, 0.0)
+TWIN_B = _polar(TWIN_A, 3.5, 0.0)
+TWIN_C = _polar(TWIN_A, 2.8, 1.5)
+TWINS = {
+    "S": (-10.0, 0.0),
+    "A": TWIN_A,
+    "B": TWIN_B,
+    "C": TWIN_C,
+    "D": _polar(TWIN_B, 10.0, 90.0),
+    "E": _polar(TWIN_C, 10.0, 95.0),
+}
+TWIN_PIPES = [("S", "A"), ("A", "B"), ("A", "C"), ("B", "D"), ("C", "E")]
+TWIN_ROUTE = ["S", "A", "B", "D", "B", "A", "C", "E", "C", "A", "B", "A", "C", "A", "S"]
+TWIN_STUBS = {"S": (180.0,), "A": (90.0,), "B": (300.0,), "C": (315.0,), "D": (0.0,), "E": (160.0,)}
+TWIN_MERGED = {"A": (heading(TWIN_A, TWIN_B), heading(TWIN_A, TWIN_C))}
+
+
+def test_a_near_duplicate_junction_first_reached_by_a_shared_exit_is_a_new_node() -> None:
+    observations = observe(TWINS, TWIN_PIPES, TWIN_ROUTE, stubs=TWIN_STUBS, merged=TWIN_MERGED)
+    assert len(observations[1].exits_deg) == 3  # A seen with three exits for four pipes
+    assert 0.5 <= math.dist(TWIN_B, TWIN_C) <= 1.0
+    first_c = TWIN_ROUTE.index("C")
+    result = identify.run(observations, config())
+    correct, exact = synthetic.score_assignment(TWIN_ROUTE, result.assignment)
+    assert exact, f"{len(TWIN_ROUTE) - correct} visits wrong: {result.assignment}"
+    # The check that the test can fail: with the hidden pipe tried only below 0 and at -20
+    # (the settings before), B scores +1.2 for C's first visit (exits and position alike,
+    # length -3.8), the second pipe is never tried and C is merged into B.
+    before = identify.run(observations, config(hidden_pipe_trigger=0.0, hidden_pipe_log_prior=-20.0))
+    assert before.assignment[first_c] == before.assignment[TWIN_ROUTE.index("B")]
+    assert 0.0 <= before.decisions[first_c].log_likelihood < config().hidden_pipe_trigger
