@@ -96,11 +96,13 @@ def check_map_doc(doc: dict[str, Any], path: Path) -> None:
     """Reject a map whose values are off the contract (section 4), naming the first problem.
 
     NaN and Infinity are rejected anywhere (they are not JSON); headings may be any finite
-    number, read modulo 360.
+    number, read modulo 360. A map of no nodes is refused: there is nothing to register.
     """
     where = non_finite_path(doc)
     if where is not None:
         raise MapError(f"{where}: {NON_FINITE}", path)
+    if not doc["nodes"]:
+        raise MapError("the map has no nodes", path)
     _check_nodes(doc, path)
     known = {n["id"] for n in doc["nodes"]}
     names = []

@@ -322,8 +322,6 @@ def evaluate_map(
         raise EvaluationError("--out is empty: give a folder")
     out = Path(out_dir) if out_dir is not None else default_out(map_path)
     loaded = load_map(map_path)
-    if not loaded.doc["nodes"]:
-        raise EvaluationError("the map has no nodes", loaded.path)
     layout = load_layout(layout_path, merge_zero_length=True, crs=crs)
     if crs is not None:
         from pipetopo.layout_geo import check_crs_fits, projected_crs

@@ -200,6 +200,8 @@ def _check_map_geojson(path: Path, data: Any) -> Validation:
         problems += _schema_errors(record, "map", definition, f"{where}.properties.")
     if not problems:
         problems = map_references({"nodes": nodes, "edges": edges, "visits": []})
+    if not problems and not nodes:  # as map.json and map.graphml (evaluate's rule)
+        problems = [Problem("", "the map has no nodes")]
     summary = {"form": "geojson", "nodes": len(nodes), "edges": len(edges)}
     return Validation(path, "map", tuple(problems), summary)
 

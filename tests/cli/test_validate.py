@@ -154,6 +154,24 @@ def test_a_broken_map_geojson_names_the_feature(built: dict, tmp_path: Path) -> 
     assert code == 2 and "'N42' is not a node" in result["problems"][0]["message"]
 
 
+def test_a_map_of_no_nodes_is_invalid_as_evaluate_refuses_it(built: dict, tmp_path: Path) -> None:
+    """usage.md: a valid map is one evaluate reads; validate once called these valid (nodes 0)."""
+    import networkx as nx
+
+    doc = json.loads((built["out"] / "map.json").read_text())
+    doc.update(nodes=[], edges=[], visits=[], unexplored_exits=[])
+    (tmp_path / "map.json").write_text(json.dumps(doc))
+    nx.write_graphml(nx.MultiGraph(), tmp_path / "map.graphml")
+    (tmp_path / "map.geojson").write_text(json.dumps({"type": "FeatureCollection", "features": []}))
+    for name in ("map.json", "map.graphml", "map.geojson"):
+        code, result = validate(str(tmp_path / name), "--kind", "map")
+        assert code == 2 and [p["message"] for p in result["problems"]] == ["the map has no nodes"], name
+    for name in ("map.json", "map.graphml"):
+        args = ["-q", "evaluate", str(tmp_path / name), "--layout", str(TREE6 / "layout.yaml")]
+        evaluated = CliRunner().invoke(cli, [*args, "--out", str(tmp_path / "ev")])
+        assert evaluated.exit_code == 2 and "the map has no nodes" in evaluated.stderr
+
+
 def test_nan_is_rejected_where_evaluate_rejects_it(built: dict, tmp_path: Path) -> None:
     doc = json.loads((built["out"] / "map.json").read_text())
     doc["nodes"][0]["exits_deg"] = [float("nan")]

@@ -139,6 +139,10 @@ def _integer_ids(doc: dict) -> None:
         visit["node"] = number[visit["node"]]
 
 
+def _no_nodes(doc: dict) -> None:
+    doc["nodes"], doc["edges"], doc["visits"] = [], [], []
+
+
 def _repeat_node(doc: dict) -> None:
     doc["nodes"].append(copy.deepcopy(doc["nodes"][0]))
 
@@ -169,6 +173,8 @@ REFUSED = {
         r"nodes\[0\]\.exits_deg\[0\]: NaN",
         "NaN or Infinity",
     ),
+    # usage.md: "a valid map is one evaluate reads"; validate once called this one valid.
+    "no nodes": (_no_nodes, "the map has no nodes", "the map has no nodes"),
 }
 
 
