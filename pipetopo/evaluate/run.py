@@ -2,8 +2,9 @@
 
 :func:`evaluate_map` reads and checks every input (one-line errors naming the file), runs
 :func:`pipetopo.evaluate.core.evaluate`, renders the pages (:func:`pipetopo.evaluate.pages.render_pages`)
-and the GIS files (:func:`pipetopo.evaluate.survey.survey_files`) in memory, and only then writes
-them: staged and published together as build-map's outputs are (:mod:`pipetopo.io.publish`: OUT a
+and the GIS files (:func:`pipetopo.evaluate.survey.survey_files`) in memory, holding OUT's lock
+from before the evaluation (a second run on OUT is refused at once), and only then writes them:
+staged and published together as build-map's outputs are (:mod:`pipetopo.io.publish`: OUT a
 link to a complete version), so a failure (a full disk, a file-size limit) leaves the previous
 evaluation whole, never a mix. Inside a staging folder (batch's evaluation of a staged map) the
 files are written into it directly, report.json last, and published with it by its run.
@@ -12,6 +13,7 @@ files are written into it directly, report.json last, and published with it by i
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import tempfile
@@ -24,11 +26,11 @@ from typing import Any
 from pipetopo.config import Config
 from pipetopo.errors import EvaluationError
 from pipetopo.evaluate.core import check_entry, evaluate
-from pipetopo.evaluate.inputs import load_map, load_truth
+from pipetopo.evaluate.inputs import LoadedMap, Truth, load_map, load_truth
 from pipetopo.evaluate.metrics import METRIC_NAMES
 from pipetopo.io.atomic import dumps_json, write_bytes, write_text
-from pipetopo.io.publish import Publisher, in_staging, inside_versions, published_out, versions_owner
-from pipetopo.layout import load_layout
+from pipetopo.io.publish import Publisher, Run, in_staging, inside_versions, published_out, versions_owner
+from pipetopo.layout import Layout, load_layout
 from pipetopo.text import utf8_text
 
 REPORT_JSON = "report.json"
@@ -125,12 +127,19 @@ def metric_names(metrics: dict[str, Any]) -> list[str]:
 NEED_TRUTH = ("visits_correct", "exact", "decisions")
 
 
-def check_bound_names(bounds: Sequence[Bound], names: Sequence[str]) -> None:
-    """Reject bounds naming no metric before the (possibly long) evaluation runs."""
+def check_bound_names(bounds: Sequence[Bound], names: Sequence[str], truth: bool = True) -> None:
+    """Reject bounds naming no metric, and (``truth`` False) bounds on a metric that needs
+    --truth, before the (possibly long) evaluation runs."""
     for bound in bounds:
-        if bound.metric not in names and bound.metric.split(".")[0] not in NEED_TRUTH:
+        needs_truth = bound.metric.split(".")[0] in NEED_TRUTH
+        if bound.metric not in names and not needs_truth:
             raise EvaluationError(
                 f"--fail-{bound.kind} {bound.metric}: unknown metric; metrics: {', '.join(names)}"
+            )
+        if needs_truth and not truth:
+            raise EvaluationError(
+                f"--fail-{bound.kind} {bound.metric}: the metric is null for this "
+                f"evaluation ({_null_reason(bound.metric)})"
             )
 
 
@@ -232,21 +241,9 @@ def _write(out: Path, files: dict[str, bytes], report: dict[str, Any], stage: di
     write_text(out / REPORT_JSON, dumps_json(report))
 
 
-def _store(
-    out: Path,
-    publisher: Publisher | None,
-    files: dict[str, bytes],
-    report: dict[str, Any],
-    stage: dict[str, Any],
-) -> None:
-    """Write the evaluation: staged and published in one step with ``publisher``, else (OUT
-    inside a caller's staging folder) into ``out`` directly."""
-    if publisher is None:
-        _write_or_say(out, out, files, report, stage)
-        return
-    with publisher.run() as run:
-        _write_or_say(run.staging, out, files, report, stage)
-        run.publish()
+def _locked(publisher: Publisher | None) -> contextlib.AbstractContextManager[Run | None]:
+    """``publisher``'s locked run on OUT, or no run (OUT inside a caller's staging folder)."""
+    return contextlib.nullcontext() if publisher is None else publisher.run()
 
 
 def _write_or_say(
@@ -331,11 +328,42 @@ def evaluate_map(
     if entry is not None:
         check_entry(layout, entry, layout_path)
     truth = load_truth(truth_path, layout, len(loaded.doc["visits"])) if truth_path is not None else None
-    check_bound_names(bounds, METRIC_NAMES)
+    check_bound_names(bounds, METRIC_NAMES, truth=truth is not None)
     _check_writable(out)
     if publish is None:
         publish = not in_staging(out)
     publisher = _check_out(out, loaded.path) if publish else None
+    sources = {
+        "map": utf8_text(str(map_path)),
+        "layout": utf8_text(str(layout_path)),
+        "truth": None if truth_path is None else utf8_text(str(truth_path)),
+    }
+    # The lock before the work, as build-map's: a second run on OUT is refused at once, not
+    # after its whole evaluation.
+    with _locked(publisher) as run:
+        report, files, timings, failures = _evaluated(
+            loaded, layout, config, truth, crs, entry, sources, bounds
+        )
+        timings["total"] = round(time.perf_counter() - started, 4)
+        stage = {"command": "evaluate", "timings_s": timings}
+        _write_or_say(out if run is None else run.staging, out, files, report, stage)
+        if run is not None:
+            run.publish()
+    return EvaluationResult(report, out, failures, (*sorted(files), STAGE_REPORT, REPORT_JSON), timings)
+
+
+def _evaluated(
+    loaded: LoadedMap,
+    layout: Layout,
+    config: Config,
+    truth: Truth | None,
+    crs: str | None,
+    entry: str | None,
+    sources: dict[str, str | None],
+    bounds: Sequence[Bound],
+) -> tuple[dict[str, Any], dict[str, bytes], dict[str, float], tuple[str, ...]]:
+    """The report (naming its ``sources``), the other files in memory, the timings (s) and the
+    bounds missed (a bound on a null metric raises before the pages are made)."""
     report = evaluate(
         loaded.doc,
         layout,
@@ -345,17 +373,9 @@ def evaluate_map(
         entry=entry,
     )
     timings = report.pop("timings_s")
-    report.update(
-        {
-            "map": utf8_text(str(map_path)),
-            "layout": utf8_text(str(layout_path)),
-            "truth": None if truth_path is None else utf8_text(str(truth_path)),
-        }
-    )
+    report.update(sources)
     failures = check_bounds(report["metrics"], bounds)
     start = time.perf_counter()
     files = _pages(report, loaded.doc, layout, loaded.folder, crs)
     timings["pages"] = round(time.perf_counter() - start, 4)
-    timings["total"] = round(time.perf_counter() - started, 4)
-    _store(out, publisher, files, report, {"command": "evaluate", "timings_s": timings})
-    return EvaluationResult(report, out, failures, (*sorted(files), STAGE_REPORT, REPORT_JSON), timings)
+    return report, files, timings, failures

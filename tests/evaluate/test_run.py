@@ -143,3 +143,39 @@ def test_an_evaluation_folder_of_older_versions_is_taken_over(case: dict[str, Pa
         (old / name).write_bytes(data)
     result = _evaluate(case, "turned", old)
     assert old.is_symlink() and result.report["registration"]["rotation_deg"] == pytest.approx(80.0, abs=0.01)
+
+
+def test_a_second_run_on_out_is_refused_before_it_evaluates(
+    case: dict[str, Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """OUT's lock is taken before the work, as build-map's: the second run does none of it
+    (it once evaluated in full, then published too or failed at the end)."""
+    out = case["root"] / "ev"
+    first = _evaluate(case, "m", out)
+    before = _files(out)
+    evaluated: list[str] = []
+    real_evaluate = evaluate_run.evaluate
+
+    def counted(*args: object, **kwargs: object) -> dict:
+        evaluated.append("evaluate")
+        return real_evaluate(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(evaluate_run, "evaluate", counted)
+    # A first run still at work on OUT:
+    holding = Publisher(out, kind="evaluation").run()
+    with holding, pytest.raises(OutputError, match="in use by another pipetopo run"):
+        _evaluate(case, "turned", out)
+    assert evaluated == [] and _files(out) == before
+    assert sorted(p.name for p in versions_dir(out).iterdir() if p.name.startswith("v")) == ["v000001"]
+    again = _evaluate(case, "turned", out)  # the lock released: the next run goes ahead
+    assert evaluated == ["evaluate"] and again.report != first.report
+
+
+def test_a_bound_that_needs_truth_is_refused_before_out_is_touched(case: dict[str, Path]) -> None:
+    """Without --truth, visits_correct is null whatever the map: said before the lock and the
+    evaluation, so a fresh OUT is not even created (no .OUT.pipetopo/ left behind)."""
+    out = case["root"] / "fresh"
+    bounds = [evaluate_run.Bound("visits_correct", 1.0, "under")]
+    with pytest.raises(EvaluationError, match=r"visits_correct: the metric is null .*needs --truth"):
+        _evaluate(case, "m", out, bounds=bounds)
+    assert not out.exists() and not versions_dir(out).exists()
