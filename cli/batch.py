@@ -72,13 +72,15 @@ class _Reporter:
                     silence(stream)
 
     def _show(self, row: dict[str, Any], total: int) -> None:
+        from pipetopo.batch.summary import with_failed_visits  # imported by the run already
+
         if self.tty and self.bar is None:
             from tqdm import tqdm
 
             self.bar = tqdm(
                 total=total, desc="missions", unit="mission", file=sys.stderr, dynamic_ncols=True, leave=False
             )
-        important = row["status"] == "failed" or bool(row["bounds_missed"])
+        important = row["status"] == "failed" or bool(row["bounds_missed"]) or with_failed_visits(row)
         if self.bar is not None:
             if important or row["status"] in ("vanished", "pruned"):
                 self.bar.write(_line(row), file=sys.stderr)
@@ -175,10 +177,11 @@ def batch_command(
     A mission with truth.yaml, or under a layout.yaml / layout.geojson, is also evaluated.
     Each mission's outputs are published atomically; a lock on OUT refuses a second run.
 
-    Exit codes: 0 every mission ok or skipped; 1 some failed or missed a --fail-under /
-    --fail-over bound; 2 bad arguments (a bad --config or --set included: nothing is run) or
-    OUT in use; 130 / 143 interrupted or terminated (the unfinished missions are recorded
-    and rerun next time). See docs/batch.md (cron, Dask).
+    Exit codes: 0 every mission ok or skipped; 1 some failed, were mapped without failed
+    visits (named) or missed a --fail-under / --fail-over bound; 2 bad arguments (a bad
+    --config or --set included: nothing is run) or OUT in use; 130 / 143 interrupted or
+    terminated (the unfinished missions are recorded and rerun next time). See docs/batch.md
+    (cron, Dask).
 
     \b
       pipetopo batch /data/inspections --out /data/maps --jobs 2
@@ -226,7 +229,12 @@ def batch_command(
 
 
 def _counts(document: dict[str, Any]) -> str:
+    from pipetopo.batch.summary import with_failed_visits  # imported by the run already
+
     text = ", ".join(f"{n} {status}" for status, n in document["counts"].items() if n) or "no missions"
+    partial = sum(1 for row in document["missions"] if with_failed_visits(row))
+    if partial:
+        text += f", {partial} with failed visits"
     missed = sum(1 for row in document["missions"] if row["bounds_missed"])
     if missed:
         text += f", {missed} missed a bound"

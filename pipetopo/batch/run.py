@@ -226,6 +226,20 @@ def _plan(
             report(state.rows[-1])
 
 
+def _skipped_error(row: dict[str, Any], target: Path) -> str | None:
+    """A skipped mission's error: none, or the visits its current map was made without (as
+    its run named them; a run recorded before they were named says where they are)."""
+    if not row.get("failed_visits"):
+        return None
+    if row.get("error"):
+        return str(row["error"])
+    count = row["failed_visits"]
+    return (
+        f"{count} visit{'s' if count > 1 else ''} failed, the map was made without them: "
+        f"named in {target / 'reports' / 'build_map.json'}"
+    )
+
+
 def _plan_one(
     options: BatchOptions,
     configs: _Configs,
@@ -276,7 +290,7 @@ def _plan_one(
                 "seconds": 0.0,
                 "cpu_seconds": None,
                 "worker_peak_mb": None,
-                "error": None,
+                "error": _skipped_error(entry.row, target),
                 "bounds_missed": missed or None,
             }
         )
@@ -313,11 +327,12 @@ def _outcome_row(
         return _failed_row(mission, outcome["error"], outcome["seconds"])
     metrics = outcome.get("metrics")
     missed = bound_misses(metrics, bounds)
+    failures = summary.failed_visits_text(outcome.get("failed_visit_errors") or [])
     return summary.row(
         mission=mission.key,
         form=mission.form,
         status=outcome["status"],
-        error=outcome["error"],
+        error="; ".join(t for t in (outcome["error"], failures) if t) or None,
         visits=outcome["visits"],
         nodes=outcome["nodes"],
         pipes=outcome["pipes"],
@@ -408,10 +423,13 @@ def _interrupted(
 def _finish(
     state: _Run, out: Path, archive: Path, found: Discovery, warnings: tuple[str, ...], code: int | None
 ) -> BatchResult:
-    """Sort the rows, write the summary; ``code`` None: 0, or 1 where a mission failed or missed a bound."""
+    """Sort the rows, write the summary; ``code`` None: 0, or 1 where a mission failed, was
+    mapped without failed visits or missed a bound."""
     rows = sorted(state.rows, key=lambda r: r["mission"]) + state.gone
     if code is None:
-        bad = any(r["status"] == "failed" or r["bounds_missed"] for r in rows)
+        bad = any(
+            r["status"] == "failed" or r["bounds_missed"] or summary.with_failed_visits(r) for r in rows
+        )
         code = EXIT_SOME_FAILED if bad else EXIT_OK
     skipped = (*found.skipped, *state.notes)
     document = summary.write_summary(out, archive, rows, code, skipped, warnings)

@@ -73,6 +73,27 @@ def row(**values: Any) -> dict[str, Any]:
     return {column: utf8_values(values.get(column)) for column in COLUMNS}
 
 
+def failed_visits_text(failures: list[dict[str, str]]) -> str | None:
+    """One line naming each visit whose geometry failed and why (build-map's exit 1), or None.
+
+    ``failures``: build-map's report ``failed_visits`` (``{"visit", "error"}`` each); an
+    error that starts with its visit's name is not made to say it twice."""
+    if not failures:
+        return None
+    parts = []
+    for item in failures:
+        visit, error = str(item.get("visit")), str(item.get("error"))
+        parts.append(f"{visit}: {error.removeprefix(f'visit {visit}: ')}")
+    noun = "visit" if len(parts) == 1 else "visits"
+    return f"{len(parts)} {noun} failed, the map was made without them: {'; '.join(parts)}"
+
+
+def with_failed_visits(row: dict[str, Any]) -> bool:
+    """Whether a mission's map (made now or skipped as current) was made without failed visits:
+    as build-map's exit 1, it makes the run's exit code 1."""
+    return row.get("status") in ("ok", "skipped") and bool(row.get("failed_visits"))
+
+
 def counts(rows: list[dict[str, Any]]) -> dict[str, int]:
     """Missions per status, every status listed."""
     found = Counter(r["status"] for r in rows)

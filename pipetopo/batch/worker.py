@@ -134,7 +134,8 @@ def run_task(task: Task, gate: PublishGate | None = None) -> dict[str, Any]:
     dict
         ``status`` ("ok" or "failed"), ``error`` (one line or None), ``seconds``, and where a
         map was made ``cpu_seconds`` (this process's CPU time on it), ``worker_peak_mb``,
-        ``visits``, ``nodes``, ``pipes``, ``unexplored_exits``, ``failed_visits``,
+        ``visits``, ``nodes``, ``pipes``, ``unexplored_exits``, ``failed_visits`` (how many)
+        and ``failed_visit_errors`` (``{"visit", "error"}`` each, build-map's report's),
         ``metrics`` (the evaluation's, or None where the mission has no layout), ``warnings``
         (build-map's report's: a truncated recording, open bursts, ...).
     """
@@ -195,6 +196,9 @@ def run_task(task: Task, gate: PublishGate | None = None) -> dict[str, Any]:
         "pipes": report["edges"],
         "unexplored_exits": report["unexplored_exits"],
         "failed_visits": len(report["failed_visits"]),
+        "failed_visit_errors": [
+            {"visit": item["visit"], "error": item["error"]} for item in report["failed_visits"]
+        ],
         "metrics": metrics,
         "warnings": list(report.get("warnings", [])),
     }

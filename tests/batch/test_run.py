@@ -288,6 +288,35 @@ def test_build_map_warnings_reach_the_row_and_the_line(tmp_path: Path) -> None:
     assert again.exit_code == 0 and "skipped  cut.mcap" in again.stdout and "; warning: " in again.stdout
 
 
+def test_a_visit_that_failed_is_named_and_exits_1_even_quiet(tmp_path: Path) -> None:
+    mission = short_tree6(tmp_path / "archive" / "onei", visits=3)
+    visit = mission / "junctions" / "0001"  # 2 of its 12 images, no frames.csv: no 360° burst
+    for image in sorted(visit.glob("*.jpg"))[1:-1]:
+        image.unlink()
+    (visit / "frames.csv").unlink()
+    out = tmp_path / "out"
+    code, document, stderr = _batch(str(tmp_path / "archive"), "--out", str(out))
+    (row,) = document["missions"]
+    assert code == 1 and document["exit_code"] == 1  # as build-map's exit 1
+    assert row["status"] == "ok" and row["failed_visits"] == 1 and row["nodes"] is not None
+    assert row["error"].startswith("1 visit failed, the map was made without them: 0001: ")
+    assert "360" in row["error"] and "ok       onei: " in stderr and row["error"] in stderr
+    with (out / "summary.csv").open() as handle:
+        assert next(csv.DictReader(handle))["error"] == row["error"]
+    quiet = CliRunner().invoke(cli, ["-q", "batch", str(tmp_path / "archive"), "--out", str(out)])
+    assert quiet.exit_code == 1 and quiet.stdout == ""  # cron's -q: still a line, and exit 1
+    assert quiet.stderr.startswith("skipped  onei: ") and row["error"] in quiet.stderr
+    # A manifest recorded before the visits were named: the skipped row says where they are.
+    manifest = json.loads((out / MANIFEST_NAME).read_text())
+    manifest["missions"]["onei"]["row"]["error"] = None
+    (out / MANIFEST_NAME).write_text(json.dumps(manifest))
+    code, document, _ = _batch(str(tmp_path / "archive"), "--out", str(out))
+    assert code == 1 and document["missions"][0]["status"] == "skipped"
+    assert document["missions"][0]["error"] == (
+        f"1 visit failed, the map was made without them: named in {out}/onei/reports/build_map.json"
+    )
+
+
 def _move_into(folder: Path, name: str) -> None:
     """Make ``folder`` (a mission) the folder holding it as ``folder/name``."""
     aside = folder.with_name(folder.name + ".aside")
