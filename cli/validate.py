@@ -5,7 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from pipetopo.cli.common import GivenPath, print_json, quiet, show_warnings
+from pipetopo.cli.common import (
+    GivenPath,
+    build_config,
+    config_options,
+    print_json,
+    quiet,
+    show_warnings,
+)
 
 KINDS = ("map", "report", "layout", "truth", "mission")  # pipetopo.schemas.KINDS, kept light here
 
@@ -25,9 +32,16 @@ KINDS = ("map", "report", "layout", "truth", "mission")  # pipetopo.schemas.KIND
     help="The projected CRS a lon/lat GeoJSON layout is read in (as `evaluate --crs`).",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the results as JSON.")
+@config_options
 @click.pass_context
 def validate_command(
-    ctx: click.Context, files: tuple[Path, ...], kind: str | None, crs: str | None, as_json: bool
+    ctx: click.Context,
+    files: tuple[Path, ...],
+    kind: str | None,
+    crs: str | None,
+    as_json: bool,
+    config_files: tuple[str, ...],
+    overrides: tuple[str, ...],
 ) -> None:
     """Check each FILE against the file contract (docs/mission-format.md).
 
@@ -37,17 +51,21 @@ def validate_command(
     checks; NaN and Infinity are refused in any JSON. A report's relative paths are looked for
     beside it only (never in the working directory). Layouts and truth.yaml are read as
     evaluate reads them (zero-length pipes folded; simulate needs --merge-zero-length for
-    that), missions as build-map reads them. Every problem is listed with where it is. Exit
-    code 0 when every FILE is valid, 2 otherwise.
+    that), missions as build-map reads them, with the mission.* settings of --config and --set
+    (visit_gap_s, topics, pixel bounds: give those build-map is given). Every problem is listed
+    with where it is. Exit code 0 when every FILE is valid, 2 otherwise.
 
     \b
       pipetopo validate out/tree6/map.json out/tree6/map.graphml out/tree6/map.geojson
       pipetopo validate out/tree6 report/report.json sample_missions/tree6/layout.yaml
       pipetopo validate survey.geojson --kind layout --crs EPSG:27700 --json
+      pipetopo validate slow.mcap --set mission.visit_gap_s=6
     """
     from pipetopo.schemas import validate_file
 
-    results = [validate_file(path, kind, crs) for path in files]
+    # A PipetopoError (a bad --config/--set) goes to pipetopo.cli.main's handler: exit 2.
+    config = build_config(config_files, overrides)
+    results = [validate_file(path, kind, crs, config) for path in files]
     if as_json:
         print_json(results[0].to_dict() if len(results) == 1 else [r.to_dict() for r in results])
     else:

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pipetopo.errors import MapError, PipetopoError
 from pipetopo.io.json_read import loads_json
@@ -36,6 +36,9 @@ from pipetopo.schemas.references import (
     report_map_ids,
     report_references,
 )
+
+if TYPE_CHECKING:
+    from pipetopo.config import Config
 
 KINDS = ("map", "report", "layout", "truth", "mission")
 SCHEMA_FILES = {"map": "map.schema.json", "report": "report.schema.json"}
@@ -272,8 +275,11 @@ def _report_files(
     return map_ids, layout_ids
 
 
-def _check_loader(path: Path, kind: str, crs: str | None) -> tuple[list[Problem], dict[str, Any]]:
-    """Layouts, truth and missions: the commands' own loaders, their first error as the problem."""
+def _check_loader(
+    path: Path, kind: str, crs: str | None, config: Config | None
+) -> tuple[list[Problem], dict[str, Any]]:
+    """Layouts, truth and missions: the commands' own loaders, their first error as the problem
+    (a mission read with ``config``'s ``mission`` settings, the defaults when None)."""
     try:
         if kind == "layout":
             from pipetopo.layout import load_layout
@@ -285,7 +291,7 @@ def _check_loader(path: Path, kind: str, crs: str | None) -> tuple[list[Problem]
             return _check_truth(path, crs)
         from pipetopo.mission import load_mission
 
-        mission = load_mission(path)
+        mission = load_mission(path, None if config is None else config.mission)
         return [], {"name": mission.name, "visits": len(mission.visits), "warnings": list(mission.warnings)}
     except PipetopoError as err:
         where = str(err.path or path) + (f":{err.line}" if err.line else "")
@@ -306,12 +312,16 @@ def _check_truth(path: Path, crs: str | None) -> tuple[list[Problem], dict[str, 
     return [], {"layout": data["layout"], "visits": len(truth.visits)}
 
 
-def validate_file(path: str | Path, kind: str | None = None, crs: str | None = None) -> Validation:
+def validate_file(
+    path: str | Path, kind: str | None = None, crs: str | None = None, config: Config | None = None
+) -> Validation:
     """Check ``path`` against the contract as ``kind`` (detected from the file when None).
 
     A build-map output folder is checked as its map.json; map.graphml and the map's GeoJSON
     (map.geojson, map.survey.geojson) as maps; a mission folder, .mcap file or rosbag2 folder
-    as a mission. ``crs`` is passed to the layout loader (lon/lat GeoJSON).
+    as a mission. ``crs`` is passed to the layout loader (lon/lat GeoJSON); a mission is read
+    with ``config``'s ``mission`` settings (visit_gap_s, topics, pixel bounds), as build-map
+    reads it with the same configuration; the defaults when None.
 
     Raises
     ------
@@ -328,7 +338,7 @@ def validate_file(path: str | Path, kind: str | None = None, crs: str | None = N
         return _check_map(path)
     if kind == "report":
         return _check_report(path)
-    problems, summary = _check_loader(path, kind, crs)
+    problems, summary = _check_loader(path, kind, crs, config)
     if problems and kind == "layout" and path.is_file() and looks_like_map_geojson(_peek_json(path)):
         problems.append(
             Problem(str(path), "this is a map's GeoJSON (nodes with exits_deg): check it with --kind map")

@@ -270,3 +270,20 @@ def test_a_valid_missions_warnings_are_shown(tiny_mission: Path) -> None:
     )
     quiet = CliRunner().invoke(cli, ["-q", "validate", str(tiny_mission)])
     assert quiet.exit_code == 0 and "warning" not in quiet.stderr
+
+
+def test_a_mission_is_judged_with_the_mission_settings_build_map_is_given(
+    tiny_mission: Path, tmp_path: Path
+) -> None:
+    """validate had no --config/--set, so it judged every mission with the defaults."""
+    code, result = validate(str(tiny_mission))
+    assert code == 0 and result["valid"]
+    code, result = validate(str(tiny_mission), "--set", "mission.max_image_pixels=100")
+    assert code == 2 and "exceeds mission.max_image_pixels (100)" in result["problems"][0]["message"]
+    small = tmp_path / "small.yaml"
+    small.write_text("mission:\n  max_image_pixels: 100\n")
+    code, result = validate(str(tiny_mission), "--config", str(small))
+    assert code == 2 and "exceeds mission.max_image_pixels (100)" in result["problems"][0]["message"]
+    wrong = CliRunner().invoke(cli, ["validate", str(tiny_mission), "--set", "mission.nope=1"])
+    assert wrong.exit_code == 2 and "unknown key 'mission.nope'" in wrong.stderr
+    assert wrong.stderr.count("\n") == 1
