@@ -478,22 +478,22 @@ simulate:
   # Free text written as mission.yaml's robot.
   robot: simulated-crawler
   camera:
-    # Image width (pixels).
+    # Image width (pixels, 16 to 20000 as mission.yaml).
     width: 320
-    # Image height (pixels).
+    # Image height (pixels, 16 to 20000 as mission.yaml).
     height: 240
-    # Pinhole horizontal field of view (deg).
+    # Pinhole horizontal field of view (deg, 3 to 170 as mission.yaml).
     hfov_deg: 90.0
     # Fraction of image rows, from the bottom, hidden by the robot body (0 to 0.8, as mission.yaml).
     occluded_bottom: 0.15
     # OpenCV lens distortion k1 k2 p1 p2 k3 (all zero = pinhole).
     distortion: [0.0, 0.0, 0.0, 0.0, 0.0]
   capture:
-    # Nominal camera turn between consecutive images (deg, + = counter-clockwise).
+    # Nominal camera turn between consecutive images (deg, + = counter-clockwise; 0.5 to 180 either way).
     yaw_step_deg: 30.0
-    # Images per visit (images x yaw_step_deg should reach 360).
+    # Images per visit (at most 720): they must turn under 360° and leave no gap as wide as hfov_deg.
     images: 12
-    # Optical centre's distance in front of the camera's turning axis (m).
+    # Optical centre's distance in front of the camera's turning axis (m, 0 to 1).
     axis_offset_m: 0.03
     # Time per image: the camera step and the exposure (s, > 0).
     image_time_s: 0.5

@@ -8,7 +8,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from pipetopo.config.bounds import at_least, between, positive, strictly_between
+from pipetopo.config.bounds import at_least, between, positive
+from pipetopo.mission import bounds as mission_bounds
 
 
 @dataclass(frozen=True)
@@ -44,15 +45,19 @@ class RenderConfig:
     wall_photos: str | None
 
 
+# The mission reader's own bounds (docs/usage.md "What is checked at load"): a simulated mission
+# is one pipetopo reads back. What no field bound can say (the yaw step either way, the focal
+# length, the horizon row, a burst covering 360°) pipetopo.simulate.readback checks.
+
+
 @dataclass(frozen=True)
 class SimCameraConfig:
     """The simulated junction camera (written to mission.yaml)."""
 
-    width: int = at_least(1)
-    height: int = at_least(1)
-    hfov_deg: float = strictly_between(0, 180)  # a pinhole camera
-    # as a mission.yaml may say (pipetopo.mission.bounds.MAX_OCCLUDED): the mission is read back
-    occluded_bottom: float = between(0.0, 0.8)
+    width: int = between(mission_bounds.MIN_IMAGE_SIDE, mission_bounds.MAX_IMAGE_SIDE)
+    height: int = between(mission_bounds.MIN_IMAGE_SIDE, mission_bounds.MAX_IMAGE_SIDE)
+    hfov_deg: float = between(mission_bounds.MIN_FOV_DEG, 2 * mission_bounds.MAX_HALF_FOV_DEG)
+    occluded_bottom: float = between(0.0, mission_bounds.MAX_OCCLUDED)
     distortion: tuple[float, ...]
 
 
@@ -61,8 +66,8 @@ class SimCaptureConfig:
     """How the simulated robot takes a visit's burst."""
 
     yaw_step_deg: float
-    images: int = at_least(1)
-    axis_offset_m: float = at_least(0.0)
+    images: int = between(1, mission_bounds.MAX_IMAGES_PER_VISIT)
+    axis_offset_m: float = between(0.0, mission_bounds.MAX_AXIS_OFFSET_M)
     image_time_s: float = positive()  # a burst's frames at one instant are no burst
     settle_time_s: float = positive()
     log_pan: bool

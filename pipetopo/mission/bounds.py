@@ -10,9 +10,12 @@ import itertools
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from pipetopo.errors import MissionError
-from pipetopo.mission.model import Camera
+
+if TYPE_CHECKING:
+    from pipetopo.mission.model import Camera
 
 MIN_IMAGE_SIDE = 16  # px: below this no alignment window fits (the smallest test missions are 32x24)
 MAX_IMAGE_SIDE = 20_000  # px: beyond any inspection camera; width x height is bounded separately
@@ -28,6 +31,17 @@ MAX_AXIS_OFFSET_M = 1.0  # the optical centre sits within the robot, inside the 
 PIPE_DIAMETER_M = (0.02, 10.0)  # from service pipes to the largest sewers and culverts
 MAX_IMAGES_PER_VISIT = 720  # one image per half degree: every image of a burst is held at once
 MAX_PAN_DEG = 3600.0  # a logged pan beyond ten turns is not a servo angle
+
+
+def check_burst_pixels(images: int, camera: Camera, budget: int, where: Path) -> None:
+    """Refuse a burst of ``images`` images over ``budget`` pixels (``mission.max_visit_pixels``):
+    the stitcher holds a burst and its float warps at once. ``where`` is named in the message."""
+    if images * camera.width * camera.height > budget:
+        raise MissionError(
+            f"{images} images of {camera.width}x{camera.height} exceed "
+            f"mission.max_visit_pixels ({budget}) for one visit",
+            where,
+        )
 
 
 def widest_pan_gap_deg(pans_deg: Sequence[float]) -> float:

@@ -14,7 +14,13 @@ from typing import Any
 from pipetopo.config import MissionConfig, default_config, parse_yaml
 from pipetopo.errors import MissionError
 from pipetopo.mission import clocks, csvlogs
-from pipetopo.mission.bounds import MAX_IMAGES_PER_VISIT, MAX_PAN_DEG, PIPE_DIAMETER_M, widest_pan_gap_deg
+from pipetopo.mission.bounds import (
+    MAX_IMAGES_PER_VISIT,
+    MAX_PAN_DEG,
+    PIPE_DIAMETER_M,
+    check_burst_pixels,
+    widest_pan_gap_deg,
+)
 from pipetopo.mission.images import IMAGE_SUFFIXES, probe_image
 from pipetopo.mission.logs import HeadingLog, OdometryLog
 from pipetopo.mission.mission_yaml import DEFAULT_LOGS, read_header, read_log_names, read_number
@@ -364,12 +370,7 @@ def _check_visit_order(visits: tuple[Visit, ...], junctions: Path) -> list[str]:
 def _check_visit_images(visits: tuple[Visit, ...], camera: Camera, budget: int, junctions: Path) -> None:
     """Reject a visit over the pixel budget, or an image whose size is not the camera's."""
     for visit in visits:
-        if len(visit.frames) * camera.width * camera.height > budget:
-            raise MissionError(
-                f"{len(visit.frames)} images of {camera.width}x{camera.height} exceed "
-                f"mission.max_visit_pixels ({budget}) for one visit",
-                junctions / visit.name,
-            )
+        check_burst_pixels(len(visit.frames), camera, budget, junctions / visit.name)
         for frame in visit.frames:
             # Header and last kilobyte only: the size and completeness of every image are
             # known before anything is computed or written.

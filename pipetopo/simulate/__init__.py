@@ -9,7 +9,8 @@
   :mod:`.camera_model` (optics, exposure, noise);
 * :mod:`.textures` - wall textures: :mod:`.tiles` (tiles and sampling), :mod:`.wall_synthesis`
   (procedural), :mod:`.texture_photos` with :mod:`.photos` (cut from real pipe photos);
-* :mod:`.write` - the mission written in the folder form with its truth;
+* :mod:`.write` - the mission written in the folder form with its truth; :mod:`.readback` -
+  its header judged by the mission reader before anything is rendered;
 * :mod:`.scenes` - random rendered junctions for tests and benchmarks; :mod:`.synthetic` -
   observation-level simulation (no images).
 """
@@ -20,6 +21,7 @@ __all__ = [
     "layouts",
     "photos",
     "raycast",
+    "readback",
     "render",
     "route",
     "run",

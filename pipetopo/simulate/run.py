@@ -34,6 +34,7 @@ from pipetopo.mission.model import Camera, CaptureSettings
 from pipetopo.simulate import sensors
 from pipetopo.simulate.layouts import exit_pattern
 from pipetopo.simulate.photos import wall_details
+from pipetopo.simulate.readback import check_readable
 from pipetopo.simulate.render import JunctionScene, PipeEnd, validate_scene, validate_settings
 from pipetopo.simulate.route import plan_route
 from pipetopo.simulate.simulated import (
@@ -193,11 +194,13 @@ def simulate(
     LayoutError
         If a node cannot be reached or cannot be rendered (naming it).
     ConfigError
-        If a simulator or render setting is out of range, or render.wall_photos names no
+        If a simulator or render setting is out of range (the mission reader's bounds included:
+        :func:`pipetopo.simulate.readback.check_readable`), or render.wall_photos names no
         readable photos.
     """
     settings = config.simulate
     check_settings(settings)
+    check_readable(settings, config.mission)  # never a mission pipetopo refuses, nor one it cannot map
     try:
         validate_settings(config.render)
         if config.render.wall_photos:

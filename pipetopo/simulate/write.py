@@ -30,6 +30,7 @@ import yaml
 from pipetopo.errors import MissionError
 from pipetopo.io.atomic import replace_path
 from pipetopo.layout import dump_layout
+from pipetopo.simulate import readback
 from pipetopo.simulate.run import SimulatedMission, SimVisit
 
 T = TypeVar("T")
@@ -107,23 +108,12 @@ def _yaml(data: Any) -> str:
 def mission_yaml(sim: SimulatedMission) -> dict[str, Any]:
     """mission.yaml's content for ``sim``."""
     diameters = sorted(p.diameter_m for p in sim.layout.pipes)
-    settings = sim.settings
     return {
         "format": "pipetopo.mission/1",
         "name": sim.name,
         "robot": sim.robot,
         "pipe_diameter_m": float(diameters[len(diameters) // 2]),
-        "camera": {
-            "width": sim.camera.width,
-            "height": sim.camera.height,
-            "hfov_deg": float(settings.camera.hfov_deg),
-            "distortion": [float(d) for d in settings.camera.distortion],
-            "occluded_bottom": float(settings.camera.occluded_bottom),
-        },
-        "capture": {
-            "yaw_step_deg": float(sim.capture.yaw_step_deg),
-            "axis_offset_m": float(sim.capture.axis_offset_m),
-        },
+        **readback.header(sim.settings),  # camera, capture: as checked before rendering
         "logs": {"imu": "imu.csv", "odometry": "odometry.csv", "range": "range.csv"},
     }
 

@@ -284,7 +284,7 @@ def test_epanet_layout_with_curved_pipes(shared_data: Path, tmp_path: Path) -> N
         ("capture.image_time_s", 0.0, "greater than 0"),
         ("capture.settle_time_s", 0.0, "greater than 0"),
         ("camera.occluded_bottom", 1.0, "at most 0.8"),  # a mission.yaml may say no more
-        ("camera.hfov_deg", 180.0, "less than 180,"),
+        ("camera.hfov_deg", 175.0, "at most 170.0,"),  # the mission reader's 2 x MAX_HALF_FOV_DEG
         ("output.jpeg_quality", 0, "at least 1"),
         ("logs.imu_rate_hz", -1.0, "greater than 0"),
     ],
