@@ -160,6 +160,17 @@ def config_options(function: F) -> F:
     return function
 
 
+def crs_option(function: F) -> F:
+    """Add ``--crs EPSG:NNNN`` (the value as ``crs``): the projected CRS a lon/lat GeoJSON layout
+    is read in, as ``evaluate --crs`` and ``validate --crs`` take it."""
+    return click.option(
+        "--crs",
+        default=None,
+        metavar="EPSG:NNNN",
+        help="The projected CRS (metres) a lon/lat GeoJSON layout is read in (as `evaluate --crs`).",
+    )(function)
+
+
 def bound_options(function: F) -> F:
     """Add ``--fail-under`` and ``--fail-over`` (``METRIC=VALUE``, repeatable) to a command."""
     function = click.option(
