@@ -6,7 +6,7 @@ import time
 from pathlib import Path
 
 import click
-from pipetopo.cli.common import UserPath, build_config, config_options, print_json, progress
+from pipetopo.cli.common import UserPath, build_config, config_options, crs_option, print_json, progress
 
 from pipetopo.errors import LayoutError, OutputError
 
@@ -67,6 +67,7 @@ from pipetopo.errors import LayoutError, OutputError
     help="Mission form written: the folder form, a folder holding mission.mcap, "
     "or a rosbag2 folder (docs/mcap.md).",
 )
+@crs_option
 @click.option("--overwrite", is_flag=True, help="Replace --out if it exists.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary.")
 @config_options
@@ -80,12 +81,14 @@ def simulate_command(
     start: str | None,
     merge_zero_length: bool,
     form: str,
+    crs: str | None,
     overwrite: bool,
     as_json: bool,
     config_files: tuple[str, ...],
     overrides: tuple[str, ...],
 ) -> None:
-    """Simulate a robot exploring LAYOUT (layout.yaml or GeoJSON) and write the mission to --out.
+    """Simulate a robot exploring LAYOUT (layout.yaml or GeoJSON; lon/lat GeoJSON needs --crs) and
+    write the mission to --out.
 
     The robot explores by the configured route rule, stops at every junction, turns its camera
     through 360° and logs IMU, odometry and ranges with the configured errors (see the
@@ -95,6 +98,7 @@ def simulate_command(
     \b
       pipetopo simulate layout.yaml --out mission --config sim-realistic
       pipetopo simulate --random-layout --junctions 20 --loops 3 --seed 7 --out mission
+      pipetopo simulate survey.geojson --crs EPSG:27700 --out mission
     """
     from pipetopo.layout import load_layout
     from pipetopo.simulate.layouts import random_layout
@@ -104,6 +108,8 @@ def simulate_command(
     config = build_config(config_files, overrides)
     if use_random == (layout is not None):
         raise click.UsageError("give either LAYOUT or --random-layout")
+    if use_random and crs is not None:
+        raise click.UsageError("--crs reads a lon/lat GeoJSON LAYOUT; a random layout has none")
     started = time.perf_counter()
     if use_random:
         shape = config.simulate.random_layout
@@ -120,7 +126,7 @@ def simulate_command(
         except ValueError as err:
             raise LayoutError(str(err)) from err
     else:
-        network = load_layout(layout, merge_zero_length=merge_zero_length)  # type: ignore[arg-type]
+        network = load_layout(layout, merge_zero_length=merge_zero_length, crs=crs)  # type: ignore[arg-type]
     mission = simulate(network, config, seed, start=start)
     summary = write_mission_as(
         mission, out, form, overwrite=overwrite, progress=progress, mission_config=config.mission

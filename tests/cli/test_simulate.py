@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
+import pytest
+import yaml
 from click.testing import CliRunner
 from pipetopo.cli.main import cli
 
+from pipetopo.layout import layout_to_geojson, load_layout
 from tests.conftest import REPO
 
 TREE6 = REPO / "sample_missions" / "tree6" / "layout.yaml"
@@ -30,3 +34,39 @@ def test_settings_pipetopo_could_not_map_are_refused_before_anything_is_written(
     assert result.stderr.count("\n") == 1
     assert result.stderr.startswith("error: 'simulate.capture.images': 1 image(s) of 30° steps")
     assert "cannot cover 360°" in result.stderr and not out.exists()
+
+
+def _lonlat_survey(path: Path) -> None:
+    """tree6's layout as a GIS export: placed at (430000, 433000) m of British National Grid,
+    written in RFC 7946 lon/lat degrees (as the hostile user's lonlat.geojson)."""
+    import pyproj
+
+    to_lonlat = pyproj.Transformer.from_crs("EPSG:27700", "EPSG:4326", always_xy=True)
+    data = layout_to_geojson(load_layout(TREE6))
+    for feature in data["features"]:
+        geometry = feature["geometry"]
+        points = [geometry["coordinates"]] if geometry["type"] == "Point" else geometry["coordinates"]
+        for point in points:
+            point[0], point[1] = to_lonlat.transform(430000.0 + point[0], 433000.0 + point[1])
+        for key in ("length_m", "heading_from_deg", "heading_to_deg"):
+            feature["properties"].pop(key, None)
+    path.write_text(json.dumps(data))
+
+
+def test_a_lonlat_geojson_is_simulated_with_crs(tmp_path: Path) -> None:
+    # Before: told to "give --crs", simulate answered "No such option '--crs'" (hu3 D7).
+    pytest.importorskip("pyproj")
+    survey, out = tmp_path / "lonlat.geojson", tmp_path / "m"
+    _lonlat_survey(survey)
+    small = ["simulate.camera.width=64", "simulate.camera.height=48", "simulate.capture.images=6"]
+    small.append("simulate.capture.yaw_step_deg=60")
+    args = ["simulate", str(survey), "--out", str(out), *(a for o in small for a in ("--set", o))]
+    refused = CliRunner().invoke(cli, args)
+    assert refused.exit_code == 2 and "give --crs EPSG:NNNN" in refused.stderr
+    result = CliRunner().invoke(cli, [*args, "--crs", "EPSG:27700"])
+    assert result.exit_code == 0, result.output
+    written = {n["id"]: n for n in yaml.safe_load((out / "layout.yaml").read_text())["nodes"]}
+    for node in load_layout(TREE6).nodes:  # the survey's metres, back to within a millimetre
+        assert abs(written[node.id]["x"] - 430000.0 - node.x) < 1e-3
+        assert abs(written[node.id]["y"] - 433000.0 - node.y) < 1e-3
+    assert CliRunner().invoke(cli, ["validate", str(out)]).exit_code == 0
