@@ -2,8 +2,9 @@
 
 ``OUT/manifest.json`` records, per mission key, the fingerprint of its inputs (file names, sizes
 and modification times; with ``--verify`` also a digest of their contents), the digest of the
-effective configuration, the pipetopo version, the outcome and its summary row. A mission whose
-three match the manifest and whose last outcome was ``ok`` is skipped.
+effective configuration, the pipetopo version, the outcome and its summary row, and the version
+of its outputs it published. A mission whose three match the manifest, whose last outcome was
+``ok`` and whose outputs are still that version is skipped.
 
 During a run each finished mission is appended to ``OUT/manifest.journal`` as one JSON line,
 written by one ``write(2)`` and fsync'd (a line cut short by a crash has no newline and is
@@ -200,6 +201,19 @@ class Entry:
     status: str
     row: dict[str, Any] = field(default_factory=dict)
     metrics: dict[str, Any] | None = None
+    # What OUT/<mission> linked to once its outputs were published (.NAME.pipetopo/vNNNNNN;
+    # "" not known to be this run's; None: recorded before batch kept it, not compared).
+    published: str | None = None
+
+    def still_published(self, out: Path) -> bool:
+        """Whether ``out`` (the mission's OUT/<key>) is still the version batch published: no
+        other run (build-map, a copy) has replaced it since."""
+        if self.published is None:
+            return True
+        try:
+            return os.readlink(out) == self.published
+        except OSError:  # no longer a link (a real folder), or gone
+            return False
 
     def unchanged(self, fingerprint: str, content: str | None, config: str, version: str) -> bool:
         """Whether outputs made from these inputs are current: by contents where both digests

@@ -162,10 +162,19 @@ def _entry(
     status: str,
     row: dict[str, Any],
     metrics: dict[str, Any] | None = None,
+    published: str | None = None,
 ) -> Entry:
     # Text valid UTF-8: an entry the manifest cannot write would stop the whole run.
     return Entry(
-        mission.form, stats, content, digest, __version__, status, utf8_values(row), utf8_values(metrics)
+        mission.form,
+        stats,
+        content,
+        digest,
+        __version__,
+        status,
+        utf8_values(row),
+        utf8_values(metrics),
+        utf8_text(published) if published is not None else None,
     )
 
 
@@ -179,6 +188,7 @@ class _Run:
     gone: list[dict[str, Any]] = field(default_factory=list)
     done: set[str] = field(default_factory=set)
     notes: list[str] = field(default_factory=list)  # missions not searched (inside a mission)
+    replaced: dict[str, str] = field(default_factory=dict)  # key -> why its outputs are redone
 
     def decided(self) -> set[str]:
         return {r["mission"] for r in self.rows} | set(self.pending)
@@ -224,6 +234,18 @@ def _plan(
                 state.rows.pop()
             state.rows.append(_failed_row(mission, f"internal error planning it: {bug_summary(err)}"))
             report(state.rows[-1])
+
+
+def _replaced(target: Path, published: str | None) -> str:
+    """Why a mission is redone although unchanged: its outputs are another run's now."""
+    try:
+        now = f"links to {os.readlink(target)}"
+    except OSError:
+        now = "is no longer the link batch published"
+    return (
+        f"{utf8_text(str(target))} was replaced since this batch published it ({now}, batch's "
+        f"was {published or 'not known'}): redone"
+    )
 
 
 def _skipped_error(row: dict[str, Any], target: Path) -> str | None:
@@ -272,13 +294,17 @@ def _plan_one(
         return
     entry = manifest.entries.get(mission.key)
     target = out / mission.key
-    if (
+    current = (
         not options.force
         and mission.problem is None
         and entry is not None
         and entry.unchanged(stats, content, digest, __version__)
         and (target / "map.json").is_file()
-    ):
+    )
+    if current and not entry.still_published(target):
+        current = False
+        state.replaced[mission.key] = _replaced(target, entry.published)
+    if current:
         if options.verify:  # remember what was verified: later runs compare these
             entry.fingerprint, entry.content_digest = stats, content
         missed = bound_misses(entry.metrics, options.bounds)
@@ -372,9 +398,10 @@ def _record(
     mission, stats, content, digest = state.pending[task.key]
     try:
         row = _outcome_row(mission, outcome, bounds)
-        manifest.record(
-            task.key, _entry(mission, stats, content, digest, outcome["status"], row, outcome.get("metrics"))
-        )
+        made = (outcome["status"], row, outcome.get("metrics"), outcome.get("published", ""))
+        manifest.record(task.key, _entry(mission, stats, content, digest, *made))
+        if task.key in state.replaced:  # this run's alone (not kept for skips); first: on its line
+            row = {**row, "warnings": [state.replaced[task.key], *(row["warnings"] or [])]}
     except Exception as err:  # one mission's record must not end the run
         row = _failed_row(
             mission,

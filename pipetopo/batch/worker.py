@@ -137,7 +137,8 @@ def run_task(task: Task, gate: PublishGate | None = None) -> dict[str, Any]:
         ``visits``, ``nodes``, ``pipes``, ``unexplored_exits``, ``failed_visits`` (how many)
         and ``failed_visit_errors`` (``{"visit", "error"}`` each, build-map's report's),
         ``metrics`` (the evaluation's, or None where the mission has no layout), ``warnings``
-        (build-map's report's: a truncated recording, open bursts, ...).
+        (build-map's report's: a truncated recording, open bursts, ...), ``published`` (the
+        version it published: :func:`published_version`).
     """
     import cv2
 
@@ -147,9 +148,10 @@ def run_task(task: Task, gate: PublishGate | None = None) -> dict[str, Any]:
     started, cpu = time.perf_counter(), time.process_time()
     metrics: dict[str, Any] | None = None
     evaluation_error: str | None = None
+    staged_id: tuple[int, int] | None = None
 
     def finish(staged: Any) -> None:
-        nonlocal metrics, evaluation_error
+        nonlocal metrics, evaluation_error, staged_id
         try:
             metrics = _evaluate(task, Path(staged.root))
         except PipetopoError as err:  # the map stands; the mission fails with why it was not judged
@@ -169,6 +171,8 @@ def run_task(task: Task, gate: PublishGate | None = None) -> dict[str, Any]:
         )
         if gate is not None and not gate.enter():
             raise PublishRefusedError()
+        info = os.stat(staged.root)  # the version keeps this folder's identity (one rename)
+        staged_id = (info.st_dev, info.st_ino)
 
     try:
         built = build_map_mission(task.mission, task.out, task.config, before_publish=finish)
@@ -201,4 +205,17 @@ def run_task(task: Task, gate: PublishGate | None = None) -> dict[str, Any]:
         ],
         "metrics": metrics,
         "warnings": list(report.get("warnings", [])),
+        "published": published_version(task.out, staged_id),
     }
+
+
+def published_version(out: str, staged: tuple[int, int] | None) -> str:
+    """What ``out`` links to (``.NAME.pipetopo/vNNNNNN``) when that is the version this run
+    staged (``staged``: its folder's device and inode); "" when another run has published
+    since (the lock is released before this is read), so the next run redoes the mission."""
+    try:
+        info = os.stat(out)
+        target = os.readlink(out)
+    except OSError:
+        return ""
+    return target if staged == (info.st_dev, info.st_ino) else ""
