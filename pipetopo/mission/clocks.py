@@ -3,13 +3,17 @@
 A recorder that stamps images in simulation time and the IMU in wall time (or a log copied from
 another day) gives logs that overlap no image at all: every heading and distance looked up for a
 visit would be clamped to the log's first or last sample. That is refused at load, naming both
-time ranges, instead of one "not covered" warning per visit and a map built on nothing.
+time ranges, instead of one "not covered" warning per visit and a map built on nothing. A log
+that overlaps the images but whose times are in another unit (milliseconds) is warned of
+(:func:`clock_warnings`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from pathlib import Path
+
+import numpy as np
 
 from pipetopo.errors import MissionError
 from pipetopo.mission.logs import TimeSeries
@@ -58,6 +62,71 @@ def check_clocks(visits: Iterable[Visit], logs: Mapping[str, TimeSeries | None],
                 "recordings; stamp both with one clock",
                 where,
             )
+
+
+# A log records the mission: the drive in, the bursts, the drive out, a few times the images'
+# span. A log in milliseconds spans 1000 times the mission, in microseconds a million times:
+# a hundredfold leaves a decade below the smallest such slip...
+MAX_SPAN_RATIO = 100.0
+# ...and an hour beyond the images keeps a short mission's long drive to its one junction
+# (a ten-minute drive to a five-second burst is 120 times) from being taken for one.
+MAX_BEYOND_S = 3600.0
+# Every sample within this much of a burst counts as the burst's: a log at 1 Hz or faster (the
+# slowest the reader's rate checks have in mind, pipetopo/mission/logs.py) always has one.
+BURST_MARGIN_S = 0.5
+
+
+def _unsampled(visits: list[Visit], t: np.ndarray) -> list[Visit]:
+    """The visits no sample of ``t`` (s, sorted) lies within BURST_MARGIN_S of (their burst)."""
+    starts = np.array([v.start_time for v in visits]) - BURST_MARGIN_S
+    ends = np.array([v.end_time for v in visits]) + BURST_MARGIN_S
+    inside = np.searchsorted(t, ends, side="right") - np.searchsorted(t, starts, side="left")
+    return [visit for visit, count in zip(visits, inside, strict=True) if count == 0]
+
+
+def clock_warnings(visits: Iterable[Visit], logs: Mapping[str, TimeSeries | None]) -> list[str]:
+    """Warn of a log whose times do not fit the images' though they overlap (a unit slip).
+
+    A log far longer than the images (over MAX_SPAN_RATIO times their span, and over
+    MAX_BEYOND_S beyond them) is named with the likely slip; otherwise a log whose samples miss
+    most visits' bursts (more than half of the visits it covers) is named with its median
+    sampling interval: every heading or distance at those visits is interpolated across it.
+
+    Parameters
+    ----------
+    visits
+        The mission's visits (those without capture times are not compared).
+    logs
+        Each log by the name to give it (``imu.csv``, ``topic /imu``); None where absent.
+    """
+    timed = [v for v in visits if v.has_times]
+    if not timed:
+        return []
+    first, last = min(v.start_time for v in timed), max(v.end_time for v in timed)
+    found = []
+    for name, log in logs.items():
+        if log is None or len(log.t) < 2:
+            continue
+        t = np.asarray(log.t, dtype=np.float64)
+        start, end = float(t[0]), float(t[-1])
+        beyond = max(first - start, end - last)
+        if end - start > MAX_SPAN_RATIO * (last - first) and beyond > MAX_BEYOND_S:
+            found.append(
+                f"{name} spans t={start:.6g} to {end:.6g} s, {(end - start) / max(last - first, 1e-9):.0f} "
+                f"times the images' t={first:.6g} to {last:.6g} s: are its times in milliseconds "
+                "(or microseconds)? logs are stamped in seconds, on the images' clock"
+            )
+            continue
+        covered = [v for v in timed if start <= v.start_time and v.end_time <= end]
+        missed = _unsampled(covered, t)
+        if covered and 2 * len(missed) > len(covered):
+            found.append(
+                f"{name}: {len(missed)} of the {len(covered)} visits it covers have no sample within "
+                f"{BURST_MARGIN_S:g} s of their burst (it samples every {float(np.median(np.diff(t))):.3g} s "
+                "at the median): their headings or distances are interpolated across the gaps; "
+                "times in milliseconds?"
+            )
+    return found
 
 
 def bag_log_names(

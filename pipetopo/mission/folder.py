@@ -287,6 +287,7 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
         [f"junctions/{name}: not a visit folder, skipped" for name in skipped] + unlisted + order_note + found
     )
     found += mission_warnings(camera, capture, visits, logs.get("imu"), logs.get("odometry"))
+    found += clocks.clock_warnings(visits, {log_names[key]: logs.get(key) for key in ("imu", "odometry")})
     return Mission(
         root=root,
         name=name,

@@ -158,6 +158,8 @@ def load_bag(form: MissionForm, config: MissionConfig | None = None) -> BagMissi
     )
     name = str(data.get("name", form.root.stem if form.kind == "mcap" else form.root.resolve().name))
     found = notes + folder.mission_warnings(camera, capture, visits, imu, odometry)
+    named = clocks.bag_log_names(chosen, imu, odometry, None)
+    found += clocks.clock_warnings(visits, {key: log for key, log in named.items() if log is not None})
     return BagMission(
         root=form.root,
         name=name,

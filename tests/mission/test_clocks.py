@@ -61,3 +61,67 @@ def test_a_bag_topic_on_another_clock_is_refused_naming_the_topic(tmp_path: Path
     message = caught.value.message
     assert message.startswith(f"topic {CONFIG.topics.imu} spans t=")
     assert f"to {mission.visits[-1].end_time:.6f} s: no overlap at all" in message
+
+
+def _scale_csv(path: Path, factor: float, every: int = 1) -> None:
+    lines = path.read_text().splitlines()
+    rows = [
+        f"{float(line.split(',', 1)[0]) * factor:.4f},{line.split(',', 1)[1]}" for line in lines[1::every]
+    ]
+    path.write_text("\n".join([lines[0], *rows]) + "\n")
+
+
+def _clock_warnings(warnings) -> list[str]:
+    return [w for w in warnings if " spans t=" in w or "have no sample within" in w]
+
+
+def test_a_log_in_milliseconds_is_warned_of_naming_both_spans(tmp_path: Path) -> None:
+    # Before: read silently; the map had 11 nodes for 6 (hu3 D11).
+    shutil.copytree(TREE6, tmp_path / "m")
+    _scale_csv(tmp_path / "m" / "imu.csv", 1000.0)
+    warnings = _clock_warnings(load_mission(tmp_path / "m", CONFIG).warnings)
+    assert warnings == [
+        "imu.csv spans t=0 to 238632 s, 1006 times the images' t=1 to 238.132 s: are its times in "
+        "milliseconds (or microseconds)? logs are stamped in seconds, on the images' clock"
+    ]
+
+
+def test_a_bag_topic_in_milliseconds_is_warned_of_naming_the_topic(tmp_path: Path) -> None:
+    mission = load_mission(TREE6, CONFIG)
+    odometry = mission.odometry
+    scaled = dataclasses.replace(odometry, t=np.asarray(odometry.t) * 1000.0)
+    convert(dataclasses.replace(mission, odometry=scaled), tmp_path / "m.mcap", "mcap", CONFIG)
+    warnings = _clock_warnings(load_mission(tmp_path / "m.mcap", CONFIG).warnings)
+    assert len(warnings) == 1 and warnings[0].startswith(f"topic {CONFIG.topics.odometry} spans t=0 to ")
+
+
+def test_a_log_sampled_coarser_than_the_bursts_is_warned_of(tmp_path: Path) -> None:
+    # One sample every 50 s in seconds (a 20 Hz log thinned 1000 times): the span fits, the
+    # bursts (5.5 s) mostly fall between samples: t = 0, 50, ..., 200 covers 9 visits, and only
+    # 0002 (47.6-53.1 s) and 0004 (95.1-100.6 s) hold one within 0.5 s.
+    shutil.copytree(TREE6, tmp_path / "m")
+    _scale_csv(tmp_path / "m" / "imu.csv", 1.0, every=1000)
+    warnings = _clock_warnings(load_mission(tmp_path / "m", CONFIG).warnings)
+    assert len(warnings) == 1
+    assert warnings[0].startswith("imu.csv: 7 of the 9 visits it covers have no sample within 0.5 s")
+    assert "(it samples every 50 s at the median)" in warnings[0]
+
+
+@pytest.mark.parametrize("preset", ["default", "sim-easy", "sim-realistic", "sim-hard"])
+@pytest.mark.parametrize("imu", ["yaw_rad", "quaternion", "gyro_z"])
+def test_no_sample_or_simulated_mission_trips_the_clock_warnings(
+    tmp_path: Path, preset: str, imu: str
+) -> None:
+    from pipetopo.config import load_config
+    from pipetopo.simulate.layouts import random_layout
+    from pipetopo.simulate.run import simulate
+    from pipetopo.simulate.write import write_mission
+    from tests.simulate.conftest import TINY, stand_in_render
+
+    config = load_config(() if preset == "default" else (preset,), [*TINY, f"simulate.logs.imu={imu}"])
+    sim = simulate(random_layout(7, 1, 5), config, 5, renderer=stand_in_render)
+    write_mission(sim, tmp_path / "m")
+    assert _clock_warnings(load_mission(tmp_path / "m", CONFIG).warnings) == []
+    if preset == "default" and imu == "yaw_rad":
+        for sample in (TREE6, REPO / "sample_missions" / "loop5"):
+            assert _clock_warnings(load_mission(sample, CONFIG).warnings) == []
