@@ -21,11 +21,13 @@ A real folder is pipetopo's when
 
 from __future__ import annotations
 
-import json
 import os
 import stat
 from pathlib import Path
 from typing import Any
+
+from pipetopo.errors import PipetopoError
+from pipetopo.io.json_read import loads_json
 
 # Every name an output folder of pipetopo has held at its top (build-map, stitch, exits,
 # evaluate, batch's per-mission record, evaluate's old default evaluation/ folder).
@@ -67,8 +69,8 @@ def _json(path: Path) -> Any:
         info = os.stat(path)
         if not stat.S_ISREG(info.st_mode) or info.st_size > MAX_MARKER_BYTES:
             return None
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        return loads_json(path.read_text(encoding="utf-8"), path, PipetopoError)
+    except (OSError, ValueError, PipetopoError):  # nested too deep too: not pipetopo's
         return None
 
 

@@ -179,3 +179,15 @@ def test_a_bound_that_needs_truth_is_refused_before_out_is_touched(case: dict[st
     with pytest.raises(EvaluationError, match=r"visits_correct: the metric is null .*needs --truth"):
         _evaluate(case, "m", out, bounds=bounds)
     assert not out.exists() and not versions_dir(out).exists()
+
+
+def test_an_out_holding_a_deeply_nested_map_json_is_a_folder_pipetopo_did_not_write(
+    case: dict[str, Path],
+) -> None:
+    """Its ownership check read map.json with json alone: a RecursionError (exit 3)."""
+    mine = case["root"] / "mine"
+    mine.mkdir()
+    (mine / "map.json").write_text('{"format": "pipetopo.map/1", "x": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    with pytest.raises(OutputError, match="names a folder that pipetopo did not write"):
+        _evaluate(case, "m", mine)
+    assert sorted(p.name for p in mine.iterdir()) == ["map.json"]
