@@ -30,6 +30,16 @@ HOLDER_WAIT_S = 1.0  # how long a refused run waits to read who holds the lock
 LEASE_S = 30.0  # every run on one OUT must agree on it (filelock checks)
 
 
+def _missing_folders(out: Path) -> list[Path]:
+    """``out`` and its parents that do not exist yet, deepest first (what mkdir would create)."""
+    missing: list[Path] = []
+    for folder in (out, *out.parents):
+        if os.path.lexists(folder):
+            break
+        missing.append(folder)
+    return missing
+
+
 class BatchLock:
     """Hold the lock on ``out`` for one batch run (a context manager).
 
@@ -46,6 +56,7 @@ class BatchLock:
         self.lease = out / LEASE_NAME
         self.owner = out / OWNER_NAME
         self._locks: list[FileLock | SoftFileLease] = []
+        self.created: list[Path] = []  # the folders this run created for OUT, deepest first
 
     def _holder(self, wait: float = 0.0) -> tuple[str, str]:
         """Who holds the lock (as written in the owner file) and on which host.
@@ -87,10 +98,17 @@ class BatchLock:
             self._locks.pop().release()
 
     def __enter__(self) -> BatchLock:
+        created = self.created = _missing_folders(self.out)
         try:
             self.out.mkdir(parents=True, exist_ok=True)
             taken = self._acquire()
-        except OSError as err:
+            if taken:
+                started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+                self.owner.write_text(
+                    f"pid {os.getpid()} on {socket.gethostname()} since {started}\n", encoding="utf-8"
+                )
+        except OSError as err:  # a full disk, a read-only parent: a new OUT is not left behind
+            self._undo(created)
             raise OutputError(f"cannot lock the output folder: {err.strerror or err}", self.out) from err
         if not taken:
             holder = self._holder(HOLDER_WAIT_S)[0]
@@ -99,13 +117,33 @@ class BatchLock:
                 "wait for it to finish or give another --out",
                 self.out,
             )
-        started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-        self.owner.write_text(
-            f"pid {os.getpid()} on {socket.gethostname()} since {started}\n", encoding="utf-8"
-        )
         return self
+
+    def _undo(self, created: list[Path]) -> None:
+        """Release what this run took; where it created OUT (``created``: the folders, deepest
+        first), remove them with the lock files it made there, unless they hold anything else.
+        The files are removed only while this run holds the kernel lock: then they are its own."""
+        while len(self._locks) > 1:  # the lease first (it removes its marker), the kernel lock last
+            self._locks.pop().release()
+        if created and self._locks:
+            for path in (self.owner, self.lease, self.path):
+                with contextlib.suppress(OSError):
+                    path.unlink()
+        self._release()
+        for folder in created:
+            try:
+                folder.rmdir()
+            except OSError:
+                return
 
     def __exit__(self, *exc: object) -> None:
         with contextlib.suppress(OSError):
             self.owner.unlink()
-        self._release()
+        try:  # a new OUT the run wrote nothing to (refused at its start: a full disk) is not kept
+            bare = bool(self.created) and set(os.listdir(self.out)) <= {LOCK_NAME, LEASE_NAME, OWNER_NAME}
+        except OSError:
+            bare = False
+        if bare:
+            self._undo(self.created)
+        else:
+            self._release()

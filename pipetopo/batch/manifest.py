@@ -17,6 +17,7 @@ of every mission's record (docs/benchmarks.md, section "Batch", has the numbers)
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import json
 import os
@@ -28,7 +29,7 @@ from typing import Any
 from pipetopo.batch.lock import LEASE_NAME, LOCK_NAME, OWNER_NAME
 from pipetopo.batch.summary import JSON_NAME, SUMMARY_FORMAT
 from pipetopo.config import Config, config_to_dict
-from pipetopo.errors import BatchError
+from pipetopo.errors import BatchError, OutputError
 from pipetopo.io.atomic import dumps_json, write_json
 from pipetopo.io.ownership import json_format
 
@@ -301,7 +302,8 @@ class Manifest:
                 self.entries[key] = entry
 
     def record(self, key: str, entry: Entry | None) -> None:
-        """Set (``None``: forget) one mission: one fsync'd line appended to the journal."""
+        """Set (``None``: forget) one mission: one fsync'd line appended to the journal
+        (OutputError naming it when it cannot be written)."""
         if entry is None:
             self.entries.pop(key, None)
         else:
@@ -314,23 +316,41 @@ class Manifest:
             )
             + "\n"
         )
-        descriptor = os.open(self.journal, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        data = line.encode()
         try:
-            os.write(descriptor, line.encode())
-            os.fsync(descriptor)
-        finally:
-            os.close(descriptor)
+            descriptor = os.open(self.journal, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+            try:
+                size = os.fstat(descriptor).st_size
+                try:
+                    if os.write(descriptor, data) != len(data):
+                        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+                    os.fsync(descriptor)
+                except OSError:  # a part of the line would run into the next one: cut it off
+                    with contextlib.suppress(OSError):
+                        os.ftruncate(descriptor, size)
+                    raise
+            finally:
+                os.close(descriptor)
+        except OSError as err:  # a full disk, a read-only OUT: that file named
+            raise OutputError(f"cannot write: {err.strerror or err}", self.journal) from err
 
     def save(self) -> None:
         """Fold every entry into manifest.json, replaced in one rename (keys sorted: the same
-        entries give the same bytes), then remove the journal."""
-        write_json(
-            self.path,
-            {
-                "format": MANIFEST_FORMAT,
-                "archive": self.archive,
-                "missions": {key: vars(self.entries[key]) for key in sorted(self.entries)},
-            },
-        )
+        entries give the same bytes), then remove the journal.
+
+        Raises
+        ------
+        OutputError
+            When manifest.json cannot be written (a full disk): it and the journal are left as
+            they were, so the next run still reads every mission recorded."""
+        document = {
+            "format": MANIFEST_FORMAT,
+            "archive": self.archive,
+            "missions": {key: vars(self.entries[key]) for key in sorted(self.entries)},
+        }
+        try:
+            write_json(self.path, document)
+        except OSError as err:
+            raise OutputError(f"cannot write: {err.strerror or err}", self.path) from err
         with contextlib.suppress(FileNotFoundError):
             os.unlink(self.journal)

@@ -232,7 +232,8 @@ def _plan(
             state.tasks = [t for t in state.tasks if t.key != mission.key]
             if state.rows and state.rows[-1]["mission"] == mission.key:  # decided, then failed
                 state.rows.pop()
-            state.rows.append(_failed_row(mission, f"internal error planning it: {bug_summary(err)}"))
+            why = str(err) if isinstance(err, PipetopoError) else None  # a journal on a full disk
+            state.rows.append(_failed_row(mission, why or f"internal error planning it: {bug_summary(err)}"))
             report(state.rows[-1])
 
 
@@ -403,9 +404,11 @@ def _record(
         if task.key in state.replaced:  # this run's alone (not kept for skips); first: on its line
             row = {**row, "warnings": [state.replaced[task.key], *(row["warnings"] or [])]}
     except Exception as err:  # one mission's record must not end the run
+        # A journal line that cannot be written (a full disk) is named as such, not as a bug.
+        why = f"its result cannot be recorded: {err}" if isinstance(err, PipetopoError) else None
         row = _failed_row(
             mission,
-            f"internal error recording its result: {bug_summary(err)}",
+            why or f"internal error recording its result: {bug_summary(err)}",
             float(outcome.get("seconds") or 0.0) if isinstance(outcome, dict) else 0.0,
         )
         with contextlib.suppress(Exception):  # failed in the manifest: run again next time

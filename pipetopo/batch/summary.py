@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from pipetopo.batch.names import utf8_values
+from pipetopo.errors import OutputError
 from pipetopo.io.atomic import write_json, write_text
 
 SUMMARY_FORMAT = "pipetopo.batch-summary/1"
@@ -130,7 +131,8 @@ def write_summary(
     skipped_folders: tuple[str, ...] = (),
     warnings: tuple[str, ...] = (),
 ) -> dict[str, Any]:
-    """Write summary.csv and summary.json (each atomically); return the JSON document.
+    """Write summary.csv and summary.json (each atomically); return the JSON document
+    (OutputError naming the file that cannot be written).
 
     ``skipped_folders``: the archive's folders not searched (a symbolic link, an unreadable
     folder), one line each: counted in ``folders_not_searched`` and listed, with the run's
@@ -148,6 +150,9 @@ def write_summary(
             "missions": rows,
         }
     )
-    write_text(out / CSV_NAME, csv_text(rows))
-    write_json(out / JSON_NAME, document)
+    for name, write, data in ((CSV_NAME, write_text, csv_text(rows)), (JSON_NAME, write_json, document)):
+        try:
+            write(out / name, data)
+        except OSError as err:  # a full disk: that file named (the old one is left as it was)
+            raise OutputError(f"cannot write: {err.strerror or err}", out / name) from err
     return document

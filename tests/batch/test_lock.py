@@ -140,3 +140,26 @@ def test_the_refusal_names_a_holder_that_has_just_taken_the_lock(tmp_path: Path)
     finally:
         holder.kill()
         holder.wait()
+
+
+def test_a_full_disk_names_out_and_leaves_no_new_out_behind(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    class FullDisk(lock_module.SoftFileLease):  # the lease's marker cannot be written
+        def acquire(self, *args: object, **kwargs: object) -> None:
+            raise OSError(28, os.strerror(28))
+
+    monkeypatch.setattr(lock_module, "SoftFileLease", FullDisk)
+    out = tmp_path / "new" / "out"
+    with pytest.raises(OutputError, match="out: cannot lock the output folder: No space left on device"):
+        BatchLock(out).__enter__()
+    assert not (tmp_path / "new").exists()  # exit 2: a new OUT is not created
+    (tmp_path / "old").mkdir()
+    (tmp_path / "old" / "manifest.json").write_text("{}")
+    with pytest.raises(OutputError, match="cannot lock the output folder"):
+        BatchLock(tmp_path / "old").__enter__()
+    assert sorted(os.listdir(tmp_path / "old")) == [LOCK_NAME, "manifest.json"]  # an OUT of before: kept
+    monkeypatch.undo()
+    with BatchLock(out):  # a run that writes nothing in a new OUT leaves none either
+        assert (out / OWNER_NAME).is_file()
+    assert not (tmp_path / "new").exists()

@@ -17,6 +17,7 @@ from pipetopo.cli.batch import _counts
 from pipetopo.cli.main import Terminated, cli
 
 from pipetopo.batch import executors, run
+from pipetopo.batch import manifest as manifest_module
 from pipetopo.batch.manifest import MANIFEST_NAME, Manifest
 from pipetopo.batch.summary import STATUSES
 from tests.batch.archives import corrupt_mcap, tiny
@@ -225,3 +226,66 @@ def test_a_mission_that_cannot_be_planned_fails_alone(
         in document["missions"][0]["error"]
     )
     assert (out / "summary.csv").is_file() and (out / "b/map.json").is_file() and not (out / "a").exists()
+
+
+def _plain(*args: str) -> tuple[int, str]:
+    result = CliRunner().invoke(cli, ["-q", "batch", *args])
+    return result.exit_code, result.stderr
+
+
+def _full_disk(*args: object, **kwargs: object) -> None:
+    raise OSError(28, os.strerror(28))
+
+
+def test_a_full_disk_names_the_file_and_a_new_out_is_not_left(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    archive, out = tmp_path / "archive", tmp_path / "new" / "out"
+    tiny(archive / "a")
+    monkeypatch.setattr(manifest_module, "write_json", _full_disk)  # manifest.json at the start
+    code, stderr = _plain(str(archive), "--out", str(out))
+    assert code == 2 and stderr == f"error: {out / MANIFEST_NAME}: cannot write: No space left on device\n"
+    assert not (tmp_path / "new").exists()  # nothing run or recorded: the new OUT is not created
+    monkeypatch.undo()
+    real, calls = manifest_module.write_json, []
+
+    def at_the_end(path: Path, data: object) -> None:  # the disk fills while the missions run
+        calls.append(path)
+        if len(calls) > 1:
+            _full_disk()
+        real(path, data)
+
+    monkeypatch.setattr(manifest_module, "write_json", at_the_end)
+    code, stderr = _plain(str(archive), "--out", str(out))
+    assert code == 2 and stderr.endswith(
+        f"error: {out / MANIFEST_NAME}: cannot write: No space left on device\n"
+    )
+    assert "Traceback" not in stderr and (out / "a" / "map.json").is_file()
+    monkeypatch.undo()  # room again: the journal kept the mission, so it is skipped
+    code, document, _ = _batch(str(archive), "--out", str(out))
+    assert code == 0 and _statuses(document) == {"a": "skipped"}
+
+
+def test_a_journal_on_a_full_disk_fails_the_mission_not_as_a_bug(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    tiny(archive / "a")
+    real = os.write
+
+    def short(descriptor: int, data: bytes) -> int:  # a disk that fills in the middle of a line
+        return (
+            real(descriptor, data[: len(data) // 2])
+            if os.path.basename(os.readlink(f"/proc/self/fd/{descriptor}")) == "manifest.journal"
+            else real(descriptor, data)
+        )
+
+    monkeypatch.setattr(manifest_module.os, "write", short)
+    code, document, _ = _batch(str(archive), "--out", str(out))
+    assert code == 1 and document["missions"][0]["error"] == (
+        f"its result cannot be recorded: {out / 'manifest.journal'}: cannot write: No space left on device"
+    )
+    monkeypatch.undo()
+    assert Manifest.load(out).entries["a"].status == "failed"  # no half line left: it reads
+    code, document, _ = _batch(str(archive), "--out", str(out))
+    assert code == 0 and _statuses(document) == {"a": "ok"}
