@@ -76,7 +76,7 @@ def stitch_warnings(out: Path) -> dict[str, list[str]]:
     for record in sorted((out / "visits").glob("*.stitch.json")):
         try:
             data = json.loads(record.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
+        except (OSError, ValueError, RecursionError):  # damaged: its warnings are not told
             continue
         if data.get("warnings"):
             found[str(data.get("visit", record.name.split(".")[0]))] = list(data["warnings"])

@@ -322,9 +322,11 @@ def exits_from_record(record: dict[str, Any]) -> Exits:
 
 
 def read_json(path: Any) -> dict[str, Any] | None:
+    """A record of pipetopo's own as a dict, or None where it is missing or damaged (then the
+    visit is recomputed); nested too deep for ``json`` (RecursionError) counts as damaged."""
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):
         return None
     return data if isinstance(data, dict) else None
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from pipetopo.pipeline.records import encode_png, panorama_png, quantise, read_panorama_png
+from pipetopo.pipeline.records import encode_png, panorama_png, quantise, read_json, read_panorama_png
 
 
 def _panorama(shape: tuple[int, int], seed: int) -> SimpleNamespace:
@@ -100,3 +100,14 @@ def test_quantise_grey_gives_quantise_and_the_pngs_grey_in_one_go(dtype: type) -
     assert encode_png(panorama, grey) == encode_png(panorama)
     given, made = PackedPanorama.of(panorama, grey), PackedPanorama.of(panorama)
     assert np.array_equal(given.grey, made.grey) and np.array_equal(given.bits, made.bits)
+
+
+def test_a_damaged_record_reads_as_missing_even_nested_past_json_s_recursion(tmp_path) -> None:
+    # A record is pipetopo's own cache: damaged means recomputed, never an internal error.
+    record = tmp_path / "0002.stitch.json"
+    record.write_text('{"visit": "0002", "x": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    assert read_json(record) is None
+    record.write_text('{"visit": "0002"')
+    assert read_json(record) is None
+    record.write_text('{"visit": "0002"}')
+    assert read_json(record) == {"visit": "0002"}
