@@ -406,6 +406,9 @@ def _read_logs(
     return logs, absent + glitches
 
 
+MAX_LISTED_SHORT = 5  # bursts short of 360° warned one by one; more are one line
+
+
 def mission_warnings(
     camera: Camera,
     capture: CaptureSettings,
@@ -414,7 +417,7 @@ def mission_warnings(
     odometry: OdometryLog | None,
 ) -> list[str]:
     """Problems that do not stop a mission being read, but that a user should know."""
-    found = []
+    found, short = [], []
     step = abs(capture.yaw_step_deg)
     for visit in visits:
         if not visit.has_times:
@@ -428,16 +431,20 @@ def mission_warnings(
         gap = widest_pan_gap_deg(visit.pans_deg)
         if gap < camera.hfov_deg:
             continue
+        count = f"{len(visit.frames)} image{'s' * (len(visit.frames) != 1)}"
         if any(f.pan_logged for f in visit.frames):
-            found.append(
-                f"visit {visit.name}: {len(visit.frames)} images whose logged pans leave a "
-                f"{gap:.0f}° gap with a {camera.hfov_deg:.0f}° field of view do not cover 360°"
-            )
+            short.append(f"visit {visit.name}: {count} whose logged pans leave a {gap:.0f}° gap")
         else:
-            found.append(
-                f"visit {visit.name}: {len(visit.frames)} images of {step:g}° steps with a "
-                f"{camera.hfov_deg:.0f}° field of view do not cover 360°"
-            )
+            short.append(f"visit {visit.name}: {count} of {step:g}° steps")
+    fov = f"{camera.hfov_deg:.0f}° field of view"
+    if len(short) > MAX_LISTED_SHORT:  # one line, not one per visit (132 one-image visits of a bag)
+        names = ", ".join(line.split(":")[0].removeprefix("visit ") for line in short[:MAX_LISTED_SHORT])
+        found.append(
+            f"{len(short)} visits' bursts do not cover 360° with the {fov} ({names}, ...); "
+            f"the first, {short[0]}"
+        )
+    else:
+        found += [f"{line} with a {fov} do not cover 360°" for line in short]
     if imu is None:
         found.append("no IMU log: headings are relative to each visit's first image")
     if odometry is None:

@@ -422,6 +422,24 @@ def test_a_burst_short_of_360_is_warned_with_or_without_times_or_logged_pans(tin
     assert not any("cover 360" in w for w in load_mission(TINY_MISSION).warnings)
 
 
+def test_many_short_bursts_are_one_warning_not_one_each() -> None:
+    # A bag read with too small a mission.visit_gap_s: one visit per image, 132 lines before.
+    from pipetopo.mission.folder import mission_warnings
+    from pipetopo.mission.model import Camera, CaptureSettings, FileImage, Frame, Visit
+
+    camera = Camera.from_hfov(32, 24, 90.0)
+    visits = tuple(
+        Visit(f"{i:04d}", i, (Frame(0, FileImage(Path(f"{i}.png")), float(i), 30.0 * i, True),))
+        for i in range(7)
+    )
+    warnings = mission_warnings(camera, CaptureSettings(30.0), visits, None, None)
+    assert warnings[0] == (
+        "7 visits' bursts do not cover 360° with the 90° field of view (0000, 0001, 0002, 0003, "
+        "0004, ...); the first, visit 0000: 1 image whose logged pans leave a 360° gap"
+    )
+    assert len([w for w in warnings if "cover 360" in w]) == 1
+
+
 def test_untimed_visits_named_as_unpadded_numbers_get_a_warning(tiny_mission: Path) -> None:
     for visit in ("0000", "0001"):
         (tiny_mission / "junctions" / visit / "frames.csv").unlink()
