@@ -22,10 +22,10 @@ from pipetopo.batch.names import utf8_values
 from pipetopo.config import Config
 from pipetopo.errors import PipetopoError, bug_summary
 from pipetopo.io.atomic import write_json, write_text
+from pipetopo.io.publish import BATCH_RECORD, publishing_for_batch
 from pipetopo.io.workers import THREAD_VARIABLES as THREAD_VARIABLES
 
 EVALUATION_DIR = "evaluation"
-BATCH_RECORD = "batch.json"
 
 
 @dataclass(frozen=True)
@@ -175,7 +175,8 @@ def run_task(task: Task, gate: PublishGate | None = None) -> dict[str, Any]:
         staged_id = (info.st_dev, info.st_ino)
 
     try:
-        built = build_map_mission(task.mission, task.out, task.config, before_publish=finish)
+        with publishing_for_batch():  # its own mission folder: build-map alone is refused there
+            built = build_map_mission(task.mission, task.out, task.config, before_publish=finish)
     except PipetopoError as err:
         return failed_outcome(str(err), time.perf_counter() - started)
     except PublishRefusedError:

@@ -21,6 +21,7 @@ is in docs/reliability.md.
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import ctypes
 import errno
 import os
@@ -42,6 +43,21 @@ STAGING_PREFIX = "staging-"
 KEEP_VERSIONS = 2  # the current one and the one before (a reader may still walk it)
 HOME_RE = re.compile(r"^\..+\.pipetopo$")  # .NAME.pipetopo: a versions folder
 RENAME_EXCHANGE = 2
+BATCH_RECORD = "batch.json"  # what pipetopo batch adds to each mission's outputs
+# True while a batch worker publishes its mission (:func:`publishing_for_batch`): only then may
+# a folder batch published be published again.
+_FOR_BATCH = contextvars.ContextVar("pipetopo_publishing_for_batch", default=False)
+
+
+@contextlib.contextmanager
+def publishing_for_batch() -> Iterator[None]:
+    """Within it (this thread), a mission folder of a batch's OUT (a published link whose
+    version holds ``batch.json``) may be published over: pipetopo batch's own worker."""
+    token = _FOR_BATCH.set(True)
+    try:
+        yield
+    finally:
+        _FOR_BATCH.reset(token)
 
 
 def versions_dir(out: Path) -> Path:
@@ -113,7 +129,8 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None, kind
     OutputError
         When ``out`` is an existing file, a folder pipetopo did not write (the rule is in
         :mod:`pipetopo.io.ownership`), inside a versions folder, overlaps the mission, holds the
-        other kind of output, or its name leaves no room for ``.NAME.pipetopo`` beside it.
+        other kind of output, is a batch's mission folder (outside :func:`publishing_for_batch`),
+        or its name leaves no room for ``.NAME.pipetopo`` beside it.
     """
     path = _absolute(Path(out))
     followed = _follow_user_links(path)  # a link of the user's own: publish where it points
@@ -139,6 +156,12 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None, kind
     if found is not None and found != kind:
         what = "a map (map.json)" if found == "map" else "an evaluation (report.json)"
         raise OutputError(f"--out holds {what}, which this run would replace; give another folder", path)
+    if path.is_symlink() and not _FOR_BATCH.get() and (path / BATCH_RECORD).is_file():
+        raise OutputError(
+            "--out is a mission's folder in a pipetopo batch's output (its batch.json says so): "
+            "batch publishes there and would replace this run's outputs; give another --out",
+            path,
+        )
     return path
 
 
