@@ -109,7 +109,32 @@ def check_keys(
         )
 
 
-def parse_yaml(text: str, path: str | Path | None, error: type[PipetopoError] = ConfigError) -> Any:
+def _as_written(data: Any, text: str, keys: Sequence[str]) -> Any:
+    """``data`` with each top-level key of ``keys`` whose plain (unquoted) scalar YAML read as a
+    boolean, number or date (``yes``, ``12:30:00``, ``2024-03-02``) given back as the text written."""
+    if not isinstance(data, dict) or all(k not in data or isinstance(data[k], str) for k in keys):
+        return data
+    root = yaml.compose(text, Loader=_FAST_LOADER)  # nodes only: nothing constructed twice
+    written = dict(data)
+    for key_node, value_node in root.value if isinstance(root, yaml.MappingNode) else ():
+        key = key_node.value if isinstance(key_node, yaml.ScalarNode) else None
+        if (
+            key in keys
+            and not isinstance(data.get(key), str)
+            and isinstance(value_node, yaml.ScalarNode)
+            and not value_node.style  # plain: libyaml says "", PyYAML None
+            and value_node.tag != "tag:yaml.org,2002:null"
+        ):
+            written[key] = value_node.value
+    return written
+
+
+def parse_yaml(
+    text: str,
+    path: str | Path | None,
+    error: type[PipetopoError] = ConfigError,
+    text_keys: Sequence[str] = (),
+) -> Any:
     """Parse YAML text safely (``yaml.safe_load``), every failure one ``error`` naming the line.
 
     A key given twice in one mapping is refused (PyYAML would keep the last silently).
@@ -122,7 +147,14 @@ def parse_yaml(text: str, path: str | Path | None, error: type[PipetopoError] = 
         The file it came from (for messages), or None.
     error
         The PipetopoError subclass raised (ConfigError, MissionError, LayoutError).
+    text_keys
+        Top-level keys that are free text: an unquoted value YAML would read as another type
+        (``name: yes`` a boolean, ``name: 2024-03-02`` a date) is kept as the text written.
     """
+    return _as_written(_parse(text, path, error), text, text_keys) if text_keys else _parse(text, path, error)
+
+
+def _parse(text: str, path: str | Path | None, error: type[PipetopoError]) -> Any:
     if len(text) > MAX_YAML_BYTES:
         raise error(
             f"YAML file of {len(text)} bytes is larger than {MAX_YAML_BYTES}; not a pipetopo file", path

@@ -23,7 +23,14 @@ from pipetopo.mission.bounds import (
 )
 from pipetopo.mission.images import IMAGE_SUFFIXES, probe_image
 from pipetopo.mission.logs import HeadingLog, OdometryLog
-from pipetopo.mission.mission_yaml import DEFAULT_LOGS, read_header, read_log_names, read_number
+from pipetopo.mission.mission_yaml import (
+    DEFAULT_LOGS,
+    TEXT_KEYS,
+    read_header,
+    read_log_names,
+    read_number,
+    read_text,
+)
 from pipetopo.mission.model import Camera, CaptureSettings, FileImage, Frame, Mission, Visit
 
 MAX_YAML_BYTES = 1_000_000  # mission.yaml is a few hundred bytes
@@ -58,7 +65,7 @@ def _read_yaml_mapping(path: Path) -> dict[str, Any]:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
         raise MissionError(f"cannot read mission.yaml: {err}", path) from err
-    data = parse_yaml(text, path, MissionError)
+    data = parse_yaml(text, path, MissionError, TEXT_KEYS)
     if not isinstance(data, dict):
         raise MissionError("mission.yaml must be a mapping of keys", path)
     return data
@@ -258,11 +265,8 @@ def load_mission(path: str | Path, config: MissionConfig | None = None) -> Missi
             f"(service pipes to the largest sewers), got {diameter}",
             yaml_path,
         )
-    for key in ("name", "robot"):
-        if key in data and not isinstance(data[key], (str, int, float)):
-            raise MissionError(f"'{key}' must be text", yaml_path)
-    name = str(data.get("name", root.resolve().name))
-    robot = str(data.get("robot", ""))
+    name = read_text(data, "name", root.resolve().name, yaml_path)
+    robot = read_text(data, "robot", "", yaml_path)
     log_names = read_log_names(data, yaml_path)
 
     junctions = root / "junctions"

@@ -156,14 +156,16 @@ def load_bag(form: MissionForm, config: MissionConfig | None = None) -> BagMissi
     diameter = mission_yaml.read_number(
         data, "pipe_diameter_m", "mission", yaml_where, positive=True, default=None
     )
-    name = str(data.get("name", form.root.stem if form.kind == "mcap" else form.root.resolve().name))
+    name = mission_yaml.read_text(
+        data, "name", form.root.stem if form.kind == "mcap" else form.root.resolve().name, yaml_where
+    )
     found = notes + folder.mission_warnings(camera, capture, visits, imu, odometry)
     named = clocks.bag_log_names(chosen, imu, odometry, None)
     found += clocks.clock_warnings(visits, {key: log for key, log in named.items() if log is not None})
     return BagMission(
         root=form.root,
         name=name,
-        robot=str(data.get("robot", "")),
+        robot=mission_yaml.read_text(data, "robot", "", yaml_where),
         pipe_diameter_m=diameter,
         camera=camera,
         capture=capture,

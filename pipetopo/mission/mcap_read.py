@@ -32,6 +32,7 @@ from pipetopo.mission.mcap_records import (
     Schema,
 )
 from pipetopo.mission.mcap_scan import ScanState, first_nonzero, scan
+from pipetopo.mission.mission_yaml import TEXT_KEYS
 from pipetopo.mission.model import Camera, Mission
 from pipetopo.mission.ros_messages import ROLE_TYPES
 
@@ -437,7 +438,7 @@ def embedded_yaml(index: BagIndex, where: Path) -> dict[str, Any]:
     if not text:
         return {}
     try:
-        data = parse_yaml(text, where, MissionError)
+        data = parse_yaml(text, where, MissionError, TEXT_KEYS)
     except MissionError as err:
         raise MissionError(f"the bag's '{METADATA_NAME}' metadata: {err.message}", where) from err
     if not isinstance(data, dict):
@@ -450,7 +451,7 @@ def visit_names(index: BagIndex, count: int) -> list[str]:
     them in a bag cut inside its data); else 0000, 0001, ..."""
     try:
         names = json.loads(index.metadata.get("visits", "null"))
-    except ValueError:
+    except (ValueError, RecursionError):  # damaged (or nested past json's limit): 0000, 0001, ...
         names = None
     if isinstance(names, list) and index.damage_in_data and len(names) > count:
         names = names[:count]  # the metadata record comes first: the cut took the last visits

@@ -35,6 +35,8 @@ CAMERA_KEYS = ("width", "height", "hfov_deg", "fx", "fy", "cx", "cy", "distortio
 CAPTURE_KEYS = ("yaw_step_deg", "axis_offset_m")
 LOG_KEYS = ("imu", "odometry", "range")
 DEFAULT_LOGS = {"imu": "imu.csv", "odometry": "odometry.csv", "range": "range.csv"}
+# Free text (contract 1a): read as written, so ``name: 2024-03-02`` is that text, not a date.
+TEXT_KEYS = ("name", "robot")
 
 
 def _finite(value: float) -> bool:
@@ -185,3 +187,12 @@ def read_log_names(data: dict[str, Any], yaml_path: Path) -> dict[str, str]:
                 raise MissionError(f"'logs.{key}' must be a file name", yaml_path)
             log_names[key] = value
     return log_names
+
+
+def read_text(data: dict[str, Any], key: str, default: str, yaml_path: str | Path) -> str:
+    """A free-text key (``name``, ``robot``): text as written (see :data:`TEXT_KEYS`), ``default``
+    when absent; anything else (null, a list, a quoted-and-tagged number) is refused."""
+    value = data.get(key, default)
+    if not isinstance(value, str):
+        raise MissionError(f"'{key}' must be text, got {shown(value)}; write it in quotes", yaml_path)
+    return value

@@ -83,3 +83,27 @@ def test_shown_names_a_value_in_yamls_words() -> None:
     wanted = r"'mission\.pipe_diameter_m' must be a number, got true \(a boolean\)"
     with pytest.raises(MissionError, match=wanted):
         read_number({"pipe_diameter_m": True}, "pipe_diameter_m", "mission", Path("mission.yaml"))
+
+
+@pytest.mark.parametrize(
+    "written", ["yes", "on", "true", "12:30:00", "2024-03-02", "007", "3.50", "1.5e+3", "0x1F"]
+)
+@pytest.mark.parametrize("python_parser", [False, True])
+def test_free_text_keys_keep_an_unquoted_value_as_written(
+    written: str, python_parser: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    if python_parser:  # as when libyaml is absent: the composer's plain style reads None, not ""
+        from pipetopo.config import strict_yaml
+
+        monkeypatch.setattr(strict_yaml, "_FAST_LOADER", strict_yaml._PythonLoader)
+    text = f"name: {written}\nrobot: {written}\nwidth: {written}\ncamera: {{name: {written}}}\n"
+    typed = yaml.safe_load(text)
+    assert not isinstance(typed["name"], str)  # YAML alone reads another type
+    data = parse_yaml(text, "mission.yaml", ConfigError, ("name", "robot"))
+    assert data["name"] == written and data["robot"] == written
+    assert data["width"] == typed["width"] and data["camera"] == typed["camera"]  # only the keys named
+
+
+@pytest.mark.parametrize(("text", "value"), [("name:\n", None), ("name: ~\n", None), ("name: [a]\n", ["a"])])
+def test_free_text_keys_leave_null_and_collections_to_the_caller(text: str, value: object) -> None:
+    assert parse_yaml(text, None, ConfigError, ("name",))["name"] == value

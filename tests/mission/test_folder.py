@@ -501,3 +501,15 @@ def test_a_folder_name_that_is_not_utf8_gives_text_the_outputs_can_hold(tiny_mis
     document = {"mission": mission.name, "visits": [v.name for v in mission.visits], "w": mission.warnings}
     json.dumps(document, ensure_ascii=False).encode("utf-8")  # strict: no lone surrogate left
     assert load_mission(TINY_MISSION).name == "tiny-fixture"
+
+
+def test_name_and_robot_are_the_text_written(tiny_mission: Path) -> None:
+    # Contract 1a calls both free text: an unquoted date or "on" is that text, not a date or True.
+    yaml_path = tiny_mission / "mission.yaml"
+    text = yaml_path.read_text()
+    kept = [line for line in text.splitlines() if not line.startswith(("name:", "robot:"))]
+    yaml_path.write_text("\n".join(["name: 2024-03-02", "robot: on", *kept]) + "\n")
+    mission = load_mission(tiny_mission)
+    assert (mission.name, mission.robot) == ("2024-03-02", "on")
+    yaml_path.write_text("\n".join(["name: [a, b]", *kept]) + "\n")
+    _expect(tiny_mission, "'name' must be text", "in quotes")
