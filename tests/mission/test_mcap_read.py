@@ -517,3 +517,21 @@ def test_big_endian_cdr_is_read_as_the_schema_decoder_reads_it(tmp_path: Path) -
     np.testing.assert_array_equal(grey, pattern(5)[:, :, 0])
     assert mission.imu.source == "gyro_z" and mission.imu.t.size == 40
     np.testing.assert_allclose(mission.imu.yaw_rad, 0.2 * (mission.imu.t - mission.imu.t[0]), atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("stored", "names"),
+    [
+        ('["a", "b"]', ["a", "b"]),
+        ('["a", "b"', ["0000", "0001"]),  # malformed
+        ("[" * 100_000 + "]" * 100_000, ["0000", "0001"]),  # past json's recursion limit
+        ('["a", "a"]', ["0000", "0001"]),
+    ],
+)
+def test_the_visit_names_metadata_is_used_only_when_it_fits(stored: str, names: list[str]) -> None:
+    from types import SimpleNamespace
+
+    from pipetopo.mission.mcap_read import visit_names
+
+    index = SimpleNamespace(metadata={"visits": stored}, damage_in_data=False)
+    assert visit_names(index, 2) == names  # type: ignore[arg-type]
