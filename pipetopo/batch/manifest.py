@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from pipetopo.batch.lock import LEASE_NAME, LOCK_NAME, OWNER_NAME
+from pipetopo.batch.names import utf8_text
 from pipetopo.batch.summary import JSON_NAME, SUMMARY_FORMAT
 from pipetopo.config import Config, config_to_dict
 from pipetopo.errors import BatchError, OutputError
@@ -215,6 +216,17 @@ class Entry:
             return os.readlink(out) == self.published
         except OSError:  # no longer a link (a real folder), or gone
             return False
+
+    def replaced(self, out: Path) -> str:
+        """Why the mission is redone although unchanged: ``out`` is no longer batch's version."""
+        try:
+            now = f"links to {os.readlink(out)}"
+        except OSError:
+            now = "is no longer the link batch published"
+        return (
+            f"{utf8_text(str(out))} was replaced since this batch published it ({now}, batch's "
+            f"was {self.published or 'not known'}): redone"
+        )
 
     def unchanged(self, fingerprint: str, content: str | None, config: str, version: str) -> bool:
         """Whether outputs made from these inputs are current: by contents where both digests

@@ -237,32 +237,6 @@ def _plan(
             report(state.rows[-1])
 
 
-def _replaced(target: Path, published: str | None) -> str:
-    """Why a mission is redone although unchanged: its outputs are another run's now."""
-    try:
-        now = f"links to {os.readlink(target)}"
-    except OSError:
-        now = "is no longer the link batch published"
-    return (
-        f"{utf8_text(str(target))} was replaced since this batch published it ({now}, batch's "
-        f"was {published or 'not known'}): redone"
-    )
-
-
-def _skipped_error(row: dict[str, Any], target: Path) -> str | None:
-    """A skipped mission's error: none, or the visits its current map was made without (as
-    its run named them; a run recorded before they were named says where they are)."""
-    if not row.get("failed_visits"):
-        return None
-    if row.get("error"):
-        return str(row["error"])
-    count = row["failed_visits"]
-    return (
-        f"{count} visit{'s' if count > 1 else ''} failed, the map was made without them: "
-        f"named in {target / 'reports' / 'build_map.json'}"
-    )
-
-
 def _plan_one(
     options: BatchOptions,
     configs: _Configs,
@@ -304,7 +278,7 @@ def _plan_one(
     )
     if current and not entry.still_published(target):
         current = False
-        state.replaced[mission.key] = _replaced(target, entry.published)
+        state.replaced[mission.key] = entry.replaced(target)
     if current:
         if options.verify:  # remember what was verified: later runs compare these
             entry.fingerprint, entry.content_digest = stats, content
@@ -317,7 +291,7 @@ def _plan_one(
                 "seconds": 0.0,
                 "cpu_seconds": None,
                 "worker_peak_mb": None,
-                "error": _skipped_error(entry.row, target),
+                "error": summary.skipped_error(entry.row, target),
                 "bounds_missed": missed or None,
             }
         )

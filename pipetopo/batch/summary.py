@@ -89,6 +89,21 @@ def failed_visits_text(failures: list[dict[str, str]]) -> str | None:
     return f"{len(parts)} {noun} failed, the map was made without them: {'; '.join(parts)}"
 
 
+def skipped_error(row: dict[str, Any], target: Path) -> str | None:
+    """A skipped mission's error (``row``: its last run's, ``target``: its OUT/<key>): none, or
+    the visits its current map was made without, as that run named them (one recorded before
+    they were named says where they are)."""
+    if not row.get("failed_visits"):
+        return None
+    if row.get("error"):
+        return str(row["error"])
+    count = row["failed_visits"]
+    return (
+        f"{count} visit{'s' if count > 1 else ''} failed, the map was made without them: "
+        f"named in {target / 'reports' / 'build_map.json'}"
+    )
+
+
 def with_failed_visits(row: dict[str, Any]) -> bool:
     """Whether a mission's map (made now or skipped as current) was made without failed visits:
     as build-map's exit 1, it makes the run's exit code 1."""
