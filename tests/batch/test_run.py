@@ -491,7 +491,8 @@ def test_help_and_an_up_to_date_rerun_import_no_heavy_module(tmp_path: Path) -> 
         "pandas",
         "scipy",
         "networkx",
-        "pipetopo.mission",
+        "pipetopo.mission.folder",  # the loader (the package's bounds are plain numbers, read by config)
+        "pipetopo.mission.model",
         "pipetopo.evaluate.run",
         "pipetopo.pipeline",
         "tqdm",
