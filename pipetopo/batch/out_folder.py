@@ -24,7 +24,8 @@ from pipetopo.errors import BatchError
 from pipetopo.io.publish import prune_refusal, versions_dir
 
 if TYPE_CHECKING:
-    from pipetopo.batch.run import BatchOptions, _Run
+    from pipetopo.batch.plan import RunState
+    from pipetopo.batch.run import BatchOptions
 
 
 # OUT's own files: a mission at the top of the archive named so is refused (its outputs would replace one).
@@ -154,7 +155,7 @@ def record_gone(
     out: Path,
     found: Discovery,
     root: Path,
-    state: _Run,
+    state: RunState,
     report: Callable[[dict[str, Any]], None],
 ) -> None:
     """Rows of missions in the manifest but no longer in the archive (pruned with ``prune``).

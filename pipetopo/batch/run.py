@@ -22,28 +22,25 @@ import os
 import signal
 import threading
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from pipetopo import __version__
 from pipetopo.batch import EXECUTORS, summary
-from pipetopo.batch.discover import ArchiveMission, Discovery, confirm_form, discover_all
+from pipetopo.batch.discover import ArchiveMission, Discovery, discover_all
 from pipetopo.batch.executors import DaskExecutor, LocalExecutor
 from pipetopo.batch.lock import BatchLock
-from pipetopo.batch.manifest import MANIFEST_NAME, Entry, Manifest, config_digest, fingerprint
-from pipetopo.batch.names import utf8_text, utf8_values
+from pipetopo.batch.manifest import MANIFEST_NAME, Manifest
+from pipetopo.batch.names import utf8_text
 from pipetopo.batch.out_folder import (
-    RESERVED_NAMES,
     check_missions,
     check_out,
     check_prune,
     record_gone,
-    reserved_clash,
 )
+from pipetopo.batch.plan import Configs, RunState, bound_misses, failed_row, manifest_entry, plan
 from pipetopo.batch.worker import Task
-from pipetopo.config import Config, load_config
-from pipetopo.errors import BatchError, EvaluationError, PipetopoError, bug_summary
+from pipetopo.errors import BatchError, PipetopoError, bug_summary
 from pipetopo.io.signals import swap_handlers
 
 if TYPE_CHECKING:
@@ -116,216 +113,11 @@ def _executor(options: BatchOptions) -> LocalExecutor | DaskExecutor:
     return LocalExecutor(options.jobs, options.timeout_s, options.memory_mb)
 
 
-def bound_misses(metrics: dict[str, Any] | None, bounds: tuple[Bound, ...]) -> list[str]:
-    """The bounds an evaluated mission missed (a null metric, e.g. without truth, is not judged)."""
-    if not metrics or not bounds:
-        return []
-    from pipetopo.evaluate.run import check_bounds, metric_value  # only with bounds to judge
-
-    missed: list[str] = []
-    for bound in bounds:
-        try:
-            if metric_value(metrics, bound.metric) is not None:
-                missed.extend(check_bounds(metrics, [bound]))
-        except EvaluationError as err:
-            missed.append(err.message)
-    return missed
-
-
-class _Configs:
-    """Effective configurations, loaded once per distinct chain of pipetopo.yaml files."""
-
-    def __init__(self, options: BatchOptions):
-        self.options = options
-        # A bad --config / --set / preset: refused now (exit 2), before the lock or any mission.
-        config = load_config(list(options.config_files), list(options.overrides))
-        self.cache: dict[tuple[Path, ...], tuple[Config, str]] = {(): (config, config_digest(config))}
-
-    def get(self, chain: tuple[Path, ...]) -> tuple[Config, str]:
-        if chain not in self.cache:
-            config = load_config([*self.options.config_files, *chain], list(self.options.overrides))
-            self.cache[chain] = (config, config_digest(config))
-        return self.cache[chain]
-
-
-def _failed_row(mission: ArchiveMission, error: str, seconds: float = 0.0) -> dict[str, Any]:
-    return summary.row(
-        mission=mission.key, form=mission.form, status="failed", error=error, seconds=round(seconds, 3)
-    )
-
-
-def _entry(
-    mission: ArchiveMission,
-    stats: str,
-    content: str | None,
-    digest: str,
-    status: str,
-    row: dict[str, Any],
-    metrics: dict[str, Any] | None = None,
-    published: str | None = None,
-) -> Entry:
-    # Text valid UTF-8: an entry the manifest cannot write would stop the whole run.
-    return Entry(
-        mission.form,
-        stats,
-        content,
-        digest,
-        __version__,
-        status,
-        utf8_values(row),
-        utf8_values(metrics),
-        utf8_text(published) if published is not None else None,
-    )
-
-
-@dataclass
-class _Run:
-    """What a run has decided so far (kept whole when it is interrupted at any point)."""
-
-    tasks: list[Task] = field(default_factory=list)
-    pending: dict[str, tuple] = field(default_factory=dict)  # key -> (mission, stats, content, digest)
-    rows: list[dict[str, Any]] = field(default_factory=list)
-    gone: list[dict[str, Any]] = field(default_factory=list)
-    done: set[str] = field(default_factory=set)
-    notes: list[str] = field(default_factory=list)  # missions not searched (inside a mission)
-    replaced: dict[str, str] = field(default_factory=dict)  # key -> why its outputs are redone
-
-    def decided(self) -> set[str]:
-        return {r["mission"] for r in self.rows} | set(self.pending)
-
-
-def _plan(
-    options: BatchOptions,
-    configs: _Configs,
-    missions: list[ArchiveMission],
-    manifest: Manifest,
-    out: Path,
-    report: Callable[[dict[str, Any]], None],
-    state: _Run,
-) -> None:
-    """Fill ``state``: tasks to run, their manifest data by key, the rows already decided
-    (skipped, failed).
-
-    A mission that cannot be run (its form, its truth, a pipetopo.yaml of its subtree) is
-    failed and recorded in the manifest with why, so the next run tries it again. One named
-    like the batch's own files in OUT (summary.json, ...), or whose key another mission has
-    already (a name with an undecodable byte ``\\xNN`` and one spelt so), is failed and not
-    recorded (its outputs would replace that file or the other's).
-    """
-    keys: set[str] = set()
-    for mission in missions:
-        if mission.key in keys:  # two names alike once undecodable bytes are written as \xNN
-            state.rows.append(
-                _failed_row(
-                    mission,
-                    f"{utf8_text(str(mission.path))}: its name is written {mission.key} in OUT, the same "
-                    "as another mission's (a byte that is not UTF-8 is written \\xNN); rename one",
-                )
-            )
-            report(state.rows[-1])
-            continue
-        keys.add(mission.key)
-        try:
-            _plan_one(options, configs, mission, manifest, out, report, state)
-        except Exception as err:  # one mission's planning must not end the run: it fails alone
-            state.pending.pop(mission.key, None)
-            state.tasks = [t for t in state.tasks if t.key != mission.key]
-            if state.rows and state.rows[-1]["mission"] == mission.key:  # decided, then failed
-                state.rows.pop()
-            why = str(err) if isinstance(err, PipetopoError) else None  # a journal on a full disk
-            state.rows.append(_failed_row(mission, why or f"internal error planning it: {bug_summary(err)}"))
-            report(state.rows[-1])
-
-
-def _plan_one(
-    options: BatchOptions,
-    configs: _Configs,
-    mission: ArchiveMission,
-    manifest: Manifest,
-    out: Path,
-    report: Callable[[dict[str, Any]], None],
-    state: _Run,
-) -> None:
-    """Decide one mission (see :func:`_plan`): a row, or a task and its manifest data."""
-    clash = reserved_clash(mission.key)
-    if clash is not None:
-        state.rows.append(
-            _failed_row(
-                mission,
-                f"its name clashes with the batch's own {out / clash}; "
-                "rename the mission (pipetopo batch reserves "
-                f"{', '.join(sorted(RESERVED_NAMES))} at the top of OUT)",
-            )
-        )
-        report(state.rows[-1])
-        return
-    stats, content = fingerprint(mission.path, mission.inputs, options.verify)
-    try:
-        config, digest = configs.get(mission.configs)
-    except PipetopoError as err:
-        state.rows.append(_failed_row(mission, str(err)))
-        manifest.record(mission.key, _entry(mission, stats, content, "", "failed", state.rows[-1]))
-        report(state.rows[-1])
-        return
-    entry = manifest.entries.get(mission.key)
-    target = out / mission.key
-    current = (
-        not options.force
-        and mission.problem is None
-        and entry is not None
-        and entry.unchanged(stats, content, digest, __version__)
-        and (target / "map.json").is_file()
-    )
-    if current and not entry.still_published(target):
-        current = False
-        state.replaced[mission.key] = entry.replaced(target)
-    if current:
-        if options.verify:  # remember what was verified: later runs compare these
-            entry.fingerprint, entry.content_digest = stats, content
-        missed = bound_misses(entry.metrics, options.bounds)
-        state.rows.append(
-            {
-                **summary.row(),
-                **entry.row,
-                "status": "skipped",
-                "seconds": 0.0,
-                "cpu_seconds": None,
-                "worker_peak_mb": None,
-                "error": summary.skipped_error(entry.row, target),
-                "bounds_missed": missed or None,
-            }
-        )
-        report(state.rows[-1])
-        return
-    mission = confirm_form(mission)
-    if mission.problem is not None:
-        state.rows.append(_failed_row(mission, mission.problem))
-        manifest.record(mission.key, _entry(mission, stats, content, digest, "failed", state.rows[-1]))
-        report(state.rows[-1])
-        return
-    if content is None:  # a mission that runs stores its contents' digest: a later --verify compares it
-        stats, content = fingerprint(mission.path, mission.inputs, True)
-    sources = tuple(str(p) for p in (*options.config_files, *mission.configs))
-    state.tasks.append(
-        Task(
-            mission.key,
-            str(mission.path),
-            mission.form,
-            str(target),
-            config,
-            sources,
-            str(mission.truth) if mission.truth else None,
-            str(mission.layout) if mission.layout else None,
-        )
-    )
-    state.pending[mission.key] = (mission, stats, content, digest)
-
-
 def _outcome_row(
     mission: ArchiveMission, outcome: dict[str, Any], bounds: tuple[Bound, ...]
 ) -> dict[str, Any]:
     if "visits" not in outcome:  # no map was made
-        return _failed_row(mission, outcome["error"], outcome["seconds"])
+        return failed_row(mission, outcome["error"], outcome["seconds"])
     metrics = outcome.get("metrics")
     missed = bound_misses(metrics, bounds)
     failures = summary.failed_visits_text(outcome.get("failed_visit_errors") or [])
@@ -363,7 +155,7 @@ def _signals_held() -> Iterator[None]:
 
 
 def _record(
-    state: _Run, manifest: Manifest, task: Task, outcome: dict[str, Any], bounds: tuple[Bound, ...]
+    state: RunState, manifest: Manifest, task: Task, outcome: dict[str, Any], bounds: tuple[Bound, ...]
 ) -> dict[str, Any]:
     """One finished mission: its row and its manifest line.
 
@@ -374,26 +166,26 @@ def _record(
     try:
         row = _outcome_row(mission, outcome, bounds)
         made = (outcome["status"], row, outcome.get("metrics"), outcome.get("published", ""))
-        manifest.record(task.key, _entry(mission, stats, content, digest, *made))
+        manifest.record(task.key, manifest_entry(mission, stats, content, digest, *made))
         if task.key in state.replaced:  # this run's alone (not kept for skips); first: on its line
             row = {**row, "warnings": [state.replaced[task.key], *(row["warnings"] or [])]}
     except Exception as err:  # one mission's record must not end the run
         # A journal line that cannot be written (a full disk) is named as such, not as a bug.
         why = f"its result cannot be recorded: {err}" if isinstance(err, PipetopoError) else None
-        row = _failed_row(
+        row = failed_row(
             mission,
             why or f"internal error recording its result: {bug_summary(err)}",
             float(outcome.get("seconds") or 0.0) if isinstance(outcome, dict) else 0.0,
         )
         with contextlib.suppress(Exception):  # failed in the manifest: run again next time
-            manifest.record(task.key, _entry(mission, stats, content, digest, "failed", row))
+            manifest.record(task.key, manifest_entry(mission, stats, content, digest, "failed", row))
     state.rows.append(row)
     state.done.add(task.key)
     return row
 
 
 def _interrupted(
-    state: _Run, missions: list[ArchiveMission], running: set[str], manifest: Manifest | None
+    state: RunState, missions: list[ArchiveMission], running: set[str], manifest: Manifest | None
 ) -> None:
     """Rows (and manifest entries) of the missions an interrupted run did not finish.
 
@@ -410,7 +202,9 @@ def _interrupted(
         )
         state.rows.append(summary.row(mission=task.key, form=task.form, status="interrupted", error=why))
         if manifest is not None:
-            manifest.record(task.key, _entry(mission, stats, content, digest, "interrupted", state.rows[-1]))
+            manifest.record(
+                task.key, manifest_entry(mission, stats, content, digest, "interrupted", state.rows[-1])
+            )
     decided = state.decided()
     for mission in missions:
         if mission.key not in decided:
@@ -425,7 +219,7 @@ def _interrupted(
 
 
 def _finish(
-    state: _Run, out: Path, archive: Path, found: Discovery, warnings: tuple[str, ...], code: int | None
+    state: RunState, out: Path, archive: Path, found: Discovery, warnings: tuple[str, ...], code: int | None
 ) -> BatchResult:
     """Sort the rows, write the summary; ``code`` None: 0, or 1 where a mission failed, was
     mapped without failed visits or missed a bound."""
@@ -460,7 +254,7 @@ def run_batch(
     executor = _executor(options)
     archive = Path(os.path.abspath(options.archive))
     # Before the lock: a bad --config / --set, a bad ARCHIVE or an OUT inside a mission creates nothing.
-    configs = _Configs(options)
+    configs = Configs(options)
     found = discover_all(archive, skip=(out,))
     # The archive as resolved, in the manifest and summary alike: reached through a symbolic
     # link or by its own path, it is the same archive (--prune compares the two).
@@ -508,7 +302,7 @@ def _console(report: Callable[[dict[str, Any], int], None], total: int) -> Calla
 
 def _locked(
     options: BatchOptions,
-    configs: _Configs,
+    configs: Configs,
     executor: LocalExecutor | DaskExecutor,
     found: Discovery,
     out: Path,
@@ -518,7 +312,7 @@ def _locked(
 ) -> BatchResult:
     """The run under the lock on OUT: plan, prune, run, record, summarise (see :func:`run_batch`)."""
     missions = found.missions
-    state, manifest = _Run(), None
+    state, manifest = RunState(), None
     tell = _console(report, len(missions))
     try:
         try:
@@ -534,7 +328,7 @@ def _locked(
             check_prune(manifest, Path(recorded), missions)
         manifest.archive = recorded
         manifest.save()  # folds in a killed run's journal; records the archive
-        _plan(options, configs, missions, manifest, out, tell, state)
+        plan(options, configs, missions, manifest, out, tell, state)
         record_gone(options, manifest, missions, out, found, archive, state, tell)
         with contextlib.closing(executor.run(state.tasks)) as outcomes:
             for task, outcome in outcomes:

@@ -16,7 +16,7 @@ from click.testing import CliRunner
 from pipetopo.cli.batch import _counts
 from pipetopo.cli.main import Terminated, cli
 
-from pipetopo.batch import executors, run
+from pipetopo.batch import executors, plan, run
 from pipetopo.batch import manifest as manifest_module
 from pipetopo.batch.manifest import MANIFEST_NAME, Manifest
 from pipetopo.batch.summary import STATUSES
@@ -128,7 +128,7 @@ def test_a_signal_while_planning_writes_the_summary(tmp_path: Path, monkeypatch:
         tiny(archive / key)
     assert _batch(str(archive), "--out", str(out))[0] == 0
     (archive / "c" / "odometry.csv").write_text((archive / "c" / "odometry.csv").read_text() + "\n")
-    fingerprint, seen = run.fingerprint, []
+    fingerprint, seen = plan.fingerprint, []
 
     def slow_hashing(path, *args):  # SIGTERM arrives during --verify's hashing, at the third mission
         seen.append(path)
@@ -136,7 +136,7 @@ def test_a_signal_while_planning_writes_the_summary(tmp_path: Path, monkeypatch:
             raise Terminated()
         return fingerprint(path, *args)
 
-    monkeypatch.setattr(run, "fingerprint", slow_hashing)
+    monkeypatch.setattr(plan, "fingerprint", slow_hashing)
     code, _, stderr = _batch(str(archive), "--out", str(out), "--verify")
     assert code == 143
     last = stderr.strip().splitlines()[-1]
@@ -147,7 +147,7 @@ def test_a_signal_while_planning_writes_the_summary(tmp_path: Path, monkeypatch:
         "b": "skipped",
         "c": "interrupted",
     }
-    monkeypatch.setattr(run, "fingerprint", fingerprint)
+    monkeypatch.setattr(plan, "fingerprint", fingerprint)
     code, document, _ = _batch(str(archive), "--out", str(out))
     assert code == 0 and _statuses(document) == {"a": "skipped", "b": "skipped", "c": "ok"}
 
@@ -211,14 +211,14 @@ def test_a_mission_that_cannot_be_planned_fails_alone(
     archive, out = tmp_path / "archive", tmp_path / "out"
     tiny(archive / "a")
     tiny(archive / "b")
-    real = run.fingerprint
+    real = plan.fingerprint
 
-    def broken(mission, *args):  # run.fingerprint's signature
+    def broken(mission, *args):  # plan.fingerprint's signature
         if mission.name == "a":
             raise RuntimeError("cannot fingerprint today")
         return real(mission, *args)
 
-    monkeypatch.setattr(run, "fingerprint", broken)
+    monkeypatch.setattr(plan, "fingerprint", broken)
     code, document, _ = _batch(str(archive), "--out", str(out))
     assert code == 1 and _statuses(document) == {"a": "failed", "b": "ok"}
     assert (
