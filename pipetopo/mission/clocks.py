@@ -16,7 +16,13 @@ from pathlib import Path
 import numpy as np
 
 from pipetopo.errors import MissionError
-from pipetopo.mission.logs import TimeSeries
+from pipetopo.mission.logs import (
+    DISTANCE_NOISE_M,
+    YAW_NOISE_RAD,
+    HeadingLog,
+    OdometryLog,
+    TimeSeries,
+)
 from pipetopo.mission.model import Visit
 
 
@@ -76,12 +82,37 @@ MAX_BEYOND_S = 3600.0
 BURST_MARGIN_S = 0.5
 
 
-def _unsampled(visits: list[Visit], t: np.ndarray) -> list[Visit]:
-    """The visits no sample of ``t`` (s, sorted) lies within BURST_MARGIN_S of (their burst)."""
+def _still(log: TimeSeries) -> tuple[np.ndarray, float] | None:
+    """The log's value and the change within its noise that is no change (a standstill), or None.
+
+    A log written on change (or deadband-compressed) is silent while its value stands: odometry
+    while the wheels stand, a heading while the body does not turn (the camera turns alone).
+    """
+    if isinstance(log, OdometryLog):
+        return np.asarray(log.distance_m, dtype=np.float64), DISTANCE_NOISE_M
+    if isinstance(log, HeadingLog):
+        return np.asarray(log.yaw_rad, dtype=np.float64), YAW_NOISE_RAD
+    return None
+
+
+def _unsampled(visits: list[Visit], log: TimeSeries) -> list[Visit]:
+    """The visits no sample of ``log`` lies within BURST_MARGIN_S of (their burst), except, in a
+    log sampled faster than that margin (median interval), those it is silent across because its
+    value did not change (the samples either side of the gap within its noise): interpolating
+    across such a gap is exact. In a slower log an equal value either side proves nothing."""
+    t = np.asarray(log.t, dtype=np.float64)
     starts = np.array([v.start_time for v in visits]) - BURST_MARGIN_S
     ends = np.array([v.end_time for v in visits]) + BURST_MARGIN_S
-    inside = np.searchsorted(t, ends, side="right") - np.searchsorted(t, starts, side="left")
-    return [visit for visit, count in zip(visits, inside, strict=True) if count == 0]
+    before = np.searchsorted(t, starts, side="left")
+    inside = np.searchsorted(t, ends, side="right") - before
+    missed = inside == 0
+    still = _still(log)
+    if still is not None and visits and float(np.median(np.diff(t))) <= BURST_MARGIN_S:
+        values, noise = still
+        last = np.clip(before - 1, 0, t.size - 1)  # the last sample before the gap, the next after it
+        following = np.clip(before, 0, t.size - 1)
+        missed &= np.abs(values[following] - values[last]) > noise
+    return [visit for visit, miss in zip(visits, missed, strict=True) if miss]
 
 
 def clock_warnings(visits: Iterable[Visit], logs: Mapping[str, TimeSeries | None]) -> list[str]:
@@ -118,13 +149,16 @@ def clock_warnings(visits: Iterable[Visit], logs: Mapping[str, TimeSeries | None
             )
             continue
         covered = [v for v in timed if start <= v.start_time and v.end_time <= end]
-        missed = _unsampled(covered, t)
+        missed = _unsampled(covered, log)
         if covered and 2 * len(missed) > len(covered):
+            step = float(np.median(np.diff(t)))
+            # Only a log sampled slower than the margin can be a unit slip; a fast one has gaps.
+            slow = step > BURST_MARGIN_S
             found.append(
                 f"{name}: {len(missed)} of the {len(covered)} visits it covers have no sample within "
-                f"{BURST_MARGIN_S:g} s of their burst (it samples every {float(np.median(np.diff(t))):.3g} s "
-                "at the median): their headings or distances are interpolated across the gaps; "
-                "times in milliseconds?"
+                f"{BURST_MARGIN_S:g} s of their burst{'' if slow else ' though its value changes across it'} "
+                f"(it samples every {step:.3g} s at the median): their headings or distances are "
+                f"interpolated across the gaps; {'times in milliseconds?' if slow else 'gaps in the log?'}"
             )
     return found
 

@@ -125,3 +125,65 @@ def test_no_sample_or_simulated_mission_trips_the_clock_warnings(
     if preset == "default" and imu == "yaw_rad":
         for sample in (TREE6, REPO / "sample_missions" / "loop5"):
             assert _clock_warnings(load_mission(sample, CONFIG).warnings) == []
+
+
+def _keep_plateau_ends(path: Path) -> None:
+    """A log written on change (deadband-compressed): of each run of equal values only its first
+    and last sample are kept, so nothing is logged while the robot stands (hu3 R3B-4)."""
+    lines = path.read_text().splitlines()
+    rows, values = lines[1:], [line.split(",")[1] for line in lines[1:]]
+    kept = [
+        row
+        for i, row in enumerate(rows)
+        if i in (0, len(rows) - 1) or values[i] != values[i - 1] or values[i] != values[i + 1]
+    ]
+    path.write_text("\n".join([lines[0], *kept]) + "\n")
+
+
+def test_an_odometry_log_silent_while_the_robot_stands_is_not_warned_of(tmp_path: Path) -> None:
+    # Before: "9 of the 11 visits it covers have no sample within 0.5 s of their burst (it
+    # samples every 0.1 s at the median) ...; times in milliseconds?", on every command.
+    shutil.copytree(TREE6, tmp_path / "m")
+    _keep_plateau_ends(tmp_path / "m" / "odometry.csv")
+    mission = load_mission(tmp_path / "m", CONFIG)
+    assert mission.odometry.t.size < load_mission(TREE6, CONFIG).odometry.t.size - 900
+    assert _clock_warnings(mission.warnings) == []
+    convert(mission, tmp_path / "m.mcap", "mcap", CONFIG)  # a ROS node publishing only on change
+    assert _clock_warnings(load_mission(tmp_path / "m.mcap", CONFIG).warnings) == []
+
+
+def test_a_heading_log_written_on_change_is_not_warned_of(tmp_path: Path) -> None:
+    # An IMU heading written when it moves 0.02 rad from the last written value: silent through
+    # each burst (the camera turns, the body does not), 4774 samples -> 367.
+    shutil.copytree(TREE6, tmp_path / "m")
+    lines = (tmp_path / "m" / "imu.csv").read_text().splitlines()
+    kept, last = [lines[1]], float(lines[1].split(",")[1])
+    for line in lines[2:]:
+        if abs(float(line.split(",")[1]) - last) > 0.02:
+            kept.append(line)
+            last = float(line.split(",")[1])
+    (tmp_path / "m" / "imu.csv").write_text("\n".join([lines[0], *kept]) + "\n")
+    mission = load_mission(tmp_path / "m", CONFIG)
+    assert mission.imu.t.size < 400
+    assert _clock_warnings(mission.warnings) == []
+
+
+def test_a_fast_log_with_gaps_at_bursts_it_changes_across_is_warned_of_as_gaps() -> None:
+    from pipetopo.mission.clocks import clock_warnings
+    from pipetopo.mission.logs import OdometryLog
+
+    visits = load_mission(TREE6, CONFIG).visits
+    t = np.arange(0.0, visits[-1].end_time + 5.0, 0.1)
+    near = np.zeros(t.size, dtype=bool)
+    for visit in visits:
+        near |= (t > visit.start_time - 1.0) & (t < visit.end_time + 1.0)
+    t = t[~near]
+    moving = OdometryLog(t=t, distance_m=0.3 * t)  # still driving across every gap: not a standstill
+    warnings = clock_warnings(visits, {"odometry.csv": moving})
+    assert len(warnings) == 1 and warnings[0].startswith("odometry.csv: 11 of the 11 visits it covers")
+    assert "(it samples every 0.1 s at the median)" in warnings[0]
+    assert warnings[0].endswith("gaps in the log?") and "milliseconds" not in warnings[0]
+    # The same times, 3 cm a sample while driving and none across each gap (the robot stood).
+    steps = np.where(np.diff(t) < 0.15, 0.03, 0.0)
+    standing = OdometryLog(t=t, distance_m=np.concatenate([[0.0], np.cumsum(steps)]))
+    assert clock_warnings(visits, {"odometry.csv": standing}) == []
