@@ -16,9 +16,10 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import shutil
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -241,9 +242,43 @@ def _write(out: Path, files: dict[str, bytes], report: dict[str, Any], stage: di
     write_text(out / REPORT_JSON, dumps_json(report))
 
 
-def _locked(publisher: Publisher | None) -> contextlib.AbstractContextManager[Run | None]:
-    """``publisher``'s locked run on OUT, or no run (OUT inside a caller's staging folder)."""
-    return contextlib.nullcontext() if publisher is None else publisher.run()
+@contextlib.contextmanager
+def _locked(publisher: Publisher | None) -> Iterator[Run | None]:
+    """``publisher``'s locked run on OUT, or no run (OUT inside a caller's staging folder).
+
+    A run that publishes nothing (an error found under the lock, an interrupt) leaves a new OUT
+    as it found it: the ``.OUT.pipetopo/`` it created is removed while the lock is still held
+    (nothing in it is then another run's), and so are the parent folders it made, if empty.
+    """
+    if publisher is None:
+        yield None
+        return
+    created = _missing_folders(publisher.home)
+    try:
+        with publisher.run() as run:
+            try:
+                yield run
+            except BaseException:
+                if created and run.published is None:
+                    shutil.rmtree(publisher.home, ignore_errors=True)
+                raise
+    except BaseException:
+        for folder in created[1:]:  # the lock released: only empty folders go
+            try:
+                folder.rmdir()
+            except OSError:
+                break
+        raise
+
+
+def _missing_folders(path: Path) -> list[Path]:
+    """``path`` and those of its parents that do not exist yet, deepest first."""
+    missing = []
+    for folder in (path, *path.parents):
+        if os.path.lexists(folder):
+            break
+        missing.append(folder)
+    return missing
 
 
 def _write_or_say(

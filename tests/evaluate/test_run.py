@@ -181,6 +181,53 @@ def test_a_bound_that_needs_truth_is_refused_before_out_is_touched(case: dict[st
     assert not out.exists() and not versions_dir(out).exists()
 
 
+@pytest.mark.parametrize("failure", [EvaluationError("a refusal found under the lock"), KeyboardInterrupt()])
+def test_a_run_that_publishes_nothing_leaves_a_new_out_as_it_found_it(
+    case: dict[str, Path], monkeypatch: pytest.MonkeyPatch, failure: BaseException
+) -> None:
+    """An error found once OUT is locked (a bound on a metric this map cannot give), or Ctrl-C,
+    left a new OUT's ``.OUT.pipetopo/lock`` (and the parent folders the run made) behind."""
+    seen: list[bool] = []
+
+    def failing(*args: object, **kwargs: object) -> dict:
+        seen.append(versions_dir(out).is_dir())  # under the lock: the folder is there
+        raise failure
+
+    monkeypatch.setattr(evaluate_run, "evaluate", failing)
+    out = case["root"] / "new" / "deeper" / "ev"
+    with pytest.raises(type(failure)):
+        _evaluate(case, "m", out)
+    assert seen == [True]
+    assert sorted(p.name for p in case["root"].iterdir()) == ["layout.geojson", "m", "turned"]
+
+
+def test_a_refusal_under_the_lock_leaves_an_existing_out_and_its_parent_alone(
+    case: dict[str, Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = case["root"] / "ev"
+    _evaluate(case, "m", out)
+    before = _files(out)
+    (case["root"] / "keep").mkdir()  # an empty folder of the user's beside it
+    monkeypatch.setattr(evaluate_run, "check_bounds", lambda *a: (_ for _ in ()).throw(EvaluationError("no")))
+    with pytest.raises(EvaluationError):
+        _evaluate(case, "turned", out)
+    assert _files(out) == before and (versions_dir(out) / "lock").exists()
+    assert (case["root"] / "keep").is_dir()
+
+
+def test_a_schematic_map_with_a_position_bound_is_refused_leaving_nothing(case: dict[str, Path]) -> None:
+    """position_rmse_m is null for a map without positions: found after the evaluation, under
+    the lock, the exit-2 refusal once left ``.fresh.pipetopo/lock`` for an OUT never made."""
+    doc = json.loads(case["m"].read_text())
+    doc["metric"] = False
+    case["m"].write_text(json.dumps(doc))
+    out = case["root"] / "fresh"
+    bounds = [evaluate_run.Bound("position_rmse_m", 1.0, "over")]
+    with pytest.raises(EvaluationError, match=r"position_rmse_m: the metric is null .*schematic"):
+        _evaluate(case, "m", out, bounds=bounds)
+    assert not out.exists() and not versions_dir(out).exists()
+
+
 def test_an_out_holding_a_deeply_nested_map_json_is_a_folder_pipetopo_did_not_write(
     case: dict[str, Path],
 ) -> None:
