@@ -14,6 +14,7 @@ import numpy as np
 
 from pipetopo.errors import MissionError
 from pipetopo.mission import logs as bounds
+from pipetopo.mission.bounds import unwrap_pans
 from pipetopo.mission.logs import HeadingLog, OdometryLog, RangeLog, heading_track_rad
 
 
@@ -149,7 +150,7 @@ def pans_deg(pan_t: np.ndarray, pan_rad: np.ndarray, frame_t: np.ndarray) -> np.
         return None
     first = max(int(np.searchsorted(pan_t, frame_t[0], side="right")) - 1, 0)
     last = min(int(np.searchsorted(pan_t, frame_t[-1], side="left")) + 1, pan_t.size)
-    t, values = pan_t[first:last], np.unwrap(pan_rad[first:last])
+    t, values = pan_t[first:last], unwrap_pans(pan_rad[first:last], turn=2.0 * math.pi)
     if t.size == 1:
         return np.full(frame_t.size, math.degrees(float(values[0])))
     return np.degrees(np.interp(frame_t, t, values))

@@ -12,6 +12,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from pipetopo.errors import MissionError
 
 if TYPE_CHECKING:
@@ -42,6 +44,16 @@ def check_burst_pixels(images: int, camera: Camera, budget: int, where: Path) ->
             f"mission.max_visit_pixels ({budget}) for one visit",
             where,
         )
+
+
+def unwrap_pans(pans: Sequence[float] | np.ndarray, turn: float = 360.0) -> np.ndarray:
+    """Logged pans in capture order made continuous: a step of more than half a turn between
+    consecutive values is taken as the angle wrapping (a servo or joint angle logged in [0, 360)
+    or ±180°), and a whole turn is added or taken off from there on. ``turn`` is 360 for degrees,
+    2 pi for radians; values already continuous come back unchanged, bit for bit. Both forms'
+    readers use it (frames.csv ``pan_deg``, the bag's pan topic).
+    """
+    return np.unwrap(np.asarray(pans, dtype=np.float64), period=turn)
 
 
 def widest_pan_gap_deg(pans_deg: Sequence[float]) -> float:

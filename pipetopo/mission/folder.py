@@ -19,6 +19,7 @@ from pipetopo.mission.bounds import (
     MAX_PAN_DEG,
     PIPE_DIAMETER_M,
     check_burst_pixels,
+    unwrap_pans,
     widest_pan_gap_deg,
 )
 from pipetopo.mission.images import IMAGE_SUFFIXES, probe_image
@@ -123,6 +124,7 @@ def _read_visit(
         pans = table.numbers("pan_deg") if table.has("pan_deg") else None
         if pans is not None:
             _check_pans(pans, table)
+            pans = unwrap_pans(pans)  # a pan logged as an angle in [0, 360) crosses 0 mid-burst
         frames = []
         first_line: dict[str, int] = {}
         for i, name in enumerate(names):

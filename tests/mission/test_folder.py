@@ -513,3 +513,50 @@ def test_name_and_robot_are_the_text_written(tiny_mission: Path) -> None:
     assert (mission.name, mission.robot) == ("2024-03-02", "on")
     yaml_path.write_text("\n".join(["name: [a, b]", *kept]) + "\n")
     _expect(tiny_mission, "'name' must be text", "in quotes")
+
+
+@pytest.mark.parametrize("offset, wrap", [(300.0, "0..360"), (150.0, "-180..180")])
+def test_pans_logged_as_a_wrapped_angle_are_unwrapped_as_a_bag_s_are(
+    tmp_path: Path, offset: float, wrap: str
+) -> None:
+    # Before: every visit failed in build-map ("camera pans are not monotonic ([299.9, 329.7,
+    # 359.3, 29.4, ...])"), and validate blamed "12 images whose logged pans leave a 330° gap".
+    import shutil
+
+    from pipetopo.config import default_config
+    from pipetopo.geometry.stitch import _check_pattern
+    from pipetopo.mission.convert import convert
+    from tests.conftest import REPO
+
+    tree6 = REPO / "sample_missions" / "tree6"
+    shutil.copytree(tree6, tmp_path / "m")
+    for frames in sorted((tmp_path / "m" / "junctions").glob("*/frames.csv")):
+        lines = frames.read_text().splitlines()
+        rows = [line.rsplit(",", 1) for line in lines[1:]]
+        shifted = [float(pan) + offset for _, pan in rows]
+        wrapped = [p % 360.0 if wrap == "0..360" else (p + 180.0) % 360.0 - 180.0 for p in shifted]
+        assert np.any(np.abs(np.diff(wrapped)) > 180.0)  # the burst crosses the wrap
+        frames.write_text(
+            "\n".join([lines[0], *(f"{r[0]},{p:.4f}" for r, p in zip(rows, wrapped, strict=True))]) + "\n"
+        )
+    original, mission = load_mission(tree6), load_mission(tmp_path / "m")
+    for before, after in zip(original.visits, mission.visits, strict=True):
+        turns = np.round((after.pans_deg[0] - before.pans_deg[0] - offset) / 360.0)
+        np.testing.assert_allclose(after.pans_deg, before.pans_deg + offset + 360.0 * turns, atol=1e-3)
+        assert _check_pattern(after.pans_deg, mission.camera, after.name, []) == 1.0
+    assert not any("cover 360" in w for w in mission.warnings)
+    convert(mission, tmp_path / "m.mcap", "mcap", default_config().mission)  # read back the same
+    for folder_visit, bag_visit in zip(mission.visits, load_mission(tmp_path / "m.mcap").visits, strict=True):
+        np.testing.assert_allclose(bag_visit.pans_deg, folder_visit.pans_deg, atol=1e-6)
+
+
+def test_continuous_pans_are_read_bit_for_bit() -> None:
+    # Unwrapping must not move a valid mission's pans (its map stays byte-identical).
+    from pipetopo.mission.bounds import unwrap_pans
+    from tests.conftest import REPO
+
+    for name in ("tree6", "loop5"):
+        for visit in load_mission(REPO / "sample_missions" / name).visits:
+            pans = visit.pans_deg
+            assert unwrap_pans(pans).tobytes() == pans.tobytes()
+            assert unwrap_pans(np.radians(pans), turn=2.0 * math.pi).tobytes() == np.radians(pans).tobytes()
