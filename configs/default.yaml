@@ -491,7 +491,7 @@ simulate:
   capture:
     # Nominal camera turn between consecutive images (deg, + = counter-clockwise; 0.5 to 180 either way).
     yaw_step_deg: 30.0
-    # Images per visit (at most 720): they must turn under 360° and leave no gap as wide as hfov_deg.
+    # Images per visit (2 to 720): they must turn under 360° with the usual step under hfov_deg.
     images: 12
     # Optical centre's distance in front of the camera's turning axis (m, 0 to 1).
     axis_offset_m: 0.03

@@ -47,7 +47,7 @@ class RenderConfig:
 
 # The mission reader's own bounds (docs/usage.md "What is checked at load"): a simulated mission
 # is one pipetopo reads back. What no field bound can say (the yaw step either way, the focal
-# length, the horizon row, a burst covering 360°) pipetopo.simulate.readback checks.
+# length, the horizon row, a burst the stitcher takes) pipetopo.simulate.readback checks.
 
 
 @dataclass(frozen=True)

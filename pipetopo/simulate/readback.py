@@ -3,19 +3,23 @@
 The simulator writes ``camera`` and ``capture`` into mission.yaml (:func:`header`); the mission
 reader's own code (:func:`pipetopo.mission.mission_yaml.read_header`, the pixel budget of a
 burst) judges them here, so ``pipetopo simulate`` never writes a mission that ``validate`` or
-``build-map`` refuses: the bounds are the reader's, not a copy. A burst whose nominal pattern
-cannot cover 360° (every visit would fail in the stitcher) is refused too.
+``build-map`` refuses: the bounds are the reader's, not a copy. A nominal burst the stitcher
+would fail in every visit is refused by the stitcher's own pattern test (one gap as wide as the
+field of view only leaves an open panorama, which it maps).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pipetopo.config import MissionConfig, SimulateConfig
-from pipetopo.errors import ConfigError, MissionError
-from pipetopo.mission.bounds import check_burst_pixels, widest_pan_gap_deg
+from pipetopo.errors import ConfigError, MissionError, StageError
+from pipetopo.mission.bounds import check_burst_pixels
 from pipetopo.mission.mission_yaml import MISSION_FORMAT, read_header
+
+if TYPE_CHECKING:
+    from pipetopo.mission.model import Camera
 
 __all__ = ["check_readable", "header"]
 
@@ -60,7 +64,8 @@ def check_readable(settings: SimulateConfig, mission: MissionConfig) -> None:
     ------
     ConfigError
         Naming the ``simulate.`` key: a camera or capture outside the reader's bounds, a burst
-        over ``mission.max_visit_pixels``, or a burst whose images cannot cover 360°.
+        over ``mission.max_visit_pixels``, or a nominal burst the stitcher fails (one image, a
+        full turn, a usual step as wide as the field of view).
     """
     where = Path("mission.yaml")
     try:
@@ -68,18 +73,29 @@ def check_readable(settings: SimulateConfig, mission: MissionConfig) -> None:
         check_burst_pixels(settings.capture.images, camera, mission.max_visit_pixels, where)
     except MissionError as err:
         raise ConfigError(_as_setting(err.message)) from err
+    _check_nominal_burst(settings, camera)
+
+
+def _check_nominal_burst(settings: SimulateConfig, camera: Camera) -> None:
+    """Refuse a nominal burst (``images`` pans ``i * yaw_step_deg``, evenly timed: the burst plan
+    leaves them as they are) that the stitcher's own pattern test fails."""
+    import numpy as np
+
+    from pipetopo.geometry.stitch import _check_pattern  # the stitcher's rule, not a copy
+
     capture = settings.capture
-    step = abs(capture.yaw_step_deg)
-    if (capture.images - 1) * step >= 360.0:  # the stitcher takes less than one turn
+    burst = f"{capture.images} image(s) of {abs(capture.yaw_step_deg):g}° steps"
+    if capture.images < 2:  # the stitcher's input check: no panorama from one image
         raise ConfigError(
-            f"'simulate.capture.images': {capture.images} images of {step:g}° steps turn "
-            f"{(capture.images - 1) * step:g}°, a full turn or more: a burst turns less than once"
+            f"'simulate.capture.images': {burst} cannot cover 360°: the stitcher needs two "
+            "images or more, every visit would fail"
         )
-    gap = widest_pan_gap_deg([i * capture.yaw_step_deg for i in range(capture.images)])
-    if gap >= camera.hfov_deg:
+    pans = np.arange(capture.images, dtype=np.float64) * capture.yaw_step_deg
+    try:
+        _check_pattern(pans, camera, "", [])
+    except StageError as err:
+        reason = err.message.removeprefix("visit : ")
         raise ConfigError(
-            f"'simulate.capture.images': {capture.images} image(s) of {step:g}° steps leave "
-            f"a {gap:g}° gap, not under the {camera.hfov_deg:g}° field of view "
-            "('simulate.camera.hfov_deg'): the burst cannot cover 360°, no visit's panorama "
-            "could close"
-        )
+            f"'simulate.capture.images', 'yaw_step_deg' and 'simulate.camera.hfov_deg': {burst}: "
+            f"{reason}; the stitcher would fail every visit"
+        ) from err

@@ -36,6 +36,18 @@ def test_settings_pipetopo_could_not_map_are_refused_before_anything_is_written(
     assert "cannot cover 360°" in result.stderr and not out.exists()
 
 
+def test_a_burst_that_does_not_close_is_simulated(tmp_path: Path) -> None:
+    # Before: refused (exit 2, "no visit's panorama could close"), though validate accepts the
+    # mission and build-map maps tree6 from it exactly (open panoramas). (R3B 1)
+    out = tmp_path / "m"
+    small = ["simulate.camera.width=64", "simulate.camera.height=48", "simulate.capture.images=10"]
+    result = CliRunner().invoke(
+        cli, ["simulate", str(TREE6), "--out", str(out), "-q", *[a for s in small for a in ("--set", s)]]
+    )
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in (out / "junctions" / "0000").iterdir())[-2:] == ["009.png", "frames.csv"]
+
+
 def _lonlat_survey(path: Path) -> None:
     """tree6's layout as a GIS export: placed at (430000, 433000) m of British National Grid,
     written in RFC 7946 lon/lat degrees (as the hostile user's lonlat.geojson)."""

@@ -5,10 +5,12 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pipetopo.config import load_config, preset_names
-from pipetopo.errors import ConfigError
+from pipetopo.errors import ConfigError, StageError
+from pipetopo.geometry.stitch import _check_pattern
 from pipetopo.layout import Layout
 from pipetopo.mission import load_mission
 from pipetopo.mission.mission_yaml import read_header
@@ -30,10 +32,24 @@ def _never(*args, **kwargs):
         (["simulate.camera.width=8"], "'simulate.camera.width' must be at least 16, got 8"),
         (
             ["simulate.capture.images=1"],
-            "'simulate.capture.images': 1 image(s) of 30° steps leave a 360° gap",
+            "'simulate.capture.images': 1 image(s) of 30° steps cannot cover 360°",
         ),
-        (["simulate.capture.images=9"], "9 image(s) of 30° steps leave a 120° gap, not under the 90°"),
-        (["simulate.capture.images=13"], "13 images of 30° steps turn 360°, a full turn or more"),
+        # The stitcher's own pattern test (pipetopo/geometry/stitch.py _check_pattern) words these.
+        (
+            ["simulate.capture.images=13"],
+            "13 image(s) of 30° steps: camera pans span 360.0°, more than one turn",
+        ),
+        (["simulate.capture.images=2"], "2 image(s) of 30° steps: burst does not cover 360°"),
+        # Images that only abut (benchmarks/startup.py's): no overlap, build-map failed 8 of tree6's
+        # 11 visits. The stitcher's rule: the usual step must be under the field of view.
+        (
+            ["simulate.capture.images=4", "simulate.capture.yaw_step_deg=90"],
+            "4 images 90.0° apart see 360° of the circle with a 90.0° field of view",
+        ),
+        (
+            ["simulate.capture.images=3", "simulate.capture.yaw_step_deg=100"],
+            "3 images 100.0° apart see 270° of the circle with a 90.0° field of view",
+        ),
         (
             ["simulate.capture.yaw_step_deg=200", "simulate.capture.images=2"],
             "'simulate.capture.yaw_step_deg' must be 0.5 to 180°",
@@ -81,3 +97,39 @@ def test_every_preset_is_readable_and_its_header_is_what_is_written(
         camera.occluded_bottom,
     )
     assert not any("cover 360" in w for w in mission.warnings)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        # Before: refused for a closing gap as wide as the field of view, though the stitcher only
+        # warns of it and maps an open panorama (validate warns; build-map maps tree6 exactly).
+        ["simulate.capture.images=10"],
+        ["simulate.capture.images=9"],
+        ["simulate.capture.images=3"],
+        ["simulate.capture.images=4", "simulate.capture.yaw_step_deg=80"],
+    ],
+)
+def test_an_open_burst_the_stitcher_maps_is_simulated(
+    loop_layout: Layout, tmp_path: Path, overrides: list[str]
+) -> None:
+    config = load_config((), ["simulate.camera.width=64", "simulate.camera.height=48", *overrides])
+    camera, _ = read_header(header(config.simulate), tmp_path / "mission.yaml", config.mission)
+    pans = np.arange(config.simulate.capture.images) * config.simulate.capture.yaw_step_deg
+    warnings: list[str] = []
+    _check_pattern(pans, camera, "0000", warnings)  # the stitcher takes it: an open panorama
+    assert any("does not close the circle" in w for w in warnings)
+    sim = simulate(loop_layout, config, 1, renderer=stand_in_render)
+    write_mission(dataclasses.replace(sim, visits=sim.visits[:2]), tmp_path / "m")
+    mission = load_mission(tmp_path / "m")
+    assert [len(v.frames) for v in mission.visits] == [config.simulate.capture.images] * 2
+
+
+def test_a_pattern_the_stitcher_fails_is_refused_as_the_stitcher_words_it(tmp_path: Path) -> None:
+    config = load_config((), ["simulate.capture.images=2", "simulate.capture.yaw_step_deg=90"])
+    camera, _ = read_header(header(config.simulate), tmp_path / "mission.yaml", config.mission)
+    with pytest.raises(StageError) as stitcher:
+        _check_pattern(np.array([0.0, 90.0]), camera, "0000", [])
+    with pytest.raises(ConfigError) as refused:
+        check_readable(config.simulate, config.mission)
+    assert stitcher.value.message.removeprefix("visit 0000: ") in refused.value.message
