@@ -18,6 +18,7 @@ from typing import Any
 import yaml
 
 from pipetopo.config import check_keys, parse_yaml
+from pipetopo.config.strict_yaml import shown
 from pipetopo.errors import LayoutError
 from pipetopo.io.json_read import loads_json
 from pipetopo.layout_geo import layout_to_geojson, parse_geojson
@@ -69,6 +70,10 @@ __all__ = [
     "wrap_deg",
 ]
 
+# The layout's names (contract section 2): read as written, so that manhole ``0012`` stays
+# "0012" (YAML 1.1 would read the octal number 10) and ``yes`` stays "yes", not True.
+TEXT_KEYS = ("name", "nodes[].id", "pipes[].id", "pipes[].from", "pipes[].to")
+
 
 def parse_layout(
     data: Any,
@@ -115,7 +120,12 @@ def parse_layout(
     if not isinstance(raw_pipes, list):
         raise LayoutError("'pipes' must be a list", source)
     nodes = [parse_node(r, i, source) for i, r in enumerate(raw_nodes)]
-    return build_layout(str(data.get("name", default_name)), nodes, raw_pipes, source, merge_zero_length)
+    name = data.get("name")  # text as written (TEXT_KEYS); null: as if not given
+    if isinstance(name, bool) or not isinstance(name, (str, int, float, type(None))):
+        raise LayoutError(f"the layout's 'name' must be text, got {shown(name)}", source)
+    return build_layout(
+        default_name if name is None else str(name), nodes, raw_pipes, source, merge_zero_length
+    )
 
 
 def load_layout(path: str | Path, merge_zero_length: bool = False, crs: str | None = None) -> Layout:
@@ -147,7 +157,7 @@ def load_layout(path: str | Path, merge_zero_length: bool = False, crs: str | No
         if where is not None:
             raise LayoutError(f"{where}: {NON_FINITE}", path)
     else:
-        data = parse_yaml(text, path, LayoutError)
+        data = parse_yaml(text, path, LayoutError, TEXT_KEYS)
     return parse_layout(data, path, default_name=path.stem, merge_zero_length=merge_zero_length, crs=crs)
 
 

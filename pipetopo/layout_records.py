@@ -11,6 +11,7 @@ from typing import Any
 
 from pipetopo.angles import wrap360 as wrap_deg
 from pipetopo.config import check_keys
+from pipetopo.config.strict_yaml import shown
 from pipetopo.errors import LayoutError
 from pipetopo.layout_model import (
     NODE_KEYS,
@@ -26,8 +27,10 @@ from pipetopo.layout_model import (
 
 
 def text_id(value: Any, what: str, source: str | Path | None) -> str:
+    """An id (node, pipe, pipe end) as text: YAML's are read as written (layout.TEXT_KEYS), a
+    JSON integer is its digits; anything else (null, a boolean, a list) is refused."""
     if isinstance(value, bool) or not isinstance(value, (str, int)) or str(value).strip() == "":
-        raise LayoutError(f"{what} must be a non-empty name, got {value!r}", source)
+        raise LayoutError(f"{what} must be a non-empty name (text), got {shown(value)}", source)
     return str(value)
 
 

@@ -217,3 +217,38 @@ def test_a_deeply_nested_layout_is_one_error_not_a_recursion(tmp_path: Path) -> 
     path.write_text("format: pipetopo.layout/1\nnodes: " + "[" * 3000 + "]" * 3000 + "\n")
     with pytest.raises(LayoutError, match="nested more than"):
         load_layout(path)
+
+
+def test_ids_and_name_are_read_as_written_not_as_yaml_types(tmp_path: Path) -> None:
+    """Manhole numbers with leading zeros (the commonest survey ids) were YAML 1.1 octal
+    (``0012`` node "10", ``0010`` node "8"), ``yes`` the name "True"; x/y stay numbers."""
+    text = (
+        TEE.replace("name: tee", "name: yes")
+        .replace("id: A,", "id: 0012,")
+        .replace("from: A,", "from: 0012,")
+    )
+    text = (
+        text.replace("id: B,", "id: 0010,").replace("from: B,", "from: 0010,").replace("to: B,", "to: 0010,")
+    )
+    text = text.replace("id: P4,", "id: 1e3,").replace("to: E,", "to: on,").replace("id: E,", "id: on,")
+    layout = load_layout(write(tmp_path, text))
+    assert layout.name == "yes"
+    assert [n.id for n in layout.nodes] == ["0012", "0010", "C", "D", "on"]
+    assert (layout.pipes[0].id, layout.pipes[0].source, layout.pipes[0].target) == ("P1", "0012", "0010")
+    assert layout.pipes[3].id == "1e3" and layout.pipes[3].target == "on"
+    assert (layout.nodes[1].x, layout.nodes[1].y) == (3.0, 0.0)
+    assert load_layout(write(tmp_path, dump_layout(layout), "again.yaml")) == layout  # round trip
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (("name: tee", "name: [a, b]"), r"'name' must be text, got a list \['a', 'b'\]"),
+        (("id: C,", "id: ~,"), r"node #3 id must be a non-empty name \(text\), got null"),
+    ],
+)
+def test_a_name_that_is_no_text_is_refused_in_yaml_s_words(
+    tmp_path: Path, change: tuple[str, str], message: str
+) -> None:
+    with pytest.raises(LayoutError, match=message):
+        load_layout(write(tmp_path, TEE.replace(*change)))

@@ -109,24 +109,63 @@ def check_keys(
         )
 
 
-def _as_written(data: Any, text: str, keys: Sequence[str]) -> Any:
-    """``data`` with each top-level key of ``keys`` whose plain (unquoted) scalar YAML read as a
-    boolean, number or date (``yes``, ``12:30:00``, ``2024-03-02``) given back as the text written."""
-    if not isinstance(data, dict) or all(k not in data or isinstance(data[k], str) for k in keys):
+_NULL_TAG = "tag:yaml.org,2002:null"
+
+
+def _segments(key_path: str) -> tuple[str | None, ...]:
+    """``"nodes[].id"`` as ``("nodes", None, "id")``: None stands for every item of a list."""
+    parts: list[str | None] = []
+    for part in key_path.split("."):
+        name = part.removesuffix("[]")
+        parts.append(name)
+        if name != part:
+            parts.append(None)
+    return tuple(parts)
+
+
+def _typed(data: Any, segments: Sequence[str | None]) -> bool:
+    """Whether a value at ``segments`` in ``data`` is neither text nor null (YAML typed it)."""
+    if not segments:
+        return data is not None and not isinstance(data, str)
+    head, rest = segments[0], segments[1:]
+    if head is None:
+        return isinstance(data, list) and any(_typed(item, rest) for item in data)
+    return isinstance(data, dict) and head in data and _typed(data[head], rest)
+
+
+def _restore(data: Any, node: yaml.Node, segments: Sequence[str | None]) -> Any:
+    """``data`` (constructed from ``node``) with each plain scalar at ``segments`` that YAML
+    typed given back as the text written; collections are updated in place."""
+    if not segments:
+        plain = isinstance(node, yaml.ScalarNode) and not node.style  # libyaml says "", PyYAML None
+        typed = data is not None and not isinstance(data, str)
+        return node.value if plain and typed and node.tag != _NULL_TAG else data
+    head, rest = segments[0], segments[1:]
+    if head is None:
+        if isinstance(data, list) and isinstance(node, yaml.SequenceNode) and len(node.value) == len(data):
+            data[:] = [
+                _restore(item, item_node, rest) for item, item_node in zip(data, node.value, strict=True)
+            ]
         return data
+    if isinstance(data, dict) and isinstance(node, yaml.MappingNode) and head in data:
+        for key_node, value_node in node.value:
+            if isinstance(key_node, yaml.ScalarNode) and key_node.value == head:
+                data[head] = _restore(data[head], value_node, rest)
+                break
+    return data
+
+
+def _as_written(data: Any, text: str, key_paths: Sequence[str]) -> Any:
+    """``data`` with each value at ``key_paths`` (``"name"``, ``"nodes[].id"``, ``"visits[]"``)
+    whose plain (unquoted) scalar YAML read as a boolean, number or date (``yes``, ``0012``,
+    ``12:30:00``, ``2024-03-02``) given back as the text written; null stays None."""
+    paths = [_segments(k) for k in key_paths]
+    if not any(_typed(data, segments) for segments in paths):
+        return data  # every value already text: nothing composed
     root = yaml.compose(text, Loader=_FAST_LOADER)  # nodes only: nothing constructed twice
-    written = dict(data)
-    for key_node, value_node in root.value if isinstance(root, yaml.MappingNode) else ():
-        key = key_node.value if isinstance(key_node, yaml.ScalarNode) else None
-        if (
-            key in keys
-            and not isinstance(data.get(key), str)
-            and isinstance(value_node, yaml.ScalarNode)
-            and not value_node.style  # plain: libyaml says "", PyYAML None
-            and value_node.tag != "tag:yaml.org,2002:null"
-        ):
-            written[key] = value_node.value
-    return written
+    for segments in paths:
+        data = _restore(data, root, segments)
+    return data
 
 
 def parse_yaml(
@@ -148,8 +187,10 @@ def parse_yaml(
     error
         The PipetopoError subclass raised (ConfigError, MissionError, LayoutError).
     text_keys
-        Top-level keys that are free text: an unquoted value YAML would read as another type
-        (``name: yes`` a boolean, ``name: 2024-03-02`` a date) is kept as the text written.
+        Key paths of values that are text (names, ids): a top-level key (``name``), a key of
+        every item of a list (``nodes[].id``) or every item itself (``visits[]``). An unquoted
+        value YAML would read as another type (``name: yes`` a boolean, ``id: 0012`` the octal
+        number 10, ``name: 2024-03-02`` a date) is kept as the text written; null stays None.
     """
     return _as_written(_parse(text, path, error), text, text_keys) if text_keys else _parse(text, path, error)
 

@@ -29,6 +29,9 @@ from pipetopo.schemas.files import (
 )
 
 TRUTH_FORMAT = "pipetopo.truth/1"
+# truth.yaml's names (contract section 3: layout node ids, the layout's path; a simulator's
+# per-visit pipe ids): read as written, as the layout's ids are (``0012`` is not the number 10).
+TRUTH_TEXT_KEYS = ("layout", "visits[]", "visit_truth[].arrive_via", "visit_truth[].leave_via")
 
 
 @dataclass(frozen=True)
@@ -168,7 +171,8 @@ def load_map(path: str | Path) -> LoadedMap:
 
 def read_truth_yaml(path: Path) -> Any:
     """truth.yaml parsed: a regular file (a FIFO or device is refused unopened) of bounded size."""
-    return parse_yaml(read_regular_text(path, "truth", TruthError, MAX_TRUTH_BYTES), path, TruthError)
+    text = read_regular_text(path, "truth", TruthError, MAX_TRUTH_BYTES)
+    return parse_yaml(text, path, TruthError, TRUTH_TEXT_KEYS)
 
 
 def load_truth(path: str | Path, layout: Layout, n_visits: int) -> Truth:

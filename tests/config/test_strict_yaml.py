@@ -107,3 +107,29 @@ def test_free_text_keys_keep_an_unquoted_value_as_written(
 @pytest.mark.parametrize(("text", "value"), [("name:\n", None), ("name: ~\n", None), ("name: [a]\n", ["a"])])
 def test_free_text_keys_leave_null_and_collections_to_the_caller(text: str, value: object) -> None:
     assert parse_yaml(text, None, ConfigError, ("name",))["name"] == value
+
+
+@pytest.mark.parametrize("python_parser", [False, True])
+def test_key_paths_reach_ids_in_lists_and_keep_numbers_numbers(
+    python_parser: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A layout's and a truth's names sit in lists (``nodes[].id``, ``visits[]``): manhole
+    ``0012`` was the octal number 10, ``yes`` True; x/y and other keys keep YAML's numbers."""
+    if python_parser:
+        from pipetopo.config import strict_yaml
+
+        monkeypatch.setattr(strict_yaml, "_FAST_LOADER", strict_yaml._PythonLoader)
+    text = (
+        "name: yes\nnodes:\n  - {id: 0012, x: 0012, y: 1e3}\n  - id: '0010'\n    x: 1.5\n  - {id: ~, x: 2}\n"
+        "pipes: [{id: 12:30, from: 0012, to: yes, diameter_m: 0.15}]\n"
+        "visits: [0012, no, S, 007, '0012', 2024-03-02]\n"
+    )
+    paths = ("name", "nodes[].id", "pipes[].id", "pipes[].from", "pipes[].to", "visits[]")
+    data = parse_yaml(text, None, ConfigError, paths)
+    typed = yaml.safe_load(text)
+    assert typed["nodes"][0]["id"] == 10 and typed["visits"][0] == 10  # YAML alone
+    assert data["name"] == "yes"
+    assert [n["id"] for n in data["nodes"]] == ["0012", "0010", None]  # null stays null
+    assert [n["x"] for n in data["nodes"]] == [10, 1.5, 2] and data["nodes"][0]["y"] == typed["nodes"][0]["y"]
+    assert data["pipes"] == [{"id": "12:30", "from": "0012", "to": "yes", "diameter_m": 0.15}]
+    assert data["visits"] == ["0012", "no", "S", "007", "0012", "2024-03-02"]

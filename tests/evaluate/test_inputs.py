@@ -116,6 +116,38 @@ def test_a_deeply_nested_truth_is_one_error_not_a_recursion(tmp_path: Path) -> N
         load_truth(path, handmade.layout(), 1)
 
 
+def test_truth_visits_are_the_node_names_written_not_yaml_types(tmp_path: Path) -> None:
+    """``visits: [0012, ...]`` (manhole numbers) was read as [10, ...] (YAML 1.1 octal): refused
+    against the same survey as GeoJSON ("nodes the layout does not have: 10")."""
+    from pipetopo.layout import load_layout
+
+    text = TEE_LAYOUT
+    for old, new in (("A", "0012"), ("B", "yes")):
+        text = text.replace(f"id: {old},", f"id: {new},").replace(f"from: {old},", f"from: {new},")
+        text = text.replace(f"to: {old},", f"to: {new},")
+    (tmp_path / "layout.yaml").write_text(text)
+    layout = load_layout(tmp_path / "layout.yaml")
+    path = tmp_path / "truth.yaml"
+    path.write_text(
+        "format: pipetopo.truth/1\nlayout: layout.yaml\nvisits: [0012, yes, C, yes, 0012]\n"
+        "visit_truth:\n  - {visit: '0000', arrive_via: null, leave_via: 007}\n"
+    )
+    truth = load_truth(path, layout, 5)
+    assert truth.visits == ("0012", "yes", "C", "yes", "0012")
+    assert truth.driven == ("007",)  # the layout's pipe "007", not the number 7
+
+
+TEE_LAYOUT = """format: pipetopo.layout/1
+nodes:
+  - {id: A, x: 0.0, y: 0.0, kind: entry}
+  - {id: B, x: 3.0, y: 0.0, kind: junction}
+  - {id: C, x: 3.0, y: 4.0, kind: dead_end}
+pipes:
+  - {id: P1, from: A, to: B, diameter_m: 0.15}
+  - {id: "007", from: B, to: C, diameter_m: 0.15}
+"""
+
+
 def _each(what: str, key: str, value: Any) -> Callable[[dict], None]:
     def spoil(doc: dict) -> None:
         for item in doc[what]:
