@@ -5,11 +5,15 @@ reader's own code (:func:`pipetopo.mission.mission_yaml.read_header`, the pixel 
 burst) judges them here, so ``pipetopo simulate`` never writes a mission that ``validate`` or
 ``build-map`` refuses: the bounds are the reader's, not a copy. A nominal burst the stitcher
 would fail in every visit is refused by the stitcher's own pattern test (one gap as wide as the
-field of view only leaves an open panorama, which it maps).
+field of view only leaves an open panorama, which it maps). :func:`check_bag_times` refuses,
+before any image is rendered, a timeline a bag could not hold (visits split or merged by
+``mission.visit_gap_s``).
 """
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -20,8 +24,9 @@ from pipetopo.mission.mission_yaml import MISSION_FORMAT, read_header
 
 if TYPE_CHECKING:
     from pipetopo.mission.model import Camera
+    from pipetopo.simulate.run import SimVisit
 
-__all__ = ["check_readable", "header"]
+__all__ = ["check_bag_times", "check_readable", "header"]
 
 
 def header(settings: SimulateConfig) -> dict[str, Any]:
@@ -99,3 +104,40 @@ def _check_nominal_burst(settings: SimulateConfig, camera: Camera) -> None:
             f"'simulate.capture.images', 'yaw_step_deg' and 'simulate.camera.hfov_deg': {burst}: "
             f"{reason}; the stitcher would fail every visit"
         ) from err
+
+
+def check_bag_times(visits: Sequence[SimVisit], settings: SimulateConfig, gap_s: float) -> None:
+    """Refuse a timeline a bag cannot hold: a bag has no visit folders, so its reader starts a
+    visit where two images lie more than ``gap_s`` (``mission.visit_gap_s``) apart. Judged on
+    the frame times (s), before any image is rendered (the converter would refuse it after).
+
+    Raises
+    ------
+    ConfigError
+        Naming the settings: images of one burst more than ``gap_s`` apart
+        (``simulate.capture.image_time_s``, a dropped frame doubles it), or consecutive visits
+        not more than ``gap_s`` apart (the settle time and the drive between them).
+    """
+    capture = settings.capture
+    for visit in visits:
+        times = visit.frame_times_s
+        widest = max((b - a for a, b in itertools.pairwise(times)), default=0.0)
+        if widest > gap_s:
+            step = f"image_time_s {capture.image_time_s:g} s"
+            if widest > 1.5 * capture.image_time_s:  # a dropped frame leaves two steps
+                step += ", twice it across a frame 'simulate.errors.drop_frame_every' drops"
+            raise ConfigError(
+                f"'simulate.capture.image_time_s': images {widest:.3g} s apart ({step}) are "
+                f"more than mission.visit_gap_s ({gap_s:g} s): a bag would split the burst of "
+                f"visit {visit.name}; lower it or raise mission.visit_gap_s"
+            )
+    for before, after in itertools.pairwise(visits):
+        apart = after.frame_times_s[0] - before.frame_times_s[-1]
+        if apart <= gap_s:
+            raise ConfigError(
+                f"visits {before.name} and {after.name} lie {apart:.3g} s apart (the turn, the "
+                f"drive of pipe {before.leave_via} at 'simulate.motion.drive_speed_m_s' "
+                f"{settings.motion.drive_speed_m_s:g} m/s and 'simulate.capture.settle_time_s' "
+                f"{capture.settle_time_s:g} s), not more than mission.visit_gap_s ({gap_s:g} s): "
+                "a bag would merge them; lower mission.visit_gap_s or raise the settle time"
+            )

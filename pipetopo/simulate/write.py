@@ -233,6 +233,8 @@ def write_mission_as(
     A bag is made from the folder form, written first into a staging folder beside ``out`` and
     removed afterwards, so both forms hold the same images, stamps and logs. ``mission_config``
     (the ``mission:`` section: topic names, visit_gap_s) shapes the bag; the defaults when None.
+    A timeline the bag could not hold is refused before any image is rendered
+    (:func:`pipetopo.simulate.readback.check_bag_times`: ConfigError naming the settings).
     """
     if form == "folder":
         return write_mission(sim, out, overwrite=overwrite, progress=progress)
@@ -243,11 +245,12 @@ def write_mission_as(
     out = Path(out)
     if out.exists() and not overwrite:
         raise MissionError("the output exists; pass overwrite (--overwrite) to replace it", out)
+    config = mission_config or default_config().mission
+    readback.check_bag_times(sim.visits, sim.settings, config.visit_gap_s)  # before rendering
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".folder", dir=out.parent))
     try:
         folder = write_mission(sim, staging / "mission", progress=progress)
-        config = mission_config or default_config().mission
         done = convert(load_mission(folder.root, config), out, form, config, overwrite=overwrite)
     finally:
         shutil.rmtree(staging, ignore_errors=True)

@@ -48,6 +48,19 @@ def test_a_burst_that_does_not_close_is_simulated(tmp_path: Path) -> None:
     assert sorted(p.name for p in (out / "junctions" / "0000").iterdir())[-2:] == ["009.png", "frames.csv"]
 
 
+def test_a_bag_whose_bursts_would_split_is_refused_naming_the_setting(tmp_path: Path) -> None:
+    # Before: every image was rendered, then exit 2 naming a temporary folder that was gone
+    # (".m.zxbwrhp7.folder/mission: visit 0000: images 0 (t=1 s) and 1 (t=5 s) ..."). (R3B 6)
+    out = tmp_path / "m"
+    args = ["simulate", str(TREE6), "--out", str(out), "--format", "rosbag2"]
+    result = CliRunner().invoke(cli, [*args, "--set", "simulate.capture.image_time_s=4"])
+    assert result.exit_code == 2, result.output
+    assert result.stderr.count("\n") == 1
+    assert result.stderr.startswith("error: 'simulate.capture.image_time_s': images 4 s apart")
+    assert "mission.visit_gap_s (3 s)" in result.stderr and ".folder" not in result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
 def _lonlat_survey(path: Path) -> None:
     """tree6's layout as a GIS export: placed at (430000, 433000) m of British National Grid,
     written in RFC 7946 lon/lat degrees (as the hostile user's lonlat.geojson)."""

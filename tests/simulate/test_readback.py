@@ -16,7 +16,7 @@ from pipetopo.mission import load_mission
 from pipetopo.mission.mission_yaml import read_header
 from pipetopo.simulate.readback import check_readable, header
 from pipetopo.simulate.run import simulate
-from pipetopo.simulate.write import write_mission
+from pipetopo.simulate.write import write_mission, write_mission_as
 from tests.simulate.conftest import stand_in_render
 
 
@@ -133,3 +133,33 @@ def test_a_pattern_the_stitcher_fails_is_refused_as_the_stitcher_words_it(tmp_pa
     with pytest.raises(ConfigError) as refused:
         check_readable(config.simulate, config.mission)
     assert stitcher.value.message.removeprefix("visit 0000: ") in refused.value.message
+
+
+@pytest.mark.parametrize(
+    ("overrides", "words"),
+    [
+        # Before: every image was rendered, then the converter refused the folder it had written,
+        # naming a temporary folder (.m.xxxx.folder/mission) that was gone. (R3B 6)
+        (
+            ["simulate.capture.image_time_s=4"],
+            "'simulate.capture.image_time_s': images 4 s apart (image_time_s 4 s) are more than "
+            "mission.visit_gap_s (3 s): a bag would split the burst of visit 0000",
+        ),
+        (
+            ["simulate.capture.image_time_s=2", "simulate.errors.drop_frame_every=1"],
+            "images 4 s apart (image_time_s 2 s, twice it across a frame "
+            "'simulate.errors.drop_frame_every' drops)",
+        ),
+        (["mission.visit_gap_s=30"], "not more than mission.visit_gap_s (30 s): a bag would merge them"),
+    ],
+)
+@pytest.mark.parametrize("form", ["mcap", "rosbag2"])
+def test_a_timeline_a_bag_cannot_hold_is_refused_before_rendering(
+    loop_layout: Layout, tmp_path: Path, overrides: list[str], words: str, form: str
+) -> None:
+    config = load_config((), ["simulate.camera.width=64", "simulate.camera.height=48", *overrides])
+    sim = simulate(loop_layout, config, 0, renderer=_never)
+    with pytest.raises(ConfigError) as refused:
+        write_mission_as(sim, tmp_path / "m", form, mission_config=config.mission)
+    assert words in str(refused.value)
+    assert list(tmp_path.iterdir()) == []
