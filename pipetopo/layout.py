@@ -20,7 +20,7 @@ import yaml
 from pipetopo.config import check_keys, parse_yaml
 from pipetopo.config.strict_yaml import shown
 from pipetopo.errors import LayoutError
-from pipetopo.io.json_read import loads_json
+from pipetopo.io.json_read import BOM, loads_json
 from pipetopo.layout_geo import layout_to_geojson, parse_geojson
 from pipetopo.layout_model import (
     COINCIDENT_M,
@@ -151,7 +151,7 @@ def load_layout(path: str | Path, merge_zero_length: bool = False, crs: str | No
     """
     path = Path(path)
     text = read_regular_text(path, "layout", LayoutError, MAX_LAYOUT_BYTES)
-    if path.suffix.lower() in GEOJSON_SUFFIXES or text.lstrip().startswith("{"):
+    if path.suffix.lower() in GEOJSON_SUFFIXES or text.lstrip(BOM + " \t\r\n").startswith("{"):
         data = loads_json(text, path, LayoutError)
         where = non_finite_path(data)
         if where is not None:

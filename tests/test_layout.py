@@ -252,3 +252,16 @@ def test_a_name_that_is_no_text_is_refused_in_yaml_s_words(
 ) -> None:
     with pytest.raises(LayoutError, match=message):
         load_layout(write(tmp_path, TEE.replace(*change)))
+
+
+@pytest.mark.parametrize("name", ["layout.geojson", "survey.txt"])
+def test_a_geojson_layout_with_a_byte_order_mark_is_read(tmp_path: Path, name: str) -> None:
+    """As Windows tools save it: refused before ('Unexpected UTF-8 BOM'), YAML with one was read."""
+    expected = load_layout(write(tmp_path, TEE))
+    text = json.dumps(layout_to_geojson(expected))
+    (tmp_path / name).write_bytes(b"\xef\xbb\xbf" + text.encode("utf-8"))
+    layout = load_layout(tmp_path / name)
+    assert [n.id for n in layout.nodes] == [n.id for n in expected.nodes]
+    assert [(p.id, p.source, p.target) for p in layout.pipes] == [
+        (p.id, p.source, p.target) for p in expected.pipes
+    ]

@@ -17,6 +17,7 @@ from pipetopo.errors import PipetopoError
 
 # As MAX_YAML_DEPTH: real files nest under 10 levels; json recurses per level (RecursionError near 1000).
 MAX_JSON_DEPTH = 64
+BOM = "\ufeff"  # a UTF-8 byte-order mark as read_text(encoding="utf-8") gives it
 
 
 def json_depth(data: Any) -> int:
@@ -39,22 +40,32 @@ def json_depth(data: Any) -> int:
     return deepest
 
 
+def _at_column(message: str, column: int) -> str:
+    """json's message with its column (the line is the error's own): ``Unterminated string
+    starting at column 12``, ``Expecting value at column 3``."""
+    return f"{message} column {column}" if message.endswith(" at") else f"{message} at column {column}"
+
+
 def loads_json(text: str, path: str | Path | None, error: type[PipetopoError]) -> Any:
-    """``text`` parsed as JSON, every failure one ``error`` naming ``path`` (and the line).
+    """``text`` parsed as JSON (a leading byte-order mark skipped), every failure one ``error``
+    naming ``path`` (and the line; the column in the message).
 
     Raises
     ------
     error
-        ``malformed JSON: ...`` with the line, or ``JSON nested more than 64 levels deep; not a
-        pipetopo file`` (found while parsing, or after it for a depth json itself survives).
+        ``malformed JSON: ... at column N`` with the line, or ``JSON nested more than 64 levels
+        deep; not a pipetopo file`` (found while parsing, or after it for a depth json itself
+        survives).
     """
     deep = f"JSON nested more than {MAX_JSON_DEPTH} levels deep; not a pipetopo file"
     try:
-        data = json.loads(text)
+        # A UTF-8 byte-order mark (Windows editors, GIS exports save one) is no part of the
+        # document, as the YAML and CSV readers take it; json alone refuses it.
+        data = json.loads(text.removeprefix(BOM))
     except RecursionError as err:
         raise error(deep, path) from err
     except json.JSONDecodeError as err:
-        raise error(f"malformed JSON: {err.msg}", path, err.lineno) from err
+        raise error(f"malformed JSON: {_at_column(err.msg, err.colno)}", path, err.lineno) from err
     if json_depth(data) > MAX_JSON_DEPTH:
         raise error(deep, path)
     return data

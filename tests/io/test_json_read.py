@@ -36,3 +36,27 @@ def test_malformed_json_names_the_line() -> None:
     with pytest.raises(MapError) as caught:
         loads_json('{\n"a": 1,\n}', "map.json", MapError)
     assert caught.value.line == 3 and str(caught.value).startswith("map.json:3: malformed JSON: ")
+
+
+def test_a_utf8_byte_order_mark_is_skipped_as_the_yaml_and_csv_readers_skip_it() -> None:
+    """A GeoJSON saved by a Windows tool: json alone says 'Unexpected UTF-8 BOM' (exit 2)."""
+    assert loads_json('\ufeff{"type": "FeatureCollection"}', "l.geojson", LayoutError) == {
+        "type": "FeatureCollection"
+    }
+    with pytest.raises(MapError, match=r"map.json:1: malformed JSON: Expecting value at column 7$"):
+        loads_json('\ufeff{"a": }', "map.json", MapError)  # the column as the user sees it
+
+
+@pytest.mark.parametrize(
+    ("text", "line", "said"),
+    [
+        ('{"a": 1,\n  "b": "abc', 2, "Unterminated string starting at column 8"),
+        ('{\n"a": 1,\n}', 3, "Expecting property name enclosed in double quotes at column 1"),
+        ("[1, 2] 3", 1, "Extra data at column 8"),
+    ],
+)
+def test_malformed_json_names_the_column_too(text: str, line: int, said: str) -> None:
+    """The message once ended mid-sentence ('Unterminated string starting at')."""
+    with pytest.raises(MapError) as caught:
+        loads_json(text, "m.json", MapError)
+    assert str(caught.value) == f"m.json:{line}: malformed JSON: {said}"
