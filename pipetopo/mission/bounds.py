@@ -46,14 +46,29 @@ def check_burst_pixels(images: int, camera: Camera, budget: int, where: Path) ->
         )
 
 
-def unwrap_pans(pans: Sequence[float] | np.ndarray, turn: float = 360.0) -> np.ndarray:
+def unwrap_pans(
+    pans: Sequence[float] | np.ndarray, turn: float = 360.0, direction: float | None = None
+) -> np.ndarray:
     """Logged pans in capture order made continuous: a step of more than half a turn between
     consecutive values is taken as the angle wrapping (a servo or joint angle logged in [0, 360)
     or ±180°), and a whole turn is added or taken off from there on. ``turn`` is 360 for degrees,
     2 pi for radians; values already continuous come back unchanged, bit for bit. Both forms'
     readers use it (frames.csv ``pan_deg``, the bag's pan topic).
+
+    ``direction`` (the sign of the capture's ``yaw_step_deg``), when given, says which way such a
+    step turned: one image a burst apart from the last, with frames dropped between (0, 30, 60,
+    270 turning counter-clockwise), is a 210° step that way, not 150° back. Without it (a bag's
+    densely sampled pan topic, where no real step is that large) the shorter way is taken.
     """
-    return np.unwrap(np.asarray(pans, dtype=np.float64), period=turn)
+    values = np.asarray(pans, dtype=np.float64)
+    if direction is None or values.size < 2:
+        return np.unwrap(values, period=turn)
+    steps = np.diff(values)
+    wide = np.abs(steps) > turn / 2.0
+    # A whole number of turns added at each wide step, so that the step turns ``direction``'s way.
+    turned = np.where(direction >= 0, np.mod(steps, turn), -np.mod(-steps, turn))
+    correction = np.where(wide, turned - steps, 0.0)
+    return values + np.concatenate(([0.0], np.cumsum(correction)))
 
 
 def widest_pan_gap_deg(pans_deg: Sequence[float]) -> float:

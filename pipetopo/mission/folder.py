@@ -124,7 +124,8 @@ def _read_visit(
         pans = table.numbers("pan_deg") if table.has("pan_deg") else None
         if pans is not None:
             _check_pans(pans, table)
-            pans = unwrap_pans(pans)  # a pan logged as an angle in [0, 360) crosses 0 mid-burst
+            # A pan logged as an angle in [0, 360) crosses 0 mid-burst; the capture says which way.
+            pans = unwrap_pans(pans, direction=capture.yaw_step_deg)
         frames = []
         first_line: dict[str, int] = {}
         for i, name in enumerate(names):

@@ -559,4 +559,34 @@ def test_continuous_pans_are_read_bit_for_bit() -> None:
         for visit in load_mission(REPO / "sample_missions" / name).visits:
             pans = visit.pans_deg
             assert unwrap_pans(pans).tobytes() == pans.tobytes()
+            assert unwrap_pans(pans, direction=30.0).tobytes() == pans.tobytes()
             assert unwrap_pans(np.radians(pans), turn=2.0 * math.pi).tobytes() == np.radians(pans).tobytes()
+
+
+@pytest.mark.parametrize("step", [30.0, -30.0])
+def test_frames_dropped_mid_burst_keep_the_capture_s_turn(tmp_path: Path, step: float) -> None:
+    # Six frames lost between 60° and 270°: a 210° step the capture's way, not 150° back (which
+    # would read as a burst that turns round and fail every visit as "not monotonic").
+    from pipetopo.mission.bounds import unwrap_pans
+
+    logged = [0.0, step, 2 * step, 9 * step, 10 * step, 11 * step]
+    wrapped = [p % 360.0 for p in logged]
+    np.testing.assert_allclose(unwrap_pans(wrapped, direction=step) - wrapped[0], logged, atol=1e-9)
+    np.testing.assert_allclose(unwrap_pans(logged, direction=step), logged, atol=0)
+    assert not np.allclose(unwrap_pans(logged) - logged[0], logged)  # the shorter way: 150° back
+
+
+def test_a_folder_visit_with_frames_dropped_keeps_its_wide_step(tmp_path: Path) -> None:
+    import shutil
+
+    from tests.conftest import REPO
+
+    shutil.copytree(REPO / "sample_missions" / "tree6", tmp_path / "m")
+    visit = tmp_path / "m" / "junctions" / "0000"
+    lines = (visit / "frames.csv").read_text().splitlines()
+    kept = [lines[0], *lines[1:4], *lines[10:]]  # images 3-8 lost: a ~210° step between 2 and 9
+    for line in lines[4:10]:
+        (visit / line.split(",")[0]).unlink()
+    (visit / "frames.csv").write_text("\n".join(kept) + "\n")
+    pans = load_mission(tmp_path / "m").visits[0].pans_deg
+    assert np.all(np.diff(pans) > 0) and 200.0 < float(np.max(np.diff(pans))) < 220.0
