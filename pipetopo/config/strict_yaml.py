@@ -155,14 +155,14 @@ def _restore(data: Any, node: yaml.Node, segments: Sequence[str | None]) -> Any:
     return data
 
 
-def _as_written(data: Any, text: str, key_paths: Sequence[str]) -> Any:
+def _as_written(data: Any, root: yaml.Node | None, key_paths: Sequence[str]) -> Any:
     """``data`` with each value at ``key_paths`` (``"name"``, ``"nodes[].id"``, ``"visits[]"``)
     whose plain (unquoted) scalar YAML read as a boolean, number or date (``yes``, ``0012``,
-    ``12:30:00``, ``2024-03-02``) given back as the text written; null stays None."""
+    ``12:30:00``, ``2024-03-02``) given back as the text written (``root``: the document's
+    composed node, which ``data`` was constructed from); null stays None."""
     paths = [_segments(k) for k in key_paths]
-    if not any(_typed(data, segments) for segments in paths):
-        return data  # every value already text: nothing composed
-    root = yaml.compose(text, Loader=_FAST_LOADER)  # nodes only: nothing constructed twice
+    if root is None or not any(_typed(data, segments) for segments in paths):
+        return data  # every value already text
     for segments in paths:
         data = _restore(data, root, segments)
     return data
@@ -192,10 +192,22 @@ def parse_yaml(
         value YAML would read as another type (``name: yes`` a boolean, ``id: 0012`` the octal
         number 10, ``name: 2024-03-02`` a date) is kept as the text written; null stays None.
     """
-    return _as_written(_parse(text, path, error), text, text_keys) if text_keys else _parse(text, path, error)
+    data, root = _parse(text, path, error)
+    return _as_written(data, root, text_keys) if text_keys else data
 
 
-def _parse(text: str, path: str | Path | None, error: type[PipetopoError]) -> Any:
+def _load(text: str, loader_class: type[yaml.SafeLoader]) -> tuple[Any, yaml.Node | None]:
+    """The document's data and the composed node it was built from (``yaml.load``, keeping the
+    node: text keys are then given back as written without parsing the text twice)."""
+    loader = loader_class(text)
+    try:
+        root = loader.get_single_node()
+        return (None if root is None else loader.construct_document(root)), root
+    finally:
+        loader.dispose()
+
+
+def _parse(text: str, path: str | Path | None, error: type[PipetopoError]) -> tuple[Any, yaml.Node | None]:
     if len(text) > MAX_YAML_BYTES:
         raise error(
             f"YAML file of {len(text)} bytes is larger than {MAX_YAML_BYTES}; not a pipetopo file", path
@@ -205,11 +217,11 @@ def _parse(text: str, path: str | Path | None, error: type[PipetopoError]) -> An
     try:
         # libyaml's parser (15x quicker on configs/default.yaml) builds the same objects through
         # the same SafeConstructor; any failure is parsed again in Python for its usual message.
-        return yaml.load(text, Loader=_FAST_LOADER)
+        return _load(text, _FAST_LOADER)
     except (yaml.YAMLError, RecursionError):
         pass
     try:
-        return yaml.load(text, Loader=_PythonLoader)  # a SafeLoader: no arbitrary objects
+        return _load(text, _PythonLoader)  # a SafeLoader: no arbitrary objects
     except RecursionError as err:
         raise error(f"YAML nested too deeply (more than {MAX_YAML_DEPTH} levels)", path) from err
     except yaml.YAMLError as err:

@@ -133,3 +133,14 @@ def test_key_paths_reach_ids_in_lists_and_keep_numbers_numbers(
     assert [n["x"] for n in data["nodes"]] == [10, 1.5, 2] and data["nodes"][0]["y"] == typed["nodes"][0]["y"]
     assert data["pipes"] == [{"id": "12:30", "from": "0012", "to": "yes", "diameter_m": 0.15}]
     assert data["visits"] == ["0012", "no", "S", "007", "0012", "2024-03-02"]
+
+
+def test_text_keys_are_given_back_from_the_one_parse(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A layout of unquoted numeric ids was parsed twice (a 20 000-node one: 3.6 s, then 6.0 s)."""
+
+    def parsed_again(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the text was parsed a second time")
+
+    monkeypatch.setattr(yaml, "compose", parsed_again)
+    data = parse_yaml("nodes:\n  - {id: 0012, x: 1}\n", None, ConfigError, ("nodes[].id",))
+    assert data == {"nodes": [{"id": "0012", "x": 1}]}
