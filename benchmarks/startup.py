@@ -94,9 +94,9 @@ def mission_of_100(folder: Path) -> Path:
             "--out",
             str(out),
             "--set",
-            "simulate.capture.images=4",
+            "simulate.capture.images=5",  # 72° steps overlap the 90° field of view (4 x 90° only abut)
             "--set",
-            "simulate.capture.yaw_step_deg=90",
+            "simulate.capture.yaw_step_deg=72",
             "--set",
             "simulate.camera.width=64",
             "--set",

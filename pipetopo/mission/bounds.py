@@ -12,11 +12,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from pipetopo.errors import MissionError
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # numpy too: the configuration reads this module's bounds, and stays light
+    import numpy as np
+
     from pipetopo.mission.model import Camera
 
 MIN_IMAGE_SIDE = 16  # px: below this no alignment window fits (the smallest test missions are 32x24)
@@ -60,6 +60,8 @@ def unwrap_pans(
     270 turning counter-clockwise), is a 210° step that way, not 150° back. Without it (a bag's
     densely sampled pan topic, where no real step is that large) the shorter way is taken.
     """
+    import numpy as np
+
     values = np.asarray(pans, dtype=np.float64)
     if direction is None or values.size < 2:
         return np.unwrap(values, period=turn)
