@@ -160,15 +160,20 @@ def config_options(function: F) -> F:
     return function
 
 
-def crs_option(function: F) -> F:
+CRS_HELP = "The projected CRS (metres) a lon/lat GeoJSON layout is read in"
+
+
+def crs_option(function: F | None = None, *, adds: str = "") -> Any:
     """Add ``--crs EPSG:NNNN`` (the value as ``crs``): the projected CRS a lon/lat GeoJSON layout
-    is read in, as ``evaluate --crs`` and ``validate --crs`` take it."""
-    return click.option(
-        "--crs",
-        default=None,
-        metavar="EPSG:NNNN",
-        help="The projected CRS (metres) a lon/lat GeoJSON layout is read in (as `evaluate --crs`).",
-    )(function)
+    is read in, the same option on every command that reads a layout; ``adds`` tells what else
+    the command does with it (``@crs_option(adds="...")``)."""
+
+    def add(command: F) -> F:
+        return click.option("--crs", default=None, metavar="EPSG:NNNN", help=f"{CRS_HELP}{adds or ''}.")(
+            command
+        )
+
+    return add if function is None else add(function)
 
 
 def bound_options(function: F) -> F:

@@ -11,6 +11,7 @@ from pipetopo.cli.common import (
     bound_options,
     build_config,
     config_options,
+    crs_option,
     parse_bounds,
     print_json,
 )
@@ -64,12 +65,8 @@ def _summary_line(report: dict) -> str:
     help="Output folder, published in one step as build-map's is [default: NAME-evaluation beside "
     "a build-map folder NAME; evaluation/ in a folder of your own holding the map].",
 )
-@click.option(
-    "--crs",
-    default=None,
-    metavar="EPSG:NNNN",
-    help="The survey's projected CRS (metres): projects a lon/lat GeoJSON layout, and adds "
-    "map.survey.wgs84.geojson and map.survey.gpkg (needs pipetopo[gis]).",
+@crs_option(
+    adds="; with it evaluate also writes map.survey.wgs84.geojson and map.survey.gpkg (needs pipetopo[gis])"
 )
 @click.option(
     "--entry",

@@ -9,6 +9,7 @@ from pipetopo.cli.common import (
     GivenPath,
     build_config,
     config_options,
+    crs_option,
     print_json,
     quiet,
     show_warnings,
@@ -25,12 +26,7 @@ KINDS = ("map", "report", "layout", "truth", "mission")  # pipetopo.schemas.KIND
     default=None,
     help="What FILE is [default: from its name and content; a folder with map.json is a map].",
 )
-@click.option(
-    "--crs",
-    default=None,
-    metavar="EPSG:NNNN",
-    help="The projected CRS a lon/lat GeoJSON layout is read in (as `evaluate --crs`).",
-)
+@crs_option
 @click.option("--json", "as_json", is_flag=True, help="Print the results as JSON.")
 @config_options
 @click.pass_context
