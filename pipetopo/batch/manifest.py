@@ -2,9 +2,9 @@
 
 ``OUT/manifest.json`` records, per mission key, the fingerprint of its inputs (file names, sizes
 and modification times; with ``--verify`` also a digest of their contents), the digest of the
-effective configuration, the pipetopo version, the outcome and its summary row, and the version
-of its outputs it published. A mission whose three match the manifest, whose last outcome was
-``ok`` and whose outputs are still that version is skipped.
+effective configuration, the pipetopo version, the outcome and its summary row, and the SHA-256
+of the map.json it published. A mission whose three match the manifest,
+whose last outcome was ``ok`` and whose outputs are still the ones it published is skipped.
 
 During a run each finished mission is appended to ``OUT/manifest.journal`` as one JSON line,
 written by one ``write(2)`` and fsync'd (a line cut short by a crash has no newline and is
@@ -33,11 +33,13 @@ from pipetopo.config import Config, config_to_dict
 from pipetopo.errors import BatchError, OutputError
 from pipetopo.io.atomic import dumps_json, write_json
 from pipetopo.io.ownership import json_format
+from pipetopo.io.publish import BATCH_RECORD
 
 MANIFEST_NAME = "manifest.json"
 JOURNAL_NAME = "manifest.journal"
 MANIFEST_FORMAT = "pipetopo.batch-manifest/1"
 CHUNK = 1 << 20
+DIGEST_PREFIX = "sha256:"  # an entry's ``published``: its map.json's digest
 
 
 def _loads(text: str | bytes) -> Any:
@@ -186,6 +188,19 @@ def foreign_manifest(path: Path) -> str | None:
     return f"not a pipetopo batch manifest ({why}): this folder is not one pipetopo batch wrote"
 
 
+def map_digest(folder: Path) -> str:
+    """``sha256:<hex>`` of ``folder``'s map.json: what the manifest records as published
+    (OSError where it cannot be read)."""
+    return DIGEST_PREFIX + _content(str(folder / "map.json"))
+
+
+def known_digest(value: str | None) -> bool:
+    """Whether ``value`` (an entry's ``published``) is a digest :func:`map_digest` gave."""
+    return (
+        isinstance(value, str) and value.startswith(DIGEST_PREFIX) and len(value) == len(DIGEST_PREFIX) + 64
+    )
+
+
 def config_digest(config: Config) -> str:
     """SHA-256 of the effective configuration's deterministic JSON."""
     return hashlib.sha256(dumps_json(config_to_dict(config)).encode()).hexdigest()
@@ -203,30 +218,36 @@ class Entry:
     status: str
     row: dict[str, Any] = field(default_factory=dict)
     metrics: dict[str, Any] | None = None
-    # What OUT/<mission> linked to once its outputs were published (.NAME.pipetopo/vNNNNNN;
-    # "" not known to be this run's; None: recorded before batch kept it, not compared).
+    # The SHA-256 of the map.json batch published for it (``sha256:<hex>``, :func:`map_digest`);
+    # None (or "", or this field's unreleased link form) for an entry recorded before: not known.
     published: str | None = None
 
-    def still_published(self, out: Path) -> bool:
-        """Whether ``out`` (the mission's OUT/<key>) is still the version batch published: no
-        other run (build-map, a copy) has replaced it since."""
-        if self.published is None:
-            return True
-        try:
-            return os.readlink(out) == self.published
-        except OSError:  # no longer a link (a real folder), or gone
-            return False
+    def replaced_why(self, out: Path) -> str | None:
+        """Why ``out`` (the mission's OUT/<key>, holding a map.json) no longer holds the outputs
+        batch published (another run's, a copy, a hand edit), or None: they are batch's.
 
-    def replaced(self, out: Path) -> str:
-        """Why the mission is redone although unchanged: ``out`` is no longer batch's version."""
+        Judged by content, a link or a real folder alike (a copy restored with ``cp -rL``): the
+        ``batch.json`` only batch writes, and map.json's digest. An entry without the digest
+        (recorded before batch kept it) is judged by batch.json alone and gets the digest now
+        (the manifest saves it), so later copies and edits are told apart as well."""
+        folder = Path(os.path.realpath(out))  # one version read throughout: a link swapped meanwhile
+        if not (folder / BATCH_RECORD).is_file():
+            return "no batch.json beside its map.json: another run's outputs"
         try:
-            now = f"links to {os.readlink(out)}"
-        except OSError:
-            now = "is no longer the link batch published"
-        return (
-            f"{utf8_text(str(out))} was replaced since this batch published it ({now}, batch's "
-            f"was {self.published or 'not known'}): redone"
-        )
+            digest = map_digest(folder)
+        except OSError as err:
+            return f"its map.json cannot be read: {err.strerror or err}"
+        if not known_digest(self.published):
+            self.published = digest
+        elif digest != self.published:
+            return "its map.json is not the one batch published"
+        return None
+
+    def replaced(self, out: Path, why: str) -> str:
+        """The warning of a mission redone although unchanged: ``out`` is no longer batch's (``why``)."""
+        with contextlib.suppress(OSError):  # a real folder has no link to name
+            why = f"{why}; it links to {os.readlink(out)}"
+        return f"{utf8_text(str(out))} was replaced since this batch published it ({why}): redone"
 
     def unchanged(self, fingerprint: str, content: str | None, config: str, version: str) -> bool:
         """Whether outputs made from these inputs are current: by contents where both digests

@@ -187,9 +187,10 @@ def _plan_one(
         and entry.unchanged(stats, content, digest, __version__)
         and (target / "map.json").is_file()
     )
-    if current and not entry.still_published(target):
+    why = entry.replaced_why(target) if current else None  # an old entry gets its digest here
+    if why is not None:
         current = False
-        state.replaced[mission.key] = entry.replaced(target)
+        state.replaced[mission.key] = entry.replaced(target, why)
     if current:
         if options.verify:  # remember what was verified: later runs compare these
             entry.fingerprint, entry.content_digest = stats, content

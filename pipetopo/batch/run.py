@@ -165,7 +165,8 @@ def _record(
     mission, stats, content, digest = state.pending[task.key]
     try:
         row = _outcome_row(mission, outcome, bounds)
-        made = (outcome["status"], row, outcome.get("metrics"), outcome.get("published", ""))
+        # No "published" (a worker of another pipetopo): not known, batch.json judged next run.
+        made = (outcome["status"], row, outcome.get("metrics"), outcome.get("published"))
         manifest.record(task.key, manifest_entry(mission, stats, content, digest, *made))
         if task.key in state.replaced:  # this run's alone (not kept for skips); first: on its line
             row = {**row, "warnings": [state.replaced[task.key], *(row["warnings"] or [])]}

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pipetopo.batch.manifest import map_digest
 from pipetopo.batch.names import utf8_values
 from pipetopo.config import Config
 from pipetopo.errors import PipetopoError, bug_summary
@@ -138,7 +139,7 @@ def run_task(task: Task, gate: PublishGate | None = None) -> dict[str, Any]:
         and ``failed_visit_errors`` (``{"visit", "error"}`` each, build-map's report's),
         ``metrics`` (the evaluation's, or None where the mission has no layout), ``warnings``
         (build-map's report's: a truncated recording, open bursts, ...), ``published`` (the
-        version it published: :func:`published_version`).
+        SHA-256 of the map.json it published: :func:`pipetopo.batch.manifest.map_digest`).
     """
     import cv2
 
@@ -148,10 +149,10 @@ def run_task(task: Task, gate: PublishGate | None = None) -> dict[str, Any]:
     started, cpu = time.perf_counter(), time.process_time()
     metrics: dict[str, Any] | None = None
     evaluation_error: str | None = None
-    staged_id: tuple[int, int] | None = None
+    published: str | None = None
 
     def finish(staged: Any) -> None:
-        nonlocal metrics, evaluation_error, staged_id
+        nonlocal metrics, evaluation_error, published
         try:
             metrics = _evaluate(task, Path(staged.root))
         except PipetopoError as err:  # the map stands; the mission fails with why it was not judged
@@ -169,10 +170,11 @@ def run_task(task: Task, gate: PublishGate | None = None) -> dict[str, Any]:
                 }
             ),
         )
+        # What this run publishes, by content: a later run that replaces it (build-map, a copy)
+        # is told apart from it whatever happens to the link meanwhile.
+        published = map_digest(Path(staged.root))
         if gate is not None and not gate.enter():
             raise PublishRefusedError()
-        info = os.stat(staged.root)  # the version keeps this folder's identity (one rename)
-        staged_id = (info.st_dev, info.st_ino)
 
     try:
         with publishing_for_batch():  # its own mission folder: build-map alone is refused there
@@ -206,17 +208,5 @@ def run_task(task: Task, gate: PublishGate | None = None) -> dict[str, Any]:
         ],
         "metrics": metrics,
         "warnings": list(report.get("warnings", [])),
-        "published": published_version(task.out, staged_id),
+        "published": published,
     }
-
-
-def published_version(out: str, staged: tuple[int, int] | None) -> str:
-    """What ``out`` links to (``.NAME.pipetopo/vNNNNNN``) when that is the version this run
-    staged (``staged``: its folder's device and inode); "" when another run has published
-    since (the lock is released before this is read), so the next run redoes the mission."""
-    try:
-        info = os.stat(out)
-        target = os.readlink(out)
-    except OSError:
-        return ""
-    return target if staged == (info.st_dev, info.st_ino) else ""

@@ -35,7 +35,9 @@ from pathlib import Path
 from filelock import FileLock, Timeout
 
 from pipetopo.errors import OutputError
+from pipetopo.io.json_read import loads_json
 from pipetopo.io.ownership import folder_kind, foreign_entries
+from pipetopo.text import utf8_text
 
 VERSION_PREFIX = "v"
 VERSION_RE = re.compile(r"^v(\d{6})$")
@@ -44,6 +46,8 @@ KEEP_VERSIONS = 2  # the current one and the one before (a reader may still walk
 HOME_RE = re.compile(r"^\..+\.pipetopo$")  # .NAME.pipetopo: a versions folder
 RENAME_EXCHANGE = 2
 BATCH_RECORD = "batch.json"  # what pipetopo batch adds to each mission's outputs
+# A batch's OUT holds these (pipetopo.batch.lock, pipetopo.batch.manifest; io does not import batch).
+BATCH_LOCK, BATCH_MANIFEST, BATCH_MANIFEST_FORMAT = ".batch.lock", "manifest.json", "pipetopo.batch-manifest/"
 # True while a batch worker publishes its mission (:func:`publishing_for_batch`): only then may
 # a folder batch published be published again.
 _FOR_BATCH = contextvars.ContextVar("pipetopo_publishing_for_batch", default=False)
@@ -129,7 +133,8 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None, kind
     OutputError
         When ``out`` is an existing file, a folder pipetopo did not write (the rule is in
         :mod:`pipetopo.io.ownership`), inside a versions folder, overlaps the mission, holds the
-        other kind of output, is a batch's mission folder (outside :func:`publishing_for_batch`),
+        other kind of output, is a mission's folder in a batch's output (:func:`batch_mission`;
+        outside :func:`publishing_for_batch`),
         or its name leaves no room for ``.NAME.pipetopo`` beside it.
     """
     path = _absolute(Path(out))
@@ -156,13 +161,48 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None, kind
     if found is not None and found != kind:
         what = "a map (map.json)" if found == "map" else "an evaluation (report.json)"
         raise OutputError(f"--out holds {what}, which this run would replace; give another folder", path)
-    if path.is_symlink() and not _FOR_BATCH.get() and (path / BATCH_RECORD).is_file():
+    held = None if _FOR_BATCH.get() else batch_mission(path)
+    if held is not None:
+        key, top = held
         raise OutputError(
-            "--out is a mission's folder in a pipetopo batch's output (its batch.json says so): "
-            "batch publishes there and would replace this run's outputs; give another --out",
+            f"--out is mission {key}'s folder in the pipetopo batch output {top} (its batch.json "
+            "names the mission, that folder holds batch's manifest): batch publishes there and "
+            "would replace this run's outputs; give another --out",
             path,
         )
     return path
+
+
+def batch_mission(path: Path) -> tuple[str, Path] | None:
+    """``(key, OUT)`` where ``path`` is mission ``key``'s folder in the pipetopo batch output
+    ``OUT``: ``path`` (a link or a real folder, a restored copy) holds the ``batch.json`` batch
+    writes, which names ``key``, and is ``OUT/<key>`` of a folder holding batch's lock or its
+    manifest (by its format). None otherwise: a mission's folder copied out of OUT alone is
+    just a map folder, which no batch publishes to."""
+    record = _json_object(path / BATCH_RECORD)
+    key = record.get("mission") if record is not None else None
+    if not isinstance(key, str) or not key:
+        return None
+    parts = key.split("/")
+    if len(parts) >= len(path.parts) or [utf8_text(p) for p in path.parts[-len(parts) :]] != parts:
+        return None
+    top = path.parents[len(parts) - 1]
+    if os.path.lexists(top / BATCH_LOCK):
+        return key, top
+    manifest = _json_object(top / BATCH_MANIFEST)
+    form = manifest.get("format") if manifest is not None else None
+    return (key, top) if isinstance(form, str) and form.startswith(BATCH_MANIFEST_FORMAT) else None
+
+
+def _json_object(path: Path) -> dict | None:
+    """The JSON object in the regular file ``path``, or None (absent, not a file, not JSON)."""
+    try:
+        if not path.is_file():
+            return None
+        data = loads_json(path.read_text(encoding="utf-8"), path, OutputError)
+    except (OSError, ValueError, OutputError):
+        return None
+    return data if isinstance(data, dict) else None
 
 
 def _follow_user_links(path: Path) -> Path:

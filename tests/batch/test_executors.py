@@ -85,6 +85,7 @@ def _slow_mission(seconds: float, published: Path):
         time.sleep(seconds)
         staged = published.parent / f"staged-{published.name}"
         staged.mkdir()
+        (staged / "map.json").write_text("{}")  # the worker records its digest
         before_publish(SimpleNamespace(root=str(staged)))
         staged.rename(published)  # the one publish step
         return SimpleNamespace(

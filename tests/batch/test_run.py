@@ -317,41 +317,6 @@ def test_a_visit_that_failed_is_named_and_exits_1_even_quiet(tmp_path: Path) -> 
     )
 
 
-def test_outputs_another_run_replaced_are_redone_not_skipped(tmp_path: Path) -> None:
-    archive, out = tmp_path / "archive", tmp_path / "out"
-    tiny(archive / "a")
-    assert _batch(str(archive), "--out", str(out))[0] == 0
-    recorded = json.loads((out / MANIFEST_NAME).read_text())["missions"]["a"]["published"]
-    assert recorded == os.readlink(out / "a") == ".a.pipetopo/v000001"
-    built = CliRunner().invoke(cli, ["-q", "build-map", str(archive / "a"), "--out", str(out / "a")])
-    assert built.exit_code == 2 and built.stderr == (  # build-map does not take batch's folder
-        f"error: {out / 'a'}: --out is a mission's folder in a pipetopo batch's output (its "
-        "batch.json says so): batch publishes there and would replace this run's outputs; give "
-        "another --out\n"
-    )
-    assert os.readlink(out / "a") == recorded
-    mine = tmp_path / "mine"  # a map made elsewhere and copied over batch's
-    assert CliRunner().invoke(cli, ["-q", "build-map", str(archive / "a"), "--out", str(mine)]).exit_code == 0
-    (out / "a").unlink()
-    shutil.copytree(mine, out / "a")
-    code, document, _ = _batch(str(archive), "--out", str(out))
-    (row,) = document["missions"]
-    assert code == 0 and row["status"] == "ok" and (out / "a" / "batch.json").is_file()
-    assert row["warnings"][0] == (
-        f"{out / 'a'} was replaced since this batch published it (is no longer the link batch "
-        "published, batch's was .a.pipetopo/v000001): redone"
-    )
-    assert os.readlink(out / "a") == ".a.pipetopo/v000002"
-    code, document, _ = _batch(str(archive), "--out", str(out))  # batch's own again: skipped
-    (row,) = document["missions"]
-    assert code == 0 and row["status"] == "skipped" and not any("replaced" in w for w in row["warnings"])
-    # A manifest recorded before batch kept the version: not compared, skipped as before.
-    manifest = json.loads((out / MANIFEST_NAME).read_text())
-    del manifest["missions"]["a"]["published"]
-    (out / MANIFEST_NAME).write_text(json.dumps(manifest))
-    assert _statuses(_batch(str(archive), "--out", str(out))[1]) == {"a": "skipped"}
-
-
 def _move_into(folder: Path, name: str) -> None:
     """Make ``folder`` (a mission) the folder holding it as ``folder/name``."""
     aside = folder.with_name(folder.name + ".aside")

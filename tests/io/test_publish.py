@@ -363,3 +363,45 @@ def test_prune_refusal_accepts_only_what_pipetopo_wrote(tmp_path: Path) -> None:
         (tmp_path / "file", "a file pipetopo did not write"),
     ):
         assert why in (publish.prune_refusal(path) or ""), path
+
+
+def _batch_mission_folder(top: Path, key: str, named: str | None = None) -> Path:
+    """A mission's outputs as batch publishes them at ``top/key`` (batch.json naming ``named``)."""
+    folder = top / key
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    with Publisher(folder).run() as run:
+        (run.staging / "map.json").write_text(LEGACY_MAP)
+        (run.staging / "batch.json").write_text(json.dumps({"mission": named or key}))
+        run.publish()
+    return folder
+
+
+def test_only_a_mission_folder_inside_a_batch_output_is_refused(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    held = _batch_mission_folder(out, "site1/run1")
+    # No batch's manifest or lock above it: a mission's outputs copied out of OUT, a map folder.
+    assert check_output_folder(held) == held
+    (out / "manifest.json").write_text(json.dumps({"format": "pipetopo.batch-manifest/1", "missions": {}}))
+    with pytest.raises(OutputError) as info:
+        check_output_folder(held)
+    assert str(info.value) == (
+        f"{held}: --out is mission site1/run1's folder in the pipetopo batch output {out} (its "
+        "batch.json names the mission, that folder holds batch's manifest): batch publishes there "
+        "and would replace this run's outputs; give another --out"
+    )
+    restored = tmp_path / "restored" / "site1" / "run1"  # a real folder, as cp -rL leaves it
+    restored.parent.mkdir(parents=True)
+    restored.mkdir()
+    for name in ("map.json", "batch.json"):
+        (restored / name).write_bytes((held / name).read_bytes())
+    assert check_output_folder(restored) == restored
+    (tmp_path / "restored" / ".batch.lock").touch()  # a batch's lock, its manifest damaged or not yet
+    with pytest.raises(OutputError, match="mission site1/run1's folder in the pipetopo batch output"):
+        check_output_folder(restored)
+    with publish.publishing_for_batch():  # batch's own worker publishes there
+        assert check_output_folder(restored) == restored
+    # Not where its batch.json puts it (another mission's name), nor under another tool's manifest.
+    elsewhere = _batch_mission_folder(out, "site2/run9", named="site1/run1")
+    assert check_output_folder(elsewhere) == elsewhere
+    (out / "manifest.json").write_text(json.dumps({"format": "someone.else/1"}))
+    assert check_output_folder(held) == held
