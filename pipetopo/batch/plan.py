@@ -141,9 +141,12 @@ def plan(
         except Exception as err:  # one mission's planning must not end the run: it fails alone
             state.pending.pop(mission.key, None)
             state.tasks = [t for t in state.tasks if t.key != mission.key]
+            decided = None
             if state.rows and state.rows[-1]["mission"] == mission.key:  # decided, then failed
-                state.rows.pop()
+                decided = state.rows.pop()["error"]
             why = str(err) if isinstance(err, PipetopoError) else None  # a journal on a full disk
+            if why and decided:  # its failure kept: it could not be recorded (no journal line)
+                why = f"{decided}; its result cannot be recorded: {why}"
             state.rows.append(failed_row(mission, why or f"internal error planning it: {bug_summary(err)}"))
             report(state.rows[-1])
 

@@ -163,23 +163,25 @@ def _record(
     write) fails this mission alone, with why: the others and the summary go on.
     """
     mission, stats, content, digest = state.pending[task.key]
+    row: dict[str, Any] | None = None
     try:
         row = _outcome_row(mission, outcome, bounds)
         # No "published" (a worker of another pipetopo): not known, batch.json judged next run.
         made = (outcome["status"], row, outcome.get("metrics"), outcome.get("published"))
         manifest.record(task.key, manifest_entry(mission, stats, content, digest, *made))
-        if task.key in state.replaced:  # this run's alone (not kept for skips); first: on its line
-            row = {**row, "warnings": [state.replaced[task.key], *(row["warnings"] or [])]}
     except Exception as err:  # one mission's record must not end the run
         # A journal line that cannot be written (a full disk) is named as such, not as a bug.
         why = f"its result cannot be recorded: {err}" if isinstance(err, PipetopoError) else None
-        row = failed_row(
-            mission,
-            why or f"internal error recording its result: {bug_summary(err)}",
-            float(outcome.get("seconds") or 0.0) if isinstance(outcome, dict) else 0.0,
-        )
+        why = why or f"internal error recording its result: {bug_summary(err)}"
+        if row is not None:  # its own outcome stays (counts, a failure's reason), the record's added
+            row = {**row, "status": "failed", "error": "; ".join(t for t in (row["error"], why) if t)}
+        else:
+            seconds = outcome.get("seconds") if isinstance(outcome, dict) else None
+            row = failed_row(mission, why, float(seconds or 0.0))
         with contextlib.suppress(Exception):  # failed in the manifest: run again next time
             manifest.record(task.key, manifest_entry(mission, stats, content, digest, "failed", row))
+    if task.key in state.replaced:  # this run's alone (not kept for skips); first: on its line
+        row = {**row, "warnings": [state.replaced[task.key], *(row["warnings"] or [])]}
     state.rows.append(row)
     state.done.add(task.key)
     return row

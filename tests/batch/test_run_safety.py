@@ -271,6 +271,9 @@ def test_a_journal_on_a_full_disk_fails_the_mission_not_as_a_bug(
 ) -> None:
     archive, out = tmp_path / "archive", tmp_path / "out"
     tiny(archive / "a")
+    (tiny(archive / "bad") / "mission.yaml").write_text("name: [unclosed\n")  # fails in its worker
+    tiny(archive / "cfg" / "m")  # fails as it is planned
+    (archive / "cfg" / "pipetopo.yaml").write_text("mission: {visit_gap_s: -1}\n")
     real = os.write
 
     def short(descriptor: int, data: bytes) -> int:  # a disk that fills in the middle of a line
@@ -282,10 +285,19 @@ def test_a_journal_on_a_full_disk_fails_the_mission_not_as_a_bug(
 
     monkeypatch.setattr(manifest_module.os, "write", short)
     code, document, _ = _batch(str(archive), "--out", str(out))
-    assert code == 1 and document["missions"][0]["error"] == (
+    unrecorded = (
         f"its result cannot be recorded: {out / 'manifest.journal'}: cannot write: No space left on device"
     )
+    rows = {row["mission"]: row for row in document["missions"]}
+    assert code == 1 and {key: row["status"] for key, row in rows.items()} == dict.fromkeys(rows, "failed")
+    published = json.loads((out / "a" / "map.json").read_text())  # what it published is said
+    assert rows["a"]["error"] == unrecorded and rows["a"]["nodes"] == len(published["nodes"]) > 0
+    # A mission's own failure is kept, the recording's added (worker's and plan's alike).
+    assert rows["bad"]["error"].startswith(f"{archive / 'bad' / 'mission.yaml'}:2: malformed YAML: ")
+    assert rows["cfg/m"]["error"].startswith(f"{archive / 'cfg' / 'pipetopo.yaml'}: 'mission.visit_gap_s' ")
+    assert all(row["error"].endswith(f"; {unrecorded}") for key, row in rows.items() if key != "a")
     monkeypatch.undo()
-    assert Manifest.load(out).entries["a"].status == "failed"  # no half line left: it reads
+    entries = Manifest.load(out).entries  # no half line left: it reads
+    assert {key: entry.status for key, entry in entries.items()} == dict.fromkeys(rows, "failed")
     code, document, _ = _batch(str(archive), "--out", str(out))
-    assert code == 0 and _statuses(document) == {"a": "ok"}
+    assert code == 1 and _statuses(document) == {"a": "ok", "bad": "failed", "cfg/m": "failed"}
