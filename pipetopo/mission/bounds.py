@@ -55,15 +55,16 @@ def unwrap_pans(
     2 pi for radians; values already continuous come back unchanged, bit for bit. Both forms'
     readers use it (frames.csv ``pan_deg``, the bag's pan topic).
 
-    ``direction`` (the sign of the capture's ``yaw_step_deg``), when given, says which way such a
-    step turned: one image a burst apart from the last, with frames dropped between (0, 30, 60,
-    270 turning counter-clockwise), is a 210° step that way, not 150° back. Without it (a bag's
-    densely sampled pan topic, where no real step is that large) the shorter way is taken.
+    ``direction`` (+1 counter-clockwise, -1 clockwise; :func:`burst_direction` reads it from the
+    pans), when given, says which way such a step turned: one image a burst apart from the last,
+    with frames dropped between (0, 30, 60, 270 turning counter-clockwise), is a 210° step that
+    way, not 150° back. Without it (a bag's densely sampled pan topic, where no real step is that
+    large) the shorter way is taken.
     """
     import numpy as np
 
     values = np.asarray(pans, dtype=np.float64)
-    if direction is None or values.size < 2:
+    if not direction or values.size < 2:
         return np.unwrap(values, period=turn)
     steps = np.diff(values)
     wide = np.abs(steps) > turn / 2.0
@@ -71,6 +72,16 @@ def unwrap_pans(
     turned = np.where(direction >= 0, np.mod(steps, turn), -np.mod(-steps, turn))
     correction = np.where(wide, turned - steps, 0.0)
     return values + np.concatenate(([0.0], np.cumsum(correction)))
+
+
+def burst_direction(pans: Sequence[float], turn: float = 360.0) -> float:
+    """Which way a burst's logged pans turn: the sign of the sum of its steps under half a turn
+    (+1, -1, or 0 where they say nothing). Steps of half a turn or more are the ones in doubt (an
+    angle wrapping, or frames dropped), so they do not vote; ``yaw_step_deg`` is not asked, as
+    the contract reads it only where pans are not logged."""
+    values = [float(p) for p in pans]
+    total = sum(b - a for a, b in itertools.pairwise(values) if abs(b - a) <= turn / 2.0)
+    return 1.0 if total > 0 else -1.0 if total < 0 else 0.0
 
 
 def widest_pan_gap_deg(pans_deg: Sequence[float]) -> float:

@@ -18,6 +18,7 @@ from pipetopo.mission.bounds import (
     MAX_IMAGES_PER_VISIT,
     MAX_PAN_DEG,
     PIPE_DIAMETER_M,
+    burst_direction,
     check_burst_pixels,
     unwrap_pans,
     widest_pan_gap_deg,
@@ -124,8 +125,8 @@ def _read_visit(
         pans = table.numbers("pan_deg") if table.has("pan_deg") else None
         if pans is not None:
             _check_pans(pans, table)
-            # A pan logged as an angle in [0, 360) crosses 0 mid-burst; the capture says which way.
-            pans = unwrap_pans(pans, direction=capture.yaw_step_deg)
+            # A pan logged as an angle in [0, 360) crosses 0 mid-burst; the other steps say which way.
+            pans = unwrap_pans(pans, direction=burst_direction(pans))
         frames = []
         first_line: dict[str, int] = {}
         for i, name in enumerate(names):

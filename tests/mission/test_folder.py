@@ -590,3 +590,24 @@ def test_a_folder_visit_with_frames_dropped_keeps_its_wide_step(tmp_path: Path) 
     (visit / "frames.csv").write_text("\n".join(kept) + "\n")
     pans = load_mission(tmp_path / "m").visits[0].pans_deg
     assert np.all(np.diff(pans) > 0) and 200.0 < float(np.max(np.diff(pans))) < 220.0
+
+
+def test_a_clockwise_servo_logged_in_0_360_reads_clockwise_whatever_yaw_step_says(tmp_path: Path) -> None:
+    # The contract reads yaw_step_deg only where pans are not logged: the pans' own steps say
+    # which way the burst turns (tree6's mission.yaml keeps its positive step here).
+    import shutil
+
+    from tests.conftest import REPO
+
+    shutil.copytree(REPO / "sample_missions" / "tree6", tmp_path / "m")
+    visit = tmp_path / "m" / "junctions" / "0000"
+    lines = (visit / "frames.csv").read_text().splitlines()
+    rows = [line.rsplit(",", 1) for line in lines[1:]]
+    clockwise = [(100.0 - float(pan)) % 360.0 for _, pan in rows]  # 99.9, 70.3, ..., 10.x, 340.x, ...
+    kept = [lines[0], *(f"{r[0]},{p:.4f}" for r, p in zip(rows, clockwise, strict=True))]
+    del kept[4:7]  # and three frames dropped: a step of about -120°
+    for line in lines[4:7]:
+        (visit / line.split(",")[0]).unlink()
+    (visit / "frames.csv").write_text("\n".join(kept) + "\n")
+    pans = load_mission(tmp_path / "m").visits[0].pans_deg
+    assert np.all(np.diff(pans) < 0) and -130.0 < float(np.min(np.diff(pans))) < -110.0
