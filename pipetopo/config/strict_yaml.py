@@ -148,7 +148,9 @@ def _restore(data: Any, node: yaml.Node, segments: Sequence[str | None]) -> Any:
             ]
         return data
     if isinstance(data, dict) and isinstance(node, yaml.MappingNode) and head in data:
-        for key_node, value_node in node.value:
+        # The last pair of a key is the one the dict kept: a merge key's (``<<: *base``) pairs
+        # are put before the mapping's own when it is constructed, and an own key overrides them.
+        for key_node, value_node in reversed(node.value):
             if isinstance(key_node, yaml.ScalarNode) and key_node.value == head:
                 data[head] = _restore(data[head], value_node, rest)
                 break

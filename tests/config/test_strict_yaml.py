@@ -144,3 +144,18 @@ def test_text_keys_are_given_back_from_the_one_parse(monkeypatch: pytest.MonkeyP
     monkeypatch.setattr(yaml, "compose", parsed_again)
     data = parse_yaml("nodes:\n  - {id: 0012, x: 1}\n", None, ConfigError, ("nodes[].id",))
     assert data == {"nodes": [{"id": "0012", "x": 1}]}
+
+
+@pytest.mark.parametrize("python_parser", [False, True])
+def test_a_key_given_over_a_merge_key_is_the_one_written_back(
+    python_parser: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # R4: the merged pairs come first in the constructed node, and the mapping's own key wins.
+    if python_parser:
+        from pipetopo.config import strict_yaml
+
+        monkeypatch.setattr(strict_yaml, "_FAST_LOADER", strict_yaml._PythonLoader)
+    text = "base: &b {id: 0007, x: 1}\nnodes:\n  - <<: *b\n    id: 0012\n  - <<: *b\n  - {id: 0010, <<: *b}\n"
+    data = parse_yaml(text, None, ConfigError, ("nodes[].id",))
+    assert [n["id"] for n in data["nodes"]] == ["0012", "0007", "0010"]
+    assert [n["x"] for n in data["nodes"]] == [1, 1, 1]
