@@ -32,6 +32,7 @@ from pipetopo.batch.summary import JSON_NAME, SUMMARY_FORMAT
 from pipetopo.config import Config, config_to_dict
 from pipetopo.errors import BatchError, OutputError
 from pipetopo.io.atomic import dumps_json, write_json
+from pipetopo.io.json_read import loads_json
 from pipetopo.io.ownership import json_format
 from pipetopo.io.publish import BATCH_RECORD
 
@@ -222,7 +223,7 @@ class Entry:
     # None (or "", or this field's unreleased link form) for an entry recorded before: not known.
     published: str | None = None
 
-    def replaced_why(self, out: Path) -> str | None:
+    def replaced_why(self, out: Path, key: str) -> str | None:
         """Why ``out`` (the mission's OUT/<key>, holding a map.json) no longer holds the outputs
         batch published (another run's, a copy, a hand edit), or None: they are batch's.
 
@@ -233,6 +234,13 @@ class Entry:
         folder = Path(os.path.realpath(out))  # one version read throughout: a link swapped meanwhile
         if not (folder / BATCH_RECORD).is_file():
             return "no batch.json beside its map.json: another run's outputs"
+        try:  # another mission's outputs copied over this one's carry that mission's batch.json
+            named = loads_json((folder / BATCH_RECORD).read_text(encoding="utf-8"), None, OutputError)
+        except (OSError, UnicodeDecodeError, OutputError):
+            named = None
+        named = named.get("mission") if isinstance(named, dict) else None
+        if named != key:
+            return f"its batch.json names {utf8_text(str(named)) if named else 'no mission'}, not {key}"
         try:
             digest = map_digest(folder)
         except OSError as err:

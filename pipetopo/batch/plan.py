@@ -190,7 +190,7 @@ def _plan_one(
         and entry.unchanged(stats, content, digest, __version__)
         and (target / "map.json").is_file()
     )
-    why = entry.replaced_why(target) if current else None  # an old entry gets its digest here
+    why = entry.replaced_why(target, mission.key) if current else None  # an old entry gets its digest here
     if why is not None:
         current = False
         state.replaced[mission.key] = entry.replaced(target, why)

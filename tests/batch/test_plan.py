@@ -126,3 +126,25 @@ def test_an_out_restored_by_copying_through_its_links_is_still_batchs(tmp_path: 
         cli, ["-q", "build-map", str(archive / "site" / "a"), "--out", str(mine / "a")]
     )
     assert built.exit_code == 0 and os.readlink(mine / "a") == ".a.pipetopo/v000002"
+
+
+def test_another_missions_outputs_copied_over_an_old_entry_are_redone(tmp_path: Path) -> None:
+    # R4: an entry without the digest was judged by batch.json's presence alone, so b's folder
+    # copied over a's (cp -rL) was skipped as a's, and b's digest recorded for a for good.
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    tiny(archive / "a")
+    tiny(archive / "b")
+    assert _batch(str(archive), "--out", str(out))[0] == 0
+    manifest = json.loads((out / MANIFEST_NAME).read_text())
+    for entry in manifest["missions"].values():
+        del entry["published"]
+    (out / MANIFEST_NAME).write_text(json.dumps(manifest))
+    (out / "a").unlink()
+    shutil.copytree(out / "b", out / "a", symlinks=False)
+    code, document, _ = _batch(str(archive), "--out", str(out))
+    rows = _rows(document)
+    assert code == 0 and rows["a"]["status"] == "ok" and rows["b"]["status"] == "skipped"
+    assert rows["a"]["warnings"][0] == (
+        f"{out / 'a'} was replaced since this batch published it (its batch.json names b, not a): redone"
+    )
+    assert json.loads((out / "a" / "batch.json").read_text())["mission"] == "a"
