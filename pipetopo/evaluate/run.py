@@ -30,7 +30,7 @@ from pipetopo.evaluate.core import check_entry, evaluate
 from pipetopo.evaluate.inputs import LoadedMap, Truth, load_map, load_truth
 from pipetopo.evaluate.metrics import METRIC_NAMES
 from pipetopo.io.atomic import dumps_json, write_bytes, write_text
-from pipetopo.io.publish import Publisher, Run, in_staging, inside_versions, published_out, versions_owner
+from pipetopo.io.publish import Publisher, Run, in_staging, published_out
 from pipetopo.layout import Layout, load_layout
 from pipetopo.text import utf8_text
 
@@ -208,13 +208,6 @@ def _check_out(out: Path, map_file: Path) -> Publisher:
     real = Path(os.path.realpath(out))
     if _within(Path(os.path.realpath(map_file)), real):
         raise EvaluationError("--out holds the map being evaluated; give another folder", out)
-    home = inside_versions(Path(os.path.realpath(Path(os.path.abspath(out)).parent)) / out.name)
-    if home is not None:  # through a published folder's link, into one of its versions
-        raise EvaluationError(
-            f"--out lies inside the published folder {versions_owner(home)} (its versions "
-            "are never modified; the next build-map would drop it); give a folder beside it",
-            out,
-        )
     # A folder mission, a rosbag2 recording (mission.rosbag2.METADATA, whose package is not
     # imported here: evaluate reads no missions).
     marks = ("mission.yaml", "metadata.yaml")

@@ -145,6 +145,13 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None, kind
     if path.exists() and not path.is_dir():
         raise OutputError("--out names an existing file, not a folder", path)
     _check_name(path, Path(out))
+    home = inside_versions(Path(os.path.realpath(path.parent)) / path.name)
+    if home is not None and not _FOR_BATCH.get():  # through a published folder's link, into a version
+        raise OutputError(
+            f"--out lies inside the published folder {versions_owner(home)} (its versions are never "
+            "modified; the next run there would drop it); give a folder beside it",
+            path,
+        )
     if mission is not None:
         root = Path(mission).resolve()
         target = path.resolve() if path.is_symlink() else path

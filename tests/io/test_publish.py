@@ -215,8 +215,14 @@ def test_inside_a_versions_folder_and_too_long_names_are_refused(tmp_path: Path)
         with pytest.raises(OutputError) as info:
             check_output_folder(inside)
         assert "a version is never modified" in str(info.value), inside
-    # Through the link is batch's case of a mission inside another's folder (docs/batch.md).
-    assert check_output_folder(out / "sub") == version / "sub"
+    # Through the link, into the version, is refused too (R4: build-map wrote into a batch
+    # mission's published outputs, which the next batch --force dropped without a word), but for
+    # batch's own publishing (a mission inside another's folder, docs/batch.md).
+    with pytest.raises(OutputError) as info:
+        check_output_folder(out / "sub")
+    assert "lies inside the published folder" in str(info.value) and str(out) in str(info.value)
+    with publish.publishing_for_batch():
+        assert check_output_folder(out / "sub") == version / "sub"
     limit = os.pathconf(tmp_path, "PC_NAME_MAX")
     longest = tmp_path / ("n" * (limit - len(".") - len(".pipetopo")))
     assert check_output_folder(longest) == longest
