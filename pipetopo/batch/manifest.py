@@ -32,8 +32,7 @@ from pipetopo.batch.summary import JSON_NAME, SUMMARY_FORMAT
 from pipetopo.config import Config, config_to_dict
 from pipetopo.errors import BatchError, OutputError
 from pipetopo.io.atomic import dumps_json, write_json
-from pipetopo.io.json_read import loads_json
-from pipetopo.io.ownership import json_format
+from pipetopo.io.ownership import json_document, json_format
 from pipetopo.io.publish import BATCH_RECORD
 
 MANIFEST_NAME = "manifest.json"
@@ -161,10 +160,7 @@ def _batch_output(out: Path) -> bool:
     """Whether ``out``'s other files show a pipetopo batch wrote it (see :data:`BATCH_FILES`)."""
     if any(os.path.lexists(out / name) for name in BATCH_FILES):
         return True
-    try:
-        return json_format(out / JSON_NAME).startswith(SUMMARY_PREFIX)
-    except RecursionError:  # nested too deep to parse: not pipetopo's summary
-        return False
+    return json_format(out / JSON_NAME).startswith(SUMMARY_PREFIX)  # "" where it is damaged
 
 
 def foreign_manifest(path: Path) -> str | None:
@@ -234,10 +230,7 @@ class Entry:
         folder = Path(os.path.realpath(out))  # one version read throughout: a link swapped meanwhile
         if not (folder / BATCH_RECORD).is_file():
             return "no batch.json beside its map.json: another run's outputs"
-        try:  # another mission's outputs copied over this one's carry that mission's batch.json
-            named = loads_json((folder / BATCH_RECORD).read_text(encoding="utf-8"), None, OutputError)
-        except (OSError, UnicodeDecodeError, OutputError):
-            named = None
+        named = json_document(folder / BATCH_RECORD)  # another mission's copied over: its name
         named = named.get("mission") if isinstance(named, dict) else None
         if named != key:
             return f"its batch.json names {utf8_text(str(named)) if named else 'no mission'}, not {key}"

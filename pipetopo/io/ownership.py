@@ -62,9 +62,9 @@ def _temporary(name: str) -> bool:
     return name.startswith(".") and (name.endswith(".part") or name.endswith(".old"))
 
 
-def _json(path: Path) -> Any:
+def json_document(path: Path) -> Any:
     """The JSON document at ``path``, or None where it is not a regular, readable JSON file
-    (a FIFO is never opened)."""
+    (a FIFO is never opened; nested too deep, too large or damaged alike)."""
     try:
         info = os.stat(path)
         if not stat.S_ISREG(info.st_mode) or info.st_size > MAX_MARKER_BYTES:
@@ -77,13 +77,13 @@ def _json(path: Path) -> Any:
 def json_format(path: Path) -> str:
     """The ``format`` string of the JSON document at ``path``; "" where it has none or is not a
     regular, readable JSON file (never opened when it is a FIFO)."""
-    data = _json(path)
+    data = json_document(path)
     value = data.get("format") if isinstance(data, dict) else None
     return value if isinstance(value, str) else ""
 
 
 def _written_by_pipetopo(run_json: Path) -> bool:
-    data = _json(run_json)
+    data = json_document(run_json)
     versions = data.get("versions") if isinstance(data, dict) else None
     return isinstance(versions, dict) and isinstance(versions.get("pipetopo"), str)
 
@@ -122,7 +122,7 @@ def _visit_names(folder: Path) -> set[str]:
                 stage = next((s for s in RECORD_SUFFIXES if entry.name.endswith(s)), None)
                 if stage is not None:
                     names.add(entry.name[: -len(stage)])
-    data = _json(folder / "map.json")
+    data = json_document(folder / "map.json")
     rows = data.get("visits") if isinstance(data, dict) else None
     for row in rows if isinstance(rows, list) else ():
         if isinstance(row, dict) and isinstance(row.get("visit"), str):

@@ -35,8 +35,7 @@ from pathlib import Path
 from filelock import FileLock, Timeout
 
 from pipetopo.errors import OutputError
-from pipetopo.io.json_read import loads_json
-from pipetopo.io.ownership import folder_kind, foreign_entries
+from pipetopo.io.ownership import folder_kind, foreign_entries, json_document, json_format
 from pipetopo.text import utf8_text
 
 VERSION_PREFIX = "v"
@@ -186,8 +185,8 @@ def batch_mission(path: Path) -> tuple[str, Path] | None:
     writes, which names ``key``, and is ``OUT/<key>`` of a folder holding batch's lock or its
     manifest (by its format). None otherwise: a mission's folder copied out of OUT alone is
     just a map folder, which no batch publishes to."""
-    record = _json_object(path / BATCH_RECORD)
-    key = record.get("mission") if record is not None else None
+    record = json_document(path / BATCH_RECORD)
+    key = record.get("mission") if isinstance(record, dict) else None
     if not isinstance(key, str) or not key:
         return None
     parts = key.split("/")
@@ -196,20 +195,8 @@ def batch_mission(path: Path) -> tuple[str, Path] | None:
     top = path.parents[len(parts) - 1]
     if os.path.lexists(top / BATCH_LOCK):
         return key, top
-    manifest = _json_object(top / BATCH_MANIFEST)
-    form = manifest.get("format") if manifest is not None else None
-    return (key, top) if isinstance(form, str) and form.startswith(BATCH_MANIFEST_FORMAT) else None
-
-
-def _json_object(path: Path) -> dict | None:
-    """The JSON object in the regular file ``path``, or None (absent, not a file, not JSON)."""
-    try:
-        if not path.is_file():
-            return None
-        data = loads_json(path.read_text(encoding="utf-8"), path, OutputError)
-    except (OSError, ValueError, OutputError):
-        return None
-    return data if isinstance(data, dict) else None
+    form = json_format(top / BATCH_MANIFEST)
+    return (key, top) if form.startswith(BATCH_MANIFEST_FORMAT) else None
 
 
 def _follow_user_links(path: Path) -> Path:
