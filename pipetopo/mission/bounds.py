@@ -35,15 +35,16 @@ MAX_IMAGES_PER_VISIT = 720  # one image per half degree: every image of a burst 
 MAX_PAN_DEG = 3600.0  # a logged pan beyond ten turns is not a servo angle
 
 
-def check_burst_pixels(images: int, camera: Camera, budget: int, where: Path) -> None:
+def check_burst_pixels(
+    images: int, camera: Camera, budget: int, where: Path, visit: str | None = None
+) -> None:
     """Refuse a burst of ``images`` images over ``budget`` pixels (``mission.max_visit_pixels``):
-    the stitcher holds a burst and its float warps at once. ``where`` is named in the message."""
+    the stitcher holds a burst and its float warps at once. ``where`` is named in the message,
+    and ``visit`` where ``where`` is not the visit's own (a bag)."""
     if images * camera.width * camera.height > budget:
-        raise MissionError(
-            f"{images} images of {camera.width}x{camera.height} exceed "
-            f"mission.max_visit_pixels ({budget}) for one visit",
-            where,
-        )
+        size = f"{images} images of {camera.width}x{camera.height}"
+        held = f"visit {visit} holds {size}, above" if visit is not None else f"{size} exceed"
+        raise MissionError(f"{held} mission.max_visit_pixels ({budget}) for one visit", where)
 
 
 def unwrap_pans(

@@ -284,12 +284,7 @@ def _check_bursts(
                 f"{most} (check mission.visit_gap_s: the gap rule may have merged visits)",
                 where,
             )
-        if count * camera.width * camera.height > budget:
-            raise MissionError(
-                f"visit {number} holds {count} images of {camera.width}x{camera.height}, above "
-                f"mission.max_visit_pixels ({budget}) for one visit",
-                where,
-            )
+        bounds.check_burst_pixels(count, camera, budget, where, visit=str(number))
 
 
 def _visits(
