@@ -95,19 +95,19 @@ def _still(log: TimeSeries) -> tuple[np.ndarray, float] | None:
     return None
 
 
-def _unsampled(visits: list[Visit], log: TimeSeries) -> list[Visit]:
-    """The visits no sample of ``log`` lies within BURST_MARGIN_S of (their burst), except, in a
-    log sampled faster than that margin (median interval), those it is silent across because its
-    value did not change (the samples either side of the gap within its noise): interpolating
-    across such a gap is exact. In a slower log an equal value either side proves nothing."""
-    t = np.asarray(log.t, dtype=np.float64)
+def _unsampled(visits: list[Visit], log: TimeSeries, t: np.ndarray, step: float) -> list[Visit]:
+    """The visits no sample of ``log`` (times ``t``, median interval ``step``, s) lies within
+    BURST_MARGIN_S of (their burst), except, in a log sampled faster than that margin, those it
+    is silent across because its value did not change (the samples either side of the gap within
+    its noise): interpolating across such a gap is exact. In a slower log an equal value either
+    side proves nothing."""
     starts = np.array([v.start_time for v in visits]) - BURST_MARGIN_S
     ends = np.array([v.end_time for v in visits]) + BURST_MARGIN_S
     before = np.searchsorted(t, starts, side="left")
     inside = np.searchsorted(t, ends, side="right") - before
     missed = inside == 0
     still = _still(log)
-    if still is not None and visits and float(np.median(np.diff(t))) <= BURST_MARGIN_S:
+    if still is not None and visits and step <= BURST_MARGIN_S:
         values, noise = still
         last = np.clip(before - 1, 0, t.size - 1)  # the last sample before the gap, the next after it
         following = np.clip(before, 0, t.size - 1)
@@ -149,9 +149,9 @@ def clock_warnings(visits: Iterable[Visit], logs: Mapping[str, TimeSeries | None
             )
             continue
         covered = [v for v in timed if start <= v.start_time and v.end_time <= end]
-        missed = _unsampled(covered, log)
+        step = float(np.median(np.diff(t)))
+        missed = _unsampled(covered, log, t, step)
         if covered and 2 * len(missed) > len(covered):
-            step = float(np.median(np.diff(t)))
             # Only a log sampled slower than the margin can be a unit slip; a fast one has gaps.
             slow = step > BURST_MARGIN_S
             found.append(
