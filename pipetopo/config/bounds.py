@@ -27,8 +27,3 @@ def above(minimum: float, at_most: float | None = None) -> Any:
     if at_most is not None:
         bounds["max"] = at_most
     return dataclasses.field(metadata=bounds)
-
-
-def strictly_between(minimum: float, maximum: float) -> Any:
-    """A dataclass field whose value must lie in ``(minimum, maximum)``."""
-    return dataclasses.field(metadata={"above": minimum, "below": maximum})

@@ -99,7 +99,7 @@ def _build(cls: type, data: dict[str, Any], prefix: str = "") -> Any:
 
 
 def _check_bounds(value: Any, bounds: Any, key: str) -> None:
-    """Check a number against its field's ``metadata`` bounds: ``min``, ``max``, ``above``, ``below``."""
+    """Check a number against its field's ``metadata`` bounds: ``min``, ``max``, ``above``."""
     if not isinstance(value, (int, float)) or isinstance(value, bool):
         return
     if "min" in bounds and value < bounds["min"]:
@@ -108,8 +108,6 @@ def _check_bounds(value: Any, bounds: Any, key: str) -> None:
         raise ConfigError(f"'{key}' must be at most {bounds['max']}, got {value}")
     if "above" in bounds and value <= bounds["above"]:
         raise ConfigError(f"'{key}' must be greater than {bounds['above']}, got {value}")
-    if "below" in bounds and value >= bounds["below"]:
-        raise ConfigError(f"'{key}' must be less than {bounds['below']}, got {value}")
 
 
 def check_bounds_of(section: Any, prefix: str) -> None:
