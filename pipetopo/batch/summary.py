@@ -85,8 +85,11 @@ def failed_visits_text(failures: list[dict[str, str]]) -> str | None:
     for item in failures:
         visit, error = str(item.get("visit")), str(item.get("error"))
         parts.append(f"{visit}: {error.removeprefix(f'visit {visit}: ')}")
-    noun = "visit" if len(parts) == 1 else "visits"
-    return f"{len(parts)} {noun} failed, the map was made without them: {'; '.join(parts)}"
+    return f"{_made_without(len(parts))}: {'; '.join(parts)}"
+
+
+def _made_without(count: int) -> str:
+    return f"{count} visit{'s' if count != 1 else ''} failed, the map was made without them"
 
 
 def skipped_error(row: dict[str, Any], target: Path) -> str | None:
@@ -97,11 +100,7 @@ def skipped_error(row: dict[str, Any], target: Path) -> str | None:
         return None
     if row.get("error"):
         return str(row["error"])
-    count = row["failed_visits"]
-    return (
-        f"{count} visit{'s' if count > 1 else ''} failed, the map was made without them: "
-        f"named in {target / 'reports' / 'build_map.json'}"
-    )
+    return f"{_made_without(row['failed_visits'])}: named in {target / 'reports' / 'build_map.json'}"
 
 
 def with_failed_visits(row: dict[str, Any]) -> bool:
