@@ -25,10 +25,8 @@ import re
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-import yaml
-
 from pipetopo.batch.names import utf8_text
-from pipetopo.errors import BatchError, MissionError
+from pipetopo.errors import BatchError, MissionError, PipetopoError
 
 CONFIG_NAME = "pipetopo.yaml"
 # pipetopo.mission.rosbag2.METADATA: not imported here, so a rerun that skips every mission
@@ -126,15 +124,16 @@ def _read_survey(path: Path) -> tuple[Path | None, str | None]:
     A simulator's truth.yaml runs to megabytes of per-visit detail: the top-level ``layout:``
     line is read first (a rerun parses every mission's), the whole YAML only without one.
     """
+    # The layout's name as written (``layout: 2024-03-02`` is a file, not a date), as evaluate's
+    # truth reader takes it; imported here, so a rerun that finds no truth never loads it.
+    from pipetopo.config.strict_yaml import parse_yaml
+
     try:
         text = path.read_text(encoding="utf-8")
         found = LAYOUT_LINE.search(text)
-        if found:
-            name: object = yaml.safe_load(found.group(1))
-        else:
-            data = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
-            name = data.get("layout") if isinstance(data, dict) else None
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        data = parse_yaml(f"layout: {found.group(1)}\n" if found else text, path, text_keys=("layout",))
+        name = data.get("layout") if isinstance(data, dict) else None
+    except (OSError, UnicodeDecodeError, PipetopoError):
         return None, None
     if not isinstance(name, str) or not name:
         return None, f"{path}: truth names no layout (layout: a path relative to it)"

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import yaml
 
 from pipetopo.config import MissionConfig
+from pipetopo.config.strict_yaml import parse_yaml
 from pipetopo.errors import MissionError
 from pipetopo.io.atomic import replace_path
 from pipetopo.mission import mcap_write, rosbag2
@@ -131,9 +131,11 @@ def _copy_truth(mission: Mission, root: Path) -> None:
         return
     shutil.copyfile(truth, root / "truth.yaml")
     try:
-        layout = (yaml.safe_load(truth.read_text(encoding="utf-8")) or {}).get("layout")
-    except (yaml.YAMLError, AttributeError, OSError):
+        # The name as written, as evaluate reads it (``layout: 2024-03-02`` is a file name).
+        data = parse_yaml(truth.read_text(encoding="utf-8"), truth, MissionError, text_keys=("layout",))
+    except (MissionError, OSError, UnicodeDecodeError):
         return
+    layout = data.get("layout") if isinstance(data, dict) else None
     if isinstance(layout, str) and "/" not in layout and (truth.parent / layout).is_file():
         shutil.copyfile(truth.parent / layout, root / layout)
 

@@ -106,6 +106,21 @@ def test_a_truth_naming_no_or_a_missing_layout_is_the_missions_problem(
     assert str(truth) in found.problem and expected in found.problem
 
 
+@pytest.mark.parametrize("first", [True, False], ids=["layout-line-first", "layout-line-indented"])
+@pytest.mark.parametrize("name", ["2024-03-02", "0012", "yes"])
+def test_a_truths_layout_is_found_by_its_name_as_written(tmp_path: Path, name: str, first: bool) -> None:
+    # YAML would read these as a date, the octal number 10 and a boolean: the file is the text.
+    mission = short_tree6(tmp_path / "run1", visits=2)
+    (mission / "layout.yaml").rename(mission / name)
+    truth = mission / "truth.yaml"
+    lines = [line for line in truth.read_text().splitlines() if not line.startswith("layout:")]
+    # Without a top-level ``layout:`` line the regular expression misses it: the whole file is read.
+    layout = f"layout: {name}" if first else f"layout:\n  {name}"
+    truth.write_text("\n".join([layout, *lines]) + "\n")
+    (found,) = discover(tmp_path)
+    assert found.problem is None and found.layout == (mission / name).resolve()
+
+
 def test_the_names_batch_keeps_to_stay_light_agree_with_their_owners() -> None:
     from pipetopo.cli import batch
 

@@ -49,3 +49,16 @@ def test_overwrite_replaces_a_mission_but_not_another_folder(mission, tmp_path: 
     assert done.form == "folder" and (tmp_path / "bag" / "mission.yaml").is_file()
     convert(mission, tmp_path / "m.mcap", "mcap", CONFIG)
     assert convert(mission, tmp_path / "m.mcap", "mcap", CONFIG, overwrite=True).form == "mcap"
+
+
+@pytest.mark.parametrize("name", ["2024-03-02", "0012"])
+def test_the_layout_a_truth_names_is_copied_by_its_name_as_written(tmp_path: Path, name: str) -> None:
+    # YAML would read these as a date and the octal number 10: the file is the text written.
+    source = tmp_path / "data" / "tree6"
+    shutil.copytree(REPO / "sample_missions" / "tree6", source)
+    (source / "layout.yaml").rename(source / name)
+    truth = source / "truth.yaml"
+    lines = [line for line in truth.read_text().splitlines() if not line.startswith("layout:")]
+    truth.write_text("\n".join([f"layout: {name}", *lines]) + "\n")
+    convert(load_mission(source, CONFIG), tmp_path / "out", "folder", CONFIG)
+    assert (tmp_path / "out" / name).read_bytes() == (source / name).read_bytes()
