@@ -58,9 +58,11 @@ def match(
     """
     pairs = []
     for i, o in enumerate(observed):
+        turned = o + rotation
         for j, s in enumerate(stored):
-            r = wrap180(s - (o + rotation))
-            if abs(r) <= tolerance:
+            # wrap180 written out (every candidate's alignment runs this): the same bits.
+            r = (s - turned + 180.0) % 360.0 - 180.0
+            if -tolerance <= r <= tolerance:
                 pairs.append((abs(r), i, j, r))
     if last:
         pairs.sort(key=lambda p: (p[2] in last, p))
@@ -90,14 +92,12 @@ def _anchors(
     if prior_deg is None:
         return [wrap180(s - o) for o in observed for s in stored] or [0.0]
     anchors = [prior_deg]
+    near, apart = 3.0 * prior_sigma_deg, 0.5 * tolerance
     # Exit pairs near the prior give the rotation when the drift estimate is off.
     for o in observed:
         for s in stored:
             rot = wrap180(s - o)
-            if (
-                abs(wrap180(rot - prior_deg)) <= 3.0 * prior_sigma_deg
-                and abs(wrap180(rot - prior_deg)) > 0.5 * tolerance
-            ):
+            if apart < abs(wrap180(rot - prior_deg)) <= near:
                 anchors.append(rot)
     return anchors
 

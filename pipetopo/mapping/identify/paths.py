@@ -51,8 +51,13 @@ class _Dijkstra:
             found = self.read[node_id] = read_neighbours(base, record, self.edges, self.unknown, self.scale)
             return found
         # Not changed, or only moved or seen again (loop corrections move many): the
-        # committed map's cached list holds.
-        return self.adjacency.get(node_id) or base.neighbours(node_id, self.unknown, self.scale)
+        # committed map's list holds. Kept with the hypothesis's lists too, so the searches of
+        # the hypotheses made from this one skip these checks (links_without drops it with the
+        # rest when a visit or a commit changes the node or one of its pipes).
+        found = self.adjacency.get(node_id) or base.neighbours(node_id, self.unknown, self.scale)
+        if node is not None:
+            self.read[node_id] = found
+        return found
 
     def run(self, remaining: set[int], reach_m: float) -> None:
         """Pop until every node of ``remaining`` is settled, or the next is beyond ``reach_m``."""
@@ -62,12 +67,13 @@ class _Dijkstra:
         # here: the method only for the rest (the search's innermost loop).
         read, adjacency, neighbours = self.read.get, self.adjacency.get, self.neighbours
         touched, overlay = self.touched, self.nodes
-        while heap and remaining and heap[0][0] <= reach_m:
+        if not remaining:
+            return
+        while heap and heap[0][0] <= reach_m:
             dist, node_id = pop(heap)
             if node_id in settled:
                 continue  # a longer path to a node settled already
             settled[node_id] = dist
-            remaining.discard(node_id)
             found = read(node_id)
             if found is None:
                 found = None if node_id in touched or node_id in overlay else adjacency(node_id)
@@ -78,6 +84,11 @@ class _Dijkstra:
                 if candidate <= cutoff and candidate < best.get(other, inf):
                     best[other] = candidate
                     push(heap, (candidate, other))
+            # The last target's pipes are pushed before stopping: a resumed search needs them.
+            if node_id in remaining:
+                remaining.discard(node_id)
+                if not remaining:
+                    return
 
 
 def map_paths(

@@ -204,3 +204,23 @@ def test_neighbour_lists_handed_on_give_what_reading_every_record_gives(
     assert repr((handed.decisions, handed.nodes, handed.edges)) == repr(
         (afresh.decisions, afresh.nodes, afresh.edges)
     )
+
+
+def test_a_moved_nodes_committed_list_is_handed_on_with_the_hypothesis() -> None:
+    # Loop corrections leave many nodes moved, their pipes unchanged: a search reads each one's
+    # committed list once, keeps it with the hypothesis's lists, and a search of a hypothesis
+    # those lists are handed to finds the same paths without reading them again.
+    nodes, edges = _random_map(random.Random(5), 30, 50)
+    base = _committed(nodes, edges)
+    moved = {k: replace(node, x=node.x + 1.0) for k, node in nodes.items()}
+    h = _hypothesis(moved, {})
+    targets = set(range(1, 30))
+    got = map_paths(base, h, 0, targets, 1e9, UNKNOWN_M, SIGMA_PER_M)
+    assert got == _reference_paths(base, h, 0, targets, 1e9)
+    (search,) = (v for k, v in h.memo.items() if k != "version")
+    assert search.settled and set(search.settled) <= h.links.keys()
+    child = replace(h, links=h.links)  # a fresh memo: searched again, from the lists handed on
+    for k in search.settled:
+        base.adjacency.pop(k, None)  # what the search would read afresh is gone
+    got_again = map_paths(base, child, 0, targets, 1e9, UNKNOWN_M, SIGMA_PER_M)
+    assert got_again == got and not base.adjacency.keys() & set(search.settled)
