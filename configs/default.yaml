@@ -435,6 +435,27 @@ identify:
   defer_depth: 48
   # ... and that margin (natural log-likelihood).
   defer_log_likelihood: 8.0
+  # fused: revise committed decisions with later visits (identify/revise.py): a close call's
+  # commit waits revise_window visits, then the search is replayed from before it with the
+  # rival forced, and the replay kept if it scores higher then (false: the behaviour before;
+  # off by default until its cost at 2,111 visits is down, docs/posegraph.md, REV).
+  revise: false
+  # Visits a close call's commit is held for, and its replay covers (visits).
+  revise_window: 32
+  # A close call: a hypothesis of the beam explains the visit otherwise, within this of the
+  # best at the visit (natural log-likelihood).
+  revise_gap_log_likelihood: 8.0
+  # Rivals of one close call replayed (the best first), each a replay of revise_window visits.
+  revise_rivals: 2
+  # Replayed only when a later visit of the window is explained worse than a new junction by
+  # this much (natural log-likelihood): the route contradicting the decision.
+  revise_symptom_log_likelihood: 3.0
+  # A replay is kept when it scores this much above the original at the window's end.
+  revise_margin_log_likelihood: 5.0
+  # A replay is given up once it trails the original by this much at the same visit.
+  revise_abort_log_likelihood: 12.0
+  # The most replays, per 100 visits of the mission so far (plus one): bounds the cost.
+  revise_replays_per_100_visits: 2.0
   # Method thesis-ch3 only (its keys were identify.thesis_*, still read with a warning).
   thesis_ch3:
     # Similarity above which a visit is a known junction (the thesis's 0.36).

@@ -89,6 +89,14 @@ class IdentifyConfig:
     posegraph_log_likelihood: float = at_least(0.0)
     defer_depth: int = at_least(0)
     defer_log_likelihood: float = at_least(0.0)
+    revise: bool
+    revise_window: int = at_least(1)
+    revise_gap_log_likelihood: float = at_least(0.0)
+    revise_rivals: int = at_least(1)
+    revise_symptom_log_likelihood: float = at_least(0.0)
+    revise_margin_log_likelihood: float = at_least(0.0)
+    revise_abort_log_likelihood: float = at_least(0.0)
+    revise_replays_per_100_visits: float = at_least(0.0)
     thesis_ch3: ThesisCh3Config
     thesis_ch4: ThesisCh4Config
 

@@ -121,7 +121,11 @@ def _run(
     method = method_named(config.method)
     # Every pass asks the appearance model about the same pairs of visits (the latest kept).
     similarities = SimilarityCache()
-    result = Search(observations, appearance, config, method, similarities).run()
+    again_planned = method.calibrates_appearance and (config.appearance_calibration or config.reheading)
+    # A first pass that only measures the mission for the next is not revised (the revision's
+    # replays are most of its cost; the statistics it feeds hardly notice a run of visits).
+    first = replace(config, revise=False) if again_planned else config
+    result = Search(observations, appearance, first, method, similarities).run()
     if not method.calibrates_appearance:
         return result
     calibrated = None
@@ -129,6 +133,8 @@ def _run(
         calibrated = calibrate_appearance(result, observations, appearance, config)
     corrections = heading_corrections(result, observations, config) if config.reheading else None
     if calibrated is None and corrections is None:
+        if config.revise and again_planned:
+            return Search(observations, appearance, config, method, similarities).run()
         return result
     # Offline, the whole mission is known: identify again with the appearance it has and the
     # headings of the whole mission.

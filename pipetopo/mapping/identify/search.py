@@ -17,6 +17,7 @@ from pipetopo.config import IdentifyConfig
 from pipetopo.mapping.identify.committed import CommittedMap, links_without
 from pipetopo.mapping.identify.evidence import first_context
 from pipetopo.mapping.identify.method import Method, method_named
+from pipetopo.mapping.identify.revise import Key, Reviser, decision_key
 from pipetopo.mapping.identify.scoring import score_new
 from pipetopo.mapping.identify.state import (
     Candidate,
@@ -232,6 +233,54 @@ class Search:
         expansions.sort(key=lambda e: (e[0], e[1], e[2]))
         return expansions
 
+    def advance(
+        self, hypotheses: list[Hypothesis], o: VisitObservation, forced: Key | None = None
+    ) -> list[Hypothesis]:
+        """The beam after visit ``o``: every candidate of every hypothesis, the best kept.
+
+        ``forced``: only candidates that decide the visit so (node, kind, pipe) are kept (a
+        replay of a close call with its rival, :mod:`.revise`); an empty list if none does.
+        """
+        config = self.config
+        beam = self.method.limits(config)[0]
+        expansions = self.expand(hypotheses, o)
+        if forced is not None:
+            expansions = self._deciding(hypotheses, o, expansions, forced, beam)
+            if not expansions:
+                return []
+        best_score = -expansions[0][0]
+        chosen = [e for e in expansions if -e[0] >= best_score - config.prune_log_likelihood][:beam]
+        # A hypothesis far behind the best keeps its loop uncorrected: it rarely recovers,
+        # and corrections are most of the search's cost.
+        near = best_score - config.posegraph_log_likelihood
+        correct = self.method.corrects_loops and config.posegraph
+        hypotheses = [
+            apply(self.base, hypotheses[hi], o, ctx, cand, summary, config, correct and -negative >= near)
+            for negative, hi, _, cand, ctx, summary in chosen
+        ]
+        self.hypotheses_max = max(self.hypotheses_max, len(hypotheses))
+        return hypotheses
+
+    def _deciding(
+        self,
+        hypotheses: list[Hypothesis],
+        o: VisitObservation,
+        expansions: list[_Expansion],
+        forced: Key,
+        beam: int,
+    ) -> list[_Expansion]:
+        """The first ``beam`` expansions whose decision of ``o`` has key ``forced`` (the map
+        update decides the node and pipe ids; without the loop correction, which changes neither)."""
+        found = []
+        for e in expansions:
+            _, hi, _, cand, ctx, summary = e
+            h = apply(self.base, hypotheses[hi], o, ctx, cand, summary, self.config, False)
+            if decision_key(h.pending[-1].decision) == forced:
+                found.append(e)
+                if len(found) == beam:
+                    break
+        return found
+
     def _start(self) -> Hypothesis:
         config = self.config
         start = Hypothesis(
@@ -243,7 +292,7 @@ class Search:
     def run(self) -> Identification:
         """Identify every visit; the best hypothesis's decisions and map."""
         config = self.config
-        beam, depth = self.method.limits(config)
+        depth = self.method.limits(config)[1]
         if not self.obs:
             raise ValueError("identification needs at least one visit")
         if not self.obs[0].has_imu:
@@ -251,20 +300,20 @@ class Search:
         if self.obs[0].odometry_m is None and len(self.obs) > 1:
             self.warnings.append("no odometry: no pipe lengths and no dead-reckoned positions")
         hypotheses = [self._start()]
-        correct = self.method.corrects_loops and config.posegraph
+        reviser = None
+        if config.revise:
+            keep = max(config.revise_window, self.method.defer_depth(config), depth) + 1
+            reviser = Reviser(config, self.obs, self.advance, self.committed, self.base, keep)
+            reviser.record(0, hypotheses)
         for o in self.obs[1:]:
-            expansions = self.expand(hypotheses, o)
-            best_score = -expansions[0][0]
-            chosen = [e for e in expansions if -e[0] >= best_score - config.prune_log_likelihood][:beam]
-            # A hypothesis far behind the best keeps its loop uncorrected: it rarely recovers,
-            # and corrections are most of the search's cost.
-            near = best_score - config.posegraph_log_likelihood
-            hypotheses = [
-                apply(self.base, hypotheses[hi], o, ctx, cand, summary, config, correct and -negative >= near)
-                for negative, hi, _, cand, ctx, summary in chosen
-            ]
-            self.hypotheses_max = max(self.hypotheses_max, len(hypotheses))
+            hypotheses = self.advance(hypotheses, o)
+            if reviser is not None:
+                reviser.record(o.index, hypotheses)
             while len(hypotheses[0].pending) > depth and not self.deferred(hypotheses):
+                if reviser is not None:
+                    if reviser.holds(hypotheses, o.index):
+                        break
+                    hypotheses = reviser.revise(hypotheses, o.index)
                 hypotheses = self.commit_oldest(hypotheses)
         while hypotheses[0].pending:
             hypotheses = self.commit_oldest(hypotheses)

@@ -56,7 +56,8 @@ def config(**changes: object) -> IdentifyConfig:
 
 def test_a_misleading_lookalike_is_revised_when_the_route_comes_round() -> None:
     observations = observe(POSITIONS, PIPES, ROUTE, bias={LOOKALIKE_VISIT: (-4.0, 0.0)}, stubs=STUBS)
-    deferred = identify.run(observations, config(defer_depth=8))
+    # Deferral alone (the revision, tests/mapping/identify/test_revise.py, would fix it too).
+    deferred = identify.run(observations, config(defer_depth=8, revise=False))
     correct, exact = score_assignment(ROUTE, deferred.assignment)
     assert exact, f"{len(ROUTE) - correct} visits wrong: {deferred.assignment}"
     decision = deferred.decisions[LOOKALIKE_VISIT]
@@ -68,7 +69,7 @@ def test_a_misleading_lookalike_is_revised_when_the_route_comes_round() -> None:
 
 def test_without_deferring_the_lookalike_is_kept() -> None:
     observations = observe(POSITIONS, PIPES, ROUTE, bias={LOOKALIKE_VISIT: (-4.0, 0.0)}, stubs=STUBS)
-    fixed = identify.run(observations, config(defer_depth=0))
+    fixed = identify.run(observations, config(defer_depth=0, revise=False))
     _, exact = score_assignment(ROUTE, fixed.assignment)
     assert not exact
     assert fixed.assignment[LOOKALIKE_VISIT] == fixed.assignment[ROUTE.index("Y1")]
