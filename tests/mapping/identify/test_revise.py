@@ -16,7 +16,8 @@ from tests.mapping.identify.test_search import LOOKALIKE_VISIT, PIPES, POSITIONS
 
 # test_search's two crossings: the robot comes back into Y2 with 4 m of dead-reckoning error,
 # so the look-alike Y1 fits better at the visit; only the drive on round to T says otherwise.
-# Deferral is off here, so nothing but the revision can overturn the call.
+# Deferral is off here: the revision's held commit keeps the rival until T decides (no visit
+# of the wrong map scores below a new junction, so no replay is needed; KY4 below needs one).
 OBSERVATIONS = observe(POSITIONS, PIPES, ROUTE, bias={LOOKALIKE_VISIT: (-4.0, 0.0)}, stubs=STUBS)
 
 
@@ -48,8 +49,9 @@ def test_a_window_too_short_to_reach_the_contradiction_changes_nothing() -> None
 
 def test_a_revised_identification_is_consistent_and_deterministic(shared_data: Path) -> None:
     # KY4 at the observation level, seed 1: visit 187 (J-414, a first visit) is taken for the
-    # look-alike J-553 2.3 m away at the visit, and only from visit 209 on does the route say
-    # otherwise: the revision maps the first 240 visits right, without it 236.
+    # look-alike J-553 2.3 m away at the visit, and only some 23 visits later does the route say
+    # otherwise: the revision maps the first 240 visits right, without it 236, and with its
+    # held commits but no replay (the symptom out of reach) 235: the replay is what revises.
     sim = simulated(shared_data, "ky4", 240, 1)
     settings = load_config(["sim-realistic"], ["identify.revise=true"]).identify
     runs = [identify.run(sim.observations, settings, sim.appearance) for _ in range(2)]
@@ -61,6 +63,12 @@ def test_a_revised_identification_is_consistent_and_deterministic(shared_data: P
         sim.observations, load_config(["sim-realistic"], ["identify.revise=false"]).identify, sim.appearance
     )
     assert not score_assignment(sim.truth, off.assignment)[1]
+    held = load_config(
+        ["sim-realistic"], ["identify.revise=true", "identify.revise_symptom_log_likelihood=1e9"]
+    )
+    assert not score_assignment(
+        sim.truth, identify.run(sim.observations, held.identify, sim.appearance).assignment
+    )[1]
     # One map: every decision's node and pipe are in it, and each pipe's ends are its nodes.
     nodes = {n.id: n for n in result.nodes}
     edges = {e.id: e for e in result.edges}
