@@ -440,7 +440,8 @@ identify:
   # rival forced, and the replay kept if it scores higher then (false: the behaviour before;
   # off by default until its cost at 2,111 visits is down, docs/posegraph.md, REV).
   revise: false
-  # Visits a close call's commit is held for, and its replay covers (visits).
+  # Visits a close call's commit is held for, and its replay covers (visits; more than
+  # commit_depth, at most 128: the held visits' hypotheses are all kept).
   revise_window: 32
   # A close call: a hypothesis of the beam explains the visit otherwise, within this of the
   # best at the visit (natural log-likelihood).
@@ -454,7 +455,8 @@ identify:
   revise_margin_log_likelihood: 5.0
   # A replay is given up once it trails the original by this much at the same visit.
   revise_abort_log_likelihood: 12.0
-  # The most replays, per 100 visits of the mission so far (plus one): bounds the cost.
+  # The most replays, per 100 visits of the mission so far (plus one; 0: no replay): bounds
+  # the cost.
   revise_replays_per_100_visits: 2.0
   # Method thesis-ch3 only (its keys were identify.thesis_*, still read with a warning).
   thesis_ch3:

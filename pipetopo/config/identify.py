@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from pipetopo.config.bounds import at_least, between, positive
+from pipetopo.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -90,7 +91,7 @@ class IdentifyConfig:
     defer_depth: int = at_least(0)
     defer_log_likelihood: float = at_least(0.0)
     revise: bool
-    revise_window: int = at_least(1)
+    revise_window: int = between(1, 128)
     revise_gap_log_likelihood: float = at_least(0.0)
     revise_rivals: int = at_least(1)
     revise_symptom_log_likelihood: float = at_least(0.0)
@@ -99,6 +100,15 @@ class IdentifyConfig:
     revise_replays_per_100_visits: float = at_least(0.0)
     thesis_ch3: ThesisCh3Config
     thesis_ch4: ThesisCh4Config
+
+    def __post_init__(self) -> None:
+        # Commits come at commit_depth anyway: a window no longer than it holds nothing, and
+        # the switch on would change nothing without saying so.
+        if self.revise and self.revise_window <= self.commit_depth:
+            raise ConfigError(
+                f"'identify.revise_window' ({self.revise_window}) must exceed 'identify.commit_depth' "
+                f"({self.commit_depth}): a close call's commit is held past the commit depth"
+            )
 
 
 @dataclass(frozen=True)

@@ -121,7 +121,10 @@ def _run(
     method = method_named(config.method)
     # Every pass asks the appearance model about the same pairs of visits (the latest kept).
     similarities = SimilarityCache()
-    again_planned = method.calibrates_appearance and (config.appearance_calibration or config.reheading)
+    # A second pass is planned where one can follow: appearance to calibrate or headings to turn.
+    calibrates = config.appearance_calibration and not isinstance(appearance, NoAppearance)
+    reheads = config.reheading and all(o.has_imu for o in observations)
+    again_planned = method.calibrates_appearance and (calibrates or reheads)
     # A first pass that only measures the mission for the next is not revised (the revision's
     # replays are most of its cost; the statistics it feeds hardly notice a run of visits).
     first = replace(config, revise=False) if again_planned else config

@@ -140,7 +140,20 @@ class Reviser:
         return self.rivals[k]
 
     def _budget(self, index: int) -> bool:
-        return self.replays < 1 + index * self.config.revise_replays_per_100_visits / 100.0
+        """Whether a replay is left at visit ``index``: one, plus the rate's share of the
+        visits so far (a rate of 0: none)."""
+        rate = self.config.revise_replays_per_100_visits
+        return rate > 0.0 and self.replays < 1 + index * rate / 100.0
+
+    def notes(self) -> tuple[str, ...]:
+        """What the revision changed, for the identification's notes (none: nothing)."""
+        if not self.revised:
+            return ()
+        visits = ", ".join(self.obs[k].visit for k in sorted(set(self.revised)))
+        return (
+            f"{len(self.revised)} committed decision(s) revised with the later visits "
+            f"({self.replays} replays): visit {visits}",
+        )
 
     def holds(self, hypotheses: list[Hypothesis], index: int) -> bool:
         """Whether the oldest pending decision waits: a close call, fewer than

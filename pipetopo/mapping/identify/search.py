@@ -161,10 +161,8 @@ class Search:
         """Fix the oldest pending decision of the best hypothesis; drop those that disagree."""
         step = hypotheses[0].pending[0]
 
-        def key(d: VisitDecision) -> tuple[int, str, int | None]:
-            return d.node, d.decision, d.edge
-
-        kept = [h for h in hypotheses if key(h.pending[0].decision) == key(step.decision)]
+        chosen = decision_key(step.decision)
+        kept = [h for h in hypotheses if decision_key(h.pending[0].decision) == chosen]
         for node in step.nodes:
             self.base.put_node(node)
         for edge in step.edges:
@@ -201,14 +199,12 @@ class Search:
         best = hypotheses[0]
         if len(best.pending) > self.method.defer_depth(self.config):
             return False
-        first = best.pending[0].decision
+        first = decision_key(best.pending[0].decision)
         for h in hypotheses[1:]:
-            other = h.pending[0].decision
-            if (other.node, other.decision, other.edge) != (
-                first.node,
-                first.decision,
-                first.edge,
-            ) and h.score >= best.score - self.config.defer_log_likelihood:
+            if (
+                decision_key(h.pending[0].decision) != first
+                and h.score >= best.score - self.config.defer_log_likelihood
+            ):
                 return True
         return False
 
@@ -316,6 +312,9 @@ class Search:
                     hypotheses = reviser.revise(hypotheses, o.index)
                 hypotheses = self.commit_oldest(hypotheses)
         while hypotheses[0].pending:
+            if reviser is not None:
+                # The mission's last close calls: the route has had all its say on them.
+                hypotheses = reviser.revise(hypotheses, self.obs[-1].index)
             hypotheses = self.commit_oldest(hypotheses)
         best = hypotheses[0]
         nodes = tuple(self.base.nodes[k] for k in sorted(self.base.nodes))
@@ -328,4 +327,5 @@ class Search:
             best.score,
             self.hypotheses_max,
             tuple(self.warnings),
+            () if reviser is None else reviser.notes(),
         )

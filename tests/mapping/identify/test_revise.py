@@ -6,7 +6,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from pipetopo.config import load_config
+from pipetopo.errors import ConfigError
 from pipetopo.mapping import identify
 from pipetopo.mapping.identify import revise
 from pipetopo.simulate.synthetic import score_assignment
@@ -21,7 +24,7 @@ from tests.mapping.identify.test_search import LOOKALIKE_VISIT, PIPES, POSITIONS
 OBSERVATIONS = observe(POSITIONS, PIPES, ROUTE, bias={LOOKALIKE_VISIT: (-4.0, 0.0)}, stubs=STUBS)
 
 
-def test_a_misleading_lookalike_is_revised_once_the_later_visits_contradict_it() -> None:
+def test_a_misleading_lookalike_is_held_open_until_the_later_visits_contradict_it() -> None:
     revised = identify.run(OBSERVATIONS, config(defer_depth=0, revise=True, revise_window=6))
     correct, exact = score_assignment(ROUTE, revised.assignment)
     assert exact, f"{len(ROUTE) - correct} visits wrong: {revised.assignment}"
@@ -84,3 +87,46 @@ def test_decision_keys_compare_what_commits_compare() -> None:
     result = identify.run(OBSERVATIONS, config())
     d = result.decisions[LOOKALIKE_VISIT]
     assert revise.decision_key(d) == (d.node, d.decision, d.edge)
+
+
+def _ky4(shared_data: Path, visits: int, *settings: str) -> tuple[identify.Identification, bool]:
+    # KY4 seed 1's first visits: visit 187's look-alike, the route's contradiction some 23 later.
+    sim = simulated(shared_data, "ky4", visits, 1)
+    config = load_config(["sim-realistic"], list(settings)).identify
+    result = identify.run(sim.observations, config, sim.appearance)
+    return result, score_assignment(sim.truth, result.assignment)[1]
+
+
+def test_the_last_close_calls_are_revised_at_the_missions_end(shared_data: Path) -> None:
+    # Cut 32 visits after the call: its commit is still held when the mission ends.
+    result, exact = _ky4(shared_data, 219, "identify.revise=true")
+    assert exact
+    assert "revised with the later visits" in result.notes[0] and "0187" in result.notes[0]
+    assert not _ky4(shared_data, 219, "identify.revise=false")[1]
+
+
+def test_no_replay_budget_means_no_replay(shared_data: Path) -> None:
+    # 230 visits: the call's replay comes before the end (the default revises it, above).
+    result, exact = _ky4(shared_data, 230, "identify.revise=true", "identify.revise_replays_per_100_visits=0")
+    assert not exact and not any("revised" in note for note in result.notes)
+    assert _ky4(shared_data, 230, "identify.revise=true")[1]
+
+
+@pytest.mark.parametrize("window", ["16", "129"])
+def test_a_window_that_could_hold_nothing_or_too_much_is_refused(window: str) -> None:
+    with pytest.raises(ConfigError, match="revise_window"):
+        load_config([], ["identify.revise=true", f"identify.revise_window={window}"])
+
+
+def test_without_a_second_pass_to_come_the_one_pass_is_revised_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    # No panoramas and no reheading: no second pass can follow, so the first is the revised one.
+    runs = []
+    original = identify.Search.run
+
+    def counted(search: identify.Search) -> identify.Identification:
+        runs.append(search.config.revise)
+        return original(search)
+
+    monkeypatch.setattr(identify.Search, "run", counted)
+    identify.run(OBSERVATIONS, config(defer_depth=0, revise=True, revise_window=6, reheading=False))
+    assert runs == [True]
