@@ -98,6 +98,8 @@ class IdentifyConfig:
     revise_margin_log_likelihood: float = at_least(0.0)
     revise_abort_log_likelihood: float = at_least(0.0)
     revise_replays_per_100_visits: float = at_least(0.0)
+    revise_reruns: int = at_least(0)
+    revise_rerun_gap_log_likelihood: float = at_least(0.0)
     thesis_ch3: ThesisCh3Config
     thesis_ch4: ThesisCh4Config
 

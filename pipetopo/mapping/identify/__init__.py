@@ -17,6 +17,8 @@ The package, in the order a visit meets it:
 * a method's candidate generation (:mod:`.fused`, :mod:`.thesis_ch3`, :mod:`.thesis_ch4`);
 * :mod:`.updates` - the map update of a chosen candidate (pure: a new hypothesis out);
 * :mod:`.search` - the beam loop and the commits;
+* :mod:`.revise` - close calls replayed over a window once the route contradicts them, and
+  :mod:`.rerun` - the pass run again with a close call that a much later contradiction names;
 * :mod:`.calibrate` - the appearance model measured on the mission, for a second pass;
 * :mod:`.reheading` - the IMU drift estimated over the whole first pass, for the second.
 

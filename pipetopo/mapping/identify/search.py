@@ -17,6 +17,7 @@ from pipetopo.config import IdentifyConfig
 from pipetopo.mapping.identify.committed import CommittedMap, links_without
 from pipetopo.mapping.identify.evidence import first_context
 from pipetopo.mapping.identify.method import Method, method_named
+from pipetopo.mapping.identify.rerun import contradicted_calls
 from pipetopo.mapping.identify.revise import Key, Reviser, decision_key
 from pipetopo.mapping.identify.scoring import score_new
 from pipetopo.mapping.identify.state import (
@@ -116,9 +117,12 @@ class Search:
         config: IdentifyConfig,
         method: Method | None = None,
         similarities: SimilarityCache | None = None,
+        new_at: int | None = None,
     ):
         """``similarities`` caches the appearance model's answers; passes over one mission may
-        share it (the panoramas do not change between passes)."""
+        share it (the panoramas do not change between passes). ``new_at``: the visit every
+        hypothesis explains as a new junction (a rerun of :mod:`.rerun`; None: none)."""
+        self.new_at = new_at
         self.obs = list(observations)
         self.appearance = appearance
         self.config = config
@@ -240,7 +244,7 @@ class Search:
         config = self.config
         beam = self.method.limits(config)[0]
         expansions = self.expand(hypotheses, o)
-        if forced is not None:
+        if forced is not None or o.index == self.new_at:
             expansions = self._deciding(hypotheses, o, expansions, forced, beam)
             if not expansions:
                 return []
@@ -262,16 +266,19 @@ class Search:
         hypotheses: list[Hypothesis],
         o: VisitObservation,
         expansions: list[_Expansion],
-        forced: Key,
+        forced: Key | None,
         beam: int,
     ) -> list[_Expansion]:
-        """The first ``beam`` expansions whose decision of ``o`` has key ``forced`` (the map
-        update decides the node and pipe ids; without the loop correction, which changes neither)."""
+        """The first ``beam`` expansions whose decision of ``o`` has key ``forced`` (None: any)
+        and is a new junction if ``o`` is the rerun's ``new_at`` (the map update decides the node
+        and pipe ids; without the loop correction, which changes neither)."""
         found = []
         for e in expansions:
             _, hi, _, cand, ctx, summary = e
             h = apply(self.base, hypotheses[hi], o, ctx, cand, summary, self.config, False)
-            if decision_key(h.pending[-1].decision) == forced:
+            d = h.pending[-1].decision
+            new = o.index != self.new_at or d.decision == "new"
+            if new and (forced is None or decision_key(d) == forced):
                 found.append(e)
                 if len(found) == beam:
                     break
@@ -286,7 +293,32 @@ class Search:
         return apply(self.base, start, self.obs[0], None, first, [], config)
 
     def run(self) -> Identification:
-        """Identify every visit; the best hypothesis's decisions and map."""
+        """Identify every visit; the best hypothesis's decisions and map (with ``revise`` and
+        ``revise_reruns``, the best of the pass and its reruns, :mod:`.rerun`)."""
+        result = self._pass()
+        assert result is not None  # nothing forced: a new junction always explains a visit
+        if self.config.revise and self.config.revise_reruns > 0 and self.new_at is None:
+            return self._reruns(result)
+        return result
+
+    def _reruns(self, result: Identification) -> Identification:
+        """The best of ``result`` and the passes run again with each close call that a later
+        contradiction names forced to a new junction (kept only by a margin: the same visits)."""
+        best, revised = result, []
+        margin = self.config.revise_margin_log_likelihood
+        for k in contradicted_calls(result.decisions, self.config):
+            again = Search(self.obs, self.appearance, self.config, self.method, self._similarity_cache, k)
+            rerun = again._pass()
+            if rerun is not None and rerun.log_likelihood > best.log_likelihood + margin:
+                best, revised = rerun, [*revised, k]
+        if not revised:
+            return result
+        visits = ", ".join(self.obs[k].visit for k in revised)
+        note = f"{len(revised)} committed decision(s) revised by a rerun of the pass: visit {visits}"
+        return replace(best, notes=(*best.notes, note))
+
+    def _pass(self) -> Identification | None:
+        """One pass over the visits (None: no candidate explains the forced visit so)."""
         config = self.config
         depth = self.method.limits(config)[1]
         if not self.obs:
@@ -303,6 +335,8 @@ class Search:
             reviser.record(0, hypotheses)
         for o in self.obs[1:]:
             hypotheses = self.advance(hypotheses, o)
+            if not hypotheses:
+                return None
             if reviser is not None:
                 reviser.record(o.index, hypotheses)
             while len(hypotheses[0].pending) > depth and not self.deferred(hypotheses):

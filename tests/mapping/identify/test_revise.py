@@ -11,7 +11,7 @@ import pytest
 from pipetopo.config import load_config
 from pipetopo.errors import ConfigError
 from pipetopo.mapping import identify
-from pipetopo.mapping.identify import revise
+from pipetopo.mapping.identify import rerun, revise
 from pipetopo.simulate.synthetic import score_assignment
 from tests.mapping.identify.epanet import simulated
 from tests.mapping.identify.handmade import observe
@@ -130,3 +130,84 @@ def test_without_a_second_pass_to_come_the_one_pass_is_revised_once(monkeypatch:
     monkeypatch.setattr(identify.Search, "run", counted)
     identify.run(OBSERVATIONS, config(defer_depth=0, revise=True, revise_window=6, reheading=False))
     assert runs == [True]
+
+
+def _decision(index: int, node: int, kind: str, log_likelihood: float) -> identify.VisitDecision:
+    return identify.VisitDecision(
+        f"{index:04d}", index, node, kind, None, 0.0, 0.0, None, (), None, None, (), None, log_likelihood, {}
+    )
+
+
+def test_a_contradiction_names_the_far_close_calls_onto_its_nodes() -> None:
+    # Visits 0-99 new junctions (0.0), but: 10 closes onto node 3 by 1.0 (a close call), 20 onto
+    # node 4 by 9.0 (clear), 90 onto node 3 by 2.0 (a close call, but within the window of the
+    # contradiction), and 95 is explained 6.0 worse than a new junction at node 3.
+    decisions = [_decision(k, k, "new", 0.0) for k in range(100)]
+    for k, node, llr in [(10, 3, 1.0), (20, 4, 9.0), (90, 3, 2.0), (95, 3, -6.0)]:
+        decisions[k] = _decision(k, node, "known", llr)
+    settings = load_config([], ["identify.revise=true", "identify.revise_reruns=2"]).identify
+    assert rerun.contradicted_calls(decisions, settings) == [10]
+    # Nodes of the contradiction: the junction decided and the one the robot came from.
+    decisions[95] = _decision(95, 50, "known", -6.0)
+    decisions[94] = _decision(94, 3, "known", 8.0)
+    assert rerun.contradicted_calls(decisions, settings) == [10]
+    # A contradiction no worse than the symptom (3.0 by default) names nothing; neither does
+    # a budget of no reruns.
+    decisions[95] = _decision(95, 3, "known", -2.0)
+    assert rerun.contradicted_calls(decisions, settings) == []
+    decisions[95] = _decision(95, 3, "known", -6.0)
+    off = load_config([], ["identify.revise=true", "identify.revise_reruns=0"]).identify
+    assert rerun.contradicted_calls(decisions, off) == []
+
+
+# A first visit taken for a look-alike that the route contradicts only 11 visits later: Y2 is
+# first reached from V with 3.5 m of dead-reckoning error, so it is taken for Y1 (a 4-way
+# crossing too, its north exit unexplored); the robot drives on east to T and back and forth to
+# U, and only on driving from Y1 east (a pipe the wrong map says leads to T, 10 m) does it meet
+# Y2 after 6 m (visit 18, explained 15 worse than a new junction).
+TWINS = {
+    "S": (-10.0, 0.0),
+    "Y1": (0.0, 0.0),
+    "Y2": (6.0, 0.0),
+    "T": (16.0, 0.0),
+    "A": (0.0, -10.0),
+    "B": (16.0, -10.0),
+    "U": (16.0, 12.0),
+    "V": (6.0, 12.0),
+}
+TWIN_PIPES = [
+    ("S", "Y1"),
+    ("Y1", "Y2"),
+    ("Y2", "T"),
+    ("Y1", "A"),
+    ("A", "B"),
+    ("B", "T"),
+    ("T", "U"),
+    ("U", "V"),
+    ("V", "Y2"),
+]
+TWIN_ROUTE = ["S", "Y1", "A", "B", "T", "U", "V", "Y2", *["T", "U"] * 3, "T", "B", "A", "Y1", "Y2", "T"]
+TWIN_VISIT = TWIN_ROUTE.index("Y2")
+
+
+def test_a_closure_contradicted_long_after_is_revised_by_a_rerun() -> None:
+    observations = observe(
+        TWINS, TWIN_PIPES, TWIN_ROUTE, bias={TWIN_VISIT: (-3.5, 0.0)}, stubs={"Y1": (90.0,), "Y2": (270.0,)}
+    )
+    # A window of 3: the replays never reach the contradiction. Exits are exact here, so a
+    # look-alike's closure scores some 10 above a new junction (KY4's close calls: under 4).
+    settings = {"defer_depth": 0, "revise": True, "revise_window": 3, "revise_rerun_gap_log_likelihood": 10.0}
+    rerun_on = identify.run(observations, config(revise_reruns=2, **settings))
+    correct, exact = score_assignment(TWIN_ROUTE, rerun_on.assignment)
+    assert exact, f"{len(TWIN_ROUTE) - correct} visits wrong: {rerun_on.assignment}"
+    assert rerun_on.decisions[TWIN_VISIT].decision == "new"
+    assert rerun_on.notes == ("1 committed decision(s) revised by a rerun of the pass: visit 0007",)
+    # Without the reruns Y2 is Y1, and so is it when the call is not close enough to be named.
+    for off in (
+        config(revise_reruns=0, **settings),
+        config(revise_reruns=2, **{**settings, "revise_rerun_gap_log_likelihood": 4.0}),
+    ):
+        kept = identify.run(observations, off)
+        assert not score_assignment(TWIN_ROUTE, kept.assignment)[1]
+        assert kept.assignment[TWIN_VISIT] == kept.assignment[TWIN_ROUTE.index("Y1")]
+        assert not kept.notes
