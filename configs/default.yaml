@@ -458,9 +458,9 @@ identify:
   # The most replays, per 100 visits of the mission so far (plus one; 0: no replay): bounds
   # the cost.
   revise_replays_per_100_visits: 2.0
-  # With revise: the most reruns of a pass (identify/rerun.py), each the whole pass again with
-  # one close call that a later contradiction names forced to a new junction, kept if it
-  # scores revise_margin_log_likelihood higher (0: none; each costs one pass).
+  # With revise: the most reruns of a mission's last pass (identify/rerun.py), each the whole
+  # pass again with one close call that a later contradiction names forced to a new junction,
+  # kept if it scores revise_margin_log_likelihood higher (0: none; each costs one pass).
   revise_reruns: 0
   # A close call for the reruns: a known junction chosen by less than this above a new one
   # (natural log-likelihood).

@@ -130,17 +130,21 @@ def _run(
     # A first pass that only measures the mission for the next is not revised (the revision's
     # replays are most of its cost; the statistics it feeds hardly notice a run of visits).
     first = replace(config, revise=False) if again_planned else config
-    result = Search(observations, appearance, first, method, similarities).run()
+    # The whole-pass reruns (revise_reruns) follow the last pass only: the earlier ones only
+    # measure the mission for the next.
+    search = Search(observations, appearance, first, method, similarities)
+    result = search.run()
     if not method.calibrates_appearance:
-        return result
+        return search.rerun(result)
     calibrated = None
     if config.appearance_calibration:
         calibrated = calibrate_appearance(result, observations, appearance, config)
     corrections = heading_corrections(result, observations, config) if config.reheading else None
     if calibrated is None and corrections is None:
         if config.revise and again_planned:
-            return Search(observations, appearance, config, method, similarities).run()
-        return result
+            search = Search(observations, appearance, config, method, similarities)
+            return search.rerun(search.run())
+        return search.rerun(result)
     # Offline, the whole mission is known: identify again with the appearance it has and the
     # headings of the whole mission.
     second = calibrated or config
@@ -152,7 +156,8 @@ def _run(
         second = replace(
             second, drift_rate_deg_per_s=REHEADED_RATE_DEG_PER_S, drift_rate_walk_deg_per_s_sqrt_s=0.0
         )
-    again = Search(turned_observations, appearance, second, method, similarities).run()
+    search = Search(turned_observations, appearance, second, method, similarities)
+    again = search.run()
     for _ in range(config.reheading_passes - 1 if corrections is not None else 0):
         # The pass over turned headings may close loops the first could not (its drift put
         # them out of reach): the drift their revisits measure is removed, and again.
@@ -161,7 +166,9 @@ def _run(
             break
         corrections = corrections + more
         turned_observations = turned(observations, corrections)
-        again = Search(turned_observations, appearance, second, method, similarities).run()
+        search = Search(turned_observations, appearance, second, method, similarities)
+        again = search.run()
+    again = search.rerun(again)
     notes = list(again.notes)
     if calibrated is not None:
         notes.append(

@@ -13,11 +13,11 @@ higher). The pass's decisions already hold what is needed to find such calls:
 * each contradiction names the close calls, at least ``revise_window`` visits before it (the
   window's replays have had the nearer ones), that closed onto one of its nodes.
 
-For each named call (at most ``revise_reruns`` a pass), the pass is run again with that visit
-forced to a new junction; the rerun is kept if its whole score is more than
-``revise_margin_log_likelihood`` above the best so far (both explain the same visits). Each
-rerun is one more pass: the cost per visit is at most ``1 + revise_reruns`` times the pass's,
-flat in the mission's length. Scores are natural log-likelihood ratios; docs/posegraph.md (the
+For each named call (at most ``revise_reruns``, after the mission's last pass), the pass is run
+again with that visit forced to a new junction; the rerun is kept if its whole score is more
+than ``revise_margin_log_likelihood`` above the best so far (both explain the same visits).
+Each rerun is one more pass: at most ``revise_reruns`` passes more a mission, flat in the
+mission's length. Scores are natural log-likelihood ratios; docs/posegraph.md (the
 last section) has the measurements.
 """
 

@@ -293,17 +293,17 @@ class Search:
         return apply(self.base, start, self.obs[0], None, first, [], config)
 
     def run(self) -> Identification:
-        """Identify every visit; the best hypothesis's decisions and map (with ``revise`` and
-        ``revise_reruns``, the best of the pass and its reruns, :mod:`.rerun`)."""
+        """Identify every visit; the best hypothesis's decisions and map."""
         result = self._pass()
         assert result is not None  # nothing forced: a new junction always explains a visit
-        if self.config.revise and self.config.revise_reruns > 0 and self.new_at is None:
-            return self._reruns(result)
         return result
 
-    def _reruns(self, result: Identification) -> Identification:
-        """The best of ``result`` and the passes run again with each close call that a later
-        contradiction names forced to a new junction (kept only by a margin: the same visits)."""
+    def rerun(self, result: Identification) -> Identification:
+        """With ``revise`` and ``revise_reruns``: the best of this pass's ``result`` and the
+        pass run again with each close call that a later contradiction names forced to a new
+        junction (kept only by a margin: the same visits; :mod:`.rerun`). Else ``result``."""
+        if not (self.config.revise and self.config.revise_reruns > 0):
+            return result
         best, revised = result, []
         margin = self.config.revise_margin_log_likelihood
         for k in contradicted_calls(result.decisions, self.config):
