@@ -460,7 +460,8 @@ identify:
   revise_replays_per_100_visits: 2.0
   # With revise: the most reruns of a mission's last pass (identify/rerun.py), each the whole
   # pass again with one close call that a later contradiction names forced to a new junction,
-  # kept if it scores revise_margin_log_likelihood higher (0: none; each costs one pass).
+  # kept if it scores revise_margin_log_likelihood above the best so far (the pass, or a rerun
+  # kept before it, whose turned calls later reruns keep; 0: none; each costs one pass).
   revise_reruns: 0
   # A close call for the reruns: a known junction chosen by less than this above a new one
   # (natural log-likelihood).

@@ -111,6 +111,11 @@ class IdentifyConfig:
                 f"'identify.revise_window' ({self.revise_window}) must exceed 'identify.commit_depth' "
                 f"({self.commit_depth}): a close call's commit is held past the commit depth"
             )
+        if self.revise_reruns > 0 and not self.revise:
+            raise ConfigError(
+                f"'identify.revise_reruns' ({self.revise_reruns}) needs 'identify.revise: true' "
+                f"(the reruns revise that pass's close calls); set it to 0 or turn revise on"
+            )
 
 
 @dataclass(frozen=True)

@@ -129,7 +129,7 @@ def _run(
     again_planned = method.calibrates_appearance and (calibrates or reheads)
     # A first pass that only measures the mission for the next is not revised (the revision's
     # replays are most of its cost; the statistics it feeds hardly notice a run of visits).
-    first = replace(config, revise=False) if again_planned else config
+    first = replace(config, revise=False, revise_reruns=0) if again_planned else config
     # The whole-pass reruns (revise_reruns) follow the last pass only: the earlier ones only
     # measure the mission for the next.
     search = Search(observations, appearance, first, method, similarities)

@@ -117,11 +117,11 @@ class Search:
         config: IdentifyConfig,
         method: Method | None = None,
         similarities: SimilarityCache | None = None,
-        new_at: int | None = None,
+        new_at: frozenset[int] = frozenset(),
     ):
         """``similarities`` caches the appearance model's answers; passes over one mission may
-        share it (the panoramas do not change between passes). ``new_at``: the visit every
-        hypothesis explains as a new junction (a rerun of :mod:`.rerun`; None: none)."""
+        share it (the panoramas do not change between passes). ``new_at``: the visits every
+        hypothesis explains as new junctions (a rerun of :mod:`.rerun`; empty: none)."""
         self.new_at = new_at
         self.obs = list(observations)
         self.appearance = appearance
@@ -244,7 +244,7 @@ class Search:
         config = self.config
         beam = self.method.limits(config)[0]
         expansions = self.expand(hypotheses, o)
-        if forced is not None or o.index == self.new_at:
+        if forced is not None or o.index in self.new_at:
             expansions = self._deciding(hypotheses, o, expansions, forced, beam)
             if not expansions:
                 return []
@@ -270,14 +270,14 @@ class Search:
         beam: int,
     ) -> list[_Expansion]:
         """The first ``beam`` expansions whose decision of ``o`` has key ``forced`` (None: any)
-        and is a new junction if ``o`` is the rerun's ``new_at`` (the map update decides the node
+        and is a new junction if ``o`` is one of the rerun's ``new_at`` (the map update decides the node
         and pipe ids; without the loop correction, which changes neither)."""
         found = []
         for e in expansions:
             _, hi, _, cand, ctx, summary = e
             h = apply(self.base, hypotheses[hi], o, ctx, cand, summary, self.config, False)
             d = h.pending[-1].decision
-            new = o.index != self.new_at or d.decision == "new"
+            new = o.index not in self.new_at or d.decision == "new"
             if new and (forced is None or decision_key(d) == forced):
                 found.append(e)
                 if len(found) == beam:
@@ -307,7 +307,11 @@ class Search:
         best, revised = result, []
         margin = self.config.revise_margin_log_likelihood
         for k in contradicted_calls(result.decisions, self.config):
-            again = Search(self.obs, self.appearance, self.config, self.method, self._similarity_cache, k)
+            # The calls kept so far stay turned: each rerun builds on the best so far.
+            turned = frozenset([*revised, k])
+            again = Search(
+                self.obs, self.appearance, self.config, self.method, self._similarity_cache, turned
+            )
             rerun = again._pass()
             if rerun is not None and rerun.log_likelihood > best.log_likelihood + margin:
                 best, revised = rerun, [*revised, k]

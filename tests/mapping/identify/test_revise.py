@@ -211,3 +211,27 @@ def test_a_closure_contradicted_long_after_is_revised_by_a_rerun() -> None:
         assert not score_assignment(TWIN_ROUTE, kept.assignment)[1]
         assert kept.assignment[TWIN_VISIT] == kept.assignment[TWIN_ROUTE.index("Y1")]
         assert not kept.notes
+
+
+def test_two_far_contradictions_are_both_revised_each_rerun_building_on_the_last() -> None:
+    # The twins mission twice, joined by one pipe: the look-alike error happens at two visits.
+    positions = {**TWINS, **{f"{k}'": (x + 200.0, y + 37.0) for k, (x, y) in TWINS.items()}}
+    pipes = [*TWIN_PIPES, *((f"{a}'", f"{b}'") for a, b in TWIN_PIPES), ("T", "S'")]
+    second = [f"{k}'" for k in TWIN_ROUTE]
+    route = TWIN_ROUTE + second
+    visits = (TWIN_VISIT, len(TWIN_ROUTE) + TWIN_VISIT)
+    stubs = {"Y1": (90.0,), "Y2": (270.0,), "Y1'": (90.0,), "Y2'": (270.0,)}
+    observations = observe(positions, pipes, route, bias={v: (-3.5, 0.0) for v in visits}, stubs=stubs)
+    settings = {"defer_depth": 0, "revise": True, "revise_window": 3, "revise_rerun_gap_log_likelihood": 12.0}
+    one, two = (identify.run(observations, config(revise_reruns=n, **settings)) for n in (1, 2))
+    assert score_assignment(route, two.assignment)[1]
+    assert [two.decisions[v].decision for v in visits] == ["new", "new"]
+    assert two.notes == ("2 committed decision(s) revised by a rerun of the pass: visit 0007, 0027",)
+    # One rerun fixes the first only; the note names only what the result holds.
+    assert [one.decisions[v].decision for v in visits] == ["new", "known"]
+    assert one.notes == ("1 committed decision(s) revised by a rerun of the pass: visit 0007",)
+
+
+def test_reruns_without_revise_are_refused() -> None:
+    with pytest.raises(ConfigError, match=r"revise_reruns.*needs 'identify.revise: true'"):
+        load_config([], ["identify.revise=false", "identify.revise_reruns=2"])
