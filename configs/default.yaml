@@ -437,9 +437,9 @@ identify:
   defer_log_likelihood: 8.0
   # fused: revise committed decisions with later visits (identify/revise.py): a close call's
   # commit waits revise_window visits, then the search is replayed from before it with the
-  # rival forced, and the replay kept if it scores higher then (false: the behaviour before;
-  # off by default until its cost at 2,111 visits is down, docs/posegraph.md, REV).
-  revise: false
+  # rival forced, and the replay kept if it scores higher then (false: the behaviour of 0.4.0;
+  # about 5 % more identification time on long missions, docs/posegraph.md, REV).
+  revise: true
   # Visits a close call's commit is held for, and its replay covers (visits; more than
   # commit_depth, at most 128: the held visits' hypotheses are all kept).
   revise_window: 32
