@@ -438,7 +438,7 @@ identify:
   # fused: revise committed decisions with later visits (identify/revise.py): a close call's
   # commit waits revise_window visits, then the search is replayed from before it with the
   # rival forced, and the replay kept if it scores higher then (false: the behaviour of 0.4.0;
-  # about 5 % more identification time on long missions, docs/posegraph.md, REV).
+  # about 10 % more identification time on long missions, docs/posegraph.md, REV).
   revise: true
   # Visits a close call's commit is held for, and its replay covers (visits; more than
   # commit_depth, at most 128: the held visits' hypotheses are all kept).
