@@ -109,7 +109,8 @@ class IdentifyConfig:
         if self.revise and self.revise_window <= self.commit_depth:
             raise ConfigError(
                 f"'identify.revise_window' ({self.revise_window}) must exceed 'identify.commit_depth' "
-                f"({self.commit_depth}): a close call's commit is held past the commit depth"
+                f"({self.commit_depth}): a close call's commit is held past the commit depth; "
+                f"raise revise_window (at most 128) or set identify.revise=false"
             )
         if self.revise_reruns > 0 and not self.revise:
             raise ConfigError(
