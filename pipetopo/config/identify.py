@@ -103,10 +103,12 @@ class IdentifyConfig:
     thesis_ch3: ThesisCh3Config
     thesis_ch4: ThesisCh4Config
 
-    def __post_init__(self) -> None:
+    def check_relations(self) -> None:
+        """Reject settings each in range but not together (run once on the whole configuration,
+        after every file and --set, so a later one may mend an earlier)."""
         # Commits come at commit_depth anyway: a window no longer than it holds nothing, and
-        # the switch on would change nothing without saying so.
-        if self.revise and self.revise_window <= self.commit_depth:
+        # the switch on would change nothing without saying so (fused: the baselines' own depth).
+        if self.revise and self.method == "fused" and self.revise_window <= self.commit_depth:
             raise ConfigError(
                 f"'identify.revise_window' ({self.revise_window}) must exceed 'identify.commit_depth' "
                 f"({self.commit_depth}): a close call's commit is held past the commit depth; "

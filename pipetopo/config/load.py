@@ -232,6 +232,7 @@ def load_config(
 
 def _check_relations(config: Config) -> None:
     """Reject values that are each in range but make no sense together, naming both keys."""
+    config.identify.check_relations()
     exits = config.exits
     if not 0.0 < exits.split_depth <= exits.min_depth:
         raise ConfigError(

@@ -235,3 +235,14 @@ def test_two_far_contradictions_are_both_revised_each_rerun_building_on_the_last
 def test_reruns_without_revise_are_refused() -> None:
     with pytest.raises(ConfigError, match=r"revise_reruns.*needs 'identify.revise: true'"):
         load_config([], ["identify.revise=false", "identify.revise_reruns=2"])
+
+
+def test_the_window_is_checked_on_the_whole_configuration(tmp_path: Path) -> None:
+    # A file raising commit_depth, the window raised by a later --set: checked once, at the end.
+    deeper = tmp_path / "deeper.yaml"
+    deeper.write_text("identify:\n  commit_depth: 40\n")
+    assert load_config([str(deeper)], ["identify.revise_window=48"]).identify.revise_window == 48
+    with pytest.raises(ConfigError, match="raise revise_window"):
+        load_config([str(deeper)])
+    # The thesis baselines commit at their own depth: theirs is not refused.
+    assert load_config([str(deeper)], ["identify.method=thesis-ch4"]).identify.commit_depth == 40
