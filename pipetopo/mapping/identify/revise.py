@@ -30,7 +30,7 @@ from dataclasses import replace
 
 from pipetopo.config import IdentifyConfig
 from pipetopo.mapping.identify.committed import CommittedMap
-from pipetopo.mapping.identify.state import Hypothesis, VisitDecision, same
+from pipetopo.mapping.identify.state import Hypothesis, VisitDecision, trimmed
 from pipetopo.mapping.observe import VisitObservation
 
 __all__ = ["Reviser", "decision_key", "rebased"]
@@ -48,22 +48,14 @@ def rebased(h: Hypothesis, committed: Sequence[VisitDecision], base: CommittedMa
     """Checkpoint hypothesis ``h`` on the committed map as it is now: its pending steps that
     have since been committed dropped (None when it decided one of them otherwise), and the
     records the committed map now holds left out of its overlay."""
+    if not _agrees(h, committed):
+        return None
     steps = h.pending
-    done = 0
-    while done < len(steps) and steps[done].decision.index < len(committed):
-        if decision_key(steps[done].decision) != decision_key(committed[steps[done].decision.index]):
-            return None
-        done += 1
+    done = sum(1 for step in steps if step.decision.index < len(committed))  # pending: in order
     if not done:
         return h
-    nodes, edges = dict(h.nodes), dict(h.edges)
-    for step in steps[:done]:
-        for node in step.nodes:
-            if same(nodes.get(node.id), base.nodes.get(node.id)):
-                del nodes[node.id]
-        for edge in step.edges:
-            if same(edges.get(edge.id), base.edges.get(edge.id)):
-                del edges[edge.id]
+    nodes = trimmed(h.nodes, (node.id for step in steps[:done] for node in step.nodes), base.nodes)
+    edges = trimmed(h.edges, (edge.id for step in steps[:done] for edge in step.edges), base.edges)
     # ``links`` is a cache read at the map's version: a new one is read from the records.
     return replace(h, pending=steps[done:], nodes=nodes, edges=edges, links={})
 

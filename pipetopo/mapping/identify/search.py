@@ -27,7 +27,7 @@ from pipetopo.mapping.identify.state import (
     Identification,
     NodeState,
     VisitDecision,
-    same,
+    trimmed,
 )
 from pipetopo.mapping.identify.updates import apply
 from pipetopo.mapping.observe import VisitObservation
@@ -63,15 +63,6 @@ class NoAppearance:
 
     def similarity(self, i: int, j: int) -> tuple[float, float]:
         return float("nan"), float("nan")
-
-
-def _trimmed(overlay: dict[int, Any], ids: Sequence[int], committed: dict[int, Any]) -> dict[int, Any]:
-    """The overlay without the records ``ids`` where it equals the committed map."""
-    kept = dict(overlay)
-    for k in ids:
-        if same(kept.get(k), committed[k]):
-            del kept[k]
-    return kept
 
 
 class SimilarityCache:
@@ -179,8 +170,8 @@ class Search:
             replace(
                 h,
                 pending=h.pending[1:],
-                nodes=_trimmed(h.nodes, node_ids, self.base.nodes),
-                edges=_trimmed(h.edges, edge_ids, self.base.edges),
+                nodes=trimmed(h.nodes, node_ids, self.base.nodes),
+                edges=trimmed(h.edges, edge_ids, self.base.edges),
                 # The committed records may differ from this hypothesis's own (another's step).
                 links=links_without(
                     h.links,
@@ -270,8 +261,8 @@ class Search:
         beam: int,
     ) -> list[_Expansion]:
         """The first ``beam`` expansions whose decision of ``o`` has key ``forced`` (None: any)
-        and is a new junction if ``o`` is one of the rerun's ``new_at`` (the map update decides the node
-        and pipe ids; without the loop correction, which changes neither)."""
+        and is a new junction if ``o`` is one of the rerun's ``new_at`` (the map update decides
+        the node and pipe ids; without the loop correction, which changes neither)."""
         found = []
         for e in expansions:
             _, hi, _, cand, ctx, summary = e

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal, Protocol
 
@@ -37,6 +37,7 @@ __all__ = [
     "Step",
     "VisitDecision",
     "same",
+    "trimmed",
 ]
 
 NO_PIPE = -1
@@ -383,6 +384,16 @@ def same(a: Any, b: Any) -> bool:
         if x != y and not (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y)):
             return False
     return True
+
+
+def trimmed(overlay: Mapping[int, Any], ids: Iterable[int], committed: Mapping[int, Any]) -> dict[int, Any]:
+    """A hypothesis's overlay without the records ``ids`` where it equals the committed map's
+    (what a commit moved into the map leaves the overlays)."""
+    kept = dict(overlay)
+    for k in ids:
+        if same(kept.get(k), committed.get(k)):
+            del kept[k]
+    return kept
 
 
 # A record's value, its caches left out (the fields ``same`` compares).
