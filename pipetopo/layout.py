@@ -42,7 +42,7 @@ from pipetopo.layout_model import (
     wrap_deg,
 )
 from pipetopo.layout_records import build_layout, parse_node
-from pipetopo.schemas.files import MAX_LAYOUT_BYTES, NON_FINITE, non_finite_path, read_regular_text
+from pipetopo.schemas.files import MAX_LAYOUT_BYTES, non_finite, read_regular_text
 
 __all__ = [
     "COINCIDENT_M",
@@ -153,9 +153,9 @@ def load_layout(path: str | Path, merge_zero_length: bool = False, crs: str | No
     text = read_regular_text(path, "layout", LayoutError, MAX_LAYOUT_BYTES)
     if path.suffix.lower() in GEOJSON_SUFFIXES or text.lstrip(BOM + " \t\r\n").startswith("{"):
         data = loads_json(text, path, LayoutError)
-        where = non_finite_path(data)
-        if where is not None:
-            raise LayoutError(f"{where}: {NON_FINITE}", path)
+        found = non_finite(data)
+        if found is not None:
+            raise LayoutError(f"{found[0]}: {found[1]}", path)
     else:
         data = parse_yaml(text, path, LayoutError, TEXT_KEYS)
     return parse_layout(data, path, default_name=path.stem, merge_zero_length=merge_zero_length, crs=crs)

@@ -19,6 +19,7 @@ from typing import Any
 from pipetopo.errors import LayoutError
 from pipetopo.layout_model import PIPE_KEYS, Layout, Node, direction_deg
 from pipetopo.layout_records import build_layout, text_id
+from pipetopo.schemas.files import finite_number, shown_number
 
 GIS_HINT = "pip install 'pipetopo[gis]'"
 # Beyond its area of use a CRS is still defined, but a zone is commonly used a little past its
@@ -123,12 +124,10 @@ def _polyline_length(points: list[tuple[float, float]]) -> float:
 
 
 def _xy(value: Any, what: str, source: str | Path | None) -> tuple[float, float]:
-    if (
-        not isinstance(value, (list, tuple))
-        or len(value) < 2
-        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value[:2])
-    ):
-        raise LayoutError(f"{what}: coordinates must be [x, y], got {value!r}", source)
+    if not isinstance(value, (list, tuple)) or len(value) < 2 or not all(finite_number(v) for v in value[:2]):
+        listed = isinstance(value, list | tuple)
+        shown = f"[{', '.join(shown_number(v) for v in value)}]" if listed else repr(value)
+        raise LayoutError(f"{what}: coordinates must be [x, y], finite numbers, got {shown}", source)
     return float(value[0]), float(value[1])
 
 

@@ -24,6 +24,7 @@ from pipetopo.layout_model import (
     id_listing,
     make_layout,
 )
+from pipetopo.schemas.files import finite_number, shown_number
 
 
 def text_id(value: Any, what: str, source: str | Path | None) -> str:
@@ -39,8 +40,8 @@ def optional_float(record: dict[str, Any], key: str, what: str, source: str | Pa
     value = record.get(key)
     if value is None:
         return None
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise LayoutError(f"{what}: '{key}' must be a finite number, got {value!r}", source)
+    if not finite_number(value):
+        raise LayoutError(f"{what}: '{key}' must be a finite number, got {shown_number(value)}", source)
     return float(value)
 
 

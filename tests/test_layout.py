@@ -265,3 +265,29 @@ def test_a_geojson_layout_with_a_byte_order_mark_is_read(tmp_path: Path, name: s
     assert [(p.id, p.source, p.target) for p in layout.pipes] == [
         (p.id, p.source, p.target) for p in expected.pipes
     ]
+
+
+@pytest.mark.parametrize(
+    ("line", "spoilt", "named"),
+    [
+        ("{id: B, x: 3.0,", "{id: B, x: 1" + "0" * 400 + ",", "node B: 'x' must be a finite number"),
+        ("{id: C, x: 3.0, y: 4.0,", "{id: C, x: 3.0, y: -1" + "0" * 400 + ",", "node C: 'y'"),
+        ("to: B, diameter_m: 0.15}", "to: B, diameter_m: 1" + "0" * 400 + "}", "pipe P1: 'diameter_m'"),
+        ("length_m: 3.5,", "length_m: 1" + "0" * 400 + ",", "pipe P3: 'length_m'"),
+        ("heading_from_deg: 10.0,", "heading_from_deg: 1" + "0" * 400 + ",", "pipe P3: 'heading_from_deg'"),
+    ],
+)
+def test_a_yaml_integer_beyond_a_double_is_a_layout_error_naming_the_field(
+    tmp_path: Path, line: str, spoilt: str, named: str
+) -> None:
+    """YAML reads 10**400 as an int, and math.isfinite() on it raised OverflowError (exit 3)."""
+    assert line in TEE
+    path = write(tmp_path, TEE.replace(line, spoilt, 1))
+    with pytest.raises(LayoutError) as caught:
+        load_layout(path)
+    assert (
+        str(caught.value)
+        == f"{path}: {named}"
+        + ("" if named.endswith("number") else " must be a finite number")
+        + ", got an integer beyond ±1.8e+308"
+    )

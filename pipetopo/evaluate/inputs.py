@@ -7,7 +7,6 @@ inputs into the arrays of :mod:`pipetopo.evaluate.geometry` (pure).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,9 +21,9 @@ from pipetopo.mapping.graph_io import map_doc_from_graphml, read_map_json
 from pipetopo.schemas.files import (
     MAX_JSON_BYTES,
     MAX_TRUTH_BYTES,
-    NON_FINITE,
     check_regular,
-    non_finite_path,
+    finite_number,
+    non_finite,
     read_regular_text,
 )
 
@@ -59,10 +58,6 @@ class Truth:
     path: Path
 
 
-def _finite(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
 # Mission-frame coordinates beyond this (10 000 km) are a corrupt map, not a pipe network.
 MAX_COORD_M = 1e7
 DECISIONS = ("new", "known")
@@ -72,10 +67,10 @@ def _check_nodes(doc: dict[str, Any], path: Path) -> None:
     with_xy = []
     for node in doc["nodes"]:
         exits = node.get("exits_deg")
-        if not isinstance(exits, list) or not all(_finite(h) for h in exits):
+        if not isinstance(exits, list) or not all(finite_number(h) for h in exits):
             raise MapError(f"node {node.get('id')}: exits_deg must be a list of numbers", path)
         for key in ("x", "y"):
-            if node.get(key) is not None and not (_finite(node[key]) and abs(node[key]) <= MAX_COORD_M):
+            if node.get(key) is not None and not (finite_number(node[key]) and abs(node[key]) <= MAX_COORD_M):
                 raise MapError(
                     f"node {node.get('id')}: '{key}' must be a number within ±{MAX_COORD_M:g} m", path
                 )
@@ -98,12 +93,12 @@ def _check_nodes(doc: dict[str, Any], path: Path) -> None:
 def check_map_doc(doc: dict[str, Any], path: Path) -> None:
     """Reject a map whose values are off the contract (section 4), naming the first problem.
 
-    NaN and Infinity are rejected anywhere (they are not JSON); headings may be any finite
+    NaN, Infinity and integers beyond a double are rejected anywhere; headings may be any finite
     number, read modulo 360. A map of no nodes is refused: there is nothing to register.
     """
-    where = non_finite_path(doc)
-    if where is not None:
-        raise MapError(f"{where}: {NON_FINITE}", path)
+    found = non_finite(doc)
+    if found is not None:
+        raise MapError(f"{found[0]}: {found[1]}", path)
     if not doc["nodes"]:
         raise MapError("the map has no nodes", path)
     _check_nodes(doc, path)
@@ -114,14 +109,14 @@ def check_map_doc(doc: dict[str, Any], path: Path) -> None:
         if visit.get("node") not in known:
             raise MapError(f"visit {name} names unknown node {visit.get('node')!r}", path)
         exits = visit.get("exits_deg", [])
-        if not isinstance(exits, list) or not all(_finite(h) for h in exits):
+        if not isinstance(exits, list) or not all(finite_number(h) for h in exits):
             raise MapError(f"visit {name}: exits_deg must be a list of numbers", path)
         if visit.get("decision") not in DECISIONS:
             raise MapError(
                 f"visit {name}: decision must be 'new' or 'known', got {visit.get('decision')!r}", path
             )
         for key in ("similarity", "heading_deg"):
-            if visit.get(key) is not None and not _finite(visit[key]):
+            if visit.get(key) is not None and not finite_number(visit[key]):
                 raise MapError(f"visit {name}: '{key}' must be a number or null", path)
         names.append(str(name))
     listed = set(names)
@@ -137,10 +132,10 @@ def check_map_doc(doc: dict[str, Any], path: Path) -> None:
         raise MapError(f"duplicate edge id {dup!r}", path)
     for edge in doc["edges"]:
         length = edge.get("length_m")
-        if length is not None and not (_finite(length) and length >= 0):
+        if length is not None and not (finite_number(length) and length >= 0):
             raise MapError(f"edge {edge.get('id')}: length_m must be a number >= 0 or null", path)
         for key in ("heading_source_deg", "heading_target_deg"):
-            if edge.get(key) is not None and not _finite(edge[key]):
+            if edge.get(key) is not None and not finite_number(edge[key]):
                 raise MapError(f"edge {edge.get('id')}: '{key}' must be a number or null", path)
 
 

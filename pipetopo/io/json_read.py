@@ -4,7 +4,9 @@ Python's ``json`` recurses once per nesting level, so a document of 100 000 nest
 ends in a RecursionError, which would surface as an internal error (exit 3). Real pipetopo
 files nest a handful of levels (a GeoJSON MultiLineString's coordinates: 7), so anything deeper
 than :data:`MAX_JSON_DEPTH` is refused as not a pipetopo file, with the same bound and words
-as the YAML reader (:mod:`pipetopo.config.strict_yaml`).
+as the YAML reader (:mod:`pipetopo.config.strict_yaml`). An integer too long for Python's
+``int()`` (over 4300 digits) is read as one still beyond a double, so that the readers' number
+check (:func:`pipetopo.schemas.files.non_finite`) names where it is.
 """
 
 from __future__ import annotations
@@ -18,6 +20,14 @@ from pipetopo.errors import PipetopoError
 # As MAX_YAML_DEPTH: real files nest under 10 levels; json recurses per level (RecursionError near 1000).
 MAX_JSON_DEPTH = 64
 BOM = "\ufeff"  # a UTF-8 byte-order mark as read_text(encoding="utf-8") gives it
+# A double holds integers of up to 309 digits; Python's int() refuses over 4300 (sys.int_info).
+LONGEST_INT = 400
+
+
+def _parse_int(digits: str) -> int:
+    """A JSON integer; one of over :data:`LONGEST_INT` digits cut to its first ones (still beyond
+    a double, which the readers refuse by path) rather than json's position-less ValueError."""
+    return int(digits[: LONGEST_INT + 1]) if len(digits) > LONGEST_INT else int(digits)
 
 
 def json_depth(data: Any) -> int:
@@ -61,7 +71,7 @@ def loads_json(text: str, path: str | Path | None, error: type[PipetopoError]) -
     try:
         # A UTF-8 byte-order mark (Windows editors, GIS exports save one) is no part of the
         # document, as the YAML and CSV readers take it; json alone refuses it.
-        data = json.loads(text.removeprefix(BOM))
+        data = json.loads(text.removeprefix(BOM), parse_int=_parse_int)
     except RecursionError as err:
         raise error(deep, path) from err
     except json.JSONDecodeError as err:

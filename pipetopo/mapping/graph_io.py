@@ -25,6 +25,7 @@ from pipetopo.io.atomic import dumps_json, write_bytes, write_text
 from pipetopo.io.json_read import loads_json
 from pipetopo.io.outputs import OutputFolder
 from pipetopo.mapping.topomap import MAP_FORMAT, MapEdge, MapExit, TopoMap
+from pipetopo.schemas.files import shown_number
 
 LIST_NODE_ATTRIBUTES = ("exits_deg", "exit_pipes", "visits", "exits", "uncounted_exits")
 NODE_KEYS = ("id", "kind", "exits_deg", "x", "y", "visits")
@@ -337,12 +338,22 @@ def read_map_json(path: str | Path) -> dict[str, Any]:
 
 
 def _graphml_number(value: Any, what: str, path: Path) -> float | None:
+    """A GraphML attribute (a double, a long, or text) as a finite float, or None when absent."""
     if value is None:
         return None
     try:
-        return float(value)
+        number = float(value)
+    except OverflowError:  # a long beyond a double
+        number = math.inf
     except (TypeError, ValueError) as err:
         raise MapError(f"{what} must be a number, got {value!r}", path) from err
+    if not math.isfinite(number):
+        raise MapError(
+            f"{what}: {shown_number(value)} is not a finite number, as a map's positions, lengths "
+            "and headings are (GraphML takes NaN and INF for doubles); leave it out where not known",
+            path,
+        )
+    return number
 
 
 def map_doc_from_graphml(path: str | Path) -> dict[str, Any]:

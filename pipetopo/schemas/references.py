@@ -8,10 +8,11 @@ pipes whose properties are map.json's. Pure: parsed documents in, :class:`Proble
 
 from __future__ import annotations
 
-import math
 from collections import Counter
 from dataclasses import dataclass
 from typing import Any
+
+from pipetopo.schemas.files import finite_number
 
 
 @dataclass(frozen=True)
@@ -127,13 +128,7 @@ def looks_like_map_geojson(data: Any) -> bool:
 
 
 def _point(value: Any) -> bool:
-    return (
-        isinstance(value, list)
-        and len(value) >= 2
-        and all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value[:2]
-        )
-    )
+    return isinstance(value, list) and len(value) >= 2 and all(finite_number(v) for v in value[:2])
 
 
 def geojson_records(data: Any) -> tuple[list[dict[str, Any]], list[dict[str, Any]], list[Problem], list[str]]:

@@ -23,9 +23,8 @@ from pipetopo.errors import MapError, PipetopoError
 from pipetopo.io.json_read import loads_json
 from pipetopo.schemas.files import (
     MAX_JSON_BYTES,
-    NON_FINITE,
     check_regular,
-    non_finite_path,
+    non_finite,
     read_regular_text,
 )
 from pipetopo.schemas.references import (
@@ -132,10 +131,10 @@ def _schema_errors(data: Any, kind: str, definition: str | None = None, prefix: 
 
 
 def _structure(data: Any, kind: str) -> list[Problem]:
-    """NaN/Infinity anywhere (the first), else the schema errors."""
-    where = non_finite_path(data)
-    if where is not None:
-        return [Problem(where, NON_FINITE)]
+    """NaN, Infinity or an integer beyond a double anywhere (the first), else the schema errors."""
+    found = non_finite(data)
+    if found is not None:
+        return [Problem(*found)]
     return _schema_errors(data, kind)
 
 
@@ -197,6 +196,9 @@ def _check_graphml(path: Path) -> Validation:
 
 def _check_map_geojson(path: Path, data: Any) -> Validation:
     """A map's GeoJSON (contract section 4): Point nodes and LineString pipes with map.json's properties."""
+    found = non_finite(data)  # as in every JSON file: the schema's "number" takes NaN and 10**400
+    if found is not None:
+        return Validation(path, "map", (Problem(*found),), {"form": "geojson"})
     nodes, edges, problems, wheres = geojson_records(data)
     kinds = ["node"] * len(nodes) + ["edge"] * len(edges)
     for record, definition, where in zip([*nodes, *edges], kinds, wheres, strict=True):

@@ -186,6 +186,57 @@ def test_nan_is_rejected_where_evaluate_rejects_it(built: dict, tmp_path: Path) 
     assert code == 2 and [p["where"] for p in result["problems"]] == ["metrics.position_rmse_m"]
 
 
+BEYOND = 10**400  # JSON and YAML allow it; math.isfinite() on it raised OverflowError (exit 3)
+
+
+def _evaluate(map_path: Path, layout: Path, out: Path, truth: bool = False) -> tuple[int, str]:
+    args = ["-q", "evaluate", str(map_path), "--layout", str(layout), "--out", str(out)]
+    args += ["--truth", str(TREE6 / "truth.yaml")] if truth else []
+    result = CliRunner().invoke(cli, args)
+    return result.exit_code, result.stderr
+
+
+def test_an_integer_beyond_a_double_is_exit_2_naming_file_and_field(built: dict, tmp_path: Path) -> None:
+    doc = json.loads((built["out"] / "map.json").read_text())
+    doc["edges"][1]["length_m"] = BEYOND
+    (tmp_path / "big-len.json").write_text(json.dumps(doc))
+    lines = (TREE6 / "layout.yaml").read_text().splitlines(keepends=True)
+    x = next(k for k, line in enumerate(lines) if line.strip().startswith("x:"))
+    lines[x] = lines[x].split("x:")[0] + f"x: {BEYOND}\n"
+    (tmp_path / "lay-bigx.yaml").write_text("".join(lines))
+    geojson = json.loads((built["out"] / "map.geojson").read_text())
+    geojson["features"][0]["geometry"]["coordinates"][0] = BEYOND
+    (tmp_path / "map.geojson").write_text(json.dumps(geojson))
+    report = json.loads(built["report"].read_text())
+    report["metrics"]["position_rmse_m"] = BEYOND
+    (tmp_path / "report.json").write_text(json.dumps(report))
+    beyond = "an integer beyond ±1.8e+308"
+    for name, where in (
+        ("big-len.json", "edges[1].length_m"),
+        ("map.geojson", "features[0].geometry.coordinates[0]"),
+        ("report.json", "metrics.position_rmse_m"),
+    ):
+        code, result = validate(str(tmp_path / name))
+        assert code == 2 and result["problems"][0]["where"] == where, result
+        assert result["problems"][0]["message"].startswith(beyond)
+    code, result = validate(str(tmp_path / "lay-bigx.yaml"), "--kind", "layout")
+    assert code == 2 and "'x' must be a finite number, got " + beyond in result["problems"][0]["message"]
+    code, stderr = _evaluate(tmp_path / "big-len.json", TREE6 / "layout.yaml", tmp_path / "e1")
+    assert code == 2 and "big-len.json: edges[1].length_m: " + beyond in stderr
+    code, stderr = _evaluate(built["out"], tmp_path / "lay-bigx.yaml", tmp_path / "e2")
+    assert code == 2 and "lay-bigx.yaml: node " in stderr and "'x' must be a finite number" in stderr
+
+
+def test_nan_in_a_map_geojsons_properties_is_refused_as_in_every_json_file(
+    built: dict, tmp_path: Path
+) -> None:
+    geojson = json.loads((built["out"] / "map.geojson").read_text())
+    geojson["features"][0]["properties"]["exits_deg"][0] = float("nan")
+    (tmp_path / "map.geojson").write_text(json.dumps(geojson))
+    code, result = validate(str(tmp_path / "map.geojson"))
+    assert code == 2 and result["problems"][0]["where"] == "features[0].properties.exits_deg[0]"
+
+
 def test_a_report_must_answer_for_every_map_node(built: dict, tmp_path: Path) -> None:
     report = json.loads(built["report"].read_text())
     report["correspondence"] = {"N0": "ZZZ"}

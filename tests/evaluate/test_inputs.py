@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import json
 import os
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -179,6 +180,9 @@ def _repeat_node(doc: dict) -> None:
     doc["nodes"].append(copy.deepcopy(doc["nodes"][0]))
 
 
+BEYOND = 10**400  # an integer JSON and YAML allow; math.isfinite() on it raises OverflowError
+TOO_LARGE = "an integer beyond ±1.8e+308"
+
 # Maps other tools write to contract section 4 (keys it defines typed as it says, the rest free).
 ACCEPTED = {
     "kind manhole": _set(lambda d: d["nodes"][1], "kind", "manhole"),
@@ -192,8 +196,22 @@ ACCEPTED = {
     "warnings objects": _set(lambda d: d, "warnings", [{"code": "drift", "text": "high"}]),
     "frame an object": _set(lambda d: d, "frame", {"x": "east", "units": "m"}),
     "metric yes": _set(lambda d: d, "metric", "yes"),
+    "an integer within a double": _set(lambda d: d["edges"][0], "length_m", 10**300),
 }
 REFUSED = {
+    **{
+        f"{where} 10**400": (spoil, re.escape(f"{where}: {TOO_LARGE}"), f"{where}: {TOO_LARGE}")
+        for where, spoil in (
+            ("nodes[1].x", _set(lambda d: d["nodes"][1], "x", BEYOND)),
+            ("nodes[0].exits_deg[0]", _set(lambda d: d["nodes"][0], "exits_deg", [BEYOND])),
+            ("edges[0].length_m", _set(lambda d: d["edges"][0], "length_m", BEYOND)),
+            ("edges[0].heading_source_deg", _set(lambda d: d["edges"][0], "heading_source_deg", -BEYOND)),
+            ("visits[2].similarity", _set(lambda d: d["visits"][2], "similarity", BEYOND)),
+            ("visits[2].heading_deg", _set(lambda d: d["visits"][2], "heading_deg", BEYOND)),
+            ("visits[2].exits_deg[0]", _set(lambda d: d["visits"][2], "exits_deg", [BEYOND])),
+            ("edges[0].traversals", _set(lambda d: d["edges"][0], "traversals", BEYOND)),
+        )
+    },
     "a node id twice": (_repeat_node, "duplicate node ids", "ids repeated"),
     "an edge naming no node": (
         _set(lambda d: d["edges"][0], "target", "nowhere"),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 import pytest
 
@@ -60,3 +61,11 @@ def test_malformed_json_names_the_column_too(text: str, line: int, said: str) ->
     with pytest.raises(MapError) as caught:
         loads_json(text, "m.json", MapError)
     assert str(caught.value) == f"m.json:{line}: malformed JSON: {said}"
+
+
+def test_an_integer_too_long_for_int_is_read_as_one_beyond_a_double() -> None:
+    """json's int() refuses over 4300 digits with a ValueError (no position): an internal error."""
+    data = loads_json('{"x": [1, -' + "7" * 5000 + "]}", "map.json", MapError)
+    assert data["x"][0] == 1 and data["x"][1] < -sys.float_info.max  # still beyond a double, of its sign
+    assert loads_json("1" + "0" * 5000, "map.json", MapError) == 10**400
+    assert loads_json("1" + "0" * 399, "map.json", MapError) == 10**399  # up to 400 digits as given

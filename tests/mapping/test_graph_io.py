@@ -157,3 +157,34 @@ def test_bad_graphml_is_rejected(tmp_path: Path) -> None:
         graph_io.read_graphml(path)
     with pytest.raises(MapError):
         graph_io.read_graphml(tmp_path / "missing.graphml")
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "shown"),
+    [
+        ("x", "nan", "nan"),
+        ("y", "-INF", "-inf"),
+        ("x", "1" + "0" * 400, "inf"),  # a GraphML double: float() of it is inf
+        ("exits_deg", "[NaN]", "nan"),  # a JSON list attribute: Python's json takes NaN
+        ("exits_deg", "[1" + "0" * 400 + "]", "an integer beyond ±1.8e+308"),
+    ],
+)
+def test_a_graphml_number_that_is_not_finite_is_named_in_graphml_terms(
+    tmp_path: Path, key: str, value: str, shown: str
+) -> None:
+    """Not "NaN or Infinity is not a JSON number (RFC 8259)": GraphML has its NaN and INF."""
+    import re
+
+    out = write(tmp_path, a_map())
+    text = out.map_graphml.read_text()
+    first = re.search(rf'<node id="([^"]+)">(?:(?!</node>).)*?<data key="{key}">[^<]*</data>', text, re.S)
+    assert first is not None
+    node = first.group(1)
+    start, end = first.span()
+    spoilt = re.sub(rf'<data key="{key}">[^<]*</data>', f'<data key="{key}">{value}</data>', text[start:end])
+    out.map_graphml.write_text(text[:start] + spoilt + text[end:])
+    with pytest.raises(MapError) as caught:
+        graph_io.map_doc_from_graphml(out.map_graphml)
+    message = caught.value.message
+    assert message.startswith(f"node {node} {key}: {shown} is not a finite number")
+    assert "JSON" not in message and "GraphML" in message

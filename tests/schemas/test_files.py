@@ -1,4 +1,5 @@
-"""Contract files are read only when regular and bounded; NaN and Infinity are found by path."""
+"""Contract files are read only when regular and bounded; NaN, Infinity and integers beyond a
+double are found by path."""
 
 from __future__ import annotations
 
@@ -13,7 +14,15 @@ import pytest
 from pipetopo.errors import LayoutError, TruthError
 from pipetopo.evaluate.inputs import read_truth_yaml
 from pipetopo.layout import load_layout
-from pipetopo.schemas.files import non_finite_path, read_regular_text
+from pipetopo.schemas.files import (
+    NON_FINITE,
+    TOO_LARGE,
+    finite_number,
+    non_finite,
+    non_finite_path,
+    read_regular_text,
+    shown_number,
+)
 
 
 @pytest.fixture
@@ -88,4 +97,43 @@ def test_a_geojson_layout_with_nan_is_rejected_naming_where(tmp_path: Path) -> N
         ' "geometry": {"type": "Point", "coordinates": [NaN, 0]}}]}'
     )
     with pytest.raises(LayoutError, match=r"features\[0\]\.geometry\.coordinates\[0\]: NaN"):
+        load_layout(path)
+
+
+@pytest.mark.parametrize(
+    ("value", "finite"),
+    [
+        (0, True),
+        (-3.5, True),
+        (10**308, True),  # within a double (1.8e308)
+        (-(10**308), True),
+        (10**309, False),  # beyond: math.isfinite() would raise OverflowError
+        (-(10**400), False),
+        (float("nan"), False),
+        (float("-inf"), False),
+        (True, False),
+        ("1", False),
+        (None, False),
+    ],
+)
+def test_finite_number_takes_integers_beyond_a_double_as_unusable(value: object, finite: bool) -> None:
+    assert finite_number(value) is finite
+
+
+def test_integers_beyond_a_double_are_found_by_their_path_with_their_own_words() -> None:
+    doc = {"nodes": [{"id": 10**400, "x": 1}], "a": [float("nan")]}
+    assert non_finite(doc) == ("nodes[0].id", TOO_LARGE)
+    assert TOO_LARGE.startswith("an integer beyond ±1.8e+308")
+    assert non_finite({"a": [float("nan")], "b": -(10**400)}) == ("a[0]", NON_FINITE)
+    assert non_finite({"a": [1, 2.5, None, "1" * 500, True, 10**300]}) is None
+    assert shown_number(10**400) == "an integer beyond ±1.8e+308" and shown_number(2.5) == "2.5"
+
+
+def test_a_geojson_layout_with_a_huge_integer_is_rejected_naming_where(tmp_path: Path) -> None:
+    path = tmp_path / "layout.geojson"
+    path.write_text(
+        '{"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"id": "A"},'
+        ' "geometry": {"type": "Point", "coordinates": [1' + "0" * 400 + ", 0]}}]}"
+    )
+    with pytest.raises(LayoutError, match=r"features\[0\]\.geometry\.coordinates\[0\]: an integer beyond"):
         load_layout(path)
