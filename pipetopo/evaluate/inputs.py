@@ -26,6 +26,7 @@ from pipetopo.schemas.files import (
     non_finite,
     read_regular_text,
 )
+from pipetopo.schemas.references import repeated_ids, repeated_ids_message, visit_order_problem
 
 TRUTH_FORMAT = "pipetopo.truth/1"
 # truth.yaml's names (contract section 3: layout node ids, the layout's path; a simulator's
@@ -85,16 +86,18 @@ def _check_nodes(doc: dict[str, Any], path: Path) -> None:
             f"({len(lacking)} such node(s)); give every node x and y, or set metric: false",
             path,
         )
-    ids = [n["id"] for n in doc["nodes"]]
-    if len(set(ids)) != len(ids):
-        raise MapError("duplicate node ids", path)
+    repeated = repeated_ids([n["id"] for n in doc["nodes"]])
+    if repeated:
+        raise MapError(repeated_ids_message("node", repeated), path)
 
 
 def check_map_doc(doc: dict[str, Any], path: Path) -> None:
     """Reject a map whose values are off the contract (section 4), naming the first problem.
 
     NaN, Infinity and integers beyond a double are rejected anywhere; headings may be any finite
-    number, read modulo 360. A map of no nodes is refused: there is nothing to register.
+    number, read modulo 360. A map of no nodes is refused: there is nothing to register. Ids are
+    unique as text (``1`` and ``"1"`` are one report key); visits are in visit order, their names
+    sorting in it (:func:`pipetopo.schemas.references.visit_order_problem`), as truth pairs by position.
     """
     found = non_finite(doc)
     if found is not None:
@@ -119,6 +122,9 @@ def check_map_doc(doc: dict[str, Any], path: Path) -> None:
             if visit.get(key) is not None and not finite_number(visit[key]):
                 raise MapError(f"visit {name}: '{key}' must be a number or null", path)
         names.append(str(name))
+    order = visit_order_problem(names)  # truth pairs with the visits by position
+    if order is not None:
+        raise MapError(order, path)
     listed = set(names)
     for node in doc["nodes"]:
         unknown = [str(v) for v in node["visits"] if str(v) not in listed]
@@ -126,10 +132,9 @@ def check_map_doc(doc: dict[str, Any], path: Path) -> None:
             raise MapError(
                 f"node {node['id']} lists visit {unknown[0]!r}, which 'visits' does not hold", path
             )
-    edge_ids = [e.get("id") for e in doc["edges"]]
-    if len(set(edge_ids)) != len(edge_ids):
-        dup = next(i for i in edge_ids if edge_ids.count(i) > 1)
-        raise MapError(f"duplicate edge id {dup!r}", path)
+    repeated = repeated_ids([e.get("id") for e in doc["edges"]])
+    if repeated:
+        raise MapError(repeated_ids_message("edge", repeated), path)
     for edge in doc["edges"]:
         length = edge.get("length_m")
         if length is not None and not (finite_number(length) and length >= 0):

@@ -1,6 +1,7 @@
 """What a JSON Schema cannot say about a map or a report: references between their parts.
 
-A map's edges and visits name its nodes, ids are unique, exits name edges; a report's
+A map's edges and visits name its nodes, ids are unique (as text), exits name edges, visits
+are in visit order; a report's
 ``correspondence`` has one key per map node (contract section 5: null where none) and agrees
 with its own per-node rows; a map's GeoJSON form (section 4) holds Point nodes and LineString
 pipes whose properties are map.json's. Pure: parsed documents in, :class:`Problem` lists out.
@@ -8,7 +9,8 @@ pipes whose properties are map.json's. Pure: parsed documents in, :class:`Proble
 
 from __future__ import annotations
 
-from collections import Counter
+import itertools
+import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,15 +32,69 @@ def listing(ids: list[Any], most: int = 8) -> str:
     return ", ".join(map(str, ids[:most])) + (f" (and {len(ids) - most} more)" if len(ids) > most else "")
 
 
+def repeated_ids(ids: list[Any]) -> list[str]:
+    """The ids given more than once, compared as text, sorted: ``N1``, or ``1 and '1'`` where
+    they differ only in type. Text is how they end up: report.json's ``correspondence`` keys
+    (JSON object keys) and GraphML's ids, where ``1`` and ``"1"`` become one."""
+    forms: dict[str, list[str]] = {}
+    for i in ids:
+        forms.setdefault(str(i), []).append(repr(i))
+    return [
+        key if len(set(given)) == 1 else " and ".join(dict.fromkeys(given))
+        for key, given in sorted(forms.items())
+        if len(given) > 1
+    ]
+
+
+def repeated_ids_message(what: str, repeated: list[str]) -> str:
+    """The message for :func:`repeated_ids` of ``what`` (``node``, ``edge``)."""
+    mixed = any(" and " in r for r in repeated)
+    why = " (ids are compared as text: report.json's keys and GraphML's ids are text)" if mixed else ""
+    return f"{what} ids repeated: {listing(repeated)}{why}; give each {what} its own id"
+
+
+def _natural(name: str) -> tuple[Any, ...]:
+    """``v10`` as ``("v", 10, "")``: the runs of digits as numbers, so ``v9`` sorts before it."""
+    return tuple(int(part) if k % 2 else part for k, part in enumerate(re.split(r"([0-9]+)", name)))
+
+
+def visit_order_problem(names: list[str]) -> str | None:
+    """Why a map's visit names (as text, in list order) are not in visit order, or None.
+
+    Contract section 4 lists the map's visits in visit order, and truth.yaml's visits are paired
+    with them by position; visit names sort in that order (section 1a: folders "named so that they
+    sort in time order"; pipetopo names a bag's visits 0000, 0001, ...). Names sorting as text or
+    by their numbers (``v9`` before ``v10``) are both taken; a name given twice is refused.
+    """
+    first: dict[str, int] = {}
+    for k, name in enumerate(names):
+        if name in first:
+            return f"visit {name!r} is listed twice (visits[{first[name]}] and visits[{k}])"
+        first[name] = k
+    pairs = list(itertools.pairwise(names))
+    if all(a < b for a, b in pairs) or all(_natural(a) < _natural(b) for a, b in pairs):
+        return None
+    k, (a, b) = next((k, p) for k, p in enumerate(pairs) if not p[0] < p[1])
+    return (
+        f"visits are not in visit order: visits[{k}] is {a!r} but visits[{k + 1}] is {b!r}, which "
+        "sorts before it; a map lists its visits in visit order (contract section 4), their names "
+        "sorting in it (truth.yaml's visits are paired with them by position)"
+    )
+
+
 def map_references(data: dict[str, Any]) -> list[Problem]:
-    """Ids unique, edges and visits naming nodes of the map, exits naming its edges (a schema-valid map)."""
+    """Ids unique (as text), edges and visits naming nodes of the map, exits naming its edges,
+    visits in visit order (:func:`visit_order_problem`); of a schema-valid map."""
     problems = []
     nodes = [n["id"] for n in data["nodes"]]
     edges = [e["id"] for e in data["edges"]]
-    for what, ids in (("nodes", nodes), ("edges", edges)):
-        repeated = sorted(str(i) for i, count in Counter(ids).items() if count > 1)
+    for what, key, ids in (("node", "nodes", nodes), ("edge", "edges", edges)):
+        repeated = repeated_ids(ids)
         if repeated:
-            problems.append(Problem(what, f"ids repeated: {', '.join(repeated)}"))
+            problems.append(Problem(key, repeated_ids_message(what, repeated)))
+    order = visit_order_problem([str(v["visit"]) for v in data["visits"]])
+    if order is not None:
+        problems.append(Problem("visits", order))
     known_nodes, known_edges = set(nodes), set(edges)
     for i, edge in enumerate(data["edges"]):
         for end in ("source", "target"):

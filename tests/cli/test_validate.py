@@ -237,6 +237,37 @@ def test_nan_in_a_map_geojsons_properties_is_refused_as_in_every_json_file(
     assert code == 2 and result["problems"][0]["where"] == "features[0].properties.exits_deg[0]"
 
 
+def test_ids_equal_as_text_are_refused_before_they_fold_in_report_json(built: dict, tmp_path: Path) -> None:
+    """HU4 D6: 1 and "1" passed; report.json then held the key "1" twice (a reader keeps one)."""
+    doc = json.loads((built["out"] / "map.json").read_text())
+    rename = {doc["nodes"][0]["id"]: 1, doc["nodes"][1]["id"]: "1"}
+    for node in doc["nodes"]:
+        node["id"] = rename.get(node["id"], node["id"])
+    for edge in doc["edges"]:
+        edge["source"], edge["target"] = (rename.get(edge[k], edge[k]) for k in ("source", "target"))
+    for visit in doc["visits"]:
+        visit["node"] = rename.get(visit["node"], visit["node"])
+    (tmp_path / "mixids.json").write_text(json.dumps(doc))
+    code, result = validate(str(tmp_path / "mixids.json"))
+    assert code == 2 and "node ids repeated: 1 and '1'" in result["problems"][0]["message"]
+    code, stderr = _evaluate(tmp_path / "mixids.json", TREE6 / "layout.yaml", tmp_path / "ev", truth=True)
+    assert code == 2 and "mixids.json: node ids repeated: 1 and '1'" in stderr
+    assert not (tmp_path / "ev").exists()
+
+
+def test_visits_out_of_visit_order_are_refused_not_paired_by_position(built: dict, tmp_path: Path) -> None:
+    """HU4 D7: the reversed list was valid, and truth paired by position gave exact: true."""
+    doc = json.loads((built["out"] / "map.json").read_text())
+    doc["visits"].reverse()
+    (tmp_path / "visitorder.json").write_text(json.dumps(doc))
+    code, result = validate(str(tmp_path / "visitorder.json"))
+    assert code == 2 and result["problems"][0]["where"] == "visits"
+    assert "visits[0] is '0010' but visits[1] is '0009'" in result["problems"][0]["message"]
+    code, stderr = _evaluate(tmp_path / "visitorder.json", TREE6 / "layout.yaml", tmp_path / "ev", truth=True)
+    assert code == 2 and "visitorder.json: visits are not in visit order" in stderr
+    assert not (tmp_path / "ev").exists()
+
+
 def test_a_report_must_answer_for_every_map_node(built: dict, tmp_path: Path) -> None:
     report = json.loads(built["report"].read_text())
     report["correspondence"] = {"N0": "ZZZ"}

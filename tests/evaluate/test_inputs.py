@@ -60,7 +60,7 @@ CASES = [
         r"edges\[0\]\.heading_source_deg: NaN",
     ),
     (_set(lambda d: d, "config", {"k": float("inf")}), r"config\.k: NaN or Infinity is not a JSON number"),
-    (_dup_edge, "duplicate edge id"),
+    (_dup_edge, "edge ids repeated"),
     (_no_visits, "which 'visits' does not hold"),
 ]
 
@@ -180,6 +180,46 @@ def _repeat_node(doc: dict) -> None:
     doc["nodes"].append(copy.deepcopy(doc["nodes"][0]))
 
 
+def _one_and_text_one(doc: dict) -> None:
+    """Node 0's id the number 1, node 1's the text "1": one report.json key, one GraphML id."""
+    rename = {doc["nodes"][0]["id"]: 1, doc["nodes"][1]["id"]: "1"}
+    for node in doc["nodes"]:
+        node["id"] = rename.get(node["id"], node["id"])
+    for edge in doc["edges"]:
+        edge["source"], edge["target"] = (rename.get(edge[k], edge[k]) for k in ("source", "target"))
+    for visit in doc["visits"]:
+        visit["node"] = rename.get(visit["node"], visit["node"])
+
+
+def _edge_one_and_text_one(doc: dict) -> None:
+    doc["edges"][0]["id"], doc["edges"][1]["id"] = 7, "7"
+
+
+def _reverse_visits(doc: dict) -> None:
+    doc["visits"].reverse()
+
+
+def _swap_visits(doc: dict) -> None:
+    doc["visits"][3], doc["visits"][4] = doc["visits"][4], doc["visits"][3]
+
+
+def _visit_twice(doc: dict) -> None:
+    doc["visits"][4]["visit"] = doc["visits"][3]["visit"]
+
+
+def _numbered_visits(prefix: str, width: int) -> Callable[[dict], None]:
+    """Visits renamed ``prefix`` + their number, unpadded (``v9`` before ``v10``) or padded."""
+
+    def spoil(doc: dict) -> None:
+        new = {v["visit"]: f"{prefix}{k + 1:0{width}d}" for k, v in enumerate(doc["visits"])}
+        for visit in doc["visits"]:
+            visit["visit"] = new[visit["visit"]]
+        for node in doc["nodes"]:
+            node["visits"] = [new[v] for v in node["visits"]]
+
+    return spoil
+
+
 BEYOND = 10**400  # an integer JSON and YAML allow; math.isfinite() on it raises OverflowError
 TOO_LARGE = "an integer beyond ±1.8e+308"
 
@@ -196,9 +236,26 @@ ACCEPTED = {
     "warnings objects": _set(lambda d: d, "warnings", [{"code": "drift", "text": "high"}]),
     "frame an object": _set(lambda d: d, "frame", {"x": "east", "units": "m"}),
     "metric yes": _set(lambda d: d, "metric", "yes"),
+    # Visit order is name order, as text or by the names' numbers (another tool's v9, v10).
+    "visits v1..v13": _numbered_visits("v", 1),
+    "visits 1..13": _numbered_visits("", 1),
+    "visits run-001..": _numbered_visits("run-", 3),
     "an integer within a double": _set(lambda d: d["edges"][0], "length_m", 10**300),
 }
 REFUSED = {
+    "ids 1 and '1'": (
+        _one_and_text_one,
+        r"node ids repeated: 1 and '1' \(ids are compared as text",
+        "1 and '1'",
+    ),
+    "edge ids 7 and '7'": (_edge_one_and_text_one, "edge ids repeated: 7 and '7'", "7 and '7'"),
+    "visits reversed": (
+        _reverse_visits,
+        r"visits are not in visit order: visits\[0\] is '0012' but visits\[1\] is '0011'",
+        "not in visit order",
+    ),
+    "two visits swapped": (_swap_visits, r"visits\[3\] is '0004' but visits\[4\] is '0003'", "visits[3]"),
+    "a visit twice": (_visit_twice, r"visit '0003' is listed twice \(visits\[3\] and visits\[4\]\)", "twice"),
     **{
         f"{where} 10**400": (spoil, re.escape(f"{where}: {TOO_LARGE}"), f"{where}: {TOO_LARGE}")
         for where, spoil in (
@@ -212,7 +269,7 @@ REFUSED = {
             ("edges[0].traversals", _set(lambda d: d["edges"][0], "traversals", BEYOND)),
         )
     },
-    "a node id twice": (_repeat_node, "duplicate node ids", "ids repeated"),
+    "a node id twice": (_repeat_node, "node ids repeated", "ids repeated"),
     "an edge naming no node": (
         _set(lambda d: d["edges"][0], "target", "nowhere"),
         "names unknown node 'nowhere'",
