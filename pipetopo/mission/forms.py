@@ -189,9 +189,12 @@ def _complete_visits(images: list, index: BagIndex, config: MissionConfig, notes
         groups = groups[:-1]
         if not groups:
             raise MissionError(f"{damage.message}; no complete visit before it", damage.path)
+        # Before the data end record more messages may have followed, so the last visit found
+        # may be short: it is left out whether or not the cut fell inside it.
         notes.append(
-            f"{damage}: the bag ends there; the {len(groups)} complete visits before it are read, "
-            "the visit it cut off is left out"
+            f"{damage}: the bag ends there, before its data end record, so any later messages are "
+            f"lost; the {len(groups)} complete visits before it are read, and the last visit found, "
+            "which the cut may have shortened, is left out"
         )
     elif damage is not None:
         where = (

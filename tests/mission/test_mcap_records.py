@@ -255,3 +255,25 @@ def test_a_cut_bag_padded_with_zeros_to_its_size_is_still_a_cut(bag: tuple, tmp_
         match=f"a record should start, at byte {chunk} .*the file goes on after it, from byte {after}",
     ):
         load_mission(padded, CONFIG)
+
+
+def test_a_cut_after_the_last_chunk_says_why_the_last_visit_is_left_out(bag: tuple, tmp_path: Path) -> None:
+    """HU4 L5: cut inside the message indexes after the last chunk, every image was read, yet the
+    warning said "the visit it cut off": whether more messages followed cannot be told there."""
+    path, folder = bag
+    data = path.read_bytes()
+    pos, last_chunk_end = 8, None
+    while data[pos] != 0x0F:  # walk the records up to the data end record
+        end = pos + 9 + struct.unpack_from("<Q", data, pos + 1)[0]
+        if data[pos] == 0x06:
+            last_chunk_end = end
+        pos = end
+    assert last_chunk_end is not None and data[last_chunk_end] == 0x07  # a message index follows
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: last_chunk_end + 15])
+    mission = load_mission(cut, CONFIG)
+    assert len(mission.visits) == len(folder.visits) - 1
+    warning = next(w for w in mission.warnings if "the bag ends there" in w)
+    assert "message index record" in warning and "before its data end record" in warning
+    assert "the last visit found, which the cut may have shortened, is left out" in warning
+    assert "cut off" not in warning
