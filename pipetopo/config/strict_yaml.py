@@ -220,10 +220,13 @@ def _parse(text: str, path: str | Path | None, error: type[PipetopoError]) -> tu
         # libyaml's parser (15x quicker on configs/default.yaml) builds the same objects through
         # the same SafeConstructor; any failure is parsed again in Python for its usual message.
         return _load(text, _FAST_LOADER)
-    except (yaml.YAMLError, RecursionError):
+    except (yaml.YAMLError, RecursionError, ValueError):
         pass
     try:
         return _load(text, _PythonLoader)  # a SafeLoader: no arbitrary objects
+    except ValueError as err:  # a value no Python type holds: int() of over 4300 digits, month 13
+        reason = "an integer of over 4300 digits" if "digits" in str(err) else str(err)
+        raise error(f"malformed YAML: {reason} (a value YAML's types cannot hold)", path) from err
     except RecursionError as err:
         raise error(f"YAML nested too deeply (more than {MAX_YAML_DEPTH} levels)", path) from err
     except yaml.YAMLError as err:

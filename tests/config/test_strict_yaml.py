@@ -159,3 +159,16 @@ def test_a_key_given_over_a_merge_key_is_the_one_written_back(
     data = parse_yaml(text, None, ConfigError, ("nodes[].id",))
     assert [n["id"] for n in data["nodes"]] == ["0012", "0007", "0010"]
     assert [n["x"] for n in data["nodes"]] == [1, 1, 1]
+
+
+@pytest.mark.parametrize(
+    ("text", "reason"),
+    [
+        ("x: 1" + "0" * 5000 + "\n", "an integer of over 4300 digits"),  # int()'s limit, sys.int_info
+        ("when: 2024-13-45\n", "month must be in 1..12"),  # a date datetime cannot hold
+    ],
+)
+def test_a_value_no_python_type_holds_is_malformed_yaml_not_a_value_error(text: str, reason: str) -> None:
+    with pytest.raises(ConfigError) as caught:
+        parse_yaml(text, "layout.yaml")
+    assert str(caught.value) == f"layout.yaml: malformed YAML: {reason} (a value YAML's types cannot hold)"
