@@ -68,7 +68,11 @@ from pipetopo.errors import LayoutError, OutputError
     "or a rosbag2 folder (docs/mcap.md).",
 )
 @crs_option
-@click.option("--overwrite", is_flag=True, help="Replace --out if it exists.")
+@click.option(
+    "--overwrite",
+    is_flag=True,
+    help="Replace --out if it exists and is a mission (not a folder holding LAYOUT).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary.")
 @config_options
 def simulate_command(
@@ -129,7 +133,13 @@ def simulate_command(
         network = load_layout(layout, merge_zero_length=merge_zero_length, crs=crs)  # type: ignore[arg-type]
     mission = simulate(network, config, seed, start=start)
     summary = write_mission_as(
-        mission, out, form, overwrite=overwrite, progress=progress, mission_config=config.mission
+        mission,
+        out,
+        form,
+        overwrite=overwrite,
+        progress=progress,
+        mission_config=config.mission,
+        source=layout,
     )
     seconds = time.perf_counter() - started
     report = {

@@ -204,7 +204,7 @@ def convert(
         raise MissionError(f"unknown target form '{target}'; one of {', '.join(TARGETS)}")
     out = Path(out)
     options = options or mcap_write.WriteOptions()
-    _check_out(out, Path(mission.root), overwrite)
+    check_out(out, Path(mission.root), overwrite)
     if target != "folder":
         mcap_write.check_faithful(mission, config.visit_gap_s, config.topics.image_compressed)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -231,15 +231,28 @@ def convert(
     return Converted(out, form, tuple(files) if not bare else (out.name,), len(mission.visits), images, size)
 
 
-# What a folder written by convert holds; --overwrite replaces only such a folder.
+# What a folder written by convert or simulate holds; --overwrite replaces only such a folder.
 MISSION_MARKERS = ("mission.yaml", "metadata.yaml", "mission.mcap")
 
 
-def _check_out(out: Path, mission_root: Path, overwrite: bool) -> None:
-    """Refuse an ``out`` whose replacement would destroy the mission or something not a mission."""
-    target, root = out.resolve(), mission_root.resolve()
-    if target == root or root in target.parents or target in root.parents:
-        raise MissionError("the output must not be the mission, lie inside it or hold it", out)
+def check_out(out: Path, source: Path | None, overwrite: bool, what: str = "mission") -> None:
+    """Refuse an ``out`` whose replacement would destroy the input or something not a mission.
+
+    ``source`` is the input (a mission's root, a layout file; None when there is none, as for a
+    random layout) and ``what`` names it in the message. ``out`` may be replaced (with
+    ``overwrite``) only when it is a mission: a folder with one of :data:`MISSION_MARKERS`, or
+    an ``.mcap`` file; never when it is ``source``, lies inside it or holds it.
+
+    Raises
+    ------
+    MissionError
+        If ``out`` may not be written.
+    """
+    target = out.resolve()
+    if source is not None:
+        root = source.resolve()
+        if target == root or root in target.parents or target in root.parents:
+            raise MissionError(f"the output must not be the {what}, lie inside it or hold it", out)
     if not out.exists() and not out.is_symlink():
         return
     if not overwrite:

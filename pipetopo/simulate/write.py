@@ -30,6 +30,7 @@ import yaml
 from pipetopo.errors import MissionError
 from pipetopo.io.atomic import replace_path
 from pipetopo.layout import dump_layout
+from pipetopo.mission.convert import check_out
 from pipetopo.simulate import readback
 from pipetopo.simulate.run import SimulatedMission, SimVisit
 
@@ -141,7 +142,12 @@ def frames_csv(visit: SimVisit, files: Sequence[str]) -> str:
 
 
 def write_mission(
-    sim: SimulatedMission, out: str | Path, *, overwrite: bool = False, progress: Progress | None = None
+    sim: SimulatedMission,
+    out: str | Path,
+    *,
+    overwrite: bool = False,
+    progress: Progress | None = None,
+    source: str | Path | None = None,
 ) -> WriteSummary:
     """Write ``sim`` as a mission folder with truth.yaml and layout.yaml.
 
@@ -152,9 +158,12 @@ def write_mission(
     out
         The mission folder to create.
     overwrite
-        Replace ``out`` if it exists (else an existing ``out`` is an error).
+        Replace ``out`` if it exists and is a mission (as ``convert --overwrite``:
+        :func:`pipetopo.mission.convert.check_out`); any other existing ``out`` is an error.
     progress
         Wraps the visit loop, e.g. a progress bar: ``progress(iterable, total, desc)``.
+    source
+        The layout file simulated, if any: ``out`` must not be it or hold it.
 
     Returns
     -------
@@ -163,11 +172,11 @@ def write_mission(
     Raises
     ------
     MissionError
-        If ``out`` exists and ``overwrite`` is false, or cannot be written.
+        If ``out`` exists and ``overwrite`` is false or it is not a mission, if it holds
+        ``source``, or if it cannot be written.
     """
     out = Path(out)
-    if out.exists() and not overwrite:
-        raise MissionError("the output exists; pass overwrite (--overwrite) to replace it", out)
+    check_out(out, None if source is None else Path(source), overwrite, "input layout")
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
     try:
@@ -227,6 +236,7 @@ def write_mission_as(
     overwrite: bool = False,
     progress: Progress | None = None,
     mission_config: Any = None,
+    source: str | Path | None = None,
 ) -> WriteSummary:
     """Write ``sim`` in ``form``: ``folder``, or ``mcap`` / ``rosbag2`` (docs/mcap.md).
 
@@ -235,16 +245,16 @@ def write_mission_as(
     (the ``mission:`` section: topic names, visit_gap_s) shapes the bag; the defaults when None.
     A timeline the bag could not hold is refused before any image is rendered
     (:func:`pipetopo.simulate.readback.check_bag_times`: ConfigError naming the settings).
+    ``overwrite`` and ``source`` as for :func:`write_mission`.
     """
     if form == "folder":
-        return write_mission(sim, out, overwrite=overwrite, progress=progress)
+        return write_mission(sim, out, overwrite=overwrite, progress=progress, source=source)
     from pipetopo.config import default_config
     from pipetopo.mission import load_mission
     from pipetopo.mission.convert import convert
 
     out = Path(out)
-    if out.exists() and not overwrite:
-        raise MissionError("the output exists; pass overwrite (--overwrite) to replace it", out)
+    check_out(out, None if source is None else Path(source), overwrite, "input layout")
     config = mission_config or default_config().mission
     readback.check_bag_times(sim.visits, sim.settings, config.visit_gap_s)  # before rendering
     out.parent.mkdir(parents=True, exist_ok=True)

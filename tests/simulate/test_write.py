@@ -83,6 +83,52 @@ def test_existing_output_is_replaced_only_when_asked(chain: Layout, tmp_path: Pa
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mission"]
 
 
+def test_overwrite_replaces_only_a_mission(chain: Layout, tmp_path: Path) -> None:
+    # Before: --overwrite replaced any folder, a user's thesis with it (HU4 D1).
+    precious = tmp_path / "precious"
+    (precious / "sub").mkdir(parents=True)
+    (precious / "thesis.txt").write_text("my thesis")
+    with pytest.raises(MissionError, match="not a mission"):
+        write_mission(simulate(chain, config_with(), 1, renderer=stand_in_render), precious, overwrite=True)
+    assert (precious / "thesis.txt").read_text() == "my thesis" and (precious / "sub").is_dir()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["precious"]  # no staging left
+
+
+@pytest.mark.parametrize("form", ["folder", "rosbag2"])
+def test_the_folder_holding_the_layout_is_never_replaced(tmp_path: Path, form: str) -> None:
+    # Before: exit 0 and the layout's folder (notes.txt with it) replaced by the mission (HU4 D1).
+    # A mission.yaml beside the layout makes the folder a mission: the layout still protects it.
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "layout.yaml").write_text(CHAIN)
+    (site / "mission.yaml").write_text("name: old\n")
+    (site / "notes.txt").write_text("notes")
+    before = files(site)
+    sets = [arg for item in TINY for arg in ("--set", item)]
+    args = ["simulate", str(site / "layout.yaml"), "--format", form, "--overwrite", *sets]
+    for out in (site, tmp_path):
+        result = CliRunner().invoke(cli, [*args, "--out", str(out)])
+        assert result.exit_code == 2, result.output
+        assert "must not be the input layout, lie inside it or hold it" in result.stderr
+    assert files(site) == before and sorted(p.name for p in tmp_path.iterdir()) == ["site"]
+
+
+def test_cli_overwrite_of_a_folder_not_a_mission_exits_2(tmp_path: Path) -> None:
+    precious = tmp_path / "precious"
+    precious.mkdir()
+    (precious / "thesis.txt").write_text("my thesis")
+    sets = [arg for item in TINY for arg in ("--set", item)]
+    args = ["simulate", "--random-layout", "--junctions", "2", "--overwrite", *sets]
+    result = CliRunner().invoke(cli, [*args, "--out", str(precious)])
+    assert result.exit_code == 2, result.output
+    assert "--overwrite replaces only a mission" in result.stderr
+    assert (precious / "thesis.txt").read_text() == "my thesis"
+    mission = tmp_path / "mission"
+    assert CliRunner().invoke(cli, [*args, "--out", str(mission)]).exit_code == 0
+    assert CliRunner().invoke(cli, [*args, "--out", str(mission), "--seed", "3"]).exit_code == 0
+    assert yaml.safe_load((mission / "truth.yaml").read_text())["seed"] == 3
+
+
 def test_cli_simulates_a_random_layout(tmp_path: Path) -> None:
     out = tmp_path / "mission"
     sets = [arg for item in TINY for arg in ("--set", item)]
