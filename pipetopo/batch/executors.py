@@ -28,7 +28,7 @@ from pipetopo.batch import worker
 from pipetopo.batch.worker import PublishGate, Task, failed_outcome
 from pipetopo.errors import BatchError
 from pipetopo.io.signals import swap_handlers
-from pipetopo.io.workers import die_with_parent, quiet_resource_tracker, watch_parent
+from pipetopo.io.workers import die_with_parent, quiet_resource_tracker, safe_path, watch_parent
 
 PRELOAD = ["pipetopo.batch.worker", "pipetopo.pipeline.run", "pipetopo.evaluate.run"]
 POLL_S = 0.2
@@ -159,12 +159,13 @@ class LocalExecutor:
         quiet_resource_tracker()  # before the fork server: it would start the tracker itself
         main = threading.current_thread() is threading.main_thread()
         if self.context.get_start_method() != "forkserver" or not main:
-            return
+            return  # started by the first worker's start (safe_path there too)
         from multiprocessing import forkserver
 
         held = swap_handlers({signal.SIGINT: signal.SIG_IGN})
         try:
-            forkserver.ensure_running()
+            with safe_path():
+                forkserver.ensure_running()
         finally:
             swap_handlers(held)
 
@@ -177,7 +178,8 @@ class LocalExecutor:
             daemon=True,
             name="pipetopo-batch-worker",
         )
-        process.start()
+        with safe_path():  # a fork server that died is started again here
+            process.start()
         theirs.close()
         return _Slot(process, ours, gate)
 

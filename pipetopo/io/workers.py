@@ -19,7 +19,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # imported when a pool starts: the commands that start none never load them
@@ -196,12 +196,30 @@ def quiet_resource_tracker() -> None:
     held = os.environ.get("PYTHONWARNINGS")
     os.environ["PYTHONWARNINGS"] = f"{held},{TRACKER_WARNINGS}" if held else TRACKER_WARNINGS
     try:  # the tracker, spawned now, reads the variable; this process's filters stay as they are
-        resource_tracker.ensure_running()
+        with safe_path():
+            resource_tracker.ensure_running()
     finally:
         if held is None:
             del os.environ["PYTHONWARNINGS"]
         else:
             os.environ["PYTHONWARNINGS"] = held
+
+
+@contextlib.contextmanager
+def safe_path() -> Iterator[None]:
+    """Within the block, Python processes started with ``python -c`` (the fork server, the
+    resource tracker) put no working directory first on ``sys.path`` (``PYTHONSAFEPATH``)."""
+    # Python 3.11's fork server ignores the sys_path it is given: a numpy.py or a pipetopo/ clone
+    # in the working directory (cron's $HOME) would be imported by every batch worker.
+    held = os.environ.get("PYTHONSAFEPATH")
+    os.environ["PYTHONSAFEPATH"] = "1"
+    try:
+        yield
+    finally:
+        if held is None:
+            del os.environ["PYTHONSAFEPATH"]
+        else:
+            os.environ["PYTHONSAFEPATH"] = held
 
 
 def tie_to_parent(parent: int) -> None:

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -204,3 +206,24 @@ def test_local_time_limit_waits_for_a_mission_already_publishing(tmp_path: Path,
     else:
         assert outcome["status"] == "failed" and "--mission-timeout" in outcome["error"] and replace
         assert not slot.gate.enter()  # the worker, were it still running, would not publish
+
+
+def test_workers_import_nothing_from_the_working_directory(tmp_path: Path) -> None:
+    # Before: every mission failed (HU4 D2): Python 3.11's fork server ignores the sys_path it is
+    # given, so the working directory (cron's $HOME holding a ~/pipetopo clone) came first on
+    # the workers' sys.path ("module 'pipetopo' has no attribute '__version__'", or a numpy.py's
+    # traceback per mission). The batch is run as the console script runs it (sys.path[0] is
+    # the script's folder, not the working directory), in a fresh process: no fork server yet.
+    home = tmp_path / "home"
+    (home / "pipetopo").mkdir(parents=True)  # an empty clone folder: a namespace package
+    (home / "numpy.py").write_text("raise SystemExit('numpy.py of the working directory imported')\n")
+    tiny(tmp_path / "archive" / "m1")
+    script = tmp_path / "bin" / "pipetopo-batch"
+    script.parent.mkdir()
+    script.write_text("from pipetopo.cli.main import main\nif __name__ == '__main__':\n    main()\n")
+    out = tmp_path / "out"
+    command = [sys.executable, str(script), "batch", str(tmp_path / "archive"), "--out", str(out)]
+    environment = {k: v for k, v in os.environ.items() if k != "PYTHONSAFEPATH"}
+    done = subprocess.run(command, cwd=home, env=environment, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "Traceback" not in done.stderr and (out / "m1" / "map.json").is_file()
