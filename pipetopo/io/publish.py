@@ -243,7 +243,14 @@ def inside_versions(path: str | Path) -> Path | None:
 def _check_name(path: Path, given: Path) -> None:
     """Refuse a path written into pipetopo's versions folders (``given``, as the caller wrote it;
     batch publishes a mission inside a folder that is another's link on purpose, see
-    docs/batch.md), or a name too long for ``.NAME.pipetopo``."""
+    docs/batch.md), the file system's root (no name: nothing can stand beside it), or a name
+    too long for ``.NAME.pipetopo``."""
+    if path.parent == path:
+        raise OutputError(
+            "--out is the root folder, which holds everything else (the mission too); give a "
+            "folder for the outputs (an unset variable, as in --out $MAPS/, gives /)",
+            path,
+        )
     inside = inside_versions(given)
     if inside is not None:
         owner = versions_owner(inside)

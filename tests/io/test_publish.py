@@ -411,3 +411,13 @@ def test_only_a_mission_folder_inside_a_batch_output_is_refused(tmp_path: Path) 
     assert check_output_folder(elsewhere) == elsewhere
     (out / "manifest.json").write_text(json.dumps({"format": "someone.else/1"}))
     assert check_output_folder(held) == held
+
+
+def test_the_root_folder_is_refused_in_one_line(tmp_path: Path) -> None:
+    # Before: StopIteration in _check_name (Path('/').parents is empty): "internal error", exit 3.
+    with pytest.raises(OutputError, match="--out is the root folder"):
+        check_output_folder("/", tmp_path)
+    link = tmp_path / "maps"
+    link.symlink_to("/")  # a user's link to the root: followed, then refused the same way
+    with pytest.raises(OutputError, match="--out is the root folder"):
+        check_output_folder(link)
