@@ -48,6 +48,17 @@ def _kind(exit_count: int, is_entry: bool) -> str:
     return "junction"
 
 
+def _no_lengths(observations: Sequence[VisitObservation], has_pipes: bool) -> str:
+    """Why no pipe of the map has a measured length, as the warning of a schematic map says it."""
+    if not has_pipes:
+        return "the map has no pipes, so no length was measured"
+    if any(o.odometry_m is not None for o in observations):
+        return "the odometry log covers none of the drives between visits; pipes drawn at the nominal length"
+    if all(o.time_s is None for o in observations):
+        return "the visits have no capture times to read odometry at; pipes drawn at the nominal length"
+    return "no odometry, pipes drawn at the nominal length"
+
+
 def run(
     identification: Identification,
     observations: Sequence[VisitObservation],
@@ -144,7 +155,7 @@ def run(
     metric = any(e.length_count for e in edge_states.values())
     warnings = list(identification.warnings)
     if not metric:
-        warnings.append("positions are schematic: no odometry, pipes drawn at the nominal length")
+        warnings.append(f"positions are schematic: {_no_lengths(observations, bool(edges))}")
     open_bursts = [o for o in observations if not o.closes_circle]
     if open_bursts:
         weights = sorted({round(o.weight, 6) for o in open_bursts})

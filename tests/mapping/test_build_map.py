@@ -115,6 +115,34 @@ def test_without_odometry_positions_are_schematic() -> None:
     assert all(np.isfinite([n.x, n.y]).all() for n in topomap.nodes)
 
 
+def test_a_one_visit_map_says_it_has_no_pipes_not_no_odometry() -> None:
+    # Before: "no odometry, pipes drawn at the nominal length" though odometry was logged and
+    # the map has no pipe to draw (HU4 D8).
+    layout = random_layout(12, 0, 8)
+    route = route_explore(layout, 8)
+    sim = simulate_observations(layout, route, REALISTIC, 8)
+    first = sim.observations[:1]
+    assert first[0].odometry_m is not None  # the odometry log is there
+    result = identify.run(first, CONFIG.identify, sim.appearance)
+    topomap = build_map.run(result, first, CONFIG.map, CONFIG.identify, "one")
+    schematic = [w for w in topomap.warnings if "schematic" in w]
+    assert schematic == ["positions are schematic: the map has no pipes, so no length was measured"]
+    # The same mission in full is metric: no such warning.
+    assert not any("schematic" in w for w in make(layout, 8)[0].warnings)
+
+
+def test_odometry_that_covers_no_drive_is_named() -> None:
+    layout = random_layout(12, 0, 8)
+    route = route_explore(layout, 8)
+    sim = simulate_observations(layout, route, REALISTIC, 8)
+    # The log read at each capture start, but none of the drives between visits.
+    cut = [dataclasses.replace(o, distance_m=None, displacement_m=None) for o in sim.observations]
+    topomap = build_map.run(
+        identify.run(cut, CONFIG.identify, sim.appearance), cut, CONFIG.map, CONFIG.identify
+    )
+    assert any("the odometry log covers none of the drives" in w for w in topomap.warnings)
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_without_imu_node_frames_are_tied_by_the_pipes(seed: int) -> None:
     # Each node's exits are first known in the frame of its first visit; the map must put them
