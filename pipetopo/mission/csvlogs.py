@@ -15,6 +15,7 @@ from pipetopo.mission import logs as bounds
 from pipetopo.mission.logs import HeadingLog, OdometryLog, RangeLog, heading_track_rad
 
 HEADER_LINE = 1
+COMMENT = "#"  # the contract has no comments in CSV files: a first line so is named, not read as a header
 
 
 def _fill_empty_cells(body: str) -> str:
@@ -59,7 +60,7 @@ def _numeric_columns(path: Path) -> dict[str, np.ndarray] | None:
     first, _, body = text.partition("\n")
     body = body.rstrip("\r\n")  # the last line's end (blank lines after it hold no rows)
     header = next(csv.reader([first.rstrip("\r")], skipinitialspace=True), None)
-    if not header or not body.strip():
+    if not header or not body.strip() or first.lstrip().startswith(COMMENT):
         return None
     # Most logs have no empty cell: parsed at once, not scanned for one first (a scan of a
     # 37 MB imu.csv costs as much as half its parse). numpy refuses an empty cell.
@@ -118,6 +119,13 @@ class CsvTable:
                 header = next(reader, None)
                 if header is None or not any(h.strip() for h in header):
                     raise MissionError("empty CSV file (no header line)", path)
+                if header[0].lstrip().startswith(COMMENT):
+                    raise MissionError(
+                        f"'{','.join(header).strip()}' is a comment, not the header line: the contract's "
+                        "CSV files start with their column names and have no comment lines; remove it",
+                        path,
+                        HEADER_LINE,
+                    )
                 columns = [h.strip() for h in header]
                 cells, lines = [], []
                 for row in reader:

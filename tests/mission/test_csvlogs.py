@@ -104,3 +104,18 @@ def test_the_fast_parse_reads_empty_cells_as_the_text_reader_does(tmp_path: Path
         a, b = fast.numbers(name, allow_empty=True), text.numbers(name, allow_empty=True)
         assert np.array_equal(a, b, equal_nan=True)
         assert np.isnan(a).tolist() == [c == "" for c in cells[:, column]]
+
+
+@pytest.mark.parametrize("comment", ["# recorded by robot X", "#t,yaw_rad", "  # note"])
+@pytest.mark.parametrize("numeric_first", [True, False])
+def test_a_comment_as_the_first_line_is_named_at_line_1(
+    tmp_path: Path, comment: str, numeric_first: bool
+) -> None:
+    # Before: "imu.csv:2: expected 1 cells (# recorded by robot X), found 2": the wrong line,
+    # the comment called the header (HU4 L1). The contract's CSV files have no comments.
+    path = tmp_path / "imu.csv"
+    path.write_text(f"{comment}\nt,yaw_rad\n0.0,0.1\n1.0,0.2\n")
+    with pytest.raises(MissionError) as caught:
+        CsvTable(path, numeric_first=numeric_first)
+    assert str(caught.value).startswith(f"{path}:1: '{comment.strip()}' is a comment, not the header line")
+    assert "have no comment lines; remove it" in str(caught.value)
