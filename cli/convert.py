@@ -88,7 +88,8 @@ def convert_command(
     )
     show_warnings(loaded.warnings)  # what the copy lacks (a cut bag's last visit) must be said
     report = {
-        "mission": str(mission),
+        "mission": loaded.name,  # mission.yaml's name, as build-map and inspect give it
+        "root": str(mission),
         "out": str(done.out),
         "form": done.form,
         "visits": done.visits,

@@ -35,6 +35,9 @@ def _map(path: Path) -> dict:
 def test_build_map_gives_the_same_map_from_all_three_forms(tmp_path: Path) -> None:
     bag = _run("convert", str(TREE6), str(tmp_path / "bag"), "--to", "rosbag2")
     assert bag["form"] == "rosbag2" and bag["visits"] == 11
+    # Before: "mission": the path given (HU4 L3); mission.yaml's name, as build-map says it.
+    assert bag["mission"] == _run("inspect", str(TREE6))["mission"] == "sim-tree6-s1"
+    assert bag["root"] == str(TREE6)
     _run(
         "convert",
         str(tmp_path / "bag"),
