@@ -41,6 +41,7 @@ from pipetopo.batch.out_folder import (
 from pipetopo.batch.plan import Configs, RunState, bound_misses, failed_row, manifest_entry, plan
 from pipetopo.batch.worker import Task
 from pipetopo.errors import BatchError, PipetopoError, bug_summary
+from pipetopo.io.publish import clean_after_killed_runs
 from pipetopo.io.signals import swap_handlers
 
 if TYPE_CHECKING:
@@ -303,6 +304,15 @@ def _console(report: Callable[[dict[str, Any], int], None], total: int) -> Calla
     return tell
 
 
+def _sweep_staging(out: Path, missions: list[ArchiveMission], state: RunState) -> None:
+    """Remove the staging folders killed runs left in the outputs of the missions this run does
+    not redo (a skipped mission's would stay for good; one that runs cleans its own)."""
+    running = {task.key for task in state.tasks}
+    for mission in missions:
+        if mission.key not in running:
+            clean_after_killed_runs(out / mission.key)
+
+
 def _locked(
     options: BatchOptions,
     configs: Configs,
@@ -332,6 +342,7 @@ def _locked(
         manifest.archive = recorded
         manifest.save()  # folds in a killed run's journal; records the archive
         plan(options, configs, missions, manifest, out, tell, state)
+        _sweep_staging(out, missions, state)
         record_gone(options, manifest, missions, out, found, archive, state, tell)
         with contextlib.closing(executor.run(state.tasks)) as outcomes:
             for task, outcome in outcomes:

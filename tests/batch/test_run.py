@@ -217,6 +217,22 @@ def test_killed_mid_way_then_run_again_and_a_concurrent_run_is_refused(tmp_path:
     assert not leftovers
 
 
+def test_a_skipped_missions_stale_staging_is_removed(tmp_path: Path) -> None:
+    # Before: a killed run's OUT/site1/.run1.pipetopo/staging-<pid>/ stayed for as long as the
+    # mission was skipped as unchanged, possibly for good (HU4 L4).
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    tiny(archive / "site1" / "run1")
+    assert _batch(str(archive), "--out", str(out))[0] == 0
+    published = sorted(p.name for p in (out / "site1" / "run1").iterdir())
+    stale = out / "site1" / ".run1.pipetopo" / "staging-999999"  # the pid of no live process
+    (stale / "panoramas").mkdir(parents=True)
+    (stale / "panoramas" / "0000.png").write_bytes(b"partial")
+    code, document, _ = _batch(str(archive), "--out", str(out))
+    assert code == 0 and _statuses(document) == {"site1/run1": "skipped"}
+    assert not list(out.rglob("staging-*"))
+    assert sorted(p.name for p in (out / "site1" / "run1").iterdir()) == published
+
+
 def test_prune_refused_on_an_empty_or_another_archive(archive: Path, tmp_path: Path) -> None:
     copy = tmp_path / "archive"
     tiny(copy / "a" / "tiny")

@@ -421,3 +421,19 @@ def test_the_root_folder_is_refused_in_one_line(tmp_path: Path) -> None:
     link.symlink_to("/")  # a user's link to the root: followed, then refused the same way
     with pytest.raises(OutputError, match="--out is the root folder"):
         check_output_folder(link)
+
+
+def test_a_killed_runs_staging_is_removed_only_when_no_run_holds_the_lock(tmp_path: Path) -> None:
+    from filelock import FileLock
+
+    out = tmp_path / "out"
+    _write_version(out, "one")
+    stale = versions_dir(out) / "staging-999999"
+    (stale / "panoramas").mkdir(parents=True)
+    (stale / "panoramas" / "0000.png").write_text("partial")
+    lock = FileLock(str(versions_dir(out) / "lock"), timeout=0)
+    with lock:  # a live run: its staging folder is not touched
+        assert not publish.clean_after_killed_runs(out) and stale.is_dir()
+    assert publish.clean_after_killed_runs(out) and not stale.exists()
+    assert (out / "map.json").read_text() == "one"  # the published version is untouched
+    assert not publish.clean_after_killed_runs(out) and not publish.clean_after_killed_runs(tmp_path / "none")
