@@ -223,8 +223,9 @@ def batch_command(
     show_warnings(one_line(w) for w in result.warnings)
     if as_json:
         print_json(result.document, carry_on=True)
-    elif not quiet():
-        say(f"{_counts(result.document)}; summary in {Path(result.document['out']) / 'summary.csv'}")
+    elif not quiet() or result.exit_code != 0:  # -q: after the failures' lines, where to read on
+        line = f"{_counts(result.document)}; summary in {Path(result.document['out']) / 'summary.csv'}"
+        say(line, err=quiet())
     ctx.exit(result.exit_code)
 
 

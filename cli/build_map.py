@@ -22,7 +22,7 @@ from pipetopo.cli.common import (
     print_json,
     progress,
     require_mission,
-    say,
+    result_line,
     show_warnings,
 )
 
@@ -169,7 +169,7 @@ def build_map_command(
     if as_json:
         print_json(report, carry_on=True)
     else:
-        say(
+        result_line(
             f"{report['visits']} visits -> {report['nodes']} nodes, {report['edges']} pipes "
             f"({report['known']} revisits, {report['unexplored_exits']} unexplored exits); "
             f"map in {out.root}"

@@ -259,6 +259,13 @@ def quiet() -> bool:
     return bool(ctx and ctx.find_root().obj and ctx.find_root().obj.get("quiet"))
 
 
+def result_line(text: str) -> None:
+    """A command's result line on stdout (:func:`say`), unless quiet: ``-q`` is errors only, and
+    the result of a command that writes outputs is in its files (a cron job mails any output)."""
+    if not quiet():
+        say(text)
+
+
 def show_warnings(warnings: Iterable[str]) -> None:
     """Each warning once, as ``warning: ...`` on stderr, unless quiet."""
     if quiet():

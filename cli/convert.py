@@ -5,7 +5,15 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from pipetopo.cli.common import UserPath, build_config, config_options, print_json, progress, show_warnings
+from pipetopo.cli.common import (
+    UserPath,
+    build_config,
+    config_options,
+    print_json,
+    progress,
+    result_line,
+    show_warnings,
+)
 
 from pipetopo.errors import MissionError, OutputError
 from pipetopo.mission.targets import CHUNK_BYTES, TARGETS
@@ -100,7 +108,7 @@ def convert_command(
     if as_json:
         print_json(report)
     else:
-        click.echo(
+        result_line(
             f"{done.out} ({done.form}): {done.visits} visits, {done.images} images, "
             f"{done.bytes / 1e6:.1f} MB in {len(done.files)} files"
         )

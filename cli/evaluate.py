@@ -14,6 +14,8 @@ from pipetopo.cli.common import (
     crs_option,
     parse_bounds,
     print_json,
+    result_line,
+    show_warnings,
 )
 
 from pipetopo.errors import LayoutError, MapError, OutputError, TruthError
@@ -116,9 +118,8 @@ def evaluate_command(
     if as_json:
         print_json(result.report)
     else:
-        click.echo(f"{_summary_line(result.report)}; report in {result.out}")
-        for warning in result.report["warnings"]:
-            click.echo(f"warning: {warning}", err=True)
+        result_line(f"{_summary_line(result.report)}; report in {result.out}")
+        show_warnings(result.report["warnings"])
     reg = result.report["registration"]
     logger.info(
         "registration %s: rotation %.3f deg, t (%.3f, %.3f), %d inliers, confidence %.3f%s",

@@ -13,6 +13,7 @@ from pipetopo.cli.common import (
     exit_for_failures,
     print_json,
     progress,
+    quiet,
     show_warnings,
 )
 
@@ -95,7 +96,7 @@ def exits_command(
     results = made.visits
     if as_json:
         print_json([exits_summary(r) for r in results])
-    else:
+    elif not quiet():  # -q: errors only (a failed visit is named on stderr below)
         click.echo(f"{'visit':<12} {'exits':>5}  headings° (clock)")
         for r in results:
             if r.exits is None:

@@ -6,7 +6,15 @@ import time
 from pathlib import Path
 
 import click
-from pipetopo.cli.common import UserPath, build_config, config_options, crs_option, print_json, progress
+from pipetopo.cli.common import (
+    UserPath,
+    build_config,
+    config_options,
+    crs_option,
+    print_json,
+    progress,
+    result_line,
+)
 
 from pipetopo.errors import LayoutError, OutputError
 
@@ -159,7 +167,7 @@ def simulate_command(
     if as_json:
         print_json(report)
     else:
-        click.echo(
+        result_line(
             f"{summary.root}: {summary.visits} visits of {len(network.nodes)} nodes, "
             f"{summary.images} images, {summary.bytes / 1e6:.1f} MB in {seconds:.1f} s"
         )

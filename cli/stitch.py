@@ -13,6 +13,7 @@ from pipetopo.cli.common import (
     exit_for_failures,
     print_json,
     progress,
+    quiet,
     show_warnings,
 )
 
@@ -82,7 +83,7 @@ def stitch_command(
     results = made.visits
     if as_json:
         print_json([stitch_summary(r) for r in results])
-    else:
+    elif not quiet():  # -q: errors only (a failed visit is named on stderr below)
         click.echo(f"{'visit':<12} {'status':<7} {'width':>6} {'residual°':>10}  warnings")
         for r in results:
             if r.panorama is None:
