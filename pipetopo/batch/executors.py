@@ -262,8 +262,11 @@ class LocalExecutor:
             if code == EXIT_MEMORY:
                 why = f"over --worker-memory ({self.memory_mb:g} MB): stopped"
                 return task, failed_outcome(why, seconds), True
-            why = f"killed by signal {-code}" if code is not None and code < 0 else f"exit code {code}"
-            return task, failed_outcome(f"the worker process died ({why}); out of memory?", seconds), True
+            if code is not None and code < 0:  # the kernel's OOM killer sends SIGKILL
+                why = f"killed by signal {-code}" + ("; out of memory?" if -code == signal.SIGKILL else "")
+            else:  # Python's own exit: its traceback went to stderr
+                why = f"exit code {code}; its error is on stderr"
+            return task, failed_outcome(f"the worker process died ({why})", seconds), True
         if self.timeout_s is not None and seconds > self.timeout_s:
             # Already publishing (one rename): its outcome follows at once; kill only without it.
             if slot.gate is not None and not slot.gate.cancel():

@@ -227,3 +227,20 @@ def test_workers_import_nothing_from_the_working_directory(tmp_path: Path) -> No
     done = subprocess.run(command, cwd=home, env=environment, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr
     assert "Traceback" not in done.stderr and (out / "m1" / "map.json").is_file()
+
+
+@pytest.mark.parametrize(
+    ("exitcode", "said"),
+    [(1, "exit code 1; its error is on stderr)"), (-9, "killed by signal 9; out of memory?)")],
+)
+def test_a_dead_worker_is_named_by_how_it_died(tmp_path: Path, exitcode: int, said: str) -> None:
+    # Before: "exit code 1); out of memory?" for a worker whose start-up raised (HU4 D2's
+    # numpy.py): only a SIGKILL is the kernel's OOM killer.
+    executor = LocalExecutor(1)
+    process = SimpleNamespace(
+        is_alive=lambda: False, kill=lambda: None, join=lambda timeout=None: None, exitcode=exitcode
+    )
+    slot = _Slot(process, _Pipe({}, 3600.0), None, _task(tmp_path), time.monotonic())
+    task, outcome, replace = executor._check(slot)
+    assert task.key == "slow" and replace and outcome["status"] == "failed"
+    assert outcome["error"] == f"the worker process died ({said}"
