@@ -439,29 +439,18 @@ def _clean_leftovers(home: Path) -> None:
 
 
 def clean_after_killed_runs(out: str | Path) -> bool:
-    """Remove what killed runs left in ``out``'s versions folder (their ``staging-<pid>/``
-    folders, links being swapped, cache parts), under its lock; nothing while a run holds it.
-
-    For an output no run publishes to now (a batch's skipped mission): a run that publishes
-    removes them itself. True when something was found and removed.
-    """
+    """Remove what killed runs left in ``out``'s versions folder (:func:`_clean_leftovers`) under
+    its lock, for an output no run publishes to now (a batch's skipped mission); nothing while a
+    run holds the lock. True when something was found and removed."""
     home = versions_dir(_absolute(Path(out)))
     try:
         with os.scandir(home) as listing:
-            stale = any(e.name.startswith((STAGING_PREFIX, "link-")) for e in listing)
-    except OSError:  # no versions folder: nothing was ever staged there
+            if not any(e.name.startswith((STAGING_PREFIX, "link-")) for e in listing):
+                return False
+        with FileLock(str(home / "lock"), timeout=0):
+            _clean_leftovers(home)
+    except (Timeout, OSError):  # no versions folder; a live run's lock; a lock this user cannot take
         return False
-    if not stale:
-        return False
-    lock = FileLock(str(home / "lock"), timeout=0)
-    try:
-        lock.acquire()
-    except (Timeout, OSError):  # a live run's staging folder, or one this user cannot lock
-        return False
-    try:
-        _clean_leftovers(home)
-    finally:
-        lock.release()
     return True
 
 
