@@ -252,7 +252,8 @@ def check_out(out: Path, source: Path | None, overwrite: bool, what: str = "miss
     if source is not None:
         root = source.resolve()
         if target == root or root in target.parents or target in root.parents:
-            raise MissionError(f"the output must not be the {what}, lie inside it or hold it", out)
+            where = ", lie inside it" if root.is_dir() else ""  # a layout file holds nothing
+            raise MissionError(f"the output must not be the {what}{where} or hold it", out)
     if not out.exists() and not out.is_symlink():
         return
     if not overwrite:

@@ -109,7 +109,7 @@ def test_the_folder_holding_the_layout_is_never_replaced(tmp_path: Path, form: s
     for out in (site, tmp_path):
         result = CliRunner().invoke(cli, [*args, "--out", str(out)])
         assert result.exit_code == 2, result.output
-        assert "must not be the input layout, lie inside it or hold it" in result.stderr
+        assert "must not be the input layout or hold it" in result.stderr
     assert files(site) == before and sorted(p.name for p in tmp_path.iterdir()) == ["site"]
 
 
