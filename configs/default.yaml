@@ -271,6 +271,12 @@ identify:
   method: fused
   # fused: hypotheses kept after each visit.
   beam_width: 8
+  # fused: when every hypothesis of a full beam takes a visit for a known junction, the best
+  # that takes it for a new one (within prune_log_likelihood) replaces the last that repeats a
+  # decision a better one holds: a look-alike closure the whole beam agrees on cannot otherwise
+  # be undone by the visits after it (KY4 seed 13 visit 1439 with path_search_m 400: the new
+  # junction 10 behind at the visit, +71 over the pass; docs/posegraph.md, "MODEL").
+  beam_keeps_new: true
   # fused: a decision is fixed once this many later visits have been seen (visits).
   commit_depth: 16
   # fused: hypotheses scoring this much below the best are dropped (natural log-likelihood).
@@ -338,8 +344,12 @@ identify:
   # Growth of that standard deviation per metre of map path between the robot and the node
   # (or of path driven since the node's last visit, where that is shorter) (m/m).
   position_sigma_per_m: 0.03
-  # The map path to candidate nodes is searched up to this length (m).
-  path_search_m: 200.0
+  # The map path to candidate nodes is searched up to this length (m). Where it stops short, the
+  # position evidence falls back on the path driven since the node's last visit (kilometres on
+  # KY4: 4.1 and 9.6 km for map paths of 342 and 329 m, sigma 123 and 290 m against 10): 400
+  # finds the map paths of KY4's long loops (200 left seeds 0 and 3 a revisit each taken for a
+  # new junction; 1,000 maps seeds 0-4 as 400 does; docs/posegraph.md, "MODEL").
+  path_search_m: 400.0
   # Length counted for a pipe of unknown length in that search (m); it sets how far the
   # position uncertainty grows along such a pipe (formerly nominal_pipe_m).
   path_search_unknown_length_m: 4.0

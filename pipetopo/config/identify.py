@@ -33,6 +33,7 @@ class IdentifyConfig:
 
     method: Literal["fused", "thesis-ch3", "thesis-ch4"]
     beam_width: int = at_least(1)
+    beam_keeps_new: bool
     commit_depth: int = at_least(0)
     prune_log_likelihood: float
     exit_sigma_deg: float = positive()

@@ -43,6 +43,31 @@ SIMILARITY_CACHE_ENTRIES = 4096
 _Expansion = tuple[float, int, int, Candidate, Context, list[dict[str, Any]]]
 
 
+def _new_kept(chosen: list[_Expansion], rest: list[_Expansion]) -> list[_Expansion]:
+    """``chosen`` (a full beam, best first) with the best of ``rest`` that takes the visit for a
+    new junction in place of the last one whose known junction a better one already takes it
+    for, when every one of ``chosen`` takes it for a known junction.
+
+    A look-alike closure that the whole beam agrees on cannot be undone by the visits after it
+    (KY4 seed 13 visit 1439: seven variants of one closure and a second closure filled the beam;
+    the new junction, 10 behind, was +71 ahead over the whole pass). Rival closures keep their
+    places: only a repeat of a decision already held gives way.
+    """
+    if any(e[3].node is None for e in chosen):
+        return chosen
+    held: set[int | None] = set()
+    repeat = None
+    for k, e in enumerate(chosen):
+        if e[3].node in held:
+            repeat = k
+        held.add(e[3].node)
+    rival = next((e for e in rest if e[3].node is None), None) if repeat is not None else None
+    if rival is None:
+        return chosen
+    # The rival scores below every expansion chosen: the order stays best first.
+    return [*chosen[:repeat], *chosen[repeat + 1 :], rival]
+
+
 class Appearance(Protocol):
     """Appearance similarity between two visits' panoramas."""
 
@@ -240,7 +265,10 @@ class Search:
             if not expansions:
                 return []
         best_score = -expansions[0][0]
-        chosen = [e for e in expansions if -e[0] >= best_score - config.prune_log_likelihood][:beam]
+        within = [e for e in expansions if -e[0] >= best_score - config.prune_log_likelihood]
+        chosen = within[:beam]
+        if config.beam_keeps_new and len(chosen) == beam > 1:
+            chosen = _new_kept(chosen, within[beam:])
         # A hypothesis far behind the best keeps its loop uncorrected: it rarely recovers,
         # and corrections are most of the search's cost.
         near = best_score - config.posegraph_log_likelihood
