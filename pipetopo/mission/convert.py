@@ -233,6 +233,18 @@ def convert(
 
 # What a folder written by convert or simulate holds; --overwrite replaces only such a folder.
 MISSION_MARKERS = ("mission.yaml", "metadata.yaml", "mission.mcap")
+# What a mission folder written by pipetopo (any form) or to the contract holds at its top level.
+MISSION_FILES = (*MISSION_MARKERS, "imu.csv", "odometry.csv", "range.csv", "truth.yaml", "layout.yaml")
+MISSION_SUFFIXES = (".mcap", ".db3")  # a rosbag2's splits
+
+
+def _mission_entry(path: Path) -> bool:
+    """Whether ``path``, in a folder holding a mission marker, is part of a mission."""
+    if path.name == "junctions" and path.is_dir() and not path.is_symlink():
+        return True
+    if not path.is_file() or path.is_symlink():
+        return False
+    return path.name in MISSION_FILES or path.suffix.lower() in MISSION_SUFFIXES
 
 
 def check_out(out: Path, source: Path | None, overwrite: bool, what: str = "mission") -> None:
@@ -260,7 +272,17 @@ def check_out(out: Path, source: Path | None, overwrite: bool, what: str = "miss
         raise MissionError("the output exists; pass --overwrite to replace it", out)
     if out.is_dir() and not out.is_symlink():
         if any((out / name).is_file() for name in MISSION_MARKERS):
-            return
+            # A marker alone is not enough: metadata.yaml is a common name. Whatever else the
+            # folder holds must be a mission's too, or it would be lost with it.
+            foreign = sorted(p.name for p in out.iterdir() if not _mission_entry(p))
+            if not foreign:
+                return
+            shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
+            raise MissionError(
+                f"the output holds what a mission does not ({shown}); --overwrite replaces only "
+                "a mission: move those away or remove the folder yourself",
+                out,
+            )
     elif out.is_file() and out.suffix.lower() == ".mcap":
         return
     raise MissionError(

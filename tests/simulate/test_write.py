@@ -182,3 +182,27 @@ def test_separate_processes_write_the_same_bytes(tmp_path: Path) -> None:
             [sys.executable, "-c", script, str(tmp_path / f"m{index}")], check=True, cwd=REPO, env=environment
         )
     assert files(tmp_path / "m0") == files(tmp_path / "m1")
+
+
+def test_a_marker_does_not_make_a_folder_of_other_things_a_mission(tmp_path: Path) -> None:
+    # Before: any folder holding a metadata.yaml was replaced whole, data.csv with it (REVFIX 1).
+    folder = tmp_path / "survey"
+    folder.mkdir()
+    (folder / "metadata.yaml").write_text("owner: me\n")
+    (folder / "data.csv").write_text("1,2\n")
+    sets = [arg for item in TINY for arg in ("--set", item)]
+    args = ["simulate", "--random-layout", "--junctions", "2", "--overwrite", *sets]
+    result = CliRunner().invoke(cli, [*args, "--out", str(folder)])
+    assert result.exit_code == 2, result.output
+    assert "holds what a mission does not (data.csv)" in result.stderr
+    assert sorted(p.name for p in folder.iterdir()) == ["data.csv", "metadata.yaml"]
+
+
+@pytest.mark.parametrize("first", ["folder", "mcap", "rosbag2"])
+def test_every_form_simulate_writes_can_be_simulated_over(tmp_path: Path, first: str) -> None:
+    sets = [arg for item in TINY for arg in ("--set", item)]
+    args = ["simulate", "--random-layout", "--junctions", "2", "--out", str(tmp_path / "m"), *sets]
+    assert CliRunner().invoke(cli, [*args, "--format", first]).exit_code == 0
+    for form in ("folder", "mcap", "rosbag2"):
+        result = CliRunner().invoke(cli, [*args, "--format", form, "--overwrite"])
+        assert result.exit_code == 0, result.output
