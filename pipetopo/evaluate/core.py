@@ -24,6 +24,7 @@ from pipetopo.evaluate.metrics import rounded
 from pipetopo.evaluate.registration import Registration, register_survey
 from pipetopo.evaluate.truth_registration import register_truth
 from pipetopo.layout import Layout
+from pipetopo.schemas.references import visit_order_doubt
 
 REPORT_FORMAT = "pipetopo.report/1"
 # The thesis's own figures (MPhil, Leeds 2024), for the comparison table.
@@ -199,7 +200,7 @@ def evaluate(
         "missing_edges": sorted(expected - matched_pipes),
         "visits": visits,
         "thesis_comparison": thesis_comparison(summary),
-        "warnings": _warnings(reg, coverage["unreached_inside_nodes"], truth is not None),
+        "warnings": _warnings(reg, coverage["unreached_inside_nodes"], doc if truth is not None else None),
         "timings_s": {k: round(v, 4) for k, v in timings.items()},
     }
 
@@ -245,9 +246,13 @@ def _coverage(
     }
 
 
-def _warnings(reg: Registration, inside: list[str], with_truth: bool) -> list[str]:
+def _warnings(reg: Registration, inside: list[str], truth_paired: dict[str, Any] | None) -> list[str]:
+    """The report's warnings; ``truth_paired`` is the map document when truth was paired with it."""
     notes = list(reg.notes)
-    if inside and not with_truth:
+    doubt = truth_paired and visit_order_doubt([str(v["visit"]) for v in truth_paired["visits"]])
+    if doubt:
+        notes.append(doubt)
+    if inside and truth_paired is None:
         notes.append(
             f"{len(inside)} layout node(s) inside the area the map covers were not reached "
             f"({', '.join(inside[:8])}{', ...' if len(inside) > 8 else ''}): a branch the map "

@@ -26,7 +26,7 @@ from pipetopo.schemas.files import (
     non_finite,
     read_regular_text,
 )
-from pipetopo.schemas.references import repeated_ids, repeated_ids_message, visit_order_problem
+from pipetopo.schemas.references import repeated_ids, repeated_ids_message, repeated_visit_problem
 
 TRUTH_FORMAT = "pipetopo.truth/1"
 # truth.yaml's names (contract section 3: layout node ids, the layout's path; a simulator's
@@ -96,8 +96,7 @@ def check_map_doc(doc: dict[str, Any], path: Path) -> None:
 
     NaN, Infinity and integers beyond a double are rejected anywhere; headings may be any finite
     number, read modulo 360. A map of no nodes is refused: there is nothing to register. Ids are
-    unique as text (``1`` and ``"1"`` are one report key); visits are in visit order, their names
-    sorting in it (:func:`pipetopo.schemas.references.visit_order_problem`), as truth pairs by position.
+    unique as text (``1`` and ``"1"`` are one report key); no visit is listed twice.
     """
     found = non_finite(doc)
     if found is not None:
@@ -122,9 +121,9 @@ def check_map_doc(doc: dict[str, Any], path: Path) -> None:
             if visit.get(key) is not None and not finite_number(visit[key]):
                 raise MapError(f"visit {name}: '{key}' must be a number or null", path)
         names.append(str(name))
-    order = visit_order_problem(names)  # truth pairs with the visits by position
-    if order is not None:
-        raise MapError(order, path)
+    repeated_visit = repeated_visit_problem(names)
+    if repeated_visit is not None:
+        raise MapError(repeated_visit, path)
     listed = set(names)
     for node in doc["nodes"]:
         unknown = [str(v) for v in node["visits"] if str(v) not in listed]

@@ -58,33 +58,38 @@ def _natural(name: str) -> tuple[Any, ...]:
     return tuple(int(part) if k % 2 else part for k, part in enumerate(re.split(r"([0-9]+)", name)))
 
 
-def visit_order_problem(names: list[str]) -> str | None:
-    """Why a map's visit names (as text, in list order) are not in visit order, or None.
-
-    Contract section 4 lists the map's visits in visit order, and truth.yaml's visits are paired
-    with them by position; visit names sort in that order (section 1a: folders "named so that they
-    sort in time order"; pipetopo names a bag's visits 0000, 0001, ...). Names sorting as text or
-    by their numbers (``v9`` before ``v10``) are both taken; a name given twice is refused.
-    """
+def repeated_visit_problem(names: list[str]) -> str | None:
+    """Why a map's visit names (as text, in list order) are not each a visit of their own, or None."""
     first: dict[str, int] = {}
     for k, name in enumerate(names):
         if name in first:
             return f"visit {name!r} is listed twice (visits[{first[name]}] and visits[{k}])"
         first[name] = k
+    return None
+
+
+def visit_order_doubt(names: list[str]) -> str | None:
+    """Why a map's visit names (in list order) suggest the list is not in visit order, or None.
+
+    Contract section 4 lists the map's visits in visit order and truth pairs with them by
+    position, but names a map's visits nothing about: another tool's names (``MH31-0``) need
+    not sort. So this is a doubt for a warning, not a refusal: names sorting as text or by
+    their numbers (``v9`` before ``v10``) raise none.
+    """
     pairs = list(itertools.pairwise(names))
     if all(a < b for a, b in pairs) or all(_natural(a) < _natural(b) for a, b in pairs):
         return None
     k, (a, b) = next((k, p) for k, p in enumerate(pairs) if not p[0] < p[1])
     return (
-        f"visits are not in visit order: visits[{k}] is {a!r} but visits[{k + 1}] is {b!r}, which "
-        "sorts before it; a map lists its visits in visit order (contract section 4), their names "
-        "sorting in it (truth.yaml's visits are paired with them by position)"
+        f"the map's visit names do not sort in list order (visits[{k}] is {a!r}, visits[{k + 1}] "
+        f"{b!r}): truth is paired with the visits by position (contract section 4 lists them in "
+        "visit order); if the list is reordered, every visit is scored against another's truth"
     )
 
 
 def map_references(data: dict[str, Any]) -> list[Problem]:
     """Ids unique (as text), edges and visits naming nodes of the map, exits naming its edges,
-    visits in visit order (:func:`visit_order_problem`); of a schema-valid map."""
+    no visit listed twice (:func:`repeated_visit_problem`); of a schema-valid map."""
     problems = []
     nodes = [n["id"] for n in data["nodes"]]
     edges = [e["id"] for e in data["edges"]]
@@ -92,9 +97,9 @@ def map_references(data: dict[str, Any]) -> list[Problem]:
         repeated = repeated_ids(ids)
         if repeated:
             problems.append(Problem(key, repeated_ids_message(what, repeated)))
-    order = visit_order_problem([str(v["visit"]) for v in data["visits"]])
-    if order is not None:
-        problems.append(Problem("visits", order))
+    repeated_visit = repeated_visit_problem([str(v["visit"]) for v in data["visits"]])
+    if repeated_visit is not None:
+        problems.append(Problem("visits", repeated_visit))
     known_nodes, known_edges = set(nodes), set(edges)
     for i, edge in enumerate(data["edges"]):
         for end in ("source", "target"):

@@ -255,17 +255,32 @@ def test_ids_equal_as_text_are_refused_before_they_fold_in_report_json(built: di
     assert not (tmp_path / "ev").exists()
 
 
-def test_visits_out_of_visit_order_are_refused_not_paired_by_position(built: dict, tmp_path: Path) -> None:
-    """HU4 D7: the reversed list was valid, and truth paired by position gave exact: true."""
+def test_visits_whose_names_do_not_sort_are_valid_and_their_evaluation_warns(
+    built: dict, tmp_path: Path
+) -> None:
+    """HU4 D7: a reversed list gave exact: true silently. Another tool's names need not sort
+    (REVFIX 2: MH31-0, MH76-1, ... were refused), so validate takes them and evaluate, which pairs
+    truth by position, says so in its warnings."""
     doc = json.loads((built["out"] / "map.json").read_text())
     doc["visits"].reverse()
     (tmp_path / "visitorder.json").write_text(json.dumps(doc))
     code, result = validate(str(tmp_path / "visitorder.json"))
-    assert code == 2 and result["problems"][0]["where"] == "visits"
-    assert "visits[0] is '0010' but visits[1] is '0009'" in result["problems"][0]["message"]
-    code, stderr = _evaluate(tmp_path / "visitorder.json", TREE6 / "layout.yaml", tmp_path / "ev", truth=True)
-    assert code == 2 and "visitorder.json: visits are not in visit order" in stderr
-    assert not (tmp_path / "ev").exists()
+    assert code == 0, result
+    code, _ = _evaluate(tmp_path / "visitorder.json", TREE6 / "layout.yaml", tmp_path / "ev", truth=True)
+    report = json.loads((tmp_path / "ev" / "report.json").read_text())
+    assert any("visits[0] is '0010', visits[1] '0009'" in w for w in report["warnings"])
+    doc = json.loads((built["out"] / "map.json").read_text())
+    names = {v["visit"]: f"MH{97 - 7 * k}-{k}" for k, v in enumerate(doc["visits"])}
+    for visit in doc["visits"]:
+        visit["visit"] = names[visit["visit"]]
+    for node in doc["nodes"]:
+        node["visits"] = [names[v] for v in node["visits"]]
+    (tmp_path / "other.json").write_text(json.dumps(doc))
+    assert validate(str(tmp_path / "other.json"))[0] == 0
+    code, _ = _evaluate(tmp_path / "other.json", TREE6 / "layout.yaml", tmp_path / "ev2", truth=False)
+    assert code == 0
+    report = json.loads((tmp_path / "ev2" / "report.json").read_text())
+    assert not any("do not sort" in w for w in report["warnings"])  # no truth was paired
 
 
 def test_a_report_must_answer_for_every_map_node(built: dict, tmp_path: Path) -> None:

@@ -240,6 +240,10 @@ ACCEPTED = {
     "visits v1..v13": _numbered_visits("v", 1),
     "visits 1..13": _numbered_visits("", 1),
     "visits run-001..": _numbered_visits("run-", 3),
+    # Another tool's visit names need not sort (contract section 4 says nothing of them); the
+    # order doubt is a warning of the evaluation (tests/cli/test_validate.py), not a refusal.
+    "visits reversed": _reverse_visits,
+    "two visits swapped": _swap_visits,
     "an integer within a double": _set(lambda d: d["edges"][0], "length_m", 10**300),
 }
 REFUSED = {
@@ -249,12 +253,6 @@ REFUSED = {
         "1 and '1'",
     ),
     "edge ids 7 and '7'": (_edge_one_and_text_one, "edge ids repeated: 7 and '7'", "7 and '7'"),
-    "visits reversed": (
-        _reverse_visits,
-        r"visits are not in visit order: visits\[0\] is '0012' but visits\[1\] is '0011'",
-        "not in visit order",
-    ),
-    "two visits swapped": (_swap_visits, r"visits\[3\] is '0004' but visits\[4\] is '0003'", "visits[3]"),
     "a visit twice": (_visit_twice, r"visit '0003' is listed twice \(visits\[3\] and visits\[4\]\)", "twice"),
     **{
         f"{where} 10**400": (spoil, re.escape(f"{where}: {TOO_LARGE}"), f"{where}: {TOO_LARGE}")
