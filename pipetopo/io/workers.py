@@ -262,8 +262,10 @@ class WorkerPool:
         )
         # One probe a worker (and the spawn of each: a worker starts on a task). A probe is back
         # once a worker has set up: the caller gives work to the workers ready, not to a queue
-        # behind a start-up it could spend computing.
-        self.probes = [self.executor.submit(os.getpid) for _ in range(size)]
+        # behind a start-up it could spend computing. A spawned worker starts as `python -c`:
+        # until it takes this process's sys.path, the working directory's selectors.py would do.
+        with safe_path():
+            self.probes = [self.executor.submit(os.getpid) for _ in range(size)]
 
     def ready(self) -> int:
         """How many workers have set up (probes back)."""

@@ -233,3 +233,26 @@ def test_a_build_map_called_from_a_program_leaves_its_environment_as_it_was(tmp_
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, cwd=REPO)
     assert done.returncode == 0, done.stderr
     assert done.stdout.splitlines()[-1].split() == ["['1']", "None"]
+
+
+def test_workers_import_nothing_from_the_working_directory(tmp_path: Path) -> None:
+    # Before: a selectors.py in the working directory broke `build-map --jobs 2` (exit 3,
+    # REVFIX 4): a spawned worker starts as `python -c`, the working directory first on its path.
+    import subprocess
+    import sys
+
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / "selectors.py").write_text("raise SystemExit('selectors.py of the working directory imported')\n")
+    script = tmp_path / "pool.py"
+    script.write_text(
+        "from pipetopo.io.workers import WorkerPool\n"
+        "if __name__ == '__main__':\n"
+        "    with WorkerPool(1, 'os:getpid') as pool:\n"
+        "        print('worker', pool.probes[0].result(timeout=120))\n"
+    )
+    environment = {k: v for k, v in os.environ.items() if k != "PYTHONSAFEPATH"}
+    done = subprocess.run(
+        [sys.executable, str(script)], cwd=home, env=environment, capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0 and done.stdout.startswith("worker "), done.stdout + done.stderr
