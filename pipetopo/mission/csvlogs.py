@@ -119,10 +119,15 @@ class CsvTable:
                 header = next(reader, None)
                 if header is None or not any(h.strip() for h in header):
                     raise MissionError("empty CSV file (no header line)", path)
-                if header[0].lstrip().startswith(COMMENT):
+                first = header[0].strip()
+                # A column named '#' (a row number) is a header; '# ...' is a comment or a header
+                # written as one (numpy's savetxt): the message says what to do for either.
+                if first.startswith(COMMENT) and first != COMMENT:
+                    named = ",".join([first[1:].strip(), *header[1:]]).strip()
                     raise MissionError(
-                        f"'{','.join(header).strip()}' is a comment, not the header line: the contract's "
-                        "CSV files start with their column names and have no comment lines; remove it",
+                        f"'{','.join(header).strip()}' starts with '#': the contract's CSV files start "
+                        "with their column names and have no comment lines; if it is the header, "
+                        f"drop the '#' ({named}); if a comment, remove the line",
                         path,
                         HEADER_LINE,
                     )

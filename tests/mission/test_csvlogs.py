@@ -117,5 +117,15 @@ def test_a_comment_as_the_first_line_is_named_at_line_1(
     path.write_text(f"{comment}\nt,yaw_rad\n0.0,0.1\n1.0,0.2\n")
     with pytest.raises(MissionError) as caught:
         CsvTable(path, numeric_first=numeric_first)
-    assert str(caught.value).startswith(f"{path}:1: '{comment.strip()}' is a comment, not the header line")
-    assert "have no comment lines; remove it" in str(caught.value)
+    assert str(caught.value).startswith(f"{path}:1: '{comment.strip()}' starts with '#'")
+    assert "no comment lines; if it is the header, drop the '#'" in str(caught.value)
+
+
+@pytest.mark.parametrize("numeric_first", [True, False])
+def test_a_column_named_hash_is_a_header_not_a_comment(tmp_path: Path, numeric_first: bool) -> None:
+    # Before the line-1 check it loaded; the check refused it (REVFIX 5): '#' is a row-number column.
+    path = tmp_path / "imu.csv"
+    path.write_text("#,t,yaw_rad\n1,0.0,0.1\n2,1.0,0.2\n")
+    table = CsvTable(path, numeric_first=numeric_first)
+    assert table.columns == ["#", "t", "yaw_rad"]
+    assert table.numbers("yaw_rad").tolist() == [0.1, 0.2]
