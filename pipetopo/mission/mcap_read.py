@@ -448,7 +448,8 @@ def embedded_yaml(index: BagIndex, where: Path) -> dict[str, Any]:
 
 def visit_names(index: BagIndex, count: int) -> list[str]:
     """The visit names the writer stored, when they fit the visits found (the first ``count`` of
-    them in a bag cut inside its data); else 0000, 0001, ..."""
+    them in a bag cut inside its data); else 0000, 0001, ... (as wide as the count needs, so
+    that they sort in visit order as text, as visit folders do: 10000 would sort before 9999)."""
     try:
         names = json.loads(index.metadata.get("visits", "null"))
     except (ValueError, RecursionError):  # damaged (or nested past json's limit): 0000, 0001, ...
@@ -462,4 +463,5 @@ def visit_names(index: BagIndex, count: int) -> list[str]:
         and len(set(names)) == count
     ):
         return names
-    return [f"{i:04d}" for i in range(count)]
+    width = max(4, len(str(count - 1)))
+    return [f"{i:0{width}d}" for i in range(count)]

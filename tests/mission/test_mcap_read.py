@@ -535,3 +535,16 @@ def test_the_visit_names_metadata_is_used_only_when_it_fits(stored: str, names: 
 
     index = SimpleNamespace(metadata={"visits": stored}, damage_in_data=False)
     assert visit_names(index, 2) == names  # type: ignore[arg-type]
+
+
+def test_visit_names_made_up_sort_as_text_past_9999_visits() -> None:
+    # Before: 0000 ... 9999, 10000: "10000" sorts between "1000" and "1001" as text, and maps
+    # are read back (GraphML) with their visits in name order (REVFIX 3).
+    from types import SimpleNamespace
+
+    from pipetopo.mission.mcap_read import visit_names
+
+    index = SimpleNamespace(metadata={}, damage_in_data=False)
+    names = visit_names(index, 10_001)  # type: ignore[arg-type]
+    assert names == sorted(names) and names[0] == "00000" and names[-1] == "10000"
+    assert visit_names(index, 10_000)[-1] == "9999"  # type: ignore[arg-type]
