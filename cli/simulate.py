@@ -151,7 +151,8 @@ def simulate_command(
     )
     seconds = time.perf_counter() - started
     report = {
-        "mission": str(summary.root),
+        "mission": mission.name,  # mission.yaml's name, as build-map, inspect and convert give it
+        "root": str(summary.root),
         "layout": network.name,
         "nodes": len(network.nodes),
         "pipes": len(network.pipes),

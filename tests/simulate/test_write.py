@@ -206,3 +206,17 @@ def test_every_form_simulate_writes_can_be_simulated_over(tmp_path: Path, first:
     for form in ("folder", "mcap", "rosbag2"):
         result = CliRunner().invoke(cli, [*args, "--format", form, "--overwrite"])
         assert result.exit_code == 0, result.output
+
+
+def test_json_names_the_mission_as_the_other_commands_do(tmp_path: Path) -> None:
+    # Before: "mission" was the folder's path, where build-map, inspect and convert give
+    # mission.yaml's name (REVFIX, after HU4 L3).
+    sets = [arg for item in TINY for arg in ("--set", item)]
+    out = tmp_path / "m"
+    result = CliRunner().invoke(
+        cli, ["simulate", "--random-layout", "--junctions", "2", "--out", str(out), "--json", *sets]
+    )
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.stdout)
+    assert report["mission"] == yaml.safe_load((out / "mission.yaml").read_text())["name"]
+    assert report["root"] == str(out)
