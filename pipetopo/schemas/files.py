@@ -123,9 +123,3 @@ def non_finite(data: Any) -> tuple[str, str] | None:
         elif isinstance(value, list):
             stack.extend((v, [*parts, i]) for i, v in reversed(list(enumerate(value))))
     return None
-
-
-def non_finite_path(data: Any) -> str | None:
-    """The JSON path of the first unusable number in ``data`` (:func:`non_finite`), or None."""
-    found = non_finite(data)
-    return None if found is None else found[0]

@@ -19,7 +19,6 @@ from pipetopo.schemas.files import (
     TOO_LARGE,
     finite_number,
     non_finite,
-    non_finite_path,
     read_regular_text,
     shown_number,
 )
@@ -78,16 +77,21 @@ def test_size_bound_folder_and_encoding(tmp_path: Path) -> None:
         read_regular_text(tmp_path / "absent", "layout", LayoutError, 100)
 
 
+def _path(data: object) -> str | None:
+    found = non_finite(data)
+    return None if found is None else found[0]
+
+
 def test_non_finite_numbers_are_found_by_their_path() -> None:
     doc = json.loads('{"nodes": [{"id": "N0", "exits_deg": [1.0, NaN]}], "m": {"p": {"q": -Infinity}}}')
-    assert non_finite_path(doc) == "nodes[0].exits_deg[1]"
+    assert _path(doc) == "nodes[0].exits_deg[1]"
     del doc["nodes"]
-    assert non_finite_path(doc) == "m.p.q"
-    assert non_finite_path({"a": [1, 2.5, None, "NaN", True]}) is None
+    assert _path(doc) == "m.p.q"
+    assert _path({"a": [1, 2.5, None, "NaN", True]}) is None
     deep: list = [float("nan")]
     for _ in range(5000):
         deep = [deep]
-    assert non_finite_path(deep) == "[0]" * 5000 + "[0]"
+    assert _path(deep) == "[0]" * 5000 + "[0]"
 
 
 def test_a_geojson_layout_with_nan_is_rejected_naming_where(tmp_path: Path) -> None:
