@@ -35,9 +35,7 @@ from pipetopo.mission.model import Mission, Visit
 # 2: uint8 images warped in uint8 (warped pixels within half a grey level; docs/speed.md).
 # 3: the composite's products fused and its sub-pixel shift by filter2D (panorama pixels move by
 #    float32 rounding, at most 3e-7; docs/speed.md, "Stitcher, fifth pass").
-# 4: the repeat check leaves out what every image of a burst shows alike (an overlay, the robot's
-#    body): bursts with those keep images version 3 dropped (docs/benchmarks.md).
-GEOMETRY_VERSION = 4
+GEOMETRY_VERSION = 3
 STITCH_FORMAT = "pipetopo.stitch/1"
 EXITS_FORMAT = "pipetopo.exits/1"
 DIGITS = 6
