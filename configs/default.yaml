@@ -166,8 +166,6 @@ stitch:
   # each less the burst's per-pixel mean (what every image shows alike, e.g. a burned-in text
   # overlay or the robot's body, is no evidence), are one view taken twice (a stalled servo):
   # the later is left out and, for nominal pans, every later image is taken one step back.
-  # Measured (held-out seeds): stalls' repeats 0.64 to 1 (dark sim-hard ones from 0.03),
-  # neighbours at most 0.20, 0.34 with a burned-in overlay (6 to 36 images a turn).
   # Where logged pans moved a step between the two, only a frame sent twice (NCC at least 0.95,
   # geometry.burst.FRAME_SENT_TWICE_NCC) overrules the pan log.
   repeat_ncc: 0.4
