@@ -162,12 +162,10 @@ stitch:
   # overlap with the previous image (0..1).
   thesis_template_fraction: 0.8
   # Bursts that break their capture pattern (docs/benchmarks.md, "Bursts"). Two consecutive
-  # images whose band-passed views correlate at least this much without any shift (NCC, 0..1),
-  # each less the burst's per-pixel mean (what every image shows alike, e.g. a burned-in text
-  # overlay or the robot's body, is no evidence), are one view taken twice (a stalled servo):
-  # the later is left out and, for nominal pans, every later image is taken one step back.
-  # Where logged pans moved a step between the two, only a frame sent twice (NCC at least 0.95,
-  # geometry.burst.FRAME_SENT_TWICE_NCC) overrules the pan log.
+  # images whose band-passed views correlate at least this much without any shift (NCC, 0..1)
+  # are one view taken twice (a stalled servo): the later is left out and, for nominal pans,
+  # every later image is taken one step back. Measured: repeats 0.60 to 1, neighbours at most
+  # 0.23 (one step apart, 6 to 36 images a turn).
   repeat_ncc: 0.4
   # A logged pan step smaller than this fraction of the usual step is a stall as well (0..1).
   repeat_pan_fraction: 0.25

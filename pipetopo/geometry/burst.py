@@ -10,12 +10,9 @@ capture times
     A dropped frame leaves a gap of twice the usual time between two images
     (:func:`time_step_counts`); used when pans are not logged.
 repeated images
-    A stalled servo's two images see the same view: near-perfect NCC at zero shift of what
-    changes across the burst (:func:`repeat_score`; a burned-in text overlay or the robot's body
-    is the same in every image and no evidence), or logged pans that did not move. The later
-    image is left out and, for nominal pans, every image after it is taken one step back
-    (:func:`plan_burst`). A logged pan step is overruled only by a near-identical image (a frame
-    sent twice).
+    A stalled servo's two images see the same view: near-perfect NCC at zero shift
+    (:func:`zero_shift_ncc`), or logged pans that did not move. The later image is left out and,
+    for nominal pans, every image after it is taken one step back (:func:`plan_burst`).
 a wide alignment search
     Where the nominal steps still fail their check (a pair without a match, or a loop that does
     not add up to 360°), every pair is searched over all overlaps (:func:`wide_candidates`) and
@@ -47,9 +44,6 @@ from pipetopo.geometry.ncc import (
 CANDIDATES = 3
 # A broken pattern moves a step (or the loop) by whole pan steps, to within this fraction of one.
 WHOLE_STEP_FRACTION = 0.25
-# Where logged pans moved a step, only a frame sent twice overrules them: its repeat score is
-# 1.0, 0.97 after a JPEG re-encoding at quality 50; neighbours at most 0.34 (docs/benchmarks.md).
-FRAME_SENT_TWICE_NCC = 0.95
 
 
 @dataclass(frozen=True)
@@ -130,68 +124,6 @@ def zero_shift_ncc(first: np.ndarray, second: np.ndarray) -> float:
     return float(np.sum(a * b)) / denominator if denominator > 1e-12 else 0.0
 
 
-@dataclass(frozen=True)
-class StaticPart:
-    """What a burst's images show alike, by pixel of their band-passed views.
-
-    Attributes
-    ----------
-    mean
-        (h, w) float64 per-pixel mean of the views: a burned-in overlay, the robot's body and
-        the lamp's pattern are all in it; a turning view averages out.
-    weight
-        (h, w) float64 in 0..1, ``v / (v + mean**2)`` with ``v`` the median over pixels of
-        their variance across the views: near 0 where a pixel holds more of the static pattern
-        than a turning view changes a pixel, near 1 where the view turns.
-    """
-
-    mean: np.ndarray
-    weight: np.ndarray
-
-
-def static_part(bands: dict[int, np.ndarray] | None, usable: Sequence[int]) -> StaticPart | None:
-    """The :class:`StaticPart` of the usable images' band-passed views (``bands``, each (h, w)),
-    or None for fewer than three (two images' residuals are each other's negatives)."""
-    if bands is None or len(usable) < 3:
-        return None
-    total = np.zeros(bands[usable[0]].shape, dtype=np.float64)
-    squares = np.zeros_like(total)
-    for index in usable:
-        view = bands[index].astype(np.float64)
-        total += view
-        squares += view * view
-    mean = total / len(usable)
-    variance = np.maximum(squares / len(usable) - mean * mean, 0.0)
-    # The scale is the burst's typical change, not the pixel's own: where the overlay hides the
-    # scene, what the band-pass leaks of the scene's brightness into it changes too.
-    typical = float(np.median(variance))
-    power = typical + mean * mean
-    weight = np.divide(typical, power, out=np.zeros_like(power), where=power > 1e-12)
-    return StaticPart(mean, weight)
-
-
-def repeat_score(first: np.ndarray, second: np.ndarray, static: StaticPart | None) -> float:
-    """:func:`zero_shift_ncc` of two band-passed views less the burst's ``static`` part
-    (:func:`static_part`; None: as they are), -1..1: a view taken twice scores near 1,
-    neighbours one step apart near 0 whatever the burst's images have in common."""
-    if static is None:
-        return zero_shift_ncc(first, second)
-    return zero_shift_ncc(_less_static(first, static), _less_static(second, static))
-
-
-def _less_static(view: np.ndarray, static: StaticPart) -> np.ndarray:
-    """``view`` less its least-squares multiple of the static mean, weighted by how much each
-    pixel changes across the burst, (h, w) float64."""
-    # A multiple, not the mean itself: exposure scales the static pattern with each image, and
-    # neighbours exposed alike would share what the mean leaves of it.
-    a = view.astype(np.float64)
-    mean = static.mean
-    power = float(np.sum(mean * mean))
-    if power > 1e-12:
-        a = a - (float(np.sum(a * mean)) / power) * mean
-    return a * np.sqrt(static.weight)
-
-
 def plan_burst(
     pans_deg: np.ndarray,
     times_s: Sequence[float] | None,
@@ -216,16 +148,12 @@ def plan_burst(
     usable
         Images that are neither blank nor saturated, in capture order.
     config
-        ``repeat_ncc`` (at least ``FRAME_SENT_TWICE_NCC`` where a logged pan moved),
-        ``repeat_pan_fraction``, ``time_step_tolerance``.
+        ``repeat_ncc``, ``repeat_pan_fraction``, ``time_step_tolerance``.
     """
     pans = np.array(pans_deg, dtype=np.float64)
     warnings: list[str] = []
     step = nominal_step_deg(pans) if pans.size > 1 else 0.0
     repeats: list[tuple[int, int]] = []
-    static = static_part(bands, usable)
-    # A pan log that moved is evidence of the turn: only a frame sent twice overrules it.
-    threshold = max(config.repeat_ncc, FRAME_SENT_TWICE_NCC) if pan_logged else config.repeat_ncc
     last = None
     for index in usable:
         if last is not None:
@@ -237,10 +165,13 @@ def plan_burst(
                 )
                 continue
             if bands is not None:
-                score = repeat_score(bands[last], bands[index], static)
-                if score >= threshold:
+                score = zero_shift_ncc(bands[last], bands[index])
+                if score >= config.repeat_ncc:
                     repeats.append((index, last))
-                    warnings.append(_repeat_warning(index, last, score, pan_logged, threshold))
+                    warnings.append(
+                        f"image {index} repeats image {last} (NCC {score:.2f} without a shift): "
+                        f"the servo stalled or the frame was sent twice; left out"
+                    )
                     continue
         last = index
     if not pan_logged and pans.size > 1:
@@ -265,22 +196,6 @@ def plan_burst(
     dropped = {image for image, _ in repeats}
     kept = tuple(i for i in usable if i not in dropped)
     return BurstPlan(pans, kept, tuple(repeats), tuple(warnings))
-
-
-def _repeat_warning(index: int, last: int, score: float, logged: bool, threshold: float) -> str:
-    """The line that says an image was left out as a repeat, with what decided it."""
-    if logged:
-        return (
-            f"image {index} repeats image {last} (NCC {score:.2f} without a shift, over what changes "
-            f"across the burst, at least {threshold:.2f} although the logged pan moved): the frame "
-            f"was sent twice; left out"
-        )
-    return (
-        f"image {index} repeats image {last} (NCC {score:.2f} without a shift, over what changes "
-        f"across the burst; stitch.repeat_ncc {threshold:.2f}): the servo stalled or the frame was "
-        f"sent twice, or the wall looks the same a pan step on (a pattern repeating every step: "
-        f"raise stitch.repeat_ncc); left out"
-    )
 
 
 def wide_candidates(
