@@ -170,7 +170,8 @@ def plan_burst(
                     repeats.append((index, last))
                     warnings.append(
                         f"image {index} repeats image {last} (NCC {score:.2f} without a shift): "
-                        f"the servo stalled or the frame was sent twice; left out"
+                        "the servo stalled or the frame was sent twice; left out (an overlay or the "
+                        "robot's body in every image can look so too: stitch.repeat_ncc sets the bound)"
                     )
                     continue
         last = index

@@ -173,7 +173,9 @@ def test_broken_bursts_get_their_true_yaws(
     assert panorama.warnings, "a broken pattern is said"
     if stall is not None:
         written = stall - int(drop is not None and drop < stall)
-        assert any(f"image {written} repeats image {written - 1}" in w for w in panorama.warnings)
+        said = [w for w in panorama.warnings if f"image {written} repeats image {written - 1}" in w]
+        # An overlay in every image looks like a repeat too (HU4 D3): the warning names the bound.
+        assert said and "stitch.repeat_ncc" in said[0]
     elif not times:
         assert any("wide search" in w for w in panorama.warnings)
 
