@@ -25,7 +25,7 @@ from pipetopo.errors import MissionError
 from pipetopo.io.atomic import replace_path
 from pipetopo.mission import mcap_write, rosbag2
 from pipetopo.mission.bag_source import RawBagImage
-from pipetopo.mission.images import PNG_SIGNATURE
+from pipetopo.mission.images import IMAGE_SUFFIXES, PNG_SIGNATURE
 from pipetopo.mission.model import Mission
 from pipetopo.mission.ros_schemas import RIHS01
 from pipetopo.mission.targets import TARGETS
@@ -238,13 +238,32 @@ MISSION_FILES = (*MISSION_MARKERS, "imu.csv", "odometry.csv", "range.csv", "trut
 MISSION_SUFFIXES = (".mcap", ".db3")  # a rosbag2's splits
 
 
-def _mission_entry(path: Path) -> bool:
-    """Whether ``path``, in a folder holding a mission marker, is part of a mission."""
-    if path.name == "junctions" and path.is_dir() and not path.is_symlink():
-        return True
-    if not path.is_file() or path.is_symlink():
-        return False
-    return path.name in MISSION_FILES or path.suffix.lower() in MISSION_SUFFIXES
+def _plain_file(path: Path) -> bool:
+    return path.is_file() and not path.is_symlink()
+
+
+def _foreign(folder: Path) -> list[str]:
+    """What of ``folder`` (holding a mission marker) is no mission's, relative to it: anything
+    but the files of MISSION_FILES and MISSION_SUFFIXES and, in ``junctions/``, visit folders of
+    images and their frames.csv."""
+    found = []
+    for path in sorted(folder.iterdir()):
+        if path.name != "junctions" or not path.is_dir() or path.is_symlink():
+            if not (
+                _plain_file(path) and (path.name in MISSION_FILES or path.suffix.lower() in MISSION_SUFFIXES)
+            ):
+                found.append(path.name)
+            continue
+        for visit in sorted(path.iterdir()):
+            if not visit.is_dir() or visit.is_symlink():
+                found.append(f"junctions/{visit.name}")
+                continue
+            found.extend(
+                f"junctions/{visit.name}/{f.name}"
+                for f in sorted(visit.iterdir())
+                if not (_plain_file(f) and (f.suffix.lower() in IMAGE_SUFFIXES or f.name == "frames.csv"))
+            )
+    return found
 
 
 def check_out(out: Path, source: Path | None, overwrite: bool, what: str = "mission") -> None:
@@ -274,7 +293,7 @@ def check_out(out: Path, source: Path | None, overwrite: bool, what: str = "miss
         if any((out / name).is_file() for name in MISSION_MARKERS):
             # A marker alone is not enough: metadata.yaml is a common name. Whatever else the
             # folder holds must be a mission's too, or it would be lost with it.
-            foreign = sorted(p.name for p in out.iterdir() if not _mission_entry(p))
+            foreign = _foreign(out)
             if not foreign:
                 return
             shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")

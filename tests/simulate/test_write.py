@@ -220,3 +220,19 @@ def test_json_names_the_mission_as_the_other_commands_do(tmp_path: Path) -> None
     report = json.loads(result.stdout)
     assert report["mission"] == yaml.safe_load((out / "mission.yaml").read_text())["name"]
     assert report["root"] == str(out)
+
+
+def test_a_stray_file_among_the_visits_keeps_a_mission_from_being_replaced(tmp_path: Path) -> None:
+    # Before: only the top level was checked; junctions/notes.txt went with the mission (RFINAL F4).
+    sets = [arg for item in TINY for arg in ("--set", item)]
+    args = ["simulate", "--random-layout", "--junctions", "2", "--out", str(tmp_path / "m"), *sets]
+    assert CliRunner().invoke(cli, args).exit_code == 0
+    visit = next(p for p in sorted((tmp_path / "m" / "junctions").iterdir()))
+    for stray in (tmp_path / "m" / "junctions" / "notes.txt", visit / "notes.txt"):
+        stray.write_text("hi")
+        result = CliRunner().invoke(cli, [*args, "--overwrite"])
+        assert result.exit_code == 2, result.output
+        assert f"({stray.relative_to(tmp_path / 'm').as_posix()})" in result.stderr
+        assert stray.read_text() == "hi"
+        stray.unlink()
+    assert CliRunner().invoke(cli, [*args, "--overwrite"]).exit_code == 0
