@@ -194,32 +194,32 @@ def quiet_resource_tracker() -> None:
     from multiprocessing import resource_tracker
 
     held = os.environ.get("PYTHONWARNINGS")
-    os.environ["PYTHONWARNINGS"] = f"{held},{TRACKER_WARNINGS}" if held else TRACKER_WARNINGS
-    try:  # the tracker, spawned now, reads the variable; this process's filters stay as they are
-        with safe_path():
-            resource_tracker.ensure_running()
-    finally:
-        if held is None:
-            del os.environ["PYTHONWARNINGS"]
-        else:
-            os.environ["PYTHONWARNINGS"] = held
+    warnings = f"{held},{TRACKER_WARNINGS}" if held else TRACKER_WARNINGS
+    # The tracker, spawned now, reads the variable; this process's filters stay as they are.
+    with _environment("PYTHONWARNINGS", warnings), safe_path():
+        resource_tracker.ensure_running()
 
 
 @contextlib.contextmanager
-def safe_path() -> Iterator[None]:
-    """Within the block, Python processes started with ``python -c`` (the fork server, the
-    resource tracker) put no working directory first on ``sys.path`` (``PYTHONSAFEPATH``)."""
-    # Python 3.11's fork server ignores the sys_path it is given: a numpy.py or a pipetopo/ clone
-    # in the working directory (cron's $HOME) would be imported by every batch worker.
-    held = os.environ.get("PYTHONSAFEPATH")
-    os.environ["PYTHONSAFEPATH"] = "1"
+def _environment(name: str, value: str) -> Iterator[None]:
+    """``os.environ[name]`` is ``value`` within the block, as it was (or unset) after it."""
+    held = os.environ.get(name)
+    os.environ[name] = value
     try:
         yield
     finally:
         if held is None:
-            del os.environ["PYTHONSAFEPATH"]
+            del os.environ[name]
         else:
-            os.environ["PYTHONSAFEPATH"] = held
+            os.environ[name] = held
+
+
+def safe_path() -> contextlib.AbstractContextManager[None]:
+    """Within the block, Python processes started with ``python -c`` (the fork server, the
+    resource tracker) put no working directory first on ``sys.path`` (``PYTHONSAFEPATH``)."""
+    # Python 3.11's fork server ignores the sys_path it is given: a numpy.py or a pipetopo/ clone
+    # in the working directory (cron's $HOME) would be imported by every batch worker.
+    return _environment("PYTHONSAFEPATH", "1")
 
 
 def tie_to_parent(parent: int) -> None:
