@@ -14,6 +14,8 @@ import pytest
 from click.testing import CliRunner
 from pipetopo.cli.main import cli
 
+from tests.evaluate import handmade
+
 REPO = Path(__file__).resolve().parents[2]
 TREE6 = REPO / "sample_missions" / "tree6"
 
@@ -240,13 +242,7 @@ def test_nan_in_a_map_geojsons_properties_is_refused_as_in_every_json_file(
 def test_ids_equal_as_text_are_refused_before_they_fold_in_report_json(built: dict, tmp_path: Path) -> None:
     """HU4 D6: 1 and "1" passed; report.json then held the key "1" twice (a reader keeps one)."""
     doc = json.loads((built["out"] / "map.json").read_text())
-    rename = {doc["nodes"][0]["id"]: 1, doc["nodes"][1]["id"]: "1"}
-    for node in doc["nodes"]:
-        node["id"] = rename.get(node["id"], node["id"])
-    for edge in doc["edges"]:
-        edge["source"], edge["target"] = (rename.get(edge[k], edge[k]) for k in ("source", "target"))
-    for visit in doc["visits"]:
-        visit["node"] = rename.get(visit["node"], visit["node"])
+    handmade.one_and_text_one_ids(doc)
     (tmp_path / "mixids.json").write_text(json.dumps(doc))
     code, result = validate(str(tmp_path / "mixids.json"))
     assert code == 2 and "node ids repeated: 1 and '1'" in result["problems"][0]["message"]

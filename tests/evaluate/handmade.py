@@ -162,3 +162,15 @@ def map_doc(
         "edges": edges,
         "visits": visits,
     }
+
+
+def one_and_text_one_ids(doc: dict[str, Any]) -> None:
+    """Node 0's id the number 1, node 1's the text "1" (in place, references too): one
+    report.json key, one GraphML id."""
+    rename = {doc["nodes"][0]["id"]: 1, doc["nodes"][1]["id"]: "1"}
+    for node in doc["nodes"]:
+        node["id"] = rename.get(node["id"], node["id"])
+    for edge in doc["edges"]:
+        edge["source"], edge["target"] = (rename.get(edge[k], edge[k]) for k in ("source", "target"))
+    for visit in doc["visits"]:
+        visit["node"] = rename.get(visit["node"], visit["node"])

@@ -180,17 +180,6 @@ def _repeat_node(doc: dict) -> None:
     doc["nodes"].append(copy.deepcopy(doc["nodes"][0]))
 
 
-def _one_and_text_one(doc: dict) -> None:
-    """Node 0's id the number 1, node 1's the text "1": one report.json key, one GraphML id."""
-    rename = {doc["nodes"][0]["id"]: 1, doc["nodes"][1]["id"]: "1"}
-    for node in doc["nodes"]:
-        node["id"] = rename.get(node["id"], node["id"])
-    for edge in doc["edges"]:
-        edge["source"], edge["target"] = (rename.get(edge[k], edge[k]) for k in ("source", "target"))
-    for visit in doc["visits"]:
-        visit["node"] = rename.get(visit["node"], visit["node"])
-
-
 def _edge_one_and_text_one(doc: dict) -> None:
     doc["edges"][0]["id"], doc["edges"][1]["id"] = 7, "7"
 
@@ -248,7 +237,7 @@ ACCEPTED = {
 }
 REFUSED = {
     "ids 1 and '1'": (
-        _one_and_text_one,
+        handmade.one_and_text_one_ids,
         r"node ids repeated: 1 and '1' \(ids are compared as text",
         "1 and '1'",
     ),

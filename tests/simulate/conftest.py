@@ -20,6 +20,7 @@ TINY = [
     "simulate.capture.images=6",
     "simulate.capture.yaw_step_deg=60.0",
 ]
+TINY_SETS = [arg for item in TINY for arg in ("--set", item)]  # as --set options
 
 # A tee with a side branch and a loop: A (entry) - B; B - C (dead end north); B - D; D - E (dead
 # end); D - F - B closes a loop (F is a bend).

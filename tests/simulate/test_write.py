@@ -19,7 +19,7 @@ from pipetopo.mission import load_mission
 from pipetopo.simulate.run import simulate
 from pipetopo.simulate.write import write_mission
 from tests.conftest import REPO
-from tests.simulate.conftest import TINY, config_with, stand_in_render
+from tests.simulate.conftest import TINY_SETS, config_with, stand_in_render
 
 CHAIN = """
 format: pipetopo.layout/1
@@ -104,8 +104,7 @@ def test_the_folder_holding_the_layout_is_never_replaced(tmp_path: Path, form: s
     (site / "mission.yaml").write_text("name: old\n")
     (site / "notes.txt").write_text("notes")
     before = files(site)
-    sets = [arg for item in TINY for arg in ("--set", item)]
-    args = ["simulate", str(site / "layout.yaml"), "--format", form, "--overwrite", *sets]
+    args = ["simulate", str(site / "layout.yaml"), "--format", form, "--overwrite", *TINY_SETS]
     for out in (site, tmp_path):
         result = CliRunner().invoke(cli, [*args, "--out", str(out)])
         assert result.exit_code == 2, result.output
@@ -117,8 +116,7 @@ def test_cli_overwrite_of_a_folder_not_a_mission_exits_2(tmp_path: Path) -> None
     precious = tmp_path / "precious"
     precious.mkdir()
     (precious / "thesis.txt").write_text("my thesis")
-    sets = [arg for item in TINY for arg in ("--set", item)]
-    args = ["simulate", "--random-layout", "--junctions", "2", "--overwrite", *sets]
+    args = ["simulate", "--random-layout", "--junctions", "2", "--overwrite", *TINY_SETS]
     result = CliRunner().invoke(cli, [*args, "--out", str(precious)])
     assert result.exit_code == 2, result.output
     assert "--overwrite replaces only a mission" in result.stderr
@@ -131,7 +129,6 @@ def test_cli_overwrite_of_a_folder_not_a_mission_exits_2(tmp_path: Path) -> None
 
 def test_cli_simulates_a_random_layout(tmp_path: Path) -> None:
     out = tmp_path / "mission"
-    sets = [arg for item in TINY for arg in ("--set", item)]
     result = CliRunner().invoke(
         cli,
         [
@@ -144,7 +141,7 @@ def test_cli_simulates_a_random_layout(tmp_path: Path) -> None:
             "--out",
             str(out),
             "--json",
-            *sets,
+            *TINY_SETS,
         ],
     )
     assert result.exit_code == 0, result.output
@@ -190,8 +187,7 @@ def test_a_marker_does_not_make_a_folder_of_other_things_a_mission(tmp_path: Pat
     folder.mkdir()
     (folder / "metadata.yaml").write_text("owner: me\n")
     (folder / "data.csv").write_text("1,2\n")
-    sets = [arg for item in TINY for arg in ("--set", item)]
-    args = ["simulate", "--random-layout", "--junctions", "2", "--overwrite", *sets]
+    args = ["simulate", "--random-layout", "--junctions", "2", "--overwrite", *TINY_SETS]
     result = CliRunner().invoke(cli, [*args, "--out", str(folder)])
     assert result.exit_code == 2, result.output
     assert "holds what a mission does not (data.csv)" in result.stderr
@@ -200,8 +196,7 @@ def test_a_marker_does_not_make_a_folder_of_other_things_a_mission(tmp_path: Pat
 
 @pytest.mark.parametrize("first", ["folder", "mcap", "rosbag2"])
 def test_every_form_simulate_writes_can_be_simulated_over(tmp_path: Path, first: str) -> None:
-    sets = [arg for item in TINY for arg in ("--set", item)]
-    args = ["simulate", "--random-layout", "--junctions", "2", "--out", str(tmp_path / "m"), *sets]
+    args = ["simulate", "--random-layout", "--junctions", "2", "--out", str(tmp_path / "m"), *TINY_SETS]
     assert CliRunner().invoke(cli, [*args, "--format", first]).exit_code == 0
     for form in ("folder", "mcap", "rosbag2"):
         result = CliRunner().invoke(cli, [*args, "--format", form, "--overwrite"])
@@ -211,10 +206,9 @@ def test_every_form_simulate_writes_can_be_simulated_over(tmp_path: Path, first:
 def test_json_names_the_mission_as_the_other_commands_do(tmp_path: Path) -> None:
     # Before: "mission" was the folder's path, where build-map, inspect and convert give
     # mission.yaml's name (REVFIX, after HU4 L3).
-    sets = [arg for item in TINY for arg in ("--set", item)]
     out = tmp_path / "m"
     result = CliRunner().invoke(
-        cli, ["simulate", "--random-layout", "--junctions", "2", "--out", str(out), "--json", *sets]
+        cli, ["simulate", "--random-layout", "--junctions", "2", "--out", str(out), "--json", *TINY_SETS]
     )
     assert result.exit_code == 0, result.output
     report = json.loads(result.stdout)
@@ -224,8 +218,7 @@ def test_json_names_the_mission_as_the_other_commands_do(tmp_path: Path) -> None
 
 def test_a_stray_file_among_the_visits_keeps_a_mission_from_being_replaced(tmp_path: Path) -> None:
     # Before: only the top level was checked; junctions/notes.txt went with the mission (RFINAL F4).
-    sets = [arg for item in TINY for arg in ("--set", item)]
-    args = ["simulate", "--random-layout", "--junctions", "2", "--out", str(tmp_path / "m"), *sets]
+    args = ["simulate", "--random-layout", "--junctions", "2", "--out", str(tmp_path / "m"), *TINY_SETS]
     assert CliRunner().invoke(cli, args).exit_code == 0
     visit = next(p for p in sorted((tmp_path / "m" / "junctions").iterdir()))
     for stray in (tmp_path / "m" / "junctions" / "notes.txt", visit / "notes.txt"):
