@@ -200,7 +200,7 @@ def evaluate(
         "missing_edges": sorted(expected - matched_pipes),
         "visits": visits,
         "thesis_comparison": thesis_comparison(summary),
-        "warnings": _warnings(reg, coverage["unreached_inside_nodes"], doc if truth is not None else None),
+        "warnings": _warnings(reg, coverage["unreached_inside_nodes"], truth is not None, doc),
         "timings_s": {k: round(v, 4) for k, v in timings.items()},
     }
 
@@ -246,13 +246,14 @@ def _coverage(
     }
 
 
-def _warnings(reg: Registration, inside: list[str], truth_paired: dict[str, Any] | None) -> list[str]:
-    """The report's warnings; ``truth_paired`` is the map document when truth was paired with it."""
+def _warnings(reg: Registration, inside: list[str], with_truth: bool, doc: dict[str, Any]) -> list[str]:
+    """The report's warnings; with truth, which pairs with ``doc``'s visits by position, a doubt
+    about their order too."""
     notes = list(reg.notes)
-    doubt = truth_paired and visit_order_doubt([str(v["visit"]) for v in truth_paired["visits"]])
+    doubt = with_truth and visit_order_doubt([str(v["visit"]) for v in doc["visits"]])
     if doubt:
         notes.append(doubt)
-    if inside and truth_paired is None:
+    if inside and not with_truth:
         notes.append(
             f"{len(inside)} layout node(s) inside the area the map covers were not reached "
             f"({', '.join(inside[:8])}{', ...' if len(inside) > 8 else ''}): a branch the map "

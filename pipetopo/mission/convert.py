@@ -271,8 +271,9 @@ def check_out(out: Path, source: Path | None, overwrite: bool, what: str = "miss
 
     ``source`` is the input (a mission's root, a layout file; None when there is none, as for a
     random layout) and ``what`` names it in the message. ``out`` may be replaced (with
-    ``overwrite``) only when it is a mission: a folder with one of :data:`MISSION_MARKERS`, or
-    an ``.mcap`` file; never when it is ``source``, lies inside it or holds it.
+    ``overwrite``) only when it is a mission: a folder with one of :data:`MISSION_MARKERS` that
+    holds nothing a mission does not (:func:`_foreign`), or an ``.mcap`` file; never when it is
+    ``source``, lies inside it or holds it.
 
     Raises
     ------

@@ -1,7 +1,7 @@
 """What a JSON Schema cannot say about a map or a report: references between their parts.
 
-A map's edges and visits name its nodes, ids are unique (as text), exits name edges, visits
-are in visit order; a report's
+A map's edges and visits name its nodes, ids are unique (as text), exits name edges, no visit
+is listed twice; a report's
 ``correspondence`` has one key per map node (contract section 5: null where none) and agrees
 with its own per-node rows; a map's GeoJSON form (section 4) holds Point nodes and LineString
 pipes whose properties are map.json's. Pure: parsed documents in, :class:`Problem` lists out.
