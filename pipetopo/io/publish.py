@@ -131,7 +131,8 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None, kind
     ------
     OutputError
         When ``out`` is an existing file, a folder pipetopo did not write (the rule is in
-        :mod:`pipetopo.io.ownership`), inside a versions folder, overlaps the mission, holds the
+        :mod:`pipetopo.io.ownership`), inside a versions folder, overlaps the mission, is (or
+        holds) the working directory as a real folder, holds the
         other kind of output, is a mission's folder in a batch's output (:func:`batch_mission`;
         outside :func:`publishing_for_batch`),
         or its name leaves no room for ``.NAME.pipetopo`` beside it.
@@ -158,6 +159,7 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None, kind
             raise OutputError(f"--out lies inside the mission folder {root}; give a folder outside it", path)
         if _inside(root, target) or _inside(root, versions_dir(path)):
             raise OutputError(f"the mission {root} lies inside --out; give another output folder", path)
+    _check_not_working_directory(path)
     try:
         found = folder_kind(path, published=path.is_symlink()) if path.is_dir() else None
         if path.is_dir() and not path.is_symlink():
@@ -177,6 +179,22 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None, kind
             path,
         )
     return path
+
+
+def _check_not_working_directory(path: Path) -> None:
+    """Refuse a real folder ``path`` that is the working directory or holds it: publishing
+    moves it into ``.NAME.pipetopo`` for a link, and the shell would be left in the old folder."""
+    try:
+        here = Path.cwd().resolve()
+    except OSError:  # the working directory is gone: it cannot be --out
+        return
+    if path.is_dir() and not path.is_symlink() and (path == here or path in here.parents):
+        which = "is" if path == here else "holds"
+        raise OutputError(
+            f"--out {which} the working directory: publishing moves that folder aside for a "
+            "link, leaving this shell in the old one; run from outside it (cd ..) or give another --out",
+            path,
+        )
 
 
 def batch_mission(path: Path) -> tuple[str, Path] | None:

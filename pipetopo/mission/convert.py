@@ -266,6 +266,24 @@ def _foreign(folder: Path) -> list[str]:
     return found
 
 
+def _check_not_working_directory(out: Path, target: Path) -> None:
+    """Refuse an ``out`` (``target``: resolved) that is the working directory or holds it.
+
+    Replacing it would move the shell's folder away and remove it (``--out .`` cannot even be
+    renamed: EBUSY), leaving the user in a deleted folder."""
+    try:
+        here = Path.cwd().resolve()
+    except OSError:  # the working directory is gone: it cannot be the output
+        return
+    if target == here or target in here.parents:
+        which = "is" if target == here else "holds"
+        raise MissionError(
+            f"the output {which} the working directory: replacing it would remove the folder "
+            "this shell is in; run from outside it (cd ..) or give another output",
+            out,
+        )
+
+
 def check_out(out: Path, source: Path | None, overwrite: bool, what: str = "mission") -> None:
     """Refuse an ``out`` whose replacement would destroy the input or something not a mission.
 
@@ -273,7 +291,7 @@ def check_out(out: Path, source: Path | None, overwrite: bool, what: str = "miss
     random layout) and ``what`` names it in the message. ``out`` may be replaced (with
     ``overwrite``) only when it is a mission: a folder with one of :data:`MISSION_MARKERS` that
     holds nothing a mission does not (:func:`_foreign`), or an ``.mcap`` file; never when it is
-    ``source``, lies inside it or holds it.
+    ``source``, lies inside it or holds it, nor when it is the working directory or holds it.
 
     Raises
     ------
@@ -286,6 +304,7 @@ def check_out(out: Path, source: Path | None, overwrite: bool, what: str = "miss
         if target == root or root in target.parents or target in root.parents:
             where = ", lie inside it" if root.is_dir() else ""  # a layout file holds nothing
             raise MissionError(f"the output must not be the {what}{where} or hold it", out)
+    _check_not_working_directory(out, target)
     if not out.exists() and not out.is_symlink():
         return
     if not overwrite:

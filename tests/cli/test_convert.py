@@ -114,3 +114,25 @@ def test_convert_warns_of_what_the_mission_lost(tmp_path: Path) -> None:
     assert f"the {kept} complete visits before it are read" in result.stderr
     quiet = CliRunner().invoke(cli, ["-q", "convert", args[0], str(tmp_path / "o2"), *args[1:]])
     assert quiet.exit_code == 0 and "warning" not in quiet.stderr
+
+
+def test_out_dot_inside_a_mission_is_refused_leaving_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Before: exit 2 "Device or resource busy", and an empty "..*.old" folder left in the mission.
+    here = tmp_path / "m"
+    _run("convert", str(TREE6), str(here), "--to", "folder")
+    names = sorted(p.name for p in here.iterdir())
+    monkeypatch.chdir(here)
+    sets = [arg for item in TINY for arg in ("--set", item)]
+    for args in (
+        ["convert", str(TREE6), ".", "--to", "folder", "--overwrite"],
+        ["convert", str(TREE6), ".", "--to", "rosbag2", "--overwrite"],
+        ["simulate", "--random-layout", "--junctions", "4", "--out", ".", "--overwrite", *sets],
+        ["simulate", "--random-layout", "--junctions", "4", "--out", ".", *sets],
+    ):
+        result = CliRunner().invoke(cli, args)
+        assert result.exit_code == 2, result.output
+        assert result.output.startswith("error: .: the output is the working directory"), result.output
+        assert sorted(p.name for p in here.iterdir()) == names
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["m"]

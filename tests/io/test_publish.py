@@ -437,3 +437,23 @@ def test_a_killed_runs_staging_is_removed_only_when_no_run_holds_the_lock(tmp_pa
     assert publish.clean_after_killed_runs(out) and not stale.exists()
     assert (out / "map.json").read_text() == "one"  # the published version is untouched
     assert not publish.clean_after_killed_runs(out) and not publish.clean_after_killed_runs(tmp_path / "none")
+
+
+@pytest.mark.parametrize("given", [".", "ABSOLUTE", ".."])
+def test_the_working_directory_as_a_real_folder_is_refused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, given: str
+) -> None:
+    # Before: published, moving the shell's folder into .E.pipetopo: `ls` there showed nothing.
+    (tmp_path / "E").mkdir()
+    if given == "..":
+        (tmp_path / "E" / "sub").mkdir()
+    monkeypatch.chdir(tmp_path / "E" / ("sub" if given == ".." else ""))
+    out = tmp_path / "E" if given == "ABSOLUTE" else Path(given)
+    which = "holds" if given == ".." else "is"
+    with pytest.raises(OutputError, match=f"--out {which} the working directory"):
+        Publisher(out)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["E"]
+    monkeypatch.chdir(tmp_path)
+    if given == "..":
+        (tmp_path / "E" / "sub").rmdir()
+    assert Publisher(Path("E")).out == tmp_path / "E"  # from beside it, as before

@@ -62,3 +62,23 @@ def test_the_layout_a_truth_names_is_copied_by_its_name_as_written(tmp_path: Pat
     truth.write_text("\n".join([f"layout: {name}", *lines]) + "\n")
     convert(load_mission(source, CONFIG), tmp_path / "out", "folder", CONFIG)
     assert (tmp_path / "out" / name).read_bytes() == (source / name).read_bytes()
+
+
+@pytest.mark.parametrize("given", [".", "ABSOLUTE", ".."])
+def test_the_working_directory_is_never_the_output(
+    mission, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, given: str
+) -> None:
+    # Before: "--out ." gave "Device or resource busy" and left an empty "..*.old" folder in it;
+    # an absolute path to it was replaced, leaving the shell in a removed folder.
+    here = tmp_path / "work" / "m"
+    convert(mission, here, "folder", CONFIG)
+    before = _tree(tmp_path / "work")
+    monkeypatch.chdir(here)
+    out = Path(str(here) if given == "ABSOLUTE" else given)
+    which = "holds" if given == ".." else "is"
+    with pytest.raises(MissionError, match=f"the output {which} the working directory") as raised:
+        convert(mission, out, "folder", CONFIG, overwrite=True)
+    assert "cd .." in str(raised.value)
+    assert _tree(tmp_path / "work") == before
+    assert sorted(p.name for p in (tmp_path / "work").iterdir()) == ["m"]
+    assert sorted(p.name for p in here.iterdir()) == sorted(p.name for p in mission.root.iterdir())
