@@ -236,25 +236,34 @@ MISSION_MARKERS = ("mission.yaml", "metadata.yaml", "mission.mcap")
 # What a mission folder written by pipetopo (any form) or to the contract holds at its top level.
 MISSION_FILES = (*MISSION_MARKERS, "imu.csv", "odometry.csv", "range.csv", "truth.yaml", "layout.yaml")
 MISSION_SUFFIXES = (".mcap", ".db3")  # a rosbag2's splits
+# What file browsers leave in any folder they show (macOS Finder; Windows Explorer's thumbnail
+# cache and folder settings): removed with the mission, at any level, without a refusal.
+OS_CLUTTER = (".DS_Store", "Thumbs.db", "desktop.ini")
 
 
 def _plain_file(path: Path) -> bool:
     return path.is_file() and not path.is_symlink()
 
 
+def _clutter(path: Path) -> bool:
+    return path.name in OS_CLUTTER and _plain_file(path)
+
+
 def _foreign(folder: Path) -> list[str]:
     """What of ``folder`` (holding a mission marker) is no mission's, relative to it: anything
     but the files of MISSION_FILES and MISSION_SUFFIXES and, in ``junctions/``, visit folders of
-    images and their frames.csv."""
+    images and their frames.csv. OS_CLUTTER files are no one's work, at any level."""
     found = []
     for path in sorted(folder.iterdir()):
         if path.name != "junctions" or not path.is_dir() or path.is_symlink():
             if not (
                 _plain_file(path) and (path.name in MISSION_FILES or path.suffix.lower() in MISSION_SUFFIXES)
-            ):
+            ) and not _clutter(path):
                 found.append(path.name)
             continue
         for visit in sorted(path.iterdir()):
+            if _clutter(visit):
+                continue
             if not visit.is_dir() or visit.is_symlink():
                 found.append(f"junctions/{visit.name}")
                 continue
@@ -262,6 +271,7 @@ def _foreign(folder: Path) -> list[str]:
                 f"junctions/{visit.name}/{f.name}"
                 for f in sorted(visit.iterdir())
                 if not (_plain_file(f) and (f.suffix.lower() in IMAGE_SUFFIXES or f.name == "frames.csv"))
+                and not _clutter(f)
             )
     return found
 
@@ -290,7 +300,8 @@ def check_out(out: Path, source: Path | None, overwrite: bool, what: str = "miss
     ``source`` is the input (a mission's root, a layout file; None when there is none, as for a
     random layout) and ``what`` names it in the message. ``out`` may be replaced (with
     ``overwrite``) only when it is a mission: a folder with one of :data:`MISSION_MARKERS` that
-    holds nothing a mission does not (:func:`_foreign`), or an ``.mcap`` file; never when it is
+    holds nothing a mission does not (:func:`_foreign`; :data:`OS_CLUTTER` aside), or an
+    ``.mcap`` file; never when it is
     ``source``, lies inside it or holds it, nor when it is the working directory or holds it.
 
     Raises

@@ -82,3 +82,24 @@ def test_the_working_directory_is_never_the_output(
     assert _tree(tmp_path / "work") == before
     assert sorted(p.name for p in (tmp_path / "work").iterdir()) == ["m"]
     assert sorted(p.name for p in here.iterdir()) == sorted(p.name for p in mission.root.iterdir())
+
+
+def test_file_browser_clutter_does_not_block_overwrite(mission, tmp_path: Path) -> None:
+    # Before: "the output holds what a mission does not (.DS_Store)", exit 2.
+    out = tmp_path / "m"
+    convert(mission, out, "folder", CONFIG)
+    written = _tree(out)
+    visit = next(p for p in (out / "junctions").iterdir() if p.is_dir())
+    clutter = [out / ".DS_Store", out / "junctions" / "Thumbs.db", visit / "desktop.ini", visit / ".DS_Store"]
+    for path in clutter:
+        path.write_bytes(b"\x00\x00\x00\x01Bud1")
+    convert(mission, out, "folder", CONFIG, overwrite=True)
+    assert not any(p.exists() for p in clutter)
+    assert _tree(out) == written  # the mission, nothing else
+    # Only those names, only as plain files: anything else still blocks, and is kept.
+    (out / ".DS_Store").write_text("x")
+    (out / "thumbs.db.bak").write_text("mine")
+    (visit / "Thumbs.db").mkdir()
+    with pytest.raises(MissionError, match=r"does not \(junctions/\w+/Thumbs.db, thumbs.db.bak\)"):
+        convert(mission, out, "folder", CONFIG, overwrite=True)
+    assert (out / "thumbs.db.bak").read_text() == "mine"
