@@ -15,7 +15,8 @@ or the new complete ones, never a mix and never half a file::
 The same mechanism serves a whole mission (build-map) and a batch of missions: a run is
 ``with Publisher(out).run() as run: ...write under run.staging...; run.publish()``. Why each
 instant is safe, including a killed run and a folder written by older versions of pipetopo,
-is in docs/reliability.md.
+is in docs/reliability.md. The versions folder's names, its pruning and the removal of what
+killed runs left are in :mod:`pipetopo.io.versions`.
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ import contextvars
 import ctypes
 import errno
 import os
-import re
 import shutil
 import socket
 from collections.abc import Iterator
@@ -36,13 +36,27 @@ from filelock import FileLock, Timeout
 
 from pipetopo.errors import OutputError
 from pipetopo.io.ownership import folder_kind, foreign_entries, json_document, json_format
+from pipetopo.io.versions import (
+    LEGACY_PREFIX,
+    LINK_PREFIX,
+    STAGING_PREFIX,
+    VERSION_PREFIX,
+    VERSION_RE,
+    absolute,
+    clean_leftovers,
+    inside_versions,
+    managed_link,
+    prune,
+    versions_dir,
+    versions_owner,
+)
+
+# Re-exported where pipetopo.batch and pipetopo.evaluate.run import them from.
+from pipetopo.io.versions import clean_after_killed_runs as clean_after_killed_runs
+from pipetopo.io.versions import in_staging as in_staging
+from pipetopo.io.versions import published_out as published_out
 from pipetopo.text import utf8_text
 
-VERSION_PREFIX = "v"
-VERSION_RE = re.compile(r"^v(\d{6})$")
-STAGING_PREFIX = "staging-"
-KEEP_VERSIONS = 2  # the current one and the one before (a reader may still walk it)
-HOME_RE = re.compile(r"^\..+\.pipetopo$")  # .NAME.pipetopo: a versions folder
 RENAME_EXCHANGE = 2
 BATCH_RECORD = "batch.json"  # what pipetopo batch adds to each mission's outputs
 # A batch's OUT holds these (pipetopo.batch.lock, pipetopo.batch.manifest; io does not import batch).
@@ -63,24 +77,8 @@ def publishing_for_batch() -> Iterator[None]:
         _FOR_BATCH.reset(token)
 
 
-def versions_dir(out: Path) -> Path:
-    """The hidden sibling folder holding every version, the lock and the cache of ``out``."""
-    return out.parent / f".{out.name}.pipetopo"
-
-
-def versions_owner(home: Path) -> Path:
-    """The ``out`` whose versions folder ``home`` (``.NAME.pipetopo``) is: :func:`versions_dir`'s inverse."""
-    return home.parent / home.name[1 : -len(".pipetopo")]
-
-
 def _inside(child: Path, parent: Path) -> bool:
     return child == parent or parent in child.parents
-
-
-def _absolute(path: Path) -> Path:
-    """``path`` made absolute with its parent resolved (the last part may not exist)."""
-    path = Path(os.path.abspath(path))
-    return path.parent.resolve() / path.name
 
 
 def _fsync_dir(folder: Path) -> None:
@@ -137,7 +135,7 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None, kind
         outside :func:`publishing_for_batch`),
         or its name leaves no room for ``.NAME.pipetopo`` beside it.
     """
-    path = _absolute(Path(out))
+    path = absolute(Path(out))
     followed = _follow_user_links(path)  # a link of the user's own: publish where it points
     if followed != path:
         _check_name(followed, followed)  # a user's link into a version would change that version
@@ -221,9 +219,9 @@ def _follow_user_links(path: Path) -> Path:
     """``path`` with its user's links followed (each made absolute, its parent resolved), up to
     a link pipetopo published (kept: publishing replaces it) or a path that is no link."""
     for _ in range(40):  # as the kernel's ELOOP limit
-        if not path.is_symlink() or _managed_link(path):
+        if not path.is_symlink() or managed_link(path):
             return path
-        path = _absolute(path.parent / os.readlink(path))
+        path = absolute(path.parent / os.readlink(path))
     raise OutputError("--out is a loop of symbolic links", path)
 
 
@@ -231,7 +229,7 @@ def prune_refusal(path: Path) -> str | None:
     """Why ``path`` (a vanished mission's ``OUT/<key>`` in a batch) must not be removed, or None:
     it is absent, a link pipetopo published, or a real folder pipetopo wrote whose every entry
     is pipetopo's (:mod:`pipetopo.io.ownership`). Anything else is the user's."""
-    if not os.path.lexists(path) or _managed_link(path):
+    if not os.path.lexists(path) or managed_link(path):
         return None
     if path.is_symlink():
         return f"{path} is a symbolic link pipetopo did not make"
@@ -249,13 +247,6 @@ def prune_refusal(path: Path) -> str | None:
     if foreign:
         return f"{path} holds files pipetopo did not write ({', '.join(foreign)})"
     return None
-
-
-def inside_versions(path: str | Path) -> Path | None:
-    """The ``.NAME.pipetopo`` versions folder that ``path`` (taken as written, links not
-    followed) lies in, or None."""
-    path = Path(os.path.abspath(path))
-    return next((p for p in (path, *path.parents) if HOME_RE.match(p.name)), None)
 
 
 def _check_name(path: Path, given: Path) -> None:
@@ -313,41 +304,6 @@ def _check_real_folder(path: Path, kind: str | None) -> None:
         )
 
 
-def in_staging(path: str | Path) -> bool:
-    """Whether ``path`` lies inside a run's staging folder (``.NAME.pipetopo/staging-<pid>/``):
-    a folder its run is building, to be published with it."""
-    path = _absolute(Path(path))
-    return any(
-        p.name.startswith(STAGING_PREFIX) and HOME_RE.match(p.parent.name) for p in (path, *path.parents)
-    )
-
-
-def published_out(folder: str | Path) -> Path | None:
-    """The published ``OUT`` whose version ``folder`` is (``OUT`` itself, or the version folder
-    it links to), or None: where a command must not write into ``folder``."""
-    folder = Path(folder)
-    if folder.is_symlink() and _managed_link(folder):
-        return folder
-    real = Path(os.path.realpath(folder))
-    home = real.parent
-    if VERSION_RE.match(real.name) and HOME_RE.match(home.name):
-        return versions_owner(home)
-    return None
-
-
-def _managed_link(path: Path) -> bool:
-    """Whether ``path`` is a link this module made (to ``.NAME.pipetopo/vNNNNNN``)."""
-    try:
-        target = Path(os.readlink(path))
-    except OSError:
-        return False
-    return (
-        len(target.parts) == 2
-        and target.parts[0] == versions_dir(path).name
-        and VERSION_RE.match(target.parts[1]) is not None
-    )
-
-
 def _holder(owner: Path) -> str:
     try:
         text = owner.read_text(encoding="utf-8").strip()
@@ -385,7 +341,7 @@ class Run:
         version = home / f"{VERSION_PREFIX}{max(numbers, default=0) + 1:06d}"
         _fsync_tree(self.staging)
         os.rename(self.staging, version)
-        link = home / f"link-{os.getpid()}"
+        link = home / f"{LINK_PREFIX}{os.getpid()}"
         with contextlib.suppress(FileNotFoundError):
             os.unlink(link)
         os.symlink(Path(home.name) / version.name, link)
@@ -395,14 +351,14 @@ class Run:
             os.replace(link, self.out)  # rename(2) over the old link: atomic
         _fsync_dir(self.out.parent)
         self.published = version
-        _prune(home)
+        prune(home)
         return version
 
     def _migrate(self, link: Path, numbers: list[int]) -> None:
         """Replace a real folder of older pipetopo versions by the link, keeping it as a version."""
         legacy = self.staging.parent / f"{VERSION_PREFIX}{min(numbers, default=1) - 1:06d}"
         if legacy.exists() or min(numbers, default=1) - 1 < 0:
-            legacy = self.staging.parent / f"legacy-{os.getpid()}"
+            legacy = self.staging.parent / f"{LEGACY_PREFIX}{os.getpid()}"
         if _exchange(link, self.out):
             os.rename(link, legacy)  # ``link`` now names the old real folder
         else:
@@ -417,59 +373,6 @@ def _fsync_tree(folder: Path) -> None:
         for name in dirs:
             _fsync_dir(Path(current) / name)
     _fsync_dir(folder)
-
-
-def _prune(home: Path) -> None:
-    """Remove all but the newest KEEP_VERSIONS versions (and legacy folders once superseded)."""
-    found = sorted(e.name for e in os.scandir(home) if VERSION_RE.match(e.name))
-    for name in found[:-KEEP_VERSIONS]:
-        _remove(home / name)
-    for entry in os.scandir(home):
-        if entry.name.startswith("legacy-") and len(found) >= KEEP_VERSIONS:
-            _remove(Path(entry.path))
-
-
-def _remove(path: Path) -> None:
-    """Remove a version: a folder, or a link found in its place (rmtree refuses a link, and
-    ignore_errors would leave it there for good)."""
-    if path.is_symlink():
-        with contextlib.suppress(OSError):
-            path.unlink()
-    else:
-        shutil.rmtree(path, ignore_errors=True)
-
-
-def _clean_leftovers(home: Path) -> None:
-    """Staging folders and links of killed runs (only ever removed under the lock)."""
-    for entry in os.scandir(home):
-        if entry.name.startswith(STAGING_PREFIX):
-            shutil.rmtree(entry.path, ignore_errors=True)
-        elif entry.name.startswith("link-"):
-            with contextlib.suppress(OSError):
-                os.unlink(entry.path)
-    cache = home / "cache"
-    if cache.is_dir():
-        for current, _, files in os.walk(cache):
-            for name in files:
-                if name.endswith(".part"):
-                    with contextlib.suppress(OSError):
-                        os.unlink(Path(current) / name)
-
-
-def clean_after_killed_runs(out: str | Path) -> bool:
-    """Remove what killed runs left in ``out``'s versions folder (:func:`_clean_leftovers`) under
-    its lock, for an output no run publishes to now (a batch's skipped mission); nothing while a
-    run holds the lock. True when something was found and removed."""
-    home = versions_dir(_absolute(Path(out)))
-    try:
-        with os.scandir(home) as listing:
-            if not any(e.name.startswith((STAGING_PREFIX, "link-")) for e in listing):
-                return False
-        with FileLock(str(home / "lock"), timeout=0):
-            _clean_leftovers(home)
-    except (Timeout, OSError):  # no versions folder; a live run's lock; a lock this user cannot take
-        return False
-    return True
 
 
 class Publisher:
@@ -516,7 +419,7 @@ class Publisher:
                 (self.home / "owner").write_text(
                     f"pid {os.getpid()} on {socket.gethostname()}\n", encoding="utf-8"
                 )
-                _clean_leftovers(self.home)
+                clean_leftovers(self.home)
                 staging.mkdir()
             except OSError as err:
                 raise OutputError(f"cannot write the output folder: {err.strerror or err}", self.out) from err

@@ -232,14 +232,6 @@ def test_inside_a_versions_folder_and_too_long_names_are_refused(tmp_path: Path)
     assert f"at most {len(longest.name)} bytes" in str(info.value)
 
 
-def test_published_out_names_the_link_of_a_version(tmp_path: Path) -> None:
-    out = tmp_path / "out"
-    version = _write_version(out, "one")
-    assert publish.published_out(out) == out
-    assert publish.published_out(version) == out
-    assert publish.published_out(tmp_path) is None
-
-
 def test_an_old_map_folder_with_a_published_evaluation_in_it_is_taken_over(tmp_path: Path) -> None:
     out = tmp_path / "old"
     out.mkdir()
@@ -334,20 +326,6 @@ def test_a_users_link_into_a_version_is_refused(tmp_path: Path) -> None:
     assert (tmp_path / "tosv").readlink() == Path("sv") and (version / "map.json").read_text() == "one"
 
 
-def test_a_link_in_place_of_an_old_version_is_pruned(tmp_path: Path) -> None:
-    out = tmp_path / "out"
-    first = _write_version(out, "one")
-    elsewhere = tmp_path / "elsewhere"
-    elsewhere.mkdir()
-    (elsewhere / "keep.txt").write_text("keep")
-    os.rename(first, tmp_path / "moved")
-    first.symlink_to(elsewhere)  # e.g. left by an older pipetopo; rmtree refuses a link
-    for text in ("two", "three"):
-        _write_version(out, text)
-    assert not os.path.lexists(first)  # unlinked, not left for good
-    assert (elsewhere / "keep.txt").read_text() == "keep"  # its target never entered
-
-
 def test_prune_refusal_accepts_only_what_pipetopo_wrote(tmp_path: Path) -> None:
     published = tmp_path / "pub"
     _write_version(published, "one")
@@ -421,22 +399,6 @@ def test_the_root_folder_is_refused_in_one_line(tmp_path: Path) -> None:
     link.symlink_to("/")  # a user's link to the root: followed, then refused the same way
     with pytest.raises(OutputError, match="--out is the root folder"):
         check_output_folder(link)
-
-
-def test_a_killed_runs_staging_is_removed_only_when_no_run_holds_the_lock(tmp_path: Path) -> None:
-    from filelock import FileLock
-
-    out = tmp_path / "out"
-    _write_version(out, "one")
-    stale = versions_dir(out) / "staging-999999"
-    (stale / "panoramas").mkdir(parents=True)
-    (stale / "panoramas" / "0000.png").write_text("partial")
-    lock = FileLock(str(versions_dir(out) / "lock"), timeout=0)
-    with lock:  # a live run: its staging folder is not touched
-        assert not publish.clean_after_killed_runs(out) and stale.is_dir()
-    assert publish.clean_after_killed_runs(out) and not stale.exists()
-    assert (out / "map.json").read_text() == "one"  # the published version is untouched
-    assert not publish.clean_after_killed_runs(out) and not publish.clean_after_killed_runs(tmp_path / "none")
 
 
 @pytest.mark.parametrize("given", [".", "ABSOLUTE", ".."])
