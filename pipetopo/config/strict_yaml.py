@@ -63,6 +63,20 @@ class _UniqueKeys:
                 first[key] = key_node.start_mark.line
         return super().construct_mapping(node, deep)  # type: ignore[misc]
 
+    def construct_object(self, node: yaml.Node, deep: bool = False) -> Any:
+        """The value of ``node``; one it cannot hold (``ValueError``) becomes a YAML error at its line."""
+        try:
+            return super().construct_object(node, deep)  # type: ignore[misc]
+        except ValueError as err:  # the innermost node's: outer ones see a ConstructorError
+            raise yaml.constructor.ConstructorError(None, None, _unheld(err), node.start_mark) from err
+
+
+def _unheld(err: ValueError) -> str:
+    """Why a scalar has no Python value: int() of over 4300 digits (Python's int-string limit),
+    month 13 of a date."""
+    reason = "an integer of over 4300 digits" if "digits" in str(err) else str(err)
+    return f"{reason} (a value YAML's types cannot hold)"
+
 
 class _FastLoader(_UniqueKeys, getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignore[misc]
     """libyaml's parser where installed, with unique keys."""
@@ -224,9 +238,8 @@ def _parse(text: str, path: str | Path | None, error: type[PipetopoError]) -> tu
         pass
     try:
         return _load(text, _PythonLoader)  # a SafeLoader: no arbitrary objects
-    except ValueError as err:  # a value no Python type holds: int() of over 4300 digits, month 13
-        reason = "an integer of over 4300 digits" if "digits" in str(err) else str(err)
-        raise error(f"malformed YAML: {reason} (a value YAML's types cannot hold)", path) from err
+    except ValueError as err:  # a value no Python type holds, raised outside construct_object
+        raise error(f"malformed YAML: {_unheld(err)}", path) from err
     except RecursionError as err:
         raise error(f"YAML nested too deeply (more than {MAX_YAML_DEPTH} levels)", path) from err
     except yaml.YAMLError as err:

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pipetopo.config.strict_yaml import parse_yaml
+from pipetopo.config.strict_yaml import parse_yaml, read_yaml
 from pipetopo.errors import ConfigError
 from tests.conftest import REPO
 
@@ -171,4 +171,28 @@ def test_a_key_given_over_a_merge_key_is_the_one_written_back(
 def test_a_value_no_python_type_holds_is_malformed_yaml_not_a_value_error(text: str, reason: str) -> None:
     with pytest.raises(ConfigError) as caught:
         parse_yaml(text, "layout.yaml")
-    assert str(caught.value) == f"layout.yaml: malformed YAML: {reason} (a value YAML's types cannot hold)"
+    assert str(caught.value) == f"layout.yaml:1: malformed YAML: {reason} (a value YAML's types cannot hold)"
+
+
+BIG = "1" * 4301  # one digit over Python's int-string limit (sys.int_info.default_max_str_digits)
+
+
+@pytest.mark.parametrize(
+    ("text", "line"),
+    [
+        (f"camera:\n  width: 64\n  height: {BIG}\n", 3),
+        (f"nodes:\n  - {{id: A, x: 0}}\n  - {{id: B,\n     x: {BIG}}}\n", 4),  # in a flow mapping
+        (f"a: 1\nb: [1, 2,\n  {BIG}]\n", 3),
+        (f"a: 1\n? {BIG}\n: 2\n", 2),  # a key (explicit: a simple key is at most 1024 characters)
+        ("a: 1\n\nwhen: 2024-13-45\n", 3),
+    ],
+)
+def test_a_value_no_python_type_holds_names_its_line(text: str, line: int, tmp_path: Path) -> None:
+    # Before: "config.yaml: malformed YAML: an integer of over 4300 digits ...", no line.
+    path = tmp_path / "config.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as caught:
+        read_yaml(path)
+    assert caught.value.line == line, str(caught.value)
+    assert str(caught.value).startswith(f"{path}:{line}: malformed YAML: ")
+    assert "(a value YAML's types cannot hold)" in str(caught.value)
