@@ -24,7 +24,7 @@ from pipetopo.evaluate.metrics import rounded
 from pipetopo.evaluate.registration import Registration, register_survey
 from pipetopo.evaluate.truth_registration import register_truth
 from pipetopo.layout import Layout
-from pipetopo.schemas.references import visit_order_doubt
+from pipetopo.schemas.references import truth_pairing_notes
 
 REPORT_FORMAT = "pipetopo.report/1"
 # The thesis's own figures (MPhil, Leeds 2024), for the comparison table.
@@ -128,6 +128,7 @@ def evaluate(
     driven: Sequence[str] | None = None,
     entry: str | None = None,
     rotation_deg: float | None = None,
+    truth_names: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """The report of one map against its layout (report.json without paths and timings).
 
@@ -147,8 +148,15 @@ def evaluate(
         Layout node the mission started at (anchors the survey-only registration).
     rotation_deg
         Known mission-to-layout rotation (a simulator's), used with truth instead of the fit.
+    truth_names
+        The visit name of each of ``truth`` (a simulator's ``visit_truth[].visit``), or None:
+        where they are the map's visit names, truth pairs with the visits by name, else by
+        position (:func:`paired_truth`).
     """
     timings: dict[str, float] = {}
+    pairing: list[str] = []
+    if truth is not None:
+        truth, pairing = paired_truth(doc, truth, truth_names)
     start = time.perf_counter()
     reg, corr = _register(doc, layout, settings, truth, entry, rotation_deg)
     timings["register"] = time.perf_counter() - start
@@ -200,7 +208,7 @@ def evaluate(
         "missing_edges": sorted(expected - matched_pipes),
         "visits": visits,
         "thesis_comparison": thesis_comparison(summary),
-        "warnings": _warnings(reg, coverage["unreached_inside_nodes"], truth is not None, doc),
+        "warnings": _warnings(reg, coverage["unreached_inside_nodes"], truth is not None, pairing),
         "timings_s": {k: round(v, 4) for k, v in timings.items()},
     }
 
@@ -246,13 +254,27 @@ def _coverage(
     }
 
 
-def _warnings(reg: Registration, inside: list[str], with_truth: bool, doc: dict[str, Any]) -> list[str]:
-    """The report's warnings; with truth, which pairs with ``doc``'s visits by position, a doubt
-    about their order too."""
-    notes = list(reg.notes)
-    doubt = with_truth and visit_order_doubt([str(v["visit"]) for v in doc["visits"]])
-    if doubt:
-        notes.append(doubt)
+def paired_truth(
+    doc: dict[str, Any], truth: Sequence[str], names: Sequence[str] | None
+) -> tuple[list[str], list[str]]:
+    """``truth`` (the layout node of each truth visit) in the order of ``doc``'s visits, and
+    the warnings about how they were paired.
+
+    Where ``names`` (each truth visit's name) are the map's visit names, as a set, the pairing
+    is by name: certain, so the only warning says the orders differed. Otherwise by position,
+    as contract section 4 has it (:func:`pipetopo.schemas.references.truth_pairing_notes`).
+    """
+    listed = [str(v["visit"]) for v in doc["visits"]]
+    if names is not None and sorted(names) == sorted(listed):  # both without repeats (checked at load)
+        node_of = dict(zip(names, truth, strict=True))
+        return [node_of[name] for name in listed], truth_pairing_notes(listed, names)
+    return list(truth), truth_pairing_notes(listed, names)
+
+
+def _warnings(reg: Registration, inside: list[str], with_truth: bool, pairing: list[str]) -> list[str]:
+    """The report's warnings: the registration's, how truth was paired with the visits
+    (:func:`paired_truth`), and (without truth) layout nodes inside the map's area not reached."""
+    notes = [*reg.notes, *pairing]
     if inside and not with_truth:
         notes.append(
             f"{len(inside)} layout node(s) inside the area the map covers were not reached "

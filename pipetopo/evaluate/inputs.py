@@ -31,7 +31,13 @@ from pipetopo.schemas.references import repeated_ids, repeated_ids_message, repe
 TRUTH_FORMAT = "pipetopo.truth/1"
 # truth.yaml's names (contract section 3: layout node ids, the layout's path; a simulator's
 # per-visit pipe ids): read as written, as the layout's ids are (``0012`` is not the number 10).
-TRUTH_TEXT_KEYS = ("layout", "visits[]", "visit_truth[].arrive_via", "visit_truth[].leave_via")
+TRUTH_TEXT_KEYS = (
+    "layout",
+    "visits[]",
+    "visit_truth[].visit",
+    "visit_truth[].arrive_via",
+    "visit_truth[].leave_via",
+)
 
 
 @dataclass(frozen=True)
@@ -51,12 +57,15 @@ class Truth:
     """The true layout node of every visit, and the layout pipes driven where the truth says.
 
     ``driven`` comes from a simulator's ``visit_truth`` records (``arrive_via``/``leave_via``,
-    keys beyond the contract's), else None.
+    keys beyond the contract's), else None. ``names``: the visit name of each of ``visits``
+    (``visit_truth[k].visit``, the simulator's), where every record names one and no two the
+    same; else None, and visits pair with the map's by position (contract section 4).
     """
 
     visits: tuple[str, ...]
     driven: tuple[str, ...] | None
     path: Path
+    names: tuple[str, ...] | None = None
 
 
 # Mission-frame coordinates beyond this (10 000 km) are a corrupt map, not a pipe network.
@@ -202,7 +211,19 @@ def load_truth(path: str | Path, layout: Layout, n_visits: int) -> Truth:
         raise TruthError(f"visits name nodes the layout does not have: {shown}", path)
     if len(visits) != n_visits:
         raise TruthError(f"{len(visits)} visits in the truth but {n_visits} in the map", path)
-    return Truth(visits, _driven(data.get("visit_truth"), layout), path)
+    records = data.get("visit_truth")
+    return Truth(visits, _driven(records, layout), path, _visit_names(records, len(visits)))
+
+
+def _visit_names(records: Any, count: int) -> tuple[str, ...] | None:
+    """The ``visit`` name of each of a simulator's ``count`` per-visit records, or None where
+    one lacks it (or its text), two repeat one, or the records are not one per visit."""
+    if not isinstance(records, list) or len(records) != count:
+        return None
+    names = tuple(r.get("visit") if isinstance(r, dict) else None for r in records)
+    if not all(isinstance(n, str) for n in names) or len(set(names)) != count:
+        return None
+    return names  # type: ignore[return-value]
 
 
 def _driven(records: Any, layout: Layout) -> tuple[str, ...] | None:

@@ -399,6 +399,7 @@ def _evaluated(
         truth=truth.visits if truth else None,
         driven=truth.driven if truth else None,
         entry=entry,
+        truth_names=truth.names if truth else None,
     )
     timings = report.pop("timings_s")
     report.update(sources)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -72,9 +73,10 @@ def visit_order_doubt(names: list[str]) -> str | None:
     """Why a map's visit names (in list order) suggest the list is not in visit order, or None.
 
     Contract section 4 lists the map's visits in visit order and truth pairs with them by
-    position, but names a map's visits nothing about: another tool's names (``MH31-0``) need
-    not sort. So this is a doubt for a warning, not a refusal: names sorting as text or by
-    their numbers (``v9`` before ``v10``) raise none.
+    position (unless the truth names its visits: :func:`truth_pairing_notes`), but says
+    nothing about their names: another tool's (``MH31-0``) need not sort. So this is a doubt
+    for a warning, not a refusal: names sorting as text or by their numbers (``v9`` before
+    ``v10``) raise none.
     """
     pairs = list(itertools.pairwise(names))
     if all(a < b for a, b in pairs) or all(_natural(a) < _natural(b) for a, b in pairs):
@@ -85,6 +87,40 @@ def visit_order_doubt(names: list[str]) -> str | None:
         f"{b!r}): truth is paired with the visits by position (contract section 4 lists them in "
         "visit order); if the list is reordered, every visit is scored against another's truth"
     )
+
+
+def truth_pairing_notes(listed: list[str], names: Sequence[str] | None) -> list[str]:
+    """How truth pairs with a map's visits (``listed``: their names in list order), as warnings.
+
+    ``names``: the truth's own visit names (a simulator's ``visit_truth[].visit``), or None.
+    Where they are ``listed`` as a set, pairing is by name and certain: a note only where the
+    orders differ. Otherwise it is by position, with :func:`visit_order_doubt`'s doubt, and a
+    note where the truth names visits the map does not hold.
+    """
+    if names is not None and sorted(names) == sorted(listed):
+        k = next((k for k, (a, b) in enumerate(zip(listed, names, strict=True)) if a != b), None)
+        if k is None:
+            return []
+        return [
+            f"the map lists its visits in another order than the truth (visits[{k}] is "
+            f"{listed[k]!r}, the truth's visit {k} {names[k]!r}): truth was paired with them by "
+            "name (visit_truth[].visit), not by position"
+        ]
+    notes = []
+    if names is not None:
+        extra, lacking = set(names) - set(listed), set(listed) - set(names)
+        only = listing(sorted(extra or lacking, key=_natural), 4)
+        which = (
+            f"the truth names {only}, the map does not"
+            if extra
+            else f"the map holds {only}, the truth does not"
+        )
+        notes.append(
+            f"the truth's visit names (visit_truth[].visit) are not the map's ({which}): truth was "
+            "paired with the visits by position"
+        )
+    doubt = visit_order_doubt(listed)
+    return [*notes, doubt] if doubt else notes
 
 
 def map_references(data: dict[str, Any]) -> list[Problem]:

@@ -255,8 +255,9 @@ def test_visits_whose_names_do_not_sort_are_valid_and_their_evaluation_warns(
     built: dict, tmp_path: Path
 ) -> None:
     """HU4 D7: a reversed list gave exact: true silently. Another tool's names need not sort
-    (REVFIX 2: MH31-0, MH76-1, ... were refused), so validate takes them and evaluate, which pairs
-    truth by position, says so in its warnings."""
+    (REVFIX 2: MH31-0, MH76-1, ... were refused), so validate takes them. evaluate pairs truth
+    by name where it names the visits (tree6's visit_truth[].visit) and says the orders differed;
+    by position, with a doubt in its warnings, where it does not (the contract's own truth)."""
     doc = json.loads((built["out"] / "map.json").read_text())
     doc["visits"].reverse()
     (tmp_path / "visitorder.json").write_text(json.dumps(doc))
@@ -264,6 +265,20 @@ def test_visits_whose_names_do_not_sort_are_valid_and_their_evaluation_warns(
     assert code == 0, result
     code, _ = _evaluate(tmp_path / "visitorder.json", TREE6 / "layout.yaml", tmp_path / "ev", truth=True)
     report = json.loads((tmp_path / "ev" / "report.json").read_text())
+    # Before: paired by position, each visit scored against another's truth, and a doubt.
+    [order] = [w for w in report["warnings"] if "visit" in w]
+    assert "visits[0] is '0010', the truth's visit 0 '0000'" in order and "by name" in order
+    straight = json.loads(built["report"].read_text())
+    assert sorted(report["visits"], key=lambda r: r["visit"]) == straight["visits"]
+    assert report["metrics"] == straight["metrics"] and report["correspondence"] == straight["correspondence"]
+    assert validate(str(tmp_path / "ev" / "report.json"))[0] == 0  # the contract's report schema
+    unnamed = tmp_path / "truth.yaml"
+    text = (TREE6 / "truth.yaml").read_text()
+    unnamed.write_text(text[: text.index("visit_truth:")])
+    args = ["-q", "evaluate", str(tmp_path / "visitorder.json"), "--layout", str(TREE6 / "layout.yaml")]
+    result = CliRunner().invoke(cli, [*args, "--truth", str(unnamed), "--out", str(tmp_path / "ev1")])
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "ev1" / "report.json").read_text())
     assert any("visits[0] is '0010', visits[1] '0009'" in w for w in report["warnings"])
     doc = json.loads((built["out"] / "map.json").read_text())
     names = {v["visit"]: f"MH{97 - 7 * k}-{k}" for k, v in enumerate(doc["visits"])}

@@ -333,3 +333,44 @@ def test_a_truth_naming_no_map_node_gives_no_confidence() -> None:
     doc = handmade.map_doc(lay, handmade.SMALL_ROUTE)
     reg = register_truth(map_geometry(doc), layout_geometry(lay), {}, None, SETTINGS)
     assert reg.confidence == 0.0 and reg.notes == ("no map node corresponds to a layout node",)
+
+
+def _names(doc: dict) -> list[str]:
+    return [v["visit"] for v in doc["visits"]]
+
+
+def test_truth_that_names_its_visits_pairs_with_them_by_name() -> None:
+    # Before: paired by position whatever the names said; a map listing two visits the other
+    # way round was scored against each other's truth, with only a doubt in the warnings.
+    lay = handmade.layout()
+    doc = handmade.map_doc(lay, handmade.SMALL_ROUTE)
+    names = _names(doc)
+    straight = evaluate(doc, lay, SETTINGS, truth=handmade.SMALL_ROUTE, truth_names=names)
+    assert straight["warnings"] == evaluate(doc, lay, SETTINGS, truth=handmade.SMALL_ROUTE)["warnings"]
+    assert not any("visit" in w for w in straight["warnings"])  # same order: nothing to say
+    swapped = copy.deepcopy(doc)
+    swapped["visits"][1], swapped["visits"][2] = swapped["visits"][2], swapped["visits"][1]  # B, E
+    by_name = evaluate(swapped, lay, SETTINGS, truth=handmade.SMALL_ROUTE, truth_names=names)
+    by_position = evaluate(swapped, lay, SETTINGS, truth=handmade.SMALL_ROUTE)
+    rows = {r["visit"]: r for r in straight["visits"]}
+    assert {r["visit"]: r for r in by_name["visits"]} == rows  # each visit against its own truth
+    assert by_name["correspondence"] == straight["correspondence"]
+    assert by_name["metrics"]["visits_correct"] == 1.0
+    assert by_position["visits"] != by_name["visits"]
+    assert by_position["metrics"]["visits_correct"] < 1.0
+    [order] = [w for w in by_name["warnings"] if "visit" in w]
+    assert "visits[1] is '0002', the truth's visit 1 '0001'" in order and "by name" in order
+    assert not any("do not sort" in w for w in by_name["warnings"])  # certain, not a doubt
+    assert any("do not sort" in w for w in by_position["warnings"])
+
+
+def test_truth_names_that_are_not_the_maps_leave_the_pairing_by_position() -> None:
+    lay = handmade.layout()
+    doc = handmade.map_doc(lay, handmade.SMALL_ROUTE)
+    other = [f"run2-{n}" for n in _names(doc)]
+    report = evaluate(doc, lay, SETTINGS, truth=handmade.SMALL_ROUTE, truth_names=other)
+    alone = evaluate(doc, lay, SETTINGS, truth=handmade.SMALL_ROUTE)
+    assert report["visits"] == alone["visits"] and report["metrics"] == alone["metrics"]
+    [note] = [w for w in report["warnings"] if w not in alone["warnings"]]
+    assert "the truth names run2-0000, run2-0001, run2-0002, run2-0003 (and 9 more), the map" in note
+    assert note.endswith("paired with the visits by position")

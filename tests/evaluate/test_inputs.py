@@ -138,6 +138,25 @@ def test_truth_visits_are_the_node_names_written_not_yaml_types(tmp_path: Path) 
     assert truth.driven == ("007",)  # the layout's pipe "007", not the number 7
 
 
+@pytest.mark.parametrize(
+    ("records", "names"),
+    [
+        ("[{visit: 0012}, {visit: yes}, {visit: '3'}]", ("0012", "yes", "3")),  # as written
+        ("[{visit: a}, {visit: b}]", None),  # not one per visit
+        ("[{visit: a}, {visit: b}, {visit: a}]", None),  # a name twice
+        ("[{visit: a}, {node: B}, {visit: c}]", None),  # one without a name
+        ("[{visit: a}, {visit: null}, {visit: c}]", None),
+        ("{visit: a}", None),
+    ],
+)
+def test_truth_names_its_visits_only_where_every_record_names_its_own(
+    tmp_path: Path, records: str, names: tuple[str, ...] | None
+) -> None:
+    path = tmp_path / "truth.yaml"
+    path.write_text(f"format: pipetopo.truth/1\nvisits: [A, B, A]\nvisit_truth: {records}\n")
+    assert load_truth(path, handmade.layout(), 3).names == names
+
+
 TEE_LAYOUT = """format: pipetopo.layout/1
 nodes:
   - {id: A, x: 0.0, y: 0.0, kind: entry}

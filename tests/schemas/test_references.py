@@ -3,7 +3,7 @@ does not type ids; JSON object keys are always strings)."""
 
 from __future__ import annotations
 
-from pipetopo.schemas.references import report_map_ids, report_references
+from pipetopo.schemas.references import report_map_ids, report_references, truth_pairing_notes
 
 
 def _report(corr: dict, rows: list | None) -> dict:
@@ -53,3 +53,17 @@ def test_an_unlocated_feature_is_a_node_without_position_or_a_pipe() -> None:
     assert edges == [{"id": "P1", "source": "A", "target": "B"}]
     assert wheres == ["features[0]", "features[1]", "features[2]"]
     assert [p.where for p in problems] == ["features[3]"]
+
+
+def test_truth_pairing_notes_say_how_truth_met_the_visits() -> None:
+    listed = ["0000", "0002", "0001"]
+    assert truth_pairing_notes(["0000", "0001"], ["0000", "0001"]) == []  # by name, same order
+    [order] = truth_pairing_notes(listed, ["0000", "0001", "0002"])
+    assert "visits[1] is '0002', the truth's visit 1 '0001'" in order and "by name" in order
+    [doubt] = truth_pairing_notes(listed, None)  # the contract's truth: by position, doubted
+    assert "do not sort" in doubt
+    extra, doubt2 = truth_pairing_notes(listed, ["0000", "0001", "x"])
+    assert "(the truth names x, the map does not)" in extra and "by position" in extra
+    assert doubt2 == doubt
+    [lacking] = truth_pairing_notes(["v9", "v10"], ["v9"])
+    assert "(the map holds v10, the truth does not)" in lacking
