@@ -29,7 +29,7 @@ import yaml
 from benchmarks.report import add_doc_option, section
 from pipetopo.config import load_config
 from pipetopo.evaluate.metrics import visit_correctness
-from pipetopo.io.publish import versions_dir
+from pipetopo.io.versions import versions_dir
 from pipetopo.layout import load_layout
 from pipetopo.pipeline import build_map_mission
 from pipetopo.simulate.run import simulate

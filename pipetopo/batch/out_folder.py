@@ -2,7 +2,7 @@
 of missions gone from the archive (kept and reported, or with ``--prune`` removed).
 
 A mission's outputs under OUT are its link ``OUT/<key>`` and its versions folder
-(:func:`pipetopo.io.publish.versions_dir`). Pruning removes them only under OUT, never where they
+(:func:`pipetopo.io.versions.versions_dir`). Pruning removes them only under OUT, never where they
 are or hold a live mission's, nor where the mission may still be there unsearched, nor
 what pipetopo did not publish there (a user's folder at ``OUT/<key>``).
 """
@@ -21,7 +21,8 @@ from pipetopo.batch.discover import ArchiveMission, Discovery
 from pipetopo.batch.lock import LEASE_NAME, LOCK_NAME
 from pipetopo.batch.manifest import JOURNAL_NAME, MANIFEST_NAME, Manifest, foreign_manifest
 from pipetopo.errors import BatchError
-from pipetopo.io.publish import prune_refusal, versions_dir
+from pipetopo.io.publish import prune_refusal
+from pipetopo.io.versions import versions_dir
 
 if TYPE_CHECKING:
     from pipetopo.batch.plan import RunState

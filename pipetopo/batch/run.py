@@ -41,8 +41,8 @@ from pipetopo.batch.out_folder import (
 from pipetopo.batch.plan import Configs, RunState, bound_misses, failed_row, manifest_entry, plan
 from pipetopo.batch.worker import Task
 from pipetopo.errors import BatchError, PipetopoError, bug_summary
-from pipetopo.io.publish import clean_after_killed_runs
 from pipetopo.io.signals import swap_handlers
+from pipetopo.io.versions import clean_after_killed_runs
 
 if TYPE_CHECKING:
     from pipetopo.evaluate.run import Bound

@@ -30,7 +30,8 @@ from pipetopo.evaluate.core import check_entry, evaluate
 from pipetopo.evaluate.inputs import LoadedMap, Truth, load_map, load_truth
 from pipetopo.evaluate.metrics import METRIC_NAMES
 from pipetopo.io.atomic import dumps_json, write_bytes, write_text
-from pipetopo.io.publish import Publisher, Run, in_staging, published_out
+from pipetopo.io.publish import Publisher, Run
+from pipetopo.io.versions import in_staging, published_out
 from pipetopo.layout import Layout, load_layout
 from pipetopo.text import utf8_text
 

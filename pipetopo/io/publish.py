@@ -50,11 +50,6 @@ from pipetopo.io.versions import (
     versions_dir,
     versions_owner,
 )
-
-# Re-exported where pipetopo.batch and pipetopo.evaluate.run import them from.
-from pipetopo.io.versions import clean_after_killed_runs as clean_after_killed_runs
-from pipetopo.io.versions import in_staging as in_staging
-from pipetopo.io.versions import published_out as published_out
 from pipetopo.text import utf8_text
 
 RENAME_EXCHANGE = 2

@@ -13,7 +13,8 @@ from pipetopo.config import default_config
 from pipetopo.errors import EvaluationError, OutputError, PipetopoError
 from pipetopo.evaluate import run as evaluate_run
 from pipetopo.evaluate.run import default_out, evaluate_map
-from pipetopo.io.publish import Publisher, versions_dir
+from pipetopo.io.publish import Publisher
+from pipetopo.io.versions import versions_dir
 from pipetopo.layout import layout_to_geojson
 from tests.evaluate import handmade
 

@@ -11,7 +11,8 @@ import pytest
 
 from pipetopo.errors import OutputError
 from pipetopo.io import publish
-from pipetopo.io.publish import Publisher, check_output_folder, versions_dir
+from pipetopo.io.publish import Publisher, check_output_folder
+from pipetopo.io.versions import versions_dir
 
 LEGACY_MAP = json.dumps({"format": "pipetopo.map/1", "mission": "m", "nodes": [], "edges": [], "visits": []})
 

@@ -15,7 +15,7 @@ import pytest
 
 from pipetopo.config import default_config
 from pipetopo.io import atomic
-from pipetopo.io.publish import versions_dir
+from pipetopo.io.versions import versions_dir
 from pipetopo.mapping import graph_io
 from pipetopo.pipeline.records import config_digests
 from tests.reliability.helpers import cli, one_line_error, outputs, pipetopo, tiny_copy
