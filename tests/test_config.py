@@ -154,3 +154,21 @@ def test_split_keys_must_agree_with_the_exit_thresholds() -> None:
         load_config(overrides=["exits.split_depth=0"])
     with pytest.raises(ConfigError, match=r"'exits\.split_darkness' must be at least 'exits\.min_darkness'"):
         load_config(overrides=["exits.split_darkness=0.5"])
+
+
+@pytest.mark.parametrize(
+    ("override", "reason"),
+    [
+        ("stitch.overlap=2024-13-45", "month must be in 1..12"),
+        ("stitch.overlap=" + "1" * 4301, "an integer of over 4300 digits"),
+        ("stitch={a: 1, a: 2}", "duplicate key"),
+    ],
+)
+def test_an_override_yaml_cannot_hold_is_a_config_error(override: str, reason: str) -> None:
+    # Before: a ValueError (exit 3, "a bug") for the first two; the repeated key kept its last value.
+    with pytest.raises(ConfigError) as caught:
+        parse_override(override)
+    assert str(caught.value).startswith(f"override '{override}': value is not valid YAML ("), str(
+        caught.value
+    )
+    assert reason in str(caught.value)

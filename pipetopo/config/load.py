@@ -16,14 +16,12 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from pipetopo.config.evaluate import EvaluateConfig
 from pipetopo.config.geometry import ExitsConfig, StitchConfig
 from pipetopo.config.identify import IdentifyConfig, MapConfig
 from pipetopo.config.mission import MissionConfig
 from pipetopo.config.simulate import RenderConfig, SimulateConfig
-from pipetopo.config.strict_yaml import read_yaml
+from pipetopo.config.strict_yaml import parse_yaml, read_yaml
 from pipetopo.config.typed import _build, _build_partial_check
 from pipetopo.errors import ConfigError
 
@@ -92,9 +90,10 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     if not path:
         raise ConfigError(f"override '{text}' names no key")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
-    except yaml.YAMLError as err:
-        raise ConfigError(f"override '{text}': value is not valid YAML") from err
+        # The files' own reader: a repeated key or a value no type holds is refused there too.
+        value = parse_yaml(raw, None) if raw.strip() else ""
+    except ConfigError as err:
+        raise ConfigError(f"override '{text}': value is not valid YAML ({err.message})") from err
     return path, value
 
 

@@ -243,7 +243,8 @@ def _parse(text: str, path: str | Path | None, error: type[PipetopoError]) -> tu
     except RecursionError as err:
         raise error(f"YAML nested too deeply (more than {MAX_YAML_DEPTH} levels)", path) from err
     except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
+        # A constructor refusal may carry only its context (base-60 integers of 1,000 places).
+        mark = getattr(err, "problem_mark", None) or getattr(err, "context_mark", None)
         problem = getattr(err, "problem", None)
         context = getattr(err, "context", None)
         if problem and context:

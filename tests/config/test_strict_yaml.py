@@ -196,3 +196,12 @@ def test_a_value_no_python_type_holds_names_its_line(text: str, line: int, tmp_p
     assert caught.value.line == line, str(caught.value)
     assert str(caught.value).startswith(f"{path}:{line}: malformed YAML: ")
     assert "(a value YAML's types cannot hold)" in str(caught.value)
+
+
+def test_a_refusal_with_only_a_context_mark_names_its_line(tmp_path: Path) -> None:
+    # PyYAML refuses a base-60 integer of over 1,000 places with a mark of context only.
+    path = tmp_path / "config.yaml"
+    path.write_text("a: 1\nx: 1" + ":1" * 1000 + "\n")
+    with pytest.raises(ConfigError) as caught:
+        read_yaml(path)
+    assert caught.value.line == 2, str(caught.value)
