@@ -106,3 +106,15 @@ def replace_path(made: str | Path, out: str | Path) -> None:
         shutil.rmtree(trash, ignore_errors=True)
     else:
         os.replace(made, out)
+
+
+def working_directory_in(target: Path) -> str | None:
+    """``"is"`` where the resolved ``target`` is the working directory, ``"holds"`` where it
+    holds it, else None (also when the working directory is gone: it is in nothing)."""
+    try:
+        here = Path.cwd().resolve()
+    except OSError:
+        return None
+    if target == here:
+        return "is"
+    return "holds" if target in here.parents else None

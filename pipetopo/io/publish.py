@@ -35,6 +35,7 @@ from pathlib import Path
 from filelock import FileLock, Timeout
 
 from pipetopo.errors import OutputError
+from pipetopo.io.atomic import working_directory_in
 from pipetopo.io.ownership import folder_kind, foreign_entries, json_document, json_format
 from pipetopo.io.versions import (
     LEGACY_PREFIX,
@@ -177,12 +178,8 @@ def check_output_folder(out: str | Path, mission: str | Path | None = None, kind
 def _check_not_working_directory(path: Path) -> None:
     """Refuse a real folder ``path`` that is the working directory or holds it: publishing
     moves it into ``.NAME.pipetopo`` for a link, and the shell would be left in the old folder."""
-    try:
-        here = Path.cwd().resolve()
-    except OSError:  # the working directory is gone: it cannot be --out
-        return
-    if path.is_dir() and not path.is_symlink() and (path == here or path in here.parents):
-        which = "is" if path == here else "holds"
+    which = working_directory_in(path) if path.is_dir() and not path.is_symlink() else None
+    if which is not None:
         raise OutputError(
             f"--out {which} the working directory: publishing moves that folder aside for a "
             "link, leaving this shell in the old one; run from outside it (cd ..) or give another --out",

@@ -22,10 +22,11 @@ import numpy as np
 from pipetopo.config import MissionConfig
 from pipetopo.config.strict_yaml import parse_yaml
 from pipetopo.errors import MissionError
-from pipetopo.io.atomic import replace_path
+from pipetopo.io.atomic import replace_path, working_directory_in
 from pipetopo.mission import mcap_write, rosbag2
 from pipetopo.mission.bag_source import RawBagImage
 from pipetopo.mission.images import IMAGE_SUFFIXES, PNG_SIGNATURE
+from pipetopo.mission.litter import removable_litter
 from pipetopo.mission.model import Mission
 from pipetopo.mission.ros_schemas import RIHS01
 from pipetopo.mission.targets import TARGETS
@@ -236,33 +237,26 @@ MISSION_MARKERS = ("mission.yaml", "metadata.yaml", "mission.mcap")
 # What a mission folder written by pipetopo (any form) or to the contract holds at its top level.
 MISSION_FILES = (*MISSION_MARKERS, "imu.csv", "odometry.csv", "range.csv", "truth.yaml", "layout.yaml")
 MISSION_SUFFIXES = (".mcap", ".db3")  # a rosbag2's splits
-# What file browsers leave in any folder they show (macOS Finder; Windows Explorer's thumbnail
-# cache and folder settings): removed with the mission, at any level, without a refusal.
-OS_CLUTTER = (".DS_Store", "Thumbs.db", "desktop.ini")
 
 
 def _plain_file(path: Path) -> bool:
     return path.is_file() and not path.is_symlink()
 
 
-def _clutter(path: Path) -> bool:
-    return path.name in OS_CLUTTER and _plain_file(path)
-
-
 def _foreign(folder: Path) -> list[str]:
     """What of ``folder`` (holding a mission marker) is no mission's, relative to it: anything
     but the files of MISSION_FILES and MISSION_SUFFIXES and, in ``junctions/``, visit folders of
-    images and their frames.csv. OS_CLUTTER files are no one's work, at any level."""
+    images and their frames.csv. OS litter (:func:`removable_litter`) is no one's work, at any level."""
     found = []
     for path in sorted(folder.iterdir()):
         if path.name != "junctions" or not path.is_dir() or path.is_symlink():
             if not (
                 _plain_file(path) and (path.name in MISSION_FILES or path.suffix.lower() in MISSION_SUFFIXES)
-            ) and not _clutter(path):
+            ) and not removable_litter(path):
                 found.append(path.name)
             continue
         for visit in sorted(path.iterdir()):
-            if _clutter(visit):
+            if removable_litter(visit):
                 continue
             if not visit.is_dir() or visit.is_symlink():
                 found.append(f"junctions/{visit.name}")
@@ -271,22 +265,16 @@ def _foreign(folder: Path) -> list[str]:
                 f"junctions/{visit.name}/{f.name}"
                 for f in sorted(visit.iterdir())
                 if not (_plain_file(f) and (f.suffix.lower() in IMAGE_SUFFIXES or f.name == "frames.csv"))
-                and not _clutter(f)
+                and not removable_litter(f)
             )
     return found
 
 
 def _check_not_working_directory(out: Path, target: Path) -> None:
-    """Refuse an ``out`` (``target``: resolved) that is the working directory or holds it.
-
-    Replacing it would move the shell's folder away and remove it (``--out .`` cannot even be
-    renamed: EBUSY), leaving the user in a deleted folder."""
-    try:
-        here = Path.cwd().resolve()
-    except OSError:  # the working directory is gone: it cannot be the output
-        return
-    if target == here or target in here.parents:
-        which = "is" if target == here else "holds"
+    """Refuse an ``out`` (``target``: resolved) that is the working directory or holds it:
+    replacing it would leave the shell in a deleted folder (``--out .`` cannot even be renamed)."""
+    which = working_directory_in(target)
+    if which is not None:
         raise MissionError(
             f"the output {which} the working directory: replacing it would remove the folder "
             "this shell is in; run from outside it (cd ..) or give another output",
@@ -300,7 +288,7 @@ def check_out(out: Path, source: Path | None, overwrite: bool, what: str = "miss
     ``source`` is the input (a mission's root, a layout file; None when there is none, as for a
     random layout) and ``what`` names it in the message. ``out`` may be replaced (with
     ``overwrite``) only when it is a mission: a folder with one of :data:`MISSION_MARKERS` that
-    holds nothing a mission does not (:func:`_foreign`; :data:`OS_CLUTTER` aside), or an
+    holds nothing a mission does not (:func:`_foreign`; OS litter aside), or an
     ``.mcap`` file; never when it is
     ``source``, lies inside it or holds it, nor when it is the working directory or holds it.
 

@@ -24,6 +24,7 @@ from pipetopo.mission.bounds import (
     widest_pan_gap_deg,
 )
 from pipetopo.mission.images import IMAGE_SUFFIXES, probe_image
+from pipetopo.mission.litter import litter_file_name, skipped_folder
 from pipetopo.mission.logs import HeadingLog, OdometryLog
 from pipetopo.mission.mission_yaml import (
     DEFAULT_LOGS,
@@ -162,7 +163,9 @@ def _read_visit(
             )
         found += _unlisted_images(folder, entries, names)  # after the rows: their own errors first
     else:
-        names = sorted(n for n in entries if Path(n).suffix.lower() in IMAGE_SUFFIXES)
+        names = sorted(
+            n for n in entries if Path(n).suffix.lower() in IMAGE_SUFFIXES and not litter_file_name(n)
+        )
         files = []
         for name in names:
             if not _plain_file(entries[name]):
@@ -318,7 +321,7 @@ def _visit_folders(root: Path, junctions: Path, resolved_root: Path) -> tuple[li
     for entry in sorted(junctions.iterdir()):
         if not entry.is_dir():
             continue
-        if entry.name.startswith((".", "@")) or entry.name == "__MACOSX":
+        if skipped_folder(entry.name):
             skipped.append(entry.name)  # file-manager and archive litter, not a visit
             continue
         inside(root, f"junctions/{entry.name}", entry, resolved_root)

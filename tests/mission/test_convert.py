@@ -91,8 +91,13 @@ def test_file_browser_clutter_does_not_block_overwrite(mission, tmp_path: Path) 
     written = _tree(out)
     visit = next(p for p in (out / "junctions").iterdir() if p.is_dir())
     clutter = [out / ".DS_Store", out / "junctions" / "Thumbs.db", visit / "desktop.ini", visit / ".DS_Store"]
+    clutter += [out / "THUMBS.DB", out / "._mission.yaml", visit / "._000.png"]  # any case; AppleDouble
     for path in clutter:
         path.write_bytes(b"\x00\x00\x00\x01Bud1")
+    for folder in ("@eaDir", "__MACOSX"):  # a NAS's thumbnails, a macOS zip's forks: what they hold
+        (out / "junctions" / folder / "x").mkdir(parents=True)
+        (out / "junctions" / folder / "x" / "000.png").write_bytes(b"fork")
+        clutter.append(out / "junctions" / folder)
     convert(mission, out, "folder", CONFIG, overwrite=True)
     assert not any(p.exists() for p in clutter)
     assert _tree(out) == written  # the mission, nothing else

@@ -293,6 +293,17 @@ def test_symlinked_image_outside_refused_without_frames_csv(tiny_mission: Path, 
     _expect(tiny_mission, "outside its folder")
 
 
+def test_apple_double_files_are_no_images_without_frames_csv(tiny_mission: Path) -> None:
+    # Before: a macOS copy's `._001.png` (a resource fork) was taken as an image: "corrupt image".
+    folder = tiny_mission / "junctions/0002"  # no frames.csv: the images are taken in name order
+    names = sorted(p.name for p in folder.iterdir())
+    (folder / "._001.png").write_bytes(b"\x00\x05\x16\x07 Mac OS X")
+    (tiny_mission / "junctions/__MACOSX").mkdir()  # the zip's fork folder: skipped, as before
+    mission = load_mission(tiny_mission)
+    visit = next(v for v in mission.visits if v.name == "0002")
+    assert [f.source.path.name for f in visit.frames] == names
+
+
 def test_log_named_in_yaml_must_exist(tiny_mission: Path) -> None:
     text = (tiny_mission / "mission.yaml").read_text() + "logs:\n  imu: gyro.csv\n"
     (tiny_mission / "mission.yaml").write_text(text)

@@ -1,0 +1,35 @@
+"""What file managers and archivers leave in folders: no one's work, never a visit or an image.
+
+Two rules, because skipping is harmless and removing is not: the reader skips any folder that
+looks like litter; ``--overwrite`` removes with a mission only files and folders of known names.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+# macOS Finder's folder settings, Windows Explorer's thumbnail cache and folder settings.
+LITTER_FILES = frozenset({".ds_store", "thumbs.db", "desktop.ini"})  # compared in lower case
+# An archive's resource forks (zip from macOS), Synology's thumbnails, macOS volume folders.
+LITTER_FOLDERS = frozenset({"__macosx", "@eadir", ".trashes", ".spotlight-v100", ".fseventsd"})
+APPLE_DOUBLE = "._"  # macOS's resource fork of the file named after it: `._000.png` is no image
+
+
+def skipped_folder(name: str) -> bool:
+    """Whether the reader skips a ``junctions/`` folder named ``name`` (hidden, ``@``, litter)."""
+    return name.startswith((".", "@")) or name.lower() in LITTER_FOLDERS
+
+
+def litter_file_name(name: str) -> bool:
+    """Whether a file named ``name`` is an OS's litter (``.DS_Store``, ``Thumbs.db``, ``._x.png``)."""
+    return name.lower() in LITTER_FILES or name.startswith(APPLE_DOUBLE)
+
+
+def removable_litter(path: Path) -> bool:
+    """Whether ``path`` may go with a mission it lies in: a plain litter file, or a folder of a
+    known litter name (whatever it holds: the OS made it)."""
+    if path.is_symlink():
+        return False
+    if path.is_dir():
+        return path.name.lower() in LITTER_FOLDERS
+    return path.is_file() and litter_file_name(path.name)
