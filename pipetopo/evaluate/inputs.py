@@ -59,13 +59,15 @@ class Truth:
     ``driven`` comes from a simulator's ``visit_truth`` records (``arrive_via``/``leave_via``,
     keys beyond the contract's), else None. ``names``: the visit name of each of ``visits``
     (``visit_truth[k].visit``, the simulator's), where every record names one and no two the
-    same; else None, and visits pair with the map's by position (contract section 4).
+    same; else None, and visits pair with the map's by position (contract section 4), with
+    ``names_note`` saying why where the records name some visits.
     """
 
     visits: tuple[str, ...]
     driven: tuple[str, ...] | None
     path: Path
     names: tuple[str, ...] | None = None
+    names_note: str | None = None
 
 
 # Mission-frame coordinates beyond this (10 000 km) are a corrupt map, not a pipe network.
@@ -212,18 +214,28 @@ def load_truth(path: str | Path, layout: Layout, n_visits: int) -> Truth:
     if len(visits) != n_visits:
         raise TruthError(f"{len(visits)} visits in the truth but {n_visits} in the map", path)
     records = data.get("visit_truth")
-    return Truth(visits, _driven(records, layout), path, _visit_names(records, len(visits)))
+    names, note = _visit_names(records, len(visits))
+    return Truth(visits, _driven(records, layout), path, names, note)
 
 
-def _visit_names(records: Any, count: int) -> tuple[str, ...] | None:
-    """The ``visit`` name of each of a simulator's ``count`` per-visit records, or None where
-    one lacks it (or its text), two repeat one, or the records are not one per visit."""
-    if not isinstance(records, list) or len(records) != count:
-        return None
-    names = tuple(r.get("visit") if isinstance(r, dict) else None for r in records)
-    if not all(isinstance(n, str) for n in names) or len(set(names)) != count:
-        return None
-    return names  # type: ignore[return-value]
+def _visit_names(records: Any, count: int) -> tuple[tuple[str, ...] | None, str | None]:
+    """The ``visit`` name of each of a simulator's ``count`` per-visit records, and why they
+    cannot pair truth with the map's visits by name (None where they can, or name none)."""
+    if not isinstance(records, list) or not any(isinstance(r, dict) and "visit" in r for r in records):
+        return None, None  # no names (the contract's truth): pairing by position, nothing to say
+    names = [r.get("visit") if isinstance(r, dict) else None for r in records]
+    why = None
+    if len(records) != count:
+        why = f"{len(records)} visit_truth records for {count} visits"
+    elif (k := next((k for k, n in enumerate(names) if not isinstance(n, str)), None)) is not None:
+        why = f"visit_truth[{k}] names no visit"
+    elif len(set(names)) != count:
+        twice = next(n for k, n in enumerate(names) if n in names[:k])
+        why = f"visit_truth names visit {twice!r} twice"
+    if why:
+        note = f"the truth's visit names cannot pair it with the map's visits ({why})"
+        return None, f"{note}: truth was paired by position"
+    return tuple(names), None  # type: ignore[arg-type]
 
 
 def _driven(records: Any, layout: Layout) -> tuple[str, ...] | None:

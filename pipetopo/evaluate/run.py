@@ -403,6 +403,8 @@ def _evaluated(
         truth_names=truth.names if truth else None,
     )
     timings = report.pop("timings_s")
+    if truth is not None and truth.names_note:
+        report["warnings"].append(truth.names_note)
     report.update(sources)
     failures = check_bounds(report["metrics"], bounds)
     start = time.perf_counter()

@@ -139,22 +139,29 @@ def test_truth_visits_are_the_node_names_written_not_yaml_types(tmp_path: Path) 
 
 
 @pytest.mark.parametrize(
-    ("records", "names"),
+    ("records", "names", "why"),
     [
-        ("[{visit: 0012}, {visit: yes}, {visit: '3'}]", ("0012", "yes", "3")),  # as written
-        ("[{visit: a}, {visit: b}]", None),  # not one per visit
-        ("[{visit: a}, {visit: b}, {visit: a}]", None),  # a name twice
-        ("[{visit: a}, {node: B}, {visit: c}]", None),  # one without a name
-        ("[{visit: a}, {visit: null}, {visit: c}]", None),
-        ("{visit: a}", None),
+        ("[{visit: 0012}, {visit: yes}, {visit: '3'}]", ("0012", "yes", "3"), None),  # as written
+        ("[{visit: a}, {visit: b}]", None, "2 visit_truth records for 3 visits"),
+        ("[{visit: a}, {visit: b}, {visit: a}]", None, "visit_truth names visit 'a' twice"),
+        ("[{visit: a}, {node: B}, {visit: c}]", None, "visit_truth[1] names no visit"),
+        ("[{visit: a}, {visit: null}, {visit: c}]", None, "visit_truth[1] names no visit"),
+        ("[{node: A}, {node: B}, {node: A}]", None, None),  # no names at all: nothing to say
+        ("{visit: a}", None, None),
     ],
 )
 def test_truth_names_its_visits_only_where_every_record_names_its_own(
-    tmp_path: Path, records: str, names: tuple[str, ...] | None
+    tmp_path: Path, records: str, names: tuple[str, ...] | None, why: str | None
 ) -> None:
     path = tmp_path / "truth.yaml"
     path.write_text(f"format: pipetopo.truth/1\nvisits: [A, B, A]\nvisit_truth: {records}\n")
-    assert load_truth(path, handmade.layout(), 3).names == names
+    truth = load_truth(path, handmade.layout(), 3)
+    assert truth.names == names
+    # Names that cannot pair by name say why (the report's warnings), not a silent fallback.
+    if why is None:
+        assert truth.names_note is None
+    else:
+        assert truth.names_note is not None and f"({why}): truth was paired by position" in truth.names_note
 
 
 TEE_LAYOUT = """format: pipetopo.layout/1
