@@ -9,8 +9,8 @@ What lies where (:mod:`pipetopo.io.publish` draws the whole picture)::
         cache/                                per-visit records; ``*.part`` files half written
 
 Upkeep is pruning old versions after a publish, and removing what killed runs left (staging
-folders, links, ``*.part`` cache files), only ever under the run lock. Paths only: nothing here
-checks an ``--out`` or publishes (that is :mod:`pipetopo.io.publish`).
+folders, links, ``*.part`` cache files), only ever under the run lock. Nothing here checks an
+``--out`` or publishes (that is :mod:`pipetopo.io.publish`).
 """
 
 from __future__ import annotations

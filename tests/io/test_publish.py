@@ -13,27 +13,20 @@ from pipetopo.errors import OutputError
 from pipetopo.io import publish
 from pipetopo.io.publish import Publisher, check_output_folder
 from pipetopo.io.versions import versions_dir
+from tests.io.published import write_version
 
 LEGACY_MAP = json.dumps({"format": "pipetopo.map/1", "mission": "m", "nodes": [], "edges": [], "visits": []})
 
 
-def _write_version(out: Path, text: str) -> Path:
-    with Publisher(out).run() as run:
-        (run.staging / "map.json").write_text(text)
-        (run.staging / "panoramas").mkdir()
-        (run.staging / "panoramas" / "0000.png").write_text(text)
-        return run.publish()
-
-
 def test_publish_swaps_a_link_to_complete_versions(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    first = _write_version(out, "one")
+    first = write_version(out, "one")
     assert out.is_symlink() and out.resolve() == first.resolve()
     assert (out / "map.json").read_text() == "one"
-    second = _write_version(out, "two")
+    second = write_version(out, "two")
     assert (out / "map.json").read_text() == "two" and (out / "panoramas" / "0000.png").read_text() == "two"
     assert first.is_dir()  # the previous version stays for readers still inside it
-    third = _write_version(out, "three")
+    third = write_version(out, "three")
     assert not first.exists() and second.is_dir() and third.is_dir()
     # Nothing of the runs is left but versions, the cache, the lock.
     names = sorted(p.name for p in versions_dir(out).iterdir())
@@ -42,7 +35,7 @@ def test_publish_swaps_a_link_to_complete_versions(tmp_path: Path) -> None:
 
 def test_a_failed_run_leaves_the_previous_outputs(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    _write_version(out, "old")
+    write_version(out, "old")
     with pytest.raises(RuntimeError), Publisher(out).run() as run:
         (run.staging / "map.json").write_text("half")
         raise RuntimeError("stage failed")
@@ -52,7 +45,7 @@ def test_a_failed_run_leaves_the_previous_outputs(tmp_path: Path) -> None:
 
 def test_a_full_disk_is_one_line_and_keeps_the_old_outputs(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    _write_version(out, "old")
+    write_version(out, "old")
     with pytest.raises(OutputError) as info, Publisher(out).run() as run:
         with open("/dev/full", "w") as full:  # injected: every write fails with ENOSPC
             full.write("x" * 10_000)
@@ -115,7 +108,7 @@ def test_a_folder_of_older_versions_is_migrated(
     (out / "reports").mkdir(parents=True)
     (out / "reports" / "build_map.json").write_text("{}")
     (out / "map.json").write_text(LEGACY_MAP)
-    new = _write_version(out, "new")
+    new = write_version(out, "new")
     assert out.is_symlink() and (out / "map.json").read_text() == "new"
     kept = [p for p in versions_dir(out).iterdir() if p.is_dir() and p != new]
     assert [(p / "map.json").read_text() for p in kept] == [LEGACY_MAP]
@@ -123,7 +116,7 @@ def test_a_folder_of_older_versions_is_migrated(
 
 def test_leftovers_of_a_killed_run_are_removed_under_the_lock(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    _write_version(out, "one")
+    write_version(out, "one")
     home = versions_dir(out)
     (home / "staging-99999").mkdir()
     (home / "staging-99999" / "map.json").write_text("half")
@@ -149,7 +142,7 @@ def test_a_users_folder_with_a_reports_folder_is_never_taken_over(tmp_path: Path
     before = _tree(out)
     for _ in range(3):
         with pytest.raises(OutputError) as info:
-            _write_version(out, "new")
+            write_version(out, "new")
         assert "did not write" in str(info.value) and "--force" not in str(info.value)
     assert not out.is_symlink() and _tree(out) == before
     assert not versions_dir(out).exists()
@@ -211,7 +204,7 @@ def test_a_fifo_named_map_json_is_not_opened(tmp_path: Path) -> None:
 
 def test_inside_a_versions_folder_and_too_long_names_are_refused(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    version = _write_version(out, "one")
+    version = write_version(out, "one")
     for inside in (version, version / "sub", versions_dir(out) / "x"):
         with pytest.raises(OutputError) as info:
             check_output_folder(inside)
@@ -292,7 +285,7 @@ def test_users_files_inside_an_old_outputs_sub_folders_are_refused(
     before = _tree(out)
     for _ in range(3):
         with pytest.raises(OutputError) as info:
-            _write_version(out, "new")
+            write_version(out, "new")
         assert f"did not write ({', '.join(shown)})" in str(info.value)
     assert not out.is_symlink() and _tree(out) == before
 
@@ -310,7 +303,7 @@ def test_an_old_evaluation_folder_is_checked_as_one(tmp_path: Path) -> None:
 
 def test_a_users_link_into_a_version_is_refused(tmp_path: Path) -> None:
     out = tmp_path / "sv"
-    version = _write_version(out, "one")
+    version = write_version(out, "one")
     link = tmp_path / "mylink"
     link.symlink_to(Path(".sv.pipetopo") / version.name)
     with pytest.raises(OutputError) as info:
@@ -329,7 +322,7 @@ def test_a_users_link_into_a_version_is_refused(tmp_path: Path) -> None:
 
 def test_prune_refusal_accepts_only_what_pipetopo_wrote(tmp_path: Path) -> None:
     published = tmp_path / "pub"
-    _write_version(published, "one")
+    write_version(published, "one")
     old = tmp_path / "old"
     _old_map_folder(old)
     (tmp_path / "empty").mkdir()

@@ -6,12 +6,12 @@ import os
 from pathlib import Path
 
 from pipetopo.io.versions import clean_after_killed_runs, published_out, versions_dir
-from tests.io.test_publish import _write_version
+from tests.io.published import write_version
 
 
 def test_published_out_names_the_link_of_a_version(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    version = _write_version(out, "one")
+    version = write_version(out, "one")
     assert published_out(out) == out
     assert published_out(version) == out
     assert published_out(tmp_path) is None
@@ -19,14 +19,14 @@ def test_published_out_names_the_link_of_a_version(tmp_path: Path) -> None:
 
 def test_a_link_in_place_of_an_old_version_is_pruned(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    first = _write_version(out, "one")
+    first = write_version(out, "one")
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     (elsewhere / "keep.txt").write_text("keep")
     os.rename(first, tmp_path / "moved")
     first.symlink_to(elsewhere)  # e.g. left by an older pipetopo; rmtree refuses a link
     for text in ("two", "three"):
-        _write_version(out, text)
+        write_version(out, text)
     assert not os.path.lexists(first)  # unlinked, not left for good
     assert (elsewhere / "keep.txt").read_text() == "keep"  # its target never entered
 
@@ -35,7 +35,7 @@ def test_a_killed_runs_staging_is_removed_only_when_no_run_holds_the_lock(tmp_pa
     from filelock import FileLock
 
     out = tmp_path / "out"
-    _write_version(out, "one")
+    write_version(out, "one")
     stale = versions_dir(out) / "staging-999999"
     (stale / "panoramas").mkdir(parents=True)
     (stale / "panoramas" / "0000.png").write_text("partial")
