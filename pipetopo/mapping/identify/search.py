@@ -68,6 +68,19 @@ def _new_kept(chosen: list[_Expansion], rest: list[_Expansion]) -> list[_Expansi
     return [*chosen[:repeat], *chosen[repeat + 1 :], rival]
 
 
+def _no_odometry(observations: Sequence[VisitObservation]) -> str | None:
+    """Why no visit carries an odometry reading (the warning's reason); None when one does.
+
+    The first visit alone may lack one (no capture time, or a log that starts after it) while
+    the rest of the mission has pipe lengths: that is no reason to warn.
+    """
+    if any(o.odometry_m is not None or o.distance_m is not None for o in observations):
+        return None
+    if all(o.time_s is None for o in observations):
+        return "the visits have no capture times to read the odometry at"
+    return "no odometry log, or one that covers no capture time"
+
+
 class Appearance(Protocol):
     """Appearance similarity between two visits' panoramas."""
 
@@ -348,8 +361,10 @@ class Search:
             raise ValueError("identification needs at least one visit")
         if not self.obs[0].has_imu:
             self.warnings.append("no IMU heading: exits are aligned by appearance and exit pattern only")
-        if self.obs[0].odometry_m is None and len(self.obs) > 1:
-            self.warnings.append("no odometry: no pipe lengths and no dead-reckoned positions")
+        if len(self.obs) > 1 and (why := _no_odometry(self.obs)) is not None:
+            self.warnings.append(
+                f"no odometry reading at any visit ({why}): no pipe lengths and no dead-reckoned positions"
+            )
         hypotheses = [self._start()]
         reviser = None
         if config.revise:
