@@ -69,13 +69,16 @@ def _new_kept(chosen: list[_Expansion], rest: list[_Expansion]) -> list[_Expansi
 
 
 def _no_odometry(observations: Sequence[VisitObservation]) -> str | None:
-    """Why no visit carries an odometry reading (the warning's reason); None when one does.
+    """Why no drive between visits has an odometry length (the warning's reason, as
+    build_map's schematic-map warning words it); None when one has.
 
-    The first visit alone may lack one (no capture time, or a log that starts after it) while
-    the rest of the mission has pipe lengths: that is no reason to warn.
+    The first visit alone may lack a reading (no capture time, or a log that starts after it)
+    while the drives after it have their lengths: that is no reason to warn.
     """
-    if any(o.odometry_m is not None or o.distance_m is not None for o in observations):
+    if any(o.distance_m is not None for o in observations[1:]):
         return None
+    if any(o.odometry_m is not None for o in observations):
+        return "the odometry log covers none of the drives between visits"
     if all(o.time_s is None for o in observations):
         return "the visits have no capture times to read the odometry at"
     return "no odometry log, or one that covers no capture time"
@@ -363,7 +366,7 @@ class Search:
             self.warnings.append("no IMU heading: exits are aligned by appearance and exit pattern only")
         if len(self.obs) > 1 and (why := _no_odometry(self.obs)) is not None:
             self.warnings.append(
-                f"no odometry reading at any visit ({why}): no pipe lengths and no dead-reckoned positions"
+                f"no odometry between visits ({why}): no pipe lengths and no dead-reckoned positions"
             )
         hypotheses = [self._start()]
         reviser = None

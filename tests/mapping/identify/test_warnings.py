@@ -37,8 +37,8 @@ def test_no_capture_times_are_named_as_the_reason() -> None:
         for o in observe(POSITIONS, PIPES, ROUTE)
     ]
     assert _odometry_warnings(observations) == [
-        "no odometry reading at any visit (the visits have no capture times to read the odometry "
-        "at): no pipe lengths and no dead-reckoned positions"
+        "no odometry between visits (the visits have no capture times to read the odometry at): "
+        "no pipe lengths and no dead-reckoned positions"
     ]
 
 
@@ -48,6 +48,19 @@ def test_no_odometry_reading_with_capture_times() -> None:
         for o in observe(POSITIONS, PIPES, ROUTE)
     ]
     assert _odometry_warnings(observations) == [
-        "no odometry reading at any visit (no odometry log, or one that covers no capture time): "
+        "no odometry between visits (no odometry log, or one that covers no capture time): "
+        "no pipe lengths and no dead-reckoned positions"
+    ]
+
+
+def test_readings_at_the_visits_but_none_of_the_drives_are_named() -> None:
+    # The log read at each capture start, but none of the drives between visits (as
+    # build_map's test of the same case): no pipe lengths, though the first visit has a reading.
+    observations = [
+        dataclasses.replace(o, distance_m=None, displacement_m=None) for o in observe(POSITIONS, PIPES, ROUTE)
+    ]
+    assert observations[0].odometry_m is not None
+    assert _odometry_warnings(observations) == [
+        "no odometry between visits (the odometry log covers none of the drives between visits): "
         "no pipe lengths and no dead-reckoned positions"
     ]
