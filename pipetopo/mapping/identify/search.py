@@ -84,6 +84,20 @@ def _no_odometry(observations: Sequence[VisitObservation]) -> str | None:
     return "no odometry log, or one that covers no capture time"
 
 
+def _no_imu(observations: Sequence[VisitObservation]) -> str | None:
+    """The warning for visits without an IMU heading (every one, or which), or None."""
+    lacking = [o.visit for o in observations if not o.has_imu]
+    if not lacking:
+        return None
+    if len(lacking) == len(observations):
+        return "no IMU heading: exits are aligned by appearance and exit pattern only"
+    shown = ", ".join(lacking[:3]) + (f" and {len(lacking) - 3} more" if len(lacking) > 3 else "")
+    return (
+        f"{len(lacking)} of {len(observations)} visits have no IMU heading (visit {shown}): "
+        "their exits are aligned by appearance and exit pattern only"
+    )
+
+
 class Appearance(Protocol):
     """Appearance similarity between two visits' panoramas."""
 
@@ -362,8 +376,8 @@ class Search:
         depth = self.method.limits(config)[1]
         if not self.obs:
             raise ValueError("identification needs at least one visit")
-        if not self.obs[0].has_imu:
-            self.warnings.append("no IMU heading: exits are aligned by appearance and exit pattern only")
+        if (imu := _no_imu(self.obs)) is not None:
+            self.warnings.append(imu)
         if len(self.obs) > 1 and (why := _no_odometry(self.obs)) is not None:
             self.warnings.append(
                 f"no odometry between visits ({why}): no pipe lengths and no dead-reckoned positions"

@@ -64,3 +64,23 @@ def test_readings_at_the_visits_but_none_of_the_drives_are_named() -> None:
         "no odometry between visits (the odometry log covers none of the drives between visits): "
         "no pipe lengths and no dead-reckoned positions"
     ]
+
+
+def _imu_warnings(observations) -> list[str]:
+    return [w for w in identify.run(observations, CONFIG).warnings if "IMU" in w]
+
+
+def test_the_imu_warning_reads_every_visit() -> None:
+    # Before: read off the first visit alone: "no IMU heading" for a mission whose first visit
+    # lacked a heading (no capture time), and nothing where a later visit lacked one.
+    observations = observe(POSITIONS, PIPES, ROUTE)
+    assert _imu_warnings(observations) == []
+    first_only = [dataclasses.replace(observations[0], heading_deg=None), *observations[1:]]
+    assert _imu_warnings(first_only) == [
+        "1 of 5 visits have no IMU heading (visit 0000): their exits are aligned by appearance and "
+        "exit pattern only"
+    ]
+    later = [*observations[:3], *(dataclasses.replace(o, heading_deg=None) for o in observations[3:])]
+    assert _imu_warnings(later)[0].startswith("2 of 5 visits have no IMU heading (visit 0003, 0004)")
+    none = [dataclasses.replace(o, heading_deg=None) for o in observations]
+    assert _imu_warnings(none) == ["no IMU heading: exits are aligned by appearance and exit pattern only"]
