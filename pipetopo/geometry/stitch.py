@@ -379,7 +379,8 @@ def run(
     # The bands on the infinite cylinder serve the repeat check and the first alignment; the
     # other warps wait until the plan says which images are kept and the pattern is sound.
     sources, usable, bands = _screen_images(arrays, camera, config, warnings)
-    plan = burst.plan_burst(given, times_s, pan_logged, bands, usable, config)
+    scale = align.align_scale(camera, config)
+    plan = burst.plan_burst(given, times_s, pan_logged, bands, usable, config, scale)
     warnings.extend(plan.warnings)
     repeated = {image for image, _ in plan.repeats}
     pans = plan.pans_deg

@@ -35,7 +35,10 @@ from pipetopo.mission.model import Mission, Visit
 # 2: uint8 images warped in uint8 (warped pixels within half a grey level; docs/speed.md).
 # 3: the composite's products fused and its sub-pixel shift by filter2D (panorama pixels move by
 #    float32 rounding, at most 3e-7; docs/speed.md, "Stitcher, fifth pass").
-GEOMETRY_VERSION = 3
+# 4: e73d0f2's repeat check (reverted in a10b56a); its records are redone too.
+# 5: a pair alike without a shift is kept where, less what every image shows alike (an overlay,
+#    the robot's body), it matches a pan step on or no longer alike (docs/benchmarks.md, "Bursts").
+GEOMETRY_VERSION = 5
 STITCH_FORMAT = "pipetopo.stitch/1"
 EXITS_FORMAT = "pipetopo.exits/1"
 DIGITS = 6
