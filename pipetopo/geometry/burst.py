@@ -195,13 +195,15 @@ def moved_ncc(
     """The best NCC of two views (h, w, at ``px_per_deg``) over turns from half of ``step_deg``
     (deg, signed) their way to an overlap of ``min_overlap_deg``: how well the second matches
     the first a pan step or more on (-1..1; 0 where no such turn overlaps)."""
+    if step_deg == 0.0:  # pans that never turn: no step to match
+        return 0.0
     width = first.shape[1]
     low = int(math.ceil(0.5 * abs(step_deg) * px_per_deg))
     # The wide search's smallest overlap: smaller ones give chance peaks.
     high = width - max(int(math.ceil(min_overlap_deg * px_per_deg)), 8)
     if high < max(low, 1):
         return 0.0
-    shifts = np.arange(max(low, 1), high + 1) * (1 if step_deg >= 0 else -1)
+    shifts = np.arange(max(low, 1), high + 1) * (1 if step_deg > 0 else -1)
     return float(np.max(shift_ncc(first, second, shifts)))
 
 
