@@ -242,35 +242,14 @@ def plan_burst(
     pans = np.array(pans_deg, dtype=np.float64)
     warnings: list[str] = []
     step = nominal_step_deg(pans) if pans.size > 1 else 0.0
-    repeats: list[tuple[int, int]] = []
-    alike: list[tuple[float, float]] = []  # (zero-shift, moved) NCC of pairs kept by their motion
     likeness = _Likeness(bands, usable, step, px_per_deg, config) if bands is not None else None
-    last = previous = None
-    for index in usable:
-        if last is not None:
-            if pan_logged and abs(pans[index] - pans[last]) < config.repeat_pan_fraction * abs(step):
-                repeats.append((index, last))
-                warnings.append(
-                    f"image {index} was logged at the pan of image {last} "
-                    f"({pans[index] - pans[last]:+.2f}°): the servo stalled; left out"
-                )
-                previous = index
-                continue
-            if likeness is not None:
-                repeated = {image for image, _ in repeats}
-                verdict = likeness.judge(last, index, repeated)
-                if verdict[0] and previous != last:
-                    # Past a run of repeats a real view follows its neighbour, not the run's first.
-                    verdict = likeness.judge(previous, index, repeated)
-                is_repeat, score, moved = verdict
-                if is_repeat:
-                    repeats.append((index, last))
-                    warnings.append(_repeat_warning(index, last, score, moved))
-                    previous = index
-                    continue
-                if moved is not None:
-                    alike.append((score, moved))
-        last = previous = index
+    repeats, said, alike = _find_repeats(pans, step, pan_logged, usable, likeness, config)
+    if likeness is not None and repeats and likeness.explained:
+        # A pair let go as alike only in the static part while most of the burst was one view
+        # (a long stall): judged again with the static part of the views that repeat none.
+        likeness.exclude = frozenset(image for image, _ in repeats)
+        repeats, said, alike = _find_repeats(pans, step, pan_logged, usable, likeness, config)
+    warnings.extend(said)
     if not pan_logged and pans.size > 1:
         counts, problem = time_step_counts(times_s, config.time_step_tolerance)
         if problem:
@@ -301,6 +280,48 @@ def plan_burst(
     return BurstPlan(pans, kept, tuple(repeats), tuple(warnings))
 
 
+def _find_repeats(
+    pans: np.ndarray,
+    step: float,
+    pan_logged: bool,
+    usable: Sequence[int],
+    likeness: _Likeness | None,
+    config: StitchConfig,
+) -> tuple[list[tuple[int, int]], list[str], list[tuple[float, float]]]:
+    """:func:`plan_burst`'s pass over the burst: the ``(image, earlier image)`` repeats, their
+    warnings, and the (zero-shift, moved) NCC of the pairs that looked alike but were kept."""
+    repeats: list[tuple[int, int]] = []
+    warnings: list[str] = []
+    alike: list[tuple[float, float]] = []
+    last = previous = None
+    for index in usable:
+        if last is not None:
+            if pan_logged and abs(pans[index] - pans[last]) < config.repeat_pan_fraction * abs(step):
+                repeats.append((index, last))
+                warnings.append(
+                    f"image {index} was logged at the pan of image {last} "
+                    f"({pans[index] - pans[last]:+.2f}°): the servo stalled; left out"
+                )
+                previous = index
+                continue
+            if likeness is not None:
+                repeated = {image for image, _ in repeats}
+                verdict = likeness.judge(last, index, repeated)
+                if verdict[0] and previous != last:
+                    # Past a run of repeats a real view follows its neighbour, not the run's first.
+                    verdict = likeness.judge(previous, index, repeated)
+                is_repeat, score, moved = verdict
+                if is_repeat:
+                    repeats.append((index, last))
+                    warnings.append(_repeat_warning(index, last, score, moved))
+                    previous = index
+                    continue
+                if moved is not None:
+                    alike.append((score, moved))
+        last = previous = index
+    return repeats, warnings, alike
+
+
 class _Likeness:
     """Whether two usable images of a burst are one view taken twice (:func:`plan_burst`)."""
 
@@ -315,6 +336,8 @@ class _Likeness:
         self.bands, self.usable, self.step_deg = bands, list(usable), step_deg
         self.px_per_deg, self.config = px_per_deg, config
         self._static: tuple[frozenset[int], StaticPart | None] | None = None
+        self.exclude: frozenset[int] = frozenset()  # left out of the static part from the start
+        self.explained = False  # whether a pair was let go as alike only in the static part
 
     def judge(self, first: int, second: int, repeated: set[int]) -> tuple[bool, float, float | None]:
         """(repeat, zero-shift NCC, moved NCC or None where not needed or no scale) of a pair;
@@ -322,7 +345,7 @@ class _Likeness:
         score = zero_shift_ncc(self.bands[first], self.bands[second])
         if score < self.config.repeat_ncc or self.px_per_deg is None:
             return score >= self.config.repeat_ncc, score, None
-        static = self._static_without(frozenset(repeated))
+        static = self._static_without(frozenset(repeated) | self.exclude)
         a, b = (less_static(self.bands[i], static) for i in (first, second))
         # The usual step, not this pair's: past a stall the pair is one step apart.
         moved = moved_ncc(a, b, self.step_deg, self.px_per_deg, self.config.wide_min_overlap_deg)
@@ -334,6 +357,7 @@ class _Likeness:
         # unless that part is nearly all of them (a long stall or a frozen feed is its own mean).
         kept = min(_power_kept(self.bands[i], v) for i, v in ((first, a), (second, b)))
         explained = zero_shift_ncc(a, b) < STATIC_NCC and kept >= STATIC_KEPT
+        self.explained |= explained
         return not explained, score, moved
 
     def _static_without(self, repeated: frozenset[int]) -> StaticPart | None:
