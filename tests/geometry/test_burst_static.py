@@ -130,6 +130,18 @@ def test_a_stall_of_most_of_a_burst_is_found(
     assert plan.repeats == tuple((i, 0) for i in stalled)
 
 
+@pytest.mark.parametrize("overlay", [False, True])
+def test_a_stall_whose_view_is_the_static_part_is_found(config: StitchConfig, overlay: bool) -> None:
+    """9 of 11 steps stalled: 10 of the 12 images are one view, which is then nearly all of the
+    burst's static part; the first pair keeps about a tenth of its power less that part and
+    looks alike only in it, until the burst is judged again without the repeats found."""
+    stalled = tuple(range(1, 10))
+    shot, _, _, _ = _rendered(200, 12, stalled)
+    shot = _overlaid(shot) if overlay else shot
+    plan = _planned(shot, np.arange(12) * 30.0, BODY, config, False)
+    assert plan.repeats == tuple((i, 0) for i in stalled)
+
+
 @pytest.mark.parametrize("images", [12, 36])
 @pytest.mark.parametrize("overlay", [False, True])
 def test_a_servo_that_never_turned_fails_the_visit(config: StitchConfig, images: int, overlay: bool) -> None:
