@@ -5,6 +5,7 @@ Run by hand from the repository root (results go to the "Bursts" section of docs
     python -m benchmarks.bursts                       # held-out seeds (the figures reported)
     python -m benchmarks.bursts --seeds tune          # the seeds the settings were chosen on
     python -m benchmarks.bursts --ncc                 # zero-shift NCC of repeats vs normal pairs
+    python -m benchmarks.bursts --static --limit 6    # the repeat check with an overlay, the body
     python -m benchmarks.bursts --good 300 --json F   # the geometry benchmark's good bursts
 
 Missions are simulated (``pipetopo.simulate``) over random layouts of 8 junctions and 2 loops at
@@ -215,6 +216,53 @@ def ncc_study(seeds: range) -> list[str]:
     ]
 
 
+def _overlaid(image: np.ndarray) -> np.ndarray:
+    """HU4's burned-in text overlay (date, run, distance; white), as real sewer CCTV has one."""
+    image = image.copy()
+    for text, origin in (("2026-03-02 12:34  RUN3  MH12->MH13", (5, 15)), ("DIST 012.4m", (5, 60))):
+        cv2.putText(image, text, origin, cv2.FONT_HERSHEY_SIMPLEX, 0.4, 255, 1)
+    return image
+
+
+def static_study(seeds: range, preset: str | None) -> list[str]:
+    """The repeat check (``plan_burst`` as the stitcher calls it, and without the scale: the
+    zero-shift NCC alone) on stalled-servo missions as they are, with an overlay burned in and
+    with ``occluded_bottom`` dropped: stalls found, and images of normal bursts taken for repeats."""
+    counts: dict[str, list[int]] = {}
+    for seed in seeds:
+        config = mission_config(seed, "repeat", preset)
+        sim = simulate(random_layout(8, 2, seed), config, seed)
+        for visit in sim.visits:
+            images = [np.asarray(i) for i in sim.images(visit)]
+            if images[0].dtype != np.uint8:  # the overlay is burned in as 8-bit levels
+                images = [np.clip(np.rint(i * 255), 0, 255).astype(np.uint8) for i in images]
+            logged = visit.pans_logged_deg is not None
+            pans = (
+                np.asarray(visit.pans_logged_deg)
+                if logged
+                else np.arange(len(images)) * config.simulate.capture.yaw_step_deg
+            )
+            stalls = {j + 1 for j, s in enumerate(np.diff(visit.pans_deg)) if abs(s) < 1e-9}
+            for variant in ("plain", "overlay", "body"):
+                camera = sim.camera
+                if variant == "body":
+                    camera = dataclasses.replace(camera, occluded_bottom=0.0)
+                shots = [_overlaid(i) for i in images] if variant == "overlay" else images
+                _, usable, bands = stitch._screen_images(shots, camera, config.stitch, [])
+                count = counts.setdefault(variant, [0, 0, 0, 0, 0])
+                count[0] += len(stalls)
+                for k, scale in ((1, None), (3, stitch._align_scale(camera, config.stitch))):
+                    plan = burst.plan_burst(pans, None, logged, bands, usable, config.stitch, scale)
+                    found = {image for image, _ in plan.repeats}
+                    count[k] += len(found & stalls)
+                    count[k + 1] += len(found - stalls)
+    return [
+        f"{variant}: stalls {c[0]}, found {c[1]} -> {c[3]}; normal images taken for repeats {c[2]} -> {c[4]} "
+        "(zero-shift NCC alone -> the check)"
+        for variant, c in counts.items()
+    ]
+
+
 def good_visit(index: int) -> dict[str, Any]:
     """Visit ``index`` of the geometry benchmark's mix (good bursts), default stitch + exits."""
     from benchmarks.geometry import CAMERA, render_case
@@ -262,6 +310,10 @@ def main() -> None:
     parser.add_argument("--stitchers", help="stitchers per set, 'SET=NAME;NAME/SET=...' (default: every one)")
     parser.add_argument("--ncc", action="store_true", help="only the repeat NCC study")
     parser.add_argument(
+        "--static", action="store_true", help="only the repeat check with an overlay and the body in view"
+    )
+    parser.add_argument("--preset", help="--static: the missions' preset (default: the default mix)")
+    parser.add_argument(
         "--good", type=int, default=0, help="only the first N visits of the geometry benchmark (good bursts)"
     )
     parser.add_argument("--json", type=Path, help="write the per-visit results here")
@@ -285,6 +337,9 @@ def main() -> None:
         return
     if args.ncc:
         print("\n".join(ncc_study(seeds)))
+        return
+    if args.static:
+        print("\n".join(static_study(seeds, args.preset)))
         return
     started = time.perf_counter()
     every = tuple(stitchers(load_config().stitch))
