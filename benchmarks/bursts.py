@@ -48,7 +48,7 @@ from benchmarks.report import add_doc_option, section
 from pipetopo.config import Config, StitchConfig, load_config
 from pipetopo.errors import StageError
 from pipetopo.evaluate.assign import assign_headings
-from pipetopo.geometry import burst, detect_exits, stitch
+from pipetopo.geometry import burst, burst_repeats, detect_exits, stitch
 from pipetopo.simulate.layouts import random_layout
 from pipetopo.simulate.run import simulate
 
@@ -206,7 +206,7 @@ def ncc_study(seeds: range) -> list[str]:
             bands = stitch.alignment_bands(images, range(len(images)), sim.camera, config.stitch, scale)
             steps = np.diff(visit.pans_deg)
             for i in range(len(images) - 1):
-                value = burst.zero_shift_ncc(bands[i], bands[i + 1])
+                value = burst_repeats.zero_shift_ncc(bands[i], bands[i + 1])
                 (repeats if abs(steps[i]) < 1e-9 else normal).append(value)
     return [
         f"repeats: {len(repeats)}, zero-shift NCC min {min(repeats):.3f}, 1st percentile "

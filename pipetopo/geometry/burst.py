@@ -10,15 +10,11 @@ capture times
     A dropped frame leaves a gap of twice the usual time between two images
     (:func:`time_step_counts`); used when pans are not logged.
 repeated images
-    A stalled servo's two images see the same view: near-perfect NCC at zero shift
-    (:func:`zero_shift_ncc`), or logged pans that did not move. The later image is left out and,
-    for nominal pans, every image after it is taken one step back (:func:`plan_burst`). What
-    every image shows alike (a burned-in text overlay, the robot's body) raises the zero-shift
-    NCC of real neighbours too. Such a pair is kept where, less that static part
-    (:func:`static_part`, of the images not yet found to repeat another), it matches better a
-    pan step on than unshifted (:func:`moved_ncc`), or no longer looks alike while the static
-    part leaves enough of each view (a stall or a frozen feed shows neither: its view is what
-    the burst's mean holds).
+    A stalled servo's two images see the same view: near-perfect NCC at zero shift, or logged
+    pans that did not move. The later image is left out and, for nominal pans, every image
+    after it is taken one step back (:func:`plan_burst`). What every image shows alike (a
+    burned-in overlay, the robot's body) is not taken as evidence of a repeat
+    (:mod:`pipetopo.geometry.burst_repeats`).
 a wide alignment search
     Where the nominal steps still fail their check (a pair without a match, or a loop that does
     not add up to 360°), every pair is searched over all overlaps (:func:`wide_candidates`) and
@@ -38,12 +34,12 @@ import numpy as np
 
 from pipetopo.config import StitchConfig
 from pipetopo.geometry.burst_closure import BACKWARD_DEG, close_by_search
+from pipetopo.geometry.burst_repeats import Likeness, find_repeats
 from pipetopo.geometry.ncc import (
     PairAlignment,
     PreparedBand,
     parabolic_peak,
     prepare_band,
-    shift_ncc,
     shift_ncc_prepared,
 )
 
@@ -51,10 +47,6 @@ from pipetopo.geometry.ncc import (
 CANDIDATES = 3
 # A broken pattern moves a step (or the loop) by whole pan steps, to within this fraction of one.
 WHOLE_STEP_FRACTION = 0.25
-# A pair that looks alike only in what every image shows: its views less that static part
-# correlate below STATIC_NCC, and that part leaves at least STATIC_KEPT of each view's power.
-STATIC_NCC = 0.2
-STATIC_KEPT = 0.1
 
 
 @dataclass(frozen=True)
@@ -124,89 +116,6 @@ def time_step_counts(
     return counts.astype(np.int64), None
 
 
-def zero_shift_ncc(first: np.ndarray, second: np.ndarray) -> float:
-    """Zero-mean NCC of two equally sized band-passed images without any shift (-1..1)."""
-    a = first.astype(np.float64).ravel()
-    b = second.astype(np.float64).ravel()
-    a = a - a.mean()
-    b = b - b.mean()
-    # Element-wise sums, not BLAS dot products: a threaded BLAS costs more than the sum here.
-    denominator = math.sqrt(float(np.sum(a * a)) * float(np.sum(b * b)))
-    return float(np.sum(a * b)) / denominator if denominator > 1e-12 else 0.0
-
-
-@dataclass(frozen=True)
-class StaticPart:
-    """What a burst's images show alike, by pixel of their band-passed views.
-
-    Attributes
-    ----------
-    mean
-        (h, w) float64 per-pixel mean of the views: a burned-in overlay, the robot's body and
-        the lamp's pattern are all in it; a turning view averages out.
-    weight
-        (h, w) float64 in 0..1, ``v / (v + mean**2)`` with ``v`` the median over pixels of
-        their variance across the views: near 0 where a pixel holds more of the static pattern
-        than a turning view changes a pixel, near 1 where the view turns.
-    """
-
-    mean: np.ndarray
-    weight: np.ndarray
-
-
-def static_part(bands: dict[int, np.ndarray], usable: Sequence[int]) -> StaticPart | None:
-    """The :class:`StaticPart` of the usable images' band-passed views (``bands``, each (h, w)),
-    or None for fewer than three (two images' residuals are each other's negatives)."""
-    if len(usable) < 3:
-        return None
-    total = np.zeros(bands[usable[0]].shape, dtype=np.float64)
-    squares = np.zeros_like(total)
-    for index in usable:
-        view = bands[index].astype(np.float64)
-        total += view
-        squares += view * view
-    mean = total / len(usable)
-    variance = np.maximum(squares / len(usable) - mean * mean, 0.0)
-    # The scale is the burst's typical change, not the pixel's own: where the overlay hides the
-    # scene, what the band-pass leaks of the scene's brightness into it changes too.
-    typical = float(np.median(variance))
-    power = typical + mean * mean
-    weight = np.divide(typical, power, out=np.zeros_like(power), where=power > 1e-12)
-    return StaticPart(mean, weight)
-
-
-def less_static(view: np.ndarray, static: StaticPart | None) -> np.ndarray:
-    """``view`` (h, w) less its least-squares multiple of the static mean, weighted by how much
-    each pixel changes across the burst, (h, w) float64; as it is for ``static`` None."""
-    a = view.astype(np.float64)
-    if static is None:
-        return a
-    # A multiple, not the mean itself: exposure scales the static pattern with each image.
-    mean = static.mean
-    power = float(np.sum(mean * mean))
-    if power > 1e-12:
-        a = a - (float(np.sum(a * mean)) / power) * mean
-    return a * np.sqrt(static.weight)
-
-
-def moved_ncc(
-    first: np.ndarray, second: np.ndarray, step_deg: float, px_per_deg: float, min_overlap_deg: float
-) -> float:
-    """The best NCC of two views (h, w, at ``px_per_deg``) over turns from half of ``step_deg``
-    (deg, signed) their way to an overlap of ``min_overlap_deg``: how well the second matches
-    the first a pan step or more on (-1..1; 0 where no such turn overlaps)."""
-    if step_deg == 0.0:  # pans that never turn: no step to match
-        return 0.0
-    width = first.shape[1]
-    low = int(math.ceil(0.5 * abs(step_deg) * px_per_deg))
-    # The wide search's smallest overlap: smaller ones give chance peaks.
-    high = width - max(int(math.ceil(min_overlap_deg * px_per_deg)), 8)
-    if high < max(low, 1):
-        return 0.0
-    shifts = np.arange(max(low, 1), high + 1) * (1 if step_deg > 0 else -1)
-    return float(np.max(shift_ncc(first, second, shifts)))
-
-
 def plan_burst(
     pans_deg: np.ndarray,
     times_s: Sequence[float] | None,
@@ -235,20 +144,20 @@ def plan_burst(
         ``repeat_ncc``, ``repeat_pan_fraction``, ``time_step_tolerance``.
     px_per_deg
         Scale of ``bands``: a pair at ``repeat_ncc`` is kept where, less the burst's static
-        part, it matches better a pan step on than unshifted (:func:`moved_ncc`) or correlates
+        part, it matches better a pan step on than unshifted (``burst_repeats.moved_ncc``) or correlates
         below ``STATIC_NCC`` with ``STATIC_KEPT`` of its power left; None: the zero-shift NCC
         alone decides. Past a run of repeats, an image must repeat its neighbour as well.
     """
     pans = np.array(pans_deg, dtype=np.float64)
     warnings: list[str] = []
     step = nominal_step_deg(pans) if pans.size > 1 else 0.0
-    likeness = _Likeness(bands, usable, step, px_per_deg, config) if bands is not None else None
-    repeats, said, alike = _find_repeats(pans, step, pan_logged, usable, likeness, config)
+    likeness = Likeness(bands, usable, step, px_per_deg, config) if bands is not None else None
+    repeats, said, alike = find_repeats(pans, step, pan_logged, usable, likeness, config)
     if likeness is not None and repeats and likeness.explained:
         # A pair let go as alike only in the static part while most of the burst was one view
         # (a long stall): judged again with the static part of the views that repeat none.
         likeness.exclude = frozenset(image for image, _ in repeats)
-        repeats, said, alike = _find_repeats(pans, step, pan_logged, usable, likeness, config)
+        repeats, said, alike = find_repeats(pans, step, pan_logged, usable, likeness, config)
     warnings.extend(said)
     if not pan_logged and pans.size > 1:
         counts, problem = time_step_counts(times_s, config.time_step_tolerance)
@@ -278,112 +187,6 @@ def plan_burst(
     dropped = {image for image, _ in repeats}
     kept = tuple(i for i in usable if i not in dropped)
     return BurstPlan(pans, kept, tuple(repeats), tuple(warnings))
-
-
-def _find_repeats(
-    pans: np.ndarray,
-    step: float,
-    pan_logged: bool,
-    usable: Sequence[int],
-    likeness: _Likeness | None,
-    config: StitchConfig,
-) -> tuple[list[tuple[int, int]], list[str], list[tuple[float, float]]]:
-    """:func:`plan_burst`'s pass over the burst: the ``(image, earlier image)`` repeats, their
-    warnings, and the (zero-shift, moved) NCC of the pairs that looked alike but were kept."""
-    repeats: list[tuple[int, int]] = []
-    warnings: list[str] = []
-    alike: list[tuple[float, float]] = []
-    last = previous = None
-    for index in usable:
-        if last is not None:
-            if pan_logged and abs(pans[index] - pans[last]) < config.repeat_pan_fraction * abs(step):
-                repeats.append((index, last))
-                warnings.append(
-                    f"image {index} was logged at the pan of image {last} "
-                    f"({pans[index] - pans[last]:+.2f}°): the servo stalled; left out"
-                )
-                previous = index
-                continue
-            if likeness is not None:
-                repeated = {image for image, _ in repeats}
-                verdict = likeness.judge(last, index, repeated)
-                if verdict[0] and previous != last:
-                    # Past a run of repeats a real view follows its neighbour, not the run's first.
-                    verdict = likeness.judge(previous, index, repeated)
-                is_repeat, score, moved = verdict
-                if is_repeat:
-                    repeats.append((index, last))
-                    warnings.append(_repeat_warning(index, last, score, moved))
-                    previous = index
-                    continue
-                if moved is not None:
-                    alike.append((score, moved))
-        last = previous = index
-    return repeats, warnings, alike
-
-
-class _Likeness:
-    """Whether two usable images of a burst are one view taken twice (:func:`plan_burst`)."""
-
-    def __init__(
-        self,
-        bands: dict[int, np.ndarray],
-        usable: Sequence[int],
-        step_deg: float,
-        px_per_deg: float | None,
-        config: StitchConfig,
-    ) -> None:
-        self.bands, self.usable, self.step_deg = bands, list(usable), step_deg
-        self.px_per_deg, self.config = px_per_deg, config
-        self._static: tuple[frozenset[int], StaticPart | None] | None = None
-        self.exclude: frozenset[int] = frozenset()  # left out of the static part from the start
-        self.explained = False  # whether a pair was let go as alike only in the static part
-
-    def judge(self, first: int, second: int, repeated: set[int]) -> tuple[bool, float, float | None]:
-        """(repeat, zero-shift NCC, moved NCC or None where not needed or no scale) of a pair;
-        ``repeated``: the images found to repeat another so far."""
-        score = zero_shift_ncc(self.bands[first], self.bands[second])
-        if score < self.config.repeat_ncc or self.px_per_deg is None:
-            return score >= self.config.repeat_ncc, score, None
-        static = self._static_without(frozenset(repeated) | self.exclude)
-        a, b = (less_static(self.bands[i], static) for i in (first, second))
-        # The usual step, not this pair's: past a stall the pair is one step apart.
-        moved = moved_ncc(a, b, self.step_deg, self.px_per_deg, self.config.wide_min_overlap_deg)
-        # The zero-shift NCC holds the static part, the moved one not: an overlay or the body
-        # raises only the first; a stall or a frozen feed has no turn to match.
-        if moved > score:
-            return False, score, moved
-        # Dark views turn with too little texture to match: alike only in the static part,
-        # unless that part is nearly all of them (a long stall or a frozen feed is its own mean).
-        kept = min(_power_kept(self.bands[i], v) for i, v in ((first, a), (second, b)))
-        explained = zero_shift_ncc(a, b) < STATIC_NCC and kept >= STATIC_KEPT
-        self.explained |= explained
-        return not explained, score, moved
-
-    def _static_without(self, repeated: frozenset[int]) -> StaticPart | None:
-        """The static part of the images that repeat none (each view once: a stall's repeats
-        would make its view static), made again only when ``repeated`` changed."""
-        if self._static is None or self._static[0] != repeated:
-            left = [i for i in self.usable if i not in repeated]
-            self._static = (repeated, static_part(self.bands, left))
-        return self._static[1]
-
-
-def _power_kept(view: np.ndarray, less: np.ndarray) -> float:
-    """The share of ``view``'s power (about its mean) that :func:`less_static` left, 0..1."""
-    raw = view.astype(np.float64)
-    power = float(np.sum((raw - raw.mean()) ** 2))
-    return float(np.sum((less - less.mean()) ** 2)) / power if power > 1e-12 else 0.0
-
-
-def _repeat_warning(index: int, last: int, score: float, moved: float | None) -> str:
-    """The line that says an image was left out as a repeat, with the evidence."""
-    motion = "" if moved is None else f", {moved:.2f} a pan step or more on"
-    return (
-        f"image {index} repeats image {last} (NCC {score:.2f} without a shift{motion}): the servo "
-        "stalled or the frame was sent twice; left out (an overlay or the robot's body in every "
-        "image can look so too: stitch.repeat_ncc sets the bound)"
-    )
 
 
 def wide_candidates(

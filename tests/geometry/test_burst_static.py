@@ -18,7 +18,7 @@ import yaml
 
 from pipetopo.config import StitchConfig, default_config
 from pipetopo.errors import StageError
-from pipetopo.geometry import align, burst, detect_exits, stitch
+from pipetopo.geometry import align, burst, burst_repeats, detect_exits, stitch
 from pipetopo.mission import load_mission
 from pipetopo.mission.model import Camera
 from pipetopo.simulate.render import render_burst
@@ -187,7 +187,7 @@ def test_without_the_scale_the_zero_shift_score_decides(config: StitchConfig) ->
     # Each view 60° wide, 45° a step (content moves right by the turn), the pattern on top.
     views = {i: np.roll(scene, 90 * i, axis=1)[:, :120] + (1.0 + 0.1 * i) * pattern for i in range(8)}
     pans = np.arange(8) * 45.0
-    assert burst.zero_shift_ncc(views[0], views[1]) > config.repeat_ncc + 0.1
+    assert burst_repeats.zero_shift_ncc(views[0], views[1]) > config.repeat_ncc + 0.1
     kept = burst.plan_burst(pans, None, False, views, range(8), config, 2.0)
     assert kept.repeats == () and any("match better a pan step on" in w for w in kept.warnings)
     assert len(burst.plan_burst(pans, None, False, views, range(8), config).repeats) == 7
