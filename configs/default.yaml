@@ -167,8 +167,9 @@ stitch:
   # every later image is taken one step back. Measured: repeats 0.60 to 1, neighbours at most
   # 0.23 (one step apart, 6 to 36 images a turn). What every image shows alike (a burned-in
   # text overlay, the robot's body) raises neighbours to 0.4-0.9: such a pair is kept where,
-  # less the burst's static part, it matches better a pan step on, or no longer looks alike
-  # (geometry.burst.STATIC_NCC and STATIC_KEPT; docs/benchmarks.md, "Repeats and static parts").
+  # less the burst's static part, it matches better a pan step on, or no longer looks alike in
+  # a burst that turned (geometry.burst_repeats: STATIC_NCC, STATIC_KEPT, TURNED_NCC;
+  # docs/benchmarks.md, "Repeats and what every image shows").
   repeat_ncc: 0.4
   # A logged pan step smaller than this fraction of the usual step is a stall as well (0..1).
   repeat_pan_fraction: 0.25

@@ -11,6 +11,7 @@ A stall or a frozen feed shows neither: its view is what the burst's mean holds.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -24,6 +25,10 @@ from pipetopo.geometry.ncc import shift_ncc
 # correlate below STATIC_NCC, and that part leaves at least STATIC_KEPT of each view's power.
 STATIC_NCC = 0.2
 STATIC_KEPT = 0.1
+# ... and only in a burst where some neighbours, less the static part, match a pan step on at
+# TURNED_NCC or more: a dead servo or a frozen feed with fresh sensor noise leaves only noise,
+# which correlates with nothing and would pass the rule above (REV2 H1).
+TURNED_NCC = 0.4
 
 
 def zero_shift_ncc(first: np.ndarray, second: np.ndarray) -> float:
@@ -167,6 +172,7 @@ class Likeness:
         self._static: tuple[frozenset[int], StaticPart | None] | None = None
         self.exclude: frozenset[int] = frozenset()  # left out of the static part from the start
         self.explained = False  # whether a pair was let go as alike only in the static part
+        self._turned_at_all: bool | None = None
 
     def judge(self, first: int, second: int, repeated: set[int]) -> tuple[bool, float, float | None]:
         """(repeat, zero-shift NCC, moved NCC or None where not needed or no scale) of a pair;
@@ -185,9 +191,22 @@ class Likeness:
         # Dark views turn with too little texture to match: alike only in the static part,
         # unless that part is nearly all of them (a long stall or a frozen feed is its own mean).
         kept = min(_power_kept(self.bands[i], v) for i, v in ((first, a), (second, b)))
-        explained = zero_shift_ncc(a, b) < STATIC_NCC and kept >= STATIC_KEPT
+        explained = zero_shift_ncc(a, b) < STATIC_NCC and kept >= STATIC_KEPT and self._turned()
         self.explained |= explained
         return not explained, score, moved
+
+    def _turned(self) -> bool:
+        """Whether some neighbours of the burst, less its static part, match a pan step on at
+        TURNED_NCC: evidence that the camera turned at all (worked out once, where needed)."""
+        if self._turned_at_all is None:
+            static = static_part(self.bands, self.usable)
+            views = {i: less_static(self.bands[i], static) for i in self.usable}
+            min_overlap = self.config.wide_min_overlap_deg
+            self._turned_at_all = any(
+                moved_ncc(views[a], views[b], self.step_deg, self.px_per_deg, min_overlap) >= TURNED_NCC
+                for a, b in itertools.pairwise(self.usable)
+            )
+        return self._turned_at_all
 
     def _static_without(self, repeated: frozenset[int]) -> StaticPart | None:
         """The static part of the images that repeat none (each view once: a stall's repeats

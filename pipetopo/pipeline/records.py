@@ -37,7 +37,8 @@ from pipetopo.mission.model import Mission, Visit
 #    float32 rounding, at most 3e-7; docs/speed.md, "Stitcher, fifth pass").
 # 4: e73d0f2's repeat check (reverted in a10b56a); its records are redone too.
 # 5: a pair alike without a shift is kept where, less what every image shows alike (an overlay,
-#    the robot's body), it matches a pan step on or no longer alike (docs/benchmarks.md, "Bursts").
+#    the robot's body), it matches a pan step on or no longer alike (docs/benchmarks.md,
+#    "Repeats and what every image shows").
 GEOMETRY_VERSION = 5
 STITCH_FORMAT = "pipetopo.stitch/1"
 EXITS_FORMAT = "pipetopo.exits/1"

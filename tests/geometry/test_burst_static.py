@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import yaml
 
-from pipetopo.config import StitchConfig, default_config
+from pipetopo.config import StitchConfig, default_config, load_config
 from pipetopo.errors import StageError
 from pipetopo.geometry import align, burst, burst_repeats, detect_exits, stitch
 from pipetopo.mission import load_mission
@@ -45,16 +45,18 @@ def _overlaid(images: list[np.ndarray]) -> list[np.ndarray]:
     return out
 
 
-def _rendered(seed: int, images: int, stalled: tuple[int, ...] = ()):
+def _rendered(seed: int, images: int, stalled: tuple[int, ...] = (), preset: str | None = None):
     """A rendered burst (the robot body in its bottom 15 %) whose servo did not turn before
-    each image in ``stalled``; its true pans, body heading and scene."""
+    each image in ``stalled``, with the render settings of ``preset`` (default: the defaults);
+    its true pans, body heading and scene."""
+    render = (load_config([preset]) if preset else default_config()).render
     rng = np.random.default_rng(seed)
     scene = random_scene(rng, exits=3)
     steps = 360.0 / images + rng.normal(0.0, 0.3, images - 1)
     steps[[s - 1 for s in stalled]] = 0.0
     true = np.concatenate([[0.0], np.cumsum(steps)])
     body = float(scene.pipes[0].heading_deg + 180.0)
-    shot = render_burst(scene, BODY, (0.01, -0.01), body, true, 0.0, default_config().render, rng)
+    shot = render_burst(scene, BODY, (0.01, -0.01), body, true, 0.0, render, rng)
     return shot, true, body, scene
 
 
@@ -164,6 +166,31 @@ def test_a_frozen_feed_fails_the_visit(config: StitchConfig, frame: int, logged:
     assert plan.repeats == tuple((i, 0) for i in range(1, 12))
     with pytest.raises(StageError, match="one image sees"):
         stitch.run(frozen, pans, BODY, body, config, "f", pan_logged=logged)
+
+
+@pytest.mark.parametrize("overlay", [False, True])
+def test_a_dead_servo_under_fresh_sensor_noise_fails_the_visit(config: StitchConfig, overlay: bool) -> None:
+    """sim-hard's renderer gives each image its own noise and flicker: less the static part (the
+    one view) only noise is left, which correlates with nothing. Without evidence that the
+    camera turned anywhere that is no reason to keep a pair (REV2 H1: a full-weight panorama
+    with no exits)."""
+    shot, _, body, _ = _rendered(545, 12, tuple(range(1, 12)), preset="sim-hard")
+    shot = _overlaid(shot) if overlay else shot
+    with pytest.raises(StageError, match="one image sees"):
+        stitch.run(shot, np.arange(12) * 30.0, BODY, body, config, "d")
+
+
+def test_a_frozen_feed_resent_with_fresh_noise_is_no_good_visit(config: StitchConfig) -> None:
+    """One frame resent twelve times, each with fresh sensor noise (sigma 16 grey levels), the
+    logged pans moving."""
+    shot, true, body, _ = _rendered(401, 12)
+    rng = np.random.default_rng(1400)
+    frozen = [np.clip(shot[5] + rng.normal(0.0, 16.0, shot[5].shape), 0, 255).astype(np.uint8) for _ in shot]
+    try:
+        panorama = stitch.run(frozen, true, BODY, body, config, "f", pan_logged=True)
+    except StageError:
+        return
+    assert not (panorama.closes_circle and panorama.weight == 1.0), "a frozen feed passed as a good visit"
 
 
 def test_a_frame_sent_twice_is_a_repeat_whatever_the_log(config: StitchConfig) -> None:
