@@ -178,15 +178,30 @@ def plan_burst(
     else:
         for image, original in repeats:
             pans[image] = pans[original]
-    if alike:
-        warnings.append(
-            f"{len(alike)} image pair(s) look alike without a shift (NCC up to "
-            f"{max(a for a, _ in alike):.2f}, what every image shows: an overlay, the robot's body) "
-            f"but match better a pan step on (less that, NCC at least {min(m for _, m in alike):.2f}): kept"
-        )
+    warnings.extend(_alike_warnings(alike))
     dropped = {image for image, _ in repeats}
     kept = tuple(i for i in usable if i not in dropped)
     return BurstPlan(pans, kept, tuple(repeats), tuple(warnings))
+
+
+def _alike_warnings(alike: list[tuple[float, float]]) -> list[str]:
+    """What says which pairs that looked alike unshifted were kept, and on which evidence
+    (``alike``: their zero-shift and moved NCC; moved above zero-shift: the camera turned)."""
+    turned = [(a, m) for a, m in alike if m > a]
+    static = [a for a, m in alike if m <= a]
+    said = []
+    if turned:
+        said.append(
+            f"{len(turned)} image pair(s) look alike without a shift (NCC up to "
+            f"{max(a for a, _ in turned):.2f}, what every image shows: an overlay, the robot's body) "
+            f"but match better a pan step on (less that, NCC at least {min(m for _, m in turned):.2f}): kept"
+        )
+    if static:
+        said.append(
+            f"{len(static)} image pair(s) look alike without a shift (NCC up to {max(static):.2f}) "
+            "only in what every image shows (an overlay, the robot's body), in a burst that turned: kept"
+        )
+    return said
 
 
 def wide_candidates(
