@@ -94,9 +94,10 @@ def test_file_browser_clutter_does_not_block_overwrite(mission, tmp_path: Path) 
     clutter += [out / "THUMBS.DB", out / "._mission.yaml", visit / "._000.png"]  # any case; AppleDouble
     for path in clutter:
         path.write_bytes(b"\x00\x00\x00\x01Bud1")
-    for folder in ("@eaDir", "__MACOSX"):  # a NAS's thumbnails, a macOS zip's forks: what they hold
-        (out / "junctions" / folder / "x").mkdir(parents=True)
-        (out / "junctions" / folder / "x" / "000.png").write_bytes(b"fork")
+    # A NAS's thumbnails, a macOS zip's forks: folders that hold only what the OS puts there.
+    for folder, held in (("@eaDir", "000.png/SYNOFILE_THUMB_M.jpg"), ("__MACOSX", "0000/._000.png")):
+        (out / "junctions" / folder / held).parent.mkdir(parents=True)
+        (out / "junctions" / folder / held).write_bytes(b"fork")
         clutter.append(out / "junctions" / folder)
     convert(mission, out, "folder", CONFIG, overwrite=True)
     assert not any(p.exists() for p in clutter)
@@ -105,6 +106,11 @@ def test_file_browser_clutter_does_not_block_overwrite(mission, tmp_path: Path) 
     (out / ".DS_Store").write_text("x")
     (out / "thumbs.db.bak").write_text("mine")
     (visit / "Thumbs.db").mkdir()
-    with pytest.raises(MissionError, match=r"does not \(junctions/\w+/Thumbs.db, thumbs.db.bak\)"):
+    (out / "junctions" / "@eaDir").mkdir()
+    (out / "junctions" / "@eaDir" / "notes.txt").write_text("mine")  # a user's file in a litter folder
+    with pytest.raises(
+        MissionError, match=r"does not \(junctions/\w+/Thumbs.db, junctions/@eaDir/notes.txt, thumbs.db.bak\)"
+    ):
         convert(mission, out, "folder", CONFIG, overwrite=True)
     assert (out / "thumbs.db.bak").read_text() == "mine"
+    assert (out / "junctions" / "@eaDir" / "notes.txt").read_text() == "mine"
