@@ -9,6 +9,9 @@ real paths.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 
 def utf8_text(text: str) -> str:
     """``text`` with every undecodable file-name byte (a lone surrogate) written as ``\\xNN``;
@@ -24,3 +27,9 @@ def utf8_text(text: str) -> str:
         return text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
     except UnicodeEncodeError:  # a surrogate no file name gave (U+D800..U+DC7F)
         return text.encode("utf-8", "backslashreplace").decode("utf-8")
+
+
+def first_few(items: Sequence[Any], most: int) -> str:
+    """The first ``most`` of ``items`` for a message, as text: ``a, b, c and 4 more``."""
+    shown = ", ".join(str(item) for item in items[:most])
+    return shown + (f" and {len(items) - most} more" if len(items) > most else "")

@@ -13,3 +13,10 @@ def test_utf8_text_writes_undecodable_bytes_as_hex_and_keeps_valid_text() -> Non
     assert utf8_text("café/run\n1") == "café/run\n1"
     assert utf8_text("plain") == "plain"
     assert utf8_text("\ud800x") == "\\ud800x"  # a surrogate no file name gives
+
+
+def test_first_few_names_how_many_more() -> None:
+    from pipetopo.text import first_few
+
+    assert first_few(["a", "b"], 3) == "a, b"
+    assert first_few([1, 2, 3, 4, 5], 3) == "1, 2, 3 and 2 more"

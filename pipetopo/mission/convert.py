@@ -30,6 +30,7 @@ from pipetopo.mission.litter import removable_litter
 from pipetopo.mission.model import Mission
 from pipetopo.mission.ros_schemas import RIHS01
 from pipetopo.mission.targets import TARGETS
+from pipetopo.text import first_few
 
 Progress = Callable[[Iterable, int, str], Iterable]
 
@@ -315,7 +316,7 @@ def check_out(out: Path, source: Path | None, overwrite: bool, what: str = "miss
             foreign = _foreign(out)
             if not foreign:
                 return
-            shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
+            shown = first_few(foreign, 5)
             raise MissionError(
                 f"the output holds what a mission does not ({shown}); --overwrite replaces only "
                 "a mission: move those away or remove the folder yourself",

@@ -13,6 +13,7 @@ import numpy as np
 from pipetopo.errors import MissionError
 from pipetopo.mission import logs as bounds
 from pipetopo.mission.logs import HeadingLog, OdometryLog, RangeLog, heading_track_rad
+from pipetopo.text import first_few
 
 HEADER_LINE = 1
 COMMENT = "#"  # the contract has no comments in CSV files: a first line so is named, not read as a header
@@ -273,7 +274,7 @@ def _drop(table: CsvTable, bad: np.ndarray, column: str, bound: str, warnings: l
             table.line(first),
         )
     lines = [table.line(int(i)) for i in np.flatnonzero(bad)]
-    shown = ", ".join(str(n) for n in lines[:5]) + (f" and {len(lines) - 5} more" if len(lines) > 5 else "")
+    shown = first_few(lines, 5)
     if warnings is not None:
         warnings.append(f"{table.path.name}: {count} impossible sample(s) dropped ({bound}), line(s) {shown}")
 

@@ -31,6 +31,7 @@ from pipetopo.mapping.identify.state import (
 )
 from pipetopo.mapping.identify.updates import apply
 from pipetopo.mapping.observe import VisitObservation
+from pipetopo.text import first_few
 
 __all__ = ["Appearance", "NoAppearance", "Search", "SimilarityCache"]
 
@@ -91,7 +92,7 @@ def _no_imu(observations: Sequence[VisitObservation]) -> str | None:
         return None
     if len(lacking) == len(observations):
         return "no IMU heading: exits are aligned by appearance and exit pattern only"
-    shown = ", ".join(lacking[:3]) + (f" and {len(lacking) - 3} more" if len(lacking) > 3 else "")
+    shown = first_few(lacking, 3)
     return (
         f"{len(lacking)} of {len(observations)} visits have no IMU heading (visit {shown}): "
         "their exits are aligned by appearance and exit pattern only"
