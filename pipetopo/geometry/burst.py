@@ -144,9 +144,10 @@ def plan_burst(
         ``repeat_ncc``, ``repeat_pan_fraction``, ``time_step_tolerance``.
     px_per_deg
         Scale of ``bands``: a pair at ``repeat_ncc`` is kept where, less the burst's static
-        part, it matches better a pan step on than unshifted (``burst_repeats.moved_ncc``) or correlates
-        below ``STATIC_NCC`` with ``STATIC_KEPT`` of its power left; None: the zero-shift NCC
-        alone decides. Past a run of repeats, an image must repeat its neighbour as well.
+        part, it matches better a pan step on than unshifted (``burst_repeats.moved_ncc``), or
+        correlates below ``STATIC_NCC`` with ``STATIC_KEPT`` of its power left in a burst that
+        turned (``TURNED_NCC``); None: the zero-shift NCC alone decides. Past a run of repeats,
+        an image must repeat its neighbour as well.
     """
     pans = np.array(pans_deg, dtype=np.float64)
     warnings: list[str] = []

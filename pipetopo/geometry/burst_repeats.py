@@ -4,7 +4,8 @@ A repeat shows near-perfect NCC at zero shift (:func:`zero_shift_ncc`). What eve
 alike (a burned-in text overlay, the robot's body) raises the zero-shift NCC of real neighbours
 too; such a pair is kept where, less that static part (:func:`static_part`, of the images not
 yet found to repeat another), it matches better a pan step on than unshifted
-(:func:`moved_ncc`), or no longer looks alike while the static part leaves enough of each view.
+(:func:`moved_ncc`), or no longer looks alike while the static part leaves enough of each view
+and some neighbours of the burst show that it turned.
 A stall or a frozen feed shows neither: its view is what the burst's mean holds.
 :func:`pipetopo.geometry.burst.plan_burst` turns the repeats into pans.
 """

@@ -1,7 +1,8 @@
 """What file managers and archivers leave in folders: no one's work, never a visit or an image.
 
 Two rules, because skipping is harmless and removing is not: the reader skips any folder that
-looks like litter; ``--overwrite`` removes with a mission only files and folders of known names.
+looks like litter; ``--overwrite`` removes with a mission only files of known names, and
+folders of known names that hold nothing else.
 """
 
 from __future__ import annotations
