@@ -22,7 +22,7 @@ from pipetopo.batch.lock import LEASE_NAME, LOCK_NAME
 from pipetopo.batch.manifest import JOURNAL_NAME, MANIFEST_NAME, Manifest, foreign_manifest
 from pipetopo.errors import BatchError
 from pipetopo.io.publish import prune_refusal
-from pipetopo.io.versions import versions_dir
+from pipetopo.io.versions import HOME_RE, versions_dir, versions_owner
 
 if TYPE_CHECKING:
     from pipetopo.batch.plan import RunState
@@ -49,6 +49,12 @@ def check_out(out: Path, archive: Path) -> Path:
     if path.is_dir():
         names = {e.name for e in os.scandir(path)}
         if names and not names & {MANIFEST_NAME, JOURNAL_NAME, LOCK_NAME, LEASE_NAME}:
+            if HOME_RE.match(path.name):  # `--out ..` from inside OUT/<key>: the link's real parent
+                raise BatchError(
+                    f"--out is the versions folder of {versions_owner(path)}, not a batch's output "
+                    "folder (from inside OUT/<key>, '..' is that folder); give OUT's own path",
+                    path,
+                )
             raise BatchError(
                 "--out is a folder that pipetopo batch did not write (no manifest.json); "
                 "give a new or empty folder",

@@ -118,3 +118,17 @@ def test_a_damaged_manifest_of_a_batch_out_names_force_which_starts_afresh(
     result = CliRunner().invoke(cli, ["-q", "batch", str(archive), "--out", str(out), "--force"])
     assert result.exit_code == 2 and "not a pipetopo batch manifest" in result.stderr
     assert (out / MANIFEST_NAME).read_text() == '{"format": "other.tool/1"}'
+
+
+def test_out_dot_dot_from_inside_a_missions_link_names_the_versions_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    tiny(archive / "a")
+    first = CliRunner().invoke(cli, ["-q", "batch", str(archive), "--out", str(out)])
+    assert first.exit_code == 0, first.output
+    monkeypatch.chdir(out / "a")  # a link into .a.pipetopo/: the shell's `..` is OUT, the OS's is not
+    result = CliRunner().invoke(cli, ["-q", "batch", str(archive), "--out", ".."])
+    assert result.exit_code == 2, result.output
+    assert "versions folder of" in result.stderr and "OUT's own path" in result.stderr
+    assert "no manifest.json" not in result.stderr and result.stderr.count("\n") == 1
