@@ -472,11 +472,12 @@ identify:
   # The most replays, per 100 visits of the mission so far (plus one; 0: no replay): bounds
   # the cost.
   revise_replays_per_100_visits: 2.0
-  # With revise: the most reruns of a mission's last pass (identify/rerun.py), each the whole
-  # pass again with one close call that a later contradiction names forced to a new junction,
-  # kept if it scores revise_margin_log_likelihood above the best so far (the pass, or a rerun
-  # kept before it, whose turned calls later reruns keep; 0: none; each costs one pass).
-  revise_reruns: 0
+  # With revise (none with it off): the most reruns of a mission's last pass (identify/rerun.py),
+  # each the whole pass again with one close call that a later contradiction names forced to a
+  # new junction, kept if it scores revise_margin_log_likelihood above the best so far (the pass,
+  # or a rerun kept before it, whose turned calls later reruns keep; 0: none). Each costs one
+  # pass, and runs only where a contradiction names a call (docs/posegraph.md, MODEL2).
+  revise_reruns: 2
   # A close call for the reruns: a known junction chosen by less than this above a new one
   # (natural log-likelihood).
   revise_rerun_gap_log_likelihood: 4.0

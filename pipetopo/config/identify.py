@@ -115,11 +115,6 @@ class IdentifyConfig:
                 f"({self.commit_depth}): a close call's commit is held past the commit depth; "
                 f"raise revise_window (at most 128) or set identify.revise=false"
             )
-        if self.revise_reruns > 0 and not self.revise:
-            raise ConfigError(
-                f"'identify.revise_reruns' ({self.revise_reruns}) needs 'identify.revise: true' "
-                f"(the reruns revise that pass's close calls); set it to 0 or turn revise on"
-            )
 
 
 @dataclass(frozen=True)

@@ -232,11 +232,6 @@ def test_two_far_contradictions_are_both_revised_each_rerun_building_on_the_last
     assert one.notes == ("1 committed decision(s) revised by a rerun of the pass: visit 0007",)
 
 
-def test_reruns_without_revise_are_refused() -> None:
-    with pytest.raises(ConfigError, match=r"revise_reruns.*needs 'identify.revise: true'"):
-        load_config([], ["identify.revise=false", "identify.revise_reruns=2"])
-
-
 def test_the_window_is_checked_on_the_whole_configuration(tmp_path: Path) -> None:
     # A file raising commit_depth, the window raised by a later --set: checked once, at the end.
     deeper = tmp_path / "deeper.yaml"
@@ -246,3 +241,20 @@ def test_the_window_is_checked_on_the_whole_configuration(tmp_path: Path) -> Non
         load_config([str(deeper)])
     # The thesis baselines commit at their own depth: theirs is not refused.
     assert load_config([str(deeper)], ["identify.method=thesis-ch4"]).identify.commit_depth == 40
+
+
+def test_reruns_are_on_by_default_and_off_with_revise() -> None:
+    assert load_config([]).identify.revise_reruns == 2  # the default's gain: docs/posegraph.md
+    # Reruns revise the pass's close calls: with revise off there are none, and no error (the
+    # window's message tells a user to turn revise off, so that must stay enough).
+    observations = observe(
+        TWINS, TWIN_PIPES, TWIN_ROUTE, bias={TWIN_VISIT: (-3.5, 0.0)}, stubs={"Y1": (90.0,), "Y2": (270.0,)}
+    )
+    settings = {"defer_depth": 0, "revise_window": 3, "revise_rerun_gap_log_likelihood": 10.0}
+    on = identify.run(observations, config(revise=True, revise_reruns=2, **settings))
+    assert on.decisions[TWIN_VISIT].decision == "new"  # the rerun's case (the test above)
+    off, plain = (
+        identify.run(observations, config(revise=False, revise_reruns=n, **settings)) for n in (2, 0)
+    )
+    assert off.assignment == plain.assignment and off.notes == plain.notes
+    assert off.assignment[TWIN_VISIT] == off.assignment[TWIN_ROUTE.index("Y1")]
