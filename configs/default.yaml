@@ -169,7 +169,9 @@ stitch:
   # text overlay, the robot's body) raises neighbours to 0.4-0.9: such a pair is kept where,
   # less the burst's static part, it matches better a pan step on, or no longer looks alike in
   # a burst that turned (geometry.burst_repeats: STATIC_NCC, STATIC_KEPT, TURNED_NCC;
-  # docs/benchmarks.md, "Repeats and what every image shows").
+  # docs/benchmarks.md, "Repeats and what every image shows"). Where that part is a large
+  # share of the views (STATIC_ALIGN_FRACTION), they are aligned less it too ("Overlays in
+  # the alignment").
   repeat_ncc: 0.4
   # A logged pan step smaller than this fraction of the usual step is a stall as well (0..1).
   repeat_pan_fraction: 0.25
@@ -193,8 +195,10 @@ stitch:
   # the nominal steps' total NCC (0..1).
   wide_margin: 0.1
   # Weight of a burst that does not close the circle (a gap no image bridges; unlogged pans:
-  # also strong matches that contradict the pattern with no closed set of steps), for the stages
-  # after stitching: the record's "weight" (1 for a closed burst), "closes_circle" false (0..1).
+  # also strong matches that contradict the pattern with no closed set of steps, or a pair
+  # without a reliable match that looks more alike unshifted than a pan step on, as a stall
+  # no check saw; geometry.burst.unmatched_alike), for the stages after stitching: the
+  # record's "weight" (1 for a closed burst), "closes_circle" false (0..1).
   open_burst_weight: 0.5
 
 exits:

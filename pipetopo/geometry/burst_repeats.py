@@ -3,11 +3,14 @@
 A repeat shows near-perfect NCC at zero shift (:func:`zero_shift_ncc`). What every image shows
 alike (a burned-in text overlay, the robot's body) raises the zero-shift NCC of real neighbours
 too; such a pair is kept where, less that static part (:func:`static_part`, of the images not
-yet found to repeat another), it matches better a pan step on than unshifted
-(:func:`moved_ncc`), or no longer looks alike while the static part leaves enough of each view
-and some neighbours of the burst show that it turned.
+yet found to repeat another), it matches better a pan step on (:func:`moved_ncc`) than it
+matches unshifted with the static part (a) or, at ``TURNED_NCC`` or more, without it (a'), or
+(b) no longer looks alike while the static part leaves enough of each view and some
+neighbours of the burst show that it turned.
 A stall or a frozen feed shows neither: its view is what the burst's mean holds.
-:func:`pipetopo.geometry.burst.plan_burst` turns the repeats into pans.
+:func:`pipetopo.geometry.burst.plan_burst` turns the repeats into pans. Where the static part
+is a large fraction of the views (:func:`static_fraction`), the stitcher aligns the views less
+it too (:func:`views_less_static`).
 """
 
 from __future__ import annotations
@@ -30,6 +33,10 @@ STATIC_KEPT = 0.1
 # TURNED_NCC or more: a dead servo or a frozen feed with fresh sensor noise leaves only noise,
 # which correlates with nothing and would pass the rule above (REV2 H1).
 TURNED_NCC = 0.4
+# The alignment works on the views less the static part where that part is at least this
+# fraction of their power (static_fraction): big overlays (a banner, label boxes, a page of
+# text) lock the alignment onto themselves (docs/benchmarks.md, "Overlays in the alignment").
+STATIC_ALIGN_FRACTION = 0.35
 
 
 def zero_shift_ncc(first: np.ndarray, second: np.ndarray) -> float:
@@ -122,12 +129,13 @@ def find_repeats(
     usable: Sequence[int],
     likeness: Likeness | None,
     config: StitchConfig,
-) -> tuple[list[tuple[int, int]], list[str], list[tuple[float, float]]]:
+) -> tuple[list[tuple[int, int]], list[str], list[tuple[float, float, bool]]]:
     """``plan_burst``'s pass over the burst: the ``(image, earlier image)`` repeats, their
-    warnings, and the (zero-shift, moved) NCC of the pairs that looked alike but were kept."""
+    warnings, and the (zero-shift NCC, moved NCC, whether kept as turned) of the pairs that
+    looked alike but were kept (not turned: alike only in the static part)."""
     repeats: list[tuple[int, int]] = []
     warnings: list[str] = []
-    alike: list[tuple[float, float]] = []
+    alike: list[tuple[float, float, bool]] = []
     last = previous = None
     for index in usable:
         if last is not None:
@@ -145,14 +153,14 @@ def find_repeats(
                 if verdict[0] and previous != last:
                     # Past a run of repeats a real view follows its neighbour, not the run's first.
                     verdict = likeness.judge(previous, index, repeated)
-                is_repeat, score, moved = verdict
+                is_repeat, score, moved, turned = verdict
                 if is_repeat:
                     repeats.append((index, last))
                     warnings.append(_repeat_warning(index, last, score, moved))
                     previous = index
                     continue
                 if moved is not None:
-                    alike.append((score, moved))
+                    alike.append((score, moved, bool(turned)))
         last = previous = index
     return repeats, warnings, alike
 
@@ -172,15 +180,19 @@ class Likeness:
         self.px_per_deg, self.config = px_per_deg, config
         self._static: tuple[frozenset[int], StaticPart | None] | None = None
         self.exclude: frozenset[int] = frozenset()  # left out of the static part from the start
-        self.explained = False  # whether a pair was let go as alike only in the static part
+        # Whether a pair was let go on its likeness less the static part ((a') or (b)).
+        self.explained = False
         self._turned_at_all: bool | None = None
 
-    def judge(self, first: int, second: int, repeated: set[int]) -> tuple[bool, float, float | None]:
-        """(repeat, zero-shift NCC, moved NCC or None where not needed or no scale) of a pair;
+    def judge(
+        self, first: int, second: int, repeated: set[int]
+    ) -> tuple[bool, float, float | None, bool | None]:
+        """(repeat, zero-shift NCC, moved NCC or None where not needed or no scale, whether the
+        pair was kept as turned: (a) or (a') of the module's rules, not (b)) of a pair;
         ``repeated``: the images found to repeat another so far."""
         score = zero_shift_ncc(self.bands[first], self.bands[second])
         if score < self.config.repeat_ncc or self.px_per_deg is None:
-            return score >= self.config.repeat_ncc, score, None
+            return score >= self.config.repeat_ncc, score, None, None
         static = self._static_without(frozenset(repeated) | self.exclude)
         a, b = (less_static(self.bands[i], static) for i in (first, second))
         # The usual step, not this pair's: past a stall the pair is one step apart.
@@ -188,13 +200,19 @@ class Likeness:
         # The zero-shift NCC holds the static part, the moved one not: an overlay or the body
         # raises only the first; a stall or a frozen feed has no turn to match.
         if moved > score:
-            return False, score, moved
+            return False, score, moved, True
+        # Like against like: less the static part a big overlay leaves a turning pair unlike
+        # unshifted; a stall stays alike, and what noise alone matches stays below TURNED_NCC.
+        # Where a long stall is most of the burst, its view is the static part: judged again.
+        if moved >= TURNED_NCC and moved > zero_shift_ncc(a, b):
+            self.explained = True
+            return False, score, moved, True
         # Dark views turn with too little texture to match: alike only in the static part,
         # unless that part is nearly all of them (a long stall or a frozen feed is its own mean).
         kept = min(_power_kept(self.bands[i], v) for i, v in ((first, a), (second, b)))
         explained = zero_shift_ncc(a, b) < STATIC_NCC and kept >= STATIC_KEPT and self._turned()
         self.explained |= explained
-        return not explained, score, moved
+        return not explained, score, moved, False
 
     def _turned(self) -> bool:
         """Whether some neighbours of the burst, less its static part, match a pan step on at
@@ -216,6 +234,27 @@ class Likeness:
             left = [i for i in self.usable if i not in repeated]
             self._static = (repeated, static_part(self.bands, left))
         return self._static[1]
+
+
+def static_fraction(bands: dict[int, np.ndarray], usable: Sequence[int]) -> float:
+    """How much of the usable views' power (band-passed, (h, w) each) is static: the share
+    ``s`` their per-pixel mean holds, less what a mean of ``n`` unlike views holds by chance,
+    ``(n * s - 1) / (n - 1)``: about 0 for views that turned, 1 for views all alike (may be a
+    little below 0); 0 for fewer than three views. Views ``v_i = p + r_i`` with a static
+    pattern ``p`` and unlike rests ``r_i`` give ``|p|**2 / (|p|**2 + |r|**2)``."""
+    static = static_part(bands, usable)
+    if static is None:
+        return 0.0
+    count = len(usable)
+    power = sum(float(np.sum(np.square(bands[i], dtype=np.float64))) for i in usable) / count
+    share = float(np.sum(static.mean * static.mean)) / power if power > 1e-12 else 0.0
+    return (count * share - 1.0) / (count - 1.0)
+
+
+def views_less_static(bands: dict[int, np.ndarray], usable: Sequence[int]) -> dict[int, np.ndarray]:
+    """The usable views (h, w) less the static part of them all (:func:`less_static`), float64."""
+    static = static_part(bands, usable)
+    return {i: less_static(bands[i], static) for i in usable}
 
 
 def _power_kept(view: np.ndarray, less: np.ndarray) -> float:

@@ -24,7 +24,9 @@ Before either, the burst's own evidence corrects its capture pattern (:mod:`pipe
 capture times give the steps of unlogged pans (a dropped frame), a repeated image is left out
 (a stalled servo), and with unlogged pans a wide alignment search replaces nominal steps that fail
 their check where strong matches say so. A burst that still does not close the circle is flagged
-(``Panorama.closes_circle``, ``Panorama.weight``).
+(``Panorama.closes_circle``, ``Panorama.weight``). Where what every image shows alike (a big
+burned-in overlay) is a large share of the views, they are aligned less it
+(:func:`pipetopo.geometry.burst_repeats.static_fraction`).
 
 Frames: yaws are the camera's pan relative to the robot body at capture start (deg, CCW);
 panorama column ``x`` looks at heading ``heading_left_deg - x / px_per_deg`` (mission frame).
@@ -41,7 +43,7 @@ import numpy as np
 
 from pipetopo.config import StitchConfig
 from pipetopo.errors import StageError
-from pipetopo.geometry import align, burst, stitch_thesis
+from pipetopo.geometry import align, burst, burst_repeats, stitch_thesis
 from pipetopo.geometry.align import (  # noqa: F401  (also stitch.* for callers and tests)
     alignment_bands,
     close_loop,
@@ -195,12 +197,20 @@ def _align_burst(
     scale = align.align_scale(camera, config)
     search = config.search_logged_deg if pan_logged else config.search_deg
 
+    # Where every image shows a big overlay alike, the alignment would match the overlay
+    # (a zero turn): it aligns on the views less it, on every cylinder (decided on the first).
+    static = (
+        burst_repeats.static_fraction(warped.bands[math.inf], usable) >= burst_repeats.STATIC_ALIGN_FRACTION
+    )
+
     def align_on(radius: float) -> align.OnCylinder:
         """The alignment of the burst on the cylinder of ``radius`` (m; ``math.inf``: around the
         optical centre), keyed by unmeasured pairs and |loop sum - 360°| (deg)."""
         raw = warped.bands.get(radius)
         if raw is None:  # a radius the scan reached beyond those warped up front
             raw = align.alignment_bands(images, usable, camera, config, scale, warped.axis_offset_m, radius)
+        if static:
+            raw = burst_repeats.views_less_static(raw, usable)
         # Each band serves two pairs (and the wide search): transformed once, the same numbers.
         bands = {i: prepare_band(raw[i]) for i in usable}
         pairs = align.align_loop(bands, usable, nominal, scale, search, config)
@@ -230,6 +240,9 @@ def _align_burst(
                 "the burst does not close the circle: its matches contradict the capture "
                 "pattern and no steps the search found close the turn"
             )
+    if not (broken or pan_logged):  # logged pans show a stall themselves
+        bands = warped.bands[math.inf]
+        broken = burst.stall_suspected(alignments, bands, usable, nominal, scale, config, warnings)
     return alignments, nominal, broken
 
 
