@@ -199,9 +199,13 @@ def _align_burst(
 
     # Where every image shows a big overlay alike, the alignment would match the overlay
     # (a zero turn): it aligns on the views less it, on every cylinder (decided on the first).
-    static = (
-        burst_repeats.static_fraction(warped.bands[math.inf], usable) >= burst_repeats.STATIC_ALIGN_FRACTION
-    )
+    share = burst_repeats.static_fraction(warped.bands[math.inf], usable)
+    static = share >= burst_repeats.STATIC_ALIGN_FRACTION
+    if static:  # said: exits behind a big overlay may still be missed or off (docs/benchmarks.md)
+        warnings.append(
+            f"{share:.0%} of every view is the same in all images (a burned-in overlay, or the "
+            "robot's body): aligned on the views less it; exits it covers may be missed or off"
+        )
 
     def align_on(radius: float) -> align.OnCylinder:
         """The alignment of the burst on the cylinder of ``radius`` (m; ``math.inf``: around the

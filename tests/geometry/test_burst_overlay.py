@@ -117,6 +117,16 @@ def test_a_burst_without_an_overlay_aligns_on_its_views_as_they_are(config: Stit
     assert burst_repeats.static_fraction(banner, range(12)) > burst_repeats.STATIC_ALIGN_FRACTION
 
 
+def test_a_burst_aligned_less_its_overlay_says_so(config: StitchConfig) -> None:
+    """Exits behind a big overlay can still be missed (a large centred caption): never silently."""
+    shot, _, body, _ = _rendered(501, _render(None, None))
+    plain = stitch.run(shot, np.arange(12) * 30.0, BODY, body, config, "p")
+    banner = stitch.run([_banner(image) for image in shot], np.arange(12) * 30.0, BODY, body, config, "b")
+    said = [w for w in banner.warnings if "the same in all images" in w]
+    assert len(said) == 1 and "aligned on the views less it" in said[0], banner.warnings
+    assert not [w for w in plain.warnings if "the same in all images" in w], plain.warnings
+
+
 def test_a_dark_stall_no_check_saw_is_no_full_weight_visit(config: StitchConfig, shared_data: Path) -> None:
     """sim-hard with sewer-CCTV walls, the servo stalled before image 5: the pair's zero-shift
     NCC (0.21) is far under repeat_ncc, so the plan keeps it, and every later image is a step
