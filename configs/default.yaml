@@ -195,10 +195,8 @@ stitch:
   # the nominal steps' total NCC (0..1).
   wide_margin: 0.1
   # Weight of a burst that does not close the circle (a gap no image bridges; unlogged pans:
-  # also strong matches that contradict the pattern with no closed set of steps, or a pair
-  # without a reliable match that looks more alike unshifted than a pan step on, as a stall
-  # no check saw; geometry.burst.unmatched_alike), for the stages after stitching: the
-  # record's "weight" (1 for a closed burst), "closes_circle" false (0..1).
+  # also strong matches that contradict the pattern with no closed set of steps), for the stages
+  # after stitching: the record's "weight" (1 for a closed burst), "closes_circle" false (0..1).
   open_burst_weight: 0.5
 
 exits:

@@ -21,10 +21,6 @@ a wide alignment search
     the candidates whose steps add up to one turn with the best total NCC are chosen
     (:func:`pipetopo.geometry.burst_closure.close_by_search`).
 
-A stall that none of these saw (a dark, noisy view taken twice, under ``repeat_ncc``) leaves a
-pair without a reliable match that looks more alike unshifted than a pan step on
-(:func:`unmatched_alike`): with unlogged pans such a burst is not taken to close the circle.
-
 Pans are in degrees, signed (+ counter-clockwise), relative to the body at capture start.
 """
 
@@ -38,13 +34,12 @@ import numpy as np
 
 from pipetopo.config import StitchConfig
 from pipetopo.geometry.burst_closure import BACKWARD_DEG, close_by_search
-from pipetopo.geometry.burst_repeats import Likeness, find_repeats, static_part
+from pipetopo.geometry.burst_repeats import Likeness, find_repeats
 from pipetopo.geometry.ncc import (
     PairAlignment,
     PreparedBand,
     parabolic_peak,
     prepare_band,
-    shift_ncc,
     shift_ncc_prepared,
 )
 
@@ -209,68 +204,6 @@ def _alike_warnings(alike: list[tuple[float, float, bool]]) -> list[str]:
             "only in what every image shows (an overlay, the robot's body), in a burst that turned: kept"
         )
     return said
-
-
-def unmatched_alike(
-    pairs: Sequence[PairAlignment],
-    bands: dict[int, np.ndarray],
-    usable: Sequence[int],
-    step_deg: float,
-    px_per_deg: float,
-    config: StitchConfig,
-) -> list[tuple[int, float, float]]:
-    """The pairs without a reliable match that match no better a pan step or more on than
-    unshifted: what a stall the repeat check missed (a dark, noisy view taken twice) leaves.
-
-    ``pairs``: the alignment of every cyclically consecutive pair of ``usable`` images;
-    ``bands``: their band-passed views (h, w) at ``px_per_deg``, each pixel weighted here by how
-    much the burst changes it (``StaticPart.weight``: an overlay alike in every image is no
-    likeness); ``step_deg``: the usual pan step (deg, signed). Returns ``(k, zero-shift NCC,
-    best NCC from half a step to the wide search's smallest overlap)`` of each such pair ``k``
-    (images ``usable[k]`` and ``usable[k + 1]``).
-    """
-    unmatched = [k for k, pair in enumerate(pairs) if not pair.measured]
-    width = next(iter(bands.values())).shape[1]
-    low = max(int(math.ceil(0.5 * abs(step_deg) * px_per_deg)), 1)
-    high = width - max(int(math.ceil(config.wide_min_overlap_deg * px_per_deg)), 8)
-    if not unmatched or step_deg == 0.0 or high < low:
-        return []
-    static = static_part(bands, usable)
-    scale = 1.0 if static is None else np.sqrt(static.weight)
-    shifts = np.concatenate([[0], np.arange(low, high + 1) * (1 if step_deg > 0 else -1)])
-    count = len(usable)
-    found = []
-    for k in unmatched:
-        first, second = (bands[usable[j % count]] * scale for j in (k, k + 1))
-        scores = shift_ncc(first, second, shifts)
-        if scores[0] > float(np.max(scores[1:])):
-            found.append((k, float(scores[0]), float(np.max(scores[1:]))))
-    return found
-
-
-def stall_suspected(
-    pairs: list[PairAlignment],
-    bands: dict[int, np.ndarray],
-    usable: Sequence[int],
-    nominal: np.ndarray,
-    scale: float,
-    config: StitchConfig,
-    warnings: list[str],
-) -> bool:
-    """Whether a pair without a reliable match looks more alike unshifted than a step on
-    (:func:`unmatched_alike`), said in ``warnings``: the nominal step such a pair keeps may be
-    a stall's, and the loop then closes one step off (REV2 M2). ``nominal``: (len(usable),)
-    the pairs' nominal steps (deg, signed); the other arguments as for :func:`unmatched_alike`."""
-    usual = float(np.median(nominal))
-    suspects = unmatched_alike(pairs, bands, usable, usual, scale, config)
-    count = len(usable)
-    for k, zero, moved in suspects:
-        warnings.append(
-            f"images {usable[k]}->{usable[(k + 1) % count]}: no reliable match, and alike more "
-            f"unshifted (NCC {zero:.2f}) than a pan step or more on ({moved:.2f}): the servo may "
-            "have stalled unseen; the burst is not taken to close the circle"
-        )
-    return bool(suspects)
 
 
 def wide_candidates(

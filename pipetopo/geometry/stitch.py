@@ -244,9 +244,6 @@ def _align_burst(
                 "the burst does not close the circle: its matches contradict the capture "
                 "pattern and no steps the search found close the turn"
             )
-    if not (broken or pan_logged):  # logged pans show a stall themselves
-        bands = warped.bands[math.inf]
-        broken = burst.stall_suspected(alignments, bands, usable, nominal, scale, config, warnings)
     return alignments, nominal, broken
 
 

@@ -1,10 +1,11 @@
-"""Big or boxed overlays against the alignment, and a stall no check saw (REV2 M1, M2, L1, F3).
+"""Big or boxed overlays against the alignment, the kept warning and 2-image bursts (REV2 M1,
+L1, F3).
 
 A dark banner across the top of every image or uniform label boxes (as the blurred text of the
 shared sewer-CCTV frames) are the same in every image: the alignment matched them (a zero
-turn) and bursts did not close, with exits missed and image yaws up to 180° off. A dark stall
-under sim-hard's noise that the repeat check missed closed at full weight 30° off. Every case
-is checked against the true pans it was rendered with and the scene's true exits.
+turn) and bursts did not close, with exits missed and image yaws up to 180° off. Every case is
+checked against the true pans it was rendered with and the scene's true exits. (A guard for a
+stall no check saw, REV2 M2, was tried and taken out: docs/benchmarks.md.)
 """
 
 from __future__ import annotations
@@ -20,7 +21,6 @@ from pipetopo.config import StitchConfig, default_config, load_config
 from pipetopo.config.simulate import RenderConfig
 from pipetopo.errors import StageError
 from pipetopo.geometry import align, burst, burst_repeats, detect_exits, stitch
-from pipetopo.geometry.ncc import PairAlignment
 from pipetopo.mission.model import Camera
 from pipetopo.simulate.render import render_burst
 from tests.geometry.scenes import heading_errors, random_scene
@@ -125,39 +125,6 @@ def test_a_burst_aligned_less_its_overlay_says_so(config: StitchConfig) -> None:
     said = [w for w in banner.warnings if "the same in all images" in w]
     assert len(said) == 1 and "aligned on the views less it" in said[0], banner.warnings
     assert not [w for w in plain.warnings if "the same in all images" in w], plain.warnings
-
-
-def test_a_dark_stall_no_check_saw_is_no_full_weight_visit(config: StitchConfig, shared_data: Path) -> None:
-    """sim-hard with sewer-CCTV walls, the servo stalled before image 5: the pair's zero-shift
-    NCC (0.21) is far under repeat_ncc, so the plan keeps it, and every later image is a step
-    off. Before, the burst closed at full weight with yaws 30° and an exit 36° off (REV2 M2)."""
-    render = _render("sim-hard", shared_data / "sewer-cctv")
-    shot, true, body, _ = _rendered(531, render, (5,))
-    try:
-        panorama = stitch.run(shot, np.arange(12) * 30.0, BODY, body, config, "m")
-    except StageError:
-        return
-    assert not (panorama.closes_circle and panorama.weight == 1.0), panorama.warnings
-    assert any("servo may have stalled" in w for w in panorama.warnings)
-    # The same burst without the stall stays a full-weight visit.
-    shot, true, body, _ = _rendered(531, render)
-    panorama = stitch.run(shot, np.arange(12) * 30.0, BODY, body, config, "n")
-    assert panorama.closes_circle and panorama.weight == 1.0, panorama.warnings
-    assert np.max(np.abs(np.array(panorama.image_yaw_deg) - true)) < 2.0
-
-
-def test_an_unmatched_pair_alike_unshifted_is_named(config: StitchConfig) -> None:
-    """Views of random texture: a pair that is one view twice (with fresh noise) and did not
-    match at its nominal step is named; a pair that turned, unmatched as well, is not."""
-    rng = np.random.default_rng(3)
-    scene = rng.normal(size=(20, 720))  # one turn at 2 px/deg
-    views = {i: np.roll(scene, 60 * i, axis=1)[:, :120] + rng.normal(size=(20, 120)) for i in range(12)}
-    views[5] = views[4] + 2.0 * rng.normal(size=(20, 120))  # a stall, noisier
-    pairs = [PairAlignment(30.0, 0.1, k not in (3, 4)) for k in range(12)]
-    found = burst.unmatched_alike(pairs, views, list(range(12)), 30.0, 2.0, config)
-    assert [k for k, _, _ in found] == [4]
-    _, zero, moved = found[0]
-    assert zero > moved
 
 
 def _kept_by(warnings: tuple[str, ...]) -> tuple[bool, bool]:
