@@ -93,9 +93,10 @@ def _no_imu(observations: Sequence[VisitObservation]) -> str | None:
     if len(lacking) == len(observations):
         return "no IMU heading: exits are aligned by appearance and exit pattern only"
     shown = first_few(lacking, 3)
+    have, its = ("has", "its") if len(lacking) == 1 else ("have", "their")
     return (
-        f"{len(lacking)} of {len(observations)} visits have no IMU heading (visit {shown}): "
-        "their exits are aligned by appearance and exit pattern only"
+        f"{len(lacking)} of {len(observations)} visits {have} no IMU heading (visit {shown}): "
+        f"{its} exits are aligned by appearance and exit pattern only"
     )
 
 

@@ -77,7 +77,7 @@ def test_the_imu_warning_reads_every_visit() -> None:
     assert _imu_warnings(observations) == []
     first_only = [dataclasses.replace(observations[0], heading_deg=None), *observations[1:]]
     assert _imu_warnings(first_only) == [
-        "1 of 5 visits have no IMU heading (visit 0000): their exits are aligned by appearance and "
+        "1 of 5 visits has no IMU heading (visit 0000): its exits are aligned by appearance and "
         "exit pattern only"
     ]
     later = [*observations[:3], *(dataclasses.replace(o, heading_deg=None) for o in observations[3:])]
