@@ -32,7 +32,7 @@ from pipetopo.mapping.identify import (
     VisitDecision,
 )
 from pipetopo.mapping.map_exits import PipeEnd, judge_node_exits, pipe_ends
-from pipetopo.mapping.observe import VisitObservation
+from pipetopo.mapping.observe import VisitObservation, odometry_gap
 from pipetopo.mapping.topomap import MapEdge, MapExit, MapNode, MapVisit, TopoMap
 
 ExitHeadings = dict[tuple[int, int], float]  # (node id, exit index) -> heading (deg, map frame)
@@ -48,15 +48,18 @@ def _kind(exit_count: int, is_entry: bool) -> str:
     return "junction"
 
 
+_NO_LENGTHS = {  # the reasons of observe.odometry_gap, worded for the schematic map's warning
+    "drives": "the odometry log covers none of the drives between visits; pipes drawn at the nominal length",
+    "times": "the visits have no capture times to read odometry at; pipes drawn at the nominal length",
+    "log": "no odometry, pipes drawn at the nominal length",
+}
+
+
 def _no_lengths(observations: Sequence[VisitObservation], has_pipes: bool) -> str:
     """Why no pipe of the map has a measured length, as the warning of a schematic map says it."""
     if not has_pipes:
         return "the map has no pipes, so no length was measured"
-    if any(o.odometry_m is not None for o in observations):
-        return "the odometry log covers none of the drives between visits; pipes drawn at the nominal length"
-    if all(o.time_s is None for o in observations):
-        return "the visits have no capture times to read odometry at; pipes drawn at the nominal length"
-    return "no odometry, pipes drawn at the nominal length"
+    return _NO_LENGTHS[odometry_gap(observations)]
 
 
 def run(

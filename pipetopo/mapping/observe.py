@@ -105,6 +105,18 @@ class VisitObservation:
         return self.heading_deg is not None
 
 
+def odometry_gap(observations: Sequence[VisitObservation]) -> str:
+    """Why no drive between ``observations`` has an odometry length, for the warnings that say
+    so (identification's, the schematic map's): ``"drives"`` where the log was read at some
+    capture time but covers none of the drives, ``"times"`` where no visit has a capture time
+    to read it at, else ``"log"`` (no log, or one that covers no capture time)."""
+    if any(o.odometry_m is not None for o in observations):
+        return "drives"
+    if all(o.time_s is None for o in observations):
+        return "times"
+    return "log"
+
+
 @dataclass(frozen=True)
 class Drive:
     """The drive between two visits, from the logs.

@@ -30,7 +30,7 @@ from pipetopo.mapping.identify.state import (
     trimmed,
 )
 from pipetopo.mapping.identify.updates import apply
-from pipetopo.mapping.observe import VisitObservation
+from pipetopo.mapping.observe import VisitObservation, odometry_gap
 from pipetopo.text import first_few
 
 __all__ = ["Appearance", "NoAppearance", "Search", "SimilarityCache"]
@@ -69,6 +69,13 @@ def _new_kept(chosen: list[_Expansion], rest: list[_Expansion]) -> list[_Expansi
     return [*chosen[:repeat], *chosen[repeat + 1 :], rival]
 
 
+_NO_ODOMETRY = {  # the reasons of observe.odometry_gap, worded for identification's warning
+    "drives": "the odometry log covers none of the drives between visits",
+    "times": "the visits have no capture times to read the odometry at",
+    "log": "no odometry log, or one that covers no capture time",
+}
+
+
 def _no_odometry(observations: Sequence[VisitObservation]) -> str | None:
     """Why no drive between visits has an odometry length (the warning's reason, as
     build_map's schematic-map warning words it); None when one has.
@@ -78,11 +85,7 @@ def _no_odometry(observations: Sequence[VisitObservation]) -> str | None:
     """
     if any(o.distance_m is not None for o in observations[1:]):
         return None
-    if any(o.odometry_m is not None for o in observations):
-        return "the odometry log covers none of the drives between visits"
-    if all(o.time_s is None for o in observations):
-        return "the visits have no capture times to read the odometry at"
-    return "no odometry log, or one that covers no capture time"
+    return _NO_ODOMETRY[odometry_gap(observations)]
 
 
 def _no_imu(observations: Sequence[VisitObservation]) -> str | None:
