@@ -39,8 +39,9 @@ from pipetopo.mission.model import Mission, Visit
 # 5: a pair alike without a shift is kept where, less what every image shows alike (an overlay,
 #    the robot's body), it matches a pan step on or no longer alike (docs/benchmarks.md,
 #    "Repeats and what every image shows").
-# 6: views with a large static part (a big overlay) aligned less it, the repeat check's (a')
-#    rule and the unseen-stall guard (docs/benchmarks.md, "Overlays in the alignment").
+# 6: views with a large static part (a big overlay) aligned less it, and the repeat check's
+#    (a') rule (docs/benchmarks.md, "Overlays in the alignment"; the unseen-stall guard built
+#    with them was taken out again).
 GEOMETRY_VERSION = 6
 STITCH_FORMAT = "pipetopo.stitch/1"
 EXITS_FORMAT = "pipetopo.exits/1"
