@@ -52,6 +52,21 @@ def test_thesis_ch4_reads_its_tolerances() -> None:
     assert any(d.decision == "known" for d in _identify("thesis-ch4").decisions)
 
 
+@pytest.mark.parametrize("method", ["thesis-ch3", "thesis-ch4"])
+def test_thesis_baselines_are_never_revised(method: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    # The thesis decided each visit once: identify.revise and its reruns are the fused method's.
+    from pipetopo.mapping.identify import search
+
+    def refused(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a thesis baseline was revised")
+
+    monkeypatch.setattr(search, "Reviser", refused)
+    monkeypatch.setattr(search, "contradicted_calls", refused)
+    assert not identify.method_named(method).revises
+    assert len(_identify(method).decisions) > 1
+    assert identify.method_named("fused").revises
+
+
 @pytest.mark.parametrize(
     ("old", "new", "value"),
     [

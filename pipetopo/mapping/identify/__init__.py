@@ -121,6 +121,8 @@ def _run(
     observations: Sequence[VisitObservation], config: IdentifyConfig, appearance: Appearance
 ) -> Identification:
     method = method_named(config.method)
+    if not method.revises:
+        config = replace(config, revise=False, revise_reruns=0)
     # Every pass asks the appearance model about the same pairs of visits (the latest kept).
     similarities = SimilarityCache()
     # A second pass is planned where one can follow: appearance to calibrate or headings to turn.

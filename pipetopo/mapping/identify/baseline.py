@@ -19,6 +19,7 @@ class Baseline:
 
     calibrates_appearance = False
     corrects_loops = False  # the thesis placed each node once
+    revises = False  # the thesis decided each visit once, for good
 
     def limits(self, config: IdentifyConfig) -> tuple[int, int]:
         return 1, 0

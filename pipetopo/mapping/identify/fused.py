@@ -223,6 +223,7 @@ class Fused:
     name = "fused"
     calibrates_appearance = True
     corrects_loops = True
+    revises = True
     appearance_mode: Literal["band-pass", "raw"] = "band-pass"
 
     def limits(self, config: IdentifyConfig) -> tuple[int, int]:

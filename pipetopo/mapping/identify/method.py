@@ -34,11 +34,15 @@ class Method(Protocol):
         (:func:`pipetopo.mapping.appearance.describe`).
     corrects_loops
         Whether ``identify.posegraph`` applies (positions re-solved at loop closures).
+    revises
+        Whether ``identify.revise`` and its ``revise_reruns`` apply (committed decisions
+        replayed against their rivals, whole passes rerun).
     """
 
     name: str
     calibrates_appearance: bool
     corrects_loops: bool
+    revises: bool
     appearance_mode: Literal["band-pass", "raw"]
 
     def limits(self, config: IdentifyConfig) -> tuple[int, int]:
