@@ -24,7 +24,7 @@ from pipetopo.evaluate.metrics import rounded
 from pipetopo.evaluate.registration import Registration, register_survey
 from pipetopo.evaluate.truth_registration import register_truth
 from pipetopo.layout import Layout
-from pipetopo.schemas.references import truth_pairing_notes
+from pipetopo.schemas.references import pairs_by_name, truth_pairing_notes
 
 REPORT_FORMAT = "pipetopo.report/1"
 # The thesis's own figures (MPhil, Leeds 2024), for the comparison table.
@@ -265,7 +265,7 @@ def paired_truth(
     as contract section 4 has it (:func:`pipetopo.schemas.references.truth_pairing_notes`).
     """
     listed = [str(v["visit"]) for v in doc["visits"]]
-    if names is not None and sorted(names) == sorted(listed):  # both without repeats (checked at load)
+    if names is not None and pairs_by_name(listed, names):
         node_of = dict(zip(names, truth, strict=True))
         return [node_of[name] for name in listed], truth_pairing_notes(listed, names)
     return list(truth), truth_pairing_notes(listed, names)

@@ -89,6 +89,12 @@ def visit_order_doubt(names: list[str]) -> str | None:
     )
 
 
+def pairs_by_name(listed: Sequence[str], names: Sequence[str]) -> bool:
+    """Whether truth pairs with a map's visits by name: its visit names (``names``) are the
+    map's (``listed``) as a set (both without repeats: checked where they are loaded)."""
+    return sorted(names) == sorted(listed)
+
+
 def truth_pairing_notes(listed: list[str], names: Sequence[str] | None) -> list[str]:
     """How truth pairs with a map's visits (``listed``: their names in list order), as warnings.
 
@@ -97,7 +103,7 @@ def truth_pairing_notes(listed: list[str], names: Sequence[str] | None) -> list[
     orders differ. Otherwise it is by position, with :func:`visit_order_doubt`'s doubt, and a
     note where the truth names visits the map does not hold.
     """
-    if names is not None and sorted(names) == sorted(listed):
+    if names is not None and pairs_by_name(listed, names):
         k = next((k for k, (a, b) in enumerate(zip(listed, names, strict=True)) if a != b), None)
         if k is None:
             return []
