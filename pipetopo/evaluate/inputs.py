@@ -26,7 +26,12 @@ from pipetopo.schemas.files import (
     non_finite,
     read_regular_text,
 )
-from pipetopo.schemas.references import repeated_ids, repeated_ids_message, repeated_visit_problem
+from pipetopo.schemas.references import (
+    repeated_ids,
+    repeated_ids_message,
+    repeated_visit_problem,
+    visit_list_problem,
+)
 
 TRUTH_FORMAT = "pipetopo.truth/1"
 # truth.yaml's names (contract section 3: layout node ids, the layout's path; a simulator's
@@ -135,13 +140,10 @@ def check_map_doc(doc: dict[str, Any], path: Path) -> None:
     repeated_visit = repeated_visit_problem(names)
     if repeated_visit is not None:
         raise MapError(repeated_visit, path)
-    listed = set(names)
-    for node in doc["nodes"]:
-        unknown = [str(v) for v in node["visits"] if str(v) not in listed]
-        if unknown:
-            raise MapError(
-                f"node {node['id']} lists visit {unknown[0]!r}, which 'visits' does not hold", path
-            )
+    # evaluate reads visits[].node, a GraphML map its nodes' lists: they must say the same.
+    disagreement = visit_list_problem(doc["nodes"], doc["visits"])
+    if disagreement is not None:
+        raise MapError(f"{disagreement.where}: {disagreement.message}", path)
     repeated = repeated_ids([e.get("id") for e in doc["edges"]])
     if repeated:
         raise MapError(repeated_ids_message("edge", repeated), path)

@@ -129,9 +129,33 @@ def truth_pairing_notes(listed: list[str], names: Sequence[str] | None) -> list[
     return [*notes, doubt] if doubt else notes
 
 
+def visit_list_problem(nodes: list[dict[str, Any]], visits: list[dict[str, Any]]) -> Problem | None:
+    """The first disagreement between the nodes' ``visits`` lists and ``visits[].node`` (ids and
+    names as text), or None: each visit is listed by its own node and by no other one."""
+    at = {str(v["visit"]): (k, str(v["node"])) for k, v in enumerate(visits)}
+    listed: set[str] = set()
+    for i, node in enumerate(nodes):
+        for name in (str(v) for v in node["visits"]):
+            if name not in at:
+                return Problem(f"nodes[{i}].visits", f"lists visit {name!r}, which 'visits' does not hold")
+            k, owner = at[name]
+            if owner != str(node["id"]):
+                return Problem(
+                    f"nodes[{i}].visits", f"lists visit {name!r}, which visits[{k}] places at node {owner!r}"
+                )
+            listed.add(name)
+    for name, (k, owner) in at.items():
+        if name not in listed:
+            return Problem(
+                f"visits[{k}]", f"visit {name!r} is at node {owner!r}, whose 'visits' list does not hold it"
+            )
+    return None
+
+
 def map_references(data: dict[str, Any]) -> list[Problem]:
     """Ids unique (as text), edges and visits naming nodes of the map, exits naming its edges,
-    no visit listed twice (:func:`repeated_visit_problem`); of a schema-valid map."""
+    no visit listed twice (:func:`repeated_visit_problem`), the nodes' visit lists agreeing with
+    the visits (:func:`visit_list_problem`, where the map lists visits); of a schema-valid map."""
     problems = []
     nodes = [n["id"] for n in data["nodes"]]
     edges = [e["id"] for e in data["edges"]]
@@ -154,6 +178,11 @@ def map_references(data: dict[str, Any]) -> list[Problem]:
         for j, exit_ in enumerate(node.get("exits", [])):
             if exit_["pipe"] is not None and exit_["pipe"] not in known_edges:
                 problems.append(Problem(f"nodes[{i}].exits[{j}].pipe", f"{exit_['pipe']!r} is not an edge"))
+    # A GeoJSON map has no visit records to agree with; a repeated name is reported above.
+    if data["visits"] and repeated_visit is None and not problems:
+        disagreement = visit_list_problem(data["nodes"], data["visits"])
+        if disagreement is not None:
+            problems.append(disagreement)
     return problems
 
 

@@ -42,6 +42,16 @@ def _no_visits(doc: dict) -> None:
     doc["visits"] = []
 
 
+def _listed_twice(doc: dict) -> None:
+    doc["nodes"][1]["visits"].append(doc["nodes"][0]["visits"][0])
+
+
+def _unlisted(doc: dict) -> None:
+    name = doc["visits"][0]["visit"]
+    for node in doc["nodes"]:
+        node["visits"] = [v for v in node["visits"] if v != name]
+
+
 CASES = [
     (_null_xy, "no x/y in a metric map"),
     (_set(lambda d: d["nodes"][1], "x", 1e300), "'x' must be a number within"),
@@ -62,6 +72,9 @@ CASES = [
     (_set(lambda d: d, "config", {"k": float("inf")}), r"config\.k: NaN or Infinity is not a JSON number"),
     (_dup_edge, "edge ids repeated"),
     (_no_visits, "which 'visits' does not hold"),
+    # evaluate reads visits[].node, the GraphML form the nodes' lists: a map must not say both.
+    (_listed_twice, r"nodes\[1\]\.visits: lists visit '.+', which visits\[\d+\] places at node"),
+    (_unlisted, r"visits\[0\]: visit '.+' is at node '.+', whose 'visits' list does not hold it"),
 ]
 
 

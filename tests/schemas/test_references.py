@@ -3,7 +3,12 @@ does not type ids; JSON object keys are always strings)."""
 
 from __future__ import annotations
 
-from pipetopo.schemas.references import report_map_ids, report_references, truth_pairing_notes
+from pipetopo.schemas.references import (
+    map_references,
+    report_map_ids,
+    report_references,
+    truth_pairing_notes,
+)
 
 
 def _report(corr: dict, rows: list | None) -> dict:
@@ -67,3 +72,24 @@ def test_truth_pairing_notes_say_how_truth_met_the_visits() -> None:
     assert doubt2 == doubt
     [lacking] = truth_pairing_notes(["v9", "v10"], ["v9"])
     assert "(the map holds v10, the truth does not)" in lacking
+
+
+def test_the_nodes_visit_lists_must_agree_with_the_visits() -> None:
+    def doc(lists: dict[str, list[str]]) -> dict:
+        nodes = [{"id": n, "visits": v} for n, v in lists.items()]
+        visits = [
+            {"visit": "0000", "node": "N0"},
+            {"visit": "0001", "node": "N1"},
+            {"visit": "0002", "node": "N0"},
+        ]
+        return {"nodes": nodes, "edges": [], "visits": visits}
+
+    assert map_references(doc({"N0": ["0000", "0002"], "N1": ["0001"]})) == []
+    twice = map_references(doc({"N0": ["0000", "0002", "0001"], "N1": ["0001"]}))
+    assert [(p.where, "visits[1] places at node 'N1'" in p.message) for p in twice] == [
+        ("nodes[0].visits", True)
+    ]
+    missing = map_references(doc({"N0": ["0000"], "N1": ["0001"]}))
+    assert [p.where for p in missing] == ["visits[2]"]
+    # A GeoJSON map has node lists but no visit records: nothing to disagree with.
+    assert map_references({**doc({"N0": ["0000"], "N1": []}), "visits": []}) == []
