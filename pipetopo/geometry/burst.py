@@ -186,17 +186,26 @@ def plan_burst(
     return BurstPlan(pans, kept, tuple(repeats), tuple(warnings))
 
 
-def _alike_warnings(alike: list[tuple[float, float, bool]]) -> list[str]:
+def _alike_warnings(alike: list[tuple[float, float, bool, float | None]]) -> list[str]:
     """What says which pairs that looked alike unshifted were kept, and on which evidence
-    (``alike``: their zero-shift and moved NCC, and whether they were kept as turned)."""
-    turned = [(a, m) for a, m, moved in alike if moved]
-    static = [a for a, _, moved in alike if not moved]
+    (``alike``: their zero-shift and moved NCC, whether they were kept as turned and, for rule
+    (a'), the zero-shift NCC less the static part that the moved one beat)."""
+    turned = [(a, m) for a, m, moved, less in alike if moved and less is None]
+    like = [(a, m, less) for a, m, moved, less in alike if moved and less is not None]
+    static = [a for a, _, moved, _ in alike if not moved]
     said = []
     if turned:
         said.append(
             f"{len(turned)} image pair(s) look alike without a shift (NCC up to "
             f"{max(a for a, _ in turned):.2f}, what every image shows: an overlay, the robot's body) "
             f"but match better a pan step on (less that, NCC at least {min(m for _, m in turned):.2f}): kept"
+        )
+    if like:  # rule (a'): the moved NCC beat the unshifted one less the static part, not with it
+        said.append(
+            f"{len(like)} image pair(s) look alike without a shift (NCC up to "
+            f"{max(a for a, _, _ in like):.2f}, what every image shows: an overlay, the robot's body); "
+            f"less that, they match better a pan step on (NCC at least {min(m for _, m, _ in like):.2f}) "
+            f"than unshifted (NCC up to {max(u for _, _, u in like):.2f}): kept"
         )
     if static:
         said.append(

@@ -129,13 +129,14 @@ def find_repeats(
     usable: Sequence[int],
     likeness: Likeness | None,
     config: StitchConfig,
-) -> tuple[list[tuple[int, int]], list[str], list[tuple[float, float, bool]]]:
+) -> tuple[list[tuple[int, int]], list[str], list[tuple[float, float, bool, float | None]]]:
     """``plan_burst``'s pass over the burst: the ``(image, earlier image)`` repeats, their
-    warnings, and the (zero-shift NCC, moved NCC, whether kept as turned) of the pairs that
-    looked alike but were kept (not turned: alike only in the static part)."""
+    warnings, and the (zero-shift NCC, moved NCC, whether kept as turned, the zero-shift NCC
+    less the static part where that decided: rule (a'), else None) of the pairs that looked
+    alike but were kept (not turned: alike only in the static part)."""
     repeats: list[tuple[int, int]] = []
     warnings: list[str] = []
-    alike: list[tuple[float, float, bool]] = []
+    alike: list[tuple[float, float, bool, float | None]] = []
     last = previous = None
     for index in usable:
         if last is not None:
@@ -153,14 +154,14 @@ def find_repeats(
                 if verdict[0] and previous != last:
                     # Past a run of repeats a real view follows its neighbour, not the run's first.
                     verdict = likeness.judge(previous, index, repeated)
-                is_repeat, score, moved, turned = verdict
+                is_repeat, score, moved, turned, unshifted = verdict
                 if is_repeat:
                     repeats.append((index, last))
                     warnings.append(_repeat_warning(index, last, score, moved))
                     previous = index
                     continue
                 if moved is not None:
-                    alike.append((score, moved, bool(turned)))
+                    alike.append((score, moved, bool(turned), unshifted))
         last = previous = index
     return repeats, warnings, alike
 
@@ -186,13 +187,14 @@ class Likeness:
 
     def judge(
         self, first: int, second: int, repeated: set[int]
-    ) -> tuple[bool, float, float | None, bool | None]:
+    ) -> tuple[bool, float, float | None, bool | None, float | None]:
         """(repeat, zero-shift NCC, moved NCC or None where not needed or no scale, whether the
-        pair was kept as turned: (a) or (a') of the module's rules, not (b)) of a pair;
+        pair was kept as turned: (a) or (a') of the module's rules, not (b), and for (a') the
+        zero-shift NCC less the static part the moved one beat, else None) of a pair;
         ``repeated``: the images found to repeat another so far."""
         score = zero_shift_ncc(self.bands[first], self.bands[second])
         if score < self.config.repeat_ncc or self.px_per_deg is None:
-            return score >= self.config.repeat_ncc, score, None, None
+            return score >= self.config.repeat_ncc, score, None, None, None
         static = self._static_without(frozenset(repeated) | self.exclude)
         a, b = (less_static(self.bands[i], static) for i in (first, second))
         # The usual step, not this pair's: past a stall the pair is one step apart.
@@ -200,19 +202,20 @@ class Likeness:
         # The zero-shift NCC holds the static part, the moved one not: an overlay or the body
         # raises only the first; a stall or a frozen feed has no turn to match.
         if moved > score:
-            return False, score, moved, True
+            return False, score, moved, True, None
         # Like against like: less the static part a big overlay leaves a turning pair unlike
         # unshifted; a stall stays alike, and what noise alone matches stays below TURNED_NCC.
         # Where a long stall is most of the burst, its view is the static part: judged again.
-        if moved >= TURNED_NCC and moved > zero_shift_ncc(a, b):
+        unshifted = zero_shift_ncc(a, b)
+        if moved >= TURNED_NCC and moved > unshifted:
             self.explained = True
-            return False, score, moved, True
+            return False, score, moved, True, unshifted
         # Dark views turn with too little texture to match: alike only in the static part,
         # unless that part is nearly all of them (a long stall or a frozen feed is its own mean).
         kept = min(_power_kept(self.bands[i], v) for i, v in ((first, a), (second, b)))
-        explained = zero_shift_ncc(a, b) < STATIC_NCC and kept >= STATIC_KEPT and self._turned()
+        explained = unshifted < STATIC_NCC and kept >= STATIC_KEPT and self._turned()
         self.explained |= explained
-        return not explained, score, moved, False
+        return not explained, score, moved, False, None
 
     def _turned(self) -> bool:
         """Whether some neighbours of the burst, less its static part, match a pan step on at
@@ -236,13 +239,17 @@ class Likeness:
         return self._static[1]
 
 
-def static_fraction(bands: dict[int, np.ndarray], usable: Sequence[int]) -> float:
+def static_fraction(
+    bands: dict[int, np.ndarray], usable: Sequence[int], static: StaticPart | None = None
+) -> float:
     """How much of the usable views' power (band-passed, (h, w) each) is static: the share
     ``s`` their per-pixel mean holds, less what a mean of ``n`` unlike views holds by chance,
     ``(n * s - 1) / (n - 1)``: about 0 for views that turned, 1 for views all alike (may be a
     little below 0); 0 for fewer than three views. Views ``v_i = p + r_i`` with a static
-    pattern ``p`` and unlike rests ``r_i`` give ``|p|**2 / (|p|**2 + |r|**2)``."""
-    static = static_part(bands, usable)
+    pattern ``p`` and unlike rests ``r_i`` give ``|p|**2 / (|p|**2 + |r|**2)``. ``static``:
+    their :func:`static_part` if already made (else made here)."""
+    if static is None:
+        static = static_part(bands, usable)
     if static is None:
         return 0.0
     count = len(usable)
@@ -251,9 +258,13 @@ def static_fraction(bands: dict[int, np.ndarray], usable: Sequence[int]) -> floa
     return (count * share - 1.0) / (count - 1.0)
 
 
-def views_less_static(bands: dict[int, np.ndarray], usable: Sequence[int]) -> dict[int, np.ndarray]:
-    """The usable views (h, w) less the static part of them all (:func:`less_static`), float64."""
-    static = static_part(bands, usable)
+def views_less_static(
+    bands: dict[int, np.ndarray], usable: Sequence[int], static: StaticPart | None = None
+) -> dict[int, np.ndarray]:
+    """The usable views (h, w) less the static part of them all (:func:`less_static`), float64;
+    ``static``: that part if already made (else made here)."""
+    if static is None:
+        static = static_part(bands, usable)
     return {i: less_static(bands[i], static) for i in usable}
 
 
