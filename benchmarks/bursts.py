@@ -248,10 +248,11 @@ def static_study(seeds: range, preset: str | None) -> list[str]:
                 if variant == "body":
                     camera = dataclasses.replace(camera, occluded_bottom=0.0)
                 shots = [_overlaid(i) for i in images] if variant == "overlay" else images
-                _, usable, bands = stitch._screen_images(shots, camera, config.stitch, [])
+                band_scale = stitch._align_scale(camera, config.stitch)
+                _, usable, bands = stitch._screen_images(shots, camera, config.stitch, band_scale, [])
                 count = counts.setdefault(variant, [0, 0, 0, 0, 0])
                 count[0] += len(stalls)
-                for k, scale in ((1, None), (3, stitch._align_scale(camera, config.stitch))):
+                for k, scale in ((1, None), (3, band_scale)):
                     plan = burst.plan_burst(pans, None, logged, bands, usable, config.stitch, scale)
                     found = {image for image, _ in plan.repeats}
                     count[k] += len(found & stalls)

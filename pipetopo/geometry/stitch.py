@@ -26,7 +26,8 @@ capture times give the steps of unlogged pans (a dropped frame), a repeated imag
 their check where strong matches say so. A burst that still does not close the circle is flagged
 (``Panorama.closes_circle``, ``Panorama.weight``). Where what every image shows alike (a big
 burned-in overlay) is a large share of the views, they are aligned less it
-(:func:`pipetopo.geometry.burst_repeats.static_fraction`).
+(:func:`pipetopo.geometry.burst_repeats.static_fraction`) and its pixels are left out of the
+composite where other images see past them (:func:`pipetopo.geometry.composite.overlay_mask`).
 
 Frames: yaws are the camera's pan relative to the robot body at capture start (deg, CCW);
 panorama column ``x`` looks at heading ``heading_left_deg - x / px_per_deg`` (mission frame).
@@ -49,7 +50,15 @@ from pipetopo.geometry.align import (  # noqa: F401  (also stitch.* for callers 
     close_loop,
     prepare_for_alignment,
 )
-from pipetopo.geometry.composite import composite, exposure_gains, gap_warning
+from pipetopo.geometry.composite import (
+    composite,
+    composite_without,
+    exposure_gains,
+    flat_field,
+    gap_warning,
+    hidden_warning,
+    overlay_mask,
+)
 from pipetopo.geometry.cylinder import (  # noqa: F401  (warp: also stitch.warp for callers)
     band_tables,
     cylinder_maps,
@@ -186,20 +195,23 @@ def _align_burst(
     pan_logged: bool,
     warnings: list[str],
     warped: _Warped,
-) -> tuple[list[align.PairAlignment], np.ndarray, bool]:
+) -> tuple[list[align.PairAlignment], np.ndarray, bool, bool]:
     """Align every cyclically consecutive pair of the usable images on the best projection
     cylinder, with the wide search where unlogged pans fail their pattern check.
 
     ``nominal``: (len(usable),) nominal steps (deg). Returns the pair alignments, the nominal
-    steps as the fusion's prior (the wide search's steps where it overruled the pattern) and
-    whether the pattern broke with no steps that close the turn.
+    steps as the fusion's prior (the wide search's steps where it overruled the pattern),
+    whether the pattern broke with no steps that close the turn and whether the views were
+    aligned less their static part.
     """
-    scale = align.align_scale(camera, config)
+    scale = warped.scale
     search = config.search_logged_deg if pan_logged else config.search_deg
 
     # Where every image shows a big overlay alike, the alignment would match the overlay
     # (a zero turn): it aligns on the views less it, on every cylinder (decided on the first).
-    share = burst_repeats.static_fraction(warped.bands[math.inf], usable)
+    # The infinite cylinder's static part serves both (made once).
+    part = burst_repeats.static_part(warped.bands[math.inf], usable)
+    share = burst_repeats.static_fraction(warped.bands[math.inf], usable, part)
     static = share >= burst_repeats.STATIC_ALIGN_FRACTION
     if static:  # said: exits behind a big overlay may still be missed or off (docs/benchmarks.md)
         warnings.append(
@@ -214,7 +226,7 @@ def _align_burst(
         if raw is None:  # a radius the scan reached beyond those warped up front
             raw = align.alignment_bands(images, usable, camera, config, scale, warped.axis_offset_m, radius)
         if static:
-            raw = burst_repeats.views_less_static(raw, usable)
+            raw = burst_repeats.views_less_static(raw, usable, part if radius == math.inf else None)
         # Each band serves two pairs (and the wide search): transformed once, the same numbers.
         bands = {i: prepare_band(raw[i]) for i in usable}
         pairs = align.align_loop(bands, usable, nominal, scale, search, config)
@@ -244,7 +256,7 @@ def _align_burst(
                 "the burst does not close the circle: its matches contradict the capture "
                 "pattern and no steps the search found close the turn"
             )
-    return alignments, nominal, broken
+    return alignments, nominal, broken, static
 
 
 def _stitch_cylinder(
@@ -273,7 +285,7 @@ def _stitch_cylinder(
     maps = cylinder_maps(camera, px_per_deg)
     count = len(usable)
     nominal = nominal_steps(pans[usable], direction)
-    alignments, nominal, broken = _align_burst(
+    alignments, nominal, broken, static = _align_burst(
         images, usable, nominal, direction, camera, config, pan_logged, warnings, warped
     )
     steps = np.array([p.step_deg for p in alignments])
@@ -305,16 +317,16 @@ def _stitch_cylinder(
         for k, i in enumerate(usable):
             gains[i] = solved[k]
     heading_left = float(np.mod(heading + yaw[usable[0]] + maps.centre_col / px_per_deg, 360.0))
-    image, valid = composite(
-        cylinders,
-        maps,
-        {i: heading + yaw[i] for i in usable},
-        gains,
-        heading_left,
-        width,
-        px_per_deg,
-        config.feather,
-    )
+    placing = (cylinders, maps, {i: heading + yaw[i] for i in usable}, gains, heading_left, width)
+    # A static part big enough to drive the alignment is also kept out of the panorama where
+    # other images see past it (below the bound nothing changes: no overlay to speak of).
+    overlay = overlay_mask(cylinders, maps) if static else None
+    if overlay is not None and overlay.any():
+        flat = flat_field(cylinders, maps, overlay)
+        image, valid, hidden = composite_without(*placing, px_per_deg, config.feather, overlay, flat)
+        hidden_warning(hidden, px_per_deg, warnings)
+    else:
+        image, valid = composite(*placing, px_per_deg, config.feather)
     gap_warning(valid, px_per_deg, heading_left, warnings)
     return Panorama(
         visit,
@@ -392,8 +404,8 @@ def run(
     warnings: list[str] = []
     # The bands on the infinite cylinder serve the repeat check and the first alignment; the
     # other warps wait until the plan says which images are kept and the pattern is sound.
-    sources, usable, bands = _screen_images(arrays, camera, config, warnings)
     scale = align.align_scale(camera, config)
+    sources, usable, bands = _screen_images(arrays, camera, config, scale, warnings)
     plan = burst.plan_burst(given, times_s, pan_logged, bands, usable, config, scale)
     warnings.extend(plan.warnings)
     repeated = {image for image, _ in plan.repeats}
@@ -410,7 +422,7 @@ def run(
     if config.method == "thesis":
         floats = [_as_float(image) for image in sources]
         return stitch_thesis.run(floats, usable, pans, direction, camera, heading, config, visit, warnings)
-    warped = _warp_kept(sources, usable, bands, camera, config, axis_offset_m)
+    warped = _warp_kept(sources, usable, bands, camera, config, axis_offset_m, scale)
     return _stitch_cylinder(
         sources,
         usable,
@@ -443,22 +455,24 @@ class _Warped:
         float32 0..1; unmasked, the composite weighs pixels outside ``maps.valid`` by 0).
     axis_offset_m
         As given to :func:`run` (m).
+    scale
+        The bands' scale (px/deg, :func:`pipetopo.geometry.align.align_scale`).
     """
 
     bands: dict[float, dict[int, np.ndarray]]
     cylinders: dict[int, np.ndarray]
     axis_offset_m: float
+    scale: float
 
 
 def _screen_images(
-    arrays: list[np.ndarray], camera: Camera, config: StitchConfig, warnings: list[str]
+    arrays: list[np.ndarray], camera: Camera, config: StitchConfig, scale: float, warnings: list[str]
 ) -> tuple[list[np.ndarray], list[int], dict[int, np.ndarray]]:
     """The images to warp (H, W): uint8 as given (warped in uint8,
     :func:`pipetopo.geometry.cylinder.warp`), float images as float32 (0..1), other integer types
     cast to float32 as they are (uint16 in 0..65535: :func:`_as_float`); the usable ones
     (blank and saturated ones left out, said in ``warnings``) and their band-passed bands on the
-    infinite cylinder, by index."""
-    scale = align.align_scale(camera, config)
+    infinite cylinder, by index (``scale``: their px/deg, :func:`pipetopo.geometry.align.align_scale`)."""
     table = band_tables(camera, scale, 0.0, math.inf)
     sources: list[np.ndarray] = []
     usable: list[int] = []
@@ -482,11 +496,11 @@ def _warp_kept(
     camera: Camera,
     config: StitchConfig,
     axis_offset_m: float,
+    scale: float,
 ) -> _Warped:
     """The cylinder method's other warps of the kept images, one image at a time: every warp
     of an image reads it while it is in the CPU cache (docs/speed.md). ``infinite``: the bands
-    of :func:`_screen_images`."""
-    scale = align.align_scale(camera, config)
+    of :func:`_screen_images`, at ``scale`` (px/deg) as the others."""
     radii = align.radii_tried(axis_offset_m, config)[1:]
     if config.parallax_search != "all":  # the radii every nearest-first scan aligns on
         radii = sorted(radii)[:2]
@@ -499,7 +513,7 @@ def _warp_kept(
         for radius, table in tables.items():
             bands[radius][index] = align.band_pass(warp_band(image, table), scale, config)
         cylinders[index] = warp_seen(image, maps)
-    return _Warped(bands, cylinders, axis_offset_m)
+    return _Warped(bands, cylinders, axis_offset_m, scale)
 
 
 _align_scale = align.align_scale  # the name benchmarks/bursts.py uses

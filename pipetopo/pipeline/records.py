@@ -42,7 +42,10 @@ from pipetopo.mission.model import Mission, Visit
 # 6: views with a large static part (a big overlay) aligned less it, and the repeat check's
 #    (a') rule (docs/benchmarks.md, "Overlays in the alignment"; the unseen-stall guard built
 #    with them was taken out again).
-GEOMETRY_VERSION = 6
+# 7: those bursts' overlay pixels left out of the composite where another image sees past them,
+#    with a flat field; the (a') pairs' kept warning quotes what decided (docs/benchmarks.md,
+#    "A caption in the composite").
+GEOMETRY_VERSION = 7
 STITCH_FORMAT = "pipetopo.stitch/1"
 EXITS_FORMAT = "pipetopo.exits/1"
 DIGITS = 6
