@@ -123,8 +123,8 @@ def overlay_mask(cylinders: dict[int, np.ndarray], maps: CylinderMaps) -> np.nda
     falls on the same pixel of each). Returns a bool (seen rows, cylinder width) mask: valid
     pixels whose standard deviation across the images (on the 0..1 scale, no exposure gains:
     burned-in text is not exposed) is under ``OVERLAY_CHANGE_FRACTION`` of the median over
-    valid pixels, grown by ``OVERLAY_GROW_PX``. None is masked for fewer than three images or a
-    burst that does not change at all (a frozen feed: nothing to fill the headings from).
+    valid pixels, grown by ``OVERLAY_GROW_PX``. Nothing is masked for fewer than three images or
+    a burst that does not change at all (a frozen feed: nothing to fill the headings from).
     """
     valid = maps.valid[seen_rows(maps)]
     if len(cylinders) < 3:
@@ -210,10 +210,10 @@ def composite_without(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`composite` without the ``overlay`` pixels (an :func:`overlay_mask`, (seen rows,
     cylinder width) bool) of every image wherever another image sees the panorama pixel
-    without them; a pixel no image sees so is blended as :func:`composite` blends it (the
+    without them; a pixel no image sees so is blended from every image that sees it (the
     overlay stays in it). ``flat``: None or a :func:`flat_field` (seen rows, cylinder width),
-    multiplied into every image (so a fill from an image's darker edge matches its
-    neighbours). Returns the panorama and valid mask as :func:`composite` and the
+    multiplied into every image in both blends (so a fill from an image's darker edge matches
+    its neighbours). Returns the panorama and valid mask as :func:`composite` and the
     (maps.shape[0], width) bool panorama pixels seen only through the overlay."""
     placing = (cylinders, maps, headings, gains, heading_left, width, px_per_deg, feather)
     placed = _blend(*placing, overlay, flat)
