@@ -210,7 +210,8 @@ def parse_geojson(
             nodes.append(Node(node_id, x, y, node_kind))
         elif kind == "LineString":
             if feature_id is None:
-                raise LayoutError(f"LineString feature #{i + 1} has no 'id'", source)
+                # The contract's pipes need only from and to: named by their place in the file.
+                feature_id = f"#{i + 1}"
             coordinates = geometry.get("coordinates")
             if not isinstance(coordinates, list) or len(coordinates) < 2:
                 raise LayoutError(f"pipe {feature_id}: a LineString needs two or more points", source)

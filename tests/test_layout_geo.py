@@ -92,3 +92,17 @@ def test_a_multilinestring_pipe_is_refused_saying_how_to_export_it() -> None:
     line["geometry"] = {"type": "MultiLineString", "coordinates": [line["geometry"]["coordinates"]]}
     with pytest.raises(LayoutError, match=r"pipe P1\): geometry 'MultiLineString'.*LineString.*single-part"):
         parse_layout(data, "survey.geojson")
+
+
+def test_a_pipe_feature_without_an_id_is_named_by_its_place() -> None:
+    # The contract's GeoJSON pipes are LineStrings with from and to; an id is not required.
+    data = layout_to_geojson(handmade.layout())
+    lines = [k for k, f in enumerate(data["features"]) if f["geometry"]["type"] == "LineString"]
+    for k in lines:
+        data["features"][k]["properties"].pop("id")
+        data["features"][k].pop("id", None)
+    layout = parse_layout(data, "site.geojson")
+    assert sorted(p.id for p in layout.pipes) == sorted(f"#{k + 1}" for k in lines)
+    assert {(p.source, p.target) for p in layout.pipes} == {
+        (p.source, p.target) for p in handmade.layout().pipes
+    }
