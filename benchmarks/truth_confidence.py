@@ -11,6 +11,9 @@ as many visits (the user's loop5 map against tree6's layout and truth), (c) thei
 layout nodes of one exit count swapped (B1 and B2 of tree6). ``TRUTH_MIN_AGREEMENT`` and
 ``TRUTH_GATE_FACTOR`` were chosen on seeds 0-39 and 100-139 (``--seeds``' default) and are
 checked on seeds 200-239 (``--held-out``'s), which no choice looked at.
+
+Also, without truth: how well the survey-only registration fits (``survey_fit``) against (d) the
+mission's own layout and (e) the other mission's layout; ``SURVEY_MIN_FIT`` is judged the same way.
 """
 
 from __future__ import annotations
@@ -23,7 +26,9 @@ import numpy as np
 
 from pipetopo.config import default_config
 from pipetopo.evaluate.core import evaluate
-from pipetopo.evaluate.truth_registration import TRUTH_MIN_AGREEMENT
+from pipetopo.evaluate.inputs import layout_geometry, map_geometry
+from pipetopo.evaluate.registration import register_survey
+from pipetopo.evaluate.truth_registration import SURVEY_MIN_FIT, TRUTH_MIN_AGREEMENT, survey_fit
 from pipetopo.mapping import build_map, identify
 from pipetopo.mapping.graph_io import map_to_dict
 from pipetopo.simulate.layouts import random_layout
@@ -70,7 +75,13 @@ def seed_set(text: str) -> list[int]:
 
 def run(seeds: list[int]) -> dict[str, list[float]]:
     config = default_config()
-    out: dict[str, list[float]] = {"right": [], "other mission": [], "swapped": []}
+    out: dict[str, list[float]] = {
+        "right": [],
+        "other mission": [],
+        "swapped": [],
+        "survey right": [],
+        "survey other": [],
+    }
     for seed in seeds:
         layout = _layout(seed)
         errors = HARD if seed % 2 else SensorErrors()
@@ -85,6 +96,10 @@ def run(seeds: list[int]) -> dict[str, list[float]]:
         if len(wander) == len(truth):
             report = evaluate(doc, other, config.evaluate, wander)
             out["other mission"].append(report["registration"]["confidence"])
+        for key, survey in (("survey right", layout), ("survey other", other)):
+            mapg, layg = map_geometry(doc), layout_geometry(survey)
+            reg = register_survey(mapg, layg, config.evaluate)
+            out[key].append(survey_fit(mapg, layg, reg, config.evaluate))
         swapped = _swapped(layout, truth, seed)
         if swapped is not None:
             out["swapped"].append(
@@ -93,10 +108,11 @@ def run(seeds: list[int]) -> dict[str, list[float]]:
     return out
 
 
-def _rates(found: dict[str, list[float]], threshold: float) -> str:
-    right = np.array(found["right"])
-    rows = [f"right truths flagged {np.mean(right < threshold):.1%} (of {right.size})"]
-    for key in ("other mission", "swapped"):
+def _rates(found: dict[str, list[float]], threshold: float, survey: bool = False) -> str:
+    right = np.array(found["survey right" if survey else "right"])
+    what = "surveys" if survey else "truths"
+    rows = [f"right {what} flagged {np.mean(right < threshold):.1%} (of {right.size})"]
+    for key in ("survey other",) if survey else ("other mission", "swapped"):
         wrong = np.array(found[key])
         rows.append(f"{key} missed {np.mean(wrong >= threshold):.1%} (of {wrong.size})")
     return "; ".join(rows)
@@ -125,6 +141,9 @@ def main() -> None:
     for threshold in (0.5, 0.6, 0.7, 0.75, 0.8, 0.85, 0.9) if choosing is not None else ():
         print(f"threshold {threshold:.2f} choosing: {_rates(choosing, threshold)}")
     print(f"held-out at TRUTH_MIN_AGREEMENT {TRUTH_MIN_AGREEMENT}: {_rates(held_out, TRUTH_MIN_AGREEMENT)}")
+    for threshold in (0.5, 0.6, 0.7, 0.75, 0.8, 0.85, 0.9) if choosing is not None else ():
+        print(f"survey fit {threshold:.2f} choosing: {_rates(choosing, threshold, survey=True)}")
+    print(f"held-out at SURVEY_MIN_FIT {SURVEY_MIN_FIT}: {_rates(held_out, SURVEY_MIN_FIT, survey=True)}")
 
 
 if __name__ == "__main__":

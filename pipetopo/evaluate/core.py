@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -22,7 +23,7 @@ from pipetopo.evaluate.geometry import inside_hull
 from pipetopo.evaluate.inputs import layout_geometry, map_geometry
 from pipetopo.evaluate.metrics import rounded
 from pipetopo.evaluate.registration import Registration, register_survey
-from pipetopo.evaluate.truth_registration import register_truth
+from pipetopo.evaluate.truth_registration import register_truth, survey_fit, survey_fit_note
 from pipetopo.layout import Layout
 from pipetopo.schemas.references import pairs_by_name, truth_pairing_notes
 
@@ -116,6 +117,9 @@ def _register(
         return reg, corr
     entry_index = None if entry is None else layg.index[check_entry(layout, entry)]
     reg = register_survey(mapg, layg, settings, entry_index)
+    note = survey_fit_note(survey_fit(mapg, layg, reg, settings), len(ids))
+    if note is not None:
+        reg = replace(reg, notes=(*reg.notes, note))
     corr = {m: None for m in ids} | {ids[i]: layg.ids[j] for i, j in reg.correspondence.items()}
     return reg, corr
 

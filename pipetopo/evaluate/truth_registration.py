@@ -28,6 +28,10 @@ TRUTH_MIN_AGREEMENT = 0.8
 # ... a node lying within this many survey gates of its true layout node after the fit (the
 # survey's first refinement round allows as much for drift).
 TRUTH_GATE_FACTOR = 2.0
+# A registration from the survey alone that lays fewer than this fraction of the map's nodes on a
+# layout node, exits agreeing, is reported as poor: right surveys fit 0.90 or more, another
+# layout 0.50 at most, on the choosing seeds; this is midway (docs/benchmarks.md).
+SURVEY_MIN_FIT = 0.7
 
 
 def register_truth(
@@ -106,3 +110,35 @@ def truth_agreement(
             errors = circular_error_deg((exits + rotation_deg)[:, None], true[None, :]).min(axis=1)
             agree[k] &= bool(np.all(errors <= heading_gate_deg))
     return agree
+
+
+def survey_fit(mapg: MapGeometry, layg: LayoutGeometry, reg: Registration, settings: EvaluateConfig) -> float:
+    """The fraction of the map's nodes (0..1) that ``reg`` lays on a layout node, exits agreeing.
+
+    As :func:`truth_agreement` judges a truth's pairs (within :data:`TRUTH_GATE_FACTOR` survey
+    gates, every exit within ``heading_gate_deg``), over the registration's correspondence; a
+    map node it leaves unmatched does not fit. The confidence of a survey registration is its
+    margin over the next best one; this is how well the best one fits at all.
+    """
+    pairs = sorted(reg.correspondence.items())
+    if not pairs or not len(mapg.ids):
+        return 0.0
+    laid = reg.transform.apply(mapg.xy[[i for i, _ in pairs]])
+    true = layg.xy[[j for _, j in pairs]] + layg.centroid
+    distances = np.sqrt(np.sum((laid - true) ** 2, axis=1))
+    gate = TRUTH_GATE_FACTOR * max(settings.gate_m, settings.gate_pipe_fraction * layg.median_pipe_m)
+    rotation = reg.transform.rotation_deg
+    agree = truth_agreement(mapg, layg, pairs, rotation, distances, gate, settings.heading_gate_deg)
+    return float(np.sum(agree)) / len(mapg.ids)
+
+
+def survey_fit_note(fit: float, n_nodes: int) -> str | None:
+    """The warning for a survey registration that fits ``fit`` (:func:`survey_fit`) of the
+    map's ``n_nodes`` nodes, or None where that is :data:`SURVEY_MIN_FIT` or more."""
+    if fit >= SURVEY_MIN_FIT:
+        return None
+    return (
+        f"the survey fits the map poorly: only {round(fit * n_nodes)} of {n_nodes} map nodes land on "
+        f"a layout node with their exits (fit {fit:.2f}). The survey of another site, or a map "
+        "far off? With --truth the report says which visits are wrong"
+    )

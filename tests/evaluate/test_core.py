@@ -325,6 +325,17 @@ def test_a_truth_that_fits_is_trusted_and_a_wrong_one_is_flagged() -> None:
     assert other["registration"]["confidence"] < 0.5 and len(_poor_fit_warnings(other)) == 1
 
 
+def test_a_survey_that_does_not_fit_is_flagged_without_truth() -> None:
+    """Survey-only confidence is a margin over the next registration; the fit is checked apart."""
+    lay = handmade.layout()
+    doc = handmade.map_doc(lay, handmade.SMALL_ROUTE, rotation_deg=37.0, offset=(5.0, 2.0))
+    assert [w for w in evaluate(doc, lay, SETTINGS)["warnings"] if "survey fits" in w] == []
+    # Another network with the same shape, every pipe twice as long: the map lies on no part of it.
+    other = evaluate(doc, handmade.layout(spacing=2.0), SETTINGS)
+    (note,) = [w for w in other["warnings"] if "the survey fits the map poorly" in w]
+    assert "of 7 map nodes" in note
+
+
 def test_a_truth_naming_no_map_node_gives_no_confidence() -> None:
     from pipetopo.evaluate.inputs import layout_geometry, map_geometry
     from pipetopo.evaluate.truth_registration import register_truth
