@@ -70,6 +70,11 @@ def heading_log(
     else:
         if not np.all(np.isfinite(gyro)):
             raise MissionError(f"topic {topic}: angular_velocity.z is not finite", where)
+        degrees = bounds.degrees_message(
+            times, heading_track_rad(times, gyro_z_rad_s=gyro)[0], "angular_velocity.z", rate=True
+        )
+        if degrees is not None:
+            raise MissionError(f"topic {topic}: {degrees}", where)
         bad = np.abs(gyro) > bounds.MAX_YAW_RATE_RAD_S
         _drop_glitches(bad, topic, rate_bound, where, warnings)
         yaw, source = heading_track_rad(times[~bad], gyro_z_rad_s=gyro[~bad])

@@ -279,6 +279,14 @@ def _drop(table: CsvTable, bad: np.ndarray, column: str, bound: str, warnings: l
         warnings.append(f"{table.path.name}: {count} impossible sample(s) dropped ({bound}), line(s) {shown}")
 
 
+def _refuse_degrees(table: CsvTable, t: np.ndarray, yaw: np.ndarray, column: str, rate: bool = False) -> None:
+    """Refuse a heading (rad, shape (n,); integrated rate where ``rate``) logged in degrees:
+    checked before the glitch rule, which would drop its turns as impossible samples."""
+    message = bounds.degrees_message(t, yaw, column, rate=rate)
+    if message is not None:
+        raise MissionError(message, table.path)
+
+
 def read_imu(path: Path, warnings: list[str] | None = None) -> HeadingLog:
     """Read ``imu.csv`` in any of its three variants (``yaw_rad``, quaternion, ``gyro_z_rad_s``).
 
@@ -292,6 +300,7 @@ def read_imu(path: Path, warnings: list[str] | None = None) -> HeadingLog:
     rate_bound = f"yaw rate over {bounds.MAX_YAW_RATE_RAD_S:g} rad/s"
     if table.has("yaw_rad"):
         raw = table.numbers("yaw_rad")
+        _refuse_degrees(table, t, raw, "yaw_rad")
         bad = bounds.glitches(t, raw, "heading", np.abs(raw) > bounds.MAX_ABS_YAW_RAD)
         _drop(table, bad, "yaw_rad", rate_bound, warnings)
         yaw, source = heading_track_rad(t[~bad], yaw_rad=raw[~bad])
@@ -307,6 +316,7 @@ def read_imu(path: Path, warnings: list[str] | None = None) -> HeadingLog:
         yaw, source = heading_track_rad(t[~bad], quaternion=unit[~bad])
     elif table.has("gyro_z_rad_s"):
         rate = table.numbers("gyro_z_rad_s")
+        _refuse_degrees(table, t, heading_track_rad(t, gyro_z_rad_s=rate)[0], "gyro_z_rad_s", rate=True)
         bad = np.abs(rate) > bounds.MAX_YAW_RATE_RAD_S
         _drop(table, bad, "gyro_z_rad_s", rate_bound, warnings)
         yaw, source = heading_track_rad(t[~bad], gyro_z_rad_s=rate[~bad])

@@ -369,3 +369,59 @@ def impossible_samples(t: np.ndarray, values: np.ndarray, kind: str) -> np.ndarr
             else:
                 bad[j] = True
     return bad
+
+
+# A heading logged in degrees turns tens of "radians" at every junction (a right angle is 90):
+# over one second a crawler turns under 2 rad, the bound of 20 rad/s allows it in a single
+# step, but no robot keeps 10 rad/s up for a whole second; a real turn logged in degrees does
+# (45 deg/s is 45 "rad" a second) whatever the sample rate.
+MAX_SUSTAINED_TURN_RAD = 10.0  # in any one second of the log
+SUSTAINED_WINDOW_S = 1.0
+_SPIKE_FILTER = 5  # samples: a median over five removes glitches of up to two samples
+
+
+def fastest_sustained_turn(t: np.ndarray, yaw_rad: np.ndarray) -> tuple[float, float]:
+    """The largest heading change within ``SUSTAINED_WINDOW_S`` of a log, and where it starts.
+
+    Parameters
+    ----------
+    t
+        Sample times (s), shape (n,), non-decreasing.
+    yaw_rad
+        The heading column as logged (rad; wrapped or not), shape (n,). Unwrapped, then a
+        running median over five samples removes isolated glitches before the windows.
+
+    Returns
+    -------
+    (turn_rad, t_s)
+        The absolute change (rad) and the window's start time (s); (0, t[0]) for short logs.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    yaw = np.unwrap(np.asarray(yaw_rad, dtype=np.float64))
+    if t.size < _SPIKE_FILTER + 1:
+        return 0.0, float(t[0]) if t.size else 0.0
+    windows = np.lib.stride_tricks.sliding_window_view(yaw, _SPIKE_FILTER)
+    smooth = np.median(windows, axis=1)
+    times = t[_SPIKE_FILTER // 2 : _SPIKE_FILTER // 2 + smooth.size]
+    ends = np.searchsorted(times, times + SUSTAINED_WINDOW_S, side="right") - 1
+    change = np.abs(smooth[ends] - smooth)
+    best = int(np.argmax(change))
+    return float(change[best]), float(times[best])
+
+
+def degrees_message(t: np.ndarray, yaw_rad: np.ndarray, column: str, rate: bool = False) -> str | None:
+    """Why a heading column looks like degrees, or None.
+
+    ``t`` (s) and ``yaw_rad`` (the heading as logged, rad, shape (n,); for a gyro, its rate
+    integrated: ``rate`` True) as :func:`fastest_sustained_turn`'s. The message names the
+    column, the turn and the fix, for the readers' MissionError.
+    """
+    turn, start = fastest_sustained_turn(t, yaw_rad)
+    if turn <= MAX_SUSTAINED_TURN_RAD:
+        return None
+    unit, fix = ("deg/s", "rad/s") if rate else ("degrees", "radians")
+    return (
+        f"column '{column}' turns {turn:.0f} rad within {SUSTAINED_WINDOW_S:g} s from t={start:.3f} s "
+        f"(no robot keeps up {MAX_SUSTAINED_TURN_RAD:g} rad/s for a second): it looks like "
+        f"{unit}; convert it to {fix} (x pi/180)"
+    )
