@@ -98,6 +98,15 @@ def widest_pan_gap_deg(pans_deg: Sequence[float]) -> float:
     return max(abs(step) for step in [*steps, direction * 360.0 - (pans[-1] - pans[0])])
 
 
+def pans_look_like_radians(pans_deg: Sequence[float], hfov_deg: float) -> bool:
+    """Whether logged pans (deg, shape (n,)) that leave a gap of the field of view ``hfov_deg``
+    would cover 360° read as radians: a burst logged in radians turns only about 6.3 "degrees"."""
+    pans = [float(p) for p in pans_deg]
+    if len(pans) < 2 or widest_pan_gap_deg(pans) < hfov_deg:
+        return False
+    return widest_pan_gap_deg([math.degrees(p) for p in pans]) < hfov_deg
+
+
 def check_camera(camera: Camera, path: Path, focal_key: str = "fx") -> None:
     """Refuse intrinsics no real junction camera has (each bound and its reason: docs/usage.md).
 

@@ -20,6 +20,7 @@ from pipetopo.mission.bounds import (
     PIPE_DIAMETER_M,
     burst_direction,
     check_burst_pixels,
+    pans_look_like_radians,
     unwrap_pans,
     widest_pan_gap_deg,
 )
@@ -428,7 +429,7 @@ def mission_warnings(
     odometry: OdometryLog | None,
 ) -> list[str]:
     """Problems that do not stop a mission being read, but that a user should know."""
-    found, short = [], []
+    found, short, radians = [], [], 0
     step = abs(capture.yaw_step_deg)
     for visit in visits:
         if not visit.has_times:
@@ -444,6 +445,7 @@ def mission_warnings(
             continue
         count = f"{len(visit.frames)} image{'s' * (len(visit.frames) != 1)}"
         if any(f.pan_logged for f in visit.frames):
+            radians += pans_look_like_radians(visit.pans_deg, camera.hfov_deg)
             short.append(f"visit {visit.name}: {count} whose logged pans leave a {gap:.0f}° gap")
         else:
             short.append(f"visit {visit.name}: {count} of {step:g}° steps")
@@ -456,6 +458,11 @@ def mission_warnings(
         )
     else:
         found += [f"{line} with a {fov} do not cover 360°" for line in short]
+    if radians:
+        found.append(
+            f"{radians} of those visits' frames.csv pan_deg look like radians (read as radians "
+            "their pans cover 360°): convert pan_deg to degrees (x 180/pi)"
+        )
     if imu is None:
         found.append("no IMU log: headings are relative to each visit's first image")
     if odometry is None:

@@ -89,3 +89,18 @@ def test_gyro_in_degrees_per_second_is_refused(tmp_path: Path) -> None:
     )
     with pytest.raises(MissionError, match="looks like deg/s; convert it to rad/s"):
         load_mission(mission)
+
+
+def test_pans_in_radians_are_named_in_the_warning(tmp_path: Path) -> None:
+    mission = tmp_path / "tree6"
+    shutil.copytree(SAMPLES / "tree6", mission)
+    for frames in (mission / "junctions").glob("*/frames.csv"):
+        rows = list(csv.reader(frames.open()))
+        index = rows[0].index("pan_deg")
+        for row in rows[1:]:
+            row[index] = repr(math.radians(float(row[index])))
+        with frames.open("w", newline="") as handle:
+            csv.writer(handle).writerows(rows)
+    warnings = load_mission(mission).warnings
+    assert any("11 of those visits' frames.csv pan_deg look like radians" in w for w in warnings), warnings
+    assert not any("look like radians" in w for w in load_mission(SAMPLES / "tree6").warnings)
