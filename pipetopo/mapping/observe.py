@@ -22,6 +22,8 @@ import numpy as np
 
 from pipetopo.angles import circular_mean_deg, wrap180
 from pipetopo.config import IdentifyConfig
+from pipetopo.errors import MissionError
+from pipetopo.mapping import conventions
 from pipetopo.mission.logs import HeadingLog, OdometryLog, distance_at_m
 from pipetopo.mission.model import Mission
 
@@ -267,6 +269,9 @@ def observe_mission(
     ------
     ValueError
         If ``exits`` does not have one entry per visit.
+    MissionError
+        If the IMU's turns mirror the panoramas' (a clockwise heading, or pans of the wrong
+        sign: :mod:`pipetopo.mapping.conventions`).
     """
     if len(exits) != len(mission.visits):
         raise ValueError(f"{len(exits)} exit lists for {len(mission.visits)} visits")
@@ -307,7 +312,25 @@ def observe_mission(
             )
         )
         previous_end = visit.end_time
+    _check_turn_sense(mission, observations)
     return tuple(observations)
+
+
+def _check_turn_sense(mission: Mission, observations: Sequence[VisitObservation]) -> None:
+    """Refuse an IMU that turns clockwise against the panoramas (:mod:`.conventions`)."""
+    if mission.imu is None:
+        return
+    following = [*observations[1:], None]
+    fit = conventions.turn_sense_fit(
+        [o.visit for o in observations],
+        [o.heading_deg for o in observations],
+        [o.exits_deg for o in observations],
+        [o.arrive_heading_deg for o in observations],
+        [n.leave_heading_deg if n is not None else None for n in following],
+    )
+    message = conventions.mirrored_message(fit, mission.imu.source)
+    if message is not None:
+        raise MissionError(message, mission.root)
 
 
 def _leave_width(
