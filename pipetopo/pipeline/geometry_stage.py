@@ -21,7 +21,7 @@ import numpy as np
 
 from pipetopo.config import Config
 from pipetopo.errors import MissionError, PipetopoError
-from pipetopo.geometry import detect_exits, stitch
+from pipetopo.geometry import detect_exits, stitch, turn_direction
 from pipetopo.geometry.cylinder import _undistorted_extent
 from pipetopo.geometry.detect_exits import Exits
 from pipetopo.geometry.stitch import Panorama
@@ -378,6 +378,7 @@ def process_visits(
                     reduced = reduce(result.panorama) if reduce is not None else result.panorama
                 result = dataclasses.replace(result, panorama=None, kept=keep(reduced))
             results.append(result)
+    _check_turn_direction(mission, config, entries)
     if out is not None:
         total = time.perf_counter() - started
         for stage in stages:
@@ -387,6 +388,50 @@ def process_visits(
 
 
 Finished = tuple[VisitGeometry, dict[str, dict[str, Any]]]
+
+
+def _check_turn_direction(
+    mission: Mission, config: Config, entries: Sequence[dict[str, dict[str, Any]]]
+) -> None:
+    """Refuse a mission whose camera pans turn the other way than logged (HOSTILE H1): most
+    bursts' pairs fail at the logged steps and match at the reversed ones
+    (:mod:`pipetopo.geometry.turn_direction`; only such visits' images are decoded again)."""
+    stitched = [
+        (v, e["stitch"]["warnings"])
+        for v, e in zip(mission.visits, entries, strict=True)
+        if "warnings" in e["stitch"]
+    ]
+    failing = [
+        v
+        for v, w in stitched
+        if turn_direction.unreliable_share(w, len(v.frames)) >= turn_direction.MIN_UNRELIABLE_SHARE
+    ]
+    if len(failing) <= turn_direction.MISSION_SHARE * len(stitched):
+        return
+    size, limit = (mission.camera.width, mission.camera.height), config.mission.max_image_pixels
+    checks = {
+        v.name: turn_direction.check_steps(
+            [decode_grey(f.source, "uint8", size, limit) for f in v.frames],
+            v.pans_deg,
+            mission.camera,
+            config.stitch,
+        )
+        for v in failing
+    }
+    if any(f.pan_logged for v in failing for f in v.frames):
+        where = mission.root / "junctions" / failing[0].name / "frames.csv"
+        fix = "the logged pans (frames.csv pan_deg) turn the other way: negate them"
+        if not where.is_file():
+            where, fix = mission.root, "the logged pans (the pan topic) turn the other way: negate them"
+    else:
+        step = mission.capture.yaw_step_deg
+        where, fix = (
+            mission.root / "mission.yaml",
+            f"capture.yaw_step_deg turns the other way: set it to {-step:g}",
+        )
+    message = turn_direction.mission_message(checks, len(stitched), fix)
+    if message is not None:
+        raise MissionError(message, where)
 
 
 def _finish_in_order(
