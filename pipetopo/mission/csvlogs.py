@@ -316,7 +316,10 @@ def read_imu(path: Path, warnings: list[str] | None = None) -> HeadingLog:
         yaw, source = heading_track_rad(t[~bad], quaternion=unit[~bad])
     elif table.has("gyro_z_rad_s"):
         rate = table.numbers("gyro_z_rad_s")
-        _refuse_degrees(table, t, heading_track_rad(t, gyro_z_rad_s=rate)[0], "gyro_z_rad_s", rate=True)
+        if t.size > 5:  # the rate less its glitches (one of 1e3 rad/s would integrate to a turn)
+            middle = t[2:-2]
+            track = heading_track_rad(middle, gyro_z_rad_s=bounds.running_median(rate))[0]
+            _refuse_degrees(table, middle, track, "gyro_z_rad_s", rate=True)
         bad = np.abs(rate) > bounds.MAX_YAW_RATE_RAD_S
         _drop(table, bad, "gyro_z_rad_s", rate_bound, warnings)
         yaw, source = heading_track_rad(t[~bad], gyro_z_rad_s=rate[~bad])

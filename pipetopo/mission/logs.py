@@ -380,6 +380,13 @@ SUSTAINED_WINDOW_S = 1.0
 _SPIKE_FILTER = 5  # samples: a median over five removes glitches of up to two samples
 
 
+def running_median(values: np.ndarray) -> np.ndarray:
+    """The median of each ``_SPIKE_FILTER`` consecutive values, shape (n - 4,): the series less
+    its glitches of up to two samples (n >= 5)."""
+    windows = np.lib.stride_tricks.sliding_window_view(np.asarray(values, dtype=np.float64), _SPIKE_FILTER)
+    return np.median(windows, axis=1)
+
+
 def fastest_sustained_turn(t: np.ndarray, yaw_rad: np.ndarray) -> tuple[float, float]:
     """The largest heading change within ``SUSTAINED_WINDOW_S`` of a log, and where it starts.
 
@@ -400,8 +407,7 @@ def fastest_sustained_turn(t: np.ndarray, yaw_rad: np.ndarray) -> tuple[float, f
     yaw = np.unwrap(np.asarray(yaw_rad, dtype=np.float64))
     if t.size < _SPIKE_FILTER + 1:
         return 0.0, float(t[0]) if t.size else 0.0
-    windows = np.lib.stride_tricks.sliding_window_view(yaw, _SPIKE_FILTER)
-    smooth = np.median(windows, axis=1)
+    smooth = running_median(yaw)
     times = t[_SPIKE_FILTER // 2 : _SPIKE_FILTER // 2 + smooth.size]
     ends = np.searchsorted(times, times + SUSTAINED_WINDOW_S, side="right") - 1
     change = np.abs(smooth[ends] - smooth)

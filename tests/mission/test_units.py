@@ -104,3 +104,15 @@ def test_pans_in_radians_are_named_in_the_warning(tmp_path: Path) -> None:
     warnings = load_mission(mission).warnings
     assert any("11 of those visits' frames.csv pan_deg look like radians" in w for w in warnings), warnings
     assert not any("look like radians" in w for w in load_mission(SAMPLES / "tree6").warnings)
+
+
+def test_a_gyro_glitch_is_dropped_not_taken_for_degrees(tmp_path: Path) -> None:
+    mission = tmp_path / "tree6"
+    shutil.copytree(SAMPLES / "tree6", mission)
+    t, yaw = _imu_at(20.0, turn_rate=0.8)
+    rate = np.gradient(yaw, t)
+    rate[300] = 1000.0  # one impossible sample: 50 rad if integrated
+    table = np.column_stack([t, rate])
+    np.savetxt(mission / "imu.csv", table, delimiter=",", header="t,gyro_z_rad_s", comments="")
+    loaded = load_mission(mission)
+    assert any("1 impossible sample(s) dropped" in w for w in loaded.warnings), loaded.warnings
