@@ -28,6 +28,10 @@ from pipetopo.geometry.ncc import (
 from pipetopo.geometry.panorama import panorama_width
 from pipetopo.mission.model import Camera
 
+# The stitch warning's words for a pair whose step could not be measured (nominal step kept):
+# the pipeline counts them, the pan-direction check reads them (geometry/turn_direction.py).
+NO_MATCH = "no reliable match"
+
 
 def prepare_for_alignment(cylinder: np.ndarray, maps: CylinderMaps, config: StitchConfig) -> np.ndarray:
     """The all-valid band of a cylinder image, binned over rows and band-pass filtered.

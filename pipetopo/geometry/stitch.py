@@ -293,7 +293,7 @@ def _stitch_cylinder(
     for k, result in enumerate(alignments):
         if not result.measured:
             warnings.append(
-                f"images {usable[k]}->{usable[(k + 1) % count]}: no reliable match (NCC {result.ncc:.2f}); "
+                f"images {usable[k]}->{usable[(k + 1) % count]}: {align.NO_MATCH} (NCC {result.ncc:.2f}); "
                 f"nominal {nominal[k]:.1f}° step kept"
             )
     sigma = config.pan_logged_sigma_deg if pan_logged else config.pan_sigma_deg

@@ -27,7 +27,7 @@ from pipetopo.geometry.panorama import nominal_steps
 from pipetopo.mission.model import Camera
 
 # The warning of the stitcher for each pair it could not align (stitch._stitch_cylinder).
-UNRELIABLE = "no reliable match"
+UNRELIABLE = align.NO_MATCH
 # A visit is checked when at least this share of its pairs kept the nominal step...
 MIN_UNRELIABLE_SHARE = 0.5
 # ...and says "reversed" when at least this many pairs match at the reversed steps and over

@@ -23,6 +23,7 @@ import numpy as np
 
 import pipetopo
 from pipetopo.config import Config, config_to_dict
+from pipetopo.geometry.align import NO_MATCH
 from pipetopo.io.atomic import write_json
 from pipetopo.io.outputs import OutputFolder
 from pipetopo.io.publish import Publisher
@@ -145,7 +146,7 @@ def summarise_stitch(found: dict[str, list[str]]) -> str | None:
     if not found:
         return None
     every = [w for warnings in found.values() for w in warnings]
-    matches = sum("no reliable match" in w for w in every)
+    matches = sum(NO_MATCH in w for w in every)
     residuals = sum(w.startswith("loop residual") for w in every)
     other = len(every) - matches - residuals
     parts = [f"{matches} unreliable match{'es' * (matches != 1)}"] if matches else []
