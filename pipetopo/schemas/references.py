@@ -129,23 +129,35 @@ def truth_pairing_notes(listed: list[str], names: Sequence[str] | None) -> list[
     return [*notes, doubt] if doubt else notes
 
 
-def visit_list_problem(nodes: list[dict[str, Any]], visits: list[dict[str, Any]]) -> Problem | None:
+def visit_list_problem(nodes: list[dict[str, Any]], visits: list[dict[str, Any]] | None) -> Problem | None:
     """The first disagreement between the nodes' ``visits`` lists and ``visits[].node`` (ids and
-    names as text), or None: each visit is listed by its own node and by no other one."""
-    at = {str(v["visit"]): (k, str(v["node"])) for k, v in enumerate(visits)}
-    listed: set[str] = set()
+    names as text), or None: no visit listed twice, by one node or two, and, where the map lists
+    visits at its nodes at all, each visit listed by its own node. Lists all empty are taken as
+    not given (a tool may keep the visits in ``visits`` alone); ``visits`` None: a form of the
+    map without visit records (GeoJSON), whose lists have nothing to agree with."""
+    lister: dict[str, int] = {}
     for i, node in enumerate(nodes):
         for name in (str(v) for v in node["visits"]):
-            if name not in at:
-                return Problem(f"nodes[{i}].visits", f"lists visit {name!r}, which 'visits' does not hold")
-            k, owner = at[name]
-            if owner != str(node["id"]):
+            if name in lister:
+                other = nodes[lister[name]]["id"]
+                what = "twice" if lister[name] == i else f"which node {other!r} lists too"
                 return Problem(
-                    f"nodes[{i}].visits", f"lists visit {name!r}, which visits[{k}] places at node {owner!r}"
+                    f"nodes[{i}].visits", f"lists visit {name!r}{'' if lister[name] == i else ','} {what}"
                 )
-            listed.add(name)
+            lister[name] = i
+    if visits is None or not lister:
+        return None
+    at = {str(v["visit"]): (k, str(v["node"])) for k, v in enumerate(visits)}
+    for name, i in lister.items():
+        if name not in at:
+            return Problem(f"nodes[{i}].visits", f"lists visit {name!r}, which 'visits' does not hold")
+        k, owner = at[name]
+        if owner != str(nodes[i]["id"]):
+            return Problem(
+                f"nodes[{i}].visits", f"lists visit {name!r}, which visits[{k}] places at node {owner!r}"
+            )
     for name, (k, owner) in at.items():
-        if name not in listed:
+        if name not in lister:
             return Problem(
                 f"visits[{k}]", f"visit {name!r} is at node {owner!r}, whose 'visits' list does not hold it"
             )
@@ -163,7 +175,8 @@ def map_references(data: dict[str, Any]) -> list[Problem]:
         repeated = repeated_ids(ids)
         if repeated:
             problems.append(Problem(key, repeated_ids_message(what, repeated)))
-    repeated_visit = repeated_visit_problem([str(v["visit"]) for v in data["visits"]])
+    records = data.get("visits")  # None: a GeoJSON map's nodes and pipes alone
+    repeated_visit = repeated_visit_problem([str(v["visit"]) for v in records or []])
     if repeated_visit is not None:
         problems.append(Problem("visits", repeated_visit))
     known_nodes, known_edges = set(nodes), set(edges)
@@ -171,16 +184,15 @@ def map_references(data: dict[str, Any]) -> list[Problem]:
         for end in ("source", "target"):
             if edge[end] not in known_nodes:
                 problems.append(Problem(f"edges[{i}].{end}", f"{edge[end]!r} is not a node of the map"))
-    for i, visit in enumerate(data["visits"]):
+    for i, visit in enumerate(records or []):
         if visit["node"] not in known_nodes:
             problems.append(Problem(f"visits[{i}].node", f"{visit['node']!r} is not a node of the map"))
     for i, node in enumerate(data["nodes"]):
         for j, exit_ in enumerate(node.get("exits", [])):
             if exit_["pipe"] is not None and exit_["pipe"] not in known_edges:
                 problems.append(Problem(f"nodes[{i}].exits[{j}].pipe", f"{exit_['pipe']!r} is not an edge"))
-    # A GeoJSON map has no visit records to agree with; a repeated name is reported above.
-    if data["visits"] and repeated_visit is None and not problems:
-        disagreement = visit_list_problem(data["nodes"], data["visits"])
+    if repeated_visit is None and not problems:
+        disagreement = visit_list_problem(data["nodes"], records)
         if disagreement is not None:
             problems.append(disagreement)
     return problems

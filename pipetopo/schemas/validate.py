@@ -204,7 +204,7 @@ def _check_map_geojson(path: Path, data: Any) -> Validation:
     for record, definition, where in zip([*nodes, *edges], kinds, wheres, strict=True):
         problems += _schema_errors(record, "map", definition, f"{where}.properties.")
     if not problems:
-        problems = map_references({"nodes": nodes, "edges": edges, "visits": []})
+        problems = map_references({"nodes": nodes, "edges": edges})
     if not problems and not nodes:  # as map.json and map.graphml (evaluate's rule)
         problems = [Problem("", "the map has no nodes")]
     summary = {"form": "geojson", "nodes": len(nodes), "edges": len(edges)}

@@ -46,6 +46,11 @@ def _listed_twice(doc: dict) -> None:
     doc["nodes"][1]["visits"].append(doc["nodes"][0]["visits"][0])
 
 
+def _listed_elsewhere(doc: dict) -> None:
+    name = doc["nodes"][0]["visits"].pop(0)
+    doc["nodes"][1]["visits"].append(name)
+
+
 def _unlisted(doc: dict) -> None:
     name = doc["visits"][0]["visit"]
     for node in doc["nodes"]:
@@ -73,7 +78,8 @@ CASES = [
     (_dup_edge, "edge ids repeated"),
     (_no_visits, "which 'visits' does not hold"),
     # evaluate reads visits[].node, the GraphML form the nodes' lists: a map must not say both.
-    (_listed_twice, r"nodes\[1\]\.visits: lists visit '.+', which visits\[\d+\] places at node"),
+    (_listed_twice, r"nodes\[1\]\.visits: lists visit '.+', which node 'm0' lists too"),
+    (_listed_elsewhere, r"nodes\[1\]\.visits: lists visit '.+', which visits\[\d+\] places at node"),
     (_unlisted, r"visits\[0\]: visit '.+' is at node '.+', whose 'visits' list does not hold it"),
 ]
 

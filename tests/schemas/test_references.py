@@ -84,12 +84,25 @@ def test_the_nodes_visit_lists_must_agree_with_the_visits() -> None:
         ]
         return {"nodes": nodes, "edges": [], "visits": visits}
 
+    def geojson(lists: dict[str, list[str]]) -> dict:
+        return {"nodes": doc(lists)["nodes"], "edges": []}  # a GeoJSON map: no visit records
+
     assert map_references(doc({"N0": ["0000", "0002"], "N1": ["0001"]})) == []
-    twice = map_references(doc({"N0": ["0000", "0002", "0001"], "N1": ["0001"]}))
-    assert [(p.where, "visits[1] places at node 'N1'" in p.message) for p in twice] == [
+    elsewhere = map_references(doc({"N0": ["0000", "0002", "0001"], "N1": []}))
+    assert [(p.where, "visits[1] places at node 'N1'" in p.message) for p in elsewhere] == [
         ("nodes[0].visits", True)
     ]
     missing = map_references(doc({"N0": ["0000"], "N1": ["0001"]}))
     assert [p.where for p in missing] == ["visits[2]"]
-    # A GeoJSON map has node lists but no visit records: nothing to disagree with.
-    assert map_references({**doc({"N0": ["0000"], "N1": []}), "visits": []}) == []
+    # Listed twice, by one node or by two, in either form.
+    for lists, words in (
+        ({"N0": ["0000", "0002", "0000"], "N1": ["0001"]}, "lists visit '0000' twice"),
+        ({"N0": ["0000", "0002"], "N1": ["0001", "0002"]}, "lists visit '0002', which node 'N0' lists too"),
+    ):
+        for form in (doc, geojson):
+            (problem,) = map_references(form(lists))
+            assert words in problem.message
+    # Lists all empty are not given (the visits kept in visits[] alone); a GeoJSON map's lists
+    # have no records to agree with.
+    assert map_references(doc({"N0": [], "N1": []})) == []
+    assert map_references(geojson({"N0": ["0000"], "N1": []})) == []
