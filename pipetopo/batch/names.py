@@ -12,24 +12,12 @@ CSV quote it); :func:`one_line` escapes it for the console, one line per mission
 from __future__ import annotations
 
 import re
-from typing import Any
 
+from pipetopo.io.atomic import utf8_values
 from pipetopo.text import utf8_text
 
 __all__ = ["one_line", "utf8_text", "utf8_values"]
 _CONTROL = re.compile(r"[\x00-\x1f\x7f]")
-
-
-def utf8_values(value: Any) -> Any:
-    """``value`` (str, list, tuple, dict, or a scalar) with :func:`utf8_text` applied to every
-    string in it, keys included; anything else is returned as it is."""
-    if isinstance(value, str):
-        return utf8_text(value)
-    if isinstance(value, dict):
-        return {utf8_values(k): utf8_values(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return type(value)(utf8_values(v) for v in value)
-    return value
 
 
 def one_line(text: str) -> str:

@@ -9,6 +9,8 @@ complete outputs or its new ones.
 
 from __future__ import annotations
 
+import html
+import json
 import os
 import resource
 import threading
@@ -19,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from pipetopo.batch.manifest import map_digest
-from pipetopo.batch.names import utf8_values
+from pipetopo.batch.names import utf8_text, utf8_values
 from pipetopo.config import Config
 from pipetopo.errors import PipetopoError, bug_summary
 from pipetopo.io.atomic import write_json, write_text
@@ -114,8 +116,20 @@ def _evaluate(task: Task, staged: Path) -> dict[str, Any] | None:
     for name in ("report.json", "report.md", "report.html"):
         path = folder / name
         if path.is_file():
-            write_text(path, path.read_text(encoding="utf-8").replace(str(staged), task.out))
+            text = path.read_text(encoding="utf-8")
+            write_text(path, text.replace(page_form(str(staged), name), page_form(task.out, name)))
     return result.report["metrics"]
+
+
+def page_form(path: str, page: str) -> str:
+    """``path`` as the evaluation page ``page`` (report.json, .md or .html) writes it: undecodable
+    bytes as ``\\xNN`` (:func:`utf8_text`), then that format's escapes (pipetopo.evaluate.pages)."""
+    text = utf8_text(path)
+    if page.endswith(".json"):
+        return json.dumps(text, ensure_ascii=False)[1:-1]
+    if page.endswith(".html"):
+        return html.escape(text, quote=True)
+    return text.replace("|", "\\|").replace("\n", " ")
 
 
 def peak_mb() -> float:

@@ -13,6 +13,7 @@ even sample of the rest, so a 2,000-visit mission stays a small page.
 from __future__ import annotations
 
 import base64
+import io
 import math
 from pathlib import Path
 from typing import Any
@@ -53,13 +54,16 @@ def pick_visits(rows: list[dict[str, Any]], limit: int = MAX_THUMBNAILS) -> list
 def _read_panorama(path: Path) -> np.ndarray | None:
     """(H, W) uint8 grey panorama, or None when absent, unreadable or implausibly large."""
     try:
-        with Image.open(path) as probe:
+        data = path.read_bytes()
+        with Image.open(io.BytesIO(data)) as probe:
             width, height = probe.size
     except (OSError, ValueError):
         return None
     if width * height > MAX_PANORAMA_PIXELS:
         return None
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    # Decoded from bytes, not cv2.imread: a path that is not UTF-8 (a str with lone
+    # surrogates) makes cv2.imread crash the process (segfault, OpenCV 4.x).
+    image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
     if image is None or not image.size:
         return None
     if image.ndim == 3 and image.shape[2] == 4:

@@ -15,6 +15,8 @@ from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
+from pipetopo.text import utf8_text
+
 if TYPE_CHECKING:  # imported by write_png: a batch's parent process writes JSON only
     import numpy as np
 
@@ -52,9 +54,10 @@ def atomic_open(path: str | Path, mode: str = "w", encoding: str | None = "utf-8
 
 
 def write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (UTF-8)."""
+    """Write ``text`` to ``path`` atomically (UTF-8; a file name's undecodable bytes as ``\\xNN``,
+    :func:`pipetopo.text.utf8_text`)."""
     with atomic_open(path, "w") as handle:
-        handle.write(text)
+        handle.write(utf8_text(text))
 
 
 def write_bytes(path: str | Path, data: bytes) -> None:
@@ -63,9 +66,28 @@ def write_bytes(path: str | Path, data: bytes) -> None:
         handle.write(data)
 
 
+def utf8_values(value: Any) -> Any:
+    """``value`` (str, list, tuple, dict, or a scalar) with :func:`pipetopo.text.utf8_text`
+    applied to every string in it, keys included; anything else is returned as it is."""
+    if isinstance(value, str):
+        return utf8_text(value)
+    if isinstance(value, dict):
+        return {utf8_values(k): utf8_values(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(utf8_values(v) for v in value)
+    return value
+
+
 def dumps_json(data: Any) -> str:
-    """Deterministic JSON text: fixed indentation, key order as given, a final newline."""
-    return json.dumps(data, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+    """Deterministic JSON text: fixed indentation, key order as given, a final newline.
+
+    A string holding a file name that is not UTF-8 (lone surrogates) is written in the
+    ``\\xNN`` form of :func:`pipetopo.text.utf8_text`: the text stays valid UTF-8 and JSON.
+    """
+    text = json.dumps(data, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+    if utf8_text(text) != text:  # rare: the walk only when a string is not valid UTF-8
+        text = json.dumps(utf8_values(data), indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+    return text
 
 
 def write_json(path: str | Path, data: Any) -> None:

@@ -77,7 +77,7 @@ def summary(
     unexplored = sum(1 for n in topomap.nodes for e in n.exits if e.pipe is None)
     return {
         "mission": topomap.mission,
-        "out": str(published),
+        "out": utf8_text(str(published)),
         "method": topomap.method,
         "visits": len(topomap.visits),
         "new": decisions.count("new"),

@@ -36,7 +36,12 @@ def wall_details(folder: str) -> tuple[np.ndarray, ...]:
         raise ValueError(f"render.wall_photos: no .png or .jpg image in {folder}")
     details = []
     for file in files:
-        image = cv2.imread(str(file), cv2.IMREAD_GRAYSCALE)
+        # From bytes, not cv2.imread: a path that is not UTF-8 makes cv2.imread segfault.
+        try:
+            data = np.fromfile(file, dtype=np.uint8)
+        except OSError:
+            data = np.empty(0, dtype=np.uint8)
+        image = cv2.imdecode(data, cv2.IMREAD_GRAYSCALE) if data.size else None
         if image is None:
             raise ValueError(f"render.wall_photos: cannot read {file} as an image")
         try:

@@ -372,6 +372,26 @@ def test_prune_never_removes_a_live_missions_outputs(tmp_path: Path) -> None:
     assert "a/run" in Manifest.load(out).entries and "b/run/sub" not in Manifest.load(out).entries
 
 
+def test_an_out_path_that_is_not_utf8_maps_and_evaluates(tmp_path: Path) -> None:
+    # Before: every mission "failed internal error: UnicodeEncodeError ... at atomic.py:57".
+    out = Path(os.fsdecode(os.fsencode(tmp_path) + b"/b\xfd"))
+    try:
+        out.mkdir()
+    except (OSError, UnicodeError):
+        pytest.skip("this file system does not take file names that are not UTF-8")
+    short_tree6(tmp_path / "archive" / "run1", visits=2)
+    code, document, errors = _batch(str(tmp_path / "archive"), "--out", str(out))
+    assert code == 0 and _statuses(document) == {"run1": "ok"}, errors
+    assert document["missions"][0]["visits_correct"] is not None
+    shown = f"{tmp_path}/b\\xfd/run1"  # the published folder, its undecodable byte as \xNN
+    for name in EVALUATED:
+        page = (out / "run1" / name).read_bytes().decode("utf-8")  # strict: valid UTF-8
+        assert "staging-" not in page, name  # names the published map, the same bytes every run
+    report = json.loads((out / "run1/evaluation/report.json").read_text(encoding="utf-8"))
+    assert report["map"] == shown
+    assert f"| map | {shown} |" in (out / "run1/evaluation/report.md").read_text(encoding="utf-8")
+
+
 def test_sigterm_records_what_was_done_and_exits_143(tmp_path: Path) -> None:
     archive, out = tmp_path / "archive", tmp_path / "out"
     keys = [f"run{i}" for i in range(6)]

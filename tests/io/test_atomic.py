@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import stat
 from pathlib import Path
@@ -43,3 +44,16 @@ def test_png_round_trip(tmp_path: Path) -> None:
     write_png(tmp_path / "p.png", image)
     back = cv2.imread(str(tmp_path / "p.png"), cv2.IMREAD_UNCHANGED)
     np.testing.assert_array_equal(back, np.rint(image * 255).astype(np.uint8))
+
+
+def test_a_file_name_that_is_not_utf8_is_written_as_valid_utf8(tmp_path: Path) -> None:
+    # build-map --out o<0xFD> wrote that path into reports/build_map.json: UnicodeEncodeError, exit 3.
+    name = os.fsdecode(b"o\xfd")  # 'o\udcfd' to Python
+    target = tmp_path / "report.json"
+    write_json(target, {"out": f"/data/{name}", name: [name, 1], "plain": "café"})
+    data = target.read_bytes()
+    data.decode("utf-8")  # strict: no lone surrogate left
+    assert json.loads(data) == {"out": "/data/o\\xfd", "o\\xfd": ["o\\xfd", 1], "plain": "café"}
+    write_text(tmp_path / "report.md", f"| map | {name} |\n")
+    assert (tmp_path / "report.md").read_text(encoding="utf-8") == "| map | o\\xfd |\n"
+    assert dumps_json({"a": "café"}) == '{\n  "a": "café"\n}\n'  # valid text is left as it is

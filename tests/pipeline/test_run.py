@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import weakref
 from pathlib import Path
 from types import SimpleNamespace
@@ -24,6 +25,24 @@ def test_build_map_mission_writes_the_map_and_its_records(tmp_path: Path) -> Non
     written = json.loads((tmp_path / "out" / "reports" / "build_map.json").read_text())
     assert written == json.loads(json.dumps(built.report))
     assert set(built.report["timings_s"]) >= {"load", "geometry", "identify", "write"}
+
+
+def test_an_out_path_that_is_not_utf8_is_written_in_its_reports(tmp_path: Path) -> None:
+    # --out o<0xFD>: "internal error: UnicodeEncodeError ... surrogates not allowed", exit 3.
+    from tests.conftest import TINY_MISSION
+
+    out = Path(os.fsdecode(os.fsencode(tmp_path) + b"/o\xfd"))
+    try:
+        out.mkdir()
+        out.rmdir()
+    except (OSError, UnicodeError):
+        pytest.skip("this file system does not take file names that are not UTF-8")
+    built = build_map_mission(TINY_MISSION, out, default_config())
+    shown = f"{tmp_path}/o\\xfd"  # the byte that is not UTF-8 as a backslash escape
+    assert built.report["out"] == shown
+    written = (out / "reports" / "build_map.json").read_bytes().decode("utf-8")  # strict
+    assert json.loads(written)["out"] == shown
+    assert (out / "map.json").is_file()
 
 
 def test_a_bad_mission_writes_nothing(tmp_path: Path) -> None:

@@ -84,6 +84,39 @@ def test_a_bad_photo_folder_is_named(tmp_path: Path) -> None:
         wall_details(str(small))
 
 
+_ODD_FOLDER = """
+import os, sys
+import cv2, numpy as np
+from pipetopo.simulate.photos import wall_details
+from tests.simulate.test_photos import forward_photo
+
+plain, odd = sys.argv[1], os.fsdecode(os.fsencode(sys.argv[1]) + b"-\\xfd")
+for folder in (plain, odd):
+    os.makedirs(folder)
+    ok, png = cv2.imencode(".png", forward_photo())
+    with open(os.path.join(folder, "frame.png"), "wb") as handle:
+        handle.write(png.tobytes())
+assert np.array_equal(wall_details(odd)[0], wall_details(plain)[0])
+"""
+
+
+def test_a_photo_folder_whose_path_is_not_utf8_is_read(tmp_path: Path) -> None:
+    # In a child process: cv2.imread on such a path (a str with a lone surrogate) segfaulted.
+    import os
+    import subprocess
+    import sys
+
+    from tests.conftest import REPO
+
+    try:
+        Path(os.fsdecode(os.fsencode(tmp_path) + b"/probe\xfd")).mkdir()
+    except (OSError, UnicodeError):
+        pytest.skip("this file system does not take file names that are not UTF-8")
+    args = [sys.executable, "-c", _ODD_FOLDER, str(tmp_path / "photos")]
+    done = subprocess.run(args, cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, (done.returncode, done.stderr[-2000:])
+
+
 @pytest.fixture
 def photo_folder(tmp_path: Path) -> Path:
     for seed in range(2):
