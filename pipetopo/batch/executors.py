@@ -30,7 +30,13 @@ from pipetopo.errors import BatchError
 from pipetopo.io.signals import swap_handlers
 from pipetopo.io.workers import die_with_parent, quiet_resource_tracker, safe_path, watch_parent
 
-PRELOAD = ["pipetopo.batch.worker", "pipetopo.pipeline.run", "pipetopo.evaluate.run"]
+# fork_server first: its hook is in place whatever the others' imports do (see its docstring).
+PRELOAD = [
+    "pipetopo.batch.fork_server",
+    "pipetopo.batch.worker",
+    "pipetopo.pipeline.run",
+    "pipetopo.evaluate.run",
+]
 POLL_S = 0.2
 MEMORY_POLL_S = 0.05
 EXIT_MEMORY = 97  # a worker's exit code when it passed --worker-memory

@@ -232,7 +232,28 @@ def tie_to_parent(parent: int) -> None:
     watch_parent(parent, WATCH_S)
 
 
+@contextlib.contextmanager
+def sigint_blocked() -> Iterator[None]:
+    """SIGINT blocked in this thread within the block (held, delivered after it): a process
+    started within inherits the mask through exec and gets no Ctrl-C until it unblocks it."""
+    if not hasattr(signal, "pthread_sigmask"):  # not POSIX
+        yield
+        return
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+
+
 def _set_up(parent: int, setup: str, args: Sequence[Any]) -> None:
+    # Ctrl-C reaches the whole process group: the run stops its workers itself. Started with
+    # SIGINT blocked (WorkerPool), so that multiprocessing's start-up (which imports the CLI
+    # script) is not interrupted either; once ignored, the held one is dropped. (A worker's
+    # KeyboardInterrupt only printed a traceback: "Exception in initializer".)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     tie_to_parent(parent)
     module, _, name = setup.partition(":")
     getattr(importlib.import_module(module), name)(*args)
@@ -264,7 +285,7 @@ class WorkerPool:
         # once a worker has set up: the caller gives work to the workers ready, not to a queue
         # behind a start-up it could spend computing. A spawned worker starts as `python -c`:
         # until it takes this process's sys.path, the working directory's selectors.py would do.
-        with safe_path():
+        with safe_path(), sigint_blocked():  # each submit spawns a worker (_set_up unblocks)
             self.probes = [self.executor.submit(os.getpid) for _ in range(size)]
 
     def ready(self) -> int:

@@ -428,6 +428,48 @@ def test_sigterm_records_what_was_done_and_exits_143(tmp_path: Path) -> None:
     assert code == 0 and all(_statuses(rerun)[k] == "ok" for k in stopped)
 
 
+_HELD_BATCH = """
+import sys
+from pipetopo.batch import executors
+executors.PRELOAD.append("tests.batch.held_fork_server")
+from pipetopo.cli.main import main
+sys.argv[0] = "pipetopo"
+main()
+"""
+
+
+def test_sigterm_while_the_workers_start_prints_one_line(tmp_path: Path) -> None:
+    # A batch stopped while its fork server was still importing exited, removing the workers'
+    # semaphores; the fork server then forked the start it had been sent, and that worker's
+    # FileNotFoundError traceback (SemLock._rebuild) came after the batch's one line.
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    tiny(archive / "run0")
+    ready, go = tmp_path / "fork-server-ready", tmp_path / "fork-server-go"
+    environment = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep),
+        "PIPETOPO_TEST_READY": str(ready),
+        "PIPETOPO_TEST_GO": str(go),
+    }
+    command = [sys.executable, "-c", _HELD_BATCH, "batch", str(archive), "--out", str(out)]
+    process = subprocess.Popen(command, cwd=tmp_path, env=environment, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not ready.exists() and process.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert ready.exists() and process.poll() is None, "the fork server was not seen importing"
+        process.send_signal(signal.SIGTERM)
+        process.wait(timeout=60)  # gone (its semaphores with it) before the fork server goes on
+        go.touch()
+        _, errors = process.communicate(timeout=120)  # to the end: the fork server's children too
+    finally:
+        go.touch()
+        process.kill()
+    assert process.returncode == 143, errors
+    (line,) = errors.strip().splitlines()
+    assert line.startswith("error: terminated: ") and "1 interrupted" in line, errors
+
+
 def test_a_bad_config_option_is_refused_before_anything(archive: Path, tmp_path: Path) -> None:
     for args in (["--set", "nope.key=1"], ["--config", "no-such-preset"]):
         out = tmp_path / "out"

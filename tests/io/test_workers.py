@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
+import time
 from pathlib import Path
 
 import pytest
@@ -256,3 +259,87 @@ def test_workers_import_nothing_from_the_working_directory(tmp_path: Path) -> No
         [sys.executable, str(script)], cwd=home, env=environment, capture_output=True, text=True, timeout=300
     )
     assert done.returncode == 0 and done.stdout.startswith("worker "), done.stdout + done.stderr
+
+
+def _sigint_state(pid: int) -> tuple[bool, bool] | None:
+    """(blocked, ignored): SIGINT in process ``pid``'s SigBlk and SigIgn; None once it is gone."""
+    try:
+        with open(f"/proc/{pid}/status", encoding="ascii") as handle:
+            masks = dict(line.split(":", 1) for line in handle if line.startswith(("SigBlk", "SigIgn")))
+    except (FileNotFoundError, ProcessLookupError):
+        return None
+    bit = 1 << (signal.SIGINT - 1)
+    return bool(int(masks["SigBlk"], 16) & bit), bool(int(masks["SigIgn"], 16) & bit)
+
+
+def _spawned_workers(parent: int) -> list[int]:
+    """The processes ``parent`` started as multiprocessing spawn workers (exec done)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            if ppid == parent and b"spawn_main" in (entry / "cmdline").read_bytes():
+                found.append(int(entry.name))
+        except (OSError, IndexError, ValueError):
+            continue  # gone meanwhile
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").is_file(), reason="reads /proc")
+def test_a_worker_takes_no_ctrl_c_from_its_start_to_its_end() -> None:
+    # Ctrl-C reaches the whole process group: a build-map --jobs 2 worker interrupted in its
+    # start-up or its set-up printed "Exception in initializer" and a KeyboardInterrupt traceback.
+    # From its exec it holds SIGINT blocked (inherited), then ignores it (its set-up).
+    with WorkerPool(1, "os:getpid") as pool:
+        samples = []
+        deadline = time.monotonic() + 60
+        while not pool.probes[0].done() and time.monotonic() < deadline:
+            samples += [_sigint_state(pid) for pid in _spawned_workers(os.getpid())]
+            time.sleep(0.002)
+        status = pool.submit(Path.read_text, Path("/proc/self/status")).result(timeout=60)
+    samples = [s for s in samples if s is not None]
+    assert samples, "the worker was never seen starting"
+    assert all(blocked or ignored for blocked, ignored in samples), samples
+    masks = dict(line.split(":", 1) for line in status.splitlines() if line.startswith(("SigBlk", "SigIgn")))
+    bit = 1 << (signal.SIGINT - 1)
+    assert int(masks["SigIgn"], 16) & bit and not int(masks["SigBlk"], 16) & bit  # ignored, unblocked
+    assert not signal.pthread_sigmask(signal.SIG_BLOCK, set())  # this process blocks nothing after
+
+
+def _maps_opencv(pid: int) -> bool:
+    try:
+        return "cv2" in Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").is_file(), reason="reads /proc")
+def test_ctrl_c_while_build_map_workers_set_up_prints_one_line(tmp_path: Path) -> None:
+    # The readiness marker: a worker has loaded OpenCV, i.e. it is in its set-up's imports (~1 s).
+    import subprocess
+    import sys
+
+    script = Path(sys.executable).parent / "pipetopo"  # as a user runs it: the spawn re-imports it
+    fallback = [sys.executable, "-c", "from pipetopo.cli.main import main; main()"]
+    command = [str(script)] if script.is_file() else fallback
+    mission, out = REPO / "sample_missions" / "tree6", tmp_path / "out"
+    args = [*command, "-q", "build-map", str(mission), "--out", str(out), "--jobs", "2"]
+    process = subprocess.Popen(args, cwd=tmp_path, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while process.poll() is None and time.monotonic() < deadline:
+            if any(_maps_opencv(pid) for pid in _spawned_workers(process.pid)):
+                break
+            time.sleep(0.005)
+        assert process.poll() is None, "build-map ended before its worker set up"
+        os.killpg(process.pid, signal.SIGINT)
+        _, errors = process.communicate(timeout=120)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)
+    assert process.returncode == 130, errors
+    assert errors.splitlines() == [
+        "error: interrupted; nothing new was published, earlier outputs are unchanged"
+    ]
