@@ -213,11 +213,18 @@ class LocalExecutor:
         """The missions on a worker now (or when the run was stopped)."""
         return [s.task.key for s in self._slots if s.task is not None]
 
-    def run(self, tasks: Iterable[Task]) -> Iterator[tuple[Task, Outcome]]:
-        """Run every task; yield each with its outcome as it finishes (not in task order)."""
+    def run(
+        self, tasks: Iterable[Task], prepare: Callable[[], None] | None = None
+    ) -> Iterator[tuple[Task, Outcome]]:
+        """Run every task; yield each with its outcome as it finishes (not in task order).
+
+        ``prepare`` is called once in this process before the first task is sent, while the
+        fork server imports (so its time is not added to the run's)."""
         pending = deque(tasks)
         if pending:
             self._start_server()
+            if prepare is not None:
+                prepare()
         slots = self._slots = [self._start() for _ in range(min(self.jobs, len(pending)))]
         try:
             while pending or any(s.task is not None for s in slots):
@@ -382,13 +389,19 @@ class DaskExecutor:
         """The missions submitted and not finished (queued or running on the cluster)."""
         return [task.key for task in self._futures.values()]
 
-    def run(self, tasks: Iterable[Task]) -> Iterator[tuple[Task, Outcome]]:
+    def run(
+        self, tasks: Iterable[Task], prepare: Callable[[], None] | None = None
+    ) -> Iterator[tuple[Task, Outcome]]:
+        """Run every task; yield each with its outcome as it finishes. ``prepare`` is called
+        once in this process before the first task is submitted."""
         from distributed import as_completed
 
         if self._client is None:
             self.start()
         client = self._client
         futures: dict[Any, Task] = {}
+        if prepare is not None:
+            prepare()
         try:
             restarted: set[str] = set()
             futures = self._futures = {

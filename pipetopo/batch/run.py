@@ -17,6 +17,7 @@ missions it did not finish as ``interrupted`` and writes the summary before it r
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import os
 import signal
@@ -153,6 +154,18 @@ def _signals_held() -> Iterator[None]:
         yield
     finally:
         swap_handlers(held)
+
+
+def recording_imports(tasks: list[Task]) -> None:
+    """Import what recording an evaluated mission needs (pipetopo.evaluate.run: the metric cells,
+    the bounds), when a task has a layout, before any mission runs.
+
+    Imported lazily at the first result (about 1 s, networkx), a SIGINT or SIGTERM landing inside
+    the import left networkx half made: every later import raised (KeyError: "Algorithm already
+    exists in dispatch namespace"), and the missions the interrupted run still recorded, published
+    ones among them, were failed. Interrupted here, no mission has a result to record yet."""
+    if any(task.layout is not None for task in tasks):
+        import pipetopo.evaluate.run  # noqa: F401
 
 
 def _record(
@@ -326,6 +339,7 @@ def _locked(
     """The run under the lock on OUT: plan, prune, run, record, summarise (see :func:`run_batch`)."""
     missions = found.missions
     state, manifest = RunState(), None
+    recording: list[tuple[Task, dict[str, Any]]] = []
     tell = _console(report, len(missions))
     try:
         try:
@@ -344,13 +358,20 @@ def _locked(
         plan(options, configs, missions, manifest, out, tell, state)
         _sweep_staging(out, missions, state)
         record_gone(options, manifest, missions, out, found, archive, state, tell)
-        with contextlib.closing(executor.run(state.tasks)) as outcomes:
+        prepare = functools.partial(recording_imports, state.tasks)
+        with contextlib.closing(executor.run(state.tasks, prepare)) as outcomes:
             for task, outcome in outcomes:
-                tell(_record(state, manifest, task, outcome, options.bounds))
+                # Out of the executor now: a signal landing in _record must not lose it.
+                recording[:] = [(task, outcome)]
+                row = _record(state, manifest, task, outcome, options.bounds)
+                recording.clear()
+                tell(row)
     except KeyboardInterrupt as err:
         with _signals_held():
-            for task, outcome in executor.collected:  # sent before the stop: finished, published
+            # Sent before the stop (finished, published), the one a signal stopped recording too.
+            for task, outcome in [*recording, *executor.collected]:
                 if task.key not in state.done and manifest is not None:
+                    state.rows[:] = [r for r in state.rows if r["mission"] != task.key]  # half done
                     _record(state, manifest, task, outcome, options.bounds)
             _interrupted(state, missions, set(executor.running), manifest)
             code = getattr(err, "exit_code", EXIT_INTERRUPTED)

@@ -470,6 +470,43 @@ def test_sigterm_while_the_workers_start_prints_one_line(tmp_path: Path) -> None
     assert line.startswith("error: terminated: ") and "1 interrupted" in line, errors
 
 
+_IMPORTS_AT_START = """
+import sys
+from pathlib import Path
+from pipetopo.batch import executors
+from pipetopo.batch.run import BatchOptions, run_batch
+
+seen = []
+start = executors.LocalExecutor._start
+
+def _start(self):
+    seen.append("pipetopo.evaluate.run" in sys.modules)
+    return start(self)
+
+executors.LocalExecutor._start = _start
+result = run_batch(BatchOptions(Path(sys.argv[1]), Path(sys.argv[2])))
+print(seen[0], result.rows[0]["status"], "pipetopo.evaluate.run" in sys.modules)
+"""
+
+
+@pytest.mark.parametrize("evaluated", [True, False])
+def test_what_recording_needs_is_imported_before_the_first_mission_starts(
+    tmp_path: Path, evaluated: bool
+) -> None:
+    # Imported at the first result (~1 s, networkx), a SIGTERM inside the import left networkx
+    # half made: the missions still recorded were failed ("KeyError: 'Algorithm already exists
+    # in dispatch namespace'"), published ones among them. A batch that evaluates nothing skips it.
+    archive = tmp_path / "archive"
+    if evaluated:
+        short_tree6(archive / "run1", visits=2)
+    else:
+        tiny(archive / "run1")
+    args = [sys.executable, "-c", _IMPORTS_AT_START, str(archive), str(tmp_path / "out")]
+    done = subprocess.run(args, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.split() == [str(evaluated), "ok", str(evaluated)]
+
+
 def test_a_bad_config_option_is_refused_before_anything(archive: Path, tmp_path: Path) -> None:
     for args in (["--set", "nope.key=1"], ["--config", "no-such-preset"]):
         out = tmp_path / "out"

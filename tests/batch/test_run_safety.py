@@ -152,6 +152,32 @@ def test_a_signal_while_planning_writes_the_summary(tmp_path: Path, monkeypatch:
     assert code == 0 and _statuses(document) == {"a": "skipped", "b": "skipped", "c": "ok"}
 
 
+def test_a_signal_while_a_finished_mission_is_recorded_keeps_it_done(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # SIGTERM landing in _record (it once imported pipetopo.evaluate.run there, ~1 s): the mission,
+    # published and its outcome received, was summarised "not started: the run was interrupted".
+    archive, out = tmp_path / "archive", tmp_path / "out"
+    for key in ("a", "b"):
+        tiny(archive / key)
+    real, calls = run._outcome_row, []
+
+    def interrupted_once(mission, outcome, bounds):  # run._outcome_row's signature
+        calls.append(mission.key)
+        if len(calls) == 1:
+            raise Terminated()
+        return real(mission, outcome, bounds)
+
+    monkeypatch.setattr(run, "_outcome_row", interrupted_once)
+    code, _, stderr = _batch(str(archive), "--out", str(out))
+    assert code == 143, stderr
+    document = json.loads((out / "summary.json").read_text())
+    statuses = _statuses(document)
+    assert statuses[calls[0]] == "ok" and sorted(statuses.values()) == ["interrupted", "ok"], statuses
+    assert [r["mission"] for r in document["missions"]].count(calls[0]) == 1
+    assert Manifest.load(out).entries[calls[0]].status == "ok"
+
+
 def test_the_last_line_counts_missed_bounds() -> None:
     rows = [
         {"mission": "a", "bounds_missed": ["exit_heading_error_deg.p95 = 3.1 > 2"]},
