@@ -110,6 +110,9 @@ class _Placement:
 OVERLAY_CHANGE_FRACTION = 0.1
 # ... grown by this many pixels: the warp's interpolation mixes the text's edges with the view.
 OVERLAY_GROW_PX = 1
+# Fewer still pixels than this share of the valid ones are no overlay to mask (a large caption
+# is 7 %; the robot body's edge, 0.02 %, would re-light the whole panorama by the flat field).
+OVERLAY_MIN_SHARE = 0.002
 # The lamp's and the lens's fall-off is smooth: :func:`flat_field` is smoothed by a Gaussian of
 # this fraction of the cylinder image's width (sigma).
 FLAT_SIGMA_FRACTION = 1.0 / 16.0
@@ -123,8 +126,9 @@ def overlay_mask(cylinders: dict[int, np.ndarray], maps: CylinderMaps) -> np.nda
     falls on the same pixel of each). Returns a bool (seen rows, cylinder width) mask: valid
     pixels whose standard deviation across the images (on the 0..1 scale, no exposure gains:
     burned-in text is not exposed) is under ``OVERLAY_CHANGE_FRACTION`` of the median over
-    valid pixels, grown by ``OVERLAY_GROW_PX``. Nothing is masked for fewer than three images or
-    a burst that does not change at all (a frozen feed: nothing to fill the headings from).
+    valid pixels, grown by ``OVERLAY_GROW_PX``. Nothing is masked for fewer than three images, a
+    burst that does not change at all (a frozen feed: nothing to fill the headings from), or
+    still pixels under ``OVERLAY_MIN_SHARE`` of the valid ones.
     """
     valid = maps.valid[seen_rows(maps)]
     if len(cylinders) < 3:
@@ -141,6 +145,8 @@ def overlay_mask(cylinders: dict[int, np.ndarray], maps: CylinderMaps) -> np.nda
     if typical <= 1e-6:
         return np.zeros(valid.shape, dtype=bool)
     still = ((change < OVERLAY_CHANGE_FRACTION * typical) & valid).astype(np.uint8)
+    if still.sum() < OVERLAY_MIN_SHARE * valid.sum():
+        return np.zeros(valid.shape, dtype=bool)
     size = 2 * OVERLAY_GROW_PX + 1
     grown = cv2.dilate(still, np.ones((size, size), dtype=np.uint8)) > 0
     return grown & valid

@@ -102,6 +102,18 @@ def _burst(seed: int, images: int = 8):
     return camera, maps, width, px_per_deg, views
 
 
+def test_a_few_still_pixels_are_no_overlay() -> None:
+    # REV4: the robot body's edge left 0.02 % of a burst still, and the flat field that comes
+    # with a mask re-lit the whole panorama. A 3 x 3 fixed mark is no overlay to mask.
+    _, maps, _, _, _ = _burst(3)
+    strip = cv2.GaussianBlur(np.random.default_rng(3).uniform(0, 255, (120, 720)), (0, 0), 2.0)
+    views = [np.roll(strip, -90 * i, axis=1)[:, :160].astype(np.uint8) for i in range(8)]
+    for view in views:
+        view[60:63, 80:83] = 255
+    cylinders = {i: warp_seen(view, maps) for i, view in enumerate(views)}
+    assert not blending.overlay_mask(cylinders, maps).any()
+
+
 def test_the_overlay_mask_is_the_fixed_square_and_little_else() -> None:
     _, maps, _, _, views = _burst(3)
     cylinders = {i: warp_seen(view, maps) for i, view in enumerate(views)}
