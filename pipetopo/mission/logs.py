@@ -377,6 +377,10 @@ def impossible_samples(t: np.ndarray, values: np.ndarray, kind: str) -> np.ndarr
 # (45 deg/s is 45 "rad" a second) whatever the sample rate.
 MAX_SUSTAINED_TURN_RAD = 10.0  # in any one second of the log
 SUSTAINED_WINDOW_S = 1.0
+# ... and does so at this many separate turns, this far apart (s): a log in degrees turns so at
+# every junction, a glitch of a few samples or a gyro pinned at full scale does once (REV5).
+MIN_FAST_TURNS = 2
+TURNS_APART_S = 5.0
 _SPIKE_FILTER = 5  # samples: a median over five removes glitches of up to two samples
 
 
@@ -387,7 +391,20 @@ def running_median(values: np.ndarray) -> np.ndarray:
     return np.median(windows, axis=1)
 
 
-def fastest_sustained_turn(t: np.ndarray, yaw_rad: np.ndarray) -> tuple[float, float]:
+def _window_turns(t: np.ndarray, yaw_rad: np.ndarray, unwrap: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(window start times (s), absolute heading change within ``SUSTAINED_WINDOW_S`` (rad)),
+    each shape (m,), of the heading less its glitches (a running median over five samples)."""
+    t = np.asarray(t, dtype=np.float64)
+    yaw = np.asarray(yaw_rad, dtype=np.float64)
+    if t.size < _SPIKE_FILTER + 1:
+        return t[:1], np.zeros(min(t.size, 1))
+    smooth = running_median(np.unwrap(yaw) if unwrap else yaw)
+    times = t[_SPIKE_FILTER // 2 : _SPIKE_FILTER // 2 + smooth.size]
+    ends = np.searchsorted(times, times + SUSTAINED_WINDOW_S, side="right") - 1
+    return times, np.abs(smooth[ends] - smooth)
+
+
+def fastest_sustained_turn(t: np.ndarray, yaw_rad: np.ndarray, unwrap: bool = True) -> tuple[float, float]:
     """The largest heading change within ``SUSTAINED_WINDOW_S`` of a log, and where it starts.
 
     Parameters
@@ -395,39 +412,49 @@ def fastest_sustained_turn(t: np.ndarray, yaw_rad: np.ndarray) -> tuple[float, f
     t
         Sample times (s), shape (n,), non-decreasing.
     yaw_rad
-        The heading column as logged (rad; wrapped or not), shape (n,). Unwrapped, then a
-        running median over five samples removes isolated glitches before the windows.
+        The heading column as logged (rad; wrapped or not), shape (n,). Unwrapped (unless
+        ``unwrap`` is False: a gyro's integral never wraps), then a running median over five
+        samples removes isolated glitches before the windows.
 
     Returns
     -------
     (turn_rad, t_s)
         The absolute change (rad) and the window's start time (s); (0, t[0]) for short logs.
     """
-    t = np.asarray(t, dtype=np.float64)
-    yaw = np.unwrap(np.asarray(yaw_rad, dtype=np.float64))
-    if t.size < _SPIKE_FILTER + 1:
-        return 0.0, float(t[0]) if t.size else 0.0
-    smooth = running_median(yaw)
-    times = t[_SPIKE_FILTER // 2 : _SPIKE_FILTER // 2 + smooth.size]
-    ends = np.searchsorted(times, times + SUSTAINED_WINDOW_S, side="right") - 1
-    change = np.abs(smooth[ends] - smooth)
+    times, change = _window_turns(t, yaw_rad, unwrap)
+    if not change.size:
+        return 0.0, 0.0
     best = int(np.argmax(change))
     return float(change[best]), float(times[best])
+
+
+def fast_turns(t: np.ndarray, yaw_rad: np.ndarray, unwrap: bool = True) -> int:
+    """How many separate turns (windows over ``MAX_SUSTAINED_TURN_RAD``, more than
+    ``TURNS_APART_S`` from the last such window) a log makes; arguments as
+    :func:`fastest_sustained_turn`'s."""
+    times, change = _window_turns(t, yaw_rad, unwrap)
+    starts = times[change > MAX_SUSTAINED_TURN_RAD]
+    if not starts.size:
+        return 0
+    return 1 + int(np.count_nonzero(np.diff(starts) > TURNS_APART_S))
 
 
 def degrees_message(t: np.ndarray, yaw_rad: np.ndarray, column: str, rate: bool = False) -> str | None:
     """Why a heading column looks like degrees, or None.
 
     ``t`` (s) and ``yaw_rad`` (the heading as logged, rad, shape (n,); for a gyro, its rate
-    integrated: ``rate`` True) as :func:`fastest_sustained_turn`'s. The message names the
-    column, the turn and the fix, for the readers' MissionError.
+    integrated: ``rate`` True, not unwrapped) as :func:`fastest_sustained_turn`'s; over the bound
+    at ``MIN_FAST_TURNS`` separate turns (:func:`fast_turns`). The message names the column,
+    the turn and the fix, for the readers' MissionError.
     """
-    turn, start = fastest_sustained_turn(t, yaw_rad)
-    if turn <= MAX_SUSTAINED_TURN_RAD:
+    turns = fast_turns(t, yaw_rad, unwrap=not rate)
+    if turns < MIN_FAST_TURNS:
         return None
+    turn, start = fastest_sustained_turn(t, yaw_rad, unwrap=not rate)
     unit, fix = ("deg/s", "rad/s") if rate else ("degrees", "radians")
     return (
-        f"column '{column}' turns {turn:.0f} rad within {SUSTAINED_WINDOW_S:g} s from t={start:.3f} s "
-        f"(no robot keeps up {MAX_SUSTAINED_TURN_RAD:g} rad/s for a second): it looks like "
-        f"{unit}; convert it to {fix} (x pi/180)"
+        f"column '{column}' turns {turn:.0f} rad within {SUSTAINED_WINDOW_S:g} s from t={start:.3f} s, "
+        f"and over {MAX_SUSTAINED_TURN_RAD:g} rad at {turns} separate times (no robot keeps up "
+        f"{MAX_SUSTAINED_TURN_RAD:g} rad/s for a second): it looks like {unit}; convert it to {fix} "
+        "(x pi/180)"
     )

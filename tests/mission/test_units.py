@@ -14,7 +14,7 @@ from pipetopo.cli.main import cli
 
 from pipetopo.errors import MissionError
 from pipetopo.mission import load_mission
-from pipetopo.mission.logs import fastest_sustained_turn
+from pipetopo.mission.logs import fast_turns, fastest_sustained_turn
 
 SAMPLES = Path(__file__).resolve().parents[2] / "sample_missions"
 
@@ -116,3 +116,35 @@ def test_a_gyro_glitch_is_dropped_not_taken_for_degrees(tmp_path: Path) -> None:
     np.savetxt(mission / "imu.csv", table, delimiter=",", header="t,gyro_z_rad_s", comments="")
     loaded = load_mission(mission)
     assert any("1 impossible sample(s) dropped" in w for w in loaded.warnings), loaded.warnings
+
+
+def _with_imu(tmp_path: Path, header: str, t: np.ndarray, values: np.ndarray) -> Path:
+    mission = tmp_path / "tree6"
+    shutil.copytree(SAMPLES / "tree6", mission)
+    np.savetxt(mission / "imu.csv", np.column_stack([t, values]), delimiter=",", header=header, comments="")
+    return mission
+
+
+def test_one_run_of_glitches_is_not_a_unit(tmp_path: Path) -> None:
+    # REV5: a gyro pinned at full scale for 0.35 s, and five garbage headings, each once: they
+    # turn over 10 rad in a second, but at one time, where a log in degrees does so at every turn.
+    t, yaw = _imu_at(100.0, turn_rate=0.8)
+    rate = np.gradient(yaw, t)
+    rate[4000:4035] = math.radians(2000.0)
+    assert fastest_sustained_turn(t, np.cumsum(rate) * 0.01, unwrap=False)[0] > 10.0
+    loaded = load_mission(_with_imu(tmp_path / "gyro", "t,gyro_z_rad_s", t, rate))
+    assert any("35 impossible sample(s) dropped" in w for w in loaded.warnings), loaded.warnings
+    t, yaw = _imu_at(20.0, turn_rate=0.8)
+    yaw[600:605] = [-346.5, -274.3, -46.5, 351.9, 150.2]
+    assert fast_turns(t, yaw) <= 1
+    load_mission(_with_imu(tmp_path / "yaw", "t,yaw_rad", t, yaw))
+
+
+@pytest.mark.parametrize("rate_hz", [1.0, 2.0, 8.0])
+def test_a_slow_gyro_log_in_degrees_per_second_is_refused(tmp_path: Path, rate_hz: float) -> None:
+    # A gyro's integral never wraps: unwrapping it folded a 1-8 Hz log's steps (REV5).
+    t, yaw = _imu_at(rate_hz, turn_rate=math.radians(45.0))
+    rate = np.degrees(np.gradient(yaw, t))
+    assert fast_turns(t, yaw * 180.0 / math.pi, unwrap=False) == 4
+    with pytest.raises(MissionError, match=r"at 4 separate times .* looks like deg/s"):
+        load_mission(_with_imu(tmp_path, "t,gyro_z_rad_s", t, rate))
