@@ -38,6 +38,10 @@ MIN_REVERSED_PAIRS = 2
 # and their pairs match reversed in all at least this many times...
 MISSION_SHARE = 0.5
 MIN_MISSION_PAIRS = 6
+# ... and in at least this share of the pairs checked: with the camera off its turning axis
+# (8 cm) both step signs match by chance in about 1 % of pairs, and six such matches in 1,000
+# pairs would refuse right pans (REV5: right missions at most 3.8 %, reversed ones 4.7 % to 75 %).
+MIN_MISSION_SHARE = 0.1
 
 
 @dataclass(frozen=True)
@@ -107,15 +111,16 @@ def mission_message(checks: dict[str, StepCheck], stitched: int, fix: str) -> st
     ``checks``: the :class:`StepCheck` of each visit checked (those whose stitch kept most
     nominal steps), by name; ``stitched``: the visits stitched; ``fix``: what to change, for
     the message. Decided for the mission, not per visit: most visits checked, and over all of
-    them more than twice as many pairs matching reversed as at the logged steps.
+    them more than twice as many pairs matching reversed as at the logged steps, and at least
+    ``MIN_MISSION_PAIRS`` and ``MIN_MISSION_SHARE`` of their pairs.
     """
     if stitched == 0 or len(checks) <= MISSION_SHARE * stitched:
         return None
     matched = sum(c.reversed for c in checks.values())
     nominal = sum(c.nominal for c in checks.values())
-    if matched < MIN_MISSION_PAIRS or matched <= 2 * nominal:
-        return None
     pairs = sum(c.pairs for c in checks.values())
+    if matched < max(MIN_MISSION_PAIRS, MIN_MISSION_SHARE * pairs) or matched <= 2 * nominal:
+        return None
     named = [name for name, check in checks.items() if check.says_reversed] or list(checks)
     return (
         f"{len(checks)} of {stitched} visits' image pairs fail at the logged camera steps, and "

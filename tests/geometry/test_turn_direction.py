@@ -78,6 +78,10 @@ def test_the_mission_decides_not_a_visit() -> None:
     assert "3 of 5 visits" in (mission_message(dict.fromkeys("abc", reversed_), 5, fix) or "")
     # Most visits fail, but their pairs match no better the other way: a dark mission.
     assert mission_message(dict.fromkeys("abc", StepCheck(12, 2, 3)), 4, fix) is None
+    # A camera off its axis: every pair fails both ways, and the few chance matches of a long
+    # mission (6 reversed of 720 pairs, 2 at the logged steps) are no evidence (REV5).
+    chance = {f"{k:04d}": StepCheck(12, int(k < 2), int(k < 6)) for k in range(60)}
+    assert mission_message(chance, 65, fix) is None
 
 
 @pytest.mark.parametrize("name", ["tree6", "loop5"])
