@@ -354,11 +354,14 @@ def gap_warning(valid: np.ndarray, px_per_deg: float, heading_left: float, warni
 
 
 def hidden_warning(hidden: np.ndarray, px_per_deg: float, warnings: list[str]) -> None:
-    """Say how many degrees of headings an overlay hides from every image (in some rows):
-    ``hidden`` as :func:`composite_without` gives it."""
+    """Say how much of the panorama an overlay hides from every image, and across how many
+    degrees of headings: ``hidden`` as :func:`composite_without` gives it. The share comes
+    first: a caption's low rows can span half the circle while hiding 2 % of the panorama."""
     columns = int(np.count_nonzero(hidden.any(axis=0)))
     if columns:
+        share = float(np.count_nonzero(hidden)) / hidden.size
         warnings.append(
-            f"the overlay hides {columns / px_per_deg:.0f}° of headings from every image (in some "
-            "rows): the panorama shows it there; elsewhere it is filled from images that see past it"
+            f"the overlay hides {share:.1%} of the panorama from every image (in some rows of "
+            f"{columns / px_per_deg:.0f}° of headings): the panorama shows it there; elsewhere it "
+            "is filled from images that see past it"
         )

@@ -72,7 +72,11 @@ def test_where_no_image_sees_past_the_overlay_the_warning_says_so(config: Stitch
     shot, _, body, _ = _rendered(501)
     panorama = stitch.run([_caption(image) for image in shot], np.arange(12) * 30.0, BODY, body, config, "c")
     said = [w for w in panorama.warnings if "the overlay hides" in w]
-    assert len(said) == 1 and "from every image" in said[0], panorama.warnings
+    assert len(said) == 1 and "of the panorama from every image (in some rows of" in said[0], (
+        panorama.warnings
+    )
+    share = float(said[0].split("hides ")[1].split("%")[0])
+    assert 0.0 < share < 20.0  # the caption's low line, not the half circle of headings it spans
 
 
 def test_a_burst_without_an_overlay_never_reaches_the_mask(config: StitchConfig, monkeypatch) -> None:
