@@ -70,10 +70,7 @@ def heading_log(
     else:
         if not np.all(np.isfinite(gyro)):
             raise MissionError(f"topic {topic}: angular_velocity.z is not finite", where)
-        degrees = None
-        if times.size > 5:  # the rate less its glitches, as the CSV reader checks it
-            track = heading_track_rad(times[2:-2], gyro_z_rad_s=bounds.running_median(gyro))[0]
-            degrees = bounds.degrees_message(times[2:-2], track, "angular_velocity.z", rate=True)
+        degrees = bounds.gyro_degrees_message(times, gyro, "angular_velocity.z")
         if degrees is not None:
             raise MissionError(f"topic {topic}: {degrees}", where)
         bad = np.abs(gyro) > bounds.MAX_YAW_RATE_RAD_S

@@ -279,10 +279,10 @@ def _drop(table: CsvTable, bad: np.ndarray, column: str, bound: str, warnings: l
         warnings.append(f"{table.path.name}: {count} impossible sample(s) dropped ({bound}), line(s) {shown}")
 
 
-def _refuse_degrees(table: CsvTable, t: np.ndarray, yaw: np.ndarray, column: str, rate: bool = False) -> None:
-    """Refuse a heading (rad, shape (n,); integrated rate where ``rate``) logged in degrees:
-    checked before the glitch rule, which would drop its turns as impossible samples."""
-    message = bounds.degrees_message(t, yaw, column, rate=rate)
+def _refuse_degrees(table: CsvTable, message: str | None) -> None:
+    """Refuse a heading logged in degrees (``message``: :func:`pipetopo.mission.logs.degrees_message`
+    or ``gyro_degrees_message``, None where it is not): checked before the glitch rule, which
+    would drop its turns as impossible samples."""
     if message is not None:
         raise MissionError(message, table.path)
 
@@ -300,7 +300,7 @@ def read_imu(path: Path, warnings: list[str] | None = None) -> HeadingLog:
     rate_bound = f"yaw rate over {bounds.MAX_YAW_RATE_RAD_S:g} rad/s"
     if table.has("yaw_rad"):
         raw = table.numbers("yaw_rad")
-        _refuse_degrees(table, t, raw, "yaw_rad")
+        _refuse_degrees(table, bounds.degrees_message(t, raw, "yaw_rad"))
         bad = bounds.glitches(t, raw, "heading", np.abs(raw) > bounds.MAX_ABS_YAW_RAD)
         _drop(table, bad, "yaw_rad", rate_bound, warnings)
         yaw, source = heading_track_rad(t[~bad], yaw_rad=raw[~bad])
@@ -316,10 +316,7 @@ def read_imu(path: Path, warnings: list[str] | None = None) -> HeadingLog:
         yaw, source = heading_track_rad(t[~bad], quaternion=unit[~bad])
     elif table.has("gyro_z_rad_s"):
         rate = table.numbers("gyro_z_rad_s")
-        if t.size > 5:  # the rate less its glitches (one of 1e3 rad/s would integrate to a turn)
-            middle = t[2:-2]
-            track = heading_track_rad(middle, gyro_z_rad_s=bounds.running_median(rate))[0]
-            _refuse_degrees(table, middle, track, "gyro_z_rad_s", rate=True)
+        _refuse_degrees(table, bounds.gyro_degrees_message(t, rate, "gyro_z_rad_s"))
         bad = np.abs(rate) > bounds.MAX_YAW_RATE_RAD_S
         _drop(table, bad, "gyro_z_rad_s", rate_bound, warnings)
         yaw, source = heading_track_rad(t[~bad], gyro_z_rad_s=rate[~bad])

@@ -432,7 +432,10 @@ def fast_turns(t: np.ndarray, yaw_rad: np.ndarray, unwrap: bool = True) -> int:
     """How many separate turns (windows over ``MAX_SUSTAINED_TURN_RAD``, more than
     ``TURNS_APART_S`` from the last such window) a log makes; arguments as
     :func:`fastest_sustained_turn`'s."""
-    times, change = _window_turns(t, yaw_rad, unwrap)
+    return _count_fast(*_window_turns(t, yaw_rad, unwrap))
+
+
+def _count_fast(times: np.ndarray, change: np.ndarray) -> int:
     starts = times[change > MAX_SUSTAINED_TURN_RAD]
     if not starts.size:
         return 0
@@ -447,10 +450,12 @@ def degrees_message(t: np.ndarray, yaw_rad: np.ndarray, column: str, rate: bool 
     at ``MIN_FAST_TURNS`` separate turns (:func:`fast_turns`). The message names the column,
     the turn and the fix, for the readers' MissionError.
     """
-    turns = fast_turns(t, yaw_rad, unwrap=not rate)
+    times, change = _window_turns(t, yaw_rad, unwrap=not rate)
+    turns = _count_fast(times, change)
     if turns < MIN_FAST_TURNS:
         return None
-    turn, start = fastest_sustained_turn(t, yaw_rad, unwrap=not rate)
+    best = int(np.argmax(change))
+    turn, start = float(change[best]), float(times[best])
     unit, fix = ("deg/s", "rad/s") if rate else ("degrees", "radians")
     return (
         f"column '{column}' turns {turn:.0f} rad within {SUSTAINED_WINDOW_S:g} s from t={start:.3f} s, "
@@ -458,3 +463,14 @@ def degrees_message(t: np.ndarray, yaw_rad: np.ndarray, column: str, rate: bool 
         f"{MAX_SUSTAINED_TURN_RAD:g} rad/s for a second): it looks like {unit}; convert it to {fix} "
         "(x pi/180)"
     )
+
+
+def gyro_degrees_message(t: np.ndarray, rate: np.ndarray, column: str) -> str | None:
+    """:func:`degrees_message` of a gyro log: ``t`` (s) and ``rate`` (its yaw rate as logged,
+    rad/s, shape (n,)), integrated less its glitches (a running median of the rate: a glitch of
+    1e3 rad/s integrated would be a turn); None for logs too short to filter."""
+    if t.size <= _SPIKE_FILTER:
+        return None
+    middle = t[_SPIKE_FILTER // 2 : t.size - _SPIKE_FILTER // 2]
+    track = heading_track_rad(middle, gyro_z_rad_s=running_median(rate))[0]
+    return degrees_message(middle, track, column, rate=True)
