@@ -13,7 +13,6 @@ for the visits whose stitch kept most nominal steps, and decides for the mission
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -21,7 +20,6 @@ import numpy as np
 
 from pipetopo.config import StitchConfig
 from pipetopo.geometry import align
-from pipetopo.geometry.cylinder import band_tables, warp_band
 from pipetopo.geometry.ncc import prepare_band
 from pipetopo.geometry.panorama import nominal_steps
 from pipetopo.mission.model import Camera
@@ -85,12 +83,10 @@ def check_steps(
     """
     pans = np.asarray(pans_deg, dtype=np.float64)
     scale = align.align_scale(camera, config)
-    table = band_tables(camera, scale, 0.0, math.inf)
     usable = list(range(len(images)))
-    bands = {}
-    for i in usable:
-        image = images[i] if images[i].dtype == np.uint8 else np.asarray(images[i], dtype=np.float32)
-        bands[i] = prepare_band(align.band_pass(warp_band(image, table), scale, config))
+    views = [image if image.dtype == np.uint8 else np.asarray(image, dtype=np.float32) for image in images]
+    raw = align.alignment_bands(views, usable, camera, config, scale)  # the plain cylinder
+    bands = {i: prepare_band(band) for i, band in raw.items()}
     direction = 1.0 if np.sum(np.diff(pans)) >= 0 else -1.0
     nominal = nominal_steps(pans, direction)
     measured = [

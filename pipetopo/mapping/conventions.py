@@ -17,6 +17,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from pipetopo.angles import wrap180
+
 # A pipe the IMU says was driven must be within this of an exit seen (deg): the identification's
 # own tolerance on an IMU heading against an exit (identify.imu_tolerance_deg, 20°)...
 FIT_DEG = 20.0
@@ -53,12 +55,8 @@ class TurnSenseFit:
         return self.mirrored >= MIN_VOTES and self.logged <= MAX_LOGGED_SHARE * votes
 
 
-def _gap_deg(a: float, b: float) -> float:
-    return abs((a - b + 180.0) % 360.0 - 180.0)
-
-
 def _nearest_deg(angle: float, exits: Sequence[float]) -> float:
-    return min((_gap_deg(angle, e) for e in exits), default=math.inf)
+    return min((abs(wrap180(angle - e)) for e in exits), default=math.inf)
 
 
 def turn_sense_fit(
