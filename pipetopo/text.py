@@ -29,6 +29,18 @@ def utf8_text(text: str) -> str:
         return text.encode("utf-8", "backslashreplace").decode("utf-8")
 
 
+def utf8_values(value: Any) -> Any:
+    """``value`` (str, list, tuple, dict, or a scalar) with :func:`utf8_text` applied to every
+    string in it, keys included; anything else is returned as it is."""
+    if isinstance(value, str):
+        return utf8_text(value)
+    if isinstance(value, dict):
+        return {utf8_values(k): utf8_values(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(utf8_values(v) for v in value)
+    return value
+
+
 def first_few(items: Sequence[Any], most: int) -> str:
     """The first ``most`` of ``items`` for a message, as text: ``a, b, c and 4 more``."""
     shown = ", ".join(str(item) for item in items[:most])

@@ -13,8 +13,7 @@ from __future__ import annotations
 
 import re
 
-from pipetopo.io.atomic import utf8_values
-from pipetopo.text import utf8_text
+from pipetopo.text import utf8_text, utf8_values
 
 __all__ = ["one_line", "utf8_text", "utf8_values"]
 _CONTROL = re.compile(r"[\x00-\x1f\x7f]")

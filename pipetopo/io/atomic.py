@@ -15,7 +15,7 @@ from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
-from pipetopo.text import utf8_text
+from pipetopo.text import utf8_text, utf8_values
 
 if TYPE_CHECKING:  # imported by write_png: a batch's parent process writes JSON only
     import numpy as np
@@ -64,18 +64,6 @@ def write_bytes(path: str | Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically."""
     with atomic_open(path, "wb") as handle:
         handle.write(data)
-
-
-def utf8_values(value: Any) -> Any:
-    """``value`` (str, list, tuple, dict, or a scalar) with :func:`pipetopo.text.utf8_text`
-    applied to every string in it, keys included; anything else is returned as it is."""
-    if isinstance(value, str):
-        return utf8_text(value)
-    if isinstance(value, dict):
-        return {utf8_values(k): utf8_values(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return type(value)(utf8_values(v) for v in value)
-    return value
 
 
 def dumps_json(data: Any) -> str:
