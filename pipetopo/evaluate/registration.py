@@ -385,11 +385,17 @@ def register_survey(
     return replace(registration, confidence=0.0, ambiguous=True, notes=(*registration.notes, note))
 
 
+def survey_gate_m(layg: LayoutGeometry, settings: EvaluateConfig) -> float:
+    """The distance (m) within which a map node may be matched to a layout node:
+    ``evaluate.gate_m``, or ``evaluate.gate_pipe_fraction`` of the layout's median pipe if more."""
+    return max(settings.gate_m, settings.gate_pipe_fraction * layg.median_pipe_m)
+
+
 def _register_survey(
     mapg: MapGeometry, layg: LayoutGeometry, settings: EvaluateConfig, entry: int | None
 ) -> tuple[Registration, float]:
     """:func:`register_survey` with ``entry`` taken as given, and the best hypothesis's score."""
-    gate = max(settings.gate_m, settings.gate_pipe_fraction * layg.median_pipe_m)
+    gate = survey_gate_m(layg, settings)
     hyps = _hypotheses(mapg, layg, settings, entry)
     if not hyps:
         note = "no registration hypothesis: no map node's exits pair with a layout node's"

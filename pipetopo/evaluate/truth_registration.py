@@ -20,6 +20,7 @@ from pipetopo.evaluate.registration import (
     no_registration,
     rotation_from_exits,
     rotation_matrix,
+    survey_gate_m,
 )
 
 # A registration from truth whose fit lays fewer than this fraction of the corresponding nodes
@@ -70,7 +71,7 @@ def register_truth(
         from pipetopo.config import default_config
 
         settings = default_config().evaluate
-    gate = TRUTH_GATE_FACTOR * max(settings.gate_m, settings.gate_pipe_fraction * layg.median_pipe_m)
+    gate = TRUTH_GATE_FACTOR * survey_gate_m(layg, settings)
     agree = truth_agreement(mapg, layg, pairs, rotation, distances, gate, settings.heading_gate_deg)
     confidence = float(np.mean(agree))
     if confidence < TRUTH_MIN_AGREEMENT:
@@ -126,7 +127,7 @@ def survey_fit(mapg: MapGeometry, layg: LayoutGeometry, reg: Registration, setti
     laid = reg.transform.apply(mapg.xy[[i for i, _ in pairs]])
     true = layg.xy[[j for _, j in pairs]] + layg.centroid
     distances = np.sqrt(np.sum((laid - true) ** 2, axis=1))
-    gate = TRUTH_GATE_FACTOR * max(settings.gate_m, settings.gate_pipe_fraction * layg.median_pipe_m)
+    gate = TRUTH_GATE_FACTOR * survey_gate_m(layg, settings)
     rotation = reg.transform.rotation_deg
     agree = truth_agreement(mapg, layg, pairs, rotation, distances, gate, settings.heading_gate_deg)
     return float(np.sum(agree)) / len(mapg.ids)
