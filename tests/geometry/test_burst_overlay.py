@@ -21,11 +21,9 @@ from pipetopo.config import StitchConfig, default_config, load_config
 from pipetopo.config.simulate import RenderConfig
 from pipetopo.errors import StageError
 from pipetopo.geometry import align, burst, burst_repeats, detect_exits, stitch
-from pipetopo.mission.model import Camera
-from pipetopo.simulate.render import render_burst
-from tests.geometry.scenes import heading_errors, random_scene
-
-BODY = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.15)
+from tests.geometry.scenes import BODY_CAMERA as BODY
+from tests.geometry.scenes import heading_errors
+from tests.geometry.scenes import rendered_burst as _rendered
 
 
 @pytest.fixture(scope="module")
@@ -36,22 +34,6 @@ def config() -> StitchConfig:
 def _render(preset: str | None, walls: Path | None) -> RenderConfig:
     render = (load_config([preset]) if preset else default_config()).render
     return dataclasses.replace(render, wall_photos=str(walls)) if walls is not None else render
-
-
-def _rendered(seed: int, render: RenderConfig, stalled: tuple[int, ...] = ()):
-    """A 12-image burst (the robot body in its bottom 15 %) whose servo did not turn before each
-    image in ``stalled``: the uint8 images, true pans, body heading and scene."""
-    rng = np.random.default_rng(seed)
-    scene = random_scene(rng, exits=3)
-    steps = 30.0 + rng.normal(0.0, 0.3, 11)
-    steps[[s - 1 for s in stalled]] = 0.0
-    true = np.concatenate([[0.0], np.cumsum(steps)])
-    body = float(scene.pipes[0].heading_deg + 180.0)
-    shot = render_burst(scene, BODY, (0.01, -0.01), body, true, 0.0, render, rng)
-    shot = [np.asarray(image) for image in shot]
-    if shot[0].dtype != np.uint8:
-        shot = [np.clip(np.rint(image * 255), 0, 255).astype(np.uint8) for image in shot]
-    return shot, true, body, scene
 
 
 def _banner(image: np.ndarray) -> np.ndarray:

@@ -21,29 +21,14 @@ from pipetopo.geometry import detect_exits, stitch
 from pipetopo.geometry.cylinder import cylinder_maps, seen_rows, warp_seen
 from pipetopo.geometry.panorama import panorama_width
 from pipetopo.mission.model import Camera
-from pipetopo.simulate.render import render_burst
-from tests.geometry.scenes import heading_errors, random_scene
-
-BODY = Camera.from_hfov(320, 240, 90.0, occluded_bottom=0.15)
+from tests.geometry.scenes import BODY_CAMERA as BODY
+from tests.geometry.scenes import heading_errors
+from tests.geometry.scenes import rendered_burst as _rendered
 
 
 @pytest.fixture(scope="module")
 def config() -> StitchConfig:
     return default_config().stitch
-
-
-def _rendered(seed: int):
-    """A 12-image burst of the test scene: uint8 images, true pans (deg), body heading, scene."""
-    rng = np.random.default_rng(seed)
-    scene = random_scene(rng, exits=3)
-    true = np.concatenate([[0.0], np.cumsum(30.0 + rng.normal(0.0, 0.3, 11))])
-    body = float(scene.pipes[0].heading_deg + 180.0)
-    render = default_config().render
-    shot = render_burst(scene, BODY, (0.01, -0.01), body, true, 0.0, render, rng)
-    shot = [np.asarray(image) for image in shot]
-    if shot[0].dtype != np.uint8:
-        shot = [np.clip(np.rint(image * 255), 0, 255).astype(np.uint8) for image in shot]
-    return shot, true, body, scene
 
 
 def _caption(image: np.ndarray) -> np.ndarray:
