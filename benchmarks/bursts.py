@@ -48,7 +48,7 @@ from benchmarks.report import add_doc_option, section
 from pipetopo.config import Config, StitchConfig, load_config
 from pipetopo.errors import StageError
 from pipetopo.evaluate.assign import assign_headings
-from pipetopo.geometry import burst, burst_repeats, detect_exits, stitch
+from pipetopo.geometry import align, burst, burst_images, burst_repeats, detect_exits, stitch
 from pipetopo.simulate.layouts import random_layout
 from pipetopo.simulate.run import simulate
 
@@ -202,7 +202,7 @@ def ncc_study(seeds: range) -> list[str]:
         sim = simulate(random_layout(8, 2, seed), config, seed)
         for visit in sim.visits:
             images = [np.asarray(i, dtype=np.float32) / 255.0 for i in sim.images(visit)]
-            scale = stitch._align_scale(sim.camera, config.stitch)
+            scale = align.align_scale(sim.camera, config.stitch)
             bands = stitch.alignment_bands(images, range(len(images)), sim.camera, config.stitch, scale)
             steps = np.diff(visit.pans_deg)
             for i in range(len(images) - 1):
@@ -248,8 +248,8 @@ def static_study(seeds: range, preset: str | None) -> list[str]:
                 if variant == "body":
                     camera = dataclasses.replace(camera, occluded_bottom=0.0)
                 shots = [_overlaid(i) for i in images] if variant == "overlay" else images
-                band_scale = stitch._align_scale(camera, config.stitch)
-                _, usable, bands = stitch._screen_images(shots, camera, config.stitch, band_scale, [])
+                band_scale = align.align_scale(camera, config.stitch)
+                _, usable, bands = burst_images.screen_images(shots, camera, config.stitch, band_scale, [])
                 count = counts.setdefault(variant, [0, 0, 0, 0, 0])
                 count[0] += len(stalls)
                 for k, scale in ((1, None), (3, band_scale)):

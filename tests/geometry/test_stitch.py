@@ -10,7 +10,7 @@ import pytest
 
 from pipetopo.config import StitchConfig, default_config, load_config
 from pipetopo.errors import ConfigError, StageError
-from pipetopo.geometry import align, composite, stitch
+from pipetopo.geometry import align, burst_images, composite, stitch
 from pipetopo.geometry.cylinder import cylinder_maps
 from pipetopo.mission.model import Camera
 from tests.geometry.scenes import random_scene, render_visit
@@ -225,9 +225,9 @@ def test_only_the_kept_images_are_warped_after_the_pattern_check(
     world: np.ndarray, config: StitchConfig, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     warped: list[int] = []
-    real = stitch.warp_seen
+    real = burst_images.warp_seen
     monkeypatch.setattr(
-        stitch, "warp_seen", lambda image, maps: warped.append(image.shape[0]) or real(image, maps)
+        burst_images, "warp_seen", lambda image, maps: warped.append(image.shape[0]) or real(image, maps)
     )
     camera = Camera.from_hfov(160, 120, 80.0)
     pans = np.arange(12) * 30.0
