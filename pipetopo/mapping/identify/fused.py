@@ -10,7 +10,6 @@ exit left by is tried too. See docs/identify.md for the model.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 from typing import Literal
 
 from pipetopo.config import IdentifyConfig
@@ -58,24 +57,37 @@ def _near_ids(
     config = view.config
     gate = config.search_gate_sigmas
     n_exits = len(o.exits_deg)
-    near = view.base.near(ctx.px, ctx.py, radius)
-    # Overlay nodes (a loop correction may have moved many): only those in the search box.
-    near.extend(k for k, v in h.nodes.items() if abs(v.x - ctx.px) <= radius and abs(v.y - ctx.py) <= radius)
+    px, py = ctx.px, ctx.py
+    near = view.base.near(px, py, radius)
+    # Overlay nodes (a loop correction may have moved many): only those in the search box,
+    # a micrometre wider each way (a superset of the disc, which the distance below decides).
+    x0, x1, y0, y1 = px - radius - 1e-6, px + radius + 1e-6, py - radius - 1e-6, py + radius + 1e-6
+    overlay, committed = h.nodes, view.base.nodes
+    near.extend([k for k, v in overlay.items() if x0 <= v.x <= x1 and y0 <= v.y <= y1])
+    # The position model's sigma by the path driven since a node's last visit, as
+    # _gate_sigma with no map path (the same arithmetic, inlined: the loop runs per node).
+    odometry = o.odometry_m
+    sigma_m, sigma_per_m = config.position_sigma_m, config.position_sigma_per_m
     ranked = []
+    skip = h.node
     for node_id in set(near):
-        if node_id in ids or node_id == h.node:
+        if node_id in ids or node_id == skip:
             # The node just left is not a loop closure: layouts have no pipe from a node
             # to itself (a mapped exit that leads back to it is the predicted node).
             continue
-        node = node_of(view.base, h, node_id)
-        distance = math.hypot(ctx.px - node.x, ctx.py - node.y)
+        node = overlay.get(node_id)
+        if node is None:
+            node = committed[node_id]
+        distance = math.hypot(px - node.x, py - node.y)
         if not inner_m < distance <= radius:
             continue  # (also a node without a position: its distance is NaN)
         if n_exits and abs(len(node.exit_cos) - n_exits) > 1:
             continue  # a visit that found no exit at all says nothing of the count
         key = distance
         if gate > 0.0:
-            sigma = _gate_sigma(o, node, math.inf, config)
+            last = node.odometry_m
+            driven = math.inf if odometry is None or last != last else max(0.0, odometry - last)
+            sigma = sigma_m + sigma_per_m * driven
             if distance > gate * sigma:
                 continue
             if inner_m >= 0.0:
@@ -142,8 +154,22 @@ def _with_paths(
         config.position_sigma_per_m,
         reach,
     )
-    return replace(
-        ctx, paths={**ctx.paths, **found} if ctx.paths else found, paths_short=short or ctx.paths_short
+    # Built field by field: dataclasses.replace introspects the fields on every call.
+    return Context(
+        ctx.a,
+        ctx.drift_deg,
+        ctx.departure,
+        ctx.departure_prior,
+        ctx.missing_departure,
+        ctx.mapped,
+        ctx.predicted,
+        ctx.displacement,
+        ctx.px,
+        ctx.py,
+        ctx.entry_heading,
+        ctx.exits,
+        {**ctx.paths, **found} if ctx.paths else found,
+        short or ctx.paths_short,
     )
 
 

@@ -36,12 +36,17 @@ __all__ = ["apply", "with_exit"]
 def with_exit(node: NodeState, heading_deg: float) -> tuple[NodeState, int]:
     """The node with one more (undetected, so unseen) exit at ``heading_deg``, and its index."""
     radians = math.radians(heading_deg)
-    grown = replace(
-        node,
-        exit_cos=(*node.exit_cos, math.cos(radians)),
-        exit_sin=(*node.exit_sin, math.sin(radians)),
-        exit_seen=(*node.exit_seen, 0),
-        exit_pipe=(*node.exit_pipe, NO_PIPE),
+    grown = NodeState(
+        node.id,
+        (*node.exit_cos, math.cos(radians)),
+        (*node.exit_sin, math.sin(radians)),
+        (*node.exit_seen, 0),
+        (*node.exit_pipe, NO_PIPE),
+        node.x,
+        node.y,
+        node.odometry_m,
+        node.time_s,
+        node.visits,
     )
     return grown, len(node.exit_cos)
 
@@ -123,15 +128,17 @@ def _revisit(
             weight = dt**2 / (config.heading_sigma_deg**2 + config.drift_walk_deg_per_sqrt_s**2 * dt)
             drift_info += weight
             drift_rate += weight * (-cand.rotation_deg / dt) / drift_info
-    node = replace(
-        old,
-        exit_cos=tuple(cos_l),
-        exit_sin=tuple(sin_l),
-        exit_seen=tuple(seen),
-        exit_pipe=tuple(pipes),
-        odometry_m=odometry,
-        time_s=time_s,
-        visits=(*old.visits, o.index),
+    node = NodeState(
+        old.id,
+        tuple(cos_l),
+        tuple(sin_l),
+        tuple(seen),
+        tuple(pipes),
+        old.x,
+        old.y,
+        odometry,
+        time_s,
+        (*old.visits, o.index),
     )
     return _Visited(node, x, y, tuple(assigned[i] for i in range(len(exits))), drift_rate, drift_info)
 
@@ -144,14 +151,21 @@ def _traverse(
         edge.source_exit == departure or departure is None or edge.target != a.id
     )
     sign = 1.0 if forward else -1.0
-    return replace(
-        edge,
-        length_sum=edge.length_sum + (dist or 0.0),
-        length_count=edge.length_count + (dist is not None),
-        dx_sum=edge.dx_sum + (sign * disp[0] if disp else 0.0),
-        dy_sum=edge.dy_sum + (sign * disp[1] if disp else 0.0),
-        displacement_count=edge.displacement_count + (disp is not None),
-        traversals=edge.traversals + 1,
+    return EdgeState(
+        edge.id,
+        edge.source,
+        edge.target,
+        edge.source_exit,
+        edge.target_exit,
+        edge.length_sum + (dist or 0.0),
+        edge.length_count + (dist is not None),
+        edge.dx_sum + (sign * disp[0] if disp else 0.0),
+        edge.dy_sum + (sign * disp[1] if disp else 0.0),
+        edge.displacement_count + (disp is not None),
+        edge.leave_heading_deg,
+        edge.arrive_heading_deg,
+        edge.traversals + 1,
+        edge.slack_m,
     )
 
 
@@ -159,7 +173,21 @@ def _tied(node: NodeState, exit_index: int, edge_id: int) -> NodeState:
     """The node with exit ``exit_index`` tied to pipe ``edge_id``."""
     pipes = list(node.exit_pipe)
     pipes[exit_index] = edge_id
-    return replace(node, exit_pipe=tuple(pipes))
+    tied = NodeState(
+        node.id,
+        node.exit_cos,
+        node.exit_sin,
+        node.exit_seen,
+        tuple(pipes),
+        node.x,
+        node.y,
+        node.odometry_m,
+        node.time_s,
+        node.visits,
+    )
+    # The same exits: their mean headings carry over (a cache, not part of the value).
+    object.__setattr__(tied, "_exits_deg", node._exits_deg)
+    return tied
 
 
 def _new_pipe(
