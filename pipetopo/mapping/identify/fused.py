@@ -103,11 +103,18 @@ def _near_ids(
 def _gated(view: SearchView, h: Hypothesis, o: VisitObservation, ctx: Context, ids: dict[int, float]) -> None:
     """Drop the known nodes (not the predicted one) farther than ``search_gate_sigmas``
     standard deviations of the position model, now that their map paths are known."""
-    gate = view.config.search_gate_sigmas
+    config = view.config
+    gate = config.search_gate_sigmas
     keep = ctx.predicted[0] if ctx.predicted is not None else None
+    overlay, committed, paths, inf = h.nodes, view.base.nodes, ctx.paths, math.inf
+    odometry, drive = o.odometry_m, o.distance_m or 0.0
     for node_id in [k for k in ids if k != keep]:
-        sigma = _gate_sigma(o, node_of(view.base, h, node_id), ctx.paths.get(node_id, math.inf), view.config)
-        if ids[node_id] > gate * sigma:
+        # _gate_sigma written out (the same arithmetic: the loop runs per candidate).
+        node = overlay.get(node_id)
+        last = (node if node is not None else committed[node_id]).odometry_m
+        driven = inf if odometry is None or last != last else max(0.0, odometry - last)
+        reach = min(driven, paths.get(node_id, inf) + drive)
+        if ids[node_id] > gate * (config.position_sigma_m + config.position_sigma_per_m * reach):
             del ids[node_id]
 
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import heapq
 import math
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 
@@ -32,7 +32,6 @@ from pipetopo.mapping.identify.state import NO_PIPE, EdgeState, Hypothesis, Node
 
 __all__ = ["Correction", "correct_loop"]
 
-_Record = TypeVar("_Record", NodeState, EdgeState)
 
 # A node moved less than this keeps its record: no score tells such a move apart (m).
 _SMALLEST_MOVE_M = 0.01
@@ -62,29 +61,62 @@ def _node(base: CommittedMap, nodes: dict[int, NodeState], node_id: int) -> Node
     return found if found is not None else base.nodes[node_id]
 
 
-def _edge(base: CommittedMap, edges: dict[int, EdgeState], edge_id: int) -> EdgeState:
-    found = edges.get(edge_id)
-    return found if found is not None else base.edges[edge_id]
+def _moved(node: NodeState, x: float, y: float) -> NodeState:
+    """The node at (x, y) (m), its caches carried over (its exit headings are unchanged).
 
-
-def _with(record: _Record, **changes: float) -> _Record:
-    """``dataclasses.replace`` for the frozen slotted records, without its per-call field
-    introspection (a correction rebuilds a hundred of them). For positions and slack only: the
-    record's caches (a node's exit headings) are carried over."""
-    assert not changes.keys() - {"x", "y", "slack_m"}
-    new = object.__new__(type(record))
-    for name in type(record).__slots__:
-        object.__setattr__(new, name, changes[name] if name in changes else getattr(record, name))
+    Built field by field: a correction rebuilds a hundred records, and dataclasses.replace
+    introspects the fields on every call."""
+    new = NodeState(
+        node.id,
+        node.exit_cos,
+        node.exit_sin,
+        node.exit_seen,
+        node.exit_pipe,
+        x,
+        y,
+        node.odometry_m,
+        node.time_s,
+        node.visits,
+    )
+    object.__setattr__(new, "_exits_deg", node._exits_deg)
     return new
 
 
-def _sigma(edge: EdgeState, config: IdentifyConfig) -> float:
-    """Standard deviation (m) of a pipe's mean displacement, per axis."""
-    length = edge.length_m
-    if length is None:
-        length = math.hypot(edge.dx_sum, edge.dy_sum) / max(edge.displacement_count, 1)
-    sigma = config.position_sigma_m + config.position_sigma_per_m * length
-    return sigma / math.sqrt(max(edge.displacement_count, 1))
+def _slackened(edge: EdgeState, slack_m: float) -> EdgeState:
+    """The pipe with loop slack ``slack_m`` (m)."""
+    return EdgeState(
+        edge.id,
+        edge.source,
+        edge.target,
+        edge.source_exit,
+        edge.target_exit,
+        edge.length_sum,
+        edge.length_count,
+        edge.dx_sum,
+        edge.dy_sum,
+        edge.displacement_count,
+        edge.leave_heading_deg,
+        edge.arrive_heading_deg,
+        edge.traversals,
+        slack_m,
+    )
+
+
+def _weights(edges: list[EdgeState], config: IdentifyConfig) -> list[float]:
+    """Per pipe, 1 / variance (1/m²) of its mean displacement, per axis: the standard
+    deviation grows with its length (its displacement's where unknown) like the position
+    evidence's, and shrinks with the square root of the displacements averaged."""
+    sigma_m, sigma_per_m = config.position_sigma_m, config.position_sigma_per_m
+    weights = []
+    for edge in edges:
+        # EdgeState.length_m written out (a correction weighs a few hundred pipes).
+        count = edge.length_count
+        length = edge.length_sum / count if count else None
+        if length is None:
+            length = math.hypot(edge.dx_sum, edge.dy_sum) / max(edge.displacement_count, 1)
+        sigma = (sigma_m + sigma_per_m * length) / math.sqrt(max(edge.displacement_count, 1))
+        weights.append(1.0 / sigma**2)
+    return weights
 
 
 def _region(
@@ -102,10 +134,13 @@ def _region(
     """
     seen: dict[int, float] = {}
     heap = [(0.0, closing.source), (0.0, closing.target)]
+    # The shortest length pushed per node: a longer push would only pop after it, unused
+    # (each node's first pop, hence the order, is the same without them).
+    best = {closing.source: 0.0, closing.target: 0.0}
     pipes: set[int] = {closing.id}
     order: list[int] = []
     base_nodes, base_edges = base.nodes, base.edges
-    pop, push = heapq.heappop, heapq.heappush
+    pop, push, inf = heapq.heappop, heapq.heappush, math.inf
     while heap and len(order) < limit:
         dist, node_id = pop(heap)
         if node_id in seen:
@@ -121,8 +156,11 @@ def _region(
             if edge is None:
                 edge = base_edges[pipe]
             other = edge.target if edge.source == node_id else edge.source
-            further = dist + (edge.length_m or 1.0)
-            if other not in seen and further <= reach_m:
+            # EdgeState.length_m written out (the loop runs per pipe of up to 200 nodes).
+            count = edge.length_count
+            further = dist + ((edge.length_sum / count if count else None) or 1.0)
+            if other not in seen and further <= reach_m and further < best.get(other, inf):
+                best[other] = further
                 push(heap, (further, other))
     return order, pipes
 
@@ -183,7 +221,7 @@ def _least_squares(
     m = len(constraints)
     src = np.array([si for _, si, _ in constraints], dtype=np.int64)
     tgt = np.array([ti for _, _, ti in constraints], dtype=np.int64)
-    w = np.array([1.0 / _sigma(e, config) ** 2 for e, _, _ in constraints])
+    w = np.array(_weights([e for e, _, _ in constraints], config))
     # A fixed end's position moves to the right-hand side: b = d + p_source(fixed) - p_target(fixed),
     # d the pipe's mean displacement (summed in that order, as floats).
     rhs_rows = []
@@ -243,19 +281,25 @@ def correct_loop(
     if not closing.displacement_count or closing.slack_m < _SMALLEST_MOVE_M:
         return empty
     order, pipes = _region(base, nodes, edges, closing, config.posegraph_max_nodes, 2.0 * loop_m)
-    free = [k for k in order if _node(base, nodes, k).has_position]
+    # The records as the overlay sees them, looked up inline (records are never falsy).
+    overlay, committed = nodes.get, base.nodes
+    placed = {k for k in order if not math.isnan((overlay(k) or committed[k]).x)}
+    free = [k for k in order if k in placed]
     if len(free) < 2:
         return empty
     index = {k: i for i, k in enumerate(free)}
     constraints: list[tuple[EdgeState, int, int]] = []  # (edge, source col or -1, target col or -1)
+    overlay_edges, committed_edges = edges.get, base.edges
     for pipe in sorted(pipes):
-        edge = _edge(base, edges, pipe)
-        if not edge.displacement_count or edge.source == edge.target:
+        edge = overlay_edges(pipe) or committed_edges[pipe]
+        source, target = edge.source, edge.target
+        if not edge.displacement_count or source == target:
             continue
-        s, t = _node(base, nodes, edge.source), _node(base, nodes, edge.target)
-        if not (s.has_position and t.has_position):
+        if source not in placed and math.isnan((overlay(source) or committed[source]).x):
             continue
-        constraints.append((edge, index.get(edge.source, -1), index.get(edge.target, -1)))
+        if target not in placed and math.isnan((overlay(target) or committed[target]).x):
+            continue
+        constraints.append((edge, index.get(source, -1), index.get(target, -1)))
     if not any(si < 0 or ti < 0 for _, si, ti in constraints):
         # Nothing outside the region holds it: the oldest node stays where it is (the gauge).
         anchor = min(free)
@@ -270,19 +314,19 @@ def correct_loop(
     moved: dict[int, NodeState] = {}
     largest = 0.0
     for k, (x, y) in zip(free, solved.tolist(), strict=True):
-        node = _node(base, nodes, k)
+        node = overlay(k) or committed[k]
         shift = math.hypot(x - node.x, y - node.y)
         if shift > _SMALLEST_MOVE_M:
-            moved[k] = _with(node, x=x, y=y)
+            moved[k] = _moved(node, x, y)
             largest = max(largest, shift)
     slack: dict[int, EdgeState] = {}
     for edge, _, _ in constraints:
-        s = moved.get(edge.source) or _node(base, nodes, edge.source)
-        t = moved.get(edge.target) or _node(base, nodes, edge.target)
+        s = moved.get(edge.source) or overlay(edge.source) or committed[edge.source]
+        t = moved.get(edge.target) or overlay(edge.target) or committed[edge.target]
         residual = math.hypot(
             t.x - s.x - edge.dx_sum / edge.displacement_count,
             t.y - s.y - edge.dy_sum / edge.displacement_count,
         )
         if (edge.id == closing.id or edge.slack_m > 0.0) and abs(residual - edge.slack_m) > 1e-9:
-            slack[edge.id] = _with(edge, slack_m=residual)
+            slack[edge.id] = _slackened(edge, residual)
     return Correction(moved, slack, largest)
