@@ -180,11 +180,18 @@ def read_neighbours(
     """(far end, path length) per mapped exit of ``node``, its pipes read from ``edges`` first,
     then from the committed map."""
     found = []
+    node_id, committed = node.id, base.edges
     for k, pipe in enumerate(node.exit_pipe):
         if pipe == NO_PIPE:
             continue
         edge = edges.get(pipe)
         if edge is None:
-            edge = base.edges[pipe]
-        found.append((edge.other_end(node.id, k)[0], pipe_path_length(edge, unknown_length_m, slack_scale)))
+            edge = committed[pipe]
+        # EdgeState.other_end and pipe_path_length written out, the same arithmetic (the
+        # map-path search reads every changed node's list through here).
+        source = edge.source
+        far = edge.target if source == node_id and edge.source_exit == k else source
+        count = edge.length_count
+        length = edge.length_sum / count if count else unknown_length_m
+        found.append((far, length + edge.slack_m / slack_scale))
     return tuple(found)
