@@ -9,6 +9,8 @@ Every case is checked against the true pans it was rendered with and the scene's
 from __future__ import annotations
 
 import dataclasses
+import functools
+from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
@@ -34,6 +36,13 @@ def config() -> StitchConfig:
     return default_config().stitch
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _renders_freed() -> Iterator[None]:
+    """The cached renders (about 40 MB) are dropped once this module's tests are done."""
+    yield
+    _render_once.cache_clear()
+
+
 def _overlaid(images: list[np.ndarray]) -> list[np.ndarray]:
     """The images with the same text burned in (white, as a CCTV recorder writes it)."""
     out = []
@@ -48,7 +57,14 @@ def _overlaid(images: list[np.ndarray]) -> list[np.ndarray]:
 def _rendered(seed: int, images: int, stalled: tuple[int, ...] = (), preset: str | None = None):
     """A rendered burst (the robot body in its bottom 15 %) whose servo did not turn before
     each image in ``stalled``, with the render settings of ``preset`` (default: the defaults);
-    its true pans, body heading and scene."""
+    its true pans, body heading and scene. Copies of one render per arguments: the render is
+    nearly all of these tests' time, and the overlay and logged variants reuse it."""
+    shot, true, body, scene = _render_once(seed, images, stalled, preset)
+    return [image.copy() for image in shot], true.copy(), body, scene
+
+
+@functools.cache
+def _render_once(seed: int, images: int, stalled: tuple[int, ...], preset: str | None):
     render = (load_config([preset]) if preset else default_config()).render
     rng = np.random.default_rng(seed)
     scene = random_scene(rng, exits=3)
