@@ -32,7 +32,8 @@ def _gate_sigma(o: VisitObservation, node: NodeState, path_m: float, config: Ide
     """Standard deviation (m) of the dead-reckoned position against ``node``, as the position
     evidence models it (:func:`.evidence.position_llr`): grown along the shorter of the map
     path (``path_m``, inf when unknown, plus this drive) and the path driven since the node's
-    last visit; inf when neither is known."""
+    last visit; inf when neither is known. The definition: :func:`_near_ids` and :func:`_gated`
+    write it out in their loops, and tests/mapping/identify/test_cost.py checks both against it."""
     reach = min(driven_since_last_visit(o, node), path_m + (o.distance_m or 0.0))
     return config.position_sigma_m + config.position_sigma_per_m * reach
 
@@ -163,20 +164,20 @@ def _with_paths(
     )
     # Built field by field: dataclasses.replace introspects the fields on every call.
     return Context(
-        ctx.a,
-        ctx.drift_deg,
-        ctx.departure,
-        ctx.departure_prior,
-        ctx.missing_departure,
-        ctx.mapped,
-        ctx.predicted,
-        ctx.displacement,
-        ctx.px,
-        ctx.py,
-        ctx.entry_heading,
-        ctx.exits,
-        {**ctx.paths, **found} if ctx.paths else found,
-        short or ctx.paths_short,
+        a=ctx.a,
+        drift_deg=ctx.drift_deg,
+        departure=ctx.departure,
+        departure_prior=ctx.departure_prior,
+        missing_departure=ctx.missing_departure,
+        mapped=ctx.mapped,
+        predicted=ctx.predicted,
+        displacement=ctx.displacement,
+        px=ctx.px,
+        py=ctx.py,
+        entry_heading=ctx.entry_heading,
+        exits=ctx.exits,
+        paths={**ctx.paths, **found} if ctx.paths else found,
+        paths_short=short or ctx.paths_short,
     )
 
 

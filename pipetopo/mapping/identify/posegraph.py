@@ -158,7 +158,8 @@ def _region(
             other = edge.target if edge.source == node_id else edge.source
             # EdgeState.length_m written out (the loop runs per pipe of up to 200 nodes).
             count = edge.length_count
-            further = dist + ((edge.length_sum / count if count else None) or 1.0)
+            mean = edge.length_sum / count if count else 0.0
+            further = dist + (mean or 1.0)  # a pipe of no known length counts 1 m
             if other not in seen and further <= reach_m and further < best.get(other, inf):
                 best[other] = further
                 push(heap, (further, other))

@@ -129,16 +129,16 @@ def _revisit(
             drift_info += weight
             drift_rate += weight * (-cand.rotation_deg / dt) / drift_info
     node = NodeState(
-        old.id,
-        tuple(cos_l),
-        tuple(sin_l),
-        tuple(seen),
-        tuple(pipes),
-        old.x,
-        old.y,
-        odometry,
-        time_s,
-        (*old.visits, o.index),
+        id=old.id,
+        exit_cos=tuple(cos_l),
+        exit_sin=tuple(sin_l),
+        exit_seen=tuple(seen),
+        exit_pipe=tuple(pipes),
+        x=old.x,
+        y=old.y,
+        odometry_m=odometry,
+        time_s=time_s,
+        visits=(*old.visits, o.index),
     )
     return _Visited(node, x, y, tuple(assigned[i] for i in range(len(exits))), drift_rate, drift_info)
 

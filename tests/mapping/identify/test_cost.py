@@ -166,3 +166,66 @@ def test_records_built_field_by_field_equal_those_replace_builds() -> None:
         assert isinstance(traversed, EdgeState)
         assert traversed.traversals == edge.traversals + 1 and traversed.length_count == edge.length_count + 1
         assert traversed.slack_m == edge.slack_m and traversed.leave_heading_deg == edge.leave_heading_deg
+
+
+def test_a_grown_node_and_a_driven_pipe_are_those_replace_builds() -> None:
+    # Every field a different value, so that two fields swapped in a positional build show.
+    rng = random.Random(19)
+    for _ in range(20):
+        node = _node(rng)
+        grown, index = updates.with_exit(node, 45.0)
+        radians = math.radians(45.0)
+        want = replace(
+            node,
+            exit_cos=(*node.exit_cos, math.cos(radians)),
+            exit_sin=(*node.exit_sin, math.sin(radians)),
+            exit_seen=(*node.exit_seen, 0),
+            exit_pipe=(*node.exit_pipe, NO_PIPE),
+        )
+        assert index == len(node.exit_cos) and repr(grown) == repr(want)
+    edge = EdgeState(11, 1, 2, 3, 4, 5.5, 6, 7.5, 8.5, 9, 10.5, 11.5, 12, 13.5)
+    for at, sign in ((1, 1.0), (2, -1.0)):  # left from the source, then from the target
+        a = replace(_node(rng), id=at)
+        got = updates._traverse(edge, a, None, 4.0, (1.25, -2.5))
+        want_edge = replace(
+            edge,
+            length_sum=9.5,
+            length_count=7,
+            dx_sum=7.5 + sign * 1.25,
+            dy_sum=8.5 - sign * 2.5,
+            displacement_count=10,
+            traversals=13,
+        )
+        assert repr(got) == repr(want_edge)
+    unmeasured = updates._traverse(edge, replace(_node(rng), id=1), 3, None, None)
+    assert repr(unmeasured) == repr(replace(edge, traversals=13))
+
+
+def _gated_by_definition(view: Any, h: Any, o: Any, ctx: Any, ids: dict[int, float]) -> None:
+    """fused._gated with the gate's sigma from fused._gate_sigma, its definition."""
+    keep = ctx.predicted[0] if ctx.predicted is not None else None
+    gate = view.config.search_gate_sigmas
+    for node_id in [k for k in ids if k != keep]:
+        node = node_of(view.base, h, node_id)
+        sigma = fused._gate_sigma(o, node, ctx.paths.get(node_id, math.inf), view.config)
+        if ids[node_id] > gate * sigma:
+            del ids[node_id]
+
+
+def test_the_gate_on_map_paths_is_the_one_its_definition_gives(
+    shared_data: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    sim = simulated(shared_data, "ky4", 400, 1)
+    settings = load_config(["sim-realistic"], ["identify.revise_reruns=0"]).identify
+    fast = identify.run(sim.observations, settings, sim.appearance)
+    dropped = {"n": 0}
+
+    def by_definition(view: Any, h: Any, o: Any, ctx: Any, ids: dict[int, float]) -> None:
+        before = len(ids)
+        _gated_by_definition(view, h, o, ctx, ids)
+        dropped["n"] += before - len(ids)
+
+    monkeypatch.setattr(fused, "_gated", by_definition)
+    defined = identify.run(sim.observations, settings, sim.appearance)
+    assert dropped["n"] > 100  # the gate did drop candidates
+    assert repr(fast) == repr(defined)
