@@ -66,7 +66,8 @@ class CommittedMap:
         self, node_id: int, unknown_length_m: float, slack_scale: float
     ) -> tuple[tuple[int, float], ...]:
         """(far-end node, path length m) per mapped exit of committed node ``node_id``, in exit
-        order, lengths as :func:`pipe_path_length` gives them (cached)."""
+        order, lengths as :func:`pipe_path_length` gives them (cached; :func:`read_neighbours`
+        writes it out, checked against it in tests/mapping/identify/test_cost.py)."""
         found = self.adjacency_for(unknown_length_m, slack_scale).get(node_id)
         if found is None:
             found = read_neighbours(self, self.nodes[node_id], {}, unknown_length_m, slack_scale)

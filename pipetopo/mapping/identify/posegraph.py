@@ -289,18 +289,7 @@ def correct_loop(
     if len(free) < 2:
         return empty
     index = {k: i for i, k in enumerate(free)}
-    constraints: list[tuple[EdgeState, int, int]] = []  # (edge, source col or -1, target col or -1)
-    overlay_edges, committed_edges = edges.get, base.edges
-    for pipe in sorted(pipes):
-        edge = overlay_edges(pipe) or committed_edges[pipe]
-        source, target = edge.source, edge.target
-        if not edge.displacement_count or source == target:
-            continue
-        if source not in placed and math.isnan((overlay(source) or committed[source]).x):
-            continue
-        if target not in placed and math.isnan((overlay(target) or committed[target]).x):
-            continue
-        constraints.append((edge, index.get(source, -1), index.get(target, -1)))
+    constraints = _constraints(base, nodes, edges, sorted(pipes), placed, index)
     if not any(si < 0 or ti < 0 for _, si, ti in constraints):
         # Nothing outside the region holds it: the oldest node stays where it is (the gauge).
         anchor = min(free)
@@ -312,9 +301,51 @@ def correct_loop(
     solved = _least_squares(base, nodes, free, constraints, config)
     if not np.all(np.isfinite(solved)):
         return empty
+    return _applied(base, nodes, closing, free, solved.tolist(), constraints)
+
+
+def _constraints(
+    base: CommittedMap,
+    nodes: dict[int, NodeState],
+    edges: dict[int, EdgeState],
+    pipes: list[int],
+    placed: set[int],
+    index: dict[int, int],
+) -> list[tuple[EdgeState, int, int]]:
+    """Per pipe of ``pipes`` with a measured displacement between two distinct placed nodes,
+    in that order: (pipe, its source's column in ``index`` or -1 outside, its target's)."""
+    # The records as the overlay sees them, looked up inline (records are never falsy).
+    overlay, committed = nodes.get, base.nodes
+    overlay_edges, committed_edges = edges.get, base.edges
+    found = []
+    for pipe in pipes:
+        edge = overlay_edges(pipe) or committed_edges[pipe]
+        source, target = edge.source, edge.target
+        if not edge.displacement_count or source == target:
+            continue
+        if source not in placed and math.isnan((overlay(source) or committed[source]).x):
+            continue
+        if target not in placed and math.isnan((overlay(target) or committed[target]).x):
+            continue
+        found.append((edge, index.get(source, -1), index.get(target, -1)))
+    return found
+
+
+def _applied(
+    base: CommittedMap,
+    nodes: dict[int, NodeState],
+    closing: EdgeState,
+    free: list[int],
+    solved: list[list[float]],
+    constraints: list[tuple[EdgeState, int, int]],
+) -> Correction:
+    """The nodes of ``free`` moved to ``solved`` (m, map frame; moves under ``_SMALLEST_MOVE_M``
+    dropped) and the slack of the closing pipe and of pipes that had slack, as the residual
+    of their mean displacement between the moved ends."""
+    overlay, committed = nodes.get, base.nodes
     moved: dict[int, NodeState] = {}
     largest = 0.0
-    for k, (x, y) in zip(free, solved.tolist(), strict=True):
+    for k, (x, y) in zip(free, solved, strict=True):
         node = overlay(k) or committed[k]
         shift = math.hypot(x - node.x, y - node.y)
         if shift > _SMALLEST_MOVE_M:

@@ -17,7 +17,7 @@ import pytest
 from pipetopo.config import load_config
 from pipetopo.mapping import identify
 from pipetopo.mapping.identify import fused, posegraph, updates
-from pipetopo.mapping.identify.committed import CommittedMap, node_of
+from pipetopo.mapping.identify.committed import CommittedMap, node_of, pipe_path_length, read_neighbours
 from pipetopo.mapping.identify.state import NO_PIPE, EdgeState, NodeState
 from tests.mapping.identify.epanet import simulated
 from tests.mapping.identify.test_paths import _committed, _random_map
@@ -229,3 +229,20 @@ def test_the_gate_on_map_paths_is_the_one_its_definition_gives(
     defined = identify.run(sim.observations, settings, sim.appearance)
     assert dropped["n"] > 100  # the gate did drop candidates
     assert repr(fast) == repr(defined)
+
+
+def test_neighbour_lists_are_the_far_ends_and_lengths_of_their_definitions() -> None:
+    rng = random.Random(23)
+    for _ in range(10):
+        nodes, edges = _random_map(rng, 40, 70)
+        base = _committed(nodes, edges)
+        overlay = {
+            e.id: replace(e, length_sum=0.0, length_count=0, slack_m=2.0) for e in rng.sample(edges, 20)
+        }
+        for node in nodes.values():
+            want = []
+            for k, pipe in enumerate(node.exit_pipe):
+                if pipe != NO_PIPE:
+                    edge = overlay.get(pipe) or base.edges[pipe]
+                    want.append((edge.other_end(node.id, k)[0], pipe_path_length(edge, 7.0, 0.5)))
+            assert read_neighbours(base, node, overlay, 7.0, 0.5) == tuple(want)
