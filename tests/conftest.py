@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import signal
 from collections.abc import Iterator
@@ -13,6 +14,19 @@ REPO = Path(__file__).resolve().parents[1]
 FIXTURES = REPO / "tests" / "fixtures"
 TINY_MISSION = FIXTURES / "tiny_mission"
 SHARED_DATA = REPO.parent / "shared" / "data"
+# pyproject's `--numprocesses=auto` asks for one worker a core; each worker holds its own
+# renders and imports (a few hundred MB), so a many-core machine gets at most this many.
+MOST_WORKERS = 4
+
+
+def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
+    """Workers for ``-n auto``: PYTEST_XDIST_AUTO_NUM_WORKERS if set, else the cores, at most
+    MOST_WORKERS."""
+    del config
+    if (asked := os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS")) is not None:
+        return int(asked)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return max(1, min(MOST_WORKERS, cores))
 
 
 @pytest.fixture
