@@ -37,7 +37,7 @@ def tiny_mission(tmp_path: Path) -> Path:
     return target
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")  # a path: module fixtures can build on it too
 def shared_data() -> Path:
     """../shared/data beside the repository; the test is skipped where it is absent."""
     if not SHARED_DATA.is_dir():

@@ -61,27 +61,6 @@ def _node(base: CommittedMap, nodes: dict[int, NodeState], node_id: int) -> Node
     return found if found is not None else base.nodes[node_id]
 
 
-def _moved(node: NodeState, x: float, y: float) -> NodeState:
-    """The node at (x, y) (m), its caches carried over (its exit headings are unchanged).
-
-    Built field by field: a correction rebuilds a hundred records, and dataclasses.replace
-    introspects the fields on every call."""
-    new = NodeState(
-        node.id,
-        node.exit_cos,
-        node.exit_sin,
-        node.exit_seen,
-        node.exit_pipe,
-        x,
-        y,
-        node.odometry_m,
-        node.time_s,
-        node.visits,
-    )
-    object.__setattr__(new, "_exits_deg", node._exits_deg)
-    return new
-
-
 def _slackened(edge: EdgeState, slack_m: float) -> EdgeState:
     """The pipe with loop slack ``slack_m`` (m)."""
     return EdgeState(
@@ -349,7 +328,7 @@ def _applied(
         node = overlay(k) or committed[k]
         shift = math.hypot(x - node.x, y - node.y)
         if shift > _SMALLEST_MOVE_M:
-            moved[k] = _moved(node, x, y)
+            moved[k] = node.with_same_exits(node.exit_pipe, x, y)
             largest = max(largest, shift)
     slack: dict[int, EdgeState] = {}
     for edge, _, _ in constraints:

@@ -96,6 +96,26 @@ class NodeState:
             object.__setattr__(self, "_exits_deg", found)
         return found
 
+    def with_same_exits(self, exit_pipe: tuple[int, ...], x: float, y: float) -> NodeState:
+        """This node with its exits tied to ``exit_pipe`` and placed at (x, y) (m), the exit
+        headings' cache carried over (the exits are the same). Built field by field:
+        dataclasses.replace introspects the fields on every call, and a loop correction
+        rebuilds a hundred records."""
+        new = NodeState(
+            self.id,
+            self.exit_cos,
+            self.exit_sin,
+            self.exit_seen,
+            exit_pipe,
+            x,
+            y,
+            self.odometry_m,
+            self.time_s,
+            self.visits,
+        )
+        object.__setattr__(new, "_exits_deg", self._exits_deg)
+        return new
+
     @property
     def has_position(self) -> bool:
         return not math.isnan(self.x)

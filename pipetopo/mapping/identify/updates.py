@@ -173,21 +173,7 @@ def _tied(node: NodeState, exit_index: int, edge_id: int) -> NodeState:
     """The node with exit ``exit_index`` tied to pipe ``edge_id``."""
     pipes = list(node.exit_pipe)
     pipes[exit_index] = edge_id
-    tied = NodeState(
-        node.id,
-        node.exit_cos,
-        node.exit_sin,
-        node.exit_seen,
-        tuple(pipes),
-        node.x,
-        node.y,
-        node.odometry_m,
-        node.time_s,
-        node.visits,
-    )
-    # The same exits: their mean headings carry over (a cache, not part of the value).
-    object.__setattr__(tied, "_exits_deg", node._exits_deg)
-    return tied
+    return node.with_same_exits(tuple(pipes), node.x, node.y)
 
 
 def _new_pipe(

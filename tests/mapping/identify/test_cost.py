@@ -14,11 +14,12 @@ from typing import Any
 
 import pytest
 
-from pipetopo.config import load_config
+from pipetopo.config import IdentifyConfig, load_config
 from pipetopo.mapping import identify
 from pipetopo.mapping.identify import fused, posegraph, updates
 from pipetopo.mapping.identify.committed import CommittedMap, node_of, pipe_path_length, read_neighbours
 from pipetopo.mapping.identify.state import NO_PIPE, EdgeState, NodeState
+from pipetopo.simulate.synthetic import SyntheticMission
 from tests.mapping.identify.epanet import simulated
 from tests.mapping.identify.test_paths import _committed, _random_map
 
@@ -53,14 +54,21 @@ def _near_ids_by_scan(
         ids[node_id] = distance
 
 
+@pytest.fixture(scope="module")
+def ky4_400(shared_data: Path) -> tuple[SyntheticMission, IdentifyConfig, str]:
+    """The first 400 visits of observation-level KY4 (seed 1), the settings (no reruns) and
+    the repr of their identification by the code as written."""
+    sim = simulated(shared_data, "ky4", 400, 1)
+    settings = load_config(["sim-realistic"], ["identify.revise_reruns=0"]).identify
+    return sim, settings, repr(identify.run(sim.observations, settings, sim.appearance))
+
+
 def test_the_near_nodes_are_those_a_scan_of_every_node_finds(
-    shared_data: Path, monkeypatch: pytest.MonkeyPatch
+    ky4_400: tuple[SyntheticMission, IdentifyConfig, str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     # Loop corrections move many nodes in the overlays, some across grid cells: the grid and
     # the overlay's box must find every node a scan of the whole map finds, in every decision.
-    sim = simulated(shared_data, "ky4", 400, 1)
-    settings = load_config(["sim-realistic"], ["identify.revise_reruns=0"]).identify
-    fast = identify.run(sim.observations, settings, sim.appearance)
+    sim, settings, fast = ky4_400
     calls = {"n": 0}
 
     def scan(*args: Any) -> None:
@@ -70,7 +78,7 @@ def test_the_near_nodes_are_those_a_scan_of_every_node_finds(
     monkeypatch.setattr(fused, "_near_ids", scan)
     scanned = identify.run(sim.observations, settings, sim.appearance)
     assert calls["n"] > 1000 and sum(d.decision == "known" for d in scanned.decisions) > 100
-    assert repr(fast) == repr(scanned)
+    assert fast == repr(scanned)
 
 
 def _region_pushing_all(
@@ -150,7 +158,7 @@ def test_records_built_field_by_field_equal_those_replace_builds() -> None:
         )  # fmt: skip
         built = [
             (updates._tied(node, 0, 7), replace(node, exit_pipe=(7, *node.exit_pipe[1:]))),
-            (posegraph._moved(node, 1.5, -2.5), replace(node, x=1.5, y=-2.5)),
+            (node.with_same_exits(node.exit_pipe, 1.5, -2.5), replace(node, x=1.5, y=-2.5)),
             (posegraph._slackened(edge, 0.25), replace(edge, slack_m=0.25)),
             (updates._traverse(edge, node, None, 4.0, (1.0, 2.0)), None),
         ]
@@ -213,11 +221,9 @@ def _gated_by_definition(view: Any, h: Any, o: Any, ctx: Any, ids: dict[int, flo
 
 
 def test_the_gate_on_map_paths_is_the_one_its_definition_gives(
-    shared_data: Path, monkeypatch: pytest.MonkeyPatch
+    ky4_400: tuple[SyntheticMission, IdentifyConfig, str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    sim = simulated(shared_data, "ky4", 400, 1)
-    settings = load_config(["sim-realistic"], ["identify.revise_reruns=0"]).identify
-    fast = identify.run(sim.observations, settings, sim.appearance)
+    sim, settings, fast = ky4_400
     dropped = {"n": 0}
 
     def by_definition(view: Any, h: Any, o: Any, ctx: Any, ids: dict[int, float]) -> None:
@@ -228,7 +234,7 @@ def test_the_gate_on_map_paths_is_the_one_its_definition_gives(
     monkeypatch.setattr(fused, "_gated", by_definition)
     defined = identify.run(sim.observations, settings, sim.appearance)
     assert dropped["n"] > 100  # the gate did drop candidates
-    assert repr(fast) == repr(defined)
+    assert fast == repr(defined)
 
 
 def test_neighbour_lists_are_the_far_ends_and_lengths_of_their_definitions() -> None:
