@@ -45,3 +45,9 @@ def first_few(items: Sequence[Any], most: int) -> str:
     """The first ``most`` of ``items`` for a message, as text: ``a, b, c and 4 more``."""
     shown = ", ".join(str(item) for item in items[:most])
     return shown + (f" and {len(items) - most} more" if len(items) > most else "")
+
+
+def markdown_cell(text: str) -> str:
+    """``text`` as a cell of a Markdown table: ``|`` escaped, line breaks as spaces (the
+    evaluation's report.md, and the batch's rewrite of the paths in it)."""
+    return text.replace("|", "\\|").replace("\n", " ")

@@ -27,6 +27,7 @@ from pipetopo.errors import PipetopoError, bug_summary
 from pipetopo.io.atomic import write_json, write_text
 from pipetopo.io.publish import BATCH_RECORD, publishing_for_batch
 from pipetopo.io.workers import THREAD_VARIABLES as THREAD_VARIABLES
+from pipetopo.text import markdown_cell
 
 EVALUATION_DIR = "evaluation"
 
@@ -123,13 +124,14 @@ def _evaluate(task: Task, staged: Path) -> dict[str, Any] | None:
 
 def page_form(path: str, page: str) -> str:
     """``path`` as the evaluation page ``page`` (report.json, .md or .html) writes it: undecodable
-    bytes as ``\\xNN`` (:func:`utf8_text`), then that format's escapes (pipetopo.evaluate.pages)."""
+    bytes as ``\\xNN`` (:func:`utf8_text`), then that format's escapes (pipetopo.evaluate.pages:
+    JSON's, HTML's, :func:`markdown_cell`)."""
     text = utf8_text(path)
     if page.endswith(".json"):
         return json.dumps(text, ensure_ascii=False)[1:-1]
     if page.endswith(".html"):
         return html.escape(text, quote=True)
-    return text.replace("|", "\\|").replace("\n", " ")
+    return markdown_cell(text)
 
 
 def peak_mb() -> float:

@@ -33,6 +33,7 @@ from pipetopo.evaluate.page_rows import (
 )
 from pipetopo.evaluate.thumbnails import caption
 from pipetopo.layout import Layout
+from pipetopo.text import markdown_cell
 
 
 def _warnings(report: dict[str, Any]) -> list[str]:
@@ -42,11 +43,8 @@ def _warnings(report: dict[str, Any]) -> list[str]:
 
 
 def _md_table(header: tuple[str, ...], rows: list[tuple[str, ...]]) -> str:
-    def cell(text: str) -> str:
-        return str(text).replace("|", "\\|").replace("\n", " ")
-
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in rows]
+    lines += ["| " + " | ".join(markdown_cell(str(c)) for c in row) + " |" for row in rows]
     return "\n".join(lines)
 
 
